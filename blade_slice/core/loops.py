@@ -1,0 +1,123 @@
+"""Chaining directed edges into closed loops.
+
+Both the split of a concave face and the cap of a cut are the same problem:
+a set of directed edges with their region on the left, to be followed into
+closed loops. Where a node has one way out the loop just follows it; where it
+has several (loops that touch at a vertex, the two sides of a bridge) the
+loop takes the way out that is first clockwise from the way it came in, which
+walks each region of a planar graph on its own.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+TAU = 2.0 * math.pi
+
+
+def trace_loops(
+    src: np.ndarray, dst: np.ndarray, src_xy: np.ndarray, dst_xy: np.ndarray
+) -> tuple[list[list[int]], int]:
+    """Follow the directed edges `src[i] -> dst[i]` into closed loops.
+
+    `src_xy`/`dst_xy` are the 2D positions of each edge's ends in a frame whose
+    normal faces the viewer of the regions (regions lie left of their edges).
+    Returns the loops as lists of edge indices in walking order, and how many
+    open chains (edges that lead nowhere) were left over.
+    """
+    m = len(src)
+    if m == 0:
+        return [], 0
+    src = np.asarray(src, dtype=np.int64)
+    dst = np.asarray(dst, dtype=np.int64)
+    order = np.argsort(src, kind="stable")
+    sorted_src = src[order]
+    first = np.searchsorted(sorted_src, dst, "left")
+    last = np.searchsorted(sorted_src, dst, "right")
+    n_out = last - first
+    nxt = np.full(m, -1, dtype=np.int64)
+    single = n_out == 1
+    nxt[single] = order[first[single]]
+    for i in np.flatnonzero(n_out > 1).tolist():
+        cands = order[first[i]:last[i]]
+        back = src_xy[i] - dst_xy[i]
+        out = dst_xy[cands] - src_xy[cands]
+        turn = (math.atan2(back[1], back[0]) - np.arctan2(out[:, 1], out[:, 0])) % TAU
+        # Going straight back is the last resort (a spike), not the first choice.
+        turn[turn < 1e-12] = TAU
+        nxt[i] = cands[int(np.argmin(turn))]
+    # Non-manifold input can send two edges into one: keep the first, the
+    # other chain stays open.
+    taken = np.zeros(m, dtype=bool)
+    for i in np.flatnonzero(nxt >= 0)[_duplicates(nxt[nxt >= 0])].tolist():
+        nxt[i] = -1
+    taken[nxt[nxt >= 0]] = True
+
+    nxt_list = nxt.tolist()
+    visited = [False] * m
+    loops: list[list[int]] = []
+    in_loop = np.zeros(m, dtype=bool)
+    for start in range(m):
+        if visited[start]:
+            continue
+        path = []
+        i = start
+        while i != -1 and not visited[i]:
+            visited[i] = True
+            path.append(i)
+            i = nxt_list[i]
+        if i == start:
+            loops.append(path)
+            in_loop[path] = True
+    open_chains = int(np.count_nonzero(~in_loop & ~taken))
+    return loops, open_chains
+
+
+def _duplicates(values: np.ndarray) -> np.ndarray:
+    """Mask of entries whose value already appeared earlier in the array."""
+    _, first_index = np.unique(values, return_index=True)
+    mask = np.ones(len(values), dtype=bool)
+    mask[first_index] = False
+    return mask
+
+
+def split_at_repeats(nodes: list[int]) -> list[list[int]]:
+    """Split a closed walk that passes a node twice into simple loops (as index lists into `nodes`)."""
+    if len(set(nodes)) == len(nodes):
+        return [list(range(len(nodes)))]
+    loops: list[list[int]] = []
+    stack: list[int] = []
+    where: dict[int, int] = {}
+    for k, node in enumerate(nodes):
+        if node in where:
+            cut = where[node]
+            loop = stack[cut:]
+            for j in loop:
+                where.pop(nodes[j], None)
+            del stack[cut:]
+            loops.append(loop)
+        where[node] = len(stack)
+        stack.append(k)
+    loops.append(stack)
+    return [loop for loop in loops if len(loop) >= 3]
+
+
+def signed_area(xy: np.ndarray) -> float:
+    """Shoelace area of a closed 2D polygon, positive when counter-clockwise."""
+    x, y = xy[:, 0], xy[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even-odd test of many 2D points against one closed polygon."""
+    a = polygon
+    b = np.roll(polygon, -1, axis=0)
+    px = points[:, 0:1]
+    py = points[:, 1:2]
+    straddle = (a[:, 1] > py) != (b[:, 1] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[:, 0] + (py - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    crossings = np.count_nonzero(straddle & (px < x_cross), axis=1)
+    return (crossings % 2) == 1

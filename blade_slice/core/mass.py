@@ -1,0 +1,115 @@
+"""Volume, centre of mass and inertia of a closed polygon mesh.
+
+Faces are fan-triangulated from their first corner, which is exact for planar
+faces, concave ones included: the signed fan triangles cover the polygon once.
+Each triangle and a reference point span a signed tetrahedron, whose volume,
+first and second moments have closed forms (Tonon, "Explicit exact formulas
+for the 3-D tetrahedron inertia tensor", 2004); the solid is their sum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mesh_data import MeshData
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Mass properties of a solid of uniform density.
+
+    `inertia` is the (3, 3) inertia tensor about `center_of_mass`, in the mesh's
+    axes; `mass` is `density * volume`; `area` is the surface area.
+    """
+
+    volume: float
+    mass: float
+    center_of_mass: np.ndarray
+    inertia: np.ndarray
+    area: float
+
+
+def _fan_triangles(mesh: MeshData) -> np.ndarray:
+    """Corner indices (T, 3) of each face's fan from its first corner, in face order."""
+    fans = mesh.face_sizes.astype(np.int64) - 2
+    first = np.repeat(mesh.face_offsets[:-1].astype(np.int64), fans)
+    step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
+    return np.stack([first, first + step + 1, first + step + 2], axis=1)
+
+
+def _triangle_points(mesh: MeshData, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fan triangle vertices as (3, T, 3) float64 relative to `reference`, and each triangle's face."""
+    triangles = _fan_triangles(mesh)
+    faces = np.repeat(np.arange(mesh.num_faces), mesh.face_sizes - 2)
+    positions = np.asarray(mesh.positions, dtype=np.float64) - reference
+    return positions[mesh.corner_verts[triangles.T]], faces
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    # Row-wise cross product of (T, 3) arrays; several times faster than np.cross here.
+    return np.column_stack([
+        u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
+        u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+        u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0],
+    ])
+
+
+def _face_areas(points: np.ndarray, faces: np.ndarray, face_count: int) -> np.ndarray:
+    # Summing the fan's cross products before taking the length keeps concave faces right.
+    crossed = 0.5 * _cross(points[1] - points[0], points[2] - points[0])
+    vector_areas = np.stack([np.bincount(faces, crossed[:, k], face_count) for k in range(3)], axis=1)
+    return np.linalg.norm(vector_areas, axis=1)
+
+
+def surface_area(mesh: MeshData, face_mask: np.ndarray | None = None) -> float:
+    """Total area of the (planar) faces, or of those where `face_mask` is True."""
+    if face_mask is not None:
+        face_mask = np.asarray(face_mask, dtype=bool)
+        if face_mask.shape != (mesh.num_faces,):
+            raise ValueError(f"face_mask has shape {face_mask.shape}, the mesh has {mesh.num_faces} faces")
+    points, faces = _triangle_points(mesh, np.zeros(3))
+    areas = _face_areas(points, faces, mesh.num_faces)
+    return float(areas.sum() if face_mask is None else areas[face_mask].sum())
+
+
+def _tetrahedron_moments(points: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Volume, first moment (3,) and second moment (3, 3) = integral of p p^T of the
+    signed tetrahedra spanned by the origin and each triangle (a, b, c)."""
+    a, b, c = points
+    volumes = np.einsum("ti,ti->t", a, _cross(b, c)) / 6.0
+    corner_sum = a + b + c
+    first = volumes @ corner_sum / 4.0
+    # Over a tetrahedron with vertices p_i: integral p p^T = V / 20 (sum p_i p_i^T + s s^T), s = sum p_i.
+    second = sum((p.T * volumes) @ p for p in (a, b, c, corner_sum)) / 20.0
+    return float(volumes.sum()), first, second
+
+
+def mass_properties(mesh: MeshData, density: float = 1.0) -> MassProperties:
+    """Volume, mass, centre of mass, inertia tensor (about the centre of mass) and area.
+
+    Computed in float64 around the centre of the bounding box, so meshes far
+    from the origin keep their precision. The mesh should be closed and
+    outward-facing; an inward-facing one gives a negative volume and mass. For
+    an open mesh the result is still the signed sum of the tetrahedra from the
+    bounding-box centre to the faces, as if every hole were closed by a cone
+    to that centre. When the volume is zero (an empty or flat mesh) the centre
+    of mass is that centre (zeros for an empty mesh) and the inertia is zero.
+    """
+    if not np.isfinite(density):
+        raise ValueError(f"density must be a finite number, got {density!r}")
+    if mesh.num_faces == 0:
+        return MassProperties(0.0, 0.0, np.zeros(3), np.zeros((3, 3)), 0.0)
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    reference = 0.5 * (positions.min(axis=0) + positions.max(axis=0))
+    points, faces = _triangle_points(mesh, reference)
+    area = float(_face_areas(points, faces, mesh.num_faces).sum())
+    volume, first, second = _tetrahedron_moments(points)
+    extent = float(np.ptp(positions, axis=0).max())
+    if abs(volume) <= 1e-12 * extent**3:
+        return MassProperties(volume, density * volume, reference, np.zeros((3, 3)), area)
+    center = first / volume
+    central = second - volume * np.outer(center, center)
+    inertia = np.trace(central) * np.eye(3) - central
+    return MassProperties(volume, density * volume, center + reference, density * inertia, area)

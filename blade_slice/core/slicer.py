@@ -1,0 +1,388 @@
+"""Split a mesh by a plane into two welded, capped halves that keep every attribute.
+
+The work scales with what the plane touches: vertices, edges and faces are
+classified in a few array passes, faces wholly on one side are copied in bulk,
+and only the crossed faces and the cut's edges get individual attention.
+
+Numbering used throughout: *extended vertices* are the V original vertices
+followed by one new vertex per crossed edge; *extended edges* are the E
+original edges, then each crossed edge's two halves, then the chords the plane
+draws through crossed faces (see `face_split.piece_edge_ids`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .attribute_transfer import blend, defaults
+from .cap import CapFaces, OnPlaneEdges, build_caps, cap_frame
+from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
+from .mesh_data import MeshData, corners_of_faces
+
+CAP_UV_MODES = ("BOUNDS", "WORLD")
+
+
+@dataclass
+class SliceResult:
+    """The two halves of a cut and what a caller needs to report about it.
+
+    `upper` lies on the side the plane normal points to. When the plane misses
+    the mesh, one half is the input mesh itself and the other is empty.
+    Cap faces and the cut's boundary edges are given as indices into each half.
+    """
+
+    upper: MeshData
+    lower: MeshData
+    upper_cap_faces: np.ndarray
+    lower_cap_faces: np.ndarray
+    upper_cap_edges: np.ndarray
+    lower_cap_edges: np.ndarray
+    crossings: int = 0  # mesh edges the plane crossed
+    cap_loops: int = 0  # closed loops of the cut that were capped (per half)
+    open_chains: int = 0  # open stretches of the cut left uncapped (per half)
+
+    @property
+    def missed(self) -> bool:
+        return self.upper.is_empty() or self.lower.is_empty()
+
+
+def slice_mesh(
+    mesh: MeshData,
+    plane_point,
+    plane_normal,
+    *,
+    cap: bool = True,
+    cap_material_index: int = 0,
+    cap_uv: str = "BOUNDS",
+    cap_uv_size: float = 1.0,
+    cap_uv_frame=None,
+    tolerance: float = 1e-6,
+) -> SliceResult:
+    """Split `mesh` by the plane through `plane_point` with normal `plane_normal`.
+
+    Options:
+    - `cap`: seal each half with faces on the plane.
+    - `cap_material_index`: the `material_index` of cap faces.
+    - `cap_uv`: `'BOUNDS'` maps the cap's bounding box to 0..1 in every UV map;
+      `'WORLD'` gives `cap_uv_size` mesh units per UV unit, so texel density
+      matches across fragments of any size.
+    - `cap_uv_frame`: `(origin, u_axis, v_axis)` in mesh space to project cap UVs
+      with instead of the frame derived from the normal; the axes' lengths are
+      UV units per mesh unit (the Blender side passes a world-space frame
+      brought into object space this way).
+    - `tolerance`: vertices closer to the plane than this fraction of the
+      mesh's size count as on the plane and belong to both halves.
+    """
+    point = np.asarray(plane_point, dtype=np.float64).reshape(-1)
+    normal = np.asarray(plane_normal, dtype=np.float64).reshape(-1)
+    if point.shape != (3,) or not np.isfinite(point).all():
+        raise ValueError(f"plane_point must be 3 finite numbers, got {np.asarray(plane_point).tolist()}")
+    if normal.shape != (3,) or not np.isfinite(normal).all():
+        raise ValueError(f"plane_normal must be 3 finite numbers, got {np.asarray(plane_normal).tolist()}")
+    length = float(np.linalg.norm(normal))
+    if length < 1e-12:
+        raise ValueError("plane_normal has zero length; a plane needs a direction")
+    if cap_uv not in CAP_UV_MODES:
+        raise ValueError(f"cap_uv must be one of {CAP_UV_MODES}, got {cap_uv!r}")
+    if not (cap_uv_size > 0 and np.isfinite(cap_uv_size)):
+        raise ValueError(f"cap_uv_size must be a positive number, got {cap_uv_size!r}")
+    normal = normal / length
+    mesh.validate()
+    return _Cut(mesh, point, normal, tolerance).run(cap, int(cap_material_index), cap_uv, cap_uv_size, cap_uv_frame)
+
+
+class _Cut:
+    def __init__(self, mesh: MeshData, point: np.ndarray, normal: np.ndarray, tolerance: float):
+        self.mesh = mesh
+        self.point = point
+        self.normal = normal
+        pos = mesh.positions
+        self.V, self.E, self.F = mesh.num_vertices, mesh.num_edges, mesh.num_faces
+        dist = pos @ normal - float(point @ normal) if self.V else np.zeros(0)
+        size = float(np.ptp(pos, axis=0).max()) if self.V else 0.0
+        snap = np.abs(dist) <= tolerance * max(size, 1e-30)
+        dist[snap] = 0.0
+        self.dist = dist
+        self.side = np.sign(dist).astype(np.int8)
+
+    # -- the cut --------------------------------------------------------------
+
+    def run(self, cap, cap_material_index, cap_uv, cap_uv_size, cap_uv_frame) -> SliceResult:
+        mesh, side = self.mesh, self.side
+        fo = mesh.face_offsets
+        if self.F:
+            corner_side = side[mesh.corner_verts]
+            fmax = np.maximum.reduceat(corner_side, fo[:-1])
+            fmin = np.minimum.reduceat(corner_side, fo[:-1])
+        else:
+            fmax = fmin = np.zeros(0, np.int8)
+        flat = (fmax == 0) & (fmin == 0)
+        if not flat.any() and (side.min(initial=0) >= 0 or side.max(initial=0) <= 0):
+            return self._missed(positive=bool(side.max(initial=0) > 0))
+
+        edges = mesh.edges
+        edge_side = side[edges]
+        smax, smin = edge_side.max(axis=1, initial=-1), edge_side.min(axis=1, initial=1)
+        cut_ids = np.flatnonzero((smax > 0) & (smin < 0))
+        K = len(cut_ids)
+        cut_rank = np.full(self.E, -1, dtype=np.int64)
+        cut_rank[cut_ids] = np.arange(K)
+        ea, eb = edges[cut_ids, 0], edges[cut_ids, 1]
+        t = self.dist[ea] / (self.dist[ea] - self.dist[eb])
+        pa = mesh.positions[ea].astype(np.float64)
+        crossing_positions = pa + t[:, None] * (mesh.positions[eb] - pa)
+        self.cut_ids, self.cut_t, self.K = cut_ids, t, K
+
+        ctx = CutContext(mesh.corner_verts, mesh.corner_edges, fo, None, side, cut_rank,
+                         mesh.positions, crossing_positions, self.normal)
+        ctx.next_corner = _NextCorner(fo)
+        self.ctx = ctx
+
+        crossed = (fmax > 0) & (fmin < 0)
+        flat_lower = self._flat_faces_to_lower(flat)
+        whole = {1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
+                 -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower)}
+        pieces = split_faces(ctx, np.flatnonzero(crossed))
+        piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, edges)
+        self.chord_verts = chord_verts
+        touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
+        on_plane = {h: self._on_plane_edges(h, whole[h], touching, pieces, piece_edges, piece_verts) for h in (1, -1)}
+
+        zero_zero = (smax == 0) & (smin == 0)
+        referenced = np.zeros(self.E, dtype=bool)
+        for h in (1, -1):
+            ids = on_plane[h].edge
+            referenced[ids[ids < self.E]] = True
+        loose_on_plane = zero_zero & ~referenced
+
+        halves = {}
+        for h in (1, -1):
+            half_pieces_mask = pieces.side == h
+            caps = build_caps(on_plane[h], self._cap_xy(-h)) if cap else None
+            halves[h] = self._assemble(
+                h, whole[h], pieces, half_pieces_mask, piece_edges, piece_verts, caps,
+                smax, smin, zero_zero, on_plane[h], loose_on_plane,
+                cap_material_index, cap_uv, cap_uv_size, cap_uv_frame,
+            )
+        (upper, ucf, uce, uloops, uopen), (lower, lcf, lce, lloops, lopen) = halves[1], halves[-1]
+        return SliceResult(upper, lower, ucf, lcf, uce, lce, crossings=K,
+                           cap_loops=max(uloops, lloops), open_chains=max(uopen, lopen))
+
+    def _missed(self, positive: bool) -> SliceResult:
+        empty = MeshData.empty(like=self.mesh)
+        none = np.zeros(0, np.int64)
+        upper, lower = (self.mesh, empty) if positive else (empty, self.mesh)
+        return SliceResult(upper, lower, none, none, none, none)
+
+    def _flat_faces_to_lower(self, flat: np.ndarray) -> np.ndarray:
+        """Faces lying in the plane bound the half they face away from: one facing +normal tops the lower half."""
+        result = np.zeros(self.F, dtype=bool)
+        faces = np.flatnonzero(flat)
+        if not len(faces):
+            return result
+        corners, face_of, _ = corners_of_faces(self.mesh.face_offsets, faces)
+        p = self.mesh.positions[self.mesh.corner_verts[corners]].astype(np.float64)
+        q = self.mesh.positions[self.mesh.corner_verts[self.ctx.next_corner(corners, faces[face_of])]]
+        area_vectors = np.zeros((len(faces), 3))
+        np.add.at(area_vectors, face_of, np.cross(p, q))
+        result[faces] = area_vectors @ self.normal >= 0
+        return result
+
+    def _on_plane_edges(self, h, whole_mask, touching, pieces: Pieces, piece_edges, piece_verts) -> OnPlaneEdges:
+        """The half's directed edges that lie on the plane: the candidates for its cap boundary."""
+        mesh, side, V = self.mesh, self.side, self.V
+        faces = touching[whole_mask[touching]]
+        corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
+        nxt = self.ctx.next_corner(corners, faces[face_of])
+        a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
+        flat_edge = (side[a] == 0) & (side[b] == 0)
+
+        keep = pieces.side == h
+        element_mask = np.repeat(keep, np.diff(pieces.offsets))
+        n = len(pieces.corner)
+        succ = np.arange(1, n + 1)
+        if pieces.count:
+            succ[pieces.offsets[1:] - 1] = pieces.offsets[:-1]
+        on_plane_vertex = (piece_verts >= V) | (side[np.minimum(piece_verts, max(V - 1, 0))] == 0)
+        along = element_mask & on_plane_vertex & on_plane_vertex[succ]
+        return OnPlaneEdges(
+            start=np.concatenate([a[flat_edge], piece_verts[along]]).astype(np.int64),
+            end=np.concatenate([b[flat_edge], piece_verts[succ[along]]]).astype(np.int64),
+            edge=np.concatenate([mesh.corner_edges[corners[flat_edge]], piece_edges[along]]).astype(np.int64),
+            end_corner=np.concatenate([nxt[flat_edge], pieces.corner[succ[along]]]).astype(np.int64),
+            end_crossing=np.concatenate([np.zeros(int(flat_edge.sum()), bool), pieces.crossing[succ[along]]]),
+        )
+
+    def _extended_positions(self, ids: np.ndarray) -> np.ndarray:
+        ids = np.asarray(ids, dtype=np.int64)
+        out = np.empty((len(ids), 3))
+        orig = ids < self.V
+        out[orig] = self.mesh.positions[ids[orig]]
+        out[~orig] = self.ctx.crossing_positions[ids[~orig] - self.V]
+        return out
+
+    def _cap_xy(self, orientation: int):
+        e1, e2 = cap_frame(orientation * self.normal)
+
+        def xy(ids):
+            p = self._extended_positions(ids) - self.point
+            return np.stack([p @ e1, p @ e2], axis=1)
+        return xy
+
+    # -- building one half ------------------------------------------------------
+
+    def _assemble(self, h, face_mask, pieces, piece_mask, piece_edges, piece_verts, caps: CapFaces | None,
+                  smax, smin, zero_zero, on_plane: OnPlaneEdges, loose_on_plane,
+                  cap_material_index, cap_uv, cap_uv_size, cap_uv_frame):
+        mesh, side, V, E, K = self.mesh, self.side, self.V, self.E, self.K
+        C = len(self.chord_verts)
+        edges = mesh.edges
+
+        # Which extended edges this half keeps.
+        if h > 0:
+            edge_in = (smax > 0) & (smin >= 0)
+        else:
+            edge_in = (smin < 0) & (smax <= 0)
+        used_here = np.zeros(E, dtype=bool)
+        ids = on_plane.edge
+        used_here[ids[ids < E]] = True
+        edge_in |= zero_zero & (used_here | loose_on_plane)
+        ea, eb = edges[self.cut_ids, 0], edges[self.cut_ids, 1]
+        first_half_in = side[ea] == h
+        second_half_in = side[eb] == h
+        element_mask = np.repeat(piece_mask, np.diff(pieces.offsets))
+        chord_in = np.zeros(C, dtype=bool)
+        pe = piece_edges[element_mask]
+        chord_in[pe[pe >= E + 2 * K] - (E + 2 * K)] = True
+        ext_edge_in = np.concatenate([edge_in, first_half_in, second_half_in, chord_in])
+
+        # Which extended vertices it keeps.
+        vert_in = np.ones(V + K, dtype=bool)
+        vert_in[:V] = side == h
+        touches_plane = (smax == 0) | (smin == 0)
+        on_plane_ends = edges[edge_in & touches_plane].ravel()
+        vert_in[on_plane_ends] = True
+        vert_in[self.chord_verts[chord_in].ravel()] = True
+        in_any_edge = np.zeros(V, dtype=bool)
+        in_any_edge[edges[touches_plane].ravel()] = True
+        vert_in[:V] |= (side == 0) & ~in_any_edge  # loose vertices on the plane go to both halves
+        vert_map = np.cumsum(vert_in) - 1
+        edge_map = np.cumsum(ext_edge_in) - 1
+        n_edges = int(ext_edge_in.sum())
+
+        # Faces: whole ones first, then pieces, then caps.
+        sizes = np.diff(mesh.face_offsets)
+        corner_mask = np.repeat(face_mask, sizes)
+        half_pieces = pieces.select(h)
+        p_verts = piece_verts[element_mask]
+        cap_faces = caps if caps is not None and caps.count else None
+        n_bridges = len(cap_faces.bridges) if cap_faces else 0
+        cap_edges_out = np.zeros(0, np.int64)
+        cap_verts_out = np.zeros(0, np.int64)
+        if cap_faces:
+            ce = cap_faces.edges
+            cap_edges_out = np.where(ce >= 0, edge_map[np.maximum(ce, 0)], n_edges + (-1 - ce))
+            cap_verts_out = vert_map[cap_faces.vertices]
+        face_sizes = np.concatenate([sizes[face_mask], np.diff(half_pieces.offsets),
+                                     np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
+        offsets = np.zeros(len(face_sizes) + 1, dtype=np.int64)
+        np.cumsum(face_sizes, out=offsets[1:])
+        corner_verts = np.concatenate([vert_map[mesh.corner_verts[corner_mask]], vert_map[p_verts], cap_verts_out])
+        corner_edges = np.concatenate([edge_map[mesh.corner_edges[corner_mask]], edge_map[pe], cap_edges_out])
+
+        positions = np.concatenate([mesh.positions[vert_in[:V]],
+                                    self.ctx.crossing_positions.astype(mesh.positions.dtype)])
+        r = np.arange(K)
+        new_edges = [edges[edge_in]]
+        if K:
+            new_edges += [np.stack([ea, V + r], 1)[first_half_in], np.stack([V + r, eb], 1)[second_half_in]]
+        new_edges.append(self.chord_verts[chord_in])
+        edge_verts = vert_map[np.concatenate(new_edges)]
+        if n_bridges:
+            edge_verts = np.concatenate([edge_verts, vert_map[cap_faces.bridges]])
+
+        out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges)
+        n_cap = cap_faces.count if cap_faces else 0
+        n_cap_corners = len(cap_verts_out)
+        for name, attr in mesh.attributes.items():
+            if attr.domain == "POINT":
+                data = np.concatenate([attr.data[vert_in[:V]], blend(attr, ea, eb, self.cut_t)])
+            elif attr.domain == "EDGE":
+                data = np.concatenate([attr.data[edge_in], attr.data[self.cut_ids[first_half_in]],
+                                       attr.data[self.cut_ids[second_half_in]],
+                                       defaults(attr, int(chord_in.sum()) + n_bridges)])
+            elif attr.domain == "FACE":
+                data = np.concatenate([attr.data[face_mask], attr.data[half_pieces.face], defaults(attr, n_cap)])
+                if name == "material_index":
+                    data[len(data) - n_cap:] = cap_material_index
+            else:
+                cap_values = self._cap_corner_values(attr, cap_faces, h, cap_uv, cap_uv_size, cap_uv_frame) \
+                    if cap_faces else defaults(attr, 0)
+                data = np.concatenate([attr.data[corner_mask],
+                                       self._element_values(attr, half_pieces.corner, half_pieces.crossing),
+                                       cap_values])
+            out.attributes[name] = attr.with_data(data)
+        if n_cap and "material_index" not in mesh.attributes and cap_material_index:
+            material = np.zeros(out.num_faces, dtype=np.int32)
+            material[out.num_faces - n_cap:] = cap_material_index
+            out.add_attribute("material_index", "FACE", material, "INT")
+
+        cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
+        boundary = edge_map[cap_faces.boundary_edges] if cap_faces else np.zeros(0, np.int64)
+        loops = caps.loops if caps is not None else 0
+        open_chains = caps.open_chains if caps is not None else 0
+        return out, cap_face_ids, boundary.astype(np.int64), loops, open_chains
+
+    def _element_values(self, attr, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
+        """Corner attribute values at piece elements: crossings blend the two corners of their edge."""
+        mesh = self.mesh
+        values = attr.data[corner]
+        if crossing.any():
+            c = corner[crossing]
+            nxt = self.ctx.next_corner(c)
+            da, db = self.dist[mesh.corner_verts[c]], self.dist[mesh.corner_verts[nxt]]
+            values[crossing] = blend(attr, c, nxt, da / (da - db))
+        return values
+
+    def _cap_corner_values(self, attr, caps: CapFaces, h, cap_uv, cap_uv_size, cap_uv_frame) -> np.ndarray:
+        cap_normal = -h * self.normal
+        if attr.is_uv_map:
+            return self._cap_uvs(caps.vertices, cap_normal, cap_uv, cap_uv_size, cap_uv_frame).astype(attr.data.dtype)
+        if attr.is_normal:
+            return np.broadcast_to(cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
+        # Anything else (colours, generic values) continues from the side face at that vertex.
+        return self._element_values(attr, caps.source_corner, caps.source_crossing)
+
+    def _cap_uvs(self, vertices, cap_normal, mode, size, frame) -> np.ndarray:
+        p = self._extended_positions(vertices)
+        if frame is not None:
+            origin, u_axis, v_axis = (np.asarray(a, dtype=np.float64) for a in frame)
+            uv = np.stack([(p - origin) @ u_axis, (p - origin) @ v_axis], axis=1)
+        else:
+            e1, e2 = cap_frame(cap_normal)
+            uv = np.stack([p @ e1, p @ e2], axis=1) / size
+        if mode == "BOUNDS":
+            lo, hi = uv.min(axis=0), uv.max(axis=0)
+            uv = (uv - lo) / np.where(hi > lo, hi - lo, 1.0)
+        return uv
+
+
+class _NextCorner:
+    """The next corner around a face, for the few corners that need it."""
+
+    def __init__(self, face_offsets: np.ndarray):
+        self.face_offsets = face_offsets
+
+    def __call__(self, corners: np.ndarray, faces: np.ndarray | None = None) -> np.ndarray:
+        fo = self.face_offsets
+        if faces is None:
+            faces = np.searchsorted(fo, corners, side="right") - 1
+        nxt = corners + 1
+        wrap = nxt == fo[faces + 1]
+        nxt[wrap] = fo[faces[wrap]]
+        return nxt
+
+
+__all__ = ["SliceResult", "slice_mesh"]

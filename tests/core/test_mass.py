@@ -1,0 +1,205 @@
+import numpy as np
+import pytest
+
+from blade_slice.core.mass import MassProperties, mass_properties, surface_area
+from blade_slice.core.mesh_data import MeshData
+from blade_slice.core.primitives import (
+    c_prism,
+    cube,
+    flip_faces,
+    open_grid,
+    prism,
+    shell_in_shell,
+    torus,
+    uv_sphere,
+)
+from mesh_checks import face_area, signed_volume
+
+
+def box(dims):
+    """An axis-aligned box centred at the origin."""
+    dx, dy, dz = 0.5 * np.asarray(dims, dtype=np.float64)
+    return prism(np.array([[-dx, -dy], [dx, -dy], [dx, dy], [-dx, dy]]), 2 * dz)
+
+
+def box_second_moment(center, dims, density=1.0):
+    """Mass and inertia tensor about the origin of a solid box."""
+    center, dims = np.asarray(center, float), np.asarray(dims, float)
+    mass = density * np.prod(dims)
+    sq = dims**2
+    central = mass / 12 * np.diag([sq[1] + sq[2], sq[0] + sq[2], sq[0] + sq[1]])
+    return mass, central + mass * (center @ center * np.eye(3) - np.outer(center, center))
+
+
+def moved(mesh, rotation, translation):
+    return MeshData(mesh.positions @ rotation.T + translation, mesh.corner_verts, mesh.face_offsets)
+
+
+def random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def test_cube_volume_center_and_inertia():
+    props = mass_properties(cube(2.0), density=3.0)
+    assert isinstance(props, MassProperties)
+    np.testing.assert_allclose(props.volume, 8.0)
+    np.testing.assert_allclose(props.mass, 24.0)
+    np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12)
+    np.testing.assert_allclose(props.inertia, 24.0 * 4 / 6 * np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(props.area, 24.0)
+    with pytest.raises(Exception):
+        props.volume = 1.0  # frozen
+
+
+def test_box_inertia_follows_rotation_and_translation():
+    rng = np.random.default_rng(7)
+    dims = np.array([1.0, 2.0, 3.5])
+    mass, expected = box_second_moment(np.zeros(3), dims, density=2.0)
+    rotation = random_rotation(rng)
+    translation = np.array([1.0e4, -2.5e3, 7.0e3])
+    props = mass_properties(moved(box(dims), rotation, translation), density=2.0)
+    np.testing.assert_allclose(props.volume, np.prod(dims), rtol=1e-9)
+    np.testing.assert_allclose(props.mass, mass, rtol=1e-9)
+    np.testing.assert_allclose(props.center_of_mass, translation, rtol=0, atol=1e-8)
+    rotated = rotation @ expected @ rotation.T
+    assert np.abs(rotated - np.diag(np.diag(rotated))).max() > 0.1  # off-diagonal terms matter here
+    np.testing.assert_allclose(props.inertia, rotated, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(props.area, 2 * (2.0 + 3.5 + 7.0), rtol=1e-9)
+
+
+def test_fine_sphere_matches_analytic_solid_sphere():
+    radius = 1.5
+    exact_volume = 4 / 3 * np.pi * radius**3
+    errors = []
+    for segments, rings in [(64, 32), (256, 128)]:
+        props = mass_properties(uv_sphere(segments, rings, radius))
+        errors.append(abs(props.volume / exact_volume - 1))
+        np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12)
+        np.testing.assert_allclose(props.area, 4 * np.pi * radius**2, rtol=4 / rings**2)
+        # The polyhedron's own mass, so only the shape of the distribution is compared.
+        solid_sphere = 0.4 * props.mass * radius**2 * np.eye(3)
+        np.testing.assert_allclose(props.inertia, solid_sphere, rtol=4 / rings**2, atol=1e-12)
+    assert errors[1] < 1e-3
+    assert errors[1] < errors[0] / 10  # second-order convergence
+
+
+def test_fine_torus_matches_analytic_solid_torus():
+    big, small = 2.0, 0.5
+    props = mass_properties(torus(256, 64, big, small))
+    np.testing.assert_allclose(props.volume, 2 * np.pi**2 * big * small**2, rtol=2e-3)
+    m = props.mass
+    expected = np.diag([m * (big**2 / 2 + 5 / 8 * small**2)] * 2 + [m * (big**2 + 3 / 4 * small**2)])
+    np.testing.assert_allclose(props.inertia, expected, rtol=2e-3, atol=1e-9)
+    np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12)
+
+
+def test_sphere_moves_with_its_mesh():
+    rng = np.random.default_rng(3)
+    sphere = uv_sphere(24, 12)
+    base = mass_properties(sphere)
+    rotation = random_rotation(rng)
+    translation = np.array([-3.0, 40.0, 0.5])
+    props = mass_properties(moved(sphere, rotation, translation))
+    np.testing.assert_allclose(props.volume, base.volume, rtol=1e-12)
+    np.testing.assert_allclose(props.center_of_mass, rotation @ base.center_of_mass + translation, atol=1e-10)
+    np.testing.assert_allclose(props.inertia, rotation @ base.inertia @ rotation.T, atol=1e-10)
+
+
+def test_concave_c_prism_matches_box_minus_notch():
+    width, height, depth, thickness, gap = 3.0, 2.0, 0.5, 0.75, 1.25
+    mesh = c_prism(width, height, depth, thickness, gap)
+    # The fan of a cap from its first corner must contain a backwards triangle, or
+    # this test would not exercise concave faces.
+    cap = mesh.positions[mesh.faces()[0]]
+    fan_turns = np.cross(cap[1:-1] - cap[0], cap[2:] - cap[0])[:, 2]
+    assert fan_turns.min() < 0 < fan_turns.max()
+
+    notch_dims = np.array([width - thickness, gap, depth])
+    notch_center = np.array([thickness / 2, 0.0, 0.0])
+    outer_mass, outer_inertia = box_second_moment(np.zeros(3), [width, height, depth])
+    notch_mass, notch_inertia = box_second_moment(notch_center, notch_dims)
+    mass = outer_mass - notch_mass
+    center = -notch_mass * notch_center / mass
+    inertia_origin = outer_inertia - notch_inertia
+    expected = inertia_origin - mass * (center @ center * np.eye(3) - np.outer(center, center))
+
+    props = mass_properties(mesh)
+    np.testing.assert_allclose(props.volume, mass, rtol=1e-12)
+    np.testing.assert_allclose(props.center_of_mass, center, atol=1e-12)
+    np.testing.assert_allclose(props.inertia, expected, atol=1e-12)
+    section = width * height - notch_dims[0] * gap
+    perimeter = 2 * (width + height) + 2 * notch_dims[0]
+    np.testing.assert_allclose(props.area, 2 * section + perimeter * depth)
+    np.testing.assert_allclose(surface_area(mesh), props.area)
+
+
+@pytest.mark.parametrize("shape", ["BOX", "SPHERE"])
+def test_shell_in_shell_is_the_difference(shape):
+    mesh = shell_in_shell(3.0, 1.0, shape, 32, 16)
+    if shape == "BOX":
+        outer, inner = mass_properties(cube(3.0)), mass_properties(cube(1.0))
+    else:
+        outer, inner = mass_properties(uv_sphere(32, 16, 1.5)), mass_properties(uv_sphere(32, 16, 0.5))
+    props = mass_properties(mesh)
+    np.testing.assert_allclose(props.volume, outer.volume - inner.volume, rtol=1e-12)
+    np.testing.assert_allclose(props.inertia, outer.inertia - inner.inertia, atol=1e-12)
+    np.testing.assert_allclose(props.area, outer.area + inner.area, rtol=1e-12)
+    np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12)
+    if shape == "BOX":
+        np.testing.assert_allclose(props.volume, 26.0)
+
+
+def test_agrees_with_an_independent_volume():
+    for mesh in [torus(), uv_sphere(9, 5), c_prism(), shell_in_shell(shape="SPHERE")]:
+        np.testing.assert_allclose(mass_properties(mesh).volume, signed_volume(mesh), rtol=1e-12)
+
+
+def test_inward_mesh_has_negative_volume():
+    props = mass_properties(flip_faces(cube(2.0)))
+    np.testing.assert_allclose(props.volume, -8.0)
+    np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12)
+
+
+def test_open_meshes_give_the_documented_signed_result():
+    flat = mass_properties(open_grid(4, 3, 2.0))
+    assert flat.volume == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(flat.inertia, 0)
+    np.testing.assert_allclose(flat.area, 4.0)
+    np.testing.assert_allclose(flat.center_of_mass, 0, atol=1e-12)
+    # A cube without one face: cones from the box centre to the five others.
+    closed = cube(2.0)
+    lidless = MeshData.from_pydata(closed.positions, closed.faces()[1:])
+    np.testing.assert_allclose(mass_properties(lidless).volume, 8.0 * 5 / 6)
+
+
+def test_empty_mesh_gives_zeros():
+    props = mass_properties(MeshData.empty())
+    assert props.volume == 0 and props.mass == 0 and props.area == 0
+    assert props.center_of_mass.shape == (3,) and not props.center_of_mass.any()
+    assert props.inertia.shape == (3, 3) and not props.inertia.any()
+    assert surface_area(MeshData.empty()) == 0
+
+
+def test_float32_positions_are_computed_in_float64():
+    mesh = uv_sphere(16, 8)
+    single = MeshData(mesh.positions.astype(np.float32), mesh.corner_verts, mesh.face_offsets)
+    props = mass_properties(single)
+    assert props.inertia.dtype == np.float64
+    np.testing.assert_allclose(props.volume, mass_properties(mesh).volume, rtol=1e-6)
+
+
+def test_surface_area_with_face_mask():
+    mesh = uv_sphere(12, 6)
+    mask = np.zeros(mesh.num_faces, bool)
+    mask[::3] = True
+    np.testing.assert_allclose(surface_area(mesh, mask), face_area(mesh)[mask].sum())
+    np.testing.assert_allclose(surface_area(mesh), face_area(mesh).sum())
+    with pytest.raises(ValueError, match="face_mask"):
+        surface_area(mesh, mask[:-1])
+
+
+def test_bad_density_raises():
+    with pytest.raises(ValueError, match="density"):
+        mass_properties(cube(), density=float("nan"))
