@@ -65,6 +65,9 @@ def cap_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def build_caps(edges: OnPlaneEdges, vertex_xy: "callable") -> CapFaces:
     """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in the cap's frame."""
     keep = _uncancelled(edges.start, edges.end)
+    # Edges the half already has on the plane (where its surface touches the
+    # plane inside the cap): a bridge along one would make a second edge there.
+    existing = {(min(a, b), max(a, b)) for a, b in zip(edges.start[~keep].tolist(), edges.end[~keep].tolist())}
     # Reversed, the boundary runs around the cap with the cap on its left.
     src, dst = edges.end[keep], edges.start[keep]
     eid = edges.edge[keep]
@@ -96,7 +99,7 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: "callable") -> CapFaces:
         if not holes:
             faces.append(outer)
             continue
-        faces.extend(_fill_with_holes(outer, holes, bridges))
+        faces.extend(_fill_with_holes(outer, holes, bridges, existing))
 
     sizes = np.array([len(f.vertices) for f in faces], dtype=np.int64)
     offsets = np.zeros(len(faces) + 1, dtype=np.int64)
@@ -191,32 +194,13 @@ def _nest(loops: list[_Loop]) -> tuple[np.ndarray, np.ndarray]:
     return depth, parent
 
 
-def _fill_with_holes(outer: _Loop, holes: list[_Loop], bridges: list[tuple[int, int]]) -> list[_Loop]:
+def _fill_with_holes(outer: _Loop, holes: list[_Loop], bridges: list[tuple[int, int]],
+                     existing: set[tuple[int, int]]) -> list[_Loop]:
     """Split a region with holes into hole-free faces joined by bridge edges."""
     loops = [outer] + holes
     vertices = np.concatenate([l.vertices for l in loops])
     xy = np.concatenate([l.xy for l in loops])
-    seg_a = np.concatenate([l.xy for l in loops])
-    seg_b = np.concatenate([np.roll(l.xy, -1, axis=0) for l in loops])
-    seg_na = vertices
-    seg_nb = np.concatenate([np.roll(l.vertices, -1) for l in loops])
-    new_bridges: list[tuple[int, int]] = []
-    for mirror in (1.0, -1.0):
-        # Right bridges from the hole reaching furthest right first, then the mirror image.
-        for hole in sorted(holes, key=lambda h: -(mirror * h.xy[:, 0]).max()):
-            k = int(np.argmax(mirror * hole.xy[:, 0]))
-            flip = np.array([mirror, 1.0])
-            target = _visible_vertex(hole.xy[k] * flip, int(hole.vertices[k]), seg_a * flip, seg_b * flip,
-                                     seg_na, seg_nb, xy * flip, vertices)
-            if target is None:
-                continue
-            m_xy, t_xy = hole.xy[k], xy[target]
-            new_bridges.append((int(hole.vertices[k]), int(vertices[target])))
-            seg_a = np.vstack([seg_a, m_xy])
-            seg_b = np.vstack([seg_b, t_xy])
-            seg_na = np.append(seg_na, hole.vertices[k])
-            seg_nb = np.append(seg_nb, vertices[target])
-
+    new_bridges = _find_bridges(loops, existing)
     first_bridge = len(bridges)
     bridges.extend(new_bridges)
     src = np.concatenate([l.vertices for l in loops] + [np.array([b[0] for b in new_bridges] + [b[1] for b in new_bridges], dtype=np.int64)])
@@ -238,6 +222,51 @@ def _fill_with_holes(outer: _Loop, holes: list[_Loop], bridges: list[tuple[int, 
             idx = src_index[sel]
             faces.append(_Loop(src[sel], eid[sel], corner[idx], crossing[idx], xy[idx]))
     return faces
+
+
+def _find_bridges(loops: list[_Loop], existing: set[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Vertex pairs of the bridges for `loops` (the outer one first), none along an `existing` edge.
+
+    The bridges depend on the direction of the rays; when one would run along
+    an existing edge, a turned frame gives other bridges.
+    """
+    for turn in range(4):
+        c, s = np.cos(turn), np.sin(turn)
+        rotation = np.array([[c, s], [-s, c]])
+        found = _bridges_in_frame(loops, [l.xy @ rotation for l in loops])
+        if not any((min(a, b), max(a, b)) in existing for a, b in found):
+            break
+    return found
+
+
+def _bridges_in_frame(loops: list[_Loop], loop_xy: list[np.ndarray]) -> list[tuple[int, int]]:
+    vertices = np.concatenate([l.vertices for l in loops])
+    xy = np.concatenate(loop_xy)
+    seg_a = xy
+    seg_b = np.concatenate([np.roll(p, -1, axis=0) for p in loop_xy])
+    seg_na = vertices
+    seg_nb = np.concatenate([np.roll(l.vertices, -1) for l in loops])
+    bridges: list[tuple[int, int]] = []
+    holes = list(zip(loops[1:], loop_xy[1:]))
+    for mirror in (1.0, -1.0):
+        # Right bridges from the hole reaching furthest right first, then the mirror image.
+        for hole, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
+            k = int(np.argmax(mirror * hole_xy[:, 0]))
+            flip = np.array([mirror, 1.0])
+            target = _visible_vertex(hole_xy[k] * flip, int(hole.vertices[k]), seg_a * flip, seg_b * flip,
+                                     seg_na, seg_nb, xy * flip, vertices)
+            if target is None:
+                continue
+            pair = (int(hole.vertices[k]), int(vertices[target]))
+            # Two holes side by side can pick the same bridge from both ends; one is enough.
+            if pair in bridges or pair[::-1] in bridges:
+                continue
+            bridges.append(pair)
+            seg_a = np.vstack([seg_a, hole_xy[k]])
+            seg_b = np.vstack([seg_b, xy[target]])
+            seg_na = np.append(seg_na, hole.vertices[k])
+            seg_nb = np.append(seg_nb, vertices[target])
+    return bridges
 
 
 def _visible_vertex(m, m_vertex, seg_a, seg_b, seg_na, seg_nb, xy, vertices):

@@ -93,8 +93,10 @@ def _simple_faces(s, face_of, local_offsets, sizes):
     """Which faces the plane crosses exactly twice, and each corner's nearest non-zero sides.
 
     A face is simple when its non-zero sides change sign exactly twice around
-    it, with at most one on-plane vertex at each change; then the chord
-    between the two changes lies inside the face, even for a concave face.
+    it, with at most one on-plane vertex at each change and none elsewhere;
+    then the chord between the two changes lies inside the face, even for a
+    concave face. (An on-plane vertex between corners on the same side is a
+    concave corner or edge touching the plane, which the chord may pass through.)
     """
     n_faces = len(sizes)
     total = len(s)
@@ -111,7 +113,8 @@ def _simple_faces(s, face_of, local_offsets, sizes):
     gap = (local[nxt] - local - 1) % sizes[nz_face]
     changes = np.bincount(nz_face, weights=change, minlength=n_faces)
     wide = np.bincount(nz_face, weights=change & (gap >= 2), minlength=n_faces)
-    simple = (changes == 2) & (wide == 0)
+    touching = np.bincount(nz_face, weights=~change & (gap >= 1), minlength=n_faces)
+    simple = (changes == 2) & (wide == 0) & (touching == 0)
 
     # Nearest non-zero corner before and after each corner, cyclic in its face.
     idx = np.arange(total)

@@ -81,7 +81,7 @@ def world_bound_boxes(local_corners: ArrayLike, matrices: ArrayLike) -> np.ndarr
         raise ValueError(f"local corners must be (N, 8, 3), got {corners.shape}")
     if matrices.shape != (len(corners), 4, 4):
         raise ValueError(f"matrices must be ({len(corners)}, 4, 4), got {matrices.shape}")
-    return np.einsum("nij,nkj->nki", matrices[:, :3, :3], corners) + matrices[:, None, :3, 3]
+    return corners @ matrices[:, :3, :3].transpose(0, 2, 1) + matrices[:, None, :3, 3]
 
 
 def candidate_mask(wedge: StrokeWedge, boxes: ArrayLike) -> np.ndarray:
@@ -93,43 +93,47 @@ def candidate_mask(wedge: StrokeWedge, boxes: ArrayLike) -> np.ndarray:
     boxes = np.asarray(boxes, dtype=np.float64)
     if boxes.ndim != 3 or boxes.shape[1:] != (8, 3):
         raise ValueError(f"boxes must be (N, 8, 3) corners, got {boxes.shape}")
-    count = len(boxes)
+    # Most boxes lie wholly on one side: drop them before building faces.
+    distance = boxes @ wedge.plane.normal - wedge.plane.normal @ wedge.plane.point
+    split = np.flatnonzero((distance.max(axis=1) > 0.0) & (distance.min(axis=1) < 0.0))
+    count = len(split)
     batch = MeshBatch(
-        positions=boxes.reshape(-1, 3),
+        positions=boxes[split].reshape(-1, 3),
         corner_verts=(_BOX_FACES[None] + 8 * np.arange(count)[:, None, None]).ravel(),
         face_offsets=np.arange(0, 24 * count + 1, 4),
         vertex_owner=np.repeat(np.arange(count), 8),
         face_owner=np.repeat(np.arange(count), 6),
         count=count,
     )
-    return _hit_mask(wedge.rows, batch)
+    hit = np.zeros(len(boxes), dtype=bool)
+    hit[split[_hit_mask(wedge.rows, batch)]] = True
+    return hit
 
 
 def pack_meshes(meshes: Iterable[Sequence[ArrayLike]]) -> MeshBatch:
     """One `MeshBatch` from (world positions (V, 3), corner_verts (L,), face_offsets (F + 1,)) per mesh."""
-    positions, corner_verts, face_offsets, vertex_owner, face_owner = [], [], [], [], []
+    positions, corner_verts, face_offsets = [], [], []
     vertex_base = corner_base = 0
-    for index, (mesh_positions, mesh_corner_verts, mesh_face_offsets) in enumerate(meshes):
+    for mesh_positions, mesh_corner_verts, mesh_face_offsets in meshes:
         mesh_positions, mesh_corner_verts, mesh_face_offsets = _checked_mesh(
             mesh_positions, mesh_corner_verts, mesh_face_offsets
         )
         positions.append(mesh_positions)
         corner_verts.append(mesh_corner_verts + vertex_base)
         face_offsets.append(mesh_face_offsets[:-1] + corner_base)
-        vertex_owner.append(np.full(len(mesh_positions), index))
-        face_owner.append(np.full(len(mesh_face_offsets) - 1, index))
         vertex_base += len(mesh_positions)
         corner_base += len(mesh_corner_verts)
     count = len(positions)
     if count == 0:
         empty = np.zeros(0, dtype=np.int64)
         return MeshBatch(np.zeros((0, 3)), empty, np.zeros(1, dtype=np.int64), empty, empty, 0)
+    owners = np.arange(count)
     return MeshBatch(
         positions=np.concatenate(positions),
         corner_verts=np.concatenate(corner_verts),
         face_offsets=np.append(np.concatenate(face_offsets), corner_base),
-        vertex_owner=np.concatenate(vertex_owner),
-        face_owner=np.concatenate(face_owner),
+        vertex_owner=np.repeat(owners, [len(p) for p in positions]),
+        face_owner=np.repeat(owners, [len(f) for f in face_offsets]),
         count=count,
     )
 
@@ -173,33 +177,35 @@ def confirm_hit(
 
 def _hit_mask(rows: np.ndarray, batch: MeshBatch) -> np.ndarray:
     """Per mesh of the batch: split by the plane and cut inside the wedge (module docstring)."""
-    values = batch.positions @ rows[:, :3].T + rows[:, 3]  # (V, 4): plane, start, end, near
-    distance = values[:, 0]
+    distance = batch.positions @ rows[0, :3] + rows[0, 3]
     above = np.zeros(batch.count, dtype=bool)
     below = np.zeros(batch.count, dtype=bool)
     above[batch.vertex_owner[distance > 0.0]] = True
     below[batch.vertex_owner[distance < 0.0]] = True
 
     # Each face edge runs from a corner to the face's next corner.
-    corner_count = len(batch.corner_verts)
-    next_corner = np.arange(1, corner_count + 1)
-    next_corner[batch.face_offsets[1:] - 1] = batch.face_offsets[:-1]
-    positive = distance > 0.0
-    corner_side = positive[batch.corner_verts]
-    crossing = np.flatnonzero(corner_side != corner_side[next_corner])
+    corner_side = (distance > 0.0)[batch.corner_verts]
+    last_corners = batch.face_offsets[1:] - 1
+    next_side = np.empty_like(corner_side)
+    next_side[:-1] = corner_side[1:]
+    next_side[last_corners] = corner_side[batch.face_offsets[:-1]]
+    crossing = np.flatnonzero(corner_side != next_side)
     if len(crossing) == 0:
         return np.zeros(batch.count, dtype=bool)
+    face = np.searchsorted(batch.face_offsets, crossing, side="right") - 1
+    next_corner = np.where(crossing == last_corners[face], batch.face_offsets[face], crossing + 1)
 
     # Wedge bounds at the crossing points; d0 - d1 != 0 since the sides differ.
     v0 = batch.corner_verts[crossing]
-    v1 = batch.corner_verts[next_corner[crossing]]
+    v1 = batch.corner_verts[next_corner]
     t = distance[v0] / (distance[v0] - distance[v1])
-    bounds = values[v0, 1:] + t[:, None] * (values[v1, 1:] - values[v0, 1:])
+    bounds0 = batch.positions[v0] @ rows[1:, :3].T + rows[1:, 3]
+    bounds1 = batch.positions[v1] @ rows[1:, :3].T + rows[1:, 3]
+    bounds = bounds0 + t[:, None] * (bounds1 - bounds0)
 
     # A face crosses the plane an even number of times; joining each crossing
     # to the next one of its face (cyclically) covers the segment between the
     # outermost two, exactly the cut of a convex face.
-    face = np.searchsorted(batch.face_offsets, crossing, side="right") - 1
     index = np.arange(len(crossing))
     starts_face = np.ones(len(crossing), dtype=bool)
     starts_face[1:] = face[1:] != face[:-1]
@@ -216,13 +222,18 @@ def _hit_mask(rows: np.ndarray, batch: MeshBatch) -> np.ndarray:
 
 def _segments_enter(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """(K,) bool: whether segments with bound values `start`, `end` (K, 3) reach where all are >= 0."""
+    hits = np.zeros(len(start), dtype=bool)
+    # Most cut segments lie wholly outside some bound; clip only the rest.
+    maybe = np.flatnonzero(np.all(np.maximum(start, end) >= 0.0, axis=1))
+    start, end = start[maybe], end[maybe]
     start_in = start >= 0.0
     end_in = end >= 0.0
     denominator = np.where(start_in != end_in, start - end, 1.0)
     t = start / denominator
-    lower = np.where(start_in, 0.0, np.where(end_in, t, np.inf))
-    upper = np.where(end_in, 1.0, np.where(start_in, t, -np.inf))
-    return lower.max(axis=1) <= upper.min(axis=1)
+    lower = np.where(start_in, 0.0, t)  # entering the bound's side at t
+    upper = np.where(end_in, 1.0, t)  # leaving it at t
+    hits[maybe] = lower.max(axis=1) <= upper.min(axis=1)
+    return hits
 
 
 def _checked_mesh(positions: ArrayLike, corner_verts: ArrayLike, face_offsets: ArrayLike):

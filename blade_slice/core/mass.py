@@ -113,3 +113,33 @@ def mass_properties(mesh: MeshData, density: float = 1.0) -> MassProperties:
     central = second - volume * np.outer(center, center)
     inertia = np.trace(central) * np.eye(3) - central
     return MassProperties(volume, density * volume, center + reference, density * inertia, area)
+
+
+def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
+    """Signed volume and centre of mass only: what placing and weighing a fragment needs.
+
+    The same tetrahedra as `mass_properties` without the second moments and
+    areas, so it costs a few passes over the triangles. A mesh without volume
+    gets the centre of its bounding box.
+    """
+    if mesh.num_faces == 0:
+        return 0.0, np.zeros(3)
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    # Column by column: numpy reduces a (V, 3) array along axis 0 several times slower.
+    lo = np.array([positions[:, k].min() for k in range(3)])
+    hi = np.array([positions[:, k].max() for k in range(3)])
+    reference = 0.5 * (lo + hi)
+    positions = positions - reference
+    if mesh.num_corners == 3 * mesh.num_faces:  # all triangles: no fan to build
+        triangles = mesh.corner_verts.reshape(-1, 3)
+    else:
+        triangles = mesh.corner_verts[_fan_triangles(mesh)]
+    a, b, c = (positions.take(triangles[:, k], axis=0) for k in range(3))
+    volumes = np.einsum("ti,ti->t", a, _cross(b, c))
+    volume = float(volumes.sum()) / 6.0
+    if abs(volume) <= 1e-12 * float((hi - lo).max()) ** 3:
+        return volume, reference
+    a += b
+    a += c
+    center = (volumes @ a) / (24.0 * volume)
+    return volume, center + reference

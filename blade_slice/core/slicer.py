@@ -57,7 +57,7 @@ def slice_mesh(
     cap_material_index: int = 0,
     cap_uv: str = "BOUNDS",
     cap_uv_size: float = 1.0,
-    cap_uv_frame=None,
+    uv_matrix=None,
     tolerance: float = 1e-6,
 ) -> SliceResult:
     """Split `mesh` by the plane through `plane_point` with normal `plane_normal`.
@@ -66,12 +66,11 @@ def slice_mesh(
     - `cap`: seal each half with faces on the plane.
     - `cap_material_index`: the `material_index` of cap faces.
     - `cap_uv`: `'BOUNDS'` maps the cap's bounding box to 0..1 in every UV map;
-      `'WORLD'` gives `cap_uv_size` mesh units per UV unit, so texel density
-      matches across fragments of any size.
-    - `cap_uv_frame`: `(origin, u_axis, v_axis)` in mesh space to project cap UVs
-      with instead of the frame derived from the normal; the axes' lengths are
-      UV units per mesh unit (the Blender side passes a world-space frame
-      brought into object space this way).
+      `'WORLD'` gives `cap_uv_size` world units (mesh units without `uv_matrix`)
+      per UV unit, so texel density matches across fragments of any size.
+    - `uv_matrix`: a 4x4 mesh-to-world matrix; cap UVs are then projected in
+      world space (the object's `matrix_world`), so fragments of one object, and
+      of its fragments, share one projection and one texel density.
     - `tolerance`: vertices closer to the plane than this fraction of the
       mesh's size count as on the plane and belong to both halves.
     """
@@ -89,8 +88,21 @@ def slice_mesh(
     if not (cap_uv_size > 0 and np.isfinite(cap_uv_size)):
         raise ValueError(f"cap_uv_size must be a positive number, got {cap_uv_size!r}")
     normal = normal / length
+    matrix = np.eye(4) if uv_matrix is None else np.asarray(uv_matrix, dtype=np.float64)
+    if matrix.shape != (4, 4) or not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+        raise ValueError("uv_matrix must be an invertible 4x4 matrix")
     mesh.validate()
-    return _Cut(mesh, point, normal, tolerance).run(cap, int(cap_material_index), cap_uv, cap_uv_size, cap_uv_frame)
+    options = _CapOptions(cap, int(cap_material_index), cap_uv, float(cap_uv_size), matrix)
+    return _Cut(mesh, point, normal, tolerance).run(options)
+
+
+@dataclass(frozen=True)
+class _CapOptions:
+    enabled: bool
+    material_index: int
+    uv_mode: str
+    uv_size: float
+    uv_matrix: np.ndarray
 
 
 class _Cut:
@@ -101,30 +113,27 @@ class _Cut:
         pos = mesh.positions
         self.V, self.E, self.F = mesh.num_vertices, mesh.num_edges, mesh.num_faces
         dist = pos @ normal - float(point @ normal) if self.V else np.zeros(0)
-        size = float(np.ptp(pos, axis=0).max()) if self.V else 0.0
+        size = max(float(np.ptp(pos[:, i])) for i in range(3)) if self.V else 0.0
         snap = np.abs(dist) <= tolerance * max(size, 1e-30)
         dist[snap] = 0.0
         self.dist = dist
         self.side = np.sign(dist).astype(np.int8)
+        self.face_sizes = np.diff(mesh.face_offsets)
+        self.face_size = int(self.face_sizes[0]) if self.F and self.face_sizes.min() == self.face_sizes.max() else 0
 
     # -- the cut --------------------------------------------------------------
 
-    def run(self, cap, cap_material_index, cap_uv, cap_uv_size, cap_uv_frame) -> SliceResult:
+    def run(self, options: _CapOptions) -> SliceResult:
         mesh, side = self.mesh, self.side
         fo = mesh.face_offsets
-        if self.F:
-            corner_side = side[mesh.corner_verts]
-            fmax = np.maximum.reduceat(corner_side, fo[:-1])
-            fmin = np.minimum.reduceat(corner_side, fo[:-1])
-        else:
-            fmax = fmin = np.zeros(0, np.int8)
+        fmax, fmin = self._face_side_range()
         flat = (fmax == 0) & (fmin == 0)
         if not flat.any() and (side.min(initial=0) >= 0 or side.max(initial=0) <= 0):
             return self._missed(positive=bool(side.max(initial=0) > 0))
 
         edges = mesh.edges
         edge_side = side[edges]
-        smax, smin = edge_side.max(axis=1, initial=-1), edge_side.min(axis=1, initial=1)
+        smax, smin = np.maximum(edge_side[:, 0], edge_side[:, 1]), np.minimum(edge_side[:, 0], edge_side[:, 1])
         cut_ids = np.flatnonzero((smax > 0) & (smin < 0))
         K = len(cut_ids)
         cut_rank = np.full(self.E, -1, dtype=np.int64)
@@ -160,15 +169,39 @@ class _Cut:
         halves = {}
         for h in (1, -1):
             half_pieces_mask = pieces.side == h
-            caps = build_caps(on_plane[h], self._cap_xy(-h)) if cap else None
+            caps = build_caps(on_plane[h], self._cap_xy(-h)) if options.enabled else None
             halves[h] = self._assemble(
                 h, whole[h], pieces, half_pieces_mask, piece_edges, piece_verts, caps,
                 smax, smin, zero_zero, on_plane[h], loose_on_plane,
-                cap_material_index, cap_uv, cap_uv_size, cap_uv_frame,
+                options,
             )
         (upper, ucf, uce, uloops, uopen), (lower, lcf, lce, lloops, lopen) = halves[1], halves[-1]
         return SliceResult(upper, lower, ucf, lcf, uce, lce, crossings=K,
                            cap_loops=max(uloops, lloops), open_chains=max(uopen, lopen))
+
+    def _face_side_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Highest and lowest vertex side of every face."""
+        mesh = self.mesh
+        if not self.F:
+            return np.zeros(0, np.int8), np.zeros(0, np.int8)
+        corner_side = self.side[mesh.corner_verts]
+        if self.face_size:
+            # All faces the same size (a triangulated or all-quad mesh): columns beat reduceat.
+            grid = corner_side.reshape(-1, self.face_size)
+            hi, lo = grid[:, 0].copy(), grid[:, 0].copy()
+            for k in range(1, self.face_size):
+                np.maximum(hi, grid[:, k], out=hi)
+                np.minimum(lo, grid[:, k], out=lo)
+            return hi, lo
+        starts = mesh.face_offsets[:-1]
+        return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+
+    def _corners(self, faces: np.ndarray) -> np.ndarray:
+        """All corners of the given faces, in order."""
+        k = self.face_size
+        if k:
+            return (faces[:, None] * k + np.arange(k)).reshape(-1)
+        return corners_of_faces(self.mesh.face_offsets, faces)[0]
 
     def _missed(self, positive: bool) -> SliceResult:
         empty = MeshData.empty(like=self.mesh)
@@ -235,7 +268,7 @@ class _Cut:
 
     def _assemble(self, h, face_mask, pieces, piece_mask, piece_edges, piece_verts, caps: CapFaces | None,
                   smax, smin, zero_zero, on_plane: OnPlaneEdges, loose_on_plane,
-                  cap_material_index, cap_uv, cap_uv_size, cap_uv_frame):
+                  options: _CapOptions):
         mesh, side, V, E, K = self.mesh, self.side, self.V, self.E, self.K
         C = len(self.chord_verts)
         edges = mesh.edges
@@ -268,38 +301,41 @@ class _Cut:
         in_any_edge = np.zeros(V, dtype=bool)
         in_any_edge[edges[touches_plane].ravel()] = True
         vert_in[:V] |= (side == 0) & ~in_any_edge  # loose vertices on the plane go to both halves
-        vert_map = np.cumsum(vert_in) - 1
-        edge_map = np.cumsum(ext_edge_in) - 1
+        vert_map = np.cumsum(vert_in, dtype=np.int32) - 1
+        edge_map = np.cumsum(ext_edge_in, dtype=np.int32) - 1
         n_edges = int(ext_edge_in.sum())
 
         # Faces: whole ones first, then pieces, then caps.
-        sizes = np.diff(mesh.face_offsets)
-        corner_mask = np.repeat(face_mask, sizes)
+        sizes = self.face_sizes
+        # Index arrays, not masks: numpy gathers rows by index several times faster.
+        face_idx = np.flatnonzero(face_mask)
+        corner_idx = self._corners(face_idx)
+        edge_idx = np.flatnonzero(edge_in)
         half_pieces = pieces.select(h)
         p_verts = piece_verts[element_mask]
         cap_faces = caps if caps is not None and caps.count else None
         n_bridges = len(cap_faces.bridges) if cap_faces else 0
-        cap_edges_out = np.zeros(0, np.int64)
-        cap_verts_out = np.zeros(0, np.int64)
+        cap_edges_out = np.zeros(0, np.int32)
+        cap_verts_out = np.zeros(0, np.int32)
         if cap_faces:
             ce = cap_faces.edges
-            cap_edges_out = np.where(ce >= 0, edge_map[np.maximum(ce, 0)], n_edges + (-1 - ce))
+            cap_edges_out = np.where(ce >= 0, edge_map[np.maximum(ce, 0)], n_edges + (-1 - ce)).astype(np.int32)
             cap_verts_out = vert_map[cap_faces.vertices]
-        face_sizes = np.concatenate([sizes[face_mask], np.diff(half_pieces.offsets),
+        face_sizes = np.concatenate([sizes.take(face_idx), np.diff(half_pieces.offsets),
                                      np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
         offsets = np.zeros(len(face_sizes) + 1, dtype=np.int64)
         np.cumsum(face_sizes, out=offsets[1:])
-        corner_verts = np.concatenate([vert_map[mesh.corner_verts[corner_mask]], vert_map[p_verts], cap_verts_out])
-        corner_edges = np.concatenate([edge_map[mesh.corner_edges[corner_mask]], edge_map[pe], cap_edges_out])
+        corner_verts = np.concatenate([vert_map.take(mesh.corner_verts.take(corner_idx)), vert_map[p_verts], cap_verts_out])
+        corner_edges = np.concatenate([edge_map.take(mesh.corner_edges.take(corner_idx)), edge_map[pe], cap_edges_out])
 
-        positions = np.concatenate([mesh.positions[vert_in[:V]],
+        positions = np.concatenate([np.compress(vert_in[:V], mesh.positions, axis=0),
                                     self.ctx.crossing_positions.astype(mesh.positions.dtype)])
         r = np.arange(K)
-        new_edges = [edges[edge_in]]
+        new_edges = [edges.take(edge_idx, axis=0)]
         if K:
             new_edges += [np.stack([ea, V + r], 1)[first_half_in], np.stack([V + r, eb], 1)[second_half_in]]
         new_edges.append(self.chord_verts[chord_in])
-        edge_verts = vert_map[np.concatenate(new_edges)]
+        edge_verts = vert_map.take(np.concatenate(new_edges))
         if n_bridges:
             edge_verts = np.concatenate([edge_verts, vert_map[cap_faces.bridges]])
 
@@ -308,25 +344,25 @@ class _Cut:
         n_cap_corners = len(cap_verts_out)
         for name, attr in mesh.attributes.items():
             if attr.domain == "POINT":
-                data = np.concatenate([attr.data[vert_in[:V]], blend(attr, ea, eb, self.cut_t)])
+                data = np.concatenate([np.compress(vert_in[:V], attr.data, axis=0), blend(attr, ea, eb, self.cut_t)])
             elif attr.domain == "EDGE":
-                data = np.concatenate([attr.data[edge_in], attr.data[self.cut_ids[first_half_in]],
+                data = np.concatenate([attr.data.take(edge_idx, axis=0), attr.data[self.cut_ids[first_half_in]],
                                        attr.data[self.cut_ids[second_half_in]],
                                        defaults(attr, int(chord_in.sum()) + n_bridges)])
             elif attr.domain == "FACE":
-                data = np.concatenate([attr.data[face_mask], attr.data[half_pieces.face], defaults(attr, n_cap)])
+                data = np.concatenate([attr.data.take(face_idx, axis=0), attr.data[half_pieces.face], defaults(attr, n_cap)])
                 if name == "material_index":
-                    data[len(data) - n_cap:] = cap_material_index
+                    data[len(data) - n_cap:] = options.material_index
             else:
-                cap_values = self._cap_corner_values(attr, cap_faces, h, cap_uv, cap_uv_size, cap_uv_frame) \
+                cap_values = self._cap_corner_values(attr, cap_faces, h, options) \
                     if cap_faces else defaults(attr, 0)
-                data = np.concatenate([attr.data[corner_mask],
+                data = np.concatenate([attr.data.take(corner_idx, axis=0),
                                        self._element_values(attr, half_pieces.corner, half_pieces.crossing),
                                        cap_values])
             out.attributes[name] = attr.with_data(data)
-        if n_cap and "material_index" not in mesh.attributes and cap_material_index:
+        if n_cap and "material_index" not in mesh.attributes and options.material_index:
             material = np.zeros(out.num_faces, dtype=np.int32)
-            material[out.num_faces - n_cap:] = cap_material_index
+            material[out.num_faces - n_cap:] = options.material_index
             out.add_attribute("material_index", "FACE", material, "INT")
 
         cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
@@ -346,24 +382,24 @@ class _Cut:
             values[crossing] = blend(attr, c, nxt, da / (da - db))
         return values
 
-    def _cap_corner_values(self, attr, caps: CapFaces, h, cap_uv, cap_uv_size, cap_uv_frame) -> np.ndarray:
+    def _cap_corner_values(self, attr, caps: CapFaces, h, options: _CapOptions) -> np.ndarray:
         cap_normal = -h * self.normal
         if attr.is_uv_map:
-            return self._cap_uvs(caps.vertices, cap_normal, cap_uv, cap_uv_size, cap_uv_frame).astype(attr.data.dtype)
+            return self._cap_uvs(caps.vertices, cap_normal, options).astype(attr.data.dtype)
         if attr.is_normal:
             return np.broadcast_to(cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
         # Anything else (colours, generic values) continues from the side face at that vertex.
         return self._element_values(attr, caps.source_corner, caps.source_crossing)
 
-    def _cap_uvs(self, vertices, cap_normal, mode, size, frame) -> np.ndarray:
-        p = self._extended_positions(vertices)
-        if frame is not None:
-            origin, u_axis, v_axis = (np.asarray(a, dtype=np.float64) for a in frame)
-            uv = np.stack([(p - origin) @ u_axis, (p - origin) @ v_axis], axis=1)
-        else:
-            e1, e2 = cap_frame(cap_normal)
-            uv = np.stack([p @ e1, p @ e2], axis=1) / size
-        if mode == "BOUNDS":
+    def _cap_uvs(self, vertices, cap_normal, options: _CapOptions) -> np.ndarray:
+        """Planar projection of the cap in world space, in the frame of its world normal."""
+        m = options.uv_matrix
+        p = self._extended_positions(vertices) @ m[:3, :3].T + m[:3, 3]
+        # Normals go to world space by the inverse transpose.
+        world_normal = np.linalg.inv(m[:3, :3]).T @ cap_normal
+        e1, e2 = cap_frame(world_normal / np.linalg.norm(world_normal))
+        uv = np.stack([p @ e1, p @ e2], axis=1) / options.uv_size
+        if options.uv_mode == "BOUNDS":
             lo, hi = uv.min(axis=0), uv.max(axis=0)
             uv = (uv - lo) / np.where(hi > lo, hi - lo, 1.0)
         return uv

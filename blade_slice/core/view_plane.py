@@ -115,6 +115,25 @@ def region_to_ray(
     return origin, direction
 
 
+def world_to_region(
+    points: ArrayLike, width: float, height: float, perspective_matrix: ArrayLike
+) -> np.ndarray:
+    """Region pixels (..., 2) of world points (..., 3), NaN behind a perspective eye.
+
+    Same as `bpy_extras.view3d_utils.location_3d_to_region_2d`.
+    """
+    _check_region_size(width, height)
+    points = np.asarray(points, dtype=np.float64)
+    if points.shape[-1:] != (3,):
+        raise ValueError(f"points must be (..., 3), got {points.shape}")
+    persmat = _matrix(perspective_matrix, "perspective_matrix")
+    clip = points @ persmat[:, :3].T + persmat[:, 3]
+    w = clip[..., 3:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ndc = np.where(w > 0.0, clip[..., :2] / w, np.nan)
+    return (ndc + 1.0) * (np.array([width, height], dtype=np.float64) / 2.0)
+
+
 def stroke_wedge(
     start: ArrayLike,
     end: ArrayLike,

@@ -132,3 +132,49 @@ def signed_volume(mesh: MeshData) -> float:
         centroids[:, k] = np.bincount(faces, p[:, k], mesh.num_faces)
     centroids /= np.maximum(mesh.face_sizes, 1)[:, None]
     return float(np.einsum("ij,ij->", face_normals_area_weighted(mesh), centroids) / 3.0)
+
+
+def _segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Distances between 2D segments a0-a1 and b0-b1, row by row (0 where they cross)."""
+    def point_segment(p, s0, s1):
+        d = s1 - s0
+        t = np.clip(np.einsum("ij,ij->i", p - s0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+        return np.linalg.norm(s0 + t[:, None] * d - p, axis=1)
+
+    def orient(p, q, r):
+        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+
+    crossing = (orient(a0, a1, b0) * orient(a0, a1, b1) < 0) & (orient(b0, b1, a0) * orient(b0, b1, a1) < 0)
+    ends = np.minimum.reduce([point_segment(a0, b0, b1), point_segment(a1, b0, b1),
+                              point_segment(b0, a0, a1), point_segment(b1, a0, a1)])
+    return np.where(crossing, 0.0, ends)
+
+
+def non_simple_faces(mesh: MeshData, faces=None, tol: float = 1e-9) -> np.ndarray:
+    """Faces (of `faces`, default all) that are not simple polygons: a vertex used twice, or two
+    edges that are not neighbours around the face crossing or coming within `tol` times the
+    face's size of each other (seen along the face normal). Faces are assumed planar."""
+    faces = np.arange(mesh.num_faces) if faces is None else np.asarray(faces, dtype=np.int64)
+    normals = face_normals_area_weighted(mesh)
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    bad = []
+    for f in faces.tolist():
+        verts = mesh.corner_verts[mesh.face_offsets[f]:mesh.face_offsets[f + 1]]
+        if len(np.unique(verts)) != len(verts):
+            bad.append(f)
+            continue
+        k = len(verts)
+        if k == 3:
+            continue
+        n = normals[f] / max(np.linalg.norm(normals[f]), 1e-300)
+        u = np.cross(n, np.eye(3)[int(np.argmin(np.abs(n)))])
+        u /= np.linalg.norm(u)
+        xy = positions[verts] @ np.stack([u, np.cross(n, u)], axis=1)
+        i, j = np.triu_indices(k, 2)
+        keep = ~((i == 0) & (j == k - 1))
+        i, j = i[keep], j[keep]
+        size = float(np.ptp(xy, axis=0).max())
+        gaps = _segment_distances(xy[i], xy[(i + 1) % k], xy[j], xy[(j + 1) % k])
+        if np.any(gaps <= tol * size):
+            bad.append(f)
+    return np.asarray(bad, dtype=np.int64)

@@ -121,10 +121,9 @@ def test_uv_sphere_uv_map_has_one_meridian_seam(triangulate):
         assert values.min() == 0 and values.max() == 1
 
     # Continuous per face: a face's u spans one segment at most.
-    faces = corner_faces(mesh.face_offsets)
-    u_span = np.maximum.reduceat(uv[:, 0], mesh.face_offsets[:-1]) - np.minimum.reduceat(uv[:, 0], mesh.face_offsets[:-1])
+    starts = mesh.face_offsets[:-1]
+    u_span = np.maximum.reduceat(uv[:, 0], starts) - np.minimum.reduceat(uv[:, 0], starts)
     assert u_span.max() <= 1 / segments + 1e-6
-    assert len(faces) == len(uv)
 
 
 def test_torus_counts_shape_and_uvs():

@@ -1,0 +1,81 @@
+"""Time the core's full slice (caps included) against the floor of any Python slicer.
+
+The floor is one numpy pass that classifies every vertex and every triangle
+against the plane: no slicer written in Python can do less. Both run in this
+process on the same mesh and plane, so the ratio is what to read; the
+absolute times move with the machine. Peak memory is measured with
+tracemalloc (numpy reports its buffers to it) against the input arrays' size.
+
+Run: python benchmarks/bench_core_slice.py
+"""
+
+from __future__ import annotations
+
+import pathlib
+import statistics
+import sys
+import time
+import tracemalloc
+
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+from blade_slice.core import primitives  # noqa: E402
+from blade_slice.core.slicer import slice_mesh  # noqa: E402
+
+POINT = np.array([0.013, -0.021, 0.037])
+NORMAL = np.array([0.31, -0.22, 0.92])
+
+
+def median_seconds(fn, repeat: int) -> float:
+    fn()  # warm caches and numpy's dispatch
+    samples = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def classify_floor(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    above = positions @ NORMAL > POINT @ NORMAL
+    return above[triangles].sum(axis=1)
+
+
+def input_bytes(mesh) -> int:
+    arrays = [mesh.positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges]
+    arrays += [a.data for a in mesh.attributes.values()]
+    return sum(a.nbytes for a in arrays)
+
+
+def bench(segments: int, rings: int, repeat: int) -> dict:
+    mesh = primitives.uv_sphere(segments, rings, triangulate=True)
+    triangles = mesh.corner_verts.reshape(-1, 3)
+    floor = median_seconds(lambda: classify_floor(mesh.positions, triangles), repeat)
+    full = median_seconds(lambda: slice_mesh(mesh, POINT, NORMAL), repeat)
+    tracemalloc.start()
+    slice_mesh(mesh, POINT, NORMAL)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {
+        "triangles": mesh.num_faces,
+        "floor_ms": floor * 1e3,
+        "slice_ms": full * 1e3,
+        "ratio": full / floor,
+        "peak_memory_x_input": peak / input_bytes(mesh),
+    }
+
+
+def main() -> None:
+    print("core slice (caps included) vs one classification pass, same process")
+    for segments, rings, repeat, target in ((512, 256, 15, "ratio <= 5"), (1024, 512, 7, "slice < 150 ms")):
+        r = bench(segments, rings, repeat)
+        print(
+            f"  UV sphere {r['triangles']:>9,} tris: floor {r['floor_ms']:7.1f} ms  slice {r['slice_ms']:7.1f} ms  "
+            f"ratio {r['ratio']:5.2f}x  peak memory {r['peak_memory_x_input']:4.2f}x input  (target: {target}, memory < 3x)"
+        )
+
+
+if __name__ == "__main__":
+    main()

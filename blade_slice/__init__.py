@@ -1,0 +1,58 @@
+"""blade_slice: Metal Gear Rising's blade mode in Blender's 3D viewport.
+
+`blade_slice.core` is the slicing engine on numpy arrays and needs no Blender;
+everything else here is the Blender side. Importing this package does not
+import bpy, so the core stays usable anywhere; the Blender names below load
+on first use:
+
+    import blade_slice
+    upper, lower = blade_slice.slice_object(obj, (0, 0, 0), (0, 0, 1))
+    blade_slice.add_slice_listener(lambda source, upper, lower, co, no: ...)
+"""
+
+from __future__ import annotations
+
+import importlib
+
+# Blender modules in registration order (unregistered in reverse).
+_BLENDER_MODULES = (
+    "preferences",
+    "slow_motion",
+    "operators",
+    "shatter",
+    "blade_mode",
+    "ui",
+    "keymap",
+)
+
+# Public names and the module that defines each.
+_PUBLIC = {
+    "slice_object": "slicing",
+    "SliceError": "slicing",
+    "SliceOptions": "slicing",
+    "add_slice_listener": "events",
+    "remove_slice_listener": "events",
+}
+
+__all__ = ["register", "unregister", *_PUBLIC]
+
+
+def __getattr__(name: str):
+    if name in _PUBLIC:
+        return getattr(importlib.import_module(f".{_PUBLIC[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _modules():
+    return [importlib.import_module(f".{name}", __name__) for name in _BLENDER_MODULES]
+
+
+def register() -> None:
+    for module in _modules():
+        module.register()
+
+
+def unregister() -> None:
+    for module in reversed(_modules()):
+        module.unregister()
+    importlib.import_module(".events", __name__).clear_slice_listeners()

@@ -1,0 +1,45 @@
+"""Callbacks that scripts register to hear about every cut, like a game's on-sliced event.
+
+    def on_slice(source_name, upper, lower, plane_co, plane_no): ...
+    blade_slice.add_slice_listener(on_slice)
+
+A failing listener is reported and does not undo the cut or stop the others.
+"""
+
+from __future__ import annotations
+
+import traceback
+from typing import Callable
+
+SliceListener = Callable[[str, object, object, tuple, tuple], None]
+
+_listeners: list[SliceListener] = []
+
+
+def add_slice_listener(listener: SliceListener) -> None:
+    """Call `listener(source_name, upper, lower, plane_co, plane_no)` after each cut (world-space plane)."""
+    if not callable(listener):
+        raise TypeError(f"a slice listener must be callable, got {listener!r}")
+    if listener not in _listeners:
+        _listeners.append(listener)
+
+
+def remove_slice_listener(listener: SliceListener) -> None:
+    if listener in _listeners:
+        _listeners.remove(listener)
+
+
+def clear_slice_listeners() -> None:
+    _listeners.clear()
+
+
+def notify_slice(source_name: str, upper, lower, plane_co, plane_no) -> list[str]:
+    """Tell every listener about a cut; returns the errors listeners raised, as messages."""
+    errors = []
+    for listener in list(_listeners):
+        try:
+            listener(source_name, upper, lower, tuple(plane_co), tuple(plane_no))
+        except Exception as error:  # a script's bug must not break the artist's cut
+            traceback.print_exc()
+            errors.append(f"slice listener {getattr(listener, '__name__', listener)!s} failed: {error}")
+    return errors

@@ -1,0 +1,409 @@
+"""Lossless, loop-free conversion between Blender meshes and core `MeshData`.
+
+`read_mesh` fills a `MeshData` from an object with `foreach_get` only;
+`write_mesh` builds a new mesh datablock from one with `foreach_set` only
+(explicit edges, so no `calc_edges`); `apply_vertex_groups` recreates vertex
+groups on the object that uses the written mesh.
+
+What is carried: positions, faces, edges (`.edge_verts`, `.corner_edge`),
+every attribute of a numeric type on every domain under its own name, type and
+domain (UV maps, colour attributes, `sharp_face`, `sharp_edge`, seams,
+`crease_edge`, `crease_vert`, `bevel_weight_*`, `material_index`, ...), vertex
+groups (`VERTEX_GROUP_PREFIX`), custom normals (`CORNER_NORMAL_ATTRIBUTE`), and
+in `MeshInfo` the active / render UV map, the active / default colour
+attribute, the active vertex group and the mesh's material slots.
+
+What is not carried, on purpose: editor state stored as internal (".") attributes
+- selection (`.select_*`), hiding (`.hide_*`), UV selection and pins
+(`.uv_select_*`, `.vs.*`, `.es.*`, `.pn.*`), sculpt face sets and masks - and
+`custom_normal`, Blender's encoded storage of custom normals (the normals
+themselves travel as corner vectors). STRING attributes are skipped: they have
+no numeric layout for `foreach_get`. A vertex assigned to a group with weight 0
+comes back as not assigned. Freestyle edge/face marks are not attributes in 4.2
+and are not carried.
+
+Facts checked on bpy 5.0.1 and 4.2.23 (both alike unless said):
+- `position`, `.edge_verts` (INT32_2D), `.corner_vert`, `.corner_edge` are
+  attributes; all four accept `foreach_set` on a new mesh after `*.add(n)`.
+- Seams are `.uv_seam` (internal) in 4.2 and `uv_seam` in 5.0; both are carried
+  by name, and cap seams go through `MeshEdge.use_seam`, which both have.
+- `sharp_face`, `sharp_edge`, `crease_edge`, `crease_vert`, `material_index`
+  are plain attributes in both; `Mesh.normals_domain` and `Mesh.corner_normals`
+  exist in both (no `use_auto_smooth`).
+- Custom normals: 5.0 stores them as the CORNER attribute `custom_normal`
+  (INT16_2D), 4.2 in a layer that is not an attribute; `has_custom_normals`
+  works in both. 5.0 also accepts "free" normals, a FLOAT_VECTOR
+  `custom_normal`, written in milliseconds and read back bit-exact; 4.2 ignores
+  such an attribute, so there `normals_split_custom_set` is used (about 1.5 s
+  for 780k corners, 1.0 s in 5.0) and may mark edges sharp where normals split.
+- BYTE_COLOR through the linear `color` property round-trips every byte value
+  exactly (as does `color_srgb`); INT8 and INT16_2D take int8 / int16 buffers.
+- Vertex groups are not attributes in either version, and bpy has no bulk
+  access to weights (a loop over `MeshVertex.groups` takes 0.1-0.2 s for 130k
+  vertices). Reading goes through a throwaway Geometry Nodes modifier that
+  stores each group as a float attribute (about 5 ms); writing goes through
+  `geometry.attribute_convert(mode='VERTEX_GROUP')` (about 7 ms per group),
+  which assigns only vertices of non-zero weight.
+- `Object.evaluated_get(depsgraph).to_mesh()` of an object in edit mode
+  already shows the edit-mode changes; the base mesh needs
+  `update_from_editmode()`. Its materials are the object's evaluated ones.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from dataclasses import dataclass
+from typing import Iterator, Sequence
+
+import bpy
+import numpy as np
+
+from .core.mesh_data import MeshData
+
+# MeshData attribute names this module gives a meaning; neither can clash with
+# a Blender attribute because ':' never appears in the names Blender makes.
+VERTEX_GROUP_PREFIX = "blade_slice:vertex_group:"
+"""POINT FLOAT attribute `VERTEX_GROUP_PREFIX + group name`: that group's weights."""
+CORNER_NORMAL_ATTRIBUTE = "blade_slice:corner_normal"
+"""CORNER FLOAT_VECTOR attribute (is_normal=True): custom split normals, only present when the source had them."""
+
+# data_type -> (foreach property, per-element shape, dtype of Blender's own storage)
+ATTRIBUTE_LAYOUTS: dict[str, tuple[str, tuple[int, ...], type]] = {
+    "FLOAT": ("value", (), np.float32),
+    "INT": ("value", (), np.int32),
+    "INT8": ("value", (), np.int8),
+    "BOOLEAN": ("value", (), np.bool_),
+    "FLOAT2": ("vector", (2,), np.float32),
+    "FLOAT_VECTOR": ("vector", (3,), np.float32),
+    "FLOAT_COLOR": ("color", (4,), np.float32),
+    "BYTE_COLOR": ("color", (4,), np.float32),
+    "QUATERNION": ("value", (4,), np.float32),
+    "FLOAT4X4": ("value", (16,), np.float32),
+    "INT16_2D": ("value", (2,), np.int16),
+    "INT32_2D": ("value", (2,), np.int32),
+}
+
+# Attributes that make up the topology; MeshData holds them as its own arrays.
+_TOPOLOGY_ATTRIBUTES = ("position", ".edge_verts", ".corner_vert", ".corner_edge")
+# Internal attributes that are user data, not editor state.
+_CARRIED_INTERNAL_ATTRIBUTES = frozenset({".uv_seam"})
+# Blender's encoded custom normals; carried as CORNER_NORMAL_ATTRIBUTE instead.
+_CUSTOM_NORMAL_STORAGE = "custom_normal"
+_MESH_DOMAINS = frozenset({"POINT", "EDGE", "FACE", "CORNER"})
+# Object types whose evaluated geometry converts to a mesh.
+MESH_LIKE_TYPES = frozenset({"MESH", "CURVE", "SURFACE", "FONT", "META"})
+
+_WEIGHT_READER_NAME = "blade_slice vertex group reader"
+_TEMP_WEIGHT_ATTRIBUTE = "blade_slice:weights"
+
+
+@dataclass(frozen=True)
+class MeshInfo:
+    """What a mesh has besides arrays, for `write_mesh` / `apply_vertex_groups` to restore."""
+
+    active_uv_map: str | None = None
+    render_uv_map: str | None = None
+    active_color: str | None = None
+    default_color: str | None = None
+    active_vertex_group: str | None = None
+    materials: tuple = ()  # bpy.types.Material | None per mesh material slot
+
+
+# -- reading -------------------------------------------------------------------
+
+
+def read_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = None,
+              evaluated: bool = True) -> tuple[MeshData, MeshInfo]:
+    """Read `obj` as it is shown (modifiers, shape keys, edit-mode changes) or, with
+    `evaluated=False`, its base mesh. Curves, surfaces, text and metaballs give their
+    evaluated mesh; they have no base mesh."""
+    if obj.type not in MESH_LIKE_TYPES:
+        raise ValueError(f"object {obj.name!r} is a {obj.type}, which has no mesh to read")
+    if not evaluated and obj.type != "MESH":
+        raise ValueError(f"object {obj.name!r} is a {obj.type}: only mesh objects have a base mesh")
+    if obj.mode == "EDIT":
+        obj.update_from_editmode()
+    if depsgraph is None:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+    with _source_mesh(obj, depsgraph, evaluated) as mesh:
+        data = _read_mesh_data(mesh)
+        info = _read_mesh_info(mesh)
+    group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
+    if group_names:
+        weights = _read_vertex_group_weights(obj, group_names, depsgraph, evaluated)
+        for name, values in zip(group_names, weights):
+            data.add_attribute(VERTEX_GROUP_PREFIX + name, "POINT", values, "FLOAT")
+        active = obj.vertex_groups.active
+        info = dataclasses.replace(info, active_vertex_group=active.name if active else None)
+    return data, info
+
+
+@contextlib.contextmanager
+def _source_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool) -> Iterator[bpy.types.Mesh]:
+    if not evaluated:
+        yield obj.data
+        return
+    obj_eval = obj.evaluated_get(depsgraph)
+    mesh = obj_eval.to_mesh(preserve_all_data_layers=True, depsgraph=depsgraph)
+    try:
+        yield mesh
+    finally:
+        obj_eval.to_mesh_clear()
+
+
+def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
+    """One attribute's values as an array of Blender's own dtype, one row per element."""
+    prop, shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
+    values = np.empty((len(attribute.data), *shape), dtype)
+    attribute.data.foreach_get(prop, values.reshape(-1))
+    return values
+
+
+def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
+    attributes = mesh.attributes
+    data = MeshData(
+        positions=read_attribute(attributes["position"]),
+        corner_verts=read_attribute(attributes[".corner_vert"]),
+        face_offsets=mesh_face_offsets(mesh),
+        edges=read_attribute(attributes[".edge_verts"]),
+        corner_edges=read_attribute(attributes[".corner_edge"]),
+    )
+    for attribute in attributes:
+        if _is_carried(attribute):
+            data.add_attribute(attribute.name, attribute.domain, read_attribute(attribute), attribute.data_type)
+    if mesh.has_custom_normals:
+        normals = np.empty((len(mesh.loops), 3), np.float32)
+        mesh.corner_normals.foreach_get("vector", normals.reshape(-1))
+        data.add_attribute(CORNER_NORMAL_ATTRIBUTE, "CORNER", normals, "FLOAT_VECTOR", is_normal=True)
+    return data
+
+
+def _is_carried(attribute: bpy.types.Attribute) -> bool:
+    name = attribute.name
+    if name in _TOPOLOGY_ATTRIBUTES or name == _CUSTOM_NORMAL_STORAGE:
+        return False
+    if name.startswith(".") and name not in _CARRIED_INTERNAL_ATTRIBUTES:
+        return False
+    return attribute.domain in _MESH_DOMAINS and attribute.data_type in ATTRIBUTE_LAYOUTS
+
+
+def _read_mesh_info(mesh: bpy.types.Mesh) -> MeshInfo:
+    uv_layers = mesh.uv_layers
+    render_uv = next((layer.name for layer in uv_layers if layer.active_render), None)
+    colors = mesh.color_attributes
+    return MeshInfo(
+        active_uv_map=uv_layers.active.name if uv_layers.active else None,
+        render_uv_map=render_uv,
+        active_color=colors.active_color_name or None,
+        default_color=colors.default_color_name or None,
+        # Evaluated meshes hold evaluated copies; the originals are what a new mesh can use.
+        materials=tuple(m.original if m is not None else None for m in mesh.materials),
+    )
+
+
+def _read_vertex_group_weights(obj: bpy.types.Object, names: Sequence[str], depsgraph: bpy.types.Depsgraph,
+                               evaluated: bool) -> list[np.ndarray]:
+    """Each group's weight per vertex (0 where unassigned), through a throwaway object
+    whose only modifier is a node tree storing every group as a float attribute."""
+    if evaluated:
+        source = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph), preserve_all_data_layers=True,
+                                                 depsgraph=depsgraph)
+    else:
+        source = obj.data  # vertex group names live on the mesh, so a second object sees them
+    stored_names = [f"{_TEMP_WEIGHT_ATTRIBUTE}{i}" for i in range(len(names))]
+    tree = _weights_to_attributes_tree(names, stored_names)
+    reader = bpy.data.objects.new(_WEIGHT_READER_NAME, source)
+    try:
+        reader.modifiers.new(_WEIGHT_READER_NAME, "NODES").node_group = tree
+        depsgraph.scene.collection.objects.link(reader)
+        depsgraph.update()
+        reader_eval = reader.evaluated_get(depsgraph)
+        mesh = reader_eval.to_mesh()
+        try:
+            return [read_attribute(mesh.attributes[name]) for name in stored_names]
+        finally:
+            reader_eval.to_mesh_clear()
+    finally:
+        bpy.data.objects.remove(reader)
+        bpy.data.node_groups.remove(tree)
+        if evaluated:
+            bpy.data.meshes.remove(source)
+
+
+def _weights_to_attributes_tree(group_names: Sequence[str], stored_names: Sequence[str]) -> bpy.types.NodeTree:
+    tree = bpy.data.node_groups.new(_WEIGHT_READER_NAME, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    geometry = tree.nodes.new("NodeGroupInput").outputs[0]
+    for group_name, stored_name in zip(group_names, stored_names):
+        weight = tree.nodes.new("GeometryNodeInputNamedAttribute")
+        weight.data_type = "FLOAT"
+        weight.inputs["Name"].default_value = group_name
+        store = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+        store.data_type = "FLOAT"
+        store.domain = "POINT"
+        store.inputs["Name"].default_value = stored_name
+        tree.links.new(geometry, store.inputs["Geometry"])
+        tree.links.new(weight.outputs["Attribute"], store.inputs["Value"])
+        geometry = store.outputs["Geometry"]
+    tree.links.new(geometry, tree.nodes.new("NodeGroupOutput").inputs[0])
+    return tree
+
+
+# -- writing -------------------------------------------------------------------
+
+
+def write_mesh(data: MeshData, name: str, info: MeshInfo | None = None,
+               cap_faces: np.ndarray | None = None, cap_edges: np.ndarray | None = None) -> bpy.types.Mesh:
+    """A new mesh datablock holding `data`. Vertex groups need an object: see
+    `apply_vertex_groups`. `cap_faces` are shaded flat (and, with custom normals,
+    get their face normal); `cap_edges` are marked sharp and as UV seams."""
+    data.validate()
+    cap_faces = _checked_indices(cap_faces, data.num_faces, "cap face")
+    cap_edges = _checked_indices(cap_edges, data.num_edges, "cap edge")
+    _check_attributes(data)
+    mesh = bpy.data.meshes.new(name)
+    try:
+        _write_topology(mesh, data)
+        for attr_name, attr in data.attributes.items():
+            if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(VERTEX_GROUP_PREFIX):
+                write_attribute(mesh.attributes.new(attr_name, attr.data_type, attr.domain), attr.data)
+        _set_flags(mesh.polygons, "use_smooth", cap_faces, False)
+        _set_flags(mesh.edges, "use_edge_sharp", cap_edges, True)
+        _set_flags(mesh.edges, "use_seam", cap_edges, True)
+        mesh.update()
+        if CORNER_NORMAL_ATTRIBUTE in data.attributes:
+            _set_custom_normals(mesh, data, cap_faces)
+        if info is not None:
+            _apply_mesh_info(mesh, info)
+    except BaseException:
+        bpy.data.meshes.remove(mesh)
+        raise
+    return mesh
+
+
+def write_attribute(attribute: bpy.types.Attribute, values: np.ndarray) -> None:
+    """Set all of an attribute's values; converts to Blender's own dtype only when needed."""
+    prop, _shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
+    attribute.data.foreach_set(prop, np.ascontiguousarray(values, dtype).reshape(-1))
+
+
+def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
+    mesh.vertices.add(data.num_vertices)
+    mesh.edges.add(data.num_edges)
+    mesh.loops.add(data.num_corners)
+    mesh.polygons.add(data.num_faces)
+    attributes = mesh.attributes
+    write_attribute(attributes["position"], data.positions)
+    write_attribute(attributes[".edge_verts"], data.edges)
+    write_attribute(attributes[".corner_vert"], data.corner_verts)
+    write_attribute(attributes[".corner_edge"], data.corner_edges)
+    mesh.polygons.foreach_set("loop_start", np.ascontiguousarray(data.face_offsets[:-1], np.int32))
+
+
+def _check_attributes(data: MeshData) -> None:
+    for attr_name, attr in data.attributes.items():
+        if attr_name in _TOPOLOGY_ATTRIBUTES:
+            raise ValueError(f"attribute name {attr_name!r} is reserved for the mesh topology")
+        if attr.data_type not in ATTRIBUTE_LAYOUTS:
+            raise ValueError(f"attribute {attr_name!r} has type {attr.data_type!r}, which cannot be written; "
+                             f"writable types: {sorted(ATTRIBUTE_LAYOUTS)}")
+        shape = ATTRIBUTE_LAYOUTS[attr.data_type][1]
+        if attr.data.shape[1:] != shape and not (shape == () and attr.data.ndim == 1):
+            raise ValueError(f"attribute {attr_name!r} of type {attr.data_type} needs rows of shape {shape}, "
+                             f"got data of shape {attr.data.shape}")
+        if attr_name.startswith(VERTEX_GROUP_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT"):
+            raise ValueError(f"vertex group attribute {attr_name!r} must be POINT FLOAT, "
+                             f"got {attr.domain} {attr.data_type}")
+
+
+def _checked_indices(indices, count: int, what: str) -> np.ndarray:
+    indices = np.asarray(indices if indices is not None else (), dtype=np.int64).reshape(-1)
+    if indices.size and (indices.min() < 0 or indices.max() >= count):
+        bad = int(indices[(indices < 0) | (indices >= count)][0])
+        raise ValueError(f"{what} index {bad} is outside 0..{count - 1}")
+    return indices
+
+
+def _set_flags(elements: bpy.types.bpy_prop_collection, prop: str, indices: np.ndarray, value: bool) -> None:
+    if not indices.size:
+        return
+    flags = np.empty(len(elements), np.bool_)
+    elements.foreach_get(prop, flags)
+    flags[indices] = value
+    elements.foreach_set(prop, flags)
+
+
+def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.ndarray) -> None:
+    normals = np.array(data.attributes[CORNER_NORMAL_ATTRIBUTE].data, dtype=np.float32)
+    if flat_faces.size:
+        # Custom normals would override the face normal a flat face should show.
+        face_normals = np.empty((len(mesh.polygons), 3), np.float32)
+        mesh.polygon_normals.foreach_get("vector", face_normals.reshape(-1))
+        sizes = data.face_sizes[flat_faces]
+        normals[face_corners(data.face_offsets, flat_faces)] = np.repeat(face_normals[flat_faces], sizes, axis=0)
+    # Free normals (5.0) take milliseconds to write; Blender versions that do not
+    # know them (4.2) ignore the attribute, so fall back to the encoded kind.
+    free = mesh.attributes.new(_CUSTOM_NORMAL_STORAGE, "FLOAT_VECTOR", "CORNER")
+    write_attribute(free, normals)
+    if not mesh.has_custom_normals:
+        mesh.attributes.remove(free)
+        mesh.normals_split_custom_set(normals)
+
+
+def face_corners(face_offsets: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The corner indices of `faces`, face by face."""
+    starts = face_offsets[faces].astype(np.int64)
+    sizes = face_offsets[faces + 1] - starts
+    first_of_face = np.cumsum(sizes) - sizes
+    return np.repeat(starts - first_of_face, sizes) + np.arange(int(sizes.sum()))
+
+
+def mesh_face_offsets(mesh: bpy.types.Mesh) -> np.ndarray:
+    """`polygons.loop_start` followed by the corner count."""
+    offsets = np.empty(len(mesh.polygons) + 1, np.int32)
+    mesh.polygons.foreach_get("loop_start", offsets[:-1])
+    offsets[-1] = len(mesh.loops)
+    return offsets
+
+
+def _apply_mesh_info(mesh: bpy.types.Mesh, info: MeshInfo) -> None:
+    uv_layers = mesh.uv_layers
+    if _holds(uv_layers, info.active_uv_map):
+        uv_layers.active = uv_layers[info.active_uv_map]
+    if _holds(uv_layers, info.render_uv_map):
+        uv_layers[info.render_uv_map].active_render = True
+    colors = mesh.color_attributes
+    if _holds(colors, info.active_color):
+        colors.active_color_name = info.active_color
+    if _holds(colors, info.default_color):
+        colors.default_color_name = info.default_color
+    for material in info.materials:
+        mesh.materials.append(material)
+
+
+def _holds(collection: bpy.types.bpy_prop_collection, name: str | None) -> bool:
+    return name is not None and name in collection
+
+
+def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | None = None) -> None:
+    """Create on `obj` (a new object using the mesh written from `data`) one vertex
+    group per `VERTEX_GROUP_PREFIX` attribute of `data`, in order."""
+    groups = [(attr_name[len(VERTEX_GROUP_PREFIX):], attr) for attr_name, attr in data.attributes.items()
+              if attr_name.startswith(VERTEX_GROUP_PREFIX)]
+    if obj.type != "MESH" or len(obj.data.vertices) != data.num_vertices:
+        raise ValueError(f"object {obj.name!r} does not hold a mesh with the {data.num_vertices} vertices of the data")
+    if obj.vertex_groups:
+        raise ValueError(f"object {obj.name!r} already has vertex groups")
+    mesh = obj.data
+    with bpy.context.temp_override(object=obj, active_object=obj):
+        for group_name, attr in groups:
+            weights = mesh.attributes.new(_TEMP_WEIGHT_ATTRIBUTE, "FLOAT", "POINT")
+            write_attribute(weights, attr.data)
+            mesh.attributes.active = weights
+            # Converts the active attribute into a vertex group of the same name, without a Python loop.
+            bpy.ops.geometry.attribute_convert(mode="VERTEX_GROUP")
+            obj.vertex_groups[_TEMP_WEIGHT_ATTRIBUTE].name = group_name
+    if info is not None and _holds(obj.vertex_groups, info.active_vertex_group):
+        obj.vertex_groups.active = obj.vertex_groups[info.active_vertex_group]

@@ -1,0 +1,165 @@
+"""`blade.slice`: cut the selected objects along a world-space plane."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
+
+from .preferences import get_preferences
+from .slicing import SliceError, SliceOptions, slice_object_with
+
+CAP_UV_ITEMS = (
+    ("BOUNDS", "Bounds", "Map the cap's bounding box to the whole 0-1 UV square"),
+    ("WORLD", "World", "A fixed world size per UV unit, so texel density matches across fragments"),
+)
+COLLISION_ITEMS = (
+    ("CONVEX_HULL", "Convex Hull", "Fast and stable; concave pieces collide as their hull"),
+    ("MESH", "Mesh", "Collide with the actual surface, for concave pieces (slower)"),
+)
+
+
+class SliceSettings:
+    """Operator properties shared by every operator that cuts (slice, blade mode, shatter)."""
+
+    cap: BoolProperty(name="Cap", description="Seal each half with faces on the cut", default=True)
+    cap_material: StringProperty(
+        name="Cap Material",
+        description="Material of the cap faces; empty uses the shared \"Blade Cap\" material",
+    )
+    cap_uv: EnumProperty(name="Cap UVs", items=CAP_UV_ITEMS, default="BOUNDS")
+    cap_uv_size: FloatProperty(
+        name="UV Size", description="World size of one UV unit on caps (World cap UVs)",
+        default=1.0, min=1e-4, soft_max=100.0, subtype="DISTANCE",
+    )
+    use_evaluated: BoolProperty(
+        name="Use Modifiers", description="Cut the mesh as shown, with modifiers and shape keys applied",
+        default=True,
+    )
+    keep_source: BoolProperty(
+        name="Keep Original", description="Hide the original object instead of deleting it", default=False,
+    )
+    physics: BoolProperty(
+        name="Physics", description="Make the fragments rigid bodies that fly apart", default=True,
+    )
+    separation_speed: FloatProperty(
+        name="Separation Speed", description="Speed at which the halves move apart along the cut's normal",
+        default=2.0, min=0.0, soft_max=50.0, unit="VELOCITY",
+    )
+    collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="CONVEX_HULL")
+
+    def slice_options(self, context) -> SliceOptions:
+        if not self.properties.is_property_set("separation_speed"):
+            self.separation_speed = get_preferences(context).separation_speed
+        material = None
+        if self.cap_material:
+            material = bpy.data.materials.get(self.cap_material)
+            if material is None:
+                raise SliceError(f"there is no material named {self.cap_material!r} for the caps")
+        return SliceOptions(
+            cap=self.cap, cap_material=material, cap_uv=self.cap_uv, cap_uv_size=self.cap_uv_size,
+            use_evaluated=self.use_evaluated, keep_source=self.keep_source, physics=self.physics,
+            separation_speed=self.separation_speed, collision_shape=self.collision_shape,
+        )
+
+    def draw_slice_settings(self, layout) -> None:
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop(self, "cap")
+        col = layout.column()
+        col.active = self.cap
+        col.prop_search(self, "cap_material", bpy.data, "materials")
+        col.prop(self, "cap_uv")
+        sub = col.column()
+        sub.active = self.cap_uv == "WORLD"
+        sub.prop(self, "cap_uv_size")
+        layout.prop(self, "use_evaluated")
+        layout.prop(self, "keep_source")
+        layout.prop(self, "physics")
+        col = layout.column()
+        col.active = self.physics
+        col.prop(self, "separation_speed")
+        col.prop(self, "collision_shape")
+
+
+def cut_objects(operator, context, objects, plane_co, plane_no) -> list:
+    """Cut each object, report what happened on `operator`, select the new fragments; returns them."""
+    try:
+        options = operator.slice_options(context)
+    except SliceError as error:
+        operator.report({"ERROR"}, str(error))
+        return []
+    made, missed, failed = [], [], []
+    for obj in objects:
+        try:
+            pieces = slice_object_with(obj, plane_co, plane_no, options, context=context)
+        except SliceError as error:
+            failed.append(str(error))
+            continue
+        if pieces is None:
+            missed.append(obj.name)
+        else:
+            made.extend(pieces)
+    for message in failed:
+        operator.report({"WARNING"}, f"Skipped {message}")
+    if made:
+        for obj in context.view_layer.objects:
+            obj.select_set(False)
+        for obj in made:
+            obj.select_set(True)
+        context.view_layer.objects.active = made[0]
+        summary = f"Cut {len(made) // 2} object{'s' if len(made) != 2 else ''}"
+        if missed:
+            summary += f"; the plane missed {', '.join(missed)}"
+        operator.report({"INFO"}, summary)
+    elif missed:
+        operator.report({"INFO"}, f"The plane missed {', '.join(missed)}; nothing was cut")
+    return made
+
+
+class BLADE_OT_slice(SliceSettings, bpy.types.Operator):
+    """Cut the selected objects in two along a plane; each half becomes a new object"""
+
+    bl_idname = "blade.slice"
+    bl_label = "Slice"
+    bl_options = {"REGISTER", "UNDO"}
+
+    plane_co: FloatVectorProperty(name="Plane Point", subtype="XYZ", unit="LENGTH", size=3)
+    plane_no: FloatVectorProperty(name="Plane Normal", subtype="DIRECTION", size=3, default=(0.0, 0.0, 1.0))
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode not in {"OBJECT", "EDIT_MESH"}:
+            cls.poll_message_set("Slicing works in Object Mode or mesh Edit Mode")
+            return False
+        if not (context.selected_objects or context.active_object):
+            cls.poll_message_set("Select the objects to cut")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        # From a menu: cut through the 3D cursor, across its Z axis.
+        cursor = context.scene.cursor
+        if not self.properties.is_property_set("plane_co"):
+            self.plane_co = cursor.location
+        if not self.properties.is_property_set("plane_no"):
+            self.plane_no = cursor.matrix.col[2].xyz
+        return self.execute(context)
+
+    def execute(self, context):
+        if self.plane_no.length < 1e-9:
+            self.report({"ERROR"}, "The plane normal has zero length")
+            return {"CANCELLED"}
+        objects = list(context.selected_objects) or [context.active_object]
+        made = cut_objects(self, context, objects, tuple(self.plane_co), tuple(self.plane_no))
+        return {"FINISHED"} if made else {"CANCELLED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "plane_co")
+        layout.prop(self, "plane_no")
+        self.draw_slice_settings(layout)
+
+
+classes = (BLADE_OT_slice,)
+register, unregister = bpy.utils.register_classes_factory(classes)

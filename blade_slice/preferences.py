@@ -1,0 +1,51 @@
+"""Add-on preferences: the defaults an artist sets once."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import FloatProperty
+
+# The add-on's module name: Blender loads the repository root as the extension
+# (bl_ext.<repo>.blade_slice), and this package is inside it.
+ADDON_ID = __package__.rpartition(".")[0] if __package__.startswith("bl_ext.") else __package__
+
+DEFAULT_DENSITY = 1000.0  # kg/m^3, water: a plausible weight for props of unknown material
+DEFAULT_SEPARATION_SPEED = 2.0  # m/s
+
+
+class BladeSlicePreferences(bpy.types.AddonPreferences):
+    bl_idname = ADDON_ID
+
+    density: FloatProperty(
+        name="Density",
+        description="Mass per volume of fragments whose source had no rigid body (kg/m³)",
+        default=DEFAULT_DENSITY, min=0.001, soft_max=20000.0,
+    )
+    separation_speed: FloatProperty(
+        name="Separation Speed",
+        description="Default speed at which the two halves of a cut fly apart",
+        default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
+    )
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "density")
+        layout.prop(self, "separation_speed")
+        layout.label(text="Blade mode's shortcut is under Keymap > 3D View > 3D View (Global)", icon="INFO")
+
+
+class _Defaults:
+    density = DEFAULT_DENSITY
+    separation_speed = DEFAULT_SEPARATION_SPEED
+
+
+def get_preferences(context=None):
+    """The add-on's preferences, or the defaults when it runs as a plain module (tests, scripts)."""
+    context = context or bpy.context
+    addon = context.preferences.addons.get(ADDON_ID)
+    return addon.preferences if addon is not None and addon.preferences is not None else _Defaults()
+
+
+classes = (BladeSlicePreferences,)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,144 @@
+"""Cut one Blender object by a world-space plane into two new objects.
+
+This is the pipeline behind the operator, blade mode and shatter:
+Blender mesh -> core arrays -> core halves -> two Blender objects. It is also
+the function pipelines call:
+
+    from blade_slice import slice_object
+    pieces = slice_object(obj, plane_co=(0, 0, 0), plane_no=(0, 0, 1))
+    if pieces is not None:
+        upper, lower = pieces
+
+Nothing changes in the scene until both halves exist; if anything fails on the
+way, what was made is removed again and the source is left as it was.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from . import events, fragments, mesh_io, physics
+from .cap_material import cap_slot_index, default_cap_material
+from .core import MeshData, slice_mesh
+from .core.mass import volume_and_center
+from .core.transforms import normal_to_world, plane_to_local, translation
+
+# Object types whose evaluated geometry is a mesh we can cut.
+SLICEABLE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
+
+
+class SliceError(ValueError):
+    """A cut that cannot be made; the message names the object and the reason."""
+
+
+@dataclass(frozen=True)
+class SliceOptions:
+    """How a cut is made; the operators' properties map onto these one to one."""
+
+    cap: bool = True
+    cap_material: bpy.types.Material | None = None  # None: the shared "Blade Cap" material
+    cap_uv: str = "BOUNDS"
+    cap_uv_size: float = 1.0
+    use_evaluated: bool = True
+    keep_source: bool = False
+    physics: bool = True
+    separation_speed: float = 2.0  # m/s, each half away from the plane
+    collision_shape: str = "CONVEX_HULL"
+    density: float | None = None  # kg/m^3; None: from the source's rigid body, else the preference
+
+
+def slice_object(obj: bpy.types.Object, plane_co, plane_no, *, context=None, **options):
+    """Cut `obj` by the world plane through `plane_co` with normal `plane_no`.
+
+    Returns `(upper, lower)`, the two new objects (`upper` on the side the
+    normal points to), or None when the plane misses the object. Raises
+    SliceError when the object cannot be cut. Keyword options are the fields of
+    `SliceOptions`.
+    """
+    return slice_object_with(obj, plane_co, plane_no, SliceOptions(**options), context=context)
+
+
+def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context=None):
+    context = context or bpy.context
+    check_sliceable(obj)
+    plane_co = np.asarray(plane_co, dtype=np.float64)
+    plane_no = np.asarray(plane_no, dtype=np.float64)
+    if not (np.isfinite(plane_co).all() and np.isfinite(plane_no).all()) or np.linalg.norm(plane_no) < 1e-12:
+        raise SliceError(f"the cutting plane is invalid (point {plane_co.tolist()}, normal {plane_no.tolist()})")
+    plane_no = plane_no / np.linalg.norm(plane_no)
+
+    scene = context.scene
+    source_name = obj.name
+    if obj.mode == "EDIT":
+        obj.update_from_editmode()
+    depsgraph = context.evaluated_depsgraph_get()
+    data, info = mesh_io.read_mesh(obj, depsgraph, evaluated=options.use_evaluated)
+    matrix = np.array(obj.matrix_world, dtype=np.float64)
+    try:
+        local_co, local_no = plane_to_local(matrix, plane_co, plane_no)
+    except ValueError as error:
+        raise SliceError(f"{obj.name}: {error}") from None
+
+    cap_material = options.cap_material or default_cap_material()
+    source_materials = [slot.material for slot in obj.material_slots]
+    cap_index = cap_slot_index(source_materials, cap_material)
+    try:
+        result = slice_mesh(data, local_co, local_no, cap=options.cap, cap_material_index=cap_index,
+                            cap_uv=options.cap_uv, cap_uv_size=options.cap_uv_size, uv_matrix=matrix)
+    except ValueError as error:
+        raise SliceError(f"{obj.name}: {error}") from None
+    if result.missed:
+        return None
+
+    materials = fragments.fragment_materials(source_materials, cap_material, cap_index)
+    motion = physics.source_motion(obj, scene) if options.physics else None
+    made: list[bpy.types.Object] = []
+    try:
+        halves = []
+        for half, cap_faces, cap_edges, sign in (
+            (result.upper, result.upper_cap_faces, result.upper_cap_edges, 1.0),
+            (result.lower, result.lower_cap_faces, result.lower_cap_edges, -1.0),
+        ):
+            centered, center, volume = _recentered(half)
+            mesh = mesh_io.write_mesh(centered, fragments.fragment_name(obj), info, cap_faces, cap_edges)
+            fragment = fragments.create_fragment(obj, mesh, centered, materials,
+                                                 Matrix((matrix @ translation(center)).tolist()),
+                                                 parented=not options.physics)
+            made.append(fragment)
+            halves.append((fragment, volume, sign))
+        if options.physics:
+            world_normal = Vector(plane_no.tolist())
+            for fragment, volume, sign in halves:
+                physics.make_fragment_body(scene, obj, fragment, volume, options)
+            physics.separate(scene, obj, [(f, s) for f, _, s in halves], world_normal, options.separation_speed, motion)
+    except Exception:
+        for fragment in made:
+            fragments.remove_object(fragment)
+        raise
+
+    upper, lower = made
+    fragments.retire_source(obj, options.keep_source, scene, context)
+    for message in events.notify_slice(source_name, upper, lower, plane_co.tolist(), plane_no.tolist()):
+        print(f"blade_slice: {message}")
+    return upper, lower
+
+
+def check_sliceable(obj) -> None:
+    """Raise SliceError naming why `obj` cannot be cut."""
+    if obj is None:
+        raise SliceError("no object given")
+    if obj.type not in SLICEABLE_TYPES:
+        raise SliceError(f"{obj.name} is a {obj.type.lower()}, which has no mesh to cut")
+    if obj.library is not None:
+        raise SliceError(f"{obj.name} is linked from a library and cannot be changed")
+
+
+def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:
+    """The half moved so its centre of mass is at the origin (Blender spins a body about its origin)."""
+    volume, center = volume_and_center(half)
+    moved = replace(half, positions=(half.positions - center).astype(half.positions.dtype))
+    return moved, center, abs(volume)
