@@ -180,8 +180,12 @@ def build_extension(bpy_dir: Path, output_dir: Path, source_dir: Path = ROOT) ->
     zip_path = output_dir / f"{manifest['id']}-{manifest['version']}.zip"
     output_dir.mkdir(parents=True, exist_ok=True)
     blender_ext(bpy_dir, "build", "--source-dir", source_dir, "--output-dir", output_dir)
-    blender_ext(bpy_dir, "validate", zip_path)
-    check_extension_files(zip_path, source_dir)
+    try:
+        blender_ext(bpy_dir, "validate", zip_path)
+        check_extension_files(zip_path, source_dir)
+    except RuntimeError:
+        zip_path.unlink()  # a zip that failed validation must not look built
+        raise
     return zip_path
 
 

@@ -27,14 +27,12 @@ def fragment_materials(source_materials: list, cap_material: bpy.types.Material,
     return materials
 
 
-def create_fragment(source: bpy.types.Object, mesh: bpy.types.Mesh, data: MeshData, materials: list,
-                    matrix_world, parented: bool) -> bpy.types.Object:
-    """A new object for one half, beside the source: same collections, same world placement."""
-    for material in materials:
-        mesh.materials.append(material)
+def create_fragment(source: bpy.types.Object, mesh: bpy.types.Mesh, data: MeshData,
+                    matrix_world, parented: bool, collections=None) -> bpy.types.Object:
+    """A new object for one half, beside the source: its collections (or `collections`), its world placement."""
     fragment = bpy.data.objects.new(mesh.name, mesh)
     try:
-        for collection in source.users_collection:
+        for collection in collections or source.users_collection:
             collection.objects.link(fragment)
         _copy_object_level_materials(source, fragment)
         if parented and source.parent is not None:

@@ -26,7 +26,9 @@ Facts checked on bpy 5.0.1 and 4.2.23 (both alike unless said):
 - `position`, `.edge_verts` (INT32_2D), `.corner_vert`, `.corner_edge` are
   attributes; all four accept `foreach_set` on a new mesh after `*.add(n)`.
 - Seams are `.uv_seam` (internal) in 4.2 and `uv_seam` in 5.0; both are carried
-  by name, and cap seams go through `MeshEdge.use_seam`, which both have.
+  by name, and `seam_attribute_name()` asks Blender which one it uses. Flags set
+  through `MeshEdge.use_seam` / `MeshPolygon.use_smooth` cost 0.1-0.4 s per 260k
+  elements, through the attributes about 1 ms.
 - `sharp_face`, `sharp_edge`, `crease_edge`, `crease_vert`, `material_index`
   are plain attributes in both; `Mesh.normals_domain` and `Mesh.corner_normals`
   exist in both (no `use_auto_smooth`).
@@ -53,6 +55,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Iterator, Sequence
 
@@ -68,25 +71,30 @@ VERTEX_GROUP_PREFIX = "blade_slice:vertex_group:"
 CORNER_NORMAL_ATTRIBUTE = "blade_slice:corner_normal"
 """CORNER FLOAT_VECTOR attribute (is_normal=True): custom split normals, only present when the source had them."""
 
-# data_type -> (foreach property, per-element shape, dtype of Blender's own storage)
+# data_type -> (foreach property, per-element shape, dtype of Blender's own storage),
+# for the types this Blender has (4.2 has no INT16_2D).
 ATTRIBUTE_LAYOUTS: dict[str, tuple[str, tuple[int, ...], type]] = {
-    "FLOAT": ("value", (), np.float32),
-    "INT": ("value", (), np.int32),
-    "INT8": ("value", (), np.int8),
-    "BOOLEAN": ("value", (), np.bool_),
-    "FLOAT2": ("vector", (2,), np.float32),
-    "FLOAT_VECTOR": ("vector", (3,), np.float32),
-    "FLOAT_COLOR": ("color", (4,), np.float32),
-    "BYTE_COLOR": ("color", (4,), np.float32),
-    "QUATERNION": ("value", (4,), np.float32),
-    "FLOAT4X4": ("value", (16,), np.float32),
-    "INT16_2D": ("value", (2,), np.int16),
-    "INT32_2D": ("value", (2,), np.int32),
+    data_type: layout
+    for data_type, layout in {
+        "FLOAT": ("value", (), np.float32),
+        "INT": ("value", (), np.int32),
+        "INT8": ("value", (), np.int8),
+        "BOOLEAN": ("value", (), np.bool_),
+        "FLOAT2": ("vector", (2,), np.float32),
+        "FLOAT_VECTOR": ("vector", (3,), np.float32),
+        "FLOAT_COLOR": ("color", (4,), np.float32),
+        "BYTE_COLOR": ("color", (4,), np.float32),
+        "QUATERNION": ("value", (4,), np.float32),
+        "FLOAT4X4": ("value", (16,), np.float32),
+        "INT16_2D": ("value", (2,), np.int16),
+        "INT32_2D": ("value", (2,), np.int32),
+    }.items()
+    if data_type in bpy.types.Attribute.bl_rna.properties["data_type"].enum_items
 }
 
 # Attributes that make up the topology; MeshData holds them as its own arrays.
 _TOPOLOGY_ATTRIBUTES = ("position", ".edge_verts", ".corner_vert", ".corner_edge")
-# Internal attributes that are user data, not editor state.
+# Internal attributes that are user data, not editor state: 4.2's seams.
 _CARRIED_INTERNAL_ATTRIBUTES = frozenset({".uv_seam"})
 # Blender's encoded custom normals; carried as CORNER_NORMAL_ATTRIBUTE instead.
 _CUSTOM_NORMAL_STORAGE = "custom_normal"
@@ -126,30 +134,44 @@ def read_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = Non
         obj.update_from_editmode()
     if depsgraph is None:
         depsgraph = bpy.context.evaluated_depsgraph_get()
-    with _source_mesh(obj, depsgraph, evaluated) as mesh:
+    group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
+    with _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh:
         data = _read_mesh_data(mesh)
         info = _read_mesh_info(mesh)
-    group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
-    if group_names:
-        weights = _read_vertex_group_weights(obj, group_names, depsgraph, evaluated)
-        for name, values in zip(group_names, weights):
-            data.add_attribute(VERTEX_GROUP_PREFIX + name, "POINT", values, "FLOAT")
-        active = obj.vertex_groups.active
-        info = dataclasses.replace(info, active_vertex_group=active.name if active else None)
+        if group_names:
+            weights = _read_vertex_group_weights(mesh, group_names, depsgraph)
+            for name, values in zip(group_names, weights):
+                data.add_attribute(VERTEX_GROUP_PREFIX + name, "POINT", values, "FLOAT")
+            active = obj.vertex_groups.active
+            info = dataclasses.replace(info, active_vertex_group=active.name if active else None)
     return data, info
 
 
 @contextlib.contextmanager
-def _source_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool) -> Iterator[bpy.types.Mesh]:
-    if not evaluated:
+def _source_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool,
+                 as_datablock: bool) -> Iterator[bpy.types.Mesh]:
+    """The mesh to read; with `as_datablock`, one in `bpy.data` (an object can use it)."""
+    if not evaluated and obj.mode != "EDIT":
         yield obj.data
         return
-    obj_eval = obj.evaluated_get(depsgraph)
-    mesh = obj_eval.to_mesh(preserve_all_data_layers=True, depsgraph=depsgraph)
+    if evaluated and not as_datablock:
+        obj_eval = obj.evaluated_get(depsgraph)
+        try:
+            yield obj_eval.to_mesh(preserve_all_data_layers=True, depsgraph=depsgraph)
+        finally:
+            obj_eval.to_mesh_clear()
+        return
+    # A copy; in edit mode the base mesh itself cannot be read: its `attributes`
+    # show the edit-mesh layers, without "position" and the topology.
+    if evaluated:
+        copy = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph), preserve_all_data_layers=True,
+                                               depsgraph=depsgraph)
+    else:
+        copy = bpy.data.meshes.new_from_object(obj)  # the original object: no modifiers, no shape keys
     try:
-        yield mesh
+        yield copy
     finally:
-        obj_eval.to_mesh_clear()
+        bpy.data.meshes.remove(copy)
 
 
 def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
@@ -202,15 +224,11 @@ def _read_mesh_info(mesh: bpy.types.Mesh) -> MeshInfo:
     )
 
 
-def _read_vertex_group_weights(obj: bpy.types.Object, names: Sequence[str], depsgraph: bpy.types.Depsgraph,
-                               evaluated: bool) -> list[np.ndarray]:
-    """Each group's weight per vertex (0 where unassigned), through a throwaway object
-    whose only modifier is a node tree storing every group as a float attribute."""
-    if evaluated:
-        source = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph), preserve_all_data_layers=True,
-                                                 depsgraph=depsgraph)
-    else:
-        source = obj.data  # vertex group names live on the mesh, so a second object sees them
+def _read_vertex_group_weights(source: bpy.types.Mesh, names: Sequence[str],
+                               depsgraph: bpy.types.Depsgraph) -> list[np.ndarray]:
+    """Each group's weight per vertex of `source` (0 where unassigned), through a throwaway
+    object whose only modifier is a node tree storing every group as a float attribute.
+    Vertex group names live on the mesh, so that object sees the groups."""
     stored_names = [f"{_TEMP_WEIGHT_ATTRIBUTE}{i}" for i in range(len(names))]
     tree = _weights_to_attributes_tree(names, stored_names)
     reader = bpy.data.objects.new(_WEIGHT_READER_NAME, source)
@@ -227,8 +245,6 @@ def _read_vertex_group_weights(obj: bpy.types.Object, names: Sequence[str], deps
     finally:
         bpy.data.objects.remove(reader)
         bpy.data.node_groups.remove(tree)
-        if evaluated:
-            bpy.data.meshes.remove(source)
 
 
 def _weights_to_attributes_tree(group_names: Sequence[str], stored_names: Sequence[str]) -> bpy.types.NodeTree:
@@ -268,10 +284,13 @@ def write_mesh(data: MeshData, name: str, info: MeshInfo | None = None,
         _write_topology(mesh, data)
         for attr_name, attr in data.attributes.items():
             if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(VERTEX_GROUP_PREFIX):
-                write_attribute(mesh.attributes.new(attr_name, attr.data_type, attr.domain), attr.data)
-        _set_flags(mesh.polygons, "use_smooth", cap_faces, False)
-        _set_flags(mesh.edges, "use_edge_sharp", cap_edges, True)
-        _set_flags(mesh.edges, "use_seam", cap_edges, True)
+                created = mesh.attributes.new(attr_name, attr.data_type, attr.domain)
+                if created.name != attr_name:  # Blender renames instead of replacing
+                    raise ValueError(f"attribute name {attr_name!r} is taken by Blender's own {attr_name!r}")
+                write_attribute(created, attr.data)
+        _mark(mesh, "sharp_face", "FACE", cap_faces)
+        _mark(mesh, "sharp_edge", "EDGE", cap_edges)
+        _mark(mesh, seam_attribute_name(), "EDGE", cap_edges)
         mesh.update()
         if CORNER_NORMAL_ATTRIBUTE in data.attributes:
             _set_custom_normals(mesh, data, cap_faces)
@@ -310,7 +329,7 @@ def _check_attributes(data: MeshData) -> None:
             raise ValueError(f"attribute {attr_name!r} has type {attr.data_type!r}, which cannot be written; "
                              f"writable types: {sorted(ATTRIBUTE_LAYOUTS)}")
         shape = ATTRIBUTE_LAYOUTS[attr.data_type][1]
-        if attr.data.shape[1:] != shape and not (shape == () and attr.data.ndim == 1):
+        if attr.data.shape[1:] != shape:
             raise ValueError(f"attribute {attr_name!r} of type {attr.data_type} needs rows of shape {shape}, "
                              f"got data of shape {attr.data.shape}")
         if attr_name.startswith(VERTEX_GROUP_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT"):
@@ -326,13 +345,31 @@ def _checked_indices(indices, count: int, what: str) -> np.ndarray:
     return indices
 
 
-def _set_flags(elements: bpy.types.bpy_prop_collection, prop: str, indices: np.ndarray, value: bool) -> None:
+def _mark(mesh: bpy.types.Mesh, name: str, domain: str, indices: np.ndarray) -> None:
+    """Set the boolean attribute `name` True at `indices`, creating it if needed.
+    (Through the attribute: `MeshEdge.use_seam` and the like cost 0.1-0.4 s per 260k faces.)"""
     if not indices.size:
         return
-    flags = np.empty(len(elements), np.bool_)
-    elements.foreach_get(prop, flags)
-    flags[indices] = value
-    elements.foreach_set(prop, flags)
+    attribute = mesh.attributes.get(name) or mesh.attributes.new(name, "BOOLEAN", domain)
+    if (attribute.domain, attribute.data_type) != (domain, "BOOLEAN"):
+        raise ValueError(f"attribute {name!r} must be a {domain} BOOLEAN, "
+                         f"got {attribute.domain} {attribute.data_type}")
+    flags = read_attribute(attribute)
+    flags[indices] = True
+    write_attribute(attribute, flags)
+
+
+@functools.cache
+def seam_attribute_name() -> str:
+    """What this Blender calls the seam attribute: ".uv_seam" in 4.2, "uv_seam" in 5.0."""
+    probe = bpy.data.meshes.new("blade_slice seam probe")
+    try:
+        probe.vertices.add(2)
+        probe.edges.add(1)
+        probe.edges[0].use_seam = True
+        return next(attribute.name for attribute in probe.attributes if attribute.name.lstrip(".") == "uv_seam")
+    finally:
+        bpy.data.meshes.remove(probe)
 
 
 def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.ndarray) -> None:
@@ -374,11 +411,11 @@ def _apply_mesh_info(mesh: bpy.types.Mesh, info: MeshInfo) -> None:
         uv_layers.active = uv_layers[info.active_uv_map]
     if _holds(uv_layers, info.render_uv_map):
         uv_layers[info.render_uv_map].active_render = True
+    # Names, not membership: Blender makes the first colour-typed attribute on any
+    # domain active and default, and keeps whatever name it is given.
     colors = mesh.color_attributes
-    if _holds(colors, info.active_color):
-        colors.active_color_name = info.active_color
-    if _holds(colors, info.default_color):
-        colors.default_color_name = info.default_color
+    colors.active_color_name = info.active_color or ""
+    colors.default_color_name = info.default_color or ""
     for material in info.materials:
         mesh.materials.append(material)
 

@@ -94,37 +94,49 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
     if result.missed:
         return None
 
-    materials = fragments.fragment_materials(source_materials, cap_material, cap_index)
+    info = replace(info, materials=tuple(fragments.fragment_materials(source_materials, cap_material, cap_index)))
     motion = physics.source_motion(obj, scene) if options.physics else None
-    made: list[bpy.types.Object] = []
+    parts = [(result.upper, result.upper_cap_faces, result.upper_cap_edges),
+             (result.lower, result.lower_cap_faces, result.lower_cap_edges)]
+    made = build_fragments(obj, parts, info, matrix, parented=not options.physics)
     try:
-        halves = []
-        for half, cap_faces, cap_edges, sign in (
-            (result.upper, result.upper_cap_faces, result.upper_cap_edges, 1.0),
-            (result.lower, result.lower_cap_faces, result.lower_cap_edges, -1.0),
-        ):
-            centered, center, volume = _recentered(half)
-            mesh = mesh_io.write_mesh(centered, fragments.fragment_name(obj), info, cap_faces, cap_edges)
-            fragment = fragments.create_fragment(obj, mesh, centered, materials,
-                                                 Matrix((matrix @ translation(center)).tolist()),
-                                                 parented=not options.physics)
-            made.append(fragment)
-            halves.append((fragment, volume, sign))
         if options.physics:
-            world_normal = Vector(plane_no.tolist())
-            for fragment, volume, sign in halves:
+            for fragment, volume in made:
                 physics.make_fragment_body(scene, obj, fragment, volume, options)
-            physics.separate(scene, obj, [(f, s) for f, _, s in halves], world_normal, options.separation_speed, motion)
+            physics.separate(scene, obj, [(made[0][0], 1.0), (made[1][0], -1.0)], Vector(plane_no.tolist()),
+                             options.separation_speed, motion)
     except Exception:
-        for fragment in made:
+        for fragment, _ in made:
             fragments.remove_object(fragment)
         raise
 
-    upper, lower = made
+    (upper, _), (lower, _) = made
     fragments.retire_source(obj, options.keep_source, scene, context)
     for message in events.notify_slice(source_name, upper, lower, plane_co.tolist(), plane_no.tolist()):
         print(f"blade_slice: {message}")
     return upper, lower
+
+
+def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None, parented: bool) -> list:
+    """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
+
+    Returns (object, world-space volume) pairs. All or nothing: if one part
+    fails, the objects made before it are removed again.
+    """
+    scale = abs(float(np.linalg.det(matrix[:3, :3])))
+    made = []
+    try:
+        for data, cap_faces, cap_edges in parts:
+            centered, center, volume = _recentered(data)
+            mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
+            fragment = fragments.create_fragment(source, mesh, centered, Matrix((matrix @ translation(center)).tolist()),
+                                                 parented=parented, collections=collections)
+            made.append((fragment, volume * scale))
+    except Exception:
+        for fragment, _ in made:
+            fragments.remove_object(fragment)
+        raise
+    return made
 
 
 def check_sliceable(obj) -> None:

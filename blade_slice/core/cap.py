@@ -96,10 +96,10 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: "callable") -> CapFaces:
             continue
         outer = loop.oriented(positive=True)
         holes = [loops[j].oriented(positive=False) for j in range(len(loops)) if parent[j] == i]
-        if not holes:
-            faces.append(outer)
-            continue
-        faces.extend(_fill_with_holes(outer, holes, bridges, existing))
+        region = _fill_with_holes(outer, holes, bridges, existing) if holes else [outer]
+        # A mesh whose faces point inward has its loops the other way round: fill the
+        # region as if it faced out, then turn the faces back so the half stays consistent.
+        faces.extend(f.reversed() for f in region) if loop.area < 0 else faces.extend(region)
 
     sizes = np.array([len(f.vertices) for f in faces], dtype=np.int64)
     offsets = np.zeros(len(faces) + 1, dtype=np.int64)
@@ -135,10 +135,10 @@ class _Loop:
                      self.source_crossing[::-1], self.xy[::-1])
 
     def oriented(self, positive: bool) -> "_Loop":
-        """Outer boundaries run counter-clockwise in the cap frame, holes clockwise.
+        """Outer boundaries run counter-clockwise in the cap frame, holes clockwise, as the filling expects.
 
-        Consistently oriented input already does; reversing fixes meshes whose
-        faces point inward.
+        The loops of an outward-facing mesh already do; those of a mesh whose
+        faces point inward run the other way.
         """
         return self if (self.area > 0) == positive else self.reversed()
 
@@ -247,6 +247,7 @@ def _bridges_in_frame(loops: list[_Loop], loop_xy: list[np.ndarray]) -> list[tup
     seg_na = vertices
     seg_nb = np.concatenate([np.roll(l.vertices, -1) for l in loops])
     bridges: list[tuple[int, int]] = []
+    joined = {(min(a, b), max(a, b)) for a, b in zip(seg_na.tolist(), seg_nb.tolist())}
     holes = list(zip(loops[1:], loop_xy[1:]))
     for mirror in (1.0, -1.0):
         # Right bridges from the hole reaching furthest right first, then the mirror image.
@@ -258,9 +259,13 @@ def _bridges_in_frame(loops: list[_Loop], loop_xy: list[np.ndarray]) -> list[tup
             if target is None:
                 continue
             pair = (int(hole.vertices[k]), int(vertices[target]))
-            # Two holes side by side can pick the same bridge from both ends; one is enough.
-            if pair in bridges or pair[::-1] in bridges:
+            # Two holes side by side can pick the same bridge from both ends, and a hole
+            # touching another loop at a vertex can pick that loop's edge there; these
+            # vertices are joined already.
+            key = (min(pair), max(pair))
+            if key in joined:
                 continue
+            joined.add(key)
             bridges.append(pair)
             seg_a = np.vstack([seg_a, hole_xy[k]])
             seg_b = np.vstack([seg_b, xy[target]])

@@ -32,8 +32,12 @@ from numpy.typing import ArrayLike
 
 from .view_plane import StrokeWedge
 
-# Faces of a box whose 8 corners are in Blender's `Object.bound_box` order:
-# (x, y, z) = ---, --+, -++, -+-, +--, +-+, +++, ++-.
+# Blender's `Object.bound_box` corner order: which of x, y, z is at its max
+# in each corner (---, --+, -++, -+-, +--, +-+, +++, ++-), and the box's faces.
+_BOUND_BOX_AT_MAX = np.array(
+    [[0, 0, 0], [0, 0, 1], [0, 1, 1], [0, 1, 0], [1, 0, 0], [1, 0, 1], [1, 1, 1], [1, 1, 0]],
+    dtype=bool,
+)
 _BOX_FACES = np.array(
     [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [3, 2, 6, 7], [0, 3, 7, 4], [1, 2, 6, 5]],
     dtype=np.int64,
@@ -65,12 +69,7 @@ def aabb_corners(mins: ArrayLike, maxs: ArrayLike) -> np.ndarray:
         raise ValueError(f"box mins and maxs must both be (N, 3), got {mins.shape} and {maxs.shape}")
     if np.any(maxs < mins):
         raise ValueError("box maxs must not be below mins")
-    # Bit order of the corner index: 4 picks max x, then y and z follow ---, --+, -++, -+-.
-    use_max = np.array(
-        [[0, 0, 0], [0, 0, 1], [0, 1, 1], [0, 1, 0], [1, 0, 0], [1, 0, 1], [1, 1, 1], [1, 1, 0]],
-        dtype=bool,
-    )
-    return np.where(use_max[None], maxs[:, None, :], mins[:, None, :])
+    return np.where(_BOUND_BOX_AT_MAX[None], maxs[:, None, :], mins[:, None, :])
 
 
 def world_bound_boxes(local_corners: ArrayLike, matrices: ArrayLike) -> np.ndarray:

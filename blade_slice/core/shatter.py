@@ -10,7 +10,7 @@ from __future__ import annotations
 import heapq
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from typing import Callable, Generator
 
 import numpy as np
 
@@ -46,7 +46,25 @@ class ShatterResult:
     cut_sizes: list[int] = field(default_factory=list)  # faces of the piece each cut read
 
 
-def shatter_mesh(
+def shatter_mesh(mesh: MeshData, pieces: int, *, progress: Callable[[int, int], bool | None] | None = None,
+                 **settings) -> ShatterResult:
+    """Cut `mesh` into `pieces` pieces (fewer if every piece is below `min_size`).
+
+    `progress(done, total)` is called after each cut; returning True cancels
+    (ShatterCancelled). The other keywords are those of `shatter_steps`.
+    """
+    steps = shatter_steps(mesh, pieces, **settings)
+    while True:
+        try:
+            done, total = next(steps)
+        except StopIteration as finished:
+            return finished.value
+        if progress is not None and progress(done, total):
+            steps.close()
+            raise ShatterCancelled(f"cancelled after {done} of {total} cuts")
+
+
+def shatter_steps(
     mesh: MeshData,
     pieces: int,
     *,
@@ -54,16 +72,16 @@ def shatter_mesh(
     jitter: float = 0.0,
     min_size: float = 0.0,
     view_direction=None,
-    progress: Callable[[int, int], bool | None] | None = None,
     **slice_options,
-) -> ShatterResult:
-    """Cut `mesh` into `pieces` pieces (fewer if every piece is below `min_size`).
+) -> Generator[tuple[int, int], None, ShatterResult]:
+    """The shatter one cut at a time: yields (cuts done, cuts planned), returns the ShatterResult.
 
+    A modal operator steps it between redraws and drops it to cancel; nothing
+    outside the generator changes until it returns.
     - `jitter` (0..1) moves each plane off the centre of mass along its normal,
       by up to that fraction of the piece's half-extent.
     - `min_size`: pieces whose bounding-box diagonal is smaller are not cut again.
     - `view_direction`: every plane contains this direction (cuts aligned to the view).
-    - `progress(done, total)` is called after each cut; returning True cancels.
     - Other keywords go to `slice_mesh` (cap material, cap UVs, uv_matrix).
     """
     if pieces < 1:
@@ -102,8 +120,7 @@ def shatter_mesh(
         for half in halves:
             heapq.heappush(heap, (-_size_key(half.mesh, half.volume), counter, half))
             counter += 1
-        if progress is not None and progress(len(result.cut_seconds), pieces - 1):
-            raise ShatterCancelled(f"cancelled after {len(result.cut_seconds)} of {pieces - 1} cuts")
+        yield len(result.cut_seconds), pieces - 1
     result.pieces = [_finished(p) for p in done + [entry[2] for entry in sorted(heap, key=lambda e: e[1])]]
     return result
 

@@ -142,7 +142,10 @@ def _segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.nd
         return np.linalg.norm(s0 + t[:, None] * d - p, axis=1)
 
     def orient(p, q, r):
-        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+        # Nearly collinear points count as collinear, so rounding cannot make two segments on one line cross.
+        area = (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+        scale = np.linalg.norm(q - p, axis=1) * np.linalg.norm(r - p, axis=1)
+        return np.where(np.abs(area) <= 1e-12 * scale, 0.0, np.sign(area))
 
     crossing = (orient(a0, a1, b0) * orient(a0, a1, b1) < 0) & (orient(b0, b1, a0) * orient(b0, b1, a1) < 0)
     ends = np.minimum.reduce([point_segment(a0, b0, b1), point_segment(a1, b0, b1),
@@ -178,3 +181,103 @@ def non_simple_faces(mesh: MeshData, faces=None, tol: float = 1e-9) -> np.ndarra
         if np.any(gaps <= tol * size):
             bad.append(f)
     return np.asarray(bad, dtype=np.int64)
+
+
+def slice_problems(mesh: MeshData, result, plane_point, plane_normal, closed: bool = True,
+                   tolerance: float = 1e-6) -> list[str]:
+    """What is wrong with `result = slice_mesh(mesh, plane_point, plane_normal)`, as messages.
+
+    Every half: valid, `edges` matching its faces, no two vertices in one place, every
+    non-cap face on its own side of the plane, every face (other than triangles, which
+    cannot fail) a simple polygon, cap faces on the plane facing away from their half.
+    Both: the side faces' area is the input's. With `closed` (a closed, outward-facing
+    input): each half is a closed, consistently oriented 2-manifold of positive volume,
+    the volumes add up to the input's and the two caps have the same area.
+    """
+    normal = np.asarray(plane_normal, dtype=np.float64)
+    normal = normal / np.linalg.norm(normal)
+    offset = float(np.asarray(plane_point, dtype=np.float64) @ normal)
+    size = max(float(np.ptp(mesh.positions, axis=0).max()), 1e-300) if mesh.num_vertices else 1.0
+    problems = []
+    side_area = 0.0
+    volumes = []
+    cap_areas = []
+    for name, half, cap_faces, sign in (("upper", result.upper, result.upper_cap_faces, 1),
+                                        ("lower", result.lower, result.lower_cap_faces, -1)):
+        try:
+            half.validate()
+        except ValueError as error:
+            problems.append(f"{name}: invalid: {error}")
+            continue
+        if not edges_match_faces(half):
+            problems.append(f"{name}: edges do not match the faces")
+        if has_duplicate_vertices(half, 1e-9 * size):
+            problems.append(f"{name}: duplicate vertices")
+        is_cap = np.zeros(half.num_faces, dtype=bool)
+        is_cap[cap_faces] = True
+        distance = np.asarray(half.positions, dtype=np.float64) @ normal - offset
+        corner_distance = distance[half.corner_verts] * sign
+        faces = corner_faces(half.face_offsets)
+        lowest = np.full(half.num_faces, np.inf)
+        np.minimum.at(lowest, faces, corner_distance)
+        if np.any(lowest[~is_cap] < -tolerance * size):
+            problems.append(f"{name}: faces {np.flatnonzero(~is_cap & (lowest < -tolerance * size)).tolist()} "
+                            "reach across the plane")
+        cap_corners = is_cap[faces]
+        if np.any(np.abs(corner_distance[cap_corners]) > tolerance * size):
+            problems.append(f"{name}: cap vertices off the plane")
+        vector_areas = face_normals_area_weighted(half)
+        areas = np.linalg.norm(vector_areas, axis=1)
+        facing = vector_areas[is_cap] @ (-sign * normal)
+        # Vertices snapped to the plane may sit up to the tolerance off it, tilting small caps a little.
+        if np.any(facing < areas[is_cap] * (1 - 1e-6) - 1e-12 * size**2):
+            problems.append(f"{name}: cap faces not facing away from the half")
+        side_area += float(areas[~is_cap].sum())
+        cap_areas.append(float(areas[is_cap].sum()))
+        candidates = np.flatnonzero(half.face_sizes > 3)
+        bad = non_simple_faces(half, candidates)
+        if len(bad):
+            problems.append(f"{name}: faces {bad.tolist()} are not simple polygons")
+        if closed and half.num_faces:
+            if not is_closed_manifold(half):
+                problems.append(f"{name}: not a closed consistently oriented manifold")
+            volumes.append(signed_volume(half))
+            if volumes[-1] <= 0:
+                problems.append(f"{name}: volume {volumes[-1]} is not positive")
+    input_area = total_area(mesh)
+    if abs(side_area - input_area) > 1e-9 * max(input_area, size**2):
+        problems.append(f"side area {side_area} differs from the input's {input_area}")
+    if closed:
+        if len(cap_areas) == 2 and abs(cap_areas[0] - cap_areas[1]) > 1e-9 * max(input_area, size**2):
+            problems.append(f"cap areas differ: {cap_areas}")
+        input_volume = signed_volume(mesh)
+        if abs(sum(volumes) - input_volume) > 1e-9 * abs(input_volume):
+            problems.append(f"volumes {volumes} do not add up to the input's {input_volume}")
+    return problems
+
+
+def vertex_sources(mesh: MeshData, half: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each vertex of `half` (a piece of `mesh`) comes from: input vertices `a`, `b` and
+    the fraction `t` along the edge from `a` to `b` (`a == b`, `t == 0` for a kept vertex).
+
+    Kept vertices are found by exact position, new ones on the input edge passing
+    nearest to them; meant for small test meshes (it compares every pair).
+    """
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    points = np.asarray(half.positions, dtype=np.float64)
+    lookup = {tuple(p): i for i, p in enumerate(positions.tolist())}
+    a = np.array([lookup.get(tuple(p), -1) for p in points.tolist()], dtype=np.int64)
+    b = a.copy()
+    t = np.zeros(len(points))
+    new = np.flatnonzero(a < 0)
+    if len(new):
+        e0, e1 = positions[mesh.edges[:, 0]], positions[mesh.edges[:, 1]]
+        d = e1 - e0
+        rel = points[new][:, None, :] - e0[None]
+        s = np.clip(np.einsum("pek,ek->pe", rel, d) / np.einsum("ek,ek->e", d, d), 0.0, 1.0)
+        gap = np.linalg.norm(rel - s[..., None] * d[None], axis=2)
+        nearest = np.argmin(gap, axis=1)
+        a[new] = mesh.edges[nearest, 0]
+        b[new] = mesh.edges[nearest, 1]
+        t[new] = s[np.arange(len(new)), nearest]
+    return a, b, t

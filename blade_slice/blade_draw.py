@@ -1,0 +1,33 @@
+"""Drawing the blade line in the viewport: a thin shell over the session's preview."""
+
+from __future__ import annotations
+
+import bpy
+
+BLADE_COLOR = (0.35, 0.85, 1.0, 0.9)
+BLADE_WIDTH = 2.5
+
+
+def add_handler(session):
+    """Draw `session.input.preview()` in the viewport until `remove_handler`."""
+    return bpy.types.SpaceView3D.draw_handler_add(_draw, (session,), "WINDOW", "POST_PIXEL")
+
+
+def remove_handler(handle) -> None:
+    if handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
+
+
+def _draw(session) -> None:
+    import gpu  # drawing exists only with a window; background mode never calls this
+    from gpu_extras.batch import batch_for_shader
+
+    start, end = session.input.preview()
+    shader = gpu.shader.from_builtin("POLYLINE_UNIFORM_COLOR")
+    batch = batch_for_shader(shader, "LINES", {"pos": [(*start, 0.0), (*end, 0.0)]})
+    gpu.state.blend_set("ALPHA")
+    shader.uniform_float("viewportSize", gpu.state.viewport_get()[2:])
+    shader.uniform_float("lineWidth", BLADE_WIDTH * (3.0 if session.input.dragging else 1.0) / 2.0)
+    shader.uniform_float("color", BLADE_COLOR)
+    batch.draw(shader)
+    gpu.state.blend_set("NONE")

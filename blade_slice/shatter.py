@@ -1,0 +1,210 @@
+"""`blade.shatter`: pre-fracture the active object into N pieces.
+
+The cuts run in the core on arrays (`core.shatter`); Blender objects are made
+only once every cut is done, so cancelling (Esc) leaves the scene untouched.
+Interactively the cuts run a few at a time on a timer, with the progress
+shown; from a script or the command line `execute` runs them in one go.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, FloatProperty, IntProperty
+
+from . import fragments, mesh_io, physics
+from .cap_material import cap_slot_index, default_cap_material
+from .core.shatter import shatter_steps
+from .core.transforms import as_matrix
+from .operators import SliceSettings
+from .slicing import SliceError, build_fragments, check_sliceable
+
+STEP_SECONDS = 0.05  # work per timer tick, so the UI stays responsive
+
+
+class Shatter:
+    """One shatter of one object: prepare, step the cuts, then make the pieces."""
+
+    def __init__(self, operator, context, obj):
+        check_sliceable(obj)
+        self.operator, self.obj = operator, obj
+        self.options = operator.slice_options(context)
+        data, self.info = mesh_io.read_mesh(obj, context.evaluated_depsgraph_get(), evaluated=self.options.use_evaluated)
+        self.matrix = as_matrix(np.array(obj.matrix_world))
+        linear = self.matrix[:3, :3]
+        scale = abs(float(np.linalg.det(linear))) ** (1.0 / 3.0)
+        self.cap_material = self.options.cap_material or default_cap_material()
+        materials = [slot.material for slot in obj.material_slots]
+        cap_index = cap_slot_index(materials, self.cap_material)
+        self.info = replace(self.info, materials=tuple(fragments.fragment_materials(materials, self.cap_material, cap_index)))
+        view = None
+        if operator.align_to_view:
+            region_3d = context.region_data
+            if region_3d is None:
+                raise SliceError("aligning the cuts to the view needs a 3D viewport")
+            forward = np.array(region_3d.view_rotation.to_matrix(), dtype=np.float64) @ (0.0, 0.0, -1.0)
+            view = np.linalg.solve(linear, forward)  # a world direction in the object's space
+        self.steps = shatter_steps(
+            data, operator.pieces, seed=operator.seed, jitter=operator.jitter,
+            min_size=operator.min_size / max(scale, 1e-30), view_direction=view,
+            cap=self.options.cap, cap_material_index=cap_index, cap_uv=self.options.cap_uv,
+            cap_uv_size=self.options.cap_uv_size, uv_matrix=self.matrix,
+        )
+        self.result = None
+        self.done, self.total = 0, max(operator.pieces - 1, 0)
+
+    def advance(self, seconds: float | None = None, on_cut=None) -> bool:
+        """Make cuts for about `seconds` (all of them with None); True once every cut is made.
+
+        `on_cut(done)` is called after each cut.
+        """
+        began = time.perf_counter()
+        while True:
+            try:
+                self.done, self.total = next(self.steps)
+            except StopIteration as finished:
+                self.result = finished.value
+                return True
+            if on_cut is not None:
+                on_cut(self.done)
+            if seconds is not None and time.perf_counter() - began > seconds:
+                return False
+
+    def cancel(self) -> None:
+        self.steps.close()
+
+    def make_pieces(self, context) -> list:
+        """The Blender objects for the finished pieces, in a new collection beside the source."""
+        obj, scene = self.obj, context.scene
+        parents = obj.users_collection or (scene.collection,)
+        collection = bpy.data.collections.new(f"{obj.name}_shattered")
+        parents[0].children.link(collection)
+        try:
+            parts = [(p.mesh, p.cap_faces, p.cap_edges) for p in self.result.pieces]
+            made = build_fragments(obj, parts, self.info, self.matrix, collections=[collection],
+                                   parented=not self.options.physics)
+            if self.options.physics:
+                for fragment, volume in made:
+                    physics.make_fragment_body(scene, obj, fragment, volume, self.options,
+                                               start_deactivated=self.operator.start_deactivated)
+        except Exception:
+            for child in list(collection.objects):
+                fragments.remove_object(child)
+            bpy.data.collections.remove(collection)
+            raise
+        fragments.retire_source(obj, self.options.keep_source, scene, context)
+        return [fragment for fragment, _ in made]
+
+
+class BLADE_OT_shatter(SliceSettings, bpy.types.Operator):
+    """Cut the active object into pieces by repeated plane cuts, ready to simulate"""
+
+    bl_idname = "blade.shatter"
+    bl_label = "Shatter"
+    bl_options = {"REGISTER", "UNDO"}
+
+    pieces: IntProperty(name="Pieces", description="How many pieces to cut the object into",
+                        default=8, min=2, soft_max=256, max=4096)
+    seed: IntProperty(name="Seed", description="The same seed gives the same pieces", default=0, min=0)
+    jitter: FloatProperty(name="Jitter", description="How far cuts may stray from each piece's centre of mass",
+                          default=0.3, min=0.0, max=1.0, subtype="FACTOR")
+    min_size: FloatProperty(name="Minimum Size", description="Pieces smaller than this are not cut again",
+                            default=0.0, min=0.0, subtype="DISTANCE", unit="LENGTH")
+    align_to_view: BoolProperty(name="Align to View",
+                                description="Every cut contains the view direction, like blade-mode strokes")
+    start_deactivated: BoolProperty(name="Passive Until Hit",
+                                    description="Pieces rest where they are until something hits them")
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Shatter works in Object Mode")
+            return False
+        if context.active_object is None:
+            cls.poll_message_set("Make the object to shatter active")
+            return False
+        return True
+
+    def execute(self, context):
+        shatter = self._start(context)
+        if shatter is None:
+            return {"CANCELLED"}
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, max(shatter.total, 1))
+        try:
+            shatter.advance(on_cut=window_manager.progress_update)
+            return self._finish(context, shatter)
+        finally:
+            window_manager.progress_end()
+
+    def invoke(self, context, event):
+        shatter = self._start(context)
+        if shatter is None:
+            return {"CANCELLED"}
+        self._shatter = shatter
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, max(shatter.total, 1))
+        self._timer = window_manager.event_timer_add(0.01, window=context.window)
+        window_manager.modal_handler_add(self)
+        if context.area is not None:
+            context.area.header_text_set("Shattering… Esc to cancel")
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        shatter = self._shatter
+        if event.type == "ESC":
+            shatter.cancel()
+            self._stop(context)
+            self.report({"INFO"}, f"Shatter cancelled after {shatter.done} of {shatter.total} cuts; nothing changed")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        finished = shatter.advance(STEP_SECONDS)
+        context.window_manager.progress_update(shatter.done)
+        if not finished:
+            return {"RUNNING_MODAL"}
+        self._stop(context)
+        return self._finish(context, shatter)
+
+    def _start(self, context):
+        try:
+            return Shatter(self, context, context.active_object)
+        except (SliceError, ValueError) as error:
+            self.report({"ERROR"}, str(error))
+            return None
+
+    def _stop(self, context) -> None:
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        if context.area is not None:
+            context.area.header_text_set(None)
+
+    def _finish(self, context, shatter: Shatter):
+        try:
+            made = shatter.make_pieces(context)
+        except (SliceError, ValueError) as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        for obj in context.view_layer.objects:
+            obj.select_set(False)
+        for obj in made:
+            obj.select_set(True)
+        if made:
+            context.view_layer.objects.active = made[0]
+        cuts = shatter.result.cut_seconds
+        self.report({"INFO"}, f"Shattered into {len(made)} pieces with {len(cuts)} cuts in {sum(cuts):.2f} s")
+        return {"FINISHED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        for name in ("pieces", "seed", "jitter", "min_size", "align_to_view", "start_deactivated"):
+            layout.prop(self, name)
+        self.draw_slice_settings(layout)
+
+
+classes = (BLADE_OT_shatter,)
+register, unregister = bpy.utils.register_classes_factory(classes)

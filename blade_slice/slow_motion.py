@@ -1,0 +1,118 @@
+"""Slow motion in blade mode: the rigid body world's time scale eases to a target and back.
+
+The easing is recorded as keys on `rigidbody_world.time_scale`, one per frame
+of each ramp, instead of being set by a frame-change handler. Measured on
+bpy 4.2.23 and 5.0.1: setting `time_scale` from a `frame_change_pre` handler
+marks the point cache outdated, and after scrubbing back into the ramp and
+playing on, a falling cube jumped 1.59 m, because Blender then simulates on
+from wherever Bullet last stepped. With the time scale keyed instead, the
+same replay and scrub matched the first run exactly and the cache stayed
+valid. Keys also make a replay or a render show the slow motion the artist
+saw, and let `physics.launch` read the time scale of the frames to come.
+
+Entering blade mode re-records the speed from the current frame on: keys of
+the time scale after that frame are replaced by the ramp, like a new take.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty
+
+from . import physics
+from .core.time_ramp import ramp_values
+
+TIME_SCALE_PATH = "rigidbody_world.time_scale"
+
+
+class BladeSlowMotionSettings(bpy.types.PropertyGroup):
+    """Slow motion settings of a scene, and the state of the slow motion under way."""
+
+    enabled: BoolProperty(
+        name="Slow Motion",
+        description="Slow the rigid body simulation down while blade mode is on",
+        default=True,
+    )
+    target_scale: FloatProperty(
+        name="Slow Motion Speed",
+        description="Rigid body time scale that blade mode eases to",
+        default=0.1,
+        min=0.01,
+        max=10.0,
+    )
+    ramp_frames: IntProperty(
+        name="Ramp Frames",
+        description="Frames the time scale takes to ease in and out of slow motion",
+        default=8,
+        min=1,
+        max=250,
+    )
+    original_scale: FloatProperty(
+        name="Original Speed",
+        description="The world's own time scale, eased back to when blade mode ends",
+        default=1.0,
+        min=0.0,
+    )
+    active: BoolProperty(
+        name="Active",
+        description="Blade mode has slowed the simulation down and not restored it yet",
+        default=False,
+    )
+    begin_frame: IntProperty(
+        name="Begin Frame",
+        description="Frame on which the slow motion under way began",
+        default=0,
+    )
+
+
+def begin_slow_motion(scene: bpy.types.Scene) -> bool:
+    """Ease the time scale from its value now to the target; False if nothing was done.
+
+    Nothing is done when slow motion is off, already under way, or the scene
+    has no rigid body world.
+    """
+    settings = scene.blade_slow_motion
+    if not settings.enabled or settings.active or scene.rigidbody_world is None:
+        return False
+    frame = scene.frame_current
+    settings.original_scale = physics.time_scale_at(scene, frame)
+    settings.begin_frame = frame
+    settings.active = True
+    _record_ramp(scene, frame, settings.original_scale, settings.target_scale, settings.ramp_frames)
+    return True
+
+
+def end_slow_motion(scene: bpy.types.Scene) -> bool:
+    """Ease the time scale back to the one saved by `begin_slow_motion`; False if none was under way."""
+    settings = scene.blade_slow_motion
+    if not settings.active or scene.rigidbody_world is None:
+        return False
+    frame = scene.frame_current
+    start = physics.time_scale_at(scene, frame)
+    settings.active = False
+    _record_ramp(scene, frame, start, settings.original_scale, settings.ramp_frames)
+    return True
+
+
+def _record_ramp(scene: bpy.types.Scene, frame: int, start: float, goal: float, frames: int) -> None:
+    """Key the ramp from `frame` on and bring the simulation to `frame` under the new keys."""
+    physics.remove_keys_after(scene, TIME_SCALE_PATH, frame)
+    for k, value in enumerate(ramp_values(start, goal, frames)):
+        physics.key_value(scene, TIME_SCALE_PATH, frame + k, value, "LINEAR")
+    # The frames after this one change: Bullet must stand at this frame, not
+    # wherever a cached playback left it.
+    physics.simulate_to(scene, frame)
+
+
+classes = (BladeSlowMotionSettings,)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register() -> None:
+    _register_classes()
+    bpy.types.Scene.blade_slow_motion = PointerProperty(type=BladeSlowMotionSettings)
+
+
+def unregister() -> None:
+    del bpy.types.Scene.blade_slow_motion
+    _unregister_classes()

@@ -1,0 +1,72 @@
+"""Where artists find blade_slice: the Object menu and the sidebar's Blade tab."""
+
+from __future__ import annotations
+
+import bpy
+
+
+class VIEW3D_MT_blade(bpy.types.Menu):
+    bl_label = "Blade"
+    bl_idname = "VIEW3D_MT_blade"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator_context = "INVOKE_REGION_WIN"
+        layout.operator("blade.mode", icon="SCULPTMODE_HLT")
+        layout.operator("blade.slice", text="Slice at 3D Cursor")
+        layout.operator("blade.shatter", text="Shatter…")
+
+
+class VIEW3D_PT_blade(bpy.types.Panel):
+    bl_label = "Blade"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator_context = "INVOKE_REGION_WIN"
+        layout.operator("blade.mode", icon="SCULPTMODE_HLT")
+        row = layout.row(align=True)
+        row.operator("blade.slice", text="Slice at Cursor")
+        row.operator("blade.shatter", text="Shatter")
+
+
+class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):
+    bl_label = "Slow Motion"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+    bl_parent_id = "VIEW3D_PT_blade"
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.blade_slow_motion, "enabled", text="")
+
+    def draw(self, context):
+        settings = context.scene.blade_slow_motion
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.active = settings.enabled
+        layout.prop(settings, "target_scale")
+        layout.prop(settings, "ramp_frames")
+        layout.prop(settings, "start_playback")
+
+
+def draw_object_menu(self, context):
+    self.layout.separator()
+    self.layout.menu(VIEW3D_MT_blade.bl_idname)
+
+
+classes = (VIEW3D_MT_blade, VIEW3D_PT_blade, VIEW3D_PT_blade_slow_motion)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register() -> None:
+    _register_classes()
+    bpy.types.VIEW3D_MT_object.append(draw_object_menu)
+
+
+def unregister() -> None:
+    bpy.types.VIEW3D_MT_object.remove(draw_object_menu)
+    _unregister_classes()

@@ -1,0 +1,164 @@
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blade_slice import physics, slow_motion  # noqa: E402
+from blade_slice.core.time_ramp import ramp_value  # noqa: E402
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    slow_motion.register()
+    yield
+    slow_motion.unregister()
+
+
+@pytest.fixture
+def scene():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    physics.ensure_rigid_body_world(scene)
+    return scene
+
+
+def falling_box(scene, height=40.0):
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, height))
+    obj = bpy.context.object
+    scene.rigidbody_world.collection.objects.link(obj)
+    return obj
+
+
+def time_scales(scene, frames):
+    """The world's time scale on each frame, stepping through them in order."""
+    values = {}
+    for f in frames:
+        scene.frame_set(f)
+        values[f] = scene.rigidbody_world.time_scale
+    return values
+
+
+def test_unregister_removes_the_settings():
+    slow_motion.unregister()
+    try:
+        assert not hasattr(bpy.types.Scene, "blade_slow_motion")
+    finally:
+        slow_motion.register()
+    assert hasattr(bpy.context.scene, "blade_slow_motion")
+
+
+def test_time_scale_eases_to_the_target_and_back_frame_by_frame(scene):
+    settings = scene.blade_slow_motion
+    settings.target_scale, settings.ramp_frames = 0.2, 6
+    scene.rigidbody_world.time_scale = 0.8
+    scene.frame_set(10)
+    assert slow_motion.begin_slow_motion(scene)
+    assert (settings.active, settings.begin_frame) == (True, 10)
+    assert settings.original_scale == pytest.approx(0.8)
+    assert scene.frame_current == 10
+    going = time_scales(scene, range(1, 25))
+    for f, value in going.items():
+        assert value == pytest.approx(ramp_value(0.8, 0.2, 6, f - 10), abs=1e-6), f
+    assert slow_motion.end_slow_motion(scene)
+    assert not settings.active
+    back = time_scales(scene, range(24, 40))
+    for f, value in back.items():
+        assert value == pytest.approx(ramp_value(0.2, 0.8, 6, f - 24), abs=1e-6), f
+    assert physics.time_scale_at(scene, 100) == pytest.approx(0.8)
+
+
+def test_ending_mid_ramp_eases_back_from_where_it_got(scene):
+    settings = scene.blade_slow_motion
+    settings.ramp_frames = 8
+    scene.frame_set(10)
+    slow_motion.begin_slow_motion(scene)
+    time_scales(scene, range(11, 14))
+    reached = ramp_value(1.0, settings.target_scale, 8, 3)
+    assert scene.rigidbody_world.time_scale == pytest.approx(reached, abs=1e-6)
+    slow_motion.end_slow_motion(scene)
+    back = time_scales(scene, range(13, 24))
+    for f, value in back.items():
+        assert value == pytest.approx(ramp_value(reached, 1.0, 8, f - 13), abs=1e-6), f
+
+
+def test_slow_motion_off_changes_nothing(scene):
+    scene.blade_slow_motion.enabled = False
+    scene.rigidbody_world.time_scale = 0.7
+    assert not slow_motion.begin_slow_motion(scene)
+    assert not slow_motion.end_slow_motion(scene)
+    assert scene.animation_data is None
+    assert all(value == pytest.approx(0.7) for value in time_scales(scene, range(1, 20)).values())
+    assert not scene.blade_slow_motion.active
+
+
+def test_without_a_world_there_is_nothing_to_slow():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    assert not slow_motion.begin_slow_motion(scene)
+    assert scene.rigidbody_world is None and not scene.blade_slow_motion.active
+
+
+def test_slow_motion_slows_the_fall_and_replays(scene):
+    box = falling_box(scene)
+    settings = scene.blade_slow_motion
+    settings.ramp_frames = 4
+    heights = {}
+    for f in range(1, 31):
+        scene.frame_set(f)
+        heights[f] = box.matrix_world.translation.z
+        if f == 10:
+            slow_motion.begin_slow_motion(scene)
+    def fall_per_frame_squared(f, k):
+        return (2 * heights[f] - heights[f + k] - heights[f - k]) / k**2
+
+    # gravity moves the box g x (frame time x time scale)^2 further each frame
+    normal, slowed = fall_per_frame_squared(5, 3), fall_per_frame_squared(24, 4)
+    assert normal == pytest.approx(9.81 * physics.frame_time(scene) ** 2, rel=0.05)
+    assert slowed / normal == pytest.approx(0.1**2, rel=0.2)
+    scene.frame_set(1)
+    replay = {f: box.matrix_world.translation.z for f in range(1, 31) if scene.frame_set(f) is None}
+    assert max(abs(replay[f] - heights[f]) for f in heights) < 1e-5
+
+
+def test_slowing_down_during_a_cached_playback_does_not_jump(scene):
+    box = falling_box(scene)
+    for f in range(1, 41):  # fills the cache; Bullet ends at frame 40
+        scene.frame_set(f)
+    scene.frame_set(1)
+    for f in range(2, 16):  # read from the cache
+        scene.frame_set(f)
+    slow_motion.begin_slow_motion(scene)
+    replayed = {f: box.matrix_world.translation.z for f in range(16, 30) if scene.frame_set(f) is None}
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    physics.ensure_rigid_body_world(scene)
+    box = falling_box(scene)
+    for f in range(1, 16):
+        scene.frame_set(f)
+    slow_motion.begin_slow_motion(scene)
+    fresh = {f: box.matrix_world.translation.z for f in range(16, 30) if scene.frame_set(f) is None}
+    assert max(abs(replayed[f] - fresh[f]) for f in fresh) < 1e-5
+
+
+def test_settings_and_slow_motion_survive_save_and_load(scene, tmp_path):
+    settings = scene.blade_slow_motion
+    settings.target_scale, settings.ramp_frames = 0.25, 5
+    falling_box(scene)
+    scene.frame_set(7)
+    slow_motion.begin_slow_motion(scene)
+    path = str(tmp_path / "slow.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert not bpy.context.scene.blade_slow_motion.active
+
+    bpy.ops.wm.open_mainfile(filepath=path)
+    scene = bpy.context.scene
+    settings = scene.blade_slow_motion
+    assert settings.active and settings.begin_frame == 7
+    assert (settings.target_scale, settings.ramp_frames) == (pytest.approx(0.25), 5)
+    assert settings.original_scale == pytest.approx(1.0)
+    for f, value in time_scales(scene, range(1, 16)).items():
+        assert value == pytest.approx(ramp_value(1.0, 0.25, 5, f - 7), abs=1e-6), f
+    assert slow_motion.end_slow_motion(scene)
+    for f, value in time_scales(scene, range(15, 24)).items():
+        assert value == pytest.approx(ramp_value(0.25, 1.0, 5, f - 15), abs=1e-6), f
