@@ -69,7 +69,7 @@ def remove_object(obj: bpy.types.Object) -> None:
         bpy.data.meshes.remove(mesh)
 
 
-def retire_source(source: bpy.types.Object, keep: bool, scene, context) -> None:
+def retire_source(source: bpy.types.Object, keep: bool, context) -> None:
     """Remove the source, or hide it when the artist keeps it (its data is never changed)."""
     if source.mode == "EDIT":
         with context.temp_override(active_object=source, object=source, selected_objects=[source]):
@@ -82,6 +82,8 @@ def retire_source(source: bpy.types.Object, keep: bool, scene, context) -> None:
     bpy.data.objects.remove(source, do_unlink=True)
     if data is not None and data.users == 0:
         bpy.data.meshes.remove(data)
+    # Until the view layer updates, its object list still holds a None where the source was.
+    context.view_layer.update()
 
 
 def world_bounds(obj: bpy.types.Object) -> np.ndarray:

@@ -109,18 +109,18 @@ def settings_from_source(
     collision_shape: str = "CONVEX_HULL",
     source_volume: float | None = None,
 ) -> RigidBodySettings:
-    """The settings a piece of `source` gets: friction, bounciness, damping... of the source's body.
+    """The settings a piece of `source` gets: friction, bounciness, damping... of the source's body if any.
 
     Density is `density` if given; else, for an active rigid body source, its
     mass over its volume (`source_volume` in m^3, read from its mesh when
-    None), so the pieces together weigh what it weighed; else the add-on's
-    preference.
+    None), so the pieces together weigh what it weighed; else (no body, or a
+    passive one, whose mass Blender ignores) the add-on's preference.
     """
     body = source.rigid_body
-    active = body is not None and body.type == "ACTIVE"
     if density is None:
+        active = body is not None and body.type == "ACTIVE"
         density = body.mass / _source_volume(source, source_volume) if active else get_preferences().density
-    if not active:
+    if body is None:
         return RigidBodySettings(collision_shape=collision_shape, density=density)
     return RigidBodySettings(
         collision_shape=collision_shape,
@@ -296,13 +296,13 @@ def measure_velocity(obj: bpy.types.Object, scene: bpy.types.Scene, frame: int) 
     if last <= 0.0:
         raise ValueError("the rigid body world's time scale is 0 at this frame: no velocity to measure")
     x1, x2 = poses[frame - 1].translation, poses[frame].translation
-    if frame - 2 >= start:
+    h1, h2 = frame_time(scene) * time_scale_at(scene, frame - 1), last
+    if frame - 2 >= start and h1 > 0.0:
         # The velocity at `frame`, not the mean over the last step, which for
         # a falling body lags by gravity x half a step (pieces ended 5 cm off
         # the uncut path): the end slope of the parabola through the last
         # three positions, whose steps may differ in slow motion.
         x0 = poses[frame - 2].translation
-        h1, h2 = frame_time(scene) * time_scale_at(scene, frame - 1), last
         linear = x2 * ((h1 + 2 * h2) / (h2 * (h1 + h2))) - x1 * ((h1 + h2) / (h1 * h2)) + x0 * (h2 / (h1 * (h1 + h2)))
     else:
         linear = (x2 - x1) / last
@@ -375,6 +375,26 @@ def launch(
         previous = _key_pose(obj, frame + k, Matrix.LocRotScale(location, turn @ rotation, scale), previous)
     key_value(obj, "rigid_body.kinematic", release - 1, 1.0, "CONSTANT")
     key_value(obj, "rigid_body.kinematic", release, 0.0, "CONSTANT")
+
+
+def handoff_problem(scene: bpy.types.Scene, kinematic_frames: int = DEFAULT_KINEMATIC_FRAMES) -> str | None:
+    """Why pieces cut at the current frame could not be launched, or None when they can.
+
+    Checked before anything is made or keyed, so a cut that cannot work
+    leaves the scene as it was.
+    """
+    world = scene.rigidbody_world
+    if world is None:
+        return None  # a new world's cache covers the scene's default range
+    cache = world.point_cache
+    if cache.is_baked:
+        return "the rigid body cache is baked: free the bake to cut with physics"
+    frame = scene.frame_current
+    release = frame + kinematic_frames + (1 if frame <= cache.frame_start else 0)
+    if release > cache.frame_end:
+        return (f"frame {frame} is too close to the end of the rigid body cache (frame {cache.frame_end}) "
+                "for the pieces to be launched")
+    return None
 
 
 @dataclass(frozen=True)

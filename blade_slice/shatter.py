@@ -9,29 +9,58 @@ shown; from a script or the command line `execute` runs them in one go.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, FloatProperty, IntProperty
+from mathutils import Vector
 
 from . import fragments, mesh_io, physics
 from .cap_material import cap_slot_index, default_cap_material
 from .core.shatter import shatter_steps
 from .core.transforms import as_matrix
 from .operators import SliceSettings
-from .slicing import SliceError, build_fragments, check_sliceable
+from .slicing import SliceError, SliceOptions, build_fragments, check_sliceable, make_bodies
 
 STEP_SECONDS = 0.05  # work per timer tick, so the UI stays responsive
+
+
+@dataclass(frozen=True)
+class ShatterSettings:
+    pieces: int = 8
+    seed: int = 0
+    jitter: float = 0.3
+    min_size: float = 0.0  # world units
+    view_direction: tuple | None = None  # world space: every cut contains it
+    start_deactivated: bool = False  # pieces rest until something hits them
+
+
+def shatter_object(obj, pieces: int = 8, *, context=None, on_cut=None, seed: int = 0, jitter: float = 0.3,
+                   min_size: float = 0.0, view_direction=None, start_deactivated: bool = False, **slice_options) -> list:
+    """Shatter `obj` into `pieces` new objects in a new collection; returns them.
+
+    `on_cut(done, total)` is called after each cut. Keyword options beyond the
+    shatter's own are those of `SliceOptions`. Raises SliceError when the
+    object cannot be cut; the scene is then unchanged.
+    """
+    context = context or bpy.context
+    settings = ShatterSettings(pieces, seed, jitter, min_size, view_direction, start_deactivated)
+    shatter = Shatter(context, obj, settings, SliceOptions(**slice_options))
+    shatter.advance(on_cut=None if on_cut is None else lambda done: on_cut(done, shatter.total))
+    return shatter.make_pieces(context)
 
 
 class Shatter:
     """One shatter of one object: prepare, step the cuts, then make the pieces."""
 
-    def __init__(self, operator, context, obj):
+    def __init__(self, context, obj, settings: ShatterSettings, options: SliceOptions):
         check_sliceable(obj)
-        self.operator, self.obj = operator, obj
-        self.options = operator.slice_options(context)
+        if options.physics:
+            problem = physics.handoff_problem(context.scene)
+            if problem:
+                raise SliceError(f"{obj.name}: {problem}")
+        self.obj, self.settings, self.options = obj, settings, options
         data, self.info = mesh_io.read_mesh(obj, context.evaluated_depsgraph_get(), evaluated=self.options.use_evaluated)
         self.matrix = as_matrix(np.array(obj.matrix_world))
         linear = self.matrix[:3, :3]
@@ -41,20 +70,16 @@ class Shatter:
         cap_index = cap_slot_index(materials, self.cap_material)
         self.info = replace(self.info, materials=tuple(fragments.fragment_materials(materials, self.cap_material, cap_index)))
         view = None
-        if operator.align_to_view:
-            region_3d = context.region_data
-            if region_3d is None:
-                raise SliceError("aligning the cuts to the view needs a 3D viewport")
-            forward = np.array(region_3d.view_rotation.to_matrix(), dtype=np.float64) @ (0.0, 0.0, -1.0)
-            view = np.linalg.solve(linear, forward)  # a world direction in the object's space
+        if settings.view_direction is not None:
+            view = np.linalg.solve(linear, np.asarray(settings.view_direction, dtype=np.float64))  # into object space
         self.steps = shatter_steps(
-            data, operator.pieces, seed=operator.seed, jitter=operator.jitter,
-            min_size=operator.min_size / max(scale, 1e-30), view_direction=view,
+            data, settings.pieces, seed=settings.seed, jitter=settings.jitter,
+            min_size=settings.min_size / max(scale, 1e-30), view_direction=view,
             cap=self.options.cap, cap_material_index=cap_index, cap_uv=self.options.cap_uv,
             cap_uv_size=self.options.cap_uv_size, uv_matrix=self.matrix,
         )
         self.result = None
-        self.done, self.total = 0, max(operator.pieces - 1, 0)
+        self.done, self.total = 0, max(settings.pieces - 1, 0)
 
     def advance(self, seconds: float | None = None, on_cut=None) -> bool:
         """Make cuts for about `seconds` (all of them with None); True once every cut is made.
@@ -87,15 +112,18 @@ class Shatter:
             made = build_fragments(obj, parts, self.info, self.matrix, collections=[collection],
                                    parented=not self.options.physics)
             if self.options.physics:
-                for fragment, volume in made:
-                    physics.make_fragment_body(scene, obj, fragment, volume, self.options,
-                                               start_deactivated=self.operator.start_deactivated)
-        except Exception:
+                make_bodies(scene, obj, made, self.options, start_deactivated=self.settings.start_deactivated)
+                # Keyed hand-over at this frame: a replay shows the whole object before it.
+                physics.separate(scene, obj, [(fragment, 0.0) for fragment, _ in made], Vector((0.0, 0.0, 1.0)), 0.0)
+        except Exception as error:
             for child in list(collection.objects):
                 fragments.remove_object(child)
             bpy.data.collections.remove(collection)
+            if isinstance(error, ValueError):
+                raise SliceError(f"{obj.name}: {error}") from None
             raise
-        fragments.retire_source(obj, self.options.keep_source, scene, context)
+        if not self.options.physics:
+            fragments.retire_source(obj, self.options.keep_source, context)
         return [fragment for fragment, _ in made]
 
 
@@ -170,8 +198,15 @@ class BLADE_OT_shatter(SliceSettings, bpy.types.Operator):
         return self._finish(context, shatter)
 
     def _start(self, context):
+        view = None
+        if self.align_to_view:
+            if context.region_data is None:
+                self.report({"ERROR"}, "Aligning the cuts to the view needs a 3D viewport")
+                return None
+            view = tuple(context.region_data.view_rotation @ Vector((0.0, 0.0, -1.0)))
+        settings = ShatterSettings(self.pieces, self.seed, self.jitter, self.min_size, view, self.start_deactivated)
         try:
-            return Shatter(self, context, context.active_object)
+            return Shatter(context, context.active_object, settings, self.slice_options(context))
         except (SliceError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return None

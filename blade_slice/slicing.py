@@ -95,23 +95,31 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
         return None
 
     info = replace(info, materials=tuple(fragments.fragment_materials(source_materials, cap_material, cap_index)))
+    if options.physics:
+        problem = physics.handoff_problem(scene)
+        if problem:
+            raise SliceError(f"{obj.name}: {problem}")
     motion = physics.source_motion(obj, scene) if options.physics else None
     parts = [(result.upper, result.upper_cap_faces, result.upper_cap_edges),
              (result.lower, result.lower_cap_faces, result.lower_cap_edges)]
     made = build_fragments(obj, parts, info, matrix, parented=not options.physics)
     try:
         if options.physics:
-            for fragment, volume in made:
-                physics.make_fragment_body(scene, obj, fragment, volume, options)
+            make_bodies(scene, obj, made, options)
             physics.separate(scene, obj, [(made[0][0], 1.0), (made[1][0], -1.0)], Vector(plane_no.tolist()),
                              options.separation_speed, motion)
-    except Exception:
+    except Exception as error:
         for fragment, _ in made:
             fragments.remove_object(fragment)
+        if isinstance(error, ValueError):
+            raise SliceError(f"{obj.name}: {error}") from None
         raise
 
     (upper, _), (lower, _) = made
-    fragments.retire_source(obj, options.keep_source, scene, context)
+    if not options.physics:
+        # With physics the keys made by `physics.separate` retire the source at this frame,
+        # so a replay still shows it whole before the cut.
+        fragments.retire_source(obj, options.keep_source, context)
     for message in events.notify_slice(source_name, upper, lower, plane_co.tolist(), plane_no.tolist()):
         print(f"blade_slice: {message}")
     return upper, lower
@@ -137,6 +145,14 @@ def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None
             fragments.remove_object(fragment)
         raise
     return made
+
+
+def make_bodies(scene, source, made: list, options: SliceOptions, start_deactivated: bool = False) -> None:
+    """Rigid bodies for new (fragment, volume) pairs; together they weigh what the source did."""
+    source_volume = sum(volume for _, volume in made)
+    for fragment, volume in made:
+        physics.make_fragment_body(scene, source, fragment, volume, options, source_volume=source_volume,
+                                   start_deactivated=start_deactivated)
 
 
 def check_sliceable(obj) -> None:

@@ -10,6 +10,12 @@ same replay and scrub matched the first run exactly and the cache stayed
 valid. Keys also make a replay or a render show the slow motion the artist
 saw, and let `physics.launch` read the time scale of the frames to come.
 
+Blender orders the scene's animation and the rigid body step loosely: now
+and then a step uses the time scale keyed for the frame before (a falling
+box keyed from 1.0 down to 0.1 ended 14-17 cm off in 2 runs of 40 on 4.2;
+on 5.0 it showed once in 25 runs, 5 cm). Slow motion inherits that from keyed
+speeds; a handler would not have it but breaks the cache, which is worse.
+
 Entering blade mode re-records the speed from the current frame on: keys of
 the time scale after that frame are replaced by the ramp, like a new take.
 """
@@ -58,11 +64,21 @@ class BladeSlowMotionSettings(bpy.types.PropertyGroup):
         description="Blade mode has slowed the simulation down and not restored it yet",
         default=False,
     )
+    start_playback: BoolProperty(
+        name="Play in Blade Mode",
+        description="Start playing the animation when blade mode starts, so time runs slowly",
+        default=True,
+    )
     begin_frame: IntProperty(
         name="Begin Frame",
         description="Frame on which the slow motion under way began",
         default=0,
     )
+
+
+def settings(scene: bpy.types.Scene) -> BladeSlowMotionSettings:
+    """The scene's slow motion settings."""
+    return scene.blade_slow_motion
 
 
 def begin_slow_motion(scene: bpy.types.Scene) -> bool:
@@ -71,26 +87,26 @@ def begin_slow_motion(scene: bpy.types.Scene) -> bool:
     Nothing is done when slow motion is off, already under way, or the scene
     has no rigid body world.
     """
-    settings = scene.blade_slow_motion
-    if not settings.enabled or settings.active or scene.rigidbody_world is None:
+    state = settings(scene)
+    if not state.enabled or state.active or scene.rigidbody_world is None:
         return False
     frame = scene.frame_current
-    settings.original_scale = physics.time_scale_at(scene, frame)
-    settings.begin_frame = frame
-    settings.active = True
-    _record_ramp(scene, frame, settings.original_scale, settings.target_scale, settings.ramp_frames)
+    state.original_scale = physics.time_scale_at(scene, frame)
+    state.begin_frame = frame
+    state.active = True
+    _record_ramp(scene, frame, state.original_scale, state.target_scale, state.ramp_frames)
     return True
 
 
 def end_slow_motion(scene: bpy.types.Scene) -> bool:
     """Ease the time scale back to the one saved by `begin_slow_motion`; False if none was under way."""
-    settings = scene.blade_slow_motion
-    if not settings.active or scene.rigidbody_world is None:
+    state = settings(scene)
+    if not state.active or scene.rigidbody_world is None:
         return False
     frame = scene.frame_current
     start = physics.time_scale_at(scene, frame)
-    settings.active = False
-    _record_ramp(scene, frame, start, settings.original_scale, settings.ramp_frames)
+    state.active = False
+    _record_ramp(scene, frame, start, state.original_scale, state.ramp_frames)
     return True
 
 

@@ -62,8 +62,14 @@ def cap_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, e2
 
 
-def build_caps(edges: OnPlaneEdges, vertex_xy: "callable") -> CapFaces:
-    """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in the cap's frame."""
+def build_caps(edges: OnPlaneEdges, vertex_xy: "callable", seen_from_behind: bool = False) -> CapFaces:
+    """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in a frame of the plane.
+
+    The frame sees the cap from outside the half, or with `seen_from_behind`
+    from inside it: both halves of a cut can then fill their caps in one frame
+    and get the same faces, turned opposite ways, so that their volumes add up
+    exactly even where vertices snapped to the plane make the cap not quite flat.
+    """
     keep = _uncancelled(edges.start, edges.end)
     # Edges the half already has on the plane (where its surface touches the
     # plane inside the cap): a bridge along one would make a second edge there.
@@ -75,7 +81,9 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: "callable") -> CapFaces:
     if not len(src):
         return _empty_caps()
     xy_src, xy_dst = vertex_xy(src), vertex_xy(dst)
-    traced, open_chains = trace_loops(src, dst, xy_src, xy_dst)
+    # Tracing keeps the cap on the left of each edge, as seen from outside.
+    outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
+    traced, open_chains = trace_loops(src, dst, xy_src * outside, xy_dst * outside)
 
     loops: list[_Loop] = []
     for order in traced:
@@ -95,11 +103,14 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: "callable") -> CapFaces:
         if depth[i] % 2:
             continue
         outer = loop.oriented(positive=True)
-        holes = [loops[j].oriented(positive=False) for j in range(len(loops)) if parent[j] == i]
+        holes = sorted((loops[j].oriented(positive=False) for j in range(len(loops)) if parent[j] == i),
+                       key=lambda hole: int(hole.vertices[0]))
         region = _fill_with_holes(outer, holes, bridges, existing) if holes else [outer]
-        # A mesh whose faces point inward has its loops the other way round: fill the
-        # region as if it faced out, then turn the faces back so the half stays consistent.
-        faces.extend(f.reversed() for f in region) if loop.area < 0 else faces.extend(region)
+        # Loops that run clockwise in the frame (seen from behind, or a mesh whose faces
+        # point inward): fill the region as if they did not, then turn the faces back.
+        if loop.area < 0:
+            region = [f.reversed() for f in region]
+        faces.extend(region)
 
     sizes = np.array([len(f.vertices) for f in faces], dtype=np.int64)
     offsets = np.zeros(len(faces) + 1, dtype=np.int64)
@@ -131,16 +142,23 @@ class _Loop:
         return signed_area(self.xy)
 
     def reversed(self) -> "_Loop":
-        return _Loop(self.vertices[::-1], np.roll(self.edges[::-1], -1), self.source_corner[::-1],
-                     self.source_crossing[::-1], self.xy[::-1])
+        """The loop the other way round, from the same first vertex (as Blender flips a face)."""
+        def back(a):
+            return np.roll(a[::-1], 1, axis=0)
+        return _Loop(back(self.vertices), self.edges[::-1], back(self.source_corner), back(self.source_crossing),
+                     back(self.xy))
 
     def oriented(self, positive: bool) -> "_Loop":
-        """Outer boundaries run counter-clockwise in the cap frame, holes clockwise, as the filling expects.
+        """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,
+        starting at their lowest vertex so that the same loop is always filled the same way.
 
-        The loops of an outward-facing mesh already do; those of a mesh whose
-        faces point inward run the other way.
+        The loops of an outward-facing mesh seen from outside already run so;
+        seen from behind, or those of a mesh whose faces point inward, run the other way.
         """
-        return self if (self.area > 0) == positive else self.reversed()
+        loop = self if (self.area > 0) == positive else self.reversed()
+        k = int(np.argmin(loop.vertices))
+        return _Loop(np.roll(loop.vertices, -k), np.roll(loop.edges, -k), np.roll(loop.source_corner, -k),
+                     np.roll(loop.source_crossing, -k), np.roll(loop.xy, -k, axis=0))
 
 
 def _empty_caps(open_chains: int = 0) -> CapFaces:

@@ -117,7 +117,8 @@ def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     px = points[:, 0:1]
     py = points[:, 1:2]
     straddle = (a[:, 1] > py) != (b[:, 1] > py)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # Edges that do not straddle a point's line may divide by (near) zero; their x is never used.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         x_cross = a[:, 0] + (py - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
     crossings = np.count_nonzero(straddle & (px < x_cross), axis=1)
     return (crossings % 2) == 1

@@ -169,7 +169,8 @@ class _Cut:
         halves = {}
         for h in (1, -1):
             half_pieces_mask = pieces.side == h
-            caps = build_caps(on_plane[h], self._cap_xy(-h)) if options.enabled else None
+            # Both halves fill their caps in the upper cap's frame, so both get the same faces.
+            caps = build_caps(on_plane[h], self._cap_xy(), seen_from_behind=h < 0) if options.enabled else None
             halves[h] = self._assemble(
                 h, whole[h], pieces, half_pieces_mask, piece_edges, piece_verts, caps,
                 smax, smin, zero_zero, on_plane[h], loose_on_plane,
@@ -256,8 +257,9 @@ class _Cut:
         out[~orig] = self.ctx.crossing_positions[ids[~orig] - self.V]
         return out
 
-    def _cap_xy(self, orientation: int):
-        e1, e2 = cap_frame(orientation * self.normal)
+    def _cap_xy(self):
+        """Vertices' coordinates in the frame of the upper cap (seen from below the plane)."""
+        e1, e2 = cap_frame(-self.normal)
 
         def xy(ids):
             p = self._extended_positions(ids) - self.point

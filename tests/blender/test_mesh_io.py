@@ -54,8 +54,8 @@ def write_clean(data: MeshData, link_object, info=None, **caps):
     return obj
 
 
-def round_trip(obj, link_object, **read_options):
-    data, info = read_mesh(obj, **read_options)
+def round_trip(obj, link_object):
+    data, info = read_mesh(obj)
     copy = write_clean(data, link_object, info)
     again, info_again = read_mesh(copy)
     assert_same_mesh(data, again)
@@ -256,6 +256,7 @@ def test_reading_leaves_nothing_behind(add_primitive, mode):
     read_mesh(obj)
     read_mesh(obj, evaluated=False)
     assert {kind: set(getattr(bpy.data, kind)) for kind in kinds} == before
+    assert list(bpy.context.view_layer.objects) == [obj]
     assert [m.name for m in obj.modifiers] == ["Subdivide"]
     assert obj.mode == mode
 
@@ -321,6 +322,13 @@ def test_edit_mode_changes_are_seen(add_primitive, evaluated):
     assert np.array_equal(data.attributes[VERTEX_GROUP_PREFIX + "Group"].data, np.full(8, 0.25, np.float32))
 
 
+def geometric_normal(polygon: np.ndarray) -> np.ndarray:
+    """Newell's normal of a planar polygon. (`Mesh.polygon_normals` will not do: in 5.0
+    it follows the custom normals.)"""
+    normal = np.cross(polygon, np.roll(polygon, -1, axis=0)).sum(axis=0)
+    return normal / np.linalg.norm(normal)
+
+
 @pytest.mark.parametrize("custom_normals", [False, True], ids=["plain", "custom normals"])
 def test_caps_are_flat_sharp_and_seamed(add_primitive, link_object, custom_normals):
     obj = add_primitive("uv_sphere", segments=10, ring_count=5)
@@ -344,11 +352,10 @@ def test_caps_are_flat_sharp_and_seamed(add_primitive, link_object, custom_norma
     assert written.has_custom_normals == custom_normals
     corner_normals = np.empty((data.num_corners, 3), np.float32)
     written.corner_normals.foreach_get("vector", corner_normals.reshape(-1))
-    face_normals = np.empty((data.num_faces, 3), np.float32)
-    written.polygon_normals.foreach_get("vector", face_normals.reshape(-1))
     for face in cap_faces:
         start, stop = data.face_offsets[face], data.face_offsets[face + 1]
-        np.testing.assert_allclose(corner_normals[start:stop], np.tile(face_normals[face], (stop - start, 1)),
+        normal = geometric_normal(data.positions[data.corner_verts[start:stop]])
+        np.testing.assert_allclose(corner_normals[start:stop], np.tile(normal, (stop - start, 1)),
                                    atol=NORMAL_TOLERANCE)
     if custom_normals:  # the other faces keep theirs
         other = np.setdiff1d(np.arange(data.num_corners), np.concatenate(

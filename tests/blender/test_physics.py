@@ -104,7 +104,8 @@ def test_settings_without_an_active_source_use_the_preference(scene):
     preference = physics.get_preferences().density
     assert physics.settings_from_source(plain).density == preference
     assert physics.settings_from_source(wall).density == preference
-    assert physics.settings_from_source(wall).friction == physics.RigidBodySettings().friction
+    assert physics.settings_from_source(wall).friction == pytest.approx(0.9)
+    assert physics.settings_from_source(plain).friction == physics.RigidBodySettings().friction
     assert physics.settings_from_source(plain, density=600.0).density == 600.0
 
 

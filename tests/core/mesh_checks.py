@@ -281,3 +281,24 @@ def vertex_sources(mesh: MeshData, half: MeshData) -> tuple[np.ndarray, np.ndarr
         b[new] = mesh.edges[nearest, 1]
         t[new] = s[np.arange(len(new)), nearest]
     return a, b, t
+
+
+def halves(result) -> tuple[tuple[MeshData, np.ndarray], tuple[MeshData, np.ndarray]]:
+    """((upper, upper cap faces), (lower, lower cap faces)) of a SliceResult."""
+    return ((result.upper, result.upper_cap_faces), (result.lower, result.lower_cap_faces))
+
+
+def checked_slice(mesh: MeshData, plane_point, plane_normal, **options):
+    """`slice_mesh` of a closed, outward-facing mesh, asserting that `slice_problems` finds nothing."""
+    from blade_slice.core.slicer import slice_mesh
+
+    result = slice_mesh(mesh, plane_point, plane_normal, **options)
+    problems = slice_problems(mesh, result, plane_point, plane_normal)
+    assert problems == [], problems
+    return result
+
+
+def tag_source_faces(mesh: MeshData) -> MeshData:
+    """Add a FACE attribute "source_face" holding each face's index, to find a face's pieces after a cut."""
+    mesh.add_attribute("source_face", "FACE", np.arange(mesh.num_faces, dtype=np.int32), "INT")
+    return mesh

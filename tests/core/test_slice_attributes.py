@@ -11,7 +11,9 @@ from blade_slice.core.primitives import (
     add_test_attributes, affine_test_field, c_prism, cube, prism, torus, uv_sphere,
 )
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import face_area, face_normals_area_weighted, slice_problems, vertex_sources
+from mesh_checks import (
+    checked_slice, face_area, face_normals_area_weighted, halves, tag_source_faces, vertex_sources,
+)
 
 MESHES = {
     "sphere": lambda: uv_sphere(16, 8),
@@ -23,24 +25,9 @@ MESHES = {
 PLANE = ((0.05, -0.02, 0.04), (0.35, 0.25, 1.0))
 
 
-def sliced(mesh, point=PLANE[0], normal=PLANE[1], **options):
-    result = slice_mesh(mesh, point, normal, **options)
-    assert slice_problems(mesh, result, point, normal) == []
-    return result
-
-
-def halves(result):
-    return ((result.upper, result.upper_cap_faces), (result.lower, result.lower_cap_faces))
-
-
 def side_corners(half, caps):
     """Mask of the corners of faces that are not caps."""
     return ~np.isin(corner_faces(half.face_offsets), caps)
-
-
-def with_source_faces(mesh):
-    mesh.add_attribute("source_face", "FACE", np.arange(mesh.num_faces, dtype=np.int32), "INT")
-    return mesh
 
 
 def source_corner_of(mesh, face, vertex):
@@ -52,7 +39,7 @@ def source_corner_of(mesh, face, vertex):
 @pytest.mark.parametrize("name", sorted(MESHES))
 def test_affine_point_and_corner_fields_are_exact_at_every_vertex_and_corner(name):
     mesh = add_test_attributes(MESHES[name]())
-    result = sliced(mesh)
+    result = checked_slice(mesh, *PLANE)
     for half, caps in halves(result):
         assert half.num_vertices > 0
         for field in ("test_point_float", "test_point_vector"):
@@ -70,7 +57,7 @@ def test_vertex_group_weights_are_interpolated_along_the_cut_edge():
     rng = np.random.default_rng(3)
     weights = rng.random(mesh.num_vertices).astype(np.float32)
     mesh.add_attribute("group", "POINT", weights, "FLOAT")
-    result = sliced(mesh)
+    result = checked_slice(mesh, *PLANE)
     for half, _ in halves(result):
         a, b, t = vertex_sources(mesh, half)
         expected = weights[a] + t * (weights[b].astype(np.float64) - weights[a])
@@ -82,9 +69,9 @@ def test_vertex_group_weights_are_interpolated_along_the_cut_edge():
 def test_uv_seams_survive_each_corner_interpolates_its_own_face():
     # The plane crosses the sphere's seam meridian (+X), where faces on either side
     # store u = 0 and u = 1 for the same vertices.
-    mesh = with_source_faces(uv_sphere(16, 8))
+    mesh = tag_source_faces(uv_sphere(16, 8))
     uv = mesh.attributes["UVMap"].data
-    result = sliced(mesh, (0.0, 0.0, 0.1), (0.2, 0.1, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.1), (0.2, 0.1, 1.0))
     seam_crossings = 0
     for half, caps in halves(result):
         a, b, t = vertex_sources(mesh, half)
@@ -106,9 +93,9 @@ def test_uv_seams_survive_each_corner_interpolates_its_own_face():
 
 
 def test_face_attributes_are_copied_to_every_piece():
-    mesh = with_source_faces(add_test_attributes(c_prism()))
+    mesh = tag_source_faces(add_test_attributes(c_prism()))
     mesh.add_attribute("face_weight", "FACE", np.linspace(1.0, 2.0, mesh.num_faces), "FLOAT")
-    result = sliced(mesh, (0.3, 0.1, 0.0), (1.0, 0.3, 0.2))
+    result = checked_slice(mesh, (0.3, 0.1, 0.0), (1.0, 0.3, 0.2))
     input_normals = face_normals_area_weighted(mesh)
     areas = np.zeros(mesh.num_faces)
     for half, caps in halves(result):
@@ -131,7 +118,7 @@ def test_edge_attributes_go_to_both_parts_of_a_split_edge_and_new_edges_get_zero
     mesh = add_test_attributes(uv_sphere(12, 6))
     values = mesh.attributes["test_edge_float"].data
     edge_of = {tuple(sorted(e)): i for i, e in enumerate(mesh.edges.tolist())}
-    result = sliced(mesh)
+    result = checked_slice(mesh, *PLANE)
     split_parts = 0
     for half, _ in halves(result):
         a, b, _ = vertex_sources(mesh, half)
@@ -153,10 +140,10 @@ def test_normals_are_renormalized_and_caps_get_their_own_normal():
     mesh.add_attribute("custom_normal", "CORNER", corner_normals.astype(np.float32), "FLOAT_VECTOR", is_normal=True)
     point_normals = mesh.positions / np.linalg.norm(mesh.positions, axis=1, keepdims=True)
     mesh.add_attribute("point_normal", "POINT", point_normals.astype(np.float32), "FLOAT_VECTOR", is_normal=True)
-    with_source_faces(mesh)
+    tag_source_faces(mesh)
     point, normal = PLANE
     unit = np.asarray(normal) / np.linalg.norm(normal)
-    result = sliced(mesh, point, normal)
+    result = checked_slice(mesh, point, normal)
     for sign, (half, caps) in zip((1, -1), halves(result)):
         a, b, t = vertex_sources(mesh, half)
         for name in ("custom_normal", "point_normal"):
@@ -186,8 +173,8 @@ def test_integers_and_booleans_come_from_the_nearer_end():
     mesh.add_attribute("label", "POINT", labels, "INT")
     corner_flags = rng.integers(0, 100, mesh.num_corners).astype(np.int8)
     mesh.add_attribute("corner_flag", "CORNER", corner_flags, "INT8")
-    with_source_faces(mesh)
-    result = sliced(mesh)
+    tag_source_faces(mesh)
+    result = checked_slice(mesh, *PLANE)
     flags = mesh.attributes["test_point_bool"].data
     for half, caps in halves(result):
         a, b, t = vertex_sources(mesh, half)

@@ -11,18 +11,9 @@ from blade_slice.core.primitives import (
 )
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
-    boundary_edge_count, face_area, face_normals_area_weighted, is_closed_manifold, signed_volume, slice_problems,
+    boundary_edge_count, checked_slice, face_area, face_normals_area_weighted, halves, is_closed_manifold,
+    signed_volume, slice_problems,
 )
-
-
-def sliced(mesh, point, normal, **options):
-    result = slice_mesh(mesh, point, normal, **options)
-    assert slice_problems(mesh, result, point, normal) == []
-    return result
-
-
-def halves(result):
-    return ((result.upper, result.upper_cap_faces), (result.lower, result.lower_cap_faces))
 
 
 def cap_area(half, caps):
@@ -73,7 +64,7 @@ def winding_number_around_z_axis(points):
 
 
 def test_cube_axis_cut_caps_a_square_of_area_four():
-    result = sliced(cube(), (0.0, 0.0, 0.3), (0.0, 0.0, 1.0))
+    result = checked_slice(cube(), (0.0, 0.0, 0.3), (0.0, 0.0, 1.0))
     for half, caps in halves(result):
         assert half.face_sizes[caps].tolist() == [4]
         assert cap_area(half, caps) == 4.0
@@ -82,7 +73,7 @@ def test_cube_axis_cut_caps_a_square_of_area_four():
 
 def test_oblique_cube_cut_caps_the_hexagonal_section():
     # the plane x + y + z = 0 cuts the cube [-1, 1]^3 in a regular hexagon of side sqrt(2)
-    result = sliced(cube(), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    result = checked_slice(cube(), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
     for half, caps in halves(result):
         assert half.face_sizes[caps].tolist() == [6]
         assert cap_area(half, caps) == pytest.approx(3 * np.sqrt(3) / 2 * 2, rel=1e-12)
@@ -91,7 +82,7 @@ def test_oblique_cube_cut_caps_the_hexagonal_section():
 def test_sphere_cap_matches_the_polygon_of_its_cut_points():
     mesh = uv_sphere(32, 16)
     z = 0.37
-    result = sliced(mesh, (0.0, 0.0, z), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, z), (0.0, 0.0, 1.0))
     expected = polygon_around_axis_area(cut_points(mesh, z))
     for half, caps in halves(result):
         assert cap_area(half, caps) == pytest.approx(expected, rel=1e-12)
@@ -99,14 +90,14 @@ def test_sphere_cap_matches_the_polygon_of_its_cut_points():
 
 def test_concave_c_section_is_one_concave_cap():
     mesh = c_prism()  # width 2, height 2, thickness 0.5, gap 1: section area 4 - 1.5 * 1
-    result = sliced(mesh, (0.0, 0.0, 0.1), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.1), (0.0, 0.0, 1.0))
     for half, caps in halves(result):
         assert half.face_sizes[caps].tolist() == [8]
         assert cap_area(half, caps) == pytest.approx(2.5, rel=1e-12)
 
 
 def test_cut_across_both_arms_of_the_c_gives_two_caps():
-    result = sliced(c_prism(), (0.4, 0.0, 0.0), (1.0, 0.0, 0.0))
+    result = checked_slice(c_prism(), (0.4, 0.0, 0.0), (1.0, 0.0, 0.0))
     assert result.cap_loops == 2
     for half, caps in halves(result):
         assert len(caps) == 2
@@ -116,7 +107,7 @@ def test_cut_across_both_arms_of_the_c_gives_two_caps():
 def test_torus_cut_through_its_ring_plane_caps_an_annulus():
     major, minor, big, small = 48, 12, 1.0, 0.25
     mesh = torus(major, minor, big, small)
-    result = sliced(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
     # the plane holds the tube's outermost and innermost rings of vertices
     expected = regular_polygon_area(major, big + small) - regular_polygon_area(major, big - small)
     assert result.cap_loops == 2
@@ -130,7 +121,7 @@ def test_torus_cut_through_its_ring_plane_caps_an_annulus():
 def test_torus_cut_off_its_vertices_matches_the_annulus_of_its_cut_points():
     mesh = torus(40, 10, 1.0, 0.3)
     z = 0.11
-    result = sliced(mesh, (0.0, 0.0, z), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, z), (0.0, 0.0, 1.0))
     points = cut_points(mesh, z)
     radius = np.hypot(points[:, 0], points[:, 1])
     expected = polygon_around_axis_area(points[radius > 1]) - polygon_around_axis_area(points[radius < 1])
@@ -140,7 +131,7 @@ def test_torus_cut_off_its_vertices_matches_the_annulus_of_its_cut_points():
 
 def test_torus_cut_across_its_ring_caps_two_discs():
     major, minor, small = 48, 12, 0.25
-    result = sliced(torus(major, minor, 1.0, small), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    result = checked_slice(torus(major, minor, 1.0, small), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
     assert result.cap_loops == 2
     for half, caps in halves(result):
         assert half.face_sizes[caps].tolist() == [minor, minor]
@@ -150,7 +141,7 @@ def test_torus_cut_across_its_ring_caps_two_discs():
 @pytest.mark.parametrize("shape", ["BOX", "SPHERE"])
 def test_shell_in_a_shell_caps_an_annulus(shape):
     mesh = shell_in_shell(3.0, 1.0, shape, 16, 8)
-    result = sliced(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
     if shape == "BOX":
         expected = 3.0**2 - 1.0**2
     else:
@@ -163,7 +154,7 @@ def test_shell_in_a_shell_caps_an_annulus(shape):
 
 def test_island_inside_a_hole_gets_its_own_cap():
     mesh = join_meshes(cube(4.0), flip_faces(cube(2.5)), cube(1.0))
-    result = sliced(mesh, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0))
     assert result.cap_loops == 3
     for half, caps in halves(result):
         areas = face_area(half)[caps]
@@ -178,7 +169,7 @@ def test_several_holes_side_by_side_are_bridged_without_duplicate_edges():
     mesh = join_meshes(with_uv_map(cube(4.0)), moved(hole, [-1, 0, 0]), moved(hole, [1, 0, 0]), moved(hole, [0, 1.1, 0]),
                        moved(hole, [0, -1.1, 0]))
     for point, normal in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0.05), (0.02, 0.05, 1))):
-        result = sliced(mesh, point, normal)
+        result = checked_slice(mesh, point, normal)
         assert result.cap_loops == 5
 
 
@@ -187,7 +178,7 @@ def test_several_holes_side_by_side_are_bridged_without_duplicate_edges():
 
 @pytest.mark.parametrize("normal", [(0, 0, 1), (0, 0, -1), (1, 2, -0.5)])
 def test_both_caps_face_out_of_their_half(normal):
-    result = sliced(uv_sphere(16, 8), (0.1, 0.0, 0.0), normal)
+    result = checked_slice(uv_sphere(16, 8), (0.1, 0.0, 0.0), normal)
     unit = np.asarray(normal, float) / np.linalg.norm(normal)
     for sign, (half, caps) in zip((1, -1), halves(result)):
         vectors = face_normals_area_weighted(half)[caps]
@@ -210,7 +201,7 @@ def test_inside_out_mesh_gets_caps_that_keep_its_orientation(factory):
 def test_cap_faces_get_the_cap_material_and_other_faces_keep_theirs():
     mesh = cube()
     mesh.add_attribute("material_index", "FACE", np.arange(6, dtype=np.int32) % 3, "INT")
-    result = sliced(mesh, (0.0, 0.0, 0.3), (0.0, 0.2, 1.0), cap_material_index=7)
+    result = checked_slice(mesh, (0.0, 0.0, 0.3), (0.0, 0.2, 1.0), cap_material_index=7)
     for half, caps in halves(result):
         material = half.attributes["material_index"].data
         assert material[caps].tolist() == [7] * len(caps)
@@ -219,7 +210,7 @@ def test_cap_faces_get_the_cap_material_and_other_faces_keep_theirs():
 
 
 def test_cap_material_is_added_when_the_mesh_has_none():
-    result = sliced(cube(), (0.0, 0.0, 0.3), (0.0, 0.0, 1.0), cap_material_index=2)
+    result = checked_slice(cube(), (0.0, 0.0, 0.3), (0.0, 0.0, 1.0), cap_material_index=2)
     for half, caps in halves(result):
         material = half.attributes["material_index"].data
         assert material[caps].tolist() == [2]
@@ -230,7 +221,7 @@ def test_cap_material_is_added_when_the_mesh_has_none():
                                                 (lambda: torus(24, 8), 2)])
 def test_cap_edges_are_the_edges_between_cap_and_side_faces(mesh_factory, loops):
     mesh = mesh_factory()
-    result = sliced(mesh, (0.0, 0.0, 0.05), (0.05, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.05), (0.05, 0.0, 1.0))
     assert result.cap_loops == loops
     for half, caps, reported in ((result.upper, result.upper_cap_faces, result.upper_cap_edges),
                                  (result.lower, result.lower_cap_faces, result.lower_cap_edges)):
@@ -278,7 +269,7 @@ def in_plane_map(points, uvs, normal):
 def test_bounds_cap_uvs_fill_zero_to_one_in_every_uv_map():
     mesh = uv_sphere(16, 8)
     mesh.add_attribute("second", "CORNER", np.full((mesh.num_corners, 2), 0.5, np.float32), "FLOAT2")
-    result = sliced(mesh, (0.0, 0.2, 0.1), (0.3, 1.0, 0.2), cap_uv="BOUNDS")
+    result = checked_slice(mesh, (0.0, 0.2, 0.1), (0.3, 1.0, 0.2), cap_uv="BOUNDS")
     for half, caps in halves(result):
         for name in ("UVMap", "second"):
             _, uv = cap_uvs(half, caps, name)
@@ -292,8 +283,8 @@ def test_bounds_cap_uvs_fill_zero_to_one_in_every_uv_map():
 def test_world_cap_uvs_are_an_isometry_scaled_by_the_uv_size():
     mesh = torus(24, 8)
     normal = (0.2, 0.1, 1.0)
-    one = sliced(mesh, (0.0, 0.0, 0.05), normal, cap_uv="WORLD", cap_uv_size=1.0)
-    big = sliced(mesh, (0.0, 0.0, 0.05), normal, cap_uv="WORLD", cap_uv_size=2.5)
+    one = checked_slice(mesh, (0.0, 0.0, 0.05), normal, cap_uv="WORLD", cap_uv_size=1.0)
+    big = checked_slice(mesh, (0.0, 0.0, 0.05), normal, cap_uv="WORLD", cap_uv_size=2.5)
     for (half, caps), (big_half, big_caps) in zip(halves(one), halves(big)):
         points, uv = cap_uvs(half, caps)
         _, big_uv = cap_uvs(big_half, big_caps)
@@ -303,7 +294,7 @@ def test_world_cap_uvs_are_an_isometry_scaled_by_the_uv_size():
 
 
 def test_cap_uvs_are_not_mirrored():
-    result = sliced(uv_sphere(16, 8), (0.0, 0.0, 0.1), (0.2, -0.4, 1.0), cap_uv="WORLD")
+    result = checked_slice(uv_sphere(16, 8), (0.0, 0.0, 0.1), (0.2, -0.4, 1.0), cap_uv="WORLD")
     for half, caps in halves(result):
         for face in caps:
             corners = np.arange(half.face_offsets[face], half.face_offsets[face + 1])
@@ -315,7 +306,7 @@ def test_same_normal_on_different_meshes_gives_the_same_projection():
     maps = []
     for mesh, point in ((with_uv_map(cube()), (0.0, 0.0, 0.3)), (uv_sphere(16, 8, 0.7), (0.1, 0.2, -0.2)),
                         (moved(torus(24, 8), [5, -3, 2]), (5.0, -3.0, 2.05))):
-        result = sliced(mesh, point, normal, cap_uv="WORLD")
+        result = checked_slice(mesh, point, normal, cap_uv="WORLD")
         for half, caps in halves(result):
             maps.append(in_plane_map(*cap_uvs(half, caps), normal))
     for m in maps[2::2]:
@@ -337,8 +328,8 @@ def test_uv_matrix_projects_caps_in_world_space():
                           mesh.edges, mesh.corner_edges, dict(mesh.attributes))
     world_point = matrix[:3, :3] @ local_point + matrix[:3, 3]
     world_normal = np.linalg.inv(matrix[:3, :3]).T @ local_normal
-    local = sliced(mesh, local_point, local_normal, cap_uv="WORLD", cap_uv_size=0.5, uv_matrix=matrix)
-    world = sliced(world_mesh, world_point, world_normal, cap_uv="WORLD", cap_uv_size=0.5)
+    local = checked_slice(mesh, local_point, local_normal, cap_uv="WORLD", cap_uv_size=0.5, uv_matrix=matrix)
+    world = checked_slice(world_mesh, world_point, world_normal, cap_uv="WORLD", cap_uv_size=0.5)
     for (half, caps), (world_half, world_caps) in zip(halves(local), halves(world)):
         np.testing.assert_allclose(cap_uvs(half, caps)[1], cap_uvs(world_half, world_caps)[1], atol=1e-5)
 
@@ -348,11 +339,11 @@ def test_uv_matrix_projects_caps_in_world_space():
 
 def test_faces_of_an_earlier_cut_keep_material_and_uvs_when_cut_again():
     mesh = uv_sphere(24, 12)
-    first = sliced(mesh, (0.0, 0.0, 0.1), (0.0, 0.0, 1.0), cap_material_index=1, cap_uv="WORLD")
+    first = checked_slice(mesh, (0.0, 0.0, 0.1), (0.0, 0.0, 1.0), cap_material_index=1, cap_uv="WORLD")
     half, old_caps = first.upper, first.upper_cap_faces
     old_cap_area = cap_area(half, old_caps)
     old_map = in_plane_map(*cap_uvs(half, old_caps), (0, 0, 1))
-    second = sliced(half, (0.1, 0.0, 0.5), (1.0, 0.2, 0.1), cap_material_index=2, cap_uv="WORLD")
+    second = checked_slice(half, (0.1, 0.0, 0.5), (1.0, 0.2, 0.1), cap_material_index=2, cap_uv="WORLD")
     old_area = 0.0
     for piece, caps in halves(second):
         material = piece.attributes["material_index"].data
@@ -378,7 +369,7 @@ def test_ten_cuts_of_a_sphere_keep_every_fragment_closed_and_the_volume():
         centre = mass_properties(target).center_of_mass
         point = centre + 0.1 * rng.normal(size=3)
         normal = rng.normal(size=3)
-        result = sliced(target, point, normal, cap_material_index=1)
+        result = checked_slice(target, point, normal, cap_material_index=1)
         assert not result.missed
         fragments += [result.upper, result.lower]
     assert len(fragments) == 11
@@ -387,3 +378,33 @@ def test_ten_cuts_of_a_sphere_keep_every_fragment_closed_and_the_volume():
     assert sum(signed_volume(m) for m in fragments) == pytest.approx(signed_volume(sphere), rel=1e-9)
     for fragment in fragments:
         assert is_closed_manifold(fragment)
+
+
+# -- both caps of a cut --------------------------------------------------------------
+
+
+def cap_polygons(half, caps):
+    return [tuple(map(tuple, half.positions[half.faces()[f]].tolist())) for f in caps]
+
+
+@pytest.mark.parametrize("mesh_factory", [lambda: shell_in_shell(2.0, 1.0), lambda: torus(24, 8),
+                                          lambda: join_meshes(cube(4.0), flip_faces(cube(2.5)), cube(1.0))])
+def test_both_caps_are_the_same_faces_turned_opposite_ways(mesh_factory):
+    mesh = mesh_factory()
+    result = checked_slice(mesh, (0.05, 0.0, 0.0), (0.1, 0.2, 1.0))
+    upper = cap_polygons(result.upper, result.upper_cap_faces)
+    # reversed from the same first corner, as a flipped face
+    lower_flipped = [(p[0],) + p[:0:-1] for p in cap_polygons(result.lower, result.lower_cap_faces)]
+    assert sorted(upper) == sorted(lower_flipped)
+
+
+def test_vertices_snapped_from_just_off_the_plane_still_give_volumes_that_add_up():
+    # The normal's tiny z tilts the plane 2.4e-7 away from the box corner (1, -1, -1):
+    # within the tolerance, so that corner counts as on the plane and the caps are not
+    # quite flat. Both halves still fill them with the same faces.
+    mesh = shell_in_shell(2.0, 1.0, "BOX")
+    point, normal = (1.0, -1.0, 1.0), (1.0, 0.5, 1.1920929e-07)
+    result = checked_slice(mesh, point, normal)
+    assert result.cap_loops == 2
+    total = mass_properties(result.upper).volume + mass_properties(result.lower).volume
+    assert total == pytest.approx(mass_properties(mesh).volume, rel=1e-12)

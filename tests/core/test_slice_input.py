@@ -9,12 +9,8 @@ from blade_slice.core.mesh_data import Attribute, MeshData
 from blade_slice.core.primitives import add_test_attributes, cube, join_meshes, open_grid, uv_sphere
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
-    edges_match_faces, face_area, is_closed_manifold, non_manifold_edge_count, signed_volume, slice_problems,
+    edges_match_faces, halves, face_area, is_closed_manifold, non_manifold_edge_count, signed_volume, slice_problems,
 )
-
-
-def halves(result):
-    return ((result.upper, result.upper_cap_faces), (result.lower, result.lower_cap_faces))
 
 
 def without_faces(mesh, drop):

@@ -8,20 +8,7 @@ import pytest
 from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import c_prism, cube, cylinder, prism, torus, uv_sphere
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import face_area, non_simple_faces, slice_problems, vertex_sources
-
-
-def sliced(mesh, point, normal, **options):
-    """Slice, check the invariants every cut must keep, and return the result."""
-    result = slice_mesh(mesh, point, normal, **options)
-    assert slice_problems(mesh, result, point, normal) == []
-    return result
-
-
-def tag_faces(mesh):
-    """Record each face's index, so the pieces of a face can be found in the halves."""
-    mesh.add_attribute("source_face", "FACE", np.arange(mesh.num_faces, dtype=np.int32), "INT")
-    return mesh
+from mesh_checks import checked_slice, face_area, non_simple_faces, tag_source_faces, vertex_sources
 
 
 def vertex_sides(mesh, point, normal):
@@ -55,8 +42,8 @@ CLOSED_CASES = [
 
 @pytest.mark.parametrize("name, factory, point, normal", CLOSED_CASES, ids=[c[0] for c in CLOSED_CASES])
 def test_faces_off_the_plane_are_kept_whole(name, factory, point, normal):
-    mesh = tag_faces(factory())
-    result = sliced(mesh, point, normal)
+    mesh = tag_source_faces(factory())
+    result = checked_slice(mesh, point, normal)
     sides = vertex_sides(mesh, point, normal)
     for sign, half, caps in ((1, result.upper, result.upper_cap_faces), (-1, result.lower, result.lower_cap_faces)):
         index_of = {tuple(p): i for i, p in enumerate(half.positions.tolist())}
@@ -80,7 +67,7 @@ def test_quads_stay_quads_and_crossed_quads_split_into_polygons_not_triangles():
     # x + y = 0.5 crosses the cube's top and bottom near the (1, 1) corner and the
     # x = 1 and y = 1 faces across two opposite edges.
     mesh = cube()
-    result = sliced(mesh, (0.25, 0.25, 0.0), (1.0, 1.0, 0.0))
+    result = checked_slice(mesh, (0.25, 0.25, 0.0), (1.0, 1.0, 0.0))
     upper_sizes = np.sort(result.upper.face_sizes)
     lower_sizes = np.sort(result.lower.face_sizes)
     # upper: two corner triangles, two quad pieces, a quad cap
@@ -91,7 +78,7 @@ def test_quads_stay_quads_and_crossed_quads_split_into_polygons_not_triangles():
 
 def test_ngon_faces_stay_ngons():
     mesh = cylinder(16)  # two 16-gon caps
-    result = sliced(mesh, (0.0, 0.0, 0.5), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.5), (0.0, 0.0, 1.0))
     assert np.count_nonzero(result.upper.face_sizes == 16) == 2  # the top and the new cap
     assert np.count_nonzero(result.lower.face_sizes == 16) == 2
     assert np.count_nonzero(result.upper.face_sizes == 4) == 16
@@ -109,9 +96,9 @@ COMB_CUTS = [
 @pytest.mark.parametrize("name, point, normal, upper_pieces, lower_pieces", COMB_CUTS, ids=[c[0] for c in COMB_CUTS])
 def test_concave_face_crossed_many_times_splits_into_simple_pieces_that_add_up(
         name, point, normal, upper_pieces, lower_pieces):
-    mesh = tag_faces(prism(comb(4), 1.0))
+    mesh = tag_source_faces(prism(comb(4), 1.0))
     top = 0  # prism(): face 0 is the +Z outline
-    result = sliced(mesh, point, normal)
+    result = checked_slice(mesh, point, normal)
     n = np.asarray(normal) / np.linalg.norm(normal)
     piece_area = 0.0
     counts = {}
@@ -131,7 +118,7 @@ def test_concave_face_crossed_many_times_splits_into_simple_pieces_that_add_up(
 def test_crossings_are_made_once_per_edge_and_welded():
     mesh = uv_sphere(16, 8)
     point, normal = (0.0, 0.05, 0.1), (0.2, 0.3, 1.0)
-    result = sliced(mesh, point, normal)
+    result = checked_slice(mesh, point, normal)
     sides = vertex_sides(mesh, point, normal)
     cut_edges = np.flatnonzero((sides[mesh.edges].max(axis=1) > 0) & (sides[mesh.edges].min(axis=1) < 0))
     assert result.crossings == len(cut_edges) > 0
@@ -155,7 +142,7 @@ def test_crossings_are_made_once_per_edge_and_welded():
 def test_uv_sphere_cut_at_its_equator_shares_the_equator_vertices():
     segments, rings = 32, 16
     mesh = uv_sphere(segments, rings)
-    result = sliced(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
     assert result.crossings == 0
     half_rings = rings // 2
     for half, caps in ((result.upper, result.upper_cap_faces), (result.lower, result.lower_cap_faces)):
@@ -172,7 +159,7 @@ def test_uv_sphere_cut_at_its_equator_shares_the_equator_vertices():
 
 def test_cube_cut_through_a_diagonal_pair_of_edges():
     mesh = cube()
-    result = sliced(mesh, (0.0, 0.0, 0.0), (1.0, -1.0, 0.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.0), (1.0, -1.0, 0.0))
     assert result.crossings == 0
     for half, caps in ((result.upper, result.upper_cap_faces), (result.lower, result.lower_cap_faces)):
         # a triangular prism: two triangles from the split top and bottom, two whole quads, the cap
@@ -185,18 +172,18 @@ def test_cube_cut_through_a_diagonal_pair_of_edges():
 def test_vertices_within_the_relative_tolerance_count_as_on_the_plane(scale):
     mesh = uv_sphere(16, 8, radius=scale)
     size = 2 * scale
-    near = sliced(mesh, (0.0, 0.0, 0.4e-6 * size), (0.0, 0.0, 1.0))
+    near = checked_slice(mesh, (0.0, 0.0, 0.4e-6 * size), (0.0, 0.0, 1.0))
     assert near.crossings == 0
     assert near.upper.num_vertices == near.lower.num_vertices == 1 + 4 * 16
-    off = sliced(mesh, (0.0, 0.0, 1e-4 * size), (0.0, 0.0, 1.0))
+    off = checked_slice(mesh, (0.0, 0.0, 1e-4 * size), (0.0, 0.0, 1.0))
     assert off.crossings == 16
 
 
 def test_plane_along_a_concave_faces_edge_keeps_both_halves_closed():
     # x = -0.5 runs along the C's inner wall: the wall face lies in the plane and the
     # C's outline touches the plane along that wall's edges from the lower side.
-    mesh = tag_faces(c_prism())
-    result = sliced(mesh, (-0.5, 0.0, 0.0), (1.0, 0.0, 0.0))
+    mesh = tag_source_faces(c_prism())
+    result = checked_slice(mesh, (-0.5, 0.0, 0.0), (1.0, 0.0, 0.0))
     assert result.upper.num_faces == 12  # two arms of 6 faces each
     assert len(result.upper_cap_faces) == 2
     outline_pieces = {}
@@ -239,7 +226,7 @@ def test_loose_vertices_and_edges_on_the_plane_go_to_both_halves():
     base = cube()
     mesh = MeshData.from_pydata(base.positions.tolist() + [[3, 3, 0], [4, 3, 0], [5, 5, 0]], base.faces(),
                                 edges=[(8, 9)])
-    result = sliced(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    result = checked_slice(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
     for half in (result.upper, result.lower):
         positions = half.positions.tolist()
         assert [3.0, 3.0, 0.0] in positions and [5.0, 5.0, 0.0] in positions

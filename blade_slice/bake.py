@@ -1,0 +1,122 @@
+"""Baking pre-fractured assets: load a file, shatter its meshes, write the pieces."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import bpy
+
+from .cli import CommandError
+from .shatter import shatter_object
+from .slicing import SliceError
+
+# Suffix -> how to load it into an empty scene.
+IMPORTERS = {
+    ".glb": lambda path: bpy.ops.import_scene.gltf(filepath=path),
+    ".gltf": lambda path: bpy.ops.import_scene.gltf(filepath=path),
+    ".obj": lambda path: bpy.ops.wm.obj_import(filepath=path),
+    ".fbx": lambda path: bpy.ops.import_scene.fbx(filepath=path),
+    ".stl": lambda path: bpy.ops.wm.stl_import(filepath=path),
+    ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
+}
+INPUT_FORMATS = (".blend", *IMPORTERS)
+OUTPUT_FORMATS = (".blend", ".glb")
+
+
+def bake(input_path: Path, output_path: Path, *, pieces: int = 8, seed: int = 0, objects=None,
+         jitter: float = 0.3, min_size: float = 0.0, passive: bool = False, physics: bool = True,
+         progress: bool = True) -> list[str]:
+    """Shatter the mesh objects of `input_path` and save to `output_path`; returns the pieces' names."""
+    input_path, output_path = Path(input_path), Path(output_path)
+    _check_paths(input_path, output_path)
+    if pieces < 2:
+        raise CommandError(f"--pieces must be at least 2, got {pieces}")
+    load(input_path)
+    targets = _targets(objects)
+    made = []
+    began = time.perf_counter()
+    for obj in targets:
+        name = obj.name
+        bar = ProgressBar(f"{name}", pieces - 1, enabled=progress)
+        try:
+            pieces_made = shatter_object(obj, pieces, seed=seed, jitter=jitter, min_size=min_size,
+                                         start_deactivated=passive, physics=physics, on_cut=bar.update)
+        except (SliceError, ValueError) as error:
+            raise CommandError(f"object {name!r} cannot be cut: {error}") from None
+        finally:
+            bar.close()
+        if len(pieces_made) < 2:
+            raise CommandError(f"object {name!r} cannot be cut: no plane through it splits it")
+        made.extend(p.name for p in pieces_made)
+    save(output_path)
+    if progress:
+        print(f"{len(made)} pieces from {len(targets)} object(s) in {time.perf_counter() - began:.2f} s -> {output_path}",
+              file=sys.stderr)
+    return made
+
+
+def load(path: Path) -> None:
+    """Load `path` into a fresh session. A .blend's scripts never run."""
+    if path.suffix.lower() == ".blend":
+        bpy.context.preferences.filepaths.use_scripts_auto_execute = False
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+        return
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    try:
+        result = IMPORTERS[path.suffix.lower()](str(path))
+    except RuntimeError as error:
+        raise CommandError(f"could not read {path}: {str(error).strip().splitlines()[-1]}") from None
+    if "FINISHED" not in result:
+        raise CommandError(f"could not read {path}")
+
+
+def save(path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix.lower() == ".blend":
+        bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False, copy=True)
+    else:
+        bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=False)
+
+
+def _check_paths(input_path: Path, output_path: Path) -> None:
+    if not input_path.is_file():
+        raise CommandError(f"input file not found: {input_path}")
+    if input_path.suffix.lower() not in INPUT_FORMATS:
+        raise CommandError(f"unknown input format {input_path.suffix or '(none)'!r}; use one of {', '.join(INPUT_FORMATS)}")
+    if output_path.suffix.lower() not in OUTPUT_FORMATS:
+        raise CommandError(f"unknown output format {output_path.suffix or '(none)'!r}; use .blend or .glb")
+
+
+def _targets(names) -> list:
+    if names:
+        missing = [n for n in names if n not in bpy.data.objects]
+        if missing:
+            raise CommandError(f"no object named {missing[0]!r} in the input")
+        return [bpy.data.objects[n] for n in names]
+    meshes = [obj for obj in bpy.context.scene.objects if obj.type == "MESH"]
+    if not meshes:
+        raise CommandError("the input has no mesh objects to cut")
+    return meshes
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr."""
+
+    WIDTH = 30
+
+    def __init__(self, label: str, total: int, enabled: bool = True):
+        self.label, self.total, self.enabled = label, max(total, 1), enabled and sys.stderr is not None
+        self.update(0, total)
+
+    def update(self, done: int, total: int | None = None) -> None:
+        if not self.enabled:
+            return
+        filled = round(self.WIDTH * done / self.total)
+        sys.stderr.write(f"\r{self.label}: [{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{self.total} cuts")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
