@@ -18,16 +18,31 @@ def remove_handler(handle) -> None:
         bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
 
 
+def blade_line(session, area):
+    """The line to draw in `area`: ((x, y, 0) start, end) region pixels and a width, or None.
+
+    The handler runs for every 3D viewport; the blade belongs to the session's one.
+    """
+    if area != session.area:
+        return None
+    start, end = session.input.preview()
+    width = BLADE_WIDTH * (3.0 if session.input.dragging else 1.0) / 2.0
+    return ((*start, 0.0), (*end, 0.0)), width
+
+
 def _draw(session) -> None:
     import gpu  # drawing exists only with a window; background mode never calls this
     from gpu_extras.batch import batch_for_shader
 
-    start, end = session.input.preview()
+    line = blade_line(session, bpy.context.area)
+    if line is None:
+        return
+    points, width = line
     shader = gpu.shader.from_builtin("POLYLINE_UNIFORM_COLOR")
-    batch = batch_for_shader(shader, "LINES", {"pos": [(*start, 0.0), (*end, 0.0)]})
+    batch = batch_for_shader(shader, "LINES", {"pos": points})
     gpu.state.blend_set("ALPHA")
     shader.uniform_float("viewportSize", gpu.state.viewport_get()[2:])
-    shader.uniform_float("lineWidth", BLADE_WIDTH * (3.0 if session.input.dragging else 1.0) / 2.0)
+    shader.uniform_float("lineWidth", width)
     shader.uniform_float("color", BLADE_COLOR)
     batch.draw(shader)
     gpu.state.blend_set("NONE")

@@ -11,12 +11,12 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import blade_draw, slow_motion
+from . import blade_draw, physics, slow_motion
 from .core.blade_input import BladeInput
 from .core.hit_test import candidate_mask, confirm_hit, world_bound_boxes
 from .core.view_plane import StrokeTooShortError, stroke_wedge
 from .operators import SliceSettings, cut_objects
-from .slicing import SLICEABLE_TYPES
+from .slicing import SLICEABLE_TYPES, SliceError, SliceOptions
 
 HELP_TEXT = (
     "Blade Mode: drag LMB to cut · click / Space: fixed blade · Wheel, Q/E: turn blade · "
@@ -49,8 +49,12 @@ class BladeSession:
         self.draw_handle = None
         self.started_playback = False
         scene = context.scene
+        state = slow_motion.settings(scene)
+        if state.enabled and operator.physics:
+            # Slow motion keys the world's time scale; the first cut would make the world too late.
+            physics.ensure_rigid_body_world(scene)
         slow_motion.begin_slow_motion(scene)
-        if slow_motion.settings(scene).start_playback and not context.screen.is_animation_playing:
+        if state.enabled and state.start_playback and not context.screen.is_animation_playing:
             bpy.ops.screen.animation_play()
             self.started_playback = True
         self.draw_handle = blade_draw.add_handler(self)
@@ -90,19 +94,13 @@ class BladeSession:
     # -- cutting ------------------------------------------------------------------
 
     def cut(self, context, start, end) -> list:
-        """Cut everything the stroke from `start` to `end` (region pixels) hits."""
+        """Cut everything the stroke from `start` to `end` (region pixels) hits; one undo step per cut."""
         try:
-            wedge = stroke_wedge(
-                start, end, self.region.width, self.region.height,
-                np.array(self.region_3d.perspective_matrix), self.region_3d.is_perspective,
-                np.array(self.region_3d.view_matrix), depth_point=tuple(self.region_3d.view_location),
-            )
-        except StrokeTooShortError:
+            options = self.operator.slice_options(context)
+        except SliceError as error:
+            self.operator.report({"ERROR"}, str(error))
             return []
-        targets = blade_targets(context, wedge)
-        if not targets:
-            return []
-        made = cut_objects(self.operator, context, targets, tuple(wedge.plane.point), tuple(wedge.plane.normal))
+        made = cut_along_stroke(context, self.region, self.region_3d, start, end, options, self.operator.report)
         if made:
             self.cuts += 1
             self.fragments_made += len(made)
@@ -132,14 +130,41 @@ class BladeSession:
             self.area.tag_redraw()
 
 
+def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptions, report=None) -> list:
+    """Cut what a stroke from pixel `start` to `end` hits; returns the new fragments.
+
+    `region` needs `width`/`height`, `region_3d` the view and perspective
+    matrices, `is_perspective` and `view_location`: a viewport, or a stand-in
+    such as a camera's view (the demo).
+    """
+    try:
+        wedge = stroke_wedge(
+            start, end, region.width, region.height,
+            np.array(region_3d.perspective_matrix), region_3d.is_perspective,
+            np.array(region_3d.view_matrix), depth_point=tuple(region_3d.view_location),
+        )
+    except StrokeTooShortError:
+        return []
+    targets = blade_targets(context, wedge)
+    if not targets:
+        return []
+    return cut_objects(context, targets, tuple(wedge.plane.point), tuple(wedge.plane.normal), options,
+                       report or _print_report)
+
+
+def _print_report(kinds, message) -> None:
+    print(f"blade_slice: {message}")
+
+
 def blade_targets(context, wedge) -> list:
     """Visible, selectable objects with geometry that the blade's wedge cuts.
 
     World bounding boxes reject most objects in one vectorized test; the
     rest are confirmed against their evaluated mesh.
     """
-    candidates = [obj for obj in context.visible_objects
-                  if obj.type in SLICEABLE_TYPES and not obj.hide_select and obj.library is None]
+    # selectable_objects are the visible ones that are selectable, also by their collections.
+    candidates = [obj for obj in context.selectable_objects
+                  if obj.type in SLICEABLE_TYPES and obj.library is None]
     if not candidates:
         return []
     boxes = world_bound_boxes(
@@ -186,7 +211,7 @@ class BLADE_OT_mode(SliceSettings, bpy.types.Operator):
 
     def invoke(self, context, event):
         region = context.region
-        region_3d = context.space_data.region_3d if context.space_data else None
+        region_3d = context.region_data  # in quad view, the region's own view
         if region is None or region.type != "WINDOW" or region_3d is None:
             self.report({"ERROR"}, "Blade mode needs the 3D viewport's main region")
             return {"CANCELLED"}
@@ -197,6 +222,10 @@ class BLADE_OT_mode(SliceSettings, bpy.types.Operator):
 
     def modal(self, context, event):
         return self._session.handle(context, event)
+
+    def cancel(self, context):
+        # Blender ends the modal itself (a file is loaded, the window closes).
+        self._session.finish(context)
 
     def execute(self, context):
         # Without a window (background mode, a script) there is no blade to draw.

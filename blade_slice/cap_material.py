@@ -12,9 +12,9 @@ CAP_COLOR = (0.8, 0.12, 0.08, 1.0)
 
 def default_cap_material() -> bpy.types.Material:
     """The shared "Blade Cap" material, made the first time it is needed."""
-    for material in bpy.data.materials:
-        if material.get(CAP_TAG) and material.library is None:
-            return material
+    material = existing_cap_material()
+    if material is not None:
+        return material
     material = bpy.data.materials.new(CAP_MATERIAL_NAME)
     material[CAP_TAG] = True
     material.diffuse_color = CAP_COLOR  # what Workbench and the solid view show
@@ -27,10 +27,19 @@ def default_cap_material() -> bpy.types.Material:
     return material
 
 
-def cap_slot_index(materials: list, cap_material: bpy.types.Material) -> int:
-    """Where the cap material goes in a fragment's slots: its existing slot, so re-cutting adds none, or a new one."""
+def existing_cap_material() -> bpy.types.Material | None:
+    """The shared cap material if it was made already, else None (looking must not make it)."""
+    for material in bpy.data.materials:
+        if material.get(CAP_TAG) and material.library is None:
+            return material
+    return None
+
+
+def cap_slot_index(materials: list, cap_material: bpy.types.Material | None) -> int:
+    """Where the cap material goes in a fragment's slots: its existing slot, so re-cutting adds none, or a new one
+    (also for None, a shared material not made yet)."""
     for index, material in enumerate(materials):
-        if material == cap_material:
+        if cap_material is not None and material == cap_material:
             return index
     # With no slots every face uses index 0: keep that for the old faces.
     return max(len(materials), 1)

@@ -45,6 +45,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _ensure_registered() -> None:
+    """Register the add-on unless Blender already has it enabled (an installed extension)."""
+    import bpy
+    from . import register
+
+    if not hasattr(bpy.types, "BLADE_OT_slice"):
+        register()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -57,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{parser.prog} {args.command}: error: needs Blender's bpy module "
               "(run it with the bpy wheel installed, e.g. python3.11 dev.py demo)", file=sys.stderr)
         return EXIT_ERROR
+    _ensure_registered()
     try:
         if args.command == "bake":
             from .bake import bake

@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
+from . import physics
 from .preferences import get_preferences
 from .slicing import SliceError, SliceOptions, slice_object_with
 
@@ -81,17 +82,14 @@ class SliceSettings:
         col.prop(self, "collision_shape")
 
 
-def cut_objects(operator, context, objects, plane_co, plane_no) -> list:
-    """Cut each object, report what happened on `operator`, select the new fragments; returns them."""
-    try:
-        options = operator.slice_options(context)
-    except SliceError as error:
-        operator.report({"ERROR"}, str(error))
-        return []
+def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report) -> list:
+    """Cut each object, tell `report(kinds, message)` what happened, select the new fragments; returns them."""
     made, missed, failed = [], [], []
-    for obj in objects:
+    # One re-run of the simulation measures every source's motion, one more settles it after all cuts.
+    motions = physics.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
+    for obj, motion in zip(objects, motions):
         try:
-            pieces = slice_object_with(obj, plane_co, plane_no, options, context=context)
+            pieces = slice_object_with(obj, plane_co, plane_no, options, context=context, motion=motion, settle=False)
         except SliceError as error:
             failed.append(str(error))
             continue
@@ -99,8 +97,10 @@ def cut_objects(operator, context, objects, plane_co, plane_no) -> list:
             missed.append(obj.name)
         else:
             made.extend(pieces)
+    if options.physics and made:
+        physics.simulate_to(context.scene, context.scene.frame_current)
     for message in failed:
-        operator.report({"WARNING"}, f"Skipped {message}")
+        report({"WARNING"}, f"Skipped {message}")
     if made:
         for obj in context.view_layer.objects:
             obj.select_set(False)
@@ -110,9 +110,9 @@ def cut_objects(operator, context, objects, plane_co, plane_no) -> list:
         summary = f"Cut {len(made) // 2} object{'s' if len(made) != 2 else ''}"
         if missed:
             summary += f"; the plane missed {', '.join(missed)}"
-        operator.report({"INFO"}, summary)
+        report({"INFO"}, summary)
     elif missed:
-        operator.report({"INFO"}, f"The plane missed {', '.join(missed)}; nothing was cut")
+        report({"INFO"}, f"The plane missed {', '.join(missed)}; nothing was cut")
     return made
 
 
@@ -151,8 +151,13 @@ class BLADE_OT_slice(SliceSettings, bpy.types.Operator):
             return {"CANCELLED"}
         if context.mode == "EDIT_MESH":
             bpy.ops.object.mode_set(mode="OBJECT")  # writes the edit-mode changes into the mesh
+        try:
+            options = self.slice_options(context)
+        except SliceError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
         objects = list(context.selected_objects) or [context.active_object]
-        made = cut_objects(self, context, objects, tuple(self.plane_co), tuple(self.plane_no))
+        made = cut_objects(context, objects, tuple(self.plane_co), tuple(self.plane_no), options, self.report)
         return {"FINISHED"} if made else {"CANCELLED"}
 
     def draw(self, context):

@@ -278,11 +278,17 @@ def measure_velocity(obj: bpy.types.Object, scene: bpy.types.Scene, frame: int) 
     step's time scale), so `launch` continues the motion seamlessly. The
     simulation is re-run to `frame` (see `simulate_to`) and stays there.
     """
-    poses: dict[int, Matrix] = {}
+    return measure_velocities([obj], scene, frame)[0]
+
+
+def measure_velocities(objects: Sequence[bpy.types.Object], scene: bpy.types.Scene,
+                       frame: int) -> list[tuple[Vector, Vector]]:
+    """`measure_velocity` for several objects with one re-run of the simulation."""
+    poses: dict[int, list[Matrix]] = {}
 
     def record(f: int) -> None:
         if f >= frame - 2:
-            poses[f] = obj.matrix_world.copy()
+            poses[f] = [obj.matrix_world.copy() for obj in objects]
 
     world = scene.rigidbody_world
     start = world.point_cache.frame_start if world is not None else frame
@@ -295,22 +301,26 @@ def measure_velocity(obj: bpy.types.Object, scene: bpy.types.Scene, frame: int) 
     last = frame_time(scene) * time_scale_at(scene, frame)
     if last <= 0.0:
         raise ValueError("the rigid body world's time scale is 0 at this frame: no velocity to measure")
-    x1, x2 = poses[frame - 1].translation, poses[frame].translation
-    h1, h2 = frame_time(scene) * time_scale_at(scene, frame - 1), last
-    if frame - 2 >= start and h1 > 0.0:
+    h1 = frame_time(scene) * time_scale_at(scene, frame - 1)
+    return [_velocity(poses, k, frame, start, h1, last) for k in range(len(objects))]
+
+
+def _velocity(poses, k: int, frame: int, start: int, h1: float, h2: float) -> tuple[Vector, Vector]:
+    x1, x2 = poses[frame - 1][k].translation, poses[frame][k].translation
+    if frame - 2 >= start:
         # The velocity at `frame`, not the mean over the last step, which for
         # a falling body lags by gravity x half a step (pieces ended 5 cm off
         # the uncut path): the end slope of the parabola through the last
         # three positions, whose steps may differ in slow motion.
-        x0 = poses[frame - 2].translation
+        x0 = poses[frame - 2][k].translation
         linear = x2 * ((h1 + 2 * h2) / (h2 * (h1 + h2))) - x1 * ((h1 + h2) / (h1 * h2)) + x0 * (h2 / (h1 * (h1 + h2)))
     else:
-        linear = (x2 - x1) / last
-    turn = poses[frame].to_quaternion() @ poses[frame - 1].to_quaternion().inverted()
+        linear = (x2 - x1) / h2
+    turn = poses[frame][k].to_quaternion() @ poses[frame - 1][k].to_quaternion().inverted()
     if turn.w < 0.0:  # the short way round
         turn.negate()
     axis, angle = turn.to_axis_angle()
-    return linear, axis * (angle / last)
+    return linear, axis * (angle / h2)
 
 
 def velocity_at(point: Vector, center: Vector, linear: Vector, angular: Vector) -> Vector:
@@ -409,9 +419,15 @@ class SourceMotion:
 
 def source_motion(source: bpy.types.Object, scene: bpy.types.Scene) -> SourceMotion:
     """The motion of `source` at the current frame, for `separate` (see `measure_velocity`)."""
+    return source_motions([source], scene)[0]
+
+
+def source_motions(sources: Sequence[bpy.types.Object], scene: bpy.types.Scene) -> list[SourceMotion]:
+    """`source_motion` of several sources (one stroke's targets) with one re-run of the simulation."""
     frame = scene.frame_current
-    linear, angular = measure_velocity(source, scene, frame)
-    return SourceMotion(frame, linear, angular, source.matrix_world.translation.copy())
+    velocities = measure_velocities(sources, scene, frame)
+    return [SourceMotion(frame, linear, angular, source.matrix_world.translation.copy())
+            for source, (linear, angular) in zip(sources, velocities)]
 
 
 def separate(
@@ -422,6 +438,7 @@ def separate(
     speed: float,
     motion: SourceMotion | None = None,
     kinematic_frames: int = DEFAULT_KINEMATIC_FRAMES,
+    settle: bool = True,
 ) -> None:
     """Let `pieces` take over from `source`, moving as it did and apart along `normal`.
 
@@ -429,7 +446,8 @@ def separate(
     comes with a side, +1 or -1: it leaves at `speed` m/s along side x
     `normal` on top of the source's motion (`motion`, measured now if None).
     Pieces without a rigid body are only shown from the cut's frame on.
-    Afterwards the simulation stands at that frame, ready to play on.
+    Afterwards the simulation stands at that frame, ready to play on; with
+    `settle=False` the caller runs `simulate_to` once after several separations.
     """
     frame = scene.frame_current if motion is None else motion.frame
     key_takeover(source, [piece for piece, _ in pieces], scene, frame)
@@ -440,7 +458,8 @@ def separate(
         if piece.rigid_body is not None:
             carried = velocity_at(piece.matrix_world.translation, motion.origin, motion.linear, motion.angular)
             launch(piece, scene, frame, carried + direction * (speed * side), motion.angular, kinematic_frames)
-    simulate_to(scene, frame)
+    if settle:
+        simulate_to(scene, frame)
 
 
 # --- keys ---------------------------------------------------------------

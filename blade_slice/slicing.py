@@ -22,7 +22,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from . import events, fragments, mesh_io, physics
-from .cap_material import cap_slot_index, default_cap_material
+from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .core import MeshData, slice_mesh
 from .core.mass import volume_and_center
 from .core.transforms import normal_to_world, plane_to_local, translation
@@ -40,7 +40,7 @@ class SliceOptions:
     """How a cut is made; the operators' properties map onto these one to one."""
 
     cap: bool = True
-    cap_material: bpy.types.Material | None = None  # None: the shared "Blade Cap" material
+    cap_material: bpy.types.Material | str | None = None  # a material or its name; None: the shared "Blade Cap"
     cap_uv: str = "BOUNDS"
     cap_uv_size: float = 1.0
     use_evaluated: bool = True
@@ -49,6 +49,16 @@ class SliceOptions:
     separation_speed: float = 2.0  # m/s, each half away from the plane
     collision_shape: str = "CONVEX_HULL"
     density: float | None = None  # kg/m^3; None: from the source's rigid body, else the preference
+
+    def __post_init__(self) -> None:
+        material = self.cap_material
+        if isinstance(material, str):
+            material = bpy.data.materials.get(material)
+            if material is None:
+                raise SliceError(f"there is no material named {self.cap_material!r} for the caps")
+            object.__setattr__(self, "cap_material", material)
+        elif material is not None and not isinstance(material, bpy.types.Material):
+            raise SliceError(f"cap_material must be a material or a material's name, got {material!r}")
 
 
 def slice_object(obj: bpy.types.Object, plane_co, plane_no, *, context=None, **options):
@@ -62,7 +72,14 @@ def slice_object(obj: bpy.types.Object, plane_co, plane_no, *, context=None, **o
     return slice_object_with(obj, plane_co, plane_no, SliceOptions(**options), context=context)
 
 
-def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context=None):
+def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context=None, motion=None,
+                      settle: bool = True):
+    """`slice_object` with its options as a `SliceOptions`.
+
+    For cutting several objects at one frame (a blade stroke): `motion` is the
+    source's `physics.SourceMotion` measured beforehand, and with
+    `settle=False` the caller brings the simulation to the frame once at the end.
+    """
     context = context or bpy.context
     check_sliceable(obj)
     plane_co = np.asarray(plane_co, dtype=np.float64)
@@ -83,7 +100,8 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
     except ValueError as error:
         raise SliceError(f"{obj.name}: {error}") from None
 
-    cap_material = options.cap_material or default_cap_material()
+    # The shared material is made only once a cut happens, so a miss leaves no trace.
+    cap_material = options.cap_material or existing_cap_material()
     source_materials = [slot.material for slot in obj.material_slots]
     cap_index = cap_slot_index(source_materials, cap_material)
     try:
@@ -94,23 +112,29 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
     if result.missed:
         return None
 
-    info = replace(info, materials=tuple(fragments.fragment_materials(source_materials, cap_material, cap_index)))
     if options.physics:
         problem = physics.handoff_problem(scene)
         if problem:
             raise SliceError(f"{obj.name}: {problem}")
-    motion = physics.source_motion(obj, scene) if options.physics else None
+    if options.physics and motion is None:
+        motion = physics.source_motion(obj, scene)
+    new_cap_material = cap_material is None
+    cap_material = cap_material or default_cap_material()
+    info = replace(info, materials=tuple(fragments.fragment_materials(source_materials, cap_material, cap_index)))
     parts = [(result.upper, result.upper_cap_faces, result.upper_cap_edges),
              (result.lower, result.lower_cap_faces, result.lower_cap_edges)]
-    made = build_fragments(obj, parts, info, matrix, parented=not options.physics)
+    made = []
     try:
+        made = build_fragments(obj, parts, info, matrix, parented=not options.physics)
         if options.physics:
             make_bodies(scene, obj, made, options)
             physics.separate(scene, obj, [(made[0][0], 1.0), (made[1][0], -1.0)], Vector(plane_no.tolist()),
-                             options.separation_speed, motion)
+                             options.separation_speed, motion, settle=settle)
     except Exception as error:
         for fragment, _ in made:
             fragments.remove_object(fragment)
+        if new_cap_material and cap_material.users == 0:
+            bpy.data.materials.remove(cap_material)
         if isinstance(error, ValueError):
             raise SliceError(f"{obj.name}: {error}") from None
         raise

@@ -189,9 +189,9 @@ def slice_problems(mesh: MeshData, result, plane_point, plane_normal, closed: bo
 
     Every half: valid, `edges` matching its faces, no two vertices in one place, every
     non-cap face on its own side of the plane, every face (other than triangles, which
-    cannot fail) a simple polygon, cap faces on the plane facing away from their half.
-    Both: the side faces' area is the input's. With `closed` (a closed, outward-facing
-    input): each half is a closed, consistently oriented 2-manifold of positive volume,
+    cannot fail) a simple polygon, cap faces on the plane. Both: the side faces' area is
+    the input's. With `closed` (a closed, outward-facing input): each half is a closed,
+    consistently oriented 2-manifold of positive volume, its cap faces face away from it,
     the volumes add up to the input's and the two caps have the same area.
     """
     normal = np.asarray(plane_normal, dtype=np.float64)
@@ -230,7 +230,8 @@ def slice_problems(mesh: MeshData, result, plane_point, plane_normal, closed: bo
         areas = np.linalg.norm(vector_areas, axis=1)
         facing = vector_areas[is_cap] @ (-sign * normal)
         # Vertices snapped to the plane may sit up to the tolerance off it, tilting small caps a little.
-        if np.any(facing < areas[is_cap] * (1 - 1e-6) - 1e-12 * size**2):
+        # (In an open mesh a closed loop may be a hole whose outline is open: its cap faces the hole's way.)
+        if closed and np.any(facing < areas[is_cap] * (1 - 1e-6) - 1e-12 * size**2):
             problems.append(f"{name}: cap faces not facing away from the half")
         side_area += float(areas[~is_cap].sum())
         cap_areas.append(float(areas[is_cap].sum()))

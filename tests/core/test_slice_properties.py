@@ -1,6 +1,6 @@
-"""Property-based run: random solids (perturbed primitives under random affine maps) cut
+"""Property-based runs: random solids (perturbed primitives under random affine maps) cut
 by random planes, many of them snapped through vertices, edges and faces, must keep
-every invariant of a cut."""
+every invariant of a cut; with random faces taken away, they must still cut cleanly."""
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -137,3 +137,16 @@ def test_random_cuts_keep_every_invariant(cut):
         assert np.all(source[order][np.minimum(found, len(source) - 1)] == strictly)
         assert np.all(np.bincount(source, minlength=mesh.num_faces)[strictly] == 1)
         np.testing.assert_array_equal(half.face_sizes[side_faces[order[found]]], mesh.face_sizes[strictly])
+
+
+@settings(max_examples=300, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(cuts(), st.floats(0.0, 0.6), st.integers(0, 2**32 - 1))
+def test_random_cuts_of_open_meshes_never_fail(cut, share_removed, seed):
+    mesh, point, normal = cut
+    keep = np.random.default_rng(seed).random(mesh.num_faces) >= share_removed
+    opened = MeshData.from_pydata(mesh.positions, [f for f, k in zip(mesh.faces(), keep) if k])
+    result = slice_mesh(opened, point, normal)
+    assert slice_problems(opened, result, point, normal, closed=False, tolerance=TOLERANCE) == []
+    if not keep.all() and not result.missed:
+        assert result.cap_loops + result.open_chains > 0 or result.crossings == 0

@@ -1,0 +1,240 @@
+"""`python -m blade_slice demo`: blade mode from one command.
+
+Builds a small scene of props (a crate with a UV-mapped texture, a concave
+bracket, a ring with a hole, Suzanne) on a passive ground, then plays a
+scripted blade-mode session through the camera: strokes in camera pixels go
+through the same stroke-to-plane, hit-test and cut path as the viewport.
+Time slows while the blade is out; the fragments fly apart and fall. A few
+frames are rendered with Workbench to PNG and the .blend is saved.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from . import mesh_io, physics, slow_motion
+from .blade_mode import cut_along_stroke
+from .core import primitives
+from .slicing import SliceOptions
+
+WIDTH, HEIGHT = 640, 360
+FPS = 24
+BLADE_ON, BLADE_OFF = 6, 34  # frames where blade mode starts and ends
+# (frame, stroke start, stroke end) in camera pixels, origin bottom left.
+STROKES = (
+    (12, (60, 200), (590, 160)),
+    (18, (230, 320), (400, 40)),
+    (24, (80, 140), (580, 230)),
+)
+RENDER_FRAMES = (1, 14, 28, 72)
+SEPARATION_SPEED = 1.2
+
+
+@dataclass
+class CameraView:
+    """The camera seen as a viewport region: what the stroke-to-plane path reads from a region and its region_3d."""
+
+    width: int
+    height: int
+    view_matrix: np.ndarray
+    perspective_matrix: np.ndarray
+    view_location: tuple
+    is_perspective: bool = True
+    view_perspective: str = "CAMERA"
+
+    @classmethod
+    def of(cls, camera: bpy.types.Object, scene: bpy.types.Scene, target: Vector) -> "CameraView":
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        projection = camera.calc_matrix_camera(depsgraph, x=WIDTH, y=HEIGHT)
+        view = camera.matrix_world.inverted()
+        return cls(WIDTH, HEIGHT, np.array(view), np.array(projection @ view), tuple(target),
+                   camera.data.type == "PERSP")
+
+
+@dataclass
+class DemoReport:
+    cut_seconds: list = field(default_factory=list)
+    objects_cut: list = field(default_factory=list)
+    pieces: int = 0
+    images: list = field(default_factory=list)
+    blend: Path | None = None
+
+
+def run_demo(output: Path, frames: int = 72) -> DemoReport:
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    scene = build_scene(frames)
+    target = Vector((0.0, 0.0, 0.6))
+    view = CameraView.of(scene.camera, scene, target)
+    options = SliceOptions(separation_speed=SEPARATION_SPEED)
+    report = DemoReport()
+    strokes = {frame: (start, end) for frame, start, end in STROKES}
+    for frame in range(1, frames + 1):
+        scene.frame_set(frame)
+        if frame == BLADE_ON:
+            slow_motion.begin_slow_motion(scene)
+        if frame == BLADE_OFF:
+            slow_motion.end_slow_motion(scene)
+        if frame in strokes:
+            began = time.perf_counter()
+            made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options)
+            report.cut_seconds.append(time.perf_counter() - began)
+            report.objects_cut.append(len(made) // 2)
+        if frame in RENDER_FRAMES:
+            report.images.append(render_frame(scene, output / f"frame_{frame:03d}.png"))
+    report.images.append(contact_sheet(report.images, output / "contact_sheet.png"))
+    report.pieces = sum(1 for obj in scene.objects if obj.get("blade_slice_cuts") and obj.visible_get())
+    report.blend = output / "blade_demo.blend"
+    scene.frame_set(1)
+    bpy.ops.wm.save_as_mainfile(filepath=str(report.blend), check_existing=False)
+    print_summary(report)
+    return report
+
+
+def build_scene(frames: int) -> bpy.types.Scene:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    scene.render.fps = FPS
+    world = physics.ensure_rigid_body_world(scene)
+    world.point_cache.frame_start, world.point_cache.frame_end = 1, frames + 10
+    # The hulls of a ring's halves overlap where they were joined: split impulse
+    # separates them without adding the energy that would throw them away.
+    world.use_split_impulse = True
+    _ground(scene)
+    bpy.ops.mesh.primitive_cube_add(size=0.9, location=(-2.4, 0.0, 0.45))  # Blender's cube has UVs
+    crate = bpy.context.active_object
+    crate.name = "Crate"
+    crate.data.materials.append(_textured_material())
+    _rest_on_ground(scene, crate)
+    _prop("Bracket", primitives.c_prism(1.2, 1.0, 0.6, 0.3, 0.45), (-0.8, 0.0, 0.5), _material("Brass", (0.85, 0.6, 0.2, 1)),
+          rotation=(math.pi / 2, 0.0, 0.0))
+    _prop("Ring", primitives.torus(48, 16, 0.55, 0.2), (0.8, 0.0, 0.75), _material("Jade", (0.2, 0.7, 0.45, 1)),
+          rotation=(math.pi / 2, 0.0, 0.0))
+    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(2.4, 0.0, 0.55))
+    suzanne = bpy.context.active_object
+    suzanne.name = "Suzanne"
+    suzanne.data.materials.append(_material("Clay", (0.75, 0.72, 0.7, 1)))
+    _rest_on_ground(scene, suzanne)
+    _camera_and_light(scene)
+    _render_settings(scene)
+    return scene
+
+
+def _ground(scene) -> None:
+    bpy.ops.mesh.primitive_plane_add(size=14.0)
+    ground = bpy.context.active_object
+    ground.name = "Ground"
+    ground.data.materials.append(_material("Floor", (0.18, 0.19, 0.22, 1)))
+    ground.hide_select = True  # the blade cuts props, not the floor
+    physics.ensure_rigid_body_world(scene).collection.objects.link(ground)
+    ground.rigid_body.type = "PASSIVE"
+    ground.rigid_body.collision_shape = "BOX"
+
+
+def _prop(name, data, location, material, rotation=(0.0, 0.0, 0.0)) -> bpy.types.Object:
+    mesh = mesh_io.write_mesh(data, name)
+    mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.collection.objects.link(obj)
+    obj.location, obj.rotation_euler = location, rotation
+    _rest_on_ground(bpy.context.scene, obj)
+    return obj
+
+
+def _rest_on_ground(scene, obj) -> None:
+    world = physics.ensure_rigid_body_world(scene)
+    world.collection.objects.link(obj)
+    obj.rigid_body.collision_shape = "CONVEX_HULL"
+    obj.rigid_body.mass = 5.0
+
+
+def _material(name: str, color) -> bpy.types.Material:
+    material = bpy.data.materials.new(name)
+    material.diffuse_color = color
+    return material
+
+
+def _textured_material() -> bpy.types.Material:
+    image = bpy.data.images.new("Crate Grid", 512, 512)
+    image.generated_type = "UV_GRID"
+    material = bpy.data.materials.new("Crate")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    nodes = material.node_tree.nodes
+    texture = nodes.new("ShaderNodeTexImage")
+    texture.image = image
+    material.node_tree.links.new(texture.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    return material
+
+
+def _camera_and_light(scene) -> None:
+    camera_data = bpy.data.cameras.new("Camera")
+    camera_data.lens = 32
+    camera = bpy.data.objects.new("Camera", camera_data)
+    scene.collection.objects.link(camera)
+    camera.location = (0.0, -7.5, 3.2)
+    camera.rotation_euler = (Vector((0.0, 0.0, 0.6)) - camera.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = camera
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.rotation_euler = (0.8, 0.2, 0.6)
+    scene.collection.objects.link(sun)
+
+
+def _render_settings(scene) -> None:
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    shading = scene.display.shading
+    shading.light = "STUDIO"
+    shading.color_type = "TEXTURE"
+    shading.show_shadows = True
+    shading.show_cavity = True
+    scene.world = bpy.data.worlds.new("Night")
+    scene.world.color = (0.02, 0.025, 0.04)
+
+
+def render_frame(scene, path: Path) -> Path:
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return path
+
+
+def contact_sheet(frames: list, path: Path, columns: int = 2) -> Path:
+    """The rendered frames side by side in one PNG, in the order they were rendered."""
+    images = [bpy.data.images.load(str(frame)) for frame in frames]
+    width, height = images[0].size
+    rows = math.ceil(len(images) / columns)
+    pixels = np.zeros((rows * height, columns * width, 4), dtype=np.float32)
+    for k, image in enumerate(images):
+        row, column = divmod(k, columns)
+        tile = np.empty(width * height * 4, dtype=np.float32)
+        image.pixels.foreach_get(tile)
+        top = (rows - 1 - row) * height  # image rows run bottom up
+        pixels[top:top + height, column * width:(column + 1) * width] = tile.reshape(height, width, 4)
+        bpy.data.images.remove(image)
+    sheet = bpy.data.images.new("contact sheet", columns * width, rows * height, alpha=True)
+    sheet.pixels.foreach_set(pixels.ravel())
+    sheet.filepath_raw = str(path)
+    sheet.file_format = "PNG"
+    sheet.save()
+    bpy.data.images.remove(sheet)
+    return path
+
+
+def print_summary(report: DemoReport) -> None:
+    print("blade_slice demo")
+    for k, (seconds, cut) in enumerate(zip(report.cut_seconds, report.objects_cut), 1):
+        print(f"  cut {k}: {cut} object(s) in {seconds * 1e3:.0f} ms")
+    print(f"  pieces at the end: {report.pieces}")
+    for image in report.images:
+        print(f"  rendered {image}")
+    print(f"  saved {report.blend}")
