@@ -2,8 +2,8 @@
 
 The floor is one numpy pass that classifies every vertex and every triangle
 against the plane: no slicer written in Python can do less. Both run in this
-process on the same mesh and plane, so the ratio is what to read; the
-absolute times move with the machine. Peak memory is measured with
+process on the same mesh and plane, in turns, and the fastest run of each
+counts, so the ratio is what to read; the absolute times move with the machine. Peak memory is measured with
 tracemalloc (numpy reports its buffers to it) against the input arrays' size.
 
 Run: python benchmarks/bench_core_slice.py
@@ -12,7 +12,6 @@ Run: python benchmarks/bench_core_slice.py
 from __future__ import annotations
 
 import pathlib
-import statistics
 import sys
 import time
 import tracemalloc
@@ -28,14 +27,17 @@ POINT = np.array([0.013, -0.021, 0.037])
 NORMAL = np.array([0.31, -0.22, 0.92])
 
 
-def median_seconds(fn, repeat: int) -> float:
-    fn()  # warm caches and numpy's dispatch
-    samples = []
+def fastest_seconds(fns, repeat: int) -> list[float]:
+    """The fastest of `repeat` runs of each function, run in turns so that both see the same machine load."""
+    for fn in fns:
+        fn()  # warm caches and numpy's dispatch
+    best = [float("inf")] * len(fns)
     for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
+        for k, fn in enumerate(fns):
+            start = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - start)
+    return best
 
 
 def classify_floor(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -52,8 +54,8 @@ def input_bytes(mesh) -> int:
 def bench(segments: int, rings: int, repeat: int) -> dict:
     mesh = primitives.uv_sphere(segments, rings, triangulate=True)
     triangles = mesh.corner_verts.reshape(-1, 3)
-    floor = median_seconds(lambda: classify_floor(mesh.positions, triangles), repeat)
-    full = median_seconds(lambda: slice_mesh(mesh, POINT, NORMAL), repeat)
+    floor, full = fastest_seconds([lambda: classify_floor(mesh.positions, triangles),
+                                   lambda: slice_mesh(mesh, POINT, NORMAL)], repeat)
     tracemalloc.start()
     slice_mesh(mesh, POINT, NORMAL)
     _, peak = tracemalloc.get_traced_memory()

@@ -15,8 +15,8 @@ import statistics
 import sys
 import time
 
-import bmesh
 import bpy
+import bmesh  # after bpy: the module exists only once bpy is loaded
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 

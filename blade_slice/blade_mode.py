@@ -197,7 +197,8 @@ class BLADE_OT_mode(SliceSettings, bpy.types.Operator):
 
     bl_idname = "blade.mode"
     bl_label = "Blade Mode"
-    bl_options = {"REGISTER", "UNDO", "BLOCKING"}
+    # Not REGISTER: the redo panel would re-run execute(), which cannot replay a session's strokes.
+    bl_options = {"UNDO", "BLOCKING"}
 
     @classmethod
     def poll(cls, context):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
@@ -146,6 +148,9 @@ class BLADE_OT_slice(SliceSettings, bpy.types.Operator):
         return self.execute(context)
 
     def execute(self, context):
+        if not all(map(math.isfinite, (*self.plane_co, *self.plane_no))):
+            self.report({"ERROR"}, "The plane point and normal must be finite numbers")
+            return {"CANCELLED"}
         if self.plane_no.length < 1e-9:
             self.report({"ERROR"}, "The plane normal has zero length")
             return {"CANCELLED"}

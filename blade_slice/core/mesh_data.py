@@ -207,12 +207,11 @@ class MeshData:
             bad = int(np.flatnonzero(~np.isfinite(self.positions).all(axis=1))[0])
             raise ValueError(f"vertex {bad} has a NaN or infinite position {self.positions[bad].tolist()}")
         self._check_topology()
-        if self.num_edges:
-            if self.edges.min() < 0 or self.edges.max() >= self.num_vertices:
-                raise ValueError(f"an edge uses a vertex index outside 0..{self.num_vertices - 1}")
+        if not _indices_below(self.edges, self.num_vertices):
+            raise ValueError(f"an edge uses a vertex index outside 0..{self.num_vertices - 1}")
         if len(self.corner_edges) != self.num_corners:
             raise ValueError(f"corner_edges has {len(self.corner_edges)} values for {self.num_corners} corners")
-        if self.num_corners and (self.corner_edges.min() < 0 or self.corner_edges.max() >= self.num_edges):
+        if not _indices_below(self.corner_edges, self.num_edges):
             raise ValueError(f"a corner uses an edge index outside 0..{self.num_edges - 1}")
         for name, attr in self.attributes.items():
             expected = self.domain_size(attr.domain)
@@ -233,11 +232,16 @@ class MeshData:
         if sizes.size and sizes.min() < 3:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
-        if self.num_corners and (self.corner_verts.min() < 0 or self.corner_verts.max() >= self.num_vertices):
+        if not _indices_below(self.corner_verts, self.num_vertices):
             bad = int(np.flatnonzero((self.corner_verts < 0) | (self.corner_verts >= self.num_vertices))[0])
             raise ValueError(
                 f"corner {bad} uses vertex {int(self.corner_verts[bad])}, outside 0..{self.num_vertices - 1}"
             )
+
+
+def _indices_below(indices: np.ndarray, count: int) -> bool:
+    """All indices in 0..count-1, in one pass: seen as unsigned, a negative index is huge."""
+    return indices.size == 0 or int(indices.view(np.uint32).max()) < count
 
 
 def next_corners(face_offsets: np.ndarray) -> np.ndarray:

@@ -92,7 +92,9 @@ def slice_mesh(
     if matrix.shape != (4, 4) or not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
         raise ValueError("uv_matrix must be an invertible 4x4 matrix")
     mesh.validate()
-    options = _CapOptions(cap, int(cap_material_index), cap_uv, float(cap_uv_size), matrix)
+    # Normals go to world space by the inverse transpose.
+    options = _CapOptions(cap, int(cap_material_index), cap_uv, float(cap_uv_size), matrix,
+                          np.linalg.inv(matrix[:3, :3]).T)
     return _Cut(mesh, point, normal, tolerance).run(options)
 
 
@@ -103,6 +105,7 @@ class _CapOptions:
     uv_mode: str
     uv_size: float
     uv_matrix: np.ndarray
+    uv_normal_matrix: np.ndarray
 
 
 class _Cut:
@@ -113,8 +116,7 @@ class _Cut:
         pos = mesh.positions
         self.V, self.E, self.F = mesh.num_vertices, mesh.num_edges, mesh.num_faces
         dist = pos @ normal - float(point @ normal) if self.V else np.zeros(0)
-        size = max(float(np.ptp(pos[:, i])) for i in range(3)) if self.V else 0.0
-        snap = np.abs(dist) <= tolerance * max(size, 1e-30)
+        snap = np.abs(dist) <= tolerance * _size(pos, dist)
         dist[snap] = 0.0
         self.dist = dist
         self.side = np.sign(dist).astype(np.int8)
@@ -197,12 +199,8 @@ class _Cut:
         starts = mesh.face_offsets[:-1]
         return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
 
-    def _corners(self, faces: np.ndarray) -> np.ndarray:
-        """All corners of the given faces, in order."""
-        k = self.face_size
-        if k:
-            return (faces[:, None] * k + np.arange(k)).reshape(-1)
-        return corners_of_faces(self.mesh.face_offsets, faces)[0]
+    def _corner_mask(self, face_mask: np.ndarray) -> np.ndarray:
+        return np.repeat(face_mask, self.face_size or self.face_sizes)
 
     def _missed(self, positive: bool) -> SliceResult:
         empty = MeshData.empty(like=self.mesh)
@@ -311,7 +309,8 @@ class _Cut:
         sizes = self.face_sizes
         # Index arrays, not masks: numpy gathers rows by index several times faster.
         face_idx = np.flatnonzero(face_mask)
-        corner_idx = self._corners(face_idx)
+        corner_mask = self._corner_mask(face_mask)
+        corner_idx = np.flatnonzero(corner_mask)
         edge_idx = np.flatnonzero(edge_in)
         half_pieces = pieces.select(h)
         p_verts = piece_verts[element_mask]
@@ -327,8 +326,8 @@ class _Cut:
                                      np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
         offsets = np.zeros(len(face_sizes) + 1, dtype=np.int64)
         np.cumsum(face_sizes, out=offsets[1:])
-        corner_verts = np.concatenate([vert_map.take(mesh.corner_verts.take(corner_idx)), vert_map[p_verts], cap_verts_out])
-        corner_edges = np.concatenate([edge_map.take(mesh.corner_edges.take(corner_idx)), edge_map[pe], cap_edges_out])
+        corner_verts = np.concatenate([vert_map[mesh.corner_verts[corner_mask]], vert_map[p_verts], cap_verts_out])
+        corner_edges = np.concatenate([edge_map[mesh.corner_edges[corner_mask]], edge_map[pe], cap_edges_out])
 
         positions = np.concatenate([np.compress(vert_in[:V], mesh.positions, axis=0),
                                     self.ctx.crossing_positions.astype(mesh.positions.dtype)])
@@ -343,7 +342,7 @@ class _Cut:
 
         out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges)
         n_cap = cap_faces.count if cap_faces else 0
-        n_cap_corners = len(cap_verts_out)
+        uv_cache: dict = {}  # every UV map gets the same cap projection
         for name, attr in mesh.attributes.items():
             if attr.domain == "POINT":
                 data = np.concatenate([np.compress(vert_in[:V], attr.data, axis=0), blend(attr, ea, eb, self.cut_t)])
@@ -356,7 +355,7 @@ class _Cut:
                 if name == "material_index":
                     data[len(data) - n_cap:] = options.material_index
             else:
-                cap_values = self._cap_corner_values(attr, cap_faces, h, options) \
+                cap_values = self._cap_corner_values(attr, cap_faces, h, options, uv_cache) \
                     if cap_faces else defaults(attr, 0)
                 data = np.concatenate([attr.data.take(corner_idx, axis=0),
                                        self._element_values(attr, half_pieces.corner, half_pieces.crossing),
@@ -384,10 +383,12 @@ class _Cut:
             values[crossing] = blend(attr, c, nxt, da / (da - db))
         return values
 
-    def _cap_corner_values(self, attr, caps: CapFaces, h, options: _CapOptions) -> np.ndarray:
+    def _cap_corner_values(self, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict) -> np.ndarray:
         cap_normal = -h * self.normal
         if attr.is_uv_map:
-            return self._cap_uvs(caps.vertices, cap_normal, options).astype(attr.data.dtype)
+            if "uv" not in uv_cache:
+                uv_cache["uv"] = self._cap_uvs(caps.vertices, cap_normal, options)
+            return uv_cache["uv"].astype(attr.data.dtype)
         if attr.is_normal:
             return np.broadcast_to(cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
         # Anything else (colours, generic values) continues from the side face at that vertex.
@@ -397,14 +398,24 @@ class _Cut:
         """Planar projection of the cap in world space, in the frame of its world normal."""
         m = options.uv_matrix
         p = self._extended_positions(vertices) @ m[:3, :3].T + m[:3, 3]
-        # Normals go to world space by the inverse transpose.
-        world_normal = np.linalg.inv(m[:3, :3]).T @ cap_normal
+        world_normal = options.uv_normal_matrix @ cap_normal
         e1, e2 = cap_frame(world_normal / np.linalg.norm(world_normal))
         uv = np.stack([p @ e1, p @ e2], axis=1) / options.uv_size
         if options.uv_mode == "BOUNDS":
             lo, hi = uv.min(axis=0), uv.max(axis=0)
             uv = (uv - lo) / np.where(hi > lo, hi - lo, 1.0)
         return uv
+
+
+def _size(positions: np.ndarray, dist: np.ndarray) -> float:
+    """The mesh's extent along the normal, which snapping is relative to; for a mesh lying in the
+    plane, its largest coordinate range. (Whole columns of a (V, 3) array reduce slowly.)"""
+    if not len(dist):
+        return 1e-30
+    extent = float(np.ptp(dist))
+    if extent <= 0.0:
+        extent = float(np.ptp(positions))
+    return max(extent, 1e-30)
 
 
 class _NextCorner:

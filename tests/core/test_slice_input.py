@@ -96,19 +96,32 @@ def test_a_fin_on_a_non_manifold_edge_is_cut_without_harm(point, normal):
                                                                 rel=1e-12)
 
 
-def test_two_cubes_touching_at_a_vertex_on_the_plane_get_two_caps():
+def cubes_sharing_a_corner():
+    """Two cubes, [-1, 1]^3 and [1, 3]^3, welded at the corner (1, 1, 1): a non-manifold vertex."""
     a = bare(cube())
-    b = MeshData(a.positions + 2.0, a.corner_verts, a.face_offsets)
-    mesh = join_meshes(a, b)
-    # weld b's (-1,-1,-1) corner onto a's (1,1,1) corner so the two meet at one vertex
+    mesh = join_meshes(a, MeshData(a.positions + 2.0, a.corner_verts, a.face_offsets))
     shared_a = int(np.flatnonzero((a.positions == [1, 1, 1]).all(axis=1))[0])
     shared_b = 8 + int(np.flatnonzero((a.positions == [-1, -1, -1]).all(axis=1))[0])
     faces = [[shared_a if v == shared_b else (v if v < shared_b else v - 1) for v in f] for f in mesh.faces()]
-    positions = np.delete(mesh.positions, shared_b, axis=0)
-    touching = MeshData.from_pydata(positions, faces)
-    result = slice_mesh(touching, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0))
-    assert slice_problems(touching, result, (1, 1, 1), (1, 1, 1)) == []
-    assert result.cap_loops == 0  # the plane only touches the two corners
+    return MeshData.from_pydata(np.delete(mesh.positions, shared_b, axis=0), faces)
+
+
+def test_plane_through_a_shared_corner_separates_the_two_cubes():
+    mesh = cubes_sharing_a_corner()
+    result = slice_mesh(mesh, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0))
+    assert slice_problems(mesh, result, (1, 1, 1), (1, 1, 1)) == []
+    assert result.cap_loops == 0 and result.crossings == 0
+    assert signed_volume(result.upper) == pytest.approx(8.0) and signed_volume(result.lower) == pytest.approx(8.0)
+    assert result.upper.positions.min(axis=0).tolist() == [1.0, 1.0, 1.0]
+
+
+def test_sections_touching_at_a_shared_corner_get_a_cap_each():
+    mesh = cubes_sharing_a_corner()
+    result = slice_mesh(mesh, (1.0, 1.0, 1.0), (1.0, -1.0, 0.0))
+    assert slice_problems(mesh, result, (1, 1, 1), (1, -1, 0)) == []
+    assert result.cap_loops == 2
+    for half, caps in halves(result):
+        np.testing.assert_allclose(face_area(half)[caps], [4 * np.sqrt(2)] * 2, rtol=1e-12)
 
 
 def tetrahedron_faces(vertices, positions):

@@ -148,5 +148,5 @@ def test_random_cuts_of_open_meshes_never_fail(cut, share_removed, seed):
     opened = MeshData.from_pydata(mesh.positions, [f for f, k in zip(mesh.faces(), keep) if k])
     result = slice_mesh(opened, point, normal)
     assert slice_problems(opened, result, point, normal, closed=False, tolerance=TOLERANCE) == []
-    if not keep.all() and not result.missed:
-        assert result.cap_loops + result.open_chains > 0 or result.crossings == 0
+    if result.crossings:
+        assert result.cap_loops + result.open_chains > 0
