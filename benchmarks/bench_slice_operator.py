@@ -59,8 +59,9 @@ def time_blade_slice(source: bpy.types.Object, physics: bool) -> float:
     """One `blade.slice` of a fresh copy of the source (the cut removes what it cuts)."""
     copy = source.copy()
     bpy.context.collection.objects.link(copy)
-    for obj in bpy.context.view_layer.objects:
-        obj.select_set(obj == copy)
+    for obj in bpy.context.selected_objects:
+        obj.select_set(False)
+    copy.select_set(True)
     bpy.context.view_layer.objects.active = copy
     start = time.perf_counter()
     bpy.ops.blade.slice(plane_co=PLANE_CO, plane_no=PLANE_NO, physics=physics)

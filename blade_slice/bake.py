@@ -8,6 +8,7 @@ from pathlib import Path
 
 import bpy
 
+from . import fragments
 from .cli import CommandError
 from .shatter import shatter_object
 from .slicing import SliceError
@@ -33,6 +34,10 @@ def bake(input_path: Path, output_path: Path, *, pieces: int = 8, seed: int = 0,
     _check_paths(input_path, output_path)
     if pieces < 2:
         raise CommandError(f"--pieces must be at least 2, got {pieces}")
+    if not 0.0 <= jitter <= 1.0:
+        raise CommandError(f"--jitter must be between 0 and 1, got {jitter:g}")
+    if min_size < 0.0:
+        raise CommandError(f"--min-size must not be negative, got {min_size:g}")
     load(input_path)
     targets = _targets(objects)
     made = []
@@ -47,8 +52,9 @@ def bake(input_path: Path, output_path: Path, *, pieces: int = 8, seed: int = 0,
             raise CommandError(f"object {name!r} cannot be cut: {error}") from None
         finally:
             bar.close()
-        if len(pieces_made) < 2:
-            raise CommandError(f"object {name!r} cannot be cut: no plane through it splits it")
+        source = bpy.data.objects.get(name)
+        if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
+            fragments.remove_object(source)
         made.extend(p.name for p in pieces_made)
     save(output_path)
     if progress:
@@ -59,15 +65,17 @@ def bake(input_path: Path, output_path: Path, *, pieces: int = 8, seed: int = 0,
 
 def load(path: Path) -> None:
     """Load `path` into a fresh session. A .blend's scripts never run."""
-    if path.suffix.lower() == ".blend":
-        bpy.context.preferences.filepaths.use_scripts_auto_execute = False
-        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
-        return
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    suffix = path.suffix.lower()
     try:
-        result = IMPORTERS[path.suffix.lower()](str(path))
+        if suffix == ".blend":
+            bpy.context.preferences.filepaths.use_scripts_auto_execute = False
+            result = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+        else:
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            result = IMPORTERS[suffix](str(path))
     except RuntimeError as error:
-        raise CommandError(f"could not read {path}: {str(error).strip().splitlines()[-1]}") from None
+        reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")  # Blender's last line names it
+        raise CommandError(f"could not read {path}: {reason}") from None
     if "FINISHED" not in result:
         raise CommandError(f"could not read {path}")
 
@@ -77,7 +85,9 @@ def save(path: Path) -> None:
     if path.suffix.lower() == ".blend":
         bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False, copy=True)
     else:
-        bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=False)
+        # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
+        bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=False,
+                                  export_animations=False)
 
 
 def _check_paths(input_path: Path, output_path: Path) -> None:
@@ -102,12 +112,13 @@ def _targets(names) -> list:
 
 
 class ProgressBar:
-    """A one-line progress bar on stderr."""
+    """A one-line progress bar on stderr, when stderr is a terminal (not in logs and pipes)."""
 
     WIDTH = 30
 
     def __init__(self, label: str, total: int, enabled: bool = True):
-        self.label, self.total, self.enabled = label, max(total, 1), enabled and sys.stderr is not None
+        self.label, self.total = label, max(total, 1)
+        self.enabled = enabled and sys.stderr is not None and sys.stderr.isatty()
         self.update(0, total)
 
     def update(self, done: int, total: int | None = None) -> None:

@@ -4,8 +4,9 @@
     python -m blade_slice demo [--output DIR]
 
 Inside Blender the same code runs with
-`blender --background --python-expr "from blade_slice.cli import main; main(['bake', ...])"`
-(with the repository on `sys.path`, or the installed extension's module path).
+`blender --background --python-expr "import sys; from blade_slice.cli import main; sys.exit(main(['bake', ...]))"`
+(with the repository on `sys.path`, or the installed extension's module path;
+`sys.exit` passes the exit code on, `main` itself only returns it).
 Errors end with a non-zero exit code and one line naming the problem.
 """
 

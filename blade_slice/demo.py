@@ -21,6 +21,7 @@ from mathutils import Vector
 
 from . import mesh_io, physics, slow_motion
 from .blade_mode import cut_along_stroke
+from .cli import CommandError
 from .core import primitives
 from .slicing import SliceOptions
 
@@ -33,7 +34,7 @@ STROKES = (
     (18, (230, 320), (400, 40)),
     (24, (80, 140), (580, 230)),
 )
-RENDER_FRAMES = (1, 14, 28, 72)
+RENDER_FRAMES = (1, 14, 28)  # and the last frame, however many there are
 SEPARATION_SPEED = 1.2
 
 
@@ -68,8 +69,11 @@ class DemoReport:
 
 
 def run_demo(output: Path, frames: int = 72) -> DemoReport:
+    if frames < 1:
+        raise CommandError(f"--frames must be at least 1, got {frames}")
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
+    render_frames = {frame for frame in RENDER_FRAMES if frame < frames} | {frames}
     scene = build_scene(frames)
     target = Vector((0.0, 0.0, 0.6))
     view = CameraView.of(scene.camera, scene, target)
@@ -87,7 +91,7 @@ def run_demo(output: Path, frames: int = 72) -> DemoReport:
             made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options)
             report.cut_seconds.append(time.perf_counter() - began)
             report.objects_cut.append(len(made) // 2)
-        if frame in RENDER_FRAMES:
+        if frame in render_frames:
             report.images.append(render_frame(scene, output / f"frame_{frame:03d}.png"))
     report.images.append(contact_sheet(report.images, output / "contact_sheet.png"))
     report.pieces = sum(1 for obj in scene.objects if obj.get("blade_slice_cuts") and obj.visible_get())

@@ -67,6 +67,8 @@ def remove_object(obj: bpy.types.Object) -> None:
     bpy.data.objects.remove(obj, do_unlink=True)
     if mesh is not None and mesh.users == 0:
         bpy.data.meshes.remove(mesh)
+    # Until the view layer updates, its object list still holds a None where the object was.
+    bpy.context.view_layer.update()
 
 
 def retire_source(source: bpy.types.Object, keep: bool, context) -> None:
@@ -78,12 +80,7 @@ def retire_source(source: bpy.types.Object, keep: bool, context) -> None:
         source.hide_set(True)
         source.hide_render = True
         return
-    data = source.data if source.type == "MESH" else None
-    bpy.data.objects.remove(source, do_unlink=True)
-    if data is not None and data.users == 0:
-        bpy.data.meshes.remove(data)
-    # Until the view layer updates, its object list still holds a None where the source was.
-    context.view_layer.update()
+    remove_object(source)
 
 
 def world_bounds(obj: bpy.types.Object) -> np.ndarray:

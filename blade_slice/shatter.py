@@ -17,7 +17,7 @@ from bpy.props import BoolProperty, FloatProperty, IntProperty
 from mathutils import Vector
 
 from . import fragments, mesh_io, physics
-from .cap_material import cap_slot_index, default_cap_material
+from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .core.shatter import shatter_steps
 from .core.transforms import as_matrix
 from .operators import SliceSettings
@@ -63,21 +63,29 @@ class Shatter:
         self.obj, self.settings, self.options = obj, settings, options
         data, self.info = mesh_io.read_mesh(obj, context.evaluated_depsgraph_get(), evaluated=self.options.use_evaluated)
         self.matrix = as_matrix(np.array(obj.matrix_world))
+        if data.num_faces == 0:
+            raise SliceError(f"{obj.name} has no faces to cut")
         linear = self.matrix[:3, :3]
+        if abs(np.linalg.det(linear)) < 1e-30:
+            raise SliceError(f"{obj.name}: the object's transform is singular (a zero scale); it cannot be cut")
         scale = abs(float(np.linalg.det(linear))) ** (1.0 / 3.0)
-        self.cap_material = self.options.cap_material or default_cap_material()
-        materials = [slot.material for slot in obj.material_slots]
-        cap_index = cap_slot_index(materials, self.cap_material)
-        self.info = replace(self.info, materials=tuple(fragments.fragment_materials(materials, self.cap_material, cap_index)))
+        min_size = settings.min_size / scale
+        if settings.pieces > 1 and data.num_vertices and np.linalg.norm(np.ptp(data.positions, axis=0)) < min_size:
+            raise SliceError(f"{obj.name} is smaller than the minimum piece size {settings.min_size:g}")
+        # The shared material is made only once the pieces are, so a cancelled shatter leaves no trace.
+        self.source_materials = [slot.material for slot in obj.material_slots]
+        self.cap_index = cap_slot_index(self.source_materials, self.options.cap_material or existing_cap_material())
         view = None
         if settings.view_direction is not None:
             view = np.linalg.solve(linear, np.asarray(settings.view_direction, dtype=np.float64))  # into object space
-        self.steps = shatter_steps(
-            data, settings.pieces, seed=settings.seed, jitter=settings.jitter,
-            min_size=settings.min_size / max(scale, 1e-30), view_direction=view,
-            cap=self.options.cap, cap_material_index=cap_index, cap_uv=self.options.cap_uv,
-            cap_uv_size=self.options.cap_uv_size, uv_matrix=self.matrix,
-        )
+        try:
+            self.steps = shatter_steps(
+                data, settings.pieces, seed=settings.seed, jitter=settings.jitter, min_size=min_size,
+                view_direction=view, cap=self.options.cap, cap_material_index=self.cap_index,
+                cap_uv=self.options.cap_uv, cap_uv_size=self.options.cap_uv_size, uv_matrix=self.matrix,
+            )
+        except ValueError as error:
+            raise SliceError(f"{obj.name}: {error}") from None
         self.result = None
         self.done, self.total = 0, max(settings.pieces - 1, 0)
 
@@ -104,25 +112,36 @@ class Shatter:
     def make_pieces(self, context) -> list:
         """The Blender objects for the finished pieces, in a new collection beside the source."""
         obj, scene = self.obj, context.scene
+        if len(self.result.pieces) < 2 <= self.settings.pieces:
+            raise SliceError(f"{obj.name}: no plane through it splits it")
+        new_cap_material = self.options.cap_material is None and existing_cap_material() is None
+        cap_material = self.options.cap_material or default_cap_material()
+        info = replace(self.info, materials=tuple(
+            fragments.fragment_materials(self.source_materials, cap_material, self.cap_index)))
+        # Passive pieces get no kinematic hand-off: it wakes a body that starts deactivated.
+        handoff = self.options.physics and not self.settings.start_deactivated
         parents = obj.users_collection or (scene.collection,)
         collection = bpy.data.collections.new(f"{obj.name}_shattered")
         parents[0].children.link(collection)
         try:
             parts = [(p.mesh, p.cap_faces, p.cap_edges) for p in self.result.pieces]
-            made = build_fragments(obj, parts, self.info, self.matrix, collections=[collection],
+            made = build_fragments(obj, parts, info, self.matrix, collections=[collection],
                                    parented=not self.options.physics)
             if self.options.physics:
                 make_bodies(scene, obj, made, self.options, start_deactivated=self.settings.start_deactivated)
+            if handoff:
                 # Keyed hand-over at this frame: a replay shows the whole object before it.
                 physics.separate(scene, obj, [(fragment, 0.0) for fragment, _ in made], Vector((0.0, 0.0, 1.0)), 0.0)
         except Exception as error:
             for child in list(collection.objects):
                 fragments.remove_object(child)
             bpy.data.collections.remove(collection)
+            if new_cap_material and cap_material.users == 0:
+                bpy.data.materials.remove(cap_material)
             if isinstance(error, ValueError):
                 raise SliceError(f"{obj.name}: {error}") from None
             raise
-        if not self.options.physics:
+        if not handoff:
             fragments.retire_source(obj, self.options.keep_source, context)
         return [fragment for fragment, _ in made]
 

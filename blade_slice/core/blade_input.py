@@ -52,7 +52,9 @@ class BladeInput:
 
     def turn(self, steps: int) -> None:
         """Turn the fixed blade by whole steps; it points the same way every half turn."""
-        self.angle = (self.angle + steps * TURN_STEP) % math.pi
+        angle = (self.angle + steps * TURN_STEP) % math.pi
+        # A turn back to 0 can land a rounding error below it, which % rounds up to pi.
+        self.angle = 0.0 if angle == math.pi else angle
 
     def fixed_blade(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """The fixed blade through the cursor, long enough to cross the whole region."""

@@ -15,7 +15,7 @@ from typing import Callable, Generator
 import numpy as np
 
 from .cap import cap_frame
-from .mass import volume_and_center
+from .mass import surface_area, volume_and_center
 from .mesh_data import MeshData
 from .slicer import slice_mesh
 
@@ -48,7 +48,8 @@ class ShatterResult:
 
 def shatter_mesh(mesh: MeshData, pieces: int, *, progress: Callable[[int, int], bool | None] | None = None,
                  **settings) -> ShatterResult:
-    """Cut `mesh` into `pieces` pieces (fewer if every piece is below `min_size`).
+    """Cut `mesh` into `pieces` pieces (fewer if every piece is below `min_size`, or
+    no plane through a piece splits it; a mesh without faces stays whole).
 
     `progress(done, total)` is called after each cut; returning True cancels
     (ShatterCancelled). The other keywords are those of `shatter_steps`.
@@ -83,6 +84,7 @@ def shatter_steps(
     - `min_size`: pieces whose bounding-box diagonal is smaller are not cut again.
     - `view_direction`: every plane contains this direction (cuts aligned to the view).
     - Other keywords go to `slice_mesh` (cap material, cap UVs, uv_matrix).
+    The arguments are checked here, before the first step (ValueError).
     """
     if pieces < 1:
         raise ValueError(f"pieces must be at least 1, got {pieces}")
@@ -97,7 +99,11 @@ def shatter_steps(
             raise ValueError(f"view_direction must be a non-zero 3D vector, got {view_direction!r}")
         view = view / np.linalg.norm(view)
     mesh.validate()
-    rng = np.random.default_rng(seed)
+    return _steps(mesh, pieces, np.random.default_rng(seed), jitter, min_size, view, slice_options)
+
+
+def _steps(mesh: MeshData, pieces: int, rng, jitter: float, min_size: float, view,
+           slice_options: dict) -> Generator[tuple[int, int], None, ShatterResult]:
     result = ShatterResult([])
     start = _flagged(mesh)
     volume, center = volume_and_center(start)
@@ -127,6 +133,8 @@ def shatter_steps(
 
 def _cut(piece: Piece, rng, jitter, view, slice_options, result: ShatterResult):
     mesh = piece.mesh
+    if mesh.num_faces == 0:
+        return None  # pieces are made of faces: points and loose edges are not cut
     for _ in range(1 + RETRIES):
         normal = _random_normal(rng, view)
         d = mesh.positions @ normal
@@ -182,8 +190,7 @@ def _diagonal(mesh: MeshData) -> float:
 
 
 def _size_key(mesh: MeshData, volume: float) -> float:
-    """Volume, or for pieces without one (open shells), the bounding box's."""
-    if abs(volume) > 0:
+    """Volume, or for pieces without one (flat sheets, up to rounding), the surface area."""
+    if abs(volume) > 1e-12 * _diagonal(mesh) ** 3:
         return abs(volume)
-    extent = [np.ptp(mesh.positions[:, k]) for k in range(3)] if mesh.num_vertices else [0, 0, 0]
-    return float(np.prod(extent))
+    return surface_area(mesh)

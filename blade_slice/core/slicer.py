@@ -168,17 +168,14 @@ class _Cut:
             referenced[ids[ids < self.E]] = True
         loose_on_plane = zero_zero & ~referenced
 
-        halves = {}
-        for h in (1, -1):
-            half_pieces_mask = pieces.side == h
+        def half(h):
             # Both halves fill their caps in the upper cap's frame, so both get the same faces.
             caps = build_caps(on_plane[h], self._cap_xy(), seen_from_behind=h < 0) if options.enabled else None
-            halves[h] = self._assemble(
-                h, whole[h], pieces, half_pieces_mask, piece_edges, piece_verts, caps,
-                smax, smin, zero_zero, on_plane[h], loose_on_plane,
-                options,
-            )
-        (upper, ucf, uce, uloops, uopen), (lower, lcf, lce, lloops, lopen) = halves[1], halves[-1]
+            return self._assemble(h, whole[h], pieces, pieces.side == h, piece_edges, piece_verts, caps,
+                                  smax, smin, zero_zero, on_plane[h], loose_on_plane, options)
+
+        upper_half, lower_half = half(1), half(-1)
+        (upper, ucf, uce, uloops, uopen), (lower, lcf, lce, lloops, lopen) = upper_half, lower_half
         return SliceResult(upper, lower, ucf, lcf, uce, lce, crossings=K,
                            cap_loops=max(uloops, lloops), open_chains=max(uopen, lopen))
 
@@ -303,15 +300,11 @@ class _Cut:
         vert_in[:V] |= (side == 0) & ~in_any_edge  # loose vertices on the plane go to both halves
         vert_map = np.cumsum(vert_in, dtype=np.int32) - 1
         edge_map = np.cumsum(ext_edge_in, dtype=np.int32) - 1
-        n_edges = int(ext_edge_in.sum())
+        n_edges = int(edge_map[-1]) + 1 if len(edge_map) else 0
 
         # Faces: whole ones first, then pieces, then caps.
         sizes = self.face_sizes
-        # Index arrays, not masks: numpy gathers rows by index several times faster.
-        face_idx = np.flatnonzero(face_mask)
         corner_mask = self._corner_mask(face_mask)
-        corner_idx = np.flatnonzero(corner_mask)
-        edge_idx = np.flatnonzero(edge_in)
         half_pieces = pieces.select(h)
         p_verts = piece_verts[element_mask]
         cap_faces = caps if caps is not None and caps.count else None
@@ -322,17 +315,17 @@ class _Cut:
             ce = cap_faces.edges
             cap_edges_out = np.where(ce >= 0, edge_map[np.maximum(ce, 0)], n_edges + (-1 - ce)).astype(np.int32)
             cap_verts_out = vert_map[cap_faces.vertices]
-        face_sizes = np.concatenate([sizes.take(face_idx), np.diff(half_pieces.offsets),
+        face_sizes = np.concatenate([sizes[face_mask], np.diff(half_pieces.offsets),
                                      np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
         offsets = np.zeros(len(face_sizes) + 1, dtype=np.int64)
         np.cumsum(face_sizes, out=offsets[1:])
         corner_verts = np.concatenate([vert_map[mesh.corner_verts[corner_mask]], vert_map[p_verts], cap_verts_out])
         corner_edges = np.concatenate([edge_map[mesh.corner_edges[corner_mask]], edge_map[pe], cap_edges_out])
 
-        positions = np.concatenate([np.compress(vert_in[:V], mesh.positions, axis=0),
+        positions = np.concatenate([_rows(mesh.positions, vert_in[:V]),
                                     self.ctx.crossing_positions.astype(mesh.positions.dtype)])
         r = np.arange(K)
-        new_edges = [edges.take(edge_idx, axis=0)]
+        new_edges = [_rows(edges, edge_in)]
         if K:
             new_edges += [np.stack([ea, V + r], 1)[first_half_in], np.stack([V + r, eb], 1)[second_half_in]]
         new_edges.append(self.chord_verts[chord_in])
@@ -345,19 +338,19 @@ class _Cut:
         uv_cache: dict = {}  # every UV map gets the same cap projection
         for name, attr in mesh.attributes.items():
             if attr.domain == "POINT":
-                data = np.concatenate([np.compress(vert_in[:V], attr.data, axis=0), blend(attr, ea, eb, self.cut_t)])
+                data = np.concatenate([_rows(attr.data, vert_in[:V]), blend(attr, ea, eb, self.cut_t)])
             elif attr.domain == "EDGE":
-                data = np.concatenate([attr.data.take(edge_idx, axis=0), attr.data[self.cut_ids[first_half_in]],
+                data = np.concatenate([_rows(attr.data, edge_in), attr.data[self.cut_ids[first_half_in]],
                                        attr.data[self.cut_ids[second_half_in]],
                                        defaults(attr, int(chord_in.sum()) + n_bridges)])
             elif attr.domain == "FACE":
-                data = np.concatenate([attr.data.take(face_idx, axis=0), attr.data[half_pieces.face], defaults(attr, n_cap)])
+                data = np.concatenate([_rows(attr.data, face_mask), attr.data[half_pieces.face], defaults(attr, n_cap)])
                 if name == "material_index":
                     data[len(data) - n_cap:] = options.material_index
             else:
                 cap_values = self._cap_corner_values(attr, cap_faces, h, options, uv_cache) \
                     if cap_faces else defaults(attr, 0)
-                data = np.concatenate([attr.data.take(corner_idx, axis=0),
+                data = np.concatenate([_rows(attr.data, corner_mask),
                                        self._element_values(attr, half_pieces.corner, half_pieces.crossing),
                                        cap_values])
             out.attributes[name] = attr.with_data(data)
@@ -405,6 +398,18 @@ class _Cut:
             lo, hi = uv.min(axis=0), uv.max(axis=0)
             uv = (uv - lo) / np.where(hi > lo, hi - lo, 1.0)
         return uv
+
+
+def _rows(data: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The rows of `data` where `mask` is set.
+
+    numpy selects single values by mask far faster than rows, so rows of 4 or
+    8 bytes (UVs, edges) are selected as one integer each.
+    """
+    if data.ndim == 2 and data.flags.c_contiguous and data.itemsize * data.shape[1] in (4, 8):
+        as_int = data.view(np.int32 if data.itemsize * data.shape[1] == 4 else np.int64).reshape(-1)
+        return as_int[mask].view(data.dtype).reshape(-1, data.shape[1])
+    return data[mask] if data.ndim == 1 else np.compress(mask, data, axis=0)
 
 
 def _size(positions: np.ndarray, dist: np.ndarray) -> float:

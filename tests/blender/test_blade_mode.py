@@ -204,7 +204,7 @@ class CubeRow:
 
     def behind(self, k, depth):
         at = self.pixel(k)
-        origin, direction = region_to_ray(at[0], at[1], *view_args(self.region, self.region_3d))
+        _, direction = region_to_ray(at[0], at[1], *view_args(self.region, self.region_3d))
         return self.point(k) + direction * (depth * self.spacing)
 
     def names(self, *indices):
@@ -350,7 +350,7 @@ def test_a_drag_cuts_what_the_stroke_sweeps_and_only_that(view3d, kind, monkeypa
         assert (session.cuts, session.fragments_made, len(pushes)) == (1, 8, 1)
         assert pushes == [blade_mode.UNDO_MESSAGE]
         assert operator.reports == [({"INFO"}, "Cut 4 objects")]
-        made = [obj for obj in bpy.context.selected_objects]
+        made = list(bpy.context.selected_objects)  # the new fragments, and only they
         assert len(made) == 8 and all(fragments.SOURCE_KEY in obj for obj in made)
         session.finish(bpy.context)
 
@@ -385,12 +385,12 @@ def test_the_wheel_turns_the_fixed_blade_about_the_cursor_and_a_click_cuts(view3
         for _ in range(QUARTER_TURN_STEPS):  # a quarter turn back, by keys: along the row
             session.handle(context, event("Q", at=row.pixel(3)))
         assert session.input.angle == pytest.approx(0.0, abs=1e-12)
-        session.handle(context, event("MOUSEMOVE", "NOTHING", row.pixel(3)))
-        session.handle(context, event("SPACE", at=row.pixel(3)))
-        # The rest of the row, and both fragments of cube 1 (which took its place) with it.
         fragments_of_cube_1 = {obj.name for obj in bpy.data.objects
                                if obj.get(fragments.SOURCE_KEY) == row.cube_names[1]}
         assert len(fragments_of_cube_1) == 2
+        session.handle(context, event("MOUSEMOVE", "NOTHING", row.pixel(3)))
+        session.handle(context, event("SPACE", at=row.pixel(3)))
+        # The rest of the row, and both fragments of cube 1 (which took its place) with it.
         assert cut_sources() == row.names(0, 2, 3, 4) | fragments_of_cube_1
         assert (session.cuts, len(pushes)) == (2, 2)
         session.finish(context)

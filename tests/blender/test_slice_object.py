@@ -523,6 +523,8 @@ def test_a_bad_plane_is_a_clear_error_and_makes_nothing(plane_co, plane_no, add_
 
 def test_a_failure_half_way_leaves_nothing_made(add_primitive, monkeypatch):
     obj = add_primitive("cube")
+    # Reading vertex groups updates the depsgraph, so the view layer has seen the first half.
+    obj.vertex_groups.new(name="Group").add(range(8), 0.5, "REPLACE")
     positions = world_positions(obj)
     before = datablocks()
     write_mesh = mesh_io.write_mesh
@@ -539,6 +541,7 @@ def test_a_failure_half_way_leaves_nothing_made(add_primitive, monkeypatch):
         blade_slice.slice_object(obj, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0), physics=False)
     assert len(calls) == 2
     assert datablocks() == before
+    assert None not in list(bpy.context.view_layer.objects)
     assert obj.name in bpy.data.objects and not obj.hide_get()
     assert np.array_equal(world_positions(obj), positions)
 

@@ -347,3 +347,34 @@ def test_fragments_become_rigid_bodies_that_move_apart(add_primitive):
     gap_before = (start[upper.name] - start[lower.name]).z
     gap_after = (upper.matrix_world.translation - lower.matrix_world.translation).z
     assert gap_after > gap_before + 0.1, "the halves should fly apart along the normal"
+
+
+@pytest.mark.parametrize("failing_first", [True, False], ids=["failing object first", "failing object last"])
+def test_a_failure_on_one_object_leaves_the_others_cut(failing_first, add_primitive, monkeypatch, capfd):
+    from blade_slice import mesh_io
+
+    names = ["Second", "First"] if failing_first else ["First", "Second"]
+    objects = {}
+    for x, name in enumerate(names):
+        objects[name] = add_primitive("cube", location=(4.0 * x, 0.0, 0.0))
+        objects[name].name = name
+    # Vertex groups make the cut update the view layer while the failing object's first half exists.
+    objects["Second"].vertex_groups.new(name="Group").add(range(8), 0.5, "REPLACE")
+    select_only(*objects.values())
+    write_mesh, calls = mesh_io.write_mesh, []
+
+    def fail_on_the_second_half_of_second(data, name, *args, **kwargs):
+        calls.append(name)
+        if name == "Second_fragment" and calls.count(name) == 2:
+            raise ValueError("bad data")
+        return write_mesh(data, name, *args, **kwargs)
+
+    monkeypatch.setattr(mesh_io, "write_mesh", fail_on_the_second_half_of_second)
+    capfd.readouterr()
+    assert bpy.ops.blade.slice(plane_co=(0.0, 0.0, 0.2), physics=False) == {"FINISHED"}
+    assert any(line.startswith("Warning:") and "Second" in line and "bad data" in line for line in reports(capfd))
+    cut = [obj for obj in bpy.data.objects if obj.get("blade_slice_source")]
+    assert sorted(obj["blade_slice_source"] for obj in cut) == ["First", "First"]
+    assert set(bpy.context.selected_objects) == set(cut)
+    assert "Second" in bpy.data.objects and "First" not in bpy.data.objects
+    assert None not in list(bpy.context.view_layer.objects)

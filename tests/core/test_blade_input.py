@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from blade_slice.core.blade_input import TURN_STEP, BladeInput
@@ -74,6 +74,7 @@ def test_the_fixed_blade_crosses_the_whole_region_through_the_cursor(cursor, ste
 
 
 @given(turns)
+@example([-1, 3, -2])  # back to 0 by way of -5.6e-17, which % pi rounded up to pi
 def test_turning_goes_in_whole_steps_and_a_half_turn_is_the_same_blade(steps):
     blade = BladeInput(WIDTH, HEIGHT)
     for step in steps:

@@ -1,0 +1,411 @@
+"""`blade.shatter` and `shatter_object`: one object cut into N independent, capped pieces.
+
+Pieces are judged by what Blender holds afterwards: each mesh read back with
+`mesh_io`, placed by its `matrix_world`, checked by `Mesh.validate` and by
+bmesh (closed: every edge between two faces of the same winding). The
+operator's modal path runs on a stand-in `self` and a context whose window
+manager records the progress calls; Blender's own handler cannot run headless.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import bmesh  # noqa: E402  (only there with bpy)
+
+import blade_slice  # noqa: E402
+from blade_slice import mesh_io  # noqa: E402
+from blade_slice import shatter as shatter_module  # noqa: E402
+from blade_slice.cap_material import CAP_TAG  # noqa: E402
+from blade_slice.core.mass import mass_properties  # noqa: E402
+from blade_slice.core.transforms import transform_points  # noqa: E402
+from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
+from blade_slice.shatter import BLADE_OT_shatter, Shatter, ShatterSettings, shatter_object  # noqa: E402
+from blade_slice.slicing import SliceError, SliceOptions  # noqa: E402
+
+# Positions are float32 in object space: volumes of a few units agree to about 1e-6 relative.
+VOLUME_RELATIVE = 1e-5
+
+
+@pytest.fixture(scope="module", autouse=True)
+def addon():
+    blade_slice.register()
+    yield
+    blade_slice.unregister()
+
+
+@pytest.fixture
+def ball(add_primitive):
+    """A UV sphere with a non-uniform scale and a rotation, so object and world space differ."""
+    obj = add_primitive("uv_sphere", segments=24, ring_count=12, location=(0.5, -0.3, 2.0), rotation=(0.3, 0.2, 0.7))
+    obj.scale = (1.0, 1.6, 0.7)
+    bpy.context.view_layer.update()
+    return obj
+
+
+# -- looking at the result --------------------------------------------------------
+
+
+def world_volume(obj) -> float:
+    data, _ = mesh_io.read_mesh(obj)
+    return mass_properties(data).volume * abs(float(np.linalg.det(np.array(obj.matrix_world)[:3, :3])))
+
+
+def world_positions(obj) -> np.ndarray:
+    data, _ = mesh_io.read_mesh(obj)
+    return transform_points(np.array(obj.matrix_world), data.positions)
+
+
+def is_closed(mesh) -> bool:
+    """Every edge joins exactly two faces wound the same way (bmesh's own judgement)."""
+    bm = bmesh.new()
+    try:
+        bm.from_mesh(mesh)
+        return all(edge.is_manifold and edge.is_contiguous for edge in bm.edges) and len(bm.faces) > 0
+    finally:
+        bm.free()
+
+
+def scene_state() -> dict:
+    """Everything a shatter could add to or change in the file."""
+    return {
+        "objects": sorted((o.name, tuple(map(tuple, o.matrix_world)), o.hide_get()) for o in bpy.data.objects),
+        "meshes": sorted(m.name for m in bpy.data.meshes),
+        "materials": sorted(m.name for m in bpy.data.materials),
+        "collections": sorted(c.name for c in bpy.data.collections),
+        "actions": sorted(a.name for a in bpy.data.actions),
+        "rigid_body_world": bpy.context.scene.rigidbody_world is not None,
+    }
+
+
+def check_pieces(pieces, source_name: str, source_volume: float, count: int) -> None:
+    assert len(pieces) == count
+    collection = bpy.data.collections[f"{source_name}_shattered"]
+    assert {p.name for p in collection.objects} == {p.name for p in pieces}
+    meshes = {p.data.name for p in pieces}
+    assert len(meshes) == count  # independent: no two pieces share a mesh
+    total = 0.0
+    for piece in pieces:
+        assert piece.data.users == 1
+        assert piece.data.validate(verbose=True) is False
+        assert is_closed(piece.data)
+        assert piece[ROOT_KEY] == source_name and piece[SOURCE_KEY] == source_name and piece[CUTS_KEY] == 1
+        assert any(slot.material is not None and slot.material.get(CAP_TAG) for slot in piece.material_slots)
+        volume = world_volume(piece)
+        assert volume > 0
+        total += volume
+    assert total == pytest.approx(source_volume, rel=VOLUME_RELATIVE)
+
+
+# -- shatter_object -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("count", [2, 8, 64])
+def test_pieces_are_valid_closed_and_add_up_to_the_object(ball, count):
+    source_volume = world_volume(ball)
+    pieces = shatter_object(ball, count, seed=4, physics=False)
+    check_pieces(pieces, "Sphere", source_volume, count)
+    assert "Sphere" not in bpy.data.objects  # the pieces replace it
+    assert all(p.parent is None for p in pieces)
+
+
+def test_physics_pieces_are_rigid_bodies_ready_to_fall(ball):
+    source_volume = world_volume(ball)
+    pieces = shatter_object(ball, 8, seed=4)
+    check_pieces(pieces, "Sphere", source_volume, 8)
+    scene = bpy.context.scene
+    world = scene.rigidbody_world
+    assert world is not None
+    for piece in pieces:
+        assert piece.name in world.collection.objects
+        assert piece.rigid_body.type == "ACTIVE" and piece.rigid_body.enabled
+        assert not piece.rigid_body.use_start_deactivated
+    start = [p.matrix_world.translation.z for p in pieces]
+    for frame in range(scene.frame_current, scene.frame_current + 12):
+        scene.frame_set(frame)
+    assert all(p.visible_get() for p in pieces)
+    assert all(p.matrix_world.translation.z < z - 0.1 for p, z in zip(pieces, start))
+
+
+def test_passive_pieces_rest_until_something_hits_them(ball):
+    pieces = shatter_object(ball, 8, seed=4, start_deactivated=True)
+    scene = bpy.context.scene
+    assert "Sphere" not in bpy.data.objects
+    assert all(p.rigid_body.use_start_deactivated for p in pieces)
+    start = [p.matrix_world.translation.copy() for p in pieces]
+    for frame in range(1, 16):
+        scene.frame_set(frame)
+    assert max((p.matrix_world.translation - s).length for p, s in zip(pieces, start)) == 0.0
+    # A box dropped onto them wakes the ones it hits.
+    bpy.ops.mesh.primitive_cube_add(size=0.6, location=(0.5, -0.3, 3.6))
+    scene.rigidbody_world.collection.objects.link(bpy.context.object)
+    scene.rigidbody_world.time_scale = 1.0  # any change re-runs the cache from its start
+    for frame in range(1, 40):
+        scene.frame_set(frame)
+    moved = [(p.matrix_world.translation - s).length for p, s in zip(pieces, start)]
+    assert max(moved) > 0.05
+
+
+def test_the_same_seed_gives_the_same_pieces(add_primitive):
+    runs = []
+    for seed in (7, 7, 8):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj = add_primitive("monkey", location=(0.2, 0.0, 0.4))
+        runs.append([world_positions(p) for p in shatter_object(obj, 12, seed=seed, physics=False)])
+    first, again, other = runs
+    assert len(first) == len(again) == 12
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+    assert any(a.shape != b.shape or not np.allclose(a, b) for a, b in zip(first, other))
+
+
+def test_cuts_aligned_to_a_view_contain_its_direction(add_primitive):
+    obj = add_primitive("cube", size=2.0)
+    obj.rotation_euler = (0.4, 0.0, 0.9)
+    obj.scale = (1.0, 2.0, 1.0)  # the view direction must be taken into object space correctly
+    bpy.context.view_layer.update()
+    view = np.array([0.3, -0.8, -0.5])
+    view /= np.linalg.norm(view)
+    pieces = shatter_object(obj, 8, seed=2, view_direction=tuple(view), physics=False)
+    checked = 0
+    for piece in pieces:
+        cap_slot = next(i for i, slot in enumerate(piece.material_slots) if slot.material.get(CAP_TAG))
+        rotation = np.array(piece.matrix_world.to_3x3())
+        for polygon in piece.data.polygons:
+            if polygon.material_index == cap_slot:
+                normal = np.linalg.inv(rotation).T @ np.array(polygon.normal)
+                assert abs(normal @ view) / np.linalg.norm(normal) < 1e-4
+                checked += 1
+    assert checked >= 8
+
+
+def test_pieces_below_the_minimum_size_are_not_cut_again(add_primitive):
+    obj = add_primitive("cube", size=1.0)
+    obj.scale = (2.0, 2.0, 2.0)  # a 2 m cube: diagonal 3.46 m
+    min_size = 2.6
+    pieces = shatter_object(obj, 64, seed=6, min_size=min_size, physics=False)
+    assert 2 <= len(pieces) < 64
+    for piece in pieces:
+        corners = world_positions(piece)
+        assert np.linalg.norm(np.ptp(corners, axis=0)) < min_size
+
+
+def test_a_cap_material_made_for_the_pieces_goes_when_making_them_fails(link_object):
+    """A flat sheet cuts, but its pieces have no volume for a rigid body: nothing is left."""
+    mesh = bpy.data.meshes.new("Sheet")
+    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    obj = link_object(mesh, "Sheet")
+    bpy.ops.rigidbody.world_add()
+    bpy.context.scene.rigidbody_world.collection = bpy.data.collections.new("RigidBodyWorld")
+    before = scene_state()
+    with pytest.raises(SliceError, match="volume"):
+        shatter_object(obj, 4, seed=1)
+    assert scene_state() == before
+
+
+@pytest.mark.parametrize("setup, message", [
+    (lambda obj: setattr(obj, "scale", (1.0, 0.0, 1.0)), "zero scale"),
+    (lambda obj: None, "minimum piece size"),
+])
+def test_what_cannot_be_shattered_is_refused_and_nothing_changes(ball, setup, message):
+    setup(ball)
+    bpy.context.view_layer.update()
+    before = scene_state()
+    with pytest.raises(SliceError, match=message):
+        shatter_object(ball, 8, min_size=100.0 if message == "minimum piece size" else 0.0)
+    assert scene_state() == before
+
+
+@pytest.mark.parametrize("vertices, edges", [
+    ([(0.0, 0.0, 0.0)], []),  # a single vertex
+    ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [(0, 1), (1, 2), (2, 3), (3, 0)]),  # loose edges, flat
+])
+def test_a_mesh_without_faces_is_refused(link_object, vertices, edges):
+    mesh = bpy.data.meshes.new("Wire")
+    mesh.from_pydata(vertices, edges, [])
+    obj = link_object(mesh, "Wire")
+    before = scene_state()
+    with pytest.raises(SliceError, match="no faces"):
+        shatter_object(obj, 4)
+    assert scene_state() == before
+
+
+# -- the steps and cancelling -------------------------------------------------------
+
+
+def test_a_shatter_cancelled_midway_leaves_the_scene_unchanged(ball):
+    before = scene_state()
+    shatter = Shatter(bpy.context, ball, ShatterSettings(pieces=32, seed=1), SliceOptions())
+    assert shatter.advance(seconds=0.0) is False  # one cut, then time is up
+    assert 1 <= shatter.done < shatter.total == 31
+    shatter.cancel()
+    assert scene_state() == before  # not even the shared cap material
+
+
+def test_stepping_and_running_at_once_give_the_same_pieces(add_primitive):
+    results = []
+    for stepped in (True, False):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj = add_primitive("torus")
+        shatter = Shatter(bpy.context, obj, ShatterSettings(pieces=10, seed=5), SliceOptions(physics=False))
+        if stepped:
+            done = []
+            while not shatter.advance(seconds=0.0, on_cut=done.append):
+                pass
+            assert done == list(range(1, 10))
+        else:
+            shatter.advance()
+        results.append([world_positions(p) for p in shatter.make_pieces(bpy.context)])
+    for a, b in zip(*results):
+        np.testing.assert_array_equal(a, b)
+
+
+# -- the operator -------------------------------------------------------------------
+
+
+class RecordingWindowManager:
+    """Records what the operator asks of the window manager: progress, timers, handlers."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __getattr__(self, name):
+        if name in ("progress_begin", "progress_update", "progress_end", "event_timer_remove", "modal_handler_add"):
+            return lambda *args, **kwargs: self.calls.append((name, *args))
+        if name == "event_timer_add":
+            return lambda *args, **kwargs: self.calls.append((name, *args)) or "timer"
+        raise AttributeError(name)
+
+
+class RecordingContext:
+    """bpy.context with a recording window manager and no viewport area (as headless)."""
+
+    def __init__(self):
+        self.window_manager = RecordingWindowManager()
+        self.area = None
+
+    def __getattr__(self, name):
+        return getattr(bpy.context, name)
+
+
+class StandInOperator:
+    """The operator's own methods on a plain object with its properties."""
+
+    invoke = BLADE_OT_shatter.invoke
+    modal = BLADE_OT_shatter.modal
+    execute = BLADE_OT_shatter.execute
+    _start = BLADE_OT_shatter._start
+    _stop = BLADE_OT_shatter._stop
+    _finish = BLADE_OT_shatter._finish
+
+    def __init__(self, **properties):
+        self.pieces, self.seed, self.jitter, self.min_size = 8, 0, 0.3, 0.0
+        self.align_to_view = self.start_deactivated = False
+        self.physics = False
+        self.reports = []
+        self.__dict__.update(properties)
+
+    def slice_options(self, context) -> SliceOptions:
+        return SliceOptions(physics=self.physics)
+
+    def report(self, kinds, message) -> None:
+        self.reports.append((set(kinds), message))
+
+
+def event(kind: str):
+    return types.SimpleNamespace(type=kind, value="PRESS", mouse_region_x=0, mouse_region_y=0)
+
+
+def progress_calls(context) -> list:
+    return [call for call in context.window_manager.calls if call[0].startswith("progress")]
+
+
+def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
+    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)  # one cut per timer tick
+    context, operator = RecordingContext(), StandInOperator(pieces=6, seed=3)
+    bpy.context.view_layer.objects.active = ball
+    source_volume = world_volume(ball)
+    assert operator.invoke(context, event("NONE")) == {"RUNNING_MODAL"}
+    assert ("modal_handler_add", operator) in context.window_manager.calls
+    assert operator.modal(context, event("MOUSEMOVE")) == {"RUNNING_MODAL"}  # only the timer works
+    assert operator._shatter.done == 0
+    results = [operator.modal(context, event("TIMER")) for _ in range(6)]
+    assert results == [{"RUNNING_MODAL"}] * 5 + [{"FINISHED"}]
+    assert progress_calls(context) == [("progress_begin", 0, 5), *[("progress_update", k) for k in range(1, 6)],
+                                       ("progress_update", 5), ("progress_end",)]
+    assert ("event_timer_remove", "timer") in context.window_manager.calls
+    pieces = list(bpy.data.collections["Sphere_shattered"].objects)
+    check_pieces(pieces, "Sphere", source_volume, 6)
+    assert set(bpy.context.selected_objects) == set(pieces)
+    assert operator.reports[-1][0] == {"INFO"} and "6 pieces" in operator.reports[-1][1]
+
+
+def test_escape_cancels_the_modal_operator_and_nothing_changes(ball, monkeypatch):
+    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    context, operator = RecordingContext(), StandInOperator(pieces=16, seed=3, physics=True)
+    bpy.context.view_layer.objects.active = ball
+    before = scene_state()
+    operator.invoke(context, event("NONE"))
+    assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
+    assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
+    assert operator.modal(context, event("ESC")) == {"CANCELLED"}
+    assert scene_state() == before
+    assert progress_calls(context)[-1] == ("progress_end",)
+    assert ("event_timer_remove", "timer") in context.window_manager.calls
+    assert "cancelled after 2 of 15 cuts" in operator.reports[-1][1]
+
+
+def test_execute_shows_progress_too(ball):
+    context, operator = RecordingContext(), StandInOperator(pieces=4, seed=3)
+    bpy.context.view_layer.objects.active = ball
+    assert operator.execute(context) == {"FINISHED"}
+    assert progress_calls(context) == [("progress_begin", 0, 3), *[("progress_update", k) for k in range(1, 4)],
+                                       ("progress_end",)]
+
+
+def test_the_registered_operator_gives_the_pieces_of_shatter_object(add_primitive):
+    positions = []
+    for use_operator in (True, False):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj = add_primitive("cylinder", vertices=16)
+        if use_operator:
+            assert bpy.ops.blade.shatter(pieces=6, seed=9, jitter=0.5, physics=False) == {"FINISHED"}
+            pieces = list(bpy.data.collections["Cylinder_shattered"].objects)
+            assert bpy.context.active_object in pieces
+        else:
+            pieces = shatter_object(obj, 6, seed=9, jitter=0.5, physics=False)
+        positions.append({p.name: world_positions(p) for p in pieces})
+    assert positions[0].keys() == positions[1].keys()
+    for name, values in positions[0].items():
+        np.testing.assert_array_equal(values, positions[1][name])
+
+
+def test_the_registered_operator_aligns_to_the_viewport(add_primitive):
+    obj = add_primitive("cube")
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == "VIEW_3D")
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    view = np.array(area.spaces.active.region_3d.view_rotation.to_matrix()) @ np.array([0.0, 0.0, -1.0])
+    with bpy.context.temp_override(window=window, area=area, region=region, active_object=obj, object=obj):
+        assert bpy.ops.blade.shatter(pieces=5, align_to_view=True, physics=False) == {"FINISHED"}
+    for piece in bpy.data.collections["Cube_shattered"].objects:
+        cap_slot = next(i for i, slot in enumerate(piece.material_slots) if slot.material.get(CAP_TAG))
+        for polygon in piece.data.polygons:
+            if polygon.material_index == cap_slot:
+                normal = np.array(piece.matrix_world.to_3x3()) @ np.array(polygon.normal)  # no scale: a rotation
+                assert abs(normal @ view) < 1e-4
+
+
+def test_the_registered_operator_reports_what_cannot_be_shattered(add_primitive):
+    obj = add_primitive("cube")
+    before = scene_state()
+    with pytest.raises(RuntimeError, match="minimum piece size"):
+        bpy.ops.blade.shatter(pieces=4, min_size=50.0)
+    with pytest.raises(RuntimeError, match="needs a 3D viewport"):
+        bpy.ops.blade.shatter(pieces=4, align_to_view=True)
+    assert scene_state() == before
+    assert obj.name in bpy.data.objects
