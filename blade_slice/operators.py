@@ -53,13 +53,8 @@ class SliceSettings:
     def slice_options(self, context) -> SliceOptions:
         if not self.properties.is_property_set("separation_speed"):
             self.separation_speed = get_preferences(context).separation_speed
-        material = None
-        if self.cap_material:
-            material = bpy.data.materials.get(self.cap_material)
-            if material is None:
-                raise SliceError(f"there is no material named {self.cap_material!r} for the caps")
-        return SliceOptions(
-            cap=self.cap, cap_material=material, cap_uv=self.cap_uv, cap_uv_size=self.cap_uv_size,
+        return SliceOptions(  # raises SliceError for a cap material name that does not exist
+            cap=self.cap, cap_material=self.cap_material or None, cap_uv=self.cap_uv, cap_uv_size=self.cap_uv_size,
             use_evaluated=self.use_evaluated, keep_source=self.keep_source, physics=self.physics,
             separation_speed=self.separation_speed, collision_shape=self.collision_shape,
         )

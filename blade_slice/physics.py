@@ -131,8 +131,27 @@ def settings_from_source(
         angular_damping=body.angular_damping,
         use_margin=body.use_margin,
         collision_margin=body.collision_margin,
-        collision_collections=tuple(body.collision_collections),
+        collision_collections=tuple(collections_in_play(source)),
     )
+
+
+def collections_in_play(obj: bpy.types.Object) -> list[bool]:
+    """The collision collections `obj` collides in when in play.
+
+    Its own, or for a piece that is still a ghost (cut again on the frame it
+    was made) the ones keyed for when it takes over.
+    """
+    current = list(obj.rigid_body.collision_collections)
+    current[GHOST_COLLECTION] = False
+    if any(current):
+        return current
+    keyed = [False] * COLLISION_COLLECTION_COUNT
+    for i in range(COLLISION_COLLECTION_COUNT):
+        curve = find_fcurve(obj, "rigid_body.collision_collections", i)
+        if curve is not None and len(curve.keyframe_points):
+            keyed[i] = curve.keyframe_points[-1].co[1] > 0.5
+    keyed[GHOST_COLLECTION] = False
+    return keyed if any(keyed) else [i == 0 for i in range(COLLISION_COLLECTION_COUNT)]
 
 
 def _source_volume(source: bpy.types.Object, given: float | None) -> float:
@@ -530,8 +549,7 @@ def _key_switch(id_data: bpy.types.ID, data_path: str, frame: int, value: float,
 
 def _key_collision_switch(obj: bpy.types.Object, frame: int, to_ghost: bool) -> None:
     """Switch `obj` between its own collision collections and the ghost one at `frame`."""
-    own = list(obj.rigid_body.collision_collections)
-    own[GHOST_COLLECTION] = False
+    own = collections_in_play(obj)
     ghost = [i == GHOST_COLLECTION for i in range(COLLISION_COLLECTION_COUNT)]
     before, after = (own, ghost) if to_ghost else (ghost, own)
     for i in range(COLLISION_COLLECTION_COUNT):

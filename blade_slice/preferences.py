@@ -32,7 +32,7 @@ class BladeSlicePreferences(bpy.types.AddonPreferences):
         layout.use_property_split = True
         layout.prop(self, "density")
         layout.prop(self, "separation_speed")
-        layout.label(text="Blade mode's shortcut is under Keymap > 3D View > 3D View (Global)", icon="INFO")
+        layout.label(text="Blade mode's shortcut is under Keymap > 3D View > Object Mode", icon="INFO")
 
 
 class _Defaults:

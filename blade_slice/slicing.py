@@ -31,6 +31,9 @@ from .core.transforms import normal_to_world, plane_to_local, translation
 SLICEABLE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
 
 
+MIN_BODY_VOLUME = 1e-9  # m^3
+
+
 class SliceError(ValueError):
     """A cut that cannot be made; the message names the object and the reason."""
 
@@ -172,10 +175,14 @@ def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None
 
 
 def make_bodies(scene, source, made: list, options: SliceOptions, start_deactivated: bool = False) -> None:
-    """Rigid bodies for new (fragment, volume) pairs; together they weigh what the source did."""
-    source_volume = sum(volume for _, volume in made)
-    for fragment, volume in made:
-        physics.make_fragment_body(scene, source, fragment, volume, options, source_volume=source_volume,
+    """Rigid bodies for new (fragment, volume) pairs; together they weigh what the source did.
+
+    Pieces of a sheet (a plane, an open shell) enclose no volume: they still
+    get a body, at the lightest mass.
+    """
+    volumes = [max(volume, MIN_BODY_VOLUME) for _, volume in made]
+    for (fragment, _), volume in zip(made, volumes):
+        physics.make_fragment_body(scene, source, fragment, volume, options, source_volume=sum(volumes),
                                    start_deactivated=start_deactivated)
 
 

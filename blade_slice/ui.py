@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import bpy
 
+from .operators import SliceSettings
+
 
 class VIEW3D_MT_blade(bpy.types.Menu):
     bl_label = "Blade"
@@ -53,12 +55,28 @@ class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):
         layout.prop(settings, "start_playback")
 
 
+class VIEW3D_PT_blade_cut(bpy.types.Panel):
+    """Blade mode has no redo panel (its cuts are undo steps of their own): its cut settings live here."""
+
+    bl_label = "Blade Mode Cuts"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+    bl_parent_id = "VIEW3D_PT_blade"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        settings = context.window_manager.operator_properties_last("blade.mode")
+        if settings is not None:
+            SliceSettings.draw_slice_settings(settings, self.layout)
+
+
 def draw_object_menu(self, context):
     self.layout.separator()
     self.layout.menu(VIEW3D_MT_blade.bl_idname)
 
 
-classes = (VIEW3D_MT_blade, VIEW3D_PT_blade, VIEW3D_PT_blade_slow_motion)
+classes = (VIEW3D_MT_blade, VIEW3D_PT_blade, VIEW3D_PT_blade_slow_motion, VIEW3D_PT_blade_cut)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 

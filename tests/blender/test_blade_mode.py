@@ -463,8 +463,6 @@ def test_fragments_can_be_cut_again_on_a_later_frame_with_physics(view3d):
         session.finish(bpy.context)
 
 
-@pytest.mark.xfail(strict=True, reason="physics: a piece is a ghost (collision collection 20) on the frame it "
-                                       "was cut, and cutting it then raises; see the blade-mode report")
 def test_fragments_can_be_cut_again_on_the_same_frame_with_physics(view3d):
     with in_view(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)

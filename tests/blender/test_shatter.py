@@ -70,6 +70,11 @@ def is_closed(mesh) -> bool:
         bm.free()
 
 
+def cap_slot_of(piece) -> int:
+    """The material slot of the shared cap material."""
+    return next(i for i, slot in enumerate(piece.material_slots) if slot.material and slot.material.get(CAP_TAG))
+
+
 def scene_state() -> dict:
     """Everything a shatter could add to or change in the file."""
     return {
@@ -94,7 +99,7 @@ def check_pieces(pieces, source_name: str, source_volume: float, count: int) -> 
         assert piece.data.validate(verbose=True) is False
         assert is_closed(piece.data)
         assert piece[ROOT_KEY] == source_name and piece[SOURCE_KEY] == source_name and piece[CUTS_KEY] == 1
-        assert any(slot.material is not None and slot.material.get(CAP_TAG) for slot in piece.material_slots)
+        assert any(polygon.material_index == cap_slot_of(piece) for polygon in piece.data.polygons)
         volume = world_volume(piece)
         assert volume > 0
         total += volume
@@ -173,7 +178,7 @@ def test_cuts_aligned_to_a_view_contain_its_direction(add_primitive):
     pieces = shatter_object(obj, 8, seed=2, view_direction=tuple(view), physics=False)
     checked = 0
     for piece in pieces:
-        cap_slot = next(i for i, slot in enumerate(piece.material_slots) if slot.material.get(CAP_TAG))
+        cap_slot = cap_slot_of(piece)
         rotation = np.array(piece.matrix_world.to_3x3())
         for polygon in piece.data.polygons:
             if polygon.material_index == cap_slot:
@@ -194,29 +199,29 @@ def test_pieces_below_the_minimum_size_are_not_cut_again(add_primitive):
         assert np.linalg.norm(np.ptp(corners, axis=0)) < min_size
 
 
-def test_a_cap_material_made_for_the_pieces_goes_when_making_them_fails(link_object):
-    """A flat sheet cuts, but its pieces have no volume for a rigid body: nothing is left."""
-    mesh = bpy.data.meshes.new("Sheet")
-    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
-    obj = link_object(mesh, "Sheet")
-    bpy.ops.rigidbody.world_add()
-    bpy.context.scene.rigidbody_world.collection = bpy.data.collections.new("RigidBodyWorld")
+def test_pieces_that_fail_midway_are_all_removed_with_their_cap_material(ball, monkeypatch):
+    def failing_bodies(scene, source, made, *args, **kwargs):
+        assert len(made) == 8  # every piece was made before it fails
+        raise ValueError("no bodies today")
+
+    monkeypatch.setattr(shatter_module, "make_bodies", failing_bodies)
     before = scene_state()
-    with pytest.raises(SliceError, match="volume"):
-        shatter_object(obj, 4, seed=1)
+    with pytest.raises(SliceError, match="Sphere: no bodies today"):
+        shatter_object(ball, 8, seed=1)
     assert scene_state() == before
 
 
-@pytest.mark.parametrize("setup, message", [
-    (lambda obj: setattr(obj, "scale", (1.0, 0.0, 1.0)), "zero scale"),
-    (lambda obj: None, "minimum piece size"),
+@pytest.mark.parametrize("scale, min_size, message", [
+    ((1.0, 0.0, 1.0), 0.0, "zero scale"),
+    ((1.0, 1.0, 1.0), 2.1, "minimum piece size"),  # the sphere's diagonal is 2 * sqrt(3)
 ])
-def test_what_cannot_be_shattered_is_refused_and_nothing_changes(ball, setup, message):
-    setup(ball)
+def test_what_cannot_be_shattered_is_refused_and_nothing_changes(ball, scale, min_size, message):
+    ball.scale = scale
+    ball.rotation_euler = (0.0, 0.0, 0.0)
     bpy.context.view_layer.update()
     before = scene_state()
     with pytest.raises(SliceError, match=message):
-        shatter_object(ball, 8, min_size=100.0 if message == "minimum piece size" else 0.0)
+        shatter_object(ball, 8, min_size=min_size * 1.7)
     assert scene_state() == before
 
 
@@ -393,7 +398,7 @@ def test_the_registered_operator_aligns_to_the_viewport(add_primitive):
     with bpy.context.temp_override(window=window, area=area, region=region, active_object=obj, object=obj):
         assert bpy.ops.blade.shatter(pieces=5, align_to_view=True, physics=False) == {"FINISHED"}
     for piece in bpy.data.collections["Cube_shattered"].objects:
-        cap_slot = next(i for i, slot in enumerate(piece.material_slots) if slot.material.get(CAP_TAG))
+        cap_slot = cap_slot_of(piece)
         for polygon in piece.data.polygons:
             if polygon.material_index == cap_slot:
                 normal = np.array(piece.matrix_world.to_3x3()) @ np.array(polygon.normal)  # no scale: a rotation
