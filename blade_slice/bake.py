@@ -13,14 +13,16 @@ from .cli import CommandError
 from .shatter import shatter_object
 from .slicing import SliceError
 
-# Suffix -> how to load it into an empty scene.
+# Suffix -> how to load it into an empty scene. glTF and PLY store a vertex per
+# UV seam and sharp edge side; unwelded, a closed mesh is open there and its cuts
+# get no caps, so they are welded on import (UVs and normals live on the corners).
 IMPORTERS = {
-    ".glb": lambda path: bpy.ops.import_scene.gltf(filepath=path),
-    ".gltf": lambda path: bpy.ops.import_scene.gltf(filepath=path),
+    ".glb": lambda path: bpy.ops.import_scene.gltf(filepath=path, merge_vertices=True),
+    ".gltf": lambda path: bpy.ops.import_scene.gltf(filepath=path, merge_vertices=True),
     ".obj": lambda path: bpy.ops.wm.obj_import(filepath=path),
     ".fbx": lambda path: bpy.ops.import_scene.fbx(filepath=path),
     ".stl": lambda path: bpy.ops.wm.stl_import(filepath=path),
-    ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
+    ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path, merge_verts=True),
 }
 INPUT_FORMATS = (".blend", *IMPORTERS)
 OUTPUT_FORMATS = (".blend", ".glb")

@@ -161,18 +161,24 @@ class _Cut:
         touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
         on_plane = {h: self._on_plane_edges(h, whole[h], touching, pieces, piece_edges, piece_verts) for h in (1, -1)}
 
-        zero_zero = (smax == 0) & (smin == 0)
+        # Edges and vertices touching the plane are few; the halves only look at them by index.
+        self.edge_side_max, self.edge_side_min = smax, smin
+        self.touching_edges = np.flatnonzero((smax == 0) | (smin == 0))
+        self.zero_zero = self.touching_edges[(smax[self.touching_edges] == 0) & (smin[self.touching_edges] == 0)]
         referenced = np.zeros(self.E, dtype=bool)
         for h in (1, -1):
             ids = on_plane[h].edge
             referenced[ids[ids < self.E]] = True
-        loose_on_plane = zero_zero & ~referenced
+        self.loose_on_plane = ~referenced[self.zero_zero]
+        on_plane_vertices = np.flatnonzero(side == 0)
+        in_an_edge = np.zeros(self.V, dtype=bool)
+        in_an_edge[edges[self.touching_edges].ravel()] = True
+        self.loose_on_plane_vertices = on_plane_vertices[~in_an_edge[on_plane_vertices]]
 
         def half(h):
             # Both halves fill their caps in the upper cap's frame, so both get the same faces.
             caps = build_caps(on_plane[h], self._cap_xy(), seen_from_behind=h < 0) if options.enabled else None
-            return self._assemble(h, whole[h], pieces, pieces.side == h, piece_edges, piece_verts, caps,
-                                  smax, smin, zero_zero, on_plane[h], loose_on_plane, options)
+            return self._assemble(h, whole[h], pieces, piece_edges, piece_verts, caps, on_plane[h], options)
 
         upper_half, lower_half = half(1), half(-1)
         (upper, ucf, uce, uloops, uopen), (lower, lcf, lce, lloops, lopen) = upper_half, lower_half
@@ -195,6 +201,12 @@ class _Cut:
             return hi, lo
         starts = mesh.face_offsets[:-1]
         return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+
+    def _whole_face_offsets(self, face_mask: np.ndarray) -> np.ndarray:
+        """Face offsets of the faces kept whole, in order."""
+        if self.face_size:
+            return np.arange(0, (np.count_nonzero(face_mask) + 1) * self.face_size, self.face_size, dtype=np.int32)
+        return np.concatenate([[0], np.cumsum(self.face_sizes[face_mask], dtype=np.int32)]).astype(np.int32)
 
     def _corner_mask(self, face_mask: np.ndarray) -> np.ndarray:
         return np.repeat(face_mask, self.face_size or self.face_sizes)
@@ -263,22 +275,21 @@ class _Cut:
 
     # -- building one half ------------------------------------------------------
 
-    def _assemble(self, h, face_mask, pieces, piece_mask, piece_edges, piece_verts, caps: CapFaces | None,
-                  smax, smin, zero_zero, on_plane: OnPlaneEdges, loose_on_plane,
-                  options: _CapOptions):
+    def _assemble(self, h, face_mask, pieces, piece_edges, piece_verts, caps: CapFaces | None,
+                  on_plane: OnPlaneEdges, options: _CapOptions):
         mesh, side, V, E, K = self.mesh, self.side, self.V, self.E, self.K
+        smax, smin, zero_zero = self.edge_side_max, self.edge_side_min, self.zero_zero
+        piece_mask = pieces.side == h
         C = len(self.chord_verts)
         edges = mesh.edges
 
-        # Which extended edges this half keeps.
-        if h > 0:
-            edge_in = (smax > 0) & (smin >= 0)
-        else:
-            edge_in = (smin < 0) & (smax <= 0)
+        # Which extended edges this half keeps: those on its side, and of the edges
+        # lying in the plane those its faces use (or none does: loose ones go to both).
+        edge_in = smin >= 0 if h > 0 else smax <= 0
         used_here = np.zeros(E, dtype=bool)
         ids = on_plane.edge
         used_here[ids[ids < E]] = True
-        edge_in |= zero_zero & (used_here | loose_on_plane)
+        edge_in[zero_zero] = used_here[zero_zero] | self.loose_on_plane
         ea, eb = edges[self.cut_ids, 0], edges[self.cut_ids, 1]
         first_half_in = side[ea] == h
         second_half_in = side[eb] == h
@@ -291,19 +302,15 @@ class _Cut:
         # Which extended vertices it keeps.
         vert_in = np.ones(V + K, dtype=bool)
         vert_in[:V] = side == h
-        touches_plane = (smax == 0) | (smin == 0)
-        on_plane_ends = edges[edge_in & touches_plane].ravel()
-        vert_in[on_plane_ends] = True
+        touching = self.touching_edges
+        vert_in[edges[touching[edge_in[touching]]].ravel()] = True
         vert_in[self.chord_verts[chord_in].ravel()] = True
-        in_any_edge = np.zeros(V, dtype=bool)
-        in_any_edge[edges[touches_plane].ravel()] = True
-        vert_in[:V] |= (side == 0) & ~in_any_edge  # loose vertices on the plane go to both halves
-        vert_map = np.cumsum(vert_in, dtype=np.int32) - 1
-        edge_map = np.cumsum(ext_edge_in, dtype=np.int32) - 1
-        n_edges = int(edge_map[-1]) + 1 if len(edge_map) else 0
+        vert_in[self.loose_on_plane_vertices] = True  # in no edge: they go to both halves
+        vert_map = _ranks(vert_in)
+        edge_map = _ranks(ext_edge_in)
+        n_edges = int(np.count_nonzero(ext_edge_in))
 
         # Faces: whole ones first, then pieces, then caps.
-        sizes = self.face_sizes
         corner_mask = self._corner_mask(face_mask)
         half_pieces = pieces.select(h)
         p_verts = piece_verts[element_mask]
@@ -315,10 +322,10 @@ class _Cut:
             ce = cap_faces.edges
             cap_edges_out = np.where(ce >= 0, edge_map[np.maximum(ce, 0)], n_edges + (-1 - ce)).astype(np.int32)
             cap_verts_out = vert_map[cap_faces.vertices]
-        face_sizes = np.concatenate([sizes[face_mask], np.diff(half_pieces.offsets),
-                                     np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
-        offsets = np.zeros(len(face_sizes) + 1, dtype=np.int64)
-        np.cumsum(face_sizes, out=offsets[1:])
+        offsets = self._whole_face_offsets(face_mask)
+        new_sizes = np.concatenate([np.diff(half_pieces.offsets),
+                                    np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
+        offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(new_sizes, dtype=np.int32)])
         corner_verts = np.concatenate([vert_map[mesh.corner_verts[corner_mask]], vert_map[p_verts], cap_verts_out])
         corner_edges = np.concatenate([edge_map[mesh.corner_edges[corner_mask]], edge_map[pe], cap_edges_out])
 
@@ -336,6 +343,9 @@ class _Cut:
         out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges)
         n_cap = cap_faces.count if cap_faces else 0
         uv_cache: dict = {}  # every UV map gets the same cap projection
+        piece_faces = np.repeat(half_pieces.face, np.diff(half_pieces.offsets))
+        piece_elements = self._elements(half_pieces.corner, half_pieces.crossing, piece_faces)
+        cap_elements = self._elements(cap_faces.source_corner, cap_faces.source_crossing) if cap_faces else None
         for name, attr in mesh.attributes.items():
             if attr.domain == "POINT":
                 data = np.concatenate([_rows(attr.data, vert_in[:V]), blend(attr, ea, eb, self.cut_t)])
@@ -348,10 +358,10 @@ class _Cut:
                 if name == "material_index":
                     data[len(data) - n_cap:] = options.material_index
             else:
-                cap_values = self._cap_corner_values(attr, cap_faces, h, options, uv_cache) \
+                cap_values = self._cap_corner_values(attr, cap_faces, h, options, uv_cache, cap_elements) \
                     if cap_faces else defaults(attr, 0)
                 data = np.concatenate([_rows(attr.data, corner_mask),
-                                       self._element_values(attr, half_pieces.corner, half_pieces.crossing),
+                                       self._element_values(attr, piece_elements),
                                        cap_values])
             out.attributes[name] = attr.with_data(data)
         if n_cap and "material_index" not in mesh.attributes and options.material_index:
@@ -365,18 +375,23 @@ class _Cut:
         open_chains = caps.open_chains if caps is not None else 0
         return out, cap_face_ids, boundary.astype(np.int64), loops, open_chains
 
-    def _element_values(self, attr, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
-        """Corner attribute values at piece elements: crossings blend the two corners of their edge."""
-        mesh = self.mesh
-        values = attr.data[corner]
-        if crossing.any():
-            c = corner[crossing]
-            nxt = self.ctx.next_corner(c)
-            da, db = self.dist[mesh.corner_verts[c]], self.dist[mesh.corner_verts[nxt]]
-            values[crossing] = blend(attr, c, nxt, da / (da - db))
+    def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> "_Elements":
+        """What blending corner attributes at these elements needs, worked out once for all attributes."""
+        c = corner[crossing]
+        nxt = self.ctx.next_corner(c, None if faces is None else faces[crossing])
+        da, db = self.dist[self.mesh.corner_verts[c]], self.dist[self.mesh.corner_verts[nxt]]
+        return _Elements(corner, crossing, c, nxt, da / (da - db))
+
+    @staticmethod
+    def _element_values(attr, elements: "_Elements") -> np.ndarray:
+        """Corner attribute values at elements: crossings blend the two corners of their edge."""
+        values = attr.data[elements.corner]
+        if len(elements.crossing_corner):
+            values[elements.crossing] = blend(attr, elements.crossing_corner, elements.next_corner, elements.t)
         return values
 
-    def _cap_corner_values(self, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict) -> np.ndarray:
+    def _cap_corner_values(self, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict,
+                           cap_elements: "_Elements") -> np.ndarray:
         cap_normal = -h * self.normal
         if attr.is_uv_map:
             if "uv" not in uv_cache:
@@ -385,7 +400,7 @@ class _Cut:
         if attr.is_normal:
             return np.broadcast_to(cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
         # Anything else (colours, generic values) continues from the side face at that vertex.
-        return self._element_values(attr, caps.source_corner, caps.source_crossing)
+        return self._element_values(attr, cap_elements)
 
     def _cap_uvs(self, vertices, cap_normal, options: _CapOptions) -> np.ndarray:
         """Planar projection of the cap in world space, in the frame of its world normal."""
@@ -398,6 +413,18 @@ class _Cut:
             lo, hi = uv.min(axis=0), uv.max(axis=0)
             uv = (uv - lo) / np.where(hi > lo, hi - lo, 1.0)
         return uv
+
+
+def _ranks(mask: np.ndarray) -> np.ndarray:
+    """Each kept element's index among the kept ones; entries of dropped ones are undefined.
+
+    Scattering a range onto the kept indices is several times faster than a
+    cumulative sum over the whole mask.
+    """
+    kept = np.flatnonzero(mask)
+    ranks = np.empty(len(mask), dtype=np.int32)
+    ranks[kept] = np.arange(len(kept), dtype=np.int32)
+    return ranks
 
 
 def _rows(data: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -421,6 +448,15 @@ def _size(positions: np.ndarray, dist: np.ndarray) -> float:
     if extent <= 0.0:
         extent = float(np.ptp(positions))
     return max(extent, 1e-30)
+
+
+@dataclass(frozen=True)
+class _Elements:
+    corner: np.ndarray
+    crossing: np.ndarray
+    crossing_corner: np.ndarray  # corners whose edge the crossing elements lie on
+    next_corner: np.ndarray  # the other corner of that edge
+    t: np.ndarray  # where along the edge, from `crossing_corner`
 
 
 class _NextCorner:

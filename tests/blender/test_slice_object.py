@@ -154,7 +154,8 @@ def _candidate_faces(source: Snapshot, points: np.ndarray) -> np.ndarray:
     world = source.world[source.data.corner_verts]
     starts = source.data.face_offsets[:-1]
     lo, hi = np.minimum.reduceat(world, starts), np.maximum.reduceat(world, starts)
-    inside = (lo[:, None, :] <= points[None] + POSITION_TOLERANCE) & (points[None] - POSITION_TOLERANCE <= hi[:, None, :])
+    margin = POSITION_TOLERANCE
+    inside = (lo[:, None, :] <= points[None] + margin) & (points[None] - margin <= hi[:, None, :])
     return np.flatnonzero(inside.all(axis=(1, 2)))
 
 

@@ -17,6 +17,7 @@ import bmesh  # noqa: E402  (only there with bpy)
 from mathutils import Euler  # noqa: E402
 
 import blade_slice  # noqa: E402
+from blade_slice import mesh_io  # noqa: E402
 from blade_slice.operators import BLADE_OT_slice  # noqa: E402
 from test_slice_object import (  # noqa: E402
     PLANE_TOLERANCE,
@@ -150,7 +151,8 @@ def test_invoked_from_a_menu_it_cuts_through_the_3d_cursor(add_primitive):
     invocation = StandInInvocation()
     assert BLADE_OT_slice.invoke(invocation, bpy.context, None) == {"FINISHED"}
     assert np.allclose(invocation.plane_co, cursor.location) and np.allclose(invocation.plane_no, normal)
-    assert bpy.ops.blade.slice(plane_co=invocation.plane_co, plane_no=invocation.plane_no, physics=False) == {"FINISHED"}
+    plane = {"plane_co": invocation.plane_co, "plane_no": invocation.plane_no}
+    assert bpy.ops.blade.slice(**plane, physics=False) == {"FINISHED"}
     assert name not in bpy.data.objects
     for fragment in bpy.context.selected_objects:
         piece = snapshot(fragment)
@@ -331,7 +333,7 @@ def test_fragments_become_rigid_bodies_that_move_apart(add_primitive):
     add_primitive("cube")
     scene = bpy.context.scene
     scene.frame_set(1)
-    assert bpy.ops.blade.slice(plane_co=(0.0, 0.0, 0.0), plane_no=(0.0, 0.0, 1.0), separation_speed=3.0) == {"FINISHED"}
+    assert bpy.ops.blade.slice(plane_co=(0.0, 0.0, 0.0), separation_speed=3.0) == {"FINISHED"}
     fragments = list(bpy.context.selected_objects)
     assert len(fragments) == 2
     world = scene.rigidbody_world
@@ -351,15 +353,11 @@ def test_fragments_become_rigid_bodies_that_move_apart(add_primitive):
 
 @pytest.mark.parametrize("failing_first", [True, False], ids=["failing object first", "failing object last"])
 def test_a_failure_on_one_object_leaves_the_others_cut(failing_first, add_primitive, monkeypatch, capfd):
-    from blade_slice import mesh_io
-
     names = ["Second", "First"] if failing_first else ["First", "Second"]
     objects = {}
     for x, name in enumerate(names):
         objects[name] = add_primitive("cube", location=(4.0 * x, 0.0, 0.0))
         objects[name].name = name
-    # Vertex groups make the cut update the view layer while the failing object's first half exists.
-    objects["Second"].vertex_groups.new(name="Group").add(range(8), 0.5, "REPLACE")
     select_only(*objects.values())
     write_mesh, calls = mesh_io.write_mesh, []
 

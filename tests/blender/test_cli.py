@@ -1,0 +1,330 @@
+"""`python -m blade_slice bake`: every input format in, .blend and .glb out, one line per failure.
+
+Inputs are made here with Blender's own exporters from one UV sphere. Most
+runs call `cli.main([...])` in this process, the code `blender --background
+--python-expr` runs too; one success and one failure run as a real
+`python -m blade_slice` process from the repository root. Outputs are judged
+by loading them again: the pieces are there, valid, closed, and add up to the
+sphere.
+"""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import bmesh  # noqa: E402  (only there with bpy)
+
+import blade_slice  # noqa: E402
+from blade_slice import cli, mesh_io  # noqa: E402
+from blade_slice.core.mass import mass_properties  # noqa: E402
+from blade_slice.core.transforms import transform_points  # noqa: E402
+from blade_slice.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+PIECES = 5
+# Exporters write positions as text (OBJ: 6 decimals) or float32: volumes agree to well under this.
+VOLUME_RELATIVE = 1e-4
+EXPORTERS = {
+    "obj": lambda path: bpy.ops.wm.obj_export(filepath=path),
+    "fbx": lambda path: bpy.ops.export_scene.fbx(filepath=path),
+    "stl": lambda path: bpy.ops.wm.stl_export(filepath=path),
+    "ply": lambda path: bpy.ops.wm.ply_export(filepath=path),
+    "glb": lambda path: bpy.ops.export_scene.gltf(filepath=path, export_format="GLB"),
+    "gltf": lambda path: bpy.ops.export_scene.gltf(filepath=path, export_format="GLTF_SEPARATE"),
+    "blend": lambda path: bpy.ops.wm.save_as_mainfile(filepath=path, copy=True),
+}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def addon():
+    blade_slice.register()  # so that `cli.main` finds it registered and leaves registration to us
+    yield
+    blade_slice.unregister()
+
+
+def world_volume(obj) -> float:
+    data, _ = mesh_io.read_mesh(obj)
+    return mass_properties(data).volume * abs(float(np.linalg.det(np.array(obj.matrix_world)[:3, :3])))
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory) -> dict:
+    """Path per format of a file holding one UV sphere "Ball", and "volume": the sphere's volume."""
+    folder = tmp_path_factory.mktemp("inputs")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=1.0)
+    bpy.context.object.name = "Ball"
+    made = {"volume": world_volume(bpy.context.object)}
+    for extension, export in EXPORTERS.items():
+        path = folder / f"ball.{extension}"
+        assert export(str(path)) == {"FINISHED"}
+        made[extension] = path
+    return made
+
+
+@pytest.fixture(scope="module")
+def bad_blends(tmp_path_factory) -> dict:
+    """.blend files whose only mesh cannot be shattered."""
+    folder = tmp_path_factory.mktemp("bad")
+    cases = {
+        "single_vertex": ([(0.0, 0.0, 0.0)], []),
+        "loose_edges": ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [(0, 1), (1, 2), (2, 3), (3, 0)]),
+    }
+    paths = {}
+    for name, (vertices, edges) in cases.items():
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata(vertices, edges, [])
+        bpy.context.scene.collection.objects.link(bpy.data.objects.new(name, mesh))
+        paths[name] = folder / f"{name}.blend"
+        bpy.ops.wm.save_as_mainfile(filepath=str(paths[name]), copy=True)
+    return paths
+
+
+def bake(*arguments) -> int:
+    return cli.main(["bake", *map(str, arguments), "--quiet"])
+
+
+# -- reading outputs back ---------------------------------------------------------
+
+
+def open_pieces(path: Path) -> list:
+    """The fragments in a saved .blend, opened as a user would."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    return sorted((o for o in bpy.data.objects if CUTS_KEY in o), key=lambda o: o.name)
+
+
+def import_glb(path: Path) -> list:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.import_scene.gltf(filepath=str(path)) == {"FINISHED"}
+    return [o for o in bpy.data.objects if o.type == "MESH"]
+
+
+def is_closed(mesh) -> bool:
+    bm = bmesh.new()
+    try:
+        bm.from_mesh(mesh)
+        return len(bm.faces) > 0 and all(edge.is_manifold and edge.is_contiguous for edge in bm.edges)
+    finally:
+        bm.free()
+
+
+def check_pieces(pieces: list, volume: float, welded: bool = True) -> None:
+    """`welded=False` for glTF: it splits vertices where normals or UVs do, so only the surface is closed."""
+    assert len(pieces) == PIECES
+    for piece in pieces:
+        assert piece.data.validate(verbose=True) is False
+        assert is_closed(piece.data) or not welded
+    assert sum(world_volume(p) for p in pieces) == pytest.approx(volume, rel=VOLUME_RELATIVE)
+
+
+def world_positions(obj) -> np.ndarray:
+    data, _ = mesh_io.read_mesh(obj)
+    return transform_points(np.array(obj.matrix_world), data.positions)
+
+
+# -- round trips --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("extension", list(EXPORTERS))
+def test_each_input_format_bakes_to_a_blend(inputs, tmp_path, extension):
+    output = tmp_path / "pieces.blend"
+    assert bake(inputs[extension], "-o", output, "--pieces", PIECES, "--seed", 3) == cli.EXIT_OK
+    pieces = open_pieces(output)
+    check_pieces(pieces, inputs["volume"])
+    assert {p[ROOT_KEY].lower() for p in pieces} == {"ball"}  # STL and PLY name it after the file
+    assert all(p.rigid_body is not None and p.rigid_body.type == "ACTIVE" for p in pieces)
+    assert [o.name for o in bpy.data.objects if o.type == "MESH" and CUTS_KEY not in o] == []  # the source is gone
+
+
+@pytest.mark.parametrize("extension", list(EXPORTERS))
+def test_each_input_format_bakes_to_a_glb(inputs, tmp_path, extension):
+    output = tmp_path / "pieces.glb"
+    assert bake(inputs[extension], "-o", output, "--pieces", PIECES, "--seed", 3) == cli.EXIT_OK
+    check_pieces(import_glb(output), inputs["volume"], welded=False)
+    assert list(bpy.data.actions) == []  # the keyed physics hand-off stays out of the glTF
+
+
+def test_the_same_seed_bakes_the_same_pieces(inputs, tmp_path):
+    runs = []
+    for seed in (5, 5, 6):
+        output = tmp_path / f"seed_{seed}_{len(runs)}.blend"
+        assert bake(inputs["blend"], "-o", output, "--pieces", PIECES, "--seed", seed) == cli.EXIT_OK
+        runs.append([world_positions(p) for p in open_pieces(output)])
+    first, again, other = runs
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+    assert any(a.shape != b.shape or not np.allclose(a, b) for a, b in zip(first, other))
+
+
+def test_options_reach_the_shatter(tmp_path):
+    """--object picks one of two meshes; --passive and --no-physics set up the bodies."""
+    source = tmp_path / "two.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add(location=(-2.0, 0.0, 0.0))
+    bpy.context.object.name = "Left"
+    bpy.ops.mesh.primitive_cube_add(location=(2.0, 0.0, 0.0))
+    bpy.context.object.name = "Right"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+
+    output = tmp_path / "passive.blend"
+    assert bake(source, "-o", output, "--pieces", 4, "--object", "Right", "--passive") == cli.EXIT_OK
+    pieces = open_pieces(output)
+    assert len(pieces) == 4 and {p[ROOT_KEY] for p in pieces} == {"Right"}
+    assert all(p.rigid_body.use_start_deactivated for p in pieces)
+    assert "Left" in bpy.data.objects and "Right" not in bpy.data.objects
+
+    output = tmp_path / "static.blend"
+    assert bake(source, "-o", output, "--pieces", 3, "--no-physics") == cli.EXIT_OK
+    pieces = open_pieces(output)
+    assert sorted(p[ROOT_KEY] for p in pieces) == ["Left"] * 3 + ["Right"] * 3  # every mesh by default
+    assert all(p.rigid_body is None for p in pieces)
+
+
+def test_scripts_inside_an_input_blend_never_run(tmp_path):
+    text_marker, driver_marker = tmp_path / "text_ran", tmp_path / "driver_ran"
+    source = tmp_path / "scripted.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    text = bpy.data.texts.new("marker.py")
+    text.write(f"import pathlib\npathlib.Path({str(text_marker)!r}).write_text('ran')\n")
+    text.use_module = True  # registered: runs on load when scripts may run
+    driver = bpy.context.object.driver_add("location", 0).driver
+    driver.type = "SCRIPTED"
+    driver.expression = f"__import__('pathlib').Path({str(driver_marker)!r}).write_text('ran') * 0"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+    for marker in (text_marker, driver_marker):
+        marker.unlink(missing_ok=True)  # saving evaluates the driver once
+
+    # The check can fail: opened as trusted, the file does run both.
+    preferences = bpy.context.preferences.filepaths
+    preferences.use_scripts_auto_execute = True
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(source), use_scripts=True, load_ui=False)
+        bpy.context.scene.frame_set(2)
+    finally:
+        preferences.use_scripts_auto_execute = False
+    assert text_marker.exists() and driver_marker.exists()
+    for marker in (text_marker, driver_marker):
+        marker.unlink()
+
+    output = tmp_path / "baked.blend"
+    assert bake(source, "-o", output, "--pieces", 3) == cli.EXIT_OK
+    assert not text_marker.exists() and not driver_marker.exists()
+    assert len(open_pieces(output)) == 3
+
+
+def test_the_progress_bar_fills_up_on_a_terminal(inputs, tmp_path, monkeypatch):
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    output = tmp_path / "pieces.blend"
+    assert cli.main(["bake", str(inputs["glb"]), "-o", str(output), "--pieces", "4"]) == cli.EXIT_OK
+    states = [state for state in terminal.getvalue().split("\r") if state]
+    assert states[0].startswith("Ball: [" + "." * 30 + "] 0/3 cuts")
+    assert states[-1].startswith("Ball: [" + "#" * 30 + "] 3/3 cuts\n")
+    assert "4 pieces from 1 object(s)" in states[-1] and str(output) in states[-1]
+
+
+# -- failures -------------------------------------------------------------------------
+
+
+@pytest.fixture
+def failure(capsys, tmp_path):
+    """Run a bake that must fail: returns its one stderr line; checks nothing was written."""
+    def run(*arguments, output=None) -> str:
+        output = output or tmp_path / "never.blend"
+        code = cli.main(["bake", *map(str, arguments[:1]), "-o", str(output), *map(str, arguments[1:])])
+        stderr = capsys.readouterr().err
+        assert code == cli.EXIT_ERROR, stderr
+        assert "Traceback" not in stderr
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1, stderr
+        assert lines[0].startswith("python -m blade_slice bake: error: ")
+        assert not Path(output).exists()
+        return lines[0]
+    return run
+
+
+def test_a_missing_input_fails_cleanly(failure, tmp_path):
+    assert "input file not found" in failure(tmp_path / "nothing.glb")
+
+
+def test_an_unknown_input_format_fails_cleanly(failure, tmp_path):
+    odd = tmp_path / "ball.xyz"
+    odd.write_text("not a mesh")
+    assert "unknown input format '.xyz'" in failure(odd)
+
+
+def test_an_unknown_output_format_fails_cleanly(failure, inputs, tmp_path):
+    assert "unknown output format '.txt'" in failure(inputs["glb"], output=tmp_path / "pieces.txt")
+
+
+def test_an_object_that_does_not_exist_fails_cleanly(failure, inputs):
+    assert "no object named 'Nope'" in failure(inputs["blend"], "--object", "Nope")
+
+
+@pytest.mark.parametrize("name", ["single_vertex", "loose_edges"])
+def test_a_mesh_that_cannot_be_cut_fails_cleanly(failure, bad_blends, name):
+    line = failure(bad_blends[name])
+    assert f"object {name!r} cannot be cut" in line and "no faces" in line
+
+
+def test_a_minimum_size_bigger_than_the_object_fails_cleanly(failure, inputs):
+    line = failure(inputs["glb"], "--min-size", 10)
+    assert "object 'Ball' cannot be cut" in line and "minimum piece size" in line
+
+
+@pytest.mark.parametrize("extension", ["blend", "glb", "fbx"])
+def test_a_damaged_input_fails_cleanly(failure, tmp_path, extension):
+    damaged = tmp_path / f"damaged.{extension}"
+    damaged.write_bytes(b"this is not a real file" * 10)
+    assert f"could not read {damaged}" in failure(damaged)
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("--pieces", 1, "--pieces must be at least 2"),
+    ("--jitter", 2, "--jitter must be between 0 and 1"),
+    ("--min-size", -1, "--min-size must not be negative"),
+])
+def test_bad_options_fail_cleanly(failure, inputs, option, value, message):
+    assert message in failure(inputs["glb"], option, value)
+
+
+def test_usage_errors_exit_with_the_usage_code(capsys):
+    assert cli.main(["bake"]) == cli.EXIT_USAGE
+    assert "the following arguments are required" in capsys.readouterr().err
+
+
+# -- a real process -------------------------------------------------------------------
+
+
+def run_module(*arguments) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "blade_slice", *map(str, arguments)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_python_dash_m_bakes_a_file(inputs, tmp_path):
+    output = tmp_path / "pieces.blend"
+    completed = run_module("bake", inputs["glb"], "-o", output, "--pieces", PIECES, "--seed", 2)
+    assert completed.returncode == 0, completed.stderr
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{PIECES} pieces from 1 object(s)"), completed.stderr
+    check_pieces(open_pieces(output), inputs["volume"])
+
+
+def test_python_dash_m_fails_with_one_line(tmp_path):
+    completed = run_module("bake", tmp_path / "nothing.glb", "-o", tmp_path / "out.blend")
+    assert completed.returncode == cli.EXIT_ERROR
+    assert completed.stderr.strip().splitlines() == [
+        f"python -m blade_slice bake: error: input file not found: {tmp_path / 'nothing.glb'}"]
