@@ -47,7 +47,7 @@ def bmesh_reference(obj: bpy.types.Object) -> list:
         cut = bmesh.ops.bisect_plane(bm, geom=geom, plane_co=PLANE_CO, plane_no=PLANE_NO,
                                      clear_inner=keep_upper, clear_outer=not keep_upper)
         edges = [e for e in cut["geom_cut"] if isinstance(e, bmesh.types.BMEdge)]
-        bmesh.ops.triangle_fill(bm, use_beauty=True, use_dissolve=False, edges=edges)
+        bmesh.ops.triangle_fill(bm, use_beauty=False, use_dissolve=False, edges=edges)
         mesh = bpy.data.meshes.new("reference")
         bm.to_mesh(mesh)
         bm.free()

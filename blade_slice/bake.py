@@ -6,24 +6,27 @@ import sys
 import time
 from pathlib import Path
 
+import bmesh
 import bpy
+import numpy as np
 
 from . import fragments
 from .cli import CommandError
 from .shatter import shatter_object
 from .slicing import SliceError
 
-# Suffix -> how to load it into an empty scene. glTF and PLY store a vertex per
-# UV seam and sharp edge side; unwelded, a closed mesh is open there and its cuts
-# get no caps, so they are welded on import (UVs and normals live on the corners).
+# Suffix -> how to load it into an empty scene.
 IMPORTERS = {
-    ".glb": lambda path: bpy.ops.import_scene.gltf(filepath=path, merge_vertices=True),
-    ".gltf": lambda path: bpy.ops.import_scene.gltf(filepath=path, merge_vertices=True),
+    ".glb": lambda path: bpy.ops.import_scene.gltf(filepath=path),
+    ".gltf": lambda path: bpy.ops.import_scene.gltf(filepath=path),
     ".obj": lambda path: bpy.ops.wm.obj_import(filepath=path),
     ".fbx": lambda path: bpy.ops.import_scene.fbx(filepath=path),
     ".stl": lambda path: bpy.ops.wm.stl_import(filepath=path),
-    ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path, merge_verts=True),
+    ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
 }
+# Imported vertices closer than this (object units) are one; the formats that split
+# vertices write exact copies.
+WELD_DISTANCE = 1e-6
 INPUT_FORMATS = (".blend", *IMPORTERS)
 OUTPUT_FORMATS = (".blend", ".glb")
 
@@ -80,6 +83,31 @@ def load(path: Path) -> None:
         raise CommandError(f"could not read {path}: {reason}") from None
     if "FINISHED" not in result:
         raise CommandError(f"could not read {path}")
+    if suffix != ".blend":
+        for mesh in {obj.data for obj in bpy.context.scene.objects if obj.type == "MESH"}:
+            weld(mesh)
+
+
+def weld(mesh: bpy.types.Mesh) -> None:
+    """Merge the coincident vertices of an imported mesh, keeping its normals.
+
+    glTF and PLY store a vertex per side of each UV seam and sharp edge: a closed
+    mesh is open there, and an open cut gets no cap. UVs and normals are corner
+    data, so nothing else changes.
+    """
+    normals = None
+    if mesh.has_custom_normals:
+        normals = np.empty((len(mesh.loops), 3), np.float32)
+        mesh.corner_normals.foreach_get("vector", normals.ravel())
+    welded = bmesh.new()
+    try:
+        welded.from_mesh(mesh)
+        bmesh.ops.remove_doubles(welded, verts=welded.verts, dist=WELD_DISTANCE)
+        welded.to_mesh(mesh)
+    finally:
+        welded.free()
+    if normals is not None and len(mesh.loops) == len(normals):  # no face collapsed: corners kept their order
+        mesh.normals_split_custom_set(normals)
 
 
 def save(path: Path) -> None:

@@ -46,13 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _ensure_registered() -> None:
-    """Register the add-on unless Blender already has it enabled (an installed extension)."""
+def _ensure_registered() -> bool:
+    """Register the add-on unless Blender already has it enabled (an installed extension); True if it did."""
     import bpy
     from . import register
 
-    if not hasattr(bpy.types, "BLADE_OT_slice"):
-        register()
+    if hasattr(bpy.types, "BLADE_OT_slice"):
+        return False
+    register()
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{parser.prog} {args.command}: error: needs Blender's bpy module "
               "(run it with the bpy wheel installed, e.g. python3.11 dev.py demo)", file=sys.stderr)
         return EXIT_ERROR
-    _ensure_registered()
+    registered = _ensure_registered()
     try:
         if args.command == "bake":
             from .bake import bake
@@ -80,4 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     except CommandError as error:
         print(f"{parser.prog} {args.command}: error: {error}", file=sys.stderr)
         return EXIT_ERROR
+    finally:
+        if registered:  # leave the process as found: bpy 4.2 crashes on exit with operators still registered
+            from . import unregister
+            unregister()
     return EXIT_OK

@@ -199,12 +199,18 @@ def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
 
 def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
     attributes = mesh.attributes
+
+    def topology(name: str, empty_shape: tuple, dtype) -> np.ndarray:
+        # Blender has no topology attribute for a domain with no elements (a mesh without faces).
+        attribute = attributes.get(name)
+        return read_attribute(attribute) if attribute is not None else np.zeros(empty_shape, dtype)
+
     data = MeshData(
-        positions=read_attribute(attributes["position"]),
-        corner_verts=read_attribute(attributes[".corner_vert"]),
+        positions=topology("position", (0, 3), np.float32),
+        corner_verts=topology(".corner_vert", (0,), np.int32),
         face_offsets=mesh_face_offsets(mesh),
-        edges=read_attribute(attributes[".edge_verts"]),
-        corner_edges=read_attribute(attributes[".corner_edge"]),
+        edges=topology(".edge_verts", (0, 2), np.int32),
+        corner_edges=topology(".corner_edge", (0,), np.int32),
     )
     for attribute in attributes:
         if _is_carried(attribute):
@@ -330,10 +336,10 @@ def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
     mesh.loops.add(data.num_corners)
     mesh.polygons.add(data.num_faces)
     attributes = mesh.attributes
-    write_attribute(attributes["position"], data.positions)
-    write_attribute(attributes[".edge_verts"], data.edges)
-    write_attribute(attributes[".corner_vert"], data.corner_verts)
-    write_attribute(attributes[".corner_edge"], data.corner_edges)
+    for name, values in (("position", data.positions), (".edge_verts", data.edges),
+                         (".corner_vert", data.corner_verts), (".corner_edge", data.corner_edges)):
+        if len(values):  # an empty domain has no attribute to write (a mesh of loose edges has no corners)
+            write_attribute(attributes[name], values)
     mesh.polygons.foreach_set("loop_start", np.ascontiguousarray(data.face_offsets[:-1], np.int32))
 
 

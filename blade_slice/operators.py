@@ -149,13 +149,13 @@ class BLADE_OT_slice(SliceSettings, bpy.types.Operator):
         if self.plane_no.length < 1e-9:
             self.report({"ERROR"}, "The plane normal has zero length")
             return {"CANCELLED"}
-        if context.mode == "EDIT_MESH":
-            bpy.ops.object.mode_set(mode="OBJECT")  # writes the edit-mode changes into the mesh
         try:
             options = self.slice_options(context)
         except SliceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
+        if context.mode == "EDIT_MESH":
+            bpy.ops.object.mode_set(mode="OBJECT")  # writes the edit-mode changes into the mesh
         objects = list(context.selected_objects) or [context.active_object]
         made = cut_objects(context, objects, tuple(self.plane_co), tuple(self.plane_no), options, self.report)
         return {"FINISHED"} if made else {"CANCELLED"}

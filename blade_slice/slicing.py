@@ -25,7 +25,7 @@ from . import events, fragments, mesh_io, physics
 from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .core import MeshData, slice_mesh
 from .core.mass import volume_and_center
-from .core.transforms import normal_to_world, plane_to_local, translation
+from .core.transforms import plane_to_local, translation
 
 # Object types whose evaluated geometry is a mesh we can cut.
 SLICEABLE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}

@@ -1,0 +1,174 @@
+"""`python -m blade_slice demo`: the README's first command, run once as a real process.
+
+It must leave a .blend, PNG frames and a contact sheet; the frames must show
+something (not blank) and show the cut (the props' part of the picture
+changes between the first and the last frame); the .blend must hold the
+fragments with their lineage, as many visible at the end as the summary says.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import bmesh  # noqa: E402  (only there with bpy)
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+import blade_slice  # noqa: E402
+from blade_slice import cli, demo  # noqa: E402
+from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+PROPS = {"Crate", "Bracket", "Ring", "Suzanne"}
+CLOSED_PROPS = {"Crate", "Bracket", "Ring"}  # Suzanne has open eyes
+DEFAULT_FRAMES = 72
+
+
+@pytest.fixture(scope="module", autouse=True)
+def addon():
+    blade_slice.register()
+    yield
+    blade_slice.unregister()
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
+    output = tmp_path_factory.mktemp("demo")
+    completed = subprocess.run([sys.executable, "-m", "blade_slice", "demo", "--output", str(output)],
+                               cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
+    return completed, output
+
+
+def pixels(path: Path) -> np.ndarray:
+    """An image's RGBA pixels as (height, width, 4) floats, bottom row first."""
+    image = bpy.data.images.load(str(path))
+    try:
+        width, height = image.size
+        values = np.empty(width * height * 4, np.float32)
+        image.pixels.foreach_get(values)
+        return values.reshape(height, width, 4)
+    finally:
+        bpy.data.images.remove(image)
+
+
+def frame_paths(output: Path) -> list[Path]:
+    return sorted(output.glob("frame_*.png"))
+
+
+# -- files and pictures -----------------------------------------------------------
+
+
+def test_the_demo_writes_its_files(run):
+    _, output = run
+    expected = [f"frame_{f:03d}.png" for f in sorted({*demo.RENDER_FRAMES, DEFAULT_FRAMES})]
+    assert [p.name for p in frame_paths(output)] == expected
+    assert (output / "contact_sheet.png").is_file()
+    assert (output / "blade_demo.blend").is_file()
+
+
+def test_the_frames_show_something_and_change(run):
+    _, output = run
+    frames = [pixels(path)[..., :3] for path in frame_paths(output)]
+    for frame in frames:
+        assert frame.shape == (demo.HEIGHT, demo.WIDTH, 3)
+        assert frame.var() > 1e-3  # not one flat colour
+    for earlier, later in zip(frames, frames[1:]):
+        assert np.abs(later - earlier).max() > 0.1
+
+
+def props_rectangle(scene) -> tuple[slice, slice]:
+    """Rows and columns of the rendered frame that the props cover at frame 1."""
+    corners = []
+    for name in PROPS:
+        obj = bpy.data.objects[name]
+        for corner in obj.bound_box:
+            corners.append(world_to_camera_view(scene, scene.camera, obj.matrix_world @ Vector(corner)))
+    xy = np.array([(c.x, c.y) for c in corners]).clip(0.0, 1.0)
+    columns = slice(int(xy[:, 0].min() * demo.WIDTH), int(np.ceil(xy[:, 0].max() * demo.WIDTH)))
+    rows = slice(int(xy[:, 1].min() * demo.HEIGHT), int(np.ceil(xy[:, 1].max() * demo.HEIGHT)))
+    return rows, columns
+
+
+def test_the_last_frame_differs_from_the_first_where_the_props_were(run):
+    _, output = run
+    bpy.ops.wm.open_mainfile(filepath=str(output / "blade_demo.blend"), load_ui=False)
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    rows, columns = props_rectangle(scene)
+    paths = frame_paths(output)
+    first, last = pixels(paths[0])[rows, columns, :3], pixels(paths[-1])[rows, columns, :3]
+    changed = np.abs(last - first).max(axis=2) > 0.05
+    assert changed.mean() > 0.3  # the props fell apart: a good part of their picture changed (52 % seen)
+
+
+def test_the_contact_sheet_holds_the_frames_in_order(run):
+    _, output = run
+    sheet = pixels(output / "contact_sheet.png")
+    frames = [pixels(path) for path in frame_paths(output)]
+    rows = -(-len(frames) // 2)
+    assert sheet.shape == (rows * demo.HEIGHT, 2 * demo.WIDTH, 4)
+    for k, frame in enumerate(frames):
+        row, column = divmod(k, 2)
+        top = (rows - 1 - row) * demo.HEIGHT  # image rows run bottom up
+        tile = sheet[top:top + demo.HEIGHT, column * demo.WIDTH:(column + 1) * demo.WIDTH]
+        np.testing.assert_allclose(tile, frame, atol=1.5 / 255)
+
+
+# -- the saved scene --------------------------------------------------------------
+
+
+def test_the_blend_holds_fragments_with_their_lineage(run):
+    completed, output = run
+    bpy.ops.wm.open_mainfile(filepath=str(output / "blade_demo.blend"), load_ui=False)
+    fragments = [o for o in bpy.data.objects if CUTS_KEY in o]
+    assert len(fragments) >= 6
+    for fragment in fragments:
+        assert fragment[ROOT_KEY] in PROPS
+        source = bpy.data.objects[fragment[SOURCE_KEY]]  # sources stay in the file, hidden after their cut
+        assert fragment[CUTS_KEY] == source.get(CUTS_KEY, 0) + 1
+        assert source.get(ROOT_KEY, source.name) == fragment[ROOT_KEY]
+        assert fragment.rigid_body is not None
+        assert fragment.data.validate(verbose=True) is False
+        if fragment[ROOT_KEY] in CLOSED_PROPS:
+            bm = bmesh.new()
+            bm.from_mesh(fragment.data)
+            assert all(edge.is_manifold for edge in bm.edges)
+            bm.free()
+    assert {f[ROOT_KEY] for f in fragments} == PROPS  # the strokes cut every prop
+    summary = re.search(r"pieces at the end: (\d+)", completed.stdout)
+    assert summary, completed.stdout
+    bpy.context.scene.frame_set(DEFAULT_FRAMES)  # visibility is keyed: no need to simulate
+    visible = [f for f in fragments if f.visible_get()]
+    assert len(visible) == int(summary.group(1))
+    assert not any(bpy.data.objects[name].visible_get() for name in PROPS)  # every prop was replaced
+
+
+def test_the_summary_names_the_cuts_and_files(run):
+    completed, output = run
+    cuts = re.findall(r"cut \d+: (\d+) object\(s\) in \d+ ms", completed.stdout)
+    assert len(cuts) == len(demo.STROKES) and all(int(n) >= 1 for n in cuts)
+    assert f"saved {output / 'blade_demo.blend'}" in completed.stdout
+
+
+# -- fewer frames -------------------------------------------------------------------
+
+
+def test_a_shorter_demo_renders_its_last_frame(tmp_path):
+    frames = 20  # two strokes, no end of slow motion
+    assert cli.main(["demo", "--output", str(tmp_path), "--frames", str(frames)]) == cli.EXIT_OK
+    rendered = [p.name for p in frame_paths(tmp_path)]
+    assert rendered == [f"frame_{f:03d}.png" for f in (1, 14, frames)]
+    assert (tmp_path / "contact_sheet.png").is_file()
+
+
+def test_no_frames_is_refused(tmp_path, capsys):
+    assert cli.main(["demo", "--output", str(tmp_path), "--frames", "0"]) == cli.EXIT_ERROR
+    assert capsys.readouterr().err.strip() == "python -m blade_slice demo: error: --frames must be at least 1, got 0"
