@@ -66,11 +66,11 @@ class Shatter:
         if data.num_faces == 0:
             raise SliceError(f"{obj.name} has no faces to cut")
         linear = self.matrix[:3, :3]
-        if abs(np.linalg.det(linear)) < 1e-30:
+        determinant = abs(float(np.linalg.det(linear)))
+        if determinant < 1e-30:
             raise SliceError(f"{obj.name}: the object's transform is singular (a zero scale); it cannot be cut")
-        scale = abs(float(np.linalg.det(linear))) ** (1.0 / 3.0)
-        min_size = settings.min_size / scale
-        if settings.pieces > 1 and data.num_vertices and np.linalg.norm(np.ptp(data.positions, axis=0)) < min_size:
+        min_size = settings.min_size / determinant ** (1.0 / 3.0)
+        if settings.pieces > 1 and np.linalg.norm(np.ptp(data.positions, axis=0)) < min_size:
             raise SliceError(f"{obj.name} is smaller than the minimum piece size {settings.min_size:g}")
         # The shared material is made only once the pieces are, so a cancelled shatter leaves no trace.
         self.source_materials = [slot.material for slot in obj.material_slots]

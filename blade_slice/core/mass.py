@@ -39,6 +39,21 @@ def _fan_triangles(mesh: MeshData) -> np.ndarray:
     return np.stack([first, first + step + 1, first + step + 2], axis=1)
 
 
+def _any_order_triangles(mesh: MeshData) -> np.ndarray:
+    """Corner indices (T, 3) of the same fans, triangles first: cheaper when most faces are triangles."""
+    sizes = mesh.face_sizes
+    triangle = sizes == 3
+    starts = mesh.face_offsets[:-1][triangle].astype(np.int64)
+    triangles = starts[:, None] + np.arange(3)
+    if triangle.all():
+        return triangles
+    others = np.flatnonzero(~triangle)
+    fans = sizes[others].astype(np.int64) - 2
+    first = np.repeat(mesh.face_offsets[others].astype(np.int64), fans)
+    step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
+    return np.concatenate([triangles, np.stack([first, first + step + 1, first + step + 2], axis=1)])
+
+
 def _triangle_points(mesh: MeshData, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Fan triangle vertices as (3, T, 3) float64 relative to `reference`, and each triangle's face."""
     triangles = _fan_triangles(mesh)
@@ -133,7 +148,7 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     if mesh.num_corners == 3 * mesh.num_faces:  # all triangles: no fan to build
         triangles = mesh.corner_verts.reshape(-1, 3)
     else:
-        triangles = mesh.corner_verts[_fan_triangles(mesh)]
+        triangles = mesh.corner_verts[_any_order_triangles(mesh)]
     a, b, c = (positions.take(triangles[:, k], axis=0) for k in range(3))
     volumes = np.einsum("ti,ti->t", a, _cross(b, c))
     volume = float(volumes.sum()) / 6.0

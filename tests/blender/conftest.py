@@ -18,7 +18,27 @@ from __future__ import annotations
 
 import pytest
 
+import os
+
 bpy = pytest.importorskip("bpy")
+
+# bpy 4.2, as a Python module, now and then crashes while the interpreter shuts
+# down after a session that loaded files and importers (seen as exit code -11
+# after every test passed; 5.0 does not). Once pytest has written its report,
+# leave without that shutdown so the run's real result is what counts.
+_LEAVE_WITHOUT_SHUTDOWN = bpy.app.version < (5, 0, 0)
+_exit_status = 0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    if _LEAVE_WITHOUT_SHUTDOWN:
+        os._exit(_exit_status)
 
 
 @pytest.fixture
