@@ -326,8 +326,8 @@ class _Cut:
         new_sizes = np.concatenate([np.diff(half_pieces.offsets),
                                     np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
         offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(new_sizes, dtype=np.int32)])
-        corner_verts = np.concatenate([vert_map[mesh.corner_verts[corner_mask]], vert_map[p_verts], cap_verts_out])
-        corner_edges = np.concatenate([edge_map[mesh.corner_edges[corner_mask]], edge_map[pe], cap_edges_out])
+        corner_verts = _mapped(vert_map, [mesh.corner_verts[corner_mask], p_verts], cap_verts_out)
+        corner_edges = _mapped(edge_map, [mesh.corner_edges[corner_mask], pe], cap_edges_out)
 
         positions = np.concatenate([_rows(mesh.positions, vert_in[:V]),
                                     self.ctx.crossing_positions.astype(mesh.positions.dtype)])
@@ -336,9 +336,9 @@ class _Cut:
         if K:
             new_edges += [np.stack([ea, V + r], 1)[first_half_in], np.stack([V + r, eb], 1)[second_half_in]]
         new_edges.append(self.chord_verts[chord_in])
-        edge_verts = vert_map.take(np.concatenate(new_edges))
         if n_bridges:
-            edge_verts = np.concatenate([edge_verts, vert_map[cap_faces.bridges]])
+            new_edges.append(cap_faces.bridges)
+        edge_verts = _mapped(vert_map, new_edges)
 
         out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges)
         n_cap = cap_faces.count if cap_faces else 0
@@ -413,6 +413,20 @@ class _Cut:
             lo, hi = uv.min(axis=0), uv.max(axis=0)
             uv = (uv - lo) / np.where(hi > lo, hi - lo, 1.0)
         return uv
+
+
+def _mapped(table: np.ndarray, parts: list, tail: np.ndarray | None = None) -> np.ndarray:
+    """`table[part]` of each part laid end to end (then `tail` as it is), with no copy in between."""
+    shape = parts[0].shape[1:]
+    total = sum(len(part) for part in parts) + (0 if tail is None else len(tail))
+    out = np.empty((total,) + shape, dtype=table.dtype)
+    start = 0
+    for part in parts:
+        np.take(table, part, out=out[start:start + len(part)])
+        start += len(part)
+    if tail is not None:
+        out[start:] = tail.reshape((-1,) + shape)
+    return out
 
 
 def _ranks(mask: np.ndarray) -> np.ndarray:
