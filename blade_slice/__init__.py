@@ -5,9 +5,9 @@ everything else here is the Blender side. Importing this package does not
 import bpy, so the core stays usable anywhere; the Blender names below load
 on first use:
 
-    import blade_slice
-    upper, lower = blade_slice.slice_object(obj, (0, 0, 0), (0, 0, 1))
-    blade_slice.add_slice_listener(lambda source, upper, lower, co, no: ...)
+    >>> import blade_slice
+    >>> upper, lower = blade_slice.slice_object(obj, (0, 0, 0), (0, 0, 1))
+    >>> blade_slice.add_slice_listener(lambda source, upper, lower, co, no: ...)
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import fragments
 from .cli import CommandError
+from .core.shatter import check_cut_settings
 from .shatter import shatter_object
 from .slicing import SliceError
 
@@ -39,10 +40,10 @@ def bake(input_path: Path, output_path: Path, *, pieces: int = 8, seed: int = 0,
     _check_paths(input_path, output_path)
     if pieces < 2:
         raise CommandError(f"--pieces must be at least 2, got {pieces}")
-    if not 0.0 <= jitter <= 1.0:
-        raise CommandError(f"--jitter must be between 0 and 1, got {jitter:g}")
-    if min_size < 0.0:
-        raise CommandError(f"--min-size must not be negative, got {min_size:g}")
+    try:
+        check_cut_settings(jitter, min_size, names=("--jitter", "--min-size"))  # before loading: fail fast
+    except ValueError as error:
+        raise CommandError(str(error)) from None
     load(input_path)
     targets = _targets(objects)
     made = []

@@ -4,10 +4,9 @@ This is the pipeline behind the operator, blade mode and shatter:
 Blender mesh -> core arrays -> core halves -> two Blender objects. It is also
 the function pipelines call:
 
-    from blade_slice import slice_object
-    pieces = slice_object(obj, plane_co=(0, 0, 0), plane_no=(0, 0, 1))
-    if pieces is not None:
-        upper, lower = pieces
+    >>> from blade_slice import slice_object
+    >>> pieces = slice_object(obj, plane_co=(0, 0, 0), plane_no=(0, 0, 1))
+    >>> upper, lower = pieces  # or None when the plane misses
 
 Nothing changes in the scene until both halves exist; if anything fails on the
 way, what was made is removed again and the source is left as it was.

@@ -7,16 +7,20 @@ import bpy
 from .operators import SliceSettings
 
 
+def draw_blade_operators(layout) -> None:
+    # From the sidebar or a menu, the operators must still run in the viewport's main region.
+    layout.operator_context = "INVOKE_REGION_WIN"
+    layout.operator("blade.mode", icon="SCULPTMODE_HLT")
+    layout.operator("blade.slice", text="Slice at 3D Cursor")
+    layout.operator("blade.shatter", text="Shatter…")
+
+
 class VIEW3D_MT_blade(bpy.types.Menu):
     bl_label = "Blade"
     bl_idname = "VIEW3D_MT_blade"
 
     def draw(self, context):
-        layout = self.layout
-        layout.operator_context = "INVOKE_REGION_WIN"
-        layout.operator("blade.mode", icon="SCULPTMODE_HLT")
-        layout.operator("blade.slice", text="Slice at 3D Cursor")
-        layout.operator("blade.shatter", text="Shatter…")
+        draw_blade_operators(self.layout)
 
 
 class VIEW3D_PT_blade(bpy.types.Panel):
@@ -26,12 +30,7 @@ class VIEW3D_PT_blade(bpy.types.Panel):
     bl_category = "Blade"
 
     def draw(self, context):
-        layout = self.layout
-        layout.operator_context = "INVOKE_REGION_WIN"
-        layout.operator("blade.mode", icon="SCULPTMODE_HLT")
-        row = layout.row(align=True)
-        row.operator("blade.slice", text="Slice at Cursor")
-        row.operator("blade.shatter", text="Shatter")
+        draw_blade_operators(self.layout)
 
 
 class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):

@@ -88,10 +88,7 @@ def shatter_steps(
     """
     if pieces < 1:
         raise ValueError(f"pieces must be at least 1, got {pieces}")
-    if not 0.0 <= jitter <= 1.0:
-        raise ValueError(f"jitter must be between 0 and 1, got {jitter}")
-    if min_size < 0:
-        raise ValueError(f"min_size must not be negative, got {min_size}")
+    check_cut_settings(jitter, min_size)
     view = None
     if view_direction is not None:
         view = np.asarray(view_direction, dtype=np.float64)
@@ -129,6 +126,17 @@ def _steps(mesh: MeshData, pieces: int, rng, jitter: float, min_size: float, vie
         yield len(result.cut_seconds), pieces - 1
     result.pieces = [_finished(p) for p in done + [entry[2] for entry in sorted(heap, key=lambda e: e[1])]]
     return result
+
+
+def check_cut_settings(jitter: float, min_size: float, names: tuple[str, str] = ("jitter", "min_size")) -> None:
+    """Raise ValueError when a shatter's jitter or minimum piece size is out of range.
+
+    `names` are what the caller calls them (the command line says --jitter).
+    """
+    if not 0.0 <= jitter <= 1.0:
+        raise ValueError(f"{names[0]} must be between 0 and 1, got {jitter:g}")
+    if min_size < 0:
+        raise ValueError(f"{names[1]} must not be negative, got {min_size:g}")
 
 
 def _cut(piece: Piece, rng, jitter, view, slice_options, result: ShatterResult):

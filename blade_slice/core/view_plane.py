@@ -190,30 +190,9 @@ def stroke_wedge(
     return StrokeWedge(StrokePlane(point, plane_row[:3].copy()), bounds)
 
 
-def stroke_plane(
-    start: ArrayLike,
-    end: ArrayLike,
-    width: float,
-    height: float,
-    perspective_matrix: ArrayLike,
-    is_perspective: bool,
-    view_matrix: ArrayLike,
-    *,
-    depth_point: Optional[ArrayLike] = None,
-    min_length: float = MIN_STROKE_PIXELS,
-) -> StrokePlane:
-    """The blade plane of a stroke; see `stroke_wedge` for the arguments."""
-    return stroke_wedge(
-        start,
-        end,
-        width,
-        height,
-        perspective_matrix,
-        is_perspective,
-        view_matrix,
-        depth_point=depth_point,
-        min_length=min_length,
-    ).plane
+def stroke_plane(*args, **kwargs) -> StrokePlane:
+    """The blade plane of a stroke: `stroke_wedge(...).plane`, same arguments."""
+    return stroke_wedge(*args, **kwargs).plane
 
 
 def rotate_stroke(
