@@ -134,7 +134,7 @@ class _Cut:
             return self._missed(positive=bool(side.max(initial=0) > 0))
 
         edges = mesh.edges
-        edge_side = side[edges]
+        edge_side = side.take(edges, mode="clip")  # validated indices: skip the bounds check
         smax, smin = np.maximum(edge_side[:, 0], edge_side[:, 1]), np.minimum(edge_side[:, 0], edge_side[:, 1])
         cut_ids = np.flatnonzero((smax > 0) & (smin < 0))
         K = len(cut_ids)
@@ -190,7 +190,7 @@ class _Cut:
         mesh = self.mesh
         if not self.F:
             return np.zeros(0, np.int8), np.zeros(0, np.int8)
-        corner_side = self.side[mesh.corner_verts]
+        corner_side = self.side.take(mesh.corner_verts, mode="clip")  # validated indices: skip the bounds check
         if self.face_size:
             # All faces the same size (a triangulated or all-quad mesh): columns beat reduceat.
             grid = corner_side.reshape(-1, self.face_size)
@@ -422,7 +422,8 @@ def _mapped(table: np.ndarray, parts: list, tail: np.ndarray | None = None) -> n
     out = np.empty((total,) + shape, dtype=table.dtype)
     start = 0
     for part in parts:
-        np.take(table, part, out=out[start:start + len(part)])
+        # The indices are valid by construction; "clip" skips numpy's bounds check, which halves the time.
+        np.take(table, part, out=out[start:start + len(part)], mode="clip")
         start += len(part)
     if tail is not None:
         out[start:] = tail.reshape((-1,) + shape)
