@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import bpy
-import numpy as np
 
 from . import mesh_io
 from .core import MeshData
@@ -82,9 +81,3 @@ def retire_source(source: bpy.types.Object, keep: bool, context) -> None:
         return
     remove_object(source)
 
-
-def world_bounds(obj: bpy.types.Object) -> np.ndarray:
-    """The object's bounding box corners in world space, (8, 3)."""
-    corners = np.array([tuple(c) for c in obj.bound_box], dtype=np.float64)
-    m = np.array(obj.matrix_world, dtype=np.float64)
-    return corners @ m[:3, :3].T + m[:3, 3]

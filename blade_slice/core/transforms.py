@@ -13,8 +13,7 @@ import numpy as np
 
 def as_matrix(matrix) -> np.ndarray:
     """A 4x4 float64 array from a mathutils.Matrix, nested lists or an array."""
-    m = np.array([list(row) for row in matrix], dtype=np.float64) if not isinstance(matrix, np.ndarray) else matrix
-    m = np.asarray(m, dtype=np.float64)
+    m = np.array(matrix, dtype=np.float64)
     if m.shape != (4, 4):
         raise ValueError(f"expected a 4x4 matrix, got shape {m.shape}")
     return m
@@ -30,13 +29,6 @@ def plane_to_local(matrix_world, point, normal) -> tuple[np.ndarray, np.ndarray]
     p = inverse[:3, :3] @ np.asarray(point, dtype=np.float64) + inverse[:3, 3]
     n = linear.T @ np.asarray(normal, dtype=np.float64)
     return p, n / np.linalg.norm(n)
-
-
-def normal_to_world(matrix_world, normal) -> np.ndarray:
-    """A local normal in world space, unit length."""
-    m = as_matrix(matrix_world)
-    n = np.linalg.inv(m[:3, :3]).T @ np.asarray(normal, dtype=np.float64)
-    return n / np.linalg.norm(n)
 
 
 def transform_points(matrix, points: np.ndarray) -> np.ndarray:

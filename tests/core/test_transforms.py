@@ -1,0 +1,44 @@
+"""Bringing a world plane into an object's space (rotation, non-uniform scale, shear)."""
+
+import numpy as np
+import pytest
+
+from blade_slice.core.transforms import plane_to_local, transform_points, translation
+
+
+def random_matrix(rng: np.random.Generator) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = rng.normal(size=(3, 3)) + 2.0 * np.eye(3)  # rotation, scale and shear, invertible
+    m[:3, 3] = rng.normal(size=3) * 5.0
+    return m
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_local_plane_holds_the_same_points_and_sides(seed):
+    rng = np.random.default_rng(seed)
+    matrix = random_matrix(rng)
+    point, normal = rng.normal(size=3), rng.normal(size=3)
+    local_point, local_normal = plane_to_local(matrix, point, normal)
+    assert np.linalg.norm(local_normal) == pytest.approx(1.0)
+
+    local_points = rng.normal(size=(200, 3)) * 3.0
+    world_points = transform_points(matrix, local_points)
+    world_side = np.sign((world_points - point) @ normal)
+    local_side = np.sign((local_points - local_point) @ local_normal)
+    assert np.array_equal(world_side, local_side)
+
+    # Points of the world plane land on the local plane.
+    tangent = np.cross(normal, rng.normal(size=3))
+    on_plane = point + np.outer(rng.normal(size=10), tangent)
+    back = transform_points(np.linalg.inv(matrix), on_plane)
+    assert np.allclose((back - local_point) @ local_normal, 0.0, atol=1e-9)
+
+
+def test_singular_transform_is_refused():
+    flat = np.diag([1.0, 1.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match="zero scale"):
+        plane_to_local(flat, (0, 0, 0), (0, 0, 1))
+
+
+def test_translation_moves_points():
+    assert np.allclose(transform_points(translation((1, 2, 3)), np.zeros((1, 3))), [[1, 2, 3]])
