@@ -39,19 +39,21 @@ def _fan_triangles(mesh: MeshData) -> np.ndarray:
     return np.stack([first, first + step + 1, first + step + 2], axis=1)
 
 
-def _any_order_triangles(mesh: MeshData) -> np.ndarray:
-    """Corner indices (T, 3) of the same fans, triangles first: cheaper when most faces are triangles."""
+def _triangle_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertex indices of the fan triangles' three corners, triangles first (any order sums the same)."""
+    cv = mesh.corner_verts
     sizes = mesh.face_sizes
     triangle = sizes == 3
     starts = mesh.face_offsets[:-1][triangle].astype(np.int64)
-    triangles = starts[:, None] + np.arange(3)
-    if triangle.all():
-        return triangles
-    others = np.flatnonzero(~triangle)
-    fans = sizes[others].astype(np.int64) - 2
-    first = np.repeat(mesh.face_offsets[others].astype(np.int64), fans)
-    step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
-    return np.concatenate([triangles, np.stack([first, first + step + 1, first + step + 2], axis=1)])
+    corners = [starts, starts + 1, starts + 2]
+    if not triangle.all():
+        others = np.flatnonzero(~triangle)
+        fans = sizes[others].astype(np.int64) - 2
+        first = np.repeat(mesh.face_offsets[others].astype(np.int64), fans)
+        step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
+        corners = [np.concatenate([corners[0], first]), np.concatenate([corners[1], first + step + 1]),
+                   np.concatenate([corners[2], first + step + 2])]
+    return tuple(cv.take(c, mode="clip") for c in corners)
 
 
 def _triangle_points(mesh: MeshData, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -134,28 +136,24 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     """Signed volume and centre of mass only: what placing and weighing a fragment needs.
 
     The same tetrahedra as `mass_properties` without the second moments and
-    areas, so it costs a few passes over the triangles. A mesh without volume
-    gets the centre of its bounding box.
+    areas, computed coordinate by coordinate on contiguous arrays (gathering
+    whole (T, 3) rows is several times slower). A mesh without volume gets the
+    centre of its bounding box.
     """
     if mesh.num_faces == 0:
         return 0.0, np.zeros(3)
-    positions = np.asarray(mesh.positions, dtype=np.float64)
-    # Column by column: numpy reduces a (V, 3) array along axis 0 several times slower.
-    lo = np.array([positions[:, k].min() for k in range(3)])
-    hi = np.array([positions[:, k].max() for k in range(3)])
+    axes = [mesh.positions[:, k].astype(np.float64) for k in range(3)]
+    lo = np.array([a.min() for a in axes])
+    hi = np.array([a.max() for a in axes])
     reference = 0.5 * (lo + hi)
-    positions = positions - reference
-    if mesh.num_corners == 3 * mesh.num_faces:  # all triangles: no fan to build
-        triangles = mesh.corner_verts.reshape(-1, 3)
-    else:
-        triangles = mesh.corner_verts[_any_order_triangles(mesh)]
+    for a, r in zip(axes, reference):
+        a -= r  # around the middle of the box, so meshes far from the origin keep their precision
+    corners = _triangle_vertices(mesh)
     # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
-    a, b, c = (positions.take(triangles[:, k], axis=0, mode="clip") for k in range(3))
-    volumes = np.einsum("ti,ti->t", a, _cross(b, c))
-    volume = float(volumes.sum()) / 6.0
+    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = ([a.take(i, mode="clip") for i in corners] for a in axes)
+    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    volume = float(det.sum()) / 6.0
     if abs(volume) <= 1e-12 * float((hi - lo).max()) ** 3:
         return volume, reference
-    a += b
-    a += c
-    center = (volumes @ a) / (24.0 * volume)
+    center = np.array([det @ (ax + bx + cx), det @ (ay + by + cy), det @ (az + bz + cz)]) / (24.0 * volume)
     return volume, center + reference
