@@ -11,7 +11,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import blade_draw, physics, slow_motion
+from . import blade_draw, mesh_io, physics, slow_motion
 from .core.blade_input import BladeInput
 from .core.hit_test import candidate_mask, confirm_hit, world_bound_boxes
 from .core.view_plane import StrokeTooShortError, stroke_wedge
@@ -180,16 +180,12 @@ def _mesh_hit(obj, wedge, depsgraph) -> bool:
     evaluated = obj.evaluated_get(depsgraph)
     mesh = evaluated.to_mesh()
     try:
-        positions = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-        mesh.vertices.foreach_get("co", positions)
-        corner_verts = np.empty(len(mesh.loops), dtype=np.int32)
-        mesh.loops.foreach_get("vertex_index", corner_verts)
-        starts = np.empty(len(mesh.polygons), dtype=np.int32)
-        mesh.polygons.foreach_get("loop_start", starts)
+        positions = mesh_io.read_topology(mesh, "position")
+        corner_verts = mesh_io.read_topology(mesh, ".corner_vert")
+        offsets = mesh_io.mesh_face_offsets(mesh)
     finally:
         evaluated.to_mesh_clear()
-    offsets = np.append(starts, len(corner_verts))
-    return confirm_hit(wedge, positions.reshape(-1, 3), corner_verts, offsets, np.array(obj.matrix_world))
+    return confirm_hit(wedge, positions, corner_verts, offsets, np.array(obj.matrix_world))
 
 
 class BLADE_OT_mode(SliceSettings, bpy.types.Operator):

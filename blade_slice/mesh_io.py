@@ -199,18 +199,12 @@ def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
 
 def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
     attributes = mesh.attributes
-
-    def topology(name: str, empty_shape: tuple, dtype) -> np.ndarray:
-        # Blender has no topology attribute for a domain with no elements (a mesh without faces).
-        attribute = attributes.get(name)
-        return read_attribute(attribute) if attribute is not None else np.zeros(empty_shape, dtype)
-
     data = MeshData(
-        positions=topology("position", (0, 3), np.float32),
-        corner_verts=topology(".corner_vert", (0,), np.int32),
+        positions=read_topology(mesh, "position"),
+        corner_verts=read_topology(mesh, ".corner_vert"),
         face_offsets=mesh_face_offsets(mesh),
-        edges=topology(".edge_verts", (0, 2), np.int32),
-        corner_edges=topology(".corner_edge", (0,), np.int32),
+        edges=read_topology(mesh, ".edge_verts"),
+        corner_edges=read_topology(mesh, ".corner_edge"),
     )
     for attribute in attributes:
         if _is_carried(attribute):
@@ -417,6 +411,26 @@ def face_corners(face_offsets: np.ndarray, faces: np.ndarray) -> np.ndarray:
     sizes = face_offsets[faces + 1] - starts
     first_of_face = np.cumsum(sizes) - sizes
     return np.repeat(starts - first_of_face, sizes) + np.arange(int(sizes.sum()))
+
+
+_EMPTY_TOPOLOGY = {
+    "position": ((0, 3), np.float32),
+    ".corner_vert": ((0,), np.int32),
+    ".edge_verts": ((0, 2), np.int32),
+    ".corner_edge": ((0,), np.int32),
+}
+
+
+def read_topology(mesh: bpy.types.Mesh, name: str) -> np.ndarray:
+    """One of the mesh's topology attributes (`_EMPTY_TOPOLOGY`'s names), empty when its domain is.
+
+    Blender has no such attribute for a domain without elements (a mesh without faces).
+    """
+    attribute = mesh.attributes.get(name)
+    if attribute is not None:
+        return read_attribute(attribute)
+    shape, dtype = _EMPTY_TOPOLOGY[name]
+    return np.zeros(shape, dtype)
 
 
 def mesh_face_offsets(mesh: bpy.types.Mesh) -> np.ndarray:

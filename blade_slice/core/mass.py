@@ -31,12 +31,19 @@ class MassProperties:
     area: float
 
 
+def _fan_corners(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three corners of each triangle in the fans of `faces` (all faces by default), in face order."""
+    starts = mesh.face_offsets[:-1] if faces is None else mesh.face_offsets[faces]
+    sizes = mesh.face_sizes if faces is None else mesh.face_sizes[faces]
+    fans = sizes.astype(np.int64) - 2
+    first = np.repeat(starts.astype(np.int64), fans)
+    step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
+    return first, first + step + 1, first + step + 2
+
+
 def _fan_triangles(mesh: MeshData) -> np.ndarray:
     """Corner indices (T, 3) of each face's fan from its first corner, in face order."""
-    fans = mesh.face_sizes.astype(np.int64) - 2
-    first = np.repeat(mesh.face_offsets[:-1].astype(np.int64), fans)
-    step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
-    return np.stack([first, first + step + 1, first + step + 2], axis=1)
+    return np.stack(_fan_corners(mesh), axis=1)
 
 
 def _triangle_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -47,12 +54,8 @@ def _triangle_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarr
     starts = mesh.face_offsets[:-1][triangle].astype(np.int64)
     corners = [starts, starts + 1, starts + 2]
     if not triangle.all():
-        others = np.flatnonzero(~triangle)
-        fans = sizes[others].astype(np.int64) - 2
-        first = np.repeat(mesh.face_offsets[others].astype(np.int64), fans)
-        step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
-        corners = [np.concatenate([corners[0], first]), np.concatenate([corners[1], first + step + 1]),
-                   np.concatenate([corners[2], first + step + 2])]
+        fans = _fan_corners(mesh, np.flatnonzero(~triangle))
+        corners = [np.concatenate([a, b]) for a, b in zip(corners, fans)]
     return tuple(cv.take(c, mode="clip") for c in corners)
 
 

@@ -10,7 +10,7 @@ Blender attribute: `positions` is `position`, `corner_verts` is `.corner_vert`,
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -279,6 +279,3 @@ def derive_edges(corner_verts: np.ndarray, face_offsets: np.ndarray) -> tuple[np
     edges = np.stack([lo[first], hi[first]], axis=1).astype(np.int32)
     return edges, inverse.astype(np.int32).reshape(-1)
 
-
-def attributes_on(mesh: MeshData, domain: str) -> Mapping[str, Attribute]:
-    return {name: a for name, a in mesh.attributes.items() if a.domain == domain}
