@@ -28,7 +28,7 @@ _BLENDER_MODULES = (
 # Public names and the module that defines each.
 _PUBLIC = {
     "slice_object": "slicing",
-    "SliceError": "slicing",
+    "SliceError": "errors",
     "SliceOptions": "slicing",
     "add_slice_listener": "events",
     "remove_slice_listener": "events",

@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 
 from . import fragments
-from .cli import CommandError
+from .errors import CommandError
 from .core.shatter import check_cut_settings
 from .shatter import shatter_object
 from .slicing import SliceError

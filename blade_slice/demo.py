@@ -21,7 +21,7 @@ from mathutils import Vector
 
 from . import mesh_io, physics, slow_motion
 from .blade_mode import cut_along_stroke
-from .cli import CommandError
+from .errors import CommandError
 from .core import primitives
 from .slicing import SliceOptions
 

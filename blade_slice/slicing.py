@@ -25,16 +25,13 @@ from .cap_material import cap_slot_index, default_cap_material, existing_cap_mat
 from .core import MeshData, slice_mesh
 from .core.mass import volume_and_center
 from .core.transforms import plane_to_local, translation
+from .errors import SliceError
 
 # Object types whose evaluated geometry is a mesh we can cut.
 SLICEABLE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
 
 
 MIN_BODY_VOLUME = 1e-9  # m^3
-
-
-class SliceError(ValueError):
-    """A cut that cannot be made; the message names the object and the reason."""
 
 
 @dataclass(frozen=True)
