@@ -16,11 +16,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from .errors import CommandError
+
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
-
-
-class CommandError(Exception):
-    """A problem the user can fix; printed as one line."""
 
 
 def build_parser() -> argparse.ArgumentParser:
