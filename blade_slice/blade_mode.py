@@ -11,11 +11,12 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import blade_draw, mesh_io, physics, slow_motion
+from . import blade_draw, fragments, mesh_io, physics, slow_motion
 from .core.blade_input import BladeInput
 from .core.hit_test import candidate_mask, confirm_hit, world_bound_boxes
 from .core.view_plane import StrokeTooShortError, stroke_wedge
 from .operators import SliceSettings, cut_objects
+from .preferences import get_preferences
 from .slicing import SLICEABLE_TYPES, SliceError, SliceOptions
 
 HELP_TEXT = (
@@ -159,12 +160,18 @@ def _print_report(kinds, message) -> None:
 def blade_targets(context, wedge) -> list:
     """Visible, selectable objects with geometry that the blade's wedge cuts.
 
+    Objects marked uncuttable (or in an uncuttable collection) are passed over, and so are
+    passive rigid bodies - the ground, the walls - unless the preferences say otherwise.
     World bounding boxes reject most objects in one vectorized test; the
     rest are confirmed against their evaluated mesh.
     """
+    protected = fragments.protected_collections()
+    cut_passive = get_preferences(context).cut_passive_bodies
     # selectable_objects are the visible ones that are selectable, also by their collections.
     candidates = [obj for obj in context.selectable_objects
-                  if obj.type in SLICEABLE_TYPES and obj.library is None]
+                  if obj.type in SLICEABLE_TYPES and obj.library is None
+                  and not fragments.uncuttable_reason(obj, protected)
+                  and (cut_passive or obj.rigid_body is None or obj.rigid_body.type != "PASSIVE")]
     if not candidates:
         return []
     boxes = world_bound_boxes(

@@ -85,6 +85,9 @@ VERTEX_GROUP_PREFIX = "blade_slice:vertex_group:"
 """POINT FLOAT attribute `VERTEX_GROUP_PREFIX + group name`: that group's weights."""
 CORNER_NORMAL_ATTRIBUTE = "blade_slice:corner_normal"
 """CORNER FLOAT_VECTOR attribute (is_normal=True): custom split normals, only present when the source had them."""
+SHAPE_KEY_PREFIX = "blade_slice:shape_key:"
+"""POINT FLOAT_VECTOR attribute `SHAPE_KEY_PREFIX + key name`: that key's coordinates minus the positions read.
+Offsets, not coordinates, so that moving a fragment's origin (its positions) moves every key with it."""
 
 # data_type -> (foreach property, per-element shape, dtype of Blender's own storage),
 # for the types this Blender has (4.2 has no INT16_2D).
@@ -107,6 +110,8 @@ ATTRIBUTE_LAYOUTS: dict[str, tuple[str, tuple[int, ...], type]] = {
     if data_type in bpy.types.Attribute.bl_rna.properties["data_type"].enum_items
 }
 
+# Attributes that become vertex groups and shape keys, which need the object: not mesh attributes.
+_OBJECT_LEVEL_PREFIXES = (VERTEX_GROUP_PREFIX, SHAPE_KEY_PREFIX)
 # Attributes that make up the topology; MeshData holds them as its own arrays.
 _TOPOLOGY_ATTRIBUTES = ("position", ".edge_verts", ".corner_vert", ".corner_edge")
 # Internal attributes that are user data, not editor state: 4.2's seams.
@@ -119,11 +124,26 @@ MESH_LIKE_TYPES = frozenset({"MESH", "CURVE", "SURFACE", "FONT", "META"})
 
 _WEIGHT_READER_NAME = "blade_slice vertex group reader"
 _TEMP_WEIGHT_ATTRIBUTE = "blade_slice:weights"
+_REALIZER_NAME = "blade_slice instance realizer"
+
+
+@dataclass(frozen=True)
+class ShapeKeyInfo:
+    """One shape key's settings; its coordinates travel as a `SHAPE_KEY_PREFIX` attribute."""
+
+    name: str
+    relative_key: str
+    value: float
+    slider_min: float
+    slider_max: float
+    vertex_group: str
+    mute: bool
+    interpolation: str
 
 
 @dataclass(frozen=True)
 class MeshInfo:
-    """What a mesh has besides arrays, for `write_mesh` / `apply_vertex_groups` to restore."""
+    """What a mesh has besides arrays, for `write_mesh` / `apply_vertex_groups` / `apply_shape_keys` to restore."""
 
     active_uv_map: str | None = None
     render_uv_map: str | None = None
@@ -131,6 +151,10 @@ class MeshInfo:
     default_color: str | None = None
     active_vertex_group: str | None = None
     materials: tuple = ()  # bpy.types.Material | None per mesh material slot
+    evaluated: bool = True  # the geometry read includes the modifier stack
+    shape_keys: tuple[ShapeKeyInfo, ...] = ()  # the reference key first
+    shape_keys_relative: bool = True
+    shape_key_eval_time: float = 0.0
 
 
 # -- reading -------------------------------------------------------------------
@@ -150,16 +174,67 @@ def read_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = Non
     if depsgraph is None:
         depsgraph = bpy.context.evaluated_depsgraph_get()
     group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
-    with _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh:
+    with _instances_realized(obj, depsgraph, evaluated), \
+            _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh:
         data = _read_mesh_data(mesh)
-        info = _read_mesh_info(mesh)
+        info = dataclasses.replace(_read_mesh_info(mesh), evaluated=evaluated)
         if group_names:
             weights = _read_vertex_group_weights(mesh, group_names, depsgraph)
             for name, values in zip(group_names, weights):
                 data.add_attribute(VERTEX_GROUP_PREFIX + name, "POINT", values, "FLOAT")
             active = obj.vertex_groups.active
             info = dataclasses.replace(info, active_vertex_group=active.name if active else None)
+    if _carries_shape_keys(obj, evaluated):
+        info = _read_shape_keys(obj.data.shape_keys, data, info)
     return data, info
+
+
+def _carries_shape_keys(obj: bpy.types.Object, evaluated: bool) -> bool:
+    """Shape keys travel when the mesh read has the base mesh's vertices: the base mesh itself, or an
+    evaluated mesh without modifiers (then it shows the keys' mix, and the fragments show that mix too).
+    Modifiers applied by the cut bake the keys into the positions."""
+    keys = obj.data.shape_keys if obj.type == "MESH" else None
+    return keys is not None and (not evaluated or not any(modifier.show_viewport for modifier in obj.modifiers))
+
+
+def _read_shape_keys(keys: bpy.types.Key, data: MeshData, info: MeshInfo) -> MeshInfo:
+    positions = data.positions.astype(np.float32)
+    for block in keys.key_blocks:
+        coordinates = np.empty((len(block.data), 3), np.float32)
+        block.data.foreach_get("co", coordinates.reshape(-1))
+        data.add_attribute(SHAPE_KEY_PREFIX + block.name, "POINT", coordinates - positions, "FLOAT_VECTOR")
+    shape_keys = tuple(
+        ShapeKeyInfo(block.name, block.relative_key.name, block.value, block.slider_min, block.slider_max,
+                     block.vertex_group, block.mute, block.interpolation)
+        for block in keys.key_blocks)
+    return dataclasses.replace(info, shape_keys=shape_keys, shape_keys_relative=keys.use_relative,
+                               shape_key_eval_time=keys.eval_time)
+
+
+@contextlib.contextmanager
+def _instances_realized(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool) -> Iterator[None]:
+    """While open, an evaluated object with Geometry Nodes ends its stack with Realize Instances, so that
+    instances it makes (Instance on Points) are part of its mesh. Removed again on the way out."""
+    if not evaluated or not any(modifier.type == "NODES" and modifier.show_viewport for modifier in obj.modifiers):
+        yield
+        return
+    tree = bpy.data.node_groups.new(_REALIZER_NAME, "GeometryNodeTree")
+    modifier = None
+    try:
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+        realize = tree.nodes.new("GeometryNodeRealizeInstances")
+        tree.links.new(tree.nodes.new("NodeGroupInput").outputs[0], realize.inputs["Geometry"])
+        tree.links.new(realize.outputs["Geometry"], tree.nodes.new("NodeGroupOutput").inputs[0])
+        modifier = obj.modifiers.new(_REALIZER_NAME, "NODES")
+        modifier.node_group = tree
+        depsgraph.update()
+        yield
+    finally:
+        if modifier is not None:
+            obj.modifiers.remove(modifier)
+        bpy.data.node_groups.remove(tree)
+        depsgraph.update()
 
 
 @contextlib.contextmanager
@@ -299,7 +374,7 @@ def write_mesh(data: MeshData, name: str, info: MeshInfo | None = None,
     try:
         _write_topology(mesh, data)
         for attr_name, attr in data.attributes.items():
-            if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(VERTEX_GROUP_PREFIX):
+            if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(_OBJECT_LEVEL_PREFIXES):
                 created = mesh.attributes.new(attr_name, attr.data_type, attr.domain)
                 if created.name != attr_name:  # Blender renames instead of replacing
                     raise ValueError(f"attribute name {attr_name!r} is taken by Blender's own {attr_name!r}")
@@ -350,6 +425,9 @@ def _check_attributes(data: MeshData) -> None:
                              f"got data of shape {attr.data.shape}")
         if attr_name.startswith(VERTEX_GROUP_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT"):
             raise ValueError(f"vertex group attribute {attr_name!r} must be POINT FLOAT, "
+                             f"got {attr.domain} {attr.data_type}")
+        if attr_name.startswith(SHAPE_KEY_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT_VECTOR"):
+            raise ValueError(f"shape key attribute {attr_name!r} must be POINT FLOAT_VECTOR, "
                              f"got {attr.domain} {attr.data_type}")
 
 
@@ -480,3 +558,28 @@ def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | 
             obj.vertex_groups[_TEMP_WEIGHT_ATTRIBUTE].name = group_name
     if info is not None and _holds(obj.vertex_groups, info.active_vertex_group):
         obj.vertex_groups.active = obj.vertex_groups[info.active_vertex_group]
+
+
+def apply_shape_keys(obj: bpy.types.Object, data: MeshData, info: MeshInfo) -> None:
+    """Recreate on `obj` (a new object using the mesh written from `data`, with its vertex groups) the shape
+    keys of `info`, their coordinates from `SHAPE_KEY_PREFIX` attributes. The base mesh gets the reference
+    key's coordinates, as in any mesh with shape keys."""
+    if not info.shape_keys:
+        return
+    if obj.data.shape_keys is not None:
+        raise ValueError(f"object {obj.name!r} already has shape keys")
+    positions = data.positions.astype(np.float32)
+    coordinates = [positions + data.attributes[SHAPE_KEY_PREFIX + key.name].data for key in info.shape_keys]
+    write_attribute(obj.data.attributes["position"], coordinates[0])
+    blocks = [obj.shape_key_add(name=key.name, from_mix=False) for key in info.shape_keys]
+    for block, key, values in zip(blocks, info.shape_keys, coordinates):
+        block.data.foreach_set("co", values.reshape(-1))
+        block.relative_key = obj.data.shape_keys.key_blocks[key.relative_key]
+        block.slider_min, block.slider_max = key.slider_min, key.slider_max
+        block.value = key.value
+        block.vertex_group = key.vertex_group
+        block.mute = key.mute
+        block.interpolation = key.interpolation
+    obj.data.shape_keys.use_relative = info.shape_keys_relative
+    obj.data.shape_keys.eval_time = info.shape_key_eval_time
+    obj.data.update()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import bpy
-from bpy.props import FloatProperty
+from bpy.props import BoolProperty, FloatProperty
 
 # The add-on's module name: Blender loads the repository root as the extension
 # (bl_ext.<repo>.blade_slice), and this package is inside it.
@@ -26,18 +26,25 @@ class BladeSlicePreferences(bpy.types.AddonPreferences):
         description="Default speed at which the two halves of a cut fly apart",
         default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
     )
+    cut_passive_bodies: BoolProperty(
+        name="Blade Cuts Passive Bodies",
+        description="Blade mode also cuts passive rigid bodies; off, the blade passes over the ground and walls",
+        default=False,
+    )
 
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
         layout.prop(self, "density")
         layout.prop(self, "separation_speed")
+        layout.prop(self, "cut_passive_bodies")
         layout.label(text="Blade mode's shortcut is under Keymap > 3D View > Object Mode", icon="INFO")
 
 
 class _Defaults:
     density = DEFAULT_DENSITY
     separation_speed = DEFAULT_SEPARATION_SPEED
+    cut_passive_bodies = False
 
 
 def get_preferences(context=None):

@@ -142,6 +142,7 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
     if not options.physics:
         # With physics the keys made by `physics.separate` retire the source at this frame,
         # so a replay still shows it whole before the cut.
+        fragments.adopt_children(obj, [upper, lower])
         fragments.retire_source(obj, options.keep_source, context)
     for message in events.notify_slice(source_name, upper, lower, plane_co.tolist(), plane_no.tolist()):
         print(f"blade_slice: {message}")
@@ -159,9 +160,11 @@ def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None
     try:
         for data, cap_faces, cap_edges in parts:
             centered, center, volume = _recentered(data)
+            if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
+                centered, center = data, np.zeros(3)
             mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
             fragment = fragments.create_fragment(source, mesh, centered, Matrix((matrix @ translation(center)).tolist()),
-                                                 parented=parented, collections=collections)
+                                                 parented=parented, collections=collections, info=info)
             made.append((fragment, volume * scale))
     except Exception:
         for fragment, _ in made:
@@ -187,9 +190,14 @@ def check_sliceable(obj) -> None:
     if obj is None:
         raise SliceError("no object given")
     if obj.type not in SLICEABLE_TYPES:
-        raise SliceError(f"{obj.name} is a {obj.type.lower()}, which has no mesh to cut")
+        kind = obj.type.lower().replace("_", " ")
+        article = "an" if kind[0] in "aeiou" else "a"
+        raise SliceError(f"{obj.name} is {article} {kind}, which has no mesh to cut")
     if obj.library is not None:
         raise SliceError(f"{obj.name} is linked from a library and cannot be changed")
+    reason = fragments.uncuttable_reason(obj)
+    if reason:
+        raise SliceError(reason)
 
 
 def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:

@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 import bpy
+from bpy.props import BoolProperty
 
+from .fragments import UNCUTTABLE_PROPERTY, uncuttable_reason
 from .operators import SliceSettings
+from .preferences import get_preferences
+
+# The same flag on objects and on collections (which protects everything inside them).
+UNCUTTABLE_DESCRIPTIONS = {
+    bpy.types.Object: "The blade, Slice and Shatter leave this object alone",
+    bpy.types.Collection: "The blade, Slice and Shatter leave the objects in this collection alone",
+}
 
 
 def draw_blade_operators(layout) -> None:
@@ -31,6 +40,31 @@ class VIEW3D_PT_blade(bpy.types.Panel):
 
     def draw(self, context):
         draw_blade_operators(self.layout)
+
+
+class VIEW3D_PT_blade_protection(bpy.types.Panel):
+    """Marks that keep the blade off an object or a whole collection (the ground, walls, the hero)."""
+
+    bl_label = "Protection"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+    bl_parent_id = "VIEW3D_PT_blade"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        if obj is not None:
+            layout.prop(obj, UNCUTTABLE_PROPERTY, text=f"Uncuttable: {obj.name}")
+            reason = uncuttable_reason(obj)
+            if reason and not getattr(obj, UNCUTTABLE_PROPERTY):
+                layout.label(text=reason, icon="LOCKED")
+        collection = context.collection
+        if collection is not None and collection != context.scene.collection:
+            layout.prop(collection, UNCUTTABLE_PROPERTY, text=f"Uncuttable: {collection.name}")
+        preferences = get_preferences(context)
+        if isinstance(preferences, bpy.types.AddonPreferences):
+            layout.prop(preferences, "cut_passive_bodies")
 
 
 class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):
@@ -75,11 +109,15 @@ def draw_object_menu(self, context):
     self.layout.menu(VIEW3D_MT_blade.bl_idname)
 
 
-classes = (VIEW3D_MT_blade, VIEW3D_PT_blade, VIEW3D_PT_blade_slow_motion, VIEW3D_PT_blade_cut)
+classes = (VIEW3D_MT_blade, VIEW3D_PT_blade, VIEW3D_PT_blade_protection, VIEW3D_PT_blade_slow_motion,
+           VIEW3D_PT_blade_cut)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 
 def register() -> None:
+    for owner, description in UNCUTTABLE_DESCRIPTIONS.items():
+        setattr(owner, UNCUTTABLE_PROPERTY, BoolProperty(name="Uncuttable", description=description,
+                                                         override={"LIBRARY_OVERRIDABLE"}))
     _register_classes()
     bpy.types.VIEW3D_MT_object.append(draw_object_menu)
 
@@ -87,3 +125,5 @@ def register() -> None:
 def unregister() -> None:
     bpy.types.VIEW3D_MT_object.remove(draw_object_menu)
     _unregister_classes()
+    for owner in UNCUTTABLE_DESCRIPTIONS:
+        delattr(owner, UNCUTTABLE_PROPERTY)

@@ -13,6 +13,7 @@ from blade_slice.mesh_io import (  # noqa: E402
     ATTRIBUTE_LAYOUTS,
     CORNER_NORMAL_ATTRIBUTE,
     VERTEX_GROUP_PREFIX,
+    apply_shape_keys,
     apply_vertex_groups,
     read_mesh,
     seam_attribute_name,
@@ -50,6 +51,8 @@ def write_clean(data: MeshData, link_object, info=None, **caps):
     mesh = write_mesh(data, "Written", info, **caps)
     obj = link_object(mesh, "Written")
     apply_vertex_groups(obj, data, info)
+    if info is not None:
+        apply_shape_keys(obj, data, info)
     assert mesh.validate(verbose=True) is False
     return obj
 
@@ -221,8 +224,8 @@ def test_evaluated_and_base_mesh_with_modifier_and_shape_key(add_primitive, link
     lifted.value = 1.0
     obj.modifiers.new("Subdivide", "SUBSURF").levels = 1
 
-    base, _ = read_mesh(obj, evaluated=False)
-    shown, _ = read_mesh(obj)
+    base, base_info = read_mesh(obj, evaluated=False)
+    shown, shown_info = read_mesh(obj)
 
     assert (base.num_vertices, base.num_faces) == (8, 6)
     base_positions = np.array([v.co for v in obj.data.vertices], np.float32)
@@ -238,9 +241,9 @@ def test_evaluated_and_base_mesh_with_modifier_and_shape_key(add_primitive, link
     assert np.array_equal(shown.positions, shown_positions)
     assert np.count_nonzero(shown_weights) > 1  # subdivision spread the weight
     assert np.allclose(shown.attributes[VERTEX_GROUP_PREFIX + "Corner"].data, shown_weights)
-    for data in (base, shown):
-        written = write_clean(data, link_object)
-        again, _ = read_mesh(written)
+    for data, info in ((base, base_info), (shown, shown_info)):
+        written = write_clean(data, link_object, info)
+        again, _ = read_mesh(written, evaluated=info.evaluated)
         assert_same_mesh(data, again)
 
 

@@ -1,0 +1,149 @@
+"""Real assets: meshes written by Blender's own glTF and FBX exporters and imported again.
+
+Importers split vertices at UV seams, hard edges and flat shading (glTF always,
+FBX for text), so the meshes are open where a welded mesh is not. Each cut is
+compared with the same cut of the asset's welded copy: the cap area must match
+within 1e-6 relative, and the pieces must have as many open edges by position
+as the welded copy's pieces (none, for the closed assets). The assets: a cube,
+a UV sphere, an auto-smoothed cylinder, flat and smooth Suzanne (open at the
+eyes, like the welded copy) and a text object converted to a mesh.
+
+Until caps are chained by position in the core (issue 10, point 1), the split
+assets get no caps: the tests of `blade.slice` and `blade.shatter` are marked
+xfail(strict=False) for that, and lose the mark when the core has it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import blade_slice  # noqa: E402
+from blade_slice.cap_material import existing_cap_material  # noqa: E402
+from blade_slice.cli import main as cli_main  # noqa: E402
+from tests.support import real_assets  # noqa: E402
+from tests.support.real_assets import ASSET_KINDS, FORMATS  # noqa: E402
+
+CAP_AREA_TOLERANCE = 1e-6  # relative
+# Off the centre and tilted, so the planes pass through no vertex.
+PLANES = {
+    "tilted": np.array([0.31, -0.22, 0.92]),
+    "steep": np.array([0.83, 0.41, -0.38]),
+}
+PLANE_OFFSET = np.array([0.013, -0.021, 0.037])
+SHATTER_PIECES = 4
+CASES = [(kind, file_format) for kind in ASSET_KINDS for file_format in FORMATS]
+CASE_IDS = [f"{kind}.{file_format}" for kind, file_format in CASES]
+
+CAPS_BY_POSITION = pytest.mark.xfail(
+    strict=False, reason="split meshes are capped once the core chains the cut by position (issue 10, point 1)")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def addon():
+    blade_slice.register()
+    yield
+    blade_slice.unregister()
+
+
+@pytest.fixture(scope="module")
+def asset_files(tmp_path_factory):
+    """Each asset exported once, by (kind, format)."""
+    directory = tmp_path_factory.mktemp("assets")
+    return {case: real_assets.export_asset(*case, directory) for case in CASES}
+
+
+def _imported_and_welded(asset_files, case):
+    imported = real_assets.import_asset(asset_files[case])
+    welded = real_assets.welded_copy(imported)
+    return imported, welded
+
+
+def _select_only(obj):
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other == obj)
+    bpy.context.view_layer.objects.active = obj
+
+
+def _plane_through(obj, normal):
+    corners = np.array([tuple(corner) for corner in obj.bound_box])
+    matrix = np.array(obj.matrix_world)
+    centre = matrix[:3, :3] @ corners.mean(axis=0) + matrix[:3, 3]
+    return tuple(centre + PLANE_OFFSET), tuple(normal / np.linalg.norm(normal))
+
+
+def _slice_with_operator(obj, plane_co, plane_no):
+    _select_only(obj)
+    names = set(bpy.data.objects.keys())
+    assert bpy.ops.blade.slice(plane_co=plane_co, plane_no=plane_no, physics=False) == {"FINISHED"}
+    return [bpy.data.objects[name] for name in sorted(set(bpy.data.objects.keys()) - names)]
+
+
+def _shatter_with_operator(obj):
+    _select_only(obj)
+    names = set(bpy.data.objects.keys())
+    assert bpy.ops.blade.shatter(pieces=SHATTER_PIECES, seed=5, physics=False) == {"FINISHED"}
+    return [bpy.data.objects[name] for name in sorted(set(bpy.data.objects.keys()) - names)]
+
+
+def _assert_like_welded(pieces, welded_pieces):
+    """Same cap area and as many open edges by position as the welded copy's pieces."""
+    cap = existing_cap_material()
+    area = sum(real_assets.cap_area(piece, cap) for piece in pieces)
+    welded_area = sum(real_assets.cap_area(piece, cap) for piece in welded_pieces)
+    assert welded_area > 0.0
+    assert area == pytest.approx(welded_area, rel=CAP_AREA_TOLERANCE)
+    open_edges = sorted(real_assets.open_edges_by_position(piece) for piece in pieces)
+    assert open_edges == sorted(real_assets.open_edges_by_position(piece) for piece in welded_pieces)
+    volumes = sum(real_assets.volume(piece) for piece in pieces)
+    assert volumes == pytest.approx(sum(real_assets.volume(piece) for piece in welded_pieces), rel=1e-5)
+
+
+def test_the_imported_assets_are_split_and_their_welded_copies_are_not(asset_files):
+    """The fixtures are what the tests claim: glTF splits every asset, welding joins them again."""
+    for case in CASES:
+        imported, welded = _imported_and_welded(asset_files, case)
+        if case[1] == "glb" or case[0] == "text":
+            assert len(welded.data.vertices) < len(imported.data.vertices), case
+        assert real_assets.open_edges_by_position(imported) == real_assets.open_edges_by_position(welded), case
+        if "suzanne" not in case[0]:
+            assert real_assets.open_edges_by_position(welded) == 0, case
+
+
+@CAPS_BY_POSITION
+@pytest.mark.parametrize("plane", PLANES, ids=list(PLANES))
+@pytest.mark.parametrize("case", CASES, ids=CASE_IDS)
+def test_slice_caps_a_split_asset_like_its_welded_copy(asset_files, case, plane):
+    imported, welded = _imported_and_welded(asset_files, case)
+    plane_co, plane_no = _plane_through(imported, PLANES[plane])
+    welded_halves = _slice_with_operator(welded, plane_co, plane_no)
+    halves = _slice_with_operator(imported, plane_co, plane_no)
+    assert len(halves) == len(welded_halves) >= 2
+    _assert_like_welded(halves, welded_halves)
+
+
+@CAPS_BY_POSITION
+@pytest.mark.parametrize("case", CASES, ids=CASE_IDS)
+def test_shatter_caps_a_split_asset_like_its_welded_copy(asset_files, case):
+    imported, welded = _imported_and_welded(asset_files, case)
+    welded_pieces = _shatter_with_operator(welded)
+    pieces = _shatter_with_operator(imported)
+    assert len(pieces) == len(welded_pieces) >= SHATTER_PIECES
+    _assert_like_welded(pieces, welded_pieces)
+
+
+@pytest.mark.parametrize("case", [case for case in CASES if "suzanne" not in case[0]],
+                         ids=[case_id for case, case_id in zip(CASES, CASE_IDS) if "suzanne" not in case[0]])
+def test_bake_gives_closed_pieces_of_the_assets_volume(asset_files, case, tmp_path):
+    source = real_assets.import_asset(asset_files[case])
+    source_volume = real_assets.volume(source)
+    output = tmp_path / "baked.blend"
+    assert cli_main(["bake", str(asset_files[case]), "-o", str(output), "--pieces", str(SHATTER_PIECES),
+                     "--seed", "2", "--no-physics", "--quiet"]) == 0
+    bpy.ops.wm.open_mainfile(filepath=str(output), load_ui=False, use_scripts=False)
+    pieces = [obj for obj in bpy.data.objects if obj.type == "MESH"]
+    assert len(pieces) >= SHATTER_PIECES
+    assert [real_assets.open_edges_by_position(piece) for piece in pieces] == [0] * len(pieces)
+    assert sum(real_assets.volume(piece) for piece in pieces) == pytest.approx(source_volume, rel=1e-5)

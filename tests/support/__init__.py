@@ -1,0 +1,1 @@
+"""Helpers shared by test files (importable by name, unlike conftest modules)."""
