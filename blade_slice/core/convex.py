@@ -1,0 +1,428 @@
+"""Convex hulls for collision: reduced hull points, hull volumes and an approximate convex decomposition.
+
+A rigid body's collision hull does not need every vertex: `reduced_hull_points`
+keeps the support points of a fixed set of directions (a few hundred points),
+whose hull is inscribed in the full hull and close to it. `convex_hull` is a
+small quickhull for such point sets. `convex_parts` splits a concave mesh with
+the project's own plane slicer until each part is close to its hull.
+Measured accuracy and speed are in docs/collision.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mass import volume_and_center
+from .mesh_data import MeshData
+from .slicer import slice_mesh
+
+HULL_DIRECTIONS = 256
+# A mesh is concave when its hull's volume exceeds its own by more than this fraction of its own.
+CONCAVITY = 0.15
+# The concavity test uses a coarser hull: a quickhull step costs a fraction of a millisecond in numpy.
+TEST_DIRECTIONS = 64
+MAX_PARTS = 16
+# Candidate points per octahedral direction cell: CELLS x CELLS cells.
+_CELLS = 32
+_SCORE_DIRECTIONS = 64
+_SCORE_GRID = 10
+_SCORE_SAMPLES = 1024
+_SPLIT_OFFSETS = 5
+
+
+@dataclass(frozen=True)
+class ConvexHull:
+    """A convex polytope: its vertices and outward-wound triangles indexing them."""
+
+    vertices: np.ndarray  # (V, 3)
+    triangles: np.ndarray  # (T, 3); empty when the points are flat, collinear or fewer than four
+
+    @property
+    def volume(self) -> float:
+        if len(self.triangles) == 0:
+            return 0.0
+        a, b, c = (self.vertices[self.triangles[:, k]] - self.vertices[0] for k in range(3))
+        return float(np.einsum("ij,ij->", a, np.cross(b, c))) / 6.0
+
+    def signed_distances(self, points: np.ndarray) -> np.ndarray:
+        """For each point, its largest distance above a face plane: <= 0 inside the hull."""
+        normals, offsets = _planes(self.vertices, self.triangles)
+        return (np.asarray(points, dtype=np.float64) @ normals.T - offsets).max(axis=1)
+
+
+def fibonacci_directions(count: int) -> np.ndarray:
+    """`count` unit vectors spread evenly over the sphere (a Fibonacci lattice), always the same ones."""
+    if count < 4:
+        raise ValueError(f"need at least 4 directions, got {count}")
+    i = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * i / count
+    r = np.sqrt(1.0 - z * z)
+    phi = np.pi * (1.0 + np.sqrt(5.0)) * i
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def reduced_hull_points(points: np.ndarray, directions: int = HULL_DIRECTIONS) -> np.ndarray:
+    """At most `directions` of `points` whose convex hull is inscribed in, and close to, theirs.
+
+    The points are first whitened along their principal axes (an affine map keeps
+    hull vertices), so thin or tilted shapes are sampled as evenly as round ones.
+    Each octahedral direction cell from the centre keeps its farthest point, which
+    leaves about a thousand candidates in linear time; the result is the support
+    point of each of `directions` fixed Fibonacci directions among those.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) <= 4:
+        return points.copy()
+    frame = _whitened(points)
+    candidates = _farthest_per_cell(frame)
+    support = (fibonacci_directions(directions) @ frame[:, candidates]).argmax(axis=1)
+    return points[candidates[np.unique(support)]]
+
+
+def convex_hull(points: np.ndarray) -> ConvexHull:
+    """The convex hull of a few hundred points by quickhull (farthest point first).
+
+    Points within a billionth of the set's size of a face count as on it, so
+    coplanar points (a box's faces) add no slivers. Flat, collinear or too few
+    points give a hull without triangles.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) < 4 or not np.isfinite(points).all():
+        return ConvexHull(points.copy(), np.zeros((0, 3), np.int64))
+    origin = points.mean(axis=0)
+    local = points - origin
+    eps = 1e-9 * max(float(np.ptp(local, axis=0).max()), 1e-300)
+    simplex = _initial_simplex(local, eps)
+    if simplex is None:
+        return ConvexHull(points.copy(), np.zeros((0, 3), np.int64))
+    triangles = _QuickHull(local, simplex, eps).run()
+    used, inverse = np.unique(triangles, return_inverse=True)
+    return ConvexHull(points[used], inverse.reshape(-1, 3))
+
+
+def hull_volume(points: np.ndarray) -> float:
+    """Volume of the convex hull of `points` (0 for flat or fewer than four points)."""
+    return convex_hull(points).volume
+
+
+def concavity(mesh: MeshData) -> float:
+    """How far a closed mesh is from convex: (volume of its test hull - its volume) / its volume; 0 for a sheet.
+
+    The test hull is inscribed in the true one (TEST_DIRECTIONS support points),
+    so a round convex mesh measures slightly below 0.
+    """
+    return _Part.of(mesh, TEST_DIRECTIONS).concavity
+
+
+def convex_parts(
+    mesh: MeshData,
+    *,
+    max_concavity: float = CONCAVITY,
+    max_parts: int = MAX_PARTS,
+    directions: int = HULL_DIRECTIONS,
+) -> list[np.ndarray]:
+    """An approximate convex decomposition of a closed mesh: one reduced hull point set per part.
+
+    A convex mesh (concavity at most `max_concavity`) is one part. Otherwise the
+    part whose hull has the most volume to spare is cut, again and again, by the
+    plane across one of its axes or principal axes (at its vertices' coordinates
+    or at sixths of its extent) that leaves the least hull volume on the two sides, until every part is within
+    `max_concavity` or there are `max_parts`. Cuts are capped with `slice_mesh`, so
+    each part stays closed and keeps a true volume. A mesh without volume (a sheet)
+    is one part.
+    """
+    if max_parts < 1:
+        raise ValueError(f"max_parts must be at least 1, got {max_parts}")
+    if not (np.isfinite(max_concavity) and max_concavity >= 0.0):
+        raise ValueError(f"max_concavity must be a non-negative number, got {max_concavity!r}")
+    parts = [_Part.of(mesh, directions)]
+    while len(parts) < max_parts:
+        worst = max(range(len(parts)), key=lambda i: parts[i].spare)
+        if parts[worst].concavity <= max_concavity:
+            break
+        halves = _split(parts[worst].mesh, directions)
+        if halves is None:
+            break
+        parts[worst:worst + 1] = halves
+    return [part.hull_points for part in parts]
+
+
+# -- decomposition -----------------------------------------------------------
+
+
+@dataclass
+class _Part:
+    mesh: MeshData
+    hull_points: np.ndarray
+    volume: float
+    hull_volume: float
+
+    @classmethod
+    def of(cls, mesh: MeshData, directions: int) -> "_Part":
+        test_points = reduced_hull_points(mesh.positions, TEST_DIRECTIONS)
+        points = test_points if directions == TEST_DIRECTIONS else reduced_hull_points(mesh.positions, directions)
+        return cls(mesh, points, abs(volume_and_center(mesh)[0]), hull_volume(test_points))
+
+    @property
+    def spare(self) -> float:
+        return self.hull_volume - self.volume
+
+    @property
+    def concavity(self) -> float:
+        return self.spare / self.volume if self.volume > 0.0 else 0.0
+
+
+def _split(mesh: MeshData, directions: int) -> list[_Part] | None:
+    """The mesh cut in two by its best candidate plane, or None when no plane leaves two solid parts.
+
+    Candidates are scored in the mesh's principal frame, where the box-like parts
+    of a tilted piece are axis-aligned and their support planes are exact.
+    """
+    positions = mesh.positions.astype(np.float64)
+    centered = positions - positions.mean(axis=0)
+    _values, axes = np.linalg.eigh(centered.T @ centered)
+    frame = positions @ axes
+    samples = frame[_sample(len(frame))]
+    edge_points = frame[mesh.edges[_sample(len(mesh.edges))]]
+    best = None
+    for normal in _split_normals(axes):
+        for offset in _split_offsets(frame @ normal):
+            score = _split_score(samples, edge_points, normal, offset)
+            if best is None or score < best[0]:
+                best = (score, normal, offset)
+    if best is None:
+        return None
+    _score, normal, offset = best
+    world_normal = axes @ normal
+    result = slice_mesh(mesh, world_normal * offset, world_normal)
+    if result.missed:
+        return None
+    halves = [_Part.of(half, directions) for half in (result.upper, result.lower)]
+    if min(h.volume for h in halves) <= 0.0:
+        return None
+    return halves
+
+
+def _split_normals(axes: np.ndarray) -> list[np.ndarray]:
+    """In the principal frame `axes`: its own axes, and the mesh's axes where they differ from those."""
+    normals = list(np.eye(3))
+    for local in axes:  # row k of `axes` is the mesh's axis k in the principal frame
+        if np.abs(local).max() < 0.999:
+            normals.append(local)
+    return normals
+
+
+def _sample(count: int) -> np.ndarray:
+    """Up to _SCORE_SAMPLES indices below `count`, the same ones every run (a stride would alias with grids)."""
+    if count <= _SCORE_SAMPLES:
+        return np.arange(count)
+    return np.random.default_rng(0).choice(count, _SCORE_SAMPLES, replace=False)
+
+
+def _split_offsets(coords: np.ndarray) -> np.ndarray:
+    """Where to try cutting along one axis: at the distinct vertex coordinates when there are few, else sixths.
+
+    Coordinates a millionth of the extent apart count as one: a tilted box's
+    corners are not exactly level after rotation.
+    """
+    lo, hi = float(coords.min()), float(coords.max())
+    if hi - lo <= 0.0:
+        return np.zeros(0)
+    levels = np.unique(np.round((coords - lo) / (hi - lo) * 1e6))
+    inner = lo + (hi - lo) * levels[(levels > 1e3) & (levels < 1e6 - 1e3)] / 1e6
+    if 0 < len(inner) <= _SPLIT_OFFSETS:
+        return inner
+    return lo + (hi - lo) * np.arange(1, _SPLIT_OFFSETS + 1) / (_SPLIT_OFFSETS + 1)
+
+
+def _split_score(samples: np.ndarray, edge_points: np.ndarray, normal: np.ndarray, offset: float) -> float:
+    """Hull volume left on the two sides of a cut, estimated from sample vertices and where sampled edges cross.
+
+    Vertices on the plane belong to a side only through an edge into it, as in
+    the cut itself: the far tip of a channel's arm lying on the plane must not
+    stretch the other side's hull across the channel.
+    """
+    total = 0.0
+    eps = 1e-9 * float(np.ptp(samples, axis=0).max())
+    for sign in (1.0, -1.0):
+        height = sign * (samples @ normal - offset)
+        edge_height = sign * (edge_points @ normal - offset)
+        into = (edge_height[:, 0] > eps) != (edge_height[:, 1] > eps)
+        ha, hb = edge_height[into, 0], edge_height[into, 1]
+        a, b = edge_points[into, 0], edge_points[into, 1]
+        on_plane = a + (ha / (ha - hb))[:, None] * (b - a)
+        total += _outer_volume(np.concatenate([samples[height > eps], on_plane]))
+    return total
+
+
+def _outer_volume(points: np.ndarray) -> float:
+    """Volume of the polytope bounded by the support planes of fixed directions, counted on a grid.
+
+    A quickhull per candidate plane would cost tens of milliseconds; this costs
+    well under one. The directions include the axes, so a part that is a box in
+    the frame the points are given in is measured exactly but for the grid.
+    """
+    if len(points) < 4:
+        return 0.0
+    directions = _score_directions()
+    support = (points @ directions.T).max(axis=0)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    grid = lo + (hi - lo) * _unit_grid()
+    inside = (grid @ directions.T <= support).all(axis=1)
+    return float(inside.mean() * np.prod(hi - lo))
+
+
+def _score_directions() -> np.ndarray:
+    return np.concatenate([fibonacci_directions(_SCORE_DIRECTIONS), np.eye(3), -np.eye(3)])
+
+
+def _unit_grid() -> np.ndarray:
+    ticks = (np.arange(_SCORE_GRID) + 0.5) / _SCORE_GRID
+    return np.stack(np.meshgrid(ticks, ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+# -- reduction ---------------------------------------------------------------
+
+
+def _whitened(points: np.ndarray) -> np.ndarray:
+    """Points as (3, N) rows in their principal axes, each axis scaled to [-1, 1] (flat axes left unscaled).
+
+    Rows, not (N, 3) columns: numpy reduces contiguous rows several times faster.
+    """
+    rows = np.array(points.T, dtype=np.float64, order="C")
+    rows -= rows.mean(axis=1)[:, None]
+    _values, axes = np.linalg.eigh(rows @ rows.T)
+    frame = axes.T @ rows
+    half = np.maximum(frame.max(axis=1), -frame.min(axis=1))
+    largest = float(half.max())
+    if largest > 0.0:
+        frame /= np.where(half > 1e-9 * largest, half, largest)[:, None]
+    return frame
+
+
+def _farthest_per_cell(frame: np.ndarray) -> np.ndarray:
+    """Indices of the point farthest from the centre in each octahedral direction cell (one per cell)."""
+    x, y, z = frame
+    radius = np.sqrt(x * x + y * y + z * z)
+    scale = 1.0 / np.maximum(np.abs(x) + np.abs(y) + np.abs(z), 1e-300)
+    qx, qy = x * scale, y * scale
+    below = z < 0.0
+    # The lower half of the octahedron folds out over the square's corners.
+    fx = (1.0 - np.abs(qy[below])) * np.where(qx[below] >= 0.0, 1.0, -1.0)
+    fy = (1.0 - np.abs(qx[below])) * np.where(qy[below] >= 0.0, 1.0, -1.0)
+    qx[below], qy[below] = fx, fy
+    ix = np.clip(((qx + 1.0) * (0.5 * _CELLS)).astype(np.int64), 0, _CELLS - 1)
+    iy = np.clip(((qy + 1.0) * (0.5 * _CELLS)).astype(np.int64), 0, _CELLS - 1)
+    cell = ix * _CELLS + iy
+    farthest = np.full(_CELLS * _CELLS, -1.0)
+    np.maximum.at(farthest, cell, radius)
+    tied = np.flatnonzero(radius >= farthest[cell])  # on a round mesh whole rings tie
+    return tied[np.unique(cell[tied], return_index=True)[1]]
+
+
+# -- quickhull ---------------------------------------------------------------
+
+
+def _planes(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    normals = _cross(b - a, c - a)
+    normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals)), 1e-300)[:, None]
+    return normals, np.einsum("ij,ij->i", normals, a)
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    # np.cross costs more than the product itself on the short arrays of one quickhull step.
+    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+
+
+def _initial_simplex(points: np.ndarray, eps: float) -> np.ndarray | None:
+    """Four points spanning a tetrahedron (the widest of the axis extremes first), or None when flat."""
+    extremes = np.concatenate([points.argmin(axis=0), points.argmax(axis=0)])
+    gaps = np.linalg.norm(points[extremes][:, None] - points[extremes][None], axis=2)
+    i, j = np.unravel_index(gaps.argmax(), gaps.shape)
+    a, b = extremes[i], extremes[j]
+    if gaps[i, j] <= eps:
+        return None
+    line = (points[b] - points[a]) / gaps[i, j]
+    offsets = points - points[a]
+    c = int(np.linalg.norm(np.cross(offsets, line), axis=1).argmax())
+    normal = np.cross(line, points[c] - points[a])
+    length = np.linalg.norm(normal)
+    if length <= eps * gaps[i, j]:
+        return None
+    heights = offsets @ (normal / length)
+    d = int(np.abs(heights).argmax())
+    if abs(heights[d]) <= eps:
+        return None
+    return np.array([a, b, c, d])
+
+
+class _QuickHull:
+    """Incremental hull state: triangles with their planes (in arrays that grow), and each outside point's face."""
+
+    def __init__(self, points: np.ndarray, simplex: np.ndarray, eps: float) -> None:
+        self.points, self.eps = points, eps
+        a, b, c, d = simplex
+        faces = np.array([[a, b, c], [a, c, d], [a, d, b], [b, d, c]])
+        normals, offsets = _planes(points, faces)
+        inward = normals @ points[simplex].mean(axis=0) - offsets > 0.0
+        faces[inward] = faces[inward][:, ::-1]
+        capacity = 4 * len(points) + 16
+        self.faces = np.zeros((capacity, 3), np.int64)
+        self.normals = np.zeros((capacity, 3))
+        self.offsets = np.zeros(capacity)
+        self.alive = np.zeros(capacity, bool)
+        self.count = 0
+        self._append(faces)
+        outside = np.ones(len(points), bool)
+        outside[simplex] = False
+        self.outside = np.flatnonzero(outside)
+        self.owner, self.height = self._assign(self.outside)
+
+    def _append(self, faces: np.ndarray) -> None:
+        end = self.count + len(faces)
+        if end > len(self.faces):  # grow, keeping face indices (outside points refer to them)
+            for name in ("faces", "normals", "offsets", "alive"):
+                array = getattr(self, name)
+                grown = np.zeros((2 * end, *array.shape[1:]), array.dtype)
+                grown[:self.count] = array[:self.count]
+                setattr(self, name, grown)
+        self.faces[self.count:end] = faces
+        self.normals[self.count:end], self.offsets[self.count:end] = _planes(self.points, faces)
+        self.alive[self.count:end] = True
+        self.count = end
+
+    def _assign(self, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Owner face and height above it of each candidate; owner -1 for points inside every live face."""
+        live = np.flatnonzero(self.alive[:self.count])
+        heights = self.points[candidates] @ self.normals[live].T - self.offsets[live]
+        best = heights.argmax(axis=1)
+        top = heights[np.arange(len(candidates)), best]
+        return np.where(top > self.eps, live[best], -1), top
+
+    def run(self) -> np.ndarray:
+        while True:
+            keep = self.owner >= 0
+            self.outside, self.owner, self.height = self.outside[keep], self.owner[keep], self.height[keep]
+            if len(self.outside) == 0:
+                return self.faces[:self.count][self.alive[:self.count]]
+            self._add(int(self.outside[self.height.argmax()]))
+
+    def _add(self, eye: int) -> None:
+        n = self.count
+        visible = self.alive[:n] & (self.normals[:n] @ self.points[eye] - self.offsets[:n] > self.eps)
+        rim = self.faces[:n][visible]
+        starts = rim.reshape(-1)
+        ends = rim[:, [1, 2, 0]].reshape(-1)
+        # An edge of the visible region is on its horizon when its reverse is not in the region.
+        horizon = ~(starts[:, None] == ends[None, :]).__and__(ends[:, None] == starts[None, :]).any(axis=1)
+        moved = visible[self.owner]
+        self.owner[self.outside == eye] = -1
+        moved &= self.owner >= 0
+        self.alive[:n][visible] = False
+        self._append(np.stack([starts[horizon], ends[horizon], np.full(int(horizon.sum()), eye)], axis=1))
+        if moved.any():
+            self.owner[moved], self.height[moved] = self._assign(self.outside[moved])
