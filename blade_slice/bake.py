@@ -1,22 +1,33 @@
-"""Baking pre-fractured assets: load a file, shatter its meshes, write the pieces."""
+"""Baking one pre-fractured asset in this Blender session: load a file, shatter its meshes, write the pieces.
+
+Everything that can be checked is checked before the file is read (options,
+input, output path). The output is written atomically (`file_safety`). A baked
+.blend carries nothing that runs: text blocks registered to run on load are
+unregistered and Python drivers removed, and the bake says so.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
 import sys
+import tempfile
 import time
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import bmesh
 import bpy
 import numpy as np
 
-from . import fragments
-from .errors import CommandError
-from .core.shatter import check_cut_settings
+from . import file_safety, fragments
+from .bake_options import INPUT_SUFFIXES, BakeOptions, asset_seed, check_paths
+from .errors import CommandError, SliceError
+from .progress import ProgressBar
 from .shatter import shatter_object
-from .slicing import SliceError
 
-# Suffix -> how to load it into an empty scene.
+# Suffix -> how to load it into an empty scene (.blend is opened instead).
 IMPORTERS = {
     ".glb": lambda path: bpy.ops.import_scene.gltf(filepath=path),
     ".gltf": lambda path: bpy.ops.import_scene.gltf(filepath=path),
@@ -25,35 +36,50 @@ IMPORTERS = {
     ".stl": lambda path: bpy.ops.wm.stl_import(filepath=path),
     ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
 }
+assert set(IMPORTERS) | {".blend"} == set(INPUT_SUFFIXES)
 # Imported vertices closer than this (object units) are one; the formats that split
 # vertices write exact copies.
 WELD_DISTANCE = 1e-6
-INPUT_FORMATS = (".blend", *IMPORTERS)
-OUTPUT_FORMATS = (".blend", ".glb")
 
 
-def bake(input_path: Path, output_path: Path, *, pieces: int = 8, seed: int = 0, objects=None,
-         jitter: float = 0.3, min_size: float = 0.0, passive: bool = False, physics: bool = True,
-         progress: bool = True) -> list[str]:
-    """Shatter the mesh objects of `input_path` and save to `output_path`; returns the pieces' names."""
+@dataclass
+class BakeResult:
+    """What one bake did; the batch report holds one per asset."""
+
+    input: str
+    output: str
+    seed: int  # the shatter seed, derived from the file name and --seed
+    pieces: int = 0
+    objects: int = 0
+    bake_seconds: float = 0.0
+    started_at: float = 0.0  # time.time() when the bake began: with the launch time, Blender's start-up cost
+    disarmed: list[str] = field(default_factory=list)  # what could run in the input and no longer does
+    skipped: list[str] = field(default_factory=list)  # objects left as they were, and why
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def bake(input_path: Path, output_path: Path, options: BakeOptions = BakeOptions(), *, overwrite: bool = False,
+         progress: bool = True) -> BakeResult:
+    """Shatter the mesh objects of `input_path` and save them to `output_path`.
+
+    Raises CommandError naming the problem; the output is then left as it was.
+    """
     input_path, output_path = Path(input_path), Path(output_path)
-    _check_paths(input_path, output_path)
-    if pieces < 2:
-        raise CommandError(f"--pieces must be at least 2, got {pieces}")
-    try:
-        check_cut_settings(jitter, min_size, names=("--jitter", "--min-size"))  # before loading: fail fast
-    except ValueError as error:
-        raise CommandError(str(error)) from None
-    load(input_path)
-    targets = _targets(objects)
-    made = []
+    result = BakeResult(str(input_path), str(output_path), asset_seed(input_path.name, options.seed),
+                        started_at=time.time())
     began = time.perf_counter()
+    check_paths(input_path, output_path, overwrite=overwrite)
+    load(input_path)
+    targets, result.skipped = _targets(options.objects)
     for obj in targets:
         name = obj.name
-        bar = ProgressBar(f"{name}", pieces - 1, enabled=progress)
+        bar = ProgressBar(name, options.pieces - 1, enabled=progress)
         try:
-            pieces_made = shatter_object(obj, pieces, seed=seed, jitter=jitter, min_size=min_size,
-                                         start_deactivated=passive, physics=physics, on_cut=bar.update)
+            pieces = shatter_object(obj, options.pieces, seed=result.seed, jitter=options.jitter,
+                                    min_size=options.min_size, start_deactivated=options.passive,
+                                    physics=options.physics, on_cut=bar.update)
         except (SliceError, ValueError) as error:
             raise CommandError(f"object {name!r} cannot be cut: {error}") from None
         finally:
@@ -61,28 +87,31 @@ def bake(input_path: Path, output_path: Path, *, pieces: int = 8, seed: int = 0,
         source = bpy.data.objects.get(name)
         if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
             fragments.remove_object(source)
-        made.extend(p.name for p in pieces_made)
+        result.pieces += len(pieces)
+    result.objects = len(targets)
+    if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
+        result.disarmed = disarm()
     save(output_path)
-    if progress:
-        print(f"{len(made)} pieces from {len(targets)} object(s) in {time.perf_counter() - began:.2f} s -> {output_path}",
-              file=sys.stderr)
-    return made
+    result.bake_seconds = time.perf_counter() - began
+    return result
 
 
 def load(path: Path) -> None:
     """Load `path` into a fresh session. A .blend's scripts never run."""
     suffix = path.suffix.lower()
     try:
-        if suffix == ".blend":
-            bpy.context.preferences.filepaths.use_scripts_auto_execute = False
-            result = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
-        else:
-            bpy.ops.wm.read_factory_settings(use_empty=True)
-            result = IMPORTERS[suffix](str(path))
-    except RuntimeError as error:
+        with quiet():
+            if suffix == ".blend":
+                bpy.context.preferences.filepaths.use_scripts_auto_execute = False
+                outcome = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+            else:
+                # Not read_factory_settings: it would also reset the preferences, disabling this extension.
+                bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+                outcome = IMPORTERS[suffix](str(path))
+    except (RuntimeError, OSError, ValueError) as error:
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")  # Blender's last line names it
         raise CommandError(f"could not read {path}: {reason}") from None
-    if "FINISHED" not in result:
+    if "FINISHED" not in outcome:
         raise CommandError(f"could not read {path}")
     if suffix != ".blend":
         for mesh in {obj.data for obj in bpy.context.scene.objects if obj.type == "MESH"}:
@@ -111,54 +140,93 @@ def weld(mesh: bpy.types.Mesh) -> None:
         mesh.normals_split_custom_set(normals)
 
 
+def disarm() -> list[str]:
+    """Make the open file inert: unregister text blocks set to run on load, remove Python drivers.
+
+    Returns one line per change. Linked library data is not ours to change.
+    """
+    changes = []
+    for text in bpy.data.texts:
+        if text.use_module and text.library is None:
+            text.use_module = False
+            changes.append(f"text {text.name!r} no longer runs on load")
+    for owner in _local_ids():
+        animation = getattr(owner, "animation_data", None)
+        if animation is None:
+            continue
+        for curve in list(animation.drivers):
+            driver = curve.driver
+            if driver.type == "SCRIPTED" and not driver.is_simple_expression:  # needs Python to evaluate
+                changes.append(f"Python driver on {owner.name!r} {curve.data_path}[{curve.array_index}] removed")
+                animation.drivers.remove(curve)
+    return changes
+
+
+def _local_ids():
+    """Every local data-block of the open file, and the node trees embedded in them."""
+    for name in dir(bpy.data):
+        collection = getattr(bpy.data, name, None)
+        if not isinstance(collection, bpy.types.bpy_prop_collection):
+            continue
+        for block in collection:
+            if not isinstance(block, bpy.types.ID) or block.library is not None:
+                continue
+            yield block
+            embedded = getattr(block, "node_tree", None)
+            if isinstance(embedded, bpy.types.ID):
+                yield embedded
+
+
 def save(path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix.lower() == ".blend":
-        bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False, copy=True)
-    else:
-        # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
-        bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=False,
-                                  export_animations=False)
+    try:
+        with file_safety.atomic_output(path) as temp, quiet():
+            if path.suffix.lower() == ".blend":
+                # A fresh temporary name: Blender keeps no `.blend1` backup of a file that was not there.
+                bpy.ops.wm.save_as_mainfile(filepath=str(temp), check_existing=False, copy=True)
+            else:
+                # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
+                bpy.ops.export_scene.gltf(filepath=str(temp), export_format="GLB", use_selection=False,
+                                          export_animations=False)
+    except (RuntimeError, OSError) as error:
+        reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")
+        raise CommandError(f"could not write {path}: {reason}") from None
 
 
-def _check_paths(input_path: Path, output_path: Path) -> None:
-    if not input_path.is_file():
-        raise CommandError(f"input file not found: {input_path}")
-    if input_path.suffix.lower() not in INPUT_FORMATS:
-        raise CommandError(f"unknown input format {input_path.suffix or '(none)'!r}; use one of {', '.join(INPUT_FORMATS)}")
-    if output_path.suffix.lower() not in OUTPUT_FORMATS:
-        raise CommandError(f"unknown output format {output_path.suffix or '(none)'!r}; use .blend or .glb")
+@contextlib.contextmanager
+def quiet():
+    """Hold back what Blender and its importers print, from Python and from C alike.
+
+    Their lines would come before the bake's own (an error is reported in one line).
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    try:
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), 1)
+            os.dup2(sink.fileno(), 2)
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+                yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
 
 
-def _targets(names) -> list:
+def _targets(names: tuple[str, ...]) -> tuple[list, list[str]]:
+    """The objects to shatter, and the lines saying which were skipped (linked from a library)."""
     if names:
         missing = [n for n in names if n not in bpy.data.objects]
         if missing:
             raise CommandError(f"no object named {missing[0]!r} in the input")
-        return [bpy.data.objects[n] for n in names]
-    meshes = [obj for obj in bpy.context.scene.objects if obj.type == "MESH"]
-    if not meshes:
-        raise CommandError("the input has no mesh objects to cut")
-    return meshes
-
-
-class ProgressBar:
-    """A one-line progress bar on stderr, when stderr is a terminal (not in logs and pipes)."""
-
-    WIDTH = 30
-
-    def __init__(self, label: str, total: int, enabled: bool = True):
-        self.label, self.total = label, max(total, 1)
-        self.enabled = enabled and sys.stderr is not None and sys.stderr.isatty()
-        self.update(0, total)
-
-    def update(self, done: int, total: int | None = None) -> None:
-        if not self.enabled:
-            return
-        filled = round(self.WIDTH * done / self.total)
-        sys.stderr.write(f"\r{self.label}: [{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{self.total} cuts")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+        candidates = [bpy.data.objects[n] for n in names]
+    else:
+        candidates = [obj for obj in bpy.context.scene.objects if obj.type == "MESH"]
+    targets = [obj for obj in candidates if obj.library is None]
+    skipped = [f"{obj.name!r} is linked from {bpy.path.abspath(obj.library.filepath)}; left as it is"
+               for obj in candidates if obj.library is not None]
+    if not targets:
+        raise CommandError("the input has no mesh objects to cut" if not skipped else
+                           f"nothing to cut: every mesh object is linked from a library ({skipped[0]})")
+    return targets, skipped

@@ -11,6 +11,7 @@ sphere.
 from __future__ import annotations
 
 import io
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +24,7 @@ import bmesh  # noqa: E402  (only there with bpy)
 
 import blade_slice  # noqa: E402
 from blade_slice import cli, mesh_io  # noqa: E402
+from blade_slice.bake_options import MAX_PIECES  # noqa: E402
 from blade_slice.core.mass import mass_properties  # noqa: E402
 from blade_slice.core.transforms import transform_points  # noqa: E402
 from blade_slice.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
@@ -242,7 +244,8 @@ def test_the_progress_bar_fills_up_on_a_terminal(inputs, tmp_path, monkeypatch):
 @pytest.fixture
 def failure(capsys, tmp_path):
     """Run a bake that must fail: returns its one stderr line; checks nothing was written."""
-    def run(*arguments, output=None) -> str:
+    def run(*arguments, output=None, expect_output=False) -> str:
+        """`expect_output`: the output is there before; it must be left as it was (the caller checks)."""
         output = output or tmp_path / "never.blend"
         code = cli.main(["bake", *map(str, arguments[:1]), "-o", str(output), *map(str, arguments[1:])])
         stderr = capsys.readouterr().err
@@ -251,7 +254,7 @@ def failure(capsys, tmp_path):
         lines = stderr.strip().splitlines()
         assert len(lines) == 1, stderr
         assert lines[0].startswith("python -m blade_slice bake: error: ")
-        assert not Path(output).exists()
+        assert Path(output).exists() == expect_output
         return lines[0]
     return run
 
@@ -292,13 +295,21 @@ def test_a_damaged_input_fails_cleanly(failure, tmp_path, extension):
     assert f"could not read {damaged}" in failure(damaged)
 
 
-@pytest.mark.parametrize("option, value, message", [
-    ("--pieces", 1, "--pieces must be at least 2"),
-    ("--jitter", 2, "--jitter must be between 0 and 1"),
-    ("--min-size", -1, "--min-size must not be negative"),
+@pytest.mark.parametrize("arguments, message", [
+    (("--pieces", 1), f"--pieces must be between 2 and {MAX_PIECES}, got 1"),
+    (("--pieces", MAX_PIECES + 1), f"--pieces must be between 2 and {MAX_PIECES}, got {MAX_PIECES + 1}"),
+    (("--seed", -1), "--seed must not be negative"),
+    (("--jitter", 2), "--jitter must be between 0 and 1"),
+    (("--jitter", "nan"), "--jitter must be a finite number"),
+    (("--min-size", -1), "--min-size must not be negative"),
+    (("--min-size", "nan"), "--min-size must be a finite number"),
+    (("--min-size", "inf"), "--min-size must be a finite number"),
+    (("--object", "Ball", "--object", "Ball"), "--object 'Ball' is given more than once"),
+    (("--jobs", 0), "--jobs must be at least 1"),
+    (("--format", "glb"), "--format is for batches"),
 ])
-def test_bad_options_fail_cleanly(failure, inputs, option, value, message):
-    assert message in failure(inputs["glb"], option, value)
+def test_bad_options_fail_cleanly(failure, inputs, arguments, message):
+    assert message in failure(inputs["glb"], *arguments)
 
 
 def test_usage_errors_exit_with_the_usage_code(capsys):
@@ -328,3 +339,153 @@ def test_python_dash_m_fails_with_one_line(tmp_path):
     assert completed.returncode == cli.EXIT_ERROR
     assert completed.stderr.strip().splitlines() == [
         f"python -m blade_slice bake: error: input file not found: {tmp_path / 'nothing.glb'}"]
+
+
+def test_a_corrupt_fbx_prints_one_line_and_nothing_else(tmp_path):
+    damaged = tmp_path / "damaged.fbx"
+    damaged.write_bytes(b"this is not a real file" * 10)
+    completed = run_module("bake", damaged, "-o", tmp_path / "out.blend")
+    assert completed.returncode == cli.EXIT_ERROR
+    assert completed.stdout == ""  # the importer's own report is held back
+    (line,) = completed.stderr.strip().splitlines()
+    assert line.startswith(f"python -m blade_slice bake: error: could not read {damaged}"), line
+
+
+# -- no file is ever lost ---------------------------------------------------------------
+
+
+def folder_listing(folder: Path) -> list[str]:
+    return sorted(path.name for path in folder.iterdir())
+
+
+@pytest.mark.parametrize("extension", ["glb", "blend"])
+def test_an_output_naming_the_input_is_refused(failure, inputs, tmp_path, extension):
+    source = tmp_path / "in" / f"ball.{extension}"
+    source.parent.mkdir()
+    source.write_bytes(inputs[extension].read_bytes())
+    (tmp_path / "link").symlink_to(source.parent)
+    for output in (source, tmp_path / "in" / ".." / "in" / source.name, tmp_path / "link" / source.name):
+        line = failure(source, output=output, expect_output=True)
+        assert f"output {output} is the input {source}" in line
+    assert source.read_bytes() == inputs[extension].read_bytes()
+    assert folder_listing(source.parent) == [source.name]
+
+
+def test_an_existing_output_is_kept_unless_overwrite_is_given(failure, inputs, tmp_path):
+    output = tmp_path / "pieces.blend"
+    output.write_bytes(b"an older bake")
+    assert "already exists; pass --overwrite" in failure(inputs["glb"], output=output, expect_output=True)
+    assert output.read_bytes() == b"an older bake"
+    for _ in range(2):  # replacing twice: Blender would keep the first as pieces.blend1
+        assert bake(inputs["glb"], "-o", output, "--pieces", PIECES, "--overwrite") == cli.EXIT_OK
+    check_pieces(open_pieces(output), inputs["volume"])
+    assert folder_listing(tmp_path) == ["pieces.blend"]  # no pieces.blend1, no pieces.blend@, no temporary file
+
+
+def test_an_output_that_is_a_folder_is_refused(failure, inputs, tmp_path):
+    folder = tmp_path / "pieces.blend"
+    folder.mkdir()
+    assert f"output {folder} is a folder" in failure(inputs["glb"], output=folder, expect_output=True)
+
+
+def test_an_output_under_a_file_is_refused(failure, inputs, tmp_path):
+    file = tmp_path / "notes.txt"
+    file.write_text("a file, not a folder")
+    output = file / "deeper" / "pieces.blend"
+    assert f"cannot write {output}: {file} is a file, not a folder" in failure(inputs["glb"], output=output)
+
+
+def test_missing_output_folders_are_made_and_removed_again_on_failure(failure, inputs, bad_blends, tmp_path):
+    failure(bad_blends["single_vertex"], output=tmp_path / "new" / "deeper" / "pieces.blend")
+    assert folder_listing(tmp_path) == []
+    output = tmp_path / "new" / "deeper" / "pieces.glb"
+    assert bake(inputs["glb"], "-o", output, "--pieces", PIECES) == cli.EXIT_OK
+    assert folder_listing(output.parent) == ["pieces.glb"]
+
+
+def test_resume_keeps_an_output_newer_than_its_input(inputs, tmp_path, capsys):
+    source, output = tmp_path / "ball.glb", tmp_path / "pieces.blend"
+    source.write_bytes(inputs["glb"].read_bytes())
+    assert bake(source, "-o", output, "--pieces", PIECES) == cli.EXIT_OK
+    baked = output.stat().st_mtime_ns
+    assert cli.main(["bake", str(source), "-o", str(output), "--resume"]) == cli.EXIT_OK
+    assert f"{output} is up to date" in capsys.readouterr().err
+    assert output.stat().st_mtime_ns == baked
+    os.utime(source, ns=(baked + 10**9, baked + 10**9))  # the input changed after the bake
+    assert bake(source, "-o", output, "--pieces", PIECES + 1, "--resume") == cli.EXIT_OK
+    assert len(open_pieces(output)) == PIECES + 1
+
+
+# -- nothing armed ------------------------------------------------------------------------
+
+
+def test_a_baked_blend_keeps_nothing_that_runs(tmp_path, capsys):
+    """Registered text blocks are unregistered and Python drivers dropped; simple expressions stay."""
+    text_marker, driver_marker = tmp_path / "text_ran", tmp_path / "driver_ran"
+    source = tmp_path / "armed.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    bpy.ops.object.empty_add()
+    bpy.context.object.name = "Rig"
+    text = bpy.data.texts.new("payload.py")
+    text.write(f"import pathlib\npathlib.Path({str(text_marker)!r}).write_text('ran')\n")
+    text.use_module = True
+    python = bpy.context.object.driver_add("location", 0).driver
+    python.type = "SCRIPTED"
+    python.expression = f"__import__('pathlib').Path({str(driver_marker)!r}).write_text('ran') * 0"
+    simple = bpy.context.object.driver_add("location", 1).driver
+    simple.type = "SCRIPTED"
+    simple.expression = "frame * 2"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+    for marker in (text_marker, driver_marker):
+        marker.unlink(missing_ok=True)  # saving evaluates the driver once
+
+    output = tmp_path / "baked.blend"
+    assert bake(source, "-o", output, "--pieces", 3) == cli.EXIT_OK
+    notes = [line for line in capsys.readouterr().err.splitlines() if line.startswith("note: ")]
+    assert notes == ["note: text 'payload.py' no longer runs on load",
+                     "note: Python driver on 'Rig' location[0] removed"]
+
+    preferences = bpy.context.preferences.filepaths
+    preferences.use_scripts_auto_execute = True  # the worst case: opened by someone who trusts every file
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(output), use_scripts=True, load_ui=False)
+        bpy.context.scene.frame_set(3)
+    finally:
+        preferences.use_scripts_auto_execute = False
+    assert not text_marker.exists() and not driver_marker.exists()
+    assert [t.use_module for t in bpy.data.texts] == [False]
+    drivers = bpy.data.objects["Rig"].animation_data.drivers
+    assert [(d.data_path, d.array_index, d.driver.expression) for d in drivers] == [("location", 1, "frame * 2")]
+    assert bpy.data.objects["Rig"].location.y == 6.0  # the simple expression still evaluates
+
+
+def test_a_mesh_linked_from_a_library_is_skipped_with_a_note(tmp_path, capsys):
+    library = tmp_path / "library.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    bpy.context.object.name = "Shared"
+    bpy.ops.wm.save_as_mainfile(filepath=str(library), copy=True)
+
+    def scene_linking(local: bool) -> Path:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        with bpy.data.libraries.load(str(library), link=True) as (source, target):
+            target.objects = ["Shared"]
+        bpy.context.scene.collection.objects.link(target.objects[0])
+        if local:
+            bpy.ops.mesh.primitive_uv_sphere_add(location=(4, 0, 0))
+            bpy.context.object.name = "Local"
+        path = tmp_path / f"scene_{local}.blend"
+        bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+        return path
+
+    output = tmp_path / "pieces.blend"
+    assert bake(scene_linking(local=True), "-o", output, "--pieces", 4) == cli.EXIT_OK
+    assert f"note: 'Shared' is linked from {library}" in capsys.readouterr().err
+    pieces = open_pieces(output)
+    assert len(pieces) == 4 and {p[ROOT_KEY] for p in pieces} == {"Local"}
+    assert bpy.data.objects["Shared"].library is not None  # still there, still linked
+
+    code = cli.main(["bake", str(scene_linking(local=False)), "-o", str(tmp_path / "none.blend")])
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert code == cli.EXIT_ERROR and "nothing to cut: every mesh object is linked from a library" in line
