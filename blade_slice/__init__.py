@@ -23,6 +23,7 @@ _BLENDER_MODULES = (
     "blade_mode",
     "ui",
     "keymap",
+    "cli_command",
 )
 
 # Public names and the module that defines each.
