@@ -184,14 +184,7 @@ def blade_targets(context, wedge) -> list:
 
 
 def _mesh_hit(obj, wedge, depsgraph) -> bool:
-    evaluated = obj.evaluated_get(depsgraph)
-    mesh = evaluated.to_mesh()
-    try:
-        positions = mesh_io.read_topology(mesh, "position")
-        corner_verts = mesh_io.read_topology(mesh, ".corner_vert")
-        offsets = mesh_io.mesh_face_offsets(mesh)
-    finally:
-        evaluated.to_mesh_clear()
+    positions, corner_verts, offsets = mesh_io.read_shown_faces(obj, depsgraph)  # instances too
     return confirm_hit(wedge, positions, corner_verts, offsets, np.array(obj.matrix_world))
 
 

@@ -9,9 +9,13 @@ What is carried: positions, faces, edges (`.edge_verts`, `.corner_edge`),
 every attribute of a numeric type on every domain under its own name, type and
 domain (UV maps, colour attributes, `sharp_face`, `sharp_edge`, seams,
 `crease_edge`, `crease_vert`, `bevel_weight_*`, `material_index`, ...), vertex
-groups (`VERTEX_GROUP_PREFIX`), custom normals (`CORNER_NORMAL_ATTRIBUTE`), and
-in `MeshInfo` the active / render UV map, the active / default colour
-attribute, the active vertex group and the mesh's material slots.
+groups (`VERTEX_GROUP_PREFIX`), custom normals (`CORNER_NORMAL_ATTRIBUTE`),
+shape keys (`SHAPE_KEY_PREFIX`, when the mesh read has the base mesh's vertices),
+and in `MeshInfo` the active / render UV map, the active / default colour
+attribute, the active vertex group, the mesh's material slots, the shape keys'
+settings and whether the modifier stack was applied. Geometry Nodes instances
+are realized before an evaluated read. `apply_vertex_groups` and
+`apply_shape_keys` restore what needs the object. See docs/scene-data.md.
 
 What is not carried, on purpose: editor state stored as internal (".") attributes
 - selection (`.select_*`), hiding (`.hide_*`), UV selection and pins
@@ -209,6 +213,19 @@ def _read_shape_keys(keys: bpy.types.Key, data: MeshData, info: MeshInfo) -> Mes
         for block in keys.key_blocks)
     return dataclasses.replace(info, shape_keys=shape_keys, shape_keys_relative=keys.use_relative,
                                shape_key_eval_time=keys.eval_time)
+
+
+def read_shown_faces(obj: bpy.types.Object,
+                     depsgraph: bpy.types.Depsgraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, corner vertices and face offsets of `obj` as shown, Geometry Nodes instances included:
+    what a hit test needs, without attributes."""
+    with _instances_realized(obj, depsgraph, evaluated=True):
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        try:
+            return read_topology(mesh, "position"), read_topology(mesh, ".corner_vert"), mesh_face_offsets(mesh)
+        finally:
+            evaluated.to_mesh_clear()
 
 
 @contextlib.contextmanager

@@ -233,6 +233,33 @@ def test_shape_keys_are_cut_like_positions(add_primitive, use_evaluated):
         assert sum(shown_volume(piece) for piece in pieces) == pytest.approx(volumes[tall], rel=VOLUME_TOLERANCE)
 
 
+def test_shatter_pieces_keep_the_shape_keys_and_custom_properties(add_primitive):
+    obj = shape_keyed_cube(add_primitive)
+    obj["hp"] = 3
+    volumes = {}
+    for tall in (0.0, 2.0):
+        set_key([obj], "Tall", tall)
+        volumes[tall] = shown_volume(obj)
+    pieces = shatter_object(obj, 5, seed=3, physics=False)
+    assert len(pieces) == 5 and all(piece["hp"] == 3 for piece in pieces)
+    for tall in (0.0, 2.0):
+        set_key(pieces, "Tall", tall)
+        assert sum(shown_volume(piece) for piece in pieces) == pytest.approx(volumes[tall], rel=VOLUME_TOLERANCE)
+
+
+@pytest.mark.xfail(strict=False, reason="lead: shatter.make_pieces to call fragments.adopt_children before "
+                                        "retiring the source")
+def test_children_of_a_shattered_source_follow_a_piece(add_primitive):
+    obj = add_primitive("cube")
+    child = add_primitive("uv_sphere", radius=0.1, location=(0.3, 0.3, 0.3))
+    child.parent = obj
+    bpy.context.view_layer.update()
+    world = child.matrix_world.copy()
+    pieces = shatter_object(obj, 4, seed=1, physics=False)
+    assert child.parent in pieces
+    np.testing.assert_allclose(np.array(child.matrix_world), np.array(world), atol=1e-5)
+
+
 def test_a_shape_key_cut_as_shown_keeps_what_was_shown(add_primitive):
     obj = shape_keyed_cube(add_primitive)
     shown = shown_world_positions(obj)
@@ -461,9 +488,9 @@ def stroke_across(view3d, points):
 
 
 def add_cube(name, location, size=0.5):
-    bpy.ops.mesh.primitive_cube_add(size=size, location=location)
-    bpy.context.object.name = name
-    return bpy.context.object
+    cube = add_mesh_primitive("cube", size=size, location=tuple(location))
+    cube.name = name
+    return cube
 
 
 def test_blade_mode_passes_over_passive_bodies_and_uncuttable_objects(view3d, monkeypatch):
@@ -486,6 +513,22 @@ def test_blade_mode_passes_over_passive_bodies_and_uncuttable_objects(view3d, mo
         monkeypatch.setattr(preferences._Defaults, "cut_passive_bodies", True)
         targets = blade_mode.blade_targets(bpy.context, wedge)
         assert sorted(obj.name for obj in targets) == ["Barrel", "Crate", "Ground"]
+
+
+def test_blade_mode_hits_geometry_nodes_instances(view3d):
+    inverse_view = np.linalg.inv(np.array(view3d.region_3d.view_matrix))
+    focus, right, up = np.array(view3d.region_3d.view_location), inverse_view[:3, 0], inverse_view[:3, 1]
+    grid = instancing_grid(lambda kind, **options: add_mesh_primitive(kind, location=tuple(focus), **options))
+    bpy.context.view_layer.update()
+    wedge = stroke_across(view3d, [focus - 5.0 * right + 0.05 * up, focus + 5.0 * right - 0.05 * up])
+    with bpy.context.temp_override(window=view3d.window, area=view3d.area, region=view3d.region):
+        assert blade_mode.blade_targets(bpy.context, wedge) == [grid]
+
+
+def add_mesh_primitive(kind, **options):
+    """`bpy.ops.mesh.primitive_<kind>_add` without the `add_primitive` fixture, whose empty scene has no window."""
+    getattr(bpy.ops.mesh, f"primitive_{kind}_add")(**options)
+    return bpy.context.object
 
 
 # -- wording ---------------------------------------------------------------------
