@@ -81,6 +81,7 @@ def bake(input_path: Path, output_path: Path, options: BakeOptions = BakeOptions
                                     min_size=options.min_size, start_deactivated=options.passive,
                                     physics=options.physics, on_cut=bar.update)
         except (SliceError, ValueError) as error:
+            file_safety.raise_if_interrupted()
             raise CommandError(f"object {name!r} cannot be cut: {error}") from None
         finally:
             bar.close()
@@ -109,6 +110,7 @@ def load(path: Path) -> None:
                 bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
                 outcome = IMPORTERS[suffix](str(path))
     except (RuntimeError, OSError, ValueError) as error:
+        file_safety.raise_if_interrupted()
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")  # Blender's last line names it
         raise CommandError(f"could not read {path}: {reason}") from None
     if "FINISHED" not in outcome:
@@ -182,12 +184,16 @@ def save(path: Path) -> None:
         with file_safety.atomic_output(path) as temp, quiet():
             if path.suffix.lower() == ".blend":
                 # A fresh temporary name: Blender keeps no `.blend1` backup of a file that was not there.
-                bpy.ops.wm.save_as_mainfile(filepath=str(temp), check_existing=False, copy=True)
+                outcome = bpy.ops.wm.save_as_mainfile(filepath=str(temp), check_existing=False, copy=True)
             else:
                 # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
-                bpy.ops.export_scene.gltf(filepath=str(temp), export_format="GLB", use_selection=False,
-                                          export_animations=False)
+                outcome = bpy.ops.export_scene.gltf(filepath=str(temp), export_format="GLB", use_selection=False,
+                                                    export_animations=False)
+            if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
+                file_safety.raise_if_interrupted()
+                raise CommandError(f"could not write {path}")
     except (RuntimeError, OSError) as error:
+        file_safety.raise_if_interrupted()
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")
         raise CommandError(f"could not write {path}: {reason}") from None
 

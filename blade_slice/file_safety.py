@@ -151,14 +151,23 @@ def _tell_watchdog(sign: str, paths: list[str]) -> None:
 _CAUGHT = (signal.SIGINT, signal.SIGTERM)
 _deferring = False
 _pending: int | None = None
+_received: int | None = None  # the last signal within `interrupts_raise`
 
 
 def _on_signal(signum: int, frame) -> None:
-    global _pending
+    global _pending, _received
+    _received = signum
     if _deferring:
         _pending = signum
         return
     raise Interrupted(signum)
+
+
+def raise_if_interrupted() -> None:
+    """Raise Interrupted if a signal came. Blender turns an exception inside an operator into a
+    RuntimeError; callers check this before taking such an error for a problem with the file."""
+    if _received is not None:
+        raise Interrupted(_received)
 
 
 @contextmanager
@@ -167,6 +176,8 @@ def interrupts_raise() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    global _received
+    _received = None
     previous = {signum: signal.signal(signum, _on_signal) for signum in _CAUGHT}
     try:
         yield
