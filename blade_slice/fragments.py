@@ -112,13 +112,28 @@ def _copy_object_level_materials(source: bpy.types.Object, fragment: bpy.types.O
 
 
 def _copy_custom_properties(source: bpy.types.ID, target: bpy.types.ID) -> None:
-    """Every custom property but the lineage, with its UI data (range, description, subtype)."""
+    """Every custom property but the lineage, with its UI data (range, description, subtype), and the
+    properties add-ons register (Cycles' object settings and the like)."""
+    registered = source.bl_rna.properties
     for key in source.keys():
-        if key in LINEAGE_KEYS:
+        if key in LINEAGE_KEYS or key in registered:  # 4.2 lists set registered properties as custom ones
             continue
         value = target[key] = source[key]
         if isinstance(value, (int, float, str)) or hasattr(value, "to_list"):
             target.id_properties_ui(key).update_from(source.id_properties_ui(key))
+    _copy_registered_properties(source, target)
+
+
+def _copy_registered_properties(source, target) -> None:
+    """Properties defined with `bpy.props`, field by field into property groups; collections are left out."""
+    for prop in source.bl_rna.properties:
+        # A text's curve and its fragments' meshes differ in what is registered on them.
+        if not prop.is_runtime or prop.type == "COLLECTION" or prop.identifier not in target.bl_rna.properties:
+            continue
+        if prop.type == "POINTER" and prop.is_readonly:  # a property group
+            _copy_registered_properties(getattr(source, prop.identifier), getattr(target, prop.identifier))
+        elif not prop.is_readonly:
+            setattr(target, prop.identifier, getattr(source, prop.identifier))
 
 
 def _record_lineage(source: bpy.types.Object, fragment: bpy.types.Object) -> None:

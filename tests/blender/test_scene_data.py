@@ -80,6 +80,8 @@ def test_fragments_keep_custom_properties_settings_and_constraints(add_primitive
     obj.is_holdout = True
     obj.display_type = "WIRE"
     obj.show_in_front = True
+    obj.cycles.use_motion_blur = False  # a property group an add-on registers
+    obj.cycles.motion_steps = 3
     limit = obj.constraints.new("LIMIT_LOCATION")
     limit.use_min_z, limit.min_z = True, -4.0
     obj.constraints.new("TRACK_TO").target = add_primitive("uv_sphere", location=(0.0, 5.0, 0.0))
@@ -96,6 +98,7 @@ def test_fragments_keep_custom_properties_settings_and_constraints(add_primitive
         assert (piece.visible_shadow, piece.visible_glossy, piece.hide_select, piece.is_holdout) == (
             False, False, True, True)
         assert (piece.display_type, piece.show_in_front) == ("WIRE", True)
+        assert (piece.cycles.use_motion_blur, piece.cycles.motion_steps) == (False, 3)
         assert [c.type for c in piece.constraints] == ["LIMIT_LOCATION", "TRACK_TO"]
         assert piece.constraints[0].min_z == -4.0 and piece.constraints[0].use_min_z
         assert piece.constraints[1].target.name == "Sphere"
