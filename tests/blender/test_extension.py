@@ -29,6 +29,8 @@ SLICE_OPERATOR_TYPE = "BLADE_OT_slice"
 EXTENDED_TYPES = ("Scene", "Object", "Mesh", "Collection", "ViewLayer", "WindowManager")
 # The default cube spans -1..1; a half cut at z=0 may touch the plane but not cross it.
 PLANE_TOLERANCE = 1e-4
+CLI_COMMAND = "blade_slice"  # blender -c blade_slice ...
+CLI_BAKE_OPTIONS = ("--pieces", "4", "--seed", "7")
 
 
 # The probe: runs inside the fresh Blender process.
@@ -94,24 +96,94 @@ def slice_default_cube() -> dict:
     return {"result": sorted(result), "new mesh objects": z_ranges}
 
 
+class CliCommands:
+    """Records what is registered through `bpy.utils.register_cli_command`; Blender itself lists nothing."""
+
+    def __init__(self):
+        import bpy
+
+        self.registered, self.unregistered = [], []
+        self._register, self._unregister = bpy.utils.register_cli_command, bpy.utils.unregister_cli_command
+        bpy.utils.register_cli_command, bpy.utils.unregister_cli_command = self.register, self.unregister
+
+    def register(self, command_id, execute):
+        handle = self._register(command_id, execute)
+        self.registered.append((command_id, execute, handle))
+        return handle
+
+    def unregister(self, handle):
+        self.unregistered.append(handle)
+        self._unregister(handle)
+
+    def live(self) -> list[tuple[str, object]]:
+        """(id, callback) of the commands registered and not yet unregistered."""
+        return [(command_id, execute) for command_id, execute, handle in self.registered
+                if not any(handle is gone for gone in self.unregistered)]
+
+    def blender_has(self, command_id: str) -> bool:
+        """Ask Blender: registering the id again warns about a duplicate exactly when it is taken."""
+        import bpy
+        import tempfile
+
+        with tempfile.TemporaryFile() as captured:
+            saved = os.dup(2)
+            os.dup2(captured.fileno(), 2)
+            try:
+                handle = self._register(command_id, lambda argv: 0)
+                self._unregister(handle)
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+            captured.seek(0)
+            return f'duplicate command "{command_id}"' in captured.read().decode(errors="replace")
+
+
+def run_cli_command(execute, folder: Path) -> dict:
+    """Bake through the registered callback, as `blender -c blade_slice bake ...` does; and one failure."""
+    import contextlib
+    import io
+
+    import bpy
+
+    source, output = folder / "ball.blend", folder / "ball_pieces.blend"
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # keeps the preferences: add-on enabled
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8)
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+    errors = io.StringIO()
+    with contextlib.redirect_stderr(errors):
+        code = execute(["bake", str(source), "-o", str(output), *CLI_BAKE_OPTIONS, "--quiet"])
+        failure_code = execute(["bake", str(folder / "missing.glb"), "-o", str(folder / "never.blend")])
+    return {"input": str(source), "output": str(output), "exit code": code, "failure exit code": failure_code,
+            "stderr": errors.getvalue(), "add-on still enabled": ADDON_MODULE in bpy.context.preferences.addons,
+            "operator still registered": hasattr(bpy.types, SLICE_OPERATOR_TYPE)}
+
+
 def probe(zip_path: str) -> dict:
     import bpy
 
     def operator_registered() -> bool:
         return hasattr(bpy.types, SLICE_OPERATOR_TYPE)
 
-    report = {"before install": registry_snapshot()}
+    commands = CliCommands()
+    report = {"before install": registry_snapshot(), "cli before install": commands.blender_has(CLI_COMMAND)}
     bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
     report["enabled add-ons"] = sorted(bpy.context.preferences.addons.keys())
     report["operator after install"] = operator_registered()
+    report["cli commands after install"] = sorted(i for i, _ in commands.live())
+    report["cli after install"] = commands.blender_has(CLI_COMMAND)
     report["slice"] = slice_default_cube()
+    report["cli bake"] = run_cli_command(dict(commands.live())[CLI_COMMAND], Path(sys.argv[2]).parent)
     bpy.ops.preferences.addon_disable(module=ADDON_MODULE)
     report["after disable"] = registry_snapshot()
     report["operator after disable"] = operator_registered()
+    report["cli commands after disable"] = sorted(i for i, _ in commands.live())
+    report["cli after disable"] = commands.blender_has(CLI_COMMAND)
     bpy.ops.preferences.addon_enable(module=ADDON_MODULE)
     report["operator after enabling again"] = operator_registered()
+    report["cli after enabling again"] = commands.blender_has(CLI_COMMAND)
     bpy.ops.preferences.addon_disable(module=ADDON_MODULE)
     report["after disabling again"] = registry_snapshot()
+    report["cli after disabling again"] = commands.blender_has(CLI_COMMAND)
     return report
 
 
@@ -179,6 +251,44 @@ def test_slice_cuts_the_default_cube_in_two(report: dict) -> None:
     lower, upper = sorted(z_ranges.values())
     assert lower[0] < -PLANE_TOLERANCE and lower[1] <= PLANE_TOLERANCE, z_ranges
     assert upper[0] >= -PLANE_TOLERANCE and upper[1] > PLANE_TOLERANCE, z_ranges
+
+
+def test_the_cli_command_is_registered_with_the_addon_and_only_then(report: dict) -> None:
+    assert not report["cli before install"]
+    # (Blender's own extension manager registers its "extension" command meanwhile.)
+    assert report["cli commands after install"].count(CLI_COMMAND) == 1
+    assert report["cli after install"]  # Blender itself holds the id
+    assert CLI_COMMAND not in report["cli commands after disable"] and not report["cli after disable"]
+    assert report["cli after enabling again"] and not report["cli after disabling again"]
+
+
+def test_the_cli_command_bakes_like_python_dash_m(report: dict, tmp_path: Path) -> None:
+    """`blender -c blade_slice bake ...` and `python -m blade_slice bake ...` run the same `cli.main`."""
+    import bpy
+    import numpy as np
+
+    outcome = report["cli bake"]
+    assert outcome["exit code"] == 0, outcome["stderr"]
+    assert outcome["add-on still enabled"] and outcome["operator still registered"]  # loading reset no preferences
+    assert outcome["failure exit code"] == 1
+    assert outcome["stderr"].strip().splitlines() == [
+        f"blender -c blade_slice bake: error: input file not found: {Path(outcome['input']).parent / 'missing.glb'}"]
+
+    module_output = tmp_path / "module_pieces.blend"
+    completed = subprocess.run(
+        [sys.executable, "-m", "blade_slice", "bake", outcome["input"], "-o", module_output, *CLI_BAKE_OPTIONS],
+        cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+
+    def pieces(path) -> list:
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+        objects = sorted((o for o in bpy.data.objects if o.type == "MESH"), key=lambda o: o.name)
+        return [np.array([o.matrix_world @ v.co for v in o.data.vertices]) for o in objects]
+
+    through_blender, through_python = pieces(outcome["output"]), pieces(module_output)
+    assert len(through_blender) == 4
+    for a, b in zip(through_blender, through_python, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_disable_leaves_nothing_behind(report: dict) -> None:
