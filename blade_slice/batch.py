@@ -141,15 +141,15 @@ def command_prefix() -> list[str]:
     return [sys.executable, "-m", __package__]
 
 
-def command(asset: Asset, options: BakeOptions, prefix: Sequence[str]) -> list[str]:
-    """The command line that bakes `asset` on its own, as a farm task would run it."""
-    return [*prefix, "bake", str(asset.input), "-o", str(asset.output), *options.flags(),
-            *(["--overwrite"] if asset.replace else [])]
+def command(asset: Asset, options: BakeOptions, prefix: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
+    """The command line that bakes `asset` on its own, as a farm task runs it."""
+    return [*prefix, "bake", str(asset.input), "-o", str(asset.output), *options.flags(), *extra]
 
 
-def list_commands(assets: list[Asset], options: BakeOptions) -> list[str]:
+def list_commands(assets: list[Asset], options: BakeOptions, extra: Sequence[str] = ()) -> list[str]:
+    """One shell command line per asset still to bake; `extra`: flags each passes on (--resume, --overwrite)."""
     prefix = command_prefix()
-    return [shlex.join(command(asset, options, prefix)) for asset in assets if not asset.status]
+    return [shlex.join(command(asset, options, prefix, extra)) for asset in assets if not asset.status]
 
 
 # -- running ---------------------------------------------------------------------------
@@ -163,17 +163,23 @@ def run(assets: list[Asset], options: BakeOptions, jobs: int, progress: bool = T
     began = time.perf_counter()
     prefix = command_prefix()
     environment = dict(os.environ)
-    if prefix[1] == "-m":  # this Python: the package's folder must be importable from anywhere
+    if prefix[:2] == [sys.executable, "-m"]:  # this Python: the package's folder must be importable from anywhere
         root = str(Path(__file__).resolve().parents[1])
         environment["PYTHONPATH"] = os.pathsep.join(filter(None, [root, environment.get("PYTHONPATH")]))
     waiting = [asset for asset in assets if not asset.status]
     bar = ProgressBar("assets", len(assets), unit="assets", enabled=progress)
     finished = 0
+
+    def done(asset: Asset) -> None:
+        nonlocal finished
+        finished += 1
+        if progress:
+            bar.print(_line(asset, finished, len(assets)))
+        bar.update(finished)
+
     for asset in assets:
         if asset.status:
-            finished += 1
-            bar.print(_line(asset, finished, len(assets)))
-            bar.update(finished)
+            done(asset)
     running: dict[subprocess.Popen, tuple[Asset, float, Path]] = {}
     with tempfile.TemporaryDirectory(prefix="blade_slice_batch_") as scratch:
         try:
@@ -184,16 +190,15 @@ def run(assets: list[Asset], options: BakeOptions, jobs: int, progress: bool = T
                     launched = time.time()
                     with open(report.with_suffix(".log"), "wb") as log:
                         worker = subprocess.Popen(
-                            [*command(asset, options, prefix), "--quiet", "--report", str(report)],
+                            command(asset, options, prefix, ["--quiet", "--report", str(report),
+                                                             *(["--overwrite"] if asset.replace else [])]),
                             stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=environment)
                     running[worker] = (asset, launched, report)
                 time.sleep(POLL_SECONDS)
                 for worker in [w for w in running if w.poll() is not None]:
                     asset, launched, report = running.pop(worker)
                     _collect(asset, worker.returncode, launched, report)
-                    finished += 1
-                    bar.print(_line(asset, finished, len(assets)))
-                    bar.update(finished)
+                    done(asset)
         finally:
             for worker in running:
                 worker.terminate()

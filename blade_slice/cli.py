@@ -106,7 +106,8 @@ def _bake(args: argparse.Namespace, command: str) -> int:
         file_safety.check_output(args.report, [*(a.input for a in assets), *(a.output for a in assets)],
                                  overwrite=True)
     if args.list_commands:
-        for line in batch.list_commands(assets, options):
+        passed_on = [flag for flag, given in (("--overwrite", args.overwrite), ("--resume", args.resume)) if given]
+        for line in batch.list_commands(assets, options, passed_on):
             print(line)
         for asset in assets:
             if asset.status == batch.FAILED:
