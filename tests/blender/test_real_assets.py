@@ -9,8 +9,8 @@ a UV sphere, an auto-smoothed cylinder, flat and smooth Suzanne (open at the
 eyes, like the welded copy) and a text object converted to a mesh.
 
 Until caps are chained by position in the core (issue 10, point 1), the split
-assets get no caps: the tests of `blade.slice` and `blade.shatter` are marked
-xfail(strict=False) for that, and lose the mark when the core has it.
+assets get no caps: the tests of `blade.slice`, `blade.shatter` and blade mode
+are marked xfail(strict=False) for that, and lose the mark when the core has it.
 """
 
 from __future__ import annotations
@@ -21,8 +21,10 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import blade_slice  # noqa: E402
+from blade_slice import blade_mode, fragments  # noqa: E402
 from blade_slice.cap_material import existing_cap_material  # noqa: E402
 from blade_slice.cli import main as cli_main  # noqa: E402
+from blade_slice.core.view_plane import world_to_region  # noqa: E402
 from tests.support import real_assets  # noqa: E402
 from tests.support.real_assets import ASSET_KINDS, FORMATS  # noqa: E402
 
@@ -36,6 +38,8 @@ PLANE_OFFSET = np.array([0.013, -0.021, 0.037])
 SHATTER_PIECES = 4
 CASES = [(kind, file_format) for kind in ASSET_KINDS for file_format in FORMATS]
 CASE_IDS = [f"{kind}.{file_format}" for kind, file_format in CASES]
+CLOSED_CASES = [case for case in CASES if "suzanne" not in case[0]]  # Suzanne is open at the eyes
+CLOSED_CASE_IDS = [f"{kind}.{file_format}" for kind, file_format in CLOSED_CASES]
 
 CAPS_BY_POSITION = pytest.mark.xfail(
     strict=False, reason="split meshes are capped once the core chains the cut by position (issue 10, point 1)")
@@ -134,8 +138,32 @@ def test_shatter_caps_a_split_asset_like_its_welded_copy(asset_files, case):
     _assert_like_welded(pieces, welded_pieces)
 
 
-@pytest.mark.parametrize("case", [case for case in CASES if "suzanne" not in case[0]],
-                         ids=[case_id for case, case_id in zip(CASES, CASE_IDS) if "suzanne" not in case[0]])
+@CAPS_BY_POSITION
+@pytest.mark.parametrize("case", CLOSED_CASES, ids=CLOSED_CASE_IDS)
+def test_a_blade_stroke_caps_a_split_asset_like_its_welded_copy(asset_files, case):
+    """One stroke across the startup viewport cuts the asset and its welded copy, which stand in one place.
+
+    Not Suzanne: the planes of strokes through her middle in this view cross her open eye sockets, and her
+    welded copy gets no cap either."""
+    imported, welded = _imported_and_welded(asset_files, case)
+    names = imported.name, welded.name
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == "VIEW_3D")
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    region_3d = area.spaces.active.region_3d
+    centre = np.array(_plane_through(imported, PLANES["tilted"])[0])
+    at = world_to_region(centre, region.width, region.height, np.array(region_3d.perspective_matrix))
+    start, end = at - (0.4 * region.width, 0.15 * region.width), at + (0.4 * region.width, 0.15 * region.width)
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        made = blade_mode.cut_along_stroke(bpy.context, region, region_3d, start, end,
+                                           blade_slice.SliceOptions(physics=False))
+    pieces = [piece for piece in made if piece[fragments.SOURCE_KEY] == names[0]]
+    welded_pieces = [piece for piece in made if piece[fragments.SOURCE_KEY] == names[1]]
+    assert len(pieces) == len(welded_pieces) >= 2
+    _assert_like_welded(pieces, welded_pieces)
+
+
+@pytest.mark.parametrize("case", CLOSED_CASES, ids=CLOSED_CASE_IDS)
 def test_bake_gives_closed_pieces_of_the_assets_volume(asset_files, case, tmp_path):
     source = real_assets.import_asset(asset_files[case])
     source_volume = real_assets.volume(source)
