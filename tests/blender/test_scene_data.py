@@ -552,10 +552,7 @@ def test_refusals_read_as_english(kind, data, message, link_object):
 
 # -- physics (the lead's: keys and children of a physics cut) ---------------------
 
-PHYSICS = pytest.mark.xfail(strict=False, reason="physics cut (lead): keys in a shared action, children of the ghost")
-
-
-@PHYSICS
+@pytest.mark.xfail(strict=False, reason="physics cut (lead): keys must not go into an action another object uses")
 def test_a_physics_cut_keys_nothing_into_an_action_another_object_uses(add_primitive):
     scene = bpy.context.scene
     obj = add_primitive("cube")
@@ -583,7 +580,7 @@ def _fcurves(action, owner):
     return action.fcurves
 
 
-@PHYSICS
+@pytest.mark.xfail(strict=False, reason="physics cut (lead): children stay parented to the hidden ghost")
 def test_children_of_a_physics_cut_source_keep_their_place_and_leave_the_ghost(add_primitive):
     scene = bpy.context.scene
     obj = add_primitive("cube")
