@@ -1,0 +1,339 @@
+"""Collision shapes of pieces: reduced hulls, compounds of convex parts, and the helpers that hold them.
+
+Every test simulates: a ball dropped into a channel, boxes and a big half
+sphere resting on the ground, a compound handed off by kinematic keys, a
+ghost compound that nothing touches, a compound added mid-simulation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blade_slice import collision_shapes  # noqa: E402
+from blade_slice.collision_shapes import HELPER_KEY, setup_collision  # noqa: E402
+from blade_slice.core import primitives, slice_mesh  # noqa: E402
+from blade_slice.core.convex import HULL_DIRECTIONS  # noqa: E402
+from blade_slice.core.mass import volume_and_center  # noqa: E402
+from blade_slice.core.mesh_data import MeshData  # noqa: E402
+
+BALL_RADIUS = 0.15
+FLOOR_TOP = 0.3  # the channel's floor, from the ground
+ARM_TOP = 1.0
+GHOST_COLLECTION = 19
+
+
+@pytest.fixture
+def scene():
+    return ground_scene()
+
+
+def ground_scene():
+    """A fresh scene with a rigid body world and a passive ground whose top is z = 0."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    bpy.ops.rigidbody.world_add()
+    scene.rigidbody_world.collection = bpy.data.collections.new("RigidBodyWorld")
+    scene.rigidbody_world.point_cache.frame_end = 400
+    ground = new_object(scene, "Ground", primitives.cube(2.0), (0.0, 0.0, -0.5))
+    ground.scale = (30.0, 30.0, 0.5)
+    add_body(scene, ground, "PASSIVE").collision_shape = "BOX"
+    return scene
+
+
+def new_object(scene, name: str, data: MeshData, location) -> bpy.types.Object:
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(data.num_vertices)
+    mesh.vertices.foreach_set("co", data.positions.astype(np.float32).reshape(-1))
+    mesh.loops.add(data.num_corners)
+    mesh.loops.foreach_set("vertex_index", data.corner_verts.astype(np.int32))
+    mesh.polygons.add(data.num_faces)
+    mesh.polygons.foreach_set("loop_start", data.face_offsets[:-1].astype(np.int32))
+    mesh.update(calc_edges=True)
+    obj = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(obj)
+    obj.location = location
+    return obj
+
+
+def add_body(scene, obj, kind: str = "ACTIVE") -> bpy.types.RigidBodyObject:
+    bpy.context.view_layer.update()  # placed before Blender reads it, also mid-simulation
+    scene.rigidbody_world.collection.objects.link(obj)
+    obj.rigid_body.type = kind
+    return obj.rigid_body
+
+
+def centered(data: MeshData) -> tuple[MeshData, np.ndarray]:
+    """The mesh moved so its centre of mass is the origin, as pieces are, and that centre."""
+    _volume, center = volume_and_center(data)
+    return MeshData(data.positions - center, data.corner_verts, data.face_offsets), center
+
+
+def channel() -> MeshData:
+    """A U channel along Y standing on z = 0: floor FLOOR_TOP thick, arms up to ARM_TOP, gap 1.4 wide."""
+    profile = np.array([[-1, 0], [1, 0], [1, ARM_TOP], [0.7, ARM_TOP], [0.7, FLOOR_TOP], [-0.7, FLOOR_TOP],
+                        [-0.7, ARM_TOP], [-1, ARM_TOP]], float)
+    prism = primitives.prism(profile, 1.0)  # profile in XY, extruded along Z
+    positions = prism.positions[:, [0, 2, 1]] * [1.0, -1.0, 1.0]  # profile into XZ, still outward-facing
+    return MeshData(positions, prism.corner_verts, prism.face_offsets)
+
+
+def channel_piece(scene, shape: str, scale: float = 1.0):
+    data, center = centered(channel())
+    piece = new_object(scene, "Channel", data, center * scale)
+    piece.scale = (scale,) * 3
+    add_body(scene, piece).mass = 10.0
+    return piece, setup_collision(scene, piece, data, shape)
+
+
+def ball(scene, height: float = 2.0, scale: float = 1.0) -> bpy.types.Object:
+    obj = new_object(scene, "Ball", primitives.uv_sphere(16, 8, radius=BALL_RADIUS * scale), (0.0, 0.0, height))
+    body = add_body(scene, obj)
+    body.collision_shape = "SPHERE"
+    body.mass = 0.5
+    return obj
+
+
+def play(scene, first: int, last: int, objects) -> dict[str, np.ndarray]:
+    """Step frame by frame; each object's world location per frame."""
+    path = {obj.name: [] for obj in objects}
+    for frame in range(first, last + 1):
+        scene.frame_set(frame)
+        for obj in objects:
+            path[obj.name].append(np.array(obj.matrix_world.translation))
+    return {name: np.array(points) for name, points in path.items()}
+
+
+def lowest_point(obj, data: MeshData) -> float:
+    matrix = np.array(obj.matrix_world)
+    return float((data.positions @ matrix[:3, :3].T + matrix[:3, 3])[:, 2].min())
+
+
+# -- concave pieces ------------------------------------------------------------
+
+
+def test_ball_reaches_the_floor_of_a_channel_with_auto(scene):
+    piece, helpers = channel_piece(scene, "AUTO")
+    assert len(helpers) >= 3
+    assert piece.rigid_body.collision_shape == "COMPOUND"
+    dropped = ball(scene)
+    path = play(scene, 1, 60, [dropped, piece])
+    assert path["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
+    assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3  # the channel stays put
+
+
+def test_convex_hull_shape_stops_the_ball_on_the_arms(scene):
+    piece, helpers = channel_piece(scene, "CONVEX_HULL")
+    assert helpers == []  # 16 vertices: Blender's own hull is as cheap
+    assert piece.rigid_body.collision_shape == "CONVEX_HULL"
+    dropped = ball(scene)
+    path = play(scene, 1, 60, [dropped])
+    assert path["Ball"][-1][2] == pytest.approx(ARM_TOP + BALL_RADIUS, abs=0.005)
+
+
+def test_compound_made_mid_simulation_collides_at_once(scene):
+    dropped = ball(scene, height=4.0)
+    play(scene, 1, 10, [dropped])
+    piece, helpers = channel_piece(scene, "AUTO")
+    path = play(scene, 11, 70, [dropped, piece])
+    assert len(helpers) >= 3
+    assert path["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
+    assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
+
+
+@pytest.mark.parametrize("scale", [2.0, 0.05])
+def test_scaled_compound_scales_its_parts_exactly(scene, scale):
+    piece, _helpers = channel_piece(scene, "AUTO", scale=scale)
+    dropped = ball(scene, height=2.2 * scale, scale=scale)
+    path = play(scene, 1, 90, [dropped, piece])
+    assert path["Ball"][-1][2] == pytest.approx(scale * (FLOOR_TOP + BALL_RADIUS), abs=0.001)
+    assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
+
+
+def test_compound_made_mid_simulation_is_placed_in_every_run():
+    # Blender does not order a compound child's transform before the step: unplaced, it lands at the origin.
+    for _run in range(5):
+        scene = ground_scene()
+        dropped = ball(scene, height=4.0)
+        play(scene, 1, 10, [dropped])
+        piece, _helpers = channel_piece(scene, "AUTO")
+        path = play(scene, 11, 40, [dropped, piece])
+        assert path["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
+        assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
+
+
+def test_helpers_are_invisible_children_in_the_world(scene):
+    piece, helpers = channel_piece(scene, "AUTO")
+    world = scene.rigidbody_world.collection
+    for helper in helpers:
+        assert helper.parent is piece
+        assert helper[HELPER_KEY] == piece.name
+        assert collision_shapes.is_collision_helper(helper)
+        assert helper.name in world.objects
+        assert helper.name in bpy.context.view_layer.objects  # Blender places it only then
+        assert helper.hide_render and helper.hide_select and not helper.hide_viewport
+        assert len(helper.data.polygons) == 0 and len(helper.data.edges) == 0
+        assert 4 <= len(helper.data.vertices) <= HULL_DIRECTIONS
+        np.testing.assert_allclose(np.array(helper.matrix_world), np.array(piece.matrix_world), atol=1e-6)
+    assert set(collision_shapes.collision_helpers(piece)) == set(helpers)
+    assert not collision_shapes.is_collision_helper(piece)
+
+
+# -- the hand-off and ghosts ---------------------------------------------------
+
+
+def test_compound_takes_the_keyed_kinematic_velocity(scene):
+    piece, _helpers = channel_piece(scene, "AUTO")
+    start = np.array(piece.location)
+    step = 0.1  # m per frame: 2.4 m/s at 24 fps
+    # Two moving kinematic steps: released after one step from the cache's start, a body may not move at all.
+    for frame in (1, 2, 3, 4):
+        piece.location = start + [step * (frame - 1), 0.0, 3.0]
+        piece.keyframe_insert("location", frame=frame)
+        piece.rigid_body.kinematic = frame <= 3
+        piece.rigid_body.keyframe_insert("kinematic", frame=frame)
+    path = play(scene, 1, 6, [piece])
+    speed = np.diff(path["Channel"][:, 0]) * scene.render.fps
+    assert speed[3] == pytest.approx(step * scene.render.fps, rel=0.005)  # the first free step
+
+
+def test_ghost_compound_touches_nothing_until_it_is_switched_in_play(scene):
+    piece, _helpers = channel_piece(scene, "AUTO")
+    body = piece.rigid_body
+    body.kinematic = True  # a ghost stands still where it will appear
+    for frame, ghost in ((1, True), (30, False)):
+        body.collision_collections = [i == GHOST_COLLECTION if ghost else i == 0 for i in range(20)]
+        for i in (0, GHOST_COLLECTION):
+            body.keyframe_insert("collision_collections", index=i, frame=frame)
+    dropped = ball(scene, height=1.5)
+    dropped.location.x = 0.85  # above the right arm
+    falls_through = ball(scene, height=10.0)
+    falls_through.location.x = -0.85  # reaches the arm after frame 30
+    path = play(scene, 1, 70, [dropped, falls_through])
+    assert path["Ball"][28][2] == pytest.approx(BALL_RADIUS, abs=0.005)  # through the ghost onto the ground
+    assert path[falls_through.name][-1][2] == pytest.approx(ARM_TOP + BALL_RADIUS, abs=0.005)
+
+
+def test_replay_repeats_the_compound_run_exactly(scene):
+    piece, _helpers = channel_piece(scene, "AUTO")
+    dropped = ball(scene)
+    dropped.location.x = 0.2
+    first = play(scene, 1, 50, [dropped, piece])
+    again = play(scene, 1, 50, [dropped, piece])
+    for name in first:
+        assert np.array_equal(first[name], again[name])
+
+
+def test_compound_survives_save_and_reload(scene, tmp_path):
+    channel_piece(scene, "AUTO")
+    ball(scene)
+    path = str(tmp_path / "compound.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    loaded = bpy.context.scene
+    piece = bpy.data.objects["Channel"]
+    assert len(collision_shapes.collision_helpers(piece)) >= 3
+    final = play(loaded, 1, 60, [bpy.data.objects["Ball"]])
+    assert final["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
+
+
+# -- convex and big pieces -----------------------------------------------------
+
+
+@pytest.mark.parametrize("time_scale", [1.0, 0.1])
+def test_box_piece_rests_on_the_ground_without_jitter(scene, time_scale):
+    data, _center = centered(primitives.cube(0.4))
+    piece = new_object(scene, "Box", data, (0.0, 0.0, 0.25))
+    add_body(scene, piece).mass = 10.0
+    scene.rigidbody_world.time_scale = time_scale
+    assert setup_collision(scene, piece, data, "AUTO") == []
+    assert piece.rigid_body.collision_shape == "CONVEX_HULL"
+    heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 300)]
+    assert abs(heights[-1]) < 0.002
+    assert np.ptp(heights[-50:]) < 1e-4
+    assert max(heights) <= 0.05 + 1e-6  # never above where it was dropped from
+
+
+def play_frames(scene, first: int, last: int):
+    for frame in range(first, last + 1):
+        scene.frame_set(frame)
+        yield frame
+
+
+def test_big_half_sphere_gets_a_hull_of_a_few_hundred_points(scene):
+    sphere = primitives.uv_sphere(574, 576, triangulate=True)
+    data, center = centered(slice_mesh(sphere, (0.0, 0.0, 0.0), (0.3, 0.1, 1.0)).lower)
+    assert data.num_faces > 330_000
+    piece = new_object(scene, "Half", data, (0.0, 0.0, 2.0))
+    add_body(scene, piece).mass = 10.0
+    helpers = setup_collision(scene, piece, data, "AUTO")
+    assert len(helpers) == 1
+    assert len(helpers[0].data.vertices) <= HULL_DIRECTIONS
+    # With a compound Bullet never reads the piece's own 166k vertices.
+    assert piece.rigid_body.collision_shape == "COMPOUND"
+    heights = np.array([lowest_point(piece, data) for _ in play_frames(scene, 1, 120)])
+    # It rocks on its round side; the reduced hull is inscribed, so that side sinks by the hull's sagitta.
+    assert ((-0.006 < heights[-20:]) & (heights[-20:] < 0.002)).all()
+
+
+def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):
+    data, _center = centered(primitives.uv_sphere(64, 32, radius=0.5))
+    piece = new_object(scene, "Ball piece", data, (0.0, 0.0, 1.0))
+    add_body(scene, piece)
+    helpers = setup_collision(scene, piece, data, "CONVEX_HULL")
+    assert len(helpers) == 1 and piece.rigid_body.collision_shape == "COMPOUND"
+    heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
+    assert -0.012 < heights[-1] < 0.002
+
+
+def test_mesh_shape_gets_a_small_margin_and_rests_in_slow_motion(scene):
+    data, _center = centered(primitives.cube(0.4))
+    piece = new_object(scene, "Box", data, (0.0, 0.0, 0.25))
+    add_body(scene, piece)
+    scene.rigidbody_world.time_scale = 0.1
+    assert setup_collision(scene, piece, data, "MESH") == []
+    assert piece.rigid_body.collision_shape == "MESH"
+    heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 300)]
+    assert abs(heights[-1] - collision_shapes.MESH_MARGIN) < 0.001
+    assert max(heights) <= 0.05 + 1e-6  # no climb
+
+
+# -- helpers' life -------------------------------------------------------------
+
+
+def test_helpers_are_removed_with_their_meshes_and_replaced_on_setup(scene):
+    piece, helpers = channel_piece(scene, "AUTO")
+    mesh_names = {h.data.name for h in helpers}
+    data, _center = centered(channel())
+    again = setup_collision(scene, piece, data, "AUTO")
+    assert len(again) == len(helpers)
+    assert len([o for o in bpy.data.objects if collision_shapes.is_collision_helper(o)]) == len(again)
+    collision_shapes.remove_collision_helpers(piece)
+    assert not [o for o in bpy.data.objects if collision_shapes.is_collision_helper(o)]
+    assert not mesh_names & {m.name for m in bpy.data.meshes if m.users}
+    assert not [m for m in bpy.data.meshes if m.name.startswith("Channel_collision")]
+    assert piece.rigid_body.collision_shape == "CONVEX_HULL"  # not an empty compound that falls through the ground
+    dropped = ball(scene)
+    path = play(scene, 1, 60, [dropped])
+    assert path["Ball"][-1][2] == pytest.approx(ARM_TOP + BALL_RADIUS, abs=0.005)
+
+
+@pytest.mark.parametrize("problem, message", [
+    ("not_in_world", "not in the rigid body world"),
+    ("passive", "passive body"),
+    ("shape", "must be one of"),
+    ("empty", "no vertices"),
+])
+def test_bad_requests_are_refused_and_make_nothing(scene, problem, message):
+    data, center = centered(channel())
+    piece = new_object(scene, "Channel", data, center)
+    if problem != "not_in_world":
+        add_body(scene, piece, "PASSIVE" if problem == "passive" else "ACTIVE")
+    before = set(bpy.data.objects)
+    shape = "SPHERE" if problem == "shape" else "AUTO"
+    given = MeshData.empty() if problem == "empty" else data
+    with pytest.raises(ValueError, match=message):
+        setup_collision(scene, piece, given, shape)
+    assert set(bpy.data.objects) == before
