@@ -6,6 +6,10 @@ process on the same mesh and plane, in turns, and the fastest run of each
 counts, so the ratio is what to read; the absolute times move with the machine. Peak memory is measured with
 tracemalloc (numpy reports its buffers to it) against the input arrays' size.
 
+A second table cuts the same sphere split at its UV seams (as a glTF export splits it) and split per
+face (flat shading), against the welded sphere: the caps are found by position, which should cost
+next to nothing (target: seam-split within 1.5x the welded time).
+
 Run: python benchmarks/bench_core_slice.py
 """
 
@@ -18,10 +22,13 @@ import tracemalloc
 
 import numpy as np
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "core"))
 
 from blade_slice.core import primitives  # noqa: E402
 from blade_slice.core.slicer import slice_mesh  # noqa: E402
+from mesh_checks import unwelded  # noqa: E402
 
 POINT = np.array([0.013, -0.021, 0.037])
 NORMAL = np.array([0.31, -0.22, 0.92])
@@ -69,6 +76,13 @@ def bench(segments: int, rings: int, repeat: int) -> dict:
     }
 
 
+def bench_split(segments: int, rings: int, repeat: int) -> dict:
+    welded = primitives.uv_sphere(segments, rings, triangulate=True)
+    meshes = {"welded": welded, "UV seams": unwelded(welded, "UVMap"), "per face": unwelded(welded, "FACE")}
+    times = fastest_seconds([lambda m=m: slice_mesh(m, POINT, NORMAL) for m in meshes.values()], repeat)
+    return {name: (mesh.num_vertices, seconds) for (name, mesh), seconds in zip(meshes.items(), times)}
+
+
 def main() -> None:
     print("core slice (caps included) vs one classification pass, same process")
     for segments, rings, repeat, target in ((512, 256, 15, "ratio <= 5"), (1024, 512, 7, "slice < 150 ms")):
@@ -77,6 +91,13 @@ def main() -> None:
             f"  UV sphere {r['triangles']:>9,} tris: floor {r['floor_ms']:7.1f} ms  slice {r['slice_ms']:7.1f} ms  "
             f"ratio {r['ratio']:5.2f}x  peak memory {r['peak_memory_x_input']:4.2f}x input  (target: {target}, memory < 3x)"
         )
+    print("split at seams vs welded, same sphere and plane (caps chained by position)")
+    r = bench_split(512, 256, 9)
+    _, welded_seconds = r["welded"]
+    for name, (vertices, seconds) in r.items():
+        target = "  (target: <= 1.5x)" if name == "UV seams" else ""
+        print(f"  {name:>8}: {vertices:>9,} vertices  slice {seconds * 1e3:7.1f} ms  "
+              f"ratio {seconds / welded_seconds:5.2f}x welded{target}")
 
 
 if __name__ == "__main__":

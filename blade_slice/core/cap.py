@@ -1,22 +1,32 @@
-"""Sealing a cut: chain the cut's edges into loops, nest them, fill each region.
+"""Sealing a cut: chain the cut's edges into loops, sort loops into outlines and holes, fill each region.
 
 The open boundary a cut leaves on one half is the set of that half's edges on
 the plane that no other face of the half shares (edges used in both
 directions cancel). Reversed, those edges run around the cap with the cap on
-their left as seen from outside the half. Loops are nested by containment
-(even depth: an outer boundary or an island, odd depth: a hole), and a region
-with holes is split into hole-free n-gons by two bridges per hole, one to the
-right and one to the left, chosen as earcut chooses its bridge so that no
-bridge crosses an edge.
+their left as seen from outside the half. Edges are chained by position, not
+by vertex, so a mesh split at seams caps as its welded copy does.
+
+Every loop adds one to the winding number of the section on its left, so the
+cap that closes the half is the winding number's: a region is covered as many
+times as loops wind around it, facing the way they run. Each loop is the outer
+boundary of a level of winding or a hole in one, and a region with holes is
+split into hole-free n-gons by two bridges per hole, one to the right and one
+to the left, chosen as earcut chooses its bridge so that no bridge crosses an
+edge. Overlapping, nested and coincident shells of one orientation then get
+caps that close each half, and signed volumes add up.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
 from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
+
+# How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
+_PROBE_OFFSET = 1e-7
 
 
 @dataclass
@@ -28,21 +38,28 @@ class OnPlaneEdges:
     edge: np.ndarray  # extended edge id
     end_corner: np.ndarray  # element at `end`, where the cap corner there takes its attributes
     end_crossing: np.ndarray
+    start_node: np.ndarray  # the position `start` is at: vertices welded by position share one node
+    end_node: np.ndarray
 
 
 @dataclass
 class CapFaces:
-    """Cap faces as flat arrays; edge ids < 0 are bridges, `-1 - k` being `bridges[k]`."""
+    """Cap faces as flat arrays; edge ids < 0 are new edges, `-1 - k` being `new_edges[k]`.
+
+    New edges are the bridges into holes and, where the half is split at a seam
+    along the cut, the cap's own edges beside the side faces' ones.
+    """
 
     vertices: np.ndarray
     edges: np.ndarray
     offsets: np.ndarray
     source_corner: np.ndarray
     source_crossing: np.ndarray
-    bridges: np.ndarray  # (B,2) vertex pairs
+    new_edges: np.ndarray  # (N, 2) vertex pairs
     loops: int = 0
-    open_chains: int = 0
-    boundary_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    open_chains: int = 0  # chains of outline edges that close into no loop: outlines left uncapped
+    boundary_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # side edges on the outline
+    boundary_new_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # k of new outline edges
 
     @property
     def count(self) -> int:
@@ -62,7 +79,8 @@ def cap_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, e2
 
 
-def build_caps(edges: OnPlaneEdges, vertex_xy: "callable", seen_from_behind: bool = False) -> CapFaces:
+def build_caps(edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray],
+               seen_from_behind: bool = False) -> CapFaces:
     """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in a frame of the plane.
 
     The frame sees the cap from outside the half, or with `seen_from_behind`
@@ -70,69 +88,59 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: "callable", seen_from_behind: boo
     and get the same faces, turned opposite ways, so that their volumes add up
     exactly even where vertices snapped to the plane make the cap not quite flat.
     """
-    keep = _uncancelled(edges.start, edges.end)
+    # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
+    proper = edges.start_node != edges.end_node
+    keep = np.zeros(len(proper), dtype=bool)
+    keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
+    inner = proper & ~keep
     # Edges the half already has on the plane (where its surface touches the
     # plane inside the cap): a bridge along one would make a second edge there.
-    existing = {(min(a, b), max(a, b)) for a, b in zip(edges.start[~keep].tolist(), edges.end[~keep].tolist())}
+    existing = {(min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(),
+                                                       edges.end_node[inner].tolist())}
+    if not keep.any():
+        return _empty_caps()
     # Reversed, the boundary runs around the cap with the cap on its left.
     src, dst = edges.end[keep], edges.start[keep]
+    src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
     eid = edges.edge[keep]
     src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
-    if not len(src):
-        return _empty_caps()
     xy_src, xy_dst = vertex_xy(src), vertex_xy(dst)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
-    traced, open_chains = trace_loops(src, dst, xy_src * outside, xy_dst * outside)
+    traced, open_chains = trace_loops(src_node, dst_node, xy_src * outside, xy_dst * outside, src, dst)
 
     loops: list[_Loop] = []
     for order in traced:
         order = np.asarray(order)
-        nodes = src[order].tolist()
-        for part in split_at_repeats(nodes):
+        for part in split_at_repeats(src_node[order].tolist()):
             sel = order[part]
             # After a split the edges of a part still chain: each part is a closed sub-walk.
-            loops.append(_Loop(src[sel], eid[sel], src_corner[sel], src_crossing[sel], xy_src[sel]))
+            loops.append(_Loop(src_node[sel], src[sel], eid[sel], src_corner[sel], src_crossing[sel], xy_src[sel]))
     if not loops:
         return _empty_caps(open_chains)
 
-    depth, parent = _nest(loops)
+    outer_of = _outer_of_holes([loop.xy * outside for loop in loops], [loop.nodes for loop in loops])
     faces: list[_Loop] = []
-    bridges: list[tuple[int, int]] = []
     for i, loop in enumerate(loops):
-        if depth[i] % 2:
+        if outer_of[i] >= 0:
             continue
         outer = loop.oriented(positive=True)
-        holes = sorted((loops[j].oriented(positive=False) for j in range(len(loops)) if parent[j] == i),
-                       key=lambda hole: int(hole.vertices[0]))
-        region = _fill_with_holes(outer, holes, bridges, existing) if holes else [outer]
-        # Loops that run clockwise in the frame (seen from behind, or a mesh whose faces
-        # point inward): fill the region as if they did not, then turn the faces back.
+        holes = sorted((loops[j].oriented(positive=False) for j in np.flatnonzero(outer_of == i).tolist()),
+                       key=lambda hole: int(hole.nodes[0]))
+        region = _fill_with_holes(outer, holes, existing) if holes else [outer]
+        # Loops that run clockwise in the frame (seen from behind, an inward-facing
+        # shell, a hole of its own): fill the region as if they did not, then turn the faces back.
         if loop.area < 0:
             region = [f.reversed() for f in region]
         faces.extend(region)
-
-    sizes = np.array([len(f.vertices) for f in faces], dtype=np.int64)
-    offsets = np.zeros(len(faces) + 1, dtype=np.int64)
-    np.cumsum(sizes, out=offsets[1:])
-    boundary = np.unique(np.concatenate([l.edges for l in loops]))
-    return CapFaces(
-        vertices=np.concatenate([f.vertices for f in faces]).astype(np.int64),
-        edges=np.concatenate([f.edges for f in faces]).astype(np.int64),
-        offsets=offsets,
-        source_corner=np.concatenate([f.source_corner for f in faces]).astype(np.int64),
-        source_crossing=np.concatenate([f.source_crossing for f in faces]).astype(bool),
-        bridges=np.asarray(bridges, dtype=np.int64).reshape(-1, 2),
-        loops=len(loops),
-        open_chains=open_chains,
-        boundary_edges=boundary[boundary >= 0],
-    )
+    return _cap_faces(faces, edges, np.concatenate([loop.edges for loop in loops]), len(loops), open_chains)
 
 
 @dataclass
 class _Loop:
-    vertices: np.ndarray
-    edges: np.ndarray  # edge from vertices[k] to vertices[k+1]
+    nodes: np.ndarray  # positions, for chaining and nesting
+    vertices: np.ndarray  # the vertex each cap corner uses
+    edges: np.ndarray  # outline edge from corner k to corner k+1, or -1 for a bridge
     source_corner: np.ndarray
     source_crossing: np.ndarray
     xy: np.ndarray
@@ -141,29 +149,69 @@ class _Loop:
     def area(self) -> float:
         return signed_area(self.xy)
 
+    def _mapped(self, corner_order: np.ndarray, edge_order: np.ndarray) -> "_Loop":
+        return _Loop(self.nodes[corner_order], self.vertices[corner_order], self.edges[edge_order],
+                     self.source_corner[corner_order], self.source_crossing[corner_order], self.xy[corner_order])
+
     def reversed(self) -> "_Loop":
         """The loop the other way round, from the same first vertex (as Blender flips a face)."""
-        def back(a):
-            return np.roll(a[::-1], 1, axis=0)
-        return _Loop(back(self.vertices), self.edges[::-1], back(self.source_corner), back(self.source_crossing),
-                     back(self.xy))
+        n = len(self.nodes)
+        corners = np.roll(np.arange(n)[::-1], 1)
+        return self._mapped(corners, np.arange(n)[::-1])
 
     def oriented(self, positive: bool) -> "_Loop":
         """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,
-        starting at their lowest vertex so that the same loop is always filled the same way.
-
-        The loops of an outward-facing mesh seen from outside already run so;
-        seen from behind, or those of a mesh whose faces point inward, run the other way.
-        """
+        starting at their lowest node so that the same loop is always filled the same way."""
         loop = self if (self.area > 0) == positive else self.reversed()
-        k = int(np.argmin(loop.vertices))
-        return _Loop(np.roll(loop.vertices, -k), np.roll(loop.edges, -k), np.roll(loop.source_corner, -k),
-                     np.roll(loop.source_crossing, -k), np.roll(loop.xy, -k, axis=0))
+        k = int(np.argmin(loop.nodes))
+        order = np.roll(np.arange(len(loop.nodes)), -k)
+        return loop._mapped(order, order)
+
+
+def _concatenated(loops: list[_Loop]) -> _Loop:
+    return _Loop(*(np.concatenate([getattr(loop, name) for loop in loops])
+                   for name in ("nodes", "vertices", "edges", "source_corner", "source_crossing", "xy")))
 
 
 def _empty_caps(open_chains: int = 0) -> CapFaces:
     z = np.zeros(0, np.int64)
     return CapFaces(z, z, np.zeros(1, np.int64), z, np.zeros(0, bool), np.zeros((0, 2), np.int64), 0, open_chains)
+
+
+def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loops: int,
+               open_chains: int) -> CapFaces:
+    """Flat arrays of the cap faces, with each face edge found among the half's edges on the plane or made new."""
+    joined = _concatenated(faces)
+    sizes = np.array([len(f.nodes) for f in faces], dtype=np.int64)
+    offsets = np.zeros(len(faces) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    following = np.arange(1, offsets[-1] + 1)
+    following[offsets[1:] - 1] = offsets[:-1]
+    a, b = joined.vertices, joined.vertices[following]
+    span = int(max(a.max(), edges.start.max(), edges.end.max())) + 1
+    key = np.minimum(a, b) * span + np.maximum(a, b)
+    # Where a cap edge joins the same two vertices as an edge of the half, it is that edge.
+    known_keys = np.minimum(edges.start, edges.end) * span + np.maximum(edges.start, edges.end)
+    known_keys, first = np.unique(known_keys, return_index=True)
+    at = np.minimum(np.searchsorted(known_keys, key), len(known_keys) - 1)
+    known = known_keys[at] == key
+    face_edges = np.empty(len(key), dtype=np.int64)
+    face_edges[known] = edges.edge[first[at[known]]]
+    new_keys, new_index = np.unique(key[~known], return_inverse=True)
+    face_edges[~known] = -1 - new_index.reshape(-1)
+    along_outline = joined.edges[~known] >= 0
+    return CapFaces(
+        vertices=joined.vertices.astype(np.int64),
+        edges=face_edges,
+        offsets=offsets,
+        source_corner=joined.source_corner.astype(np.int64),
+        source_crossing=joined.source_crossing.astype(bool),
+        new_edges=np.stack([new_keys // span, new_keys % span], axis=1).astype(np.int64),
+        loops=loops,
+        open_chains=open_chains,
+        boundary_edges=np.unique(outline),
+        boundary_new_edges=np.unique(new_index.reshape(-1)[along_outline]),
+    )
 
 
 def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -186,64 +234,113 @@ def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     return rank < counts[inverse] - opposite_count
 
 
-def _nest(loops: list[_Loop]) -> tuple[np.ndarray, np.ndarray]:
-    """Containment depth of every loop and, for holes, the outer loop they belong to."""
-    m = len(loops)
-    depth = np.zeros(m, dtype=np.int64)
-    parent = np.full(m, -1, dtype=np.int64)
+def _outer_of_holes(loop_xy: list[np.ndarray], loop_nodes: list[np.ndarray]) -> np.ndarray:
+    """For each loop (in the frame where its region is on its left), the loop it is a hole in, or -1.
+
+    Just right of a loop the winding number is w, just left of it w + 1. Where
+    w + 1 >= 1 the loop bounds the region of winding >= w + 1: it is that
+    region's outline if it runs counter-clockwise, else a hole in it. Where
+    w + 1 <= 0 it bounds the region of winding <= w, which clockwise loops
+    outline. A hole belongs to the smallest outline of its level around it; one
+    with none around it (loops that cross) is filled on its own, which keeps the
+    winding number, and so the volume, right.
+    """
+    m = len(loop_xy)
     if m == 1:
-        return depth, parent
-    lo = np.array([l.xy.min(axis=0) for l in loops])
-    hi = np.array([l.xy.max(axis=0) for l in loops])
-    # A point on the first edge, not a vertex, is less likely to touch another loop.
-    probe = np.array([0.5 * (l.xy[0] + l.xy[1 % len(l.xy)]) for l in loops])
-    in_box = (probe[:, None, :] >= lo[None]).all(-1) & (probe[:, None, :] <= hi[None]).all(-1)
-    np.fill_diagonal(in_box, False)
-    contains = np.zeros((m, m), dtype=bool)  # contains[i, j]: loop j contains loop i
+        return np.full(1, -1, dtype=np.int64)
+    area = np.array([signed_area(xy) for xy in loop_xy])
+    sign = np.where(area >= 0, 1, -1)
+    twins, twin_winding = _twins(loop_nodes, sign)
+    right, left = _probes(loop_xy)
+    lo = np.array([xy.min(axis=0) for xy in loop_xy])
+    hi = np.array([xy.max(axis=0) for xy in loop_xy])
+    inside_right = _probes_inside(right, loop_xy, lo, hi) & (twins[:, None] != twins[None, :])
+    winding = inside_right.astype(np.int64) @ sign + twin_winding
+    positive = winding + 1 >= 1
+    level = np.where(positive, winding + 1, winding)
+    outline = (sign > 0) == positive
+    outer_of = np.full(m, -1, dtype=np.int64)
+    holes = np.flatnonzero(~outline)
+    if not len(holes):
+        return outer_of
+    inside_left = _probes_inside(left[holes], loop_xy, lo, hi)
+    for row, i in enumerate(holes.tolist()):
+        candidates = np.flatnonzero(inside_left[row] & outline & (level == level[i]))
+        if len(candidates):
+            outer_of[i] = candidates[np.argmin(np.abs(area[candidates]))]
+    return outer_of
+
+
+def _probes(loop_xy: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Points just right and just left of the middle of each loop's longest edge."""
+    right, left = [], []
+    for xy in loop_xy:
+        d = np.roll(xy, -1, axis=0) - xy
+        k = int(np.argmax(np.einsum("ij,ij->i", d, d)))
+        middle = xy[k] + 0.5 * d[k]
+        offset = _PROBE_OFFSET * np.array([d[k, 1], -d[k, 0]])
+        right.append(middle + offset)
+        left.append(middle - offset)
+    return np.array(right), np.array(left)
+
+
+def _probes_inside(probes: np.ndarray, loop_xy: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """inside[i, j]: probe i lies inside loop j (even-odd)."""
+    in_box = (probes[:, None, :] >= lo[None]).all(-1) & (probes[:, None, :] <= hi[None]).all(-1)
+    inside = np.zeros(in_box.shape, dtype=bool)
     for j in np.flatnonzero(in_box.any(axis=0)).tolist():
         rows = np.flatnonzero(in_box[:, j])
-        contains[rows, j] = points_in_polygon(probe[rows], loops[j].xy)
-    depth = contains.sum(axis=1)
-    area = np.abs([l.area for l in loops])
-    for i in np.flatnonzero(depth % 2 == 1).tolist():
-        outers = np.flatnonzero(contains[i] & (depth == depth[i] - 1))
-        if len(outers):
-            parent[i] = outers[np.argmin(area[outers])]
-    return depth, parent
+        inside[rows, j] = points_in_polygon(probes[rows], loop_xy[j])
+    return inside
 
 
-def _fill_with_holes(outer: _Loop, holes: list[_Loop], bridges: list[tuple[int, int]],
-                     existing: set[tuple[int, int]]) -> list[_Loop]:
+def _twins(loop_nodes: list[np.ndarray], sign: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Groups of loops through the same nodes the same way (coincident shells), and the winding the
+    loops of its group give just right of each loop, as if each lay just inside the one before.
+
+    Right of a counter-clockwise loop, the twins before it wind around it; right
+    of a clockwise one (inside it), it and the twins before it do, the other way.
+    """
+    groups: dict[tuple, list[int]] = {}
+    for i, nodes in enumerate(loop_nodes):
+        k = int(np.argmin(nodes))
+        groups.setdefault((int(sign[i]),) + tuple(np.roll(nodes, -k).tolist()), []).append(i)
+    group = np.zeros(len(loop_nodes), dtype=np.int64)
+    winding = np.zeros(len(loop_nodes), dtype=np.int64)
+    for g, ((s, *_), members) in enumerate(groups.items()):
+        for rank, i in enumerate(members):
+            group[i] = g
+            winding[i] = rank if s > 0 else -(rank + 1)
+    return group, winding
+
+
+def _fill_with_holes(outer: _Loop, holes: list[_Loop], existing: set[tuple[int, int]]) -> list[_Loop]:
     """Split a region with holes into hole-free faces joined by bridge edges."""
     loops = [outer] + holes
-    vertices = np.concatenate([l.vertices for l in loops])
-    xy = np.concatenate([l.xy for l in loops])
-    new_bridges = _find_bridges(loops, existing)
-    first_bridge = len(bridges)
-    bridges.extend(new_bridges)
-    src = np.concatenate([l.vertices for l in loops] + [np.array([b[0] for b in new_bridges] + [b[1] for b in new_bridges], dtype=np.int64)])
-    dst = np.concatenate([np.roll(l.vertices, -1) for l in loops] + [np.array([b[1] for b in new_bridges] + [b[0] for b in new_bridges], dtype=np.int64)])
-    bridge_ids = -1 - (first_bridge + np.arange(len(new_bridges)))
-    eid = np.concatenate([l.edges for l in loops] + [bridge_ids, bridge_ids])
-    lookup = {int(v): i for i, v in enumerate(vertices.tolist())}
-    src_index = np.array([lookup[int(v)] for v in src.tolist()])
-    dst_index = np.array([lookup[int(v)] for v in dst.tolist()])
-    corner = np.concatenate([l.source_corner for l in loops])
-    crossing = np.concatenate([l.source_crossing for l in loops])
-    traced, _ = trace_loops(src, dst, xy[src_index], xy[dst_index])
+    joined = _concatenated(loops)
+    sizes = [len(loop.nodes) for loop in loops]
+    starts = np.cumsum([0] + sizes[:-1])
+    following = np.concatenate([start + np.roll(np.arange(size), -1) for start, size in zip(starts, sizes)])
+    bridges = np.asarray(_find_bridges(loops, joined, existing), dtype=np.int64).reshape(-1, 2)
+    src = np.concatenate([np.arange(len(following)), bridges[:, 0], bridges[:, 1]])
+    dst = np.concatenate([following, bridges[:, 1], bridges[:, 0]])
+    outline = np.concatenate([joined.edges, np.full(2 * len(bridges), -1, dtype=np.int64)])
+    traced, _ = trace_loops(joined.nodes[src], joined.nodes[dst], joined.xy[src], joined.xy[dst],
+                            joined.vertices[src], joined.vertices[dst])
     faces = []
     for order in traced:
         order = np.asarray(order)
-        nodes = src[order].tolist()
-        for part in split_at_repeats(nodes):
+        for part in split_at_repeats(joined.nodes[src[order]].tolist()):
             sel = order[part]
-            idx = src_index[sel]
-            faces.append(_Loop(src[sel], eid[sel], corner[idx], crossing[idx], xy[idx]))
+            idx = src[sel]
+            faces.append(_Loop(joined.nodes[idx], joined.vertices[idx], outline[sel], joined.source_corner[idx],
+                               joined.source_crossing[idx], joined.xy[idx]))
     return faces
 
 
-def _find_bridges(loops: list[_Loop], existing: set[tuple[int, int]]) -> list[tuple[int, int]]:
-    """Vertex pairs of the bridges for `loops` (the outer one first), none along an `existing` edge.
+def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Corner pairs (indices into `joined`) of the bridges for `loops` (the outer one first), none along an
+    `existing` edge.
 
     The bridges depend on the direction of the rays; when one would run along
     an existing edge, a turned frame gives other bridges.
@@ -251,48 +348,48 @@ def _find_bridges(loops: list[_Loop], existing: set[tuple[int, int]]) -> list[tu
     for turn in range(4):
         c, s = np.cos(turn), np.sin(turn)
         rotation = np.array([[c, s], [-s, c]])
-        found = _bridges_in_frame(loops, [l.xy @ rotation for l in loops])
-        if not any((min(a, b), max(a, b)) in existing for a, b in found):
+        found = _bridges_in_frame(loops, joined, joined.xy @ rotation)
+        nodes = joined.nodes
+        if not any((min(nodes[a], nodes[b]), max(nodes[a], nodes[b])) in existing for a, b in found):
             break
     return found
 
 
-def _bridges_in_frame(loops: list[_Loop], loop_xy: list[np.ndarray]) -> list[tuple[int, int]]:
-    vertices = np.concatenate([l.vertices for l in loops])
-    xy = np.concatenate(loop_xy)
-    seg_a = xy
-    seg_b = np.concatenate([np.roll(p, -1, axis=0) for p in loop_xy])
-    seg_na = vertices
-    seg_nb = np.concatenate([np.roll(l.vertices, -1) for l in loops])
+def _bridges_in_frame(loops: list[_Loop], joined: _Loop, xy: np.ndarray) -> list[tuple[int, int]]:
+    nodes = joined.nodes
+    sizes = [len(loop.nodes) for loop in loops]
+    starts = np.cumsum([0] + sizes[:-1]).tolist()
+    following = np.concatenate([start + np.roll(np.arange(size), -1) for start, size in zip(starts, sizes)])
+    seg_a, seg_b = xy, xy[following]
+    seg_na, seg_nb = nodes, nodes[following]
     bridges: list[tuple[int, int]] = []
-    joined = {(min(a, b), max(a, b)) for a, b in zip(seg_na.tolist(), seg_nb.tolist())}
-    holes = list(zip(loops[1:], loop_xy[1:]))
+    joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(seg_na.tolist(), seg_nb.tolist())}
+    holes = [(start, xy[start:start + size]) for start, size in zip(starts[1:], sizes[1:])]
     for mirror in (1.0, -1.0):
         # Right bridges from the hole reaching furthest right first, then the mirror image.
-        for hole, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
-            k = int(np.argmax(mirror * hole_xy[:, 0]))
+        for start, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
+            corner = start + int(np.argmax(mirror * hole_xy[:, 0]))
             flip = np.array([mirror, 1.0])
-            target = _visible_vertex(hole_xy[k] * flip, int(hole.vertices[k]), seg_a * flip, seg_b * flip,
-                                     seg_na, seg_nb, xy * flip, vertices)
+            target = _visible_vertex(xy[corner] * flip, int(nodes[corner]), seg_a * flip, seg_b * flip,
+                                     seg_na, seg_nb, xy * flip, nodes)
             if target is None:
                 continue
-            pair = (int(hole.vertices[k]), int(vertices[target]))
             # Two holes side by side can pick the same bridge from both ends, and a hole
             # touching another loop at a vertex can pick that loop's edge there; these
             # vertices are joined already.
-            key = (min(pair), max(pair))
-            if key in joined:
+            key = (min(int(nodes[corner]), int(nodes[target])), max(int(nodes[corner]), int(nodes[target])))
+            if key in joined_pairs:
                 continue
-            joined.add(key)
-            bridges.append(pair)
-            seg_a = np.vstack([seg_a, hole_xy[k]])
+            joined_pairs.add(key)
+            bridges.append((corner, target))
+            seg_a = np.vstack([seg_a, xy[corner]])
             seg_b = np.vstack([seg_b, xy[target]])
-            seg_na = np.append(seg_na, hole.vertices[k])
-            seg_nb = np.append(seg_nb, vertices[target])
+            seg_na = np.append(seg_na, nodes[corner])
+            seg_nb = np.append(seg_nb, nodes[target])
     return bridges
 
 
-def _visible_vertex(m, m_vertex, seg_a, seg_b, seg_na, seg_nb, xy, vertices):
+def _visible_vertex(m, m_node, seg_a, seg_b, seg_na, seg_nb, xy, nodes):
     """Index (into `xy`) of a vertex right of `m` that a straight bridge from `m` reaches.
 
     As in earcut: cast a ray to the right, take the nearer end of the first
@@ -301,7 +398,7 @@ def _visible_vertex(m, m_vertex, seg_a, seg_b, seg_na, seg_nb, xy, vertices):
     vertex is always in sight.
     """
     mx, my = m
-    touches_m = (seg_na == m_vertex) | (seg_nb == m_vertex)
+    touches_m = (seg_na == m_node) | (seg_nb == m_node)
     straddle = ((seg_a[:, 1] > my) != (seg_b[:, 1] > my)) & ~touches_m
     if not straddle.any():
         return None
@@ -313,7 +410,7 @@ def _visible_vertex(m, m_vertex, seg_a, seg_b, seg_na, seg_nb, xy, vertices):
     k = np.flatnonzero(ahead)[np.argmin(x_hit[ahead])]
     hit = np.array([x_hit[k], my])
     end = a[k] if a[k, 0] >= b[k, 0] else b[k]
-    candidates = np.flatnonzero((vertices != m_vertex) & (xy[:, 0] >= mx))
+    candidates = np.flatnonzero((nodes != m_node) & (xy[:, 0] >= mx))
     pts = xy[candidates]
     inside = _in_triangle(pts, np.asarray(m), hit, end)
     if inside.any():
@@ -322,7 +419,7 @@ def _visible_vertex(m, m_vertex, seg_a, seg_b, seg_na, seg_nb, xy, vertices):
         dist = np.hypot(pts[:, 0] - mx, pts[:, 1] - my)
         best = np.lexsort((dist, np.round(angle, 12)))[0]
         return int(candidates[best])
-    at_end = np.flatnonzero((xy == end).all(axis=1) & (vertices != m_vertex))
+    at_end = np.flatnonzero((xy == end).all(axis=1) & (nodes != m_node))
     return int(at_end[0]) if len(at_end) else None
 
 

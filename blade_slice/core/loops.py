@@ -18,14 +18,19 @@ TAU = 2.0 * math.pi
 
 
 def trace_loops(
-    src: np.ndarray, dst: np.ndarray, src_xy: np.ndarray, dst_xy: np.ndarray
+    src: np.ndarray, dst: np.ndarray, src_xy: np.ndarray, dst_xy: np.ndarray,
+    src_vertex: np.ndarray | None = None, dst_vertex: np.ndarray | None = None,
 ) -> tuple[list[list[int]], int]:
     """Follow the directed edges `src[i] -> dst[i]` into closed loops.
 
     `src_xy`/`dst_xy` are the 2D positions of each edge's ends in a frame whose
     normal faces the viewer of the regions (regions lie left of their edges).
-    Returns the loops as lists of edge indices in walking order, and how many
-    open chains (edges that lead nowhere) were left over.
+    Where a node has several ways in and out, each way in takes a way out of its
+    own, so coincident loops come out as separate loops; among ways out in the
+    same direction it takes one starting at `dst_vertex` of the way in, when
+    given (nodes being positions, that keeps a loop on one copy of a shell).
+    Returns the loops as lists of edge indices in walking order, and the open
+    chains left: maximal runs of edges that close into no loop.
     """
     m = len(src)
     if m == 0:
@@ -40,25 +45,23 @@ def trace_loops(
     nxt = np.full(m, -1, dtype=np.int64)
     single = n_out == 1
     nxt[single] = order[first[single]]
-    for i in np.flatnonzero(n_out > 1).tolist():
-        cands = order[first[i]:last[i]]
-        back = src_xy[i] - dst_xy[i]
-        out = dst_xy[cands] - src_xy[cands]
-        turn = (math.atan2(back[1], back[0]) - np.arctan2(out[:, 1], out[:, 0])) % TAU
-        # Going straight back is the last resort (a spike), not the first choice.
-        turn[turn < 1e-12] = TAU
-        nxt[i] = cands[int(np.argmin(turn))]
+    multi = np.flatnonzero(n_out > 1)
+    if len(multi):
+        multi = multi[np.argsort(dst[multi], kind="stable")]
+        starts = np.flatnonzero(np.diff(dst[multi], prepend=-1))
+        for group in np.split(multi, starts[1:]):
+            ways_out = order[first[group[0]]:last[group[0]]]
+            nxt[group] = _match_ways(group, ways_out, src_xy, dst_xy, src_vertex, dst_vertex)
     # Non-manifold input can send two edges into one: keep the first, the
     # other chain stays open.
-    taken = np.zeros(m, dtype=bool)
     for i in np.flatnonzero(nxt >= 0)[_duplicates(nxt[nxt >= 0])].tolist():
         nxt[i] = -1
+    taken = np.zeros(m, dtype=bool)
     taken[nxt[nxt >= 0]] = True
 
     nxt_list = nxt.tolist()
     visited = [False] * m
     loops: list[list[int]] = []
-    in_loop = np.zeros(m, dtype=bool)
     for start in range(m):
         if visited[start]:
             continue
@@ -70,9 +73,31 @@ def trace_loops(
             i = nxt_list[i]
         if i == start:
             loops.append(path)
-            in_loop[path] = True
-    open_chains = int(np.count_nonzero(~in_loop & ~taken))
-    return loops, open_chains
+    # Each way out has at most one way in, so what is not a loop is a set of chains, each with one first edge.
+    return loops, int(np.count_nonzero(~taken))
+
+
+def _match_ways(ways_in, ways_out, src_xy, dst_xy, src_vertex, dst_vertex) -> np.ndarray:
+    """At one node, the way out each way in takes: the first clockwise from where it came from, each used once."""
+    back = src_xy[ways_in] - dst_xy[ways_in]
+    out = dst_xy[ways_out] - src_xy[ways_out]
+    turn = (np.arctan2(back[:, 1], back[:, 0])[:, None] - np.arctan2(out[:, 1], out[:, 0])[None, :]) % TAU
+    # Going straight back is the last resort (a spike), not the first choice.
+    turn[turn < 1e-12] = TAU
+    turn = np.round(turn, 9)  # ways out along one line (coincident edges) tie
+    other_vertex = np.zeros(turn.shape, dtype=bool)
+    if src_vertex is not None:
+        other_vertex = src_vertex[ways_out][None, :] != dst_vertex[ways_in][:, None]
+    chosen = np.full(len(ways_in), -1, dtype=np.int64)
+    free = np.ones(len(ways_out), dtype=bool)
+    for row in np.argsort(turn.min(axis=1), kind="stable").tolist():
+        options = np.flatnonzero(free)
+        if not len(options):
+            break
+        best = options[np.lexsort((other_vertex[row, options], turn[row, options]))[0]]
+        chosen[row] = ways_out[best]
+        free[best] = False
+    return chosen
 
 
 def _duplicates(values: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ draws through crossed faces (see `face_split.piece_edge_ids`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from .attribute_transfer import blend, defaults
 from .cap import CapFaces, OnPlaneEdges, build_caps, cap_frame
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
 from .mesh_data import MeshData, corners_of_faces
+from .welding import position_classes
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
 
@@ -41,7 +43,9 @@ class SliceResult:
     lower_cap_edges: np.ndarray
     crossings: int = 0  # mesh edges the plane crossed
     cap_loops: int = 0  # closed loops of the cut that were capped (per half)
-    open_chains: int = 0  # open stretches of the cut left uncapped (per half)
+    open_chains: int = 0  # outlines left open and uncapped, in the half that has more of them
+    upper_open_chains: int = 0  # outlines of the cut on each half that close into no loop (an open mesh)
+    lower_open_chains: int = 0
 
     @property
     def missed(self) -> bool:
@@ -59,20 +63,28 @@ def slice_mesh(
     cap_uv_size: float = 1.0,
     uv_matrix=None,
     tolerance: float = 1e-6,
+    cap_uv_maps: Iterable[str] | None = None,
 ) -> SliceResult:
     """Split `mesh` by the plane through `plane_point` with normal `plane_normal`.
 
     Options:
     - `cap`: seal each half with faces on the plane.
     - `cap_material_index`: the `material_index` of cap faces.
-    - `cap_uv`: `'BOUNDS'` maps the cap's bounding box to 0..1 in every UV map;
-      `'WORLD'` gives `cap_uv_size` world units (mesh units without `uv_matrix`)
-      per UV unit, so texel density matches across fragments of any size.
+    - `cap_uv`: `'BOUNDS'` scales the cap's bounding box into 0..1, its longer
+      side filling it and its aspect ratio kept; `'WORLD'` gives `cap_uv_size`
+      world units (mesh units without `uv_matrix`) per UV unit, so texel density
+      matches across fragments of any size.
+    - `cap_uv_maps`: the UV maps that get the cap projection (default: all).
+      In the others each cap face is collapsed onto the UV of the side face at
+      its first corner, so it covers no area and overlaps no island (a lightmap
+      stays free of overlaps).
     - `uv_matrix`: a 4x4 mesh-to-world matrix; cap UVs are then projected in
       world space (the object's `matrix_world`), so fragments of one object, and
       of its fragments, share one projection and one texel density.
     - `tolerance`: vertices closer to the plane than this fraction of the
-      mesh's size count as on the plane and belong to both halves.
+      mesh's size count as on the plane and belong to both halves; vertices on
+      the plane closer than that to each other are one point of the cap's
+      outline (a mesh split at seams caps as its welded copy does).
     """
     point = np.asarray(plane_point, dtype=np.float64).reshape(-1)
     normal = np.asarray(plane_normal, dtype=np.float64).reshape(-1)
@@ -92,9 +104,10 @@ def slice_mesh(
     if matrix.shape != (4, 4) or not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
         raise ValueError("uv_matrix must be an invertible 4x4 matrix")
     mesh.validate()
+    uv_maps = _projected_uv_maps(mesh, cap_uv_maps)
     # Normals go to world space by the inverse transpose.
     options = _CapOptions(cap, int(cap_material_index), cap_uv, float(cap_uv_size), matrix,
-                          np.linalg.inv(matrix[:3, :3]).T)
+                          np.linalg.inv(matrix[:3, :3]).T, uv_maps)
     return _Cut(mesh, point, normal, tolerance).run(options)
 
 
@@ -106,6 +119,7 @@ class _CapOptions:
     uv_size: float
     uv_matrix: np.ndarray
     uv_normal_matrix: np.ndarray
+    uv_maps: frozenset  # UV maps that get the cap projection
 
 
 class _Cut:
@@ -116,7 +130,8 @@ class _Cut:
         pos = mesh.positions
         self.V, self.E, self.F = mesh.num_vertices, mesh.num_edges, mesh.num_faces
         dist = pos @ normal - float(point @ normal) if self.V else np.zeros(0)
-        snap = np.abs(dist) <= tolerance * _size(pos, dist)
+        self.snap_distance = tolerance * _size(pos, dist)
+        snap = np.abs(dist) <= self.snap_distance
         dist[snap] = 0.0
         self.dist = dist
         self.side = np.sign(dist).astype(np.int8)
@@ -160,6 +175,7 @@ class _Cut:
         self.chord_verts = chord_verts
         touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
         on_plane = {h: self._on_plane_edges(h, whole[h], touching, pieces, piece_edges, piece_verts) for h in (1, -1)}
+        self._weld_on_plane_vertices(list(on_plane.values()))
 
         # Edges and vertices touching the plane are few; the halves only look at them by index.
         self.edge_side_max, self.edge_side_min = smax, smin
@@ -182,8 +198,23 @@ class _Cut:
 
         upper_half, lower_half = half(1), half(-1)
         (upper, ucf, uce, uloops, uopen), (lower, lcf, lce, lloops, lopen) = upper_half, lower_half
-        return SliceResult(upper, lower, ucf, lcf, uce, lce, crossings=K,
-                           cap_loops=max(uloops, lloops), open_chains=max(uopen, lopen))
+        return SliceResult(upper, lower, ucf, lcf, uce, lce, crossings=K, cap_loops=max(uloops, lloops),
+                           open_chains=max(uopen, lopen), upper_open_chains=uopen, lower_open_chains=lopen)
+
+    def _weld_on_plane_vertices(self, joined: list[OnPlaneEdges]) -> None:
+        """Give every vertex on the plane a node: the lowest vertex at its position, within the snap distance.
+
+        The ends of an edge stay apart however short it is: they are joined already.
+        """
+        ids = np.concatenate([np.flatnonzero(self.side == 0), self.V + np.arange(self.K)])
+        apart = np.searchsorted(ids, np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined]))
+        self.on_plane_ids = ids
+        self.on_plane_nodes = ids[position_classes(self._extended_positions(ids), self.snap_distance, apart)]
+        for e in joined:
+            e.start_node, e.end_node = self._nodes(e.start), self._nodes(e.end)
+
+    def _nodes(self, vertices: np.ndarray) -> np.ndarray:
+        return self.on_plane_nodes[np.searchsorted(self.on_plane_ids, vertices)]
 
     def _face_side_range(self) -> tuple[np.ndarray, np.ndarray]:
         """Highest and lowest vertex side of every face."""
@@ -248,12 +279,16 @@ class _Cut:
             succ[pieces.offsets[1:] - 1] = pieces.offsets[:-1]
         on_plane_vertex = (piece_verts >= V) | (side[np.minimum(piece_verts, max(V - 1, 0))] == 0)
         along = element_mask & on_plane_vertex & on_plane_vertex[succ]
+        start = np.concatenate([a[flat_edge], piece_verts[along]]).astype(np.int64)
+        end = np.concatenate([b[flat_edge], piece_verts[succ[along]]]).astype(np.int64)
         return OnPlaneEdges(
-            start=np.concatenate([a[flat_edge], piece_verts[along]]).astype(np.int64),
-            end=np.concatenate([b[flat_edge], piece_verts[succ[along]]]).astype(np.int64),
+            start=start,
+            end=end,
             edge=np.concatenate([mesh.corner_edges[corners[flat_edge]], piece_edges[along]]).astype(np.int64),
             end_corner=np.concatenate([nxt[flat_edge], pieces.corner[succ[along]]]).astype(np.int64),
             end_crossing=np.concatenate([np.zeros(int(flat_edge.sum()), bool), pieces.crossing[succ[along]]]),
+            start_node=start,  # until welded
+            end_node=end,
         )
 
     def _extended_positions(self, ids: np.ndarray) -> np.ndarray:
@@ -315,7 +350,7 @@ class _Cut:
         half_pieces = pieces.select(h)
         p_verts = piece_verts[element_mask]
         cap_faces = caps if caps is not None and caps.count else None
-        n_bridges = len(cap_faces.bridges) if cap_faces else 0
+        n_new = len(cap_faces.new_edges) if cap_faces else 0
         cap_edges_out = np.zeros(0, np.int32)
         cap_verts_out = np.zeros(0, np.int32)
         if cap_faces:
@@ -336,8 +371,8 @@ class _Cut:
         if K:
             new_edges += [np.stack([ea, V + r], 1)[first_half_in], np.stack([V + r, eb], 1)[second_half_in]]
         new_edges.append(self.chord_verts[chord_in])
-        if n_bridges:
-            new_edges.append(cap_faces.bridges)
+        if n_new:
+            new_edges.append(cap_faces.new_edges)
         edge_verts = _mapped(vert_map, new_edges)
 
         out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges)
@@ -352,13 +387,13 @@ class _Cut:
             elif attr.domain == "EDGE":
                 data = np.concatenate([_rows(attr.data, edge_in), attr.data[self.cut_ids[first_half_in]],
                                        attr.data[self.cut_ids[second_half_in]],
-                                       defaults(attr, int(chord_in.sum()) + n_bridges)])
+                                       defaults(attr, int(chord_in.sum()) + n_new)])
             elif attr.domain == "FACE":
                 data = np.concatenate([_rows(attr.data, face_mask), attr.data[half_pieces.face], defaults(attr, n_cap)])
                 if name == "material_index":
                     data[len(data) - n_cap:] = options.material_index
             else:
-                cap_values = self._cap_corner_values(attr, cap_faces, h, options, uv_cache, cap_elements) \
+                cap_values = self._cap_corner_values(name, attr, cap_faces, h, options, uv_cache, cap_elements) \
                     if cap_faces else defaults(attr, 0)
                 data = np.concatenate([_rows(attr.data, corner_mask),
                                        self._element_values(attr, piece_elements),
@@ -370,7 +405,8 @@ class _Cut:
             out.add_attribute("material_index", "FACE", material, "INT")
 
         cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
-        boundary = edge_map[cap_faces.boundary_edges] if cap_faces else np.zeros(0, np.int64)
+        boundary = np.concatenate([edge_map[cap_faces.boundary_edges], n_edges + cap_faces.boundary_new_edges]) \
+            if cap_faces else np.zeros(0, np.int64)
         loops = caps.loops if caps is not None else 0
         open_chains = caps.open_chains if caps is not None else 0
         return out, cap_face_ids, boundary.astype(np.int64), loops, open_chains
@@ -390,13 +426,17 @@ class _Cut:
             values[elements.crossing] = blend(attr, elements.crossing_corner, elements.next_corner, elements.t)
         return values
 
-    def _cap_corner_values(self, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict,
+    def _cap_corner_values(self, name: str, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict,
                            cap_elements: "_Elements") -> np.ndarray:
         cap_normal = -h * self.normal
-        if attr.is_uv_map:
+        if attr.is_uv_map and name in options.uv_maps:
             if "uv" not in uv_cache:
                 uv_cache["uv"] = self._cap_uvs(caps.vertices, cap_normal, options)
             return uv_cache["uv"].astype(attr.data.dtype)
+        if attr.is_uv_map:
+            # Each face collapses onto one point of the side's UVs: no area, so no overlap.
+            first_corners = np.repeat(caps.offsets[:-1], np.diff(caps.offsets))
+            return self._element_values(attr, cap_elements)[first_corners]
         if attr.is_normal:
             return np.broadcast_to(cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
         # Anything else (colours, generic values) continues from the side face at that vertex.
@@ -410,9 +450,22 @@ class _Cut:
         e1, e2 = cap_frame(world_normal / np.linalg.norm(world_normal))
         uv = np.stack([p @ e1, p @ e2], axis=1) / options.uv_size
         if options.uv_mode == "BOUNDS":
-            lo, hi = uv.min(axis=0), uv.max(axis=0)
-            uv = (uv - lo) / np.where(hi > lo, hi - lo, 1.0)
+            lo = uv.min(axis=0)
+            extent = float((uv.max(axis=0) - lo).max())
+            uv = (uv - lo) / (extent if extent > 0 else 1.0)
         return uv
+
+
+def _projected_uv_maps(mesh: MeshData, names: Iterable[str] | None) -> frozenset:
+    uv_maps = {name for name, attr in mesh.attributes.items() if attr.is_uv_map}
+    if names is None:
+        return frozenset(uv_maps)
+    names = [names] if isinstance(names, str) else list(names)
+    unknown = [name for name in names if name not in uv_maps]
+    if unknown:
+        raise ValueError(f"cap_uv_maps names {unknown}, which the mesh does not have as UV maps "
+                         f"(it has {sorted(uv_maps)})")
+    return frozenset(names)
 
 
 def _mapped(table: np.ndarray, parts: list, tail: np.ndarray | None = None) -> np.ndarray:

@@ -303,3 +303,94 @@ def tag_source_faces(mesh: MeshData) -> MeshData:
     """Add a FACE attribute "source_face" holding each face's index, to find a face's pieces after a cut."""
     mesh.add_attribute("source_face", "FACE", np.arange(mesh.num_faces, dtype=np.int32), "INT")
     return mesh
+
+
+# -- meshes split at seams, and checks by position ------------------------------------
+
+
+def unwelded(mesh: MeshData, by: str = "FACE") -> MeshData:
+    """The mesh with its vertices split as glTF and FBX split them: with `by="FACE"` every face
+    gets vertices of its own (flat shading); with the name of a CORNER attribute, a vertex is split
+    wherever its corners hold different values (UV seams). CORNER and FACE attributes are kept,
+    POINT ones copied to every copy; EDGE ones are dropped, since the edges are derived anew."""
+    faces = corner_faces(mesh.face_offsets)
+    if by == "FACE":
+        tag = faces
+    else:
+        values = np.ascontiguousarray(mesh.attributes[by].data)
+        _, tag = np.unique(values.view(np.dtype((np.void, values.itemsize * values.shape[1]))).reshape(-1),
+                           return_inverse=True)
+    keys = np.stack([mesh.corner_verts.astype(np.int64), tag.reshape(-1).astype(np.int64)], axis=1)
+    unique_keys, corner_verts = np.unique(keys, axis=0, return_inverse=True)
+    source = unique_keys[:, 0]
+    split = MeshData(mesh.positions[source], corner_verts.reshape(-1), mesh.face_offsets)
+    for name, attr in mesh.attributes.items():
+        if attr.domain == "POINT":
+            split.attributes[name] = attr.with_data(attr.data[source])
+        elif attr.domain in ("CORNER", "FACE"):
+            split.attributes[name] = attr.with_data(attr.data.copy())
+    return split
+
+
+def nudged_duplicates(mesh: MeshData, seed: int = 0) -> MeshData:
+    """The mesh in float32 with every vertex that shares its position with an earlier one moved by one
+    float32 step in one coordinate: duplicates equal only up to float32 rounding."""
+    positions = mesh.positions.astype(np.float32)
+    _, first = np.unique(positions, axis=0, return_index=True)
+    later = np.setdiff1d(np.arange(mesh.num_vertices), first)
+    rng = np.random.default_rng(seed)
+    axis = rng.integers(0, 3, len(later))
+    direction = np.where(rng.random(len(later)) < 0.5, -np.inf, np.inf).astype(np.float32)
+    positions[later, axis] = np.nextafter(positions[later, axis], direction)
+    return MeshData(positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges,
+                    dict(mesh.attributes))
+
+
+def position_labels(mesh: MeshData, tol: float) -> np.ndarray:
+    """For each vertex, a label per point: vertices within `tol` of each other (Euclidean), directly or
+    through others, share it. Meant for small test meshes (a sweep along x in plain Python)."""
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    parent = list(range(len(positions)))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    by_x = np.argsort(positions[:, 0], kind="stable")
+    xs = positions[by_x, 0]
+    for k, i in enumerate(by_x.tolist()):
+        stop = np.searchsorted(xs, xs[k] + tol, side="right")
+        for j in by_x[k + 1:stop].tolist():
+            if np.linalg.norm(positions[i] - positions[j]) <= tol:
+                parent[root(i)] = root(j)
+    return np.array([root(i) for i in range(len(positions))], dtype=np.int64)
+
+
+def welded_copy(mesh: MeshData, tol: float = 0.0) -> MeshData:
+    """The faces of `mesh` on one vertex per position (as Blender's Merge by Distance does)."""
+    labels = position_labels(mesh, tol)
+    _, first, vertex_of = np.unique(labels, return_index=True, return_inverse=True)
+    return MeshData(np.asarray(mesh.positions, dtype=np.float64)[first], vertex_of.reshape(-1)[mesh.corner_verts],
+                    mesh.face_offsets)
+
+
+def open_edges_by_position(mesh: MeshData, tol: float = 0.0) -> int:
+    """Edges, with vertices taken by position, that the faces do not use as often one way as the other:
+    zero for a closed, consistently oriented surface, however it is split at seams or self-overlaps."""
+    if mesh.num_corners == 0:
+        return 0
+    labels = position_labels(mesh, tol)
+    start, end = labels[mesh.corner_verts], labels[mesh.corner_verts[next_corners(mesh.face_offsets)]]
+    proper = start != end
+    start, end = start[proper], end[proper]
+    n = len(labels)
+    keys, counts = np.unique(start * n + end, return_counts=True)
+    reverse = (keys % n) * n + keys // n
+    at = np.minimum(np.searchsorted(keys, reverse), len(keys) - 1)
+    opposite = np.where(keys[at] == reverse, counts[at], 0)
+    # Each unbalanced undirected edge shows up under both of its keys (or once if one way is missing).
+    unbalanced = keys[counts != opposite]
+    return len(np.unique(np.minimum(unbalanced // n, unbalanced % n) * n + np.maximum(unbalanced // n,
+                                                                                        unbalanced % n)))

@@ -3,16 +3,19 @@ UVs and their frame, and re-cutting capped halves."""
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from blade_slice.core.mass import mass_properties
 from blade_slice.core.mesh_data import MeshData, corner_faces
 from blade_slice.core.primitives import (
-    c_prism, cube, flip_faces, join_meshes, shell_in_shell, torus, uv_sphere,
+    add_test_attributes, affine_test_field, c_prism, cube, flip_faces, join_meshes, prism, shell_in_shell, torus,
+    uv_sphere,
 )
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
-    boundary_edge_count, checked_slice, face_area, face_normals_area_weighted, halves, is_closed_manifold,
-    signed_volume, slice_problems,
+    boundary_edge_count, checked_slice, edges_match_faces, face_area, face_normals_area_weighted, halves,
+    has_duplicate_vertices, is_closed_manifold, nudged_duplicates, open_edges_by_position, signed_volume,
+    slice_problems, unwelded,
 )
 
 
@@ -266,18 +269,102 @@ def in_plane_map(points, uvs, normal):
     return solution[:2]
 
 
-def test_bounds_cap_uvs_fill_zero_to_one_in_every_uv_map():
+def test_bounds_cap_uvs_fill_zero_to_one_along_the_longer_side_in_every_uv_map():
     mesh = uv_sphere(16, 8)
     mesh.add_attribute("second", "CORNER", np.full((mesh.num_corners, 2), 0.5, np.float32), "FLOAT2")
-    result = checked_slice(mesh, (0.0, 0.2, 0.1), (0.3, 1.0, 0.2), cap_uv="BOUNDS")
-    for half, caps in halves(result):
+    point, normal = (0.0, 0.2, 0.1), (0.3, 1.0, 0.2)
+    bounds = checked_slice(mesh, point, normal, cap_uv="BOUNDS")
+    world = checked_slice(mesh, point, normal, cap_uv="WORLD")
+    for (half, caps), (world_half, world_caps) in zip(halves(bounds), halves(world)):
+        _, world_uv = cap_uvs(world_half, world_caps)
+        world_extent = np.ptp(world_uv, axis=0)
         for name in ("UVMap", "second"):
             _, uv = cap_uvs(half, caps, name)
             np.testing.assert_allclose(uv.min(axis=0), [0, 0], atol=1e-7)
-            np.testing.assert_allclose(uv.max(axis=0), [1, 1], atol=1e-7)
+            assert uv.max() == pytest.approx(1.0, abs=1e-7)
+            # the same projection as WORLD, scaled and moved: the cap's shape is kept
+            np.testing.assert_allclose(uv, (world_uv - world_uv.min(axis=0)) / world_extent.max(), atol=1e-6)
         # side faces keep their own UVs
         side = ~np.isin(corner_faces(half.face_offsets), caps)
         assert np.all(half.attributes["second"].data[side] == 0.5)
+
+
+def test_bounds_cap_uvs_of_a_long_cap_keep_its_aspect_ratio():
+    mesh = prism(np.array([[-5.0, -0.5], [5.0, -0.5], [5.0, 0.5], [-5.0, 0.5]]), 2.0)  # a 10 x 1 x 2 bar
+    mesh.add_attribute("UVMap", "CORNER", np.zeros((mesh.num_corners, 2), np.float32), "FLOAT2")
+    result = checked_slice(mesh, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0), cap_uv="BOUNDS")
+    for half, caps in halves(result):
+        points, uv = cap_uvs(half, caps)
+        np.testing.assert_allclose(sorted(np.ptp(uv, axis=0)), [0.1, 1.0], atol=1e-6)
+        linear = in_plane_map(points, uv, (0, 0, 1))
+        np.testing.assert_allclose(linear.T @ linear, np.eye(2) / 100, atol=1e-8)  # a similarity: no stretch
+
+
+def uv_triangles(mesh, name, faces=None):
+    """The UV triangles of `faces` (default all), each face fanned from its first corner: (T, 3, 2)."""
+    faces = np.arange(mesh.num_faces) if faces is None else np.asarray(faces)
+    uv = mesh.attributes[name].data.astype(np.float64)
+    triangles = []
+    for f in faces.tolist():
+        corners = np.arange(mesh.face_offsets[f], mesh.face_offsets[f + 1])
+        triangles += [uv[[corners[0], corners[k], corners[k + 1]]] for k in range(1, len(corners) - 1)]
+    return np.array(triangles).reshape(-1, 3, 2)
+
+
+def uv_overlap_area(first, second, samples=20000, seed=0):
+    """Area of UV space covered by a triangle of `first` and one of `second` (Monte Carlo in 0..1)."""
+    points = np.random.default_rng(seed).random((samples, 2))
+
+    def covered(triangles):
+        inside = np.zeros(len(points), dtype=bool)
+        for a, b, c in triangles:
+            d = [(q[0] - p[0]) * (points[:, 1] - p[1]) - (q[1] - p[1]) * (points[:, 0] - p[0])
+                 for p, q in ((a, b), (b, c), (c, a))]
+            inside |= ((d[0] > 0) & (d[1] > 0) & (d[2] > 0)) | ((d[0] < 0) & (d[1] < 0) & (d[2] < 0))
+        return inside
+    return float(np.count_nonzero(covered(first) & covered(second))) / samples
+
+
+def lightmapped(mesh):
+    """`mesh` with a second UV map, "Lightmap": every face its own small square of a grid, no overlaps."""
+    side = int(np.ceil(np.sqrt(mesh.num_faces)))
+    cell = 1.0 / side
+    uv = np.zeros((mesh.num_corners, 2))
+    for f in range(mesh.num_faces):
+        corners = np.arange(mesh.face_offsets[f], mesh.face_offsets[f + 1])
+        angles = 2 * np.pi * np.arange(len(corners)) / len(corners)
+        centre = (np.array([f % side, f // side]) + 0.5) * cell
+        uv[corners] = centre + 0.4 * cell * np.column_stack([np.cos(angles), np.sin(angles)])
+    mesh.add_attribute("Lightmap", "CORNER", uv.astype(np.float32), "FLOAT2")
+    return mesh
+
+
+def test_only_the_named_uv_maps_get_the_cap_projection_and_a_lightmap_keeps_no_overlap():
+    mesh = lightmapped(uv_sphere(16, 8))
+    assert uv_overlap_area(uv_triangles(mesh, "Lightmap")[::2], uv_triangles(mesh, "Lightmap")[1::2]) == 0
+    point, normal = (0.0, 0.1, 0.2), (0.2, 0.3, 1.0)
+    result = checked_slice(mesh, point, normal, cap_uv="BOUNDS", cap_uv_maps=["UVMap"])
+    everything = checked_slice(mesh, point, normal, cap_uv="BOUNDS")
+    for (half, caps), (all_half, all_caps) in zip(halves(result), halves(everything)):
+        np.testing.assert_array_equal(cap_uvs(half, caps)[1], cap_uvs(all_half, all_caps)[1])
+        sides = np.setdiff1d(np.arange(half.num_faces), caps)
+        # the lightmap's cap faces cover no area, so overlap nothing
+        assert uv_overlap_area(uv_triangles(half, "Lightmap", caps), uv_triangles(half, "Lightmap", sides)) == 0
+        assert np.abs([shoelace(t) for t in uv_triangles(half, "Lightmap", caps)]).max() == 0
+        # and lie on the side's islands, at a side corner's UV at the cap's outline
+        is_cap = np.isin(corner_faces(half.face_offsets), caps)
+        lightmap = half.attributes["Lightmap"].data
+        side_uvs = {tuple(uv) for uv in lightmap[~is_cap].tolist()}
+        assert all(tuple(uv) in side_uvs for uv in lightmap[is_cap].tolist())
+        # projected into every map, the caps overlap the lightmap's islands
+        all_sides = np.setdiff1d(np.arange(all_half.num_faces), all_caps)
+        assert uv_overlap_area(uv_triangles(all_half, "Lightmap", all_caps),
+                               uv_triangles(all_half, "Lightmap", all_sides)) > 0
+
+
+def test_cap_uv_maps_must_name_uv_maps_of_the_mesh():
+    with pytest.raises(ValueError, match=r"cap_uv_maps names \['Lightmap'\]"):
+        slice_mesh(uv_sphere(8, 4), (0, 0, 0.1), (0, 0, 1), cap_uv_maps=["Lightmap"])
 
 
 def test_world_cap_uvs_are_an_isometry_scaled_by_the_uv_size():
@@ -408,3 +495,215 @@ def test_vertices_snapped_from_just_off_the_plane_still_give_volumes_that_add_up
     assert result.cap_loops == 2
     total = mass_properties(result.upper).volume + mass_properties(result.lower).volume
     assert total == pytest.approx(mass_properties(mesh).volume, rel=1e-12)
+
+
+# -- meshes split at seams cap like their welded copies -------------------------------
+
+SPLIT_MESHES = {
+    "cube": cube,
+    "uv_sphere": lambda: uv_sphere(16, 8),
+    "torus": lambda: torus(16, 6),
+    "c_prism": c_prism,
+    "shell_in_shell": lambda: shell_in_shell(3.0, 1.0, "SPHERE", 12, 6),
+}
+SPLIT_PLANES = [((0.05, -0.02, 0.13), (0.3, 0.2, 1.0)), ((0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+                ((0.1, 0.0, 0.0), (1.0, 0.0, 0.0))]
+
+
+def split_copy(mesh, how):
+    """`mesh` split "FACE" (flat shading), at its "UV" seams, or either of those with duplicates that are
+    equal only up to float32 rounding ("..._F32")."""
+    split = unwelded(mesh, "UVMap" if how.startswith("UV") and "UVMap" in mesh.attributes else "FACE")
+    return nudged_duplicates(split) if how.endswith("F32") else split
+
+
+@pytest.mark.parametrize("how", ["FACE", "UV", "FACE_F32", "UV_F32"])
+@pytest.mark.parametrize("name", sorted(SPLIT_MESHES))
+def test_a_mesh_split_at_seams_caps_as_its_welded_copy(name, how):
+    welded = SPLIT_MESHES[name]()
+    split = split_copy(welded, how)
+    assert split.num_vertices > welded.num_vertices
+    exact = not how.endswith("F32")
+    for point, normal in SPLIT_PLANES:
+        reference = checked_slice(welded, point, normal)
+        result = slice_mesh(split, point, normal)
+        assert (result.cap_loops, result.open_chains) == (reference.cap_loops, 0)
+        for (half, caps), (welded_half, welded_caps) in zip(halves(result), halves(reference)):
+            assert cap_area(half, caps) == pytest.approx(cap_area(welded_half, welded_caps), rel=1e-6)
+            assert open_edges_by_position(half, 1e-6) == 0
+            half.validate()
+            assert edges_match_faces(half)
+        total = signed_volume(result.upper) + signed_volume(result.lower)
+        assert total == pytest.approx(signed_volume(split), rel=1e-9 if exact else 1e-6)
+
+
+def test_halves_of_a_mesh_split_at_uv_seams_keep_the_seams():
+    split = unwelded(add_test_attributes(uv_sphere(16, 8)), "UVMap")
+    result = slice_mesh(split, (0.0, 0.0, 0.1), (0.2, 0.1, 1.0))
+    for half, caps in halves(result):
+        side = ~np.isin(corner_faces(half.face_offsets), caps)
+        uv = half.attributes["UVMap"].data[side]
+        vertices = half.corner_verts[side]
+        # still split: no vertex of the side faces holds two different UVs, and the seam is still there
+        for v in np.unique(vertices).tolist():
+            assert len(np.unique(uv[vertices == v], axis=0)) == 1
+        assert has_duplicate_vertices(half, 1e-9)
+        # cap corners continue the side faces' values at their vertex, as in a welded mesh
+        colors = half.attributes["test_corner_color"].data
+        expected = affine_test_field("test_corner_color", half.positions[half.corner_verts])
+        np.testing.assert_allclose(colors, expected, rtol=1e-6, atol=1e-6)
+
+
+def test_cap_edges_of_a_split_mesh_are_the_outline_edges_of_the_side_and_of_the_cap():
+    split = unwelded(cube(), "FACE")
+    result = slice_mesh(split, (0.0, 0.0, 0.3), (0.0, 0.2, 1.0))
+    for half, caps, reported in ((result.upper, result.upper_cap_faces, result.upper_cap_edges),
+                                 (result.lower, result.lower_cap_faces, result.lower_cap_edges)):
+        is_cap_corner = np.isin(corner_faces(half.face_offsets), caps)
+        on_plane = np.abs((half.positions[half.edges] - [0, 0, 0.3]) @ (np.array([0, 0.2, 1]) / np.hypot(0.2, 1)))
+        along = np.flatnonzero(on_plane.max(axis=1) < 1e-12)
+        # a flat-shaded cube cut across four faces: four side edges, and the cap's own four beside them
+        assert len(reported) == 8
+        np.testing.assert_array_equal(np.sort(reported), along)
+        assert len(np.intersect1d(reported, half.corner_edges[is_cap_corner])) == 4
+
+
+# -- shells of any orientation --------------------------------------------------------
+
+
+def box(lo, hi):
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return moved(MeshData(cube(1.0).positions * (hi - lo), cube(1.0).corner_verts, cube(1.0).face_offsets),
+                 0.5 * (lo + hi))
+
+
+def box_volume_above(lo, hi, z):
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return float(np.prod(hi[:2] - lo[:2]) * np.clip(hi[2] - max(z, lo[2]), 0, None))
+
+
+BOXES = {
+    # (lo, hi, outward) per shell
+    "overlapping": [((-1, -1, -1), (1, 1, 1), True), ((0, -0.5, -0.5), (2, 1.5, 1.5), True)],
+    "nested": [((-2, -2, -2), (2, 2, 2), True), ((-1, -1, -1), (1, 1, 1), True)],
+    "coincident": [((-1, -1, -1), (1, 1, 1), True), ((-1, -1, -1), (1, 1, 1), True)],
+    "coincident_hollow": [((-2, -2, -2), (2, 2, 2), True), ((-1, -1, -1), (1, 1, 1), False)] * 2,
+    "nested_holes": [((-3, -3, -3), (3, 3, 3), True), ((-2, -2, -2), (2, 2, 2), False),
+                     ((-1, -1, -1), (1, 1, 1), False)],
+    "three_overlapping": [((-1, -1, -1), (1, 1, 1), True), ((0, 0, -1.5), (2, 2, 0.5), True),
+                          ((-0.5, 0.5, -0.8), (0.5, 2.5, 1.2), True)],
+}
+
+
+@pytest.mark.parametrize("inside_out", [False, True])
+@pytest.mark.parametrize("name", sorted(BOXES))
+def test_shells_of_one_orientation_in_one_mesh_give_closed_halves_of_the_right_volume(name, inside_out):
+    shells = BOXES[name]
+    mesh = join_meshes(*[box(lo, hi) if outward != inside_out else flip_faces(box(lo, hi))
+                         for lo, hi, outward in shells])
+    z = 0.3
+    for normal in ((0.0, 0.0, 1.0), (0.0, 0.02, 1.0)):
+        result = slice_mesh(mesh, (0.0, 0.0, z), normal)
+        assert result.open_chains == 0
+        for half, _ in halves(result):
+            half.validate()
+            assert edges_match_faces(half) and is_closed_manifold(half)
+        total = signed_volume(result.upper) + signed_volume(result.lower)
+        assert total == pytest.approx(signed_volume(mesh), rel=1e-9)
+        if normal[1] == 0:
+            # every shell counts with its own orientation, overlaps as often as they overlap
+            expected = sum((1 if outward != inside_out else -1) * box_volume_above(lo, hi, z)
+                           for lo, hi, outward in shells)
+            assert signed_volume(result.upper) == pytest.approx(expected, rel=1e-12)
+
+
+def test_two_overlapping_boxes_keep_both_caps_where_they_overlap():
+    shells = BOXES["overlapping"]
+    mesh = join_meshes(*[box(lo, hi) for lo, hi, _ in shells])
+    result = slice_mesh(mesh, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0))
+    assert result.cap_loops == 2
+    for sign, (half, caps) in zip((1, -1), halves(result)):
+        # each box's section, facing out of the half
+        assert cap_area(half, caps) == pytest.approx(4.0 + 4.0, rel=1e-12)
+        vectors = face_normals_area_weighted(half)[caps]
+        np.testing.assert_allclose(vectors[:, 2], -sign * np.linalg.norm(vectors, axis=1), rtol=1e-12)
+
+
+def test_coincident_shells_cap_and_shatter_without_error():
+    from blade_slice.core.shatter import shatter_mesh
+
+    mesh = join_meshes(cube(), cube())
+    result = slice_mesh(mesh, (0.1, 0.0, 0.2), (0.3, 0.1, 1.0))
+    assert result.cap_loops == 2
+    for half, caps in halves(result):
+        assert is_closed_manifold(half) and len(caps) == 2
+        assert cap_area(half, caps[:1]) == pytest.approx(cap_area(half, caps[1:]), rel=1e-12)
+    pieces = shatter_mesh(mesh, 6, seed=3).pieces
+    assert len(pieces) == 6
+    for piece in pieces:
+        assert is_closed_manifold(piece.mesh)
+    assert sum(signed_volume(p.mesh) for p in pieces) == pytest.approx(signed_volume(mesh), rel=1e-9)
+
+
+def test_self_touching_shells_cap_closed():
+    # Two cubes sharing one edge, welded there (a non-manifold edge, as in scanned meshes), and
+    # two sharing one vertex: each section has two loops touching at a point.
+    edge_pair = MeshData.from_pydata(
+        np.concatenate([cube().positions, cube().positions + [2.0, 2.0, 0.0]]), cube().faces()
+        + [[v + 8 for v in f] for f in cube().faces()])
+    shared = {tuple(p): i for i, p in enumerate(edge_pair.positions.tolist()[:8])}
+    remap = [shared.get(tuple(p), i) for i, p in enumerate(edge_pair.positions.tolist())]
+    edge_pair = MeshData.from_pydata(edge_pair.positions, [[remap[v] for v in f] for f in edge_pair.faces()])
+    corner_pair = join_meshes(cube(), moved(cube(), [2.0, 2.0, 2.0]))
+    for mesh, point, normal in ((edge_pair, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0)),
+                                (edge_pair, (1.0, 1.0, 0.0), (0.3, -0.2, 1.0)),
+                                (corner_pair, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0))):
+        result = slice_mesh(mesh, point, normal)
+        for half, _ in halves(result):
+            assert open_edges_by_position(half) == 0
+        assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(signed_volume(mesh),
+                                                                                          rel=1e-9)
+
+
+@st.composite
+def compound_cuts(draw):
+    """Two or three shells in one mesh (overlapping, nested, coincident, some inside out) and a plane."""
+    shells = []
+    for _ in range(draw(st.integers(2, 3))):
+        if shells and draw(st.integers(0, 4)) == 0:
+            shells.append(shells[-1])  # a coincident copy
+            continue
+        kind = draw(st.sampled_from(["cube", "sphere", "torus"]))
+        if kind == "cube":
+            shell = cube(2.0)
+        elif kind == "sphere":
+            shell = uv_sphere(draw(st.integers(5, 10)), draw(st.integers(3, 6)))
+        else:
+            shell = torus(draw(st.integers(6, 12)), draw(st.integers(3, 6)), 1.0, draw(st.floats(0.2, 0.6)))
+        scale = draw(st.floats(0.3, 1.5))
+        offset = np.array(draw(st.lists(st.floats(-0.8, 0.8), min_size=3, max_size=3)))
+        shell = MeshData(shell.positions * scale + offset, shell.corner_verts, shell.face_offsets)
+        shells.append(flip_faces(shell) if draw(st.integers(0, 3)) == 0 else shell)
+    mesh = join_meshes(*shells)
+    point = np.array(draw(st.lists(st.floats(-1, 1), min_size=3, max_size=3)))
+    normal = np.array(draw(st.lists(st.floats(-1, 1), min_size=3, max_size=3)))
+    if np.linalg.norm(normal) < 0.1:
+        normal = np.array([0.0, 0.0, 1.0])
+    return mesh, [abs(signed_volume(s)) for s in shells], point, normal
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(compound_cuts())
+def test_random_cuts_of_shells_in_one_mesh_close_both_halves_and_keep_the_volume(case):
+    mesh, shell_volumes, point, normal = case
+    result = slice_mesh(mesh, point, normal)
+    assert result.open_chains == 0
+    distinct = not has_duplicate_vertices(mesh, 1e-9)
+    for half, _ in halves(result):
+        half.validate()
+        assert edges_match_faces(half)
+        assert open_edges_by_position(half, 1e-9) == 0
+        if distinct:
+            assert is_closed_manifold(half)
+    total = signed_volume(result.upper) + signed_volume(result.lower)
+    assert abs(total - signed_volume(mesh)) <= 1e-9 * sum(shell_volumes)

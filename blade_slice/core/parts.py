@@ -1,0 +1,147 @@
+"""One mesh per connected part: what falls apart after a cut becomes pieces of its own.
+
+Parts are connected by position, not by vertex index, so a mesh split at UV
+seams or hard edges stays one part. Every attribute is carried, and the cap
+faces and cap edges a cut reported are renumbered into each part. Parts too
+small to be pieces of their own are merged into their nearest neighbour (see
+docs/parts.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mesh_data import MeshData, corners_of_faces
+from .welding import connected_labels, position_classes
+
+
+@dataclass
+class Part:
+    """One connected part of a mesh, with the input's cap faces and cap edges as indices into it."""
+
+    mesh: MeshData
+    cap_faces: np.ndarray
+    cap_edges: np.ndarray
+    source_faces: np.ndarray  # the input face each face of the part is
+    source_vertices: np.ndarray  # the input vertex each vertex of the part is
+
+
+def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
+    """For each vertex, the lowest vertex of its part: vertices are connected by edges and by sharing a
+    position within `tolerance` times the mesh's size."""
+    if not mesh.num_vertices:
+        return np.zeros(0, dtype=np.int64)
+    size = float(np.ptp(mesh.positions, axis=0).max())
+    welded = position_classes(mesh.positions, tolerance * size)
+    links = np.concatenate([mesh.edges.astype(np.int64), np.stack([np.arange(mesh.num_vertices), welded], axis=1)])
+    return connected_labels(mesh.num_vertices, links[:, 0], links[:, 1])
+
+
+def split_parts(mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float = 1e-6,
+                min_size: float = 0.0) -> list[Part]:
+    """The connected parts of `mesh`, in the order of their lowest vertex (none for an empty mesh).
+
+    A part is a sliver when it has no faces (loose vertices and edges) or its
+    bounding box's diagonal is below `min_size`; each sliver is merged into the
+    part whose bounding box is nearest to its own (the larger on a tie). When
+    every part is a sliver, they all stay one part.
+    """
+    if not np.isfinite(min_size) or min_size < 0:
+        raise ValueError(f"min_size must be a non-negative number, got {min_size!r}")
+    if not mesh.num_vertices:
+        return []
+    cap_face_mask = _mask(mesh.num_faces, cap_faces, "cap face")
+    cap_edge_mask = _mask(mesh.num_edges, cap_edges, "cap edge")
+    _, vertex_part = np.unique(part_labels(mesh, tolerance), return_inverse=True)
+    vertex_part = vertex_part.reshape(-1)
+    count = int(vertex_part.max()) + 1 if len(vertex_part) else 0
+    face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+    if count > 1:
+        vertex_part = _merge_slivers(mesh, vertex_part, face_part, count, min_size)
+        _, vertex_part = np.unique(vertex_part, return_inverse=True)
+        vertex_part = vertex_part.reshape(-1)
+        count = int(vertex_part.max()) + 1
+        face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+    if count <= 1:
+        return [Part(mesh, np.flatnonzero(cap_face_mask), np.flatnonzero(cap_edge_mask),
+                     np.arange(mesh.num_faces), np.arange(mesh.num_vertices))]
+    edge_part = vertex_part[mesh.edges[:, 0]]
+
+    # Sort every domain by part once; each part is then one slice of each array.
+    vertex_order, vertex_bounds, vertex_local = _grouped(vertex_part, count)
+    edge_order, edge_bounds, edge_local = _grouped(edge_part, count)
+    face_order, face_bounds, _ = _grouped(face_part, count)
+    corners, _, corner_offsets = corners_of_faces(mesh.face_offsets, face_order)
+    corner_bounds = corner_offsets[face_bounds]
+    corner_verts = vertex_local[mesh.corner_verts[corners]]
+    corner_edges = edge_local[mesh.corner_edges[corners]]
+    edges = vertex_local[mesh.edges[edge_order]]
+    positions = mesh.positions[vertex_order]
+    orders = {"POINT": vertex_order, "EDGE": edge_order, "FACE": face_order, "CORNER": corners}
+    bounds = {"POINT": vertex_bounds, "EDGE": edge_bounds, "FACE": face_bounds, "CORNER": corner_bounds}
+    attributes = {name: (attr, attr.data[orders[attr.domain]]) for name, attr in mesh.attributes.items()}
+    sorted_cap_faces, sorted_cap_edges = cap_face_mask[face_order], cap_edge_mask[edge_order]
+
+    parts = []
+    for p in range(count):
+        v0, v1 = vertex_bounds[p], vertex_bounds[p + 1]
+        e0, e1 = edge_bounds[p], edge_bounds[p + 1]
+        f0, f1 = face_bounds[p], face_bounds[p + 1]
+        c0, c1 = corner_bounds[p], corner_bounds[p + 1]
+        part = MeshData(positions[v0:v1], corner_verts[c0:c1], corner_offsets[f0:f1 + 1] - c0, edges[e0:e1],
+                        corner_edges[c0:c1])
+        for name, (attr, data) in attributes.items():
+            lo, hi = bounds[attr.domain][p], bounds[attr.domain][p + 1]
+            part.attributes[name] = attr.with_data(data[lo:hi])
+        parts.append(Part(part, np.flatnonzero(sorted_cap_faces[f0:f1]), np.flatnonzero(sorted_cap_edges[e0:e1]),
+                          face_order[f0:f1], vertex_order[v0:v1]))
+    return parts
+
+
+def _mask(count: int, indices, what: str) -> np.ndarray:
+    indices = np.asarray(indices, dtype=np.int64).reshape(-1)
+    if len(indices) and (indices.min() < 0 or indices.max() >= count):
+        raise ValueError(f"a {what} index is outside 0..{count - 1}")
+    mask = np.zeros(count, dtype=bool)
+    mask[indices] = True
+    return mask
+
+
+def _grouped(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Elements sorted by label, where each label's run starts, and each element's index within its run."""
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(count + 1))
+    local = np.empty(len(labels), dtype=np.int64)
+    local[order] = np.arange(len(labels)) - bounds[labels[order]]
+    return order, bounds, local
+
+
+def _merge_slivers(mesh: MeshData, vertex_part: np.ndarray, face_part: np.ndarray, count: int,
+                   min_size: float) -> np.ndarray:
+    """`vertex_part` with every sliver's vertices given to the part nearest to it."""
+    positions = mesh.positions.astype(np.float64)
+    lo = np.full((count, 3), np.inf)
+    hi = np.full((count, 3), -np.inf)
+    np.minimum.at(lo, vertex_part, positions)
+    np.maximum.at(hi, vertex_part, positions)
+    diagonal = np.linalg.norm(hi - lo, axis=1)
+    has_faces = np.bincount(face_part, minlength=count) > 0
+    sliver = ~has_faces | (diagonal < min_size)
+    keep = np.flatnonzero(~sliver)
+    if not len(keep):
+        return np.zeros_like(vertex_part)
+    small = np.flatnonzero(sliver)
+    if not len(small):
+        return vertex_part
+    # Distance between bounding boxes: the gap along each axis, zero where they overlap.
+    gap = np.maximum(0.0, np.maximum(lo[small, None] - hi[None, keep], lo[None, keep] - hi[small, None]))
+    distance = np.linalg.norm(gap, axis=2)
+    nearest = keep[np.lexsort((-diagonal[keep][None, :].repeat(len(small), 0), distance), axis=1)[:, 0]]
+    target = np.arange(count)
+    target[small] = nearest
+    return target[vertex_part]
+
+
+__all__ = ["Part", "part_labels", "split_parts"]

@@ -1,0 +1,88 @@
+"""Which points are one point, and which elements are connected: welding by position.
+
+Meshes from glTF, FBX and OBJ, and Blender's text objects, are split at UV seams,
+hard edges and flat shading: one position holds several vertices. Caps and parts
+are found by position, so such a mesh cuts like its welded copy; the mesh itself
+keeps its split vertices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# An oblique direction: points that are close are close along it, and distinct points rarely tie on it.
+_SWEEP = np.array([1.0, 0.61803398875, 0.41421356237]) / np.linalg.norm([1.0, 0.61803398875, 0.41421356237])
+
+
+def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | None = None) -> np.ndarray:
+    """For each point, the lowest index of the points it is welded to.
+
+    Points within `tolerance` of each other in every coordinate are welded, and
+    so, transitively, are their neighbours; the (k, 2) index pairs `apart` are
+    not welded to each other directly (two ends of one short edge). Exact
+    duplicates are found by sorting; the rest by a sweep along one direction
+    that compares each point only with the points after it within `tolerance`
+    along it.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(points)
+    if n < 2:
+        return np.arange(n, dtype=np.int64)
+    # -0.0 and 0.0 are the same coordinate but not the same bytes.
+    rows = (points + 0.0).view(np.dtype((np.void, 24))).reshape(-1)
+    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    duplicate = first[inverse] != np.arange(n)
+    pairs_a, pairs_b = [first[inverse[duplicate]]], [np.flatnonzero(duplicate)]
+    unique = points[first]
+    projected = unique @ _SWEEP
+    order = np.argsort(projected, kind="stable")
+    ordered, along = unique[order], projected[order]
+    active = np.arange(len(order) - 1)
+    lag = 1
+    # A sweep direction spreads points by at most sqrt(3) times their coordinate gap.
+    reach = tolerance * np.sqrt(3.0)
+    while len(active):
+        active = active[active + lag < len(order)]
+        active = active[along[active + lag] - along[active] <= reach]
+        if not len(active):
+            break
+        close = active[np.abs(ordered[active + lag] - ordered[active]).max(axis=1) <= tolerance]
+        pairs_a.append(first[order[close]])
+        pairs_b.append(first[order[close + lag]])
+        lag += 1
+    a, b = np.concatenate(pairs_a), np.concatenate(pairs_b)
+    if apart is not None and len(apart) and len(a):
+        apart = np.asarray(apart, dtype=np.int64).reshape(-1, 2)
+        keep = ~np.isin(np.minimum(a, b) * n + np.maximum(a, b), np.minimum(*apart.T) * n + np.maximum(*apart.T))
+        a, b = a[keep], b[keep]
+    return connected_labels(n, a, b)
+
+
+def connected_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """For each of `count` nodes, the lowest node of its connected component, the links being `a[k]-b[k]`.
+
+    Roots are hooked onto the lower root of each link, then paths are halved
+    until every node points at its root; a few rounds join any component.
+    """
+    label = np.arange(count, dtype=np.int64)
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    while len(a):
+        la, lb = label[a], label[b]
+        differ = la != lb
+        if not differ.any():
+            break
+        a, b, la, lb = a[differ], b[differ], la[differ], lb[differ]
+        low = np.minimum(la, lb)
+        np.minimum.at(label, la, low)
+        np.minimum.at(label, lb, low)
+        while True:
+            jumped = label[label]
+            if np.array_equal(jumped, label):
+                break
+            label = jumped
+    return label
+
+
+__all__ = ["connected_labels", "position_classes"]

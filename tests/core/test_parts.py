@@ -1,0 +1,134 @@
+"""Splitting a mesh into its connected parts: by position, with every attribute and the cap
+faces and edges carried into each part, and slivers merged into their nearest part."""
+
+import numpy as np
+import pytest
+
+from blade_slice.core.mesh_data import MeshData
+from blade_slice.core.parts import part_labels, split_parts
+from blade_slice.core.primitives import add_test_attributes, c_prism, cube, join_meshes, uv_sphere
+from blade_slice.core.slicer import slice_mesh
+from mesh_checks import (
+    edges_match_faces, face_area, halves, is_closed_manifold, open_edges_by_position, signed_volume, unwelded,
+)
+
+
+def moved(mesh, offset):
+    return MeshData(mesh.positions + offset, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges,
+                    dict(mesh.attributes))
+
+
+def parts_of_halves(result, **options):
+    return [split_parts(half, caps, edges, **options) for half, caps, edges in (
+        (result.upper, result.upper_cap_faces, result.upper_cap_edges),
+        (result.lower, result.lower_cap_faces, result.lower_cap_edges))]
+
+
+def assert_parts_partition(mesh, parts, cap_faces, cap_edges):
+    """The parts hold every element of `mesh` once, each with its attributes, and its cap faces and edges."""
+    assert sum(p.mesh.num_vertices for p in parts) == mesh.num_vertices
+    assert sum(p.mesh.num_faces for p in parts) == mesh.num_faces
+    assert sum(p.mesh.num_edges for p in parts) == mesh.num_edges
+    np.testing.assert_array_equal(np.sort(np.concatenate([p.source_faces for p in parts])), np.arange(mesh.num_faces))
+    for part in parts:
+        part.mesh.validate()
+        assert edges_match_faces(part.mesh)
+        np.testing.assert_array_equal(part.mesh.positions, mesh.positions[part.source_vertices])
+        for name, attr in mesh.attributes.items():
+            assert part.mesh.attributes[name].data.dtype == attr.data.dtype
+            if attr.domain == "FACE":
+                np.testing.assert_array_equal(part.mesh.attributes[name].data, attr.data[part.source_faces])
+            if attr.domain == "POINT":
+                np.testing.assert_array_equal(part.mesh.attributes[name].data, attr.data[part.source_vertices])
+        # the same faces, vertex for vertex
+        for f, source in enumerate(part.source_faces.tolist()):
+            np.testing.assert_array_equal(part.mesh.positions[part.mesh.faces()[f]],
+                                          mesh.positions[mesh.faces()[source]])
+        np.testing.assert_array_equal(np.sort(part.source_faces[part.cap_faces]),
+                                      np.intersect1d(part.source_faces, cap_faces))
+    assert sum(len(p.cap_faces) for p in parts) == len(cap_faces)
+    assert sum(len(p.cap_edges) for p in parts) == len(np.unique(cap_edges))
+
+
+def test_a_c_cut_across_both_arms_gives_three_parts():
+    mesh = add_test_attributes(c_prism())
+    result = slice_mesh(mesh, (0.4, 0.0, 0.0), (1.0, 0.0, 0.0))
+    upper, lower = parts_of_halves(result)
+    assert (len(upper), len(lower)) == (2, 1)
+    for parts, (half, caps), edges in zip((upper, lower), halves(result),
+                                          (result.upper_cap_edges, result.lower_cap_edges)):
+        assert_parts_partition(half, parts, caps, edges)
+        for part in parts:
+            assert is_closed_manifold(part.mesh) and signed_volume(part.mesh) > 0
+    # each arm tip has its own cap, half of the C's section of the arms
+    for part in upper:
+        assert len(part.cap_faces) == 1
+        assert face_area(part.mesh)[part.cap_faces].sum() == pytest.approx(0.5, rel=1e-12)
+
+
+def test_three_cubes_in_one_mesh_give_three_parts_per_half():
+    mesh = join_meshes(*(moved(cube(), [3.0 * k, 0.0, 0.0]) for k in range(3)))
+    result = slice_mesh(mesh, (0.0, 0.0, 0.2), (0.0, 0.1, 1.0))
+    for parts, (half, caps), edges in zip(parts_of_halves(result), halves(result),
+                                          (result.upper_cap_edges, result.lower_cap_edges)):
+        assert len(parts) == 3
+        assert_parts_partition(half, parts, caps, edges)
+        volumes = [signed_volume(p.mesh) for p in parts]
+        assert volumes == pytest.approx([signed_volume(half) / 3] * 3, rel=1e-12)
+        # in the order of their lowest vertex: the cubes from left to right
+        centres = [p.mesh.positions[:, 0].mean() for p in parts]
+        assert centres == sorted(centres)
+
+
+@pytest.mark.parametrize("how", ["FACE", "UVMap"])
+def test_a_mesh_split_at_seams_is_one_part(how):
+    split = unwelded(uv_sphere(16, 8), how)
+    assert len(np.unique(part_labels(split))) == 1
+    assert len(split_parts(split)) == 1
+    two = join_meshes(split, moved(split, [3.0, 0.0, 0.0]))
+    parts = split_parts(two)
+    assert len(parts) == 2
+    for part in parts:
+        assert open_edges_by_position(part.mesh) == 0
+
+
+def test_parts_touching_at_one_position_are_one_part():
+    # Two cubes sharing a corner position, but no vertex: connected by position.
+    mesh = join_meshes(cube(), moved(cube(), [2.0, 2.0, 2.0]))
+    assert len(split_parts(mesh)) == 1
+    apart = join_meshes(cube(), moved(cube(), [2.0, 2.0, 2.0 + 1e-3]))
+    assert len(split_parts(apart)) == 2
+
+
+def test_slivers_are_merged_into_the_nearest_part():
+    big = cube(2.0)
+    near = moved(cube(0.01), [1.5, 0.0, 0.0])   # 0.5 from the left cube's face
+    far = moved(cube(2.0), [10.0, 0.0, 0.0])
+    mesh = add_test_attributes(join_meshes(big, near, far))
+    assert len(split_parts(mesh)) == 3
+    parts = split_parts(mesh, min_size=0.1)
+    assert len(parts) == 2
+    assert_parts_partition(mesh, parts, np.zeros(0, np.int64), np.zeros(0, np.int64))
+    assert [p.mesh.num_vertices for p in parts] == [16, 8]
+    # every part a sliver: the mesh stays whole
+    assert len(split_parts(mesh, min_size=100.0)) == 1
+
+
+def test_loose_edges_and_vertices_go_with_the_nearest_part():
+    base = join_meshes(cube(), moved(cube(), [5.0, 0.0, 0.0]))
+    mesh = MeshData.from_pydata(base.positions.tolist() + [[1.2, 0.0, 0.0], [1.3, 0.0, 0.0], [6.5, 0, 0]],
+                                base.faces(), edges=[(16, 17)])
+    parts = split_parts(mesh)
+    assert len(parts) == 2
+    assert [p.mesh.num_vertices for p in parts] == [10, 9]
+    assert [p.mesh.num_edges for p in parts] == [13, 12]
+    for part in parts:
+        part.mesh.validate()
+
+
+def test_bad_cap_indices_and_min_size_are_refused():
+    with pytest.raises(ValueError, match="cap face index"):
+        split_parts(cube(), [6])
+    with pytest.raises(ValueError, match="min_size"):
+        split_parts(cube(), min_size=float("nan"))
+    assert split_parts(MeshData.empty()) == []
