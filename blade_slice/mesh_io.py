@@ -170,9 +170,9 @@ def read_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = Non
     `evaluated=False`, its base mesh. Curves, surfaces, text and metaballs give their
     evaluated mesh; they have no base mesh."""
     if obj.type not in MESH_LIKE_TYPES:
-        raise ValueError(f"object {obj.name!r} is a {obj.type}, which has no mesh to read")
+        raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}, which has no mesh to read")
     if not evaluated and obj.type != "MESH":
-        raise ValueError(f"object {obj.name!r} is a {obj.type}: only mesh objects have a base mesh")
+        raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}: only mesh objects have a base mesh")
     if obj.mode == "EDIT":
         obj.update_from_editmode()
     if depsgraph is None:
@@ -191,6 +191,12 @@ def read_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = Non
     if _carries_shape_keys(obj, evaluated):
         info = _read_shape_keys(obj.data.shape_keys, data, info)
     return data, info
+
+
+def type_phrase(obj: bpy.types.Object) -> str:
+    """The object's type with its article, for messages: "an empty", "an armature", "a grease pencil"."""
+    kind = obj.type.lower().replace("_", " ")
+    return f"{'an' if kind[0] in 'aeiou' else 'a'} {kind}"
 
 
 def _carries_shape_keys(obj: bpy.types.Object, evaluated: bool) -> bool:

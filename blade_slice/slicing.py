@@ -190,9 +190,7 @@ def check_sliceable(obj) -> None:
     if obj is None:
         raise SliceError("no object given")
     if obj.type not in SLICEABLE_TYPES:
-        kind = obj.type.lower().replace("_", " ")
-        article = "an" if kind[0] in "aeiou" else "a"
-        raise SliceError(f"{obj.name} is {article} {kind}, which has no mesh to cut")
+        raise SliceError(f"{obj.name} is {mesh_io.type_phrase(obj)}, which has no mesh to cut")
     if obj.library is not None:
         raise SliceError(f"{obj.name} is linked from a library and cannot be changed")
     reason = fragments.uncuttable_reason(obj)

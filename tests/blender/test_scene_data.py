@@ -548,6 +548,8 @@ def test_refusals_read_as_english(kind, data, message, link_object):
     with pytest.raises(blade_slice.SliceError) as error:
         blade_slice.slice_object(obj, *PLANE, physics=False)
     assert str(error.value) == message
+    with pytest.raises(ValueError, match=f"'Thing' is {message.split(' is ')[1].split(',')[0]}, which has no mesh"):
+        mesh_io.read_mesh(obj)
 
 
 # -- physics (the lead's: keys and children of a physics cut) ---------------------
