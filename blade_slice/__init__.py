@@ -17,6 +17,8 @@ import importlib
 # Blender modules in registration order (unregistered in reverse).
 _BLENDER_MODULES = (
     "preferences",
+    "motion_record",
+    "handoff",
     "slow_motion",
     "operators",
     "shatter",

@@ -11,7 +11,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import blade_draw, fragments, mesh_io, physics, slow_motion
+from . import blade_draw, fragments, handoff, mesh_io, rigid_bodies, slow_motion
 from .core.blade_input import BladeInput
 from .core.hit_test import candidate_mask, confirm_hit, world_bound_boxes
 from .core.view_plane import StrokeTooShortError, stroke_wedge
@@ -31,6 +31,12 @@ NAVIGATION_EVENTS = {
 }
 TURN_KEYS = {"WHEELUPMOUSE": 1, "WHEELDOWNMOUSE": -1, "E": 1, "Q": -1, "RIGHT_ARROW": -1, "LEFT_ARROW": 1}
 UNDO_MESSAGE = "Blade Cut"
+HAND_OVER_SECONDS = 0.05  # simulation work per timer tick while the pieces are handed over
+
+
+def runs_timers(context) -> bool:
+    """Whether timer events will come (not in background mode, nor without a window)."""
+    return not bpy.app.background and context.window is not None
 
 
 def push_undo(message: str) -> None:
@@ -49,11 +55,14 @@ class BladeSession:
         self.fragments_made = 0
         self.draw_handle = None
         self.started_playback = False
+        self.hand_over = None  # the re-run of the simulation once blade mode is left, while it lasts
+        self.result = {"CANCELLED"}
+        self.timer = None
         scene = context.scene
         state = slow_motion.settings(scene)
         if state.enabled and operator.physics:
             # Slow motion keys the world's time scale; the first cut would make the world too late.
-            physics.ensure_rigid_body_world(scene)
+            rigid_bodies.ensure_rigid_body_world(scene)
         slow_motion.begin_slow_motion(scene)
         if state.enabled and state.start_playback and not context.screen.is_animation_playing:
             bpy.ops.screen.animation_play()
@@ -67,13 +76,14 @@ class BladeSession:
         """Act on one event; returns the modal's result set."""
         kind, value = event.type, event.value
         x, y = event.mouse_region_x, event.mouse_region_y
+        if self.hand_over is not None:
+            return self._handing_over(context, kind, value)
         if kind in {"ESC", "RIGHTMOUSE"} and value == "PRESS":
             if self.input.dragging:
                 self.input.cancel_drag()
                 self._redraw()
                 return {"RUNNING_MODAL"}
-            self.finish(context)
-            return {"FINISHED"} if self.cuts else {"CANCELLED"}
+            return self.leave(context)
         if kind in NAVIGATION_EVENTS or (kind in {"WHEELUPMOUSE", "WHEELDOWNMOUSE"} and event.ctrl):
             return {"PASS_THROUGH"}
         if kind == "MOUSEMOVE":
@@ -101,7 +111,9 @@ class BladeSession:
         except SliceError as error:
             self.operator.report({"ERROR"}, str(error))
             return []
-        made = cut_along_stroke(context, self.region, self.region_3d, start, end, options, self.operator.report)
+        # Pieces stay in flight while blade mode is on and are handed to the simulation when it ends.
+        made = cut_along_stroke(context, self.region, self.region_3d, start, end, options, self.operator.report,
+                                hand_over=False)
         if made:
             self.cuts += 1
             self.fragments_made += len(made)
@@ -110,15 +122,82 @@ class BladeSession:
 
     # -- leaving ------------------------------------------------------------------
 
+    def leave(self, context) -> set[str]:
+        """Leave blade mode, then hand the pieces in flight to the simulation (on a timer when interactive)."""
+        self.result = {"FINISHED"} if self.cuts else {"CANCELLED"}
+        self.finish(context)
+        scene = context.scene
+        if not handoff.waiting(scene):
+            return self.result
+        try:
+            _, note = handoff.hand_over(scene)
+            self.hand_over = rigid_bodies.Resimulation(scene, scene.frame_current)
+        except ValueError as error:
+            self.operator.report({"ERROR"}, f"The cut pieces could not be handed to the simulation: {error}")
+            return self.result
+        if note:
+            self.operator.report({"INFO"}, f"Note: {note}")
+        if context.screen is not None and context.screen.is_animation_playing:
+            bpy.ops.screen.animation_cancel(restore_frame=False)
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, max(self.hand_over.total, 1))
+        if not runs_timers(context):  # all at once
+            self.hand_over.advance(on_frame=window_manager.progress_update)
+            return self._end_hand_over(context)
+        self.timer = window_manager.event_timer_add(0.01, window=context.window)
+        self._show_hand_over_progress(context)
+        return {"RUNNING_MODAL"}
+
+    def _handing_over(self, context, kind: str, value: str) -> set[str]:
+        if kind == "ESC" and value == "PRESS":
+            frame = context.scene.frame_current
+            self.operator.report({"INFO"}, f"Stopped handing over at frame {frame}: the simulation is correct up to "
+                                           "there and plays on from it; a replay from the start shows every cut")
+            return self._end_hand_over(context)
+        if kind != "TIMER":
+            return {"RUNNING_MODAL"}
+        finished = self.hand_over.advance(HAND_OVER_SECONDS, on_frame=context.window_manager.progress_update)
+        if finished:
+            return self._end_hand_over(context)
+        self._show_hand_over_progress(context)
+        return {"RUNNING_MODAL"}
+
+    def _show_hand_over_progress(self, context) -> None:
+        done, total = self.hand_over.done, self.hand_over.total
+        self._set_texts(context, f"Blade Mode: handing the pieces to the simulation, {done} of {total} frames… "
+                                 "Esc to stop here")
+
+    def _end_hand_over(self, context) -> set[str]:
+        if self.timer is not None:
+            context.window_manager.event_timer_remove(self.timer)
+            self.timer = None
+        context.window_manager.progress_end()
+        self.hand_over = None
+        self._set_texts(context, None)
+        return self.result
+
     def finish(self, context) -> None:
         """Put back what blade mode changed: slow motion, playback, drawing, header."""
         blade_draw.remove_handler(self.draw_handle)
         self.draw_handle = None
-        slow_motion.end_slow_motion(context.scene)
+        scene = context.scene
+        # The hand-over that follows re-runs the simulation anyway.
+        slow_motion.end_slow_motion(scene, settle=not handoff.waiting(scene))
         if self.started_playback and context.screen.is_animation_playing:
             bpy.ops.screen.animation_cancel(restore_frame=False)
         self._set_texts(context, None)
         self._redraw()
+
+    def abandon(self, context) -> None:
+        """Blender ended blade mode itself (a file is loaded, the window closes): key the hand-over, do not re-run."""
+        if self.hand_over is not None:
+            self._end_hand_over(context)
+            return
+        self.finish(context)
+        try:
+            handoff.hand_over(context.scene)
+        except ValueError as error:
+            print(f"blade_slice: the cut pieces could not be handed to the simulation: {error}")
 
     def _set_texts(self, context, text) -> None:
         if self.area is not None:
@@ -131,7 +210,8 @@ class BladeSession:
             self.area.tag_redraw()
 
 
-def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptions, report=None) -> list:
+def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptions, report=None, *,
+                     hand_over: bool = True) -> list:
     """Cut what a stroke from pixel `start` to `end` hits; returns the new fragments.
 
     `region` needs `width`/`height`, `region_3d` the view and perspective
@@ -150,7 +230,7 @@ def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptio
     if not targets:
         return []
     return cut_objects(context, targets, tuple(wedge.plane.point), tuple(wedge.plane.normal), options,
-                       report or _print_report)
+                       report or _print_report, hand_over=hand_over)
 
 
 def _print_report(kinds, message) -> None:
@@ -221,8 +301,7 @@ class BLADE_OT_mode(SliceSettings, bpy.types.Operator):
         return self._session.handle(context, event)
 
     def cancel(self, context):
-        # Blender ends the modal itself (a file is loaded, the window closes).
-        self._session.finish(context)
+        self._session.abandon(context)
 
     def execute(self, context):
         # Without a window (background mode, a script) there is no blade to draw.

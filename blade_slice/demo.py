@@ -19,11 +19,11 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from . import mesh_io, physics, slow_motion
+from . import mesh_io, rigid_bodies, slow_motion
 from .blade_mode import cut_along_stroke
 from .errors import CommandError
 from .core import primitives
-from .slicing import SliceOptions
+from .slicing import SliceOptions, hand_over_now
 
 WIDTH, HEIGHT = 640, 360
 FPS = 24
@@ -84,11 +84,12 @@ def run_demo(output: Path, frames: int = 72) -> DemoReport:
         scene.frame_set(frame)
         if frame == BLADE_ON:
             slow_motion.begin_slow_motion(scene)
-        if frame == BLADE_OFF:
-            slow_motion.end_slow_motion(scene)
+        if frame == BLADE_OFF:  # as blade mode does when it ends: pieces in flight go to the simulation
+            slow_motion.end_slow_motion(scene, settle=False)
+            hand_over_now(scene)
         if frame in strokes:
             began = time.perf_counter()
-            made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options)
+            made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options, hand_over=False)
             report.cut_seconds.append(time.perf_counter() - began)
             report.objects_cut.append(len(made) // 2)
         if frame in render_frames:
@@ -107,7 +108,7 @@ def build_scene(frames: int) -> bpy.types.Scene:
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, frames
     scene.render.fps = FPS
-    world = physics.ensure_rigid_body_world(scene)
+    world = rigid_bodies.ensure_rigid_body_world(scene)
     world.point_cache.frame_start, world.point_cache.frame_end = 1, frames + 10
     # The hulls of a ring's halves overlap where they were joined: split impulse
     # separates them without adding the energy that would throw them away.
@@ -138,7 +139,7 @@ def _ground(scene) -> None:
     ground.name = "Ground"
     ground.data.materials.append(_material("Floor", (0.18, 0.19, 0.22, 1)))
     ground.hide_select = True  # the blade cuts props, not the floor
-    physics.ensure_rigid_body_world(scene).collection.objects.link(ground)
+    rigid_bodies.ensure_rigid_body_world(scene).collection.objects.link(ground)
     ground.rigid_body.type = "PASSIVE"
     ground.rigid_body.collision_shape = "BOX"
 
@@ -154,7 +155,7 @@ def _prop(name, data, location, material, rotation=(0.0, 0.0, 0.0)) -> bpy.types
 
 
 def _rest_on_ground(scene, obj) -> None:
-    world = physics.ensure_rigid_body_world(scene)
+    world = rigid_bodies.ensure_rigid_body_world(scene)
     world.collection.objects.link(obj)
     obj.rigid_body.collision_shape = "CONVEX_HULL"
     obj.rigid_body.mass = 5.0

@@ -7,9 +7,9 @@ import math
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
-from . import physics
-from .preferences import get_preferences
-from .slicing import SliceError, SliceOptions, slice_object_with
+from . import handoff
+from .preferences import DEFAULT_SEPARATION_SPEED, SEPARATION_SPEED_DESCRIPTION, get_preferences
+from .slicing import SliceError, SliceOptions, cut_object, hand_over_now
 
 CAP_UV_ITEMS = (
     ("BOUNDS", "Bounds", "Map the cap's bounding box to the whole 0-1 UV square"),
@@ -45,8 +45,8 @@ class SliceSettings:
         name="Physics", description="Make the fragments rigid bodies that fly apart", default=True,
     )
     separation_speed: FloatProperty(
-        name="Separation Speed", description="Speed at which the halves move apart along the cut's normal",
-        default=2.0, min=0.0, soft_max=50.0, unit="VELOCITY",
+        name="Separation Speed", description=SEPARATION_SPEED_DESCRIPTION,
+        default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
     )
     collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="CONVEX_HULL")
 
@@ -79,14 +79,18 @@ class SliceSettings:
         col.prop(self, "collision_shape")
 
 
-def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report) -> list:
-    """Cut each object, tell `report(kinds, message)` what happened, select the new fragments; returns them."""
+def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report, *,
+                hand_over: bool = True) -> list:
+    """Cut each object, tell `report(kinds, message)` what happened, select the new fragments; returns them.
+
+    With physics the pieces are handed to the simulation at once, or with
+    `hand_over=False` left in flight for the caller (blade mode) to hand over later.
+    """
     made, missed, failed = [], [], []
-    # One re-run of the simulation measures every source's motion, one more settles it after all cuts.
-    motions = physics.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
+    motions = handoff.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
     for obj, motion in zip(objects, motions):
         try:
-            pieces = slice_object_with(obj, plane_co, plane_no, options, context=context, motion=motion, settle=False)
+            pieces = cut_object(obj, plane_co, plane_no, options, context=context, motion=motion)
         except SliceError as error:
             failed.append(str(error))
             continue
@@ -94,8 +98,14 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
             missed.append(obj.name)
         else:
             made.extend(pieces)
-    if options.physics and made:
-        physics.simulate_to(context.scene, context.scene.frame_current)
+    if options.physics and made and hand_over:
+        try:
+            note = hand_over_now(context.scene)
+        except SliceError as error:
+            failed.append(str(error))
+        else:
+            if note:
+                report({"INFO"}, f"Note: {note}")
     for message in failed:
         report({"WARNING"}, f"Skipped {message}")
     if made:

@@ -10,7 +10,13 @@ from bpy.props import BoolProperty, FloatProperty
 ADDON_ID = __package__.rpartition(".")[0] if __package__.startswith("bl_ext.") else __package__
 
 DEFAULT_DENSITY = 1000.0  # kg/m^3, water: a plausible weight for props of unknown material
-DEFAULT_SEPARATION_SPEED = 2.0  # m/s
+DEFAULT_SEPARATION_SPEED = 4.0  # m/s: the two sides' relative speed along the cut's normal
+
+
+SEPARATION_SPEED_DESCRIPTION = (
+    "Speed at which the two sides of a cut move apart along its normal. It is an equal and opposite push: "
+    "each side's share is inversely proportional to its mass, so the pieces' momentum is kept"
+)
 
 
 class BladeSlicePreferences(bpy.types.AddonPreferences):
@@ -23,7 +29,7 @@ class BladeSlicePreferences(bpy.types.AddonPreferences):
     )
     separation_speed: FloatProperty(
         name="Separation Speed",
-        description="Default speed at which the two halves of a cut fly apart",
+        description=SEPARATION_SPEED_DESCRIPTION,
         default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
     )
     cut_passive_bodies: BoolProperty(

@@ -16,12 +16,12 @@ import numpy as np
 from bpy.props import BoolProperty, FloatProperty, IntProperty
 from mathutils import Vector
 
-from . import fragments, mesh_io, physics
+from . import fragments, handoff, mesh_io, rigid_bodies
 from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .core.shatter import shatter_steps
 from .core.transforms import as_matrix
 from .operators import SliceSettings
-from .slicing import SliceError, SliceOptions, build_fragments, check_sliceable, make_bodies
+from .slicing import SliceError, SliceOptions, build_fragments, check_sliceable, hand_over_now, piece_bodies
 
 STEP_SECONDS = 0.05  # work per timer tick, so the UI stays responsive
 
@@ -57,9 +57,10 @@ class Shatter:
     def __init__(self, context, obj, settings: ShatterSettings, options: SliceOptions):
         check_sliceable(obj)
         if options.physics:
-            problem = physics.handoff_problem(context.scene)
-            if problem:
-                raise SliceError(f"{obj.name}: {problem}")
+            try:
+                handoff.check_hand_over(context.scene)
+            except ValueError as error:
+                raise SliceError(f"{obj.name}: {error}") from None
         self.obj, self.settings, self.options = obj, settings, options
         data, self.info = mesh_io.read_mesh(obj, context.evaluated_depsgraph_get(), evaluated=self.options.use_evaluated)
         self.matrix = as_matrix(np.array(obj.matrix_world))
@@ -119,7 +120,7 @@ class Shatter:
         info = replace(self.info, materials=tuple(
             fragments.fragment_materials(self.source_materials, cap_material, self.cap_index)))
         # Passive pieces get no kinematic hand-off: it wakes a body that starts deactivated.
-        handoff = self.options.physics and not self.settings.start_deactivated
+        handoff_now = self.options.physics and not self.settings.start_deactivated
         parents = obj.users_collection or (scene.collection,)
         collection = bpy.data.collections.new(f"{obj.name}_shattered")
         parents[0].children.link(collection)
@@ -128,10 +129,16 @@ class Shatter:
             made = build_fragments(obj, parts, info, self.matrix, collections=[collection],
                                    parented=not self.options.physics)
             if self.options.physics:
-                make_bodies(scene, obj, made, self.options, start_deactivated=self.settings.start_deactivated)
-            if handoff:
-                # Keyed hand-over at this frame: a replay shows the whole object before it.
-                physics.separate(scene, obj, [(fragment, 0.0) for fragment, _ in made], Vector((0.0, 0.0, 1.0)), 0.0)
+                body_options, masses = piece_bodies(obj, made, self.options)
+                if handoff_now:
+                    # Handed over at this frame: a replay shows the whole object before it.
+                    motion = handoff.source_motions([obj], scene)[0]
+                    pieces = [handoff.Piece(fragment, 1.0, mass) for (fragment, _), mass in zip(made, masses)]
+                    handoff.launch_pieces(scene, obj, pieces, (0.0, 0.0, 1.0), 0.0, motion, body_options)
+                    hand_over_now(scene)
+                else:
+                    for (fragment, _), mass in zip(made, masses):
+                        rigid_bodies.make_fragment_body(scene, fragment, mass, body_options, start_deactivated=True)
         except Exception as error:
             for child in list(collection.objects):
                 fragments.remove_object(child)
@@ -141,7 +148,7 @@ class Shatter:
             if isinstance(error, ValueError):
                 raise SliceError(f"{obj.name}: {error}") from None
             raise
-        if not handoff:
+        if not handoff_now:
             fragments.retire_source(obj, self.options.keep_source, context)
         return [fragment for fragment, _ in made]
 

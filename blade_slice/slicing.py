@@ -18,13 +18,15 @@ from dataclasses import dataclass, replace
 
 import bpy
 import numpy as np
-from mathutils import Matrix, Vector
+from mathutils import Matrix
 
-from . import events, fragments, mesh_io, physics
+from . import events, fragments, handoff, mesh_io, rigid_bodies
 from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .core import MeshData, slice_mesh
 from .core.mass import volume_and_center
 from .core.transforms import plane_to_local, translation
+from .motion_record import Motion
+from .preferences import DEFAULT_SEPARATION_SPEED
 from .errors import SliceError
 
 # Object types whose evaluated geometry is a mesh we can cut.
@@ -45,7 +47,7 @@ class SliceOptions:
     use_evaluated: bool = True
     keep_source: bool = False
     physics: bool = True
-    separation_speed: float = 2.0  # m/s, each half away from the plane
+    separation_speed: float = DEFAULT_SEPARATION_SPEED  # m/s, the sides' relative speed along the normal
     collision_shape: str = "CONVEX_HULL"
     density: float | None = None  # kg/m^3; None: from the source's rigid body, else the preference
 
@@ -66,18 +68,33 @@ def slice_object(obj: bpy.types.Object, plane_co, plane_no, *, context=None, **o
     Returns `(upper, lower)`, the two new objects (`upper` on the side the
     normal points to), or None when the plane misses the object. Raises
     SliceError when the object cannot be cut. Keyword options are the fields of
-    `SliceOptions`.
+    `SliceOptions`. With physics the pieces are handed to the simulation at
+    once (see `handoff`), which re-runs it to the current frame.
     """
-    return slice_object_with(obj, plane_co, plane_no, SliceOptions(**options), context=context)
+    context = context or bpy.context
+    options = SliceOptions(**options)
+    pieces = cut_object(obj, plane_co, plane_no, options, context=context)
+    if pieces is not None and options.physics:
+        hand_over_now(context.scene)
+    return pieces
 
 
-def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context=None, motion=None,
-                      settle: bool = True):
-    """`slice_object` with its options as a `SliceOptions`.
+def hand_over_now(scene: bpy.types.Scene) -> str | None:
+    """Hand every piece in flight to the simulation at the current frame; returns a note for the user, if any."""
+    try:
+        _, note = handoff.hand_over(scene)
+        rigid_bodies.simulate_to(scene, scene.frame_current)
+    except ValueError as error:
+        raise SliceError(str(error)) from None
+    return note
+
+
+def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, motion: Motion | None = None):
+    """`slice_object` with its options as a `SliceOptions`, leaving pieces with physics in flight.
 
     For cutting several objects at one frame (a blade stroke): `motion` is the
-    source's `physics.SourceMotion` measured beforehand, and with
-    `settle=False` the caller brings the simulation to the frame once at the end.
+    source's motion found beforehand (`handoff.source_motions`). The caller
+    hands the pieces over (`hand_over_now`, or blade mode when it ends).
     """
     context = context or bpy.context
     check_sliceable(obj)
@@ -112,11 +129,12 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
         return None
 
     if options.physics:
-        problem = physics.handoff_problem(scene)
-        if problem:
-            raise SliceError(f"{obj.name}: {problem}")
-    if options.physics and motion is None:
-        motion = physics.source_motion(obj, scene)
+        try:
+            handoff.check_hand_over(scene)
+        except ValueError as error:
+            raise SliceError(f"{obj.name}: {error}") from None
+        if motion is None:
+            motion = handoff.source_motions([obj], scene)[0]
     new_cap_material = cap_material is None
     cap_material = cap_material or default_cap_material()
     info = replace(info, materials=tuple(fragments.fragment_materials(source_materials, cap_material, cap_index)))
@@ -124,11 +142,15 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
              (result.lower, result.lower_cap_faces, result.lower_cap_edges)]
     made = []
     try:
-        made = build_fragments(obj, parts, info, matrix, parented=not options.physics)
+        made = build_fragments(obj, parts, info, matrix, parented=not options.physics,
+                               collections=fragment_collections(obj, scene))
         if options.physics:
-            make_bodies(scene, obj, made, options)
-            physics.separate(scene, obj, [(made[0][0], 1.0), (made[1][0], -1.0)], Vector(plane_no.tolist()),
-                             options.separation_speed, motion, settle=settle)
+            body_options, masses = piece_bodies(obj, made, options)
+            halves = (result.upper, result.lower)
+            pieces = [handoff.Piece(fragment, side, mass, _depth(fragment, half.positions, matrix))
+                      for (fragment, _), side, mass, half in zip(made, (1.0, -1.0), masses, halves)]
+            floor = handoff.floor_under(obj, motion, float((data.positions @ matrix[2, :3]).min() + matrix[2, 3]))
+            handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options, floor)
     except Exception as error:
         for fragment, _ in made:
             fragments.remove_object(fragment)
@@ -140,8 +162,7 @@ def slice_object_with(obj, plane_co, plane_no, options: SliceOptions, *, context
 
     (upper, _), (lower, _) = made
     if not options.physics:
-        # With physics the keys made by `physics.separate` retire the source at this frame,
-        # so a replay still shows it whole before the cut.
+        # With physics the source is hidden from this frame on (`handoff`), so a replay still shows it whole before.
         fragments.adopt_children(obj, [upper, lower])
         fragments.retire_source(obj, options.keep_source, context)
     for message in events.notify_slice(source_name, upper, lower, plane_co.tolist(), plane_no.tolist()):
@@ -173,16 +194,22 @@ def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None
     return made
 
 
-def make_bodies(scene, source, made: list, options: SliceOptions, start_deactivated: bool = False) -> None:
-    """Rigid bodies for new (fragment, volume) pairs; together they weigh what the source did.
+def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list:
+    """The source's collections but the rigid body world's: a piece becomes a body only when handed over."""
+    world = scene.rigidbody_world
+    physics_collections = {world.collection, world.constraints} if world is not None else set()
+    return [c for c in source.users_collection if c not in physics_collections] or [scene.collection]
+
+
+def piece_bodies(source, made: list, options: SliceOptions) -> tuple[rigid_bodies.RigidBodyOptions, list[float]]:
+    """The rigid body options and masses for new (fragment, volume) pairs; together they weigh what the source did.
 
     Pieces of a sheet (a plane, an open shell) enclose no volume: they still
     get a body, at the lightest mass.
     """
     volumes = [max(volume, MIN_BODY_VOLUME) for _, volume in made]
-    for (fragment, _), volume in zip(made, volumes):
-        physics.make_fragment_body(scene, source, fragment, volume, options, source_volume=sum(volumes),
-                                   start_deactivated=start_deactivated)
+    body_options = rigid_bodies.body_options_for(source, options.density, options.collision_shape, sum(volumes))
+    return body_options, [max(body_options.density * volume, rigid_bodies.MIN_MASS) for volume in volumes]
 
 
 def check_sliceable(obj) -> None:
@@ -196,6 +223,11 @@ def check_sliceable(obj) -> None:
     reason = fragments.uncuttable_reason(obj)
     if reason:
         raise SliceError(reason)
+
+
+def _depth(fragment: bpy.types.Object, positions: np.ndarray, matrix: np.ndarray) -> float:
+    """How far below its centre (world z) a fragment made from mesh-space `positions` reaches."""
+    return float(fragment.matrix_world.translation.z - ((positions @ matrix[2, :3]).min() + matrix[2, 3]))
 
 
 def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:

@@ -8,7 +8,7 @@ playing on, a falling cube jumped 1.59 m, because Blender then simulates on
 from wherever Bullet last stepped. With the time scale keyed instead, the
 same replay and scrub matched the first run exactly and the cache stayed
 valid. Keys also make a replay or a render show the slow motion the artist
-saw, and let `physics.launch` read the time scale of the frames to come.
+saw, and let the pieces' keyed flights read the time scale of the frames to come.
 
 Blender orders the scene's animation and the rigid body step loosely: now
 and then a step uses the time scale keyed for the frame before (a falling
@@ -25,10 +25,10 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty
 
-from . import physics
+from . import fcurves, motion_record, rigid_bodies
 from .core.time_ramp import ramp_values
+from .rigid_bodies import TIME_SCALE_PATH
 
-TIME_SCALE_PATH = "rigidbody_world.time_scale"
 
 
 class BladeSlowMotionSettings(bpy.types.PropertyGroup):
@@ -91,33 +91,35 @@ def begin_slow_motion(scene: bpy.types.Scene) -> bool:
     if not state.enabled or state.active or scene.rigidbody_world is None:
         return False
     frame = scene.frame_current
-    state.original_scale = physics.time_scale_at(scene, frame)
+    state.original_scale = rigid_bodies.time_scale_at(scene, frame)
     state.begin_frame = frame
     state.active = True
     _record_ramp(scene, frame, state.original_scale, state.target_scale, state.ramp_frames)
     return True
 
 
-def end_slow_motion(scene: bpy.types.Scene) -> bool:
+def end_slow_motion(scene: bpy.types.Scene, settle: bool = True) -> bool:
     """Ease the time scale back to the one saved by `begin_slow_motion`; False if none was under way."""
     state = settings(scene)
     if not state.active or scene.rigidbody_world is None:
         return False
     frame = scene.frame_current
-    start = physics.time_scale_at(scene, frame)
+    start = rigid_bodies.time_scale_at(scene, frame)
     state.active = False
-    _record_ramp(scene, frame, start, state.original_scale, state.ramp_frames)
+    _record_ramp(scene, frame, start, state.original_scale, state.ramp_frames, settle)
     return True
 
 
-def _record_ramp(scene: bpy.types.Scene, frame: int, start: float, goal: float, frames: int) -> None:
-    """Key the ramp from `frame` on and bring the simulation to `frame` under the new keys."""
-    physics.remove_keys_after(scene, TIME_SCALE_PATH, frame)
-    for k, value in enumerate(ramp_values(start, goal, frames)):
-        physics.key_value(scene, TIME_SCALE_PATH, frame + k, value, "LINEAR")
-    # The frames after this one change: Bullet must stand at this frame, not
-    # wherever a cached playback left it.
-    physics.simulate_to(scene, frame)
+def _record_ramp(scene: bpy.types.Scene, frame: int, start: float, goal: float, frames: int,
+                 settle: bool = True) -> None:
+    """Key the ramp from `frame` on; with `settle`, make sure Bullet stands at `frame` under the new keys."""
+    fcurves.remove_keys_after(scene, TIME_SCALE_PATH, frame)
+    values = ramp_values(start, goal, frames)
+    fcurves.key_values(scene, TIME_SCALE_PATH, range(frame, frame + len(values)), values, "LINEAR")
+    # The frames after this one change, so Bullet must stand at this frame, not
+    # wherever a cached playback or a scrub left it: re-run only if it does not.
+    if settle and not motion_record.bullet_is_live(scene):
+        rigid_bodies.simulate_to(scene, frame)
 
 
 classes = (BladeSlowMotionSettings,)

@@ -27,7 +27,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice import blade_draw, blade_mode, fragments, physics, slow_motion  # noqa: E402
+from blade_slice import blade_draw, blade_mode, fragments, handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.core.blade_input import TURN_STEP  # noqa: E402
 from blade_slice.core.time_ramp import ramp_value  # noqa: E402
 from blade_slice.core.view_plane import (  # noqa: E402
@@ -46,11 +46,11 @@ QUARTER_TURN_STEPS = round(math.radians(90.0) / TURN_STEP)
 
 @pytest.fixture(scope="module", autouse=True)
 def registered():
-    slow_motion.register()
-    blade_mode.register()
+    for module in (motion_record, handoff, slow_motion, blade_mode):
+        module.register()
     yield
-    blade_mode.unregister()
-    slow_motion.unregister()
+    for module in (blade_mode, slow_motion, handoff, motion_record):
+        module.unregister()
 
 
 @pytest.fixture
@@ -231,7 +231,7 @@ def test_entering_slows_time_and_starts_playback_leaving_restores_both(view3d):
         assert settings.active and settings.begin_frame == 10
         assert bpy.context.screen.is_animation_playing and session.started_playback
         for f in range(8, 20):
-            assert physics.time_scale_at(scene, f) == pytest.approx(ramp_value(1.0, 0.2, 6, f - 10), abs=1e-6)
+            assert rigid_bodies.time_scale_at(scene, f) == pytest.approx(ramp_value(1.0, 0.2, 6, f - 10), abs=1e-6)
         handle = session.draw_handle
         assert handle is not None
 
@@ -240,8 +240,8 @@ def test_entering_slows_time_and_starts_playback_leaving_restores_both(view3d):
         assert not settings.active
         assert not bpy.context.screen.is_animation_playing
         for f in range(30, 40):
-            assert physics.time_scale_at(scene, f) == pytest.approx(ramp_value(0.2, 1.0, 6, f - 30), abs=1e-6)
-        assert physics.time_scale_at(scene, 100) == pytest.approx(1.0)
+            assert rigid_bodies.time_scale_at(scene, f) == pytest.approx(ramp_value(0.2, 1.0, 6, f - 30), abs=1e-6)
+        assert rigid_bodies.time_scale_at(scene, 100) == pytest.approx(1.0)
         assert session.draw_handle is None
         with pytest.raises(ValueError):  # already removed
             bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
@@ -268,13 +268,13 @@ def test_playback_is_started_only_when_asked_and_stopped_only_if_started(view3d)
         settings.start_playback = False
         session = blade_mode.BladeSession(OperatorStandIn(), context, view3d.area, view3d.region, view3d.region_3d)
         assert settings.active and not context.screen.is_animation_playing
-        session.finish(context)
+        session.leave(context)
 
         settings.start_playback = True
         bpy.ops.screen.animation_play()  # the artist was playing already
         session = blade_mode.BladeSession(OperatorStandIn(), context, view3d.area, view3d.region, view3d.region_3d)
         assert not session.started_playback
-        session.finish(context)
+        session.leave(context)
         assert context.screen.is_animation_playing
         bpy.ops.screen.animation_cancel(restore_frame=False)
 
@@ -289,7 +289,7 @@ def test_with_slow_motion_off_nothing_slows_and_nothing_plays(view3d):
                                           view3d.region_3d)
         assert not settings.active and not bpy.context.screen.is_animation_playing
         assert scene.rigidbody_world is None and scene.animation_data is None
-        session.finish(bpy.context)
+        session.leave(bpy.context)
     assert scene.animation_data is None
 
 
@@ -352,7 +352,7 @@ def test_a_drag_cuts_what_the_stroke_sweeps_and_only_that(view3d, kind, monkeypa
         assert operator.reports == [({"INFO"}, "Cut 4 objects")]
         made = list(bpy.context.selected_objects)  # the new fragments, and only they
         assert len(made) == 8 and all(fragments.SOURCE_KEY in obj for obj in made)
-        session.finish(bpy.context)
+        session.leave(bpy.context)
 
 
 def test_a_stroke_that_misses_cuts_nothing_and_pushes_no_undo(view3d, monkeypatch):
@@ -393,7 +393,7 @@ def test_the_wheel_turns_the_fixed_blade_about_the_cursor_and_a_click_cuts(view3
         # The rest of the row, and both fragments of cube 1 (which took its place) with it.
         assert cut_sources() == row.names(0, 2, 3, 4) | fragments_of_cube_1
         assert (session.cuts, len(pushes)) == (2, 2)
-        session.finish(context)
+        session.leave(context)
 
 
 def test_navigation_passes_through_and_does_not_turn_the_blade(view3d):
@@ -404,7 +404,7 @@ def test_navigation_passes_through_and_does_not_turn_the_blade(view3d):
                            ("NUMPAD_5", False), ("TRACKPADPAN", False)):
             assert session.handle(bpy.context, event(kind, ctrl=ctrl)) == {"PASS_THROUGH"}
         assert session.input.angle == 0.0
-        session.finish(bpy.context)
+        session.leave(bpy.context)
 
 
 def test_esc_or_right_click_while_dragging_drops_the_stroke_only(view3d):
@@ -421,7 +421,7 @@ def test_esc_or_right_click_while_dragging_drops_the_stroke_only(view3d):
             assert session.handle(context, event("LEFTMOUSE", "RELEASE", row.pixel(3.5))) == {"RUNNING_MODAL"}
         assert (session.cuts, cut_sources()) == (0, set())
         assert slow_motion.settings(context.scene).active and session.draw_handle is not None
-        session.finish(context)
+        session.leave(context)
 
 
 def test_every_cut_is_its_own_undo_step(view3d, monkeypatch):
@@ -437,10 +437,11 @@ def test_every_cut_is_its_own_undo_step(view3d, monkeypatch):
         for k in (1, 2, 3):  # across one cube each
             drag(session, bpy.context, row.pixel(k) - (0.0, 40.0), row.pixel(k) + (0.0, 40.0))
             states.append({obj.name for obj in bpy.data.objects})
-        session.finish(bpy.context)
+        session.leave(bpy.context)
+        bpy.ops.ed.undo_push(message=blade_mode.BLADE_OT_mode.bl_label)  # the operator's UNDO flag does this
         assert pushes == [blade_mode.UNDO_MESSAGE] * 3 and session.cuts == 3
         assert all(len(later - earlier) == 2 for earlier, later in zip(states, states[1:]))
-        for state in reversed(states[:-1]):
+        for state in reversed(states):  # the hand-over's step first, then each cut's
             assert bpy.ops.ed.undo() == {"FINISHED"}
             assert {obj.name for obj in bpy.data.objects} == state
         assert bpy.context.scene.rigidbody_world is None  # made by the session, undone with its first cut
@@ -460,7 +461,7 @@ def test_fragments_can_be_cut_again_on_a_later_frame_with_physics(view3d):
         drag(session, bpy.context, row.pixel(2) - (0.0, 60.0), row.pixel(2) + (0.0, 60.0))  # across both
         assert cut_sources() == row.names(2) | halves
         assert session.cuts == 2
-        session.finish(bpy.context)
+        session.leave(bpy.context)
 
 
 def test_fragments_can_be_cut_again_on_the_same_frame_with_physics(view3d):
@@ -470,8 +471,51 @@ def test_fragments_can_be_cut_again_on_the_same_frame_with_physics(view3d):
         session = blade_mode.BladeSession(operator, bpy.context, view3d.area, view3d.region, view3d.region_3d)
         drag(session, bpy.context, row.pixel(1.5), row.pixel(2.5))
         drag(session, bpy.context, row.pixel(2) - (0.0, 60.0), row.pixel(2) + (0.0, 60.0))
-        session.finish(bpy.context)
+        session.leave(bpy.context)
         assert session.cuts == 2, operator.reports
+
+
+def test_leaving_hands_the_pieces_over_on_a_timer_and_esc_stops_at_a_consistent_frame(view3d, monkeypatch):
+    monkeypatch.setattr(blade_mode, "runs_timers", lambda context: True)
+    with in_view(view3d):
+        row = CubeRow(view3d.region, view3d.region_3d)
+        scene = bpy.context.scene
+        context = bpy.context
+        operator = OperatorStandIn()
+        session = blade_mode.BladeSession(operator, context, view3d.area, view3d.region, view3d.region_3d)
+        scene.frame_set(30)
+        drag(session, context, row.pixel(1.5), row.pixel(2.5))
+        pieces = [obj for obj in bpy.data.objects if obj.get(fragments.SOURCE_KEY) == row.cubes[2].name]
+        assert len(pieces) == 2 and all(piece.rigid_body is None for piece in pieces)
+        texts = []
+        monkeypatch.setattr(session, "_set_texts", lambda context, text: texts.append(text))
+        assert session.handle(context, event("ESC")) == {"RUNNING_MODAL"}  # handing over
+        assert all(piece.rigid_body is not None for piece in pieces)  # keyed at once
+        assert "handing the pieces to the simulation" in texts[-1] and "Esc" in texts[-1]
+        assert session.handle(context, event("LEFTMOUSE")) == {"RUNNING_MODAL"}  # blade input is over
+        monkeypatch.setattr(blade_mode, "HAND_OVER_SECONDS", 0.0)  # one frame per tick
+        for _ in range(5):
+            assert session.handle(context, event("TIMER")) == {"RUNNING_MODAL"}
+        reached = scene.frame_current
+        assert 1 < reached < 30
+        assert session.handle(context, event("ESC")) == {"FINISHED"}
+        assert session.hand_over is None and session.timer is None
+        assert any("Stopped handing over" in message for _, message in operator.reports)
+        assert scene.frame_current == reached and motion_record.bullet_is_live(scene)  # every frame was stepped
+        assert texts[-1] is None
+
+
+def test_leaving_with_pieces_finishes_once_the_hand_over_is_done(view3d, monkeypatch):
+    monkeypatch.setattr(blade_mode, "runs_timers", lambda context: True)
+    with in_view(view3d):
+        row = CubeRow(view3d.region, view3d.region_3d)
+        context = bpy.context
+        session = blade_mode.BladeSession(OperatorStandIn(), context, view3d.area, view3d.region, view3d.region_3d)
+        context.scene.frame_set(12)
+        drag(session, context, row.pixel(1.5), row.pixel(2.5))
+        assert session.handle(context, event("RIGHTMOUSE")) == {"RUNNING_MODAL"}
+        results = [session.handle(context, event("TIMER")) for _ in range(200)]
+        assert {"FINISHED"} in results and context.scene.frame_current == 12
 
 
 # -- the operator ------------------------------------------------------------------
@@ -507,7 +551,7 @@ def test_invoke_starts_a_session_on_the_viewport_under_the_mouse(view3d):
         assert session.region == view3d.region and session.region_3d == bpy.context.region_data
         assert session.input.cursor == (300.0, 200.0)
         assert slow_motion.settings(bpy.context.scene).active
-        session.finish(bpy.context)
+        session.leave(bpy.context)
 
     header = next(r for r in view3d.area.regions if r.type == "HEADER")
     with bpy.context.temp_override(window=view3d.window, area=view3d.area, region=header):
@@ -559,4 +603,4 @@ def test_the_blade_line_is_the_preview_in_its_own_viewport_only(view3d):
         assert drag_width > aim_width > 0.0
         other = next(a for a in view3d.window.screen.areas if a != view3d.area)
         assert blade_draw.blade_line(session, other) is None
-        session.finish(bpy.context)
+        session.leave(bpy.context)

@@ -1,21 +1,34 @@
-from types import SimpleNamespace
+"""Physics of a cut: pieces in flight, the hand-over to Bullet, replays, momentum, velocities of re-cuts."""
 
+import math
+
+import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from mathutils import Matrix, Vector  # noqa: E402
+from mathutils import Vector  # noqa: E402
 
-from blade_slice import physics  # noqa: E402
+from blade_slice import compat, handoff, motion_record, rigid_bodies, slicing, slow_motion  # noqa: E402
+from blade_slice.operators import cut_objects  # noqa: E402
 
 GRAVITY = 9.81
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    for module in (motion_record, handoff, slow_motion):
+        module.register()
+    yield
+    for module in (slow_motion, handoff, motion_record):
+        module.unregister()
 
 
 @pytest.fixture
 def scene():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    physics.ensure_rigid_body_world(scene)
+    rigid_bodies.ensure_rigid_body_world(scene)
     return scene
 
 
@@ -32,26 +45,7 @@ def box(scene, location, size=1.0, scale=(1.0, 1.0, 1.0), passive=False, body=Tr
 
 
 def ground(scene):
-    return box(scene, (0, 0, -0.5), scale=(20, 20, 1), passive=True, name="Ground")
-
-
-def options(collision_shape="CONVEX_HULL", density=None):
-    """What the slice operator passes as `options` to `make_fragment_body`."""
-    return SimpleNamespace(collision_shape=collision_shape, density=density)
-
-
-def halves(scene, source, axis=Vector((1, 0, 0))):
-    """Two half boxes where the halves of the unit box `source` are, split across its local `axis`."""
-    matrix = source.matrix_world.copy()
-    normal = (matrix.to_3x3().normalized() @ axis).normalized()
-    squash = Matrix.Diagonal([0.5 if a else 1.0 for a in axis] + [1.0])
-    pieces = []
-    for side in (1, -1):
-        piece = box(scene, (0, 0, 0), body=False, name=f"Piece{side:+d}")
-        piece.matrix_world = Matrix.Translation(normal * 0.25 * side) @ matrix @ squash
-        physics.make_fragment_body(scene, source, piece, 0.5, options(), source_volume=1.0)
-        pieces.append(piece)
-    return pieces, normal
+    return box(scene, (0, 0, -0.5), scale=(30, 30, 1), passive=True, name="Ground")
 
 
 def play(scene, frames, objects):
@@ -60,53 +54,71 @@ def play(scene, frames, objects):
     for f in frames:
         scene.frame_set(f)
         for obj in objects:
-            path[obj.name][f] = obj.matrix_world.translation.copy()
+            path[obj.name][f] = np.array(obj.matrix_world.translation)
     return path
 
 
 def largest_gap(a, b):
-    return max((a[name][f] - b[name][f]).length for name in a for f in a[name] if f in b.get(name, {}))
+    return max(np.abs(a[name][f] - b[name][f]).max() for name in a for f in a[name] if f in b.get(name, {}))
+
+
+def cut(objects, point, normal, hand_over=True, **options):
+    """Cut like a blade stroke (hand_over=False leaves the pieces in flight); returns the new pieces."""
+    reports = []
+    made = cut_objects(bpy.context, objects, tuple(point), tuple(normal), slicing.SliceOptions(**options),
+                       lambda kinds, message: reports.append(message), hand_over=hand_over)
+    assert made, reports
+    return made
+
+
+def velocity(path, name, frame, scene):
+    """Velocity between `frame` and the next, in simulation time."""
+    step = rigid_bodies.frame_time(scene) * rigid_bodies.time_scale_at(scene, frame + 1)
+    return (path[name][frame + 1] - path[name][frame]) / step
+
+
+# -- bodies ---------------------------------------------------------------------------
 
 
 def test_world_is_made_once_with_its_collection():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     assert scene.rigidbody_world is None
-    world = physics.ensure_rigid_body_world(scene)
-    assert world.collection is not None
+    world = rigid_bodies.ensure_rigid_body_world(scene)
     collection = world.collection
-    assert physics.ensure_rigid_body_world(scene).collection == collection
+    assert collection is not None
+    assert rigid_bodies.ensure_rigid_body_world(scene).collection == collection
     assert len(bpy.data.collections) == 1
 
 
-def test_settings_come_from_an_active_source(scene):
+def test_options_come_from_an_active_source(scene):
     source = box(scene, (0, 0, 0), size=2.0)
     body = source.rigid_body
     body.mass, body.friction, body.restitution = 16.0, 0.2, 0.7
     body.linear_damping, body.angular_damping = 0.3, 0.4
     body.collision_collections[3] = True
-    settings = physics.settings_from_source(source, source_volume=8.0)
-    assert settings.density == pytest.approx(2.0)
-    assert physics.settings_from_source(source).density == pytest.approx(2.0)  # volume read from the mesh
-    assert physics.settings_from_source(source, density=300.0).density == 300.0
-    assert (settings.friction, settings.restitution) == pytest.approx((0.2, 0.7))
-    assert (settings.linear_damping, settings.angular_damping) == pytest.approx((0.3, 0.4))
-    assert settings.collision_collections[0] and settings.collision_collections[3]
+    options = rigid_bodies.body_options_for(source, source_volume=8.0)
+    assert options.density == pytest.approx(2.0)
+    assert rigid_bodies.body_options_for(source).density == pytest.approx(2.0)  # volume read from the mesh
+    assert rigid_bodies.body_options_for(source, density=300.0).density == 300.0
+    assert (options.friction, options.restitution) == pytest.approx((0.2, 0.7))
+    assert (options.linear_damping, options.angular_damping) == pytest.approx((0.3, 0.4))
+    assert options.collision_collections[0] and options.collision_collections[3]
+    assert rigid_bodies.RigidBodyOptions.from_dict(options.as_dict()) == options
     with pytest.raises(ValueError, match="volume"):
-        physics.settings_from_source(source, source_volume=0.0)
+        rigid_bodies.body_options_for(source, source_volume=0.0)
 
 
-def test_settings_without_an_active_source_use_the_preference(scene):
+def test_options_without_an_active_source_use_the_preference(scene):
     plain = box(scene, (0, 0, 0), body=False)
     wall = box(scene, (5, 0, 0), passive=True)
     wall.rigid_body.mass = 50.0
     wall.rigid_body.friction = 0.9
-    preference = physics.get_preferences().density
-    assert physics.settings_from_source(plain).density == preference
-    assert physics.settings_from_source(wall).density == preference
-    assert physics.settings_from_source(wall).friction == pytest.approx(0.9)
-    assert physics.settings_from_source(plain).friction == physics.RigidBodySettings().friction
-    assert physics.settings_from_source(plain, density=600.0).density == 600.0
+    preference = rigid_bodies.get_preferences().density
+    assert rigid_bodies.body_options_for(plain).density == preference
+    assert rigid_bodies.body_options_for(wall).density == preference
+    assert rigid_bodies.body_options_for(wall).friction == pytest.approx(0.9)
+    assert rigid_bodies.body_options_for(plain).friction == rigid_bodies.RigidBodyOptions().friction
 
 
 @pytest.mark.parametrize(
@@ -117,201 +129,304 @@ def test_settings_without_an_active_source_use_the_preference(scene):
         ({"collision_collections": (False,) * 19 + (True,)}, "collision collection"),
     ],
 )
-def test_bad_settings_are_refused(change, message):
+def test_bad_options_are_refused(change, message):
     with pytest.raises(ValueError, match=message):
-        physics.RigidBodySettings(**change)
+        rigid_bodies.RigidBodyOptions(**change)
 
 
-@pytest.mark.parametrize("shape", physics.COLLISION_SHAPES)
-def test_a_fragment_body_weighs_density_times_volume(scene, shape):
+def test_a_fragment_body_gets_its_mass_and_options(scene):
     piece = box(scene, (0, 0, 0), body=False)
-    source = box(scene, (0, 0, 3))
-    body = physics.make_fragment_body(scene, source, piece, 0.25, options(shape, density=700.0))
+    body = rigid_bodies.make_fragment_body(scene, piece, 175.0, rigid_bodies.RigidBodyOptions(friction=0.3))
     assert piece.name in scene.rigidbody_world.collection.objects
-    assert (body.type, body.collision_shape, body.kinematic) == ("ACTIVE", shape, False)
-    assert body.mass == pytest.approx(175.0)
-
-
-def test_fragment_bodies_need_a_mesh_and_a_volume(scene):
+    assert (body.type, body.kinematic, body.mass) == ("ACTIVE", False, pytest.approx(175.0))
+    assert body.friction == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="mass"):
+        rigid_bodies.make_fragment_body(scene, box(scene, (3, 0, 0), body=False), 0.0, rigid_bodies.RigidBodyOptions())
     empty = bpy.data.objects.new("Empty", None)
     scene.collection.objects.link(empty)
-    source = box(scene, (0, 0, 3))
     with pytest.raises(ValueError, match="meshes"):
-        physics.make_fragment_body(scene, source, empty, 1.0, options())
-    with pytest.raises(ValueError, match="volume"):
-        physics.make_fragment_body(scene, source, box(scene, (0, 0, 0), body=False), -1.0, options())
+        rigid_bodies.make_fragment_body(scene, empty, 1.0, rigid_bodies.RigidBodyOptions())
 
 
-def test_shattered_pieces_can_start_asleep(scene):
-    body = physics.make_fragment_body(scene, box(scene, (0, 0, 3)), box(scene, (0, 0, 0), body=False), 1.0,
-                                      options(), start_deactivated=True)
-    assert body.use_start_deactivated and body.use_deactivation
+def test_pieces_weigh_what_the_source_weighed(scene):
+    source = box(scene, (0, 0, 5), size=2.0)
+    source.rigid_body.mass = 8.0  # density 1 kg/m^3
+    pieces = cut([source], (0.5, 0, 5), (1, 0, 0))
+    masses = sorted(piece.rigid_body.mass for piece in pieces)
+    assert masses == pytest.approx([2.0, 6.0])
 
 
-@pytest.mark.parametrize("time_scale", [1.0, 0.25])
-def test_halves_separate_at_the_asked_speed_and_fall(scene, time_scale):
-    scene.rigidbody_world.time_scale = time_scale
-    source = box(scene, (0, 0, 20), name="Source")
-    cut, speed = 6, 2.0
-    play(scene, range(1, cut + 1), [source])
-    pieces, normal = halves(scene, source)
-    assert abs(normal.z) < 1e-6  # horizontal: gravity does not enter the separation
-    physics.separate(scene, source, [(pieces[0], 1.0), (pieces[1], -1.0)], normal, speed)
-    release = cut + physics.DEFAULT_KINEMATIC_FRAMES
-    path = play(scene, range(cut + 1, release + 4), pieces)
-    step = physics.frame_time(scene) * time_scale
-    a, b = (path[p.name] for p in pieces)
-    gaps = [(a[f] - b[f]).dot(normal) for f in range(release, release + 4)]
-    relative_speed = (gaps[-1] - gaps[0]) / (3 * step)
-    assert relative_speed == pytest.approx(2 * speed, rel=0.2)
-    # slow motion looks slow: the gap grows by speed x frame time x time scale per frame
-    assert gaps[1] - gaps[0] == pytest.approx(2 * speed * step, rel=0.2)
-    z = [a[f].z for f in range(release, release + 4)]
-    accelerations = [(z[i + 2] - 2 * z[i + 1] + z[i]) / step**2 for i in range(2)]
-    assert accelerations == pytest.approx([-GRAVITY, -GRAVITY], rel=0.15)
+# -- cutting without re-running the simulation --------------------------------------------
 
 
-@pytest.mark.parametrize("rotation_mode", ["XYZ", "ZXY", "QUATERNION", "AXIS_ANGLE"])
-def test_measured_velocity_is_in_simulation_time(scene, rotation_mode):
-    scene.rigidbody_world.time_scale = 0.5
-    scene.use_gravity = False
-    thrown = box(scene, (0, 0, 0))
-    thrown.rotation_mode = rotation_mode
-    physics.launch(thrown, scene, 1, Vector((1.5, -2.0, 0.5)), Vector((0.0, 0.0, 3.0)))
-    linear, angular = physics.measure_velocity(thrown, scene, 12)
-    assert scene.frame_current == 12
-    assert tuple(linear) == pytest.approx((1.5, -2.0, 0.5), rel=0.03)
-    assert tuple(angular) == pytest.approx((0.0, 0.0, 3.0), rel=0.03, abs=0.02)
+def count_frame_changes():
+    changes = []
+
+    def counter(scene, *args):
+        changes.append(scene.frame_current)
+
+    bpy.app.handlers.frame_change_pre.append(counter)
+    return changes, lambda: bpy.app.handlers.frame_change_pre.remove(counter)
 
 
-def test_momentum_is_kept_through_a_cut(scene):
-    def thrown_source():
-        source = box(scene, (0, 0, 2), name="Source")
-        physics.launch(source, scene, 1, Vector((3.0, 0.0, 4.0)), Vector((0.0, 0.0, 2.0)))
-        return source
-
-    source = thrown_source()
-    cut, end = 8, 20
-    uncut = play(scene, range(1, end + 1), [source])["Source"]
-    spin = physics.measure_velocity(source, scene, end)[1]
-
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    physics.ensure_rigid_body_world(scene)
-    source = thrown_source()
-    play(scene, range(1, cut + 1), [source])
-    pieces, normal = halves(scene, source)
-    physics.separate(scene, source, [(pieces[0], 1.0), (pieces[1], -1.0)], normal, 1.0)
-    path = play(scene, range(cut + 1, end + 1), pieces)
-    for f in range(cut + 4, end + 1):
-        centre = (path[pieces[0].name][f] + path[pieces[1].name][f]) / 2
-        assert (centre - uncut[f]).length < 0.05, f
-    spread = (path[pieces[0].name][end] - path[pieces[1].name][end]).length
-    assert spread > 0.5 + 2 * 1.0 * (end - cut - 2) * physics.frame_time(scene) * 0.8
-    for piece in pieces:
-        piece_spin = physics.measure_velocity(piece, scene, end)[1]
-        assert tuple(piece_spin) == pytest.approx(tuple(spin), rel=0.1, abs=0.05)
-
-
-def test_pieces_come_to_rest_on_the_ground(scene):
+def test_cuts_in_blade_mode_and_entering_it_re_run_nothing(scene):
     ground(scene)
-    source = box(scene, (0, 0, 0.5), name="Source")
-    cut, end = 6, 54
-    play(scene, range(1, cut + 1), [source])
-    pieces, normal = halves(scene, source)
-    physics.separate(scene, source, [(pieces[0], 1.0), (pieces[1], -1.0)], normal, 0.5)
-    path = play(scene, range(cut + 1, end + 1), pieces)
-    for piece in pieces:
-        last, before = path[piece.name][end], path[piece.name][end - 1]
-        assert (last - before).length / physics.frame_time(scene) < 0.05
-        assert 0.45 < last.z < 0.55
-        assert abs(last.x) < 1.5 and abs(last.y) < 0.1
+    bodies = [box(scene, (3 * (k % 4) - 4, 3 * (k // 4), 0.5 + k % 2), name=f"Body{k}") for k in range(12)]
+    play(scene, range(1, 121), [])
+    assert motion_record.bullet_is_live(scene)
+    changes, stop = count_frame_changes()
+    try:
+        assert slow_motion.begin_slow_motion(scene)
+        pieces = cut([bodies[0]], bodies[0].matrix_world.translation, (1, 0, 0.2), hand_over=False)
+        cut([pieces[0]], pieces[0].matrix_world.translation, (0, 1, 0), hand_over=False)  # again, same frame
+    finally:
+        stop()
+    assert changes == []
+    assert all(piece.rigid_body is None for piece in pieces)  # in flight until the hand-over
+    assert bodies[0].hide_get()  # hidden, not keyed: the simulation does not see it
 
 
-def thrown_scene():
-    """Ground, a box thrown with a box leaning on it and a bystander it never reaches."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    physics.ensure_rigid_body_world(scene)
-    ground(scene)
-    bystander = box(scene, (3, 0, 0.5), name="Bystander")
-    source = box(scene, (0, 0, 0.5), name="Source")
-    rider = box(scene, (0, 0, 1.5), size=0.8, name="Rider")
-    physics.launch(source, scene, 1, Vector((3.0, 0.0, 0.0)), Vector((0.0, 0.0, 2.0)))
-    return scene, source, [bystander, rider, source]
-
-
-def test_a_cut_replays_the_same_and_leaves_other_paths_alone():
-    cut, end = 15, 40
-    scene, source, others = thrown_scene()
-    uncut = play(scene, range(1, end + 1), others)
-
-    scene, source, others = thrown_scene()
-    play(scene, range(1, end + 1), others)  # a first playback fills the cache,
+def test_a_scrubbed_simulation_is_re_run_once_when_blade_mode_slows_it(scene):
+    falling = box(scene, (0, 0, 40))
+    play(scene, range(1, 41), [])
     scene.frame_set(1)
-    live = play(scene, range(1, cut + 1), others)  # the second reads it: Bullet is still at `end`
-    pieces, normal = halves(scene, source)
-    physics.separate(scene, source, [(pieces[0], 1.0), (pieces[1], -1.0)], normal, 1.0)
-    after = play(scene, range(cut + 1, end + 1), others + pieces)
+    play(scene, range(2, 16), [])  # read back from the cache: Bullet still stands at frame 40
+    assert not motion_record.bullet_is_live(scene)
+    slow_motion.begin_slow_motion(scene)
+    assert motion_record.bullet_is_live(scene)
+    replayed = play(scene, range(16, 30), [falling])
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    rigid_bodies.ensure_rigid_body_world(scene)
+    falling = box(scene, (0, 0, 40))
+    play(scene, range(1, 16), [])
+    slow_motion.begin_slow_motion(scene)
+    fresh = play(scene, range(16, 30), [falling])
+    assert largest_gap(replayed, fresh) < 0.05  # a stale Bullet would be 11 m off
+
+
+def test_a_stay_in_blade_mode_replays_as_the_artist_saw_it(scene):
+    ground(scene)
+    others = [box(scene, (2.2 * (k % 5) - 4.4, 2.2 * (k // 5) + 3, 0.5 + 0.7 * (k % 3)), name=f"Body{k}")
+              for k in range(20)]
+    target = box(scene, (0, 0, 0.5), name="Target")
+    rider = box(scene, (0, 0, 1.3), size=0.6, name="Rider")  # rests on the target
+    start, enter = 1, 120
+    play(scene, range(start, enter + 1), [])
+    slow_motion.begin_slow_motion(scene)
+    tracked = others + [rider]
+    live = play(scene, [enter], tracked)
+    pieces = cut([target], target.matrix_world.translation, (1, 0, 0.3), hand_over=False)
+    for frame in range(enter + 1, enter + 8):
+        scene.frame_set(frame)
+        if frame in (enter + 2, enter + 3):  # the newest piece again, one frame later, then the next
+            newest = pieces.pop(0)
+            pieces += cut([newest], newest.matrix_world.translation, (0, 1, 0.1 * frame), hand_over=False)
+        for obj in tracked + pieces:
+            live.setdefault(obj.name, {})[frame] = np.array(obj.matrix_world.translation)
+    leave = scene.frame_current
+    slow_motion.end_slow_motion(scene, settle=False)
+    slicing.hand_over_now(scene)
+    assert scene.frame_current == leave and motion_record.bullet_is_live(scene)
+    after = play(scene, range(leave + 1, leave + 25), tracked + pieces)
     for name, frames in after.items():
         live.setdefault(name, {}).update(frames)
+    assert all(piece.rigid_body is not None for piece in pieces)
 
-    before_cut = {obj.name: {f: uncut[obj.name][f] for f in range(1, cut + 1)} for obj in others}
-    assert largest_gap(before_cut, live) == 0.0
-    assert largest_gap({"Bystander": uncut["Bystander"]}, live) == 0.0
-    frozen = [live["Source"][f] for f in range(cut, end + 1)]
-    assert max((p - frozen[0]).length for p in frozen) < 1e-6
+    scene.frame_set(start)
+    replay = play(scene, range(start, leave + 25), tracked + pieces)
+    assert largest_gap(live, replay) < 1e-3
+    # the pieces of a resting prop keep to the ground it stood on, in flight and after
+    assert min(p[2] for piece in pieces for p in replay[piece.name].values()) > 0.0
 
-    scene.frame_set(1)
-    replay = play(scene, range(1, end + 1), others + pieces)
-    assert largest_gap(live, replay) < 1e-5
+
+def test_pieces_of_a_resting_prop_rest_on_the_ground(scene):
+    ground(scene)
+    source = box(scene, (0, 0, 0.5), name="Source")
+    play(scene, range(1, 7), [])
+    pieces = cut([source], (0, 0, 0.5), (1, 0, 0), separation_speed=1.0)
+    end = 60
+    path = play(scene, range(7, end + 1), pieces)
+    for piece in pieces:
+        last, before = path[piece.name][end], path[piece.name][end - 1]
+        assert np.linalg.norm(last - before) / rigid_bodies.frame_time(scene) < 0.02  # at rest, no jitter
+        assert last[2] == pytest.approx(0.5, abs=2e-3)
+        assert abs(last[1]) < 0.01
+
+
+# -- separation and momentum --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("time_scale", [1.0, 0.1])
+def test_the_sides_part_at_the_asked_speed(scene, time_scale):
+    scene.rigidbody_world.time_scale = time_scale
+    source = box(scene, (0, 0, 30), name="Source")
+    source.rigid_body.linear_damping = 0.0  # so the speed after the release is the speed handed over
+    cut_frame, speed = 6, 3.0
+    play(scene, range(1, cut_frame + 1), [source])
+    pieces = cut([source], source.matrix_world.translation, (1, 0, 0), separation_speed=speed)
+    release = handoff.release_frame(scene, cut_frame)
+    path = play(scene, range(cut_frame, release + 6), pieces)
+    a, b = (piece.name for piece in pieces)
+    for frame in range(cut_frame, release + 5):
+        relative = velocity(path, a, frame, scene) - velocity(path, b, frame, scene)
+        assert relative[0] == pytest.approx(speed, rel=1e-3), frame
+    # slow motion looks slow: the gap grows by speed x frame time x time scale per frame
+    step = rigid_bodies.frame_time(scene) * time_scale
+    assert (path[a][release + 5] - path[b][release + 5])[0] - (path[a][release] - path[b][release])[0] == (
+        pytest.approx(5 * speed * step, rel=1e-3))
+    z = [path[a][f][2] for f in range(release, release + 4)]
+    assert [(z[i + 2] - 2 * z[i + 1] + z[i]) / step**2 for i in range(2)] == pytest.approx([-GRAVITY] * 2, rel=0.05)
+
+
+def test_an_unequal_cut_keeps_the_momentum(scene):
+    scene.use_gravity = False
+    source = box(scene, (0, 0, 3), size=2.0, body=False, name="Plain")  # at rest; 1000 kg/m^3 by default
+    pieces = cut([source], (-0.5, 0.0, 3.0), (1, 0, 0), separation_speed=4.0)
+    masses = {piece.name: piece.rigid_body.mass for piece in pieces}
+    assert sorted(masses.values()) == pytest.approx([2000.0, 6000.0])
+    path = play(scene, range(1, 20), pieces)
+    momentum = sum(masses[name] * velocity(path, name, 15, scene) for name in masses)
+    pushed = min(masses.values()) * 3.0  # the lighter side gets 3 m/s
+    assert np.linalg.norm(momentum) < 0.05 * pushed
+    slow, fast = sorted(abs(velocity(path, name, 15, scene)[0]) for name in masses)
+    assert fast / slow == pytest.approx(3.0, rel=1e-3)  # the lighter side three times as fast
+    damped = (1.0 - rigid_bodies.RigidBodyOptions().linear_damping) ** (14.5 * rigid_bodies.frame_time(scene))
+    assert slow + fast == pytest.approx(4.0 * damped, rel=1e-3)
+
+
+def test_spin_and_momentum_are_carried_through_a_cut(scene):
+    scene.use_gravity = False
+    source = box(scene, (0, 0, 2), name="Source")
+    source.rigid_body.kinematic = True  # animated: thrown at 3 m/s along x while turning at 4.8 rad/s about z
+    for frame in (1, 11):
+        source.location.x = 3.0 * (frame - 1) / 24
+        source.rotation_euler.z = 0.2 * (frame - 1)
+        source.keyframe_insert("location", frame=frame)
+        source.keyframe_insert("rotation_euler", frame=frame)
+    for curve in compat.action_fcurves(source.animation_data):
+        for point in curve.keyframe_points:
+            point.interpolation = "LINEAR"
+    play(scene, range(1, 9), [])
+    motion = handoff.source_motions([source], scene)[0]
+    assert motion.linear == pytest.approx([3.0, 0.0, 0.0], abs=1e-3)
+    assert motion.angular == pytest.approx([0.0, 0.0, 4.8], abs=1e-3)
+    pieces = cut([source], source.matrix_world.translation + Vector((0.2, 0, 0)), (0, 0, 1), separation_speed=2.0)
+    for piece in pieces:
+        piece.rigid_body.linear_damping = piece.rigid_body.angular_damping = 0.0
+    path = play(scene, range(8, 20), pieces)
+    masses = [piece.rigid_body.mass for piece in pieces]
+    centre_velocity = sum(m * velocity(path, piece.name, 14, scene) for m, piece in zip(masses, pieces)) / sum(masses)
+    assert centre_velocity == pytest.approx([3.0, 0.0, 0.0], abs=0.02)
+    for piece in pieces:
+        spin = handoff.source_motions([piece], scene)[0].angular
+        assert spin == pytest.approx([0.0, 0.0, 4.8], abs=0.05)
+
+
+# -- re-cuts --------------------------------------------------------------------------
+
+
+def test_six_cuts_on_six_frames_carry_the_true_velocities(scene):
+    scene.use_gravity = False
+    source = box(scene, (0, 0, 3), size=2.0, name="Source")
+    source.rigid_body.linear_damping = 0.0  # its pieces too: the velocities add up exactly
+    newest, expected = source, np.zeros(3)
+    normals = [(1, 0, 0), (0, 1, 0), (1, 1, 0), (-1, 0.5, 0), (0.3, -1, 0), (1, 0, 0.5)]
+    for frame, normal in enumerate(normals, start=10):
+        scene.frame_set(frame)
+        normal = np.array(normal, dtype=float) / np.linalg.norm(normal)
+        pieces = cut([newest], newest.matrix_world.translation, normal, hand_over=False, separation_speed=1.0)
+        upper, lower = pieces
+        m_up, m_low = (handoff_mass(p) for p in pieces)
+        expected += normal * 1.0 * m_low / (m_up + m_low)  # the upper piece's share
+        newest = upper
+        flight = handoff.flight_motion(newest, scene)
+        assert flight.linear == pytest.approx(expected, abs=1e-9)  # exact on the frame it was made
+    last = scene.frame_current
+    slicing.hand_over_now(scene)
+    path = play(scene, range(last, last + 8), [newest])
+    measured = velocity(path, newest.name, last + 5, scene)
+    norm = np.linalg.norm(expected)
+    assert norm / 1.3 <= np.linalg.norm(measured) <= 1.3 * norm
+    assert np.dot(measured, expected) / (np.linalg.norm(measured) * norm) > 0.99
+
+
+def handoff_mass(piece):
+    return piece[handoff.MASS_KEY]
+
+
+# -- the timeline ---------------------------------------------------------------------
 
 
 def test_the_timeline_shows_the_source_then_the_pieces(scene):
     source = box(scene, (0, 0, 5), name="Source")
-    cut = 9
-    play(scene, range(1, cut + 1), [source])
-    pieces, normal = halves(scene, source)
-    physics.separate(scene, source, [(pieces[0], 1.0), (pieces[1], -1.0)], normal, 1.0)
-    for f, source_hidden in ((1, False), (cut - 1, False), (cut, True), (cut + 5, True)):
+    cut_frame = 9
+    play(scene, range(1, cut_frame + 1), [])
+    pieces = cut([source], source.matrix_world.translation, (1, 0, 0))
+    for f, source_hidden in ((1, False), (cut_frame - 1, False), (cut_frame, True), (cut_frame + 5, True)):
         scene.frame_set(f)
         assert (source.hide_viewport, source.hide_render) == (source_hidden, source_hidden), f
         for piece in pieces:
             assert (piece.hide_viewport, piece.hide_render) == (not source_hidden, not source_hidden), f
 
 
-def test_pieces_without_physics_are_only_shown(scene):
+def test_a_hidden_source_shows_again_before_its_cut_while_blade_mode_is_on(scene):
     source = box(scene, (0, 0, 5), name="Source")
-    piece = box(scene, (0, 0, 5), body=False, name="Piece")
-    scene.frame_set(4)
-    physics.separate(scene, source, [(piece, 1.0)], Vector((1.0, 0.0, 0.0)), 1.0)
-    scene.frame_set(3)
-    assert not source.hide_render and piece.hide_render
-    scene.frame_set(4)
-    assert source.hide_render and not piece.hide_render
-    assert piece.rigid_body is None
+    play(scene, range(1, 11), [])
+    cut([source], source.matrix_world.translation, (1, 0, 0), hand_over=False)
+    assert source.hide_get()
+    scene.frame_set(5)  # scrubbed back before the cut
+    assert not source.hide_get()
+    scene.frame_set(12)
+    assert source.hide_get()
 
 
-def test_the_ghost_collection_must_be_free(scene):
+def test_a_linked_duplicate_is_never_hidden_by_the_cut(scene):
     source = box(scene, (0, 0, 5), name="Source")
-    other = box(scene, (3, 0, 5), name="Other")
-    other.rigid_body.collision_collections[physics.GHOST_COLLECTION] = True
-    piece = box(scene, (0, 0, 5), body=False, name="Piece")
-    physics.make_fragment_body(scene, source, piece, 1.0, options())
-    with pytest.raises(ValueError, match="Other"):
-        physics.key_takeover(source, [piece], scene, 4)
+    source.keyframe_insert("hide_viewport", frame=1)
+    twin = source.copy()  # a linked duplicate: same mesh, same action
+    twin.name = "Twin"
+    scene.collection.objects.link(twin)
+    twin.location.x = 4.0
+    assert twin.animation_data.action == source.animation_data.action
+    play(scene, range(1, 9), [])
+    cut([source], source.matrix_world.translation, (1, 0, 0))
+    for f in (1, 8, 9, 20):
+        scene.frame_set(f)
+        assert not twin.hide_viewport and not twin.hide_render, f
+    assert source.hide_viewport
 
 
-def test_launch_refuses_what_it_cannot_launch(scene):
-    plain = box(scene, (0, 0, 0), body=False)
-    with pytest.raises(ValueError, match="no rigid body"):
-        physics.launch(plain, scene, 5, Vector(), Vector())
-    body = box(scene, (0, 0, 0))
-    with pytest.raises(ValueError, match="at least 2"):
-        physics.launch(body, scene, 5, Vector(), Vector(), kinematic_frames=1)
+@pytest.mark.parametrize("frame", [249, 250])
+def test_a_cut_at_the_end_of_the_cache_extends_it(scene, frame):
+    source = box(scene, (0, 0, 2000), name="Source")
+    scene.frame_set(frame)
+    reports = []
+    made = cut_objects(bpy.context, [source], source.matrix_world.translation, (1, 0, 0), slicing.SliceOptions(),
+                       lambda kinds, message: reports.append(message))
+    assert made
     end = scene.rigidbody_world.point_cache.frame_end
-    with pytest.raises(ValueError, match="last frame"):
-        physics.launch(body, scene, end - 1, Vector(), Vector())
-    body.delta_location = (0.0, 0.0, 1.0)
-    with pytest.raises(ValueError, match="delta"):
-        physics.launch(body, scene, 5, Vector(), Vector())
+    assert end >= handoff.release_frame(scene, frame) and any(str(end) in message for message in reports), reports
+
+
+def test_a_baked_cache_is_refused_with_a_message(scene):
+    source = box(scene, (0, 0, 5), name="Source")
+    with bpy.context.temp_override(scene=scene, point_cache=scene.rigidbody_world.point_cache):
+        bpy.ops.ptcache.bake(bake=True)
+    scene.frame_set(3)
+    with pytest.raises(slicing.SliceError, match="baked"):
+        slicing.slice_object(source, source.matrix_world.translation, (1, 0, 0))
+    assert not source.hide_get() and all(obj.name in {"Source"} for obj in scene.objects)
+
+
+def test_a_cut_on_the_first_frame_still_launches(scene):
+    source = box(scene, (0, 0, 30), name="Source")
+    source.rigid_body.linear_damping = 0.0
+    scene.frame_set(1)
+    pieces = cut([source], (0, 0, 30), (1, 0, 0), separation_speed=2.0)
+    release = handoff.release_frame(scene, 1)
+    path = play(scene, range(1, release + 4), pieces)
+    relative = velocity(path, pieces[0].name, release + 2, scene) - velocity(path, pieces[1].name, release + 2, scene)
+    assert relative[0] == pytest.approx(2.0, rel=1e-3)
+    assert math.isfinite(path[pieces[0].name][release + 3][2])

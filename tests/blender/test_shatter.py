@@ -200,11 +200,11 @@ def test_pieces_below_the_minimum_size_are_not_cut_again(add_primitive):
 
 
 def test_pieces_that_fail_midway_are_all_removed_with_their_cap_material(ball, monkeypatch):
-    def failing_bodies(scene, source, made, *args, **kwargs):
+    def failing_bodies(source, made, *args, **kwargs):
         assert len(made) == 8  # every piece was made before it fails
         raise ValueError("no bodies today")
 
-    monkeypatch.setattr(shatter_module, "make_bodies", failing_bodies)
+    monkeypatch.setattr(shatter_module, "piece_bodies", failing_bodies)
     before = scene_state()
     with pytest.raises(SliceError, match="Sphere: no bodies today"):
         shatter_object(ball, 8, seed=1)

@@ -2,7 +2,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice import physics, slow_motion  # noqa: E402
+from blade_slice import rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.core.time_ramp import ramp_value  # noqa: E402
 
 # Blender sometimes steps a frame with the previous frame's keyed time scale
@@ -21,7 +21,7 @@ def registered():
 def scene():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    physics.ensure_rigid_body_world(scene)
+    rigid_bodies.ensure_rigid_body_world(scene)
     return scene
 
 
@@ -67,7 +67,7 @@ def test_time_scale_eases_to_the_target_and_back_frame_by_frame(scene):
     back = time_scales(scene, range(24, 40))
     for f, value in back.items():
         assert value == pytest.approx(ramp_value(0.2, 0.8, 6, f - 24), abs=1e-6), f
-    assert physics.time_scale_at(scene, 100) == pytest.approx(0.8)
+    assert rigid_bodies.time_scale_at(scene, 100) == pytest.approx(0.8)
 
 
 def test_ending_mid_ramp_eases_back_from_where_it_got(scene):
@@ -116,7 +116,7 @@ def test_slow_motion_slows_the_fall_and_replays(scene):
 
     # gravity moves the box g x (frame time x time scale)^2 further each frame
     normal, slowed = fall_per_frame_squared(5, 3), fall_per_frame_squared(24, 4)
-    assert normal == pytest.approx(9.81 * physics.frame_time(scene) ** 2, rel=0.05)
+    assert normal == pytest.approx(9.81 * rigid_bodies.frame_time(scene) ** 2, rel=0.05)
     assert slowed / normal == pytest.approx(0.1**2, rel=0.2)
     scene.frame_set(1)
     replay = {f: box.matrix_world.translation.z for f in range(1, 31) if scene.frame_set(f) is None}
@@ -135,7 +135,7 @@ def test_slowing_down_during_a_cached_playback_does_not_jump(scene):
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    physics.ensure_rigid_body_world(scene)
+    rigid_bodies.ensure_rigid_body_world(scene)
     box = falling_box(scene)
     for f in range(1, 16):
         scene.frame_set(f)
