@@ -554,7 +554,6 @@ def test_refusals_read_as_english(kind, data, message, link_object):
 
 # -- physics (the lead's: keys and children of a physics cut) ---------------------
 
-@pytest.mark.xfail(strict=False, reason="physics cut (lead): keys must not go into an action another object uses")
 def test_a_physics_cut_keys_nothing_into_an_action_another_object_uses(add_primitive):
     scene = bpy.context.scene
     obj = add_primitive("cube")
