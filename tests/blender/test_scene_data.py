@@ -583,7 +583,6 @@ def _fcurves(action, owner):
 
 @pytest.mark.xfail(strict=False, reason="physics cut (lead): children stay parented to the hidden ghost")
 def test_children_of_a_physics_cut_source_keep_their_place_and_leave_the_ghost(add_primitive):
-    scene = bpy.context.scene
     obj = add_primitive("cube")
     child = add_primitive("uv_sphere", radius=0.1, location=(0.0, 0.0, 0.5))
     child.parent = obj
