@@ -9,11 +9,13 @@ for the 3-D tetrahedron inertia tensor", 2004); the solid is their sum.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh_data import MeshData
+from .mesh_data import MeshData, check_positions
+from .transforms import unit_exponent
 
 
 @dataclass(frozen=True)
@@ -59,12 +61,27 @@ def _triangle_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return tuple(cv.take(c, mode="clip") for c in corners)
 
 
-def _triangle_points(mesh: MeshData, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Fan triangle vertices as (3, T, 3) float64 relative to `reference`, and each triangle's face."""
+def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Fan triangle vertices as (3, T, 3) float64 around the bounding-box centre, times 2**k; each
+    triangle's face; that centre; k (`unit_exponent`: a mesh far from unit size is measured at unit size)."""
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    reference = 0.5 * positions.min(axis=0) + 0.5 * positions.max(axis=0)  # halves first: no overflow
+    relative = positions - reference
+    exponent = unit_exponent(relative)
+    if exponent:
+        np.ldexp(relative, exponent, out=relative)
     triangles = _fan_triangles(mesh)
     faces = np.repeat(np.arange(mesh.num_faces), mesh.face_sizes - 2)
-    positions = np.asarray(mesh.positions, dtype=np.float64) - reference
-    return positions[mesh.corner_verts[triangles.T]], faces
+    return relative[mesh.corner_verts[triangles.T]], faces, reference, exponent
+
+
+def _scaled_back(value, power: int, what: str):
+    """`value * 2**power`, or ValueError when that is beyond float64."""
+    with np.errstate(over="ignore"):
+        result = np.ldexp(value, power)
+    if not np.isfinite(result).all():
+        raise ValueError(f"the {what} of this mesh overflows float64 (the mesh is too large)")
+    return result
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -89,9 +106,12 @@ def surface_area(mesh: MeshData, face_mask: np.ndarray | None = None) -> float:
         face_mask = np.asarray(face_mask, dtype=bool)
         if face_mask.shape != (mesh.num_faces,):
             raise ValueError(f"face_mask has shape {face_mask.shape}, the mesh has {mesh.num_faces} faces")
-    points, faces = _triangle_points(mesh, np.zeros(3))
+    mesh.validate()
+    if mesh.num_faces == 0:
+        return 0.0
+    points, faces, _, exponent = _triangle_points(mesh)
     areas = _face_areas(points, faces, mesh.num_faces)
-    return float(areas.sum() if face_mask is None else areas[face_mask].sum())
+    return float(_scaled_back(areas.sum() if face_mask is None else areas[face_mask].sum(), -2 * exponent, "area"))
 
 
 def _tetrahedron_moments(points: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -119,20 +139,23 @@ def mass_properties(mesh: MeshData, density: float = 1.0) -> MassProperties:
     """
     if not np.isfinite(density):
         raise ValueError(f"density must be a finite number, got {density!r}")
+    mesh.validate()
     if mesh.num_faces == 0:
         return MassProperties(0.0, 0.0, np.zeros(3), np.zeros((3, 3)), 0.0)
-    positions = np.asarray(mesh.positions, dtype=np.float64)
-    reference = 0.5 * (positions.min(axis=0) + positions.max(axis=0))
-    points, faces = _triangle_points(mesh, reference)
-    area = float(_face_areas(points, faces, mesh.num_faces).sum())
+    points, faces, reference, k = _triangle_points(mesh)
+    area = float(_scaled_back(_face_areas(points, faces, mesh.num_faces).sum(), -2 * k, "area"))
     volume, first, second = _tetrahedron_moments(points)
-    extent = float(np.ptp(positions, axis=0).max())
+    extent = float(np.ptp(points.reshape(-1, 3), axis=0).max())
     if abs(volume) <= 1e-12 * extent**3:
-        return MassProperties(volume, density * volume, reference, np.zeros((3, 3)), area)
+        volume = float(_scaled_back(volume, -3 * k, "volume"))
+        return MassProperties(volume, float(_scaled_back(density * volume, 0, "mass")), reference, np.zeros((3, 3)),
+                              area)
     center = first / volume
     central = second - volume * np.outer(center, center)
     inertia = np.trace(central) * np.eye(3) - central
-    return MassProperties(volume, density * volume, center + reference, density * inertia, area)
+    volume = float(_scaled_back(volume, -3 * k, "volume"))
+    return MassProperties(volume, float(_scaled_back(density * volume, 0, "mass")), np.ldexp(center, -k) + reference,
+                          _scaled_back(density * inertia, -5 * k, "inertia"), area)
 
 
 def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
@@ -148,15 +171,21 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     axes = [mesh.positions[:, k].astype(np.float64) for k in range(3)]
     lo = np.array([a.min() for a in axes])
     hi = np.array([a.max() for a in axes])
-    reference = 0.5 * (lo + hi)
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        check_positions(mesh.positions)  # names the vertex
+    reference = 0.5 * lo + 0.5 * hi
+    half_extent = 0.5 * hi - 0.5 * lo
+    k = unit_exponent(half_extent)
     for a, r in zip(axes, reference):
         a -= r  # around the middle of the box, so meshes far from the origin keep their precision
+        if k:
+            np.ldexp(a, k, out=a)
     corners = _triangle_vertices(mesh)
     # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
     (ax, bx, cx), (ay, by, cy), (az, bz, cz) = ([a.take(i, mode="clip") for i in corners] for a in axes)
     det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
     volume = float(det.sum()) / 6.0
-    if abs(volume) <= 1e-12 * float((hi - lo).max()) ** 3:
-        return volume, reference
+    if abs(volume) <= 1e-12 * (2.0 * math.ldexp(float(half_extent.max()), k)) ** 3:
+        return float(_scaled_back(volume, -3 * k, "volume")), reference
     center = np.array([det @ (ax + bx + cx), det @ (ay + by + cy), det @ (az + bz + cz)]) / (24.0 * volume)
-    return volume, center + reference
+    return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference

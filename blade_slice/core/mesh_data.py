@@ -9,7 +9,7 @@ Blender attribute: `positions` is `position`, `corner_verts` is `.corner_vert`,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -28,6 +28,8 @@ _INFERRED_TYPES = {
     ("b", 1): "BOOLEAN",
 }
 _DISCRETE_TYPES = {"INT", "INT8", "INT32_2D", "BOOLEAN", "STRING"}
+# Blender's limit on material slots (MAXMAT), so the largest material index is one less.
+MAX_MATERIALS = 32767
 
 
 @dataclass
@@ -83,6 +85,12 @@ class MeshData:
     Face i's corners are `corner_verts[face_offsets[i]:face_offsets[i + 1]]`.
     Edges are always explicit: when `edges` is not given they are derived from
     the faces (loose edges can only come in through `edges`).
+
+    Indices of any integer type, or whole floats, become int32; anything else
+    is refused with a ValueError, as are indices out of range and edges that
+    do not match the faces. `trusted=True` says the arrays are the core's own
+    results, valid by construction: they are then not checked again (the
+    edges' match costs about a tenth of a cut).
     """
 
     positions: np.ndarray
@@ -91,24 +99,29 @@ class MeshData:
     edges: np.ndarray | None = None
     corner_edges: np.ndarray | None = None
     attributes: dict[str, Attribute] = field(default_factory=dict)
+    trusted: InitVar[bool] = False
 
-    def __post_init__(self) -> None:
-        self.positions = np.asarray(self.positions)
-        if self.positions.dtype.kind != "f":
-            self.positions = self.positions.astype(np.float64)
-        self.positions = self.positions.reshape(-1, 3)
-        self.corner_verts = np.asarray(self.corner_verts, dtype=np.int32).reshape(-1)
-        self.face_offsets = np.asarray(self.face_offsets, dtype=np.int32).reshape(-1)
-        if self.face_offsets.size == 0:
-            self.face_offsets = np.zeros(1, dtype=np.int32)
+    def __post_init__(self, trusted: bool) -> None:
+        self.positions = _as_positions(self.positions)
+        if trusted:
+            self.corner_verts, self.face_offsets, self.edges, self.corner_edges = (
+                np.asarray(a, np.int32) for a in (self.corner_verts, self.face_offsets, self.edges, self.corner_edges))
+            return
+        self.corner_verts = _as_indices(self.corner_verts, "corner_verts", self.num_vertices, "corner", "vertex")
+        offsets = np.asarray(self.face_offsets).reshape(-1)
+        self.face_offsets = _as_indices(offsets if offsets.size else [0], "face_offsets", self.num_corners + 1)
+        self._check_faces()
         if self.edges is None:
-            self._check_topology()
-            self.edges, self.corner_edges = derive_edges(self.corner_verts, self.face_offsets)
-        else:
-            self.edges = np.asarray(self.edges, dtype=np.int32).reshape(-1, 2)
-            if self.corner_edges is None:
+            if self.corner_edges is not None:
                 raise ValueError("corner_edges must be given together with edges")
-            self.corner_edges = np.asarray(self.corner_edges, dtype=np.int32).reshape(-1)
+            self.edges, self.corner_edges = derive_edges(self.corner_verts, self.face_offsets)
+            return
+        if self.corner_edges is None:
+            raise ValueError("corner_edges must be given together with edges")
+        self.edges = _as_indices(_rows(self.edges, 2, "edges"), "edges", self.num_vertices, "edge", "vertex")
+        self.corner_edges = _as_indices(self.corner_edges, "corner_edges", self.num_edges, "corner", "edge")
+        self._check_corner_count()
+        self.check_edges_match_faces()
 
     # -- construction -------------------------------------------------------
 
@@ -119,17 +132,18 @@ class MeshData:
         faces: Iterable[Sequence[int]],
         edges: Iterable[Sequence[int]] = (),
     ) -> "MeshData":
-        """Like Blender's `Mesh.from_pydata`; `edges` adds loose edges."""
-        positions = np.asarray(list(vertices), dtype=np.float64).reshape(-1, 3)
+        """Like Blender's `Mesh.from_pydata`; `edges` adds loose edges (one that a face has is not added again)."""
+        positions = np.asarray(list(vertices), dtype=np.float64)
         face_list = [list(f) for f in faces]
-        sizes = np.fromiter((len(f) for f in face_list), dtype=np.int64, count=len(face_list))
         offsets = np.zeros(len(face_list) + 1, dtype=np.int64)
-        np.cumsum(sizes, out=offsets[1:])
-        corner_verts = np.fromiter((v for f in face_list for v in f), dtype=np.int64, count=int(offsets[-1]))
-        mesh = cls(positions, corner_verts, offsets)
-        loose = np.asarray(list(edges), dtype=np.int32).reshape(-1, 2)
+        np.cumsum([len(f) for f in face_list], out=offsets[1:])
+        # No dtype here: MeshData refuses a float or too large index instead of casting it.
+        mesh = cls(positions, np.asarray([v for f in face_list for v in f]), offsets)
+        loose = _as_indices(_rows(list(edges), 2, "edges"), "edges", mesh.num_vertices, "edge", "vertex")
         if len(loose):
-            mesh.add_loose_edges(loose)
+            keys = _pair_keys(loose, mesh.num_vertices)
+            first = np.sort(np.unique(keys, return_index=True)[1])
+            mesh.add_loose_edges(loose[first[~np.isin(keys[first], _pair_keys(mesh.edges, mesh.num_vertices))]])
         return mesh
 
     @classmethod
@@ -147,17 +161,13 @@ class MeshData:
         """Append edges that belong to no face (attributes on EDGE must be added after)."""
         if any(a.domain == "EDGE" for a in self.attributes.values()):
             raise ValueError("add loose edges before adding EDGE attributes")
-        edges = np.asarray(edges, dtype=np.int32).reshape(-1, 2)
+        edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
         self.edges = np.concatenate([self.edges, edges])
 
     def add_attribute(self, name: str, domain: str, data, data_type: str = "", is_normal: bool = False) -> Attribute:
         """Add (or replace) a named attribute; its length must match the domain size."""
         attr = Attribute(domain, data, data_type, is_normal)
-        expected = self.domain_size(domain)
-        if len(attr.data) != expected:
-            raise ValueError(
-                f"attribute {name!r} on {domain} has {len(attr.data)} values, the mesh has {expected} {domain} elements"
-            )
+        self._check_attribute(name, attr)
         self.attributes[name] = attr
         return attr
 
@@ -202,26 +212,47 @@ class MeshData:
     # -- checks -------------------------------------------------------------
 
     def validate(self) -> None:
-        """Raise ValueError naming the first problem found; cheap enough to run on every slice."""
-        if not np.isfinite(self.positions).all():
-            bad = int(np.flatnonzero(~np.isfinite(self.positions).all(axis=1))[0])
-            raise ValueError(f"vertex {bad} has a NaN or infinite position {self.positions[bad].tolist()}")
-        self._check_topology()
-        if not _indices_below(self.edges, self.num_vertices):
-            raise ValueError(f"an edge uses a vertex index outside 0..{self.num_vertices - 1}")
-        if len(self.corner_edges) != self.num_corners:
-            raise ValueError(f"corner_edges has {len(self.corner_edges)} values for {self.num_corners} corners")
-        if not _indices_below(self.corner_edges, self.num_edges):
-            raise ValueError(f"a corner uses an edge index outside 0..{self.num_edges - 1}")
-        for name, attr in self.attributes.items():
-            expected = self.domain_size(attr.domain)
-            if len(attr.data) != expected:
-                raise ValueError(
-                    f"attribute {name!r} on {attr.domain} has {len(attr.data)} values, "
-                    f"the mesh has {expected} {attr.domain} elements"
-                )
+        """Raise ValueError naming the first problem found; cheap enough to run on every slice.
 
-    def _check_topology(self) -> None:
+        Checks the arrays' types and shapes, that positions are finite, every
+        index in range, the face offsets and the attributes. Whether the edges
+        match the faces is checked when the mesh is built, as it costs about a
+        tenth of a cut (`check_edges_match_faces` checks it again).
+        """
+        check_positions(self.positions)
+        for name, shape in (("corner_verts", (-1,)), ("face_offsets", (-1,)), ("edges", (-1, 2)),
+                            ("corner_edges", (-1,))):
+            _check_index_array(getattr(self, name), name, shape)
+        self._check_faces()
+        _check_range(self.corner_verts, self.num_vertices, "corner", "vertex")
+        _check_range(self.edges, self.num_vertices, "edge", "vertex")
+        self._check_corner_count()
+        _check_range(self.corner_edges, self.num_edges, "corner", "edge")
+        for name, attr in self.attributes.items():
+            self._check_attribute(name, attr)
+
+    def check_edges_match_faces(self) -> None:
+        """Raise ValueError unless each corner's edge joins its vertex to the next corner's.
+
+        Edges that no corner uses are loose edges. Two edges joining the same
+        vertices are not looked for (Blender's `Mesh.validate` merges them).
+        """
+        if not self.num_corners:
+            return
+        start = self.corner_verts
+        end = start.take(next_corners(self.face_offsets), mode="clip")  # indices checked when built
+        joined = self.edges.take(self.corner_edges, axis=0, mode="clip")
+        a, b = joined[:, 0], joined[:, 1]
+        match = ((a == start) & (b == end)) | ((a == end) & (b == start))
+        if not match.all():
+            bad = int(np.flatnonzero(~match)[0])
+            face = int(np.searchsorted(self.face_offsets, bad, side="right")) - 1
+            raise ValueError(
+                f"edges do not match the faces: corner {bad} of face {face} goes from vertex {int(start[bad])} to "
+                f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {a[bad]} and {b[bad]}"
+            )
+
+    def _check_faces(self) -> None:
         fo = self.face_offsets
         if fo[0] != 0 or fo[-1] != self.num_corners:
             raise ValueError(
@@ -232,16 +263,131 @@ class MeshData:
         if sizes.size and sizes.min() < 3:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
-        if not _indices_below(self.corner_verts, self.num_vertices):
-            bad = int(np.flatnonzero((self.corner_verts < 0) | (self.corner_verts >= self.num_vertices))[0])
+
+    def _check_corner_count(self) -> None:
+        if len(self.corner_edges) != self.num_corners:
+            raise ValueError(f"corner_edges has {len(self.corner_edges)} values for {self.num_corners} corners")
+
+    def _check_attribute(self, name: str, attr: Attribute) -> None:
+        expected = self.domain_size(attr.domain)
+        if len(attr.data) != expected:
             raise ValueError(
-                f"corner {bad} uses vertex {int(self.corner_verts[bad])}, outside 0..{self.num_vertices - 1}"
+                f"attribute {name!r} on {attr.domain} has {len(attr.data)} values, "
+                f"the mesh has {expected} {attr.domain} elements"
             )
+        if name == "material_index" and len(attr.data) and not 0 <= attr.data.min() <= attr.data.max() < MAX_MATERIALS:
+            bad = int(np.flatnonzero((attr.data < 0) | (attr.data >= MAX_MATERIALS))[0])
+            raise ValueError(f"face {bad} has material_index {attr.data[bad]}, outside 0..{MAX_MATERIALS - 1}")
 
 
-def _indices_below(indices: np.ndarray, count: int) -> bool:
-    """All indices in 0..count-1, in one pass: seen as unsigned, a negative index is huge."""
-    return indices.size == 0 or int(indices.view(np.uint32).max()) < count
+def check_material_index(value, name: str = "cap_material_index") -> int:
+    """`value` as a material index Blender can hold, or ValueError naming `name`."""
+    if not _is_real(value) or not (0 <= value < MAX_MATERIALS and value == int(value)):
+        raise ValueError(f"{name} must be a whole number from 0 to {MAX_MATERIALS - 1}, got {value!r}")
+    return int(value)
+
+
+def check_tolerance(value) -> float:
+    """The snapping tolerance, a fraction of the mesh's size, as a float; ValueError unless in 0..1."""
+    if not _is_real(value) or not 0.0 <= value < 1.0:  # NaN fails too
+        raise ValueError(f"tolerance must be a fraction of the mesh's size, from 0 up to 1, got {value!r}")
+    return float(value)
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _rows(values, width: int, name: str) -> np.ndarray:
+    """`values` as rows of `width` numbers; a flat array of a multiple of `width` is taken too."""
+    array = np.asarray(values)
+    if array.size == 0:
+        return array.reshape(0, width)
+    if (array.ndim == 2 and array.shape[1] == width) or (array.ndim == 1 and array.size % width == 0):
+        return array.reshape(-1, width)
+    raise ValueError(f"{name} must have {width} numbers per row, got an array of shape {array.shape}")
+
+
+def _as_positions(values) -> np.ndarray:
+    array = _rows(values, 3, "positions")
+    if array.dtype.kind not in "iuf":
+        raise ValueError(f"positions must be numbers, got {_describe(array)}")
+    # Blender's own float32, or float64; anything else becomes float64.
+    return array if array.dtype in (np.float32, np.float64) else array.astype(np.float64)
+
+
+def check_positions(positions) -> None:
+    """Raise ValueError unless `positions` is a (V, 3) float32 or float64 array of finite numbers."""
+    if not isinstance(positions, np.ndarray) or positions.dtype not in (np.float32, np.float64):
+        raise ValueError(f"positions must be a float32 or float64 array, got {_describe(positions)}")
+    if positions.ndim != 2 or positions.shape[1] != 3:
+        raise ValueError(f"positions must have shape (V, 3), got {positions.shape}")
+    # min and max pass NaN and infinity on, and cost less than isfinite over the whole array.
+    if positions.size and not np.isfinite([positions.min(), positions.max()]).all():
+        bad = int(np.flatnonzero(~np.isfinite(positions).all(axis=1))[0])
+        raise ValueError(f"vertex {bad} has a NaN or infinite position {positions[bad].tolist()}")
+
+
+def _as_indices(values, name: str, count: int, element: str = "", target: str = "") -> np.ndarray:
+    """`values` as int32 indices in 0..count-1, flat or in rows as given.
+
+    Any integer type is taken, and floats that are whole numbers: no value is
+    cast that a cast would change (no wrapping, no truncation). `element` and
+    `target` name the indices in the message ("corner 5 uses vertex 9").
+    """
+    array = np.asarray(values)
+    if array.ndim != 2:
+        array = array.reshape(-1)
+    kind = array.dtype.kind
+    if kind == "f":
+        flat = array.reshape(-1)
+        whole = np.isfinite(flat) & (flat == np.floor(flat))
+        if not whole.all():
+            bad = int(np.flatnonzero(~whole)[0])
+            raise ValueError(f"{name} must hold whole numbers, but value {bad} is {float(flat[bad])!r}")
+    elif kind not in "iu":
+        raise ValueError(f"{name} must be integer indices, got {_describe(array)}")
+    if element:
+        _check_range(array, count, element, target)
+    elif array.size and not 0 <= array.min() <= array.max() < count:
+        raise ValueError(f"{name} must lie in 0..{count - 1}, got values from {array.min()} to {array.max()}")
+    return array if array.dtype == np.int32 else array.astype(np.int32)
+
+
+def _check_index_array(array, name: str, shape: tuple[int, ...]) -> None:
+    if not isinstance(array, np.ndarray) or array.dtype != np.int32:
+        raise ValueError(
+            f"{name} must be an int32 array (a new MeshData converts other integer types), got {_describe(array)}"
+        )
+    if array.ndim != len(shape) or array.shape[1:] != shape[1:]:
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}".replace("-1", "N"))
+
+
+def _check_range(indices: np.ndarray, count: int, element: str, target: str) -> None:
+    """Raise unless every index is in 0..count-1, naming the first that is not ("edge 2 uses vertex 99")."""
+    if indices.size == 0:
+        return
+    if indices.dtype == np.int32:
+        inside = int(indices.view(np.uint32).max()) < count  # seen as unsigned, a negative index is huge
+    else:
+        inside = 0 <= indices.min() and indices.max() < count
+    if inside:
+        return
+    flat = indices.reshape(-1)
+    bad = int(np.flatnonzero((flat < 0) | (flat >= count))[0])
+    row = bad // indices.shape[1] if indices.ndim == 2 else bad
+    where = f"outside 0..{count - 1}" if count else f"but the mesh has no {target}"
+    raise ValueError(f"{element} {row} uses {target} {int(flat[bad])}, {where}")
+
+
+def _describe(value) -> str:
+    return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
+
+
+def _pair_keys(edges: np.ndarray, count: int) -> np.ndarray:
+    """One integer per undirected edge of vertices 0..count-1."""
+    a, b = edges[:, 0].astype(np.int64), edges[:, 1].astype(np.int64)
+    return np.minimum(a, b) * count + np.maximum(a, b)
 
 
 def next_corners(face_offsets: np.ndarray) -> np.ndarray:

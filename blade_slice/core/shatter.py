@@ -135,6 +135,8 @@ def check_cut_settings(jitter: float, min_size: float, names: tuple[str, str] = 
     """
     if not 0.0 <= jitter <= 1.0:
         raise ValueError(f"{names[0]} must be between 0 and 1, got {jitter:g}")
+    if not np.isfinite(min_size):
+        raise ValueError(f"{names[1]} must be a finite number, got {min_size}")
     if min_size < 0:
         raise ValueError(f"{names[1]} must not be negative, got {min_size:g}")
 
@@ -176,7 +178,7 @@ def _random_normal(rng, view) -> np.ndarray:
 
 def _flagged(mesh: MeshData) -> MeshData:
     """A shallow copy of `mesh` carrying the cap flags (copies, so the caller's mesh is untouched)."""
-    flagged = replace(mesh, attributes=dict(mesh.attributes))
+    flagged = replace(mesh, attributes=dict(mesh.attributes), trusted=True)  # validated by the caller
     for name, domain in ((CAP_FACE_FLAG, "FACE"), (CAP_EDGE_FLAG, "EDGE")):
         if name not in flagged.attributes:
             flagged.add_attribute(name, domain, np.zeros(flagged.domain_size(domain), dtype=bool), "BOOLEAN")
@@ -188,7 +190,8 @@ def _finished(piece: Piece) -> Piece:
     attributes = dict(piece.mesh.attributes)
     cap_faces = np.flatnonzero(attributes.pop(CAP_FACE_FLAG).data)
     cap_edges = np.flatnonzero(attributes.pop(CAP_EDGE_FLAG).data)
-    return Piece(replace(piece.mesh, attributes=attributes), cap_faces, cap_edges, piece.volume, piece.center)
+    mesh = replace(piece.mesh, attributes=attributes, trusted=True)  # the slicer's own result
+    return Piece(mesh, cap_faces, cap_edges, piece.volume, piece.center)
 
 
 def _diagonal(mesh: MeshData) -> float:

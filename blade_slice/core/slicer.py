@@ -20,7 +20,8 @@ import numpy as np
 from .attribute_transfer import blend, defaults
 from .cap import CapFaces, OnPlaneEdges, build_caps, cap_frame
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .mesh_data import MeshData, corners_of_faces
+from .mesh_data import MeshData, check_material_index, check_tolerance, corners_of_faces
+from .transforms import at_unit_scale
 from .welding import position_classes
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
@@ -52,6 +53,7 @@ class SliceResult:
         return self.upper.is_empty() or self.lower.is_empty()
 
 
+@at_unit_scale  # a mesh far from unit size is cut at unit size, exactly
 def slice_mesh(
     mesh: MeshData,
     plane_point,
@@ -104,9 +106,10 @@ def slice_mesh(
     if matrix.shape != (4, 4) or not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
         raise ValueError("uv_matrix must be an invertible 4x4 matrix")
     mesh.validate()
+    tolerance = check_tolerance(tolerance)
     uv_maps = _projected_uv_maps(mesh, cap_uv_maps)
     # Normals go to world space by the inverse transpose.
-    options = _CapOptions(cap, int(cap_material_index), cap_uv, float(cap_uv_size), matrix,
+    options = _CapOptions(cap, check_material_index(cap_material_index), cap_uv, float(cap_uv_size), matrix,
                           np.linalg.inv(matrix[:3, :3]).T, uv_maps)
     return _Cut(mesh, point, normal, tolerance).run(options)
 
@@ -375,7 +378,7 @@ class _Cut:
             new_edges.append(cap_faces.new_edges)
         edge_verts = _mapped(vert_map, new_edges)
 
-        out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges)
+        out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
         n_cap = cap_faces.count if cap_faces else 0
         uv_cache: dict = {}  # every UV map gets the same cap projection
         piece_faces = np.repeat(half_pieces.face, np.diff(half_pieces.offsets))

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from blade_slice.core.mass import MassProperties, mass_properties, surface_area
+from blade_slice.core.mass import MassProperties, mass_properties, surface_area, volume_and_center
 from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import (
     c_prism,
@@ -203,3 +203,62 @@ def test_surface_area_with_face_mask():
 def test_bad_density_raises():
     with pytest.raises(ValueError, match="density"):
         mass_properties(cube(), density=float("nan"))
+
+
+# -- far from unit size, and bad input ---------------------------------------------------------
+
+
+def scaled(mesh, factor, dtype=np.float64):
+    return MeshData((mesh.positions * factor).astype(dtype), mesh.corner_verts, mesh.face_offsets)
+
+
+@pytest.mark.parametrize("exponent", [-200, -70, -25, 25, 70, 200])
+def test_mass_properties_scale_exactly_with_the_mesh(exponent):
+    mesh = moved(torus(12, 6), random_rotation(np.random.default_rng(1)), np.array([0.3, -1.2, 2.0]))
+    base, props = mass_properties(mesh), mass_properties(scaled(mesh, 2.0**exponent))
+    np.testing.assert_allclose(props.volume, np.ldexp(base.volume, 3 * exponent), rtol=1e-13)
+    np.testing.assert_allclose(props.area, np.ldexp(base.area, 2 * exponent), rtol=1e-13)
+    np.testing.assert_allclose(props.center_of_mass, np.ldexp(base.center_of_mass, exponent), rtol=1e-13)
+    np.testing.assert_allclose(props.inertia, np.ldexp(base.inertia, 5 * exponent), rtol=1e-12,
+                               atol=np.ldexp(1e-12 * np.abs(base.inertia).max(), 5 * exponent))
+    volume, center = volume_and_center(scaled(mesh, 2.0**exponent))
+    np.testing.assert_allclose(volume, props.volume, rtol=1e-13)
+    np.testing.assert_allclose(center, props.center_of_mass, rtol=1e-13)
+
+
+@pytest.mark.parametrize("size, dtype", [(1e-37, np.float64), (1e-37, np.float32), (3e38, np.float32),
+                                         (1e60, np.float64)])
+def test_tiny_and_huge_cubes_have_their_exact_mass_properties(size, dtype):
+    mesh = scaled(cube(1.0), size, dtype)
+    side = float(np.ptp(mesh.positions.astype(np.float64)[:, 0]))
+    props = mass_properties(mesh, density=2.0)
+    np.testing.assert_allclose(props.volume, side**3, rtol=1e-6)
+    np.testing.assert_allclose(props.mass, 2 * side**3, rtol=1e-6)
+    np.testing.assert_allclose(props.area, 6 * side**2, rtol=1e-6)
+    np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12 * side)
+    inertia = 2 * side**3 * side**2 / 6  # a solid cube about its centre: m a^2 / 6
+    np.testing.assert_allclose(props.inertia, inertia * np.eye(3), rtol=1e-6, atol=1e-12 * inertia)
+    np.testing.assert_allclose(volume_and_center(mesh)[0], props.volume, rtol=1e-12)
+
+
+@pytest.mark.parametrize("size, what", [(1e200, "area"), (1e100, "inertia")])
+def test_mass_properties_beyond_float64_are_refused_not_an_overflow(size, what):
+    with pytest.raises(ValueError, match=f"the {what} of this mesh overflows float64"):
+        mass_properties(scaled(cube(1.0), size))
+
+
+def test_volume_and_center_of_a_huge_cube_up_to_what_float64_holds():
+    volume, center = volume_and_center(scaled(cube(1.0), 1e100))
+    np.testing.assert_allclose(volume, 1e300, rtol=1e-12)
+    np.testing.assert_allclose(center, 0, atol=1e88)
+    with pytest.raises(ValueError, match="the volume of this mesh overflows float64"):
+        volume_and_center(scaled(cube(1.0), 1e200))
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+@pytest.mark.parametrize("measure", [mass_properties, surface_area, volume_and_center])
+def test_non_finite_positions_are_refused(measure, value):
+    mesh = cube()
+    mesh.positions[5, 2] = value
+    with pytest.raises(ValueError, match="vertex 5 has a NaN or infinite position"):
+        measure(mesh)

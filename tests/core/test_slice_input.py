@@ -1,15 +1,23 @@
 """Input the slicer must survive: open and non-manifold meshes (open chains left
 uncapped and counted, closed loops still capped), bad input (a ValueError naming the
-problem), and the awkward but valid: empty meshes, planes that miss, degenerate faces."""
+problem), and the awkward but valid: empty meshes, planes that miss, degenerate faces.
+The door (`MeshData` and its `validate`) refuses each kind of bad index, edge and option
+that the strategies in strategies.py draw; every valid mesh in any integer type passes it."""
 
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
 
-from blade_slice.core.mesh_data import Attribute, MeshData
+from blade_slice.core.mesh_data import MAX_MATERIALS, Attribute, MeshData
 from blade_slice.core.primitives import add_test_attributes, cube, join_meshes, open_grid, uv_sphere
+from blade_slice.core.shatter import check_cut_settings
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
     edges_match_faces, halves, face_area, is_closed_manifold, non_manifold_edge_count, signed_volume, slice_problems,
+)
+from strategies import (
+    INTEGER_DTYPES, assigned_indices, bad_material_indices, bad_positions, bad_tolerances, fractional_indices, meshes,
+    mismatched_edges, out_of_range_indices,
 )
 
 
@@ -199,11 +207,11 @@ def test_corner_vertex_out_of_range_is_refused():
 def test_edge_indices_out_of_range_are_refused():
     mesh = cube()
     mesh.edges[2, 1] = 99
-    with pytest.raises(ValueError, match=r"edge uses a vertex index outside"):
+    with pytest.raises(ValueError, match=r"edge 2 uses vertex 99, outside 0\.\.7"):
         slice_mesh(mesh, (0, 0, 0), (0, 0, 1))
     mesh = cube()
     mesh.corner_edges[0] = mesh.num_edges
-    with pytest.raises(ValueError, match=r"corner uses an edge index outside"):
+    with pytest.raises(ValueError, match=r"corner 0 uses edge 12, outside 0\.\.11"):
         slice_mesh(mesh, (0, 0, 0), (0, 0, 1))
 
 
@@ -221,6 +229,176 @@ def test_attribute_of_the_wrong_length_is_refused_by_name(domain):
     mesh.attributes["too_short"] = Attribute(domain, np.zeros(size - 1, np.float32), "FLOAT")
     with pytest.raises(ValueError, match=rf"'too_short' on {domain} has {size - 1} values"):
         slice_mesh(mesh, (0, 0, 0), (0, 0, 1))
+
+
+# -- the door: MeshData and validate -----------------------------------------------------
+
+
+def arrays_of(mesh):
+    names = ("positions", "corner_verts", "face_offsets", "edges", "corner_edges")
+    return {name: getattr(mesh, name) for name in names}
+
+
+@given(out_of_range_indices())
+def test_indices_out_of_range_are_refused_in_every_integer_type(bad):
+    with pytest.raises(ValueError, match=bad.message):
+        bad.build()
+
+
+@given(fractional_indices())
+def test_indices_that_are_not_whole_numbers_are_refused(bad):
+    with pytest.raises(ValueError, match=bad.message):
+        bad.build()
+
+
+@given(assigned_indices())
+def test_validate_refuses_index_arrays_changed_after_construction(bad):
+    with pytest.raises(ValueError, match=bad.message):
+        bad.build()
+
+
+@given(mismatched_edges())
+def test_edges_that_do_not_match_the_faces_are_refused(bad):
+    with pytest.raises(ValueError, match=bad.message):
+        bad.build()
+
+
+@given(bad_positions())
+def test_non_finite_positions_are_refused_by_validate(mesh):
+    with pytest.raises(ValueError, match=r"vertex \d+ has a NaN or infinite position"):
+        mesh.validate()
+
+
+@given(meshes(), st.sampled_from(INTEGER_DTYPES + (np.float32, np.float64, "list")))
+def test_every_valid_mesh_is_taken_in_any_type_that_holds_its_indices(mesh, dtype):
+    arrays = arrays_of(mesh)
+    largest = max([int(arrays[n].max(initial=0)) for n in ("corner_verts", "edges", "corner_edges")]
+                  + [mesh.num_corners])
+    if dtype != "list" and np.dtype(dtype).kind in "iu" and largest > np.iinfo(dtype).max:
+        dtype = np.int64
+    converted = {name: (a.tolist() if dtype == "list" else a.astype(dtype)) if name != "positions" else a
+                 for name, a in arrays.items()}
+    taken = MeshData(**converted)
+    taken.validate()
+    for name, array in arrays.items():
+        assert getattr(taken, name).dtype == (array.dtype if name == "positions" else np.int32)
+        np.testing.assert_array_equal(getattr(taken, name), array)
+    again = MeshData(arrays["positions"], converted["corner_verts"], converted["face_offsets"])
+    np.testing.assert_array_equal(again.edges, mesh.edges[:len(again.edges)])
+
+
+@pytest.mark.parametrize("dtype", INTEGER_DTYPES)
+def test_from_pydata_refuses_a_vertex_index_beyond_32_bits_instead_of_wrapping_it(dtype):
+    faces = np.array([[0, 1, 2], [0, 2, 3]], dtype=dtype)
+    if np.iinfo(dtype).max >= 2**32 + 1:
+        faces[1, 2] = 2**32 + 1  # as int32 this would be vertex 1
+        with pytest.raises(ValueError, match=r"corner 5 uses vertex 4294967297, outside 0\.\.3"):
+            MeshData.from_pydata(np.eye(4, 3), faces)
+    faces[1, 2] = np.iinfo(dtype).max
+    with pytest.raises(ValueError, match=rf"corner 5 uses vertex {np.iinfo(dtype).max}, outside 0\.\.3"):
+        MeshData.from_pydata(np.eye(4, 3), faces)
+
+
+def test_from_pydata_refuses_fractional_indices_instead_of_truncating_them():
+    with pytest.raises(ValueError, match=r"corner_verts must hold whole numbers, but value 1 is 1\.9"):
+        MeshData.from_pydata(np.eye(4, 3), [[0, 1.9, 2]])
+    with pytest.raises(ValueError, match=r"edges must hold whole numbers, but value 1 is 2\.5"):
+        MeshData.from_pydata(np.eye(4, 3), [[0, 1, 2]], edges=[[0, 2.5]])
+    assert MeshData.from_pydata(np.eye(4, 3), [[0, 1.0, 2]]).faces() == [[0, 1, 2]]
+
+
+def test_int64_indices_beyond_32_bits_assigned_after_construction_are_refused():
+    mesh = cube()
+    mesh.corner_verts = mesh.corner_verts.astype(np.int64)
+    mesh.corner_verts[3] = 2**32  # seen as 32 bits, vertex 0
+    with pytest.raises(ValueError, match="corner_verts must be an int32 array .* got an array of int64"):
+        mesh.validate()
+    with pytest.raises(ValueError, match="corner_verts must be an int32 array"):
+        slice_mesh(mesh, (0, 0, 0), (0, 0, 1))
+
+
+def test_int16_corner_verts_assigned_after_construction_are_refused_not_a_crash():
+    mesh = cube()
+    mesh.corner_verts = mesh.corner_verts.astype(np.int16)
+    with pytest.raises(ValueError, match="corner_verts must be an int32 array .* got an array of int16"):
+        mesh.validate()
+    assert MeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets).faces() == cube().faces()
+
+
+def test_edges_and_corner_edges_that_do_not_match_the_faces_are_refused():
+    mesh = cube()
+    corner_edges = mesh.corner_edges.copy()
+    corner_edges[[0, 1]] = corner_edges[[1, 0]]  # each corner names its neighbour's edge
+    with pytest.raises(ValueError, match=r"edges do not match the faces: corner 0 of face 0 goes from vertex"):
+        MeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, corner_edges)
+    edges = mesh.edges.copy()
+    edges[mesh.corner_edges[7]] = [5, 5]
+    with pytest.raises(ValueError, match="edges do not match the faces"):
+        MeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, edges, mesh.corner_edges)
+    with pytest.raises(ValueError, match="corner_edges has 23 values for 24 corners"):
+        MeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges[:-1])
+    with pytest.raises(ValueError, match="corner_edges must be given together with edges"):
+        MeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, corner_edges=mesh.corner_edges)
+
+
+def test_loose_edges_that_a_face_has_are_not_added_twice_and_others_are_checked():
+    mesh = MeshData.from_pydata(np.eye(5, 3), [[0, 1, 2]], edges=[[1, 0], [3, 4], [4, 3], [2, 1]])
+    assert sorted(map(sorted, mesh.edges.tolist())) == [[0, 1], [0, 2], [1, 2], [3, 4]]
+    assert edges_match_faces(mesh)
+    with pytest.raises(ValueError, match=r"loose edge 0 uses vertex 5, outside 0\.\.4"):
+        mesh.add_loose_edges([[0, 5]])
+    with pytest.raises(ValueError, match=r"edges must have 2 numbers per row, got an array of shape \(1, 3\)"):
+        MeshData.from_pydata(np.eye(5, 3), [[0, 1, 2]], edges=[[0, 1, 2]])
+
+
+@pytest.mark.parametrize("positions, message", [
+    (np.zeros((4, 2)), r"positions must have 3 numbers per row, got an array of shape \(4, 2\)"),
+    (np.array([["a", "b", "c"]] * 3), "positions must be numbers, got an array of <U1"),
+])
+def test_positions_of_the_wrong_shape_or_type_are_refused(positions, message):
+    with pytest.raises(ValueError, match=message):
+        MeshData(positions, [0, 1, 2], [0, 3])
+
+
+@given(bad_tolerances())
+def test_bad_tolerances_are_refused(tolerance):
+    with pytest.raises(ValueError, match="tolerance must be a fraction of the mesh's size, from 0 up to 1"):
+        slice_mesh(cube(), (0, 0, 0.1), (0, 0, 1), tolerance=tolerance)
+
+
+@pytest.mark.parametrize("tolerance", [np.nan, -1.0, np.inf])
+def test_tolerance_nan_negative_or_infinite_is_refused(tolerance):
+    with pytest.raises(ValueError, match=rf"tolerance must be .* got {tolerance}"):
+        slice_mesh(cube(), (0, 0, 0.1), (0, 0, 1), tolerance=tolerance)
+
+
+@given(bad_material_indices())
+def test_bad_cap_material_indices_are_refused(index):
+    with pytest.raises(ValueError, match=rf"cap_material_index must be a whole number from 0 to {MAX_MATERIALS - 1}"):
+        slice_mesh(cube(), (0, 0, 0.1), (0, 0, 1), cap_material_index=index)
+
+
+def test_cap_material_index_beyond_32_bits_is_refused_not_wrapped():
+    with pytest.raises(ValueError, match="cap_material_index must be a whole number from 0 to 32766, got 1099511"):
+        slice_mesh(cube(), (0, 0, 0.1), (0, 0, 1), cap_material_index=2**40)
+    result = slice_mesh(cube(), (0, 0, 0.1), (0, 0, 1), cap_material_index=np.int64(MAX_MATERIALS - 1))
+    assert result.upper.attributes["material_index"].data[result.upper_cap_faces].tolist() == [MAX_MATERIALS - 1]
+
+
+@pytest.mark.parametrize("values", [[-1, 0, 0, 0, 0, 0], [0, 0, MAX_MATERIALS, 0, 0, 0]])
+def test_material_indices_out_of_range_are_refused(values):
+    mesh = cube()
+    with pytest.raises(ValueError, match=rf"face {int(np.argmax(np.array(values) != 0))} has material_index"):
+        mesh.add_attribute("material_index", "FACE", np.array(values, np.int32), "INT")
+    mesh.attributes["material_index"] = Attribute("FACE", np.array(values, np.int64), "INT")
+    with pytest.raises(ValueError, match=rf"outside 0\.\.{MAX_MATERIALS - 1}"):
+        slice_mesh(mesh, (0, 0, 0.1), (0, 0, 1))
+
+
+@pytest.mark.parametrize("min_size", [np.nan, np.inf])
+def test_shatter_refuses_a_minimum_size_that_is_not_a_number(min_size):
+    with pytest.raises(ValueError, match="--min-size must be a finite number"):
+        check_cut_settings(0.3, min_size, names=("--jitter", "--min-size"))
 
 
 def test_slicing_leaves_the_input_untouched():

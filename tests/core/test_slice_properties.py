@@ -1,117 +1,23 @@
 """Property-based runs: random solids (perturbed primitives under random affine maps) cut
 by random planes, many of them snapped through vertices, edges and faces, must keep
-every invariant of a cut; with random faces taken away, they must still cut cleanly."""
+every invariant of a cut; with random faces taken away, they must still cut cleanly;
+far from unit size, they must give the unit-size cut, scaled exactly. How many
+examples each runs is the Hypothesis profile's (tests/core/conftest.py)."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+import pytest
+from hypothesis import given, strategies as st
 
 from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import (
-    add_test_attributes, affine_test_field, c_prism, cube, flip_faces, join_meshes, prism, shell_in_shell, torus,
-    uv_sphere,
-)
+from blade_slice.core.primitives import affine_test_field, cube, uv_sphere
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import slice_problems
+from blade_slice.core.transforms import unit_exponent
+from mesh_checks import is_closed_manifold, signed_volume, slice_problems
+from strategies import cuts, scales
 
 TOLERANCE = 1e-6  # slice_mesh's default, as a fraction of the mesh size
 
 
-def triangulated(mesh):
-    """Fan-triangulate every face (the primitives' faces are convex)."""
-    tris = [[f[0], f[i], f[i + 1]] for f in mesh.faces() for i in range(1, len(f) - 1)]
-    return MeshData.from_pydata(mesh.positions, tris)
-
-
-def star_profile(draw):
-    count = draw(st.integers(5, 12))
-    offsets = np.array(draw(st.lists(st.floats(-0.4, 0.4), min_size=count, max_size=count)))
-    radii = np.array(draw(st.lists(st.floats(0.3, 1.0), min_size=count, max_size=count)))
-    angles = (np.arange(count) + offsets) * 2 * np.pi / count  # each in its own sector: a simple polygon
-    return np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
-
-
-@st.composite
-def solids(draw):
-    """A closed, outward-facing mesh of planar faces, and whether its vertices may be jittered."""
-    kind = draw(st.sampled_from(["cube", "sphere", "torus", "c_prism", "star_prism", "box_shell", "sphere_shell",
-                                 "nested_shells", "triangulated_sphere", "triangulated_torus"]))
-    if kind == "cube":
-        return cube(), False
-    if kind in ("sphere", "triangulated_sphere"):
-        mesh = uv_sphere(draw(st.integers(3, 10)), draw(st.integers(3, 7)))
-        return (triangulated(mesh), True) if kind == "triangulated_sphere" else (mesh, False)
-    if kind in ("torus", "triangulated_torus"):
-        mesh = torus(draw(st.integers(3, 10)), draw(st.integers(3, 6)), 1.0, draw(st.floats(0.15, 0.6)))
-        return (triangulated(mesh), True) if kind == "triangulated_torus" else (mesh, False)
-    if kind == "c_prism":
-        width, height = draw(st.floats(0.5, 3.0)), draw(st.floats(0.5, 3.0))
-        return c_prism(width, height, draw(st.floats(0.2, 2.0)), width * draw(st.floats(0.1, 0.9)),
-                       height * draw(st.floats(0.1, 0.9))), False
-    if kind == "star_prism":
-        return prism(star_profile(draw), draw(st.floats(0.2, 2.0))), False
-    if kind == "box_shell":
-        return shell_in_shell(2.0, draw(st.floats(0.3, 1.7)), "BOX"), False
-    if kind == "sphere_shell":
-        return shell_in_shell(2.0, draw(st.floats(0.3, 1.7)), "SPHERE", draw(st.integers(4, 10)),
-                              draw(st.integers(3, 6))), False
-    island = draw(st.floats(0.2, 2.0))
-    return join_meshes(cube(4.0), flip_faces(cube(island + draw(st.floats(0.1, 1.5)))), cube(island)), False
-
-
-@st.composite
-def cuts(draw):
-    mesh, may_jitter = draw(solids())
-    positions = mesh.positions.copy()
-    if may_jitter and draw(st.booleans()):
-        # Moving each vertex by a tenth of the shortest edge keeps triangles valid and the solid simple.
-        shortest = np.linalg.norm(positions[mesh.edges[:, 0]] - positions[mesh.edges[:, 1]], axis=1).min()
-        rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-        positions += rng.uniform(-0.1, 0.1, positions.shape) * shortest
-    quaternion = np.array(draw(st.lists(st.floats(-1, 1), min_size=4, max_size=4)))
-    if np.linalg.norm(quaternion) < 0.1:
-        quaternion = np.array([1.0, 0.0, 0.0, 0.0])
-    w, x, y, z = quaternion / np.linalg.norm(quaternion)
-    rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    scale = np.array(draw(st.lists(st.floats(0.5, 2.0), min_size=3, max_size=3)))
-    linear = rotation @ np.diag(scale)
-    offset = np.array(draw(st.lists(st.floats(-3, 3), min_size=3, max_size=3)))
-    mesh.positions = positions @ linear.T + offset
-    add_test_attributes(mesh, np.random.default_rng(0))
-    mesh.add_attribute("source_face", "FACE", np.arange(mesh.num_faces, dtype=np.int32), "INT")
-    placed = mesh.positions
-
-    mode = draw(st.sampled_from(["random", "vertex", "two_vertices", "three_vertices", "axis_at_vertex"]))
-    vertex = lambda: placed[draw(st.integers(0, mesh.num_vertices - 1))]  # noqa: E731
-    normal = np.array(draw(st.lists(st.floats(-1, 1), min_size=3, max_size=3)))
-    if np.linalg.norm(normal) < 0.1:
-        normal = np.array([0.3, -0.5, 0.8])
-    if mode == "random":
-        lo, hi = placed.min(axis=0), placed.max(axis=0)
-        point = lo + np.array(draw(st.lists(st.floats(0, 1), min_size=3, max_size=3))) * (hi - lo)
-    elif mode == "vertex":
-        point = vertex()
-    elif mode == "two_vertices":
-        point, other = vertex(), vertex()
-        if np.linalg.norm(other - point) > 1e-9:
-            normal = np.cross(other - point, normal)
-    elif mode == "three_vertices":
-        point, second, third = vertex(), vertex(), vertex()
-        through = np.cross(second - point, third - point)
-        if np.linalg.norm(through) > 1e-6:
-            normal = through
-    else:
-        # a face plane of the untransformed primitive: may hold whole faces
-        point = vertex()
-        normal = np.linalg.inv(linear).T @ np.eye(3)[draw(st.integers(0, 2))]
-    if np.linalg.norm(normal) < 1e-9:
-        normal = np.array([0.3, -0.5, 0.8])
-    return mesh, point, normal
-
-
-@settings(max_examples=1000, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(cuts())
 def test_random_cuts_keep_every_invariant(cut):
     mesh, point, normal = cut
@@ -139,8 +45,6 @@ def test_random_cuts_keep_every_invariant(cut):
         np.testing.assert_array_equal(half.face_sizes[side_faces[order[found]]], mesh.face_sizes[strictly])
 
 
-@settings(max_examples=300, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(cuts(), st.floats(0.0, 0.6), st.integers(0, 2**32 - 1))
 def test_random_cuts_of_open_meshes_never_fail(cut, share_removed, seed):
     mesh, point, normal = cut
@@ -150,3 +54,80 @@ def test_random_cuts_of_open_meshes_never_fail(cut, share_removed, seed):
     assert slice_problems(opened, result, point, normal, closed=False, tolerance=TOLERANCE) == []
     if result.crossings:
         assert result.cap_loops + result.open_chains > 0
+
+
+# -- far from unit size --------------------------------------------------------------------
+
+
+def scaled_by(mesh: MeshData, scale: float, exponent: int = 0) -> MeshData:
+    """`mesh` with positions times `scale`, then times 2**exponent (exact), its attributes shared."""
+    return MeshData(np.ldexp(mesh.positions * scale, exponent), mesh.corner_verts, mesh.face_offsets, mesh.edges,
+                    mesh.corner_edges, mesh.attributes)
+
+
+def assert_same_halves(result, expected, exponent: int) -> None:
+    """`result`'s halves are `expected`'s with positions times 2**exponent, to the bit."""
+    for name in ("upper", "lower"):
+        half, other = getattr(result, name), getattr(expected, name)
+        np.testing.assert_array_equal(np.ldexp(other.positions, exponent), half.positions)
+        for array in ("corner_verts", "face_offsets", "edges", "corner_edges"):
+            np.testing.assert_array_equal(getattr(half, array), getattr(other, array))
+        assert set(half.attributes) == set(other.attributes)
+        for key, attr in half.attributes.items():
+            np.testing.assert_array_equal(attr.data, other.attributes[key].data)
+    for name in ("upper_cap_faces", "lower_cap_faces", "upper_cap_edges", "lower_cap_edges"):
+        np.testing.assert_array_equal(getattr(result, name), getattr(expected, name))
+    assert (result.crossings, result.cap_loops, result.open_chains) == (
+        expected.crossings, expected.cap_loops, expected.open_chains)
+
+
+# A mesh 1e200 units across has world-space UVs beyond float32, as in Blender: inf, and a warning.
+@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")
+@given(cuts(), scales(), st.sampled_from(["BOUNDS", "WORLD"]))
+def test_cuts_far_from_unit_size_are_the_unit_size_cut_scaled(cut, scale, cap_uv):
+    mesh, point, normal = cut
+    far = scaled_by(mesh, scale)
+    exponent = unit_exponent(far.positions)
+    assert exponent != 0  # the strategy's scales all reach outside the range cut as it is
+    result = slice_mesh(far, point * scale, normal, cap_uv=cap_uv)
+    # The same mesh brought to unit size by a power of two, cut as it is:
+    unit, unit_point = scaled_by(far, 1.0, exponent), np.ldexp(point * scale, exponent)
+    # World-space cap UVs are in the far mesh's units: one of them is 2**exponent unit-size units.
+    expected = slice_mesh(unit, unit_point, normal, cap_uv=cap_uv, cap_uv_size=np.ldexp(1.0, exponent))
+    assert_same_halves(result, expected, -exponent)
+    assert slice_problems(unit, expected, unit_point, normal, tolerance=TOLERANCE) == []
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("size", [1e-37, 2e-30, 1e-12, 1e25, 1e38])
+def test_tiny_and_huge_cubes_are_cut_not_missed(size, dtype):
+    mesh = MeshData((cube().positions * (size / 2)).astype(dtype), cube().corner_verts, cube().face_offsets)
+    point, normal = np.array([0.1, -0.2, 0.3]) * size / 2, (0.2, 0.1, 1.0)
+    result = slice_mesh(mesh, point, normal)
+    assert not result.missed and result.cap_loops == 1 and result.crossings == 4
+    exponent = unit_exponent(mesh.positions)
+    for half in (result.upper, result.lower):
+        assert half.positions.dtype == dtype
+        unit = scaled_by(half, 1.0, exponent)
+        assert is_closed_manifold(unit)
+        assert np.abs(unit.positions).max() <= np.abs(np.ldexp(mesh.positions, exponent)).max() * (1 + 1e-7)
+    volumes = [signed_volume(scaled_by(h, 1.0, exponent)) for h in (result.upper, result.lower)]
+    assert sum(volumes) == pytest.approx(signed_volume(scaled_by(mesh, 1.0, exponent)), rel=1e-6)
+    assert min(volumes) > 0
+
+
+def test_tiny_mesh_data_under_a_large_object_scale_keeps_its_world_cap_uvs():
+    sphere = uv_sphere(16, 8)
+    scale = 2.0**-100
+    tiny = scaled_by(sphere, scale)
+    rotation = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    world = np.eye(4)
+    world[:3, :3], world[:3, 3] = rotation / scale, (1.0, 2.0, 3.0)  # the object's matrix_world
+    options = {"cap_uv": "WORLD", "cap_uv_size": 0.5}
+    result = slice_mesh(tiny, np.array([0.0, 0.0, 0.25]) * scale, (0.3, 0.1, 1.0), uv_matrix=world, **options)
+    unit_world = world.copy()
+    unit_world[:3, :3] = rotation
+    expected = slice_mesh(sphere, (0.0, 0.0, 0.25), (0.3, 0.1, 1.0), uv_matrix=unit_world, **options)
+    for half, other in ((result.upper, expected.upper), (result.lower, expected.lower)):
+        assert half.num_faces == other.num_faces > 0
+        np.testing.assert_allclose(half.attributes["UVMap"].data, other.attributes["UVMap"].data, atol=1e-6)
