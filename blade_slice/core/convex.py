@@ -72,13 +72,21 @@ def reduced_hull_points(points: np.ndarray, directions: int = HULL_DIRECTIONS) -
     leaves about a thousand candidates in linear time; the result is the support
     point of each of `directions` fixed Fibonacci directions among those.
     """
+    return _support_points(points, (directions,))[0]
+
+
+def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndarray]:
+    """`reduced_hull_points` for several direction counts, finding the candidates once."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) <= 4:
-        return points.copy()
+        return [points.copy() for _ in counts]
     frame = _whitened(points)
     candidates = _farthest_per_cell(frame)
-    support = (fibonacci_directions(directions) @ frame[:, candidates]).argmax(axis=1)
-    return points[candidates[np.unique(support)]]
+    reduced = []
+    for count in counts:
+        support = (fibonacci_directions(count) @ frame[:, candidates]).argmax(axis=1)
+        reduced.append(points[candidates[np.unique(support)]])
+    return reduced
 
 
 def convex_hull(points: np.ndarray) -> ConvexHull:
@@ -161,8 +169,7 @@ class _Part:
 
     @classmethod
     def of(cls, mesh: MeshData, directions: int) -> "_Part":
-        test_points = reduced_hull_points(mesh.positions, TEST_DIRECTIONS)
-        points = test_points if directions == TEST_DIRECTIONS else reduced_hull_points(mesh.positions, directions)
+        test_points, points = _support_points(mesh.positions, (TEST_DIRECTIONS, directions))
         return cls(mesh, points, abs(volume_and_center(mesh)[0]), hull_volume(test_points))
 
     @property

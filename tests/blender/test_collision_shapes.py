@@ -242,14 +242,24 @@ def test_compound_survives_save_and_reload(scene, tmp_path):
 # -- convex and big pieces -----------------------------------------------------
 
 
+def dense_box(size: float = 0.4, per_side: int = 40) -> MeshData:
+    """A box whose sides carry many vertices (320 in all), so its reduced hull goes into a helper."""
+    t = np.linspace(-0.5, 0.5, per_side, endpoint=False)
+    side = np.column_stack([t, np.full(per_side, -0.5)])
+    square = np.concatenate([side, side[:, ::-1] * [-1, 1], -side, side[:, ::-1] * [1, -1]])
+    return primitives.prism(size * square, size)
+
+
 @pytest.mark.parametrize("time_scale", [1.0, 0.1])
-def test_box_piece_rests_on_the_ground_without_jitter(scene, time_scale):
-    data, _center = centered(primitives.cube(0.4))
+@pytest.mark.parametrize("make, helper_count", [(lambda: primitives.cube(0.4), 0), (dense_box, 1)],
+                         ids=["box", "dense box"])
+def test_box_piece_rests_on_the_ground_without_jitter(scene, time_scale, make, helper_count):
+    data, _center = centered(make())
     piece = new_object(scene, "Box", data, (0.0, 0.0, 0.25))
     add_body(scene, piece).mass = 10.0
     scene.rigidbody_world.time_scale = time_scale
-    assert setup_collision(scene, piece, data, "AUTO") == []
-    assert piece.rigid_body.collision_shape == "CONVEX_HULL"
+    assert len(setup_collision(scene, piece, data, "AUTO")) == helper_count
+    assert piece.rigid_body.collision_shape == ("COMPOUND" if helper_count else "CONVEX_HULL")
     heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 300)]
     assert abs(heights[-1]) < 0.002
     assert np.ptp(heights[-50:]) < 1e-4
