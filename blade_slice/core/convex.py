@@ -368,7 +368,12 @@ def _initial_simplex(points: np.ndarray, eps: float) -> np.ndarray | None:
 
 
 class _QuickHull:
-    """Incremental hull state: triangles with their planes (in arrays that grow), and each outside point's face."""
+    """Incremental hull state: triangles with their planes, in arrays that grow, and each point's face.
+
+    A dead face keeps its row with an infinite offset, so no point is ever above
+    it; a point inside the hull so far has height -inf. A step is a dozen numpy
+    calls: with a few hundred points their overhead, not arithmetic, is the cost.
+    """
 
     def __init__(self, points: np.ndarray, simplex: np.ndarray, eps: float) -> None:
         self.points, self.eps = points, eps
@@ -380,56 +385,53 @@ class _QuickHull:
         capacity = 4 * len(points) + 16
         self.faces = np.zeros((capacity, 3), np.int64)
         self.normals = np.zeros((capacity, 3))
-        self.offsets = np.zeros(capacity)
-        self.alive = np.zeros(capacity, bool)
+        self.offsets = np.full(capacity, np.inf)
         self.count = 0
         self._append(faces)
+        self.owner = np.full(len(points), -1)
+        self.height = np.full(len(points), -np.inf)
         outside = np.ones(len(points), bool)
         outside[simplex] = False
-        self.outside = np.flatnonzero(outside)
-        self.owner, self.height = self._assign(self.outside)
+        self._assign(np.flatnonzero(outside))
 
     def _append(self, faces: np.ndarray) -> None:
         end = self.count + len(faces)
-        if end > len(self.faces):  # grow, keeping face indices (outside points refer to them)
-            for name in ("faces", "normals", "offsets", "alive"):
+        if end > len(self.faces):  # grow, keeping face indices (points refer to them)
+            for name, fill in (("faces", 0), ("normals", 0.0), ("offsets", np.inf)):
                 array = getattr(self, name)
-                grown = np.zeros((2 * end, *array.shape[1:]), array.dtype)
+                grown = np.full((2 * end, *array.shape[1:]), fill, array.dtype)
                 grown[:self.count] = array[:self.count]
                 setattr(self, name, grown)
         self.faces[self.count:end] = faces
         self.normals[self.count:end], self.offsets[self.count:end] = _planes(self.points, faces)
-        self.alive[self.count:end] = True
         self.count = end
 
-    def _assign(self, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Owner face and height above it of each candidate; owner -1 for points inside every live face."""
-        live = np.flatnonzero(self.alive[:self.count])
-        heights = self.points[candidates] @ self.normals[live].T - self.offsets[live]
+    def _assign(self, candidates: np.ndarray) -> None:
+        """Give each candidate the face it is highest above, or height -inf when it is inside every face."""
+        heights = self.points[candidates] @ self.normals[:self.count].T - self.offsets[:self.count]
         best = heights.argmax(axis=1)
         top = heights[np.arange(len(candidates)), best]
-        return np.where(top > self.eps, live[best], -1), top
+        self.owner[candidates] = best
+        self.height[candidates] = np.where(top > self.eps, top, -np.inf)
 
     def run(self) -> np.ndarray:
         while True:
-            keep = self.owner >= 0
-            self.outside, self.owner, self.height = self.outside[keep], self.owner[keep], self.height[keep]
-            if len(self.outside) == 0:
-                return self.faces[:self.count][self.alive[:self.count]]
-            self._add(int(self.outside[self.height.argmax()]))
+            eye = int(self.height.argmax())
+            if self.height[eye] == -np.inf:
+                n = self.count
+                return self.faces[:n][self.offsets[:n] < np.inf]
+            self._add(eye)
 
     def _add(self, eye: int) -> None:
         n = self.count
-        visible = self.alive[:n] & (self.normals[:n] @ self.points[eye] - self.offsets[:n] > self.eps)
-        rim = self.faces[:n][visible]
-        starts = rim.reshape(-1)
-        ends = rim[:, [1, 2, 0]].reshape(-1)
+        visible = self.normals[:n] @ self.points[eye] - self.offsets[:n] > self.eps
+        rim = self.faces[:n][visible].tolist()
+        edges = {edge for a, b, c in rim for edge in ((a, b), (b, c), (c, a))}
         # An edge of the visible region is on its horizon when its reverse is not in the region.
-        horizon = ~(starts[:, None] == ends[None, :]).__and__(ends[:, None] == starts[None, :]).any(axis=1)
-        moved = visible[self.owner]
-        self.owner[self.outside == eye] = -1
-        moved &= self.owner >= 0
-        self.alive[:n][visible] = False
-        self._append(np.stack([starts[horizon], ends[horizon], np.full(int(horizon.sum()), eye)], axis=1))
-        if moved.any():
-            self.owner[moved], self.height[moved] = self._assign(self.outside[moved])
+        horizon = [(a, b, eye) for a, b in edges if (b, a) not in edges]
+        self.offsets[:n][visible] = np.inf
+        self.height[eye] = -np.inf
+        moved = np.flatnonzero((self.height > -np.inf) & visible[self.owner])
+        self._append(np.array(horizon, dtype=np.int64))
+        if len(moved):
+            self._assign(moved)

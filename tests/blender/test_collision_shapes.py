@@ -347,3 +347,24 @@ def test_bad_requests_are_refused_and_make_nothing(scene, problem, message):
     with pytest.raises(ValueError, match=message):
         setup_collision(scene, piece, given, shape)
     assert set(bpy.data.objects) == before
+
+
+def test_compound_keyed_hidden_ghost_and_kinematic_before_its_frame_catches_the_ball_after(scene):
+    # As the hand-over keys a piece: hidden before its cut frame, a kinematic ghost up to the release.
+    piece, _helpers = channel_piece(scene, "AUTO")
+    body = piece.rigid_body
+    for path, frames, values in (("hide_viewport", (9, 10), (1.0, 0.0)), ("hide_render", (9, 10), (1.0, 0.0)),
+                                 ("rigid_body.kinematic", (1, 12, 13), (1.0, 1.0, 0.0))):
+        for frame, value in zip(frames, values):
+            owner, name = (body, "kinematic") if path.startswith("rigid_body") else (piece, path)
+            setattr(owner, name, bool(value))
+            owner.keyframe_insert(name, frame=frame)
+    for frame, ghost in ((1, True), (11, False)):
+        body.collision_collections = [i == GHOST_COLLECTION if ghost else i == 0 for i in range(20)]
+        for i in (0, GHOST_COLLECTION):
+            body.keyframe_insert("collision_collections", index=i, frame=frame)
+    dropped = ball(scene, height=10.0)  # reaches the channel at about frame 32
+    for _replay in range(2):
+        path = play(scene, 1, 80, [dropped, piece])
+        assert path["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
+        assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
