@@ -78,20 +78,23 @@ def time_stroke(scene, props, physics: bool) -> float:
         made = cut_objects(bpy.context, props, tuple(props[0].matrix_world.translation), NORMAL, options,
                            lambda *_: None, hand_over=False)
         times.append(time.perf_counter() - began)
+        by_source = {prop.name: [] for prop in props}
+        for piece in made:
+            by_source[piece[fragments.SOURCE_KEY]].append(piece)
         for prop in props:
-            undo_cut(prop, [piece for piece in made if piece.get(fragments.SOURCE_KEY) == prop.name])
+            undo_cut(prop, by_source[prop.name])
     return statistics.median(times)
 
 
 def stroke_table() -> None:
     print("One stroke across one prop: with physics / without (ms), entering blade mode (ms),")
-    print("and the hand-over when it ends / playing frames 1..F once")
+    print("and the hand-over when blade mode ends / playing frames 1..F once with the same bodies")
     print(f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'hand-over':>9}")
     for bodies in BODIES:
         for frame in FRAMES:
             scene = new_scene(bodies)
             prop = add_prop(scene, (0, 0, 0.5))
-            played = play(scene, 1, frame)
+            play(scene, 1, frame)  # live: Bullet stands at `frame`
             without = time_stroke(scene, [prop], physics=False)
             with_physics = time_stroke(scene, [prop], physics=True)
             began = time.perf_counter()
@@ -103,8 +106,11 @@ def stroke_table() -> None:
             began = time.perf_counter()
             slicing.hand_over_now(scene)
             hand_over = time.perf_counter() - began
+            began = time.perf_counter()  # playing 1..F once, in the scene as it is now
+            rigid_bodies.simulate_to(scene, frame)
+            replay = time.perf_counter() - began
             print(f"{bodies:6} {frame:5} {with_physics * 1e3:8.1f} {without * 1e3:8.1f} "
-                  f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {hand_over / played:9.2f}")
+                  f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {hand_over / replay:9.2f}")
 
 
 def twelve_props() -> None:

@@ -3,6 +3,9 @@
     def on_slice(source_name, upper, lower, plane_co, plane_no): ...
     blade_slice.add_slice_listener(on_slice)
 
+`upper` and `lower` are tuples of the new objects on each side of the plane:
+one each, or one per connected part when a half falls apart.
+
 A failing listener is reported and does not undo the cut or stop the others.
 """
 
@@ -17,7 +20,10 @@ _listeners: list[SliceListener] = []
 
 
 def add_slice_listener(listener: SliceListener) -> None:
-    """Call `listener(source_name, upper, lower, plane_co, plane_no)` after each cut (world-space plane)."""
+    """Call `listener(source_name, upper, lower, plane_co, plane_no)` after each cut (world-space plane).
+
+    `upper` and `lower` are tuples of the pieces on each side.
+    """
     if not callable(listener):
         raise TypeError(f"a slice listener must be callable, got {listener!r}")
     if listener not in _listeners:

@@ -49,6 +49,11 @@ class SliceSettings:
         default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
     )
     collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="CONVEX_HULL")
+    separate_parts: BoolProperty(
+        name="Separate Parts",
+        description="Each connected part of a half becomes a piece of its own (a U cut across both arms gives 3)",
+        default=True,
+    )
 
     def slice_options(self, context) -> SliceOptions:
         if not self.properties.is_property_set("separation_speed"):
@@ -57,6 +62,7 @@ class SliceSettings:
             cap=self.cap, cap_material=self.cap_material or None, cap_uv=self.cap_uv, cap_uv_size=self.cap_uv_size,
             use_evaluated=self.use_evaluated, keep_source=self.keep_source, physics=self.physics,
             separation_speed=self.separation_speed, collision_shape=self.collision_shape,
+            separate_parts=self.separate_parts,
         )
 
     def draw_slice_settings(self, layout) -> None:
@@ -71,6 +77,7 @@ class SliceSettings:
         sub.active = self.cap_uv == "WORLD"
         sub.prop(self, "cap_uv_size")
         layout.prop(self, "use_evaluated")
+        layout.prop(self, "separate_parts")
         layout.prop(self, "keep_source")
         layout.prop(self, "physics")
         col = layout.column()
@@ -86,7 +93,7 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
     With physics the pieces are handed to the simulation at once, or with
     `hand_over=False` left in flight for the caller (blade mode) to hand over later.
     """
-    made, missed, failed = [], [], []
+    made, missed, failed, cut = [], [], [], 0
     motions = handoff.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
     for obj, motion in zip(objects, motions):
         try:
@@ -98,6 +105,7 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
             missed.append(obj.name)
         else:
             made.extend(pieces)
+            cut += 1
     if options.physics and made and hand_over:
         try:
             note = hand_over_now(context.scene)
@@ -114,7 +122,7 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
         for obj in made:
             obj.select_set(True)
         context.view_layer.objects.active = made[0]
-        summary = f"Cut {len(made) // 2} object{'s' if len(made) != 2 else ''}"
+        summary = f"Cut {cut} object{'s' if cut != 1 else ''} into {len(made)} pieces"
         if missed:
             summary += f"; the plane missed {', '.join(missed)}"
         report({"INFO"}, summary)

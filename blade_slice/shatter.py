@@ -21,7 +21,15 @@ from .cap_material import cap_slot_index, default_cap_material, existing_cap_mat
 from .core.shatter import shatter_steps
 from .core.transforms import as_matrix
 from .operators import SliceSettings
-from .slicing import SliceError, SliceOptions, build_fragments, check_sliceable, hand_over_now, piece_bodies
+from .slicing import (
+    SliceError,
+    SliceOptions,
+    build_fragments,
+    check_sliceable,
+    hand_over_now,
+    piece_bodies,
+    split_into_parts,
+)
 
 STEP_SECONDS = 0.05  # work per timer tick, so the UI stays responsive
 
@@ -125,7 +133,8 @@ class Shatter:
         collection = bpy.data.collections.new(f"{obj.name}_shattered")
         parents[0].children.link(collection)
         try:
-            parts = [(p.mesh, p.cap_faces, p.cap_edges) for p in self.result.pieces]
+            parts = [part for p in self.result.pieces
+                     for part in split_into_parts((p.mesh, p.cap_faces, p.cap_edges), self.options.separate_parts)]
             made = build_fragments(obj, parts, info, self.matrix, collections=[collection],
                                    parented=not self.options.physics)
             if self.options.physics:

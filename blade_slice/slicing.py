@@ -23,6 +23,7 @@ from mathutils import Matrix
 from . import events, fragments, handoff, mesh_io, rigid_bodies
 from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .core import MeshData, slice_mesh
+from .core.parts import split_parts
 from .core.mass import volume_and_center
 from .core.transforms import plane_to_local, translation
 from .motion_record import Motion
@@ -50,6 +51,7 @@ class SliceOptions:
     separation_speed: float = DEFAULT_SEPARATION_SPEED  # m/s, the sides' relative speed along the normal
     collision_shape: str = "CONVEX_HULL"
     density: float | None = None  # kg/m^3; None: from the source's rigid body, else the preference
+    separate_parts: bool = True  # each connected part of a half becomes a piece of its own
 
     def __post_init__(self) -> None:
         material = self.cap_material
@@ -65,8 +67,9 @@ class SliceOptions:
 def slice_object(obj: bpy.types.Object, plane_co, plane_no, *, context=None, **options):
     """Cut `obj` by the world plane through `plane_co` with normal `plane_no`.
 
-    Returns `(upper, lower)`, the two new objects (`upper` on the side the
-    normal points to), or None when the plane misses the object. Raises
+    Returns the new objects as `Pieces`: `(upper, lower)` for the usual two
+    (`upper` on the side the normal points to), one per connected part when a
+    half falls apart; None when the plane misses the object. Raises
     SliceError when the object cannot be cut. Keyword options are the fields of
     `SliceOptions`. With physics the pieces are handed to the simulation at
     once (see `handoff`), which re-runs it to the current frame.
@@ -138,17 +141,17 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
     new_cap_material = cap_material is None
     cap_material = cap_material or default_cap_material()
     info = replace(info, materials=tuple(fragments.fragment_materials(source_materials, cap_material, cap_index)))
-    parts = [(result.upper, result.upper_cap_faces, result.upper_cap_edges),
-             (result.lower, result.lower_cap_faces, result.lower_cap_edges)]
+    sides = [(1.0, result.upper, result.upper_cap_faces, result.upper_cap_edges),
+             (-1.0, result.lower, result.lower_cap_faces, result.lower_cap_edges)]
+    parts = [(side, *part) for side, *half in sides for part in split_into_parts(half, options.separate_parts)]
     made = []
     try:
-        made = build_fragments(obj, parts, info, matrix, parented=not options.physics,
+        made = build_fragments(obj, [part[1:] for part in parts], info, matrix, parented=not options.physics,
                                collections=fragment_collections(obj, scene))
         if options.physics:
             body_options, masses = piece_bodies(obj, made, options)
-            halves = (result.upper, result.lower)
-            pieces = [handoff.Piece(fragment, side, mass, _depth(fragment, half.positions, matrix))
-                      for (fragment, _), side, mass, half in zip(made, (1.0, -1.0), masses, halves)]
+            pieces = [handoff.Piece(fragment, side, mass, _depth(fragment, mesh.positions, matrix))
+                      for (fragment, _), (side, mesh, *_), mass in zip(made, parts, masses)]
             floor = handoff.floor_under(obj, motion, float((data.positions @ matrix[2, :3]).min() + matrix[2, 3]))
             handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options, floor)
     except Exception as error:
@@ -160,14 +163,36 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
             raise SliceError(f"{obj.name}: {error}") from None
         raise
 
-    (upper, _), (lower, _) = made
+    pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts])
     if not options.physics:
         # With physics the source is hidden from this frame on (`handoff`), so a replay still shows it whole before.
-        fragments.adopt_children(obj, [upper, lower])
+        fragments.adopt_children(obj, list(pieces))
         fragments.retire_source(obj, options.keep_source, context)
-    for message in events.notify_slice(source_name, upper, lower, plane_co.tolist(), plane_no.tolist()):
+    for message in events.notify_slice(source_name, pieces.upper, pieces.lower, plane_co.tolist(), plane_no.tolist()):
         print(f"blade_slice: {message}")
-    return upper, lower
+    return pieces
+
+
+class Pieces(tuple):
+    """The new objects of one cut, those on the normal's side first; `upper` and `lower` give each side's.
+
+    A half that falls apart (a U cut across both arms) gives a piece per part,
+    so a cut gives two pieces or more: `upper, lower = pieces` holds for the
+    usual two.
+    """
+
+    def __new__(cls, objects, sides):
+        pieces = super().__new__(cls, objects)
+        pieces.upper = tuple(obj for obj, side in zip(objects, sides) if side > 0)
+        pieces.lower = tuple(obj for obj, side in zip(objects, sides) if side < 0)
+        return pieces
+
+
+def split_into_parts(half: tuple, separate: bool) -> list[tuple]:
+    """(mesh, cap faces, cap edges) of each connected part of a half, or of the whole half."""
+    if not separate:
+        return [half]
+    return [(part.mesh, part.cap_faces, part.cap_edges) for part in split_parts(*half)]
 
 
 def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None, parented: bool) -> list:

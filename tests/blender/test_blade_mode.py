@@ -349,7 +349,7 @@ def test_a_drag_cuts_what_the_stroke_sweeps_and_only_that(view3d, kind, monkeypa
         assert cut_sources() == row.names(1, 2, 3) | {"Behind"}
         assert (session.cuts, session.fragments_made, len(pushes)) == (1, 8, 1)
         assert pushes == [blade_mode.UNDO_MESSAGE]
-        assert operator.reports == [({"INFO"}, "Cut 4 objects")]
+        assert operator.reports == [({"INFO"}, "Cut 4 objects into 8 pieces")]
         made = list(bpy.context.selected_objects)  # the new fragments, and only they
         assert len(made) == 8 and all(fragments.SOURCE_KEY in obj for obj in made)
         session.leave(bpy.context)

@@ -162,7 +162,7 @@ def test_the_same_seed_gives_the_same_pieces(add_primitive):
         obj = add_primitive("monkey", location=(0.2, 0.0, 0.4))
         runs.append([world_positions(p) for p in shatter_object(obj, 12, seed=seed, physics=False)])
     first, again, other = runs
-    assert len(first) == len(again) == 12
+    assert len(first) == len(again) >= 12  # one piece per part: an eye cut off is a piece too
     for a, b in zip(first, again):
         np.testing.assert_array_equal(a, b)
     assert any(a.shape != b.shape or not np.allclose(a, b) for a, b in zip(first, other))

@@ -271,7 +271,8 @@ def cut_through_middle(obj) -> Cut:
     world = source.world
     plane_co = 0.5 * (world.min(axis=0) + world.max(axis=0)) + PLANE_OFFSET
     name = obj.name
-    pieces = blade_slice.slice_object(obj, plane_co, TILTED_NORMAL, physics=False)
+    pieces = blade_slice.slice_object(obj, plane_co, TILTED_NORMAL, physics=False,
+                                       separate_parts=False)  # the halves, each whole; parts: test_slice_parts.py
     assert pieces is not None, "the plane through the middle missed"
     return Cut(source, name, plane_co, TILTED_NORMAL, *pieces)
 
@@ -609,8 +610,9 @@ def test_listeners_hear_every_cut(add_primitive, listeners):
     obj = add_primitive("cube")
     pieces = blade_slice.slice_object(obj, (0.0, 0.0, 0.2), (0.0, 0.0, 2.0), physics=False)
     assert len(heard) == 1
-    source_name, upper, lower, plane_co, plane_no = heard[0]
-    assert (source_name, upper, lower) == ("Cube", *pieces)
+    source_name, uppers, lowers, plane_co, plane_no = heard[0]
+    assert (source_name, uppers, lowers) == ("Cube", pieces.upper, pieces.lower)
+    upper, lower = pieces
     assert np.allclose(plane_co, (0.0, 0.0, 0.2)) and np.allclose(plane_no, (0.0, 0.0, 1.0))
     blade_slice.slice_object(upper, (0.0, 0.0, 0.5), (1.0, 0.0, 0.0), physics=False)
     assert len(heard) == 2

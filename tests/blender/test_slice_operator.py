@@ -118,7 +118,7 @@ def test_every_selected_mesh_is_cut_and_the_fragments_are_selected(add_primitive
     select_only(first, second)
     capfd.readouterr()
     assert bpy.ops.blade.slice(plane_co=(0.0, 0.0, 0.2), plane_no=(0.0, 0.0, 1.0), physics=False) == {"FINISHED"}
-    assert "Info: Cut 2 objects" in reports(capfd)
+    assert "Info: Cut 2 objects into 4 pieces" in reports(capfd)
     fragments = [obj for obj in bpy.data.objects if obj.get("blade_slice_source")]
     assert sorted(obj["blade_slice_source"] for obj in fragments) == ["Cube", "Cube", "Sphere", "Sphere"]
     assert set(bpy.context.selected_objects) == set(fragments)
@@ -214,7 +214,8 @@ def test_curves_text_and_metaballs_are_cut_through_their_evaluated_mesh(make, li
     low, high = evaluated_bounds(obj)
     plane_co = tuple(0.5 * (low + high) + [0.013, 0.0, 0.0])
     name = obj.name
-    assert bpy.ops.blade.slice(plane_co=plane_co, plane_no=(1.0, 0.0, 0.0), physics=False) == {"FINISHED"}
+    assert bpy.ops.blade.slice(plane_co=plane_co, plane_no=(1.0, 0.0, 0.0), physics=False,
+                               separate_parts=False) == {"FINISHED"}  # the letters stay one piece a side
     assert name not in bpy.data.objects
     upper, lower = sorted(bpy.context.selected_objects, key=lambda o: -world_positions(o)[:, 0].mean())
     for fragment, sign in ((upper, 1), (lower, -1)):
@@ -238,7 +239,7 @@ def test_objects_without_a_mesh_are_skipped_with_a_report(add_primitive, link_ob
     for obj in others:
         assert obj.name in bpy.data.objects
         assert any(line.startswith("Warning:") and obj.name in line for line in printed), printed
-    assert "Info: Cut 1 object" in printed
+    assert "Info: Cut 1 object into 2 pieces" in printed
     assert name not in bpy.data.objects
 
 
