@@ -206,6 +206,17 @@ def test_torus_parts_cover_it_and_hug_it():
     assert not inside_any(parts, hole, 0.0).any()
 
 
+def test_half_torus_piece_from_the_slicer_follows_its_arc():
+    from blade_slice.core import slice_mesh
+    piece = slice_mesh(primitives.torus(96, 24), (0.0, 0.0, 0.0), (1.0, 0.2, 0.1)).upper
+    volume = volume_and_center(piece)[0]
+    parts = convex.convex_parts(piece)
+    assert len(parts) >= 3
+    assert sum(convex.hull_volume(p) for p in parts) < (1 + convex.CONCAVITY) * volume
+    assert inside_any(parts, piece.positions, ROUND_TOLERANCE * 2.5).all()
+    assert not inside_any(parts, np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.0, 0.4, 0.0]]), 0.0).any()
+
+
 def test_a_big_concave_mesh_is_decomposed_within_the_part_limit():
     mesh = primitives.torus(480, 240)  # 115,200 vertices
     parts = convex.convex_parts(mesh, max_parts=6)
