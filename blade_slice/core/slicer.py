@@ -151,23 +151,13 @@ class _Cut:
         if not flat.any() and (side.min(initial=0) >= 0 or side.max(initial=0) <= 0):
             return self._missed(positive=bool(side.max(initial=0) > 0))
 
+        # What the rest of the cut reads, worked out once: the crossed edges, the split's
+        # view of the mesh, the faces' pieces and what touches the plane.
         edges = mesh.edges
-        edge_side = side.take(edges, mode="clip")  # validated indices: skip the bounds check
-        smax, smin = np.maximum(edge_side[:, 0], edge_side[:, 1]), np.minimum(edge_side[:, 0], edge_side[:, 1])
-        cut_ids = np.flatnonzero((smax > 0) & (smin < 0))
-        K = len(cut_ids)
-        cut_rank = np.full(self.E, -1, dtype=np.int64)
-        cut_rank[cut_ids] = np.arange(K)
-        ea, eb = edges[cut_ids, 0], edges[cut_ids, 1]
-        t = self.dist[ea] / (self.dist[ea] - self.dist[eb])
-        pa = mesh.positions[ea].astype(np.float64)
-        crossing_positions = pa + t[:, None] * (mesh.positions[eb] - pa)
-        self.cut_ids, self.cut_t, self.K = cut_ids, t, K
-
-        ctx = CutContext(mesh.corner_verts, mesh.corner_edges, fo, None, side, cut_rank,
-                         mesh.positions, crossing_positions, self.normal)
-        ctx.next_corner = _NextCorner(fo)
-        self.ctx = ctx
+        crossings = self.crossings = self._crossings()
+        K = self.K = len(crossings.edges)
+        ctx = self.ctx = CutContext(mesh.corner_verts, mesh.corner_edges, fo, _NextCorner(fo), side, crossings.rank,
+                                    mesh.positions, crossings.positions, self.normal)
 
         crossed = (fmax > 0) & (fmin < 0)
         flat_lower = self._flat_faces_to_lower(flat)
@@ -179,30 +169,44 @@ class _Cut:
         touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
         on_plane = {h: self._on_plane_edges(h, whole[h], touching, pieces, piece_edges, piece_verts) for h in (1, -1)}
         self._weld_on_plane_vertices(list(on_plane.values()))
+        self.contact = self._contact(on_plane)
 
-        # Edges and vertices touching the plane are few; the halves only look at them by index.
-        self.edge_side_max, self.edge_side_min = smax, smin
-        self.touching_edges = np.flatnonzero((smax == 0) | (smin == 0))
-        self.zero_zero = self.touching_edges[(smax[self.touching_edges] == 0) & (smin[self.touching_edges] == 0)]
-        referenced = np.zeros(self.E, dtype=bool)
-        for h in (1, -1):
-            ids = on_plane[h].edge
-            referenced[ids[ids < self.E]] = True
-        self.loose_on_plane = ~referenced[self.zero_zero]
-        on_plane_vertices = np.flatnonzero(side == 0)
-        in_an_edge = np.zeros(self.V, dtype=bool)
-        in_an_edge[edges[self.touching_edges].ravel()] = True
-        self.loose_on_plane_vertices = on_plane_vertices[~in_an_edge[on_plane_vertices]]
-
-        def half(h):
+        def half(h) -> _Half:
             # Both halves fill their caps in the upper cap's frame, so both get the same faces.
             caps = build_caps(on_plane[h], self._cap_xy(), seen_from_behind=h < 0) if options.enabled else None
             return self._assemble(h, whole[h], pieces, piece_edges, piece_verts, caps, on_plane[h], options)
 
-        upper_half, lower_half = half(1), half(-1)
-        (upper, ucf, uce, uloops, uopen), (lower, lcf, lce, lloops, lopen) = upper_half, lower_half
-        return SliceResult(upper, lower, ucf, lcf, uce, lce, crossings=K, cap_loops=max(uloops, lloops),
-                           open_chains=max(uopen, lopen), upper_open_chains=uopen, lower_open_chains=lopen)
+        upper, lower = half(1), half(-1)
+        return SliceResult(upper.mesh, lower.mesh, upper.cap_faces, lower.cap_faces, upper.cap_edges,
+                           lower.cap_edges, crossings=K, cap_loops=max(upper.loops, lower.loops),
+                           open_chains=max(upper.open_chains, lower.open_chains),
+                           upper_open_chains=upper.open_chains, lower_open_chains=lower.open_chains)
+
+    def _crossings(self) -> "_Crossings":
+        edges = self.mesh.edges
+        edge_side = self.side.take(edges, mode="clip")  # validated indices: skip the bounds check
+        side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
+        side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
+        ids = np.flatnonzero((side_max > 0) & (side_min < 0))
+        rank = np.full(self.E, -1, dtype=np.int64)
+        rank[ids] = np.arange(len(ids))
+        ea, eb = edges[ids, 0], edges[ids, 1]
+        t = self.dist[ea] / (self.dist[ea] - self.dist[eb])
+        pa = self.mesh.positions[ea].astype(np.float64)
+        return _Crossings(ids, t, pa + t[:, None] * (self.mesh.positions[eb] - pa), rank, side_max, side_min)
+
+    def _contact(self, on_plane: dict[int, OnPlaneEdges]) -> "_Contact":
+        """Edges and vertices touching the plane: few, so the halves only look at them by index."""
+        side_max, side_min = self.crossings.edge_side_max, self.crossings.edge_side_min
+        touching = np.flatnonzero((side_max == 0) | (side_min == 0))
+        in_plane = touching[(side_max[touching] == 0) & (side_min[touching] == 0)]
+        referenced = np.zeros(self.E, dtype=bool)
+        for edges in on_plane.values():
+            referenced[edges.edge[edges.edge < self.E]] = True
+        on_plane_vertices = np.flatnonzero(self.side == 0)
+        in_an_edge = np.zeros(self.V, dtype=bool)
+        in_an_edge[self.mesh.edges[touching].ravel()] = True
+        return _Contact(touching, in_plane, ~referenced[in_plane], on_plane_vertices[~in_an_edge[on_plane_vertices]])
 
     def _weld_on_plane_vertices(self, joined: list[OnPlaneEdges]) -> None:
         """Give every vertex on the plane a node: the lowest vertex at its position, within the snap distance.
@@ -314,9 +318,10 @@ class _Cut:
     # -- building one half ------------------------------------------------------
 
     def _assemble(self, h, face_mask, pieces, piece_edges, piece_verts, caps: CapFaces | None,
-                  on_plane: OnPlaneEdges, options: _CapOptions):
+                  on_plane: OnPlaneEdges, options: _CapOptions) -> "_Half":
         mesh, side, V, E, K = self.mesh, self.side, self.V, self.E, self.K
-        smax, smin, zero_zero = self.edge_side_max, self.edge_side_min, self.zero_zero
+        smax, smin = self.crossings.edge_side_max, self.crossings.edge_side_min
+        zero_zero = self.contact.in_plane_edges
         piece_mask = pieces.side == h
         C = len(self.chord_verts)
         edges = mesh.edges
@@ -327,8 +332,9 @@ class _Cut:
         used_here = np.zeros(E, dtype=bool)
         ids = on_plane.edge
         used_here[ids[ids < E]] = True
-        edge_in[zero_zero] = used_here[zero_zero] | self.loose_on_plane
-        ea, eb = edges[self.cut_ids, 0], edges[self.cut_ids, 1]
+        edge_in[zero_zero] = used_here[zero_zero] | self.contact.loose_in_plane
+        cut_ids = self.crossings.edges
+        ea, eb = edges[cut_ids, 0], edges[cut_ids, 1]
         first_half_in = side[ea] == h
         second_half_in = side[eb] == h
         element_mask = np.repeat(piece_mask, np.diff(pieces.offsets))
@@ -340,10 +346,10 @@ class _Cut:
         # Which extended vertices it keeps.
         vert_in = np.ones(V + K, dtype=bool)
         vert_in[:V] = side == h
-        touching = self.touching_edges
+        touching = self.contact.touching_edges
         vert_in[edges[touching[edge_in[touching]]].ravel()] = True
         vert_in[self.chord_verts[chord_in].ravel()] = True
-        vert_in[self.loose_on_plane_vertices] = True  # in no edge: they go to both halves
+        vert_in[self.contact.loose_vertices] = True  # in no edge: they go to both halves
         vert_map = _ranks(vert_in)
         edge_map = _ranks(ext_edge_in)
         n_edges = int(np.count_nonzero(ext_edge_in))
@@ -386,10 +392,10 @@ class _Cut:
         cap_elements = self._elements(cap_faces.source_corner, cap_faces.source_crossing) if cap_faces else None
         for name, attr in mesh.attributes.items():
             if attr.domain == "POINT":
-                data = np.concatenate([_rows(attr.data, vert_in[:V]), blend(attr, ea, eb, self.cut_t)])
+                data = np.concatenate([_rows(attr.data, vert_in[:V]), blend(attr, ea, eb, self.crossings.t)])
             elif attr.domain == "EDGE":
-                data = np.concatenate([_rows(attr.data, edge_in), attr.data[self.cut_ids[first_half_in]],
-                                       attr.data[self.cut_ids[second_half_in]],
+                data = np.concatenate([_rows(attr.data, edge_in), attr.data[cut_ids[first_half_in]],
+                                       attr.data[cut_ids[second_half_in]],
                                        defaults(attr, int(chord_in.sum()) + n_new)])
             elif attr.domain == "FACE":
                 data = np.concatenate([_rows(attr.data, face_mask), attr.data[half_pieces.face], defaults(attr, n_cap)])
@@ -410,9 +416,8 @@ class _Cut:
         cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
         boundary = np.concatenate([edge_map[cap_faces.boundary_edges], n_edges + cap_faces.boundary_new_edges]) \
             if cap_faces else np.zeros(0, np.int64)
-        loops = caps.loops if caps is not None else 0
-        open_chains = caps.open_chains if caps is not None else 0
-        return out, cap_face_ids, boundary.astype(np.int64), loops, open_chains
+        return _Half(out, cap_face_ids, boundary.astype(np.int64), caps.loops if caps is not None else 0,
+                     caps.open_chains if caps is not None else 0)
 
     def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> "_Elements":
         """What blending corner attributes at these elements needs, worked out once for all attributes."""
@@ -519,6 +524,35 @@ def _size(positions: np.ndarray, dist: np.ndarray) -> float:
     if extent <= 0.0:
         extent = float(np.ptp(positions))
     return max(extent, 1e-30)
+
+
+@dataclass(frozen=True)
+class _Crossings:
+    """The mesh edges the plane crosses, and where."""
+
+    edges: np.ndarray  # ids of the crossed edges; crossing k is extended vertex V + k
+    t: np.ndarray  # where along each, from its first vertex
+    positions: np.ndarray  # (K, 3) float64
+    rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1
+    edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
+    edge_side_min: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Contact:
+    touching_edges: np.ndarray  # mesh edges with a vertex on the plane
+    in_plane_edges: np.ndarray  # mesh edges with both
+    loose_in_plane: np.ndarray  # per in-plane edge: no face of either half uses it (it goes to both)
+    loose_vertices: np.ndarray  # vertices on the plane in no edge (they go to both halves)
+
+
+@dataclass(frozen=True)
+class _Half:
+    mesh: MeshData
+    cap_faces: np.ndarray
+    cap_edges: np.ndarray
+    loops: int
+    open_chains: int
 
 
 @dataclass(frozen=True)

@@ -19,25 +19,23 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
 
     Points within `tolerance` of each other in every coordinate are welded, and
     so, transitively, are their neighbours; the (k, 2) index pairs `apart` are
-    not welded to each other directly (two ends of one short edge). Exact
-    duplicates are found by sorting; the rest by a sweep along one direction
-    that compares each point only with the points after it within `tolerance`
-    along it.
+    not welded to each other directly (two ends of one short edge). Points are
+    sorted along one direction; runs of exact duplicates are linked at once,
+    and each point is compared only with the points after it within
+    `tolerance` along that direction.
     """
-    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(points)
     if n < 2:
         return np.arange(n, dtype=np.int64)
-    # -0.0 and 0.0 are the same coordinate but not the same bytes.
-    rows = (points + 0.0).view(np.dtype((np.void, 24))).reshape(-1)
-    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    duplicate = first[inverse] != np.arange(n)
-    pairs_a, pairs_b = [first[inverse[duplicate]]], [np.flatnonzero(duplicate)]
-    unique = points[first]
-    projected = unique @ _SWEEP
-    order = np.argsort(projected, kind="stable")
-    ordered, along = unique[order], projected[order]
+    projected = points @ _SWEEP
+    order = np.argsort(projected)
+    ordered, along = np.take(points, order, axis=0), projected[order]
+    # Exact duplicates sort next to each other: link each to the one before, then sweep one of each run.
+    same = (ordered[1:] == ordered[:-1]).all(axis=1)
+    pairs_a, pairs_b = [order[:-1][same]], [order[1:][same]]
+    runs = np.flatnonzero(np.concatenate([[True], ~same]))
+    order, ordered, along = order[runs], ordered[runs], along[runs]
     active = np.arange(len(order) - 1)
     lag = 1
     # A sweep direction spreads points by at most sqrt(3) times their coordinate gap.
@@ -48,8 +46,8 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
         if not len(active):
             break
         close = active[np.abs(ordered[active + lag] - ordered[active]).max(axis=1) <= tolerance]
-        pairs_a.append(first[order[close]])
-        pairs_b.append(first[order[close + lag]])
+        pairs_a.append(order[close])
+        pairs_b.append(order[close + lag])
         lag += 1
     a, b = np.concatenate(pairs_a), np.concatenate(pairs_b)
     if apart is not None and len(apart) and len(a):

@@ -3,7 +3,7 @@ UVs and their frame, and re-cutting capped halves."""
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import given, strategies as st
 
 from blade_slice.core.mass import mass_properties
 from blade_slice.core.mesh_data import MeshData, corner_faces
@@ -692,7 +692,6 @@ def compound_cuts(draw):
     return mesh, [abs(signed_volume(s)) for s in shells], point, normal
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(compound_cuts())
 def test_random_cuts_of_shells_in_one_mesh_close_both_halves_and_keep_the_volume(case):
     mesh, shell_volumes, point, normal = case

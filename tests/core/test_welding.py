@@ -1,7 +1,7 @@
 """Welding by position and connected components, on their own."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
 
 from blade_slice.core.welding import connected_labels, position_classes
 
@@ -42,7 +42,6 @@ def test_points_kept_apart_are_not_welded_to_each_other():
     np.testing.assert_array_equal(position_classes(points, 1e-6), [0, 0, 2, 2])
 
 
-@settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(1, 60), st.sampled_from([0.0, 1e-3, 0.05]))
 def test_classes_match_the_all_pairs_answer(seed, count, tolerance):
     rng = np.random.default_rng(seed)
