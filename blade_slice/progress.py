@@ -19,7 +19,8 @@ class ProgressBar:
         if not self.enabled:
             return
         filled = round(self.WIDTH * done / self.total)
-        sys.stderr.write(f"\r{self.label}: [{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{self.total} {self.unit}")
+        bar = "#" * filled + "." * (self.WIDTH - filled)
+        sys.stderr.write(f"\r{self.label}: [{bar}] {done}/{self.total} {self.unit}")
         sys.stderr.flush()
 
     def print(self, line: str) -> None:

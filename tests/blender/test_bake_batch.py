@@ -291,7 +291,7 @@ def test_the_flamenco_job_runs_the_listed_commands(batch_run, assets, tmp_path):
     flamenco = [c["parameters"]["args"] for c in commands]
     assert {tuple(args[:4]) for args in flamenco} == {("--background", "--command", "blade_slice", "bake")}
 
-    listed = [shlex.split(line)[3:] for line in listed_commands(assets, out, "--resume")]  # after `python -m blade_slice`
+    listed = [shlex.split(line)[3:] for line in listed_commands(assets, out, "--resume")]  # after `python -m X`
     assert sorted(map(parsed, listed), key=str) == sorted((parsed(args[3:]) for args in flamenco), key=str)
 
     # `{blender}` stands in for a Blender with the extension installed: the same callback `-c blade_slice` calls.

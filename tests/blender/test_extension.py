@@ -11,11 +11,14 @@ It writes what it observed to REPORT_JSON; the tests below judge the report.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import io
 import json
 import os
 import subprocess
 import sys
+import tempfile
 import tomllib
 import zipfile
 from collections import Counter
@@ -122,9 +125,6 @@ class CliCommands:
 
     def blender_has(self, command_id: str) -> bool:
         """Ask Blender: registering the id again warns about a duplicate exactly when it is taken."""
-        import bpy
-        import tempfile
-
         with tempfile.TemporaryFile() as captured:
             saved = os.dup(2)
             os.dup2(captured.fileno(), 2)
@@ -140,9 +140,6 @@ class CliCommands:
 
 def run_cli_command(execute, folder: Path) -> dict:
     """Bake through the registered callback, as `blender -c blade_slice bake ...` does; and one failure."""
-    import contextlib
-    import io
-
     import bpy
 
     source, output = folder / "ball.blend", folder / "ball_pieces.blend"
