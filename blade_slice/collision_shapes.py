@@ -26,6 +26,7 @@ DIRECT_HULL_VERTICES = HULL_DIRECTIONS
 # Blender's default 4 cm margin is not embedded in a Mesh shape: pieces rest 38 mm above the ground
 # and climb in slow motion. 1 mm rests at 1 mm, without pop or climb.
 MESH_MARGIN = 0.001
+ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
 
 
 def setup_collision(
@@ -152,6 +153,10 @@ def _join_compound(scene: bpy.types.Scene, piece: bpy.types.Object, helper: bpy.
     child.collision_shape = "CONVEX_HULL"
     child.use_margin = True
     child.collision_margin = piece.rigid_body.collision_margin if piece.rigid_body.use_margin else 0.0
+    # Unused while it is a child. Should the piece be deleted without it, the orphan stays in the world
+    # as a body of its own: kinematic and alone in collection 20, it neither moves nor touches anything.
+    child.kinematic = True
+    child.collision_collections = [i == ORPHAN_COLLECTION for i in range(len(child.collision_collections))]
 
 
 def _remove(helpers: list[bpy.types.Object]) -> None:

@@ -368,3 +368,16 @@ def test_compound_keyed_hidden_ghost_and_kinematic_before_its_frame_catches_the_
         path = play(scene, 1, 80, [dropped, piece])
         assert path["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
         assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
+
+
+def test_helpers_left_behind_by_a_deleted_piece_touch_nothing(scene):
+    piece, helpers = channel_piece(scene, "AUTO")
+    names = [h.name for h in helpers]
+    bpy.data.objects.remove(piece)  # as the Delete operator does: the children stay, unparented
+    orphans = [bpy.data.objects[name] for name in names]
+    assert all(o.parent is None and o.rigid_body is not None for o in orphans)
+    dropped = ball(scene)
+    path = play(scene, 1, 60, [dropped, *orphans])
+    assert path["Ball"][-1][2] == pytest.approx(BALL_RADIUS, abs=0.005)  # straight through onto the ground
+    for name in names:
+        assert np.abs(path[name] - path[name][0]).max() == 0.0
