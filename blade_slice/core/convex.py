@@ -11,6 +11,7 @@ Measured accuracy and speed are in docs/collision.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -52,15 +53,18 @@ class ConvexHull:
         return (np.asarray(points, dtype=np.float64) @ normals.T - offsets).max(axis=1)
 
 
+@lru_cache(maxsize=8)
 def fibonacci_directions(count: int) -> np.ndarray:
-    """`count` unit vectors spread evenly over the sphere (a Fibonacci lattice), always the same ones."""
+    """`count` unit vectors spread evenly over the sphere (a Fibonacci lattice), always the same ones (read-only)."""
     if count < 4:
         raise ValueError(f"need at least 4 directions, got {count}")
     i = np.arange(count) + 0.5
     z = 1.0 - 2.0 * i / count
     r = np.sqrt(1.0 - z * z)
     phi = np.pi * (1.0 + np.sqrt(5.0)) * i
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    directions = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    directions.flags.writeable = False
+    return directions
 
 
 def reduced_hull_points(points: np.ndarray, directions: int = HULL_DIRECTIONS) -> np.ndarray:
@@ -281,10 +285,12 @@ def _outer_volume(points: np.ndarray) -> float:
     return float(inside.mean() * np.prod(hi - lo))
 
 
+@lru_cache(maxsize=1)
 def _score_directions() -> np.ndarray:
     return np.concatenate([fibonacci_directions(_SCORE_DIRECTIONS), np.eye(3), -np.eye(3)])
 
 
+@lru_cache(maxsize=1)
 def _unit_grid() -> np.ndarray:
     ticks = (np.arange(_SCORE_GRID) + 0.5) / _SCORE_GRID
     return np.stack(np.meshgrid(ticks, ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 3)
