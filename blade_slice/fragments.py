@@ -15,7 +15,7 @@ import uuid
 import bpy
 from mathutils import Vector
 
-from . import mesh_io
+from . import collision_shapes, mesh_io
 from .core import MeshData
 
 # Custom properties that record a fragment's lineage. The names are for people;
@@ -188,6 +188,8 @@ def adopt_children(source: bpy.types.Object, pieces: list) -> None:
     """Parent each child of `source` to the piece that holds its origin (else the nearest piece), keeping its world
     transform. Children parented to vertices of the source become object children: the vertices are gone."""
     for child in source.children:
+        if collision_shapes.is_collision_helper(child):  # the source's own collision shape stays with it
+            continue
         world = child.matrix_world.copy()
         heir = _piece_holding(pieces, world.translation)
         child.parent = heir
@@ -221,6 +223,8 @@ def uncuttable_reason(obj: bpy.types.Object, protected: dict | None = None) -> s
     `protected` is `protected_collections()`, for callers that check many objects."""
     if getattr(obj, UNCUTTABLE_PROPERTY, False):
         return f"{obj.name} is marked uncuttable"
+    if collision_shapes.is_collision_helper(obj):
+        return f"{obj.name} holds the collision shape of {obj.parent.name if obj.parent else 'a piece'}"
     protected = protected_collections() if protected is None else protected
     for collection in obj.users_collection:
         marked = protected.get(collection)

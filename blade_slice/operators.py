@@ -16,8 +16,9 @@ CAP_UV_ITEMS = (
     ("WORLD", "World", "A fixed world size per UV unit, so texel density matches across fragments"),
 )
 COLLISION_ITEMS = (
-    ("CONVEX_HULL", "Convex Hull", "Fast and stable; concave pieces collide as their hull"),
-    ("MESH", "Mesh", "Collide with the actual surface, for concave pieces (slower)"),
+    ("AUTO", "Automatic", "A convex hull of a few hundred points, or convex parts for a concave piece"),
+    ("CONVEX_HULL", "Convex Hull", "One hull of a few hundred points: fastest; a concave piece collides as its hull"),
+    ("MESH", "Mesh", "The piece's own surface with a 1 mm margin: slowest, for thin or hollow pieces"),
 )
 
 
@@ -48,7 +49,7 @@ class SliceSettings:
         name="Separation Speed", description=SEPARATION_SPEED_DESCRIPTION,
         default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
     )
-    collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="CONVEX_HULL")
+    collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="AUTO")
     separate_parts: BoolProperty(
         name="Separate Parts",
         description="Each connected part of a half becomes a piece of its own (a U cut across both arms gives 3)",

@@ -9,14 +9,14 @@ from dataclasses import asdict, dataclass
 import bpy
 import numpy as np
 
-from . import fcurves, mesh_io
+from . import collision_shapes, fcurves, mesh_io
 from .core.mass import volume_and_center
 from .preferences import DEFAULT_DENSITY, get_preferences
 
 # Collision collection 20 (index 19) holds pieces that are not in play.
 GHOST_COLLECTION = 19
 COLLISION_COLLECTION_COUNT = 20
-COLLISION_SHAPES = ("CONVEX_HULL", "MESH")
+COLLISION_SHAPES = collision_shapes.SHAPES
 MIN_MASS = 0.001  # Blender's own lower limit for rigid body mass
 TIME_SCALE_PATH = "rigidbody_world.time_scale"
 
@@ -25,7 +25,7 @@ TIME_SCALE_PATH = "rigidbody_world.time_scale"
 class RigidBodyOptions:
     """What a piece's rigid body gets; its mass is `density` x its volume."""
 
-    collision_shape: str = "CONVEX_HULL"
+    collision_shape: str = "AUTO"
     density: float = DEFAULT_DENSITY
     friction: float = 0.5
     restitution: float = 0.0
@@ -64,7 +64,7 @@ class RigidBodyOptions:
 def body_options_for(
     source: bpy.types.Object,
     density: float | None = None,
-    collision_shape: str = "CONVEX_HULL",
+    collision_shape: str = "AUTO",
     source_volume: float | None = None,
 ) -> RigidBodyOptions:
     """What a piece of `source` gets: friction, bounciness, damping... of the source's body if any.
@@ -152,7 +152,11 @@ def make_fragment_body(
     *,
     start_deactivated: bool = False,
 ) -> bpy.types.RigidBodyObject:
-    """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world."""
+    """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
+
+    Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
+    a reduced hull, or convex parts for a concave piece.
+    """
     if fragment.type != "MESH":
         raise ValueError(f"only meshes can be rigid bodies, '{fragment.name}' is not a mesh")
     if not (math.isfinite(mass) and mass > 0.0):
@@ -164,7 +168,6 @@ def make_fragment_body(
     body.type = "ACTIVE"
     body.enabled = True
     body.kinematic = False
-    body.collision_shape = options.collision_shape
     body.mass = max(mass, MIN_MASS)
     body.friction = options.friction
     body.restitution = options.restitution
@@ -175,6 +178,8 @@ def make_fragment_body(
     body.collision_collections = options.collision_collections
     body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
     body.use_start_deactivated = start_deactivated
+    collision_shapes.setup_collision(scene, fragment, mesh_io.read_mesh(fragment, evaluated=False)[0],
+                                     options.collision_shape)
     return body
 
 

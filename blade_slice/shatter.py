@@ -157,6 +157,7 @@ class Shatter:
             if isinstance(error, ValueError):
                 raise SliceError(f"{obj.name}: {error}") from None
             raise
+        fragments.adopt_children(obj, [fragment for fragment, _ in made])
         if not handoff_now:
             fragments.retire_source(obj, self.options.keep_source, context)
         return [fragment for fragment, _ in made]

@@ -49,7 +49,7 @@ class SliceOptions:
     keep_source: bool = False
     physics: bool = True
     separation_speed: float = DEFAULT_SEPARATION_SPEED  # m/s, the sides' relative speed along the normal
-    collision_shape: str = "CONVEX_HULL"
+    collision_shape: str = "AUTO"
     density: float | None = None  # kg/m^3; None: from the source's rigid body, else the preference
     separate_parts: bool = True  # each connected part of a half becomes a piece of its own
 
@@ -164,9 +164,9 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
         raise
 
     pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts])
+    fragments.adopt_children(obj, list(pieces))
     if not options.physics:
         # With physics the source is hidden from this frame on (`handoff`), so a replay still shows it whole before.
-        fragments.adopt_children(obj, list(pieces))
         fragments.retire_source(obj, options.keep_source, context)
     for message in events.notify_slice(source_name, pieces.upper, pieces.lower, plane_co.tolist(), plane_no.tolist()):
         print(f"blade_slice: {message}")

@@ -250,8 +250,6 @@ def test_shatter_pieces_keep_the_shape_keys_and_custom_properties(add_primitive)
         assert sum(shown_volume(piece) for piece in pieces) == pytest.approx(volumes[tall], rel=VOLUME_TOLERANCE)
 
 
-@pytest.mark.xfail(strict=False, reason="lead: shatter.make_pieces to call fragments.adopt_children before "
-                                        "retiring the source")
 def test_children_of_a_shattered_source_follow_a_piece(add_primitive):
     obj = add_primitive("cube")
     child = add_primitive("uv_sphere", radius=0.1, location=(0.3, 0.3, 0.3))
@@ -387,7 +385,8 @@ def test_geometry_nodes_instances_are_realized_and_cut(add_primitive):
     cubes = len(grid.data.vertices)
     pieces = cut(grid, ((0.0, 0.0, 0.1), (0.0, 0.0, 1.0)))
     assert sum(shown_volume(piece) for piece in pieces) == pytest.approx(cubes * 0.125, rel=VOLUME_TOLERANCE)
-    assert len(pieces[0].data.polygons) == len(pieces[1].data.polygons) == cubes * 6
+    assert len(pieces.upper) == len(pieces.lower) == cubes  # every instance is a part, so a piece of its own
+    assert all(len(piece.data.polygons) == 6 for piece in pieces)
     after = datablocks()
     assert after["node_groups"] == before["node_groups"]
 
@@ -399,7 +398,7 @@ def test_reading_instances_leaves_the_source_as_it_was(add_primitive):
     assert datablocks() == before
     assert [m.name for m in grid.modifiers] == ["Scatter"]
     pieces = cut(grid, keep_source=True)
-    assert [m.name for m in grid.modifiers] == ["Scatter"] and len(pieces) == 2
+    assert [m.name for m in grid.modifiers] == ["Scatter"] and len(pieces) == 2 * len(grid.data.vertices)
 
 
 # -- protection ------------------------------------------------------------------
@@ -413,6 +412,14 @@ def test_an_uncuttable_object_is_refused_by_slice_and_shatter(add_primitive):
         blade_slice.slice_object(obj, *PLANE, physics=False)
     with pytest.raises(blade_slice.SliceError, match="uncuttable"):
         shatter_object(obj, 4, physics=False)
+    assert datablocks() == before
+
+
+def test_the_shatter_operator_refuses_an_uncuttable_object(add_primitive):
+    obj = add_primitive("cube")
+    obj.blade_uncuttable = True
+    before = datablocks()
+    assert bpy.ops.blade.shatter(pieces=4, physics=False) == {"CANCELLED"}
     assert datablocks() == before
 
 
@@ -581,7 +588,6 @@ def _fcurves(action, owner):
     return action.fcurves
 
 
-@pytest.mark.xfail(strict=False, reason="physics cut (lead): children stay parented to the hidden ghost")
 def test_children_of_a_physics_cut_source_keep_their_place_and_leave_the_ghost(add_primitive):
     obj = add_primitive("cube")
     child = add_primitive("uv_sphere", radius=0.1, location=(0.0, 0.0, 0.5))

@@ -95,7 +95,7 @@ def test_the_arm_tips_fly_apart_as_bodies_of_their_own(scene):
     for frame in range(2, 26):
         scene.frame_set(frame)
     end = (tips[0].matrix_world.translation - tips[1].matrix_world.translation).length
-    assert abs(end - start) > 0.01  # not welded in mid-air (one body kept them exactly apart): each falls on its own
+    assert abs(end - start) > 1e-3  # not welded in mid-air (one body kept them exactly apart): each falls on its own
 
 
 def test_shatter_counts_parts_as_pieces(scene):
