@@ -17,12 +17,12 @@ import numpy as np
 from mathutils import Matrix
 
 from .core import MeshData
-from .core.convex import HULL_DIRECTIONS, convex_parts, reduced_hull_points
+from .core.convex import MAX_HULL_POINTS, convex_parts, reduced_hull_points
 
 SHAPES = ("AUTO", "CONVEX_HULL", "MESH")
 HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its value is the piece's name
 # A piece this small gets Blender's own hull of its mesh: reducing could not make it cheaper.
-DIRECT_HULL_VERTICES = HULL_DIRECTIONS
+DIRECT_HULL_VERTICES = MAX_HULL_POINTS
 # Blender's default 4 cm margin is not embedded in a Mesh shape: pieces rest 38 mm above the ground
 # and climb in slow motion. 1 mm rests at 1 mm, without pop or climb.
 MESH_MARGIN = 0.001

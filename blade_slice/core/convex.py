@@ -20,6 +20,7 @@ from .mesh_data import MeshData
 from .slicer import slice_mesh
 
 HULL_DIRECTIONS = 256
+MAX_HULL_POINTS = HULL_DIRECTIONS + 6  # the support points and the six axis extremes
 # A mesh is concave when its hull's volume exceeds its own by more than this fraction of its own.
 CONCAVITY = 0.15
 # The concavity test uses a coarser hull: a quickhull step costs a fraction of a millisecond in numpy.
@@ -68,13 +69,15 @@ def fibonacci_directions(count: int) -> np.ndarray:
 
 
 def reduced_hull_points(points: np.ndarray, directions: int = HULL_DIRECTIONS) -> np.ndarray:
-    """At most `directions` of `points` whose convex hull is inscribed in, and close to, theirs.
+    """At most `directions` + 6 of `points` whose convex hull is inscribed in, and close to, theirs.
 
     The points are first whitened along their principal axes (an affine map keeps
     hull vertices), so thin or tilted shapes are sampled as evenly as round ones.
     Each octahedral direction cell from the centre keeps its farthest point, which
     leaves about a thousand candidates in linear time; the result is the support
-    point of each of `directions` fixed Fibonacci directions among those.
+    point of each of `directions` fixed Fibonacci directions among those, plus the
+    extreme points along the points' own axes (a piece lying as its source stood
+    keeps its true lowest point).
     """
     return _support_points(points, (directions,))[0]
 
@@ -84,12 +87,12 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) <= 4:
         return [points.copy() for _ in counts]
-    frame = _whitened(points)
+    frame, extremes = _whitened(points)
     candidates = _farthest_per_cell(frame)
     reduced = []
     for count in counts:
         support = (fibonacci_directions(count) @ frame[:, candidates]).argmax(axis=1)
-        reduced.append(points[candidates[np.unique(support)]])
+        reduced.append(points[np.unique(np.concatenate([candidates[support], extremes]))])
     return reduced
 
 
@@ -299,12 +302,14 @@ def _unit_grid() -> np.ndarray:
 # -- reduction ---------------------------------------------------------------
 
 
-def _whitened(points: np.ndarray) -> np.ndarray:
-    """Points as (3, N) rows in their principal axes, each axis scaled to [-1, 1] (flat axes left unscaled).
+def _whitened(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points as (3, N) rows in their principal axes, each axis scaled to [-1, 1] (flat axes left unscaled),
+    and the indices of the lowest and highest point along each of the points' own axes.
 
     Rows, not (N, 3) columns: numpy reduces contiguous rows several times faster.
     """
     rows = np.array(points.T, dtype=np.float64, order="C")
+    extremes = np.concatenate([rows.argmin(axis=1), rows.argmax(axis=1)])
     rows -= rows.mean(axis=1)[:, None]
     _values, axes = np.linalg.eigh(rows @ rows.T)
     frame = axes.T @ rows
@@ -312,7 +317,7 @@ def _whitened(points: np.ndarray) -> np.ndarray:
     largest = float(half.max())
     if largest > 0.0:
         frame /= np.where(half > 1e-9 * largest, half, largest)[:, None]
-    return frame
+    return frame, extremes
 
 
 def _farthest_per_cell(frame: np.ndarray) -> np.ndarray:

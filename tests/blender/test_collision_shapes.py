@@ -15,7 +15,7 @@ bpy = pytest.importorskip("bpy")
 from blade_slice import collision_shapes  # noqa: E402
 from blade_slice.collision_shapes import HELPER_KEY, setup_collision  # noqa: E402
 from blade_slice.core import primitives, slice_mesh  # noqa: E402
-from blade_slice.core.convex import HULL_DIRECTIONS  # noqa: E402
+from blade_slice.core.convex import MAX_HULL_POINTS  # noqa: E402
 from blade_slice.core.mass import volume_and_center  # noqa: E402
 from blade_slice.core.mesh_data import MeshData  # noqa: E402
 
@@ -175,7 +175,7 @@ def test_helpers_are_invisible_children_in_the_world(scene):
         assert helper.name in bpy.context.view_layer.objects  # Blender places it only then
         assert helper.hide_render and helper.hide_select and not helper.hide_viewport
         assert len(helper.data.polygons) == 0 and len(helper.data.edges) == 0
-        assert 4 <= len(helper.data.vertices) <= HULL_DIRECTIONS
+        assert 4 <= len(helper.data.vertices) <= MAX_HULL_POINTS
         np.testing.assert_allclose(np.array(helper.matrix_world), np.array(piece.matrix_world), atol=1e-6)
     assert set(collision_shapes.collision_helpers(piece)) == set(helpers)
     assert not collision_shapes.is_collision_helper(piece)
@@ -280,7 +280,7 @@ def test_big_half_sphere_gets_a_hull_of_a_few_hundred_points(scene):
     add_body(scene, piece).mass = 10.0
     helpers = setup_collision(scene, piece, data, "AUTO")
     assert len(helpers) == 1
-    assert len(helpers[0].data.vertices) <= HULL_DIRECTIONS
+    assert len(helpers[0].data.vertices) <= MAX_HULL_POINTS
     # With a compound Bullet never reads the piece's own 166k vertices.
     assert piece.rigid_body.collision_shape == "COMPOUND"
     heights = np.array([lowest_point(piece, data) for _ in play_frames(scene, 1, 120)])

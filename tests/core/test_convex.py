@@ -110,10 +110,13 @@ def test_fibonacci_directions_are_unit_and_spread():
 def test_reduced_hull_of_a_sphere_is_a_few_hundred_points_within_three_percent(segments, rings):
     sphere = primitives.uv_sphere(segments, rings)  # convex: its full hull is itself
     points = convex.reduced_hull_points(sphere.positions)
-    assert 200 <= len(points) <= convex.HULL_DIRECTIONS
+    assert 200 <= len(points) <= convex.MAX_HULL_POINTS
     assert len(np.unique(points, axis=0)) == len(points)
     # Every reduced point is a vertex of the sphere, so the reduced hull is inscribed.
     assert np.isin(points.view([("", points.dtype)] * 3), sphere.positions.view([("", points.dtype)] * 3)).all()
+    # The extremes along the mesh's own axes are kept: a piece lying as it stood rests on its true bottom.
+    np.testing.assert_array_equal(points.min(axis=0), sphere.positions.min(axis=0))
+    np.testing.assert_array_equal(points.max(axis=0), sphere.positions.max(axis=0))
     volume = volume_and_center(sphere)[0]
     error = (volume - convex.hull_volume(points)) / volume
     assert 0.0 <= error < 0.03
@@ -132,7 +135,7 @@ def test_reduced_hull_of_a_half_sphere_piece_from_the_slicer():
     piece = slice_mesh(sphere, (0.1, 0.0, 0.0), (0.3, 0.2, 1.0)).upper
     points = convex.reduced_hull_points(piece.positions)
     volume = volume_and_center(piece)[0]
-    assert len(points) <= convex.HULL_DIRECTIONS
+    assert len(points) <= convex.MAX_HULL_POINTS
     assert 0.0 <= (volume - convex.hull_volume(points)) / volume < 0.03
 
 
@@ -221,7 +224,7 @@ def test_a_big_concave_mesh_is_decomposed_within_the_part_limit():
     mesh = primitives.torus(480, 240)  # 115,200 vertices
     parts = convex.convex_parts(mesh, max_parts=6)
     assert len(parts) == 6
-    assert all(4 <= len(p) <= convex.HULL_DIRECTIONS for p in parts)
+    assert all(4 <= len(p) <= convex.MAX_HULL_POINTS for p in parts)
     assert inside_any(parts, mesh.positions[::37], ROUND_TOLERANCE * 2.5).all()
 
 
