@@ -6,6 +6,7 @@ The batch runs once per module (`batch_run`); the tests judge its outputs and it
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shlex
@@ -183,6 +184,20 @@ def test_resume_bakes_only_what_is_missing_or_out_of_date(batch_run, assets, tmp
     assert kept.stat().st_mtime_ns == kept_time
     assert stale.stat().st_mtime_ns > 1
     assert_same_pieces(stale, output_of(batch_run["out"], "crate.obj"))
+
+
+def test_a_terminal_shows_a_progress_bar_below_the_lines(batch_run, assets, tmp_path, monkeypatch):
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    out = copy_outputs(batch_run, tmp_path)
+    monkeypatch.setattr(sys, "stderr", Terminal())
+    assert cli.main(["bake", str(assets), "-o", str(out), "--recursive", "--resume", "--glob", "*.glb"]) == 0
+    text = sys.stderr.getvalue()
+    assert text.startswith("\rassets: [" + "." * 30 + "] 0/1 assets")
+    assert f"\r\033[K[1/1] up to date  {assets / 'ball.glb'} -> {out / 'ball.blend'}\n" in text
+    assert "\rassets: [" + "#" * 30 + "] 1/1 assets\n1 asset(s) in " in text
 
 
 # -- where outputs go ---------------------------------------------------------------------------
