@@ -706,3 +706,19 @@ def test_random_cuts_of_shells_in_one_mesh_close_both_halves_and_keep_the_volume
             assert is_closed_manifold(half)
     total = signed_volume(result.upper) + signed_volume(result.lower)
     assert abs(total - signed_volume(mesh)) <= 1e-9 * sum(shell_volumes)
+
+
+@pytest.mark.parametrize("seed", [0, 3, 7])
+def test_shattering_split_overlapping_and_coincident_shells_leaves_no_piece_open(seed):
+    from blade_slice.core.shatter import shatter_mesh
+
+    sphere = unwelded(uv_sphere(12, 6), "UVMap")
+    del sphere.attributes["UVMap"]
+    mesh = join_meshes(sphere, moved(unwelded(cube(), "FACE"), [0.6, 0.2, 0.0]), cube(1.2), cube(1.2))
+    pieces = shatter_mesh(mesh, 16, seed=seed).pieces
+    assert len(pieces) == 16
+    size = float(np.ptp(mesh.positions, axis=0).max())
+    for piece in pieces:
+        assert open_edges_by_position(piece.mesh, 1e-9 * size) == 0
+    total = sum(signed_volume(p.mesh) for p in pieces)
+    assert total == pytest.approx(signed_volume(mesh), rel=1e-9)
