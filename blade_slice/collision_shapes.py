@@ -30,7 +30,8 @@ ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for b
 
 
 def setup_collision(
-    scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData, shape: str = "AUTO"
+    scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData, shape: str = "AUTO", *,
+    place: bool = True,
 ) -> list[bpy.types.Object]:
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
 
@@ -42,6 +43,9 @@ def setup_collision(
     - "MESH": Blender's Mesh shape with a 1 mm margin (no helpers).
     Helpers made by an earlier call are removed first. Remove the returned
     helpers together with the piece (`remove_collision_helpers`).
+    With helpers, the call ends by updating the view layer, which the next
+    simulation step needs (see `place_helpers`); setting up many pieces, pass
+    `place=False` and call `place_helpers(scene)` once after the last.
     """
     if shape not in SHAPES:
         raise ValueError(f"collision shape must be one of {SHAPES}, got {shape!r}")
@@ -63,7 +67,8 @@ def setup_collision(
         for helper in helpers:
             _join_compound(scene, piece, helper)
         body.collision_shape = "COMPOUND"
-        _place(scene)
+        if place:
+            place_helpers(scene)
     except Exception:
         _remove(helpers)
         raise
@@ -86,6 +91,18 @@ def remove_collision_helpers(piece: bpy.types.Object) -> None:
     _remove(helpers)
     if helpers and piece.rigid_body is not None and piece.rigid_body.collision_shape == "COMPOUND":
         piece.rigid_body.collision_shape = "CONVEX_HULL"
+
+
+def place_helpers(scene: bpy.types.Scene) -> None:
+    """Evaluate new helpers' transforms in the world before the next step builds the compounds from them.
+
+    Blender's depsgraph does not order a compound child's transform before the
+    simulation step, so without this a compound added mid-simulation got its
+    children at the world origin in 15 of 40 runs (and was thrown metres up).
+    """
+    layers = [bpy.context.view_layer] if bpy.context.scene == scene else list(scene.view_layers)
+    for layer in layers:
+        layer.update()
 
 
 def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
@@ -125,18 +142,6 @@ def _make_helper(scene: bpy.types.Scene, piece: bpy.types.Object, points: np.nda
         _remove([helper])
         raise
     return helper
-
-
-def _place(scene: bpy.types.Scene) -> None:
-    """Evaluate the helpers' transforms in the world before the next step builds the compound from them.
-
-    Blender's depsgraph does not order a compound child's transform before the
-    simulation step, so without this a compound added mid-simulation got its
-    children at the world origin in 15 of 40 runs (and was thrown metres up).
-    """
-    layers = [bpy.context.view_layer] if bpy.context.scene == scene else list(scene.view_layers)
-    for layer in layers:
-        layer.update()
 
 
 def _join_compound(scene: bpy.types.Scene, piece: bpy.types.Object, helper: bpy.types.Object) -> None:

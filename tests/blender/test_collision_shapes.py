@@ -152,16 +152,28 @@ def test_scaled_compound_scales_its_parts_exactly(scene, scale):
     assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
 
 
-def test_compound_made_mid_simulation_is_placed_in_every_run():
+@pytest.mark.parametrize("together", [False, True], ids=["one by one", "placed together"])
+def test_compounds_made_mid_simulation_are_placed_in_every_run(together):
     # Blender does not order a compound child's transform before the step: unplaced, it lands at the origin.
-    for _run in range(5):
+    data, center = centered(channel())
+    for _run in range(4):
         scene = ground_scene()
-        dropped = ball(scene, height=4.0)
-        play(scene, 1, 10, [dropped])
-        piece, _helpers = channel_piece(scene, "AUTO")
-        path = play(scene, 11, 40, [dropped, piece])
-        assert path["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
-        assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
+        balls = [ball(scene, height=4.0) for _ in range(3)]
+        for k, dropped in enumerate(balls):
+            dropped.location.x = 3.0 * k
+        play(scene, 1, 10, balls)
+        pieces = []
+        for k in range(3):
+            piece = new_object(scene, "Channel", data, center + [3.0 * k, 0.0, 0.0])
+            add_body(scene, piece).mass = 10.0
+            assert len(setup_collision(scene, piece, data, "AUTO", place=not together)) >= 3
+            pieces.append(piece)
+        if together:
+            collision_shapes.place_helpers(scene)
+        path = play(scene, 11, 40, balls + pieces)
+        for dropped, piece in zip(balls, pieces):
+            assert path[dropped.name][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
+            assert np.abs(path[piece.name] - path[piece.name][0]).max() < 1e-3
 
 
 def test_helpers_are_invisible_children_in_the_world(scene):
