@@ -80,10 +80,10 @@ def channel() -> MeshData:
     return MeshData(positions, prism.corner_verts, prism.face_offsets)
 
 
-def channel_piece(scene, shape: str, scale: float = 1.0):
+def channel_piece(scene, shape: str, scale=(1.0, 1.0, 1.0)):
     data, center = centered(channel())
-    piece = new_object(scene, "Channel", data, center * scale)
-    piece.scale = (scale,) * 3
+    piece = new_object(scene, "Channel", data, center * np.asarray(scale))
+    piece.scale = scale
     add_body(scene, piece).mass = 10.0
     return piece, setup_collision(scene, piece, data, shape)
 
@@ -143,12 +143,13 @@ def test_compound_made_mid_simulation_collides_at_once(scene):
     assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
 
 
-@pytest.mark.parametrize("scale", [2.0, 0.05])
+@pytest.mark.parametrize("scale", [(2.0, 2.0, 2.0), (0.05, 0.05, 0.05), (1.5, 1.0, 0.6)])
 def test_scaled_compound_scales_its_parts_exactly(scene, scale):
     piece, _helpers = channel_piece(scene, "AUTO", scale=scale)
-    dropped = ball(scene, height=2.2 * scale, scale=scale)
+    radius = min(scale)
+    dropped = ball(scene, height=2.2 * max(scale), scale=radius)
     path = play(scene, 1, 90, [dropped, piece])
-    assert path["Ball"][-1][2] == pytest.approx(scale * (FLOOR_TOP + BALL_RADIUS), abs=0.001)
+    assert path["Ball"][-1][2] == pytest.approx(scale[2] * FLOOR_TOP + radius * BALL_RADIUS, abs=0.001)
     assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3
 
 
