@@ -7,9 +7,6 @@ within 1e-6 relative, and the pieces must have as many open edges by position
 as the welded copy's pieces (none, for the closed assets). The assets: a cube,
 a UV sphere, an auto-smoothed cylinder, flat and smooth Suzanne (open at the
 eyes, like the welded copy) and a text object converted to a mesh.
-
-The core chains the cut by position (issue 10, point 1); cases it still gets
-wrong are listed in `KNOWN_FAILURES` with what was measured.
 """
 
 from __future__ import annotations
@@ -39,15 +36,6 @@ CASES = [(kind, file_format) for kind in ASSET_KINDS for file_format in FORMATS]
 CASE_IDS = [f"{kind}.{file_format}" for kind, file_format in CASES]
 CLOSED_CASES = [case for case in CASES if "suzanne" not in case[0]]  # Suzanne is open at the eyes
 CLOSED_CASE_IDS = [f"{kind}.{file_format}" for kind, file_format in CLOSED_CASES]
-
-# Known failures of the core, by test case id (measured on bpy 5.0.1 and 4.2.23).
-KNOWN_FAILURES = {
-    "text.fbx-tilted": pytest.mark.xfail(
-        strict=False, reason="core: 1 open chain left, 7 open edges by position, cap 0.106729 per half against "
-                             "the welded copy's 0.111073 (two crossings about 1e-5 apart at the letter t)"),
-}
-SLICE_CASES = [pytest.param(case, plane, id=f"{case_id}-{plane}", marks=KNOWN_FAILURES.get(f"{case_id}-{plane}", ()))
-               for case, case_id in zip(CASES, CASE_IDS) for plane in PLANES]
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -121,7 +109,8 @@ def test_the_imported_assets_are_split_and_their_welded_copies_are_not(asset_fil
             assert real_assets.open_edges_by_position(welded) == 0, case
 
 
-@pytest.mark.parametrize("case, plane", SLICE_CASES)
+@pytest.mark.parametrize("plane", PLANES, ids=list(PLANES))
+@pytest.mark.parametrize("case", CASES, ids=CASE_IDS)
 def test_slice_caps_a_split_asset_like_its_welded_copy(asset_files, case, plane):
     imported, welded = _imported_and_welded(asset_files, case)
     plane_co, plane_no = _plane_through(imported, PLANES[plane])

@@ -419,7 +419,8 @@ def test_the_shatter_operator_refuses_an_uncuttable_object(add_primitive):
     obj = add_primitive("cube")
     obj.blade_uncuttable = True
     before = datablocks()
-    assert bpy.ops.blade.shatter(pieces=4, physics=False) == {"CANCELLED"}
+    with pytest.raises(RuntimeError, match="Cube is marked uncuttable"):  # an operator's error, seen from Python
+        bpy.ops.blade.shatter(pieces=4, physics=False)
     assert datablocks() == before
 
 
