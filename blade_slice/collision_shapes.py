@@ -61,9 +61,10 @@ def setup_collision(
         body.collision_shape = "CONVEX_HULL"
         return []
     helpers = []
+    shape_before = body.collision_shape
     try:
-        for index, points in enumerate(parts):
-            helpers.append(_make_helper(scene, piece, points, index))
+        for points in parts:
+            helpers.append(_make_helper(scene, piece, points))
         for helper in helpers:
             _join_compound(scene, piece, helper)
         body.collision_shape = "COMPOUND"
@@ -71,6 +72,7 @@ def setup_collision(
             place_helpers(scene)
     except Exception:
         _remove(helpers)
+        body.collision_shape = shape_before
         raise
     return helpers
 
@@ -105,7 +107,8 @@ def place_helpers(scene: bpy.types.Scene) -> None:
         layer.update()
 
 
-def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
+def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object,
+                  local_mesh: MeshData) -> bpy.types.RigidBodyObject:
     world = scene.rigidbody_world
     if piece.type != "MESH":
         raise ValueError(f"'{piece.name}' is a {piece.type.lower()}, only a mesh can carry a collision shape")
@@ -119,7 +122,7 @@ def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: M
     return piece.rigid_body
 
 
-def _make_helper(scene: bpy.types.Scene, piece: bpy.types.Object, points: np.ndarray, index: int) -> bpy.types.Object:
+def _make_helper(scene: bpy.types.Scene, piece: bpy.types.Object, points: np.ndarray) -> bpy.types.Object:
     """A vertex-only mesh object at the piece's origin, in the piece's collections; loose vertices draw nothing
     in Object Mode. It must be in the view layer and enabled in viewports: Blender places the compound's
     children from their evaluated transforms."""
