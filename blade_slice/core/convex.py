@@ -200,10 +200,12 @@ def _split(mesh: MeshData, directions: int) -> list[_Part] | None:
     frame = positions @ axes
     samples = frame[_sample(len(frame))]
     edge_points = frame[mesh.edges[_sample(len(mesh.edges))]]
+    eps = 1e-9 * float(np.ptp(samples, axis=0).max())
     best = None
     for normal in _split_normals(axes):
+        sample_heights, edge_heights = samples @ normal, edge_points @ normal
         for offset in _split_offsets(frame @ normal):
-            score = _split_score(samples, edge_points, normal, offset)
+            score = _split_score(samples, edge_points, sample_heights - offset, edge_heights - offset, eps)
             if best is None or score < best[0]:
                 best = (score, normal, offset)
     if best is None:
@@ -251,23 +253,24 @@ def _split_offsets(coords: np.ndarray) -> np.ndarray:
     return lo + (hi - lo) * np.arange(1, _SPLIT_OFFSETS + 1) / (_SPLIT_OFFSETS + 1)
 
 
-def _split_score(samples: np.ndarray, edge_points: np.ndarray, normal: np.ndarray, offset: float) -> float:
+def _split_score(samples: np.ndarray, edge_points: np.ndarray, heights: np.ndarray, edge_heights: np.ndarray,
+                 eps: float) -> float:
     """Hull volume left on the two sides of a cut, estimated from sample vertices and where sampled edges cross.
 
-    Vertices on the plane belong to a side only through an edge into it, as in
-    the cut itself: the far tip of a channel's arm lying on the plane must not
-    stretch the other side's hull across the channel.
+    `heights` and `edge_heights` are the samples' and the edges' ends' heights
+    above the plane. Vertices on the plane (within `eps`) belong to a side only
+    through an edge into it, as in the cut itself: the far tip of a channel's
+    arm lying on the plane must not stretch the other side's hull across the
+    channel.
     """
     total = 0.0
-    eps = 1e-9 * float(np.ptp(samples, axis=0).max())
     for sign in (1.0, -1.0):
-        height = sign * (samples @ normal - offset)
-        edge_height = sign * (edge_points @ normal - offset)
-        into = (edge_height[:, 0] > eps) != (edge_height[:, 1] > eps)
-        ha, hb = edge_height[into, 0], edge_height[into, 1]
+        above, edge_above = sign * heights, sign * edge_heights
+        into = (edge_above[:, 0] > eps) != (edge_above[:, 1] > eps)
+        ha, hb = edge_above[into, 0], edge_above[into, 1]
         a, b = edge_points[into, 0], edge_points[into, 1]
         on_plane = a + (ha / (ha - hb))[:, None] * (b - a)
-        total += _outer_volume(np.concatenate([samples[height > eps], on_plane]))
+        total += _outer_volume(np.concatenate([samples[above > eps], on_plane]))
     return total
 
 
