@@ -26,7 +26,7 @@ from blade_slice.operators import cut_objects  # noqa: E402
 
 BODIES = (1, 20, 100)
 FRAMES = (2, 50, 150, 248)
-REPEATS = 5
+REPEATS = 7
 NORMAL = (0.8, 0.1, 0.3)
 
 
@@ -69,34 +69,40 @@ def undo_cut(source: bpy.types.Object, made: list) -> None:
     source.hide_set(False)
 
 
-def time_stroke(scene, props, physics: bool) -> float:
-    """The cuts of one stroke across `props`; the median of REPEATS, each undone."""
+def time_stroke(props, physics: bool) -> float:
+    """The cuts of one stroke across `props`, undone afterwards."""
     options = slicing.SliceOptions(physics=physics, keep_source=True)
-    times = []
+    began = time.perf_counter()
+    made = cut_objects(bpy.context, props, tuple(props[0].matrix_world.translation), NORMAL, options,
+                       lambda *_: None, hand_over=False)
+    elapsed = time.perf_counter() - began
+    by_source = {prop.name: [] for prop in props}
+    for piece in made:
+        by_source[piece[fragments.SOURCE_KEY]].append(piece)
+    for prop in props:
+        undo_cut(prop, by_source[prop.name])
+    return elapsed
+
+
+def compare_strokes(props) -> tuple[float, float]:
+    """Median times of the stroke with and without physics, the two interleaved so load hits both alike."""
+    with_physics, without = [], []
     for _ in range(REPEATS):
-        began = time.perf_counter()
-        made = cut_objects(bpy.context, props, tuple(props[0].matrix_world.translation), NORMAL, options,
-                           lambda *_: None, hand_over=False)
-        times.append(time.perf_counter() - began)
-        by_source = {prop.name: [] for prop in props}
-        for piece in made:
-            by_source[piece[fragments.SOURCE_KEY]].append(piece)
-        for prop in props:
-            undo_cut(prop, by_source[prop.name])
-    return statistics.median(times)
+        without.append(time_stroke(props, physics=False))
+        with_physics.append(time_stroke(props, physics=True))
+    return statistics.median(with_physics), statistics.median(without)
 
 
 def stroke_table() -> None:
-    print("One stroke across one prop: with physics / without (ms), entering blade mode (ms),")
-    print("and the hand-over when blade mode ends / playing frames 1..F once with the same bodies")
-    print(f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'hand-over':>9}")
+    print("One stroke across one prop: with physics / without (ms), entering blade mode (ms); when blade mode")
+    print("ends, keying the hand-over (ms) and its re-run / playing frames 1..F once with the same bodies")
+    print(f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'keys':>6} {'re-run':>6}")
     for bodies in BODIES:
         for frame in FRAMES:
             scene = new_scene(bodies)
             prop = add_prop(scene, (0, 0, 0.5))
             play(scene, 1, frame)  # live: Bullet stands at `frame`
-            without = time_stroke(scene, [prop], physics=False)
-            with_physics = time_stroke(scene, [prop], physics=True)
+            with_physics, without = compare_strokes([prop])
             began = time.perf_counter()
             slow_motion.begin_slow_motion(scene)
             enter = time.perf_counter() - began
@@ -104,21 +110,23 @@ def stroke_table() -> None:
                         lambda *_: None, hand_over=False)
             slow_motion.end_slow_motion(scene, settle=False)
             began = time.perf_counter()
-            slicing.hand_over_now(scene)
-            hand_over = time.perf_counter() - began
+            handoff.hand_over(scene)
+            keys = time.perf_counter() - began
+            began = time.perf_counter()
+            rigid_bodies.simulate_to(scene, frame)
+            rerun = time.perf_counter() - began
             began = time.perf_counter()  # playing 1..F once, in the scene as it is now
             rigid_bodies.simulate_to(scene, frame)
             replay = time.perf_counter() - began
             print(f"{bodies:6} {frame:5} {with_physics * 1e3:8.1f} {without * 1e3:8.1f} "
-                  f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {hand_over / replay:9.2f}")
+                  f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {keys * 1e3:6.1f} {rerun / replay:6.2f}")
 
 
 def twelve_props() -> None:
     scene = new_scene(21)
     props = [add_prop(scene, (1.2 * k - 6.6, -3, 0.5)) for k in range(12)]
     play(scene, 1, 120)
-    without = time_stroke(scene, props, physics=False)
-    with_physics = time_stroke(scene, props, physics=True)
+    with_physics, without = compare_strokes(props)
     print(f"\nA stroke across 12 props of 2,560 faces at frame 120 with 20 other bodies: "
           f"{with_physics * 1e3:.1f} ms with physics, {without * 1e3:.1f} ms without, "
           f"ratio {with_physics / without:.2f}")
@@ -151,8 +159,7 @@ def big_prop() -> None:
     prop = add_prop(scene, (0, 0, 3), segments=406, rings=406)
     faces = len(prop.data.polygons)
     play(scene, 1, 10)
-    without = time_stroke(scene, [prop], physics=False)
-    with_physics = time_stroke(scene, [prop], physics=True)
+    with_physics, without = compare_strokes([prop])
     made = cut_objects(bpy.context, [prop], tuple(prop.matrix_world.translation), NORMAL, slicing.SliceOptions(),
                        lambda *_: None, hand_over=True)
     frame = scene.frame_current
