@@ -114,12 +114,14 @@ def lowest_point(obj, data: MeshData) -> float:
 # -- concave pieces ------------------------------------------------------------
 
 
-def test_ball_reaches_the_floor_of_a_channel_with_auto(scene):
+@pytest.mark.parametrize("time_scale, frames", [(1.0, 60), (0.1, 400)])
+def test_ball_reaches_the_floor_of_a_channel_with_auto(scene, time_scale, frames):
+    scene.rigidbody_world.time_scale = time_scale
     piece, helpers = channel_piece(scene, "AUTO")
     assert len(helpers) >= 3
     assert piece.rigid_body.collision_shape == "COMPOUND"
     dropped = ball(scene)
-    path = play(scene, 1, 60, [dropped, piece])
+    path = play(scene, 1, frames, [dropped, piece])
     assert path["Ball"][-1][2] == pytest.approx(FLOOR_TOP + BALL_RADIUS, abs=0.005)
     assert np.abs(path["Channel"] - path["Channel"][0]).max() < 1e-3  # the channel stays put
 
