@@ -100,8 +100,9 @@ def at_unit_scale(cut: Cut) -> Cut:
                      **{**options, "uv_matrix": matrix, "cap_uv_size": float(np.ldexp(uv_size, exponent))})
 
         def back(half):
-            # A plane that misses gives the (scaled) input itself as one half.
-            return mesh if half is scaled else replace(half, positions=np.ldexp(half.positions, -exponent))
+            if half is scaled:  # a plane that misses gives the input itself as one half
+                return mesh
+            return replace(half, positions=np.ldexp(half.positions, -exponent), trusted=True)  # the cut's own
 
         return replace(result, upper=back(result.upper), lower=back(result.lower))
 
