@@ -4,8 +4,9 @@ The assets are 16 .blend files, each one UV sphere (a different size per file)
 shattered into 24 pieces with rigid bodies. Each run is `python -m blade_slice
 bake FOLDER -o OUT --jobs N --report R` as a pipeline would start it; the two
 runs alternate (1, 2, 1, 2, ...) so that load from other work on the machine
-falls on both alike, and the best of each is compared. The report's mean
-start-up time (launch of a worker to the start of its bake) is printed too.
+falls on both alike, and the best of each is compared. Also printed: the CPU
+time of all the processes (the same for both when a second job adds no work)
+and the report's mean start-up time (launch of a worker to the start of its bake).
 
 Target on a 2-core machine: --jobs 2 takes at most 0.65x the time of --jobs 1.
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import resource
 import subprocess
 import sys
 import tempfile
@@ -42,13 +44,19 @@ for index in range({ASSETS}):
     subprocess.run([sys.executable, "-c", script], check=True, capture_output=True)
 
 
-def bake_seconds(assets: pathlib.Path, jobs: int, scratch: pathlib.Path) -> tuple[float, dict]:
+def children_cpu_seconds() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)  # every process waited for, workers included
+    return usage.ru_utime + usage.ru_stime
+
+
+def bake_seconds(assets: pathlib.Path, jobs: int, scratch: pathlib.Path) -> tuple[float, float, dict]:
+    """(wall seconds, CPU seconds of every process it ran, the report)."""
     out, report = scratch / f"out_{jobs}", scratch / f"report_{jobs}.json"
-    began = time.perf_counter()
+    began, cpu = time.perf_counter(), children_cpu_seconds()
     subprocess.run([sys.executable, "-m", "blade_slice", "bake", assets, "-o", out, "--jobs", str(jobs),
                     "--pieces", str(PIECES), "--overwrite", "--quiet", "--report", report],
                    cwd=ROOT, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    return time.perf_counter() - began, json.loads(report.read_text())
+    return time.perf_counter() - began, children_cpu_seconds() - cpu, json.loads(report.read_text())
 
 
 def main() -> None:
@@ -62,10 +70,11 @@ def main() -> None:
         best = {}
         for round_ in range(ROUNDS):
             for jobs in JOBS:
-                seconds, report = bake_seconds(assets, jobs, scratch)
+                seconds, cpu, report = bake_seconds(assets, jobs, scratch)
                 assert report["baked"] == ASSETS, report
-                print(f"  round {round_ + 1}, --jobs {jobs}: {seconds:6.1f} s "
-                      f"(mean start-up per asset {report['mean_startup_seconds']:.2f} s)")
+                print(f"  round {round_ + 1}, --jobs {jobs}: {seconds:6.1f} s, {cpu:6.1f} CPU s "
+                      f"(mean start-up per asset {report['mean_startup_seconds']:.2f} s), "
+                      f"load average {os.getloadavg()[0]:.1f}")
                 best[jobs] = min(best.get(jobs, seconds), seconds)
         ratio = best[2] / best[1]
         print(f"best --jobs 1: {best[1]:.1f} s   best --jobs 2: {best[2]:.1f} s   ratio {ratio:.2f} "
