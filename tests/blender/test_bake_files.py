@@ -119,3 +119,28 @@ def test_an_interrupt_while_writing_exits_with_nothing_written(heavy_input, tmp_
     assert process.returncode == code, stderr
     assert stderr.strip().splitlines() == ["python -m blade_slice bake: interrupted; nothing half-written was left"]
     assert check_folder_after(tmp_path, output) == "old"
+
+
+def test_an_interrupted_batch_stops_its_workers_and_leaves_only_whole_files(heavy_input, tmp_path):
+    assets, out = tmp_path / "assets", tmp_path / "out"
+    assets.mkdir()
+    for index in range(3):
+        (assets / f"dense_{index}.blend").write_bytes(heavy_input.read_bytes())
+    batch = subprocess.Popen(
+        [sys.executable, "-m", "blade_slice", "bake", assets, "-o", out, "--jobs", "2", "--pieces", "3",
+         "--no-physics", "--report", tmp_path / "report.json"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert wait_for(lambda: out.exists() and temporary_files(out), batch), "the batch ended before it wrote"
+    batch.send_signal(signal.SIGINT)  # to the batch alone: it must stop its workers itself
+    _, stderr = batch.communicate(timeout=120)
+    assert batch.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1] == "python -m blade_slice bake: interrupted; nothing half-written was left"
+    deadline = time.monotonic() + CLEANUP_SECONDS
+    while out.exists() and temporary_files(out) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    outputs = list(out.iterdir()) if out.exists() else []  # the folder goes too when nothing was finished
+    assert [path.name for path in outputs if TEMP_MARK in path.name] == []
+    assert all(is_complete(output) for output in outputs)  # those finished before the interrupt
+    assert len(outputs) < 3 and not (tmp_path / "report.json").exists()
+    workers = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
+    assert workers == []
