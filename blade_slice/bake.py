@@ -23,6 +23,7 @@ import numpy as np
 
 from . import file_safety, fragments
 from .bake_options import INPUT_SUFFIXES, BakeOptions, asset_seed, check_paths
+from .collision_shapes import is_collision_helper
 from .errors import CommandError, SliceError
 from .progress import ProgressBar
 from .shatter import shatter_object
@@ -92,6 +93,9 @@ def bake(input_path: Path, output_path: Path, options: BakeOptions = BakeOptions
     result.objects = len(targets)
     if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
         result.disarmed = disarm()
+    else:  # nor rigid bodies: the collision helpers would be stray empties there
+        for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj)]:
+            fragments.remove_object(helper)
     save(output_path)
     result.bake_seconds = time.perf_counter() - began
     return result

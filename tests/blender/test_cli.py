@@ -25,6 +25,7 @@ import bmesh  # noqa: E402  (only there with bpy)
 import blade_slice  # noqa: E402
 from blade_slice import cli, mesh_io  # noqa: E402
 from blade_slice.bake_options import MAX_PIECES  # noqa: E402
+from blade_slice.collision_shapes import HELPER_KEY  # noqa: E402
 from blade_slice.core.mass import mass_properties  # noqa: E402
 from blade_slice.core.transforms import transform_points  # noqa: E402
 from blade_slice.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
@@ -143,7 +144,8 @@ def test_each_input_format_bakes_to_a_blend(inputs, tmp_path, extension):
     check_pieces(pieces, inputs["volume"])
     assert {p[ROOT_KEY].lower() for p in pieces} == {"ball"}  # STL and PLY name it after the file
     assert all(p.rigid_body is not None and p.rigid_body.type == "ACTIVE" for p in pieces)
-    assert [o.name for o in bpy.data.objects if o.type == "MESH" and CUTS_KEY not in o] == []  # the source is gone
+    # The source is gone; what is left besides the pieces are their collision helpers.
+    assert [o.name for o in bpy.data.objects if o.type == "MESH" and CUTS_KEY not in o and HELPER_KEY not in o] == []
 
 
 @pytest.mark.parametrize("extension", list(EXPORTERS))
@@ -152,6 +154,7 @@ def test_each_input_format_bakes_to_a_glb(inputs, tmp_path, extension):
     assert bake(inputs[extension], "-o", output, "--pieces", PIECES, "--seed", 3) == cli.EXIT_OK
     check_pieces(import_glb(output), inputs["volume"], welded=False)
     assert list(bpy.data.actions) == []  # the keyed physics hand-off stays out of the glTF
+    assert {o.type for o in bpy.data.objects} == {"MESH"}  # and so do the collision helpers
 
 
 def test_the_same_seed_bakes_the_same_pieces(inputs, tmp_path):
