@@ -10,7 +10,7 @@ functions with an operator stand-in.
 Views other than the startup perspective viewport are stand-in region_3ds
 (see test_view_plane_bpy.py: headless matrices never update): the scene
 camera's perspective and orthographic matrices, and turned views made with
-`core.view_plane.look_at` and random up vectors.
+`tests.support.views.look_at` and random up vectors.
 
 Undo is Blender's own: `ed.undo_push` and `ed.undo` work headless once a push
 has made the undo stack, so the undo test undoes the session step by step; the
@@ -30,15 +30,9 @@ bpy = pytest.importorskip("bpy")
 from blade_slice import blade_draw, blade_mode, fragments, handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.core.blade_input import TURN_STEP  # noqa: E402
 from blade_slice.core.time_ramp import ramp_value  # noqa: E402
-from blade_slice.core.view_plane import (  # noqa: E402
-    look_at,
-    orthographic_projection,
-    perspective_projection,
-    region_to_ray,
-    stroke_wedge,
-    world_to_region,
-)
+from blade_slice.core.view_plane import region_to_ray, stroke_wedge, world_to_region  # noqa: E402
 from blade_slice.operators import SliceSettings  # noqa: E402
+from tests.support.views import look_at, orthographic_projection, perspective_projection  # noqa: E402
 
 VIEW_KINDS = ("viewport", "camera", "camera_ortho", "turned_0", "turned_1", "turned_ortho_0", "turned_ortho_1")
 QUARTER_TURN_STEPS = round(math.radians(90.0) / TURN_STEP)

@@ -11,24 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from blade_slice.core.hit_test import (
-    aabb_corners,
-    candidate_mask,
-    confirm_hit,
-    confirm_hits,
-    pack_meshes,
-    world_bound_boxes,
-)
-from blade_slice.core.view_plane import (
-    StrokePlane,
-    StrokeWedge,
-    look_at,
-    orthographic_projection,
-    perspective_projection,
-    region_to_ray,
-    stroke_wedge,
-    world_to_region,
-)
+from blade_slice.core.hit_test import candidate_mask, confirm_hit, confirm_hits, world_bound_boxes
+from blade_slice.core.view_plane import StrokePlane, StrokeWedge, region_to_ray, stroke_wedge, world_to_region
+from tests.support.mesh_batches import aabb_corners, pack_meshes
+from tests.support.views import look_at, orthographic_projection, perspective_projection
 
 WIDTH, HEIGHT = 800, 600
 # Quads of a box in Blender's bound_box corner order.

@@ -9,11 +9,11 @@ from blade_slice.core.primitives import (
     flip_faces,
     open_grid,
     prism,
-    shell_in_shell,
     torus,
     uv_sphere,
 )
 from mesh_checks import face_area, signed_volume
+from tests.support.meshes import shell_in_shell
 
 
 def box(dims):

@@ -6,11 +6,12 @@ import pytest
 
 from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.parts import part_labels, split_parts
-from blade_slice.core.primitives import add_test_attributes, c_prism, cube, join_meshes, uv_sphere
+from blade_slice.core.primitives import c_prism, cube, join_meshes, uv_sphere
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
     edges_match_faces, face_area, halves, is_closed_manifold, open_edges_by_position, signed_volume, unwelded,
 )
+from tests.support.meshes import add_test_attributes
 
 
 def moved(mesh, offset):

@@ -3,9 +3,6 @@ import pytest
 
 from blade_slice.core.mesh_data import MeshData, corner_faces
 from blade_slice.core.primitives import (
-    AFFINE_TEST_FIELDS,
-    add_test_attributes,
-    affine_test_field,
     c_prism,
     cube,
     cylinder,
@@ -13,7 +10,6 @@ from blade_slice.core.primitives import (
     join_meshes,
     open_grid,
     prism,
-    shell_in_shell,
     torus,
     uv_sphere,
 )
@@ -29,6 +25,7 @@ from mesh_checks import (
     signed_volume,
     total_area,
 )
+from tests.support.meshes import AFFINE_TEST_FIELDS, add_test_attributes, affine_test_field, shell_in_shell
 
 # (name, factory, Euler characteristic)
 CLOSED = [

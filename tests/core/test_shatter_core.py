@@ -23,6 +23,7 @@ from blade_slice.core.shatter import (
     shatter_steps,
 )
 from mesh_checks import edges_match_faces, face_normals_area_weighted, is_closed_manifold, total_area
+from tests.support.meshes import add_test_attributes, affine_test_field
 
 VOLUME_TOLERANCE = 1e-9
 PLANE_TOLERANCE = 1e-9
@@ -215,7 +216,7 @@ def test_random_orientations_cover_all_directions():
 
 
 def test_the_same_seed_gives_the_same_pieces():
-    mesh = primitives.add_test_attributes(primitives.torus(32, 12, 1.0, 0.3))
+    mesh = add_test_attributes(primitives.torus(32, 12, 1.0, 0.3))
     first = shatter_mesh(mesh, 24, seed=42, jitter=0.4)
     second = shatter_mesh(mesh, 24, seed=42, jitter=0.4)
     assert len(first.pieces) == len(second.pieces) == 24
@@ -301,7 +302,7 @@ def test_progress_is_reported_after_each_cut():
 
 
 def test_cancelling_returns_no_pieces_and_leaves_the_input_alone():
-    mesh = primitives.add_test_attributes(primitives.uv_sphere(16, 8))
+    mesh = add_test_attributes(primitives.uv_sphere(16, 8))
     before = snapshot(mesh)
     with pytest.raises(ShatterCancelled, match="3 of 7"):
         shatter_mesh(mesh, 8, progress=lambda done, total: done == 3)
@@ -320,7 +321,7 @@ def test_steps_can_be_dropped_midway_and_the_input_is_untouched():
 
 
 def test_a_finished_shatter_leaves_the_input_alone_and_carries_its_attributes():
-    mesh = primitives.add_test_attributes(primitives.uv_sphere(24, 12))
+    mesh = add_test_attributes(primitives.uv_sphere(24, 12))
     before = snapshot(mesh)
     result = shatter_mesh(mesh, 8, seed=7, cap_material_index=CAP_MATERIAL)
     assert_unchanged(mesh, before)
@@ -328,5 +329,5 @@ def test_a_finished_shatter_leaves_the_input_alone_and_carries_its_attributes():
         assert piece.mesh.attributes.keys() == mesh.attributes.keys() | {"material_index"}
         # Affine fields of the position stay exact through every cut, on new vertices too.
         for name in ("test_point_float", "test_point_vector"):
-            expected = primitives.affine_test_field(name, piece.mesh.positions)
+            expected = affine_test_field(name, piece.mesh.positions)
             np.testing.assert_allclose(piece.mesh.attributes[name].data, expected, atol=1e-5)

@@ -7,13 +7,12 @@ import numpy as np
 import pytest
 
 from blade_slice.core.mesh_data import MeshData, corner_faces
-from blade_slice.core.primitives import (
-    add_test_attributes, affine_test_field, c_prism, cube, prism, torus, uv_sphere,
-)
+from blade_slice.core.primitives import c_prism, cube, prism, torus, uv_sphere
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
     checked_slice, face_area, face_normals_area_weighted, halves, tag_source_faces, vertex_sources,
 )
+from tests.support.meshes import add_test_attributes, affine_test_field
 
 MESHES = {
     "sphere": lambda: uv_sphere(16, 8),

@@ -7,16 +7,14 @@ from hypothesis import given, strategies as st
 
 from blade_slice.core.mass import mass_properties
 from blade_slice.core.mesh_data import MeshData, corner_faces
-from blade_slice.core.primitives import (
-    add_test_attributes, affine_test_field, c_prism, cube, flip_faces, join_meshes, prism, shell_in_shell, torus,
-    uv_sphere,
-)
+from blade_slice.core.primitives import c_prism, cube, flip_faces, join_meshes, prism, torus, uv_sphere
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
     boundary_edge_count, checked_slice, edges_match_faces, face_area, face_normals_area_weighted, halves,
     has_duplicate_vertices, is_closed_manifold, nudged_duplicates, open_edges_by_position, signed_volume,
     slice_problems, unwelded,
 )
+from tests.support.meshes import add_test_attributes, affine_test_field, shell_in_shell
 
 
 def cap_area(half, caps):

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 from blade_slice.core.mesh_data import MAX_MATERIALS, Attribute, MeshData
-from blade_slice.core.primitives import add_test_attributes, cube, join_meshes, open_grid, uv_sphere
+from blade_slice.core.primitives import cube, join_meshes, open_grid, uv_sphere
 from blade_slice.core.shatter import check_cut_settings
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
@@ -19,6 +19,7 @@ from strategies import (
     INTEGER_DTYPES, assigned_indices, bad_material_indices, bad_positions, bad_tolerances, fractional_indices, meshes,
     mismatched_edges, out_of_range_indices,
 )
+from tests.support.meshes import add_test_attributes
 
 
 def without_faces(mesh, drop):

@@ -9,11 +9,12 @@ import pytest
 from hypothesis import given, strategies as st
 
 from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import affine_test_field, cube, uv_sphere
+from blade_slice.core.primitives import cube, uv_sphere
 from blade_slice.core.slicer import slice_mesh
 from blade_slice.core.transforms import unit_exponent
 from mesh_checks import is_closed_manifold, signed_volume, slice_problems
 from strategies import cuts, scales
+from tests.support.meshes import affine_test_field
 
 TOLERANCE = 1e-6  # slice_mesh's default, as a fraction of the mesh size
 

@@ -14,15 +14,13 @@ import pytest
 from blade_slice.core.view_plane import (
     MIN_STROKE_PIXELS,
     StrokeTooShortError,
-    look_at,
-    orthographic_projection,
-    perspective_projection,
     region_to_ray,
     rotate_stroke,
     stroke_plane,
     stroke_wedge,
     world_to_region,
 )
+from tests.support.views import look_at, orthographic_projection, perspective_projection
 
 KINDS = ("perspective", "ortho", "camera", "camera_ortho")
 SEEDS = range(12)
