@@ -339,39 +339,45 @@ def _fill_with_holes(outer: _Loop, holes: list[_Loop], existing: set[tuple[int, 
 
 
 def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, int]]) -> list[tuple[int, int]]:
-    """Corner pairs (indices into `joined`) of the bridges for `loops` (the outer one first), none along an
-    `existing` edge.
-
-    The bridges depend on the direction of the rays; when one would run along
-    an existing edge, a turned frame gives other bridges.
+    """Corner pairs (indices into `joined`) of the bridges for `loops` (the outer one first): for each hole
+    one from its rightmost corner to the right and one from its leftmost to the left, found as earcut finds
+    them. No bridge runs along an edge the half already has on the plane (`existing`).
     """
-    for turn in range(4):
-        c, s = np.cos(turn), np.sin(turn)
-        rotation = np.array([[c, s], [-s, c]])
-        found = _bridges_in_frame(loops, joined, joined.xy @ rotation)
-        nodes = joined.nodes
-        if not any((min(nodes[a], nodes[b]), max(nodes[a], nodes[b])) in existing for a, b in found):
-            break
-    return found
-
-
-def _bridges_in_frame(loops: list[_Loop], joined: _Loop, xy: np.ndarray) -> list[tuple[int, int]]:
-    nodes = joined.nodes
+    nodes, xy = joined.nodes, joined.xy
     sizes = [len(loop.nodes) for loop in loops]
     starts = np.cumsum([0] + sizes[:-1]).tolist()
-    following = np.concatenate([start + np.roll(np.arange(size), -1) for start, size in zip(starts, sizes)])
-    seg_a, seg_b = xy, xy[following]
-    seg_na, seg_nb = nodes, nodes[following]
+    local = [np.arange(size) for size in sizes]
+    following = np.concatenate([start + np.roll(k, -1) for start, k in zip(starts, local)])
+    preceding = np.concatenate([start + np.roll(k, 1) for start, k in zip(starts, local)])
+    partners: dict[int, list[int]] = {}
+    for a, b in existing:
+        partners.setdefault(a, []).append(b)
+        partners.setdefault(b, []).append(a)
+    segments = _Segments(xy, xy[following], nodes, nodes[following])
     bridges: list[tuple[int, int]] = []
-    joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(seg_na.tolist(), seg_nb.tolist())}
+    joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(segments.node_a.tolist(), segments.node_b.tolist())}
     holes = [(start, xy[start:start + size]) for start, size in zip(starts[1:], sizes[1:])]
     for mirror in (1.0, -1.0):
         # Right bridges from the hole reaching furthest right first, then the mirror image.
         for start, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
             corner = start + int(np.argmax(mirror * hole_xy[:, 0]))
-            flip = np.array([mirror, 1.0])
-            target = _visible_vertex(xy[corner] * flip, int(nodes[corner]), seg_a * flip, seg_b * flip,
-                                     seg_na, seg_nb, xy * flip, nodes)
+            # Where another loop touches the hole at this corner, the ray may run into that loop; the
+            # loops are joined there already, and that loop's own bridges serve both.
+            touching = np.flatnonzero(nodes == nodes[corner])
+            touching = touching[touching != corner]
+            ray_end = xy[corner] + np.array([mirror, 0.0])
+            if len(touching) and not _locally_inside(xy, preceding, following, ray_end, touching).all():
+                continue
+            blocked = partners.get(int(nodes[corner]), [])
+
+            def allowed(ids, corner=corner, blocked=blocked):
+                """Corners that may be the other end: not at the hole's corner, not joined to it on the plane
+                already, and with the bridge leaving them into the region (earcut's sector test)."""
+                ok = nodes[ids] != nodes[corner]
+                if blocked:
+                    ok &= ~np.isin(nodes[ids], blocked)
+                return ok & _locally_inside(xy, preceding, following, xy[corner], ids)
+            target = _visible_vertex(corner, np.array([mirror, 1.0]), xy, segments, allowed)
             if target is None:
                 continue
             # Two holes side by side can pick the same bridge from both ends, and a hole
@@ -382,23 +388,53 @@ def _bridges_in_frame(loops: list[_Loop], joined: _Loop, xy: np.ndarray) -> list
                 continue
             joined_pairs.add(key)
             bridges.append((corner, target))
-            seg_a = np.vstack([seg_a, xy[corner]])
-            seg_b = np.vstack([seg_b, xy[target]])
-            seg_na = np.append(seg_na, nodes[corner])
-            seg_nb = np.append(seg_nb, nodes[target])
+            segments = segments.plus(xy[corner], xy[target], nodes[corner], nodes[target])
     return bridges
 
 
-def _visible_vertex(m, m_node, seg_a, seg_b, seg_na, seg_nb, xy, nodes):
-    """Index (into `xy`) of a vertex right of `m` that a straight bridge from `m` reaches.
+@dataclass(frozen=True)
+class _Segments:
+    """The edges a bridge must not cross: the loops' and the bridges made so far."""
+
+    a: np.ndarray
+    b: np.ndarray
+    node_a: np.ndarray
+    node_b: np.ndarray
+
+    def plus(self, a, b, node_a, node_b) -> "_Segments":
+        return _Segments(np.vstack([self.a, a]), np.vstack([self.b, b]), np.append(self.node_a, node_a),
+                         np.append(self.node_b, node_b))
+
+
+def _locally_inside(xy: np.ndarray, preceding: np.ndarray, following: np.ndarray, point: np.ndarray,
+                    corners: np.ndarray) -> np.ndarray:
+    """For each of `corners`, whether the way from it to `point` leaves it into the region (left of its loop)."""
+    def cross(u, v):
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    at = xy[corners]
+    way = point - at
+    out, back = xy[following[corners]] - at, xy[preceding[corners]] - at
+    after_out = cross(out, way) > 0
+    before_back = cross(way, back) > 0
+    convex = cross(-back, out) >= 0
+    return np.where(convex, after_out & before_back, after_out | before_back)
+
+
+def _visible_vertex(corner: int, flip: np.ndarray, xy: np.ndarray, segments: _Segments,
+                    allowed: Callable[[np.ndarray], np.ndarray]) -> int | None:
+    """Index (into `xy`) of an `allowed` corner right of `corner` (in the frame mirrored by `flip`) that a
+    straight bridge from it reaches.
 
     As in earcut: cast a ray to the right, take the nearer end of the first
-    edge it hits, then prefer any vertex inside the triangle between `m`, the
-    hit and that end that makes the smallest angle with the ray; such a
-    vertex is always in sight.
+    edge it hits, then prefer any corner inside the triangle between the start,
+    the hit and that end that makes the smallest angle with the ray; such a
+    corner is always in sight.
     """
-    mx, my = m
-    touches_m = (seg_na == m_node) | (seg_nb == m_node)
+    xy = xy * flip
+    seg_a, seg_b = segments.a * flip, segments.b * flip
+    mx, my = xy[corner]
+    m_node = segments.node_a[corner]
+    touches_m = (segments.node_a == m_node) | (segments.node_b == m_node)
     straddle = ((seg_a[:, 1] > my) != (seg_b[:, 1] > my)) & ~touches_m
     if not straddle.any():
         return None
@@ -410,16 +446,17 @@ def _visible_vertex(m, m_node, seg_a, seg_b, seg_na, seg_nb, xy, nodes):
     k = np.flatnonzero(ahead)[np.argmin(x_hit[ahead])]
     hit = np.array([x_hit[k], my])
     end = a[k] if a[k, 0] >= b[k, 0] else b[k]
-    candidates = np.flatnonzero((nodes != m_node) & (xy[:, 0] >= mx))
-    pts = xy[candidates]
-    inside = _in_triangle(pts, np.asarray(m), hit, end)
-    if inside.any():
-        pts, candidates = pts[inside], candidates[inside]
+    candidates = np.flatnonzero(xy[:, 0] >= mx)
+    candidates = candidates[_in_triangle(xy[candidates], xy[corner], hit, end)]
+    candidates = candidates[allowed(candidates)]
+    if len(candidates):
+        pts = xy[candidates]
         angle = np.abs(np.arctan2(pts[:, 1] - my, pts[:, 0] - mx))
         dist = np.hypot(pts[:, 0] - mx, pts[:, 1] - my)
         best = np.lexsort((dist, np.round(angle, 12)))[0]
         return int(candidates[best])
-    at_end = np.flatnonzero((xy == end).all(axis=1) & (nodes != m_node))
+    at_end = np.flatnonzero((xy == end).all(axis=1))
+    at_end = at_end[allowed(at_end)]
     return int(at_end[0]) if len(at_end) else None
 
 

@@ -115,3 +115,38 @@ def test_open_outlines_are_counted_and_left_uncapped():
                          start_node=np.array([1, 2, 4]), end_node=np.array([0, 1, 3]))
     caps = build_caps(edges, lambda v: xy[v])
     assert caps.count == 0 and caps.open_chains == 2
+
+
+def diamond(cx, cy, r):
+    """Clockwise (a hole's way round): left, top, right, bottom."""
+    return np.array([[cx - r, cy], [cx, cy + r], [cx + r, cy], [cx, cy - r]], float)
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.25])
+def test_holes_touching_at_a_vertex_are_bridged_from_the_right_corner(offset):
+    # Two diamond holes in a square share the node at (3, 3); a third hole to their right is bridged past them.
+    xy = np.concatenate([square(0, 6), diamond(2, 3, 1), diamond(4, 3, 1), diamond(5.5, 3 + offset, 0.3)])
+    # the first hole's right corner is the second hole's left one, vertex 8 (vertex 6 is unused)
+    outlines = [[0, 1, 2, 3], [4, 5, 8, 7], [8, 9, 10, 11], [12, 13, 14, 15]]
+    edges = on_plane_edges(outlines)
+    caps = build_caps(edges, lambda v: xy[v])
+    assert caps.loops == 4 and caps.open_chains == 0
+    assert signed_cap_area(caps, xy) == pytest.approx(36 - 2 - 2 - 0.18)
+    assert every_edge_used_once(caps, edges)
+    for polygon in cap_polygons(caps, xy):
+        assert signed_area(polygon) > 0
+
+
+def test_locally_inside_knows_convex_and_reflex_corners():
+    from blade_slice.core.cap import _locally_inside
+
+    # An L: corner 3 at (1, 1) is reflex.
+    l_shape = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
+    preceding, following = np.roll(np.arange(6), 1), np.roll(np.arange(6), -1)
+    inside_point = _locally_inside(l_shape, preceding, following, np.array([0.5, 0.5]), np.arange(6))
+    np.testing.assert_array_equal(inside_point, [True, True, True, True, True, True])
+    outside_point = _locally_inside(l_shape, preceding, following, np.array([1.5, 1.5]), np.arange(6))
+    # (1.5, 1.5) is in the L's notch: the ways there from the notch's corners leave outside,
+    # the way from the far corner (0, 0) starts inside
+    np.testing.assert_array_equal(outside_point[[2, 3, 4]], [False, False, False])
+    assert outside_point[0]
