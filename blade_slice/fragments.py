@@ -15,7 +15,7 @@ import uuid
 import bpy
 from mathutils import Vector
 
-from . import collision_shapes, mesh_io
+from . import collision_shapes, compat, mesh_io
 from .core import MeshData
 
 # Custom properties that record a fragment's lineage. The names are for people;
@@ -174,9 +174,7 @@ def _copy_shape_key_animation(source: bpy.types.Object, fragment: bpy.types.Obje
     if keys is None or animation is None:
         return
     target = keys.animation_data_create()
-    target.action = animation.action
-    if animation.action is not None and hasattr(animation, "action_slot"):  # slotted actions, Blender 4.4+
-        target.action_slot = animation.action_slot
+    compat.share_action(target, animation)
     for driver in animation.drivers:
         target.drivers.from_existing(src_driver=driver)
 
@@ -247,7 +245,8 @@ def protected_collections() -> dict:
 
 
 def remove_object(obj: bpy.types.Object) -> None:
-    """Remove an object and, if nothing else uses it, its mesh."""
+    """Remove an object with its collision helpers and, if nothing else uses it, its mesh."""
+    collision_shapes.remove_collision_helpers(obj)
     mesh = obj.data if obj.type == "MESH" else None
     bpy.data.objects.remove(obj, do_unlink=True)
     if mesh is not None and mesh.users == 0:

@@ -26,7 +26,7 @@ import bpy
 from bpy.app.handlers import persistent
 import numpy as np
 
-from . import fcurves, motion_record, rigid_bodies
+from . import collision_shapes, fcurves, motion_record, rigid_bodies
 from .core.ballistics import Flight, continuous_quaternions, free_flight, quat_from_matrix, separation_speeds
 from .core.ballistics import resting_on_floor, velocity_at
 from .motion_record import Motion
@@ -246,6 +246,7 @@ def hand_over(scene: bpy.types.Scene, frame: int | None = None) -> tuple[list[bp
                 fcurves.key_switch(source, "rigid_body.enabled", frame + 1, 0.0)
     for piece in pieces:
         _take_over(piece, scene, frame, release)
+    collision_shapes.place_helpers(scene)
     return pieces, note
 
 
@@ -254,7 +255,7 @@ def _take_over(piece: bpy.types.Object, scene: bpy.types.Scene, frame: int, rele
     options = RigidBodyOptions.from_dict(piece[rigid_bodies.BODY_KEY])
     # Keyed on to the release, with the time scales keyed now (slow motion eases back from the hand-over).
     _key_flight(piece, _flight(launch, options, scene, max(release - 1, launch.frame)), launch.frame)
-    rigid_bodies.make_fragment_body(scene, piece, float(piece.pop(MASS_KEY)), options)
+    rigid_bodies.make_fragment_body(scene, piece, float(piece.pop(MASS_KEY)), options, place=False)
     fcurves.key_values(piece, "rigid_body.kinematic", [launch.frame, release - 1, release], [1.0, 1.0, 0.0],
                        "CONSTANT")
     _key_collision_switch(piece, frame + 1, to_ghost=False, own=options.collision_collections)

@@ -18,7 +18,6 @@ CAP_UV_ITEMS = (
 COLLISION_ITEMS = (
     ("AUTO", "Automatic", "A convex hull of a few hundred points, or convex parts for a concave piece"),
     ("CONVEX_HULL", "Convex Hull", "One hull of a few hundred points: fastest; a concave piece collides as its hull"),
-    ("MESH", "Mesh", "The piece's own surface with a 1 mm margin: slowest, for thin or hollow pieces"),
 )
 
 

@@ -16,7 +16,9 @@ from .preferences import DEFAULT_DENSITY, get_preferences
 # Collision collection 20 (index 19) holds pieces that are not in play.
 GHOST_COLLECTION = 19
 COLLISION_COLLECTION_COUNT = 20
-COLLISION_SHAPES = collision_shapes.SHAPES
+# Blender's Mesh shape is left out: with its 4 cm margin pieces rest 38 mm up and climb in slow motion,
+# with 1 mm a ball fell through a channel's floor (docs/collision.md).
+COLLISION_SHAPES = ("AUTO", "CONVEX_HULL")
 MIN_MASS = 0.001  # Blender's own lower limit for rigid body mass
 TIME_SCALE_PATH = "rigidbody_world.time_scale"
 
@@ -151,11 +153,13 @@ def make_fragment_body(
     options: RigidBodyOptions,
     *,
     start_deactivated: bool = False,
+    place: bool = True,
 ) -> bpy.types.RigidBodyObject:
     """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
 
     Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
-    a reduced hull, or convex parts for a concave piece.
+    a reduced hull, or convex parts for a concave piece. Making many bodies, pass `place=False` and call
+    `collision_shapes.place_helpers(scene)` once after the last.
     """
     if fragment.type != "MESH":
         raise ValueError(f"only meshes can be rigid bodies, '{fragment.name}' is not a mesh")
@@ -179,7 +183,7 @@ def make_fragment_body(
     body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
     body.use_start_deactivated = start_deactivated
     collision_shapes.setup_collision(scene, fragment, mesh_io.read_mesh(fragment, evaluated=False)[0],
-                                     options.collision_shape)
+                                     options.collision_shape, place=place)
     return body
 
 

@@ -16,12 +16,13 @@ import numpy as np
 from bpy.props import BoolProperty, FloatProperty, IntProperty
 from mathutils import Vector
 
-from . import fragments, handoff, mesh_io, rigid_bodies
-from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
+from . import collision_shapes, fragments, handoff, mesh_io, rigid_bodies
+from .cap_material import cap_slot_index, existing_cap_material
 from .core.shatter import shatter_steps
 from .core.transforms import as_matrix
 from .operators import SliceSettings
 from .slicing import (
+    CutTransaction,
     SliceError,
     SliceOptions,
     build_fragments,
@@ -123,20 +124,19 @@ class Shatter:
         obj, scene = self.obj, context.scene
         if len(self.result.pieces) < 2 <= self.settings.pieces:
             raise SliceError(f"{obj.name}: no plane through it splits it")
-        new_cap_material = self.options.cap_material is None and existing_cap_material() is None
-        cap_material = self.options.cap_material or default_cap_material()
-        info = replace(self.info, materials=tuple(
-            fragments.fragment_materials(self.source_materials, cap_material, self.cap_index)))
         # Passive pieces get no kinematic hand-off: it wakes a body that starts deactivated.
         handoff_now = self.options.physics and not self.settings.start_deactivated
         parents = obj.users_collection or (scene.collection,)
-        collection = bpy.data.collections.new(f"{obj.name}_shattered")
-        parents[0].children.link(collection)
-        try:
+        with CutTransaction(obj, self.options.cap_material) as transaction:
+            collection = bpy.data.collections.new(f"{obj.name}_shattered")
+            parents[0].children.link(collection)
+            transaction.on_failure(lambda: bpy.data.collections.remove(collection))
+            info = replace(self.info, materials=tuple(
+                fragments.fragment_materials(self.source_materials, transaction.cap_material(), self.cap_index)))
             parts = [part for p in self.result.pieces
                      for part in split_into_parts((p.mesh, p.cap_faces, p.cap_edges), self.options.separate_parts)]
-            made = build_fragments(obj, parts, info, self.matrix, collections=[collection],
-                                   parented=not self.options.physics)
+            made = transaction.keep(build_fragments(obj, parts, info, self.matrix, collections=[collection],
+                                                    parented=not self.options.physics))
             if self.options.physics:
                 body_options, masses = piece_bodies(obj, made, self.options)
                 if handoff_now:
@@ -147,16 +147,9 @@ class Shatter:
                     hand_over_now(scene)
                 else:
                     for (fragment, _), mass in zip(made, masses):
-                        rigid_bodies.make_fragment_body(scene, fragment, mass, body_options, start_deactivated=True)
-        except Exception as error:
-            for child in list(collection.objects):
-                fragments.remove_object(child)
-            bpy.data.collections.remove(collection)
-            if new_cap_material and cap_material.users == 0:
-                bpy.data.materials.remove(cap_material)
-            if isinstance(error, ValueError):
-                raise SliceError(f"{obj.name}: {error}") from None
-            raise
+                        rigid_bodies.make_fragment_body(scene, fragment, mass, body_options, start_deactivated=True,
+                                                        place=False)
+                    collision_shapes.place_helpers(scene)
         fragments.adopt_children(obj, [fragment for fragment, _ in made])
         if not handoff_now:
             fragments.retire_source(obj, self.options.keep_source, context)

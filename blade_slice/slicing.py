@@ -120,9 +120,8 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
         raise SliceError(f"{obj.name}: {error}") from None
 
     # The shared material is made only once a cut happens, so a miss leaves no trace.
-    cap_material = options.cap_material or existing_cap_material()
     source_materials = [slot.material for slot in obj.material_slots]
-    cap_index = cap_slot_index(source_materials, cap_material)
+    cap_index = cap_slot_index(source_materials, options.cap_material or existing_cap_material())
     try:
         result = slice_mesh(data, local_co, local_no, cap=options.cap, cap_material_index=cap_index,
                             cap_uv=options.cap_uv, cap_uv_size=options.cap_uv_size, uv_matrix=matrix)
@@ -138,30 +137,21 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
             raise SliceError(f"{obj.name}: {error}") from None
         if motion is None:
             motion = handoff.source_motions([obj], scene)[0]
-    new_cap_material = cap_material is None
-    cap_material = cap_material or default_cap_material()
-    info = replace(info, materials=tuple(fragments.fragment_materials(source_materials, cap_material, cap_index)))
     sides = [(1.0, result.upper, result.upper_cap_faces, result.upper_cap_edges),
              (-1.0, result.lower, result.lower_cap_faces, result.lower_cap_edges)]
     parts = [(side, *part) for side, *half in sides for part in split_into_parts(half, options.separate_parts)]
-    made = []
-    try:
-        made = build_fragments(obj, [part[1:] for part in parts], info, matrix, parented=not options.physics,
-                               collections=fragment_collections(obj, scene))
+    with CutTransaction(obj, options.cap_material) as transaction:
+        info = replace(info, materials=tuple(
+            fragments.fragment_materials(source_materials, transaction.cap_material(), cap_index)))
+        made = transaction.keep(build_fragments(obj, [part[1:] for part in parts], info, matrix,
+                                                parented=not options.physics,
+                                                collections=fragment_collections(obj, scene)))
         if options.physics:
             body_options, masses = piece_bodies(obj, made, options)
             pieces = [handoff.Piece(fragment, side, mass, _depth(fragment, mesh.positions, matrix))
                       for (fragment, _), (side, mesh, *_), mass in zip(made, parts, masses)]
             floor = handoff.floor_under(obj, motion, float((data.positions @ matrix[2, :3]).min() + matrix[2, 3]))
             handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options, floor)
-    except Exception as error:
-        for fragment, _ in made:
-            fragments.remove_object(fragment)
-        if new_cap_material and cap_material.users == 0:
-            bpy.data.materials.remove(cap_material)
-        if isinstance(error, ValueError):
-            raise SliceError(f"{obj.name}: {error}") from None
-        raise
 
     pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts])
     fragments.adopt_children(obj, list(pieces))
@@ -171,6 +161,58 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
     for message in events.notify_slice(source_name, pieces.upper, pieces.lower, plane_co.tolist(), plane_no.tolist()):
         print(f"blade_slice: {message}")
     return pieces
+
+
+class CutTransaction:
+    """A cut's changes to the scene, all or nothing: slice, blade mode and shatter make pieces inside one.
+
+        with CutTransaction(source, options.cap_material) as cut:
+            material = cut.cap_material()  # the shared "Blade Cap" material, made on first use
+            made = cut.keep(build_fragments(...))
+
+    If anything fails inside, the objects it keeps are removed, so is a cap
+    material it made that nothing uses, and any callbacks given to
+    `on_failure` run; a ValueError comes out as a SliceError naming the source.
+    """
+
+    def __init__(self, source: bpy.types.Object, cap_material: bpy.types.Material | None):
+        self.source_name = source.name
+        self._given_material = cap_material
+        self._new_material: bpy.types.Material | None = None
+        self._kept: list[bpy.types.Object] = []
+        self._undo: list = []
+
+    def cap_material(self) -> bpy.types.Material:
+        if self._given_material is not None:
+            return self._given_material
+        material = existing_cap_material()
+        if material is None:
+            material = self._new_material = default_cap_material()
+        return material
+
+    def keep(self, made: list) -> list:
+        """Objects (or (object, volume) pairs) to remove if the cut fails; returns `made`."""
+        self._kept.extend(item[0] if isinstance(item, tuple) else item for item in made)
+        return made
+
+    def on_failure(self, callback) -> None:
+        self._undo.append(callback)
+
+    def __enter__(self) -> "CutTransaction":
+        return self
+
+    def __exit__(self, kind, error, traceback) -> bool:
+        if error is None:
+            return False
+        for obj in self._kept:
+            fragments.remove_object(obj)
+        for callback in reversed(self._undo):
+            callback()
+        if self._new_material is not None and self._new_material.users == 0:
+            bpy.data.materials.remove(self._new_material)
+        if isinstance(error, ValueError) and not isinstance(error, SliceError):
+            raise SliceError(f"{self.source_name}: {error}") from None
+        return False
 
 
 class Pieces(tuple):
