@@ -7,7 +7,7 @@ from hypothesis import given, strategies as st
 
 from blade_slice.core.mass import mass_properties
 from blade_slice.core.mesh_data import MeshData, corner_faces
-from blade_slice.core.primitives import c_prism, cube, flip_faces, join_meshes, prism, torus, uv_sphere
+from blade_slice.core.primitives import c_prism, cube, cylinder, flip_faces, join_meshes, prism, torus, uv_sphere
 from blade_slice.core.slicer import slice_mesh
 from mesh_checks import (
     boundary_edge_count, checked_slice, edges_match_faces, face_area, face_normals_area_weighted, halves,
@@ -720,3 +720,21 @@ def test_shattering_split_overlapping_and_coincident_shells_leaves_no_piece_open
         assert open_edges_by_position(piece.mesh, 1e-9 * size) == 0
     total = sum(signed_volume(p.mesh) for p in pieces)
     assert total == pytest.approx(signed_volume(mesh), rel=1e-9)
+
+
+def test_open_outlines_are_counted_per_half():
+    closed = cylinder(16)
+    sides = np.flatnonzero(closed.face_sizes == 4)
+    tube = MeshData.from_pydata(closed.positions, [closed.faces()[f] for f in sides.tolist()])
+    # lengthwise, each half's outline is two lines down the tube's wall: two open outlines, no cap
+    along = slice_mesh(tube, (0.1, 0.0, 0.0), (1.0, 0.0, 0.0))
+    assert (along.upper_open_chains, along.lower_open_chains, along.open_chains) == (2, 2, 2)
+    assert len(along.upper_cap_faces) == len(along.lower_cap_faces) == 0
+    # across, the outline is a closed ring: capped, nothing open
+    across = slice_mesh(tube, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0))
+    assert (across.upper_open_chains, across.lower_open_chains, across.cap_loops) == (0, 0, 1)
+    # one half can have more: the plane along the rim of the tube's open end bounds only the lower half
+    rim = slice_mesh(tube, (0.0, 0.0, 0.99), (0.0, 0.0, 1.0))
+    assert (rim.upper_open_chains, rim.lower_open_chains) == (0, 0)
+    for half, _ in halves(rim):
+        assert open_edges_by_position(half) == boundary_edge_count(half)
