@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import bpy
 
+from . import compat
+
 CAP_MATERIAL_NAME = "Blade Cap"
 # Found by this tag, not by name, so an artist may rename it and it is still reused.
 CAP_TAG = "blade_slice_cap"
@@ -18,8 +20,7 @@ def default_cap_material() -> bpy.types.Material:
     material = bpy.data.materials.new(CAP_MATERIAL_NAME)
     material[CAP_TAG] = True
     material.diffuse_color = CAP_COLOR  # what Workbench and the solid view show
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True  # always on, and deprecated, from 5.0
+    compat.enable_material_nodes(material)
     principled = material.node_tree.nodes.get("Principled BSDF") if material.node_tree else None
     if principled is not None:
         principled.inputs["Base Color"].default_value = CAP_COLOR

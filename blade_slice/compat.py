@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+
 import bpy
+import numpy as np
 from bpy_extras import anim_utils
 
 # Blender 4.4 made actions layered, with slots: an F-curve lives in the channelbag of the ID's slot.
@@ -32,3 +35,50 @@ def assign_action(anim: bpy.types.AnimData, action: bpy.types.Action) -> None:
     anim.action = action
     if slot_identifier is not None:
         anim.action_slot = action.slots[slot_identifier]
+
+
+def share_action(target: bpy.types.AnimData, source: bpy.types.AnimData) -> None:
+    """Animate `target` with `source`'s action, through the same slot when there are slots."""
+    target.action = source.action
+    if SLOTTED_ACTIONS and source.action is not None:
+        target.action_slot = source.action_slot
+
+
+def enable_material_nodes(material: bpy.types.Material) -> None:
+    """Give `material` its node tree: `use_nodes` switches it on before 5.0; from 5.0 it is always on (and
+    the switch deprecated)."""
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+
+
+# 4.2 keeps seams in an internal (".") attribute, which is user data and not editor state.
+INTERNAL_SEAM_ATTRIBUTE = ".uv_seam"
+
+
+@functools.cache
+def seam_attribute_name() -> str:
+    """What this Blender calls the seam attribute: ".uv_seam" in 4.2, "uv_seam" in 5.0."""
+    probe = bpy.data.meshes.new("blade_slice seam probe")
+    try:
+        probe.vertices.add(2)
+        probe.edges.add(1)
+        probe.edges[0].use_seam = True
+        return next(attribute.name for attribute in probe.attributes if attribute.name.lstrip(".") == "uv_seam")
+    finally:
+        bpy.data.meshes.remove(probe)
+
+
+# 5.0 stores custom normals as this CORNER attribute (encoded INT16_2D, or FLOAT_VECTOR "free" normals);
+# 4.2 keeps them in a layer that is not an attribute.
+CUSTOM_NORMAL_ATTRIBUTE = "custom_normal"
+
+
+def set_custom_normals(mesh: bpy.types.Mesh, normals: np.ndarray) -> None:
+    """Give `mesh` the custom normals `normals` ((corners, 3) float32)."""
+    # Free normals (5.0) take milliseconds to write; Blender versions that do not
+    # know them (4.2) ignore the attribute, so fall back to the encoded kind.
+    free = mesh.attributes.new(CUSTOM_NORMAL_ATTRIBUTE, "FLOAT_VECTOR", "CORNER")
+    free.data.foreach_set("vector", np.ascontiguousarray(normals, np.float32).reshape(-1))
+    if not mesh.has_custom_normals:
+        mesh.attributes.remove(free)
+        mesh.normals_split_custom_set(normals)

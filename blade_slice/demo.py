@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from . import mesh_io, rigid_bodies, slow_motion
+from . import compat, mesh_io, rigid_bodies, slow_motion
 from .blade_mode import cut_along_stroke
 from .errors import CommandError
 from .core import primitives
@@ -171,8 +171,7 @@ def _textured_material() -> bpy.types.Material:
     image = bpy.data.images.new("Crate Grid", 512, 512)
     image.generated_type = "UV_GRID"
     material = bpy.data.materials.new("Crate")
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
+    compat.enable_material_nodes(material)
     nodes = material.node_tree.nodes
     texture = nodes.new("ShaderNodeTexImage")
     texture.image = image

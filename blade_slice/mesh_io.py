@@ -31,7 +31,7 @@ Facts checked on bpy 5.0.1 and 4.2.23 (both alike unless said):
   attributes; all four accept `foreach_set` on a new mesh after `*.add(n)`.
   `polygons.loop_start` is the slowest array to move (about 9 ms per 260k faces).
 - Seams are `.uv_seam` (internal) in 4.2 and `uv_seam` in 5.0; both are carried
-  by name, and `seam_attribute_name()` asks Blender which one it uses. Flags set
+  by name, and `compat.seam_attribute_name()` asks Blender which one it uses. Flags set
   through `MeshEdge.use_seam` / `MeshPolygon.use_smooth` cost 0.1-0.4 s per 260k
   elements, through the attributes about 1 ms.
 - `sharp_face`, `sharp_edge`, `crease_edge`, `crease_vert`, `material_index`
@@ -74,13 +74,13 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import functools
 from dataclasses import dataclass
 from typing import Iterator, Sequence
 
 import bpy
 import numpy as np
 
+from . import compat
 from .core.mesh_data import MeshData
 
 # MeshData attribute names this module gives a meaning; neither can clash with
@@ -118,10 +118,8 @@ ATTRIBUTE_LAYOUTS: dict[str, tuple[str, tuple[int, ...], type]] = {
 _OBJECT_LEVEL_PREFIXES = (VERTEX_GROUP_PREFIX, SHAPE_KEY_PREFIX)
 # Attributes that make up the topology; MeshData holds them as its own arrays.
 _TOPOLOGY_ATTRIBUTES = ("position", ".edge_verts", ".corner_vert", ".corner_edge")
-# Internal attributes that are user data, not editor state: 4.2's seams.
-_CARRIED_INTERNAL_ATTRIBUTES = frozenset({".uv_seam"})
-# Blender's encoded custom normals; carried as CORNER_NORMAL_ATTRIBUTE instead.
-_CUSTOM_NORMAL_STORAGE = "custom_normal"
+# Internal attributes that are user data, not editor state.
+_CARRIED_INTERNAL_ATTRIBUTES = frozenset({compat.INTERNAL_SEAM_ATTRIBUTE})
 _MESH_DOMAINS = frozenset({"POINT", "EDGE", "FACE", "CORNER"})
 # Object types whose evaluated geometry converts to a mesh.
 MESH_LIKE_TYPES = frozenset({"MESH", "CURVE", "SURFACE", "FONT", "META"})
@@ -316,7 +314,7 @@ def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
 
 def _is_carried(attribute: bpy.types.Attribute) -> bool:
     name = attribute.name
-    if name in _TOPOLOGY_ATTRIBUTES or name == _CUSTOM_NORMAL_STORAGE:
+    if name in _TOPOLOGY_ATTRIBUTES or name == compat.CUSTOM_NORMAL_ATTRIBUTE:  # carried as CORNER_NORMAL_ATTRIBUTE
         return False
     if name.startswith(".") and name not in _CARRIED_INTERNAL_ATTRIBUTES:
         return False
@@ -404,7 +402,7 @@ def write_mesh(data: MeshData, name: str, info: MeshInfo | None = None,
                 write_attribute(created, attr.data)
         _mark(mesh, "sharp_face", "FACE", cap_faces)
         _mark(mesh, "sharp_edge", "EDGE", cap_edges)
-        _mark(mesh, seam_attribute_name(), "EDGE", cap_edges)
+        _mark(mesh, compat.seam_attribute_name(), "EDGE", cap_edges)
         mesh.update()
         if CORNER_NORMAL_ATTRIBUTE in data.attributes:
             _set_custom_normals(mesh, data, cap_faces)
@@ -476,19 +474,6 @@ def _mark(mesh: bpy.types.Mesh, name: str, domain: str, indices: np.ndarray) -> 
     write_attribute(attribute, flags)
 
 
-@functools.cache
-def seam_attribute_name() -> str:
-    """What this Blender calls the seam attribute: ".uv_seam" in 4.2, "uv_seam" in 5.0."""
-    probe = bpy.data.meshes.new("blade_slice seam probe")
-    try:
-        probe.vertices.add(2)
-        probe.edges.add(1)
-        probe.edges[0].use_seam = True
-        return next(attribute.name for attribute in probe.attributes if attribute.name.lstrip(".") == "uv_seam")
-    finally:
-        bpy.data.meshes.remove(probe)
-
-
 def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.ndarray) -> None:
     normals = np.array(data.attributes[CORNER_NORMAL_ATTRIBUTE].data, dtype=np.float32)
     if flat_faces.size:
@@ -497,13 +482,7 @@ def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.nda
         mesh.polygon_normals.foreach_get("vector", face_normals.reshape(-1))
         sizes = data.face_sizes[flat_faces]
         normals[face_corners(data.face_offsets, flat_faces)] = np.repeat(face_normals[flat_faces], sizes, axis=0)
-    # Free normals (5.0) take milliseconds to write; Blender versions that do not
-    # know them (4.2) ignore the attribute, so fall back to the encoded kind.
-    free = mesh.attributes.new(_CUSTOM_NORMAL_STORAGE, "FLOAT_VECTOR", "CORNER")
-    write_attribute(free, normals)
-    if not mesh.has_custom_normals:
-        mesh.attributes.remove(free)
-        mesh.normals_split_custom_set(normals)
+    compat.set_custom_normals(mesh, normals)
 
 
 def face_corners(face_offsets: np.ndarray, faces: np.ndarray) -> np.ndarray:

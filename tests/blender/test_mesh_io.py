@@ -16,9 +16,9 @@ from blade_slice.mesh_io import (  # noqa: E402
     apply_shape_keys,
     apply_vertex_groups,
     read_mesh,
-    seam_attribute_name,
     write_mesh,
 )
+from blade_slice.compat import seam_attribute_name  # noqa: E402
 
 # Blender 4.2 stores custom normals as two 16-bit angles per corner in a corner's
 # normal space; re-encoding decoded normals can move them by about 1e-4.

@@ -21,7 +21,7 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Matrix  # noqa: E402
 
 import blade_slice  # noqa: E402
-from blade_slice import blade_mode, fragments, mesh_io, preferences, ui  # noqa: E402
+from blade_slice import blade_mode, compat, fragments, mesh_io, preferences, ui  # noqa: E402
 from blade_slice.core.mass import mass_properties  # noqa: E402
 from blade_slice.core.view_plane import stroke_wedge, world_to_region  # noqa: E402
 from blade_slice.shatter import shatter_object  # noqa: E402
@@ -572,21 +572,13 @@ def test_a_physics_cut_keys_nothing_into_an_action_another_object_uses(add_primi
     scene.collection.objects.link(twin)
     twin.location.y = 5.0
     assert twin.animation_data.action == obj.animation_data.action
-    action = twin.animation_data.action
-    curves_before = sorted((fc.data_path, fc.array_index) for fc in _fcurves(action, twin))
+    curves_before = sorted((fc.data_path, fc.array_index) for fc in compat.action_fcurves(twin.animation_data))
     scene.frame_set(10)
     blade_slice.slice_object(obj, obj.matrix_world.translation, (0.0, 0.0, 1.0), physics=True)
     for frame in (5, 10, 15, 30):
         scene.frame_set(frame)
         assert not twin.hide_viewport and not twin.hide_render and not twin.hide_get()
-    assert sorted((fc.data_path, fc.array_index) for fc in _fcurves(twin.animation_data.action, twin)) == curves_before
-
-
-def _fcurves(action, owner):
-    if hasattr(owner.animation_data, "action_slot") and owner.animation_data.action_slot is not None:
-        from bpy_extras import anim_utils
-        return anim_utils.action_get_channelbag_for_slot(action, owner.animation_data.action_slot).fcurves
-    return action.fcurves
+    assert sorted((fc.data_path, fc.array_index) for fc in compat.action_fcurves(twin.animation_data)) == curves_before
 
 
 def test_children_of_a_physics_cut_source_keep_their_place_and_leave_the_ghost(add_primitive):
