@@ -15,6 +15,11 @@ CAP_UV_ITEMS = (
     ("BOUNDS", "Bounds", "Map the cap's bounding box to the whole 0-1 UV square"),
     ("WORLD", "World", "A fixed world size per UV unit, so texel density matches across fragments"),
 )
+CAP_UV_MAP_ITEMS = (
+    ("RENDER", "Render Map", "Only the UV map textures use gets the cap projection; in the others (a lightmap) "
+     "each cap face is a point, so no islands overlap"),
+    ("ALL", "All Maps", "Every UV map gets the cap projection"),
+)
 COLLISION_ITEMS = (
     ("AUTO", "Automatic", "A convex hull of a few hundred points, or convex parts for a concave piece"),
     ("CONVEX_HULL", "Convex Hull", "One hull of a few hundred points: fastest; a concave piece collides as its hull"),
@@ -30,6 +35,7 @@ class SliceSettings:
         description="Material of the cap faces; empty uses the shared \"Blade Cap\" material",
     )
     cap_uv: EnumProperty(name="Cap UVs", items=CAP_UV_ITEMS, default="BOUNDS")
+    cap_uv_maps: EnumProperty(name="Cap UV Maps", items=CAP_UV_MAP_ITEMS, default="RENDER")
     cap_uv_size: FloatProperty(
         name="UV Size", description="World size of one UV unit on caps (World cap UVs)",
         default=1.0, min=1e-4, soft_max=100.0, subtype="DISTANCE",
@@ -62,7 +68,7 @@ class SliceSettings:
             cap=self.cap, cap_material=self.cap_material or None, cap_uv=self.cap_uv, cap_uv_size=self.cap_uv_size,
             use_evaluated=self.use_evaluated, keep_source=self.keep_source, physics=self.physics,
             separation_speed=self.separation_speed, collision_shape=self.collision_shape,
-            separate_parts=self.separate_parts,
+            separate_parts=self.separate_parts, cap_uv_maps=self.cap_uv_maps,
         )
 
     def draw_slice_settings(self, layout) -> None:
@@ -73,6 +79,7 @@ class SliceSettings:
         col.active = self.cap
         col.prop_search(self, "cap_material", bpy.data, "materials")
         col.prop(self, "cap_uv")
+        col.prop(self, "cap_uv_maps")
         sub = col.column()
         sub.active = self.cap_uv == "WORLD"
         sub.prop(self, "cap_uv_size")
@@ -93,19 +100,24 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
     With physics the pieces are handed to the simulation at once, or with
     `hand_over=False` left in flight for the caller (blade mode) to hand over later.
     """
-    made, missed, failed, cut = [], [], [], 0
+    made, missed, failed, open_meshes, cut = [], [], [], [], 0
     motions = handoff.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
     for obj, motion in zip(objects, motions):
+        name = obj.name  # a cut without physics removes the source
         try:
             pieces = cut_object(obj, plane_co, plane_no, options, context=context, motion=motion)
         except SliceError as error:
             failed.append(str(error))
             continue
         if pieces is None:
-            missed.append(obj.name)
-        else:
-            made.extend(pieces)
-            cut += 1
+            missed.append(name)
+            continue
+        made.extend(pieces)
+        cut += 1
+        if pieces.open_outlines:
+            count = pieces.open_outlines
+            open_meshes.append(f"{name}: {count} open outline{'s' if count != 1 else ''} left uncapped "
+                               "(the mesh is open along the cut)")
     if options.physics and made and hand_over:
         try:
             note = hand_over_now(context.scene)
@@ -116,6 +128,8 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
                 report({"INFO"}, f"Note: {note}")
     for message in failed:
         report({"WARNING"}, f"Skipped {message}")
+    for message in open_meshes:
+        report({"WARNING"}, message)
     if made:
         for obj in context.view_layer.objects:
             obj.select_set(False)

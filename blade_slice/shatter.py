@@ -29,6 +29,7 @@ from .slicing import (
     check_sliceable,
     hand_over_now,
     piece_bodies,
+    projected_uv_maps,
     split_into_parts,
 )
 
@@ -93,6 +94,7 @@ class Shatter:
                 data, settings.pieces, seed=settings.seed, jitter=settings.jitter, min_size=min_size,
                 view_direction=view, cap=self.options.cap, cap_material_index=self.cap_index,
                 cap_uv=self.options.cap_uv, cap_uv_size=self.options.cap_uv_size, uv_matrix=self.matrix,
+                cap_uv_maps=projected_uv_maps(obj, data, self.options.cap_uv_maps),
             )
         except ValueError as error:
             raise SliceError(f"{obj.name}: {error}") from None

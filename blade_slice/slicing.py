@@ -30,10 +30,6 @@ from .motion_record import Motion
 from .preferences import DEFAULT_SEPARATION_SPEED
 from .errors import SliceError
 
-# Object types whose evaluated geometry is a mesh we can cut.
-SLICEABLE_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
-
-
 MIN_BODY_VOLUME = 1e-9  # m^3
 
 
@@ -52,6 +48,9 @@ class SliceOptions:
     collision_shape: str = "AUTO"
     density: float | None = None  # kg/m^3; None: from the source's rigid body, else the preference
     separate_parts: bool = True  # each connected part of a half becomes a piece of its own
+    # The UV maps that get the cap projection: "RENDER" (the map textures use), "ALL", or names. In the
+    # others each cap face is collapsed onto a point, so a lightmap keeps no overlap.
+    cap_uv_maps: str | tuple[str, ...] = "RENDER"
 
     def __post_init__(self) -> None:
         material = self.cap_material
@@ -124,7 +123,8 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
     cap_index = cap_slot_index(source_materials, options.cap_material or existing_cap_material())
     try:
         result = slice_mesh(data, local_co, local_no, cap=options.cap, cap_material_index=cap_index,
-                            cap_uv=options.cap_uv, cap_uv_size=options.cap_uv_size, uv_matrix=matrix)
+                            cap_uv=options.cap_uv, cap_uv_size=options.cap_uv_size, uv_matrix=matrix,
+                            cap_uv_maps=projected_uv_maps(obj, data, options.cap_uv_maps))
     except ValueError as error:
         raise SliceError(f"{obj.name}: {error}") from None
     if result.missed:
@@ -153,7 +153,7 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
             floor = handoff.floor_under(obj, motion, float((data.positions @ matrix[2, :3]).min() + matrix[2, 3]))
             handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options, floor)
 
-    pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts])
+    pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts], result.open_chains)
     fragments.adopt_children(obj, list(pieces))
     if not options.physics:
         # With physics the source is hidden from this frame on (`handoff`), so a replay still shows it whole before.
@@ -223,10 +223,11 @@ class Pieces(tuple):
     usual two.
     """
 
-    def __new__(cls, objects, sides):
+    def __new__(cls, objects, sides, open_outlines: int = 0):
         pieces = super().__new__(cls, objects)
         pieces.upper = tuple(obj for obj, side in zip(objects, sides) if side > 0)
         pieces.lower = tuple(obj for obj, side in zip(objects, sides) if side < 0)
+        pieces.open_outlines = open_outlines  # outlines of the cut left uncapped (an open mesh), per half
         return pieces
 
 
@@ -261,6 +262,18 @@ def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None
     return made
 
 
+def projected_uv_maps(obj: bpy.types.Object, data: MeshData, choice) -> list[str] | None:
+    """The UV maps of `data` that get the cap projection, for `SliceOptions.cap_uv_maps` (None: all)."""
+    if choice == "ALL":
+        return None
+    if choice != "RENDER":
+        return [choice] if isinstance(choice, str) else list(choice)
+    uv_maps = [name for name, attribute in data.attributes.items() if attribute.is_uv_map]
+    layers = obj.data.uv_layers if obj.type == "MESH" else None
+    render = next((layer.name for layer in layers if layer.active_render), None) if layers else None
+    return [render] if render in uv_maps else uv_maps[:1]
+
+
 def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list:
     """The source's collections but the rigid body world's: a piece becomes a body only when handed over."""
     world = scene.rigidbody_world
@@ -283,7 +296,7 @@ def check_sliceable(obj) -> None:
     """Raise SliceError naming why `obj` cannot be cut."""
     if obj is None:
         raise SliceError("no object given")
-    if obj.type not in SLICEABLE_TYPES:
+    if obj.type not in mesh_io.MESH_LIKE_TYPES:
         raise SliceError(f"{obj.name} is {mesh_io.type_phrase(obj)}, which has no mesh to cut")
     if obj.library is not None:
         raise SliceError(f"{obj.name} is linked from a library and cannot be changed")
@@ -300,5 +313,6 @@ def _depth(fragment: bpy.types.Object, positions: np.ndarray, matrix: np.ndarray
 def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:
     """The half moved so its centre of mass is at the origin (Blender spins a body about its origin)."""
     volume, center = volume_and_center(half)
-    moved = replace(half, positions=(half.positions - center).astype(half.positions.dtype))
+    # trusted: the slicer built and checked this half; moving it changes no index
+    moved = replace(half, positions=(half.positions - center).astype(half.positions.dtype), trusted=True)
     return moved, center, abs(volume)
