@@ -8,7 +8,8 @@ tracemalloc (numpy reports its buffers to it) against the input arrays' size.
 
 A second table cuts the same sphere split at its UV seams (as a glTF export splits it) and split per
 face (flat shading), against the welded sphere: the caps are found by position, which should cost
-next to nothing (target: seam-split within 1.5x the welded time).
+next to nothing (target: seam-split within 1.5x the welded time). Last, splitting both halves into
+their connected parts, against the slice itself.
 
 Run: python benchmarks/bench_core_slice.py
 """
@@ -27,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "core"))
 
 from blade_slice.core import primitives  # noqa: E402
+from blade_slice.core.parts import split_parts  # noqa: E402
 from blade_slice.core.slicer import slice_mesh  # noqa: E402
 from mesh_checks import unwelded  # noqa: E402
 
@@ -83,6 +85,17 @@ def bench_split(segments: int, rings: int, repeat: int) -> dict:
     return {name: (mesh.num_vertices, seconds) for (name, mesh), seconds in zip(meshes.items(), times)}
 
 
+def bench_parts(segments: int, rings: int, repeat: int) -> tuple[float, float]:
+    """The slice and `split_parts` of both its halves (one part each), fastest of `repeat` in turns."""
+    mesh = primitives.uv_sphere(segments, rings, triangulate=True)
+    result = slice_mesh(mesh, POINT, NORMAL)
+
+    def parts():
+        split_parts(result.upper, result.upper_cap_faces, result.upper_cap_edges)
+        split_parts(result.lower, result.lower_cap_faces, result.lower_cap_edges)
+    return tuple(fastest_seconds([lambda: slice_mesh(mesh, POINT, NORMAL), parts], repeat))
+
+
 def main() -> None:
     print("core slice (caps included) vs one classification pass, same process")
     for segments, rings, repeat, target in ((512, 256, 15, "ratio <= 5"), (1024, 512, 7, "slice < 150 ms")):
@@ -98,6 +111,9 @@ def main() -> None:
         target = "  (target: <= 1.5x)" if name == "UV seams" else ""
         print(f"  {name:>8}: {vertices:>9,} vertices  slice {seconds * 1e3:7.1f} ms  "
               f"ratio {seconds / welded_seconds:5.2f}x welded{target}")
+    slice_seconds, parts_seconds = bench_parts(512, 256, 9)
+    print(f"one mesh per part (split_parts of both halves): {parts_seconds * 1e3:.1f} ms, "
+          f"{parts_seconds / slice_seconds:.2f}x the slice's {slice_seconds * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """One mesh per connected part: what falls apart after a cut becomes pieces of its own.
 
-Parts are connected by position, not by vertex index, so a mesh split at UV
-seams or hard edges stays one part. Every attribute is carried, and the cap
+Parts are connected across seams by position, not only by vertex index, so a
+mesh split at UV seams or hard edges stays one part. Every attribute is carried, and the cap
 faces and cap edges a cut reported are renumbered into each part. Parts too
 small to be pieces of their own are merged into their nearest neighbour (see
 docs/parts.md).
@@ -29,13 +29,22 @@ class Part:
 
 
 def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
-    """For each vertex, the lowest vertex of its part: vertices are connected by edges and by sharing a
-    position within `tolerance` times the mesh's size."""
+    """For each vertex, the lowest vertex of its part: vertices are connected by edges, and across seams
+    by sharing a position within `tolerance` times the mesh's size.
+
+    A seam leaves the surface open by index on both sides, so only the ends of
+    edges that one face uses are welded: a closed welded mesh needs no welding.
+    """
     if not mesh.num_vertices:
         return np.zeros(0, dtype=np.int64)
-    size = float(np.ptp(mesh.positions, axis=0).max())
-    welded = position_classes(mesh.positions, tolerance * size)
-    links = np.concatenate([mesh.edges.astype(np.int64), np.stack([np.arange(mesh.num_vertices), welded], axis=1)])
+    uses = np.bincount(mesh.corner_edges, minlength=mesh.num_edges)
+    seam_vertices = np.unique(mesh.edges[uses == 1].ravel()).astype(np.int64)
+    links = [mesh.edges.astype(np.int64)]
+    if len(seam_vertices) > 1:
+        size = float(np.ptp(mesh.positions, axis=0).max())
+        welded = position_classes(mesh.positions[seam_vertices], tolerance * size)
+        links.append(np.stack([seam_vertices, seam_vertices[welded]], axis=1))
+    links = np.concatenate(links)
     return connected_labels(mesh.num_vertices, links[:, 0], links[:, 1])
 
 
@@ -54,15 +63,11 @@ def split_parts(mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float 
         return []
     cap_face_mask = _mask(mesh.num_faces, cap_faces, "cap face")
     cap_edge_mask = _mask(mesh.num_edges, cap_edges, "cap edge")
-    _, vertex_part = np.unique(part_labels(mesh, tolerance), return_inverse=True)
-    vertex_part = vertex_part.reshape(-1)
-    count = int(vertex_part.max()) + 1 if len(vertex_part) else 0
+    vertex_part, count = _numbered(part_labels(mesh, tolerance))
     face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
     if count > 1:
         vertex_part = _merge_slivers(mesh, vertex_part, face_part, count, min_size)
-        _, vertex_part = np.unique(vertex_part, return_inverse=True)
-        vertex_part = vertex_part.reshape(-1)
-        count = int(vertex_part.max()) + 1
+        vertex_part, count = _numbered(vertex_part)
         face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
     if count <= 1:
         return [Part(mesh, np.flatnonzero(cap_face_mask), np.flatnonzero(cap_edge_mask),
@@ -98,6 +103,14 @@ def split_parts(mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float 
         parts.append(Part(part, np.flatnonzero(sorted_cap_faces[f0:f1]), np.flatnonzero(sorted_cap_edges[e0:e1]),
                           face_order[f0:f1], vertex_order[v0:v1]))
     return parts
+
+
+def _numbered(labels: np.ndarray) -> tuple[np.ndarray, int]:
+    """Labels (each in 0..len - 1) renumbered 0.. in their order, and how many there are; no sort needed."""
+    roots = np.zeros(len(labels), dtype=bool)
+    roots[labels] = True
+    rank = np.cumsum(roots) - 1
+    return rank[labels], int(rank[-1]) + 1
 
 
 def _mask(count: int, indices, what: str) -> np.ndarray:

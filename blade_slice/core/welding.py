@@ -60,8 +60,9 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
 def connected_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """For each of `count` nodes, the lowest node of its connected component, the links being `a[k]-b[k]`.
 
-    Roots are hooked onto the lower root of each link, then paths are halved
-    until every node points at its root; a few rounds join any component.
+    The higher root of each link is hooked onto the lower, then every node
+    jumps to its pointer's pointer until all point at roots; a few rounds join
+    any component.
     """
     label = np.arange(count, dtype=np.int64)
     a = np.asarray(a, dtype=np.int64)
@@ -69,12 +70,11 @@ def connected_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     while len(a):
         la, lb = label[a], label[b]
         differ = la != lb
-        if not differ.any():
-            break
-        a, b, la, lb = a[differ], b[differ], la[differ], lb[differ]
-        low = np.minimum(la, lb)
-        np.minimum.at(label, la, low)
-        np.minimum.at(label, lb, low)
+        if not differ.all():
+            if not differ.any():
+                break
+            a, b, la, lb = a[differ], b[differ], la[differ], lb[differ]
+        np.minimum.at(label, np.maximum(la, lb), np.minimum(la, lb))
         while True:
             jumped = label[label]
             if np.array_equal(jumped, label):

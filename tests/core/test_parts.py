@@ -93,11 +93,17 @@ def test_a_mesh_split_at_seams_is_one_part(how):
         assert open_edges_by_position(part.mesh) == 0
 
 
-def test_parts_touching_at_one_position_are_one_part():
-    # Two cubes sharing a corner position, but no vertex: connected by position.
-    mesh = join_meshes(cube(), moved(cube(), [2.0, 2.0, 2.0]))
-    assert len(split_parts(mesh)) == 1
-    apart = join_meshes(cube(), moved(cube(), [2.0, 2.0, 2.0 + 1e-3]))
+def test_parts_are_joined_by_position_across_seams_only():
+    # A flat-shaded cube touching a welded one at a corner position: the split cube's corner is on its
+    # seams, the welded cube's is not, so they stay two parts; the split cube alone is one.
+    split = unwelded(cube(), "FACE")
+    assert len(split_parts(split)) == 1
+    assert len(split_parts(join_meshes(split, moved(cube(), [2.0, 2.0, 2.0])))) == 2
+    # two split halves of one cube, each open along the cut, are one part by position
+    result = slice_mesh(cube(), (0.0, 0.0, 0.3), (0.0, 0.0, 1.0), cap=False)
+    halves_joined = join_meshes(unwelded(result.upper, "FACE"), unwelded(result.lower, "FACE"))
+    assert len(split_parts(halves_joined)) == 1
+    apart = join_meshes(unwelded(result.upper, "FACE"), moved(unwelded(result.lower, "FACE"), [0.0, 0.0, -1e-3]))
     assert len(split_parts(apart)) == 2
 
 
