@@ -78,7 +78,8 @@ def print_blender(mesh) -> None:
     import bpy
 
     from blade_slice import mesh_io
-    from blade_slice.shatter import Shatter, ShatterSettings
+    from blade_slice.core.shatter import ShatterOptions
+    from blade_slice.shatter import Shatter
     from blade_slice.slicing import SliceOptions
 
     print("blender: Shatter of the same mesh as an object (read, cut, make the pieces)")
@@ -87,7 +88,7 @@ def print_blender(mesh) -> None:
         obj = bpy.data.objects.new("Sphere", mesh_io.write_mesh(mesh, "Sphere"))
         bpy.context.scene.collection.objects.link(obj)
         began = time.perf_counter()
-        shatter = Shatter(bpy.context, obj, ShatterSettings(PIECES, SEED, JITTER), SliceOptions(physics=physics))
+        shatter = Shatter(bpy.context, obj, ShatterOptions(PIECES, SEED, JITTER), SliceOptions(physics=physics))
         read = time.perf_counter()
         shatter.advance()
         cut = time.perf_counter()

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import file_safety
+from .core.shatter import ShatterOptions
 from .errors import CommandError
 
 INPUT_SUFFIXES = (".blend", ".glb", ".gltf", ".obj", ".fbx", ".stl", ".ply")
@@ -23,11 +24,11 @@ SEED_BITS = 31
 class BakeOptions:
     """How each asset is shattered. The command line's flags map onto these one to one."""
 
-    pieces: int = 8
-    seed: int = 0
+    pieces: int = ShatterOptions.pieces
+    seed: int = ShatterOptions.seed
     objects: tuple[str, ...] = ()  # empty: every mesh object
-    jitter: float = 0.3
-    min_size: float = 0.0
+    jitter: float = ShatterOptions.jitter
+    min_size: float = ShatterOptions.min_size
     passive: bool = False
     physics: bool = True
 

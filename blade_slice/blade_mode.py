@@ -17,7 +17,7 @@ from .core.hit_test import candidate_mask, confirm_hit, world_bound_boxes
 from .core.view_plane import StrokeTooShortError, stroke_wedge
 from .operators import SliceSettings, cut_objects
 from .preferences import get_preferences
-from .slicing import SLICEABLE_TYPES, SliceError, SliceOptions
+from .slicing import SliceError, SliceOptions
 
 HELP_TEXT = (
     "Blade Mode: drag LMB to cut · click / Space: fixed blade · Wheel, Q/E: turn blade · "
@@ -249,7 +249,7 @@ def blade_targets(context, wedge) -> list:
     cut_passive = get_preferences(context).cut_passive_bodies
     # selectable_objects are the visible ones that are selectable, also by their collections.
     candidates = [obj for obj in context.selectable_objects
-                  if obj.type in SLICEABLE_TYPES and obj.library is None
+                  if obj.type in mesh_io.MESH_LIKE_TYPES and obj.library is None
                   and not fragments.uncuttable_reason(obj, protected)
                   and (cut_passive or obj.rigid_body is None or obj.rigid_body.type != "PASSIVE")]
     if not candidates:

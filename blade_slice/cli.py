@@ -20,6 +20,7 @@ from pathlib import Path
 
 from . import batch, file_safety
 from .bake_options import INPUT_SUFFIXES, MAX_PIECES, BakeOptions
+from .core.shatter import ShatterOptions
 from .errors import CommandError
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
@@ -37,14 +38,17 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     bake.add_argument("inputs", type=Path, nargs="+", metavar="INPUT",
                       help=f"a file ({', '.join(INPUT_SUFFIXES)}) or a folder of them")
     bake.add_argument("-o", "--output", type=Path, required=True, help="a .blend or .glb file, or a folder")
-    bake.add_argument("--pieces", type=int, default=8, help=f"pieces per object, 2..{MAX_PIECES} (default 8)")
-    bake.add_argument("--seed", type=int, default=0,
+    bake.add_argument("--pieces", type=int, default=ShatterOptions.pieces,
+                      help=f"pieces per object, 2..{MAX_PIECES} (default {ShatterOptions.pieces})")
+    bake.add_argument("--seed", type=int, default=ShatterOptions.seed,
                       help="the same seed gives the same pieces; each file's own seed comes from it and the "
-                           "file name (default 0)")
+                           f"file name (default {ShatterOptions.seed})")
     bake.add_argument("--object", action="append", dest="objects", metavar="NAME",
                       help="shatter only this object (repeat for more); default: every mesh object")
-    bake.add_argument("--jitter", type=float, default=0.3, help="how far cuts stray from the centre, 0..1")
-    bake.add_argument("--min-size", type=float, default=0.0, help="pieces smaller than this are not cut again")
+    bake.add_argument("--jitter", type=float, default=ShatterOptions.jitter,
+                      help="how far cuts stray from the centre, 0..1")
+    bake.add_argument("--min-size", type=float, default=ShatterOptions.min_size,
+                      help="pieces smaller than this are not cut again")
     bake.add_argument("--passive", action="store_true", help="pieces rest until something hits them")
     bake.add_argument("--no-physics", action="store_true", help="no rigid bodies on the pieces")
     bake.add_argument("--overwrite", action="store_true", help="replace outputs that exist")

@@ -81,7 +81,7 @@ import bpy
 import numpy as np
 
 from . import compat
-from .core.mesh_data import MeshData
+from .core.mesh_data import MeshData, corners_of_faces
 
 # MeshData attribute names this module gives a meaning; neither can clash with
 # a Blender attribute because ':' never appears in the names Blender makes.
@@ -121,7 +121,7 @@ _TOPOLOGY_ATTRIBUTES = ("position", ".edge_verts", ".corner_vert", ".corner_edge
 # Internal attributes that are user data, not editor state.
 _CARRIED_INTERNAL_ATTRIBUTES = frozenset({compat.INTERNAL_SEAM_ATTRIBUTE})
 _MESH_DOMAINS = frozenset({"POINT", "EDGE", "FACE", "CORNER"})
-# Object types whose evaluated geometry converts to a mesh.
+# Object types whose evaluated geometry converts to a mesh: the types that can be read and cut.
 MESH_LIKE_TYPES = frozenset({"MESH", "CURVE", "SURFACE", "FONT", "META"})
 
 _WEIGHT_READER_NAME = "blade_slice vertex group reader"
@@ -480,17 +480,9 @@ def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.nda
         # Custom normals would override the face normal a flat face should show.
         face_normals = np.empty((len(mesh.polygons), 3), np.float32)
         mesh.polygon_normals.foreach_get("vector", face_normals.reshape(-1))
-        sizes = data.face_sizes[flat_faces]
-        normals[face_corners(data.face_offsets, flat_faces)] = np.repeat(face_normals[flat_faces], sizes, axis=0)
+        corners, face_of, _ = corners_of_faces(data.face_offsets, flat_faces)
+        normals[corners] = face_normals[flat_faces[face_of]]
     compat.set_custom_normals(mesh, normals)
-
-
-def face_corners(face_offsets: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """The corner indices of `faces`, face by face."""
-    starts = face_offsets[faces].astype(np.int64)
-    sizes = face_offsets[faces + 1] - starts
-    first_of_face = np.cumsum(sizes) - sizes
-    return np.repeat(starts - first_of_face, sizes) + np.arange(int(sizes.sum()))
 
 
 _EMPTY_TOPOLOGY = {

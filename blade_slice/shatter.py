@@ -9,7 +9,7 @@ shown; from a script or the command line `execute` runs them in one go.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import bpy
 import numpy as np
@@ -18,7 +18,7 @@ from mathutils import Vector
 
 from . import collision_shapes, fragments, handoff, mesh_io, rigid_bodies
 from .cap_material import cap_slot_index, existing_cap_material
-from .core.shatter import shatter_steps
+from .core.shatter import ShatterOptions, shatter_steps
 from .core.transforms import as_matrix
 from .operators import SliceSettings
 from .slicing import (
@@ -36,18 +36,10 @@ from .slicing import (
 STEP_SECONDS = 0.05  # work per timer tick, so the UI stays responsive
 
 
-@dataclass(frozen=True)
-class ShatterSettings:
-    pieces: int = 8
-    seed: int = 0
-    jitter: float = 0.3
-    min_size: float = 0.0  # world units
-    view_direction: tuple | None = None  # world space: every cut contains it
-    start_deactivated: bool = False  # pieces rest until something hits them
-
-
-def shatter_object(obj, pieces: int = 8, *, context=None, on_cut=None, seed: int = 0, jitter: float = 0.3,
-                   min_size: float = 0.0, view_direction=None, start_deactivated: bool = False, **slice_options) -> list:
+def shatter_object(obj, pieces: int = ShatterOptions.pieces, *, context=None, on_cut=None,
+                   seed: int = ShatterOptions.seed, jitter: float = ShatterOptions.jitter,
+                   min_size: float = ShatterOptions.min_size, view_direction=None, start_deactivated: bool = False,
+                   **slice_options) -> list:
     """Shatter `obj` into `pieces` new objects in a new collection; returns them.
 
     `on_cut(done, total)` is called after each cut. Keyword options beyond the
@@ -55,7 +47,7 @@ def shatter_object(obj, pieces: int = 8, *, context=None, on_cut=None, seed: int
     object cannot be cut; the scene is then unchanged.
     """
     context = context or bpy.context
-    settings = ShatterSettings(pieces, seed, jitter, min_size, view_direction, start_deactivated)
+    settings = ShatterOptions(pieces, seed, jitter, min_size, view_direction, start_deactivated)
     shatter = Shatter(context, obj, settings, SliceOptions(**slice_options))
     shatter.advance(on_cut=None if on_cut is None else lambda done: on_cut(done, shatter.total))
     return shatter.make_pieces(context)
@@ -64,7 +56,7 @@ def shatter_object(obj, pieces: int = 8, *, context=None, on_cut=None, seed: int
 class Shatter:
     """One shatter of one object: prepare, step the cuts, then make the pieces."""
 
-    def __init__(self, context, obj, settings: ShatterSettings, options: SliceOptions):
+    def __init__(self, context, obj, settings: ShatterOptions, options: SliceOptions):
         check_sliceable(obj)
         if options.physics:
             try:
@@ -166,12 +158,13 @@ class BLADE_OT_shatter(SliceSettings, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     pieces: IntProperty(name="Pieces", description="How many pieces to cut the object into",
-                        default=8, min=2, soft_max=256, max=4096)
-    seed: IntProperty(name="Seed", description="The same seed gives the same pieces", default=0, min=0)
+                        default=ShatterOptions.pieces, min=2, soft_max=256, max=4096)
+    seed: IntProperty(name="Seed", description="The same seed gives the same pieces", default=ShatterOptions.seed,
+                      min=0)
     jitter: FloatProperty(name="Jitter", description="How far cuts may stray from each piece's centre of mass",
-                          default=0.3, min=0.0, max=1.0, subtype="FACTOR")
+                          default=ShatterOptions.jitter, min=0.0, max=1.0, subtype="FACTOR")
     min_size: FloatProperty(name="Minimum Size", description="Pieces smaller than this are not cut again",
-                            default=0.0, min=0.0, subtype="DISTANCE", unit="LENGTH")
+                            default=ShatterOptions.min_size, min=0.0, subtype="DISTANCE", unit="LENGTH")
     align_to_view: BoolProperty(name="Align to View",
                                 description="Every cut contains the view direction, like blade-mode strokes")
     start_deactivated: BoolProperty(name="Passive Until Hit",
@@ -235,7 +228,7 @@ class BLADE_OT_shatter(SliceSettings, bpy.types.Operator):
                 self.report({"ERROR"}, "Aligning the cuts to the view needs a 3D viewport")
                 return None
             view = tuple(context.region_data.view_rotation @ Vector((0.0, 0.0, -1.0)))
-        settings = ShatterSettings(self.pieces, self.seed, self.jitter, self.min_size, view, self.start_deactivated)
+        settings = ShatterOptions(self.pieces, self.seed, self.jitter, self.min_size, view, self.start_deactivated)
         try:
             return Shatter(context, context.active_object, settings, self.slice_options(context))
         except (SliceError, ValueError) as error:

@@ -25,6 +25,20 @@ CAP_EDGE_FLAG = "blade_slice:cap_edge"
 RETRIES = 8  # other orientations to try when a plane through the centre misses (open or flat pieces)
 
 
+@dataclass(frozen=True)
+class ShatterOptions:
+    """What a shatter is asked for, and the one home of its defaults (the operator, `shatter_object`, the bake
+    command line). `jitter` and `min_size` as in `shatter_steps`; in Blender `min_size` and `view_direction` are
+    world space, and `start_deactivated` makes the pieces' rigid bodies rest until something hits them."""
+
+    pieces: int = 8
+    seed: int = 0
+    jitter: float = 0.3
+    min_size: float = 0.0
+    view_direction: tuple | None = None
+    start_deactivated: bool = False
+
+
 class ShatterCancelled(Exception):
     """Raised when the progress callback asks to stop; no pieces are returned."""
 

@@ -22,9 +22,10 @@ from blade_slice import mesh_io  # noqa: E402
 from blade_slice import shatter as shatter_module  # noqa: E402
 from blade_slice.cap_material import CAP_TAG  # noqa: E402
 from blade_slice.core.mass import mass_properties  # noqa: E402
+from blade_slice.core.shatter import ShatterOptions  # noqa: E402
 from blade_slice.core.transforms import transform_points  # noqa: E402
 from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
-from blade_slice.shatter import BLADE_OT_shatter, Shatter, ShatterSettings, shatter_object  # noqa: E402
+from blade_slice.shatter import BLADE_OT_shatter, Shatter, shatter_object  # noqa: E402
 from blade_slice.slicing import SliceError, SliceOptions  # noqa: E402
 
 # Positions are float32 in object space: volumes of a few units agree to about 1e-6 relative.
@@ -244,7 +245,7 @@ def test_a_mesh_without_faces_is_refused(link_object, vertices, edges):
 
 def test_a_shatter_cancelled_midway_leaves_the_scene_unchanged(ball):
     before = scene_state()
-    shatter = Shatter(bpy.context, ball, ShatterSettings(pieces=32, seed=1), SliceOptions())
+    shatter = Shatter(bpy.context, ball, ShatterOptions(pieces=32, seed=1), SliceOptions())
     assert shatter.advance(seconds=0.0) is False  # one cut, then time is up
     assert 1 <= shatter.done < shatter.total == 31
     shatter.cancel()
@@ -256,7 +257,7 @@ def test_stepping_and_running_at_once_give_the_same_pieces(add_primitive):
     for stepped in (True, False):
         bpy.ops.wm.read_factory_settings(use_empty=True)
         obj = add_primitive("torus")
-        shatter = Shatter(bpy.context, obj, ShatterSettings(pieces=10, seed=5), SliceOptions(physics=False))
+        shatter = Shatter(bpy.context, obj, ShatterOptions(pieces=10, seed=5), SliceOptions(physics=False))
         if stepped:
             done = []
             while not shatter.advance(seconds=0.0, on_cut=done.append):
