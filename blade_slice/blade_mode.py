@@ -15,7 +15,7 @@ from . import blade_draw, fragments, handoff, mesh_io, rigid_bodies, slow_motion
 from .core.blade_input import BladeInput
 from .core.hit_test import candidate_mask, confirm_hit, world_bound_boxes
 from .core.view_plane import StrokeTooShortError, stroke_wedge
-from .operators import SliceSettings, cut_objects
+from .operators import SliceProps, cut_objects
 from .preferences import get_preferences
 from .slicing import SliceError, SliceOptions
 
@@ -268,7 +268,7 @@ def _mesh_hit(obj, wedge, depsgraph) -> bool:
     return confirm_hit(wedge, positions, corner_verts, offsets, np.array(obj.matrix_world))
 
 
-class BLADE_OT_mode(SliceSettings, bpy.types.Operator):
+class BLADE_OT_mode(SliceProps, bpy.types.Operator):
     """Draw the blade across the view to cut everything it crosses; time slows while the blade is out"""
 
     bl_idname = "blade.mode"

@@ -26,7 +26,7 @@ COLLISION_ITEMS = (
 )
 
 
-class SliceSettings:
+class SliceProps:
     """Operator properties shared by every operator that cuts (slice, blade mode, shatter)."""
 
     cap: BoolProperty(name="Cap", description="Seal each half with faces on the cut", default=True)
@@ -145,7 +145,7 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
     return made
 
 
-class BLADE_OT_slice(SliceSettings, bpy.types.Operator):
+class BLADE_OT_slice(SliceProps, bpy.types.Operator):
     """Cut the selected objects in two along a plane; each half becomes a new object"""
 
     bl_idname = "blade.slice"

@@ -20,7 +20,7 @@ from . import collision_shapes, fragments, handoff, mesh_io, rigid_bodies
 from .cap_material import cap_slot_index, existing_cap_material
 from .core.shatter import ShatterOptions, shatter_steps
 from .core.transforms import as_matrix
-from .operators import SliceSettings
+from .operators import SliceProps
 from .slicing import (
     CutTransaction,
     SliceError,
@@ -150,7 +150,7 @@ class Shatter:
         return [fragment for fragment, _ in made]
 
 
-class BLADE_OT_shatter(SliceSettings, bpy.types.Operator):
+class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
     """Cut the active object into pieces by repeated plane cuts, ready to simulate"""
 
     bl_idname = "blade.shatter"

@@ -31,7 +31,7 @@ from .rigid_bodies import TIME_SCALE_PATH
 
 
 
-class BladeSlowMotionSettings(bpy.types.PropertyGroup):
+class BladeSlowMotionProps(bpy.types.PropertyGroup):
     """Slow motion settings of a scene, and the state of the slow motion under way."""
 
     enabled: BoolProperty(
@@ -76,7 +76,7 @@ class BladeSlowMotionSettings(bpy.types.PropertyGroup):
     )
 
 
-def settings(scene: bpy.types.Scene) -> BladeSlowMotionSettings:
+def settings(scene: bpy.types.Scene) -> BladeSlowMotionProps:
     """The scene's slow motion settings."""
     return scene.blade_slow_motion
 
@@ -122,13 +122,13 @@ def _record_ramp(scene: bpy.types.Scene, frame: int, start: float, goal: float, 
         rigid_bodies.simulate_to(scene, frame)
 
 
-classes = (BladeSlowMotionSettings,)
+classes = (BladeSlowMotionProps,)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 
 def register() -> None:
     _register_classes()
-    bpy.types.Scene.blade_slow_motion = PointerProperty(type=BladeSlowMotionSettings)
+    bpy.types.Scene.blade_slow_motion = PointerProperty(type=BladeSlowMotionProps)
 
 
 def unregister() -> None:

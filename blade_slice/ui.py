@@ -6,7 +6,7 @@ import bpy
 from bpy.props import BoolProperty
 
 from .fragments import UNCUTTABLE_PROPERTY, uncuttable_reason
-from .operators import SliceSettings
+from .operators import SliceProps
 from .preferences import get_preferences
 
 # The same flag on objects and on collections (which protects everything inside them).
@@ -101,7 +101,7 @@ class VIEW3D_PT_blade_cut(bpy.types.Panel):
     def draw(self, context):
         settings = context.window_manager.operator_properties_last("blade.mode")
         if settings is not None:
-            SliceSettings.draw_slice_settings(settings, self.layout)
+            SliceProps.draw_slice_settings(settings, self.layout)
 
 
 def draw_object_menu(self, context):

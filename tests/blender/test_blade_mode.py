@@ -31,7 +31,7 @@ from blade_slice import blade_draw, blade_mode, fragments, handoff, motion_recor
 from blade_slice.core.blade_input import TURN_STEP  # noqa: E402
 from blade_slice.core.time_ramp import ramp_value  # noqa: E402
 from blade_slice.core.view_plane import region_to_ray, stroke_wedge, world_to_region  # noqa: E402
-from blade_slice.operators import SliceSettings  # noqa: E402
+from blade_slice.operators import SliceProps  # noqa: E402
 from tests.support.views import look_at, orthographic_projection, perspective_projection  # noqa: E402
 
 VIEW_KINDS = ("viewport", "camera", "camera_ortho", "turned_0", "turned_1", "turned_ortho_0", "turned_ortho_1")
@@ -63,15 +63,15 @@ def in_view(view3d):
 
 
 class OperatorStandIn:
-    """What a session needs of `BLADE_OT_mode`: its `SliceSettings` values, `slice_options`, `report`."""
+    """What a session needs of `BLADE_OT_mode`: its `SliceProps` values, `slice_options`, `report`."""
 
-    slice_options = SliceSettings.slice_options
+    slice_options = SliceProps.slice_options
 
     def __init__(self, **settings):
         properties = bpy.ops.blade.mode.get_rna_type().properties
-        for name in SliceSettings.__annotations__:
+        for name in SliceProps.__annotations__:
             setattr(self, name, settings.get(name, properties[name].default))
-        unknown = set(settings) - set(SliceSettings.__annotations__)
+        unknown = set(settings) - set(SliceProps.__annotations__)
         assert not unknown, unknown
         self.properties = SimpleNamespace(is_property_set=lambda name: name in settings)
         self.reports = []
