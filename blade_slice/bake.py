@@ -233,10 +233,19 @@ def _targets(names: tuple[str, ...]) -> tuple[list, list[str]]:
         candidates = [bpy.data.objects[n] for n in names]
     else:
         candidates = [obj for obj in bpy.context.scene.objects if obj.type == "MESH"]
-    targets = [obj for obj in candidates if obj.library is None]
-    skipped = [f"{obj.name!r} is linked from {bpy.path.abspath(obj.library.filepath)}; left as it is"
-               for obj in candidates if obj.library is not None]
+    protected = fragments.protected_collections()
+    targets, skipped = [], []
+    for obj in candidates:
+        if obj.library is not None:
+            skipped.append(f"{obj.name!r} is linked from {bpy.path.abspath(obj.library.filepath)}; left as it is")
+        elif (reason := fragments.uncuttable_reason(obj, protected)) is not None:
+            skipped.append(f"{reason}; left as it is")
+        else:
+            targets.append(obj)
     if not targets:
-        raise CommandError("the input has no mesh objects to cut" if not skipped else
-                           f"nothing to cut: every mesh object is linked from a library ({skipped[0]})")
+        if not skipped:
+            raise CommandError("the input has no mesh objects to cut")
+        linked = all(obj.library is not None for obj in candidates)
+        raise CommandError(f"nothing to cut: every mesh object is linked from a library ({skipped[0]})" if linked
+                           else f"nothing to cut: {skipped[0]}")
     return targets, skipped

@@ -492,3 +492,19 @@ def test_a_mesh_linked_from_a_library_is_skipped_with_a_note(tmp_path, capsys):
     code = cli.main(["bake", str(scene_linking(local=False)), "-o", str(tmp_path / "none.blend")])
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert code == cli.EXIT_ERROR and "nothing to cut: every mesh object is linked from a library" in line
+
+
+def test_a_bake_leaves_uncuttable_objects_as_they_are(tmp_path, capsys):
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    bpy.ops.mesh.primitive_cube_add(location=(0, 0, 0))
+    bpy.ops.mesh.primitive_uv_sphere_add(location=(3, 0, 0))
+    bpy.context.object.name = "Ground"
+    bpy.context.object.blade_uncuttable = True
+    source = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source))
+    output = tmp_path / "baked.blend"
+    assert cli.main(["bake", str(source), "-o", str(output), "--pieces", "3", "--no-physics", "--quiet"]) == cli.EXIT_OK
+    assert "Ground is marked uncuttable; left as it is" in capsys.readouterr().err
+    bpy.ops.wm.open_mainfile(filepath=str(output), load_ui=False)
+    assert "Ground" in bpy.data.objects and "Cube" not in bpy.data.objects
+    assert sum(1 for obj in bpy.data.objects if obj.get("blade_slice_root") == "Cube") >= 3
