@@ -319,84 +319,99 @@ class _Cut:
 
     def _assemble(self, h, face_mask, pieces, piece_edges, piece_verts, caps: CapFaces | None,
                   on_plane: OnPlaneEdges, options: _CapOptions) -> "_Half":
-        mesh, side, V, E, K = self.mesh, self.side, self.V, self.E, self.K
-        smax, smin = self.crossings.edge_side_max, self.crossings.edge_side_min
-        zero_zero = self.contact.in_plane_edges
-        piece_mask = pieces.side == h
-        C = len(self.chord_verts)
-        edges = mesh.edges
-
-        # Which extended edges this half keeps: those on its side, and of the edges
-        # lying in the plane those its faces use (or none does: loose ones go to both).
-        edge_in = smin >= 0 if h > 0 else smax <= 0
-        used_here = np.zeros(E, dtype=bool)
-        ids = on_plane.edge
-        used_here[ids[ids < E]] = True
-        edge_in[zero_zero] = used_here[zero_zero] | self.contact.loose_in_plane
-        cut_ids = self.crossings.edges
-        ea, eb = edges[cut_ids, 0], edges[cut_ids, 1]
-        first_half_in = side[ea] == h
-        second_half_in = side[eb] == h
-        element_mask = np.repeat(piece_mask, np.diff(pieces.offsets))
-        chord_in = np.zeros(C, dtype=bool)
-        pe = piece_edges[element_mask]
-        chord_in[pe[pe >= E + 2 * K] - (E + 2 * K)] = True
-        ext_edge_in = np.concatenate([edge_in, first_half_in, second_half_in, chord_in])
-
-        # Which extended vertices it keeps.
-        vert_in = np.ones(V + K, dtype=bool)
-        vert_in[:V] = side == h
-        touching = self.contact.touching_edges
-        vert_in[edges[touching[edge_in[touching]]].ravel()] = True
-        vert_in[self.chord_verts[chord_in].ravel()] = True
-        vert_in[self.contact.loose_vertices] = True  # in no edge: they go to both halves
-        vert_map = _ranks(vert_in)
-        edge_map = _ranks(ext_edge_in)
-        n_edges = int(np.count_nonzero(ext_edge_in))
-
-        # Faces: whole ones first, then pieces, then caps.
-        corner_mask = self._corner_mask(face_mask)
-        half_pieces = pieces.select(h)
-        p_verts = piece_verts[element_mask]
+        """One half: its kept whole faces first, then the pieces on its side, then its caps."""
+        mesh, V, K = self.mesh, self.V, self.K
+        kept = self._kept(h, pieces, piece_edges, on_plane)
         cap_faces = caps if caps is not None and caps.count else None
         n_new = len(cap_faces.new_edges) if cap_faces else 0
         cap_edges_out = np.zeros(0, np.int32)
         cap_verts_out = np.zeros(0, np.int32)
         if cap_faces:
             ce = cap_faces.edges
-            cap_edges_out = np.where(ce >= 0, edge_map[np.maximum(ce, 0)], n_edges + (-1 - ce)).astype(np.int32)
-            cap_verts_out = vert_map[cap_faces.vertices]
+            cap_edges_out = np.where(ce >= 0, kept.edge_map[np.maximum(ce, 0)],
+                                     kept.edge_count + (-1 - ce)).astype(np.int32)
+            cap_verts_out = kept.vertex_map[cap_faces.vertices]
+        corner_mask = self._corner_mask(face_mask)
+        half_pieces = pieces.select(h)
         offsets = self._whole_face_offsets(face_mask)
         new_sizes = np.concatenate([np.diff(half_pieces.offsets),
                                     np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
         offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(new_sizes, dtype=np.int32)])
-        corner_verts = _mapped(vert_map, [mesh.corner_verts[corner_mask], p_verts], cap_verts_out)
-        corner_edges = _mapped(edge_map, [mesh.corner_edges[corner_mask], pe], cap_edges_out)
+        corner_verts = _mapped(kept.vertex_map, [mesh.corner_verts[corner_mask], piece_verts[kept.piece_elements]],
+                               cap_verts_out)
+        corner_edges = _mapped(kept.edge_map, [mesh.corner_edges[corner_mask], kept.piece_edges], cap_edges_out)
 
-        positions = np.concatenate([_rows(mesh.positions, vert_in[:V]),
+        positions = np.concatenate([_rows(mesh.positions, kept.vertices[:V]),
                                     self.ctx.crossing_positions.astype(mesh.positions.dtype)])
+        ea, eb = mesh.edges[self.crossings.edges, 0], mesh.edges[self.crossings.edges, 1]
         r = np.arange(K)
-        new_edges = [_rows(edges, edge_in)]
+        new_edges = [_rows(mesh.edges, kept.edges)]
         if K:
-            new_edges += [np.stack([ea, V + r], 1)[first_half_in], np.stack([V + r, eb], 1)[second_half_in]]
-        new_edges.append(self.chord_verts[chord_in])
+            new_edges += [np.stack([ea, V + r], 1)[kept.first_halves], np.stack([V + r, eb], 1)[kept.second_halves]]
+        new_edges.append(self.chord_verts[kept.chords])
         if n_new:
             new_edges.append(cap_faces.new_edges)
-        edge_verts = _mapped(vert_map, new_edges)
+        edge_verts = _mapped(kept.vertex_map, new_edges)
 
         out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
+        self._carry_attributes(out, h, kept, face_mask, corner_mask, half_pieces, cap_faces, options)
         n_cap = cap_faces.count if cap_faces else 0
+        cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
+        boundary = np.concatenate([kept.edge_map[cap_faces.boundary_edges],
+                                   kept.edge_count + cap_faces.boundary_new_edges]) \
+            if cap_faces else np.zeros(0, np.int64)
+        return _Half(out, cap_face_ids, boundary.astype(np.int64), caps.loops if caps is not None else 0,
+                     caps.open_chains if caps is not None else 0)
+
+    def _kept(self, h, pieces: Pieces, piece_edges: np.ndarray, on_plane: OnPlaneEdges) -> "_Kept":
+        """Which extended edges and vertices half `h` keeps, and their numbers in it."""
+        side, V, E, K = self.side, self.V, self.E, self.K
+        smax, smin = self.crossings.edge_side_max, self.crossings.edge_side_min
+        in_plane = self.contact.in_plane_edges
+        edges = self.mesh.edges
+        # Edges on its side, and of the edges lying in the plane those its faces use
+        # (or none does: loose ones go to both).
+        edge_in = smin >= 0 if h > 0 else smax <= 0
+        used_here = np.zeros(E, dtype=bool)
+        ids = on_plane.edge
+        used_here[ids[ids < E]] = True
+        edge_in[in_plane] = used_here[in_plane] | self.contact.loose_in_plane
+        first_half_in = side[edges[self.crossings.edges, 0]] == h
+        second_half_in = side[edges[self.crossings.edges, 1]] == h
+        piece_elements = np.repeat(pieces.side == h, np.diff(pieces.offsets))
+        chord_in = np.zeros(len(self.chord_verts), dtype=bool)
+        pe = piece_edges[piece_elements]
+        chord_in[pe[pe >= E + 2 * K] - (E + 2 * K)] = True
+        ext_edge_in = np.concatenate([edge_in, first_half_in, second_half_in, chord_in])
+
+        vert_in = np.ones(V + K, dtype=bool)
+        vert_in[:V] = side == h
+        touching = self.contact.touching_edges
+        vert_in[edges[touching[edge_in[touching]]].ravel()] = True
+        vert_in[self.chord_verts[chord_in].ravel()] = True
+        vert_in[self.contact.loose_vertices] = True  # in no edge: they go to both halves
+        return _Kept(edge_in, first_half_in, second_half_in, chord_in, vert_in, _ranks(vert_in), _ranks(ext_edge_in),
+                     int(np.count_nonzero(ext_edge_in)), piece_elements, pe)
+
+    def _carry_attributes(self, out: MeshData, h, kept: "_Kept", face_mask, corner_mask, half_pieces: Pieces,
+                          cap_faces: CapFaces | None, options: _CapOptions) -> None:
+        """Every attribute of the input onto half `out`, domain by domain, in the order its elements were made."""
+        mesh, V = self.mesh, self.V
+        cut_ids = self.crossings.edges
+        ea, eb = mesh.edges[cut_ids, 0], mesh.edges[cut_ids, 1]
+        n_cap = cap_faces.count if cap_faces else 0
+        n_new = len(cap_faces.new_edges) if cap_faces else 0
         uv_cache: dict = {}  # every UV map gets the same cap projection
         piece_faces = np.repeat(half_pieces.face, np.diff(half_pieces.offsets))
         piece_elements = self._elements(half_pieces.corner, half_pieces.crossing, piece_faces)
         cap_elements = self._elements(cap_faces.source_corner, cap_faces.source_crossing) if cap_faces else None
         for name, attr in mesh.attributes.items():
             if attr.domain == "POINT":
-                data = np.concatenate([_rows(attr.data, vert_in[:V]), blend(attr, ea, eb, self.crossings.t)])
+                data = np.concatenate([_rows(attr.data, kept.vertices[:V]), blend(attr, ea, eb, self.crossings.t)])
             elif attr.domain == "EDGE":
-                data = np.concatenate([_rows(attr.data, edge_in), attr.data[cut_ids[first_half_in]],
-                                       attr.data[cut_ids[second_half_in]],
-                                       defaults(attr, int(chord_in.sum()) + n_new)])
+                data = np.concatenate([_rows(attr.data, kept.edges), attr.data[cut_ids[kept.first_halves]],
+                                       attr.data[cut_ids[kept.second_halves]],
+                                       defaults(attr, int(kept.chords.sum()) + n_new)])
             elif attr.domain == "FACE":
                 data = np.concatenate([_rows(attr.data, face_mask), attr.data[half_pieces.face], defaults(attr, n_cap)])
                 if name == "material_index":
@@ -412,12 +427,6 @@ class _Cut:
             material = np.zeros(out.num_faces, dtype=np.int32)
             material[out.num_faces - n_cap:] = options.material_index
             out.add_attribute("material_index", "FACE", material, "INT")
-
-        cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
-        boundary = np.concatenate([edge_map[cap_faces.boundary_edges], n_edges + cap_faces.boundary_new_edges]) \
-            if cap_faces else np.zeros(0, np.int64)
-        return _Half(out, cap_face_ids, boundary.astype(np.int64), caps.loops if caps is not None else 0,
-                     caps.open_chains if caps is not None else 0)
 
     def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> "_Elements":
         """What blending corner attributes at these elements needs, worked out once for all attributes."""
@@ -544,6 +553,22 @@ class _Contact:
     in_plane_edges: np.ndarray  # mesh edges with both
     loose_in_plane: np.ndarray  # per in-plane edge: no face of either half uses it (it goes to both)
     loose_vertices: np.ndarray  # vertices on the plane in no edge (they go to both halves)
+
+
+@dataclass(frozen=True)
+class _Kept:
+    """What one half keeps of the extended edges and vertices (masks), and their numbers in it."""
+
+    edges: np.ndarray  # per mesh edge
+    first_halves: np.ndarray  # per crossed edge: its half at its first vertex, and at its second
+    second_halves: np.ndarray
+    chords: np.ndarray  # per chord
+    vertices: np.ndarray  # per extended vertex
+    vertex_map: np.ndarray  # extended vertex -> vertex of the half
+    edge_map: np.ndarray  # extended edge -> edge of the half
+    edge_count: int  # extended edges kept; new cap edges follow them
+    piece_elements: np.ndarray  # per piece element: in a piece of this half
+    piece_edges: np.ndarray  # extended edge from each of those elements to the next
 
 
 @dataclass(frozen=True)
