@@ -8,6 +8,8 @@ drive a session, or the operator's `modal`, headless with synthetic events.
 
 from __future__ import annotations
 
+import logging
+
 import bpy
 import numpy as np
 
@@ -18,6 +20,8 @@ from .core.view_plane import StrokeTooShortError, stroke_wedge
 from .operators import SliceProps, cut_objects
 from .preferences import get_preferences
 from .slicing import SliceError, SliceOptions
+
+log = logging.getLogger(__name__)
 
 HELP_TEXT = (
     "Blade Mode: drag LMB to cut · click / Space: fixed blade · Wheel, Q/E: turn blade · "
@@ -197,7 +201,7 @@ class BladeSession:
         try:
             handoff.hand_over(context.scene)
         except ValueError as error:
-            print(f"blade_slice: the cut pieces could not be handed to the simulation: {error}")
+            log.warning("the cut pieces could not be handed to the simulation: %s", error)
 
     def _set_texts(self, context, text) -> None:
         if self.area is not None:
@@ -230,11 +234,12 @@ def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptio
     if not targets:
         return []
     return cut_objects(context, targets, tuple(wedge.plane.point), tuple(wedge.plane.normal), options,
-                       report or _print_report, hand_over=hand_over)
+                       report or _log_report, hand_over=hand_over)
 
 
-def _print_report(kinds, message) -> None:
-    print(f"blade_slice: {message}")
+def _log_report(kinds, message) -> None:
+    """Reports made without an operator go to the log, warnings and errors as warnings."""
+    log.log(logging.WARNING if {"WARNING", "ERROR"} & set(kinds) else logging.INFO, message)
 
 
 def blade_targets(context, wedge) -> list:

@@ -89,7 +89,7 @@ def run_demo(output: Path, frames: int = 72) -> DemoReport:
             hand_over_now(scene)
         if frame in strokes:
             began = time.perf_counter()
-            made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options, hand_over=False)
+            made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options, _print_report, hand_over=False)
             report.cut_seconds.append(time.perf_counter() - began)
             report.objects_cut.append(len(made) // 2)
         if frame in render_frames:
@@ -232,6 +232,11 @@ def contact_sheet(frames: list, path: Path, columns: int = 2) -> Path:
     sheet.save()
     bpy.data.images.remove(sheet)
     return path
+
+
+def _print_report(kinds, message) -> None:
+    """The cuts' reports, on the terminal the demo runs in."""
+    print(f"blade_slice: {message}")
 
 
 def print_summary(report: DemoReport) -> None:

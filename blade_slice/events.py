@@ -6,14 +6,15 @@
 `upper` and `lower` are tuples of the new objects on each side of the plane:
 one each, or one per connected part when a half falls apart.
 
-A failing listener is reported and does not undo the cut or stop the others.
+A failing listener is logged, with its traceback, and does not undo the cut or stop the others.
 """
 
 from __future__ import annotations
 
-import traceback
+import logging
 from typing import Callable
 
+log = logging.getLogger(__name__)
 SliceListener = Callable[[str, object, object, tuple, tuple], None]
 
 _listeners: list[SliceListener] = []
@@ -39,13 +40,11 @@ def clear_slice_listeners() -> None:
     _listeners.clear()
 
 
-def notify_slice(source_name: str, upper, lower, plane_co, plane_no) -> list[str]:
-    """Tell every listener about a cut; returns the errors listeners raised, as messages."""
-    errors = []
+def notify_slice(source_name: str, upper, lower, plane_co, plane_no) -> None:
+    """Tell every listener about a cut."""
     for listener in list(_listeners):
         try:
             listener(source_name, upper, lower, tuple(plane_co), tuple(plane_no))
-        except Exception as error:  # a script's bug must not break the artist's cut
-            traceback.print_exc()
-            errors.append(f"slice listener {getattr(listener, '__name__', listener)!s} failed: {error}")
-    return errors
+        except Exception:  # a script's bug must not break the artist's cut
+            log.exception("slice listener %s failed after cutting %s", getattr(listener, "__name__", listener),
+                          source_name)

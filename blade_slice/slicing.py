@@ -158,8 +158,7 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
     if not options.physics:
         # With physics the source is hidden from this frame on (`handoff`), so a replay still shows it whole before.
         fragments.retire_source(obj, options.keep_source, context)
-    for message in events.notify_slice(source_name, pieces.upper, pieces.lower, plane_co.tolist(), plane_no.tolist()):
-        print(f"blade_slice: {message}")
+    events.notify_slice(source_name, pieces.upper, pieces.lower, plane_co.tolist(), plane_no.tolist())
     return pieces
 
 
