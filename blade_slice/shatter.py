@@ -208,8 +208,7 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
     def modal(self, context, event):
         shatter = self._shatter
         if event.type == "ESC":
-            shatter.cancel()
-            self._stop(context)
+            self.cancel(context)
             self.report({"INFO"}, f"Shatter cancelled after {shatter.done} of {shatter.total} cuts; nothing changed")
             return {"CANCELLED"}
         if event.type != "TIMER":
@@ -234,6 +233,11 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         except (SliceError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return None
+
+    def cancel(self, context) -> None:
+        """Drop the cuts made so far; Blender calls this too when it ends the modal (a file is loaded)."""
+        self._shatter.cancel()
+        self._stop(context)
 
     def _stop(self, context) -> None:
         context.window_manager.event_timer_remove(self._timer)

@@ -303,6 +303,7 @@ class StandInOperator:
 
     invoke = BLADE_OT_shatter.invoke
     modal = BLADE_OT_shatter.modal
+    cancel = BLADE_OT_shatter.cancel
     execute = BLADE_OT_shatter.execute
     _start = BLADE_OT_shatter._start
     _stop = BLADE_OT_shatter._stop
@@ -363,6 +364,21 @@ def test_escape_cancels_the_modal_operator_and_nothing_changes(ball, monkeypatch
     assert progress_calls(context)[-1] == ("progress_end",)
     assert ("event_timer_remove", "timer") in context.window_manager.calls
     assert "cancelled after 2 of 15 cuts" in operator.reports[-1][1]
+
+
+def test_blender_ending_the_modal_operator_cancels_the_shatter(ball, monkeypatch):
+    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    context, operator = RecordingContext(), StandInOperator(pieces=16, seed=3, physics=True)
+    bpy.context.view_layer.objects.active = ball
+    before = scene_state()
+    operator.invoke(context, event("NONE"))
+    assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
+    operator.cancel(context)  # what Blender calls when it ends the modal itself, e.g. on loading a file
+    assert scene_state() == before
+    assert progress_calls(context)[-1] == ("progress_end",)
+    assert ("event_timer_remove", "timer") in context.window_manager.calls
+    with pytest.raises(StopIteration):  # the cuts are dropped, not left to run on
+        next(operator._shatter.steps)
 
 
 def test_execute_shows_progress_too(ball):
