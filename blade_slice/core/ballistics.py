@@ -50,20 +50,19 @@ def quat_from_matrix(matrix: np.ndarray) -> np.ndarray:
     """The unit quaternion of the rotation in a (3, 3) or (4, 4) matrix whose columns may be scaled."""
     m = np.asarray(matrix, dtype=np.float64)[:3, :3]
     m = m / np.linalg.norm(m, axis=0)
-    trace = np.trace(m)
+    trace = float(np.trace(m))
+    q = np.empty(4)
     if trace > 0.0:
         s = 2.0 * np.sqrt(1.0 + trace)
-        q = (s / 4, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
+        q[:] = (s / 4, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
     else:
         i = int(np.argmax(np.diag(m)))
         j, k = (i + 1) % 3, (i + 2) % 3
         s = 2.0 * np.sqrt(max(1.0 + m[i, i] - m[j, j] - m[k, k], 1e-300))
-        q = np.empty(4)
         q[0] = (m[k, j] - m[j, k]) / s
         q[1 + i] = s / 4
         q[1 + j] = (m[j, i] + m[i, j]) / s
         q[1 + k] = (m[k, i] + m[i, k]) / s
-    q = np.asarray(q, dtype=np.float64)
     return q / np.linalg.norm(q)
 
 

@@ -110,8 +110,8 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray
     traced, open_chains = trace_loops(src_node, dst_node, xy_src * outside, xy_dst * outside, src, dst)
 
     loops: list[_Loop] = []
-    for order in traced:
-        order = np.asarray(order)
+    for walk in traced:
+        order = np.asarray(walk)
         for part in split_at_repeats(src_node[order].tolist()):
             sel = order[part]
             # After a split the edges of a part still chain: each part is a closed sub-walk.
@@ -286,11 +286,11 @@ def _probes(loop_xy: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 
 def _probes_inside(probes: np.ndarray, loop_xy: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """inside[i, j]: probe i lies inside loop j (even-odd)."""
-    in_box = (probes[:, None, :] >= lo[None]).all(-1) & (probes[:, None, :] <= hi[None]).all(-1)
+    in_box = np.asarray((probes[:, None, :] >= lo[None]).all(-1) & (probes[:, None, :] <= hi[None]).all(-1))
     inside = np.zeros(in_box.shape, dtype=bool)
     for j in np.flatnonzero(in_box.any(axis=0)).tolist():
         rows = np.flatnonzero(in_box[:, j])
-        inside[rows, j] = points_in_polygon(probes[rows], loop_xy[j])
+        inside[rows, j] = np.asarray(points_in_polygon(probes[rows], loop_xy[j]))
     return inside
 
 
@@ -328,8 +328,8 @@ def _fill_with_holes(outer: _Loop, holes: list[_Loop], existing: set[tuple[int, 
     traced, _ = trace_loops(joined.nodes[src], joined.nodes[dst], joined.xy[src], joined.xy[dst],
                             joined.vertices[src], joined.vertices[dst])
     faces = []
-    for order in traced:
-        order = np.asarray(order)
+    for walk in traced:
+        order = np.asarray(walk)
         for part in split_at_repeats(joined.nodes[src[order]].tolist()):
             sel = order[part]
             idx = src[sel]

@@ -192,7 +192,9 @@ def _segments_enter(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     return hits
 
 
-def _checked_mesh(positions: ArrayLike, corner_verts: ArrayLike, face_offsets: ArrayLike):
+def _checked_mesh(
+    positions: ArrayLike, corner_verts: ArrayLike, face_offsets: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     positions = np.asarray(positions, dtype=np.float64)
     corner_verts = np.asarray(corner_verts, dtype=np.int64)
     face_offsets = np.asarray(face_offsets, dtype=np.int64)

@@ -39,12 +39,12 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     uses = np.bincount(mesh.corner_edges, minlength=mesh.num_edges)
     seam_vertices = np.unique(mesh.edges[uses == 1].ravel()).astype(np.int64)
-    links = [mesh.edges.astype(np.int64)]
+    pairs = [mesh.edges.astype(np.int64)]
     if len(seam_vertices) > 1:
         size = float(np.ptp(mesh.positions, axis=0).max())
         welded = position_classes(mesh.positions[seam_vertices], tolerance * size)
-        links.append(np.stack([seam_vertices, seam_vertices[welded]], axis=1))
-    links = np.concatenate(links)
+        pairs.append(np.stack([seam_vertices, seam_vertices[welded]], axis=1))
+    links = np.concatenate(pairs)
     return connected_labels(mesh.num_vertices, links[:, 0], links[:, 1])
 
 
@@ -95,8 +95,9 @@ def split_parts(mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float 
         e0, e1 = edge_bounds[p], edge_bounds[p + 1]
         f0, f1 = face_bounds[p], face_bounds[p + 1]
         c0, c1 = corner_bounds[p], corner_bounds[p + 1]
+        # trusted: slices of a checked mesh, renumbered part by part, need no second check
         part = MeshData(positions[v0:v1], corner_verts[c0:c1], corner_offsets[f0:f1 + 1] - c0, edges[e0:e1],
-                        corner_edges[c0:c1])
+                        corner_edges[c0:c1], trusted=True)
         for name, (attr, data) in attributes.items():
             lo, hi = bounds[attr.domain][p], bounds[attr.domain][p + 1]
             part.attributes[name] = attr.with_data(data[lo:hi])

@@ -15,7 +15,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import replace
-from typing import Callable, TypeVar
+from typing import Callable, TypeVar, cast
 
 import numpy as np
 
@@ -106,4 +106,4 @@ def at_unit_scale(cut: Cut) -> Cut:
 
         return replace(result, upper=back(result.upper), lower=back(result.lower))
 
-    return scaled_cut
+    return cast(Cut, scaled_cut)  # functools.wraps keeps the signature
