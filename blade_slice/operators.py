@@ -186,10 +186,13 @@ class BLADE_OT_slice(SliceProps, bpy.types.Operator):
         except SliceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        if context.mode == "EDIT_MESH":
+        was_editing = context.mode == "EDIT_MESH"
+        if was_editing:
             bpy.ops.object.mode_set(mode="OBJECT")  # writes the edit-mode changes into the mesh
         objects = list(context.selected_objects) or [context.active_object]
         made = cut_objects(context, objects, tuple(self.plane_co), tuple(self.plane_no), options, self.report)
+        if not made and was_editing:  # nothing cut: back to where the artist was
+            bpy.ops.object.mode_set(mode="EDIT")
         return {"FINISHED"} if made else {"CANCELLED"}
 
     def draw(self, context):

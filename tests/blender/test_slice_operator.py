@@ -17,7 +17,7 @@ import bmesh  # noqa: E402  (only there with bpy)
 from mathutils import Euler  # noqa: E402
 
 import blade_slice  # noqa: E402
-from blade_slice import mesh_io  # noqa: E402
+from blade_slice import mesh_io, slicing  # noqa: E402
 from blade_slice.operators import BLADE_OT_slice  # noqa: E402
 from test_slice_object import (  # noqa: E402
     PLANE_TOLERANCE,
@@ -288,6 +288,22 @@ def test_edit_mode_changes_are_cut(add_primitive):
     assert world_positions(upper)[:, 0].max() == pytest.approx(4.0, abs=PLANE_TOLERANCE)
     assert world_positions(lower)[:, 0].min() == pytest.approx(-1.0, abs=PLANE_TOLERANCE)
     assert world_positions(lower)[:, 0].max() == pytest.approx(3.0, abs=PLANE_TOLERANCE)
+
+
+@pytest.mark.parametrize("plane_co", [(9.0, 0.0, 0.0), (0.0, 0.0, 0.0)])
+def test_a_cut_in_edit_mode_that_makes_nothing_leaves_edit_mode_on(add_primitive, plane_co, monkeypatch):
+    obj = add_primitive("cube")
+    if plane_co == (0.0, 0.0, 0.0):  # a cut that fails inside the core
+
+        def failing(*args, **kwargs):
+            raise ValueError("no cut today")
+
+        monkeypatch.setattr(slicing, "slice_mesh", failing)
+    bpy.ops.object.mode_set(mode="EDIT")
+    assert bpy.ops.blade.slice(plane_co=plane_co, plane_no=(1.0, 0.0, 0.0), physics=False) == {"CANCELLED"}
+    assert bpy.context.mode == "EDIT_MESH" and bpy.context.edit_object == obj
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert len(obj.data.polygons) == 6
 
 
 def test_a_cap_material_chosen_by_name(add_primitive):
