@@ -96,7 +96,7 @@ class Shatter:
     def advance(self, seconds: float | None = None, on_cut=None) -> bool:
         """Make cuts for about `seconds` (all of them with None); True once every cut is made.
 
-        `on_cut(done)` is called after each cut.
+        `on_cut(done)` is called after each cut. A cut that cannot be made raises SliceError.
         """
         began = time.perf_counter()
         while True:
@@ -105,6 +105,8 @@ class Shatter:
             except StopIteration as finished:
                 self.result = finished.value
                 return True
+            except ValueError as error:
+                raise SliceError(f"{self.obj.name}: {error}") from None
             if on_cut is not None:
                 on_cut(self.done)
             if seconds is not None and time.perf_counter() - began > seconds:
@@ -188,6 +190,10 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         window_manager.progress_begin(0, max(shatter.total, 1))
         try:
             shatter.advance(on_cut=window_manager.progress_update)
+        except SliceError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        else:
             return self._finish(context, shatter)
         finally:
             window_manager.progress_end()

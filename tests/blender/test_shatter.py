@@ -17,6 +17,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
+import blade_slice.core.shatter as core_shatter  # noqa: E402
 import blade_slice  # noqa: E402
 from blade_slice import mesh_io  # noqa: E402
 from blade_slice import shatter as shatter_module  # noqa: E402
@@ -431,3 +432,22 @@ def test_the_registered_operator_reports_what_cannot_be_shattered(add_primitive)
         bpy.ops.blade.shatter(pieces=4, align_to_view=True)
     assert scene_state() == before
     assert obj.name in bpy.data.objects
+
+
+def test_a_cut_that_fails_midway_is_reported_not_raised(ball, monkeypatch):
+    real = core_shatter.slice_mesh
+    calls = []
+
+    def failing_third(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise ValueError("coincident shells at the third cut")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(core_shatter, "slice_mesh", failing_third)
+    before = scene_state()
+    with bpy.context.temp_override(active_object=ball, object=ball, selected_objects=[ball]):
+        # the operator's error report: from a script Blender raises it as a RuntimeError with that message
+        with pytest.raises(RuntimeError, match="Sphere: coincident shells at the third cut"):
+            bpy.ops.blade.shatter(pieces=6, physics=False)
+    assert scene_state() == before
