@@ -1,9 +1,8 @@
-"""The command line: pre-fractured asset baking, and the demo.
+"""The command line: pre-fractured asset baking.
 
     blender -b -c blade_slice bake INPUT -o OUTPUT --pieces N --seed S    (the installed extension)
     python -m blade_slice bake INPUT -o OUTPUT --pieces N --seed S        (a clone, with the bpy module)
     python -m blade_slice bake FOLDER... -o OUTPUT_FOLDER --jobs 2 --report report.json
-    python -m blade_slice demo [--output DIR]
 
 Both ways run `main`; it returns the exit code: 0, 1 for a problem the user can
 fix (one line on stderr naming it), 2 for a malformed command line, 128 + the
@@ -16,6 +15,7 @@ import argparse
 import contextlib
 import importlib.util
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 from . import batch, file_safety
@@ -66,10 +66,6 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
                                     f"{batch.default_jobs()} here)")
     batch_options.add_argument("--list-commands", action="store_true",
                                help="print the command that bakes each asset on its own (for a farm) and stop")
-
-    demo = commands.add_parser("demo", help="build a scene, cut it in blade mode, simulate, render, save")
-    demo.add_argument("--output", type=Path, default=Path("demo_output"), help="folder for the .blend and PNGs")
-    demo.add_argument("--frames", type=int, default=72, help="frames to simulate (default 72)")
     return parser
 
 
@@ -82,20 +78,18 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
     command = f"{prog} {args.command}"
     if importlib.util.find_spec("bpy") is None:
         print(f"{command}: error: needs Blender's bpy module "
-              "(run it with the bpy wheel installed, e.g. python3.11 dev.py demo)", file=sys.stderr)
+              "(run it with the bpy wheel installed, e.g. .venvs/bpy-5.0/bin/python, made by python3.11 dev.py build)",
+              file=sys.stderr)
         return EXIT_ERROR
     with file_safety.interrupts_raise():
         try:
-            if args.command == "bake":
-                return _bake(args, command)
-            _demo(args)
+            return _bake(args, command)
         except CommandError as error:
             print(f"{command}: error: {error}", file=sys.stderr)
             return EXIT_ERROR
         except KeyboardInterrupt as interrupt:
             print(f"{command}: interrupted; nothing half-written was left", file=sys.stderr)
             return file_safety.exit_code(interrupt)
-    return EXIT_OK
 
 
 def _bake(args: argparse.Namespace, command: str) -> int:
@@ -144,7 +138,7 @@ def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> floa
     from .bake import bake
 
     try:
-        with _registered():
+        with addon_registered():
             result = bake(asset.input, asset.output, options, overwrite=asset.replace, progress=progress)
     except CommandError as error:
         asset.status, asset.error = batch.FAILED, str(error)
@@ -158,15 +152,8 @@ def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> floa
     return result.bake_seconds
 
 
-def _demo(args: argparse.Namespace) -> None:
-    from .demo import run_demo
-
-    with _registered():
-        run_demo(args.output, frames=args.frames)
-
-
 @contextlib.contextmanager
-def _registered():
+def addon_registered() -> Iterator[None]:
     """The add-on registered within, unless Blender already has it enabled (an installed extension)."""
     import bpy
 

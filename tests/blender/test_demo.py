@@ -1,13 +1,15 @@
-"""`python -m blade_slice demo`: the README's first command, run once as a real process.
+"""demo/blade_demo.py, which `python3.11 dev.py demo` (the README's first command) runs: once as a real process.
 
-It must leave a .blend, PNG frames and a contact sheet; the frames must show
-something (not blank) and show the cut (the props' part of the picture
-changes between the first and the last frame); the .blend must hold the
-fragments with their lineage, as many visible at the end as the summary says.
+It must leave a .blend, PNG frames, a contact sheet and an animated clip; the
+frames must show something (not blank) and show the cut (the props' part of
+the picture changes between the first and the last frame); the .blend must
+hold the fragments with their lineage, as many visible at the end as the
+summary says. The pictures the README shows must stay light.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -17,18 +19,23 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
+PIL = pytest.importorskip("PIL", reason="the demo needs Pillow (requirements/bpy-5.0.txt)")
 import bmesh  # noqa: E402  (only there with bpy)
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
+from PIL import Image, ImageSequence  # noqa: E402
 
 import blade_slice  # noqa: E402
-from blade_slice import cli, demo  # noqa: E402
 from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
+from demo import blade_demo as demo  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "demo" / "blade_demo.py"
 PROPS = {"Crate", "Bracket", "Ring", "Suzanne"}
 CLOSED_PROPS = {"Crate", "Bracket", "Ring"}  # Suzanne has open eyes
 DEFAULT_FRAMES = 72
+CLIP_LIMIT = 2_000_000  # bytes: the README shows the clip
+PICTURE_LIMIT = 200_000  # bytes: and the contact sheet
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -41,8 +48,10 @@ def addon():
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
     output = tmp_path_factory.mktemp("demo")
-    completed = subprocess.run([sys.executable, "-m", "blade_slice", "demo", "--output", str(output)],
-                               cwd=ROOT, capture_output=True, text=True, timeout=180)
+    # as dev.py demo runs it, keeping any path the caller set
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))}
+    completed = subprocess.run([sys.executable, SCRIPT, "--output", str(output)],
+                               cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
     return completed, output
 
@@ -70,7 +79,8 @@ def test_the_demo_writes_its_files(run):
     _, output = run
     expected = [f"frame_{f:03d}.png" for f in sorted({*demo.RENDER_FRAMES, DEFAULT_FRAMES})]
     assert [p.name for p in frame_paths(output)] == expected
-    assert (output / "contact_sheet.png").is_file()
+    assert (output / "contact_sheet.jpg").is_file()
+    assert (output / "blade_demo.webp").is_file()
     assert (output / "blade_demo.blend").is_file()
 
 
@@ -109,17 +119,57 @@ def test_the_last_frame_differs_from_the_first_where_the_props_were(run):
     assert changed.mean() > 0.3  # the props fell apart: a good part of their picture changed (52 % seen)
 
 
+def test_the_pictures_are_rgb(run):
+    _, output = run
+    for path in [*frame_paths(output), output / "contact_sheet.jpg"]:
+        assert Image.open(path).mode == "RGB", path.name
+
+
 def test_the_contact_sheet_holds_the_frames_in_order(run):
     _, output = run
-    sheet = pixels(output / "contact_sheet.png")
-    frames = [pixels(path) for path in frame_paths(output)]
+    sheet = pixels(output / "contact_sheet.jpg")[..., :3]
+    frames = [pixels(path)[..., :3] for path in frame_paths(output)]
     rows = -(-len(frames) // 2)
-    assert sheet.shape == (rows * demo.HEIGHT, 2 * demo.WIDTH, 4)
-    for k, frame in enumerate(frames):
+    assert sheet.shape == (rows * demo.HEIGHT, 2 * demo.WIDTH, 3)
+    for k in range(len(frames)):
         row, column = divmod(k, 2)
         top = (rows - 1 - row) * demo.HEIGHT  # image rows run bottom up
         tile = sheet[top:top + demo.HEIGHT, column * demo.WIDTH:(column + 1) * demo.WIDTH]
-        np.testing.assert_allclose(tile, frame, atol=1.5 / 255)
+        differences = [np.abs(tile - frame).mean() for frame in frames]
+        # JPEG at quality 90 is off by about 0.9/255 on average; the nearest other frame by 1.6/255
+        assert differences[k] < 1.25 / 255 and np.argmin(differences) == k, differences
+
+
+def clip_frames(path: Path) -> list[np.ndarray]:
+    with Image.open(path) as clip:
+        return [np.asarray(frame.convert("RGB"), np.float32) / 255 for frame in ImageSequence.Iterator(clip)]
+
+
+def test_the_clip_plays_every_second_frame_and_stays_small(run):
+    _, output = run
+    path = output / "blade_demo.webp"
+    assert path.stat().st_size < CLIP_LIMIT
+    with Image.open(path) as clip:
+        assert clip.format == "WEBP" and clip.is_animated
+        assert clip.info["loop"] == 0  # forever
+    frames = clip_frames(path)
+    assert len(frames) == len(range(1, DEFAULT_FRAMES + 1, demo.CLIP_STEP))
+    scale = demo.CLIP_PERCENT / 100
+    assert {frame.shape for frame in frames} == {(round(demo.HEIGHT * scale), round(demo.WIDTH * scale), 3)}
+    # the clip moves: from the first frame to the last, and from step to step while the pieces fly
+    assert np.abs(frames[-1] - frames[0]).max() > 0.1
+    assert sum(np.abs(later - earlier).max() > 0.05 for earlier, later in zip(frames, frames[1:])) > len(frames) // 2
+
+
+def test_the_readme_pictures_are_light():
+    readme = (ROOT / "README.md").read_text()
+    pictures = re.findall(r"!\[[^]]*\]\((docs/[^)]+)\)", readme)
+    assert {Path(p).suffix for p in pictures} == {".jpg", ".webp"}, pictures
+    for picture in map(ROOT.joinpath, pictures):
+        with Image.open(picture) as image:
+            animated = getattr(image, "is_animated", False)
+            assert animated or image.mode == "RGB", picture.name  # (Pillow decodes every animated WebP to RGBA)
+        assert picture.stat().st_size < (CLIP_LIMIT if animated else PICTURE_LIMIT), picture.name
 
 
 # -- the saved scene --------------------------------------------------------------
@@ -165,12 +215,14 @@ def test_the_summary_names_the_cuts_and_files(run):
 
 def test_a_shorter_demo_renders_its_last_frame(tmp_path):
     frames = 20  # two strokes, no end of slow motion
-    assert cli.main(["demo", "--output", str(tmp_path), "--frames", str(frames)]) == cli.EXIT_OK
+    assert demo.main(["--output", str(tmp_path), "--frames", str(frames)]) == demo.EXIT_OK
     rendered = [p.name for p in frame_paths(tmp_path)]
     assert rendered == [f"frame_{f:03d}.png" for f in (1, 14, frames)]
-    assert (tmp_path / "contact_sheet.png").is_file()
+    assert (tmp_path / "contact_sheet.jpg").is_file()
+    assert len(clip_frames(tmp_path / "blade_demo.webp")) == len(range(1, frames + 1, demo.CLIP_STEP))
 
 
 def test_no_frames_is_refused(tmp_path, capsys):
-    assert cli.main(["demo", "--output", str(tmp_path), "--frames", "0"]) == cli.EXIT_ERROR
-    assert capsys.readouterr().err.strip() == "python -m blade_slice demo: error: --frames must be at least 1, got 0"
+    assert demo.main(["--output", str(tmp_path), "--frames", "0"]) == demo.EXIT_ERROR
+    assert capsys.readouterr().err.strip() == "blade_demo.py: error: --frames must be at least 1, got 0"
+    assert not any(tmp_path.iterdir())

@@ -1,16 +1,23 @@
-"""`python -m blade_slice demo`: blade mode from one command.
+"""`python3.11 dev.py demo`: blade mode from one command. Not part of the extension.
 
 Builds a small scene of props (a crate with a UV-mapped texture, a concave
 bracket, a ring with a hole, Suzanne) on a passive ground, then plays a
 scripted blade-mode session through the camera: strokes in camera pixels go
 through the same stroke-to-plane, hit-test and cut path as the viewport.
-Time slows while the blade is out; the fragments fly apart and fall. A few
-frames are rendered with Workbench to PNG and the .blend is saved.
+Time slows while the blade is out; the fragments fly apart and fall. Workbench
+renders a few frames to PNG, a contact sheet of them, and every second frame at
+half size into an animated WebP; the .blend is saved.
+
+Needs the bpy wheel, Pillow and the repository root on the path:
+    PYTHONPATH=. python demo/blade_demo.py [--output DIR] [--frames N]
 """
 
 from __future__ import annotations
 
+import argparse
 import math
+import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,12 +25,17 @@ from pathlib import Path
 import bpy
 import numpy as np
 from mathutils import Vector
+from PIL import Image
 
-from . import compat, mesh_io, rigid_bodies, slow_motion
-from .blade_mode import cut_along_stroke
-from .errors import CommandError
-from .core import primitives
-from .slicing import SliceOptions, hand_over_now
+from blade_slice import compat, file_safety, mesh_io, rigid_bodies, slow_motion
+from blade_slice.blade_mode import cut_along_stroke
+from blade_slice.cli import addon_registered
+from blade_slice.core import primitives
+from blade_slice.errors import CommandError
+from blade_slice.slicing import SliceOptions, hand_over_now
+
+PROG = "blade_demo.py"
+EXIT_OK, EXIT_ERROR = 0, 1
 
 WIDTH, HEIGHT = 640, 360
 FPS = 24
@@ -35,6 +47,10 @@ STROKES = (
     (24, (80, 140), (580, 230)),
 )
 RENDER_FRAMES = (1, 14, 28)  # and the last frame, however many there are
+CLIP_STEP, CLIP_PERCENT = 2, 50  # the clip: every second frame, at half the width and height
+CLIP_ANTIALIASING = "FXAA"  # a third of the time of Blender's default 8 samples; the clip's encoding is lossy anyway
+CLIP_QUALITY = 80  # lossy WebP: about 0.4 MB for the 36 frames of the default demo
+SHEET_QUALITY = 90  # JPEG: about 50 kB, where a PNG of the same sheet is 450 kB
 SEPARATION_SPEED = 1.2
 
 
@@ -51,12 +67,13 @@ class CameraView:
     view_perspective: str = "CAMERA"
 
     @classmethod
-    def of(cls, camera: bpy.types.Object, scene: bpy.types.Scene, target: Vector) -> "CameraView":
+    def of(cls, camera: bpy.types.Object, scene: bpy.types.Scene, target: Vector) -> CameraView:
         depsgraph = bpy.context.evaluated_depsgraph_get()
         projection = camera.calc_matrix_camera(depsgraph, x=WIDTH, y=HEIGHT)
         view = camera.matrix_world.inverted()
-        return cls(WIDTH, HEIGHT, np.array(view), np.array(projection @ view), tuple(target),
-                   camera.data.type == "PERSP")
+        return cls(
+            WIDTH, HEIGHT, np.array(view), np.array(projection @ view), tuple(target), camera.data.type == "PERSP"
+        )
 
 
 @dataclass
@@ -65,6 +82,8 @@ class DemoReport:
     objects_cut: list = field(default_factory=list)
     pieces: int = 0
     images: list = field(default_factory=list)
+    clip: Path | None = None
+    clip_frames: int = 0
     blend: Path | None = None
 
 
@@ -80,21 +99,29 @@ def run_demo(output: Path, frames: int = 72) -> DemoReport:
     options = SliceOptions(separation_speed=SEPARATION_SPEED)
     report = DemoReport()
     strokes = {frame: (start, end) for frame, start, end in STROKES}
-    for frame in range(1, frames + 1):
-        scene.frame_set(frame)
-        if frame == BLADE_ON:
-            slow_motion.begin_slow_motion(scene)
-        if frame == BLADE_OFF:  # as blade mode does when it ends: pieces in flight go to the simulation
-            slow_motion.end_slow_motion(scene, settle=False)
-            hand_over_now(scene)
-        if frame in strokes:
-            began = time.perf_counter()
-            made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options, _print_report, hand_over=False)
-            report.cut_seconds.append(time.perf_counter() - began)
-            report.objects_cut.append(len(made) // 2)
-        if frame in render_frames:
-            report.images.append(render_frame(scene, output / f"frame_{frame:03d}.png"))
-    report.images.append(contact_sheet(report.images, output / "contact_sheet.png"))
+    clip = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for frame in range(1, frames + 1):
+            scene.frame_set(frame)
+            if frame == BLADE_ON:
+                slow_motion.begin_slow_motion(scene)
+            if frame == BLADE_OFF:  # as blade mode does when it ends: pieces in flight go to the simulation
+                slow_motion.end_slow_motion(scene, settle=False)
+                hand_over_now(scene)
+            if frame in strokes:
+                began = time.perf_counter()
+                made = cut_along_stroke(
+                    bpy.context, view, view, *strokes[frame], options, _print_report, hand_over=False
+                )
+                report.cut_seconds.append(time.perf_counter() - began)
+                report.objects_cut.append(len(made) // 2)
+            if (frame - 1) % CLIP_STEP == 0:  # before the full size: the last render sets what the .blend keeps
+                still = render_frame(scene, Path(scratch) / "clip.png", CLIP_PERCENT, CLIP_ANTIALIASING)
+                clip.append(Image.open(still).convert("RGB"))
+            if frame in render_frames:
+                report.images.append(render_frame(scene, output / f"frame_{frame:03d}.png"))
+    report.images.append(contact_sheet(report.images, output / "contact_sheet.jpg"))
+    report.clip, report.clip_frames = save_clip(clip, output / "blade_demo.webp"), len(clip)
     report.pieces = sum(1 for obj in scene.objects if obj.get("blade_slice_cuts") and obj.visible_get())
     report.blend = output / "blade_demo.blend"
     scene.frame_set(1)
@@ -119,10 +146,20 @@ def build_scene(frames: int) -> bpy.types.Scene:
     crate.name = "Crate"
     crate.data.materials.append(_textured_material())
     _rest_on_ground(scene, crate)
-    _prop("Bracket", primitives.c_prism(1.2, 1.0, 0.6, 0.3, 0.45), (-0.8, 0.0, 0.5), _material("Brass", (0.85, 0.6, 0.2, 1)),
-          rotation=(math.pi / 2, 0.0, 0.0))
-    _prop("Ring", primitives.torus(48, 16, 0.55, 0.2), (0.8, 0.0, 0.75), _material("Jade", (0.2, 0.7, 0.45, 1)),
-          rotation=(math.pi / 2, 0.0, 0.0))
+    _prop(
+        "Bracket",
+        primitives.c_prism(1.2, 1.0, 0.6, 0.3, 0.45),
+        (-0.8, 0.0, 0.5),
+        _material("Brass", (0.85, 0.6, 0.2, 1)),
+        rotation=(math.pi / 2, 0.0, 0.0),
+    )
+    _prop(
+        "Ring",
+        primitives.torus(48, 16, 0.55, 0.2),
+        (0.8, 0.0, 0.75),
+        _material("Jade", (0.2, 0.7, 0.45, 1)),
+        rotation=(math.pi / 2, 0.0, 0.0),
+    )
     bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(2.4, 0.0, 0.55))
     suzanne = bpy.context.active_object
     suzanne.name = "Suzanne"
@@ -197,6 +234,7 @@ def _render_settings(scene) -> None:
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "RGB"  # the world is opaque: an alpha channel would hold only ones
     shading = scene.display.shading
     shading.light = "STUDIO"
     shading.color_type = "TEXTURE"
@@ -206,31 +244,36 @@ def _render_settings(scene) -> None:
     scene.world.color = (0.02, 0.025, 0.04)
 
 
-def render_frame(scene, path: Path) -> Path:
+def render_frame(scene, path: Path, percent: int = 100, antialiasing: str = "8") -> Path:
     scene.render.filepath = str(path)
+    scene.render.resolution_percentage = percent
+    scene.display.render_aa = antialiasing
     bpy.ops.render.render(write_still=True)
     return path
 
 
 def contact_sheet(frames: list, path: Path, columns: int = 2) -> Path:
-    """The rendered frames side by side in one PNG, in the order they were rendered."""
-    images = [bpy.data.images.load(str(frame)) for frame in frames]
+    """The rendered frames side by side in one JPEG, in the order they were rendered, left to right, top down."""
+    images = [Image.open(frame).convert("RGB") for frame in frames]
     width, height = images[0].size
-    rows = math.ceil(len(images) / columns)
-    pixels = np.zeros((rows * height, columns * width, 4), dtype=np.float32)
+    sheet = Image.new("RGB", (columns * width, math.ceil(len(images) / columns) * height))
     for k, image in enumerate(images):
         row, column = divmod(k, columns)
-        tile = np.empty(width * height * 4, dtype=np.float32)
-        image.pixels.foreach_get(tile)
-        top = (rows - 1 - row) * height  # image rows run bottom up
-        pixels[top:top + height, column * width:(column + 1) * width] = tile.reshape(height, width, 4)
-        bpy.data.images.remove(image)
-    sheet = bpy.data.images.new("contact sheet", columns * width, rows * height, alpha=True)
-    sheet.pixels.foreach_set(pixels.ravel())
-    sheet.filepath_raw = str(path)
-    sheet.file_format = "PNG"
-    sheet.save()
-    bpy.data.images.remove(sheet)
+        sheet.paste(image, (column * width, row * height))
+    sheet.save(path, quality=SHEET_QUALITY)
+    return path
+
+
+def save_clip(frames: list, path: Path) -> Path:
+    """The frames as an animated WebP that loops, at the scene's speed."""
+    frames[0].save(
+        path,
+        save_all=True,
+        append_images=frames[1:],
+        duration=round(1000 * CLIP_STEP / FPS),
+        loop=0,
+        quality=CLIP_QUALITY,
+    )
     return path
 
 
@@ -246,4 +289,35 @@ def print_summary(report: DemoReport) -> None:
     print(f"  pieces at the end: {report.pieces}")
     for image in report.images:
         print(f"  rendered {image}")
+    print(f"  rendered {report.clip} ({report.clip_frames} frames, {report.clip.stat().st_size // 1024} kB)")
     print(f"  saved {report.blend}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the demo; 0 when done, 1 for a problem the user can fix (one line on stderr), 2 for a bad command line."""
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Build a scene, cut it in blade mode, simulate, render, save."
+    )
+    parser.add_argument(
+        "--output",
+        type=Path,
+        default=Path("demo_output"),
+        help="folder for the .blend, the PNGs and the clip (default demo_output)",
+    )
+    parser.add_argument("--frames", type=int, default=72, help="frames to simulate (default 72)")
+    args = parser.parse_args(argv)
+    with file_safety.interrupts_raise():
+        try:
+            with addon_registered():
+                run_demo(args.output, frames=args.frames)
+        except CommandError as error:
+            print(f"{PROG}: error: {error}", file=sys.stderr)
+            return EXIT_ERROR
+        except KeyboardInterrupt as interrupt:
+            print(f"{PROG}: interrupted", file=sys.stderr)
+            return file_safety.exit_code(interrupt)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
