@@ -219,7 +219,12 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}
-        finished = shatter.advance(STEP_SECONDS)
+        try:
+            finished = shatter.advance(STEP_SECONDS)
+        except SliceError as error:
+            self.cancel(context)
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
         context.window_manager.progress_update(shatter.done)
         if not finished:
             return {"RUNNING_MODAL"}

@@ -352,6 +352,30 @@ def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
     assert operator.reports[-1][0] == {"INFO"} and "6 pieces" in operator.reports[-1][1]
 
 
+def test_the_modal_operator_reports_a_cut_that_fails_and_stops(ball, monkeypatch):
+    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    real = core_shatter.slice_mesh
+    calls = []
+
+    def failing_second(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise ValueError("coincident shells")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(core_shatter, "slice_mesh", failing_second)
+    context, operator = RecordingContext(), StandInOperator(pieces=6, seed=3)
+    bpy.context.view_layer.objects.active = ball
+    before = scene_state()
+    assert operator.invoke(context, event("NONE")) == {"RUNNING_MODAL"}
+    results = [operator.modal(context, event("TIMER")) for _ in range(2)]
+    assert results == [{"RUNNING_MODAL"}, {"CANCELLED"}]
+    assert operator.reports[-1] == ({"ERROR"}, "Sphere: coincident shells")
+    assert ("event_timer_remove", "timer") in context.window_manager.calls
+    assert progress_calls(context)[-1] == ("progress_end",)
+    assert scene_state() == before
+
+
 def test_escape_cancels_the_modal_operator_and_nothing_changes(ball, monkeypatch):
     monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
     context, operator = RecordingContext(), StandInOperator(pieces=16, seed=3, physics=True)
