@@ -32,14 +32,24 @@ _SCORE_DIRECTIONS = 64
 _SCORE_GRID = 10
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
+# Quickhull: how many tolerances a point may be above a face of its hull, and the joggles to try when one is.
+_SLACK = 4.0
+_JOGGLE = 10.0
+_JOGGLE_ATTEMPTS = 3
 
 
 @dataclass(frozen=True)
 class ConvexHull:
-    """A convex polytope: its vertices and outward-wound triangles indexing them."""
+    """A convex polytope: its vertices and outward-wound triangles indexing them.
+
+    `tolerance` is how far one of the points it was made of may be outside it:
+    four times their tolerance (see `convex_hull`), 24 times when they had to
+    be joggled.
+    """
 
     vertices: np.ndarray  # (V, 3)
     triangles: np.ndarray  # (T, 3); empty when the points are flat, collinear or fewer than four
+    tolerance: float = 0.0
 
     @property
     def volume(self) -> float:
@@ -99,22 +109,37 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
 def convex_hull(points: np.ndarray) -> ConvexHull:
     """The convex hull of a few hundred points by quickhull (farthest point first).
 
-    Points within a billionth of the set's size of a face count as on it, so
-    coplanar points (a box's faces) add no slivers. Flat, collinear or too few
-    points give a hull without triangles.
+    Points within the set's tolerance (a billionth of its size, or its
+    coordinates' rounding) of a face count as on it, so coplanar points (a
+    box's faces, a cut piece's cap) add no slivers. The vertices are input
+    points, unless rounding made the hull fail and it was made of the points
+    joggled. Flat, collinear or too few points give a hull without triangles.
+    Why each measure is needed is in docs/collision.md.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 4 or not np.isfinite(points).all():
         return ConvexHull(points.copy(), np.zeros((0, 3), np.int64))
     origin = points.mean(axis=0)
     local = points - origin
-    eps = 1e-9 * max(float(np.ptp(local, axis=0).max()), 1e-300)
+    eps = _tolerance(points)
     simplex = _initial_simplex(local, eps)
     if simplex is None:
         return ConvexHull(points.copy(), np.zeros((0, 3), np.int64))
-    triangles = _QuickHull(local, simplex, eps).run()
+    triangles, corners, slack = _hull_triangles(local, simplex, eps)
     used, inverse = np.unique(triangles, return_inverse=True)
-    return ConvexHull(points[used], inverse.reshape(-1, 3))
+    vertices = points[used] if corners is local else corners[used] + origin
+    return ConvexHull(vertices, inverse.reshape(-1, 3), slack)
+
+
+def _tolerance(points: np.ndarray) -> float:
+    """How close to a hull face a point counts as on it: a billionth of the set's size, or its rounding if larger.
+
+    Float32 coordinates (Blender's, also once converted to float64) are off
+    their true plane by up to half a float32 step.
+    """
+    single = bool((points.astype(np.float32) == points).all())
+    rounding = float(np.finfo(np.float32 if single else np.float64).eps) * float(np.abs(points).max())
+    return max(1e-9 * float(np.ptp(points, axis=0).max()), 4.0 * rounding, 1e-300)
 
 
 def hull_volume(points: np.ndarray) -> float:
@@ -381,6 +406,34 @@ def _initial_simplex(points: np.ndarray, eps: float) -> np.ndarray | None:
     return np.array([a, b, c, d])
 
 
+def _hull_triangles(points: np.ndarray, simplex: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The hull's triangles, the points they index (`points`, or the points joggled) and how far a point may be out.
+
+    A hull is kept when no point is more than _SLACK x `eps` above a face. When
+    one is, or a step's visible faces are not a disk, the hull is made again
+    from the points joggled (as qhull's QJ option does) by up to _JOGGLE x
+    `eps`, ten times more each time, so that no four are coplanar within `eps`.
+    """
+    rng = np.random.default_rng(0)
+    moved, joggle = points, 0.0
+    for attempt in range(_JOGGLE_ATTEMPTS + 1):
+        try:
+            triangles = _QuickHull(moved, simplex, eps).run()
+            normals, offsets = _planes(moved, triangles)
+            slack = _SLACK * eps + 2.0 * joggle
+            if (points @ normals.T - offsets).max() <= slack:
+                return triangles, moved, slack
+        except _Degenerate:
+            pass
+        joggle = _JOGGLE * 10.0 ** attempt * eps
+        moved = points + rng.uniform(-joggle, joggle, points.shape)
+    raise RuntimeError(f"no convex hull of {len(points)} points, even joggled by {joggle:.3g}")
+
+
+class _Degenerate(Exception):
+    """A step would break the surface: the faces an eye sees are not a disk, or it is on a horizon edge's line."""
+
+
 class _QuickHull:
     """Incremental hull state: triangles with their planes, in arrays that grow, and each point's face.
 
@@ -408,7 +461,7 @@ class _QuickHull:
         outside[simplex] = False
         self._assign(np.flatnonzero(outside))
 
-    def _append(self, faces: np.ndarray) -> None:
+    def _append(self, faces: np.ndarray, planes: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         end = self.count + len(faces)
         if end > len(self.faces):  # grow, keeping face indices (points refer to them)
             for name, fill in (("faces", 0), ("normals", 0.0), ("offsets", np.inf)):
@@ -417,7 +470,7 @@ class _QuickHull:
                 grown[:self.count] = array[:self.count]
                 setattr(self, name, grown)
         self.faces[self.count:end] = faces
-        self.normals[self.count:end], self.offsets[self.count:end] = _planes(self.points, faces)
+        self.normals[self.count:end], self.offsets[self.count:end] = planes or _planes(self.points, faces)
         self.count = end
 
     def _assign(self, candidates: np.ndarray) -> None:
@@ -438,14 +491,59 @@ class _QuickHull:
 
     def _add(self, eye: int) -> None:
         n = self.count
-        visible = self.normals[:n] @ self.points[eye] - self.offsets[:n] > self.eps
-        rim = self.faces[:n][visible].tolist()
-        edges = {edge for a, b, c in rim for edge in ((a, b), (b, c), (c, a))}
-        # An edge of the visible region is on its horizon when its reverse is not in the region.
-        horizon = [(a, b, eye) for a, b in edges if (b, a) not in edges]
+        heights = self.normals[:n] @ self.points[eye] - self.offsets[:n]
+        region = self._visible(int(self.owner[eye]), np.flatnonzero(heights > -self.eps))
+        horizon = np.array(_horizon(self.faces[region].tolist()), dtype=np.int64)
+        a, b = self.points[horizon[:, 0]], self.points[horizon[:, 1]]
+        normals = _cross(b - a, self.points[eye] - a)
+        lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        # The length is |ab| times the eye's distance from the edge's line.
+        if (lengths <= self.eps * np.sqrt(np.einsum("ij,ij->i", b - a, b - a))).any():
+            raise _Degenerate  # the eye is on the line of a horizon edge: its new face has no plane
+        normals /= lengths[:, None]
+        visible = np.zeros(n, bool)
+        visible[region] = True
         self.offsets[:n][visible] = np.inf
         self.height[eye] = -np.inf
         moved = np.flatnonzero((self.height > -np.inf) & visible[self.owner])
-        self._append(np.array(horizon, dtype=np.int64))
+        offsets = np.einsum("ij,ij->i", normals, a)
+        self._append(np.column_stack([horizon, np.full(len(horizon), eye)]), (normals, offsets))
         if len(moved):
             self._assign(moved)
+
+    def _visible(self, top: int, above: np.ndarray) -> list[int]:
+        """The faces in `above` (the eye is not more than eps below them) reached from `top` across edges.
+
+        Faces the eye is nearly level with go too: on a box's face, the sign of
+        its height would be rounding. Such a face can touch the others at a
+        corner only, and taking it would pinch the horizon (the bug this fixed:
+        737 float32 points of a cut sphere gave 65k triangles and 1,300 times
+        the hull's volume).
+        """
+        across = {}
+        for face, (a, b, c) in zip(above.tolist(), self.faces[above].tolist()):
+            across[b, a] = across[c, b] = across[a, c] = face
+        region, stack = {top}, [top]
+        while stack:
+            a, b, c = self.faces[stack.pop()].tolist()
+            for edge in ((a, b), (b, c), (c, a)):
+                face = across.get(edge)
+                if face is not None and face not in region:
+                    region.add(face)
+                    stack.append(face)
+        return list(region)
+
+
+def _horizon(region: list[list[int]]) -> list[tuple[int, int]]:
+    """The edges around a region of faces, which must be one loop through distinct corners."""
+    edges = {edge for a, b, c in region for edge in ((a, b), (b, c), (c, a))}
+    # An edge of the region is on its horizon when its reverse is not in the region.
+    rim = [(a, b) for a, b in edges if (b, a) not in edges]
+    following = dict(rim)
+    start = rim[0][0]
+    corner, steps = following[start], 1
+    while corner != start and corner in following and steps < len(rim):
+        corner, steps = following[corner], steps + 1
+    if len(following) != len(rim) or corner != start or steps != len(rim):
+        raise _Degenerate  # a corner starts two rim edges, or the rim is more than one loop
+    return rim

@@ -9,13 +9,18 @@ hulls together cover the mesh.
 
 from __future__ import annotations
 
+import pathlib
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from blade_slice.core import convex, primitives
+from blade_slice.core import convex, primitives, slice_mesh
 from blade_slice.core.mass import volume_and_center
 from blade_slice.core.mesh_data import MeshData
 
+DATA = pathlib.Path(__file__).parent / "data"
 HULL_TOLERANCE = 1e-9
 ROUND_TOLERANCE = 0.015  # of the mesh's size: how far a curved mesh's vertices may be outside its reduced hulls
 
@@ -80,6 +85,96 @@ def test_hull_volume_of_a_tetrahedron_and_moved_copies():
     assert convex.hull_volume(points) == pytest.approx(1.0, rel=1e-12)
     rotation = random_rotation(4)
     assert convex.hull_volume(points @ rotation.T + [1e3, -2e3, 5e2]) == pytest.approx(1.0, rel=1e-9)
+
+
+def closed_surface(hull: convex.ConvexHull) -> bool:
+    """Every directed edge once and its reverse once, and V - E + F = 2."""
+    t = hull.triangles
+    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    keys = set(map(tuple, edges.tolist()))
+    paired = len(keys) == len(edges) and all((b, a) in keys for a, b in keys)
+    return paired and len(hull.vertices) - len(edges) // 2 + len(t) == 2
+
+
+def cut_sphere_halves(normal, segments: int = 64, rings: int = 21) -> list[MeshData]:
+    """Both halves of a UV sphere of radius 0.5 cut through its centre, in float32 as Blender holds them."""
+    result = slice_mesh(primitives.uv_sphere(segments, rings, radius=0.5), (0.0, 0.0, 0.0), normal)
+    return [MeshData(half.positions.astype(np.float32), half.corner_verts, half.face_offsets)
+            for half in (result.upper, result.lower)]
+
+
+def tilted(normal, degrees: float) -> np.ndarray:
+    """`normal` normalised and rotated by `degrees` about x."""
+    a = np.radians(degrees)
+    rotation = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
+    return rotation @ (np.asarray(normal, dtype=np.float64) / np.linalg.norm(normal))
+
+
+@pytest.mark.parametrize("name", ["cut_sphere_half_0", "cut_sphere_half_1"])
+def test_hull_of_a_cut_sphere_half_with_its_coplanar_cap(name):
+    # Two halves of a 64 x 21 UV sphere of radius 0.5 cut through its centre, recentred, float32 (64 points on
+    # the cap). The old quickhull took the cap faces the eye touched only at a corner: 65k triangles, volume 328.
+    points = np.load(DATA / f"{name}.npy")
+    hull = convex.convex_hull(points)
+    assert closed_surface(hull)
+    assert hull.signed_distances(points).max() <= hull.tolerance <= 1e-5
+    # Between the hull of some of its points and the half ball it is inscribed in (the piece's own volume is
+    # 0.25992 and the piece is convex).
+    reduced = convex.reduced_hull_points(points, convex.TEST_DIRECTIONS)
+    assert convex.hull_volume(reduced) <= hull.volume <= np.pi / 12
+    assert hull.volume == pytest.approx(0.259919, abs=1e-5)
+    assert convex.hull_volume(reduced) > 0.9 * hull.volume
+
+
+@pytest.mark.parametrize("degrees", [0.0, 12.0, 45.0, 90.0, 150.0])
+def test_cut_sphere_halves_from_the_slicer_are_one_part(degrees):
+    # The halves of the lead's report were split into 3 and 2 parts, at 0.3-1.2 s each.
+    for half in cut_sphere_halves(tilted((0.8, 0.1, 0.3), degrees)):
+        volume, center = volume_and_center(half)
+        half = moved(half, np.eye(3), -center)
+        assert -0.15 < convex.concavity(half) < 0.0  # the test hull is inscribed, and close
+        parts = convex.convex_parts(half)
+        assert len(parts) == 1
+        assert 0.97 * volume < convex.hull_volume(parts[0]) <= volume * (1 + 1e-6)
+
+
+@st.composite
+def hull_inputs(draw) -> tuple[np.ndarray, float | None]:
+    """Points of one kind, each hard for a hull in its own way, and their hull's volume when it is known."""
+    kind = draw(st.sampled_from(["cloud", "sphere", "cut sphere", "box"]))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    volume = None
+    if kind == "cloud":
+        points = rng.normal(size=(draw(st.integers(4, 300)), 3))
+    elif kind == "sphere":  # every point a vertex
+        points = rng.normal(size=(draw(st.integers(4, 300)), 3))
+        points /= np.linalg.norm(points, axis=1)[:, None]
+    elif kind == "cut sphere":  # float32, the cap's points coplanar only within its rounding
+        half = cut_sphere_halves(rng.normal(size=3), draw(st.integers(8, 48)), draw(st.integers(4, 24)))[0]
+        points, volume = half.positions, volume_and_center(half)[0]
+    else:  # many points on each face, in float32 or exact
+        dims = rng.uniform(0.05, 3.0, 3)
+        points = box_surface_points(dims, draw(st.integers(2, 9))) @ random_rotation(int(rng.integers(1000))).T
+        volume = float(np.prod(dims))
+        if draw(st.booleans()):
+            points = points.astype(np.float32)
+    scale = 10.0 ** draw(st.integers(-3, 3))
+    offset = draw(st.sampled_from([0.0, 1.0, 1e3])) * scale
+    points = np.asarray(points, dtype=np.float64) * scale + offset
+    return points, None if volume is None else volume * scale**3
+
+
+@settings(max_examples=40)
+@given(hull_inputs())
+def test_hull_holds_every_point_within_its_tolerance(drawn):
+    points, volume = drawn
+    hull = convex.convex_hull(points)
+    size = float(np.ptp(points, axis=0).max())
+    assert closed_surface(hull)
+    assert hull.signed_distances(points).max() <= hull.tolerance <= 1e-4 * size
+    assert 0.0 < hull.volume <= np.prod(np.ptp(points, axis=0)) * (1 + 1e-9)
+    if volume is not None:  # convex pieces and boxes: their hull is themselves
+        assert hull.volume == pytest.approx(volume, rel=1e-4)
 
 
 @pytest.mark.parametrize("points", [
@@ -172,17 +267,34 @@ def test_channel_splits_into_parts_that_leave_its_gap_open(seed):
     assert volume * (1 - 1e-9) <= hulls <= volume * (1 + convex.CONCAVITY)
 
 
+def test_float32_u_channel_splits_into_at_least_three_parts():
+    # The C prism turned to open upwards, in float32 as a piece from Blender.
+    turn = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # +X (the gap) to +Z
+    mesh = single(moved(channel(), turn, [0.0, 0.0, 0.0]))
+    parts = convex.convex_parts(mesh)
+    assert 3 <= len(parts) <= convex.MAX_PARTS
+    assert not inside_any(parts, gap_points() @ turn.T, 0.0).any()
+
+
 def test_axis_aligned_channel_is_three_exact_boxes():
     parts = convex.convex_parts(channel())
     assert len(parts) == 3
     assert sum(convex.hull_volume(p) for p in parts) == pytest.approx(2.5, rel=1e-12)
 
 
+def single(mesh: MeshData) -> MeshData:
+    """The mesh in float32, as Blender holds it: its coplanar faces are coplanar only within rounding."""
+    return MeshData(mesh.positions.astype(np.float32), mesh.corner_verts, mesh.face_offsets)
+
+
 @pytest.mark.parametrize("mesh", [
     primitives.cube(2.0),
     moved(primitives.cylinder(48), random_rotation(8), [0.0, 5.0, 0.0]),
     primitives.uv_sphere(64, 32),
-], ids=["cube", "tilted cylinder", "sphere"])
+    single(moved(primitives.cube(0.4), random_rotation(9), [3.0, -1.0, 0.5])),
+    single(moved(primitives.cylinder(256, radius=0.3, depth=2.0), random_rotation(10), [0.0, 0.0, 1.0])),
+    single(slice_mesh(primitives.cylinder(64), (0.1, 0.0, 0.0), (1.0, 0.3, 0.2)).upper),
+], ids=["cube", "tilted cylinder", "sphere", "float32 tilted box", "float32 tilted cylinder", "cut cylinder"])
 def test_convex_meshes_are_one_part(mesh):
     parts = convex.convex_parts(mesh)
     assert len(parts) == 1
