@@ -3,8 +3,9 @@
 Core (any venv): for half spheres of 10k to 330k triangles, the reduced hull's
 time against a slice of the same sphere (the reference, measured here), its
 point count and its volume error against the piece's own volume (a convex
-piece is its own hull); the quickhull of the reduced points; and the convex
-decomposition of concave meshes.
+piece is its own hull); the quickhull of the reduced points; the quickhull of
+64 to 1,000 points on a sphere and of float32 half spheres with their caps
+(against a slice); and the convex decomposition of concave meshes.
 Blender (needs bpy): a 330k-triangle half sphere dropped on the ground with
 Blender's hull of all its vertices (today's shape) against `setup_collision`'s
 reduced hull - the first step, where Bullet builds the hull, and later frames -;
@@ -61,21 +62,47 @@ def print_core() -> None:
     print("  triangles  vertices   slice ms  reduce ms  x slice  points  volume error  quickhull ms")
     for segments, rings in SPHERES:
         piece, slice_seconds = half_sphere(segments, rings)
-        reduce_seconds, points = best_seconds(lambda: convex.reduced_hull_points(piece.positions))
-        hull_seconds, volume = best_seconds(lambda: convex.hull_volume(points))
+        reduce_seconds, points = best_seconds(lambda piece=piece: convex.reduced_hull_points(piece.positions))
+        hull_seconds, volume = best_seconds(lambda points=points: convex.hull_volume(points))
         own = volume_and_center(piece)[0]
-        print(f"  {piece.num_faces:9,} {piece.num_vertices:9,} {slice_seconds * 1e3:10.1f} {reduce_seconds * 1e3:10.1f}"
-              f" {reduce_seconds / slice_seconds:8.2f} {len(points):7} {(own - volume) / own:12.2%}"
-              f" {hull_seconds * 1e3:13.1f}")
+        print(
+            f"  {piece.num_faces:9,} {piece.num_vertices:9,} {slice_seconds * 1e3:10.1f} {reduce_seconds * 1e3:10.1f}"
+            f" {reduce_seconds / slice_seconds:8.2f} {len(points):7} {(own - volume) / own:12.2%}"
+            f" {hull_seconds * 1e3:13.1f}"
+        )
+    print("core: quickhull (reference: one slice of the 72 x 72 sphere, this process)")
+    reference = best_seconds(lambda: slice_mesh(primitives.uv_sphere(*SPHERES[0], triangulate=True), *PLANE))[0]
+    print("  points                                    count  hull ms  x slice  vertices  volume error")
+    rng = np.random.default_rng(0)
+    for count in (64, 256, 1000):
+        points = rng.normal(size=(count, 3))
+        points /= np.linalg.norm(points, axis=1)[:, None]  # every point a vertex
+        print_hull("on a unit sphere", points, None, reference)
+    half = slice_mesh(primitives.uv_sphere(64, 21, radius=0.5), (0.0, 0.0, 0.0), (0.8, 0.1, 0.3)).upper
+    points = half.positions.astype(np.float32)  # the cap coplanar only within float32 rounding
+    own = volume_and_center(half)[0]
+    print_hull("half of a 64 x 21 sphere, float32", points, own, reference)
+    print_hull("  its 64-direction test points", convex.reduced_hull_points(points, 64), own, reference)
     print("core: convex decomposition (default settings)")
     print("  mesh                      vertices  parts  ms      hull volumes / own volume")
     channel = primitives.c_prism()
-    for name, mesh in (("channel (C prism)", channel), ("torus 96 x 24", primitives.torus(96, 24)),
-                       ("torus 480 x 240", primitives.torus(480, 240)),
-                       ("half sphere 330k (convex)", half_sphere(*SPHERES[-1])[0])):
-        seconds, parts = best_seconds(lambda: convex.convex_parts(mesh), repeat=1)
+    for name, mesh in (
+        ("channel (C prism)", channel),
+        ("torus 96 x 24", primitives.torus(96, 24)),
+        ("torus 480 x 240", primitives.torus(480, 240)),
+        ("half sphere 330k (convex)", half_sphere(*SPHERES[-1])[0]),
+    ):
+        seconds, parts = best_seconds(lambda mesh=mesh: convex.convex_parts(mesh), repeat=1)
         ratio = sum(convex.hull_volume(p) for p in parts) / volume_and_center(mesh)[0]
         print(f"  {name:25} {mesh.num_vertices:9,} {len(parts):6} {seconds * 1e3:7.0f}   {ratio:.3f}")
+
+
+def print_hull(label: str, points: np.ndarray, volume: float | None, reference: float) -> None:
+    """One quickhull's time, its vertex count and its volume's error against `volume` (a convex piece's own)."""
+    seconds, hull = best_seconds(lambda: convex.convex_hull(points))
+    error = "" if volume is None else f"{(volume - hull.volume) / volume:13.3%}"
+    print(f"  {label:40} {len(points):6} {seconds * 1e3:8.1f} {seconds / reference:8.2f} {len(hull.vertices):9}"
+          f" {error}")
 
 
 def print_blender() -> None:
@@ -104,13 +131,17 @@ def print_blender() -> None:
             scene.frame_set(frame)
             later.append(time.perf_counter() - began)
         median = float(np.median(later))
-        print(f"  {label:31} {setup * 1e3:9.1f} {first * 1e3:14.1f} {median * 1e3:23.2f}"
-              f" {lowest(piece, piece_data) * 1e3:12.1f}")
+        print(
+            f"  {label:31} {setup * 1e3:9.1f} {first * 1e3:14.1f} {median * 1e3:23.2f}"
+            f" {lowest(piece, piece_data) * 1e3:12.1f}"
+        )
         if reference is None:
             reference = (first, median)
         else:
-            print(f"  ratio to Blender's hull: first step {first / reference[0]:.4f}, "
-                  f"later frames {median / reference[1]:.3f}")
+            print(
+                f"  ratio to Blender's hull: first step {first / reference[0]:.4f}, "
+                f"later frames {median / reference[1]:.3f}"
+            )
     print("  a 0.4 m box with the Mesh shape, handed off by two kinematic frames (mm above the ground)")
     print("  margin               time scale  at rest  highest after release")
     box = primitives.cube(0.4)
