@@ -29,27 +29,23 @@ class Part:
 
 
 def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
-    """For each vertex, the lowest vertex of its part: vertices are connected by edges, and across seams
-    by sharing a position within `tolerance` times the mesh's size.
+    """For each vertex, the lowest vertex of its part: vertices are connected by edges, and by sharing a
+    position within `tolerance` times the mesh's size.
 
-    A seam leaves the surface open by index on both sides, so only the ends of
-    edges that one face uses are welded: a closed welded mesh needs no welding.
+    Every vertex takes part, not only those on open edges: a split mesh and its welded copy (where shells
+    that touch at a vertex share it) must give the same parts.
     """
     if not mesh.num_vertices:
         return np.zeros(0, dtype=np.int64)
-    uses = np.bincount(mesh.corner_edges, minlength=mesh.num_edges)
-    seam_vertices = np.unique(mesh.edges[uses == 1].ravel()).astype(np.int64)
-    pairs = [mesh.edges.astype(np.int64)]
-    if len(seam_vertices) > 1:
-        size = float(np.ptp(mesh.positions, axis=0).max())
-        welded = position_classes(mesh.positions[seam_vertices], tolerance * size)
-        pairs.append(np.stack([seam_vertices, seam_vertices[welded]], axis=1))
-    links = np.concatenate(pairs)
+    size = float(np.ptp(mesh.positions, axis=0).max())
+    welded = position_classes(mesh.positions, tolerance * size)
+    links = np.concatenate([mesh.edges.astype(np.int64), np.stack([np.arange(mesh.num_vertices), welded], axis=1)])
     return connected_labels(mesh.num_vertices, links[:, 0], links[:, 1])
 
 
-def split_parts(mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float = 1e-6,
-                min_size: float = 0.0) -> list[Part]:
+def split_parts(
+    mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float = 1e-6, min_size: float = 0.0
+) -> list[Part]:
     """The connected parts of `mesh`, in the order of their lowest vertex (none for an empty mesh).
 
     A part is a sliver when it has no faces (loose vertices and edges) or its
@@ -70,8 +66,15 @@ def split_parts(mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float 
         vertex_part, count = _numbered(vertex_part)
         face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
     if count <= 1:
-        return [Part(mesh, np.flatnonzero(cap_face_mask), np.flatnonzero(cap_edge_mask),
-                     np.arange(mesh.num_faces), np.arange(mesh.num_vertices))]
+        return [
+            Part(
+                mesh,
+                np.flatnonzero(cap_face_mask),
+                np.flatnonzero(cap_edge_mask),
+                np.arange(mesh.num_faces),
+                np.arange(mesh.num_vertices),
+            )
+        ]
     edge_part = vertex_part[mesh.edges[:, 0]]
 
     # Sort every domain by part once; each part is then one slice of each array.
@@ -96,13 +99,26 @@ def split_parts(mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float 
         f0, f1 = face_bounds[p], face_bounds[p + 1]
         c0, c1 = corner_bounds[p], corner_bounds[p + 1]
         # trusted: slices of a checked mesh, renumbered part by part, need no second check
-        part = MeshData(positions[v0:v1], corner_verts[c0:c1], corner_offsets[f0:f1 + 1] - c0, edges[e0:e1],
-                        corner_edges[c0:c1], trusted=True)
+        part = MeshData(
+            positions[v0:v1],
+            corner_verts[c0:c1],
+            corner_offsets[f0 : f1 + 1] - c0,
+            edges[e0:e1],
+            corner_edges[c0:c1],
+            trusted=True,
+        )
         for name, (attr, data) in attributes.items():
             lo, hi = bounds[attr.domain][p], bounds[attr.domain][p + 1]
             part.attributes[name] = attr.with_data(data[lo:hi])
-        parts.append(Part(part, np.flatnonzero(sorted_cap_faces[f0:f1]), np.flatnonzero(sorted_cap_edges[e0:e1]),
-                          face_order[f0:f1], vertex_order[v0:v1]))
+        parts.append(
+            Part(
+                part,
+                np.flatnonzero(sorted_cap_faces[f0:f1]),
+                np.flatnonzero(sorted_cap_edges[e0:e1]),
+                face_order[f0:f1],
+                vertex_order[v0:v1],
+            )
+        )
     return parts
 
 
@@ -132,8 +148,9 @@ def _grouped(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np
     return order, bounds, local
 
 
-def _merge_slivers(mesh: MeshData, vertex_part: np.ndarray, face_part: np.ndarray, count: int,
-                   min_size: float) -> np.ndarray:
+def _merge_slivers(
+    mesh: MeshData, vertex_part: np.ndarray, face_part: np.ndarray, count: int, min_size: float
+) -> np.ndarray:
     """`vertex_part` with every sliver's vertices given to the part nearest to it."""
     positions = mesh.positions.astype(np.float64)
     lo = np.full((count, 3), np.inf)

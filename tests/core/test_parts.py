@@ -3,26 +3,42 @@ faces and edges carried into each part, and slivers merged into their nearest pa
 
 import numpy as np
 import pytest
+from mesh_checks import (
+    edges_match_faces,
+    face_area,
+    halves,
+    is_closed_manifold,
+    open_edges_by_position,
+    signed_volume,
+    unwelded,
+)
 
 from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.parts import part_labels, split_parts
 from blade_slice.core.primitives import c_prism, cube, join_meshes, uv_sphere
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import (
-    edges_match_faces, face_area, halves, is_closed_manifold, open_edges_by_position, signed_volume, unwelded,
-)
 from tests.support.meshes import add_test_attributes
 
 
 def moved(mesh, offset):
-    return MeshData(mesh.positions + offset, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges,
-                    dict(mesh.attributes))
+    return MeshData(
+        mesh.positions + offset,
+        mesh.corner_verts,
+        mesh.face_offsets,
+        mesh.edges,
+        mesh.corner_edges,
+        dict(mesh.attributes),
+    )
 
 
 def parts_of_halves(result, **options):
-    return [split_parts(half, caps, edges, **options) for half, caps, edges in (
-        (result.upper, result.upper_cap_faces, result.upper_cap_edges),
-        (result.lower, result.lower_cap_faces, result.lower_cap_edges))]
+    return [
+        split_parts(half, caps, edges, **options)
+        for half, caps, edges in (
+            (result.upper, result.upper_cap_faces, result.upper_cap_edges),
+            (result.lower, result.lower_cap_faces, result.lower_cap_edges),
+        )
+    ]
 
 
 def assert_parts_partition(mesh, parts, cap_faces, cap_edges):
@@ -43,10 +59,12 @@ def assert_parts_partition(mesh, parts, cap_faces, cap_edges):
                 np.testing.assert_array_equal(part.mesh.attributes[name].data, attr.data[part.source_vertices])
         # the same faces, vertex for vertex
         for f, source in enumerate(part.source_faces.tolist()):
-            np.testing.assert_array_equal(part.mesh.positions[part.mesh.faces()[f]],
-                                          mesh.positions[mesh.faces()[source]])
-        np.testing.assert_array_equal(np.sort(part.source_faces[part.cap_faces]),
-                                      np.intersect1d(part.source_faces, cap_faces))
+            np.testing.assert_array_equal(
+                part.mesh.positions[part.mesh.faces()[f]], mesh.positions[mesh.faces()[source]]
+            )
+        np.testing.assert_array_equal(
+            np.sort(part.source_faces[part.cap_faces]), np.intersect1d(part.source_faces, cap_faces)
+        )
     assert sum(len(p.cap_faces) for p in parts) == len(cap_faces)
     assert sum(len(p.cap_edges) for p in parts) == len(np.unique(cap_edges))
 
@@ -56,8 +74,9 @@ def test_a_c_cut_across_both_arms_gives_three_parts():
     result = slice_mesh(mesh, (0.4, 0.0, 0.0), (1.0, 0.0, 0.0))
     upper, lower = parts_of_halves(result)
     assert (len(upper), len(lower)) == (2, 1)
-    for parts, (half, caps), edges in zip((upper, lower), halves(result),
-                                          (result.upper_cap_edges, result.lower_cap_edges)):
+    for parts, (half, caps), edges in zip(
+        (upper, lower), halves(result), (result.upper_cap_edges, result.lower_cap_edges)
+    ):
         assert_parts_partition(half, parts, caps, edges)
         for part in parts:
             assert is_closed_manifold(part.mesh) and signed_volume(part.mesh) > 0
@@ -70,8 +89,9 @@ def test_a_c_cut_across_both_arms_gives_three_parts():
 def test_three_cubes_in_one_mesh_give_three_parts_per_half():
     mesh = join_meshes(*(moved(cube(), [3.0 * k, 0.0, 0.0]) for k in range(3)))
     result = slice_mesh(mesh, (0.0, 0.0, 0.2), (0.0, 0.1, 1.0))
-    for parts, (half, caps), edges in zip(parts_of_halves(result), halves(result),
-                                          (result.upper_cap_edges, result.lower_cap_edges)):
+    for parts, (half, caps), edges in zip(
+        parts_of_halves(result), halves(result), (result.upper_cap_edges, result.lower_cap_edges)
+    ):
         assert len(parts) == 3
         assert_parts_partition(half, parts, caps, edges)
         volumes = [signed_volume(p.mesh) for p in parts]
@@ -93,12 +113,13 @@ def test_a_mesh_split_at_seams_is_one_part(how):
         assert open_edges_by_position(part.mesh) == 0
 
 
-def test_parts_are_joined_by_position_across_seams_only():
-    # A flat-shaded cube touching a welded one at a corner position: the split cube's corner is on its
-    # seams, the welded cube's is not, so they stay two parts; the split cube alone is one.
+def test_parts_are_joined_by_position():
+    # A flat-shaded cube touching a welded one at a corner position is one part, as their welded copy
+    # (which shares that corner) is; the split cube alone is one; a cube a little apart is another part.
     split = unwelded(cube(), "FACE")
     assert len(split_parts(split)) == 1
-    assert len(split_parts(join_meshes(split, moved(cube(), [2.0, 2.0, 2.0])))) == 2
+    assert len(split_parts(join_meshes(split, moved(cube(), [2.0, 2.0, 2.0])))) == 1
+    assert len(split_parts(join_meshes(split, moved(cube(), [2.01, 2.0, 2.0])))) == 2
     # two split halves of one cube, each open along the cut, are one part by position
     result = slice_mesh(cube(), (0.0, 0.0, 0.3), (0.0, 0.0, 1.0), cap=False)
     halves_joined = join_meshes(unwelded(result.upper, "FACE"), unwelded(result.lower, "FACE"))
@@ -109,7 +130,7 @@ def test_parts_are_joined_by_position_across_seams_only():
 
 def test_slivers_are_merged_into_the_nearest_part():
     big = cube(2.0)
-    near = moved(cube(0.01), [1.5, 0.0, 0.0])   # 0.5 from the left cube's face
+    near = moved(cube(0.01), [1.5, 0.0, 0.0])  # 0.5 from the left cube's face
     far = moved(cube(2.0), [10.0, 0.0, 0.0])
     mesh = add_test_attributes(join_meshes(big, near, far))
     assert len(split_parts(mesh)) == 3
@@ -123,8 +144,9 @@ def test_slivers_are_merged_into_the_nearest_part():
 
 def test_loose_edges_and_vertices_go_with_the_nearest_part():
     base = join_meshes(cube(), moved(cube(), [5.0, 0.0, 0.0]))
-    mesh = MeshData.from_pydata(base.positions.tolist() + [[1.2, 0.0, 0.0], [1.3, 0.0, 0.0], [6.5, 0, 0]],
-                                base.faces(), edges=[(16, 17)])
+    mesh = MeshData.from_pydata(
+        base.positions.tolist() + [[1.2, 0.0, 0.0], [1.3, 0.0, 0.0], [6.5, 0, 0]], base.faces(), edges=[(16, 17)]
+    )
     parts = split_parts(mesh)
     assert len(parts) == 2
     assert [p.mesh.num_vertices for p in parts] == [10, 9]
