@@ -1,17 +1,19 @@
 """Developer commands for blade_slice. Needs only Python 3.11 and the package registries.
 
-    python3.11 dev.py demo [ARGS]    run `python -m blade_slice demo ARGS` with bpy 5.0
+    python3.11 dev.py demo [ARGS]    run demo/blade_demo.py ARGS with bpy 5.0 (--output DIR, --frames N)
     python3.11 dev.py test [--env NAME] [PYTEST ARGS]
-                                     run the tests in each virtual environment:
+                                     lint (ruff check, ruff format --check, mypy on
+                                     the core), then the tests in each virtual environment:
                                        core     numpy 2, no bpy    tests/core
-                                       bpy-5.0  bpy 5.0.1          tests
+                                       bpy-5.0  bpy 5.0.1          tests/blender
                                        bpy-4.2  bpy 4.2.23         tests/blender
     python3.11 dev.py build          build the extension zip into dist/ and validate it
     python3.11 dev.py bench [SCRIPT] run the scripts in benchmarks/ with bpy 5.0
 
-The virtual environments live in .venvs/NAME, pinned by requirements/NAME.txt.
-Each keeps a stamp holding the hash of its requirements file and is installed
-again only when that file changes or the environment no longer runs.
+The virtual environments live in .venvs/NAME, pinned by requirements/NAME.txt
+(pins shared by all are in requirements/common.txt, which each includes). Each
+keeps a stamp holding the hash of its requirements files and is installed again
+only when one of them changes or the environment no longer runs.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import sys
 import tempfile
 import tomllib
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree
@@ -37,10 +40,18 @@ DEMO_ENV = "bpy-5.0"
 # Virtual environment -> the test paths it runs.
 TEST_RUNS = {
     "core": ("tests/core",),  # proves the core needs neither bpy nor numpy 1
-    "bpy-5.0": ("tests",),
+    "bpy-5.0": ("tests/blender",),  # the core on numpy 1.26 is exercised through it; on numpy 2 by "core"
     "bpy-4.2": ("tests/blender",),  # the manifest promises Blender 4.2
 }
+RUN_ORDER = ("bpy-5.0", "core", "bpy-4.2")  # longest first, so two at a time end together
+PARALLEL_RUNS = 2  # the machine's cores
 PYTEST_NO_TESTS_COLLECTED = 5
+LINT_ENV = "core"
+LINT_COMMANDS = (  # run from the repository root, configured in pyproject.toml
+    ("ruff", "check", "."),
+    ("ruff", "format", "--check", "."),
+    ("mypy",),
+)
 
 ADDON_PACKAGE = "blade_slice"
 # Top-level files the extension zip holds besides ADDON_PACKAGE/ ([build] in blender_manifest.toml).
@@ -59,12 +70,21 @@ def venv_runs(python: Path) -> bool:
     return python.exists() and subprocess.run([python, "-c", check]).returncode == 0
 
 
+def requirement_files(requirements: Path) -> list[Path]:
+    """`requirements` and every file it includes with `-r`, in order."""
+    files = [requirements]
+    for line in requirements.read_text().splitlines():
+        if line.strip().startswith("-r "):
+            files += requirement_files(requirements.parent / line.strip()[3:].strip())
+    return files
+
+
 def ensure_venv(name: str) -> Path:
     """Return the Python of .venvs/NAME after creating or refreshing it to match requirements/NAME.txt."""
     venv = VENVS / name
     python = venv / "bin" / "python"
     requirements = REQUIREMENTS / f"{name}.txt"
-    digest = hashlib.sha256(requirements.read_bytes()).hexdigest()
+    digest = hashlib.sha256(b"".join(path.read_bytes() for path in requirement_files(requirements))).hexdigest()
     stamp = venv / STAMP_NAME
     runs = venv_runs(python)
     if runs and stamp.exists() and stamp.read_text().strip() == digest:
@@ -101,11 +121,14 @@ def junit_counts(report: Path) -> tuple[int, int, int]:
 
 
 def run_tests(env: str, pytest_args: list[str]) -> SuiteResult:
-    """Run pytest on TEST_RUNS[env] in that virtual environment."""
-    python = ensure_venv(env)
+    """Run pytest on TEST_RUNS[env] in that (existing) virtual environment; its output comes when it ends."""
+    python = VENVS / env / "bin" / "python"
     with tempfile.TemporaryDirectory() as scratch:
-        report = Path(scratch) / "junit.xml"
-        code = run([python, "-m", "pytest", *TEST_RUNS[env], f"--junitxml={report}", *pytest_args], cwd=ROOT)
+        report, log = Path(scratch) / "junit.xml", Path(scratch) / "output.txt"
+        with log.open("w") as output:
+            command = [python, "-m", "pytest", *TEST_RUNS[env], f"--junitxml={report}", *pytest_args]
+            code = run(command, cwd=ROOT, stdout=output, stderr=subprocess.STDOUT)
+        print(f"\n===== {env} =====\n{log.read_text()}", flush=True)
         counts = junit_counts(report) if report.exists() else (0, 0, 0)
     if code == 0:
         verdict = "ok"
@@ -116,21 +139,37 @@ def run_tests(env: str, pytest_args: list[str]) -> SuiteResult:
     return SuiteResult(env, verdict, *counts)
 
 
+def lint() -> list[str]:
+    """Run every lint command in the lint environment; returns the ones that failed."""
+    tools = ensure_venv(LINT_ENV).parent
+    return [" ".join(command) for command in LINT_COMMANDS if run([tools / command[0], *command[1:]], cwd=ROOT)]
+
+
 def command_test(args: argparse.Namespace, pytest_args: list[str]) -> int:
-    runs = [run_tests(env, pytest_args) for env in args.env or TEST_RUNS]
+    lint_failures = [] if args.env else lint()
+    envs = args.env or list(TEST_RUNS)
+    for env in envs:  # one at a time: installs are not run side by side
+        ensure_venv(env)
+    # The environments run side by side, the longest first; each prints its output when it ends.
+    with ThreadPoolExecutor(max_workers=PARALLEL_RUNS) as pool:
+        futures = {env: pool.submit(run_tests, env, pytest_args) for env in sorted(envs, key=RUN_ORDER.index)}
+        runs = [futures[env].result() for env in envs]
     print()
+    for command in lint_failures:
+        print(f"lint     {command}  FAILED")
     for result in runs:
         paths = " ".join(TEST_RUNS[result.env])
         counts = f"{result.passed} passed, {result.failed} failed, {result.skipped} skipped"
         print(f"{result.env:8} {paths:14} {counts}  {result.verdict}")
     totals = (sum(getattr(result, count) for result in runs) for count in ("passed", "failed", "skipped"))
     print("total: {} passed, {} failed, {} skipped".format(*totals))
-    return 0 if all(result.ok for result in runs) else 1
+    return 0 if all(result.ok for result in runs) and not lint_failures else 1
 
 
 def command_demo(args: argparse.Namespace, demo_args: list[str]) -> int:
     python = ensure_venv(DEMO_ENV)
-    return run([python, "-m", ADDON_PACKAGE, "demo", *demo_args], cwd=ROOT)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the demo is not in the package: it imports blade_slice
+    return run([python, ROOT / "demo" / "blade_demo.py", *demo_args], cwd=ROOT, env=env)
 
 
 def command_bench(args: argparse.Namespace, extra: list[str]) -> int:
@@ -202,14 +241,16 @@ def command_build(args: argparse.Namespace, extra: list[str]) -> int:
 def parser() -> argparse.ArgumentParser:
     main = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = main.add_subparsers(dest="command", required=True)
-    demo = commands.add_parser("demo", help="run the demo with bpy 5.0; other arguments go to the demo")
+    demo = commands.add_parser("demo", help="run demo/blade_demo.py with bpy 5.0; other arguments go to it")
     demo.set_defaults(run=command_demo, takes_extra=True)
     test = commands.add_parser(
         "test",
         help="run the tests in every environment; other arguments go to pytest",
         description="Other arguments go to every pytest run, e.g. -x or -k NAME.",
     )
-    test.add_argument("--env", action="append", choices=TEST_RUNS, help="run only this environment (repeatable)")
+    test.add_argument(
+        "--env", action="append", choices=TEST_RUNS, help="run only this environment (repeatable; skips the lint)"
+    )
     test.set_defaults(run=command_test, takes_extra=True)
     build = commands.add_parser("build", help="build the extension zip into dist/ and validate it")
     build.set_defaults(run=command_build, takes_extra=False)

@@ -53,9 +53,28 @@ def bake_seconds(assets: pathlib.Path, jobs: int, scratch: pathlib.Path) -> tupl
     """(wall seconds, CPU seconds of every process it ran, the report)."""
     out, report = scratch / f"out_{jobs}", scratch / f"report_{jobs}.json"
     began, cpu = time.perf_counter(), children_cpu_seconds()
-    subprocess.run([sys.executable, "-m", "blade_slice", "bake", assets, "-o", out, "--jobs", str(jobs),
-                    "--pieces", str(PIECES), "--overwrite", "--quiet", "--report", report],
-                   cwd=ROOT, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "blade_slice",
+            "bake",
+            assets,
+            "-o",
+            out,
+            "--jobs",
+            str(jobs),
+            "--pieces",
+            str(PIECES),
+            "--overwrite",
+            "--quiet",
+            "--report",
+            report,
+        ],
+        cwd=ROOT,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     return time.perf_counter() - began, children_cpu_seconds() - cpu, json.loads(report.read_text())
 
 
@@ -65,20 +84,26 @@ def main() -> None:
         assets = scratch / "assets"
         assets.mkdir()
         make_assets(assets)
-        print(f"bake of {ASSETS} assets ({PIECES} pieces each), {os.cpu_count()} CPUs, load average "
-              f"{os.getloadavg()[0]:.1f}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+        print(
+            f"bake of {ASSETS} assets ({PIECES} pieces each), {os.cpu_count()} CPUs, load average "
+            f"{os.getloadavg()[0]:.1f}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+        )
         best = {}
         for round_ in range(ROUNDS):
             for jobs in JOBS:
                 seconds, cpu, report = bake_seconds(assets, jobs, scratch)
                 assert report["baked"] == ASSETS, report
-                print(f"  round {round_ + 1}, --jobs {jobs}: {seconds:6.1f} s, {cpu:6.1f} CPU s "
-                      f"(mean start-up per asset {report['mean_startup_seconds']:.2f} s), "
-                      f"load average {os.getloadavg()[0]:.1f}")
+                print(
+                    f"  round {round_ + 1}, --jobs {jobs}: {seconds:6.1f} s, {cpu:6.1f} CPU s "
+                    f"(mean start-up per asset {report['mean_startup_seconds']:.2f} s), "
+                    f"load average {os.getloadavg()[0]:.1f}"
+                )
                 best[jobs] = min(best.get(jobs, seconds), seconds)
         ratio = best[2] / best[1]
-        print(f"best --jobs 1: {best[1]:.1f} s   best --jobs 2: {best[2]:.1f} s   ratio {ratio:.2f} "
-              f"(target <= {TARGET}) {'ok' if ratio <= TARGET else 'MISSED'}")
+        print(
+            f"best --jobs 1: {best[1]:.1f} s   best --jobs 2: {best[2]:.1f} s   ratio {ratio:.2f} "
+            f"(target <= {TARGET}) {'ok' if ratio <= TARGET else 'MISSED'}"
+        )
 
 
 if __name__ == "__main__":

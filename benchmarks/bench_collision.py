@@ -101,8 +101,9 @@ def print_hull(label: str, points: np.ndarray, volume: float | None, reference: 
     """One quickhull's time, its vertex count and its volume's error against `volume` (a convex piece's own)."""
     seconds, hull = best_seconds(lambda: convex.convex_hull(points))
     error = "" if volume is None else f"{(volume - hull.volume) / volume:13.3%}"
-    print(f"  {label:40} {len(points):6} {seconds * 1e3:8.1f} {seconds / reference:8.2f} {len(hull.vertices):9}"
-          f" {error}")
+    print(
+        f"  {label:40} {len(points):6} {seconds * 1e3:8.1f} {seconds / reference:8.2f} {len(hull.vertices):9} {error}"
+    )
 
 
 def print_blender() -> None:

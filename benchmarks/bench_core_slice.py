@@ -27,10 +27,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "core"))
 
+from mesh_checks import unwelded  # noqa: E402
+
 from blade_slice.core import primitives  # noqa: E402
 from blade_slice.core.parts import split_parts  # noqa: E402
 from blade_slice.core.slicer import slice_mesh  # noqa: E402
-from mesh_checks import unwelded  # noqa: E402
 
 POINT = np.array([0.013, -0.021, 0.037])
 NORMAL = np.array([0.31, -0.22, 0.92])
@@ -63,8 +64,9 @@ def input_bytes(mesh) -> int:
 def bench(segments: int, rings: int, repeat: int) -> dict:
     mesh = primitives.uv_sphere(segments, rings, triangulate=True)
     triangles = mesh.corner_verts.reshape(-1, 3)
-    floor, full = fastest_seconds([lambda: classify_floor(mesh.positions, triangles),
-                                   lambda: slice_mesh(mesh, POINT, NORMAL)], repeat)
+    floor, full = fastest_seconds(
+        [lambda: classify_floor(mesh.positions, triangles), lambda: slice_mesh(mesh, POINT, NORMAL)], repeat
+    )
     tracemalloc.start()
     slice_mesh(mesh, POINT, NORMAL)
     _, peak = tracemalloc.get_traced_memory()
@@ -93,6 +95,7 @@ def bench_parts(segments: int, rings: int, repeat: int) -> tuple[float, float]:
     def parts():
         split_parts(result.upper, result.upper_cap_faces, result.upper_cap_edges)
         split_parts(result.lower, result.lower_cap_faces, result.lower_cap_edges)
+
     return tuple(fastest_seconds([lambda: slice_mesh(mesh, POINT, NORMAL), parts], repeat))
 
 
@@ -102,18 +105,23 @@ def main() -> None:
         r = bench(segments, rings, repeat)
         print(
             f"  UV sphere {r['triangles']:>9,} tris: floor {r['floor_ms']:7.1f} ms  slice {r['slice_ms']:7.1f} ms  "
-            f"ratio {r['ratio']:5.2f}x  peak memory {r['peak_memory_x_input']:4.2f}x input  (target: {target}, memory < 3x)"
+            f"ratio {r['ratio']:5.2f}x  peak memory {r['peak_memory_x_input']:4.2f}x input  "
+            f"(target: {target}, memory < 3x)"
         )
     print("split at seams vs welded, same sphere and plane (caps chained by position)")
     r = bench_split(512, 256, 9)
     _, welded_seconds = r["welded"]
     for name, (vertices, seconds) in r.items():
         target = "  (target: <= 1.5x)" if name == "UV seams" else ""
-        print(f"  {name:>8}: {vertices:>9,} vertices  slice {seconds * 1e3:7.1f} ms  "
-              f"ratio {seconds / welded_seconds:5.2f}x welded{target}")
+        print(
+            f"  {name:>8}: {vertices:>9,} vertices  slice {seconds * 1e3:7.1f} ms  "
+            f"ratio {seconds / welded_seconds:5.2f}x welded{target}"
+        )
     slice_seconds, parts_seconds = bench_parts(512, 256, 9)
-    print(f"one mesh per part (split_parts of both halves): {parts_seconds * 1e3:.1f} ms, "
-          f"{parts_seconds / slice_seconds:.2f}x the slice's {slice_seconds * 1e3:.1f} ms")
+    print(
+        f"one mesh per part (split_parts of both halves): {parts_seconds * 1e3:.1f} ms, "
+        f"{parts_seconds / slice_seconds:.2f}x the slice's {slice_seconds * 1e3:.1f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -32,8 +32,9 @@ def lumpy_sphere(rng, segments=20, rings=14):
     theta = np.linspace(0.0, math.pi, rings + 1)[1:-1]
     phi = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
     t, p = np.meshgrid(theta, phi, indexing="ij")
-    ring_points = np.column_stack([np.sin(t.ravel()) * np.cos(p.ravel()),
-                                   np.sin(t.ravel()) * np.sin(p.ravel()), np.cos(t.ravel())])
+    ring_points = np.column_stack(
+        [np.sin(t.ravel()) * np.cos(p.ravel()), np.sin(t.ravel()) * np.sin(p.ravel()), np.cos(t.ravel())]
+    )
     positions = np.vstack([[0.0, 0.0, 1.0], ring_points, [0.0, 0.0, -1.0]])
     positions *= rng.uniform(0.8, 1.2, (len(positions), 1))
     bottom = len(positions) - 1
@@ -43,8 +44,10 @@ def lumpy_sphere(rng, segments=20, rings=14):
 
     faces = [[0, ring_vertex(0, k + 1), ring_vertex(0, k)] for k in range(segments)]
     for ring in range(rings - 2):
-        faces += [[ring_vertex(ring, k), ring_vertex(ring, k + 1), ring_vertex(ring + 1, k + 1),
-                   ring_vertex(ring + 1, k)] for k in range(segments)]
+        faces += [
+            [ring_vertex(ring, k), ring_vertex(ring, k + 1), ring_vertex(ring + 1, k + 1), ring_vertex(ring + 1, k)]
+            for k in range(segments)
+        ]
     faces += [[bottom, ring_vertex(rings - 2, k), ring_vertex(rings - 2, k + 1)] for k in range(segments)]
     corner_verts = np.concatenate(faces)
     face_offsets = np.concatenate([[0], np.cumsum([len(f) for f in faces])])

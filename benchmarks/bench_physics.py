@@ -73,8 +73,9 @@ def time_stroke(props, physics: bool) -> float:
     """The cuts of one stroke across `props`, undone afterwards."""
     options = slicing.SliceOptions(physics=physics, keep_source=True)
     began = time.perf_counter()
-    made = cut_objects(bpy.context, props, tuple(props[0].matrix_world.translation), NORMAL, options,
-                       lambda *_: None, hand_over=False)
+    made = cut_objects(
+        bpy.context, props, tuple(props[0].matrix_world.translation), NORMAL, options, lambda *_: None, hand_over=False
+    )
     elapsed = time.perf_counter() - began
     by_source = {prop.name: [] for prop in props}
     for piece in made:
@@ -96,7 +97,9 @@ def compare_strokes(props) -> tuple[float, float]:
 def stroke_table() -> None:
     print("One stroke across one prop: with physics / without (ms), entering blade mode (ms); when blade mode")
     print("ends, keying the hand-over (ms) and its re-run / playing frames 1..F once with the same bodies")
-    print(f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'keys':>6} {'re-run':>6}")
+    print(
+        f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'keys':>6} {'re-run':>6}"
+    )
     for bodies in BODIES:
         for frame in FRAMES:
             scene = new_scene(bodies)
@@ -106,8 +109,15 @@ def stroke_table() -> None:
             began = time.perf_counter()
             slow_motion.begin_slow_motion(scene)
             enter = time.perf_counter() - began
-            cut_objects(bpy.context, [prop], tuple(prop.matrix_world.translation), NORMAL, slicing.SliceOptions(),
-                        lambda *_: None, hand_over=False)
+            cut_objects(
+                bpy.context,
+                [prop],
+                tuple(prop.matrix_world.translation),
+                NORMAL,
+                slicing.SliceOptions(),
+                lambda *_: None,
+                hand_over=False,
+            )
             slow_motion.end_slow_motion(scene, settle=False)
             began = time.perf_counter()
             handoff.hand_over(scene)
@@ -118,8 +128,10 @@ def stroke_table() -> None:
             began = time.perf_counter()  # playing 1..F once, in the scene as it is now
             rigid_bodies.simulate_to(scene, frame)
             replay = time.perf_counter() - began
-            print(f"{bodies:6} {frame:5} {with_physics * 1e3:8.1f} {without * 1e3:8.1f} "
-                  f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {keys * 1e3:6.1f} {rerun / replay:6.2f}")
+            print(
+                f"{bodies:6} {frame:5} {with_physics * 1e3:8.1f} {without * 1e3:8.1f} "
+                f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {keys * 1e3:6.1f} {rerun / replay:6.2f}"
+            )
 
 
 def twelve_props() -> None:
@@ -127,9 +139,11 @@ def twelve_props() -> None:
     props = [add_prop(scene, (1.2 * k - 6.6, -3, 0.5)) for k in range(12)]
     play(scene, 1, 120)
     with_physics, without = compare_strokes(props)
-    print(f"\nA stroke across 12 props of 2,560 faces at frame 120 with 20 other bodies: "
-          f"{with_physics * 1e3:.1f} ms with physics, {without * 1e3:.1f} ms without, "
-          f"ratio {with_physics / without:.2f}")
+    print(
+        f"\nA stroke across 12 props of 2,560 faces at frame 120 with 20 other bodies: "
+        f"{with_physics * 1e3:.1f} ms with physics, {without * 1e3:.1f} ms without, "
+        f"ratio {with_physics / without:.2f}"
+    )
 
 
 def thirty_cuts() -> None:
@@ -145,13 +159,22 @@ def thirty_cuts() -> None:
         if target.name not in bpy.data.objects or target.hide_get():
             target = newest
         began = time.perf_counter()
-        made = cut_objects(bpy.context, [target], tuple(target.matrix_world.translation),
-                           (0.3 + 0.1 * k, 1.0, 0.2), slicing.SliceOptions(), lambda *_: None, hand_over=False)
+        made = cut_objects(
+            bpy.context,
+            [target],
+            tuple(target.matrix_world.translation),
+            (0.3 + 0.1 * k, 1.0, 0.2),
+            slicing.SliceOptions(),
+            lambda *_: None,
+            hand_over=False,
+        )
         times.append(time.perf_counter() - began)
         newest = made[0] if made else newest
     first, last = statistics.median(times[:5]), statistics.median(times[-5:])
-    print(f"\n30 cuts in one stay in blade mode, one per frame: first five {first * 1e3:.1f} ms, "
-          f"last five {last * 1e3:.1f} ms (median), ratio {last / first:.2f}")
+    print(
+        f"\n30 cuts in one stay in blade mode, one per frame: first five {first * 1e3:.1f} ms, "
+        f"last five {last * 1e3:.1f} ms (median), ratio {last / first:.2f}"
+    )
 
 
 def big_prop() -> None:
@@ -160,17 +183,26 @@ def big_prop() -> None:
     faces = len(prop.data.polygons)
     play(scene, 1, 10)
     with_physics, without = compare_strokes([prop])
-    made = cut_objects(bpy.context, [prop], tuple(prop.matrix_world.translation), NORMAL, slicing.SliceOptions(),
-                       lambda *_: None, hand_over=True)
+    made = cut_objects(
+        bpy.context,
+        [prop],
+        tuple(prop.matrix_world.translation),
+        NORMAL,
+        slicing.SliceOptions(),
+        lambda *_: None,
+        hand_over=True,
+    )
     frame = scene.frame_current
     steps = []
     for f in range(frame + 1, frame + 11):
         began = time.perf_counter()
         scene.frame_set(f)
         steps.append(time.perf_counter() - began)
-    print(f"\nA {faces:,}-face prop ({2 * faces:,} triangles): {with_physics * 1e3:.0f} ms with physics, "
-          f"{without * 1e3:.0f} ms without, ratio {with_physics / without:.2f}; its {len(made)} pieces: first step "
-          f"{steps[0] * 1e3:.0f} ms, then {statistics.median(steps[1:]) * 1e3:.1f} ms per frame")
+    print(
+        f"\nA {faces:,}-face prop ({2 * faces:,} triangles): {with_physics * 1e3:.0f} ms with physics, "
+        f"{without * 1e3:.0f} ms without, ratio {with_physics / without:.2f}; its {len(made)} pieces: first step "
+        f"{steps[0] * 1e3:.0f} ms, then {statistics.median(steps[1:]) * 1e3:.1f} ms per frame"
+    )
 
 
 def main() -> None:

@@ -62,16 +62,20 @@ def print_core(mesh) -> None:
     reference = whole_mesh_slice_seconds(mesh)
     total, result = core_shatter(mesh)
     seconds, sizes = np.array(result.cut_seconds), np.array(result.cut_sizes)
-    print(f"core: shatter of a {mesh.num_faces:,}-triangle UV sphere into {len(result.pieces)} pieces "
-          f"({len(seconds)} cuts): {total * 1e3:.0f} ms total, "
-          f"cuts {seconds.sum() * 1e3:.0f} ms, bookkeeping {(total - seconds.sum()) * 1e3:.0f} ms")
+    print(
+        f"core: shatter of a {mesh.num_faces:,}-triangle UV sphere into {len(result.pieces)} pieces "
+        f"({len(seconds)} cuts): {total * 1e3:.0f} ms total, "
+        f"cuts {seconds.sum() * 1e3:.0f} ms, bookkeeping {(total - seconds.sum()) * 1e3:.0f} ms"
+    )
     print(f"  reference: one slice of the whole mesh {reference * 1e3:.1f} ms")
     print("  cuts      mean ms/cut   mean faces read/cut   x reference   us per 1k faces read")
     for first, last in GROUPS:
         group = slice(first - 1, last)
         ms, faces = seconds[group].mean() * 1e3, sizes[group].mean()
-        print(f"  {first:>2}-{last:<2}     {ms:8.2f}      {faces:12,.0f}          {ms / (reference * 1e3):6.2f}"
-              f"        {ms * 1e6 / faces:8.1f}")
+        print(
+            f"  {first:>2}-{last:<2}     {ms:8.2f}      {faces:12,.0f}          {ms / (reference * 1e3):6.2f}"
+            f"        {ms * 1e6 / faces:8.1f}"
+        )
 
 
 def print_blender(mesh) -> None:
@@ -94,9 +98,11 @@ def print_blender(mesh) -> None:
         cut = time.perf_counter()
         made = shatter.make_pieces(bpy.context)
         end = time.perf_counter()
-        print(f"  physics {'on ' if physics else 'off'}: {len(made)} pieces in {(end - began) * 1e3:.0f} ms: "
-              f"read {(read - began) * 1e3:.0f} ms, cuts {(cut - read) * 1e3:.0f} ms, "
-              f"objects{' and rigid bodies' if physics else ''} {(end - cut) * 1e3:.0f} ms")
+        print(
+            f"  physics {'on ' if physics else 'off'}: {len(made)} pieces in {(end - began) * 1e3:.0f} ms: "
+            f"read {(read - began) * 1e3:.0f} ms, cuts {(cut - read) * 1e3:.0f} ms, "
+            f"objects{' and rigid bodies' if physics else ''} {(end - cut) * 1e3:.0f} ms"
+        )
 
 
 def main() -> None:

@@ -15,8 +15,8 @@ import statistics
 import sys
 import time
 
-import bpy
 import bmesh  # after bpy: the module exists only once bpy is loaded
+import bpy
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
@@ -44,8 +44,9 @@ def bmesh_reference(obj: bpy.types.Object) -> list:
         bm = bmesh.new()
         bm.from_mesh(obj.data)
         geom = bm.verts[:] + bm.edges[:] + bm.faces[:]
-        cut = bmesh.ops.bisect_plane(bm, geom=geom, plane_co=PLANE_CO, plane_no=PLANE_NO,
-                                     clear_inner=keep_upper, clear_outer=not keep_upper)
+        cut = bmesh.ops.bisect_plane(
+            bm, geom=geom, plane_co=PLANE_CO, plane_no=PLANE_NO, clear_inner=keep_upper, clear_outer=not keep_upper
+        )
         edges = [e for e in cut["geom_cut"] if isinstance(e, bmesh.types.BMEdge)]
         bmesh.ops.triangle_fill(bm, use_beauty=False, use_dissolve=False, edges=edges)
         mesh = bpy.data.meshes.new("reference")
@@ -93,11 +94,12 @@ def main() -> None:
         for label, segments, rings, repeat in (("UV sphere", 512, 256, 5), ("10k prop", 72, 70, 15)):
             source = triangulated_sphere(segments, rings)
             triangles = len(source.data.polygons)
-            reference = median(lambda: time_reference(source), repeat)
-            modelling = median(lambda: time_blade_slice(source, physics=False), repeat)
-            with_physics = median(lambda: time_blade_slice(source, physics=True), repeat)
+            reference = median(lambda source=source: time_reference(source), repeat)
+            modelling = median(lambda source=source: time_blade_slice(source, physics=False), repeat)
+            with_physics = median(lambda source=source: time_blade_slice(source, physics=True), repeat)
             print(
-                f"  {label} {triangles:>8,} tris: bmesh {reference * 1e3:7.1f} ms   blade.slice {modelling * 1e3:6.1f} ms "
+                f"  {label} {triangles:>8,} tris: bmesh {reference * 1e3:7.1f} ms   "
+                f"blade.slice {modelling * 1e3:6.1f} ms "
                 f"({reference / modelling:5.1f}x faster), with rigid bodies {with_physics * 1e3:6.1f} ms "
                 f"({reference / with_physics:5.1f}x)"
             )

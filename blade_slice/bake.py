@@ -61,15 +61,22 @@ class BakeResult:
         return asdict(self)
 
 
-def bake(input_path: Path, output_path: Path, options: BakeOptions = BakeOptions(), *, overwrite: bool = False,
-         progress: bool = True) -> BakeResult:
+def bake(
+    input_path: Path,
+    output_path: Path,
+    options: BakeOptions = BakeOptions(),
+    *,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> BakeResult:
     """Shatter the mesh objects of `input_path` and save them to `output_path`.
 
     Raises CommandError naming the problem; the output is then left as it was.
     """
     input_path, output_path = Path(input_path), Path(output_path)
-    result = BakeResult(str(input_path), str(output_path), asset_seed(input_path.name, options.seed),
-                        started_at=time.time())
+    result = BakeResult(
+        str(input_path), str(output_path), asset_seed(input_path.name, options.seed), started_at=time.time()
+    )
     began = time.perf_counter()
     check_paths(input_path, output_path, overwrite=overwrite)
     load(input_path)
@@ -78,9 +85,16 @@ def bake(input_path: Path, output_path: Path, options: BakeOptions = BakeOptions
         name = obj.name
         bar = ProgressBar(name, options.pieces - 1, enabled=progress)
         try:
-            pieces = shatter_object(obj, options.pieces, seed=result.seed, jitter=options.jitter,
-                                    min_size=options.min_size, start_deactivated=options.passive,
-                                    physics=options.physics, on_cut=bar.update)
+            pieces = shatter_object(
+                obj,
+                options.pieces,
+                seed=result.seed,
+                jitter=options.jitter,
+                min_size=options.min_size,
+                start_deactivated=options.passive,
+                physics=options.physics,
+                on_cut=bar.update,
+            )
         except (SliceError, ValueError) as error:
             file_safety.raise_if_interrupted()
             raise CommandError(f"object {name!r} cannot be cut: {error}") from None
@@ -191,8 +205,9 @@ def save(path: Path) -> None:
                 outcome = bpy.ops.wm.save_as_mainfile(filepath=str(temp), check_existing=False, copy=True)
             else:
                 # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
-                outcome = bpy.ops.export_scene.gltf(filepath=str(temp), export_format="GLB", use_selection=False,
-                                                    export_animations=False)
+                outcome = bpy.ops.export_scene.gltf(
+                    filepath=str(temp), export_format="GLB", use_selection=False, export_animations=False
+                )
             if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
                 file_safety.raise_if_interrupted()
                 raise CommandError(f"could not write {path}")
@@ -246,6 +261,9 @@ def _targets(names: tuple[str, ...]) -> tuple[list, list[str]]:
         if not skipped:
             raise CommandError("the input has no mesh objects to cut")
         linked = all(obj.library is not None for obj in candidates)
-        raise CommandError(f"nothing to cut: every mesh object is linked from a library ({skipped[0]})" if linked
-                           else f"nothing to cut: {skipped[0]}")
+        raise CommandError(
+            f"nothing to cut: every mesh object is linked from a library ({skipped[0]})"
+            if linked
+            else f"nothing to cut: {skipped[0]}"
+        )
     return targets, skipped

@@ -50,8 +50,16 @@ class BakeOptions:
 
     def flags(self) -> list[str]:
         """These options as command-line flags (for a worker process or a farm task)."""
-        flags = ["--pieces", str(self.pieces), "--seed", str(self.seed), "--jitter", repr(self.jitter),
-                 "--min-size", repr(self.min_size)]
+        flags = [
+            "--pieces",
+            str(self.pieces),
+            "--seed",
+            str(self.seed),
+            "--jitter",
+            repr(self.jitter),
+            "--min-size",
+            repr(self.min_size),
+        ]
         for name in self.objects:
             flags += ["--object", name]
         if self.passive:
@@ -75,8 +83,9 @@ def check_paths(input_path: Path, output_path: Path, inputs: Iterable[Path] = ()
     if not input_path.is_file():
         raise CommandError(f"input file not found: {input_path}")
     if input_path.suffix.lower() not in INPUT_SUFFIXES:
-        raise CommandError(f"unknown input format {input_path.suffix or '(none)'!r}; "
-                           f"use one of {', '.join(INPUT_SUFFIXES)}")
+        raise CommandError(
+            f"unknown input format {input_path.suffix or '(none)'!r}; use one of {', '.join(INPUT_SUFFIXES)}"
+        )
     if output_path.suffix.lower() not in OUTPUT_SUFFIXES:
         raise CommandError(f"unknown output format {output_path.suffix or '(none)'!r}; use .blend or .glb")
     file_safety.check_output(output_path, [input_path, *inputs], overwrite)

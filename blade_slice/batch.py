@@ -42,11 +42,20 @@ class Asset:
     startup_seconds: float | None = None  # launch to the start of the bake: Blender's start-up
 
     def to_json(self) -> dict:
-        return {"input": str(self.input), "output": str(self.output), "status": self.status,
-                "pieces": self.result.get("pieces", 0), "seconds": self.seconds,
-                "startup_seconds": self.startup_seconds, "bake_seconds": self.result.get("bake_seconds"),
-                "seed": self.result.get("seed"), "error": self.error, "started_at": self.result.get("started_at"),
-                "disarmed": self.result.get("disarmed", []), "skipped": self.result.get("skipped", [])}
+        return {
+            "input": str(self.input),
+            "output": str(self.output),
+            "status": self.status,
+            "pieces": self.result.get("pieces", 0),
+            "seconds": self.seconds,
+            "startup_seconds": self.startup_seconds,
+            "bake_seconds": self.result.get("bake_seconds"),
+            "seed": self.result.get("seed"),
+            "error": self.error,
+            "started_at": self.result.get("started_at"),
+            "disarmed": self.result.get("disarmed", []),
+            "skipped": self.result.get("skipped", []),
+        }
 
 
 def default_jobs() -> int:
@@ -59,8 +68,16 @@ def is_batch(inputs: Sequence[Path]) -> bool:
     return len(inputs) != 1 or inputs[0].is_dir()
 
 
-def plan(inputs: Sequence[Path], output: Path, *, suffix: str | None = None, recursive: bool = False,
-         glob: str | None = None, overwrite: bool = False, resume: bool = False) -> list[Asset]:
+def plan(
+    inputs: Sequence[Path],
+    output: Path,
+    *,
+    suffix: str | None = None,
+    recursive: bool = False,
+    glob: str | None = None,
+    overwrite: bool = False,
+    resume: bool = False,
+) -> list[Asset]:
     """The assets to bake and where each goes; raises CommandError before any work when that cannot work.
 
     An existing output is replaced with `overwrite`, kept when up to date with
@@ -110,8 +127,10 @@ def _batch_outputs(inputs, output: Path, suffix: str, recursive: bool, glob: str
         seen[key] = (source, target)
         unique.append((source, target))
     if not unique:
-        raise CommandError(f"no assets to bake in {', '.join(map(str, inputs))}"
-                           f" (looked for {glob or ', '.join(INPUT_SUFFIXES)}{', recursively' if recursive else ''})")
+        raise CommandError(
+            f"no assets to bake in {', '.join(map(str, inputs))}"
+            f" (looked for {glob or ', '.join(INPUT_SUFFIXES)}{', recursively' if recursive else ''})"
+        )
     return unique
 
 
@@ -190,9 +209,17 @@ def run(assets: list[Asset], options: BakeOptions, jobs: int, progress: bool = T
                     launched = time.time()
                     with open(report.with_suffix(".log"), "wb") as log:
                         worker = subprocess.Popen(
-                            command(asset, options, prefix, ["--quiet", "--report", str(report),
-                                                             *(["--overwrite"] if asset.replace else [])]),
-                            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=environment)
+                            command(
+                                asset,
+                                options,
+                                prefix,
+                                ["--quiet", "--report", str(report), *(["--overwrite"] if asset.replace else [])],
+                            ),
+                            stdin=subprocess.DEVNULL,
+                            stdout=log,
+                            stderr=subprocess.STDOUT,
+                            env=environment,
+                        )
                     running[worker] = (asset, launched, report)
                 time.sleep(POLL_SECONDS)
                 for worker in [w for w in running if w.poll() is not None]:
@@ -231,21 +258,26 @@ def _line(asset: Asset, done: int, total: int) -> str:
         return f"{count} failed      {asset.input}: {asset.error}"
     if asset.status == UP_TO_DATE:
         return f"{count} up to date  {asset.input} -> {asset.output}"
-    return (f"{count} baked       {asset.input} -> {asset.output}: {asset.result.get('pieces', 0)} pieces"
-            f" in {asset.seconds:.1f} s")
+    return (
+        f"{count} baked       {asset.input} -> {asset.output}: {asset.result.get('pieces', 0)} pieces"
+        f" in {asset.seconds:.1f} s"
+    )
 
 
 def summary(assets: list[Asset], seconds: float, jobs: int) -> str:
     counts = {status: sum(a.status == status for a in assets) for status in (BAKED, UP_TO_DATE, FAILED)}
-    return (f"{len(assets)} asset(s) in {seconds:.1f} s with {jobs} job(s): {counts[BAKED]} baked, "
-            f"{counts[UP_TO_DATE]} up to date, {counts[FAILED]} failed")
+    return (
+        f"{len(assets)} asset(s) in {seconds:.1f} s with {jobs} job(s): {counts[BAKED]} baked, "
+        f"{counts[UP_TO_DATE]} up to date, {counts[FAILED]} failed"
+    )
 
 
 def write_report(path: Path, assets: list[Asset], seconds: float, jobs: int) -> None:
     """The JSON report, written atomically (an old report is replaced)."""
     startups = [a.startup_seconds for a in assets if a.startup_seconds is not None]
     report = {
-        "seconds": seconds, "jobs": jobs,
+        "seconds": seconds,
+        "jobs": jobs,
         "baked": sum(a.status == BAKED for a in assets),
         "up_to_date": sum(a.status == UP_TO_DATE for a in assets),
         "failed": sum(a.status == FAILED for a in assets),
@@ -254,4 +286,3 @@ def write_report(path: Path, assets: list[Asset], seconds: float, jobs: int) -> 
     }
     with file_safety.atomic_output(path) as temp:
         temp.write_text(json.dumps(report, indent=1) + "\n")
-

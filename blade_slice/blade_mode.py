@@ -29,9 +29,20 @@ HELP_TEXT = (
 )
 # Events that keep navigating the view while the blade is out.
 NAVIGATION_EVENTS = {
-    "MIDDLEMOUSE", "TRACKPADPAN", "TRACKPADZOOM", "MOUSEROTATE", "MOUSESMARTZOOM",
-    "NDOF_MOTION", "NDOF_BUTTON_FIT", "NUMPAD_0", "NUMPAD_1", "NUMPAD_3", "NUMPAD_7", "NUMPAD_5",
-    "NUMPAD_PERIOD", "HOME",
+    "MIDDLEMOUSE",
+    "TRACKPADPAN",
+    "TRACKPADZOOM",
+    "MOUSEROTATE",
+    "MOUSESMARTZOOM",
+    "NDOF_MOTION",
+    "NDOF_BUTTON_FIT",
+    "NUMPAD_0",
+    "NUMPAD_1",
+    "NUMPAD_3",
+    "NUMPAD_7",
+    "NUMPAD_5",
+    "NUMPAD_PERIOD",
+    "HOME",
 }
 TURN_KEYS = {"WHEELUPMOUSE": 1, "WHEELDOWNMOUSE": -1, "E": 1, "Q": -1, "RIGHT_ARROW": -1, "LEFT_ARROW": 1}
 UNDO_MESSAGE = "Blade Cut"
@@ -116,8 +127,9 @@ class BladeSession:
             self.operator.report({"ERROR"}, str(error))
             return []
         # Pieces stay in flight while blade mode is on and are handed to the simulation when it ends.
-        made = cut_along_stroke(context, self.region, self.region_3d, start, end, options, self.operator.report,
-                                hand_over=False)
+        made = cut_along_stroke(
+            context, self.region, self.region_3d, start, end, options, self.operator.report, hand_over=False
+        )
         if made:
             self.cuts += 1
             self.fragments_made += len(made)
@@ -155,8 +167,11 @@ class BladeSession:
     def _handing_over(self, context, kind: str, value: str) -> set[str]:
         if kind == "ESC" and value == "PRESS":
             frame = context.scene.frame_current
-            self.operator.report({"INFO"}, f"Stopped handing over at frame {frame}: the simulation is correct up to "
-                                           "there and plays on from it; a replay from the start shows every cut")
+            self.operator.report(
+                {"INFO"},
+                f"Stopped handing over at frame {frame}: the simulation is correct up to "
+                "there and plays on from it; a replay from the start shows every cut",
+            )
             return self._end_hand_over(context)
         if kind != "TIMER":
             return {"RUNNING_MODAL"}
@@ -168,8 +183,9 @@ class BladeSession:
 
     def _show_hand_over_progress(self, context) -> None:
         done, total = self.hand_over.done, self.hand_over.total
-        self._set_texts(context, f"Blade Mode: handing the pieces to the simulation, {done} of {total} frames… "
-                                 "Esc to stop here")
+        self._set_texts(
+            context, f"Blade Mode: handing the pieces to the simulation, {done} of {total} frames… Esc to stop here"
+        )
 
     def _end_hand_over(self, context) -> set[str]:
         if self.timer is not None:
@@ -214,8 +230,9 @@ class BladeSession:
             self.area.tag_redraw()
 
 
-def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptions, report=None, *,
-                     hand_over: bool = True) -> list:
+def cut_along_stroke(
+    context, region, region_3d, start, end, options: SliceOptions, report=None, *, hand_over: bool = True
+) -> list:
     """Cut what a stroke from pixel `start` to `end` hits; returns the new fragments.
 
     `region` needs `width`/`height`, `region_3d` the view and perspective
@@ -224,17 +241,29 @@ def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptio
     """
     try:
         wedge = stroke_wedge(
-            start, end, region.width, region.height,
-            np.array(region_3d.perspective_matrix), region_3d.is_perspective,
-            np.array(region_3d.view_matrix), depth_point=tuple(region_3d.view_location),
+            start,
+            end,
+            region.width,
+            region.height,
+            np.array(region_3d.perspective_matrix),
+            region_3d.is_perspective,
+            np.array(region_3d.view_matrix),
+            depth_point=tuple(region_3d.view_location),
         )
     except StrokeTooShortError:
         return []
     targets = blade_targets(context, wedge)
     if not targets:
         return []
-    return cut_objects(context, targets, tuple(wedge.plane.point), tuple(wedge.plane.normal), options,
-                       report or _log_report, hand_over=hand_over)
+    return cut_objects(
+        context,
+        targets,
+        tuple(wedge.plane.point),
+        tuple(wedge.plane.normal),
+        options,
+        report or _log_report,
+        hand_over=hand_over,
+    )
 
 
 def _log_report(kinds, message) -> None:
@@ -253,10 +282,14 @@ def blade_targets(context, wedge) -> list:
     protected = fragments.protected_collections()
     cut_passive = get_preferences(context).cut_passive_bodies
     # selectable_objects are the visible ones that are selectable, also by their collections.
-    candidates = [obj for obj in context.selectable_objects
-                  if obj.type in mesh_io.MESH_LIKE_TYPES and obj.library is None
-                  and not fragments.uncuttable_reason(obj, protected)
-                  and (cut_passive or obj.rigid_body is None or obj.rigid_body.type != "PASSIVE")]
+    candidates = [
+        obj
+        for obj in context.selectable_objects
+        if obj.type in mesh_io.MESH_LIKE_TYPES
+        and obj.library is None
+        and not fragments.uncuttable_reason(obj, protected)
+        and (cut_passive or obj.rigid_body is None or obj.rigid_body.type != "PASSIVE")
+    ]
     if not candidates:
         return []
     boxes = world_bound_boxes(

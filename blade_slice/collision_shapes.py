@@ -30,7 +30,11 @@ ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for b
 
 
 def setup_collision(
-    scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData, shape: str = "AUTO", *,
+    scene: bpy.types.Scene,
+    piece: bpy.types.Object,
+    local_mesh: MeshData,
+    shape: str = "AUTO",
+    *,
     place: bool = True,
 ) -> list[bpy.types.Object]:
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
@@ -107,16 +111,16 @@ def place_helpers(scene: bpy.types.Scene) -> None:
         layer.update()
 
 
-def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object,
-                  local_mesh: MeshData) -> bpy.types.RigidBodyObject:
+def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
     world = scene.rigidbody_world
     if piece.type != "MESH":
         raise ValueError(f"'{piece.name}' is a {piece.type.lower()}, only a mesh can carry a collision shape")
     if world is None or world.collection is None or piece.name not in world.collection.objects:
         raise ValueError(f"'{piece.name}' is not in the rigid body world of scene '{scene.name}'")
     if piece.rigid_body.type != "ACTIVE":
-        raise ValueError(f"'{piece.name}' is a {piece.rigid_body.type.lower()} body; only active bodies get pieces' "
-                         "collision shapes")
+        raise ValueError(
+            f"'{piece.name}' is a {piece.rigid_body.type.lower()} body; only active bodies get pieces' collision shapes"
+        )
     if local_mesh.num_vertices == 0:
         raise ValueError(f"the mesh given for '{piece.name}' has no vertices to collide with")
     return piece.rigid_body

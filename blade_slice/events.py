@@ -12,7 +12,7 @@ A failing listener is logged, with its traceback, and does not undo the cut or s
 from __future__ import annotations
 
 import logging
-from typing import Callable
+from collections.abc import Callable
 
 log = logging.getLogger(__name__)
 SliceListener = Callable[[str, object, object, tuple, tuple], None]
@@ -46,5 +46,6 @@ def notify_slice(source_name: str, upper, lower, plane_co, plane_no) -> None:
         try:
             listener(source_name, upper, lower, tuple(plane_co), tuple(plane_no))
         except Exception:  # a script's bug must not break the artist's cut
-            log.exception("slice listener %s failed after cutting %s", getattr(listener, "__name__", listener),
-                          source_name)
+            log.exception(
+                "slice listener %s failed after cutting %s", getattr(listener, "__name__", listener), source_name
+            )

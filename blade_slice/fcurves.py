@@ -12,7 +12,9 @@ import numpy as np
 
 from . import compat
 
-_INTERPOLATION = {item.identifier: item.value for item in bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items}
+_INTERPOLATION = {
+    item.identifier: item.value for item in bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
+}
 
 
 def find_fcurve(id_data: bpy.types.ID, data_path: str, index: int = 0) -> bpy.types.FCurve | None:
@@ -86,8 +88,9 @@ def key_values(
     curve.update()
 
 
-def key_value(id_data: bpy.types.ID, data_path: str, frame: int, value: float, interpolation: str,
-              index: int = 0) -> None:
+def key_value(
+    id_data: bpy.types.ID, data_path: str, frame: int, value: float, interpolation: str, index: int = 0
+) -> None:
     """Key `data_path[index]` to `value` at `frame`."""
     key_values(id_data, data_path, [frame], [value], interpolation, index)
 

@@ -140,8 +140,13 @@ def _tell_watchdog(sign: str, paths: list[str]) -> None:
     global _watchdog
     if _watchdog is None or _watchdog.poll() is not None:
         # Its own session: Ctrl-C and group kills aimed at us do not reach it.
-        _watchdog = subprocess.Popen([sys.executable, "-I", "-c", _WATCHDOG], stdin=subprocess.PIPE,
-                                     stdout=subprocess.DEVNULL, start_new_session=True, text=True)
+        _watchdog = subprocess.Popen(
+            [sys.executable, "-I", "-c", _WATCHDOG],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            start_new_session=True,
+            text=True,
+        )
     _watchdog.stdin.write("".join(f"{sign}{json.dumps(path)}\n" for path in paths))
     _watchdog.stdin.flush()
 

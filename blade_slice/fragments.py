@@ -33,16 +33,46 @@ UNCUTTABLE_PROPERTY = "blade_uncuttable"
 
 # Object settings a fragment takes over: visibility, render, display, shape key display.
 # Filtered by what this Blender has (4.2 has no `hide_surface_pick`).
-_OBJECT_SETTINGS = tuple(name for name in (
-    "pass_index", "color", "hide_viewport", "hide_select", "hide_render", "hide_surface_pick",
-    "hide_probe_volume", "hide_probe_sphere", "hide_probe_plane",
-    "visible_camera", "visible_diffuse", "visible_glossy", "visible_transmission", "visible_volume_scatter",
-    "visible_shadow", "is_holdout", "is_shadow_catcher", "lightgroup",
-    "shadow_terminator_normal_offset", "shadow_terminator_geometry_offset", "shadow_terminator_shading_offset",
-    "display_type", "show_bounds", "display_bounds_type", "show_name", "show_axis", "show_texture_space",
-    "show_wire", "show_all_edges", "show_transparent", "show_in_front",
-    "show_only_shape_key", "use_shape_key_edit_mode", "rotation_mode",
-) if name in bpy.types.Object.bl_rna.properties)
+_OBJECT_SETTINGS = tuple(
+    name
+    for name in (
+        "pass_index",
+        "color",
+        "hide_viewport",
+        "hide_select",
+        "hide_render",
+        "hide_surface_pick",
+        "hide_probe_volume",
+        "hide_probe_sphere",
+        "hide_probe_plane",
+        "visible_camera",
+        "visible_diffuse",
+        "visible_glossy",
+        "visible_transmission",
+        "visible_volume_scatter",
+        "visible_shadow",
+        "is_holdout",
+        "is_shadow_catcher",
+        "lightgroup",
+        "shadow_terminator_normal_offset",
+        "shadow_terminator_geometry_offset",
+        "shadow_terminator_shading_offset",
+        "display_type",
+        "show_bounds",
+        "display_bounds_type",
+        "show_name",
+        "show_axis",
+        "show_texture_space",
+        "show_wire",
+        "show_all_edges",
+        "show_transparent",
+        "show_in_front",
+        "show_only_shape_key",
+        "use_shape_key_edit_mode",
+        "rotation_mode",
+    )
+    if name in bpy.types.Object.bl_rna.properties
+)
 
 
 def fragment_name(source: bpy.types.Object) -> str:
@@ -66,9 +96,15 @@ def keeps_modifiers(info: mesh_io.MeshInfo | None) -> bool:
     return info is not None and not info.evaluated
 
 
-def create_fragment(source: bpy.types.Object, mesh: bpy.types.Mesh, data: MeshData,
-                    matrix_world, parented: bool, collections=None,
-                    info: mesh_io.MeshInfo | None = None) -> bpy.types.Object:
+def create_fragment(
+    source: bpy.types.Object,
+    mesh: bpy.types.Mesh,
+    data: MeshData,
+    matrix_world,
+    parented: bool,
+    collections=None,
+    info: mesh_io.MeshInfo | None = None,
+) -> bpy.types.Object:
     """A new object for one half, beside the source: its collections (or `collections`), its world placement,
     and what the artist set on the source (see the module's docstring)."""
     fragment = bpy.data.objects.new(mesh.name, mesh)
@@ -160,8 +196,9 @@ def find_by_lineage_id(lineage: str) -> bpy.types.Object | None:
 
 def copy_modifiers(source: bpy.types.Object, target: bpy.types.Object) -> None:
     """The source's modifier stack on `target`, in order and with every setting (Blender's own copy)."""
-    with bpy.context.temp_override(object=source, active_object=source, selected_objects=[target],
-                                   selected_editable_objects=[target]):
+    with bpy.context.temp_override(
+        object=source, active_object=source, selected_objects=[target], selected_editable_objects=[target]
+    ):
         for modifier in source.modifiers:
             bpy.ops.object.modifier_copy_to_selected(modifier=modifier.name)
 

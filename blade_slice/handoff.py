@@ -23,14 +23,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import bpy
-from bpy.app.handlers import persistent
 import numpy as np
+from bpy.app.handlers import persistent
 
 from . import collision_shapes, fcurves, motion_record, rigid_bodies
-from .core.ballistics import Flight, continuous_quaternions, free_flight, quat_from_matrix, separation_speeds
-from .core.ballistics import resting_on_floor, velocity_at
+from .core.ballistics import (
+    Flight,
+    continuous_quaternions,
+    free_flight,
+    quat_from_matrix,
+    resting_on_floor,
+    separation_speeds,
+    velocity_at,
+)
 from .motion_record import Motion
-from .rigid_bodies import GHOST_COLLECTION, COLLISION_COLLECTION_COUNT, RigidBodyOptions
+from .rigid_bodies import COLLISION_COLLECTION_COUNT, GHOST_COLLECTION, RigidBodyOptions
 
 FLIGHT_KEY = "blade_slice_flight"  # on a piece riding its keyed flight: where and how it left
 HIDDEN_FROM_KEY = "blade_slice_hidden_from"  # on a body source hidden until the hand-over: the cut's frame
@@ -52,14 +59,20 @@ class Launch:
     depth: float = 0.0  # how far below its centre the piece reaches, at the launch
 
     def as_dict(self) -> dict:
-        values = {"frame": self.frame, "location": self.location.tolist(), "quaternion": self.quaternion.tolist(),
-                  "velocity": self.velocity.tolist(), "angular": self.angular.tolist(), "depth": self.depth}
+        values = {
+            "frame": self.frame,
+            "location": self.location.tolist(),
+            "quaternion": self.quaternion.tolist(),
+            "velocity": self.velocity.tolist(),
+            "angular": self.angular.tolist(),
+            "depth": self.depth,
+        }
         if self.floor is not None:
             values["floor"] = self.floor
         return values
 
     @classmethod
-    def from_dict(cls, values) -> "Launch":
+    def from_dict(cls, values) -> Launch:
         arrays = (np.array(values[key], dtype=np.float64) for key in ("location", "quaternion", "velocity", "angular"))
         return cls(int(values["frame"]), *arrays, values.get("floor"), float(values["depth"]))
 
@@ -80,16 +93,22 @@ def is_in_flight(obj: bpy.types.Object) -> bool:
 
 def flight_of(obj: bpy.types.Object, scene: bpy.types.Scene, last_frame: int) -> Flight:
     """The keyed flight of a piece from its launch to `last_frame` (one row per frame)."""
-    return _flight(Launch.from_dict(obj[FLIGHT_KEY]), RigidBodyOptions.from_dict(obj[rigid_bodies.BODY_KEY]),
-                   scene, last_frame)
+    return _flight(
+        Launch.from_dict(obj[FLIGHT_KEY]), RigidBodyOptions.from_dict(obj[rigid_bodies.BODY_KEY]), scene, last_frame
+    )
 
 
 def _flight(launch: Launch, options: RigidBodyOptions, scene: bpy.types.Scene, last_frame: int) -> Flight:
     flight = free_flight(
-        launch.location, launch.quaternion, launch.velocity, launch.angular,
+        launch.location,
+        launch.quaternion,
+        launch.velocity,
+        launch.angular,
         rigid_bodies.step_times(scene, launch.frame + 1, last_frame),
-        gravity=rigid_bodies.gravity(scene), linear_damping=options.linear_damping,
-        angular_damping=options.angular_damping, substeps=rigid_bodies.substeps(scene),
+        gravity=rigid_bodies.gravity(scene),
+        linear_damping=options.linear_damping,
+        angular_damping=options.angular_damping,
+        substeps=rigid_bodies.substeps(scene),
     )
     return flight if launch.floor is None else resting_on_floor(flight, launch.floor + launch.depth)
 
@@ -140,9 +159,15 @@ def launch_pieces(
         matrix = np.array(obj.matrix_world, dtype=np.float64)
         obj.rotation_mode = "QUATERNION"
         center = matrix[:3, 3]
-        launch = Launch(frame, center, quat_from_matrix(matrix),
-                        velocity_at(center, motion.origin, motion.linear, motion.angular) + normal * gain,
-                        np.asarray(motion.angular, dtype=np.float64), floor, float(piece.depth))
+        launch = Launch(
+            frame,
+            center,
+            quat_from_matrix(matrix),
+            velocity_at(center, motion.origin, motion.linear, motion.angular) + normal * gain,
+            np.asarray(motion.angular, dtype=np.float64),
+            floor,
+            float(piece.depth),
+        )
         obj[FLIGHT_KEY] = launch.as_dict()
         obj[rigid_bodies.BODY_KEY] = options.as_dict()
         obj[MASS_KEY] = float(piece.mass)
@@ -169,8 +194,9 @@ def _hide_source(source: bpy.types.Object, scene: bpy.types.Scene, frame: int) -
             fcurves.key_switch(source, path, frame, 1.0)
         launch = source.pop(FLIGHT_KEY, None)
         if launch is not None:  # cut again in flight: it never becomes a body, and is seen no more
-            flight = _flight(Launch.from_dict(launch), RigidBodyOptions.from_dict(source[rigid_bodies.BODY_KEY]),
-                             scene, frame)
+            flight = _flight(
+                Launch.from_dict(launch), RigidBodyOptions.from_dict(source[rigid_bodies.BODY_KEY]), scene, frame
+            )
             _key_flight(source, flight, int(launch["frame"]))
         return
     # A body keyed now would disturb the live simulation: hidden now, keyed at the hand-over.
@@ -256,10 +282,8 @@ def _take_over(piece: bpy.types.Object, scene: bpy.types.Scene, frame: int, rele
     # Keyed on to the release, with the time scales keyed now (slow motion eases back from the hand-over).
     _key_flight(piece, _flight(launch, options, scene, max(release - 1, launch.frame)), launch.frame)
     rigid_bodies.make_fragment_body(scene, piece, float(piece.pop(MASS_KEY)), options, place=False)
-    fcurves.key_values(piece, "rigid_body.kinematic", [launch.frame, release - 1, release], [1.0, 1.0, 0.0],
-                       "CONSTANT")
+    fcurves.key_values(piece, "rigid_body.kinematic", [launch.frame, release - 1, release], [1.0, 1.0, 0.0], "CONSTANT")
     _key_collision_switch(piece, frame + 1, to_ghost=False, own=options.collision_collections)
-
 
 
 def _key_collision_switch(obj: bpy.types.Object, frame: int, to_ghost: bool, own=None) -> None:
@@ -269,8 +293,14 @@ def _key_collision_switch(obj: bpy.types.Object, frame: int, to_ghost: bool, own
     before, after = (own, ghost) if to_ghost else (ghost, own)
     for i in range(COLLISION_COLLECTION_COUNT):
         if before[i] != after[i]:
-            fcurves.key_values(obj, "rigid_body.collision_collections", [frame - 1, frame],
-                               [float(before[i]), float(after[i])], "CONSTANT", i)
+            fcurves.key_values(
+                obj,
+                "rigid_body.collision_collections",
+                [frame - 1, frame],
+                [float(before[i]), float(after[i])],
+                "CONSTANT",
+                i,
+            )
 
 
 def source_motions(sources, scene: bpy.types.Scene) -> list[Motion]:

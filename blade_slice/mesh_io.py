@@ -74,8 +74,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterator, Sequence
 
 import bpy
 import numpy as np
@@ -162,8 +162,9 @@ class MeshInfo:
 # -- reading -------------------------------------------------------------------
 
 
-def read_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = None,
-              evaluated: bool = True) -> tuple[MeshData, MeshInfo]:
+def read_mesh(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = None, evaluated: bool = True
+) -> tuple[MeshData, MeshInfo]:
     """Read `obj` as it is shown (modifiers, shape keys, edit-mode changes) or, with
     `evaluated=False`, its base mesh. Curves, surfaces, text and metaballs give their
     evaluated mesh; they have no base mesh."""
@@ -176,8 +177,10 @@ def read_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = Non
     if depsgraph is None:
         depsgraph = bpy.context.evaluated_depsgraph_get()
     group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
-    with _instances_realized(obj, depsgraph, evaluated), \
-            _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh:
+    with (
+        _instances_realized(obj, depsgraph, evaluated),
+        _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh,
+    ):
         data = _read_mesh_data(mesh)
         info = dataclasses.replace(_read_mesh_info(mesh), evaluated=evaluated)
         if group_names:
@@ -212,15 +215,26 @@ def _read_shape_keys(keys: bpy.types.Key, data: MeshData, info: MeshInfo) -> Mes
         block.data.foreach_get("co", coordinates.reshape(-1))
         data.add_attribute(SHAPE_KEY_PREFIX + block.name, "POINT", coordinates - positions, "FLOAT_VECTOR")
     shape_keys = tuple(
-        ShapeKeyInfo(block.name, block.relative_key.name, block.value, block.slider_min, block.slider_max,
-                     block.vertex_group, block.mute, block.interpolation)
-        for block in keys.key_blocks)
-    return dataclasses.replace(info, shape_keys=shape_keys, shape_keys_relative=keys.use_relative,
-                               shape_key_eval_time=keys.eval_time)
+        ShapeKeyInfo(
+            block.name,
+            block.relative_key.name,
+            block.value,
+            block.slider_min,
+            block.slider_max,
+            block.vertex_group,
+            block.mute,
+            block.interpolation,
+        )
+        for block in keys.key_blocks
+    )
+    return dataclasses.replace(
+        info, shape_keys=shape_keys, shape_keys_relative=keys.use_relative, shape_key_eval_time=keys.eval_time
+    )
 
 
-def read_shown_faces(obj: bpy.types.Object,
-                     depsgraph: bpy.types.Depsgraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def read_shown_faces(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Positions, corner vertices and face offsets of `obj` as shown, Geometry Nodes instances included:
     what a hit test needs, without attributes."""
     with _instances_realized(obj, depsgraph, evaluated=True):
@@ -259,8 +273,9 @@ def _instances_realized(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, e
 
 
 @contextlib.contextmanager
-def _source_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool,
-                 as_datablock: bool) -> Iterator[bpy.types.Mesh]:
+def _source_mesh(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool, as_datablock: bool
+) -> Iterator[bpy.types.Mesh]:
     """The mesh to read; with `as_datablock`, one in `bpy.data` (an object can use it)."""
     if not evaluated and obj.mode != "EDIT":
         yield obj.data
@@ -275,8 +290,9 @@ def _source_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluate
     # A copy; in edit mode the base mesh itself cannot be read: its `attributes`
     # show the edit-mesh layers, without "position" and the topology.
     if evaluated:
-        copy = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph), preserve_all_data_layers=True,
-                                               depsgraph=depsgraph)
+        copy = bpy.data.meshes.new_from_object(
+            obj.evaluated_get(depsgraph), preserve_all_data_layers=True, depsgraph=depsgraph
+        )
     else:
         copy = bpy.data.meshes.new_from_object(obj)  # the original object: no modifiers, no shape keys
     try:
@@ -335,8 +351,9 @@ def _read_mesh_info(mesh: bpy.types.Mesh) -> MeshInfo:
     )
 
 
-def _read_vertex_group_weights(source: bpy.types.Mesh, names: Sequence[str],
-                               depsgraph: bpy.types.Depsgraph) -> list[np.ndarray]:
+def _read_vertex_group_weights(
+    source: bpy.types.Mesh, names: Sequence[str], depsgraph: bpy.types.Depsgraph
+) -> list[np.ndarray]:
     """Each group's weight per vertex of `source` (0 where unassigned), through a throwaway
     object whose only modifier is a node tree storing every group as a float attribute.
     Vertex group names live on the mesh, so that object sees the groups."""
@@ -382,8 +399,13 @@ def _weights_to_attributes_tree(group_names: Sequence[str], stored_names: Sequen
 # -- writing -------------------------------------------------------------------
 
 
-def write_mesh(data: MeshData, name: str, info: MeshInfo | None = None,
-               cap_faces: np.ndarray | None = None, cap_edges: np.ndarray | None = None) -> bpy.types.Mesh:
+def write_mesh(
+    data: MeshData,
+    name: str,
+    info: MeshInfo | None = None,
+    cap_faces: np.ndarray | None = None,
+    cap_edges: np.ndarray | None = None,
+) -> bpy.types.Mesh:
     """A new mesh datablock holding `data`. Vertex groups need an object: see
     `apply_vertex_groups`. `cap_faces` are shaded flat (and, with custom normals,
     get their face normal); `cap_edges` are marked sharp and as UV seams."""
@@ -426,8 +448,12 @@ def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
     mesh.loops.add(data.num_corners)
     mesh.polygons.add(data.num_faces)
     attributes = mesh.attributes
-    for name, values in (("position", data.positions), (".edge_verts", data.edges),
-                         (".corner_vert", data.corner_verts), (".corner_edge", data.corner_edges)):
+    for name, values in (
+        ("position", data.positions),
+        (".edge_verts", data.edges),
+        (".corner_vert", data.corner_verts),
+        (".corner_edge", data.corner_edges),
+    ):
         if len(values):  # an empty domain has no attribute to write (a mesh of loose edges has no corners)
             write_attribute(attributes[name], values)
     mesh.polygons.foreach_set("loop_start", np.ascontiguousarray(data.face_offsets[:-1], np.int32))
@@ -438,18 +464,24 @@ def _check_attributes(data: MeshData) -> None:
         if attr_name in _TOPOLOGY_ATTRIBUTES:
             raise ValueError(f"attribute name {attr_name!r} is reserved for the mesh topology")
         if attr.data_type not in ATTRIBUTE_LAYOUTS:
-            raise ValueError(f"attribute {attr_name!r} has type {attr.data_type!r}, which cannot be written; "
-                             f"writable types: {sorted(ATTRIBUTE_LAYOUTS)}")
+            raise ValueError(
+                f"attribute {attr_name!r} has type {attr.data_type!r}, which cannot be written; "
+                f"writable types: {sorted(ATTRIBUTE_LAYOUTS)}"
+            )
         shape = ATTRIBUTE_LAYOUTS[attr.data_type][1]
         if attr.data.shape[1:] != shape:
-            raise ValueError(f"attribute {attr_name!r} of type {attr.data_type} needs rows of shape {shape}, "
-                             f"got data of shape {attr.data.shape}")
+            raise ValueError(
+                f"attribute {attr_name!r} of type {attr.data_type} needs rows of shape {shape}, "
+                f"got data of shape {attr.data.shape}"
+            )
         if attr_name.startswith(VERTEX_GROUP_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT"):
-            raise ValueError(f"vertex group attribute {attr_name!r} must be POINT FLOAT, "
-                             f"got {attr.domain} {attr.data_type}")
+            raise ValueError(
+                f"vertex group attribute {attr_name!r} must be POINT FLOAT, got {attr.domain} {attr.data_type}"
+            )
         if attr_name.startswith(SHAPE_KEY_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT_VECTOR"):
-            raise ValueError(f"shape key attribute {attr_name!r} must be POINT FLOAT_VECTOR, "
-                             f"got {attr.domain} {attr.data_type}")
+            raise ValueError(
+                f"shape key attribute {attr_name!r} must be POINT FLOAT_VECTOR, got {attr.domain} {attr.data_type}"
+            )
 
 
 def _checked_indices(indices, count: int, what: str) -> np.ndarray:
@@ -467,8 +499,7 @@ def _mark(mesh: bpy.types.Mesh, name: str, domain: str, indices: np.ndarray) -> 
         return
     attribute = mesh.attributes.get(name) or mesh.attributes.new(name, "BOOLEAN", domain)
     if (attribute.domain, attribute.data_type) != (domain, "BOOLEAN"):
-        raise ValueError(f"attribute {name!r} must be a {domain} BOOLEAN, "
-                         f"got {attribute.domain} {attribute.data_type}")
+        raise ValueError(f"attribute {name!r} must be a {domain} BOOLEAN, got {attribute.domain} {attribute.data_type}")
     flags = read_attribute(attribute)
     flags[indices] = True
     write_attribute(attribute, flags)
@@ -535,8 +566,11 @@ def _holds(collection: bpy.types.bpy_prop_collection, name: str | None) -> bool:
 def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | None = None) -> None:
     """Create on `obj` (a new object using the mesh written from `data`) one vertex
     group per `VERTEX_GROUP_PREFIX` attribute of `data`, in order."""
-    groups = [(attr_name[len(VERTEX_GROUP_PREFIX):], attr) for attr_name, attr in data.attributes.items()
-              if attr_name.startswith(VERTEX_GROUP_PREFIX)]
+    groups = [
+        (attr_name[len(VERTEX_GROUP_PREFIX) :], attr)
+        for attr_name, attr in data.attributes.items()
+        if attr_name.startswith(VERTEX_GROUP_PREFIX)
+    ]
     if obj.type != "MESH" or len(obj.data.vertices) != data.num_vertices:
         raise ValueError(f"object {obj.name!r} does not hold a mesh with the {data.num_vertices} vertices of the data")
     if obj.vertex_groups:

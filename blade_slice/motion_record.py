@@ -140,8 +140,10 @@ def register() -> None:
 
 
 def unregister() -> None:
-    for handlers, handler in ((bpy.app.handlers.frame_change_pre, _before_frame_change),
-                              (bpy.app.handlers.frame_change_post, _after_frame_change)):
+    for handlers, handler in (
+        (bpy.app.handlers.frame_change_pre, _before_frame_change),
+        (bpy.app.handlers.frame_change_post, _after_frame_change),
+    ):
         if handler in handlers:
             handlers.remove(handler)
     _records.clear()

@@ -16,8 +16,12 @@ CAP_UV_ITEMS = (
     ("WORLD", "World", "A fixed world size per UV unit, so texel density matches across fragments"),
 )
 CAP_UV_MAP_ITEMS = (
-    ("RENDER", "Render Map", "Only the UV map textures use gets the cap projection; in the others (a lightmap) "
-     "each cap face is a point, so no islands overlap"),
+    (
+        "RENDER",
+        "Render Map",
+        "Only the UV map textures use gets the cap projection; in the others (a lightmap) "
+        "each cap face is a point, so no islands overlap",
+    ),
     ("ALL", "All Maps", "Every UV map gets the cap projection"),
 )
 COLLISION_ITEMS = (
@@ -32,27 +36,40 @@ class SliceProps:
     cap: BoolProperty(name="Cap", description="Seal each half with faces on the cut", default=True)
     cap_material: StringProperty(
         name="Cap Material",
-        description="Material of the cap faces; empty uses the shared \"Blade Cap\" material",
+        description='Material of the cap faces; empty uses the shared "Blade Cap" material',
     )
     cap_uv: EnumProperty(name="Cap UVs", items=CAP_UV_ITEMS, default="BOUNDS")
     cap_uv_maps: EnumProperty(name="Cap UV Maps", items=CAP_UV_MAP_ITEMS, default="RENDER")
     cap_uv_size: FloatProperty(
-        name="UV Size", description="World size of one UV unit on caps (World cap UVs)",
-        default=1.0, min=1e-4, soft_max=100.0, subtype="DISTANCE",
+        name="UV Size",
+        description="World size of one UV unit on caps (World cap UVs)",
+        default=1.0,
+        min=1e-4,
+        soft_max=100.0,
+        subtype="DISTANCE",
     )
     use_evaluated: BoolProperty(
-        name="Use Modifiers", description="Cut the mesh as shown, with modifiers and shape keys applied",
+        name="Use Modifiers",
+        description="Cut the mesh as shown, with modifiers and shape keys applied",
         default=True,
     )
     keep_source: BoolProperty(
-        name="Keep Original", description="Hide the original object instead of deleting it", default=False,
+        name="Keep Original",
+        description="Hide the original object instead of deleting it",
+        default=False,
     )
     physics: BoolProperty(
-        name="Physics", description="Make the fragments rigid bodies that fly apart", default=True,
+        name="Physics",
+        description="Make the fragments rigid bodies that fly apart",
+        default=True,
     )
     separation_speed: FloatProperty(
-        name="Separation Speed", description=SEPARATION_SPEED_DESCRIPTION,
-        default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
+        name="Separation Speed",
+        description=SEPARATION_SPEED_DESCRIPTION,
+        default=DEFAULT_SEPARATION_SPEED,
+        min=0.0,
+        soft_max=50.0,
+        unit="VELOCITY",
     )
     collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="AUTO")
     separate_parts: BoolProperty(
@@ -65,10 +82,17 @@ class SliceProps:
         if not self.properties.is_property_set("separation_speed"):
             self.separation_speed = get_preferences(context).separation_speed
         return SliceOptions(  # raises SliceError for a cap material name that does not exist
-            cap=self.cap, cap_material=self.cap_material or None, cap_uv=self.cap_uv, cap_uv_size=self.cap_uv_size,
-            use_evaluated=self.use_evaluated, keep_source=self.keep_source, physics=self.physics,
-            separation_speed=self.separation_speed, collision_shape=self.collision_shape,
-            separate_parts=self.separate_parts, cap_uv_maps=self.cap_uv_maps,
+            cap=self.cap,
+            cap_material=self.cap_material or None,
+            cap_uv=self.cap_uv,
+            cap_uv_size=self.cap_uv_size,
+            use_evaluated=self.use_evaluated,
+            keep_source=self.keep_source,
+            physics=self.physics,
+            separation_speed=self.separation_speed,
+            collision_shape=self.collision_shape,
+            separate_parts=self.separate_parts,
+            cap_uv_maps=self.cap_uv_maps,
         )
 
     def draw_slice_settings(self, layout) -> None:
@@ -93,8 +117,7 @@ class SliceProps:
         col.prop(self, "collision_shape")
 
 
-def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report, *,
-                hand_over: bool = True) -> list:
+def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report, *, hand_over: bool = True) -> list:
     """Cut each object, tell `report(kinds, message)` what happened, select the new fragments; returns them.
 
     With physics the pieces are handed to the simulation at once, or with
@@ -116,8 +139,10 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
         cut += 1
         if pieces.open_outlines:
             count = pieces.open_outlines
-            open_meshes.append(f"{name}: {count} open outline{'s' if count != 1 else ''} left uncapped "
-                               "(the mesh is open along the cut)")
+            open_meshes.append(
+                f"{name}: {count} open outline{'s' if count != 1 else ''} left uncapped "
+                "(the mesh is open along the cut)"
+            )
     if options.physics and made and hand_over:
         try:
             note = hand_over_now(context.scene)

@@ -25,12 +25,17 @@ class BladeSlicePreferences(bpy.types.AddonPreferences):
     density: FloatProperty(
         name="Density",
         description="Mass per volume of fragments whose source had no rigid body (kg/m³)",
-        default=DEFAULT_DENSITY, min=0.001, soft_max=20000.0,
+        default=DEFAULT_DENSITY,
+        min=0.001,
+        soft_max=20000.0,
     )
     separation_speed: FloatProperty(
         name="Separation Speed",
         description=SEPARATION_SPEED_DESCRIPTION,
-        default=DEFAULT_SEPARATION_SPEED, min=0.0, soft_max=50.0, unit="VELOCITY",
+        default=DEFAULT_SEPARATION_SPEED,
+        min=0.0,
+        soft_max=50.0,
+        unit="VELOCITY",
     )
     cut_passive_bodies: BoolProperty(
         name="Blade Cuts Passive Bodies",

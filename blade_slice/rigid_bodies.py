@@ -57,7 +57,7 @@ class RigidBodyOptions:
         return values
 
     @classmethod
-    def from_dict(cls, values) -> "RigidBodyOptions":
+    def from_dict(cls, values) -> RigidBodyOptions:
         values = dict(values)
         values["collision_collections"] = tuple(bool(flag) for flag in values["collision_collections"])
         return cls(**values)
@@ -182,8 +182,9 @@ def make_fragment_body(
     body.collision_collections = options.collision_collections
     body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
     body.use_start_deactivated = start_deactivated
-    collision_shapes.setup_collision(scene, fragment, mesh_io.read_mesh(fragment, evaluated=False)[0],
-                                     options.collision_shape, place=place)
+    collision_shapes.setup_collision(
+        scene, fragment, mesh_io.read_mesh(fragment, evaluated=False)[0], options.collision_shape, place=place
+    )
     return body
 
 
@@ -206,7 +207,11 @@ def step_times(scene: bpy.types.Scene, first: int, last: int) -> np.ndarray:
     world = scene.rigidbody_world
     curve = fcurves.find_fcurve(scene, TIME_SCALE_PATH) if world is not None else None
     frames = range(first, last + 1)
-    scales = [curve.evaluate(f) for f in frames] if curve is not None else [1.0 if world is None else world.time_scale] * len(frames)
+    scales = (
+        [curve.evaluate(f) for f in frames]
+        if curve is not None
+        else [1.0 if world is None else world.time_scale] * len(frames)
+    )
     return frame_time(scene) * np.array(scales, dtype=np.float64)
 
 

@@ -36,10 +36,19 @@ from .slicing import (
 STEP_SECONDS = 0.05  # work per timer tick, so the UI stays responsive
 
 
-def shatter_object(obj, pieces: int = ShatterOptions.pieces, *, context=None, on_cut=None,
-                   seed: int = ShatterOptions.seed, jitter: float = ShatterOptions.jitter,
-                   min_size: float = ShatterOptions.min_size, view_direction=None, start_deactivated: bool = False,
-                   **slice_options) -> list:
+def shatter_object(
+    obj,
+    pieces: int = ShatterOptions.pieces,
+    *,
+    context=None,
+    on_cut=None,
+    seed: int = ShatterOptions.seed,
+    jitter: float = ShatterOptions.jitter,
+    min_size: float = ShatterOptions.min_size,
+    view_direction=None,
+    start_deactivated: bool = False,
+    **slice_options,
+) -> list:
     """Shatter `obj` into `pieces` new objects in a new collection; returns them.
 
     `on_cut(done, total)` is called after each cut. Keyword options beyond the
@@ -64,7 +73,9 @@ class Shatter:
             except ValueError as error:
                 raise SliceError(f"{obj.name}: {error}") from None
         self.obj, self.settings, self.options = obj, settings, options
-        data, self.info = mesh_io.read_mesh(obj, context.evaluated_depsgraph_get(), evaluated=self.options.use_evaluated)
+        data, self.info = mesh_io.read_mesh(
+            obj, context.evaluated_depsgraph_get(), evaluated=self.options.use_evaluated
+        )
         self.matrix = as_matrix(np.array(obj.matrix_world))
         if data.num_faces == 0:
             raise SliceError(f"{obj.name} has no faces to cut")
@@ -83,9 +94,17 @@ class Shatter:
             view = np.linalg.solve(linear, np.asarray(settings.view_direction, dtype=np.float64))  # into object space
         try:
             self.steps = shatter_steps(
-                data, settings.pieces, seed=settings.seed, jitter=settings.jitter, min_size=min_size,
-                view_direction=view, cap=self.options.cap, cap_material_index=self.cap_index,
-                cap_uv=self.options.cap_uv, cap_uv_size=self.options.cap_uv_size, uv_matrix=self.matrix,
+                data,
+                settings.pieces,
+                seed=settings.seed,
+                jitter=settings.jitter,
+                min_size=min_size,
+                view_direction=view,
+                cap=self.options.cap,
+                cap_material_index=self.cap_index,
+                cap_uv=self.options.cap_uv,
+                cap_uv_size=self.options.cap_uv_size,
+                uv_matrix=self.matrix,
                 cap_uv_maps=projected_uv_maps(obj, data, self.options.cap_uv_maps),
             )
         except ValueError as error:
@@ -127,12 +146,22 @@ class Shatter:
             collection = bpy.data.collections.new(f"{obj.name}_shattered")
             parents[0].children.link(collection)
             transaction.on_failure(lambda: bpy.data.collections.remove(collection))
-            info = replace(self.info, materials=tuple(
-                fragments.fragment_materials(self.source_materials, transaction.cap_material(), self.cap_index)))
-            parts = [part for p in self.result.pieces
-                     for part in split_into_parts((p.mesh, p.cap_faces, p.cap_edges), self.options.separate_parts)]
-            made = transaction.keep(build_fragments(obj, parts, info, self.matrix, collections=[collection],
-                                                    parented=not self.options.physics))
+            info = replace(
+                self.info,
+                materials=tuple(
+                    fragments.fragment_materials(self.source_materials, transaction.cap_material(), self.cap_index)
+                ),
+            )
+            parts = [
+                part
+                for p in self.result.pieces
+                for part in split_into_parts((p.mesh, p.cap_faces, p.cap_edges), self.options.separate_parts)
+            ]
+            made = transaction.keep(
+                build_fragments(
+                    obj, parts, info, self.matrix, collections=[collection], parented=not self.options.physics
+                )
+            )
             if self.options.physics:
                 body_options, masses = piece_bodies(obj, made, self.options)
                 if handoff_now:
@@ -143,8 +172,9 @@ class Shatter:
                     hand_over_now(scene)
                 else:
                     for (fragment, _), mass in zip(made, masses):
-                        rigid_bodies.make_fragment_body(scene, fragment, mass, body_options, start_deactivated=True,
-                                                        place=False)
+                        rigid_bodies.make_fragment_body(
+                            scene, fragment, mass, body_options, start_deactivated=True, place=False
+                        )
                     collision_shapes.place_helpers(scene)
         fragments.adopt_children(obj, [fragment for fragment, _ in made])
         if not handoff_now:
@@ -159,18 +189,39 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
     bl_label = "Shatter"
     bl_options = {"REGISTER", "UNDO"}
 
-    pieces: IntProperty(name="Pieces", description="How many pieces to cut the object into",
-                        default=ShatterOptions.pieces, min=2, soft_max=256, max=4096)
-    seed: IntProperty(name="Seed", description="The same seed gives the same pieces", default=ShatterOptions.seed,
-                      min=0)
-    jitter: FloatProperty(name="Jitter", description="How far cuts may stray from each piece's centre of mass",
-                          default=ShatterOptions.jitter, min=0.0, max=1.0, subtype="FACTOR")
-    min_size: FloatProperty(name="Minimum Size", description="Pieces smaller than this are not cut again",
-                            default=ShatterOptions.min_size, min=0.0, subtype="DISTANCE", unit="LENGTH")
-    align_to_view: BoolProperty(name="Align to View",
-                                description="Every cut contains the view direction, like blade-mode strokes")
-    start_deactivated: BoolProperty(name="Passive Until Hit",
-                                    description="Pieces rest where they are until something hits them")
+    pieces: IntProperty(
+        name="Pieces",
+        description="How many pieces to cut the object into",
+        default=ShatterOptions.pieces,
+        min=2,
+        soft_max=256,
+        max=4096,
+    )
+    seed: IntProperty(
+        name="Seed", description="The same seed gives the same pieces", default=ShatterOptions.seed, min=0
+    )
+    jitter: FloatProperty(
+        name="Jitter",
+        description="How far cuts may stray from each piece's centre of mass",
+        default=ShatterOptions.jitter,
+        min=0.0,
+        max=1.0,
+        subtype="FACTOR",
+    )
+    min_size: FloatProperty(
+        name="Minimum Size",
+        description="Pieces smaller than this are not cut again",
+        default=ShatterOptions.min_size,
+        min=0.0,
+        subtype="DISTANCE",
+        unit="LENGTH",
+    )
+    align_to_view: BoolProperty(
+        name="Align to View", description="Every cut contains the view direction, like blade-mode strokes"
+    )
+    start_deactivated: BoolProperty(
+        name="Passive Until Hit", description="Pieces rest where they are until something hits them"
+    )
 
     @classmethod
     def poll(cls, context):

@@ -23,12 +23,12 @@ from mathutils import Matrix
 from . import events, fragments, handoff, mesh_io, rigid_bodies
 from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .core import MeshData, slice_mesh
-from .core.parts import split_parts
 from .core.mass import volume_and_center
+from .core.parts import split_parts
 from .core.transforms import plane_to_local, translation
+from .errors import SliceError
 from .motion_record import Motion
 from .preferences import DEFAULT_SEPARATION_SPEED
-from .errors import SliceError
 
 MIN_BODY_VOLUME = 1e-9  # m^3
 
@@ -122,9 +122,17 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
     source_materials = [slot.material for slot in obj.material_slots]
     cap_index = cap_slot_index(source_materials, options.cap_material or existing_cap_material())
     try:
-        result = slice_mesh(data, local_co, local_no, cap=options.cap, cap_material_index=cap_index,
-                            cap_uv=options.cap_uv, cap_uv_size=options.cap_uv_size, uv_matrix=matrix,
-                            cap_uv_maps=projected_uv_maps(obj, data, options.cap_uv_maps))
+        result = slice_mesh(
+            data,
+            local_co,
+            local_no,
+            cap=options.cap,
+            cap_material_index=cap_index,
+            cap_uv=options.cap_uv,
+            cap_uv_size=options.cap_uv_size,
+            uv_matrix=matrix,
+            cap_uv_maps=projected_uv_maps(obj, data, options.cap_uv_maps),
+        )
     except ValueError as error:
         raise SliceError(f"{obj.name}: {error}") from None
     if result.missed:
@@ -137,19 +145,31 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
             raise SliceError(f"{obj.name}: {error}") from None
         if motion is None:
             motion = handoff.source_motions([obj], scene)[0]
-    sides = [(1.0, result.upper, result.upper_cap_faces, result.upper_cap_edges),
-             (-1.0, result.lower, result.lower_cap_faces, result.lower_cap_edges)]
+    sides = [
+        (1.0, result.upper, result.upper_cap_faces, result.upper_cap_edges),
+        (-1.0, result.lower, result.lower_cap_faces, result.lower_cap_edges),
+    ]
     parts = [(side, *part) for side, *half in sides for part in split_into_parts(half, options.separate_parts)]
     with CutTransaction(obj, options.cap_material) as transaction:
-        info = replace(info, materials=tuple(
-            fragments.fragment_materials(source_materials, transaction.cap_material(), cap_index)))
-        made = transaction.keep(build_fragments(obj, [part[1:] for part in parts], info, matrix,
-                                                parented=not options.physics,
-                                                collections=fragment_collections(obj, scene)))
+        info = replace(
+            info, materials=tuple(fragments.fragment_materials(source_materials, transaction.cap_material(), cap_index))
+        )
+        made = transaction.keep(
+            build_fragments(
+                obj,
+                [part[1:] for part in parts],
+                info,
+                matrix,
+                parented=not options.physics,
+                collections=fragment_collections(obj, scene),
+            )
+        )
         if options.physics:
             body_options, masses = piece_bodies(obj, made, options)
-            pieces = [handoff.Piece(fragment, side, mass, _depth(fragment, mesh.positions, matrix))
-                      for (fragment, _), (side, mesh, *_), mass in zip(made, parts, masses)]
+            pieces = [
+                handoff.Piece(fragment, side, mass, _depth(fragment, mesh.positions, matrix))
+                for (fragment, _), (side, mesh, *_), mass in zip(made, parts, masses)
+            ]
             floor = handoff.floor_under(obj, motion, float((data.positions @ matrix[2, :3]).min() + matrix[2, 3]))
             handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options, floor)
 
@@ -197,7 +217,7 @@ class CutTransaction:
     def on_failure(self, callback) -> None:
         self._undo.append(callback)
 
-    def __enter__(self) -> "CutTransaction":
+    def __enter__(self) -> CutTransaction:
         return self
 
     def __exit__(self, kind, error, traceback) -> bool:
@@ -251,8 +271,15 @@ def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
             mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
-            fragment = fragments.create_fragment(source, mesh, centered, Matrix((matrix @ translation(center)).tolist()),
-                                                 parented=parented, collections=collections, info=info)
+            fragment = fragments.create_fragment(
+                source,
+                mesh,
+                centered,
+                Matrix((matrix @ translation(center)).tolist()),
+                parented=parented,
+                collections=collections,
+                info=info,
+            )
             made.append((fragment, volume * scale))
     except Exception:
         for fragment, _ in made:

@@ -30,7 +30,6 @@ from .core.time_ramp import ramp_values
 from .rigid_bodies import TIME_SCALE_PATH
 
 
-
 class BladeSlowMotionProps(bpy.types.PropertyGroup):
     """Slow motion settings of a scene, and the state of the slow motion under way."""
 
@@ -110,8 +109,9 @@ def end_slow_motion(scene: bpy.types.Scene, settle: bool = True) -> bool:
     return True
 
 
-def _record_ramp(scene: bpy.types.Scene, frame: int, start: float, goal: float, frames: int,
-                 settle: bool = True) -> None:
+def _record_ramp(
+    scene: bpy.types.Scene, frame: int, start: float, goal: float, frames: int, settle: bool = True
+) -> None:
     """Key the ramp from `frame` on; with `settle`, make sure Bullet stands at `frame` under the new keys."""
     fcurves.remove_keys_after(scene, TIME_SCALE_PATH, frame)
     values = ramp_values(start, goal, frames)

@@ -109,15 +109,23 @@ def draw_object_menu(self, context):
     self.layout.menu(VIEW3D_MT_blade.bl_idname)
 
 
-classes = (VIEW3D_MT_blade, VIEW3D_PT_blade, VIEW3D_PT_blade_protection, VIEW3D_PT_blade_slow_motion,
-           VIEW3D_PT_blade_cut)
+classes = (
+    VIEW3D_MT_blade,
+    VIEW3D_PT_blade,
+    VIEW3D_PT_blade_protection,
+    VIEW3D_PT_blade_slow_motion,
+    VIEW3D_PT_blade_cut,
+)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 
 def register() -> None:
     for owner, description in UNCUTTABLE_DESCRIPTIONS.items():
-        setattr(owner, UNCUTTABLE_PROPERTY, BoolProperty(name="Uncuttable", description=description,
-                                                         override={"LIBRARY_OVERRIDABLE"}))
+        setattr(
+            owner,
+            UNCUTTABLE_PROPERTY,
+            BoolProperty(name="Uncuttable", description=description, override={"LIBRARY_OVERRIDABLE"}),
+        )
     _register_classes()
     bpy.types.VIEW3D_MT_object.append(draw_object_menu)
 

@@ -1,8 +1,8 @@
 """The slicing engine: plain Python on numpy, no Blender imports.
 
-    >>> from blade_slice.core import MeshData, slice_mesh, mass_properties
-    >>> result = slice_mesh(mesh, plane_point, plane_normal, cap_material_index=1)
-    >>> result.upper, result.lower  # MeshData halves, welded and capped
+>>> from blade_slice.core import MeshData, slice_mesh, mass_properties
+>>> result = slice_mesh(mesh, plane_point, plane_normal, cap_material_index=1)
+>>> result.upper, result.lower  # MeshData halves, welded and capped
 """
 
 from .mass import MassProperties, mass_properties, surface_area

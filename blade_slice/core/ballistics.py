@@ -80,7 +80,9 @@ def fit_velocity(locations: np.ndarray, quaternions: np.ndarray, steps: np.ndarr
         raise ValueError(f"need 2 or 3 poses and a positive step between each, got {len(x)} poses, steps {h}")
     if len(x) == 3:
         h1, h2 = h
-        linear = x[2] * ((h1 + 2 * h2) / (h2 * (h1 + h2))) - x[1] * ((h1 + h2) / (h1 * h2)) + x[0] * (h2 / (h1 * (h1 + h2)))
+        linear = (
+            x[2] * ((h1 + 2 * h2) / (h2 * (h1 + h2))) - x[1] * ((h1 + h2) / (h1 * h2)) + x[0] * (h2 / (h1 * (h1 + h2)))
+        )
     else:
         linear = (x[1] - x[0]) / h[0]
     q = np.asarray(quaternions, dtype=np.float64)
@@ -155,8 +157,12 @@ def free_flight(
     # v[k+1] = decay[k] v[k] + g dt[k]  =>  v[k] = P[k] (v0 + g sum_{j<k} dt[j] / P[j+1]), P[k] = prod_{j<k} decay[j]
     kept = np.concatenate(([1.0], np.cumprod(decay)))
     gained = np.concatenate(([0.0], np.cumsum(dt / kept[1:])))
-    v = kept[:, None] * (np.asarray(velocity, dtype=np.float64) + np.asarray(gravity, dtype=np.float64) * gained[:, None])
-    x = np.asarray(location, dtype=np.float64) + np.concatenate((np.zeros((1, 3)), np.cumsum(v[1:] * dt[:, None], axis=0)))
+    v = kept[:, None] * (
+        np.asarray(velocity, dtype=np.float64) + np.asarray(gravity, dtype=np.float64) * gained[:, None]
+    )
+    x = np.asarray(location, dtype=np.float64) + np.concatenate(
+        (np.zeros((1, 3)), np.cumsum(v[1:] * dt[:, None], axis=0))
+    )
     spin_kept = np.concatenate(([1.0], np.cumprod(spin_decay)))
     angular = np.asarray(angular_velocity, dtype=np.float64)
     swept = np.concatenate(([0.0], np.cumsum(spin_kept[1:] * dt)))  # angle / |w0|

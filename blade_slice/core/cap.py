@@ -18,8 +18,8 @@ caps that close each half, and signed volumes add up.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -79,8 +79,9 @@ def cap_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, e2
 
 
-def build_caps(edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray],
-               seen_from_behind: bool = False) -> CapFaces:
+def build_caps(
+    edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray], seen_from_behind: bool = False
+) -> CapFaces:
     """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in a frame of the plane.
 
     The frame sees the cap from outside the half, or with `seen_from_behind`
@@ -95,8 +96,9 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray
     inner = proper & ~keep
     # Edges the half already has on the plane (where its surface touches the
     # plane inside the cap): a bridge along one would make a second edge there.
-    existing = {(min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(),
-                                                       edges.end_node[inner].tolist())}
+    existing = {
+        (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
+    }
     if not keep.any():
         return _empty_caps()
     # Reversed, the boundary runs around the cap with the cap on its left.
@@ -125,8 +127,10 @@ def build_caps(edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray
         if outer_of[i] >= 0:
             continue
         outer = loop.oriented(positive=True)
-        holes = sorted((loops[j].oriented(positive=False) for j in np.flatnonzero(outer_of == i).tolist()),
-                       key=lambda hole: int(hole.nodes[0]))
+        holes = sorted(
+            (loops[j].oriented(positive=False) for j in np.flatnonzero(outer_of == i).tolist()),
+            key=lambda hole: int(hole.nodes[0]),
+        )
         region = _fill_with_holes(outer, holes, existing) if holes else [outer]
         # Loops that run clockwise in the frame (seen from behind, an inward-facing
         # shell, a hole of its own): fill the region as if they did not, then turn the faces back.
@@ -149,17 +153,23 @@ class _Loop:
     def area(self) -> float:
         return signed_area(self.xy)
 
-    def _mapped(self, corner_order: np.ndarray, edge_order: np.ndarray) -> "_Loop":
-        return _Loop(self.nodes[corner_order], self.vertices[corner_order], self.edges[edge_order],
-                     self.source_corner[corner_order], self.source_crossing[corner_order], self.xy[corner_order])
+    def _mapped(self, corner_order: np.ndarray, edge_order: np.ndarray) -> _Loop:
+        return _Loop(
+            self.nodes[corner_order],
+            self.vertices[corner_order],
+            self.edges[edge_order],
+            self.source_corner[corner_order],
+            self.source_crossing[corner_order],
+            self.xy[corner_order],
+        )
 
-    def reversed(self) -> "_Loop":
+    def reversed(self) -> _Loop:
         """The loop the other way round, from the same first vertex (as Blender flips a face)."""
         n = len(self.nodes)
         corners = np.roll(np.arange(n)[::-1], 1)
         return self._mapped(corners, np.arange(n)[::-1])
 
-    def oriented(self, positive: bool) -> "_Loop":
+    def oriented(self, positive: bool) -> _Loop:
         """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,
         starting at their lowest node so that the same loop is always filled the same way."""
         loop = self if (self.area > 0) == positive else self.reversed()
@@ -169,8 +179,12 @@ class _Loop:
 
 
 def _concatenated(loops: list[_Loop]) -> _Loop:
-    return _Loop(*(np.concatenate([getattr(loop, name) for loop in loops])
-                   for name in ("nodes", "vertices", "edges", "source_corner", "source_crossing", "xy")))
+    return _Loop(
+        *(
+            np.concatenate([getattr(loop, name) for loop in loops])
+            for name in ("nodes", "vertices", "edges", "source_corner", "source_crossing", "xy")
+        )
+    )
 
 
 def _empty_caps(open_chains: int = 0) -> CapFaces:
@@ -178,8 +192,7 @@ def _empty_caps(open_chains: int = 0) -> CapFaces:
     return CapFaces(z, z, np.zeros(1, np.int64), z, np.zeros(0, bool), np.zeros((0, 2), np.int64), 0, open_chains)
 
 
-def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loops: int,
-               open_chains: int) -> CapFaces:
+def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loops: int, open_chains: int) -> CapFaces:
     """Flat arrays of the cap faces, with each face edge found among the half's edges on the plane or made new."""
     joined = _concatenated(faces)
     sizes = np.array([len(f.nodes) for f in faces], dtype=np.int64)
@@ -325,16 +338,25 @@ def _fill_with_holes(outer: _Loop, holes: list[_Loop], existing: set[tuple[int, 
     src = np.concatenate([np.arange(len(following)), bridges[:, 0], bridges[:, 1]])
     dst = np.concatenate([following, bridges[:, 1], bridges[:, 0]])
     outline = np.concatenate([joined.edges, np.full(2 * len(bridges), -1, dtype=np.int64)])
-    traced, _ = trace_loops(joined.nodes[src], joined.nodes[dst], joined.xy[src], joined.xy[dst],
-                            joined.vertices[src], joined.vertices[dst])
+    traced, _ = trace_loops(
+        joined.nodes[src], joined.nodes[dst], joined.xy[src], joined.xy[dst], joined.vertices[src], joined.vertices[dst]
+    )
     faces = []
     for walk in traced:
         order = np.asarray(walk)
         for part in split_at_repeats(joined.nodes[src[order]].tolist()):
             sel = order[part]
             idx = src[sel]
-            faces.append(_Loop(joined.nodes[idx], joined.vertices[idx], outline[sel], joined.source_corner[idx],
-                               joined.source_crossing[idx], joined.xy[idx]))
+            faces.append(
+                _Loop(
+                    joined.nodes[idx],
+                    joined.vertices[idx],
+                    outline[sel],
+                    joined.source_corner[idx],
+                    joined.source_crossing[idx],
+                    joined.xy[idx],
+                )
+            )
     return faces
 
 
@@ -356,7 +378,7 @@ def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, in
     segments = _Segments(xy, xy[following], nodes, nodes[following])
     bridges: list[tuple[int, int]] = []
     joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(segments.node_a.tolist(), segments.node_b.tolist())}
-    holes = [(start, xy[start:start + size]) for start, size in zip(starts[1:], sizes[1:])]
+    holes = [(start, xy[start : start + size]) for start, size in zip(starts[1:], sizes[1:])]
     for mirror in (1.0, -1.0):
         # Right bridges from the hole reaching furthest right first, then the mirror image.
         for start, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
@@ -377,6 +399,7 @@ def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, in
                 if blocked:
                     ok &= ~np.isin(nodes[ids], blocked)
                 return ok & _locally_inside(xy, preceding, following, xy[corner], ids)
+
             target = _visible_vertex(corner, np.array([mirror, 1.0]), xy, segments, allowed)
             if target is None:
                 continue
@@ -401,16 +424,23 @@ class _Segments:
     node_a: np.ndarray
     node_b: np.ndarray
 
-    def plus(self, a, b, node_a, node_b) -> "_Segments":
-        return _Segments(np.vstack([self.a, a]), np.vstack([self.b, b]), np.append(self.node_a, node_a),
-                         np.append(self.node_b, node_b))
+    def plus(self, a, b, node_a, node_b) -> _Segments:
+        return _Segments(
+            np.vstack([self.a, a]),
+            np.vstack([self.b, b]),
+            np.append(self.node_a, node_a),
+            np.append(self.node_b, node_b),
+        )
 
 
-def _locally_inside(xy: np.ndarray, preceding: np.ndarray, following: np.ndarray, point: np.ndarray,
-                    corners: np.ndarray) -> np.ndarray:
+def _locally_inside(
+    xy: np.ndarray, preceding: np.ndarray, following: np.ndarray, point: np.ndarray, corners: np.ndarray
+) -> np.ndarray:
     """For each of `corners`, whether the way from it to `point` leaves it into the region (left of its loop)."""
+
     def cross(u, v):
         return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
     at = xy[corners]
     way = point - at
     out, back = xy[following[corners]] - at, xy[preceding[corners]] - at
@@ -420,8 +450,9 @@ def _locally_inside(xy: np.ndarray, preceding: np.ndarray, following: np.ndarray
     return np.where(convex, after_out & before_back, after_out | before_back)
 
 
-def _visible_vertex(corner: int, flip: np.ndarray, xy: np.ndarray, segments: _Segments,
-                    allowed: Callable[[np.ndarray], np.ndarray]) -> int | None:
+def _visible_vertex(
+    corner: int, flip: np.ndarray, xy: np.ndarray, segments: _Segments, allowed: Callable[[np.ndarray], np.ndarray]
+) -> int | None:
     """Index (into `xy`) of an `allowed` corner right of `corner` (in the frame mirrored by `flip`) that a
     straight bridge from it reaches.
 
@@ -462,8 +493,10 @@ def _visible_vertex(corner: int, flip: np.ndarray, xy: np.ndarray, segments: _Se
 
 def _in_triangle(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Points inside or on a triangle of either winding."""
+
     def cross(u, v, w):
         return (v[0] - u[0]) * (w[:, 1] - u[1]) - (v[1] - u[1]) * (w[:, 0] - u[0])
+
     d1, d2, d3 = cross(a, b, p), cross(b, c, p), cross(c, a, p)
     eps = 1e-12 * (1.0 + np.abs(p).max(initial=0.0))
     neg = (d1 < -eps) | (d2 < -eps) | (d3 < -eps)

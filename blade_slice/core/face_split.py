@@ -15,13 +15,13 @@ face, so a concave face gives as many pieces as it really falls into.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from .mesh_data import corners_of_faces
 from .loops import points_in_polygon, split_at_repeats, trace_loops
+from .mesh_data import corners_of_faces
 
 
 @dataclass
@@ -38,7 +38,7 @@ class Pieces:
     def count(self) -> int:
         return len(self.face)
 
-    def select(self, side: int) -> "Pieces":
+    def select(self, side: int) -> Pieces:
         keep = self.side == side
         sizes = np.diff(self.offsets)[keep]
         element_mask = np.repeat(keep, np.diff(self.offsets))
@@ -54,7 +54,7 @@ class CutContext:
     corner_verts: np.ndarray
     corner_edges: np.ndarray
     face_offsets: np.ndarray
-    next_corner: "Callable[[np.ndarray, np.ndarray | None], np.ndarray]"  # corner -> next corner in its face
+    next_corner: Callable[[np.ndarray, np.ndarray | None], np.ndarray]  # corner -> next corner in its face
     side: np.ndarray  # per vertex: -1, 0, +1
     cut_rank: np.ndarray  # per edge: index among crossed edges, or -1
     positions: np.ndarray  # (V,3) float64
@@ -83,7 +83,7 @@ def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
     simple, prev_sign, next_sign = _simple_faces(s, face_of, local_offsets, sizes)
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
     general = [
-        _split_general(ctx, corner[local_offsets[i]:local_offsets[i + 1]], faces[i])
+        _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
         for i in np.flatnonzero(~simple).tolist()
     ]
     return _concatenate([fast] + general)
@@ -149,8 +149,13 @@ def _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_si
         offsets = np.zeros(len(counts_per_face) + 1, dtype=np.int64)
         np.cumsum(counts_per_face, out=offsets[1:])
         pieces.append(
-            Pieces(ring_corner[member], ring_crossing[member], offsets, faces[simple],
-                   np.full(len(counts_per_face), sign, dtype=np.int8))
+            Pieces(
+                ring_corner[member],
+                ring_crossing[member],
+                offsets,
+                faces[simple],
+                np.full(len(counts_per_face), sign, dtype=np.int8),
+            )
         )
     return _concatenate(pieces)
 
@@ -223,11 +228,13 @@ def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
 
 def _newell_normal(pts: np.ndarray) -> np.ndarray:
     nxt = np.roll(pts, -1, axis=0)
-    normal = np.array([
-        np.sum((pts[:, 1] - nxt[:, 1]) * (pts[:, 2] + nxt[:, 2])),
-        np.sum((pts[:, 2] - nxt[:, 2]) * (pts[:, 0] + nxt[:, 0])),
-        np.sum((pts[:, 0] - nxt[:, 0]) * (pts[:, 1] + nxt[:, 1])),
-    ])
+    normal = np.array(
+        [
+            np.sum((pts[:, 1] - nxt[:, 1]) * (pts[:, 2] + nxt[:, 2])),
+            np.sum((pts[:, 2] - nxt[:, 2]) * (pts[:, 0] + nxt[:, 0])),
+            np.sum((pts[:, 0] - nxt[:, 0]) * (pts[:, 1] + nxt[:, 1])),
+        ]
+    )
     length = np.linalg.norm(normal)
     return normal / length if length > 0 else np.array([0.0, 0.0, 1.0])
 
@@ -240,8 +247,9 @@ def _any_perpendicular(v: np.ndarray) -> np.ndarray:
 def _concatenate(parts: list[Pieces]) -> Pieces:
     parts = [p for p in parts if p.count]
     if not parts:
-        return Pieces(np.zeros(0, np.int64), np.zeros(0, bool), np.zeros(1, np.int64),
-                      np.zeros(0, np.int64), np.zeros(0, np.int8))
+        return Pieces(
+            np.zeros(0, np.int64), np.zeros(0, bool), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8)
+        )
     offsets = [np.zeros(1, np.int64)]
     base = 0
     for p in parts:
@@ -293,7 +301,9 @@ def piece_edge_ids(ctx: CutContext, pieces: Pieces, edges: np.ndarray) -> tuple[
     hi = np.maximum(vi[chord], vj[chord])
     keys = lo * (len(ctx.positions) + K + 1) + hi
     unique_keys, inverse = np.unique(keys, return_inverse=True)
-    chord_verts = np.stack([unique_keys // (len(ctx.positions) + K + 1), unique_keys % (len(ctx.positions) + K + 1)], axis=1)
+    chord_verts = np.stack(
+        [unique_keys // (len(ctx.positions) + K + 1), unique_keys % (len(ctx.positions) + K + 1)], axis=1
+    )
     ids[chord] = E + 2 * K + inverse.reshape(-1)
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.

@@ -25,7 +25,6 @@ section lies inside its box's), `confirm_hits`/`confirm_hit` on the meshes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -104,7 +103,7 @@ def confirm_hit(
     positions: ArrayLike,
     corner_verts: ArrayLike,
     face_offsets: ArrayLike,
-    matrix_world: Optional[ArrayLike] = None,
+    matrix_world: ArrayLike | None = None,
 ) -> bool:
     """Whether the blade hits one mesh.
 

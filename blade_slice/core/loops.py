@@ -18,8 +18,12 @@ TAU = 2.0 * math.pi
 
 
 def trace_loops(
-    src: np.ndarray, dst: np.ndarray, src_xy: np.ndarray, dst_xy: np.ndarray,
-    src_vertex: np.ndarray | None = None, dst_vertex: np.ndarray | None = None,
+    src: np.ndarray,
+    dst: np.ndarray,
+    src_xy: np.ndarray,
+    dst_xy: np.ndarray,
+    src_vertex: np.ndarray | None = None,
+    dst_vertex: np.ndarray | None = None,
 ) -> tuple[list[list[int]], int]:
     """Follow the directed edges `src[i] -> dst[i]` into closed loops.
 
@@ -50,7 +54,7 @@ def trace_loops(
         multi = multi[np.argsort(dst[multi], kind="stable")]
         starts = np.flatnonzero(np.diff(dst[multi], prepend=-1))
         for group in np.split(multi, starts[1:]):
-            ways_out = order[first[group[0]]:last[group[0]]]
+            ways_out = order[first[group[0]] : last[group[0]]]
             nxt[group] = _match_ways(group, ways_out, src_xy, dst_xy, src_vertex, dst_vertex)
     # Non-manifold input can send two edges into one: keep the first, the
     # other chain stays open.

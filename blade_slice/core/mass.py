@@ -86,11 +86,13 @@ def _scaled_back(value, power: int, what: str):
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     # Row-wise cross product of (T, 3) arrays; several times faster than np.cross here.
-    return np.column_stack([
-        u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
-        u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-        u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0],
-    ])
+    return np.column_stack(
+        [
+            u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
+            u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+            u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0],
+        ]
+    )
 
 
 def _face_areas(points: np.ndarray, faces: np.ndarray, face_count: int) -> np.ndarray:
@@ -148,14 +150,20 @@ def mass_properties(mesh: MeshData, density: float = 1.0) -> MassProperties:
     extent = float(np.ptp(points.reshape(-1, 3), axis=0).max())
     if abs(volume) <= 1e-12 * extent**3:
         volume = float(_scaled_back(volume, -3 * k, "volume"))
-        return MassProperties(volume, float(_scaled_back(density * volume, 0, "mass")), reference, np.zeros((3, 3)),
-                              area)
+        return MassProperties(
+            volume, float(_scaled_back(density * volume, 0, "mass")), reference, np.zeros((3, 3)), area
+        )
     center = first / volume
     central = second - volume * np.outer(center, center)
     inertia = np.trace(central) * np.eye(3) - central
     volume = float(_scaled_back(volume, -3 * k, "volume"))
-    return MassProperties(volume, float(_scaled_back(density * volume, 0, "mass")), np.ldexp(center, -k) + reference,
-                          _scaled_back(density * inertia, -5 * k, "inertia"), area)
+    return MassProperties(
+        volume,
+        float(_scaled_back(density * volume, 0, "mass")),
+        np.ldexp(center, -k) + reference,
+        _scaled_back(density * inertia, -5 * k, "inertia"),
+        area,
+    )
 
 
 def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:

@@ -9,8 +9,8 @@ Blender attribute: `positions` is `position`, `corner_verts` is `.corner_vert`,
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import InitVar, dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -74,7 +74,7 @@ class Attribute:
         # Blender shows every 2D float corner attribute as a UV map.
         return self.domain == "CORNER" and self.data_type == "FLOAT2"
 
-    def with_data(self, data: np.ndarray) -> "Attribute":
+    def with_data(self, data: np.ndarray) -> Attribute:
         return Attribute(self.domain, data, self.data_type, self.is_normal)
 
 
@@ -105,7 +105,8 @@ class MeshData:
         self.positions = _as_positions(self.positions)
         if trusted:
             self.corner_verts, self.face_offsets, self.edges, self.corner_edges = (
-                np.asarray(a, np.int32) for a in (self.corner_verts, self.face_offsets, self.edges, self.corner_edges))
+                np.asarray(a, np.int32) for a in (self.corner_verts, self.face_offsets, self.edges, self.corner_edges)
+            )
             return
         self.corner_verts = _as_indices(self.corner_verts, "corner_verts", self.num_vertices, "corner", "vertex")
         offsets = np.asarray(self.face_offsets).reshape(-1)
@@ -131,7 +132,7 @@ class MeshData:
         vertices: Iterable[Sequence[float]],
         faces: Iterable[Sequence[int]],
         edges: Iterable[Sequence[int]] = (),
-    ) -> "MeshData":
+    ) -> MeshData:
         """Like Blender's `Mesh.from_pydata`; `edges` adds loose edges (one that a face has is not added again)."""
         positions = np.asarray(list(vertices), dtype=np.float64)
         face_list = [list(f) for f in faces]
@@ -147,11 +148,16 @@ class MeshData:
         return mesh
 
     @classmethod
-    def empty(cls, like: "MeshData | None" = None) -> "MeshData":
+    def empty(cls, like: MeshData | None = None) -> MeshData:
         """A mesh with no elements; with `like`, the same attribute layout."""
         dtype = like.positions.dtype if like is not None else np.float64
-        mesh = cls(np.zeros((0, 3), dtype), np.zeros(0, np.int32), np.zeros(1, np.int32),
-                   np.zeros((0, 2), np.int32), np.zeros(0, np.int32))
+        mesh = cls(
+            np.zeros((0, 3), dtype),
+            np.zeros(0, np.int32),
+            np.zeros(1, np.int32),
+            np.zeros((0, 2), np.int32),
+            np.zeros(0, np.int32),
+        )
         if like is not None:
             for name, attr in like.attributes.items():
                 mesh.attributes[name] = attr.with_data(attr.data[:0])
@@ -207,7 +213,7 @@ class MeshData:
         """Faces as lists of vertex indices (for tests and small meshes)."""
         cv = self.corner_verts.tolist()
         fo = self.face_offsets.tolist()
-        return [cv[fo[i]:fo[i + 1]] for i in range(self.num_faces)]
+        return [cv[fo[i] : fo[i + 1]] for i in range(self.num_faces)]
 
     # -- checks -------------------------------------------------------------
 
@@ -220,8 +226,12 @@ class MeshData:
         tenth of a cut (`check_edges_match_faces` checks it again).
         """
         check_positions(self.positions)
-        for name, shape in (("corner_verts", (-1,)), ("face_offsets", (-1,)), ("edges", (-1, 2)),
-                            ("corner_edges", (-1,))):
+        for name, shape in (
+            ("corner_verts", (-1,)),
+            ("face_offsets", (-1,)),
+            ("edges", (-1, 2)),
+            ("corner_edges", (-1,)),
+        ):
             _check_index_array(getattr(self, name), name, shape)
         self._check_faces()
         _check_range(self.corner_verts, self.num_vertices, "corner", "vertex")
@@ -424,4 +434,3 @@ def derive_edges(corner_verts: np.ndarray, face_offsets: np.ndarray) -> tuple[np
     unique_keys, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     edges = np.stack([lo[first], hi[first]], axis=1).astype(np.int32)
     return edges, inverse.astype(np.int32).reshape(-1)
-

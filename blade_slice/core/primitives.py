@@ -141,8 +141,11 @@ def uv_sphere(segments: int = 32, rings: int = 16, radius: float = 1.0, triangul
     theta = np.pi * np.arange(1, rings) / rings
     phi = 2.0 * np.pi * np.arange(segments) / segments
     ring_points = np.stack(
-        [np.outer(np.sin(theta), np.cos(phi)), np.outer(np.sin(theta), np.sin(phi)),
-         np.repeat(np.cos(theta)[:, None], segments, axis=1)],
+        [
+            np.outer(np.sin(theta), np.cos(phi)),
+            np.outer(np.sin(theta), np.sin(phi)),
+            np.repeat(np.cos(theta)[:, None], segments, axis=1),
+        ],
         axis=-1,
     ).reshape(-1, 3)
     positions = radius * np.concatenate([[[0.0, 0.0, 1.0]], ring_points, [[0.0, 0.0, -1.0]]])
@@ -191,8 +194,11 @@ def torus(
     theta = 2.0 * np.pi * np.arange(minor_segments) / minor_segments
     distance = major_radius + minor_radius * np.cos(theta)
     positions = np.stack(
-        [np.outer(np.cos(phi), distance), np.outer(np.sin(phi), distance),
-         np.broadcast_to(minor_radius * np.sin(theta), (major_segments, minor_segments))],
+        [
+            np.outer(np.cos(phi), distance),
+            np.outer(np.sin(phi), distance),
+            np.broadcast_to(minor_radius * np.sin(theta), (major_segments, minor_segments)),
+        ],
         axis=-1,
     ).reshape(-1, 3)
     # a runs along the ring, b around the tube (outward on the outer equator: y x z = x).

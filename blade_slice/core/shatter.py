@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import heapq
 import time
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field, replace
-from typing import Callable, Generator
 
 import numpy as np
 
@@ -60,8 +60,9 @@ class ShatterResult:
     cut_sizes: list[int] = field(default_factory=list)  # faces of the piece each cut read
 
 
-def shatter_mesh(mesh: MeshData, pieces: int, *, progress: Callable[[int, int], bool | None] | None = None,
-                 **settings) -> ShatterResult:
+def shatter_mesh(
+    mesh: MeshData, pieces: int, *, progress: Callable[[int, int], bool | None] | None = None, **settings
+) -> ShatterResult:
     """Cut `mesh` into `pieces` pieces (fewer if every piece is below `min_size`, or
     no plane through a piece splits it; a mesh without faces stays whole).
 
@@ -113,8 +114,9 @@ def shatter_steps(
     return _steps(mesh, pieces, np.random.default_rng(seed), jitter, min_size, view, slice_options)
 
 
-def _steps(mesh: MeshData, pieces: int, rng, jitter: float, min_size: float, view,
-           slice_options: dict) -> Generator[tuple[int, int], None, ShatterResult]:
+def _steps(
+    mesh: MeshData, pieces: int, rng, jitter: float, min_size: float, view, slice_options: dict
+) -> Generator[tuple[int, int], None, ShatterResult]:
     result = ShatterResult([])
     start = _flagged(mesh)
     volume, center = volume_and_center(start)
@@ -169,8 +171,10 @@ def _cut(piece: Piece, rng, jitter, view, slice_options, result: ShatterResult):
             continue
         result.planes.append((point, normal))
         halves = []
-        for half, cap_faces, cap_edges in ((cut.upper, cut.upper_cap_faces, cut.upper_cap_edges),
-                                           (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges)):
+        for half, cap_faces, cap_edges in (
+            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges),
+            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges),
+        ):
             half.attributes[CAP_FACE_FLAG].data[cap_faces] = True
             half.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
             volume, center = volume_and_center(half)

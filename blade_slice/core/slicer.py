@@ -12,8 +12,8 @@ draws through crossed faces (see `face_split.piece_edge_ids`).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 import numpy as np
 
@@ -109,8 +109,15 @@ def slice_mesh(
     tolerance = check_tolerance(tolerance)
     uv_maps = _projected_uv_maps(mesh, cap_uv_maps)
     # Normals go to world space by the inverse transpose.
-    options = _CapOptions(cap, check_material_index(cap_material_index), cap_uv, float(cap_uv_size), matrix,
-                          np.linalg.inv(matrix[:3, :3]).T, uv_maps)
+    options = _CapOptions(
+        cap,
+        check_material_index(cap_material_index),
+        cap_uv,
+        float(cap_uv_size),
+        matrix,
+        np.linalg.inv(matrix[:3, :3]).T,
+        uv_maps,
+    )
     return _Cut(mesh, point, normal, tolerance).run(options)
 
 
@@ -156,13 +163,24 @@ class _Cut:
         edges = mesh.edges
         crossings = self.crossings = self._crossings()
         K = self.K = len(crossings.edges)
-        ctx = self.ctx = CutContext(mesh.corner_verts, mesh.corner_edges, fo, _NextCorner(fo), side, crossings.rank,
-                                    mesh.positions, crossings.positions, self.normal)
+        ctx = self.ctx = CutContext(
+            mesh.corner_verts,
+            mesh.corner_edges,
+            fo,
+            _NextCorner(fo),
+            side,
+            crossings.rank,
+            mesh.positions,
+            crossings.positions,
+            self.normal,
+        )
 
         crossed = (fmax > 0) & (fmin < 0)
         flat_lower = self._flat_faces_to_lower(flat)
-        whole = {1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
-                 -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower)}
+        whole = {
+            1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
+            -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
+        }
         pieces = split_faces(ctx, np.flatnonzero(crossed))
         piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, edges)
         self.chord_verts = chord_verts
@@ -177,12 +195,21 @@ class _Cut:
             return self._assemble(h, whole[h], pieces, piece_edges, piece_verts, caps, on_plane[h], options)
 
         upper, lower = half(1), half(-1)
-        return SliceResult(upper.mesh, lower.mesh, upper.cap_faces, lower.cap_faces, upper.cap_edges,
-                           lower.cap_edges, crossings=K, cap_loops=max(upper.loops, lower.loops),
-                           open_chains=max(upper.open_chains, lower.open_chains),
-                           upper_open_chains=upper.open_chains, lower_open_chains=lower.open_chains)
+        return SliceResult(
+            upper.mesh,
+            lower.mesh,
+            upper.cap_faces,
+            lower.cap_faces,
+            upper.cap_edges,
+            lower.cap_edges,
+            crossings=K,
+            cap_loops=max(upper.loops, lower.loops),
+            open_chains=max(upper.open_chains, lower.open_chains),
+            upper_open_chains=upper.open_chains,
+            lower_open_chains=lower.open_chains,
+        )
 
-    def _crossings(self) -> "_Crossings":
+    def _crossings(self) -> _Crossings:
         edges = self.mesh.edges
         edge_side = self.side.take(edges, mode="clip")  # validated indices: skip the bounds check
         side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
@@ -195,7 +222,7 @@ class _Cut:
         pa = self.mesh.positions[ea].astype(np.float64)
         return _Crossings(ids, t, pa + t[:, None] * (self.mesh.positions[eb] - pa), rank, side_max, side_min)
 
-    def _contact(self, on_plane: dict[int, OnPlaneEdges]) -> "_Contact":
+    def _contact(self, on_plane: dict[int, OnPlaneEdges]) -> _Contact:
         """Edges and vertices touching the plane: few, so the halves only look at them by index."""
         side_max, side_min = self.crossings.edge_side_max, self.crossings.edge_side_min
         touching = np.flatnonzero((side_max == 0) | (side_min == 0))
@@ -313,12 +340,22 @@ class _Cut:
         def xy(ids):
             p = self._extended_positions(ids) - self.point
             return np.stack([p @ e1, p @ e2], axis=1)
+
         return xy
 
     # -- building one half ------------------------------------------------------
 
-    def _assemble(self, h, face_mask, pieces, piece_edges, piece_verts, caps: CapFaces | None,
-                  on_plane: OnPlaneEdges, options: _CapOptions) -> "_Half":
+    def _assemble(
+        self,
+        h,
+        face_mask,
+        pieces,
+        piece_edges,
+        piece_verts,
+        caps: CapFaces | None,
+        on_plane: OnPlaneEdges,
+        options: _CapOptions,
+    ) -> _Half:
         """One half: its kept whole faces first, then the pieces on its side, then its caps."""
         mesh, V, K = self.mesh, self.V, self.K
         kept = self._kept(h, pieces, piece_edges, on_plane)
@@ -328,21 +365,25 @@ class _Cut:
         cap_verts_out = np.zeros(0, np.int32)
         if cap_faces:
             ce = cap_faces.edges
-            cap_edges_out = np.where(ce >= 0, kept.edge_map[np.maximum(ce, 0)],
-                                     kept.edge_count + (-1 - ce)).astype(np.int32)
+            cap_edges_out = np.where(ce >= 0, kept.edge_map[np.maximum(ce, 0)], kept.edge_count + (-1 - ce)).astype(
+                np.int32
+            )
             cap_verts_out = kept.vertex_map[cap_faces.vertices]
         corner_mask = self._corner_mask(face_mask)
         half_pieces = pieces.select(h)
         offsets = self._whole_face_offsets(face_mask)
-        new_sizes = np.concatenate([np.diff(half_pieces.offsets),
-                                    np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)])
+        new_sizes = np.concatenate(
+            [np.diff(half_pieces.offsets), np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)]
+        )
         offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(new_sizes, dtype=np.int32)])
-        corner_verts = _mapped(kept.vertex_map, [mesh.corner_verts[corner_mask], piece_verts[kept.piece_elements]],
-                               cap_verts_out)
+        corner_verts = _mapped(
+            kept.vertex_map, [mesh.corner_verts[corner_mask], piece_verts[kept.piece_elements]], cap_verts_out
+        )
         corner_edges = _mapped(kept.edge_map, [mesh.corner_edges[corner_mask], kept.piece_edges], cap_edges_out)
 
-        positions = np.concatenate([_rows(mesh.positions, kept.vertices[:V]),
-                                    self.ctx.crossing_positions.astype(mesh.positions.dtype)])
+        positions = np.concatenate(
+            [_rows(mesh.positions, kept.vertices[:V]), self.ctx.crossing_positions.astype(mesh.positions.dtype)]
+        )
         ea, eb = mesh.edges[self.crossings.edges, 0], mesh.edges[self.crossings.edges, 1]
         r = np.arange(K)
         new_edges = [_rows(mesh.edges, kept.edges)]
@@ -357,13 +398,20 @@ class _Cut:
         self._carry_attributes(out, h, kept, face_mask, corner_mask, half_pieces, cap_faces, options)
         n_cap = cap_faces.count if cap_faces else 0
         cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
-        boundary = np.concatenate([kept.edge_map[cap_faces.boundary_edges],
-                                   kept.edge_count + cap_faces.boundary_new_edges]) \
-            if cap_faces else np.zeros(0, np.int64)
-        return _Half(out, cap_face_ids, boundary.astype(np.int64), caps.loops if caps is not None else 0,
-                     caps.open_chains if caps is not None else 0)
+        boundary = (
+            np.concatenate([kept.edge_map[cap_faces.boundary_edges], kept.edge_count + cap_faces.boundary_new_edges])
+            if cap_faces
+            else np.zeros(0, np.int64)
+        )
+        return _Half(
+            out,
+            cap_face_ids,
+            boundary.astype(np.int64),
+            caps.loops if caps is not None else 0,
+            caps.open_chains if caps is not None else 0,
+        )
 
-    def _kept(self, h, pieces: Pieces, piece_edges: np.ndarray, on_plane: OnPlaneEdges) -> "_Kept":
+    def _kept(self, h, pieces: Pieces, piece_edges: np.ndarray, on_plane: OnPlaneEdges) -> _Kept:
         """Which extended edges and vertices half `h` keeps, and their numbers in it."""
         side, V, E, K = self.side, self.V, self.E, self.K
         smax, smin = self.crossings.edge_side_max, self.crossings.edge_side_min
@@ -390,11 +438,30 @@ class _Cut:
         vert_in[edges[touching[edge_in[touching]]].ravel()] = True
         vert_in[self.chord_verts[chord_in].ravel()] = True
         vert_in[self.contact.loose_vertices] = True  # in no edge: they go to both halves
-        return _Kept(edge_in, first_half_in, second_half_in, chord_in, vert_in, _ranks(vert_in), _ranks(ext_edge_in),
-                     int(np.count_nonzero(ext_edge_in)), piece_elements, pe)
+        return _Kept(
+            edge_in,
+            first_half_in,
+            second_half_in,
+            chord_in,
+            vert_in,
+            _ranks(vert_in),
+            _ranks(ext_edge_in),
+            int(np.count_nonzero(ext_edge_in)),
+            piece_elements,
+            pe,
+        )
 
-    def _carry_attributes(self, out: MeshData, h, kept: "_Kept", face_mask, corner_mask, half_pieces: Pieces,
-                          cap_faces: CapFaces | None, options: _CapOptions) -> None:
+    def _carry_attributes(
+        self,
+        out: MeshData,
+        h,
+        kept: _Kept,
+        face_mask,
+        corner_mask,
+        half_pieces: Pieces,
+        cap_faces: CapFaces | None,
+        options: _CapOptions,
+    ) -> None:
         """Every attribute of the input onto half `out`, domain by domain, in the order its elements were made."""
         mesh, V = self.mesh, self.V
         cut_ids = self.crossings.edges
@@ -409,26 +476,34 @@ class _Cut:
             if attr.domain == "POINT":
                 data = np.concatenate([_rows(attr.data, kept.vertices[:V]), blend(attr, ea, eb, self.crossings.t)])
             elif attr.domain == "EDGE":
-                data = np.concatenate([_rows(attr.data, kept.edges), attr.data[cut_ids[kept.first_halves]],
-                                       attr.data[cut_ids[kept.second_halves]],
-                                       defaults(attr, int(kept.chords.sum()) + n_new)])
+                data = np.concatenate(
+                    [
+                        _rows(attr.data, kept.edges),
+                        attr.data[cut_ids[kept.first_halves]],
+                        attr.data[cut_ids[kept.second_halves]],
+                        defaults(attr, int(kept.chords.sum()) + n_new),
+                    ]
+                )
             elif attr.domain == "FACE":
                 data = np.concatenate([_rows(attr.data, face_mask), attr.data[half_pieces.face], defaults(attr, n_cap)])
                 if name == "material_index":
-                    data[len(data) - n_cap:] = options.material_index
+                    data[len(data) - n_cap :] = options.material_index
             else:
-                cap_values = self._cap_corner_values(name, attr, cap_faces, h, options, uv_cache, cap_elements) \
-                    if cap_faces else defaults(attr, 0)
-                data = np.concatenate([_rows(attr.data, corner_mask),
-                                       self._element_values(attr, piece_elements),
-                                       cap_values])
+                cap_values = (
+                    self._cap_corner_values(name, attr, cap_faces, h, options, uv_cache, cap_elements)
+                    if cap_faces
+                    else defaults(attr, 0)
+                )
+                data = np.concatenate(
+                    [_rows(attr.data, corner_mask), self._element_values(attr, piece_elements), cap_values]
+                )
             out.attributes[name] = attr.with_data(data)
         if n_cap and "material_index" not in mesh.attributes and options.material_index:
             material = np.zeros(out.num_faces, dtype=np.int32)
-            material[out.num_faces - n_cap:] = options.material_index
+            material[out.num_faces - n_cap :] = options.material_index
             out.add_attribute("material_index", "FACE", material, "INT")
 
-    def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> "_Elements":
+    def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> _Elements:
         """What blending corner attributes at these elements needs, worked out once for all attributes."""
         c = corner[crossing]
         nxt = self.ctx.next_corner(c, None if faces is None else faces[crossing])
@@ -436,15 +511,16 @@ class _Cut:
         return _Elements(corner, crossing, c, nxt, da / (da - db))
 
     @staticmethod
-    def _element_values(attr, elements: "_Elements") -> np.ndarray:
+    def _element_values(attr, elements: _Elements) -> np.ndarray:
         """Corner attribute values at elements: crossings blend the two corners of their edge."""
         values = attr.data[elements.corner]
         if len(elements.crossing_corner):
             values[elements.crossing] = blend(attr, elements.crossing_corner, elements.next_corner, elements.t)
         return values
 
-    def _cap_corner_values(self, name: str, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict,
-                           cap_elements: "_Elements") -> np.ndarray:
+    def _cap_corner_values(
+        self, name: str, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict, cap_elements: _Elements
+    ) -> np.ndarray:
         cap_normal = -h * self.normal
         if attr.is_uv_map and name in options.uv_maps:
             if "uv" not in uv_cache:
@@ -480,8 +556,9 @@ def _projected_uv_maps(mesh: MeshData, names: Iterable[str] | None) -> frozenset
     names = [names] if isinstance(names, str) else list(names)
     unknown = [name for name in names if name not in uv_maps]
     if unknown:
-        raise ValueError(f"cap_uv_maps names {unknown}, which the mesh does not have as UV maps "
-                         f"(it has {sorted(uv_maps)})")
+        raise ValueError(
+            f"cap_uv_maps names {unknown}, which the mesh does not have as UV maps (it has {sorted(uv_maps)})"
+        )
     return frozenset(names)
 
 
@@ -493,7 +570,7 @@ def _mapped(table: np.ndarray, parts: list, tail: np.ndarray | None = None) -> n
     start = 0
     for part in parts:
         # The indices are valid by construction; "clip" skips numpy's bounds check, which halves the time.
-        np.take(table, part, out=out[start:start + len(part)], mode="clip")
+        np.take(table, part, out=out[start : start + len(part)], mode="clip")
         start += len(part)
     if tail is not None:
         out[start:] = tail.reshape((-1,) + shape)

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Callable, TypeVar, cast
+from typing import TypeVar, cast
 
 import numpy as np
 
@@ -81,6 +82,7 @@ def at_unit_scale(cut: Cut) -> Cut:
     and `cap_uv_size` are scaled with the mesh. Anything the cut would refuse
     is passed on unscaled, for its message.
     """
+
     @functools.wraps(cut)
     def scaled_cut(mesh, plane_point, plane_normal, **options):
         exponent = unit_exponent(mesh.positions)
@@ -90,14 +92,23 @@ def at_unit_scale(cut: Cut) -> Cut:
             uv_size = float(options.get("cap_uv_size", 1.0))
         except (TypeError, ValueError):
             exponent = 0
-        if (not exponent or point.shape != (3,) or not np.isfinite(point).all() or matrix.shape != (4, 4)
-                or not 0.0 < uv_size < math.inf):
+        if (
+            not exponent
+            or point.shape != (3,)
+            or not np.isfinite(point).all()
+            or matrix.shape != (4, 4)
+            or not 0.0 < uv_size < math.inf
+        ):
             return cut(mesh, plane_point, plane_normal, **options)
         scaled = replace(mesh, positions=np.ldexp(mesh.positions, exponent))
         # World positions of the scaled mesh come out scaled the same way, and so does the UV unit.
         matrix[:3, 3] = np.ldexp(matrix[:3, 3], exponent)
-        result = cut(scaled, np.ldexp(point, exponent), plane_normal,
-                     **{**options, "uv_matrix": matrix, "cap_uv_size": float(np.ldexp(uv_size, exponent))})
+        result = cut(
+            scaled,
+            np.ldexp(point, exponent),
+            plane_normal,
+            **{**options, "uv_matrix": matrix, "cap_uv_size": float(np.ldexp(uv_size, exponent))},
+        )
 
         def back(half):
             if half is scaled:  # a plane that misses gives the input itself as one half

@@ -28,7 +28,6 @@ a positive signed distance.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -105,9 +104,7 @@ def region_to_ray(
         origin = np.broadcast_to(viewinv[:3, 3], clip.shape[:-1] + (3,)).copy()
         direction = clip[..., :3] / clip[..., 3:] - origin
     else:
-        origin = (
-            ndc_x[..., None] * persinv[:3, 0] + ndc_y[..., None] * persinv[:3, 1] + persinv[:3, 3]
-        )
+        origin = ndc_x[..., None] * persinv[:3, 0] + ndc_y[..., None] * persinv[:3, 1] + persinv[:3, 3]
         if not is_camera_view:
             origin -= persinv[:3, 2]
         direction = np.broadcast_to(-viewinv[:3, 2], origin.shape).copy()
@@ -115,9 +112,7 @@ def region_to_ray(
     return origin, direction
 
 
-def world_to_region(
-    points: ArrayLike, width: float, height: float, perspective_matrix: ArrayLike
-) -> np.ndarray:
+def world_to_region(points: ArrayLike, width: float, height: float, perspective_matrix: ArrayLike) -> np.ndarray:
     """Region pixels (..., 2) of world points (..., 3), NaN behind a perspective eye.
 
     Same as `bpy_extras.view3d_utils.location_3d_to_region_2d`.
@@ -143,7 +138,7 @@ def stroke_wedge(
     is_perspective: bool,
     view_matrix: ArrayLike,
     *,
-    depth_point: Optional[ArrayLike] = None,
+    depth_point: ArrayLike | None = None,
     min_length: float = MIN_STROKE_PIXELS,
 ) -> StrokeWedge:
     """The blade plane and wedge of a stroke from pixel `start` to pixel `end`.
@@ -162,9 +157,7 @@ def stroke_wedge(
     delta = end - start
     length = float(np.hypot(*delta))
     if not length >= min_length:
-        raise StrokeTooShortError(
-            f"stroke is {length:.2f} px long; a blade needs at least {min_length} px"
-        )
+        raise StrokeTooShortError(f"stroke is {length:.2f} px long; a blade needs at least {min_length} px")
     along = delta / length
     right = np.array([along[1], -along[0]])
     persmat = _matrix(perspective_matrix, "perspective_matrix")
@@ -177,9 +170,7 @@ def stroke_wedge(
             _unit_row(persmat[2] + persmat[3]),  # clip z >= -w: in front of the near plane
         ]
     )
-    origin, direction = region_to_ray(
-        start[0], start[1], width, height, persmat, is_perspective, view_matrix
-    )
+    origin, direction = region_to_ray(start[0], start[1], width, height, persmat, is_perspective, view_matrix)
     if depth_point is None:
         depth = np.linalg.inv(_matrix(view_matrix, "view_matrix"))[:3, 3]
     else:
@@ -196,7 +187,7 @@ def stroke_plane(*args, **kwargs) -> StrokePlane:
 
 
 def rotate_stroke(
-    start: ArrayLike, end: ArrayLike, angle: float, pivot: Optional[ArrayLike] = None
+    start: ArrayLike, end: ArrayLike, angle: float, pivot: ArrayLike | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Turn a stroke by `angle` radians counter-clockwise on screen (y up).
 
@@ -216,11 +207,7 @@ def _pull_back_line(
 ) -> np.ndarray:
     """World plane row of the screen line normal . (p - anchor) = 0 (module docstring)."""
     half = np.array([width, height], dtype=np.float64) / 2.0
-    row = (
-        normal[0] * half[0] * persmat[0]
-        + normal[1] * half[1] * persmat[1]
-        + (normal @ (half - anchor)) * persmat[3]
-    )
+    row = normal[0] * half[0] * persmat[0] + normal[1] * half[1] * persmat[1] + (normal @ (half - anchor)) * persmat[3]
     return _unit_row(row)
 
 

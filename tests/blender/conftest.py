@@ -16,9 +16,9 @@ empty scene (factory settings, no objects):
 
 from __future__ import annotations
 
-import pytest
-
 import os
+
+import pytest
 
 bpy = pytest.importorskip("bpy")
 

@@ -46,12 +46,15 @@ def assets(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("assets")
     (folder / "props").mkdir()
     makers = {
-        "ball.glb": (lambda: bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8),
-                     lambda path: bpy.ops.export_scene.gltf(filepath=path, export_format="GLB")),
+        "ball.glb": (
+            lambda: bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8),
+            lambda path: bpy.ops.export_scene.gltf(filepath=path, export_format="GLB"),
+        ),
         "crate.obj": (lambda: bpy.ops.mesh.primitive_cube_add(), lambda path: bpy.ops.wm.obj_export(filepath=path)),
         os.path.join("props", "ring.blend"): (
             lambda: bpy.ops.mesh.primitive_torus_add(major_segments=24, minor_segments=8),
-            lambda path: bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)),
+            lambda path: bpy.ops.wm.save_as_mainfile(filepath=path, copy=True),
+        ),
     }
     for name, (make, export) in makers.items():
         bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -75,11 +78,35 @@ def batch_run(assets, tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("batch") / "out"
     report = out.parent / "report.json"
     completed = subprocess.run(
-        [sys.executable, "-m", "blade_slice", "bake", assets, "-o", out, "--recursive", "--jobs", "2",
-         "--pieces", str(PIECES), "--seed", str(SEED), "--report", report],
-        cwd=ROOT, capture_output=True, text=True, timeout=900)
-    return {"out": out, "code": completed.returncode, "stderr": completed.stderr.strip().splitlines(),
-            "report": json.loads(report.read_text())}
+        [
+            sys.executable,
+            "-m",
+            "blade_slice",
+            "bake",
+            assets,
+            "-o",
+            out,
+            "--recursive",
+            "--jobs",
+            "2",
+            "--pieces",
+            str(PIECES),
+            "--seed",
+            str(SEED),
+            "--report",
+            report,
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    return {
+        "out": out,
+        "code": completed.returncode,
+        "stderr": completed.stderr.strip().splitlines(),
+        "report": json.loads(report.read_text()),
+    }
 
 
 def piece_positions(path: Path) -> list[np.ndarray]:
@@ -107,7 +134,11 @@ def test_a_failing_asset_does_not_stop_the_others(batch_run, assets):
     for name in GOOD:
         assert len(piece_positions(output_of(batch_run["out"], name))) == PIECES
     assert sorted(p.relative_to(batch_run["out"]).as_posix() for p in batch_run["out"].rglob("*")) == [
-        "ball.blend", "crate.blend", "props", "props/ring.blend"]  # nothing for the broken file, no temporary files
+        "ball.blend",
+        "crate.blend",
+        "props",
+        "props/ring.blend",
+    ]  # nothing for the broken file, no temporary files
 
 
 def test_one_progress_line_per_asset_and_a_summary(batch_run, assets):
@@ -141,8 +172,12 @@ def test_the_report_lists_every_asset(batch_run, assets):
 def test_batch_pieces_are_the_pieces_of_each_file_baked_alone(batch_run, assets, tmp_path):
     for name in GOOD:
         alone = tmp_path / f"{Path(name).stem}.blend"
-        assert cli.main(["bake", str(assets / name), "-o", str(alone), "--pieces", str(PIECES), "--seed", str(SEED),
-                         "--quiet"]) == cli.EXIT_OK
+        assert (
+            cli.main(
+                ["bake", str(assets / name), "-o", str(alone), "--pieces", str(PIECES), "--seed", str(SEED), "--quiet"]
+            )
+            == cli.EXIT_OK
+        )
         assert_same_pieces(output_of(batch_run["out"], name), alone)
 
 
@@ -175,12 +210,23 @@ def test_resume_bakes_only_what_is_missing_or_out_of_date(batch_run, assets, tmp
     kept_time = kept.stat().st_mtime_ns
     os.utime(stale, ns=(1, 1))  # older than its input
     report = tmp_path / "report.json"
-    code, _ = batch(assets, "-o", out, "--recursive", "--pieces", PIECES, "--seed", SEED, "--resume",
-                    "--report", report, capsys=capsys)
+    code, _ = batch(
+        assets,
+        "-o",
+        out,
+        "--recursive",
+        "--pieces",
+        PIECES,
+        "--seed",
+        SEED,
+        "--resume",
+        "--report",
+        report,
+        capsys=capsys,
+    )
     assert code == cli.EXIT_ERROR  # the broken file is tried again, and fails again
     statuses = {Path(e["input"]).name: e["status"] for e in json.loads(report.read_text())["assets"]}
-    assert statuses == {"ball.glb": "up to date", "ring.blend": "up to date", "crate.obj": "baked",
-                        BROKEN: "failed"}
+    assert statuses == {"ball.glb": "up to date", "ring.blend": "up to date", "crate.obj": "baked", BROKEN: "failed"}
     assert kept.stat().st_mtime_ns == kept_time
     assert stale.stat().st_mtime_ns > 1
     assert_same_pieces(stale, output_of(batch_run["out"], "crate.obj"))
@@ -215,7 +261,8 @@ def test_an_output_folder_that_is_a_file_is_refused(tmp_path, assets, capsys):
     (tmp_path / "out").write_text("a file")
     code, lines = batch(assets, "-o", tmp_path / "out", capsys=capsys)
     assert code == cli.EXIT_ERROR and lines == [
-        f"python -m blade_slice bake: error: output {tmp_path / 'out'} must be a folder when baking several assets"]
+        f"python -m blade_slice bake: error: output {tmp_path / 'out'} must be a folder when baking several assets"
+    ]
 
 
 def test_glob_and_recursive_choose_the_assets(assets, tmp_path, capsys):
@@ -232,11 +279,19 @@ def test_outputs_inside_the_input_folder_are_not_taken_for_inputs(batch_run, ass
     folder = tmp_path / "assets"
     shutil.copytree(assets, folder)
     shutil.copytree(batch_run["out"], folder / "fractured")
-    assert cli.main(["bake", str(folder), "-o", str(folder / "fractured"), "--recursive", "--list-commands",
-                     "--overwrite"]) == cli.EXIT_OK
+    assert (
+        cli.main(
+            ["bake", str(folder), "-o", str(folder / "fractured"), "--recursive", "--list-commands", "--overwrite"]
+        )
+        == cli.EXIT_OK
+    )
     inputs = [Path(shlex.split(line)[4]) for line in capsys.readouterr().out.splitlines()]
     assert sorted(p.relative_to(folder).as_posix() for p in inputs) == [
-        "ball.glb", "broken.fbx", "crate.obj", "props/ring.blend"]
+        "ball.glb",
+        "broken.fbx",
+        "crate.obj",
+        "props/ring.blend",
+    ]
 
 
 # -- farms ----------------------------------------------------------------------------------
@@ -244,8 +299,27 @@ def test_outputs_inside_the_input_folder_are_not_taken_for_inputs(batch_run, ass
 
 def listed_commands(assets: Path, out: Path, *extra) -> list[str]:
     completed = subprocess.run(
-        [sys.executable, "-m", "blade_slice", "bake", assets, "-o", out, "--recursive", "--pieces", str(PIECES),
-         "--seed", str(SEED), *extra, "--list-commands"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        [
+            sys.executable,
+            "-m",
+            "blade_slice",
+            "bake",
+            assets,
+            "-o",
+            out,
+            "--recursive",
+            "--pieces",
+            str(PIECES),
+            "--seed",
+            str(SEED),
+            *extra,
+            "--list-commands",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert completed.returncode == 0, completed.stderr
     return completed.stdout.splitlines()
 
@@ -283,8 +357,9 @@ job.settings = Object.assign(defaults, job.settings);
 compileJob(job);
 console.log(JSON.stringify(job.tasks));
 """
-    completed = subprocess.run([NODE, "-e", harness, FLAMENCO_JOB, json.dumps(settings)], capture_output=True,
-                               text=True, timeout=60)
+    completed = subprocess.run(
+        [NODE, "-e", harness, FLAMENCO_JOB, json.dumps(settings)], capture_output=True, text=True, timeout=60
+    )
     assert completed.returncode == 0, completed.stderr
     return json.loads(completed.stdout)
 
@@ -298,8 +373,9 @@ def test_the_flamenco_job_runs_the_listed_commands(batch_run, assets, tmp_path):
     """Flamenco itself cannot run here; its job script's commands are compared with `--list-commands` and run."""
     out = tmp_path / "out"
     names = sorted(p.relative_to(assets).as_posix() for p in [*map(assets.joinpath, GOOD), assets / BROKEN])
-    tasks = compile_flamenco_job({"input_dir": str(assets), "assets": ";".join(names), "output_dir": str(out),
-                                  "pieces": PIECES, "seed": SEED})
+    tasks = compile_flamenco_job(
+        {"input_dir": str(assets), "assets": ";".join(names), "output_dir": str(out), "pieces": PIECES, "seed": SEED}
+    )
     assert [task["type"] for task in tasks] == ["blender"] * 4
     commands = [task["commands"][0] for task in tasks]
     assert {(c["type"], c["parameters"]["exe"]) for c in commands} == {("exec", "{blender}")}

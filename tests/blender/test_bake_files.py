@@ -42,9 +42,26 @@ def heavy_input(tmp_path_factory) -> Path:
 
 def start_bake(source: Path, output: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "blade_slice", "bake", source, "-o", output, "--pieces", "3", "--no-physics",
-         "--overwrite", "--quiet"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "blade_slice",
+            "bake",
+            source,
+            "-o",
+            output,
+            "--pieces",
+            "3",
+            "--no-physics",
+            "--overwrite",
+            "--quiet",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def temporary_files(folder: Path) -> list[str]:
@@ -127,9 +144,28 @@ def test_an_interrupted_batch_stops_its_workers_and_leaves_only_whole_files(heav
     for index in range(3):
         (assets / f"dense_{index}.blend").write_bytes(heavy_input.read_bytes())
     batch = subprocess.Popen(
-        [sys.executable, "-m", "blade_slice", "bake", assets, "-o", out, "--jobs", "2", "--pieces", "3",
-         "--no-physics", "--report", tmp_path / "report.json"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "blade_slice",
+            "bake",
+            assets,
+            "-o",
+            out,
+            "--jobs",
+            "2",
+            "--pieces",
+            "3",
+            "--no-physics",
+            "--report",
+            tmp_path / "report.json",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     assert wait_for(lambda: out.exists() and temporary_files(out), batch), "the batch ended before it wrote"
     batch.send_signal(signal.SIGINT)  # to the batch alone: it must stop its workers itself
     _, stderr = batch.communicate(timeout=120)

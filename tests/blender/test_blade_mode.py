@@ -93,8 +93,15 @@ class ContextWith:
 
 def event(kind, value="PRESS", at=(0.0, 0.0), ctrl=False, shift=False, alt=False):
     x, y = at
-    return SimpleNamespace(type=kind, value=value, mouse_region_x=int(round(x)), mouse_region_y=int(round(y)),
-                           ctrl=ctrl, shift=shift, alt=alt)
+    return SimpleNamespace(
+        type=kind,
+        value=value,
+        mouse_region_x=int(round(x)),
+        mouse_region_y=int(round(y)),
+        ctrl=ctrl,
+        shift=shift,
+        alt=alt,
+    )
 
 
 def drag(session, context, start, end):
@@ -131,9 +138,13 @@ def stand_in_view(kind, region):
         view_matrix = np.array(camera.matrix_world.inverted())
         eye, forward = np.array(camera.matrix_world)[:3, 3], -np.array(camera.matrix_world)[:3, 2]
         focus = eye + forward * (forward @ -eye)  # on the camera's axis, level with the origin
-        return SimpleNamespace(view_matrix=view_matrix, perspective_matrix=winmat @ view_matrix,
-                               is_perspective=camera.data.type == "PERSP", view_location=tuple(focus),
-                               view_perspective="CAMERA")
+        return SimpleNamespace(
+            view_matrix=view_matrix,
+            perspective_matrix=winmat @ view_matrix,
+            is_perspective=camera.data.type == "PERSP",
+            view_location=tuple(focus),
+            view_perspective="CAMERA",
+        )
     seed = int(kind[-1])
     ortho = kind.startswith("turned_ortho")
     rng = np.random.default_rng([seed, ortho])
@@ -145,9 +156,13 @@ def stand_in_view(kind, region):
         projection = orthographic_projection(-7.0, 7.0, -7.0 * aspect, 7.0 * aspect, 0.1, 100.0)
     else:
         projection = perspective_projection(-0.05, 0.05, -0.05 * aspect, 0.05 * aspect, 0.1, 100.0)
-    return SimpleNamespace(view_matrix=view_matrix, perspective_matrix=projection @ view_matrix,
-                           is_perspective=not ortho, view_location=tuple(focus),
-                           view_perspective="ORTHO" if ortho else "PERSP")
+    return SimpleNamespace(
+        view_matrix=view_matrix,
+        perspective_matrix=projection @ view_matrix,
+        is_perspective=not ortho,
+        view_location=tuple(focus),
+        view_perspective="ORTHO" if ortho else "PERSP",
+    )
 
 
 def view_of(kind, view3d):
@@ -155,13 +170,19 @@ def view_of(kind, view3d):
 
 
 def view_args(region, region_3d):
-    return (region.width, region.height, np.array(region_3d.perspective_matrix), region_3d.is_perspective,
-            np.array(region_3d.view_matrix))
+    return (
+        region.width,
+        region.height,
+        np.array(region_3d.perspective_matrix),
+        region_3d.is_perspective,
+        np.array(region_3d.view_matrix),
+    )
 
 
 def pixel(region, region_3d, point):
-    return world_to_region(np.asarray(point, dtype=np.float64), region.width, region.height,
-                           np.array(region_3d.perspective_matrix))
+    return world_to_region(
+        np.asarray(point, dtype=np.float64), region.width, region.height, np.array(region_3d.perspective_matrix)
+    )
 
 
 def add_cube(name, location, size):
@@ -183,8 +204,9 @@ class CubeRow:
         self.region, self.region_3d = region, region_3d
         view_inverse = np.linalg.inv(np.array(region_3d.view_matrix))
         self.right, self.focus = view_inverse[:3, 0], np.array(region_3d.view_location, dtype=np.float64)
-        pixels_per_unit = np.linalg.norm(pixel(region, region_3d, self.focus + self.right)
-                                         - pixel(region, region_3d, self.focus))
+        pixels_per_unit = np.linalg.norm(
+            pixel(region, region_3d, self.focus + self.right) - pixel(region, region_3d, self.focus)
+        )
         self.spacing = 0.6 * region.width / (4.0 * pixels_per_unit)
         self.size = self.spacing * 0.8 / 3.0
         self.cubes = [add_cube(f"Row{k}", self.point(k), self.size) for k in range(5)]
@@ -220,8 +242,7 @@ def test_entering_slows_time_and_starts_playback_leaving_restores_both(view3d):
     assert scene.rigidbody_world is None  # the startup scene has none: blade mode makes it
     scene.frame_set(10)
     with in_view(view3d):
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         assert settings.active and settings.begin_frame == 10
         assert bpy.context.screen.is_animation_playing and session.started_playback
         for f in range(8, 20):
@@ -245,8 +266,7 @@ def test_entering_slows_time_and_starts_playback_leaving_restores_both(view3d):
 def test_leaving_by_esc_or_right_click_after_cuts_finishes(view3d, leave):
     with in_view(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         drag(session, bpy.context, row.pixel(1.5), row.pixel(2.5))
         assert session.cuts == 1
         assert session.handle(bpy.context, event(leave)) == {"FINISHED"}
@@ -279,8 +299,7 @@ def test_with_slow_motion_off_nothing_slows_and_nothing_plays(view3d):
     settings.enabled = False
     assert settings.start_playback  # greyed out in the panel: it goes with slow motion
     with in_view(view3d):
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         assert not settings.active and not bpy.context.screen.is_animation_playing
         assert scene.rigidbody_world is None and scene.animation_data is None
         session.leave(bpy.context)
@@ -354,8 +373,7 @@ def test_a_stroke_that_misses_cuts_nothing_and_pushes_no_undo(view3d, monkeypatc
     monkeypatch.setattr(blade_mode, "push_undo", pushes.append)
     with in_view(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         above = row.pixel(2) + (0.0, 0.25 * view3d.region.height)
         drag(session, bpy.context, above - (300.0, 0.0), above + (300.0, 0.0))
         assert (session.cuts, cut_sources(), pushes) == (0, set(), [])
@@ -367,8 +385,9 @@ def test_the_wheel_turns_the_fixed_blade_about_the_cursor_and_a_click_cuts(view3
     monkeypatch.setattr(blade_mode, "push_undo", pushes.append)
     with in_view(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)
-        session = blade_mode.BladeSession(OperatorStandIn(physics=False), bpy.context, view3d.area,
-                                          view3d.region, view3d.region_3d)
+        session = blade_mode.BladeSession(
+            OperatorStandIn(physics=False), bpy.context, view3d.area, view3d.region, view3d.region_3d
+        )
         context = bpy.context
         for _ in range(QUARTER_TURN_STEPS):
             assert session.handle(context, event("WHEELUPMOUSE", at=row.pixel(1))) == {"RUNNING_MODAL"}
@@ -379,8 +398,9 @@ def test_the_wheel_turns_the_fixed_blade_about_the_cursor_and_a_click_cuts(view3
         for _ in range(QUARTER_TURN_STEPS):  # a quarter turn back, by keys: along the row
             session.handle(context, event("Q", at=row.pixel(3)))
         assert session.input.angle == pytest.approx(0.0, abs=1e-12)
-        fragments_of_cube_1 = {obj.name for obj in bpy.data.objects
-                               if obj.get(fragments.SOURCE_KEY) == row.cube_names[1]}
+        fragments_of_cube_1 = {
+            obj.name for obj in bpy.data.objects if obj.get(fragments.SOURCE_KEY) == row.cube_names[1]
+        }
         assert len(fragments_of_cube_1) == 2
         session.handle(context, event("MOUSEMOVE", "NOTHING", row.pixel(3)))
         session.handle(context, event("SPACE", at=row.pixel(3)))
@@ -392,10 +412,14 @@ def test_the_wheel_turns_the_fixed_blade_about_the_cursor_and_a_click_cuts(view3
 
 def test_navigation_passes_through_and_does_not_turn_the_blade(view3d):
     with in_view(view3d):
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
-        for kind, ctrl in (("WHEELUPMOUSE", True), ("WHEELDOWNMOUSE", True), ("MIDDLEMOUSE", False),
-                           ("NUMPAD_5", False), ("TRACKPADPAN", False)):
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
+        for kind, ctrl in (
+            ("WHEELUPMOUSE", True),
+            ("WHEELDOWNMOUSE", True),
+            ("MIDDLEMOUSE", False),
+            ("NUMPAD_5", False),
+            ("TRACKPADPAN", False),
+        ):
             assert session.handle(bpy.context, event(kind, ctrl=ctrl)) == {"PASS_THROUGH"}
         assert session.input.angle == 0.0
         session.leave(bpy.context)
@@ -404,8 +428,7 @@ def test_navigation_passes_through_and_does_not_turn_the_blade(view3d):
 def test_esc_or_right_click_while_dragging_drops_the_stroke_only(view3d):
     with in_view(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         context = bpy.context
         for leave in ("ESC", "RIGHTMOUSE"):
             session.handle(context, event("LEFTMOUSE", "PRESS", row.pixel(0.5)))
@@ -420,14 +443,14 @@ def test_esc_or_right_click_while_dragging_drops_the_stroke_only(view3d):
 
 def test_every_cut_is_its_own_undo_step(view3d, monkeypatch):
     pushes = []
-    monkeypatch.setattr(blade_mode, "push_undo", lambda message: (pushes.append(message),
-                                                                  bpy.ops.ed.undo_push(message=message)))
+    monkeypatch.setattr(
+        blade_mode, "push_undo", lambda message: (pushes.append(message), bpy.ops.ed.undo_push(message=message))
+    )
     with in_view(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)
         bpy.ops.ed.undo_push(message="Before blade mode")  # the artist's last step
         states = [{obj.name for obj in bpy.data.objects}]
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         for k in (1, 2, 3):  # across one cube each
             drag(session, bpy.context, row.pixel(k) - (0.0, 40.0), row.pixel(k) + (0.0, 40.0))
             states.append({obj.name for obj in bpy.data.objects})
@@ -446,8 +469,7 @@ def test_fragments_can_be_cut_again_on_a_later_frame_with_physics(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)
         scene = bpy.context.scene
         scene.frame_set(5)
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         drag(session, bpy.context, row.pixel(1.5), row.pixel(2.5))  # cube 2, along the row
         halves = {obj.name for obj in bpy.data.objects if obj.get(fragments.SOURCE_KEY) == row.cubes[2].name}
         assert len(halves) == 2
@@ -518,12 +540,12 @@ def test_leaving_with_pieces_finishes_once_the_hand_over_is_done(view3d, monkeyp
 def test_the_operators_modal_and_cancel_go_to_its_session(view3d):
     with in_view(view3d):
         row = CubeRow(view3d.region, view3d.region_3d)
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         operator = SimpleNamespace(_session=session)
         start, end = row.pixel(1.5), row.pixel(2.5)
         assert blade_mode.BLADE_OT_mode.modal(operator, bpy.context, event("LEFTMOUSE", "PRESS", start)) == {
-            "RUNNING_MODAL"}
+            "RUNNING_MODAL"
+        }
         assert session.input.dragging
         blade_mode.BLADE_OT_mode.modal(operator, bpy.context, event("LEFTMOUSE", "RELEASE", end))
         assert cut_sources() == row.names(2)
@@ -538,8 +560,9 @@ def test_invoke_starts_a_session_on_the_viewport_under_the_mouse(view3d):
     with in_view(view3d):
         context = ContextWith(bpy.context, window_manager=SimpleNamespace(modal_handler_add=handlers.append))
         operator = OperatorStandIn()
-        assert blade_mode.BLADE_OT_mode.invoke(operator, context, event("B", at=(300.0, 200.0), ctrl=True,
-                                                                        shift=True)) == {"RUNNING_MODAL"}
+        assert blade_mode.BLADE_OT_mode.invoke(
+            operator, context, event("B", at=(300.0, 200.0), ctrl=True, shift=True)
+        ) == {"RUNNING_MODAL"}
         assert handlers == [operator]
         session = operator._session
         assert session.region == view3d.region and session.region_3d == bpy.context.region_data
@@ -585,8 +608,7 @@ def test_the_draw_handler_is_added_and_removed_once(view3d):
 
 def test_the_blade_line_is_the_preview_in_its_own_viewport_only(view3d):
     with in_view(view3d):
-        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region,
-                                          view3d.region_3d)
+        session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         session.handle(bpy.context, event("MOUSEMOVE", "NOTHING", (400.0, 300.0)))
         (start, end), aim_width = blade_draw.blade_line(session, view3d.area)
         assert (start[:2], end[:2]) == session.input.fixed_blade() and start[2] == end[2] == 0.0

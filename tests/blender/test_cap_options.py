@@ -73,7 +73,13 @@ def test_an_open_mesh_is_cut_and_its_open_outlines_are_reported(link_object):
     cube = link_object(mesh, "Cube")
     reports = []
     # across the open top: the outline on each half is a U, which closes into no loop
-    made = cut_objects(bpy.context, [cube], (0.1, 0.0, 0.0), (1.0, 0.0, 0.0), SliceOptions(physics=False),
-                       lambda kinds, message: reports.append((kinds, message)))
+    made = cut_objects(
+        bpy.context,
+        [cube],
+        (0.1, 0.0, 0.0),
+        (1.0, 0.0, 0.0),
+        SliceOptions(physics=False),
+        lambda kinds, message: reports.append((kinds, message)),
+    )
     assert len(made) == 2
     assert ({"WARNING"}, "Cube: 1 open outline left uncapped (the mesh is open along the cut)") in reports

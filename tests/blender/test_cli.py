@@ -247,6 +247,7 @@ def test_the_progress_bar_fills_up_on_a_terminal(inputs, tmp_path, monkeypatch):
 @pytest.fixture
 def failure(capsys, tmp_path):
     """Run a bake that must fail: returns its one stderr line; checks nothing was written."""
+
     def run(*arguments, output=None, expect_output=False) -> str:
         """`expect_output`: the output is there before; it must be left as it was (the caller checks)."""
         output = output or tmp_path / "never.blend"
@@ -259,6 +260,7 @@ def failure(capsys, tmp_path):
         assert lines[0].startswith("python -m blade_slice bake: error: ")
         assert Path(output).exists() == expect_output
         return lines[0]
+
     return run
 
 
@@ -298,19 +300,22 @@ def test_a_damaged_input_fails_cleanly(failure, tmp_path, extension):
     assert f"could not read {damaged}" in failure(damaged)
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (("--pieces", 1), f"--pieces must be between 2 and {MAX_PIECES}, got 1"),
-    (("--pieces", MAX_PIECES + 1), f"--pieces must be between 2 and {MAX_PIECES}, got {MAX_PIECES + 1}"),
-    (("--seed", -1), "--seed must not be negative"),
-    (("--jitter", 2), "--jitter must be between 0 and 1"),
-    (("--jitter", "nan"), "--jitter must be a finite number"),
-    (("--min-size", -1), "--min-size must not be negative"),
-    (("--min-size", "nan"), "--min-size must be a finite number"),
-    (("--min-size", "inf"), "--min-size must be a finite number"),
-    (("--object", "Ball", "--object", "Ball"), "--object 'Ball' is given more than once"),
-    (("--jobs", 0), "--jobs must be at least 1"),
-    (("--format", "glb"), "--format is for batches"),
-])
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (("--pieces", 1), f"--pieces must be between 2 and {MAX_PIECES}, got 1"),
+        (("--pieces", MAX_PIECES + 1), f"--pieces must be between 2 and {MAX_PIECES}, got {MAX_PIECES + 1}"),
+        (("--seed", -1), "--seed must not be negative"),
+        (("--jitter", 2), "--jitter must be between 0 and 1"),
+        (("--jitter", "nan"), "--jitter must be a finite number"),
+        (("--min-size", -1), "--min-size must not be negative"),
+        (("--min-size", "nan"), "--min-size must be a finite number"),
+        (("--min-size", "inf"), "--min-size must be a finite number"),
+        (("--object", "Ball", "--object", "Ball"), "--object 'Ball' is given more than once"),
+        (("--jobs", 0), "--jobs must be at least 1"),
+        (("--format", "glb"), "--format is for batches"),
+    ],
+)
 def test_bad_options_fail_cleanly(failure, inputs, arguments, message):
     assert message in failure(inputs["glb"], *arguments)
 
@@ -324,8 +329,13 @@ def test_usage_errors_exit_with_the_usage_code(capsys):
 
 
 def run_module(*arguments) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "blade_slice", *map(str, arguments)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "blade_slice", *map(str, arguments)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_python_dash_m_bakes_a_file(inputs, tmp_path):
@@ -341,7 +351,8 @@ def test_python_dash_m_fails_with_one_line(tmp_path):
     completed = run_module("bake", tmp_path / "nothing.glb", "-o", tmp_path / "out.blend")
     assert completed.returncode == cli.EXIT_ERROR
     assert completed.stderr.strip().splitlines() == [
-        f"python -m blade_slice bake: error: input file not found: {tmp_path / 'nothing.glb'}"]
+        f"python -m blade_slice bake: error: input file not found: {tmp_path / 'nothing.glb'}"
+    ]
 
 
 def test_a_corrupt_fbx_prints_one_line_and_nothing_else(tmp_path):
@@ -446,8 +457,10 @@ def test_a_baked_blend_keeps_nothing_that_runs(tmp_path, capsys):
     output = tmp_path / "baked.blend"
     assert bake(source, "-o", output, "--pieces", 3) == cli.EXIT_OK
     notes = [line for line in capsys.readouterr().err.splitlines() if line.startswith("note: ")]
-    assert notes == ["note: text 'payload.py' no longer runs on load",
-                     "note: Python driver on 'Rig' location[0] removed"]
+    assert notes == [
+        "note: text 'payload.py' no longer runs on load",
+        "note: Python driver on 'Rig' location[0] removed",
+    ]
 
     preferences = bpy.context.preferences.filepaths
     preferences.use_scripts_auto_execute = True  # the worst case: opened by someone who trusts every file

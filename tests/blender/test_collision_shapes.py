@@ -73,8 +73,19 @@ def centered(data: MeshData) -> tuple[MeshData, np.ndarray]:
 
 def channel() -> MeshData:
     """A U channel along Y standing on z = 0: floor FLOOR_TOP thick, arms up to ARM_TOP, gap 1.4 wide."""
-    profile = np.array([[-1, 0], [1, 0], [1, ARM_TOP], [0.7, ARM_TOP], [0.7, FLOOR_TOP], [-0.7, FLOOR_TOP],
-                        [-0.7, ARM_TOP], [-1, ARM_TOP]], float)
+    profile = np.array(
+        [
+            [-1, 0],
+            [1, 0],
+            [1, ARM_TOP],
+            [0.7, ARM_TOP],
+            [0.7, FLOOR_TOP],
+            [-0.7, FLOOR_TOP],
+            [-0.7, ARM_TOP],
+            [-1, ARM_TOP],
+        ],
+        float,
+    )
     prism = primitives.prism(profile, 1.0)  # profile in XY, extruded along Z
     positions = prism.positions[:, [0, 2, 1]] * [1.0, -1.0, 1.0]  # profile into XZ, still outward-facing
     return MeshData(positions, prism.corner_verts, prism.face_offsets)
@@ -266,8 +277,9 @@ def dense_box(size: float = 0.4, per_side: int = 40) -> MeshData:
 
 
 @pytest.mark.parametrize("time_scale", [1.0, 0.1])
-@pytest.mark.parametrize("make, helper_count", [(lambda: primitives.cube(0.4), 0), (dense_box, 1)],
-                         ids=["box", "dense box"])
+@pytest.mark.parametrize(
+    "make, helper_count", [(lambda: primitives.cube(0.4), 0), (dense_box, 1)], ids=["box", "dense box"]
+)
 def test_box_piece_rests_on_the_ground_without_jitter(scene, time_scale, make, helper_count):
     data, _center = centered(make())
     piece = new_object(scene, "Box", data, (0.0, 0.0, 0.25))
@@ -345,12 +357,15 @@ def test_helpers_are_removed_with_their_meshes_and_replaced_on_setup(scene):
     assert path["Ball"][-1][2] == pytest.approx(ARM_TOP + BALL_RADIUS, abs=0.005)
 
 
-@pytest.mark.parametrize("problem, message", [
-    ("not_in_world", "not in the rigid body world"),
-    ("passive", "passive body"),
-    ("shape", "must be one of"),
-    ("empty", "no vertices"),
-])
+@pytest.mark.parametrize(
+    "problem, message",
+    [
+        ("not_in_world", "not in the rigid body world"),
+        ("passive", "passive body"),
+        ("shape", "must be one of"),
+        ("empty", "no vertices"),
+    ],
+)
 def test_bad_requests_are_refused_and_make_nothing(scene, problem, message):
     data, center = centered(channel())
     piece = new_object(scene, "Channel", data, center)
@@ -368,8 +383,11 @@ def test_compound_keyed_hidden_ghost_and_kinematic_before_its_frame_catches_the_
     # As the hand-over keys a piece: hidden before its cut frame, a kinematic ghost up to the release.
     piece, _helpers = channel_piece(scene, "AUTO")
     body = piece.rigid_body
-    for path, frames, values in (("hide_viewport", (9, 10), (1.0, 0.0)), ("hide_render", (9, 10), (1.0, 0.0)),
-                                 ("rigid_body.kinematic", (1, 12, 13), (1.0, 1.0, 0.0))):
+    for path, frames, values in (
+        ("hide_viewport", (9, 10), (1.0, 0.0)),
+        ("hide_render", (9, 10), (1.0, 0.0)),
+        ("rigid_body.kinematic", (1, 12, 13), (1.0, 1.0, 0.0)),
+    ):
         for frame, value in zip(frames, values):
             owner, name = (body, "kinematic") if path.startswith("rigid_body") else (piece, path)
             setattr(owner, name, bool(value))

@@ -50,8 +50,14 @@ def run(tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
     output = tmp_path_factory.mktemp("demo")
     # as dev.py demo runs it, keeping any path the caller set
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (str(ROOT), os.environ.get("PYTHONPATH"))))}
-    completed = subprocess.run([sys.executable, SCRIPT, "--output", str(output)],
-                               cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    completed = subprocess.run(
+        [sys.executable, SCRIPT, "--output", str(output)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
     return completed, output
 
@@ -134,7 +140,7 @@ def test_the_contact_sheet_holds_the_frames_in_order(run):
     for k in range(len(frames)):
         row, column = divmod(k, 2)
         top = (rows - 1 - row) * demo.HEIGHT  # image rows run bottom up
-        tile = sheet[top:top + demo.HEIGHT, column * demo.WIDTH:(column + 1) * demo.WIDTH]
+        tile = sheet[top : top + demo.HEIGHT, column * demo.WIDTH : (column + 1) * demo.WIDTH]
         differences = [np.abs(tile - frame).mean() for frame in frames]
         # JPEG at quality 90 is off by about 0.9/255 on average; the nearest other frame by 1.6/255
         assert differences[k] < 1.25 / 255 and np.argmin(differences) == k, differences

@@ -120,8 +120,11 @@ class CliCommands:
 
     def live(self) -> list[tuple[str, object]]:
         """(id, callback) of the commands registered and not yet unregistered."""
-        return [(command_id, execute) for command_id, execute, handle in self.registered
-                if not any(handle is gone for gone in self.unregistered)]
+        return [
+            (command_id, execute)
+            for command_id, execute, handle in self.registered
+            if not any(handle is gone for gone in self.unregistered)
+        ]
 
     def blender_has(self, command_id: str) -> bool:
         """Ask Blender: registering the id again warns about a duplicate exactly when it is taken."""
@@ -150,9 +153,15 @@ def run_cli_command(execute, folder: Path) -> dict:
     with contextlib.redirect_stderr(errors):
         code = execute(["bake", str(source), "-o", str(output), *CLI_BAKE_OPTIONS, "--quiet"])
         failure_code = execute(["bake", str(folder / "missing.glb"), "-o", str(folder / "never.blend")])
-    return {"input": str(source), "output": str(output), "exit code": code, "failure exit code": failure_code,
-            "stderr": errors.getvalue(), "add-on still enabled": ADDON_MODULE in bpy.context.preferences.addons,
-            "operator still registered": hasattr(bpy.types, SLICE_OPERATOR_TYPE)}
+    return {
+        "input": str(source),
+        "output": str(output),
+        "exit code": code,
+        "failure exit code": failure_code,
+        "stderr": errors.getvalue(),
+        "add-on still enabled": ADDON_MODULE in bpy.context.preferences.addons,
+        "operator still registered": hasattr(bpy.types, SLICE_OPERATOR_TYPE),
+    }
 
 
 def probe(zip_path: str) -> dict:
@@ -269,12 +278,17 @@ def test_the_cli_command_bakes_like_python_dash_m(report: dict, tmp_path: Path) 
     assert outcome["add-on still enabled"] and outcome["operator still registered"]  # loading reset no preferences
     assert outcome["failure exit code"] == 1
     assert outcome["stderr"].strip().splitlines() == [
-        f"blender -c blade_slice bake: error: input file not found: {Path(outcome['input']).parent / 'missing.glb'}"]
+        f"blender -c blade_slice bake: error: input file not found: {Path(outcome['input']).parent / 'missing.glb'}"
+    ]
 
     module_output = tmp_path / "module_pieces.blend"
     completed = subprocess.run(
         [sys.executable, "-m", "blade_slice", "bake", outcome["input"], "-o", module_output, *CLI_BAKE_OPTIONS],
-        cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True, timeout=300)
+        cwd=Path(__file__).resolve().parents[2],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert completed.returncode == 0, completed.stderr
 
     def pieces(path) -> list:

@@ -8,6 +8,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
+from blade_slice.compat import seam_attribute_name  # noqa: E402
 from blade_slice.core.mesh_data import Attribute, MeshData  # noqa: E402
 from blade_slice.mesh_io import (  # noqa: E402
     ATTRIBUTE_LAYOUTS,
@@ -18,7 +19,6 @@ from blade_slice.mesh_io import (  # noqa: E402
     read_mesh,
     write_mesh,
 )
-from blade_slice.compat import seam_attribute_name  # noqa: E402
 
 # Blender 4.2 stores custom normals as two 16-bit angles per corner in a corner's
 # normal space; re-encoding decoded normals can move them by about 1e-4.
@@ -43,7 +43,7 @@ def assert_same_mesh(expected: MeshData, actual: MeshData) -> None:
 
 
 def vertex_group_names(data: MeshData) -> list[str]:
-    return [name[len(VERTEX_GROUP_PREFIX):] for name in data.attributes if name.startswith(VERTEX_GROUP_PREFIX)]
+    return [name[len(VERTEX_GROUP_PREFIX) :] for name in data.attributes if name.startswith(VERTEX_GROUP_PREFIX)]
 
 
 def write_clean(data: MeshData, link_object, info=None, **caps):
@@ -105,7 +105,11 @@ def test_suzanne(add_primitive, link_object):
     data, _info, _copy = round_trip(obj, link_object)
     mesh = obj.data
     assert (data.num_vertices, data.num_edges, data.num_faces, data.num_corners) == (
-        len(mesh.vertices), len(mesh.edges), len(mesh.polygons), len(mesh.loops))
+        len(mesh.vertices),
+        len(mesh.edges),
+        len(mesh.polygons),
+        len(mesh.loops),
+    )
     assert data.positions.dtype == np.float32
     assert data.corner_verts.dtype == data.edges.dtype == data.corner_edges.dtype == np.int32
     assert data.attributes["sharp_face"].data.dtype == np.bool_
@@ -358,11 +362,14 @@ def test_caps_are_flat_sharp_and_seamed(add_primitive, link_object, custom_norma
     for face in cap_faces:
         start, stop = data.face_offsets[face], data.face_offsets[face + 1]
         normal = geometric_normal(data.positions[data.corner_verts[start:stop]])
-        np.testing.assert_allclose(corner_normals[start:stop], np.tile(normal, (stop - start, 1)),
-                                   atol=NORMAL_TOLERANCE)
+        np.testing.assert_allclose(
+            corner_normals[start:stop], np.tile(normal, (stop - start, 1)), atol=NORMAL_TOLERANCE
+        )
     if custom_normals:  # the other faces keep theirs
-        other = np.setdiff1d(np.arange(data.num_corners), np.concatenate(
-            [np.arange(data.face_offsets[f], data.face_offsets[f + 1]) for f in cap_faces]))
+        other = np.setdiff1d(
+            np.arange(data.num_corners),
+            np.concatenate([np.arange(data.face_offsets[f], data.face_offsets[f + 1]) for f in cap_faces]),
+        )
         np.testing.assert_allclose(corner_normals[other], np.tile([0, 0, 1], (len(other), 1)), atol=NORMAL_TOLERANCE)
 
 

@@ -65,8 +65,15 @@ def largest_gap(a, b):
 def cut(objects, point, normal, hand_over=True, **options):
     """Cut like a blade stroke (hand_over=False leaves the pieces in flight); returns the new pieces."""
     reports = []
-    made = cut_objects(bpy.context, objects, tuple(point), tuple(normal), slicing.SliceOptions(**options),
-                       lambda kinds, message: reports.append(message), hand_over=hand_over)
+    made = cut_objects(
+        bpy.context,
+        objects,
+        tuple(point),
+        tuple(normal),
+        slicing.SliceOptions(**options),
+        lambda kinds, message: reports.append(message),
+        hand_over=hand_over,
+    )
     assert made, reports
     return made
 
@@ -208,8 +215,9 @@ def test_a_scrubbed_simulation_is_re_run_once_when_blade_mode_slows_it(scene):
 
 def test_a_stay_in_blade_mode_replays_as_the_artist_saw_it(scene):
     ground(scene)
-    others = [box(scene, (2.2 * (k % 5) - 4.4, 2.2 * (k // 5) + 3, 0.5 + 0.7 * (k % 3)), name=f"Body{k}")
-              for k in range(20)]
+    others = [
+        box(scene, (2.2 * (k % 5) - 4.4, 2.2 * (k // 5) + 3, 0.5 + 0.7 * (k % 3)), name=f"Body{k}") for k in range(20)
+    ]
     target = box(scene, (0, 0, 0.5), name="Target")
     rider = box(scene, (0, 0, 1.3), size=0.6, name="Rider")  # rests on the target
     start, enter = 1, 120
@@ -275,7 +283,8 @@ def test_the_sides_part_at_the_asked_speed(scene, time_scale):
     # slow motion looks slow: the gap grows by speed x frame time x time scale per frame
     step = rigid_bodies.frame_time(scene) * time_scale
     assert (path[a][release + 5] - path[b][release + 5])[0] - (path[a][release] - path[b][release])[0] == (
-        pytest.approx(5 * speed * step, rel=1e-3))
+        pytest.approx(5 * speed * step, rel=1e-3)
+    )
     z = [path[a][f][2] for f in range(release, release + 4)]
     assert [(z[i + 2] - 2 * z[i + 1] + z[i]) / step**2 for i in range(2)] == pytest.approx([-GRAVITY] * 2, rel=0.05)
 
@@ -403,8 +412,14 @@ def test_a_cut_at_the_end_of_the_cache_extends_it(scene, frame):
     source = box(scene, (0, 0, 2000), name="Source")
     scene.frame_set(frame)
     reports = []
-    made = cut_objects(bpy.context, [source], source.matrix_world.translation, (1, 0, 0), slicing.SliceOptions(),
-                       lambda kinds, message: reports.append(message))
+    made = cut_objects(
+        bpy.context,
+        [source],
+        source.matrix_world.translation,
+        (1, 0, 0),
+        slicing.SliceOptions(),
+        lambda kinds, message: reports.append(message),
+    )
     assert made
     end = scene.rigidbody_world.point_cache.frame_end
     assert end >= handoff.release_frame(scene, frame) and any(str(end) in message for message in reports), reports

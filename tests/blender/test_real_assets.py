@@ -145,8 +145,9 @@ def test_a_blade_stroke_caps_a_split_asset_like_its_welded_copy(asset_files, cas
     at = world_to_region(centre, region.width, region.height, np.array(region_3d.perspective_matrix))
     start, end = at - (0.4 * region.width, 0.15 * region.width), at + (0.4 * region.width, 0.15 * region.width)
     with bpy.context.temp_override(window=window, area=area, region=region):
-        made = blade_mode.cut_along_stroke(bpy.context, region, region_3d, start, end,
-                                           blade_slice.SliceOptions(physics=False))
+        made = blade_mode.cut_along_stroke(
+            bpy.context, region, region_3d, start, end, blade_slice.SliceOptions(physics=False)
+        )
     pieces = [piece for piece in made if piece[fragments.SOURCE_KEY] == names[0]]
     welded_pieces = [piece for piece in made if piece[fragments.SOURCE_KEY] == names[1]]
     assert len(pieces) == len(welded_pieces) >= 2
@@ -158,8 +159,23 @@ def test_bake_gives_closed_pieces_of_the_assets_volume(asset_files, case, tmp_pa
     source = real_assets.import_asset(asset_files[case])
     source_volume = real_assets.volume(source)
     output = tmp_path / "baked.blend"
-    assert cli_main(["bake", str(asset_files[case]), "-o", str(output), "--pieces", str(SHATTER_PIECES),
-                     "--seed", "2", "--no-physics", "--quiet"]) == 0
+    assert (
+        cli_main(
+            [
+                "bake",
+                str(asset_files[case]),
+                "-o",
+                str(output),
+                "--pieces",
+                str(SHATTER_PIECES),
+                "--seed",
+                "2",
+                "--no-physics",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     bpy.ops.wm.open_mainfile(filepath=str(output), load_ui=False, use_scripts=False)
     pieces = [obj for obj in bpy.data.objects if obj.type == "MESH"]
     assert len(pieces) >= SHATTER_PIECES

@@ -89,14 +89,22 @@ def test_fragments_keep_custom_properties_settings_and_constraints(add_primitive
 
     for piece in cut(obj):
         assert (piece["hp"], piece["game_tag"], piece["drops"].to_dict(), list(piece["offset"])) == (
-            40, "crate", {"coins": 3, "odds": [0.5, 0.25]}, [1.0, 2.0, 3.0])
+            40,
+            "crate",
+            {"coins": 3, "odds": [0.5, 0.25]},
+            [1.0, 2.0, 3.0],
+        )
         ui_data = piece.id_properties_ui("hp").as_dict()
         assert (ui_data["min"], ui_data["max"], ui_data["description"]) == (0, 100, "Hit points")
         assert piece.data["surface"] == "wood"
         assert piece.pass_index == 7
         assert tuple(piece.color) == pytest.approx((0.2, 0.4, 0.6, 1.0))
         assert (piece.visible_shadow, piece.visible_glossy, piece.hide_select, piece.is_holdout) == (
-            False, False, True, True)
+            False,
+            False,
+            True,
+            True,
+        )
         assert (piece.display_type, piece.show_in_front) == ("WIRE", True)
         assert (piece.cycles.use_motion_blur, piece.cycles.motion_steps) == (False, 3)
         assert [c.type for c in piece.constraints] == ["LIMIT_LOCATION", "TRACK_TO"]
@@ -170,8 +178,9 @@ def test_children_keep_their_world_transform_and_follow_the_piece_holding_their_
         np.testing.assert_allclose(np.array(child.matrix_world), np.array(world), atol=1e-5)
     upper.location.x += 2.0
     bpy.context.view_layer.update()
-    np.testing.assert_allclose(np.array(above.matrix_world.translation), np.array(worlds[0].translation) + [2, 0, 0],
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        np.array(above.matrix_world.translation), np.array(worlds[0].translation) + [2, 0, 0], atol=1e-5
+    )
     np.testing.assert_allclose(np.array(below.matrix_world), np.array(worlds[1]), atol=1e-5)
 
 
@@ -216,8 +225,10 @@ def set_key(objects, name, value):
 @pytest.mark.parametrize("use_evaluated", [True, False])
 def test_shape_keys_are_cut_like_positions(add_primitive, use_evaluated):
     obj = shape_keyed_cube(add_primitive)
-    settings = {(b.name, b.relative_key.name, b.value, b.slider_min, b.slider_max, b.vertex_group, b.mute,
-                 b.interpolation) for b in obj.data.shape_keys.key_blocks}
+    settings = {
+        (b.name, b.relative_key.name, b.value, b.slider_min, b.slider_max, b.vertex_group, b.mute, b.interpolation)
+        for b in obj.data.shape_keys.key_blocks
+    }
     volumes = {}
     for tall in (0.0, 0.5, 2.0):
         set_key([obj], "Tall", tall)
@@ -227,8 +238,10 @@ def test_shape_keys_are_cut_like_positions(add_primitive, use_evaluated):
     for piece in pieces:
         keys = piece.data.shape_keys
         assert [b.name for b in keys.key_blocks] == ["Basis", "Tall", "Wide"]
-        assert {(b.name, b.relative_key.name, b.value, b.slider_min, b.slider_max, b.vertex_group, b.mute,
-                 b.interpolation) for b in keys.key_blocks} == settings
+        assert {
+            (b.name, b.relative_key.name, b.value, b.slider_min, b.slider_max, b.vertex_group, b.mute, b.interpolation)
+            for b in keys.key_blocks
+        } == settings
         assert piece.data.validate(verbose=True) is False
     # The cap follows every key: the pieces stay closed and together hold the source's volume at any mix.
     for tall in (0.0, 0.5, 2.0):
@@ -319,8 +332,11 @@ def test_without_use_modifiers_the_cage_is_cut_and_the_stack_kept(add_primitive)
 
     pieces = cut(obj, ((0.0, 0.0, 0.1), (0.0, 0.3, 1.0)), use_evaluated=False)
     for piece in pieces:
-        assert [(m.name, m.type) for m in piece.modifiers] == [("Mirror", "MIRROR"), ("Array", "ARRAY"),
-                                                                ("Subdivision", "SUBSURF")]
+        assert [(m.name, m.type) for m in piece.modifiers] == [
+            ("Mirror", "MIRROR"),
+            ("Array", "ARRAY"),
+            ("Subdivision", "SUBSURF"),
+        ]
         assert tuple(piece.modifiers["Mirror"].use_axis) == (True, False, False)
         assert piece.modifiers["Array"].count == 3
         assert (piece.modifiers["Subdivision"].levels, piece.modifiers["Subdivision"].show_viewport) == (2, False)
@@ -458,7 +474,9 @@ def test_the_sidebar_shows_the_marks_of_the_active_object_and_collection(add_pri
     context = SimpleNamespace(object=obj, collection=collection, scene=scene, preferences=bpy.context.preferences)
     ui.VIEW3D_PT_blade_protection.draw(SimpleNamespace(layout=layout), context)
     assert [(item[1], item[2]) for item in layout.items if item[0] == "prop"] == [
-        (obj, fragments.UNCUTTABLE_PROPERTY), (collection, fragments.UNCUTTABLE_PROPERTY)]
+        (obj, fragments.UNCUTTABLE_PROPERTY),
+        (collection, fragments.UNCUTTABLE_PROPERTY),
+    ]
     collection.objects.link(obj)
     collection.blade_uncuttable = True
     layout = RecordingLayout()
@@ -494,8 +512,16 @@ def stroke_across(view3d, points):
     region, region_3d = view3d.region, view3d.region_3d
     perspective = np.array(region_3d.perspective_matrix)
     pixels = [world_to_region(np.asarray(p, np.float64), region.width, region.height, perspective) for p in points]
-    return stroke_wedge(pixels[0], pixels[-1], region.width, region.height, perspective, region_3d.is_perspective,
-                        np.array(region_3d.view_matrix), depth_point=tuple(region_3d.view_location))
+    return stroke_wedge(
+        pixels[0],
+        pixels[-1],
+        region.width,
+        region.height,
+        perspective,
+        region_3d.is_perspective,
+        np.array(region_3d.view_matrix),
+        depth_point=tuple(region_3d.view_location),
+    )
 
 
 def add_cube(name, location, size=0.5):
@@ -545,12 +571,15 @@ def add_mesh_primitive(kind, **options):
 # -- wording ---------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("kind, data, message", [
-    ("empty", lambda: None, "Thing is an empty, which has no mesh to cut"),
-    ("armature", lambda: bpy.data.armatures.new("Rig"), "Thing is an armature, which has no mesh to cut"),
-    ("camera", lambda: bpy.data.cameras.new("Camera"), "Thing is a camera, which has no mesh to cut"),
-    ("light", lambda: bpy.data.lights.new("Light", "POINT"), "Thing is a light, which has no mesh to cut"),
-])
+@pytest.mark.parametrize(
+    "kind, data, message",
+    [
+        ("empty", lambda: None, "Thing is an empty, which has no mesh to cut"),
+        ("armature", lambda: bpy.data.armatures.new("Rig"), "Thing is an armature, which has no mesh to cut"),
+        ("camera", lambda: bpy.data.cameras.new("Camera"), "Thing is a camera, which has no mesh to cut"),
+        ("light", lambda: bpy.data.lights.new("Light", "POINT"), "Thing is a light, which has no mesh to cut"),
+    ],
+)
 def test_refusals_read_as_english(kind, data, message, link_object):
     obj = link_object(data(), "Thing")
     with pytest.raises(blade_slice.SliceError) as error:
@@ -561,6 +590,7 @@ def test_refusals_read_as_english(kind, data, message, link_object):
 
 
 # -- physics (the lead's: keys and children of a physics cut) ---------------------
+
 
 def test_a_physics_cut_keys_nothing_into_an_action_another_object_uses(add_primitive):
     scene = bpy.context.scene

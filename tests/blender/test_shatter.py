@@ -17,8 +17,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
-import blade_slice.core.shatter as core_shatter  # noqa: E402
 import blade_slice  # noqa: E402
+import blade_slice.core.shatter as core_shatter  # noqa: E402
 from blade_slice import mesh_io  # noqa: E402
 from blade_slice import shatter as shatter_module  # noqa: E402
 from blade_slice.cap_material import CAP_TAG  # noqa: E402
@@ -213,10 +213,13 @@ def test_pieces_that_fail_midway_are_all_removed_with_their_cap_material(ball, m
     assert scene_state() == before
 
 
-@pytest.mark.parametrize("scale, min_size, message", [
-    ((1.0, 0.0, 1.0), 0.0, "zero scale"),
-    ((1.0, 1.0, 1.0), 2.1, "minimum piece size"),  # the sphere's diagonal is 2 * sqrt(3)
-])
+@pytest.mark.parametrize(
+    "scale, min_size, message",
+    [
+        ((1.0, 0.0, 1.0), 0.0, "zero scale"),
+        ((1.0, 1.0, 1.0), 2.1, "minimum piece size"),  # the sphere's diagonal is 2 * sqrt(3)
+    ],
+)
 def test_what_cannot_be_shattered_is_refused_and_nothing_changes(ball, scale, min_size, message):
     ball.scale = scale
     ball.rotation_euler = (0.0, 0.0, 0.0)
@@ -227,10 +230,13 @@ def test_what_cannot_be_shattered_is_refused_and_nothing_changes(ball, scale, mi
     assert scene_state() == before
 
 
-@pytest.mark.parametrize("vertices, edges", [
-    ([(0.0, 0.0, 0.0)], []),  # a single vertex
-    ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [(0, 1), (1, 2), (2, 3), (3, 0)]),  # loose edges, flat
-])
+@pytest.mark.parametrize(
+    "vertices, edges",
+    [
+        ([(0.0, 0.0, 0.0)], []),  # a single vertex
+        ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [(0, 1), (1, 2), (2, 3), (3, 0)]),  # loose edges, flat
+    ],
+)
 def test_a_mesh_without_faces_is_refused(link_object, vertices, edges):
     mesh = bpy.data.meshes.new("Wire")
     mesh.from_pydata(vertices, edges, [])
@@ -343,8 +349,12 @@ def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
     assert operator._shatter.done == 0
     results = [operator.modal(context, event("TIMER")) for _ in range(6)]
     assert results == [{"RUNNING_MODAL"}] * 5 + [{"FINISHED"}]
-    assert progress_calls(context) == [("progress_begin", 0, 5), *[("progress_update", k) for k in range(1, 6)],
-                                       ("progress_update", 5), ("progress_end",)]
+    assert progress_calls(context) == [
+        ("progress_begin", 0, 5),
+        *[("progress_update", k) for k in range(1, 6)],
+        ("progress_update", 5),
+        ("progress_end",),
+    ]
     assert ("event_timer_remove", "timer") in context.window_manager.calls
     pieces = list(bpy.data.collections["Sphere_shattered"].objects)
     check_pieces(pieces, "Sphere", source_volume, 6)
@@ -410,8 +420,11 @@ def test_execute_shows_progress_too(ball):
     context, operator = RecordingContext(), StandInOperator(pieces=4, seed=3)
     bpy.context.view_layer.objects.active = ball
     assert operator.execute(context) == {"FINISHED"}
-    assert progress_calls(context) == [("progress_begin", 0, 3), *[("progress_update", k) for k in range(1, 4)],
-                                       ("progress_end",)]
+    assert progress_calls(context) == [
+        ("progress_begin", 0, 3),
+        *[("progress_update", k) for k in range(1, 4)],
+        ("progress_end",),
+    ]
 
 
 def test_the_registered_operator_gives_the_pieces_of_shatter_object(add_primitive):

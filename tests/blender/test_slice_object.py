@@ -179,8 +179,12 @@ def assert_side_faces_come_from_source(source: Snapshot, piece: Snapshot, caps: 
                 else:
                     start, end = want_attribute.data[a], want_attribute.data[b]
                     got = got_attribute.data[corner]
-                np.testing.assert_allclose(got, start + t * (end - start), atol=VALUE_TOLERANCE,
-                                           err_msg=f"{name} at corner {corner} of face {face}")
+                np.testing.assert_allclose(
+                    got,
+                    start + t * (end - start),
+                    atol=VALUE_TOLERANCE,
+                    err_msg=f"{name} at corner {corner} of face {face}",
+                )
 
 
 # -- the test list ----------------------------------------------------------------
@@ -271,8 +275,9 @@ def cut_through_middle(obj) -> Cut:
     world = source.world
     plane_co = 0.5 * (world.min(axis=0) + world.max(axis=0)) + PLANE_OFFSET
     name = obj.name
-    pieces = blade_slice.slice_object(obj, plane_co, TILTED_NORMAL, physics=False,
-                                       separate_parts=False)  # the halves, each whole; parts: test_slice_parts.py
+    pieces = blade_slice.slice_object(
+        obj, plane_co, TILTED_NORMAL, physics=False, separate_parts=False
+    )  # the halves, each whole; parts: test_slice_parts.py
     assert pieces is not None, "the plane through the middle missed"
     return Cut(source, name, plane_co, TILTED_NORMAL, *pieces)
 
@@ -340,8 +345,11 @@ def test_origin_is_the_centre_of_mass_and_the_world_transform_is_kept(closed_cut
 
 def test_side_faces_keep_materials_and_interpolate_attributes_at_the_cut(case_cut):
     source = case_cut.source
-    names = [name for name, attribute in source.data.attributes.items()
-             if attribute.domain in ("POINT", "CORNER") and not attribute.is_discrete and not attribute.is_normal]
+    names = [
+        name
+        for name, attribute in source.data.attributes.items()
+        if attribute.domain in ("POINT", "CORNER") and not attribute.is_discrete and not attribute.is_normal
+    ]
     assert "UVMap" in names
     material = cap_material()
     for piece in case_cut.pieces:
@@ -454,8 +462,10 @@ def test_lineage_is_recorded_and_carried_through_recuts(add_primitive):
 def test_cap_material_is_made_once_and_shared(add_primitive):
     first = add_primitive("cube", location=(-3.0, 0.0, 0.0))
     second = add_primitive("uv_sphere", location=(3.0, 0.0, 0.0))
-    pieces = [*blade_slice.slice_object(first, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0), physics=False),
-              *blade_slice.slice_object(second, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0), physics=False)]
+    pieces = [
+        *blade_slice.slice_object(first, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0), physics=False),
+        *blade_slice.slice_object(second, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0), physics=False),
+    ]
     material = cap_material()
     for fragment in pieces:
         assert [slot.material for slot in fragment.material_slots].count(material) == 1
@@ -473,8 +483,9 @@ def test_a_chosen_cap_material_is_used(add_primitive):
 def test_a_cap_material_can_be_named(add_primitive):
     obj = add_primitive("cube")
     steel = bpy.data.materials.new("Steel")
-    for fragment in blade_slice.slice_object(obj, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0), physics=False,
-                                             cap_material="Steel"):
+    for fragment in blade_slice.slice_object(
+        obj, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0), physics=False, cap_material="Steel"
+    ):
         assert [slot.material for slot in fragment.material_slots] == [None, steel]
 
 
@@ -498,9 +509,11 @@ def test_a_missing_plane_returns_none_and_changes_nothing(add_primitive):
 
 @pytest.mark.parametrize("kind", ["EMPTY", "CAMERA", "LIGHT"])
 def test_objects_without_a_mesh_are_refused(kind, link_object):
-    data = {"EMPTY": lambda: None,
-            "CAMERA": lambda: bpy.data.cameras.new("Camera"),
-            "LIGHT": lambda: bpy.data.lights.new("Light", "POINT")}[kind]()
+    data = {
+        "EMPTY": lambda: None,
+        "CAMERA": lambda: bpy.data.cameras.new("Camera"),
+        "LIGHT": lambda: bpy.data.lights.new("Light", "POINT"),
+    }[kind]()
     obj = link_object(data, "Thing")
     before = datablocks()
     with pytest.raises(blade_slice.SliceError, match="Thing"):
@@ -508,13 +521,17 @@ def test_objects_without_a_mesh_are_refused(kind, link_object):
     assert datablocks() == before
 
 
-@pytest.mark.parametrize("plane_co, plane_no", [
-    ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-    ((0.0, 0.0, 0.0), (1e-20, 0.0, 0.0)),
-    ((0.0, math.nan, 0.0), (0.0, 0.0, 1.0)),
-    ((0.0, 0.0, 0.0), (0.0, math.nan, 1.0)),
-    ((math.inf, 0.0, 0.0), (0.0, 0.0, 1.0)),
-], ids=["zero normal", "tiny normal", "nan point", "nan normal", "infinite point"])
+@pytest.mark.parametrize(
+    "plane_co, plane_no",
+    [
+        ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        ((0.0, 0.0, 0.0), (1e-20, 0.0, 0.0)),
+        ((0.0, math.nan, 0.0), (0.0, 0.0, 1.0)),
+        ((0.0, 0.0, 0.0), (0.0, math.nan, 1.0)),
+        ((math.inf, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ],
+    ids=["zero normal", "tiny normal", "nan point", "nan normal", "infinite point"],
+)
 def test_a_bad_plane_is_a_clear_error_and_makes_nothing(plane_co, plane_no, add_primitive):
     obj = add_primitive("cube")
     before = datablocks()
@@ -565,8 +582,7 @@ def test_modifiers_are_applied_unless_told_otherwise(use_evaluated, add_primitiv
     obj = add_primitive("cube")
     array = obj.modifiers.new("Array", "ARRAY")
     array.count = 3  # the cube three times along x, to x = 5
-    pieces = blade_slice.slice_object(obj, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), physics=False,
-                                      use_evaluated=use_evaluated)
+    pieces = blade_slice.slice_object(obj, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), physics=False, use_evaluated=use_evaluated)
     reach = max(world_positions(fragment)[:, 0].max() for fragment in pieces)
     assert reach == pytest.approx(5.0 if use_evaluated else 1.0, abs=PLANE_TOLERANCE)
 

@@ -15,10 +15,6 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 from mathutils import Euler  # noqa: E402
-
-import blade_slice  # noqa: E402
-from blade_slice import mesh_io, slicing  # noqa: E402
-from blade_slice.operators import BLADE_OT_slice  # noqa: E402
 from test_slice_object import (  # noqa: E402
     PLANE_TOLERANCE,
     cap_faces,
@@ -29,6 +25,10 @@ from test_slice_object import (  # noqa: E402
     snapshot,
     world_positions,
 )
+
+import blade_slice  # noqa: E402
+from blade_slice import mesh_io, slicing  # noqa: E402
+from blade_slice.operators import BLADE_OT_slice  # noqa: E402
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -207,15 +207,17 @@ def evaluated_bounds(obj) -> tuple[np.ndarray, np.ndarray]:
     return positions.min(axis=0), positions.max(axis=0)
 
 
-@pytest.mark.parametrize("make", [make_curve, make_text, make_metaball, make_nurbs_surface],
-                         ids=["curve", "text", "metaball", "surface"])
+@pytest.mark.parametrize(
+    "make", [make_curve, make_text, make_metaball, make_nurbs_surface], ids=["curve", "text", "metaball", "surface"]
+)
 def test_curves_text_and_metaballs_are_cut_through_their_evaluated_mesh(make, link_object):
     obj = make(link_object)
     low, high = evaluated_bounds(obj)
     plane_co = tuple(0.5 * (low + high) + [0.013, 0.0, 0.0])
     name = obj.name
-    assert bpy.ops.blade.slice(plane_co=plane_co, plane_no=(1.0, 0.0, 0.0), physics=False,
-                               separate_parts=False) == {"FINISHED"}  # the letters stay one piece a side
+    assert bpy.ops.blade.slice(plane_co=plane_co, plane_no=(1.0, 0.0, 0.0), physics=False, separate_parts=False) == {
+        "FINISHED"
+    }  # the letters stay one piece a side
     assert name not in bpy.data.objects
     upper, lower = sorted(bpy.context.selected_objects, key=lambda o: -world_positions(o)[:, 0].mean())
     for fragment, sign in ((upper, 1), (lower, -1)):
@@ -228,8 +230,11 @@ def test_curves_text_and_metaballs_are_cut_through_their_evaluated_mesh(make, li
 
 
 def test_objects_without_a_mesh_are_skipped_with_a_report(add_primitive, link_object, capfd):
-    others = [link_object(None, "Empty"), link_object(bpy.data.cameras.new("Camera"), "Camera"),
-              link_object(bpy.data.lights.new("Lamp", "POINT"), "Lamp")]
+    others = [
+        link_object(None, "Empty"),
+        link_object(bpy.data.cameras.new("Camera"), "Camera"),
+        link_object(bpy.data.lights.new("Lamp", "POINT"), "Lamp"),
+    ]
     cube = add_primitive("cube")
     name = cube.name
     select_only(cube, *others)

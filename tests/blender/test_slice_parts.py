@@ -9,8 +9,8 @@ bpy = pytest.importorskip("bpy")
 import blade_slice  # noqa: E402
 from blade_slice import rigid_bodies  # noqa: E402
 from blade_slice.core.mass import volume_and_center  # noqa: E402
-from blade_slice.mesh_io import read_mesh  # noqa: E402
 from blade_slice.core.parts import split_parts  # noqa: E402
+from blade_slice.mesh_io import read_mesh  # noqa: E402
 from blade_slice.shatter import shatter_object  # noqa: E402
 
 
@@ -41,8 +41,11 @@ def boxes_object(scene, boxes, name="Shape"):
 
 def u_shape(scene):
     """A U: a base 3 x 1 x 1 and two arms 1 x 1 x 2 standing on its ends (volume 7)."""
-    return boxes_object(scene, [((-1.5, -0.5, 0), (1.5, 0.5, 1)), ((-1.5, -0.5, 1), (-0.5, 0.5, 3)),
-                                ((0.5, -0.5, 1), (1.5, 0.5, 3))], "U")
+    return boxes_object(
+        scene,
+        [((-1.5, -0.5, 0), (1.5, 0.5, 1)), ((-1.5, -0.5, 1), (-0.5, 0.5, 3)), ((0.5, -0.5, 1), (1.5, 0.5, 3))],
+        "U",
+    )
 
 
 def world_volume_and_centre(obj):

@@ -111,6 +111,7 @@ def test_slow_motion_slows_the_fall_and_replays(scene):
         heights[f] = box.matrix_world.translation.z
         if f == 10:
             slow_motion.begin_slow_motion(scene)
+
     def fall_per_frame_squared(f, k):
         return (2 * heights[f] - heights[f + k] - heights[f - k]) / k**2
 

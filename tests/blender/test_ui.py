@@ -21,8 +21,7 @@ from blade_slice import blade_mode, keymap, operators, shatter, slow_motion, ui 
 
 MODULES = (slow_motion, operators, shatter, blade_mode, ui)
 # Keymaps whose items also reach a 3D viewport in Object Mode.
-KEYMAPS_IN_OBJECT_MODE = ("Window", "Screen", "Frames", "3D View Generic", "3D View", "Object Mode",
-                          "Object Non-modal")
+KEYMAPS_IN_OBJECT_MODE = ("Window", "Screen", "Frames", "3D View Generic", "3D View", "Object Mode", "Object Non-modal")
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -51,12 +50,14 @@ class RecordingLayout:
         self.active = parent.active if parent else True
 
     def operator(self, idname, **options):
-        self.items.append(SimpleNamespace(kind="operator", name=idname, context=self.operator_context,
-                                          active=self.active, options=options))
+        self.items.append(
+            SimpleNamespace(
+                kind="operator", name=idname, context=self.operator_context, active=self.active, options=options
+            )
+        )
 
     def prop(self, data, name, **options):
-        self.items.append(SimpleNamespace(kind="prop", data=data, name=name, active=self.active,
-                                          options=options))
+        self.items.append(SimpleNamespace(kind="prop", data=data, name=name, active=self.active, options=options))
 
     def menu(self, idname, **options):
         self.items.append(SimpleNamespace(kind="menu", name=idname, options=options))
@@ -108,12 +109,12 @@ def test_the_blade_menu_and_tab_start_blade_mode_in_the_main_region(view3d):
 
 
 @pytest.mark.parametrize("region_type", ["UI", "HEADER"])
-def test_invoked_from_the_sidebar_or_a_menu_blade_mode_gets_the_viewport_region(view3d, region_type,
-                                                                                  monkeypatch):
+def test_invoked_from_the_sidebar_or_a_menu_blade_mode_gets_the_viewport_region(view3d, region_type, monkeypatch):
     regions = []
     # Headless, invoking runs execute(); it records where it ran instead of refusing.
-    monkeypatch.setattr(blade_mode.BLADE_OT_mode, "execute",
-                        lambda self, context: regions.append(context.region.type) or {"CANCELLED"})
+    monkeypatch.setattr(
+        blade_mode.BLADE_OT_mode, "execute", lambda self, context: regions.append(context.region.type) or {"CANCELLED"}
+    )
     region = view3d.regions[region_type]
     with bpy.context.temp_override(window=view3d.window, area=view3d.area, region=region):
         assert bpy.ops.blade.mode.poll()
@@ -150,7 +151,13 @@ def test_the_shortcut_is_in_the_addon_keymap_while_registered(view3d):
         (item,) = keymap_items(keyconfigs.addon, "Object Mode")
         assert keyconfigs.addon.keymaps["Object Mode"].space_type == "EMPTY"  # like Blender's own
         assert (item.type, item.value, item.ctrl, item.shift, item.alt, item.oskey) == (
-            keymap.SHORTCUT["type"], "PRESS", True, True, False, False)
+            keymap.SHORTCUT["type"],
+            "PRESS",
+            True,
+            True,
+            False,
+            False,
+        )
         keyconfigs.update()  # what Blender matches events against
         (user_item,) = keymap_items(keyconfigs.user, "Object Mode")
         assert user_item.active and user_item.type == item.type
@@ -185,8 +192,12 @@ def takes_the_shortcut(event) -> bool:
 
 def test_the_shortcut_is_free_where_blade_mode_starts():
     data = default_keymap_data()
-    in_object_mode = [(name, idname, event) for name, _, body in data if name in KEYMAPS_IN_OBJECT_MODE
-                      for idname, event, _ in body["items"]]
+    in_object_mode = [
+        (name, idname, event)
+        for name, _, body in data
+        if name in KEYMAPS_IN_OBJECT_MODE
+        for idname, event, _ in body["items"]
+    ]
     assert {name for name, _, _ in in_object_mode} == set(KEYMAPS_IN_OBJECT_MODE)
     assert [(name, idname) for name, idname, event in in_object_mode if takes_the_shortcut(event)] == []
     # The check itself: Edit Mode's Ctrl Shift B is mesh.bevel.

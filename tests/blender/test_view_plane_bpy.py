@@ -16,7 +16,6 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 from bpy_extras import view3d_utils  # noqa: E402
-from mathutils import Matrix  # noqa: E402
 
 from blade_slice.core.hit_test import candidate_mask, confirm_hit, world_bound_boxes  # noqa: E402
 from blade_slice.core.view_plane import region_to_ray, stroke_plane, stroke_wedge  # noqa: E402
@@ -90,7 +89,9 @@ def test_rays_match_view3d_utils(view):
     grid = np.stack(np.meshgrid(np.linspace(0, region.width, 7), np.linspace(0, region.height, 5)), -1)
     pixels = np.vstack([grid.reshape(-1, 2), rng.uniform((0, 0), (region.width, region.height), (40, 2))])
     origins, directions = region_to_ray(
-        pixels[:, 0], pixels[:, 1], *view_args(region, region_3d),
+        pixels[:, 0],
+        pixels[:, 1],
+        *view_args(region, region_3d),
         is_camera_view=region_3d.view_perspective == "CAMERA",
     )
     for pixel, origin, direction in zip(pixels, origins, directions):

@@ -136,6 +136,7 @@ def signed_volume(mesh: MeshData) -> float:
 
 def _segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
     """Distances between 2D segments a0-a1 and b0-b1, row by row (0 where they cross)."""
+
     def point_segment(p, s0, s1):
         d = s1 - s0
         t = np.clip(np.einsum("ij,ij->i", p - s0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
@@ -148,8 +149,9 @@ def _segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.nd
         return np.where(np.abs(area) <= 1e-12 * scale, 0.0, np.sign(area))
 
     crossing = (orient(a0, a1, b0) * orient(a0, a1, b1) < 0) & (orient(b0, b1, a0) * orient(b0, b1, a1) < 0)
-    ends = np.minimum.reduce([point_segment(a0, b0, b1), point_segment(a1, b0, b1),
-                              point_segment(b0, a0, a1), point_segment(b1, a0, a1)])
+    ends = np.minimum.reduce(
+        [point_segment(a0, b0, b1), point_segment(a1, b0, b1), point_segment(b0, a0, a1), point_segment(b1, a0, a1)]
+    )
     return np.where(crossing, 0.0, ends)
 
 
@@ -162,7 +164,7 @@ def non_simple_faces(mesh: MeshData, faces=None, tol: float = 1e-9) -> np.ndarra
     positions = np.asarray(mesh.positions, dtype=np.float64)
     bad = []
     for f in faces.tolist():
-        verts = mesh.corner_verts[mesh.face_offsets[f]:mesh.face_offsets[f + 1]]
+        verts = mesh.corner_verts[mesh.face_offsets[f] : mesh.face_offsets[f + 1]]
         if len(np.unique(verts)) != len(verts):
             bad.append(f)
             continue
@@ -183,8 +185,9 @@ def non_simple_faces(mesh: MeshData, faces=None, tol: float = 1e-9) -> np.ndarra
     return np.asarray(bad, dtype=np.int64)
 
 
-def slice_problems(mesh: MeshData, result, plane_point, plane_normal, closed: bool = True,
-                   tolerance: float = 1e-6) -> list[str]:
+def slice_problems(
+    mesh: MeshData, result, plane_point, plane_normal, closed: bool = True, tolerance: float = 1e-6
+) -> list[str]:
     """What is wrong with `result = slice_mesh(mesh, plane_point, plane_normal)`, as messages.
 
     Every half: valid, `edges` matching its faces, no two vertices in one place, every
@@ -202,8 +205,10 @@ def slice_problems(mesh: MeshData, result, plane_point, plane_normal, closed: bo
     side_area = 0.0
     volumes = []
     cap_areas = []
-    for name, half, cap_faces, sign in (("upper", result.upper, result.upper_cap_faces, 1),
-                                        ("lower", result.lower, result.lower_cap_faces, -1)):
+    for name, half, cap_faces, sign in (
+        ("upper", result.upper, result.upper_cap_faces, 1),
+        ("lower", result.lower, result.lower_cap_faces, -1),
+    ):
         try:
             half.validate()
         except ValueError as error:
@@ -221,8 +226,10 @@ def slice_problems(mesh: MeshData, result, plane_point, plane_normal, closed: bo
         lowest = np.full(half.num_faces, np.inf)
         np.minimum.at(lowest, faces, corner_distance)
         if np.any(lowest[~is_cap] < -tolerance * size):
-            problems.append(f"{name}: faces {np.flatnonzero(~is_cap & (lowest < -tolerance * size)).tolist()} "
-                            "reach across the plane")
+            problems.append(
+                f"{name}: faces {np.flatnonzero(~is_cap & (lowest < -tolerance * size)).tolist()} "
+                "reach across the plane"
+            )
         cap_corners = is_cap[faces]
         if np.any(np.abs(corner_distance[cap_corners]) > tolerance * size):
             problems.append(f"{name}: cap vertices off the plane")
@@ -318,8 +325,9 @@ def unwelded(mesh: MeshData, by: str = "FACE") -> MeshData:
         tag = faces
     else:
         values = np.ascontiguousarray(mesh.attributes[by].data)
-        _, tag = np.unique(values.view(np.dtype((np.void, values.itemsize * values.shape[1]))).reshape(-1),
-                           return_inverse=True)
+        _, tag = np.unique(
+            values.view(np.dtype((np.void, values.itemsize * values.shape[1]))).reshape(-1), return_inverse=True
+        )
     keys = np.stack([mesh.corner_verts.astype(np.int64), tag.reshape(-1).astype(np.int64)], axis=1)
     unique_keys, corner_verts = np.unique(keys, axis=0, return_inverse=True)
     source = unique_keys[:, 0]
@@ -342,8 +350,9 @@ def nudged_duplicates(mesh: MeshData, seed: int = 0) -> MeshData:
     axis = rng.integers(0, 3, len(later))
     direction = np.where(rng.random(len(later)) < 0.5, -np.inf, np.inf).astype(np.float32)
     positions[later, axis] = np.nextafter(positions[later, axis], direction)
-    return MeshData(positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges,
-                    dict(mesh.attributes))
+    return MeshData(
+        positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges, dict(mesh.attributes)
+    )
 
 
 def position_labels(mesh: MeshData, tol: float) -> np.ndarray:
@@ -362,7 +371,7 @@ def position_labels(mesh: MeshData, tol: float) -> np.ndarray:
     xs = positions[by_x, 0]
     for k, i in enumerate(by_x.tolist()):
         stop = np.searchsorted(xs, xs[k] + tol, side="right")
-        for j in by_x[k + 1:stop].tolist():
+        for j in by_x[k + 1 : stop].tolist():
             if np.linalg.norm(positions[i] - positions[j]) <= tol:
                 parent[root(i)] = root(j)
     return np.array([root(i) for i in range(len(positions))], dtype=np.int64)
@@ -372,8 +381,9 @@ def welded_copy(mesh: MeshData, tol: float = 0.0) -> MeshData:
     """The faces of `mesh` on one vertex per position (as Blender's Merge by Distance does)."""
     labels = position_labels(mesh, tol)
     _, first, vertex_of = np.unique(labels, return_index=True, return_inverse=True)
-    return MeshData(np.asarray(mesh.positions, dtype=np.float64)[first], vertex_of.reshape(-1)[mesh.corner_verts],
-                    mesh.face_offsets)
+    return MeshData(
+        np.asarray(mesh.positions, dtype=np.float64)[first], vertex_of.reshape(-1)[mesh.corner_verts], mesh.face_offsets
+    )
 
 
 def open_edges_by_position(mesh: MeshData, tol: float = 0.0) -> int:
@@ -392,5 +402,4 @@ def open_edges_by_position(mesh: MeshData, tol: float = 0.0) -> int:
     opposite = np.where(keys[at] == reverse, counts[at], 0)
     # Each unbalanced undirected edge shows up under both of its keys (or once if one way is missing).
     unbalanced = keys[counts != opposite]
-    return len(np.unique(np.minimum(unbalanced // n, unbalanced % n) * n + np.maximum(unbalanced // n,
-                                                                                        unbalanced % n)))
+    return len(np.unique(np.minimum(unbalanced // n, unbalanced % n) * n + np.maximum(unbalanced // n, unbalanced % n)))

@@ -12,8 +12,8 @@ returns a `BadInput`: how to build it and the message the refusal must match.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from hypothesis import strategies as st
@@ -42,8 +42,22 @@ def _star_profile(draw) -> np.ndarray:
 @st.composite
 def solids(draw) -> tuple[MeshData, bool]:
     """A closed, outward-facing mesh of planar faces, and whether its vertices may be jittered."""
-    kind = draw(st.sampled_from(["cube", "sphere", "torus", "c_prism", "star_prism", "box_shell", "sphere_shell",
-                                 "nested_shells", "triangulated_sphere", "triangulated_torus"]))
+    kind = draw(
+        st.sampled_from(
+            [
+                "cube",
+                "sphere",
+                "torus",
+                "c_prism",
+                "star_prism",
+                "box_shell",
+                "sphere_shell",
+                "nested_shells",
+                "triangulated_sphere",
+                "triangulated_torus",
+            ]
+        )
+    )
     if kind == "cube":
         return cube(), False
     if kind in ("sphere", "triangulated_sphere"):
@@ -54,15 +68,21 @@ def solids(draw) -> tuple[MeshData, bool]:
         return (triangulated(mesh), True) if kind == "triangulated_torus" else (mesh, False)
     if kind == "c_prism":
         width, height = draw(st.floats(0.5, 3.0)), draw(st.floats(0.5, 3.0))
-        return c_prism(width, height, draw(st.floats(0.2, 2.0)), width * draw(st.floats(0.1, 0.9)),
-                       height * draw(st.floats(0.1, 0.9))), False
+        return c_prism(
+            width,
+            height,
+            draw(st.floats(0.2, 2.0)),
+            width * draw(st.floats(0.1, 0.9)),
+            height * draw(st.floats(0.1, 0.9)),
+        ), False
     if kind == "star_prism":
         return prism(_star_profile(draw), draw(st.floats(0.2, 2.0))), False
     if kind == "box_shell":
         return shell_in_shell(2.0, draw(st.floats(0.3, 1.7)), "BOX"), False
     if kind == "sphere_shell":
-        return shell_in_shell(2.0, draw(st.floats(0.3, 1.7)), "SPHERE", draw(st.integers(4, 10)),
-                              draw(st.integers(3, 6))), False
+        return shell_in_shell(
+            2.0, draw(st.floats(0.3, 1.7)), "SPHERE", draw(st.integers(4, 10)), draw(st.integers(3, 6))
+        ), False
     island = draw(st.floats(0.2, 2.0))
     return join_meshes(cube(4.0), flip_faces(cube(island + draw(st.floats(0.1, 1.5)))), cube(island)), False
 
@@ -86,9 +106,13 @@ def cuts(draw) -> tuple[MeshData, np.ndarray, np.ndarray]:
         positions += rng.uniform(-0.1, 0.1, positions.shape) * shortest
     quaternion = _direction(draw, 4, [1.0, 0.0, 0.0, 0.0])
     w, x, y, z = quaternion / np.linalg.norm(quaternion)
-    rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    rotation = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
     linear = rotation @ np.diag(draw(st.lists(st.floats(0.5, 2.0), min_size=3, max_size=3)))
     offset = np.array(draw(st.lists(st.floats(-3, 3), min_size=3, max_size=3)))
     mesh.positions = positions @ linear.T + offset
@@ -165,8 +189,10 @@ class BadInput:
 
 
 def _arrays(mesh: MeshData) -> dict[str, np.ndarray]:
-    return {name: getattr(mesh, name).copy() for name in
-            ("positions", "corner_verts", "face_offsets", "edges", "corner_edges")}
+    return {
+        name: getattr(mesh, name).copy()
+        for name in ("positions", "corner_verts", "face_offsets", "edges", "corner_edges")
+    }
 
 
 def _meshes_with(draw, arrays: str) -> MeshData:
@@ -183,8 +209,11 @@ def out_of_range_indices(draw) -> BadInput:
     arrays = _arrays(mesh)
     count = mesh.num_edges if target == "corner_edges" else mesh.num_vertices
     value = draw(st.sampled_from([-1, -(2**31), count, count + 1, 2**31 - 1, 2**31, 2**32, 2**32 + 1, 2**63 - 1]))
-    dtype = draw(st.sampled_from([t for t in INTEGER_DTYPES if np.iinfo(t).min <= value <= np.iinfo(t).max
-                                  and np.iinfo(t).max >= count]))
+    dtype = draw(
+        st.sampled_from(
+            [t for t in INTEGER_DTYPES if np.iinfo(t).min <= value <= np.iinfo(t).max and np.iinfo(t).max >= count]
+        )
+    )
     flat = arrays[target].reshape(-1).astype(dtype)
     at = draw(st.integers(0, len(flat) - 1))
     flat[at] = value
@@ -192,8 +221,11 @@ def out_of_range_indices(draw) -> BadInput:
     element = {"corner_verts": "corner", "edges": "edge", "corner_edges": "corner"}[target]
     row = at // 2 if target == "edges" else at
     kind = "edge" if target == "corner_edges" else "vertex"
-    return BadInput(lambda: MeshData(**arrays), rf"{element} {row} uses {kind} {value}, outside 0\.\.{count - 1}",
-                    f"{target}[{at}] = {value} as {np.dtype(dtype).name}")
+    return BadInput(
+        lambda: MeshData(**arrays),
+        rf"{element} {row} uses {kind} {value}, outside 0\.\.{count - 1}",
+        f"{target}[{at}] = {value} as {np.dtype(dtype).name}",
+    )
 
 
 @st.composite
@@ -209,8 +241,11 @@ def fractional_indices(draw) -> BadInput:
     if np.isfinite(flat[at]) and flat[at] == np.floor(flat[at]):
         flat[at] = 0.5  # float32 could not hold the fraction
     arrays[target] = flat.reshape(arrays[target].shape)
-    return BadInput(lambda: MeshData(**arrays), rf"{target} must hold whole numbers, but value {at} is",
-                    f"{target}[{at}] = {flat[at]!r}")
+    return BadInput(
+        lambda: MeshData(**arrays),
+        rf"{target} must hold whole numbers, but value {at} is",
+        f"{target}[{at}] = {flat[at]!r}",
+    )
 
 
 @st.composite
@@ -238,7 +273,7 @@ def mismatched_edges(draw) -> BadInput:
     """Edges and corner_edges that are each in range but do not match the faces' corners."""
     mesh = _meshes_with(draw, "corner_edges")
     arrays = _arrays(mesh)
-    edges, corner_edges, corner_verts = arrays["edges"], arrays["corner_edges"], arrays["corner_verts"]
+    edges, corner_edges = arrays["edges"], arrays["corner_edges"]
     how = draw(st.sampled_from(["swap_corner_edges", "other_corner_edge", "move_edge_end", "reverse_corner_edges"]))
     at = draw(st.integers(0, len(corner_edges) - 1))
     mine = set(edges[corner_edges[at]].tolist())
@@ -262,15 +297,21 @@ def mismatched_edges(draw) -> BadInput:
 
 def bad_tolerances() -> st.SearchStrategy:
     """Tolerances slice_mesh must refuse: not a number, infinite, negative, 1 or more, not a real number."""
-    return st.one_of(st.sampled_from([np.nan, np.inf, -np.inf, -1.0, -1e-12, 1.0, 2.0, 1e300, "0.1", None, True, 1j]),
-                     st.floats(max_value=-1e-300), st.floats(min_value=1.0))
+    return st.one_of(
+        st.sampled_from([np.nan, np.inf, -np.inf, -1.0, -1e-12, 1.0, 2.0, 1e300, "0.1", None, True, 1j]),
+        st.floats(max_value=-1e-300),
+        st.floats(min_value=1.0),
+    )
 
 
 def bad_material_indices() -> st.SearchStrategy:
     """Material indices Blender cannot hold: negative, too large for its slots or for 32 bits, or not whole."""
-    return st.one_of(st.sampled_from([-1, MAX_MATERIALS, 2**31, 2**40, 0.5, np.nan, np.inf, "1", None, True]),
-                     st.integers(max_value=-1), st.integers(min_value=MAX_MATERIALS),
-                     st.floats(0, MAX_MATERIALS).filter(lambda x: x != int(x)))
+    return st.one_of(
+        st.sampled_from([-1, MAX_MATERIALS, 2**31, 2**40, 0.5, np.nan, np.inf, "1", None, True]),
+        st.integers(max_value=-1),
+        st.integers(min_value=MAX_MATERIALS),
+        st.floats(0, MAX_MATERIALS).filter(lambda x: x != int(x)),
+    )
 
 
 @st.composite
@@ -278,5 +319,6 @@ def bad_positions(draw) -> MeshData:
     """A valid mesh with one coordinate NaN or infinite."""
     mesh = _meshes_with(draw, "positions")
     mesh.positions.reshape(-1)[draw(st.integers(0, mesh.positions.size - 1))] = draw(
-        st.sampled_from([np.nan, np.inf, -np.inf]))
+        st.sampled_from([np.nan, np.inf, -np.inf])
+    )
     return mesh

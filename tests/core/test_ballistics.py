@@ -26,7 +26,9 @@ def rotation_matrix(axis, angle):
     return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
 
 
-@pytest.mark.parametrize("axis, angle", [((0, 0, 1), 0.3), ((1, 2, -1), 2.5), ((1, 0, 0), math.pi - 1e-3), ((0, 1, 1), 0.0)])
+@pytest.mark.parametrize(
+    "axis, angle", [((0, 0, 1), 0.3), ((1, 2, -1), 2.5), ((1, 0, 0), math.pi - 1e-3), ((0, 1, 1), 0.0)]
+)
 def test_rotation_vectors_matrices_and_quaternions_agree(axis, angle):
     vector = np.asarray(axis, dtype=float) / np.linalg.norm(axis) * angle
     q = quat_from_rotation_vector(vector)
@@ -93,8 +95,15 @@ def test_separation_of_many_pieces_moves_each_side_as_one():
     assert separation_speeds([1.0, 2.0], [1, 1], 3.0) == pytest.approx([0.0, 0.0])
 
 
-@pytest.mark.parametrize("masses, sides, speed", [((0.0, 1.0), (1, -1), 1.0), ((1.0, 1.0), (1, 0), 1.0),
-                                                   ((1.0, 1.0), (1, -1), -1.0), ((1.0, 1.0), (1, -1), math.nan)])
+@pytest.mark.parametrize(
+    "masses, sides, speed",
+    [
+        ((0.0, 1.0), (1, -1), 1.0),
+        ((1.0, 1.0), (1, 0), 1.0),
+        ((1.0, 1.0), (1, -1), -1.0),
+        ((1.0, 1.0), (1, -1), math.nan),
+    ],
+)
 def test_separation_refuses_bad_input(masses, sides, speed):
     with pytest.raises(ValueError):
         separation_speeds(masses, sides, speed)
@@ -117,8 +126,9 @@ def stepped_flight(x, v, steps, substeps, damping):
 def test_free_flight_matches_bullets_substep_loop(damping):
     steps = np.array([1 / 24] * 5 + [0.1 / 24] * 7 + [0.55 / 24] * 3)
     x0, v0 = np.array([0.0, 1.0, 5.0]), np.array([2.0, 0.0, 3.0])
-    flight = free_flight(x0, IDENTITY, v0, np.zeros(3), steps, gravity=G, linear_damping=damping,
-                         angular_damping=0.1, substeps=10)
+    flight = free_flight(
+        x0, IDENTITY, v0, np.zeros(3), steps, gravity=G, linear_damping=damping, angular_damping=0.1, substeps=10
+    )
     positions, velocities = stepped_flight(x0, v0, steps, 10, damping)
     assert flight.locations == pytest.approx(positions, abs=1e-12)
     assert flight.velocities == pytest.approx(velocities, abs=1e-12)
@@ -129,19 +139,46 @@ def test_free_flight_spins_about_a_fixed_axis_and_damps_the_spin():
     w0 = np.array([0.0, 0.0, 2.0])
     steps = np.full(12, 0.05)
     start = quat_from_rotation_vector([0.3, 0.0, 0.0])
-    flight = free_flight(np.zeros(3), start, np.zeros(3), w0, steps, gravity=np.zeros(3), linear_damping=0.0,
-                         angular_damping=0.0, substeps=4)
+    flight = free_flight(
+        np.zeros(3),
+        start,
+        np.zeros(3),
+        w0,
+        steps,
+        gravity=np.zeros(3),
+        linear_damping=0.0,
+        angular_damping=0.0,
+        substeps=4,
+    )
     for k, q in enumerate(flight.quaternions):
         expected = quat_multiply(quat_from_rotation_vector(w0 * 0.05 * k), start)
         assert abs(np.dot(q, expected)) == pytest.approx(1.0)
-    damped = free_flight(np.zeros(3), start, np.zeros(3), w0, steps, gravity=np.zeros(3), linear_damping=0.0,
-                         angular_damping=0.1, substeps=4)
+    damped = free_flight(
+        np.zeros(3),
+        start,
+        np.zeros(3),
+        w0,
+        steps,
+        gravity=np.zeros(3),
+        linear_damping=0.0,
+        angular_damping=0.1,
+        substeps=4,
+    )
     assert damped.angular_velocities[-1] == pytest.approx(w0 * 0.9**0.6)
 
 
 def test_an_empty_flight_is_its_start():
-    flight = free_flight(np.ones(3), IDENTITY, np.ones(3), np.ones(3), [], gravity=G, linear_damping=0.1,
-                         angular_damping=0.1, substeps=10)
+    flight = free_flight(
+        np.ones(3),
+        IDENTITY,
+        np.ones(3),
+        np.ones(3),
+        [],
+        gravity=G,
+        linear_damping=0.1,
+        angular_damping=0.1,
+        substeps=10,
+    )
     assert flight.locations.shape == (1, 3) and flight.locations[0] == pytest.approx(np.ones(3))
 
 
@@ -150,12 +187,21 @@ def test_continuous_quaternions_never_turn_the_long_way():
     q[::3] *= -1
     fixed = continuous_quaternions(q)
     assert (np.einsum("ij,ij->i", fixed[1:], fixed[:-1]) > 0).all()
-    assert (np.abs(np.einsum("ij,ij->i", fixed, q)) == pytest.approx(1.0))
+    assert np.abs(np.einsum("ij,ij->i", fixed, q)) == pytest.approx(1.0)
 
 
 def test_a_flight_on_a_floor_stops_falling_there_and_keeps_sliding():
-    flight = free_flight(np.array([0.0, 0.0, 1.0]), IDENTITY, np.array([1.0, 0.0, 2.0]), np.zeros(3),
-                         np.full(30, 1 / 24), gravity=G, linear_damping=0.0, angular_damping=0.0, substeps=10)
+    flight = free_flight(
+        np.array([0.0, 0.0, 1.0]),
+        IDENTITY,
+        np.array([1.0, 0.0, 2.0]),
+        np.zeros(3),
+        np.full(30, 1 / 24),
+        gravity=G,
+        linear_damping=0.0,
+        angular_damping=0.0,
+        substeps=10,
+    )
     floored = resting_on_floor(flight, 0.5)
     assert floored.locations[:, 2].min() == pytest.approx(0.5)
     above = flight.locations[:, 2] >= 0.5

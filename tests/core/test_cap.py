@@ -21,12 +21,19 @@ def on_plane_edges(outlines, nodes_of=None):
         end.append(outline)
     start, end = np.concatenate(start), np.concatenate(end)
     nodes = (lambda v: v) if nodes_of is None else (lambda v: np.asarray(nodes_of)[v])
-    return OnPlaneEdges(start=start, end=end, edge=np.arange(len(start)), end_corner=np.arange(len(start)),
-                        end_crossing=np.zeros(len(start), bool), start_node=nodes(start), end_node=nodes(end))
+    return OnPlaneEdges(
+        start=start,
+        end=end,
+        edge=np.arange(len(start)),
+        end_corner=np.arange(len(start)),
+        end_crossing=np.zeros(len(start), bool),
+        start_node=nodes(start),
+        end_node=nodes(end),
+    )
 
 
 def cap_polygons(caps, xy):
-    return [xy[caps.vertices[caps.offsets[k]:caps.offsets[k + 1]]] for k in range(caps.count)]
+    return [xy[caps.vertices[caps.offsets[k] : caps.offsets[k + 1]]] for k in range(caps.count)]
 
 
 def signed_cap_area(caps, xy):
@@ -71,12 +78,15 @@ def test_a_hole_is_bridged_into_hole_free_faces():
         assert signed_area(polygon) > 0
 
 
-@pytest.mark.parametrize("squares, outlines, expected", [
-    # nested, same orientation: covered twice inside
-    ([(0, 3), (1, 2)], [[0, 1, 2, 3], [4, 5, 6, 7]], 9 + 1),
-    # a hole in a hole: winding -1 inside the inner one
-    ([(0, 4), (0.5, 3.5), (1.5, 2.5)], [[0, 1, 2, 3], [4, 7, 6, 5], [8, 11, 10, 9]], 16 - 9 - 1),
-])
+@pytest.mark.parametrize(
+    "squares, outlines, expected",
+    [
+        # nested, same orientation: covered twice inside
+        ([(0, 3), (1, 2)], [[0, 1, 2, 3], [4, 5, 6, 7]], 9 + 1),
+        # a hole in a hole: winding -1 inside the inner one
+        ([(0, 4), (0.5, 3.5), (1.5, 2.5)], [[0, 1, 2, 3], [4, 7, 6, 5], [8, 11, 10, 9]], 16 - 9 - 1),
+    ],
+)
 def test_nested_loops_cover_each_region_by_its_winding_number(squares, outlines, expected):
     xy = np.concatenate([square(lo, hi) for lo, hi in squares])
     edges = on_plane_edges(outlines)
@@ -97,9 +107,15 @@ def test_an_outline_split_at_seams_is_chained_by_node_with_new_edges_where_verti
     # The square's side is split at two corners: vertices 4 and 5 sit where 1 and 3 are.
     xy = np.concatenate([square(0, 1), square(0, 1)[[1, 3]]])
     nodes = [0, 1, 2, 3, 1, 3]
-    edges = OnPlaneEdges(start=np.array([1, 2, 5, 0]), end=np.array([0, 4, 2, 3]), edge=np.arange(4),
-                         end_corner=np.arange(4), end_crossing=np.zeros(4, bool),
-                         start_node=np.array(nodes)[[1, 2, 5, 0]], end_node=np.array(nodes)[[0, 4, 2, 3]])
+    edges = OnPlaneEdges(
+        start=np.array([1, 2, 5, 0]),
+        end=np.array([0, 4, 2, 3]),
+        edge=np.arange(4),
+        end_corner=np.arange(4),
+        end_crossing=np.zeros(4, bool),
+        start_node=np.array(nodes)[[1, 2, 5, 0]],
+        end_node=np.array(nodes)[[0, 4, 2, 3]],
+    )
     caps = build_caps(edges, lambda v: xy[v])
     assert caps.count == 1 and caps.open_chains == 0
     assert signed_cap_area(caps, xy) == 1.0
@@ -110,9 +126,15 @@ def test_an_outline_split_at_seams_is_chained_by_node_with_new_edges_where_verti
 
 def test_open_outlines_are_counted_and_left_uncapped():
     xy = np.array([[0, 0], [1, 0], [2, 0], [0, 5], [1, 5]], float)
-    edges = OnPlaneEdges(start=np.array([1, 2, 4]), end=np.array([0, 1, 3]), edge=np.arange(3),
-                         end_corner=np.arange(3), end_crossing=np.zeros(3, bool),
-                         start_node=np.array([1, 2, 4]), end_node=np.array([0, 1, 3]))
+    edges = OnPlaneEdges(
+        start=np.array([1, 2, 4]),
+        end=np.array([0, 1, 3]),
+        edge=np.arange(3),
+        end_corner=np.arange(3),
+        end_crossing=np.zeros(3, bool),
+        start_node=np.array([1, 2, 4]),
+        end_node=np.array([0, 1, 3]),
+    )
     caps = build_caps(edges, lambda v: xy[v])
     assert caps.count == 0 and caps.open_chains == 2
 

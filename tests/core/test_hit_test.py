@@ -104,9 +104,7 @@ def test_a_stroke_across_part_of_a_row_hits_exactly_the_crossed_cubes(kind):
     wedge = view.wedge_through((-2.5, 0.4, 0.1), (1.5, 0.4, -0.05))
     candidates, confirmed = hits(wedge, meshes, boxes)
     assert candidates == confirmed == {2, 3, 4, 5}
-    plane_crosses = {
-        k for k, m in enumerate(meshes) if np.ptp(np.sign(wedge.plane.signed_distance(m[0]))) == 2
-    }
+    plane_crosses = {k for k, m in enumerate(meshes) if np.ptp(np.sign(wedge.plane.signed_distance(m[0]))) == 2}
     assert plane_crosses == set(range(9))
 
 

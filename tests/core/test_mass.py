@@ -1,5 +1,8 @@
+import dataclasses
+
 import numpy as np
 import pytest
+from mesh_checks import face_area, signed_volume
 
 from blade_slice.core.mass import MassProperties, mass_properties, surface_area, volume_and_center
 from blade_slice.core.mesh_data import MeshData
@@ -12,7 +15,6 @@ from blade_slice.core.primitives import (
     torus,
     uv_sphere,
 )
-from mesh_checks import face_area, signed_volume
 from tests.support.meshes import shell_in_shell
 
 
@@ -49,8 +51,8 @@ def test_cube_volume_center_and_inertia():
     np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12)
     np.testing.assert_allclose(props.inertia, 24.0 * 4 / 6 * np.eye(3), atol=1e-12)
     np.testing.assert_allclose(props.area, 24.0)
-    with pytest.raises(Exception):
-        props.volume = 1.0  # frozen
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        props.volume = 1.0
 
 
 def test_box_inertia_follows_rotation_and_translation():
@@ -219,15 +221,20 @@ def test_mass_properties_scale_exactly_with_the_mesh(exponent):
     np.testing.assert_allclose(props.volume, np.ldexp(base.volume, 3 * exponent), rtol=1e-13)
     np.testing.assert_allclose(props.area, np.ldexp(base.area, 2 * exponent), rtol=1e-13)
     np.testing.assert_allclose(props.center_of_mass, np.ldexp(base.center_of_mass, exponent), rtol=1e-13)
-    np.testing.assert_allclose(props.inertia, np.ldexp(base.inertia, 5 * exponent), rtol=1e-12,
-                               atol=np.ldexp(1e-12 * np.abs(base.inertia).max(), 5 * exponent))
+    np.testing.assert_allclose(
+        props.inertia,
+        np.ldexp(base.inertia, 5 * exponent),
+        rtol=1e-12,
+        atol=np.ldexp(1e-12 * np.abs(base.inertia).max(), 5 * exponent),
+    )
     volume, center = volume_and_center(scaled(mesh, 2.0**exponent))
     np.testing.assert_allclose(volume, props.volume, rtol=1e-13)
     np.testing.assert_allclose(center, props.center_of_mass, rtol=1e-13)
 
 
-@pytest.mark.parametrize("size, dtype", [(1e-37, np.float64), (1e-37, np.float32), (3e38, np.float32),
-                                         (1e60, np.float64)])
+@pytest.mark.parametrize(
+    "size, dtype", [(1e-37, np.float64), (1e-37, np.float32), (3e38, np.float32), (1e60, np.float64)]
+)
 def test_tiny_and_huge_cubes_have_their_exact_mass_properties(size, dtype):
     mesh = scaled(cube(1.0), size, dtype)
     side = float(np.ptp(mesh.positions.astype(np.float64)[:, 0]))

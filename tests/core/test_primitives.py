@@ -1,5 +1,17 @@
 import numpy as np
 import pytest
+from mesh_checks import (
+    boundary_edge_count,
+    edges_match_faces,
+    euler_characteristic,
+    face_area,
+    face_normals_area_weighted,
+    has_duplicate_vertices,
+    is_closed_manifold,
+    non_manifold_edge_count,
+    signed_volume,
+    total_area,
+)
 
 from blade_slice.core.mesh_data import MeshData, corner_faces
 from blade_slice.core.primitives import (
@@ -12,18 +24,6 @@ from blade_slice.core.primitives import (
     prism,
     torus,
     uv_sphere,
-)
-from mesh_checks import (
-    boundary_edge_count,
-    edges_match_faces,
-    euler_characteristic,
-    face_area,
-    face_normals_area_weighted,
-    has_duplicate_vertices,
-    is_closed_manifold,
-    non_manifold_edge_count,
-    signed_volume,
-    total_area,
 )
 from tests.support.meshes import AFFINE_TEST_FIELDS, add_test_attributes, affine_test_field, shell_in_shell
 
@@ -235,11 +235,13 @@ def test_flip_faces_reverses_winding_and_carries_corner_attributes():
     assert np.array_equal(flipped.corner_verts[starts], mesh.corner_verts[starts])
     for original, reversed_face in zip(mesh.faces(), flipped.faces()):
         assert reversed_face == [original[0]] + original[:0:-1]
+
     # Each (vertex, uv) pair survives, now on the flipped face's corner.
     def pairs(m):
         uv = m.attributes["UVMap"].data
         faces = corner_faces(m.face_offsets)
         return sorted(zip(faces.tolist(), m.corner_verts.tolist(), map(tuple, uv.tolist())))
+
     assert pairs(flipped) == pairs(mesh)
     assert np.array_equal(flipped.edges, mesh.edges)
 
@@ -266,8 +268,14 @@ def test_add_test_attributes_covers_every_kind():
     mesh = add_test_attributes(torus(8, 4), np.random.default_rng(1))
     mesh.validate()
     kinds = {(a.domain, a.data_type) for a in mesh.attributes.values()}
-    for kind in [("POINT", "FLOAT"), ("POINT", "FLOAT_VECTOR"), ("CORNER", "FLOAT_COLOR"),
-                 ("FACE", "INT"), ("EDGE", "FLOAT"), ("POINT", "BOOLEAN")]:
+    for kind in [
+        ("POINT", "FLOAT"),
+        ("POINT", "FLOAT_VECTOR"),
+        ("CORNER", "FLOAT_COLOR"),
+        ("FACE", "INT"),
+        ("EDGE", "FLOAT"),
+        ("POINT", "BOOLEAN"),
+    ]:
         assert kind in kinds
     for name, (domain, _, _, _) in AFFINE_TEST_FIELDS.items():
         points = mesh.positions if domain == "POINT" else mesh.positions[mesh.corner_verts]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mesh_checks import edges_match_faces, face_normals_area_weighted, is_closed_manifold, total_area
 
 from blade_slice.core import primitives
 from blade_slice.core.mass import volume_and_center
@@ -22,7 +23,6 @@ from blade_slice.core.shatter import (
     shatter_mesh,
     shatter_steps,
 )
-from mesh_checks import edges_match_faces, face_normals_area_weighted, is_closed_manifold, total_area
 from tests.support.meshes import add_test_attributes, affine_test_field
 
 VOLUME_TOLERANCE = 1e-9
@@ -47,8 +47,10 @@ def diagonal(mesh: MeshData) -> float:
 
 def snapshot(mesh: MeshData) -> dict:
     """Copies of every array of `mesh`, to see later that it was not changed."""
-    arrays = {name: getattr(mesh, name).copy()
-              for name in ("positions", "corner_verts", "face_offsets", "edges", "corner_edges")}
+    arrays = {
+        name: getattr(mesh, name).copy()
+        for name in ("positions", "corner_verts", "face_offsets", "edges", "corner_edges")
+    }
     arrays.update({f"attribute {name}": attribute.data.copy() for name, attribute in mesh.attributes.items()})
     return arrays
 
@@ -125,8 +127,9 @@ def test_every_cut_is_capped_and_the_caps_are_known():
         is_cap = np.zeros(data.num_faces, dtype=bool)
         is_cap[piece.cap_faces] = True
         assert is_cap.any()
-        np.testing.assert_array_equal(np.flatnonzero(data.attributes["material_index"].data == CAP_MATERIAL),
-                                      piece.cap_faces)
+        np.testing.assert_array_equal(
+            np.flatnonzero(data.attributes["material_index"].data == CAP_MATERIAL), piece.cap_faces
+        )
         # Which plane each cap face lies on: all its corners at distance 0.
         corners = data.positions[data.corner_verts]
         distance = np.abs(np.einsum("ck,pk->cp", corners, normals) - np.einsum("pk,pk->p", points, normals))
@@ -150,9 +153,12 @@ def test_caps_face_outward():
     for piece in result.pieces:
         center = piece.center
         vector_areas = face_normals_area_weighted(piece.mesh)[piece.cap_faces]
-        face_centers = np.array([piece.mesh.positions[piece.mesh.corner_verts[a:b]].mean(axis=0)
-                                 for a, b in zip(piece.mesh.face_offsets[piece.cap_faces],
-                                                 piece.mesh.face_offsets[piece.cap_faces + 1])])
+        face_centers = np.array(
+            [
+                piece.mesh.positions[piece.mesh.corner_verts[a:b]].mean(axis=0)
+                for a, b in zip(piece.mesh.face_offsets[piece.cap_faces], piece.mesh.face_offsets[piece.cap_faces + 1])
+            ]
+        )
         assert (np.einsum("fk,fk->f", vector_areas, face_centers - center) > 0).all()
 
 
@@ -172,8 +178,9 @@ def test_the_largest_piece_is_cut_next_through_its_centre_of_mass(jitter):
     for k in range(1, 12):
         before = shatter_mesh(mesh, k, seed=3, jitter=jitter)
         after = shatter_mesh(mesh, k + 1, seed=3, jitter=jitter)
-        assert [tuple(map(tuple, plane)) for plane in after.planes[:-1]] == \
-               [tuple(map(tuple, plane)) for plane in before.planes]
+        assert [tuple(map(tuple, plane)) for plane in after.planes[:-1]] == [
+            tuple(map(tuple, plane)) for plane in before.planes
+        ]
         largest = max(before.pieces, key=lambda p: p.volume)
         volumes_after = [p.volume for p in after.pieces]
         for piece in before.pieces:
@@ -270,14 +277,17 @@ def test_a_mesh_without_faces_stays_whole():
         assert len(result.pieces) == 1 and result.planes == []
 
 
-@pytest.mark.parametrize("settings, message", [
-    (dict(pieces=0), "pieces"),
-    (dict(jitter=-0.1), "jitter"),
-    (dict(jitter=1.5), "jitter"),
-    (dict(min_size=-1.0), "min_size"),
-    (dict(view_direction=(0.0, 0.0, 0.0)), "view_direction"),
-    (dict(view_direction=(1.0, 2.0)), "view_direction"),
-])
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        (dict(pieces=0), "pieces"),
+        (dict(jitter=-0.1), "jitter"),
+        (dict(jitter=1.5), "jitter"),
+        (dict(min_size=-1.0), "min_size"),
+        (dict(view_direction=(0.0, 0.0, 0.0)), "view_direction"),
+        (dict(view_direction=(1.0, 2.0)), "view_direction"),
+    ],
+)
 def test_bad_settings_are_refused_before_the_first_step(settings, message):
     arguments = dict(pieces=4) | settings
     with pytest.raises(ValueError, match=message):

@@ -5,21 +5,27 @@ taken from the nearer end."""
 
 import numpy as np
 import pytest
+from mesh_checks import (
+    checked_slice,
+    face_area,
+    face_normals_area_weighted,
+    halves,
+    tag_source_faces,
+    vertex_sources,
+)
 
 from blade_slice.core.mesh_data import MeshData, corner_faces
 from blade_slice.core.primitives import c_prism, cube, prism, torus, uv_sphere
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import (
-    checked_slice, face_area, face_normals_area_weighted, halves, tag_source_faces, vertex_sources,
-)
 from tests.support.meshes import add_test_attributes, affine_test_field
 
 MESHES = {
     "sphere": lambda: uv_sphere(16, 8),
     "torus": lambda: torus(16, 6),
     "c_prism": c_prism,
-    "star": lambda: prism(np.array([[1, 0], [0.3, 0.3], [0, 1], [-0.3, 0.3], [-1, 0], [-0.3, -0.3], [0, -1],
-                                    [0.3, -0.3]], float), 0.5),
+    "star": lambda: prism(
+        np.array([[1, 0], [0.3, 0.3], [0, 1], [-0.3, 0.3], [-1, 0], [-0.3, -0.3], [0, -1], [0.3, -0.3]], float), 0.5
+    ),
 }
 PLANE = ((0.05, -0.02, 0.04), (0.35, 0.25, 1.0))
 
@@ -39,7 +45,7 @@ def source_corner_of(mesh, face, vertex):
 def test_affine_point_and_corner_fields_are_exact_at_every_vertex_and_corner(name):
     mesh = add_test_attributes(MESHES[name]())
     result = checked_slice(mesh, *PLANE)
-    for half, caps in halves(result):
+    for half, _caps in halves(result):
         assert half.num_vertices > 0
         for field in ("test_point_float", "test_point_vector"):
             values = half.attributes[field].data
@@ -100,15 +106,18 @@ def test_face_attributes_are_copied_to_every_piece():
     for half, caps in halves(result):
         not_cap = ~np.isin(np.arange(half.num_faces), caps)
         source = half.attributes["source_face"].data[not_cap]
-        np.testing.assert_array_equal(half.attributes["test_face_int"].data[not_cap],
-                                      mesh.attributes["test_face_int"].data[source])
-        np.testing.assert_array_equal(half.attributes["face_weight"].data[not_cap],
-                                      mesh.attributes["face_weight"].data[source])
+        np.testing.assert_array_equal(
+            half.attributes["test_face_int"].data[not_cap], mesh.attributes["test_face_int"].data[source]
+        )
+        np.testing.assert_array_equal(
+            half.attributes["face_weight"].data[not_cap], mesh.attributes["face_weight"].data[source]
+        )
         # the recorded source is right: every piece lies in its source face's plane
         normals = face_normals_area_weighted(half)[not_cap]
         unit = input_normals[source] / np.linalg.norm(input_normals[source], axis=1, keepdims=True)
-        np.testing.assert_allclose(np.einsum("ij,ij->i", normals, unit), np.linalg.norm(normals, axis=1),
-                                   rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(
+            np.einsum("ij,ij->i", normals, unit), np.linalg.norm(normals, axis=1), rtol=1e-12, atol=1e-14
+        )
         np.add.at(areas, source, face_area(half)[not_cap])
     np.testing.assert_allclose(areas, face_area(mesh), rtol=1e-12)
 
@@ -161,8 +170,9 @@ def test_normals_are_renormalized_and_caps_get_their_own_normal():
             nb = corner_normals[source_corner_of(mesh, source[c], b[v])]
             blend = na + t[v] * (nb - na)
             np.testing.assert_allclose(values[c], blend / np.linalg.norm(blend), atol=1e-6)
-        np.testing.assert_allclose(values[~sides], np.broadcast_to(-sign * unit, (np.count_nonzero(~sides), 3)),
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            values[~sides], np.broadcast_to(-sign * unit, (np.count_nonzero(~sides), 3)), atol=1e-6
+        )
 
 
 def test_integers_and_booleans_come_from_the_nearer_end():
@@ -199,5 +209,9 @@ def test_attributes_of_a_mesh_with_loose_parts_keep_their_lengths():
         half.validate()
         for name, attr in half.attributes.items():
             assert attr.data.dtype == mesh.attributes[name].data.dtype
-        np.testing.assert_allclose(half.attributes["test_point_float"].data,
-                                   affine_test_field("test_point_float", half.positions), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(
+            half.attributes["test_point_float"].data,
+            affine_test_field("test_point_float", half.positions),
+            rtol=1e-6,
+            atol=1e-6,
+        )

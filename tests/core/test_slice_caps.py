@@ -3,17 +3,28 @@ UVs and their frame, and re-cutting capped halves."""
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
+from mesh_checks import (
+    boundary_edge_count,
+    checked_slice,
+    edges_match_faces,
+    face_area,
+    face_normals_area_weighted,
+    halves,
+    has_duplicate_vertices,
+    is_closed_manifold,
+    nudged_duplicates,
+    open_edges_by_position,
+    signed_volume,
+    slice_problems,
+    unwelded,
+)
 
 from blade_slice.core.mass import mass_properties
 from blade_slice.core.mesh_data import MeshData, corner_faces
 from blade_slice.core.primitives import c_prism, cube, cylinder, flip_faces, join_meshes, prism, torus, uv_sphere
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import (
-    boundary_edge_count, checked_slice, edges_match_faces, face_area, face_normals_area_weighted, halves,
-    has_duplicate_vertices, is_closed_manifold, nudged_duplicates, open_edges_by_position, signed_volume,
-    slice_problems, unwelded,
-)
 from tests.support.meshes import add_test_attributes, affine_test_field, shell_in_shell
 
 
@@ -26,8 +37,14 @@ def regular_polygon_area(sides, radius):
 
 
 def moved(mesh, offset):
-    return MeshData(mesh.positions + offset, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges,
-                    dict(mesh.attributes))
+    return MeshData(
+        mesh.positions + offset,
+        mesh.corner_verts,
+        mesh.face_offsets,
+        mesh.edges,
+        mesh.corner_edges,
+        dict(mesh.attributes),
+    )
 
 
 def with_uv_map(mesh):
@@ -167,8 +184,13 @@ def test_island_inside_a_hole_gets_its_own_cap():
 
 def test_several_holes_side_by_side_are_bridged_without_duplicate_edges():
     hole = flip_faces(uv_sphere(8, 4, 0.45))
-    mesh = join_meshes(with_uv_map(cube(4.0)), moved(hole, [-1, 0, 0]), moved(hole, [1, 0, 0]), moved(hole, [0, 1.1, 0]),
-                       moved(hole, [0, -1.1, 0]))
+    mesh = join_meshes(
+        with_uv_map(cube(4.0)),
+        moved(hole, [-1, 0, 0]),
+        moved(hole, [1, 0, 0]),
+        moved(hole, [0, 1.1, 0]),
+        moved(hole, [0, -1.1, 0]),
+    )
     for point, normal in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0.05), (0.02, 0.05, 1))):
         result = checked_slice(mesh, point, normal)
         assert result.cap_loops == 5
@@ -183,8 +205,11 @@ def test_both_caps_face_out_of_their_half(normal):
     unit = np.asarray(normal, float) / np.linalg.norm(normal)
     for sign, (half, caps) in zip((1, -1), halves(result)):
         vectors = face_normals_area_weighted(half)[caps]
-        np.testing.assert_allclose(vectors / np.linalg.norm(vectors, axis=1, keepdims=True),
-                                   np.broadcast_to(-sign * unit, vectors.shape), atol=1e-12)
+        np.testing.assert_allclose(
+            vectors / np.linalg.norm(vectors, axis=1, keepdims=True),
+            np.broadcast_to(-sign * unit, vectors.shape),
+            atol=1e-12,
+        )
         assert signed_volume(half) > 0
 
 
@@ -218,14 +243,17 @@ def test_cap_material_is_added_when_the_mesh_has_none():
         assert np.delete(material, caps).tolist() == [0] * (half.num_faces - 1)
 
 
-@pytest.mark.parametrize("mesh_factory, loops", [(cube, 1), (lambda: shell_in_shell(3.0, 1.0), 2),
-                                                (lambda: torus(24, 8), 2)])
+@pytest.mark.parametrize(
+    "mesh_factory, loops", [(cube, 1), (lambda: shell_in_shell(3.0, 1.0), 2), (lambda: torus(24, 8), 2)]
+)
 def test_cap_edges_are_the_edges_between_cap_and_side_faces(mesh_factory, loops):
     mesh = mesh_factory()
     result = checked_slice(mesh, (0.0, 0.0, 0.05), (0.05, 0.0, 1.0))
     assert result.cap_loops == loops
-    for half, caps, reported in ((result.upper, result.upper_cap_faces, result.upper_cap_edges),
-                                 (result.lower, result.lower_cap_faces, result.lower_cap_edges)):
+    for half, caps, reported in (
+        (result.upper, result.upper_cap_faces, result.upper_cap_edges),
+        (result.lower, result.lower_cap_faces, result.lower_cap_edges),
+    ):
         is_cap_corner = np.isin(corner_faces(half.face_offsets), caps)
         between = np.intersect1d(half.corner_edges[is_cap_corner], half.corner_edges[~is_cap_corner])
         np.testing.assert_array_equal(np.sort(reported), between)
@@ -241,8 +269,10 @@ def test_no_caps_when_capping_is_off():
     assert len(result.upper_cap_faces) == len(result.lower_cap_faces) == 0
     assert len(result.upper_cap_edges) == len(result.lower_cap_edges) == 0
     assert slice_problems(mesh, result, (0, 0, 0.1), (0, 0, 1), closed=False) == []
-    for open_half, closed_half, caps in ((result.upper, capped.upper, capped.upper_cap_faces),
-                                         (result.lower, capped.lower, capped.lower_cap_faces)):
+    for open_half, closed_half, caps in (
+        (result.upper, capped.upper, capped.upper_cap_faces),
+        (result.lower, capped.lower, capped.lower_cap_faces),
+    ):
         assert open_half.num_faces == closed_half.num_faces - len(caps)
         assert boundary_edge_count(open_half) == result.crossings
 
@@ -316,10 +346,13 @@ def uv_overlap_area(first, second, samples=20000, seed=0):
     def covered(triangles):
         inside = np.zeros(len(points), dtype=bool)
         for a, b, c in triangles:
-            d = [(q[0] - p[0]) * (points[:, 1] - p[1]) - (q[1] - p[1]) * (points[:, 0] - p[0])
-                 for p, q in ((a, b), (b, c), (c, a))]
+            d = [
+                (q[0] - p[0]) * (points[:, 1] - p[1]) - (q[1] - p[1]) * (points[:, 0] - p[0])
+                for p, q in ((a, b), (b, c), (c, a))
+            ]
             inside |= ((d[0] > 0) & (d[1] > 0) & (d[2] > 0)) | ((d[0] < 0) & (d[1] < 0) & (d[2] < 0))
         return inside
+
     return float(np.count_nonzero(covered(first) & covered(second))) / samples
 
 
@@ -356,8 +389,10 @@ def test_only_the_named_uv_maps_get_the_cap_projection_and_a_lightmap_keeps_no_o
         assert all(tuple(uv) in side_uvs for uv in lightmap[is_cap].tolist())
         # projected into every map, the caps overlap the lightmap's islands
         all_sides = np.setdiff1d(np.arange(all_half.num_faces), all_caps)
-        assert uv_overlap_area(uv_triangles(all_half, "Lightmap", all_caps),
-                               uv_triangles(all_half, "Lightmap", all_sides)) > 0
+        assert (
+            uv_overlap_area(uv_triangles(all_half, "Lightmap", all_caps), uv_triangles(all_half, "Lightmap", all_sides))
+            > 0
+        )
 
 
 def test_cap_uv_maps_must_name_uv_maps_of_the_mesh():
@@ -389,8 +424,11 @@ def test_cap_uvs_are_not_mirrored():
 def test_same_normal_on_different_meshes_gives_the_same_projection():
     normal = (0.3, -0.2, 1.0)
     maps = []
-    for mesh, point in ((with_uv_map(cube()), (0.0, 0.0, 0.3)), (uv_sphere(16, 8, 0.7), (0.1, 0.2, -0.2)),
-                        (moved(torus(24, 8), [5, -3, 2]), (5.0, -3.0, 2.05))):
+    for mesh, point in (
+        (with_uv_map(cube()), (0.0, 0.0, 0.3)),
+        (uv_sphere(16, 8, 0.7), (0.1, 0.2, -0.2)),
+        (moved(torus(24, 8), [5, -3, 2]), (5.0, -3.0, 2.05)),
+    ):
         result = checked_slice(mesh, point, normal, cap_uv="WORLD")
         for half, caps in halves(result):
             maps.append(in_plane_map(*cap_uvs(half, caps), normal))
@@ -409,8 +447,14 @@ def test_uv_matrix_projects_caps_in_world_space():
     matrix[:3, 3] = [1.0, -2.0, 0.5]
     local_point, local_normal = np.array([0.1, 0.0, 0.2]), np.array([0.2, 0.3, 1.0])
     mesh = uv_sphere(16, 8)
-    world_mesh = MeshData(mesh.positions @ matrix[:3, :3].T + matrix[:3, 3], mesh.corner_verts, mesh.face_offsets,
-                          mesh.edges, mesh.corner_edges, dict(mesh.attributes))
+    world_mesh = MeshData(
+        mesh.positions @ matrix[:3, :3].T + matrix[:3, 3],
+        mesh.corner_verts,
+        mesh.face_offsets,
+        mesh.edges,
+        mesh.corner_edges,
+        dict(mesh.attributes),
+    )
     world_point = matrix[:3, :3] @ local_point + matrix[:3, 3]
     world_normal = np.linalg.inv(matrix[:3, :3]).T @ local_normal
     local = checked_slice(mesh, local_point, local_normal, cap_uv="WORLD", cap_uv_size=0.5, uv_matrix=matrix)
@@ -472,8 +516,14 @@ def cap_polygons(half, caps):
     return [tuple(map(tuple, half.positions[half.faces()[f]].tolist())) for f in caps]
 
 
-@pytest.mark.parametrize("mesh_factory", [lambda: shell_in_shell(2.0, 1.0), lambda: torus(24, 8),
-                                          lambda: join_meshes(cube(4.0), flip_faces(cube(2.5)), cube(1.0))])
+@pytest.mark.parametrize(
+    "mesh_factory",
+    [
+        lambda: shell_in_shell(2.0, 1.0),
+        lambda: torus(24, 8),
+        lambda: join_meshes(cube(4.0), flip_faces(cube(2.5)), cube(1.0)),
+    ],
+)
 def test_both_caps_are_the_same_faces_turned_opposite_ways(mesh_factory):
     mesh = mesh_factory()
     result = checked_slice(mesh, (0.05, 0.0, 0.0), (0.1, 0.2, 1.0))
@@ -504,8 +554,11 @@ SPLIT_MESHES = {
     "c_prism": c_prism,
     "shell_in_shell": lambda: shell_in_shell(3.0, 1.0, "SPHERE", 12, 6),
 }
-SPLIT_PLANES = [((0.05, -0.02, 0.13), (0.3, 0.2, 1.0)), ((0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
-                ((0.1, 0.0, 0.0), (1.0, 0.0, 0.0))]
+SPLIT_PLANES = [
+    ((0.05, -0.02, 0.13), (0.3, 0.2, 1.0)),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.1, 0.0, 0.0), (1.0, 0.0, 0.0)),
+]
 
 
 def split_copy(mesh, how):
@@ -555,8 +608,10 @@ def test_halves_of_a_mesh_split_at_uv_seams_keep_the_seams():
 def test_cap_edges_of_a_split_mesh_are_the_outline_edges_of_the_side_and_of_the_cap():
     split = unwelded(cube(), "FACE")
     result = slice_mesh(split, (0.0, 0.0, 0.3), (0.0, 0.2, 1.0))
-    for half, caps, reported in ((result.upper, result.upper_cap_faces, result.upper_cap_edges),
-                                 (result.lower, result.lower_cap_faces, result.lower_cap_edges)):
+    for half, caps, reported in (
+        (result.upper, result.upper_cap_faces, result.upper_cap_edges),
+        (result.lower, result.lower_cap_faces, result.lower_cap_edges),
+    ):
         is_cap_corner = np.isin(corner_faces(half.face_offsets), caps)
         on_plane = np.abs((half.positions[half.edges] - [0, 0, 0.3]) @ (np.array([0, 0.2, 1]) / np.hypot(0.2, 1)))
         along = np.flatnonzero(on_plane.max(axis=1) < 1e-12)
@@ -571,8 +626,9 @@ def test_cap_edges_of_a_split_mesh_are_the_outline_edges_of_the_side_and_of_the_
 
 def box(lo, hi):
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return moved(MeshData(cube(1.0).positions * (hi - lo), cube(1.0).corner_verts, cube(1.0).face_offsets),
-                 0.5 * (lo + hi))
+    return moved(
+        MeshData(cube(1.0).positions * (hi - lo), cube(1.0).corner_verts, cube(1.0).face_offsets), 0.5 * (lo + hi)
+    )
 
 
 def box_volume_above(lo, hi, z):
@@ -586,10 +642,16 @@ BOXES = {
     "nested": [((-2, -2, -2), (2, 2, 2), True), ((-1, -1, -1), (1, 1, 1), True)],
     "coincident": [((-1, -1, -1), (1, 1, 1), True), ((-1, -1, -1), (1, 1, 1), True)],
     "coincident_hollow": [((-2, -2, -2), (2, 2, 2), True), ((-1, -1, -1), (1, 1, 1), False)] * 2,
-    "nested_holes": [((-3, -3, -3), (3, 3, 3), True), ((-2, -2, -2), (2, 2, 2), False),
-                     ((-1, -1, -1), (1, 1, 1), False)],
-    "three_overlapping": [((-1, -1, -1), (1, 1, 1), True), ((0, 0, -1.5), (2, 2, 0.5), True),
-                          ((-0.5, 0.5, -0.8), (0.5, 2.5, 1.2), True)],
+    "nested_holes": [
+        ((-3, -3, -3), (3, 3, 3), True),
+        ((-2, -2, -2), (2, 2, 2), False),
+        ((-1, -1, -1), (1, 1, 1), False),
+    ],
+    "three_overlapping": [
+        ((-1, -1, -1), (1, 1, 1), True),
+        ((0, 0, -1.5), (2, 2, 0.5), True),
+        ((-0.5, 0.5, -0.8), (0.5, 2.5, 1.2), True),
+    ],
 }
 
 
@@ -597,8 +659,9 @@ BOXES = {
 @pytest.mark.parametrize("name", sorted(BOXES))
 def test_shells_of_one_orientation_in_one_mesh_give_closed_halves_of_the_right_volume(name, inside_out):
     shells = BOXES[name]
-    mesh = join_meshes(*[box(lo, hi) if outward != inside_out else flip_faces(box(lo, hi))
-                         for lo, hi, outward in shells])
+    mesh = join_meshes(
+        *[box(lo, hi) if outward != inside_out else flip_faces(box(lo, hi)) for lo, hi, outward in shells]
+    )
     z = 0.3
     for normal in ((0.0, 0.0, 1.0), (0.0, 0.02, 1.0)):
         result = slice_mesh(mesh, (0.0, 0.0, z), normal)
@@ -610,8 +673,9 @@ def test_shells_of_one_orientation_in_one_mesh_give_closed_halves_of_the_right_v
         assert total == pytest.approx(signed_volume(mesh), rel=1e-9)
         if normal[1] == 0:
             # every shell counts with its own orientation, overlaps as often as they overlap
-            expected = sum((1 if outward != inside_out else -1) * box_volume_above(lo, hi, z)
-                           for lo, hi, outward in shells)
+            expected = sum(
+                (1 if outward != inside_out else -1) * box_volume_above(lo, hi, z) for lo, hi, outward in shells
+            )
             assert signed_volume(result.upper) == pytest.approx(expected, rel=1e-12)
 
 
@@ -647,20 +711,22 @@ def test_self_touching_shells_cap_closed():
     # Two cubes sharing one edge, welded there (a non-manifold edge, as in scanned meshes), and
     # two sharing one vertex: each section has two loops touching at a point.
     edge_pair = MeshData.from_pydata(
-        np.concatenate([cube().positions, cube().positions + [2.0, 2.0, 0.0]]), cube().faces()
-        + [[v + 8 for v in f] for f in cube().faces()])
+        np.concatenate([cube().positions, cube().positions + [2.0, 2.0, 0.0]]),
+        cube().faces() + [[v + 8 for v in f] for f in cube().faces()],
+    )
     shared = {tuple(p): i for i, p in enumerate(edge_pair.positions.tolist()[:8])}
     remap = [shared.get(tuple(p), i) for i, p in enumerate(edge_pair.positions.tolist())]
     edge_pair = MeshData.from_pydata(edge_pair.positions, [[remap[v] for v in f] for f in edge_pair.faces()])
     corner_pair = join_meshes(cube(), moved(cube(), [2.0, 2.0, 2.0]))
-    for mesh, point, normal in ((edge_pair, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0)),
-                                (edge_pair, (1.0, 1.0, 0.0), (0.3, -0.2, 1.0)),
-                                (corner_pair, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0))):
+    for mesh, point, normal in (
+        (edge_pair, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0)),
+        (edge_pair, (1.0, 1.0, 0.0), (0.3, -0.2, 1.0)),
+        (corner_pair, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0)),
+    ):
         result = slice_mesh(mesh, point, normal)
         for half, _ in halves(result):
             assert open_edges_by_position(half) == 0
-        assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(signed_volume(mesh),
-                                                                                          rel=1e-9)
+        assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(signed_volume(mesh), rel=1e-9)
 
 
 @st.composite

@@ -6,19 +6,33 @@ that the strategies in strategies.py draw; every valid mesh in any integer type 
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
+from mesh_checks import (
+    edges_match_faces,
+    face_area,
+    halves,
+    is_closed_manifold,
+    non_manifold_edge_count,
+    signed_volume,
+    slice_problems,
+)
+from strategies import (
+    INTEGER_DTYPES,
+    assigned_indices,
+    bad_material_indices,
+    bad_positions,
+    bad_tolerances,
+    fractional_indices,
+    meshes,
+    mismatched_edges,
+    out_of_range_indices,
+)
 
 from blade_slice.core.mesh_data import MAX_MATERIALS, Attribute, MeshData
 from blade_slice.core.primitives import cube, join_meshes, open_grid, uv_sphere
 from blade_slice.core.shatter import check_cut_settings
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import (
-    edges_match_faces, halves, face_area, is_closed_manifold, non_manifold_edge_count, signed_volume, slice_problems,
-)
-from strategies import (
-    INTEGER_DTYPES, assigned_indices, bad_material_indices, bad_positions, bad_tolerances, fractional_indices, meshes,
-    mismatched_edges, out_of_range_indices,
-)
 from tests.support.meshes import add_test_attributes
 
 
@@ -89,8 +103,10 @@ def test_closed_loops_are_capped_next_to_open_chains():
         assert face_area(half)[caps].sum() == pytest.approx(4.0, rel=1e-12)  # the cube's square only
 
 
-@pytest.mark.parametrize("point, normal", [((0, 0, 0.1), (0, 0, 1)), ((0, 0, 0.1), (0, 0.3, 1)),
-                                           ((0, 2, 0), (0, 1, 0)), ((1, 1, 0), (1, -0.5, 0.2))])
+@pytest.mark.parametrize(
+    "point, normal",
+    [((0, 0, 0.1), (0, 0, 1)), ((0, 0, 0.1), (0, 0.3, 1)), ((0, 2, 0), (0, 1, 0)), ((1, 1, 0), (1, -0.5, 0.2))],
+)
 def test_a_fin_on_a_non_manifold_edge_is_cut_without_harm(point, normal):
     base = cube()
     top, bottom = (int(np.flatnonzero((base.positions == p).all(axis=1))[0]) for p in ([1, 1, 1], [1, 1, -1]))
@@ -101,8 +117,9 @@ def test_a_fin_on_a_non_manifold_edge_is_cut_without_harm(point, normal):
     if abs(normal[2]) > 0.5:  # crossing the cube and the fin: the cube's square is capped, the fin is not
         assert result.open_chains >= 1 and result.cap_loops == 1
         for half, caps in halves(result):
-            assert face_area(half)[caps].sum() == pytest.approx(4.0 * np.linalg.norm(normal) / abs(normal[2]),
-                                                                rel=1e-12)
+            assert face_area(half)[caps].sum() == pytest.approx(
+                4.0 * np.linalg.norm(normal) / abs(normal[2]), rel=1e-12
+            )
 
 
 def cubes_sharing_a_corner():
@@ -148,8 +165,9 @@ def tetrahedron_faces(vertices, positions):
 def test_two_solids_sharing_an_edge_across_the_plane_get_a_cap_each():
     # two tetrahedra on the edge 0-1 make a section of two triangles touching at a point
     positions = np.array([[0, 0, -1], [0, 0, 1], [1, 1, 0], [1, -1, 0.1], [-1, 1, 0.1], [-1, -1, 0]], float)
-    mesh = MeshData.from_pydata(positions, tetrahedron_faces([0, 1, 2, 3], positions)
-                                + tetrahedron_faces([0, 1, 4, 5], positions))
+    mesh = MeshData.from_pydata(
+        positions, tetrahedron_faces([0, 1, 2, 3], positions) + tetrahedron_faces([0, 1, 4, 5], positions)
+    )
     assert non_manifold_edge_count(mesh) == 1
     result = slice_mesh(mesh, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0))
     assert slice_problems(mesh, result, (0, 0, 0.3), (0, 0, 1), closed=False) == []
@@ -171,25 +189,31 @@ def test_non_finite_positions_are_refused(value):
         slice_mesh(mesh, (0, 0, 0), (0, 0, 1))
 
 
-@pytest.mark.parametrize("point, normal, message", [
-    ((0, 0, 0), (0, 0, 0), "zero length"),
-    ((0, 0, 0), (1e-15, 0, 0), "zero length"),
-    ((0, np.nan, 0), (0, 0, 1), "plane_point"),
-    ((0, 0, 0), (0, np.inf, 1), "plane_normal"),
-    ((0, 0), (0, 0, 1), "plane_point"),
-    ((0, 0, 0), (0, 0, 1, 0), "plane_normal"),
-])
+@pytest.mark.parametrize(
+    "point, normal, message",
+    [
+        ((0, 0, 0), (0, 0, 0), "zero length"),
+        ((0, 0, 0), (1e-15, 0, 0), "zero length"),
+        ((0, np.nan, 0), (0, 0, 1), "plane_point"),
+        ((0, 0, 0), (0, np.inf, 1), "plane_normal"),
+        ((0, 0), (0, 0, 1), "plane_point"),
+        ((0, 0, 0), (0, 0, 1, 0), "plane_normal"),
+    ],
+)
 def test_bad_planes_are_refused(point, normal, message):
     with pytest.raises(ValueError, match=message):
         slice_mesh(cube(), point, normal)
 
 
-@pytest.mark.parametrize("options, message", [
-    ({"cap_uv": "SPHERE"}, "cap_uv"),
-    ({"cap_uv_size": 0.0}, "cap_uv_size"),
-    ({"cap_uv_size": np.nan}, "cap_uv_size"),
-    ({"uv_matrix": np.zeros((4, 4))}, "uv_matrix"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"cap_uv": "SPHERE"}, "cap_uv"),
+        ({"cap_uv_size": 0.0}, "cap_uv_size"),
+        ({"cap_uv_size": np.nan}, "cap_uv_size"),
+        ({"uv_matrix": np.zeros((4, 4))}, "uv_matrix"),
+    ],
+)
 def test_bad_options_are_refused(options, message):
     with pytest.raises(ValueError, match=message):
         slice_mesh(cube(), (0, 0, 0), (0, 0, 1), **options)
@@ -273,19 +297,22 @@ def test_non_finite_positions_are_refused_by_validate(mesh):
 @given(meshes(), st.sampled_from(INTEGER_DTYPES + (np.float32, np.float64, "list")))
 def test_every_valid_mesh_is_taken_in_any_type_that_holds_its_indices(mesh, dtype):
     arrays = arrays_of(mesh)
-    largest = max([int(arrays[n].max(initial=0)) for n in ("corner_verts", "edges", "corner_edges")]
-                  + [mesh.num_corners])
+    largest = max(
+        [int(arrays[n].max(initial=0)) for n in ("corner_verts", "edges", "corner_edges")] + [mesh.num_corners]
+    )
     if dtype != "list" and np.dtype(dtype).kind in "iu" and largest > np.iinfo(dtype).max:
         dtype = np.int64
-    converted = {name: (a.tolist() if dtype == "list" else a.astype(dtype)) if name != "positions" else a
-                 for name, a in arrays.items()}
+    converted = {
+        name: (a.tolist() if dtype == "list" else a.astype(dtype)) if name != "positions" else a
+        for name, a in arrays.items()
+    }
     taken = MeshData(**converted)
     taken.validate()
     for name, array in arrays.items():
         assert getattr(taken, name).dtype == (array.dtype if name == "positions" else np.int32)
         np.testing.assert_array_equal(getattr(taken, name), array)
     again = MeshData(arrays["positions"], converted["corner_verts"], converted["face_offsets"])
-    np.testing.assert_array_equal(again.edges, mesh.edges[:len(again.edges)])
+    np.testing.assert_array_equal(again.edges, mesh.edges[: len(again.edges)])
 
 
 @pytest.mark.parametrize("dtype", INTEGER_DTYPES)
@@ -352,10 +379,13 @@ def test_loose_edges_that_a_face_has_are_not_added_twice_and_others_are_checked(
         MeshData.from_pydata(np.eye(5, 3), [[0, 1, 2]], edges=[[0, 1, 2]])
 
 
-@pytest.mark.parametrize("positions, message", [
-    (np.zeros((4, 2)), r"positions must have 3 numbers per row, got an array of shape \(4, 2\)"),
-    (np.array([["a", "b", "c"]] * 3), "positions must be numbers, got an array of <U1"),
-])
+@pytest.mark.parametrize(
+    "positions, message",
+    [
+        (np.zeros((4, 2)), r"positions must have 3 numbers per row, got an array of shape \(4, 2\)"),
+        (np.array([["a", "b", "c"]] * 3), "positions must be numbers, got an array of <U1"),
+    ],
+)
 def test_positions_of_the_wrong_shape_or_type_are_refused(positions, message):
     with pytest.raises(ValueError, match=message):
         MeshData(positions, [0, 1, 2], [0, 3])
@@ -404,9 +434,13 @@ def test_shatter_refuses_a_minimum_size_that_is_not_a_number(min_size):
 
 def test_slicing_leaves_the_input_untouched():
     mesh = add_test_attributes(uv_sphere(16, 8))
-    before = {"positions": mesh.positions.copy(), "corner_verts": mesh.corner_verts.copy(),
-              "face_offsets": mesh.face_offsets.copy(), "edges": mesh.edges.copy(),
-              "corner_edges": mesh.corner_edges.copy()}
+    before = {
+        "positions": mesh.positions.copy(),
+        "corner_verts": mesh.corner_verts.copy(),
+        "face_offsets": mesh.face_offsets.copy(),
+        "edges": mesh.edges.copy(),
+        "corner_edges": mesh.corner_edges.copy(),
+    }
     attributes = {name: a.data.copy() for name, a in mesh.attributes.items()}
     slice_mesh(mesh, (0.0, 0.0, 0.1), (0.2, 0.0, 1.0), cap_material_index=3)
     for name, array in before.items():
@@ -442,9 +476,18 @@ def test_plane_that_misses_or_only_touches_leaves_the_mesh_whole(height, upper_i
 
 def test_degenerate_faces_are_cut_without_error():
     mesh = MeshData.from_pydata(
-        [[-1, 0, 0], [0, 0, 0], [1, 0, 0],          # a zero-area triangle across the plane
-         [-1, 1, 0], [1, 1, 0], [1, 1, 0], [-1, 2, 0],  # a quad with two corners in one place
-         [2, -1, 0], [2, 1, 0], [3, 0, 0]],          # an ordinary triangle
+        [
+            [-1, 0, 0],
+            [0, 0, 0],
+            [1, 0, 0],  # a zero-area triangle across the plane
+            [-1, 1, 0],
+            [1, 1, 0],
+            [1, 1, 0],
+            [-1, 2, 0],  # a quad with two corners in one place
+            [2, -1, 0],
+            [2, 1, 0],
+            [3, 0, 0],
+        ],  # an ordinary triangle
         [[0, 1, 2], [3, 4, 5, 6], [7, 8, 9]],
     )
     add_test_attributes(mesh)

@@ -6,14 +6,15 @@ examples each runs is the Hypothesis profile's (tests/core/conftest.py)."""
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
+from mesh_checks import is_closed_manifold, signed_volume, slice_problems
+from strategies import cuts, scales
 
 from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import cube, uv_sphere
 from blade_slice.core.slicer import slice_mesh
 from blade_slice.core.transforms import unit_exponent
-from mesh_checks import is_closed_manifold, signed_volume, slice_problems
-from strategies import cuts, scales
 from tests.support.meshes import affine_test_field
 
 TOLERANCE = 1e-6  # slice_mesh's default, as a fraction of the mesh size
@@ -25,8 +26,12 @@ def test_random_cuts_keep_every_invariant(cut):
     result = slice_mesh(mesh, point, normal)
     assert slice_problems(mesh, result, point, normal, tolerance=TOLERANCE) == []
     for half in (result.upper, result.lower):
-        np.testing.assert_allclose(half.attributes["test_point_float"].data,
-                                   affine_test_field("test_point_float", half.positions), rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(
+            half.attributes["test_point_float"].data,
+            affine_test_field("test_point_float", half.positions),
+            rtol=1e-5,
+            atol=1e-4,
+        )
     # faces wholly on one side are kept, each once, with their corner count
     unit = normal / np.linalg.norm(normal)
     size = np.ptp(mesh.positions, axis=0).max()
@@ -62,8 +67,14 @@ def test_random_cuts_of_open_meshes_never_fail(cut, share_removed, seed):
 
 def scaled_by(mesh: MeshData, scale: float, exponent: int = 0) -> MeshData:
     """`mesh` with positions times `scale`, then times 2**exponent (exact), its attributes shared."""
-    return MeshData(np.ldexp(mesh.positions * scale, exponent), mesh.corner_verts, mesh.face_offsets, mesh.edges,
-                    mesh.corner_edges, mesh.attributes)
+    return MeshData(
+        np.ldexp(mesh.positions * scale, exponent),
+        mesh.corner_verts,
+        mesh.face_offsets,
+        mesh.edges,
+        mesh.corner_edges,
+        mesh.attributes,
+    )
 
 
 def assert_same_halves(result, expected, exponent: int) -> None:
@@ -79,7 +90,10 @@ def assert_same_halves(result, expected, exponent: int) -> None:
     for name in ("upper_cap_faces", "lower_cap_faces", "upper_cap_edges", "lower_cap_edges"):
         np.testing.assert_array_equal(getattr(result, name), getattr(expected, name))
     assert (result.crossings, result.cap_loops, result.open_chains) == (
-        expected.crossings, expected.cap_loops, expected.open_chains)
+        expected.crossings,
+        expected.cap_loops,
+        expected.open_chains,
+    )
 
 
 # A mesh 1e200 units across has world-space UVs beyond float32, as in Blender: inf, and a warning.

@@ -4,11 +4,11 @@ vertices on the plane shared by both halves."""
 
 import numpy as np
 import pytest
+from mesh_checks import checked_slice, face_area, non_simple_faces, tag_source_faces, vertex_sources
 
 from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import c_prism, cube, cylinder, prism, torus, uv_sphere
 from blade_slice.core.slicer import slice_mesh
-from mesh_checks import checked_slice, face_area, non_simple_faces, tag_source_faces, vertex_sources
 
 
 def vertex_sides(mesh, point, normal):
@@ -95,7 +95,8 @@ COMB_CUTS = [
 
 @pytest.mark.parametrize("name, point, normal, upper_pieces, lower_pieces", COMB_CUTS, ids=[c[0] for c in COMB_CUTS])
 def test_concave_face_crossed_many_times_splits_into_simple_pieces_that_add_up(
-        name, point, normal, upper_pieces, lower_pieces):
+    name, point, normal, upper_pieces, lower_pieces
+):
     mesh = tag_source_faces(prism(comb(4), 1.0))
     top = 0  # prism(): face 0 is the +Z outline
     result = checked_slice(mesh, point, normal)
@@ -154,7 +155,8 @@ def test_uv_sphere_cut_at_its_equator_shares_the_equator_vertices():
         assert face_area(half)[caps].sum() == pytest.approx(polygon_area, rel=1e-12)
     np.testing.assert_array_equal(
         np.unique(result.upper.positions[np.abs(result.upper.positions[:, 2]) < 1e-12], axis=0),
-        np.unique(result.lower.positions[np.abs(result.lower.positions[:, 2]) < 1e-12], axis=0))
+        np.unique(result.lower.positions[np.abs(result.lower.positions[:, 2]) < 1e-12], axis=0),
+    )
 
 
 def test_cube_cut_through_a_diagonal_pair_of_edges():
@@ -187,8 +189,10 @@ def test_plane_along_a_concave_faces_edge_keeps_both_halves_closed():
     assert result.upper.num_faces == 12  # two arms of 6 faces each
     assert len(result.upper_cap_faces) == 2
     outline_pieces = {}
-    for name, half, caps in (("upper", result.upper, result.upper_cap_faces),
-                             ("lower", result.lower, result.lower_cap_faces)):
+    for name, half, caps in (
+        ("upper", result.upper, result.upper_cap_faces),
+        ("lower", result.lower, result.lower_cap_faces),
+    ):
         pieces = np.flatnonzero(np.isin(half.attributes["source_face"].data, [0, 1]))  # prism(): top, bottom
         outline_pieces[name] = pieces[~np.isin(pieces, caps)]
         assert len(non_simple_faces(half, outline_pieces[name])) == 0
@@ -224,8 +228,9 @@ def test_a_loose_edge_crossing_the_plane_is_split_between_the_halves():
 
 def test_loose_vertices_and_edges_on_the_plane_go_to_both_halves():
     base = cube()
-    mesh = MeshData.from_pydata(base.positions.tolist() + [[3, 3, 0], [4, 3, 0], [5, 5, 0]], base.faces(),
-                                edges=[(8, 9)])
+    mesh = MeshData.from_pydata(
+        base.positions.tolist() + [[3, 3, 0], [4, 3, 0], [5, 5, 0]], base.faces(), edges=[(8, 9)]
+    )
     result = checked_slice(mesh, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
     for half in (result.upper, result.lower):
         positions = half.positions.tolist()

@@ -80,9 +80,7 @@ def test_points_on_a_ray_project_back_to_its_pixel(kind, seed):
     width, height, view, persmat, is_persp, is_camera = random_view(kind, seed)
     rng = np.random.default_rng(seed)
     x, y = rng.uniform(0, width, 25), rng.uniform(0, height, 25)
-    origin, direction = region_to_ray(
-        x, y, width, height, persmat, is_persp, view, is_camera_view=is_camera
-    )
+    origin, direction = region_to_ray(x, y, width, height, persmat, is_persp, view, is_camera_view=is_camera)
     assert origin.shape == direction.shape == (25, 3)
     np.testing.assert_allclose(np.linalg.norm(direction, axis=1), 1.0)
     for t in (0.5, 3.0, 40.0):
@@ -94,7 +92,13 @@ def test_points_on_a_ray_project_back_to_its_pixel(kind, seed):
 def test_ray_origins_follow_view3d_utils(kind):
     width, height, view, persmat, is_persp, is_camera = random_view(kind, 0)
     origin, direction = region_to_ray(
-        [0, width, 17], [0, height, 300], width, height, persmat, is_persp, view,
+        [0, width, 17],
+        [0, height, 300],
+        width,
+        height,
+        persmat,
+        is_persp,
+        view,
         is_camera_view=is_camera,
     )
     viewinv = np.linalg.inv(view)
@@ -122,7 +126,13 @@ def test_plane_contains_both_stroke_rays(kind, seed):
     plane = stroke_plane(start, end, width, height, persmat, is_persp, view)
     np.testing.assert_allclose(np.linalg.norm(plane.normal), 1.0)
     origins, directions = region_to_ray(
-        [start[0], end[0]], [start[1], end[1]], width, height, persmat, is_persp, view,
+        [start[0], end[0]],
+        [start[1], end[1]],
+        width,
+        height,
+        persmat,
+        is_persp,
+        view,
         is_camera_view=is_camera,
     )
     depths = np.array([0.0, 1.0, 10.0, 100.0])[:, None, None]
@@ -176,14 +186,10 @@ def test_normal_matches_blender_bisect_construction(kind, seed):
     rng = np.random.default_rng(300 + seed)
     start, end = random_stroke(rng, width, height)
     plane = stroke_plane(start, end, width, height, persmat, is_persp, view)
-    origins, directions = region_to_ray(
-        [start[0], end[0]], [start[1], end[1]], width, height, persmat, is_persp, view
-    )
+    origins, directions = region_to_ray([start[0], end[0]], [start[1], end[1]], width, height, persmat, is_persp, view)
     forward = -np.linalg.inv(view)[:3, 2]
     depth_point = np.linalg.inv(view)[:3, 3] + 6.0 * forward
-    at_depth = origins + directions * (
-        ((depth_point - origins) @ forward) / (directions @ forward)
-    )[:, None]
+    at_depth = origins + directions * (((depth_point - origins) @ forward) / (directions @ forward))[:, None]
     bisect_normal = np.cross(directions[0], at_depth[1] - at_depth[0])
     bisect_normal /= np.linalg.norm(bisect_normal)
     assert abs(abs(bisect_normal @ plane.normal) - 1.0) < 1e-9
@@ -250,9 +256,7 @@ def test_perspective_wedge_excludes_the_plane_behind_the_eye():
     start, end = random_stroke(rng, width, height)
     wedge = stroke_wedge(start, end, width, height, persmat, is_persp, view)
     eye = np.linalg.inv(view)[:3, 3]
-    origins, directions = region_to_ray(
-        [start[0], end[0]], [start[1], end[1]], width, height, persmat, is_persp, view
-    )
+    origins, directions = region_to_ray([start[0], end[0]], [start[1], end[1]], width, height, persmat, is_persp, view)
     # Mirror images of the wedge's points through the eye lie on the plane but behind.
     for s, t in ((1.0, 1.0), (3.0, 0.2), (0.0, 2.0)):
         behind = eye - s * directions[0] - t * directions[1]
@@ -346,8 +350,11 @@ def test_projections_map_the_frustum_corners_to_the_clip_cube(project):
     left, right, bottom, top, near, far = -0.3, 0.5, -0.2, 0.25, 0.5, 40.0
     matrix = project(left, right, bottom, top, near, far)
     scale = far / near if project is perspective_projection else 1.0
-    corners = {(-1, -1, -1): (left, bottom, -near), (1, 1, -1): (right, top, -near),
-               (1, -1, 1): (right * scale, bottom * scale, -far)}
+    corners = {
+        (-1, -1, -1): (left, bottom, -near),
+        (1, 1, -1): (right, top, -near),
+        (1, -1, 1): (right * scale, bottom * scale, -far),
+    }
     for ndc, point in corners.items():
         clip = matrix @ np.append(point, 1.0)
         np.testing.assert_allclose(clip[:3] / clip[3], ndc, atol=1e-12)

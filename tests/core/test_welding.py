@@ -1,7 +1,8 @@
 """Welding by position and connected components, on their own."""
 
 import numpy as np
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from blade_slice.core.welding import connected_labels, position_classes
 
@@ -63,6 +64,5 @@ def test_connected_labels_name_each_component_by_its_lowest_node():
     n = 1000
     order = np.random.default_rng(0).permutation(n - 1)
     a, b = order, order + 1
-    labels = connected_labels(n + 4, np.concatenate([a, [n, n + 1, n + 2]]),
-                              np.concatenate([b, [n + 1, n + 2, n]]))
+    labels = connected_labels(n + 4, np.concatenate([a, [n, n + 1, n + 2]]), np.concatenate([b, [n + 1, n + 2, n]]))
     np.testing.assert_array_equal(labels, [0] * n + [n, n, n, n + 3])

@@ -33,11 +33,14 @@ def shell_in_shell(
 AFFINE_TEST_FIELDS = {
     "test_point_float": ("POINT", "FLOAT", np.array([[0.5], [-1.25], [2.0]]), np.array([0.25])),
     "test_point_vector": (
-        "POINT", "FLOAT_VECTOR",
-        np.array([[1.0, 0.0, 0.5], [0.0, -2.0, 0.25], [0.75, 0.5, 1.0]]), np.array([0.1, -0.2, 0.3]),
+        "POINT",
+        "FLOAT_VECTOR",
+        np.array([[1.0, 0.0, 0.5], [0.0, -2.0, 0.25], [0.75, 0.5, 1.0]]),
+        np.array([0.1, -0.2, 0.3]),
     ),
     "test_corner_color": (
-        "CORNER", "FLOAT_COLOR",
+        "CORNER",
+        "FLOAT_COLOR",
         np.array([[0.25, 0.0, 0.1, 0.0], [0.0, 0.25, 0.1, 0.0], [0.1, 0.0, 0.25, 0.0]]),
         np.array([0.5, 0.5, 0.5, 1.0]),
     ),
@@ -73,4 +76,3 @@ def add_test_attributes(mesh: MeshData, rng: np.random.Generator | None = None) 
     mesh.add_attribute("test_edge_float", "EDGE", rng.random(mesh.num_edges).astype(np.float32), "FLOAT")
     mesh.add_attribute("test_point_bool", "POINT", rng.random(mesh.num_vertices) < 0.5, "BOOLEAN")
     return mesh
-

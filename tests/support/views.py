@@ -24,9 +24,7 @@ def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) 
     return view
 
 
-def perspective_projection(
-    left: float, right: float, bottom: float, top: float, near: float, far: float
-) -> np.ndarray:
+def perspective_projection(left: float, right: float, bottom: float, top: float, near: float, far: float) -> np.ndarray:
     """Blender's `perspective_m4` (an OpenGL frustum); bounds are on the near plane."""
     _check_frustum(left, right, bottom, top, near, far)
     if near <= 0.0:
