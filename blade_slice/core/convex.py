@@ -185,7 +185,7 @@ def convex_parts(
         halves = _split(parts[worst].mesh, directions)
         if halves is None:
             break
-        parts[worst:worst + 1] = halves
+        parts[worst : worst + 1] = halves
     return [part.hull_points for part in parts]
 
 
@@ -200,7 +200,7 @@ class _Part:
     hull_volume: float
 
     @classmethod
-    def of(cls, mesh: MeshData, directions: int) -> "_Part":
+    def of(cls, mesh: MeshData, directions: int) -> _Part:
         test_points, points = _support_points(mesh.positions, (TEST_DIRECTIONS, directions))
         return cls(mesh, points, abs(volume_and_center(mesh)[0]), hull_volume(test_points))
 
@@ -278,8 +278,9 @@ def _split_offsets(coords: np.ndarray) -> np.ndarray:
     return lo + (hi - lo) * np.arange(1, _SPLIT_OFFSETS + 1) / (_SPLIT_OFFSETS + 1)
 
 
-def _split_score(samples: np.ndarray, edge_points: np.ndarray, heights: np.ndarray, edge_heights: np.ndarray,
-                 eps: float) -> float:
+def _split_score(
+    samples: np.ndarray, edge_points: np.ndarray, heights: np.ndarray, edge_heights: np.ndarray, eps: float
+) -> float:
     """Hull volume left on the two sides of a cut, estimated from sample vertices and where sampled edges cross.
 
     `heights` and `edge_heights` are the samples' and the edges' ends' heights
@@ -380,8 +381,14 @@ def _planes(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     # np.cross costs more than the product itself on the short arrays of one quickhull step.
-    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+    return np.stack(
+        [
+            u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
+            u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+            u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0],
+        ],
+        axis=1,
+    )
 
 
 def _initial_simplex(points: np.ndarray, eps: float) -> np.ndarray | None:
@@ -425,7 +432,7 @@ def _hull_triangles(points: np.ndarray, simplex: np.ndarray, eps: float) -> tupl
                 return triangles, moved, slack
         except _Degenerate:
             pass
-        joggle = _JOGGLE * 10.0 ** attempt * eps
+        joggle = _JOGGLE * 10.0**attempt * eps
         moved = points + rng.uniform(-joggle, joggle, points.shape)
     raise RuntimeError(f"no convex hull of {len(points)} points, even joggled by {joggle:.3g}")
 
@@ -467,15 +474,15 @@ class _QuickHull:
             for name, fill in (("faces", 0), ("normals", 0.0), ("offsets", np.inf)):
                 array = getattr(self, name)
                 grown = np.full((2 * end, *array.shape[1:]), fill, array.dtype)
-                grown[:self.count] = array[:self.count]
+                grown[: self.count] = array[: self.count]
                 setattr(self, name, grown)
-        self.faces[self.count:end] = faces
-        self.normals[self.count:end], self.offsets[self.count:end] = planes or _planes(self.points, faces)
+        self.faces[self.count : end] = faces
+        self.normals[self.count : end], self.offsets[self.count : end] = planes or _planes(self.points, faces)
         self.count = end
 
     def _assign(self, candidates: np.ndarray) -> None:
         """Give each candidate the face it is highest above, or height -inf when it is inside every face."""
-        heights = self.points[candidates] @ self.normals[:self.count].T - self.offsets[:self.count]
+        heights = self.points[candidates] @ self.normals[: self.count].T - self.offsets[: self.count]
         best = heights.argmax(axis=1)
         top = heights[np.arange(len(candidates)), best]
         self.owner[candidates] = best

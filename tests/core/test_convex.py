@@ -99,8 +99,10 @@ def closed_surface(hull: convex.ConvexHull) -> bool:
 def cut_sphere_halves(normal, segments: int = 64, rings: int = 21) -> list[MeshData]:
     """Both halves of a UV sphere of radius 0.5 cut through its centre, in float32 as Blender holds them."""
     result = slice_mesh(primitives.uv_sphere(segments, rings, radius=0.5), (0.0, 0.0, 0.0), normal)
-    return [MeshData(half.positions.astype(np.float32), half.corner_verts, half.face_offsets)
-            for half in (result.upper, result.lower)]
+    return [
+        MeshData(half.positions.astype(np.float32), half.corner_verts, half.face_offsets)
+        for half in (result.upper, result.lower)
+    ]
 
 
 def tilted(normal, degrees: float) -> np.ndarray:
@@ -177,12 +179,15 @@ def test_hull_holds_every_point_within_its_tolerance(drawn):
         assert hull.volume == pytest.approx(volume, rel=1e-4)
 
 
-@pytest.mark.parametrize("points", [
-    np.zeros((0, 3)),
-    np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]),
-    np.random.default_rng(5).normal(size=(40, 3)) * [1.0, 1.0, 0.0],  # flat
-    np.outer(np.linspace(0, 1, 10), [1.0, 2.0, 3.0]),  # collinear
-])
+@pytest.mark.parametrize(
+    "points",
+    [
+        np.zeros((0, 3)),
+        np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]),
+        np.random.default_rng(5).normal(size=(40, 3)) * [1.0, 1.0, 0.0],  # flat
+        np.outer(np.linspace(0, 1, 10), [1.0, 2.0, 3.0]),  # collinear
+    ],
+)
 def test_degenerate_point_sets_have_no_volume(points):
     hull = convex.convex_hull(points)
     assert len(hull.triangles) == 0
@@ -226,6 +231,7 @@ def test_reduced_hull_of_a_tilted_plank_keeps_all_eight_corners():
 
 def test_reduced_hull_of_a_half_sphere_piece_from_the_slicer():
     from blade_slice.core import slice_mesh
+
     sphere = primitives.uv_sphere(362, 181, triangulate=True)  # about 130k triangles
     piece = slice_mesh(sphere, (0.1, 0.0, 0.0), (0.3, 0.2, 1.0)).upper
     points = convex.reduced_hull_points(piece.positions)
@@ -287,14 +293,18 @@ def single(mesh: MeshData) -> MeshData:
     return MeshData(mesh.positions.astype(np.float32), mesh.corner_verts, mesh.face_offsets)
 
 
-@pytest.mark.parametrize("mesh", [
-    primitives.cube(2.0),
-    moved(primitives.cylinder(48), random_rotation(8), [0.0, 5.0, 0.0]),
-    primitives.uv_sphere(64, 32),
-    single(moved(primitives.cube(0.4), random_rotation(9), [3.0, -1.0, 0.5])),
-    single(moved(primitives.cylinder(256, radius=0.3, depth=2.0), random_rotation(10), [0.0, 0.0, 1.0])),
-    single(slice_mesh(primitives.cylinder(64), (0.1, 0.0, 0.0), (1.0, 0.3, 0.2)).upper),
-], ids=["cube", "tilted cylinder", "sphere", "float32 tilted box", "float32 tilted cylinder", "cut cylinder"])
+@pytest.mark.parametrize(
+    "mesh",
+    [
+        primitives.cube(2.0),
+        moved(primitives.cylinder(48), random_rotation(8), [0.0, 5.0, 0.0]),
+        primitives.uv_sphere(64, 32),
+        single(moved(primitives.cube(0.4), random_rotation(9), [3.0, -1.0, 0.5])),
+        single(moved(primitives.cylinder(256, radius=0.3, depth=2.0), random_rotation(10), [0.0, 0.0, 1.0])),
+        single(slice_mesh(primitives.cylinder(64), (0.1, 0.0, 0.0), (1.0, 0.3, 0.2)).upper),
+    ],
+    ids=["cube", "tilted cylinder", "sphere", "float32 tilted box", "float32 tilted cylinder", "cut cylinder"],
+)
 def test_convex_meshes_are_one_part(mesh):
     parts = convex.convex_parts(mesh)
     assert len(parts) == 1
@@ -316,13 +326,18 @@ def test_torus_parts_cover_it_and_hug_it():
     assert hulls < 1.3 * volume
     # The hole stays open: the axis and a ring around it inside the hole are outside every part.
     angle = np.linspace(0, 2 * np.pi, 24, endpoint=False)
-    hole = np.concatenate([np.column_stack([0.5 * np.cos(angle), 0.5 * np.sin(angle), np.zeros(24)]),
-                           [[0.0, 0.0, 0.0], [0.0, 0.0, 0.2], [0.0, 0.0, -0.2]]])
+    hole = np.concatenate(
+        [
+            np.column_stack([0.5 * np.cos(angle), 0.5 * np.sin(angle), np.zeros(24)]),
+            [[0.0, 0.0, 0.0], [0.0, 0.0, 0.2], [0.0, 0.0, -0.2]],
+        ]
+    )
     assert not inside_any(parts, hole, 0.0).any()
 
 
 def test_half_torus_piece_from_the_slicer_follows_its_arc():
     from blade_slice.core import slice_mesh
+
     piece = slice_mesh(primitives.torus(96, 24), (0.0, 0.0, 0.0), (1.0, 0.2, 0.1)).upper
     volume = volume_and_center(piece)[0]
     parts = convex.convex_parts(piece)
@@ -348,11 +363,14 @@ def test_max_parts_one_gives_the_hull_and_a_sheet_is_one_part():
     assert convex.hull_volume(parts[0]) == 0.0
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"max_parts": 0}, "max_parts"),
-    ({"max_concavity": -0.1}, "max_concavity"),
-    ({"max_concavity": float("nan")}, "max_concavity"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"max_parts": 0}, "max_parts"),
+        ({"max_concavity": -0.1}, "max_concavity"),
+        ({"max_concavity": float("nan")}, "max_concavity"),
+    ],
+)
 def test_bad_settings_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         convex.convex_parts(channel(), **kwargs)
