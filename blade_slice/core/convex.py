@@ -36,6 +36,7 @@ _SPLIT_OFFSETS = 5
 _SLACK = 4.0
 _JOGGLE = 10.0
 _JOGGLE_ATTEMPTS = 3
+_FINE = 64 * float(np.finfo(np.float64).eps)  # a joggled hull's tolerance, relative to its largest coordinate
 
 
 @dataclass(frozen=True)
@@ -43,8 +44,8 @@ class ConvexHull:
     """A convex polytope: its vertices and outward-wound triangles indexing them.
 
     `tolerance` is how far one of the points it was made of may be outside it:
-    four times their tolerance (see `convex_hull`), 24 times when they had to
-    be joggled.
+    four times their tolerance (see `convex_hull`), about 20 times when they
+    had to be joggled.
     """
 
     vertices: np.ndarray  # (V, 3)
@@ -416,24 +417,27 @@ def _initial_simplex(points: np.ndarray, eps: float) -> np.ndarray | None:
 def _hull_triangles(points: np.ndarray, simplex: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, float]:
     """The hull's triangles, the points they index (`points`, or the points joggled) and how far a point may be out.
 
-    A hull is kept when no point is more than _SLACK x `eps` above a face. When
-    one is, or a step's visible faces are not a disk, the hull is made again
-    from the points joggled (as qhull's QJ option does) by up to _JOGGLE x
-    `eps`, ten times more each time, so that no four are coplanar within `eps`.
+    A hull is kept when no point is more than _SLACK x its tolerance above a
+    face. When one is, or a step was refused, the hull is made again from the
+    points joggled (as qhull's QJ option does) by up to _JOGGLE x `eps`, ten
+    times more each time, so that no four are coplanar but by chance.
     """
     rng = np.random.default_rng(0)
-    moved, joggle = points, 0.0
+    moved, joggle, step = points, 0.0, eps
     for attempt in range(_JOGGLE_ATTEMPTS + 1):
         try:
-            triangles = _QuickHull(moved, simplex, eps).run()
+            triangles = _QuickHull(moved, simplex, step).run()
             normals, offsets = _planes(moved, triangles)
-            slack = _SLACK * eps + 2.0 * joggle
+            slack = _SLACK * step + 2.0 * joggle
             if (points @ normals.T - offsets).max() <= slack:
                 return triangles, moved, slack
         except _Degenerate:
             pass
         joggle = _JOGGLE * 10.0**attempt * eps
         moved = points + rng.uniform(-joggle, joggle, points.shape)
+        # Joggled points are coplanar only by chance, so only float64 rounding is tolerated: a thick plane would
+        # leave dents that thin faces turn into large errors.
+        step = _FINE * float(np.abs(moved).max())
     raise RuntimeError(f"no convex hull of {len(points)} points, even joggled by {joggle:.3g}")
 
 
