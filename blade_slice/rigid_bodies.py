@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -12,6 +13,8 @@ import numpy as np
 from . import collision_shapes, fcurves, mesh_io
 from .core.mass import volume_and_center
 from .preferences import DEFAULT_DENSITY, get_preferences
+
+log = logging.getLogger(__name__)
 
 # Collision collection 20 (index 19) holds pieces that are not in play.
 GHOST_COLLECTION = 19
@@ -182,9 +185,14 @@ def make_fragment_body(
     body.collision_collections = options.collision_collections
     body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
     body.use_start_deactivated = start_deactivated
-    collision_shapes.setup_collision(
-        scene, fragment, mesh_io.read_mesh(fragment, evaluated=False)[0], options.collision_shape, place=place
-    )
+    try:
+        collision_shapes.setup_collision(
+            scene, fragment, mesh_io.read_mesh(fragment, evaluated=False)[0], options.collision_shape, place=place
+        )
+    except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
+        log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)
+        collision_shapes.remove_collision_helpers(fragment)
+        body.collision_shape = "CONVEX_HULL"
     return body
 
 

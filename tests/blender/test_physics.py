@@ -445,3 +445,13 @@ def test_a_cut_on_the_first_frame_still_launches(scene):
     relative = velocity(path, pieces[0].name, release + 2, scene) - velocity(path, pieces[1].name, release + 2, scene)
     assert relative[0] == pytest.approx(2.0, rel=1e-3)
     assert math.isfinite(path[pieces[0].name][release + 3][2])
+
+
+def test_a_collision_shape_that_fails_falls_back_to_blenders_hull(scene, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("the hull did not close")
+
+    monkeypatch.setattr(rigid_bodies.collision_shapes, "setup_collision", broken)
+    piece = box(scene, (0, 0, 0), body=False)
+    body = rigid_bodies.make_fragment_body(scene, piece, 2.0, rigid_bodies.RigidBodyOptions())
+    assert body.collision_shape == "CONVEX_HULL" and body.mass == pytest.approx(2.0)

@@ -362,18 +362,22 @@ def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
     assert operator.reports[-1][0] == {"INFO"} and "6 pieces" in operator.reports[-1][1]
 
 
-def test_the_modal_operator_reports_a_cut_that_fails_and_stops(ball, monkeypatch):
-    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
-    real = core_shatter.slice_mesh
-    calls = []
+def fail_core_cut(monkeypatch, number: int, message: str) -> None:
+    """Make the core's `number`-th cut of a shatter raise ValueError(message), as coincident shells once did."""
+    real, calls = core_shatter.slice_mesh, []
 
-    def failing_second(*args, **kwargs):
+    def failing(*args, **kwargs):
         calls.append(1)
-        if len(calls) == 2:
-            raise ValueError("coincident shells")
+        if len(calls) == number:
+            raise ValueError(message)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(core_shatter, "slice_mesh", failing_second)
+    monkeypatch.setattr(core_shatter, "slice_mesh", failing)
+
+
+def test_the_modal_operator_reports_a_cut_that_fails_and_stops(ball, monkeypatch):
+    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    fail_core_cut(monkeypatch, 2, "coincident shells")
     context, operator = RecordingContext(), StandInOperator(pieces=6, seed=3)
     bpy.context.view_layer.objects.active = ball
     before = scene_state()
@@ -472,16 +476,7 @@ def test_the_registered_operator_reports_what_cannot_be_shattered(add_primitive)
 
 
 def test_a_cut_that_fails_midway_is_reported_not_raised(ball, monkeypatch):
-    real = core_shatter.slice_mesh
-    calls = []
-
-    def failing_third(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 3:
-            raise ValueError("coincident shells at the third cut")
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(core_shatter, "slice_mesh", failing_third)
+    fail_core_cut(monkeypatch, 3, "coincident shells at the third cut")
     before = scene_state()
     with bpy.context.temp_override(active_object=ball, object=ball, selected_objects=[ball]):
         # the operator's error report: from a script Blender raises it as a RuntimeError with that message
