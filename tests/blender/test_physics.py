@@ -222,9 +222,11 @@ def test_a_stay_in_blade_mode_replays_as_the_artist_saw_it(scene):
     ]
     target = box(scene, (0, 0, 0.5), name="Target")
     rider = box(scene, (0, 0, 1.3), size=0.6, name="Rider")  # rests on the target
+    # Slow, but not by keys: keyed time scales race with the step now and then (docs/physics.md), which
+    # would blur a millimetre comparison; the ramp's own replay is in test_slow_motion.py.
+    scene.rigidbody_world.time_scale = 0.3
     start, enter = 1, 120
     play(scene, range(start, enter + 1), [])
-    slow_motion.begin_slow_motion(scene)
     tracked = others + [rider]
     live = play(scene, [enter], tracked)
     pieces = cut([target], target.matrix_world.translation, (1, 0, 0.3), hand_over=False)
@@ -236,7 +238,6 @@ def test_a_stay_in_blade_mode_replays_as_the_artist_saw_it(scene):
         for obj in tracked + pieces:
             live.setdefault(obj.name, {})[frame] = np.array(obj.matrix_world.translation)
     leave = scene.frame_current
-    slow_motion.end_slow_motion(scene, settle=False)
     slicing.hand_over_now(scene)
     assert scene.frame_current == leave and motion_record.bullet_is_live(scene)
     after = play(scene, range(leave + 1, leave + 25), tracked + pieces)
