@@ -35,7 +35,7 @@ def heavy_input(tmp_path_factory) -> Path:
     """A .blend whose bake takes long enough to be caught at each stage (a dense sphere, written big)."""
     path = tmp_path_factory.mktemp("heavy") / "dense.blend"
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=256, ring_count=128)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=384, ring_count=192)  # the .glb write must last a while
     bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
     return path
 
@@ -76,7 +76,7 @@ def wait_for(condition, process: subprocess.Popen, timeout: float = 120.0) -> bo
             return True
         if process.poll() is not None:
             return False
-        time.sleep(0.002)
+        time.sleep(0.001)
     raise AssertionError("the bake neither reached the moment nor ended")
 
 
