@@ -91,14 +91,12 @@ class Motion:
 def recorded_motions(objects, scene: bpy.types.Scene) -> list[Motion | None]:
     """The motion of each object at the current frame from the record; None where it has too few poses."""
     frame = scene.frame_current
-    poses = list(_record(scene).poses)
-    usable = [names for f, names in poses if f <= frame][-POSES_KEPT:]
-    usable_frames = [f for f, _ in poses if f <= frame][-POSES_KEPT:]
-    if not usable_frames or usable_frames[-1] != frame:
+    poses = _record(scene).poses  # consecutive frames, the last one shown last
+    if not poses or poses[-1][0] != frame:
         return [None] * len(objects)
     motions = []
     for obj in objects:
-        matrices = [names.get(obj.name) for names in usable]
+        matrices = [names.get(obj.name) for _, names in poses]
         while matrices and matrices[0] is None:
             matrices.pop(0)
         if len(matrices) < 2 or any(m is None for m in matrices):

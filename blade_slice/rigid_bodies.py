@@ -24,6 +24,8 @@ COLLISION_COLLECTION_COUNT = 20
 COLLISION_SHAPES = ("AUTO", "CONVEX_HULL")
 MIN_MASS = 0.001  # Blender's own lower limit for rigid body mass
 TIME_SCALE_PATH = "rigidbody_world.time_scale"
+# A piece that is not a rigid body yet keeps the options of its body-to-be here.
+BODY_KEY = "blade_slice_body"
 
 
 @dataclass(frozen=True)
@@ -104,10 +106,6 @@ def body_options_for(
         collision_margin=body.collision_margin,
         collision_collections=tuple(collections_in_play(source)),
     )
-
-
-# A piece that is not a rigid body yet keeps the options of its body-to-be here.
-BODY_KEY = "blade_slice_body"
 
 
 def collections_in_play(obj: bpy.types.Object) -> list[bool]:
