@@ -112,6 +112,8 @@ class MeshData:
         offsets = np.asarray(self.face_offsets).reshape(-1)
         self.face_offsets = _as_indices(offsets if offsets.size else [0], "face_offsets", self.num_corners + 1)
         self._check_faces()
+        following = next_corners(self.face_offsets)
+        self._check_distinct_corners(following)
         if self.edges is None:
             if self.corner_edges is not None:
                 raise ValueError("corner_edges must be given together with edges")
@@ -122,7 +124,7 @@ class MeshData:
         self.edges = _as_indices(_rows(self.edges, 2, "edges"), "edges", self.num_vertices, "edge", "vertex")
         self.corner_edges = _as_indices(self.corner_edges, "corner_edges", self.num_edges, "corner", "edge")
         self._check_corner_count()
-        self.check_edges_match_faces()
+        self.check_edges_match_faces(following)
 
     # -- construction -------------------------------------------------------
 
@@ -168,6 +170,7 @@ class MeshData:
         if any(a.domain == "EDGE" for a in self.attributes.values()):
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
+        _check_distinct_edges(np.concatenate([self.edges, edges]), self.num_vertices)
         self.edges = np.concatenate([self.edges, edges])
 
     def add_attribute(self, name: str, domain: str, data, data_type: str = "", is_normal: bool = False) -> Attribute:
@@ -241,16 +244,20 @@ class MeshData:
         for name, attr in self.attributes.items():
             self._check_attribute(name, attr)
 
-    def check_edges_match_faces(self) -> None:
+    def check_edges_match_faces(self, following: np.ndarray | None = None) -> None:
         """Raise ValueError unless each corner's edge joins its vertex to the next corner's.
 
         Edges that no corner uses are loose edges. Two edges joining the same
-        vertices are not looked for (Blender's `Mesh.validate` merges them).
+        vertices, or an edge from a vertex to itself, are refused too (Blender's
+        `Mesh.validate` would merge or drop them and renumber the rest).
         """
-        if not self.num_corners:
-            return
+        if self.num_corners:
+            self._check_corner_edges(next_corners(self.face_offsets) if following is None else following)
+        _check_distinct_edges(self.edges, self.num_vertices)
+
+    def _check_corner_edges(self, following: np.ndarray) -> None:
         start = self.corner_verts
-        end = start.take(next_corners(self.face_offsets), mode="clip")  # indices checked when built
+        end = start.take(following, mode="clip")  # indices checked when built
         joined = self.edges.take(self.corner_edges, axis=0, mode="clip")
         a, b = joined[:, 0], joined[:, 1]
         match = ((a == start) & (b == end)) | ((a == end) & (b == start))
@@ -273,6 +280,28 @@ class MeshData:
         if sizes.size and sizes.min() < 3:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
+
+    def _check_distinct_corners(self, following: np.ndarray) -> None:
+        """No face uses a vertex twice (Blender's `Mesh.validate` would delete it). Two corners of a face of n
+        corners are at most n // 2 steps apart around it, so step k compares each corner with the one k ahead,
+        in the faces of at least 2k corners: one pass over the corners for triangles, two for quads."""
+        sizes = self.face_sizes
+        corners, ahead = None, following  # None: every corner
+        for steps in range(1, int(sizes.max(initial=0)) // 2 + 1):
+            if steps > 1:
+                if corners is None:
+                    corners = np.arange(self.num_corners)
+                kept = np.repeat(sizes >= 2 * steps, sizes)[corners]
+                if not kept.all():
+                    corners, ahead = corners[kept], ahead[kept]
+                ahead = following[ahead]
+            values = self.corner_verts if corners is None else self.corner_verts[corners]
+            repeated = np.flatnonzero(values == self.corner_verts[ahead])
+            if repeated.size:
+                corner = int(repeated[0] if corners is None else corners[repeated[0]])
+                face = int(np.searchsorted(self.face_offsets, corner, side="right")) - 1
+                vertex = int(self.corner_verts[corner])
+                raise ValueError(f"face {face} uses vertex {vertex} twice; a face's corners are distinct")
 
     def _check_corner_count(self) -> None:
         if len(self.corner_edges) != self.num_corners:
@@ -398,6 +427,22 @@ def _pair_keys(edges: np.ndarray, count: int) -> np.ndarray:
     """One integer per undirected edge of vertices 0..count-1."""
     a, b = edges[:, 0].astype(np.int64), edges[:, 1].astype(np.int64)
     return np.minimum(a, b) * count + np.maximum(a, b)
+
+
+def _check_distinct_edges(edges: np.ndarray, count: int) -> None:
+    ends = edges.astype(np.int64)
+    loops = np.flatnonzero(ends[:, 0] == ends[:, 1])
+    if loops.size:
+        raise ValueError(f"edge {int(loops[0])} joins vertex {int(ends[loops[0], 0])} to itself")
+    keys = _pair_keys(ends, count)
+    order = np.argsort(keys, kind="stable")
+    repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+    if repeated.size:
+        first, second = sorted(order[repeated[0] : repeated[0] + 2].tolist())
+        raise ValueError(
+            f"edges {first} and {second} both join vertices {int(ends[first, 0])} and {int(ends[first, 1])}; "
+            "each pair of vertices has at most one edge"
+        )
 
 
 def next_corners(face_offsets: np.ndarray) -> np.ndarray:

@@ -155,13 +155,14 @@ def meshes(draw) -> MeshData:
         return MeshData.empty()
     if kind == "no_faces":
         count = draw(st.integers(1, 12))
-        edges = draw(st.lists(st.tuples(st.integers(0, count - 1), st.integers(0, count - 1)), max_size=10))
+        pairs = st.tuples(st.integers(0, count - 1), st.integers(0, count - 1)).filter(lambda e: e[0] != e[1])
+        edges = draw(st.lists(pairs, max_size=10))
         return MeshData.from_pydata(np.random.default_rng(count).normal(size=(count, 3)), [], edges)
     mesh = draw(solids())[0] if kind == "solid" else open_grid(draw(st.integers(1, 4)), draw(st.integers(1, 4)))
     if kind == "loose_edges":
         extra = draw(st.integers(1, 4))
         positions = np.concatenate([mesh.positions, np.random.default_rng(extra).normal(size=(extra, 3))])
-        loose = [(mesh.num_vertices + i, draw(st.integers(0, len(positions) - 1))) for i in range(extra)]
+        loose = [(mesh.num_vertices + i, draw(st.integers(0, mesh.num_vertices + i - 1))) for i in range(extra)]
         mesh = MeshData.from_pydata(positions, mesh.faces(), loose)
     return mesh
 

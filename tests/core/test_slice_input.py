@@ -521,3 +521,33 @@ def test_closed_mesh_with_a_zero_area_face_still_gives_closed_halves(x):
         half.validate()
         assert edges_match_faces(half) and is_closed_manifold(half)
     assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(8.0, rel=1e-12)
+
+
+def test_two_edges_joining_the_same_vertices_or_a_vertex_to_itself_are_refused():
+    mesh = cube()
+    doubled = np.concatenate([mesh.edges, mesh.edges[[3]][:, ::-1]])
+    with pytest.raises(ValueError, match=r"edges 3 and 12 both join vertices 1 and 2; each pair of vertices has at"):
+        MeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, doubled, mesh.corner_edges)
+    looped = np.concatenate([mesh.edges, [[6, 6]]])
+    with pytest.raises(ValueError, match="edge 12 joins vertex 6 to itself"):
+        MeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, looped, mesh.corner_edges)
+    with pytest.raises(ValueError, match="edges 0 and 12 both join vertices 0 and 1"):
+        mesh.add_loose_edges([[1, 0]])
+    assert len(mesh.edges) == 12  # a refused edge is not added
+
+
+@pytest.mark.parametrize(
+    "face, vertex",
+    [
+        ([0, 1, 1, 2], 1),
+        ([0, 1, 2, 1], 1),
+        ([0, 1, 0], 0),
+        ([3, 4, 5, 6, 7, 8, 4, 2], 4),
+        ([2, 3, 4, 5, 6, 7, 8, 2], 2),
+    ],
+)
+def test_a_face_that_uses_a_vertex_twice_is_refused(face, vertex):
+    positions = np.random.default_rng(1).normal(size=(9, 3))
+    with pytest.raises(ValueError, match=rf"face 1 uses vertex {vertex} twice; a face's corners are distinct"):
+        MeshData.from_pydata(positions, [[0, 1, 2], face])
+    assert MeshData.from_pydata(positions, [[0, 1, 2], list(range(9))]).num_faces == 2
