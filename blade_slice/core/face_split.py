@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .loops import points_in_polygon, split_at_repeats, trace_loops
+from .loops import split_at_repeats, trace_loops, winding_numbers
 from .mesh_data import corners_of_faces
 
 
@@ -160,6 +160,37 @@ def _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_si
     return _concatenate(pieces)
 
 
+def _chords(p: np.ndarray, q: np.ndarray, winding: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chords along the line for the upper pieces, from the gaps between consecutive on-line points `p -> q`
+    (left to right) and the face's winding number over each.
+
+    A simple face winds once or not at all: a chord over each gap inside it. A face that crosses itself (the
+    cap of a self-intersecting surface) can wind twice or backwards: a gap of winding w is then covered |w|
+    times by nested chords, each from where the winding rose to where it falls again (right to left where it
+    is negative), so every chord joins its own two points and each side of the face still closes.
+    """
+    if winding.min(initial=0) >= 0 and winding.max(initial=0) <= 1:
+        inside = winding == 1
+        return p[inside], q[inside]
+    points = np.concatenate([p[:1], q])
+    levels = np.concatenate([[0], winding, [0]])
+    rising: list[int] = []
+    falling: list[int] = []
+    src: list[int] = []
+    dst: list[int] = []
+    for k, point in enumerate(points.tolist()):
+        change = int(levels[k + 1] - levels[k])
+        for _ in range(abs(change)):
+            opened, closes = (rising, falling) if change > 0 else (falling, rising)
+            if closes:
+                start = closes.pop()
+                src.append(start if change < 0 else point)
+                dst.append(point if change < 0 else start)
+            else:
+                opened.append(point)
+    return np.array(src, dtype=np.int64), np.array(dst, dtype=np.int64)
+
+
 def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
     """Split one face that the plane crosses more than twice, or along its own edge."""
     crossed = ctx.cut_rank[ctx.corner_edges[corners]] >= 0
@@ -194,10 +225,10 @@ def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
     long_enough = xy[q, 0] - xy[p, 0] > 1e-12 * (1.0 + np.abs(xy[:, 0]).max())
     candidates = ~adjacent & long_enough
     mids = 0.5 * (xy[p] + xy[q])
-    inside = np.zeros(len(p), dtype=bool)
+    winding = np.zeros(len(p), dtype=np.int64)
     if candidates.any():
-        inside[candidates] = points_in_polygon(mids[candidates], xy)
-    chord_p, chord_q = p[inside], q[inside]
+        winding[candidates] = winding_numbers(mids[candidates], xy)
+    chord_p, chord_q = _chords(p, q, winding)
 
     pieces = []
     for sign, ring_edges, chord_src, chord_dst in (

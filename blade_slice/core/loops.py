@@ -141,13 +141,25 @@ def signed_area(xy: np.ndarray) -> float:
 
 def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """Even-odd test of many 2D points against one closed polygon."""
+    up, down = _ray_crossings(points, polygon)
+    return (up + down) % 2 == 1
+
+
+def winding_numbers(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """How many times the closed polygon winds counter-clockwise around each 2D point (the nonzero rule)."""
+    up, down = _ray_crossings(points, polygon)
+    return up - down
+
+
+def _ray_crossings(points: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each point, how many polygon edges running up and how many running down cross the ray to its right."""
     a = polygon
     b = np.roll(polygon, -1, axis=0)
     px = points[:, 0:1]
     py = points[:, 1:2]
-    straddle = (a[:, 1] > py) != (b[:, 1] > py)
+    above_a, above_b = a[:, 1] > py, b[:, 1] > py
     # Edges that do not straddle a point's line may divide by (near) zero; their x is never used.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         x_cross = a[:, 0] + (py - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
-    crossings = np.count_nonzero(straddle & (px < x_cross), axis=1)
-    return (crossings % 2) == 1
+    right = px < x_cross
+    return np.count_nonzero(~above_a & above_b & right, axis=1), np.count_nonzero(above_a & ~above_b & right, axis=1)

@@ -25,6 +25,8 @@ from .transforms import at_unit_scale
 from .welding import position_classes
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
+# Seam copies of a vertex are one position up to this fraction of the largest coordinate: 8 float32 steps.
+WELD_ROUNDING = 2.0**-20
 
 
 @dataclass
@@ -84,9 +86,10 @@ def slice_mesh(
       world space (the object's `matrix_world`), so fragments of one object, and
       of its fragments, share one projection and one texel density.
     - `tolerance`: vertices closer to the plane than this fraction of the
-      mesh's size count as on the plane and belong to both halves; vertices on
-      the plane closer than that to each other are one point of the cap's
-      outline (a mesh split at seams caps as its welded copy does).
+      mesh's size count as on the plane and belong to both halves. Copies of
+      a vertex (equal up to float32 rounding) are one point of the cap's
+      outline, and so are crossings of copies of an edge (a mesh split at
+      seams caps as its welded copy does).
     """
     point = np.asarray(plane_point, dtype=np.float64).reshape(-1)
     normal = np.asarray(plane_normal, dtype=np.float64).reshape(-1)
@@ -236,14 +239,29 @@ class _Cut:
         return _Contact(touching, in_plane, ~referenced[in_plane], on_plane_vertices[~in_an_edge[on_plane_vertices]])
 
     def _weld_on_plane_vertices(self, joined: list[OnPlaneEdges]) -> None:
-        """Give every vertex on the plane a node: the lowest vertex at its position, within the snap distance.
+        """Give every vertex on the plane a node: one per point of the cut's outline.
 
-        The ends of an edge stay apart however short it is: they are joined already.
+        Seam copies meet only by position, so the mesh's own vertices that matter (those on the plane, and the
+        ends of the crossed edges) are welded by position, within float32 rounding; a vertex on the plane takes
+        its position's node, a crossing its edge's pair of positions. Crossings of two distinct edges stay
+        apart however close they are (the tiny loop round a vertex just off the plane keeps its shape), and so
+        do the ends of an edge on the plane however short it is: they are joined already.
         """
-        ids = np.concatenate([np.flatnonzero(self.side == 0), self.V + np.arange(self.K)])
-        apart = np.searchsorted(ids, np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined]))
-        self.on_plane_ids = ids
-        self.on_plane_nodes = ids[position_classes(self._extended_positions(ids), self.snap_distance, apart)]
+        V = self.V
+        on_plane = np.flatnonzero(self.side == 0)
+        ends = self.mesh.edges[self.crossings.edges].astype(np.int64)
+        vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
+        pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
+        apart = np.searchsorted(vertices, pairs[(pairs < V).all(axis=1)])
+        positions = self.mesh.positions[vertices]
+        reach = WELD_ROUNDING * float(np.abs(positions).max(initial=0.0))
+        position_of = vertices[position_classes(positions, reach, apart)]
+        a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
+        _, first, same_edge = np.unique(np.minimum(a, b) * V + np.maximum(a, b), return_index=True, return_inverse=True)
+        self.on_plane_ids = np.concatenate([on_plane, V + np.arange(self.K)])
+        self.on_plane_nodes = np.concatenate(
+            [position_of[np.searchsorted(vertices, on_plane)], V + first[same_edge.reshape(-1)]]
+        )
         for e in joined:
             e.start_node, e.end_node = self._nodes(e.start), self._nodes(e.end)
 

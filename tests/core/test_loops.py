@@ -3,7 +3,7 @@ open chains counted, walks split where they pass a node twice."""
 
 import numpy as np
 
-from blade_slice.core.loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
+from blade_slice.core.loops import points_in_polygon, signed_area, split_at_repeats, trace_loops, winding_numbers
 
 
 def chain(nodes):
@@ -82,3 +82,13 @@ def test_signed_area_and_points_in_polygon():
     c_shape = np.array([[0, 0], [3, 0], [3, 1], [1, 1], [1, 2], [3, 2], [3, 3], [0, 3]], float)
     points = np.array([[0.5, 1.5], [2.0, 1.5], [2.0, 0.5], [4.0, 0.5]])
     np.testing.assert_array_equal(points_in_polygon(points, c_shape), [True, False, True, False])
+
+
+def test_winding_numbers_count_turns_and_their_direction():
+    angles = np.pi / 2 + np.arange(5) * 4 * np.pi / 5
+    pentagram = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # winds twice round its centre
+    points = np.array([[0.0, 0.0], [0.0, 0.6], [0.0, 2.0]])
+    np.testing.assert_array_equal(winding_numbers(points, pentagram), [2, 1, 0])
+    np.testing.assert_array_equal(winding_numbers(points, pentagram[::-1]), [-2, -1, 0])
+    # The even-odd rule sees the doubly wound centre as outside.
+    np.testing.assert_array_equal(points_in_polygon(points, pentagram), [False, True, False])

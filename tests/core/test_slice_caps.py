@@ -804,3 +804,22 @@ def test_open_outlines_are_counted_per_half():
     assert (rim.upper_open_chains, rim.lower_open_chains) == (0, 0)
     for half, _ in halves(rim):
         assert open_edges_by_position(half) == boundary_edge_count(half)
+
+
+def test_a_solid_whose_faces_cross_themselves_cuts_into_closed_halves():
+    """A pentagram prism: its end faces wind twice round the centre, as the cap of a self-intersecting
+    surface does (a cow's, re-cut in a shatter). Each side of such a face gets nested chords, so the
+    halves close and the signed volumes, which count the centre twice, add up."""
+    angles = np.pi / 2 + np.arange(5) * 4 * np.pi / 5
+    mesh = prism(np.stack([np.cos(angles), np.sin(angles)], axis=1))
+    assert is_closed_manifold(mesh)
+    rng = np.random.default_rng(1)
+    cut = 0
+    for _ in range(200):
+        result = slice_mesh(mesh, rng.uniform(-0.8, 0.8, 3), rng.normal(size=3))
+        if result.missed:
+            continue
+        cut += 1
+        assert is_closed_manifold(result.upper) and is_closed_manifold(result.lower)
+        assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(signed_volume(mesh), rel=1e-9)
+    assert cut > 100
