@@ -81,7 +81,8 @@ import bpy
 import numpy as np
 
 from . import compat
-from .core.mesh_data import MeshData, corners_of_faces
+from .core.mesh_data import MeshData
+from .core.ragged import corners_of_faces
 
 # MeshData attribute names this module gives a meaning; neither can clash with
 # a Blender attribute because ':' never appears in the names Blender makes.

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
+from .ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 
 # How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
 _PROBE_OFFSET = 1e-7
@@ -64,19 +65,6 @@ class CapFaces:
     @property
     def count(self) -> int:
         return len(self.offsets) - 1
-
-
-def cap_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit axes spanning the plane, with `e1 x e2 = normal`.
-
-    They depend on the normal alone, so every cut by the same plane, and every
-    later cut of a fragment, projects its cap the same way.
-    """
-    reference = np.eye(3)[int(np.argmin(np.abs(normal)))]
-    e1 = np.cross(reference, normal)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(normal, e1)
-    return e1, e2
 
 
 def build_caps(
@@ -195,16 +183,12 @@ def _empty_caps(open_chains: int = 0) -> CapFaces:
 def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loops: int, open_chains: int) -> CapFaces:
     """Flat arrays of the cap faces, with each face edge found among the half's edges on the plane or made new."""
     joined = _concatenated(faces)
-    sizes = np.array([len(f.nodes) for f in faces], dtype=np.int64)
-    offsets = np.zeros(len(faces) + 1, dtype=np.int64)
-    np.cumsum(sizes, out=offsets[1:])
-    following = np.arange(1, offsets[-1] + 1)
-    following[offsets[1:] - 1] = offsets[:-1]
-    a, b = joined.vertices, joined.vertices[following]
+    offsets = offsets_from_sizes([len(f.nodes) for f in faces])
+    a, b = joined.vertices, joined.vertices[next_corners(offsets)]
     span = int(max(a.max(), edges.start.max(), edges.end.max())) + 1
-    key = np.minimum(a, b) * span + np.maximum(a, b)
+    key = pair_keys(a, b, span)
     # Where a cap edge joins the same two vertices as an edge of the half, it is that edge.
-    known_keys = np.minimum(edges.start, edges.end) * span + np.maximum(edges.start, edges.end)
+    known_keys = pair_keys(edges.start, edges.end, span)
     known_keys, first = np.unique(known_keys, return_index=True)
     at = np.minimum(np.searchsorted(known_keys, key), len(known_keys) - 1)
     known = known_keys[at] == key
@@ -219,7 +203,7 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
         offsets=offsets,
         source_corner=joined.source_corner.astype(np.int64),
         source_crossing=joined.source_crossing.astype(bool),
-        new_edges=np.stack([new_keys // span, new_keys % span], axis=1).astype(np.int64),
+        new_edges=pairs_of_keys(new_keys, span),
         loops=loops,
         open_chains=open_chains,
         boundary_edges=np.unique(outline),
@@ -240,8 +224,7 @@ def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     opposite_count = np.where(uniq[pos] == opposite, counts[pos], 0)
     # The rank of each edge among the edges with its key, in input order.
     order = np.argsort(inverse, kind="stable")
-    group_start = np.zeros(len(uniq), dtype=np.int64)
-    np.cumsum(counts[:-1], out=group_start[1:])
+    group_start = offsets_from_sizes(counts)[:-1]
     rank = np.empty(len(key), dtype=np.int64)
     rank[order] = np.arange(len(key)) - group_start[inverse[order]]
     return rank < counts[inverse] - opposite_count
@@ -331,9 +314,7 @@ def _fill_with_holes(outer: _Loop, holes: list[_Loop], existing: set[tuple[int, 
     """Split a region with holes into hole-free faces joined by bridge edges."""
     loops = [outer] + holes
     joined = _concatenated(loops)
-    sizes = [len(loop.nodes) for loop in loops]
-    starts = np.cumsum([0] + sizes[:-1])
-    following = np.concatenate([start + np.roll(np.arange(size), -1) for start, size in zip(starts, sizes)])
+    following = next_corners(offsets_from_sizes([len(loop.nodes) for loop in loops]))
     bridges = np.asarray(_find_bridges(loops, joined, existing), dtype=np.int64).reshape(-1, 2)
     src = np.concatenate([np.arange(len(following)), bridges[:, 0], bridges[:, 1]])
     dst = np.concatenate([following, bridges[:, 1], bridges[:, 0]])
@@ -366,11 +347,10 @@ def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, in
     them. No bridge runs along an edge the half already has on the plane (`existing`).
     """
     nodes, xy = joined.nodes, joined.xy
-    sizes = [len(loop.nodes) for loop in loops]
-    starts = np.cumsum([0] + sizes[:-1]).tolist()
-    local = [np.arange(size) for size in sizes]
-    following = np.concatenate([start + np.roll(k, -1) for start, k in zip(starts, local)])
-    preceding = np.concatenate([start + np.roll(k, 1) for start, k in zip(starts, local)])
+    offsets = offsets_from_sizes([len(loop.nodes) for loop in loops])
+    following = next_corners(offsets)
+    preceding = np.empty_like(following)
+    preceding[following] = np.arange(len(following))
     partners: dict[int, list[int]] = {}
     for a, b in existing:
         partners.setdefault(a, []).append(b)
@@ -378,7 +358,7 @@ def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, in
     segments = _Segments(xy, xy[following], nodes, nodes[following])
     bridges: list[tuple[int, int]] = []
     joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(segments.node_a.tolist(), segments.node_b.tolist())}
-    holes = [(start, xy[start : start + size]) for start, size in zip(starts[1:], sizes[1:])]
+    holes = [(start, xy[start:end]) for start, end in zip(offsets[1:-1].tolist(), offsets[2:].tolist())]
     for mirror in (1.0, -1.0):
         # Right bridges from the hole reaching furthest right first, then the mirror image.
         for start, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):

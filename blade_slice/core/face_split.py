@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .loops import split_at_repeats, trace_loops, winding_numbers
-from .mesh_data import corners_of_faces
+from .plane_basis import plane_basis
+from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 
 
 @dataclass
@@ -42,8 +43,7 @@ class Pieces:
         keep = self.side == side
         sizes = np.diff(self.offsets)[keep]
         element_mask = np.repeat(keep, np.diff(self.offsets))
-        offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
-        np.cumsum(sizes, out=offsets[1:])
+        offsets = offsets_from_sizes(sizes)
         return Pieces(self.corner[element_mask], self.crossing[element_mask], offsets, self.face[keep], self.side[keep])
 
 
@@ -104,10 +104,8 @@ def _simple_faces(s, face_of, local_offsets, sizes):
     nz_pos = np.flatnonzero(nz)
     nz_face = face_of[nz_pos]
     nz_count = np.bincount(nz_face, minlength=n_faces)
-    nz_offsets = np.zeros(n_faces + 1, dtype=np.int64)
-    np.cumsum(nz_count, out=nz_offsets[1:])
-    nxt = np.arange(1, len(nz_pos) + 1)
-    nxt[nz_offsets[1:] - 1] = nz_offsets[:-1]
+    nz_offsets = offsets_from_sizes(nz_count)
+    nxt = next_corners(nz_offsets)
     change = s[nz_pos] != s[nz_pos[nxt]]
     local = nz_pos - local_offsets[nz_face]
     gap = (local[nxt] - local - 1) % sizes[nz_face]
@@ -134,7 +132,7 @@ def _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_si
     # The ring: every corner, followed by the crossing on its edge if it has one.
     counts = 1 + crossed
     ring_len = int(counts.sum())
-    orig_at = np.cumsum(counts) - counts
+    orig_at = offsets_from_sizes(counts)[:-1]
     ring_corner = np.repeat(corner, counts)
     ring_face = np.repeat(face_of, counts)
     ring_crossing = np.ones(ring_len, dtype=bool)
@@ -146,13 +144,11 @@ def _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_si
         member[orig_at] = (s == sign) | on_plane_here
         piece_face = ring_face[member]
         counts_per_face = np.bincount(piece_face, minlength=len(faces))[simple]
-        offsets = np.zeros(len(counts_per_face) + 1, dtype=np.int64)
-        np.cumsum(counts_per_face, out=offsets[1:])
         pieces.append(
             Pieces(
                 ring_corner[member],
                 ring_crossing[member],
-                offsets,
+                offsets_from_sizes(counts_per_face),
                 faces[simple],
                 np.full(len(counts_per_face), sign, dtype=np.int8),
             )
@@ -197,14 +193,14 @@ def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
     counts = 1 + crossed
     ring_corner = np.repeat(corners, counts)
     ring_crossing = np.ones(len(ring_corner), dtype=bool)
-    ring_crossing[np.cumsum(counts) - counts] = False
+    ring_crossing[offsets_from_sizes(counts)[:-1]] = False
     ring_side = np.where(ring_crossing, 0, ctx.side[ctx.corner_verts[ring_corner]])
     pts = ctx.element_positions(ring_corner, ring_crossing)
 
     face_normal = _newell_normal(pts)
     along = np.cross(ctx.normal, face_normal)
     if np.linalg.norm(along) < 1e-12:
-        along = _any_perpendicular(ctx.normal)
+        along = plane_basis(ctx.normal)[0]
     along /= np.linalg.norm(along)
     up = np.cross(face_normal, along)  # points to the upper side within the face
     xy = np.stack([pts @ along, pts @ up], axis=1)
@@ -245,13 +241,10 @@ def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
                 pieces.append((sign, elements))
     corner_list = [ring_corner[e] for _, e in pieces]
     crossing_list = [ring_crossing[e] for _, e in pieces]
-    sizes = np.array([len(e) for _, e in pieces], dtype=np.int64)
-    offsets = np.zeros(len(pieces) + 1, dtype=np.int64)
-    np.cumsum(sizes, out=offsets[1:])
     return Pieces(
         np.concatenate(corner_list) if pieces else np.zeros(0, np.int64),
         np.concatenate(crossing_list) if pieces else np.zeros(0, bool),
-        offsets,
+        offsets_from_sizes([len(e) for _, e in pieces]),
         np.full(len(pieces), face, dtype=np.int64),
         np.array([sign for sign, _ in pieces], dtype=np.int8),
     )
@@ -268,11 +261,6 @@ def _newell_normal(pts: np.ndarray) -> np.ndarray:
     )
     length = np.linalg.norm(normal)
     return normal / length if length > 0 else np.array([0.0, 0.0, 1.0])
-
-
-def _any_perpendicular(v: np.ndarray) -> np.ndarray:
-    axis = np.eye(3)[int(np.argmin(np.abs(v)))]
-    return np.cross(v, axis)
 
 
 def _concatenate(parts: list[Pieces]) -> Pieces:
@@ -328,13 +316,9 @@ def piece_edge_ids(ctx: CutContext, pieces: Pieces, edges: np.ndarray) -> tuple[
     ids[whole] = e[whole]
 
     chord = ids < 0
-    lo = np.minimum(vi[chord], vj[chord])
-    hi = np.maximum(vi[chord], vj[chord])
-    keys = lo * (len(ctx.positions) + K + 1) + hi
-    unique_keys, inverse = np.unique(keys, return_inverse=True)
-    chord_verts = np.stack(
-        [unique_keys // (len(ctx.positions) + K + 1), unique_keys % (len(ctx.positions) + K + 1)], axis=1
-    )
+    span = len(ctx.positions) + K + 1
+    unique_keys, inverse = np.unique(pair_keys(vi[chord], vj[chord], span), return_inverse=True)
+    chord_verts = pairs_of_keys(unique_keys, span)
     ids[chord] = E + 2 * K + inverse.reshape(-1)
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.
@@ -353,10 +337,9 @@ def _reuse_existing(ids, chord_verts, edges, side, E, K, V):
     if not len(flat_ids):
         return ids, chord_verts
     span = V + K + 1
-    fe = edges[flat_ids].astype(np.int64)
-    flat_keys = np.minimum(fe[:, 0], fe[:, 1]) * span + np.maximum(fe[:, 0], fe[:, 1])
+    flat_keys = pair_keys(edges[flat_ids, 0], edges[flat_ids, 1], span)
     order = np.argsort(flat_keys)
-    chord_keys = chord_verts[:, 0] * span + chord_verts[:, 1]
+    chord_keys = pair_keys(chord_verts[:, 0], chord_verts[:, 1], span)
     pos = np.clip(np.searchsorted(flat_keys[order], chord_keys), 0, len(order) - 1)
     existing = both_orig & (flat_keys[order][pos] == chord_keys)
     if not existing.any():

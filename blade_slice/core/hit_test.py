@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .ragged import next_corners
 from .view_plane import StrokeWedge
 
 # The faces of a box whose corners are in Blender's `Object.bound_box` order
@@ -140,15 +141,12 @@ def _hit_mask(rows: np.ndarray, batch: MeshBatch) -> np.ndarray:
 
     # Each face edge runs from a corner to the face's next corner.
     corner_side = (distance > 0.0)[batch.corner_verts]
-    last_corners = batch.face_offsets[1:] - 1
-    next_side = np.empty_like(corner_side)
-    next_side[:-1] = corner_side[1:]
-    next_side[last_corners] = corner_side[batch.face_offsets[:-1]]
-    crossing = np.flatnonzero(corner_side != next_side)
+    following = next_corners(batch.face_offsets)
+    crossing = np.flatnonzero(corner_side != corner_side[following])
     if len(crossing) == 0:
         return np.zeros(batch.count, dtype=bool)
     face = np.searchsorted(batch.face_offsets, crossing, side="right") - 1
-    next_corner = np.where(crossing == last_corners[face], batch.face_offsets[face], crossing + 1)
+    next_corner = following[crossing]
 
     # Wedge bounds at the crossing points; d0 - d1 != 0 since the sides differ.
     v0 = batch.corner_verts[crossing]

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh_data import MeshData, check_positions
+from .ragged import offsets_from_sizes
 from .transforms import unit_exponent
 
 
@@ -39,7 +40,7 @@ def _fan_corners(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.nd
     sizes = mesh.face_sizes if faces is None else mesh.face_sizes[faces]
     fans = sizes.astype(np.int64) - 2
     first = np.repeat(starts.astype(np.int64), fans)
-    step = np.arange(len(first)) - np.repeat(np.cumsum(fans) - fans, fans)
+    step = np.arange(len(first)) - np.repeat(offsets_from_sizes(fans)[:-1], fans)
     return first, first + step + 1, first + step + 2
 
 

@@ -14,6 +14,8 @@ from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
+from .ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
+
 DOMAINS = ("POINT", "EDGE", "FACE", "CORNER")
 
 # Blender attribute data types by numpy kind and item width; used when a caller
@@ -138,15 +140,16 @@ class MeshData:
         """Like Blender's `Mesh.from_pydata`; `edges` adds loose edges (one that a face has is not added again)."""
         positions = np.asarray(list(vertices), dtype=np.float64)
         face_list = [list(f) for f in faces]
-        offsets = np.zeros(len(face_list) + 1, dtype=np.int64)
-        np.cumsum([len(f) for f in face_list], out=offsets[1:])
+        offsets = offsets_from_sizes([len(f) for f in face_list])
         # No dtype here: MeshData refuses a float or too large index instead of casting it.
         mesh = cls(positions, np.asarray([v for f in face_list for v in f]), offsets)
         loose = _as_indices(_rows(list(edges), 2, "edges"), "edges", mesh.num_vertices, "edge", "vertex")
         if len(loose):
-            keys = _pair_keys(loose, mesh.num_vertices)
+            count, faces_edges = mesh.num_vertices, mesh.edges
+            keys = pair_keys(loose[:, 0], loose[:, 1], count)
             first = np.sort(np.unique(keys, return_index=True)[1])
-            mesh.add_loose_edges(loose[first[~np.isin(keys[first], _pair_keys(mesh.edges, mesh.num_vertices))]])
+            known = pair_keys(faces_edges[:, 0], faces_edges[:, 1], count)
+            mesh.add_loose_edges(loose[first[~np.isin(keys[first], known)]])
         return mesh
 
     @classmethod
@@ -423,18 +426,12 @@ def _describe(value) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 
-def _pair_keys(edges: np.ndarray, count: int) -> np.ndarray:
-    """One integer per undirected edge of vertices 0..count-1."""
-    a, b = edges[:, 0].astype(np.int64), edges[:, 1].astype(np.int64)
-    return np.minimum(a, b) * count + np.maximum(a, b)
-
-
 def _check_distinct_edges(edges: np.ndarray, count: int) -> None:
     ends = edges.astype(np.int64)
     loops = np.flatnonzero(ends[:, 0] == ends[:, 1])
     if loops.size:
         raise ValueError(f"edge {int(loops[0])} joins vertex {int(ends[loops[0], 0])} to itself")
-    keys = _pair_keys(ends, count)
+    keys = pair_keys(ends[:, 0], ends[:, 1], count)
     order = np.argsort(keys, kind="stable")
     repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
     if repeated.size:
@@ -445,37 +442,13 @@ def _check_distinct_edges(edges: np.ndarray, count: int) -> None:
         )
 
 
-def next_corners(face_offsets: np.ndarray) -> np.ndarray:
-    """For each corner, the index of the next corner around its face."""
-    n = int(face_offsets[-1])
-    nxt = np.arange(1, n + 1, dtype=np.int64)
-    if n:
-        nxt[face_offsets[1:] - 1] = face_offsets[:-1]
-    return nxt
-
-
-def corners_of_faces(face_offsets: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """All corners of the given faces (in order), the position in `faces` each belongs to, and their offsets."""
-    sizes = (face_offsets[faces + 1] - face_offsets[faces]).astype(np.int64)
-    offsets = np.zeros(len(faces) + 1, dtype=np.int64)
-    np.cumsum(sizes, out=offsets[1:])
-    corners = np.repeat(face_offsets[faces].astype(np.int64) - offsets[:-1], sizes) + np.arange(int(offsets[-1]))
-    return corners, np.repeat(np.arange(len(faces)), sizes), offsets
-
-
-def corner_faces(face_offsets: np.ndarray) -> np.ndarray:
-    """For each corner, the index of its face."""
-    return np.repeat(np.arange(len(face_offsets) - 1, dtype=np.int64), np.diff(face_offsets))
-
-
 def derive_edges(corner_verts: np.ndarray, face_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique undirected edges of the faces, and each corner's edge (to the next corner's vertex)."""
     if len(corner_verts) == 0:
         return np.zeros((0, 2), np.int32), np.zeros(0, np.int32)
     a = corner_verts.astype(np.int64)
     b = a[next_corners(face_offsets)]
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    keys = lo * (int(hi.max()) + 1) + hi
-    unique_keys, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    edges = np.stack([lo[first], hi[first]], axis=1).astype(np.int32)
+    span = int(max(a.max(), b.max())) + 1
+    unique_keys, inverse = np.unique(pair_keys(a, b, span), return_inverse=True)
+    edges = pairs_of_keys(unique_keys, span).astype(np.int32)
     return edges, inverse.astype(np.int32).reshape(-1)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh_data import MeshData, corners_of_faces
+from .mesh_data import MeshData
+from .ragged import corners_of_faces
 from .welding import connected_labels, position_classes
 
 

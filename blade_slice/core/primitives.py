@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .mesh_data import MeshData
+from .ragged import offsets_from_sizes
 
 # Corner offsets (da, db) of one grid quad, in winding order.
 _QUAD_CORNERS = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
@@ -24,12 +25,6 @@ def _quad_grid(na: int, nb: int) -> tuple[np.ndarray, np.ndarray]:
     """Grid coordinates (a, b), each (na * nb, 4), of the corners of an na x nb block of quads."""
     a, b = np.meshgrid(np.arange(na), np.arange(nb), indexing="ij")
     return a.reshape(-1, 1) + _QUAD_CORNERS[:, 0], b.reshape(-1, 1) + _QUAD_CORNERS[:, 1]
-
-
-def _offsets(face_sizes: np.ndarray) -> np.ndarray:
-    offsets = np.zeros(len(face_sizes) + 1, dtype=np.int64)
-    np.cumsum(face_sizes, out=offsets[1:])
-    return offsets
 
 
 def _uniform_mesh(positions: np.ndarray, faces: np.ndarray) -> MeshData:
@@ -85,7 +80,7 @@ def prism(profile: np.ndarray, depth: float = 2.0) -> MeshData:
     bottom = np.arange(n)[::-1]
     corner_verts = np.concatenate([top, bottom, sides.reshape(-1)])
     sizes = np.concatenate([[n, n], np.full(n, 4)])
-    return MeshData(positions, corner_verts, _offsets(sizes))
+    return MeshData(positions, corner_verts, offsets_from_sizes(sizes))
 
 
 def cube(size: float = 2.0) -> MeshData:
@@ -172,7 +167,7 @@ def uv_sphere(segments: int = 32, rings: int = 16, radius: float = 1.0, triangul
         sizes = np.full(2 * segments + 2 * quad_count, 3)
     else:
         sizes = np.concatenate([np.full(segments, 3), np.full(quad_count, 4), np.full(segments, 3)])
-    mesh = MeshData(positions, vertex(a, b).reshape(-1)[picked], _offsets(sizes))
+    mesh = MeshData(positions, vertex(a, b).reshape(-1)[picked], offsets_from_sizes(sizes))
     _uv_map(mesh, u.reshape(-1)[picked], v.reshape(-1)[picked])
     return mesh
 
@@ -250,9 +245,9 @@ def join_meshes(*meshes: MeshData) -> MeshData:
         other = {name: (a.domain, a.data_type) for name, a in mesh.attributes.items()}
         if other != layout:
             raise ValueError(f"cannot join meshes with different attributes: {layout} and {other}")
-    vertex_base = _offsets(np.array([m.num_vertices for m in meshes]))
-    corner_base = _offsets(np.array([m.num_corners for m in meshes]))
-    edge_base = _offsets(np.array([m.num_edges for m in meshes]))
+    vertex_base = offsets_from_sizes(np.array([m.num_vertices for m in meshes]))
+    corner_base = offsets_from_sizes(np.array([m.num_corners for m in meshes]))
+    edge_base = offsets_from_sizes(np.array([m.num_edges for m in meshes]))
     joined = MeshData(
         np.concatenate([m.positions for m in meshes]),
         np.concatenate([m.corner_verts + vertex_base[i] for i, m in enumerate(meshes)]),

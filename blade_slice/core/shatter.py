@@ -14,9 +14,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .cap import cap_frame
 from .mass import surface_area, volume_and_center
 from .mesh_data import MeshData
+from .plane_basis import plane_basis
 from .slicer import slice_mesh
 
 # Kept on faces and edges between cuts, so caps from earlier cuts stay known.
@@ -189,7 +189,7 @@ def _random_normal(rng, view) -> np.ndarray:
         while np.linalg.norm(v) < 1e-9:
             v = rng.normal(size=3)
         return v / np.linalg.norm(v)
-    e1, e2 = cap_frame(view)
+    e1, e2 = plane_basis(view)
     angle = rng.uniform(0.0, np.pi)
     return np.cos(angle) * e1 + np.sin(angle) * e2
 

@@ -12,15 +12,18 @@ draws through crossed faces (see `face_split.piece_edge_ids`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
 from .attribute_transfer import blend, defaults
-from .cap import CapFaces, OnPlaneEdges, build_caps, cap_frame
+from .cap import CapFaces, OnPlaneEdges, build_caps
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .mesh_data import MeshData, check_material_index, check_tolerance, corners_of_faces
+from .mesh_data import MeshData, check_material_index, check_tolerance
+from .plane_basis import plane_basis
+from .ragged import corners_of_faces, next_corner_of, offsets_from_sizes, pair_keys
 from .transforms import at_unit_scale
 from .welding import position_classes
 
@@ -170,7 +173,7 @@ class _Cut:
             mesh.corner_verts,
             mesh.corner_edges,
             fo,
-            _NextCorner(fo),
+            functools.partial(next_corner_of, fo),
             side,
             crossings.rank,
             mesh.positions,
@@ -257,7 +260,7 @@ class _Cut:
         reach = WELD_ROUNDING * float(np.abs(positions).max(initial=0.0))
         position_of = vertices[position_classes(positions, reach, apart)]
         a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
-        _, first, same_edge = np.unique(np.minimum(a, b) * V + np.maximum(a, b), return_index=True, return_inverse=True)
+        _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
         self.on_plane_ids = np.concatenate([on_plane, V + np.arange(self.K)])
         self.on_plane_nodes = np.concatenate(
             [position_of[np.searchsorted(vertices, on_plane)], V + first[same_edge.reshape(-1)]]
@@ -289,7 +292,7 @@ class _Cut:
         """Face offsets of the faces kept whole, in order."""
         if self.face_size:
             return np.arange(0, (np.count_nonzero(face_mask) + 1) * self.face_size, self.face_size, dtype=np.int32)
-        return np.concatenate([[0], np.cumsum(self.face_sizes[face_mask], dtype=np.int32)]).astype(np.int32)
+        return offsets_from_sizes(self.face_sizes[face_mask]).astype(np.int32)
 
     def _corner_mask(self, face_mask: np.ndarray) -> np.ndarray:
         return np.repeat(face_mask, self.face_size or self.face_sizes)
@@ -353,7 +356,7 @@ class _Cut:
 
     def _cap_xy(self):
         """Vertices' coordinates in the frame of the upper cap (seen from below the plane)."""
-        e1, e2 = cap_frame(-self.normal)
+        e1, e2 = plane_basis(-self.normal)
 
         def xy(ids):
             p = self._extended_positions(ids) - self.point
@@ -393,7 +396,7 @@ class _Cut:
         new_sizes = np.concatenate(
             [np.diff(half_pieces.offsets), np.diff(cap_faces.offsets) if cap_faces else np.zeros(0, np.int64)]
         )
-        offsets = np.concatenate([offsets, offsets[-1] + np.cumsum(new_sizes, dtype=np.int32)])
+        offsets = np.concatenate([offsets, offsets[-1] + offsets_from_sizes(new_sizes)[1:]])
         corner_verts = _mapped(
             kept.vertex_map, [mesh.corner_verts[corner_mask], piece_verts[kept.piece_elements]], cap_verts_out
         )
@@ -558,7 +561,7 @@ class _Cut:
         m = options.uv_matrix
         p = self._extended_positions(vertices) @ m[:3, :3].T + m[:3, 3]
         world_normal = options.uv_normal_matrix @ cap_normal
-        e1, e2 = cap_frame(world_normal / np.linalg.norm(world_normal))
+        e1, e2 = plane_basis(world_normal / np.linalg.norm(world_normal))
         uv = np.stack([p @ e1, p @ e2], axis=1) / options.uv_size
         if options.uv_mode == "BOUNDS":
             lo = uv.min(axis=0)
@@ -682,22 +685,3 @@ class _Elements:
     crossing_corner: np.ndarray  # corners whose edge the crossing elements lie on
     next_corner: np.ndarray  # the other corner of that edge
     t: np.ndarray  # where along the edge, from `crossing_corner`
-
-
-class _NextCorner:
-    """The next corner around a face, for the few corners that need it."""
-
-    def __init__(self, face_offsets: np.ndarray):
-        self.face_offsets = face_offsets
-
-    def __call__(self, corners: np.ndarray, faces: np.ndarray | None = None) -> np.ndarray:
-        fo = self.face_offsets
-        if faces is None:
-            faces = np.searchsorted(fo, corners, side="right") - 1
-        nxt = corners + 1
-        wrap = nxt == fo[faces + 1]
-        nxt[wrap] = fo[faces[wrap]]
-        return nxt
-
-
-__all__ = ["SliceResult", "slice_mesh"]

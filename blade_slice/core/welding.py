@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .ragged import pair_keys
+
 # An oblique direction: points that are close are close along it, and distinct points rarely tie on it.
 _SWEEP = np.array([1.0, 0.61803398875, 0.41421356237]) / np.linalg.norm([1.0, 0.61803398875, 0.41421356237])
 
@@ -52,7 +54,7 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
     a, b = np.concatenate(pairs_a), np.concatenate(pairs_b)
     if apart is not None and len(apart) and len(a):
         apart = np.asarray(apart, dtype=np.int64).reshape(-1, 2)
-        keep = ~np.isin(np.minimum(a, b) * n + np.maximum(a, b), np.minimum(*apart.T) * n + np.maximum(*apart.T))
+        keep = ~np.isin(pair_keys(a, b, n), pair_keys(apart[:, 0], apart[:, 1], n))
         a, b = a[keep], b[keep]
     return connected_labels(n, a, b)
 

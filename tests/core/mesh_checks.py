@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from blade_slice.core.mesh_data import MeshData, corner_faces, next_corners
+from blade_slice.core.mesh_data import MeshData
+from blade_slice.core.ragged import corner_faces, next_corners
 
 
 def _half_edges(mesh: MeshData) -> tuple[np.ndarray, np.ndarray]:

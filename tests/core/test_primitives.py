@@ -13,7 +13,7 @@ from mesh_checks import (
     total_area,
 )
 
-from blade_slice.core.mesh_data import MeshData, corner_faces
+from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import (
     c_prism,
     cube,
@@ -25,6 +25,7 @@ from blade_slice.core.primitives import (
     torus,
     uv_sphere,
 )
+from blade_slice.core.ragged import corner_faces
 from tests.support.meshes import AFFINE_TEST_FIELDS, add_test_attributes, affine_test_field, shell_in_shell
 
 # (name, factory, Euler characteristic)

@@ -15,7 +15,8 @@ from mesh_checks import edges_match_faces, face_normals_area_weighted, is_closed
 
 from blade_slice.core import primitives
 from blade_slice.core.mass import volume_and_center
-from blade_slice.core.mesh_data import MeshData, corner_faces
+from blade_slice.core.mesh_data import MeshData
+from blade_slice.core.ragged import corner_faces
 from blade_slice.core.shatter import (
     CAP_EDGE_FLAG,
     CAP_FACE_FLAG,

@@ -14,8 +14,9 @@ from mesh_checks import (
     vertex_sources,
 )
 
-from blade_slice.core.mesh_data import MeshData, corner_faces
+from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import c_prism, cube, prism, torus, uv_sphere
+from blade_slice.core.ragged import corner_faces
 from blade_slice.core.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes, affine_test_field
 

@@ -22,8 +22,9 @@ from mesh_checks import (
 )
 
 from blade_slice.core.mass import mass_properties
-from blade_slice.core.mesh_data import MeshData, corner_faces
+from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import c_prism, cube, cylinder, flip_faces, join_meshes, prism, torus, uv_sphere
+from blade_slice.core.ragged import corner_faces
 from blade_slice.core.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes, affine_test_field, shell_in_shell
 

@@ -1,0 +1,45 @@
+"""The ragged-array helpers on small hand-checked cases."""
+
+import numpy as np
+
+from blade_slice.core.ragged import (
+    corner_faces,
+    corners_of_faces,
+    next_corner_of,
+    next_corners,
+    offsets_from_sizes,
+    pair_keys,
+    pairs_of_keys,
+)
+
+# A triangle, a quad and a pentagon: corners 0-2, 3-6, 7-11.
+OFFSETS = np.array([0, 3, 7, 12])
+
+
+def test_offsets_are_the_running_total_of_the_sizes():
+    np.testing.assert_array_equal(offsets_from_sizes([3, 4, 5]), OFFSETS)
+    np.testing.assert_array_equal(offsets_from_sizes([]), [0])
+    assert offsets_from_sizes(np.array([2], np.int32)).dtype == np.int64
+
+
+def test_corners_know_their_face_and_the_next_corner_round_it():
+    np.testing.assert_array_equal(corner_faces(OFFSETS), [0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 2])
+    np.testing.assert_array_equal(next_corners(OFFSETS), [1, 2, 0, 4, 5, 6, 3, 8, 9, 10, 11, 7])
+    np.testing.assert_array_equal(next_corners(np.array([0])), [])
+    corners = np.array([2, 5, 6, 11])
+    np.testing.assert_array_equal(next_corner_of(OFFSETS, corners), next_corners(OFFSETS)[corners])
+    np.testing.assert_array_equal(next_corner_of(OFFSETS, corners, np.array([0, 1, 1, 2])), [0, 6, 3, 7])
+
+
+def test_corners_of_chosen_faces_come_in_their_order():
+    corners, position, offsets = corners_of_faces(OFFSETS, np.array([2, 0]))
+    np.testing.assert_array_equal(corners, [7, 8, 9, 10, 11, 0, 1, 2])
+    np.testing.assert_array_equal(position, [0, 0, 0, 0, 0, 1, 1, 1])
+    np.testing.assert_array_equal(offsets, [0, 5, 8])
+
+
+def test_pair_keys_ignore_order_and_decode_to_low_high():
+    keys = pair_keys([3, 1, 7], [1, 3, 0], 10)
+    assert keys[0] == keys[1] != keys[2]
+    np.testing.assert_array_equal(pairs_of_keys(keys, 10), [[1, 3], [1, 3], [0, 7]])
+    assert pair_keys([2**20], [2**21], 2**32)[0] == 2**52 + 2**21  # int64, no int32 overflow
