@@ -258,8 +258,8 @@ def cut_along_stroke(
     return cut_objects(
         context,
         targets,
-        tuple(wedge.plane.point),
-        tuple(wedge.plane.normal),
+        wedge.plane.point,
+        wedge.plane.normal,
         options,
         report or _log_report,
         hand_over=hand_over,

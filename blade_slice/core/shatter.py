@@ -84,10 +84,10 @@ def shatter_steps(
     mesh: MeshData,
     pieces: int,
     *,
-    seed: int = 0,
-    jitter: float = 0.0,
-    min_size: float = 0.0,
-    view_direction=None,
+    seed: int = ShatterOptions.seed,
+    jitter: float = ShatterOptions.jitter,
+    min_size: float = ShatterOptions.min_size,
+    view_direction=ShatterOptions.view_direction,
     **slice_options,
 ) -> Generator[tuple[int, int], None, ShatterResult]:
     """The shatter one cut at a time: yields (cuts done, cuts planned), returns the ShatterResult.
