@@ -157,50 +157,13 @@ class _Cut:
     # -- the cut --------------------------------------------------------------
 
     def run(self, options: _CapOptions) -> SliceResult:
-        mesh, side = self.mesh, self.side
-        fo = mesh.face_offsets
         fmax, fmin = self._face_side_range()
         flat = (fmax == 0) & (fmin == 0)
+        side = self.side
         if not flat.any() and (side.min(initial=0) >= 0 or side.max(initial=0) <= 0):
             return self._missed(positive=bool(side.max(initial=0) > 0))
-
-        # What the rest of the cut reads, worked out once: the crossed edges, the split's
-        # view of the mesh, the faces' pieces and what touches the plane.
-        edges = mesh.edges
-        crossings = self.crossings = self._crossings()
-        K = self.K = len(crossings.edges)
-        ctx = self.ctx = CutContext(
-            mesh.corner_verts,
-            mesh.corner_edges,
-            fo,
-            functools.partial(next_corner_of, fo),
-            side,
-            crossings.rank,
-            mesh.positions,
-            crossings.positions,
-            self.normal,
-        )
-
-        crossed = (fmax > 0) & (fmin < 0)
-        flat_lower = self._flat_faces_to_lower(flat)
-        whole = {
-            1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
-            -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
-        }
-        pieces = split_faces(ctx, np.flatnonzero(crossed))
-        piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, edges)
-        self.chord_verts = chord_verts
-        touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
-        on_plane = {h: self._on_plane_edges(h, whole[h], touching, pieces, piece_edges, piece_verts) for h in (1, -1)}
-        self._weld_on_plane_vertices(list(on_plane.values()))
-        self.contact = self._contact(on_plane)
-
-        def half(h) -> _Half:
-            # Both halves fill their caps in the upper cap's frame, so both get the same faces.
-            caps = build_caps(on_plane[h], self._cap_xy(), seen_from_behind=h < 0) if options.enabled else None
-            return self._assemble(h, whole[h], pieces, piece_edges, piece_verts, caps, on_plane[h], options)
-
-        upper, lower = half(1), half(-1)
+        split = self._split(fmax, fmin, flat)
+        upper, lower = (self._assemble(h, split, options) for h in (1, -1))
         return SliceResult(
             upper.mesh,
             lower.mesh,
@@ -208,12 +171,44 @@ class _Cut:
             lower.cap_faces,
             upper.cap_edges,
             lower.cap_edges,
-            crossings=K,
+            crossings=split.K,
             cap_loops=max(upper.loops, lower.loops),
             open_chains=max(upper.open_chains, lower.open_chains),
             upper_open_chains=upper.open_chains,
             lower_open_chains=lower.open_chains,
         )
+
+    def _split(self, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray) -> _Split:
+        """What both halves read, worked out once: the crossed edges, the split's view of the mesh,
+        the faces' pieces and what touches the plane."""
+        mesh, fo = self.mesh, self.mesh.face_offsets
+        crossings = self._crossings()
+        ctx = CutContext(
+            mesh.corner_verts,
+            mesh.corner_edges,
+            fo,
+            functools.partial(next_corner_of, fo),
+            self.side,
+            crossings.rank,
+            mesh.positions,
+            crossings.positions,
+            self.normal,
+        )
+        crossed = (fmax > 0) & (fmin < 0)
+        flat_lower = self._flat_faces_to_lower(flat, ctx)
+        whole = {
+            1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
+            -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
+        }
+        pieces = split_faces(ctx, np.flatnonzero(crossed))
+        piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges)
+        touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
+        on_plane = {
+            h: self._on_plane_edges(h, whole[h], touching, pieces, piece_edges, piece_verts, ctx) for h in (1, -1)
+        }
+        self._weld_on_plane_vertices(list(on_plane.values()), crossings)
+        contact = self._contact(on_plane, crossings)
+        return _Split(crossings, ctx, whole, pieces, piece_edges, piece_verts, chord_verts, on_plane, contact)
 
     def _crossings(self) -> _Crossings:
         edges = self.mesh.edges
@@ -228,9 +223,9 @@ class _Cut:
         pa = self.mesh.positions[ea].astype(np.float64)
         return _Crossings(ids, t, pa + t[:, None] * (self.mesh.positions[eb] - pa), rank, side_max, side_min)
 
-    def _contact(self, on_plane: dict[int, OnPlaneEdges]) -> _Contact:
+    def _contact(self, on_plane: dict[int, OnPlaneEdges], crossings: _Crossings) -> _Contact:
         """Edges and vertices touching the plane: few, so the halves only look at them by index."""
-        side_max, side_min = self.crossings.edge_side_max, self.crossings.edge_side_min
+        side_max, side_min = crossings.edge_side_max, crossings.edge_side_min
         touching = np.flatnonzero((side_max == 0) | (side_min == 0))
         in_plane = touching[(side_max[touching] == 0) & (side_min[touching] == 0)]
         referenced = np.zeros(self.E, dtype=bool)
@@ -241,7 +236,7 @@ class _Cut:
         in_an_edge[self.mesh.edges[touching].ravel()] = True
         return _Contact(touching, in_plane, ~referenced[in_plane], on_plane_vertices[~in_an_edge[on_plane_vertices]])
 
-    def _weld_on_plane_vertices(self, joined: list[OnPlaneEdges]) -> None:
+    def _weld_on_plane_vertices(self, joined: list[OnPlaneEdges], crossings: _Crossings) -> None:
         """Give every vertex on the plane a node: one per point of the cut's outline.
 
         Seam copies meet only by position, so the mesh's own vertices that matter (those on the plane, and the
@@ -252,7 +247,7 @@ class _Cut:
         """
         V = self.V
         on_plane = np.flatnonzero(self.side == 0)
-        ends = self.mesh.edges[self.crossings.edges].astype(np.int64)
+        ends = self.mesh.edges[crossings.edges].astype(np.int64)
         vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
         pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
         apart = np.searchsorted(vertices, pairs[(pairs < V).all(axis=1)])
@@ -261,15 +256,10 @@ class _Cut:
         position_of = vertices[position_classes(positions, reach, apart)]
         a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
         _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
-        self.on_plane_ids = np.concatenate([on_plane, V + np.arange(self.K)])
-        self.on_plane_nodes = np.concatenate(
-            [position_of[np.searchsorted(vertices, on_plane)], V + first[same_edge.reshape(-1)]]
-        )
+        ids = np.concatenate([on_plane, V + np.arange(len(crossings.edges))])
+        nodes = np.concatenate([position_of[np.searchsorted(vertices, on_plane)], V + first[same_edge.reshape(-1)]])
         for e in joined:
-            e.start_node, e.end_node = self._nodes(e.start), self._nodes(e.end)
-
-    def _nodes(self, vertices: np.ndarray) -> np.ndarray:
-        return self.on_plane_nodes[np.searchsorted(self.on_plane_ids, vertices)]
+            e.start_node, e.end_node = nodes[np.searchsorted(ids, e.start)], nodes[np.searchsorted(ids, e.end)]
 
     def _face_side_range(self) -> tuple[np.ndarray, np.ndarray]:
         """Highest and lowest vertex side of every face."""
@@ -303,7 +293,7 @@ class _Cut:
         upper, lower = (self.mesh, empty) if positive else (empty, self.mesh)
         return SliceResult(upper, lower, none, none, none, none)
 
-    def _flat_faces_to_lower(self, flat: np.ndarray) -> np.ndarray:
+    def _flat_faces_to_lower(self, flat: np.ndarray, ctx: CutContext) -> np.ndarray:
         """Faces lying in the plane bound the half they face away from: one facing +normal tops the lower half."""
         result = np.zeros(self.F, dtype=bool)
         faces = np.flatnonzero(flat)
@@ -311,18 +301,20 @@ class _Cut:
             return result
         corners, face_of, _ = corners_of_faces(self.mesh.face_offsets, faces)
         p = self.mesh.positions[self.mesh.corner_verts[corners]].astype(np.float64)
-        q = self.mesh.positions[self.mesh.corner_verts[self.ctx.next_corner(corners, faces[face_of])]]
+        q = self.mesh.positions[self.mesh.corner_verts[ctx.next_corner(corners, faces[face_of])]]
         area_vectors = np.zeros((len(faces), 3))
         np.add.at(area_vectors, face_of, np.cross(p, q))
         result[faces] = area_vectors @ self.normal >= 0
         return result
 
-    def _on_plane_edges(self, h, whole_mask, touching, pieces: Pieces, piece_edges, piece_verts) -> OnPlaneEdges:
+    def _on_plane_edges(
+        self, h, whole_mask, touching, pieces: Pieces, piece_edges, piece_verts, ctx: CutContext
+    ) -> OnPlaneEdges:
         """The half's directed edges that lie on the plane: the candidates for its cap boundary."""
         mesh, side, V = self.mesh, self.side, self.V
         faces = touching[whole_mask[touching]]
         corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
-        nxt = self.ctx.next_corner(corners, faces[face_of])
+        nxt = ctx.next_corner(corners, faces[face_of])
         a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
         flat_edge = (side[a] == 0) & (side[b] == 0)
 
@@ -346,40 +338,34 @@ class _Cut:
             end_node=end,
         )
 
-    def _extended_positions(self, ids: np.ndarray) -> np.ndarray:
+    def _extended_positions(self, ids: np.ndarray, split: _Split) -> np.ndarray:
         ids = np.asarray(ids, dtype=np.int64)
         out = np.empty((len(ids), 3))
         orig = ids < self.V
         out[orig] = self.mesh.positions[ids[orig]]
-        out[~orig] = self.ctx.crossing_positions[ids[~orig] - self.V]
+        out[~orig] = split.crossings.positions[ids[~orig] - self.V]
         return out
 
-    def _cap_xy(self):
+    def _cap_xy(self, split: _Split):
         """Vertices' coordinates in the frame of the upper cap (seen from below the plane)."""
         e1, e2 = plane_basis(-self.normal)
 
         def xy(ids):
-            p = self._extended_positions(ids) - self.point
+            p = self._extended_positions(ids, split) - self.point
             return np.stack([p @ e1, p @ e2], axis=1)
 
         return xy
 
     # -- building one half ------------------------------------------------------
 
-    def _assemble(
-        self,
-        h,
-        face_mask,
-        pieces,
-        piece_edges,
-        piece_verts,
-        caps: CapFaces | None,
-        on_plane: OnPlaneEdges,
-        options: _CapOptions,
-    ) -> _Half:
-        """One half: its kept whole faces first, then the pieces on its side, then its caps."""
-        mesh, V, K = self.mesh, self.V, self.K
-        kept = self._kept(h, pieces, piece_edges, on_plane)
+    def _assemble(self, h: int, split: _Split, options: _CapOptions) -> _Half:
+        """One half: its kept whole faces first, then the pieces on its side, then its caps.
+
+        Both halves fill their caps in the upper cap's frame, so both get the same faces."""
+        mesh, V, K = self.mesh, self.V, split.K
+        face_mask, pieces, piece_verts = split.whole[h], split.pieces, split.piece_verts
+        caps = build_caps(split.on_plane[h], self._cap_xy(split), seen_from_behind=h < 0) if options.enabled else None
+        kept = self._kept(h, split)
         cap_faces = caps if caps is not None and caps.count else None
         n_new = len(cap_faces.new_edges) if cap_faces else 0
         cap_edges_out = np.zeros(0, np.int32)
@@ -403,20 +389,20 @@ class _Cut:
         corner_edges = _mapped(kept.edge_map, [mesh.corner_edges[corner_mask], kept.piece_edges], cap_edges_out)
 
         positions = np.concatenate(
-            [_rows(mesh.positions, kept.vertices[:V]), self.ctx.crossing_positions.astype(mesh.positions.dtype)]
+            [_rows(mesh.positions, kept.vertices[:V]), split.crossings.positions.astype(mesh.positions.dtype)]
         )
-        ea, eb = mesh.edges[self.crossings.edges, 0], mesh.edges[self.crossings.edges, 1]
+        ea, eb = mesh.edges[split.crossings.edges, 0], mesh.edges[split.crossings.edges, 1]
         r = np.arange(K)
         new_edges = [_rows(mesh.edges, kept.edges)]
         if K:
             new_edges += [np.stack([ea, V + r], 1)[kept.first_halves], np.stack([V + r, eb], 1)[kept.second_halves]]
-        new_edges.append(self.chord_verts[kept.chords])
+        new_edges.append(split.chord_verts[kept.chords])
         if n_new:
             new_edges.append(cap_faces.new_edges)
         edge_verts = _mapped(kept.vertex_map, new_edges)
 
         out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
-        self._carry_attributes(out, h, kept, face_mask, corner_mask, half_pieces, cap_faces, options)
+        self._carry_attributes(out, h, split, kept, corner_mask, half_pieces, cap_faces, options)
         n_cap = cap_faces.count if cap_faces else 0
         cap_face_ids = np.arange(out.num_faces - n_cap, out.num_faces, dtype=np.int64)
         boundary = (
@@ -432,33 +418,34 @@ class _Cut:
             caps.open_chains if caps is not None else 0,
         )
 
-    def _kept(self, h, pieces: Pieces, piece_edges: np.ndarray, on_plane: OnPlaneEdges) -> _Kept:
+    def _kept(self, h: int, split: _Split) -> _Kept:
         """Which extended edges and vertices half `h` keeps, and their numbers in it."""
-        side, V, E, K = self.side, self.V, self.E, self.K
-        smax, smin = self.crossings.edge_side_max, self.crossings.edge_side_min
-        in_plane = self.contact.in_plane_edges
+        side, V, E, K = self.side, self.V, self.E, split.K
+        crossings, contact, pieces = split.crossings, split.contact, split.pieces
+        smax, smin = crossings.edge_side_max, crossings.edge_side_min
+        in_plane = contact.in_plane_edges
         edges = self.mesh.edges
         # Edges on its side, and of the edges lying in the plane those its faces use
         # (or none does: loose ones go to both).
         edge_in = smin >= 0 if h > 0 else smax <= 0
         used_here = np.zeros(E, dtype=bool)
-        ids = on_plane.edge
+        ids = split.on_plane[h].edge
         used_here[ids[ids < E]] = True
-        edge_in[in_plane] = used_here[in_plane] | self.contact.loose_in_plane
-        first_half_in = side[edges[self.crossings.edges, 0]] == h
-        second_half_in = side[edges[self.crossings.edges, 1]] == h
+        edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
+        first_half_in = side[edges[crossings.edges, 0]] == h
+        second_half_in = side[edges[crossings.edges, 1]] == h
         piece_elements = np.repeat(pieces.side == h, np.diff(pieces.offsets))
-        chord_in = np.zeros(len(self.chord_verts), dtype=bool)
-        pe = piece_edges[piece_elements]
+        chord_in = np.zeros(len(split.chord_verts), dtype=bool)
+        pe = split.piece_edges[piece_elements]
         chord_in[pe[pe >= E + 2 * K] - (E + 2 * K)] = True
         ext_edge_in = np.concatenate([edge_in, first_half_in, second_half_in, chord_in])
 
         vert_in = np.ones(V + K, dtype=bool)
         vert_in[:V] = side == h
-        touching = self.contact.touching_edges
+        touching = contact.touching_edges
         vert_in[edges[touching[edge_in[touching]]].ravel()] = True
-        vert_in[self.chord_verts[chord_in].ravel()] = True
-        vert_in[self.contact.loose_vertices] = True  # in no edge: they go to both halves
+        vert_in[split.chord_verts[chord_in].ravel()] = True
+        vert_in[contact.loose_vertices] = True  # in no edge: they go to both halves
         return _Kept(
             edge_in,
             first_half_in,
@@ -475,27 +462,29 @@ class _Cut:
     def _carry_attributes(
         self,
         out: MeshData,
-        h,
+        h: int,
+        split: _Split,
         kept: _Kept,
-        face_mask,
         corner_mask,
         half_pieces: Pieces,
         cap_faces: CapFaces | None,
         options: _CapOptions,
     ) -> None:
         """Every attribute of the input onto half `out`, domain by domain, in the order its elements were made."""
-        mesh, V = self.mesh, self.V
-        cut_ids = self.crossings.edges
+        mesh, V, face_mask = self.mesh, self.V, split.whole[h]
+        cut_ids = split.crossings.edges
         ea, eb = mesh.edges[cut_ids, 0], mesh.edges[cut_ids, 1]
         n_cap = cap_faces.count if cap_faces else 0
         n_new = len(cap_faces.new_edges) if cap_faces else 0
         uv_cache: dict = {}  # every UV map gets the same cap projection
         piece_faces = np.repeat(half_pieces.face, np.diff(half_pieces.offsets))
-        piece_elements = self._elements(half_pieces.corner, half_pieces.crossing, piece_faces)
-        cap_elements = self._elements(cap_faces.source_corner, cap_faces.source_crossing) if cap_faces else None
+        piece_elements = self._elements(split.ctx, half_pieces.corner, half_pieces.crossing, piece_faces)
+        cap_elements = (
+            self._elements(split.ctx, cap_faces.source_corner, cap_faces.source_crossing) if cap_faces else None
+        )
         for name, attr in mesh.attributes.items():
             if attr.domain == "POINT":
-                data = np.concatenate([_rows(attr.data, kept.vertices[:V]), blend(attr, ea, eb, self.crossings.t)])
+                data = np.concatenate([_rows(attr.data, kept.vertices[:V]), blend(attr, ea, eb, split.crossings.t)])
             elif attr.domain == "EDGE":
                 data = np.concatenate(
                     [
@@ -511,7 +500,7 @@ class _Cut:
                     data[len(data) - n_cap :] = options.material_index
             else:
                 cap_values = (
-                    self._cap_corner_values(name, attr, cap_faces, h, options, uv_cache, cap_elements)
+                    self._cap_corner_values(name, attr, cap_faces, h, split, options, uv_cache, cap_elements)
                     if cap_faces
                     else defaults(attr, 0)
                 )
@@ -524,10 +513,12 @@ class _Cut:
             material[out.num_faces - n_cap :] = options.material_index
             out.add_attribute("material_index", "FACE", material, "INT")
 
-    def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> _Elements:
+    def _elements(
+        self, ctx: CutContext, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None
+    ) -> _Elements:
         """What blending corner attributes at these elements needs, worked out once for all attributes."""
         c = corner[crossing]
-        nxt = self.ctx.next_corner(c, None if faces is None else faces[crossing])
+        nxt = ctx.next_corner(c, None if faces is None else faces[crossing])
         da, db = self.dist[self.mesh.corner_verts[c]], self.dist[self.mesh.corner_verts[nxt]]
         return _Elements(corner, crossing, c, nxt, da / (da - db))
 
@@ -540,12 +531,20 @@ class _Cut:
         return values
 
     def _cap_corner_values(
-        self, name: str, attr, caps: CapFaces, h, options: _CapOptions, uv_cache: dict, cap_elements: _Elements
+        self,
+        name: str,
+        attr,
+        caps: CapFaces,
+        h: int,
+        split: _Split,
+        options: _CapOptions,
+        uv_cache: dict,
+        cap_elements: _Elements,
     ) -> np.ndarray:
         cap_normal = -h * self.normal
         if attr.is_uv_map and name in options.uv_maps:
             if "uv" not in uv_cache:
-                uv_cache["uv"] = self._cap_uvs(caps.vertices, cap_normal, options)
+                uv_cache["uv"] = self._cap_uvs(caps.vertices, cap_normal, split, options)
             return uv_cache["uv"].astype(attr.data.dtype)
         if attr.is_uv_map:
             # Each face collapses onto one point of the side's UVs: no area, so no overlap.
@@ -556,10 +555,10 @@ class _Cut:
         # Anything else (colours, generic values) continues from the side face at that vertex.
         return self._element_values(attr, cap_elements)
 
-    def _cap_uvs(self, vertices, cap_normal, options: _CapOptions) -> np.ndarray:
+    def _cap_uvs(self, vertices, cap_normal, split: _Split, options: _CapOptions) -> np.ndarray:
         """Planar projection of the cap in world space, in the frame of its world normal."""
         m = options.uv_matrix
-        p = self._extended_positions(vertices) @ m[:3, :3].T + m[:3, 3]
+        p = self._extended_positions(vertices, split) @ m[:3, :3].T + m[:3, 3]
         world_normal = options.uv_normal_matrix @ cap_normal
         e1, e2 = plane_basis(world_normal / np.linalg.norm(world_normal))
         uv = np.stack([p @ e1, p @ e2], axis=1) / options.uv_size
@@ -643,6 +642,26 @@ class _Crossings:
     rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Split:
+    """How one cut divides the mesh, worked out once and read by both halves."""
+
+    crossings: _Crossings
+    ctx: CutContext
+    whole: dict[int, np.ndarray]  # per half (1, -1): the faces it keeps whole
+    pieces: Pieces  # the crossed faces' pieces, of both halves
+    piece_edges: np.ndarray  # extended edge from each piece element to the next
+    piece_verts: np.ndarray  # extended vertex of each piece element
+    chord_verts: np.ndarray  # (chords, 2): the extended vertices each chord joins
+    on_plane: dict[int, OnPlaneEdges]  # per half: its directed edges on the plane, welded into nodes
+    contact: _Contact
+
+    @property
+    def K(self) -> int:
+        """How many edges the plane crosses: crossing k is extended vertex V + k."""
+        return len(self.crossings.edges)
 
 
 @dataclass(frozen=True)
