@@ -24,7 +24,8 @@ import sys
 import tempfile
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from tests.support.bake_command import ROOT, bake_command
+
 ASSETS = 16
 PIECES = 24
 ROUNDS = 2
@@ -53,24 +54,9 @@ def bake_seconds(assets: pathlib.Path, jobs: int, scratch: pathlib.Path) -> tupl
     """(wall seconds, CPU seconds of every process it ran, the report)."""
     out, report = scratch / f"out_{jobs}", scratch / f"report_{jobs}.json"
     began, cpu = time.perf_counter(), children_cpu_seconds()
+    options = ["--jobs", jobs, "--pieces", PIECES, "--overwrite", "--quiet", "--report", report]
     subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "blade_slice",
-            "bake",
-            assets,
-            "-o",
-            out,
-            "--jobs",
-            str(jobs),
-            "--pieces",
-            str(PIECES),
-            "--overwrite",
-            "--quiet",
-            "--report",
-            report,
-        ],
+        bake_command(assets, "-o", out, *options),
         cwd=ROOT,
         check=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},

@@ -24,8 +24,8 @@ import blade_slice  # noqa: E402
 from blade_slice import cli, mesh_io  # noqa: E402
 from blade_slice.core.transforms import transform_points  # noqa: E402
 from blade_slice.fragments import CUTS_KEY  # noqa: E402
+from tests.support.bake_command import ROOT, bake_command  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
 FLAMENCO_JOB = ROOT / "docs" / "flamenco" / "blade_slice_bake.js"
 PIECES = 4
 SEED = 11
@@ -77,25 +77,9 @@ def batch_run(assets, tmp_path_factory) -> dict:
     """The folder baked with two jobs; the outputs folder, report and stderr lines."""
     out = tmp_path_factory.mktemp("batch") / "out"
     report = out.parent / "report.json"
+    options = ["--recursive", "--jobs", 2, "--pieces", PIECES, "--seed", SEED, "--report", report]
     completed = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "blade_slice",
-            "bake",
-            assets,
-            "-o",
-            out,
-            "--recursive",
-            "--jobs",
-            "2",
-            "--pieces",
-            str(PIECES),
-            "--seed",
-            str(SEED),
-            "--report",
-            report,
-        ],
+        bake_command(assets, "-o", out, *options),
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -299,22 +283,7 @@ def test_outputs_inside_the_input_folder_are_not_taken_for_inputs(batch_run, ass
 
 def listed_commands(assets: Path, out: Path, *extra) -> list[str]:
     completed = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "blade_slice",
-            "bake",
-            assets,
-            "-o",
-            out,
-            "--recursive",
-            "--pieces",
-            str(PIECES),
-            "--seed",
-            str(SEED),
-            *extra,
-            "--list-commands",
-        ],
+        bake_command(assets, "-o", out, "--recursive", "--pieces", PIECES, "--seed", SEED, *extra, "--list-commands"),
         cwd=ROOT,
         capture_output=True,
         text=True,

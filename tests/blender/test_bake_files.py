@@ -14,7 +14,6 @@ import os
 import signal
 import struct
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,8 +22,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from blade_slice.file_safety import TEMP_MARK  # noqa: E402
+from tests.support.bake_command import ROOT, bake_command  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
 OLD_OUTPUT = b"the previous bake, which must survive"
 CLEANUP_SECONDS = 10  # the watchdog removes a killed writer's temporary files within this
 GLB_MAGIC = b"glTF"
@@ -42,20 +41,7 @@ def heavy_input(tmp_path_factory) -> Path:
 
 def start_bake(source: Path, output: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "blade_slice",
-            "bake",
-            source,
-            "-o",
-            output,
-            "--pieces",
-            "3",
-            "--no-physics",
-            "--overwrite",
-            "--quiet",
-        ],
+        bake_command(source, "-o", output, "--pieces", 3, "--no-physics", "--overwrite", "--quiet"),
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -143,23 +129,9 @@ def test_an_interrupted_batch_stops_its_workers_and_leaves_only_whole_files(heav
     assets.mkdir()
     for index in range(3):
         (assets / f"dense_{index}.blend").write_bytes(heavy_input.read_bytes())
+    options = ["--jobs", 2, "--pieces", 3, "--no-physics", "--report", tmp_path / "report.json"]
     batch = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "blade_slice",
-            "bake",
-            assets,
-            "-o",
-            out,
-            "--jobs",
-            "2",
-            "--pieces",
-            "3",
-            "--no-physics",
-            "--report",
-            tmp_path / "report.json",
-        ],
+        bake_command(assets, "-o", out, *options),
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
