@@ -11,6 +11,8 @@ eyes, like the welded copy) and a text object converted to a mesh.
 
 from __future__ import annotations
 
+import gzip
+
 import numpy as np
 import pytest
 
@@ -23,6 +25,7 @@ from blade_slice.cli import main as cli_main  # noqa: E402
 from blade_slice.core.view_plane import world_to_region  # noqa: E402
 from tests.support import real_assets  # noqa: E402
 from tests.support.real_assets import ASSET_KINDS, FORMATS  # noqa: E402
+from tests.support.reference_models import REFERENCE_MODELS, reference_model_path  # noqa: E402
 
 CAP_AREA_TOLERANCE = 1e-6  # relative
 # Off the centre and tilted, so the planes pass through no vertex.
@@ -78,10 +81,10 @@ def _slice_with_operator(obj, plane_co, plane_no):
     return [bpy.data.objects[name] for name in sorted(set(bpy.data.objects.keys()) - names)]
 
 
-def _shatter_with_operator(obj):
+def _shatter_with_operator(obj, pieces: int = SHATTER_PIECES):
     _select_only(obj)
     names = set(bpy.data.objects.keys())
-    assert bpy.ops.blade.shatter(pieces=SHATTER_PIECES, seed=5, physics=False) == {"FINISHED"}
+    assert bpy.ops.blade.shatter(pieces=pieces, seed=5, physics=False) == {"FINISHED"}
     return [bpy.data.objects[name] for name in sorted(set(bpy.data.objects.keys()) - names)]
 
 
@@ -181,3 +184,20 @@ def test_bake_gives_closed_pieces_of_the_assets_volume(asset_files, case, tmp_pa
     assert len(pieces) >= SHATTER_PIECES
     assert [real_assets.open_edges_by_position(piece) for piece in pieces] == [0] * len(pieces)
     assert sum(real_assets.volume(piece) for piece in pieces) == pytest.approx(source_volume, rel=1e-5)
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_a_reference_model_from_blenders_obj_importer_shatters_into_closed_valid_pieces(name, tmp_path):
+    """cow, spot and fandisk (tests/data/models) as Blender's OBJ importer reads them; spot's UV atlas is
+    split at its seams. Shattered into 16 pieces (an object per connected part): each closed by position,
+    nothing for validate to fix, and the volumes add up to the model's."""
+    path = tmp_path / f"{name}.obj"
+    path.write_bytes(gzip.decompress(reference_model_path(name).read_bytes()))
+    model = real_assets.import_asset(path)
+    assert real_assets.open_edges_by_position(model) == 0
+    model_volume = real_assets.volume(model)
+    pieces = _shatter_with_operator(model, pieces=16)
+    assert len(pieces) >= 16  # a piece in several parts (legs, horns) is an object per part
+    assert [piece.name for piece in pieces if piece.data.validate(verbose=False)] == []
+    assert [piece.name for piece in pieces if real_assets.open_edges_by_position(piece)] == []
+    assert sum(real_assets.volume(piece) for piece in pieces) == pytest.approx(model_volume, rel=1e-6)

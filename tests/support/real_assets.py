@@ -16,6 +16,8 @@ import bmesh
 import bpy
 import numpy as np
 
+from blade_slice.core.ragged import next_corners
+
 ASSET_KINDS = ("cube", "uv_sphere", "smooth_cylinder", "flat_suzanne", "smooth_suzanne", "text")
 FORMATS = ("glb", "fbx")
 # Positions closer than this (object units) are one point; importers write exact copies.
@@ -70,7 +72,9 @@ def export_asset(kind: str, file_format: str, directory: Path) -> Path:
 def import_asset(path: Path) -> bpy.types.Object:
     """An empty scene holding what `path` imports; returns its mesh object, active and selected."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    importer = {".glb": bpy.ops.import_scene.gltf, ".fbx": bpy.ops.import_scene.fbx}[Path(path).suffix]
+    importer = {".glb": bpy.ops.import_scene.gltf, ".fbx": bpy.ops.import_scene.fbx, ".obj": bpy.ops.wm.obj_import}[
+        Path(path).suffix
+    ]
     importer(filepath=str(path))
     meshes = [obj for obj in bpy.context.scene.objects if obj.type == "MESH"]
     assert len(meshes) == 1, f"{path} imported {len(meshes)} mesh objects"
@@ -152,8 +156,7 @@ def open_edges_by_position(obj: bpy.types.Object, tolerance: float = 1e-5) -> in
     """Edges of faces that no other face shares, with vertices matched by position (a seam is no edge)."""
     positions, corner_verts, offsets, _ = world_mesh(obj)
     ids = point_ids(positions, tolerance)[corner_verts]
-    nxt = np.arange(1, len(corner_verts) + 1)
-    nxt[offsets[1:] - 1] = offsets[:-1]
+    nxt = next_corners(offsets)
     a, b = ids, ids[nxt]
     keys = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
     keys = keys[a != b]  # edges collapsed to a point are not edges
@@ -165,8 +168,7 @@ def face_areas(positions: np.ndarray, corner_verts: np.ndarray, offsets: np.ndar
     """Area of each (planar) face: half the length of the sum of its fan's cross products."""
     points = positions[corner_verts]
     first = np.repeat(points[offsets[:-1]], np.diff(offsets), axis=0)
-    nxt = np.arange(1, len(corner_verts) + 1)
-    nxt[offsets[1:] - 1] = offsets[:-1]
+    nxt = next_corners(offsets)
     cross = np.cross(points - first, points[nxt] - first)
     return 0.5 * np.linalg.norm(np.add.reduceat(cross, offsets[:-1]), axis=1) if len(offsets) > 1 else np.zeros(0)
 
@@ -185,6 +187,5 @@ def volume(obj: bpy.types.Object) -> float:
     positions, corner_verts, offsets, _ = world_mesh(obj)
     points = positions[corner_verts]
     first = np.repeat(points[offsets[:-1]], np.diff(offsets), axis=0)
-    nxt = np.arange(1, len(corner_verts) + 1)
-    nxt[offsets[1:] - 1] = offsets[:-1]
+    nxt = next_corners(offsets)
     return float(np.einsum("ij,ij->i", first, np.cross(points, points[nxt])).sum() / 6.0)
