@@ -295,10 +295,7 @@ def piece_edge_ids(ctx: CutContext, pieces: Pieces, edges: np.ndarray) -> tuple[
     K = len(ctx.crossing_positions)
     c = pieces.corner
     x = pieces.crossing
-    n = len(c)
-    nxt = np.arange(1, n + 1)
-    if pieces.count:
-        nxt[pieces.offsets[1:] - 1] = pieces.offsets[:-1]
+    nxt = next_corners(pieces.offsets)
     cj, xj = c[nxt], x[nxt]
     e = ctx.corner_edges[c].astype(np.int64)
     rank = ctx.cut_rank[e]
@@ -307,7 +304,7 @@ def piece_edge_ids(ctx: CutContext, pieces: Pieces, edges: np.ndarray) -> tuple[
     follows = cj == ctx.next_corner(c, np.repeat(pieces.face, np.diff(pieces.offsets)))
     first_half = np.where(edges[e, 0] == ctx.corner_verts[c], E + rank, E + K + rank)
     second_half = np.where(edges[e, 0] == ctx.corner_verts[cj], E + rank, E + K + rank)
-    ids = np.full(n, -1, dtype=np.int64)
+    ids = np.full(len(c), -1, dtype=np.int64)
     into_crossing = ~x & xj & (cj == c)
     out_of_crossing = x & ~xj & follows
     whole = ~x & ~xj & follows & (rank < 0)

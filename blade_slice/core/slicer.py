@@ -23,7 +23,7 @@ from .cap import CapFaces, OnPlaneEdges, build_caps
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
 from .mesh_data import MeshData, check_material_index, check_tolerance
 from .plane_basis import plane_basis
-from .ragged import corners_of_faces, next_corner_of, offsets_from_sizes, pair_keys
+from .ragged import corners_of_faces, next_corner_of, next_corners, offsets_from_sizes, pair_keys
 from .transforms import at_unit_scale
 from .welding import position_classes
 
@@ -320,10 +320,7 @@ class _Cut:
 
         keep = pieces.side == h
         element_mask = np.repeat(keep, np.diff(pieces.offsets))
-        n = len(pieces.corner)
-        succ = np.arange(1, n + 1)
-        if pieces.count:
-            succ[pieces.offsets[1:] - 1] = pieces.offsets[:-1]
+        succ = next_corners(pieces.offsets)
         on_plane_vertex = (piece_verts >= V) | (side[np.minimum(piece_verts, max(V - 1, 0))] == 0)
         along = element_mask & on_plane_vertex & on_plane_vertex[succ]
         start = np.concatenate([a[flat_edge], piece_verts[along]]).astype(np.int64)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.ragged import corner_faces, next_corners
+from blade_slice.core.ragged import corner_faces, next_corners, pair_keys
 
 
 def _half_edges(mesh: MeshData) -> tuple[np.ndarray, np.ndarray]:
@@ -20,7 +20,7 @@ def _half_edges(mesh: MeshData) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _undirected_keys(mesh: MeshData, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.minimum(a, b) * mesh.num_vertices + np.maximum(a, b)
+    return pair_keys(a, b, mesh.num_vertices)
 
 
 def is_closed_manifold(mesh: MeshData) -> bool:
