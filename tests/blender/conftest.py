@@ -12,11 +12,17 @@ empty scene (factory settings, no objects):
 - `object_from_mesh_data(mesh_data, name)`: a mesh object with the positions,
   faces and loose edges of a core `MeshData`, built with `Mesh.from_pydata`, so it
   does not depend on the add-on's own mesh writer (attributes are not copied).
+- `view3d`: the startup screen (factory settings) without its cube: its window, 3D
+  view area, WINDOW region and region_3d, for blade mode and view tests.
+
+`registered_addon` registers the whole add-on for a test module that asks for it
+(`pytestmark = pytest.mark.usefixtures("registered_addon")`).
 """
 
 from __future__ import annotations
 
 import os
+from types import SimpleNamespace
 
 import pytest
 
@@ -39,6 +45,25 @@ def pytest_sessionfinish(session, exitstatus):
 def pytest_unconfigure(config):
     if _LEAVE_WITHOUT_SHUTDOWN:
         os._exit(_exit_status)
+
+
+@pytest.fixture(scope="module")
+def registered_addon():
+    import blade_slice
+
+    blade_slice.register()
+    yield
+    blade_slice.unregister()
+
+
+@pytest.fixture
+def view3d():
+    bpy.ops.wm.read_factory_settings()
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == "VIEW_3D")
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    return SimpleNamespace(window=window, area=area, region=region, region_3d=area.spaces.active.region_3d)
 
 
 @pytest.fixture

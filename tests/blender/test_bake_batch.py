@@ -20,7 +20,6 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-import blade_slice  # noqa: E402
 from blade_slice import cli, mesh_io  # noqa: E402
 from blade_slice.core.transforms import transform_points  # noqa: E402
 from blade_slice.fragments import CUTS_KEY  # noqa: E402
@@ -33,11 +32,7 @@ GOOD = {"ball.glb": "Ball", "crate.obj": "Crate", os.path.join("props", "ring.bl
 BROKEN = "broken.fbx"
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 @pytest.fixture(scope="module")

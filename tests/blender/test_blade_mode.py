@@ -32,7 +32,7 @@ from blade_slice.core.blade_input import TURN_STEP  # noqa: E402
 from blade_slice.core.time_ramp import ramp_value  # noqa: E402
 from blade_slice.core.view_plane import region_to_ray, stroke_wedge, world_to_region  # noqa: E402
 from blade_slice.operators import SliceProps  # noqa: E402
-from tests.support.views import look_at, orthographic_projection, perspective_projection  # noqa: E402
+from tests.support.views import look_at, orthographic_projection, perspective_projection, view_args  # noqa: E402
 
 VIEW_KINDS = ("viewport", "camera", "camera_ortho", "turned_0", "turned_1", "turned_ortho_0", "turned_ortho_1")
 QUARTER_TURN_STEPS = round(math.radians(90.0) / TURN_STEP)
@@ -45,17 +45,6 @@ def registered():
     yield
     for module in (blade_mode, slow_motion, handoff, motion_record):
         module.unregister()
-
-
-@pytest.fixture
-def view3d():
-    """The startup screen's 3D view, without its cube: window, area, WINDOW region, region_3d."""
-    bpy.ops.wm.read_factory_settings()
-    bpy.data.objects.remove(bpy.data.objects["Cube"])
-    window = bpy.context.window_manager.windows[0]
-    area = next(a for a in window.screen.areas if a.type == "VIEW_3D")
-    region = next(r for r in area.regions if r.type == "WINDOW")
-    return SimpleNamespace(window=window, area=area, region=region, region_3d=area.spaces.active.region_3d)
 
 
 def in_view(view3d):
@@ -167,16 +156,6 @@ def stand_in_view(kind, region):
 
 def view_of(kind, view3d):
     return view3d.region_3d if kind == "viewport" else stand_in_view(kind, view3d.region)
-
-
-def view_args(region, region_3d):
-    return (
-        region.width,
-        region.height,
-        np.array(region_3d.perspective_matrix),
-        region_3d.is_perspective,
-        np.array(region_3d.view_matrix),
-    )
 
 
 def pixel(region, region_3d, point):

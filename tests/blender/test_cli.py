@@ -22,7 +22,6 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
-import blade_slice  # noqa: E402
 from blade_slice import cli, mesh_io  # noqa: E402
 from blade_slice.bake_options import MAX_PIECES  # noqa: E402
 from blade_slice.collision_shapes import HELPER_KEY  # noqa: E402
@@ -45,11 +44,8 @@ EXPORTERS = {
 }
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()  # so that `cli.main` finds it registered and leaves registration to us
-    yield
-    blade_slice.unregister()
+# Registered, so that `cli.main` finds the add-on registered and leaves registration to the tests.
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 def world_volume(obj) -> float:

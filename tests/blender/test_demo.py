@@ -25,7 +25,6 @@ from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 from PIL import Image, ImageSequence  # noqa: E402
 
-import blade_slice  # noqa: E402
 from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
 from demo import blade_demo as demo  # noqa: E402
 
@@ -38,11 +37,7 @@ CLIP_LIMIT = 2_000_000  # bytes: the README shows the clip
 PICTURE_LIMIT = 200_000  # bytes: and the contact sheet
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 @pytest.fixture(scope="module")

@@ -41,11 +41,7 @@ CLOSED_CASES = [case for case in CASES if "suzanne" not in case[0]]  # Suzanne i
 CLOSED_CASE_IDS = [f"{kind}.{file_format}" for kind, file_format in CLOSED_CASES]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 @pytest.fixture(scope="module")

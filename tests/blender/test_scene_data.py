@@ -31,11 +31,7 @@ POSITION_TOLERANCE = 2e-5
 PLANE = ((0.0, 0.0, 0.1), (0.0, 0.0, 1.0))
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 def cut(obj, plane=PLANE, **options):
@@ -495,16 +491,6 @@ class RecordingLayout:
 
     def label(self, text="", **options):
         self.items.append(("label", text))
-
-
-@pytest.fixture
-def view3d():
-    bpy.ops.wm.read_factory_settings()
-    bpy.data.objects.remove(bpy.data.objects["Cube"])
-    window = bpy.context.window_manager.windows[0]
-    area = next(a for a in window.screen.areas if a.type == "VIEW_3D")
-    region = next(r for r in area.regions if r.type == "WINDOW")
-    return SimpleNamespace(window=window, area=area, region=region, region_3d=area.spaces.active.region_3d)
 
 
 def stroke_across(view3d, points):

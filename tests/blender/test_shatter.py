@@ -17,7 +17,6 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
-import blade_slice  # noqa: E402
 import blade_slice.core.shatter as core_shatter  # noqa: E402
 from blade_slice import mesh_io  # noqa: E402
 from blade_slice import shatter as shatter_module  # noqa: E402
@@ -33,11 +32,7 @@ from blade_slice.slicing import SliceError, SliceOptions  # noqa: E402
 VOLUME_RELATIVE = 1e-5
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 @pytest.fixture

@@ -36,11 +36,7 @@ TILTED_NORMAL = np.array([0.31, -0.22, 0.92]) / np.linalg.norm([0.31, -0.22, 0.9
 PLANE_OFFSET = np.array([0.013, -0.021, 0.037])
 
 
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 # -- looking at objects ----------------------------------------------------------

@@ -26,16 +26,10 @@ from test_slice_object import (  # noqa: E402
     world_positions,
 )
 
-import blade_slice  # noqa: E402
 from blade_slice import mesh_io, slicing  # noqa: E402
 from blade_slice.operators import BLADE_OT_slice  # noqa: E402
 
-
-@pytest.fixture(scope="module", autouse=True)
-def addon():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 def select_only(*objects) -> None:

@@ -19,6 +19,7 @@ from bpy_extras import view3d_utils  # noqa: E402
 
 from blade_slice.core.hit_test import candidate_mask, confirm_hit, world_bound_boxes  # noqa: E402
 from blade_slice.core.view_plane import region_to_ray, stroke_plane, stroke_wedge  # noqa: E402
+from tests.support.views import view_args  # noqa: E402
 
 VIEW_KINDS = ("viewport", "ortho", "camera", "camera_ortho")
 # In perspective the view vector is the difference of the eye (from the view
@@ -66,17 +67,6 @@ def view(request, startup):
         "camera_ortho": ("ORTHO", "CAMERA"),
     }[request.param]
     return camera_view(startup.region, camera_type, view_perspective)
-
-
-def view_args(region, region_3d):
-    """Our functions' view arguments, read from a region and region_3d as the modal will."""
-    return (
-        region.width,
-        region.height,
-        np.array(region_3d.perspective_matrix),
-        region_3d.is_perspective,
-        np.array(region_3d.view_matrix),
-    )
 
 
 def test_startup_viewport_is_perspective(startup):

@@ -17,18 +17,7 @@ from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.parts import part_labels, split_parts
 from blade_slice.core.primitives import c_prism, cube, join_meshes, uv_sphere
 from blade_slice.core.slicer import slice_mesh
-from tests.support.meshes import add_test_attributes
-
-
-def moved(mesh, offset):
-    return MeshData(
-        mesh.positions + offset,
-        mesh.corner_verts,
-        mesh.face_offsets,
-        mesh.edges,
-        mesh.corner_edges,
-        dict(mesh.attributes),
-    )
+from tests.support.meshes import add_test_attributes, moved
 
 
 def parts_of_halves(result, **options):

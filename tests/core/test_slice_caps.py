@@ -26,7 +26,7 @@ from blade_slice.core.mesh_data import MeshData
 from blade_slice.core.primitives import c_prism, cube, cylinder, flip_faces, join_meshes, prism, torus, uv_sphere
 from blade_slice.core.ragged import corner_faces
 from blade_slice.core.slicer import slice_mesh
-from tests.support.meshes import add_test_attributes, affine_test_field, shell_in_shell
+from tests.support.meshes import add_test_attributes, affine_test_field, moved, shell_in_shell
 
 
 def cap_area(half, caps):
@@ -35,17 +35,6 @@ def cap_area(half, caps):
 
 def regular_polygon_area(sides, radius):
     return 0.5 * sides * radius**2 * np.sin(2 * np.pi / sides)
-
-
-def moved(mesh, offset):
-    return MeshData(
-        mesh.positions + offset,
-        mesh.corner_verts,
-        mesh.face_offsets,
-        mesh.edges,
-        mesh.corner_edges,
-        dict(mesh.attributes),
-    )
 
 
 def with_uv_map(mesh):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from blade_slice.core.mesh_data import MeshData
@@ -76,3 +78,8 @@ def add_test_attributes(mesh: MeshData, rng: np.random.Generator | None = None) 
     mesh.add_attribute("test_edge_float", "EDGE", rng.random(mesh.num_edges).astype(np.float32), "FLOAT")
     mesh.add_attribute("test_point_bool", "POINT", rng.random(mesh.num_vertices) < 0.5, "BOOLEAN")
     return mesh
+
+
+def moved(mesh: MeshData, offset) -> MeshData:
+    """A copy of `mesh` moved by `offset`, with the same topology and attributes."""
+    return dataclasses.replace(mesh, positions=mesh.positions + offset, attributes=dict(mesh.attributes))

@@ -59,3 +59,14 @@ def orthographic_projection(
 def _check_frustum(left, right, bottom, top, near, far) -> None:
     if not (right != left and top != bottom and far != near):
         raise ValueError("projection bounds must span a non-empty box")
+
+
+def view_args(region, region_3d) -> tuple:
+    """The view arguments of the core's view functions, read from a region and region_3d as the modal does."""
+    return (
+        region.width,
+        region.height,
+        np.array(region_3d.perspective_matrix),
+        region_3d.is_perspective,
+        np.array(region_3d.view_matrix),
+    )
