@@ -76,4 +76,6 @@ def test_every_shatter_piece_is_closed(name, seed):
     pieces = shatter_mesh(mesh, PIECES, seed=seed, jitter=0.3).pieces
     assert len(pieces) == PIECES
     assert [i for i, piece in enumerate(pieces) if not is_closed_manifold(piece.mesh)] == []
-    assert sum(signed_volume(piece.mesh) for piece in pieces) == pytest.approx(signed_volume(mesh), rel=1e-9)
+    # Not 1e-9 as for one cut: a cap through vertices snapped to the plane is flat only to the tolerance (1e-6),
+    # and cut again its volume is counted by another fan (cow seed 38: 4.6e-9, docs/caps.md).
+    assert sum(signed_volume(piece.mesh) for piece in pieces) == pytest.approx(signed_volume(mesh), rel=1e-7)
