@@ -15,8 +15,8 @@ import statistics
 import sys
 import time
 
-import bmesh  # after bpy: the module exists only once bpy is loaded
-import bpy
+import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
+import bmesh
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 

@@ -14,9 +14,10 @@ from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
-from .ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
+from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 
 DOMAINS = ("POINT", "EDGE", "FACE", "CORNER")
+_COMPARED_STEPS = 4  # faces of up to 8 corners compare corners k steps apart; larger ones sort theirs
 
 # Blender attribute data types by numpy kind and item width; used when a caller
 # does not name the type.
@@ -285,26 +286,40 @@ class MeshData:
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
 
     def _check_distinct_corners(self, following: np.ndarray) -> None:
-        """No face uses a vertex twice (Blender's `Mesh.validate` would delete it). Two corners of a face of n
-        corners are at most n // 2 steps apart around it, so step k compares each corner with the one k ahead,
-        in the faces of at least 2k corners: one pass over the corners for triangles, two for quads."""
+        """No face uses a vertex twice (Blender's `Mesh.validate` would delete it).
+
+        Two corners of a face of n corners are at most n // 2 steps apart around it, so for small faces step k
+        compares each corner with the one k ahead, in the faces of at least 2k corners: one pass over the
+        corners for triangles, two for quads. The few large faces (caps) sort their corners instead.
+        """
         sizes = self.face_sizes
+        large = sizes > 2 * _COMPARED_STEPS
+        corner_sizes = np.repeat(sizes, sizes)
         corners, ahead = None, following  # None: every corner
-        for steps in range(1, int(sizes.max(initial=0)) // 2 + 1):
+        for steps in range(1, min(int(sizes.max(initial=0)) // 2, _COMPARED_STEPS) + 1):
             if steps > 1:
+                kept = corner_sizes >= 2 * steps if corners is None else corner_sizes[corners] >= 2 * steps
                 if corners is None:
                     corners = np.arange(self.num_corners)
-                kept = np.repeat(sizes >= 2 * steps, sizes)[corners]
                 if not kept.all():
                     corners, ahead = corners[kept], ahead[kept]
                 ahead = following[ahead]
             values = self.corner_verts if corners is None else self.corner_verts[corners]
             repeated = np.flatnonzero(values == self.corner_verts[ahead])
             if repeated.size:
-                corner = int(repeated[0] if corners is None else corners[repeated[0]])
-                face = int(np.searchsorted(self.face_offsets, corner, side="right")) - 1
-                vertex = int(self.corner_verts[corner])
-                raise ValueError(f"face {face} uses vertex {vertex} twice; a face's corners are distinct")
+                self._refuse_repeated_corner(int(repeated[0] if corners is None else corners[repeated[0]]))
+        if large.any():
+            big_corners, face_of, _ = corners_of_faces(self.face_offsets, np.flatnonzero(large))
+            keys = face_of * self.num_vertices + self.corner_verts[big_corners]
+            order = np.argsort(keys, kind="stable")
+            repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+            if repeated.size:
+                self._refuse_repeated_corner(int(big_corners[order[repeated[0] + 1]]))
+
+    def _refuse_repeated_corner(self, corner: int) -> None:
+        face = int(np.searchsorted(self.face_offsets, corner, side="right")) - 1
+        vertex = int(self.corner_verts[corner])
+        raise ValueError(f"face {face} uses vertex {vertex} twice; a face's corners are distinct")
 
     def _check_corner_count(self) -> None:
         if len(self.corner_edges) != self.num_corners:

@@ -36,12 +36,16 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
     Every vertex takes part, not only those on open edges: a split mesh and its welded copy (where shells
     that touch at a vertex share it) must give the same parts.
     """
-    if not mesh.num_vertices:
+    count = mesh.num_vertices
+    if not count:
         return np.zeros(0, dtype=np.int64)
+    by_edges = connected_labels(count, mesh.edges[:, 0], mesh.edges[:, 1])
+    if not by_edges.any():
+        return by_edges  # one part by its edges already (most halves): positions can only join more
     size = float(np.ptp(mesh.positions, axis=0).max())
     welded = position_classes(mesh.positions, tolerance * size)
-    links = np.concatenate([mesh.edges.astype(np.int64), np.stack([np.arange(mesh.num_vertices), welded], axis=1)])
-    return connected_labels(mesh.num_vertices, links[:, 0], links[:, 1])
+    vertices = np.arange(count)
+    return connected_labels(count, np.concatenate([vertices, vertices]), np.concatenate([by_edges, welded]))
 
 
 def split_parts(

@@ -544,10 +544,11 @@ def test_two_edges_joining_the_same_vertices_or_a_vertex_to_itself_are_refused()
         ([0, 1, 0], 0),
         ([3, 4, 5, 6, 7, 8, 4, 2], 4),
         ([2, 3, 4, 5, 6, 7, 8, 2], 2),
+        ([0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 5], 5),  # a large face (a cap) sorts its corners
     ],
 )
 def test_a_face_that_uses_a_vertex_twice_is_refused(face, vertex):
-    positions = np.random.default_rng(1).normal(size=(9, 3))
+    positions = np.random.default_rng(1).normal(size=(12, 3))
     with pytest.raises(ValueError, match=rf"face 1 uses vertex {vertex} twice; a face's corners are distinct"):
         MeshData.from_pydata(positions, [[0, 1, 2], face])
-    assert MeshData.from_pydata(positions, [[0, 1, 2], list(range(9))]).num_faces == 2
+    assert MeshData.from_pydata(positions, [[0, 1, 2], list(range(12))]).num_faces == 2
