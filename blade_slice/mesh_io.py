@@ -310,6 +310,21 @@ def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
     return values
 
 
+def read_fragment_geometry(obj: bpy.types.Object) -> MeshData:
+    """The positions and topology of a fragment's own mesh, without attributes: what its collision shape is
+    built from. This add-on wrote that mesh from a core result, so it is valid by construction and not checked
+    again (a full `read_mesh` with its checks cost 70 ms of a 130k-triangle cut with physics)."""
+    mesh = obj.data
+    return MeshData(
+        read_topology(mesh, "position"),
+        read_topology(mesh, ".corner_vert"),
+        mesh_face_offsets(mesh),
+        read_topology(mesh, ".edge_verts"),
+        read_topology(mesh, ".corner_edge"),
+        trusted=True,
+    )
+
+
 def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
     attributes = mesh.attributes
     data = MeshData(
@@ -538,10 +553,17 @@ def read_topology(mesh: bpy.types.Mesh, name: str) -> np.ndarray:
 
 
 def mesh_face_offsets(mesh: bpy.types.Mesh) -> np.ndarray:
-    """`polygons.loop_start` followed by the corner count."""
-    offsets = np.empty(len(mesh.polygons) + 1, np.int32)
+    """`polygons.loop_start` followed by the corner count.
+
+    Reading `loop_start` goes through RNA face by face (30 ms for 130k faces). Every face has at least three
+    corners, so three times as many corners as faces means only triangles: their offsets need no read.
+    """
+    faces, corners = len(mesh.polygons), len(mesh.loops)
+    if corners == 3 * faces:
+        return np.arange(0, corners + 1, 3, dtype=np.int32)
+    offsets = np.empty(faces + 1, np.int32)
     mesh.polygons.foreach_get("loop_start", offsets[:-1])
-    offsets[-1] = len(mesh.loops)
+    offsets[-1] = corners
     return offsets
 
 

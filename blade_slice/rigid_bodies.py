@@ -185,7 +185,7 @@ def make_fragment_body(
     body.use_start_deactivated = start_deactivated
     try:
         collision_shapes.setup_collision(
-            scene, fragment, mesh_io.read_mesh(fragment, evaluated=False)[0], options.collision_shape, place=place
+            scene, fragment, mesh_io.read_fragment_geometry(fragment), options.collision_shape, place=place
         )
     except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
         log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)
