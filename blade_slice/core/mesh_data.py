@@ -174,8 +174,9 @@ class MeshData:
         if any(a.domain == "EDGE" for a in self.attributes.values()):
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
-        _check_distinct_edges(np.concatenate([self.edges, edges]), self.num_vertices)
-        self.edges = np.concatenate([self.edges, edges])
+        joined = np.concatenate([self.edges, edges])
+        _check_distinct_edges(joined, pair_keys(joined[:, 0], joined[:, 1], self.num_vertices))
+        self.edges = joined
 
     def add_attribute(self, name: str, domain: str, data, data_type: str = "", is_normal: bool = False) -> Attribute:
         """Add (or replace) a named attribute; its length must match the domain size."""
@@ -255,22 +256,23 @@ class MeshData:
         vertices, or an edge from a vertex to itself, are refused too (Blender's
         `Mesh.validate` would merge or drop them and renumber the rest).
         """
+        # Both checks compare edges as pair keys: one integer per edge, no (E, 2) rows gathered.
+        keys = pair_keys(self.edges[:, 0], self.edges[:, 1], self.num_vertices)
         if self.num_corners:
-            self._check_corner_edges(next_corners(self.face_offsets) if following is None else following)
-        _check_distinct_edges(self.edges, self.num_vertices)
+            self._check_corner_edges(next_corners(self.face_offsets) if following is None else following, keys)
+        _check_distinct_edges(self.edges, keys)
 
-    def _check_corner_edges(self, following: np.ndarray) -> None:
+    def _check_corner_edges(self, following: np.ndarray, edge_keys: np.ndarray) -> None:
         start = self.corner_verts
         end = start.take(following, mode="clip")  # indices checked when built
-        joined = self.edges.take(self.corner_edges, axis=0, mode="clip")
-        a, b = joined[:, 0], joined[:, 1]
-        match = ((a == start) & (b == end)) | ((a == end) & (b == start))
+        match = edge_keys.take(self.corner_edges, mode="clip") == pair_keys(start, end, self.num_vertices)
         if not match.all():
             bad = int(np.flatnonzero(~match)[0])
             face = int(np.searchsorted(self.face_offsets, bad, side="right")) - 1
+            a, b = self.edges[self.corner_edges[bad]].tolist()
             raise ValueError(
                 f"edges do not match the faces: corner {bad} of face {face} goes from vertex {int(start[bad])} to "
-                f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {a[bad]} and {b[bad]}"
+                f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {a} and {b}"
             )
 
     def _check_faces(self) -> None:
@@ -441,20 +443,21 @@ def _describe(value) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 
-def _check_distinct_edges(edges: np.ndarray, count: int) -> None:
-    ends = edges.astype(np.int64)
-    loops = np.flatnonzero(ends[:, 0] == ends[:, 1])
+def _check_distinct_edges(edges: np.ndarray, keys: np.ndarray) -> None:
+    """No edge from a vertex to itself, and no two edges with the same `keys` (their `pair_keys`)."""
+    loops = np.flatnonzero(edges[:, 0] == edges[:, 1])
     if loops.size:
-        raise ValueError(f"edge {int(loops[0])} joins vertex {int(ends[loops[0], 0])} to itself")
-    keys = pair_keys(ends[:, 0], ends[:, 1], count)
+        raise ValueError(f"edge {int(loops[0])} joins vertex {int(edges[loops[0], 0])} to itself")
+    ordered = np.sort(keys)  # half the time of an argsort; which edges they are is looked up only on failure
+    if not (ordered[1:] == ordered[:-1]).any():
+        return
     order = np.argsort(keys, kind="stable")
     repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
-    if repeated.size:
-        first, second = sorted(order[repeated[0] : repeated[0] + 2].tolist())
-        raise ValueError(
-            f"edges {first} and {second} both join vertices {int(ends[first, 0])} and {int(ends[first, 1])}; "
-            "each pair of vertices has at most one edge"
-        )
+    first, second = sorted(order[repeated[0] : repeated[0] + 2].tolist())
+    raise ValueError(
+        f"edges {first} and {second} both join vertices {int(edges[first, 0])} and {int(edges[first, 1])}; "
+        "each pair of vertices has at most one edge"
+    )
 
 
 def derive_edges(corner_verts: np.ndarray, face_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
