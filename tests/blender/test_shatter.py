@@ -385,7 +385,8 @@ def test_the_modal_operator_reports_a_cut_that_fails_and_stops(ball, monkeypatch
     assert scene_state() == before
 
 
-def test_escape_cancels_the_modal_operator_and_nothing_changes(ball, monkeypatch):
+def shatter_under_way(ball, monkeypatch):
+    """A modal shatter of `ball` into 16 pieces with physics, two cuts in: (context, operator, scene before)."""
     monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
     context, operator = RecordingContext(), StandInOperator(pieces=16, seed=3, physics=True)
     bpy.context.view_layer.objects.active = ball
@@ -393,6 +394,11 @@ def test_escape_cancels_the_modal_operator_and_nothing_changes(ball, monkeypatch
     operator.invoke(context, event("NONE"))
     assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
     assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
+    return context, operator, before
+
+
+def test_escape_cancels_the_modal_operator_and_nothing_changes(ball, monkeypatch):
+    context, operator, before = shatter_under_way(ball, monkeypatch)
     assert operator.modal(context, event("ESC")) == {"CANCELLED"}
     assert scene_state() == before
     assert progress_calls(context)[-1] == ("progress_end",)
@@ -401,12 +407,7 @@ def test_escape_cancels_the_modal_operator_and_nothing_changes(ball, monkeypatch
 
 
 def test_blender_ending_the_modal_operator_cancels_the_shatter(ball, monkeypatch):
-    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
-    context, operator = RecordingContext(), StandInOperator(pieces=16, seed=3, physics=True)
-    bpy.context.view_layer.objects.active = ball
-    before = scene_state()
-    operator.invoke(context, event("NONE"))
-    assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
+    context, operator, before = shatter_under_way(ball, monkeypatch)
     operator.cancel(context)  # what Blender calls when it ends the modal itself, e.g. on loading a file
     assert scene_state() == before
     assert progress_calls(context)[-1] == ("progress_end",)

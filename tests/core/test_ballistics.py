@@ -139,32 +139,17 @@ def test_free_flight_spins_about_a_fixed_axis_and_damps_the_spin():
     w0 = np.array([0.0, 0.0, 2.0])
     steps = np.full(12, 0.05)
     start = quat_from_rotation_vector([0.3, 0.0, 0.0])
-    flight = free_flight(
-        np.zeros(3),
-        start,
-        np.zeros(3),
-        w0,
-        steps,
-        gravity=np.zeros(3),
-        linear_damping=0.0,
-        angular_damping=0.0,
-        substeps=4,
-    )
-    for k, q in enumerate(flight.quaternions):
+
+    def spin(angular_damping: float):
+        zero = np.zeros(3)
+        return free_flight(
+            zero, start, zero, w0, steps, gravity=zero, linear_damping=0.0, angular_damping=angular_damping, substeps=4
+        )
+
+    for k, q in enumerate(spin(0.0).quaternions):
         expected = quat_multiply(quat_from_rotation_vector(w0 * 0.05 * k), start)
         assert abs(np.dot(q, expected)) == pytest.approx(1.0)
-    damped = free_flight(
-        np.zeros(3),
-        start,
-        np.zeros(3),
-        w0,
-        steps,
-        gravity=np.zeros(3),
-        linear_damping=0.0,
-        angular_damping=0.1,
-        substeps=4,
-    )
-    assert damped.angular_velocities[-1] == pytest.approx(w0 * 0.9**0.6)
+    assert spin(0.1).angular_velocities[-1] == pytest.approx(w0 * 0.9**0.6)
 
 
 def test_an_empty_flight_is_its_start():
