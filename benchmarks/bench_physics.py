@@ -69,13 +69,18 @@ def undo_cut(source: bpy.types.Object, made: list) -> None:
     source.hide_set(False)
 
 
+def cut_through(props, normal=NORMAL, options: slicing.SliceOptions | None = None, hand_over: bool = False) -> list:
+    """One stroke's cuts across `props`, through the first one's origin, as blade mode makes them."""
+    point = tuple(props[0].matrix_world.translation)
+    options = options or slicing.SliceOptions()
+    return cut_objects(bpy.context, props, point, normal, options, lambda *_: None, hand_over=hand_over)
+
+
 def time_stroke(props, physics: bool) -> float:
     """The cuts of one stroke across `props`, undone afterwards."""
     options = slicing.SliceOptions(physics=physics, keep_source=True)
     began = time.perf_counter()
-    made = cut_objects(
-        bpy.context, props, tuple(props[0].matrix_world.translation), NORMAL, options, lambda *_: None, hand_over=False
-    )
+    made = cut_through(props, options=options)
     elapsed = time.perf_counter() - began
     by_source = {prop.name: [] for prop in props}
     for piece in made:
@@ -109,15 +114,7 @@ def stroke_table() -> None:
             began = time.perf_counter()
             slow_motion.begin_slow_motion(scene)
             enter = time.perf_counter() - began
-            cut_objects(
-                bpy.context,
-                [prop],
-                tuple(prop.matrix_world.translation),
-                NORMAL,
-                slicing.SliceOptions(),
-                lambda *_: None,
-                hand_over=False,
-            )
+            cut_through([prop])
             slow_motion.end_slow_motion(scene, settle=False)
             began = time.perf_counter()
             handoff.hand_over(scene)
@@ -159,15 +156,7 @@ def thirty_cuts() -> None:
         if target.name not in bpy.data.objects or target.hide_get():
             target = newest
         began = time.perf_counter()
-        made = cut_objects(
-            bpy.context,
-            [target],
-            tuple(target.matrix_world.translation),
-            (0.3 + 0.1 * k, 1.0, 0.2),
-            slicing.SliceOptions(),
-            lambda *_: None,
-            hand_over=False,
-        )
+        made = cut_through([target], normal=(0.3 + 0.1 * k, 1.0, 0.2))
         times.append(time.perf_counter() - began)
         newest = made[0] if made else newest
     first, last = statistics.median(times[:5]), statistics.median(times[-5:])
@@ -183,15 +172,7 @@ def big_prop() -> None:
     faces = len(prop.data.polygons)
     play(scene, 1, 10)
     with_physics, without = compare_strokes([prop])
-    made = cut_objects(
-        bpy.context,
-        [prop],
-        tuple(prop.matrix_world.translation),
-        NORMAL,
-        slicing.SliceOptions(),
-        lambda *_: None,
-        hand_over=True,
-    )
+    made = cut_through([prop], hand_over=True)
     frame = scene.frame_current
     steps = []
     for f in range(frame + 1, frame + 11):

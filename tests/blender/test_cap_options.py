@@ -9,12 +9,7 @@ import blade_slice  # noqa: E402
 from blade_slice.operators import cut_objects  # noqa: E402
 from blade_slice.slicing import SliceOptions  # noqa: E402
 
-
-@pytest.fixture(scope="module", autouse=True)
-def registered():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 def cube_with_lightmap(add_primitive):

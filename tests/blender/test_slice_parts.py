@@ -13,12 +13,7 @@ from blade_slice.core.parts import split_parts  # noqa: E402
 from blade_slice.mesh_io import read_mesh  # noqa: E402
 from blade_slice.shatter import shatter_object  # noqa: E402
 
-
-@pytest.fixture(scope="module", autouse=True)
-def registered():
-    blade_slice.register()
-    yield
-    blade_slice.unregister()
+pytestmark = pytest.mark.usefixtures("registered_addon")
 
 
 def boxes_object(scene, boxes, name="Shape"):
