@@ -314,26 +314,24 @@ def read_fragment_geometry(obj: bpy.types.Object) -> MeshData:
     """The positions and topology of a fragment's own mesh, without attributes: what its collision shape is
     built from. This add-on wrote that mesh from a core result, so it is valid by construction and not checked
     again (a full `read_mesh` with its checks cost 70 ms of a 130k-triangle cut with physics)."""
-    mesh = obj.data
+    return _geometry(obj.data, trusted=True)
+
+
+def _geometry(mesh: bpy.types.Mesh, trusted: bool = False) -> MeshData:
+    """The mesh's positions, faces and edges as a `MeshData` without attributes."""
     return MeshData(
-        read_topology(mesh, "position"),
-        read_topology(mesh, ".corner_vert"),
-        mesh_face_offsets(mesh),
-        read_topology(mesh, ".edge_verts"),
-        read_topology(mesh, ".corner_edge"),
-        trusted=True,
-    )
-
-
-def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
-    attributes = mesh.attributes
-    data = MeshData(
         positions=read_topology(mesh, "position"),
         corner_verts=read_topology(mesh, ".corner_vert"),
         face_offsets=mesh_face_offsets(mesh),
         edges=read_topology(mesh, ".edge_verts"),
         corner_edges=read_topology(mesh, ".corner_edge"),
+        trusted=trusted,
     )
+
+
+def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
+    attributes = mesh.attributes
+    data = _geometry(mesh)
     for attribute in attributes:
         if _is_carried(attribute):
             data.add_attribute(attribute.name, attribute.domain, read_attribute(attribute), attribute.data_type)

@@ -296,7 +296,8 @@ class MeshData:
         """
         sizes = self.face_sizes
         large = sizes > 2 * _COMPARED_STEPS
-        corner_sizes = np.repeat(sizes, sizes)
+        # Only faces of 4 or more corners take a second step (triangle meshes never need the sizes per corner).
+        corner_sizes = np.repeat(sizes, sizes) if sizes.max(initial=0) >= 4 else None
         corners, ahead = None, following  # None: every corner
         for steps in range(1, min(int(sizes.max(initial=0)) // 2, _COMPARED_STEPS) + 1):
             if steps > 1:
