@@ -16,7 +16,7 @@ import numpy as np
 from bpy.props import BoolProperty, FloatProperty, IntProperty
 from mathutils import Vector
 
-from . import collision_shapes, fragments, handoff, mesh_io, rigid_bodies
+from . import collision_shapes, fragments, handoff, rigid_bodies
 from .cap_material import cap_slot_index, existing_cap_material
 from .core.shatter import ShatterOptions, shatter_steps
 from .core.transforms import as_matrix
@@ -30,6 +30,7 @@ from .slicing import (
     hand_over_now,
     piece_bodies,
     projected_uv_maps,
+    read_mesh_to_cut,
     split_into_parts,
 )
 
@@ -73,9 +74,7 @@ class Shatter:
             except ValueError as error:
                 raise SliceError(f"{obj.name}: {error}") from None
         self.obj, self.settings, self.options = obj, settings, options
-        data, self.info = mesh_io.read_mesh(
-            obj, context.evaluated_depsgraph_get(), evaluated=self.options.use_evaluated
-        )
+        data, self.info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get(), self.options.use_evaluated)
         self.matrix = as_matrix(np.array(obj.matrix_world))
         if data.num_faces == 0:
             raise SliceError(f"{obj.name} has no faces to cut")

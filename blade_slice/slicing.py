@@ -91,6 +91,15 @@ def hand_over_now(scene: bpy.types.Scene) -> str | None:
     return note
 
 
+def read_mesh_to_cut(obj, depsgraph, evaluated: bool) -> tuple[MeshData, mesh_io.MeshInfo]:
+    """`mesh_io.read_mesh`, with a mesh the core refuses (a face that uses a vertex twice, two edges between the
+    same vertices: what Blender's own validate would change) reported as a SliceError naming the object."""
+    try:
+        return mesh_io.read_mesh(obj, depsgraph, evaluated=evaluated)
+    except ValueError as error:
+        raise SliceError(f"{obj.name}: {error} (Mesh.validate() repairs it)") from None
+
+
 def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, motion: Motion | None = None):
     """`slice_object` with its options as a `SliceOptions`, leaving pieces with physics in flight.
 
@@ -110,8 +119,7 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
     source_name = obj.name
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    depsgraph = context.evaluated_depsgraph_get()
-    data, info = mesh_io.read_mesh(obj, depsgraph, evaluated=options.use_evaluated)
+    data, info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get(), options.use_evaluated)
     matrix = np.array(obj.matrix_world, dtype=np.float64)
     try:
         local_co, local_no = plane_to_local(matrix, plane_co, plane_no)

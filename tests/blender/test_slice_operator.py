@@ -7,6 +7,7 @@ Reports are read from what Blender prints in background mode ("Info: ...",
 from __future__ import annotations
 
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -392,3 +393,27 @@ def test_a_failure_on_one_object_leaves_the_others_cut(failing_first, add_primit
     assert set(bpy.context.selected_objects) == set(cut)
     assert "Second" in bpy.data.objects and "First" not in bpy.data.objects
     assert None not in list(bpy.context.view_layer.objects)
+
+
+def invalid_mesh_object(link_object):
+    """A tetrahedron whose first face uses vertex 0 twice, written past Blender's checks as a script may."""
+    mesh = bpy.data.meshes.new("Invalid")
+    mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)], [], [(0, 1, 2), (0, 1, 3), (1, 2, 3), (0, 2, 3)])
+    corner_verts = np.zeros(12, np.int32)
+    mesh.attributes[".corner_vert"].data.foreach_get("value", corner_verts)
+    corner_verts[1] = corner_verts[0]
+    mesh.attributes[".corner_vert"].data.foreach_set("value", corner_verts)
+    return link_object(mesh, "Invalid")
+
+
+def test_a_mesh_the_core_refuses_is_reported_by_name_and_nothing_changes(link_object, capfd):
+    """A slice skips it with a warning; a shatter (one object) stops with the error, as Blender raises it here."""
+    obj = invalid_mesh_object(link_object)
+    before = datablocks()
+    message = "Invalid: face 0 uses vertex 0 twice; a face's corners are distinct (Mesh.validate() repairs it)"
+    capfd.readouterr()
+    assert bpy.ops.blade.slice(plane_co=(0.0, 0.0, 0.3), plane_no=(0.0, 0.0, 1.0), physics=False) == {"CANCELLED"}
+    assert any(line.startswith("Warning:") and message in line for line in reports(capfd))
+    with pytest.raises(RuntimeError, match=re.escape(message)):
+        bpy.ops.blade.shatter(pieces=4, physics=False)
+    assert datablocks() == before and obj.name in bpy.data.objects
