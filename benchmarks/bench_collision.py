@@ -25,10 +25,11 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from blade_slice.core import convex, primitives  # noqa: E402
-from blade_slice.core.mass import volume_and_center  # noqa: E402
-from blade_slice.core.mesh_data import MeshData  # noqa: E402
-from blade_slice.core.slicer import slice_mesh  # noqa: E402
+from blade_slice.core.mesh import convex  # noqa: E402
+from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
+from blade_slice.core.mesh.mesh_data import MeshData  # noqa: E402
+from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
+from tests.support import primitives  # noqa: E402
 
 REPEAT = 3
 PLANE = ((0.0, 0.0, 0.0), (0.3, 0.1, 1.0))
@@ -109,7 +110,7 @@ def print_hull(label: str, points: np.ndarray, volume: float | None, reference: 
 def print_blender() -> None:
     import bpy
 
-    from blade_slice.collision_shapes import MESH_MARGIN, setup_collision
+    from blade_slice.physics.collision_shapes import MESH_MARGIN, setup_collision
 
     piece_data = half_sphere(*SPHERES[-1])[0]
     print(f"blender {bpy.app.version_string}: a {piece_data.num_faces:,}-triangle half sphere dropped on the ground")
@@ -182,7 +183,7 @@ def ground_scene(bpy):
 
 def mesh_object(bpy, scene, name: str, data: MeshData, location):
     """An active body (passive for the ground, set by the caller) of `data`, placed before it joins the world."""
-    from blade_slice import mesh_io
+    from blade_slice.mesh import mesh_io
 
     obj = bpy.data.objects.new(name, mesh_io.write_mesh(data, name))
     scene.collection.objects.link(obj)

@@ -29,9 +29,9 @@ sys.path.insert(0, str(ROOT / "tests" / "core"))
 
 from mesh_checks import unwelded  # noqa: E402
 
-from blade_slice.core import primitives  # noqa: E402
-from blade_slice.core.parts import split_parts  # noqa: E402
-from blade_slice.core.slicer import slice_mesh  # noqa: E402
+from blade_slice.core.mesh.parts import split_parts  # noqa: E402
+from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
+from tests.support import primitives  # noqa: E402
 
 POINT = np.array([0.013, -0.021, 0.037])
 NORMAL = np.array([0.31, -0.22, 0.92])

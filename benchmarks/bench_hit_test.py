@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from blade_slice.core.hit_test import candidate_mask, confirm_hit, confirm_hits, world_bound_boxes
-from blade_slice.core.view_plane import stroke_wedge
+from blade_slice.core.view.hit_test import candidate_mask, confirm_hit, confirm_hits, world_bound_boxes
+from blade_slice.core.view.view_plane import stroke_wedge
 from tests.support.mesh_batches import aabb_corners, pack_meshes
 from tests.support.views import look_at, perspective_projection
 

@@ -21,9 +21,9 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from blade_slice.core import primitives  # noqa: E402
-from blade_slice.core.shatter import shatter_mesh  # noqa: E402
-from blade_slice.core.slicer import slice_mesh  # noqa: E402
+from blade_slice.core.fracture.planes import shatter_mesh  # noqa: E402
+from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
+from tests.support import primitives  # noqa: E402
 
 PIECES = 64
 SEED = 1
@@ -81,10 +81,10 @@ def print_core(mesh) -> None:
 def print_blender(mesh) -> None:
     import bpy
 
-    from blade_slice import mesh_io
-    from blade_slice.core.shatter import ShatterOptions
-    from blade_slice.shatter import Shatter
-    from blade_slice.slicing import SliceOptions
+    from blade_slice.core.fracture.planes import ShatterOptions
+    from blade_slice.cut.shatter import Shatter
+    from blade_slice.cut.slicing import SliceOptions
+    from blade_slice.mesh import mesh_io
 
     print("blender: Shatter of the same mesh as an object (read, cut, make the pieces)")
     for physics in (False, True):

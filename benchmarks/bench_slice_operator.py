@@ -68,7 +68,7 @@ def time_blade_slice(source: bpy.types.Object, physics: bool) -> float:
     bpy.ops.blade.slice(plane_co=PLANE_CO, plane_no=PLANE_NO, physics=physics)
     elapsed = time.perf_counter() - start
     for obj in list(bpy.context.selected_objects):
-        blade_slice.fragments.remove_object(obj)
+        blade_slice.cut.fragments.remove_object(obj)
     return elapsed
 
 
@@ -103,7 +103,7 @@ def main() -> None:
                 f"({reference / modelling:5.1f}x faster), with rigid bodies {with_physics * 1e3:6.1f} ms "
                 f"({reference / with_physics:5.1f}x)"
             )
-            blade_slice.fragments.remove_object(source)
+            blade_slice.cut.fragments.remove_object(source)
         print("  targets: >= 10x faster on the 260k sphere; the 10k prop under 16 ms (one frame at 60 fps)")
     finally:
         blade_slice.unregister()

@@ -16,25 +16,27 @@ import importlib
 
 # Blender modules in registration order (unregistered in reverse).
 _BLENDER_MODULES = (
-    "preferences",
-    "motion_record",
-    "handoff",
-    "slow_motion",
-    "operators",
-    "shatter",
-    "blade_mode",
-    "ui",
-    "keymap",
-    "cli_command",
+    "ui.preferences",
+    "physics.motion_record",
+    "physics.handoff",
+    "physics.slow_motion",
+    "ui.operators",
+    "cut.shatter",
+    "ui.blade_mode",
+    "ui.panels",
+    "ui.keymap",
+    "pipeline.cli_command",
 )
 
 # Public names and the module that defines each.
 _PUBLIC = {
-    "slice_object": "slicing",
-    "SliceError": "errors",
-    "SliceOptions": "slicing",
-    "add_slice_listener": "events",
-    "remove_slice_listener": "events",
+    "slice_object": "cut.slicing",
+    "shatter_object": "cut.shatter",
+    "cut_along_stroke": "ui.blade_mode",
+    "SliceError": "cut.errors",
+    "SliceOptions": "cut.slicing",
+    "add_slice_listener": "cut.events",
+    "remove_slice_listener": "cut.events",
 }
 
 __all__ = ["register", "unregister", *_PUBLIC]
@@ -58,4 +60,4 @@ def register() -> None:
 def unregister() -> None:
     for module in reversed(_modules()):
         module.unregister()
-    importlib.import_module(".events", __name__).clear_slice_listeners()
+    importlib.import_module(".cut.events", __name__).clear_slice_listeners()

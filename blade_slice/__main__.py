@@ -3,7 +3,7 @@
 import os
 import sys
 
-from .cli import main
+from .pipeline.cli import main
 
 code = main()
 # The work is done and its files are in place: skip the interpreter's teardown, in which bpy 4.2

@@ -27,12 +27,15 @@ import numpy as np
 from mathutils import Vector
 from PIL import Image
 
-from blade_slice import compat, file_safety, mesh_io, rigid_bodies, slow_motion
-from blade_slice.blade_mode import cut_along_stroke
-from blade_slice.cli import addon_registered
-from blade_slice.core import primitives
-from blade_slice.errors import CommandError
-from blade_slice.slicing import SliceOptions, hand_over_now
+from blade_slice import compat
+from blade_slice.cut.errors import CommandError
+from blade_slice.cut.slicing import SliceOptions, hand_over_now
+from blade_slice.mesh import mesh_io
+from blade_slice.physics import rigid_bodies, slow_motion
+from blade_slice.pipeline import file_safety
+from blade_slice.pipeline.cli import addon_registered
+from blade_slice.ui.panels.blade_mode import cut_along_stroke
+from tests.support import primitives
 
 PROG = "blade_demo.py"
 EXIT_OK, EXIT_ERROR = 0, 1

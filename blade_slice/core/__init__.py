@@ -5,9 +5,9 @@
 >>> result.upper, result.lower  # MeshData halves, welded and capped
 """
 
-from .mass import MassProperties, mass_properties, surface_area
-from .mesh_data import Attribute, MeshData
-from .slicer import SliceResult, slice_mesh
+from .mesh.mass import MassProperties, mass_properties, surface_area
+from .mesh.mesh_data import Attribute, MeshData
+from .slice.slicer import SliceResult, slice_mesh
 
 __all__ = [
     "Attribute",

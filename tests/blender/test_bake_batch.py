@@ -20,9 +20,10 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice import cli, mesh_io  # noqa: E402
-from blade_slice.core.transforms import transform_points  # noqa: E402
-from blade_slice.fragments import CUTS_KEY  # noqa: E402
+from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
+from blade_slice.cut.fragments import CUTS_KEY  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
+from blade_slice.pipeline import cli  # noqa: E402
 from tests.support.bake_command import ROOT, bake_command  # noqa: E402
 
 FLAMENCO_JOB = ROOT / "docs" / "flamenco" / "blade_slice_bake.js"
@@ -357,7 +358,7 @@ assert sys.argv[1:4] == ["--background", "--command", "blade_slice"], sys.argv
 sys.path.insert(0, {str(ROOT)!r})
 import bpy, blade_slice
 blade_slice.register()
-from blade_slice.cli_command import execute
+from blade_slice.pipeline.cli_command import execute
 code = execute(sys.argv[4:])
 blade_slice.unregister()  # as Blender does on quitting
 sys.exit(code)

@@ -21,7 +21,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice.file_safety import TEMP_MARK  # noqa: E402
+from blade_slice.pipeline.file_safety import TEMP_MARK  # noqa: E402
 from tests.support.bake_command import ROOT, bake_command  # noqa: E402
 
 OLD_OUTPUT = b"the previous bake, which must survive"

@@ -27,11 +27,13 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice import blade_draw, blade_mode, fragments, handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
-from blade_slice.core.blade_input import TURN_STEP  # noqa: E402
-from blade_slice.core.time_ramp import ramp_value  # noqa: E402
-from blade_slice.core.view_plane import region_to_ray, stroke_wedge, world_to_region  # noqa: E402
-from blade_slice.operators import SliceProps  # noqa: E402
+from blade_slice.core.motion.time_ramp import ramp_value  # noqa: E402
+from blade_slice.core.view.blade_input import TURN_STEP  # noqa: E402
+from blade_slice.core.view.view_plane import region_to_ray, stroke_wedge, world_to_region  # noqa: E402
+from blade_slice.cut import fragments  # noqa: E402
+from blade_slice.physics import handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
+from blade_slice.ui import blade_draw, blade_mode  # noqa: E402
+from blade_slice.ui.panels.operators import SliceProps  # noqa: E402
 from tests.support.views import look_at, orthographic_projection, perspective_projection, view_args  # noqa: E402
 
 VIEW_KINDS = ("viewport", "camera", "camera_ortho", "turned_0", "turned_1", "turned_ortho_0", "turned_ortho_1")

@@ -22,12 +22,13 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
-from blade_slice import cli, mesh_io  # noqa: E402
-from blade_slice.bake_options import MAX_PIECES  # noqa: E402
-from blade_slice.collision_shapes import HELPER_KEY  # noqa: E402
-from blade_slice.core.mass import mass_properties  # noqa: E402
-from blade_slice.core.transforms import transform_points  # noqa: E402
-from blade_slice.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
+from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
+from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
+from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
+from blade_slice.physics.collision_shapes import HELPER_KEY  # noqa: E402
+from blade_slice.pipeline import cli  # noqa: E402
+from blade_slice.pipeline.bake_options import MAX_PIECES  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 PIECES = 5

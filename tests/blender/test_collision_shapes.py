@@ -12,12 +12,13 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice import collision_shapes  # noqa: E402
-from blade_slice.collision_shapes import HELPER_KEY, setup_collision  # noqa: E402
-from blade_slice.core import primitives, slice_mesh  # noqa: E402
-from blade_slice.core.convex import MAX_HULL_POINTS  # noqa: E402
-from blade_slice.core.mass import volume_and_center  # noqa: E402
-from blade_slice.core.mesh_data import MeshData  # noqa: E402
+from blade_slice.core import slice_mesh  # noqa: E402
+from blade_slice.core.mesh.convex import MAX_HULL_POINTS  # noqa: E402
+from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
+from blade_slice.core.mesh.mesh_data import MeshData  # noqa: E402
+from blade_slice.physics import collision_shapes  # noqa: E402
+from blade_slice.physics.collision_shapes import HELPER_KEY, setup_collision  # noqa: E402
+from tests.support import primitives  # noqa: E402
 
 BALL_RADIUS = 0.15
 FLOOR_TOP = 0.3  # the channel's floor, from the ground

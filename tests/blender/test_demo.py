@@ -25,7 +25,7 @@ from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 from PIL import Image, ImageSequence  # noqa: E402
 
-from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
+from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
 from demo import blade_demo as demo  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -9,8 +9,8 @@ bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
 from blade_slice.compat import seam_attribute_name  # noqa: E402
-from blade_slice.core.mesh_data import Attribute, MeshData  # noqa: E402
-from blade_slice.mesh_io import (  # noqa: E402
+from blade_slice.core.mesh.mesh_data import Attribute, MeshData  # noqa: E402
+from blade_slice.mesh.mesh_io import (  # noqa: E402
     ATTRIBUTE_LAYOUTS,
     CORNER_NORMAL_ATTRIBUTE,
     VERTEX_GROUP_PREFIX,

@@ -19,10 +19,11 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import blade_slice  # noqa: E402
-from blade_slice import blade_mode, fragments  # noqa: E402
-from blade_slice.cap_material import existing_cap_material  # noqa: E402
-from blade_slice.cli import main as cli_main  # noqa: E402
-from blade_slice.core.view_plane import world_to_region  # noqa: E402
+from blade_slice.core.view.view_plane import world_to_region  # noqa: E402
+from blade_slice.cut import fragments  # noqa: E402
+from blade_slice.cut.cap_material import existing_cap_material  # noqa: E402
+from blade_slice.pipeline.cli import main as cli_main  # noqa: E402
+from blade_slice.ui import blade_mode  # noqa: E402
 from tests.support import real_assets  # noqa: E402
 from tests.support.real_assets import ASSET_KINDS, FORMATS  # noqa: E402
 from tests.support.reference_models import REFERENCE_MODELS, reference_model_path  # noqa: E402

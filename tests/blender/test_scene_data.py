@@ -21,10 +21,17 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Matrix  # noqa: E402
 
 import blade_slice  # noqa: E402
-from blade_slice import blade_mode, compat, fragments, mesh_io, preferences, ui  # noqa: E402
-from blade_slice.core.mass import mass_properties  # noqa: E402
-from blade_slice.core.view_plane import stroke_wedge, world_to_region  # noqa: E402
-from blade_slice.shatter import shatter_object  # noqa: E402
+from blade_slice import compat  # noqa: E402
+from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
+from blade_slice.core.view.view_plane import stroke_wedge, world_to_region  # noqa: E402
+from blade_slice.cut import fragments  # noqa: E402
+from blade_slice.cut.shatter import shatter_object  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
+from blade_slice.ui import (  # noqa: E402
+    blade_mode,
+    panels,  # noqa: E402
+    preferences,
+)
 
 VOLUME_TOLERANCE = 1e-5  # relative: positions are float32
 POSITION_TOLERANCE = 2e-5
@@ -468,7 +475,7 @@ def test_the_sidebar_shows_the_marks_of_the_active_object_and_collection(add_pri
     scene.collection.children.link(collection)
     layout = RecordingLayout()
     context = SimpleNamespace(object=obj, collection=collection, scene=scene, preferences=bpy.context.preferences)
-    ui.VIEW3D_PT_blade_protection.draw(SimpleNamespace(layout=layout), context)
+    panels.VIEW3D_PT_blade_protection.draw(SimpleNamespace(layout=layout), context)
     assert [(item[1], item[2]) for item in layout.items if item[0] == "prop"] == [
         (obj, fragments.UNCUTTABLE_PROPERTY),
         (collection, fragments.UNCUTTABLE_PROPERTY),
@@ -476,7 +483,7 @@ def test_the_sidebar_shows_the_marks_of_the_active_object_and_collection(add_pri
     collection.objects.link(obj)
     collection.blade_uncuttable = True
     layout = RecordingLayout()
-    ui.VIEW3D_PT_blade_protection.draw(SimpleNamespace(layout=layout), context)
+    panels.VIEW3D_PT_blade_protection.draw(SimpleNamespace(layout=layout), context)
     assert any(item[0] == "label" and "Props" in item[1] for item in layout.items)
 
 

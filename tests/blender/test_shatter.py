@@ -17,16 +17,16 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
-import blade_slice.core.shatter as core_shatter  # noqa: E402
-from blade_slice import mesh_io  # noqa: E402
-from blade_slice import shatter as shatter_module  # noqa: E402
-from blade_slice.cap_material import CAP_TAG  # noqa: E402
-from blade_slice.core.mass import mass_properties  # noqa: E402
-from blade_slice.core.shatter import ShatterOptions  # noqa: E402
-from blade_slice.core.transforms import transform_points  # noqa: E402
-from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
-from blade_slice.shatter import BLADE_OT_shatter, Shatter, shatter_object  # noqa: E402
-from blade_slice.slicing import SliceError, SliceOptions  # noqa: E402
+import blade_slice.core.fracture.planes as core_shatter  # noqa: E402
+from blade_slice.core.fracture.planes import ShatterOptions  # noqa: E402
+from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
+from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
+from blade_slice.cut import shatter as shatter_module  # noqa: E402
+from blade_slice.cut.cap_material import CAP_TAG  # noqa: E402
+from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
+from blade_slice.cut.shatter import BLADE_OT_shatter, Shatter, shatter_object  # noqa: E402
+from blade_slice.cut.slicing import SliceError, SliceOptions  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
 
 # Positions are float32 in object space: volumes of a few units agree to about 1e-6 relative.
 VOLUME_RELATIVE = 1e-5

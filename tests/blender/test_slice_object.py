@@ -20,12 +20,12 @@ bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
 
 import blade_slice  # noqa: E402
-from blade_slice import mesh_io  # noqa: E402
-from blade_slice.cap_material import CAP_MATERIAL_NAME, CAP_TAG  # noqa: E402
 from blade_slice.core import MeshData  # noqa: E402
-from blade_slice.core.mass import mass_properties  # noqa: E402
-from blade_slice.core.transforms import transform_points  # noqa: E402
-from blade_slice.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
+from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
+from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
+from blade_slice.cut.cap_material import CAP_MATERIAL_NAME, CAP_TAG  # noqa: E402
+from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
 
 # World-space distances: positions are float32 in object space, a few units across.
 PLANE_TOLERANCE = 1e-5

@@ -27,8 +27,9 @@ from test_slice_object import (  # noqa: E402
     world_positions,
 )
 
-from blade_slice import mesh_io, slicing  # noqa: E402
-from blade_slice.operators import BLADE_OT_slice  # noqa: E402
+from blade_slice.cut import slicing  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
+from blade_slice.ui.panels.operators import BLADE_OT_slice  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("registered_addon")
 

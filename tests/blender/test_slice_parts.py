@@ -7,11 +7,11 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import blade_slice  # noqa: E402
-from blade_slice import rigid_bodies  # noqa: E402
-from blade_slice.core.mass import volume_and_center  # noqa: E402
-from blade_slice.core.parts import split_parts  # noqa: E402
-from blade_slice.mesh_io import read_mesh  # noqa: E402
-from blade_slice.shatter import shatter_object  # noqa: E402
+from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
+from blade_slice.core.mesh.parts import split_parts  # noqa: E402
+from blade_slice.cut.shatter import shatter_object  # noqa: E402
+from blade_slice.mesh.mesh_io import read_mesh  # noqa: E402
+from blade_slice.physics import rigid_bodies  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("registered_addon")
 

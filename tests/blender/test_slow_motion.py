@@ -2,8 +2,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice import rigid_bodies, slow_motion  # noqa: E402
-from blade_slice.core.time_ramp import ramp_value  # noqa: E402
+from blade_slice.core.motion.time_ramp import ramp_value  # noqa: E402
+from blade_slice.physics import rigid_bodies, slow_motion  # noqa: E402
 
 # Blender sometimes steps a frame with the previous frame's keyed time scale
 # (see slow_motion's docstring): a falling box then ends a few cm off.

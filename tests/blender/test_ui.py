@@ -17,9 +17,16 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blade_slice import blade_mode, keymap, operators, shatter, slow_motion, ui  # noqa: E402
+from blade_slice.cut import shatter  # noqa: E402
+from blade_slice.physics import slow_motion  # noqa: E402
+from blade_slice.ui import (  # noqa: E402
+    blade_mode,
+    keymap,
+    operators,
+    panels,  # noqa: E402
+)
 
-MODULES = (slow_motion, operators, shatter, blade_mode, ui)
+MODULES = (slow_motion, operators, shatter, blade_mode, panels)
 # Keymaps whose items also reach a 3D viewport in Object Mode.
 KEYMAPS_IN_OBJECT_MODE = ("Window", "Screen", "Frames", "3D View Generic", "3D View", "Object Mode", "Object Non-modal")
 
@@ -83,15 +90,15 @@ def drawn(draw, context):
 
 def test_the_object_menu_gets_the_blade_menu_while_registered():
     draw_funcs = bpy.types.VIEW3D_MT_object.draw._draw_funcs
-    assert ui.draw_object_menu in draw_funcs
-    layout = drawn(ui.draw_object_menu, bpy.context)
-    assert [item.name for item in layout.of("menu")] == [ui.VIEW3D_MT_blade.bl_idname]
-    ui.unregister()
+    assert panels.draw_object_menu in draw_funcs
+    layout = drawn(panels.draw_object_menu, bpy.context)
+    assert [item.name for item in layout.of("menu")] == [panels.VIEW3D_MT_blade.bl_idname]
+    panels.unregister()
     try:
-        assert ui.draw_object_menu not in bpy.types.VIEW3D_MT_object.draw._draw_funcs
+        assert panels.draw_object_menu not in bpy.types.VIEW3D_MT_object.draw._draw_funcs
         assert not hasattr(bpy.types, "VIEW3D_MT_blade")
     finally:
-        ui.register()
+        panels.register()
 
 
 def test_the_blade_menu_and_tab_start_blade_mode_in_the_main_region(view3d):

@@ -17,8 +17,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 from bpy_extras import view3d_utils  # noqa: E402
 
-from blade_slice.core.hit_test import candidate_mask, confirm_hit, world_bound_boxes  # noqa: E402
-from blade_slice.core.view_plane import region_to_ray, stroke_plane, stroke_wedge  # noqa: E402
+from blade_slice.core.view.hit_test import candidate_mask, confirm_hit, world_bound_boxes  # noqa: E402
+from blade_slice.core.view.view_plane import region_to_ray, stroke_plane, stroke_wedge  # noqa: E402
 from tests.support.views import view_args  # noqa: E402
 
 VIEW_KINDS = ("viewport", "ortho", "camera", "camera_ortho")

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.ragged import corner_faces, next_corners, pair_keys
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.ragged import corner_faces, next_corners, pair_keys
 
 
 def _half_edges(mesh: MeshData) -> tuple[np.ndarray, np.ndarray]:
@@ -299,7 +299,7 @@ def halves(result) -> tuple[tuple[MeshData, np.ndarray], tuple[MeshData, np.ndar
 
 def checked_slice(mesh: MeshData, plane_point, plane_normal, **options):
     """`slice_mesh` of a closed, outward-facing mesh, asserting that `slice_problems` finds nothing."""
-    from blade_slice.core.slicer import slice_mesh
+    from blade_slice.core.slice.slicer import slice_mesh
 
     result = slice_mesh(mesh, plane_point, plane_normal, **options)
     problems = slice_problems(mesh, result, plane_point, plane_normal)

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from hypothesis import strategies as st
 
-from blade_slice.core.mesh_data import MAX_MATERIALS, MeshData
-from blade_slice.core.primitives import c_prism, cube, flip_faces, join_meshes, open_grid, prism, torus, uv_sphere
+from blade_slice.core.mesh.mesh_data import MAX_MATERIALS, MeshData
 from tests.support.meshes import add_test_attributes, shell_in_shell
+from tests.support.primitives import c_prism, cube, flip_faces, join_meshes, open_grid, prism, torus, uv_sphere
 
 INTEGER_DTYPES = (np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32, np.uint64)
 

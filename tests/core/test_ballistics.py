@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from blade_slice.core.ballistics import (
+from blade_slice.core.motion.ballistics import (
     continuous_quaternions,
     fit_velocity,
     free_flight,

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from blade_slice.core.blade_input import TURN_STEP, BladeInput
-from blade_slice.core.view_plane import MIN_STROKE_PIXELS
+from blade_slice.core.view.blade_input import TURN_STEP, BladeInput
+from blade_slice.core.view.view_plane import MIN_STROKE_PIXELS
 
 WIDTH, HEIGHT = 1574.0, 954.0
 pixels = st.tuples(st.floats(0.0, WIDTH), st.floats(0.0, HEIGHT))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from blade_slice.core.cap import OnPlaneEdges, build_caps
-from blade_slice.core.loops import signed_area
+from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
+from blade_slice.core.slice.loops import signed_area
 
 
 def square(lo, hi):
@@ -160,7 +160,7 @@ def test_holes_touching_at_a_vertex_are_bridged_from_the_right_corner(offset):
 
 
 def test_locally_inside_knows_convex_and_reflex_corners():
-    from blade_slice.core.cap import _locally_inside
+    from blade_slice.core.slice.cap import _locally_inside
 
     # An L: corner 3 at (1, 1) is reflex.
     l_shape = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)

@@ -16,9 +16,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from blade_slice.core import convex, primitives, slice_mesh
-from blade_slice.core.mass import volume_and_center
-from blade_slice.core.mesh_data import MeshData
+from blade_slice.core import slice_mesh
+from blade_slice.core.mesh import convex
+from blade_slice.core.mesh.mass import volume_and_center
+from blade_slice.core.mesh.mesh_data import MeshData
+from tests.support import primitives
 
 DATA = pathlib.Path(__file__).parent / "data"
 HULL_TOLERANCE = 1e-9

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from blade_slice.core.hit_test import candidate_mask, confirm_hit, confirm_hits, world_bound_boxes
-from blade_slice.core.view_plane import StrokePlane, StrokeWedge, region_to_ray, stroke_wedge, world_to_region
+from blade_slice.core.view.hit_test import candidate_mask, confirm_hit, confirm_hits, world_bound_boxes
+from blade_slice.core.view.view_plane import StrokePlane, StrokeWedge, region_to_ray, stroke_wedge, world_to_region
 from tests.support.mesh_batches import aabb_corners, pack_meshes
 from tests.support.views import look_at, orthographic_projection, perspective_projection
 

@@ -3,7 +3,7 @@ open chains counted, walks split where they pass a node twice."""
 
 import numpy as np
 
-from blade_slice.core.loops import points_in_polygon, signed_area, split_at_repeats, trace_loops, winding_numbers
+from blade_slice.core.slice.loops import points_in_polygon, signed_area, split_at_repeats, trace_loops, winding_numbers
 
 
 def chain(nodes):

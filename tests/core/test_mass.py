@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from mesh_checks import face_area, signed_volume
 
-from blade_slice.core.mass import MassProperties, mass_properties, surface_area, volume_and_center
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import (
+from blade_slice.core.mesh.mass import MassProperties, mass_properties, surface_area, volume_and_center
+from blade_slice.core.mesh.mesh_data import MeshData
+from tests.support.meshes import shell_in_shell
+from tests.support.primitives import (
     c_prism,
     cube,
     flip_faces,
@@ -15,7 +16,6 @@ from blade_slice.core.primitives import (
     torus,
     uv_sphere,
 )
-from tests.support.meshes import shell_in_shell
 
 
 def box(dims):

@@ -13,11 +13,11 @@ from mesh_checks import (
     unwelded,
 )
 
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.parts import part_labels, split_parts
-from blade_slice.core.primitives import c_prism, cube, join_meshes, uv_sphere
-from blade_slice.core.slicer import slice_mesh
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.parts import part_labels, split_parts
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes, moved
+from tests.support.primitives import c_prism, cube, join_meshes, uv_sphere
 
 
 def parts_of_halves(result, **options):

@@ -13,8 +13,10 @@ from mesh_checks import (
     total_area,
 )
 
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import (
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.ragged import corner_faces
+from tests.support.meshes import AFFINE_TEST_FIELDS, add_test_attributes, affine_test_field, shell_in_shell
+from tests.support.primitives import (
     c_prism,
     cube,
     cylinder,
@@ -25,8 +27,6 @@ from blade_slice.core.primitives import (
     torus,
     uv_sphere,
 )
-from blade_slice.core.ragged import corner_faces
-from tests.support.meshes import AFFINE_TEST_FIELDS, add_test_attributes, affine_test_field, shell_in_shell
 
 # (name, factory, Euler characteristic)
 CLOSED = [

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from blade_slice.core.ragged import (
+from blade_slice.core.mesh.ragged import (
     corner_faces,
     corners_of_faces,
     next_corner_of,

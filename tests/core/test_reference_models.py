@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from mesh_checks import is_closed_manifold, signed_volume
 
-from blade_slice.core.shatter import shatter_mesh
-from blade_slice.core.slicer import slice_mesh
+from blade_slice.core.fracture.planes import shatter_mesh
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.reference_models import REFERENCE_MODELS, reference_model
 
 THOROUGH = os.environ.get("BLADE_SLICE_HYPOTHESIS") == "thorough"

@@ -13,17 +13,11 @@ import numpy as np
 import pytest
 from mesh_checks import edges_match_faces, face_normals_area_weighted, is_closed_manifold, total_area
 
-from blade_slice.core import primitives
-from blade_slice.core.mass import volume_and_center
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.ragged import corner_faces
-from blade_slice.core.shatter import (
-    CAP_EDGE_FLAG,
-    CAP_FACE_FLAG,
-    ShatterCancelled,
-    shatter_mesh,
-    shatter_steps,
-)
+from blade_slice.core.fracture.planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, ShatterCancelled, shatter_mesh, shatter_steps
+from blade_slice.core.mesh.mass import volume_and_center
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.ragged import corner_faces
+from tests.support import primitives
 from tests.support.meshes import add_test_attributes, affine_test_field
 
 VOLUME_TOLERANCE = 1e-9

@@ -14,11 +14,11 @@ from mesh_checks import (
     vertex_sources,
 )
 
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import c_prism, cube, prism, torus, uv_sphere
-from blade_slice.core.ragged import corner_faces
-from blade_slice.core.slicer import slice_mesh
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.ragged import corner_faces
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes, affine_test_field
+from tests.support.primitives import c_prism, cube, prism, torus, uv_sphere
 
 MESHES = {
     "sphere": lambda: uv_sphere(16, 8),

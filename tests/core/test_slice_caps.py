@@ -21,12 +21,12 @@ from mesh_checks import (
     unwelded,
 )
 
-from blade_slice.core.mass import mass_properties
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import c_prism, cube, cylinder, flip_faces, join_meshes, prism, torus, uv_sphere
-from blade_slice.core.ragged import corner_faces
-from blade_slice.core.slicer import slice_mesh
+from blade_slice.core.mesh.mass import mass_properties
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.ragged import corner_faces
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes, affine_test_field, moved, shell_in_shell
+from tests.support.primitives import c_prism, cube, cylinder, flip_faces, join_meshes, prism, torus, uv_sphere
 
 
 def cap_area(half, caps):
@@ -682,7 +682,7 @@ def test_two_overlapping_boxes_keep_both_caps_where_they_overlap():
 
 
 def test_coincident_shells_cap_and_shatter_without_error():
-    from blade_slice.core.shatter import shatter_mesh
+    from blade_slice.core.fracture.planes import shatter_mesh
 
     mesh = join_meshes(cube(), cube())
     result = slice_mesh(mesh, (0.1, 0.0, 0.2), (0.3, 0.1, 1.0))
@@ -764,7 +764,7 @@ def test_random_cuts_of_shells_in_one_mesh_close_both_halves_and_keep_the_volume
 
 @pytest.mark.parametrize("seed", [0, 3, 7])
 def test_shattering_split_overlapping_and_coincident_shells_leaves_no_piece_open(seed):
-    from blade_slice.core.shatter import shatter_mesh
+    from blade_slice.core.fracture.planes import shatter_mesh
 
     sphere = unwelded(uv_sphere(12, 6), "UVMap")
     del sphere.attributes["UVMap"]

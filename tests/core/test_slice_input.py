@@ -29,11 +29,11 @@ from strategies import (
     out_of_range_indices,
 )
 
-from blade_slice.core.mesh_data import MAX_MATERIALS, Attribute, MeshData
-from blade_slice.core.primitives import cube, join_meshes, open_grid, uv_sphere
-from blade_slice.core.shatter import check_cut_settings
-from blade_slice.core.slicer import slice_mesh
+from blade_slice.core.fracture.planes import check_cut_settings
+from blade_slice.core.mesh.mesh_data import MAX_MATERIALS, Attribute, MeshData
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes
+from tests.support.primitives import cube, join_meshes, open_grid, uv_sphere
 
 
 def without_faces(mesh, drop):

@@ -11,11 +11,11 @@ from hypothesis import strategies as st
 from mesh_checks import is_closed_manifold, signed_volume, slice_problems
 from strategies import cuts, scales
 
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import cube, uv_sphere
-from blade_slice.core.slicer import slice_mesh
-from blade_slice.core.transforms import unit_exponent
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.transforms import unit_exponent
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import affine_test_field
+from tests.support.primitives import cube, uv_sphere
 
 TOLERANCE = 1e-6  # slice_mesh's default, as a fraction of the mesh size
 

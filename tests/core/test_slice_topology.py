@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from mesh_checks import checked_slice, face_area, non_simple_faces, tag_source_faces, vertex_sources
 
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import c_prism, cube, cylinder, prism, torus, uv_sphere
-from blade_slice.core.slicer import slice_mesh
+from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.slice.slicer import slice_mesh
+from tests.support.primitives import c_prism, cube, cylinder, prism, torus, uv_sphere
 
 
 def vertex_sides(mesh, point, normal):

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from blade_slice.core.time_ramp import ramp_value, ramp_values, smoothstep
+from blade_slice.core.motion.time_ramp import ramp_value, ramp_values, smoothstep
 
 levels = st.floats(min_value=-100.0, max_value=100.0, allow_nan=False)
 lengths = st.integers(min_value=1, max_value=500)

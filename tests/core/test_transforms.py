@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from blade_slice.core.transforms import plane_to_local, transform_points, translation
+from blade_slice.core.mesh.transforms import plane_to_local, transform_points, translation
 
 
 def random_matrix(rng: np.random.Generator) -> np.ndarray:

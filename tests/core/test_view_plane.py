@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from blade_slice.core.view_plane import (
+from blade_slice.core.view.view_plane import (
     MIN_STROKE_PIXELS,
     StrokeTooShortError,
     region_to_ray,

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from blade_slice.core.welding import connected_labels, position_classes
+from blade_slice.core.mesh.welding import connected_labels, position_classes
 
 
 def brute_force_classes(points, tolerance):

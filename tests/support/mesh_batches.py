@@ -7,7 +7,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from blade_slice.core.hit_test import MeshBatch, _checked_mesh
+from blade_slice.core.view.hit_test import MeshBatch, _checked_mesh
 
 # Blender's `Object.bound_box` corner order: which of x, y, z is at its max
 # in each corner (---, --+, -++, -+-, +--, +-+, +++, ++-).

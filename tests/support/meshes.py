@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from blade_slice.core.mesh_data import MeshData
-from blade_slice.core.primitives import _check_positive, cube, flip_faces, join_meshes, uv_sphere
+from blade_slice.core.mesh.mesh_data import MeshData
+from tests.support.primitives import _check_positive, cube, flip_faces, join_meshes, uv_sphere
 
 
 def shell_in_shell(

@@ -16,7 +16,7 @@ import bmesh
 import bpy
 import numpy as np
 
-from blade_slice.core.ragged import next_corners
+from blade_slice.core.mesh.ragged import next_corners
 
 ASSET_KINDS = ("cube", "uv_sphere", "smooth_cylinder", "flat_suzanne", "smooth_suzanne", "text")
 FORMATS = ("glb", "fbx")

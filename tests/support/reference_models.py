@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blade_slice.core.mesh_data import MeshData
+from blade_slice.core.mesh.mesh_data import MeshData
 
 MODELS = Path(__file__).resolve().parents[1] / "data" / "models"
 REFERENCE_MODELS = ("cow", "spot", "fandisk")

@@ -1,0 +1,1 @@
+"""Fracture patterns built from repeated cuts."""

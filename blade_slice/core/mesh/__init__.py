@@ -1,0 +1,1 @@
+"""Mesh arrays and what is measured on them: layout, welding, parts, mass, hulls."""

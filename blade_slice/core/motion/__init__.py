@@ -1,0 +1,1 @@
+"""Launch and flight maths, slow-motion ramps."""

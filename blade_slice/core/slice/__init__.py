@@ -1,0 +1,1 @@
+"""The plane cut: classification, face split, caps and attribute transfer."""

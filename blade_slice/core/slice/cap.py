@@ -1,0 +1,484 @@
+"""Sealing a cut: chain the cut's edges into loops, sort loops into outlines and holes, fill each region.
+
+The open boundary a cut leaves on one half is the set of that half's edges on
+the plane that no other face of the half shares (edges used in both
+directions cancel). Reversed, those edges run around the cap with the cap on
+their left as seen from outside the half. Edges are chained by position, not
+by vertex, so a mesh split at seams caps as its welded copy does.
+
+Every loop adds one to the winding number of the section on its left, so the
+cap that closes the half is the winding number's: a region is covered as many
+times as loops wind around it, facing the way they run. Each loop is the outer
+boundary of a level of winding or a hole in one, and a region with holes is
+split into hole-free n-gons by two bridges per hole, one to the right and one
+to the left, chosen as earcut chooses its bridge so that no bridge crosses an
+edge. Overlapping, nested and coincident shells of one orientation then get
+caps that close each half, and signed volumes add up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..mesh.ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
+from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
+
+# How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
+_PROBE_OFFSET = 1e-7
+
+
+@dataclass
+class OnPlaneEdges:
+    """Directed edges of one half's faces that lie on the plane."""
+
+    start: np.ndarray  # vertex (extended numbering: crossings follow the originals)
+    end: np.ndarray
+    edge: np.ndarray  # extended edge id
+    end_corner: np.ndarray  # element at `end`, where the cap corner there takes its attributes
+    end_crossing: np.ndarray
+    start_node: np.ndarray  # the position `start` is at: vertices welded by position share one node
+    end_node: np.ndarray
+
+
+@dataclass
+class CapFaces:
+    """Cap faces as flat arrays; edge ids < 0 are new edges, `-1 - k` being `new_edges[k]`.
+
+    New edges are the bridges into holes and, where the half is split at a seam
+    along the cut, the cap's own edges beside the side faces' ones.
+    """
+
+    vertices: np.ndarray
+    edges: np.ndarray
+    offsets: np.ndarray
+    source_corner: np.ndarray
+    source_crossing: np.ndarray
+    new_edges: np.ndarray  # (N, 2) vertex pairs
+    loops: int = 0
+    open_chains: int = 0  # chains of outline edges that close into no loop: outlines left uncapped
+    boundary_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # side edges on the outline
+    boundary_new_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # k of new outline edges
+
+    @property
+    def count(self) -> int:
+        return len(self.offsets) - 1
+
+
+def build_caps(
+    edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray], seen_from_behind: bool = False
+) -> CapFaces:
+    """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in a frame of the plane.
+
+    The frame sees the cap from outside the half, or with `seen_from_behind`
+    from inside it: both halves of a cut can then fill their caps in one frame
+    and get the same faces, turned opposite ways, so that their volumes add up
+    exactly even where vertices snapped to the plane make the cap not quite flat.
+    """
+    # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
+    proper = edges.start_node != edges.end_node
+    keep = np.zeros(len(proper), dtype=bool)
+    keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
+    inner = proper & ~keep
+    # Edges the half already has on the plane (where its surface touches the
+    # plane inside the cap): a bridge along one would make a second edge there.
+    existing = {
+        (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
+    }
+    if not keep.any():
+        return _empty_caps()
+    # Reversed, the boundary runs around the cap with the cap on its left.
+    src, dst = edges.end[keep], edges.start[keep]
+    src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
+    eid = edges.edge[keep]
+    src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
+    xy_src, xy_dst = vertex_xy(src), vertex_xy(dst)
+    # Tracing keeps the cap on the left of each edge, as seen from outside.
+    outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
+    traced, open_chains = trace_loops(src_node, dst_node, xy_src * outside, xy_dst * outside, src, dst)
+
+    loops: list[_Loop] = []
+    for walk in traced:
+        order = np.asarray(walk)
+        for part in split_at_repeats(src_node[order].tolist()):
+            sel = order[part]
+            # After a split the edges of a part still chain: each part is a closed sub-walk.
+            loops.append(_Loop(src_node[sel], src[sel], eid[sel], src_corner[sel], src_crossing[sel], xy_src[sel]))
+    if not loops:
+        return _empty_caps(open_chains)
+
+    outer_of = _outer_of_holes([loop.xy * outside for loop in loops], [loop.nodes for loop in loops])
+    faces: list[_Loop] = []
+    for i, loop in enumerate(loops):
+        if outer_of[i] >= 0:
+            continue
+        outer = loop.oriented(positive=True)
+        holes = sorted(
+            (loops[j].oriented(positive=False) for j in np.flatnonzero(outer_of == i).tolist()),
+            key=lambda hole: int(hole.nodes[0]),
+        )
+        region = _fill_with_holes(outer, holes, existing) if holes else [outer]
+        # Loops that run clockwise in the frame (seen from behind, an inward-facing
+        # shell, a hole of its own): fill the region as if they did not, then turn the faces back.
+        if loop.area < 0:
+            region = [f.reversed() for f in region]
+        faces.extend(region)
+    return _cap_faces(faces, edges, np.concatenate([loop.edges for loop in loops]), len(loops), open_chains)
+
+
+@dataclass
+class _Loop:
+    nodes: np.ndarray  # positions, for chaining and nesting
+    vertices: np.ndarray  # the vertex each cap corner uses
+    edges: np.ndarray  # outline edge from corner k to corner k+1, or -1 for a bridge
+    source_corner: np.ndarray
+    source_crossing: np.ndarray
+    xy: np.ndarray
+
+    @property
+    def area(self) -> float:
+        return signed_area(self.xy)
+
+    def _mapped(self, corner_order: np.ndarray, edge_order: np.ndarray) -> _Loop:
+        return _Loop(
+            self.nodes[corner_order],
+            self.vertices[corner_order],
+            self.edges[edge_order],
+            self.source_corner[corner_order],
+            self.source_crossing[corner_order],
+            self.xy[corner_order],
+        )
+
+    def reversed(self) -> _Loop:
+        """The loop the other way round, from the same first vertex (as Blender flips a face)."""
+        n = len(self.nodes)
+        corners = np.roll(np.arange(n)[::-1], 1)
+        return self._mapped(corners, np.arange(n)[::-1])
+
+    def oriented(self, positive: bool) -> _Loop:
+        """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,
+        starting at their lowest node so that the same loop is always filled the same way."""
+        loop = self if (self.area > 0) == positive else self.reversed()
+        k = int(np.argmin(loop.nodes))
+        order = np.roll(np.arange(len(loop.nodes)), -k)
+        return loop._mapped(order, order)
+
+
+def _concatenated(loops: list[_Loop]) -> _Loop:
+    return _Loop(
+        *(
+            np.concatenate([getattr(loop, name) for loop in loops])
+            for name in ("nodes", "vertices", "edges", "source_corner", "source_crossing", "xy")
+        )
+    )
+
+
+def _empty_caps(open_chains: int = 0) -> CapFaces:
+    z = np.zeros(0, np.int64)
+    return CapFaces(z, z, np.zeros(1, np.int64), z, np.zeros(0, bool), np.zeros((0, 2), np.int64), 0, open_chains)
+
+
+def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loops: int, open_chains: int) -> CapFaces:
+    """Flat arrays of the cap faces, with each face edge found among the half's edges on the plane or made new."""
+    joined = _concatenated(faces)
+    offsets = offsets_from_sizes([len(f.nodes) for f in faces])
+    a, b = joined.vertices, joined.vertices[next_corners(offsets)]
+    span = int(max(a.max(), edges.start.max(), edges.end.max())) + 1
+    key = pair_keys(a, b, span)
+    # Where a cap edge joins the same two vertices as an edge of the half, it is that edge.
+    known_keys = pair_keys(edges.start, edges.end, span)
+    known_keys, first = np.unique(known_keys, return_index=True)
+    at = np.minimum(np.searchsorted(known_keys, key), len(known_keys) - 1)
+    known = known_keys[at] == key
+    face_edges = np.empty(len(key), dtype=np.int64)
+    face_edges[known] = edges.edge[first[at[known]]]
+    new_keys, new_index = np.unique(key[~known], return_inverse=True)
+    face_edges[~known] = -1 - new_index.reshape(-1)
+    along_outline = joined.edges[~known] >= 0
+    return CapFaces(
+        vertices=joined.vertices.astype(np.int64),
+        edges=face_edges,
+        offsets=offsets,
+        source_corner=joined.source_corner.astype(np.int64),
+        source_crossing=joined.source_crossing.astype(bool),
+        new_edges=pairs_of_keys(new_keys, span),
+        loops=loops,
+        open_chains=open_chains,
+        boundary_edges=np.unique(outline),
+        boundary_new_edges=np.unique(new_index.reshape(-1)[along_outline]),
+    )
+
+
+def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Mask of directed edges not matched by an edge the other way (interior edges cancel)."""
+    if not len(start):
+        return np.zeros(0, dtype=bool)
+    span = int(max(start.max(), end.max())) + 1
+    key = start.astype(np.int64) * span + end
+    opposite = end.astype(np.int64) * span + start
+    uniq, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    pos = np.clip(np.searchsorted(uniq, opposite), 0, len(uniq) - 1)
+    opposite_count = np.where(uniq[pos] == opposite, counts[pos], 0)
+    # The rank of each edge among the edges with its key, in input order.
+    order = np.argsort(inverse, kind="stable")
+    group_start = offsets_from_sizes(counts)[:-1]
+    rank = np.empty(len(key), dtype=np.int64)
+    rank[order] = np.arange(len(key)) - group_start[inverse[order]]
+    return rank < counts[inverse] - opposite_count
+
+
+def _outer_of_holes(loop_xy: list[np.ndarray], loop_nodes: list[np.ndarray]) -> np.ndarray:
+    """For each loop (in the frame where its region is on its left), the loop it is a hole in, or -1.
+
+    Just right of a loop the winding number is w, just left of it w + 1. Where
+    w + 1 >= 1 the loop bounds the region of winding >= w + 1: it is that
+    region's outline if it runs counter-clockwise, else a hole in it. Where
+    w + 1 <= 0 it bounds the region of winding <= w, which clockwise loops
+    outline. A hole belongs to the smallest outline of its level around it; one
+    with none around it (loops that cross) is filled on its own, which keeps the
+    winding number, and so the volume, right.
+    """
+    m = len(loop_xy)
+    if m == 1:
+        return np.full(1, -1, dtype=np.int64)
+    area = np.array([signed_area(xy) for xy in loop_xy])
+    sign = np.where(area >= 0, 1, -1)
+    twins, twin_winding = _twins(loop_nodes, sign)
+    right, left = _probes(loop_xy)
+    lo = np.array([xy.min(axis=0) for xy in loop_xy])
+    hi = np.array([xy.max(axis=0) for xy in loop_xy])
+    inside_right = _probes_inside(right, loop_xy, lo, hi) & (twins[:, None] != twins[None, :])
+    winding = inside_right.astype(np.int64) @ sign + twin_winding
+    positive = winding + 1 >= 1
+    level = np.where(positive, winding + 1, winding)
+    outline = (sign > 0) == positive
+    outer_of = np.full(m, -1, dtype=np.int64)
+    holes = np.flatnonzero(~outline)
+    if not len(holes):
+        return outer_of
+    inside_left = _probes_inside(left[holes], loop_xy, lo, hi)
+    for row, i in enumerate(holes.tolist()):
+        candidates = np.flatnonzero(inside_left[row] & outline & (level == level[i]))
+        if len(candidates):
+            outer_of[i] = candidates[np.argmin(np.abs(area[candidates]))]
+    return outer_of
+
+
+def _probes(loop_xy: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Points just right and just left of the middle of each loop's longest edge."""
+    right, left = [], []
+    for xy in loop_xy:
+        d = np.roll(xy, -1, axis=0) - xy
+        k = int(np.argmax(np.einsum("ij,ij->i", d, d)))
+        middle = xy[k] + 0.5 * d[k]
+        offset = _PROBE_OFFSET * np.array([d[k, 1], -d[k, 0]])
+        right.append(middle + offset)
+        left.append(middle - offset)
+    return np.array(right), np.array(left)
+
+
+def _probes_inside(probes: np.ndarray, loop_xy: list[np.ndarray], lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """inside[i, j]: probe i lies inside loop j (even-odd)."""
+    in_box = np.asarray((probes[:, None, :] >= lo[None]).all(-1) & (probes[:, None, :] <= hi[None]).all(-1))
+    inside = np.zeros(in_box.shape, dtype=bool)
+    for j in np.flatnonzero(in_box.any(axis=0)).tolist():
+        rows = np.flatnonzero(in_box[:, j])
+        inside[rows, j] = np.asarray(points_in_polygon(probes[rows], loop_xy[j]))
+    return inside
+
+
+def _twins(loop_nodes: list[np.ndarray], sign: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Groups of loops through the same nodes the same way (coincident shells), and the winding the
+    loops of its group give just right of each loop, as if each lay just inside the one before.
+
+    Right of a counter-clockwise loop, the twins before it wind around it; right
+    of a clockwise one (inside it), it and the twins before it do, the other way.
+    """
+    groups: dict[tuple, list[int]] = {}
+    for i, nodes in enumerate(loop_nodes):
+        k = int(np.argmin(nodes))
+        groups.setdefault((int(sign[i]),) + tuple(np.roll(nodes, -k).tolist()), []).append(i)
+    group = np.zeros(len(loop_nodes), dtype=np.int64)
+    winding = np.zeros(len(loop_nodes), dtype=np.int64)
+    for g, ((s, *_), members) in enumerate(groups.items()):
+        for rank, i in enumerate(members):
+            group[i] = g
+            winding[i] = rank if s > 0 else -(rank + 1)
+    return group, winding
+
+
+def _fill_with_holes(outer: _Loop, holes: list[_Loop], existing: set[tuple[int, int]]) -> list[_Loop]:
+    """Split a region with holes into hole-free faces joined by bridge edges."""
+    loops = [outer] + holes
+    joined = _concatenated(loops)
+    following = next_corners(offsets_from_sizes([len(loop.nodes) for loop in loops]))
+    bridges = np.asarray(_find_bridges(loops, joined, existing), dtype=np.int64).reshape(-1, 2)
+    src = np.concatenate([np.arange(len(following)), bridges[:, 0], bridges[:, 1]])
+    dst = np.concatenate([following, bridges[:, 1], bridges[:, 0]])
+    outline = np.concatenate([joined.edges, np.full(2 * len(bridges), -1, dtype=np.int64)])
+    traced, _ = trace_loops(
+        joined.nodes[src], joined.nodes[dst], joined.xy[src], joined.xy[dst], joined.vertices[src], joined.vertices[dst]
+    )
+    faces = []
+    for walk in traced:
+        order = np.asarray(walk)
+        for part in split_at_repeats(joined.nodes[src[order]].tolist()):
+            sel = order[part]
+            idx = src[sel]
+            faces.append(
+                _Loop(
+                    joined.nodes[idx],
+                    joined.vertices[idx],
+                    outline[sel],
+                    joined.source_corner[idx],
+                    joined.source_crossing[idx],
+                    joined.xy[idx],
+                )
+            )
+    return faces
+
+
+def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Corner pairs (indices into `joined`) of the bridges for `loops` (the outer one first): for each hole
+    one from its rightmost corner to the right and one from its leftmost to the left, found as earcut finds
+    them. No bridge runs along an edge the half already has on the plane (`existing`).
+    """
+    nodes, xy = joined.nodes, joined.xy
+    offsets = offsets_from_sizes([len(loop.nodes) for loop in loops])
+    following = next_corners(offsets)
+    preceding = np.empty_like(following)
+    preceding[following] = np.arange(len(following))
+    partners: dict[int, list[int]] = {}
+    for a, b in existing:
+        partners.setdefault(a, []).append(b)
+        partners.setdefault(b, []).append(a)
+    segments = _Segments(xy, xy[following], nodes, nodes[following])
+    bridges: list[tuple[int, int]] = []
+    joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(segments.node_a.tolist(), segments.node_b.tolist())}
+    holes = [(start, xy[start:end]) for start, end in zip(offsets[1:-1].tolist(), offsets[2:].tolist())]
+    for mirror in (1.0, -1.0):
+        # Right bridges from the hole reaching furthest right first, then the mirror image.
+        for start, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
+            corner = start + int(np.argmax(mirror * hole_xy[:, 0]))
+            # Where another loop touches the hole at this corner, the ray may run into that loop; the
+            # loops are joined there already, and that loop's own bridges serve both.
+            touching = np.flatnonzero(nodes == nodes[corner])
+            touching = touching[touching != corner]
+            ray_end = xy[corner] + np.array([mirror, 0.0])
+            if len(touching) and not _locally_inside(xy, preceding, following, ray_end, touching).all():
+                continue
+            blocked = partners.get(int(nodes[corner]), [])
+
+            def allowed(ids, corner=corner, blocked=blocked):
+                """Corners that may be the other end: not at the hole's corner, not joined to it on the plane
+                already, and with the bridge leaving them into the region (earcut's sector test)."""
+                ok = nodes[ids] != nodes[corner]
+                if blocked:
+                    ok &= ~np.isin(nodes[ids], blocked)
+                return ok & _locally_inside(xy, preceding, following, xy[corner], ids)
+
+            target = _visible_vertex(corner, np.array([mirror, 1.0]), xy, segments, allowed)
+            if target is None:
+                continue
+            # Two holes side by side can pick the same bridge from both ends, and a hole
+            # touching another loop at a vertex can pick that loop's edge there; these
+            # vertices are joined already.
+            key = (min(int(nodes[corner]), int(nodes[target])), max(int(nodes[corner]), int(nodes[target])))
+            if key in joined_pairs:
+                continue
+            joined_pairs.add(key)
+            bridges.append((corner, target))
+            segments = segments.plus(xy[corner], xy[target], nodes[corner], nodes[target])
+    return bridges
+
+
+@dataclass(frozen=True)
+class _Segments:
+    """The edges a bridge must not cross: the loops' and the bridges made so far."""
+
+    a: np.ndarray
+    b: np.ndarray
+    node_a: np.ndarray
+    node_b: np.ndarray
+
+    def plus(self, a, b, node_a, node_b) -> _Segments:
+        return _Segments(
+            np.vstack([self.a, a]),
+            np.vstack([self.b, b]),
+            np.append(self.node_a, node_a),
+            np.append(self.node_b, node_b),
+        )
+
+
+def _locally_inside(
+    xy: np.ndarray, preceding: np.ndarray, following: np.ndarray, point: np.ndarray, corners: np.ndarray
+) -> np.ndarray:
+    """For each of `corners`, whether the way from it to `point` leaves it into the region (left of its loop)."""
+
+    def cross(u, v):
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+    at = xy[corners]
+    way = point - at
+    out, back = xy[following[corners]] - at, xy[preceding[corners]] - at
+    after_out = cross(out, way) > 0
+    before_back = cross(way, back) > 0
+    convex = cross(-back, out) >= 0
+    return np.where(convex, after_out & before_back, after_out | before_back)
+
+
+def _visible_vertex(
+    corner: int, flip: np.ndarray, xy: np.ndarray, segments: _Segments, allowed: Callable[[np.ndarray], np.ndarray]
+) -> int | None:
+    """Index (into `xy`) of an `allowed` corner right of `corner` (in the frame mirrored by `flip`) that a
+    straight bridge from it reaches.
+
+    As in earcut: cast a ray to the right, take the nearer end of the first
+    edge it hits, then prefer any corner inside the triangle between the start,
+    the hit and that end that makes the smallest angle with the ray; such a
+    corner is always in sight.
+    """
+    xy = xy * flip
+    seg_a, seg_b = segments.a * flip, segments.b * flip
+    mx, my = xy[corner]
+    m_node = segments.node_a[corner]
+    touches_m = (segments.node_a == m_node) | (segments.node_b == m_node)
+    straddle = ((seg_a[:, 1] > my) != (seg_b[:, 1] > my)) & ~touches_m
+    if not straddle.any():
+        return None
+    a, b = seg_a[straddle], seg_b[straddle]
+    x_hit = a[:, 0] + (my - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    ahead = x_hit > mx
+    if not ahead.any():
+        return None
+    k = np.flatnonzero(ahead)[np.argmin(x_hit[ahead])]
+    hit = np.array([x_hit[k], my])
+    end = a[k] if a[k, 0] >= b[k, 0] else b[k]
+    candidates = np.flatnonzero(xy[:, 0] >= mx)
+    candidates = candidates[_in_triangle(xy[candidates], xy[corner], hit, end)]
+    candidates = candidates[allowed(candidates)]
+    if len(candidates):
+        pts = xy[candidates]
+        angle = np.abs(np.arctan2(pts[:, 1] - my, pts[:, 0] - mx))
+        dist = np.hypot(pts[:, 0] - mx, pts[:, 1] - my)
+        best = np.lexsort((dist, np.round(angle, 12)))[0]
+        return int(candidates[best])
+    at_end = np.flatnonzero((xy == end).all(axis=1))
+    at_end = at_end[allowed(at_end)]
+    return int(at_end[0]) if len(at_end) else None
+
+
+def _in_triangle(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Points inside or on a triangle of either winding."""
+
+    def cross(u, v, w):
+        return (v[0] - u[0]) * (w[:, 1] - u[1]) - (v[1] - u[1]) * (w[:, 0] - u[0])
+
+    d1, d2, d3 = cross(a, b, p), cross(b, c, p), cross(c, a, p)
+    eps = 1e-12 * (1.0 + np.abs(p).max(initial=0.0))
+    neg = (d1 < -eps) | (d2 < -eps) | (d3 < -eps)
+    pos = (d1 > eps) | (d2 > eps) | (d3 > eps)
+    return ~(neg & pos)

@@ -1,0 +1,350 @@
+"""Splitting the faces a plane crosses into pieces on each side.
+
+A piece corner is an *element* of its source face: either an original corner
+`c` (`crossing=False`), or the point where the plane crosses the edge that
+leaves corner `c` (`crossing=True`). Elements say everything the rest of the
+slicer needs: which vertex a piece corner uses, how to interpolate its corner
+attributes, and which edge joins it to the next corner.
+
+Most crossed faces are crossed exactly twice, so each gives one piece per side
+in ring order; they are split together with array operations. Faces the plane
+crosses more often (concave n-gons) or along one of their own edges go through
+a general per-face split that follows the chords of the plane through the
+face, so a concave face gives as many pieces as it really falls into.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mesh.ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
+from .loops import split_at_repeats, trace_loops, winding_numbers
+from .plane_basis import plane_basis
+
+
+@dataclass
+class Pieces:
+    """Face pieces as flat arrays of elements; piece k is `offsets[k]:offsets[k+1]`."""
+
+    corner: np.ndarray  # source corner of each element (int64)
+    crossing: np.ndarray  # element is the crossing on that corner's edge (bool)
+    offsets: np.ndarray  # (P+1,)
+    face: np.ndarray  # source face of each piece
+    side: np.ndarray  # +1 upper, -1 lower, per piece
+
+    @property
+    def count(self) -> int:
+        return len(self.face)
+
+    def select(self, side: int) -> Pieces:
+        keep = self.side == side
+        sizes = np.diff(self.offsets)[keep]
+        element_mask = np.repeat(keep, np.diff(self.offsets))
+        offsets = offsets_from_sizes(sizes)
+        return Pieces(self.corner[element_mask], self.crossing[element_mask], offsets, self.face[keep], self.side[keep])
+
+
+@dataclass
+class CutContext:
+    """What the face split needs to know about the mesh and the plane."""
+
+    corner_verts: np.ndarray
+    corner_edges: np.ndarray
+    face_offsets: np.ndarray
+    next_corner: Callable[[np.ndarray, np.ndarray | None], np.ndarray]  # corner -> next corner in its face
+    side: np.ndarray  # per vertex: -1, 0, +1
+    cut_rank: np.ndarray  # per edge: index among crossed edges, or -1
+    positions: np.ndarray  # (V,3) float64
+    crossing_positions: np.ndarray  # (K,3) float64
+    normal: np.ndarray  # unit plane normal
+
+    def element_vertices(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
+        """Vertex index of each element; crossing vertices follow the V original ones."""
+        orig = self.corner_verts[corner].astype(np.int64)
+        rank = self.cut_rank[self.corner_edges[corner]]
+        return np.where(crossing, len(self.positions) + rank, orig)
+
+    def element_positions(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
+        pts = self.positions[self.corner_verts[corner]]
+        pts[crossing] = self.crossing_positions[self.cut_rank[self.corner_edges[corner[crossing]]]]
+        return pts
+
+
+def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
+    """Split the given crossed faces into pieces on each side of the plane."""
+    corner, face_of, local_offsets = corners_of_faces(ctx.face_offsets, faces)
+    sizes = np.diff(local_offsets)
+    s = ctx.side[ctx.corner_verts[corner]]
+    crossed = ctx.cut_rank[ctx.corner_edges[corner]] >= 0
+
+    simple, prev_sign, next_sign = _simple_faces(s, face_of, local_offsets, sizes)
+    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
+    general = [
+        _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
+        for i in np.flatnonzero(~simple).tolist()
+    ]
+    return _concatenate([fast] + general)
+
+
+def _simple_faces(s, face_of, local_offsets, sizes):
+    """Which faces the plane crosses exactly twice, and each corner's nearest non-zero sides.
+
+    A face is simple when its non-zero sides change sign exactly twice around
+    it, with at most one on-plane vertex at each change and none elsewhere;
+    then the chord between the two changes lies inside the face, even for a
+    concave face. (An on-plane vertex between corners on the same side is a
+    concave corner or edge touching the plane, which the chord may pass through.)
+    """
+    n_faces = len(sizes)
+    total = len(s)
+    nz = s != 0
+    nz_pos = np.flatnonzero(nz)
+    nz_face = face_of[nz_pos]
+    nz_count = np.bincount(nz_face, minlength=n_faces)
+    nz_offsets = offsets_from_sizes(nz_count)
+    nxt = next_corners(nz_offsets)
+    change = s[nz_pos] != s[nz_pos[nxt]]
+    local = nz_pos - local_offsets[nz_face]
+    gap = (local[nxt] - local - 1) % sizes[nz_face]
+    changes = np.bincount(nz_face, weights=change, minlength=n_faces)
+    wide = np.bincount(nz_face, weights=change & (gap >= 2), minlength=n_faces)
+    touching = np.bincount(nz_face, weights=~change & (gap >= 1), minlength=n_faces)
+    simple = (changes == 2) & (wide == 0) & (touching == 0)
+
+    # Nearest non-zero corner before and after each corner, cyclic in its face.
+    idx = np.arange(total)
+    before = np.maximum.accumulate(np.where(nz, idx, -1))
+    wrap = before < local_offsets[face_of]
+    before[wrap] = nz_pos[nz_offsets[face_of[wrap] + 1] - 1]
+    after = np.minimum.accumulate(np.where(nz, idx, total)[::-1])[::-1]
+    wrap = after >= local_offsets[face_of + 1]
+    after[wrap] = nz_pos[nz_offsets[face_of[wrap]]]
+    return simple, s[before], s[after]
+
+
+def _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign) -> Pieces:
+    keep = simple[face_of]
+    corner, face_of, s, crossed = corner[keep], face_of[keep], s[keep], crossed[keep]
+    prev_sign, next_sign = prev_sign[keep], next_sign[keep]
+    # The ring: every corner, followed by the crossing on its edge if it has one.
+    counts = 1 + crossed
+    ring_len = int(counts.sum())
+    orig_at = offsets_from_sizes(counts)[:-1]
+    ring_corner = np.repeat(corner, counts)
+    ring_face = np.repeat(face_of, counts)
+    ring_crossing = np.ones(ring_len, dtype=bool)
+    ring_crossing[orig_at] = False
+    pieces = []
+    for sign in (1, -1):
+        on_plane_here = (s == 0) & ((prev_sign == sign) | (next_sign == sign))
+        member = np.ones(ring_len, dtype=bool)
+        member[orig_at] = (s == sign) | on_plane_here
+        piece_face = ring_face[member]
+        counts_per_face = np.bincount(piece_face, minlength=len(faces))[simple]
+        pieces.append(
+            Pieces(
+                ring_corner[member],
+                ring_crossing[member],
+                offsets_from_sizes(counts_per_face),
+                faces[simple],
+                np.full(len(counts_per_face), sign, dtype=np.int8),
+            )
+        )
+    return _concatenate(pieces)
+
+
+def _chords(p: np.ndarray, q: np.ndarray, winding: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chords along the line for the upper pieces, from the gaps between consecutive on-line points `p -> q`
+    (left to right) and the face's winding number over each.
+
+    A simple face winds once or not at all: a chord over each gap inside it. A face that crosses itself (the
+    cap of a self-intersecting surface) can wind twice or backwards: a gap of winding w is then covered |w|
+    times by nested chords, each from where the winding rose to where it falls again (right to left where it
+    is negative), so every chord joins its own two points and each side of the face still closes.
+    """
+    if winding.min(initial=0) >= 0 and winding.max(initial=0) <= 1:
+        inside = winding == 1
+        return p[inside], q[inside]
+    points = np.concatenate([p[:1], q])
+    levels = np.concatenate([[0], winding, [0]])
+    rising: list[int] = []
+    falling: list[int] = []
+    src: list[int] = []
+    dst: list[int] = []
+    for k, point in enumerate(points.tolist()):
+        change = int(levels[k + 1] - levels[k])
+        for _ in range(abs(change)):
+            opened, closes = (rising, falling) if change > 0 else (falling, rising)
+            if closes:
+                start = closes.pop()
+                src.append(start if change < 0 else point)
+                dst.append(point if change < 0 else start)
+            else:
+                opened.append(point)
+    return np.array(src, dtype=np.int64), np.array(dst, dtype=np.int64)
+
+
+def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
+    """Split one face that the plane crosses more than twice, or along its own edge."""
+    crossed = ctx.cut_rank[ctx.corner_edges[corners]] >= 0
+    counts = 1 + crossed
+    ring_corner = np.repeat(corners, counts)
+    ring_crossing = np.ones(len(ring_corner), dtype=bool)
+    ring_crossing[offsets_from_sizes(counts)[:-1]] = False
+    ring_side = np.where(ring_crossing, 0, ctx.side[ctx.corner_verts[ring_corner]])
+    pts = ctx.element_positions(ring_corner, ring_crossing)
+
+    face_normal = _newell_normal(pts)
+    along = np.cross(ctx.normal, face_normal)
+    if np.linalg.norm(along) < 1e-12:
+        along = plane_basis(ctx.normal)[0]
+    along /= np.linalg.norm(along)
+    up = np.cross(face_normal, along)  # points to the upper side within the face
+    xy = np.stack([pts @ along, pts @ up], axis=1)
+
+    n = len(ring_corner)
+    a = np.arange(n)
+    b = (a + 1) % n
+    sa, sb = ring_side[a], ring_side[b]
+    on_line_edge = (sa == 0) & (sb == 0)
+    upper = ((np.maximum(sa, sb) > 0) & (np.minimum(sa, sb) >= 0)) | (on_line_edge & (xy[b, 0] > xy[a, 0]))
+    lower = ((np.minimum(sa, sb) < 0) & (np.maximum(sa, sb) <= 0)) | (on_line_edge & (xy[b, 0] < xy[a, 0]))
+
+    # Chords: gaps between consecutive on-plane points along the line that lie inside the face.
+    on_line = np.flatnonzero(ring_side == 0)
+    on_line = on_line[np.argsort(xy[on_line, 0], kind="stable")]
+    p, q = on_line[:-1], on_line[1:]
+    adjacent = ((q - p) % n == 1) | ((p - q) % n == 1)
+    long_enough = xy[q, 0] - xy[p, 0] > 1e-12 * (1.0 + np.abs(xy[:, 0]).max())
+    candidates = ~adjacent & long_enough
+    mids = 0.5 * (xy[p] + xy[q])
+    winding = np.zeros(len(p), dtype=np.int64)
+    if candidates.any():
+        winding[candidates] = winding_numbers(mids[candidates], xy)
+    chord_p, chord_q = _chords(p, q, winding)
+
+    pieces = []
+    for sign, ring_edges, chord_src, chord_dst in (
+        (1, upper, chord_p, chord_q),
+        (-1, lower, chord_q, chord_p),
+    ):
+        src = np.concatenate([a[ring_edges], chord_src])
+        dst = np.concatenate([b[ring_edges], chord_dst])
+        loops, _ = trace_loops(src, dst, xy[src], xy[dst])
+        for loop in loops:
+            nodes = src[loop].tolist()
+            for simple_loop in split_at_repeats(nodes):
+                elements = np.asarray([nodes[k] for k in simple_loop], dtype=np.int64)
+                pieces.append((sign, elements))
+    corner_list = [ring_corner[e] for _, e in pieces]
+    crossing_list = [ring_crossing[e] for _, e in pieces]
+    return Pieces(
+        np.concatenate(corner_list) if pieces else np.zeros(0, np.int64),
+        np.concatenate(crossing_list) if pieces else np.zeros(0, bool),
+        offsets_from_sizes([len(e) for _, e in pieces]),
+        np.full(len(pieces), face, dtype=np.int64),
+        np.array([sign for sign, _ in pieces], dtype=np.int8),
+    )
+
+
+def _newell_normal(pts: np.ndarray) -> np.ndarray:
+    nxt = np.roll(pts, -1, axis=0)
+    normal = np.array(
+        [
+            np.sum((pts[:, 1] - nxt[:, 1]) * (pts[:, 2] + nxt[:, 2])),
+            np.sum((pts[:, 2] - nxt[:, 2]) * (pts[:, 0] + nxt[:, 0])),
+            np.sum((pts[:, 0] - nxt[:, 0]) * (pts[:, 1] + nxt[:, 1])),
+        ]
+    )
+    length = np.linalg.norm(normal)
+    return normal / length if length > 0 else np.array([0.0, 0.0, 1.0])
+
+
+def _concatenate(parts: list[Pieces]) -> Pieces:
+    parts = [p for p in parts if p.count]
+    if not parts:
+        return Pieces(
+            np.zeros(0, np.int64), np.zeros(0, bool), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8)
+        )
+    offsets = [np.zeros(1, np.int64)]
+    base = 0
+    for p in parts:
+        offsets.append(p.offsets[1:] + base)
+        base += int(p.offsets[-1])
+    return Pieces(
+        np.concatenate([p.corner for p in parts]).astype(np.int64),
+        np.concatenate([p.crossing for p in parts]),
+        np.concatenate(offsets),
+        np.concatenate([p.face for p in parts]).astype(np.int64),
+        np.concatenate([p.side for p in parts]).astype(np.int8),
+    )
+
+
+def piece_edge_ids(ctx: CutContext, pieces: Pieces, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edge from each piece element to the next, in the extended edge numbering.
+
+    Extended edges: original edges `[0, E)`, then for the k-th crossed edge its
+    half at its first vertex `E + k` and at its second vertex `E + K + k`, then
+    the chords the plane draws through faces `E + 2K + j`. Returns the ids, the
+    chords' vertex pairs, and each element's vertex.
+    """
+    E = len(edges)
+    K = len(ctx.crossing_positions)
+    c = pieces.corner
+    x = pieces.crossing
+    nxt = next_corners(pieces.offsets)
+    cj, xj = c[nxt], x[nxt]
+    e = ctx.corner_edges[c].astype(np.int64)
+    rank = ctx.cut_rank[e]
+    vert = ctx.element_vertices(c, x)
+    vi, vj = vert, vert[nxt]
+    follows = cj == ctx.next_corner(c, np.repeat(pieces.face, np.diff(pieces.offsets)))
+    first_half = np.where(edges[e, 0] == ctx.corner_verts[c], E + rank, E + K + rank)
+    second_half = np.where(edges[e, 0] == ctx.corner_verts[cj], E + rank, E + K + rank)
+    ids = np.full(len(c), -1, dtype=np.int64)
+    into_crossing = ~x & xj & (cj == c)
+    out_of_crossing = x & ~xj & follows
+    whole = ~x & ~xj & follows & (rank < 0)
+    ids[into_crossing] = first_half[into_crossing]
+    ids[out_of_crossing] = second_half[out_of_crossing]
+    ids[whole] = e[whole]
+
+    chord = ids < 0
+    span = len(ctx.positions) + K + 1
+    unique_keys, inverse = np.unique(pair_keys(vi[chord], vj[chord], span), return_inverse=True)
+    chord_verts = pairs_of_keys(unique_keys, span)
+    ids[chord] = E + 2 * K + inverse.reshape(-1)
+    # A chord between two on-plane vertices may already exist as an edge of
+    # another face; reuse it rather than make a duplicate edge.
+    ids, chord_verts = _reuse_existing(ids, chord_verts, edges, ctx.side, E, K, len(ctx.positions))
+    return ids, chord_verts, vert
+
+
+def _reuse_existing(ids, chord_verts, edges, side, E, K, V):
+    if not len(chord_verts):
+        return ids, chord_verts.reshape(0, 2)
+    both_orig = (chord_verts < V).all(axis=1)
+    if not both_orig.any():
+        return ids, chord_verts
+    flat = (side[edges[:, 0]] == 0) & (side[edges[:, 1]] == 0)
+    flat_ids = np.flatnonzero(flat)
+    if not len(flat_ids):
+        return ids, chord_verts
+    span = V + K + 1
+    flat_keys = pair_keys(edges[flat_ids, 0], edges[flat_ids, 1], span)
+    order = np.argsort(flat_keys)
+    chord_keys = pair_keys(chord_verts[:, 0], chord_verts[:, 1], span)
+    pos = np.clip(np.searchsorted(flat_keys[order], chord_keys), 0, len(order) - 1)
+    existing = both_orig & (flat_keys[order][pos] == chord_keys)
+    if not existing.any():
+        return ids, chord_verts
+    # Renumber: existing chords point at the original edge, the rest close up.
+    new_index = np.cumsum(~existing) - 1
+    target = np.where(existing, flat_ids[order][pos], E + 2 * K + new_index)
+    chord_mask = ids >= E + 2 * K
+    ids = ids.copy()
+    ids[chord_mask] = target[ids[chord_mask] - (E + 2 * K)]
+    return ids, chord_verts[~existing]

@@ -1,0 +1,1 @@
+"""From a stroke on the screen to a plane and the objects it hits."""

@@ -1,0 +1,1 @@
+"""The cut pipeline on Blender objects: fragments, cap material, events, errors."""

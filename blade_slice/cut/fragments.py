@@ -1,0 +1,306 @@
+"""Fragment objects: where they go, what they are called, what they keep of their source.
+
+A fragment takes over what the artist set on the source object: custom
+properties, pass index, object colour, visibility and render settings,
+constraints, and - when the cut read the base mesh - the modifier stack and
+shape keys (see `mesh_io`). Children of a source move to the fragment that
+holds their origin, keeping their world transform. Objects and collections
+marked uncuttable are never cut.
+"""
+
+from __future__ import annotations
+
+import uuid
+
+import bpy
+from mathutils import Vector
+
+from .. import compat
+from ..core import MeshData
+from ..mesh import mesh_io
+from ..physics import collision_shapes
+
+# Custom properties that record a fragment's lineage. The names are for people;
+# the ids are for programs: an object name can later be taken by another object.
+ROOT_KEY = "blade_slice_root"  # the name of the object the first cut started from
+SOURCE_KEY = "blade_slice_source"  # the name of the object this fragment was cut from
+CUTS_KEY = "blade_slice_cuts"  # how many cuts made this fragment
+ID_KEY = "blade_slice_id"  # generated once per object that takes part in a cut, never reused
+ROOT_ID_KEY = "blade_slice_root_id"
+SOURCE_ID_KEY = "blade_slice_source_id"
+LINEAGE_KEYS = frozenset({ROOT_KEY, SOURCE_KEY, CUTS_KEY, ID_KEY, ROOT_ID_KEY, SOURCE_ID_KEY})
+
+# Registered on Object and Collection by `ui.register`.
+UNCUTTABLE_PROPERTY = "blade_uncuttable"
+
+# Object settings a fragment takes over: visibility, render, display, shape key display.
+# Filtered by what this Blender has (4.2 has no `hide_surface_pick`).
+_OBJECT_SETTINGS = tuple(
+    name
+    for name in (
+        "pass_index",
+        "color",
+        "hide_viewport",
+        "hide_select",
+        "hide_render",
+        "hide_surface_pick",
+        "hide_probe_volume",
+        "hide_probe_sphere",
+        "hide_probe_plane",
+        "visible_camera",
+        "visible_diffuse",
+        "visible_glossy",
+        "visible_transmission",
+        "visible_volume_scatter",
+        "visible_shadow",
+        "is_holdout",
+        "is_shadow_catcher",
+        "lightgroup",
+        "shadow_terminator_normal_offset",
+        "shadow_terminator_geometry_offset",
+        "shadow_terminator_shading_offset",
+        "display_type",
+        "show_bounds",
+        "display_bounds_type",
+        "show_name",
+        "show_axis",
+        "show_texture_space",
+        "show_wire",
+        "show_all_edges",
+        "show_transparent",
+        "show_in_front",
+        "show_only_shape_key",
+        "use_shape_key_edit_mode",
+        "rotation_mode",
+    )
+    if name in bpy.types.Object.bl_rna.properties
+)
+
+
+def fragment_name(source: bpy.types.Object) -> str:
+    """Fragments are named after the original object; Blender numbers them."""
+    return f"{source.get(ROOT_KEY, source.name)}_fragment"
+
+
+def fragment_materials(source_materials: list, cap_material: bpy.types.Material, cap_index: int) -> list:
+    """The source's material slots, with the cap material at `cap_index`."""
+    materials = list(source_materials) or [None]
+    if cap_index >= len(materials):
+        materials.append(cap_material)
+    return materials
+
+
+def keeps_modifiers(info: mesh_io.MeshInfo | None) -> bool:
+    """Whether fragments get the source's modifier stack: when the cut did not apply it.
+
+    Such a fragment also keeps the source's origin, since Mirror, Array, Screw or
+    Simple Deform work about it."""
+    return info is not None and not info.evaluated
+
+
+def create_fragment(
+    source: bpy.types.Object,
+    mesh: bpy.types.Mesh,
+    data: MeshData,
+    matrix_world,
+    parented: bool,
+    collections=None,
+    info: mesh_io.MeshInfo | None = None,
+) -> bpy.types.Object:
+    """A new object for one half, beside the source: its collections (or `collections`), its world placement,
+    and what the artist set on the source (see the module's docstring)."""
+    fragment = bpy.data.objects.new(mesh.name, mesh)
+    try:
+        for collection in collections or source.users_collection:
+            collection.objects.link(fragment)
+        _copy_object_level_materials(source, fragment)
+        _copy_custom_properties(source, fragment)
+        if source.data is not None:
+            _copy_custom_properties(source.data, mesh)
+        for name in _OBJECT_SETTINGS:
+            setattr(fragment, name, getattr(source, name))
+        if source.hide_get():
+            fragment.hide_set(True)
+        if parented and source.parent is not None:
+            fragment.parent = source.parent
+            fragment.parent_type = source.parent_type
+            fragment.parent_bone = source.parent_bone
+        fragment.matrix_world = matrix_world
+        _record_lineage(source, fragment)
+        mesh_io.apply_vertex_groups(fragment, data, info)  # groups live on the object, so after it exists
+        if info is not None:
+            mesh_io.apply_shape_keys(fragment, data, info)  # after the groups: a key may use one
+            _copy_shape_key_animation(source, fragment)
+        for constraint in source.constraints:
+            fragment.constraints.copy(constraint)
+        if keeps_modifiers(info):
+            copy_modifiers(source, fragment)
+    except Exception:
+        remove_object(fragment)
+        raise
+    return fragment
+
+
+def _copy_object_level_materials(source: bpy.types.Object, fragment: bpy.types.Object) -> None:
+    """Slots linked to the object (not the mesh) keep their link and material."""
+    for slot, new_slot in zip(source.material_slots, fragment.material_slots):
+        if slot.link == "OBJECT":
+            new_slot.link = "OBJECT"
+            new_slot.material = slot.material
+
+
+def _copy_custom_properties(source: bpy.types.ID, target: bpy.types.ID) -> None:
+    """Every custom property but the lineage, with its UI data (range, description, subtype), and the
+    properties add-ons register (Cycles' object settings and the like)."""
+    registered = source.bl_rna.properties
+    for key in source.keys():
+        if key in LINEAGE_KEYS or key in registered:  # 4.2 lists set registered properties as custom ones
+            continue
+        value = target[key] = source[key]
+        if isinstance(value, (int, float, str)) or hasattr(value, "to_list"):
+            target.id_properties_ui(key).update_from(source.id_properties_ui(key))
+    _copy_registered_properties(source, target)
+
+
+def _copy_registered_properties(source, target) -> None:
+    """Properties defined with `bpy.props`, field by field into property groups; collections are left out."""
+    for prop in source.bl_rna.properties:
+        # A text's curve and its fragments' meshes differ in what is registered on them.
+        if not prop.is_runtime or prop.type == "COLLECTION" or prop.identifier not in target.bl_rna.properties:
+            continue
+        if prop.type == "POINTER" and prop.is_readonly:  # a property group
+            _copy_registered_properties(getattr(source, prop.identifier), getattr(target, prop.identifier))
+        elif not prop.is_readonly:
+            setattr(target, prop.identifier, getattr(source, prop.identifier))
+
+
+def _record_lineage(source: bpy.types.Object, fragment: bpy.types.Object) -> None:
+    source_id = lineage_id(source)
+    fragment[ROOT_KEY] = source.get(ROOT_KEY, source.name)
+    fragment[SOURCE_KEY] = source.name
+    fragment[CUTS_KEY] = int(source.get(CUTS_KEY, 0)) + 1
+    fragment[ID_KEY] = uuid.uuid4().hex
+    fragment[ROOT_ID_KEY] = source.get(ROOT_ID_KEY, source_id)
+    fragment[SOURCE_ID_KEY] = source_id
+
+
+def lineage_id(obj: bpy.types.Object) -> str:
+    """The object's lineage id, given to it now if it has none."""
+    if ID_KEY not in obj:
+        obj[ID_KEY] = uuid.uuid4().hex
+    return obj[ID_KEY]
+
+
+def find_by_lineage_id(lineage: str) -> bpy.types.Object | None:
+    """The object whose lineage id is `lineage` (a fragment's `SOURCE_ID_KEY` or `ROOT_ID_KEY`), if it still exists."""
+    return next((obj for obj in bpy.data.objects if obj.get(ID_KEY) == lineage), None)
+
+
+def copy_modifiers(source: bpy.types.Object, target: bpy.types.Object) -> None:
+    """The source's modifier stack on `target`, in order and with every setting (Blender's own copy)."""
+    with bpy.context.temp_override(
+        object=source, active_object=source, selected_objects=[target], selected_editable_objects=[target]
+    ):
+        for modifier in source.modifiers:
+            bpy.ops.object.modifier_copy_to_selected(modifier=modifier.name)
+
+
+def _copy_shape_key_animation(source: bpy.types.Object, fragment: bpy.types.Object) -> None:
+    """Key values keep their action and drivers: the fragment's keys have the source's names."""
+    keys = fragment.data.shape_keys if fragment.type == "MESH" else None
+    source_keys = source.data.shape_keys if source.type == "MESH" else None
+    animation = source_keys.animation_data if source_keys is not None else None
+    if keys is None or animation is None:
+        return
+    target = keys.animation_data_create()
+    compat.share_action(target, animation)
+    for driver in animation.drivers:
+        target.drivers.from_existing(src_driver=driver)
+
+
+# -- children ------------------------------------------------------------------
+
+
+def adopt_children(source: bpy.types.Object, pieces: list) -> None:
+    """Parent each child of `source` to the piece that holds its origin (else the nearest piece), keeping its world
+    transform. Children parented to vertices of the source become object children: the vertices are gone."""
+    for child in source.children:
+        if collision_shapes.is_collision_helper(child):  # the source's own collision shape stays with it
+            continue
+        world = child.matrix_world.copy()
+        heir = _piece_holding(pieces, world.translation)
+        child.parent = heir
+        child.parent_type = "OBJECT"
+        child.matrix_parent_inverse = heir.matrix_world.inverted() @ world @ child.matrix_basis.inverted()
+
+
+def _piece_holding(pieces: list, point: Vector) -> bpy.types.Object:
+    """The piece whose surface encloses `point`, else the piece nearest to it."""
+    best, best_distance = pieces[0], float("inf")
+    for piece in pieces:
+        inverse = piece.matrix_world.inverted()
+        found, location, normal, _index = piece.closest_point_on_mesh(inverse @ point)
+        if not found:
+            continue
+        local = inverse @ point
+        if (local - location).dot(normal) < 0.0:
+            return piece
+        distance = (piece.matrix_world @ location - point).length
+        if distance < best_distance:
+            best, best_distance = piece, distance
+    return best
+
+
+# -- protection ----------------------------------------------------------------
+
+
+def uncuttable_reason(obj: bpy.types.Object, protected: dict | None = None) -> str | None:
+    """Why `obj` must not be cut (it or one of its collections is marked uncuttable), or None.
+
+    `protected` is `protected_collections()`, for callers that check many objects."""
+    if getattr(obj, UNCUTTABLE_PROPERTY, False):
+        return f"{obj.name} is marked uncuttable"
+    if collision_shapes.is_collision_helper(obj):
+        return f"{obj.name} holds the collision shape of {obj.parent.name if obj.parent else 'a piece'}"
+    protected = protected_collections() if protected is None else protected
+    for collection in obj.users_collection:
+        marked = protected.get(collection)
+        if marked is not None:
+            return f"{obj.name} is in the collection {marked.name}, which is marked uncuttable"
+    return None
+
+
+def protected_collections() -> dict:
+    """Each collection marked uncuttable or inside one, with the marked collection."""
+    protected = {}
+    for collection in bpy.data.collections:
+        if getattr(collection, UNCUTTABLE_PROPERTY, False):
+            for inner in (collection, *collection.children_recursive):
+                protected.setdefault(inner, collection)
+    return protected
+
+
+# -- removing ------------------------------------------------------------------
+
+
+def remove_object(obj: bpy.types.Object) -> None:
+    """Remove an object with its collision helpers and, if nothing else uses it, its mesh."""
+    collision_shapes.remove_collision_helpers(obj)
+    mesh = obj.data if obj.type == "MESH" else None
+    bpy.data.objects.remove(obj, do_unlink=True)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)  # and its shape keys with it
+    # Until the view layer updates, its object list still holds a None where the object was.
+    bpy.context.view_layer.update()
+
+
+def retire_source(source: bpy.types.Object, keep: bool, context) -> None:
+    """Remove the source, or hide it when the artist keeps it (its data is never changed)."""
+    if source.mode == "EDIT":
+        with context.temp_override(active_object=source, object=source, selected_objects=[source]):
+            bpy.ops.object.mode_set(mode="OBJECT")
+    if keep:
+        source.hide_set(True)
+        source.hide_render = True
+        return
+    remove_object(source)

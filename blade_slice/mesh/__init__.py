@@ -1,0 +1,1 @@
+"""Blender meshes in and out of the core's arrays."""

@@ -1,0 +1,634 @@
+"""Lossless, loop-free conversion between Blender meshes and core `MeshData`.
+
+`read_mesh` fills a `MeshData` from an object with `foreach_get` only;
+`write_mesh` builds a new mesh datablock from one with `foreach_set` only
+(explicit edges, so no `calc_edges`); `apply_vertex_groups` recreates vertex
+groups on the object that uses the written mesh.
+
+What is carried: positions, faces, edges (`.edge_verts`, `.corner_edge`),
+every attribute of a numeric type on every domain under its own name, type and
+domain (UV maps, colour attributes, `sharp_face`, `sharp_edge`, seams,
+`crease_edge`, `crease_vert`, `bevel_weight_*`, `material_index`, ...), vertex
+groups (`VERTEX_GROUP_PREFIX`), custom normals (`CORNER_NORMAL_ATTRIBUTE`),
+shape keys (`SHAPE_KEY_PREFIX`, when the mesh read has the base mesh's vertices),
+and in `MeshInfo` the active / render UV map, the active / default colour
+attribute, the active vertex group, the mesh's material slots, the shape keys'
+settings and whether the modifier stack was applied. Geometry Nodes instances
+are realized before an evaluated read. `apply_vertex_groups` and
+`apply_shape_keys` restore what needs the object. See docs/scene-data.md.
+
+What is not carried, on purpose: editor state stored as internal (".") attributes
+- selection (`.select_*`), hiding (`.hide_*`), UV selection and pins
+(`.uv_select_*`, `.vs.*`, `.es.*`, `.pn.*`), sculpt face sets and masks - and
+`custom_normal`, Blender's encoded storage of custom normals (the normals
+themselves travel as corner vectors). STRING attributes are skipped: they have
+no numeric layout for `foreach_get`. A vertex assigned to a group with weight 0
+comes back as not assigned. Freestyle edge/face marks are not attributes in 4.2
+and are not carried.
+
+Facts checked on bpy 5.0.1 and 4.2.23 (both alike unless said):
+- `position`, `.edge_verts` (INT32_2D), `.corner_vert`, `.corner_edge` are
+  attributes; all four accept `foreach_set` on a new mesh after `*.add(n)`.
+  `polygons.loop_start` is the slowest array to move (about 9 ms per 260k faces).
+- Seams are `.uv_seam` (internal) in 4.2 and `uv_seam` in 5.0; both are carried
+  by name, and `compat.seam_attribute_name()` asks Blender which one it uses. Flags set
+  through `MeshEdge.use_seam` / `MeshPolygon.use_smooth` cost 0.1-0.4 s per 260k
+  elements, through the attributes about 1 ms.
+- `sharp_face`, `sharp_edge`, `crease_edge`, `crease_vert`, `material_index`
+  are plain attributes in both; `Mesh.normals_domain` and `Mesh.corner_normals`
+  exist in both (no `use_auto_smooth`). 4.2 has no INT16_2D attribute type.
+- Custom normals: 5.0 stores them as the CORNER attribute `custom_normal`
+  (INT16_2D), 4.2 in a layer that is not an attribute; `has_custom_normals`
+  works in both. 5.0 also accepts "free" normals, a FLOAT_VECTOR
+  `custom_normal`, written in milliseconds and read back bit-exact; 4.2 ignores
+  such an attribute, so there `normals_split_custom_set` is used (0.6 s for
+  780k corners; 1.0 s in 5.0) and may mark edges sharp where normals split.
+  In 5.0 `polygon_normals` follow the custom normals; in 4.2 they stay geometric.
+  Reading corner normals of an evaluated mesh costs 0.1-0.2 s per 780k corners
+  (Blender computes them; the base mesh usually has them cached).
+- BYTE_COLOR through the linear `color` property round-trips every byte value
+  exactly (as does `color_srgb`); INT8 and INT16_2D take int8 / int16 buffers.
+  Blender makes the first colour-typed attribute of any domain the active and
+  default colour, so both names are always set from `MeshInfo`.
+- Vertex groups are not attributes in either version, and bpy has no bulk
+  access to weights (a loop over `MeshVertex.groups` takes 0.1-0.2 s for 130k
+  vertices). Reading goes through a throwaway object with a Geometry Nodes
+  modifier that stores each group as a float attribute (5-20 ms); writing goes
+  through `geometry.attribute_convert(mode='VERTEX_GROUP')` (about 10 ms per
+  group), which assigns only vertices of non-zero weight.
+- In edit mode `Mesh.attributes` lists the edit-mesh layers (no "position", no
+  topology), even after `update_from_editmode()`, so the base mesh is read from
+  `bpy.data.meshes.new_from_object(obj)`; `evaluated_get(depsgraph).to_mesh()`
+  already shows edit-mode changes. Evaluated meshes carry evaluated copies of
+  the materials (`.original` gives the datablocks).
+- Edits through `foreach_set` on a mesh do not reach the depsgraph in 4.2 until
+  `Mesh.update()`; `read_mesh` reads what the depsgraph shows.
+
+Measured for a 261k-triangle UV sphere (130k vertices, one UV map): read 13-40 ms,
+write 18-35 ms (`Mesh.from_pydata`: 0.8-1.5 s); two vertex groups add 5-20 ms to
+reading and 15-20 ms for `apply_vertex_groups`; custom normals add 0.1 s to an
+evaluated read and, in 4.2 only, 0.6 s to writing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from .. import compat
+from ..core.mesh.mesh_data import MeshData
+from ..core.mesh.ragged import corners_of_faces
+
+# MeshData attribute names this module gives a meaning; neither can clash with
+# a Blender attribute because ':' never appears in the names Blender makes.
+VERTEX_GROUP_PREFIX = "blade_slice:vertex_group:"
+"""POINT FLOAT attribute `VERTEX_GROUP_PREFIX + group name`: that group's weights."""
+CORNER_NORMAL_ATTRIBUTE = "blade_slice:corner_normal"
+"""CORNER FLOAT_VECTOR attribute (is_normal=True): custom split normals, only present when the source had them."""
+SHAPE_KEY_PREFIX = "blade_slice:shape_key:"
+"""POINT FLOAT_VECTOR attribute `SHAPE_KEY_PREFIX + key name`: that key's coordinates minus the positions read.
+Offsets, not coordinates, so that moving a fragment's origin (its positions) moves every key with it."""
+
+# data_type -> (foreach property, per-element shape, dtype of Blender's own storage),
+# for the types this Blender has (4.2 has no INT16_2D).
+ATTRIBUTE_LAYOUTS: dict[str, tuple[str, tuple[int, ...], type]] = {
+    data_type: layout
+    for data_type, layout in {
+        "FLOAT": ("value", (), np.float32),
+        "INT": ("value", (), np.int32),
+        "INT8": ("value", (), np.int8),
+        "BOOLEAN": ("value", (), np.bool_),
+        "FLOAT2": ("vector", (2,), np.float32),
+        "FLOAT_VECTOR": ("vector", (3,), np.float32),
+        "FLOAT_COLOR": ("color", (4,), np.float32),
+        "BYTE_COLOR": ("color", (4,), np.float32),
+        "QUATERNION": ("value", (4,), np.float32),
+        "FLOAT4X4": ("value", (16,), np.float32),
+        "INT16_2D": ("value", (2,), np.int16),
+        "INT32_2D": ("value", (2,), np.int32),
+    }.items()
+    if data_type in bpy.types.Attribute.bl_rna.properties["data_type"].enum_items
+}
+
+# Attributes that become vertex groups and shape keys, which need the object: not mesh attributes.
+_OBJECT_LEVEL_PREFIXES = (VERTEX_GROUP_PREFIX, SHAPE_KEY_PREFIX)
+# Attributes that make up the topology; MeshData holds them as its own arrays.
+_TOPOLOGY_ATTRIBUTES = ("position", ".edge_verts", ".corner_vert", ".corner_edge")
+# Internal attributes that are user data, not editor state.
+_CARRIED_INTERNAL_ATTRIBUTES = frozenset({compat.INTERNAL_SEAM_ATTRIBUTE})
+_MESH_DOMAINS = frozenset({"POINT", "EDGE", "FACE", "CORNER"})
+# Object types whose evaluated geometry converts to a mesh: the types that can be read and cut.
+MESH_LIKE_TYPES = frozenset({"MESH", "CURVE", "SURFACE", "FONT", "META"})
+
+_WEIGHT_READER_NAME = "blade_slice vertex group reader"
+_TEMP_WEIGHT_ATTRIBUTE = "blade_slice:weights"
+_REALIZER_NAME = "blade_slice instance realizer"
+
+
+@dataclass(frozen=True)
+class ShapeKeyInfo:
+    """One shape key's settings; its coordinates travel as a `SHAPE_KEY_PREFIX` attribute."""
+
+    name: str
+    relative_key: str
+    value: float
+    slider_min: float
+    slider_max: float
+    vertex_group: str
+    mute: bool
+    interpolation: str
+
+
+@dataclass(frozen=True)
+class MeshInfo:
+    """What a mesh has besides arrays, for `write_mesh` / `apply_vertex_groups` / `apply_shape_keys` to restore."""
+
+    active_uv_map: str | None = None
+    render_uv_map: str | None = None
+    active_color: str | None = None
+    default_color: str | None = None
+    active_vertex_group: str | None = None
+    materials: tuple = ()  # bpy.types.Material | None per mesh material slot
+    evaluated: bool = True  # the geometry read includes the modifier stack
+    shape_keys: tuple[ShapeKeyInfo, ...] = ()  # the reference key first
+    shape_keys_relative: bool = True
+    shape_key_eval_time: float = 0.0
+
+
+# -- reading -------------------------------------------------------------------
+
+
+def read_mesh(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = None, evaluated: bool = True
+) -> tuple[MeshData, MeshInfo]:
+    """Read `obj` as it is shown (modifiers, shape keys, edit-mode changes) or, with
+    `evaluated=False`, its base mesh. Curves, surfaces, text and metaballs give their
+    evaluated mesh; they have no base mesh."""
+    if obj.type not in MESH_LIKE_TYPES:
+        raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}, which has no mesh to read")
+    if not evaluated and obj.type != "MESH":
+        raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}: only mesh objects have a base mesh")
+    if obj.mode == "EDIT":
+        obj.update_from_editmode()
+    if depsgraph is None:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+    group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
+    with (
+        _instances_realized(obj, depsgraph, evaluated),
+        _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh,
+    ):
+        data = _read_mesh_data(mesh)
+        info = dataclasses.replace(_read_mesh_info(mesh), evaluated=evaluated)
+        if group_names:
+            weights = _read_vertex_group_weights(mesh, group_names, depsgraph)
+            for name, values in zip(group_names, weights):
+                data.add_attribute(VERTEX_GROUP_PREFIX + name, "POINT", values, "FLOAT")
+            active = obj.vertex_groups.active
+            info = dataclasses.replace(info, active_vertex_group=active.name if active else None)
+    if _carries_shape_keys(obj, evaluated):
+        info = _read_shape_keys(obj.data.shape_keys, data, info)
+    return data, info
+
+
+def type_phrase(obj: bpy.types.Object) -> str:
+    """The object's type with its article, for messages: "an empty", "an armature", "a grease pencil"."""
+    kind = obj.type.lower().replace("_", " ")
+    return f"{'an' if kind[0] in 'aeiou' else 'a'} {kind}"
+
+
+def _carries_shape_keys(obj: bpy.types.Object, evaluated: bool) -> bool:
+    """Shape keys travel when the mesh read has the base mesh's vertices: the base mesh itself, or an
+    evaluated mesh without modifiers (then it shows the keys' mix, and the fragments show that mix too).
+    Modifiers applied by the cut bake the keys into the positions."""
+    keys = obj.data.shape_keys if obj.type == "MESH" else None
+    return keys is not None and (not evaluated or not any(modifier.show_viewport for modifier in obj.modifiers))
+
+
+def _read_shape_keys(keys: bpy.types.Key, data: MeshData, info: MeshInfo) -> MeshInfo:
+    positions = data.positions.astype(np.float32)
+    for block in keys.key_blocks:
+        coordinates = np.empty((len(block.data), 3), np.float32)
+        block.data.foreach_get("co", coordinates.reshape(-1))
+        data.add_attribute(SHAPE_KEY_PREFIX + block.name, "POINT", coordinates - positions, "FLOAT_VECTOR")
+    shape_keys = tuple(
+        ShapeKeyInfo(
+            block.name,
+            block.relative_key.name,
+            block.value,
+            block.slider_min,
+            block.slider_max,
+            block.vertex_group,
+            block.mute,
+            block.interpolation,
+        )
+        for block in keys.key_blocks
+    )
+    return dataclasses.replace(
+        info, shape_keys=shape_keys, shape_keys_relative=keys.use_relative, shape_key_eval_time=keys.eval_time
+    )
+
+
+def read_shown_faces(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, corner vertices and face offsets of `obj` as shown, Geometry Nodes instances included:
+    what a hit test needs, without attributes."""
+    with _instances_realized(obj, depsgraph, evaluated=True):
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        try:
+            return read_topology(mesh, "position"), read_topology(mesh, ".corner_vert"), mesh_face_offsets(mesh)
+        finally:
+            evaluated.to_mesh_clear()
+
+
+@contextlib.contextmanager
+def _instances_realized(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool) -> Iterator[None]:
+    """While open, an evaluated object with Geometry Nodes ends its stack with Realize Instances, so that
+    instances it makes (Instance on Points) are part of its mesh. Removed again on the way out."""
+    if not evaluated or not any(modifier.type == "NODES" and modifier.show_viewport for modifier in obj.modifiers):
+        yield
+        return
+    tree = bpy.data.node_groups.new(_REALIZER_NAME, "GeometryNodeTree")
+    modifier = None
+    try:
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+        realize = tree.nodes.new("GeometryNodeRealizeInstances")
+        tree.links.new(tree.nodes.new("NodeGroupInput").outputs[0], realize.inputs["Geometry"])
+        tree.links.new(realize.outputs["Geometry"], tree.nodes.new("NodeGroupOutput").inputs[0])
+        modifier = obj.modifiers.new(_REALIZER_NAME, "NODES")
+        modifier.node_group = tree
+        depsgraph.update()
+        yield
+    finally:
+        if modifier is not None:
+            obj.modifiers.remove(modifier)
+        bpy.data.node_groups.remove(tree)
+        depsgraph.update()
+
+
+@contextlib.contextmanager
+def _source_mesh(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool, as_datablock: bool
+) -> Iterator[bpy.types.Mesh]:
+    """The mesh to read; with `as_datablock`, one in `bpy.data` (an object can use it)."""
+    if not evaluated and obj.mode != "EDIT":
+        yield obj.data
+        return
+    if evaluated and not as_datablock:
+        obj_eval = obj.evaluated_get(depsgraph)
+        try:
+            yield obj_eval.to_mesh(preserve_all_data_layers=True, depsgraph=depsgraph)
+        finally:
+            obj_eval.to_mesh_clear()
+        return
+    # A copy; in edit mode the base mesh itself cannot be read: its `attributes`
+    # show the edit-mesh layers, without "position" and the topology.
+    if evaluated:
+        copy = bpy.data.meshes.new_from_object(
+            obj.evaluated_get(depsgraph), preserve_all_data_layers=True, depsgraph=depsgraph
+        )
+    else:
+        copy = bpy.data.meshes.new_from_object(obj)  # the original object: no modifiers, no shape keys
+    try:
+        yield copy
+    finally:
+        bpy.data.meshes.remove(copy)
+
+
+def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
+    """One attribute's values as an array of Blender's own dtype, one row per element."""
+    prop, shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
+    values = np.empty((len(attribute.data), *shape), dtype)
+    attribute.data.foreach_get(prop, values.reshape(-1))
+    return values
+
+
+def read_fragment_geometry(obj: bpy.types.Object) -> MeshData:
+    """The positions and topology of a fragment's own mesh, without attributes: what its collision shape is
+    built from. This add-on wrote that mesh from a core result, so it is valid by construction and not checked
+    again (a full `read_mesh` with its checks cost 70 ms of a 130k-triangle cut with physics)."""
+    return _geometry(obj.data, trusted=True)
+
+
+def _geometry(mesh: bpy.types.Mesh, trusted: bool = False) -> MeshData:
+    """The mesh's positions, faces and edges as a `MeshData` without attributes."""
+    return MeshData(
+        positions=read_topology(mesh, "position"),
+        corner_verts=read_topology(mesh, ".corner_vert"),
+        face_offsets=mesh_face_offsets(mesh),
+        edges=read_topology(mesh, ".edge_verts"),
+        corner_edges=read_topology(mesh, ".corner_edge"),
+        trusted=trusted,
+    )
+
+
+def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
+    attributes = mesh.attributes
+    data = _geometry(mesh)
+    for attribute in attributes:
+        if _is_carried(attribute):
+            data.add_attribute(attribute.name, attribute.domain, read_attribute(attribute), attribute.data_type)
+    if mesh.has_custom_normals:
+        normals = np.empty((len(mesh.loops), 3), np.float32)
+        mesh.corner_normals.foreach_get("vector", normals.reshape(-1))
+        data.add_attribute(CORNER_NORMAL_ATTRIBUTE, "CORNER", normals, "FLOAT_VECTOR", is_normal=True)
+    return data
+
+
+def _is_carried(attribute: bpy.types.Attribute) -> bool:
+    name = attribute.name
+    if name in _TOPOLOGY_ATTRIBUTES or name == compat.CUSTOM_NORMAL_ATTRIBUTE:  # carried as CORNER_NORMAL_ATTRIBUTE
+        return False
+    if name.startswith(".") and name not in _CARRIED_INTERNAL_ATTRIBUTES:
+        return False
+    return attribute.domain in _MESH_DOMAINS and attribute.data_type in ATTRIBUTE_LAYOUTS
+
+
+def _read_mesh_info(mesh: bpy.types.Mesh) -> MeshInfo:
+    uv_layers = mesh.uv_layers
+    render_uv = next((layer.name for layer in uv_layers if layer.active_render), None)
+    colors = mesh.color_attributes
+    return MeshInfo(
+        active_uv_map=uv_layers.active.name if uv_layers.active else None,
+        render_uv_map=render_uv,
+        active_color=colors.active_color_name or None,
+        default_color=colors.default_color_name or None,
+        # Evaluated meshes hold evaluated copies; the originals are what a new mesh can use.
+        materials=tuple(m.original if m is not None else None for m in mesh.materials),
+    )
+
+
+def _read_vertex_group_weights(
+    source: bpy.types.Mesh, names: Sequence[str], depsgraph: bpy.types.Depsgraph
+) -> list[np.ndarray]:
+    """Each group's weight per vertex of `source` (0 where unassigned), through a throwaway
+    object whose only modifier is a node tree storing every group as a float attribute.
+    Vertex group names live on the mesh, so that object sees the groups."""
+    stored_names = [f"{_TEMP_WEIGHT_ATTRIBUTE}{i}" for i in range(len(names))]
+    tree = _weights_to_attributes_tree(names, stored_names)
+    reader = bpy.data.objects.new(_WEIGHT_READER_NAME, source)
+    try:
+        reader.modifiers.new(_WEIGHT_READER_NAME, "NODES").node_group = tree
+        depsgraph.scene.collection.objects.link(reader)
+        depsgraph.update()
+        reader_eval = reader.evaluated_get(depsgraph)
+        mesh = reader_eval.to_mesh()
+        try:
+            return [read_attribute(mesh.attributes[name]) for name in stored_names]
+        finally:
+            reader_eval.to_mesh_clear()
+    finally:
+        bpy.data.objects.remove(reader)
+        bpy.data.node_groups.remove(tree)
+        depsgraph.update()  # else the view layer lists the removed object as None
+
+
+def _weights_to_attributes_tree(group_names: Sequence[str], stored_names: Sequence[str]) -> bpy.types.NodeTree:
+    tree = bpy.data.node_groups.new(_WEIGHT_READER_NAME, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    geometry = tree.nodes.new("NodeGroupInput").outputs[0]
+    for group_name, stored_name in zip(group_names, stored_names):
+        weight = tree.nodes.new("GeometryNodeInputNamedAttribute")
+        weight.data_type = "FLOAT"
+        weight.inputs["Name"].default_value = group_name
+        store = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+        store.data_type = "FLOAT"
+        store.domain = "POINT"
+        store.inputs["Name"].default_value = stored_name
+        tree.links.new(geometry, store.inputs["Geometry"])
+        tree.links.new(weight.outputs["Attribute"], store.inputs["Value"])
+        geometry = store.outputs["Geometry"]
+    tree.links.new(geometry, tree.nodes.new("NodeGroupOutput").inputs[0])
+    return tree
+
+
+# -- writing -------------------------------------------------------------------
+
+
+def write_mesh(
+    data: MeshData,
+    name: str,
+    info: MeshInfo | None = None,
+    cap_faces: np.ndarray | None = None,
+    cap_edges: np.ndarray | None = None,
+) -> bpy.types.Mesh:
+    """A new mesh datablock holding `data`. Vertex groups need an object: see
+    `apply_vertex_groups`. `cap_faces` are shaded flat (and, with custom normals,
+    get their face normal); `cap_edges` are marked sharp and as UV seams."""
+    data.validate()
+    cap_faces = _checked_indices(cap_faces, data.num_faces, "cap face")
+    cap_edges = _checked_indices(cap_edges, data.num_edges, "cap edge")
+    _check_attributes(data)
+    mesh = bpy.data.meshes.new(name)
+    try:
+        _write_topology(mesh, data)
+        for attr_name, attr in data.attributes.items():
+            if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(_OBJECT_LEVEL_PREFIXES):
+                created = mesh.attributes.new(attr_name, attr.data_type, attr.domain)
+                if created.name != attr_name:  # Blender renames instead of replacing
+                    raise ValueError(f"attribute name {attr_name!r} is taken by Blender's own {attr_name!r}")
+                write_attribute(created, attr.data)
+        _mark(mesh, "sharp_face", "FACE", cap_faces)
+        _mark(mesh, "sharp_edge", "EDGE", cap_edges)
+        _mark(mesh, compat.seam_attribute_name(), "EDGE", cap_edges)
+        mesh.update()
+        if CORNER_NORMAL_ATTRIBUTE in data.attributes:
+            _set_custom_normals(mesh, data, cap_faces)
+        if info is not None:
+            _apply_mesh_info(mesh, info)
+    except BaseException:
+        bpy.data.meshes.remove(mesh)
+        raise
+    return mesh
+
+
+def write_attribute(attribute: bpy.types.Attribute, values: np.ndarray) -> None:
+    """Set all of an attribute's values; converts to Blender's own dtype only when needed."""
+    prop, _shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
+    attribute.data.foreach_set(prop, np.ascontiguousarray(values, dtype).reshape(-1))
+
+
+def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
+    mesh.vertices.add(data.num_vertices)
+    mesh.edges.add(data.num_edges)
+    mesh.loops.add(data.num_corners)
+    mesh.polygons.add(data.num_faces)
+    attributes = mesh.attributes
+    for name, values in (
+        ("position", data.positions),
+        (".edge_verts", data.edges),
+        (".corner_vert", data.corner_verts),
+        (".corner_edge", data.corner_edges),
+    ):
+        if len(values):  # an empty domain has no attribute to write (a mesh of loose edges has no corners)
+            write_attribute(attributes[name], values)
+    mesh.polygons.foreach_set("loop_start", np.ascontiguousarray(data.face_offsets[:-1], np.int32))
+
+
+def _check_attributes(data: MeshData) -> None:
+    for attr_name, attr in data.attributes.items():
+        if attr_name in _TOPOLOGY_ATTRIBUTES:
+            raise ValueError(f"attribute name {attr_name!r} is reserved for the mesh topology")
+        if attr.data_type not in ATTRIBUTE_LAYOUTS:
+            raise ValueError(
+                f"attribute {attr_name!r} has type {attr.data_type!r}, which cannot be written; "
+                f"writable types: {sorted(ATTRIBUTE_LAYOUTS)}"
+            )
+        shape = ATTRIBUTE_LAYOUTS[attr.data_type][1]
+        if attr.data.shape[1:] != shape:
+            raise ValueError(
+                f"attribute {attr_name!r} of type {attr.data_type} needs rows of shape {shape}, "
+                f"got data of shape {attr.data.shape}"
+            )
+        if attr_name.startswith(VERTEX_GROUP_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT"):
+            raise ValueError(
+                f"vertex group attribute {attr_name!r} must be POINT FLOAT, got {attr.domain} {attr.data_type}"
+            )
+        if attr_name.startswith(SHAPE_KEY_PREFIX) and (attr.domain, attr.data_type) != ("POINT", "FLOAT_VECTOR"):
+            raise ValueError(
+                f"shape key attribute {attr_name!r} must be POINT FLOAT_VECTOR, got {attr.domain} {attr.data_type}"
+            )
+
+
+def _checked_indices(indices, count: int, what: str) -> np.ndarray:
+    indices = np.asarray(indices if indices is not None else (), dtype=np.int64).reshape(-1)
+    if indices.size and (indices.min() < 0 or indices.max() >= count):
+        bad = int(indices[(indices < 0) | (indices >= count)][0])
+        raise ValueError(f"{what} index {bad} is outside 0..{count - 1}")
+    return indices
+
+
+def _mark(mesh: bpy.types.Mesh, name: str, domain: str, indices: np.ndarray) -> None:
+    """Set the boolean attribute `name` True at `indices`, creating it if needed.
+    (Through the attribute: `MeshEdge.use_seam` and the like cost 0.1-0.4 s per 260k faces.)"""
+    if not indices.size:
+        return
+    attribute = mesh.attributes.get(name) or mesh.attributes.new(name, "BOOLEAN", domain)
+    if (attribute.domain, attribute.data_type) != (domain, "BOOLEAN"):
+        raise ValueError(f"attribute {name!r} must be a {domain} BOOLEAN, got {attribute.domain} {attribute.data_type}")
+    flags = read_attribute(attribute)
+    flags[indices] = True
+    write_attribute(attribute, flags)
+
+
+def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.ndarray) -> None:
+    normals = np.array(data.attributes[CORNER_NORMAL_ATTRIBUTE].data, dtype=np.float32)
+    if flat_faces.size:
+        # Custom normals would override the face normal a flat face should show.
+        face_normals = np.empty((len(mesh.polygons), 3), np.float32)
+        mesh.polygon_normals.foreach_get("vector", face_normals.reshape(-1))
+        corners, face_of, _ = corners_of_faces(data.face_offsets, flat_faces)
+        normals[corners] = face_normals[flat_faces[face_of]]
+    compat.set_custom_normals(mesh, normals)
+
+
+_EMPTY_TOPOLOGY = {
+    "position": ((0, 3), np.float32),
+    ".corner_vert": ((0,), np.int32),
+    ".edge_verts": ((0, 2), np.int32),
+    ".corner_edge": ((0,), np.int32),
+}
+
+
+def read_topology(mesh: bpy.types.Mesh, name: str) -> np.ndarray:
+    """One of the mesh's topology attributes (`_EMPTY_TOPOLOGY`'s names), empty when its domain is.
+
+    Blender has no such attribute for a domain without elements (a mesh without faces).
+    """
+    attribute = mesh.attributes.get(name)
+    if attribute is not None:
+        return read_attribute(attribute)
+    shape, dtype = _EMPTY_TOPOLOGY[name]
+    return np.zeros(shape, dtype)
+
+
+def mesh_face_offsets(mesh: bpy.types.Mesh) -> np.ndarray:
+    """`polygons.loop_start` followed by the corner count.
+
+    Reading `loop_start` goes through RNA face by face (30 ms for 130k faces). Every face has at least three
+    corners, so three times as many corners as faces means only triangles: their offsets need no read.
+    """
+    faces, corners = len(mesh.polygons), len(mesh.loops)
+    if corners == 3 * faces:
+        return np.arange(0, corners + 1, 3, dtype=np.int32)
+    offsets = np.empty(faces + 1, np.int32)
+    mesh.polygons.foreach_get("loop_start", offsets[:-1])
+    offsets[-1] = corners
+    return offsets
+
+
+def _apply_mesh_info(mesh: bpy.types.Mesh, info: MeshInfo) -> None:
+    uv_layers = mesh.uv_layers
+    if _holds(uv_layers, info.active_uv_map):
+        uv_layers.active = uv_layers[info.active_uv_map]
+    if _holds(uv_layers, info.render_uv_map):
+        uv_layers[info.render_uv_map].active_render = True
+    # Names, not membership: Blender makes the first colour-typed attribute on any
+    # domain active and default, and keeps whatever name it is given.
+    colors = mesh.color_attributes
+    colors.active_color_name = info.active_color or ""
+    colors.default_color_name = info.default_color or ""
+    for material in info.materials:
+        mesh.materials.append(material)
+
+
+def _holds(collection: bpy.types.bpy_prop_collection, name: str | None) -> bool:
+    return name is not None and name in collection
+
+
+def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | None = None) -> None:
+    """Create on `obj` (a new object using the mesh written from `data`) one vertex
+    group per `VERTEX_GROUP_PREFIX` attribute of `data`, in order."""
+    groups = [
+        (attr_name[len(VERTEX_GROUP_PREFIX) :], attr)
+        for attr_name, attr in data.attributes.items()
+        if attr_name.startswith(VERTEX_GROUP_PREFIX)
+    ]
+    if obj.type != "MESH" or len(obj.data.vertices) != data.num_vertices:
+        raise ValueError(f"object {obj.name!r} does not hold a mesh with the {data.num_vertices} vertices of the data")
+    if obj.vertex_groups:
+        raise ValueError(f"object {obj.name!r} already has vertex groups")
+    mesh = obj.data
+    with bpy.context.temp_override(object=obj, active_object=obj):
+        for group_name, attr in groups:
+            weights = mesh.attributes.new(_TEMP_WEIGHT_ATTRIBUTE, "FLOAT", "POINT")
+            write_attribute(weights, attr.data)
+            mesh.attributes.active = weights
+            # Converts the active attribute into a vertex group of the same name, without a Python loop.
+            bpy.ops.geometry.attribute_convert(mode="VERTEX_GROUP")
+            obj.vertex_groups[_TEMP_WEIGHT_ATTRIBUTE].name = group_name
+    if info is not None and _holds(obj.vertex_groups, info.active_vertex_group):
+        obj.vertex_groups.active = obj.vertex_groups[info.active_vertex_group]
+
+
+def apply_shape_keys(obj: bpy.types.Object, data: MeshData, info: MeshInfo) -> None:
+    """Recreate on `obj` (a new object using the mesh written from `data`, with its vertex groups) the shape
+    keys of `info`, their coordinates from `SHAPE_KEY_PREFIX` attributes. The base mesh gets the reference
+    key's coordinates, as in any mesh with shape keys."""
+    if not info.shape_keys:
+        return
+    if obj.data.shape_keys is not None:
+        raise ValueError(f"object {obj.name!r} already has shape keys")
+    positions = data.positions.astype(np.float32)
+    coordinates = [positions + data.attributes[SHAPE_KEY_PREFIX + key.name].data for key in info.shape_keys]
+    write_attribute(obj.data.attributes["position"], coordinates[0])
+    blocks = [obj.shape_key_add(name=key.name, from_mix=False) for key in info.shape_keys]
+    for block, key, values in zip(blocks, info.shape_keys, coordinates):
+        block.data.foreach_set("co", values.reshape(-1))
+        block.relative_key = obj.data.shape_keys.key_blocks[key.relative_key]
+        block.slider_min, block.slider_max = key.slider_min, key.slider_max
+        block.value = key.value
+        block.vertex_group = key.vertex_group
+        block.mute = key.mute
+        block.interpolation = key.interpolation
+    obj.data.shape_keys.use_relative = info.shape_keys_relative
+    obj.data.shape_keys.eval_time = info.shape_key_eval_time
+    obj.data.update()

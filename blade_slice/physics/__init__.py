@@ -1,0 +1,1 @@
+"""Rigid bodies, collision shapes, the hand-off and slow motion."""

@@ -1,0 +1,179 @@
+"""Collision shapes for pieces: a reduced convex hull, or a compound of convex parts for a concave piece.
+
+Bullet builds a hull from every vertex it is given (seconds for 166k vertices)
+and then collides with all of the hull's vertices, so a big piece gets its hull
+from a few hundred points instead. Blender reads a body's hull only from its
+own mesh, so those points live in *helpers*: vertex-only mesh objects parented
+to the piece, which Blender's Compound Parent shape turns into convex children.
+A concave piece gets one helper per convex part (`core.convex.convex_parts`).
+What Blender needs of the helpers was measured on bpy 4.2 and 5.0; see
+docs/collision.md.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ..core import MeshData
+from ..core.mesh.convex import MAX_HULL_POINTS, convex_parts, reduced_hull_points
+
+SHAPES = ("AUTO", "CONVEX_HULL", "MESH")
+HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its value is the piece's name
+# A piece this small gets Blender's own hull of its mesh: reducing could not make it cheaper.
+DIRECT_HULL_VERTICES = MAX_HULL_POINTS
+# Blender's default 4 cm margin is not embedded in a Mesh shape: pieces rest 38 mm above the ground
+# and climb in slow motion. 1 mm rests at 1 mm, without pop or climb.
+MESH_MARGIN = 0.001
+ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
+
+
+def setup_collision(
+    scene: bpy.types.Scene,
+    piece: bpy.types.Object,
+    local_mesh: MeshData,
+    shape: str = "AUTO",
+    *,
+    place: bool = True,
+) -> list[bpy.types.Object]:
+    """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
+
+    `local_mesh` is the piece's mesh in its own space (its origin at the centre
+    of mass), as written to it. Shapes:
+    - "AUTO": one reduced hull for a convex piece, a compound of convex parts for
+      a concave one (hull volume more than `core.convex.CONCAVITY` above its own).
+    - "CONVEX_HULL": one reduced hull.
+    - "MESH": Blender's Mesh shape with a 1 mm margin (no helpers).
+    Helpers made by an earlier call are removed first. Remove the returned
+    helpers together with the piece (`remove_collision_helpers`).
+    With helpers, the call ends by updating the view layer, which the next
+    simulation step needs (see `place_helpers`); setting up many pieces, pass
+    `place=False` and call `place_helpers(scene)` once after the last.
+    """
+    if shape not in SHAPES:
+        raise ValueError(f"collision shape must be one of {SHAPES}, got {shape!r}")
+    body = _checked_body(scene, piece, local_mesh)
+    remove_collision_helpers(piece)
+    if shape == "MESH":
+        body.collision_shape = "MESH"
+        body.use_margin = True
+        body.collision_margin = MESH_MARGIN
+        return []
+    parts = convex_parts(local_mesh) if shape == "AUTO" else [reduced_hull_points(local_mesh.positions)]
+    if len(parts) == 1 and local_mesh.num_vertices <= DIRECT_HULL_VERTICES:
+        body.collision_shape = "CONVEX_HULL"
+        return []
+    helpers = []
+    shape_before = body.collision_shape
+    try:
+        for points in parts:
+            helpers.append(_make_helper(scene, piece, points))
+        for helper in helpers:
+            _join_compound(scene, piece, helper)
+        body.collision_shape = "COMPOUND"
+        if place:
+            place_helpers(scene)
+    except Exception:
+        _remove(helpers)
+        body.collision_shape = shape_before
+        raise
+    return helpers
+
+
+def collision_helpers(piece: bpy.types.Object) -> list[bpy.types.Object]:
+    """The helper objects `setup_collision` made for `piece`."""
+    return [child for child in piece.children if is_collision_helper(child)]
+
+
+def is_collision_helper(obj: bpy.types.Object) -> bool:
+    """Whether `obj` is a helper holding collision points: never cut it, key it or count it as a body."""
+    return HELPER_KEY in obj.keys()
+
+
+def remove_collision_helpers(piece: bpy.types.Object) -> None:
+    """Remove `piece`'s helpers and their meshes; a compound piece falls back to Blender's own hull."""
+    helpers = collision_helpers(piece)
+    _remove(helpers)
+    if helpers and piece.rigid_body is not None and piece.rigid_body.collision_shape == "COMPOUND":
+        piece.rigid_body.collision_shape = "CONVEX_HULL"
+
+
+def place_helpers(scene: bpy.types.Scene) -> None:
+    """Evaluate new helpers' transforms in the world before the next step builds the compounds from them.
+
+    Blender's depsgraph does not order a compound child's transform before the
+    simulation step, so without this a compound added mid-simulation got its
+    children at the world origin in 15 of 40 runs (and was thrown metres up).
+    """
+    layers = [bpy.context.view_layer] if bpy.context.scene == scene else list(scene.view_layers)
+    for layer in layers:
+        layer.update()
+
+
+def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
+    world = scene.rigidbody_world
+    if piece.type != "MESH":
+        raise ValueError(f"'{piece.name}' is a {piece.type.lower()}, only a mesh can carry a collision shape")
+    if world is None or world.collection is None or piece.name not in world.collection.objects:
+        raise ValueError(f"'{piece.name}' is not in the rigid body world of scene '{scene.name}'")
+    if piece.rigid_body.type != "ACTIVE":
+        raise ValueError(
+            f"'{piece.name}' is a {piece.rigid_body.type.lower()} body; only active bodies get pieces' collision shapes"
+        )
+    if local_mesh.num_vertices == 0:
+        raise ValueError(f"the mesh given for '{piece.name}' has no vertices to collide with")
+    return piece.rigid_body
+
+
+def _make_helper(scene: bpy.types.Scene, piece: bpy.types.Object, points: np.ndarray) -> bpy.types.Object:
+    """A vertex-only mesh object at the piece's origin, in the piece's collections; loose vertices draw nothing
+    in Object Mode. It must be in the view layer and enabled in viewports: Blender places the compound's
+    children from their evaluated transforms."""
+    mesh = bpy.data.meshes.new(f"{piece.name}_collision")
+    mesh.vertices.add(len(points))
+    mesh.vertices.foreach_set("co", np.ascontiguousarray(points, np.float32).reshape(-1))
+    mesh.update()
+    helper = bpy.data.objects.new(f"{piece.name}_collision", mesh)
+    helper[HELPER_KEY] = piece.name
+    try:
+        world = scene.rigidbody_world.collection
+        collections = [c for c in piece.users_collection if c is not world] or [scene.collection]
+        for collection in collections:
+            collection.objects.link(helper)
+        helper.parent = piece
+        helper.matrix_parent_inverse = Matrix.Identity(4)
+        helper.hide_render = True
+        helper.hide_select = True
+    except Exception:
+        _remove([helper])
+        raise
+    return helper
+
+
+def _join_compound(scene: bpy.types.Scene, piece: bpy.types.Object, helper: bpy.types.Object) -> None:
+    """Link `helper` into the world: the compound only takes children from there. Its body type and mass are
+    unused.
+
+    Its hull gets no embedded margin: Bullet scales a compound's children with the
+    piece but not their margins, so Blender's 4 cm embedded margin left a piece of
+    scale 2 sunk 40 mm into the ground. The piece's own margin, if it sets one, is
+    kept (in world units, as Blender's).
+    """
+    scene.rigidbody_world.collection.objects.link(helper)
+    child = helper.rigid_body
+    child.collision_shape = "CONVEX_HULL"
+    child.use_margin = True
+    child.collision_margin = piece.rigid_body.collision_margin if piece.rigid_body.use_margin else 0.0
+    # Unused while it is a child. Should the piece be deleted without it, the orphan stays in the world
+    # as a body of its own: kinematic and alone in collection 20, it neither moves nor touches anything.
+    child.kinematic = True
+    child.collision_collections = [i == ORPHAN_COLLECTION for i in range(len(child.collision_collections))]
+
+
+def _remove(helpers: list[bpy.types.Object]) -> None:
+    for helper in helpers:
+        mesh = helper.data
+        bpy.data.objects.remove(helper)
+        if mesh is not None and mesh.users == 0:
+            bpy.data.meshes.remove(mesh)

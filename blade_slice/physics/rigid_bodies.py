@@ -1,0 +1,299 @@
+"""The rigid body world and the bodies of cut pieces: what each piece gets, and re-running the simulation."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import bpy
+import numpy as np
+
+from ..core.mesh.mass import volume_and_center
+from ..mesh import mesh_io
+from ..ui.preferences import DEFAULT_DENSITY, get_preferences
+from . import collision_shapes, fcurves
+
+log = logging.getLogger(__name__)
+
+# Collision collection 20 (index 19) holds pieces that are not in play.
+GHOST_COLLECTION = 19
+COLLISION_COLLECTION_COUNT = 20
+# Blender's Mesh shape is left out: with its 4 cm margin pieces rest 38 mm up and climb in slow motion,
+# with 1 mm a ball fell through a channel's floor (docs/collision.md).
+COLLISION_SHAPES = ("AUTO", "CONVEX_HULL")
+MIN_MASS = 0.001  # Blender's own lower limit for rigid body mass
+TIME_SCALE_PATH = "rigidbody_world.time_scale"
+# A piece that is not a rigid body yet keeps the options of its body-to-be here.
+BODY_KEY = "blade_slice_body"
+
+
+@dataclass(frozen=True)
+class RigidBodyOptions:
+    """What a piece's rigid body gets; its mass is `density` x its volume."""
+
+    collision_shape: str = "AUTO"
+    density: float = DEFAULT_DENSITY
+    friction: float = 0.5
+    restitution: float = 0.0
+    linear_damping: float = 0.04
+    angular_damping: float = 0.1
+    use_margin: bool = False
+    collision_margin: float = 0.04
+    collision_collections: tuple[bool, ...] = (True,) + (False,) * (COLLISION_COLLECTION_COUNT - 1)
+
+    def __post_init__(self) -> None:
+        if self.collision_shape not in COLLISION_SHAPES:
+            raise ValueError(f"collision_shape must be one of {COLLISION_SHAPES}, got {self.collision_shape!r}")
+        if not (math.isfinite(self.density) and self.density > 0.0):
+            raise ValueError(f"density must be a positive number of kg/m^3, got {self.density!r}")
+        if len(self.collision_collections) != COLLISION_COLLECTION_COUNT:
+            raise ValueError(f"collision_collections needs {COLLISION_COLLECTION_COUNT} flags")
+        if self.collision_collections[GHOST_COLLECTION] or not any(self.collision_collections):
+            raise ValueError(
+                f"a piece needs at least one collision collection other than {GHOST_COLLECTION + 1}, "
+                "which blade_slice keeps for pieces that are not in play"
+            )
+
+    def as_dict(self) -> dict:
+        """A form that an ID property can hold."""
+        values = asdict(self)
+        values["collision_collections"] = [int(flag) for flag in self.collision_collections]
+        return values
+
+    @classmethod
+    def from_dict(cls, values) -> RigidBodyOptions:
+        values = dict(values)
+        values["collision_collections"] = tuple(bool(flag) for flag in values["collision_collections"])
+        return cls(**values)
+
+
+def body_options_for(
+    source: bpy.types.Object,
+    density: float | None = None,
+    collision_shape: str = "AUTO",
+    source_volume: float | None = None,
+) -> RigidBodyOptions:
+    """What a piece of `source` gets: friction, bounciness, damping... of the source's body if any.
+
+    Density is `density` if given; else, for an active rigid body source, its
+    mass over its volume (`source_volume` in m^3, read from its mesh when
+    None), so the pieces together weigh what it weighed; else (no body, or a
+    passive one, whose mass Blender ignores) the add-on's preference. A piece
+    cut again passes on what it was given.
+    """
+    inherited = source.get(BODY_KEY)
+    if inherited is not None:
+        options = RigidBodyOptions.from_dict(inherited)
+        changes = {"collision_shape": collision_shape}
+        if density is not None:
+            changes["density"] = density
+        return RigidBodyOptions(**{**options.__dict__, **changes})
+    body = source.rigid_body
+    if density is None:
+        active = body is not None and body.type == "ACTIVE"
+        density = body.mass / _source_volume(source, source_volume) if active else get_preferences().density
+    if body is None:
+        return RigidBodyOptions(collision_shape=collision_shape, density=density)
+    return RigidBodyOptions(
+        collision_shape=collision_shape,
+        density=density,
+        friction=body.friction,
+        restitution=body.restitution,
+        linear_damping=body.linear_damping,
+        angular_damping=body.angular_damping,
+        use_margin=body.use_margin,
+        collision_margin=body.collision_margin,
+        collision_collections=tuple(collections_in_play(source)),
+    )
+
+
+def collections_in_play(obj: bpy.types.Object) -> list[bool]:
+    """The collision collections `obj` collides in when in play.
+
+    Its own, or for a piece that is still a ghost the ones keyed for when it takes over.
+    """
+    current = list(obj.rigid_body.collision_collections)
+    current[GHOST_COLLECTION] = False
+    if any(current):
+        return current
+    keyed = [False] * COLLISION_COLLECTION_COUNT
+    for i in range(COLLISION_COLLECTION_COUNT):
+        curve = fcurves.find_fcurve(obj, "rigid_body.collision_collections", i)
+        if curve is not None and len(curve.keyframe_points):
+            keyed[i] = curve.keyframe_points[-1].co[1] > 0.5
+    keyed[GHOST_COLLECTION] = False
+    return keyed if any(keyed) else [i == 0 for i in range(COLLISION_COLLECTION_COUNT)]
+
+
+def _source_volume(source: bpy.types.Object, given: float | None) -> float:
+    if given is None:
+        data, _ = mesh_io.read_mesh(source)
+        scale = abs(float(np.linalg.det(np.array(source.matrix_world.to_3x3()))))
+        given = abs(volume_and_center(data)[0]) * scale
+    if not (math.isfinite(given) and given > 0.0):
+        raise ValueError(f"the volume of '{source.name}' must be positive to give its density, got {given!r}")
+    return given
+
+
+def ensure_rigid_body_world(scene: bpy.types.Scene) -> bpy.types.RigidBodyWorld:
+    """The scene's rigid body world, made if missing, with a collection for its bodies."""
+    if scene.rigidbody_world is None:
+        with bpy.context.temp_override(scene=scene):
+            bpy.ops.rigidbody.world_add()
+    world = scene.rigidbody_world
+    if world.collection is None:  # world_add() leaves it empty
+        world.collection = bpy.data.collections.new("RigidBodyWorld")
+    return world
+
+
+def make_fragment_body(
+    scene: bpy.types.Scene,
+    fragment: bpy.types.Object,
+    mass: float,
+    options: RigidBodyOptions,
+    *,
+    start_deactivated: bool = False,
+    place: bool = True,
+) -> bpy.types.RigidBodyObject:
+    """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
+
+    Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
+    a reduced hull, or convex parts for a concave piece. Making many bodies, pass `place=False` and call
+    `collision_shapes.place_helpers(scene)` once after the last.
+    """
+    if fragment.type != "MESH":
+        raise ValueError(f"only meshes can be rigid bodies, '{fragment.name}' is not a mesh")
+    if not (math.isfinite(mass) and mass > 0.0):
+        raise ValueError(f"the mass of '{fragment.name}' must be positive, got {mass!r}")
+    world = ensure_rigid_body_world(scene)
+    if fragment.name not in world.collection.objects:
+        world.collection.objects.link(fragment)  # this alone gives it a rigid body
+    body = fragment.rigid_body
+    body.type = "ACTIVE"
+    body.enabled = True
+    body.kinematic = False
+    body.mass = max(mass, MIN_MASS)
+    body.friction = options.friction
+    body.restitution = options.restitution
+    body.linear_damping = options.linear_damping
+    body.angular_damping = options.angular_damping
+    body.use_margin = options.use_margin
+    body.collision_margin = options.collision_margin
+    body.collision_collections = options.collision_collections
+    body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
+    body.use_start_deactivated = start_deactivated
+    try:
+        collision_shapes.setup_collision(
+            scene, fragment, mesh_io.read_fragment_geometry(fragment), options.collision_shape, place=place
+        )
+    except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
+        log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)
+        collision_shapes.remove_collision_helpers(fragment)
+        body.collision_shape = "CONVEX_HULL"
+    return body
+
+
+def frame_time(scene: bpy.types.Scene) -> float:
+    """Seconds per frame at the scene's frame rate."""
+    return scene.render.fps_base / scene.render.fps
+
+
+def time_scale_at(scene: bpy.types.Scene, frame: int) -> float:
+    """The rigid body world's time scale during the step that ends at `frame` (keys honoured)."""
+    world = scene.rigidbody_world
+    if world is None:
+        return 1.0
+    curve = fcurves.find_fcurve(scene, TIME_SCALE_PATH)
+    return curve.evaluate(frame) if curve is not None else world.time_scale
+
+
+def step_times(scene: bpy.types.Scene, first: int, last: int) -> np.ndarray:
+    """Seconds of simulation time in the steps that end at frames first..last."""
+    world = scene.rigidbody_world
+    curve = fcurves.find_fcurve(scene, TIME_SCALE_PATH) if world is not None else None
+    frames = range(first, last + 1)
+    scales = (
+        [curve.evaluate(f) for f in frames]
+        if curve is not None
+        else [1.0 if world is None else world.time_scale] * len(frames)
+    )
+    return frame_time(scene) * np.array(scales, dtype=np.float64)
+
+
+def gravity(scene: bpy.types.Scene) -> np.ndarray:
+    """Acceleration of gravity on the world's bodies, as Blender's rigid body world computes it."""
+    world = scene.rigidbody_world
+    if not scene.use_gravity or world is None:
+        return np.zeros(3)
+    weights = world.effector_weights
+    return np.array(scene.gravity, dtype=np.float64) * (weights.gravity * weights.all)
+
+
+def substeps(scene: bpy.types.Scene) -> int:
+    world = scene.rigidbody_world
+    return world.substeps_per_frame if world is not None else 10
+
+
+def cache_range(scene: bpy.types.Scene) -> tuple[int, int]:
+    """First and last frame of the rigid body cache (the scene's range without a world)."""
+    world = scene.rigidbody_world
+    if world is None:
+        return scene.frame_start, scene.frame_end
+    return world.point_cache.frame_start, world.point_cache.frame_end
+
+
+class Resimulation:
+    """Re-run the simulation from the cache's first frame to `frame`, a frame at a time.
+
+    Bullet's state is not in the point cache (poses only), so after the world
+    changed before `frame` the only way to have Bullet stand at `frame` is to
+    step there from the start. Each `advance` steps frames for about
+    `seconds`; stopping half way leaves the scene consistent at the frame
+    reached, since every frame up to it was stepped.
+    """
+
+    def __init__(self, scene: bpy.types.Scene, frame: int):
+        world = scene.rigidbody_world
+        if world is not None and world.point_cache.is_baked:
+            raise ValueError("the rigid body cache is baked: free the bake to cut with physics")
+        self.scene = scene
+        self.start = world.point_cache.frame_start if world is not None else frame
+        self.target = frame
+        self.next_frame = self.start
+        if world is not None and frame > self.start:
+            # Any change to the world marks the cache outdated; the step to start+1
+            # then frees every cached frame and rebuilds Bullet's world from scratch.
+            world.time_scale = world.time_scale
+        else:
+            self.next_frame = frame
+
+    @property
+    def total(self) -> int:
+        return max(self.target - self.start, 0)
+
+    @property
+    def done(self) -> int:
+        return max(min(self.next_frame, self.target + 1) - self.start - 1, 0)
+
+    @property
+    def finished(self) -> bool:
+        return self.next_frame > self.target
+
+    def advance(self, seconds: float | None = None, on_frame=None) -> bool:
+        """Step frames for about `seconds` (all of them with None); True once at `frame`."""
+        began = time.perf_counter()
+        while not self.finished:
+            self.scene.frame_set(self.next_frame)
+            self.next_frame += 1
+            if on_frame is not None:
+                on_frame(self.done)
+            if seconds is not None and time.perf_counter() - began > seconds:
+                break
+        return self.finished
+
+
+def simulate_to(scene: bpy.types.Scene, frame: int) -> None:
+    """Re-run the simulation from the cache's first frame to `frame` (see `Resimulation`)."""
+    Resimulation(scene, frame).advance()

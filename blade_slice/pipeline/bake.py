@@ -1,0 +1,270 @@
+"""Baking one pre-fractured asset in this Blender session: load a file, shatter its meshes, write the pieces.
+
+Everything that can be checked is checked before the file is read (options,
+input, output path). The output is written atomically (`file_safety`). A baked
+.blend carries nothing that runs: text blocks registered to run on load are
+unregistered and Python drivers removed, and the bake says so.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import bmesh
+import bpy
+import numpy as np
+
+from ..cut import fragments
+from ..cut.errors import CommandError, SliceError
+from ..cut.shatter import shatter_object
+from ..physics.collision_shapes import is_collision_helper
+from . import file_safety
+from .bake_options import INPUT_SUFFIXES, BakeOptions, asset_seed, check_paths
+from .progress import ProgressBar
+
+# Suffix -> how to load it into an empty scene (.blend is opened instead).
+IMPORTERS = {
+    ".glb": lambda path: bpy.ops.import_scene.gltf(filepath=path),
+    ".gltf": lambda path: bpy.ops.import_scene.gltf(filepath=path),
+    ".obj": lambda path: bpy.ops.wm.obj_import(filepath=path),
+    ".fbx": lambda path: bpy.ops.import_scene.fbx(filepath=path),
+    ".stl": lambda path: bpy.ops.wm.stl_import(filepath=path),
+    ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
+}
+assert set(IMPORTERS) | {".blend"} == set(INPUT_SUFFIXES)
+# Imported vertices closer than this (object units) are one; the formats that split
+# vertices write exact copies.
+WELD_DISTANCE = 1e-6
+
+
+@dataclass
+class BakeResult:
+    """What one bake did; the batch report holds one per asset."""
+
+    input: str
+    output: str
+    seed: int  # the shatter seed, derived from the file name and --seed
+    pieces: int = 0
+    objects: int = 0
+    bake_seconds: float = 0.0
+    started_at: float = 0.0  # time.time() when the bake began: with the launch time, Blender's start-up cost
+    disarmed: list[str] = field(default_factory=list)  # what could run in the input and no longer does
+    skipped: list[str] = field(default_factory=list)  # objects left as they were, and why
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def bake(
+    input_path: Path,
+    output_path: Path,
+    options: BakeOptions = BakeOptions(),
+    *,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> BakeResult:
+    """Shatter the mesh objects of `input_path` and save them to `output_path`.
+
+    Raises CommandError naming the problem; the output is then left as it was.
+    """
+    input_path, output_path = Path(input_path), Path(output_path)
+    result = BakeResult(
+        str(input_path), str(output_path), asset_seed(input_path.name, options.seed), started_at=time.time()
+    )
+    began = time.perf_counter()
+    check_paths(input_path, output_path, overwrite=overwrite)
+    load(input_path)
+    targets, result.skipped = _targets(options.objects)
+    for obj in targets:
+        name = obj.name
+        bar = ProgressBar(name, options.pieces - 1, enabled=progress)
+        try:
+            pieces = shatter_object(
+                obj,
+                options.pieces,
+                seed=result.seed,
+                jitter=options.jitter,
+                min_size=options.min_size,
+                start_deactivated=options.passive,
+                physics=options.physics,
+                on_cut=bar.update,
+            )
+        except (SliceError, ValueError) as error:
+            file_safety.raise_if_interrupted()
+            raise CommandError(f"object {name!r} cannot be cut: {error}") from None
+        finally:
+            bar.close()
+        source = bpy.data.objects.get(name)
+        if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
+            fragments.remove_object(source)
+        result.pieces += len(pieces)
+    result.objects = len(targets)
+    if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
+        result.disarmed = disarm()
+    else:  # nor rigid bodies: the collision helpers would be stray empties there
+        for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj)]:
+            fragments.remove_object(helper)
+    save(output_path)
+    result.bake_seconds = time.perf_counter() - began
+    return result
+
+
+def load(path: Path) -> None:
+    """Load `path` into a fresh session. A .blend's scripts never run."""
+    suffix = path.suffix.lower()
+    try:
+        with quiet():
+            if suffix == ".blend":
+                bpy.context.preferences.filepaths.use_scripts_auto_execute = False
+                outcome = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+            else:
+                # Not read_factory_settings: it would also reset the preferences, disabling this extension.
+                bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+                outcome = IMPORTERS[suffix](str(path))
+    except (RuntimeError, OSError, ValueError) as error:
+        file_safety.raise_if_interrupted()
+        reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")  # Blender's last line names it
+        raise CommandError(f"could not read {path}: {reason}") from None
+    if "FINISHED" not in outcome:
+        raise CommandError(f"could not read {path}")
+    if suffix != ".blend":
+        for mesh in {obj.data for obj in bpy.context.scene.objects if obj.type == "MESH"}:
+            weld(mesh)
+
+
+def weld(mesh: bpy.types.Mesh) -> None:
+    """Merge the coincident vertices of an imported mesh, keeping its normals.
+
+    glTF and PLY store a vertex per side of each UV seam and sharp edge: a closed
+    mesh is open there, and an open cut gets no cap. UVs and normals are corner
+    data, so nothing else changes.
+    """
+    normals = None
+    if mesh.has_custom_normals:
+        normals = np.empty((len(mesh.loops), 3), np.float32)
+        mesh.corner_normals.foreach_get("vector", normals.ravel())
+    welded = bmesh.new()
+    try:
+        welded.from_mesh(mesh)
+        bmesh.ops.remove_doubles(welded, verts=welded.verts, dist=WELD_DISTANCE)
+        welded.to_mesh(mesh)
+    finally:
+        welded.free()
+    if normals is not None and len(mesh.loops) == len(normals):  # no face collapsed: corners kept their order
+        mesh.normals_split_custom_set(normals)
+
+
+def disarm() -> list[str]:
+    """Make the open file inert: unregister text blocks set to run on load, remove Python drivers.
+
+    Returns one line per change. Linked library data is not ours to change.
+    """
+    changes = []
+    for text in bpy.data.texts:
+        if text.use_module and text.library is None:
+            text.use_module = False
+            changes.append(f"text {text.name!r} no longer runs on load")
+    for owner in _local_ids():
+        animation = getattr(owner, "animation_data", None)
+        if animation is None:
+            continue
+        for curve in list(animation.drivers):
+            driver = curve.driver
+            if driver.type == "SCRIPTED" and not driver.is_simple_expression:  # needs Python to evaluate
+                changes.append(f"Python driver on {owner.name!r} {curve.data_path}[{curve.array_index}] removed")
+                animation.drivers.remove(curve)
+    return changes
+
+
+def _local_ids():
+    """Every local data-block of the open file, and the node trees embedded in them."""
+    for name in dir(bpy.data):
+        collection = getattr(bpy.data, name, None)
+        if not isinstance(collection, bpy.types.bpy_prop_collection):
+            continue
+        for block in collection:
+            if not isinstance(block, bpy.types.ID) or block.library is not None:
+                continue
+            yield block
+            embedded = getattr(block, "node_tree", None)
+            if isinstance(embedded, bpy.types.ID):
+                yield embedded
+
+
+def save(path: Path) -> None:
+    try:
+        with file_safety.atomic_output(path) as temp, quiet():
+            if path.suffix.lower() == ".blend":
+                # A fresh temporary name: Blender keeps no `.blend1` backup of a file that was not there.
+                outcome = bpy.ops.wm.save_as_mainfile(filepath=str(temp), check_existing=False, copy=True)
+            else:
+                # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
+                outcome = bpy.ops.export_scene.gltf(
+                    filepath=str(temp), export_format="GLB", use_selection=False, export_animations=False
+                )
+            if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
+                file_safety.raise_if_interrupted()
+                raise CommandError(f"could not write {path}")
+    except (RuntimeError, OSError) as error:
+        file_safety.raise_if_interrupted()
+        reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")
+        raise CommandError(f"could not write {path}: {reason}") from None
+
+
+@contextlib.contextmanager
+def quiet():
+    """Hold back what Blender and its importers print, from Python and from C alike.
+
+    Their lines would come before the bake's own (an error is reported in one line).
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    try:
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), 1)
+            os.dup2(sink.fileno(), 2)
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+                yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
+
+
+def _targets(names: tuple[str, ...]) -> tuple[list, list[str]]:
+    """The objects to shatter, and the lines saying which were skipped (linked from a library)."""
+    if names:
+        missing = [n for n in names if n not in bpy.data.objects]
+        if missing:
+            raise CommandError(f"no object named {missing[0]!r} in the input")
+        candidates = [bpy.data.objects[n] for n in names]
+    else:
+        candidates = [obj for obj in bpy.context.scene.objects if obj.type == "MESH"]
+    protected = fragments.protected_collections()
+    targets, skipped = [], []
+    for obj in candidates:
+        if obj.library is not None:
+            skipped.append(f"{obj.name!r} is linked from {bpy.path.abspath(obj.library.filepath)}; left as it is")
+        elif (reason := fragments.uncuttable_reason(obj, protected)) is not None:
+            skipped.append(f"{reason}; left as it is")
+        else:
+            targets.append(obj)
+    if not targets:
+        if not skipped:
+            raise CommandError("the input has no mesh objects to cut")
+        linked = all(obj.library is not None for obj in candidates)
+        raise CommandError(
+            f"nothing to cut: every mesh object is linked from a library ({skipped[0]})"
+            if linked
+            else f"nothing to cut: {skipped[0]}"
+        )
+    return targets, skipped

@@ -1,0 +1,91 @@
+"""What a bake is asked to do, checked before any work; needs no Blender (the batch runner uses it too)."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..core.fracture.planes import ShatterOptions
+from ..cut.errors import CommandError
+from . import file_safety
+
+INPUT_SUFFIXES = (".blend", ".glb", ".gltf", ".obj", ".fbx", ".stl", ".ply")
+OUTPUT_SUFFIXES = (".blend", ".glb")
+# Pieces per object. Every piece becomes an object with its own rigid body; past a
+# few thousand, Blender's object and physics bookkeeping, not the cuts, takes the time.
+MAX_PIECES = 4096
+SEED_BITS = 31
+
+
+@dataclass(frozen=True)
+class BakeOptions:
+    """How each asset is shattered. The command line's flags map onto these one to one."""
+
+    pieces: int = ShatterOptions.pieces
+    seed: int = ShatterOptions.seed
+    objects: tuple[str, ...] = ()  # empty: every mesh object
+    jitter: float = ShatterOptions.jitter
+    min_size: float = ShatterOptions.min_size
+    passive: bool = False
+    physics: bool = True
+
+    def __post_init__(self) -> None:
+        if not 2 <= self.pieces <= MAX_PIECES:
+            raise CommandError(f"--pieces must be between 2 and {MAX_PIECES}, got {self.pieces}")
+        if self.seed < 0:
+            raise CommandError(f"--seed must not be negative, got {self.seed}")
+        for flag, value in (("--jitter", self.jitter), ("--min-size", self.min_size)):
+            if not math.isfinite(value):
+                raise CommandError(f"{flag} must be a finite number, got {value}")
+        if not 0.0 <= self.jitter <= 1.0:
+            raise CommandError(f"--jitter must be between 0 and 1, got {self.jitter:g}")
+        if self.min_size < 0.0:
+            raise CommandError(f"--min-size must not be negative, got {self.min_size:g}")
+        repeated = sorted({name for name in self.objects if self.objects.count(name) > 1})
+        if repeated:
+            raise CommandError(f"--object {repeated[0]!r} is given more than once")
+
+    def flags(self) -> list[str]:
+        """These options as command-line flags (for a worker process or a farm task)."""
+        flags = [
+            "--pieces",
+            str(self.pieces),
+            "--seed",
+            str(self.seed),
+            "--jitter",
+            repr(self.jitter),
+            "--min-size",
+            repr(self.min_size),
+        ]
+        for name in self.objects:
+            flags += ["--object", name]
+        if self.passive:
+            flags.append("--passive")
+        if not self.physics:
+            flags.append("--no-physics")
+        return flags
+
+
+def asset_seed(file_name: str, seed: int) -> int:
+    """The shatter seed of one asset: the same for a file baked alone or in a batch, different per file name."""
+    digest = hashlib.blake2b(f"{seed}\0{file_name}".encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "little") >> (64 - SEED_BITS)
+
+
+def check_paths(input_path: Path, output_path: Path, inputs: Iterable[Path] = (), overwrite: bool = False) -> None:
+    """Raise CommandError for an input or output that cannot work; reads and writes nothing.
+
+    `inputs`: every input of the run, none of which the output may replace.
+    """
+    if not input_path.is_file():
+        raise CommandError(f"input file not found: {input_path}")
+    if input_path.suffix.lower() not in INPUT_SUFFIXES:
+        raise CommandError(
+            f"unknown input format {input_path.suffix or '(none)'!r}; use one of {', '.join(INPUT_SUFFIXES)}"
+        )
+    if output_path.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise CommandError(f"unknown output format {output_path.suffix or '(none)'!r}; use .blend or .glb")
+    file_safety.check_output(output_path, [input_path, *inputs], overwrite)

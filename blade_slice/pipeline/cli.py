@@ -1,0 +1,217 @@
+"""The command line: pre-fractured asset baking.
+
+    blender -b -c blade_slice bake INPUT -o OUTPUT --pieces N --seed S    (the installed extension)
+    python -m blade_slice bake INPUT -o OUTPUT --pieces N --seed S        (a clone, with the bpy module)
+    python -m blade_slice bake FOLDER... -o OUTPUT_FOLDER --jobs 2 --report report.json
+
+Both ways run `main`; it returns the exit code: 0, 1 for a problem the user can
+fix (one line on stderr naming it), 2 for a malformed command line, 128 + the
+signal's number when interrupted (130 for Ctrl-C; nothing half-made is left).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+from ..core.fracture.planes import ShatterOptions
+from ..cut.errors import CommandError
+from . import batch, file_safety
+from .bake_options import INPUT_SUFFIXES, MAX_PIECES, BakeOptions
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+PROG = "python -m blade_slice"
+
+
+def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description="Blade-mode slicing for Blender.")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    bake = commands.add_parser(
+        "bake",
+        help="shatter the meshes of files into pieces and save the results",
+        description="One INPUT file: OUTPUT is the file to write. Several inputs or a folder: OUTPUT is a "
+        "folder, and each asset is baked in its own worker process.",
+    )
+    bake.add_argument(
+        "inputs",
+        type=Path,
+        nargs="+",
+        metavar="INPUT",
+        help=f"a file ({', '.join(INPUT_SUFFIXES)}) or a folder of them",
+    )
+    bake.add_argument("-o", "--output", type=Path, required=True, help="a .blend or .glb file, or a folder")
+    bake.add_argument(
+        "--pieces",
+        type=int,
+        default=ShatterOptions.pieces,
+        help=f"pieces per object, 2..{MAX_PIECES} (default {ShatterOptions.pieces})",
+    )
+    bake.add_argument(
+        "--seed",
+        type=int,
+        default=ShatterOptions.seed,
+        help="the same seed gives the same pieces; each file's own seed comes from it and the "
+        f"file name (default {ShatterOptions.seed})",
+    )
+    bake.add_argument(
+        "--object",
+        action="append",
+        dest="objects",
+        metavar="NAME",
+        help="shatter only this object (repeat for more); default: every mesh object",
+    )
+    bake.add_argument(
+        "--jitter", type=float, default=ShatterOptions.jitter, help="how far cuts stray from the centre, 0..1"
+    )
+    bake.add_argument(
+        "--min-size", type=float, default=ShatterOptions.min_size, help="pieces smaller than this are not cut again"
+    )
+    bake.add_argument("--passive", action="store_true", help="pieces rest until something hits them")
+    bake.add_argument("--no-physics", action="store_true", help="no rigid bodies on the pieces")
+    bake.add_argument("--overwrite", action="store_true", help="replace outputs that exist")
+    bake.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep outputs newer than their input; bake the others (replacing stale ones)",
+    )
+    bake.add_argument("--report", type=Path, metavar="FILE", help="write a JSON report of every asset")
+    bake.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
+    batch_options = bake.add_argument_group("folders and batches")
+    batch_options.add_argument("--recursive", action="store_true", help="look for assets in subfolders too")
+    batch_options.add_argument(
+        "--glob", metavar="PATTERN", help="only files matching this pattern, e.g. '*.glb' (default: every input format)"
+    )
+    batch_options.add_argument("--format", choices=("blend", "glb"), help="what to write (default blend)")
+    batch_options.add_argument(
+        "--jobs",
+        type=int,
+        default=batch.default_jobs(),
+        help=f"assets baked at once, one worker process each (default: the CPU count, {batch.default_jobs()} here)",
+    )
+    batch_options.add_argument(
+        "--list-commands",
+        action="store_true",
+        help="print the command that bakes each asset on its own (for a farm) and stop",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None, prog: str = PROG) -> int:
+    parser = build_parser(prog)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:
+        return EXIT_USAGE if exit_.code else EXIT_OK  # argparse printed the usage or the help
+    command = f"{prog} {args.command}"
+    if importlib.util.find_spec("bpy") is None:
+        print(
+            f"{command}: error: needs Blender's bpy module "
+            "(run it with the bpy wheel installed, e.g. .venvs/bpy-5.0/bin/python, made by python3.11 dev.py build)",
+            file=sys.stderr,
+        )
+        return EXIT_ERROR
+    with file_safety.interrupts_raise():
+        try:
+            return _bake(args, command)
+        except CommandError as error:
+            print(f"{command}: error: {error}", file=sys.stderr)
+            return EXIT_ERROR
+        except KeyboardInterrupt as interrupt:
+            print(f"{command}: interrupted; nothing half-written was left", file=sys.stderr)
+            return file_safety.exit_code(interrupt)
+
+
+def _bake(args: argparse.Namespace, command: str) -> int:
+    options = BakeOptions(
+        pieces=args.pieces,
+        seed=args.seed,
+        objects=tuple(args.objects or ()),
+        jitter=args.jitter,
+        min_size=args.min_size,
+        passive=args.passive,
+        physics=not args.no_physics,
+    )
+    if args.jobs < 1:
+        raise CommandError(f"--jobs must be at least 1, got {args.jobs}")
+    assets = batch.plan(
+        args.inputs,
+        args.output,
+        suffix=args.format and f".{args.format}",
+        recursive=args.recursive,
+        glob=args.glob,
+        overwrite=args.overwrite,
+        resume=args.resume,
+    )
+    if args.report is not None:
+        file_safety.check_output(args.report, [*(a.input for a in assets), *(a.output for a in assets)], overwrite=True)
+    if args.list_commands:
+        passed_on = [flag for flag, given in (("--overwrite", args.overwrite), ("--resume", args.resume)) if given]
+        for line in batch.list_commands(assets, options, passed_on):
+            print(line)
+        for asset in assets:
+            if asset.status == batch.FAILED:
+                print(f"{command}: error: {asset.error}", file=sys.stderr)
+        return EXIT_ERROR if any(a.status == batch.FAILED for a in assets) else EXIT_OK
+    if batch.is_batch(args.inputs):
+        jobs = min(args.jobs, max(1, sum(not a.status for a in assets)))
+        seconds = batch.run(assets, options, jobs, progress=not args.quiet)
+        if not args.quiet:
+            print(batch.summary(assets, seconds, jobs), file=sys.stderr)
+    else:
+        seconds = _bake_here(assets[0], options, progress=not args.quiet)
+        jobs = 1
+    if args.report is not None:
+        batch.write_report(args.report, assets, seconds, jobs)
+    failed = [a for a in assets if a.status == batch.FAILED]
+    if failed and not batch.is_batch(args.inputs):
+        raise CommandError(failed[0].error)
+    return EXIT_ERROR if failed else EXIT_OK
+
+
+def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> float:
+    """Bake one asset in this process (what each worker and farm task does); fills in `asset`."""
+    if asset.status:  # up to date, or refused
+        if progress and asset.status == batch.UP_TO_DATE:
+            print(f"{asset.output} is up to date", file=sys.stderr)
+        return 0.0
+    import bpy  # noqa: F401  (first: the bpy module is what makes bmesh importable)
+
+    from .bake import bake
+
+    try:
+        with addon_registered():
+            result = bake(asset.input, asset.output, options, overwrite=asset.replace, progress=progress)
+    except CommandError as error:
+        asset.status, asset.error = batch.FAILED, str(error)
+        return 0.0
+    asset.status, asset.result, asset.seconds = batch.BAKED, result.to_json(), result.bake_seconds
+    for line in result.skipped + result.disarmed:
+        print(f"note: {line}", file=sys.stderr)
+    if progress:
+        print(
+            f"{result.pieces} pieces from {result.objects} object(s) in {result.bake_seconds:.2f} s -> {asset.output}",
+            file=sys.stderr,
+        )
+    return result.bake_seconds
+
+
+@contextlib.contextmanager
+def addon_registered() -> Iterator[None]:
+    """The add-on registered within, unless Blender already has it enabled (an installed extension)."""
+    import bpy
+
+    from .. import register, unregister
+
+    if hasattr(bpy.types, "BLADE_OT_slice"):
+        yield
+        return
+    register()
+    try:
+        yield
+    finally:
+        unregister()  # leave the process as found: bpy 4.2 crashes on exit with operators still registered

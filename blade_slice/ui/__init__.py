@@ -1,0 +1,1 @@
+"""Operators, blade mode, panels, keymap and preferences."""

@@ -1,0 +1,137 @@
+"""Where artists find blade_slice: the Object menu and the sidebar's Blade tab."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty
+
+from ..cut.fragments import UNCUTTABLE_PROPERTY, uncuttable_reason
+from .operators import SliceProps
+from .preferences import get_preferences
+
+# The same flag on objects and on collections (which protects everything inside them).
+UNCUTTABLE_DESCRIPTIONS = {
+    bpy.types.Object: "The blade, Slice and Shatter leave this object alone",
+    bpy.types.Collection: "The blade, Slice and Shatter leave the objects in this collection alone",
+}
+
+
+def draw_blade_operators(layout) -> None:
+    # From the sidebar or a menu, the operators must still run in the viewport's main region.
+    layout.operator_context = "INVOKE_REGION_WIN"
+    layout.operator("blade.mode", icon="SCULPTMODE_HLT")
+    layout.operator("blade.slice", text="Slice at 3D Cursor")
+    layout.operator("blade.shatter", text="Shatter…")
+
+
+class VIEW3D_MT_blade(bpy.types.Menu):
+    bl_label = "Blade"
+    bl_idname = "VIEW3D_MT_blade"
+
+    def draw(self, context):
+        draw_blade_operators(self.layout)
+
+
+class VIEW3D_PT_blade(bpy.types.Panel):
+    bl_label = "Blade"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+
+    def draw(self, context):
+        draw_blade_operators(self.layout)
+
+
+class VIEW3D_PT_blade_protection(bpy.types.Panel):
+    """Marks that keep the blade off an object or a whole collection (the ground, walls, the hero)."""
+
+    bl_label = "Protection"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+    bl_parent_id = "VIEW3D_PT_blade"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        if obj is not None:
+            layout.prop(obj, UNCUTTABLE_PROPERTY, text=f"Uncuttable: {obj.name}")
+            reason = uncuttable_reason(obj)
+            if reason and not getattr(obj, UNCUTTABLE_PROPERTY):
+                layout.label(text=reason, icon="LOCKED")
+        collection = context.collection
+        if collection is not None and collection != context.scene.collection:
+            layout.prop(collection, UNCUTTABLE_PROPERTY, text=f"Uncuttable: {collection.name}")
+        preferences = get_preferences(context)
+        if isinstance(preferences, bpy.types.AddonPreferences):
+            layout.prop(preferences, "cut_passive_bodies")
+
+
+class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):
+    bl_label = "Slow Motion"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+    bl_parent_id = "VIEW3D_PT_blade"
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.blade_slow_motion, "enabled", text="")
+
+    def draw(self, context):
+        settings = context.scene.blade_slow_motion
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.active = settings.enabled
+        layout.prop(settings, "target_scale")
+        layout.prop(settings, "ramp_frames")
+        layout.prop(settings, "start_playback")
+
+
+class VIEW3D_PT_blade_cut(bpy.types.Panel):
+    """Blade mode has no redo panel (its cuts are undo steps of their own): its cut settings live here."""
+
+    bl_label = "Blade Mode Cuts"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+    bl_parent_id = "VIEW3D_PT_blade"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        settings = context.window_manager.operator_properties_last("blade.mode")
+        if settings is not None:
+            SliceProps.draw_slice_settings(settings, self.layout)
+
+
+def draw_object_menu(self, context):
+    self.layout.separator()
+    self.layout.menu(VIEW3D_MT_blade.bl_idname)
+
+
+classes = (
+    VIEW3D_MT_blade,
+    VIEW3D_PT_blade,
+    VIEW3D_PT_blade_protection,
+    VIEW3D_PT_blade_slow_motion,
+    VIEW3D_PT_blade_cut,
+)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register() -> None:
+    for owner, description in UNCUTTABLE_DESCRIPTIONS.items():
+        setattr(
+            owner,
+            UNCUTTABLE_PROPERTY,
+            BoolProperty(name="Uncuttable", description=description, override={"LIBRARY_OVERRIDABLE"}),
+        )
+    _register_classes()
+    bpy.types.VIEW3D_MT_object.append(draw_object_menu)
+
+
+def unregister() -> None:
+    bpy.types.VIEW3D_MT_object.remove(draw_object_menu)
+    _unregister_classes()
+    for owner in UNCUTTABLE_DESCRIPTIONS:
+        delattr(owner, UNCUTTABLE_PROPERTY)
