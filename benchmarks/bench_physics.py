@@ -23,7 +23,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import blade_slice  # noqa: E402
 from blade_slice.cut import fragments, slicing  # noqa: E402
 from blade_slice.physics import handoff, rigid_bodies, slow_motion  # noqa: E402
-from blade_slice.ui.panels.operators import cut_objects  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 BODIES = (1, 20, 100)
 FRAMES = (2, 50, 150, 248)

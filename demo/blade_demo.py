@@ -34,7 +34,7 @@ from blade_slice.mesh import mesh_io
 from blade_slice.physics import rigid_bodies, slow_motion
 from blade_slice.pipeline import file_safety
 from blade_slice.pipeline.cli import addon_registered
-from blade_slice.ui.panels.blade_mode import cut_along_stroke
+from blade_slice.ui.blade_mode import cut_along_stroke
 from tests.support import primitives
 
 PROG = "blade_demo.py"

@@ -33,7 +33,7 @@ from blade_slice.core.view.view_plane import region_to_ray, stroke_wedge, world_
 from blade_slice.cut import fragments  # noqa: E402
 from blade_slice.physics import handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.ui import blade_draw, blade_mode  # noqa: E402
-from blade_slice.ui.panels.operators import SliceProps  # noqa: E402
+from blade_slice.ui.operators import SliceProps  # noqa: E402
 from tests.support.views import look_at, orthographic_projection, perspective_projection, view_args  # noqa: E402
 
 VIEW_KINDS = ("viewport", "camera", "camera_ortho", "turned_0", "turned_1", "turned_ortho_0", "turned_ortho_1")

@@ -12,7 +12,7 @@ from mathutils import Vector  # noqa: E402
 from blade_slice import compat  # noqa: E402
 from blade_slice.cut import slicing  # noqa: E402
 from blade_slice.physics import handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
-from blade_slice.ui.panels.operators import cut_objects  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 GRAVITY = 9.81
 
