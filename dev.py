@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import os
 import subprocess
 import sys
 import tempfile
@@ -35,6 +34,7 @@ ROOT = Path(__file__).resolve().parent
 VENVS = ROOT / ".venvs"
 REQUIREMENTS = ROOT / "requirements"
 STAMP_NAME = "requirements.sha256"
+CLONE_PTH = "blade_slice_clone.pth"  # puts the clone on the path of each environment
 DEMO_ENV = "bpy-5.0"
 
 # Virtual environment -> the test paths it runs.
@@ -88,6 +88,7 @@ def ensure_venv(name: str) -> Path:
     stamp = venv / STAMP_NAME
     runs = venv_runs(python)
     if runs and stamp.exists() and stamp.read_text().strip() == digest:
+        link_clone(python)
         return python
     print(f"dev.py: installing {requirements.relative_to(ROOT)} into {venv.relative_to(ROOT)}", flush=True)
     if not runs and run([sys.executable, "-m", "venv", "--clear", venv]):
@@ -96,7 +97,21 @@ def ensure_venv(name: str) -> Path:
     if run([python, "-m", "pip", "install", "--progress-bar", "off", "-r", requirements]):
         raise RuntimeError(f"could not install {requirements} into {venv}")
     stamp.write_text(digest + "\n")
+    link_clone(python)
     return python
+
+
+def link_clone(python: Path) -> None:
+    """Put this clone on the environment's path (a .pth file), so `python -m blade_slice` runs from any folder."""
+    site = subprocess.run(
+        [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    pth = Path(site) / CLONE_PTH
+    if not pth.exists() or pth.read_text().strip() != str(ROOT):
+        pth.write_text(f"{ROOT}\n")
 
 
 @dataclass(frozen=True)
@@ -168,8 +183,7 @@ def command_test(args: argparse.Namespace, pytest_args: list[str]) -> int:
 
 def command_demo(args: argparse.Namespace, demo_args: list[str]) -> int:
     python = ensure_venv(DEMO_ENV)
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the demo is not in the package: it imports blade_slice
-    return run([python, ROOT / "demo" / "blade_demo.py", *demo_args], cwd=ROOT, env=env)
+    return run([python, ROOT / "demo" / "blade_demo.py", *demo_args], cwd=ROOT)
 
 
 def command_bench(args: argparse.Namespace, extra: list[str]) -> int:
@@ -177,8 +191,7 @@ def command_bench(args: argparse.Namespace, extra: list[str]) -> int:
     if not scripts:
         raise RuntimeError("no scripts in benchmarks/")
     python = ensure_venv(DEMO_ENV)
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    failed = [script for script in scripts if run([python, script], cwd=ROOT, env=env)]
+    failed = [script for script in scripts if run([python, script], cwd=ROOT)]
     for script in failed:
         print(f"dev.py: {script} failed", file=sys.stderr)
     return 1 if failed else 0

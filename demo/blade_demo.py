@@ -1,15 +1,16 @@
 """`python3.11 dev.py demo`: blade mode from one command. Not part of the extension.
 
-Builds a small scene of props (a crate with a UV-mapped texture, a concave
-bracket, a ring with a hole, Suzanne) on a passive ground, then plays a
-scripted blade-mode session through the camera: strokes in camera pixels go
-through the same stroke-to-plane, hit-test and cut path as the viewport.
-Time slows while the blade is out; the fragments fly apart and fall. Workbench
-renders a few frames to PNG, a contact sheet of them, and every second frame at
-half size into an animated WebP; the .blend is saved.
+Builds a small scene of props on a passive ground - a crate with a UV-mapped
+texture, a concave bracket, a ring with a hole, a barrel that went through
+glTF (so its mesh is split at UV seams, as exported assets are) and Suzanne (an
+open mesh) - then plays a scripted blade-mode session through the camera:
+strokes in camera pixels go through the same stroke-to-plane, hit-test and cut
+path as the viewport. Time slows while the blade is out; the pieces part, and
+fall when time resumes. Workbench renders the frames; the blade's stroke is
+drawn over the frames where it cuts. It writes a labelled contact sheet
+(before, the stroke, pieces parting, at rest), an animated WebP and the .blend.
 
-Needs the bpy wheel, Pillow and the repository root on the path:
-    PYTHONPATH=. python demo/blade_demo.py [--output DIR] [--frames N]
+    python3.11 dev.py demo [--output DIR] [--frames N]
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 from mathutils import Vector
-from PIL import Image
+from PIL import Image, ImageDraw, ImageFont
 
 from blade_slice import compat
 from blade_slice.cut.errors import CommandError
@@ -42,18 +43,24 @@ EXIT_OK, EXIT_ERROR = 0, 1
 
 WIDTH, HEIGHT = 640, 360
 FPS = 24
-BLADE_ON, BLADE_OFF = 6, 34  # frames where blade mode starts and ends
+CAMERA_TARGET = (0.0, 0.0, 0.45)
+DEFAULT_FRAMES = 120
+BLADE_ON, BLADE_OFF = 6, 44  # frames where blade mode starts and ends
 # (frame, stroke start, stroke end) in camera pixels, origin bottom left.
 STROKES = (
-    (12, (60, 200), (590, 160)),
-    (18, (230, 320), (400, 40)),
-    (24, (80, 140), (580, 230)),
+    (14, (40, 215), (600, 150)),
+    (22, (250, 330), (390, 30)),
+    (30, (60, 120), (600, 235)),
 )
-RENDER_FRAMES = (1, 14, 28)  # and the last frame, however many there are
-CLIP_STEP, CLIP_PERCENT = 2, 50  # the clip: every second frame, at half the width and height
+# The contact sheet: (label, frame); None is the last frame.
+SHEET = (("before", 4), ("the stroke", 14), ("pieces parting", 40), ("at rest", None))
+CLIP_STEP = 2  # the clip shows every second frame, at half the scene's frame rate
 CLIP_ANTIALIASING = "FXAA"  # a third of the time of Blender's default 8 samples; the clip's encoding is lossy anyway
-CLIP_QUALITY = 80  # lossy WebP: about 0.4 MB for the 36 frames of the default demo
-SHEET_QUALITY = 90  # JPEG: about 50 kB, where a PNG of the same sheet is 450 kB
+CLIP_QUALITY = 70  # lossy WebP: about 1 MB for the 60 frames of the default demo
+SHEET_QUALITY = 90  # JPEG
+BLADE_GLOW = (90, 220, 255)  # the stroke as blade mode draws it (ui/blade_draw.py's colour), brightened
+BLADE_CORE = (235, 250, 255)
+BLADE_FADE_FRAMES = 6  # the stroke fades out over this many frames after its cut
 SEPARATION_SPEED = 1.2
 
 
@@ -85,24 +92,25 @@ class DemoReport:
     objects_cut: list = field(default_factory=list)
     pieces: int = 0
     images: list = field(default_factory=list)
+    sheet: Path | None = None
     clip: Path | None = None
     clip_frames: int = 0
     blend: Path | None = None
 
 
-def run_demo(output: Path, frames: int = 72) -> DemoReport:
+def run_demo(output: Path, frames: int = DEFAULT_FRAMES) -> DemoReport:
     if frames < 1:
         raise CommandError(f"--frames must be at least 1, got {frames}")
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
-    render_frames = {frame for frame in RENDER_FRAMES if frame < frames} | {frames}
+    sheet_frames = {frames if frame is None else frame: label for label, frame in SHEET}
+    sheet_frames = {frame: label for frame, label in sheet_frames.items() if frame <= frames}
     scene = build_scene(frames)
-    target = Vector((0.0, 0.0, 0.6))
-    view = CameraView.of(scene.camera, scene, target)
+    view = CameraView.of(scene.camera, scene, Vector(CAMERA_TARGET))
     options = SliceOptions(separation_speed=SEPARATION_SPEED)
     report = DemoReport()
     strokes = {frame: (start, end) for frame, start, end in STROKES}
-    clip = []
+    clip, sheet = [], []
     with tempfile.TemporaryDirectory() as scratch:
         for frame in range(1, frames + 1):
             scene.frame_set(frame)
@@ -118,12 +126,20 @@ def run_demo(output: Path, frames: int = 72) -> DemoReport:
                 )
                 report.cut_seconds.append(time.perf_counter() - began)
                 report.objects_cut.append(len(made) // 2)
-            if (frame - 1) % CLIP_STEP == 0:  # before the full size: the last render sets what the .blend keeps
-                still = render_frame(scene, Path(scratch) / "clip.png", CLIP_PERCENT, CLIP_ANTIALIASING)
-                clip.append(Image.open(still).convert("RGB"))
-            if frame in render_frames:
-                report.images.append(render_frame(scene, output / f"frame_{frame:03d}.png"))
-    report.images.append(contact_sheet(report.images, output / "contact_sheet.jpg"))
+            wanted = frame in sheet_frames, (frame - 1) % CLIP_STEP == 0
+            if not any(wanted):
+                continue
+            antialiasing = "8" if wanted[0] else CLIP_ANTIALIASING
+            still = Image.open(render_frame(scene, Path(scratch) / "frame.png", antialiasing)).convert("RGB")
+            still = draw_strokes(still, frame)
+            if wanted[1]:
+                clip.append(still)
+            if wanted[0]:
+                path = output / f"frame_{frame:03d}.png"
+                still.save(path)
+                report.images.append(path)
+                sheet.append((sheet_frames[frame], still))
+    report.sheet = contact_sheet(sheet, output / "contact_sheet.jpg")
     report.clip, report.clip_frames = save_clip(clip, output / "blade_demo.webp"), len(clip)
     report.pieces = sum(1 for obj in scene.objects if obj.get("blade_slice_cuts") and obj.visible_get())
     report.blend = output / "blade_demo.blend"
@@ -131,6 +147,22 @@ def run_demo(output: Path, frames: int = 72) -> DemoReport:
     bpy.ops.wm.save_as_mainfile(filepath=str(report.blend), check_existing=False)
     print_summary(report)
     return report
+
+
+def draw_strokes(image: Image.Image, frame: int) -> Image.Image:
+    """The blade's strokes over a frame: bright on the frame of their cut, fading over the frames after it."""
+    layer = Image.new("RGBA", image.size, (0, 0, 0, 0))
+    draw = ImageDraw.Draw(layer)
+    for cut_frame, start, end in STROKES:
+        age = frame - cut_frame
+        if not 0 <= age < BLADE_FADE_FRAMES:
+            continue
+        alpha = 1.0 - age / BLADE_FADE_FRAMES
+        line = [(x, image.height - 1 - y) for x, y in (start, end)]  # strokes count pixels from the bottom
+        draw.line(line, fill=(*BLADE_GLOW, round(110 * alpha)), width=11)
+        draw.line(line, fill=(*BLADE_GLOW, round(200 * alpha)), width=5)
+        draw.line(line, fill=(*BLADE_CORE, round(255 * alpha)), width=2)
+    return Image.alpha_composite(image.convert("RGBA"), layer).convert("RGB")
 
 
 def build_scene(frames: int) -> bpy.types.Scene:
@@ -144,7 +176,7 @@ def build_scene(frames: int) -> bpy.types.Scene:
     # separates them without adding the energy that would throw them away.
     world.use_split_impulse = True
     _ground(scene)
-    bpy.ops.mesh.primitive_cube_add(size=0.9, location=(-2.4, 0.0, 0.45))  # Blender's cube has UVs
+    bpy.ops.mesh.primitive_cube_add(size=0.9, location=(-3.0, 0.0, 0.45))  # Blender's cube has UVs
     crate = bpy.context.active_object
     crate.name = "Crate"
     crate.data.materials.append(_textured_material())
@@ -152,18 +184,19 @@ def build_scene(frames: int) -> bpy.types.Scene:
     _prop(
         "Bracket",
         primitives.c_prism(1.2, 1.0, 0.6, 0.3, 0.45),
-        (-0.8, 0.0, 0.5),
+        (-1.5, 0.0, 0.5),
         _material("Brass", (0.85, 0.6, 0.2, 1)),
         rotation=(math.pi / 2, 0.0, 0.0),
     )
     _prop(
         "Ring",
         primitives.torus(48, 16, 0.55, 0.2),
-        (0.8, 0.0, 0.75),
+        (0.0, 0.0, 0.75),
         _material("Jade", (0.2, 0.7, 0.45, 1)),
         rotation=(math.pi / 2, 0.0, 0.0),
     )
-    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(2.4, 0.0, 0.55))
+    _rest_on_ground(scene, _gltf_barrel((1.5, 0.0, 0.5)))
+    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(3.0, 0.0, 0.55))
     suzanne = bpy.context.active_object
     suzanne.name = "Suzanne"
     suzanne.data.materials.append(_material("Clay", (0.75, 0.72, 0.7, 1)))
@@ -194,7 +227,26 @@ def _prop(name, data, location, material, rotation=(0.0, 0.0, 0.0)) -> bpy.types
     return obj
 
 
+def _gltf_barrel(location) -> bpy.types.Object:
+    """A textured cylinder that went through a .glb and back, so its mesh is split at its UV seams."""
+    bpy.ops.mesh.primitive_cylinder_add(vertices=24, radius=0.35, depth=1.0)
+    made = bpy.context.active_object
+    made.data.materials.append(_textured_material())
+    with tempfile.TemporaryDirectory() as scratch:
+        path = Path(scratch) / "barrel.glb"
+        bpy.ops.export_scene.gltf(filepath=str(path), use_selection=True, export_animations=False)
+        bpy.data.objects.remove(made)
+        bpy.ops.import_scene.gltf(filepath=str(path))
+    barrel = bpy.context.selected_objects[0]
+    barrel.name = "Barrel"
+    barrel.location = location
+    return barrel
+
+
 def _rest_on_ground(scene, obj) -> None:
+    """Stand the prop on the ground (z = 0), at rest when the blade comes, and make it a rigid body."""
+    bpy.context.view_layer.update()
+    obj.location.z -= min((obj.matrix_world @ Vector(corner)).z for corner in obj.bound_box)
     world = rigid_bodies.ensure_rigid_body_world(scene)
     world.collection.objects.link(obj)
     obj.rigid_body.collision_shape = "CONVEX_HULL"
@@ -221,11 +273,11 @@ def _textured_material() -> bpy.types.Material:
 
 def _camera_and_light(scene) -> None:
     camera_data = bpy.data.cameras.new("Camera")
-    camera_data.lens = 32
+    camera_data.lens = 30
     camera = bpy.data.objects.new("Camera", camera_data)
     scene.collection.objects.link(camera)
-    camera.location = (0.0, -7.5, 3.2)
-    camera.rotation_euler = (Vector((0.0, 0.0, 0.6)) - camera.location).to_track_quat("-Z", "Y").to_euler()
+    camera.location = (0.0, -6.4, 2.3)
+    camera.rotation_euler = (Vector(CAMERA_TARGET) - camera.location).to_track_quat("-Z", "Y").to_euler()
     scene.camera = camera
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
     sun.rotation_euler = (0.8, 0.2, 0.6)
@@ -236,6 +288,7 @@ def _render_settings(scene) -> None:
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
     scene.render.resolution_percentage = 100
+    scene.render.use_file_extension = False
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGB"  # the world is opaque: an alpha channel would hold only ones
     shading = scene.display.shading
@@ -247,22 +300,24 @@ def _render_settings(scene) -> None:
     scene.world.color = (0.02, 0.025, 0.04)
 
 
-def render_frame(scene, path: Path, percent: int = 100, antialiasing: str = "8") -> Path:
+def render_frame(scene, path: Path, antialiasing: str) -> Path:
     scene.render.filepath = str(path)
-    scene.render.resolution_percentage = percent
     scene.display.render_aa = antialiasing
     bpy.ops.render.render(write_still=True)
     return path
 
 
 def contact_sheet(frames: list, path: Path, columns: int = 2) -> Path:
-    """The rendered frames side by side in one JPEG, in the order they were rendered, left to right, top down."""
-    images = [Image.open(frame).convert("RGB") for frame in frames]
-    width, height = images[0].size
-    sheet = Image.new("RGB", (columns * width, math.ceil(len(images) / columns) * height))
-    for k, image in enumerate(images):
+    """(label, image) pairs side by side in one JPEG, left to right, top down, each label on its frame."""
+    width, height = frames[0][1].size
+    sheet = Image.new("RGB", (columns * width, math.ceil(len(frames) / columns) * height))
+    font = ImageFont.load_default(size=22)
+    for k, (label, image) in enumerate(frames):
         row, column = divmod(k, columns)
-        sheet.paste(image, (column * width, row * height))
+        framed = image.copy()
+        draw = ImageDraw.Draw(framed)
+        draw.text((14, 12), f"{k + 1}. {label}", font=font, fill=(255, 255, 255), stroke_width=3, stroke_fill=(0, 0, 0))
+        sheet.paste(framed, (column * width, row * height))
     sheet.save(path, quality=SHEET_QUALITY)
     return path
 
@@ -292,6 +347,7 @@ def print_summary(report: DemoReport) -> None:
     print(f"  pieces at the end: {report.pieces}")
     for image in report.images:
         print(f"  rendered {image}")
+    print(f"  rendered {report.sheet}")
     print(f"  rendered {report.clip} ({report.clip_frames} frames, {report.clip.stat().st_size // 1024} kB)")
     print(f"  saved {report.blend}")
 
@@ -307,7 +363,9 @@ def main(argv: list[str] | None = None) -> int:
         default=Path("demo_output"),
         help="folder for the .blend, the PNGs and the clip (default demo_output)",
     )
-    parser.add_argument("--frames", type=int, default=72, help="frames to simulate (default 72)")
+    parser.add_argument(
+        "--frames", type=int, default=DEFAULT_FRAMES, help=f"frames to simulate (default {DEFAULT_FRAMES})"
+    )
     args = parser.parse_args(argv)
     with file_safety.interrupts_raise():
         try:

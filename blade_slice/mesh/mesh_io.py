@@ -26,48 +26,7 @@ no numeric layout for `foreach_get`. A vertex assigned to a group with weight 0
 comes back as not assigned. Freestyle edge/face marks are not attributes in 4.2
 and are not carried.
 
-Facts checked on bpy 5.0.1 and 4.2.23 (both alike unless said):
-- `position`, `.edge_verts` (INT32_2D), `.corner_vert`, `.corner_edge` are
-  attributes; all four accept `foreach_set` on a new mesh after `*.add(n)`.
-  `polygons.loop_start` is the slowest array to move (about 9 ms per 260k faces).
-- Seams are `.uv_seam` (internal) in 4.2 and `uv_seam` in 5.0; both are carried
-  by name, and `compat.seam_attribute_name()` asks Blender which one it uses. Flags set
-  through `MeshEdge.use_seam` / `MeshPolygon.use_smooth` cost 0.1-0.4 s per 260k
-  elements, through the attributes about 1 ms.
-- `sharp_face`, `sharp_edge`, `crease_edge`, `crease_vert`, `material_index`
-  are plain attributes in both; `Mesh.normals_domain` and `Mesh.corner_normals`
-  exist in both (no `use_auto_smooth`). 4.2 has no INT16_2D attribute type.
-- Custom normals: 5.0 stores them as the CORNER attribute `custom_normal`
-  (INT16_2D), 4.2 in a layer that is not an attribute; `has_custom_normals`
-  works in both. 5.0 also accepts "free" normals, a FLOAT_VECTOR
-  `custom_normal`, written in milliseconds and read back bit-exact; 4.2 ignores
-  such an attribute, so there `normals_split_custom_set` is used (0.6 s for
-  780k corners; 1.0 s in 5.0) and may mark edges sharp where normals split.
-  In 5.0 `polygon_normals` follow the custom normals; in 4.2 they stay geometric.
-  Reading corner normals of an evaluated mesh costs 0.1-0.2 s per 780k corners
-  (Blender computes them; the base mesh usually has them cached).
-- BYTE_COLOR through the linear `color` property round-trips every byte value
-  exactly (as does `color_srgb`); INT8 and INT16_2D take int8 / int16 buffers.
-  Blender makes the first colour-typed attribute of any domain the active and
-  default colour, so both names are always set from `MeshInfo`.
-- Vertex groups are not attributes in either version, and bpy has no bulk
-  access to weights (a loop over `MeshVertex.groups` takes 0.1-0.2 s for 130k
-  vertices). Reading goes through a throwaway object with a Geometry Nodes
-  modifier that stores each group as a float attribute (5-20 ms); writing goes
-  through `geometry.attribute_convert(mode='VERTEX_GROUP')` (about 10 ms per
-  group), which assigns only vertices of non-zero weight.
-- In edit mode `Mesh.attributes` lists the edit-mesh layers (no "position", no
-  topology), even after `update_from_editmode()`, so the base mesh is read from
-  `bpy.data.meshes.new_from_object(obj)`; `evaluated_get(depsgraph).to_mesh()`
-  already shows edit-mode changes. Evaluated meshes carry evaluated copies of
-  the materials (`.original` gives the datablocks).
-- Edits through `foreach_set` on a mesh do not reach the depsgraph in 4.2 until
-  `Mesh.update()`; `read_mesh` reads what the depsgraph shows.
-
-Measured for a 261k-triangle UV sphere (130k vertices, one UV map): read 13-40 ms,
-write 18-35 ms (`Mesh.from_pydata`: 0.8-1.5 s); two vertex groups add 5-20 ms to
-reading and 15-20 ms for `apply_vertex_groups`; custom normals add 0.1 s to an
-evaluated read and, in 4.2 only, 0.6 s to writing.
+Facts measured about Blender that shaped this module are in docs/mesh-io.md.
 """
 
 from __future__ import annotations

@@ -38,11 +38,22 @@ class SliceProps:
         name="Cap Material",
         description='Material of the cap faces; empty uses the shared "Blade Cap" material',
     )
-    cap_uv: EnumProperty(name="Cap UVs", items=CAP_UV_ITEMS, default="BOUNDS")
-    cap_uv_maps: EnumProperty(name="Cap UV Maps", items=CAP_UV_MAP_ITEMS, default="RENDER")
+    cap_uv: EnumProperty(
+        name="Cap UVs",
+        description="How cap faces get UVs: a planar projection of the cut, fitted to its bounds or at a fixed "
+        "world size (default Bounds)",
+        items=CAP_UV_ITEMS,
+        default="BOUNDS",
+    )
+    cap_uv_maps: EnumProperty(
+        name="Cap UV Maps",
+        description="Which UV maps get the cap projection (default: the render map only)",
+        items=CAP_UV_MAP_ITEMS,
+        default="RENDER",
+    )
     cap_uv_size: FloatProperty(
         name="UV Size",
-        description="World size of one UV unit on caps (World cap UVs)",
+        description="World size of one UV unit on caps, in scene units, for World cap UVs (default 1 m)",
         default=1.0,
         min=1e-4,
         soft_max=100.0,
@@ -177,8 +188,20 @@ class BLADE_OT_slice(SliceProps, bpy.types.Operator):
     bl_label = "Slice"
     bl_options = {"REGISTER", "UNDO"}
 
-    plane_co: FloatVectorProperty(name="Plane Point", subtype="XYZ", unit="LENGTH", size=3)
-    plane_no: FloatVectorProperty(name="Plane Normal", subtype="DIRECTION", size=3, default=(0.0, 0.0, 1.0))
+    plane_co: FloatVectorProperty(
+        name="Plane Point",
+        description="A point of the cutting plane, in world space (from a menu: the 3D cursor)",
+        subtype="XYZ",
+        unit="LENGTH",
+        size=3,
+    )
+    plane_no: FloatVectorProperty(
+        name="Plane Normal",
+        description="The cutting plane's normal in world space; the upper half lies on its side (default +Z)",
+        subtype="DIRECTION",
+        size=3,
+        default=(0.0, 0.0, 1.0),
+    )
 
     @classmethod
     def poll(cls, context):
