@@ -116,7 +116,8 @@ class MeshData:
         self.face_offsets = _as_indices(offsets if offsets.size else [0], "face_offsets", self.num_corners + 1)
         self._check_faces()
         following = next_corners(self.face_offsets)
-        self._check_distinct_corners(following)
+        following_verts = self.corner_verts.take(following)  # indices checked above
+        self._check_distinct_corners(following, following_verts)
         if self.edges is None:
             if self.corner_edges is not None:
                 raise ValueError("corner_edges must be given together with edges")
@@ -127,7 +128,7 @@ class MeshData:
         self.edges = _as_indices(_rows(self.edges, 2, "edges"), "edges", self.num_vertices, "edge", "vertex")
         self.corner_edges = _as_indices(self.corner_edges, "corner_edges", self.num_edges, "corner", "edge")
         self._check_corner_count()
-        self.check_edges_match_faces(following)
+        self.check_edges_match_faces(following_verts)
 
     # -- construction -------------------------------------------------------
 
@@ -175,7 +176,7 @@ class MeshData:
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
         joined = np.concatenate([self.edges, edges])
-        _check_distinct_edges(joined, pair_keys(joined[:, 0], joined[:, 1], self.num_vertices))
+        _check_distinct_edges(joined, self.num_vertices)
         self.edges = joined
 
     def add_attribute(self, name: str, domain: str, data, data_type: str = "", is_normal: bool = False) -> Attribute:
@@ -249,30 +250,32 @@ class MeshData:
         for name, attr in self.attributes.items():
             self._check_attribute(name, attr)
 
-    def check_edges_match_faces(self, following: np.ndarray | None = None) -> None:
+    def check_edges_match_faces(self, following_verts: np.ndarray | None = None) -> None:
         """Raise ValueError unless each corner's edge joins its vertex to the next corner's.
 
         Edges that no corner uses are loose edges. Two edges joining the same
         vertices, or an edge from a vertex to itself, are refused too (Blender's
         `Mesh.validate` would merge or drop them and renumber the rest).
+        `following_verts`, each corner's next corner's vertex, saves a gather when known.
         """
-        # Both checks compare edges as pair keys: one integer per edge, no (E, 2) rows gathered.
-        keys = pair_keys(self.edges[:, 0], self.edges[:, 1], self.num_vertices)
         if self.num_corners:
-            self._check_corner_edges(next_corners(self.face_offsets) if following is None else following, keys)
-        _check_distinct_edges(self.edges, keys)
+            if following_verts is None:
+                following_verts = self.corner_verts.take(next_corners(self.face_offsets))
+            self._check_corner_edges(following_verts)
+        _check_distinct_edges(self.edges, self.num_vertices)
 
-    def _check_corner_edges(self, following: np.ndarray, edge_keys: np.ndarray) -> None:
+    def _check_corner_edges(self, end: np.ndarray) -> None:
+        # The corner's edge's two vertices against the corner's and the next one's, in int32: no keys built.
         start = self.corner_verts
-        end = start.take(following, mode="clip")  # indices checked when built
-        match = edge_keys.take(self.corner_edges, mode="clip") == pair_keys(start, end, self.num_vertices)
+        ends = self.edges.take(self.corner_edges, axis=0, mode="clip")  # indices checked when built
+        a, b = ends[:, 0], ends[:, 1]
+        match = ((a == start) & (b == end)) | ((a == end) & (b == start))
         if not match.all():
             bad = int(np.flatnonzero(~match)[0])
             face = int(np.searchsorted(self.face_offsets, bad, side="right")) - 1
-            a, b = self.edges[self.corner_edges[bad]].tolist()
             raise ValueError(
                 f"edges do not match the faces: corner {bad} of face {face} goes from vertex {int(start[bad])} to "
-                f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {a} and {b}"
+                f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {int(a[bad])} and {int(b[bad])}"
             )
 
     def _check_faces(self) -> None:
@@ -287,7 +290,7 @@ class MeshData:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
 
-    def _check_distinct_corners(self, following: np.ndarray) -> None:
+    def _check_distinct_corners(self, following: np.ndarray, following_verts: np.ndarray) -> None:
         """No face uses a vertex twice (Blender's `Mesh.validate` would delete it).
 
         Two corners of a face of n corners are at most n // 2 steps apart around it, so for small faces step k
@@ -307,8 +310,10 @@ class MeshData:
                 if not kept.all():
                     corners, ahead = corners[kept], ahead[kept]
                 ahead = following[ahead]
-            values = self.corner_verts if corners is None else self.corner_verts[corners]
-            repeated = np.flatnonzero(values == self.corner_verts[ahead])
+            if corners is None:
+                repeated = np.flatnonzero(self.corner_verts == following_verts)
+            else:
+                repeated = np.flatnonzero(self.corner_verts[corners] == self.corner_verts[ahead])
             if repeated.size:
                 self._refuse_repeated_corner(int(repeated[0] if corners is None else corners[repeated[0]]))
         if large.any():
@@ -444,11 +449,12 @@ def _describe(value) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 
-def _check_distinct_edges(edges: np.ndarray, keys: np.ndarray) -> None:
-    """No edge from a vertex to itself, and no two edges with the same `keys` (their `pair_keys`)."""
+def _check_distinct_edges(edges: np.ndarray, span: int) -> None:
+    """No edge from a vertex to itself, and no two edges joining the same two of `span` vertices."""
     loops = np.flatnonzero(edges[:, 0] == edges[:, 1])
     if loops.size:
         raise ValueError(f"edge {int(loops[0])} joins vertex {int(edges[loops[0], 0])} to itself")
+    keys = pair_keys(edges[:, 0], edges[:, 1], span)
     ordered = np.sort(keys)  # half the time of an argsort; which edges they are is looked up only on failure
     if not (ordered[1:] == ordered[:-1]).any():
         return
