@@ -2,8 +2,8 @@
 
     python3.11 dev.py demo [ARGS]    run demo/blade_demo.py ARGS with bpy 5.0 (--output DIR, --frames N)
     python3.11 dev.py test [--env NAME] [PYTEST ARGS]
-                                     lint (ruff check, ruff format --check, mypy on
-                                     the core), then the tests in each virtual environment:
+                                     lint (ruff check, ruff format --check, mypy on the
+                                     package, in .venvs/lint), then the tests in each virtual environment:
                                        core     numpy 2, no bpy    tests/core
                                        bpy-5.0  bpy 5.0.1          tests/blender
                                        bpy-4.2  bpy 4.2.23         tests/blender
@@ -46,7 +46,7 @@ TEST_RUNS = {
 RUN_ORDER = ("bpy-5.0", "core", "bpy-4.2")  # longest first, so two at a time end together
 PARALLEL_RUNS = 2  # the machine's cores
 PYTEST_NO_TESTS_COLLECTED = 5
-LINT_ENV = "core"
+LINT_ENV = "lint"  # ruff, mypy and Blender's API stubs: kept out of the test environments
 LINT_COMMANDS = (  # run from the repository root, configured in pyproject.toml
     ("ruff", "check", "."),
     ("ruff", "format", "--check", "."),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from typing import Any, cast
 
 import bpy
 import numpy as np
@@ -12,21 +13,31 @@ from bpy_extras import anim_utils
 SLOTTED_ACTIONS = bpy.app.version >= (4, 4, 0)
 
 
-def action_fcurves(anim: bpy.types.AnimData):
-    """The F-curves that animate `anim`'s ID (None when its action has no slot for it)."""
+def _legacy(action: bpy.types.Action) -> Any:
+    """An action as Blender before 4.4 has it, with its own `fcurves` (not in the 5.0 API's types)."""
+    return cast(Any, action)
+
+
+def action_fcurves(anim: bpy.types.AnimData) -> Any:
+    """The F-curves that animate `anim`'s ID (None when it has no action, or its action no slot for it)."""
+    action = anim.action
+    if action is None:
+        return None
     if not SLOTTED_ACTIONS:
-        return anim.action.fcurves
+        return _legacy(action).fcurves
     if anim.action_slot is None:
         return None
-    bag = anim_utils.action_get_channelbag_for_slot(anim.action, anim.action_slot)
+    bag: Any = anim_utils.action_get_channelbag_for_slot(action, anim.action_slot)
     return None if bag is None else bag.fcurves
 
 
 def new_fcurve(anim: bpy.types.AnimData, id_data: bpy.types.ID, data_path: str, index: int) -> bpy.types.FCurve:
-    """A new F-curve for `data_path[index]` in `anim`'s action."""
+    """A new F-curve for `data_path[index]` in `anim`'s action (which it must have)."""
+    action = anim.action
+    assert action is not None
     if SLOTTED_ACTIONS:
-        return anim.action.fcurve_ensure_for_datablock(id_data, data_path, index=index)
-    return anim.action.fcurves.new(data_path, index=index)
+        return action.fcurve_ensure_for_datablock(id_data, data_path, index=index)
+    return _legacy(action).fcurves.new(data_path, index=index)
 
 
 def assign_action(anim: bpy.types.AnimData, action: bpy.types.Action) -> None:
@@ -77,7 +88,7 @@ def set_custom_normals(mesh: bpy.types.Mesh, normals: np.ndarray) -> None:
     """Give `mesh` the custom normals `normals` ((corners, 3) float32)."""
     # Free normals (5.0) take milliseconds to write; Blender versions that do not
     # know them (4.2) ignore the attribute, so fall back to the encoded kind.
-    free = mesh.attributes.new(CUSTOM_NORMAL_ATTRIBUTE, "FLOAT_VECTOR", "CORNER")
+    free: Any = mesh.attributes.new(CUSTOM_NORMAL_ATTRIBUTE, "FLOAT_VECTOR", "CORNER")
     free.data.foreach_set("vector", np.ascontiguousarray(normals, np.float32).reshape(-1))
     if not mesh.has_custom_normals:
         mesh.attributes.remove(free)

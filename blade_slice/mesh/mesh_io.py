@@ -35,6 +35,7 @@ import contextlib
 import dataclasses
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import bpy
 import numpy as np
@@ -71,7 +72,7 @@ ATTRIBUTE_LAYOUTS: dict[str, tuple[str, tuple[int, ...], type]] = {
         "INT16_2D": ("value", (2,), np.int16),
         "INT32_2D": ("value", (2,), np.int32),
     }.items()
-    if data_type in bpy.types.Attribute.bl_rna.properties["data_type"].enum_items
+    if data_type in cast(bpy.types.EnumProperty, bpy.types.Attribute.bl_rna.properties["data_type"]).enum_items
 }
 
 # Attributes that become vertex groups and shape keys, which need the object: not mesh attributes.
@@ -150,7 +151,7 @@ def read_mesh(
             active = obj.vertex_groups.active
             info = dataclasses.replace(info, active_vertex_group=active.name if active else None)
     if _carries_shape_keys(obj, evaluated):
-        info = _read_shape_keys(obj.data.shape_keys, data, info)
+        info = _read_shape_keys(_shape_keys(obj), data, info)
     return data, info
 
 
@@ -164,8 +165,29 @@ def _carries_shape_keys(obj: bpy.types.Object, evaluated: bool) -> bool:
     """Shape keys travel when the mesh read has the base mesh's vertices: the base mesh itself, or an
     evaluated mesh without modifiers (then it shows the keys' mix, and the fragments show that mix too).
     Modifiers applied by the cut bake the keys into the positions."""
-    keys = obj.data.shape_keys if obj.type == "MESH" else None
+    keys = mesh_of(obj).shape_keys if obj.type == "MESH" else None
     return keys is not None and (not evaluated or not any(modifier.show_viewport for modifier in obj.modifiers))
+
+
+def mesh_of(obj: bpy.types.Object) -> bpy.types.Mesh:
+    """The mesh of a mesh object (`Object.data` is typed as any kind of data)."""
+    assert obj.type == "MESH", obj.type
+    return cast(bpy.types.Mesh, obj.data)
+
+
+def _shape_keys(obj: bpy.types.Object) -> bpy.types.Key:
+    """The shape keys of a mesh object that has them."""
+    keys = mesh_of(obj).shape_keys
+    assert keys is not None, obj.name
+    return keys
+
+
+def _new_socket_pair(tree: bpy.types.NodeTree) -> None:
+    """A geometry input and output on a new node group."""
+    interface = tree.interface
+    assert interface is not None
+    interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
 
 
 def _read_shape_keys(keys: bpy.types.Key, data: MeshData, info: MeshInfo) -> MeshInfo:
@@ -216,12 +238,11 @@ def _instances_realized(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, e
     tree = bpy.data.node_groups.new(_REALIZER_NAME, "GeometryNodeTree")
     modifier = None
     try:
-        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+        _new_socket_pair(tree)
         realize = tree.nodes.new("GeometryNodeRealizeInstances")
         tree.links.new(tree.nodes.new("NodeGroupInput").outputs[0], realize.inputs["Geometry"])
         tree.links.new(realize.outputs["Geometry"], tree.nodes.new("NodeGroupOutput").inputs[0])
-        modifier = obj.modifiers.new(_REALIZER_NAME, "NODES")
+        modifier = cast(bpy.types.NodesModifier, obj.modifiers.new(_REALIZER_NAME, "NODES"))
         modifier.node_group = tree
         depsgraph.update()
         yield
@@ -238,7 +259,7 @@ def _source_mesh(
 ) -> Iterator[bpy.types.Mesh]:
     """The mesh to read; with `as_datablock`, one in `bpy.data` (an object can use it)."""
     if not evaluated and obj.mode != "EDIT":
-        yield obj.data
+        yield mesh_of(obj)
         return
     if evaluated and not as_datablock:
         obj_eval = obj.evaluated_get(depsgraph)
@@ -264,16 +285,22 @@ def _source_mesh(
 def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
     """One attribute's values as an array of Blender's own dtype, one row per element."""
     prop, shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
-    values = np.empty((len(attribute.data), *shape), dtype)
-    attribute.data.foreach_get(prop, values.reshape(-1))
+    elements = _elements(attribute)
+    values: np.ndarray = np.empty((len(elements), *shape), dtype)
+    elements.foreach_get(prop, values.reshape(-1))
     return values
+
+
+def _elements(attribute: bpy.types.Attribute) -> Any:
+    """An attribute's `data`; the API's types give it to each typed attribute class, not to `Attribute`."""
+    return cast(Any, attribute).data
 
 
 def read_fragment_geometry(obj: bpy.types.Object) -> MeshData:
     """The positions and topology of a fragment's own mesh, without attributes: what its collision shape is
     built from. This add-on wrote that mesh from a core result, so it is valid by construction and not checked
     again (a full `read_mesh` with its checks cost 70 ms of a 130k-triangle cut with physics)."""
-    return _geometry(obj.data, trusted=True)
+    return _geometry(mesh_of(obj), trusted=True)
 
 
 def _geometry(mesh: bpy.types.Mesh, trusted: bool = False) -> MeshData:
@@ -334,8 +361,10 @@ def _read_vertex_group_weights(
     tree = _weights_to_attributes_tree(names, stored_names)
     reader = bpy.data.objects.new(_WEIGHT_READER_NAME, source)
     try:
-        reader.modifiers.new(_WEIGHT_READER_NAME, "NODES").node_group = tree
-        depsgraph.scene.collection.objects.link(reader)
+        cast(bpy.types.NodesModifier, reader.modifiers.new(_WEIGHT_READER_NAME, "NODES")).node_group = tree
+        scene = depsgraph.scene
+        assert scene is not None  # a depsgraph always evaluates a scene
+        scene.collection.objects.link(reader)
         depsgraph.update()
         reader_eval = reader.evaluated_get(depsgraph)
         mesh = reader_eval.to_mesh()
@@ -351,14 +380,14 @@ def _read_vertex_group_weights(
 
 def _weights_to_attributes_tree(group_names: Sequence[str], stored_names: Sequence[str]) -> bpy.types.NodeTree:
     tree = bpy.data.node_groups.new(_WEIGHT_READER_NAME, "GeometryNodeTree")
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    _new_socket_pair(tree)
     geometry = tree.nodes.new("NodeGroupInput").outputs[0]
     for group_name, stored_name in zip(group_names, stored_names):
-        weight = tree.nodes.new("GeometryNodeInputNamedAttribute")
+        # Any: the API's types know neither these nodes' settings nor their sockets' values.
+        weight: Any = tree.nodes.new("GeometryNodeInputNamedAttribute")
         weight.data_type = "FLOAT"
         weight.inputs["Name"].default_value = group_name
-        store = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+        store: Any = tree.nodes.new("GeometryNodeStoreNamedAttribute")
         store.data_type = "FLOAT"
         store.domain = "POINT"
         store.inputs["Name"].default_value = stored_name
@@ -391,7 +420,7 @@ def write_mesh(
         _write_topology(mesh, data)
         for attr_name, attr in data.attributes.items():
             if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(_OBJECT_LEVEL_PREFIXES):
-                created = mesh.attributes.new(attr_name, attr.data_type, attr.domain)
+                created = mesh.attributes.new(attr_name, cast(Any, attr.data_type), cast(Any, attr.domain))
                 if created.name != attr_name:  # Blender renames instead of replacing
                     raise ValueError(f"attribute name {attr_name!r} is taken by Blender's own {attr_name!r}")
                 write_attribute(created, attr.data)
@@ -412,7 +441,7 @@ def write_mesh(
 def write_attribute(attribute: bpy.types.Attribute, values: np.ndarray) -> None:
     """Set all of an attribute's values; converts to Blender's own dtype only when needed."""
     prop, _shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
-    attribute.data.foreach_set(prop, np.ascontiguousarray(values, dtype).reshape(-1))
+    _elements(attribute).foreach_set(prop, np.ascontiguousarray(values, dtype).reshape(-1))
 
 
 def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
@@ -470,7 +499,7 @@ def _mark(mesh: bpy.types.Mesh, name: str, domain: str, indices: np.ndarray) -> 
     (Through the attribute: `MeshEdge.use_seam` and the like cost 0.1-0.4 s per 260k faces.)"""
     if not indices.size:
         return
-    attribute = mesh.attributes.get(name) or mesh.attributes.new(name, "BOOLEAN", domain)
+    attribute = mesh.attributes.get(name) or mesh.attributes.new(name, "BOOLEAN", cast(Any, domain))
     if (attribute.domain, attribute.data_type) != (domain, "BOOLEAN"):
         raise ValueError(f"attribute {name!r} must be a {domain} BOOLEAN, got {attribute.domain} {attribute.data_type}")
     flags = read_attribute(attribute)
@@ -526,9 +555,9 @@ def mesh_face_offsets(mesh: bpy.types.Mesh) -> np.ndarray:
 
 def _apply_mesh_info(mesh: bpy.types.Mesh, info: MeshInfo) -> None:
     uv_layers = mesh.uv_layers
-    if _holds(uv_layers, info.active_uv_map):
+    if info.active_uv_map is not None and info.active_uv_map in uv_layers:
         uv_layers.active = uv_layers[info.active_uv_map]
-    if _holds(uv_layers, info.render_uv_map):
+    if info.render_uv_map is not None and info.render_uv_map in uv_layers:
         uv_layers[info.render_uv_map].active_render = True
     # Names, not membership: Blender makes the first colour-typed attribute on any
     # domain active and default, and keeps whatever name it is given.
@@ -539,10 +568,6 @@ def _apply_mesh_info(mesh: bpy.types.Mesh, info: MeshInfo) -> None:
         mesh.materials.append(material)
 
 
-def _holds(collection: bpy.types.bpy_prop_collection, name: str | None) -> bool:
-    return name is not None and name in collection
-
-
 def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | None = None) -> None:
     """Create on `obj` (a new object using the mesh written from `data`) one vertex
     group per `VERTEX_GROUP_PREFIX` attribute of `data`, in order."""
@@ -551,11 +576,11 @@ def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | 
         for attr_name, attr in data.attributes.items()
         if attr_name.startswith(VERTEX_GROUP_PREFIX)
     ]
-    if obj.type != "MESH" or len(obj.data.vertices) != data.num_vertices:
+    if obj.type != "MESH" or len(mesh_of(obj).vertices) != data.num_vertices:
         raise ValueError(f"object {obj.name!r} does not hold a mesh with the {data.num_vertices} vertices of the data")
     if obj.vertex_groups:
         raise ValueError(f"object {obj.name!r} already has vertex groups")
-    mesh = obj.data
+    mesh = mesh_of(obj)
     with bpy.context.temp_override(object=obj, active_object=obj):
         for group_name, attr in groups:
             weights = mesh.attributes.new(_TEMP_WEIGHT_ATTRIBUTE, "FLOAT", "POINT")
@@ -564,7 +589,7 @@ def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | 
             # Converts the active attribute into a vertex group of the same name, without a Python loop.
             bpy.ops.geometry.attribute_convert(mode="VERTEX_GROUP")
             obj.vertex_groups[_TEMP_WEIGHT_ATTRIBUTE].name = group_name
-    if info is not None and _holds(obj.vertex_groups, info.active_vertex_group):
+    if info is not None and info.active_vertex_group is not None and info.active_vertex_group in obj.vertex_groups:
         obj.vertex_groups.active = obj.vertex_groups[info.active_vertex_group]
 
 
@@ -574,20 +599,22 @@ def apply_shape_keys(obj: bpy.types.Object, data: MeshData, info: MeshInfo) -> N
     key's coordinates, as in any mesh with shape keys."""
     if not info.shape_keys:
         return
-    if obj.data.shape_keys is not None:
+    mesh = mesh_of(obj)
+    if mesh.shape_keys is not None:
         raise ValueError(f"object {obj.name!r} already has shape keys")
     positions = data.positions.astype(np.float32)
     coordinates = [positions + data.attributes[SHAPE_KEY_PREFIX + key.name].data for key in info.shape_keys]
-    write_attribute(obj.data.attributes["position"], coordinates[0])
+    write_attribute(mesh.attributes["position"], coordinates[0])
     blocks = [obj.shape_key_add(name=key.name, from_mix=False) for key in info.shape_keys]
+    keys = _shape_keys(obj)
     for block, key, values in zip(blocks, info.shape_keys, coordinates):
         block.data.foreach_set("co", values.reshape(-1))
-        block.relative_key = obj.data.shape_keys.key_blocks[key.relative_key]
+        block.relative_key = keys.key_blocks[key.relative_key]
         block.slider_min, block.slider_max = key.slider_min, key.slider_max
         block.value = key.value
         block.vertex_group = key.vertex_group
         block.mute = key.mute
-        block.interpolation = key.interpolation
-    obj.data.shape_keys.use_relative = info.shape_keys_relative
-    obj.data.shape_keys.eval_time = info.shape_key_eval_time
-    obj.data.update()
+        block.interpolation = cast(Any, key.interpolation)
+    keys.use_relative = info.shape_keys_relative
+    keys.eval_time = info.shape_key_eval_time
+    mesh.update()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import bpy
 
 BLADE_COLOR = (0.35, 0.85, 1.0, 0.9)
@@ -41,7 +43,8 @@ def _draw(session) -> None:
     shader = gpu.shader.from_builtin("POLYLINE_UNIFORM_COLOR")
     batch = batch_for_shader(shader, "LINES", {"pos": points})
     gpu.state.blend_set("ALPHA")
-    shader.uniform_float("viewportSize", gpu.state.viewport_get()[2:])
+    viewport: Any = gpu.state.viewport_get()  # (x, y, width, height); the API's types say None
+    shader.uniform_float("viewportSize", viewport[2:])
     shader.uniform_float("lineWidth", width)
     shader.uniform_float("color", BLADE_COLOR)
     batch.draw(shader)

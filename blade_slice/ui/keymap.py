@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import bpy
 
 # Ctrl Shift B: free in Object Mode in the default keymap (Edit Mode uses it for vertex bevel).
-SHORTCUT = {"type": "B", "value": "PRESS", "ctrl": True, "shift": True}
+SHORTCUT: dict[str, Any] = {"type": "B", "value": "PRESS", "ctrl": True, "shift": True}
 
 _items: list[tuple[bpy.types.KeyMap, bpy.types.KeyMapItem]] = []
 
 
 def register() -> None:
-    keyconfig = bpy.context.window_manager.keyconfigs.addon
+    window_manager = bpy.context.window_manager
+    keyconfig = window_manager.keyconfigs.addon if window_manager else None
     if keyconfig is None:  # background mode has no add-on keyconfig
         return
     keymap = keyconfig.keymaps.new(name="Object Mode", space_type="EMPTY")

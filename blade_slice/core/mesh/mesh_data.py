@@ -99,8 +99,9 @@ class MeshData:
     positions: np.ndarray
     corner_verts: np.ndarray
     face_offsets: np.ndarray
-    edges: np.ndarray | None = None
-    corner_edges: np.ndarray | None = None
+    # None asks __post_init__ to derive them from the faces: after it, both are always arrays.
+    edges: np.ndarray = None  # type: ignore[assignment]
+    corner_edges: np.ndarray = None  # type: ignore[assignment]
     attributes: dict[str, Attribute] = field(default_factory=dict)
     trusted: InitVar[bool] = False
 
@@ -299,23 +300,21 @@ class MeshData:
         """
         sizes = self.face_sizes
         large = sizes > 2 * _COMPARED_STEPS
-        # Only faces of 4 or more corners take a second step (triangle meshes never need the sizes per corner).
-        corner_sizes = np.repeat(sizes, sizes) if sizes.max(initial=0) >= 4 else None
-        corners, ahead = None, following  # None: every corner
-        for steps in range(1, min(int(sizes.max(initial=0)) // 2, _COMPARED_STEPS) + 1):
-            if steps > 1:
-                kept = corner_sizes >= 2 * steps if corners is None else corner_sizes[corners] >= 2 * steps
-                if corners is None:
-                    corners = np.arange(self.num_corners)
-                if not kept.all():
-                    corners, ahead = corners[kept], ahead[kept]
-                ahead = following[ahead]
-            if corners is None:
-                repeated = np.flatnonzero(self.corner_verts == following_verts)
-            else:
+        repeated = np.flatnonzero(self.corner_verts == following_verts)  # one step, every corner
+        if repeated.size:
+            self._refuse_repeated_corner(int(repeated[0]))
+        most = int(sizes.max(initial=0))
+        if most >= 4:  # triangle meshes never need the sizes per corner
+            corner_sizes = np.repeat(sizes, sizes)
+            corners = np.flatnonzero(corner_sizes >= 4)
+            ahead = following[following[corners]]
+            for steps in range(2, min(most // 2, _COMPARED_STEPS) + 1):
+                if steps > 2:
+                    kept = corner_sizes[corners] >= 2 * steps
+                    corners, ahead = corners[kept], following[ahead[kept]]
                 repeated = np.flatnonzero(self.corner_verts[corners] == self.corner_verts[ahead])
-            if repeated.size:
-                self._refuse_repeated_corner(int(repeated[0] if corners is None else corners[repeated[0]]))
+                if repeated.size:
+                    self._refuse_repeated_corner(int(corners[repeated[0]]))
         if large.any():
             big_corners, face_of, _ = corners_of_faces(self.face_offsets, np.flatnonzero(large))
             keys = face_of * self.num_vertices + self.corner_verts[big_corners]
