@@ -19,12 +19,7 @@ bpy = pytest.importorskip("bpy")
 
 from blade_slice.cut import shatter  # noqa: E402
 from blade_slice.physics import slow_motion  # noqa: E402
-from blade_slice.ui import (  # noqa: E402
-    blade_mode,
-    keymap,
-    operators,
-    panels,  # noqa: E402
-)
+from blade_slice.ui import blade_mode, keymap, operators, panels  # noqa: E402
 
 MODULES = (slow_motion, operators, shatter, blade_mode, panels)
 # Keymaps whose items also reach a 3D viewport in Object Mode.
