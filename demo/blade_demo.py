@@ -46,14 +46,14 @@ FPS = 24
 CAMERA_TARGET = (0.0, 0.0, 0.45)
 DEFAULT_FRAMES = 120
 BLADE_ON, BLADE_OFF = 6, 44  # frames where blade mode starts and ends
-# (frame, stroke start, stroke end) in camera pixels, origin bottom left.
+# (frame, stroke start, stroke end) in camera pixels, origin bottom left; odd frames, which the clip shows.
 STROKES = (
-    (14, (40, 215), (600, 150)),
-    (22, (250, 330), (390, 30)),
-    (30, (60, 120), (600, 235)),
+    (13, (40, 215), (600, 150)),
+    (21, (250, 330), (390, 30)),
+    (29, (60, 120), (600, 235)),
 )
 # The contact sheet: (label, frame); None is the last frame.
-SHEET = (("before", 4), ("the stroke", 14), ("pieces parting", 40), ("at rest", None))
+SHEET = (("before", 4), ("the stroke", 13), ("pieces parting", 40), ("at rest", None))
 CLIP_STEP = 2  # the clip shows every second frame, at half the scene's frame rate
 CLIP_ANTIALIASING = "FXAA"  # a third of the time of Blender's default 8 samples; the clip's encoding is lossy anyway
 CLIP_QUALITY = 70  # lossy WebP: about 1 MB for the 60 frames of the default demo

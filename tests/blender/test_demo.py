@@ -30,11 +30,13 @@ from demo import blade_demo as demo  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "demo" / "blade_demo.py"
-PROPS = {"Crate", "Bracket", "Ring", "Suzanne"}
-CLOSED_PROPS = {"Crate", "Bracket", "Ring"}  # Suzanne has open eyes
-DEFAULT_FRAMES = 72
-CLIP_LIMIT = 2_000_000  # bytes: the README shows the clip
+PROPS = {"Crate", "Bracket", "Ring", "Barrel", "Suzanne"}
+CLOSED_PROPS = {"Crate", "Bracket", "Ring"}  # Suzanne has open eyes; the barrel is split at its UV seams
+DEFAULT_FRAMES = demo.DEFAULT_FRAMES
+CLIP_LIMIT = 1_500_000  # bytes: the README shows the clip
+CLIP_SECONDS = 4.0  # at least
 PICTURE_LIMIT = 200_000  # bytes: and the contact sheet
+LABEL_ROWS = 48  # the contact sheet writes each frame's label over its top rows
 
 
 pytestmark = pytest.mark.usefixtures("registered_addon")
@@ -78,7 +80,7 @@ def frame_paths(output: Path) -> list[Path]:
 
 def test_the_demo_writes_its_files(run):
     _, output = run
-    expected = [f"frame_{f:03d}.png" for f in sorted({*demo.RENDER_FRAMES, DEFAULT_FRAMES})]
+    expected = [f"frame_{f or DEFAULT_FRAMES:03d}.png" for _, f in demo.SHEET]
     assert [p.name for p in frame_paths(output)] == expected
     assert (output / "contact_sheet.jpg").is_file()
     assert (output / "blade_demo.webp").is_file()
@@ -135,8 +137,8 @@ def test_the_contact_sheet_holds_the_frames_in_order(run):
     for k in range(len(frames)):
         row, column = divmod(k, 2)
         top = (rows - 1 - row) * demo.HEIGHT  # image rows run bottom up
-        tile = sheet[top : top + demo.HEIGHT, column * demo.WIDTH : (column + 1) * demo.WIDTH]
-        differences = [np.abs(tile - frame).mean() for frame in frames]
+        tile = sheet[top : top + demo.HEIGHT - LABEL_ROWS, column * demo.WIDTH : (column + 1) * demo.WIDTH]
+        differences = [np.abs(tile - frame[: demo.HEIGHT - LABEL_ROWS]).mean() for frame in frames]
         # JPEG at quality 90 is off by about 0.9/255 on average; the nearest other frame by 1.6/255
         assert differences[k] < 1.25 / 255 and np.argmin(differences) == k, differences
 
@@ -146,20 +148,50 @@ def clip_frames(path: Path) -> list[np.ndarray]:
         return [np.asarray(frame.convert("RGB"), np.float32) / 255 for frame in ImageSequence.Iterator(clip)]
 
 
-def test_the_clip_plays_every_second_frame_and_stays_small(run):
+def test_the_clip_plays_every_second_frame_full_size_for_seconds_and_stays_small(run):
     _, output = run
     path = output / "blade_demo.webp"
     assert path.stat().st_size < CLIP_LIMIT
     with Image.open(path) as clip:
         assert clip.format == "WEBP" and clip.is_animated
         assert clip.info["loop"] == 0  # forever
+        durations = []
+        for frame in ImageSequence.Iterator(clip):
+            durations.append(frame.info["duration"])
+    assert sum(durations) >= 1000 * CLIP_SECONDS
     frames = clip_frames(path)
     assert len(frames) == len(range(1, DEFAULT_FRAMES + 1, demo.CLIP_STEP))
-    scale = demo.CLIP_PERCENT / 100
-    assert {frame.shape for frame in frames} == {(round(demo.HEIGHT * scale), round(demo.WIDTH * scale), 3)}
+    assert {frame.shape for frame in frames} == {(demo.HEIGHT, demo.WIDTH, 3)}
     # the clip moves: from the first frame to the last, and from step to step while the pieces fly
     assert np.abs(frames[-1] - frames[0]).max() > 0.1
     assert sum(np.abs(later - earlier).max() > 0.05 for earlier, later in zip(frames, frames[1:])) > len(frames) // 2
+
+
+def stroke_pixels(image: np.ndarray, start, end) -> np.ndarray:
+    """The pixels along a stroke (strokes count rows from the bottom, images from the top)."""
+    t = np.linspace(0.05, 0.95, 200)
+    x = np.round(start[0] + t * (end[0] - start[0])).astype(int)
+    y = np.round(start[1] + t * (end[1] - start[1])).astype(int)
+    return image[demo.HEIGHT - 1 - y, x]
+
+
+def test_the_blade_is_drawn_where_it_cuts_and_fades(run):
+    _, output = run
+    cut_frame, start, end = demo.STROKES[0]
+    stroke = next(label for label, frame in demo.SHEET if frame == cut_frame)
+    assert stroke == "the stroke"
+    drawn = np.asarray(Image.open(output / f"frame_{cut_frame:03d}.png").convert("RGB"), np.float32) / 255
+    before = np.asarray(Image.open(frame_paths(output)[0]).convert("RGB"), np.float32) / 255
+    along, along_before = stroke_pixels(drawn, start, end), stroke_pixels(before, start, end)
+    assert (along.min(axis=1) > 0.8).mean() > 0.9  # a bright, near-white core along the whole stroke
+    assert (along_before.min(axis=1) > 0.8).mean() < 0.1
+    clip = clip_frames(output / "blade_demo.webp")
+    index = (cut_frame - 1) // demo.CLIP_STEP  # the clip frame of the cut (cut frames are odd: shown)
+    assert (cut_frame - 1) % demo.CLIP_STEP == 0
+    assert (
+        stroke_pixels(clip[index], start, end).mean()
+        > stroke_pixels(clip[index + demo.BLADE_FADE_FRAMES], start, end).mean()
+    )
 
 
 def test_the_readme_pictures_are_light():
@@ -215,10 +247,10 @@ def test_the_summary_names_the_cuts_and_files(run):
 
 
 def test_a_shorter_demo_renders_its_last_frame(tmp_path):
-    frames = 20  # two strokes, no end of slow motion
+    frames = 24  # two strokes, no end of slow motion
     assert demo.main(["--output", str(tmp_path), "--frames", str(frames)]) == demo.EXIT_OK
     rendered = [p.name for p in frame_paths(tmp_path)]
-    assert rendered == [f"frame_{f:03d}.png" for f in (1, 14, frames)]
+    assert rendered == [f"frame_{f:03d}.png" for f in (4, 13, frames)]
     assert (tmp_path / "contact_sheet.jpg").is_file()
     assert len(clip_frames(tmp_path / "blade_demo.webp")) == len(range(1, frames + 1, demo.CLIP_STEP))
 
