@@ -17,6 +17,7 @@ import importlib
 # Blender modules in registration order (unregistered in reverse).
 _BLENDER_MODULES = (
     "ui.preferences",
+    "physics.collision_shapes",
     "physics.motion_record",
     "physics.handoff",
     "physics.slow_motion",

@@ -29,6 +29,7 @@ from .slicing import (
     build_fragments,
     check_sliceable,
     hand_over_now,
+    local_size,
     piece_bodies,
     projected_uv_maps,
     read_mesh_to_cut,
@@ -110,6 +111,7 @@ class Shatter:
         except ValueError as error:
             raise SliceError(f"{obj.name}: {error}") from None
         self.result = None
+        self.dropped = 0  # pieces left out as slivers (`SliceOptions.sliver_size`)
         self.done, self.total = 0, max(settings.pieces - 1, 0)
 
     def advance(self, seconds: float | None = None, on_cut=None) -> bool:
@@ -152,11 +154,16 @@ class Shatter:
                     fragments.fragment_materials(self.source_materials, transaction.cap_material(), self.cap_index)
                 ),
             )
-            parts = [
-                part
+            sliver_size = local_size(self.options.sliver_size, self.matrix)
+            pieces_parts = [
+                split_into_parts((p.mesh, p.cap_faces, p.cap_edges), self.options.separate_parts, sliver_size)
                 for p in self.result.pieces
-                for part in split_into_parts((p.mesh, p.cap_faces, p.cap_edges), self.options.separate_parts)
             ]
+            self.dropped = sum(not piece_parts for piece_parts in pieces_parts)
+            parts = [part for piece_parts in pieces_parts for part in piece_parts]
+            if not parts:
+                size = self.options.sliver_size
+                raise SliceError(f"{obj.name}: every piece is smaller than the sliver size {size:g} m")
             made = transaction.keep(
                 build_fragments(
                     obj, parts, info, self.matrix, collections=[collection], parented=not self.options.physics
@@ -321,6 +328,8 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             context.view_layer.objects.active = made[0]
         cuts = shatter.result.cut_seconds
         self.report({"INFO"}, f"Shattered into {len(made)} pieces with {len(cuts)} cuts in {sum(cuts):.2f} s")
+        if shatter.dropped:
+            self.report({"INFO"}, f"Note: {shatter.dropped} pieces smaller than the Sliver Size dropped")
         return {"FINISHED"}
 
     def draw(self, context):

@@ -21,18 +21,22 @@ import numpy as np
 from mathutils import Matrix
 
 from ..core import MeshData, slice_mesh
+from ..core.mesh.convex import solid_volume
 from ..core.mesh.mass import volume_and_center
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import plane_to_local, translation
 from ..mesh import mesh_io
 from ..physics import handoff, rigid_bodies
+from ..physics.hulls import hull_volume
 from ..physics.motion_record import Motion
-from ..ui.preferences import DEFAULT_SEPARATION_SPEED
+from ..ui.preferences import DEFAULT_SEPARATION_SPEED, get_preferences
 from . import events, fragments
 from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
 from .errors import SliceError
 
-MIN_BODY_VOLUME = 1e-9  # m^3
+# m: a piece whose bounding box's diagonal is shorter is a sliver. Smaller bodies jitter and tunnel in Bullet,
+# whose collision margin is 4 cm by default.
+DEFAULT_SLIVER_SIZE = 0.02
 
 
 @dataclass(frozen=True)
@@ -50,11 +54,16 @@ class SliceOptions:
     collision_shape: str = "AUTO"
     density: float | None = None  # kg/m^3; None: from the source's rigid body, else the preference
     separate_parts: bool = True  # each connected part of a half becomes a piece of its own
+    # m, world space: a piece whose bounding box's diagonal is shorter joins the nearest piece of its half, or,
+    # when the whole half is that small, is dropped (`Pieces.dropped`). It is never a piece of its own.
+    sliver_size: float = DEFAULT_SLIVER_SIZE
     # The UV maps that get the cap projection: "RENDER" (the map textures use), "ALL", or names. In the
     # others each cap face is collapsed onto a point, so a lightmap keeps no overlap.
     cap_uv_maps: str | tuple[str, ...] = "RENDER"
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.sliver_size) and self.sliver_size >= 0.0):
+            raise SliceError(f"sliver_size must be a non-negative number of metres, got {self.sliver_size!r}")
         material = self.cap_material
         if isinstance(material, str):
             material = bpy.data.materials.get(material)
@@ -159,7 +168,11 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
         (1.0, result.upper, result.upper_cap_faces, result.upper_cap_edges),
         (-1.0, result.lower, result.lower_cap_faces, result.lower_cap_edges),
     ]
-    parts = [(side, *part) for side, *half in sides for part in split_into_parts(half, options.separate_parts)]
+    sliver_size = local_size(options.sliver_size, matrix)
+    halves = [(side, split_into_parts(half, options.separate_parts, sliver_size)) for side, *half in sides]
+    parts = [(side, *part) for side, half_parts in halves for part in half_parts]
+    if not parts:
+        raise SliceError(f"{obj.name}: both halves are smaller than the sliver size {options.sliver_size:g} m")
     with CutTransaction(obj, options.cap_material) as transaction:
         info = replace(
             info, materials=tuple(fragments.fragment_materials(source_materials, transaction.cap_material(), cap_index))
@@ -183,7 +196,8 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
             floor = handoff.floor_under(obj, motion, float((data.positions @ matrix[2, :3]).min() + matrix[2, 3]))
             handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options, floor)
 
-    pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts], result.open_chains)
+    dropped = sum(not half_parts for _, half_parts in halves)
+    pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts], result.open_chains, dropped)
     fragments.adopt_children(obj, list(pieces))
     if not options.physics:
         # With physics the source is hidden from this frame on (`handoff`), so a replay still shows it whole before.
@@ -252,32 +266,51 @@ class Pieces(tuple):
     usual two.
     """
 
-    def __new__(cls, objects, sides, open_outlines: int = 0):
+    def __new__(cls, objects, sides, open_outlines: int = 0, dropped: int = 0):
         pieces = super().__new__(cls, objects)
         pieces.upper = tuple(obj for obj, side in zip(objects, sides) if side > 0)
         pieces.lower = tuple(obj for obj, side in zip(objects, sides) if side < 0)
         pieces.open_outlines = open_outlines  # outlines of the cut left uncapped (an open mesh), per half
+        pieces.dropped = dropped  # halves left out as slivers (`SliceOptions.sliver_size`)
         return pieces
 
 
-def split_into_parts(half: tuple, separate: bool) -> list[tuple]:
-    """(mesh, cap faces, cap edges) of each connected part of a half, or of the whole half."""
-    if not separate:
-        return [half]
-    return [(part.mesh, part.cap_faces, part.cap_edges) for part in split_parts(*half)]
+def split_into_parts(half: tuple, separate: bool, sliver_size: float = 0.0) -> list[tuple]:
+    """(mesh, cap faces, cap edges) of each connected part of a half, or of the whole half; none for a sliver.
+
+    A part whose bounding box's diagonal is below `sliver_size` (in the mesh's
+    units) joins the nearest part of the half (`split_parts`); a half that is all
+    sliver gives nothing.
+    """
+    if separate:
+        parts = [(part.mesh, part.cap_faces, part.cap_edges) for part in split_parts(*half, min_size=sliver_size)]
+    else:
+        parts = [half]
+    return [part for part in parts if not _is_sliver(part[0], sliver_size)]
+
+
+def local_size(size: float, matrix: np.ndarray) -> float:
+    """A world-space length in the units of the mesh that `matrix` places, by its mean scale."""
+    return size / abs(float(np.linalg.det(matrix[:3, :3]))) ** (1.0 / 3.0)
+
+
+def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
+    return mesh.num_faces == 0 or float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) < sliver_size
 
 
 def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None, parented: bool) -> list:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
-    Returns (object, world-space volume) pairs. All or nothing: if one part
-    fails, the objects made before it are removed again.
+    Returns (object, world-space volume) pairs: a part's own volume when it is
+    closed, its convex hull's when it is open (`core.mesh.convex.solid_volume`).
+    All or nothing: if one part fails, the objects made before it are removed again.
     """
     scale = abs(float(np.linalg.det(matrix[:3, :3])))
     made = []
     try:
         for data, cap_faces, cap_edges in parts:
             centered, center, volume = _recentered(data)
+            volume = solid_volume(data, hull_volume, own_volume=volume)
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
             mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
@@ -318,14 +351,29 @@ def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> li
 
 
 def piece_bodies(source, made: list, options: SliceOptions) -> tuple[rigid_bodies.RigidBodyOptions, list[float]]:
-    """The rigid body options and masses for new (fragment, volume) pairs; together they weigh what the source did.
+    """The rigid body options and masses for new (fragment, volume) pairs.
 
-    Pieces of a sheet (a plane, an open shell) enclose no volume: they still
-    get a body, at the lightest mass.
+    A source with a mass (an active body, or a piece in flight) shares it out by
+    the pieces' volumes, so they weigh what it weighed, cut after cut; without
+    one (or with `options.density` given) a piece weighs density x its volume.
+    Pieces without volume (of a sheet) weigh Blender's least mass, 1 g.
     """
-    volumes = [max(volume, MIN_BODY_VOLUME) for _, volume in made]
-    body_options = rigid_bodies.body_options_for(source, options.density, options.collision_shape, sum(volumes))
+    volumes = [volume for _, volume in made]
+    total = sum(volumes)
+    mass = _source_mass(source) if options.density is None else None
+    density = options.density
+    if mass is not None:
+        density = mass / total if total > 0.0 else get_preferences().density
+    body_options = rigid_bodies.body_options_for(source, density, options.collision_shape)
     return body_options, [max(body_options.density * volume, rigid_bodies.MIN_MASS) for volume in volumes]
+
+
+def _source_mass(source: bpy.types.Object) -> float | None:
+    """What `source` weighs: the mass its body will get while it is in flight, else its active body's."""
+    if handoff.MASS_KEY in source:
+        return float(source[handoff.MASS_KEY])
+    body = source.rigid_body
+    return float(body.mass) if body is not None and body.type == "ACTIVE" else None
 
 
 def check_sliceable(obj) -> None:

@@ -5,8 +5,9 @@ and then collides with all of the hull's vertices, so a big piece gets its hull
 from a few hundred points instead. Blender reads a body's hull only from its
 own mesh, so those points live in *helpers*: vertex-only mesh objects parented
 to the piece, which Blender's Compound Parent shape turns into convex children.
-A concave piece gets one helper per convex part (`core.convex.convex_parts`).
-What Blender needs of the helpers was measured on bpy 4.2 and 5.0; see
+A concave piece gets one helper per convex part (`core.mesh.convex.convex_parts`),
+at most MAX_HELPERS. Helpers live in one collection per scene, hidden in the
+viewport. What Blender needs of them was measured on bpy 4.2 and 5.0; see
 docs/collision.md.
 """
 
@@ -14,18 +15,23 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 from mathutils import Matrix
 
 from ..core import MeshData
-from ..core.mesh.convex import MAX_HULL_POINTS, convex_parts, reduced_hull_points
+from ..core.mesh.convex import MAX_HULL_POINTS, convex_parts, reduced_hull_points, spans_volume
+from .hulls import hull_volume
 
-SHAPES = ("AUTO", "CONVEX_HULL", "MESH")
+SHAPES = ("AUTO", "CONVEX_HULL")
 HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its value is the piece's name
+# On a piece: whether its collision set-up found it convex. Its pieces inherit it with its other custom
+# properties, and a plane cuts a convex solid into convex halves, so they need no test of their own.
+CONVEX_KEY = "blade_slice_convex"
+COLLECTION_KEY = "blade_collision_helpers"  # marks a scene's collection of helpers
+COLLECTION_NAME = "Blade Collision"
+MAX_HELPERS = 8
 # A piece this small gets Blender's own hull of its mesh: reducing could not make it cheaper.
 DIRECT_HULL_VERTICES = MAX_HULL_POINTS
-# Blender's default 4 cm margin is not embedded in a Mesh shape: pieces rest 38 mm above the ground
-# and climb in slow motion. 1 mm rests at 1 mm, without pop or climb.
-MESH_MARGIN = 0.001
 ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
 
 
@@ -41,12 +47,13 @@ def setup_collision(
 
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
     of mass), as written to it. Shapes:
-    - "AUTO": one reduced hull for a convex piece, a compound of convex parts for
-      a concave one (hull volume more than `core.convex.CONCAVITY` above its own).
+    - "AUTO": one reduced hull for a convex piece (tested, or known from
+      `CONVEX_KEY`), a compound of at most MAX_HELPERS convex parts for a concave
+      one (hull volume more than `core.mesh.convex.CONCAVITY` above its own).
     - "CONVEX_HULL": one reduced hull.
-    - "MESH": Blender's Mesh shape with a 1 mm margin (no helpers).
-    Helpers made by an earlier call are removed first. Remove the returned
-    helpers together with the piece (`remove_collision_helpers`).
+    A part whose points are flat gets no helper. Helpers made by an earlier call
+    are removed first. Remove the returned helpers together with the piece
+    (`remove_collision_helpers`; deleting the piece also removes them).
     With helpers, the call ends by updating the view layer, which the next
     simulation step needs (see `place_helpers`); setting up many pieces, pass
     `place=False` and call `place_helpers(scene)` once after the last.
@@ -55,20 +62,21 @@ def setup_collision(
         raise ValueError(f"collision shape must be one of {SHAPES}, got {shape!r}")
     body = _checked_body(scene, piece, local_mesh)
     remove_collision_helpers(piece)
-    if shape == "MESH":
-        body.collision_shape = "MESH"
-        body.use_margin = True
-        body.collision_margin = MESH_MARGIN
-        return []
-    parts = convex_parts(local_mesh) if shape == "AUTO" else [reduced_hull_points(local_mesh.positions)]
-    if len(parts) == 1 and local_mesh.num_vertices <= DIRECT_HULL_VERTICES:
+    if shape == "CONVEX_HULL" or piece.get(CONVEX_KEY):
+        parts = [reduced_hull_points(local_mesh.positions)]
+    else:
+        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS)
+        piece[CONVEX_KEY] = len(parts) == 1
+    parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
+    if not parts or (len(parts) == 1 and local_mesh.num_vertices <= DIRECT_HULL_VERTICES):
         body.collision_shape = "CONVEX_HULL"
         return []
     helpers = []
     shape_before = body.collision_shape
     try:
-        for points in parts:
-            helpers.append(_make_helper(scene, piece, points))
+        collection = helper_collection(scene)
+        for number, points in enumerate(parts, 1):
+            helpers.append(_make_helper(collection, piece, points, number))
         for helper in helpers:
             _join_compound(scene, piece, helper)
         body.collision_shape = "COMPOUND"
@@ -79,6 +87,22 @@ def setup_collision(
         body.collision_shape = shape_before
         raise
     return helpers
+
+
+def helper_collection(scene: bpy.types.Scene) -> bpy.types.Collection:
+    """The scene's collection of collision helpers, made on first use: hidden in every view layer's viewport
+    (the eye, which keeps them evaluated, as a compound's children must be), unselectable and not rendered."""
+    for child in scene.collection.children:
+        if child.get(COLLECTION_KEY):
+            return child
+    collection = bpy.data.collections.new(COLLECTION_NAME)
+    collection[COLLECTION_KEY] = True
+    collection.hide_select = True
+    collection.hide_render = True
+    scene.collection.children.link(collection)
+    for layer in scene.view_layers:
+        layer.layer_collection.children[collection.name].hide_viewport = True
+    return collection
 
 
 def collision_helpers(piece: bpy.types.Object) -> list[bpy.types.Object]:
@@ -100,12 +124,8 @@ def remove_collision_helpers(piece: bpy.types.Object) -> None:
 
 
 def place_helpers(scene: bpy.types.Scene) -> None:
-    """Evaluate new helpers' transforms in the world before the next step builds the compounds from them.
-
-    Blender's depsgraph does not order a compound child's transform before the
-    simulation step, so without this a compound added mid-simulation got its
-    children at the world origin in 15 of 40 runs (and was thrown metres up).
-    """
+    """Evaluate new helpers' transforms before the next step builds the compounds from them: Blender does not
+    order a compound child's transform before the simulation step (docs/collision.md)."""
     layers = [bpy.context.view_layer] if bpy.context.scene == scene else list(scene.view_layers)
     for layer in layers:
         layer.update()
@@ -126,21 +146,21 @@ def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: M
     return piece.rigid_body
 
 
-def _make_helper(scene: bpy.types.Scene, piece: bpy.types.Object, points: np.ndarray) -> bpy.types.Object:
-    """A vertex-only mesh object at the piece's origin, in the piece's collections; loose vertices draw nothing
-    in Object Mode. It must be in the view layer and enabled in viewports: Blender places the compound's
-    children from their evaluated transforms."""
-    mesh = bpy.data.meshes.new(f"{piece.name}_collision")
+def _make_helper(
+    collection: bpy.types.Collection, piece: bpy.types.Object, points: np.ndarray, number: int
+) -> bpy.types.Object:
+    """A vertex-only mesh object `<piece>.hull.NN` at the piece's origin, in the helpers' collection. It must be
+    in the view layer and enabled in viewports: Blender places the compound's children from their evaluated
+    transforms."""
+    name = f"{piece.name}.hull.{number:02d}"
+    mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(len(points))
     mesh.vertices.foreach_set("co", np.ascontiguousarray(points, np.float32).reshape(-1))
     mesh.update()
-    helper = bpy.data.objects.new(f"{piece.name}_collision", mesh)
+    helper = bpy.data.objects.new(name, mesh)
     helper[HELPER_KEY] = piece.name
     try:
-        world = scene.rigidbody_world.collection
-        collections = [c for c in piece.users_collection if c is not world] or [scene.collection]
-        for collection in collections:
-            collection.objects.link(helper)
+        collection.objects.link(helper)
         helper.parent = piece
         helper.matrix_parent_inverse = Matrix.Identity(4)
         helper.hide_render = True
@@ -177,3 +197,22 @@ def _remove(helpers: list[bpy.types.Object]) -> None:
         bpy.data.objects.remove(helper)
         if mesh is not None and mesh.users == 0:
             bpy.data.meshes.remove(mesh)
+
+
+@persistent
+def _remove_orphaned_helpers(scene: bpy.types.Scene, _depsgraph=None) -> None:
+    """Helpers whose piece was deleted lose their parent: remove them, so nothing is left behind."""
+    for child in scene.collection.children:
+        if child.get(COLLECTION_KEY):
+            orphans = [obj for obj in child.objects if obj.parent is None and is_collision_helper(obj)]
+            if orphans:
+                _remove(orphans)
+
+
+def register() -> None:
+    bpy.app.handlers.depsgraph_update_post.append(_remove_orphaned_helpers)
+
+
+def unregister() -> None:
+    if _remove_orphaned_helpers in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.remove(_remove_orphaned_helpers)

@@ -10,19 +10,18 @@ from dataclasses import asdict, dataclass
 import bpy
 import numpy as np
 
-from ..core.mesh.mass import volume_and_center
+from ..core.mesh.convex import solid_volume
 from ..mesh import mesh_io
 from ..ui.preferences import DEFAULT_DENSITY, get_preferences
 from . import collision_shapes, fcurves
+from .hulls import hull_volume
 
 log = logging.getLogger(__name__)
 
 # Collision collection 20 (index 19) holds pieces that are not in play.
 GHOST_COLLECTION = 19
 COLLISION_COLLECTION_COUNT = 20
-# Blender's Mesh shape is left out: with its 4 cm margin pieces rest 38 mm up and climb in slow motion,
-# with 1 mm a ball fell through a channel's floor (docs/collision.md).
-COLLISION_SHAPES = ("AUTO", "CONVEX_HULL")
+COLLISION_SHAPES = collision_shapes.SHAPES
 MIN_MASS = 0.001  # Blender's own lower limit for rigid body mass
 TIME_SCALE_PATH = "rigidbody_world.time_scale"
 # A piece that is not a rigid body yet keeps the options of its body-to-be here.
@@ -131,7 +130,7 @@ def _source_volume(source: bpy.types.Object, given: float | None) -> float:
     if given is None:
         data, _ = mesh_io.read_mesh(source)
         scale = abs(float(np.linalg.det(np.array(source.matrix_world.to_3x3()))))
-        given = abs(volume_and_center(data)[0]) * scale
+        given = solid_volume(data, hull_volume) * scale  # an open mesh weighs as its hull
     if not (math.isfinite(given) and given > 0.0):
         raise ValueError(f"the volume of '{source.name}' must be positive to give its density, got {given!r}")
     return given

@@ -7,7 +7,7 @@ import math
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
-from ..cut.slicing import SliceError, SliceOptions, cut_object, hand_over_now
+from ..cut.slicing import DEFAULT_SLIVER_SIZE, SliceError, SliceOptions, cut_object, hand_over_now
 from ..physics import handoff
 from .preferences import DEFAULT_SEPARATION_SPEED, SEPARATION_SPEED_DESCRIPTION, get_preferences
 
@@ -82,7 +82,23 @@ class SliceProps:
         soft_max=50.0,
         unit="VELOCITY",
     )
-    collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="AUTO")
+    collision_shape: EnumProperty(
+        name="Collision",
+        description="The shape each piece's rigid body collides as (Automatic by default)",
+        items=COLLISION_ITEMS,
+        default="AUTO",
+    )
+    sliver_size: FloatProperty(
+        name="Sliver Size",
+        description=(
+            "Pieces whose bounding box diagonal is shorter join the nearest piece of their half, or are "
+            f"dropped when the whole half is that small; 0 keeps every piece (metres, default {DEFAULT_SLIVER_SIZE:g})"
+        ),
+        default=DEFAULT_SLIVER_SIZE,
+        min=0.0,
+        soft_max=1.0,
+        subtype="DISTANCE",
+    )
     separate_parts: BoolProperty(
         name="Separate Parts",
         description="Each connected part of a half becomes a piece of its own (a U cut across both arms gives 3)",
@@ -103,6 +119,7 @@ class SliceProps:
             separation_speed=self.separation_speed,
             collision_shape=self.collision_shape,
             separate_parts=self.separate_parts,
+            sliver_size=self.sliver_size,
             cap_uv_maps=self.cap_uv_maps,
         )
 
@@ -120,6 +137,7 @@ class SliceProps:
         sub.prop(self, "cap_uv_size")
         layout.prop(self, "use_evaluated")
         layout.prop(self, "separate_parts")
+        layout.prop(self, "sliver_size")
         layout.prop(self, "keep_source")
         layout.prop(self, "physics")
         col = layout.column()
@@ -134,7 +152,7 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
     With physics the pieces are handed to the simulation at once, or with
     `hand_over=False` left in flight for the caller (blade mode) to hand over later.
     """
-    made, missed, failed, open_meshes, cut = [], [], [], [], 0
+    made, missed, failed, open_meshes, slivers, cut = [], [], [], [], [], 0
     motions = handoff.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
     for obj, motion in zip(objects, motions):
         name = obj.name  # a cut without physics removes the source
@@ -154,6 +172,9 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
                 f"{name}: {count} open outline{'s' if count != 1 else ''} left uncapped "
                 "(the mesh is open along the cut)"
             )
+        if pieces.dropped:
+            count = pieces.dropped
+            slivers.append(f"{name}: {count} piece{'s' if count != 1 else ''} smaller than the Sliver Size dropped")
     if options.physics and made and hand_over:
         try:
             note = hand_over_now(context.scene)
@@ -166,6 +187,8 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
         report({"WARNING"}, f"Skipped {message}")
     for message in open_meshes:
         report({"WARNING"}, message)
+    for message in slivers:
+        report({"INFO"}, f"Note: {message}")
     if made:
         for obj in context.view_layer.objects:
             obj.select_set(False)

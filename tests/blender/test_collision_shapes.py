@@ -194,13 +194,21 @@ def test_compounds_made_mid_simulation_are_placed_in_every_run(together):
 def test_helpers_are_invisible_children_in_the_world(scene):
     piece, helpers = channel_piece(scene, "AUTO")
     world = scene.rigidbody_world.collection
+    collection = collision_shapes.helper_collection(scene)
+    assert [c for c in scene.collection.children if c.get(collision_shapes.COLLECTION_KEY)] == [collection]
+    assert bpy.context.view_layer.layer_collection.children[collection.name].hide_viewport  # the eye
+    assert collection.hide_select and collection.hide_render and not collection.hide_viewport
+    assert not [o for o in scene.collection.objects if collision_shapes.is_collision_helper(o)]
+    assert sorted(h.name for h in helpers) == [f"Channel.hull.{n:02d}" for n in range(1, len(helpers) + 1)]
     for helper in helpers:
         assert helper.parent is piece
         assert helper[HELPER_KEY] == piece.name
+        assert set(helper.users_collection) == {collection, world}
         assert collision_shapes.is_collision_helper(helper)
         assert helper.name in world.objects
         assert helper.name in bpy.context.view_layer.objects  # Blender places it only then
         assert helper.hide_render and helper.hide_select and not helper.hide_viewport
+        assert not helper.visible_get()  # hidden, yet the ball test above collides with it
         assert len(helper.data.polygons) == 0 and len(helper.data.edges) == 0
         assert 4 <= len(helper.data.vertices) <= MAX_HULL_POINTS
         np.testing.assert_allclose(np.array(helper.matrix_world), np.array(piece.matrix_world), atol=1e-6)
@@ -326,16 +334,43 @@ def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):
     assert -0.012 < heights[-1] < 0.002
 
 
-def test_mesh_shape_gets_a_small_margin_and_rests_in_slow_motion(scene):
-    data, _center = centered(primitives.cube(0.4))
-    piece = new_object(scene, "Box", data, (0.0, 0.0, 0.25))
+def test_a_concave_piece_gets_at_most_eight_helpers_and_covers_its_hole(scene):
+    data, _center = centered(primitives.torus(64, 32, 1.0, 0.3))
+    piece = new_object(scene, "Ring", data, (0.0, 0.0, 1.0))
     add_body(scene, piece)
-    scene.rigidbody_world.time_scale = 0.1
-    assert setup_collision(scene, piece, data, "MESH") == []
-    assert piece.rigid_body.collision_shape == "MESH"
-    heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 300)]
-    assert abs(heights[-1] - collision_shapes.MESH_MARGIN) < 0.001
-    assert max(heights) <= 0.05 + 1e-6  # no climb
+    helpers = setup_collision(scene, piece, data, "AUTO")
+    assert 3 <= len(helpers) <= collision_shapes.MAX_HELPERS == 8
+    assert not piece[collision_shapes.CONVEX_KEY]
+    dropped = ball(scene, height=3.0)  # through the hole, which a single hull would close
+    path = play(scene, 1, 60, [dropped])
+    assert path["Ball"][-1][2] == pytest.approx(BALL_RADIUS, abs=0.005)
+
+
+def test_a_piece_known_convex_is_not_tested_again(scene):
+    piece, helpers = channel_piece(scene, "AUTO")
+    assert len(helpers) >= 3 and not piece[collision_shapes.CONVEX_KEY]
+    box, _ = centered(dense_box())
+    cube_piece = new_object(scene, "Box", box, (3.0, 0.0, 1.0))
+    add_body(scene, cube_piece)
+    assert len(setup_collision(scene, cube_piece, box, "AUTO")) == 1
+    assert cube_piece[collision_shapes.CONVEX_KEY]
+    # A piece cut from a convex one inherits the key with its custom properties: one hull, even for a channel.
+    piece[collision_shapes.CONVEX_KEY] = True
+    data, _center = centered(channel())
+    assert len(setup_collision(scene, piece, data, "AUTO")) == 0  # 8 vertices: Blender's own hull of its mesh
+    assert piece.rigid_body.collision_shape == "CONVEX_HULL"
+
+
+def test_flat_points_never_make_a_helper(scene):
+    sheet = primitives.open_grid(40, 40, 1.0)
+    data, _center = centered(sheet)
+    assert data.num_vertices > collision_shapes.DIRECT_HULL_VERTICES
+    piece = new_object(scene, "Sheet", data, (0.0, 0.0, 0.5))
+    add_body(scene, piece)
+    for shape in collision_shapes.SHAPES:
+        assert setup_collision(scene, piece, data, shape) == []
+        assert piece.rigid_body.collision_shape == "CONVEX_HULL"  # Blender's own, from the sheet's vertices
+    assert not [o for o in bpy.data.objects if collision_shapes.is_collision_helper(o)]
 
 
 # -- helpers' life -------------------------------------------------------------
@@ -351,7 +386,7 @@ def test_helpers_are_removed_with_their_meshes_and_replaced_on_setup(scene):
     collision_shapes.remove_collision_helpers(piece)
     assert not [o for o in bpy.data.objects if collision_shapes.is_collision_helper(o)]
     assert not mesh_names & {m.name for m in bpy.data.meshes if m.users}
-    assert not [m for m in bpy.data.meshes if m.name.startswith("Channel_collision")]
+    assert not [m for m in bpy.data.meshes if ".hull." in m.name]
     assert piece.rigid_body.collision_shape == "CONVEX_HULL"  # not an empty compound that falls through the ground
     dropped = ball(scene)
     path = play(scene, 1, 60, [dropped])
@@ -415,3 +450,13 @@ def test_helpers_left_behind_by_a_deleted_piece_touch_nothing(scene):
     assert path["Ball"][-1][2] == pytest.approx(BALL_RADIUS, abs=0.005)  # straight through onto the ground
     for name in names:
         assert np.abs(path[name] - path[name][0]).max() == 0.0
+
+
+def test_deleting_a_piece_removes_its_helpers(scene, registered_addon):
+    piece, helpers = channel_piece(scene, "AUTO")
+    names = [h.name for h in helpers]
+    with bpy.context.temp_override(selected_objects=[piece], active_object=piece, object=piece):
+        bpy.ops.object.delete()
+    bpy.context.view_layer.update()
+    assert not [name for name in names if name in bpy.data.objects]
+    assert not [m for m in bpy.data.meshes if ".hull." in m.name and m.users]

@@ -1,6 +1,6 @@
-"""`core.convex`: reduced hull points, quickhull volumes and the convex decomposition, without Blender.
+"""`core.mesh.convex`: reduced hull points, the convex decomposition and body volumes, without Blender.
 
-The quickhull is checked against its definition (every point below every face,
+The reference quickhull (`tests/support/quickhull.py`) is checked against its definition (every point below every face,
 every vertex an input point) and against exact volumes; the reduced hull
 against the full one; the decomposition by what a collider needs: a convex
 mesh stays one part, a channel's parts leave its gap open, and the parts'
@@ -20,7 +20,7 @@ from blade_slice.core import slice_mesh
 from blade_slice.core.mesh import convex
 from blade_slice.core.mesh.mass import volume_and_center
 from blade_slice.core.mesh.mesh_data import MeshData
-from tests.support import primitives
+from tests.support import primitives, quickhull
 
 DATA = pathlib.Path(__file__).parent / "data"
 HULL_TOLERANCE = 1e-9
@@ -46,7 +46,7 @@ def box_surface_points(dims, per_edge: int = 9) -> np.ndarray:
 
 
 def inside_any(parts: list[np.ndarray], points: np.ndarray, tolerance: float) -> np.ndarray:
-    hulls = [convex.convex_hull(p) for p in parts]
+    hulls = [quickhull.convex_hull(p) for p in parts]
     return np.min([h.signed_distances(points) for h in hulls], axis=0) <= tolerance
 
 
@@ -56,7 +56,7 @@ def inside_any(parts: list[np.ndarray], points: np.ndarray, tolerance: float) ->
 @pytest.mark.parametrize("count, seed", [(5, 0), (30, 1), (300, 2)])
 def test_hull_holds_every_point_and_is_made_of_them(count, seed):
     points = np.random.default_rng(seed).normal(size=(count, 3))
-    hull = convex.convex_hull(points)
+    hull = quickhull.convex_hull(points)
     assert len(hull.triangles) >= 4
     assert np.abs(hull.signed_distances(points)).min() < HULL_TOLERANCE  # faces pass through points
     assert hull.signed_distances(points).max() <= HULL_TOLERANCE
@@ -75,7 +75,7 @@ def test_hull_holds_every_point_and_is_made_of_them(count, seed):
 
 def test_hull_volume_of_a_box_with_coplanar_points_is_exact():
     points = box_surface_points((2.0, 3.0, 0.5))
-    hull = convex.convex_hull(points)
+    hull = quickhull.convex_hull(points)
     assert hull.volume == pytest.approx(3.0, rel=1e-12)
     assert len(hull.vertices) == 8  # coplanar face points add no vertices
 
@@ -84,12 +84,12 @@ def test_hull_volume_of_a_tetrahedron_and_moved_copies():
     tetra = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3]], float)
     inner = np.random.default_rng(3).dirichlet(np.ones(4), size=50) @ tetra
     points = np.concatenate([tetra, inner])
-    assert convex.hull_volume(points) == pytest.approx(1.0, rel=1e-12)
+    assert quickhull.hull_volume(points) == pytest.approx(1.0, rel=1e-12)
     rotation = random_rotation(4)
-    assert convex.hull_volume(points @ rotation.T + [1e3, -2e3, 5e2]) == pytest.approx(1.0, rel=1e-9)
+    assert quickhull.hull_volume(points @ rotation.T + [1e3, -2e3, 5e2]) == pytest.approx(1.0, rel=1e-9)
 
 
-def closed_surface(hull: convex.ConvexHull) -> bool:
+def closed_surface(hull: quickhull.ConvexHull) -> bool:
     """Every directed edge once and its reverse once, and V - E + F = 2."""
     t = hull.triangles
     edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
@@ -119,15 +119,15 @@ def test_hull_of_a_cut_sphere_half_with_its_coplanar_cap(name):
     # Two halves of a 64 x 21 UV sphere of radius 0.5 cut through its centre, recentred, float32 (64 points on
     # the cap). The old quickhull took the cap faces the eye touched only at a corner: 65k triangles, volume 328.
     points = np.load(DATA / f"{name}.npy")
-    hull = convex.convex_hull(points)
+    hull = quickhull.convex_hull(points)
     assert closed_surface(hull)
     assert hull.signed_distances(points).max() <= hull.tolerance <= 1e-5
     # Between the hull of some of its points and the half ball it is inscribed in (the piece's own volume is
     # 0.25992 and the piece is convex).
     reduced = convex.reduced_hull_points(points, convex.TEST_DIRECTIONS)
-    assert convex.hull_volume(reduced) <= hull.volume <= np.pi / 12
+    assert quickhull.hull_volume(reduced) <= hull.volume <= np.pi / 12
     assert hull.volume == pytest.approx(0.259919, abs=1e-5)
-    assert convex.hull_volume(reduced) > 0.9 * hull.volume
+    assert quickhull.hull_volume(reduced) > 0.9 * hull.volume
 
 
 @pytest.mark.parametrize("degrees", [0.0, 12.0, 45.0, 90.0, 150.0])
@@ -136,10 +136,10 @@ def test_cut_sphere_halves_from_the_slicer_are_one_part(degrees):
     for half in cut_sphere_halves(tilted((0.8, 0.1, 0.3), degrees)):
         volume, center = volume_and_center(half)
         half = moved(half, np.eye(3), -center)
-        assert -0.15 < convex.concavity(half) < 0.0  # the test hull is inscribed, and close
-        parts = convex.convex_parts(half)
+        assert -0.15 < convex.concavity(half, quickhull.hull_volume) < 0.0  # the test hull is inscribed, and close
+        parts = convex.convex_parts(half, quickhull.hull_volume)
         assert len(parts) == 1
-        assert 0.97 * volume < convex.hull_volume(parts[0]) <= volume * (1 + 1e-6)
+        assert 0.97 * volume < quickhull.hull_volume(parts[0]) <= volume * (1 + 1e-6)
 
 
 @st.composite
@@ -172,7 +172,7 @@ def hull_inputs(draw) -> tuple[np.ndarray, float | None]:
 @given(hull_inputs())
 def test_hull_holds_every_point_within_its_tolerance(drawn):
     points, volume = drawn
-    hull = convex.convex_hull(points)
+    hull = quickhull.convex_hull(points)
     size = float(np.ptp(points, axis=0).max())
     assert closed_surface(hull)
     assert hull.signed_distances(points).max() <= hull.tolerance <= 1e-4 * size
@@ -191,7 +191,7 @@ def test_hull_holds_every_point_within_its_tolerance(drawn):
     ],
 )
 def test_degenerate_point_sets_have_no_volume(points):
-    hull = convex.convex_hull(points)
+    hull = quickhull.convex_hull(points)
     assert len(hull.triangles) == 0
     assert hull.volume == 0.0
 
@@ -220,7 +220,7 @@ def test_reduced_hull_of_a_sphere_is_a_few_hundred_points_within_three_percent(s
     np.testing.assert_array_equal(points.min(axis=0), sphere.positions.min(axis=0))
     np.testing.assert_array_equal(points.max(axis=0), sphere.positions.max(axis=0))
     volume = volume_and_center(sphere)[0]
-    error = (volume - convex.hull_volume(points)) / volume
+    error = (volume - quickhull.hull_volume(points)) / volume
     assert 0.0 <= error < 0.03
 
 
@@ -228,7 +228,7 @@ def test_reduced_hull_of_a_tilted_plank_keeps_all_eight_corners():
     # Whitening makes a thin tilted plank as easy as a cube: no corner is lost.
     points = box_surface_points((4.0, 0.2, 0.05), per_edge=41) @ random_rotation(6).T + [3.0, 1.0, -2.0]
     reduced = convex.reduced_hull_points(points)
-    assert convex.hull_volume(reduced) == pytest.approx(4.0 * 0.2 * 0.05, rel=1e-9)
+    assert quickhull.hull_volume(reduced) == pytest.approx(4.0 * 0.2 * 0.05, rel=1e-9)
 
 
 def test_reduced_hull_of_a_half_sphere_piece_from_the_slicer():
@@ -239,7 +239,7 @@ def test_reduced_hull_of_a_half_sphere_piece_from_the_slicer():
     points = convex.reduced_hull_points(piece.positions)
     volume = volume_and_center(piece)[0]
     assert len(points) <= convex.MAX_HULL_POINTS
-    assert 0.0 <= (volume - convex.hull_volume(points)) / volume < 0.03
+    assert 0.0 <= (volume - quickhull.hull_volume(points)) / volume < 0.03
 
 
 # -- decomposition -----------------------------------------------------------
@@ -265,13 +265,13 @@ def test_channel_splits_into_parts_that_leave_its_gap_open(seed):
     if seed is not None:  # tilted and moved: the cuts must follow the principal axes
         rotation = random_rotation(seed)
         mesh, points = moved(mesh, rotation, [2.0, 0.0, 1.0]), points @ rotation.T + [2.0, 0.0, 1.0]
-    parts = convex.convex_parts(mesh)
+    parts = convex.convex_parts(mesh, quickhull.hull_volume)
     assert 3 <= len(parts) <= convex.MAX_PARTS
     size = np.ptp(mesh.positions, axis=0).max()
     assert not inside_any(parts, points, 0.0).any()
     assert inside_any(parts, mesh.positions, 1e-9 * size).all()
     volume = volume_and_center(mesh)[0]
-    hulls = sum(convex.hull_volume(p) for p in parts)
+    hulls = sum(quickhull.hull_volume(p) for p in parts)
     assert volume * (1 - 1e-9) <= hulls <= volume * (1 + convex.CONCAVITY)
 
 
@@ -279,15 +279,15 @@ def test_float32_u_channel_splits_into_at_least_three_parts():
     # The C prism turned to open upwards, in float32 as a piece from Blender.
     turn = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # +X (the gap) to +Z
     mesh = single(moved(channel(), turn, [0.0, 0.0, 0.0]))
-    parts = convex.convex_parts(mesh)
+    parts = convex.convex_parts(mesh, quickhull.hull_volume)
     assert 3 <= len(parts) <= convex.MAX_PARTS
     assert not inside_any(parts, gap_points() @ turn.T, 0.0).any()
 
 
 def test_axis_aligned_channel_is_three_exact_boxes():
-    parts = convex.convex_parts(channel())
+    parts = convex.convex_parts(channel(), quickhull.hull_volume)
     assert len(parts) == 3
-    assert sum(convex.hull_volume(p) for p in parts) == pytest.approx(2.5, rel=1e-12)
+    assert sum(quickhull.hull_volume(p) for p in parts) == pytest.approx(2.5, rel=1e-12)
 
 
 def single(mesh: MeshData) -> MeshData:
@@ -308,9 +308,9 @@ def single(mesh: MeshData) -> MeshData:
     ids=["cube", "tilted cylinder", "sphere", "float32 tilted box", "float32 tilted cylinder", "cut cylinder"],
 )
 def test_convex_meshes_are_one_part(mesh):
-    parts = convex.convex_parts(mesh)
+    parts = convex.convex_parts(mesh, quickhull.hull_volume)
     assert len(parts) == 1
-    assert convex.concavity(mesh) <= convex.CONCAVITY
+    assert convex.concavity(mesh, quickhull.hull_volume) <= convex.CONCAVITY
     size = np.ptp(mesh.positions, axis=0).max()
     # A round mesh's reduced hull is inscribed: its vertices are inside within the sagitta (2.2% of a
     # sphere's radius at 256 directions).
@@ -319,12 +319,12 @@ def test_convex_meshes_are_one_part(mesh):
 
 def test_torus_parts_cover_it_and_hug_it():
     mesh = primitives.torus(96, 24)  # its full hull holds 1.84x its volume
-    assert convex.concavity(mesh) > 0.5
-    parts = convex.convex_parts(mesh)
+    assert convex.concavity(mesh, quickhull.hull_volume) > 0.5
+    parts = convex.convex_parts(mesh, quickhull.hull_volume)
     assert 4 <= len(parts) <= convex.MAX_PARTS
     assert inside_any(parts, mesh.positions, ROUND_TOLERANCE * 2.5).all()
     volume = volume_and_center(mesh)[0]
-    hulls = sum(convex.hull_volume(p) for p in parts)
+    hulls = sum(quickhull.hull_volume(p) for p in parts)
     assert hulls < 1.3 * volume
     # The hole stays open: the axis and a ring around it inside the hole are outside every part.
     angle = np.linspace(0, 2 * np.pi, 24, endpoint=False)
@@ -342,27 +342,27 @@ def test_half_torus_piece_from_the_slicer_follows_its_arc():
 
     piece = slice_mesh(primitives.torus(96, 24), (0.0, 0.0, 0.0), (1.0, 0.2, 0.1)).upper
     volume = volume_and_center(piece)[0]
-    parts = convex.convex_parts(piece)
+    parts = convex.convex_parts(piece, quickhull.hull_volume)
     assert len(parts) >= 3
-    assert sum(convex.hull_volume(p) for p in parts) < (1 + convex.CONCAVITY) * volume
+    assert sum(quickhull.hull_volume(p) for p in parts) < (1 + convex.CONCAVITY) * volume
     assert inside_any(parts, piece.positions, ROUND_TOLERANCE * 2.5).all()
     assert not inside_any(parts, np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.0, 0.4, 0.0]]), 0.0).any()
 
 
 def test_a_big_concave_mesh_is_decomposed_within_the_part_limit():
     mesh = primitives.torus(480, 240)  # 115,200 vertices
-    parts = convex.convex_parts(mesh, max_parts=6)
+    parts = convex.convex_parts(mesh, quickhull.hull_volume, max_parts=6)
     assert len(parts) == 6
     assert all(4 <= len(p) <= convex.MAX_HULL_POINTS for p in parts)
     assert inside_any(parts, mesh.positions[::37], ROUND_TOLERANCE * 2.5).all()
 
 
 def test_max_parts_one_gives_the_hull_and_a_sheet_is_one_part():
-    assert len(convex.convex_parts(channel(), max_parts=1)) == 1
+    assert len(convex.convex_parts(channel(), quickhull.hull_volume, max_parts=1)) == 1
     sheet = primitives.open_grid(6, 6)
-    parts = convex.convex_parts(sheet)
+    parts = convex.convex_parts(sheet, quickhull.hull_volume)
     assert len(parts) == 1
-    assert convex.hull_volume(parts[0]) == 0.0
+    assert quickhull.hull_volume(parts[0]) == 0.0
 
 
 @pytest.mark.parametrize(
@@ -375,9 +375,36 @@ def test_max_parts_one_gives_the_hull_and_a_sheet_is_one_part():
 )
 def test_bad_settings_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        convex.convex_parts(channel(), **kwargs)
+        convex.convex_parts(channel(), quickhull.hull_volume, **kwargs)
 
 
 def test_concavity_of_the_channel():
     # Hull 2 x 2 x 1 = 4, own volume 2.5.
-    assert convex.concavity(channel()) == pytest.approx(4.0 / 2.5 - 1.0, rel=1e-12)
+    assert convex.concavity(channel(), quickhull.hull_volume) == pytest.approx(4.0 / 2.5 - 1.0, rel=1e-12)
+
+
+# -- body volumes ------------------------------------------------------------
+
+
+def test_points_span_a_volume_only_with_four_that_are_not_coplanar():
+    tetrahedron = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    assert convex.spans_volume(tetrahedron)
+    assert convex.spans_volume(tetrahedron * 1e-6 + 1e3)
+    assert not convex.spans_volume(tetrahedron[:3])
+    flat = np.random.default_rng(0).normal(size=(50, 3)) * [1.0, 1.0, 0.0]
+    assert not convex.spans_volume(flat @ random_rotation(1).T)
+    assert not convex.spans_volume(np.outer(np.linspace(0, 1, 9), [1.0, 2.0, 3.0]))
+    assert not convex.spans_volume(np.full((5, 3), np.nan))
+
+
+def test_a_closed_mesh_weighs_its_own_volume_an_open_one_its_hull():
+    concave = primitives.c_prism()
+    assert convex.solid_volume(concave, quickhull.hull_volume) == pytest.approx(volume_and_center(concave)[0])
+    cube = primitives.cube(2.0)
+    box = MeshData(cube.positions, cube.corner_verts[: cube.face_offsets[-2]], cube.face_offsets[:-1])
+    assert convex.solid_volume(box, quickhull.hull_volume) == pytest.approx(8.0, rel=1e-12)
+    sphere = primitives.uv_sphere(32, 16)
+    open_sphere = MeshData(sphere.positions, sphere.corner_verts[: sphere.face_offsets[-2]], sphere.face_offsets[:-1])
+    hull = quickhull.hull_volume(sphere.positions)
+    assert 0.85 * hull < convex.solid_volume(open_sphere, quickhull.hull_volume) <= hull  # inscribed, and close
+    assert convex.solid_volume(primitives.open_grid(), quickhull.hull_volume) == 0.0  # a sheet

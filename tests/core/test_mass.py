@@ -2,9 +2,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from mesh_checks import face_area, signed_volume
+from mesh_checks import face_area, signed_volume, unwelded
 
-from blade_slice.core.mesh.mass import MassProperties, mass_properties, surface_area, volume_and_center
+from blade_slice.core.mesh.mass import MassProperties, is_closed, mass_properties, surface_area, volume_and_center
 from blade_slice.core.mesh.mesh_data import MeshData
 from tests.support.meshes import shell_in_shell
 from tests.support.primitives import (
@@ -269,3 +269,21 @@ def test_non_finite_positions_are_refused(measure, value):
     mesh.positions[5, 2] = value
     with pytest.raises(ValueError, match="vertex 5 has a NaN or infinite position"):
         measure(mesh)
+
+
+def without_last_face(mesh: MeshData) -> MeshData:
+    return MeshData(mesh.positions, mesh.corner_verts[: mesh.face_offsets[-2]], mesh.face_offsets[:-1])
+
+
+def test_closed_meshes_are_closed_also_when_split_at_seams():
+    for mesh in (cube(), uv_sphere(16, 8), torus()):
+        assert is_closed(mesh)
+        assert is_closed(unwelded(mesh, "FACE"))
+    assert is_closed(unwelded(uv_sphere(16, 8), "UVMap"))
+
+
+def test_open_meshes_are_not_closed():
+    assert not is_closed(open_grid())
+    assert not is_closed(without_last_face(cube()))
+    assert not is_closed(unwelded(without_last_face(uv_sphere(16, 8)), "FACE"))
+    assert not is_closed(MeshData.empty())

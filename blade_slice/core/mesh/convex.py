@@ -1,29 +1,34 @@
-"""Convex hulls for collision: reduced hull points, hull volumes and an approximate convex decomposition.
+"""Convex hulls for collision and mass: reduced hull points, an approximate convex decomposition, body volumes.
 
 A rigid body's collision hull does not need every vertex: `reduced_hull_points`
 keeps the support points of a fixed set of directions (a few hundred points),
-whose hull is inscribed in the full hull and close to it. `convex_hull` is a
-small quickhull for such point sets. `convex_parts` splits a concave mesh with
-the project's own plane slicer until each part is close to its hull.
+whose hull is inscribed in the full hull and close to it. `convex_parts` splits
+a concave mesh with the project's own plane slicer until each part is close to
+its hull. The hulls' volumes come from the caller (`HullVolume`): Blender's
+`bmesh.ops.convex_hull` in the add-on, a reference quickhull in the tests.
 Measured accuracy and speed are in docs/collision.md.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
 from ..slice.slicer import slice_mesh
-from .mass import volume_and_center
+from .mass import is_closed, volume_and_center
 from .mesh_data import MeshData
+
+# The volume of the convex hull of (N, 3) points, 0 when they are flat or fewer than four.
+HullVolume = Callable[[np.ndarray], float]
 
 HULL_DIRECTIONS = 256
 MAX_HULL_POINTS = HULL_DIRECTIONS + 6  # the support points and the six axis extremes
 # A mesh is concave when its hull's volume exceeds its own by more than this fraction of its own.
 CONCAVITY = 0.15
-# The concavity test uses a coarser hull: a quickhull step costs a fraction of a millisecond in numpy.
+# The concavity test and open pieces' volumes use a coarser hull: a quarter of the points, a fifth of the cost.
 TEST_DIRECTIONS = 64
 MAX_PARTS = 16
 # Candidate points per octahedral direction cell: CELLS x CELLS cells.
@@ -32,37 +37,8 @@ _SCORE_DIRECTIONS = 64
 _SCORE_GRID = 10
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
-# Quickhull: how many tolerances a point may be above a face of its hull, and the joggles to try when one is.
-_SLACK = 4.0
-_JOGGLE = 10.0
-_JOGGLE_ATTEMPTS = 3
-_FINE = 64 * float(np.finfo(np.float64).eps)  # a joggled hull's tolerance, relative to its largest coordinate
-
-
-@dataclass(frozen=True)
-class ConvexHull:
-    """A convex polytope: its vertices and outward-wound triangles indexing them.
-
-    `tolerance` is how far one of the points it was made of may be outside it:
-    four times their tolerance (see `convex_hull`), about 20 times when they
-    had to be joggled.
-    """
-
-    vertices: np.ndarray  # (V, 3)
-    triangles: np.ndarray  # (T, 3); empty when the points are flat, collinear or fewer than four
-    tolerance: float = 0.0
-
-    @property
-    def volume(self) -> float:
-        if len(self.triangles) == 0:
-            return 0.0
-        a, b, c = (self.vertices[self.triangles[:, k]] - self.vertices[0] for k in range(3))
-        return float(np.einsum("ij,ij->", a, np.cross(b, c))) / 6.0
-
-    def signed_distances(self, points: np.ndarray) -> np.ndarray:
-        """For each point, its largest distance above a face plane: <= 0 inside the hull."""
-        normals, offsets = _planes(self.vertices, self.triangles)
-        return (np.asarray(points, dtype=np.float64) @ normals.T - offsets).max(axis=1)
+# `spans_volume`: points are flat when their thinnest spread is this fraction of their widest or less.
+_FLAT = 1e-6
 
 
 @lru_cache(maxsize=8)
@@ -107,58 +83,45 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
     return reduced
 
 
-def convex_hull(points: np.ndarray) -> ConvexHull:
-    """The convex hull of a few hundred points by quickhull (farthest point first).
+def spans_volume(points: np.ndarray) -> bool:
+    """Whether `points` hold four that are not coplanar: what a convex hull collision shape needs.
 
-    Points within the set's tolerance (a billionth of its size, or its
-    coordinates' rounding) of a face count as on it, so coplanar points (a
-    box's faces, a cut piece's cap) add no slivers. The vertices are input
-    points, unless rounding made the hull fail and it was made of the points
-    joggled. Flat, collinear or too few points give a hull without triangles.
-    Why each measure is needed is in docs/collision.md.
+    Measured along their principal axes: the thinnest spread must be more than a
+    millionth of the widest.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 4 or not np.isfinite(points).all():
-        return ConvexHull(points.copy(), np.zeros((0, 3), np.int64))
-    origin = points.mean(axis=0)
-    local = points - origin
-    eps = _tolerance(points)
-    simplex = _initial_simplex(local, eps)
-    if simplex is None:
-        return ConvexHull(points.copy(), np.zeros((0, 3), np.int64))
-    triangles, corners, slack = _hull_triangles(local, simplex, eps)
-    used, inverse = np.unique(triangles, return_inverse=True)
-    vertices = points[used] if corners is local else corners[used] + origin
-    return ConvexHull(vertices, inverse.reshape(-1, 3), slack)
+        return False
+    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(np.cov(points.T, bias=True)), 0.0))
+    return bool(spread[0] > _FLAT * spread[2])
 
 
-def _tolerance(points: np.ndarray) -> float:
-    """How close to a hull face a point counts as on it: a billionth of the set's size, or its rounding if larger.
+def solid_volume(mesh: MeshData, hull_volume: HullVolume, own_volume: float | None = None) -> float:
+    """The volume a body of `mesh` weighs: its own when it is closed (`own_volume`, if known), else its convex
+    hull's.
 
-    Float32 coordinates (Blender's, also once converted to float64) are off
-    their true plane by up to half a float32 step.
+    An open mesh (a shell with holes, such as Suzanne) encloses no volume of its
+    own; its hull is taken over TEST_DIRECTIONS support points, inscribed in the
+    true hull (a sphere's is 9 % smaller), which is what the masses' shares need.
     """
-    single = bool((points.astype(np.float32) == points).all())
-    rounding = float(np.finfo(np.float32 if single else np.float64).eps) * float(np.abs(points).max())
-    return max(1e-9 * float(np.ptp(points, axis=0).max()), 4.0 * rounding, 1e-300)
+    if is_closed(mesh):
+        return abs(volume_and_center(mesh)[0] if own_volume is None else own_volume)
+    points = reduced_hull_points(mesh.positions, TEST_DIRECTIONS)
+    return float(hull_volume(points)) if spans_volume(points) else 0.0
 
 
-def hull_volume(points: np.ndarray) -> float:
-    """Volume of the convex hull of `points` (0 for flat or fewer than four points)."""
-    return convex_hull(points).volume
-
-
-def concavity(mesh: MeshData) -> float:
+def concavity(mesh: MeshData, hull_volume: HullVolume) -> float:
     """How far a closed mesh is from convex: (volume of its test hull - its volume) / its volume; 0 for a sheet.
 
     The test hull is inscribed in the true one (TEST_DIRECTIONS support points),
     so a round convex mesh measures slightly below 0.
     """
-    return _Part.of(mesh, TEST_DIRECTIONS).concavity
+    return _Part.of(mesh, TEST_DIRECTIONS, hull_volume).concavity
 
 
 def convex_parts(
     mesh: MeshData,
+    hull_volume: HullVolume,
     *,
     max_concavity: float = CONCAVITY,
     max_parts: int = MAX_PARTS,
@@ -172,18 +135,18 @@ def convex_parts(
     or at sixths of its extent) that leaves the least hull volume on the two sides, until every part is within
     `max_concavity` or there are `max_parts`. Cuts are capped with `slice_mesh`, so
     each part stays closed and keeps a true volume. A mesh without volume (a sheet)
-    is one part.
+    is one part. `hull_volume` measures the parts' test hulls.
     """
     if max_parts < 1:
         raise ValueError(f"max_parts must be at least 1, got {max_parts}")
     if not (np.isfinite(max_concavity) and max_concavity >= 0.0):
         raise ValueError(f"max_concavity must be a non-negative number, got {max_concavity!r}")
-    parts = [_Part.of(mesh, directions)]
+    parts = [_Part.of(mesh, directions, hull_volume)]
     while len(parts) < max_parts:
         worst = max(range(len(parts)), key=lambda i: parts[i].spare)
         if parts[worst].concavity <= max_concavity:
             break
-        halves = _split(parts[worst].mesh, directions)
+        halves = _split(parts[worst].mesh, directions, hull_volume)
         if halves is None:
             break
         parts[worst : worst + 1] = halves
@@ -198,23 +161,24 @@ class _Part:
     mesh: MeshData
     hull_points: np.ndarray
     volume: float
-    hull_volume: float
+    test_hull_volume: float
 
     @classmethod
-    def of(cls, mesh: MeshData, directions: int) -> _Part:
+    def of(cls, mesh: MeshData, directions: int, hull_volume: HullVolume) -> _Part:
         test_points, points = _support_points(mesh.positions, (TEST_DIRECTIONS, directions))
-        return cls(mesh, points, abs(volume_and_center(mesh)[0]), hull_volume(test_points))
+        test_volume = float(hull_volume(test_points)) if spans_volume(test_points) else 0.0
+        return cls(mesh, points, abs(volume_and_center(mesh)[0]), test_volume)
 
     @property
     def spare(self) -> float:
-        return self.hull_volume - self.volume
+        return self.test_hull_volume - self.volume
 
     @property
     def concavity(self) -> float:
         return self.spare / self.volume if self.volume > 0.0 else 0.0
 
 
-def _split(mesh: MeshData, directions: int) -> list[_Part] | None:
+def _split(mesh: MeshData, directions: int, hull_volume: HullVolume) -> list[_Part] | None:
     """The mesh cut in two by its best candidate plane, or None when no plane leaves two solid parts.
 
     Candidates are scored in the mesh's principal frame, where the box-like parts
@@ -241,7 +205,7 @@ def _split(mesh: MeshData, directions: int) -> list[_Part] | None:
     result = slice_mesh(mesh, world_normal * offset, world_normal)
     if result.missed:
         return None
-    halves = [_Part.of(half, directions) for half in (result.upper, result.lower)]
+    halves = [_Part.of(half, directions, hull_volume) for half in (result.upper, result.lower)]
     if min(h.volume for h in halves) <= 0.0:
         return None
     return halves
@@ -368,193 +332,3 @@ def _farthest_per_cell(frame: np.ndarray) -> np.ndarray:
     np.maximum.at(farthest, cell, radius)
     tied = np.flatnonzero(radius >= farthest[cell])  # on a round mesh whole rings tie
     return tied[np.unique(cell[tied], return_index=True)[1]]
-
-
-# -- quickhull ---------------------------------------------------------------
-
-
-def _planes(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a, b, c = (points[triangles[:, k]] for k in range(3))
-    normals = _cross(b - a, c - a)
-    normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals)), 1e-300)[:, None]
-    return normals, np.einsum("ij,ij->i", normals, a)
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    # np.cross costs more than the product itself on the short arrays of one quickhull step.
-    return np.stack(
-        [
-            u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
-            u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-            u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0],
-        ],
-        axis=1,
-    )
-
-
-def _initial_simplex(points: np.ndarray, eps: float) -> np.ndarray | None:
-    """Four points spanning a tetrahedron (the widest of the axis extremes first), or None when flat."""
-    extremes = np.concatenate([points.argmin(axis=0), points.argmax(axis=0)])
-    gaps = np.linalg.norm(points[extremes][:, None] - points[extremes][None], axis=2)
-    i, j = np.unravel_index(gaps.argmax(), gaps.shape)
-    a, b = extremes[i], extremes[j]
-    if gaps[i, j] <= eps:
-        return None
-    line = (points[b] - points[a]) / gaps[i, j]
-    offsets = points - points[a]
-    c = int(np.linalg.norm(np.cross(offsets, line), axis=1).argmax())
-    normal = np.cross(line, points[c] - points[a])
-    length = np.linalg.norm(normal)
-    if length <= eps * gaps[i, j]:
-        return None
-    heights = offsets @ (normal / length)
-    d = int(np.abs(heights).argmax())
-    if abs(heights[d]) <= eps:
-        return None
-    return np.array([a, b, c, d])
-
-
-def _hull_triangles(points: np.ndarray, simplex: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """The hull's triangles, the points they index (`points`, or the points joggled) and how far a point may be out.
-
-    A hull is kept when no point is more than _SLACK x its tolerance above a
-    face. When one is, or a step was refused, the hull is made again from the
-    points joggled (as qhull's QJ option does) by up to _JOGGLE x `eps`, ten
-    times more each time, so that no four are coplanar but by chance.
-    """
-    rng = np.random.default_rng(0)
-    moved, joggle, step = points, 0.0, eps
-    for attempt in range(_JOGGLE_ATTEMPTS + 1):
-        try:
-            triangles = _QuickHull(moved, simplex, step).run()
-            normals, offsets = _planes(moved, triangles)
-            slack = _SLACK * step + 2.0 * joggle
-            if (points @ normals.T - offsets).max() <= slack:
-                return triangles, moved, slack
-        except _Degenerate:
-            pass
-        joggle = _JOGGLE * 10.0**attempt * eps
-        moved = points + rng.uniform(-joggle, joggle, points.shape)
-        # Joggled points are coplanar only by chance, so only float64 rounding is tolerated: a thick plane would
-        # leave dents that thin faces turn into large errors.
-        step = _FINE * float(np.abs(moved).max())
-    raise RuntimeError(f"no convex hull of {len(points)} points, even joggled by {joggle:.3g}")
-
-
-class _Degenerate(Exception):
-    """A step would break the surface: the faces an eye sees are not a disk, or it is on a horizon edge's line."""
-
-
-class _QuickHull:
-    """Incremental hull state: triangles with their planes, in arrays that grow, and each point's face.
-
-    A dead face keeps its row with an infinite offset, so no point is ever above
-    it; a point inside the hull so far has height -inf. A step is a dozen numpy
-    calls: with a few hundred points their overhead, not arithmetic, is the cost.
-    """
-
-    def __init__(self, points: np.ndarray, simplex: np.ndarray, eps: float) -> None:
-        self.points, self.eps = points, eps
-        a, b, c, d = simplex
-        faces = np.array([[a, b, c], [a, c, d], [a, d, b], [b, d, c]])
-        normals, offsets = _planes(points, faces)
-        inward = normals @ points[simplex].mean(axis=0) - offsets > 0.0
-        faces[inward] = faces[inward][:, ::-1]
-        capacity = 4 * len(points) + 16
-        self.faces = np.zeros((capacity, 3), np.int64)
-        self.normals = np.zeros((capacity, 3))
-        self.offsets = np.full(capacity, np.inf)
-        self.count = 0
-        self._append(faces)
-        self.owner = np.full(len(points), -1)
-        self.height = np.full(len(points), -np.inf)
-        outside = np.ones(len(points), bool)
-        outside[simplex] = False
-        self._assign(np.flatnonzero(outside))
-
-    def _append(self, faces: np.ndarray, planes: tuple[np.ndarray, np.ndarray] | None = None) -> None:
-        end = self.count + len(faces)
-        if end > len(self.faces):  # grow, keeping face indices (points refer to them)
-            for name, fill in (("faces", 0), ("normals", 0.0), ("offsets", np.inf)):
-                array = getattr(self, name)
-                grown = np.full((2 * end, *array.shape[1:]), fill, array.dtype)
-                grown[: self.count] = array[: self.count]
-                setattr(self, name, grown)
-        self.faces[self.count : end] = faces
-        self.normals[self.count : end], self.offsets[self.count : end] = planes or _planes(self.points, faces)
-        self.count = end
-
-    def _assign(self, candidates: np.ndarray) -> None:
-        """Give each candidate the face it is highest above, or height -inf when it is inside every face."""
-        heights = self.points[candidates] @ self.normals[: self.count].T - self.offsets[: self.count]
-        best = heights.argmax(axis=1)
-        top = heights[np.arange(len(candidates)), best]
-        self.owner[candidates] = best
-        self.height[candidates] = np.where(top > self.eps, top, -np.inf)
-
-    def run(self) -> np.ndarray:
-        while True:
-            eye = int(self.height.argmax())
-            if self.height[eye] == -np.inf:
-                n = self.count
-                return self.faces[:n][self.offsets[:n] < np.inf]
-            self._add(eye)
-
-    def _add(self, eye: int) -> None:
-        n = self.count
-        heights = self.normals[:n] @ self.points[eye] - self.offsets[:n]
-        region = self._visible(int(self.owner[eye]), np.flatnonzero(heights > -self.eps))
-        horizon = np.array(_horizon(self.faces[region].tolist()), dtype=np.int64)
-        a, b = self.points[horizon[:, 0]], self.points[horizon[:, 1]]
-        normals = _cross(b - a, self.points[eye] - a)
-        lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-        # The length is |ab| times the eye's distance from the edge's line.
-        if (lengths <= self.eps * np.sqrt(np.einsum("ij,ij->i", b - a, b - a))).any():
-            raise _Degenerate  # the eye is on the line of a horizon edge: its new face has no plane
-        normals /= lengths[:, None]
-        visible = np.zeros(n, bool)
-        visible[region] = True
-        self.offsets[:n][visible] = np.inf
-        self.height[eye] = -np.inf
-        moved = np.flatnonzero((self.height > -np.inf) & visible[self.owner])
-        offsets = np.einsum("ij,ij->i", normals, a)
-        self._append(np.column_stack([horizon, np.full(len(horizon), eye)]), (normals, offsets))
-        if len(moved):
-            self._assign(moved)
-
-    def _visible(self, top: int, above: np.ndarray) -> list[int]:
-        """The faces in `above` (the eye is not more than eps below them) reached from `top` across edges.
-
-        Faces the eye is nearly level with go too: on a box's face, the sign of
-        its height would be rounding. Such a face can touch the others at a
-        corner only, and taking it would pinch the horizon (the bug this fixed:
-        737 float32 points of a cut sphere gave 65k triangles and 1,300 times
-        the hull's volume).
-        """
-        across = {}
-        for face, (a, b, c) in zip(above.tolist(), self.faces[above].tolist()):
-            across[b, a] = across[c, b] = across[a, c] = face
-        region, stack = {top}, [top]
-        while stack:
-            a, b, c = self.faces[stack.pop()].tolist()
-            for edge in ((a, b), (b, c), (c, a)):
-                face = across.get(edge)
-                if face is not None and face not in region:
-                    region.add(face)
-                    stack.append(face)
-        return list(region)
-
-
-def _horizon(region: list[list[int]]) -> list[tuple[int, int]]:
-    """The edges around a region of faces, which must be one loop through distinct corners."""
-    edges = {edge for a, b, c in region for edge in ((a, b), (b, c), (c, a))}
-    # An edge of the region is on its horizon when its reverse is not in the region.
-    rim = [(a, b) for a, b in edges if (b, a) not in edges]
-    following = dict(rim)
-    start = rim[0][0]
-    corner, steps = following[start], 1
-    while corner != start and corner in following and steps < len(rim):
-        corner, steps = following[corner], steps + 1
-    if len(following) != len(rim) or corner != start or steps != len(rim):
-        raise _Degenerate  # a corner starts two rim edges, or the rim is more than one loop
-    return rim

@@ -17,6 +17,10 @@ import numpy as np
 from .mesh_data import MeshData, check_positions
 from .ragged import offsets_from_sizes
 from .transforms import unit_exponent
+from .welding import position_classes
+
+# Vertices this fraction of the mesh's size apart count as one when telling whether it is closed (seams).
+_SEAM_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -198,3 +202,26 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
         return float(_scaled_back(volume, -3 * k, "volume")), reference
     center = np.array([det @ (ax + bx + cx), det @ (ay + by + cy), det @ (az + bz + cz)]) / (24.0 * volume)
     return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference
+
+
+def is_closed(mesh: MeshData) -> bool:
+    """Whether `mesh` encloses a volume: every edge has an even number of faces once vertices at one position
+    (a split at UV seams or hard edges) are welded. A mesh without faces is not closed.
+
+    Only the edges with an odd number of faces are welded, so a closed mesh costs one count of its corners.
+    """
+    if mesh.num_faces == 0:
+        return False
+    uses = np.bincount(mesh.corner_edges, minlength=mesh.num_edges)
+    odd = np.flatnonzero(uses % 2 == 1)
+    if not len(odd):
+        return True
+    ends = mesh.edges[odd]
+    vertices, local = np.unique(ends, return_inverse=True)
+    size = float(np.ptp(mesh.positions, axis=0).max())
+    welded = position_classes(mesh.positions[vertices].astype(np.float64), _SEAM_TOLERANCE * size)
+    a, b = welded[local.reshape(-1, 2)].T
+    keep = a != b  # an edge welded onto a point has no length: it bounds nothing
+    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)[keep]
+    _, counts = np.unique(pairs, axis=0, return_counts=True)
+    return bool((counts % 2 == 0).all())
