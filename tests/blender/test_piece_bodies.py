@@ -1,0 +1,144 @@
+"""What pieces weigh and which pieces there are: masses that add up cut after cut, open meshes included, and
+slivers that join their neighbour or are dropped with a note, never launched alone."""
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import blade_slice  # noqa: E402
+from blade_slice.core.mesh.convex import solid_volume  # noqa: E402
+from blade_slice.core.mesh.mass import is_closed  # noqa: E402
+from blade_slice.cut.slicing import SliceOptions, cut_object  # noqa: E402
+from blade_slice.mesh.mesh_io import read_mesh  # noqa: E402
+from blade_slice.physics import handoff, rigid_bodies  # noqa: E402
+from blade_slice.physics.hulls import hull_volume  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
+from tests.support.quickhull import hull_volume as reference_hull_volume  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("registered_addon")
+
+# Planes through Suzanne that leave pieces of all sizes, the ears and eyes falling into parts.
+STROKES = [((0.0, 0.0, 0.1), (0.2, 0.1, 1.0)), ((0.35, 0.0, 0.0), (1.0, 0.2, 0.1)), ((0.0, -0.2, 0.0), (0.1, 1.0, 0.3))]
+
+
+@pytest.fixture
+def world(scene):
+    rigid_bodies.ensure_rigid_body_world(scene)
+    return scene
+
+
+def suzanne(mass: float | None = 6.0) -> bpy.types.Object:
+    bpy.ops.mesh.primitive_monkey_add()
+    obj = bpy.context.object
+    if mass is not None:
+        bpy.context.scene.rigidbody_world.collection.objects.link(obj)
+        obj.rigid_body.mass = mass
+    return obj
+
+
+def weight(piece: bpy.types.Object) -> float:
+    """A piece's mass: the one its body will get while it is in flight, else its body's."""
+    return float(piece[handoff.MASS_KEY]) if handoff.MASS_KEY in piece else piece.rigid_body.mass
+
+
+def world_volume(obj: bpy.types.Object) -> float:
+    data, _ = read_mesh(obj)
+    return solid_volume(data, hull_volume) * abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3]))
+
+
+def test_blenders_hull_volume_agrees_with_the_reference_hull():
+    rng = np.random.default_rng(3)
+    for points in (rng.normal(size=(64, 3)), rng.uniform(-1, 1, (262, 3)) * [2.0, 0.5, 0.01]):
+        assert hull_volume(points) == pytest.approx(reference_hull_volume(points), rel=1e-5)
+    assert hull_volume(np.zeros((3, 3))) == 0.0
+    assert hull_volume(rng.normal(size=(20, 3)) * [1.0, 1.0, 0.0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_suzanne_is_open_and_weighs_as_its_hull(world):
+    obj = suzanne(mass=None)
+    data, _ = read_mesh(obj)
+    assert not is_closed(data)
+    full_hull = reference_hull_volume(data.positions)
+    assert 0.9 * full_hull < world_volume(obj) <= full_hull * (1 + 1e-6)  # inscribed in the hull, and close
+    pieces = blade_slice.slice_object(obj, *STROKES[0])
+    density = rigid_bodies.get_preferences().density  # the add-on's preference: the source has no body
+    for piece in pieces:
+        assert piece.rigid_body.mass == pytest.approx(max(density * world_volume(piece), 0.001), rel=1e-6)
+
+
+@pytest.mark.parametrize("in_flight", [True, False], ids=["in flight", "handed over"])
+def test_recutting_suzanne_keeps_her_mass(world, in_flight):
+    obj = suzanne(mass=6.0)
+    options = SliceOptions()
+    pieces = list(cut_object(obj, *STROKES[0], options))
+    if not in_flight:
+        blade_slice.cut.slicing.hand_over_now(world)
+    assert sum(weight(p) for p in pieces) == pytest.approx(6.0, rel=0.01)
+    for stroke in STROKES[1:]:
+        heaviest = max(pieces, key=weight)
+        before = weight(heaviest)
+        made = cut_object(heaviest, *stroke, options)
+        assert made is not None and len(made) >= 2
+        if not in_flight:
+            blade_slice.cut.slicing.hand_over_now(world)
+        assert sum(weight(p) for p in made) == pytest.approx(before, rel=0.01)
+        pieces = [p for p in pieces if p is not heaviest] + list(made)
+    assert sum(weight(p) for p in pieces) == pytest.approx(6.0, rel=0.01)
+    # Shared out by volume: each piece's share of the mass is its share of the volume.
+    volumes = np.array([world_volume(p) for p in made])
+    masses = np.array([weight(p) for p in made])
+    np.testing.assert_allclose(masses / masses.sum(), volumes / volumes.sum(), rtol=1e-6)
+
+
+def two_boxes(link_object, gap: float, small: float) -> bpy.types.Object:
+    """A 1 m box, and a `small` cube `gap` above its top corner, in one mesh."""
+    mesh = bpy.data.meshes.new("Boxes")
+    big = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+    tiny = np.array([[x, y, z] for x in (0, small) for y in (0, small) for z in (0, small)]) + [0.5, 0.5, 0.5 + gap]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = [tuple(i + offset for i in quad) for offset in (0, 8) for quad in quads]
+    mesh.from_pydata(np.concatenate([big, tiny]).tolist(), [], faces)
+    mesh.update()
+    return link_object(mesh, "Boxes")
+
+
+@pytest.mark.parametrize("physics", [True, False])
+def test_a_sliver_joins_the_nearest_piece_of_its_half(world, link_object, physics):
+    obj = two_boxes(link_object, gap=0.01, small=0.01)
+    pieces = blade_slice.slice_object(obj, (0, 0, 0), (0, 0, 1), physics=physics)
+    assert (len(pieces.upper), len(pieces.lower)) == (1, 1) and pieces.dropped == 0
+    assert len(pieces.upper[0].data.vertices) > len(pieces.lower[0].data.vertices)  # it carries the crumb
+    if physics:
+        assert sum(p.rigid_body.mass for p in pieces) == pytest.approx(
+            rigid_bodies.get_preferences().density * (1.0 + 1e-6), rel=1e-6
+        )
+
+
+def test_without_a_sliver_size_the_crumb_is_a_piece_of_its_own(world, link_object):
+    obj = two_boxes(link_object, gap=0.01, small=0.01)
+    pieces = blade_slice.slice_object(obj, (0, 0, 0), (0, 0, 1), physics=False, sliver_size=0.0)
+    assert (len(pieces.upper), len(pieces.lower)) == (2, 1)
+
+
+def test_a_half_that_is_all_sliver_is_dropped_with_a_note(world, link_object):
+    obj = two_boxes(link_object, gap=0.3, small=0.01)
+    reports = []
+    through_the_crumb = (0, 0, 0.5 + 0.3 + 0.005)
+    made = cut_objects(
+        bpy.context, [obj], through_the_crumb, (0, 0, 1), SliceOptions(), lambda _kinds, text: reports.append(text)
+    )
+    assert len(made) == 1  # the box with the crumb's lower half, which joined it
+    assert len(made[0].data.vertices) == 16
+    assert "Note: Boxes: 1 piece smaller than the Sliver Size dropped" in reports
+
+
+def test_an_object_smaller_than_the_sliver_size_is_not_cut(world, link_object):
+    bpy.ops.mesh.primitive_cube_add(size=0.01)
+    obj = bpy.context.object
+    names = {o.name for o in bpy.data.objects}
+    with pytest.raises(blade_slice.SliceError, match="sliver size"):
+        blade_slice.slice_object(obj, (0, 0, 0), (0, 0, 1))
+    assert {o.name for o in bpy.data.objects} == names
+    with pytest.raises(blade_slice.SliceError, match="sliver_size"):
+        SliceOptions(sliver_size=-1.0)
