@@ -3,16 +3,17 @@
 Core (any venv): for half spheres of 10k to 330k triangles, the reduced hull's
 time against a slice of the same sphere (the reference, measured here), its
 point count and its volume error against the piece's own volume (a convex
-piece is its own hull); the quickhull of the reduced points; the quickhull of
-64 to 1,000 points on a sphere and of float32 half spheres with their caps
-(against a slice); and the convex decomposition of concave meshes.
-Blender (needs bpy): a 330k-triangle half sphere dropped on the ground with
-Blender's hull of all its vertices (today's shape) against `setup_collision`'s
-reduced hull - the first step, where Bullet builds the hull, and later frames -;
-and a box with Blender's Mesh shape, default margin against MESH_MARGIN: rest
-height, pop after a kinematic hand-off, climb at time scale 0.1.
+piece is its own hull); the reference quickhull (tests/support) of the reduced
+points, of 64 to 1,000 points on a sphere and of float32 half spheres with
+their caps (against a slice); and the convex decomposition of concave meshes.
+Blender (needs bpy): bmesh.ops.convex_hull against the reference quickhull;
+`setup_collision` per piece of up to 10k faces against the core's cut of its
+source (medians of 7, in turns); with --big, a 330k-triangle half sphere
+dropped on the ground with Blender's hull of all its vertices against
+`setup_collision`'s reduced hull - the first step, where Bullet builds the
+hull, and later frames.
 
-Run: python benchmarks/bench_collision.py   (any venv; the Blender part needs bpy)
+Run: python benchmarks/bench_collision.py [--blender-only] [--big]   (any venv; the Blender part needs bpy)
 """
 
 from __future__ import annotations
@@ -28,10 +29,12 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from blade_slice.core.mesh import convex  # noqa: E402
 from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
 from blade_slice.core.mesh.mesh_data import MeshData  # noqa: E402
+from blade_slice.core.mesh.welding import position_classes  # noqa: E402
 from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
-from tests.support import primitives  # noqa: E402
+from tests.support import primitives, quickhull  # noqa: E402
 
 REPEAT = 3
+MEDIAN_OF = 7
 PLANE = ((0.0, 0.0, 0.0), (0.3, 0.1, 1.0))
 SPHERES = ((72, 72), (160, 160), (320, 320), (574, 576))  # segments, rings: half spheres of 10k..330k triangles
 
@@ -64,7 +67,7 @@ def print_core() -> None:
     for segments, rings in SPHERES:
         piece, slice_seconds = half_sphere(segments, rings)
         reduce_seconds, points = best_seconds(lambda piece=piece: convex.reduced_hull_points(piece.positions))
-        hull_seconds, volume = best_seconds(lambda points=points: convex.hull_volume(points))
+        hull_seconds, volume = best_seconds(lambda points=points: quickhull.hull_volume(points))
         own = volume_and_center(piece)[0]
         print(
             f"  {piece.num_faces:9,} {piece.num_vertices:9,} {slice_seconds * 1e3:10.1f} {reduce_seconds * 1e3:10.1f}"
@@ -93,27 +96,109 @@ def print_core() -> None:
         ("torus 480 x 240", primitives.torus(480, 240)),
         ("half sphere 330k (convex)", half_sphere(*SPHERES[-1])[0]),
     ):
-        seconds, parts = best_seconds(lambda mesh=mesh: convex.convex_parts(mesh), repeat=1)
-        ratio = sum(convex.hull_volume(p) for p in parts) / volume_and_center(mesh)[0]
+        seconds, parts = best_seconds(lambda mesh=mesh: convex.convex_parts(mesh, quickhull.hull_volume), repeat=1)
+        ratio = sum(quickhull.hull_volume(p) for p in parts) / volume_and_center(mesh)[0]
         print(f"  {name:25} {mesh.num_vertices:9,} {len(parts):6} {seconds * 1e3:7.0f}   {ratio:.3f}")
 
 
 def print_hull(label: str, points: np.ndarray, volume: float | None, reference: float) -> None:
     """One quickhull's time, its vertex count and its volume's error against `volume` (a convex piece's own)."""
-    seconds, hull = best_seconds(lambda: convex.convex_hull(points))
+    seconds, hull = best_seconds(lambda: quickhull.convex_hull(points))
     error = "" if volume is None else f"{(volume - hull.volume) / volume:13.3%}"
     print(
         f"  {label:40} {len(points):6} {seconds * 1e3:8.1f} {seconds / reference:8.2f} {len(hull.vertices):9} {error}"
     )
 
 
-def print_blender() -> None:
+def print_blender(big: bool) -> None:
     import bpy
 
-    from blade_slice.physics.collision_shapes import MESH_MARGIN, setup_collision
+    print(f"blender {bpy.app.version_string}")
+    print_hull_engines()
+    print_setup_costs(bpy)
+    if big:
+        print_big_piece(bpy)
+
+
+def print_hull_engines() -> None:
+    """bmesh.ops.convex_hull's volume against the reference quickhull's, on the same points, in turns."""
+    from blade_slice.physics.hulls import hull_volume
+
+    print(
+        f"  hull volume of points on a sphere: bmesh against the reference quickhull (median of {MEDIAN_OF}, in turns)"
+    )
+    print("  points  bmesh ms  quickhull ms  x quickhull")
+    rng = np.random.default_rng(0)
+    for count in (64, 262, 1000):
+        points = rng.normal(size=(count, 3))
+        points /= np.linalg.norm(points, axis=1)[:, None]
+        ours, theirs = interleaved([lambda p=points: hull_volume(p), lambda p=points: quickhull.hull_volume(p)])
+        print(f"  {count:6} {ours * 1e3:9.2f} {theirs * 1e3:13.2f} {ours / theirs:12.3f}")
+
+
+def print_setup_costs(bpy) -> None:
+    """`setup_collision` per piece of up to 10k faces, against the core's cut that made the piece (in turns)."""
+    from blade_slice.physics.collision_shapes import CONVEX_KEY, setup_collision
+
+    scene = ground_scene(bpy)
+    rows = []
+    for label, source, plane, convex_known in (
+        ("half sphere, first test", primitives.uv_sphere(100, 100, triangulate=True), PLANE, False),
+        ("half sphere, known convex", primitives.uv_sphere(100, 100, triangulate=True), PLANE, True),
+        ("half of a dense box", dense_box(), PLANE, False),
+        ("box corner (8 vertices)", primitives.cube(1.0), ((0.3, 0.3, 0.3), (1.0, 1.0, 1.0)), False),
+        ("half torus (concave)", primitives.torus(96, 48), ((0.0, 0.0, 0.0), (0.0, 1.0, 0.05)), False),
+    ):
+        piece_data = centered(slice_mesh(source, *plane).lower)
+        piece = mesh_object(bpy, scene, label, piece_data, (0.0, 0.0, 1.0))
+
+        def setup(piece=piece, piece_data=piece_data, convex_known=convex_known):
+            if CONVEX_KEY in piece and not convex_known:
+                del piece[CONVEX_KEY]
+            return setup_collision(scene, piece, piece_data, "AUTO")
+
+        if convex_known:
+            piece[CONVEX_KEY] = True
+        rows.append((label, piece_data, setup, lambda source=source, plane=plane: slice_mesh(source, *plane)))
+    print(f"  setup_collision per piece (AUTO; median of {MEDIAN_OF}, in turns with the core's cut of its source)")
+    print("  piece                         faces  helpers  setup ms  cut ms  x cut")
+    for label, piece_data, setup, cut in rows:
+        ours, reference = interleaved([setup, cut])
+        helpers = len(setup())
+        print(
+            f"  {label:27} {piece_data.num_faces:7,} {helpers:8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
+            f" {ours / reference:6.2f}"
+        )
+
+
+def dense_box(cells: int = 58) -> MeshData:
+    """A closed unit box of 6 x cells^2 quads (a half has 10k faces at 58): convex, with many more vertices than
+    its hull."""
+    t = np.linspace(-0.5, 0.5, cells + 1)
+    u, v = (grid.reshape(-1) for grid in np.meshgrid(t, t, indexing="ij"))
+    i, j = (grid.reshape(-1) for grid in np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij"))
+    corner = i * (cells + 1) + j
+    quad = np.stack([corner, corner + cells + 1, corner + cells + 2, corner + 1], axis=1)
+    positions, faces = [], []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            side = np.zeros((len(u), 3))
+            side[:, axis], side[:, (axis + 1) % 3], side[:, (axis + 2) % 3] = 0.5 * sign, u, v
+            a, b, c = side[quad[0, :3]]
+            outward = np.dot(np.cross(b - a, c - a), np.eye(3)[axis] * sign) > 0
+            faces.append((quad if outward else quad[:, ::-1]) + len(positions) * len(u))
+            positions.append(side)
+    quads = np.concatenate(faces)
+    points = np.concatenate(positions)
+    kept, welded = np.unique(position_classes(points, 1e-9), return_inverse=True)  # the sides share their rims
+    return MeshData(points[kept], welded[quads.reshape(-1)], np.arange(len(quads) + 1) * 4)
+
+
+def print_big_piece(bpy) -> None:
+    from blade_slice.physics.collision_shapes import setup_collision
 
     piece_data = half_sphere(*SPHERES[-1])[0]
-    print(f"blender {bpy.app.version_string}: a {piece_data.num_faces:,}-triangle half sphere dropped on the ground")
+    print(f"  a {piece_data.num_faces:,}-triangle half sphere dropped on the ground")
     print("  shape                           setup ms  first step ms  later frames median ms  rests at mm")
     reference = None
     for label, shape in (("Blender's hull of all vertices", None), ("setup_collision AUTO", "AUTO")):
@@ -144,28 +229,17 @@ def print_blender() -> None:
                 f"  ratio to Blender's hull: first step {first / reference[0]:.4f}, "
                 f"later frames {median / reference[1]:.3f}"
             )
-    print("  a 0.4 m box with the Mesh shape, handed off by two kinematic frames (mm above the ground)")
-    print("  margin               time scale  at rest  highest after release")
-    box = primitives.cube(0.4)
-    for label, margin in (("Blender's default", None), (f"MESH_MARGIN {MESH_MARGIN}", MESH_MARGIN)):
-        for time_scale in (1.0, 0.1):
-            scene = ground_scene(bpy)
-            scene.rigidbody_world.time_scale = time_scale
-            piece = mesh_object(bpy, scene, "Box", box, (0.0, 0.0, 0.25))
-            body = piece.rigid_body
-            body.collision_shape = "MESH"
-            if margin is not None:
-                setup_collision(scene, piece, box, "MESH")
-            for frame in (1, 2, 3):
-                piece.location = (0.05 * (frame - 1) * time_scale, 0.0, 0.25)
-                piece.keyframe_insert("location", frame=frame)
-                body.kinematic = frame <= 2
-                body.keyframe_insert("kinematic", frame=frame)
-            heights = []
-            for frame in range(1, 300):
-                scene.frame_set(frame)
-                heights.append(lowest(piece, box))
-            print(f"  {label:20} {time_scale:10} {heights[-1] * 1e3:8.1f} {max(heights[3:]) * 1e3:10.1f}")
+
+
+def interleaved(runs, rounds: int | None = None) -> list[float]:
+    """The median seconds of each of `runs`, run in turns `rounds` times (MEDIAN_OF)."""
+    times: list[list[float]] = [[] for _ in runs]
+    for _ in range(rounds or MEDIAN_OF):
+        for run, spent in zip(runs, times):
+            began = time.perf_counter()
+            run()
+            spent.append(time.perf_counter() - began)
+    return [float(np.median(spent)) for spent in times]
 
 
 def ground_scene(bpy):
@@ -200,13 +274,15 @@ def lowest(obj, data: MeshData) -> float:
 
 
 def main() -> None:
-    print_core()
+    big = "--big" in sys.argv
+    if "--blender-only" not in sys.argv:
+        print_core()
     try:
         import bpy  # noqa: F401
     except ImportError:
         print("blender: skipped (no bpy in this Python)")
         return
-    print_blender()
+    print_blender(big)
 
 
 if __name__ == "__main__":
