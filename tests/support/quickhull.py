@@ -239,9 +239,7 @@ class _QuickHull:
 
         Faces the eye is nearly level with go too: on a box's face, the sign of
         its height would be rounding. Such a face can touch the others at a
-        corner only, and taking it would pinch the horizon (the bug this fixed:
-        737 float32 points of a cut sphere gave 65k triangles and 1,300 times
-        the hull's volume).
+        corner only, and taking it would pinch the horizon (docs/collision.md).
         """
         across = {}
         for face, (a, b, c) in zip(above.tolist(), self.faces[above].tolist()):
