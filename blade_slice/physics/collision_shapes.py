@@ -20,6 +20,7 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import MAX_HULL_POINTS, convex_parts, reduced_hull_points, spans_volume
+from ..core.mesh.mass import is_closed
 from .hulls import hull_volume
 
 SHAPES = ("AUTO", "CONVEX_HULL")
@@ -48,8 +49,9 @@ def setup_collision(
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
     of mass), as written to it. Shapes:
     - "AUTO": one reduced hull for a convex piece (tested, or known from
-      `CONVEX_KEY`), a compound of at most MAX_HELPERS convex parts for a concave
-      one (hull volume more than `core.mesh.convex.CONCAVITY` above its own).
+      `CONVEX_KEY`) and for an open one, a compound of at most MAX_HELPERS convex
+      parts for a concave one (hull volume more than `core.mesh.convex.CONCAVITY`
+      above its own).
     - "CONVEX_HULL": one reduced hull.
     A part whose points are flat gets no helper. Helpers made by an earlier call
     are removed first. Remove the returned helpers together with the piece
@@ -62,7 +64,8 @@ def setup_collision(
         raise ValueError(f"collision shape must be one of {SHAPES}, got {shape!r}")
     body = _checked_body(scene, piece, local_mesh)
     remove_collision_helpers(piece)
-    if shape == "CONVEX_HULL" or piece.get(CONVEX_KEY):
+    # An open piece has no volume of its own to test its hull against: it weighs as its hull and collides so.
+    if shape == "CONVEX_HULL" or piece.get(CONVEX_KEY) or not is_closed(local_mesh):
         parts = [reduced_hull_points(local_mesh.positions)]
     else:
         parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS)

@@ -460,3 +460,28 @@ def test_deleting_a_piece_removes_its_helpers(scene, registered_addon):
     bpy.context.view_layer.update()
     assert not [name for name in names if name in bpy.data.objects]
     assert not [m for m in bpy.data.meshes if ".hull." in m.name and m.users]
+
+
+def test_an_open_piece_collides_as_one_hull(scene):
+    sphere = primitives.uv_sphere(64, 32, radius=0.5)
+    open_sphere = MeshData(sphere.positions, sphere.corner_verts[: sphere.face_offsets[-9]], sphere.face_offsets[:-8])
+    data, _center = centered(open_sphere)
+    piece = new_object(scene, "Bowl", data, (0.0, 0.0, 1.0))
+    add_body(scene, piece)
+    assert len(setup_collision(scene, piece, data, "AUTO")) == 1  # its signed volume says nothing of its shape
+    heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
+    assert -0.012 < heights[-1] < 0.002
+
+
+def test_suzanne_shattered_gets_few_helpers_out_of_sight(scene, registered_addon):
+    import blade_slice
+
+    bpy.ops.mesh.primitive_monkey_add(location=(0.0, 0.0, 1.5))
+    pieces = blade_slice.shatter_object(bpy.context.object, 14, seed=1)
+    helpers = [o for o in bpy.data.objects if collision_shapes.is_collision_helper(o)]
+    per_piece = [len(collision_shapes.collision_helpers(p)) for p in pieces]
+    assert max(per_piece) <= collision_shapes.MAX_HELPERS
+    assert sum(per_piece) == len(helpers) < len(pieces)  # open pieces collide as one hull, most with no helper
+    collection = collision_shapes.helper_collection(scene)
+    assert all(collection in h.users_collection and not h.visible_get() for h in helpers)
+    assert not [o for o in scene.collection.objects if collision_shapes.is_collision_helper(o)]

@@ -142,3 +142,23 @@ def test_an_object_smaller_than_the_sliver_size_is_not_cut(world, link_object):
     assert {o.name for o in bpy.data.objects} == names
     with pytest.raises(blade_slice.SliceError, match="sliver_size"):
         SliceOptions(sliver_size=-1.0)
+
+
+def test_pieces_of_a_convex_piece_are_not_tested_for_convexity_again(world, monkeypatch):
+    from blade_slice.physics import collision_shapes
+
+    tested = []
+    real = collision_shapes.convex_parts
+    monkeypatch.setattr(
+        collision_shapes, "convex_parts", lambda mesh, *a, **k: tested.append(mesh) or real(mesh, *a, **k)
+    )
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32)
+    ball = bpy.context.object
+    world.rigidbody_world.collection.objects.link(ball)
+    pieces = blade_slice.slice_object(ball, (0, 0, 0.1), (0.2, 0.1, 1.0))
+    assert len(tested) == 2 and all(p[collision_shapes.CONVEX_KEY] for p in pieces)
+    again = blade_slice.slice_object(pieces[0], pieces[0].matrix_world.translation, (1.0, 0.3, 0.2))
+    assert len(tested) == 2  # its halves inherit what it was found to be
+    for piece in again:
+        assert piece[collision_shapes.CONVEX_KEY]
+        assert len(collision_shapes.collision_helpers(piece)) == 1
