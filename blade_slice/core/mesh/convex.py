@@ -78,7 +78,7 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
     candidates = _farthest_per_cell(frame)
     reduced = []
     for count in counts:
-        support = (fibonacci_directions(count) @ frame[:, candidates]).argmax(axis=1)
+        support = _product(fibonacci_directions(count), frame[:, candidates]).argmax(axis=1)
         reduced.append(points[np.unique(np.concatenate([candidates[support], extremes]))])
     return reduced
 
@@ -275,10 +275,10 @@ def _outer_volume(points: np.ndarray) -> float:
     if len(points) < 4:
         return 0.0
     directions = _score_directions()
-    support = (points @ directions.T).max(axis=0)
+    support = _product(points, directions.T).max(axis=0)
     lo, hi = points.min(axis=0), points.max(axis=0)
     grid = lo + (hi - lo) * _unit_grid()
-    inside = (grid @ directions.T <= support).all(axis=1)
+    inside = (_product(grid, directions.T) <= support).all(axis=1)
     return float(inside.mean() * np.prod(hi - lo))
 
 
@@ -296,6 +296,12 @@ def _unit_grid() -> np.ndarray:
 # -- reduction ---------------------------------------------------------------
 
 
+def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`a @ b` for these small products without BLAS: its threads cost several times the arithmetic when the
+    cores are busy (1.4 ms against 0.43 ms for (256, 3) x (3, 900) at a load of 9 on 2 cores)."""
+    return np.einsum("ij,jk->ik", a, b)
+
+
 def _whitened(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points as (3, N) rows in their principal axes, each axis scaled to [-1, 1] (flat axes left unscaled),
     and the indices of the lowest and highest point along each of the points' own axes.
@@ -305,8 +311,8 @@ def _whitened(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rows = np.array(points.T, dtype=np.float64, order="C")
     extremes = np.concatenate([rows.argmin(axis=1), rows.argmax(axis=1)])
     rows -= rows.mean(axis=1)[:, None]
-    _values, axes = np.linalg.eigh(rows @ rows.T)
-    frame = axes.T @ rows
+    _values, axes = np.linalg.eigh(_product(rows, rows.T))
+    frame = _product(axes.T, rows)
     half = np.maximum(frame.max(axis=1), -frame.min(axis=1))
     largest = float(half.max())
     if largest > 0.0:
