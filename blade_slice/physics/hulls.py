@@ -1,8 +1,7 @@
 """Convex hull volumes from Blender's `bmesh.ops.convex_hull`, for the core's hull-based logic (`core.mesh.convex`).
 
 The core stays free of bpy, so it takes this function as its `HullVolume`.
-Blender's hull costs 0.05 ms for 64 points, a pure-Python quickhull 5.5 ms
-(docs/collision.md).
+Blender's hull is 25-60 times faster than a quickhull in numpy (docs/collision.md).
 """
 
 from __future__ import annotations
