@@ -176,20 +176,15 @@ def _make_helper(
 
 def _join_compound(scene: bpy.types.Scene, piece: bpy.types.Object, helper: bpy.types.Object) -> None:
     """Link `helper` into the world: the compound only takes children from there. Its body type and mass are
-    unused.
-
-    Its hull gets no embedded margin: Bullet scales a compound's children with the
-    piece but not their margins, so Blender's 4 cm embedded margin left a piece of
-    scale 2 sunk 40 mm into the ground. The piece's own margin, if it sets one, is
-    kept (in world units, as Blender's).
-    """
+    unused. Its hull gets margin 0, or the piece's own margin when the piece sets one: Bullet scales a compound's
+    children with the piece but not their margins (docs/collision.md)."""
     scene.rigidbody_world.collection.objects.link(helper)
     child = helper.rigid_body
     child.collision_shape = "CONVEX_HULL"
     child.use_margin = True
     child.collision_margin = piece.rigid_body.collision_margin if piece.rigid_body.use_margin else 0.0
-    # Unused while it is a child. Should the piece be deleted without it, the orphan stays in the world
-    # as a body of its own: kinematic and alone in collection 20, it neither moves nor touches anything.
+    # Unused while it is a child. Until an orphan is removed (its piece deleted), it stays in the world as a
+    # body of its own: kinematic and alone in collection 20, it neither moves nor touches anything.
     child.kinematic = True
     child.collision_collections = [i == ORPHAN_COLLECTION for i in range(len(child.collision_collections))]
 

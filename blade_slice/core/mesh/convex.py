@@ -275,10 +275,10 @@ def _outer_volume(points: np.ndarray) -> float:
     if len(points) < 4:
         return 0.0
     directions = _score_directions()
-    support = _product(points, directions.T).max(axis=0)
+    support = (points @ directions.T).max(axis=0)
     lo, hi = points.min(axis=0), points.max(axis=0)
     grid = lo + (hi - lo) * _unit_grid()
-    inside = (_product(grid, directions.T) <= support).all(axis=1)
+    inside = (grid @ directions.T <= support).all(axis=1)
     return float(inside.mean() * np.prod(hi - lo))
 
 
@@ -297,9 +297,11 @@ def _unit_grid() -> np.ndarray:
 
 
 def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """`a @ b` for these small products without BLAS: its threads cost several times the arithmetic when the
-    cores are busy (1.4 ms against 0.43 ms for (256, 3) x (3, 900) at a load of 9 on 2 cores)."""
-    return np.einsum("ij,jk->ik", a, b)
+    """`a @ b` without BLAS, for products along a mesh's vertices: BLAS's threads cost several times the
+    arithmetic when the cores are busy (1.4 ms against 0.43 ms for (256, 3) x (3, 900) at a load of 9 on 2
+    cores), though BLAS stays faster for the scoring's short products. A transposed view as `b` takes einsum's
+    slow path (4x), so it is copied first."""
+    return np.einsum("ij,jk->ik", a, np.ascontiguousarray(b))
 
 
 def _whitened(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
