@@ -138,7 +138,7 @@ def print_hull_engines() -> None:
 
 def print_setup_costs(bpy) -> None:
     """`setup_collision` per piece of up to 10k faces, against the core's cut that made the piece (in turns)."""
-    from blade_slice.physics.collision_shapes import CONVEX_KEY, setup_collision
+    from blade_slice.physics.collision_shapes import CONVEX_KEY, remove_collision_helpers, setup_collision
 
     scene = ground_scene(bpy)
     rows = []
@@ -152,18 +152,22 @@ def print_setup_costs(bpy) -> None:
         piece_data = centered(slice_mesh(source, *plane).lower)
         piece = mesh_object(bpy, scene, label, piece_data, (0.0, 0.0, 1.0))
 
-        def setup(piece=piece, piece_data=piece_data, convex_known=convex_known):
+        def setup(piece=piece, piece_data=piece_data):
+            return setup_collision(scene, piece, piece_data, "AUTO")
+
+        def fresh(piece=piece, convex_known=convex_known):
+            """As a new piece: no helpers yet, and its convexity known only if inherited."""
+            remove_collision_helpers(piece)
             if CONVEX_KEY in piece and not convex_known:
                 del piece[CONVEX_KEY]
-            return setup_collision(scene, piece, piece_data, "AUTO")
 
         if convex_known:
             piece[CONVEX_KEY] = True
-        rows.append((label, piece_data, setup, lambda source=source, plane=plane: slice_mesh(source, *plane)))
+        rows.append((label, piece_data, setup, fresh, lambda source=source, plane=plane: slice_mesh(source, *plane)))
     print(f"  setup_collision per piece (AUTO; median of {MEDIAN_OF}, in turns with the core's cut of its source)")
     print("  piece                         faces  helpers  setup ms  cut ms  x cut")
-    for label, piece_data, setup, cut in rows:
-        ours, reference = interleaved([setup, cut])
+    for label, piece_data, setup, fresh, cut in rows:
+        ours, reference = interleaved([setup, cut], before=[fresh, None])
         helpers = len(setup())
         print(
             f"  {label:27} {piece_data.num_faces:7,} {helpers:8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
@@ -231,11 +235,14 @@ def print_big_piece(bpy) -> None:
             )
 
 
-def interleaved(runs, rounds: int | None = None) -> list[float]:
-    """The median seconds of each of `runs`, run in turns `rounds` times (MEDIAN_OF)."""
+def interleaved(runs, rounds: int | None = None, before=None) -> list[float]:
+    """The median seconds of each of `runs`, run in turns `rounds` times (MEDIAN_OF); `before[k]`, if given,
+    runs untimed before each run of `runs[k]`."""
     times: list[list[float]] = [[] for _ in runs]
     for _ in range(rounds or MEDIAN_OF):
-        for run, spent in zip(runs, times):
+        for run, prepare, spent in zip(runs, before or [None] * len(runs), times):
+            if prepare is not None:
+                prepare()
             began = time.perf_counter()
             run()
             spent.append(time.perf_counter() - began)
