@@ -162,3 +162,16 @@ def test_pieces_of_a_convex_piece_are_not_tested_for_convexity_again(world, monk
     for piece in again:
         assert piece[collision_shapes.CONVEX_KEY]
         assert len(collision_shapes.collision_helpers(piece)) == 1
+
+
+def test_a_piece_cut_again_without_physics_takes_its_helpers_along(world):
+    from blade_slice.physics import collision_shapes
+
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32)
+    ball = bpy.context.object
+    world.rigidbody_world.collection.objects.link(ball)
+    piece = blade_slice.slice_object(ball, (0, 0, 0.1), (0.2, 0.1, 1.0))[0]
+    names = [h.name for h in collision_shapes.collision_helpers(piece)]
+    assert names == [f"{piece.name}.hull.01"]
+    blade_slice.slice_object(piece, piece.matrix_world.translation, (1.0, 0.0, 0.0), physics=False)
+    assert not [name for name in names if name in bpy.data.objects]
