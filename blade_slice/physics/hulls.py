@@ -20,7 +20,7 @@ def hull_volume(points: np.ndarray) -> float:
         add = bm.verts.new
         for point in points.tolist():
             add(point)
-        bmesh.ops.convex_hull(bm, input=bm.verts)
+        bmesh.ops.convex_hull(bm, input=bm.verts[:])
         return abs(bm.calc_volume())
     finally:
         bm.free()
