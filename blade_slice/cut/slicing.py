@@ -280,10 +280,12 @@ def split_into_parts(half: tuple, separate: bool, sliver_size: float = 0.0) -> l
 
     A part whose bounding box's diagonal is below `sliver_size` (in the mesh's
     units) joins the nearest part of the half (`split_parts`); a half that is all
-    sliver gives nothing.
+    sliver gives nothing. Parts that overlap (a shell inside a shell) stay one
+    piece: as rigid bodies they would start inside one another.
     """
     if separate:
-        parts = [(part.mesh, part.cap_faces, part.cap_edges) for part in split_parts(*half, min_size=sliver_size)]
+        pieces = split_parts(*half, min_size=sliver_size, join_overlapping=True)
+        parts = [(part.mesh, part.cap_faces, part.cap_edges) for part in pieces]
     else:
         parts = [half]
     return [part for part in parts if not _is_sliver(part[0], sliver_size)]

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
+from mathutils import Vector  # noqa: E402
 
 import blade_slice  # noqa: E402
 from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
@@ -66,6 +67,26 @@ def test_three_cubes_in_one_mesh_give_three_pieces_a_side(scene):
     pieces = blade_slice.slice_object(cubes, (0, 0, 0.3), (0, 0, 1), physics=False)
     assert (len(pieces.upper), len(pieces.lower)) == (3, 3)
     assert sum(world_volume_and_centre(piece)[0] for piece in pieces) == pytest.approx(3.0)
+
+
+def world_box(obj):
+    corners = np.array([obj.matrix_world @ Vector(corner) for corner in obj.bound_box])
+    return corners.min(axis=0), corners.max(axis=0)
+
+
+def test_suzannes_eyes_stay_with_her_head_and_no_two_pieces_start_inside_one_another(scene):
+    bpy.ops.mesh.primitive_monkey_add()
+    suzanne = bpy.context.active_object
+    pieces = blade_slice.slice_object(suzanne, (0, 0, 0.25), (0, 0, 1), physics=False)  # through the eyes
+    for side in (pieces.upper, pieces.lower):
+        boxes = [world_box(piece) for piece in side]
+        for k, (lo, hi) in enumerate(boxes):
+            for other_lo, other_hi in boxes[k + 1 :]:
+                shared = np.clip(np.minimum(hi, other_hi) - np.maximum(lo, other_lo), 0, None)
+                smaller = np.minimum(hi - lo, other_hi - other_lo)
+                assert (shared / smaller).prod() < 0.5
+    upper_faces = sum(len(piece.data.polygons) for piece in pieces.upper)
+    assert max(len(piece.data.polygons) for piece in pieces.upper) > 0.9 * upper_faces  # the eyes went along
 
 
 def test_parts_can_stay_one_piece(scene):

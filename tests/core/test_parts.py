@@ -150,3 +150,33 @@ def test_bad_cap_indices_and_min_size_are_refused():
     with pytest.raises(ValueError, match="min_size"):
         split_parts(cube(), min_size=float("nan"))
     assert split_parts(MeshData.empty()) == []
+
+
+def test_overlapping_parts_stay_one_when_asked():
+    # A small cube inside a big one (a shell in a shell, as Suzanne's eyes in her head) and a cube that
+    # pokes half out of the big one: one part each way with join_overlapping, three without.
+    inner = cube(0.5)
+    poking = moved(cube(0.8), [1.0, 0.0, 0.0])  # x from 0.6 to 1.4: half of it inside x < 1
+    mesh = join_meshes(cube(2.0), inner, poking)
+    assert len(split_parts(mesh)) == 3
+    parts = split_parts(mesh, join_overlapping=True)
+    assert len(parts) == 1
+    assert_parts_partition(mesh, parts, [], [])
+    assert signed_volume(parts[0].mesh) == pytest.approx(signed_volume(mesh))
+
+
+def test_parts_apart_or_barely_overlapping_stay_apart_when_overlaps_join():
+    # The two arm tips of a U cut across both arms, and a cube overlapping a third of another's box.
+    u_cut = slice_mesh(c_prism(2.0, 2.0, 1.0, 0.5, 0.5), (0.5, 0.0, 0.0), (1.0, 0.0, 0.0))
+    tips = max((u_cut.upper, u_cut.lower), key=lambda half: len(split_parts(half)))
+    assert len(split_parts(tips, join_overlapping=True)) == len(split_parts(tips)) == 2
+    third = join_meshes(cube(2.0), moved(cube(2.0), [1.4, 0.0, 0.0]))  # boxes share 0.6 of 2 along x
+    assert len(split_parts(third, join_overlapping=True)) == 2
+
+
+def test_a_flat_part_inside_a_box_joins_it():
+    flat = MeshData.from_pydata(
+        [(-0.5, -0.5, 0.0), (0.5, -0.5, 0.0), (0.5, 0.5, 0.0), (-0.5, 0.5, 0.0)], [(0, 1, 2, 3)]
+    )
+    assert len(split_parts(join_meshes(cube(2.0), flat), join_overlapping=True)) == 1
+    assert len(split_parts(join_meshes(cube(2.0), moved(flat, [0.0, 0.0, 3.0])), join_overlapping=True)) == 2

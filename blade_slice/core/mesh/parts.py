@@ -49,14 +49,23 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
 
 
 def split_parts(
-    mesh: MeshData, cap_faces=(), cap_edges=(), *, tolerance: float = 1e-6, min_size: float = 0.0
+    mesh: MeshData,
+    cap_faces=(),
+    cap_edges=(),
+    *,
+    tolerance: float = 1e-6,
+    min_size: float = 0.0,
+    join_overlapping: bool = False,
 ) -> list[Part]:
     """The connected parts of `mesh`, in the order of their lowest vertex (none for an empty mesh).
 
     A part is a sliver when it has no faces (loose vertices and edges) or its
     bounding box's diagonal is below `min_size`; each sliver is merged into the
     part whose bounding box is nearest to its own (the larger on a tie). When
-    every part is a sliver, they all stay one part.
+    every part is a sliver, they all stay one part. With `join_overlapping`,
+    parts whose bounding boxes overlap by at least half of the smaller one stay
+    together (shells inside shells, as Suzanne's eyes in her head: as bodies of
+    their own they would start inside one another).
     """
     if not np.isfinite(min_size) or min_size < 0:
         raise ValueError(f"min_size must be a non-negative number, got {min_size!r}")
@@ -66,6 +75,9 @@ def split_parts(
     cap_edge_mask = _mask(mesh.num_edges, cap_edges, "cap edge")
     vertex_part, count = _numbered(part_labels(mesh, tolerance))
     face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+    if count > 1 and join_overlapping:
+        vertex_part, count = _numbered(_join_overlapping(mesh, vertex_part, count))
+        face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
     if count > 1:
         vertex_part = _merge_slivers(mesh, vertex_part, face_part, count, min_size)
         vertex_part, count = _numbered(vertex_part)
@@ -153,15 +165,36 @@ def _grouped(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np
     return order, bounds, local
 
 
-def _merge_slivers(
-    mesh: MeshData, vertex_part: np.ndarray, face_part: np.ndarray, count: int, min_size: float
-) -> np.ndarray:
-    """`vertex_part` with every sliver's vertices given to the part nearest to it."""
-    positions = mesh.positions.astype(np.float64)
+OVERLAP_TO_JOIN = 0.5  # of the smaller part's bounding box
+
+
+def _part_boxes(positions: np.ndarray, vertex_part: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     lo = np.full((count, 3), np.inf)
     hi = np.full((count, 3), -np.inf)
     np.minimum.at(lo, vertex_part, positions)
     np.maximum.at(hi, vertex_part, positions)
+    return lo, hi
+
+
+def _join_overlapping(mesh: MeshData, vertex_part: np.ndarray, count: int) -> np.ndarray:
+    """`vertex_part` with parts whose bounding boxes overlap by `OVERLAP_TO_JOIN` of the smaller one joined."""
+    lo, hi = _part_boxes(mesh.positions.astype(np.float64), vertex_part, count)
+    extent = hi - lo
+    shared = np.minimum(hi[:, None], hi[None, :]) - np.maximum(lo[:, None], lo[None, :])  # (count, count, 3)
+    # Per axis, the shared length over the shorter extent; an axis where a part is flat counts as shared
+    # when the other part's extent holds it.
+    shorter = np.minimum(extent[:, None], extent[None, :])
+    fraction = np.where(shorter > 0, shared / np.where(shorter > 0, shorter, 1.0), (shared >= 0).astype(float))
+    overlap = np.clip(fraction, 0.0, 1.0).prod(axis=2)
+    a, b = np.nonzero(np.triu(overlap >= OVERLAP_TO_JOIN, k=1))
+    return connected_labels(count, a, b)[vertex_part]
+
+
+def _merge_slivers(
+    mesh: MeshData, vertex_part: np.ndarray, face_part: np.ndarray, count: int, min_size: float
+) -> np.ndarray:
+    """`vertex_part` with every sliver's vertices given to the part nearest to it."""
+    lo, hi = _part_boxes(mesh.positions.astype(np.float64), vertex_part, count)
     diagonal = np.linalg.norm(hi - lo, axis=1)
     has_faces = np.bincount(face_part, minlength=count) > 0
     sliver = ~has_faces | (diagonal < min_size)
