@@ -41,6 +41,27 @@ class OnPlaneEdges:
     end_crossing: np.ndarray
     start_node: np.ndarray  # the position `start` is at: vertices welded by position share one node
     end_node: np.ndarray
+    rim: np.ndarray | None = None  # per edge: an open rim of the surface, not a section (see `mark_rims`)
+
+
+def mark_rims(halves: list[OnPlaneEdges]) -> None:
+    """Mark the edges on the plane that are a rim: used, by position, by one face of either half.
+
+    Every edge of the section is shared by two faces, one on each side or both on one side, and every chord
+    the plane draws through a face by its two pieces; an edge of the surface's own open border that lies in
+    the plane has one face. A loop of rim edges only is a hole's border, not a section, and gets no cap.
+    """
+    starts = np.concatenate([h.start_node for h in halves])
+    ends = np.concatenate([h.end_node for h in halves])
+    if not len(starts):
+        return
+    keys = pair_keys(starts, ends, int(max(starts.max(), ends.max())) + 1)
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    rim = counts[inverse.reshape(-1)] == 1
+    start = 0
+    for h in halves:
+        h.rim = rim[start : start + len(h.start)]
+        start += len(h.start)
 
 
 @dataclass
@@ -97,7 +118,10 @@ def build_caps(
     xy_src, xy_dst = vertex_xy(src), vertex_xy(dst)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
-    traced, open_chains = trace_loops(src_node, dst_node, xy_src * outside, xy_dst * outside, src, dst)
+    seen_src, seen_dst = xy_src * outside, xy_dst * outside
+    traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
+    if edges.rim is not None and edges.rim[keep].any():
+        traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
 
     loops: list[_Loop] = []
     for walk in traced:
@@ -126,6 +150,16 @@ def build_caps(
             region = [f.reversed() for f in region]
         faces.extend(region)
     return _cap_faces(faces, edges, np.concatenate([loop.edges for loop in loops]), len(loops), open_chains)
+
+
+def _without_rims(traced: list[list[int]], rim: np.ndarray, src, dst, src_xy, dst_xy) -> tuple[list[list[int]], int]:
+    """The loops that are not wholly rim, and the open chains of the section edges in no loop: a rim starts
+    no cap and is no outline left open."""
+    loops = [walk for walk in traced if not rim[walk].all()]
+    rest = ~rim
+    rest[np.concatenate(loops).astype(np.int64) if loops else []] = False
+    _, open_chains = trace_loops(src[rest], dst[rest], src_xy[rest], dst_xy[rest])
+    return loops, open_chains
 
 
 @dataclass

@@ -80,7 +80,7 @@ def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
     s = ctx.side[ctx.corner_verts[corner]]
     crossed = ctx.cut_rank[ctx.corner_edges[corner]] >= 0
 
-    simple, prev_sign, next_sign = _simple_faces(s, face_of, local_offsets, sizes)
+    simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
     general = [
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
@@ -89,7 +89,7 @@ def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
     return _concatenate([fast] + general)
 
 
-def _simple_faces(s, face_of, local_offsets, sizes):
+def simple_faces(s, face_of, local_offsets, sizes):
     """Which faces the plane crosses exactly twice, and each corner's nearest non-zero sides.
 
     A face is simple when its non-zero sides change sign exactly twice around

@@ -23,9 +23,11 @@ from ..mesh.ragged import corners_of_faces, next_corner_of, next_corners, offset
 from ..mesh.transforms import at_unit_scale
 from ..mesh.welding import position_classes
 from .attribute_transfer import blend, defaults
-from .cap import CapFaces, OnPlaneEdges, build_caps
+from .cap import CapFaces, OnPlaneEdges, build_caps, mark_rims
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
+from .nonplanar import faces_to_fan, fanned
 from .plane_basis import plane_basis
+from .plane_input import nearest_plane_point, positive_number, real_array, unit_normal
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
 # Seam copies of a vertex are one position up to this fraction of the largest coordinate: 8 float32 steps.
@@ -58,7 +60,6 @@ class SliceResult:
         return self.upper.is_empty() or self.lower.is_empty()
 
 
-@at_unit_scale  # a mesh far from unit size is cut at unit size, exactly
 def slice_mesh(
     mesh: MeshData,
     plane_point,
@@ -73,6 +74,9 @@ def slice_mesh(
     cap_uv_maps: Iterable[str] | None = None,
 ) -> SliceResult:
     """Split `mesh` by the plane through `plane_point` with normal `plane_normal`.
+
+    The plane's point is first moved along the plane to the point nearest the
+    mesh's centre, so a point given far along the plane cuts as precisely.
 
     Options:
     - `cap`: seal each half with faces on the plane.
@@ -94,24 +98,45 @@ def slice_mesh(
       outline, and so are crossings of copies of an edge (a mesh split at
       seams caps as its welded copy does).
     """
-    point = np.asarray(plane_point, dtype=np.float64).reshape(-1)
-    normal = np.asarray(plane_normal, dtype=np.float64).reshape(-1)
-    if point.shape != (3,) or not np.isfinite(point).all():
-        raise ValueError(f"plane_point must be 3 finite numbers, got {np.asarray(plane_point).tolist()}")
-    if normal.shape != (3,) or not np.isfinite(normal).all():
-        raise ValueError(f"plane_normal must be 3 finite numbers, got {np.asarray(plane_normal).tolist()}")
-    length = float(np.linalg.norm(normal))
-    if length < 1e-12:
-        raise ValueError("plane_normal has zero length; a plane needs a direction")
+    point = real_array(plane_point, "plane_point", (3,), "3 finite numbers")
+    normal = unit_normal(plane_normal)
     if cap_uv not in CAP_UV_MODES:
         raise ValueError(f"cap_uv must be one of {CAP_UV_MODES}, got {cap_uv!r}")
-    if not (cap_uv_size > 0 and np.isfinite(cap_uv_size)):
-        raise ValueError(f"cap_uv_size must be a positive number, got {cap_uv_size!r}")
-    normal = normal / length
-    matrix = np.eye(4) if uv_matrix is None else np.asarray(uv_matrix, dtype=np.float64)
-    if matrix.shape != (4, 4) or not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
-        raise ValueError("uv_matrix must be an invertible 4x4 matrix")
+    uv_size = positive_number(cap_uv_size, "cap_uv_size")
+    what = "an invertible 4x4 matrix"
+    matrix = np.eye(4) if uv_matrix is None else real_array(uv_matrix, "uv_matrix", (4, 4), what)
+    if abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+        raise ValueError(f"uv_matrix must be {what}")
     mesh.validate()
+    return _slice_at_unit_scale(
+        mesh,
+        nearest_plane_point(mesh.positions, point, normal),
+        normal,
+        cap=cap,
+        cap_material_index=cap_material_index,
+        cap_uv=cap_uv,
+        cap_uv_size=uv_size,
+        uv_matrix=matrix,
+        tolerance=tolerance,
+        cap_uv_maps=cap_uv_maps,
+    )
+
+
+@at_unit_scale  # a mesh far from unit size is cut at unit size, exactly
+def _slice_at_unit_scale(
+    mesh: MeshData,
+    point: np.ndarray,
+    normal: np.ndarray,
+    *,
+    cap: bool,
+    cap_material_index: int,
+    cap_uv: str,
+    cap_uv_size: float,
+    uv_matrix: np.ndarray,
+    tolerance: float,
+    cap_uv_maps: Iterable[str] | None,
+) -> SliceResult:
+    """`slice_mesh` of checked arguments: a unit plane normal, a point near the mesh, a 4x4 `uv_matrix`."""
     tolerance = check_tolerance(tolerance)
     uv_maps = _projected_uv_maps(mesh, cap_uv_maps)
     # Normals go to world space by the inverse transpose.
@@ -120,8 +145,8 @@ def slice_mesh(
         check_material_index(cap_material_index),
         cap_uv,
         float(cap_uv_size),
-        matrix,
-        np.linalg.inv(matrix[:3, :3]).T,
+        uv_matrix,
+        np.linalg.inv(uv_matrix[:3, :3]).T,
         uv_maps,
     )
     return _Cut(mesh, point, normal, tolerance).run(options)
@@ -143,6 +168,7 @@ class _Cut:
         self.mesh = mesh
         self.point = point
         self.normal = normal
+        self.tolerance = tolerance
         pos = mesh.positions
         self.V, self.E, self.F = mesh.num_vertices, mesh.num_edges, mesh.num_faces
         dist = pos @ normal - float(point @ normal) if self.V else np.zeros(0)
@@ -159,10 +185,16 @@ class _Cut:
     def run(self, options: _CapOptions) -> SliceResult:
         fmax, fmin = self._face_side_range()
         flat = (fmax == 0) & (fmin == 0)
-        side = self.side
-        if not flat.any() and (side.min(initial=0) >= 0 or side.max(initial=0) <= 0):
-            return self._missed(positive=bool(side.max(initial=0) > 0))
-        split = self._split(fmax, fmin, flat)
+        crossed = (fmax > 0) & (fmin < 0)
+        if not crossed.any():
+            missed = self._missed_unless_split(flat)
+            if missed is not None:
+                return missed
+        elif self.face_size != 3:
+            fan = faces_to_fan(self.mesh, self.side, np.flatnonzero(crossed), self.snap_distance)
+            if len(fan):
+                return _Cut(fanned(self.mesh, fan), self.point, self.normal, self.tolerance).run(options)
+        split = self._split(fmax, fmin, flat, crossed)
         upper, lower = (self._assemble(h, split, options) for h in (1, -1))
         return SliceResult(
             upper.mesh,
@@ -178,7 +210,7 @@ class _Cut:
             lower_open_chains=lower.open_chains,
         )
 
-    def _split(self, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray) -> _Split:
+    def _split(self, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray, crossed: np.ndarray) -> _Split:
         """What both halves read, worked out once: the crossed edges, the split's view of the mesh,
         the faces' pieces and what touches the plane."""
         mesh, fo = self.mesh, self.mesh.face_offsets
@@ -194,8 +226,7 @@ class _Cut:
             crossings.positions,
             self.normal,
         )
-        crossed = (fmax > 0) & (fmin < 0)
-        flat_lower = self._flat_faces_to_lower(flat, ctx)
+        flat_lower = self._flat_faces_to_lower(flat)
         whole = {
             1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
             -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
@@ -207,6 +238,7 @@ class _Cut:
             h: self._on_plane_edges(h, whole[h], touching, pieces, piece_edges, piece_verts, ctx) for h in (1, -1)
         }
         self._weld_on_plane_vertices(list(on_plane.values()), crossings)
+        mark_rims(list(on_plane.values()))
         contact = self._contact(on_plane, crossings)
         return _Split(crossings, ctx, whole, pieces, piece_edges, piece_verts, chord_verts, on_plane, contact)
 
@@ -287,13 +319,27 @@ class _Cut:
     def _corner_mask(self, face_mask: np.ndarray) -> np.ndarray:
         return np.repeat(face_mask, self.face_size or self.face_sizes)
 
+    def _missed_unless_split(self, flat: np.ndarray) -> SliceResult | None:
+        """With no face crossed, the cut misses when every face goes to one half and no vertex lies beyond
+        the plane on the other side: a face lying in the plane goes to the half it faces away from."""
+        side = self.side
+        above, below = bool(side.max(initial=0) > 0), bool(side.min(initial=0) < 0)
+        if above and below:
+            return None
+        to_lower = self._flat_faces_to_lower(flat)[flat]
+        if not above and to_lower.all():
+            return self._missed(positive=False)
+        if not below and not to_lower.any():
+            return self._missed(positive=True)
+        return None
+
     def _missed(self, positive: bool) -> SliceResult:
         empty = MeshData.empty(like=self.mesh)
         none = np.zeros(0, np.int64)
         upper, lower = (self.mesh, empty) if positive else (empty, self.mesh)
         return SliceResult(upper, lower, none, none, none, none)
 
-    def _flat_faces_to_lower(self, flat: np.ndarray, ctx: CutContext) -> np.ndarray:
+    def _flat_faces_to_lower(self, flat: np.ndarray) -> np.ndarray:
         """Faces lying in the plane bound the half they face away from: one facing +normal tops the lower half."""
         result = np.zeros(self.F, dtype=bool)
         faces = np.flatnonzero(flat)
@@ -301,7 +347,7 @@ class _Cut:
             return result
         corners, face_of, _ = corners_of_faces(self.mesh.face_offsets, faces)
         p = self.mesh.positions[self.mesh.corner_verts[corners]].astype(np.float64)
-        q = self.mesh.positions[self.mesh.corner_verts[ctx.next_corner(corners, faces[face_of])]]
+        q = self.mesh.positions[self.mesh.corner_verts[next_corner_of(self.mesh.face_offsets, corners, faces[face_of])]]
         area_vectors = np.zeros((len(faces), 3))
         np.add.at(area_vectors, face_of, np.cross(p, q))
         result[faces] = area_vectors @ self.normal >= 0

@@ -1,0 +1,70 @@
+"""The cut's numeric arguments, checked and put in the form the slicer computes with.
+
+Anything that is not an array of real numbers (a complex number, a dict, a string, None) is refused with a
+ValueError naming the argument, as bad values are.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# A normal shorter than this has no direction worth trusting.
+_SHORTEST_NORMAL = 1e-12
+
+
+def real_array(value, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """`value` as finite float64 numbers of `shape` (flat input of the right size is taken too)."""
+    array = _as_array(value)
+    if array.dtype.kind not in "iuf" or array.size != int(np.prod(shape)):
+        raise ValueError(f"{name} must be {what}, got {_shown(value)}")
+    array = array.astype(np.float64).reshape(shape)
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} must be {what}, got {array.tolist()}")
+    return array
+
+
+def positive_number(value, name: str) -> float:
+    """`value` as a positive finite float."""
+    array = _as_array(value)
+    if array.ndim != 0 or array.dtype.kind not in "iuf" or not 0.0 < float(array) < np.inf:
+        raise ValueError(f"{name} must be a positive number, got {_shown(value)}")
+    return float(array)
+
+
+def unit_normal(value) -> np.ndarray:
+    """`plane_normal` at unit length; scaled by its largest component first, so that no length overflows."""
+    normal = real_array(value, "plane_normal", (3,), "3 finite numbers")
+    largest = float(np.abs(normal).max())
+    scaled = normal / largest if largest > 0 else normal
+    length = float(np.linalg.norm(scaled))
+    if largest * length < _SHORTEST_NORMAL:
+        raise ValueError("plane_normal has zero length; a plane needs a direction")
+    return scaled / length
+
+
+def nearest_plane_point(positions: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The point of the plane nearest the centre of the mesh's bounding box: a point given far along the
+    plane would cost the cut the precision of every coordinate measured from it."""
+    if not len(positions):
+        return point
+    flat = positions.reshape(-1)
+    # Strided columns reduce many times faster than a (V, 3) array along its first axis.
+    lo = np.array([flat[k::3].min() for k in range(3)], dtype=np.float64)
+    hi = np.array([flat[k::3].max() for k in range(3)], dtype=np.float64)
+    centre = 0.5 * lo + 0.5 * hi  # halves first: no overflow
+    with np.errstate(over="ignore", invalid="ignore"):
+        projected = centre - (centre @ normal - point @ normal) * normal
+    return projected if np.isfinite(projected).all() else point
+
+
+def _as_array(value) -> np.ndarray:
+    """`value` as an array; ragged nesting, which numpy refuses, as an array of no numbers."""
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError):
+        return np.asarray(None)
+
+
+def _shown(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
