@@ -205,6 +205,72 @@ def test_bad_planes_are_refused(point, normal, message):
         slice_mesh(cube(), point, normal)
 
 
+NOT_NUMBERS = [1j, (0, 0, 1j), {"x": 0}, "0 0 1", None, [0, [0, 1], 0], b"abc", object()]
+
+
+@pytest.mark.parametrize("value", NOT_NUMBERS)
+@pytest.mark.parametrize("argument", ["plane_point", "plane_normal"])
+def test_a_plane_that_is_not_numbers_is_refused_by_name(argument, value):
+    plane = {"plane_point": (0, 0, 0.5), "plane_normal": (0, 0, 1), argument: value}
+    with pytest.raises(ValueError, match=rf"^{argument} must be 3 finite numbers, got "):
+        slice_mesh(cube(), plane["plane_point"], plane["plane_normal"])
+
+
+@pytest.mark.parametrize("value", NOT_NUMBERS + [True, "1.0", (1.0,), np.ones(2)])
+def test_a_cap_uv_size_that_is_not_a_number_is_refused_by_name(value):
+    with pytest.raises(ValueError, match=r"^cap_uv_size must be a positive number, got "):
+        slice_mesh(cube(), (0, 0, 0.5), (0, 0, 1), cap_uv_size=value)
+
+
+@pytest.mark.parametrize("value", [v for v in NOT_NUMBERS if v is not None] + [np.eye(4) * 1j, np.eye(3)])  # None: none
+def test_a_uv_matrix_that_is_not_a_matrix_of_numbers_is_refused_by_name(value):
+    with pytest.raises(ValueError, match=r"^uv_matrix must be an invertible 4x4 matrix"):
+        slice_mesh(cube(), (0, 0, 0.5), (0, 0, 1), uv_matrix=value)
+
+
+def along_plane(normal, distance: float, count: int) -> np.ndarray:
+    """`count` offsets of length `distance` in directions spread round the plane of `normal`."""
+    e1 = np.cross(normal, [0.6, 0.8, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal / np.linalg.norm(normal), e1)
+    angles = 2 * np.pi * np.arange(count) / count
+    return distance * (np.outer(np.cos(angles), e1) + np.outer(np.sin(angles), e2))
+
+
+@pytest.mark.parametrize(
+    "normal, distance",
+    # A tilted plane's far point fixes it only to that point's rounding, distance * 1e-16.
+    [
+        ((0.0, 0.0, 1.0), 1e8),
+        ((0.0, 0.0, 1.0), 1e12),
+        ((0.0, 0.0, 1.0), 1e15),
+        ((0.3, -0.2, 0.9), 1e8),
+        ((0.3, -0.2, 0.9), 1e9),
+    ],
+)
+def test_a_plane_given_by_a_point_far_along_it_cuts_as_the_point_near_the_mesh_does(normal, distance):
+    mesh = uv_sphere(16, 8)
+    near = np.array([0.0, 0.0, 0.1])
+    expected = slice_mesh(mesh, near, normal)
+    for offset in along_plane(np.asarray(normal), distance, 16):
+        result = slice_mesh(mesh, near + offset, normal)
+        assert slice_problems(mesh, result, near, normal) == []
+        for half, reference in ((result.upper, expected.upper), (result.lower, expected.lower)):
+            assert half.faces() == reference.faces()
+            np.testing.assert_allclose(half.positions, reference.positions, rtol=0, atol=distance * 1e-15)
+
+
+@pytest.mark.parametrize("scale", [1e154, 1e300])
+def test_a_normal_of_huge_components_cuts_as_its_direction(scale):
+    mesh = uv_sphere(16, 8)
+    expected = slice_mesh(mesh, (0.0, 0.0, 0.1), (1.0, 1.0, 1.0))
+    result = slice_mesh(mesh, (0.0, 0.0, 0.1), (scale, scale, scale))
+    assert not result.missed
+    for half, reference in ((result.upper, expected.upper), (result.lower, expected.lower)):
+        assert half.faces() == reference.faces()
+        np.testing.assert_array_equal(half.positions, reference.positions)
+
+
 @pytest.mark.parametrize(
     "options, message",
     [
