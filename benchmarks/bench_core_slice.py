@@ -9,7 +9,8 @@ tracemalloc (numpy reports its buffers to it) against the input arrays' size.
 A second table cuts the same sphere split at its UV seams (as a glTF export splits it) and split per
 face (flat shading), against the welded sphere: the caps are found by position, which should cost
 next to nothing (target: seam-split within 1.5x the welded time). Last, splitting both halves into
-their connected parts, against the slice itself.
+their connected parts, against the slice itself. And a quad sphere with its vertices jittered, whose crossed
+quads are non-planar and fanned before the cut (docs/caps.md), against the same sphere unjittered.
 
 Run: python benchmarks/bench_core_slice.py
 """
@@ -29,6 +30,7 @@ sys.path.insert(0, str(ROOT / "tests" / "core"))
 
 from mesh_checks import unwelded  # noqa: E402
 
+from blade_slice.core.mesh.mesh_data import MeshData  # noqa: E402
 from blade_slice.core.mesh.parts import split_parts  # noqa: E402
 from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
 from tests.support import primitives  # noqa: E402
@@ -99,6 +101,16 @@ def bench_parts(segments: int, rings: int, repeat: int) -> tuple[float, float]:
     return tuple(fastest_seconds([lambda: slice_mesh(mesh, POINT, NORMAL), parts], repeat))
 
 
+def bench_nonplanar(segments: int, rings: int, repeat: int) -> tuple[float, float]:
+    """The planar quad sphere and the same sphere jittered by a tenth of its smallest edge, fastest of `repeat`."""
+    planar = primitives.uv_sphere(segments, rings)
+    edges = planar.positions[planar.edges]
+    shortest = float(np.linalg.norm(edges[:, 0] - edges[:, 1], axis=1).min())
+    jitter = np.random.default_rng(0).uniform(-0.1, 0.1, planar.positions.shape) * shortest
+    jittered = MeshData(planar.positions + jitter, planar.corner_verts, planar.face_offsets)
+    return tuple(fastest_seconds([lambda m=m: slice_mesh(m, POINT, NORMAL) for m in (planar, jittered)], repeat))
+
+
 def main() -> None:
     print("core slice (caps included) vs one classification pass, same process")
     for segments, rings, repeat, target in ((512, 256, 15, "ratio <= 5"), (1024, 512, 7, "slice < 150 ms")):
@@ -121,6 +133,11 @@ def main() -> None:
     print(
         f"one mesh per part (split_parts of both halves): {parts_seconds * 1e3:.1f} ms, "
         f"{parts_seconds / slice_seconds:.2f}x the slice's {slice_seconds * 1e3:.1f} ms"
+    )
+    planar_seconds, jittered_seconds = bench_nonplanar(512, 256, 9)
+    print(
+        f"quad sphere jittered (crossed quads fanned): {jittered_seconds * 1e3:.1f} ms, "
+        f"{jittered_seconds / planar_seconds:.2f}x the planar one's {planar_seconds * 1e3:.1f} ms"
     )
 
 

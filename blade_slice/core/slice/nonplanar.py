@@ -8,6 +8,8 @@ first, and the triangles are cut. See docs/caps.md.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..mesh.mesh_data import MeshData
@@ -53,68 +55,106 @@ def _out_of_plane(mesh: MeshData, corners: np.ndarray, face_of: np.ndarray, offs
     return np.maximum.reduceat(np.abs(np.einsum("ij,ij->i", p, unit[face_of])), offsets[:-1])
 
 
-def fanned(mesh: MeshData, faces: np.ndarray) -> MeshData:
-    """`mesh` with each of `faces` replaced, in place, by the triangles (0, t, t+1) of its fan from its first
-    corner: the corners keep their values, each triangle its face's, and each new diagonal gets default values
-    (an edge that already joins its two vertices is used instead)."""
-    fo = mesh.face_offsets.astype(np.int64)
-    sizes = np.diff(fo)
-    count = np.ones(mesh.num_faces, dtype=np.int64)
-    count[faces] = sizes[faces] - 2
-    source_face = np.repeat(np.arange(mesh.num_faces), count)
-    fan = np.zeros(mesh.num_faces, dtype=bool)
-    fan[faces] = True
-    new_sizes = np.where(fan[source_face], 3, sizes[source_face])
-    new_offsets = offsets_from_sizes(new_sizes)
-    new_face_of = np.repeat(np.arange(len(source_face)), new_sizes)
-    local = np.arange(int(new_offsets[-1])) - new_offsets[:-1][new_face_of]
-    f = source_face[new_face_of]
-    # Triangle t of a fan: its rank among its face's triangles, plus one.
-    t = new_face_of - offsets_from_sizes(count)[:-1][f] + 1
-    in_fan = fan[f]
-    source_corner = fo[f] + np.where(in_fan, np.where(local == 0, 0, t + local - 1), local)
+@dataclass(frozen=True)
+class Fans:
+    """Faces replaced in place by their fans: face f's corners by the corners of its triangles (0, t, t+1)."""
 
-    edges, corner_edges = _fan_edges(mesh, source_corner, in_fan, local, t, sizes[f], fo[f])
+    faces: np.ndarray  # the fanned faces, ascending
+    counts: np.ndarray  # triangles in each fan
+    corners: np.ndarray  # the fanned faces' corners
+    corner_sources: np.ndarray  # source corner of each corner of the fans, three a triangle
+    t: np.ndarray  # per triangle: its t, 1..n-2
+    face_start: np.ndarray  # per triangle: its face's first corner
+    face_size: np.ndarray  # per triangle: its face's corner count
+
+    @classmethod
+    def of(cls, face_offsets: np.ndarray, faces: np.ndarray) -> Fans:
+        fo = face_offsets.astype(np.int64)
+        sizes = fo[faces + 1] - fo[faces]
+        counts = sizes - 2
+        fan_of = np.repeat(np.arange(len(faces)), counts)
+        t = np.arange(int(counts.sum())) - offsets_from_sizes(counts)[:-1][fan_of] + 1
+        start = fo[faces][fan_of]
+        sources = np.stack([start, start + t, start + t + 1], axis=1).reshape(-1)
+        corners = corners_of_faces(fo, faces)[0]
+        return cls(faces, counts, corners, sources, t, start, sizes[fan_of])
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """Where the fans' triangles are among the fanned mesh's faces."""
+        first = self.faces + offsets_from_sizes(self.counts - 1)[:-1]
+        return np.repeat(first, self.counts) + self.t - 1
+
+    def face_values(self, values: np.ndarray, triangle_values: np.ndarray | None = None) -> np.ndarray:
+        """Per-face `values` of the fanned mesh: each triangle its face's, or its own `triangle_values`."""
+        if triangle_values is None:
+            triangle_values = np.repeat(values[self.faces], self.counts, axis=0)
+        at = np.repeat(self.faces - np.arange(len(self.faces)), self.counts)
+        return np.insert(np.delete(values, self.faces, axis=0), at, triangle_values, axis=0)
+
+    def corner_values(self, values: np.ndarray, fan_values: np.ndarray | None = None) -> np.ndarray:
+        """Per-corner `values` of the fanned mesh: each fan corner its source corner's, or its own `fan_values`."""
+        if fan_values is None:
+            fan_values = values[self.corner_sources]
+        removed_before = offsets_from_sizes(self.counts + 2)[:-1]
+        at = np.repeat(self.face_start[self.t == 1] - removed_before, 3 * self.counts)
+        return np.insert(np.delete(values, self.corners, axis=0), at, fan_values, axis=0)
+
+
+def fanned(mesh: MeshData, fans: Fans) -> MeshData:
+    """`mesh` with the `fans` faces replaced by their triangles: the corners keep their values, each triangle
+    its face's, and each new diagonal gets default values (an edge that already joins its two corners is used
+    instead)."""
+    edges, fan_edges = _fan_edges(mesh, fans)
     attributes = {}
     for name, attr in mesh.attributes.items():
         if attr.domain == "EDGE":
             data = np.concatenate([attr.data, defaults(attr, len(edges) - mesh.num_edges)])
         elif attr.domain == "FACE":
-            data = attr.data[source_face]
+            data = fans.face_values(attr.data)
         elif attr.domain == "CORNER":
-            data = attr.data[source_corner]
+            data = fans.corner_values(attr.data)
         else:
             data = attr.data
         attributes[name] = attr.with_data(data)
+    sizes = fans.face_values(np.diff(mesh.face_offsets), np.full(len(fans.t), 3))
     return MeshData(
         mesh.positions,
-        mesh.corner_verts[source_corner],
-        new_offsets,
+        fans.corner_values(mesh.corner_verts),
+        offsets_from_sizes(sizes),
         edges,
-        corner_edges,
+        fans.corner_values(mesh.corner_edges, fan_edges),
         attributes,
         trusted=True,
     )
 
 
-def _fan_edges(mesh: MeshData, source_corner, in_fan, local, t, size, face_start) -> tuple[np.ndarray, np.ndarray]:
-    """The edges of the fanned mesh and each corner's edge: a triangle's edges from corner 0 to t and from
-    t+1 back to 0 are diagonals, except the fan's first and last, which are the face's own (as is t to t+1)."""
-    corner_edges = mesh.corner_edges.astype(np.int64)[source_corner]
-    diagonal_at = in_fan & (((local == 0) & (t > 1)) | ((local == 2) & (t < size - 2)))
-    # The diagonal from corner 0 to corner t (local 0) or t+1 (local 2).
-    far = face_start[diagonal_at] + np.where(local[diagonal_at] == 0, t[diagonal_at], t[diagonal_at] + 1)
-    a = mesh.corner_verts[face_start[diagonal_at]].astype(np.int64)
-    b = mesh.corner_verts[far].astype(np.int64)
+def _fan_edges(mesh: MeshData, fans: Fans) -> tuple[np.ndarray, np.ndarray]:
+    """The edges of the fanned mesh, and the edge of each corner of the fans: a triangle's edges from corner 0
+    to t and from t+1 back to 0 are diagonals, except the fan's first and last, which are the face's own (as
+    is t to t+1)."""
+    fan_edges = mesh.corner_edges.astype(np.int64)[fans.corner_sources].reshape(-1, 3)
+    t, size = fans.t, fans.face_size
+    first = mesh.corner_verts[fans.face_start].astype(np.int64)
+    # The diagonal from corner 0 to corner t (the triangle's first edge) or t+1 (its last).
+    opening, closing = t > 1, t < size - 2
+    a = np.concatenate([first[opening], first[closing]])
+    b = mesh.corner_verts[
+        np.concatenate([fans.face_start[opening] + t[opening], fans.face_start[closing] + t[closing] + 1])
+    ]
     V, E = mesh.num_vertices, mesh.num_edges
-    keys = pair_keys(a, b, V)
-    new_keys, inverse = np.unique(keys, return_inverse=True)
-    existing_keys = pair_keys(mesh.edges[:, 0], mesh.edges[:, 1], V)
-    order = np.argsort(existing_keys)
-    at = np.minimum(np.searchsorted(existing_keys[order], new_keys), max(E - 1, 0))
-    found = existing_keys[order][at] == new_keys if E else np.zeros(len(new_keys), dtype=bool)
-    ids = np.where(found, order[at], E + np.cumsum(~found) - 1)
-    corner_edges[diagonal_at] = ids[inverse.reshape(-1)]
-    made = new_keys[~found]
+    keys, inverse = np.unique(pair_keys(a, b, V), return_inverse=True)
+    # Only edges at a fan's first corner can be a diagonal already.
+    at_first = np.zeros(V, dtype=bool)
+    at_first[first] = True
+    nearby = np.flatnonzero(at_first[mesh.edges[:, 0]] | at_first[mesh.edges[:, 1]])
+    nearby_keys = pair_keys(mesh.edges[nearby, 0], mesh.edges[nearby, 1], V)
+    order = np.argsort(nearby_keys)
+    at = np.minimum(np.searchsorted(nearby_keys[order], keys), max(len(nearby) - 1, 0))
+    found = nearby_keys[order][at] == keys if len(nearby) else np.zeros(len(keys), dtype=bool)
+    ids = np.where(found, nearby[order][at] if len(nearby) else 0, E + np.cumsum(~found) - 1)[inverse.reshape(-1)]
+    fan_edges[opening, 0] = ids[: int(opening.sum())]
+    fan_edges[closing, 2] = ids[int(opening.sum()) :]
+    made = keys[~found]
     edges = np.concatenate([mesh.edges, np.stack([made // V, made % V], axis=1).astype(mesh.edges.dtype)])
-    return edges, corner_edges.astype(np.int32)
+    return edges, fan_edges.reshape(-1).astype(np.int32)

@@ -10,6 +10,8 @@ import numpy as np
 
 # A normal shorter than this has no direction worth trusting.
 _SHORTEST_NORMAL = 1e-12
+# How many vertices the mesh's centre is taken from.
+_CENTRE_SAMPLES = 1024
 
 
 def real_array(value, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
@@ -43,15 +45,16 @@ def unit_normal(value) -> np.ndarray:
 
 
 def nearest_plane_point(positions: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """The point of the plane nearest the centre of the mesh's bounding box: a point given far along the
-    plane would cost the cut the precision of every coordinate measured from it."""
+    """The point of the plane nearest the mesh's centre: a point given far along the plane would cost the cut
+    the precision of every coordinate measured from it.
+
+    The centre is that of the bounding box of every k-th vertex, about a thousand of them: any point inside
+    the mesh's extent keeps the cut's precision, and the whole box would cost a few per cent of a cut.
+    """
     if not len(positions):
         return point
-    flat = positions.reshape(-1)
-    # Strided columns reduce many times faster than a (V, 3) array along its first axis.
-    lo = np.array([flat[k::3].min() for k in range(3)], dtype=np.float64)
-    hi = np.array([flat[k::3].max() for k in range(3)], dtype=np.float64)
-    centre = 0.5 * lo + 0.5 * hi  # halves first: no overflow
+    sample = positions[:: max(1, len(positions) // _CENTRE_SAMPLES)]
+    centre = 0.5 * sample.min(axis=0).astype(np.float64) + 0.5 * sample.max(axis=0)  # halves first: no overflow
     with np.errstate(over="ignore", invalid="ignore"):
         projected = centre - (centre @ normal - point @ normal) * normal
     return projected if np.isfinite(projected).all() else point

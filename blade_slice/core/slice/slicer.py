@@ -25,7 +25,7 @@ from ..mesh.welding import position_classes
 from .attribute_transfer import blend, defaults
 from .cap import CapFaces, OnPlaneEdges, build_caps, mark_rims
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .nonplanar import faces_to_fan, fanned
+from .nonplanar import Fans, faces_to_fan, fanned
 from .plane_basis import plane_basis
 from .plane_input import nearest_plane_point, positive_number, real_array, unit_normal
 
@@ -168,7 +168,6 @@ class _Cut:
         self.mesh = mesh
         self.point = point
         self.normal = normal
-        self.tolerance = tolerance
         pos = mesh.positions
         self.V, self.E, self.F = mesh.num_vertices, mesh.num_edges, mesh.num_faces
         dist = pos @ normal - float(point @ normal) if self.V else np.zeros(0)
@@ -193,7 +192,9 @@ class _Cut:
         elif self.face_size != 3:
             fan = faces_to_fan(self.mesh, self.side, np.flatnonzero(crossed), self.snap_distance)
             if len(fan):
-                return _Cut(fanned(self.mesh, fan), self.point, self.normal, self.tolerance).run(options)
+                fmax, fmin = self._fan(Fans.of(self.mesh.face_offsets, fan), fmax, fmin)
+                flat = (fmax == 0) & (fmin == 0)
+                crossed = (fmax > 0) & (fmin < 0)
         split = self._split(fmax, fmin, flat, crossed)
         upper, lower = (self._assemble(h, split, options) for h in (1, -1))
         return SliceResult(
@@ -209,6 +210,15 @@ class _Cut:
             upper_open_chains=upper.open_chains,
             lower_open_chains=lower.open_chains,
         )
+
+    def _fan(self, fans: Fans, fmax: np.ndarray, fmin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cut the mesh with `fans` in place of their faces from here on; its faces' side ranges."""
+        corner_side = self.side[self.mesh.corner_verts[fans.corner_sources]].reshape(-1, 3)
+        self.mesh = fanned(self.mesh, fans)
+        self.E, self.F = self.mesh.num_edges, self.mesh.num_faces
+        self.face_sizes = np.diff(self.mesh.face_offsets)
+        self.face_size = 0
+        return fans.face_values(fmax, corner_side.max(axis=1)), fans.face_values(fmin, corner_side.min(axis=1))
 
     def _split(self, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray, crossed: np.ndarray) -> _Split:
         """What both halves read, worked out once: the crossed edges, the split's view of the mesh,
