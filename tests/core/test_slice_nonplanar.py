@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from mesh_checks import boundary_edge_count, edges_match_faces, is_closed_manifold, total_area
+from mesh_checks import boundary_edge_count, edges_match_faces, face_area, is_closed_manifold, total_area
 
 from blade_slice.core.mesh.mass import volume_and_center
 from blade_slice.core.mesh.mesh_data import MeshData
@@ -29,15 +29,16 @@ def volume(mesh: MeshData) -> float:
     return volume_and_center(mesh)[0]
 
 
-def assert_closed_halves(mesh: MeshData, result) -> None:
-    """Both halves valid, closed and consistently oriented, their volumes by the fan rule adding up to 1e-9."""
+def assert_closed_halves(mesh: MeshData, result, slack: float = 0.0) -> None:
+    """Both halves valid, closed and consistently oriented, their volumes by the fan rule adding up to 1e-9
+    relative (plus `slack`)."""
     for half in (result.upper, result.lower):
         half.validate()
         assert edges_match_faces(half)
         assert is_closed_manifold(half)
     assert result.open_chains == 0
     total = volume(result.upper) + volume(result.lower)
-    assert total == pytest.approx(volume(mesh), rel=1e-9)
+    assert total == pytest.approx(volume(mesh), rel=1e-9, abs=slack)
 
 
 def source_faces(mesh: MeshData) -> MeshData:
@@ -144,13 +145,17 @@ def test_jittered_cube_spheres_cut_into_closed_halves_whose_volumes_add_up(n, ji
     mesh = cube_sphere(n)
     rng = np.random.default_rng(seed)
     mesh.positions = mesh.positions + rng.uniform(-jitter, jitter, mesh.positions.shape) / n  # non-planar quads
-    result = slice_mesh(mesh, point, normal)
-    assert_closed_halves(mesh, result)
-    # Faces wholly on one side are kept as they were, UVs and all.
     unit = np.asarray(normal) / np.linalg.norm(normal)
     distance = mesh.positions @ unit - np.asarray(point) @ unit
-    corner_side = np.sign(np.where(np.abs(distance) <= 1e-6 * np.ptp(distance), 0, distance))[mesh.corner_verts]
+    snap = 1e-6 * np.ptp(distance)
+    corner_side = np.sign(np.where(np.abs(distance) <= snap, 0, distance))[mesh.corner_verts]
     starts = mesh.face_offsets[:-1]
+    crossed = (np.maximum.reduceat(corner_side, starts) > 0) & (np.minimum.reduceat(corner_side, starts) < 0)
+    result = slice_mesh(mesh, point, normal)
+    # A quad within the snap distance of planar is split as planar (docs/caps.md): its pieces' volumes
+    # differ from its fan's by at most about that distance times its area.
+    assert_closed_halves(mesh, result, slack=snap * face_area(mesh)[crossed].sum())
+    # Faces wholly on one side are kept as they were, UVs and all.
     for sign, half, caps in ((1, result.upper, result.upper_cap_faces), (-1, result.lower, result.lower_cap_faces)):
         whole = np.flatnonzero(np.minimum.reduceat(corner_side * sign, starts) > 0)
         source = half.attributes["source_face"].data
