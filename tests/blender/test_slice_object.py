@@ -126,21 +126,24 @@ def source_edge_of_corners(source: Snapshot, piece: Snapshot, face: int) -> tupl
 
     The piece's corners are source vertices or points where the plane crossed
     an edge of that face, so all of them lie on its boundary; no other face
-    holds them all (a piece of a face shares at most one edge with a neighbour)."""
+    holds them all (a piece of a face shares at most one edge with a neighbour).
+    A non-planar face the cut fanned (docs/caps.md) is crossed on its fan's
+    diagonals, from its first corner, too."""
     points = piece.world[piece.data.corner_verts[list(piece.face_corners(face))]]
     source_world = source.world
     best = None
     for candidate in _candidate_faces(source, points):
         corners = list(source.face_corners(candidate))
-        starts = source_world[source.data.corner_verts[corners]]
-        ends = np.roll(starts, -1, axis=0)
+        segments = [(corners[k], corners[(k + 1) % len(corners)]) for k in range(len(corners))]
+        segments += [(corners[0], corners[k]) for k in range(2, len(corners) - 1)]
+        starts, ends = (source_world[source.data.corner_verts[[s[i] for s in segments]]] for i in (0, 1))
         along = ends - starts
         t = np.clip(np.einsum("pkx,kx->pk", points[:, None, :] - starts[None], along) / (along**2).sum(axis=1), 0, 1)
         gaps = np.linalg.norm(points[:, None, :] - (starts[None] + t[..., None] * along[None]), axis=2)
         nearest = gaps.argmin(axis=1)
         worst = gaps[np.arange(len(points)), nearest].max()
         if best is None or worst < best[0]:
-            edges = [(corners[k], corners[(k + 1) % len(corners)], float(t[p, k])) for p, k in enumerate(nearest)]
+            edges = [(*segments[k], float(t[p, k])) for p, k in enumerate(nearest)]
             best = (worst, candidate, edges)
     assert best is not None and best[0] < POSITION_TOLERANCE, f"piece face {face} lies on no source face"
     return best[1], best[2]
