@@ -275,6 +275,7 @@ def test_a_normal_of_huge_components_cuts_as_its_direction(scale):
     "options, message",
     [
         ({"cap_uv": "SPHERE"}, "cap_uv"),
+        ({"cap_uv": np.array(["BOUNDS"])}, "cap_uv"),
         ({"cap_uv_size": 0.0}, "cap_uv_size"),
         ({"cap_uv_size": np.nan}, "cap_uv_size"),
         ({"uv_matrix": np.zeros((4, 4))}, "uv_matrix"),

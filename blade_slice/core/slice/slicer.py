@@ -100,7 +100,7 @@ def slice_mesh(
     """
     point = real_array(plane_point, "plane_point", (3,), "3 finite numbers")
     normal = unit_normal(plane_normal)
-    if cap_uv not in CAP_UV_MODES:
+    if not isinstance(cap_uv, str) or cap_uv not in CAP_UV_MODES:
         raise ValueError(f"cap_uv must be one of {CAP_UV_MODES}, got {cap_uv!r}")
     uv_size = positive_number(cap_uv_size, "cap_uv_size")
     what = "an invertible 4x4 matrix"
