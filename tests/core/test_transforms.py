@@ -42,3 +42,10 @@ def test_singular_transform_is_refused():
 
 def test_translation_moves_points():
     assert np.allclose(transform_points(translation((1, 2, 3)), np.zeros((1, 3))), [[1, 2, 3]])
+
+
+def test_a_huge_normal_comes_out_unit_length_in_object_space():
+    matrix = np.diag([2.0, 1.0, 0.5, 1.0])
+    _, normal = plane_to_local(matrix, (0, 0, 0), (1e154, 1e154, 1e154))
+    _, expected = plane_to_local(matrix, (0, 0, 0), (1, 1, 1))
+    np.testing.assert_allclose(normal, expected, rtol=1e-12)

@@ -43,7 +43,9 @@ def plane_to_local(matrix_world, point, normal) -> tuple[np.ndarray, np.ndarray]
         raise ValueError("the object's transform is singular (a zero scale); it cannot be sliced")
     inverse = np.linalg.inv(m)
     p = inverse[:3, :3] @ np.asarray(point, dtype=np.float64) + inverse[:3, 3]
-    n = linear.T @ np.asarray(normal, dtype=np.float64)
+    normal = np.asarray(normal, dtype=np.float64)
+    largest = float(np.abs(normal).max()) if normal.size else 0.0
+    n = linear.T @ (normal / largest if largest > 0 else normal)  # scaled first: no length overflows
     return p, n / np.linalg.norm(n)
 
 

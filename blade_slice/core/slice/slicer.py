@@ -450,7 +450,7 @@ class _Cut:
         if K:
             new_edges += [np.stack([ea, V + r], 1)[kept.first_halves], np.stack([V + r, eb], 1)[kept.second_halves]]
         new_edges.append(split.chord_verts[kept.chords])
-        if n_new:
+        if cap_faces is not None and n_new:
             new_edges.append(cap_faces.new_edges)
         edge_verts = _mapped(kept.vertex_map, new_edges)
 
@@ -554,7 +554,7 @@ class _Cut:
             else:
                 cap_values = (
                     self._cap_corner_values(name, attr, cap_faces, h, split, options, uv_cache, cap_elements)
-                    if cap_faces
+                    if cap_faces and cap_elements is not None
                     else defaults(attr, 0)
                 )
                 data = np.concatenate(
