@@ -18,7 +18,6 @@ import importlib
 _BLENDER_MODULES = (
     "ui.preferences",
     "physics.motion_record",
-    "physics.handoff",
     "physics.slow_motion",
     "ui.operators",
     "cut.shatter",
@@ -33,6 +32,7 @@ _PUBLIC = {
     "slice_object": "cut.slicing",
     "shatter_object": "cut.shatter",
     "cut_along_stroke": "ui.blade_mode",
+    "blade_stay": "ui.blade_mode",
     "SliceError": "cut.errors",
     "SliceOptions": "cut.slicing",
     "add_slice_listener": "cut.events",

@@ -29,12 +29,12 @@ from PIL import Image
 
 from blade_slice import compat
 from blade_slice.cut.errors import CommandError
-from blade_slice.cut.slicing import SliceOptions, hand_over_now
+from blade_slice.cut.slicing import SliceOptions
 from blade_slice.mesh import mesh_io
 from blade_slice.physics import rigid_bodies, slow_motion
 from blade_slice.pipeline import file_safety
 from blade_slice.pipeline.cli import addon_registered
-from blade_slice.ui.panels.blade_mode import cut_along_stroke
+from blade_slice.ui.blade_mode import cut_along_stroke
 from tests.support import primitives
 
 PROG = "blade_demo.py"
@@ -109,13 +109,10 @@ def run_demo(output: Path, frames: int = 72) -> DemoReport:
             if frame == BLADE_ON:
                 slow_motion.begin_slow_motion(scene)
             if frame == BLADE_OFF:  # as blade mode does when it ends: pieces in flight go to the simulation
-                slow_motion.end_slow_motion(scene, settle=False)
-                hand_over_now(scene)
+                slow_motion.end_slow_motion(scene)
             if frame in strokes:
                 began = time.perf_counter()
-                made = cut_along_stroke(
-                    bpy.context, view, view, *strokes[frame], options, _print_report, hand_over=False
-                )
+                made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options, _print_report)
                 report.cut_seconds.append(time.perf_counter() - began)
                 report.objects_cut.append(len(made) // 2)
             if (frame - 1) % CLIP_STEP == 0:  # before the full size: the last render sets what the .blend keeps

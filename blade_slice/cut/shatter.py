@@ -28,10 +28,10 @@ from .slicing import (
     SliceOptions,
     build_fragments,
     check_sliceable,
-    hand_over_now,
     piece_bodies,
     projected_uv_maps,
     read_mesh_to_cut,
+    ready_for_physics,
     split_into_parts,
 )
 
@@ -71,7 +71,7 @@ class Shatter:
         check_sliceable(obj)
         if options.physics:
             try:
-                handoff.check_hand_over(context.scene)
+                handoff.check_world(context.scene)
             except ValueError as error:
                 raise SliceError(f"{obj.name}: {error}") from None
         self.obj, self.settings, self.options = obj, settings, options
@@ -139,8 +139,10 @@ class Shatter:
         obj, scene = self.obj, context.scene
         if len(self.result.pieces) < 2 <= self.settings.pieces:
             raise SliceError(f"{obj.name}: no plane through it splits it")
-        # Passive pieces get no kinematic hand-off: it wakes a body that starts deactivated.
-        handoff_now = self.options.physics and not self.settings.start_deactivated
+        # Pieces that start deactivated get no kinematic hand-off: it would wake them.
+        launched = self.options.physics and not self.settings.start_deactivated
+        if launched:
+            ready_for_physics(scene)
         parents = obj.users_collection or (scene.collection,)
         with CutTransaction(obj, self.options.cap_material) as transaction:
             collection = bpy.data.collections.new(f"{obj.name}_shattered")
@@ -164,12 +166,11 @@ class Shatter:
             )
             if self.options.physics:
                 body_options, masses = piece_bodies(obj, made, self.options)
-                if handoff_now:
-                    # Handed over at this frame: a replay shows the whole object before it.
+                if launched:
+                    # In the simulation from this frame: a replay shows the whole object before it.
                     motion = handoff.source_motions([obj], scene)[0]
                     pieces = [handoff.Piece(fragment, 1.0, mass) for (fragment, _), mass in zip(made, masses)]
                     handoff.launch_pieces(scene, obj, pieces, (0.0, 0.0, 1.0), 0.0, motion, body_options)
-                    hand_over_now(scene)
                 else:
                     for (fragment, _), mass in zip(made, masses):
                         rigid_bodies.make_fragment_body(
@@ -177,7 +178,7 @@ class Shatter:
                         )
                     collision_shapes.place_helpers(scene)
         fragments.adopt_children(obj, [fragment for fragment, _ in made])
-        if not handoff_now:
+        if not launched:
             fragments.retire_source(obj, self.options.keep_source, context)
         return [fragment for fragment, _ in made]
 

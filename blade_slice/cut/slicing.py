@@ -72,25 +72,22 @@ def slice_object(obj: bpy.types.Object, plane_co, plane_no, *, context=None, **o
     (`upper` on the side the normal points to), one per connected part when a
     half falls apart; None when the plane misses the object. Raises
     SliceError when the object cannot be cut. Keyword options are the fields of
-    `SliceOptions`. With physics the pieces are handed to the simulation at
-    once (see `handoff`), which re-runs it to the current frame.
+    `SliceOptions`. With physics the pieces are rigid bodies in the simulation
+    from this frame on (see `handoff`); `pieces.note` says when they turn
+    dynamic only after the scene's end.
     """
     context = context or bpy.context
     options = SliceOptions(**options)
-    pieces = cut_object(obj, plane_co, plane_no, options, context=context)
-    if pieces is not None and options.physics:
-        hand_over_now(context.scene)
-    return pieces
+    return cut_object(obj, plane_co, plane_no, options, context=context)
 
 
-def hand_over_now(scene: bpy.types.Scene) -> str | None:
-    """Hand every piece in flight to the simulation at the current frame; returns a note for the user, if any."""
+def ready_for_physics(scene: bpy.types.Scene) -> None:
+    """Check that pieces can join the simulation now and make Bullet stand at this frame; SliceError if not."""
     try:
-        _, note = handoff.hand_over(scene)
-        rigid_bodies.simulate_to(scene, scene.frame_current)
+        handoff.check_world(scene)
+        handoff.make_live(scene)
     except ValueError as error:
         raise SliceError(str(error)) from None
-    return note
 
 
 def read_mesh_to_cut(obj, depsgraph, evaluated: bool) -> tuple[MeshData, mesh_io.MeshInfo]:
@@ -103,11 +100,11 @@ def read_mesh_to_cut(obj, depsgraph, evaluated: bool) -> tuple[MeshData, mesh_io
 
 
 def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, motion: Motion | None = None):
-    """`slice_object` with its options as a `SliceOptions`, leaving pieces with physics in flight.
+    """`slice_object` with its options as a `SliceOptions`.
 
     For cutting several objects at one frame (a blade stroke): `motion` is the
-    source's motion found beforehand (`handoff.source_motions`). The caller
-    hands the pieces over (`hand_over_now`, or blade mode when it ends).
+    source's motion found beforehand (`handoff.source_motions`, after
+    `ready_for_physics`).
     """
     context = context or bpy.context
     check_sliceable(obj)
@@ -150,8 +147,8 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
 
     if options.physics:
         try:
-            handoff.check_hand_over(scene)
-        except ValueError as error:
+            ready_for_physics(scene)
+        except SliceError as error:
             raise SliceError(f"{obj.name}: {error}") from None
         if motion is None:
             motion = handoff.source_motions([obj], scene)[0]
@@ -160,6 +157,7 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
         (-1.0, result.lower, result.lower_cap_faces, result.lower_cap_edges),
     ]
     parts = [(side, *part) for side, *half in sides for part in split_into_parts(half, options.separate_parts)]
+    note = None
     with CutTransaction(obj, options.cap_material) as transaction:
         info = replace(
             info, materials=tuple(fragments.fragment_materials(source_materials, transaction.cap_material(), cap_index))
@@ -176,17 +174,16 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
         )
         if options.physics:
             body_options, masses = piece_bodies(obj, made, options)
+            piece_sides = [side for side, *_ in parts]
             pieces = [
-                handoff.Piece(fragment, side, mass, _depth(fragment, mesh.positions, matrix))
-                for (fragment, _), (side, mesh, *_), mass in zip(made, parts, masses)
+                handoff.Piece(fragment, side, mass) for (fragment, _), side, mass in zip(made, piece_sides, masses)
             ]
-            floor = handoff.floor_under(obj, motion, float((data.positions @ matrix[2, :3]).min() + matrix[2, 3]))
-            handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options, floor)
+            note = handoff.launch_pieces(scene, obj, pieces, plane_no, options.separation_speed, motion, body_options)
 
-    pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts], result.open_chains)
+    pieces = Pieces([fragment for fragment, _ in made], [side for side, *_ in parts], result.open_chains, note)
     fragments.adopt_children(obj, list(pieces))
     if not options.physics:
-        # With physics the source is hidden from this frame on (`handoff`), so a replay still shows it whole before.
+        # With physics the source is keyed hidden from this frame on (`handoff`): a replay shows it whole before.
         fragments.retire_source(obj, options.keep_source, context)
     events.notify_slice(source_name, pieces.upper, pieces.lower, plane_co.tolist(), plane_no.tolist())
     return pieces
@@ -252,8 +249,9 @@ class Pieces(tuple):
     usual two.
     """
 
-    def __new__(cls, objects, sides, open_outlines: int = 0):
+    def __new__(cls, objects, sides, open_outlines: int = 0, note: str | None = None):
         pieces = super().__new__(cls, objects)
+        pieces.note = note  # for the user: when pieces turn dynamic only after the scene's end
         pieces.upper = tuple(obj for obj, side in zip(objects, sides) if side > 0)
         pieces.lower = tuple(obj for obj, side in zip(objects, sides) if side < 0)
         pieces.open_outlines = open_outlines  # outlines of the cut left uncapped (an open mesh), per half
@@ -311,7 +309,7 @@ def projected_uv_maps(obj: bpy.types.Object, data: MeshData, choice) -> list[str
 
 
 def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list:
-    """The source's collections but the rigid body world's: a piece becomes a body only when handed over."""
+    """The source's collections but the rigid body world's, which a piece joins when it becomes a body."""
     world = scene.rigidbody_world
     physics_collections = {world.collection, world.constraints} if world is not None else set()
     return [c for c in source.users_collection if c not in physics_collections] or [scene.collection]
@@ -339,11 +337,6 @@ def check_sliceable(obj) -> None:
     reason = fragments.uncuttable_reason(obj)
     if reason:
         raise SliceError(reason)
-
-
-def _depth(fragment: bpy.types.Object, positions: np.ndarray, matrix: np.ndarray) -> float:
-    """How far below its centre (world z) a fragment made from mesh-space `positions` reaches."""
-    return float(fragment.matrix_world.translation.z - ((positions @ matrix[2, :3]).min() + matrix[2, 3]))
 
 
 def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:

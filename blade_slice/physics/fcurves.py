@@ -88,18 +88,18 @@ def key_values(
     curve.update()
 
 
-def key_value(
-    id_data: bpy.types.ID, data_path: str, frame: int, value: float, interpolation: str, index: int = 0
+def key_switch(
+    id_data: bpy.types.ID, data_path: str, frame: int, value: float, index: int = 0, *, for_good: bool = False
 ) -> None:
-    """Key `data_path[index]` to `value` at `frame`."""
-    key_values(id_data, data_path, [frame], [value], interpolation, index)
+    """Keep the value the property has at frame-1 until then and switch to `value` at `frame`.
 
-
-def key_switch(id_data: bpy.types.ID, data_path: str, frame: int, value: float, index: int = 0) -> None:
-    """Keep the value the property has at frame-1 until then and switch to `value` at `frame`."""
+    With `for_good` the keys after `frame` go too, so the value stays from then on.
+    """
     curve = find_fcurve(id_data, data_path, index)
     before = curve.evaluate(frame - 1) if curve is not None else _current_value(id_data, data_path, index)
-    key_values(id_data, data_path, [frame - 1, frame], [before, float(value)], "CONSTANT", index)
+    key_values(
+        id_data, data_path, [frame - 1, frame], [before, float(value)], "CONSTANT", index, replace_after=for_good
+    )
 
 
 def remove_keys_after(id_data: bpy.types.ID, data_path: str, frame: float, index: int = 0) -> None:

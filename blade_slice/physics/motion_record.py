@@ -61,6 +61,8 @@ def _after_frame_change(scene: bpy.types.Scene, *_args) -> None:
     frame = scene.frame_current
     if frame <= world.point_cache.frame_start or cached_frame_count(world) > record.cached_before:
         record.live_frame = frame
+    if record.poses and record.poses[-1][0] == frame:  # the same frame again: its poses replace the last
+        record.poses.pop()
     if record.poses and record.poses[-1][0] != frame - 1:
         record.poses.clear()
     objects = world.collection.all_objects

@@ -14,11 +14,10 @@ from ..core.mesh.mass import volume_and_center
 from ..mesh import mesh_io
 from ..ui.preferences import DEFAULT_DENSITY, get_preferences
 from . import collision_shapes, fcurves
+from .collision_shapes import ORPHAN_COLLECTION as GHOST_COLLECTION
 
 log = logging.getLogger(__name__)
 
-# Collision collection 20 (index 19) holds pieces that are not in play.
-GHOST_COLLECTION = 19
 COLLISION_COLLECTION_COUNT = 20
 # Blender's Mesh shape is left out: with its 4 cm margin pieces rest 38 mm up and climb in slow motion,
 # with 1 mm a ball fell through a channel's floor (docs/collision.md).

@@ -1,28 +1,17 @@
 """Slow motion in blade mode: the rigid body world's time scale eases to a target and back.
 
-The easing is recorded as keys on `rigidbody_world.time_scale`, one per frame
-of each ramp, instead of being set by a frame-change handler. Measured on
-bpy 4.2.23 and 5.0.1: setting `time_scale` from a `frame_change_pre` handler
-marks the point cache outdated, and after scrubbing back into the ramp and
-playing on, a falling cube jumped 1.59 m, because Blender then simulates on
-from wherever Bullet last stepped. With the time scale keyed instead, the
-same replay and scrub matched the first run exactly and the cache stayed
-valid. Keys also make a replay or a render show the slow motion the artist
-saw, and let the pieces' keyed flights read the time scale of the frames to come.
-
-Blender orders the scene's animation and the rigid body step loosely: now
-and then a step uses the time scale keyed for the frame before (a falling
-box keyed from 1.0 down to 0.1 ended 14-17 cm off in 2 runs of 40 on 4.2;
-on 5.0 it showed once in 25 runs, 5 cm). Slow motion inherits that from keyed
-speeds; a handler would not have it but breaks the cache, which is worse.
-
-Entering blade mode re-records the speed from the current frame on: keys of
-the time scale after that frame are replaced by the ramp, like a new take.
+The easing is keyed on `rigidbody_world.time_scale`, one key per frame of each
+ramp, so every replay and render shows the slow motion the artist saw; a
+`frame_change_pre` handler also sets the world's time scale to the keyed value
+of the frame about to be stepped, since Blender orders the scene's animation
+and the rigid body step loosely (docs/physics.md). Entering blade mode
+re-records the speed from the current frame on, like a new take.
 """
 
 from __future__ import annotations
 
 import bpy
+from bpy.app.handlers import persistent
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty
 
 from ..core.motion.time_ramp import ramp_values
@@ -116,10 +105,27 @@ def _record_ramp(
     fcurves.remove_keys_after(scene, TIME_SCALE_PATH, frame)
     values = ramp_values(start, goal, frames)
     fcurves.key_values(scene, TIME_SCALE_PATH, range(frame, frame + len(values)), values, "LINEAR")
+    follow_keyed_time_scale(scene)
     # The frames after this one change, so Bullet must stand at this frame, not
     # wherever a cached playback or a scrub left it: re-run only if it does not.
     if settle and not motion_record.bullet_is_live(scene):
         rigid_bodies.simulate_to(scene, frame)
+
+
+def follow_keyed_time_scale(scene: bpy.types.Scene) -> None:
+    """Set the world's time scale to the value keyed for the current frame, if it differs."""
+    world = scene.rigidbody_world
+    curve = fcurves.find_fcurve(scene, TIME_SCALE_PATH) if world is not None else None
+    if curve is None:
+        return
+    value = curve.evaluate(scene.frame_current)
+    if abs(world.time_scale - value) > 1e-7:  # setting it marks the cache outdated: only when it changes
+        world.time_scale = value
+
+
+@persistent
+def _follow_on_frame_change(scene: bpy.types.Scene, *_args) -> None:
+    follow_keyed_time_scale(scene)
 
 
 classes = (BladeSlowMotionProps,)
@@ -129,8 +135,11 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(clas
 def register() -> None:
     _register_classes()
     bpy.types.Scene.blade_slow_motion = PointerProperty(type=BladeSlowMotionProps)
+    bpy.app.handlers.frame_change_pre.append(_follow_on_frame_change)
 
 
 def unregister() -> None:
+    if _follow_on_frame_change in bpy.app.handlers.frame_change_pre:
+        bpy.app.handlers.frame_change_pre.remove(_follow_on_frame_change)
     del bpy.types.Scene.blade_slow_motion
     _unregister_classes()

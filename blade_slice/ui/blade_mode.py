@@ -9,6 +9,8 @@ drive a session, or the operator's `modal`, headless with synthetic events.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import bpy
 import numpy as np
@@ -28,7 +30,7 @@ log = logging.getLogger(__name__)
 
 HELP_TEXT = (
     "Blade Mode: drag LMB to cut · click / Space: fixed blade · Wheel, Q/E: turn blade · "
-    "Ctrl Wheel, MMB: navigate · Esc / RMB: leave"
+    "Ctrl Wheel, MMB: navigate · Ctrl Z: undo a cut · Esc / RMB: leave"
 )
 # Events that keep navigating the view while the blade is out.
 NAVIGATION_EVENTS = {
@@ -49,12 +51,7 @@ NAVIGATION_EVENTS = {
 }
 TURN_KEYS = {"WHEELUPMOUSE": 1, "WHEELDOWNMOUSE": -1, "E": 1, "Q": -1, "RIGHT_ARROW": -1, "LEFT_ARROW": 1}
 UNDO_MESSAGE = "Blade Cut"
-HAND_OVER_SECONDS = 0.05  # simulation work per timer tick while the pieces are handed over
-
-
-def runs_timers(context) -> bool:
-    """Whether timer events will come (not in background mode, nor without a window)."""
-    return not bpy.app.background and context.window is not None
+ENTER_UNDO_MESSAGE = "Enter Blade Mode"
 
 
 def push_undo(message: str) -> None:
@@ -63,29 +60,35 @@ def push_undo(message: str) -> None:
 
 
 class BladeSession:
-    """One stay in blade mode: its stroke state, what it changed, how many cuts it made."""
+    """One stay in blade mode: its stroke state, what it changed, how many cuts it made.
 
-    def __init__(self, operator, context, area, region, region_3d):
+    The pieces of every cut are rigid bodies from the cut on (`handoff`), and
+    the stay runs slowed down in Bullet itself: leaving only eases time back.
+    """
+
+    def __init__(self, operator, context, area, region, region_3d, *, play: bool = True):
         self.operator = operator
         self.area, self.region, self.region_3d = area, region, region_3d
         self.input = BladeInput(region.width, region.height)
         self.cuts = 0
+        self.undone = 0  # cuts undone with Ctrl Z that Ctrl Shift Z can redo
         self.fragments_made = 0
         self.draw_handle = None
         self.started_playback = False
-        self.hand_over = None  # the re-run of the simulation once blade mode is left, while it lasts
         self.result = {"CANCELLED"}
-        self.timer = None
         scene = context.scene
         state = slow_motion.settings(scene)
         if state.enabled and operator.physics:
             # Slow motion keys the world's time scale; the first cut would make the world too late.
             rigid_bodies.ensure_rigid_body_world(scene)
         slow_motion.begin_slow_motion(scene)
-        if state.enabled and state.start_playback and not context.screen.is_animation_playing:
+        push_undo(ENTER_UNDO_MESSAGE)  # Ctrl Z inside blade mode steps back to here at most
+        screen = context.screen
+        if play and state.enabled and state.start_playback and screen is not None and not screen.is_animation_playing:
             bpy.ops.screen.animation_play()
             self.started_playback = True
-        self.draw_handle = blade_draw.add_handler(self)
+        if area is not None:
+            self.draw_handle = blade_draw.add_handler(self)
         self._set_texts(context, HELP_TEXT)
 
     # -- events -----------------------------------------------------------------
@@ -94,8 +97,6 @@ class BladeSession:
         """Act on one event; returns the modal's result set."""
         kind, value = event.type, event.value
         x, y = event.mouse_region_x, event.mouse_region_y
-        if self.hand_over is not None:
-            return self._handing_over(context, kind, value)
         if kind in {"ESC", "RIGHTMOUSE"} and value == "PRESS":
             if self.input.dragging:
                 self.input.cancel_drag()
@@ -112,6 +113,8 @@ class BladeSession:
             stroke = self.input.release(x, y)
             if stroke is not None:
                 self.cut(context, *stroke)
+        elif kind == "Z" and value == "PRESS" and event.ctrl:
+            self.undo(context, redo=event.shift)
         elif kind in TURN_KEYS and value == "PRESS":
             self.input.turn(TURN_KEYS[kind])
         elif kind in {"SPACE", "RET", "NUMPAD_ENTER"} and value == "PRESS":
@@ -129,113 +132,128 @@ class BladeSession:
         except SliceError as error:
             self.operator.report({"ERROR"}, str(error))
             return []
-        # Pieces stay in flight while blade mode is on and are handed to the simulation when it ends.
-        made = cut_along_stroke(
-            context, self.region, self.region_3d, start, end, options, self.operator.report, hand_over=False
-        )
+        made = cut_along_stroke(context, self.region, self.region_3d, start, end, options, self.operator.report)
         if made:
             self.cuts += 1
+            self.undone = 0
             self.fragments_made += len(made)
             push_undo(UNDO_MESSAGE)
         return made
 
+    def undo(self, context, redo: bool = False) -> bool:
+        """Undo the last cut of this stay (or redo one undone), staying in blade mode; False if there is none.
+
+        Blender's undo restores the scene as it was, but not Bullet's state:
+        the simulation is re-run to the frame shown (`handoff.make_live`).
+        """
+        if (self.undone if redo else self.cuts) == 0:
+            return False
+        bpy.ops.ed.redo() if redo else bpy.ops.ed.undo()
+        self.cuts += 1 if redo else -1
+        self.undone += -1 if redo else 1
+        handoff.make_live(context.scene)
+        return True
+
     # -- leaving ------------------------------------------------------------------
 
     def leave(self, context) -> set[str]:
-        """Leave blade mode, then hand the pieces in flight to the simulation (on a timer when interactive)."""
+        """Leave blade mode: time eases back and the simulation plays on; nothing is re-run."""
         self.result = {"FINISHED"} if self.cuts else {"CANCELLED"}
         self.finish(context)
-        scene = context.scene
-        if not handoff.waiting(scene):
-            return self.result
-        try:
-            _, note = handoff.hand_over(scene)
-            self.hand_over = rigid_bodies.Resimulation(scene, scene.frame_current)
-        except ValueError as error:
-            self.operator.report({"ERROR"}, f"The cut pieces could not be handed to the simulation: {error}")
-            return self.result
-        if note:
-            self.operator.report({"INFO"}, f"Note: {note}")
-        if context.screen is not None and context.screen.is_animation_playing:
-            bpy.ops.screen.animation_cancel(restore_frame=False)
-        window_manager = context.window_manager
-        window_manager.progress_begin(0, max(self.hand_over.total, 1))
-        if not runs_timers(context):  # all at once
-            self.hand_over.advance(on_frame=window_manager.progress_update)
-            return self._end_hand_over(context)
-        self.timer = window_manager.event_timer_add(0.01, window=context.window)
-        self._show_hand_over_progress(context)
-        return {"RUNNING_MODAL"}
-
-    def _handing_over(self, context, kind: str, value: str) -> set[str]:
-        if kind == "ESC" and value == "PRESS":
-            frame = context.scene.frame_current
-            self.operator.report(
-                {"INFO"},
-                f"Stopped handing over at frame {frame}: the simulation is correct up to "
-                "there and plays on from it; a replay from the start shows every cut",
-            )
-            return self._end_hand_over(context)
-        if kind != "TIMER":
-            return {"RUNNING_MODAL"}
-        finished = self.hand_over.advance(HAND_OVER_SECONDS, on_frame=context.window_manager.progress_update)
-        if finished:
-            return self._end_hand_over(context)
-        self._show_hand_over_progress(context)
-        return {"RUNNING_MODAL"}
-
-    def _show_hand_over_progress(self, context) -> None:
-        done, total = self.hand_over.done, self.hand_over.total
-        self._set_texts(
-            context, f"Blade Mode: handing the pieces to the simulation, {done} of {total} frames… Esc to stop here"
-        )
-
-    def _end_hand_over(self, context) -> set[str]:
-        if self.timer is not None:
-            context.window_manager.event_timer_remove(self.timer)
-            self.timer = None
-        context.window_manager.progress_end()
-        self.hand_over = None
-        self._set_texts(context, None)
         return self.result
 
     def finish(self, context) -> None:
         """Put back what blade mode changed: slow motion, playback, drawing, header."""
         blade_draw.remove_handler(self.draw_handle)
         self.draw_handle = None
-        scene = context.scene
-        # The hand-over that follows re-runs the simulation anyway.
-        slow_motion.end_slow_motion(scene, settle=not handoff.waiting(scene))
-        if self.started_playback and context.screen.is_animation_playing:
+        slow_motion.end_slow_motion(context.scene)
+        if self.started_playback and context.screen is not None and context.screen.is_animation_playing:
             bpy.ops.screen.animation_cancel(restore_frame=False)
         self._set_texts(context, None)
         self._redraw()
 
     def abandon(self, context) -> None:
-        """Blender ended blade mode itself (a file is loaded, the window closes): key the hand-over, do not re-run."""
-        if self.hand_over is not None:
-            self._end_hand_over(context)
-            return
+        """Blender ended blade mode itself (a file is loaded, the window closes)."""
         self.finish(context)
-        try:
-            handoff.hand_over(context.scene)
-        except ValueError as error:
-            log.warning("the cut pieces could not be handed to the simulation: %s", error)
 
     def _set_texts(self, context, text) -> None:
         if self.area is not None:
             self.area.header_text_set(text)
-        if context.workspace is not None:
-            context.workspace.status_text_set(text)
+            if context.workspace is not None:
+                context.workspace.status_text_set(text)
 
     def _redraw(self) -> None:
         if self.area is not None:
             self.area.tag_redraw()
 
 
-def cut_along_stroke(
-    context, region, region_3d, start, end, options: SliceOptions, report=None, *, hand_over: bool = True
-) -> list:
+class ScriptedBlade:
+    """What a session needs of the operator, for a stay driven from Python (`blade_stay`)."""
+
+    def __init__(self, **settings):
+        self.options = SliceOptions(**settings)
+        self.physics = self.options.physics
+        self.reports: list[tuple[set[str], str]] = []
+
+    def slice_options(self, context) -> SliceOptions:
+        return self.options
+
+    def report(self, kinds, message) -> None:
+        self.reports.append((set(kinds), message))
+        _log_report(kinds, message)
+
+
+class BladeStay:
+    """A stay in blade mode driven from a script: strokes in region pixels, frames stepped one by one."""
+
+    def __init__(self, context, region, region_3d, **settings):
+        self.context = context
+        self.blade = ScriptedBlade(**settings)
+        self.session = BladeSession(self.blade, context, None, region, region_3d, play=False)
+
+    @property
+    def reports(self) -> list[tuple[set[str], str]]:
+        """What the stay told the artist: (kinds, message) pairs."""
+        return self.blade.reports
+
+    def stroke(self, start, end) -> list:
+        """Cut what a stroke from pixel `start` to `end` hits, as a drag in blade mode; returns the new pieces."""
+        return self.session.cut(self.context, tuple(start), tuple(end))
+
+    def step(self, frames: int = 1) -> None:
+        """Play `frames` frames on (slowly, as blade mode plays them)."""
+        scene = self.context.scene
+        for _ in range(frames):
+            scene.frame_set(scene.frame_current + 1)
+
+    def undo(self) -> bool:
+        """Ctrl Z in blade mode: undo the last stroke and stay."""
+        return self.session.undo(self.context)
+
+    def leave(self) -> None:
+        self.session.leave(self.context)
+
+
+@contextmanager
+def blade_stay(context, region, region_3d, **settings) -> Iterator[BladeStay]:
+    """Blade mode from a script, as the modal runs it; leaving it on exit.
+
+        with blade_slice.blade_stay(bpy.context, region, region_3d) as stay:
+            stay.stroke((400, 300), (700, 320))
+            stay.step(20)
+
+    `region` needs `width`/`height`, `region_3d` the view and perspective
+    matrices (a viewport's, or a camera's stand-in); `settings` are
+    `SliceOptions` fields. Cuts happen at the frame shown.
+    """
+    stay = BladeStay(context, region, region_3d, **settings)
+    try:
+        yield stay
+    finally:
+        stay.leave()
+
+
+def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptions, report=None) -> list:
     """Cut what a stroke from pixel `start` to `end` hits; returns the new fragments.
 
     `region` needs `width`/`height`, `region_3d` the view and perspective
@@ -265,7 +283,6 @@ def cut_along_stroke(
         wedge.plane.normal,
         options,
         report or _log_report,
-        hand_over=hand_over,
     )
 
 

@@ -7,9 +7,9 @@ import math
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
-from ..cut.slicing import SliceError, SliceOptions, cut_object, hand_over_now
+from ..cut.slicing import SliceError, SliceOptions, cut_object, ready_for_physics
 from ..physics import handoff
-from .preferences import DEFAULT_SEPARATION_SPEED, SEPARATION_SPEED_DESCRIPTION, get_preferences
+from .preferences import get_preferences, separation_speed_property
 
 CAP_UV_ITEMS = (
     ("BOUNDS", "Bounds", "Map the cap's bounding box to the whole 0-1 UV square"),
@@ -63,14 +63,7 @@ class SliceProps:
         description="Make the fragments rigid bodies that fly apart",
         default=True,
     )
-    separation_speed: FloatProperty(
-        name="Separation Speed",
-        description=SEPARATION_SPEED_DESCRIPTION,
-        default=DEFAULT_SEPARATION_SPEED,
-        min=0.0,
-        soft_max=50.0,
-        unit="VELOCITY",
-    )
+    separation_speed: separation_speed_property()
     collision_shape: EnumProperty(name="Collision", items=COLLISION_ITEMS, default="AUTO")
     separate_parts: BoolProperty(
         name="Separate Parts",
@@ -117,13 +110,18 @@ class SliceProps:
         col.prop(self, "collision_shape")
 
 
-def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report, *, hand_over: bool = True) -> list:
+def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report) -> list:
     """Cut each object, tell `report(kinds, message)` what happened, select the new fragments; returns them.
 
-    With physics the pieces are handed to the simulation at once, or with
-    `hand_over=False` left in flight for the caller (blade mode) to hand over later.
+    With physics the pieces are rigid bodies in the simulation from this frame on.
     """
-    made, missed, failed, open_meshes, cut = [], [], [], [], 0
+    made, missed, failed, open_meshes, notes, cut = [], [], [], [], set(), 0
+    if options.physics:
+        try:
+            ready_for_physics(context.scene)  # before the motions: they are read from where Bullet stands
+        except SliceError as error:
+            report({"WARNING"}, f"Skipped every object: {error}")
+            return []
     motions = handoff.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
     for obj, motion in zip(objects, motions):
         name = obj.name  # a cut without physics removes the source
@@ -143,14 +141,10 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
                 f"{name}: {count} open outline{'s' if count != 1 else ''} left uncapped "
                 "(the mesh is open along the cut)"
             )
-    if options.physics and made and hand_over:
-        try:
-            note = hand_over_now(context.scene)
-        except SliceError as error:
-            failed.append(str(error))
-        else:
-            if note:
-                report({"INFO"}, f"Note: {note}")
+        if pieces.note:
+            notes.add(pieces.note)
+    for note in sorted(notes):
+        report({"INFO"}, f"Note: {note}")
     for message in failed:
         report({"WARNING"}, f"Skipped {message}")
     for message in open_meshes:

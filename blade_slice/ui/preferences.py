@@ -14,10 +14,19 @@ DEFAULT_DENSITY = 1000.0  # kg/m^3, water: a plausible weight for props of unkno
 DEFAULT_SEPARATION_SPEED = 4.0  # m/s: the two sides' relative speed along the cut's normal
 
 
-SEPARATION_SPEED_DESCRIPTION = (
-    "Speed at which the two sides of a cut move apart along its normal. It is an equal and opposite push: "
-    "each side's share is inversely proportional to its mass, so the pieces' momentum is kept"
-)
+def separation_speed_property():
+    """The Separation Speed setting, as the preferences and the cutting operators declare it."""
+    return FloatProperty(
+        name="Separation Speed",
+        description=(
+            "Speed at which the two sides of a cut move apart along its normal. It is an equal and opposite "
+            "push: each side's share is inversely proportional to its mass, so the pieces' momentum is kept"
+        ),
+        default=DEFAULT_SEPARATION_SPEED,
+        min=0.0,
+        soft_max=50.0,
+        unit="VELOCITY",
+    )
 
 
 class BladeSlicePreferences(bpy.types.AddonPreferences):
@@ -30,14 +39,7 @@ class BladeSlicePreferences(bpy.types.AddonPreferences):
         min=0.001,
         soft_max=20000.0,
     )
-    separation_speed: FloatProperty(
-        name="Separation Speed",
-        description=SEPARATION_SPEED_DESCRIPTION,
-        default=DEFAULT_SEPARATION_SPEED,
-        min=0.0,
-        soft_max=50.0,
-        unit="VELOCITY",
-    )
+    separation_speed: separation_speed_property()
     cut_passive_bodies: BoolProperty(
         name="Blade Cuts Passive Bodies",
         description="Blade mode also cuts passive rigid bodies; off, the blade passes over the ground and walls",

@@ -4,14 +4,11 @@ import numpy as np
 import pytest
 
 from blade_slice.core.motion.ballistics import (
-    continuous_quaternions,
     fit_velocity,
-    free_flight,
     quat_from_matrix,
     quat_from_rotation_vector,
     quat_multiply,
     quat_to_rotation_vector,
-    resting_on_floor,
     separation_speeds,
     velocity_at,
 )
@@ -107,90 +104,3 @@ def test_separation_of_many_pieces_moves_each_side_as_one():
 def test_separation_refuses_bad_input(masses, sides, speed):
     with pytest.raises(ValueError):
         separation_speeds(masses, sides, speed)
-
-
-def stepped_flight(x, v, steps, substeps, damping):
-    """The reference: Bullet's substep loop written out."""
-    positions, velocities = [x.copy()], [v.copy()]
-    for h in steps:
-        dt = h / substeps
-        for _ in range(substeps):
-            v = v * (1 - damping) ** dt + G * dt
-            x = x + v * dt
-        positions.append(x.copy())
-        velocities.append(v.copy())
-    return np.array(positions), np.array(velocities)
-
-
-@pytest.mark.parametrize("damping", [0.0, 0.04, 0.5])
-def test_free_flight_matches_bullets_substep_loop(damping):
-    steps = np.array([1 / 24] * 5 + [0.1 / 24] * 7 + [0.55 / 24] * 3)
-    x0, v0 = np.array([0.0, 1.0, 5.0]), np.array([2.0, 0.0, 3.0])
-    flight = free_flight(
-        x0, IDENTITY, v0, np.zeros(3), steps, gravity=G, linear_damping=damping, angular_damping=0.1, substeps=10
-    )
-    positions, velocities = stepped_flight(x0, v0, steps, 10, damping)
-    assert flight.locations == pytest.approx(positions, abs=1e-12)
-    assert flight.velocities == pytest.approx(velocities, abs=1e-12)
-    assert flight.quaternions == pytest.approx(np.tile(IDENTITY, (len(steps) + 1, 1)))
-
-
-def test_free_flight_spins_about_a_fixed_axis_and_damps_the_spin():
-    w0 = np.array([0.0, 0.0, 2.0])
-    steps = np.full(12, 0.05)
-    start = quat_from_rotation_vector([0.3, 0.0, 0.0])
-
-    def spin(angular_damping: float):
-        zero = np.zeros(3)
-        return free_flight(
-            zero, start, zero, w0, steps, gravity=zero, linear_damping=0.0, angular_damping=angular_damping, substeps=4
-        )
-
-    for k, q in enumerate(spin(0.0).quaternions):
-        expected = quat_multiply(quat_from_rotation_vector(w0 * 0.05 * k), start)
-        assert abs(np.dot(q, expected)) == pytest.approx(1.0)
-    assert spin(0.1).angular_velocities[-1] == pytest.approx(w0 * 0.9**0.6)
-
-
-def test_an_empty_flight_is_its_start():
-    flight = free_flight(
-        np.ones(3),
-        IDENTITY,
-        np.ones(3),
-        np.ones(3),
-        [],
-        gravity=G,
-        linear_damping=0.1,
-        angular_damping=0.1,
-        substeps=10,
-    )
-    assert flight.locations.shape == (1, 3) and flight.locations[0] == pytest.approx(np.ones(3))
-
-
-def test_continuous_quaternions_never_turn_the_long_way():
-    q = np.array([quat_from_rotation_vector([0, 0, a]) for a in np.linspace(0, 6 * math.pi, 40)])
-    q[::3] *= -1
-    fixed = continuous_quaternions(q)
-    assert (np.einsum("ij,ij->i", fixed[1:], fixed[:-1]) > 0).all()
-    assert np.abs(np.einsum("ij,ij->i", fixed, q)) == pytest.approx(1.0)
-
-
-def test_a_flight_on_a_floor_stops_falling_there_and_keeps_sliding():
-    flight = free_flight(
-        np.array([0.0, 0.0, 1.0]),
-        IDENTITY,
-        np.array([1.0, 0.0, 2.0]),
-        np.zeros(3),
-        np.full(30, 1 / 24),
-        gravity=G,
-        linear_damping=0.0,
-        angular_damping=0.0,
-        substeps=10,
-    )
-    floored = resting_on_floor(flight, 0.5)
-    assert floored.locations[:, 2].min() == pytest.approx(0.5)
-    above = flight.locations[:, 2] >= 0.5
-    assert floored.locations[above] == pytest.approx(flight.locations[above])  # the rise and fall above it is kept
-    assert (floored.velocities[~above, 2] == 0.0).all()
-    assert floored.locations[:, 0] == pytest.approx(flight.locations[:, 0])
-    assert resting_on_floor(flight, -100.0) is flight

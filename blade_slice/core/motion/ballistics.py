@@ -1,14 +1,9 @@
-"""Rigid-body motion for the physics hand-off: velocity from poses, the separation impulse, free flight.
+"""Rigid-body motion for the physics hand-off: rotations, velocity from poses, the separation impulse.
 
-Quaternions are (w, x, y, z) arrays, as Blender stores them. Free flight is
-stepped the way Bullet steps a free body, substep by substep, so a piece that
-rides its keyed flight and is then handed to Bullet carries on seamlessly (see
-docs/physics.md).
+Quaternions are (w, x, y, z) arrays, as Blender stores them.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -114,85 +109,3 @@ def separation_speeds(masses: np.ndarray, sides: np.ndarray, speed: float) -> np
     if upper == 0.0 or lower == 0.0:
         return np.zeros_like(masses)
     return np.where(sides > 0, speed * lower, -speed * upper) / (upper + lower)
-
-
-@dataclass(frozen=True)
-class Flight:
-    """A free body's state at the end of each frame: index 0 is the start, then one row per step."""
-
-    locations: np.ndarray  # (n + 1, 3)
-    quaternions: np.ndarray  # (n + 1, 4)
-    velocities: np.ndarray  # (n + 1, 3)
-    angular_velocities: np.ndarray  # (n + 1, 3)
-
-
-def free_flight(
-    location: np.ndarray,
-    quaternion: np.ndarray,
-    velocity: np.ndarray,
-    angular_velocity: np.ndarray,
-    steps: np.ndarray,
-    *,
-    gravity: np.ndarray,
-    linear_damping: float,
-    angular_damping: float,
-    substeps: int,
-) -> Flight:
-    """Fly a free body through frames of `steps` seconds each, as Bullet steps it.
-
-    Each frame is `substeps` equal substeps of dt. Per substep Bullet damps
-    the velocity by (1 - damping)^dt, adds gravity x dt, then moves the body
-    by velocity x dt; the spin axis stays put (no torque), so the turn is the
-    angle swept about it. Worked out in closed form with cumulative sums: no
-    loop over substeps.
-    """
-    steps = np.asarray(steps, dtype=np.float64)
-    if steps.ndim != 1 or not (np.isfinite(steps).all() and (steps >= 0.0).all()):
-        raise ValueError("frame steps must be finite and not negative")
-    if substeps < 1:
-        raise ValueError(f"substeps must be at least 1, got {substeps}")
-    dt = np.repeat(steps / substeps, substeps)  # every substep, in order
-    decay = np.exp(np.log1p(-min(linear_damping, 1.0 - 1e-12)) * dt)  # (1 - d)^dt
-    spin_decay = np.exp(np.log1p(-min(angular_damping, 1.0 - 1e-12)) * dt)
-    # v[k+1] = decay[k] v[k] + g dt[k]  =>  v[k] = P[k] (v0 + g sum_{j<k} dt[j] / P[j+1]), P[k] = prod_{j<k} decay[j]
-    kept = np.concatenate(([1.0], np.cumprod(decay)))
-    gained = np.concatenate(([0.0], np.cumsum(dt / kept[1:])))
-    v = kept[:, None] * (
-        np.asarray(velocity, dtype=np.float64) + np.asarray(gravity, dtype=np.float64) * gained[:, None]
-    )
-    x = np.asarray(location, dtype=np.float64) + np.concatenate(
-        (np.zeros((1, 3)), np.cumsum(v[1:] * dt[:, None], axis=0))
-    )
-    spin_kept = np.concatenate(([1.0], np.cumprod(spin_decay)))
-    angular = np.asarray(angular_velocity, dtype=np.float64)
-    swept = np.concatenate(([0.0], np.cumsum(spin_kept[1:] * dt)))  # angle / |w0|
-    frame_ends = np.arange(0, len(dt) + 1, substeps)
-    turns = quat_from_rotation_vector(angular * swept[frame_ends, None])
-    quaternions = quat_multiply(turns, np.asarray(quaternion, dtype=np.float64))
-    return Flight(x[frame_ends], quaternions, v[frame_ends], angular * spin_kept[frame_ends, None])
-
-
-def continuous_quaternions(quaternions: np.ndarray) -> np.ndarray:
-    """The same rotations with signs flipped where needed, so that keys between them turn the short way."""
-    q = np.array(quaternions, dtype=np.float64)
-    if len(q) > 1:
-        flips = np.concatenate(([False], np.einsum("ij,ij->i", q[1:], q[:-1]) < 0.0))
-        q[np.cumsum(flips) % 2 == 1] *= -1.0
-    return q
-
-
-def resting_on_floor(flight: Flight, lowest_center: float) -> Flight:
-    """The flight with its centre kept at or above `lowest_center` (world z), as if it met a floor there.
-
-    A piece of a resting prop flies on a keyed path that Bullet does not see:
-    without a floor it would sink through what the prop stood on. On the floor
-    it keeps sliding as it did (no friction until Bullet takes over).
-    """
-    below = flight.locations[:, 2] < lowest_center
-    if not below.any():
-        return flight
-    locations = flight.locations.copy()
-    velocities = flight.velocities.copy()
-    locations[below, 2] = lowest_center
-    velocities[below, 2] = 0.0
-    return Flight(locations, flight.quaternions, velocities, flight.angular_velocities)
