@@ -5,13 +5,14 @@ At a cut on frame F, with Bullet standing at F, every piece becomes a body at
 once and everything that follows is keyed, so a replay from the first frame
 steps exactly as the live run did (docs/physics.md has the measurements):
 
-* before F the piece is a kinematic ghost (collision collection 20, hidden),
-  parked on its pose; on F it shows;
-* F+1: still a ghost, keyed back by one step of its launch velocity (a body
-  Bullet meets for the first time does not follow its keys on that step, so
-  this step is the same live and in a replay: it only places the piece);
-* F+2: it collides, and a kinematic step moves it onto the pose it had at the
-  cut, at its launch velocity: it starts inside nothing the source was not in;
+* up to F+1 the piece is a kinematic ghost (collision collection 20), parked
+  one step of its launch velocity back from the pose it was cut at, hidden
+  before F. Bullet meets it first on the step to F+1, and a body new to
+  Bullet does not follow its keys on that step: standing still there, it
+  steps the same live and in a replay, and its collision helpers are placed
+  around it where it stands;
+* F+2: it collides, and a kinematic step moves it onto the pose it was cut
+  at, at its launch velocity: it starts inside nothing the source was not in;
 * F+3: dynamic, with that velocity.
 
 The source is hidden from F, and is a disabled ghost from F+1.
@@ -133,9 +134,9 @@ def launch_pieces(
         rigid_bodies.make_fragment_body(scene, obj, piece.mass, options, place=False)
         _key_launch(obj, launch, center, quat_from_matrix(matrix), step, start)
     _retire_source(source, frame)
-    collision_shapes.place_helpers(scene)
     for obj in [piece.obj for piece in pieces] + [source]:
-        obj.update_tag(refresh={"TIME"})  # show the keyed state of this frame now
+        obj.update_tag(refresh={"TIME"})  # the keyed state of this frame, evaluated with the helpers:
+    collision_shapes.place_helpers(scene)
     return _release_note(scene, frame)
 
 
@@ -147,9 +148,9 @@ def _key_launch(
     back = quat_multiply(quat_from_rotation_vector(-launch.angular * step), quaternion)
     if float(np.dot(back, quaternion)) < 0.0:
         back = -back
-    frames = [min(start, frame), frame, frame + 1, frame + 2]
-    locations = [center, center, center - launch.velocity * step, center]
-    quaternions = [quaternion, quaternion, back, quaternion]
+    frames = [min(start, frame), frame + 1, frame + 2]
+    locations = [center - launch.velocity * step, center - launch.velocity * step, center]
+    quaternions = [back, back, quaternion]
     for i in range(3):
         fcurves.key_values(obj, "location", frames, [x[i] for x in locations], "LINEAR", i)
     for i in range(4):
