@@ -42,6 +42,7 @@ AFTER = 120  # frames played after leaving blade mode
 GRAVITY = 9.81
 SPEED_FACTOR, RISE_SLACK, SINK_SLACK = 1.5, 0.1, 0.01  # the targets
 PIXELS, HALF_VIEW = 1000, 8.0  # the front view: 1000 px across 16 m
+SPLIT_IMPULSE = True  # as blade_slice makes a world (the demo sets its own)
 
 
 @dataclass
@@ -85,6 +86,7 @@ def new_scene(end: int = 250) -> bpy.types.Scene:
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, end
     world = rigid_bodies.ensure_rigid_body_world(scene)
+    world.use_split_impulse = SPLIT_IMPULSE
     world.point_cache.frame_start, world.point_cache.frame_end = 1, end
     bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, -0.5))
     ground = bpy.context.object
@@ -115,8 +117,10 @@ def sphere(location, radius: float) -> bpy.types.Object:
 
 
 def extra_bodies(count: int) -> None:
+    """Boxes that fall and come to rest beside the row, left and right of the stroke's reach."""
     for k in range(count):
-        cube((0.9 * (k % 20) - 9, 3.0 + 0.9 * (k // 20), 0.2 + 0.6 * (k % 3)), 0.4)
+        side = 1 if k % 2 else -1
+        cube((side * (5.5 + 0.9 * (k // 2 % 5)), 0.9 * (k // 10) - 4, 0.2 + 0.6 * (k % 3)), 0.4)
 
 
 def sphere_scene(direction: str, stay: int) -> Plan:
@@ -304,13 +308,14 @@ def run(name: str, plan: Plan) -> Row:
         remember(frame)
     first_cut = min(plan.strokes)
     end = plan.leave + AFTER
+    tracks: list[Track] = []
     with blade_slice.blade_stay(bpy.context, view, view, **plan.settings) as stay:
         while scene.frame_current < plan.leave:
             frame = scene.frame_current
             if frame in plan.strokes:
                 stay.stroke(*plan.strokes[frame])
-            if frame == first_cut:
-                tracks = tracked(scene)
+                known = {track.obj.name for track in tracks}
+                tracks += [track for track in tracked(scene) if track.obj.name not in known]
             if frame >= first_cut:
                 record(tracks, frame)
             stay.step(1)
@@ -384,6 +389,10 @@ def _replay_difference(scene: bpy.types.Scene, tracks: list[Track], first: int, 
 
 
 def main(names: list[str]) -> None:
+    """Print the table for the named scenes (all by default); `--no-split-impulse` turns the world's off."""
+    global SPLIT_IMPULSE
+    SPLIT_IMPULSE = "--no-split-impulse" not in names
+    names = [name for name in names if not name.startswith("--")]
     blade_slice.register()
     print(
         f"{'scene':22} {'pieces':>6} {'peak/bound (m/s)':>18} {'ratio':>6} {'rise over launch':>16} "

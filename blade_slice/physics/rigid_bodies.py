@@ -141,6 +141,9 @@ def ensure_rigid_body_world(scene: bpy.types.Scene) -> bpy.types.RigidBodyWorld:
     if scene.rigidbody_world is None:
         with bpy.context.temp_override(scene=scene):
             bpy.ops.rigidbody.world_add()
+        # Pieces whose hulls overlap (the open shell of a face and the eyes in it) are pushed apart
+        # without the energy that would throw them away (docs/physics.md).
+        scene.rigidbody_world.use_split_impulse = True
     world = scene.rigidbody_world
     if world.collection is None:  # world_add() leaves it empty
         world.collection = bpy.data.collections.new("RigidBodyWorld")

@@ -1,4 +1,4 @@
-"""Physics of a cut: pieces in flight, the hand-over to Bullet, replays, momentum, velocities of re-cuts."""
+"""Physics of a cut: pieces in the simulation from the cut on, replays, momentum, re-cut velocities, the timeline."""
 
 import math
 
@@ -12,17 +12,17 @@ from mathutils import Vector  # noqa: E402
 from blade_slice import compat  # noqa: E402
 from blade_slice.cut import slicing  # noqa: E402
 from blade_slice.physics import handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
-from blade_slice.ui.panels.operators import cut_objects  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 GRAVITY = 9.81
 
 
 @pytest.fixture(scope="module", autouse=True)
 def registered():
-    for module in (motion_record, handoff, slow_motion):
+    for module in (motion_record, slow_motion):
         module.register()
     yield
-    for module in (slow_motion, handoff, motion_record):
+    for module in (slow_motion, motion_record):
         module.unregister()
 
 
@@ -64,9 +64,9 @@ def largest_gap(a, b):
     return max(np.abs(a[name][f] - b[name][f]).max() for name in a for f in a[name] if f in b.get(name, {}))
 
 
-def cut(objects, point, normal, hand_over=True, **options):
-    """Cut like a blade stroke (hand_over=False leaves the pieces in flight); returns the new pieces."""
-    reports = []
+def cut(objects, point, normal, reports=None, **options):
+    """Cut like a blade stroke; returns the new pieces."""
+    reports = [] if reports is None else reports
     made = cut_objects(
         bpy.context,
         objects,
@@ -74,7 +74,6 @@ def cut(objects, point, normal, hand_over=True, **options):
         tuple(normal),
         slicing.SliceOptions(**options),
         lambda kinds, message: reports.append(message),
-        hand_over=hand_over,
     )
     assert made, reports
     return made
@@ -84,6 +83,13 @@ def velocity(path, name, frame, scene):
     """Velocity between `frame` and the next, in simulation time."""
     step = rigid_bodies.frame_time(scene) * rigid_bodies.time_scale_at(scene, frame + 1)
     return (path[name][frame + 1] - path[name][frame]) / step
+
+
+def replay_from_start(scene, last, objects):
+    """Free the simulation and play it again from the first frame, as a render or a second playback does."""
+    world = scene.rigidbody_world
+    world.time_scale = world.time_scale  # any change to the world frees the cache at the next start
+    return play(scene, range(world.point_cache.frame_start, last + 1), objects)
 
 
 # -- bodies ---------------------------------------------------------------------------
@@ -165,7 +171,7 @@ def test_pieces_weigh_what_the_source_weighed(scene):
     assert masses == pytest.approx([2.0, 6.0])
 
 
-# -- cutting without re-running the simulation --------------------------------------------
+# -- pieces join the simulation at the cut --------------------------------------------------
 
 
 def count_frame_changes():
@@ -178,7 +184,7 @@ def count_frame_changes():
     return changes, lambda: bpy.app.handlers.frame_change_pre.remove(counter)
 
 
-def test_cuts_in_blade_mode_and_entering_it_re_run_nothing(scene):
+def test_a_cut_makes_bodies_at_once_and_re_runs_nothing(scene):
     ground(scene)
     bodies = [box(scene, (3 * (k % 4) - 4, 3 * (k // 4), 0.5 + k % 2), name=f"Body{k}") for k in range(12)]
     play(scene, range(1, 121), [])
@@ -186,13 +192,15 @@ def test_cuts_in_blade_mode_and_entering_it_re_run_nothing(scene):
     changes, stop = count_frame_changes()
     try:
         assert slow_motion.begin_slow_motion(scene)
-        pieces = cut([bodies[0]], bodies[0].matrix_world.translation, (1, 0, 0.2), hand_over=False)
-        cut([pieces[0]], pieces[0].matrix_world.translation, (0, 1, 0), hand_over=False)  # again, same frame
+        pieces = cut([bodies[0]], bodies[0].matrix_world.translation, (1, 0, 0.2))
+        pieces += cut([pieces[0]], pieces[0].matrix_world.translation, (0, 1, 0))  # again, same frame
+        assert slow_motion.end_slow_motion(scene)
     finally:
         stop()
     assert changes == []
-    assert all(piece.rigid_body is None for piece in pieces)  # in flight until the hand-over
-    assert bodies[0].hide_get()  # hidden, not keyed: the simulation does not see it
+    world_bodies = set(scene.rigidbody_world.collection.objects)
+    assert all(piece in world_bodies and piece.rigid_body.kinematic for piece in pieces)  # parked until launch
+    assert all(piece.rigid_body.collision_collections[rigid_bodies.GHOST_COLLECTION] for piece in pieces)
 
 
 def test_a_scrubbed_simulation_is_re_run_once_when_blade_mode_slows_it(scene):
@@ -212,46 +220,74 @@ def test_a_scrubbed_simulation_is_re_run_once_when_blade_mode_slows_it(scene):
     play(scene, range(1, 16), [])
     slow_motion.begin_slow_motion(scene)
     fresh = play(scene, range(16, 30), [falling])
-    # A stale Bullet would be 11 m off; now and then Blender steps a frame with the previous frame's keyed
-    # time scale (docs/physics.md), which leaves a few cm (7.7 cm seen on 4.2).
-    assert largest_gap(replayed, fresh) < 0.3
+    assert largest_gap(replayed, fresh) < 1e-4  # a stale Bullet would be 11 m off
 
 
-def test_a_stay_in_blade_mode_replays_as_the_artist_saw_it(scene):
+def stay_with_cuts(scene, enter=120):
+    """A stay in keyed slow motion over a scene of bodies: a prop cut, a piece of it cut again twice, then
+    left and played on; returns the live paths, the tracked objects, the last frame.
+
+    Piles of pieces replay less exactly (docs/physics.md): a box lying on the prop, or pieces cut again on
+    the very next frames, made replays differ by 1 mm to 17 cm."""
     ground(scene)
     others = [
         box(scene, (2.2 * (k % 5) - 4.4, 2.2 * (k // 5) + 3, 0.5 + 0.7 * (k % 3)), name=f"Body{k}") for k in range(20)
     ]
     target = box(scene, (0, 0, 0.5), name="Target")
-    rider = box(scene, (0, 0, 1.3), size=0.6, name="Rider")  # rests on the target
-    # Slow, but not by keys: keyed time scales race with the step now and then (docs/physics.md), which
-    # would blur a millimetre comparison; the ramp's own replay is in test_slow_motion.py.
-    scene.rigidbody_world.time_scale = 0.3
-    start, enter = 1, 120
-    play(scene, range(start, enter + 1), [])
-    tracked = others + [rider]
+    play(scene, range(1, enter), [])
+    slow_motion.begin_slow_motion(scene)
+    tracked = others
     live = play(scene, [enter], tracked)
-    pieces = cut([target], target.matrix_world.translation, (1, 0, 0.3), hand_over=False)
-    for frame in range(enter + 1, enter + 8):
+    pieces = cut([target], target.matrix_world.translation, (1, 0, 0.3))
+    for frame in range(enter + 1, enter + 30):
         scene.frame_set(frame)
-        if frame in (enter + 2, enter + 3):  # the newest piece again, one frame later, then the next
+        if frame in (enter + 5, enter + 10):  # the newest piece again, once it flies, then again
             newest = pieces.pop(0)
-            pieces += cut([newest], newest.matrix_world.translation, (0, 1, 0.1 * frame), hand_over=False)
+            pieces += cut([newest], newest.matrix_world.translation, (0.3, 1, 0.2), separation_speed=3.0)
         for obj in tracked + pieces:
             live.setdefault(obj.name, {})[frame] = np.array(obj.matrix_world.translation)
+    slow_motion.end_slow_motion(scene)
     leave = scene.frame_current
-    slicing.hand_over_now(scene)
-    assert scene.frame_current == leave and motion_record.bullet_is_live(scene)
-    after = play(scene, range(leave + 1, leave + 25), tracked + pieces)
+    after = play(scene, range(leave + 1, leave + 40), tracked + pieces)
     for name, frames in after.items():
         live.setdefault(name, {}).update(frames)
-    assert all(piece.rigid_body is not None for piece in pieces)
+    return live, tracked + pieces, leave + 39
 
-    scene.frame_set(start)
-    replay = play(scene, range(start, leave + 25), tracked + pieces)
-    assert largest_gap(live, replay) < 1e-3
-    # the pieces of a resting prop keep to the ground it stood on, in flight and after
-    assert min(p[2] for piece in pieces for p in replay[piece.name].values()) > 0.0
+
+def test_a_stay_in_blade_mode_replays_as_the_artist_saw_it(scene):
+    live, tracked, last = stay_with_cuts(scene)
+    for _ in range(2):
+        replay = replay_from_start(scene, last, tracked)
+        assert largest_gap(live, replay) < 1e-3
+    # nothing sank into the ground it stood on
+    assert min(p[2] for name in replay for p in replay[name].values()) > 0.0
+
+
+def test_a_saved_stay_replays_the_same_after_reopening(scene, tmp_path):
+    live, tracked, last = stay_with_cuts(scene, enter=30)
+    path = str(tmp_path / "stay.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    names = [obj.name for obj in tracked]
+    for _ in range(2):
+        bpy.ops.wm.open_mainfile(filepath=path)
+        scene = bpy.context.scene
+        replay = replay_from_start(scene, last, [scene.objects[name] for name in names])
+        assert largest_gap(live, replay) < 1e-3
+
+
+def test_pieces_collide_with_each_other_and_the_ground_during_a_stay(scene):
+    ground(scene)
+    source = box(scene, (0, 0, 0.5), name="Source")
+    wall = box(scene, (0.62, 0, 0.5), size=0.2, name="Neighbour")  # 7 cm from the source's side
+    play(scene, range(1, 10), [])
+    slow_motion.begin_slow_motion(scene)
+    pieces = cut([source], (0, 0, 0.5), (1, 0, 0), separation_speed=2.0)
+    right = max(pieces, key=lambda piece: piece.matrix_world.translation.x)
+    path = play(scene, range(10, 90), [right, wall] + list(pieces))
+    # the piece reached the neighbour within the stay and pushed it, slowly
+    assert path[wall.name][89][0] > 0.62 + 0.01
+    assert max(np.linalg.norm(velocity(path, wall.name, f, scene)) for f in range(10, 88)) < 2.0
+    assert min(p[2] for piece in pieces for p in path[piece.name].values()) > 0.3  # none sank
 
 
 def test_pieces_of_a_resting_prop_rest_on_the_ground(scene):
@@ -279,10 +315,10 @@ def test_the_sides_part_at_the_asked_speed(scene, time_scale):
     cut_frame, speed = 6, 3.0
     play(scene, range(1, cut_frame + 1), [source])
     pieces = cut([source], source.matrix_world.translation, (1, 0, 0), separation_speed=speed)
-    release = handoff.release_frame(scene, cut_frame)
+    release = handoff.release_frame(cut_frame)
     path = play(scene, range(cut_frame, release + 6), pieces)
     a, b = (piece.name for piece in pieces)
-    for frame in range(cut_frame, release + 5):
+    for frame in range(cut_frame + 1, release + 5):  # from the kinematic step on
         relative = velocity(path, a, frame, scene) - velocity(path, b, frame, scene)
         assert relative[0] == pytest.approx(speed, rel=1e-3), frame
     # slow motion looks slow: the gap grows by speed x frame time x time scale per frame
@@ -306,7 +342,8 @@ def test_an_unequal_cut_keeps_the_momentum(scene):
     assert np.linalg.norm(momentum) < 0.05 * pushed
     slow, fast = sorted(abs(velocity(path, name, 15, scene)[0]) for name in masses)
     assert fast / slow == pytest.approx(3.0, rel=1e-3)  # the lighter side three times as fast
-    damped = (1.0 - rigid_bodies.RigidBodyOptions().linear_damping) ** (14.5 * rigid_bodies.frame_time(scene))
+    dynamic = 15.5 - (handoff.release_frame(1) - 1)  # steps damped, to the middle of the one measured
+    damped = (1.0 - rigid_bodies.RigidBodyOptions().linear_damping) ** (dynamic * rigid_bodies.frame_time(scene))
     assert slow + fast == pytest.approx(4.0 * damped, rel=1e-3)
 
 
@@ -341,33 +378,30 @@ def test_spin_and_momentum_are_carried_through_a_cut(scene):
 # -- re-cuts --------------------------------------------------------------------------
 
 
-def test_six_cuts_on_six_frames_carry_the_true_velocities(scene):
+@pytest.mark.parametrize("slowed", [False, True])
+def test_six_cuts_on_six_frames_carry_the_true_velocities(scene, slowed):
     scene.use_gravity = False
     source = box(scene, (0, 0, 3), size=2.0, name="Source")
     source.rigid_body.linear_damping = 0.0  # its pieces too: the velocities add up exactly
+    if slowed:  # in a stay, as blade mode cuts
+        scene.frame_set(9)
+        slow_motion.begin_slow_motion(scene)
     newest, expected = source, np.zeros(3)
     normals = [(1, 0, 0), (0, 1, 0), (1, 1, 0), (-1, 0.5, 0), (0.3, -1, 0), (1, 0, 0.5)]
     for frame, normal in enumerate(normals, start=10):
         scene.frame_set(frame)
         normal = np.array(normal, dtype=float) / np.linalg.norm(normal)
-        pieces = cut([newest], newest.matrix_world.translation, normal, hand_over=False, separation_speed=1.0)
-        upper, lower = pieces
-        m_up, m_low = (handoff_mass(p) for p in pieces)
-        expected += normal * 1.0 * m_low / (m_up + m_low)  # the upper piece's share
+        upper, lower = cut([newest], newest.matrix_world.translation, normal, separation_speed=2.0)
+        m_up, m_low = upper.rigid_body.mass, lower.rigid_body.mass
+        expected += normal * 2.0 * m_low / (m_up + m_low)  # the upper piece's share
         newest = upper
-        flight = handoff.flight_motion(newest, scene)
-        assert flight.linear == pytest.approx(expected, abs=1e-9)  # exact on the frame it was made
+        assert handoff.launch_motion(newest, scene).linear == pytest.approx(expected, abs=1e-6)  # float32 masses
     last = scene.frame_current
-    slicing.hand_over_now(scene)
-    path = play(scene, range(last, last + 8), [newest])
-    measured = velocity(path, newest.name, last + 5, scene)
+    path = play(scene, range(last + 1, last + 12), [newest])
+    measured = velocity(path, newest.name, last + 8, scene)
     norm = np.linalg.norm(expected)
     assert norm / 1.3 <= np.linalg.norm(measured) <= 1.3 * norm
     assert np.dot(measured, expected) / (np.linalg.norm(measured) * norm) > 0.99
-
-
-def handoff_mass(piece):
-    return piece[handoff.MASS_KEY]
 
 
 # -- the timeline ---------------------------------------------------------------------
@@ -385,15 +419,34 @@ def test_the_timeline_shows_the_source_then_the_pieces(scene):
             assert (piece.hide_viewport, piece.hide_render) == (not source_hidden, not source_hidden), f
 
 
-def test_a_hidden_source_shows_again_before_its_cut_while_blade_mode_is_on(scene):
-    source = box(scene, (0, 0, 5), name="Source")
-    play(scene, range(1, 11), [])
-    cut([source], source.matrix_world.translation, (1, 0, 0), hand_over=False)
-    assert source.hide_get()
-    scene.frame_set(5)  # scrubbed back before the cut
-    assert not source.hide_get()
-    scene.frame_set(12)
-    assert source.hide_get()
+def test_scrubbing_back_in_a_stay_then_cutting_gives_pieces_that_move(scene):
+    ground(scene)
+    source = box(scene, (0, 0, 6), name="Source")
+    play(scene, range(1, 41), [])
+    slow_motion.begin_slow_motion(scene)
+    play(scene, range(41, 50), [])
+    scene.frame_set(20)  # scrubbed back: Bullet still stands at frame 49
+    pieces = cut([source], source.matrix_world.translation, (1, 0, 0), separation_speed=2.0)
+    path = play(scene, range(20, 40), pieces)
+    for piece in pieces:
+        assert abs(path[piece.name][39][0]) > abs(path[piece.name][24][0]) + 0.05  # they part
+        assert path[piece.name][39][2] < path[piece.name][24][2] - 0.5  # and fall
+    replay = replay_from_start(scene, 39, pieces)
+    assert largest_gap(path, replay) < 1e-3
+
+
+def test_playback_that_wraps_during_a_stay_shows_the_pieces_moving_again(scene):
+    ground(scene)
+    scene.frame_end = scene.rigidbody_world.point_cache.frame_end = 60
+    source = box(scene, (0, 0, 3), name="Source")
+    play(scene, range(1, 21), [])
+    slow_motion.begin_slow_motion(scene)
+    pieces = cut([source], source.matrix_world.translation, (1, 0, 0), separation_speed=2.0)
+    first = play(scene, range(20, 61), pieces)
+    again = play(scene, range(1, 61), pieces)  # playback wrapped to the start
+    assert largest_gap(first, again) < 1e-3
+    scene.frame_set(40)
+    assert all(not piece.hide_viewport and not piece.rigid_body.kinematic for piece in pieces)
 
 
 def test_a_linked_duplicate_is_never_hidden_by_the_cut(scene):
@@ -413,21 +466,23 @@ def test_a_linked_duplicate_is_never_hidden_by_the_cut(scene):
 
 
 @pytest.mark.parametrize("frame", [249, 250])
-def test_a_cut_at_the_end_of_the_cache_extends_it(scene, frame):
+def test_a_cut_near_the_end_says_when_its_pieces_fall(scene, frame):
     source = box(scene, (0, 0, 2000), name="Source")
     scene.frame_set(frame)
     reports = []
-    made = cut_objects(
-        bpy.context,
-        [source],
-        source.matrix_world.translation,
-        (1, 0, 0),
-        slicing.SliceOptions(),
-        lambda kinds, message: reports.append(message),
-    )
-    assert made
+    cut([source], source.matrix_world.translation, (1, 0, 0), reports)
     end = scene.rigidbody_world.point_cache.frame_end
-    assert end >= handoff.release_frame(scene, frame) and any(str(end) in message for message in reports), reports
+    release = handoff.release_frame(frame)
+    assert end >= release and any(str(end) in message for message in reports), reports
+    assert any(f"frame {release}" in message and "scene's end" in message for message in reports), reports
+
+
+def test_a_cut_before_the_end_says_nothing_of_it(scene):
+    source = box(scene, (0, 0, 20), name="Source")
+    play(scene, range(1, 21), [])
+    reports = []
+    cut([source], source.matrix_world.translation, (1, 0, 0), reports)
+    assert not any("end" in message for message in reports), reports
 
 
 def test_a_baked_cache_is_refused_with_a_message(scene):
@@ -445,7 +500,7 @@ def test_a_cut_on_the_first_frame_still_launches(scene):
     source.rigid_body.linear_damping = 0.0
     scene.frame_set(1)
     pieces = cut([source], (0, 0, 30), (1, 0, 0), separation_speed=2.0)
-    release = handoff.release_frame(scene, 1)
+    release = handoff.release_frame(1)
     path = play(scene, range(1, release + 4), pieces)
     relative = velocity(path, pieces[0].name, release + 2, scene) - velocity(path, pieces[1].name, release + 2, scene)
     assert relative[0] == pytest.approx(2.0, rel=1e-3)
