@@ -96,6 +96,7 @@ def make_live(scene: bpy.types.Scene) -> None:
     """Make Bullet stand at the frame shown, re-running the simulation only if it does not (a scrub, a replay)."""
     if scene.rigidbody_world is not None and not motion_record.bullet_is_live(scene):
         rigid_bodies.simulate_to(scene, scene.frame_current)
+        motion_record.mark_live(scene)
 
 
 def launch_pieces(

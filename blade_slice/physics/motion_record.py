@@ -80,6 +80,14 @@ def bullet_is_live(scene: bpy.types.Scene) -> bool:
     return _record(scene).live_frame == scene.frame_current
 
 
+def mark_live(scene: bpy.types.Scene) -> None:
+    """Say that Bullet stands at the frame shown: the simulation was just run up to it, frame by frame.
+
+    (A world without bodies adds no frames to its cache, so stepping it is not seen otherwise.)
+    """
+    _record(scene).live_frame = scene.frame_current
+
+
 @dataclass(frozen=True)
 class Motion:
     """How an object moves at `frame` (simulation time, world axes)."""

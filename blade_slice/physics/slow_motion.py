@@ -110,6 +110,7 @@ def _record_ramp(
     # wherever a cached playback or a scrub left it: re-run only if it does not.
     if settle and not motion_record.bullet_is_live(scene):
         rigid_bodies.simulate_to(scene, frame)
+        motion_record.mark_live(scene)
 
 
 def follow_keyed_time_scale(scene: bpy.types.Scene) -> None:

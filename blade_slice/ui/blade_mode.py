@@ -151,7 +151,7 @@ class BladeSession:
         bpy.ops.ed.redo() if redo else bpy.ops.ed.undo()
         self.cuts += 1 if redo else -1
         self.undone += -1 if redo else 1
-        handoff.make_live(context.scene)
+        handoff.make_live(bpy.context.scene)  # undo replaced the scene `context` held
         return True
 
     # -- leaving ------------------------------------------------------------------

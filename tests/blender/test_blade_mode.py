@@ -33,7 +33,7 @@ from blade_slice.core.view.view_plane import region_to_ray, stroke_wedge, world_
 from blade_slice.cut import fragments  # noqa: E402
 from blade_slice.physics import handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.ui import blade_draw, blade_mode  # noqa: E402
-from blade_slice.ui.panels.operators import SliceProps  # noqa: E402
+from blade_slice.ui.operators import SliceProps  # noqa: E402
 from tests.support.views import look_at, orthographic_projection, perspective_projection, view_args  # noqa: E402
 
 VIEW_KINDS = ("viewport", "camera", "camera_ortho", "turned_0", "turned_1", "turned_ortho_0", "turned_ortho_1")
@@ -42,10 +42,10 @@ QUARTER_TURN_STEPS = round(math.radians(90.0) / TURN_STEP)
 
 @pytest.fixture(scope="module", autouse=True)
 def registered():
-    for module in (motion_record, handoff, slow_motion, blade_mode):
+    for module in (motion_record, slow_motion, blade_mode):
         module.register()
     yield
-    for module in (blade_mode, slow_motion, handoff, motion_record):
+    for module in (blade_mode, slow_motion, motion_record):
         module.unregister()
 
 
@@ -341,8 +341,8 @@ def test_a_drag_cuts_what_the_stroke_sweeps_and_only_that(view3d, kind, monkeypa
         assert results == [{"RUNNING_MODAL"}] * 4
         # ...the stroke only cubes 1-3 and what is visible and selectable behind them.
         assert cut_sources() == row.names(1, 2, 3) | {"Behind"}
-        assert (session.cuts, session.fragments_made, len(pushes)) == (1, 8, 1)
-        assert pushes == [blade_mode.UNDO_MESSAGE]
+        assert (session.cuts, session.fragments_made) == (1, 8)
+        assert pushes == [blade_mode.ENTER_UNDO_MESSAGE, blade_mode.UNDO_MESSAGE]
         assert operator.reports == [({"INFO"}, "Cut 4 objects into 8 pieces")]
         made = list(bpy.context.selected_objects)  # the new fragments, and only they
         assert len(made) == 8 and all(fragments.SOURCE_KEY in obj for obj in made)
@@ -357,7 +357,7 @@ def test_a_stroke_that_misses_cuts_nothing_and_pushes_no_undo(view3d, monkeypatc
         session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
         above = row.pixel(2) + (0.0, 0.25 * view3d.region.height)
         drag(session, bpy.context, above - (300.0, 0.0), above + (300.0, 0.0))
-        assert (session.cuts, cut_sources(), pushes) == (0, set(), [])
+        assert (session.cuts, cut_sources(), pushes) == (0, set(), [blade_mode.ENTER_UNDO_MESSAGE])
         assert session.handle(bpy.context, event("ESC")) == {"CANCELLED"}
 
 
@@ -387,7 +387,7 @@ def test_the_wheel_turns_the_fixed_blade_about_the_cursor_and_a_click_cuts(view3
         session.handle(context, event("SPACE", at=row.pixel(3)))
         # The rest of the row, and both fragments of cube 1 (which took its place) with it.
         assert cut_sources() == row.names(0, 2, 3, 4) | fragments_of_cube_1
-        assert (session.cuts, len(pushes)) == (2, 2)
+        assert (session.cuts, pushes) == (2, [blade_mode.ENTER_UNDO_MESSAGE] + [blade_mode.UNDO_MESSAGE] * 2)
         session.leave(context)
 
 
@@ -432,17 +432,97 @@ def test_every_cut_is_its_own_undo_step(view3d, monkeypatch):
         bpy.ops.ed.undo_push(message="Before blade mode")  # the artist's last step
         states = [{obj.name for obj in bpy.data.objects}]
         session = blade_mode.BladeSession(OperatorStandIn(), bpy.context, view3d.area, view3d.region, view3d.region_3d)
+        states.append(states[0])  # entering pushes a step of its own: the slow motion's keys, the world
         for k in (1, 2, 3):  # across one cube each
             drag(session, bpy.context, row.pixel(k) - (0.0, 40.0), row.pixel(k) + (0.0, 40.0))
             states.append({obj.name for obj in bpy.data.objects})
         session.leave(bpy.context)
         bpy.ops.ed.undo_push(message=blade_mode.BLADE_OT_mode.bl_label)  # the operator's UNDO flag does this
-        assert pushes == [blade_mode.UNDO_MESSAGE] * 3 and session.cuts == 3
-        assert all(len(later - earlier) == 2 for earlier, later in zip(states, states[1:]))
-        for state in reversed(states):  # the hand-over's step first, then each cut's
+        assert pushes == [blade_mode.ENTER_UNDO_MESSAGE] + [blade_mode.UNDO_MESSAGE] * 3 and session.cuts == 3
+        assert all(len(later - earlier) in (0, 2) for earlier, later in zip(states, states[1:]))
+        for state in reversed(states):  # leaving's step first, then each cut's, then entering's
             assert bpy.ops.ed.undo() == {"FINISHED"}
             assert {obj.name for obj in bpy.data.objects} == state
-        assert bpy.context.scene.rigidbody_world is None  # made by the session, undone with its first cut
+        assert bpy.context.scene.rigidbody_world is None  # made by the session, undone with entering
+
+
+def test_ctrl_z_undoes_the_last_stroke_and_stays_in_blade_mode(view3d):
+    with in_view(view3d):
+        row = CubeRow(view3d.region, view3d.region_3d)
+        scene = bpy.context.scene
+        context = bpy.context
+        session = blade_mode.BladeSession(OperatorStandIn(), context, view3d.area, view3d.region, view3d.region_3d)
+        scene.frame_set(2)
+        drag(session, context, row.pixel(1) - (0.0, 40.0), row.pixel(1) + (0.0, 40.0))
+        after_first = {obj.name for obj in bpy.data.objects}
+        scene.frame_set(3)
+        drag(session, context, row.pixel(3) - (0.0, 40.0), row.pixel(3) + (0.0, 40.0))
+        assert session.cuts == 2
+        assert session.handle(context, event("Z", ctrl=True)) == {"RUNNING_MODAL"}
+        assert session.cuts == 1 and {obj.name for obj in bpy.data.objects} == after_first
+        scene = bpy.context.scene  # undo replaced it
+        assert scene.frame_current == 2 and motion_record.bullet_is_live(scene)  # re-run: the pieces play on
+        assert session.handle(context, event("Z", ctrl=True, shift=True)) == {"RUNNING_MODAL"}  # redo
+        assert session.cuts == 2 and len(cut_sources()) == 2
+        session.handle(context, event("Z", ctrl=True))
+        session.handle(context, event("Z", ctrl=True))
+        assert session.cuts == 0 and not cut_sources()
+        assert not session.undo(context)  # nothing before blade mode is undone from inside it
+        assert slow_motion.settings(bpy.context.scene).active  # still in blade mode, time still slow
+        drag(session, context, row.pixel(2) - (0.0, 40.0), row.pixel(2) + (0.0, 40.0))  # and cutting again
+        assert session.cuts == 1
+        assert session.handle(context, event("ESC")) == {"FINISHED"}
+
+
+def test_undo_after_leaving_leaves_no_piece_out_of_the_simulation(view3d):
+    with in_view(view3d):
+        row = CubeRow(view3d.region, view3d.region_3d)
+        context = bpy.context
+        session = blade_mode.BladeSession(OperatorStandIn(), context, view3d.area, view3d.region, view3d.region_3d)
+        drag(session, context, row.pixel(1) - (0.0, 40.0), row.pixel(1) + (0.0, 40.0))
+        session.leave(context)
+        bpy.ops.ed.undo_push(message=blade_mode.BLADE_OT_mode.bl_label)
+        assert bpy.ops.ed.undo() == {"FINISHED"}
+        world = set(context.scene.rigidbody_world.collection.objects)
+        pieces = [obj for obj in bpy.data.objects if handoff.FLIGHT_KEY in obj]
+        assert len(pieces) == 2 and all(piece in world for piece in pieces)
+
+
+def test_a_scripted_stay_cuts_steps_and_leaves_like_the_modal(view3d):
+    import blade_slice
+
+    with in_view(view3d):
+        row = CubeRow(view3d.region, view3d.region_3d)
+        scene = bpy.context.scene
+        start, end = row.pixel(1) - (0.0, 40.0), row.pixel(1) + (0.0, 40.0)
+        with blade_slice.blade_stay(bpy.context, view3d.region, view3d.region_3d, separation_speed=2.0) as stay:
+            assert slow_motion.settings(scene).active
+            pieces = stay.stroke(start, end)
+            assert len(pieces) == 2 and all(piece.rigid_body is not None for piece in pieces)
+            before = [piece.matrix_world.translation.copy() for piece in pieces]
+            stay.step(10)
+            assert scene.frame_current == 11
+            assert any("Cut 1 object" in message for _, message in stay.reports)
+        assert not slow_motion.settings(scene).active  # left on exit
+        moved = [(piece.matrix_world.translation - b).length for piece, b in zip(pieces, before)]
+        assert all(0.0 < m < 0.5 for m in moved)  # parted, slowly
+
+
+def test_leaving_re_runs_nothing(view3d):
+    with in_view(view3d):
+        row = CubeRow(view3d.region, view3d.region_3d)
+        context = bpy.context
+        session = blade_mode.BladeSession(OperatorStandIn(), context, view3d.area, view3d.region, view3d.region_3d)
+        for f in range(2, 30):
+            context.scene.frame_set(f)
+        drag(session, context, row.pixel(1.5), row.pixel(2.5))
+        changes = []
+        bpy.app.handlers.frame_change_pre.append(lambda scene, *args: changes.append(scene.frame_current))
+        try:
+            assert session.handle(context, event("ESC")) == {"FINISHED"}
+        finally:
+            bpy.app.handlers.frame_change_pre.pop()
+        assert changes == [] and context.scene.frame_current == 29
 
 
 def test_fragments_can_be_cut_again_on_a_later_frame_with_physics(view3d):
@@ -470,49 +550,6 @@ def test_fragments_can_be_cut_again_on_the_same_frame_with_physics(view3d):
         drag(session, bpy.context, row.pixel(2) - (0.0, 60.0), row.pixel(2) + (0.0, 60.0))
         session.leave(bpy.context)
         assert session.cuts == 2, operator.reports
-
-
-def test_leaving_hands_the_pieces_over_on_a_timer_and_esc_stops_at_a_consistent_frame(view3d, monkeypatch):
-    monkeypatch.setattr(blade_mode, "runs_timers", lambda context: True)
-    with in_view(view3d):
-        row = CubeRow(view3d.region, view3d.region_3d)
-        scene = bpy.context.scene
-        context = bpy.context
-        operator = OperatorStandIn()
-        session = blade_mode.BladeSession(operator, context, view3d.area, view3d.region, view3d.region_3d)
-        scene.frame_set(30)
-        drag(session, context, row.pixel(1.5), row.pixel(2.5))
-        pieces = [obj for obj in bpy.data.objects if obj.get(fragments.SOURCE_KEY) == row.cubes[2].name]
-        assert len(pieces) == 2 and all(piece.rigid_body is None for piece in pieces)
-        texts = []
-        monkeypatch.setattr(session, "_set_texts", lambda context, text: texts.append(text))
-        assert session.handle(context, event("ESC")) == {"RUNNING_MODAL"}  # handing over
-        assert all(piece.rigid_body is not None for piece in pieces)  # keyed at once
-        assert "handing the pieces to the simulation" in texts[-1] and "Esc" in texts[-1]
-        assert session.handle(context, event("LEFTMOUSE")) == {"RUNNING_MODAL"}  # blade input is over
-        monkeypatch.setattr(blade_mode, "HAND_OVER_SECONDS", 0.0)  # one frame per tick
-        for _ in range(5):
-            assert session.handle(context, event("TIMER")) == {"RUNNING_MODAL"}
-        reached = scene.frame_current
-        assert 1 < reached < 30
-        assert session.handle(context, event("ESC")) == {"FINISHED"}
-        assert session.hand_over is None and session.timer is None
-        assert any("Stopped handing over" in message for _, message in operator.reports)
-        assert scene.frame_current == reached and motion_record.bullet_is_live(scene)  # every frame was stepped
-        assert texts[-1] is None
-
-
-def test_leaving_with_pieces_finishes_once_the_hand_over_is_done(view3d, monkeypatch):
-    monkeypatch.setattr(blade_mode, "runs_timers", lambda context: True)
-    with in_view(view3d):
-        row = CubeRow(view3d.region, view3d.region_3d)
-        context = bpy.context
-        session = blade_mode.BladeSession(OperatorStandIn(), context, view3d.area, view3d.region, view3d.region_3d)
-        context.scene.frame_set(12)
-        drag(session, context, row.pixel(1.5), row.pixel(2.5))
-        assert session.handle(context, event("RIGHTMOUSE")) == {"RUNNING_MODAL"}
-        results = [session.handle(context, event("TIMER")) for _ in range(200)]
-        assert {"FINISHED"} in results and context.scene.frame_current == 12
 
 
 # -- the operator ------------------------------------------------------------------

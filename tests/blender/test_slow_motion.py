@@ -5,9 +5,8 @@ bpy = pytest.importorskip("bpy")
 from blade_slice.core.motion.time_ramp import ramp_value  # noqa: E402
 from blade_slice.physics import rigid_bodies, slow_motion  # noqa: E402
 
-# Blender sometimes steps a frame with the previous frame's keyed time scale
-# (see slow_motion's docstring): a falling box then ends a few cm off.
-RACE_TOLERANCE = 0.3
+# A replay of keyed slow motion lands where the first run did (the handler sets the keyed time scale).
+REPLAY_TOLERANCE = 1e-4
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -121,7 +120,7 @@ def test_slow_motion_slows_the_fall_and_replays(scene):
     assert slowed / normal == pytest.approx(0.1**2, rel=0.2)
     scene.frame_set(1)
     replay = {f: box.matrix_world.translation.z for f in range(1, 31) if scene.frame_set(f) is None}
-    assert max(abs(replay[f] - heights[f]) for f in heights) < RACE_TOLERANCE
+    assert max(abs(replay[f] - heights[f]) for f in heights) < REPLAY_TOLERANCE
 
 
 def test_slowing_down_during_a_cached_playback_does_not_jump(scene):
@@ -143,7 +142,7 @@ def test_slowing_down_during_a_cached_playback_does_not_jump(scene):
     slow_motion.begin_slow_motion(scene)
     fresh = {f: box.matrix_world.translation.z for f in range(16, 30) if scene.frame_set(f) is None}
     # a stale Bullet would put the box where it was at frame 40, 11 m lower
-    assert max(abs(replayed[f] - fresh[f]) for f in fresh) < RACE_TOLERANCE
+    assert max(abs(replayed[f] - fresh[f]) for f in fresh) < REPLAY_TOLERANCE
 
 
 def test_settings_and_slow_motion_survive_save_and_load(scene, tmp_path):
@@ -169,3 +168,55 @@ def test_settings_and_slow_motion_survive_save_and_load(scene, tmp_path):
     assert slow_motion.end_slow_motion(scene)
     for f, value in time_scales(scene, range(15, 24)).items():
         assert value == pytest.approx(ramp_value(0.25, 1.0, 5, f - 15), abs=1e-6), f
+
+
+def test_keyed_ramps_replay_the_same_twenty_times_in_twenty(scene):
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, -0.5))
+    ground = bpy.context.object
+    ground.scale = (30, 30, 1)
+    scene.rigidbody_world.collection.objects.link(ground)
+    ground.rigid_body.type = "PASSIVE"
+    boxes = [falling_box(scene, 3.0 + k) for k in range(4)]
+    for k, box in enumerate(boxes):
+        box.location.x, box.rotation_euler = k, (0.3, 0.2, 0.1)
+
+    def run(live: bool):
+        world = scene.rigidbody_world
+        world.time_scale = world.time_scale  # frees the cache at the start: a replay re-simulates
+        path = []
+        for f in range(1, 90):
+            scene.frame_set(f)
+            if live and f == 20:
+                slow_motion.begin_slow_motion(scene)
+            if live and f == 60:
+                slow_motion.end_slow_motion(scene)
+            path.append([tuple(box.matrix_world.translation) for box in boxes])
+        return path
+
+    first = run(live=True)
+    # Without the handler, 2 to 8 replays in 20 were off by 0.1-1 m (bpy 4.2; docs/physics.md).
+    for _ in range(20):
+        replay = run(live=False)
+        assert (
+            max(
+                abs(a - b)
+                for frame_a, frame_b in zip(first, replay)
+                for pa, pb in zip(frame_a, frame_b)
+                for a, b in zip(pa, pb)
+            )
+            < REPLAY_TOLERANCE
+        )
+
+
+def test_the_handler_follows_the_keys_and_goes_with_unregister(scene):
+    falling_box(scene)
+    scene.frame_set(5)
+    slow_motion.begin_slow_motion(scene)
+    scene.rigidbody_world.time_scale = 0.7  # not the keyed value
+    scene.frame_set(6)
+    assert scene.rigidbody_world.time_scale == pytest.approx(ramp_value(1.0, 0.1, 8, 1), abs=1e-6)
+    slow_motion.unregister()
+    try:
+        assert not any("follow" in handler.__name__ for handler in bpy.app.handlers.frame_change_pre)
+    finally:
+        slow_motion.register()
