@@ -1,10 +1,10 @@
-"""What physics adds to a blade stroke, at any frame and in scenes of many rigid bodies.
+"""What physics adds to a blade stroke, and what leaving blade mode costs, at any frame and body count.
 
-Each row times the cuts of one stroke with physics (pieces sent on their keyed
-flights, `hand_over=False` as blade mode does) against the same stroke without
-physics, in the same scene at the same frame, and the one re-run of the
-simulation when blade mode ends against playing frames 1..F once. Read the
-ratios; the milliseconds move with the machine.
+Each row times the cuts of one stroke with physics (the pieces become bodies
+at once) against the same stroke without physics, in the same scene at the
+same frame, interleaved, median of 7; then entering blade mode, a cut, five
+slow frames, and leaving, which only eases time back (and steps no frame).
+Read the ratios; the milliseconds move with the machine.
 
 Run: python benchmarks/bench_physics.py   (needs the bpy module)
 """
@@ -22,11 +22,12 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
 from blade_slice.cut import fragments, slicing  # noqa: E402
-from blade_slice.physics import handoff, rigid_bodies, slow_motion  # noqa: E402
-from blade_slice.ui.panels.operators import cut_objects  # noqa: E402
+from blade_slice.physics import rigid_bodies, slow_motion  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
 
-BODIES = (1, 20, 100)
-FRAMES = (2, 50, 150, 248)
+BODIES = (1, 101)  # the prop alone, and with 100 others
+FRAMES = (10, 120, 240)
+SCENE_END = 300
 REPEATS = 7
 NORMAL = (0.8, 0.1, 0.3)
 
@@ -35,6 +36,7 @@ def new_scene(bodies: int) -> bpy.types.Scene:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     world = rigid_bodies.ensure_rigid_body_world(scene)
+    scene.frame_end = world.point_cache.frame_end = SCENE_END
     bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, -0.5))
     ground = bpy.context.object
     ground.scale = (60, 60, 1)
@@ -66,15 +68,15 @@ def undo_cut(source: bpy.types.Object, made: list) -> None:
     """Put the scene back as before the cut, so the same cut can be timed again."""
     for piece in made:
         fragments.remove_object(piece)
-    source.pop(handoff.HIDDEN_FROM_KEY, None)
-    source.hide_set(False)
+    source.animation_data_clear()  # its keys of the cut: hidden, out of the simulation
+    source.hide_viewport = source.hide_render = False
 
 
-def cut_through(props, normal=NORMAL, options: slicing.SliceOptions | None = None, hand_over: bool = False) -> list:
+def cut_through(props, normal=NORMAL, options: slicing.SliceOptions | None = None) -> list:
     """One stroke's cuts across `props`, through the first one's origin, as blade mode makes them."""
     point = tuple(props[0].matrix_world.translation)
     options = options or slicing.SliceOptions()
-    return cut_objects(bpy.context, props, point, normal, options, lambda *_: None, hand_over=hand_over)
+    return cut_objects(bpy.context, props, point, normal, options, lambda *_: None)
 
 
 def time_stroke(props, physics: bool) -> float:
@@ -101,10 +103,11 @@ def compare_strokes(props) -> tuple[float, float]:
 
 
 def stroke_table() -> None:
-    print("One stroke across one prop: with physics / without (ms), entering blade mode (ms); when blade mode")
-    print("ends, keying the hand-over (ms) and its re-run / playing frames 1..F once with the same bodies")
+    print("One stroke across one prop: with physics / without (ms); entering blade mode, and leaving it after")
+    print("the cut and five slow frames (ms), against 50 ms + 1 ms per piece; frames stepped while leaving")
     print(
-        f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'keys':>6} {'re-run':>6}"
+        f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'leave':>6} "
+        f"{'bound':>6} {'steps':>5}"
     )
     for bodies in BODIES:
         for frame in FRAMES:
@@ -115,20 +118,18 @@ def stroke_table() -> None:
             began = time.perf_counter()
             slow_motion.begin_slow_motion(scene)
             enter = time.perf_counter() - began
-            cut_through([prop])
-            slow_motion.end_slow_motion(scene, settle=False)
+            pieces = cut_through([prop])
+            play(scene, frame + 1, frame + 5)
+            steps = []
+            bpy.app.handlers.frame_change_pre.append(lambda scene, *_, steps=steps: steps.append(scene.frame_current))
             began = time.perf_counter()
-            handoff.hand_over(scene)
-            keys = time.perf_counter() - began
-            began = time.perf_counter()
-            rigid_bodies.simulate_to(scene, frame)
-            rerun = time.perf_counter() - began
-            began = time.perf_counter()  # playing 1..F once, in the scene as it is now
-            rigid_bodies.simulate_to(scene, frame)
-            replay = time.perf_counter() - began
+            slow_motion.end_slow_motion(scene)
+            leave = time.perf_counter() - began
+            bpy.app.handlers.frame_change_pre.pop()
             print(
                 f"{bodies:6} {frame:5} {with_physics * 1e3:8.1f} {without * 1e3:8.1f} "
-                f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {keys * 1e3:6.1f} {rerun / replay:6.2f}"
+                f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {leave * 1e3:6.1f} {50 + len(pieces):6d} "
+                f"{len(steps):5d}"
             )
 
 
@@ -173,7 +174,7 @@ def big_prop() -> None:
     faces = len(prop.data.polygons)
     play(scene, 1, 10)
     with_physics, without = compare_strokes([prop])
-    made = cut_through([prop], hand_over=True)
+    made = cut_through([prop])
     frame = scene.frame_current
     steps = []
     for f in range(frame + 1, frame + 11):
