@@ -15,6 +15,7 @@ the scene. Then the simulation is freed and replayed from frame 1, and the
 replay's positions are compared with the live run's, frame by frame.
 
 Run: python benchmarks/bench_feel.py [scene ...]   (needs the bpy module)
+     python benchmarks/bench_feel.py --replays [scene ...]   20 replays and 20 reloads of each
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import math
 import pathlib
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -235,6 +237,9 @@ SCENES = {
 }
 
 
+REPLAY_SCENES = ("sphere horizontal 20", "falling cube", "U-channel", "row 20")
+
+
 @dataclass
 class Track:
     """Where a body was on each frame, and what bounds its motion."""
@@ -388,11 +393,55 @@ def _replay_difference(scene: bpy.types.Scene, tracks: list[Track], first: int, 
     return worst
 
 
+def replay_agreement(name: str, runs: int, path: str) -> str:
+    """Run a scene live, then replay it `runs` times with the cache freed and reopen it saved `runs` times."""
+    row = run(name, SCENES[name]())  # leaves the scene as the live run made it, replayed once
+    scene = bpy.context.scene
+    tracks = tracked(scene)
+    end = scene.frame_current
+    live: dict[str, dict[int, np.ndarray]] = {t.obj.name: {} for t in tracks}
+    for frame in range(scene.frame_start, end + 1):
+        scene.frame_set(frame)
+        for track in tracks:
+            live[track.obj.name][frame] = np.array(track.obj.matrix_world.translation)
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+
+    def worst() -> float:
+        scene = bpy.context.scene
+        world = scene.rigidbody_world
+        world.time_scale = world.time_scale
+        gap = 0.0
+        objects = [scene.objects[name] for name in live]
+        for frame in range(scene.frame_start, end + 1):
+            scene.frame_set(frame)
+            for obj in objects:
+                gap = max(gap, float(np.linalg.norm(np.array(obj.matrix_world.translation) - live[obj.name][frame])))
+        return gap
+
+    replays = [worst() for _ in range(runs)]
+    reloads = []
+    for _ in range(runs):
+        bpy.ops.wm.open_mainfile(filepath=path)
+        reloads.append(worst())
+    within = sum(gap < 1e-3 for gap in replays), sum(gap < 1e-3 for gap in reloads)
+    return (
+        f"{name:22} first replay {row.replay:.2g} m; {within[0]} of {runs} replays and {within[1]} of {runs} "
+        f"reloads within 1 mm (worst {max(replays):.2g} m, {max(reloads):.2g} m)"
+    )
+
+
 def main(names: list[str]) -> None:
     """Print the table for the named scenes (all by default); `--no-split-impulse` turns the world's off."""
     global SPLIT_IMPULSE
     SPLIT_IMPULSE = "--no-split-impulse" not in names
+    replays = "--replays" in names
     names = [name for name in names if not name.startswith("--")]
+    if replays:
+        blade_slice.register()
+        with tempfile.TemporaryDirectory() as folder:
+            for name in names or REPLAY_SCENES:
+                print(replay_agreement(name, 20, str(pathlib.Path(folder) / "stay.blend")), flush=True)
+        return
     blade_slice.register()
     print(
         f"{'scene':22} {'pieces':>6} {'peak/bound (m/s)':>18} {'ratio':>6} {'rise over launch':>16} "
