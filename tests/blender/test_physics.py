@@ -515,3 +515,20 @@ def test_a_collision_shape_that_fails_falls_back_to_blenders_hull(scene, monkeyp
     piece = box(scene, (0, 0, 0), body=False)
     body = rigid_bodies.make_fragment_body(scene, piece, 2.0, rigid_bodies.RigidBodyOptions())
     assert body.collision_shape == "CONVEX_HULL" and body.mass == pytest.approx(2.0)
+
+
+def test_shatter_at_any_frame_launches_its_pieces_the_same_way(scene):
+    from blade_slice.cut.shatter import shatter_object
+
+    ground(scene)
+    source = box(scene, (0, 0, 12), name="Source")  # still falling on frame 30, 4.4 m up
+    play(scene, range(1, 31), [])
+    pieces = shatter_object(source, 6, seed=3)
+    world = set(scene.rigidbody_world.collection.objects)
+    assert len(pieces) >= 6 and all(piece in world and piece.rigid_body.kinematic for piece in pieces)
+    path = play(scene, range(30, 70), pieces)
+    for piece in pieces:  # they fall from where the cube was, and land on the ground
+        assert path[piece.name][69][2] < path[piece.name][30][2] - 1.0
+        assert path[piece.name][69][2] > 0.0
+    replay = replay_from_start(scene, 69, pieces)
+    assert largest_gap(path, replay) < 1e-3
