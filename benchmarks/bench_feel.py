@@ -394,7 +394,8 @@ def _replay_difference(scene: bpy.types.Scene, tracks: list[Track], first: int, 
 
 
 def replay_agreement(name: str, runs: int, path: str) -> str:
-    """Run a scene live, then replay it `runs` times with the cache freed and reopen it saved `runs` times."""
+    """Run a scene live and replay it once (`run`); then replay it `runs` times with the cache freed, and
+    reopen it saved and replay it `runs` times, each against that first replay."""
     row = run(name, SCENES[name]())  # leaves the scene as the live run made it, replayed once
     scene = bpy.context.scene
     tracks = tracked(scene)
@@ -425,8 +426,9 @@ def replay_agreement(name: str, runs: int, path: str) -> str:
         reloads.append(worst())
     within = sum(gap < 1e-3 for gap in replays), sum(gap < 1e-3 for gap in reloads)
     return (
-        f"{name:22} first replay {row.replay:.2g} m; {within[0]} of {runs} replays and {within[1]} of {runs} "
-        f"reloads within 1 mm (worst {max(replays):.2g} m, {max(reloads):.2g} m)"
+        f"{name:22} a replay from frame 1 against the live run: {row.replay:.2g} m; against that replay, "
+        f"{within[0]} of {runs} replays and {within[1]} of {runs} reloads within 1 mm "
+        f"(worst {max(replays):.2g} m, {max(reloads):.2g} m)"
     )
 
 

@@ -7,7 +7,7 @@ bpy = pytest.importorskip("bpy")
 
 import blade_slice  # noqa: E402
 from blade_slice.cut.slicing import SliceOptions  # noqa: E402
-from blade_slice.ui.panels.operators import cut_objects  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("registered_addon")
 

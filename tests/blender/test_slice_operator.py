@@ -29,7 +29,7 @@ from test_slice_object import (  # noqa: E402
 
 from blade_slice.cut import slicing  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
-from blade_slice.ui.panels.operators import BLADE_OT_slice  # noqa: E402
+from blade_slice.ui.operators import BLADE_OT_slice  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("registered_addon")
 
