@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from dataclasses import asdict, dataclass
 
 import bpy
@@ -233,69 +232,21 @@ def gravity(scene: bpy.types.Scene) -> np.ndarray:
     return np.array(scene.gravity, dtype=np.float64) * (weights.gravity * weights.all)
 
 
-def substeps(scene: bpy.types.Scene) -> int:
-    world = scene.rigidbody_world
-    return world.substeps_per_frame if world is not None else 10
-
-
-def cache_range(scene: bpy.types.Scene) -> tuple[int, int]:
-    """First and last frame of the rigid body cache (the scene's range without a world)."""
-    world = scene.rigidbody_world
-    if world is None:
-        return scene.frame_start, scene.frame_end
-    return world.point_cache.frame_start, world.point_cache.frame_end
-
-
-class Resimulation:
+def simulate_to(scene: bpy.types.Scene, frame: int) -> None:
     """Re-run the simulation from the cache's first frame to `frame`, a frame at a time.
 
     Bullet's state is not in the point cache (poses only), so after the world
-    changed before `frame` the only way to have Bullet stand at `frame` is to
-    step there from the start. Each `advance` steps frames for about
-    `seconds`; stopping half way leaves the scene consistent at the frame
-    reached, since every frame up to it was stepped.
+    changed before `frame`, or a scrub left Bullet elsewhere, the only way to
+    have Bullet stand at `frame` is to step there from the start.
     """
-
-    def __init__(self, scene: bpy.types.Scene, frame: int):
-        world = scene.rigidbody_world
-        if world is not None and world.point_cache.is_baked:
-            raise ValueError("the rigid body cache is baked: free the bake to cut with physics")
-        self.scene = scene
-        self.start = world.point_cache.frame_start if world is not None else frame
-        self.target = frame
-        self.next_frame = self.start
-        if world is not None and frame > self.start:
-            # Any change to the world marks the cache outdated; the step to start+1
-            # then frees every cached frame and rebuilds Bullet's world from scratch.
-            world.time_scale = world.time_scale
-        else:
-            self.next_frame = frame
-
-    @property
-    def total(self) -> int:
-        return max(self.target - self.start, 0)
-
-    @property
-    def done(self) -> int:
-        return max(min(self.next_frame, self.target + 1) - self.start - 1, 0)
-
-    @property
-    def finished(self) -> bool:
-        return self.next_frame > self.target
-
-    def advance(self, seconds: float | None = None, on_frame=None) -> bool:
-        """Step frames for about `seconds` (all of them with None); True once at `frame`."""
-        began = time.perf_counter()
-        while not self.finished:
-            self.scene.frame_set(self.next_frame)
-            self.next_frame += 1
-            if on_frame is not None:
-                on_frame(self.done)
-            if seconds is not None and time.perf_counter() - began > seconds:
-                break
-        return self.finished
-
-
-def simulate_to(scene: bpy.types.Scene, frame: int) -> None:
-    """Re-run the simulation from the cache's first frame to `frame` (see `Resimulation`)."""
-    Resimulation(scene, frame).advance()
+    world = scene.rigidbody_world
+    if world is None:
+        return
+    if world.point_cache.is_baked:
+        raise ValueError("the rigid body cache is baked: free the bake to cut with physics")
+    start = world.point_cache.frame_start
+    # Any change to the world marks the cache outdated; the step to start+1
+    # then frees every cached frame and rebuilds Bullet's world from scratch.
+    world.time_scale = world.time_scale
+    for f in range(start, max(frame, start) + 1):
+        scene.frame_set(f)
