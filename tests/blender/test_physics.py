@@ -532,3 +532,16 @@ def test_shatter_at_any_frame_launches_its_pieces_the_same_way(scene):
         assert path[piece.name][69][2] > 0.0
     replay = replay_from_start(scene, 69, pieces)
     assert largest_gap(path, replay) < 1e-3
+
+
+def test_a_cut_in_a_scene_without_a_world_makes_one_that_simulates_from_the_cut():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    source = box(scene, (0, 0, 5), body=False, name="Plain")
+    scene.frame_set(40)
+    pieces = slicing.slice_object(source, (0, 0, 5), (1, 0, 0), separation_speed=2.0)
+    assert scene.rigidbody_world is not None
+    path = play(scene, range(41, 60), pieces)
+    for piece in pieces:  # they part and fall from the cut on
+        assert path[piece.name][59][2] < path[piece.name][41][2] - 0.5
+    assert abs(path[pieces[0].name][59][0] - path[pieces[1].name][59][0]) > 0.5
