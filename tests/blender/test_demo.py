@@ -181,14 +181,13 @@ def test_the_blend_holds_fragments_with_their_lineage(run):
     bpy.ops.wm.open_mainfile(filepath=str(output / "blade_demo.blend"), load_ui=False)
     fragments = [o for o in bpy.data.objects if CUTS_KEY in o]
     assert len(fragments) >= 6
-    cut_again = {fragment[SOURCE_KEY] for fragment in fragments}
     for fragment in fragments:
         assert fragment[ROOT_KEY] in PROPS
         source = bpy.data.objects[fragment[SOURCE_KEY]]  # sources stay in the file, hidden after their cut
         assert fragment[CUTS_KEY] == source.get(CUTS_KEY, 0) + 1
         assert source.get(ROOT_KEY, source.name) == fragment[ROOT_KEY]
-        # a piece cut again while blade mode was on never became a body; every other piece did
-        assert (fragment.rigid_body is None) == (fragment.name in cut_again), fragment.name
+        # every piece is a body from its cut on; one cut again is out of play from its next cut
+        assert fragment.rigid_body is not None, fragment.name
         assert fragment.data.validate(verbose=True) is False
         if fragment[ROOT_KEY] in CLOSED_PROPS:
             bm = bmesh.new()
