@@ -82,14 +82,9 @@ def slice_object(obj: bpy.types.Object, plane_co, plane_no, *, context=None, **o
 
 
 def ready_for_physics(scene: bpy.types.Scene) -> None:
-    """Check that pieces can join the simulation now and make Bullet stand at this frame; SliceError if not.
-
-    A scene without a rigid body world gets one here: Bullet builds its world only when the simulation
-    runs from its first frame, which `make_live` then does (on an empty world, at once).
-    """
+    """Check that pieces can join the simulation now and make Bullet stand at this frame; SliceError if not."""
     try:
         handoff.check_world(scene)
-        rigid_bodies.ensure_rigid_body_world(scene)
         handoff.make_live(scene)
     except ValueError as error:
         raise SliceError(str(error)) from None

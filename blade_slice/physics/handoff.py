@@ -119,7 +119,13 @@ def launch_pieces(
     normal = np.asarray(normal, dtype=np.float64)
     normal = normal / np.linalg.norm(normal)
     gains = separation_speeds([piece.mass for piece in pieces], [piece.side for piece in pieces], speed)
-    world = rigid_bodies.ensure_rigid_body_world(scene)
+    if scene.rigidbody_world is None:
+        # Bullet builds its world only when the simulation runs from its first frame: run the new,
+        # empty world to this frame before the pieces join it.
+        rigid_bodies.ensure_rigid_body_world(scene)
+        rigid_bodies.simulate_to(scene, frame)
+        motion_record.mark_live(scene)
+    world = scene.rigidbody_world
     step = float(rigid_bodies.step_times(scene, frame + SOLID_STEPS, frame + SOLID_STEPS)[0])
     start = world.point_cache.frame_start
     for piece, gain in zip(pieces, gains):

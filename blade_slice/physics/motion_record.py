@@ -142,15 +142,22 @@ def _fit(scene: bpy.types.Scene, frame: int, matrices: np.ndarray) -> Motion:
     return Motion(frame, linear, angular, matrices[-1][:3, 3].copy())
 
 
+@persistent
+def _forget_on_load(*_args) -> None:
+    _records.clear()  # records are by scene name: a loaded file's scenes are others
+
+
 def register() -> None:
     bpy.app.handlers.frame_change_pre.append(_before_frame_change)
     bpy.app.handlers.frame_change_post.append(_after_frame_change)
+    bpy.app.handlers.load_post.append(_forget_on_load)
 
 
 def unregister() -> None:
     for handlers, handler in (
         (bpy.app.handlers.frame_change_pre, _before_frame_change),
         (bpy.app.handlers.frame_change_post, _after_frame_change),
+        (bpy.app.handlers.load_post, _forget_on_load),
     ):
         if handler in handlers:
             handlers.remove(handler)
