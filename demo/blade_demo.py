@@ -30,7 +30,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from blade_slice import compat
 from blade_slice.cut.errors import CommandError
-from blade_slice.cut.slicing import SliceOptions, hand_over_now
+from blade_slice.cut.slicing import SliceOptions
 from blade_slice.mesh import mesh_io
 from blade_slice.physics import rigid_bodies, slow_motion
 from blade_slice.pipeline import file_safety
@@ -117,13 +117,10 @@ def run_demo(output: Path, frames: int = DEFAULT_FRAMES) -> DemoReport:
             if frame == BLADE_ON:
                 slow_motion.begin_slow_motion(scene)
             if frame == BLADE_OFF:  # as blade mode does when it ends: pieces in flight go to the simulation
-                slow_motion.end_slow_motion(scene, settle=False)
-                hand_over_now(scene)
+                slow_motion.end_slow_motion(scene)
             if frame in strokes:
                 began = time.perf_counter()
-                made = cut_along_stroke(
-                    bpy.context, view, view, *strokes[frame], options, _print_report, hand_over=False
-                )
+                made = cut_along_stroke(bpy.context, view, view, *strokes[frame], options, _print_report)
                 report.cut_seconds.append(time.perf_counter() - began)
                 report.objects_cut.append(len(made) // 2)
             wanted = frame in sheet_frames, (frame - 1) % CLIP_STEP == 0

@@ -61,6 +61,8 @@ def _after_frame_change(scene: bpy.types.Scene, *_args) -> None:
     frame = scene.frame_current
     if frame <= world.point_cache.frame_start or cached_frame_count(world) > record.cached_before:
         record.live_frame = frame
+    if record.poses and record.poses[-1][0] == frame:  # the same frame again: its poses replace the last
+        record.poses.pop()
     if record.poses and record.poses[-1][0] != frame - 1:
         record.poses.clear()
     objects = world.collection.all_objects
@@ -76,6 +78,14 @@ def bullet_is_live(scene: bpy.types.Scene) -> bool:
     if world is None or scene.frame_current <= world.point_cache.frame_start:
         return True
     return _record(scene).live_frame == scene.frame_current
+
+
+def mark_live(scene: bpy.types.Scene) -> None:
+    """Say that Bullet stands at the frame shown: the simulation was just run up to it, frame by frame.
+
+    (A world without bodies adds no frames to its cache, so stepping it is not seen otherwise.)
+    """
+    _record(scene).live_frame = scene.frame_current
 
 
 @dataclass(frozen=True)
@@ -132,15 +142,22 @@ def _fit(scene: bpy.types.Scene, frame: int, matrices: np.ndarray) -> Motion:
     return Motion(frame, linear, angular, matrices[-1][:3, 3].copy())
 
 
+@persistent
+def _forget_on_load(*_args) -> None:
+    _records.clear()  # records are by scene name: a loaded file's scenes are others
+
+
 def register() -> None:
     bpy.app.handlers.frame_change_pre.append(_before_frame_change)
     bpy.app.handlers.frame_change_post.append(_after_frame_change)
+    bpy.app.handlers.load_post.append(_forget_on_load)
 
 
 def unregister() -> None:
     for handlers, handler in (
         (bpy.app.handlers.frame_change_pre, _before_frame_change),
         (bpy.app.handlers.frame_change_post, _after_frame_change),
+        (bpy.app.handlers.load_post, _forget_on_load),
     ):
         if handler in handlers:
             handlers.remove(handler)

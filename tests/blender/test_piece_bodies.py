@@ -67,21 +67,27 @@ def test_suzanne_is_open_and_weighs_as_its_hull(world):
         assert piece.rigid_body.mass == pytest.approx(max(density * world_volume(piece), 0.001), rel=1e-6)
 
 
-@pytest.mark.parametrize("in_flight", [True, False], ids=["in flight", "handed over"])
-def test_recutting_suzanne_keeps_her_mass(world, in_flight):
+def step_on(frames: int = 4) -> None:
+    scene = bpy.context.scene
+    for frame in range(scene.frame_current + 1, scene.frame_current + 1 + frames):
+        scene.frame_set(frame)
+
+
+@pytest.mark.parametrize("stepped", [False, True], ids=["at the cut", "after stepping"])
+def test_recutting_suzanne_keeps_her_mass(world, stepped):
     obj = suzanne(mass=6.0)
     options = SliceOptions()
     pieces = list(cut_object(obj, *STROKES[0], options))
-    if not in_flight:
-        blade_slice.cut.slicing.hand_over_now(world)
+    if stepped:
+        step_on()
     assert sum(weight(p) for p in pieces) == pytest.approx(6.0, rel=0.01)
     for stroke in STROKES[1:]:
         heaviest = max(pieces, key=weight)
         before = weight(heaviest)
         made = cut_object(heaviest, *stroke, options)
         assert made is not None and len(made) >= 2
-        if not in_flight:
-            blade_slice.cut.slicing.hand_over_now(world)
+        if stepped:
+            step_on()
         assert sum(weight(p) for p in made) == pytest.approx(before, rel=0.01)
         pieces = [p for p in pieces if p is not heaviest] + list(made)
     assert sum(weight(p) for p in pieces) == pytest.approx(6.0, rel=0.01)
