@@ -353,7 +353,7 @@ def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> li
 def piece_bodies(source, made: list, options: SliceOptions) -> tuple[rigid_bodies.RigidBodyOptions, list[float]]:
     """The rigid body options and masses for new (fragment, volume) pairs.
 
-    A source with a mass (an active body, or a piece in flight) shares it out by
+    A source with a mass (an active body: every piece of an earlier cut is one) shares it out by
     the pieces' volumes, so they weigh what it weighed, cut after cut; without
     one (or with `options.density` given) a piece weighs density x its volume.
     Pieces without volume (of a sheet) weigh Blender's least mass, 1 g.
@@ -369,9 +369,7 @@ def piece_bodies(source, made: list, options: SliceOptions) -> tuple[rigid_bodie
 
 
 def _source_mass(source: bpy.types.Object) -> float | None:
-    """What `source` weighs: the mass its body will get while it is in flight, else its active body's."""
-    if handoff.MASS_KEY in source:
-        return float(source[handoff.MASS_KEY])
+    """What `source` weighs: its active body's mass, if it has one."""
     body = source.rigid_body
     return float(body.mass) if body is not None and body.type == "ACTIVE" else None
 

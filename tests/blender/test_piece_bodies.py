@@ -11,7 +11,7 @@ from blade_slice.core.mesh.convex import solid_volume  # noqa: E402
 from blade_slice.core.mesh.mass import is_closed  # noqa: E402
 from blade_slice.cut.slicing import SliceOptions, cut_object  # noqa: E402
 from blade_slice.mesh.mesh_io import read_mesh  # noqa: E402
-from blade_slice.physics import handoff, rigid_bodies  # noqa: E402
+from blade_slice.physics import rigid_bodies  # noqa: E402
 from blade_slice.physics.hulls import hull_volume  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
 from tests.support.quickhull import hull_volume as reference_hull_volume  # noqa: E402
@@ -38,8 +38,8 @@ def suzanne(mass: float | None = 6.0) -> bpy.types.Object:
 
 
 def weight(piece: bpy.types.Object) -> float:
-    """A piece's mass: the one its body will get while it is in flight, else its body's."""
-    return float(piece[handoff.MASS_KEY]) if handoff.MASS_KEY in piece else piece.rigid_body.mass
+    """A piece's mass: its body's, which it has from the cut on."""
+    return piece.rigid_body.mass
 
 
 def world_volume(obj: bpy.types.Object) -> float:
