@@ -34,7 +34,7 @@ MAX_PARTS = 16
 # Candidate points per octahedral direction cell: CELLS x CELLS cells.
 _CELLS = 32
 _SCORE_DIRECTIONS = 64
-_SCORE_GRID = 10
+_SCORE_GRID = 8
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
 # `spans_volume`: points are flat when their thinnest spread is this fraction of their widest or less.
@@ -192,12 +192,16 @@ def _split(mesh: MeshData, directions: int, hull_volume: HullVolume) -> list[_Pa
     edge_points = frame[mesh.edges[_sample(len(mesh.edges))]]
     eps = 1e-9 * float(np.ptp(samples, axis=0).max())
     best = None
+    score_directions = _score_directions()
+    sample_support, edge_support = samples @ score_directions.T, edge_points @ score_directions.T
     for normal in _split_normals(axes):
-        sample_heights, edge_heights = samples @ normal, edge_points @ normal
-        for offset in _split_offsets(frame @ normal):
-            score = _split_score(samples, edge_points, sample_heights - offset, edge_heights - offset, eps)
-            if best is None or score < best[0]:
-                best = (score, normal, offset)
+        offsets = _split_offsets(frame @ normal)
+        if not len(offsets):
+            continue
+        scores = _split_scores(sample_support, edge_support, samples @ normal, edge_points @ normal, offsets, eps)
+        k = int(np.argmin(scores))
+        if best is None or scores[k] < best[0]:
+            best = (float(scores[k]), normal, float(offsets[k]))
     if best is None:
         return None
     _score, normal, offset = best
@@ -243,43 +247,61 @@ def _split_offsets(coords: np.ndarray) -> np.ndarray:
     return lo + (hi - lo) * np.arange(1, _SPLIT_OFFSETS + 1) / (_SPLIT_OFFSETS + 1)
 
 
-def _split_score(
-    samples: np.ndarray, edge_points: np.ndarray, heights: np.ndarray, edge_heights: np.ndarray, eps: float
-) -> float:
-    """Hull volume left on the two sides of a cut, estimated from sample vertices and where sampled edges cross.
+def _split_scores(
+    sample_support: np.ndarray,
+    edge_support: np.ndarray,
+    heights: np.ndarray,
+    edge_heights: np.ndarray,
+    offsets: np.ndarray,
+    eps: float,
+) -> np.ndarray:
+    """Hull volume left on the two sides of each cut at `offsets` along one normal, estimated from sample
+    vertices and where sampled edges cross, all cuts at once.
 
-    `heights` and `edge_heights` are the samples' and the edges' ends' heights
-    above the plane. Vertices on the plane (within `eps`) belong to a side only
-    through an edge into it, as in the cut itself: the far tip of a channel's
-    arm lying on the plane must not stretch the other side's hull across the
-    channel.
+    `sample_support` (S, D) and `edge_support` (E, 2, D) are the samples' and
+    the edges' ends' heights along the score directions; `heights` and
+    `edge_heights` along the normal. Each side's polytope is bounded by the
+    support planes of the score directions (the axes among them give its box)
+    and counted on a grid. Vertices on the plane (within `eps`) belong to a side
+    only through an edge into it, as in the cut itself: the far tip of a
+    channel's arm lying on the plane must not stretch the other side's hull
+    across the channel.
     """
-    total = 0.0
-    for sign in (1.0, -1.0):
-        above, edge_above = sign * heights, sign * edge_heights
-        into = (edge_above[:, 0] > eps) != (edge_above[:, 1] > eps)
-        ha, hb = edge_above[into, 0], edge_above[into, 1]
-        a, b = edge_points[into, 0], edge_points[into, 1]
-        on_plane = a + (ha / (ha - hb))[:, None] * (b - a)
-        total += _outer_volume(np.concatenate([samples[above > eps], on_plane]))
-    return total
-
-
-def _outer_volume(points: np.ndarray) -> float:
-    """Volume of the polytope bounded by the support planes of fixed directions, counted on a grid.
-
-    A quickhull per candidate plane would cost tens of milliseconds; this costs
-    well under one. The directions include the axes, so a part that is a box in
-    the frame the points are given in is measured exactly but for the grid.
-    """
-    if len(points) < 4:
-        return 0.0
     directions = _score_directions()
-    support = (points @ directions.T).max(axis=0)
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    grid = lo + (hi - lo) * _unit_grid()
-    inside = (grid @ directions.T <= support).all(axis=1)
-    return float(inside.mean() * np.prod(hi - lo))
+    count = len(directions)
+    # Samples above an offset are a suffix of them in height order: their supports are running maxima.
+    order = np.argsort(heights)
+    ranked, ranked_support = heights[order], sample_support[order]
+    above_max = np.maximum.accumulate(ranked_support[::-1], axis=0)[::-1]
+    below_max = np.maximum.accumulate(ranked_support, axis=0)
+    first_above = np.searchsorted(ranked, offsets + eps, side="right")
+    last_below = np.searchsorted(ranked, offsets - eps, side="left")
+    none = np.full(count, -np.inf)
+    supports, points = [], []
+    for k, offset in enumerate(offsets):
+        for sign, side_max, index in ((1.0, above_max, first_above[k]), (-1.0, below_max, last_below[k] - 1)):
+            kept = len(ranked) - index if sign > 0 else index + 1
+            support = side_max[index] if 0 < kept else none
+            edge_above = sign * (edge_heights - offset) > eps
+            into = np.flatnonzero(edge_above[:, 0] != edge_above[:, 1])
+            if len(into):
+                ha, hb = sign * (edge_heights[into].T - offset)
+                start = edge_support[into, 0]
+                crossing = start + (ha / (ha - hb))[:, None] * (edge_support[into, 1] - start)
+                support = np.maximum(support, crossing.max(axis=0))
+            supports.append(support)
+            points.append(kept + len(into))
+    points = np.array(points)
+    support = np.where(points[:, None] > 0, np.array(supports), 0.0)  # (2K, D): above and below, per offset
+    hi, lo = support[:, count - 6 : count - 3], -support[:, count - 3 :]
+    extent = np.maximum(hi - lo, 0.0)
+    # Each side's box grid along the directions, as lo's heights plus the unit grid's scaled by the box.
+    scaled = np.einsum("sk,dk->skd", extent, directions).astype(np.float32)
+    room = (support - lo @ directions.T).astype(np.float32)
+    grid = np.einsum("gk,skd->sgd", _unit_grid(), scaled)
+    inside = (grid <= room[:, None, :]).all(axis=2).mean(axis=1)
+    volumes = np.where(points >= 4, inside * np.prod(extent, axis=1), 0.0)
+    return volumes[0::2] + volumes[1::2]
 
 
 @lru_cache(maxsize=1)
@@ -290,7 +312,7 @@ def _score_directions() -> np.ndarray:
 @lru_cache(maxsize=1)
 def _unit_grid() -> np.ndarray:
     ticks = (np.arange(_SCORE_GRID) + 0.5) / _SCORE_GRID
-    return np.stack(np.meshgrid(ticks, ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 3)
+    return np.stack(np.meshgrid(ticks, ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 3).astype(np.float32)
 
 
 # -- reduction ---------------------------------------------------------------
