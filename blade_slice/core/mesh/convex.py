@@ -269,19 +269,25 @@ def _split_scores(
     """
     directions = _score_directions()
     count = len(directions)
-    # Samples above an offset are a suffix of them in height order: their supports are running maxima.
+    # Samples above an offset are a suffix of them in height order, those below a prefix: their supports are
+    # running maxima over the blocks between the offsets.
     order = np.argsort(heights)
-    ranked, ranked_support = heights[order], sample_support[order]
-    above_max = np.maximum.accumulate(ranked_support[::-1], axis=0)[::-1]
-    below_max = np.maximum.accumulate(ranked_support, axis=0)
+    ranked = heights[order]
     first_above = np.searchsorted(ranked, offsets + eps, side="right")
-    last_below = np.searchsorted(ranked, offsets - eps, side="left")
+    end_below = np.searchsorted(ranked, offsets - eps, side="left")
+    bounds = np.unique(np.concatenate([[0], first_above, end_below]))
+    bounds = bounds[bounds < len(ranked)]
+    blocks = np.maximum.reduceat(sample_support[order], bounds, axis=0)
+    suffix = np.maximum.accumulate(blocks[::-1], axis=0)[::-1]
+    prefix = np.maximum.accumulate(blocks, axis=0)
     none = np.full(count, -np.inf)
     supports, points = [], []
     for k, offset in enumerate(offsets):
-        for sign, side_max, index in ((1.0, above_max, first_above[k]), (-1.0, below_max, last_below[k] - 1)):
-            kept = len(ranked) - index if sign > 0 else index + 1
-            support = side_max[index] if 0 < kept else none
+        above, below = int(first_above[k]), int(end_below[k])
+        for sign, kept, support in (
+            (1.0, len(ranked) - above, suffix[np.searchsorted(bounds, above)] if above < len(ranked) else none),
+            (-1.0, below, prefix[np.searchsorted(bounds, below) - 1] if below > 0 else none),
+        ):
             edge_above = sign * (edge_heights - offset) > eps
             into = np.flatnonzero(edge_above[:, 0] != edge_above[:, 1])
             if len(into):
@@ -296,9 +302,9 @@ def _split_scores(
     hi, lo = support[:, count - 6 : count - 3], -support[:, count - 3 :]
     extent = np.maximum(hi - lo, 0.0)
     # Each side's box grid along the directions, as lo's heights plus the unit grid's scaled by the box.
-    scaled = np.einsum("sk,dk->skd", extent, directions).astype(np.float32)
+    scaled = (extent[:, :, None] * directions.T[None]).astype(np.float32)
     room = (support - lo @ directions.T).astype(np.float32)
-    grid = np.einsum("gk,skd->sgd", _unit_grid(), scaled)
+    grid = np.matmul(_unit_grid()[None], scaled)  # einsum takes 5x as long
     inside = (grid <= room[:, None, :]).all(axis=2).mean(axis=1)
     volumes = np.where(points >= 4, inside * np.prod(extent, axis=1), 0.0)
     return volumes[0::2] + volumes[1::2]
