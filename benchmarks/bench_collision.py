@@ -116,6 +116,7 @@ def print_blender(big: bool) -> None:
     print(f"blender {bpy.app.version_string}")
     print_hull_engines()
     print_setup_costs(bpy)
+    print_stroke(bpy)
     if big:
         print_big_piece(bpy)
 
@@ -142,12 +143,21 @@ def print_setup_costs(bpy) -> None:
 
     scene = ground_scene(bpy)
     rows = []
+    sphere = primitives.uv_sphere(100, 100, triangulate=True)
+    half = centered(slice_mesh(sphere, *PLANE).lower)
+    recut = ((0.0, 0.0, 0.0), (1.0, 0.2, 0.0))
     for label, source, plane, convex_known in (
-        ("half sphere, first test", primitives.uv_sphere(100, 100, triangulate=True), PLANE, False),
-        ("half sphere, known convex", primitives.uv_sphere(100, 100, triangulate=True), PLANE, True),
+        ("half sphere, first test", sphere, PLANE, False),
+        ("half sphere, known convex", sphere, PLANE, True),
+        ("its re-cut piece (inherited)", half, recut, True),
+        ("its re-cut piece, tested", half, recut, False),
+        ("half of a 2,560-face sphere", primitives.uv_sphere(64, 21, radius=0.5), PLANE, False),
         ("half of a dense box", dense_box(), PLANE, False),
         ("box corner (8 vertices)", primitives.cube(1.0), ((0.3, 0.3, 0.3), (1.0, 1.0, 1.0)), False),
-        ("half torus (concave)", primitives.torus(96, 48), ((0.0, 0.0, 0.0), (0.0, 1.0, 0.05)), False),
+        ("Suzanne's half (open)", suzanne(bpy), ((0.0, 0.0, 0.0), (1.0, 0.0, 0.2)), False),
+        ("half torus 48 x 48 (concave)", primitives.torus(48, 48), ((0.0, 0.0, 0.0), (0.0, 1.0, 0.05)), False),
+        ("half torus 96 x 48 (concave)", primitives.torus(96, 48), ((0.0, 0.0, 0.0), (0.0, 1.0, 0.05)), False),
+        ("half C prism (concave)", primitives.c_prism(), ((0.0, 0.0, 0.1), (0.0, 0.0, 1.0)), False),
     ):
         piece_data = centered(slice_mesh(source, *plane).lower)
         piece = mesh_object(bpy, scene, label, piece_data, (0.0, 0.0, 1.0))
@@ -173,6 +183,58 @@ def print_setup_costs(bpy) -> None:
             f"  {label:27} {piece_data.num_faces:7,} {helpers:8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
             f" {ours / reference:6.2f}"
         )
+
+
+def suzanne(bpy) -> MeshData:
+    """Blender's monkey: an open mesh, so its pieces collide as one hull each."""
+    from blade_slice.mesh import mesh_io
+
+    bpy.ops.mesh.primitive_monkey_add()
+    monkey = bpy.context.object
+    data = mesh_io.read_mesh(monkey)[0]
+    bpy.data.objects.remove(monkey)
+    return MeshData(data.positions, data.corner_verts, data.face_offsets)
+
+
+def print_stroke(bpy) -> None:
+    """A stroke across 12 props of 2,560 faces, and the same stroke followed by what putting its 24 pieces into
+    the simulation at the cut costs (`make_fragment_body` with its collision shape, then one `place_helpers`),
+    in turns."""
+    import blade_slice
+    from blade_slice.cut import fragments, slicing
+    from blade_slice.physics import collision_shapes, rigid_bodies
+    from blade_slice.ui.operators import cut_objects
+
+    blade_slice.register()
+    try:
+        scene = ground_scene(bpy)
+        props = []
+        for k in range(12):
+            bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=21, radius=0.5, location=(1.2 * k - 6.6, 0, 1))
+            props.append(bpy.context.object)
+        options = slicing.SliceOptions(physics=False, keep_source=True)
+        body_options = rigid_bodies.RigidBodyOptions()
+
+        def stroke(bodies: bool) -> None:
+            made = cut_objects(bpy.context, props, (0.0, 0.0, 1.0), (0.0, 0.3, 1.0), options, lambda *_: None)
+            if bodies:
+                for piece in made:
+                    rigid_bodies.make_fragment_body(scene, piece, 1.0, body_options, place=False)
+                collision_shapes.place_helpers(scene)
+            stroke.made = made
+
+        def undo() -> None:
+            for piece in stroke.made:
+                fragments.remove_object(piece)
+
+        without, with_bodies = interleaved([lambda: stroke(False), lambda: stroke(True)], after=[undo, undo])
+        print(
+            f"  a stroke across 12 props of 2,560 faces (median of {MEDIAN_OF}, in turns): {without * 1e3:.1f} ms,"
+            f" with its 24 pieces made bodies with their collision shapes {with_bodies * 1e3:.1f} ms,"
+            f" ratio {with_bodies / without:.2f}"
+        )
+    finally:
+        blade_slice.unregister()
 
 
 def dense_box(cells: int = 58) -> MeshData:
@@ -235,17 +297,19 @@ def print_big_piece(bpy) -> None:
             )
 
 
-def interleaved(runs, rounds: int | None = None, before=None) -> list[float]:
-    """The median seconds of each of `runs`, run in turns `rounds` times (MEDIAN_OF); `before[k]`, if given,
-    runs untimed before each run of `runs[k]`."""
+def interleaved(runs, rounds: int | None = None, before=None, after=None) -> list[float]:
+    """The median seconds of each of `runs`, run in turns `rounds` times (MEDIAN_OF); `before[k]` and `after[k]`,
+    if given, run untimed before and after each run of `runs[k]`."""
     times: list[list[float]] = [[] for _ in runs]
     for _ in range(rounds or MEDIAN_OF):
-        for run, prepare, spent in zip(runs, before or [None] * len(runs), times):
+        for run, prepare, finish, spent in zip(runs, before or [None] * len(runs), after or [None] * len(runs), times):
             if prepare is not None:
                 prepare()
             began = time.perf_counter()
             run()
             spent.append(time.perf_counter() - began)
+            if finish is not None:
+                finish()
     return [float(np.median(spent)) for spent in times]
 
 

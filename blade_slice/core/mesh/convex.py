@@ -92,7 +92,8 @@ def spans_volume(points: np.ndarray) -> bool:
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 4 or not np.isfinite(points).all():
         return False
-    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(np.cov(points.T, bias=True)), 0.0))
+    centered = points - points.mean(axis=0)
+    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centered.T @ centered), 0.0))  # np.cov costs 3x as long
     return bool(spread[0] > _FLAT * spread[2])
 
 
