@@ -33,7 +33,7 @@ TEST_DIRECTIONS = 64
 MAX_PARTS = 16
 # Candidate points per octahedral direction cell: CELLS x CELLS cells.
 _CELLS = 32
-_SCORE_DIRECTIONS = 64
+_SCORE_DIRECTIONS = 32
 _SCORE_GRID = 8
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
@@ -281,25 +281,26 @@ def _split_scores(
     blocks = np.maximum.reduceat(sample_support[order], bounds, axis=0)
     suffix = np.maximum.accumulate(blocks[::-1], axis=0)[::-1]
     prefix = np.maximum.accumulate(blocks, axis=0)
-    none = np.full(count, -np.inf)
-    supports, points = [], []
-    for k, offset in enumerate(offsets):
-        above, below = int(first_above[k]), int(end_below[k])
-        for sign, kept, support in (
-            (1.0, len(ranked) - above, suffix[np.searchsorted(bounds, above)] if above < len(ranked) else none),
-            (-1.0, below, prefix[np.searchsorted(bounds, below) - 1] if below > 0 else none),
-        ):
-            edge_above = sign * (edge_heights - offset) > eps
-            into = np.flatnonzero(edge_above[:, 0] != edge_above[:, 1])
-            if len(into):
-                ha, hb = sign * (edge_heights[into].T - offset)
-                start = edge_support[into, 0]
-                crossing = start + (ha / (ha - hb))[:, None] * (edge_support[into, 1] - start)
-                support = np.maximum(support, crossing.max(axis=0))
-            supports.append(support)
-            points.append(kept + len(into))
-    points = np.array(points)
-    support = np.where(points[:, None] > 0, np.array(supports), 0.0)  # (2K, D): above and below, per offset
+    size = len(ranked)
+    above = np.where(
+        (first_above < size)[:, None], suffix[np.searchsorted(bounds, np.minimum(first_above, size - 1))], -np.inf
+    )
+    below = np.where((end_below > 0)[:, None], prefix[np.searchsorted(bounds, np.maximum(end_below, 1)) - 1], -np.inf)
+    # Where the sampled edges that reach an offset cross its plane, for every side at once.
+    low, high = edge_heights.min(axis=1), edge_heights.max(axis=1)
+    near = np.flatnonzero(((low[:, None] <= offsets + eps) & (high[:, None] >= offsets - eps)).any(axis=1))
+    ends = edge_heights[near]
+    sides = np.concatenate([ends[None] - offsets[:, None, None], offsets[:, None, None] - ends[None]])  # (2K, E, 2)
+    beyond = sides > eps
+    into = beyond[:, :, 0] != beyond[:, :, 1]
+    ha, hb = sides[:, :, 0], sides[:, :, 1]
+    t = np.where(into, ha / np.where(into, ha - hb, 1.0), 0.0)
+    start, step = edge_support[near, 0], edge_support[near, 1] - edge_support[near, 0]
+    crossing = np.where(into[:, :, None], start[None] + t[:, :, None] * step[None], -np.inf).max(
+        axis=1, initial=-np.inf
+    )
+    points = np.concatenate([size - first_above, end_below]) + into.sum(axis=1)
+    support = np.where(points[:, None] > 0, np.maximum(np.concatenate([above, below]), crossing), 0.0)  # (2K, D)
     hi, lo = support[:, count - 6 : count - 3], -support[:, count - 3 :]
     extent = np.maximum(hi - lo, 0.0)
     # Each side's box grid along the directions, as lo's heights plus the unit grid's scaled by the box.
@@ -308,7 +309,7 @@ def _split_scores(
     grid = np.matmul(_unit_grid()[None], scaled)  # einsum takes 5x as long
     inside = (grid <= room[:, None, :]).all(axis=2).mean(axis=1)
     volumes = np.where(points >= 4, inside * np.prod(extent, axis=1), 0.0)
-    return volumes[0::2] + volumes[1::2]
+    return volumes[: len(offsets)] + volumes[len(offsets) :]
 
 
 @lru_cache(maxsize=1)
