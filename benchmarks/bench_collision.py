@@ -175,14 +175,36 @@ def print_setup_costs(bpy) -> None:
             piece[CONVEX_KEY] = True
         rows.append((label, piece_data, setup, fresh, lambda source=source, plane=plane: slice_mesh(source, *plane)))
     print(f"  setup_collision per piece (AUTO; median of {MEDIAN_OF}, in turns with the core's cut of its source)")
-    print("  piece                         faces  helpers  setup ms  cut ms  x cut")
+    print("  fit: the helpers' hull volumes / the piece's own (closed pieces), and how far its farthest vertex lies")
+    print("  outside all of them, in % of its size (no helpers: Blender's hull of the mesh, exact)")
+    print("  piece                         faces  helpers  setup ms  cut ms  x cut  hulls/own  out %")
     for label, piece_data, setup, fresh, cut in rows:
         ours, reference = interleaved([setup, cut], before=[fresh, None])
-        helpers = len(setup())
+        helpers = setup()
         print(
-            f"  {label:27} {piece_data.num_faces:7,} {helpers:8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
-            f" {ours / reference:6.2f}"
+            f"  {label:27} {piece_data.num_faces:7,} {len(helpers):8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
+            f" {ours / reference:6.2f} {fit(piece_data, helpers)}"
         )
+
+
+def fit(piece_data: MeshData, helpers) -> str:
+    """How close the helpers' hulls come to the piece: their volume against its own, its farthest vertex out."""
+    from blade_slice.core.mesh.mass import is_closed
+
+    if not helpers:
+        return f"{'-':>10} {'-':>6}"
+    hulls = [quickhull.convex_hull(helper_points(helper)) for helper in helpers]
+    size = float(np.ptp(piece_data.positions, axis=0).max())
+    out = np.min([hull.signed_distances(piece_data.positions) for hull in hulls], axis=0).max()
+    own = volume_and_center(piece_data)[0]
+    filled = f"{sum(hull.volume for hull in hulls) / own:10.3f}" if is_closed(piece_data) else f"{'open':>10}"
+    return f"{filled} {max(out, 0.0) / size:6.2%}"
+
+
+def helper_points(helper) -> np.ndarray:
+    points = np.empty(len(helper.data.vertices) * 3, np.float32)
+    helper.data.vertices.foreach_get("co", points)
+    return points.reshape(-1, 3).astype(np.float64)
 
 
 def suzanne(bpy) -> MeshData:
