@@ -34,7 +34,7 @@ MAX_PARTS = 16
 # Candidate points per octahedral direction cell: CELLS x CELLS cells.
 _CELLS = 32
 _SCORE_DIRECTIONS = 32
-_SCORE_GRID = 8
+_SCORE_GRID = 6
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
 # `spans_volume`: points are flat when their thinnest spread is this fraction of their widest or less.
@@ -286,21 +286,28 @@ def _split_scores(
         (first_above < size)[:, None], suffix[np.searchsorted(bounds, np.minimum(first_above, size - 1))], -np.inf
     )
     below = np.where((end_below > 0)[:, None], prefix[np.searchsorted(bounds, np.maximum(end_below, 1)) - 1], -np.inf)
-    # Where the sampled edges that reach an offset cross its plane, for every side at once.
-    low, high = edge_heights.min(axis=1), edge_heights.max(axis=1)
-    near = np.flatnonzero(((low[:, None] <= offsets + eps) & (high[:, None] >= offsets - eps)).any(axis=1))
-    ends = edge_heights[near]
-    sides = np.concatenate([ends[None] - offsets[:, None, None], offsets[:, None, None] - ends[None]])  # (2K, E, 2)
-    beyond = sides > eps
-    into = beyond[:, :, 0] != beyond[:, :, 1]
-    ha, hb = sides[:, :, 0], sides[:, :, 1]
-    t = np.where(into, ha / np.where(into, ha - hb, 1.0), 0.0)
-    start, step = edge_support[near, 0], edge_support[near, 1] - edge_support[near, 0]
-    crossing = np.where(into[:, :, None], start[None] + t[:, :, None] * step[None], -np.inf).max(
-        axis=1, initial=-np.inf
-    )
-    points = np.concatenate([size - first_above, end_below]) + into.sum(axis=1)
-    support = np.where(points[:, None] > 0, np.maximum(np.concatenate([above, below]), crossing), 0.0)  # (2K, D)
+    # Where sampled edges cross each plane: the same point for both sides, which differ only in the edges with
+    # an end on the plane. One row per (offset, edge) pair that crosses, grouped by offset.
+    ends = edge_heights[None] - offsets[:, None, None]  # (K, E, 2)
+    up, down = ends > eps, ends < -eps
+    into_above, into_below = up[..., 0] != up[..., 1], down[..., 0] != down[..., 1]
+    plane, edge = np.nonzero(into_above | into_below)
+    ha, hb = ends[plane, edge, 0], ends[plane, edge, 1]
+    start = edge_support[edge, 0]
+    crossing = start + (ha / (ha - hb))[:, None] * (edge_support[edge, 1] - start)
+    groups = np.searchsorted(plane, np.arange(len(offsets)))
+    has_pairs = np.bincount(plane, minlength=len(offsets)) > 0  # reduceat gives an empty group its next row
+    sides = []
+    for into in (into_above, into_below):
+        crosses = into[plane, edge]
+        rows = np.concatenate([np.where(crosses[:, None], crossing, -np.inf), np.full((1, count), -np.inf)])
+        maxima = np.maximum.reduceat(rows, groups, axis=0)  # the closing row keeps every group's start in range
+        sides.append(
+            (np.where(has_pairs[:, None], maxima, -np.inf), np.bincount(plane[crosses], minlength=len(offsets)))
+        )
+    crossing_support = np.concatenate([sides[0][0], sides[1][0]])
+    points = np.concatenate([size - first_above + sides[0][1], end_below + sides[1][1]])
+    support = np.where(points[:, None] > 0, np.maximum(np.concatenate([above, below]), crossing_support), 0.0)
     hi, lo = support[:, count - 6 : count - 3], -support[:, count - 3 :]
     extent = np.maximum(hi - lo, 0.0)
     # Each side's box grid along the directions, as lo's heights plus the unit grid's scaled by the box.
