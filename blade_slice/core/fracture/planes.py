@@ -22,6 +22,7 @@ from ..slice.slicer import slice_mesh
 # Kept on faces and edges between cuts, so caps from earlier cuts stay known.
 CAP_FACE_FLAG = "blade_slice:cap_face"
 CAP_EDGE_FLAG = "blade_slice:cap_edge"
+PLANE_TAG = "blade_slice:cap_plane"  # the id of the cut that made a cap face, when a fracture asks for it
 RETRIES = 8  # other orientations to try when a plane through the centre misses (open or flat pieces)
 
 
@@ -177,6 +178,8 @@ def _cut(piece: Piece, rng, jitter, view, slice_options, result: ShatterResult):
         ):
             half.attributes[CAP_FACE_FLAG].data[cap_faces] = True
             half.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
+            if PLANE_TAG in half.attributes:  # a fracture that finds touching pieces (`contacts`)
+                half.attributes[PLANE_TAG].data[cap_faces] = len(result.planes) - 1
             volume, center = volume_and_center(half)
             halves.append(Piece(half, cap_faces, cap_edges, volume, center))
         return halves
