@@ -84,10 +84,16 @@ def scene_state() -> dict:
     }
 
 
+def pieces_of(source_name: str) -> list:
+    """The pieces in the file cut from `source_name`, in the order they were made."""
+    return [obj for obj in bpy.data.objects if obj.type == "MESH" and obj.get(ROOT_KEY) == source_name]
+
+
 def check_pieces(pieces, source_name: str, source_volume: float, count: int) -> None:
     assert len(pieces) == count
-    collection = bpy.data.collections[f"{source_name}_shattered"]
-    assert {p.name for p in collection.objects} == {p.name for p in pieces}
+    assert {p.name for p in pieces_of(source_name)} == {p.name for p in pieces}
+    for piece in pieces:  # by default the pieces go to the source's collection (here the scene's)
+        assert bpy.context.scene.collection in piece.users_collection
     meshes = {p.data.name for p in pieces}
     assert len(meshes) == count  # independent: no two pieces share a mesh
     total = 0.0
@@ -312,8 +318,9 @@ class StandInOperator:
     _finish = BLADE_OT_shatter._finish
 
     def __init__(self, **properties):
-        self.pieces, self.seed, self.jitter, self.min_size = 8, 0, 0.3, 0.0
-        self.align_to_view = self.start_deactivated = False
+        for prop in bpy.ops.blade.shatter.get_rna_type().properties:  # the registered operator's own defaults
+            if prop.type not in {"POINTER", "COLLECTION"}:
+                setattr(self, prop.identifier, prop.default)
         self.physics = False
         self.reports = []
         self.__dict__.update(properties)
@@ -341,7 +348,7 @@ def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
     assert operator.invoke(context, event("NONE")) == {"RUNNING_MODAL"}
     assert ("modal_handler_add", operator) in context.window_manager.calls
     assert operator.modal(context, event("MOUSEMOVE")) == {"RUNNING_MODAL"}  # only the timer works
-    assert operator._shatter.done == 0
+    assert operator._shatters[0].done == 0
     results = [operator.modal(context, event("TIMER")) for _ in range(6)]
     assert results == [{"RUNNING_MODAL"}] * 5 + [{"FINISHED"}]
     assert progress_calls(context) == [
@@ -351,7 +358,7 @@ def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
         ("progress_end",),
     ]
     assert ("event_timer_remove", "timer") in context.window_manager.calls
-    pieces = list(bpy.data.collections["Sphere_shattered"].objects)
+    pieces = pieces_of("Sphere")
     check_pieces(pieces, "Sphere", source_volume, 6)
     assert set(bpy.context.selected_objects) == set(pieces)
     assert operator.reports[-1][0] == {"INFO"} and "6 pieces" in operator.reports[-1][1]
@@ -413,7 +420,7 @@ def test_blender_ending_the_modal_operator_cancels_the_shatter(ball, monkeypatch
     assert progress_calls(context)[-1] == ("progress_end",)
     assert ("event_timer_remove", "timer") in context.window_manager.calls
     with pytest.raises(StopIteration):  # the cuts are dropped, not left to run on
-        next(operator._shatter.steps)
+        next(operator._shatters[0].steps)
 
 
 def test_execute_shows_progress_too(ball):
@@ -434,7 +441,7 @@ def test_the_registered_operator_gives_the_pieces_of_shatter_object(add_primitiv
         obj = add_primitive("cylinder", vertices=16)
         if use_operator:
             assert bpy.ops.blade.shatter(pieces=6, seed=9, jitter=0.5, physics=False) == {"FINISHED"}
-            pieces = list(bpy.data.collections["Cylinder_shattered"].objects)
+            pieces = pieces_of("Cylinder")
             assert bpy.context.active_object in pieces
         else:
             pieces = shatter_object(obj, 6, seed=9, jitter=0.5, physics=False)
@@ -452,7 +459,7 @@ def test_the_registered_operator_aligns_to_the_viewport(add_primitive):
     view = np.array(area.spaces.active.region_3d.view_rotation.to_matrix()) @ np.array([0.0, 0.0, -1.0])
     with bpy.context.temp_override(window=window, area=area, region=region, active_object=obj, object=obj):
         assert bpy.ops.blade.shatter(pieces=5, align_to_view=True, physics=False) == {"FINISHED"}
-    for piece in bpy.data.collections["Cube_shattered"].objects:
+    for piece in pieces_of("Cube"):
         cap_slot = cap_slot_of(piece)
         for polygon in piece.data.polygons:
             if polygon.material_index == cap_slot:
