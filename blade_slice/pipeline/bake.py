@@ -23,8 +23,9 @@ import numpy as np
 
 from ..cut import fragments
 from ..cut.errors import CommandError, SliceError
-from ..cut.shatter import shatter_object
+from ..cut.shatter import OutputOptions, shatter_object
 from ..physics.collision_shapes import is_collision_helper
+from ..physics.glue import GLUE_KEY
 from . import file_safety
 from .bake_options import INPUT_SUFFIXES, BakeOptions, asset_seed, check_paths
 from .progress import ProgressBar
@@ -53,6 +54,7 @@ class BakeResult:
     seed: int  # the shatter seed, derived from the file name and --seed
     pieces: int = 0
     objects: int = 0
+    object_pieces: dict[str, int] = field(default_factory=dict)  # the pieces each object became
     bake_seconds: float = 0.0
     started_at: float = 0.0  # time.time() when the bake began: with the launch time, Blender's start-up cost
     disarmed: list[str] = field(default_factory=list)  # what could run in the input and no longer does
@@ -84,7 +86,7 @@ def bake(
     targets, result.skipped = _targets(options.objects)
     for obj in targets:
         name = obj.name
-        bar = ProgressBar(name, options.pieces - 1, enabled=progress)
+        bar = ProgressBar(name, options.pieces - (options.pattern == "planes"), enabled=progress)
         try:
             pieces = shatter_object(
                 obj,
@@ -94,6 +96,8 @@ def bake(
                 min_size=options.min_size,
                 start_deactivated=options.passive,
                 physics=options.physics,
+                fracture=options.fracture(),
+                output=OutputOptions(glue=options.glue),
                 on_cut=bar.update,
             )
         except (SliceError, ValueError) as error:
@@ -105,11 +109,12 @@ def bake(
         if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
             fragments.remove_object(source)
         result.pieces += len(pieces)
+        result.object_pieces[name] = len(pieces)
     result.objects = len(targets)
     if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
         result.disarmed = disarm()
-    else:  # nor rigid bodies: the collision helpers would be stray empties there
-        for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj)]:
+    else:  # nor rigid bodies: the collision helpers and glue would be stray empties there
+        for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj) or obj.get(GLUE_KEY)]:
             fragments.remove_object(helper)
     save(output_path)
     result.bake_seconds = time.perf_counter() - began

@@ -8,6 +8,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.fracture.fracture import MAX_RECURSION, FractureOptions
 from ..core.fracture.planes import ShatterOptions
 from ..cut.errors import CommandError
 from . import file_safety
@@ -18,6 +19,8 @@ OUTPUT_SUFFIXES = (".blend", ".glb")
 # few thousand, Blender's object and physics bookkeeping, not the cuts, takes the time.
 MAX_PIECES = 4096
 SEED_BITS = 31
+PATTERNS = ("planes", "voronoi")
+SOURCES = ("random", "verts", "particles", "pencil")
 
 
 @dataclass(frozen=True)
@@ -31,8 +34,14 @@ class BakeOptions:
     min_size: float = ShatterOptions.min_size
     passive: bool = False
     physics: bool = True
+    pattern: str = FractureOptions.pattern.lower()
+    source: str = FractureOptions.source.lower()
+    recursion: int = FractureOptions.recursion
+    margin: float = FractureOptions.margin
+    glue: float = 0.0  # the breaking threshold; 0: no glue
 
     def __post_init__(self) -> None:
+        self._check_fracture()
         if not 2 <= self.pieces <= MAX_PIECES:
             raise CommandError(f"--pieces must be between 2 and {MAX_PIECES}, got {self.pieces}")
         if self.seed < 0:
@@ -47,6 +56,35 @@ class BakeOptions:
         repeated = sorted({name for name in self.objects if self.objects.count(name) > 1})
         if repeated:
             raise CommandError(f"--object {repeated[0]!r} is given more than once")
+
+    def _check_fracture(self) -> None:
+        if self.pattern not in PATTERNS:
+            raise CommandError(f"--pattern must be one of {', '.join(PATTERNS)}, got {self.pattern!r}")
+        if self.source not in SOURCES:
+            raise CommandError(f"--source must be one of {', '.join(SOURCES)}, got {self.source!r}")
+        if not 0 <= self.recursion <= MAX_RECURSION:
+            raise CommandError(f"--recursion must be between 0 and {MAX_RECURSION}, got {self.recursion}")
+        for flag, value in (("--margin", self.margin), ("--glue", self.glue)):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise CommandError(f"{flag} must be a non-negative number, got {value:g}")
+        if self.glue > 0 and not self.physics:
+            raise CommandError("--glue holds rigid bodies together: it cannot go with --no-physics")
+
+    def fracture(self) -> FractureOptions:
+        """The core's fracture options for these flags (world-space lengths)."""
+        return FractureOptions(
+            pattern=self.pattern.upper(), source=self.source.upper(), recursion=self.recursion, margin=self.margin
+        )
+
+    def fracture_flags(self) -> list[str]:
+        """The fracture's flags, those that differ from the defaults."""
+        flags = []
+        default = BakeOptions.__dataclass_fields__
+        for name in ("pattern", "source", "recursion", "margin", "glue"):
+            value = getattr(self, name)
+            if value != default[name].default:
+                flags += [f"--{name}", value if isinstance(value, str) else repr(value)]
+        return flags
 
     def flags(self) -> list[str]:
         """These options as command-line flags (for a worker process or a farm task)."""
@@ -66,7 +104,7 @@ class BakeOptions:
             flags.append("--passive")
         if not self.physics:
             flags.append("--no-physics")
-        return flags
+        return flags + self.fracture_flags()
 
 
 def asset_seed(file_name: str, seed: int) -> int:

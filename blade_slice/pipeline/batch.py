@@ -47,6 +47,7 @@ class Asset:
             "output": str(self.output),
             "status": self.status,
             "pieces": self.result.get("pieces", 0),
+            "object_pieces": self.result.get("object_pieces", {}),  # the pieces each object became
             "seconds": self.seconds,
             "startup_seconds": self.startup_seconds,
             "bake_seconds": self.result.get("bake_seconds"),

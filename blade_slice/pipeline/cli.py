@@ -18,10 +18,11 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+from ..core.fracture.fracture import MAX_RECURSION, FractureOptions
 from ..core.fracture.planes import ShatterOptions
 from ..cut.errors import CommandError
 from . import batch, file_safety
-from .bake_options import INPUT_SUFFIXES, MAX_PIECES, BakeOptions
+from .bake_options import INPUT_SUFFIXES, MAX_PIECES, PATTERNS, SOURCES, BakeOptions
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
 PROG = "python -m blade_slice"
@@ -49,7 +50,9 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         "--pieces",
         type=int,
         default=ShatterOptions.pieces,
-        help=f"pieces per object, 2..{MAX_PIECES} (default {ShatterOptions.pieces})",
+        help=f"pieces per object, 2..{MAX_PIECES} (default {ShatterOptions.pieces}): for voronoi exactly this many "
+        "cells when the source has enough points (a cell of a concave mesh that falls apart gives a piece per part); "
+        "for planes a target, the number of cuts plus one, and a piece that falls apart gives more",
     )
     bake.add_argument(
         "--seed",
@@ -70,6 +73,41 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     )
     bake.add_argument(
         "--min-size", type=float, default=ShatterOptions.min_size, help="pieces smaller than this are not cut again"
+    )
+    fracture = bake.add_argument_group("fracture")
+    fracture.add_argument(
+        "--pattern",
+        choices=PATTERNS,
+        default=FractureOptions.pattern.lower(),
+        help="planes: repeated cuts through each piece's centre; voronoi: cells around points (default planes)",
+    )
+    fracture.add_argument(
+        "--source",
+        choices=SOURCES,
+        default=FractureOptions.source.lower(),
+        help="where voronoi points come from: random in the volume, the mesh's own vertices, its particle "
+        "systems, or the file's grease pencil and annotation strokes (default random)",
+    )
+    fracture.add_argument(
+        "--recursion",
+        type=int,
+        default=FractureOptions.recursion,
+        help=f"break every piece again into {FractureOptions.recursion_pieces} voronoi cells, this many times, "
+        f"0..{MAX_RECURSION} (default 0)",
+    )
+    fracture.add_argument(
+        "--margin",
+        type=float,
+        default=FractureOptions.margin,
+        help="a gap between voronoi cells, in metres (default 0)",
+    )
+    fracture.add_argument(
+        "--glue",
+        type=float,
+        default=0.0,
+        metavar="THRESHOLD",
+        help="hold touching pieces together with Fixed rigid body constraints that break at this impulse "
+        "(default 0: no glue)",
     )
     bake.add_argument("--passive", action="store_true", help="pieces rest until something hits them")
     bake.add_argument("--no-physics", action="store_true", help="no rigid bodies on the pieces")
@@ -135,6 +173,11 @@ def _bake(args: argparse.Namespace, command: str) -> int:
         min_size=args.min_size,
         passive=args.passive,
         physics=not args.no_physics,
+        pattern=args.pattern,
+        source=args.source,
+        recursion=args.recursion,
+        margin=args.margin,
+        glue=args.glue,
     )
     if args.jobs < 1:
         raise CommandError(f"--jobs must be at least 1, got {args.jobs}")
@@ -193,8 +236,10 @@ def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> floa
     for line in result.skipped + result.disarmed:
         print(f"note: {line}", file=sys.stderr)
     if progress:
+        counts = ", ".join(f"{name} {count}" for name, count in result.object_pieces.items())
         print(
-            f"{result.pieces} pieces from {result.objects} object(s) in {result.bake_seconds:.2f} s -> {asset.output}",
+            f"{result.pieces} pieces from {result.objects} object(s) ({counts}) in {result.bake_seconds:.2f} s "
+            f"-> {asset.output}",
             file=sys.stderr,
         )
     return result.bake_seconds
