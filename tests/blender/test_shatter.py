@@ -486,3 +486,28 @@ def test_a_cut_that_fails_midway_is_reported_not_raised(ball, monkeypatch):
         with pytest.raises(RuntimeError, match="Sphere: coincident shells at the third cut"):
             bpy.ops.blade.shatter(pieces=6, physics=False)
     assert scene_state() == before
+
+
+def test_the_modal_operator_shatters_every_selected_object_and_escape_drops_them_all(ball, add_primitive, monkeypatch):
+    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    cube = add_primitive("cube", location=(4.0, 0.0, 0.0))
+    ball.select_set(True)
+    cube.select_set(True)
+    bpy.context.view_layer.objects.active = ball
+    before = scene_state()
+    context, operator = RecordingContext(), StandInOperator(pieces=4, seed=3, pattern="VORONOI")
+    assert operator.invoke(context, event("NONE")) == {"RUNNING_MODAL"}
+    assert progress_calls(context)[0] == ("progress_begin", 0, 8)  # four cells of each
+    for _ in range(6):  # into the second object's cells
+        assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
+    assert operator._current == 1
+    assert operator.modal(context, event("ESC")) == {"CANCELLED"}
+    assert scene_state() == before
+
+    context, operator = RecordingContext(), StandInOperator(pieces=4, seed=3, pattern="VORONOI")
+    operator.invoke(context, event("NONE"))
+    results = [operator.modal(context, event("TIMER")) for _ in range(10)]
+    assert results[-1] == {"FINISHED"}
+    assert len(pieces_of("Sphere")) == 4 and len(pieces_of("Cube")) == 4
+    assert set(bpy.context.selected_objects) == set(pieces_of("Sphere") + pieces_of("Cube"))
+    assert "Shattered 2 objects into 8 pieces" in operator.reports[-1][1]

@@ -35,6 +35,7 @@ SEED_SPACING = 1e-9
 @dataclass
 class CellResult(ShatterResult):
     cells: list[int] = field(default_factory=list)  # the seed of each piece
+    cell_cuts: list[int] = field(default_factory=list)  # per seed, how many of `planes` (in order) cut its cell
 
 
 def voronoi_steps(
@@ -70,7 +71,9 @@ def _steps(
     count = len(seeds)
     for i in range(count):
         began = time.perf_counter()
+        planes_before = len(result.planes)
         cell = _cell(mesh, seeds, i, margin, plane_ids, slice_options, result)
+        result.cell_cuts.append(len(result.planes) - planes_before)
         if cell is not None:
             parts = split_parts(cell) if separate else None
             for part in parts or [None]:
