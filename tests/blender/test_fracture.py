@@ -292,3 +292,17 @@ def test_shatter_objects_refuses_all_when_one_cannot_be_cut(add_primitive):
     with pytest.raises(Exception, match="Nothing"):
         shatter_objects([cube, empty], 4, fracture=VORONOI, physics=False)
     assert cube.name in bpy.data.objects and not pieces_of(cube.name)
+
+
+def test_every_fracture_property_has_a_tooltip_with_its_default():
+    properties = bpy.ops.blade.shatter.get_rna_type().properties
+    new = (
+        "pieces", "seed", "pattern", "source", "noise", "cursor_radius", "margin", "jitter", "min_size",
+        "align_to_view", "recursion", "recursion_pieces", "recursion_chance", "recursion_order", "recursion_limit",
+        "collection", "interior_group", "sharp_edges", "use_glue", "glue_threshold", "start_deactivated",
+    )  # fmt: skip
+    for name in new:
+        description = properties[name].description
+        assert "Default" in description, name
+        if properties[name].subtype == "DISTANCE":
+            assert "world units" in description, name  # lengths say what they are measured in
