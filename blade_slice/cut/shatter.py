@@ -449,7 +449,8 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
     )
     glue_threshold: FloatProperty(
         name="Glue Strength",
-        description="The impulse that breaks a glue constraint (Blender's breaking threshold). "
+        description="The impulse (N s) in one simulation step that breaks a glue constraint (Blender's breaking "
+        "threshold); a hanging piece of m kg pulls about m x 9.8 / (frame rate x substeps). "
         f"Default {DEFAULT_GLUE_THRESHOLD:g}",
         default=DEFAULT_GLUE_THRESHOLD,
         min=0.0,

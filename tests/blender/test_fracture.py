@@ -205,9 +205,9 @@ def test_a_point_source_without_points_is_refused(add_primitive):
 # -- glue ---------------------------------------------------------------------------------
 
 
-def glued_cube(add_primitive, pieces: int = 8):
+def glued_cube(add_primitive, pieces: int = 8, threshold: float = 25.0):
     cube = add_primitive("cube", location=(0.0, 0.0, 1.0))
-    output = OutputOptions(glue=25.0)
+    output = OutputOptions(glue=threshold)
     return shatter_object(cube, pieces, seed=4, fracture=VORONOI, output=output, start_deactivated=True)
 
 
@@ -223,18 +223,25 @@ def test_glue_joins_exactly_the_touching_pieces(add_primitive):
         assert empty.users_collection[0].name == "Scene Collection Glue" or empty.name in world.constraints.objects
 
 
-def test_glue_holds_the_pieces_until_something_breaks_it(add_primitive):
-    pieces = glued_cube(add_primitive)
+@pytest.mark.parametrize("threshold, holds", [(1e6, True), (1.0, False), (0.0, False)])
+def test_glue_holds_the_pieces_to_one_held_still_until_it_breaks(add_primitive, threshold, holds):
+    """The top piece is passive: strongly glued, the others hang from it; glued weakly (pieces of about a
+    tonne) the glue breaks at once, and without glue they fall."""
+    pieces = glued_cube(add_primitive, threshold=threshold)
+    assert bool(glued_pairs()) == (threshold > 0)
     scene = bpy.context.scene
+    anchor = max(pieces, key=lambda p: p.matrix_world.translation.z)
     for piece in pieces:
-        piece.rigid_body.enabled = True
-        piece.rigid_body.kinematic = False
-    before = [p.matrix_world.translation.copy() for p in pieces]
-    for frame in range(scene.frame_start, scene.frame_start + 20):
+        piece.rigid_body.use_start_deactivated = False
+    anchor.rigid_body.type = "PASSIVE"
+    before = {p.name: p.matrix_world.translation.z for p in pieces}
+    for frame in range(scene.frame_start, scene.frame_start + 25):
         scene.frame_set(frame)
-    assert len(glued_pairs()) > 0
-    drops = [float((b - p.matrix_world.translation).length) for b, p in zip(before, pieces)]
-    assert max(drops) - min(drops) < 0.05  # they fall, if at all, as one
+    drops = [before[p.name] - p.matrix_world.translation.z for p in pieces if p is not anchor]
+    if holds:
+        assert max(drops) < 0.02
+    else:
+        assert min(drops) > 0.1
 
 
 def test_a_cut_breaks_the_glue_it_crosses_and_no_other(add_primitive):
