@@ -38,7 +38,7 @@ from tests.support import primitives  # noqa: E402
 
 PIECES = 64
 SEED = 1
-REPEAT = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+REPEAT = 5
 TARGET = 10.0
 
 
