@@ -294,3 +294,27 @@ def test_given_points_and_their_errors():
         fracture_steps(mesh, settings, FractureOptions("VORONOI", margin=-1.0))
     with pytest.raises(ValueError, match="cursor"):
         fracture_steps(mesh, settings, FractureOptions("VORONOI", "CURSOR"))
+
+
+# -- the one-sided cut the cells use --------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["cow", "fandisk"])
+def test_a_cut_keeping_the_upper_half_builds_the_same_upper_half(name):
+    from blade_slice.core.slice.slicer import slice_mesh
+
+    mesh = reference_model(name)
+    point, normal = mesh.positions.mean(axis=0), np.array([0.3, -0.5, 0.8])
+    both = slice_mesh(mesh, point, normal, cap_material_index=CAP_MATERIAL)
+    upper = slice_mesh(mesh, point, normal, cap_material_index=CAP_MATERIAL, keep="UPPER")
+    assert not upper.missed and not upper.lower_built and upper.lower.is_empty()
+    for field in ("positions", "corner_verts", "face_offsets", "edges", "corner_edges"):
+        np.testing.assert_array_equal(getattr(upper.upper, field), getattr(both.upper, field))
+    np.testing.assert_array_equal(upper.upper_cap_faces, both.upper_cap_faces)
+    np.testing.assert_array_equal(upper.upper_cap_edges, both.upper_cap_edges)
+    top, bottom = mesh.positions[:, 2].max() + 1.0, mesh.positions[:, 2].min() - 1.0
+    assert slice_mesh(mesh, (0, 0, top), (0, 0, 1), keep="UPPER").missed  # wholly below: the upper half is empty
+    above = slice_mesh(mesh, (0, 0, bottom), (0, 0, 1), keep="UPPER")
+    assert above.missed and above.upper is mesh
+    with pytest.raises(ValueError, match="keep must be one of"):
+        slice_mesh(mesh, point, normal, keep="LOWER")

@@ -112,11 +112,11 @@ def _cell(mesh, seeds, i, margin, plane_ids, slice_options, result) -> MeshData 
         if along.max() <= -reach:
             return None  # wholly on the other side: the seed lies outside the mesh
         point = seed - reach * normal
-        cut = slice_mesh(cell, point, normal, **slice_options)
+        cut = slice_mesh(cell, point, normal, keep="UPPER", **slice_options)  # the far side is not built
         result.planes.append((point, normal))
-        if cut.upper.is_empty():
-            return None
-        if cut.lower.is_empty():
+        if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
+            if cut.upper.is_empty():
+                return None
             continue
         cell = cut.upper
         cell.attributes[CAP_FACE_FLAG].data[cut.upper_cap_faces] = True

@@ -28,6 +28,7 @@ from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
 from .plane_basis import plane_basis
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
+KEEP_MODES = ("BOTH", "UPPER")
 # Seam copies of a vertex are one position up to this fraction of the largest coordinate: 8 float32 steps.
 WELD_ROUNDING = 2.0**-20
 
@@ -53,9 +54,11 @@ class SliceResult:
     upper_open_chains: int = 0  # outlines of the cut on each half that close into no loop (an open mesh)
     lower_open_chains: int = 0
 
+    lower_built: bool = True  # False when the cut was asked for the upper half alone (`keep="UPPER"`)
+
     @property
     def missed(self) -> bool:
-        return self.upper.is_empty() or self.lower.is_empty()
+        return self.upper.is_empty() or (self.lower_built and self.lower.is_empty())
 
 
 @at_unit_scale  # a mesh far from unit size is cut at unit size, exactly
@@ -71,6 +74,7 @@ def slice_mesh(
     uv_matrix=None,
     tolerance: float = 1e-6,
     cap_uv_maps: Iterable[str] | None = None,
+    keep: str = "BOTH",
 ) -> SliceResult:
     """Split `mesh` by the plane through `plane_point` with normal `plane_normal`.
 
@@ -88,6 +92,9 @@ def slice_mesh(
     - `uv_matrix`: a 4x4 mesh-to-world matrix; cap UVs are then projected in
       world space (the object's `matrix_world`), so fragments of one object, and
       of its fragments, share one projection and one texel density.
+    - `keep`: `'UPPER'` builds the upper half alone (a Voronoi cell keeps one
+      side of each cut): the lower half is then an empty mesh and
+      `lower_built` is False; a miss still gives the mesh as one half.
     - `tolerance`: vertices closer to the plane than this fraction of the
       mesh's size count as on the plane and belong to both halves. Copies of
       a vertex (equal up to float32 rounding) are one point of the cap's
@@ -124,7 +131,9 @@ def slice_mesh(
         np.linalg.inv(matrix[:3, :3]).T,
         uv_maps,
     )
-    return _Cut(mesh, point, normal, tolerance).run(options)
+    if keep not in KEEP_MODES:
+        raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
+    return _Cut(mesh, point, normal, tolerance).run(options, keep == "BOTH")
 
 
 @dataclass(frozen=True)
@@ -156,14 +165,15 @@ class _Cut:
 
     # -- the cut --------------------------------------------------------------
 
-    def run(self, options: _CapOptions) -> SliceResult:
+    def run(self, options: _CapOptions, both: bool = True) -> SliceResult:
         fmax, fmin = self._face_side_range()
         flat = (fmax == 0) & (fmin == 0)
         side = self.side
         if not flat.any() and (side.min(initial=0) >= 0 or side.max(initial=0) <= 0):
             return self._missed(positive=bool(side.max(initial=0) > 0))
         split = self._split(fmax, fmin, flat)
-        upper, lower = (self._assemble(h, split, options) for h in (1, -1))
+        upper = self._assemble(1, split, options)
+        lower = self._assemble(-1, split, options) if both else _Half(MeshData.empty(like=self.mesh), *_NO_CAPS)
         return SliceResult(
             upper.mesh,
             lower.mesh,
@@ -176,6 +186,7 @@ class _Cut:
             open_chains=max(upper.open_chains, lower.open_chains),
             upper_open_chains=upper.open_chains,
             lower_open_chains=lower.open_chains,
+            lower_built=both,
         )
 
     def _split(self, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray) -> _Split:
@@ -692,6 +703,9 @@ class _Half:
     cap_edges: np.ndarray
     loops: int
     open_chains: int
+
+
+_NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0)
 
 
 @dataclass(frozen=True)
