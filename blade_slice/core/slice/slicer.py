@@ -30,6 +30,7 @@ from .plane_basis import plane_basis
 from .plane_input import nearest_plane_point, positive_number, real_array, unit_normal
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
+KEEP_MODES = ("BOTH", "UPPER")
 # Seam copies of a vertex are one position up to this fraction of the largest coordinate: 8 float32 steps.
 WELD_ROUNDING = 2.0**-20
 
@@ -55,9 +56,11 @@ class SliceResult:
     upper_open_chains: int = 0  # outlines of the cut on each half that close into no loop (an open mesh)
     lower_open_chains: int = 0
 
+    lower_built: bool = True  # False when the cut was asked for the upper half alone (`keep="UPPER"`)
+
     @property
     def missed(self) -> bool:
-        return self.upper.is_empty() or self.lower.is_empty()
+        return self.upper.is_empty() or (self.lower_built and self.lower.is_empty())
 
 
 def slice_mesh(
@@ -72,6 +75,7 @@ def slice_mesh(
     uv_matrix=None,
     tolerance: float = 1e-6,
     cap_uv_maps: Iterable[str] | None = None,
+    keep: str = "BOTH",
 ) -> SliceResult:
     """Split `mesh` by the plane through `plane_point` with normal `plane_normal`.
 
@@ -92,6 +96,9 @@ def slice_mesh(
     - `uv_matrix`: a 4x4 mesh-to-world matrix; cap UVs are then projected in
       world space (the object's `matrix_world`), so fragments of one object, and
       of its fragments, share one projection and one texel density.
+    - `keep`: `'UPPER'` builds the upper half alone (a Voronoi cell keeps one
+      side of each cut): the lower half is then an empty mesh and
+      `lower_built` is False; a miss still gives the mesh as one half.
     - `tolerance`: vertices closer to the plane than this fraction of the
       mesh's size count as on the plane and belong to both halves. Copies of
       a vertex (equal up to float32 rounding) are one point of the cap's
@@ -107,6 +114,8 @@ def slice_mesh(
     matrix = np.eye(4) if uv_matrix is None else real_array(uv_matrix, "uv_matrix", (4, 4), what)
     if abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
         raise ValueError(f"uv_matrix must be {what}")
+    if keep not in KEEP_MODES:
+        raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
     mesh.validate()
     return _slice_at_unit_scale(
         mesh,
@@ -119,6 +128,7 @@ def slice_mesh(
         uv_matrix=matrix,
         tolerance=tolerance,
         cap_uv_maps=cap_uv_maps,
+        both=keep == "BOTH",
     )
 
 
@@ -135,6 +145,7 @@ def _slice_at_unit_scale(
     uv_matrix: np.ndarray,
     tolerance: float,
     cap_uv_maps: Iterable[str] | None,
+    both: bool,
 ) -> SliceResult:
     """`slice_mesh` of checked arguments: a unit plane normal, a point near the mesh, a 4x4 `uv_matrix`."""
     tolerance = check_tolerance(tolerance)
@@ -149,7 +160,7 @@ def _slice_at_unit_scale(
         np.linalg.inv(uv_matrix[:3, :3]).T,
         uv_maps,
     )
-    return _Cut(mesh, point, normal, tolerance).run(options)
+    return _Cut(mesh, point, normal, tolerance).run(options, both)
 
 
 @dataclass(frozen=True)
@@ -181,7 +192,7 @@ class _Cut:
 
     # -- the cut --------------------------------------------------------------
 
-    def run(self, options: _CapOptions) -> SliceResult:
+    def run(self, options: _CapOptions, both: bool = True) -> SliceResult:
         fmax, fmin = self._face_side_range()
         flat = (fmax == 0) & (fmin == 0)
         crossed = (fmax > 0) & (fmin < 0)
@@ -196,7 +207,8 @@ class _Cut:
                 flat = (fmax == 0) & (fmin == 0)
                 crossed = (fmax > 0) & (fmin < 0)
         split = self._split(fmax, fmin, flat, crossed)
-        upper, lower = (self._assemble(h, split, options) for h in (1, -1))
+        upper = self._assemble(1, split, options)
+        lower = self._assemble(-1, split, options) if both else _Half(MeshData.empty(like=self.mesh), *_NO_CAPS)
         return SliceResult(
             upper.mesh,
             lower.mesh,
@@ -209,6 +221,7 @@ class _Cut:
             open_chains=max(upper.open_chains, lower.open_chains),
             upper_open_chains=upper.open_chains,
             lower_open_chains=lower.open_chains,
+            lower_built=both,
         )
 
     def _fan(self, fans: Fans, fmax: np.ndarray, fmin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -748,6 +761,9 @@ class _Half:
     cap_edges: np.ndarray
     loops: int
     open_chains: int
+
+
+_NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0)
 
 
 @dataclass(frozen=True)
