@@ -50,13 +50,13 @@ BLADE_ON, BLADE_OFF = 6, 44  # frames where blade mode starts and ends
 STROKES = (
     (13, (40, 215), (600, 150)),
     (21, (250, 330), (390, 30)),
-    (29, (60, 120), (600, 235)),
+    (29, (20, 175), (620, 235)),
 )
 # The contact sheet: (label, frame); None is the last frame.
-SHEET = (("before", 4), ("the stroke", 13), ("pieces parting", 40), ("at rest", None))
+SHEET = (("before", 4), ("the stroke", 13), ("pieces parting", 49), ("at rest", None))
 CLIP_STEP = 2  # the clip shows every second frame, at half the scene's frame rate
 CLIP_ANTIALIASING = "FXAA"  # a third of the time of Blender's default 8 samples; the clip's encoding is lossy anyway
-CLIP_QUALITY = 70  # lossy WebP: about 1 MB for the 60 frames of the default demo
+CLIP_QUALITY = 70  # lossy WebP: about 0.35 MB for the 60 frames of the default demo
 SHEET_QUALITY = 90  # JPEG
 BLADE_GLOW = (90, 220, 255)  # the stroke as blade mode draws it (ui/blade_draw.py's colour), brightened
 BLADE_CORE = (235, 250, 255)

@@ -157,6 +157,7 @@ def test_the_clip_plays_every_second_frame_full_size_for_seconds_and_stays_small
         assert clip.info["loop"] == 0  # forever
         durations = []
         for frame in ImageSequence.Iterator(clip):
+            frame.load()  # a WebP frame's duration is known once it is decoded
             durations.append(frame.info["duration"])
     assert sum(durations) >= 1000 * CLIP_SECONDS
     frames = clip_frames(path)
@@ -175,6 +176,11 @@ def stroke_pixels(image: np.ndarray, start, end) -> np.ndarray:
     return image[demo.HEIGHT - 1 - y, x]
 
 
+def blade_coloured(pixels: np.ndarray) -> np.ndarray:
+    """Pixels in the blade's glow or core: bright in green and blue (the scene's colours never are both)."""
+    return (pixels[:, 1] > 0.7) & (pixels[:, 2] > 0.8)
+
+
 def test_the_blade_is_drawn_where_it_cuts_and_fades(run):
     _, output = run
     cut_frame, start, end = demo.STROKES[0]
@@ -183,8 +189,8 @@ def test_the_blade_is_drawn_where_it_cuts_and_fades(run):
     drawn = np.asarray(Image.open(output / f"frame_{cut_frame:03d}.png").convert("RGB"), np.float32) / 255
     before = np.asarray(Image.open(frame_paths(output)[0]).convert("RGB"), np.float32) / 255
     along, along_before = stroke_pixels(drawn, start, end), stroke_pixels(before, start, end)
-    assert (along.min(axis=1) > 0.8).mean() > 0.9  # a bright, near-white core along the whole stroke
-    assert (along_before.min(axis=1) > 0.8).mean() < 0.1
+    assert (blade_coloured(along)).mean() > 0.9  # bright cyan to white all along the stroke
+    assert (blade_coloured(along_before)).mean() < 0.1
     clip = clip_frames(output / "blade_demo.webp")
     index = (cut_frame - 1) // demo.CLIP_STEP  # the clip frame of the cut (cut frames are odd: shown)
     assert (cut_frame - 1) % demo.CLIP_STEP == 0
