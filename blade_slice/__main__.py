@@ -1,13 +1,20 @@
-"""`python -m blade_slice`: see cli.py."""
+"""`python -m blade_slice`: see pipeline/cli.py."""
 
-import os
-import sys
+# Before anything else: a signal from here on is recorded and ends the run with 130 or 143 (pipeline/interrupts.py).
+from .pipeline import interrupts, stages
 
-from .pipeline.cli import main
+interrupts.install()
+stages.reached("start")
+
+import sys  # noqa: E402
+
+from .pipeline.cli import interrupted_line, main  # noqa: E402
 
 code = main()
-# The work is done and its files are in place: skip the interpreter's teardown, in which bpy 4.2
-# can crash (after an interrupted exporter, say), turning the exit code into a SIGSEGV.
-sys.stdout.flush()
-sys.stderr.flush()
-os._exit(code)
+stages.reached("exit")
+code = interrupts.final_exit_code(code, interrupted_line())
+if "bpy" in sys.modules:
+    from .compat import leave_without_teardown
+
+    leave_without_teardown(code)
+sys.exit(code)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import os
+import sys
 
 import bpy
 import numpy as np
@@ -82,3 +84,16 @@ def set_custom_normals(mesh: bpy.types.Mesh, normals: np.ndarray) -> None:
     if not mesh.has_custom_normals:
         mesh.attributes.remove(free)
         mesh.normals_split_custom_set(normals)
+
+
+# bpy 4.2, as a Python module, now and then crashes while the interpreter shuts down after a session that
+# loaded files and importers (or after an interrupted exporter): exit code -11 once the work was done. 5.0
+# does not.
+TEARDOWN_CRASHES = bpy.app.version < (5, 0, 0)
+
+
+def leave_without_teardown(code: int) -> None:
+    """End the process now with `code`, skipping the interpreter's teardown (and its crash on 4.2)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

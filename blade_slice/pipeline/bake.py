@@ -1,9 +1,11 @@
 """Baking one pre-fractured asset in this Blender session: load a file, shatter its meshes, write the pieces.
 
 Everything that can be checked is checked before the file is read (options,
-input, output path). The output is written atomically (`file_safety`). A baked
-.blend carries nothing that runs: text blocks registered to run on load are
-unregistered and Python drivers removed, and the bake says so.
+input, output path, the input's declared sizes: `input_checks`), and what the
+file holds before it is cut (transforms, linked files). The output is claimed
+and written atomically (`file_safety`) and carries the bake's mark (`marks`). A
+baked .blend carries nothing that runs: text blocks registered to run on load
+are unregistered and Python drivers removed, and the bake says so.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from ..cut import fragments
 from ..cut.errors import CommandError, SliceError
 from ..cut.shatter import shatter_object
 from ..physics.collision_shapes import is_collision_helper
-from . import file_safety
+from . import file_safety, interrupts, marks, stages
 from .bake_options import INPUT_SUFFIXES, BakeOptions, asset_seed, check_paths
 from .progress import ProgressBar
 
@@ -39,9 +41,13 @@ IMPORTERS = {
     ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
 }
 assert set(IMPORTERS) | {".blend"} == set(INPUT_SUFFIXES)
-# Imported vertices closer than this (object units) are one; the formats that split
-# vertices write exact copies.
-WELD_DISTANCE = 1e-6
+# Imported vertices are one only where their positions are equal: the formats that
+# split vertices at seams write exact copies (docs/input.md).
+WELD_DISTANCE = 0.0
+# A larger scale overflows 32-bit floats (Blender's) once squared, as the pieces' transforms are built.
+MAX_SCALE = float(np.sqrt(np.finfo(np.float32).max))
+# The ID collections whose data-blocks may name a file the input reads.
+FILE_USERS = ("libraries", "images", "sounds", "movieclips", "fonts", "volumes", "cache_files")
 
 
 @dataclass
@@ -57,6 +63,7 @@ class BakeResult:
     started_at: float = 0.0  # time.time() when the bake began: with the launch time, Blender's start-up cost
     disarmed: list[str] = field(default_factory=list)  # what could run in the input and no longer does
     skipped: list[str] = field(default_factory=list)  # objects left as they were, and why
+    notes: list[str] = field(default_factory=list)  # anything else the user should know (a missing library)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -80,40 +87,106 @@ def bake(
     )
     began = time.perf_counter()
     check_paths(input_path, output_path, overwrite=overwrite)
-    load(input_path)
-    targets, result.skipped = _targets(options.objects)
-    for obj in targets:
-        name = obj.name
-        bar = ProgressBar(name, options.pieces - 1, enabled=progress)
-        try:
-            pieces = shatter_object(
-                obj,
-                options.pieces,
-                seed=result.seed,
-                jitter=options.jitter,
-                min_size=options.min_size,
-                start_deactivated=options.passive,
-                physics=options.physics,
-                on_cut=bar.update,
-            )
-        except (SliceError, ValueError) as error:
-            file_safety.raise_if_interrupted()
-            raise CommandError(f"object {name!r} cannot be cut: {error}") from None
-        finally:
-            bar.close()
-        source = bpy.data.objects.get(name)
-        if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
-            fragments.remove_object(source)
-        result.pieces += len(pieces)
-    result.objects = len(targets)
-    if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
-        result.disarmed = disarm()
-    else:  # nor rigid bodies: the collision helpers would be stray empties there
-        for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj)]:
-            fragments.remove_object(helper)
-    save(output_path)
+    with file_safety.atomic_output(output_path, overwrite) as temp:
+        _step("loading")
+        load(input_path)
+        _step("loaded")
+        result.notes = check_linked_files(output_path)
+        targets, result.skipped = _targets(options.objects)
+        for obj in targets:
+            check_transform(obj)
+        for obj in targets:
+            result.pieces += _shatter(obj, options, result, progress)
+        result.objects = len(targets)
+        if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
+            result.disarmed += disarm()
+        else:  # nor rigid bodies: the collision helpers would be stray empties there
+            for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj)]:
+                fragments.remove_object(helper)
+        _step("saving")
+        save(temp, output_path, marks.mark(result.pieces, result.seed, input_path.name))
+        _step("saved")
+    stages.reached("renamed")
     result.bake_seconds = time.perf_counter() - began
     return result
+
+
+def _step(stage: str) -> None:
+    """Stop here if a signal came (or the stage hook sends one)."""
+    interrupts.checkpoint()
+    stages.reached(stage)
+    interrupts.checkpoint()
+
+
+def _shatter(obj, options: BakeOptions, result: BakeResult, progress: bool) -> int:
+    """Shatter one object; its simple drivers go to each piece. Returns the number of pieces."""
+    name = obj.name
+    drivers = list(obj.animation_data.drivers) if obj.animation_data else []
+    bar = ProgressBar(name, options.pieces - 1, enabled=progress)
+
+    def on_cut(done: int, total: int) -> None:
+        bar.update(done, total)
+        _step("cutting")
+
+    try:
+        pieces = shatter_object(
+            obj,
+            options.pieces,
+            seed=result.seed,
+            jitter=options.jitter,
+            min_size=options.min_size,
+            start_deactivated=options.passive,
+            physics=options.physics,
+            on_cut=on_cut,
+        )
+    except (SliceError, ValueError) as error:
+        raise CommandError(f"object {name!r} cannot be cut: {error}") from None
+    finally:
+        bar.close()
+    for curve in drivers:
+        if _runs_python(curve.driver):
+            result.disarmed.append(
+                f"Python driver on {name!r} {curve.data_path}[{curve.array_index}] not carried to its pieces"
+            )
+            continue
+        for piece in pieces:
+            piece.animation_data_create().drivers.from_existing(src_driver=curve)
+    source = bpy.data.objects.get(name)
+    if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
+        fragments.remove_object(source)
+    return len(pieces)
+
+
+def check_transform(obj: bpy.types.Object) -> None:
+    """Raise CommandError for an object whose world transform is not finite or whose scale would overflow."""
+    matrix = np.array(obj.matrix_world, dtype=np.float64)
+    scale = np.linalg.norm(matrix[:3, :3], axis=0)
+    shown = ", ".join(f"{value:g}" for value in scale)
+    if not np.isfinite(matrix).all():
+        raise CommandError(
+            f"object {obj.name!r} has a transform that is not a number (scale {shown}); fix it in Blender"
+        )
+    if scale.max() > MAX_SCALE:
+        raise CommandError(
+            f"object {obj.name!r} has a scale of {scale.max():g}, more than 32-bit floats allow "
+            f"({MAX_SCALE:.3g}); apply or reduce it"
+        )
+
+
+def check_linked_files(output_path: Path) -> list[str]:
+    """Raise CommandError when the output names a file the open input links; returns a note per missing library."""
+    notes = []
+    for kind in FILE_USERS:
+        for block in getattr(bpy.data, kind):
+            filepath = getattr(block, "filepath", "")
+            if not filepath or getattr(block, "packed_file", None) is not None:
+                continue
+            path = Path(bpy.path.abspath(filepath, library=block.library))
+            if file_safety.same_file(output_path, path):
+                raise CommandError(f"output {output_path} is {path}, which the input links; name another output")
+            if kind == "libraries" and not path.exists():
+                notes.append(f"library {path} is missing; what the input links from it stays a placeholder")
+    return notes
 
 
 def load(path: Path) -> None:
@@ -129,7 +202,7 @@ def load(path: Path) -> None:
                 bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
                 outcome = IMPORTERS[suffix](str(path))
     except (RuntimeError, OSError, ValueError) as error:
-        file_safety.raise_if_interrupted()
+        interrupts.checkpoint()
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")  # Blender's last line names it
         raise CommandError(f"could not read {path}: {reason}") from None
     if "FINISHED" not in outcome:
@@ -164,33 +237,49 @@ def weld(mesh: bpy.types.Mesh) -> None:
 def disarm() -> list[str]:
     """Make the open file inert: unregister text blocks set to run on load, remove Python drivers.
 
-    Returns one line per change. Linked library data is not ours to change.
+    Returns one line per change. Linked data that would run is made local first: the
+    library file is not ours to change, and linked as it is, it would run there.
     """
     changes = []
-    for text in bpy.data.texts:
-        if text.use_module and text.library is None:
+    for text in list(bpy.data.texts):
+        if text.use_module:
+            text = _made_local(text, changes)
             text.use_module = False
             changes.append(f"text {text.name!r} no longer runs on load")
-    for owner in _local_ids():
+    for owner in list(_ids()):
         animation = getattr(owner, "animation_data", None)
-        if animation is None:
+        if animation is None or not any(_runs_python(curve.driver) for curve in animation.drivers):
             continue
-        for curve in list(animation.drivers):
-            driver = curve.driver
-            if driver.type == "SCRIPTED" and not driver.is_simple_expression:  # needs Python to evaluate
-                changes.append(f"Python driver on {owner.name!r} {curve.data_path}[{curve.array_index}] removed")
-                animation.drivers.remove(curve)
+        owner = _made_local(owner, changes)
+        animation = owner.animation_data
+        for curve in [curve for curve in animation.drivers if _runs_python(curve.driver)]:
+            changes.append(f"Python driver on {owner.name!r} {curve.data_path}[{curve.array_index}] removed")
+            animation.drivers.remove(curve)
     return changes
 
 
-def _local_ids():
-    """Every local data-block of the open file, and the node trees embedded in them."""
+def _runs_python(driver: bpy.types.Driver) -> bool:
+    return driver.type == "SCRIPTED" and not driver.is_simple_expression
+
+
+def _made_local(block: bpy.types.ID, changes: list[str]) -> bpy.types.ID:
+    """`block`, made local when it is linked from a library (saying so in `changes`)."""
+    if block.library is None:
+        return block
+    library = bpy.path.abspath(block.library.filepath)
+    local = block.make_local() or block
+    changes.append(f"{local.name!r}, linked from {library}, is now local: it held a script")
+    return local
+
+
+def _ids():
+    """Every data-block of the open file, linked ones too, and the node trees embedded in them."""
     for name in dir(bpy.data):
         collection = getattr(bpy.data, name, None)
         if not isinstance(collection, bpy.types.bpy_prop_collection):
             continue
         for block in collection:
-            if not isinstance(block, bpy.types.ID) or block.library is not None:
+            if not isinstance(block, bpy.types.ID):
                 continue
             yield block
             embedded = getattr(block, "node_tree", None)
@@ -198,24 +287,33 @@ def _local_ids():
                 yield embedded
 
 
-def save(path: Path) -> None:
+def save(temp: Path, path: Path, mark: str) -> None:
+    """Write the open file to `temp` in `path`'s format, carrying `mark`."""
+    blend = path.suffix.lower() == ".blend"
+    if blend:
+        bpy.context.scene[marks.MARK_KEY] = mark
     try:
-        with file_safety.atomic_output(path) as temp, quiet():
-            if path.suffix.lower() == ".blend":
+        with quiet():
+            if blend:
                 # A fresh temporary name: Blender keeps no `.blend1` backup of a file that was not there.
-                outcome = bpy.ops.wm.save_as_mainfile(filepath=str(temp), check_existing=False, copy=True)
+                # Uncompressed whatever the input was, so that a batch can find the mark without Blender.
+                outcome = bpy.ops.wm.save_as_mainfile(
+                    filepath=str(temp), check_existing=False, copy=True, compress=False
+                )
             else:
                 # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
                 outcome = bpy.ops.export_scene.gltf(
                     filepath=str(temp), export_format="GLB", use_selection=False, export_animations=False
                 )
-            if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
-                file_safety.raise_if_interrupted()
-                raise CommandError(f"could not write {path}")
     except (RuntimeError, OSError) as error:
-        file_safety.raise_if_interrupted()
+        interrupts.checkpoint()
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")
         raise CommandError(f"could not write {path}: {reason}") from None
+    interrupts.checkpoint()
+    if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
+        raise CommandError(f"could not write {path}")
+    if not blend:
+        marks.mark_glb(temp, mark)
 
 
 @contextlib.contextmanager

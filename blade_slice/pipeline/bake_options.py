@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import hashlib
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..core.fracture.planes import ShatterOptions
+from ..core.fracture.planes import ShatterOptions, check_cut_settings
 from ..cut.errors import CommandError
-from . import file_safety
+from . import file_safety, input_checks
 
 INPUT_SUFFIXES = (".blend", ".glb", ".gltf", ".obj", ".fbx", ".stl", ".ply")
 OUTPUT_SUFFIXES = (".blend", ".glb")
@@ -37,13 +36,10 @@ class BakeOptions:
             raise CommandError(f"--pieces must be between 2 and {MAX_PIECES}, got {self.pieces}")
         if self.seed < 0:
             raise CommandError(f"--seed must not be negative, got {self.seed}")
-        for flag, value in (("--jitter", self.jitter), ("--min-size", self.min_size)):
-            if not math.isfinite(value):
-                raise CommandError(f"{flag} must be a finite number, got {value}")
-        if not 0.0 <= self.jitter <= 1.0:
-            raise CommandError(f"--jitter must be between 0 and 1, got {self.jitter:g}")
-        if self.min_size < 0.0:
-            raise CommandError(f"--min-size must not be negative, got {self.min_size:g}")
+        try:
+            check_cut_settings(self.jitter, self.min_size, names=("--jitter", "--min-size"))
+        except ValueError as error:
+            raise CommandError(str(error)) from None
         repeated = sorted({name for name in self.objects if self.objects.count(name) > 1})
         if repeated:
             raise CommandError(f"--object {repeated[0]!r} is given more than once")
@@ -80,6 +76,7 @@ def check_paths(input_path: Path, output_path: Path, inputs: Iterable[Path] = ()
 
     `inputs`: every input of the run, none of which the output may replace.
     """
+    file_safety.check_name_lengths(input_path, "input")
     if not input_path.is_file():
         raise CommandError(f"input file not found: {input_path}")
     if input_path.suffix.lower() not in INPUT_SUFFIXES:
@@ -89,3 +86,4 @@ def check_paths(input_path: Path, output_path: Path, inputs: Iterable[Path] = ()
     if output_path.suffix.lower() not in OUTPUT_SUFFIXES:
         raise CommandError(f"unknown output format {output_path.suffix or '(none)'!r}; use .blend or .glb")
     file_safety.check_output(output_path, [input_path, *inputs], overwrite)
+    input_checks.check_input(input_path)

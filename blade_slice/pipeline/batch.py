@@ -8,19 +8,22 @@ worker's own start time give Blender's start-up cost per asset.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import json
 import os
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..cut.errors import CommandError
-from . import file_safety
+from . import file_safety, interrupts, marks, stages
 from .bake_options import INPUT_SUFFIXES, BakeOptions, check_paths
 from .progress import ProgressBar
 
@@ -77,16 +80,19 @@ def plan(
     glob: str | None = None,
     overwrite: bool = False,
     resume: bool = False,
+    notes: list[str] | None = None,
 ) -> list[Asset]:
     """The assets to bake and where each goes; raises CommandError before any work when that cannot work.
 
     An existing output is replaced with `overwrite`, kept when up to date with
-    `resume` (else baked again), and otherwise fails its asset.
+    `resume` (else baked again), and otherwise fails its asset. A batch leaves out
+    files a bake wrote (they carry its mark) and says so in `notes`.
     """
+    notes = [] if notes is None else notes
     if is_batch(inputs):
         if output.exists() and not output.is_dir():
             raise CommandError(f"output {output} must be a folder when baking several assets")
-        pairs = _batch_outputs(inputs, output, suffix or ".blend", recursive, glob)
+        pairs = _batch_outputs(inputs, output, suffix or ".blend", recursive, glob, notes)
     else:
         if suffix is not None:
             raise CommandError("--format is for batches; for one file the suffix of -o says the format")
@@ -99,6 +105,7 @@ def plan(
         if target.exists():
             if resume and _up_to_date(source, target):
                 asset.status = UP_TO_DATE
+                asset.result = {"pieces": (marks.read_mark(target) or {}).get("pieces", 0)}
             elif overwrite or resume:
                 asset.replace = True
             else:
@@ -108,12 +115,15 @@ def plan(
     return assets
 
 
-def _batch_outputs(inputs, output: Path, suffix: str, recursive: bool, glob: str | None) -> list[tuple[Path, Path]]:
+def _batch_outputs(
+    inputs, output: Path, suffix: str, recursive: bool, glob: str | None, notes: list[str]
+) -> list[tuple[Path, Path]]:
     pairs, seen = [], {}
     for given in inputs:
         if given.is_dir():
-            found = given.rglob(glob or "*") if recursive else given.glob(glob or "*")
-            files = sorted(path for path in found if _is_asset(path, given, output))
+            files = sorted(
+                path for path in _found(given, recursive, glob or "*", notes) if _is_asset(path, given, output)
+            )
             pairs += [(path, (output / path.relative_to(given)).with_suffix(suffix)) for path in files]
         else:
             pairs.append((given, output / given.with_suffix(suffix).name))
@@ -124,6 +134,9 @@ def _batch_outputs(inputs, output: Path, suffix: str, recursive: bool, glob: str
             if file_safety.same_file(seen[key][0], source):
                 continue  # the same file named twice
             raise CommandError(f"{seen[key][0]} and {source} would both be baked to {target}")
+        if source.is_file() and marks.read_mark(source) is not None:
+            notes.append(f"{source} is the output of a bake (it carries the bake's mark); left out")
+            continue
         seen[key] = (source, target)
         unique.append((source, target))
     if not unique:
@@ -132,6 +145,28 @@ def _batch_outputs(inputs, output: Path, suffix: str, recursive: bool, glob: str
             f" (looked for {glob or ', '.join(INPUT_SUFFIXES)}{', recursively' if recursive else ''})"
         )
     return unique
+
+
+def _found(root: Path, recursive: bool, pattern: str, notes: list[str]) -> Iterator[Path]:
+    """The files in `root` matching `pattern`; with `recursive`, in its subfolders too, through symlinked
+    folders, each real folder once (a link to one already searched, a loop say, is skipped with a note)."""
+    if not recursive:
+        yield from root.glob(pattern)
+        return
+    searched = set()
+    for folder, subfolders, files in os.walk(root, followlinks=True):
+        here = Path(folder)
+        real = here.resolve()
+        if real in searched:
+            notes.append(f"{here} leads to {real}, which was searched already; skipped")
+            subfolders.clear()
+            continue
+        searched.add(real)
+        subfolders[:] = sorted(name for name in subfolders if not name.startswith("."))
+        for name in files:
+            path = here / name
+            if path.relative_to(root).match(pattern):
+                yield path
 
 
 def _is_asset(path: Path, root: Path, output: Path) -> bool:
@@ -161,14 +196,27 @@ def command_prefix() -> list[str]:
 
 
 def command(asset: Asset, options: BakeOptions, prefix: Sequence[str], extra: Sequence[str] = ()) -> list[str]:
-    """The command line that bakes `asset` on its own, as a farm task runs it."""
-    return [*prefix, "bake", str(asset.input), "-o", str(asset.output), *options.flags(), *extra]
+    """The command line that bakes `asset` on its own, as a farm task runs it: absolute paths, and the input
+    after `--` (a file may be called `-dash.obj`)."""
+    output = f"--output={os.path.abspath(asset.output)}"
+    return [*prefix, "bake", output, *options.flags(), *extra, "--", os.path.abspath(asset.input)]
 
 
 def list_commands(assets: list[Asset], options: BakeOptions, extra: Sequence[str] = ()) -> list[str]:
     """One shell command line per asset still to bake; `extra`: flags each passes on (--resume, --overwrite)."""
     prefix = command_prefix()
-    return [shlex.join(command(asset, options, prefix, extra)) for asset in assets if not asset.status]
+    return [" ".join(map(shell_quote, command(asset, options, prefix, extra))) for asset in assets if not asset.status]
+
+
+def shell_quote(argument: str) -> str:
+    """`argument` quoted for a POSIX shell, on one line: with a control character (a newline in a file name)
+    in $'...' (POSIX.1-2024; bash, zsh, ksh, busybox), else as shlex quotes it."""
+    if not any(ord(character) < 32 or ord(character) == 127 for character in argument):
+        return shlex.quote(argument)
+    escaped = "".join(
+        f"\\x{ord(c):02x}" if ord(c) < 32 or ord(c) == 127 else "\\" + c if c in "\\'" else c for c in argument
+    )
+    return f"$'{escaped}'"
 
 
 # -- running ---------------------------------------------------------------------------
@@ -207,32 +255,53 @@ def run(assets: list[Asset], options: BakeOptions, jobs: int, progress: bool = T
                     asset = waiting.pop(0)
                     report = Path(scratch) / f"{len(waiting)}.json"  # unique: fewer wait each time
                     launched = time.time()
+                    extra = ["--quiet", "--report", str(report), *(["--overwrite"] if asset.replace else [])]
                     with open(report.with_suffix(".log"), "wb") as log:
                         worker = subprocess.Popen(
-                            command(
-                                asset,
-                                options,
-                                prefix,
-                                ["--quiet", "--report", str(report), *(["--overwrite"] if asset.replace else [])],
-                            ),
+                            command(asset, options, prefix, extra),
                             stdin=subprocess.DEVNULL,
                             stdout=log,
                             stderr=subprocess.STDOUT,
                             env=environment,
+                            process_group=0,  # its own group: stopped as a whole, never by a stray terminal signal
+                            preexec_fn=_dies_with(os.getpid()),
                         )
                     running[worker] = (asset, launched, report)
+                    stages.reached("batch-launched")
                 time.sleep(POLL_SECONDS)
+                interrupts.checkpoint()
                 for worker in [w for w in running if w.poll() is not None]:
                     asset, launched, report = running.pop(worker)
                     _collect(asset, worker.returncode, launched, report)
                     done(asset)
+                    stages.reached("batch-collected")
         finally:
-            for worker in running:
-                worker.terminate()
+            for worker in running:  # each removes what it half-made
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(worker.pid, signal.SIGTERM)
             for worker in running:
                 worker.wait()
             bar.close()
     return time.perf_counter() - began
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform == "linux" else None
+
+
+def _dies_with(parent: int) -> Callable[[], None] | None:
+    """What a worker runs before it starts: ask the kernel for SIGTERM when `parent` dies (even by kill -9),
+    and leave at once if it already has. Linux only; elsewhere the batch's own clean-up stops them."""
+    if _LIBC is None:
+        return None
+    libc = _LIBC
+
+    def arm() -> None:
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:
+            os._exit(interrupts.EXIT_INTERRUPTED + signal.SIGTERM)
+
+    return arm
 
 
 def _collect(asset: Asset, code: int, launched: float, report: Path) -> None:

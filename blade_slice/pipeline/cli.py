@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..core.fracture.planes import ShatterOptions
 from ..cut.errors import CommandError
-from . import batch, file_safety
+from . import batch, file_safety, interrupts, stages
 from .bake_options import INPUT_SUFFIXES, MAX_PIECES, BakeOptions
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
@@ -39,12 +39,11 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     )
     bake.add_argument(
         "inputs",
-        type=Path,
         nargs="+",
         metavar="INPUT",
         help=f"a file ({', '.join(INPUT_SUFFIXES)}) or a folder of them",
     )
-    bake.add_argument("-o", "--output", type=Path, required=True, help="a .blend or .glb file, or a folder")
+    bake.add_argument("-o", "--output", required=True, help="a .blend or .glb file, or a folder")
     bake.add_argument(
         "--pieces",
         type=int,
@@ -102,11 +101,21 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None, prog: str = PROG) -> int:
+    with interrupts.recorded():
+        return interrupts.final_exit_code(_main(argv, prog), interrupted_line(prog))
+
+
+def interrupted_line(prog: str = PROG) -> str:
+    return f"{prog} bake: interrupted; nothing half-written was left"
+
+
+def _main(argv: list[str] | None, prog: str) -> int:
     parser = build_parser(prog)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:
         return EXIT_USAGE if exit_.code else EXIT_OK  # argparse printed the usage or the help
+    stages.reached("parsed")
     command = f"{prog} {args.command}"
     if importlib.util.find_spec("bpy") is None:
         print(
@@ -115,18 +124,33 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
             file=sys.stderr,
         )
         return EXIT_ERROR
-    with file_safety.interrupts_raise():
-        try:
-            return _bake(args, command)
-        except CommandError as error:
-            print(f"{command}: error: {error}", file=sys.stderr)
-            return EXIT_ERROR
-        except KeyboardInterrupt as interrupt:
-            print(f"{command}: interrupted; nothing half-written was left", file=sys.stderr)
-            return file_safety.exit_code(interrupt)
+    try:
+        interrupts.checkpoint()
+        return _bake(args, command)
+    except KeyboardInterrupt as interrupt:
+        print(interrupted_line(prog), file=sys.stderr)
+        return interrupts.exit_code(interrupt)
+    except CommandError as error:
+        message = str(error)
+    except OSError as error:  # what no check foresaw (a full disk, a file vanishing): one line still
+        message = f"{error.strerror or error}" + (f": {error.filename}" if error.filename else "")
+    if interrupts.received() is not None:  # the interrupt ended the work, as an error: it is the interrupt
+        return EXIT_ERROR  # main's final_exit_code turns this into the interrupt's code and line
+    print(f"{command}: error: {message}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+def _paths(values: list[str], what: str) -> list[Path]:
+    """The command line's paths; a blank one is refused (Path("") would be the current folder)."""
+    blank = [value for value in values if not value.strip()]
+    if blank:
+        raise CommandError(f"{what} {blank[0]!r} is blank; name a file or a folder")
+    return [Path(value) for value in values]
 
 
 def _bake(args: argparse.Namespace, command: str) -> int:
+    inputs = _paths(args.inputs, "INPUT")
+    (output,) = _paths([args.output], "-o")
     options = BakeOptions(
         pieces=args.pieces,
         seed=args.seed,
@@ -138,15 +162,19 @@ def _bake(args: argparse.Namespace, command: str) -> int:
     )
     if args.jobs < 1:
         raise CommandError(f"--jobs must be at least 1, got {args.jobs}")
+    notes: list[str] = []
     assets = batch.plan(
-        args.inputs,
-        args.output,
+        inputs,
+        output,
         suffix=args.format and f".{args.format}",
         recursive=args.recursive,
         glob=args.glob,
         overwrite=args.overwrite,
         resume=args.resume,
+        notes=notes,
     )
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     if args.report is not None:
         file_safety.check_output(args.report, [*(a.input for a in assets), *(a.output for a in assets)], overwrite=True)
     if args.list_commands:
@@ -157,7 +185,7 @@ def _bake(args: argparse.Namespace, command: str) -> int:
             if asset.status == batch.FAILED:
                 print(f"{command}: error: {asset.error}", file=sys.stderr)
         return EXIT_ERROR if any(a.status == batch.FAILED for a in assets) else EXIT_OK
-    if batch.is_batch(args.inputs):
+    if batch.is_batch(inputs):
         jobs = min(args.jobs, max(1, sum(not a.status for a in assets)))
         seconds = batch.run(assets, options, jobs, progress=not args.quiet)
         if not args.quiet:
@@ -166,9 +194,11 @@ def _bake(args: argparse.Namespace, command: str) -> int:
         seconds = _bake_here(assets[0], options, progress=not args.quiet)
         jobs = 1
     if args.report is not None:
+        stages.reached("batch-report")
+        interrupts.checkpoint()
         batch.write_report(args.report, assets, seconds, jobs)
     failed = [a for a in assets if a.status == batch.FAILED]
-    if failed and not batch.is_batch(args.inputs):
+    if failed and not batch.is_batch(inputs):
         raise CommandError(failed[0].error)
     return EXIT_ERROR if failed else EXIT_OK
 
@@ -179,18 +209,20 @@ def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> floa
         if progress and asset.status == batch.UP_TO_DATE:
             print(f"{asset.output} is up to date", file=sys.stderr)
         return 0.0
+    stages.reached("starting-blender")
     import bpy  # noqa: F401  (first: the bpy module is what makes bmesh importable)
 
     from .bake import bake
 
     try:
         with addon_registered():
+            stages.reached("blender-started")
             result = bake(asset.input, asset.output, options, overwrite=asset.replace, progress=progress)
     except CommandError as error:
         asset.status, asset.error = batch.FAILED, str(error)
         return 0.0
     asset.status, asset.result, asset.seconds = batch.BAKED, result.to_json(), result.bake_seconds
-    for line in result.skipped + result.disarmed:
+    for line in result.skipped + result.disarmed + result.notes:
         print(f"note: {line}", file=sys.stderr)
     if progress:
         print(

@@ -21,18 +21,16 @@ empty scene (factory settings, no objects):
 
 from __future__ import annotations
 
-import os
 from types import SimpleNamespace
 
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-# bpy 4.2, as a Python module, now and then crashes while the interpreter shuts
-# down after a session that loaded files and importers (seen as exit code -11
-# after every test passed; 5.0 does not). Once pytest has written its report,
-# leave without that shutdown so the run's real result is what counts.
-_LEAVE_WITHOUT_SHUTDOWN = bpy.app.version < (5, 0, 0)
+from blade_slice import compat  # noqa: E402
+
+# Once pytest has written its report, leave without the teardown that crashes bpy 4.2,
+# so that the run's real result is what counts.
 _exit_status = 0
 
 
@@ -43,8 +41,8 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    if _LEAVE_WITHOUT_SHUTDOWN:
-        os._exit(_exit_status)
+    if compat.TEARDOWN_CRASHES:
+        compat.leave_without_teardown(_exit_status)
 
 
 @pytest.fixture(scope="module")

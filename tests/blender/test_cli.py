@@ -304,7 +304,7 @@ def test_a_damaged_input_fails_cleanly(failure, tmp_path, extension):
         (("--pieces", MAX_PIECES + 1), f"--pieces must be between 2 and {MAX_PIECES}, got {MAX_PIECES + 1}"),
         (("--seed", -1), "--seed must not be negative"),
         (("--jitter", 2), "--jitter must be between 0 and 1"),
-        (("--jitter", "nan"), "--jitter must be a finite number"),
+        (("--jitter", "nan"), "--jitter must be between 0 and 1, got nan"),
         (("--min-size", -1), "--min-size must not be negative"),
         (("--min-size", "nan"), "--min-size must be a finite number"),
         (("--min-size", "inf"), "--min-size must be a finite number"),
