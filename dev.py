@@ -6,7 +6,8 @@
                                      the core), then the tests in each virtual environment:
                                        core     numpy 2, no bpy    tests/core
                                        bpy-5.0  bpy 5.0.1          tests/blender
-                                       bpy-4.2  bpy 4.2.23         tests/blender
+                                       bpy-4.2  bpy 4.2.23         tests/blender, but the slow
+                                                                   process tests (one version is enough)
     python3.11 dev.py build          build the extension zip into dist/ and validate it
     python3.11 dev.py bench [SCRIPT] run the scripts in benchmarks/ with bpy 5.0
 
@@ -43,6 +44,9 @@ TEST_RUNS = {
     "bpy-5.0": ("tests/blender",),  # the core on numpy 1.26 is exercised through it; on numpy 2 by "core"
     "bpy-4.2": ("tests/blender",),  # the manifest promises Blender 4.2
 }
+# The bake's process tests (marked slow) test the command line and its processes, not a bpy API: one version
+# runs them. Everything that touches a bpy API runs on 4.2 too.
+ENV_PYTEST_ARGS = {"bpy-4.2": ("-m", "not slow")}
 RUN_ORDER = ("bpy-5.0", "core", "bpy-4.2")  # longest first, so two at a time end together
 PARALLEL_RUNS = 2  # the machine's cores
 PYTEST_NO_TESTS_COLLECTED = 5
@@ -126,7 +130,15 @@ def run_tests(env: str, pytest_args: list[str]) -> SuiteResult:
     with tempfile.TemporaryDirectory() as scratch:
         report, log = Path(scratch) / "junit.xml", Path(scratch) / "output.txt"
         with log.open("w") as output:
-            command = [python, "-m", "pytest", *TEST_RUNS[env], f"--junitxml={report}", *pytest_args]
+            command = [
+                python,
+                "-m",
+                "pytest",
+                *TEST_RUNS[env],
+                *ENV_PYTEST_ARGS.get(env, ()),
+                f"--junitxml={report}",
+                *pytest_args,
+            ]
             code = run(command, cwd=ROOT, stdout=output, stderr=subprocess.STDOUT)
         print(f"\n===== {env} =====\n{log.read_text()}", flush=True)
         counts = junit_counts(report) if report.exists() else (0, 0, 0)

@@ -121,7 +121,7 @@ def _step(stage: str) -> None:
 def _shatter(obj, options: BakeOptions, result: BakeResult, progress: bool) -> int:
     """Shatter one object; its simple drivers go to each piece. Returns the number of pieces."""
     name = obj.name
-    drivers = list(obj.animation_data.drivers) if obj.animation_data else []
+    drivers = [_DriverCopy.of(curve) for curve in obj.animation_data.drivers] if obj.animation_data else []
     bar = ProgressBar(name, options.pieces - 1, enabled=progress)
 
     def on_cut(done: int, total: int) -> None:
@@ -143,18 +143,81 @@ def _shatter(obj, options: BakeOptions, result: BakeResult, progress: bool) -> i
         raise CommandError(f"object {name!r} cannot be cut: {error}") from None
     finally:
         bar.close()
-    for curve in drivers:
-        if _runs_python(curve.driver):
-            result.disarmed.append(
-                f"Python driver on {name!r} {curve.data_path}[{curve.array_index}] not carried to its pieces"
-            )
+    for driver in drivers:
+        if driver.python:
+            result.disarmed.append(f"Python driver on {name!r} {driver.where} not carried to its pieces")
             continue
         for piece in pieces:
-            piece.animation_data_create().drivers.from_existing(src_driver=curve)
+            driver.add_to(piece)
     source = bpy.data.objects.get(name)
     if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
         fragments.remove_object(source)
     return len(pieces)
+
+
+@dataclass
+class _DriverCopy:
+    """A driver of an object about to be cut, as plain values: the shatter removes the object and its drivers."""
+
+    data_path: str
+    index: int
+    kind: str
+    expression: str
+    use_self: bool
+    python: bool
+    variables: list[tuple[str, str, list[dict]]]  # name, type, each target's settings
+
+    TARGET_SETTINGS = (
+        "id_type",
+        "id",
+        "data_path",
+        "bone_target",
+        "transform_type",
+        "transform_space",
+        "rotation_mode",
+    )
+
+    @classmethod
+    def of(cls, curve: bpy.types.FCurve) -> _DriverCopy:
+        driver = curve.driver
+        variables = [
+            (v.name, v.type, [{key: getattr(t, key) for key in cls.TARGET_SETTINGS} for t in v.targets])
+            for v in driver.variables
+        ]
+        return cls(
+            curve.data_path,
+            curve.array_index,
+            driver.type,
+            driver.expression,
+            driver.use_self,
+            _runs_python(driver),
+            variables,
+        )
+
+    @property
+    def where(self) -> str:
+        return f"{self.data_path}[{self.index}]"
+
+    def add_to(self, obj: bpy.types.Object) -> None:
+        curve = (
+            obj.driver_add(self.data_path, self.index)
+            if self.index or self._indexed(obj)
+            else obj.driver_add(self.data_path)
+        )
+        driver = curve.driver
+        driver.type, driver.expression, driver.use_self = self.kind, self.expression, self.use_self
+        for name, kind, targets in self.variables:
+            variable = driver.variables.new()
+            variable.name, variable.type = name, kind
+            for target, settings in zip(variable.targets, targets):
+                for key, value in settings.items():
+                    if key == "id" and settings["id_type"] != "OBJECT" and kind == "SINGLE_PROP":
+                        target.id_type = settings["id_type"]
+                    if value is not None and (key != "id_type" or kind == "SINGLE_PROP"):
+                        setattr(target, key, value)
+
+    def _indexed(self, obj: bpy.types.Object) -> bool:
+        return obj.path_resolve(self.data_path).__class__.__name__ not in ("bool", "int", "float", "str")
 
 
 def check_transform(obj: bpy.types.Object) -> None:

@@ -56,8 +56,7 @@ class BakeOptions:
             "--min-size",
             repr(self.min_size),
         ]
-        for name in self.objects:
-            flags += ["--object", name]
+        flags += [f"--object={name}" for name in self.objects]  # one word: a name may start with "-"
         if self.passive:
             flags.append("--passive")
         if not self.physics:

@@ -102,7 +102,7 @@ def plan(
     for source, target in pairs:
         asset = Asset(source, target)
         check_paths(source, target, all_inputs, overwrite=True)
-        if target.exists():
+        if os.path.lexists(target):  # a dangling symlink too
             if resume and _up_to_date(source, target):
                 asset.status = UP_TO_DATE
                 asset.result = {"pieces": (marks.read_mark(target) or {}).get("pieces", 0)}

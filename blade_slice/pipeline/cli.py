@@ -151,6 +151,9 @@ def _paths(values: list[str], what: str) -> list[Path]:
 def _bake(args: argparse.Namespace, command: str) -> int:
     inputs = _paths(args.inputs, "INPUT")
     (output,) = _paths([args.output], "-o")
+    for path in inputs:
+        file_safety.check_name_lengths(path, "input")
+    file_safety.check_name_lengths(output, "output")
     options = BakeOptions(
         pieces=args.pieces,
         seed=args.seed,

@@ -92,7 +92,7 @@ def refuse_existing(output: Path) -> None:
 def check_name_lengths(path: Path, role: str, extra: int = 0) -> None:
     """Raise CommandError when a name in `path` (its last one `extra` bytes longer) or the whole path is too long."""
     folder = Path(os.path.abspath(path)).parent
-    while not folder.is_dir() and folder != folder.parent:
+    while not os.path.isdir(folder) and folder != folder.parent:  # isdir: False for a name too long, too
         folder = folder.parent
     name_max, path_max = _limit(folder, "PC_NAME_MAX", NAME_MAX), _limit(folder, "PC_PATH_MAX", PATH_MAX)
     parts = path.parts

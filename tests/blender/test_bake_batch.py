@@ -109,6 +109,7 @@ def output_of(out: Path, name: str, suffix: str = ".blend") -> Path:
 # -- one batch, judged ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_failing_asset_does_not_stop_the_others(batch_run, assets):
     assert batch_run["code"] == cli.EXIT_ERROR  # one failed
     for name in GOOD:
@@ -121,6 +122,7 @@ def test_a_failing_asset_does_not_stop_the_others(batch_run, assets):
     ]  # nothing for the broken file, no temporary files
 
 
+@pytest.mark.slow
 def test_one_progress_line_per_asset_and_a_summary(batch_run, assets):
     *progress, summary = batch_run["stderr"]
     assert len(progress) == 4, batch_run["stderr"]
@@ -130,6 +132,7 @@ def test_one_progress_line_per_asset_and_a_summary(batch_run, assets):
     assert summary.startswith("4 asset(s) in ") and summary.endswith("with 2 job(s): 3 baked, 0 up to date, 1 failed")
 
 
+@pytest.mark.slow
 def test_the_report_lists_every_asset(batch_run, assets):
     report = batch_run["report"]
     assert (report["jobs"], report["baked"], report["failed"], report["up_to_date"]) == (2, 3, 1, 0)
@@ -149,6 +152,7 @@ def test_the_report_lists_every_asset(batch_run, assets):
     assert report["mean_startup_seconds"] > 0
 
 
+@pytest.mark.slow
 def test_batch_pieces_are_the_pieces_of_each_file_baked_alone(batch_run, assets, tmp_path):
     for name in GOOD:
         alone = tmp_path / f"{Path(name).stem}.blend"
@@ -161,6 +165,7 @@ def test_batch_pieces_are_the_pieces_of_each_file_baked_alone(batch_run, assets,
         assert_same_pieces(output_of(batch_run["out"], name), alone)
 
 
+@pytest.mark.slow
 def test_each_asset_gets_its_own_seed(batch_run):
     seeds = [entry["seed"] for entry in batch_run["report"]["assets"] if entry["status"] == "baked"]
     assert len(set(seeds)) == len(seeds) == 3
@@ -175,6 +180,7 @@ def copy_outputs(batch_run, tmp_path) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_existing_outputs_are_kept_without_overwrite(batch_run, assets, tmp_path, capsys):
     out = copy_outputs(batch_run, tmp_path)
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*.blend")}
@@ -184,6 +190,7 @@ def test_existing_outputs_are_kept_without_overwrite(batch_run, assets, tmp_path
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*.blend")} == before
 
 
+@pytest.mark.slow
 def test_resume_bakes_only_what_is_missing_or_out_of_date(batch_run, assets, tmp_path, capsys):
     out = copy_outputs(batch_run, tmp_path)
     kept, stale = output_of(out, "ball.glb"), output_of(out, "crate.obj")
@@ -205,13 +212,16 @@ def test_resume_bakes_only_what_is_missing_or_out_of_date(batch_run, assets, tmp
         capsys=capsys,
     )
     assert code == cli.EXIT_ERROR  # the broken file is tried again, and fails again
-    statuses = {Path(e["input"]).name: e["status"] for e in json.loads(report.read_text())["assets"]}
+    entries = json.loads(report.read_text())["assets"]
+    statuses = {Path(e["input"]).name: e["status"] for e in entries}
     assert statuses == {"ball.glb": "up to date", "ring.blend": "up to date", "crate.obj": "baked", BROKEN: "failed"}
+    assert [e["pieces"] for e in entries if e["status"] != "failed"] == [PIECES] * 3  # read from the outputs' mark
     assert kept.stat().st_mtime_ns == kept_time
     assert stale.stat().st_mtime_ns > 1
     assert_same_pieces(stale, output_of(batch_run["out"], "crate.obj"))
 
 
+@pytest.mark.slow
 def test_a_terminal_shows_a_progress_bar_below_the_lines(batch_run, assets, tmp_path, monkeypatch):
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
@@ -251,10 +261,11 @@ def test_glob_and_recursive_choose_the_assets(assets, tmp_path, capsys):
     listed = []
     for arguments in (("--recursive", "--glob", "*.blend"), ("--glob", "*.glb"), ()):
         assert cli.main(["bake", str(assets), "-o", str(tmp_path / "out"), *arguments, "--list-commands"]) == 0
-        listed.append([Path(shlex.split(line)[4]).name for line in capsys.readouterr().out.splitlines()])
+        listed.append([Path(shlex.split(line)[-1]).name for line in capsys.readouterr().out.splitlines()])
     assert listed == [["ring.blend"], ["ball.glb"], ["ball.glb", "broken.fbx", "crate.obj"]]
 
 
+@pytest.mark.slow
 def test_outputs_inside_the_input_folder_are_not_taken_for_inputs(batch_run, assets, tmp_path, capsys):
     folder = tmp_path / "assets"
     shutil.copytree(assets, folder)
@@ -265,7 +276,7 @@ def test_outputs_inside_the_input_folder_are_not_taken_for_inputs(batch_run, ass
         )
         == cli.EXIT_OK
     )
-    inputs = [Path(shlex.split(line)[4]) for line in capsys.readouterr().out.splitlines()]
+    inputs = [Path(shlex.split(line)[-1]) for line in capsys.readouterr().out.splitlines()]
     assert sorted(p.relative_to(folder).as_posix() for p in inputs) == [
         "ball.glb",
         "broken.fbx",
@@ -289,6 +300,7 @@ def listed_commands(assets: Path, out: Path, *extra) -> list[str]:
     return completed.stdout.splitlines()
 
 
+@pytest.mark.slow
 def test_listed_commands_run_one_by_one_bake_what_the_batch_bakes(batch_run, assets, tmp_path):
     """What a generic queue does: run each line on its own (here, one after another)."""
     out = tmp_path / "out"
@@ -297,7 +309,7 @@ def test_listed_commands_run_one_by_one_bake_what_the_batch_bakes(batch_run, ass
     codes = {}
     for line in lines:
         completed = subprocess.run(line, shell=True, cwd=ROOT, capture_output=True, text=True, timeout=300)
-        codes[Path(shlex.split(line)[4]).name] = completed.returncode
+        codes[Path(shlex.split(line)[-1]).name] = completed.returncode
     assert codes == {"ball.glb": 0, "crate.obj": 0, "ring.blend": 0, BROKEN: 1}
     for name in GOOD:
         assert_same_pieces(output_of(out, name), output_of(batch_run["out"], name))
@@ -333,6 +345,7 @@ def parsed(arguments: list[str]):
     return vars(cli.build_parser().parse_args(arguments))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(NODE is None, reason="node runs the Flamenco job type script")
 def test_the_flamenco_job_runs_the_listed_commands(batch_run, assets, tmp_path):
     """Flamenco itself cannot run here; its job script's commands are compared with `--list-commands` and run."""
@@ -370,3 +383,81 @@ sys.exit(code)
     assert_same_pieces(output_of(out, "ball.glb"), output_of(batch_run["out"], "ball.glb"))
     completed = subprocess.run([blender, *ball], capture_output=True, text=True, timeout=300)  # re-queued: resumes
     assert completed.returncode == 0 and "is up to date" in completed.stderr
+
+
+# -- odd names, links and earlier outputs (issue 20) -------------------------------------------
+
+
+def listed(capsys, *arguments) -> tuple[list[str], list[str]]:
+    """`--list-commands`: (the lines, the notes)."""
+    assert cli.main(["bake", *map(str, arguments), "--list-commands"]) == cli.EXIT_OK
+    captured = capsys.readouterr()
+    return captured.out.splitlines(), [line for line in captured.err.splitlines() if line.startswith("note: ")]
+
+
+def test_a_batch_leaves_out_the_files_a_bake_wrote_with_a_note(assets, tmp_path, capsys):
+    folder = tmp_path / "assets"
+    folder.mkdir()
+    shutil.copy(assets / "crate.obj", folder)
+    baked = folder / "crate_pieces.blend"
+    assert cli.main(["bake", str(folder / "crate.obj"), "-o", str(baked), "--pieces", "3", "--quiet"]) == 0
+    lines, notes = listed(capsys, folder, "-o", tmp_path / "out")
+    assert [Path(shlex.split(line)[-1]).name for line in lines] == ["crate.obj"]
+    assert notes == [f"note: {baked} is the output of a bake (it carries the bake's mark); left out"]
+
+
+def test_recursive_follows_symlinked_folders_once_and_notes_a_loop(assets, tmp_path, capsys):
+    folder, shared = tmp_path / "assets", tmp_path / "shared"
+    folder.mkdir()
+    shared.mkdir()
+    shutil.copy(assets / "crate.obj", shared)
+    (folder / "linked").symlink_to(shared)
+    (shared / "back").symlink_to(folder)  # a loop
+    lines, notes = listed(capsys, folder, "-o", tmp_path / "out", "--recursive")
+    assert [shlex.split(line)[-1] for line in lines] == [str(folder / "linked" / "crate.obj")]
+    assert notes == [
+        f"note: {folder / 'linked' / 'back'} leads to {folder.resolve()}, which was searched already; skipped"
+    ]
+
+
+def test_listed_commands_have_absolute_paths_and_one_line_each(assets, tmp_path, capsys, monkeypatch):
+    folder = tmp_path / "assets"
+    folder.mkdir()
+    for name in ("-dash.obj", "new\nline.obj"):
+        shutil.copy(assets / "crate.obj", folder / name)
+    monkeypatch.chdir(tmp_path)
+    lines, _ = listed(capsys, "assets", "-o", "out", "--object=-Crate")
+    assert len(lines) == 2
+    for line in lines:
+        arguments = shlex.split(line.replace("$'", "'"))  # shlex does not know $'...'
+        assert "--object=-Crate" in arguments and arguments[-2] == "--"
+        assert Path(arguments[-1].replace("\\x0a", "\n")).is_absolute()
+    (newline,) = [line for line in lines if "$'" in line]
+    assert "new\\x0aline.obj" in newline
+
+
+@pytest.mark.slow
+def test_odd_file_and_object_names_bake_in_workers(assets, tmp_path):
+    """A file called `-dash.obj`, one with a newline, an object called `-Crate`: each worker gets them whole."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    bpy.context.object.name = "-Crate"
+    folder = tmp_path / "assets"
+    folder.mkdir()
+    for name in ("-dash.obj", "new\nline.obj"):
+        assert bpy.ops.wm.obj_export(filepath=str(folder / name)) == {"FINISHED"}
+    out = tmp_path / "out"
+    code = cli.main(["bake", str(folder), "-o", str(out), "--object=-Crate", "--pieces", "3", "--jobs", "2", "--quiet"])
+    assert code == cli.EXIT_OK
+    assert sorted(p.name for p in out.iterdir()) == ["-dash.blend", "new\nline.blend"]
+    listed_line = subprocess.run(
+        bake_command(folder, "-o", tmp_path / "again", "--object=-Crate", "--pieces", 3, "--list-commands"),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    ).stdout.splitlines()
+    (newline,) = [line for line in listed_line if "$'" in line]
+    completed = subprocess.run(["bash", "-c", newline], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+    assert (tmp_path / "again" / "new\nline.blend").is_file()

@@ -11,7 +11,9 @@ sphere.
 from __future__ import annotations
 
 import io
+import json
 import os
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -27,8 +29,10 @@ from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics.collision_shapes import HELPER_KEY  # noqa: E402
-from blade_slice.pipeline import cli  # noqa: E402
+from blade_slice.pipeline import cli, marks  # noqa: E402
+from blade_slice.pipeline.bake import load  # noqa: E402
 from blade_slice.pipeline.bake_options import MAX_PIECES  # noqa: E402
+from blade_slice.pipeline.marks import glb_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 PIECES = 5
@@ -255,7 +259,8 @@ def failure(capsys, tmp_path):
         lines = stderr.strip().splitlines()
         assert len(lines) == 1, stderr
         assert lines[0].startswith("python -m blade_slice bake: error: ")
-        assert Path(output).exists() == expect_output
+        if expect_output is not None:  # None: the caller checks (a symlink that leads nowhere)
+            assert Path(output).exists() == expect_output
         return lines[0]
 
     return run
@@ -518,3 +523,175 @@ def test_a_bake_leaves_uncuttable_objects_as_they_are(tmp_path, capsys):
     bpy.ops.wm.open_mainfile(filepath=str(output), load_ui=False)
     assert "Ground" in bpy.data.objects and "Cube" not in bpy.data.objects
     assert sum(1 for obj in bpy.data.objects if obj.get("blade_slice_root") == "Cube") >= 3
+
+
+# -- odd inputs, each refused in one line before any work (issue 20) ------------------------
+
+
+def test_a_blank_input_is_refused(failure):
+    assert "INPUT '' is blank" in failure("")
+
+
+def test_names_too_long_for_the_file_system_are_refused(failure, inputs, tmp_path):
+    assert "input name" in failure(tmp_path / ("a" * 300 + ".glb"))
+    deep = tmp_path.joinpath(*["d" * 200] * 25, "p.blend")
+    assert "path is too long" in failure(inputs["glb"], output=deep, expect_output=None)
+    # Fits the file system, but not with the temporary file's 21 bytes: refused before the work.
+    line = failure(inputs["glb"], output=tmp_path / ("b" * 240 + ".blend"))
+    assert "with the 21 bytes of the bake's temporary name" in line
+
+
+def test_an_output_that_is_a_symlink_loop_or_dangling_is_kept(failure, inputs, tmp_path):
+    loop, dangling = tmp_path / "loop.blend", tmp_path / "dangling.blend"
+    loop.symlink_to(loop)
+    dangling.symlink_to(tmp_path / "nowhere.blend")
+    for output in (loop, dangling):
+        assert "already exists" in failure(inputs["glb"], output=output, expect_output=None)
+        assert output.is_symlink()
+    assert bake(inputs["glb"], "-o", dangling, "--pieces", PIECES, "--overwrite") == cli.EXIT_OK
+    assert not dangling.is_symlink() and len(open_pieces(dangling)) == PIECES
+
+
+def test_a_ply_declaring_more_vertices_than_it_holds_is_refused(failure, tmp_path):
+    ply = tmp_path / "huge.ply"
+    ply.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\nproperty float z\n"
+        "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
+    )
+    assert "declares 4,000,000,000 vertex elements" in failure(ply)
+
+
+def test_a_gltf_naming_a_file_outside_its_folder_is_refused(failure, inputs, tmp_path):
+    document = {"asset": {"version": "2.0"}, "buffers": [{"uri": "/etc/passwd", "byteLength": 10}]}
+    gltf = tmp_path / "outside.gltf"
+    gltf.write_text(json.dumps(document))
+    assert "names /etc/passwd, outside the input's folder" in failure(gltf)
+    document["buffers"] = [{"uri": "../secret.bin", "byteLength": 10}]
+    gltf.write_text(json.dumps(document))
+    assert "names ../secret.bin, outside the input's folder" in failure(gltf)
+
+
+def test_a_glb_declaring_more_than_its_buffer_holds_is_refused(failure, inputs, tmp_path):
+    document, rest = glb_json(inputs["glb"].read_bytes())
+    document["accessors"][0]["count"] = 4_000_000_000
+    damaged = tmp_path / "damaged.glb"
+    damaged.write_bytes(inputs["glb"].read_bytes())
+    marks.mark_glb(damaged, json.dumps({}))  # rewrites the JSON chunk; then put the damaged one in
+    chunk = json.dumps(document).encode()
+    chunk += b" " * (-len(chunk) % 4)
+    body = struct.pack("<II", len(chunk), marks.GLB_JSON_CHUNK) + chunk + rest
+    damaged.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    assert "accessor 0 declares 4,000,000,000 elements" in failure(damaged)
+
+
+@pytest.mark.parametrize("scale, message", [(float("nan"), "not a number"), (1e20, "more than 32-bit floats allow")])
+def test_an_object_scale_that_is_not_a_number_or_overflows_is_refused(failure, tmp_path, scale, message):
+    source = tmp_path / "scaled.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    bpy.context.object.scale = (scale, 1.0, 1.0)
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+    line = failure(source)
+    assert "object 'Cube' has" in line and message in line
+
+
+def test_a_thin_closed_plate_is_welded_exactly_and_stays_one_closed_piece(tmp_path):
+    """glTF splits the plate's corners per face; only exact duplicates are merged, not the 5e-7 thickness."""
+    source = tmp_path / "plate.glb"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add(scale=(0.5, 0.5, 2.5e-7))
+    bpy.ops.object.transform_apply(scale=True)
+    bpy.ops.export_scene.gltf(filepath=str(source), export_format="GLB")
+    load(source)
+    (plate,) = [o for o in bpy.data.objects if o.type == "MESH"]
+    assert len(plate.data.vertices) == 8 and is_closed(plate.data)
+    assert world_volume(plate) == pytest.approx(5e-7, rel=1e-3)
+
+
+def test_simple_drivers_go_to_the_pieces_and_python_ones_get_a_note(tmp_path, capsys):
+    source = tmp_path / "driven.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.object
+    simple = cube.driver_add("hide_render").driver
+    simple.type, simple.expression = "SCRIPTED", "frame > 100"
+    python = cube.driver_add("color", 0).driver
+    python.type, python.expression = "SCRIPTED", "__import__('math').sin(frame)"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+    output = tmp_path / "baked.blend"
+    assert bake(source, "-o", output, "--pieces", 3, "--no-physics") == cli.EXIT_OK
+    assert "note: Python driver on 'Cube' color[0] not carried to its pieces" in capsys.readouterr().err
+    pieces = open_pieces(output)
+    for piece in pieces:
+        drivers = piece.animation_data.drivers
+        assert [(d.data_path, d.driver.expression) for d in drivers] == [("hide_render", "frame > 100")]
+
+
+def test_a_baked_blend_bakes_again_and_its_pieces_are_in_the_scene(inputs, tmp_path):
+    first, second = tmp_path / "first.blend", tmp_path / "second.blend"
+    assert bake(inputs["glb"], "-o", first, "--pieces", 3) == cli.EXIT_OK
+    assert marks.read_mark(first)["pieces"] == 3
+    assert bake(first, "-o", second, "--pieces", 2) == cli.EXIT_OK
+    bpy.ops.wm.open_mainfile(filepath=str(second), load_ui=False)
+    pieces = [o for o in bpy.data.objects if CUTS_KEY in o]
+    assert len(pieces) == 6 and all(bpy.context.scene.objects.get(p.name) for p in pieces)
+    assert marks.read_mark(second)["pieces"] == 6
+
+
+def test_a_glb_output_carries_the_mark(inputs, tmp_path):
+    output = tmp_path / "pieces.glb"
+    assert bake(inputs["blend"], "-o", output, "--pieces", 3, "--seed", 4) == cli.EXIT_OK
+    mark = marks.read_mark(output)
+    assert (mark["pieces"], mark["input"]) == (3, "ball.blend")
+    assert len(import_glb(output)) == 3  # still a GLB Blender reads
+
+
+def library_with_driver(tmp_path: Path, marker: Path) -> Path:
+    library = tmp_path / "library.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.object.empty_add()
+    bpy.context.object.name = "Rig"
+    driver = bpy.context.object.driver_add("location", 0).driver
+    driver.type = "SCRIPTED"
+    driver.expression = f"__import__('pathlib').Path({str(marker)!r}).write_text('ran') * 0"
+    bpy.ops.wm.save_as_mainfile(filepath=str(library), copy=True)
+    marker.unlink(missing_ok=True)
+    return library
+
+
+def scene_linking(library: Path, path: Path, name: str = "Rig") -> Path:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    with bpy.data.libraries.load(str(library), link=True) as (_, target):
+        target.objects = [name]
+    bpy.context.scene.collection.objects.link(target.objects[0])
+    bpy.ops.mesh.primitive_cube_add(location=(4, 0, 0))
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
+def test_a_librarys_python_is_never_armed_in_the_baked_file(tmp_path, capsys):
+    marker = tmp_path / "driver_ran"
+    source = scene_linking(library_with_driver(tmp_path, marker), tmp_path / "scene.blend")
+    output = tmp_path / "baked.blend"
+    assert bake(source, "-o", output, "--pieces", 3, "--no-physics") == cli.EXIT_OK
+    assert "note: Python driver on 'Rig' location[0] removed" in capsys.readouterr().err
+    preferences = bpy.context.preferences.filepaths
+    preferences.use_scripts_auto_execute = True
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(output), use_scripts=True, load_ui=False)
+        bpy.context.scene.frame_set(3)
+    finally:
+        preferences.use_scripts_auto_execute = False
+    assert not marker.exists()
+
+
+def test_an_output_naming_a_linked_library_is_refused_and_a_missing_one_noted(failure, tmp_path, capsys):
+    library = library_with_driver(tmp_path, tmp_path / "marker")
+    source = scene_linking(library, tmp_path / "scene.blend")
+    before = library.read_bytes()
+    line = failure(source, "--overwrite", output=library, expect_output=True)
+    assert f"output {library} is {library}, which the input links" in line
+    assert library.read_bytes() == before
+    library.unlink()
+    assert bake(source, "-o", tmp_path / "baked.blend", "--pieces", 3, "--no-physics") == cli.EXIT_OK
+    assert f"note: library {library} is missing" in capsys.readouterr().err
