@@ -17,6 +17,7 @@ import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 
 import bmesh
@@ -41,9 +42,6 @@ IMPORTERS = {
     ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
 }
 assert set(IMPORTERS) | {".blend"} == set(INPUT_SUFFIXES)
-# Imported vertices are one only where their positions are equal: the formats that
-# split vertices at seams write exact copies (docs/input.md).
-WELD_DISTANCE = 0.0
 # A larger scale overflows 32-bit floats (Blender's) once squared, as the pieces' transforms are built.
 MAX_SCALE = float(np.sqrt(np.finfo(np.float32).max))
 # The ID collections whose data-blocks may name a file the input reads.
@@ -60,7 +58,7 @@ class BakeResult:
     pieces: int = 0
     objects: int = 0
     bake_seconds: float = 0.0
-    started_at: float = 0.0  # time.time() when the bake began: with the launch time, Blender's start-up cost
+    started_at: str = ""  # when the bake began, ISO 8601 in UTC: with the launch time, Blender's start-up cost
     disarmed: list[str] = field(default_factory=list)  # what could run in the input and no longer does
     skipped: list[str] = field(default_factory=list)  # objects left as they were, and why
     notes: list[str] = field(default_factory=list)  # anything else the user should know (a missing library)
@@ -83,7 +81,10 @@ def bake(
     """
     input_path, output_path = Path(input_path), Path(output_path)
     result = BakeResult(
-        str(input_path), str(output_path), asset_seed(input_path.name, options.seed), started_at=time.time()
+        str(input_path),
+        str(output_path),
+        asset_seed(input_path.name, options.seed),
+        started_at=datetime.now(UTC).isoformat(),
     )
     began = time.perf_counter()
     check_paths(input_path, output_path, overwrite=overwrite)
@@ -276,12 +277,22 @@ def load(path: Path) -> None:
 
 
 def weld(mesh: bpy.types.Mesh) -> None:
-    """Merge the coincident vertices of an imported mesh, keeping its normals.
+    """Merge the vertices of an imported mesh whose positions are bitwise equal, keeping its normals.
 
-    glTF and PLY store a vertex per side of each UV seam and sharp edge: a closed
-    mesh is open there, and an open cut gets no cap. UVs and normals are corner
-    data, so nothing else changes.
+    glTF and PLY store a vertex per side of each UV seam and sharp edge, as exact
+    copies: a closed mesh is open there, and an open cut gets no cap. UVs and
+    normals are corner data, so nothing else changes. (bmesh's `remove_doubles`
+    with distance 0 merges nothing on 4.2.)
     """
+    positions = np.empty((len(mesh.vertices), 3), np.float32)
+    mesh.vertices.foreach_get("co", positions.ravel())
+    _, first, inverse = np.unique(
+        positions.view(np.dtype((np.void, 12))).ravel(), return_index=True, return_inverse=True
+    )
+    target = first[inverse.ravel()]
+    duplicates = np.flatnonzero(target != np.arange(len(target)))
+    if not len(duplicates):
+        return
     normals = None
     if mesh.has_custom_normals:
         normals = np.empty((len(mesh.loops), 3), np.float32)
@@ -289,7 +300,9 @@ def weld(mesh: bpy.types.Mesh) -> None:
     welded = bmesh.new()
     try:
         welded.from_mesh(mesh)
-        bmesh.ops.remove_doubles(welded, verts=welded.verts, dist=WELD_DISTANCE)
+        welded.verts.ensure_lookup_table()
+        verts = welded.verts
+        bmesh.ops.weld_verts(welded, targetmap={verts[i]: verts[target[i]] for i in duplicates.tolist()})
         welded.to_mesh(mesh)
     finally:
         welded.free()

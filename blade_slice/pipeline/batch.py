@@ -20,6 +20,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
 
 from ..cut.errors import CommandError
@@ -311,7 +312,7 @@ def _collect(asset: Asset, code: int, launched: float, report: Path) -> None:
         asset.result = entries[0]
         asset.error = asset.result.get("error")
         if asset.result.get("started_at"):
-            asset.startup_seconds = asset.result["started_at"] - launched
+            asset.startup_seconds = datetime.fromisoformat(asset.result["started_at"]).timestamp() - launched
     if code == 0 and asset.error is None:
         asset.status = BAKED
         return

@@ -41,51 +41,82 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         "inputs",
         nargs="+",
         metavar="INPUT",
-        help=f"a file ({', '.join(INPUT_SUFFIXES)}) or a folder of them",
+        help=f"a file to bake ({', '.join(INPUT_SUFFIXES)}), or a folder of them; several make a batch",
     )
-    bake.add_argument("-o", "--output", required=True, help="a .blend or .glb file, or a folder")
+    bake.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="the .blend or .glb file to write (one INPUT file), or the folder to write into (a batch); required",
+    )
     bake.add_argument(
         "--pieces",
         type=int,
         default=ShatterOptions.pieces,
-        help=f"pieces per object, 2..{MAX_PIECES} (default {ShatterOptions.pieces})",
+        help=f"how many pieces to cut each object into, 2..{MAX_PIECES}, a target: a piece that falls apart "
+        f"counts as several (default {ShatterOptions.pieces})",
     )
     bake.add_argument(
         "--seed",
         type=int,
         default=ShatterOptions.seed,
-        help="the same seed gives the same pieces; each file's own seed comes from it and the "
-        f"file name (default {ShatterOptions.seed})",
+        help="a whole number >= 0; the same seed gives the same pieces; each file's own seed comes from it and "
+        f"the file name (default {ShatterOptions.seed})",
     )
     bake.add_argument(
         "--object",
         action="append",
         dest="objects",
         metavar="NAME",
-        help="shatter only this object (repeat for more); default: every mesh object",
+        help="shatter only the object of this name (repeat for more; --object=NAME for a name starting with -); "
+        "default: every mesh object in the scene",
     )
     bake.add_argument(
-        "--jitter", type=float, default=ShatterOptions.jitter, help="how far cuts stray from the centre, 0..1"
+        "--jitter",
+        type=float,
+        default=ShatterOptions.jitter,
+        help="how far each cut strays from the piece's centre, as a fraction 0..1 of its half-extent "
+        f"(default {ShatterOptions.jitter})",
     )
     bake.add_argument(
-        "--min-size", type=float, default=ShatterOptions.min_size, help="pieces smaller than this are not cut again"
+        "--min-size",
+        type=float,
+        default=ShatterOptions.min_size,
+        help="pieces whose bounding-box diagonal is smaller than this, in world units (metres), are not cut again "
+        f"(default {ShatterOptions.min_size:g}: no limit)",
     )
-    bake.add_argument("--passive", action="store_true", help="pieces rest until something hits them")
-    bake.add_argument("--no-physics", action="store_true", help="no rigid bodies on the pieces")
-    bake.add_argument("--overwrite", action="store_true", help="replace outputs that exist")
+    bake.add_argument(
+        "--passive", action="store_true", help="the pieces' rigid bodies rest until something hits them (default: off)"
+    )
+    bake.add_argument(
+        "--no-physics", action="store_true", help="give the pieces no rigid bodies (default: active rigid bodies)"
+    )
+    bake.add_argument(
+        "--overwrite", action="store_true", help="replace outputs that exist (default: an existing output is kept)"
+    )
     bake.add_argument(
         "--resume",
         action="store_true",
-        help="keep outputs newer than their input; bake the others (replacing stale ones)",
+        help="keep outputs newer than their input; bake the others, replacing stale ones (default: off)",
     )
-    bake.add_argument("--report", type=Path, metavar="FILE", help="write a JSON report of every asset")
-    bake.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
+    bake.add_argument(
+        "--report", type=Path, metavar="FILE", help="write a JSON report of every asset to FILE (default: none)"
+    )
+    bake.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bar or per-asset lines; the summary, notes and errors stay (default: off)",
+    )
     batch_options = bake.add_argument_group("folders and batches")
-    batch_options.add_argument("--recursive", action="store_true", help="look for assets in subfolders too")
+    batch_options.add_argument(
+        "--recursive",
+        action="store_true",
+        help="look for assets in subfolders too, through symlinked folders (default: the folder's own files)",
+    )
     batch_options.add_argument(
         "--glob", metavar="PATTERN", help="only files matching this pattern, e.g. '*.glb' (default: every input format)"
     )
-    batch_options.add_argument("--format", choices=("blend", "glb"), help="what to write (default blend)")
+    batch_options.add_argument("--format", choices=("blend", "glb"), help="the format a batch writes (default blend)")
     batch_options.add_argument(
         "--jobs",
         type=int,
@@ -95,7 +126,7 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     batch_options.add_argument(
         "--list-commands",
         action="store_true",
-        help="print the command that bakes each asset on its own (for a farm) and stop",
+        help="print the command that bakes each asset on its own (for a farm), one a line, and stop (default: off)",
     )
     return parser
 
@@ -191,8 +222,7 @@ def _bake(args: argparse.Namespace, command: str) -> int:
     if batch.is_batch(inputs):
         jobs = min(args.jobs, max(1, sum(not a.status for a in assets)))
         seconds = batch.run(assets, options, jobs, progress=not args.quiet)
-        if not args.quiet:
-            print(batch.summary(assets, seconds, jobs), file=sys.stderr)
+        print(batch.summary(assets, seconds, jobs), file=sys.stderr)
     else:
         seconds = _bake_here(assets[0], options, progress=not args.quiet)
         jobs = 1
@@ -209,7 +239,7 @@ def _bake(args: argparse.Namespace, command: str) -> int:
 def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> float:
     """Bake one asset in this process (what each worker and farm task does); fills in `asset`."""
     if asset.status:  # up to date, or refused
-        if progress and asset.status == batch.UP_TO_DATE:
+        if asset.status == batch.UP_TO_DATE:
             print(f"{asset.output} is up to date", file=sys.stderr)
         return 0.0
     stages.reached("starting-blender")
@@ -224,14 +254,14 @@ def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> floa
     except CommandError as error:
         asset.status, asset.error = batch.FAILED, str(error)
         return 0.0
+    interrupts.checkpoint()  # a signal during the rename: say so, not that it worked
     asset.status, asset.result, asset.seconds = batch.BAKED, result.to_json(), result.bake_seconds
     for line in result.skipped + result.disarmed + result.notes:
         print(f"note: {line}", file=sys.stderr)
-    if progress:
-        print(
-            f"{result.pieces} pieces from {result.objects} object(s) in {result.bake_seconds:.2f} s -> {asset.output}",
-            file=sys.stderr,
-        )
+    print(  # the summary: --quiet keeps it, and the errors
+        f"{result.pieces} pieces from {result.objects} object(s) in {result.bake_seconds:.2f} s -> {asset.output}",
+        file=sys.stderr,
+    )
     return result.bake_seconds
 
 

@@ -695,3 +695,23 @@ def test_an_output_naming_a_linked_library_is_refused_and_a_missing_one_noted(fa
     library.unlink()
     assert bake(source, "-o", tmp_path / "baked.blend", "--pieces", 3, "--no-physics") == cli.EXIT_OK
     assert f"note: library {library} is missing" in capsys.readouterr().err
+
+
+# -- what the user reads (issue 22) ---------------------------------------------------------------
+
+
+def test_every_option_says_what_it_does_and_its_default():
+    bake = next(a for a in cli.build_parser()._actions if a.dest == "command").choices["bake"]
+    for action in bake._actions:
+        if action.option_strings and action.dest != "help":
+            assert action.help and ("default" in action.help or "required" in action.help), action.option_strings
+
+
+def test_quiet_keeps_the_summary_and_the_errors(inputs, tmp_path, capsys):
+    output = tmp_path / "pieces.blend"
+    assert bake(inputs["glb"], "-o", output, "--pieces", PIECES) == cli.EXIT_OK  # bake() passes --quiet
+    (summary,) = capsys.readouterr().err.splitlines()
+    assert summary.startswith(f"{PIECES} pieces from 1 object(s) in ") and summary.endswith(f"-> {output}")
+    assert bake(inputs["glb"], "-o", output) == cli.EXIT_ERROR
+    (error,) = capsys.readouterr().err.splitlines()
+    assert error.endswith("already exists; pass --overwrite to replace it")
