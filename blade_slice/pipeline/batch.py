@@ -236,14 +236,19 @@ def run(assets: list[Asset], options: BakeOptions, jobs: int, progress: bool = T
         environment["PYTHONPATH"] = os.pathsep.join(filter(None, [root, environment.get("PYTHONPATH")]))
     waiting = [asset for asset in assets if not asset.status]
     bar = ProgressBar("assets", len(assets), unit="assets", enabled=progress)
-    finished = 0
+    finished, baked = 0, 0
+    names = ShortNames(assets)
 
     def done(asset: Asset) -> None:
-        nonlocal finished
+        nonlocal finished, baked
         finished += 1
-        if progress:
-            bar.print(_line(asset, finished, len(assets)))
+        baked += any(asset is a for a in to_bake)
+        left = _seconds_left(time.perf_counter() - began, baked, sum(not a.status for a in to_bake))
+        if progress or asset.status == FAILED:  # --quiet keeps the errors
+            bar.print(_line(asset, finished, len(assets), names, left))
         bar.update(finished)
+
+    to_bake = list(waiting)
 
     for asset in assets:
         if asset.status:
@@ -322,16 +327,37 @@ def _collect(asset: Asset, code: int, launched: float, report: Path) -> None:
         asset.error = f"worker exited with code {code}" + (f": {lines[-1]}" if lines else "")
 
 
-def _line(asset: Asset, done: int, total: int) -> str:
+class ShortNames:
+    """Inputs and outputs named from the folder all inputs share, and the one all outputs share (lines stay
+    short with long absolute paths)."""
+
+    def __init__(self, assets: list[Asset]):
+        self.inputs = _common_folder([a.input for a in assets])
+        self.outputs = _common_folder([a.output for a in assets])
+
+    def __call__(self, asset: Asset) -> tuple[str, str]:
+        return os.path.relpath(asset.input, self.inputs), os.path.relpath(asset.output, self.outputs)
+
+
+def _common_folder(paths: list[Path]) -> str:
+    return os.path.commonpath([os.path.dirname(os.path.abspath(path)) for path in paths])
+
+
+def _seconds_left(elapsed: float, baked: int, remaining: int) -> float | None:
+    """The time the remaining bakes take at the pace so far (None before the first)."""
+    return elapsed / baked * remaining if baked else None
+
+
+def _line(asset: Asset, done: int, total: int, names: ShortNames, left: float | None) -> str:
     count = f"[{done:>{len(str(total))}}/{total}]"
+    source, target = names(asset)
+    eta = "" if left is None or done == total else f" (about {left:.0f} s left)"
     if asset.status == FAILED:
-        return f"{count} failed      {asset.input}: {asset.error}"
+        return f"{count} failed      {source}: {asset.error}{eta}"
     if asset.status == UP_TO_DATE:
-        return f"{count} up to date  {asset.input} -> {asset.output}"
-    return (
-        f"{count} baked       {asset.input} -> {asset.output}: {asset.result.get('pieces', 0)} pieces"
-        f" in {asset.seconds:.1f} s"
-    )
+        return f"{count} up to date  {source} -> {target}{eta}"
+    pieces = asset.result.get("pieces", 0)
+    return f"{count} baked       {source} -> {target}: {pieces} pieces in {asset.seconds:.1f} s{eta}"
 
 
 def summary(assets: list[Asset], seconds: float, jobs: int) -> str:

@@ -13,6 +13,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -128,7 +129,8 @@ def test_one_progress_line_per_asset_and_a_summary(batch_run, assets):
     assert len(progress) == 4, batch_run["stderr"]
     assert [line.split("]")[0] for line in progress] == ["[1/4", "[2/4", "[3/4", "[4/4"]
     (failed,) = [line for line in progress if "failed" in line]
-    assert f"{assets / BROKEN}: could not read" in failed
+    assert f"failed      {BROKEN}: could not read {assets / BROKEN}" in failed  # named from the folder
+    assert "s left)" in progress[0] and "left" not in progress[-1]
     assert summary.startswith("4 asset(s) in ") and summary.endswith("with 2 job(s): 3 baked, 0 up to date, 1 failed")
 
 
@@ -149,6 +151,7 @@ def test_the_report_lists_every_asset(batch_run, assets):
         # Launch to exit = Blender's start-up + the bake itself + shutting down.
         assert 0 < entry["startup_seconds"] and 0 < entry["bake_seconds"]
         assert entry["startup_seconds"] + entry["bake_seconds"] <= entry["seconds"]
+        assert datetime.fromisoformat(entry["started_at"]).utcoffset() == timedelta(0)  # ISO 8601, in UTC
     assert report["mean_startup_seconds"] > 0
 
 
@@ -232,7 +235,7 @@ def test_a_terminal_shows_a_progress_bar_below_the_lines(batch_run, assets, tmp_
     assert cli.main(["bake", str(assets), "-o", str(out), "--recursive", "--resume", "--glob", "*.glb"]) == 0
     text = sys.stderr.getvalue()
     assert text.startswith("\rassets: [" + "." * 30 + "] 0/1 assets")
-    assert f"\r\033[K[1/1] up to date  {assets / 'ball.glb'} -> {out / 'ball.blend'}\n" in text
+    assert "\r\033[K[1/1] up to date  ball.glb -> ball.blend\n" in text
     assert "\rassets: [" + "#" * 30 + "] 1/1 assets\n1 asset(s) in " in text
 
 

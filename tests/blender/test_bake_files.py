@@ -113,7 +113,12 @@ def test_interrupts_at_random_stages_end_with_130_or_143_and_one_line(source, tm
         _, stderr = process.communicate(timeout=300)
         case = f"run {run}: {signum.name} at {stage}: {stderr}"
         assert process.returncode == 128 + signum, case
-        assert stderr.splitlines() == [interrupted_line()], case
+        *before, last = stderr.splitlines()
+        assert last == interrupted_line(), case
+        if stage == "exit":  # the work was done and reported before the signal came
+            assert [line.split(" pieces from ")[0] for line in before] == [str(PIECES)], case
+        else:
+            assert before == [], case
         state = output_state(folder, output)
         allowed = {"old" if had_old else "none"} | ({"new"} if stage in AFTER_THE_RENAME else set())
         assert state in allowed, case

@@ -277,9 +277,12 @@ def test_the_cli_command_bakes_like_python_dash_m(report: dict, tmp_path: Path) 
     assert outcome["exit code"] == 0, outcome["stderr"]
     assert outcome["add-on still enabled"] and outcome["operator still registered"]  # loading reset no preferences
     assert outcome["failure exit code"] == 1
-    assert outcome["stderr"].strip().splitlines() == [
-        f"blender -c blade_slice bake: error: input file not found: {Path(outcome['input']).parent / 'missing.glb'}"
-    ]
+    summary, error = outcome["stderr"].strip().splitlines()  # of the bake, then of the failure
+    assert summary.startswith("4 pieces from 1 object(s) in ")  # --quiet keeps the summary
+    assert (
+        error
+        == f"blender -c blade_slice bake: error: input file not found: {Path(outcome['input']).parent / 'missing.glb'}"
+    )
 
     module_output = tmp_path / "module_pieces.blend"
     completed = subprocess.run(
