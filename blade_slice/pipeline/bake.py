@@ -54,7 +54,7 @@ class BakeResult:
 
     input: str
     output: str
-    seed: int  # the shatter seed, derived from the file name and --seed
+    seed: int  # the shatter seed, derived from --seed-name (the file name, or its path in a batch's folder) and --seed
     pieces: int = 0
     objects: int = 0
     bake_seconds: float = 0.0
@@ -74,6 +74,7 @@ def bake(
     *,
     overwrite: bool = False,
     progress: bool = True,
+    seed_name: str = "",
 ) -> BakeResult:
     """Shatter the mesh objects of `input_path` and save them to `output_path`.
 
@@ -83,7 +84,7 @@ def bake(
     result = BakeResult(
         str(input_path),
         str(output_path),
-        asset_seed(input_path.name, options.seed),
+        asset_seed(seed_name or input_path.name, options.seed),
         started_at=datetime.now(UTC).isoformat(),
     )
     began = time.perf_counter()

@@ -64,9 +64,10 @@ class BakeOptions:
         return flags
 
 
-def asset_seed(file_name: str, seed: int) -> int:
-    """The shatter seed of one asset: the same for a file baked alone or in a batch, different per file name."""
-    digest = hashlib.blake2b(f"{seed}\0{file_name}".encode(), digest_size=8).digest()
+def asset_seed(name: str, seed: int) -> int:
+    """The shatter seed of one asset, from its name (its path relative to a batch's folder, or its file name):
+    the same wherever it is baked, different per name."""
+    digest = hashlib.blake2b(f"{seed}\0{name}".encode(), digest_size=8).digest()
     return int.from_bytes(digest, "little") >> (64 - SEED_BITS)
 
 

@@ -38,6 +38,7 @@ BAKED, UP_TO_DATE, FAILED = "baked", "up to date", "failed"
 class Asset:
     input: Path
     output: Path
+    seed_name: str = ""  # what its seed comes from, with --seed: its path relative to the batch's folder
     replace: bool = False  # the output exists and is to be replaced
     status: str = ""  # set when decided: BAKED, UP_TO_DATE or FAILED
     error: str | None = None
@@ -97,11 +98,11 @@ def plan(
     else:
         if suffix is not None:
             raise CommandError("--format is for batches; for one file the suffix of -o says the format")
-        pairs = [(inputs[0], output)]
-    all_inputs = [source for source, _ in pairs]
+        pairs = [(inputs[0], output, inputs[0].name)]
+    all_inputs = [source for source, _, _ in pairs]
     assets = []
-    for source, target in pairs:
-        asset = Asset(source, target)
+    for source, target, seed_name in pairs:
+        asset = Asset(source, target, seed_name)
         check_paths(source, target, all_inputs, overwrite=True)
         if os.path.lexists(target):  # a dangling symlink too
             if resume and _up_to_date(source, target):
@@ -118,18 +119,21 @@ def plan(
 
 def _batch_outputs(
     inputs, output: Path, suffix: str, recursive: bool, glob: str | None, notes: list[str]
-) -> list[tuple[Path, Path]]:
+) -> list[tuple[Path, Path, str]]:
+    """(input, output, seed name) per asset: a folder's assets are named by their path relative to it."""
     pairs, seen = [], {}
     for given in inputs:
         if given.is_dir():
             files = sorted(
                 path for path in _found(given, recursive, glob or "*", notes) if _is_asset(path, given, output)
             )
-            pairs += [(path, (output / path.relative_to(given)).with_suffix(suffix)) for path in files]
+            for path in files:
+                relative = path.relative_to(given)
+                pairs.append((path, (output / relative).with_suffix(suffix), relative.as_posix()))
         else:
-            pairs.append((given, output / given.with_suffix(suffix).name))
+            pairs.append((given, output / given.with_suffix(suffix).name, given.name))
     unique = []
-    for source, target in pairs:
+    for source, target, seed_name in pairs:
         key = os.path.normcase(os.path.abspath(target))
         if key in seen:
             if file_safety.same_file(seen[key][0], source):
@@ -139,7 +143,7 @@ def _batch_outputs(
             notes.append(f"{source} is the output of a bake (it carries the bake's mark); left out")
             continue
         seen[key] = (source, target)
-        unique.append((source, target))
+        unique.append((source, target, seed_name))
     if not unique:
         raise CommandError(
             f"no assets to bake in {', '.join(map(str, inputs))}"
@@ -200,7 +204,8 @@ def command(asset: Asset, options: BakeOptions, prefix: Sequence[str], extra: Se
     """The command line that bakes `asset` on its own, as a farm task runs it: absolute paths, and the input
     after `--` (a file may be called `-dash.obj`)."""
     output = f"--output={os.path.abspath(asset.output)}"
-    return [*prefix, "bake", output, *options.flags(), *extra, "--", os.path.abspath(asset.input)]
+    seed_name = f"--seed-name={asset.seed_name or asset.input.name}"
+    return [*prefix, "bake", output, *options.flags(), seed_name, *extra, "--", os.path.abspath(asset.input)]
 
 
 def list_commands(assets: list[Asset], options: BakeOptions, extra: Sequence[str] = ()) -> list[str]:

@@ -60,8 +60,14 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         "--seed",
         type=int,
         default=ShatterOptions.seed,
-        help="a whole number >= 0; the same seed gives the same pieces; each file's own seed comes from it and "
-        f"the file name (default {ShatterOptions.seed})",
+        help="a whole number >= 0; the same seed gives the same pieces; each asset's own seed comes from it and "
+        f"its --seed-name (default {ShatterOptions.seed})",
+    )
+    bake.add_argument(
+        "--seed-name",
+        metavar="NAME",
+        help="the name an asset's seed comes from, with --seed (default: the input's file name; a batch passes "
+        "each asset's path relative to the folder given, so that equal names in two folders differ)",
     )
     bake.add_argument(
         "--object",
@@ -185,6 +191,8 @@ def _bake(args: argparse.Namespace, command: str) -> int:
     for path in inputs:
         file_safety.check_name_lengths(path, "input")
     file_safety.check_name_lengths(output, "output")
+    if args.seed_name is not None and batch.is_batch(inputs):
+        raise CommandError("--seed-name is for one input; a batch names each asset by its path in the folder")
     options = BakeOptions(
         pieces=args.pieces,
         seed=args.seed,
@@ -224,6 +232,7 @@ def _bake(args: argparse.Namespace, command: str) -> int:
         seconds = batch.run(assets, options, jobs, progress=not args.quiet)
         print(batch.summary(assets, seconds, jobs), file=sys.stderr)
     else:
+        assets[0].seed_name = args.seed_name or assets[0].input.name
         seconds = _bake_here(assets[0], options, progress=not args.quiet)
         jobs = 1
     if args.report is not None:
@@ -250,7 +259,14 @@ def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> floa
     try:
         with addon_registered():
             stages.reached("blender-started")
-            result = bake(asset.input, asset.output, options, overwrite=asset.replace, progress=progress)
+            result = bake(
+                asset.input,
+                asset.output,
+                options,
+                overwrite=asset.replace,
+                progress=progress,
+                seed_name=asset.seed_name,
+            )
     except CommandError as error:
         asset.status, asset.error = batch.FAILED, str(error)
         return 0.0

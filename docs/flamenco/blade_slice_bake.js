@@ -17,7 +17,7 @@ const JOB_TYPE = {
       description: "Folder for the baked files; subfolders of the assets are kept" },
     { key: "format", type: "string", choices: ["blend", "glb"], default: "blend", description: "What to write" },
     { key: "pieces", type: "int32", default: 8, description: "Pieces per object (2..4096)" },
-    { key: "seed", type: "int32", default: 0, description: "Each asset's own seed comes from this and its file name" },
+    { key: "seed", type: "int32", default: 0, description: "Each asset's own seed comes from this and its path in the input folder" },
     { key: "jitter", type: "float", default: 0.3, description: "How far cuts stray from the centre, 0..1" },
     { key: "min_size", type: "float", default: 0.0, description: "Pieces smaller than this are not cut again" },
     { key: "passive", type: "bool", default: false, description: "Pieces rest until something hits them" },
@@ -49,6 +49,7 @@ function bakeArguments(settings, asset) {
     "--jitter", String(settings.jitter), "--min-size", String(settings.min_size)];
   if (settings.passive) args.push("--passive");
   if (!settings.physics) args.push("--no-physics");
+  args.push(`--seed-name=${asset}`); // the seed comes from the asset's path in input_dir, as in a batch
   if (settings.resume) args.push("--resume");
   return args;
 }

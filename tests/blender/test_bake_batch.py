@@ -25,11 +25,12 @@ from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.pipeline import cli  # noqa: E402
+from blade_slice.pipeline.bake_options import asset_seed  # noqa: E402
 from tests.support.bake_command import ROOT, bake_command  # noqa: E402
 
 FLAMENCO_JOB = ROOT / "docs" / "flamenco" / "blade_slice_bake.js"
 PIECES = 4
-SEED = 11
+SEED = 12
 GOOD = {"ball.glb": "Ball", "crate.obj": "Crate", os.path.join("props", "ring.blend"): "Ring"}
 BROKEN = "broken.fbx"
 
@@ -161,7 +162,8 @@ def test_batch_pieces_are_the_pieces_of_each_file_baked_alone(batch_run, assets,
         alone = tmp_path / f"{Path(name).stem}.blend"
         assert (
             cli.main(
-                ["bake", str(assets / name), "-o", str(alone), "--pieces", str(PIECES), "--seed", str(SEED), "--quiet"]
+                ["bake", str(assets / name), "-o", str(alone), "--pieces", str(PIECES), "--seed", str(SEED)]
+                + ["--seed-name", Path(name).as_posix(), "--quiet"]
             )
             == cli.EXIT_OK
         )
@@ -464,3 +466,15 @@ def test_odd_file_and_object_names_bake_in_workers(assets, tmp_path):
     completed = subprocess.run(["bash", "-c", newline], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert completed.returncode == 0, completed.stderr
     assert (tmp_path / "again" / "new\nline.blend").is_file()
+
+
+def test_equal_file_names_in_two_folders_get_their_own_seeds(assets, tmp_path, capsys):
+    """The seed comes from the path relative to the folder given, not from the file name alone."""
+    folder = tmp_path / "assets"
+    for sub in ("a", "b"):
+        (folder / sub).mkdir(parents=True)
+        shutil.copy(assets / "crate.obj", folder / sub / "crate.obj")
+    lines, _ = listed(capsys, folder, "-o", tmp_path / "out", "--recursive")
+    names = [next(a for a in shlex.split(line) if a.startswith("--seed-name=")) for line in lines]
+    assert names == ["--seed-name=a/crate.obj", "--seed-name=b/crate.obj"]
+    assert asset_seed("a/crate.obj", 0) != asset_seed("b/crate.obj", 0)
