@@ -1,9 +1,11 @@
 """Baking one pre-fractured asset in this Blender session: load a file, shatter its meshes, write the pieces.
 
 Everything that can be checked is checked before the file is read (options,
-input, output path). The output is written atomically (`file_safety`). A baked
-.blend carries nothing that runs: text blocks registered to run on load are
-unregistered and Python drivers removed, and the bake says so.
+input, output path, the input's declared sizes: `input_checks`), and what the
+file holds before it is cut (transforms, linked files). The output is claimed
+and written atomically (`file_safety`) and carries the bake's mark (`marks`). A
+baked .blend carries nothing that runs: text blocks registered to run on load
+are unregistered and Python drivers removed, and the bake says so.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 
 import bmesh
@@ -26,7 +29,7 @@ from ..cut.errors import CommandError, SliceError
 from ..cut.shatter import OutputOptions, shatter_object
 from ..physics.collision_shapes import is_collision_helper
 from ..physics.glue import GLUE_KEY
-from . import file_safety
+from . import file_safety, interrupts, marks, stages
 from .bake_options import INPUT_SUFFIXES, BakeOptions, asset_seed, check_paths
 from .progress import ProgressBar
 
@@ -40,9 +43,10 @@ IMPORTERS = {
     ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
 }
 assert set(IMPORTERS) | {".blend"} == set(INPUT_SUFFIXES)
-# Imported vertices closer than this (object units) are one; the formats that split
-# vertices write exact copies.
-WELD_DISTANCE = 1e-6
+# A larger scale overflows 32-bit floats (Blender's) once squared, as the pieces' transforms are built.
+MAX_SCALE = float(np.sqrt(np.finfo(np.float32).max))
+# The ID collections whose data-blocks may name a file the input reads.
+FILE_USERS = ("libraries", "images", "sounds", "movieclips", "fonts", "volumes", "cache_files")
 
 
 @dataclass
@@ -51,14 +55,15 @@ class BakeResult:
 
     input: str
     output: str
-    seed: int  # the shatter seed, derived from the file name and --seed
+    seed: int  # the shatter seed, derived from --seed-name (the file name, or its path in a batch's folder) and --seed
     pieces: int = 0
     objects: int = 0
     object_pieces: dict[str, int] = field(default_factory=dict)  # the pieces each object became
     bake_seconds: float = 0.0
-    started_at: float = 0.0  # time.time() when the bake began: with the launch time, Blender's start-up cost
+    started_at: str = ""  # when the bake began, ISO 8601 in UTC: with the launch time, Blender's start-up cost
     disarmed: list[str] = field(default_factory=list)  # what could run in the input and no longer does
     skipped: list[str] = field(default_factory=list)  # objects left as they were, and why
+    notes: list[str] = field(default_factory=list)  # anything else the user should know (a missing library)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -71,6 +76,7 @@ def bake(
     *,
     overwrite: bool = False,
     progress: bool = True,
+    seed_name: str = "",
 ) -> BakeResult:
     """Shatter the mesh objects of `input_path` and save them to `output_path`.
 
@@ -78,47 +84,179 @@ def bake(
     """
     input_path, output_path = Path(input_path), Path(output_path)
     result = BakeResult(
-        str(input_path), str(output_path), asset_seed(input_path.name, options.seed), started_at=time.time()
+        str(input_path),
+        str(output_path),
+        asset_seed(seed_name or input_path.name, options.seed),
+        started_at=datetime.now(UTC).isoformat(),
     )
     began = time.perf_counter()
     check_paths(input_path, output_path, overwrite=overwrite)
-    load(input_path)
-    targets, result.skipped = _targets(options.objects)
-    for obj in targets:
-        name = obj.name
-        bar = ProgressBar(name, options.pieces - (options.pattern == "planes"), enabled=progress)
-        try:
-            pieces = shatter_object(
-                obj,
-                options.pieces,
-                seed=result.seed,
-                jitter=options.jitter,
-                min_size=options.min_size,
-                start_deactivated=options.passive,
-                physics=options.physics,
-                fracture=options.fracture(),
-                output=OutputOptions(glue=options.glue),
-                on_cut=bar.update,
-            )
-        except (SliceError, ValueError) as error:
-            file_safety.raise_if_interrupted()
-            raise CommandError(f"object {name!r} cannot be cut: {error}") from None
-        finally:
-            bar.close()
-        source = bpy.data.objects.get(name)
-        if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
-            fragments.remove_object(source)
-        result.pieces += len(pieces)
-        result.object_pieces[name] = len(pieces)
-    result.objects = len(targets)
-    if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
-        result.disarmed = disarm()
-    else:  # nor rigid bodies: the collision helpers and glue would be stray empties there
-        for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj) or obj.get(GLUE_KEY)]:
-            fragments.remove_object(helper)
-    save(output_path)
+    with file_safety.atomic_output(output_path, overwrite) as temp:
+        _step("loading")
+        load(input_path)
+        _step("loaded")
+        result.notes = check_linked_files(output_path)
+        targets, result.skipped = _targets(options.objects)
+        for obj in targets:
+            check_transform(obj)
+        for obj in targets:
+            result.pieces += _shatter(obj, options, result, progress)
+        result.objects = len(targets)
+        if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
+            result.disarmed += disarm()
+        else:  # nor rigid bodies: the collision helpers and glue would be stray empties there
+            for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj) or obj.get(GLUE_KEY)]:
+                fragments.remove_object(helper)
+        _step("saving")
+        save(temp, output_path, marks.mark(result.pieces, result.seed, input_path.name))
+        _step("saved")
+    stages.reached("renamed")
     result.bake_seconds = time.perf_counter() - began
     return result
+
+
+def _step(stage: str) -> None:
+    """Stop here if a signal came (or the stage hook sends one)."""
+    interrupts.checkpoint()
+    stages.reached(stage)
+    interrupts.checkpoint()
+
+
+def _shatter(obj, options: BakeOptions, result: BakeResult, progress: bool) -> int:
+    """Shatter one object; its simple drivers go to each piece. Returns the number of pieces."""
+    name = obj.name
+    drivers = [_DriverCopy.of(curve) for curve in obj.animation_data.drivers] if obj.animation_data else []
+    bar = ProgressBar(name, options.pieces - (options.pattern == "planes"), enabled=progress)
+
+    def on_cut(done: int, total: int) -> None:
+        bar.update(done, total)
+        _step("cutting")
+
+    try:
+        pieces = shatter_object(
+            obj,
+            options.pieces,
+            seed=result.seed,
+            jitter=options.jitter,
+            min_size=options.min_size,
+            start_deactivated=options.passive,
+            physics=options.physics,
+            fracture=options.fracture(),
+            output=OutputOptions(glue=options.glue),
+            on_cut=on_cut,
+        )
+    except (SliceError, ValueError) as error:
+        raise CommandError(f"object {name!r} cannot be cut: {error}") from None
+    finally:
+        bar.close()
+    for driver in drivers:
+        if driver.python:
+            result.disarmed.append(f"Python driver on {name!r} {driver.where} not carried to its pieces")
+            continue
+        for piece in pieces:
+            driver.add_to(piece)
+    source = bpy.data.objects.get(name)
+    if source is not None:  # kept as a ghost by the physics hand-off: the asset is the pieces alone
+        fragments.remove_object(source)
+    result.object_pieces[name] = len(pieces)
+    return len(pieces)
+
+
+@dataclass
+class _DriverCopy:
+    """A driver of an object about to be cut, as plain values: the shatter removes the object and its drivers."""
+
+    data_path: str
+    index: int
+    kind: str
+    expression: str
+    use_self: bool
+    python: bool
+    variables: list[tuple[str, str, list[dict]]]  # name, type, each target's settings
+
+    TARGET_SETTINGS = (
+        "id_type",
+        "id",
+        "data_path",
+        "bone_target",
+        "transform_type",
+        "transform_space",
+        "rotation_mode",
+    )
+
+    @classmethod
+    def of(cls, curve: bpy.types.FCurve) -> _DriverCopy:
+        driver = curve.driver
+        variables = [
+            (v.name, v.type, [{key: getattr(t, key) for key in cls.TARGET_SETTINGS} for t in v.targets])
+            for v in driver.variables
+        ]
+        return cls(
+            curve.data_path,
+            curve.array_index,
+            driver.type,
+            driver.expression,
+            driver.use_self,
+            _runs_python(driver),
+            variables,
+        )
+
+    @property
+    def where(self) -> str:
+        return f"{self.data_path}[{self.index}]"
+
+    def add_to(self, obj: bpy.types.Object) -> None:
+        curve = (
+            obj.driver_add(self.data_path, self.index)
+            if self.index or self._indexed(obj)
+            else obj.driver_add(self.data_path)
+        )
+        driver = curve.driver
+        driver.type, driver.expression, driver.use_self = self.kind, self.expression, self.use_self
+        for name, kind, targets in self.variables:
+            variable = driver.variables.new()
+            variable.name, variable.type = name, kind
+            for target, settings in zip(variable.targets, targets):
+                for key, value in settings.items():
+                    if key == "id" and settings["id_type"] != "OBJECT" and kind == "SINGLE_PROP":
+                        target.id_type = settings["id_type"]
+                    if value is not None and (key != "id_type" or kind == "SINGLE_PROP"):
+                        setattr(target, key, value)
+
+    def _indexed(self, obj: bpy.types.Object) -> bool:
+        return obj.path_resolve(self.data_path).__class__.__name__ not in ("bool", "int", "float", "str")
+
+
+def check_transform(obj: bpy.types.Object) -> None:
+    """Raise CommandError for an object whose world transform is not finite or whose scale would overflow."""
+    matrix = np.array(obj.matrix_world, dtype=np.float64)
+    scale = np.linalg.norm(matrix[:3, :3], axis=0)
+    shown = ", ".join(f"{value:g}" for value in scale)
+    if not np.isfinite(matrix).all():
+        raise CommandError(
+            f"object {obj.name!r} has a transform that is not a number (scale {shown}); fix it in Blender"
+        )
+    if scale.max() > MAX_SCALE:
+        raise CommandError(
+            f"object {obj.name!r} has a scale of {scale.max():g}, more than 32-bit floats allow "
+            f"({MAX_SCALE:.3g}); apply or reduce it"
+        )
+
+
+def check_linked_files(output_path: Path) -> list[str]:
+    """Raise CommandError when the output names a file the open input links; returns a note per missing library."""
+    notes = []
+    for kind in FILE_USERS:
+        for block in getattr(bpy.data, kind):
+            filepath = getattr(block, "filepath", "")
+            if not filepath or getattr(block, "packed_file", None) is not None:
+                continue
+            path = Path(bpy.path.abspath(filepath, library=block.library))
+            if file_safety.same_file(output_path, path):
+                raise CommandError(f"output {output_path} is {path}, which the input links; name another output")
+            if kind == "libraries" and not path.exists():
+                notes.append(f"library {path} is missing; what the input links from it stays a placeholder")
+    return notes
 
 
 def load(path: Path) -> None:
@@ -134,7 +272,7 @@ def load(path: Path) -> None:
                 bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
                 outcome = IMPORTERS[suffix](str(path))
     except (RuntimeError, OSError, ValueError) as error:
-        file_safety.raise_if_interrupted()
+        interrupts.checkpoint()
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")  # Blender's last line names it
         raise CommandError(f"could not read {path}: {reason}") from None
     if "FINISHED" not in outcome:
@@ -145,12 +283,22 @@ def load(path: Path) -> None:
 
 
 def weld(mesh: bpy.types.Mesh) -> None:
-    """Merge the coincident vertices of an imported mesh, keeping its normals.
+    """Merge the vertices of an imported mesh whose positions are bitwise equal, keeping its normals.
 
-    glTF and PLY store a vertex per side of each UV seam and sharp edge: a closed
-    mesh is open there, and an open cut gets no cap. UVs and normals are corner
-    data, so nothing else changes.
+    glTF and PLY store a vertex per side of each UV seam and sharp edge, as exact
+    copies: a closed mesh is open there, and an open cut gets no cap. UVs and
+    normals are corner data, so nothing else changes. (bmesh's `remove_doubles`
+    with distance 0 merges nothing on 4.2.)
     """
+    positions = np.empty((len(mesh.vertices), 3), np.float32)
+    mesh.vertices.foreach_get("co", positions.ravel())
+    _, first, inverse = np.unique(
+        positions.view(np.dtype((np.void, 12))).ravel(), return_index=True, return_inverse=True
+    )
+    target = first[inverse.ravel()]
+    duplicates = np.flatnonzero(target != np.arange(len(target)))
+    if not len(duplicates):
+        return
     normals = None
     if mesh.has_custom_normals:
         normals = np.empty((len(mesh.loops), 3), np.float32)
@@ -158,7 +306,9 @@ def weld(mesh: bpy.types.Mesh) -> None:
     welded = bmesh.new()
     try:
         welded.from_mesh(mesh)
-        bmesh.ops.remove_doubles(welded, verts=welded.verts, dist=WELD_DISTANCE)
+        welded.verts.ensure_lookup_table()
+        verts = welded.verts
+        bmesh.ops.weld_verts(welded, targetmap={verts[i]: verts[target[i]] for i in duplicates.tolist()})
         welded.to_mesh(mesh)
     finally:
         welded.free()
@@ -169,33 +319,49 @@ def weld(mesh: bpy.types.Mesh) -> None:
 def disarm() -> list[str]:
     """Make the open file inert: unregister text blocks set to run on load, remove Python drivers.
 
-    Returns one line per change. Linked library data is not ours to change.
+    Returns one line per change. Linked data that would run is made local first: the
+    library file is not ours to change, and linked as it is, it would run there.
     """
     changes = []
-    for text in bpy.data.texts:
-        if text.use_module and text.library is None:
+    for text in list(bpy.data.texts):
+        if text.use_module:
+            text = _made_local(text, changes)
             text.use_module = False
             changes.append(f"text {text.name!r} no longer runs on load")
-    for owner in _local_ids():
+    for owner in list(_ids()):
         animation = getattr(owner, "animation_data", None)
-        if animation is None:
+        if animation is None or not any(_runs_python(curve.driver) for curve in animation.drivers):
             continue
-        for curve in list(animation.drivers):
-            driver = curve.driver
-            if driver.type == "SCRIPTED" and not driver.is_simple_expression:  # needs Python to evaluate
-                changes.append(f"Python driver on {owner.name!r} {curve.data_path}[{curve.array_index}] removed")
-                animation.drivers.remove(curve)
+        owner = _made_local(owner, changes)
+        animation = owner.animation_data
+        for curve in [curve for curve in animation.drivers if _runs_python(curve.driver)]:
+            changes.append(f"Python driver on {owner.name!r} {curve.data_path}[{curve.array_index}] removed")
+            animation.drivers.remove(curve)
     return changes
 
 
-def _local_ids():
-    """Every local data-block of the open file, and the node trees embedded in them."""
+def _runs_python(driver: bpy.types.Driver) -> bool:
+    return driver.type == "SCRIPTED" and not driver.is_simple_expression
+
+
+def _made_local(block: bpy.types.ID, changes: list[str]) -> bpy.types.ID:
+    """`block`, made local when it is linked from a library (saying so in `changes`)."""
+    if block.library is None:
+        return block
+    library = bpy.path.abspath(block.library.filepath)
+    local = block.make_local() or block
+    changes.append(f"{local.name!r}, linked from {library}, is now local: it held a script")
+    return local
+
+
+def _ids():
+    """Every data-block of the open file, linked ones too, and the node trees embedded in them."""
     for name in dir(bpy.data):
         collection = getattr(bpy.data, name, None)
         if not isinstance(collection, bpy.types.bpy_prop_collection):
             continue
         for block in collection:
-            if not isinstance(block, bpy.types.ID) or block.library is not None:
+            if not isinstance(block, bpy.types.ID):
                 continue
             yield block
             embedded = getattr(block, "node_tree", None)
@@ -203,24 +369,33 @@ def _local_ids():
                 yield embedded
 
 
-def save(path: Path) -> None:
+def save(temp: Path, path: Path, mark: str) -> None:
+    """Write the open file to `temp` in `path`'s format, carrying `mark`."""
+    blend = path.suffix.lower() == ".blend"
+    if blend:
+        bpy.context.scene[marks.MARK_KEY] = mark
     try:
-        with file_safety.atomic_output(path) as temp, quiet():
-            if path.suffix.lower() == ".blend":
+        with quiet():
+            if blend:
                 # A fresh temporary name: Blender keeps no `.blend1` backup of a file that was not there.
-                outcome = bpy.ops.wm.save_as_mainfile(filepath=str(temp), check_existing=False, copy=True)
+                # Uncompressed whatever the input was, so that a batch can find the mark without Blender.
+                outcome = bpy.ops.wm.save_as_mainfile(
+                    filepath=str(temp), check_existing=False, copy=True, compress=False
+                )
             else:
                 # Without the keyed physics hand-off: glTF has no rigid bodies to hand over to.
                 outcome = bpy.ops.export_scene.gltf(
                     filepath=str(temp), export_format="GLB", use_selection=False, export_animations=False
                 )
-            if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
-                file_safety.raise_if_interrupted()
-                raise CommandError(f"could not write {path}")
     except (RuntimeError, OSError) as error:
-        file_safety.raise_if_interrupted()
+        interrupts.checkpoint()
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")
         raise CommandError(f"could not write {path}: {reason}") from None
+    interrupts.checkpoint()
+    if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
+        raise CommandError(f"could not write {path}")
+    if not blend:
+        marks.mark_glb(temp, mark)
 
 
 @contextlib.contextmanager

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..core.fracture.fracture import MAX_RECURSION, FractureOptions
-from ..core.fracture.planes import ShatterOptions
+from ..core.fracture.planes import ShatterOptions, check_cut_settings
 from ..cut.errors import CommandError
-from . import file_safety
+from . import file_safety, input_checks
 
 INPUT_SUFFIXES = (".blend", ".glb", ".gltf", ".obj", ".fbx", ".stl", ".ply")
 OUTPUT_SUFFIXES = (".blend", ".glb")
@@ -46,13 +46,10 @@ class BakeOptions:
             raise CommandError(f"--pieces must be between 2 and {MAX_PIECES}, got {self.pieces}")
         if self.seed < 0:
             raise CommandError(f"--seed must not be negative, got {self.seed}")
-        for flag, value in (("--jitter", self.jitter), ("--min-size", self.min_size)):
-            if not math.isfinite(value):
-                raise CommandError(f"{flag} must be a finite number, got {value}")
-        if not 0.0 <= self.jitter <= 1.0:
-            raise CommandError(f"--jitter must be between 0 and 1, got {self.jitter:g}")
-        if self.min_size < 0.0:
-            raise CommandError(f"--min-size must not be negative, got {self.min_size:g}")
+        try:
+            check_cut_settings(self.jitter, self.min_size, names=("--jitter", "--min-size"))
+        except ValueError as error:
+            raise CommandError(str(error)) from None
         repeated = sorted({name for name in self.objects if self.objects.count(name) > 1})
         if repeated:
             raise CommandError(f"--object {repeated[0]!r} is given more than once")
@@ -98,8 +95,7 @@ class BakeOptions:
             "--min-size",
             repr(self.min_size),
         ]
-        for name in self.objects:
-            flags += ["--object", name]
+        flags += [f"--object={name}" for name in self.objects]  # one word: a name may start with "-"
         if self.passive:
             flags.append("--passive")
         if not self.physics:
@@ -107,9 +103,10 @@ class BakeOptions:
         return flags + self.fracture_flags()
 
 
-def asset_seed(file_name: str, seed: int) -> int:
-    """The shatter seed of one asset: the same for a file baked alone or in a batch, different per file name."""
-    digest = hashlib.blake2b(f"{seed}\0{file_name}".encode(), digest_size=8).digest()
+def asset_seed(name: str, seed: int) -> int:
+    """The shatter seed of one asset, from its name (its path relative to a batch's folder, or its file name):
+    the same wherever it is baked, different per name."""
+    digest = hashlib.blake2b(f"{seed}\0{name}".encode(), digest_size=8).digest()
     return int.from_bytes(digest, "little") >> (64 - SEED_BITS)
 
 
@@ -118,6 +115,7 @@ def check_paths(input_path: Path, output_path: Path, inputs: Iterable[Path] = ()
 
     `inputs`: every input of the run, none of which the output may replace.
     """
+    file_safety.check_name_lengths(input_path, "input")
     if not input_path.is_file():
         raise CommandError(f"input file not found: {input_path}")
     if input_path.suffix.lower() not in INPUT_SUFFIXES:
@@ -127,3 +125,4 @@ def check_paths(input_path: Path, output_path: Path, inputs: Iterable[Path] = ()
     if output_path.suffix.lower() not in OUTPUT_SUFFIXES:
         raise CommandError(f"unknown output format {output_path.suffix or '(none)'!r}; use .blend or .glb")
     file_safety.check_output(output_path, [input_path, *inputs], overwrite)
+    input_checks.check_input(input_path)
