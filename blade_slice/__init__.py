@@ -32,6 +32,9 @@ _BLENDER_MODULES = (
 _PUBLIC = {
     "slice_object": "cut.slicing",
     "shatter_object": "cut.shatter",
+    "shatter_objects": "cut.shatter",
+    "FractureOptions": "core.fracture.fracture",
+    "OutputOptions": "cut.shatter",
     "cut_along_stroke": "ui.blade_mode",
     "blade_stay": "ui.blade_mode",
     "SliceError": "cut.errors",

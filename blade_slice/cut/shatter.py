@@ -275,6 +275,9 @@ class Shatter:
         fragments.adopt_children(obj, objects)
         if not launched:
             fragments.retire_source(obj, self.options.keep_source, context)
+        elif not self.options.keep_source and scene.frame_current <= scene.rigidbody_world.point_cache.frame_start:
+            # Shattered on the simulation's first frame: no frame before it shows the whole object again.
+            fragments.remove_object(obj)
         return objects
 
     def _collections(self, scene, transaction: CutTransaction) -> list:

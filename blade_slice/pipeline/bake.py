@@ -23,6 +23,7 @@ from pathlib import Path
 import bmesh
 import bpy
 import numpy as np
+from mathutils import Vector
 
 from ..cut import fragments
 from ..cut.errors import CommandError, SliceError
@@ -104,6 +105,8 @@ def bake(
         result.objects = len(targets)
         if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
             result.disarmed += disarm()
+            if options.ground and options.physics:
+                add_ground(bpy.context.scene)
         else:  # nor rigid bodies: the collision helpers and glue would be stray empties there
             for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj) or obj.get(GLUE_KEY)]:
                 fragments.remove_object(helper)
@@ -113,6 +116,46 @@ def bake(
     stages.reached("renamed")
     result.bake_seconds = time.perf_counter() - began
     return result
+
+
+GROUND_NAME = "Bake Ground"
+GROUND_KEY = "blade_slice_bake_ground"  # custom property marking the ground: a bake of a baked file leaves it
+GROUND_MARGIN = 2.0  # the ground reaches this many times the pieces' extent round them
+GROUND_DEPTH = 0.25  # its thickness, as a fraction of their extent
+
+
+def add_ground(scene: bpy.types.Scene) -> bpy.types.Object | None:
+    """A passive ground plane just under the scene's rigid bodies, in a collection of its own (so that linking
+    the pieces brings no ground along): opened and played, the baked file shows them fall and rest."""
+    world = scene.rigidbody_world
+    bodies = (
+        [obj for obj in world.collection.objects if obj.rigid_body is not None] if world and world.collection else []
+    )
+    if not bodies:
+        return None
+    corners = np.array([obj.matrix_world @ Vector(corner) for obj in bodies for corner in obj.bound_box])
+    low, high = corners.min(axis=0), corners.max(axis=0)
+    half = (1.0 + GROUND_MARGIN) * np.maximum((high - low)[:2] / 2, 1e-3)
+    # A slab, its top just under the pieces: a plane's box has no thickness, and pieces resting on it from
+    # the first frame sank through it.
+    depth = max(float(np.max(high - low)), 1e-3) * GROUND_DEPTH
+    x, y = half
+    # Centred on its origin: Blender's box shape is (from the object's dimensions, about its origin).
+    vertices = [(sx * x, sy * y, sz * depth / 2) for sz in (-1, 1) for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    faces = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    mesh = bpy.data.meshes.new(GROUND_NAME)
+    mesh.from_pydata(vertices, [], faces)
+    ground = bpy.data.objects.new(GROUND_NAME, mesh)
+    ground[GROUND_KEY] = True
+    ground[fragments.UNCUTTABLE_PROPERTY] = True  # nor does the blade cut it
+    ground.location = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, low[2] - depth / 2)
+    collection = bpy.data.collections.new(GROUND_NAME)
+    scene.collection.children.link(collection)
+    collection.objects.link(ground)
+    world.collection.objects.link(ground)
+    ground.rigid_body.type = "PASSIVE"
+    ground.rigid_body.collision_shape = "BOX"
+    return ground
 
 
 def _step(stage: str) -> None:
@@ -428,7 +471,7 @@ def _targets(names: tuple[str, ...]) -> tuple[list, list[str]]:
             raise CommandError(f"no object named {missing[0]!r} in the input")
         candidates = [bpy.data.objects[n] for n in names]
     else:
-        candidates = [obj for obj in bpy.context.scene.objects if obj.type == "MESH"]
+        candidates = [obj for obj in bpy.context.scene.objects if obj.type == "MESH" and not obj.get(GROUND_KEY)]
     protected = fragments.protected_collections()
     targets, skipped = [], []
     for obj in candidates:

@@ -33,6 +33,7 @@ class BakeOptions:
     jitter: float = ShatterOptions.jitter
     min_size: float = ShatterOptions.min_size
     passive: bool = False
+    ground: bool = True  # a passive ground under the pieces of a .blend with physics (`bake.add_ground`)
     physics: bool = True
     pattern: str = FractureOptions.pattern.lower()
     source: str = FractureOptions.source.lower()
@@ -100,6 +101,8 @@ class BakeOptions:
             flags.append("--passive")
         if not self.physics:
             flags.append("--no-physics")
+        if not self.ground:
+            flags.append("--no-ground")
         return flags + self.fracture_flags()
 
 

@@ -101,6 +101,12 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         "--no-physics", action="store_true", help="give the pieces no rigid bodies (default: active rigid bodies)"
     )
     bake.add_argument(
+        "--no-ground",
+        action="store_true",
+        help="leave out the passive ground a baked .blend with physics gets under its pieces, in its own "
+        "collection, so that pressing play shows them fall and rest (default: the ground is added)",
+    )
+    bake.add_argument(
         "--overwrite", action="store_true", help="replace outputs that exist (default: an existing output is kept)"
     )
     fracture = bake.add_argument_group("fracture")
@@ -238,6 +244,7 @@ def _bake(args: argparse.Namespace, command: str) -> int:
         jitter=args.jitter,
         min_size=args.min_size,
         passive=args.passive,
+        ground=not args.no_ground,
         physics=not args.no_physics,
         pattern=args.pattern,
         source=args.source,
@@ -317,6 +324,12 @@ def _bake_here(asset: batch.Asset, options: BakeOptions, progress: bool) -> floa
     asset.status, asset.result, asset.seconds = batch.BAKED, result.to_json(), result.bake_seconds
     for line in result.skipped + result.disarmed + result.notes:
         print(f"note: {line}", file=sys.stderr)
+    counts = ", ".join(f"{name} {count}" for name, count in result.object_pieces.items())
+    print(  # the summary: --quiet keeps it, and the errors
+        f"{result.pieces} pieces from {result.objects} object(s) ({counts}) in {result.bake_seconds:.2f} s "
+        f"-> {asset.output}",
+        file=sys.stderr,
+    )
     return result.bake_seconds
 
 

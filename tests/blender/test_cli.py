@@ -23,6 +23,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402  (only there with bpy)
+from mathutils import Vector  # noqa: E402
 
 from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
 from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
@@ -30,7 +31,7 @@ from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics.collision_shapes import HELPER_KEY  # noqa: E402
 from blade_slice.pipeline import cli, marks  # noqa: E402
-from blade_slice.pipeline.bake import load  # noqa: E402
+from blade_slice.pipeline.bake import GROUND_NAME, load  # noqa: E402
 from blade_slice.pipeline.bake_options import MAX_PIECES  # noqa: E402
 from blade_slice.pipeline.marks import glb_json  # noqa: E402
 
@@ -145,8 +146,30 @@ def test_each_input_format_bakes_to_a_blend(inputs, tmp_path, extension):
     check_pieces(pieces, inputs["volume"])
     assert {p[ROOT_KEY].lower() for p in pieces} == {"ball"}  # STL and PLY name it after the file
     assert all(p.rigid_body is not None and p.rigid_body.type == "ACTIVE" for p in pieces)
-    # The source is gone; what is left besides the pieces are their collision helpers.
-    assert [o.name for o in bpy.data.objects if o.type == "MESH" and CUTS_KEY not in o and HELPER_KEY not in o] == []
+    # The source is gone; what is left besides the pieces are their collision helpers and the ground.
+    others = [o.name for o in bpy.data.objects if o.type == "MESH" and CUTS_KEY not in o and HELPER_KEY not in o]
+    assert others == [GROUND_NAME]
+
+
+def test_a_baked_blend_stands_its_pieces_on_a_ground_they_rest_on(inputs, tmp_path):
+    output = tmp_path / "pieces.blend"
+    assert bake(inputs["blend"], "-o", output, "--pieces", PIECES, "--seed", 3) == cli.EXIT_OK
+    pieces = open_pieces(output)
+    ground = bpy.data.objects[GROUND_NAME]
+    assert ground.rigid_body.type == "PASSIVE"
+    world = bpy.context.scene.rigidbody_world.collection
+    assert {c.name for c in ground.users_collection} == {GROUND_NAME, world.name}  # the pieces' collection: not
+    scene = bpy.context.scene
+    for frame in range(scene.frame_start, scene.frame_start + 60):  # played as opened: they fall and rest
+        scene.frame_set(frame)
+    floor = max((ground.matrix_world @ Vector(corner)).z for corner in ground.bound_box)  # its top
+    lowest = min(world_positions(piece)[:, 2].min() for piece in pieces)
+    assert floor - 0.05 < lowest < floor + 0.1  # resting on it (hulls sit a few cm into the mesh's curve)
+
+    output = tmp_path / "no_ground.blend"
+    assert bake(inputs["blend"], "-o", output, "--pieces", PIECES, "--no-ground") == cli.EXIT_OK
+    open_pieces(output)
+    assert GROUND_NAME not in bpy.data.objects
 
 
 @pytest.mark.parametrize("extension", list(EXPORTERS))
@@ -711,7 +734,9 @@ def test_quiet_keeps_the_summary_and_the_errors(inputs, tmp_path, capsys):
     output = tmp_path / "pieces.blend"
     assert bake(inputs["glb"], "-o", output, "--pieces", PIECES) == cli.EXIT_OK  # bake() passes --quiet
     (summary,) = capsys.readouterr().err.splitlines()
-    assert summary.startswith(f"{PIECES} pieces from 1 object(s) in ") and summary.endswith(f"-> {output}")
+    assert summary.startswith(f"{PIECES} pieces from 1 object(s) (Ball {PIECES}) in ") and summary.endswith(
+        f"-> {output}"
+    )
     assert bake(inputs["glb"], "-o", output) == cli.EXIT_ERROR
     (error,) = capsys.readouterr().err.splitlines()
     assert error.endswith("already exists; pass --overwrite to replace it")

@@ -278,7 +278,7 @@ def test_the_cli_command_bakes_like_python_dash_m(report: dict, tmp_path: Path) 
     assert outcome["add-on still enabled"] and outcome["operator still registered"]  # loading reset no preferences
     assert outcome["failure exit code"] == 1
     summary, error = outcome["stderr"].strip().splitlines()  # of the bake, then of the failure
-    assert summary.startswith("4 pieces from 1 object(s) in ")  # --quiet keeps the summary
+    assert summary.startswith("4 pieces from 1 object(s) (Sphere 4) in ")  # --quiet keeps the summary
     assert (
         error
         == f"blender -c blade_slice bake: error: input file not found: {Path(outcome['input']).parent / 'missing.glb'}"
@@ -296,7 +296,7 @@ def test_the_cli_command_bakes_like_python_dash_m(report: dict, tmp_path: Path) 
 
     def pieces(path) -> list:
         bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
-        objects = sorted((o for o in bpy.data.objects if o.type == "MESH"), key=lambda o: o.name)
+        objects = sorted((o for o in bpy.data.objects if "blade_slice_cuts" in o), key=lambda o: o.name)
         return [np.array([o.matrix_world @ v.co for v in o.data.vertices]) for o in objects]
 
     through_blender, through_python = pieces(outcome["output"]), pieces(module_output)

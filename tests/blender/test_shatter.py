@@ -139,6 +139,23 @@ def test_physics_pieces_are_rigid_bodies_ready_to_fall(ball):
     assert all(p.matrix_world.translation.z < z - 0.1 for p, z in zip(pieces, start))
 
 
+@pytest.mark.parametrize("keep", [False, True])
+def test_with_physics_the_original_goes_unless_kept_or_needed_by_the_frames_before(ball, keep):
+    scene = bpy.context.scene
+    pieces = shatter_object(ball, 4, seed=4, keep_source=keep)
+    assert len(pieces) == 4
+    # Shattered on the simulation's first frame: nothing before it needs the whole object.
+    assert ("Sphere" in bpy.data.objects) == keep
+    later = pieces[0]
+    for frame in range(scene.frame_current + 1, scene.frame_current + 6):
+        scene.frame_set(frame)
+    name = later.name
+    made = shatter_object(later, 2, seed=1)
+    assert len(made) == 2
+    # Later in the simulation the frames before the cut show it whole: it stays, hidden from the cut on.
+    assert name in bpy.data.objects and not bpy.data.objects[name].visible_get()
+
+
 def test_passive_pieces_rest_until_something_hits_them(ball):
     pieces = shatter_object(ball, 8, seed=4, start_deactivated=True)
     scene = bpy.context.scene
