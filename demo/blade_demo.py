@@ -378,4 +378,5 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # The files are written: skip the interpreter's teardown, in which bpy 4.2 can crash after rendering.
+    compat.leave_without_teardown(main())

@@ -22,18 +22,15 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-import bmesh  # noqa: E402  (only there with bpy)
 from mathutils import Vector  # noqa: E402
 
-from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
-from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
-from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics.collision_shapes import HELPER_KEY  # noqa: E402
 from blade_slice.pipeline import cli, marks  # noqa: E402
 from blade_slice.pipeline.bake import GROUND_NAME, load  # noqa: E402
 from blade_slice.pipeline.bake_options import MAX_PIECES  # noqa: E402
 from blade_slice.pipeline.marks import glb_json  # noqa: E402
+from tests.support.pieces import is_closed, world_positions, world_volume  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 PIECES = 5
@@ -52,11 +49,6 @@ EXPORTERS = {
 
 # Registered, so that `cli.main` finds the add-on registered and leaves registration to the tests.
 pytestmark = pytest.mark.usefixtures("registered_addon")
-
-
-def world_volume(obj) -> float:
-    data, _ = mesh_io.read_mesh(obj)
-    return mass_properties(data).volume * abs(float(np.linalg.det(np.array(obj.matrix_world)[:3, :3])))
 
 
 @pytest.fixture(scope="module")
@@ -112,15 +104,6 @@ def import_glb(path: Path) -> list:
     return [o for o in bpy.data.objects if o.type == "MESH"]
 
 
-def is_closed(mesh) -> bool:
-    bm = bmesh.new()
-    try:
-        bm.from_mesh(mesh)
-        return len(bm.faces) > 0 and all(edge.is_manifold and edge.is_contiguous for edge in bm.edges)
-    finally:
-        bm.free()
-
-
 def check_pieces(pieces: list, volume: float, welded: bool = True) -> None:
     """`welded=False` for glTF: it splits vertices where normals or UVs do, so only the surface is closed."""
     assert len(pieces) == PIECES
@@ -128,11 +111,6 @@ def check_pieces(pieces: list, volume: float, welded: bool = True) -> None:
         assert piece.data.validate(verbose=True) is False
         assert is_closed(piece.data) or not welded
     assert sum(world_volume(p) for p in pieces) == pytest.approx(volume, rel=VOLUME_RELATIVE)
-
-
-def world_positions(obj) -> np.ndarray:
-    data, _ = mesh_io.read_mesh(obj)
-    return transform_points(np.array(obj.matrix_world), data.positions)
 
 
 # -- round trips --------------------------------------------------------------------

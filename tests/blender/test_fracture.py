@@ -13,16 +13,13 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-import bmesh  # noqa: E402  (only there with bpy)
 
 from blade_slice.core.fracture.fracture import FractureOptions  # noqa: E402
-from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
-from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
 from blade_slice.cut.fragments import ROOT_KEY  # noqa: E402
 from blade_slice.cut.shatter import OutputOptions, shatter_object, shatter_objects  # noqa: E402
 from blade_slice.cut.slicing import slice_object  # noqa: E402
-from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics import glue  # noqa: E402
+from tests.support.pieces import is_closed, world_positions, world_volume  # noqa: E402
 from tests.support.reference_models import REFERENCE_MODELS, reference_model  # noqa: E402
 
 VOLUME_RELATIVE = 1e-5  # positions are float32 in object space
@@ -33,25 +30,6 @@ pytestmark = pytest.mark.usefixtures("registered_addon")
 
 def pieces_of(source_name: str) -> list:
     return [obj for obj in bpy.data.objects if obj.type == "MESH" and obj.get(ROOT_KEY) == source_name]
-
-
-def world_volume(obj) -> float:
-    data, _ = mesh_io.read_mesh(obj)
-    return mass_properties(data).volume * abs(float(np.linalg.det(np.array(obj.matrix_world)[:3, :3])))
-
-
-def world_positions(obj) -> np.ndarray:
-    data, _ = mesh_io.read_mesh(obj)
-    return transform_points(np.array(obj.matrix_world), data.positions)
-
-
-def is_closed(mesh) -> bool:
-    bm = bmesh.new()
-    try:
-        bm.from_mesh(mesh)
-        return all(edge.is_manifold and edge.is_contiguous for edge in bm.edges) and len(bm.faces) > 0
-    finally:
-        bm.free()
 
 
 def touching_pairs(pieces: list, tolerance: float) -> set:

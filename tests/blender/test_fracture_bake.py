@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-import bmesh  # noqa: E402  (only there with bpy)
 
 from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
@@ -22,6 +21,7 @@ from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics.glue import GLUE_KEY  # noqa: E402
 from blade_slice.pipeline import cli  # noqa: E402
 from tests.support import primitives  # noqa: E402
+from tests.support.pieces import is_closed  # noqa: E402
 from tests.support.reference_models import reference_model  # noqa: E402
 
 VOLUME_RELATIVE = 1e-5
@@ -41,15 +41,6 @@ def volume(obj) -> float:
 def open_pieces(path: Path) -> list:
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     return sorted((o for o in bpy.data.objects if CUTS_KEY in o), key=lambda o: o.name)
-
-
-def is_closed(mesh) -> bool:
-    bm = bmesh.new()
-    try:
-        bm.from_mesh(mesh)
-        return all(edge.is_manifold and edge.is_contiguous for edge in bm.edges) and len(bm.faces) > 0
-    finally:
-        bm.free()
 
 
 @pytest.fixture(scope="module")

@@ -15,18 +15,15 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-import bmesh  # noqa: E402  (only there with bpy)
 
 import blade_slice.core.fracture.planes as core_shatter  # noqa: E402
 from blade_slice.core.fracture.planes import ShatterOptions  # noqa: E402
-from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
-from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
 from blade_slice.cut import shatter as shatter_module  # noqa: E402
 from blade_slice.cut.cap_material import CAP_TAG  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
 from blade_slice.cut.shatter import BLADE_OT_shatter, Shatter, shatter_object  # noqa: E402
 from blade_slice.cut.slicing import SliceError, SliceOptions  # noqa: E402
-from blade_slice.mesh import mesh_io  # noqa: E402
+from tests.support.pieces import is_closed, world_positions, world_volume  # noqa: E402
 
 # Positions are float32 in object space: volumes of a few units agree to about 1e-6 relative.
 VOLUME_RELATIVE = 1e-5
@@ -45,26 +42,6 @@ def ball(add_primitive):
 
 
 # -- looking at the result --------------------------------------------------------
-
-
-def world_volume(obj) -> float:
-    data, _ = mesh_io.read_mesh(obj)
-    return mass_properties(data).volume * abs(float(np.linalg.det(np.array(obj.matrix_world)[:3, :3])))
-
-
-def world_positions(obj) -> np.ndarray:
-    data, _ = mesh_io.read_mesh(obj)
-    return transform_points(np.array(obj.matrix_world), data.positions)
-
-
-def is_closed(mesh) -> bool:
-    """Every edge joins exactly two faces wound the same way (bmesh's own judgement)."""
-    bm = bmesh.new()
-    try:
-        bm.from_mesh(mesh)
-        return all(edge.is_manifold and edge.is_contiguous for edge in bm.edges) and len(bm.faces) > 0
-    finally:
-        bm.free()
 
 
 def cap_slot_of(piece) -> int:
