@@ -155,12 +155,9 @@ def _key_launch(
     back = quat_multiply(quat_from_rotation_vector(-launch.angular * step), quaternion)
     if float(np.dot(back, quaternion)) < 0.0:
         back = -back
-    # Shown at its cut pose on the cut's frame, as the artist saw the stroke land: Bullet first meets the
-    # piece on the next step, parked there, and as a ghost before this frame it touches nothing.
-    parked = center - launch.velocity * step
-    frames = sorted({min(start, frame - 1), frame - 1}) + [frame, frame + 1, frame + 2]
-    locations = [parked] * (len(frames) - 3) + [center, parked, center]
-    quaternions = [back] * (len(frames) - 3) + [quaternion, back, quaternion]
+    frames = [min(start, frame), frame + 1, frame + 2]
+    locations = [center - launch.velocity * step, center - launch.velocity * step, center]
+    quaternions = [back, back, quaternion]
     for i in range(3):
         fcurves.key_values(obj, "location", frames, [x[i] for x in locations], "LINEAR", i)
     for i in range(4):

@@ -87,7 +87,8 @@ def slice_default_cube() -> dict:
     scene = bpy.context.scene
     before = {obj.name for obj in scene.objects}
     try:
-        result = bpy.ops.blade.slice(plane_co=(0, 0, 0), plane_no=(0, 0, 1))
+        # Without physics: pieces with physics are shown one launch step back until Bullet takes them (docs/physics.md).
+        result = bpy.ops.blade.slice(plane_co=(0, 0, 0), plane_no=(0, 0, 1), physics=False)
     except Exception as error:  # the report carries it to the test
         return {"error": f"{type(error).__name__}: {error}"}
     bpy.context.view_layer.update()
