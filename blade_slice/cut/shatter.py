@@ -25,6 +25,7 @@ from ..physics import collision_shapes, glue, handoff, rigid_bodies
 from ..ui.operators import SliceProps
 from . import events, fragments, point_sources
 from .cap_material import cap_slot_index, existing_cap_material
+from .errors import errors_named, named_error
 from .slicing import (
     CutTransaction,
     SliceError,
@@ -135,10 +136,8 @@ class Shatter:
         self.output = output or OutputOptions()
         check_sliceable(obj)
         if options.physics:
-            try:
+            with errors_named(obj.name):
                 handoff.check_world(context.scene)
-            except ValueError as error:
-                raise SliceError(f"{obj.name}: {error}") from None
         elif self.output.glue > 0:
             raise SliceError(f"{obj.name}: glue holds rigid bodies together: turn Physics on, or Glue off")
         if not (np.isfinite(self.output.glue) and self.output.glue >= 0):
@@ -168,7 +167,7 @@ class Shatter:
         local = replace(
             fracture, margin=fracture.margin / scale, cursor_radius=fracture.cursor_radius / scale, cursor=cursor
         )
-        try:
+        with errors_named(obj.name):
             self.steps = fracture_steps(
                 data,
                 replace(settings, min_size=min_size, view_direction=view),
@@ -182,8 +181,6 @@ class Shatter:
                 uv_matrix=self.matrix,
                 cap_uv_maps=projected_uv_maps(obj, data, self.options.cap_uv_maps),
             )
-        except ValueError as error:
-            raise SliceError(f"{obj.name}: {error}") from None
         self.result = None
         self.dropped = 0  # pieces left out as slivers (`SliceOptions.sliver_size`)
         self.done, self.total = 0, max(settings.pieces - (fracture.pattern == "PLANES"), 0)
@@ -210,7 +207,7 @@ class Shatter:
                 self.result = finished.value
                 return True
             except ValueError as error:
-                raise SliceError(f"{self.obj.name}: {error}") from None
+                raise named_error(self.obj.name, error) from None
             if on_cut is not None:
                 on_cut(self.done)
             if seconds is not None and time.perf_counter() - began > seconds:

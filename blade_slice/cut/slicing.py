@@ -32,7 +32,7 @@ from ..physics.motion_record import Motion
 from ..ui.preferences import DEFAULT_SEPARATION_SPEED, get_preferences
 from . import events, fragments
 from .cap_material import cap_slot_index, default_cap_material, existing_cap_material
-from .errors import SliceError
+from .errors import SliceError, errors_named, named_error
 
 # m: a piece whose bounding box's diagonal is shorter is a sliver. Smaller bodies jitter and tunnel in Bullet,
 # whose collision margin is 4 cm by default.
@@ -102,10 +102,8 @@ def ready_for_physics(scene: bpy.types.Scene) -> None:
 def read_mesh_to_cut(obj, depsgraph, evaluated: bool) -> tuple[MeshData, mesh_io.MeshInfo]:
     """`mesh_io.read_mesh`, with a mesh the core refuses (a face that uses a vertex twice, two edges between the
     same vertices: what Blender's own validate would change) reported as a SliceError naming the object."""
-    try:
+    with errors_named(obj.name, " (Mesh.validate() repairs it)"):
         return mesh_io.read_mesh(obj, depsgraph, evaluated=evaluated)
-    except ValueError as error:
-        raise SliceError(f"{obj.name}: {error} (Mesh.validate() repairs it)") from None
 
 
 def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, motion: Motion | None = None):
@@ -129,15 +127,13 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
         obj.update_from_editmode()
     data, info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get(), options.use_evaluated)
     matrix = np.array(obj.matrix_world, dtype=np.float64)
-    try:
+    with errors_named(obj.name):
         local_co, local_no = plane_to_local(matrix, plane_co, plane_no)
-    except ValueError as error:
-        raise SliceError(f"{obj.name}: {error}") from None
 
     # The shared material is made only once a cut happens, so a miss leaves no trace.
     source_materials = [slot.material for slot in obj.material_slots]
     cap_index = cap_slot_index(source_materials, options.cap_material or existing_cap_material())
-    try:
+    with errors_named(obj.name):
         result = slice_mesh(
             data,
             local_co,
@@ -149,16 +145,12 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
             uv_matrix=matrix,
             cap_uv_maps=projected_uv_maps(obj, data, options.cap_uv_maps),
         )
-    except ValueError as error:
-        raise SliceError(f"{obj.name}: {error}") from None
     if result.missed:
         return None
 
     if options.physics:
-        try:
+        with errors_named(obj.name):
             ready_for_physics(scene)
-        except SliceError as error:
-            raise SliceError(f"{obj.name}: {error}") from None
         if motion is None:
             motion = handoff.source_motions([obj], scene)[0]
     sides = [
@@ -251,7 +243,7 @@ class CutTransaction:
         if self._new_material is not None and self._new_material.users == 0:
             bpy.data.materials.remove(self._new_material)
         if isinstance(error, ValueError) and not isinstance(error, SliceError):
-            raise SliceError(f"{self.source_name}: {error}") from None
+            raise named_error(self.source_name, error) from None
         return False
 
 
