@@ -204,7 +204,9 @@ def build_scene(frames: int) -> bpy.types.Scene:
 
 
 def _ground(scene) -> None:
-    bpy.ops.mesh.primitive_plane_add(size=14.0)
+    # A slab with its top at z = 0, not a plane: a plane's box shape has no thickness, and pieces resting
+    # on it sank into it.
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, -0.25), scale=(14.0, 14.0, 0.5))
     ground = bpy.context.active_object
     ground.name = "Ground"
     ground.data.materials.append(_material("Floor", (0.18, 0.19, 0.22, 1)))

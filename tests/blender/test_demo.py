@@ -139,8 +139,8 @@ def test_the_contact_sheet_holds_the_frames_in_order(run):
         top = (rows - 1 - row) * demo.HEIGHT  # image rows run bottom up
         tile = sheet[top : top + demo.HEIGHT - LABEL_ROWS, column * demo.WIDTH : (column + 1) * demo.WIDTH]
         differences = [np.abs(tile - frame[: demo.HEIGHT - LABEL_ROWS]).mean() for frame in frames]
-        # JPEG at quality 90 is off by about 0.9/255 on average; the nearest other frame by 1.6/255
-        assert differences[k] < 1.25 / 255 and np.argmin(differences) == k, differences
+        # JPEG at quality 90 is off by about 0.9-1.3/255 on average; the nearest other frame by 4/255 or more
+        assert differences[k] < 1.5 / 255 and np.argmin(differences) == k, differences
 
 
 def clip_frames(path: Path) -> list[np.ndarray]:
