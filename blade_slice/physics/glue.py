@@ -53,17 +53,6 @@ def glue_pieces(
     return made
 
 
-def glue_of(obj: bpy.types.Object) -> list[bpy.types.Object]:
-    """The glue constraints that hold `obj`."""
-    return [
-        empty
-        for empty in bpy.data.objects
-        if empty.get(GLUE_KEY)
-        and empty.rigid_body_constraint is not None
-        and obj in (empty.rigid_body_constraint.object1, empty.rigid_body_constraint.object2)
-    ]
-
-
 def break_glue(source_name: str, _upper, _lower, _plane_co, _plane_no) -> None:
     """A slice listener: the glue of the piece just cut breaks at this frame (removed if the piece is gone)."""
     scene = bpy.context.scene

@@ -100,11 +100,6 @@ def pick(points: np.ndarray, count: int, rng: np.random.Generator, spacing: floa
     return distinct[np.sort(chosen)]
 
 
-def check_count(count: int, what: str = "the number of points") -> None:
-    if count < 1:
-        raise ValueError(f"{what} must be at least 1, got {count}")
-
-
 def _rejected(mesh: MeshData, count: int, draw) -> np.ndarray:
     return _kept(count, draw, lambda points: inside(mesh, points))
 
