@@ -35,6 +35,7 @@ from blade_slice.core.fracture.points import random_in_volume  # noqa: E402
 from blade_slice.core.fracture.voronoi import voronoi_steps  # noqa: E402
 from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
 from tests.support import primitives  # noqa: E402
+from tests.support.steps import run  # noqa: E402
 
 PIECES = 64
 SEED = 1
@@ -44,14 +45,6 @@ TARGET = 10.0
 
 def test_mesh():
     return primitives.uv_sphere(160, 158, triangulate=True)  # 50,240 triangles
-
-
-def run(steps):
-    while True:
-        try:
-            next(steps)
-        except StopIteration as finished:
-            return finished.value
 
 
 def ours_voronoi(mesh, seeds):

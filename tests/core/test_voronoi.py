@@ -21,17 +21,10 @@ from blade_slice.core.mesh.mass import volume_and_center
 from blade_slice.core.mesh.mesh_data import MeshData
 from tests.support import primitives
 from tests.support.reference_models import REFERENCE_MODELS, reference_model
+from tests.support.steps import run
 
 VOLUME_RELATIVE = 1e-6
 CAP_MATERIAL = 2
-
-
-def run(steps):
-    while True:
-        try:
-            next(steps)
-        except StopIteration as finished:
-            return finished.value
 
 
 def fracture(mesh: MeshData, pieces: int, seed: int = 0, **options) -> FractureResult:
