@@ -2,7 +2,7 @@
 // Flamenco job type: bake a folder of assets into pre-fractured pieces with the blade_slice
 // extension, one task per asset. Copy this file into the `scripts/` folder next to the
 // flamenco-manager executable. Every task runs the command `bake --list-commands` prints:
-//   {blender} --background --command blade_slice bake INPUT -o OUTPUT --pieces N --seed S ...
+//   {blender} --background --command blade_slice bake --output=OUTPUT --pieces N --seed S ... -- INPUT
 // The workers' Blender must have the blade_slice extension installed and enabled.
 
 const JOB_TYPE = {
@@ -22,6 +22,14 @@ const JOB_TYPE = {
     { key: "min_size", type: "float", default: 0.0, description: "Pieces smaller than this are not cut again" },
     { key: "passive", type: "bool", default: false, description: "Pieces rest until something hits them" },
     { key: "physics", type: "bool", default: true, description: "Rigid bodies on the pieces" },
+    { key: "ground", type: "bool", default: true, description: "A passive ground under the pieces of a .blend with physics" },
+    { key: "pattern", type: "string", choices: ["planes", "voronoi"], default: "planes",
+      description: "planes: repeated cuts through each piece's centre; voronoi: cells around points" },
+    { key: "source", type: "string", choices: ["random", "verts", "particles", "pencil"], default: "random",
+      description: "Where voronoi points come from" },
+    { key: "recursion", type: "int32", default: 0, description: "Break every piece again into voronoi cells, this many times" },
+    { key: "margin", type: "float", default: 0.0, description: "A gap between voronoi cells, in metres" },
+    { key: "glue", type: "float", default: 0.0, description: "Breaking threshold of Fixed constraints between touching pieces (0: no glue)" },
     { key: "resume", type: "bool", default: true,
       description: "Keep outputs newer than their input (a re-queued task does not bake again)" },
   ],
@@ -44,13 +52,21 @@ function compileJob(job) {
 function bakeArguments(settings, asset) {
   const input = joinPath(settings.input_dir, asset);
   const output = joinPath(settings.output_dir, asset.replace(/\.[^./\\]+$/, "." + settings.format));
-  const args = ["--background", "--command", "blade_slice", "bake", input, "-o", output,
+  // --output=PATH and the input after "--": a path may start with "-".
+  const args = ["--background", "--command", "blade_slice", "bake", `--output=${output}`,
     "--pieces", String(settings.pieces), "--seed", String(settings.seed),
     "--jitter", String(settings.jitter), "--min-size", String(settings.min_size)];
   if (settings.passive) args.push("--passive");
   if (!settings.physics) args.push("--no-physics");
+  if (!settings.ground) args.push("--no-ground");
+  if (settings.pattern !== "planes") args.push("--pattern", settings.pattern);
+  if (settings.source !== "random") args.push("--source", settings.source);
+  if (settings.recursion) args.push("--recursion", String(settings.recursion));
+  if (settings.margin) args.push("--margin", String(settings.margin));
+  if (settings.glue) args.push("--glue", String(settings.glue));
   args.push(`--seed-name=${asset}`); // the seed comes from the asset's path in input_dir, as in a batch
   if (settings.resume) args.push("--resume");
+  args.push("--", input);
   return args;
 }
 

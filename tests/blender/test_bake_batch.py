@@ -25,7 +25,8 @@ from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.pipeline import cli  # noqa: E402
-from blade_slice.pipeline.bake_options import asset_seed  # noqa: E402
+from blade_slice.pipeline.bake_options import BakeOptions, asset_seed  # noqa: E402
+from blade_slice.pipeline.batch import Asset, command  # noqa: E402
 from tests.support.bake_command import ROOT, bake_command  # noqa: E402
 
 FLAMENCO_JOB = ROOT / "docs" / "flamenco" / "blade_slice_bake.js"
@@ -382,12 +383,39 @@ blade_slice.unregister()  # as Blender does on quitting
 sys.exit(code)
 """)
     blender.chmod(0o755)
-    ball = next(args for args in flamenco if args[4].endswith("ball.glb"))
+    ball = next(args for args in flamenco if args[-1].endswith("ball.glb"))
     completed = subprocess.run([blender, *ball], capture_output=True, text=True, timeout=300)
     assert completed.returncode == 0, completed.stderr
     assert_same_pieces(output_of(out, "ball.glb"), output_of(batch_run["out"], "ball.glb"))
     completed = subprocess.run([blender, *ball], capture_output=True, text=True, timeout=300)  # re-queued: resumes
     assert completed.returncode == 0 and "is up to date" in completed.stderr
+
+
+@pytest.mark.skipif(NODE is None, reason="node runs the Flamenco job type script")
+def test_the_flamenco_job_passes_every_fracture_setting_and_paths_that_start_with_a_dash():
+    """Each setting reaches the command as the batch would pass it, and `-in/-a.obj` stays an input path."""
+    settings = {"input_dir": "-in", "assets": "-a.obj", "output_dir": "-out", "pieces": 9, "seed": 3}
+    settings |= {"pattern": "voronoi", "source": "verts", "recursion": 1, "margin": 0.002, "glue": 5.0}
+    settings |= {"passive": True, "physics": True, "ground": False, "resume": False}
+    (task,) = compile_flamenco_job(settings)
+    arguments = task["commands"][0]["parameters"]["args"][3:]
+    options = BakeOptions(
+        pieces=9,
+        seed=3,
+        passive=True,
+        ground=False,
+        pattern="voronoi",
+        source="verts",
+        recursion=1,
+        margin=0.002,
+        glue=5.0,
+    )
+    asset = Asset(Path("-in/-a.obj"), Path("-out/-a.blend"), seed_name="-a.obj")
+    expected = command(asset, options, prefix=[])
+    ours, theirs = parsed(arguments), parsed(expected)
+    assert ours.pop("inputs") == ["-in/-a.obj"] and ours.pop("output") == "-out/-a.blend"
+    theirs.pop("inputs"), theirs.pop("output")  # the batch's paths are absolute
+    assert ours == theirs
 
 
 # -- odd names, links and earlier outputs (issue 20) -------------------------------------------
