@@ -9,6 +9,7 @@ shown; from a script or the command line `execute` runs them in one go.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, replace
 
 import bpy
@@ -16,32 +17,19 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from mathutils import Vector
 
-from ..core.fracture.fracture import MAX_RECURSION, FractureOptions, fracture_steps
+from ..core import MeshData
+from ..core.fracture.fracture import MAX_RECURSION, FractureOptions, FractureResult, fracture_steps
 from ..core.fracture.planes import ShatterOptions
 from ..core.mesh.ragged import corners_of_faces
-from ..core.mesh.transforms import as_matrix, transform_points
+from ..core.mesh.transforms import transform_points
 from ..mesh import mesh_io
-from ..physics import collision_shapes, glue, handoff, rigid_bodies
+from ..physics import glue, handoff, rigid_bodies
+from ..ui import timed_steps
 from ..ui.operators import SliceProps
-from . import events, fragments, point_sources
-from .cap_material import cap_slot_index, existing_cap_material
-from .errors import errors_named, named_error
-from .slicing import (
-    CutTransaction,
-    SliceError,
-    SliceOptions,
-    build_fragments,
-    check_sliceable,
-    fragment_collections,
-    local_size,
-    piece_bodies,
-    projected_uv_maps,
-    read_mesh_to_cut,
-    ready_for_physics,
-    split_into_parts,
-)
-
-STEP_SECONDS = 0.05  # work per timer tick, so the UI stays responsive
+from . import events, fragments, pipeline, point_sources
+from .errors import SliceError, errors_named
+from .slicing import SliceOptions
+from .transaction import CutTransaction
 
 
 @dataclass(frozen=True)
@@ -121,166 +109,133 @@ def _split_options(pieces: int, options: dict):
 
 
 class Shatter:
-    """One shatter of one object: prepare, step the cuts, then make the pieces."""
+    """One shatter of one object through the cut pipeline: prepared here, its cuts stepped, then its pieces made."""
 
     def __init__(
         self,
-        context,
-        obj,
+        context: bpy.types.Context,
+        obj: bpy.types.Object | None,
         settings: ShatterOptions,
         options: SliceOptions,
         fracture: FractureOptions | None = None,
         output: OutputOptions | None = None,
-    ):
+    ) -> None:
         fracture = fracture or FractureOptions()
         self.output = output or OutputOptions()
-        check_sliceable(obj)
+        self.source = source = pipeline.prepare(obj, context, options)
+        self.obj, self.name, self.settings, self.options = source.obj, source.name, settings, options
+        scene = pipeline.scene_of(context)
         if options.physics:
-            with errors_named(obj.name):
-                handoff.check_world(context.scene)
+            with errors_named(self.name):
+                handoff.check_world(scene)
         elif self.output.glue > 0:
-            raise SliceError(f"{obj.name}: glue holds rigid bodies together: turn Physics on, or Glue off")
+            raise SliceError(f"{self.name}: glue holds rigid bodies together: turn Physics on, or Glue off")
         if not (np.isfinite(self.output.glue) and self.output.glue >= 0):
             raise SliceError(f"the glue's breaking threshold must be a non-negative number, got {self.output.glue}")
-        self.obj, self.name, self.settings, self.options = obj, obj.name, settings, options
-        depsgraph = context.evaluated_depsgraph_get()
-        data, self.info = read_mesh_to_cut(obj, depsgraph, self.options.use_evaluated)
-        self.matrix = as_matrix(np.array(obj.matrix_world))
-        if data.num_faces == 0:
-            raise SliceError(f"{obj.name} has no faces to cut")
-        linear = self.matrix[:3, :3]
+        if source.data.num_faces == 0:
+            raise SliceError(f"{self.name} has no faces to cut")
+        linear = source.matrix[:3, :3]
         determinant = abs(float(np.linalg.det(linear)))
         if determinant < 1e-30:
-            raise SliceError(f"{obj.name}: the object's transform is singular (a zero scale); it cannot be cut")
+            raise SliceError(f"{self.name}: the object's transform is singular (a zero scale); it cannot be cut")
         scale = determinant ** (1.0 / 3.0)  # world lengths to object lengths, on average over the axes
         min_size = settings.min_size / scale
-        if settings.pieces > 1 and np.linalg.norm(np.ptp(data.positions, axis=0)) < min_size:
-            raise SliceError(f"{obj.name} is smaller than the minimum piece size {settings.min_size:g}")
-        # The shared material is made only once the pieces are, so a cancelled shatter leaves no trace.
-        self.source_materials = [slot.material for slot in obj.material_slots]
-        self.cap_index = cap_slot_index(self.source_materials, self.options.cap_material or existing_cap_material())
+        if settings.pieces > 1 and np.linalg.norm(np.ptp(source.data.positions, axis=0)) < min_size:
+            raise SliceError(f"{self.name} is smaller than the minimum piece size {settings.min_size:g}")
         view = None
         if settings.view_direction is not None:
-            view = np.linalg.solve(linear, np.asarray(settings.view_direction, dtype=np.float64))  # into object space
-        inverse = np.linalg.inv(self.matrix)
-        cursor = tuple(transform_points(inverse, np.array([context.scene.cursor.location]))[0])
+            # into object space
+            view = tuple(np.linalg.solve(linear, np.asarray(settings.view_direction, dtype=np.float64)))
+        inverse = np.linalg.inv(source.matrix)
+        cursor = tuple(transform_points(inverse, np.array([scene.cursor.location]))[0])
         local = replace(
             fracture, margin=fracture.margin / scale, cursor_radius=fracture.cursor_radius / scale, cursor=cursor
         )
-        with errors_named(obj.name):
-            self.steps = fracture_steps(
-                data,
-                replace(settings, min_size=min_size, view_direction=view),
-                local,
-                source_points=self._source_points(context, depsgraph, fracture.source, inverse),
-                separate_parts=self.options.separate_parts,
-                cap=self.options.cap,
-                cap_material_index=self.cap_index,
-                cap_uv=self.options.cap_uv,
-                cap_uv_size=self.options.cap_uv_size,
-                uv_matrix=self.matrix,
-                cap_uv_maps=projected_uv_maps(obj, data, self.options.cap_uv_maps),
-            )
-        self.result = None
+        points = self._source_points(context, fracture.source, inverse)
+        self.steps = fracture_steps(
+            source.data,
+            replace(settings, min_size=min_size, view_direction=view),
+            local,
+            source_points=points,
+            separate_parts=options.separate_parts,
+            **source.core_options(options),
+        )
+        self.result: FractureResult | None = None
         self.dropped = 0  # pieces left out as slivers (`SliceOptions.sliver_size`)
         self.done, self.total = 0, max(settings.pieces - (fracture.pattern == "PLANES"), 0)
 
-    def _source_points(self, context, depsgraph, source: str, inverse: np.ndarray) -> np.ndarray | None:
+    def _source_points(self, context: bpy.types.Context, source: str, inverse: np.ndarray) -> np.ndarray | None:
         if source == "PARTICLES":
-            points = point_sources.particle_points(self.obj, depsgraph)
+            points = point_sources.particle_points(self.obj, context.evaluated_depsgraph_get())
         elif source == "PENCIL":
-            points = point_sources.pencil_points(context.scene)
+            points = point_sources.pencil_points(pipeline.scene_of(context))
         else:
             return None
         return transform_points(inverse, points) if len(points) else points
 
-    def advance(self, seconds: float | None = None, on_cut=None) -> bool:
+    def advance(self, seconds: float | None = None, on_cut: Callable[[int], object] | None = None) -> bool:
         """Make cuts for about `seconds` (all of them with None); True once every cut is made.
 
         `on_cut(done)` is called after each cut. A cut that cannot be made raises SliceError.
         """
-        began = time.perf_counter()
-        while True:
-            try:
-                self.done, self.total = next(self.steps)
-            except StopIteration as finished:
-                self.result = finished.value
-                return True
-            except ValueError as error:
-                raise named_error(self.obj.name, error) from None
+
+        def counted(step: tuple[int, int]) -> None:
+            self.done, self.total = step
             if on_cut is not None:
                 on_cut(self.done)
-            if seconds is not None and time.perf_counter() - began > seconds:
-                return False
+
+        with errors_named(self.name):
+            finished, result = timed_steps.run_for(self.steps, seconds, counted)
+        if finished:
+            self.result = result
+        return finished
+
+    def cuts(self) -> Generator[int, None, None]:
+        """The cuts one at a time, yielding how many are made (for `timed_steps`)."""
+        while not self.advance(0.0):
+            yield self.done
 
     def cancel(self) -> None:
         self.steps.close()
 
-    def make_pieces(self, context) -> list:
+    def make_pieces(self, context: bpy.types.Context) -> list[bpy.types.Object]:
         """The Blender objects for the finished pieces, in the output collection."""
-        obj, scene = self.obj, context.scene
+        obj, source, scene = self.obj, self.source, pipeline.scene_of(context)
+        assert self.result is not None, "make_pieces before the cuts are made"
         if len(self.result.pieces) < 2 <= self.settings.pieces:
-            raise SliceError(f"{obj.name}: no plane through it splits it")
+            raise SliceError(f"{self.name}: no plane through it splits it")
         # Pieces that start deactivated get no kinematic hand-off: it would wake them.
         launched = self.options.physics and not self.settings.start_deactivated
         if launched:
-            ready_for_physics(scene)
-        with CutTransaction(obj, self.options.cap_material) as transaction:
+            pipeline.ready_for_physics(scene)
+        with CutTransaction(obj, pipeline.cap_material_of(self.options)) as transaction:
             collections = self._collections(scene, transaction)
-            info = replace(
-                self.info,
-                materials=tuple(
-                    fragments.fragment_materials(self.source_materials, transaction.cap_material(), self.cap_index)
-                ),
-            )
-            sliver_size = local_size(self.options.sliver_size, self.matrix)
-            pieces_parts = [
-                split_into_parts((p.mesh, p.cap_faces, p.cap_edges), self.options.separate_parts, sliver_size)
-                for p in self.result.pieces
-            ]
-            self.dropped = sum(not piece_parts for piece_parts in pieces_parts)
-            parts = [part for piece_parts in pieces_parts for part in piece_parts]
-            if not parts:
-                size = self.options.sliver_size
-                raise SliceError(f"{obj.name}: every piece is smaller than the sliver size {size:g} m")
-            contacts = _part_contacts(self.result.contacts, [len(piece_parts) for piece_parts in pieces_parts])
-            made = transaction.keep(
-                build_fragments(
-                    obj, parts, info, self.matrix, collections=collections, parented=not self.options.physics
-                )
-            )
-            objects = [fragment for fragment, _ in made]
-            for fragment, (mesh, cap_faces, cap_edges) in zip(objects, parts):
+            pieces = [(p.mesh, p.cap_faces, p.cap_edges) for p in self.result.pieces]
+            made = pipeline.materialize(transaction, source, pieces, self.options, collections)
+            self.dropped = made.dropped
+            for fragment, (mesh, cap_faces, cap_edges) in zip(made.objects, made.parts):
                 self._mark_caps(fragment, mesh, cap_faces, cap_edges)
             if self.options.physics:
-                body_options, masses = piece_bodies(obj, made, self.options)
-                if launched:
-                    # In the simulation from this frame: a replay shows the whole object before it.
-                    motion = handoff.source_motions([obj], scene)[0]
-                    pieces = [handoff.Piece(fragment, 1.0, mass) for fragment, mass in zip(objects, masses)]
-                    handoff.launch_pieces(scene, obj, pieces, (0.0, 0.0, 1.0), 0.0, motion, body_options)
-                else:
-                    for fragment, mass in zip(objects, masses):
-                        rigid_bodies.make_fragment_body(
-                            scene, fragment, mass, body_options, start_deactivated=True, place=False
-                        )
-                    collision_shapes.place_helpers(scene)
+                # Launched, in the simulation from this frame: a replay shows the whole object before it.
+                launch = pipeline.Launch(handoff.source_motions([obj], scene)[0]) if launched else None
+                pipeline.give_bodies(scene, source, made, self.options, launch)
+                contacts = _part_contacts(self.result.contacts, made.part_counts)
                 if self.output.glue > 0 and contacts:
                     rigid_bodies.ensure_rigid_body_world(scene)
                     name = f"{collections[0].name} Glue"
-                    transaction.keep(glue.glue_pieces(scene, objects, contacts, self.output.glue, name))
-        fragments.adopt_children(obj, objects)
-        if not launched:
-            fragments.retire_source(obj, self.options.keep_source, context)
-        elif not self.options.keep_source and scene.frame_current <= scene.rigidbody_world.point_cache.frame_start:
+                    transaction.keep(glue.glue_pieces(scene, made.objects, contacts, self.output.glue, name))
+        pipeline.retire(source, made.objects, self.options, context, launched)
+        world = scene.rigidbody_world
+        first_frame = world is not None and scene.frame_current <= world.point_cache.frame_start
+        if launched and not self.options.keep_source and first_frame:
             # Shattered on the simulation's first frame: no frame before it shows the whole object again.
             fragments.remove_object(obj)
-        return objects
+        return made.objects
 
-    def _collections(self, scene, transaction: CutTransaction) -> list:
+    def _collections(self, scene: bpy.types.Scene, transaction: CutTransaction) -> list[bpy.types.Collection]:
         name = self.output.collection
         if not name:
-            return fragment_collections(self.obj, scene)
+            return pipeline.fragment_collections(self.obj, scene)
         collection = bpy.data.collections.get(name)
         if collection is None:
             collection = bpy.data.collections.new(name)
@@ -288,7 +243,9 @@ class Shatter:
             transaction.on_failure(lambda: bpy.data.collections.remove(collection))
         return [collection]
 
-    def _mark_caps(self, fragment, mesh, cap_faces: np.ndarray, cap_edges: np.ndarray) -> None:
+    def _mark_caps(
+        self, fragment: bpy.types.Object, mesh: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray
+    ) -> None:
         if self.output.interior_group:
             corners, _, _ = corners_of_faces(mesh.face_offsets, cap_faces)
             vertices = np.unique(mesh.corner_verts[corners]).tolist()
@@ -297,13 +254,14 @@ class Shatter:
                 group = fragment.vertex_groups.new(name=self.output.interior_group)
             group.add(vertices, 1.0, "REPLACE")
         if not self.output.sharp_edges and len(cap_edges):
-            sharp = fragment.data.attributes.get("sharp_edge")
+            data = mesh_io.mesh_of(fragment)
+            sharp = data.attributes.get("sharp_edge")
             if sharp is not None:
-                values = np.zeros(len(fragment.data.edges), dtype=bool)
+                values = np.zeros(len(data.edges), dtype=bool)
                 sharp.data.foreach_get("value", values)
                 values[cap_edges] = False
                 sharp.data.foreach_set("value", values)
-                fragment.data.update()
+                data.update()
 
 
 PATTERN_ITEMS = (
@@ -491,10 +449,7 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         window_manager = context.window_manager
         window_manager.progress_begin(0, max(_total(shatters), 1))
         try:
-            before = 0
-            for shatter in shatters:
-                shatter.advance(on_cut=lambda done, before=before: window_manager.progress_update(before + done))
-                before += shatter.total
+            timed_steps.run_for(_cuts(shatters), None, window_manager.progress_update)
         except SliceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
@@ -507,37 +462,23 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         shatters = self._start(context)
         if shatters is None:
             return {"CANCELLED"}
-        self._shatters, self._current = shatters, 0
-        window_manager = context.window_manager
-        window_manager.progress_begin(0, max(_total(shatters), 1))
-        self._timer = window_manager.event_timer_add(0.01, window=context.window)
-        window_manager.modal_handler_add(self)
-        if context.area is not None:
-            context.area.header_text_set("Shattering… Esc to cancel")
-        return {"RUNNING_MODAL"}
+        self._shatters = shatters
+        self._run = timed_steps.TimedModal(_cuts(shatters), _total(shatters), "Shattering… Esc to cancel")
+        return self._run.start(self, context)
 
     def modal(self, context, event):
-        shatters = self._shatters
-        if event.type == "ESC":
-            done = sum(s.done for s in shatters)
-            self.cancel(context)
-            self.report({"INFO"}, f"Shatter cancelled after {done} of {_total(shatters)} cuts; nothing changed")
-            return {"CANCELLED"}
-        if event.type != "TIMER":
-            return {"RUNNING_MODAL"}
         try:
-            finished = shatters[self._current].advance(STEP_SECONDS)
+            tick = self._run.tick(context, event)
         except SliceError as error:
-            self.cancel(context)
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        context.window_manager.progress_update(sum(s.done for s in shatters))
-        if finished:
-            self._current += 1
-        if self._current < len(shatters):
+        if tick == "ESCAPED":
+            total = _total(self._shatters)
+            self.report({"INFO"}, f"Shatter cancelled after {self._run.done} of {total} cuts; nothing changed")
+            return {"CANCELLED"}
+        if tick == "RUNNING":
             return {"RUNNING_MODAL"}
-        self._stop(context)
-        return self._finish(context, shatters)
+        return self._finish(context, self._shatters)
 
     def _start(self, context):
         self._started = time.perf_counter()  # the report gives the whole call's time, not only the cuts'
@@ -572,16 +513,8 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             return None
 
     def cancel(self, context) -> None:
-        """Drop the cuts made so far; Blender calls this too when it ends the modal (a file is loaded)."""
-        for shatter in self._shatters:
-            shatter.cancel()
-        self._stop(context)
-
-    def _stop(self, context) -> None:
-        context.window_manager.event_timer_remove(self._timer)
-        context.window_manager.progress_end()
-        if context.area is not None:
-            context.area.header_text_set(None)
+        """Drop the cuts made so far: Blender calls this when it ends the modal itself (a file is loaded)."""
+        self._run.stop(context)
 
     def _finish(self, context, shatters: list[Shatter]):
         made = []
@@ -591,12 +524,7 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         except (SliceError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        for obj in context.view_layer.objects:
-            obj.select_set(False)
-        for obj in made:
-            obj.select_set(True)
-        if made:
-            context.view_layer.objects.active = made[0]
+        pipeline.select(context, made)
         seconds = time.perf_counter() - self._started
         glued = sum(len(s.result.contacts) for s in shatters) if self.use_glue and self.physics else 0
         objects = f"{len(shatters)} objects" if len(shatters) > 1 else shatters[0].name
@@ -657,6 +585,19 @@ def _targets(context) -> list:
 
 def _total(shatters: list[Shatter]) -> int:
     return sum(shatter.total for shatter in shatters)
+
+
+def _cuts(shatters: list[Shatter]) -> Generator[int, None, None]:
+    """Every shatter's cuts one at a time, yielding how many are made in all; closed, it drops them all."""
+    try:
+        before = 0
+        for shatter in shatters:
+            for done in shatter.cuts():
+                yield before + done
+            before += shatter.total
+    finally:
+        for shatter in shatters:
+            shatter.cancel()
 
 
 classes = (BLADE_OT_shatter,)

@@ -7,7 +7,8 @@ import math
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
-from ..cut.slicing import DEFAULT_SLIVER_SIZE, SliceError, SliceOptions, cut_object, ready_for_physics
+from ..cut import pipeline
+from ..cut.slicing import DEFAULT_SLIVER_SIZE, SliceError, SliceOptions, cut_object
 from ..physics import handoff
 from .preferences import get_preferences, separation_speed_property
 
@@ -147,7 +148,7 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
     made, missed, failed, open_meshes, slivers, notes, cut = [], [], [], [], [], set(), 0
     if options.physics:
         try:
-            ready_for_physics(context.scene)  # before the motions: they are read from where Bullet stands
+            pipeline.ready_for_physics(context.scene)  # before the motions: they are read from where Bullet stands
         except SliceError as error:
             report({"WARNING"}, f"Skipped every object: {error}")
             return []
@@ -184,11 +185,7 @@ def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, rep
     for message in slivers:
         report({"INFO"}, f"Note: {message}")
     if made:
-        for obj in context.view_layer.objects:
-            obj.select_set(False)
-        for obj in made:
-            obj.select_set(True)
-        context.view_layer.objects.active = made[0]
+        pipeline.select(context, made)
         summary = f"Cut {cut} object{'s' if cut != 1 else ''} into {len(made)} pieces"
         if missed:
             summary += f"; the plane missed {', '.join(missed)}"

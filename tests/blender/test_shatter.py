@@ -18,11 +18,12 @@ bpy = pytest.importorskip("bpy")
 
 import blade_slice.core.fracture.planes as core_shatter  # noqa: E402
 from blade_slice.core.fracture.planes import ShatterOptions  # noqa: E402
-from blade_slice.cut import shatter as shatter_module  # noqa: E402
+from blade_slice.cut import pipeline  # noqa: E402
 from blade_slice.cut.cap_material import CAP_TAG  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
 from blade_slice.cut.shatter import BLADE_OT_shatter, Shatter, shatter_object  # noqa: E402
 from blade_slice.cut.slicing import SliceError, SliceOptions  # noqa: E402
+from blade_slice.ui import timed_steps  # noqa: E402
 from tests.support.pieces import is_closed, world_positions, world_volume  # noqa: E402
 
 # Positions are float32 in object space: volumes of a few units agree to about 1e-6 relative.
@@ -201,7 +202,7 @@ def test_pieces_that_fail_midway_are_all_removed_with_their_cap_material(ball, m
         assert len(made) == 8  # every piece was made before it fails
         raise ValueError("no bodies today")
 
-    monkeypatch.setattr(shatter_module, "piece_bodies", failing_bodies)
+    monkeypatch.setattr(pipeline, "piece_bodies", failing_bodies)
     before = scene_state()
     with pytest.raises(SliceError, match="Sphere: no bodies today"):
         shatter_object(ball, 8, seed=1)
@@ -308,7 +309,6 @@ class StandInOperator:
     cancel = BLADE_OT_shatter.cancel
     execute = BLADE_OT_shatter.execute
     _start = BLADE_OT_shatter._start
-    _stop = BLADE_OT_shatter._stop
     _finish = BLADE_OT_shatter._finish
 
     def __init__(self, **properties):
@@ -335,7 +335,7 @@ def progress_calls(context) -> list:
 
 
 def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
-    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)  # one cut per timer tick
+    monkeypatch.setattr(timed_steps, "STEP_SECONDS", 0.0)  # one cut per timer tick
     context, operator = RecordingContext(), StandInOperator(pieces=6, seed=3)
     bpy.context.view_layer.objects.active = ball
     source_volume = world_volume(ball)
@@ -372,7 +372,7 @@ def fail_core_cut(monkeypatch, number: int, message: str) -> None:
 
 
 def test_the_modal_operator_reports_a_cut_that_fails_and_stops(ball, monkeypatch):
-    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    monkeypatch.setattr(timed_steps, "STEP_SECONDS", 0.0)
     fail_core_cut(monkeypatch, 2, "coincident shells")
     context, operator = RecordingContext(), StandInOperator(pieces=6, seed=3)
     bpy.context.view_layer.objects.active = ball
@@ -388,7 +388,7 @@ def test_the_modal_operator_reports_a_cut_that_fails_and_stops(ball, monkeypatch
 
 def shatter_under_way(ball, monkeypatch):
     """A modal shatter of `ball` into 16 pieces with physics, two cuts in: (context, operator, scene before)."""
-    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    monkeypatch.setattr(timed_steps, "STEP_SECONDS", 0.0)
     context, operator = RecordingContext(), StandInOperator(pieces=16, seed=3, physics=True)
     bpy.context.view_layer.objects.active = ball
     before = scene_state()
@@ -483,7 +483,7 @@ def test_a_cut_that_fails_midway_is_reported_not_raised(ball, monkeypatch):
 
 
 def test_the_modal_operator_shatters_every_selected_object_and_escape_drops_them_all(ball, add_primitive, monkeypatch):
-    monkeypatch.setattr(shatter_module, "STEP_SECONDS", 0.0)
+    monkeypatch.setattr(timed_steps, "STEP_SECONDS", 0.0)
     cube = add_primitive("cube", location=(4.0, 0.0, 0.0))
     ball.select_set(True)
     cube.select_set(True)
@@ -494,13 +494,16 @@ def test_the_modal_operator_shatters_every_selected_object_and_escape_drops_them
     assert progress_calls(context)[0] == ("progress_begin", 0, 8)  # four cells of each
     for _ in range(6):  # into the second object's cells
         assert operator.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
-    assert operator._current == 1
+    first, second = operator._shatters
+    assert first.result is not None and 1 <= second.done < second.total  # the first done, the second begun
     assert operator.modal(context, event("ESC")) == {"CANCELLED"}
     assert scene_state() == before
 
     context, operator = RecordingContext(), StandInOperator(pieces=4, seed=3, pattern="VORONOI")
     operator.invoke(context, event("NONE"))
-    results = [operator.modal(context, event("TIMER")) for _ in range(10)]
+    results = [operator.modal(context, event("TIMER"))]
+    while results[-1] == {"RUNNING_MODAL"} and len(results) < 10:  # 8 cells, and each object's finish at most
+        results.append(operator.modal(context, event("TIMER")))
     assert results[-1] == {"FINISHED"}
     assert len(pieces_of("Sphere")) == 4 and len(pieces_of("Cube")) == 4
     assert set(bpy.context.selected_objects) == set(pieces_of("Sphere") + pieces_of("Cube"))

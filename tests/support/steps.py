@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Generator
+from typing import TypeVar
 
-def run(steps):
+from blade_slice.ui.timed_steps import run_for
+
+Result = TypeVar("Result")
+
+
+def run(steps: Generator[object, None, Result]) -> Result | None:
     """Step `steps` to its end; returns the generator's return value."""
-    while True:
-        try:
-            next(steps)
-        except StopIteration as finished:
-            return finished.value
+    return run_for(steps)[1]

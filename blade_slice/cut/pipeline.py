@@ -1,0 +1,361 @@
+"""The cut pipeline every tool that cuts runs: slice, blade mode (through slice), shatter and the bake (through it).
+
+    source = prepare(obj, context, options)              # checks, the mesh read as core arrays
+    pieces = <the tool's core cut>(source.data, ..., **source.core_options(options))
+    ready_for_physics(scene)                             # with physics, before anything is made
+    with CutTransaction(obj, options.cap_material) as transaction:
+        made = materialize(transaction, source, pieces, options, collections)
+        note = give_bodies(scene, source, made, options, Launch(...))   # with physics
+    retire(source, made.objects, options, context, launched=...)
+    select(context, made.objects)                        # an operator's last step
+
+What a tool adds (a plane or a shatter's cells, marks on the caps, glue) it
+does between these steps; nothing changes in the scene before the transaction,
+and a failure inside it removes what was made.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ..core import MeshData
+from ..core.mesh.convex import solid_volume
+from ..core.mesh.mass import volume_and_center
+from ..core.mesh.parts import split_parts
+from ..core.mesh.transforms import as_matrix, translation
+from ..mesh import mesh_io
+from ..physics import collision_shapes, handoff, rigid_bodies
+from ..physics.hulls import hull_volume
+from ..physics.motion_record import Motion
+from ..ui.preferences import get_preferences
+from . import fragments
+from .cap_material import cap_slot_index, existing_cap_material
+from .errors import SliceError, errors_named
+from .transaction import CutTransaction
+
+if TYPE_CHECKING:
+    from .slicing import SliceOptions
+
+# What a core cut gives for each piece: its mesh, its cap faces, its cap edges.
+CorePiece = tuple[MeshData, np.ndarray, np.ndarray]
+
+
+# -- prepare -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Source:
+    """An object checked and read for cutting: its mesh as core arrays, where it stands, its material slots."""
+
+    obj: bpy.types.Object
+    data: MeshData
+    info: mesh_io.MeshInfo
+    matrix: np.ndarray  # object to world, 4x4
+    materials: list[bpy.types.Material | None]
+    cap_index: int  # the material slot of the cap faces
+
+    @property
+    def name(self) -> str:
+        return self.obj.name
+
+    def core_options(self, options: SliceOptions) -> dict[str, Any]:
+        """The cap keywords every core cut takes (`slice_mesh`, `fracture_steps`)."""
+        return {
+            "cap": options.cap,
+            "cap_material_index": self.cap_index,
+            "cap_uv": options.cap_uv,
+            "cap_uv_size": options.cap_uv_size,
+            "uv_matrix": self.matrix,
+            "cap_uv_maps": projected_uv_maps(self.obj, self.data, options.cap_uv_maps),
+        }
+
+
+def prepare(obj: bpy.types.Object | None, context: bpy.types.Context, options: SliceOptions) -> Source:
+    """Check that `obj` can be cut and read it; SliceError naming why not. Changes nothing in the scene."""
+    obj = check_sliceable(obj)
+    if obj.mode == "EDIT":
+        obj.update_from_editmode()
+    data, info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get(), options.use_evaluated)
+    materials = [slot.material for slot in obj.material_slots]
+    # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
+    cap_index = cap_slot_index(materials, cap_material_of(options) or existing_cap_material())
+    return Source(obj, data, info, as_matrix(obj.matrix_world), materials, cap_index)
+
+
+def scene_of(context: bpy.types.Context) -> bpy.types.Scene:
+    """The scene to cut in; SliceError for a context without one."""
+    if context.scene is None:
+        raise SliceError("there is no scene in this context to cut in")
+    return context.scene
+
+
+def check_sliceable(obj: bpy.types.Object | None) -> bpy.types.Object:
+    """`obj`, if it can be cut; else SliceError naming why not."""
+    if obj is None:
+        raise SliceError("no object given")
+    if obj.type not in mesh_io.MESH_LIKE_TYPES:
+        raise SliceError(f"{obj.name} is {mesh_io.type_phrase(obj)}, which has no mesh to cut")
+    if obj.library is not None:
+        raise SliceError(f"{obj.name} is linked from a library and cannot be changed")
+    reason = fragments.uncuttable_reason(obj)
+    if reason:
+        raise SliceError(reason)
+    return obj
+
+
+def read_mesh_to_cut(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool
+) -> tuple[MeshData, mesh_io.MeshInfo]:
+    """`mesh_io.read_mesh`, with a mesh the core refuses (a face that uses a vertex twice, two edges between the
+    same vertices: what Blender's own validate would change) reported as a SliceError naming the object."""
+    with errors_named(obj.name, " (Mesh.validate() repairs it)"):
+        return mesh_io.read_mesh(obj, depsgraph, evaluated=evaluated)
+
+
+def cap_material_of(options: SliceOptions) -> bpy.types.Material | None:
+    """The cap material the options chose (`SliceOptions` turns a name into the material)."""
+    material = options.cap_material
+    assert not isinstance(material, str)  # SliceOptions.__post_init__ looked it up
+    return material
+
+
+def projected_uv_maps(obj: bpy.types.Object, data: MeshData, choice: str | Sequence[str]) -> list[str] | None:
+    """The UV maps of `data` that get the cap projection, for `SliceOptions.cap_uv_maps` (None: all)."""
+    if choice == "ALL":
+        return None
+    if choice != "RENDER":
+        return [choice] if isinstance(choice, str) else list(choice)
+    uv_maps = [name for name, attribute in data.attributes.items() if attribute.is_uv_map]
+    layers = mesh_io.mesh_of(obj).uv_layers if obj.type == "MESH" else None
+    render = next((layer.name for layer in layers if layer.active_render), None) if layers else None
+    return [render] if render in uv_maps else uv_maps[:1]
+
+
+def ready_for_physics(scene: bpy.types.Scene) -> None:
+    """Check that pieces can join the simulation now and make Bullet stand at this frame; SliceError if not."""
+    try:
+        handoff.check_world(scene)
+        handoff.make_live(scene)
+    except ValueError as error:
+        raise SliceError(str(error)) from None
+
+
+# -- materialize ---------------------------------------------------------------
+
+
+@dataclass
+class Made:
+    """The objects made from a core cut's pieces, with their world-space volumes.
+
+    A core piece becomes one object per connected part (`SliceOptions.separate_parts`), or none when it
+    is a sliver: `part_counts` holds how many each became, in order.
+    """
+
+    objects: list[bpy.types.Object]
+    volumes: list[float]
+    parts: list[CorePiece]  # each object's mesh, cap faces and cap edges, as the core gave them
+    part_counts: list[int] = field(default_factory=list)
+
+    @property
+    def dropped(self) -> int:
+        """Core pieces left out as slivers (`SliceOptions.sliver_size`)."""
+        return sum(count == 0 for count in self.part_counts)
+
+    def pairs(self) -> list[tuple[bpy.types.Object, float]]:
+        return list(zip(self.objects, self.volumes))
+
+
+def materialize(
+    transaction: CutTransaction,
+    source: Source,
+    pieces: Sequence[CorePiece],
+    options: SliceOptions,
+    collections: list[bpy.types.Collection],
+    *,
+    all_slivers: str = "every piece is",
+) -> Made:
+    """A new object per part of each core piece, in `collections`, kept by `transaction`.
+
+    SliceError when every piece is a sliver (`all_slivers` names them in the message).
+    """
+    sliver_size = local_size(options.sliver_size, source.matrix)
+    per_piece = [split_into_parts(piece, options.separate_parts, sliver_size) for piece in pieces]
+    parts = [part for piece_parts in per_piece for part in piece_parts]
+    if not parts:
+        raise SliceError(f"{source.name}: {all_slivers} smaller than the sliver size {options.sliver_size:g} m")
+    materials = fragments.fragment_materials(source.materials, transaction.cap_material(), source.cap_index)
+    info = replace(source.info, materials=tuple(materials))
+    built = transaction.keep(
+        build_fragments(source.obj, parts, info, source.matrix, collections=collections, parented=not options.physics)
+    )
+    return Made([obj for obj, _ in built], [volume for _, volume in built], parts, [len(p) for p in per_piece])
+
+
+def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list[bpy.types.Collection]:
+    """The source's collections but the rigid body world's, which a piece joins when it becomes a body."""
+    world = scene.rigidbody_world
+    physics_collections = {world.collection, world.constraints} if world is not None else set()
+    return [c for c in source.users_collection if c not in physics_collections] or [scene.collection]
+
+
+def split_into_parts(half: CorePiece, separate: bool, sliver_size: float = 0.0) -> list[CorePiece]:
+    """(mesh, cap faces, cap edges) of each connected part of a half, or of the whole half; none for a sliver.
+
+    A part whose bounding box's diagonal is below `sliver_size` (in the mesh's
+    units) joins the nearest part of the half (`split_parts`); a half that is all
+    sliver gives nothing. Parts that overlap (a shell inside a shell) stay one
+    piece: as rigid bodies they would start inside one another.
+    """
+    if separate:
+        pieces = split_parts(*half, min_size=sliver_size, join_overlapping=True)
+        parts = [(part.mesh, part.cap_faces, part.cap_edges) for part in pieces]
+    else:
+        parts = [half]
+    return [part for part in parts if not _is_sliver(part[0], sliver_size)]
+
+
+def local_size(size: float, matrix: np.ndarray) -> float:
+    """A world-space length in the units of the mesh that `matrix` places, by its mean scale."""
+    return size / abs(float(np.linalg.det(matrix[:3, :3]))) ** (1.0 / 3.0)
+
+
+def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
+    return mesh.num_faces == 0 or float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) < sliver_size
+
+
+def build_fragments(
+    source: bpy.types.Object,
+    parts: Sequence[CorePiece],
+    info: mesh_io.MeshInfo,
+    matrix: np.ndarray,
+    *,
+    collections: list[bpy.types.Collection] | None = None,
+    parented: bool,
+) -> list[tuple[bpy.types.Object, float]]:
+    """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
+
+    Returns (object, world-space volume) pairs: a part's own volume when it is
+    closed, its convex hull's when it is open (`core.mesh.convex.solid_volume`).
+    All or nothing: if one part fails, the objects made before it are removed again.
+    """
+    scale = abs(float(np.linalg.det(matrix[:3, :3])))
+    made: list[tuple[bpy.types.Object, float]] = []
+    try:
+        for data, cap_faces, cap_edges in parts:
+            centered, center, volume = _recentered(data)
+            volume = solid_volume(data, hull_volume, own_volume=volume)
+            if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
+                centered, center = data, np.zeros(3)
+            mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
+            fragment = fragments.create_fragment(
+                source,
+                mesh,
+                centered,
+                Matrix((matrix @ translation(center)).tolist()),
+                parented=parented,
+                collections=collections,
+                info=info,
+            )
+            made.append((fragment, volume * scale))
+    except Exception:
+        for fragment, _ in made:
+            fragments.remove_object(fragment)
+        raise
+    return made
+
+
+def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:
+    """The half moved so its centre of mass is at the origin (Blender spins a body about its origin)."""
+    volume, center = volume_and_center(half)
+    # trusted: the slicer built and checked this half; moving it changes no index
+    moved = replace(half, positions=(half.positions - center).astype(half.positions.dtype), trusted=True)
+    return moved, center, abs(volume)
+
+
+# -- launch --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Launch:
+    """How pieces leave at the cut: with the source's motion, the sides parting at `speed` along `normal`."""
+
+    motion: Motion
+    normal: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 1.0)
+    speed: float = 0.0  # m/s
+    sides: Sequence[float] | None = None  # +1 or -1 per object (None: all +1)
+
+
+def give_bodies(
+    scene: bpy.types.Scene, source: Source, made: Made, options: SliceOptions, launch: Launch | None
+) -> str | None:
+    """Make the pieces rigid bodies; returns a note for the user, if any (`handoff.launch_pieces`).
+
+    With a launch they are in the simulation from this frame on; without one they rest deactivated until
+    something hits them (a kinematic hand-off would wake them).
+    """
+    body_options, masses = piece_bodies(source.obj, made.pairs(), options)
+    if launch is None:
+        for fragment, mass in zip(made.objects, masses):
+            rigid_bodies.make_fragment_body(scene, fragment, mass, body_options, start_deactivated=True, place=False)
+        collision_shapes.place_helpers(scene)
+        return None
+    sides = launch.sides if launch.sides is not None else [1.0] * len(made.objects)
+    pieces = [handoff.Piece(obj, side, mass) for obj, side, mass in zip(made.objects, sides, masses)]
+    return handoff.launch_pieces(scene, source.obj, pieces, launch.normal, launch.speed, launch.motion, body_options)
+
+
+def piece_bodies(
+    source: bpy.types.Object, made: Sequence[tuple[bpy.types.Object, float]], options: SliceOptions
+) -> tuple[rigid_bodies.RigidBodyOptions, list[float]]:
+    """The rigid body options and masses for new (fragment, volume) pairs.
+
+    A source with a mass (an active body: every piece of an earlier cut is one) shares it out by
+    the pieces' volumes, so they weigh what it weighed, cut after cut; without
+    one (or with `options.density` given) a piece weighs density x its volume.
+    Pieces without volume (of a sheet) weigh Blender's least mass, 1 g.
+    """
+    volumes = [volume for _, volume in made]
+    total = sum(volumes)
+    mass = _source_mass(source) if options.density is None else None
+    density = options.density
+    if mass is not None:
+        density = mass / total if total > 0.0 else get_preferences().density
+    body_options = rigid_bodies.body_options_for(source, density, options.collision_shape)
+    return body_options, [max(body_options.density * volume, rigid_bodies.MIN_MASS) for volume in volumes]
+
+
+def _source_mass(source: bpy.types.Object) -> float | None:
+    """What `source` weighs: its active body's mass, if it has one."""
+    body = source.rigid_body
+    return float(body.mass) if body is not None and body.type == "ACTIVE" else None
+
+
+# -- retire and select ---------------------------------------------------------
+
+
+def retire(
+    source: Source, pieces: list[bpy.types.Object], options: SliceOptions, context: bpy.types.Context, launched: bool
+) -> None:
+    """The source once its pieces exist: its children go to them; launched, it stays, keyed hidden from this
+    frame on (`handoff`), so that a replay shows it whole before; else it is removed, or hidden when kept."""
+    fragments.adopt_children(source.obj, pieces)
+    if not launched:
+        fragments.retire_source(source.obj, options.keep_source, context)
+
+
+def select(context: bpy.types.Context, objects: Sequence[bpy.types.Object]) -> None:
+    """Make the new pieces the selection, the first one active: what an artist works on next."""
+    view_layer = context.view_layer
+    if view_layer is None or not objects:
+        return
+    for obj in view_layer.objects:
+        obj.select_set(False)
+    for obj in objects:
+        obj.select_set(True)
+    view_layer.objects.active = objects[0]
