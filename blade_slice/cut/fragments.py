@@ -11,9 +11,11 @@ marked uncuttable are never cut.
 from __future__ import annotations
 
 import uuid
+from collections.abc import Sequence
+from typing import Any, cast
 
 import bpy
-from mathutils import Vector
+from mathutils import Matrix, Vector
 
 from .. import compat
 from ..core import MeshData
@@ -82,7 +84,9 @@ def fragment_name(source: bpy.types.Object) -> str:
     return f"{source.get(ROOT_KEY, source.name)}_fragment"
 
 
-def fragment_materials(source_materials: list, cap_material: bpy.types.Material, cap_index: int) -> list:
+def fragment_materials(
+    source_materials: Sequence[bpy.types.Material | None], cap_material: bpy.types.Material, cap_index: int
+) -> list[bpy.types.Material | None]:
     """The source's material slots, with the cap material at `cap_index`."""
     materials = list(source_materials) or [None]
     if cap_index >= len(materials):
@@ -102,9 +106,9 @@ def create_fragment(
     source: bpy.types.Object,
     mesh: bpy.types.Mesh,
     data: MeshData,
-    matrix_world,
+    matrix_world: Matrix,
     parented: bool,
-    collections=None,
+    collections: Sequence[bpy.types.Collection] | None = None,
     info: mesh_io.MeshInfo | None = None,
 ) -> bpy.types.Object:
     """A new object for one half, beside the source: its collections (or `collections`), its world placement,
@@ -158,11 +162,13 @@ def _copy_custom_properties(source: bpy.types.ID, target: bpy.types.ID) -> None:
             continue
         value = target[key] = source[key]
         if isinstance(value, (int, float, str)) or hasattr(value, "to_list"):
-            target.id_properties_ui(key).update_from(source.id_properties_ui(key))
+            # fake-bpy-module types id_properties_ui as returning None; it returns an IDPropertyUIManager.
+            ui = cast(Any, target.id_properties_ui(key))
+            ui.update_from(source.id_properties_ui(key))
     _copy_registered_properties(source, target)
 
 
-def _copy_registered_properties(source, target) -> None:
+def _copy_registered_properties(source: bpy.types.bpy_struct, target: bpy.types.bpy_struct) -> None:
     """Properties defined with `bpy.props`, field by field into property groups; collections are left out."""
     for prop in source.bl_rna.properties:
         # A text's curve and its fragments' meshes differ in what is registered on them.
@@ -186,9 +192,10 @@ def _record_lineage(source: bpy.types.Object, fragment: bpy.types.Object) -> Non
 
 def lineage_id(obj: bpy.types.Object) -> str:
     """The object's lineage id, given to it now if it has none."""
-    if ID_KEY not in obj:
-        obj[ID_KEY] = uuid.uuid4().hex
-    return obj[ID_KEY]
+    lineage = obj.get(ID_KEY)
+    if lineage is None:
+        lineage = obj[ID_KEY] = uuid.uuid4().hex
+    return str(lineage)
 
 
 def find_by_lineage_id(lineage: str) -> bpy.types.Object | None:
@@ -207,8 +214,8 @@ def copy_modifiers(source: bpy.types.Object, target: bpy.types.Object) -> None:
 
 def _copy_shape_key_animation(source: bpy.types.Object, fragment: bpy.types.Object) -> None:
     """Key values keep their action and drivers: the fragment's keys have the source's names."""
-    keys = fragment.data.shape_keys if fragment.type == "MESH" else None
-    source_keys = source.data.shape_keys if source.type == "MESH" else None
+    keys = mesh_io.mesh_of(fragment).shape_keys if fragment.type == "MESH" else None
+    source_keys = mesh_io.mesh_of(source).shape_keys if source.type == "MESH" else None
     animation = source_keys.animation_data if source_keys is not None else None
     if keys is None or animation is None:
         return
@@ -221,7 +228,7 @@ def _copy_shape_key_animation(source: bpy.types.Object, fragment: bpy.types.Obje
 # -- children ------------------------------------------------------------------
 
 
-def adopt_children(source: bpy.types.Object, pieces: list) -> None:
+def adopt_children(source: bpy.types.Object, pieces: Sequence[bpy.types.Object]) -> None:
     """Parent each child of `source` to the piece that holds its origin (else the nearest piece), keeping its world
     transform. Children parented to vertices of the source become object children: the vertices are gone."""
     for child in source.children:
@@ -234,7 +241,7 @@ def adopt_children(source: bpy.types.Object, pieces: list) -> None:
         child.matrix_parent_inverse = heir.matrix_world.inverted() @ world @ child.matrix_basis.inverted()
 
 
-def _piece_holding(pieces: list, point: Vector) -> bpy.types.Object:
+def _piece_holding(pieces: Sequence[bpy.types.Object], point: Vector) -> bpy.types.Object:
     """The piece whose surface encloses `point`, else the piece nearest to it."""
     best, best_distance = pieces[0], float("inf")
     for piece in pieces:
@@ -254,7 +261,9 @@ def _piece_holding(pieces: list, point: Vector) -> bpy.types.Object:
 # -- protection ----------------------------------------------------------------
 
 
-def uncuttable_reason(obj: bpy.types.Object, protected: dict | None = None) -> str | None:
+def uncuttable_reason(
+    obj: bpy.types.Object, protected: dict[bpy.types.Collection, bpy.types.Collection] | None = None
+) -> str | None:
     """Why `obj` must not be cut (it or one of its collections is marked uncuttable), or None.
 
     `protected` is `protected_collections()`, for callers that check many objects."""
@@ -270,9 +279,9 @@ def uncuttable_reason(obj: bpy.types.Object, protected: dict | None = None) -> s
     return None
 
 
-def protected_collections() -> dict:
+def protected_collections() -> dict[bpy.types.Collection, bpy.types.Collection]:
     """Each collection marked uncuttable or inside one, with the marked collection."""
-    protected = {}
+    protected: dict[bpy.types.Collection, bpy.types.Collection] = {}
     for collection in bpy.data.collections:
         if getattr(collection, UNCUTTABLE_PROPERTY, False):
             for inner in (collection, *collection.children_recursive):
@@ -286,15 +295,17 @@ def protected_collections() -> dict:
 def remove_object(obj: bpy.types.Object) -> None:
     """Remove an object with its collision helpers and, if nothing else uses it, its mesh."""
     collision_shapes.remove_collision_helpers(obj)
-    mesh = obj.data if obj.type == "MESH" else None
+    mesh = mesh_io.mesh_of(obj) if obj.type == "MESH" else None
     bpy.data.objects.remove(obj, do_unlink=True)
     if mesh is not None and mesh.users == 0:
         bpy.data.meshes.remove(mesh)  # and its shape keys with it
     # Until the view layer updates, its object list still holds a None where the object was.
-    bpy.context.view_layer.update()
+    view_layer = bpy.context.view_layer
+    if view_layer is not None:
+        view_layer.update()
 
 
-def retire_source(source: bpy.types.Object, keep: bool, context) -> None:
+def retire_source(source: bpy.types.Object, keep: bool, context: bpy.types.Context) -> None:
     """Remove the source, or hide it when the artist keeps it (its data is never changed)."""
     if source.mode == "EDIT":
         with context.temp_override(active_object=source, object=source, selected_objects=[source]):

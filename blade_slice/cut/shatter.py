@@ -9,8 +9,9 @@ shown; from a script or the command line `execute` runs them in one go.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 import bpy
 import numpy as np
@@ -31,6 +32,11 @@ from .errors import SliceError, errors_named
 from .slicing import SliceOptions
 from .transaction import CutTransaction
 
+if TYPE_CHECKING:
+    from bpy.stub_internal.rna_enums import OperatorReturnItems
+
+OnCut = Callable[[int, int], object]  # (cuts done, cuts in all) after each cut of an object
+
 
 @dataclass(frozen=True)
 class OutputOptions:
@@ -49,20 +55,20 @@ class OutputOptions:
 
 
 def shatter_object(
-    obj,
+    obj: bpy.types.Object,
     pieces: int = ShatterOptions.pieces,
     *,
-    context=None,
-    on_cut=None,
+    context: bpy.types.Context | None = None,
+    on_cut: OnCut | None = None,
     seed: int = ShatterOptions.seed,
     jitter: float = ShatterOptions.jitter,
     min_size: float = ShatterOptions.min_size,
-    view_direction=None,
+    view_direction: Sequence[float] | None = None,
     start_deactivated: bool = False,
     fracture: FractureOptions | None = None,
     output: OutputOptions | None = None,
-    **slice_options,
-) -> list:
+    **slice_options: Any,
+) -> list[bpy.types.Object]:
     """Shatter `obj` into pieces, new objects; returns them.
 
     `fracture` chooses the pattern and its options (world-space lengths), `output` where the pieces go and
@@ -86,21 +92,34 @@ def shatter_object(
     )
 
 
-def shatter_objects(objects, pieces: int = ShatterOptions.pieces, *, context=None, on_cut=None, **options) -> list:
+def shatter_objects(
+    objects: Sequence[bpy.types.Object],
+    pieces: int = ShatterOptions.pieces,
+    *,
+    context: bpy.types.Context | None = None,
+    on_cut: OnCut | None = None,
+    **options: Any,
+) -> list[bpy.types.Object]:
     """`shatter_object` for several objects with the same options; returns every piece. Each object is read
     and its cuts made before any object changes: an object that cannot be cut leaves the scene unchanged."""
     context = context or bpy.context
     settings, fracture, output, slice_options = _split_options(pieces, options)
     shatters = [Shatter(context, obj, settings, slice_options, fracture, output) for obj in objects]
-    made = []
+    made: list[bpy.types.Object] = []
     for shatter in shatters:
-        shatter.advance(on_cut=None if on_cut is None else lambda done, s=shatter: on_cut(done, s.total))
+        shatter.advance(on_cut=None if on_cut is None else _with_total(on_cut, shatter))
     for shatter in shatters:
         made += shatter.make_pieces(context)
     return made
 
 
-def _split_options(pieces: int, options: dict):
+def _with_total(on_cut: OnCut, shatter: Shatter) -> Callable[[int], object]:
+    return lambda done: on_cut(done, shatter.total)
+
+
+def _split_options(
+    pieces: int, options: dict[str, Any]
+) -> tuple[ShatterOptions, FractureOptions, OutputOptions, SliceOptions]:
     fracture = options.pop("fracture", None) or FractureOptions()
     output = options.pop("output", None) or OutputOptions()
     names = ("seed", "jitter", "min_size", "view_direction", "start_deactivated")
@@ -433,7 +452,7 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
     )
 
     @classmethod
-    def poll(cls, context):
+    def poll(cls, context: bpy.types.Context) -> bool:
         if context.mode != "OBJECT":
             cls.poll_message_set("Shatter works in Object Mode")
             return False
@@ -442,11 +461,12 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             return False
         return True
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[OperatorReturnItems]:
         shatters = self._start(context)
         if shatters is None:
             return {"CANCELLED"}
         window_manager = context.window_manager
+        assert window_manager is not None  # a context that runs an operator has one
         window_manager.progress_begin(0, max(_total(shatters), 1))
         try:
             timed_steps.run_for(_cuts(shatters), None, window_manager.progress_update)
@@ -458,15 +478,16 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         finally:
             window_manager.progress_end()
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[OperatorReturnItems]:
         shatters = self._start(context)
         if shatters is None:
             return {"CANCELLED"}
         self._shatters = shatters
         self._run = timed_steps.TimedModal(_cuts(shatters), _total(shatters), "Shattering… Esc to cancel")
-        return self._run.start(self, context)
+        self._run.start(self, context)
+        return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[OperatorReturnItems]:
         try:
             tick = self._run.tick(context, event)
         except SliceError as error:
@@ -480,14 +501,14 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             return {"RUNNING_MODAL"}
         return self._finish(context, self._shatters)
 
-    def _start(self, context):
+    def _start(self, context: bpy.types.Context) -> list[Shatter] | None:
         self._started = time.perf_counter()  # the report gives the whole call's time, not only the cuts'
-        view = None
+        view: tuple[float, ...] | None = None
         if self.align_to_view:
             if context.region_data is None:
                 self.report({"ERROR"}, "Aligning the cuts to the view needs a 3D viewport")
                 return None
-            view = tuple(context.region_data.view_rotation @ Vector((0.0, 0.0, -1.0)))
+            view = (context.region_data.view_rotation @ Vector((0.0, 0.0, -1.0))).to_tuple()
         settings = ShatterOptions(self.pieces, self.seed, self.jitter, self.min_size, view, self.start_deactivated)
         fracture = FractureOptions(
             pattern=self.pattern,
@@ -512,12 +533,12 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             self.report({"ERROR"}, str(error))
             return None
 
-    def cancel(self, context) -> None:
+    def cancel(self, context: bpy.types.Context) -> None:
         """Drop the cuts made so far: Blender calls this when it ends the modal itself (a file is loaded)."""
         self._run.stop(context)
 
-    def _finish(self, context, shatters: list[Shatter]):
-        made = []
+    def _finish(self, context: bpy.types.Context, shatters: list[Shatter]) -> set[OperatorReturnItems]:
+        made: list[bpy.types.Object] = []
         try:
             for shatter in shatters:
                 made += shatter.make_pieces(context)
@@ -526,7 +547,8 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             return {"CANCELLED"}
         pipeline.select(context, made)
         seconds = time.perf_counter() - self._started
-        glued = sum(len(s.result.contacts) for s in shatters) if self.use_glue and self.physics else 0
+        contacts = sum(len(s.result.contacts) for s in shatters if s.result is not None)
+        glued = contacts if self.use_glue and self.physics else 0
         objects = f"{len(shatters)} objects" if len(shatters) > 1 else shatters[0].name
         self.report(
             {"INFO"},
@@ -537,8 +559,9 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
             self.report({"INFO"}, f"Note: {dropped} pieces smaller than the Sliver Size dropped")
         return {"FINISHED"}
 
-    def draw(self, context):
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
+        assert layout is not None  # Blender gives an operator's draw its layout
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.prop(self, "pattern")
@@ -574,7 +597,7 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         self.draw_slice_settings(layout)
 
 
-def _targets(context) -> list:
+def _targets(context: bpy.types.Context) -> list[bpy.types.Object]:
     """The objects to shatter: every selected object with a mesh, and the active one."""
     chosen = [obj for obj in context.selected_objects if obj.type in mesh_io.MESH_LIKE_TYPES]
     active = context.active_object
@@ -601,7 +624,9 @@ def _cuts(shatters: list[Shatter]) -> Generator[int, None, None]:
 
 
 classes = (BLADE_OT_shatter,)
-_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+_register_classes: Callable[[], None]
+_unregister_classes: Callable[[], None]
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)  # type: ignore[misc]
 
 
 def register() -> None:

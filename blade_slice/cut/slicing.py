@@ -20,6 +20,7 @@ from typing import Any
 
 import bpy
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..core import slice_mesh
 from ..core.mesh.transforms import plane_to_local
@@ -72,8 +73,8 @@ class SliceOptions:
 
 def slice_object(
     obj: bpy.types.Object,
-    plane_co: Sequence[float],
-    plane_no: Sequence[float],
+    plane_co: ArrayLike,
+    plane_no: ArrayLike,
     *,
     context: bpy.types.Context | None = None,
     **options: Any,
@@ -93,8 +94,8 @@ def slice_object(
 
 def cut_object(
     obj: bpy.types.Object | None,
-    plane_co: Sequence[float],
-    plane_no: Sequence[float],
+    plane_co: ArrayLike,
+    plane_no: ArrayLike,
     options: SliceOptions,
     *,
     context: bpy.types.Context | None = None,
@@ -149,7 +150,7 @@ def cut_object(
     return pieces
 
 
-def _checked_plane(plane_co: Sequence[float], plane_no: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def _checked_plane(plane_co: ArrayLike, plane_no: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """The plane's point and unit normal as arrays; SliceError for one that is not a plane."""
     point = np.asarray(plane_co, dtype=np.float64)
     normal = np.asarray(plane_no, dtype=np.float64)

@@ -12,7 +12,7 @@ from . import fragments
 from .cap_material import default_cap_material, existing_cap_material
 from .errors import SliceError, named_error
 
-Made = TypeVar("Made", bound=Sequence[object])
+Made = TypeVar("Made", bound=Sequence["bpy.types.Object | tuple[bpy.types.Object, float]"])
 
 
 class CutTransaction:
@@ -55,9 +55,9 @@ class CutTransaction:
 
     def __exit__(
         self, kind: type[BaseException] | None, error: BaseException | None, traceback: TracebackType | None
-    ) -> bool:
+    ) -> None:
         if error is None:
-            return False
+            return
         for obj in self._kept:
             fragments.remove_object(obj)
         for callback in reversed(self._undo):
@@ -66,4 +66,3 @@ class CutTransaction:
             bpy.data.materials.remove(self._new_material)
         if isinstance(error, ValueError) and not isinstance(error, SliceError):
             raise named_error(self.source_name, error) from None
-        return False

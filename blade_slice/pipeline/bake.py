@@ -16,18 +16,21 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any, Literal, TypeVar, cast
 
 import bmesh
 import bpy
 import numpy as np
 from mathutils import Vector
 
-from ..cut import fragments
+from ..cut import fragments, pipeline
 from ..cut.errors import CommandError, SliceError
 from ..cut.shatter import OutputOptions, shatter_object
+from ..mesh.mesh_io import mesh_of
 from ..physics.collision_shapes import is_collision_helper
 from ..physics.glue import GLUE_KEY
 from . import file_safety, interrupts, marks, stages
@@ -44,6 +47,10 @@ IMPORTERS = {
     ".ply": lambda path: bpy.ops.wm.ply_import(filepath=path),
 }
 assert set(IMPORTERS) | {".blend"} == set(INPUT_SUFFIXES)
+Block = TypeVar("Block", bound=bpy.types.ID)
+# Blender's `Driver.type` and `DriverVariable.type`.
+DriverKind = Literal["AVERAGE", "SUM", "SCRIPTED", "MIN", "MAX"]
+VariableKind = Literal["SINGLE_PROP", "TRANSFORMS", "ROTATION_DIFF", "LOC_DIFF", "CONTEXT_PROP"]
 # A larger scale overflows 32-bit floats (Blender's) once squared, as the pieces' transforms are built.
 MAX_SCALE = float(np.sqrt(np.finfo(np.float32).max))
 # The ID collections whose data-blocks may name a file the input reads.
@@ -66,7 +73,7 @@ class BakeResult:
     skipped: list[str] = field(default_factory=list)  # objects left as they were, and why
     notes: list[str] = field(default_factory=list)  # anything else the user should know (a missing library)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
 
@@ -106,7 +113,7 @@ def bake(
         if output_path.suffix.lower() == ".blend":  # glTF carries no scripts
             result.disarmed += disarm()
             if options.ground and options.physics:
-                add_ground(bpy.context.scene)
+                add_ground(_scene())
         else:  # nor rigid bodies: the collision helpers and glue would be stray empties there
             for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj) or obj.get(GLUE_KEY)]:
                 fragments.remove_object(helper)
@@ -128,10 +135,9 @@ def add_ground(scene: bpy.types.Scene) -> bpy.types.Object | None:
     """A passive ground plane just under the scene's rigid bodies, in a collection of its own (so that linking
     the pieces brings no ground along): opened and played, the baked file shows them fall and rest."""
     world = scene.rigidbody_world
-    bodies = (
-        [obj for obj in world.collection.objects if obj.rigid_body is not None] if world and world.collection else []
-    )
-    if not bodies:
+    bodies_collection = world.collection if world is not None else None
+    bodies = [obj for obj in bodies_collection.objects if obj.rigid_body] if bodies_collection is not None else []
+    if not bodies_collection or not bodies:
         return None
     corners = np.array([obj.matrix_world @ Vector(corner) for obj in bodies for corner in obj.bound_box])
     low, high = corners.min(axis=0), corners.max(axis=0)
@@ -152,9 +158,11 @@ def add_ground(scene: bpy.types.Scene) -> bpy.types.Object | None:
     collection = bpy.data.collections.new(GROUND_NAME)
     scene.collection.children.link(collection)
     collection.objects.link(ground)
-    world.collection.objects.link(ground)
-    ground.rigid_body.type = "PASSIVE"
-    ground.rigid_body.collision_shape = "BOX"
+    bodies_collection.objects.link(ground)
+    body = ground.rigid_body
+    assert body is not None  # linked into the world's collection, it is a body
+    body.type = "PASSIVE"
+    body.collision_shape = "BOX"
     return ground
 
 
@@ -165,7 +173,7 @@ def _step(stage: str) -> None:
     interrupts.checkpoint()
 
 
-def _shatter(obj, options: BakeOptions, result: BakeResult, progress: bool) -> int:
+def _shatter(obj: bpy.types.Object, options: BakeOptions, result: BakeResult, progress: bool) -> int:
     """Shatter one object; its simple drivers go to each piece. Returns the number of pieces."""
     name = obj.name
     drivers = [_DriverCopy.of(curve) for curve in obj.animation_data.drivers] if obj.animation_data else []
@@ -211,11 +219,11 @@ class _DriverCopy:
 
     data_path: str
     index: int
-    kind: str
+    kind: DriverKind
     expression: str
     use_self: bool
     python: bool
-    variables: list[tuple[str, str, list[dict]]]  # name, type, each target's settings
+    variables: list[tuple[str, VariableKind, list[dict[str, Any]]]]  # name, type, each target's settings
 
     TARGET_SETTINGS = (
         "id_type",
@@ -229,7 +237,7 @@ class _DriverCopy:
 
     @classmethod
     def of(cls, curve: bpy.types.FCurve) -> _DriverCopy:
-        driver = curve.driver
+        driver = _driver(curve)
         variables = [
             (v.name, v.type, [{key: getattr(t, key) for key in cls.TARGET_SETTINGS} for t in v.targets])
             for v in driver.variables
@@ -249,12 +257,14 @@ class _DriverCopy:
         return f"{self.data_path}[{self.index}]"
 
     def add_to(self, obj: bpy.types.Object) -> None:
-        curve = (
+        # One F-curve: with an index, or for a property that is not an array (fake-bpy-module adds a list).
+        curve = cast(
+            bpy.types.FCurve,
             obj.driver_add(self.data_path, self.index)
             if self.index or self._indexed(obj)
-            else obj.driver_add(self.data_path)
+            else obj.driver_add(self.data_path),
         )
-        driver = curve.driver
+        driver = _driver(curve)
         driver.type, driver.expression, driver.use_self = self.kind, self.expression, self.use_self
         for name, kind, targets in self.variables:
             variable = driver.variables.new()
@@ -308,7 +318,9 @@ def load(path: Path) -> None:
     try:
         with quiet():
             if suffix == ".blend":
-                bpy.context.preferences.filepaths.use_scripts_auto_execute = False
+                preferences = bpy.context.preferences
+                if preferences is not None:
+                    preferences.filepaths.use_scripts_auto_execute = False
                 outcome = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
             else:
                 # Not read_factory_settings: it would also reset the preferences, disabling this extension.
@@ -318,10 +330,10 @@ def load(path: Path) -> None:
         interrupts.checkpoint()
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")  # Blender's last line names it
         raise CommandError(f"could not read {path}: {reason}") from None
-    if "FINISHED" not in outcome:
+    if not _finished(outcome):
         raise CommandError(f"could not read {path}")
     if suffix != ".blend":
-        for mesh in {obj.data for obj in bpy.context.scene.objects if obj.type == "MESH"}:
+        for mesh in {mesh_of(obj) for obj in _scene().objects if obj.type == "MESH"}:
             weld(mesh)
 
 
@@ -365,19 +377,20 @@ def disarm() -> list[str]:
     Returns one line per change. Linked data that would run is made local first: the
     library file is not ours to change, and linked as it is, it would run there.
     """
-    changes = []
+    changes: list[str] = []
     for text in list(bpy.data.texts):
         if text.use_module:
             text = _made_local(text, changes)
             text.use_module = False
             changes.append(f"text {text.name!r} no longer runs on load")
     for owner in list(_ids()):
-        animation = getattr(owner, "animation_data", None)
-        if animation is None or not any(_runs_python(curve.driver) for curve in animation.drivers):
+        animation = _animation(owner)
+        if animation is None or not any(_runs_python(_driver(curve)) for curve in animation.drivers):
             continue
         owner = _made_local(owner, changes)
-        animation = owner.animation_data
-        for curve in [curve for curve in animation.drivers if _runs_python(curve.driver)]:
+        animation = _animation(owner)
+        assert animation is not None  # the local copy has the drivers too
+        for curve in [curve for curve in animation.drivers if _runs_python(_driver(curve))]:
             changes.append(f"Python driver on {owner.name!r} {curve.data_path}[{curve.array_index}] removed")
             animation.drivers.remove(curve)
     return changes
@@ -387,17 +400,29 @@ def _runs_python(driver: bpy.types.Driver) -> bool:
     return driver.type == "SCRIPTED" and not driver.is_simple_expression
 
 
-def _made_local(block: bpy.types.ID, changes: list[str]) -> bpy.types.ID:
+def _driver(curve: bpy.types.FCurve) -> bpy.types.Driver:
+    """The driver of a driver's F-curve (an F-curve of an action has none)."""
+    driver = curve.driver
+    assert driver is not None, curve.data_path
+    return driver
+
+
+def _animation(block: bpy.types.ID) -> bpy.types.AnimData | None:
+    """The animation data of a data-block, if its kind has any."""
+    return getattr(block, "animation_data", None)
+
+
+def _made_local(block: Block, changes: list[str]) -> Block:
     """`block`, made local when it is linked from a library (saying so in `changes`)."""
     if block.library is None:
         return block
     library = bpy.path.abspath(block.library.filepath)
-    local = block.make_local() or block
+    local = cast(Block, block.make_local() or block)  # a local copy of the same kind
     changes.append(f"{local.name!r}, linked from {library}, is now local: it held a script")
     return local
 
 
-def _ids():
+def _ids() -> Iterator[bpy.types.ID]:
     """Every data-block of the open file, linked ones too, and the node trees embedded in them."""
     for name in dir(bpy.data):
         collection = getattr(bpy.data, name, None)
@@ -416,7 +441,7 @@ def save(temp: Path, path: Path, mark: str) -> None:
     """Write the open file to `temp` in `path`'s format, carrying `mark`."""
     blend = path.suffix.lower() == ".blend"
     if blend:
-        bpy.context.scene[marks.MARK_KEY] = mark
+        _scene()[marks.MARK_KEY] = mark
     try:
         with quiet():
             if blend:
@@ -435,14 +460,14 @@ def save(temp: Path, path: Path, mark: str) -> None:
         reason = str(error).strip().splitlines()[-1].removeprefix("Error: ")
         raise CommandError(f"could not write {path}: {reason}") from None
     interrupts.checkpoint()
-    if "FINISHED" not in outcome:  # whatever it left in `temp` is not renamed into place
+    if not _finished(outcome):  # whatever it left in `temp` is not renamed into place
         raise CommandError(f"could not write {path}")
     if not blend:
         marks.mark_glb(temp, mark)
 
 
 @contextlib.contextmanager
-def quiet():
+def quiet() -> Iterator[None]:
     """Hold back what Blender and its importers print, from Python and from C alike.
 
     Their lines would come before the bake's own (an error is reported in one line).
@@ -463,7 +488,16 @@ def quiet():
             os.close(fd)
 
 
-def _targets(names: tuple[str, ...]) -> tuple[list, list[str]]:
+def _finished(outcome: object) -> bool:
+    """Whether an operator call finished (fake-bpy-module types `bpy.ops` calls as returning None)."""
+    return "FINISHED" in cast(set[str], outcome)
+
+
+def _scene() -> bpy.types.Scene:
+    return pipeline.scene_of(bpy.context)
+
+
+def _targets(names: tuple[str, ...]) -> tuple[list[bpy.types.Object], list[str]]:
     """The objects to shatter, and the lines saying which were skipped (linked from a library)."""
     if names:
         missing = [n for n in names if n not in bpy.data.objects]
@@ -471,9 +505,10 @@ def _targets(names: tuple[str, ...]) -> tuple[list, list[str]]:
             raise CommandError(f"no object named {missing[0]!r} in the input")
         candidates = [bpy.data.objects[n] for n in names]
     else:
-        candidates = [obj for obj in bpy.context.scene.objects if obj.type == "MESH" and not obj.get(GROUND_KEY)]
+        candidates = [obj for obj in _scene().objects if obj.type == "MESH" and not obj.get(GROUND_KEY)]
     protected = fragments.protected_collections()
-    targets, skipped = [], []
+    targets: list[bpy.types.Object] = []
+    skipped: list[str] = []
     for obj in candidates:
         if obj.library is not None:
             skipped.append(f"{obj.name!r} is linked from {bpy.path.abspath(obj.library.filepath)}; left as it is")

@@ -9,22 +9,28 @@ drive a session, or the operator's `modal`, headless with synthetic events.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from typing import TYPE_CHECKING, Any, Protocol
 
 import bpy
 import numpy as np
 
 from ..core.view.blade_input import BladeInput
 from ..core.view.hit_test import candidate_mask, confirm_hit, world_bound_boxes
-from ..core.view.view_plane import StrokeTooShortError, stroke_wedge
-from ..cut import fragments
+from ..core.view.view_plane import StrokeTooShortError, StrokeWedge, stroke_wedge
+from ..cut import fragments, pipeline
 from ..cut.slicing import SliceError, SliceOptions
 from ..mesh import mesh_io
 from ..physics import handoff, rigid_bodies, slow_motion
 from . import blade_draw
 from .operators import SliceProps, cut_objects
 from .preferences import get_preferences
+
+if TYPE_CHECKING:
+    from bpy.stub_internal.rna_enums import OperatorReturnItems, WmReportItems
+
+    from .operators import Report
 
 log = logging.getLogger(__name__)
 
@@ -54,9 +60,48 @@ UNDO_MESSAGE = "Blade Cut"
 ENTER_UNDO_MESSAGE = "Enter Blade Mode"
 
 
+Pixel = tuple[float, float]  # a point in region pixels
+
+
 def push_undo(message: str) -> None:
     """One undo step per cut, so the artist can step back through a blade session."""
     bpy.ops.ed.undo_push(message=message)
+
+
+class Blade(Protocol):
+    """What a session needs of its operator: `BLADE_OT_mode`, or `ScriptedBlade` for a stay from a script."""
+
+    physics: bool
+
+    def slice_options(self, context: bpy.types.Context) -> SliceOptions: ...
+
+    def report(self, kinds: set[WmReportItems], message: str, /) -> None: ...
+
+
+class ViewRegion(Protocol):
+    """A region's size in pixels: a viewport's, or a stand-in's (a camera's view in the demo)."""
+
+    @property
+    def width(self) -> int: ...
+
+    @property
+    def height(self) -> int: ...
+
+
+class View(Protocol):
+    """The view the blade is drawn in: a `RegionView3D`, or a stand-in with the same matrices."""
+
+    @property
+    def perspective_matrix(self) -> Any: ...
+
+    @property
+    def view_matrix(self) -> Any: ...
+
+    @property
+    def is_perspective(self) -> bool: ...
+
+    @property
+    def view_location(self) -> Any: ...
 
 
 class BladeSession:
@@ -66,17 +111,26 @@ class BladeSession:
     the stay runs slowed down in Bullet itself: leaving only eases time back.
     """
 
-    def __init__(self, operator, context, area, region, region_3d, *, play: bool = True):
+    def __init__(
+        self,
+        operator: Blade,
+        context: bpy.types.Context,
+        area: bpy.types.Area | None,
+        region: ViewRegion,
+        region_3d: View,
+        *,
+        play: bool = True,
+    ) -> None:
         self.operator = operator
         self.area, self.region, self.region_3d = area, region, region_3d
         self.input = BladeInput(region.width, region.height)
         self.cuts = 0
         self.undone = 0  # cuts undone with Ctrl Z that Ctrl Shift Z can redo
         self.fragments_made = 0
-        self.draw_handle = None
+        self.draw_handle: object | None = None
         self.started_playback = False
-        self.result = {"CANCELLED"}
-        scene = context.scene
+        self.result: set[OperatorReturnItems] = {"CANCELLED"}
+        scene = pipeline.scene_of(context)
         state = slow_motion.settings(scene)
         if state.enabled and operator.physics:
             # Slow motion keys the world's time scale; the first cut would make the world too late.
@@ -93,7 +147,7 @@ class BladeSession:
 
     # -- events -----------------------------------------------------------------
 
-    def handle(self, context, event) -> set[str]:
+    def handle(self, context: bpy.types.Context, event: bpy.types.Event) -> set[OperatorReturnItems]:
         """Act on one event; returns the modal's result set."""
         kind, value = event.type, event.value
         x, y = event.mouse_region_x, event.mouse_region_y
@@ -125,7 +179,7 @@ class BladeSession:
 
     # -- cutting ------------------------------------------------------------------
 
-    def cut(self, context, start, end) -> list:
+    def cut(self, context: bpy.types.Context, start: Pixel, end: Pixel) -> list[bpy.types.Object]:
         """Cut everything the stroke from `start` to `end` (region pixels) hits; one undo step per cut."""
         try:
             options = self.operator.slice_options(context)
@@ -140,7 +194,7 @@ class BladeSession:
             push_undo(UNDO_MESSAGE)
         return made
 
-    def undo(self, context, redo: bool = False) -> bool:
+    def undo(self, context: bpy.types.Context, redo: bool = False) -> bool:
         """Undo the last cut of this stay (or redo one undone), staying in blade mode; False if there is none.
 
         Blender's undo restores the scene as it was, but not Bullet's state:
@@ -151,32 +205,32 @@ class BladeSession:
         bpy.ops.ed.redo() if redo else bpy.ops.ed.undo()
         self.cuts += 1 if redo else -1
         self.undone += -1 if redo else 1
-        handoff.make_live(bpy.context.scene)  # undo replaced the scene `context` held
+        handoff.make_live(pipeline.scene_of(bpy.context))  # undo replaced the scene `context` held
         return True
 
     # -- leaving ------------------------------------------------------------------
 
-    def leave(self, context) -> set[str]:
+    def leave(self, context: bpy.types.Context) -> set[OperatorReturnItems]:
         """Leave blade mode: time eases back and the simulation plays on; nothing is re-run."""
         self.result = {"FINISHED"} if self.cuts else {"CANCELLED"}
         self.finish(context)
         return self.result
 
-    def finish(self, context) -> None:
+    def finish(self, context: bpy.types.Context) -> None:
         """Put back what blade mode changed: slow motion, playback, drawing, header."""
         blade_draw.remove_handler(self.draw_handle)
         self.draw_handle = None
-        slow_motion.end_slow_motion(context.scene)
+        slow_motion.end_slow_motion(pipeline.scene_of(context))
         if self.started_playback and context.screen is not None and context.screen.is_animation_playing:
             bpy.ops.screen.animation_cancel(restore_frame=False)
         self._set_texts(context, None)
         self._redraw()
 
-    def abandon(self, context) -> None:
+    def abandon(self, context: bpy.types.Context) -> None:
         """Blender ended blade mode itself (a file is loaded, the window closes)."""
         self.finish(context)
 
-    def _set_texts(self, context, text) -> None:
+    def _set_texts(self, context: bpy.types.Context, text: str | None) -> None:
         if self.area is not None:
             self.area.header_text_set(text)
             if context.workspace is not None:
@@ -190,15 +244,15 @@ class BladeSession:
 class ScriptedBlade:
     """What a session needs of the operator, for a stay driven from Python (`blade_stay`)."""
 
-    def __init__(self, **settings):
+    def __init__(self, **settings: Any) -> None:
         self.options = SliceOptions(**settings)
         self.physics = self.options.physics
-        self.reports: list[tuple[set[str], str]] = []
+        self.reports: list[tuple[set[WmReportItems], str]] = []
 
-    def slice_options(self, context) -> SliceOptions:
+    def slice_options(self, context: bpy.types.Context) -> SliceOptions:
         return self.options
 
-    def report(self, kinds, message) -> None:
+    def report(self, kinds: set[WmReportItems], message: str, /) -> None:
         self.reports.append((set(kinds), message))
         _log_report(kinds, message)
 
@@ -206,23 +260,23 @@ class ScriptedBlade:
 class BladeStay:
     """A stay in blade mode driven from a script: strokes in region pixels, frames stepped one by one."""
 
-    def __init__(self, context, region, region_3d, **settings):
+    def __init__(self, context: bpy.types.Context, region: ViewRegion, region_3d: View, **settings: Any) -> None:
         self.context = context
         self.blade = ScriptedBlade(**settings)
         self.session = BladeSession(self.blade, context, None, region, region_3d, play=False)
 
     @property
-    def reports(self) -> list[tuple[set[str], str]]:
+    def reports(self) -> list[tuple[set[WmReportItems], str]]:
         """What the stay told the artist: (kinds, message) pairs."""
         return self.blade.reports
 
-    def stroke(self, start, end) -> list:
+    def stroke(self, start: Sequence[float], end: Sequence[float]) -> list[bpy.types.Object]:
         """Cut what a stroke from pixel `start` to `end` hits, as a drag in blade mode; returns the new pieces."""
-        return self.session.cut(self.context, tuple(start), tuple(end))
+        return self.session.cut(self.context, (start[0], start[1]), (end[0], end[1]))
 
     def step(self, frames: int = 1) -> None:
         """Play `frames` frames on (slowly, as blade mode plays them)."""
-        scene = self.context.scene
+        scene = pipeline.scene_of(self.context)
         for _ in range(frames):
             scene.frame_set(scene.frame_current + 1)
 
@@ -235,7 +289,7 @@ class BladeStay:
 
 
 @contextmanager
-def blade_stay(context, region, region_3d, **settings) -> Iterator[BladeStay]:
+def blade_stay(context: bpy.types.Context, region: ViewRegion, region_3d: View, **settings: Any) -> Iterator[BladeStay]:
     """Blade mode from a script, as the modal runs it; leaving it on exit.
 
         with blade_slice.blade_stay(bpy.context, region, region_3d) as stay:
@@ -253,7 +307,15 @@ def blade_stay(context, region, region_3d, **settings) -> Iterator[BladeStay]:
         stay.leave()
 
 
-def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptions, report=None) -> list:
+def cut_along_stroke(
+    context: bpy.types.Context,
+    region: ViewRegion,
+    region_3d: View,
+    start: Pixel,
+    end: Pixel,
+    options: SliceOptions,
+    report: Report | None = None,
+) -> list[bpy.types.Object]:
     """Cut what a stroke from pixel `start` to `end` hits; returns the new fragments.
 
     `region` needs `width`/`height`, `region_3d` the view and perspective
@@ -286,12 +348,12 @@ def cut_along_stroke(context, region, region_3d, start, end, options: SliceOptio
     )
 
 
-def _log_report(kinds, message) -> None:
+def _log_report(kinds: set[WmReportItems], message: str, /) -> None:
     """Reports made without an operator go to the log, warnings and errors as warnings."""
     log.log(logging.WARNING if {"WARNING", "ERROR"} & set(kinds) else logging.INFO, message)
 
 
-def blade_targets(context, wedge) -> list:
+def blade_targets(context: bpy.types.Context, wedge: StrokeWedge) -> list[bpy.types.Object]:
     """Visible, selectable objects with geometry that the blade's wedge cuts.
 
     Objects marked uncuttable (or in an uncuttable collection) are passed over, and so are
@@ -321,7 +383,7 @@ def blade_targets(context, wedge) -> list:
     return [obj for obj, in_box in zip(candidates, hit) if in_box and _mesh_hit(obj, wedge, depsgraph)]
 
 
-def _mesh_hit(obj, wedge, depsgraph) -> bool:
+def _mesh_hit(obj: bpy.types.Object, wedge: StrokeWedge, depsgraph: bpy.types.Depsgraph) -> bool:
     positions, corner_verts, offsets = mesh_io.read_shown_faces(obj, depsgraph)  # instances too
     return confirm_hit(wedge, positions, corner_verts, offsets, np.array(obj.matrix_world))
 
@@ -335,7 +397,7 @@ class BLADE_OT_mode(SliceProps, bpy.types.Operator):
     bl_options = {"UNDO", "BLOCKING"}
 
     @classmethod
-    def poll(cls, context):
+    def poll(cls, context: bpy.types.Context) -> bool:
         if context.area is None or context.area.type != "VIEW_3D":
             cls.poll_message_set("Blade mode runs in a 3D viewport")
             return False
@@ -344,7 +406,7 @@ class BLADE_OT_mode(SliceProps, bpy.types.Operator):
             return False
         return True
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[OperatorReturnItems]:
         region = context.region
         region_3d = context.region_data  # in quad view, the region's own view
         if region is None or region.type != "WINDOW" or region_3d is None:
@@ -352,20 +414,22 @@ class BLADE_OT_mode(SliceProps, bpy.types.Operator):
             return {"CANCELLED"}
         self._session = BladeSession(self, context, context.area, region, region_3d)
         self._session.input.move(event.mouse_region_x, event.mouse_region_y)
-        context.window_manager.modal_handler_add(self)
+        window_manager = context.window_manager
+        assert window_manager is not None  # a context that invokes an operator has one
+        window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[OperatorReturnItems]:
         return self._session.handle(context, event)
 
-    def cancel(self, context):
+    def cancel(self, context: bpy.types.Context) -> None:
         self._session.abandon(context)
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[OperatorReturnItems]:
         # Without a window (background mode, a script) there is no blade to draw.
         self.report({"ERROR"}, "Blade mode is interactive; use bpy.ops.blade.slice to cut from a script")
         return {"CANCELLED"}
 
 
 classes = (BLADE_OT_mode,)
-register, unregister = bpy.utils.register_classes_factory(classes)
+register, unregister = bpy.utils.register_classes_factory(classes)  # type: ignore[misc]

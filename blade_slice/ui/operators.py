@@ -3,14 +3,24 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, cast
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
+from numpy.typing import ArrayLike
 
 from ..cut import pipeline
 from ..cut.slicing import DEFAULT_SLIVER_SIZE, SliceError, SliceOptions, cut_object
 from ..physics import handoff
+from ..physics.motion_record import Motion
 from .preferences import get_preferences, separation_speed_property
+
+if TYPE_CHECKING:
+    from bpy.stub_internal.rna_enums import OperatorReturnItems, WmReportItems
+
+    # What operators report with (`Operator.report`), and what the functions that report take.
+    Report = Callable[[set[WmReportItems], str], None]
 
 CAP_UV_ITEMS = (
     ("BOUNDS", "Bounds", "Map the cap's bounding box to the whole 0-1 UV square"),
@@ -99,8 +109,9 @@ class SliceProps:
         default=True,
     )
 
-    def slice_options(self, context) -> SliceOptions:
-        if not self.properties.is_property_set("separation_speed"):
+    def slice_options(self, context: bpy.types.Context) -> SliceOptions:
+        # A mixin of bpy.types.Operator subclasses: `properties` is the operator's.
+        if not cast(bpy.types.Operator, self).properties.is_property_set("separation_speed"):
             self.separation_speed = get_preferences(context).separation_speed
         return SliceOptions(  # raises SliceError for a cap material name that does not exist
             cap=self.cap,
@@ -117,7 +128,7 @@ class SliceProps:
             cap_uv_maps=self.cap_uv_maps,
         )
 
-    def draw_slice_settings(self, layout) -> None:
+    def draw_slice_settings(self, layout: bpy.types.UILayout) -> None:
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.prop(self, "cap")
@@ -140,19 +151,34 @@ class SliceProps:
         col.prop(self, "collision_shape")
 
 
-def cut_objects(context, objects, plane_co, plane_no, options: SliceOptions, report) -> list:
+def cut_objects(
+    context: bpy.types.Context,
+    objects: Sequence[bpy.types.Object],
+    plane_co: ArrayLike,
+    plane_no: ArrayLike,
+    options: SliceOptions,
+    report: Report,
+) -> list[bpy.types.Object]:
     """Cut each object, tell `report(kinds, message)` what happened, select the new fragments; returns them.
 
     With physics the pieces are rigid bodies in the simulation from this frame on.
     """
-    made, missed, failed, open_meshes, slivers, notes, cut = [], [], [], [], [], set(), 0
+    made: list[bpy.types.Object] = []
+    missed: list[str] = []
+    failed: list[str] = []
+    open_meshes: list[str] = []
+    slivers: list[str] = []
+    notes: set[str] = set()
+    cut = 0
+    scene = pipeline.scene_of(context)
+    motions: list[Motion | None] = [None] * len(objects)
     if options.physics:
         try:
-            pipeline.ready_for_physics(context.scene)  # before the motions: they are read from where Bullet stands
+            pipeline.ready_for_physics(scene)  # before the motions: they are read from where Bullet stands
         except SliceError as error:
             report({"WARNING"}, f"Skipped every object: {error}")
             return []
-    motions = handoff.source_motions(objects, context.scene) if options.physics else [None] * len(objects)
+        motions = list(handoff.source_motions(objects, scene))
     for obj, motion in zip(objects, motions):
         name = obj.name  # a cut without physics removes the source
         try:
@@ -218,7 +244,7 @@ class BLADE_OT_slice(SliceProps, bpy.types.Operator):
     )
 
     @classmethod
-    def poll(cls, context):
+    def poll(cls, context: bpy.types.Context) -> bool:
         if context.mode not in {"OBJECT", "EDIT_MESH"}:
             cls.poll_message_set("Slicing works in Object Mode or mesh Edit Mode")
             return False
@@ -227,16 +253,16 @@ class BLADE_OT_slice(SliceProps, bpy.types.Operator):
             return False
         return True
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[OperatorReturnItems]:
         # From a menu: cut through the 3D cursor, across its Z axis.
-        cursor = context.scene.cursor
+        cursor = pipeline.scene_of(context).cursor
         if not self.properties.is_property_set("plane_co"):
             self.plane_co = cursor.location
         if not self.properties.is_property_set("plane_no"):
             self.plane_no = cursor.matrix.col[2].xyz
         return self.execute(context)
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[OperatorReturnItems]:
         if not all(map(math.isfinite, (*self.plane_co, *self.plane_no))):
             self.report({"ERROR"}, "The plane point and normal must be finite numbers")
             return {"CANCELLED"}
@@ -251,14 +277,16 @@ class BLADE_OT_slice(SliceProps, bpy.types.Operator):
         was_editing = context.mode == "EDIT_MESH"
         if was_editing:
             bpy.ops.object.mode_set(mode="OBJECT")  # writes the edit-mode changes into the mesh
-        objects = list(context.selected_objects) or [context.active_object]
+        active = context.active_object  # poll made sure of a selected or an active object
+        objects = list(context.selected_objects) or ([active] if active is not None else [])
         made = cut_objects(context, objects, tuple(self.plane_co), tuple(self.plane_no), options, self.report)
         if not made and was_editing:  # nothing cut: back to where the artist was
             bpy.ops.object.mode_set(mode="EDIT")
         return {"FINISHED"} if made else {"CANCELLED"}
 
-    def draw(self, context):
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
+        assert layout is not None  # Blender gives an operator's draw its layout
         layout.use_property_split = True
         layout.prop(self, "plane_co")
         layout.prop(self, "plane_no")
@@ -266,4 +294,4 @@ class BLADE_OT_slice(SliceProps, bpy.types.Operator):
 
 
 classes = (BLADE_OT_slice,)
-register, unregister = bpy.utils.register_classes_factory(classes)
+register, unregister = bpy.utils.register_classes_factory(classes)  # type: ignore[misc]

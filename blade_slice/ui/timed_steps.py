@@ -48,7 +48,8 @@ class TimedModal(Generic[Result]):
 
         def invoke(self, context, event):
             self._run = TimedModal(steps, total, "Shattering… Esc to cancel")
-            return self._run.start(self, context)
+            self._run.start(self, context)
+            return {"RUNNING_MODAL"}
 
         def modal(self, context, event):
             tick = self._run.tick(context, event)  # "RUNNING", "FINISHED" or "ESCAPED"
@@ -67,14 +68,14 @@ class TimedModal(Generic[Result]):
         self.result: Result | None = None
         self._timer: Any = None
 
-    def start(self, operator: object, context: Any) -> set[str]:
+    def start(self, operator: object, context: Any) -> None:
+        """Show the progress and start the timer; the operator's `modal` gets its ticks."""
         window_manager = context.window_manager
         window_manager.progress_begin(0, max(self.total, 1))
         self._timer = window_manager.event_timer_add(TIMER_SECONDS, window=context.window)
         window_manager.modal_handler_add(operator)
         if context.area is not None:
             context.area.header_text_set(self.header)
-        return {"RUNNING_MODAL"}
 
     def tick(self, context: Any, event: Any) -> Tick:
         if event.type == "ESC":
