@@ -1,8 +1,8 @@
 """Cut one Blender object by a world-space plane into two new objects.
 
-This is the pipeline behind the operator, blade mode and shatter:
-Blender mesh -> core arrays -> core halves -> two Blender objects. It is also
-the function pipelines call:
+The plane cut on the cut pipeline (`pipeline`), behind `blade.slice` and blade
+mode: Blender mesh -> core arrays -> core halves -> two Blender objects. It is
+also the function pipelines call:
 
     >>> from blade_slice import slice_object
     >>> pieces = slice_object(obj, plane_co=(0, 0, 0), plane_no=(0, 0, 1))
