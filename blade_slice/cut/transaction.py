@@ -12,7 +12,7 @@ from . import fragments
 from .cap_material import default_cap_material, existing_cap_material
 from .errors import SliceError, named_error
 
-Made = TypeVar("Made", bound=Sequence["bpy.types.Object | tuple[bpy.types.Object, float]"])
+Kept = TypeVar("Kept", bound=Sequence["bpy.types.Object | tuple[bpy.types.Object, float]"])
 
 
 class CutTransaction:
@@ -42,7 +42,7 @@ class CutTransaction:
             material = self._new_material = default_cap_material()
         return material
 
-    def keep(self, made: Made) -> Made:
+    def keep(self, made: Kept) -> Kept:
         """Objects (or (object, volume) pairs) to remove if the cut fails; returns `made`."""
         self._kept.extend(item[0] if isinstance(item, tuple) else item for item in made)
         return made
