@@ -85,6 +85,24 @@ def test_other_solids_add_up_too(shape):
     assert all(is_closed_manifold(p.mesh) for p in result.pieces)
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_a_plate_thinner_than_float32_steps_of_its_width_stays_closed(seed):
+    """A 1 m x 1 m x 0.5 um plate in triangles, as glTF gives it: its top and bottom faces are 8 float32 steps
+    of its width apart, but far apart for float32 on its thin axis, so crossings on them never weld (they did,
+    and left cap edges that skipped a side's vertex: 2 of 4 baked pieces open)."""
+    square = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    quads = primitives.prism(square, depth=5e-7)
+    triangles = [
+        [face[0], face[k], face[k + 1]]
+        for face in np.split(quads.corner_verts, quads.face_offsets[1:-1])
+        for k in range(1, len(face) - 1)
+    ]
+    plate = MeshData.from_pydata(quads.positions, triangles)
+    result = shatter_mesh(plate, 4, seed=seed)
+    assert all(is_closed_manifold(p.mesh) for p in result.pieces)
+    assert sum(volume(p.mesh) for p in result.pieces) == pytest.approx(5e-7, rel=1e-6)
+
+
 def test_an_open_sheet_is_cut_into_pieces_that_add_up_to_its_area():
     sheet = primitives.open_grid(16, 16)
     result = shatter_mesh(sheet, 8, seed=2)

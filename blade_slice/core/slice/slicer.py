@@ -31,7 +31,8 @@ from .plane_input import nearest_plane_point, positive_number, real_array, unit_
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
 KEEP_MODES = ("BOTH", "UPPER")
-# Seam copies of a vertex are one position up to this fraction of the largest coordinate: 8 float32 steps.
+# Seam copies of a vertex are one position up to this fraction of the largest coordinate on each axis: 8 float32
+# steps (per axis: a 5e-7 thick plate's faces are far apart for float32 on its thin axis).
 WELD_ROUNDING = 2.0**-20
 
 
@@ -307,8 +308,10 @@ class _Cut:
         pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
         apart = np.searchsorted(vertices, pairs[(pairs < V).all(axis=1)])
         positions = self.mesh.positions[vertices]
-        reach = WELD_ROUNDING * float(np.abs(positions).max(initial=0.0))
-        position_of = vertices[position_classes(positions, reach, apart)]
+        # Welding within one step in every coordinate of positions scaled to each axis' own reach.
+        reach = WELD_ROUNDING * np.abs(positions).max(axis=0, initial=0.0)
+        scaled = positions / np.where(reach > 0.0, reach, 1.0)
+        position_of = vertices[position_classes(scaled, 1.0, apart)]
         a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
         _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
         ids = np.concatenate([on_plane, V + np.arange(len(crossings.edges))])
