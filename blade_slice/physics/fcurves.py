@@ -7,17 +7,24 @@ with `foreach_set` costs what one key costs.
 
 from __future__ import annotations
 
+from typing import cast
+
 import bpy
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import compat
 
+# The datablocks the add-on keys: the ID types that carry animation data are many, and `ID` itself has none.
+Animated = bpy.types.Object | bpy.types.Scene
+
 _INTERPOLATION = {
-    item.identifier: item.value for item in bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
+    item.identifier: item.value
+    for item in cast(bpy.types.EnumProperty, bpy.types.Keyframe.bl_rna.properties["interpolation"]).enum_items
 }
 
 
-def find_fcurve(id_data: bpy.types.ID, data_path: str, index: int = 0) -> bpy.types.FCurve | None:
+def find_fcurve(id_data: Animated, data_path: str, index: int = 0) -> bpy.types.FCurve | None:
     """The F-curve animating `data_path[index]` of `id_data`, or None."""
     anim = id_data.animation_data
     if anim is None or anim.action is None:
@@ -26,7 +33,7 @@ def find_fcurve(id_data: bpy.types.ID, data_path: str, index: int = 0) -> bpy.ty
     return None if curves is None else curves.find(data_path, index=index)
 
 
-def ensure_fcurve(id_data: bpy.types.ID, data_path: str, index: int = 0) -> bpy.types.FCurve:
+def ensure_fcurve(id_data: Animated, data_path: str, index: int = 0) -> bpy.types.FCurve:
     """The F-curve of `data_path[index]`, made (with the action) if missing. The action is `id_data`'s own."""
     anim = id_data.animation_data or id_data.animation_data_create()
     if anim.action is None:
@@ -35,7 +42,7 @@ def ensure_fcurve(id_data: bpy.types.ID, data_path: str, index: int = 0) -> bpy.
     return find_fcurve(id_data, data_path, index) or compat.new_fcurve(anim, id_data, data_path, index)
 
 
-def ensure_own_action(id_data: bpy.types.ID) -> None:
+def ensure_own_action(id_data: Animated) -> None:
     """Give `id_data` a copy of its action if another datablock uses it too, so keys go to it alone.
 
     A linked duplicate (Alt D) of a keyed prop shares its action: keying the
@@ -50,10 +57,10 @@ def ensure_own_action(id_data: bpy.types.ID) -> None:
 
 
 def key_values(
-    id_data: bpy.types.ID,
+    id_data: Animated,
     data_path: str,
-    frames,
-    values,
+    frames: ArrayLike,
+    values: ArrayLike,
     interpolation: str = "LINEAR",
     index: int = 0,
     *,
@@ -70,9 +77,8 @@ def key_values(
         return
     curve = ensure_fcurve(id_data, data_path, index)
     points = curve.keyframe_points
-    old = np.empty(2 * len(points), dtype=np.float32)
-    points.foreach_get("co", old)
-    old = old.reshape(-1, 2)
+    old = np.empty((len(points), 2), dtype=np.float32)
+    points.foreach_get("co", old.ravel())
     old_interpolation = np.empty(len(points), dtype=np.int32)
     points.foreach_get("interpolation", old_interpolation)
     outside = old[:, 0] < frames[0] - 0.5
@@ -89,7 +95,7 @@ def key_values(
 
 
 def key_switch(
-    id_data: bpy.types.ID, data_path: str, frame: int, value: float, index: int = 0, *, for_good: bool = False
+    id_data: Animated, data_path: str, frame: int, value: float, index: int = 0, *, for_good: bool = False
 ) -> None:
     """Keep the value the property has at frame-1 until then and switch to `value` at `frame`.
 
@@ -102,7 +108,7 @@ def key_switch(
     )
 
 
-def remove_keys_after(id_data: bpy.types.ID, data_path: str, frame: float, index: int = 0) -> None:
+def remove_keys_after(id_data: Animated, data_path: str, frame: float, index: int = 0) -> None:
     """Delete the keys of `data_path[index]` on frames after `frame`."""
     curve = find_fcurve(id_data, data_path, index)
     if curve is None:
@@ -113,7 +119,7 @@ def remove_keys_after(id_data: bpy.types.ID, data_path: str, frame: float, index
     curve.update()
 
 
-def _current_value(id_data: bpy.types.ID, data_path: str, index: int) -> float:
+def _current_value(id_data: Animated, data_path: str, index: int) -> float:
     owner_path, _, name = data_path.rpartition(".")
     owner = id_data.path_resolve(owner_path) if owner_path else id_data
     value = getattr(owner, name)

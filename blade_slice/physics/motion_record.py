@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import re
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import bpy
@@ -23,11 +24,12 @@ from ..core.motion.ballistics import fit_velocity, quat_from_matrix
 from .rigid_bodies import step_times
 
 POSES_KEPT = 3
+Poses = tuple[int, dict[str, np.ndarray]]  # (frame, {object name: 4x4 world matrix})
 
 
 @dataclass
 class _SceneRecord:
-    poses: deque = field(default_factory=lambda: deque(maxlen=POSES_KEPT))  # (frame, {name: 4x4 matrix})
+    poses: deque[Poses] = field(default_factory=lambda: deque(maxlen=POSES_KEPT))
     live_frame: int | None = None
     cached_before: int = 0
 
@@ -46,14 +48,14 @@ def cached_frame_count(world: bpy.types.RigidBodyWorld) -> int:
 
 
 @persistent
-def _before_frame_change(scene: bpy.types.Scene, *_args) -> None:
+def _before_frame_change(scene: bpy.types.Scene, *_args: object) -> None:
     world = scene.rigidbody_world
     if world is not None:
         _record(scene).cached_before = cached_frame_count(world)
 
 
 @persistent
-def _after_frame_change(scene: bpy.types.Scene, *_args) -> None:
+def _after_frame_change(scene: bpy.types.Scene, *_args: object) -> None:
     world = scene.rigidbody_world
     if world is None or world.collection is None:
         return
@@ -98,13 +100,13 @@ class Motion:
     origin: np.ndarray
 
 
-def recorded_motions(objects, scene: bpy.types.Scene) -> list[Motion | None]:
+def recorded_motions(objects: Sequence[bpy.types.Object], scene: bpy.types.Scene) -> list[Motion | None]:
     """The motion of each object at the current frame from the record; None where it has too few poses."""
     frame = scene.frame_current
     poses = _record(scene).poses  # consecutive frames, the last one shown last
     if not poses or poses[-1][0] != frame:
         return [None] * len(objects)
-    motions = []
+    motions: list[Motion | None] = []
     for obj in objects:
         matrices = [names.get(obj.name) for _, names in poses]
         while matrices and matrices[0] is None:
@@ -116,7 +118,7 @@ def recorded_motions(objects, scene: bpy.types.Scene) -> list[Motion | None]:
     return motions
 
 
-def motions_looking_back(objects, scene: bpy.types.Scene) -> list[Motion]:
+def motions_looking_back(objects: Sequence[bpy.types.Object], scene: bpy.types.Scene) -> list[Motion]:
     """The motion of each object at the current frame from the poses of the frames before it.
 
     The two frames before are shown again (read from the cache, evaluated from
@@ -138,12 +140,12 @@ def _fit(scene: bpy.types.Scene, frame: int, matrices: np.ndarray) -> Motion:
     steps = step_times(scene, frame - len(matrices) + 2, frame)
     if (steps <= 0.0).any():
         return Motion(frame, np.zeros(3), np.zeros(3), matrices[-1][:3, 3].copy())
-    linear, angular = fit_velocity(matrices[:, :3, 3], [quat_from_matrix(m) for m in matrices], steps)
+    linear, angular = fit_velocity(matrices[:, :3, 3], np.array([quat_from_matrix(m) for m in matrices]), steps)
     return Motion(frame, linear, angular, matrices[-1][:3, 3].copy())
 
 
 @persistent
-def _forget_on_load(*_args) -> None:
+def _forget_on_load(*_args: object) -> None:
     _records.clear()  # records are by scene name: a loaded file's scenes are others
 
 

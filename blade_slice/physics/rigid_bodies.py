@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import bpy
 import numpy as np
@@ -53,14 +56,14 @@ class RigidBodyOptions:
                 "which blade_slice keeps for pieces that are not in play"
             )
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """A form that an ID property can hold."""
         values = asdict(self)
         values["collision_collections"] = [int(flag) for flag in self.collision_collections]
         return values
 
     @classmethod
-    def from_dict(cls, values) -> RigidBodyOptions:
+    def from_dict(cls, values: Mapping[str, Any]) -> RigidBodyOptions:
         values = dict(values)
         values["collision_collections"] = tuple(bool(flag) for flag in values["collision_collections"])
         return cls(**values)
@@ -83,14 +86,15 @@ def body_options_for(
     inherited = source.get(BODY_KEY)
     if inherited is not None:
         options = RigidBodyOptions.from_dict(inherited)
-        changes = {"collision_shape": collision_shape}
-        if density is not None:
-            changes["density"] = density
-        return RigidBodyOptions(**{**options.__dict__, **changes})
+        return dataclasses.replace(
+            options, collision_shape=collision_shape, density=options.density if density is None else density
+        )
     body = source.rigid_body
     if density is None:
-        active = body is not None and body.type == "ACTIVE"
-        density = body.mass / _source_volume(source, source_volume) if active else get_preferences().density
+        if body is not None and body.type == "ACTIVE":
+            density = body.mass / _source_volume(source, source_volume)
+        else:
+            density = get_preferences().density
     if body is None:
         return RigidBodyOptions(collision_shape=collision_shape, density=density)
     return RigidBodyOptions(
@@ -111,6 +115,8 @@ def collections_in_play(obj: bpy.types.Object) -> list[bool]:
 
     Its own, or for a piece that is still a ghost the ones keyed for when it takes over.
     """
+    if obj.rigid_body is None:
+        raise ValueError(f"'{obj.name}' is no rigid body: it collides in no collections")
     current = list(obj.rigid_body.collision_collections)
     current[GHOST_COLLECTION] = False
     if any(current):
@@ -136,13 +142,15 @@ def _source_volume(source: bpy.types.Object, given: float | None) -> float:
 
 def ensure_rigid_body_world(scene: bpy.types.Scene) -> bpy.types.RigidBodyWorld:
     """The scene's rigid body world, made if missing, with a collection for its bodies."""
-    if scene.rigidbody_world is None:
+    world = scene.rigidbody_world
+    if world is None:
         with bpy.context.temp_override(scene=scene):
             bpy.ops.rigidbody.world_add()
+        world = scene.rigidbody_world
+        assert world is not None, "world_add() made no world"
         # Pieces whose hulls overlap (the open shell of a face and the eyes in it) are pushed apart
         # without the energy that would throw them away (docs/physics.md).
-        scene.rigidbody_world.use_split_impulse = True
-    world = scene.rigidbody_world
+        world.use_split_impulse = True
     if world.collection is None:  # world_add() leaves it empty
         world.collection = bpy.data.collections.new("RigidBodyWorld")
     return world
@@ -167,10 +175,12 @@ def make_fragment_body(
         raise ValueError(f"only meshes can be rigid bodies, '{fragment.name}' is not a mesh")
     if not (math.isfinite(mass) and mass > 0.0):
         raise ValueError(f"the mass of '{fragment.name}' must be positive, got {mass!r}")
-    world = ensure_rigid_body_world(scene)
-    if fragment.name not in world.collection.objects:
-        world.collection.objects.link(fragment)  # this alone gives it a rigid body
+    bodies = ensure_rigid_body_world(scene).collection
+    assert bodies is not None, "the world was given a collection"
+    if fragment.name not in bodies.objects:
+        bodies.objects.link(fragment)  # this alone gives it a rigid body
     body = fragment.rigid_body
+    assert body is not None, "linking to the world's collection makes a rigid body"
     body.type = "ACTIVE"
     body.enabled = True
     body.kinematic = False
@@ -228,6 +238,7 @@ def gravity(scene: bpy.types.Scene) -> np.ndarray:
     if not scene.use_gravity or world is None:
         return np.zeros(3)
     weights = world.effector_weights
+    assert weights is not None, "every world has effector weights"
     return np.array(scene.gravity, dtype=np.float64) * (weights.gravity * weights.all)
 
 

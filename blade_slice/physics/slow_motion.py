@@ -10,6 +10,8 @@ re-records the speed from the current frame on, like a new take.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import bpy
 from bpy.app.handlers import persistent
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty
@@ -22,42 +24,44 @@ from .rigid_bodies import TIME_SCALE_PATH
 class BladeSlowMotionProps(bpy.types.PropertyGroup):
     """Slow motion settings of a scene, and the state of the slow motion under way."""
 
-    enabled: BoolProperty(
+    # Blender reads each property from its annotation, a call that mypy takes for no type (hence the ignores).
+
+    enabled: BoolProperty(  # type: ignore[valid-type]
         name="Slow Motion",
         description="Slow the rigid body simulation down while blade mode is on",
         default=True,
     )
-    target_scale: FloatProperty(
+    target_scale: FloatProperty(  # type: ignore[valid-type]
         name="Slow Motion Speed",
         description="Rigid body time scale that blade mode eases to",
         default=0.1,
         min=0.01,
         max=10.0,
     )
-    ramp_frames: IntProperty(
+    ramp_frames: IntProperty(  # type: ignore[valid-type]
         name="Ramp Frames",
         description="Frames the time scale takes to ease in and out of slow motion",
         default=8,
         min=1,
         max=250,
     )
-    original_scale: FloatProperty(
+    original_scale: FloatProperty(  # type: ignore[valid-type]
         name="Original Speed",
         description="The world's own time scale, eased back to when blade mode ends",
         default=1.0,
         min=0.0,
     )
-    active: BoolProperty(
+    active: BoolProperty(  # type: ignore[valid-type]
         name="Active",
         description="Blade mode has slowed the simulation down and not restored it yet",
         default=False,
     )
-    start_playback: BoolProperty(
+    start_playback: BoolProperty(  # type: ignore[valid-type]
         name="Play in Blade Mode",
         description="Start playing the animation when blade mode starts, so time runs slowly",
         default=True,
     )
-    begin_frame: IntProperty(
+    begin_frame: IntProperty(  # type: ignore[valid-type]
         name="Begin Frame",
         description="Frame on which the slow motion under way began",
         default=0,
@@ -66,7 +70,7 @@ class BladeSlowMotionProps(bpy.types.PropertyGroup):
 
 def settings(scene: bpy.types.Scene) -> BladeSlowMotionProps:
     """The scene's slow motion settings."""
-    return scene.blade_slow_motion
+    return scene.blade_slow_motion  # type: ignore[attr-defined]  # registered at run time
 
 
 def begin_slow_motion(scene: bpy.types.Scene) -> bool:
@@ -116,8 +120,8 @@ def _record_ramp(
 def follow_keyed_time_scale(scene: bpy.types.Scene) -> None:
     """Set the world's time scale to the value keyed for the current frame, if it differs."""
     world = scene.rigidbody_world
-    curve = fcurves.find_fcurve(scene, TIME_SCALE_PATH) if world is not None else None
-    if curve is None:
+    curve = fcurves.find_fcurve(scene, TIME_SCALE_PATH)
+    if world is None or curve is None:
         return
     value = curve.evaluate(scene.frame_current)
     if abs(world.time_scale - value) > 1e-7:  # setting it marks the cache outdated: only when it changes
@@ -125,22 +129,26 @@ def follow_keyed_time_scale(scene: bpy.types.Scene) -> None:
 
 
 @persistent
-def _follow_on_frame_change(scene: bpy.types.Scene, *_args) -> None:
+def _follow_on_frame_change(scene: bpy.types.Scene, *_args: object) -> None:
     follow_keyed_time_scale(scene)
 
 
 classes = (BladeSlowMotionProps,)
-_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+_register_classes: Callable[[], None]
+_unregister_classes: Callable[[], None]
+# fake-bpy-module has the factory return None, not the two functions.
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)  # type: ignore[misc]
 
 
 def register() -> None:
     _register_classes()
-    bpy.types.Scene.blade_slow_motion = PointerProperty(type=BladeSlowMotionProps)
+    # A property added at run time, which the scene's type does not declare.
+    bpy.types.Scene.blade_slow_motion = PointerProperty(type=BladeSlowMotionProps)  # type: ignore[attr-defined]
     bpy.app.handlers.frame_change_pre.append(_follow_on_frame_change)
 
 
 def unregister() -> None:
     if _follow_on_frame_change in bpy.app.handlers.frame_change_pre:
         bpy.app.handlers.frame_change_pre.remove(_follow_on_frame_change)
-    del bpy.types.Scene.blade_slow_motion
+    del bpy.types.Scene.blade_slow_motion  # type: ignore[attr-defined]  # added at run time
     _unregister_classes()

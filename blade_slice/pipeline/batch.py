@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 from ..cut.errors import CommandError
 from . import file_safety, interrupts, marks, stages
@@ -42,11 +43,11 @@ class Asset:
     replace: bool = False  # the output exists and is to be replaced
     status: str = ""  # set when decided: BAKED, UP_TO_DATE or FAILED
     error: str | None = None
-    result: dict = field(default_factory=dict)  # the worker's BakeResult, as JSON
+    result: dict[str, Any] = field(default_factory=dict)  # the worker's BakeResult, as JSON
     seconds: float | None = None  # launch to exit
     startup_seconds: float | None = None  # launch to the start of the bake: Blender's start-up
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "input": str(self.input),
             "output": str(self.output),
@@ -119,10 +120,11 @@ def plan(
 
 
 def _batch_outputs(
-    inputs, output: Path, suffix: str, recursive: bool, glob: str | None, notes: list[str]
+    inputs: Sequence[Path], output: Path, suffix: str, recursive: bool, glob: str | None, notes: list[str]
 ) -> list[tuple[Path, Path, str]]:
     """(input, output, seed name) per asset: a folder's assets are named by their path relative to it."""
-    pairs, seen = [], {}
+    pairs: list[tuple[Path, Path, str]] = []
+    seen: dict[str, tuple[Path, Path]] = {}
     for given in inputs:
         if given.is_dir():
             files = sorted(
@@ -159,7 +161,7 @@ def _found(root: Path, recursive: bool, pattern: str, notes: list[str]) -> Itera
     if not recursive:
         yield from root.glob(pattern)
         return
-    searched = set()
+    searched: set[Path] = set()
     for folder, subfolders, files in os.walk(root, followlinks=True):
         here = Path(folder)
         real = here.resolve()
@@ -259,7 +261,7 @@ def run(assets: list[Asset], options: BakeOptions, jobs: int, progress: bool = T
     for asset in assets:
         if asset.status:
             done(asset)
-    running: dict[subprocess.Popen, tuple[Asset, float, Path]] = {}
+    running: dict[subprocess.Popen[bytes], tuple[Asset, float, Path]] = {}
     with tempfile.TemporaryDirectory(prefix="blade_slice_batch_") as scratch:
         try:
             while waiting or running:
@@ -337,7 +339,7 @@ class ShortNames:
     """Inputs and outputs named from the folder all inputs share, and the one all outputs share (lines stay
     short with long absolute paths)."""
 
-    def __init__(self, assets: list[Asset]):
+    def __init__(self, assets: list[Asset]) -> None:
         self.inputs = _common_folder([a.input for a in assets])
         self.outputs = _common_folder([a.output for a in assets])
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import bpy
 
 from .batch import CLI_COMMAND_ID
 from .cli import main
 
-_handle = None  # what Blender returned when the command was registered
+_handle: Any = None  # what Blender returned when the command was registered (an opaque handle)
 
 
 def execute(argv: list[str]) -> int:

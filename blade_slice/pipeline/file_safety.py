@@ -58,7 +58,7 @@ for path in held:
     except OSError:
         pass
 """
-_watchdog: subprocess.Popen | None = None
+_watchdog: subprocess.Popen[str] | None = None
 
 
 def check_output(output: Path, inputs: Iterable[Path], overwrite: bool = False) -> None:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, cast
+
 import bpy
 from bpy.props import BoolProperty, FloatProperty
 
@@ -14,8 +17,11 @@ DEFAULT_DENSITY = 1000.0  # kg/m^3, water: a plausible weight for props of unkno
 DEFAULT_SEPARATION_SPEED = 4.0  # m/s: the two sides' relative speed along the cut's normal
 
 
-def separation_speed_property():
-    """The Separation Speed setting, as the preferences and the cutting operators declare it."""
+def separation_speed_property() -> Any:
+    """The Separation Speed setting, as the preferences and the cutting operators declare it.
+
+    (A deferred property, which fake-bpy-module types as None.)
+    """
     return FloatProperty(
         name="Separation Speed",
         description=(
@@ -32,21 +38,22 @@ def separation_speed_property():
 class BladeSlicePreferences(bpy.types.AddonPreferences):
     bl_idname = ADDON_ID
 
-    density: FloatProperty(
+    # Blender reads each property from its annotation, a call that mypy takes for no type (hence the ignores).
+    density: FloatProperty(  # type: ignore[valid-type]
         name="Density",
         description="Mass per volume of fragments whose source had no rigid body (kg/m³)",
         default=DEFAULT_DENSITY,
         min=0.001,
         soft_max=20000.0,
     )
-    separation_speed: separation_speed_property()
-    cut_passive_bodies: BoolProperty(
+    separation_speed: separation_speed_property()  # type: ignore[valid-type]
+    cut_passive_bodies: BoolProperty(  # type: ignore[valid-type]
         name="Blade Cuts Passive Bodies",
         description="Blade mode also cuts passive rigid bodies; off, the blade passes over the ground and walls",
         default=False,
     )
 
-    def draw(self, context):
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         layout.use_property_split = True
         layout.prop(self, "density")
@@ -61,12 +68,17 @@ class _Defaults:
     cut_passive_bodies = False
 
 
-def get_preferences(context=None):
+def get_preferences(context: bpy.types.Context | None = None) -> BladeSlicePreferences | _Defaults:
     """The add-on's preferences, or the defaults when it runs as a plain module (tests, scripts)."""
-    context = context or bpy.context
-    addon = context.preferences.addons.get(ADDON_ID)
-    return addon.preferences if addon is not None and addon.preferences is not None else _Defaults()
+    preferences = (context or bpy.context).preferences
+    addon = None if preferences is None else preferences.addons.get(ADDON_ID)
+    if addon is None or addon.preferences is None:
+        return _Defaults()
+    return cast(BladeSlicePreferences, addon.preferences)  # Blender made it of the class registered as ADDON_ID
 
 
 classes = (BladeSlicePreferences,)
-register, unregister = bpy.utils.register_classes_factory(classes)
+register: Callable[[], None]
+unregister: Callable[[], None]
+# fake-bpy-module has the factory return None, not the two functions.
+register, unregister = bpy.utils.register_classes_factory(classes)  # type: ignore[misc]
