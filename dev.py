@@ -3,7 +3,9 @@
     python3.11 dev.py demo [ARGS]    run demo/blade_demo.py ARGS with bpy 5.0 (--output DIR, --frames N)
     python3.11 dev.py test [--env NAME] [PYTEST ARGS]
                                      lint (ruff check, ruff format --check, mypy on the
-                                     package, in .venvs/lint), then the tests in each virtual environment:
+                                     package with Blender 5.0's API types, in .venvs/lint;
+                                     mypy again with 4.2's, in .venvs/lint-4.2), then the
+                                     tests in each virtual environment:
                                        core     numpy 2, no bpy    tests/core
                                        bpy-5.0  bpy 5.0.1          tests/blender
                                        bpy-4.2  bpy 4.2.23         tests/blender, but the slow
@@ -50,12 +52,18 @@ ENV_PYTEST_ARGS = {"bpy-4.2": ("-m", "not slow")}
 RUN_ORDER = ("bpy-5.0", "core", "bpy-4.2")  # longest first, so two at a time end together
 PARALLEL_RUNS = 2  # the machine's cores
 PYTEST_NO_TESTS_COLLECTED = 5
-LINT_ENV = "lint"  # ruff, mypy and Blender's API stubs: kept out of the test environments
-LINT_COMMANDS = (  # run from the repository root, configured in pyproject.toml
-    ("ruff", "check", "."),
-    ("ruff", "format", "--check", "."),
-    ("mypy",),
-)
+# Lint environment -> its commands, run from the repository root and configured in pyproject.toml. Each holds
+# mypy with one Blender's API stubs, kept out of the test environments. Code that needs 4.4's slotted actions
+# stands under `if SLOTTED_ACTIONS:` (compat.py), which 4.2 never runs; the 4.2 pass has a cache of its own,
+# so that the two passes do not invalidate each other's.
+LINT_RUNS = {
+    "lint": (
+        ("ruff", "check", "."),
+        ("ruff", "format", "--check", "."),
+        ("mypy",),
+    ),
+    "lint-4.2": (("mypy", "--always-false=SLOTTED_ACTIONS", "--cache-dir=.mypy_cache/lint-4.2"),),
+}
 
 ADDON_PACKAGE = "blade_slice"
 # Top-level files the extension zip holds besides ADDON_PACKAGE/ ([build] in blender_manifest.toml).
@@ -167,9 +175,14 @@ def run_tests(env: str, pytest_args: list[str]) -> SuiteResult:
 
 
 def lint() -> list[str]:
-    """Run every lint command in the lint environment; returns the ones that failed."""
-    tools = ensure_venv(LINT_ENV).parent
-    return [" ".join(command) for command in LINT_COMMANDS if run([tools / command[0], *command[1:]], cwd=ROOT)]
+    """Run every lint command in its lint environment; returns the ones that failed, named by environment."""
+    failed = []
+    for env, commands in LINT_RUNS.items():
+        tools = ensure_venv(env).parent
+        failed += [
+            f"{env}: {' '.join(command)}" for command in commands if run([tools / command[0], *command[1:]], cwd=ROOT)
+        ]
+    return failed
 
 
 def command_test(args: argparse.Namespace, pytest_args: list[str]) -> int:

@@ -13,6 +13,8 @@ on first use:
 from __future__ import annotations
 
 import importlib
+from types import ModuleType
+from typing import Any
 
 # Blender modules in registration order (unregistered in reverse).
 _BLENDER_MODULES = (
@@ -46,13 +48,13 @@ _PUBLIC = {
 __all__ = ["register", "unregister", *_PUBLIC]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name in _PUBLIC:
         return getattr(importlib.import_module(f".{_PUBLIC[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _modules():
+def _modules() -> list[ModuleType]:
     return [importlib.import_module(f".{name}", __name__) for name in _BLENDER_MODULES]
 
 

@@ -12,6 +12,7 @@ import numpy as np
 from bpy_extras import anim_utils
 
 # Blender 4.4 made actions layered, with slots: an F-curve lives in the channelbag of the ID's slot.
+# What needs slots stands under an `if` on this name alone: the type check against 4.2's API skips it.
 SLOTTED_ACTIONS = bpy.app.version >= (4, 4, 0)
 
 
@@ -44,7 +45,10 @@ def new_fcurve(anim: bpy.types.AnimData, id_data: bpy.types.ID, data_path: str, 
 
 def assign_action(anim: bpy.types.AnimData, action: bpy.types.Action) -> None:
     """Give `anim` the action `action`, in the same slot as before when there are slots."""
-    slot_identifier = anim.action_slot.identifier if SLOTTED_ACTIONS and anim.action_slot else None
+    if not SLOTTED_ACTIONS:
+        anim.action = action
+        return
+    slot_identifier = anim.action_slot.identifier if anim.action_slot else None
     anim.action = action
     if slot_identifier is not None:
         anim.action_slot = action.slots[slot_identifier]
@@ -53,8 +57,9 @@ def assign_action(anim: bpy.types.AnimData, action: bpy.types.Action) -> None:
 def share_action(target: bpy.types.AnimData, source: bpy.types.AnimData) -> None:
     """Animate `target` with `source`'s action, through the same slot when there are slots."""
     target.action = source.action
-    if SLOTTED_ACTIONS and source.action is not None:
-        target.action_slot = source.action_slot
+    if SLOTTED_ACTIONS:
+        if source.action is not None:
+            target.action_slot = source.action_slot
 
 
 def enable_material_nodes(material: bpy.types.Material) -> None:

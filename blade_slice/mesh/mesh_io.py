@@ -39,6 +39,7 @@ from typing import Any, cast
 
 import bpy
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import compat
 from ..core.mesh.mesh_data import MeshData
@@ -235,7 +236,8 @@ def _instances_realized(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, e
     if not evaluated or not any(modifier.type == "NODES" and modifier.show_viewport for modifier in obj.modifiers):
         yield
         return
-    tree = bpy.data.node_groups.new(_REALIZER_NAME, "GeometryNodeTree")
+    # 4.2's API types offer no tree type ("DUMMY" only).
+    tree = bpy.data.node_groups.new(_REALIZER_NAME, "GeometryNodeTree")  # type: ignore[arg-type, unused-ignore]
     modifier = None
     try:
         _new_socket_pair(tree)
@@ -379,7 +381,8 @@ def _read_vertex_group_weights(
 
 
 def _weights_to_attributes_tree(group_names: Sequence[str], stored_names: Sequence[str]) -> bpy.types.NodeTree:
-    tree = bpy.data.node_groups.new(_WEIGHT_READER_NAME, "GeometryNodeTree")
+    # 4.2's API types offer no tree type ("DUMMY" only).
+    tree = bpy.data.node_groups.new(_WEIGHT_READER_NAME, "GeometryNodeTree")  # type: ignore[arg-type, unused-ignore]
     _new_socket_pair(tree)
     geometry = tree.nodes.new("NodeGroupInput").outputs[0]
     for group_name, stored_name in zip(group_names, stored_names):
@@ -486,12 +489,12 @@ def _check_attributes(data: MeshData) -> None:
             )
 
 
-def _checked_indices(indices, count: int, what: str) -> np.ndarray:
-    indices = np.asarray(indices if indices is not None else (), dtype=np.int64).reshape(-1)
-    if indices.size and (indices.min() < 0 or indices.max() >= count):
-        bad = int(indices[(indices < 0) | (indices >= count)][0])
+def _checked_indices(indices: ArrayLike | None, count: int, what: str) -> np.ndarray:
+    checked = np.asarray(indices if indices is not None else (), dtype=np.int64).reshape(-1)
+    if checked.size and (checked.min() < 0 or checked.max() >= count):
+        bad = int(checked[(checked < 0) | (checked >= count)][0])
         raise ValueError(f"{what} index {bad} is outside 0..{count - 1}")
-    return indices
+    return checked
 
 
 def _mark(mesh: bpy.types.Mesh, name: str, domain: str, indices: np.ndarray) -> None:

@@ -53,7 +53,7 @@ def glue_pieces(
     return made
 
 
-def break_glue(source_name: str, _upper, _lower, _plane_co, _plane_no) -> None:
+def break_glue(source_name: str, _upper: object, _lower: object, _plane_co: object, _plane_no: object) -> None:
     """A slice listener: the glue of the piece just cut breaks at this frame (removed if the piece is gone)."""
     scene = bpy.context.scene
     source = bpy.data.objects.get(source_name)

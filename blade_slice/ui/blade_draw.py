@@ -40,7 +40,7 @@ def _draw(session) -> None:
     if line is None:
         return
     points, width = line
-    shader = gpu.shader.from_builtin("POLYLINE_UNIFORM_COLOR")
+    shader: Any = gpu.shader.from_builtin("POLYLINE_UNIFORM_COLOR")  # 4.2's API types say None
     batch = batch_for_shader(shader, "LINES", {"pos": points})
     gpu.state.blend_set("ALPHA")
     viewport: Any = gpu.state.viewport_get()  # (x, y, width, height); the API's types say None
