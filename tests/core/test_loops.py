@@ -2,6 +2,7 @@
 open chains counted, walks split where they pass a node twice."""
 
 import numpy as np
+import pytest
 
 from blade_slice.core.slice.loops import points_in_polygon, signed_area, split_at_repeats, trace_loops, winding_numbers
 
@@ -27,6 +28,17 @@ def test_a_square_is_one_loop_in_walking_order():
     walked = src[order][loops[0]].tolist()
     k = walked.index(0)
     assert walked[k:] + walked[:k] == [0, 1, 2, 3]
+
+
+def test_the_ends_vertices_come_both_or_not_at_all():
+    # Where two squares touch, a way in picks its way out by vertex: that needs the vertices of both ends.
+    xy = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [2, 1], [2, 2], [1, 2]], float)
+    src, dst = (np.concatenate(pair) for pair in zip(chain([0, 1, 2, 3]), chain([2, 4, 5, 6])))
+    for src_vertex, dst_vertex in ((src, None), (None, dst)):
+        with pytest.raises(ValueError, match="both src_vertex and dst_vertex"):
+            traced(src, dst, xy, src_vertex, dst_vertex)
+    loops, open_chains = traced(src, dst, xy, src, dst)
+    assert open_chains == 0 and sorted(len(loop) for loop in loops) == [4, 4]
 
 
 def test_two_squares_touching_at_a_corner_are_walked_one_region_at_a_time():

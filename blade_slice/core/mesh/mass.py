@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from .welding import position_classes
 
 # Vertices this fraction of the mesh's size apart count as one when telling whether it is closed (seams).
 _SEAM_TOLERANCE = 1e-6
+_Scaled = TypeVar("_Scaled", float, np.ndarray)  # a sum (np.float64 is a float) or an array of them
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,7 @@ def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return relative[mesh.corner_verts[triangles.T]], faces, reference, exponent
 
 
-def _scaled_back(value, power: int, what: str):
+def _scaled_back(value: _Scaled, power: int, what: str) -> _Scaled:
     """`value * 2**power`, or ValueError when that is beyond float64."""
     with np.errstate(over="ignore"):
         result = np.ldexp(value, power)

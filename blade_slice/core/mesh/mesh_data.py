@@ -11,8 +11,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import InitVar, dataclass, field
+from typing import TypeGuard
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 
@@ -180,9 +182,11 @@ class MeshData:
         _check_distinct_edges(joined, self.num_vertices)
         self.edges = joined
 
-    def add_attribute(self, name: str, domain: str, data, data_type: str = "", is_normal: bool = False) -> Attribute:
+    def add_attribute(
+        self, name: str, domain: str, data: ArrayLike, data_type: str = "", is_normal: bool = False
+    ) -> Attribute:
         """Add (or replace) a named attribute; its length must match the domain size."""
-        attr = Attribute(domain, data, data_type, is_normal)
+        attr = Attribute(domain, np.asarray(data), data_type, is_normal)
         self._check_attribute(name, attr)
         self.attributes[name] = attr
         return attr
@@ -344,25 +348,25 @@ class MeshData:
             raise ValueError(f"face {bad} has material_index {attr.data[bad]}, outside 0..{MAX_MATERIALS - 1}")
 
 
-def check_material_index(value, name: str = "cap_material_index") -> int:
+def check_material_index(value: object, name: str = "cap_material_index") -> int:
     """`value` as a material index Blender can hold, or ValueError naming `name`."""
     if not _is_real(value) or not (0 <= value < MAX_MATERIALS and value == int(value)):
         raise ValueError(f"{name} must be a whole number from 0 to {MAX_MATERIALS - 1}, got {value!r}")
     return int(value)
 
 
-def check_tolerance(value) -> float:
+def check_tolerance(value: object) -> float:
     """The snapping tolerance, a fraction of the mesh's size, as a float; ValueError unless in 0..1."""
     if not _is_real(value) or not 0.0 <= value < 1.0:  # NaN fails too
         raise ValueError(f"tolerance must be a fraction of the mesh's size, from 0 up to 1, got {value!r}")
     return float(value)
 
 
-def _is_real(value) -> bool:
+def _is_real(value: object) -> TypeGuard[int | float | np.integer | np.floating]:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
-def _rows(values, width: int, name: str) -> np.ndarray:
+def _rows(values: ArrayLike, width: int, name: str) -> np.ndarray:
     """`values` as rows of `width` numbers; a flat array of a multiple of `width` is taken too."""
     array = np.asarray(values)
     if array.size == 0:
@@ -372,7 +376,7 @@ def _rows(values, width: int, name: str) -> np.ndarray:
     raise ValueError(f"{name} must have {width} numbers per row, got an array of shape {array.shape}")
 
 
-def _as_positions(values) -> np.ndarray:
+def _as_positions(values: ArrayLike) -> np.ndarray:
     array = _rows(values, 3, "positions")
     if array.dtype.kind not in "iuf":
         raise ValueError(f"positions must be numbers, got {_describe(array)}")
@@ -380,7 +384,7 @@ def _as_positions(values) -> np.ndarray:
     return array if array.dtype in (np.float32, np.float64) else array.astype(np.float64)
 
 
-def check_positions(positions) -> None:
+def check_positions(positions: object) -> None:
     """Raise ValueError unless `positions` is a (V, 3) float32 or float64 array of finite numbers."""
     if not isinstance(positions, np.ndarray) or positions.dtype not in (np.float32, np.float64):
         raise ValueError(f"positions must be a float32 or float64 array, got {_describe(positions)}")
@@ -392,7 +396,7 @@ def check_positions(positions) -> None:
         raise ValueError(f"vertex {bad} has a NaN or infinite position {positions[bad].tolist()}")
 
 
-def _as_indices(values, name: str, count: int, element: str = "", target: str = "") -> np.ndarray:
+def _as_indices(values: ArrayLike, name: str, count: int, element: str = "", target: str = "") -> np.ndarray:
     """`values` as int32 indices in 0..count-1, flat or in rows as given.
 
     Any integer type is taken, and floats that are whole numbers: no value is
@@ -418,7 +422,7 @@ def _as_indices(values, name: str, count: int, element: str = "", target: str = 
     return array if array.dtype == np.int32 else array.astype(np.int32)
 
 
-def _check_index_array(array, name: str, shape: tuple[int, ...]) -> None:
+def _check_index_array(array: object, name: str, shape: tuple[int, ...]) -> None:
     if not isinstance(array, np.ndarray) or array.dtype != np.int32:
         raise ValueError(
             f"{name} must be an int32 array (a new MeshData converts other integer types), got {_describe(array)}"
@@ -444,7 +448,7 @@ def _check_range(indices: np.ndarray, count: int, element: str, target: str) -> 
     raise ValueError(f"{element} {row} uses {target} {int(flat[bad])}, {where}")
 
 
-def _describe(value) -> str:
+def _describe(value: object) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 

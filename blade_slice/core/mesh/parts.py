@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .mesh_data import MeshData
 from .ragged import corners_of_faces
@@ -50,8 +51,8 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
 
 def split_parts(
     mesh: MeshData,
-    cap_faces=(),
-    cap_edges=(),
+    cap_faces: ArrayLike = (),
+    cap_edges: ArrayLike = (),
     *,
     tolerance: float = 1e-6,
     min_size: float = 0.0,
@@ -147,7 +148,7 @@ def _numbered(labels: np.ndarray) -> tuple[np.ndarray, int]:
     return rank[labels], int(rank[-1]) + 1
 
 
-def _mask(count: int, indices, what: str) -> np.ndarray:
+def _mask(count: int, indices: ArrayLike, what: str) -> np.ndarray:
     indices = np.asarray(indices, dtype=np.int64).reshape(-1)
     if len(indices) and (indices.min() < 0 or indices.max() >= count):
         raise ValueError(f"a {what} index is outside 0..{count - 1}")

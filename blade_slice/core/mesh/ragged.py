@@ -9,9 +9,10 @@ single integers that sort, compare and `np.unique` like any other.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def offsets_from_sizes(sizes) -> np.ndarray:
+def offsets_from_sizes(sizes: ArrayLike) -> np.ndarray:
     """Where each run starts, with the total at the end: `[0, s0, s0 + s1, ...]` (int64)."""
     sizes = np.asarray(sizes, dtype=np.int64).reshape(-1)
     offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
@@ -51,7 +52,7 @@ def next_corner_of(face_offsets: np.ndarray, corners: np.ndarray, faces: np.ndar
     return following
 
 
-def pair_keys(a, b, span: int) -> np.ndarray:
+def pair_keys(a: ArrayLike, b: ArrayLike, span: int) -> np.ndarray:
     """One int64 per unordered pair `{a[k], b[k]}` of indices below `span`: equal pairs, equal keys."""
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)

@@ -16,9 +16,12 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import replace
-from typing import TypeVar, cast
+from typing import Any, TypeVar, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .mesh_data import MeshData
 
 # Largest coordinates between 2**-20 and 2**64 are cut as they are; the slicer's
 # few absolute thresholds hold from about 1e-9 to 1e60 (docs/input.md).
@@ -27,7 +30,7 @@ UNSCALED_EXPONENTS = range(-19, 65)
 Cut = TypeVar("Cut", bound=Callable)
 
 
-def as_matrix(matrix) -> np.ndarray:
+def as_matrix(matrix: ArrayLike) -> np.ndarray:
     """A 4x4 float64 array from a mathutils.Matrix, nested lists or an array."""
     m = np.array(matrix, dtype=np.float64)
     if m.shape != (4, 4):
@@ -35,7 +38,7 @@ def as_matrix(matrix) -> np.ndarray:
     return m
 
 
-def plane_to_local(matrix_world, point, normal) -> tuple[np.ndarray, np.ndarray]:
+def plane_to_local(matrix_world: ArrayLike, point: ArrayLike, normal: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """The world plane (point, normal) in the object space of `matrix_world`; the normal comes out unit length."""
     m = as_matrix(matrix_world)
     linear = m[:3, :3]
@@ -49,12 +52,12 @@ def plane_to_local(matrix_world, point, normal) -> tuple[np.ndarray, np.ndarray]
     return p, n / np.linalg.norm(n)
 
 
-def transform_points(matrix, points: np.ndarray) -> np.ndarray:
+def transform_points(matrix: ArrayLike, points: ArrayLike) -> np.ndarray:
     m = as_matrix(matrix)
     return np.asarray(points, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
 
 
-def translation(offset) -> np.ndarray:
+def translation(offset: ArrayLike) -> np.ndarray:
     m = np.eye(4)
     m[:3, 3] = offset
     return m
@@ -86,7 +89,7 @@ def at_unit_scale(cut: Cut) -> Cut:
     """
 
     @functools.wraps(cut)
-    def scaled_cut(mesh, plane_point, plane_normal, **options):
+    def scaled_cut(mesh: MeshData, plane_point: ArrayLike, plane_normal: ArrayLike, **options: Any) -> Any:
         exponent = unit_exponent(mesh.positions)
         try:
             point = np.asarray(plane_point, dtype=np.float64)
@@ -112,7 +115,7 @@ def at_unit_scale(cut: Cut) -> Cut:
             **{**options, "uv_matrix": matrix, "cap_uv_size": float(np.ldexp(uv_size, exponent))},
         )
 
-        def back(half):
+        def back(half: MeshData) -> MeshData:
             if half is scaled:  # a plane that misses gives the input itself as one half
                 return mesh
             return replace(half, positions=np.ldexp(half.positions, -exponent), trusted=True)  # the cut's own

@@ -36,6 +36,8 @@ def trace_loops(
     Returns the loops as lists of edge indices in walking order, and the open
     chains left: maximal runs of edges that close into no loop.
     """
+    if (src_vertex is None) != (dst_vertex is None):
+        raise ValueError("trace_loops needs both src_vertex and dst_vertex, or neither")
     m = len(src)
     if m == 0:
         return [], 0
@@ -81,7 +83,14 @@ def trace_loops(
     return loops, int(np.count_nonzero(~taken))
 
 
-def _match_ways(ways_in, ways_out, src_xy, dst_xy, src_vertex, dst_vertex) -> np.ndarray:
+def _match_ways(
+    ways_in: np.ndarray,
+    ways_out: np.ndarray,
+    src_xy: np.ndarray,
+    dst_xy: np.ndarray,
+    src_vertex: np.ndarray | None,
+    dst_vertex: np.ndarray | None,
+) -> np.ndarray:
     """At one node, the way out each way in takes: the first clockwise from where it came from, each used once."""
     back = src_xy[ways_in] - dst_xy[ways_in]
     out = dst_xy[ways_out] - src_xy[ways_out]
@@ -90,7 +99,7 @@ def _match_ways(ways_in, ways_out, src_xy, dst_xy, src_vertex, dst_vertex) -> np
     turn[turn < 1e-12] = TAU
     turn = np.round(turn, 9)  # ways out along one line (coincident edges) tie
     other_vertex = np.zeros(turn.shape, dtype=bool)
-    if src_vertex is not None:
+    if src_vertex is not None and dst_vertex is not None:
         other_vertex = src_vertex[ways_out][None, :] != dst_vertex[ways_in][:, None]
     chosen = np.full(len(ways_in), -1, dtype=np.int64)
     free = np.ones(len(ways_out), dtype=bool)

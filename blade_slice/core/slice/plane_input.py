@@ -14,7 +14,7 @@ _SHORTEST_NORMAL = 1e-12
 _CENTRE_SAMPLES = 1024
 
 
-def real_array(value, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
+def real_array(value: object, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
     """`value` as finite float64 numbers of `shape` (flat input of the right size is taken too)."""
     array = _as_array(value)
     if array.dtype.kind not in "iuf" or array.size != int(np.prod(shape)):
@@ -25,7 +25,7 @@ def real_array(value, name: str, shape: tuple[int, ...], what: str) -> np.ndarra
     return array
 
 
-def positive_number(value, name: str) -> float:
+def positive_number(value: object, name: str) -> float:
     """`value` as a positive finite float."""
     array = _as_array(value)
     if array.ndim != 0 or array.dtype.kind not in "iuf" or not 0.0 < float(array) < np.inf:
@@ -33,7 +33,7 @@ def positive_number(value, name: str) -> float:
     return float(array)
 
 
-def unit_normal(value) -> np.ndarray:
+def unit_normal(value: object) -> np.ndarray:
     """`plane_normal` at unit length; scaled by its largest component first, so that no length overflows."""
     normal = real_array(value, "plane_normal", (3,), "3 finite numbers")
     largest = float(np.abs(normal).max())
@@ -60,7 +60,7 @@ def nearest_plane_point(positions: np.ndarray, point: np.ndarray, normal: np.nda
     return projected if np.isfinite(projected).all() else point
 
 
-def _as_array(value) -> np.ndarray:
+def _as_array(value: object) -> np.ndarray:
     """`value` as an array; ragged nesting, which numpy refuses, as an array of no numbers."""
     try:
         return np.asarray(value)
@@ -68,6 +68,6 @@ def _as_array(value) -> np.ndarray:
         return np.asarray(None)
 
 
-def _shown(value) -> str:
+def _shown(value: object) -> str:
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
