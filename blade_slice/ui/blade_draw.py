@@ -2,25 +2,38 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 import bpy
 
+from ..core.view.blade_input import BladeInput
+
 BLADE_COLOR = (0.35, 0.85, 1.0, 0.9)
 BLADE_WIDTH = 2.5
+Point = tuple[float, float, float]
 
 
-def add_handler(session):
+class DrawnSession(Protocol):
+    """What the drawing reads of a blade mode session: its viewport and its stroke."""
+
+    @property
+    def area(self) -> bpy.types.Area | None: ...
+
+    @property
+    def input(self) -> BladeInput: ...
+
+
+def add_handler(session: DrawnSession) -> Any:
     """Draw `session.input.preview()` in the viewport until `remove_handler`."""
     return bpy.types.SpaceView3D.draw_handler_add(_draw, (session,), "WINDOW", "POST_PIXEL")
 
 
-def remove_handler(handle) -> None:
+def remove_handler(handle: Any) -> None:
     if handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
 
 
-def blade_line(session, area):
+def blade_line(session: DrawnSession, area: bpy.types.Area | None) -> tuple[tuple[Point, Point], float] | None:
     """The line to draw in `area`: ((x, y, 0) start, end) region pixels and a width, or None.
 
     The handler runs for every 3D viewport; the blade belongs to the session's one.
@@ -32,7 +45,7 @@ def blade_line(session, area):
     return ((*start, 0.0), (*end, 0.0)), width
 
 
-def _draw(session) -> None:
+def _draw(session: DrawnSession) -> None:
     import gpu  # drawing exists only with a window; background mode never calls this
     from gpu_extras.batch import batch_for_shader
 

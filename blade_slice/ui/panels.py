@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import cast
 
 import bpy
 from bpy.props import BoolProperty
 
 from ..cut.fragments import UNCUTTABLE_PROPERTY, uncuttable_reason
+from ..physics import slow_motion
 from .operators import SliceProps
 from .preferences import get_preferences
 
@@ -18,7 +20,12 @@ UNCUTTABLE_DESCRIPTIONS = {
 }
 
 
-def draw_blade_operators(layout) -> None:
+def _layout(ui: bpy.types.Panel | bpy.types.Menu) -> bpy.types.UILayout:
+    """The layout `ui` draws into: Blender gives one to every draw (the API's types allow None)."""
+    return cast(bpy.types.UILayout, ui.layout)
+
+
+def draw_blade_operators(layout: bpy.types.UILayout) -> None:
     # From the sidebar or a menu, the operators must still run in the viewport's main region.
     layout.operator_context = "INVOKE_REGION_WIN"
     layout.operator("blade.mode", icon="SCULPTMODE_HLT")
@@ -30,8 +37,8 @@ class VIEW3D_MT_blade(bpy.types.Menu):
     bl_label = "Blade"
     bl_idname = "VIEW3D_MT_blade"
 
-    def draw(self, context):
-        draw_blade_operators(self.layout)
+    def draw(self, context: bpy.types.Context) -> None:
+        draw_blade_operators(_layout(self))
 
 
 class VIEW3D_PT_blade(bpy.types.Panel):
@@ -40,8 +47,8 @@ class VIEW3D_PT_blade(bpy.types.Panel):
     bl_region_type = "UI"
     bl_category = "Blade"
 
-    def draw(self, context):
-        draw_blade_operators(self.layout)
+    def draw(self, context: bpy.types.Context) -> None:
+        draw_blade_operators(_layout(self))
 
 
 class VIEW3D_PT_blade_protection(bpy.types.Panel):
@@ -53,16 +60,16 @@ class VIEW3D_PT_blade_protection(bpy.types.Panel):
     bl_category = "Blade"
     bl_parent_id = "VIEW3D_PT_blade"
 
-    def draw(self, context):
-        layout = self.layout
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = _layout(self)
         obj = context.object
         if obj is not None:
             layout.prop(obj, UNCUTTABLE_PROPERTY, text=f"Uncuttable: {obj.name}")
             reason = uncuttable_reason(obj)
             if reason and not getattr(obj, UNCUTTABLE_PROPERTY):
                 layout.label(text=reason, icon="LOCKED")
-        collection = context.collection
-        if collection is not None and collection != context.scene.collection:
+        collection, scene = context.collection, context.scene
+        if collection is not None and scene is not None and collection != scene.collection:
             layout.prop(collection, UNCUTTABLE_PROPERTY, text=f"Uncuttable: {collection.name}")
         preferences = get_preferences(context)
         if isinstance(preferences, bpy.types.AddonPreferences):
@@ -76,12 +83,15 @@ class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):
     bl_category = "Blade"
     bl_parent_id = "VIEW3D_PT_blade"
 
-    def draw_header(self, context):
-        self.layout.prop(context.scene.blade_slow_motion, "enabled", text="")
+    def draw_header(self, context: bpy.types.Context) -> None:
+        if context.scene is not None:
+            _layout(self).prop(slow_motion.settings(context.scene), "enabled", text="")
 
-    def draw(self, context):
-        settings = context.scene.blade_slow_motion
-        layout = self.layout
+    def draw(self, context: bpy.types.Context) -> None:
+        if context.scene is None:
+            return
+        settings = slow_motion.settings(context.scene)
+        layout = _layout(self)
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.active = settings.enabled
@@ -100,15 +110,17 @@ class VIEW3D_PT_blade_cut(bpy.types.Panel):
     bl_parent_id = "VIEW3D_PT_blade"
     bl_options = {"DEFAULT_CLOSED"}
 
-    def draw(self, context):
-        settings = context.window_manager.operator_properties_last("blade.mode")
+    def draw(self, context: bpy.types.Context) -> None:
+        window_manager = context.window_manager
+        settings = None if window_manager is None else window_manager.operator_properties_last("blade.mode")
         if settings is not None:
-            SliceProps.draw_slice_settings(settings, self.layout)
+            # The properties blade mode last ran with, which SliceProps declares and draws.
+            SliceProps.draw_slice_settings(cast(SliceProps, settings), _layout(self))
 
 
-def draw_object_menu(self, context):
-    self.layout.separator()
-    self.layout.menu(VIEW3D_MT_blade.bl_idname)
+def draw_object_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
+    _layout(self).separator()
+    _layout(self).menu(VIEW3D_MT_blade.bl_idname)
 
 
 classes = (

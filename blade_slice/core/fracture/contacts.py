@@ -96,7 +96,9 @@ def _edges_cross(polygons: list[np.ndarray], others: list[np.ndarray]) -> bool:
     scale = float(np.ptp(np.concatenate([a, b]), axis=0).max())
     eps = CROSSING_TOLERANCE * scale * scale
 
-    def side(p, q, r):  # twice the signed area of (p, q, r), for every pair of an edge pq and point r
+    def side(
+        p: np.ndarray, q: np.ndarray, r: np.ndarray
+    ) -> np.ndarray:  # twice the signed area of (p, q, r), for every pair of an edge pq and point r
         return (q[:, None, 0] - p[:, None, 0]) * (r[..., 1] - p[:, None, 1]) - (q[:, None, 1] - p[:, None, 1]) * (
             r[..., 0] - p[:, None, 0]
         )

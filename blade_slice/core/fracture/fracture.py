@@ -14,8 +14,10 @@ from __future__ import annotations
 
 from collections.abc import Generator
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
@@ -38,6 +40,9 @@ SOURCES = ("RANDOM", "VERTS", "PARTICLES", "PENCIL", "CURSOR")
 RECURSION_ORDERS = ("RANDOM", "SMALL", "BIG", "CURSOR")
 MAX_RECURSION = 8
 CONTACT_TOLERANCE = 1e-6  # of the whole's size: caps this close count as touching
+
+_Result = TypeVar("_Result")
+Steps = Generator[tuple[int, int], None, _Result]  # yields (done, total), returns its result
 
 
 @dataclass(frozen=True)
@@ -104,9 +109,9 @@ def fracture_steps(
     settings: ShatterOptions,
     fracture: FractureOptions = FractureOptions(),
     *,
-    source_points=None,
+    source_points: ArrayLike | None = None,
     separate_parts: bool = True,
-    **slice_options,
+    **slice_options: Any,
 ) -> Generator[tuple[int, int], None, FractureResult]:
     """The fracture one step at a time: yields (steps done, steps planned so far), returns a FractureResult.
 
@@ -140,12 +145,19 @@ def fracture_steps(
     return _steps(first, seeds, settings, fracture, rng, separate_parts, slice_options)
 
 
-def voronoi_seeds(mesh: MeshData, count: int, fracture: FractureOptions, rng, source_points=None) -> np.ndarray:
+def voronoi_seeds(
+    mesh: MeshData,
+    count: int,
+    fracture: FractureOptions,
+    rng: np.random.Generator,
+    source_points: ArrayLike | None = None,
+) -> np.ndarray:
     """`count` distinct seeds from the chosen source, with noise (fewer when the source has fewer)."""
     size = float(np.linalg.norm(np.ptp(mesh.positions, axis=0)))
     if fracture.source == "RANDOM":
         candidates = point_sources.random_in_volume(mesh, count, rng)
     elif fracture.source == "CURSOR":
+        assert fracture.cursor is not None, "FractureOptions.check() requires it"
         radius = fracture.cursor_radius if fracture.cursor_radius > 0 else 0.25 * size
         candidates = point_sources.near_point(mesh, fracture.cursor, count, radius, rng)
     elif fracture.source == "VERTS":
@@ -159,7 +171,15 @@ def voronoi_seeds(mesh: MeshData, count: int, fracture: FractureOptions, rng, so
     return point_sources.pick(candidates, count, rng, spacing=1e-9 * size)
 
 
-def _steps(first, seeds, settings, fracture, rng, separate, slice_options):
+def _steps(
+    first: Steps[ShatterResult],
+    seeds: np.ndarray,
+    settings: ShatterOptions,
+    fracture: FractureOptions,
+    rng: np.random.Generator,
+    separate: bool,
+    slice_options: dict[str, Any],
+) -> Steps[FractureResult]:
     result = yield from first
     pieces = [piece for piece in result.pieces if piece.mesh.num_faces]
     seconds = list(result.cut_seconds)
@@ -199,7 +219,7 @@ def _steps(first, seeds, settings, fracture, rng, separate, slice_options):
     return FractureResult(final, touching, seeds, seconds)
 
 
-def _forwarded(steps, done: int, total: int):
+def _forwarded(steps: Steps[_Result], done: int, total: int) -> Steps[_Result]:
     """Step through `steps`, yielding (done + k, total) after its k-th step; returns its result."""
     k = 0
     while True:
@@ -211,7 +231,7 @@ def _forwarded(steps, done: int, total: int):
         yield done + k, max(total, done + k)
 
 
-def _chosen(pieces: list[Piece], min_size: float, fracture: FractureOptions, rng) -> list[int]:
+def _chosen(pieces: list[Piece], min_size: float, fracture: FractureOptions, rng: np.random.Generator) -> list[int]:
     """The pieces one recursion level splits: taken in the chosen order, each with the chance, up to the limit."""
     if fracture.recursion_order == "RANDOM":
         order = rng.permutation(len(pieces))

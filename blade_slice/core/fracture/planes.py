@@ -11,8 +11,10 @@ import heapq
 import time
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..mesh.mass import surface_area, volume_and_center
 from ..mesh.mesh_data import MeshData
@@ -62,7 +64,7 @@ class ShatterResult:
 
 
 def shatter_mesh(
-    mesh: MeshData, pieces: int, *, progress: Callable[[int, int], bool | None] | None = None, **settings
+    mesh: MeshData, pieces: int, *, progress: Callable[[int, int], bool | None] | None = None, **settings: Any
 ) -> ShatterResult:
     """Cut `mesh` into `pieces` pieces (fewer if every piece is below `min_size`, or
     no plane through a piece splits it; a mesh without faces stays whole).
@@ -88,8 +90,8 @@ def shatter_steps(
     seed: int = ShatterOptions.seed,
     jitter: float = ShatterOptions.jitter,
     min_size: float = ShatterOptions.min_size,
-    view_direction=ShatterOptions.view_direction,
-    **slice_options,
+    view_direction: ArrayLike | None = ShatterOptions.view_direction,
+    **slice_options: Any,
 ) -> Generator[tuple[int, int], None, ShatterResult]:
     """The shatter one cut at a time: yields (cuts done, cuts planned), returns the ShatterResult.
 
@@ -116,7 +118,13 @@ def shatter_steps(
 
 
 def _steps(
-    mesh: MeshData, pieces: int, rng, jitter: float, min_size: float, view, slice_options: dict
+    mesh: MeshData,
+    pieces: int,
+    rng: np.random.Generator,
+    jitter: float,
+    min_size: float,
+    view: np.ndarray | None,
+    slice_options: dict[str, Any],
 ) -> Generator[tuple[int, int], None, ShatterResult]:
     result = ShatterResult([])
     start = _flagged(mesh)
@@ -158,7 +166,14 @@ def check_cut_settings(jitter: float, min_size: float, names: tuple[str, str] = 
         raise ValueError(f"{names[1]} must not be negative, got {min_size:g}")
 
 
-def _cut(piece: Piece, rng, jitter, view, slice_options, result: ShatterResult):
+def _cut(
+    piece: Piece,
+    rng: np.random.Generator,
+    jitter: float,
+    view: np.ndarray | None,
+    slice_options: dict[str, Any],
+    result: ShatterResult,
+) -> list[Piece] | None:
     mesh = piece.mesh
     if mesh.num_faces == 0:
         return None  # pieces are made of faces: points and loose edges are not cut
@@ -186,7 +201,7 @@ def _cut(piece: Piece, rng, jitter, view, slice_options, result: ShatterResult):
     return None
 
 
-def _random_normal(rng, view) -> np.ndarray:
+def _random_normal(rng: np.random.Generator, view: np.ndarray | None) -> np.ndarray:
     if view is None:
         v = rng.normal(size=3)
         while np.linalg.norm(v) < 1e-9:

@@ -6,7 +6,10 @@ the Blender side and come here as arrays of points.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..mesh.mass import _triangle_vertices
 from ..mesh.mesh_data import MeshData
@@ -60,7 +63,7 @@ def random_in_volume(mesh: MeshData, count: int, rng: np.random.Generator) -> np
 
 
 def near_point(
-    mesh: MeshData, center, count: int, radius: float, rng: np.random.Generator, within: bool = True
+    mesh: MeshData, center: ArrayLike, count: int, radius: float, rng: np.random.Generator, within: bool = True
 ) -> np.ndarray:
     """`count` points concentrated about `center` (normal spread, `radius` its standard deviation); with
     `within`, only points inside the closed `mesh` (or its bounding box) are kept."""
@@ -100,11 +103,11 @@ def pick(points: np.ndarray, count: int, rng: np.random.Generator, spacing: floa
     return distinct[np.sort(chosen)]
 
 
-def _rejected(mesh: MeshData, count: int, draw) -> np.ndarray:
+def _rejected(mesh: MeshData, count: int, draw: Callable[[int], np.ndarray]) -> np.ndarray:
     return _kept(count, draw, lambda points: inside(mesh, points))
 
 
-def _kept(count: int, draw, keep) -> np.ndarray:
+def _kept(count: int, draw: Callable[[int], np.ndarray], keep: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """`count` points from `draw(n)` that `keep` accepts, drawn in growing batches (seeded: same draws, same points)."""
     found: list[np.ndarray] = []
     have, batch = 0, max(count, 16)

@@ -18,8 +18,10 @@ from __future__ import annotations
 import time
 from collections.abc import Generator
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
@@ -40,12 +42,12 @@ class CellResult(ShatterResult):
 
 def voronoi_steps(
     mesh: MeshData,
-    seeds,
+    seeds: ArrayLike,
     *,
     margin: float = 0.0,
     separate_parts: bool = True,
     plane_ids: int = 0,
-    **slice_options,
+    **slice_options: Any,
 ) -> Generator[tuple[int, int], None, CellResult]:
     """The cells of `seeds` one at a time: yields (cells done, cells planned), returns a CellResult whose
     pieces are the cells (one piece per connected part with `separate_parts`), in the order of their seeds.
@@ -65,7 +67,7 @@ def voronoi_steps(
 
 
 def _steps(
-    mesh: MeshData, seeds: np.ndarray, margin: float, separate: bool, plane_ids: int, slice_options: dict
+    mesh: MeshData, seeds: np.ndarray, margin: float, separate: bool, plane_ids: int, slice_options: dict[str, Any]
 ) -> Generator[tuple[int, int], None, CellResult]:
     result = CellResult([])
     count = len(seeds)
@@ -90,7 +92,15 @@ def bisector_id(i: int, j: int, count: int, first: int) -> int:
     return first + a * count + b
 
 
-def _cell(mesh, seeds, i, margin, plane_ids, slice_options, result) -> MeshData | None:
+def _cell(
+    mesh: MeshData,
+    seeds: np.ndarray,
+    i: int,
+    margin: float,
+    plane_ids: int,
+    slice_options: dict[str, Any],
+    result: CellResult,
+) -> MeshData | None:
     seed = seeds[i]
     offsets = seeds - seed
     distance = np.linalg.norm(offsets, axis=1)

@@ -28,6 +28,7 @@ a positive signed distance.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -181,7 +182,7 @@ def stroke_wedge(
     return StrokeWedge(StrokePlane(point, plane_row[:3].copy()), bounds)
 
 
-def stroke_plane(*args, **kwargs) -> StrokePlane:
+def stroke_plane(*args: Any, **kwargs: Any) -> StrokePlane:
     """The blade plane of a stroke: `stroke_wedge(...).plane`, same arguments."""
     return stroke_wedge(*args, **kwargs).plane
 
@@ -223,7 +224,7 @@ def _check_region_size(width: float, height: float) -> None:
         raise ValueError(f"region size must be positive, got {width} x {height}")
 
 
-def _region_to_ndc(x: ArrayLike, y: ArrayLike, width: float, height: float):
+def _region_to_ndc(x: ArrayLike, y: ArrayLike, width: float, height: float) -> tuple[np.ndarray, np.ndarray]:
     _check_region_size(width, height)
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
