@@ -114,7 +114,7 @@ class MeshInfo:
     active_color: str | None = None
     default_color: str | None = None
     active_vertex_group: str | None = None
-    materials: tuple = ()  # bpy.types.Material | None per mesh material slot
+    materials: tuple[bpy.types.Material | None, ...] = ()  # per mesh material slot
     evaluated: bool = True  # the geometry read includes the modifier stack
     shape_keys: tuple[ShapeKeyInfo, ...] = ()  # the reference key first
     shape_keys_relative: bool = True

@@ -17,7 +17,11 @@ DEFAULT_CONSTRAINTS_NAME = "RigidBodyConstraints"  # what Blender names the worl
 
 
 def glue_pieces(
-    scene: bpy.types.Scene, pieces: list, pairs: list[tuple[int, int]], threshold: float, collection_name: str
+    scene: bpy.types.Scene,
+    pieces: list[bpy.types.Object],
+    pairs: list[tuple[int, int]],
+    threshold: float,
+    collection_name: str,
 ) -> list[bpy.types.Object]:
     """A Fixed constraint breaking at `threshold` (Blender's impulse units) for each (a, b) index pair of
     `pieces`; returns the new empties. The scene needs a rigid body world."""

@@ -15,6 +15,7 @@ import os
 import re
 import struct
 from pathlib import Path
+from typing import Any
 from urllib.parse import unquote, urlsplit
 
 from ..cut.errors import CommandError
@@ -133,19 +134,19 @@ def _check_gltf(path: Path) -> None:
 _CHUNK_LENGTH = struct.Struct("<I")
 
 
-def _items(document: dict, key: str) -> list[dict]:
+def _items(document: dict[str, Any], key: str) -> list[dict[str, Any]]:
     items = document.get(key, [])
     return [item for item in items if isinstance(item, dict)] if isinstance(items, list) else []
 
 
-def _number(item: dict, key: str, what: str) -> int:
+def _number(item: dict[str, Any], key: str, what: str) -> int:
     value = item.get(key, 0)
     if not isinstance(value, int) or isinstance(value, bool) or value < 0:
         raise CommandError(f"{what}: {key} is {value!r}, not a count of bytes or elements; the file is damaged")
     return value
 
 
-def _declared(item: dict, key: str, what: str, available: int) -> int:
+def _declared(item: dict[str, Any], key: str, what: str, available: int) -> int:
     value = _number(item, key, what)
     if value > available:
         raise CommandError(f"{what} declares {value:,} bytes, more than the {max(available, 0):,} there are")

@@ -10,6 +10,7 @@ import json
 import mmap
 import struct
 from pathlib import Path
+from typing import Any
 
 MARK_KEY = "blade_slice_bake"
 _BLEND_NEEDLE = f'{{"{MARK_KEY}": '.encode()
@@ -34,7 +35,7 @@ def mark_glb(path: Path, mark_text: str) -> None:
     path.write_bytes(_GLB_HEADER.pack(GLB_MAGIC, version, _GLB_HEADER.size + len(body)) + body)
 
 
-def read_mark(path: Path) -> dict | None:
+def read_mark(path: Path) -> dict[str, Any] | None:
     """The mark of a file a bake wrote, or None (not marked, or not readable as such)."""
     try:
         suffix = path.suffix.lower()
@@ -50,7 +51,7 @@ def read_mark(path: Path) -> dict | None:
     return None
 
 
-def glb_json(data: bytes) -> tuple[dict, bytes]:
+def glb_json(data: bytes) -> tuple[dict[str, Any], bytes]:
     """A GLB's JSON chunk, parsed, and the bytes of the chunks after it."""
     magic, _, _ = _GLB_HEADER.unpack_from(data)
     length, kind = _CHUNK_HEADER.unpack_from(data, _GLB_HEADER.size)
@@ -60,7 +61,7 @@ def glb_json(data: bytes) -> tuple[dict, bytes]:
     return json.loads(data[start : start + length]), data[start + length :]
 
 
-def _blend_mark(path: Path) -> dict | None:
+def _blend_mark(path: Path) -> dict[str, Any] | None:
     with path.open("rb") as file, mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ) as data:
         if not data[:7] == b"BLENDER":  # compressed: not one of ours
             return None

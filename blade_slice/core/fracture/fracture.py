@@ -23,10 +23,11 @@ from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..mesh.parts import split_parts
 from . import points as point_sources
-from .contacts import PLANE_TAG, contacts, without_bookkeeping
+from .contacts import contacts, without_bookkeeping
 from .planes import (
     CAP_EDGE_FLAG,
     CAP_FACE_FLAG,
+    PLANE_TAG,
     Piece,
     ShatterOptions,
     ShatterResult,
@@ -68,7 +69,7 @@ class FractureOptions:
     recursion_order: str = "RANDOM"
     recursion_limit: int = 0
     recursion_pieces: int = 4
-    cursor: tuple | None = None
+    cursor: tuple[float, ...] | None = None
     cursor_radius: float = 0.25
 
     def check(self) -> None:

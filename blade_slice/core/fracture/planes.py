@@ -38,7 +38,7 @@ class ShatterOptions:
     seed: int = 0
     jitter: float = 0.3
     min_size: float = 0.0
-    view_direction: tuple | None = None
+    view_direction: tuple[float, ...] | None = None
     start_deactivated: bool = False
 
 

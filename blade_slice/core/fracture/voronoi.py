@@ -27,8 +27,8 @@ from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..mesh.parts import split_parts
 from ..slice.slicer import slice_mesh
-from .contacts import PLANE_TAG, tag_caps
-from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, Piece, ShatterResult
+from .contacts import tag_caps
+from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, PLANE_TAG, Piece, ShatterResult
 
 # Seeds closer than this fraction of the mesh's size are one seed: their bisector is not a plane.
 SEED_SPACING = 1e-9

@@ -27,7 +27,7 @@ from .mesh_data import MeshData
 # few absolute thresholds hold from about 1e-9 to 1e60 (docs/input.md).
 UNSCALED_EXPONENTS = range(-19, 65)
 
-Cut = TypeVar("Cut", bound=Callable)
+Cut = TypeVar("Cut", bound=Callable[..., Any])
 
 
 def as_matrix(matrix: ArrayLike) -> np.ndarray:
