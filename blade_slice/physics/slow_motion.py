@@ -25,7 +25,6 @@ class BladeSlowMotionProps(bpy.types.PropertyGroup):
     """Slow motion settings of a scene, and the state of the slow motion under way."""
 
     # Blender reads each property from its annotation, a call that mypy takes for no type (hence the ignores).
-
     enabled: BoolProperty(  # type: ignore[valid-type]
         name="Slow Motion",
         description="Slow the rigid body simulation down while blade mode is on",

@@ -134,6 +134,9 @@ def test_options_without_an_active_source_use_the_preference(scene):
     assert rigid_bodies.body_options_for(wall).density == preference
     assert rigid_bodies.body_options_for(wall).friction == pytest.approx(0.9)
     assert rigid_bodies.body_options_for(plain).friction == rigid_bodies.RigidBodyOptions().friction
+    assert rigid_bodies.collections_in_play(wall)[0]
+    with pytest.raises(ValueError, match="'Box' is no rigid body"):
+        rigid_bodies.collections_in_play(plain)
 
 
 @pytest.mark.parametrize(
