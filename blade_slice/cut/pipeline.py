@@ -85,7 +85,7 @@ def prepare(obj: bpy.types.Object | None, context: bpy.types.Context, options: S
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
     cap_index = cap_slot_index(materials, cap_material_of(options) or existing_cap_material())
-    return Source(obj, data, info, as_matrix(obj.matrix_world), materials, cap_index)
+    return Source(obj, data, info, as_matrix(np.array(obj.matrix_world)), materials, cap_index)
 
 
 def scene_of(context: bpy.types.Context) -> bpy.types.Scene:

@@ -17,7 +17,11 @@ DEFAULT_CONSTRAINTS_NAME = "RigidBodyConstraints"  # what Blender names the worl
 
 
 def glue_pieces(
-    scene: bpy.types.Scene, pieces: list, pairs: list[tuple[int, int]], threshold: float, collection_name: str
+    scene: bpy.types.Scene,
+    pieces: list[bpy.types.Object],
+    pairs: list[tuple[int, int]],
+    threshold: float,
+    collection_name: str,
 ) -> list[bpy.types.Object]:
     """A Fixed constraint breaking at `threshold` (Blender's impulse units) for each (a, b) index pair of
     `pieces`; returns the new empties. The scene needs a rigid body world."""
@@ -53,7 +57,7 @@ def glue_pieces(
     return made
 
 
-def break_glue(source_name: str, _upper, _lower, _plane_co, _plane_no) -> None:
+def break_glue(source_name: str, _upper: object, _lower: object, _plane_co: object, _plane_no: object) -> None:
     """A slice listener: the glue of the piece just cut breaks at this frame (removed if the piece is gone)."""
     scene = bpy.context.scene
     source = bpy.data.objects.get(source_name)

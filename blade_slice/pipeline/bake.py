@@ -417,7 +417,7 @@ def _made_local(block: Block, changes: list[str]) -> Block:
     if block.library is None:
         return block
     library = bpy.path.abspath(block.library.filepath)
-    local = cast(Block, block.make_local() or block)  # a local copy of the same kind
+    local = block.make_local() or block  # a local copy of the same kind
     changes.append(f"{local.name!r}, linked from {library}, is now local: it held a script")
     return local
 

@@ -20,7 +20,8 @@ from ..core.view.blade_input import BladeInput
 from ..core.view.hit_test import candidate_mask, confirm_hit, world_bound_boxes
 from ..core.view.view_plane import StrokeTooShortError, StrokeWedge, stroke_wedge
 from ..cut import fragments, pipeline
-from ..cut.slicing import SliceError, SliceOptions
+from ..cut.errors import SliceError
+from ..cut.slicing import SliceOptions
 from ..mesh import mesh_io
 from ..physics import handoff, rigid_bodies, slow_motion
 from . import blade_draw

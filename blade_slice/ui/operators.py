@@ -11,7 +11,8 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 from numpy.typing import ArrayLike
 
 from ..cut import pipeline
-from ..cut.slicing import DEFAULT_SLIVER_SIZE, SliceError, SliceOptions, cut_object
+from ..cut.errors import SliceError
+from ..cut.slicing import DEFAULT_SLIVER_SIZE, SliceOptions, cut_object
 from ..physics import handoff
 from ..physics.motion_record import Motion
 from .preferences import get_preferences, separation_speed_property
