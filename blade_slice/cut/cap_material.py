@@ -36,7 +36,7 @@ def existing_cap_material() -> bpy.types.Material | None:
     return None
 
 
-def cap_slot_index(materials: list, cap_material: bpy.types.Material | None) -> int:
+def cap_slot_index(materials: list[bpy.types.Material | None], cap_material: bpy.types.Material | None) -> int:
     """Where the cap material goes in a fragment's slots: its existing slot, so re-cutting adds none, or a new one
     (also for None, a shared material not made yet)."""
     for index, material in enumerate(materials):

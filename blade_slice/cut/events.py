@@ -12,10 +12,12 @@ A failing listener is logged, with its traceback, and does not undo the cut or s
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 log = logging.getLogger(__name__)
-SliceListener = Callable[[str, object, object, tuple, tuple], None]
+Point = tuple[float, ...]
+SliceListener = Callable[[str, tuple[Any, ...], tuple[Any, ...], Point, Point], None]
 
 _listeners: list[SliceListener] = []
 
@@ -40,7 +42,13 @@ def clear_slice_listeners() -> None:
     _listeners.clear()
 
 
-def notify_slice(source_name: str, upper, lower, plane_co, plane_no) -> None:
+def notify_slice(
+    source_name: str,
+    upper: tuple[Any, ...],
+    lower: tuple[Any, ...],
+    plane_co: Sequence[float],
+    plane_no: Sequence[float],
+) -> None:
     """Tell every listener about a cut."""
     for listener in list(_listeners):
         try:

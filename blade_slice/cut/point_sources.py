@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import bpy
 import numpy as np
 
 PENCIL_OBJECT_TYPES = {"GPENCIL", "GREASEPENCIL"}  # 4.2's legacy grease pencil, and 5.0's
 
 
-def particle_points(obj: bpy.types.Object, depsgraph) -> np.ndarray:
+def particle_points(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> np.ndarray:
     """Where every particle of every particle system of `obj` is (born or not), world space."""
     evaluated = obj.evaluated_get(depsgraph)
     found = []
@@ -35,7 +37,7 @@ def pencil_points(scene: bpy.types.Scene) -> np.ndarray:
     return np.concatenate(found) if found else np.zeros((0, 3))
 
 
-def _stroke_points(data) -> np.ndarray:
+def _stroke_points(data: Any) -> np.ndarray:  # annotation, 4.2's or 5.0's grease pencil data: no common type
     """Every stroke point of every layer and frame of annotation or grease pencil data (its own space)."""
     found: list[tuple[float, ...]] = []
     for layer in data.layers:
