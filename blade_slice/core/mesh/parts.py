@@ -34,7 +34,8 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
     position within `tolerance` times the mesh's size.
 
     Every vertex takes part, not only those on open edges: a split mesh and its welded copy (where shells
-    that touch at a vertex share it) must give the same parts.
+    that touch at a vertex share it) must give the same parts. Only vertices near another part's bounding
+    box can share a position with it, so only those are welded.
     """
     count = mesh.num_vertices
     if not count:
@@ -43,9 +44,29 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
     if not by_edges.any():
         return by_edges  # one part by its edges already (most halves): positions can only join more
     size = float(np.ptp(mesh.positions, axis=0).max())
-    welded = position_classes(mesh.positions, tolerance * size)
-    vertices = np.arange(count)
-    return connected_labels(count, np.concatenate([vertices, vertices]), np.concatenate([by_edges, welded]))
+    near = _near_other_parts(mesh.positions, by_edges, tolerance * size)
+    welded = near[position_classes(mesh.positions[near], tolerance * size)]
+    return connected_labels(count, np.concatenate([np.arange(count), near]), np.concatenate([by_edges, welded]))
+
+
+# Above this many pairs of parts whose boxes overlap, every vertex is welded: the pairs' passes would cost more.
+_MOST_OVERLAPS = 32
+
+
+def _near_other_parts(positions: np.ndarray, labels: np.ndarray, tolerance: float) -> np.ndarray:
+    """The vertices within `tolerance` of the bounding box of a part (by `labels`) other than their own."""
+    part, count = _numbered(labels)
+    lo, hi = _part_boxes(positions, part, count)
+    lo, hi = lo - tolerance, hi + tolerance
+    a, b = np.nonzero(np.triu((lo[:, None] <= hi[None, :]).all(axis=2) & (lo[None, :] <= hi[:, None]).all(axis=2), 1))
+    if len(a) > _MOST_OVERLAPS:
+        return np.arange(len(positions))
+    near = np.zeros(len(positions), dtype=bool)
+    for i, j in zip(a.tolist(), b.tolist()):  # a few pairs (shells in shells): one pass over the vertices each
+        shared_lo, shared_hi = np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])
+        inside = ((positions >= shared_lo) & (positions <= shared_hi)).all(axis=1)
+        near |= inside & ((part == i) | (part == j))
+    return np.flatnonzero(near)
 
 
 def split_parts(
@@ -73,14 +94,21 @@ def split_parts(
         return []
     cap_face_mask = _mask(mesh.num_faces, cap_faces, "cap face")
     cap_edge_mask = _mask(mesh.num_edges, cap_edges, "cap edge")
-    vertex_part, count = _numbered(part_labels(mesh, tolerance))
-    face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
-    if count > 1 and join_overlapping:
-        vertex_part, count = _numbered(_join_overlapping(mesh, vertex_part, count))
-        face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+    labels = part_labels(mesh, tolerance)
+    count = 1
+    if labels.any():
+        vertex_part, count = _numbered(labels)
     if count > 1:
-        vertex_part = _merge_slivers(mesh, vertex_part, face_part, count, min_size)
-        vertex_part, count = _numbered(vertex_part)
+        # Joining and merging work on the parts' boxes: the vertices are renumbered once, after both.
+        face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+        lo, hi = _part_boxes(mesh.positions, vertex_part, count)
+        faces = np.bincount(face_part, minlength=count)
+        target = np.arange(count)
+        if join_overlapping:
+            target, count = _numbered(_join_overlapping(lo, hi))
+            lo, hi, faces = _merged_boxes(target, count, lo, hi, faces)
+        merge, count = _numbered(_merge_slivers(lo, hi, faces, min_size))
+        vertex_part = merge[target][vertex_part]
         face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
     if count <= 1:
         return [
@@ -158,7 +186,9 @@ def _mask(count: int, indices, what: str) -> np.ndarray:
 
 def _grouped(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Elements sorted by label, where each label's run starts, and each element's index within its run."""
-    order = np.argsort(labels, kind="stable")
+    # A stable sort of 16-bit keys is a radix sort in numpy: one pass, where int64 keys need a merge sort.
+    keys = labels.astype(np.uint16) if count <= 1 << 16 else labels
+    order = np.argsort(keys, kind="stable")
     bounds = np.searchsorted(labels[order], np.arange(count + 1))
     local = np.empty(len(labels), dtype=np.int64)
     local[order] = np.arange(len(labels)) - bounds[labels[order]]
@@ -169,16 +199,30 @@ OVERLAP_TO_JOIN = 0.5  # of the smaller part's bounding box
 
 
 def _part_boxes(positions: np.ndarray, vertex_part: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.full((count, 3), np.inf)
-    hi = np.full((count, 3), -np.inf)
-    np.minimum.at(lo, vertex_part, positions)
-    np.maximum.at(hi, vertex_part, positions)
-    return lo, hi
+    """Each part's bounding box (float64), one axis at a time: `ufunc.at` on rows is many times slower."""
+    lo = np.full((3, count), np.inf)
+    hi = np.full((3, count), -np.inf)
+    for axis in range(3):
+        column = positions[:, axis].astype(np.float64)
+        np.minimum.at(lo[axis], vertex_part, column)
+        np.maximum.at(hi[axis], vertex_part, column)
+    return lo.T, hi.T
 
 
-def _join_overlapping(mesh: MeshData, vertex_part: np.ndarray, count: int) -> np.ndarray:
-    """`vertex_part` with parts whose bounding boxes overlap by `OVERLAP_TO_JOIN` of the smaller one joined."""
-    lo, hi = _part_boxes(mesh.positions.astype(np.float64), vertex_part, count)
+def _merged_boxes(
+    target: np.ndarray, count: int, lo: np.ndarray, hi: np.ndarray, faces: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boxes and face counts of the parts that `target` (part -> new part in 0..count - 1) joins."""
+    merged_lo = np.full((count, 3), np.inf)
+    merged_hi = np.full((count, 3), -np.inf)
+    np.minimum.at(merged_lo, target, lo)
+    np.maximum.at(merged_hi, target, hi)
+    return merged_lo, merged_hi, np.bincount(target, weights=faces, minlength=count)
+
+
+def _join_overlapping(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """For each part (by its box), the lowest part it is joined to: boxes that overlap by `OVERLAP_TO_JOIN` of
+    the smaller one are joined."""
     extent = hi - lo
     shared = np.minimum(hi[:, None], hi[None, :]) - np.maximum(lo[:, None], lo[None, :])  # (count, count, 3)
     # Per axis, the shared length over the shorter extent; an axis where a part is flat counts as shared
@@ -187,30 +231,26 @@ def _join_overlapping(mesh: MeshData, vertex_part: np.ndarray, count: int) -> np
     fraction = np.where(shorter > 0, shared / np.where(shorter > 0, shorter, 1.0), (shared >= 0).astype(float))
     overlap = np.clip(fraction, 0.0, 1.0).prod(axis=2)
     a, b = np.nonzero(np.triu(overlap >= OVERLAP_TO_JOIN, k=1))
-    return connected_labels(count, a, b)[vertex_part]
+    return connected_labels(len(lo), a, b)
 
 
-def _merge_slivers(
-    mesh: MeshData, vertex_part: np.ndarray, face_part: np.ndarray, count: int, min_size: float
-) -> np.ndarray:
-    """`vertex_part` with every sliver's vertices given to the part nearest to it."""
-    lo, hi = _part_boxes(mesh.positions.astype(np.float64), vertex_part, count)
+def _merge_slivers(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, min_size: float) -> np.ndarray:
+    """For each part (by its box and face count), the part it becomes: a sliver becomes the part nearest to it."""
+    count = len(lo)
     diagonal = np.linalg.norm(hi - lo, axis=1)
-    has_faces = np.bincount(face_part, minlength=count) > 0
-    sliver = ~has_faces | (diagonal < min_size)
+    sliver = (faces == 0) | (diagonal < min_size)
     keep = np.flatnonzero(~sliver)
     if not len(keep):
-        return np.zeros_like(vertex_part)
+        return np.zeros(count, dtype=np.int64)
     small = np.flatnonzero(sliver)
+    target = np.arange(count)
     if not len(small):
-        return vertex_part
+        return target
     # Distance between bounding boxes: the gap along each axis, zero where they overlap.
     gap = np.maximum(0.0, np.maximum(lo[small, None] - hi[None, keep], lo[None, keep] - hi[small, None]))
     distance = np.linalg.norm(gap, axis=2)
-    nearest = keep[np.lexsort((-diagonal[keep][None, :].repeat(len(small), 0), distance), axis=1)[:, 0]]
-    target = np.arange(count)
-    target[small] = nearest
-    return target[vertex_part]
+    target[small] = keep[np.lexsort((-diagonal[keep][None, :].repeat(len(small), 0), distance), axis=1)[:, 0]]
+    return target
 
 
 __all__ = ["Part", "part_labels", "split_parts"]
