@@ -116,9 +116,8 @@ class MeshData:
         offsets = np.asarray(self.face_offsets).reshape(-1)
         self.face_offsets = _as_indices(offsets if offsets.size else [0], "face_offsets", self.num_corners + 1)
         self._check_faces()
-        following = next_corners(self.face_offsets)
-        following_verts = self.corner_verts.take(following)  # indices checked above
-        self._check_distinct_corners(following, following_verts)
+        following_verts = self._following_verts()
+        self._check_distinct_corners(following_verts)
         if self.edges is None:
             if self.corner_edges is not None:
                 raise ValueError("corner_edges must be given together with edges")
@@ -177,7 +176,7 @@ class MeshData:
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
         joined = np.concatenate([self.edges, edges])
-        _check_distinct_edges(joined, self.num_vertices)
+        _check_distinct_edges(joined, *_ends_ordered(joined))
         self.edges = joined
 
     def add_attribute(self, name: str, domain: str, data, data_type: str = "", is_normal: bool = False) -> Attribute:
@@ -259,16 +258,28 @@ class MeshData:
         `Mesh.validate` would merge or drop them and renumber the rest).
         `following_verts`, each corner's next corner's vertex, saves a gather when known.
         """
+        low, high = _ends_ordered(self.edges)
         if self.num_corners:
             if following_verts is None:
-                following_verts = self.corner_verts.take(next_corners(self.face_offsets))
-            self._check_corner_edges(following_verts)
-        _check_distinct_edges(self.edges, self.num_vertices)
+                following_verts = self._following_verts()
+            self._check_corner_edges(following_verts, low, high)
+        _check_distinct_edges(self.edges, low, high)
 
-    def _check_corner_edges(self, end: np.ndarray) -> None:
-        # The corner's edge's two vertices against the corner's and the next one's, in int32: no keys built.
-        start = self.corner_verts
-        ends = self.edges.take(self.corner_edges, axis=0, mode="clip")  # indices checked when built
+    def _following_verts(self) -> np.ndarray:
+        """Each corner's next corner's vertex (the face offsets checked); of triangles, each row rotated."""
+        if 3 * self.num_faces == self.num_corners:  # no face has fewer than 3 corners: all are triangles
+            triangles = self.corner_verts.reshape(-1, 3)
+            return np.concatenate([triangles[:, 1:], triangles[:, :1]], axis=1).reshape(-1)
+        return self.corner_verts.take(next_corners(self.face_offsets))
+
+    def _check_corner_edges(self, end: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+        """Each corner's edge's lower and higher vertex (`low`, `high`) against the corner's and the next one's."""
+        start, edges = self.corner_verts, self.corner_edges  # indices checked when built
+        if np.array_equal(low.take(edges), np.minimum(start, end)) and np.array_equal(
+            high.take(edges), np.maximum(start, end)
+        ):
+            return
+        ends = self.edges.take(self.corner_edges, axis=0)
         a, b = ends[:, 0], ends[:, 1]
         match = ((a == start) & (b == end)) | ((a == end) & (b == start))
         if not match.all():
@@ -291,7 +302,7 @@ class MeshData:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
 
-    def _check_distinct_corners(self, following: np.ndarray, following_verts: np.ndarray) -> None:
+    def _check_distinct_corners(self, following_verts: np.ndarray) -> None:
         """No face uses a vertex twice (Blender's `Mesh.validate` would delete it).
 
         Two corners of a face of n corners are at most n // 2 steps apart around it, so for small faces step k
@@ -305,6 +316,7 @@ class MeshData:
             self._refuse_repeated_corner(int(repeated[0]))
         most = int(sizes.max(initial=0))
         if most >= 4:  # triangle meshes never need the sizes per corner
+            following = next_corners(self.face_offsets)
             corner_sizes = np.repeat(sizes, sizes)
             corners = np.flatnonzero(corner_sizes >= 4)
             ahead = following[following[corners]]
@@ -448,12 +460,20 @@ def _describe(value) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 
-def _check_distinct_edges(edges: np.ndarray, span: int) -> None:
-    """No edge from a vertex to itself, and no two edges joining the same two of `span` vertices."""
-    loops = np.flatnonzero(edges[:, 0] == edges[:, 1])
+def _ends_ordered(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each edge's lower and higher vertex."""
+    return np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
+
+
+def _check_distinct_edges(edges: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+    """No edge from a vertex to itself, and no two edges joining the same two vertices (each edge's `low`er
+    and `high`er, non-negative int32)."""
+    loops = np.flatnonzero(low == high)
     if loops.size:
         raise ValueError(f"edge {int(loops[0])} joins vertex {int(edges[loops[0], 0])} to itself")
-    keys = pair_keys(edges[:, 0], edges[:, 1], span)
+    keys = low.astype(np.int64)
+    keys <<= 32  # one int64 per pair, no multiply
+    keys |= high
     ordered = np.sort(keys)  # half the time of an argsort; which edges they are is looked up only on failure
     if not (ordered[1:] == ordered[:-1]).any():
         return
