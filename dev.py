@@ -9,7 +9,8 @@
                                        bpy-4.2  bpy 4.2.23         tests/blender, but the slow
                                                                    process tests (one version is enough)
     python3.11 dev.py build          build the extension zip into dist/ and validate it
-    python3.11 dev.py bench [SCRIPT] run the scripts in benchmarks/ with bpy 5.0
+    python3.11 dev.py bench [SCRIPT] print issue 18's speed table (benchmarks/bench_speed.py), or run SCRIPTs,
+                                     or every script in benchmarks/ with --all, with bpy 5.0
 
 The virtual environments live in .venvs/NAME, pinned by requirements/NAME.txt
 (pins shared by all are in requirements/common.txt, which each includes). Each
@@ -198,8 +199,17 @@ def command_demo(args: argparse.Namespace, demo_args: list[str]) -> int:
     return run([python, ROOT / "demo" / "blade_demo.py", *demo_args], cwd=ROOT)
 
 
+def bench_scripts(args: argparse.Namespace) -> list[Path]:
+    """The scripts `dev.py bench` runs: those named, every benchmark with --all, else the speed table."""
+    if args.scripts:
+        return args.scripts
+    if args.all:
+        return sorted(path for path in (ROOT / "benchmarks").glob("bench_*.py"))
+    return [ROOT / "benchmarks" / "bench_speed.py"]
+
+
 def command_bench(args: argparse.Namespace, extra: list[str]) -> int:
-    scripts = args.scripts or sorted((ROOT / "benchmarks").glob("*.py"))
+    scripts = bench_scripts(args)
     if not scripts:
         raise RuntimeError("no scripts in benchmarks/")
     python = ensure_venv(DEMO_ENV)
@@ -279,8 +289,11 @@ def parser() -> argparse.ArgumentParser:
     test.set_defaults(run=command_test, takes_extra=True)
     build = commands.add_parser("build", help="build the extension zip into dist/ and validate it")
     build.set_defaults(run=command_build, takes_extra=False)
-    bench = commands.add_parser("bench", help="run benchmark scripts with bpy 5.0 (default: all of benchmarks/)")
+    bench = commands.add_parser(
+        "bench", help="run benchmark scripts with bpy 5.0 (default: bench_speed.py, issue 18's table)"
+    )
     bench.add_argument("scripts", nargs="*", type=Path)
+    bench.add_argument("--all", action="store_true", help="run every benchmarks/bench_*.py")
     bench.set_defaults(run=command_bench, takes_extra=False)
     return main
 

@@ -9,9 +9,9 @@ Run: python benchmarks/profile_slice.py [--cprofile]   (needs the bpy module)
 
 from __future__ import annotations
 
-import cProfile
 import collections
 import contextlib
+import cProfile
 import pathlib
 import pstats
 import statistics

@@ -1,0 +1,227 @@
+"""Issue 18's table: the speed of a cut as a Blender user sees it, with today's figures.
+
+Every figure is a ratio of two things run in this process, in turns, median of
+`ROUNDS` (or more): read the ratios, the milliseconds move with the machine.
+
+- blade.slice rows: bmesh `bisect_plane` + `triangle_fill` of both halves (`slice_scenes.bmesh_reference`)
+  over `bpy.ops.blade.slice`, end to end (higher is better).
+- The stroke: one stroke's cuts across 12 props of 2,560 faces (`ui.operators.cut_objects`, no physics)
+  over the sum of the core's cuts (`slice_mesh`) of the same 12 meshes (lower is better).
+- Per-frame cost: simulating frames 1 to 120 of a scene whose 12 spheres were cut at frame 1 into 24
+  pieces, over the same scene with the 12 spheres whole (lower is better).
+
+Run: python benchmarks/bench_speed.py [WORD ...]   (only the rows whose measure has a WORD; needs bpy)
+`python3.11 dev.py bench` runs it.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+import blade_slice  # noqa: E402
+from benchmarks import slice_scenes  # noqa: E402
+from benchmarks.bench_collision import interleaved  # noqa: E402
+from blade_slice.core.mesh.transforms import plane_to_local  # noqa: E402
+from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
+from blade_slice.cut import fragments, slicing  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
+from blade_slice.physics import rigid_bodies  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
+
+ROUNDS = 5
+PROPS = 12
+STROKE_CO, STROKE_NO = (0.0, 0.0, 1.0), (0.0, 0.3, 1.0)
+FRAMES = 120
+
+
+@dataclass(frozen=True)
+class Row:
+    measure: str
+    before: str  # when issue 18 was filed
+    target: str
+    run: Callable[[], tuple[float, str]]  # today's figure, and what it is made of
+    meets: Callable[[float], bool]
+
+
+def bmesh_over_blade_slice(make: Callable[[], bpy.types.Object], physics: bool, rounds: int = ROUNDS):
+    def run() -> tuple[float, str]:
+        source = make()
+        try:
+            reference, ours = interleaved(
+                [lambda: slice_scenes.time_reference(source), lambda: slice_scenes.time_blade_slice(source, physics)],
+                rounds,
+            )
+        finally:
+            fragments.remove_object(source)
+        return reference / ours, f"bmesh {reference * 1e3:.0f} ms / blade.slice {ours * 1e3:.0f} ms"
+
+    return run
+
+
+# -- a stroke across 12 props --------------------------------------------------
+
+
+def props_in_a_row() -> list[bpy.types.Object]:
+    props = []
+    for k in range(PROPS):  # 64 x 21 gives 2,560 faces
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=21, radius=0.5, location=(1.2 * k - 6.6, 0, 1))
+        props.append(bpy.context.object)
+    return props
+
+
+def stroke_over_core() -> tuple[float, str]:
+    props = props_in_a_row()
+    options = slicing.SliceOptions(physics=False, keep_source=True)
+    cuts = []
+    for prop in props:
+        data, _ = mesh_io.read_mesh(prop)
+        cuts.append((data, *plane_to_local(np.array(prop.matrix_world), STROKE_CO, STROKE_NO)))
+    made: list = []
+
+    def stroke() -> None:
+        made[:] = cut_objects(bpy.context, props, STROKE_CO, STROKE_NO, options, lambda *_: None)
+
+    def undo() -> None:
+        for piece in made:
+            fragments.remove_object(piece)
+        for prop in props:
+            prop.hide_set(False)
+            prop.hide_render = False
+
+    def core() -> None:
+        for data, point, normal in cuts:
+            slice_mesh(data, point, normal)
+
+    try:
+        blade, core_time = interleaved([stroke, core], ROUNDS, after=[undo, None])
+    finally:
+        for prop in props:
+            fragments.remove_object(prop)
+    return blade / core_time, f"stroke {blade * 1e3:.0f} ms / core {core_time * 1e3:.0f} ms"
+
+
+# -- per-frame cost of pieces --------------------------------------------------
+
+
+def physics_scene(name: str, cut: bool) -> bpy.types.Scene:
+    """A ground and 12 spheres resting on it as rigid bodies; with `cut`, each cut in two at frame 1."""
+    scene = bpy.data.scenes.new(name)
+    bpy.context.window.scene = scene
+    world = rigid_bodies.ensure_rigid_body_world(scene)
+    scene.frame_end = world.point_cache.frame_end = FRAMES
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, -0.5))
+    ground = bpy.context.object
+    ground.scale = (30, 30, 1)
+    world.collection.objects.link(ground)
+    ground.rigid_body.type = "PASSIVE"
+    props = props_in_a_row()
+    for prop in props:
+        prop.location.z = 0.5
+        world.collection.objects.link(prop)
+    scene.frame_set(1)
+    if cut:
+        options = slicing.SliceOptions(physics=True, separation_speed=0.5)
+        pieces = cut_objects(bpy.context, props, (0.0, 0.0, 0.55), (0.0, 0.2, 1.0), options, lambda *_: None)
+        assert len(pieces) == 2 * PROPS, f"{len(pieces)} pieces"
+    return scene
+
+
+def play_afresh(scene: bpy.types.Scene) -> None:
+    """Frames 1 to FRAMES simulated again: a change to the world outdates its cache."""
+    bpy.context.window.scene = scene
+    world = scene.rigidbody_world
+    world.solver_iterations = world.solver_iterations
+    for frame in range(1, FRAMES + 1):
+        scene.frame_set(frame)
+
+
+def pieces_over_whole() -> tuple[float, str]:
+    whole, cut = physics_scene("whole", cut=False), physics_scene("cut", cut=True)
+    play_afresh(whole), play_afresh(cut)  # warm: Bullet's first build of each world
+    whole_time, cut_time = interleaved([lambda: play_afresh(whole), lambda: play_afresh(cut)], ROUNDS)
+    return cut_time / whole_time, f"24 pieces {cut_time * 1e3:.0f} ms / 12 whole {whole_time * 1e3:.0f} ms"
+
+
+ROWS = (
+    Row(
+        "`blade.slice`, 261k-triangle UV sphere, vs bmesh bisect + fill (both halves), no physics",
+        "5.6-7.6x",
+        ">= 12x",
+        bmesh_over_blade_slice(lambda: slice_scenes.triangulated_sphere(512, 256), physics=False),
+        lambda ratio: ratio >= 12,
+    ),
+    Row(
+        "the same, with rigid bodies on",
+        "3.1-4.6x",
+        ">= 8x",
+        bmesh_over_blade_slice(lambda: slice_scenes.triangulated_sphere(512, 256), physics=True),
+        lambda ratio: ratio >= 8,
+    ),
+    Row(
+        "1M-triangle sphere, no physics, vs bmesh",
+        "5.7-6.2x",
+        ">= 12x",
+        bmesh_over_blade_slice(lambda: slice_scenes.triangulated_sphere(1024, 512), physics=False),
+        lambda ratio: ratio >= 12,
+    ),
+    Row(
+        "Suzanne subdivided to 252k triangles (open, halves in parts), no physics, vs bmesh",
+        "2.5x",
+        ">= 10x",
+        bmesh_over_blade_slice(slice_scenes.subdivided_suzanne, physics=False),
+        lambda ratio: ratio >= 10,
+    ),
+    Row(
+        "a 10k-triangle prop with rigid bodies, vs bmesh bisect + fill",
+        "0.3-0.4x",
+        ">= 3x",
+        bmesh_over_blade_slice(lambda: slice_scenes.triangulated_sphere(72, 70), physics=True, rounds=3 * ROUNDS),
+        lambda ratio: ratio >= 3,
+    ),
+    Row(
+        "a stroke over 12 props of 2,560 faces, no physics, over the core's cuts of them",
+        "3.3x",
+        "<= 1.5x",
+        stroke_over_core,
+        lambda ratio: ratio <= 1.5,
+    ),
+    Row(
+        "frames 1-120 with 24 half-sphere pieces, over the same with the 12 whole spheres",
+        "not measured",
+        "<= 1.3x",
+        pieces_over_whole,
+        lambda ratio: ratio <= 1.3,
+    ),
+)
+
+
+def main() -> None:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blade_slice.register()
+    began = time.perf_counter()
+    try:
+        print(f"issue 18 (ratios in one process, in turns, median of {ROUNDS}; the milliseconds move with the load)")
+        print("| measure | before | now | target | met | made of |")
+        print("|---|---|---|---|---|---|")
+        for row in ROWS:
+            if sys.argv[1:] and not any(word in row.measure for word in sys.argv[1:]):
+                continue
+            ratio, detail = row.run()
+            met = "yes" if row.meets(ratio) else "no"
+            print(f"| {row.measure} | {row.before} | {ratio:.2f}x | {row.target} | {met} | {detail} |", flush=True)
+    finally:
+        blade_slice.unregister()
+    print(f"({time.perf_counter() - began:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
