@@ -19,7 +19,6 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
 from benchmarks import slice_scenes  # noqa: E402
-from benchmarks.bench_collision import interleaved  # noqa: E402
 
 
 def main() -> None:
@@ -31,7 +30,7 @@ def main() -> None:
             source = make()
             triangles = len(source.data.polygons)
             rounds = 5 if triangles > 50_000 else 15
-            reference, modelling, with_physics = interleaved(
+            reference, modelling, with_physics = slice_scenes.in_turns(
                 [
                     lambda source=source: slice_scenes.time_reference(source),
                     lambda source=source: slice_scenes.time_blade_slice(source, physics=False),

@@ -29,7 +29,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
 from benchmarks import slice_scenes  # noqa: E402
-from benchmarks.bench_collision import interleaved  # noqa: E402
+from benchmarks.slice_scenes import STROKE_CO, STROKE_NO  # noqa: E402
 from blade_slice.core.mesh.transforms import plane_to_local  # noqa: E402
 from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
 from blade_slice.cut import fragments, slicing  # noqa: E402
@@ -39,7 +39,6 @@ from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 ROUNDS = 5
 PROPS = 12
-STROKE_CO, STROKE_NO = (0.0, 0.0, 1.0), (0.0, 0.3, 1.0)
 FRAMES = 120
 
 
@@ -56,7 +55,7 @@ def bmesh_over_blade_slice(make: Callable[[], bpy.types.Object], physics: bool, 
     def run() -> tuple[float, str]:
         source = make()
         try:
-            reference, ours = interleaved(
+            reference, ours = slice_scenes.in_turns(
                 [lambda: slice_scenes.time_reference(source), lambda: slice_scenes.time_blade_slice(source, physics)],
                 rounds,
             )
@@ -70,39 +69,20 @@ def bmesh_over_blade_slice(make: Callable[[], bpy.types.Object], physics: bool, 
 # -- a stroke across 12 props --------------------------------------------------
 
 
-def props_in_a_row() -> list[bpy.types.Object]:
-    props = []
-    for k in range(PROPS):  # 64 x 21 gives 2,560 faces
-        bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=21, radius=0.5, location=(1.2 * k - 6.6, 0, 1))
-        props.append(bpy.context.object)
-    return props
-
-
 def stroke_over_core() -> tuple[float, str]:
-    props = props_in_a_row()
-    options = slicing.SliceOptions(physics=False, keep_source=True)
+    props = slice_scenes.props_in_a_row(PROPS)
+    stroke = slice_scenes.TimedStroke(props)
     cuts = []
     for prop in props:
         data, _ = mesh_io.read_mesh(prop)
         cuts.append((data, *plane_to_local(np.array(prop.matrix_world), STROKE_CO, STROKE_NO)))
-    made: list = []
-
-    def stroke() -> None:
-        made[:] = cut_objects(bpy.context, props, STROKE_CO, STROKE_NO, options, lambda *_: None)
-
-    def undo() -> None:
-        for piece in made:
-            fragments.remove_object(piece)
-        for prop in props:
-            prop.hide_set(False)
-            prop.hide_render = False
 
     def core() -> None:
         for data, point, normal in cuts:
             slice_mesh(data, point, normal)
 
     try:
-        blade, core_time = interleaved([stroke, core], ROUNDS, after=[undo, None])
+        blade, core_time = slice_scenes.in_turns([stroke, slice_scenes.timed(core)], ROUNDS)
     finally:
         for prop in props:
             fragments.remove_object(prop)
@@ -123,7 +103,7 @@ def physics_scene(name: str, cut: bool) -> bpy.types.Scene:
     ground.scale = (30, 30, 1)
     world.collection.objects.link(ground)
     ground.rigid_body.type = "PASSIVE"
-    props = props_in_a_row()
+    props = slice_scenes.props_in_a_row(PROPS)
     for prop in props:
         prop.location.z = 0.5
         world.collection.objects.link(prop)
@@ -146,8 +126,9 @@ def play_afresh(scene: bpy.types.Scene) -> None:
 
 def pieces_over_whole() -> tuple[float, str]:
     whole, cut = physics_scene("whole", cut=False), physics_scene("cut", cut=True)
-    play_afresh(whole), play_afresh(cut)  # warm: Bullet's first build of each world
-    whole_time, cut_time = interleaved([lambda: play_afresh(whole), lambda: play_afresh(cut)], ROUNDS)
+    whole_time, cut_time = slice_scenes.in_turns(
+        [slice_scenes.timed(lambda: play_afresh(whole)), slice_scenes.timed(lambda: play_afresh(cut))], ROUNDS
+    )
     return cut_time / whole_time, f"24 pieces {cut_time * 1e3:.0f} ms / 12 whole {whole_time * 1e3:.0f} ms"
 
 

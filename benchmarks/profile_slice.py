@@ -12,11 +12,13 @@ from __future__ import annotations
 import collections
 import contextlib
 import cProfile
+import functools
 import pathlib
 import pstats
 import statistics
 import sys
 import time
+from collections.abc import Callable
 
 import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
 
@@ -69,14 +71,14 @@ def timed_stages(totals: dict):
             setattr(module, name, fn)
 
 
-def stage_breakdown(source: bpy.types.Object, physics: bool, repeat: int) -> dict[str, float]:
-    """Median ms per stage, and the whole operator's, over `repeat` cuts of fresh copies."""
+def stage_breakdown(cut: Callable[[], float], repeat: int) -> dict[str, float]:
+    """Median ms per stage, and the whole `cut`'s (which gives its own seconds), over `repeat` runs."""
     runs = []
-    slice_scenes.time_blade_slice(source, physics)  # warm
+    cut()  # warm
     for _ in range(repeat):
         totals: dict[str, float] = collections.defaultdict(float)
         with timed_stages(totals):
-            totals["operator"] = slice_scenes.time_blade_slice(source, physics)
+            totals["operator"] = cut()
         runs.append(totals)
     names = ["operator", *(stage for *_, stage in STAGES)]
     return {name: statistics.median(run.get(name, 0.0) for run in runs) * 1e3 for name in names}
@@ -92,11 +94,11 @@ def print_breakdown(label: str, breakdown: dict[str, float]) -> None:
     print(f"    {'(operator, rest)':<18} {total - outer:7.1f} ms  {(total - outer) / total:5.1%}")
 
 
-def print_cprofile(source: bpy.types.Object, physics: bool, lines: int = 25) -> None:
+def print_cprofile(cut: Callable[[], float], lines: int = 25) -> None:
     profile = cProfile.Profile()
     profile.enable()
     for _ in range(3):
-        slice_scenes.time_blade_slice(source, physics)
+        cut()
     profile.disable()
     stats = pstats.Stats(profile)
     for order in ("cumulative", "tottime"):
@@ -113,10 +115,17 @@ def main() -> None:
             for physics in (False, True):
                 repeat = 5 if len(source.data.polygons) > 50_000 else 9
                 name = f"{label}, {len(source.data.polygons):,} tris, {'with' if physics else 'no'} rigid bodies"
-                print_breakdown(name, stage_breakdown(source, physics, repeat))
+                cut = functools.partial(slice_scenes.time_blade_slice, source, physics)
+                print_breakdown(name, stage_breakdown(cut, repeat))
                 if "--cprofile" in sys.argv:
-                    print_cprofile(source, physics)
+                    print_cprofile(cut)
             fragments.remove_object(source)
+        stroke = slice_scenes.TimedStroke(slice_scenes.props_in_a_row())
+        print_breakdown(
+            f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics", stage_breakdown(stroke, 9)
+        )
+        if "--cprofile" in sys.argv:
+            print_cprofile(stroke)
     finally:
         blade_slice.unregister()
 

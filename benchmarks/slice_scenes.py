@@ -8,18 +8,22 @@ cut a mesh in two and cap it.
 from __future__ import annotations
 
 import pathlib
+import statistics
 import sys
 import time
+from collections.abc import Callable
 
 import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
 import bmesh
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from blade_slice.cut import fragments  # noqa: E402
+from blade_slice.cut import fragments, slicing  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 PLANE_CO = (0.013, -0.021, 0.037)
 PLANE_NO = (0.31, -0.22, 0.92)
+STROKE_CO, STROKE_NO = (0.0, 0.0, 1.0), (0.0, 0.3, 1.0)  # across `props_in_a_row`
 
 
 def triangulated(obj: bpy.types.Object) -> bpy.types.Object:
@@ -102,3 +106,55 @@ def time_reference(source: bpy.types.Object) -> float:
     for mesh in meshes:
         bpy.data.meshes.remove(mesh)
     return elapsed
+
+
+def props_in_a_row(count: int = 12) -> list[bpy.types.Object]:
+    """UV spheres of 2,560 faces (64 x 21) a little apart along x, all crossed by the stroke's plane."""
+    props = []
+    for k in range(count):
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=21, radius=0.5, location=(1.2 * k - 6.6, 0, 1))
+        props.append(bpy.context.object)
+    return props
+
+
+class TimedStroke:
+    """Calling it cuts every prop along one stroke as blade mode does (no physics), puts the scene back, and
+    gives the cuts' seconds."""
+
+    def __init__(self, props: list[bpy.types.Object]):
+        self.props = props
+        self.options = slicing.SliceOptions(physics=False, keep_source=True)
+
+    def __call__(self) -> float:
+        start = time.perf_counter()
+        made = cut_objects(bpy.context, self.props, STROKE_CO, STROKE_NO, self.options, lambda *_: None)
+        elapsed = time.perf_counter() - start
+        for piece in made:
+            fragments.remove_object(piece)
+        for prop in self.props:
+            prop.hide_set(False)
+            prop.hide_render = False
+        return elapsed
+
+
+def in_turns(runs: list[Callable[[], float]], rounds: int) -> list[float]:
+    """The median of what each of `runs` returns (its own seconds, setup and clean-up left out), the runs taken
+    in turns `rounds` times after one warm-up each, so that the machine's load falls on all alike."""
+    for run in runs:
+        run()
+    spent: list[list[float]] = [[] for _ in runs]
+    for _ in range(rounds):
+        for run, times in zip(runs, spent):
+            times.append(run())
+    return [statistics.median(times) for times in spent]
+
+
+def timed(fn: Callable[[], object]) -> Callable[[], float]:
+    """`fn` as a run for `in_turns`: it gives the seconds `fn` took."""
+
+    def run() -> float:
+        start = time.perf_counter()
+        fn()
+        return time.perf_counter() - start
+
+    return run

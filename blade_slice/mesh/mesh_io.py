@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -124,28 +124,36 @@ class MeshInfo:
 
 
 def read_mesh(
-    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = None, evaluated: bool = True
+    obj: bpy.types.Object,
+    depsgraph: bpy.types.Depsgraph | Callable[[], bpy.types.Depsgraph] | None = None,
+    evaluated: bool = True,
 ) -> tuple[MeshData, MeshInfo]:
     """Read `obj` as it is shown (modifiers, shape keys, edit-mode changes) or, with
     `evaluated=False`, its base mesh. Curves, surfaces, text and metaballs give their
-    evaluated mesh; they have no base mesh."""
+    evaluated mesh; they have no base mesh.
+
+    `depsgraph` may be a function giving one (`context.evaluated_depsgraph_get`): it is called only when
+    needed. A mesh shown as it is (`shows_base_mesh`) is read without one, unless it has vertex groups:
+    evaluating the scene after the last cut's new objects costs more than the read of a small prop."""
     if obj.type not in MESH_LIKE_TYPES:
         raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}, which has no mesh to read")
     if not evaluated and obj.type != "MESH":
         raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}: only mesh objects have a base mesh")
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    if depsgraph is None:
-        depsgraph = bpy.context.evaluated_depsgraph_get()
     group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
+    evaluate = evaluated and not shows_base_mesh(obj)
+    if (evaluate or group_names) and not isinstance(depsgraph, bpy.types.Depsgraph):
+        depsgraph = depsgraph() if depsgraph is not None else bpy.context.evaluated_depsgraph_get()
+    graph = cast(bpy.types.Depsgraph, depsgraph)  # given or made above wherever it is used
     with (
-        _instances_realized(obj, depsgraph, evaluated),
-        _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh,
+        _instances_realized(obj, graph, evaluate),
+        _source_mesh(obj, graph, evaluate, as_datablock=bool(group_names)) as mesh,
     ):
         data = _read_mesh_data(mesh)
         info = dataclasses.replace(_read_mesh_info(mesh), evaluated=evaluated)
         if group_names:
-            weights = _read_vertex_group_weights(mesh, group_names, depsgraph)
+            weights = _read_vertex_group_weights(mesh, group_names, graph)
             for name, values in zip(group_names, weights):
                 data.add_attribute(VERTEX_GROUP_PREFIX + name, "POINT", values, "FLOAT")
             active = obj.vertex_groups.active
@@ -153,6 +161,20 @@ def read_mesh(
     if _carries_shape_keys(obj, evaluated):
         info = _read_shape_keys(_shape_keys(obj), data, info)
     return data, info
+
+
+# Parent types that deform the child's mesh without a modifier (Blender's virtual modifiers).
+_DEFORMING_PARENTS = frozenset({"ARMATURE", "LATTICE", "CURVE"})
+
+
+def shows_base_mesh(obj: bpy.types.Object) -> bool:
+    """Whether the mesh shown is the base mesh itself: a mesh object outside edit mode with no modifier shown,
+    no shape keys and no parent that deforms it."""
+    if obj.type != "MESH" or obj.mode == "EDIT" or mesh_of(obj).shape_keys is not None:
+        return False
+    if obj.parent is not None and obj.parent_type in _DEFORMING_PARENTS:
+        return False
+    return not any(modifier.show_viewport for modifier in obj.modifiers)
 
 
 def type_phrase(obj: bpy.types.Object) -> str:
