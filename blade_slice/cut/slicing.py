@@ -125,7 +125,7 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
     source_name = obj.name
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    data, info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get, options.use_evaluated)  # called if needed
+    data, info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get(), options.use_evaluated)
     matrix = np.array(obj.matrix_world, dtype=np.float64)
     with errors_named(obj.name):
         local_co, local_no = plane_to_local(matrix, plane_co, plane_no)

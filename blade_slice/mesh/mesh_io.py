@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -125,16 +125,13 @@ class MeshInfo:
 
 def read_mesh(
     obj: bpy.types.Object,
-    depsgraph: bpy.types.Depsgraph | Callable[[], bpy.types.Depsgraph] | None = None,
+    depsgraph: bpy.types.Depsgraph | None = None,
     evaluated: bool = True,
 ) -> tuple[MeshData, MeshInfo]:
     """Read `obj` as it is shown (modifiers, shape keys, edit-mode changes) or, with
     `evaluated=False`, its base mesh. Curves, surfaces, text and metaballs give their
-    evaluated mesh; they have no base mesh.
-
-    `depsgraph` may be a function giving one (`context.evaluated_depsgraph_get`): it is called only when
-    needed. A mesh shown as it is (`shows_base_mesh`) is read without one, unless it has vertex groups:
-    evaluating the scene after the last cut's new objects costs more than the read of a small prop."""
+    evaluated mesh; they have no base mesh. A mesh shown as it is (`shows_base_mesh`) is read
+    from the base mesh, without the evaluated copy `to_mesh` makes."""
     if obj.type not in MESH_LIKE_TYPES:
         raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}, which has no mesh to read")
     if not evaluated and obj.type != "MESH":
@@ -143,17 +140,16 @@ def read_mesh(
         obj.update_from_editmode()
     group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
     evaluate = evaluated and not shows_base_mesh(obj)
-    if (evaluate or group_names) and not isinstance(depsgraph, bpy.types.Depsgraph):
-        depsgraph = depsgraph() if depsgraph is not None else bpy.context.evaluated_depsgraph_get()
-    graph = cast(bpy.types.Depsgraph, depsgraph)  # given or made above wherever it is used
+    if depsgraph is None:
+        depsgraph = bpy.context.evaluated_depsgraph_get()
     with (
-        _instances_realized(obj, graph, evaluate),
-        _source_mesh(obj, graph, evaluate, as_datablock=bool(group_names)) as mesh,
+        _instances_realized(obj, depsgraph, evaluate),
+        _source_mesh(obj, depsgraph, evaluate, as_datablock=bool(group_names)) as mesh,
     ):
         data = _read_mesh_data(mesh)
         info = dataclasses.replace(_read_mesh_info(mesh), evaluated=evaluated)
         if group_names:
-            weights = _read_vertex_group_weights(mesh, group_names, graph)
+            weights = _read_vertex_group_weights(mesh, group_names, depsgraph)
             for name, values in zip(group_names, weights):
                 data.add_attribute(VERTEX_GROUP_PREFIX + name, "POINT", values, "FLOAT")
             active = obj.vertex_groups.active
