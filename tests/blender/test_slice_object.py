@@ -416,6 +416,16 @@ def test_returns_two_new_objects_in_the_source_collections(add_primitive, scene)
     assert world_positions(lower)[:, 2].max() == pytest.approx(0.25, abs=PLANE_TOLERANCE)
 
 
+def test_an_object_moved_just_before_is_cut_where_it_now_is(add_primitive):
+    obj = add_primitive("cube")
+    obj.location = (10.0, 0.0, 0.0)  # no view layer update: the cut must see the move itself
+    pieces = blade_slice.slice_object(obj, (10.3, 0.0, 0.0), (1.0, 0.0, 0.0), physics=False)
+    assert pieces is not None
+    upper, lower = pieces
+    assert world_positions(upper)[:, 0].min() == pytest.approx(10.3, abs=PLANE_TOLERANCE)
+    assert world_positions(lower)[:, 0].max() == pytest.approx(10.3, abs=PLANE_TOLERANCE)
+
+
 def test_source_is_removed_with_its_mesh_by_default(add_primitive):
     obj = add_primitive("cube")
     name, mesh_name = obj.name, obj.data.name
