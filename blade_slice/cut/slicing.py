@@ -24,7 +24,7 @@ from ..core import MeshData, slice_mesh
 from ..core.mesh.convex import solid_volume
 from ..core.mesh.mass import volume_and_center
 from ..core.mesh.parts import split_parts
-from ..core.mesh.transforms import plane_to_local, translation
+from ..core.mesh.transforms import determinant, plane_to_local, translation
 from ..mesh import mesh_io
 from ..physics import handoff, rigid_bodies
 from ..physics.hulls import hull_volume
@@ -283,7 +283,7 @@ def split_into_parts(half: tuple, separate: bool, sliver_size: float = 0.0) -> l
 
 def local_size(size: float, matrix: np.ndarray) -> float:
     """A world-space length in the units of the mesh that `matrix` places, by its mean scale."""
-    return size / abs(float(np.linalg.det(matrix[:3, :3]))) ** (1.0 / 3.0)
+    return size / abs(determinant(matrix[:3, :3])) ** (1.0 / 3.0)
 
 
 def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
@@ -297,7 +297,7 @@ def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None
     closed, its convex hull's when it is open (`core.mesh.convex.solid_volume`).
     All or nothing: if one part fails, the objects made before it are removed again.
     """
-    scale = abs(float(np.linalg.det(matrix[:3, :3])))
+    scale = abs(determinant(matrix[:3, :3]))
     made = []
     try:
         for data, cap_faces, cap_edges in parts:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from blade_slice.core.mesh.transforms import plane_to_local, transform_points, translation
+from blade_slice.core.mesh.transforms import determinant, inverse3, plane_to_local, transform_points, translation
 
 
 def random_matrix(rng: np.random.Generator) -> np.ndarray:
@@ -49,3 +49,14 @@ def test_a_huge_normal_comes_out_unit_length_in_object_space():
     _, normal = plane_to_local(matrix, (0, 0, 0), (1e154, 1e154, 1e154))
     _, expected = plane_to_local(matrix, (0, 0, 0), (1, 1, 1))
     np.testing.assert_allclose(normal, expected, rtol=1e-12)
+
+
+def test_determinant_and_inverse_of_3x3_matrices():
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        linear = rng.normal(size=(3, 3))
+        assert determinant(linear) == pytest.approx(np.linalg.det(linear), rel=1e-9, abs=1e-12)
+        assert np.allclose(linear @ inverse3(linear), np.eye(3), atol=1e-8)
+    c, s = np.cos(0.7), np.sin(0.7)
+    scaled = np.diag([2.0, -3.0, 0.5]) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    assert determinant(scaled) == pytest.approx(-3.0)  # a rotation keeps volume: the scales' product

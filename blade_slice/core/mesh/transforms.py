@@ -39,14 +39,36 @@ def plane_to_local(matrix_world, point, normal) -> tuple[np.ndarray, np.ndarray]
     """The world plane (point, normal) in the object space of `matrix_world`; the normal comes out unit length."""
     m = as_matrix(matrix_world)
     linear = m[:3, :3]
-    if abs(np.linalg.det(linear)) < 1e-30:
+    if abs(determinant(linear)) < 1e-30:
         raise ValueError("the object's transform is singular (a zero scale); it cannot be sliced")
-    inverse = np.linalg.inv(m)
-    p = inverse[:3, :3] @ np.asarray(point, dtype=np.float64) + inverse[:3, 3]
+    p = inverse3(linear) @ (np.asarray(point, dtype=np.float64) - m[:3, 3])
     normal = np.asarray(normal, dtype=np.float64)
     largest = float(np.abs(normal).max()) if normal.size else 0.0
     n = linear.T @ (normal / largest if largest > 0 else normal)  # scaled first: no length overflows
     return p, n / np.linalg.norm(n)
+
+
+# 3x3 determinants and inverses are written out: LAPACK's call wakes its thread pool, which costs milliseconds
+# per call on a busy machine (2-9 ms measured under load) for nine numbers.
+
+
+def determinant(linear) -> float:
+    """The determinant of a 3x3 matrix."""
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(linear, dtype=np.float64).tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def inverse3(linear) -> np.ndarray:
+    """The inverse of a non-singular 3x3 matrix, by its cofactors."""
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(linear, dtype=np.float64).tolist()
+    cofactors = np.array(
+        [
+            [e * i - f * h, c * h - b * i, b * f - c * e],
+            [f * g - d * i, a * i - c * g, c * d - a * f],
+            [d * h - e * g, b * g - a * h, a * e - b * d],
+        ]
+    )
+    return cofactors / determinant(linear)
 
 
 def transform_points(matrix, points: np.ndarray) -> np.ndarray:
