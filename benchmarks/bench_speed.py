@@ -10,17 +10,19 @@ Every figure is a ratio of two things run in this process, in turns, median of
 - Per-frame cost: simulating frames 1 to 120 of a scene whose 12 spheres were cut at frame 1 into 24
   pieces, over the same scene with the 12 spheres whole (lower is better).
 
-Run: python benchmarks/bench_speed.py [WORD ...]   (only the rows whose measure has a WORD; needs bpy)
+Run: python benchmarks/bench_speed.py [WORD ...] [--against REVISION]   (needs the bpy module)
 `python3.11 dev.py bench` runs it.
 """
 
 from __future__ import annotations
 
+import argparse
 import pathlib
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 
 import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
 import numpy as np
@@ -47,21 +49,26 @@ class Row:
     measure: str
     before: str  # when issue 18 was filed
     target: str
-    run: Callable[[], tuple[float, str]]  # today's figure, and what it is made of
+    # Given the package as it was at the revision compared against (or None): today's figure, that
+    # revision's (None where not measured), and what they are made of.
+    run: Callable[[ModuleType | None], tuple[float, float | None, str]]
     meets: Callable[[float], bool]
 
 
 def bmesh_over_blade_slice(make: Callable[[], bpy.types.Object], physics: bool, rounds: int = ROUNDS):
-    def run() -> tuple[float, str]:
+    def run(base: ModuleType | None) -> tuple[float, float | None, str]:
         source = make()
+        runs = [lambda: slice_scenes.time_reference(source), lambda: slice_scenes.time_blade_slice(source, physics)]
+        if base is not None:
+            runs.append(lambda: slice_scenes.time_slice_object(base.slice_object, source, physics))
         try:
-            reference, ours = slice_scenes.in_turns(
-                [lambda: slice_scenes.time_reference(source), lambda: slice_scenes.time_blade_slice(source, physics)],
-                rounds,
-            )
+            reference, ours, *theirs = slice_scenes.in_turns(runs, rounds)
         finally:
             fragments.remove_object(source)
-        return reference / ours, f"bmesh {reference * 1e3:.0f} ms / blade.slice {ours * 1e3:.0f} ms"
+        detail = f"bmesh {reference * 1e3:.0f} ms / blade.slice {ours * 1e3:.0f} ms"
+        if theirs:
+            detail += f" (slice_object at the base {theirs[0] * 1e3:.0f} ms)"
+        return reference / ours, reference / theirs[0] if theirs else None, detail
 
     return run
 
@@ -69,7 +76,7 @@ def bmesh_over_blade_slice(make: Callable[[], bpy.types.Object], physics: bool, 
 # -- a stroke across 12 props --------------------------------------------------
 
 
-def stroke_over_core() -> tuple[float, str]:
+def stroke_over_core(base: ModuleType | None) -> tuple[float, float | None, str]:
     props = slice_scenes.props_in_a_row(PROPS)
     stroke = slice_scenes.TimedStroke(props)
     cuts = []
@@ -86,7 +93,7 @@ def stroke_over_core() -> tuple[float, str]:
     finally:
         for prop in props:
             fragments.remove_object(prop)
-    return blade / core_time, f"stroke {blade * 1e3:.0f} ms / core {core_time * 1e3:.0f} ms"
+    return blade / core_time, None, f"stroke {blade * 1e3:.0f} ms / core {core_time * 1e3:.0f} ms"
 
 
 # -- per-frame cost of pieces --------------------------------------------------
@@ -124,12 +131,12 @@ def play_afresh(scene: bpy.types.Scene) -> None:
         scene.frame_set(frame)
 
 
-def pieces_over_whole() -> tuple[float, str]:
+def pieces_over_whole(base: ModuleType | None) -> tuple[float, float | None, str]:
     whole, cut = physics_scene("whole", cut=False), physics_scene("cut", cut=True)
     whole_time, cut_time = slice_scenes.in_turns(
         [slice_scenes.timed(lambda: play_afresh(whole)), slice_scenes.timed(lambda: play_afresh(cut))], ROUNDS
     )
-    return cut_time / whole_time, f"24 pieces {cut_time * 1e3:.0f} ms / 12 whole {whole_time * 1e3:.0f} ms"
+    return cut_time / whole_time, None, f"24 pieces {cut_time * 1e3:.0f} ms / 12 whole {whole_time * 1e3:.0f} ms"
 
 
 ROWS = (
@@ -186,19 +193,28 @@ ROWS = (
 
 
 def main() -> None:
+    arguments = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    arguments.add_argument("words", nargs="*", help="only the rows whose measure has one of these words")
+    arguments.add_argument("--against", metavar="REVISION", help="also time slice_object as it was at REVISION")
+    args = arguments.parse_args()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     blade_slice.register()
+    base = slice_scenes.package_at(args.against) if args.against else None
     began = time.perf_counter()
     try:
         print(f"issue 18 (ratios in one process, in turns, median of {ROUNDS}; the milliseconds move with the load)")
-        print("| measure | before | now | target | met | made of |")
-        print("|---|---|---|---|---|---|")
+        print(f"| measure | before | {f'{args.against} today | ' if base else ''}now | target | met | made of |")
+        print(f"|---|---|{'---|' if base else ''}---|---|---|---|")
         for row in ROWS:
-            if sys.argv[1:] and not any(word in row.measure for word in sys.argv[1:]):
+            if args.words and not any(word in row.measure for word in args.words):
                 continue
-            ratio, detail = row.run()
+            ratio, then, detail = row.run(base)
             met = "yes" if row.meets(ratio) else "no"
-            print(f"| {row.measure} | {row.before} | {ratio:.2f}x | {row.target} | {met} | {detail} |", flush=True)
+            then_cell = ("-" if then is None else f"{then:.2f}x") + " | " if base else ""
+            print(
+                f"| {row.measure} | {row.before} | {then_cell}{ratio:.2f}x | {row.target} | {met} | {detail} |",
+                flush=True,
+            )
     finally:
         blade_slice.unregister()
     print(f"({time.perf_counter() - began:.0f} s)")

@@ -1,24 +1,29 @@
-"""Where `bpy.ops.blade.slice` spends its time: stage by stage, then cProfile's view.
+"""Where a cut spends its time: stage by stage, then, with --cprofile, cProfile's view.
 
-Stages are timed by wrapping the pipeline's functions where `cut.slicing` and
-`cut.fragments` call them; a stage's time includes the stages inside it
-(write_mesh is inside build_fragments). Medians over the runs, in ms.
+Stages are timed by wrapping the pipeline's functions where `cut.slicing`,
+`cut.fragments` and `physics.handoff` look them up; a stage's time includes
+the stages inside it (write_mesh is inside build_objects). Medians over the
+runs, in ms. With --against REVISION the package as it was then cuts the same
+meshes by `slice_object`, in turns with today's `bpy.ops.blade.slice`: one column each.
 
-Run: python benchmarks/profile_slice.py [--cprofile]   (needs the bpy module)
+Run: python benchmarks/profile_slice.py [--against REVISION] [--cprofile]   (needs the bpy module)
 """
 
 from __future__ import annotations
 
+import argparse
 import collections
 import contextlib
 import cProfile
 import functools
+import importlib
 import pathlib
 import pstats
 import statistics
 import sys
 import time
 from collections.abc import Callable
+from types import ModuleType
 
 import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
 
@@ -26,31 +31,31 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
 from benchmarks import slice_scenes  # noqa: E402
-from blade_slice.cut import fragments, slicing  # noqa: E402
-from blade_slice.mesh import mesh_io  # noqa: E402
-from blade_slice.physics import handoff  # noqa: E402
+from blade_slice.cut import fragments  # noqa: E402
 
-# (module, attribute, stage name): each is timed where the pipeline looks it up.
+# (module in the package, attribute, stage name): each is timed where the pipeline looks it up.
 STAGES = (
-    (slicing, "read_mesh_to_cut", "read"),
-    (slicing, "slice_mesh", "core cut"),
-    (slicing, "split_into_parts", "parts"),
-    (slicing, "build_fragments", "build objects"),
-    (slicing, "_recentered", "  recentre"),
-    (slicing, "solid_volume", "  volume"),
-    (mesh_io, "write_mesh", "  write mesh"),
-    (fragments, "create_fragment", "  create object"),
-    (slicing, "ready_for_physics", "physics: ready"),
-    (slicing, "piece_bodies", "physics: bodies"),
-    (handoff, "launch_pieces", "physics: launch"),
-    (fragments, "adopt_children", "adopt children"),
-    (fragments, "retire_source", "retire source"),
+    ("cut.slicing", "read_mesh_to_cut", "read"),
+    ("cut.slicing", "slice_mesh", "core cut"),
+    ("cut.slicing", "split_into_parts", "parts"),
+    ("cut.slicing", "build_fragments", "build objects"),
+    ("cut.slicing", "_recentered", "  recentre"),
+    ("cut.slicing", "solid_volume", "  volume"),
+    ("mesh.mesh_io", "write_mesh", "  write mesh"),
+    ("cut.fragments", "create_fragment", "  create object"),
+    ("cut.slicing", "ready_for_physics", "physics: ready"),
+    ("cut.slicing", "piece_bodies", "physics: bodies"),
+    ("physics.handoff", "launch_pieces", "physics: launch"),
+    ("cut.fragments", "adopt_children", "adopt children"),
+    ("cut.fragments", "retire_source", "retire source"),
 )
+TOTAL = "whole cut"
 
 
 @contextlib.contextmanager
-def timed_stages(totals: dict):
-    originals = [(module, name, getattr(module, name)) for module, name, _ in STAGES]
+def timed_stages(package: ModuleType, totals: dict):
+    modules = [importlib.import_module(f"{package.__name__}.{module}") for module, _, _ in STAGES]
+    originals = [getattr(module, name) for module, (_, name, _) in zip(modules, STAGES)]
 
     def wrap(fn, stage):
         def timed(*args, **kwargs):
@@ -62,36 +67,51 @@ def timed_stages(totals: dict):
 
         return timed
 
-    for (module, name, stage), (_, _, fn) in zip(STAGES, originals):
+    for module, (_, name, stage), fn in zip(modules, STAGES, originals):
         setattr(module, name, wrap(fn, stage))
     try:
         yield
     finally:
-        for module, name, fn in originals:
+        for module, (_, name, _), fn in zip(modules, STAGES, originals):
             setattr(module, name, fn)
 
 
-def stage_breakdown(cut: Callable[[], float], repeat: int) -> dict[str, float]:
-    """Median ms per stage, and the whole `cut`'s (which gives its own seconds), over `repeat` runs."""
-    runs = []
-    cut()  # warm
+def breakdowns(cuts: dict[str, tuple[ModuleType, Callable[[], float]]], repeat: int) -> dict[str, dict[str, float]]:
+    """For each of `cuts` (column name: its package, and a cut giving its own seconds), the median ms of each
+    stage and of the whole cut over `repeat` runs, the cuts taken in turns."""
+    runs: dict[str, list[dict]] = {column: [] for column in cuts}
+    for _, cut in cuts.values():
+        cut()  # warm
     for _ in range(repeat):
-        totals: dict[str, float] = collections.defaultdict(float)
-        with timed_stages(totals):
-            totals["operator"] = cut()
-        runs.append(totals)
-    names = ["operator", *(stage for *_, stage in STAGES)]
-    return {name: statistics.median(run.get(name, 0.0) for run in runs) * 1e3 for name in names}
+        for column, (package, cut) in cuts.items():
+            totals: dict[str, float] = collections.defaultdict(float)
+            with timed_stages(package, totals):
+                totals[TOTAL] = cut()
+            runs[column].append(totals)
+    names = [TOTAL, *(stage for *_, stage in STAGES)]
+    return {
+        column: {name: statistics.median(run.get(name, 0.0) for run in column_runs) * 1e3 for name in names}
+        for column, column_runs in runs.items()
+    }
 
 
-def print_breakdown(label: str, breakdown: dict[str, float]) -> None:
-    total = breakdown["operator"]
-    print(f"{label}: blade.slice {total:.1f} ms")
-    for name, ms in breakdown.items():
-        if name != "operator" and ms > 0.05:
-            print(f"    {name:<18} {ms:7.1f} ms  {ms / total:5.1%}")
-    outer = sum(ms for name, ms in breakdown.items() if name != "operator" and not name.startswith(" "))
-    print(f"    {'(operator, rest)':<18} {total - outer:7.1f} ms  {(total - outer) / total:5.1%}")
+def print_breakdowns(label: str, columns: dict[str, dict[str, float]]) -> None:
+    print(f"{label}\n  | stage | {' | '.join(f'{column} (ms)' for column in columns)} |")
+    print(f"  |---|{'---|' * len(columns)}")
+    for name in columns[next(iter(columns))]:
+        values = [breakdown[name] for breakdown in columns.values()]
+        if max(values) > 0.05:
+            print(f"  | {name.strip() if name == name.lstrip() else '- ' + name.strip()} | ", end="")
+            print(
+                " | ".join(
+                    f"{value:.1f} ({value / breakdown[TOTAL]:.0%})"
+                    for value, breakdown in zip(values, columns.values())
+                )
+                + " |"
+            )
+    for column, breakdown in columns.items():
+        outer = sum(ms for name, ms in breakdown.items() if name != TOTAL and not name.startswith(" "))
+        print(f"  ({column}: {breakdown[TOTAL] - outer:.1f} ms outside the stages)")
 
 
 def print_cprofile(cut: Callable[[], float], lines: int = 25) -> None:
@@ -107,24 +127,36 @@ def print_cprofile(cut: Callable[[], float], lines: int = 25) -> None:
 
 
 def main() -> None:
+    arguments = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    arguments.add_argument("--against", metavar="REVISION", help="also cut with the package as it was at REVISION")
+    arguments.add_argument("--cprofile", action="store_true", help="print cProfile's view of today's cuts")
+    args = arguments.parse_args()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     blade_slice.register()
+    base = slice_scenes.package_at(args.against) if args.against else None
     try:
         for label, make in slice_scenes.MESHES.items():
             source = make()
             for physics in (False, True):
                 repeat = 5 if len(source.data.polygons) > 50_000 else 9
-                name = f"{label}, {len(source.data.polygons):,} tris, {'with' if physics else 'no'} rigid bodies"
                 cut = functools.partial(slice_scenes.time_blade_slice, source, physics)
-                print_breakdown(name, stage_breakdown(cut, repeat))
-                if "--cprofile" in sys.argv:
+                cuts = {"now": (blade_slice, cut)}
+                if base is not None:
+                    then = functools.partial(slice_scenes.time_slice_object, base.slice_object, source, physics)
+                    cuts = {args.against: (base, then), **cuts}
+                rigid = "with" if physics else "no"
+                print_breakdowns(
+                    f"{label}, {len(source.data.polygons):,} tris, {rigid} rigid bodies", breakdowns(cuts, repeat)
+                )
+                if args.cprofile:
                     print_cprofile(cut)
             fragments.remove_object(source)
         stroke = slice_scenes.TimedStroke(slice_scenes.props_in_a_row())
-        print_breakdown(
-            f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics", stage_breakdown(stroke, 9)
+        print_breakdowns(
+            f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics",
+            breakdowns({"now": (blade_slice, stroke)}, 9),
         )
-        if "--cprofile" in sys.argv:
+        if args.cprofile:
             print_cprofile(stroke)
     finally:
         blade_slice.unregister()

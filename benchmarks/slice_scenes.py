@@ -7,16 +7,23 @@ cut a mesh in two and cap it.
 
 from __future__ import annotations
 
+import importlib
+import io
 import pathlib
 import statistics
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from collections.abc import Callable
+from types import ModuleType
 
 import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
 import bmesh
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 from blade_slice.cut import fragments, slicing  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
@@ -66,17 +73,26 @@ def select_only(obj: bpy.types.Object) -> None:
 
 def time_blade_slice(source: bpy.types.Object, physics: bool) -> float:
     """Seconds for one `blade.slice` of a fresh copy of the source (the cut removes or hides what it cuts)."""
+    return time_slice_object(
+        lambda _obj, *_, physics: bpy.ops.blade.slice(plane_co=PLANE_CO, plane_no=PLANE_NO, physics=physics),
+        source,
+        physics,
+    )
+
+
+def time_slice_object(slice_object: Callable, source: bpy.types.Object, physics: bool) -> float:
+    """Seconds for one `slice_object(copy, PLANE_CO, PLANE_NO, physics=physics)` of a fresh, selected copy of
+    the source; its pieces and the copy are removed afterwards."""
     copy = source.copy()
     bpy.context.collection.objects.link(copy)
     select_only(copy)
-    name = copy.name
+    before = set(bpy.data.objects.keys()) - {copy.name}  # with physics the copy stays, keyed hidden
     start = time.perf_counter()
-    bpy.ops.blade.slice(plane_co=PLANE_CO, plane_no=PLANE_NO, physics=physics)
+    slice_object(copy, PLANE_CO, PLANE_NO, physics=physics)
     elapsed = time.perf_counter() - start
-    for obj in list(bpy.context.selected_objects):
-        fragments.remove_object(obj)
-    if name in bpy.data.objects:  # with physics the source stays, keyed hidden
-        fragments.remove_object(bpy.data.objects[name])
+    for name in set(bpy.data.objects.keys()) - before:
+        if name in bpy.data.objects:  # not a collision helper removed with its piece
+            fragments.remove_object(bpy.data.objects[name])
     return elapsed
 
 
@@ -158,3 +174,14 @@ def timed(fn: Callable[[], object]) -> Callable[[], float]:
         return time.perf_counter() - start
 
     return run
+
+
+def package_at(revision: str) -> ModuleType:
+    """blade_slice as it was at `revision`, imported as `blade_slice_base` (it imports itself relatively only)."""
+    folder = pathlib.Path(tempfile.mkdtemp(prefix="blade_slice_base_"))
+    archive = subprocess.run(["git", "archive", revision, "blade_slice"], cwd=ROOT, capture_output=True, check=True)
+    with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
+        tar.extractall(folder, filter="data")
+    (folder / "blade_slice").rename(folder / "blade_slice_base")
+    sys.path.insert(0, str(folder))
+    return importlib.import_module("blade_slice_base")
