@@ -197,9 +197,7 @@ def main() -> None:
     arguments.add_argument("words", nargs="*", help="only the rows whose measure has one of these words")
     arguments.add_argument("--against", metavar="REVISION", help="also time slice_object as it was at REVISION")
     args = arguments.parse_args()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    blade_slice.register()
-    base = slice_scenes.package_at(args.against) if args.against else None
+    base = slice_scenes.fresh_session(args.against)
     began = time.perf_counter()
     try:
         print(f"issue 18 (ratios in one process, in turns, median of {ROUNDS}; the milliseconds move with the load)")

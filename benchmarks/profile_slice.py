@@ -25,8 +25,6 @@ import time
 from collections.abc import Callable
 from types import ModuleType
 
-import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
-
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
@@ -131,9 +129,7 @@ def main() -> None:
     arguments.add_argument("--against", metavar="REVISION", help="also cut with the package as it was at REVISION")
     arguments.add_argument("--cprofile", action="store_true", help="print cProfile's view of today's cuts")
     args = arguments.parse_args()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    blade_slice.register()
-    base = slice_scenes.package_at(args.against) if args.against else None
+    base = slice_scenes.fresh_session(args.against)
     try:
         for label, make in slice_scenes.MESHES.items():
             source = make()

@@ -25,6 +25,7 @@ import bmesh
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import blade_slice  # noqa: E402
 from blade_slice.cut import fragments, slicing  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
 
@@ -185,3 +186,10 @@ def package_at(revision: str) -> ModuleType:
     (folder / "blade_slice").rename(folder / "blade_slice_base")
     sys.path.insert(0, str(folder))
     return importlib.import_module("blade_slice_base")
+
+
+def fresh_session(against: str | None) -> ModuleType | None:
+    """An empty factory scene with the add-on registered, and the package as it was at `against`, if given."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blade_slice.register()
+    return package_at(against) if against else None
