@@ -13,7 +13,7 @@ from blade_slice.pipeline.cli import build_parser  # noqa: E402
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
 # dev.py's own flags (`dev.py test --env NAME`, ruff's `--check`) are not the bake's.
-DEVELOPER_FLAGS = {"--env", "--check"}
+DEVELOPER_FLAGS = {"--env", "--check", "--all"}  # dev.py test --env, dev.py bench --all
 
 pytestmark = pytest.mark.usefixtures("registered_addon")
 
