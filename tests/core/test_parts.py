@@ -117,6 +117,21 @@ def test_parts_are_joined_by_position():
     assert len(split_parts(apart)) == 2
 
 
+@pytest.mark.parametrize("count", [20, 300])  # the boxes' test below and above the count that welds every vertex
+def test_touching_parts_join_among_many(count):
+    # `count` triangles in a row, 3 apart; the second's first corner at the first's last, the last two
+    # overlapping in their boxes without touching
+    triangle = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    positions = np.concatenate([triangle + [3.0 * k, 0.0, 0.0] for k in range(count)])
+    positions[3] = positions[2]
+    positions[-3:] = positions[-6:-3] + [0.5, 0.0, 0.0]
+    mesh = MeshData(positions, np.arange(3 * count), np.arange(0, 3 * count + 1, 3))
+    parts = split_parts(mesh)
+    assert len(parts) == count - 1
+    assert sorted(parts[0].source_faces.tolist()) == [0, 1]
+    assert sum(part.mesh.num_faces for part in parts) == count
+
+
 def test_slivers_are_merged_into_the_nearest_part():
     big = cube(2.0)
     near = moved(cube(0.01), [1.5, 0.0, 0.0])  # 0.5 from the left cube's face

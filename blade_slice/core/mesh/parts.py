@@ -49,13 +49,17 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
     return connected_labels(count, np.concatenate([np.arange(count), near]), np.concatenate([by_edges, welded]))
 
 
-# Above this many pairs of parts whose boxes overlap, every vertex is welded: the pairs' passes would cost more.
+# Above this many pairs of parts whose boxes overlap, or this many parts (their pairs are tested at once),
+# every vertex is welded: the passes would cost more.
 _MOST_OVERLAPS = 32
+_MOST_PARTS = 256
 
 
 def _near_other_parts(positions: np.ndarray, labels: np.ndarray, tolerance: float) -> np.ndarray:
     """The vertices within `tolerance` of the bounding box of a part (by `labels`) other than their own."""
     part, count = _numbered(labels)
+    if count > _MOST_PARTS:
+        return np.arange(len(positions))
     lo, hi = _part_boxes(positions, part, count)
     lo, hi = lo - tolerance, hi + tolerance
     a, b = np.nonzero(np.triu((lo[:, None] <= hi[None, :]).all(axis=2) & (lo[None, :] <= hi[:, None]).all(axis=2), 1))
