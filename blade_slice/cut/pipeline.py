@@ -28,7 +28,7 @@ from ..core import MeshData
 from ..core.mesh.convex import solid_volume
 from ..core.mesh.mass import volume_and_center
 from ..core.mesh.parts import split_parts
-from ..core.mesh.transforms import as_matrix, translation
+from ..core.mesh.transforms import as_matrix, determinant, translation
 from ..mesh import mesh_io
 from ..physics import collision_shapes, handoff, rigid_bodies
 from ..physics.hulls import hull_volume
@@ -222,7 +222,7 @@ def split_into_parts(half: CorePiece, separate: bool, sliver_size: float = 0.0) 
 
 def local_size(size: float, matrix: np.ndarray) -> float:
     """A world-space length in the units of the mesh that `matrix` places, by its mean scale."""
-    return size / abs(float(np.linalg.det(matrix[:3, :3]))) ** (1.0 / 3.0)
+    return size / abs(determinant(matrix[:3, :3])) ** (1.0 / 3.0)
 
 
 def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
@@ -244,7 +244,7 @@ def build_fragments(
     closed, its convex hull's when it is open (`core.mesh.convex.solid_volume`).
     All or nothing: if one part fails, the objects made before it are removed again.
     """
-    scale = abs(float(np.linalg.det(matrix[:3, :3])))
+    scale = abs(determinant(matrix[:3, :3]))
     made: list[tuple[bpy.types.Object, float]] = []
     try:
         for data, cap_faces, cap_edges in parts:

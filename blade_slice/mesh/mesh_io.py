@@ -125,23 +125,27 @@ class MeshInfo:
 
 
 def read_mesh(
-    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph | None = None, evaluated: bool = True
+    obj: bpy.types.Object,
+    depsgraph: bpy.types.Depsgraph | None = None,
+    evaluated: bool = True,
 ) -> tuple[MeshData, MeshInfo]:
     """Read `obj` as it is shown (modifiers, shape keys, edit-mode changes) or, with
     `evaluated=False`, its base mesh. Curves, surfaces, text and metaballs give their
-    evaluated mesh; they have no base mesh."""
+    evaluated mesh; they have no base mesh. A mesh shown as it is (`shows_base_mesh`) is read
+    from the base mesh, without the evaluated copy `to_mesh` makes."""
     if obj.type not in MESH_LIKE_TYPES:
         raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}, which has no mesh to read")
     if not evaluated and obj.type != "MESH":
         raise ValueError(f"object {obj.name!r} is {type_phrase(obj)}: only mesh objects have a base mesh")
     if obj.mode == "EDIT":
         obj.update_from_editmode()
+    group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
+    evaluate = evaluated and not shows_base_mesh(obj)
     if depsgraph is None:
         depsgraph = bpy.context.evaluated_depsgraph_get()
-    group_names = [group.name for group in obj.vertex_groups] if obj.type == "MESH" else []
     with (
-        _instances_realized(obj, depsgraph, evaluated),
-        _source_mesh(obj, depsgraph, evaluated, as_datablock=bool(group_names)) as mesh,
+        _instances_realized(obj, depsgraph, evaluate),
+        _source_mesh(obj, depsgraph, evaluate, as_datablock=bool(group_names)) as mesh,
     ):
         data = _read_mesh_data(mesh)
         info = dataclasses.replace(_read_mesh_info(mesh), evaluated=evaluated)
@@ -154,6 +158,20 @@ def read_mesh(
     if _carries_shape_keys(obj, evaluated):
         info = _read_shape_keys(_shape_keys(obj), data, info)
     return data, info
+
+
+# Parent types that deform the child's mesh without a modifier (Blender's virtual modifiers).
+_DEFORMING_PARENTS = frozenset({"ARMATURE", "LATTICE", "CURVE"})
+
+
+def shows_base_mesh(obj: bpy.types.Object) -> bool:
+    """Whether the mesh shown is the base mesh itself: a mesh object outside edit mode with no modifier shown,
+    no shape keys and no parent that deforms it."""
+    if obj.type != "MESH" or obj.mode == "EDIT" or mesh_of(obj).shape_keys is not None:
+        return False
+    if obj.parent is not None and obj.parent_type in _DEFORMING_PARENTS:
+        return False
+    return not any(modifier.show_viewport for modifier in obj.modifiers)
 
 
 def type_phrase(obj: bpy.types.Object) -> str:
