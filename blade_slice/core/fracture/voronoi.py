@@ -2,12 +2,19 @@
 
 A cell is the mesh clipped by the bisector planes between its seed and the
 other seeds, keeping the side toward its own seed: what Cell Fracture builds
-with `bmesh.ops.bisect_plane`, here with the core's `slice_mesh`. The other
-seeds are taken nearest first, and a seed at distance d can clip the cell only
-if d / 2 is less than the cell's bounding radius about its seed, which shrinks
-with every clip: the first seed beyond twice that radius ends the cell. A
-margin moves each bisector toward the cell's seed by margin / 2, so
-neighbouring cells are `margin` apart.
+with `bmesh.ops.bisect_plane`, here with the core's `slice_mesh`. A margin
+moves each bisector toward the cell's seed by margin / 2, so neighbouring
+cells are `margin` apart.
+
+Cuts are shared where they can be (`cells.plan`): one cut of a piece along the
+bisector of two neighbouring seeds gives both their sides, and every cell
+wholly on one side is built from that smaller half. From its piece, a cell is
+clipped by the other seeds' bisectors nearest first; a seed at distance d can
+clip it only if d / 2 is less than its bounding radius about its seed, which
+shrinks with every clip, so the first seed beyond twice that radius ends the
+cell. A cell found touching a shared cut that is not its own bisector (the
+plan is a guide) is clipped again from the whole mesh, so cells are exactly
+what clipping each from the whole mesh gives.
 
 Every cap face is tagged with the id of its bisector (the same id on both
 sides), which is how touching cells are found afterwards (`contacts`).
@@ -25,17 +32,22 @@ from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..mesh.parts import split_parts
 from ..slice.slicer import slice_mesh
+from .cells import Plan, cell_polytopes, plan
 from .contacts import PLANE_TAG, tag_caps
 from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, Piece, ShatterResult
 
 # Seeds closer than this fraction of the mesh's size are one seed: their bisector is not a plane.
 SEED_SPACING = 1e-9
+# A cell this close (of the mesh's size) to a shared cut it was not meant to meet may have met it: it is
+# clipped again from the whole mesh. Above the cut's snapping tolerance (1e-6 of the extent it cuts).
+PATH_CLEARANCE = 2e-6
 
 
 @dataclass
 class CellResult(ShatterResult):
     cells: list[int] = field(default_factory=list)  # the seed of each piece
-    cell_cuts: list[int] = field(default_factory=list)  # per seed, how many of `planes` (in order) cut its cell
+    # per seed, the planes (point, normal) its cell has caps on, nearest its seed first: what bounds it
+    cell_planes: list[list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=list)
 
 
 def voronoi_steps(
@@ -61,26 +73,29 @@ def voronoi_steps(
     if not (np.isfinite(margin) and margin >= 0):
         raise ValueError(f"margin must be a non-negative distance, got {margin!r}")
     mesh.validate()
-    return _steps(flagged(mesh), seeds, float(margin), separate_parts, plane_ids, slice_options)
+    return _steps(_Cells(flagged(mesh), seeds, float(margin), plane_ids, slice_options), separate_parts)
 
 
-def _steps(
-    mesh: MeshData, seeds: np.ndarray, margin: float, separate: bool, plane_ids: int, slice_options: dict
-) -> Generator[tuple[int, int], None, CellResult]:
-    result = CellResult([])
-    count = len(seeds)
+def _steps(cells: _Cells, separate: bool) -> Generator[tuple[int, int], None, CellResult]:
+    count = len(cells.seeds)
+    built: dict[int, MeshData | None] = {}
+    seconds, sizes = [], []
+    began = time.perf_counter()
+    for i, cell, faces in cells.walk(cells.plan(), cells.mesh, []):
+        built[i] = cell
+        now = time.perf_counter()
+        seconds.append(now - began)
+        sizes.append(faces)
+        began = now
+        yield len(built), count
+    result = CellResult([], cells.planes, seconds, sizes)
     for i in range(count):
-        began = time.perf_counter()
-        planes_before = len(result.planes)
-        cell = _cell(mesh, seeds, i, margin, plane_ids, slice_options, result)
-        result.cell_cuts.append(len(result.planes) - planes_before)
+        cell = built[i]
+        result.cell_planes.append(cells.bounding_planes(i, cell))
         if cell is not None:
             for piece_mesh in [part.mesh for part in split_parts(cell)] if separate else [cell]:
                 result.pieces.append(finished(piece_mesh))
                 result.cells.append(i)
-        result.cut_seconds.append(time.perf_counter() - began)
-        result.cut_sizes.append(mesh.num_faces)
-        yield i + 1, count
     return result
 
 
@@ -90,38 +105,133 @@ def bisector_id(i: int, j: int, count: int, first: int) -> int:
     return first + a * count + b
 
 
-def _cell(mesh, seeds, i, margin, plane_ids, slice_options, result) -> MeshData | None:
-    seed = seeds[i]
-    offsets = seeds - seed
-    distance = np.linalg.norm(offsets, axis=1)
-    spacing = SEED_SPACING * max(float(np.ptp(mesh.positions, axis=0).max()), 1e-300)
-    order = np.argsort(distance, kind="stable")
-    order = order[distance[order] > spacing]
-    cell = mesh
-    radius = _radius(cell, seed)
-    for j in order:
-        reach = 0.5 * (distance[j] - margin)
-        if reach >= radius:
-            break  # this seed's bisector, and every farther one, passes beyond the cell
-        normal = -offsets[j] / distance[j]
-        along = (cell.positions - seed) @ normal
-        if along.min() >= -reach:
-            continue  # the cell lies wholly on its seed's side
-        if along.max() <= -reach:
-            return None  # wholly on the other side: the seed lies outside the mesh
-        point = seed - reach * normal
-        cut = slice_mesh(cell, point, normal, keep="UPPER", **slice_options)  # the far side is not built
-        result.planes.append((point, normal))
-        if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
-            if cut.upper.is_empty():
-                return None
-            continue
-        cell = cut.upper
-        cell.attributes[CAP_FACE_FLAG].data[cut.upper_cap_faces] = True
-        cell.attributes[CAP_EDGE_FLAG].data[cut.upper_cap_edges] = True
-        tag_caps(cell, cut.upper_cap_faces, bisector_id(i, int(j), len(seeds), plane_ids))
+# A step of the plan's path to a piece: the plane (point, normal toward the kept side) and its two seeds.
+_PathStep = tuple[np.ndarray, np.ndarray, int, int]
+
+
+class _Cells:
+    """The cells of one mesh: the plan, the shared cuts it makes, and each cell clipped from its piece."""
+
+    def __init__(self, mesh: MeshData, seeds: np.ndarray, margin: float, plane_ids: int, slice_options: dict):
+        self.mesh, self.seeds, self.margin = mesh, seeds, margin
+        self.plane_ids, self.slice_options = plane_ids, slice_options
+        self.size = _diagonal(mesh)
+        self.planes: list[tuple[np.ndarray, np.ndarray]] = []  # every cut made, in order
+        self.cut_planes: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}  # per seed: (tag, point, normal)
+
+    def plan(self) -> Plan:
+        positions = self.mesh.positions if self.mesh.num_vertices else np.zeros((1, 3))
+        polytopes = cell_polytopes(self.seeds, positions.min(axis=0), positions.max(axis=0), self.margin)
+        return plan(self.seeds, polytopes, list(range(len(self.seeds))), self.size)
+
+    def walk(self, node: Plan, piece: MeshData, path: list[_PathStep]):
+        """(seed, its cell or None, faces of the piece it was clipped from) for every cell of `node`."""
+        for i in node.cells:
+            yield i, *self._checked(i, piece, path)
+        if node.split is None:
+            return
+        a, b = node.split.a, node.split.b
+        point = 0.5 * (self.seeds[a] + self.seeds[b])
+        normal = (self.seeds[a] - self.seeds[b]) / np.linalg.norm(self.seeds[a] - self.seeds[b])
+        upper, lower = self._halves(piece, point, normal, a, b)
+        yield from self.walk(node.split.upper, upper, path + [(point, normal, a, b)])
+        yield from self.walk(node.split.lower, lower, path + [(point, -normal, a, b)])
+        if node.crossing is not None:
+            yield from self.walk(node.crossing, piece, path)
+
+    def bounding_planes(self, i: int, cell: MeshData | None) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The planes that cut seed i's cell and left caps on it, nearest the seed first."""
+        if cell is None:
+            return []
+        present = set(np.unique(cell.attributes[PLANE_TAG].data).tolist())
+        kept = [(p, n) for tag, p, n in self.cut_planes.get(i, []) if tag in present]
+        return sorted(kept, key=lambda plane: abs(float((self.seeds[i] - plane[0]) @ plane[1])))
+
+    def _halves(self, piece: MeshData, point, normal, a: int, b: int) -> tuple[MeshData, MeshData]:
+        """Both sides of the bisector of a and b (toward a first), one cut for the cells of either side."""
+        if piece.is_empty():
+            return piece, piece
+        cut = slice_mesh(piece, point, normal, **self.slice_options)
+        if cut.missed:
+            return cut.upper, cut.lower
+        self.planes.append((point, normal))
+        tag = bisector_id(a, b, len(self.seeds), self.plane_ids)
+        for half, faces, edges in (
+            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges),
+            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges),
+        ):
+            _mark_caps(half, faces, edges, tag)
+        if self.margin == 0.0:  # the bisector bounds a's and b's cells themselves
+            self.cut_planes.setdefault(a, []).append((tag, point, normal))
+            self.cut_planes.setdefault(b, []).append((tag, point, -normal))
+        return cut.upper, cut.lower
+
+    def _checked(self, i: int, piece: MeshData, path: list[_PathStep]) -> tuple[MeshData | None, int]:
+        """Seed i's cell clipped from `piece`; clipped from the whole mesh instead when a cut on the path
+        to `piece` may have touched it (the plan's polytopes are a guide, not a proof)."""
+        done = {b if a == i else a for _, _, a, b in path if i in (a, b)} if self.margin == 0.0 else set()
+        cell = self._cell(i, piece, done)
+        if path and (cell is None or not self._clear(cell, i, path)):
+            self.cut_planes.pop(i, None)
+            return self._cell(i, self.mesh, set()), self.mesh.num_faces
+        return cell, piece.num_faces
+
+    def _clear(self, cell: MeshData, i: int, path: list[_PathStep]) -> bool:
+        """Whether `cell` lies off every plane on the path that is not one of its own bisectors."""
+        guard = PATH_CLEARANCE * self.size
+        for point, normal, a, b in path:
+            if self.margin == 0.0 and i in (a, b):
+                continue
+            if float(((cell.positions - point) @ normal).min(initial=np.inf)) <= guard:
+                return False
+        return True
+
+    def _cell(self, i: int, piece: MeshData, done: set[int]) -> MeshData | None:
+        """Seed i's cell within `piece`: clipped by the bisectors it reaches, nearest first, except those
+        in `done` (already cut on the way to `piece`)."""
+        seeds, margin = self.seeds, self.margin
+        seed = seeds[i]
+        offsets = seeds - seed
+        distance = np.linalg.norm(offsets, axis=1)
+        order = np.argsort(distance, kind="stable")
+        order = order[distance[order] > SEED_SPACING * max(self.size, 1e-300)]
+        cell = piece
         radius = _radius(cell, seed)
-    return cell
+        for j in order.tolist():
+            reach = 0.5 * (distance[j] - margin)
+            if reach >= radius:
+                break  # this seed's bisector, and every farther one, passes beyond the cell
+            if j in done:
+                continue
+            normal = -offsets[j] / distance[j]
+            along = (cell.positions - seed) @ normal
+            if along.min() >= -reach:
+                continue  # the cell lies wholly on its seed's side
+            if along.max() <= -reach:
+                return None  # wholly on the other side: the seed lies outside the mesh
+            point = seed - reach * normal
+            cut = slice_mesh(cell, point, normal, keep="UPPER", **self.slice_options)  # the far side is not built
+            self.planes.append((point, normal))
+            if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
+                if cut.upper.is_empty():
+                    return None
+                continue
+            cell = cut.upper
+            tag = bisector_id(i, j, len(seeds), self.plane_ids)
+            _mark_caps(cell, cut.upper_cap_faces, cut.upper_cap_edges, tag)
+            self.cut_planes.setdefault(i, []).append((tag, point, normal))
+            radius = _radius(cell, seed)
+        return cell
+
+
+def _mark_caps(mesh: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray, tag: int) -> None:
+    mesh.attributes[CAP_FACE_FLAG].data[cap_faces] = True
+    mesh.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
+    tag_caps(mesh, cap_faces, tag)
+
+
+def _diagonal(mesh: MeshData) -> float:
+    return float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) if mesh.num_vertices else 0.0
 
 
 def _radius(mesh: MeshData, seed: np.ndarray) -> float:
