@@ -6,7 +6,8 @@ Cell Fracture builds each piece from a copy of the whole mesh, cut by
 that, on the very planes our run used, so both build the same pieces:
 
 - Voronoi: 64 cells of seeds random in the volume; each cell is a copy of the
-  mesh cut by the bisectors our run cut it with, in the same order.
+  mesh cut by the bisectors that bound it (those our cell has caps of),
+  nearest its seed first, so the first cuts take away the most.
 - Planes: the 63 planes of our shatter, each cutting the largest piece (by
   volume, as ours does) into two filled halves (two copies, one side cleared
   in each).
@@ -14,13 +15,16 @@ that, on the very planes our run used, so both build the same pieces:
 Ours is the core (`voronoi_steps`, `shatter_mesh`), which builds every piece
 with all its attributes, caps and cap UVs. Both sides build meshes only, no
 objects. Runs are interleaved, ours then the reference, and the ratio of
-the medians of REPEAT runs is printed (reference time over ours).
+the medians of REPEAT runs is printed (reference time over ours). Then one
+more run of ours, profiled: the slicer's calls by the size of the piece they
+cut, and the time outside them.
 
 Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py   (needs bpy for bmesh)
 """
 
 from __future__ import annotations
 
+import os
 import pathlib
 import statistics
 import sys
@@ -30,6 +34,8 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
+import blade_slice.core.fracture.planes as planes_module  # noqa: E402
+import blade_slice.core.fracture.voronoi as voronoi_module  # noqa: E402
 from blade_slice.core.fracture.planes import shatter_mesh  # noqa: E402
 from blade_slice.core.fracture.points import random_in_volume  # noqa: E402
 from blade_slice.core.fracture.voronoi import voronoi_steps  # noqa: E402
@@ -41,6 +47,7 @@ PIECES = 64
 SEED = 1
 REPEAT = 5
 TARGET = 10.0
+SIZE_CLASSES = (0, 500, 2_000, 10_000, 40_000)  # faces of the pieces the slicer cuts, for the profile
 
 
 def test_mesh():
@@ -83,13 +90,13 @@ def cut_and_fill(bm, point, normal, clear_outer: bool) -> None:
 
 
 def reference_voronoi(base, result) -> list:
-    """Each cell: a copy of the mesh, cut by the cell's planes (ours keep the side the normal points to)."""
-    cells, start = [], 0
-    for count in result.cell_cuts:
+    """Each cell with a piece: a copy of the mesh, cut by the bisectors that bound the cell, nearest first
+    (ours keep the side the normal points to). Shared cuts are ours alone: Cell Fracture cuts a copy per cell."""
+    cells = []
+    for seed in sorted(set(result.cells)):
         bm = base.copy()
-        for point, normal in result.planes[start : start + count]:
+        for point, normal in result.cell_planes[seed]:
             cut_and_fill(bm, point, normal, clear_outer=False)
-        start += count
         cells.append(bm)
     return cells
 
@@ -136,6 +143,40 @@ def compare(name: str, ours, reference, check) -> float:
     return ratio
 
 
+def profile(name: str, run_ours) -> None:
+    """One run of ours with every slicer call timed: calls and mean time by piece size, time outside."""
+    calls: list[tuple[int, float]] = []
+    modules = (voronoi_module, planes_module)
+    original = voronoi_module.slice_mesh
+
+    def timed_slice(mesh, *args, **options):
+        began = time.perf_counter()
+        cut = original(mesh, *args, **options)
+        calls.append((mesh.num_faces, time.perf_counter() - began))
+        return cut
+
+    for module in modules:
+        module.slice_mesh = timed_slice
+    try:
+        total, _ = timed(run_ours)
+    finally:
+        for module in modules:
+            module.slice_mesh = original
+    faces, seconds = np.array(calls, dtype=float).reshape(-1, 2).T
+    print(
+        f"    profile ({name}): {len(calls)} slicer calls reading {faces.sum() / 1e6:.2f}M faces, "
+        f"{seconds.sum():.2f} s in the slicer, {total - seconds.sum():.2f} s outside, {total:.2f} s in all"
+    )
+    for low, high in zip(SIZE_CLASSES, SIZE_CLASSES[1:] + (None,)):
+        inside = (faces >= low) & (faces < high if high else True)
+        if inside.any():
+            label = f"{low:,}-{high:,}" if high else f"{low:,}+"
+            print(
+                f"      faces {label:>13}: {inside.sum():4d} calls, {seconds[inside].sum():5.2f} s, "
+                f"{seconds[inside].mean() * 1e3:6.2f} ms per call (mean {faces[inside].mean():,.0f} faces)"
+            )
+
+
 def main() -> None:
     try:
         import bpy  # noqa: F401  (first: the bpy module is what makes bmesh importable)
@@ -152,12 +193,16 @@ def main() -> None:
         ours = sum(volume_and_center(p.mesh)[0] for p in result.pieces)
         theirs = sum(bm.calc_volume() for bm in built)
         assert abs(ours - volume) < 1e-6 * volume, "our pieces must add up to the mesh"
+        assert abs(theirs - volume) < 1e-4 * volume, "the reference must build the same pieces"
         assert len(built) == len(result.pieces)
         print(f"    pieces {len(result.pieces)}, volumes: ours {ours:.6f}, reference {theirs:.6f}, mesh {volume:.6f}")
 
     compare("voronoi", (ours_voronoi, mesh, seeds), lambda result: reference_voronoi(base, result), same_volume)
+    profile("voronoi", lambda: ours_voronoi(mesh, seeds))
     compare("planes", (ours_planes, mesh), lambda result: reference_planes(base, result), same_volume)
+    profile("planes", lambda: ours_planes(mesh))
     base.free()
+    print(f"    load average {os.getloadavg()[0]:.1f} (the machine is shared: ratios move with it)")
 
 
 if __name__ == "__main__":
