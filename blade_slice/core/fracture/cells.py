@@ -137,6 +137,4 @@ def _best_split(seeds, polytopes: list[Polytope], live: list[int], clearance: fl
     crossing = ~(upper | lower)
     cost = crossing.sum(axis=0) + IMBALANCE_WEIGHT * np.abs(upper.sum(axis=0) - lower.sum(axis=0))
     k = int(np.argmin(cost))
-    if crossing[:, k].sum() >= len(live) - 2:
-        return None  # every other cell crosses: the split saves nothing
     return int(a[k]), int(b[k]), *(members[mask[:, k]].tolist() for mask in (upper, lower, crossing))
