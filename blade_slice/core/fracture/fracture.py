@@ -29,6 +29,7 @@ from .planes import (
     ShatterOptions,
     ShatterResult,
     check_cut_settings,
+    diagonal,
     shatter_steps,
 )
 from .voronoi import flagged, voronoi_steps
@@ -229,7 +230,7 @@ def _chosen(pieces: list[Piece], min_size: float, fracture: FractureOptions, rng
     for index in order.tolist():
         if fracture.recursion_limit and len(chosen) >= fracture.recursion_limit:
             break
-        if draws[index] < fracture.recursion_chance and _diagonal(pieces[index].mesh) >= min_size:
+        if draws[index] < fracture.recursion_chance and diagonal(pieces[index].mesh) >= min_size:
             chosen.append(index)
     return chosen
 
@@ -258,10 +259,6 @@ def _mask(count: int, indices: np.ndarray) -> np.ndarray:
 def _top_tag(mesh: MeshData) -> int:
     tags = mesh.attributes.get(PLANE_TAG)
     return int(tags.data.max(initial=-1)) if tags is not None else -1
-
-
-def _diagonal(mesh: MeshData) -> float:
-    return float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) if mesh.num_vertices else 0.0
 
 
 def _size(meshes: list[MeshData]) -> float:

@@ -127,7 +127,7 @@ def _steps(
     counter = 1
     while heap and len(heap) + len(done) < pieces:
         _, _, piece = heapq.heappop(heap)
-        if _diagonal(piece.mesh) < min_size:
+        if diagonal(piece.mesh) < min_size:
             done.append(piece)
             continue
         began = time.perf_counter()
@@ -215,7 +215,8 @@ def _finished(piece: Piece) -> Piece:
     return Piece(mesh, cap_faces, cap_edges, piece.volume, piece.center)
 
 
-def _diagonal(mesh: MeshData) -> float:
+def diagonal(mesh: MeshData) -> float:
+    """The length of the mesh's bounding-box diagonal (0 without vertices)."""
     if mesh.num_vertices == 0:
         return 0.0
     return float(np.linalg.norm([np.ptp(mesh.positions[:, k]) for k in range(3)]))
@@ -223,6 +224,6 @@ def _diagonal(mesh: MeshData) -> float:
 
 def _size_key(mesh: MeshData, volume: float) -> float:
     """Volume, or for pieces without one (flat sheets, up to rounding), the surface area."""
-    if abs(volume) > 1e-12 * _diagonal(mesh) ** 3:
+    if abs(volume) > 1e-12 * diagonal(mesh) ** 3:
         return abs(volume)
     return surface_area(mesh)

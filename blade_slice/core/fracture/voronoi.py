@@ -34,7 +34,7 @@ from ..mesh.parts import split_parts
 from ..slice.slicer import slice_mesh
 from .cells import Plan, cell_polytopes, plan
 from .contacts import PLANE_TAG, tag_caps
-from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, Piece, ShatterResult
+from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, Piece, ShatterResult, diagonal
 
 # Seeds closer than this fraction of the mesh's size are one seed: their bisector is not a plane.
 SEED_SPACING = 1e-9
@@ -115,7 +115,7 @@ class _Cells:
     def __init__(self, mesh: MeshData, seeds: np.ndarray, margin: float, plane_ids: int, slice_options: dict):
         self.mesh, self.seeds, self.margin = mesh, seeds, margin
         self.plane_ids, self.slice_options = plane_ids, slice_options
-        self.size = _diagonal(mesh)
+        self.size = diagonal(mesh)
         self.planes: list[tuple[np.ndarray, np.ndarray]] = []  # every cut made, in order
         self.cut_planes: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}  # per seed: (tag, point, normal)
 
@@ -228,10 +228,6 @@ def _mark_caps(mesh: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray, tag
     mesh.attributes[CAP_FACE_FLAG].data[cap_faces] = True
     mesh.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
     tag_caps(mesh, cap_faces, tag)
-
-
-def _diagonal(mesh: MeshData) -> float:
-    return float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) if mesh.num_vertices else 0.0
 
 
 def _radius(mesh: MeshData, seed: np.ndarray) -> float:
