@@ -87,3 +87,15 @@ def test_the_bounding_planes_cut_from_the_whole_mesh_give_each_cell():
         for point, normal in planes:
             cell = slice_mesh(cell, point, normal, keep="UPPER").upper
         assert volume_and_center(cell)[0] == pytest.approx(piece.volume, rel=1e-9)
+
+
+def test_seeds_closer_than_the_spacing_are_one_seed_and_leave_the_other_cells_alone():
+    mesh = primitives.uv_sphere(32, 16)
+    whole = volume_and_center(mesh)[0]
+    twins = built_cells(mesh, np.array([[0.1, 0.2, 0.0], [0.1, 0.2, 1e-13]]))
+    assert [volume for volume, _ in twins.values()] == [pytest.approx(whole, rel=1e-9)] * 2  # not halves
+    seeds = points.random_in_volume(mesh, 8, np.random.default_rng(8))
+    alone, with_twin = built_cells(mesh, seeds), built_cells(mesh, np.concatenate([seeds, seeds[:1] + 1e-13]))
+    assert with_twin[8] == (pytest.approx(with_twin[0][0], rel=1e-9), with_twin[0][1])
+    for i, (volume, faces) in alone.items():
+        assert with_twin[i] == (pytest.approx(volume, rel=1e-9), faces)

@@ -53,8 +53,11 @@ class Plan:
     crossing: Plan | None = None
 
 
-def cell_polytopes(seeds: np.ndarray, low: np.ndarray, high: np.ndarray, margin: float) -> list[Polytope]:
-    """Each seed's Voronoi cell in the box `low`..`high` (no vertices when the cell is empty)."""
+def cell_polytopes(
+    seeds: np.ndarray, low: np.ndarray, high: np.ndarray, margin: float, spacing: float = 0.0
+) -> list[Polytope]:
+    """Each seed's Voronoi cell in the box `low`..`high` (no vertices when the cell is empty); seeds at most
+    `spacing` apart are one seed, as the cells take them."""
     grow = BOX_GROWTH * float(np.linalg.norm(high - low)) + 1e-30
     low, high = low - grow, high + grow
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
@@ -65,7 +68,7 @@ def cell_polytopes(seeds: np.ndarray, low: np.ndarray, high: np.ndarray, margin:
         offsets = seeds - seed
         distance = np.linalg.norm(offsets, axis=1)
         others = np.argsort(distance, kind="stable")
-        others = others[distance[others] > 0.0]
+        others = others[distance[others] > spacing]
         normals = -offsets[others] / distance[others, None]
         reach = 0.5 * (distance[others] - margin)
         vertices, labels = box, box_labels

@@ -116,12 +116,14 @@ class _Cells:
         self.mesh, self.seeds, self.margin = mesh, seeds, margin
         self.plane_ids, self.slice_options = plane_ids, slice_options
         self.size = diagonal(mesh)
+        self.spacing = SEED_SPACING * max(self.size, 1e-300)
         self.planes: list[tuple[np.ndarray, np.ndarray]] = []  # every cut made, in order
         self.cut_planes: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}  # per seed: (tag, point, normal)
 
     def plan(self) -> Plan:
         positions = self.mesh.positions if self.mesh.num_vertices else np.zeros((1, 3))
-        polytopes = cell_polytopes(self.seeds, positions.min(axis=0), positions.max(axis=0), self.margin)
+        low, high = positions.min(axis=0), positions.max(axis=0)
+        polytopes = cell_polytopes(self.seeds, low, high, self.margin, self.spacing)
         return plan(self.seeds, polytopes, list(range(len(self.seeds))), self.size)
 
     def walk(self, node: Plan, piece: MeshData, path: list[_PathStep]):
@@ -194,7 +196,7 @@ class _Cells:
         offsets = seeds - seed
         distance = np.linalg.norm(offsets, axis=1)
         order = np.argsort(distance, kind="stable")
-        order = order[distance[order] > SEED_SPACING * max(self.size, 1e-300)]
+        order = order[distance[order] > self.spacing]
         cell = piece
         radius = _radius(cell, seed)
         for j in order.tolist():
