@@ -9,10 +9,10 @@ cells are `margin` apart.
 Cuts are shared where they can be (`cells.plan`): one cut of a piece along the
 bisector of two neighbouring seeds gives both their sides, and every cell
 wholly on one side is built from that smaller half. From its piece, a cell is
-clipped by the other seeds' bisectors nearest first; a seed at distance d can
-clip it only if d / 2 is less than its bounding radius about its seed, which
-shrinks with every clip, so the first seed beyond twice that radius ends the
-cell. A cell found touching a shared cut that is not its own bisector (the
+clipped by the bisectors of its polytope's neighbours, nearest first, then by
+any other that still crosses it (rarely one); a seed at distance d can clip it
+only if d / 2 is less than its bounding radius about its seed, which shrinks
+with every clip. A cell found touching a shared cut that is not its own bisector (the
 plan is a guide) is clipped again from the whole mesh, so cells are exactly
 what clipping each from the whole mesh gives.
 
@@ -117,6 +117,7 @@ class _Cells:
         self.plane_ids, self.slice_options = plane_ids, slice_options
         self.size = diagonal(mesh)
         self.spacing = SEED_SPACING * max(self.size, 1e-300)
+        self.neighbours: list[np.ndarray] | None = None  # per seed, those whose bisectors bound its polytope
         self.planes: list[tuple[np.ndarray, np.ndarray]] = []  # every cut made, in order
         self.cut_planes: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}  # per seed: (tag, point, normal)
 
@@ -124,6 +125,7 @@ class _Cells:
         positions = self.mesh.positions if self.mesh.num_vertices else np.zeros((1, 3))
         low, high = positions.min(axis=0), positions.max(axis=0)
         polytopes = cell_polytopes(self.seeds, low, high, self.margin, self.spacing)
+        self.neighbours = [polytope.neighbours for polytope in polytopes]
         return plan(self.seeds, polytopes, list(range(len(self.seeds))), self.size)
 
     def walk(self, node: Plan, piece: MeshData, path: list[_PathStep]):
@@ -189,20 +191,23 @@ class _Cells:
         return True
 
     def _cell(self, i: int, piece: MeshData, done: set[int]) -> MeshData | None:
-        """Seed i's cell within `piece`: clipped by the bisectors it reaches, nearest first, except those
-        in `done` (already cut on the way to `piece`)."""
+        """Seed i's cell within `piece`: clipped by every bisector that crosses it, except those in `done`
+        (already cut on the way to `piece`); its polytope's neighbours first, each part nearest first."""
         seeds, margin = self.seeds, self.margin
         seed = seeds[i]
         offsets = seeds - seed
         distance = np.linalg.norm(offsets, axis=1)
         order = np.argsort(distance, kind="stable")
         order = order[distance[order] > self.spacing]
+        if self.neighbours is not None:  # the polytope's neighbours first: the others then rarely cut
+            bounding = np.isin(order, self.neighbours[i])
+            order = np.concatenate([order[bounding], order[~bounding]])
         cell = piece
         radius = _radius(cell, seed)
         for j in order.tolist():
             reach = 0.5 * (distance[j] - margin)
             if reach >= radius:
-                break  # this seed's bisector, and every farther one, passes beyond the cell
+                continue  # this seed's bisector passes beyond the cell
             if j in done:
                 continue
             normal = -offsets[j] / distance[j]
