@@ -10,9 +10,10 @@ mesh's cell, which is what the plan needs.
 The plan splits the seeds in two by the bisector of two neighbouring seeds a
 and b, the one fewest other polytopes cross: one cut of the piece then gives
 both sides, and a's and b's cells and every cell wholly on one side are built
-from the smaller half. Cells that cross the plane are built from the piece
-before the cut. The polytopes only steer the plan; exactness does not rest on
-them (`voronoi` checks each cell against the region cuts it was built from).
+from the smaller half. Cells that cross the plane are planned again, on the
+piece before the cut. The polytopes only steer the plan; exactness does not
+rest on them (`voronoi` checks each cell against the shared cuts it was built
+from).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ CANDIDATE_PAIRS = 48  # bisectors tried per split, nearest the seeds' middle (bo
 
 @dataclass
 class Polytope:
+    """One seed's Voronoi cell in the box."""
+
     vertices: np.ndarray  # (n, 3), some repeated where a clip passed through a vertex
     neighbours: np.ndarray  # the seeds whose bisectors bound it
 
@@ -88,8 +91,6 @@ def cell_polytopes(
 def _clip(vertices: np.ndarray, labels: np.ndarray, side: np.ndarray, label: int) -> tuple[np.ndarray, np.ndarray]:
     """The polytope's part where `side` >= 0, its new vertices labelled with `label`."""
     keep = side >= 0
-    if keep.all():
-        return vertices, labels
     kept, gone = np.flatnonzero(keep), np.flatnonzero(~keep)
     same = labels[kept][:, None, :, None] == labels[gone][None, :, None, :]  # (kept, gone, 3, 3)
     u, w = np.nonzero(same.sum(axis=(2, 3)) == 2)  # edges from a kept vertex to a cut-away one
