@@ -3,7 +3,7 @@
 Cell Fracture builds each piece from a copy of the whole mesh, cut by
 `bmesh.ops.bisect_plane` (the far side cleared) and filled by
 `bmesh.ops.holes_fill`, once per plane. The reference below does exactly
-that, on the very planes our run used, so both build the same pieces:
+that, on planes taken from our run, so both build the same pieces:
 
 - Voronoi: 64 cells of seeds random in the volume; each cell is a copy of the
   mesh cut by the bisectors that bound it (those our cell has caps of),
