@@ -19,9 +19,15 @@ from bpy.app.handlers import persistent
 from mathutils import Matrix
 
 from ..core import MeshData
-from ..core.mesh.convex import MAX_HULL_POINTS, convex_parts, reduced_hull_points, spans_volume
+from ..core.mesh.convex import (
+    MAX_HULL_POINTS,
+    convex_parts,
+    enclosing_hull_points,
+    reduced_hull_points,
+    spans_volume,
+)
 from ..core.mesh.mass import is_closed
-from .hulls import hull_volume
+from .hulls import hull_planes, hull_volume
 
 SHAPES = ("AUTO", "CONVEX_HULL")
 HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its value is the piece's name
@@ -63,12 +69,25 @@ def setup_collision(
     if shape not in SHAPES:
         raise ValueError(f"collision shape must be one of {SHAPES}, got {shape!r}")
     body = _checked_body(scene, piece, local_mesh)
+    if not body.use_margin:
+        # Blender's embedded 4 cm margin rounds a hull's edges: a cut's acute rim edge sank 79 mm into the
+        # ground (docs/collision.md). Without a margin the hull is the piece's own shape.
+        body.use_margin = True
+        body.collision_margin = 0.0
     remove_collision_helpers(piece)
     # An open piece has no volume of its own to test its hull against: it weighs as its hull and collides so.
-    if shape == "CONVEX_HULL" or piece.get(CONVEX_KEY) or not is_closed(local_mesh):
-        parts = [reduced_hull_points(local_mesh.positions)]
+    # Its hull stays inscribed: pushed out, the hulls of Suzanne's shell and of the eyes inside it overlapped
+    # more, and pieces were thrown up to 1 m above what their launch allows (docs/collision.md).
+    closed = is_closed(local_mesh)
+    one_hull = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
+    if one_hull and local_mesh.num_vertices <= DIRECT_HULL_VERTICES:
+        body.collision_shape = "CONVEX_HULL"
+        return []
+    if one_hull:
+        positions = local_mesh.positions
+        parts = [enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)]
     else:
-        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS)
+        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes)
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
     if not parts or (len(parts) == 1 and local_mesh.num_vertices <= DIRECT_HULL_VERTICES):

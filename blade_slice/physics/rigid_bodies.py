@@ -22,6 +22,7 @@ COLLISION_COLLECTION_COUNT = 20
 COLLISION_SHAPES = collision_shapes.SHAPES
 MIN_MASS = 0.001  # Blender's own lower limit for rigid body mass
 TIME_SCALE_PATH = "rigidbody_world.time_scale"
+SUBSTEPS = 30  # per frame, in a world blade_slice makes
 # A piece that is not a rigid body yet keeps the options of its body-to-be here.
 BODY_KEY = "blade_slice_body"
 
@@ -142,6 +143,9 @@ def ensure_rigid_body_world(scene: bpy.types.Scene) -> bpy.types.RigidBodyWorld:
         # Pieces whose hulls overlap (the open shell of a face and the eyes in it) are pushed apart
         # without the energy that would throw them away (docs/physics.md).
         scene.rigidbody_world.use_split_impulse = True
+        # Pieces collide without a margin (collision_shapes): at Blender's 10 substeps a piece landing on a
+        # piece sank up to 68 mm before Bullet caught it, at 30 at most 10 (docs/physics.md).
+        scene.rigidbody_world.substeps_per_frame = SUBSTEPS
     world = scene.rigidbody_world
     if world.collection is None:  # world_add() leaves it empty
         world.collection = bpy.data.collections.new("RigidBodyWorld")

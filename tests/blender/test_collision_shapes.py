@@ -302,6 +302,28 @@ def test_box_piece_rests_on_the_ground_without_jitter(scene, time_scale, make, h
     assert max(heights) <= 0.05 + 1e-6  # never above where it was dropped from
 
 
+def test_a_tilted_box_piece_lands_on_its_corner_without_sinking(scene):
+    # Blender's embedded 4 cm margin rounds a hull's edges: this box's corner went 23 mm into the ground.
+    data, _center = centered(primitives.cube(0.5))
+    piece = new_object(scene, "Box", data, (0.0, 0.0, 1.0))
+    piece.rotation_euler = (0.3, 0.5, 0.0)
+    add_body(scene, piece).mass = 5.0
+    assert setup_collision(scene, piece, data, "AUTO") == []
+    assert piece.rigid_body.use_margin and piece.rigid_body.collision_margin == 0.0
+    heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
+    assert min(heights) > -0.002
+    assert abs(heights[-1]) < 0.001
+
+
+def test_a_margin_the_artist_set_is_kept(scene):
+    data, _center = centered(primitives.cube(0.5))
+    piece = new_object(scene, "Box", data, (0.0, 0.0, 1.0))
+    body = add_body(scene, piece)
+    body.use_margin, body.collision_margin = True, 0.01
+    setup_collision(scene, piece, data, "AUTO")
+    assert body.use_margin and body.collision_margin == pytest.approx(0.01)
+
+
 def play_frames(scene, first: int, last: int):
     for frame in range(first, last + 1):
         scene.frame_set(frame)
@@ -316,12 +338,14 @@ def test_big_half_sphere_gets_a_hull_of_a_few_hundred_points(scene):
     add_body(scene, piece).mass = 10.0
     helpers = setup_collision(scene, piece, data, "AUTO")
     assert len(helpers) == 1
-    assert len(helpers[0].data.vertices) <= MAX_HULL_POINTS
+    # The corners of the reduced hull's faces pushed out: at most 2 per face, 2 faces per point.
+    assert len(helpers[0].data.vertices) <= 4 * MAX_HULL_POINTS
     # With a compound Bullet never reads the piece's own 166k vertices.
     assert piece.rigid_body.collision_shape == "COMPOUND"
     heights = np.array([lowest_point(piece, data) for _ in play_frames(scene, 1, 120)])
-    # It rocks on its round side; the reduced hull is inscribed, so that side sinks by the hull's sagitta.
-    assert ((-0.006 < heights[-20:]) & (heights[-20:] < 0.002)).all()
+    # It rocks on its round side. Its hull holds every vertex (an inscribed one sank 6 mm), and lies outside
+    # the side by less than the reduced hull's sagitta.
+    assert ((-0.001 < heights[-20:]) & (heights[-20:] < 0.006)).all()
 
 
 def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):

@@ -242,6 +242,38 @@ def test_reduced_hull_of_a_half_sphere_piece_from_the_slicer():
     assert 0.0 <= (volume - quickhull.hull_volume(points)) / volume < 0.03
 
 
+@pytest.mark.parametrize("half", [False, True], ids=["sphere", "half sphere"])
+def test_enclosing_hull_holds_every_point_and_keeps_the_cap(half):
+    sphere = primitives.uv_sphere(64, 32)
+    normal = np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
+    mesh = slice_mesh(sphere, (0.1, 0.0, 0.0), normal).upper if half else sphere
+    points = mesh.positions.astype(np.float64)
+    corners = convex.enclosing_hull_points(points, quickhull.hull_planes)
+    hull = quickhull.convex_hull(corners)
+    inscribed = quickhull.convex_hull(convex.reduced_hull_points(points))
+    assert inscribed.signed_distances(points).max() > 0.02  # the reduced hull's sagitta, radius 1
+    assert hull.signed_distances(points).max() <= 1e-6
+    volume = volume_and_center(mesh)[0]
+    assert 1.0 < hull.volume / volume < 1.02  # outside by less than the sagitta
+    assert len(corners) <= 4 * convex.MAX_HULL_POINTS
+    if half:  # the cap stays a face: two halves still meet there
+        assert ((corners - (0.1, 0.0, 0.0)) @ normal).min() > -1e-6
+
+
+def test_enclosing_hull_of_a_tilted_box_is_the_box():
+    rotation = random_rotation(3)
+    points = box_surface_points((1.0, 0.4, 0.2), per_edge=9) @ rotation.T + [2.0, -1.0, 0.5]
+    corners = convex.enclosing_hull_points(points, quickhull.hull_planes)
+    assert len(corners) == 8
+    assert quickhull.hull_volume(corners) == pytest.approx(1.0 * 0.4 * 0.2, rel=1e-9)
+
+
+def test_convex_parts_pushed_out_of_a_channel_are_still_its_three_boxes():
+    parts = convex.convex_parts(channel(), quickhull.hull_volume, hull_planes=quickhull.hull_planes)
+    assert len(parts) == 3
+    assert sum(quickhull.hull_volume(part) for part in parts) == pytest.approx(volume_and_center(channel())[0])
+
+
 # -- decomposition -----------------------------------------------------------
 
 

@@ -268,3 +268,11 @@ def _horizon(region: list[list[int]]) -> list[tuple[int, int]]:
     if len(following) != len(rim) or corner != start or steps != len(rim):
         raise _Degenerate  # a corner starts two rim edges, or the rim is more than one loop
     return rim
+
+
+def hull_planes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hull's faces as planes n . x <= offset (outward unit normals), as `core.mesh.convex.HullPlanes`."""
+    hull = convex_hull(points)
+    if not len(hull.triangles):
+        return np.zeros((0, 3)), np.zeros(0)
+    return _planes(hull.vertices, hull.triangles)

@@ -23,6 +23,9 @@ from .mesh_data import MeshData
 
 # The volume of the convex hull of (N, 3) points, 0 when they are flat or fewer than four.
 HullVolume = Callable[[np.ndarray], float]
+# The faces of the convex hull of (N, 3) points as planes n . x <= offset: (F, 3) outward unit normals and (F,)
+# offsets; none when the points are flat or fewer than four.
+HullPlanes = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 HULL_DIRECTIONS = 256
 MAX_HULL_POINTS = HULL_DIRECTIONS + 6  # the support points and the six axis extremes
@@ -37,6 +40,9 @@ _SCORE_DIRECTIONS = 32
 _SCORE_GRID = 6
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
+_HEIGHT_BLOCK = 1 << 21  # heights per block in `_farthest_along`
+_PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
+_CORNER_REACH = 3.0  # `_pushed_out`: how far out, in the largest push, a corner may end up
 # `spans_volume`: points are flat when their thinnest spread is this fraction of their widest or less.
 _FLAT = 1e-6
 
@@ -83,6 +89,60 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
     return reduced
 
 
+def enclosing_hull_points(points: np.ndarray, hull_planes: HullPlanes, directions: int = HULL_DIRECTIONS) -> np.ndarray:
+    """The corners of a hull close to that of `points` that holds them all: the reduced hull
+    (`reduced_hull_points`) with each face pushed out to the farthest point along its normal.
+
+    A reduced hull is inscribed: a round piece's side lies inside it by the
+    hull's sagitta and sinks that far into what it rests on. Faces that hold
+    points already (a box's sides, a cut's cap) stay where they are, so two
+    halves of a cut still meet at the cap.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return _pushed_out(reduced_hull_points(points, directions), points, hull_planes)
+
+
+def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes) -> np.ndarray:
+    """The corners of the hull of `reduced` with each face moved out to the farthest of `points`.
+
+    The corners of an intersection of planes n . (x - c) <= r around an inner
+    point c are the faces of the hull of the dual points n / r: a face
+    u . q = d of that hull is the corner c + u / d.
+    """
+    normals, offsets = hull_planes(reduced)
+    if not len(normals):
+        return reduced
+    centre = reduced.mean(axis=0)
+    size = float(np.ptp(reduced, axis=0).max())
+    own = offsets - normals @ centre
+    room = _farthest_along(normals, points - centre, own)
+    # A float32 cap is coplanar only within rounding: its triangles, pushed apart by that much, would meet
+    # far outside. Faces pushed by less than _PUSH_FLOOR of the size stay.
+    push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
+    room = own + push
+    if not (room > 1e-9 * size).all():
+        return reduced
+    dual = np.unique(np.round(normals / room[:, None] * size, 9), axis=0) / size  # coplanar triangles: one plane
+    corner_normals, corner_offsets = hull_planes(dual)
+    if not len(corner_normals) or not (corner_offsets > 0.0).all():
+        return reduced
+    corners = corner_normals / corner_offsets[:, None]
+    # Where nearly parallel faces are pushed by different amounts they meet far out: then keep the inscribed hull.
+    if not np.isfinite(corners).all() or (corners @ normals.T - own).max() > _CORNER_REACH * push.max() + 1e-9 * size:
+        return reduced
+    return np.unique(np.round(corners / size, 9), axis=0) * size + centre  # a corner of many faces: once
+
+
+def _farthest_along(normals: np.ndarray, points: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """The largest height of `points` along each of `normals`, at least `floor`; in blocks of rows, so a big
+    piece's (N, F) heights never fill memory."""
+    farthest = floor.copy()
+    block = max(1, _HEIGHT_BLOCK // len(normals))
+    for start in range(0, len(points), block):
+        np.maximum(farthest, (points[start : start + block] @ normals.T).max(axis=0), out=farthest)
+    return farthest
+
+
 def spans_volume(points: np.ndarray) -> bool:
     """Whether `points` hold four that are not coplanar: what a convex hull collision shape needs.
 
@@ -127,6 +187,7 @@ def convex_parts(
     max_concavity: float = CONCAVITY,
     max_parts: int = MAX_PARTS,
     directions: int = HULL_DIRECTIONS,
+    hull_planes: HullPlanes | None = None,
 ) -> list[np.ndarray]:
     """An approximate convex decomposition of a closed mesh: one reduced hull point set per part.
 
@@ -136,7 +197,8 @@ def convex_parts(
     or at sixths of its extent) that leaves the least hull volume on the two sides, until every part is within
     `max_concavity` or there are `max_parts`. Cuts are capped with `slice_mesh`, so
     each part stays closed and keeps a true volume. A mesh without volume (a sheet)
-    is one part. `hull_volume` measures the parts' test hulls.
+    is one part. `hull_volume` measures the parts' test hulls. With `hull_planes`,
+    each part's hull holds all of its points (`enclosing_hull_points`).
     """
     if max_parts < 1:
         raise ValueError(f"max_parts must be at least 1, got {max_parts}")
@@ -151,6 +213,8 @@ def convex_parts(
         if halves is None:
             break
         parts[worst : worst + 1] = halves
+    if hull_planes is not None:
+        return [_pushed_out(part.hull_points, part.mesh.positions.astype(np.float64), hull_planes) for part in parts]
     return [part.hull_points for part in parts]
 
 
