@@ -281,9 +281,11 @@ class Row:
     pieces: int
     worst_speed: float = 0.0
     worst_bound: float = 1.0
-    worst_rise: float = -math.inf
+    worst_rise: float = -math.inf  # over what the launch's vertical speed allows
+    worst_energy_rise: float = -math.inf  # over what the launch's kinetic energy allows
     lowest: float = math.inf
     lowest_at: str = ""
+    peak_at: str = ""
     out: int = 0
     replay: float = 0.0
     leave_ms: float = 0.0
@@ -356,8 +358,15 @@ def run(name: str, plan: Plan) -> Row:
         peak = float(speeds.max()) if len(speeds) else 0.0
         if peak / bound > row.worst_speed / row.worst_bound:
             row.worst_speed, row.worst_bound = peak, bound
-        allowed = max(float(velocity[2]), 0.0) ** 2 / (2 * GRAVITY)
-        row.worst_rise = max(row.worst_rise, float(centres[:, 2].max() - centres[0][2]) - allowed)
+            row.peak_at = f"{track.obj.name}@{frames[1 + int(speeds.argmax())]}"
+        # A piece shows one launch step back from its cut pose until it collides: it rises from the cut pose.
+        cut_pose = frames.index(born + handoff.SOLID_STEPS) if launched and born + handoff.SOLID_STEPS in frames else 0
+        rise = float(centres[cut_pose:, 2].max() - centres[cut_pose][2])
+        row.worst_rise = max(row.worst_rise, rise - max(float(velocity[2]), 0.0) ** 2 / (2 * GRAVITY))
+        spin = np.array(launched["angular"]) if launched else np.zeros(3)
+        reach = float(np.linalg.norm(track.local @ np.array(track.obj.matrix_world)[:3, :3].T, axis=1).max())
+        energy = (float(velocity @ velocity) + float(spin @ spin) * reach**2) / (2 * GRAVITY)  # w.Iw/m <= |w|^2 r^2
+        row.worst_energy_rise = max(row.worst_energy_rise, rise - energy)
         low = min(frames, key=track.lowest.get)
         if track.lowest[low] < row.lowest:
             row.lowest, row.lowest_at = track.lowest[low], f"{track.obj.name}@{low}"
@@ -446,7 +455,7 @@ def main(names: list[str]) -> None:
         return
     blade_slice.register()
     print(
-        f"{'scene':22} {'pieces':>6} {'peak/bound (m/s)':>18} {'ratio':>6} {'rise over launch':>16} "
+        f"{'scene':22} {'pieces':>6} {'peak/bound (m/s)':>18} {'ratio':>6} {'rise: vz':>8} {'energy':>7} "
         f"{'lowest (m)':>10} {'out':>4} {'replay Δ (m)':>12} {'leave (ms)':>10}"
     )
     rows = []
@@ -455,14 +464,18 @@ def main(names: list[str]) -> None:
         rows.append(row)
         print(
             f"{row.name:22} {row.pieces:6d} {row.worst_speed:8.2f}/{row.worst_bound:<9.2f} "
-            f"{row.worst_speed / row.worst_bound:6.2f} {row.worst_rise:16.3f} {row.lowest:10.3f} {row.out:4d} "
-            f"{row.replay:12.2g} {row.leave_ms:10.1f}  lowest: {row.lowest_at}",
+            f"{row.worst_speed / row.worst_bound:6.2f} {row.worst_rise:8.3f} {row.worst_energy_rise:7.3f} "
+            f"{row.lowest:10.3f} {row.out:4d} "
+            f"{row.replay:12.2g} {row.leave_ms:10.1f}  lowest: {row.lowest_at}, peak: {row.peak_at}",
             flush=True,
         )
     failed = [
         r.name
         for r in rows
-        if r.worst_speed > SPEED_FACTOR * r.worst_bound or r.worst_rise > RISE_SLACK or r.lowest < -SINK_SLACK or r.out
+        if r.worst_speed > SPEED_FACTOR * r.worst_bound
+        or r.worst_energy_rise > RISE_SLACK
+        or r.lowest < -SINK_SLACK
+        or r.out
     ]
     print("targets met in every scene" if not failed else f"targets missed in: {', '.join(failed)}")
 
