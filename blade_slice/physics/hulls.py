@@ -8,6 +8,7 @@ The core stays free of bpy, so it takes these functions as its `HullVolume` and
 from __future__ import annotations
 
 import bmesh
+import bpy
 import numpy as np
 
 
@@ -25,24 +26,36 @@ def hull_volume(points: np.ndarray) -> float:
 
 def hull_planes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The faces of the convex hull of (N, 3) `points` as planes n . x <= offset: (F, 3) outward unit normals
-    and (F,) offsets; none when the points are flat or fewer than four."""
+    and (F,) offsets; none when the points are flat or fewer than four.
+
+    The faces are read through a temporary mesh (`foreach_get`): reading them
+    face by face from the bmesh cost more than the hull. Blender's hull makes
+    triangles, so a face's first three corners give its plane.
+    """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 4:
         return np.zeros((0, 3)), np.zeros(0)
     bm = _hull(points)
+    mesh = bpy.data.meshes.new("blade_slice hull")
     try:
-        corners = np.array([[v.index for v in face.verts[:3]] for face in bm.faces], dtype=np.int64)
+        bm.to_mesh(mesh)
+        faces = len(mesh.polygons)
+        rough, starts, corners = np.empty(3 * faces), np.empty(faces, np.int32), np.empty(len(mesh.loops), np.int32)
+        mesh.polygons.foreach_get("normal", rough)
+        mesh.polygons.foreach_get("loop_start", starts)
+        mesh.loops.foreach_get("vertex_index", corners)
     finally:
+        bpy.data.meshes.remove(mesh)
         bm.free()
-    if not len(corners):
-        return np.zeros((0, 3)), np.zeros(0)
-    a, b, c = (points[corners[:, k]] for k in range(3))
-    normals = np.cross(b - a, c - a)
-    lengths = np.linalg.norm(normals, axis=1)
+    # The mesh holds float32 positions: the planes come from the points themselves, oriented as the faces.
+    a, b, c = (points[corners[starts + k]] for k in range(3))
+    u, v = b - a, c - a
+    normals = u[:, [1, 2, 0]] * v[:, [2, 0, 1]] - u[:, [2, 0, 1]] * v[:, [1, 2, 0]]  # np.cross costs 10x
+    lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     keep = lengths > 1e-12 * float(np.ptp(points, axis=0).max()) ** 2
-    normals, a = normals[keep] / lengths[keep, None], a[keep]
-    normals *= np.where(np.einsum("ij,ij->i", normals, a - points.mean(axis=0)) < 0.0, -1.0, 1.0)[:, None]
-    return normals, np.einsum("ij,ij->i", normals, a)
+    normals = normals[keep] / lengths[keep, None]
+    normals *= np.sign(np.einsum("ij,ij->i", normals, rough.reshape(-1, 3)[keep]))[:, None]
+    return normals, np.einsum("ij,ij->i", normals, a[keep])
 
 
 def _hull(points: np.ndarray) -> bmesh.types.BMesh:

@@ -355,7 +355,8 @@ def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):
     helpers = setup_collision(scene, piece, data, "CONVEX_HULL")
     assert len(helpers) == 1 and piece.rigid_body.collision_shape == "COMPOUND"
     heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
-    assert -0.012 < heights[-1] < 0.002
+    # Its hull holds every vertex: it rests on it, lifted by at most the reduced hull's sagitta (2.4 % of 0.5 m).
+    assert -0.001 < heights[-1] < 0.012
 
 
 def test_a_concave_piece_gets_at_most_eight_helpers_and_covers_its_hole(scene):
@@ -494,7 +495,8 @@ def test_an_open_piece_collides_as_one_hull(scene):
     add_body(scene, piece)
     assert len(setup_collision(scene, piece, data, "AUTO")) == 1  # its signed volume says nothing of its shape
     heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
-    assert -0.012 < heights[-1] < 0.002
+    # Its hull holds every vertex: it rests on it, lifted by at most the reduced hull's sagitta (2.4 % of 0.5 m).
+    assert -0.001 < heights[-1] < 0.012
 
 
 def test_suzanne_shattered_gets_few_helpers_out_of_sight(scene, registered_addon):

@@ -42,7 +42,9 @@ _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
 _HEIGHT_BLOCK = 1 << 21  # heights per block in `_farthest_along`
 _PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
-_CORNER_REACH = 3.0  # `_pushed_out`: how far out, in the largest push, a corner may end up
+_SAME_PLANE = 0.02  # `_pushed_out`: faces whose normals are closer (radians) count as one
+_SPREAD_ANGLE = 0.3  # `_pushed_out`: radians over which a face's push fades for its neighbours
+_CORNER_REACH = 5.0  # `_pushed_out`: how far out, in the largest push, a corner may end up
 # `spans_volume`: points are flat when their thinnest spread is this fraction of their widest or less.
 _FLAT = 1e-6
 
@@ -112,6 +114,11 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     normals, offsets = hull_planes(reduced)
     if not len(normals):
         return reduced
+    # Of faces within _SAME_PLANE of one another only the first stays (each pushed out, the rest are not
+    # needed to hold the points): pushed apart, nearly parallel faces meet far out.
+    cosines = _product(normals, np.ascontiguousarray(normals.T))
+    same = np.triu(cosines > np.cos(_SAME_PLANE), 1).any(axis=0)
+    normals, offsets, cosines = normals[~same], offsets[~same], cosines[np.ix_(~same, ~same)]
     centre = reduced.mean(axis=0)
     size = float(np.ptp(reduced, axis=0).max())
     own = offsets - normals @ centre
@@ -119,6 +126,11 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     # A float32 cap is coplanar only within rounding: its triangles, pushed apart by that much, would meet
     # far outside. Faces pushed by less than _PUSH_FLOOR of the size stay.
     push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
+    # Faces at a small angle pushed by different amounts meet far out (17 % of a sphere's radius): a face is
+    # pushed at least as far as each other face, less the largest push per _SPREAD_ANGLE between their normals.
+    if push.max() > 0.0:
+        angles = np.arccos(np.clip(cosines, -1.0, 1.0))
+        push = np.maximum(push, (push[None, :] - push.max() * angles / _SPREAD_ANGLE).max(axis=1))
     room = own + push
     if not (room > 1e-9 * size).all():
         return reduced
@@ -127,8 +139,13 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     if not len(corner_normals) or not (corner_offsets > 0.0).all():
         return reduced
     corners = corner_normals / corner_offsets[:, None]
-    # Where nearly parallel faces are pushed by different amounts they meet far out: then keep the inscribed hull.
-    if not np.isfinite(corners).all() or (corners @ normals.T - own).max() > _CORNER_REACH * push.max() + 1e-9 * size:
+    # Should corners still end up far out, the inscribed hull is safer.
+    reach = (
+        (_product(normals, np.ascontiguousarray(corners.T)) - own[:, None]).max()
+        if np.isfinite(corners).all()
+        else np.inf
+    )
+    if reach > _CORNER_REACH * push.max() + 1e-9 * size:
         return reduced
     return np.unique(np.round(corners / size, 9), axis=0) * size + centre  # a corner of many faces: once
 
@@ -137,9 +154,10 @@ def _farthest_along(normals: np.ndarray, points: np.ndarray, floor: np.ndarray) 
     """The largest height of `points` along each of `normals`, at least `floor`; in blocks of rows, so a big
     piece's (N, F) heights never fill memory."""
     farthest = floor.copy()
+    rows = np.ascontiguousarray(points.T)
     block = max(1, _HEIGHT_BLOCK // len(normals))
-    for start in range(0, len(points), block):
-        np.maximum(farthest, (points[start : start + block] @ normals.T).max(axis=0), out=farthest)
+    for start in range(0, rows.shape[1], block):
+        np.maximum(farthest, _product(normals, rows[:, start : start + block]).max(axis=1), out=farthest)
     return farthest
 
 
