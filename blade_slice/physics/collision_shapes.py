@@ -6,8 +6,9 @@ from a few hundred points instead. Blender reads a body's hull only from its
 own mesh, so those points live in *helpers*: vertex-only mesh objects parented
 to the piece, which Blender's Compound Parent shape turns into convex children.
 A concave piece gets one helper per convex part (`core.mesh.convex.convex_parts`),
-at most MAX_HELPERS. Helpers live in one collection per scene, hidden in the
-viewport. What Blender needs of them was measured on bpy 4.2 and 5.0; see
+at most MAX_HELPERS. Helpers live only in the rigid body world's collection,
+which no scene links: out of the viewport, the render and the outliner's View
+Layer, yet simulated. What Blender needs of them was measured on bpy 4.2 and 5.0; see
 docs/collision.md.
 """
 
@@ -34,8 +35,6 @@ HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its val
 # On a piece: whether its collision set-up found it convex. Its pieces inherit it with its other custom
 # properties, and a plane cuts a convex solid into convex halves, so they need no test of their own.
 CONVEX_KEY = "blade_slice_convex"
-COLLECTION_KEY = "blade_collision_helpers"  # marks a scene's collection of helpers
-COLLECTION_NAME = "Blade Collision"
 MAX_HELPERS = 8
 # A piece this small gets Blender's own hull of its mesh: reducing could not make it cheaper.
 DIRECT_HULL_VERTICES = MAX_HULL_POINTS
@@ -96,11 +95,9 @@ def setup_collision(
     helpers = []
     shape_before = body.collision_shape
     try:
-        collection = helper_collection(scene)
         for number, points in enumerate(parts, 1):
-            helpers.append(_make_helper(collection, piece, points, number))
-        for helper in helpers:
-            _join_compound(scene, piece, helper)
+            helpers.append(_make_helper(piece, points, number))
+            _join_compound(scene, piece, helpers[-1])
         body.collision_shape = "COMPOUND"
         if place:
             place_helpers(scene)
@@ -109,22 +106,6 @@ def setup_collision(
         body.collision_shape = shape_before
         raise
     return helpers
-
-
-def helper_collection(scene: bpy.types.Scene) -> bpy.types.Collection:
-    """The scene's collection of collision helpers, made on first use: hidden in every view layer's viewport
-    (the eye, which keeps them evaluated, as a compound's children must be), unselectable and not rendered."""
-    for child in scene.collection.children:
-        if child.get(COLLECTION_KEY):
-            return child
-    collection = bpy.data.collections.new(COLLECTION_NAME)
-    collection[COLLECTION_KEY] = True
-    collection.hide_select = True
-    collection.hide_render = True
-    scene.collection.children.link(collection)
-    for layer in scene.view_layers:
-        layer.layer_collection.children[collection.name].hide_viewport = True
-    return collection
 
 
 def collision_helpers(piece: bpy.types.Object) -> list[bpy.types.Object]:
@@ -168,12 +149,8 @@ def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: M
     return piece.rigid_body
 
 
-def _make_helper(
-    collection: bpy.types.Collection, piece: bpy.types.Object, points: np.ndarray, number: int
-) -> bpy.types.Object:
-    """A vertex-only mesh object `<piece>.hull.NN` at the piece's origin, in the helpers' collection. It must be
-    in the view layer and enabled in viewports: Blender places the compound's children from their evaluated
-    transforms."""
+def _make_helper(piece: bpy.types.Object, points: np.ndarray, number: int) -> bpy.types.Object:
+    """A vertex-only mesh object `<piece>.hull.NN` at the piece's origin, in no collection yet."""
     name = f"{piece.name}.hull.{number:02d}"
     mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(len(points))
@@ -181,22 +158,18 @@ def _make_helper(
     mesh.update()
     helper = bpy.data.objects.new(name, mesh)
     helper[HELPER_KEY] = piece.name
-    try:
-        collection.objects.link(helper)
-        helper.parent = piece
-        helper.matrix_parent_inverse = Matrix.Identity(4)
-        helper.hide_render = True
-        helper.hide_select = True
-    except Exception:
-        _remove([helper])
-        raise
+    helper.parent = piece
+    helper.matrix_parent_inverse = Matrix.Identity(4)
+    helper.hide_render = True
+    helper.hide_select = True
     return helper
 
 
 def _join_compound(scene: bpy.types.Scene, piece: bpy.types.Object, helper: bpy.types.Object) -> None:
-    """Link `helper` into the world: the compound only takes children from there. Its body type and mass are
-    unused. Its hull gets margin 0, or the piece's own margin when the piece sets one: Bullet scales a compound's
-    children with the piece but not their margins (docs/collision.md)."""
+    """Link `helper` into the world's collection, its only one: the compound takes children from there, and the
+    depsgraph evaluates the world's objects (placed by `place_helpers`). Its body type and mass are unused. Its
+    hull gets margin 0, or the piece's own margin when the piece sets one: Bullet scales a compound's children
+    with the piece but not their margins (docs/collision.md)."""
     scene.rigidbody_world.collection.objects.link(helper)
     child = helper.rigid_body
     child.collision_shape = "CONVEX_HULL"
@@ -219,11 +192,11 @@ def _remove(helpers: list[bpy.types.Object]) -> None:
 @persistent
 def _remove_orphaned_helpers(scene: bpy.types.Scene, _depsgraph=None) -> None:
     """Helpers whose piece was deleted lose their parent: remove them, so nothing is left behind."""
-    for child in scene.collection.children:
-        if child.get(COLLECTION_KEY):
-            orphans = [obj for obj in child.objects if obj.parent is None and is_collision_helper(obj)]
-            if orphans:
-                _remove(orphans)
+    world = scene.rigidbody_world
+    if world is not None and world.collection is not None:
+        orphans = [obj for obj in world.collection.objects if obj.parent is None and is_collision_helper(obj)]
+        if orphans:
+            _remove(orphans)
 
 
 def register() -> None:

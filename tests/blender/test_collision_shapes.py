@@ -191,24 +191,20 @@ def test_compounds_made_mid_simulation_are_placed_in_every_run(together):
             assert np.abs(path[piece.name] - path[piece.name][0]).max() < 1e-3
 
 
-def test_helpers_are_invisible_children_in_the_world(scene):
+def test_helpers_live_only_in_the_world_out_of_every_view(scene):
     piece, helpers = channel_piece(scene, "AUTO")
     world = scene.rigidbody_world.collection
-    collection = collision_shapes.helper_collection(scene)
-    assert [c for c in scene.collection.children if c.get(collision_shapes.COLLECTION_KEY)] == [collection]
-    assert bpy.context.view_layer.layer_collection.children[collection.name].hide_viewport  # the eye
-    assert collection.hide_select and collection.hide_render and not collection.hide_viewport
-    assert not [o for o in scene.collection.objects if collision_shapes.is_collision_helper(o)]
+    assert world not in scene.collection.children_recursive  # no row in the outliner's View Layer
+    assert not [o for o in scene.collection.all_objects if collision_shapes.is_collision_helper(o)]
     assert sorted(h.name for h in helpers) == [f"Channel.hull.{n:02d}" for n in range(1, len(helpers) + 1)]
     for helper in helpers:
         assert helper.parent is piece
         assert helper[HELPER_KEY] == piece.name
-        assert set(helper.users_collection) == {collection, world}
+        assert list(helper.users_collection) == [world]
         assert collision_shapes.is_collision_helper(helper)
-        assert helper.name in world.objects
-        assert helper.name in bpy.context.view_layer.objects  # Blender places it only then
-        assert helper.hide_render and helper.hide_select and not helper.hide_viewport
-        assert not helper.visible_get()  # hidden, yet the ball test above collides with it
+        assert helper.name not in bpy.context.view_layer.objects  # yet the ball tests above collide with it
+        assert helper.hide_render and helper.hide_select
+        assert not helper.visible_get()
         assert len(helper.data.polygons) == 0 and len(helper.data.edges) == 0
         assert 4 <= len(helper.data.vertices) <= MAX_HULL_POINTS
         np.testing.assert_allclose(np.array(helper.matrix_world), np.array(piece.matrix_world), atol=1e-6)
@@ -508,6 +504,6 @@ def test_suzanne_shattered_gets_few_helpers_out_of_sight(scene, registered_addon
     per_piece = [len(collision_shapes.collision_helpers(p)) for p in pieces]
     assert max(per_piece) <= collision_shapes.MAX_HELPERS
     assert sum(per_piece) == len(helpers) < len(pieces)  # open pieces collide as one hull, most with no helper
-    collection = collision_shapes.helper_collection(scene)
-    assert all(collection in h.users_collection and not h.visible_get() for h in helpers)
-    assert not [o for o in scene.collection.objects if collision_shapes.is_collision_helper(o)]
+    world = scene.rigidbody_world.collection
+    assert all(list(h.users_collection) == [world] and not h.visible_get() for h in helpers)
+    assert not [o for o in scene.collection.all_objects if collision_shapes.is_collision_helper(o)]
