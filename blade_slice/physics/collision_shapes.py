@@ -67,7 +67,7 @@ def setup_collision(
     """
     if shape not in SHAPES:
         raise ValueError(f"collision shape must be one of {SHAPES}, got {shape!r}")
-    body = _checked_body(scene, piece, local_mesh)
+    body = _checkedbody_of(scene, piece, local_mesh)
     if not body.use_margin:
         # Blender's embedded 4 cm margin rounds a hull's edges: a cut's acute rim edge sank 79 mm into the
         # ground (docs/collision.md). Without a margin the hull is the piece's own shape.
@@ -129,24 +129,34 @@ def remove_collision_helpers(piece: bpy.types.Object) -> None:
 def place_helpers(scene: bpy.types.Scene) -> None:
     """Evaluate new helpers' transforms before the next step builds the compounds from them: Blender does not
     order a compound child's transform before the simulation step (docs/collision.md)."""
-    layers = [bpy.context.view_layer] if bpy.context.scene == scene else list(scene.view_layers)
+    shown = bpy.context.view_layer
+    layers = [shown] if bpy.context.scene == scene and shown is not None else list(scene.view_layers)
     for layer in layers:
         layer.update()
 
 
-def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
+def _checkedbody_of(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
     world = scene.rigidbody_world
     if piece.type != "MESH":
         raise ValueError(f"'{piece.name}' is a {piece.type.lower()}, only a mesh can carry a collision shape")
     if world is None or world.collection is None or piece.name not in world.collection.objects:
         raise ValueError(f"'{piece.name}' is not in the rigid body world of scene '{scene.name}'")
-    if piece.rigid_body.type != "ACTIVE":
+    body = body_of(piece)
+    if body.type != "ACTIVE":
         raise ValueError(
-            f"'{piece.name}' is a {piece.rigid_body.type.lower()} body; only active bodies get pieces' collision shapes"
+            f"'{piece.name}' is a {body.type.lower()} body; only active bodies get pieces' collision shapes"
         )
     if local_mesh.num_vertices == 0:
         raise ValueError(f"the mesh given for '{piece.name}' has no vertices to collide with")
-    return piece.rigid_body
+    return body
+
+
+def body_of(obj: bpy.types.Object) -> bpy.types.RigidBodyObject:
+    """The rigid body of `obj`, which a link into the world's collection has given it (ValueError if none)."""
+    body = obj.rigid_body
+    if body is None:
+        raise ValueError(f"'{obj.name}' has no rigid body")
+    return body
 
 
 def _make_helper(piece: bpy.types.Object, points: np.ndarray, number: int) -> bpy.types.Object:
@@ -170,11 +180,14 @@ def _join_compound(scene: bpy.types.Scene, piece: bpy.types.Object, helper: bpy.
     depsgraph evaluates the world's objects (placed by `place_helpers`). Its body type and mass are unused. Its
     hull gets margin 0, or the piece's own margin when the piece sets one: Bullet scales a compound's children
     with the piece but not their margins (docs/collision.md)."""
-    scene.rigidbody_world.collection.objects.link(helper)
-    child = helper.rigid_body
+    world = scene.rigidbody_world
+    if world is None or world.collection is None:
+        raise ValueError(f"scene '{scene.name}' has no rigid body world to hold '{helper.name}'")
+    world.collection.objects.link(helper)
+    child, parent = body_of(helper), body_of(piece)
     child.collision_shape = "CONVEX_HULL"
     child.use_margin = True
-    child.collision_margin = piece.rigid_body.collision_margin if piece.rigid_body.use_margin else 0.0
+    child.collision_margin = parent.collision_margin if parent.use_margin else 0.0
     # Unused while it is a child. Until an orphan is removed (its piece deleted), it stays in the world as a
     # body of its own: kinematic and alone in collection 20, it neither moves nor touches anything.
     child.kinematic = True
@@ -185,12 +198,12 @@ def _remove(helpers: list[bpy.types.Object]) -> None:
     for helper in helpers:
         mesh = helper.data
         bpy.data.objects.remove(helper)
-        if mesh is not None and mesh.users == 0:
+        if isinstance(mesh, bpy.types.Mesh) and mesh.users == 0:
             bpy.data.meshes.remove(mesh)
 
 
 @persistent
-def _remove_orphaned_helpers(scene: bpy.types.Scene, _depsgraph=None) -> None:
+def _remove_orphaned_helpers(scene: bpy.types.Scene, _depsgraph: bpy.types.Depsgraph | None = None) -> None:
     """Helpers whose piece was deleted lose their parent: remove them, so nothing is left behind."""
     world = scene.rigidbody_world
     if world is not None and world.collection is not None:

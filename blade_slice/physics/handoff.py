@@ -20,7 +20,9 @@ The source is hidden from F, and is a disabled ghost from F+1.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import bpy
 import numpy as np
@@ -54,7 +56,7 @@ class Launch:
         return {"frame": self.frame, "velocity": self.velocity.tolist(), "angular": self.angular.tolist()}
 
     @classmethod
-    def from_dict(cls, values) -> Launch:
+    def from_dict(cls, values: Mapping[str, Any]) -> Launch:
         return cls(
             int(values["frame"]),
             np.array(values["velocity"], dtype=np.float64),
@@ -103,7 +105,7 @@ def launch_pieces(
     scene: bpy.types.Scene,
     source: bpy.types.Object,
     pieces: list[Piece],
-    normal,
+    normal: Sequence[float] | np.ndarray,
     speed: float,
     motion: Motion,
     options: RigidBodyOptions,
@@ -118,14 +120,16 @@ def launch_pieces(
     frame = scene.frame_current
     normal = np.asarray(normal, dtype=np.float64)
     normal = normal / np.linalg.norm(normal)
-    gains = separation_speeds([piece.mass for piece in pieces], [piece.side for piece in pieces], speed)
-    if scene.rigidbody_world is None:
+    gains = separation_speeds(
+        np.array([piece.mass for piece in pieces]), np.array([piece.side for piece in pieces]), speed
+    )
+    world = scene.rigidbody_world
+    if world is None:
         # Bullet builds its world only when the simulation runs from its first frame: run the new,
         # empty world to this frame before the pieces join it.
-        rigid_bodies.ensure_rigid_body_world(scene)
+        world = rigid_bodies.ensure_rigid_body_world(scene)
         rigid_bodies.simulate_to(scene, frame)
         motion_record.mark_live(scene)
-    world = scene.rigidbody_world
     step = float(rigid_bodies.step_times(scene, frame + SOLID_STEPS, frame + SOLID_STEPS)[0])
     start = world.point_cache.frame_start
     for piece, gain in zip(pieces, gains):
@@ -164,9 +168,9 @@ def _key_launch(
         fcurves.key_values(obj, "rotation_quaternion", frames, [q[i] for q in quaternions], "LINEAR", i)
     release = release_frame(frame)
     fcurves.key_values(obj, "rigid_body.kinematic", [release - 1, release], [1.0, 0.0], "CONSTANT")
-    own = obj.rigid_body.collision_collections[:]
+    body = collision_shapes.body_of(obj)
+    own = body.collision_collections[:]
     _key_collisions(obj, frame + SOLID_STEPS, ghost_before=True, own=own)
-    body = obj.rigid_body
     body.kinematic = True
     body.collision_collections = _ghost_flags()
     for path in HIDE_PATHS:
@@ -193,7 +197,7 @@ def _ghost_flags() -> list[bool]:
     return [i == GHOST_COLLECTION for i in range(COLLISION_COLLECTION_COUNT)]
 
 
-def _key_collisions(obj: bpy.types.Object, frame: int, *, ghost_before: bool, own) -> None:
+def _key_collisions(obj: bpy.types.Object, frame: int, *, ghost_before: bool, own: Sequence[bool]) -> None:
     """Switch `obj` between its own collision collections and the ghost one at `frame`."""
     ghost = _ghost_flags()
     before, after = (ghost, list(own)) if ghost_before else (list(own), ghost)
@@ -212,7 +216,10 @@ def _key_collisions(obj: bpy.types.Object, frame: int, *, ghost_before: bool, ow
 def _release_note(scene: bpy.types.Scene, frame: int) -> str | None:
     """Grow the cache to cover the release; say when the release falls after the scene's end."""
     release = release_frame(frame)
-    cache = scene.rigidbody_world.point_cache
+    world = scene.rigidbody_world
+    if world is None:
+        return None
+    cache = world.point_cache
     notes = []
     if release > cache.frame_end:
         cache.frame_end = release
@@ -247,7 +254,7 @@ def launch_motion(obj: bpy.types.Object, scene: bpy.types.Scene) -> Motion | Non
     return Motion(frame, velocity, launch.angular, origin)
 
 
-def source_motions(sources, scene: bpy.types.Scene) -> list[Motion]:
+def source_motions(sources: Sequence[bpy.types.Object], scene: bpy.types.Scene) -> list[Motion]:
     """How each source moves at the current frame, found without re-running the simulation.
 
     A piece not yet dynamic knows its motion from its launch; a rigid body's
@@ -270,12 +277,13 @@ def source_motions(sources, scene: bpy.types.Scene) -> list[Motion]:
     if missing:
         for k, motion in zip(missing, motion_record.motions_looking_back([sources[k] for k in missing], scene)):
             motions[k] = motion
-    return motions
+    return cast(list[Motion], motions)  # every gap is filled
 
 
 def _can_move(obj: bpy.types.Object) -> bool:
-    while obj is not None:
-        if obj.rigid_body is not None or obj.animation_data is not None or obj.constraints:
+    link: bpy.types.Object | None = obj
+    while link is not None:
+        if link.rigid_body is not None or link.animation_data is not None or link.constraints:
             return True
-        obj = obj.parent
+        link = link.parent
     return False
