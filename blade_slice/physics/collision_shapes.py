@@ -52,12 +52,17 @@ def setup_collision(
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
 
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
-    of mass), as written to it. Shapes:
-    - "AUTO": one reduced hull for a convex piece (tested, or known from
-      `CONVEX_KEY`) and for an open one, a compound of at most MAX_HELPERS convex
-      parts for a concave one (hull volume more than `core.mesh.convex.CONCAVITY`
-      above its own).
-    - "CONVEX_HULL": one reduced hull.
+    of mass), as written to it. The piece gets `use_margin` with margin 0 unless
+    it sets a margin of its own. Shapes:
+    - "AUTO": one hull for a convex piece (tested, or known from `CONVEX_KEY`)
+      and for an open one, a compound of at most MAX_HELPERS convex parts for a
+      concave one (hull volume more than `core.mesh.convex.CONCAVITY` above its
+      own).
+    - "CONVEX_HULL": one hull.
+    A hull is Blender's own of the piece's mesh for a piece of at most
+    DIRECT_HULL_VERTICES vertices, else a reduced one in a helper: pushed out
+    to hold every vertex for a closed piece (`enclosing_hull_points`), inscribed
+    for an open one.
     A part whose points are flat gets no helper. Helpers made by an earlier call
     are removed first. Remove the returned helpers together with the piece
     (`remove_collision_helpers`; deleting the piece also removes them).

@@ -2,10 +2,12 @@
 
 A rigid body's collision hull does not need every vertex: `reduced_hull_points`
 keeps the support points of a fixed set of directions (a few hundred points),
-whose hull is inscribed in the full hull and close to it. `convex_parts` splits
+whose hull is inscribed in the full hull and close to it; `enclosing_hull_points`
+pushes that hull's faces out until it holds every vertex. `convex_parts` splits
 a concave mesh with the project's own plane slicer until each part is close to
-its hull. The hulls' volumes come from the caller (`HullVolume`): Blender's
-`bmesh.ops.convex_hull` in the add-on, a reference quickhull in the tests.
+its hull. The hulls' volumes and faces come from the caller (`HullVolume`,
+`HullPlanes`): Blender's `bmesh.ops.convex_hull` in the add-on, a reference
+quickhull in the tests.
 Measured accuracy and speed are in docs/collision.md.
 """
 
