@@ -36,8 +36,9 @@ HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its val
 # properties, and a plane cuts a convex solid into convex halves, so they need no test of their own.
 CONVEX_KEY = "blade_slice_convex"
 MAX_HELPERS = 8
-# A piece this small gets Blender's own hull of its mesh: reducing could not make it cheaper.
-DIRECT_HULL_VERTICES = MAX_HULL_POINTS
+# A piece this small gets Blender's own hull of its mesh, which is exact: a helper's enclosing hull has up to
+# 4 corners per reduced point (docs/collision.md), so it could not be cheaper for Bullet.
+DIRECT_HULL_VERTICES = 4 * MAX_HULL_POINTS
 ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
 
 
@@ -82,19 +83,25 @@ def setup_collision(
     # An open piece has no volume of its own to test its hull against: it weighs as its hull and collides so.
     # Its hull stays inscribed: pushed out, the hulls of Suzanne's shell and of the eyes inside it overlapped
     # more, and pieces were thrown up to 1 m above what their launch allows (docs/collision.md).
+    # Above MAX_HULL_POINTS vertices it keeps a reduced hull rather than its own, which a closed piece gets up to
+    # DIRECT_HULL_VERTICES: with their own, Suzanne's replays threw a piece at 11.8 m/s.
     closed = is_closed(local_mesh)
+    direct = DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS
     one_hull = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
-    if one_hull and local_mesh.num_vertices <= DIRECT_HULL_VERTICES:
+    if one_hull and local_mesh.num_vertices <= direct:
         body.collision_shape = "CONVEX_HULL"
         return []
     if one_hull:
         positions = local_mesh.positions
         parts = [enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)]
     else:
-        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes)
+        # A small piece's parts stay inscribed (pushing them out costs more than the rest of its set-up);
+        # one part is Blender's own hull.
+        big = local_mesh.num_vertices > DIRECT_HULL_VERTICES
+        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes if big else None)
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
-    if not parts or (len(parts) == 1 and local_mesh.num_vertices <= DIRECT_HULL_VERTICES):
+    if not parts or (len(parts) == 1 and local_mesh.num_vertices <= direct):
         body.collision_shape = "CONVEX_HULL"
         return []
     helpers = []

@@ -273,8 +273,8 @@ def test_compound_survives_save_and_reload(scene, tmp_path):
 # -- convex and big pieces -----------------------------------------------------
 
 
-def dense_box(size: float = 0.4, per_side: int = 40) -> MeshData:
-    """A box whose sides carry many vertices (320 in all), so its reduced hull goes into a helper."""
+def dense_box(size: float = 0.4, per_side: int = 140) -> MeshData:
+    """A box whose sides carry many vertices (1,120 in all), so its reduced hull goes into a helper."""
     t = np.linspace(-0.5, 0.5, per_side, endpoint=False)
     side = np.column_stack([t, np.full(per_side, -0.5)])
     square = np.concatenate([side, side[:, ::-1] * [-1, 1], -side, side[:, ::-1] * [1, -1]])

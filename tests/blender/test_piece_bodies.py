@@ -158,7 +158,8 @@ def test_pieces_of_a_convex_piece_are_not_tested_for_convexity_again(world, monk
     monkeypatch.setattr(
         collision_shapes, "convex_parts", lambda mesh, *a, **k: tested.append(mesh) or real(mesh, *a, **k)
     )
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32)
+    # Dense enough that even its quarters are over DIRECT_HULL_VERTICES and get a helper.
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=128, ring_count=64)
     ball = bpy.context.object
     world.rigidbody_world.collection.objects.link(ball)
     pieces = blade_slice.slice_object(ball, (0, 0, 0.1), (0.2, 0.1, 1.0))
@@ -173,7 +174,7 @@ def test_pieces_of_a_convex_piece_are_not_tested_for_convexity_again(world, monk
 def test_a_piece_cut_again_without_physics_takes_its_helpers_along(world):
     from blade_slice.physics import collision_shapes
 
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=128, ring_count=64)  # its halves get a helper
     ball = bpy.context.object
     world.rigidbody_world.collection.objects.link(ball)
     piece = blade_slice.slice_object(ball, (0, 0, 0.1), (0.2, 0.1, 1.0))[0]
