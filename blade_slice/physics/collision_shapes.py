@@ -6,8 +6,9 @@ from a few hundred points instead. Blender reads a body's hull only from its
 own mesh, so those points live in *helpers*: vertex-only mesh objects parented
 to the piece, which Blender's Compound Parent shape turns into convex children.
 A concave piece gets one helper per convex part (`core.mesh.convex.convex_parts`),
-at most MAX_HELPERS. Helpers live in one collection per scene, hidden in the
-viewport. What Blender needs of them was measured on bpy 4.2 and 5.0; see
+at most MAX_HELPERS. Helpers live only in the rigid body world's collection,
+which no scene links: out of the viewport, the render and the outliner's View
+Layer, yet simulated. What Blender needs of them was measured on bpy 4.2 and 5.0; see
 docs/collision.md.
 """
 
@@ -19,20 +20,25 @@ from bpy.app.handlers import persistent
 from mathutils import Matrix
 
 from ..core import MeshData
-from ..core.mesh.convex import MAX_HULL_POINTS, convex_parts, reduced_hull_points, spans_volume
+from ..core.mesh.convex import (
+    MAX_HULL_POINTS,
+    convex_parts,
+    enclosing_hull_points,
+    reduced_hull_points,
+    spans_volume,
+)
 from ..core.mesh.mass import is_closed
-from .hulls import hull_volume
+from .hulls import hull_planes, hull_volume
 
 SHAPES = ("AUTO", "CONVEX_HULL")
 HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its value is the piece's name
 # On a piece: whether its collision set-up found it convex. Its pieces inherit it with its other custom
 # properties, and a plane cuts a convex solid into convex halves, so they need no test of their own.
 CONVEX_KEY = "blade_slice_convex"
-COLLECTION_KEY = "blade_collision_helpers"  # marks a scene's collection of helpers
-COLLECTION_NAME = "Blade Collision"
 MAX_HELPERS = 8
-# A piece this small gets Blender's own hull of its mesh: reducing could not make it cheaper.
-DIRECT_HULL_VERTICES = MAX_HULL_POINTS
+# A piece this small gets Blender's own hull of its mesh, which is exact: a helper's enclosing hull has up to
+# 4 corners per reduced point (docs/collision.md), so it could not be cheaper for Bullet.
+DIRECT_HULL_VERTICES = 4 * MAX_HULL_POINTS
 ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
 
 
@@ -47,12 +53,17 @@ def setup_collision(
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
 
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
-    of mass), as written to it. Shapes:
-    - "AUTO": one reduced hull for a convex piece (tested, or known from
-      `CONVEX_KEY`) and for an open one, a compound of at most MAX_HELPERS convex
-      parts for a concave one (hull volume more than `core.mesh.convex.CONCAVITY`
-      above its own).
-    - "CONVEX_HULL": one reduced hull.
+    of mass), as written to it. The piece gets `use_margin` with margin 0 unless
+    it sets a margin of its own. Shapes:
+    - "AUTO": one hull for a convex piece (tested, or known from `CONVEX_KEY`)
+      and for an open one, a compound of at most MAX_HELPERS convex parts for a
+      concave one (hull volume more than `core.mesh.convex.CONCAVITY` above its
+      own).
+    - "CONVEX_HULL": one hull.
+    A hull is Blender's own of the piece's mesh for a piece of at most
+    DIRECT_HULL_VERTICES vertices, else a reduced one in a helper: pushed out
+    to hold every vertex for a closed piece (`enclosing_hull_points`), inscribed
+    for an open one.
     A part whose points are flat gets no helper. Helpers made by an earlier call
     are removed first. Remove the returned helpers together with the piece
     (`remove_collision_helpers`; deleting the piece also removes them).
@@ -62,26 +73,43 @@ def setup_collision(
     """
     if shape not in SHAPES:
         raise ValueError(f"collision shape must be one of {SHAPES}, got {shape!r}")
-    body = _checked_body(scene, piece, local_mesh)
+    body = _checkedbody_of(scene, piece, local_mesh)
+    if not body.use_margin:
+        # Blender's embedded 4 cm margin rounds a hull's edges: a cut's acute rim edge sank 79 mm into the
+        # ground (docs/collision.md). Without a margin the hull is the piece's own shape.
+        body.use_margin = True
+        body.collision_margin = 0.0
     remove_collision_helpers(piece)
     # An open piece has no volume of its own to test its hull against: it weighs as its hull and collides so.
-    if shape == "CONVEX_HULL" or piece.get(CONVEX_KEY) or not is_closed(local_mesh):
-        parts = [reduced_hull_points(local_mesh.positions)]
+    # Its hull stays inscribed: pushed out, the hulls of Suzanne's shell and of the eyes inside it overlapped
+    # more, and pieces were thrown up to 1 m above what their launch allows (docs/collision.md).
+    # Above MAX_HULL_POINTS vertices it keeps a reduced hull rather than its own, which a closed piece gets up to
+    # DIRECT_HULL_VERTICES: with their own, Suzanne's replays threw a piece at 11.8 m/s.
+    closed = is_closed(local_mesh)
+    direct = DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS
+    one_hull = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
+    if one_hull and local_mesh.num_vertices <= direct:
+        body.collision_shape = "CONVEX_HULL"
+        return []
+    if one_hull:
+        positions = local_mesh.positions
+        parts = [enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)]
     else:
-        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS)
+        # A small piece's parts stay inscribed (pushing them out costs more than the rest of its set-up);
+        # one part is Blender's own hull.
+        big = local_mesh.num_vertices > DIRECT_HULL_VERTICES
+        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes if big else None)
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
-    if not parts or (len(parts) == 1 and local_mesh.num_vertices <= DIRECT_HULL_VERTICES):
+    if not parts or (len(parts) == 1 and local_mesh.num_vertices <= direct):
         body.collision_shape = "CONVEX_HULL"
         return []
     helpers = []
     shape_before = body.collision_shape
     try:
-        collection = helper_collection(scene)
         for number, points in enumerate(parts, 1):
-            helpers.append(_make_helper(collection, piece, points, number))
-        for helper in helpers:
-            _join_compound(scene, piece, helper)
+            helpers.append(_make_helper(piece, points, number))
+            _join_compound(scene, piece, helpers[-1])
         body.collision_shape = "COMPOUND"
         if place:
             place_helpers(scene)
@@ -90,22 +118,6 @@ def setup_collision(
         body.collision_shape = shape_before
         raise
     return helpers
-
-
-def helper_collection(scene: bpy.types.Scene) -> bpy.types.Collection:
-    """The scene's collection of collision helpers, made on first use: hidden in every view layer's viewport
-    (the eye, which keeps them evaluated, as a compound's children must be), unselectable and not rendered."""
-    for child in scene.collection.children:
-        if child.get(COLLECTION_KEY):
-            return child
-    collection = bpy.data.collections.new(COLLECTION_NAME)
-    collection[COLLECTION_KEY] = True
-    collection.hide_select = True
-    collection.hide_render = True
-    scene.collection.children.link(collection)
-    for layer in scene.view_layers:
-        layer.layer_collection.children[collection.name].hide_viewport = True
-    return collection
 
 
 def collision_helpers(piece: bpy.types.Object) -> list[bpy.types.Object]:
@@ -129,32 +141,38 @@ def remove_collision_helpers(piece: bpy.types.Object) -> None:
 def place_helpers(scene: bpy.types.Scene) -> None:
     """Evaluate new helpers' transforms before the next step builds the compounds from them: Blender does not
     order a compound child's transform before the simulation step (docs/collision.md)."""
-    layers = [bpy.context.view_layer] if bpy.context.scene == scene else list(scene.view_layers)
+    shown = bpy.context.view_layer
+    layers = [shown] if bpy.context.scene == scene and shown is not None else list(scene.view_layers)
     for layer in layers:
         layer.update()
 
 
-def _checked_body(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
+def _checkedbody_of(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:
     world = scene.rigidbody_world
     if piece.type != "MESH":
         raise ValueError(f"'{piece.name}' is a {piece.type.lower()}, only a mesh can carry a collision shape")
     if world is None or world.collection is None or piece.name not in world.collection.objects:
         raise ValueError(f"'{piece.name}' is not in the rigid body world of scene '{scene.name}'")
-    if piece.rigid_body.type != "ACTIVE":
+    body = body_of(piece)
+    if body.type != "ACTIVE":
         raise ValueError(
-            f"'{piece.name}' is a {piece.rigid_body.type.lower()} body; only active bodies get pieces' collision shapes"
+            f"'{piece.name}' is a {body.type.lower()} body; only active bodies get pieces' collision shapes"
         )
     if local_mesh.num_vertices == 0:
         raise ValueError(f"the mesh given for '{piece.name}' has no vertices to collide with")
-    return piece.rigid_body
+    return body
 
 
-def _make_helper(
-    collection: bpy.types.Collection, piece: bpy.types.Object, points: np.ndarray, number: int
-) -> bpy.types.Object:
-    """A vertex-only mesh object `<piece>.hull.NN` at the piece's origin, in the helpers' collection. It must be
-    in the view layer and enabled in viewports: Blender places the compound's children from their evaluated
-    transforms."""
+def body_of(obj: bpy.types.Object) -> bpy.types.RigidBodyObject:
+    """The rigid body of `obj`, which a link into the world's collection has given it (ValueError if none)."""
+    body = obj.rigid_body
+    if body is None:
+        raise ValueError(f"'{obj.name}' has no rigid body")
+    return body
+
+
+def _make_helper(piece: bpy.types.Object, points: np.ndarray, number: int) -> bpy.types.Object:
+    """A vertex-only mesh object `<piece>.hull.NN` at the piece's origin, in no collection yet."""
     name = f"{piece.name}.hull.{number:02d}"
     mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(len(points))
@@ -162,27 +180,26 @@ def _make_helper(
     mesh.update()
     helper = bpy.data.objects.new(name, mesh)
     helper[HELPER_KEY] = piece.name
-    try:
-        collection.objects.link(helper)
-        helper.parent = piece
-        helper.matrix_parent_inverse = Matrix.Identity(4)
-        helper.hide_render = True
-        helper.hide_select = True
-    except Exception:
-        _remove([helper])
-        raise
+    helper.parent = piece
+    helper.matrix_parent_inverse = Matrix.Identity(4)
+    helper.hide_render = True
+    helper.hide_select = True
     return helper
 
 
 def _join_compound(scene: bpy.types.Scene, piece: bpy.types.Object, helper: bpy.types.Object) -> None:
-    """Link `helper` into the world: the compound only takes children from there. Its body type and mass are
-    unused. Its hull gets margin 0, or the piece's own margin when the piece sets one: Bullet scales a compound's
-    children with the piece but not their margins (docs/collision.md)."""
-    scene.rigidbody_world.collection.objects.link(helper)
-    child = helper.rigid_body
+    """Link `helper` into the world's collection, its only one: the compound takes children from there, and the
+    depsgraph evaluates the world's objects (placed by `place_helpers`). Its body type and mass are unused. Its
+    hull gets margin 0, or the piece's own margin when the piece sets one: Bullet scales a compound's children
+    with the piece but not their margins (docs/collision.md)."""
+    world = scene.rigidbody_world
+    if world is None or world.collection is None:
+        raise ValueError(f"scene '{scene.name}' has no rigid body world to hold '{helper.name}'")
+    world.collection.objects.link(helper)
+    child, parent = body_of(helper), body_of(piece)
     child.collision_shape = "CONVEX_HULL"
     child.use_margin = True
-    child.collision_margin = piece.rigid_body.collision_margin if piece.rigid_body.use_margin else 0.0
+    child.collision_margin = parent.collision_margin if parent.use_margin else 0.0
     # Unused while it is a child. Until an orphan is removed (its piece deleted), it stays in the world as a
     # body of its own: kinematic and alone in collection 20, it neither moves nor touches anything.
     child.kinematic = True
@@ -193,18 +210,18 @@ def _remove(helpers: list[bpy.types.Object]) -> None:
     for helper in helpers:
         mesh = helper.data
         bpy.data.objects.remove(helper)
-        if mesh is not None and mesh.users == 0:
+        if isinstance(mesh, bpy.types.Mesh) and mesh.users == 0:
             bpy.data.meshes.remove(mesh)
 
 
 @persistent
-def _remove_orphaned_helpers(scene: bpy.types.Scene, _depsgraph=None) -> None:
+def _remove_orphaned_helpers(scene: bpy.types.Scene, _depsgraph: bpy.types.Depsgraph | None = None) -> None:
     """Helpers whose piece was deleted lose their parent: remove them, so nothing is left behind."""
-    for child in scene.collection.children:
-        if child.get(COLLECTION_KEY):
-            orphans = [obj for obj in child.objects if obj.parent is None and is_collision_helper(obj)]
-            if orphans:
-                _remove(orphans)
+    world = scene.rigidbody_world
+    if world is not None and world.collection is not None:
+        orphans = [obj for obj in world.collection.objects if obj.parent is None and is_collision_helper(obj)]
+        if orphans:
+            _remove(orphans)
 
 
 def register() -> None:

@@ -191,24 +191,20 @@ def test_compounds_made_mid_simulation_are_placed_in_every_run(together):
             assert np.abs(path[piece.name] - path[piece.name][0]).max() < 1e-3
 
 
-def test_helpers_are_invisible_children_in_the_world(scene):
+def test_helpers_live_only_in_the_world_out_of_every_view(scene):
     piece, helpers = channel_piece(scene, "AUTO")
     world = scene.rigidbody_world.collection
-    collection = collision_shapes.helper_collection(scene)
-    assert [c for c in scene.collection.children if c.get(collision_shapes.COLLECTION_KEY)] == [collection]
-    assert bpy.context.view_layer.layer_collection.children[collection.name].hide_viewport  # the eye
-    assert collection.hide_select and collection.hide_render and not collection.hide_viewport
-    assert not [o for o in scene.collection.objects if collision_shapes.is_collision_helper(o)]
+    assert world not in scene.collection.children_recursive  # no row in the outliner's View Layer
+    assert not [o for o in scene.collection.all_objects if collision_shapes.is_collision_helper(o)]
     assert sorted(h.name for h in helpers) == [f"Channel.hull.{n:02d}" for n in range(1, len(helpers) + 1)]
     for helper in helpers:
         assert helper.parent is piece
         assert helper[HELPER_KEY] == piece.name
-        assert set(helper.users_collection) == {collection, world}
+        assert list(helper.users_collection) == [world]
         assert collision_shapes.is_collision_helper(helper)
-        assert helper.name in world.objects
-        assert helper.name in bpy.context.view_layer.objects  # Blender places it only then
-        assert helper.hide_render and helper.hide_select and not helper.hide_viewport
-        assert not helper.visible_get()  # hidden, yet the ball test above collides with it
+        assert helper.name not in bpy.context.view_layer.objects  # yet the ball tests above collide with it
+        assert helper.hide_render and helper.hide_select
+        assert not helper.visible_get()
         assert len(helper.data.polygons) == 0 and len(helper.data.edges) == 0
         assert 4 <= len(helper.data.vertices) <= MAX_HULL_POINTS
         np.testing.assert_allclose(np.array(helper.matrix_world), np.array(piece.matrix_world), atol=1e-6)
@@ -277,8 +273,8 @@ def test_compound_survives_save_and_reload(scene, tmp_path):
 # -- convex and big pieces -----------------------------------------------------
 
 
-def dense_box(size: float = 0.4, per_side: int = 40) -> MeshData:
-    """A box whose sides carry many vertices (320 in all), so its reduced hull goes into a helper."""
+def dense_box(size: float = 0.4, per_side: int = 140) -> MeshData:
+    """A box whose sides carry many vertices (1,120 in all), so its reduced hull goes into a helper."""
     t = np.linspace(-0.5, 0.5, per_side, endpoint=False)
     side = np.column_stack([t, np.full(per_side, -0.5)])
     square = np.concatenate([side, side[:, ::-1] * [-1, 1], -side, side[:, ::-1] * [1, -1]])
@@ -302,6 +298,28 @@ def test_box_piece_rests_on_the_ground_without_jitter(scene, time_scale, make, h
     assert max(heights) <= 0.05 + 1e-6  # never above where it was dropped from
 
 
+def test_a_tilted_box_piece_lands_on_its_corner_without_sinking(scene):
+    # Blender's embedded 4 cm margin rounds a hull's edges: this box's corner went 23 mm into the ground.
+    data, _center = centered(primitives.cube(0.5))
+    piece = new_object(scene, "Box", data, (0.0, 0.0, 1.0))
+    piece.rotation_euler = (0.3, 0.5, 0.0)
+    add_body(scene, piece).mass = 5.0
+    assert setup_collision(scene, piece, data, "AUTO") == []
+    assert piece.rigid_body.use_margin and piece.rigid_body.collision_margin == 0.0
+    heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
+    assert min(heights) > -0.002
+    assert abs(heights[-1]) < 0.001
+
+
+def test_a_margin_the_artist_set_is_kept(scene):
+    data, _center = centered(primitives.cube(0.5))
+    piece = new_object(scene, "Box", data, (0.0, 0.0, 1.0))
+    body = add_body(scene, piece)
+    body.use_margin, body.collision_margin = True, 0.01
+    setup_collision(scene, piece, data, "AUTO")
+    assert body.use_margin and body.collision_margin == pytest.approx(0.01)
+
+
 def play_frames(scene, first: int, last: int):
     for frame in range(first, last + 1):
         scene.frame_set(frame)
@@ -316,12 +334,14 @@ def test_big_half_sphere_gets_a_hull_of_a_few_hundred_points(scene):
     add_body(scene, piece).mass = 10.0
     helpers = setup_collision(scene, piece, data, "AUTO")
     assert len(helpers) == 1
-    assert len(helpers[0].data.vertices) <= MAX_HULL_POINTS
+    # The corners of the reduced hull's faces pushed out: at most 2 per face, 2 faces per point.
+    assert len(helpers[0].data.vertices) <= 4 * MAX_HULL_POINTS
     # With a compound Bullet never reads the piece's own 166k vertices.
     assert piece.rigid_body.collision_shape == "COMPOUND"
     heights = np.array([lowest_point(piece, data) for _ in play_frames(scene, 1, 120)])
-    # It rocks on its round side; the reduced hull is inscribed, so that side sinks by the hull's sagitta.
-    assert ((-0.006 < heights[-20:]) & (heights[-20:] < 0.002)).all()
+    # It rocks on its round side. Its hull holds every vertex (an inscribed one sank 6 mm), and lies outside
+    # the side by less than the reduced hull's sagitta.
+    assert ((-0.001 < heights[-20:]) & (heights[-20:] < 0.006)).all()
 
 
 def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):
@@ -331,7 +351,8 @@ def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):
     helpers = setup_collision(scene, piece, data, "CONVEX_HULL")
     assert len(helpers) == 1 and piece.rigid_body.collision_shape == "COMPOUND"
     heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
-    assert -0.012 < heights[-1] < 0.002
+    # Its hull holds every vertex: it rests on it, lifted by at most the reduced hull's sagitta (2.4 % of 0.5 m).
+    assert -0.001 < heights[-1] < 0.012
 
 
 def test_a_concave_piece_gets_at_most_eight_helpers_and_covers_its_hole(scene):
@@ -470,7 +491,8 @@ def test_an_open_piece_collides_as_one_hull(scene):
     add_body(scene, piece)
     assert len(setup_collision(scene, piece, data, "AUTO")) == 1  # its signed volume says nothing of its shape
     heights = [lowest_point(piece, data) for _ in play_frames(scene, 1, 60)]
-    assert -0.012 < heights[-1] < 0.002
+    # Its hull holds every vertex: it rests on it, lifted by at most the reduced hull's sagitta (2.4 % of 0.5 m).
+    assert -0.001 < heights[-1] < 0.012
 
 
 def test_suzanne_shattered_gets_few_helpers_out_of_sight(scene, registered_addon):
@@ -482,6 +504,6 @@ def test_suzanne_shattered_gets_few_helpers_out_of_sight(scene, registered_addon
     per_piece = [len(collision_shapes.collision_helpers(p)) for p in pieces]
     assert max(per_piece) <= collision_shapes.MAX_HELPERS
     assert sum(per_piece) == len(helpers) < len(pieces)  # open pieces collide as one hull, most with no helper
-    collection = collision_shapes.helper_collection(scene)
-    assert all(collection in h.users_collection and not h.visible_get() for h in helpers)
-    assert not [o for o in scene.collection.objects if collision_shapes.is_collision_helper(o)]
+    world = scene.rigidbody_world.collection
+    assert all(list(h.users_collection) == [world] and not h.visible_get() for h in helpers)
+    assert not [o for o in scene.collection.all_objects if collision_shapes.is_collision_helper(o)]
