@@ -20,6 +20,7 @@ from mesh_checks import (
     slice_problems,
     unwelded,
 )
+from strategies import triangulated
 
 from blade_slice.core.mesh.mass import mass_properties
 from blade_slice.core.mesh.mesh_data import MeshData
@@ -144,6 +145,26 @@ def test_torus_cut_across_its_ring_caps_two_discs():
     for half, caps in halves(result):
         assert half.face_sizes[caps].tolist() == [minor, minor]
         np.testing.assert_allclose(face_area(half)[caps], regular_polygon_area(minor, small), rtol=1e-12)
+
+
+def test_annulus_whose_bridge_runs_along_an_edge_the_half_has_on_the_plane_is_bridged_elsewhere():
+    # A triangulated torus cut along one of its diagonals: both triangles at the diagonal lie above the plane,
+    # so the upper half touches its cap along that edge, just where the hole's rightmost bridge would run.
+    # The bridge starts at the hole's next corner instead; a hole with one bridge became a face of its own,
+    # facing into the half (found by Hypothesis).
+    mesh = triangulated(torus(6, 5, 1.0, 0.5))
+    a, b = mesh.positions[16], mesh.positions[17]
+    normal = np.cross(b - a, (0.0, 1.0, 0.0))
+    assert [sorted(e) for e in mesh.edges.tolist()].count([16, 17]) == 1
+    result = checked_slice(mesh, a, normal)
+    assert result.cap_loops == 2
+    areas = [cap_area(half, caps) for half, caps in halves(result)]
+    assert areas[0] == pytest.approx(areas[1], rel=1e-12)
+    for sign, (half, caps) in zip((1, -1), halves(result)):
+        assert len(caps) >= 2
+        vectors = face_normals_area_weighted(half)[caps]
+        assert (vectors @ (-sign * normal) > 0).all()
+        assert is_closed_manifold(half)
 
 
 @pytest.mark.parametrize("shape", ["BOX", "SPHERE"])

@@ -392,40 +392,42 @@ def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, in
     segments = _Segments(xy, xy[following], nodes, nodes[following])
     bridges: list[tuple[int, int]] = []
     joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(segments.node_a.tolist(), segments.node_b.tolist())}
-    holes = [(start, xy[start:end]) for start, end in zip(offsets[1:-1].tolist(), offsets[2:].tolist())]
+    holes = [(start, end, xy[start:end]) for start, end in zip(offsets[1:-1].tolist(), offsets[2:].tolist())]
     for mirror in (1.0, -1.0):
         # Right bridges from the hole reaching furthest right first, then the mirror image.
-        for start, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
-            corner = start + int(np.argmax(mirror * hole_xy[:, 0]))
-            # Where another loop touches the hole at this corner, the ray may run into that loop; the
-            # loops are joined there already, and that loop's own bridges serve both.
-            touching = np.flatnonzero(nodes == nodes[corner])
-            touching = touching[touching != corner]
-            ray_end = xy[corner] + np.array([mirror, 0.0])
-            if len(touching) and not _locally_inside(xy, preceding, following, ray_end, touching).all():
-                continue
-            blocked = partners.get(int(nodes[corner]), [])
+        for start, end, hole_xy in sorted(holes, key=lambda h: -(mirror * h[2][:, 0]).max()):
+            # From the hole's corner furthest that way; where an edge the half has on the plane blocks its
+            # bridge, from the next one: a hole left with one bridge would be filled as a face of its own.
+            for corner in (start + np.argsort(-mirror * hole_xy[:, 0], kind="stable")).tolist():
+                # Where another loop touches the hole at this corner, the ray may run into that loop; the
+                # loops are joined there already, and that loop's own bridges serve both.
+                touching = np.flatnonzero(nodes == nodes[corner])
+                touching = touching[touching != corner]
+                ray_end = xy[corner] + np.array([mirror, 0.0])
+                if len(touching) and not _locally_inside(xy, preceding, following, ray_end, touching).all():
+                    break
+                blocked = partners.get(int(nodes[corner]), [])
 
-            def allowed(ids, corner=corner, blocked=blocked):
-                """Corners that may be the other end: not at the hole's corner, not joined to it on the plane
-                already, and with the bridge leaving them into the region (earcut's sector test)."""
-                ok = nodes[ids] != nodes[corner]
-                if blocked:
-                    ok &= ~np.isin(nodes[ids], blocked)
-                return ok & _locally_inside(xy, preceding, following, xy[corner], ids)
+                def allowed(ids, corner=corner, blocked=blocked, start=start, end=end):
+                    """Corners that may be the other end: not on the hole itself, not joined to it on the plane
+                    already, and with the bridge leaving them into the region (earcut's sector test)."""
+                    ok = (nodes[ids] != nodes[corner]) & ((ids < start) | (ids >= end))
+                    if blocked:
+                        ok &= ~np.isin(nodes[ids], blocked)
+                    return ok & _locally_inside(xy, preceding, following, xy[corner], ids)
 
-            target = _visible_vertex(corner, np.array([mirror, 1.0]), xy, segments, allowed)
-            if target is None:
-                continue
-            # Two holes side by side can pick the same bridge from both ends, and a hole
-            # touching another loop at a vertex can pick that loop's edge there; these
-            # vertices are joined already.
-            key = (min(int(nodes[corner]), int(nodes[target])), max(int(nodes[corner]), int(nodes[target])))
-            if key in joined_pairs:
-                continue
-            joined_pairs.add(key)
-            bridges.append((corner, target))
-            segments = segments.plus(xy[corner], xy[target], nodes[corner], nodes[target])
+                target = _visible_vertex(corner, np.array([mirror, 1.0]), xy, segments, allowed)
+                if target is None:
+                    continue
+                # Two holes side by side can pick the same bridge from both ends, and a hole
+                # touching another loop at a vertex can pick that loop's edge there; these
+                # vertices are joined already.
+                key = (min(int(nodes[corner]), int(nodes[target])), max(int(nodes[corner]), int(nodes[target])))
+                if key not in joined_pairs:
+                    joined_pairs.add(key)
+                    bridges.append((corner, target))
+                    segments = segments.plus(xy[corner], xy[target], nodes[corner], nodes[target])
+                break
     return bridges
 
 
