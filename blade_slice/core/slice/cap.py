@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..mesh.ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
+from .extended_ids import new_cap_edge
 from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
 
 # How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
@@ -66,7 +67,8 @@ def mark_rims(halves: list[OnPlaneEdges]) -> None:
 
 @dataclass
 class CapFaces:
-    """Cap faces as flat arrays; edge ids < 0 are new edges, `-1 - k` being `new_edges[k]`.
+    """Cap faces as flat arrays; an edge is an extended edge or a new one, `extended_ids.new_cap_edge(k)`
+    being `new_edges[k]`.
 
     New edges are the bridges into holes and, where the half is split at a seam
     along the cut, the cap's own edges beside the side faces' ones.
@@ -229,7 +231,7 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
     face_edges = np.empty(len(key), dtype=np.int64)
     face_edges[known] = edges.edge[first[at[known]]]
     new_keys, new_index = np.unique(key[~known], return_inverse=True)
-    face_edges[~known] = -1 - new_index.reshape(-1)
+    face_edges[~known] = new_cap_edge(new_index.reshape(-1))
     along_outline = joined.edges[~known] >= 0
     return CapFaces(
         vertices=joined.vertices.astype(np.int64),

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mesh.ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
+from .extended_ids import ExtendedEdges, ExtendedVertices
 from .loops import split_at_repeats, trace_loops, winding_numbers
 from .plane_basis import plane_basis
 
@@ -62,10 +63,10 @@ class CutContext:
     normal: np.ndarray  # unit plane normal
 
     def element_vertices(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
-        """Vertex index of each element; crossing vertices follow the V original ones."""
+        """Extended vertex of each element."""
         orig = self.corner_verts[corner].astype(np.int64)
         rank = self.cut_rank[self.corner_edges[corner]]
-        return np.where(crossing, len(self.positions) + rank, orig)
+        return np.where(crossing, ExtendedVertices(len(self.positions)).crossing(rank), orig)
 
     def element_positions(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
         pts = self.positions[self.corner_verts[corner]]
@@ -283,16 +284,11 @@ def _concatenate(parts: list[Pieces]) -> Pieces:
     )
 
 
-def piece_edge_ids(ctx: CutContext, pieces: Pieces, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The edge from each piece element to the next, in the extended edge numbering.
-
-    Extended edges: original edges `[0, E)`, then for the k-th crossed edge its
-    half at its first vertex `E + k` and at its second vertex `E + K + k`, then
-    the chords the plane draws through faces `E + 2K + j`. Returns the ids, the
-    chords' vertex pairs, and each element's vertex.
-    """
-    E = len(edges)
-    K = len(ctx.crossing_positions)
+def piece_edge_ids(
+    ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The extended edge from each piece element to the next (`extended_ids`), the chords' pairs of extended
+    vertices, and each element's extended vertex."""
     c = pieces.corner
     x = pieces.crossing
     nxt = next_corners(pieces.offsets)
@@ -302,49 +298,47 @@ def piece_edge_ids(ctx: CutContext, pieces: Pieces, edges: np.ndarray) -> tuple[
     vert = ctx.element_vertices(c, x)
     vi, vj = vert, vert[nxt]
     follows = cj == ctx.next_corner(c, np.repeat(pieces.face, np.diff(pieces.offsets)))
-    first_half = np.where(edges[e, 0] == ctx.corner_verts[c], E + rank, E + K + rank)
-    second_half = np.where(edges[e, 0] == ctx.corner_verts[cj], E + rank, E + K + rank)
-    ids = np.full(len(c), -1, dtype=np.int64)
     into_crossing = ~x & xj & (cj == c)
     out_of_crossing = x & ~xj & follows
     whole = ~x & ~xj & follows & (rank < 0)
-    ids[into_crossing] = first_half[into_crossing]
-    ids[out_of_crossing] = second_half[out_of_crossing]
-    ids[whole] = e[whole]
+    edge_ids = np.full(len(c), -1, dtype=np.int64)
+    edge_ids[into_crossing] = ids.half_at(rank, edges[e, 0] == ctx.corner_verts[c])[into_crossing]
+    edge_ids[out_of_crossing] = ids.half_at(rank, edges[e, 0] == ctx.corner_verts[cj])[out_of_crossing]
+    edge_ids[whole] = e[whole]
 
-    chord = ids < 0
-    span = len(ctx.positions) + K + 1
+    chord = edge_ids < 0
+    span = len(ctx.positions) + ids.K + 1
     unique_keys, inverse = np.unique(pair_keys(vi[chord], vj[chord], span), return_inverse=True)
     chord_verts = pairs_of_keys(unique_keys, span)
-    ids[chord] = E + 2 * K + inverse.reshape(-1)
+    edge_ids[chord] = ids.chord(inverse.reshape(-1))
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.
-    ids, chord_verts = _reuse_existing(ids, chord_verts, edges, ctx.side, E, K, len(ctx.positions))
-    return ids, chord_verts, vert
+    edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
+    return edge_ids, chord_verts, vert
 
 
-def _reuse_existing(ids, chord_verts, edges, side, E, K, V):
+def _reuse_existing(edge_ids, chord_verts, edges, side, ids: ExtendedEdges, V: int):
     if not len(chord_verts):
-        return ids, chord_verts.reshape(0, 2)
-    both_orig = (chord_verts < V).all(axis=1)
+        return edge_ids, chord_verts.reshape(0, 2)
+    both_orig = ~ExtendedVertices(V).is_crossing(chord_verts).any(axis=1)
     if not both_orig.any():
-        return ids, chord_verts
+        return edge_ids, chord_verts
     flat = (side[edges[:, 0]] == 0) & (side[edges[:, 1]] == 0)
     flat_ids = np.flatnonzero(flat)
     if not len(flat_ids):
-        return ids, chord_verts
-    span = V + K + 1
+        return edge_ids, chord_verts
+    span = V + ids.K + 1
     flat_keys = pair_keys(edges[flat_ids, 0], edges[flat_ids, 1], span)
     order = np.argsort(flat_keys)
     chord_keys = pair_keys(chord_verts[:, 0], chord_verts[:, 1], span)
     pos = np.clip(np.searchsorted(flat_keys[order], chord_keys), 0, len(order) - 1)
     existing = both_orig & (flat_keys[order][pos] == chord_keys)
     if not existing.any():
-        return ids, chord_verts
+        return edge_ids, chord_verts
     # Renumber: existing chords point at the original edge, the rest close up.
     new_index = np.cumsum(~existing) - 1
-    target = np.where(existing, flat_ids[order][pos], E + 2 * K + new_index)
-    chord_mask = ids >= E + 2 * K
-    ids = ids.copy()
-    ids[chord_mask] = target[ids[chord_mask] - (E + 2 * K)]
-    return ids, chord_verts[~existing]
+    target = np.where(existing, flat_ids[order][pos], ids.chord(new_index))
+    chord_mask = ids.is_chord(edge_ids)
+    edge_ids = edge_ids.copy()
+    edge_ids[chord_mask] = target[ids.chord_index(edge_ids[chord_mask])]
+    return edge_ids, chord_verts[~existing]

@@ -1,0 +1,149 @@
+"""Every attribute of the input onto one half, with one carrier per domain.
+
+Each carrier works out once, on the first attribute of its domain, where the half's elements of that
+domain come from; then each attribute's values are gathered or blended in the order the elements
+were made (`half_mesh`): kept elements, then the cut's new ones, then the caps'.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..mesh.mesh_data import Attribute, MeshData
+from .attribute_transfer import blend, defaults
+from .cap_options import CapOptions
+from .gather import rows
+from .half_mesh import HalfSources
+from .layout import CutLayout
+
+
+def carry_attributes(layout: CutLayout, sources: HalfSources, options: CapOptions, out: MeshData) -> None:
+    """Give `out`, half `sources.h` of the cut, every attribute of the input mesh; cap faces get the
+    cap material, added as `material_index` when the mesh has none and it is not 0."""
+    carriers: dict[str, _Carrier] = {}
+    for name, attr in layout.mesh.attributes.items():
+        if attr.domain not in carriers:
+            carriers[attr.domain] = _CARRIERS[attr.domain](layout, sources, options)
+        out.attributes[name] = attr.with_data(carriers[attr.domain].values(name, attr))
+    n_cap = sources.cap_count
+    if n_cap and "material_index" not in layout.mesh.attributes and options.material_index:
+        material = np.zeros(out.num_faces, dtype=np.int32)
+        material[out.num_faces - n_cap :] = options.material_index
+        out.add_attribute("material_index", "FACE", material, "INT")
+
+
+class _Carrier(Protocol):
+    def values(self, name: str, attr: Attribute) -> np.ndarray: ...
+
+
+class _PointCarrier:
+    """Kept vertices, then the crossings, blended along their edges."""
+
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
+        edges = layout.mesh.edges[layout.crossings.edges]
+        self.kept = sources.kept.vertices[: layout.vertex_ids.V]
+        self.a, self.b, self.t = edges[:, 0], edges[:, 1], layout.crossings.t
+
+    def values(self, name: str, attr: Attribute) -> np.ndarray:
+        return np.concatenate([rows(attr.data, self.kept), blend(attr, self.a, self.b, self.t)])
+
+
+class _EdgeCarrier:
+    """Kept edges, then the halves of crossed edges (their edge's values), then chords and new cap edges."""
+
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
+        kept, cut = sources.kept, layout.crossings.edges
+        self.kept, self.first_halves, self.second_halves = kept.edges, cut[kept.first_halves], cut[kept.second_halves]
+        self.new = int(kept.chords.sum()) + sources.new_edge_count
+
+    def values(self, name: str, attr: Attribute) -> np.ndarray:
+        data = attr.data
+        return np.concatenate(
+            [rows(data, self.kept), data[self.first_halves], data[self.second_halves], defaults(attr, self.new)]
+        )
+
+
+class _FaceCarrier:
+    """Whole faces, then the pieces (their face's values), then caps: defaults, with the cap material."""
+
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
+        self.faces, self.piece_faces, self.caps = sources.faces, sources.pieces.face, sources.cap_count
+        self.material_index = options.material_index
+
+    def values(self, name: str, attr: Attribute) -> np.ndarray:
+        data = np.concatenate([rows(attr.data, self.faces), attr.data[self.piece_faces], defaults(attr, self.caps)])
+        if name == "material_index":
+            data[len(data) - self.caps :] = self.material_index
+        return data
+
+
+class _CornerCarrier:
+    """Corners of whole faces, then the pieces' (crossings blend the corners of their edge), then caps':
+    the cap projection in the UV maps that get it, a point of the side's UVs in the others (each cap face
+    collapses onto its first corner's, covering no area), the cap's normal in custom normals, and the side
+    face's value at that vertex in everything else."""
+
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
+        self.layout, self.options, self.caps = layout, options, sources.caps
+        self.corners = sources.corners
+        pieces = sources.pieces
+        self.pieces = self._elements(pieces.corner, pieces.crossing, np.repeat(pieces.face, np.diff(pieces.offsets)))
+        caps = sources.caps
+        self.cap = self._elements(caps.source_corner, caps.source_crossing) if caps is not None else None
+        self.cap_normal = -sources.h * layout.sides.normal
+        self._projected: np.ndarray | None = None  # every UV map gets the same projection
+
+    def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> _Elements:
+        c = corner[crossing]
+        nxt = self.layout.ctx.next_corner(c, None if faces is None else faces[crossing])
+        dist, corner_verts = self.layout.sides.distance, self.layout.mesh.corner_verts
+        da, db = dist[corner_verts[c]], dist[corner_verts[nxt]]
+        return _Elements(corner, crossing, c, nxt, da / (da - db))
+
+    def values(self, name: str, attr: Attribute) -> np.ndarray:
+        return np.concatenate([rows(attr.data, self.corners), self.pieces.values(attr), self._cap_values(name, attr)])
+
+    def _cap_values(self, name: str, attr: Attribute) -> np.ndarray:
+        caps = self.caps
+        if caps is None or self.cap is None:
+            return defaults(attr, 0)
+        if attr.is_uv_map and name in self.options.uv_maps:
+            if self._projected is None:
+                self._projected = self.options.uvs(self.layout.extended_positions(caps.vertices), self.cap_normal)
+            return self._projected.astype(attr.data.dtype)
+        if attr.is_uv_map:
+            first_corners = np.repeat(caps.offsets[:-1], np.diff(caps.offsets))
+            return self.cap.values(attr)[first_corners]
+        if attr.is_normal:
+            return np.broadcast_to(self.cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
+        return self.cap.values(attr)
+
+
+@dataclass(frozen=True)
+class _Elements:
+    """Piece or cap corners as elements of the input's faces (`face_split`), ready to blend."""
+
+    corner: np.ndarray
+    crossing: np.ndarray
+    crossing_corner: np.ndarray  # corners whose edge the crossing elements lie on
+    next_corner: np.ndarray  # the other corner of that edge
+    t: np.ndarray  # where along the edge, from `crossing_corner`
+
+    def values(self, attr: Attribute) -> np.ndarray:
+        """Corner attribute values at the elements: crossings blend the two corners of their edge."""
+        values = attr.data[self.corner]
+        if len(self.crossing_corner):
+            values[self.crossing] = blend(attr, self.crossing_corner, self.next_corner, self.t)
+        return values
+
+
+_CARRIERS: dict[str, Callable[[CutLayout, HalfSources, CapOptions], _Carrier]] = {
+    "POINT": _PointCarrier,
+    "EDGE": _EdgeCarrier,
+    "FACE": _FaceCarrier,
+    "CORNER": _CornerCarrier,
+}

@@ -1,0 +1,51 @@
+"""What a cut's caps get besides their shape: material, and the UV projection and which maps get it."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mesh.mesh_data import MeshData
+from .plane_basis import plane_basis
+
+CAP_UV_MODES = ("BOUNDS", "WORLD")
+
+
+@dataclass(frozen=True)
+class CapOptions:
+    enabled: bool
+    material_index: int
+    uv_mode: str  # one of CAP_UV_MODES
+    uv_size: float
+    uv_matrix: np.ndarray  # 4x4 mesh to world
+    uv_normal_matrix: np.ndarray  # 3x3: normals to world, the inverse transpose
+    uv_maps: frozenset  # UV maps that get the cap projection
+
+    def uvs(self, positions: np.ndarray, cap_normal: np.ndarray) -> np.ndarray:
+        """Planar projection of cap corners at `positions` in world space, in the frame of its world normal."""
+        m = self.uv_matrix
+        p = positions @ m[:3, :3].T + m[:3, 3]
+        world_normal = self.uv_normal_matrix @ cap_normal
+        e1, e2 = plane_basis(world_normal / np.linalg.norm(world_normal))
+        uv = np.stack([p @ e1, p @ e2], axis=1) / self.uv_size
+        if self.uv_mode == "BOUNDS":
+            lo = uv.min(axis=0)
+            extent = float((uv.max(axis=0) - lo).max())
+            uv = (uv - lo) / (extent if extent > 0 else 1.0)
+        return uv
+
+
+def projected_uv_maps(mesh: MeshData, names: Iterable[str] | None) -> frozenset:
+    """The UV maps that get the cap projection: those `names` (all the mesh's UV maps when None)."""
+    uv_maps = {name for name, attr in mesh.attributes.items() if attr.is_uv_map}
+    if names is None:
+        return frozenset(uv_maps)
+    names = [names] if isinstance(names, str) else list(names)
+    unknown = [name for name in names if name not in uv_maps]
+    if unknown:
+        raise ValueError(
+            f"cap_uv_maps names {unknown}, which the mesh does not have as UV maps (it has {sorted(uv_maps)})"
+        )
+    return frozenset(names)

@@ -1,0 +1,83 @@
+"""The geometry and topology of one half: its whole faces first, then its pieces of the crossed faces,
+then its caps; and where each of its elements comes from."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mesh.mesh_data import MeshData
+from ..mesh.ragged import offsets_from_sizes
+from .cap import CapFaces
+from .extended_ids import cap_edges_in_half
+from .face_split import Pieces
+from .gather import mapped, rows
+from .kept import Kept
+from .layout import CutLayout
+
+
+@dataclass(frozen=True)
+class HalfSources:
+    """Where the elements of one half come from."""
+
+    h: int  # its side: 1 upper, -1 lower
+    kept: Kept
+    faces: np.ndarray  # per mesh face: kept whole
+    corners: np.ndarray  # per mesh corner: of a face kept whole
+    pieces: Pieces  # its pieces of the crossed faces, in order
+    caps: CapFaces | None  # its cap faces, after the pieces; None when it has none
+
+    @property
+    def cap_count(self) -> int:
+        return self.caps.count if self.caps is not None else 0
+
+    @property
+    def new_edge_count(self) -> int:
+        return len(self.caps.new_edges) if self.caps is not None else 0
+
+
+def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshData, HalfSources]:
+    """Half `h` without attributes, and where its elements come from."""
+    mesh, V, K = layout.mesh, layout.vertex_ids.V, layout.K
+    kept = Kept.of(h, layout)
+    faces = layout.whole[h]
+    corners = np.repeat(faces, layout.face_size or np.diff(mesh.face_offsets))
+    pieces = layout.pieces.select(h)
+    if layout.face_size:
+        offsets = np.arange(0, (np.count_nonzero(faces) + 1) * layout.face_size, layout.face_size, dtype=np.int32)
+    else:
+        offsets = offsets_from_sizes(np.diff(mesh.face_offsets)[faces]).astype(np.int32)
+    new_sizes = [np.diff(pieces.offsets)] + ([np.diff(caps.offsets)] if caps is not None else [])
+    offsets = np.concatenate([offsets, offsets[-1] + offsets_from_sizes(np.concatenate(new_sizes))[1:]])
+    cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
+    cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
+    corner_verts = mapped(
+        kept.vertex_map, [mesh.corner_verts[corners], layout.piece_verts[kept.piece_elements]], cap_verts
+    )
+    corner_edges = mapped(kept.edge_map, [mesh.corner_edges[corners], kept.piece_edges], cap_edges)
+
+    positions = np.concatenate(
+        [rows(mesh.positions, kept.vertices[:V]), layout.crossings.positions.astype(mesh.positions.dtype)]
+    )
+    new_edges = [rows(mesh.edges, kept.edges)]
+    if K:
+        ea, eb = mesh.edges[layout.crossings.edges, 0], mesh.edges[layout.crossings.edges, 1]
+        crossing = layout.vertex_ids.crossing(np.arange(K))
+        new_edges += [np.stack([ea, crossing], 1)[kept.first_halves], np.stack([crossing, eb], 1)[kept.second_halves]]
+    new_edges.append(layout.chord_verts[kept.chords])
+    if caps is not None and len(caps.new_edges):
+        new_edges.append(caps.new_edges)
+    edge_verts = mapped(kept.vertex_map, new_edges)
+    out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
+    return out, HalfSources(h, kept, faces, corners, pieces, caps)
+
+
+def cap_edges_of(sources: HalfSources) -> np.ndarray:
+    """The half's edges between its caps and its side faces."""
+    caps, kept = sources.caps, sources.kept
+    if caps is None:
+        return np.zeros(0, np.int64)
+    return np.concatenate([kept.edge_map[caps.boundary_edges], kept.edge_count + caps.boundary_new_edges]).astype(
+        np.int64
+    )

@@ -1,0 +1,65 @@
+"""What one half keeps of the extended edges and vertices, and the numbers they get in it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .gather import ranks
+from .layout import CutLayout
+
+
+@dataclass(frozen=True)
+class Kept:
+    edges: np.ndarray  # per mesh edge
+    first_halves: np.ndarray  # per crossed edge: its half at its first vertex, and at its second
+    second_halves: np.ndarray
+    chords: np.ndarray  # per chord
+    vertices: np.ndarray  # per extended vertex
+    vertex_map: np.ndarray  # extended vertex -> vertex of the half
+    edge_map: np.ndarray  # extended edge -> edge of the half
+    edge_count: int  # extended edges kept; new cap edges follow them
+    piece_elements: np.ndarray  # per piece element: in a piece of this half
+    piece_edges: np.ndarray  # extended edge from each of those elements to the next
+
+    @classmethod
+    def of(cls, h: int, layout: CutLayout) -> Kept:
+        side, mesh = layout.sides.side, layout.mesh
+        crossings, contact, pieces, ids = layout.crossings, layout.contact, layout.pieces, layout.edge_ids
+        smax, smin = crossings.edge_side_max, crossings.edge_side_min
+        in_plane = contact.in_plane_edges
+        edges = mesh.edges
+        # Edges on its side, and of the edges lying in the plane those its faces use
+        # (or none does: loose ones go to both).
+        edge_in = smin >= 0 if h > 0 else smax <= 0
+        used_here = np.zeros(ids.E, dtype=bool)
+        on_plane = layout.on_plane[h].edge
+        used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
+        edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
+        first_half_in = side[edges[crossings.edges, 0]] == h
+        second_half_in = side[edges[crossings.edges, 1]] == h
+        piece_elements = np.repeat(pieces.side == h, np.diff(pieces.offsets))
+        chord_in = np.zeros(len(layout.chord_verts), dtype=bool)
+        pe = layout.piece_edges[piece_elements]
+        chord_in[ids.chord_index(pe[ids.is_chord(pe)])] = True
+        ext_edge_in = np.concatenate([edge_in, first_half_in, second_half_in, chord_in])
+
+        vert_in = np.ones(layout.vertex_ids.V + layout.K, dtype=bool)
+        vert_in[: layout.vertex_ids.V] = side == h
+        touching = contact.touching_edges
+        vert_in[edges[touching[edge_in[touching]]].ravel()] = True
+        vert_in[layout.chord_verts[chord_in].ravel()] = True
+        vert_in[contact.loose_vertices] = True  # in no edge: they go to both halves
+        return cls(
+            edge_in,
+            first_half_in,
+            second_half_in,
+            chord_in,
+            vert_in,
+            ranks(vert_in),
+            ranks(ext_edge_in),
+            int(np.count_nonzero(ext_edge_in)),
+            piece_elements,
+            pe,
+        )

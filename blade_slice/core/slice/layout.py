@@ -1,0 +1,222 @@
+"""How one cut divides a mesh, worked out once and read by both halves: the crossed edges, the faces each
+half keeps whole, the crossed faces' pieces, and the edges on the plane that the caps follow."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mesh.mesh_data import MeshData
+from ..mesh.ragged import corners_of_faces, next_corner_of, next_corners, pair_keys
+from ..mesh.welding import position_classes
+from .cap import OnPlaneEdges, mark_rims
+from .extended_ids import ExtendedEdges, ExtendedVertices
+from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
+from .plane_sides import PlaneSides
+
+# Seam copies of a vertex are one position up to this fraction of the largest coordinate: 8 float32 steps.
+WELD_ROUNDING = 2.0**-20
+
+HALVES = (1, -1)  # upper, lower: the side of the plane each lies on
+
+
+@dataclass(frozen=True)
+class Crossings:
+    """The mesh edges the plane crosses, and where."""
+
+    edges: np.ndarray  # ids of the crossed edges; crossing k is extended vertex V + k
+    t: np.ndarray  # where along each, from its first vertex
+    positions: np.ndarray  # (K, 3) float64
+    rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1
+    edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
+    edge_side_min: np.ndarray
+
+    @classmethod
+    def of(cls, mesh: MeshData, sides: PlaneSides) -> Crossings:
+        edges = mesh.edges
+        edge_side = sides.side.take(edges, mode="clip")  # validated indices: skip the bounds check
+        side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
+        side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
+        ids = np.flatnonzero((side_max > 0) & (side_min < 0))
+        rank = np.full(mesh.num_edges, -1, dtype=np.int64)
+        rank[ids] = np.arange(len(ids))
+        ea, eb = edges[ids, 0], edges[ids, 1]
+        dist = sides.distance
+        t = dist[ea] / (dist[ea] - dist[eb])
+        pa = mesh.positions[ea].astype(np.float64)
+        return cls(ids, t, pa + t[:, None] * (mesh.positions[eb] - pa), rank, side_max, side_min)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Edges and vertices touching the plane: few, so the halves only look at them by index."""
+
+    touching_edges: np.ndarray  # mesh edges with a vertex on the plane
+    in_plane_edges: np.ndarray  # mesh edges with both
+    loose_in_plane: np.ndarray  # per in-plane edge: no face of either half uses it (it goes to both)
+    loose_vertices: np.ndarray  # vertices on the plane in no edge (they go to both halves)
+
+
+@dataclass(frozen=True)
+class CutLayout:
+    mesh: MeshData
+    sides: PlaneSides
+    face_size: int  # corners of every face when all have the same count, else 0
+    crossings: Crossings
+    ctx: CutContext
+    vertex_ids: ExtendedVertices
+    edge_ids: ExtendedEdges
+    whole: dict[int, np.ndarray]  # per half (1, -1): the faces it keeps whole
+    pieces: Pieces  # the crossed faces' pieces, of both halves
+    piece_edges: np.ndarray  # extended edge from each piece element to the next
+    piece_verts: np.ndarray  # extended vertex of each piece element
+    chord_verts: np.ndarray  # (chords, 2): the extended vertices each chord joins
+    on_plane: dict[int, OnPlaneEdges]  # per half: its directed edges on the plane, welded into nodes
+    contact: Contact
+
+    @property
+    def K(self) -> int:
+        """How many edges the plane crosses."""
+        return len(self.crossings.edges)
+
+    def extended_positions(self, ids: np.ndarray) -> np.ndarray:
+        """Positions (float64) of extended vertices."""
+        ids = np.asarray(ids, dtype=np.int64)
+        out = np.empty((len(ids), 3))
+        crossing = self.vertex_ids.is_crossing(ids)
+        out[~crossing] = self.mesh.positions[ids[~crossing]]
+        out[crossing] = self.crossings.positions[self.vertex_ids.crossing_index(ids[crossing])]
+        return out
+
+
+def lay_out(
+    mesh: MeshData, sides: PlaneSides, face_size: int, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray
+) -> CutLayout:
+    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax` (`flat`: both 0)."""
+    crossed = (fmax > 0) & (fmin < 0)
+    fo = mesh.face_offsets
+    crossings = Crossings.of(mesh, sides)
+    ctx = CutContext(
+        mesh.corner_verts,
+        mesh.corner_edges,
+        fo,
+        functools.partial(next_corner_of, fo),
+        sides.side,
+        crossings.rank,
+        mesh.positions,
+        crossings.positions,
+        sides.normal,
+    )
+    vertex_ids, edge_ids = ExtendedVertices(mesh.num_vertices), ExtendedEdges(mesh.num_edges, len(crossings.edges))
+    flat_lower = sides.flat_faces_to_lower(mesh, flat)
+    whole = {
+        1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
+        -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
+    }
+    pieces = split_faces(ctx, np.flatnonzero(crossed))
+    piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
+    touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
+    on_plane = {
+        h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
+        for h in HALVES
+    }
+    _weld_on_plane_vertices(mesh, sides.side, vertex_ids, list(on_plane.values()), crossings)
+    mark_rims(list(on_plane.values()))
+    contact = _contact(mesh, sides.side, on_plane, crossings)
+    return CutLayout(
+        mesh,
+        sides,
+        face_size,
+        crossings,
+        ctx,
+        vertex_ids,
+        edge_ids,
+        whole,
+        pieces,
+        piece_edges,
+        piece_verts,
+        chord_verts,
+        on_plane,
+        contact,
+    )
+
+
+def _on_plane_edges(
+    mesh: MeshData,
+    side: np.ndarray,
+    vertex_ids: ExtendedVertices,
+    h: int,
+    whole_mask: np.ndarray,
+    touching: np.ndarray,
+    pieces: Pieces,
+    piece_edges: np.ndarray,
+    piece_verts: np.ndarray,
+) -> OnPlaneEdges:
+    """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary."""
+    faces = touching[whole_mask[touching]]
+    corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
+    nxt = next_corner_of(mesh.face_offsets, corners, faces[face_of])
+    a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
+    flat_edge = (side[a] == 0) & (side[b] == 0)
+
+    element_mask = np.repeat(pieces.side == h, np.diff(pieces.offsets))
+    succ = next_corners(pieces.offsets)
+    crossing = vertex_ids.is_crossing(piece_verts)
+    on_plane_vertex = crossing | (side[np.where(crossing, 0, piece_verts)] == 0)
+    along = element_mask & on_plane_vertex & on_plane_vertex[succ]
+    start = np.concatenate([a[flat_edge], piece_verts[along]]).astype(np.int64)
+    end = np.concatenate([b[flat_edge], piece_verts[succ[along]]]).astype(np.int64)
+    return OnPlaneEdges(
+        start=start,
+        end=end,
+        edge=np.concatenate([mesh.corner_edges[corners[flat_edge]], piece_edges[along]]).astype(np.int64),
+        end_corner=np.concatenate([nxt[flat_edge], pieces.corner[succ[along]]]).astype(np.int64),
+        end_crossing=np.concatenate([np.zeros(int(flat_edge.sum()), bool), pieces.crossing[succ[along]]]),
+        start_node=start,  # until welded
+        end_node=end,
+    )
+
+
+def _weld_on_plane_vertices(
+    mesh: MeshData, side: np.ndarray, vertex_ids: ExtendedVertices, joined: list[OnPlaneEdges], crossings: Crossings
+) -> None:
+    """Give every vertex on the plane a node: one per point of the cut's outline.
+
+    Seam copies meet only by position, so the mesh's own vertices that matter (those on the plane, and the
+    ends of the crossed edges) are welded by position, within float32 rounding; a vertex on the plane takes
+    its position's node, a crossing its edge's pair of positions. Crossings of two distinct edges stay
+    apart however close they are (the tiny loop round a vertex just off the plane keeps its shape), and so
+    do the ends of an edge on the plane however short it is: they are joined already.
+    """
+    V = vertex_ids.V
+    on_plane = np.flatnonzero(side == 0)
+    ends = mesh.edges[crossings.edges].astype(np.int64)
+    vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
+    pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
+    apart = np.searchsorted(vertices, pairs[~vertex_ids.is_crossing(pairs).any(axis=1)])
+    positions = mesh.positions[vertices]
+    reach = WELD_ROUNDING * float(np.abs(positions).max(initial=0.0))
+    position_of = vertices[position_classes(positions, reach, apart)]
+    a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
+    _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
+    ids = np.concatenate([on_plane, vertex_ids.crossing(np.arange(len(crossings.edges)))])
+    nodes = np.concatenate(
+        [position_of[np.searchsorted(vertices, on_plane)], vertex_ids.crossing(first[same_edge.reshape(-1)])]
+    )
+    for e in joined:
+        e.start_node, e.end_node = nodes[np.searchsorted(ids, e.start)], nodes[np.searchsorted(ids, e.end)]
+
+
+def _contact(mesh: MeshData, side: np.ndarray, on_plane: dict[int, OnPlaneEdges], crossings: Crossings) -> Contact:
+    side_max, side_min = crossings.edge_side_max, crossings.edge_side_min
+    touching = np.flatnonzero((side_max == 0) | (side_min == 0))
+    in_plane = touching[(side_max[touching] == 0) & (side_min[touching] == 0)]
+    referenced = np.zeros(mesh.num_edges, dtype=bool)
+    for edges in on_plane.values():
+        referenced[edges.edge[edges.edge < mesh.num_edges]] = True
+    on_plane_vertices = np.flatnonzero(side == 0)
+    in_an_edge = np.zeros(mesh.num_vertices, dtype=bool)
+    in_an_edge[mesh.edges[touching].ravel()] = True
+    return Contact(touching, in_plane, ~referenced[in_plane], on_plane_vertices[~in_an_edge[on_plane_vertices]])

@@ -1,0 +1,73 @@
+"""Which side of the plane each vertex and face of a mesh lies on."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mesh.mesh_data import MeshData
+from ..mesh.ragged import corners_of_faces, next_corner_of
+
+
+@dataclass(frozen=True)
+class PlaneSides:
+    """Each vertex's signed distance to the plane and its side: -1, +1, or 0 when it is closer than
+    `snap_distance` (it is then on the plane, distance 0)."""
+
+    point: np.ndarray
+    normal: np.ndarray  # unit
+    distance: np.ndarray
+    side: np.ndarray  # int8
+    snap_distance: float
+
+    @classmethod
+    def of(cls, positions: np.ndarray, point: np.ndarray, normal: np.ndarray, tolerance: float) -> PlaneSides:
+        """`tolerance` is a fraction of the mesh's extent along the normal."""
+        distance = positions @ normal - float(point @ normal) if len(positions) else np.zeros(0)
+        snap_distance = tolerance * _size(positions, distance)
+        distance[np.abs(distance) <= snap_distance] = 0.0
+        return cls(point, normal, distance, np.sign(distance).astype(np.int8), snap_distance)
+
+    def face_range(self, mesh: MeshData, face_size: int) -> tuple[np.ndarray, np.ndarray]:
+        """Highest and lowest vertex side of every face; `face_size` is the faces' corner count when all
+        have the same, else 0."""
+        if not mesh.num_faces:
+            return np.zeros(0, np.int8), np.zeros(0, np.int8)
+        corner_side = self.side.take(mesh.corner_verts, mode="clip")  # validated indices: skip the bounds check
+        if face_size:
+            # All faces the same size (a triangulated or all-quad mesh): columns beat reduceat.
+            grid = corner_side.reshape(-1, face_size)
+            hi, lo = grid[:, 0].copy(), grid[:, 0].copy()
+            for k in range(1, face_size):
+                np.maximum(hi, grid[:, k], out=hi)
+                np.minimum(lo, grid[:, k], out=lo)
+            return hi, lo
+        starts = mesh.face_offsets[:-1]
+        return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+
+    def flat_faces_to_lower(self, mesh: MeshData, flat: np.ndarray) -> np.ndarray:
+        """Of the faces lying in the plane (`flat`), those that bound the lower half: a face lying in the
+        plane bounds the half it faces away from, so one facing +normal tops the lower half."""
+        result = np.zeros(mesh.num_faces, dtype=bool)
+        faces = np.flatnonzero(flat)
+        if not len(faces):
+            return result
+        corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
+        p = mesh.positions[mesh.corner_verts[corners]].astype(np.float64)
+        q = mesh.positions[mesh.corner_verts[next_corner_of(mesh.face_offsets, corners, faces[face_of])]]
+        area_vectors = np.zeros((len(faces), 3))
+        np.add.at(area_vectors, face_of, np.cross(p, q))
+        result[faces] = area_vectors @ self.normal >= 0
+        return result
+
+
+def _size(positions: np.ndarray, dist: np.ndarray) -> float:
+    """The mesh's extent along the normal, which snapping is relative to; for a mesh lying in the
+    plane, its largest coordinate range. (Whole columns of a (V, 3) array reduce slowly.)"""
+    if not len(dist):
+        return 1e-30
+    extent = float(np.ptp(dist))
+    if extent <= 0.0:
+        extent = float(np.ptp(positions))
+    return max(extent, 1e-30)
