@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh.mass import _triangle_vertices
+from ..mesh.mass import fan_vertices
 from ..mesh.mesh_data import MeshData
 
 # A fixed oblique ray direction: rays along it rarely graze an edge or a vertex of a modelled mesh.
@@ -27,7 +27,7 @@ def is_closed(mesh: MeshData) -> bool:
 def inside(mesh: MeshData, points: np.ndarray) -> np.ndarray:
     """For each point, whether it lies inside the closed `mesh` (ray parity along one fixed direction)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    a, b, c = (mesh.positions[v].astype(np.float64) for v in _triangle_vertices(mesh))
+    a, b, c = (mesh.positions[v].astype(np.float64) for v in fan_vertices(mesh))
     # Rotate so the ray is +z; then a crossing is a 2D point-in-triangle test and a height test.
     basis = _ray_basis()
     a, b, c, p = a @ basis, b @ basis, c @ basis, points @ basis

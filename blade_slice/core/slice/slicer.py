@@ -13,15 +13,17 @@ attributes (`attribute_carriers`).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData, check_material_index, check_tolerance
-from ..mesh.transforms import at_unit_scale
+from ..mesh.transforms import at_unit_scale, unit_exponent
 from .attribute_carriers import carry_attributes
 from .cap import build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
+from .cut_volumes import CutVolumes
 from .half_mesh import build_half, cap_edges_of
 from .layout import CutLayout, lay_out
 from .nonplanar import Fans, faces_to_fan, fanned
@@ -54,10 +56,20 @@ class SliceResult:
     lower_open_chains: int = 0
 
     lower_built: bool = True  # False when the cut was asked for the upper half alone (`keep="UPPER"`)
+    volumes: CutVolumes | None = field(default=None, repr=False, compare=False)  # None: a miss
 
     @property
     def missed(self) -> bool:
         return self.upper.is_empty() or (self.lower_built and self.lower.is_empty())
+
+    def volume_and_center(self, side: int) -> tuple[float, np.ndarray]:
+        """The signed volume and centre of mass of the upper half (`side` 1) or the lower (-1), worked out
+        from the cut on first use (`cut_volumes`); for a closed half, `core.mesh.mass.volume_and_center`'s."""
+        if side not in (1, -1):
+            raise ValueError(f"side must be 1 (upper) or -1 (lower), got {side!r}")
+        if self.volumes is None:
+            return volume_and_center(self.upper if side > 0 else self.lower)
+        return self.volumes.of(side)
 
 
 def slice_mesh(
@@ -114,7 +126,7 @@ def slice_mesh(
     if keep not in KEEP_MODES:
         raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
     mesh.validate()
-    return _slice_at_unit_scale(
+    result = _slice_at_unit_scale(
         mesh,
         nearest_plane_point(mesh.positions, point, normal),
         normal,
@@ -127,6 +139,9 @@ def slice_mesh(
         cap_uv_maps=cap_uv_maps,
         both=keep == "BOTH",
     )
+    if result.volumes is not None:  # its arguments checked, the mesh was cut at unit size: the halves' volumes
+        result.volumes.exponent = unit_exponent(mesh.positions)  # were measured there
+    return result
 
 
 @at_unit_scale  # a mesh far from unit size is cut at unit size, exactly
@@ -190,6 +205,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool) -> 
         upper_open_chains=upper.open_chains,
         lower_open_chains=lower.open_chains,
         lower_built=both,
+        volumes=CutVolumes(mesh, layout.whole, {1: upper.mesh, -1: lower.mesh}),
     )
 
 
