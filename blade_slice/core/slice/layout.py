@@ -14,6 +14,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
+from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
 # Seam copies of a vertex are one position up to this fraction of the largest coordinate: 8 float32 steps.
@@ -75,11 +76,18 @@ class CutLayout:
     chord_verts: np.ndarray  # (chords, 2): the extended vertices each chord joins
     on_plane: dict[int, OnPlaneEdges]  # per half: its directed edges on the plane, welded into nodes
     contact: Contact
+    cap_axes: tuple[np.ndarray, np.ndarray]  # the frame of the upper cap, seen from below the plane
 
     @property
     def K(self) -> int:
         """How many edges the plane crosses."""
         return len(self.crossings.edges)
+
+    def cap_xy(self, ids: np.ndarray) -> np.ndarray:
+        """Extended vertices' coordinates in the frame both halves fill their caps in."""
+        p = self.extended_positions(ids) - self.sides.point
+        e1, e2 = self.cap_axes
+        return np.stack([p @ e1, p @ e2], axis=1)
 
     def extended_positions(self, ids: np.ndarray) -> np.ndarray:
         """Positions (float64) of extended vertices."""
@@ -140,6 +148,7 @@ def lay_out(
         chord_verts,
         on_plane,
         contact,
+        plane_basis(-sides.normal),
     )
 
 

@@ -136,7 +136,10 @@ def split_at_repeats(nodes: list[int]) -> list[list[int]]:
 def signed_area(xy: np.ndarray) -> float:
     """Shoelace area of a closed 2D polygon, positive when counter-clockwise."""
     x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    if not len(x):
+        return 0.0
+    # x_i y_(i+1) - x_(i+1) y_i around the ring, without np.roll's copies
+    return 0.5 * (float(x[:-1] @ y[1:] - x[1:] @ y[:-1]) + float(x[-1] * y[0] - x[0] * y[-1]))
 
 
 def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:

@@ -27,7 +27,6 @@ from .cut_volumes import CutVolumes
 from .half_mesh import build_half, cap_edges_of
 from .layout import CutLayout, lay_out
 from .nonplanar import Fans, faces_to_fan, fanned
-from .plane_basis import plane_basis
 from .plane_input import nearest_plane_point, positive_number, real_array, unit_normal
 from .plane_sides import PlaneSides
 
@@ -238,17 +237,8 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
 def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
     """Half `h` (1 upper, -1 lower): its whole faces, its pieces, its caps.
 
-    Both halves fill their caps in the upper cap's frame (seen from below the plane), so both get the
-    same faces."""
-    caps = None
-    if options.enabled:
-        e1, e2 = plane_basis(-layout.sides.normal)
-
-        def xy(ids):
-            p = layout.extended_positions(ids) - layout.sides.point
-            return np.stack([p @ e1, p @ e2], axis=1)
-
-        caps = build_caps(layout.on_plane[h], xy, seen_from_behind=h < 0)
+    Both halves fill their caps in one frame (`CutLayout.cap_xy`), so both get the same faces."""
+    caps = build_caps(layout.on_plane[h], layout.cap_xy, seen_from_behind=h < 0) if options.enabled else None
     mesh, sources = build_half(h, layout, caps if caps is not None and caps.count else None)
     carry_attributes(layout, sources, options, mesh)
     n_cap = sources.cap_count
