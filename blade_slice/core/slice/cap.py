@@ -18,6 +18,7 @@ caps that close each half, and signed volumes add up.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -117,7 +118,7 @@ def build_caps(
     src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
     eid = edges.edge[keep]
     src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
-    xy_src, xy_dst = vertex_xy(src), vertex_xy(dst)
+    xy_src, xy_dst = np.split(vertex_xy(np.concatenate([src, dst])), 2)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
     seen_src, seen_dst = xy_src * outside, xy_dst * outside
@@ -173,7 +174,7 @@ class _Loop:
     source_crossing: np.ndarray
     xy: np.ndarray
 
-    @property
+    @functools.cached_property
     def area(self) -> float:
         return signed_area(self.xy)
 
@@ -254,6 +255,10 @@ def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     span = int(max(start.max(), end.max())) + 1
     key = start.astype(np.int64) * span + end
     opposite = end.astype(np.int64) * span + start
+    ordered = np.sort(key)
+    if (ordered[1:] != ordered[:-1]).all():  # no edge twice (the usual cut): only edges both ways cancel
+        at = np.minimum(np.searchsorted(ordered, opposite), len(ordered) - 1)
+        return ordered[at] != opposite
     uniq, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
     pos = np.clip(np.searchsorted(uniq, opposite), 0, len(uniq) - 1)
