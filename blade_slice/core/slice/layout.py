@@ -130,9 +130,11 @@ def lay_out(
         h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
         for h in HALVES
     }
-    _weld_on_plane_vertices(mesh, sides.side, vertex_ids, list(on_plane.values()), crossings)
-    mark_rims(list(on_plane.values()))
-    contact = _contact(mesh, sides.side, on_plane, crossings)
+    on_plane_vertices = np.flatnonzero(sides.side == 0)
+    _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
+    if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
+        mark_rims(list(on_plane.values()))
+    contact = _contact(mesh, on_plane_vertices, on_plane, crossings)
     return CutLayout(
         mesh,
         sides,
@@ -189,7 +191,11 @@ def _on_plane_edges(
 
 
 def _weld_on_plane_vertices(
-    mesh: MeshData, side: np.ndarray, vertex_ids: ExtendedVertices, joined: list[OnPlaneEdges], crossings: Crossings
+    mesh: MeshData,
+    on_plane: np.ndarray,
+    vertex_ids: ExtendedVertices,
+    joined: list[OnPlaneEdges],
+    crossings: Crossings,
 ) -> None:
     """Give every vertex on the plane a node: one per point of the cut's outline.
 
@@ -200,7 +206,6 @@ def _weld_on_plane_vertices(
     do the ends of an edge on the plane however short it is: they are joined already.
     """
     V = vertex_ids.V
-    on_plane = np.flatnonzero(side == 0)
     ends = mesh.edges[crossings.edges].astype(np.int64)
     vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
     pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
@@ -218,14 +223,18 @@ def _weld_on_plane_vertices(
         e.start_node, e.end_node = nodes[np.searchsorted(ids, e.start)], nodes[np.searchsorted(ids, e.end)]
 
 
-def _contact(mesh: MeshData, side: np.ndarray, on_plane: dict[int, OnPlaneEdges], crossings: Crossings) -> Contact:
+def _contact(
+    mesh: MeshData, on_plane_vertices: np.ndarray, on_plane: dict[int, OnPlaneEdges], crossings: Crossings
+) -> Contact:
+    if not len(on_plane_vertices):
+        none = np.zeros(0, np.int64)
+        return Contact(none, none, np.zeros(0, bool), none)
     side_max, side_min = crossings.edge_side_max, crossings.edge_side_min
     touching = np.flatnonzero((side_max == 0) | (side_min == 0))
     in_plane = touching[(side_max[touching] == 0) & (side_min[touching] == 0)]
     referenced = np.zeros(mesh.num_edges, dtype=bool)
     for edges in on_plane.values():
         referenced[edges.edge[edges.edge < mesh.num_edges]] = True
-    on_plane_vertices = np.flatnonzero(side == 0)
     in_an_edge = np.zeros(mesh.num_vertices, dtype=bool)
     in_an_edge[mesh.edges[touching].ravel()] = True
     return Contact(touching, in_plane, ~referenced[in_plane], on_plane_vertices[~in_an_edge[on_plane_vertices]])
