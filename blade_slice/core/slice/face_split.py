@@ -81,7 +81,11 @@ def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
     s = ctx.side[ctx.corner_verts[corner]]
     crossed = ctx.cut_rank[ctx.corner_edges[corner]] >= 0
 
-    simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
+    if (sizes == 3).all() and s.all():
+        # Crossed triangles with no vertex on the plane: each is crossed exactly twice.
+        simple, prev_sign, next_sign = np.ones(len(faces), dtype=bool), s, s
+    else:
+        simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
     general = [
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
@@ -127,9 +131,10 @@ def simple_faces(s, face_of, local_offsets, sizes):
 
 
 def _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign) -> Pieces:
-    keep = simple[face_of]
-    corner, face_of, s, crossed = corner[keep], face_of[keep], s[keep], crossed[keep]
-    prev_sign, next_sign = prev_sign[keep], next_sign[keep]
+    if not simple.all():
+        keep = simple[face_of]
+        corner, face_of, s, crossed = corner[keep], face_of[keep], s[keep], crossed[keep]
+        prev_sign, next_sign = prev_sign[keep], next_sign[keep]
     # The ring: every corner, followed by the crossing on its edge if it has one.
     counts = 1 + crossed
     ring_len = int(counts.sum())
@@ -266,6 +271,8 @@ def _newell_normal(pts: np.ndarray) -> np.ndarray:
 
 def _concatenate(parts: list[Pieces]) -> Pieces:
     parts = [p for p in parts if p.count]
+    if len(parts) == 1 and parts[0].corner.dtype == np.int64 and parts[0].face.dtype == np.int64:
+        return parts[0]
     if not parts:
         return Pieces(
             np.zeros(0, np.int64), np.zeros(0, bool), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int8)
