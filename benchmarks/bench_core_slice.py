@@ -10,7 +10,9 @@ A second table cuts the same sphere split at its UV seams (as a glTF export spli
 face (flat shading), against the welded sphere: the caps are found by position, which should cost
 next to nothing (target: seam-split within 1.5x the welded time). Last, splitting both halves into
 their connected parts, against the slice itself. And a quad sphere with its vertices jittered, whose crossed
-quads are non-planar and fanned before the cut (docs/caps.md), against the same sphere unjittered.
+quads are non-planar and fanned before the cut (docs/caps.md), against the same sphere unjittered. Then
+each half's volume and centre from the cut against measuring each half again, and cuts of small spheres
+(100-2,000 faces, what fracture cuts hundreds of times), whose cost is the slicer's fixed cost per call.
 
 Run: python benchmarks/bench_core_slice.py
 """
@@ -30,6 +32,7 @@ sys.path.insert(0, str(ROOT / "tests" / "core"))
 
 from mesh_checks import unwelded  # noqa: E402
 
+from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
 from blade_slice.core.mesh.mesh_data import MeshData  # noqa: E402
 from blade_slice.core.mesh.parts import split_parts  # noqa: E402
 from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
@@ -111,6 +114,43 @@ def bench_nonplanar(segments: int, rings: int, repeat: int) -> tuple[float, floa
     return tuple(fastest_seconds([lambda m=m: slice_mesh(m, POINT, NORMAL) for m in (planar, jittered)], repeat))
 
 
+def bench_small(repeat: int) -> list[tuple[int, float, float]]:
+    """Cuts of small closed spheres (what fracture cuts hundreds of times): faces, ms per cut, ratio to the floor."""
+    rows = []
+    for segments, rings in ((10, 6), (25, 11), (50, 21)):
+        mesh = primitives.uv_sphere(segments, rings, triangulate=True)
+        triangles = mesh.corner_verts.reshape(-1, 3)
+        calls = 8_000 // mesh.num_faces  # several calls per timing: one small cut is near the clock's step
+
+        def floor(calls=calls, positions=mesh.positions, triangles=triangles):
+            for _ in range(calls):
+                classify_floor(positions, triangles)
+
+        def cut(calls=calls, mesh=mesh):
+            for _ in range(calls):
+                slice_mesh(mesh, POINT, NORMAL)
+
+        floor_seconds, cut_seconds = fastest_seconds([floor, cut], repeat)
+        rows.append((mesh.num_faces, cut_seconds / calls * 1e3, cut_seconds / floor_seconds))
+    return rows
+
+
+def bench_volumes(segments: int, rings: int, repeat: int) -> tuple[float, float]:
+    """Both halves' volumes and centres from the cut, against `volume_and_center` of each half, fastest of `repeat`."""
+    mesh = primitives.uv_sphere(segments, rings, triangulate=True)
+    results = [slice_mesh(mesh, POINT, NORMAL) for _ in range(repeat + 1)]
+    fresh = iter(results)  # the cut's figures are worked out once per result: each run weighs a new one
+
+    def from_cut():
+        result = next(fresh)
+        result.volume_and_center(1), result.volume_and_center(-1)
+
+    def again():
+        volume_and_center(results[0].upper), volume_and_center(results[0].lower)
+
+    return tuple(fastest_seconds([again, from_cut], repeat))
+
+
 def main() -> None:
     print("core slice (caps included) vs one classification pass, same process")
     for segments, rings, repeat, target in ((512, 256, 15, "ratio <= 5"), (1024, 512, 7, "slice < 150 ms")):
@@ -139,6 +179,14 @@ def main() -> None:
         f"quad sphere jittered (crossed quads fanned): {jittered_seconds * 1e3:.1f} ms, "
         f"{jittered_seconds / planar_seconds:.2f}x the planar one's {planar_seconds * 1e3:.1f} ms"
     )
+    again_seconds, cut_seconds = bench_volumes(512, 256, 7)
+    print(
+        f"both halves' volume and centre from the cut: {cut_seconds * 1e3:.1f} ms, "
+        f"{cut_seconds / again_seconds:.2f}x volume_and_center of each half ({again_seconds * 1e3:.1f} ms)"
+    )
+    print("small closed spheres (fracture's pieces): the slice's fixed cost")
+    for faces, ms, ratio in bench_small(7):
+        print(f"  {faces:>5} tris: slice {ms:6.2f} ms  ratio {ratio:6.1f}x the floor")
 
 
 if __name__ == "__main__":
