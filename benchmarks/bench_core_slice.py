@@ -138,15 +138,18 @@ def bench_small(repeat: int) -> list[tuple[int, float, float]]:
 def bench_volumes(segments: int, rings: int, repeat: int) -> tuple[float, float]:
     """Both halves' volumes and centres from the cut, against `volume_and_center` of each half, fastest of `repeat`."""
     mesh = primitives.uv_sphere(segments, rings, triangulate=True)
+    # The cut's figures are worked out once per result, so each run weighs a new one; both ways weigh the
+    # same results in turn, so that both find them as warm in the caches.
     results = [slice_mesh(mesh, POINT, NORMAL) for _ in range(repeat + 1)]
-    fresh = iter(results)  # the cut's figures are worked out once per result: each run weighs a new one
+    for_cut, for_again = iter(results), iter(results)
 
     def from_cut():
-        result = next(fresh)
+        result = next(for_cut)
         result.volume_and_center(1), result.volume_and_center(-1)
 
     def again():
-        volume_and_center(results[0].upper), volume_and_center(results[0].lower)
+        result = next(for_again)
+        volume_and_center(result.upper), volume_and_center(result.lower)
 
     return tuple(fastest_seconds([again, from_cut], repeat))
 

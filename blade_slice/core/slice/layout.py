@@ -62,6 +62,8 @@ class Contact:
 
 @dataclass(frozen=True)
 class CutLayout:
+    """Everything both halves of one cut read; `extended_ids` numbers what the cut makes."""
+
     mesh: MeshData
     sides: PlaneSides
     face_size: int  # corners of every face when all have the same count, else 0
