@@ -11,7 +11,9 @@ face (flat shading), against the welded sphere: the caps are found by position, 
 next to nothing (target: seam-split within 1.5x the welded time). Last, splitting both halves into
 their connected parts, against the slice itself. And a quad sphere with its vertices jittered, whose crossed
 quads are non-planar and fanned before the cut (docs/caps.md), against the same sphere unjittered. Then
-each half's volume and centre from the cut against measuring each half again, and cuts of small spheres
+each half's volume and centre from the cut against measuring each half again: both gather every triangle's
+corners once, and the cut's way gathers from the input's arrays, twice the size of a half's (on a quiet
+machine it measured 1.2-1.6x, so the Blender side still weighs each half). Last, cuts of small spheres
 (100-2,000 faces, what fracture cuts hundreds of times), whose cost is the slicer's fixed cost per call.
 
 Run: python benchmarks/bench_core_slice.py

@@ -20,9 +20,9 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core import MeshData, SliceResult, slice_mesh
+from ..core import MeshData, slice_mesh
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.mass import is_closed, volume_and_center
+from ..core.mesh.mass import volume_and_center
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import plane_to_local, translation
 from ..mesh import mesh_io
@@ -175,7 +175,6 @@ def cut_object(obj, plane_co, plane_no, options: SliceOptions, *, context=None, 
                 matrix,
                 parented=not options.physics,
                 collections=fragment_collections(obj, scene),
-                weighed=[_weighed_by_cut(result, side, mesh) for side, mesh, *_ in parts],
             )
         )
         if options.physics:
@@ -291,21 +290,18 @@ def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
     return mesh.num_faces == 0 or float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) < sliver_size
 
 
-def build_fragments(
-    source, parts, info, matrix: np.ndarray, *, collections=None, parented: bool, weighed: list | None = None
-) -> list:
+def build_fragments(source, parts, info, matrix: np.ndarray, *, collections=None, parented: bool) -> list:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
     Returns (object, world-space volume) pairs: a part's own volume when it is
     closed, its convex hull's when it is open (`core.mesh.convex.solid_volume`).
-    `weighed`: per part, its volume and centre of mass when its cut gave them, else None.
     All or nothing: if one part fails, the objects made before it are removed again.
     """
     scale = abs(float(np.linalg.det(matrix[:3, :3])))
     made = []
     try:
-        for (data, cap_faces, cap_edges), known in zip(parts, weighed or [None] * len(parts)):
-            centered, center, volume = _recentered(data, known)
+        for data, cap_faces, cap_edges in parts:
+            centered, center, volume = _recentered(data)
             volume = solid_volume(data, hull_volume, own_volume=volume)
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
@@ -383,16 +379,9 @@ def check_sliceable(obj) -> None:
         raise SliceError(reason)
 
 
-def _weighed_by_cut(result: SliceResult, side: float, part: MeshData) -> tuple[float, np.ndarray] | None:
-    """A half's volume and centre of mass from its cut, when the part is that whole half."""
-    return result.volume_and_center(int(side)) if part is (result.upper if side > 0 else result.lower) else None
-
-
-def _recentered(half: MeshData, known: tuple[float, np.ndarray] | None = None) -> tuple[MeshData, np.ndarray, float]:
-    """The half moved so its centre of mass is at the origin (Blender spins a body about its origin).
-
-    `known`: its volume and centre from the cut, which are its own when it is closed."""
-    volume, center = known if known is not None and is_closed(half) else volume_and_center(half)
+def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:
+    """The half moved so its centre of mass is at the origin (Blender spins a body about its origin)."""
+    volume, center = volume_and_center(half)
     # trusted: the slicer built and checked this half; moving it changes no index
     moved = replace(half, positions=(half.positions - center).astype(half.positions.dtype), trusted=True)
     return moved, center, abs(volume)

@@ -64,6 +64,10 @@ def _tetrahedra(axes: list[np.ndarray], corners) -> tuple[np.ndarray, list[np.nd
 def fan_vertices(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vertex indices of the three corners of the fan triangles of `faces` (all faces by default), the
     triangles' first (any order sums the same)."""
+    if faces is None and mesh.num_corners == 3 * mesh.num_faces and (mesh.face_sizes == 3).all():
+        cv = mesh.corner_verts
+        a, b, c = (np.ascontiguousarray(cv[k::3]) for k in range(3))  # contiguous: numpy takes by them faster
+        return a, b, c
     sizes = mesh.face_sizes if faces is None else mesh.face_sizes[faces]
     starts = mesh.face_offsets[:-1] if faces is None else mesh.face_offsets[faces]
     triangle = sizes == 3
@@ -233,10 +237,13 @@ class MomentFrame:
         return np.array([det.sum()] + [det @ s for s in sums])
 
     @staticmethod
-    def triangle_moments(axes: list[np.ndarray], corners: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """`moments` of each triangle on its own, (4, T): a mask's dot product sums those of some."""
+    def triangle_moments(
+        axes: list[np.ndarray], corners: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each triangle's six times its tetrahedron's volume (T,) and its corners' coordinate sums (3, T):
+        `moments` of some triangles is `[w.sum(), *(sums @ w)]` for `w` their volumes, zero elsewhere."""
         det, sums = _tetrahedra(axes, corners)
-        return np.stack([det] + [det * s for s in sums])
+        return det, np.stack(sums)
 
     def volume_and_center(self, moments: np.ndarray) -> tuple[float, np.ndarray]:
         """The volume and centre of mass of summed `moments`; without volume, the centre of the frame."""

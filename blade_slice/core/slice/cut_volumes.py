@@ -60,7 +60,8 @@ class _InputMoments:
     """The moments of each fan triangle of the input, in its frame, for both halves to sum by a mask."""
 
     frame: MomentFrame
-    triangles: np.ndarray  # (4, T)
+    volumes: np.ndarray  # (T,) six times each triangle's tetrahedron's volume
+    sums: np.ndarray  # (3, T) its corners' coordinate sums
     face_of: np.ndarray | None  # the face of each triangle, None for a mesh of triangles alone (in face order)
 
     @classmethod
@@ -68,14 +69,13 @@ class _InputMoments:
         frame, axes = MomentFrame.around(mesh.positions)
         sizes = mesh.face_sizes
         triangle = sizes == 3
-        face_of = (
-            None
-            if triangle.all()
-            else np.concatenate([np.flatnonzero(triangle), np.repeat(np.flatnonzero(~triangle), sizes[~triangle] - 2)])
-        )
-        return cls(frame, frame.triangle_moments(axes, fan_vertices(mesh)), face_of)
+        face_of = None
+        if not triangle.all():  # fan_vertices' order: the triangles, then the other faces' fans
+            others = np.flatnonzero(~triangle)
+            face_of = np.concatenate([np.flatnonzero(triangle), np.repeat(others, sizes[others] - 2)])
+        return cls(frame, *frame.triangle_moments(axes, fan_vertices(mesh)), face_of)
 
     def of_faces(self, mask: np.ndarray) -> np.ndarray:
         """The summed moments of the faces in `mask`."""
-        per_triangle = mask if self.face_of is None else mask[self.face_of]
-        return self.triangles @ per_triangle.astype(np.float64)
+        weights = np.where(mask if self.face_of is None else mask[self.face_of], self.volumes, 0.0)
+        return np.concatenate([[weights.sum()], self.sums @ weights])
