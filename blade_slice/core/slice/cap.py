@@ -199,11 +199,15 @@ class _Loop:
         starting at their lowest node so that the same loop is always filled the same way."""
         loop = self if (self.area > 0) == positive else self.reversed()
         k = int(np.argmin(loop.nodes))
+        if k == 0:
+            return loop
         order = np.roll(np.arange(len(loop.nodes)), -k)
         return loop._mapped(order, order)
 
 
 def _concatenated(loops: list[_Loop]) -> _Loop:
+    if len(loops) == 1:
+        return loops[0]
     return _Loop(
         *(
             np.concatenate([getattr(loop, name) for loop in loops])
@@ -231,8 +235,12 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
     known = known_keys[at] == key
     face_edges = np.empty(len(key), dtype=np.int64)
     face_edges[known] = edges.edge[first[at[known]]]
-    new_keys, new_index = np.unique(key[~known], return_inverse=True)
-    face_edges[~known] = new_cap_edge(new_index.reshape(-1))
+    if known.all():  # the usual cap: every edge of it is an edge of the half already
+        new_keys, new_index = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    else:
+        new_keys, new_index = np.unique(key[~known], return_inverse=True)
+        new_index = new_index.reshape(-1)
+    face_edges[~known] = new_cap_edge(new_index)
     along_outline = joined.edges[~known] >= 0
     return CapFaces(
         vertices=joined.vertices.astype(np.int64),
@@ -244,7 +252,7 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
         loops=loops,
         open_chains=open_chains,
         boundary_edges=np.unique(outline),
-        boundary_new_edges=np.unique(new_index.reshape(-1)[along_outline]),
+        boundary_new_edges=np.unique(new_index[along_outline]),
     )
 
 
