@@ -10,7 +10,9 @@ A second table cuts the same sphere split at its UV seams (as a glTF export spli
 face (flat shading), against the welded sphere: the caps are found by position, which should cost
 next to nothing (target: seam-split within 1.5x the welded time). Last, splitting both halves into
 their connected parts, against the slice itself. And a quad sphere with its vertices jittered, whose crossed
-quads are non-planar and fanned before the cut (docs/caps.md), against the same sphere unjittered.
+quads are non-planar and fanned before the cut (docs/caps.md), against the same sphere unjittered. Last,
+cuts of small spheres (100-2,000 faces, what fracture cuts hundreds of times), whose cost is the slicer's
+fixed cost per call.
 
 Run: python benchmarks/bench_core_slice.py
 """
@@ -111,6 +113,27 @@ def bench_nonplanar(segments: int, rings: int, repeat: int) -> tuple[float, floa
     return tuple(fastest_seconds([lambda m=m: slice_mesh(m, POINT, NORMAL) for m in (planar, jittered)], repeat))
 
 
+def bench_small(repeat: int) -> list[tuple[int, float, float]]:
+    """Cuts of small closed spheres (what fracture cuts hundreds of times): faces, ms per cut, ratio to the floor."""
+    rows = []
+    for segments, rings in ((10, 6), (25, 11), (50, 21)):
+        mesh = primitives.uv_sphere(segments, rings, triangulate=True)
+        triangles = mesh.corner_verts.reshape(-1, 3)
+        calls = 8_000 // mesh.num_faces  # several calls per timing: one small cut is near the clock's step
+
+        def floor(calls=calls, positions=mesh.positions, triangles=triangles):
+            for _ in range(calls):
+                classify_floor(positions, triangles)
+
+        def cut(calls=calls, mesh=mesh):
+            for _ in range(calls):
+                slice_mesh(mesh, POINT, NORMAL)
+
+        floor_seconds, cut_seconds = fastest_seconds([floor, cut], repeat)
+        rows.append((mesh.num_faces, cut_seconds / calls * 1e3, cut_seconds / floor_seconds))
+    return rows
+
+
 def main() -> None:
     print("core slice (caps included) vs one classification pass, same process")
     for segments, rings, repeat, target in ((512, 256, 15, "ratio <= 5"), (1024, 512, 7, "slice < 150 ms")):
@@ -139,6 +162,9 @@ def main() -> None:
         f"quad sphere jittered (crossed quads fanned): {jittered_seconds * 1e3:.1f} ms, "
         f"{jittered_seconds / planar_seconds:.2f}x the planar one's {planar_seconds * 1e3:.1f} ms"
     )
+    print("small closed spheres (fracture's pieces): the slice's fixed cost")
+    for faces, ms, ratio in bench_small(7):
+        print(f"  {faces:>5} tris: slice {ms:6.2f} ms  ratio {ratio:6.1f}x the floor")
 
 
 if __name__ == "__main__":

@@ -18,12 +18,14 @@ caps that close each half, and signed volumes add up.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..mesh.ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
+from .extended_ids import new_cap_edge
 from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
 
 # How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
@@ -66,7 +68,8 @@ def mark_rims(halves: list[OnPlaneEdges]) -> None:
 
 @dataclass
 class CapFaces:
-    """Cap faces as flat arrays; edge ids < 0 are new edges, `-1 - k` being `new_edges[k]`.
+    """Cap faces as flat arrays; an edge is an extended edge or a new one, `extended_ids.new_cap_edge(k)`
+    being `new_edges[k]`.
 
     New edges are the bridges into holes and, where the half is split at a seam
     along the cut, the cap's own edges beside the side faces' ones.
@@ -115,7 +118,7 @@ def build_caps(
     src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
     eid = edges.edge[keep]
     src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
-    xy_src, xy_dst = vertex_xy(src), vertex_xy(dst)
+    xy_src, xy_dst = np.split(vertex_xy(np.concatenate([src, dst])), 2)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
     seen_src, seen_dst = xy_src * outside, xy_dst * outside
@@ -152,7 +155,14 @@ def build_caps(
     return _cap_faces(faces, edges, np.concatenate([loop.edges for loop in loops]), len(loops), open_chains)
 
 
-def _without_rims(traced: list[list[int]], rim: np.ndarray, src, dst, src_xy, dst_xy) -> tuple[list[list[int]], int]:
+def _without_rims(
+    traced: list[list[int]],
+    rim: np.ndarray,
+    src: np.ndarray,
+    dst: np.ndarray,
+    src_xy: np.ndarray,
+    dst_xy: np.ndarray,
+) -> tuple[list[list[int]], int]:
     """The loops that are not wholly rim, and the open chains of the section edges in no loop: a rim starts
     no cap and is no outline left open."""
     loops = [walk for walk in traced if not rim[walk].all()]
@@ -171,7 +181,7 @@ class _Loop:
     source_crossing: np.ndarray
     xy: np.ndarray
 
-    @property
+    @functools.cached_property
     def area(self) -> float:
         return signed_area(self.xy)
 
@@ -196,11 +206,15 @@ class _Loop:
         starting at their lowest node so that the same loop is always filled the same way."""
         loop = self if (self.area > 0) == positive else self.reversed()
         k = int(np.argmin(loop.nodes))
+        if k == 0:
+            return loop
         order = np.roll(np.arange(len(loop.nodes)), -k)
         return loop._mapped(order, order)
 
 
 def _concatenated(loops: list[_Loop]) -> _Loop:
+    if len(loops) == 1:
+        return loops[0]
     return _Loop(
         *(
             np.concatenate([getattr(loop, name) for loop in loops])
@@ -228,8 +242,12 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
     known = known_keys[at] == key
     face_edges = np.empty(len(key), dtype=np.int64)
     face_edges[known] = edges.edge[first[at[known]]]
-    new_keys, new_index = np.unique(key[~known], return_inverse=True)
-    face_edges[~known] = -1 - new_index.reshape(-1)
+    if known.all():  # the usual cap: every edge of it is an edge of the half already
+        new_keys, new_index = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    else:
+        new_keys, new_index = np.unique(key[~known], return_inverse=True)
+        new_index = new_index.reshape(-1)
+    face_edges[~known] = new_cap_edge(new_index)
     along_outline = joined.edges[~known] >= 0
     return CapFaces(
         vertices=joined.vertices.astype(np.int64),
@@ -241,7 +259,7 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
         loops=loops,
         open_chains=open_chains,
         boundary_edges=np.unique(outline),
-        boundary_new_edges=np.unique(new_index.reshape(-1)[along_outline]),
+        boundary_new_edges=np.unique(new_index[along_outline]),
     )
 
 
@@ -252,6 +270,10 @@ def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     span = int(max(start.max(), end.max())) + 1
     key = start.astype(np.int64) * span + end
     opposite = end.astype(np.int64) * span + start
+    ordered = np.sort(key)
+    if (ordered[1:] != ordered[:-1]).all():  # no edge twice (the usual cut): only edges both ways cancel
+        at = np.minimum(np.searchsorted(ordered, opposite), len(ordered) - 1)
+        return ordered[at] != opposite
     uniq, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
     pos = np.clip(np.searchsorted(uniq, opposite), 0, len(uniq) - 1)
@@ -331,7 +353,7 @@ def _twins(loop_nodes: list[np.ndarray], sign: np.ndarray) -> tuple[np.ndarray, 
     Right of a counter-clockwise loop, the twins before it wind around it; right
     of a clockwise one (inside it), it and the twins before it do, the other way.
     """
-    groups: dict[tuple, list[int]] = {}
+    groups: dict[tuple[int, ...], list[int]] = {}
     for i, nodes in enumerate(loop_nodes):
         k = int(np.argmin(nodes))
         groups.setdefault((int(sign[i]),) + tuple(np.roll(nodes, -k).tolist()), []).append(i)
@@ -392,40 +414,48 @@ def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, in
     segments = _Segments(xy, xy[following], nodes, nodes[following])
     bridges: list[tuple[int, int]] = []
     joined_pairs = {(min(a, b), max(a, b)) for a, b in zip(segments.node_a.tolist(), segments.node_b.tolist())}
-    holes = [(start, xy[start:end]) for start, end in zip(offsets[1:-1].tolist(), offsets[2:].tolist())]
+    holes = [(start, end, xy[start:end]) for start, end in zip(offsets[1:-1].tolist(), offsets[2:].tolist())]
     for mirror in (1.0, -1.0):
         # Right bridges from the hole reaching furthest right first, then the mirror image.
-        for start, hole_xy in sorted(holes, key=lambda h: -(mirror * h[1][:, 0]).max()):
-            corner = start + int(np.argmax(mirror * hole_xy[:, 0]))
-            # Where another loop touches the hole at this corner, the ray may run into that loop; the
-            # loops are joined there already, and that loop's own bridges serve both.
-            touching = np.flatnonzero(nodes == nodes[corner])
-            touching = touching[touching != corner]
-            ray_end = xy[corner] + np.array([mirror, 0.0])
-            if len(touching) and not _locally_inside(xy, preceding, following, ray_end, touching).all():
-                continue
-            blocked = partners.get(int(nodes[corner]), [])
+        for start, end, hole_xy in sorted(holes, key=lambda h: -(mirror * h[2][:, 0]).max()):
+            # From the hole's corner furthest that way; where an edge the half has on the plane blocks its
+            # bridge, from the next one: a hole left with one bridge would be filled as a face of its own.
+            for corner in (start + np.argsort(-mirror * hole_xy[:, 0], kind="stable")).tolist():
+                # Where another loop touches the hole at this corner, the ray may run into that loop; the
+                # loops are joined there already, and that loop's own bridges serve both.
+                touching = np.flatnonzero(nodes == nodes[corner])
+                touching = touching[touching != corner]
+                ray_end = xy[corner] + np.array([mirror, 0.0])
+                if len(touching) and not _locally_inside(xy, preceding, following, ray_end, touching).all():
+                    break
+                blocked = partners.get(int(nodes[corner]), [])
 
-            def allowed(ids, corner=corner, blocked=blocked):
-                """Corners that may be the other end: not at the hole's corner, not joined to it on the plane
-                already, and with the bridge leaving them into the region (earcut's sector test)."""
-                ok = nodes[ids] != nodes[corner]
-                if blocked:
-                    ok &= ~np.isin(nodes[ids], blocked)
-                return ok & _locally_inside(xy, preceding, following, xy[corner], ids)
+                def allowed(
+                    ids: np.ndarray,
+                    corner: int = corner,
+                    blocked: list[int] = blocked,
+                    start: int = start,
+                    end: int = end,
+                ) -> np.ndarray:
+                    """Corners that may be the other end: not on the hole itself, not joined to it on the plane
+                    already, and with the bridge leaving them into the region (earcut's sector test)."""
+                    ok = (nodes[ids] != nodes[corner]) & ((ids < start) | (ids >= end))
+                    if blocked:
+                        ok &= ~np.isin(nodes[ids], blocked)
+                    return ok & _locally_inside(xy, preceding, following, xy[corner], ids)
 
-            target = _visible_vertex(corner, np.array([mirror, 1.0]), xy, segments, allowed)
-            if target is None:
-                continue
-            # Two holes side by side can pick the same bridge from both ends, and a hole
-            # touching another loop at a vertex can pick that loop's edge there; these
-            # vertices are joined already.
-            key = (min(int(nodes[corner]), int(nodes[target])), max(int(nodes[corner]), int(nodes[target])))
-            if key in joined_pairs:
-                continue
-            joined_pairs.add(key)
-            bridges.append((corner, target))
-            segments = segments.plus(xy[corner], xy[target], nodes[corner], nodes[target])
+                target = _visible_vertex(corner, np.array([mirror, 1.0]), xy, segments, allowed)
+                if target is None:
+                    continue
+                # Two holes side by side can pick the same bridge from both ends, and a hole
+                # touching another loop at a vertex can pick that loop's edge there; these
+                # vertices are joined already.
+                key = (min(int(nodes[corner]), int(nodes[target])), max(int(nodes[corner]), int(nodes[target])))
+                if key not in joined_pairs:
+                    joined_pairs.add(key)
+                    bridges.append((corner, target))
+                    segments = segments.plus(xy[corner], xy[target], nodes[corner], nodes[target])
+                break
     return bridges
 
 
@@ -438,7 +468,7 @@ class _Segments:
     node_a: np.ndarray
     node_b: np.ndarray
 
-    def plus(self, a, b, node_a, node_b) -> _Segments:
+    def plus(self, a: np.ndarray, b: np.ndarray, node_a: np.ndarray, node_b: np.ndarray) -> _Segments:
         return _Segments(
             np.vstack([self.a, a]),
             np.vstack([self.b, b]),
@@ -452,7 +482,7 @@ def _locally_inside(
 ) -> np.ndarray:
     """For each of `corners`, whether the way from it to `point` leaves it into the region (left of its loop)."""
 
-    def cross(u, v):
+    def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
     at = xy[corners]
@@ -508,7 +538,7 @@ def _visible_vertex(
 def _in_triangle(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Points inside or on a triangle of either winding."""
 
-    def cross(u, v, w):
+    def cross(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
         return (v[0] - u[0]) * (w[:, 1] - u[1]) - (v[1] - u[1]) * (w[:, 0] - u[0])
 
     d1, d2, d3 = cross(a, b, p), cross(b, c, p), cross(c, a, p)
