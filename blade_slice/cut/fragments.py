@@ -11,7 +11,7 @@ marked uncuttable are never cut.
 from __future__ import annotations
 
 import uuid
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any, cast
 
 import bpy
@@ -157,7 +157,7 @@ def _copy_custom_properties(source: bpy.types.ID, target: bpy.types.ID) -> None:
     """Every custom property but the lineage, with its UI data (range, description, subtype), and the
     properties add-ons register (Cycles' object settings and the like)."""
     registered = source.bl_rna.properties
-    for key in source.keys():
+    for key in cast(Iterable[str], source.keys()):  # 4.2's API types say keys() returns None
         if key in LINEAGE_KEYS or key in registered:  # 4.2 lists set registered properties as custom ones
             continue
         value = target[key] = source[key]
@@ -184,7 +184,7 @@ def _record_lineage(source: bpy.types.Object, fragment: bpy.types.Object) -> Non
     source_id = lineage_id(source)
     fragment[ROOT_KEY] = source.get(ROOT_KEY, source.name)
     fragment[SOURCE_KEY] = source.name
-    fragment[CUTS_KEY] = int(source.get(CUTS_KEY, 0)) + 1
+    fragment[CUTS_KEY] = int(source.get(CUTS_KEY) or 0) + 1
     fragment[ID_KEY] = uuid.uuid4().hex
     fragment[ROOT_ID_KEY] = source.get(ROOT_ID_KEY, source_id)
     fragment[SOURCE_ID_KEY] = source_id
@@ -246,7 +246,9 @@ def _piece_holding(pieces: Sequence[bpy.types.Object], point: Vector) -> bpy.typ
     best, best_distance = pieces[0], float("inf")
     for piece in pieces:
         inverse = piece.matrix_world.inverted()
-        found, location, normal, _index = piece.closest_point_on_mesh(inverse @ point)
+        closest: tuple[bool, Vector, Vector, int] | None = piece.closest_point_on_mesh(inverse @ point)
+        assert closest is not None, "closest_point_on_mesh returns a tuple"  # 4.2's API types say None
+        found, location, normal, _index = closest
         if not found:
             continue
         local = inverse @ point

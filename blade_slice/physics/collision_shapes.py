@@ -127,7 +127,7 @@ def collision_helpers(piece: bpy.types.Object) -> list[bpy.types.Object]:
 
 def is_collision_helper(obj: bpy.types.Object) -> bool:
     """Whether `obj` is a helper holding collision points: never cut it, key it or count it as a body."""
-    return HELPER_KEY in obj.keys()
+    return obj.get(HELPER_KEY) is not None
 
 
 def remove_collision_helpers(piece: bpy.types.Object) -> None:

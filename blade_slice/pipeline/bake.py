@@ -257,13 +257,13 @@ class _DriverCopy:
         return f"{self.data_path}[{self.index}]"
 
     def add_to(self, obj: bpy.types.Object) -> None:
-        # One F-curve: with an index, or for a property that is not an array (fake-bpy-module adds a list).
-        curve = cast(
-            bpy.types.FCurve,
+        # One F-curve: with an index, or for a property that is not an array (5.0's API types add a list).
+        curve = (
             obj.driver_add(self.data_path, self.index)
             if self.index or self._indexed(obj)
-            else obj.driver_add(self.data_path),
+            else obj.driver_add(self.data_path)
         )
+        assert isinstance(curve, bpy.types.FCurve), "one driver, one F-curve"
         driver = _driver(curve)
         driver.type, driver.expression, driver.use_self = self.kind, self.expression, self.use_self
         for name, kind, targets in self.variables:
