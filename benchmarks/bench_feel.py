@@ -38,6 +38,7 @@ from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics import handoff, rigid_bodies  # noqa: E402
 from demo import blade_demo  # noqa: E402
 from tests.support import primitives  # noqa: E402
+from tests.support.ground import passive_ground  # noqa: E402
 from tests.support.views import look_at, orthographic_projection  # noqa: E402
 
 AFTER = 120  # frames played after leaving blade mode
@@ -90,13 +91,7 @@ def new_scene(end: int = 250) -> bpy.types.Scene:
     world = rigid_bodies.ensure_rigid_body_world(scene)
     world.use_split_impulse = SPLIT_IMPULSE
     world.point_cache.frame_start, world.point_cache.frame_end = 1, end
-    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, -0.5))
-    ground = bpy.context.object
-    ground.name, ground.scale = "Ground", (60, 60, 1)
-    ground.hide_select = True
-    world.collection.objects.link(ground)
-    ground.rigid_body.type = "PASSIVE"
-    ground.rigid_body.collision_shape = "BOX"
+    passive_ground(world, 60)
     return scene
 
 

@@ -24,6 +24,7 @@ import blade_slice  # noqa: E402
 from blade_slice.cut import fragments, slicing  # noqa: E402
 from blade_slice.physics import rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
+from tests.support.ground import passive_ground  # noqa: E402
 
 BODIES = (1, 101)  # the prop alone, and with 100 others
 FRAMES = (10, 120, 240)
@@ -37,11 +38,7 @@ def new_scene(bodies: int) -> bpy.types.Scene:
     scene = bpy.context.scene
     world = rigid_bodies.ensure_rigid_body_world(scene)
     scene.frame_end = world.point_cache.frame_end = SCENE_END
-    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, -0.5))
-    ground = bpy.context.object
-    ground.scale = (60, 60, 1)
-    world.collection.objects.link(ground)
-    ground.rigid_body.type = "PASSIVE"
+    passive_ground(world, 60)
     for k in range(bodies - 1):  # the others fall and come to rest; the last body is a prop to cut
         bpy.ops.mesh.primitive_cube_add(size=0.8, location=(2.0 * (k % 10) - 9, 2.0 * (k // 10) + 4, 1 + k % 4))
         world.collection.objects.link(bpy.context.object)

@@ -38,6 +38,7 @@ from blade_slice.cut import fragments, slicing  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics import rigid_bodies  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
+from tests.support.ground import passive_ground  # noqa: E402
 
 ROUNDS = 5
 PROPS = 12
@@ -105,11 +106,7 @@ def physics_scene(name: str, cut: bool) -> bpy.types.Scene:
     bpy.context.window.scene = scene
     world = rigid_bodies.ensure_rigid_body_world(scene)
     scene.frame_end = world.point_cache.frame_end = FRAMES
-    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, -0.5))
-    ground = bpy.context.object
-    ground.scale = (30, 30, 1)
-    world.collection.objects.link(ground)
-    ground.rigid_body.type = "PASSIVE"
+    passive_ground(world, 30)
     props = slice_scenes.props_in_a_row(PROPS)
     for prop in props:
         prop.location.z = 0.5
