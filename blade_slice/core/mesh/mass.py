@@ -55,30 +55,20 @@ def _fan_triangles(mesh: MeshData) -> np.ndarray:
     return np.stack(_fan_corners(mesh), axis=1)
 
 
-def _tetrahedra(axes: list[np.ndarray], corners: tuple[np.ndarray, ...]) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Six times the signed volume of each tetrahedron from the origin to a triangle, and its corners' sums."""
-    # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
-    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = ([a.take(i, mode="clip") for i in corners] for a in axes)
-    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-    return det, [ax + bx + cx, ay + by + cy, az + bz + cz]
-
-
-def fan_vertices(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vertex indices of the three corners of the fan triangles of `faces` (all faces by default), the
-    triangles' first (any order sums the same)."""
-    if faces is None and mesh.num_corners == 3 * mesh.num_faces and (mesh.face_sizes == 3).all():
-        cv = mesh.corner_verts
+def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertex indices of the fan triangles' three corners, triangles first (any order sums the same)."""
+    cv = mesh.corner_verts
+    sizes = mesh.face_sizes
+    if mesh.num_corners == 3 * mesh.num_faces and (sizes == 3).all():
         a, b, c = (np.ascontiguousarray(cv[k::3]) for k in range(3))  # contiguous: numpy takes by them faster
         return a, b, c
-    sizes = mesh.face_sizes if faces is None else mesh.face_sizes[faces]
-    starts = mesh.face_offsets[:-1] if faces is None else mesh.face_offsets[faces]
     triangle = sizes == 3
-    starts = starts[triangle].astype(np.int64)
+    starts = mesh.face_offsets[:-1][triangle].astype(np.int64)
     corners = [starts, starts + 1, starts + 2]
     if not triangle.all():
-        others = np.flatnonzero(~triangle) if faces is None else faces[~triangle]
-        corners = [np.concatenate([a, b]) for a, b in zip(corners, _fan_corners(mesh, others))]
-    return tuple(mesh.corner_verts.take(c, mode="clip") for c in corners)
+        fans = _fan_corners(mesh, np.flatnonzero(~triangle))
+        corners = [np.concatenate([a, b]) for a, b in zip(corners, fans)]
+    return tuple(cv.take(c, mode="clip") for c in corners)
 
 
 def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -190,71 +180,33 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     """Signed volume and centre of mass only: what placing and weighing a fragment needs.
 
     The same tetrahedra as `mass_properties` without the second moments and
-    areas (`MomentFrame`). A mesh without volume gets the centre of its bounding box.
+    areas, computed coordinate by coordinate on contiguous arrays (gathering
+    whole (T, 3) rows is several times slower). A mesh without volume gets the
+    centre of its bounding box.
     """
     if mesh.num_faces == 0:
         return 0.0, np.zeros(3)
-    frame, axes = MomentFrame.around(mesh.positions)
-    return frame.volume_and_center(frame.moments(axes, fan_vertices(mesh)))
-
-
-@dataclass(frozen=True)
-class MomentFrame:
-    """Where the tetrahedra of `volume_and_center` are summed: around the middle of a bounding box, scaled
-    by 2**k to unit size, so meshes far from the origin or from unit size keep their precision."""
-
-    reference: np.ndarray
-    half_extent: np.ndarray
-    k: int
-
-    @classmethod
-    def around(cls, positions: np.ndarray) -> tuple[MomentFrame, list[np.ndarray]]:
-        """The frame of `positions`' bounding box, and their coordinates in it (`axes`)."""
-        axes = [positions[:, i].astype(np.float64) for i in range(3)]
-        lo = np.array([a.min() for a in axes])
-        hi = np.array([a.max() for a in axes])
-        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-            check_positions(positions)  # names the vertex
-        half_extent = 0.5 * hi - 0.5 * lo
-        frame = cls(0.5 * lo + 0.5 * hi, half_extent, unit_exponent(half_extent))
-        return frame, frame._moved(axes)
-
-    def axes(self, positions: np.ndarray) -> list[np.ndarray]:
-        """The positions' coordinates in this frame, one contiguous float64 array per axis (gathering whole
-        rows is several times slower)."""
-        return self._moved([positions[:, i].astype(np.float64) for i in range(3)])
-
-    def _moved(self, axes: list[np.ndarray]) -> list[np.ndarray]:
-        for a, r in zip(axes, self.reference):
-            a -= r
-            if self.k:
-                np.ldexp(a, self.k, out=a)
-        return axes
-
-    @staticmethod
-    def moments(axes: list[np.ndarray], corners: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """Six times the volume and 24 times the first moment (4,) of the tetrahedra from the frame's origin
-        to the triangles whose vertices (indices into `axes`) are `corners`."""
-        det, sums = _tetrahedra(axes, corners)
-        return np.array([det.sum()] + [det @ s for s in sums])
-
-    @staticmethod
-    def triangle_moments(
-        axes: list[np.ndarray], corners: tuple[np.ndarray, np.ndarray, np.ndarray]
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Each triangle's six times its tetrahedron's volume (T,) and its corners' coordinate sums (3, T):
-        `moments` of some triangles is `[w.sum(), *(sums @ w)]` for `w` their volumes, zero elsewhere."""
-        det, sums = _tetrahedra(axes, corners)
-        return det, np.stack(sums)
-
-    def volume_and_center(self, moments: np.ndarray) -> tuple[float, np.ndarray]:
-        """The volume and centre of mass of summed `moments`; without volume, the centre of the frame."""
-        volume = float(moments[0]) / 6.0
-        k = self.k
-        if abs(volume) <= 1e-12 * (2.0 * math.ldexp(float(self.half_extent.max()), k)) ** 3:
-            return float(_scaled_back(volume, -3 * k, "volume")), self.reference
-        center = moments[1:] / (24.0 * volume)
-        return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + self.reference
+    axes = [mesh.positions[:, k].astype(np.float64) for k in range(3)]
+    lo = np.array([a.min() for a in axes])
+    hi = np.array([a.max() for a in axes])
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+        check_positions(mesh.positions)  # names the vertex
+    reference = 0.5 * lo + 0.5 * hi
+    half_extent = 0.5 * hi - 0.5 * lo
+    k = unit_exponent(half_extent)
+    for a, r in zip(axes, reference):
+        a -= r  # around the middle of the box, so meshes far from the origin keep their precision
+        if k:
+            np.ldexp(a, k, out=a)
+    corners = fan_vertices(mesh)
+    # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
+    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = ([a.take(i, mode="clip") for i in corners] for a in axes)
+    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    volume = float(det.sum()) / 6.0
+    if abs(volume) <= 1e-12 * (2.0 * math.ldexp(float(half_extent.max()), k)) ** 3:
+        return float(_scaled_back(volume, -3 * k, "volume")), reference
+    center = np.array([det @ (ax + bx + cx), det @ (ay + by + cy), det @ (az + bz + cz)]) / (24.0 * volume)
+    return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference
 
 
 def is_closed(mesh: MeshData) -> bool:

@@ -114,7 +114,7 @@ def slice_mesh(
     if keep not in KEEP_MODES:
         raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
     mesh.validate()
-    result = _slice_at_unit_scale(
+    return _slice_at_unit_scale(
         mesh,
         nearest_plane_point(mesh.positions, point, normal),
         normal,
@@ -127,7 +127,6 @@ def slice_mesh(
         cap_uv_maps=cap_uv_maps,
         both=keep == "BOTH",
     )
-    return result
 
 
 @at_unit_scale  # a mesh far from unit size is cut at unit size, exactly
