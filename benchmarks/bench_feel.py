@@ -11,11 +11,13 @@ end, each body the cuts made or could touch is measured: its peak speed
 against its bound (its source's speed, plus its own launch speed, plus
 sqrt(2 g h) for its height over the ground), how far it rose above what its
 launch allows, its lowest vertex against the ground's top, and whether it left
-the scene. Then the simulation is freed and replayed from frame 1, and the
-replay's positions are compared with the live run's, frame by frame.
+the scene. Then the scene is played again from frame 1, as a render or a
+reopened file plays it ("replay"), and, with the kept live run released, the
+simulation is run again by Bullet from frame 1 ("re-sim"); each one's
+positions are compared with the live run's, frame by frame.
 
 Run: python benchmarks/bench_feel.py [scene ...]   (needs the bpy module)
-     python benchmarks/bench_feel.py --replays [scene ...]   20 replays and 20 reloads of each
+     python benchmarks/bench_feel.py --replays [scene ...]   20 replays and 20 reloads of each, against live
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import blade_slice  # noqa: E402
 from blade_slice.cut import fragments  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
-from blade_slice.physics import handoff, rigid_bodies  # noqa: E402
+from blade_slice.physics import handoff, live_run, rigid_bodies  # noqa: E402
 from demo import blade_demo  # noqa: E402
 from tests.support import primitives  # noqa: E402
 from tests.support.ground import passive_ground  # noqa: E402
@@ -232,7 +234,7 @@ SCENES = {
 }
 
 
-REPLAY_SCENES = ("sphere horizontal 20", "falling cube", "U-channel", "row 20")
+REPLAY_SCENES = ("demo", "suzanne", "stack of 10", "row +100 at 240", "sphere horizontal 20", "row 20")
 
 
 @dataclass
@@ -243,6 +245,10 @@ class Track:
     local: np.ndarray  # its vertices, object space
     centres: dict = field(default_factory=dict)
     lowest: dict = field(default_factory=dict)
+    name: str = field(init=False)  # to find it again in a reopened file
+
+    def __post_init__(self) -> None:
+        self.name = self.obj.name
 
 
 def frame_step(scene: bpy.types.Scene, frame: int) -> float:
@@ -282,11 +288,14 @@ class Row:
     lowest_at: str = ""
     peak_at: str = ""
     out: int = 0
-    replay: float = 0.0
+    replay: float = 0.0  # live against a playback from frame 1: what renders
+    resimulated: float = 0.0  # live against Bullet simulating again from frame 1
+    tracks: list = field(default_factory=list, repr=False)
     leave_ms: float = 0.0
 
 
-def run(name: str, plan: Plan) -> Row:
+def run(name: str, plan: Plan, resimulate: bool = True) -> Row:
+    """Drive the scene's stay live and measure it; with `resimulate`, the kept live run is released at the end."""
     view = plan.build() or plan.view
     scene = bpy.context.scene
     ground = np.array(
@@ -366,7 +375,12 @@ def run(name: str, plan: Plan) -> Row:
         if track.lowest[low] < row.lowest:
             row.lowest, row.lowest_at = track.lowest[low], f"{track.obj.name}@{low}"
         row.out += int(bool((np.abs(centres[:, 0]) > xs).any() or (np.abs(centres[:, 1]) > ys).any()))
+    row.tracks = tracks
     row.replay = _replay_difference(scene, tracks, first_cut, end)
+    if resimulate:
+        live_run.release(scene)
+        scene.rigidbody_world.time_scale = scene.rigidbody_world.time_scale  # outdated: re-simulates from the start
+        row.resimulated = _replay_difference(scene, tracks, first_cut, end)
     return row
 
 
@@ -383,9 +397,7 @@ def _source_velocity(scene: bpy.types.Scene, name: str, frame: int, positions: d
 
 
 def _replay_difference(scene: bpy.types.Scene, tracks: list[Track], first: int, end: int) -> float:
-    """The largest distance between a body's live and replayed positions, the cache freed, over first..end."""
-    world = scene.rigidbody_world
-    world.time_scale = world.time_scale  # marks the cache outdated: the replay re-simulates from the start
+    """The largest distance between a body's live positions and a playback's from the scene's start, over first..end."""
     worst = 0.0
     for frame in range(scene.frame_start, end + 1):
         scene.frame_set(frame)
@@ -393,46 +405,27 @@ def _replay_difference(scene: bpy.types.Scene, tracks: list[Track], first: int, 
             for track in tracks:
                 if frame in track.centres:
                     live = track.centres[frame]
-                    worst = max(worst, float(np.linalg.norm(np.array(track.obj.matrix_world.translation) - live)))
+                    obj = scene.objects[track.name]
+                    worst = max(worst, float(np.linalg.norm(np.array(obj.matrix_world.translation) - live)))
     return worst
 
 
 def replay_agreement(name: str, runs: int, path: str) -> str:
-    """Run a scene live and replay it once (`run`); then replay it `runs` times with the cache freed, and
-    reopen it saved and replay it `runs` times, each against that first replay."""
-    row = run(name, SCENES[name]())  # leaves the scene as the live run made it, replayed once
+    """Run a scene live (`run`, the kept run not released), then play it `runs` times from frame 1 and
+    reopen it saved and play it `runs` times, each against the live run."""
+    row = run(name, SCENES[name](), resimulate=False)
     scene = bpy.context.scene
-    tracks = tracked(scene)
-    end = scene.frame_current
-    live: dict[str, dict[int, np.ndarray]] = {t.obj.name: {} for t in tracks}
-    for frame in range(scene.frame_start, end + 1):
-        scene.frame_set(frame)
-        for track in tracks:
-            live[track.obj.name][frame] = np.array(track.obj.matrix_world.translation)
+    first, end = min(row.tracks[0].centres), scene.frame_current
     bpy.ops.wm.save_as_mainfile(filepath=path)
-
-    def worst() -> float:
-        scene = bpy.context.scene
-        world = scene.rigidbody_world
-        world.time_scale = world.time_scale
-        gap = 0.0
-        objects = [scene.objects[name] for name in live]
-        for frame in range(scene.frame_start, end + 1):
-            scene.frame_set(frame)
-            for obj in objects:
-                gap = max(gap, float(np.linalg.norm(np.array(obj.matrix_world.translation) - live[obj.name][frame])))
-        return gap
-
-    replays = [worst() for _ in range(runs)]
+    replays = [_replay_difference(bpy.context.scene, row.tracks, first, end) for _ in range(runs)]
     reloads = []
     for _ in range(runs):
         bpy.ops.wm.open_mainfile(filepath=path)
-        reloads.append(worst())
+        reloads.append(_replay_difference(bpy.context.scene, row.tracks, first, end))
     within = sum(gap < 1e-3 for gap in replays), sum(gap < 1e-3 for gap in reloads)
     return (
-        f"{name:22} a replay from frame 1 against the live run: {row.replay:.2g} m; against that replay, "
-        f"{within[0]} of {runs} replays and {within[1]} of {runs} reloads within 1 mm "
-        f"(worst {max(replays):.2g} m, {max(reloads):.2g} m)"
+        f"{name:22} against the live run: {within[0]} of {runs} replays and {within[1]} of {runs} reloads "
+        f"within 1 mm (worst {max(replays):.2g} m, {max(reloads):.2g} m)"
     )
 
 
@@ -451,7 +444,7 @@ def main(names: list[str]) -> None:
     blade_slice.register()
     print(
         f"{'scene':22} {'pieces':>6} {'peak/bound (m/s)':>18} {'ratio':>6} {'rise: vz':>8} {'energy':>7} "
-        f"{'lowest (m)':>10} {'out':>4} {'replay Δ (m)':>12} {'leave (ms)':>10}"
+        f"{'lowest (m)':>10} {'out':>4} {'replay Δ (m)':>12} {'re-sim Δ (m)':>12} {'leave (ms)':>10}"
     )
     rows = []
     for name in names or SCENES:
@@ -461,7 +454,8 @@ def main(names: list[str]) -> None:
             f"{row.name:22} {row.pieces:6d} {row.worst_speed:8.2f}/{row.worst_bound:<9.2f} "
             f"{row.worst_speed / row.worst_bound:6.2f} {row.worst_rise:8.3f} {row.worst_energy_rise:7.3f} "
             f"{row.lowest:10.3f} {row.out:4d} "
-            f"{row.replay:12.2g} {row.leave_ms:10.1f}  lowest: {row.lowest_at}, peak: {row.peak_at}",
+            f"{row.replay:12.2g} {row.resimulated:12.2g} {row.leave_ms:10.1f}  "
+            f"lowest: {row.lowest_at}, peak: {row.peak_at}",
             flush=True,
         )
     failed = [

@@ -21,6 +21,7 @@ _BLENDER_MODULES = (
     "ui.preferences",
     "physics.collision_shapes",
     "physics.motion_record",
+    "physics.live_run",
     "physics.slow_motion",
     "ui.operators",
     "cut.shatter",

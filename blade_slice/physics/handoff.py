@@ -34,7 +34,7 @@ from ..core.motion.ballistics import (
     separation_speeds,
     velocity_at,
 )
-from . import collision_shapes, fcurves, motion_record, rigid_bodies
+from . import collision_shapes, fcurves, live_run, motion_record, rigid_bodies
 from .collision_shapes import ORPHAN_COLLECTION as GHOST_COLLECTION
 from .motion_record import Motion
 from .rigid_bodies import COLLISION_COLLECTION_COUNT, RigidBodyOptions
@@ -84,7 +84,7 @@ def check_world(scene: bpy.types.Scene) -> None:
     world = scene.rigidbody_world
     if world is None:
         return
-    if world.point_cache.is_baked:
+    if world.point_cache.is_baked and not live_run.is_kept(scene):
         raise ValueError("the rigid body cache is baked: free the bake to cut with physics")
     for body in world.collection.all_objects if world.collection else ():
         groups = body.rigid_body.collision_collections if body.rigid_body else ()
@@ -96,10 +96,13 @@ def check_world(scene: bpy.types.Scene) -> None:
 
 
 def make_live(scene: bpy.types.Scene) -> None:
-    """Make Bullet stand at the frame shown, re-running the simulation only if it does not (a scrub, a replay)."""
+    """Make Bullet stand at the frame shown, re-running the simulation only if it does not (a scrub, a reload).
+
+    The run is kept from then on (`live_run`): replays show it as it plays.
+    """
     if scene.rigidbody_world is not None and not motion_record.bullet_is_live(scene):
-        rigid_bodies.simulate_to(scene, scene.frame_current)
-        motion_record.mark_live(scene)
+        live_run.rerun_to(scene, scene.frame_current)
+    live_run.keep(scene)
 
 
 def launch_pieces(

@@ -17,7 +17,7 @@ from bpy.app.handlers import persistent
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty
 
 from ..core.motion.time_ramp import ramp_values
-from . import fcurves, motion_record, rigid_bodies
+from . import fcurves, live_run, motion_record, rigid_bodies
 from .rigid_bodies import TIME_SCALE_PATH
 
 
@@ -112,8 +112,7 @@ def _record_ramp(
     # The frames after this one change, so Bullet must stand at this frame, not
     # wherever a cached playback or a scrub left it: re-run only if it does not.
     if settle and not motion_record.bullet_is_live(scene):
-        rigid_bodies.simulate_to(scene, frame)
-        motion_record.mark_live(scene)
+        live_run.rerun_to(scene, frame)
 
 
 def follow_keyed_time_scale(scene: bpy.types.Scene) -> None:
