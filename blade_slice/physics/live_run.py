@@ -7,9 +7,9 @@ entering it in another order: piles part otherwise (docs/physics.md, "Keeping
 the live run"). While the cache holds a run with cuts in it (`keep`), a
 `frame_change_pre` handler:
 
-* marks the cache baked while the frame shown is before its last frame, so
+* marks the cache baked while the frame shown is one of its frames, so
   reading a frame drops nothing (a baked cache is never cleared);
-* leaves it unbaked from the last frame on, so Bullet, still standing where
+* leaves it unbaked after its last frame, so Bullet, still standing where
   the live run left it, steps on and the cache grows as it did live;
 * moves the cache's start one frame back while its first frame is shown (and
   back two frames later): Blender rebuilds Bullet's world only on the frame
@@ -85,8 +85,8 @@ def protect(scene: bpy.types.Scene) -> None:
     start, last = frames
     frame = scene.frame_current
     cache = world.point_cache
-    if cache.is_baked != (frame < last):
-        _mark_baked(scene, frame < last)
+    if cache.is_baked != (frame <= last):
+        _mark_baked(scene, frame <= last)
     if frame != start + 1:  # on start + 1 a start moved back must stay so: that is the step that rebuilds
         wanted = start - 1 if frame == start else start
         if cache.frame_start != wanted:

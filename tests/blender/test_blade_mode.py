@@ -31,7 +31,7 @@ from blade_slice.core.motion.time_ramp import ramp_value  # noqa: E402
 from blade_slice.core.view.blade_input import TURN_STEP  # noqa: E402
 from blade_slice.core.view.view_plane import region_to_ray, stroke_wedge, world_to_region  # noqa: E402
 from blade_slice.cut import fragments  # noqa: E402
-from blade_slice.physics import handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
+from blade_slice.physics import handoff, live_run, motion_record, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.ui import blade_draw, blade_mode  # noqa: E402
 from blade_slice.ui.operators import SliceProps  # noqa: E402
 from tests.support.views import look_at, orthographic_projection, perspective_projection, view_args  # noqa: E402
@@ -42,10 +42,10 @@ QUARTER_TURN_STEPS = round(math.radians(90.0) / TURN_STEP)
 
 @pytest.fixture(scope="module", autouse=True)
 def registered():
-    for module in (motion_record, slow_motion, blade_mode):
+    for module in (motion_record, live_run, slow_motion, blade_mode):
         module.register()
     yield
-    for module in (blade_mode, slow_motion, motion_record):
+    for module in (blade_mode, slow_motion, live_run, motion_record):
         module.unregister()
 
 

@@ -11,7 +11,7 @@ from mathutils import Vector  # noqa: E402
 
 from blade_slice import compat  # noqa: E402
 from blade_slice.cut import slicing  # noqa: E402
-from blade_slice.physics import handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
+from blade_slice.physics import handoff, live_run, motion_record, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 GRAVITY = 9.81
@@ -19,10 +19,10 @@ GRAVITY = 9.81
 
 @pytest.fixture(scope="module", autouse=True)
 def registered():
-    for module in (motion_record, slow_motion):
+    for module in (motion_record, live_run, slow_motion):
         module.register()
     yield
-    for module in (slow_motion, motion_record):
+    for module in (slow_motion, live_run, motion_record):
         module.unregister()
 
 
