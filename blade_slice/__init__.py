@@ -27,6 +27,7 @@ _BLENDER_MODULES = (
     "cut.shatter",
     "ui.blade_mode",
     "ui.panels",
+    "ui.live_run_panel",
     "ui.keymap",
     "pipeline.cli_command",
 )

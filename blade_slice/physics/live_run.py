@@ -29,14 +29,22 @@ from bpy.app.handlers import persistent
 
 from . import motion_record, rigid_bodies
 
-KEPT_KEY = "blade_slice_live_run"  # on a scene: the cache's own first frame, while its live run is kept
+KEPT_KEY = "blade_slice_live_run"  # on a scene while its live run is kept: {"start": the cache's own first frame}
+_baked_by_us: dict[str, bool] = {}  # by scene: whether this module last marked its cache baked
 
 
 def keep(scene: bpy.types.Scene) -> None:
     """Keep the run about to be cut into: from now on its frames are what replays show."""
-    world = scene.rigidbody_world
-    if world is not None and scene.get(KEPT_KEY) is None:
-        scene[KEPT_KEY] = world.point_cache.frame_start
+    if scene.get(KEPT_KEY) is None:
+        scene[KEPT_KEY] = {}
+    _know_start(scene)
+
+
+def _know_start(scene: bpy.types.Scene) -> None:
+    """Note the cache's own first frame, once there is a world (a cut may make it), before it is moved."""
+    kept, world = scene.get(KEPT_KEY), scene.rigidbody_world
+    if kept is not None and world is not None and "start" not in kept:
+        kept["start"] = world.point_cache.frame_start
 
 
 def is_kept(scene: bpy.types.Scene) -> bool:
@@ -46,18 +54,25 @@ def is_kept(scene: bpy.types.Scene) -> bool:
 
 def kept_frames(scene: bpy.types.Scene) -> tuple[int, int] | None:
     """The first and last frame of the kept live run, or None when none is kept."""
-    world = scene.rigidbody_world
-    start = scene.get(KEPT_KEY)
-    if world is None or start is None:
+    world, kept = scene.rigidbody_world, scene.get(KEPT_KEY)
+    if world is None or kept is None or "start" not in kept:
         return None
-    start = int(start)
+    start = int(kept["start"])
     return start, start + max(motion_record.cached_frame_count(world), 1) - 1
+
+
+def goes_on(scene: bpy.types.Scene) -> bool:
+    """Whether Bullet stands at the kept run's last frame, so playing past it simulates on as live."""
+    frames = kept_frames(scene)
+    return frames is not None and motion_record.live_frame(scene) == frames[1]
 
 
 def release(scene: bpy.types.Scene) -> None:
     """Stop keeping the live run: the cache is Blender's again, and the next playback from the start re-simulates."""
     world = scene.rigidbody_world
-    start = scene.pop(KEPT_KEY, None)
+    kept = scene.pop(KEPT_KEY, None)
+    start = None if kept is None else kept.get("start")
+    _baked_by_us.pop(scene.name, None)
     if world is None:
         return
     if world.point_cache.is_baked:
@@ -78,13 +93,17 @@ def rerun_to(scene: bpy.types.Scene, frame: int) -> None:
 
 def protect(scene: bpy.types.Scene) -> None:
     """Set the cache up for the frame about to be shown (see the module's docstring)."""
+    _know_start(scene)
     frames = kept_frames(scene)
     world = scene.rigidbody_world
-    if frames is None or world is None:
+    if frames is None or world is None or frames[1] <= frames[0]:
+        return  # nothing simulated past the start yet: nothing to keep, and Bullet must build its world
+    cache = world.point_cache
+    if _baked_by_us.get(scene.name) and not cache.is_baked:
+        release(scene)  # the artist deleted the "bake" (the cache panel's Delete Bake): simulate again
         return
     start, last = frames
     frame = scene.frame_current
-    cache = world.point_cache
     if cache.is_baked != (frame <= last):
         _mark_baked(scene, frame <= last)
     if frame != start + 1:  # on start + 1 a start moved back must stay so: that is the step that rebuilds
@@ -99,6 +118,12 @@ def _mark_baked(scene: bpy.types.Scene, baked: bool) -> None:
     operator = "ptcache.bake_from_cache" if baked else "ptcache.free_bake"
     with bpy.context.temp_override(scene=scene, point_cache=world.point_cache):
         _operators.call(operator, {})
+    _baked_by_us[scene.name] = baked
+
+
+@persistent
+def _forget(*_args: object) -> None:
+    _baked_by_us.clear()  # a loaded file, or an undo step, has the cache as it was saved
 
 
 @persistent
@@ -106,10 +131,21 @@ def _protect_on_frame_change(scene: bpy.types.Scene, *_args: object) -> None:
     protect(scene)
 
 
+_HANDLERS = (
+    (bpy.app.handlers.frame_change_pre, _protect_on_frame_change),
+    (bpy.app.handlers.load_post, _forget),
+    (bpy.app.handlers.undo_post, _forget),
+    (bpy.app.handlers.redo_post, _forget),
+)
+
+
 def register() -> None:
-    bpy.app.handlers.frame_change_pre.append(_protect_on_frame_change)
+    for handlers, handler in _HANDLERS:
+        handlers.append(handler)
 
 
 def unregister() -> None:
-    if _protect_on_frame_change in bpy.app.handlers.frame_change_pre:
-        bpy.app.handlers.frame_change_pre.remove(_protect_on_frame_change)
+    for handlers, handler in _HANDLERS:
+        if handler in handlers:
+            handlers.remove(handler)
+    _baked_by_us.clear()

@@ -82,6 +82,11 @@ def bullet_is_live(scene: bpy.types.Scene) -> bool:
     return _record(scene).live_frame == scene.frame_current
 
 
+def live_frame(scene: bpy.types.Scene) -> int | None:
+    """The last frame Bullet stepped to, as far as the record knows (None: not since the file was loaded)."""
+    return _record(scene).live_frame
+
+
 def mark_live(scene: bpy.types.Scene) -> None:
     """Say that Bullet stands at the frame shown: the simulation was just run up to it, frame by frame.
 

@@ -7,6 +7,7 @@ bpy = pytest.importorskip("bpy")
 
 from blade_slice.cut import slicing  # noqa: E402
 from blade_slice.physics import live_run, motion_record, rigid_bodies, slow_motion  # noqa: E402
+from blade_slice.ui import live_run_panel, panels  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 CUT, LEAVE, LAST = 20, 30, 70  # a stay from the cut to LEAVE, then played on to LAST (the cache ends at 250)
@@ -15,10 +16,11 @@ TOLERANCE = 1e-3
 
 @pytest.fixture(scope="module", autouse=True)
 def registered():
-    for module in (motion_record, live_run, slow_motion):
+    modules = (motion_record, live_run, slow_motion, panels, live_run_panel)
+    for module in modules:
         module.register()
     yield
-    for module in (slow_motion, live_run, motion_record):
+    for module in reversed(modules):
         module.unregister()
 
 
@@ -146,3 +148,22 @@ def test_releasing_the_live_run_hands_the_cache_back_to_blender():
     scene.frame_set(1)
     poses(scene, range(2, 11))
     assert motion_record.cached_frame_count(scene.rigidbody_world) == 10  # simulated again from the start
+
+
+def test_deleting_the_bake_in_the_cache_panel_simulates_again():
+    scene, _ = live_stay()
+    scene.frame_set(40)
+    with bpy.context.temp_override(scene=scene, point_cache=scene.rigidbody_world.point_cache):
+        bpy.ops.ptcache.free_bake()
+    scene.frame_set(41)
+    assert not live_run.is_kept(scene)
+    assert motion_record.cached_frame_count(scene.rigidbody_world) == 41  # Blender dropped the frames after it
+
+
+def test_the_sidebar_says_what_is_kept_and_simulates_again_on_demand():
+    scene, _ = live_stay()
+    panel = live_run_panel.VIEW3D_PT_blade_live_run
+    assert panel.poll(bpy.context) and live_run.goes_on(scene)
+    with bpy.context.temp_override(scene=scene):
+        assert bpy.ops.blade.simulate_again() == {"FINISHED"}
+    assert not live_run.is_kept(scene) and not panel.poll(bpy.context)
