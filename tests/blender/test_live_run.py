@@ -167,3 +167,16 @@ def test_the_sidebar_says_what_is_kept_and_simulates_again_on_demand():
     with bpy.context.temp_override(scene=scene):
         assert bpy.ops.blade.simulate_again() == {"FINISHED"}
     assert not live_run.is_kept(scene) and not panel.poll(bpy.context)
+
+
+def test_undoing_simulate_again_brings_the_kept_run_back():
+    scene, live = live_stay()
+    scene.frame_set(50)
+    bpy.ops.ed.undo_push(message="Before")
+    with bpy.context.temp_override(scene=scene):
+        bpy.ops.blade.simulate_again()
+    bpy.ops.ed.undo_push(message=live_run_panel.BLADE_OT_simulate_again.bl_label)
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    scene = bpy.context.scene  # undo replaced it
+    assert live_run.kept_frames(scene) == (1, LAST)
+    assert gap(live, poses(scene, range(1, LAST + 1))) < TOLERANCE
