@@ -21,11 +21,13 @@ _BLENDER_MODULES = (
     "ui.preferences",
     "physics.collision_shapes",
     "physics.motion_record",
+    "physics.live_run",
     "physics.slow_motion",
     "ui.operators",
     "cut.shatter",
     "ui.blade_mode",
     "ui.panels",
+    "ui.live_run_panel",
     "ui.keymap",
     "pipeline.cli_command",
 )
