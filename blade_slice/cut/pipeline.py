@@ -301,12 +301,17 @@ def give_bodies(
     """
     body_options, masses = piece_bodies(source.obj, made.pairs(), options)
     if launch is None:
-        for fragment, mass in zip(made.objects, masses):
-            rigid_bodies.make_fragment_body(scene, fragment, mass, body_options, start_deactivated=True, place=False)
+        for fragment, mass, volume in zip(made.objects, masses, made.volumes):
+            rigid_bodies.make_fragment_body(
+                scene, fragment, mass, body_options, start_deactivated=True, place=False, volume=volume
+            )
         collision_shapes.place_helpers(scene)
         return None
     sides = launch.sides if launch.sides is not None else [1.0] * len(made.objects)
-    pieces = [handoff.Piece(obj, side, mass) for obj, side, mass in zip(made.objects, sides, masses)]
+    pieces = [
+        handoff.Piece(obj, side, mass, volume)
+        for obj, side, mass, volume in zip(made.objects, sides, masses, made.volumes)
+    ]
     return handoff.launch_pieces(scene, source.obj, pieces, launch.normal, launch.speed, launch.motion, body_options)
 
 

@@ -21,7 +21,9 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import (
+    CONCAVITY,
     MAX_HULL_POINTS,
+    concavity,
     convex_parts,
     enclosing_hull_points,
     reduced_hull_points,
@@ -49,12 +51,15 @@ def setup_collision(
     shape: str = "AUTO",
     *,
     place: bool = True,
+    volume: float | None = None,
 ) -> list[bpy.types.Object]:
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
 
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
-    of mass), as written to it. The piece gets `use_margin` with margin 0 unless
-    it sets a margin of its own. Shapes:
+    of mass), as written to it; `volume` its own volume in that space, when the
+    caller knows it (a cut does), spares the concavity test measuring it. The
+    piece gets `use_margin` with margin 0 unless it sets a margin of its own.
+    Shapes:
     - "AUTO": one hull for a convex piece (tested, or known from `CONVEX_KEY`)
       and for an open one, a compound of at most MAX_HELPERS convex parts for a
       concave one (hull volume more than `core.mesh.convex.CONCAVITY` above its
@@ -88,6 +93,8 @@ def setup_collision(
     closed = is_closed(local_mesh)
     direct = DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS
     one_hull = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
+    if not one_hull:
+        one_hull = piece[CONVEX_KEY] = bool(concavity(local_mesh, hull_volume, volume) <= CONCAVITY)
     if one_hull and local_mesh.num_vertices <= direct:
         body.collision_shape = "CONVEX_HULL"
         return []
@@ -98,7 +105,9 @@ def setup_collision(
         # A small piece's parts stay inscribed (pushing them out costs more than the rest of its set-up);
         # one part is Blender's own hull.
         big = local_mesh.num_vertices > DIRECT_HULL_VERTICES
-        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes if big else None)
+        parts = convex_parts(
+            local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes if big else None, volume=volume
+        )
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
     if not parts or (len(parts) == 1 and local_mesh.num_vertices <= direct):

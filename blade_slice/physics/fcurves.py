@@ -7,6 +7,8 @@ with `foreach_set` costs what one key costs.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import cast
 
 import bpy
@@ -33,15 +35,6 @@ def find_fcurve(id_data: Animated, data_path: str, index: int = 0) -> bpy.types.
     return None if curves is None else curves.find(data_path, index=index)
 
 
-def ensure_fcurve(id_data: Animated, data_path: str, index: int = 0) -> bpy.types.FCurve:
-    """The F-curve of `data_path[index]`, made (with the action) if missing. The action is `id_data`'s own."""
-    anim = id_data.animation_data or id_data.animation_data_create()
-    if anim.action is None:
-        anim.action = bpy.data.actions.new(f"{id_data.name}Action")
-    ensure_own_action(id_data)
-    return find_fcurve(id_data, data_path, index) or compat.new_fcurve(anim, id_data, data_path, index)
-
-
 def ensure_own_action(id_data: Animated) -> None:
     """Give `id_data` a copy of its action if another datablock uses it too, so keys go to it alone.
 
@@ -56,6 +49,22 @@ def ensure_own_action(id_data: Animated) -> None:
         compat.assign_action(anim, action.copy())
 
 
+@dataclass(frozen=True)
+class CurveKeys:
+    """Keys for the F-curve of `data_path[index]`: `values` at `frames` (increasing), with `interpolation`.
+
+    Keys already on the curve in that frame range go; with `replace_after`,
+    every key after the first frame goes, not only those up to the last.
+    """
+
+    data_path: str
+    frames: ArrayLike
+    values: ArrayLike
+    interpolation: str = "LINEAR"
+    index: int = 0
+    replace_after: bool = False
+
+
 def key_values(
     id_data: Animated,
     data_path: str,
@@ -66,31 +75,54 @@ def key_values(
     *,
     replace_after: bool = False,
 ) -> None:
-    """Key `data_path[index]` to `values` at `frames`; keys already on the curve in that frame range go.
+    """Key `data_path[index]` to `values` at `frames` (see `CurveKeys`). The property itself is not set."""
+    key_curves(id_data, [CurveKeys(data_path, frames, values, interpolation, index, replace_after)])
 
-    `frames` must be increasing. With `replace_after` every key after the
-    first frame goes, not only those up to the last. The property itself is not set.
+
+def key_curves(id_data: Animated, curves: Sequence[CurveKeys]) -> None:
+    """Write the keys of several F-curves of `id_data` at once; the properties themselves are not set.
+
+    The action's curves are looked up once, and a curve without keys gets its
+    keys in one `add` and one `foreach_set` per field: keying a new piece's
+    launch this way costs a sixth of keying its curves one by one (docs/physics.md).
     """
-    frames = np.asarray(frames, dtype=np.float64).reshape(-1)
-    values = np.broadcast_to(np.asarray(values, dtype=np.float64), frames.shape)
-    if len(frames) == 0:
+    curves = [keys for keys in curves if np.size(keys.frames)]
+    if not curves:
         return
-    curve = ensure_fcurve(id_data, data_path, index)
+    anim = id_data.animation_data or id_data.animation_data_create()
+    if anim.action is None:
+        anim.action = bpy.data.actions.new(f"{id_data.name}Action")
+    ensure_own_action(id_data)
+    existing = compat.action_fcurves(anim)
+    for keys in curves:
+        curve = existing.find(keys.data_path, index=keys.index) if existing is not None else None
+        if curve is None:
+            curve = compat.new_fcurve(anim, id_data, keys.data_path, keys.index)
+            existing = compat.action_fcurves(anim)  # a new action's slot exists from its first curve on
+        _write_keys(curve, keys)
+
+
+def _write_keys(curve: bpy.types.FCurve, keys: CurveKeys) -> None:
+    frames = np.asarray(keys.frames, dtype=np.float64).reshape(-1)
+    values = np.broadcast_to(np.asarray(keys.values, dtype=np.float64), frames.shape)
+    new = np.column_stack((frames, values)).astype(np.float32)
+    kinds = np.full(len(frames), _INTERPOLATION[keys.interpolation], np.int32)
     points = curve.keyframe_points
-    old = np.empty((len(points), 2), dtype=np.float32)
-    points.foreach_get("co", old.ravel())
-    old_interpolation = np.empty(len(points), dtype=np.int32)
-    points.foreach_get("interpolation", old_interpolation)
-    outside = old[:, 0] < frames[0] - 0.5
-    if not replace_after:
-        outside |= old[:, 0] > frames[-1] + 0.5
-    keys = np.concatenate((old[outside], np.column_stack((frames, values)))).astype(np.float32)
-    kinds = np.concatenate((old_interpolation[outside], np.full(len(frames), _INTERPOLATION[interpolation], np.int32)))
-    order = np.argsort(keys[:, 0], kind="stable")
-    points.clear()
-    points.add(len(keys))
-    points.foreach_set("co", keys[order].ravel())
-    points.foreach_set("interpolation", kinds[order])
+    if len(points):
+        old = np.empty((len(points), 2), dtype=np.float32)
+        points.foreach_get("co", old.ravel())
+        old_kinds = np.empty(len(points), dtype=np.int32)
+        points.foreach_get("interpolation", old_kinds)
+        outside = old[:, 0] < frames[0] - 0.5
+        if not keys.replace_after:
+            outside |= old[:, 0] > frames[-1] + 0.5
+        order = np.argsort(np.concatenate((old[outside, 0], new[:, 0])), kind="stable")
+        new = np.concatenate((old[outside], new))[order]
+        kinds = np.concatenate((old_kinds[outside], kinds))[order]
+        points.clear()
+    points.add(len(new))
+    points.foreach_set("co", new.ravel())
+    points.foreach_set("interpolation", kinds)
     curve.update()
 
 
@@ -101,11 +133,16 @@ def key_switch(
 
     With `for_good` the keys after `frame` go too, so the value stays from then on.
     """
+    key_curves(id_data, [switch_keys(id_data, data_path, frame, value, index, for_good=for_good)])
+
+
+def switch_keys(
+    id_data: Animated, data_path: str, frame: int, value: float, index: int = 0, *, for_good: bool = False
+) -> CurveKeys:
+    """The keys of `key_switch`, to write with others in one `key_curves`."""
     curve = find_fcurve(id_data, data_path, index)
     before = curve.evaluate(frame - 1) if curve is not None else _current_value(id_data, data_path, index)
-    key_values(
-        id_data, data_path, [frame - 1, frame], [before, float(value)], "CONSTANT", index, replace_after=for_good
-    )
+    return CurveKeys(data_path, [frame - 1, frame], [before, float(value)], "CONSTANT", index, replace_after=for_good)
 
 
 def remove_keys_after(id_data: Animated, data_path: str, frame: float, index: int = 0) -> None:

@@ -67,11 +67,13 @@ class Launch:
 
 @dataclass(frozen=True)
 class Piece:
-    """A new object to launch: which side of the cut it is on (+1 or -1) and its mass."""
+    """A new object to launch: which side of the cut it is on (+1 or -1), its mass and, if known, its
+    world-space volume as the cut measured it."""
 
     obj: bpy.types.Object
     side: float
     mass: float
+    volume: float | None = None
 
 
 def release_frame(frame: int) -> int:
@@ -143,7 +145,7 @@ def launch_pieces(
             np.asarray(motion.angular, dtype=np.float64),
         )
         obj[FLIGHT_KEY] = launch.as_dict()
-        rigid_bodies.make_fragment_body(scene, obj, piece.mass, options, place=False)
+        rigid_bodies.make_fragment_body(scene, obj, piece.mass, options, place=False, volume=piece.volume)
         _key_launch(obj, launch, center, quat_from_matrix(matrix), step, start)
     _retire_source(source, frame)
     for obj in [piece.obj for piece in pieces] + [source]:
@@ -161,57 +163,49 @@ def _key_launch(
     if float(np.dot(back, quaternion)) < 0.0:
         back = -back
     frames = [min(start, frame), frame + 1, frame + 2]
-    locations = [center - launch.velocity * step, center - launch.velocity * step, center]
-    quaternions = [back, back, quaternion]
-    for i in range(3):
-        fcurves.key_values(obj, "location", frames, [x[i] for x in locations], "LINEAR", i)
-    for i in range(4):
-        fcurves.key_values(obj, "rotation_quaternion", frames, [q[i] for q in quaternions], "LINEAR", i)
+    locations = np.array([center - launch.velocity * step, center - launch.velocity * step, center])
+    quaternions = np.array([back, back, quaternion])
     release = release_frame(frame)
-    fcurves.key_values(obj, "rigid_body.kinematic", [release - 1, release], [1.0, 0.0], "CONSTANT")
     body = collision_shapes.body_of(obj)
-    own = body.collision_collections[:]
-    _key_collisions(obj, frame + SOLID_STEPS, ghost_before=True, own=own)
+    keys = [fcurves.CurveKeys("location", frames, locations[:, i], "LINEAR", i) for i in range(3)]
+    keys += [fcurves.CurveKeys("rotation_quaternion", frames, quaternions[:, i], "LINEAR", i) for i in range(4)]
+    keys.append(fcurves.CurveKeys("rigid_body.kinematic", [release - 1, release], [1.0, 0.0], "CONSTANT"))
+    keys += _collision_keys(frame + SOLID_STEPS, body.collision_collections[:])
+    keys += [fcurves.CurveKeys(path, [frame - 1, frame], [1.0, 0.0], "CONSTANT") for path in HIDE_PATHS]
+    fcurves.key_curves(obj, keys)
     body.kinematic = True
     body.collision_collections = _ghost_flags()
-    for path in HIDE_PATHS:
-        fcurves.key_values(obj, path, [frame - 1, frame], [1.0, 0.0], "CONSTANT")
 
 
 def _retire_source(source: bpy.types.Object, frame: int) -> None:
     """Hide the source from `frame` on; a body leaves the simulation on the next step."""
     fcurves.ensure_own_action(source)
-    for path in HIDE_PATHS:
-        fcurves.key_switch(source, path, frame, 1.0, for_good=True)
-    if source.rigid_body is None:
-        return
-    # A piece cut before it collides has keys to come: they go (for_good), it stays out of play.
-    flags = source.rigid_body.collision_collections
-    for i, ghost in enumerate(_ghost_flags()):
-        if flags[i] == ghost and fcurves.find_fcurve(source, "rigid_body.collision_collections", i) is None:
-            continue
-        fcurves.key_switch(source, "rigid_body.collision_collections", frame + 1, float(ghost), i, for_good=True)
-    fcurves.key_switch(source, "rigid_body.enabled", frame + 1, 0.0, for_good=True)
+    keys = [fcurves.switch_keys(source, path, frame, 1.0, for_good=True) for path in HIDE_PATHS]
+    if source.rigid_body is not None:
+        # A piece cut before it collides has keys to come: they go (for_good), it stays out of play.
+        flags = source.rigid_body.collision_collections
+        path = "rigid_body.collision_collections"
+        for i, ghost in enumerate(_ghost_flags()):
+            if flags[i] == ghost and fcurves.find_fcurve(source, path, i) is None:
+                continue
+            keys.append(fcurves.switch_keys(source, path, frame + 1, float(ghost), i, for_good=True))
+        keys.append(fcurves.switch_keys(source, "rigid_body.enabled", frame + 1, 0.0, for_good=True))
+    fcurves.key_curves(source, keys)
 
 
 def _ghost_flags() -> list[bool]:
     return [i == GHOST_COLLECTION for i in range(COLLISION_COLLECTION_COUNT)]
 
 
-def _key_collisions(obj: bpy.types.Object, frame: int, *, ghost_before: bool, own: Sequence[bool]) -> None:
-    """Switch `obj` between its own collision collections and the ghost one at `frame`."""
-    ghost = _ghost_flags()
-    before, after = (ghost, list(own)) if ghost_before else (list(own), ghost)
-    for i in range(COLLISION_COLLECTION_COUNT):
-        if before[i] != after[i]:
-            fcurves.key_values(
-                obj,
-                "rigid_body.collision_collections",
-                [frame - 1, frame],
-                [float(before[i]), float(after[i])],
-                "CONSTANT",
-                i,
-            )
+def _collision_keys(frame: int, own: Sequence[bool]) -> list[fcurves.CurveKeys]:
+    """The keys that switch a ghost to its own collision collections `own` at `frame`."""
+    return [
+        fcurves.CurveKeys(
+            "rigid_body.collision_collections", [frame - 1, frame], [float(ghost), float(mine)], "CONSTANT", i
+        )
+        for i, (ghost, mine) in enumerate(zip(_ghost_flags(), own))
+        if ghost != mine
+    ]
 
 
 def _release_note(scene: bpy.types.Scene, frame: int) -> str | None:

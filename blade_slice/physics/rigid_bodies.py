@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 
 from ..core.mesh.convex import solid_volume
+from ..core.mesh.transforms import determinant
 from ..mesh import mesh_io
 from ..ui.preferences import DEFAULT_DENSITY, get_preferences
 from . import collision_shapes, fcurves
@@ -168,12 +169,14 @@ def make_fragment_body(
     *,
     start_deactivated: bool = False,
     place: bool = True,
+    volume: float | None = None,
 ) -> bpy.types.RigidBodyObject:
     """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
 
     Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
-    a reduced hull, or convex parts for a concave piece. Making many bodies, pass `place=False` and call
-    `collision_shapes.place_helpers(scene)` once after the last.
+    a reduced hull, or convex parts for a concave piece. `volume` is the fragment's world-space volume
+    as the cut measured it, if known: the concavity test need not measure it again. Making many bodies,
+    pass `place=False` and call `collision_shapes.place_helpers(scene)` once after the last.
     """
     if fragment.type != "MESH":
         raise ValueError(f"only meshes can be rigid bodies, '{fragment.name}' is not a mesh")
@@ -198,9 +201,16 @@ def make_fragment_body(
     body.collision_collections = options.collision_collections
     body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
     body.use_start_deactivated = start_deactivated
+    if volume is not None:
+        volume /= abs(determinant(np.array(fragment.matrix_world)[:3, :3]))  # in the mesh's own units
     try:
         collision_shapes.setup_collision(
-            scene, fragment, mesh_io.read_fragment_geometry(fragment), options.collision_shape, place=place
+            scene,
+            fragment,
+            mesh_io.read_fragment_geometry(fragment),
+            options.collision_shape,
+            place=place,
+            volume=volume,
         )
     except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
         log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)

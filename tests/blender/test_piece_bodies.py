@@ -154,10 +154,8 @@ def test_pieces_of_a_convex_piece_are_not_tested_for_convexity_again(world, monk
     from blade_slice.physics import collision_shapes
 
     tested = []
-    real = collision_shapes.convex_parts
-    monkeypatch.setattr(
-        collision_shapes, "convex_parts", lambda mesh, *a, **k: tested.append(mesh) or real(mesh, *a, **k)
-    )
+    real = collision_shapes.concavity
+    monkeypatch.setattr(collision_shapes, "concavity", lambda mesh, *a, **k: tested.append(mesh) or real(mesh, *a, **k))
     # Dense enough that even its quarters are over DIRECT_HULL_VERTICES and get a helper.
     bpy.ops.mesh.primitive_uv_sphere_add(segments=128, ring_count=64)
     ball = bpy.context.object

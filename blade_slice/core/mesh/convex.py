@@ -191,13 +191,16 @@ def solid_volume(mesh: MeshData, hull_volume: HullVolume, own_volume: float | No
     return float(hull_volume(points)) if spans_volume(points) else 0.0
 
 
-def concavity(mesh: MeshData, hull_volume: HullVolume) -> float:
+def concavity(mesh: MeshData, hull_volume: HullVolume, volume: float | None = None) -> float:
     """How far a closed mesh is from convex: (volume of its test hull - its volume) / its volume; 0 for a sheet.
 
-    The test hull is inscribed in the true one (TEST_DIRECTIONS support points),
-    so a round convex mesh measures slightly below 0.
+    `volume` is the mesh's own, when the caller knows it (a cut does). The test
+    hull is inscribed in the true one (TEST_DIRECTIONS support points), so a
+    round convex mesh measures slightly below 0.
     """
-    return _Part.of(mesh, TEST_DIRECTIONS, hull_volume).concavity
+    own = _own_volume(mesh, volume)
+    spare = _test_volume(reduced_hull_points(mesh.positions, TEST_DIRECTIONS), hull_volume) - own
+    return spare / own if own > 0.0 else 0.0
 
 
 def convex_parts(
@@ -208,6 +211,7 @@ def convex_parts(
     max_parts: int = MAX_PARTS,
     directions: int = HULL_DIRECTIONS,
     hull_planes: HullPlanes | None = None,
+    volume: float | None = None,
 ) -> list[np.ndarray]:
     """An approximate convex decomposition of a closed mesh: one reduced hull point set per part.
 
@@ -218,13 +222,14 @@ def convex_parts(
     `max_concavity` or there are `max_parts`. Cuts are capped with `slice_mesh`, so
     each part stays closed and keeps a true volume. A mesh without volume (a sheet)
     is one part. `hull_volume` measures the parts' test hulls. With `hull_planes`,
-    each part's hull holds all of its points (`enclosing_hull_points`).
+    each part's hull holds all of its points (`enclosing_hull_points`). `volume`
+    is the mesh's own, when the caller knows it.
     """
     if max_parts < 1:
         raise ValueError(f"max_parts must be at least 1, got {max_parts}")
     if not (np.isfinite(max_concavity) and max_concavity >= 0.0):
         raise ValueError(f"max_concavity must be a non-negative number, got {max_concavity!r}")
-    parts = [_Part.of(mesh, directions, hull_volume)]
+    parts = [_Part.of(mesh, directions, hull_volume, volume)]
     while len(parts) < max_parts:
         worst = max(range(len(parts)), key=lambda i: parts[i].spare)
         if parts[worst].concavity <= max_concavity:
@@ -249,10 +254,9 @@ class _Part:
     test_hull_volume: float
 
     @classmethod
-    def of(cls, mesh: MeshData, directions: int, hull_volume: HullVolume) -> _Part:
+    def of(cls, mesh: MeshData, directions: int, hull_volume: HullVolume, volume: float | None = None) -> _Part:
         test_points, points = _support_points(mesh.positions, (TEST_DIRECTIONS, directions))
-        test_volume = float(hull_volume(test_points)) if spans_volume(test_points) else 0.0
-        return cls(mesh, points, abs(volume_and_center(mesh)[0]), test_volume)
+        return cls(mesh, points, _own_volume(mesh, volume), _test_volume(test_points, hull_volume))
 
     @property
     def spare(self) -> float:
@@ -261,6 +265,14 @@ class _Part:
     @property
     def concavity(self) -> float:
         return self.spare / self.volume if self.volume > 0.0 else 0.0
+
+
+def _own_volume(mesh: MeshData, known: float | None) -> float:
+    return abs(volume_and_center(mesh)[0] if known is None else known)
+
+
+def _test_volume(test_points: np.ndarray, hull_volume: HullVolume) -> float:
+    return float(hull_volume(test_points)) if spans_volume(test_points) else 0.0
 
 
 def _split(mesh: MeshData, directions: int, hull_volume: HullVolume) -> list[_Part] | None:
