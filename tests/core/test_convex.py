@@ -9,6 +9,7 @@ hulls together cover the mesh.
 
 from __future__ import annotations
 
+import functools
 import pathlib
 
 import numpy as np
@@ -258,6 +259,44 @@ def test_enclosing_hull_holds_every_point_and_keeps_the_cap(half):
     assert len(corners) <= 4 * convex.MAX_HULL_POINTS
     if half:  # the cap stays a face: two halves still meet there
         assert ((corners - (0.1, 0.0, 0.0)) @ normal).min() > -1e-6
+
+
+@functools.cache
+def real_halves() -> dict[str, MeshData]:
+    """Upper halves of the reference models, a torus and a sphere of 4,259 vertices (read by cells by default)."""
+    from tests.support.reference_models import REFERENCE_MODELS, reference_model
+
+    halves = {}
+    for name in REFERENCE_MODELS:
+        model = reference_model(name)
+        halves[name] = slice_mesh(model, model.positions.mean(axis=0), (0.3, 1.0, 0.2)).upper
+    halves["torus"] = slice_mesh(primitives.torus(), (0.0, 0.0, 0.0), (0.2, 0.1, 1.0)).upper
+    halves["sphere"] = slice_mesh(primitives.uv_sphere(128, 64), (0.0, 0.0, 0.0), (0.8, 0.1, 0.3)).upper
+    return halves
+
+
+@pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])
+@pytest.mark.parametrize("cell_points", [8, None], ids=["small cells", "default cells"])
+def test_farthest_heights_read_by_cells_are_those_of_every_point(name, cell_points):
+    points = real_halves()[name].positions.astype(np.float64)
+    reduced = convex.reduced_hull_points(points)
+    normals, offsets = quickhull.hull_planes(reduced)
+    centre = reduced.mean(axis=0)
+    floor = offsets - normals @ centre
+    every = np.maximum(floor, ((points - centre) @ normals.T).max(axis=0))
+    size = float(np.ptp(points, axis=0).max())
+    for order in (np.arange(len(points)), np.random.default_rng(4).permutation(len(points))):
+        kwargs = {} if cell_points is None else {"cell_points": cell_points}
+        farthest = convex._farthest_along(normals, points[order] - centre, floor, **kwargs)
+        np.testing.assert_allclose(farthest, every, rtol=0.0, atol=1e-12 * size)
+    assert (every > floor + 1e-6 * size).any()  # the pushes are not all zero: the test can fail
+
+
+@pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])
+def test_enclosing_hull_of_real_halves_holds_every_vertex(name):
+    points = real_halves()[name].positions.astype(np.float64)
+    hull = quickhull.convex_hull(convex.enclosing_hull_points(points, quickhull.hull_planes))
+    assert hull.signed_distances(points).max() <= 1e-6 * float(np.ptp(points, axis=0).max())
 
 
 def test_enclosing_hull_of_a_tilted_box_is_the_box():

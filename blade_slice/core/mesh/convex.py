@@ -42,7 +42,11 @@ _SCORE_DIRECTIONS = 32
 _SCORE_GRID = 6
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
-_HEIGHT_BLOCK = 1 << 21  # heights per block in `_farthest_along`
+_HEIGHT_BLOCK = 1 << 21  # heights per block in `_heights_max`
+_CELL_POINTS = 256  # `_farthest_along`: points per grid cell, about
+_GROUPED_FROM = 16  # `_farthest_along`: fewer cells' worth of points are read in one pass
+_COARSE_GRID = 16  # `_Cells.of`: divisions per axis of the grid that measures how the points fill space
+_FINEST_GRID = 1000  # and at most this many (the cell's key must fit an int32)
 _PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
 _SAME_PLANE = 0.02  # `_pushed_out`: faces whose normals are closer (radians) count as one
 _SPREAD_ANGLE = 0.3  # `_pushed_out`: radians over which a face's push fades for its neighbours
@@ -152,15 +156,97 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     return np.unique(np.round(corners / size, 9), axis=0) * size + centre  # a corner of many faces: once
 
 
-def _farthest_along(normals: np.ndarray, points: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """The largest height of `points` along each of `normals`, at least `floor`; in blocks of rows, so a big
-    piece's (N, F) heights never fill memory."""
-    farthest = floor.copy()
+def _farthest_along(
+    normals: np.ndarray, points: np.ndarray, floor: np.ndarray, cell_points: int = _CELL_POINTS
+) -> np.ndarray:
+    """The largest height of (N, 3) `points` along each of the unit `normals`, at least `floor`; exact.
+
+    Many points are sorted into grid cells of about `cell_points` each. A cell
+    whose bound along a normal (its box's support, or the slab around its
+    principal plane) is not above the height reached so far cannot raise it, so
+    each normal reads only the cells near its farthest point.
+    """
     rows = np.ascontiguousarray(points.T)
+    size = float(np.ptp(rows, axis=1).max()) if rows.shape[1] else 0.0
+    if rows.shape[1] < _GROUPED_FROM * cell_points or size <= 0.0:
+        return _heights_max(normals, rows, floor)
+    cells = _Cells.of(rows, rows.shape[1] // cell_points, size)
+    # Rounding in the bounds must never skip a cell that holds the farthest point: they are raised a little.
+    bounds = np.ascontiguousarray(cells.bounds(normals).T) + 1e-9 * float(np.abs(rows).max())
+    farthest = floor.copy()
+    for cell in np.argsort(-bounds.max(axis=1)):  # the highest bounds first: they raise the heights most
+        faces = np.flatnonzero(bounds[cell] > farthest)
+        if len(faces):
+            heights = _product(normals[faces], cells.points[cell]).max(axis=1)
+            farthest[faces] = np.maximum(farthest[faces], heights)
+    return farthest
+
+
+def _heights_max(normals: np.ndarray, rows: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """`_farthest_along` of (3, N) `rows`, every height read, in blocks so a big piece's (N, F) heights never fill
+    memory."""
+    farthest = floor.copy()
     block = max(1, _HEIGHT_BLOCK // len(normals))
     for start in range(0, rows.shape[1], block):
         np.maximum(farthest, _product(normals, rows[:, start : start + block]).max(axis=1), out=farthest)
     return farthest
+
+
+@dataclass(frozen=True)
+class _Cells:
+    """Points grouped by the grid cell they lie in, with what bounds each group's heights along a direction:
+    its box (centre, half extents) and its principal plane (unit normal, thickness across it, reach along it)."""
+
+    points: list[np.ndarray]  # (3, n) rows per cell
+    centre: np.ndarray  # (3, C)
+    half: np.ndarray
+    normal: np.ndarray
+    thickness: np.ndarray  # (C,)
+    reach: np.ndarray
+
+    @classmethod
+    def of(cls, rows: np.ndarray, count: int, size: float) -> _Cells:
+        """About `count` occupied cells of (3, N) `rows`, which span `size`: a piece's vertices lie on a
+        surface, so the grid is refined by the square root of the cells wanted over those a coarse one fills."""
+        low = rows.min(axis=1)[:, None]
+
+        def keys(divisions: int) -> np.ndarray:
+            grid = np.minimum(((rows - low) * (divisions / size)).astype(np.int32), divisions - 1)
+            return (grid[0] * divisions + grid[1]) * divisions + grid[2]
+
+        coarse = np.count_nonzero(np.bincount(keys(_COARSE_GRID), minlength=_COARSE_GRID**3))
+        key = keys(int(np.clip(round(_COARSE_GRID * np.sqrt(count / coarse)), 1, _FINEST_GRID)))
+        order = np.argsort(key)
+        key = key[order]
+        starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+        counts = np.diff(np.append(starts, len(key)))
+        ordered = rows[:, order]
+        lo, hi = np.minimum.reduceat(ordered, starts, axis=1), np.maximum.reduceat(ordered, starts, axis=1)
+        centre = (lo + hi) * 0.5
+        offsets = ordered - np.repeat(centre, counts, axis=1)
+        moments = np.empty((len(starts), 3, 3))
+        for a in range(3):
+            for b in range(a, 3):
+                moments[:, a, b] = moments[:, b, a] = np.add.reduceat(offsets[a] * offsets[b], starts)
+        normal = np.ascontiguousarray(np.linalg.eigh(moments)[1][:, :, 0].T)  # one LAPACK call for every cell
+        across = (offsets * np.repeat(normal, counts, axis=1)).sum(axis=0)
+        along = np.maximum((offsets * offsets).sum(axis=0) - across * across, 0.0)
+        return cls(
+            [np.ascontiguousarray(cell) for cell in np.split(ordered, starts[1:], axis=1)],
+            centre,
+            (hi - lo) * 0.5,
+            normal,
+            np.maximum.reduceat(np.abs(across), starts),
+            np.sqrt(np.maximum.reduceat(along, starts)),
+        )
+
+    def bounds(self, normals: np.ndarray) -> np.ndarray:
+        """(F, C): no point of a cell lies higher along a unit normal. Along n, a point r from the centre
+        reaches n . r = (n . m)(m . r) + n' . r' <= |n . m| thickness + |n'| reach, with n' and r' across m."""
+        cosines = _product(normals, self.normal)
+        plane = np.abs(cosines) * self.thickness + np.sqrt(np.maximum(1.0 - cosines * cosines, 0.0)) * self.reach
+        box = _product(np.abs(normals), self.half)
+        return _product(normals, self.centre) + np.minimum(box, plane)
 
 
 def spans_volume(points: np.ndarray) -> bool:
