@@ -134,9 +134,12 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
     # Faces at a small angle pushed by different amounts meet far out (17 % of a sphere's radius): a face is
     # pushed at least as far as each other face, less the largest push per _SPREAD_ANGLE between their normals.
+    # Only pushed faces within _SPREAD_ANGLE of a face can push it further.
     if push.max() > 0.0:
-        angles = np.arccos(np.clip(cosines, -1.0, 1.0))
-        push = np.maximum(push, (push[None, :] - push.max() * angles / _SPREAD_ANGLE).max(axis=1))
+        face, other = np.nonzero((cosines > np.cos(_SPREAD_ANGLE)) & (push > 0.0)[None, :])
+        spread = push[other] - push.max() * np.arccos(np.minimum(cosines[face, other], 1.0)) / _SPREAD_ANGLE
+        push = push.copy()
+        np.maximum.at(push, face, spread)
     room = own + push
     if not (room > 1e-9 * size).all():
         return reduced
