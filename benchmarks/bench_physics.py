@@ -2,19 +2,22 @@
 
 Each row times the cuts of one stroke with physics (the pieces become bodies
 at once) against the same stroke without physics, in the same scene at the
-same frame, interleaved, median of 7; then entering blade mode, a cut, five
-slow frames, and leaving, which only eases time back (and steps no frame).
-Read the ratios; the milliseconds move with the machine.
+same frame, interleaved, median of 7: the cuts alone, and from an evaluated
+scene until it is evaluated again for drawing (`time_stroke`); then entering
+blade mode, a cut, five slow frames, and leaving, which only eases time back
+(and steps no frame). Read the ratios; the milliseconds move with the machine.
 
 Run: python benchmarks/bench_physics.py   (needs the bpy module)
 """
 
 from __future__ import annotations
 
+import contextlib
 import pathlib
 import statistics
 import sys
 import time
+from collections.abc import Iterator
 
 import bpy
 
@@ -22,7 +25,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
 from blade_slice.cut import fragments, slicing  # noqa: E402
-from blade_slice.physics import rigid_bodies, slow_motion  # noqa: E402
+from blade_slice.physics import collision_shapes, handoff, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
 from tests.support.ground import passive_ground  # noqa: E402
 
@@ -76,11 +79,21 @@ def cut_through(props, normal=NORMAL, options: slicing.SliceOptions | None = Non
     return cut_objects(bpy.context, props, point, normal, options, lambda *_: None)
 
 
-def time_stroke(props, physics: bool) -> float:
-    """The cuts of one stroke across `props`, undone afterwards."""
+def time_stroke(props, physics: bool, drawn: bool = False) -> float:
+    """The cuts of one stroke across `props`, undone afterwards.
+
+    `drawn`: from an evaluated scene until it is evaluated again, as the viewport does before it draws the
+    pieces. The new objects' depsgraph relations are rebuilt then, 6.6 ms with 101 bodies, whether they are
+    bodies or not: a stroke with physics pays that inside (its pieces must be evaluated before the next step),
+    one without only at the next redraw.
+    """
     options = slicing.SliceOptions(physics=physics, keep_source=True)
+    if drawn:
+        bpy.context.view_layer.update()
     began = time.perf_counter()
     made = cut_through(props, options=options)
+    if drawn:
+        bpy.context.view_layer.update()
     elapsed = time.perf_counter() - began
     by_source = {prop.name: [] for prop in props}
     for piece in made:
@@ -90,28 +103,73 @@ def time_stroke(props, physics: bool) -> float:
     return elapsed
 
 
-def compare_strokes(props) -> tuple[float, float]:
-    """Median times of the stroke with and without physics, the two interleaved so load hits both alike."""
-    with_physics, without = [], []
+# Seconds of each call of the stages a piece's launch is made of, while `timing_stages` is on.
+STAGES = {"collision set-up": (collision_shapes, "setup_collision"), "launch keys": (handoff, "_key_launch")}
+stage_times: dict[str, list[float]] = {name: [] for name in STAGES}
+
+
+@contextlib.contextmanager
+def timing_stages() -> Iterator[None]:
+    """Time every call of the STAGES (each is looked up on its module when called)."""
+    originals = {name: getattr(module, attribute) for name, (module, attribute) in STAGES.items()}
+
+    def timed(name: str, function):
+        def call(*args, **kwargs):
+            began = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                stage_times[name].append(time.perf_counter() - began)
+
+        return call
+
+    for name, (module, attribute) in STAGES.items():
+        setattr(module, attribute, timed(name, originals[name]))
+    try:
+        yield
+    finally:
+        for name, (module, attribute) in STAGES.items():
+            setattr(module, attribute, originals[name])
+
+
+def compare_strokes(props) -> tuple[float, float, float, float]:
+    """Median times of the stroke with and without physics, alone and until drawn (`time_stroke`), all
+    interleaved so load hits them alike."""
+    times: list[list[float]] = [[], [], [], []]
     for _ in range(REPEATS):
-        without.append(time_stroke(props, physics=False))
-        with_physics.append(time_stroke(props, physics=True))
-    return statistics.median(with_physics), statistics.median(without)
+        times[1].append(time_stroke(props, physics=False))
+        with timing_stages():
+            times[0].append(time_stroke(props, physics=True))
+        times[3].append(time_stroke(props, physics=False, drawn=True))
+        times[2].append(time_stroke(props, physics=True, drawn=True))
+    with_physics, without, drawn_with, drawn_without = (statistics.median(t) for t in times)
+    return with_physics, without, drawn_with, drawn_without
+
+
+def ratios(props) -> str:
+    """The stroke with physics against without, alone and until drawn."""
+    with_physics, without, drawn_with, drawn_without = compare_strokes(props)
+    return (
+        f"{with_physics * 1e3:.1f} ms with physics, {without * 1e3:.1f} ms without, ratio "
+        f"{with_physics / without:.2f}; until drawn {drawn_with * 1e3:.1f} and {drawn_without * 1e3:.1f} ms, "
+        f"ratio {drawn_with / drawn_without:.2f}"
+    )
 
 
 def stroke_table() -> None:
-    print("One stroke across one prop: with physics / without (ms); entering blade mode, and leaving it after")
-    print("the cut and five slow frames (ms), against 50 ms + 1 ms per piece; frames stepped while leaving")
+    print("One stroke across one prop: with physics / without (ms), alone and until drawn (`time_stroke`);")
+    print("entering blade mode, and leaving it after the cut and five slow frames (ms), against 50 ms + 1 ms per")
+    print("piece; frames stepped while leaving")
     print(
-        f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'enter':>6} {'leave':>6} "
-        f"{'bound':>6} {'steps':>5}"
+        f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'drawn':>8} {'without':>8} "
+        f"{'ratio':>6} {'enter':>6} {'leave':>6} {'bound':>6} {'steps':>5}"
     )
     for bodies in BODIES:
         for frame in FRAMES:
             scene = new_scene(bodies)
             prop = add_prop(scene, (0, 0, 0.5))
             play(scene, 1, frame)  # live: Bullet stands at `frame`
-            with_physics, without = compare_strokes([prop])
+            with_physics, without, drawn_with, drawn_without = compare_strokes([prop])
             began = time.perf_counter()
             slow_motion.begin_slow_motion(scene)
             enter = time.perf_counter() - began
@@ -125,21 +183,19 @@ def stroke_table() -> None:
             bpy.app.handlers.frame_change_pre.pop()
             print(
                 f"{bodies:6} {frame:5} {with_physics * 1e3:8.1f} {without * 1e3:8.1f} "
-                f"{with_physics / without:6.2f} {enter * 1e3:6.1f} {leave * 1e3:6.1f} {50 + len(pieces):6d} "
+                f"{with_physics / without:6.2f} {drawn_with * 1e3:8.1f} {drawn_without * 1e3:8.1f} "
+                f"{drawn_with / drawn_without:6.2f} {enter * 1e3:6.1f} {leave * 1e3:6.1f} {50 + len(pieces):6d} "
                 f"{len(steps):5d}"
             )
+    stages = ", ".join(f"{name} {statistics.median(times) * 1e3:.2f} ms" for name, times in stage_times.items())
+    print(f"Per piece of these strokes (median): {stages}")
 
 
 def twelve_props() -> None:
     scene = new_scene(21)
     props = [add_prop(scene, (1.2 * k - 6.6, -3, 0.5)) for k in range(12)]
     play(scene, 1, 120)
-    with_physics, without = compare_strokes(props)
-    print(
-        f"\nA stroke across 12 props of 2,560 faces at frame 120 with 20 other bodies: "
-        f"{with_physics * 1e3:.1f} ms with physics, {without * 1e3:.1f} ms without, "
-        f"ratio {with_physics / without:.2f}"
-    )
+    print(f"\nA stroke across 12 props of 2,560 faces at frame 120 with 20 other bodies: {ratios(props)}")
 
 
 def thirty_cuts() -> None:
@@ -170,7 +226,7 @@ def big_prop() -> None:
     prop = add_prop(scene, (0, 0, 3), segments=406, rings=406)
     faces = len(prop.data.polygons)
     play(scene, 1, 10)
-    with_physics, without = compare_strokes([prop])
+    measured = ratios([prop])
     made = cut_through([prop])
     frame = scene.frame_current
     steps = []
@@ -179,8 +235,7 @@ def big_prop() -> None:
         scene.frame_set(f)
         steps.append(time.perf_counter() - began)
     print(
-        f"\nA {faces:,}-face prop ({2 * faces:,} triangles): {with_physics * 1e3:.0f} ms with physics, "
-        f"{without * 1e3:.0f} ms without, ratio {with_physics / without:.2f}; its {len(made)} pieces: first step "
+        f"\nA {faces:,}-face prop ({2 * faces:,} triangles): {measured}; its {len(made)} pieces: first step "
         f"{steps[0] * 1e3:.0f} ms, then {statistics.median(steps[1:]) * 1e3:.1f} ms per frame"
     )
 

@@ -25,6 +25,7 @@ from ..core.mesh.convex import (
     MAX_HULL_POINTS,
     concavity,
     convex_parts,
+    enclosing_hull_if_convex,
     enclosing_hull_points,
     reduced_hull_points,
     spans_volume,
@@ -91,26 +92,33 @@ def setup_collision(
     # Above MAX_HULL_POINTS vertices it keeps a reduced hull rather than its own, which a closed piece gets up to
     # DIRECT_HULL_VERTICES: with their own, Suzanne's replays threw a piece at 11.8 m/s.
     closed = is_closed(local_mesh)
-    direct = DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS
-    one_hull = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
-    if not one_hull:
-        one_hull = piece[CONVEX_KEY] = bool(concavity(local_mesh, hull_volume, volume) <= CONCAVITY)
-    if one_hull and local_mesh.num_vertices <= direct:
+    small = local_mesh.num_vertices <= (DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS)
+    hull = None
+    convex = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
+    if not convex:
+        if small:
+            convex = bool(concavity(local_mesh, hull_volume, volume) <= CONCAVITY)
+        else:
+            hull = enclosing_hull_if_convex(local_mesh, hull_volume, hull_planes, volume)
+            convex = hull is not None
+        piece[CONVEX_KEY] = convex
+    if convex and small:
         body.collision_shape = "CONVEX_HULL"
         return []
-    if one_hull:
+    if convex:
         positions = local_mesh.positions
-        parts = [enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)]
+        if hull is None:
+            hull = enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)
+        parts = [hull]
     else:
         # A small piece's parts stay inscribed (pushing them out costs more than the rest of its set-up);
         # one part is Blender's own hull.
-        big = local_mesh.num_vertices > DIRECT_HULL_VERTICES
         parts = convex_parts(
-            local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes if big else None, volume=volume
+            local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=None if small else hull_planes, volume=volume
         )
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
-    if not parts or (len(parts) == 1 and local_mesh.num_vertices <= direct):
+    if not parts or (len(parts) == 1 and small):
         body.collision_shape = "CONVEX_HULL"
         return []
     helpers = []

@@ -154,8 +154,11 @@ def test_pieces_of_a_convex_piece_are_not_tested_for_convexity_again(world, monk
     from blade_slice.physics import collision_shapes
 
     tested = []
-    real = collision_shapes.concavity
-    monkeypatch.setattr(collision_shapes, "concavity", lambda mesh, *a, **k: tested.append(mesh) or real(mesh, *a, **k))
+    for test in ("concavity", "enclosing_hull_if_convex"):  # small pieces, and pieces with a helper
+        real = getattr(collision_shapes, test)
+        monkeypatch.setattr(
+            collision_shapes, test, lambda mesh, *a, real=real, **k: tested.append(mesh) or real(mesh, *a, **k)
+        )
     # Dense enough that even its quarters are over DIRECT_HULL_VERTICES and get a helper.
     bpy.ops.mesh.primitive_uv_sphere_add(segments=128, ring_count=64)
     ball = bpy.context.object

@@ -299,6 +299,22 @@ def test_enclosing_hull_of_real_halves_holds_every_vertex(name):
     assert hull.signed_distances(points).max() <= 1e-6 * float(np.ptp(points, axis=0).max())
 
 
+@pytest.mark.parametrize("name", ["sphere", "torus"])
+def test_the_hull_of_a_convex_mesh_comes_with_its_test(name):
+    mesh = real_halves()[name]
+    volume = volume_and_center(mesh)[0]
+    measured = convex.concavity(mesh, quickhull.hull_volume)
+    assert convex.concavity(mesh, quickhull.hull_volume, volume) == pytest.approx(measured, rel=1e-12)
+    for known in (None, volume):
+        hull = convex.enclosing_hull_if_convex(mesh, quickhull.hull_volume, quickhull.hull_planes, known)
+        if measured > convex.CONCAVITY:
+            assert hull is None
+        else:
+            expected = convex.enclosing_hull_points(mesh.positions, quickhull.hull_planes)
+            np.testing.assert_array_equal(hull, expected)
+    assert (measured > convex.CONCAVITY) == (name == "torus")
+
+
 def test_enclosing_hull_of_a_tilted_box_is_the_box():
     rotation = random_rotation(3)
     points = box_surface_points((1.0, 0.4, 0.2), per_edge=9) @ rotation.T + [2.0, -1.0, 0.5]

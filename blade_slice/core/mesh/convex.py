@@ -287,9 +287,22 @@ def concavity(mesh: MeshData, hull_volume: HullVolume, volume: float | None = No
     hull is inscribed in the true one (TEST_DIRECTIONS support points), so a
     round convex mesh measures slightly below 0.
     """
-    own = _own_volume(mesh, volume)
-    spare = _test_volume(reduced_hull_points(mesh.positions, TEST_DIRECTIONS), hull_volume) - own
-    return spare / own if own > 0.0 else 0.0
+    test_points = reduced_hull_points(mesh.positions, TEST_DIRECTIONS)
+    return _concavity(_own_volume(mesh, volume), _test_volume(test_points, hull_volume))
+
+
+def enclosing_hull_if_convex(
+    mesh: MeshData, hull_volume: HullVolume, hull_planes: HullPlanes, volume: float | None = None
+) -> np.ndarray | None:
+    """`enclosing_hull_points` of a closed mesh's vertices if its `concavity` is at most CONCAVITY, else None.
+
+    The test and the hull share their support points' candidates, found once.
+    """
+    points = mesh.positions.astype(np.float64)
+    test_points, reduced = _support_points(points, (TEST_DIRECTIONS, HULL_DIRECTIONS))
+    if _concavity(_own_volume(mesh, volume), _test_volume(test_points, hull_volume)) > CONCAVITY:
+        return None
+    return _pushed_out(reduced, points, hull_planes)
 
 
 def convex_parts(
@@ -353,7 +366,11 @@ class _Part:
 
     @property
     def concavity(self) -> float:
-        return self.spare / self.volume if self.volume > 0.0 else 0.0
+        return _concavity(self.volume, self.test_hull_volume)
+
+
+def _concavity(volume: float, test_hull_volume: float) -> float:
+    return (test_hull_volume - volume) / volume if volume > 0.0 else 0.0
 
 
 def _own_volume(mesh: MeshData, known: float | None) -> float:
