@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
+from typing import Any, cast
 
 import bpy
 import numpy as np
@@ -28,11 +28,15 @@ _INTERPOLATION = {
 
 def find_fcurve(id_data: Animated, data_path: str, index: int = 0) -> bpy.types.FCurve | None:
     """The F-curve animating `data_path[index]` of `id_data`, or None."""
-    anim = id_data.animation_data
-    if anim is None or anim.action is None:
-        return None
-    curves = compat.action_fcurves(anim)
+    curves = fcurves_of(id_data)
     return None if curves is None else curves.find(data_path, index=index)
+
+
+def fcurves_of(id_data: Animated) -> Any:
+    """The F-curves animating `id_data` (None when it has no action, or its action no slot for it): to find
+    several, look this up once."""
+    anim = id_data.animation_data
+    return None if anim is None else compat.action_fcurves(anim)
 
 
 def ensure_own_action(id_data: Animated) -> None:
@@ -104,8 +108,9 @@ def key_curves(id_data: Animated, curves: Sequence[CurveKeys]) -> None:
 
 def _write_keys(curve: bpy.types.FCurve, keys: CurveKeys) -> None:
     frames = np.asarray(keys.frames, dtype=np.float64).reshape(-1)
-    values = np.broadcast_to(np.asarray(keys.values, dtype=np.float64), frames.shape)
-    new = np.column_stack((frames, values)).astype(np.float32)
+    new = np.empty((len(frames), 2), dtype=np.float32)
+    new[:, 0] = frames
+    new[:, 1] = keys.values  # one value for every frame, or one each
     kinds = np.full(len(frames), _INTERPOLATION[keys.interpolation], np.int32)
     points = curve.keyframe_points
     if len(points):

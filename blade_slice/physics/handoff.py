@@ -185,8 +185,9 @@ def _retire_source(source: bpy.types.Object, frame: int) -> None:
         # A piece cut before it collides has keys to come: they go (for_good), it stays out of play.
         flags = source.rigid_body.collision_collections
         path = "rigid_body.collision_collections"
+        curves = fcurves.fcurves_of(source)
         for i, ghost in enumerate(_ghost_flags()):
-            if flags[i] == ghost and fcurves.find_fcurve(source, path, i) is None:
+            if flags[i] == ghost and (curves is None or curves.find(path, index=i) is None):
                 continue
             keys.append(fcurves.switch_keys(source, path, frame + 1, float(ghost), i, for_good=True))
         keys.append(fcurves.switch_keys(source, "rigid_body.enabled", frame + 1, 0.0, for_good=True))
