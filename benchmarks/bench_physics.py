@@ -7,25 +7,33 @@ scene until it is evaluated again for drawing (`time_stroke`); then entering
 blade mode, a cut, five slow frames, and leaving, which only eases time back
 (and steps no frame). Read the ratios; the milliseconds move with the machine.
 
-Run: python benchmarks/bench_physics.py   (needs the bpy module)
+With `--against REVISION` the table also times the strokes as they were at
+REVISION (the package imported from `git archive`, as bench_speed does), in the
+same turns.
+
+Run: python benchmarks/bench_physics.py [--against REVISION]   (needs the bpy module)
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
+import importlib
 import pathlib
 import statistics
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 
 import bpy
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
+from benchmarks import slice_scenes  # noqa: E402
 from blade_slice.cut import fragments, slicing  # noqa: E402
-from blade_slice.physics import collision_shapes, handoff, rigid_bodies, slow_motion  # noqa: E402
+from blade_slice.physics import collision_shapes, handoff, motion_record, rigid_bodies, slow_motion  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
 from tests.support.ground import passive_ground  # noqa: E402
 
@@ -72,14 +80,39 @@ def undo_cut(source: bpy.types.Object, made: list) -> None:
     source.hide_viewport = source.hide_render = False
 
 
-def cut_through(props, normal=NORMAL, options: slicing.SliceOptions | None = None) -> list:
+@dataclass(frozen=True)
+class Tree:
+    """The package whose strokes are timed: this tree's, or another revision's (`--against`)."""
+
+    options: type
+    cut_objects: Callable
+
+
+THIS_TREE = Tree(slicing.SliceOptions, cut_objects)
+
+
+def tree_at(revision: str) -> Tree:
+    """The package as it was at `revision`. It is not registered, so it would never record where Bullet stands
+    and would re-run the simulation at every cut: it reads this tree's record instead (motion_record's
+    functions must be the same at both)."""
+    slice_scenes.package_at(revision)
+    record = importlib.import_module("blade_slice_base.physics.motion_record")
+    for name in ("bullet_is_live", "mark_live", "recorded_motions", "motions_looking_back"):
+        setattr(record, name, getattr(motion_record, name))
+    return Tree(
+        importlib.import_module("blade_slice_base.cut.slicing").SliceOptions,
+        importlib.import_module("blade_slice_base.ui.operators").cut_objects,
+    )
+
+
+def cut_through(props, normal=NORMAL, options=None, tree: Tree = THIS_TREE) -> list:
     """One stroke's cuts across `props`, through the first one's origin, as blade mode makes them."""
     point = tuple(props[0].matrix_world.translation)
-    options = options or slicing.SliceOptions()
-    return cut_objects(bpy.context, props, point, normal, options, lambda *_: None)
+    options = options or tree.options()
+    return tree.cut_objects(bpy.context, props, point, normal, options, lambda *_: None)
 
 
-def time_stroke(props, physics: bool, drawn: bool = False) -> float:
+def time_stroke(props, physics: bool, drawn: bool = False, tree: Tree = THIS_TREE) -> float:
     """The cuts of one stroke across `props`, undone afterwards.
 
     `drawn`: from an evaluated scene until it is evaluated again, as the viewport does before it draws the
@@ -87,11 +120,11 @@ def time_stroke(props, physics: bool, drawn: bool = False) -> float:
     bodies or not: a stroke with physics pays that inside (its pieces must be evaluated before the next step),
     one without only at the next redraw.
     """
-    options = slicing.SliceOptions(physics=physics, keep_source=True)
+    options = tree.options(physics=physics, keep_source=True)
     if drawn:
         bpy.context.view_layer.update()
     began = time.perf_counter()
-    made = cut_through(props, options=options)
+    made = cut_through(props, options=options, tree=tree)
     if drawn:
         bpy.context.view_layer.update()
     elapsed = time.perf_counter() - began
@@ -132,23 +165,25 @@ def timing_stages() -> Iterator[None]:
             setattr(module, attribute, originals[name])
 
 
-def compare_strokes(props) -> tuple[float, float, float, float]:
-    """Median times of the stroke with and without physics, alone and until drawn (`time_stroke`), all
-    interleaved so load hits them alike."""
-    times: list[list[float]] = [[], [], [], []]
+def compare_strokes(props, base: Tree | None = None) -> tuple[float, ...]:
+    """Median times of the stroke with and without physics, alone and until drawn (`time_stroke`), and at the
+    `base` with and without, all interleaved so load hits them alike."""
+    times: list[list[float]] = [[], [], [], [], [], []]
     for _ in range(REPEATS):
         times[1].append(time_stroke(props, physics=False))
         with timing_stages():
             times[0].append(time_stroke(props, physics=True))
         times[3].append(time_stroke(props, physics=False, drawn=True))
         times[2].append(time_stroke(props, physics=True, drawn=True))
-    with_physics, without, drawn_with, drawn_without = (statistics.median(t) for t in times)
-    return with_physics, without, drawn_with, drawn_without
+        if base is not None:
+            times[5].append(time_stroke(props, physics=False, tree=base))
+            times[4].append(time_stroke(props, physics=True, tree=base))
+    return tuple(statistics.median(t) if t else float("nan") for t in times)
 
 
 def ratios(props) -> str:
     """The stroke with physics against without, alone and until drawn."""
-    with_physics, without, drawn_with, drawn_without = compare_strokes(props)
+    with_physics, without, drawn_with, drawn_without, *_ = compare_strokes(props)
     return (
         f"{with_physics * 1e3:.1f} ms with physics, {without * 1e3:.1f} ms without, ratio "
         f"{with_physics / without:.2f}; until drawn {drawn_with * 1e3:.1f} and {drawn_without * 1e3:.1f} ms, "
@@ -156,20 +191,21 @@ def ratios(props) -> str:
     )
 
 
-def stroke_table() -> None:
+def stroke_table(base: Tree | None = None) -> None:
     print("One stroke across one prop: with physics / without (ms), alone and until drawn (`time_stroke`);")
     print("entering blade mode, and leaving it after the cut and five slow frames (ms), against 50 ms + 1 ms per")
     print("piece; frames stepped while leaving")
     print(
         f"{'bodies':>6} {'frame':>5} {'physics':>8} {'without':>8} {'ratio':>6} {'drawn':>8} {'without':>8} "
         f"{'ratio':>6} {'enter':>6} {'leave':>6} {'bound':>6} {'steps':>5}"
+        + ("  base: ratio, physics now/base" if base else "")
     )
     for bodies in BODIES:
         for frame in FRAMES:
             scene = new_scene(bodies)
             prop = add_prop(scene, (0, 0, 0.5))
             play(scene, 1, frame)  # live: Bullet stands at `frame`
-            with_physics, without, drawn_with, drawn_without = compare_strokes([prop])
+            with_physics, without, drawn_with, drawn_without, base_with, base_without = compare_strokes([prop], base)
             began = time.perf_counter()
             slow_motion.begin_slow_motion(scene)
             enter = time.perf_counter() - began
@@ -186,6 +222,7 @@ def stroke_table() -> None:
                 f"{with_physics / without:6.2f} {drawn_with * 1e3:8.1f} {drawn_without * 1e3:8.1f} "
                 f"{drawn_with / drawn_without:6.2f} {enter * 1e3:6.1f} {leave * 1e3:6.1f} {50 + len(pieces):6d} "
                 f"{len(steps):5d}"
+                + (f"  {base_with / base_without:6.2f} {with_physics / base_with:6.2f}" if base else "")
             )
     stages = ", ".join(f"{name} {statistics.median(times) * 1e3:.2f} ms" for name, times in stage_times.items())
     print(f"Per piece of these strokes (median): {stages}")
@@ -241,9 +278,12 @@ def big_prop() -> None:
 
 
 def main() -> None:
+    arguments = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    arguments.add_argument("--against", metavar="REVISION", help="also time the strokes as they were at REVISION")
+    args = arguments.parse_args()
     blade_slice.register()
     try:
-        stroke_table()
+        stroke_table(tree_at(args.against) if args.against else None)
         twelve_props()
         thirty_cuts()
         big_prop()
