@@ -2,16 +2,17 @@
 
 Each row times the cuts of one stroke with physics (the pieces become bodies
 at once) against the same stroke without physics, in the same scene at the
-same frame, interleaved, median of 7: the cuts alone, and from an evaluated
-scene until it is evaluated again for drawing (`time_stroke`); then entering
-blade mode, a cut, five slow frames, and leaving, which only eases time back
-(and steps no frame). Read the ratios; the milliseconds move with the machine.
+same frame, interleaved, median of 7 (`--repeats`): the cuts alone, and from
+an evaluated scene until it is evaluated again for drawing (`time_stroke`);
+then entering blade mode, a cut, five slow frames, and leaving, which only
+eases time back (and steps no frame). Read the ratios; the milliseconds move
+with the machine.
 
 With `--against REVISION` the table also times the strokes as they were at
 REVISION (the package imported from `git archive`, as bench_speed does), in the
 same turns.
 
-Run: python benchmarks/bench_physics.py [--against REVISION]   (needs the bpy module)
+Run: python benchmarks/bench_physics.py [--against REVISION] [--repeats N]   (needs the bpy module)
 """
 
 from __future__ import annotations
@@ -280,7 +281,10 @@ def big_prop() -> None:
 def main() -> None:
     arguments = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     arguments.add_argument("--against", metavar="REVISION", help="also time the strokes as they were at REVISION")
+    arguments.add_argument("--repeats", type=int, default=REPEATS, help=f"rounds of each median (default {REPEATS})")
     args = arguments.parse_args()
+    global REPEATS
+    REPEATS = args.repeats
     blade_slice.register()
     try:
         stroke_table(tree_at(args.against) if args.against else None)
