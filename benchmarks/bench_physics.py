@@ -279,11 +279,11 @@ def big_prop() -> None:
 
 
 def main() -> None:
+    global REPEATS
     arguments = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     arguments.add_argument("--against", metavar="REVISION", help="also time the strokes as they were at REVISION")
     arguments.add_argument("--repeats", type=int, default=REPEATS, help=f"rounds of each median (default {REPEATS})")
     args = arguments.parse_args()
-    global REPEATS
     REPEATS = args.repeats
     blade_slice.register()
     try:

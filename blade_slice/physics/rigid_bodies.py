@@ -201,8 +201,8 @@ def make_fragment_body(
     body.collision_collections = options.collision_collections
     body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
     body.use_start_deactivated = start_deactivated
-    if volume is not None:
-        volume /= abs(determinant(np.array(fragment.matrix_world)[:3, :3]))  # in the mesh's own units
+    scale = abs(determinant(np.array(fragment.matrix_world)[:3, :3]))
+    local_volume = volume / scale if volume is not None and scale > 0.0 else None  # in the mesh's own units
     try:
         collision_shapes.setup_collision(
             scene,
@@ -210,7 +210,7 @@ def make_fragment_body(
             mesh_io.read_fragment_geometry(fragment),
             options.collision_shape,
             place=place,
-            volume=volume,
+            volume=local_volume,
         )
     except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
         log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)
