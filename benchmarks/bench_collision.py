@@ -3,7 +3,8 @@
 Core (any venv): for half spheres of 10k to 330k triangles, the reduced hull's
 time against a slice of the same sphere (the reference, measured here), its
 point count and its volume error against the piece's own volume (a convex
-piece is its own hull); the reference quickhull (tests/support) of the reduced
+piece is its own hull); the push-out's farthest vertex per face read by grid
+cells against every height (in turns); the reference quickhull (tests/support) of the reduced
 points, of 64 to 1,000 points on a sphere and of float32 half spheres with
 their caps (against a slice); and the convex decomposition of concave meshes.
 Blender (needs bpy): bmesh.ops.convex_hull against the reference quickhull;
@@ -18,6 +19,7 @@ Run: python benchmarks/bench_collision.py [--blender-only] [--big]   (any venv; 
 
 from __future__ import annotations
 
+import functools
 import pathlib
 import sys
 import time
@@ -74,6 +76,7 @@ def print_core() -> None:
             f" {reduce_seconds / slice_seconds:8.2f} {len(points):7} {(own - volume) / own:12.2%}"
             f" {hull_seconds * 1e3:13.1f}"
         )
+    print_push_out()
     print("core: quickhull (reference: one slice of the 72 x 72 sphere, this process)")
     reference = best_seconds(lambda: slice_mesh(primitives.uv_sphere(*SPHERES[0], triangulate=True), *PLANE))[0]
     print("  points                                    count  hull ms  x slice  vertices  volume error")
@@ -99,6 +102,35 @@ def print_core() -> None:
         seconds, parts = best_seconds(lambda mesh=mesh: convex.convex_parts(mesh, quickhull.hull_volume), repeat=1)
         ratio = sum(quickhull.hull_volume(p) for p in parts) / volume_and_center(mesh)[0]
         print(f"  {name:25} {mesh.num_vertices:9,} {len(parts):6} {seconds * 1e3:7.0f}   {ratio:.3f}")
+
+
+def print_push_out() -> None:
+    """Each reduced hull face's farthest vertex (`convex._farthest_along`), read by grid cells, against every
+    height read (`convex._heights_max`): in turns, median of MEDIAN_OF, and the largest difference."""
+    print("core: the push-out's farthest vertex per face of half spheres, by cells against every height")
+    print("  vertices  faces  every height ms  cells ms  cells / every  largest difference")
+    for segments, rings in SPHERES:
+        piece = half_sphere(segments, rings)[0]
+        points = piece.positions.astype(np.float64)
+        reduced = convex.reduced_hull_points(points)
+        normals, offsets = quickhull.hull_planes(reduced)
+        centre = reduced.mean(axis=0)
+        floor, relative = offsets - normals @ centre, points - centre
+        rows = np.ascontiguousarray(relative.T)
+        every, cells = (
+            convex._heights_max(normals, rows, floor),
+            convex._farthest_along(normals, relative, floor),
+        )
+        every_seconds, cells_seconds = interleaved(
+            [
+                functools.partial(convex._heights_max, normals, rows, floor),
+                functools.partial(convex._farthest_along, normals, relative, floor),
+            ]
+        )
+        print(
+            f"  {len(points):8,} {len(normals):6} {every_seconds * 1e3:16.1f} {cells_seconds * 1e3:9.1f}"
+            f" {cells_seconds / every_seconds:14.2f} {np.abs(every - cells).max():19.1e}"
+        )
 
 
 def print_hull(label: str, points: np.ndarray, volume: float | None, reference: float) -> None:
