@@ -292,6 +292,18 @@ def test_farthest_heights_read_by_cells_are_those_of_every_point(name, cell_poin
     assert (every > floor + 1e-6 * size).any()  # the pushes are not all zero: the test can fail
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_farthest_heights_of_a_cloud_read_by_cells_are_those_of_every_point(seed):
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(6000, 3)) * (3.0, 1.0, 0.01 if seed == 3 else 0.5) + rng.normal(size=3) * 100.0
+    normals = rng.normal(size=(50, 3))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    floor = np.where(rng.random(50) < 0.5, -np.inf, (points[:10] @ normals.T).max(axis=0))
+    every = np.maximum(floor, (points @ normals.T).max(axis=0))
+    farthest = convex._farthest_along(normals, points, floor, cell_points=64)
+    np.testing.assert_allclose(farthest, every, rtol=0.0, atol=1e-9)
+
+
 @pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])
 def test_enclosing_hull_of_real_halves_holds_every_vertex(name):
     points = real_halves()[name].positions.astype(np.float64)
