@@ -102,7 +102,8 @@ def key_curves(id_data: Animated, curves: Sequence[CurveKeys]) -> None:
         curve = existing.find(keys.data_path, index=keys.index) if existing is not None else None
         if curve is None:
             curve = compat.new_fcurve(anim, id_data, keys.data_path, keys.index)
-            existing = compat.action_fcurves(anim)  # a new action's slot exists from its first curve on
+            if existing is None:  # a new action's slot exists from its first curve on
+                existing = compat.action_fcurves(anim)
         _write_keys(curve, keys)
 
 
