@@ -21,8 +21,11 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import (
+    CONCAVITY,
     MAX_HULL_POINTS,
+    concavity,
     convex_parts,
+    enclosing_hull_if_convex,
     enclosing_hull_points,
     reduced_hull_points,
     spans_volume,
@@ -49,12 +52,15 @@ def setup_collision(
     shape: str = "AUTO",
     *,
     place: bool = True,
+    volume: float | None = None,
 ) -> list[bpy.types.Object]:
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
 
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
-    of mass), as written to it. The piece gets `use_margin` with margin 0 unless
-    it sets a margin of its own. Shapes:
+    of mass), as written to it; `volume` its own volume in that space, when the
+    caller knows it (a cut does), spares the concavity test measuring it. The
+    piece gets `use_margin` with margin 0 unless it sets a margin of its own.
+    Shapes:
     - "AUTO": one hull for a convex piece (tested, or known from `CONVEX_KEY`)
       and for an open one, a compound of at most MAX_HELPERS convex parts for a
       concave one (hull volume more than `core.mesh.convex.CONCAVITY` above its
@@ -86,22 +92,33 @@ def setup_collision(
     # Above MAX_HULL_POINTS vertices it keeps a reduced hull rather than its own, which a closed piece gets up to
     # DIRECT_HULL_VERTICES: with their own, Suzanne's replays threw a piece at 11.8 m/s.
     closed = is_closed(local_mesh)
-    direct = DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS
-    one_hull = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
-    if one_hull and local_mesh.num_vertices <= direct:
+    small = local_mesh.num_vertices <= (DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS)
+    hull = None
+    convex = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
+    if not convex:
+        if small:
+            convex = bool(concavity(local_mesh, hull_volume, volume) <= CONCAVITY)
+        else:
+            hull = enclosing_hull_if_convex(local_mesh, hull_volume, hull_planes, volume)
+            convex = hull is not None
+        piece[CONVEX_KEY] = convex
+    if convex and small:
         body.collision_shape = "CONVEX_HULL"
         return []
-    if one_hull:
+    if convex:
         positions = local_mesh.positions
-        parts = [enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)]
+        if hull is None:
+            hull = enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)
+        parts = [hull]
     else:
         # A small piece's parts stay inscribed (pushing them out costs more than the rest of its set-up);
         # one part is Blender's own hull.
-        big = local_mesh.num_vertices > DIRECT_HULL_VERTICES
-        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=hull_planes if big else None)
+        parts = convex_parts(
+            local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=None if small else hull_planes, volume=volume
+        )
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
-    if not parts or (len(parts) == 1 and local_mesh.num_vertices <= direct):
+    if not parts or (len(parts) == 1 and small):
         body.collision_shape = "CONVEX_HULL"
         return []
     helpers = []
