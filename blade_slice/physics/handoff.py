@@ -97,14 +97,22 @@ def check_world(scene: bpy.types.Scene) -> None:
             )
 
 
+NEW_WORLD_START = 1  # the first frame of the cache of a world `bpy.ops.rigidbody.world_add` makes
+
+
 def make_live(scene: bpy.types.Scene) -> None:
     """Make Bullet stand at the frame shown, re-running the simulation only if it does not (a scrub, a reload).
 
-    The run is kept from then on (`live_run`): replays show it as it plays.
+    A cut after the cache's first frame keeps the run from then on (`live_run`):
+    replays show it as it plays. Pieces that join before Bullet's first step
+    replay as they play anyway, so a cut there leaves the cache Blender's.
     """
-    if scene.rigidbody_world is not None and not motion_record.bullet_is_live(scene):
+    world = scene.rigidbody_world
+    if world is not None and not motion_record.bullet_is_live(scene):
         live_run.rerun_to(scene, scene.frame_current)
-    live_run.keep(scene)
+    start = world.point_cache.frame_start if world is not None else NEW_WORLD_START
+    if scene.frame_current > start or live_run.is_kept(scene):
+        live_run.keep(scene)
 
 
 def launch_pieces(

@@ -31,6 +31,7 @@ from ..cut import fragments, pipeline
 from ..cut.errors import CommandError, SliceError
 from ..cut.shatter import OutputOptions, shatter_object
 from ..mesh.mesh_io import mesh_of
+from ..physics import live_run
 from ..physics.collision_shapes import is_collision_helper
 from ..physics.glue import GLUE_KEY
 from . import file_safety, interrupts, marks, stages
@@ -114,6 +115,7 @@ def bake(
             result.disarmed += disarm()
             if options.ground and options.physics:
                 add_ground(_scene())
+            live_run.release(_scene())  # nothing played live in a bake: the asset's cache is Blender's
         else:  # nor rigid bodies: the collision helpers and glue would be stray empties there
             for helper in [obj for obj in bpy.data.objects if is_collision_helper(obj) or obj.get(GLUE_KEY)]:
                 fragments.remove_object(helper)

@@ -25,6 +25,7 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402
 
 from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY  # noqa: E402
+from blade_slice.physics import live_run  # noqa: E402
 from blade_slice.physics.collision_shapes import HELPER_KEY  # noqa: E402
 from blade_slice.pipeline import cli, marks  # noqa: E402
 from blade_slice.pipeline.bake import GROUND_NAME, load  # noqa: E402
@@ -193,6 +194,21 @@ def test_options_reach_the_shatter(tmp_path):
     pieces = open_pieces(output)
     assert sorted(p[ROOT_KEY] for p in pieces) == ["Left"] * 3 + ["Right"] * 3  # every mesh by default
     assert all(p.rigid_body is None for p in pieces)
+
+
+def test_a_bake_keeps_no_live_run(tmp_path):
+    """Pieces cut mid-run in a bake were never seen playing: the baked file's cache is Blender's, edits re-simulate."""
+    source = tmp_path / "late.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    bpy.context.scene.frame_set(40)
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+    output = tmp_path / "late_baked.blend"
+    assert bake(source, "-o", output, "--pieces", 3) == cli.EXIT_OK
+    assert len(open_pieces(output)) == 3
+    scene = bpy.context.scene
+    assert scene.frame_current == 40 and scene.rigidbody_world is not None
+    assert not live_run.is_kept(scene) and not scene.rigidbody_world.point_cache.is_baked
 
 
 def test_scripts_inside_an_input_blend_never_run(tmp_path):

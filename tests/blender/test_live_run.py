@@ -180,3 +180,26 @@ def test_undoing_simulate_again_brings_the_kept_run_back():
     scene = bpy.context.scene  # undo replaced it
     assert live_run.kept_frames(scene) == (1, LAST)
     assert gap(live, poses(scene, range(1, LAST + 1))) < TOLERANCE
+
+
+def test_a_cut_before_the_first_step_keeps_nothing():
+    """Pieces that join before Bullet's first step replay as they play: the cache stays Blender's, edits re-simulate."""
+    scene = stack_scene()
+    scene.frame_set(1)
+    boxes = [scene.objects[name] for name in bodies(scene)]
+    reports = []
+    assert cut_objects(
+        bpy.context,
+        boxes,
+        (0.0, 0.0, 1.2),
+        (1.0, 0.0, 0.05),
+        slicing.SliceOptions(),
+        lambda *report: reports.append(report),
+    ), reports
+    first = poses(scene, range(2, 31))
+    assert not live_run.is_kept(scene)
+    assert not scene.rigidbody_world.point_cache.is_baked
+    assert gap(first, poses(scene, range(1, 31))) < TOLERANCE  # a replay is the run that played
+    scene.rigidbody_world.time_scale = 0.5  # an edit resets the cache: it is simulated again
+    scene.frame_set(1)
+    assert gap(first, poses(scene, range(2, 31))) > TOLERANCE
