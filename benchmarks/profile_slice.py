@@ -1,12 +1,13 @@
 """Where a cut spends its time: stage by stage, then, with --cprofile, cProfile's view.
 
 Stages are timed by wrapping the pipeline's functions where `cut.slicing`,
-`cut.fragments` and `physics.handoff` look them up; a stage's time includes
+`cut.pipeline`, `cut.fragments` and `physics.handoff` look them up; a stage's time includes
 the stages inside it (write_mesh is inside build_objects). Medians over the
 runs, in ms. With --against REVISION the package as it was then cuts the same
 meshes by `slice_object`, in turns with today's `bpy.ops.blade.slice`: one column each.
 
-Run: python benchmarks/profile_slice.py [--against REVISION] [--cprofile]   (needs the bpy module)
+Run: python benchmarks/profile_slice.py [WORD ...] [--against REVISION] [--no-physics] [--cprofile]
+(needs the bpy module; WORDs pick the meshes, "stroke" the stroke)
 """
 
 from __future__ import annotations
@@ -33,16 +34,16 @@ from blade_slice.cut import fragments  # noqa: E402
 
 # (module in the package, attribute, stage name): each is timed where the pipeline looks it up.
 STAGES = (
-    ("cut.slicing", "read_mesh_to_cut", "read"),
+    ("cut.pipeline", "read_mesh_to_cut", "read"),
     ("cut.slicing", "slice_mesh", "core cut"),
-    ("cut.slicing", "split_into_parts", "parts"),
-    ("cut.slicing", "build_fragments", "build objects"),
-    ("cut.slicing", "_recentered", "  recentre"),
-    ("cut.slicing", "solid_volume", "  volume"),
+    ("cut.pipeline", "split_into_parts", "parts"),
+    ("cut.pipeline", "build_fragments", "build objects"),
+    ("cut.pipeline", "_recentered", "  recentre"),
+    ("cut.pipeline", "solid_volume", "  volume"),
     ("mesh.mesh_io", "write_mesh", "  write mesh"),
     ("cut.fragments", "create_fragment", "  create object"),
-    ("cut.slicing", "ready_for_physics", "physics: ready"),
-    ("cut.slicing", "piece_bodies", "physics: bodies"),
+    ("cut.pipeline", "ready_for_physics", "physics: ready"),
+    ("cut.pipeline", "piece_bodies", "physics: bodies"),
     ("physics.handoff", "launch_pieces", "physics: launch"),
     ("cut.fragments", "adopt_children", "adopt children"),
     ("cut.fragments", "retire_source", "retire source"),
@@ -127,13 +128,17 @@ def print_cprofile(cut: Callable[[], float], lines: int = 25) -> None:
 def main() -> None:
     arguments = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     arguments.add_argument("--against", metavar="REVISION", help="also cut with the package as it was at REVISION")
+    arguments.add_argument("words", nargs="*", help="only the meshes (or the stroke) named by one of these words")
+    arguments.add_argument("--no-physics", action="store_true", help="only the cuts without rigid bodies")
     arguments.add_argument("--cprofile", action="store_true", help="print cProfile's view of today's cuts")
     args = arguments.parse_args()
     base = slice_scenes.fresh_session(args.against)
     try:
         for label, make in slice_scenes.MESHES.items():
+            if args.words and not any(word in label for word in args.words):
+                continue
             source = make()
-            for physics in (False, True):
+            for physics in (False,) if args.no_physics else (False, True):
                 repeat = 5 if len(source.data.polygons) > 50_000 else 9
                 cut = functools.partial(slice_scenes.time_blade_slice, source, physics)
                 cuts = {"now": (blade_slice, cut)}
@@ -147,6 +152,8 @@ def main() -> None:
                 if args.cprofile:
                     print_cprofile(cut)
             fragments.remove_object(source)
+        if args.words and "stroke" not in args.words:
+            return
         stroke = slice_scenes.TimedStroke(slice_scenes.props_in_a_row())
         print_breakdowns(
             f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics",
