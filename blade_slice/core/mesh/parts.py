@@ -35,19 +35,46 @@ def part_labels(mesh: MeshData, tolerance: float = 1e-6) -> np.ndarray:
     position within `tolerance` times the mesh's size.
 
     Every vertex takes part, not only those on open edges: a split mesh and its welded copy (where shells
-    that touch at a vertex share it) must give the same parts. Only vertices near another part's bounding
-    box can share a position with it, so only those are welded.
+    that touch at a vertex share it) must give the same parts.
     """
-    count = mesh.num_vertices
-    if not count:
+    if not mesh.num_vertices:
         return np.zeros(0, dtype=np.int64)
-    by_edges = connected_labels(count, mesh.edges[:, 0], mesh.edges[:, 1])
-    if not by_edges.any():
-        return by_edges  # one part by its edges already (most halves): positions can only join more
-    size = float(np.ptp(mesh.positions, axis=0).max())
-    near = _near_other_parts(mesh.positions, by_edges, tolerance * size)
-    welded = near[position_classes(mesh.positions[near], tolerance * size)]
-    return connected_labels(count, np.concatenate([np.arange(count), near]), np.concatenate([by_edges, welded]))
+    parts = _EdgeParts.of(mesh, tolerance)
+    if parts is None:
+        return np.zeros(mesh.num_vertices, dtype=np.int64)
+    return parts.roots[parts.welded[parts.vertex_part]]
+
+
+@dataclass
+class _EdgeParts:
+    """A mesh's parts by its edges, and which of them share positions.
+
+    `vertex_part` numbers the parts by edges 0.. in the order of their lowest vertex (`roots`); `welded` gives
+    each the lowest part it shares a position with, directly or through others; `lo`, `hi` are their boxes.
+    """
+
+    vertex_part: np.ndarray
+    roots: np.ndarray
+    welded: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @classmethod
+    def of(cls, mesh: MeshData, tolerance: float) -> _EdgeParts | None:
+        """The parts of a mesh with vertices, or None when it is one part by its edges (most halves)."""
+        by_edges = connected_labels(mesh.num_vertices, mesh.edges[:, 0], mesh.edges[:, 1])
+        if not by_edges.any():
+            return None  # positions can only join more
+        vertex_part, count = _numbered(by_edges)
+        roots = np.flatnonzero(by_edges == np.arange(len(by_edges)))
+        positions = mesh.positions
+        lo, hi = _part_boxes(positions, vertex_part, count)
+        size = float((hi.max(axis=0) - lo.min(axis=0)).max())
+        near = _near_other_parts(positions, vertex_part, lo, hi, tolerance * size)
+        welded = near[position_classes(positions[near], tolerance * size)]
+        # Parts that share a position are joined as parts: a graph of a few nodes, not of every vertex.
+        joined = connected_labels(count, vertex_part[near], vertex_part[welded])
+        return cls(vertex_part, roots, joined, lo, hi)
 
 
 # Above this many pairs of parts whose boxes overlap, or this many parts (their pairs are tested at once),
@@ -56,12 +83,13 @@ _MOST_OVERLAPS = 32
 _MOST_PARTS = 256
 
 
-def _near_other_parts(positions: np.ndarray, labels: np.ndarray, tolerance: float) -> np.ndarray:
-    """The vertices within `tolerance` of the bounding box of a part (by `labels`) other than their own."""
-    part, count = _numbered(labels)
+def _near_other_parts(
+    positions: np.ndarray, part: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float
+) -> np.ndarray:
+    """The vertices within `tolerance` of the bounding box (`lo`, `hi` per part) of a part other than their own."""
+    count = len(lo)
     if count > _MOST_PARTS:
         return np.arange(len(positions))
-    lo, hi = _part_boxes(positions, part, count)
     lo, hi = lo - tolerance, hi + tolerance
     a, b = np.nonzero(np.triu((lo[:, None] <= hi[None, :]).all(axis=2) & (lo[None, :] <= hi[:, None]).all(axis=2), 1))
     if len(a) > _MOST_OVERLAPS:
@@ -69,8 +97,11 @@ def _near_other_parts(positions: np.ndarray, labels: np.ndarray, tolerance: floa
     near = np.zeros(len(positions), dtype=bool)
     for i, j in zip(a.tolist(), b.tolist()):  # a few pairs (shells in shells): one pass over the vertices each
         shared_lo, shared_hi = np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])
-        inside = ((positions >= shared_lo) & (positions <= shared_hi)).all(axis=1)
-        near |= inside & ((part == i) | (part == j))
+        inside = np.flatnonzero((part == i) | (part == j))
+        for axis in range(3):  # axis by axis on the vertices still inside: `all(axis=1)` on rows is slow
+            column = positions[inside, axis]
+            inside = inside[(column >= shared_lo[axis]) & (column <= shared_hi[axis])]
+        near[inside] = True
     return np.flatnonzero(near)
 
 
@@ -99,19 +130,19 @@ def split_parts(
         return []
     cap_face_mask = _mask(mesh.num_faces, cap_faces, "cap face")
     cap_edge_mask = _mask(mesh.num_edges, cap_edges, "cap edge")
-    labels = part_labels(mesh, tolerance)
+    edge_parts = _EdgeParts.of(mesh, tolerance)
     count = 1
-    if labels.any():
-        vertex_part, count = _numbered(labels)
-    if count > 1:
-        # Joining and merging work on the parts' boxes: the vertices are renumbered once, after both.
-        face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
-        lo, hi = _part_boxes(mesh.positions, vertex_part, count)
-        faces = np.bincount(face_part, minlength=count)
-        target = np.arange(count)
+    if edge_parts is not None:
+        # Welding, joining and merging work on the parts by edges and their boxes: the vertices are renumbered
+        # once, after all three.
+        vertex_part = edge_parts.vertex_part
+        faces = np.bincount(vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]], minlength=len(edge_parts.lo))
+        target, count = _numbered(edge_parts.welded)
+        lo, hi, faces = _merged_boxes(target, count, edge_parts.lo, edge_parts.hi, faces)
         if join_overlapping:
-            target, count = _numbered(_join_overlapping(lo, hi))
-            lo, hi, faces = _merged_boxes(target, count, lo, hi, faces)
+            joined, count = _numbered(_join_overlapping(lo, hi))
+            lo, hi, faces = _merged_boxes(joined, count, lo, hi, faces)
+            target = joined[target]
         merge, count = _numbered(_merge_slivers(lo, hi, faces, min_size))
         vertex_part = merge[target][vertex_part]
         face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
