@@ -26,7 +26,7 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.mass import volume_and_center
+from ..core.mesh.mass import extent, volume_and_center
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
 from ..mesh import mesh_io
@@ -226,7 +226,7 @@ def local_size(size: float, matrix: np.ndarray) -> float:
 
 
 def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
-    return mesh.num_faces == 0 or float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) < sliver_size
+    return mesh.num_faces == 0 or float(np.linalg.norm(extent(mesh.positions))) < sliver_size
 
 
 def build_fragments(

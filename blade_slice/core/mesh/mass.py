@@ -16,7 +16,7 @@ from typing import TypeVar
 import numpy as np
 
 from .mesh_data import MeshData, check_positions
-from .ragged import offsets_from_sizes
+from .ragged import offsets_from_sizes, pair_keys
 from .transforms import unit_exponent
 from .welding import position_classes
 
@@ -209,6 +209,14 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference
 
 
+def extent(positions: np.ndarray) -> np.ndarray:
+    """The bounding box's size along each axis, in the positions' dtype: `np.ptp(positions, axis=0)` a column at
+    a time (numpy reduces rows of three about ten times slower)."""
+    if not len(positions):
+        return np.zeros(3, positions.dtype)
+    return np.array([np.ptp(positions[:, axis]) for axis in range(3)], dtype=positions.dtype)
+
+
 def is_closed(mesh: MeshData) -> bool:
     """Whether `mesh` encloses a volume: every edge has an even number of faces once vertices at one position
     (a split at UV seams or hard edges) are welded. A mesh without faces is not closed.
@@ -223,10 +231,10 @@ def is_closed(mesh: MeshData) -> bool:
         return True
     ends = mesh.edges[odd]
     vertices, local = np.unique(ends, return_inverse=True)
-    size = float(np.ptp(mesh.positions, axis=0).max())
+    size = float(extent(mesh.positions).max())
     welded = position_classes(mesh.positions[vertices].astype(np.float64), _SEAM_TOLERANCE * size)
     a, b = welded[local.reshape(-1, 2)].T
     keep = a != b  # an edge welded onto a point has no length: it bounds nothing
-    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)[keep]
-    _, counts = np.unique(pairs, axis=0, return_counts=True)
+    # One integer per pair: `np.unique` of rows sorts them as opaque records, several times slower.
+    _, counts = np.unique(pair_keys(a[keep], b[keep], len(vertices)), return_counts=True)
     return bool((counts % 2 == 0).all())

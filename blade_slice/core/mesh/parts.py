@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .mesh_data import MeshData
-from .ragged import corners_of_faces
+from .ragged import corners_of_faces, offsets_from_sizes
 from .welding import connected_labels, position_classes
 
 
@@ -222,27 +222,31 @@ def _mask(count: int, indices: ArrayLike, what: str) -> np.ndarray:
 
 def _grouped(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Elements sorted by label, where each label's run starts, and each element's index within its run."""
-    # A stable sort of 16-bit keys is a radix sort in numpy: one pass, where int64 keys need a merge sort.
-    keys = labels.astype(np.uint16) if count <= 1 << 16 else labels
-    order = np.argsort(keys, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(count + 1))
+    order, bounds = _runs(labels, count)
     local = np.empty(len(labels), dtype=np.int64)
     local[order] = np.arange(len(labels)) - bounds[labels[order]]
     return order, bounds, local
+
+
+def _runs(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Elements sorted by label (in 0..count - 1), and where each label's run starts, with the total at the end."""
+    # A stable sort of 16-bit keys is a radix sort in numpy: one pass, where int64 keys need a merge sort.
+    keys = labels.astype(np.uint16) if count <= 1 << 16 else labels
+    return np.argsort(keys, kind="stable"), offsets_from_sizes(np.bincount(labels, minlength=count))
 
 
 OVERLAP_TO_JOIN = 0.5  # of the smaller part's bounding box
 
 
 def _part_boxes(positions: np.ndarray, vertex_part: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Each part's bounding box (float64), one axis at a time: `ufunc.at` on rows is many times slower."""
-    lo = np.full((3, count), np.inf)
-    hi = np.full((3, count), -np.inf)
-    for axis in range(3):
-        column = positions[:, axis].astype(np.float64)
-        np.minimum.at(lo[axis], vertex_part, column)
-        np.maximum.at(hi[axis], vertex_part, column)
-    return lo.T, hi.T
+    """Each part's bounding box (float64; every part has a vertex): the vertices sorted by part once, then each
+    axis reduced run by run (`ufunc.at` is several times slower)."""
+    order, bounds = _runs(vertex_part, count)
+    starts = bounds[:-1]
+    columns = [positions[:, axis].take(order) for axis in range(3)]
+    lo = np.stack([np.minimum.reduceat(column, starts) for column in columns], axis=1)
+    hi = np.stack([np.maximum.reduceat(column, starts) for column in columns], axis=1)
+    return lo.astype(np.float64), hi.astype(np.float64)
 
 
 def _merged_boxes(
