@@ -178,7 +178,7 @@ class MeshData:
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
         joined = np.concatenate([self.edges, edges])
-        _check_distinct_edges(joined, *_ends_ordered(joined))
+        _check_distinct_edges(joined, _ends_ordered(joined))
         self.edges = joined
 
     def add_attribute(
@@ -262,26 +262,31 @@ class MeshData:
         `Mesh.validate` would merge or drop them and renumber the rest).
         `following_verts`, each corner's next corner's vertex, saves a gather when known.
         """
-        low, high = _ends_ordered(self.edges)
+        ends = _ends_ordered(self.edges)
         if self.num_corners:
             if following_verts is None:
                 following_verts = self._following_verts()
-            self._check_corner_edges(following_verts, low, high)
-        _check_distinct_edges(self.edges, low, high)
+            self._check_corner_edges(following_verts, ends)
+        _check_distinct_edges(self.edges, ends)
 
     def _following_verts(self) -> np.ndarray:
         """Each corner's next corner's vertex (the face offsets checked); of triangles, each row rotated."""
         if 3 * self.num_faces == self.num_corners:  # no face has fewer than 3 corners: all are triangles
-            triangles = self.corner_verts.reshape(-1, 3)
-            return np.concatenate([triangles[:, 1:], triangles[:, :1]], axis=1).reshape(-1)
+            corner_verts = self.corner_verts
+            following = np.empty_like(corner_verts)
+            following[:-1] = corner_verts[1:]  # one shifted copy, then each triangle's last corner: a third as
+            following[2::3] = corner_verts[::3]  # much work as rotating its rows
+            return following
         return self.corner_verts.take(next_corners(self.face_offsets))
 
-    def _check_corner_edges(self, end: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
-        """Each corner's edge's lower and higher vertex (`low`, `high`) against the corner's and the next one's."""
-        start, edges = self.corner_verts, self.corner_edges  # indices checked when built
-        if np.array_equal(low.take(edges), np.minimum(start, end)) and np.array_equal(
-            high.take(edges), np.maximum(start, end)
-        ):
+    def _check_corner_edges(self, end: np.ndarray, ends: np.ndarray) -> None:
+        """Each corner's edge's lower and higher vertex (`ends`, `_ends_ordered`) against the corner's and the next
+        one's, both packed in an int64: one gather per corner."""
+        start = self.corner_verts  # indices checked when built
+        corner = np.empty((len(start), 2), np.int32)
+        np.minimum(start, end, out=corner[:, 0])
+        np.maximum(start, end, out=corner[:, 1])
+        if np.array_equal(_packed(ends).take(self.corner_edges), _packed(corner)):
             return
         ends = self.edges.take(self.corner_edges, axis=0)
         a, b = ends[:, 0], ends[:, 1]
@@ -464,20 +469,26 @@ def _describe(value: object) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 
-def _ends_ordered(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each edge's lower and higher vertex."""
-    return np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
+def _ends_ordered(edges: np.ndarray) -> np.ndarray:
+    """Each edge's lower and higher vertex, as (E, 2) int32."""
+    ends = np.empty((len(edges), 2), np.int32)
+    np.minimum(edges[:, 0], edges[:, 1], out=ends[:, 0])
+    np.maximum(edges[:, 0], edges[:, 1], out=ends[:, 1])
+    return ends
 
 
-def _check_distinct_edges(edges: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
-    """No edge from a vertex to itself, and no two edges joining the same two vertices (each edge's `low`er
-    and `high`er, non-negative int32)."""
-    loops = np.flatnonzero(low == high)
+def _packed(pairs: np.ndarray) -> np.ndarray:
+    """(N, 2) non-negative int32 pairs as one int64 each (a view): equal pairs, equal keys."""
+    return pairs.view(np.int64).reshape(-1)
+
+
+def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray) -> None:
+    """No edge from a vertex to itself, and no two edges joining the same two vertices (`ends`: each edge's
+    lower and higher vertex, `_ends_ordered`)."""
+    loops = np.flatnonzero(ends[:, 0] == ends[:, 1])
     if loops.size:
         raise ValueError(f"edge {int(loops[0])} joins vertex {int(edges[loops[0], 0])} to itself")
-    keys = low.astype(np.int64)
-    keys <<= 32  # one int64 per pair, no multiply
-    keys |= high
+    keys = _packed(ends)
     ordered = np.sort(keys)  # half the time of an argsort; which edges they are is looked up only on failure
     if not (ordered[1:] == ordered[:-1]).any():
         return
