@@ -56,11 +56,12 @@ def _fan_triangles(mesh: MeshData) -> np.ndarray:
 
 
 def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vertex indices of the fan triangles' three corners, triangles first (any order sums the same)."""
+    """Vertex indices (intp, contiguous: numpy gathers by them without a conversion) of the fan triangles' three
+    corners, triangles first (any order sums the same)."""
     cv = mesh.corner_verts
     sizes = mesh.face_sizes
     if mesh.num_corners == 3 * mesh.num_faces and (sizes == 3).all():
-        a, b, c = (np.ascontiguousarray(cv[k::3]) for k in range(3))  # contiguous: numpy takes by them faster
+        a, b, c = (cv[k::3].astype(np.intp) for k in range(3))
         return a, b, c
     triangle = sizes == 3
     starts = mesh.face_offsets[:-1][triangle].astype(np.int64)
@@ -68,7 +69,8 @@ def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if not triangle.all():
         fans = _fan_corners(mesh, np.flatnonzero(~triangle))
         corners = [np.concatenate([a, b]) for a, b in zip(corners, fans)]
-    return tuple(cv.take(c, mode="clip") for c in corners)
+    a, b, c = (cv.take(corner, mode="clip").astype(np.intp) for corner in corners)
+    return a, b, c
 
 
 def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
