@@ -89,12 +89,18 @@ def stroke_over_core(base: ModuleType | None) -> tuple[float, float | None, str]
         for data, point, normal in cuts:
             slice_mesh(data, point, normal)
 
+    runs = [stroke, slice_scenes.timed(core)]
+    if base is not None:
+        runs.append(slice_scenes.TimedStroke(props, base))
     try:
-        blade, core_time = slice_scenes.in_turns([stroke, slice_scenes.timed(core)], ROUNDS)
+        blade, core_time, *theirs = slice_scenes.in_turns(runs, ROUNDS)
     finally:
         for prop in props:
             fragments.remove_object(prop)
-    return blade / core_time, None, f"stroke {blade * 1e3:.0f} ms / core {core_time * 1e3:.0f} ms"
+    detail = f"stroke {blade * 1e3:.0f} ms / core {core_time * 1e3:.0f} ms"
+    if theirs:
+        detail += f" (the stroke at the base {theirs[0] * 1e3:.0f} ms)"
+    return blade / core_time, theirs[0] / core_time if theirs else None, detail
 
 
 # -- per-frame cost of pieces --------------------------------------------------

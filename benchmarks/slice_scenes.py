@@ -26,8 +26,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import blade_slice  # noqa: E402
-from blade_slice.cut import fragments, slicing  # noqa: E402
-from blade_slice.ui.operators import cut_objects  # noqa: E402
+from blade_slice.cut import fragments  # noqa: E402
 
 PLANE_CO = (0.013, -0.021, 0.037)
 PLANE_NO = (0.31, -0.22, 0.92)
@@ -138,13 +137,16 @@ class TimedStroke:
     """Calling it cuts every prop along one stroke as blade mode does (no physics), puts the scene back, and
     gives the cuts' seconds."""
 
-    def __init__(self, props: list[bpy.types.Object]):
+    def __init__(self, props: list[bpy.types.Object], package: ModuleType = blade_slice):
+        """`package`: blade_slice, or the package as it was at a revision (`package_at`)."""
         self.props = props
-        self.options = slicing.SliceOptions(physics=False, keep_source=True)
+        self.cut_objects = importlib.import_module(f"{package.__name__}.ui.operators").cut_objects
+        slice_options = importlib.import_module(f"{package.__name__}.cut.slicing").SliceOptions
+        self.options = slice_options(physics=False, keep_source=True)
 
     def __call__(self) -> float:
         start = time.perf_counter()
-        made = cut_objects(bpy.context, self.props, STROKE_CO, STROKE_NO, self.options, lambda *_: None)
+        made = self.cut_objects(bpy.context, self.props, STROKE_CO, STROKE_NO, self.options, lambda *_: None)
         elapsed = time.perf_counter() - start
         for piece in made:
             fragments.remove_object(piece)

@@ -121,8 +121,7 @@ def create_fragment(
         _copy_custom_properties(source, fragment)
         if source.data is not None:
             _copy_custom_properties(source.data, mesh)
-        for name in _OBJECT_SETTINGS:
-            setattr(fragment, name, getattr(source, name))
+        _copy_settings(source, fragment, _OBJECT_SETTINGS)
         if source.hide_get():
             fragment.hide_set(True)
         if parented and source.parent is not None:
@@ -177,7 +176,16 @@ def _copy_registered_properties(source: bpy.types.bpy_struct, target: bpy.types.
         if prop.type == "POINTER" and prop.is_readonly:  # a property group
             _copy_registered_properties(getattr(source, prop.identifier), getattr(target, prop.identifier))
         elif not prop.is_readonly:
-            setattr(target, prop.identifier, getattr(source, prop.identifier))
+            _copy_settings(source, target, (prop.identifier,))
+
+
+def _copy_settings(source: bpy.types.bpy_struct, target: bpy.types.bpy_struct, names: Iterable[str]) -> None:
+    """Each setting of `names` from `source` on `target`, where they differ: setting one runs its update
+    (a new object has the defaults, which most sources keep)."""
+    for name in names:
+        value = getattr(source, name)
+        if value != getattr(target, name):
+            setattr(target, name, value)
 
 
 def _record_lineage(source: bpy.types.Object, fragment: bpy.types.Object) -> None:

@@ -76,12 +76,21 @@ class Source:
         }
 
 
-def prepare(obj: bpy.types.Object | None, context: bpy.types.Context, options: SliceOptions) -> Source:
-    """Check that `obj` can be cut and read it; SliceError naming why not. Changes nothing in the scene."""
+def prepare(
+    obj: bpy.types.Object | None,
+    context: bpy.types.Context,
+    options: SliceOptions,
+    depsgraph: bpy.types.Depsgraph | None = None,
+) -> Source:
+    """Check that `obj` can be cut and read it; SliceError naming why not. Changes nothing in the scene.
+
+    `depsgraph` is the context's, evaluated already (a stroke evaluates it once for all its cuts); without it,
+    it is evaluated now, so that a script that has just moved `obj` cuts it where it stands."""
     obj = check_sliceable(obj)
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    data, info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get(), options.use_evaluated)
+    depsgraph = depsgraph or context.evaluated_depsgraph_get()
+    data, info = read_mesh_to_cut(obj, depsgraph, options.use_evaluated)
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
     cap_index = cap_slot_index(materials, cap_material_of(options) or existing_cap_material())

@@ -100,17 +100,19 @@ def cut_object(
     *,
     context: bpy.types.Context | None = None,
     motion: Motion | None = None,
+    depsgraph: bpy.types.Depsgraph | None = None,
 ) -> Pieces | None:
     """`slice_object` with its options as a `SliceOptions`.
 
     For cutting several objects at one frame (a blade stroke): `motion` is the
     source's motion found beforehand (`handoff.source_motions`, after
-    `ready_for_physics`).
+    `ready_for_physics`), `depsgraph` the context's, evaluated once before the
+    first cut (the cuts move no other object).
     """
     context = context or bpy.context
     point, normal = _checked_plane(plane_co, plane_no)
     scene = pipeline.scene_of(context)
-    source = pipeline.prepare(obj, context, options)
+    source = pipeline.prepare(obj, context, options, depsgraph)
     obj = source.obj
     with errors_named(obj.name):
         local_co, local_no = plane_to_local(source.matrix, point, normal)

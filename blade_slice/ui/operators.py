@@ -180,10 +180,11 @@ def cut_objects(
             report({"WARNING"}, f"Skipped every object: {error}")
             return []
         motions = list(handoff.source_motions(objects, scene))
+    depsgraph = context.evaluated_depsgraph_get()  # once: each cut would evaluate the last one's new objects
     for obj, motion in zip(objects, motions):
         name = obj.name  # a cut without physics removes the source
         try:
-            pieces = cut_object(obj, plane_co, plane_no, options, context=context, motion=motion)
+            pieces = cut_object(obj, plane_co, plane_no, options, context=context, motion=motion, depsgraph=depsgraph)
         except SliceError as error:
             failed.append(str(error))
             continue
