@@ -16,6 +16,7 @@ and a failure inside it removes what was made.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -167,9 +168,19 @@ class Made:
     """
 
     objects: list[bpy.types.Object]
-    volumes: list[float]
+    own_volumes: list[float]  # each part's own volume (`build_fragments`), in the mesh's units
     parts: list[CorePiece]  # each object's mesh, cap faces and cap edges, as the core gave them
+    scale: float  # how the source's matrix scales volumes
     part_counts: list[int] = field(default_factory=list)
+
+    @functools.cached_property
+    def volumes(self) -> list[float]:
+        """What a body of each part weighs by, in world space (`solid_volume`): only bodies need it, and an open
+        part's hull costs as much as its recentring."""
+        return [
+            solid_volume(mesh, hull_volume, own_volume=own) * self.scale
+            for (mesh, _, _), own in zip(self.parts, self.own_volumes)
+        ]
 
     @property
     def dropped(self) -> int:
@@ -203,7 +214,8 @@ def materialize(
     built = transaction.keep(
         build_fragments(source.obj, parts, info, source.matrix, collections=collections, parented=not options.physics)
     )
-    return Made([obj for obj, _ in built], [volume for _, volume in built], parts, [len(p) for p in per_piece])
+    scale = abs(determinant(source.matrix[:3, :3]))
+    return Made([obj for obj, _ in built], [volume for _, volume in built], parts, scale, [len(p) for p in per_piece])
 
 
 def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list[bpy.types.Collection]:
@@ -249,16 +261,15 @@ def build_fragments(
 ) -> list[tuple[bpy.types.Object, float]]:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
-    Returns (object, world-space volume) pairs: a part's own volume when it is
-    closed, its convex hull's when it is open (`core.mesh.convex.solid_volume`).
-    All or nothing: if one part fails, the objects made before it are removed again.
+    Returns (object, volume) pairs: the volume the part's faces enclose (`mass.volume_and_center`, unsigned),
+    in the mesh's units; an open part's is the one of its faces closed by cones to a point (`Made.volumes`
+    gives what a body weighs by). All or nothing: if one part fails, the objects made before it are removed
+    again.
     """
-    scale = abs(determinant(matrix[:3, :3]))
     made: list[tuple[bpy.types.Object, float]] = []
     try:
         for data, cap_faces, cap_edges in parts:
             centered, center, volume = _recentered(data)
-            volume = solid_volume(data, hull_volume, own_volume=volume)
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
             mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
@@ -271,7 +282,7 @@ def build_fragments(
                 collections=collections,
                 info=info,
             )
-            made.append((fragment, volume * scale))
+            made.append((fragment, volume))
     except Exception:
         for fragment, _ in made:
             fragments.remove_object(fragment)
