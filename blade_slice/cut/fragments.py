@@ -302,8 +302,10 @@ def protected_collections() -> dict[bpy.types.Collection, bpy.types.Collection]:
 # -- removing ------------------------------------------------------------------
 
 
-def remove_object(obj: bpy.types.Object) -> None:
-    """Remove an object with its collision helpers and, if nothing else uses it, its mesh."""
+def remove_object(obj: bpy.types.Object, update_view_layer: bool = True) -> None:
+    """Remove an object with its collision helpers and, if nothing else uses it, its mesh.
+
+    Without `update_view_layer` the caller updates the view layer later (a stroke, once after its cuts)."""
     collision_shapes.remove_collision_helpers(obj)
     mesh = mesh_io.mesh_of(obj) if obj.type == "MESH" else None
     bpy.data.objects.remove(obj, do_unlink=True)
@@ -311,12 +313,15 @@ def remove_object(obj: bpy.types.Object) -> None:
         bpy.data.meshes.remove(mesh)  # and its shape keys with it
     # Until the view layer updates, its object list still holds a None where the object was.
     view_layer = bpy.context.view_layer
-    if view_layer is not None:
+    if view_layer is not None and update_view_layer:
         view_layer.update()
 
 
-def retire_source(source: bpy.types.Object, keep: bool, context: bpy.types.Context) -> None:
-    """Remove the source, or hide it when the artist keeps it (its data is never changed)."""
+def retire_source(
+    source: bpy.types.Object, keep: bool, context: bpy.types.Context, update_view_layer: bool = True
+) -> None:
+    """Remove the source, or hide it when the artist keeps it (its data is never changed); `update_view_layer`
+    as in `remove_object`."""
     if source.mode == "EDIT":
         with context.temp_override(active_object=source, object=source, selected_objects=[source]):
             bpy.ops.object.mode_set(mode="OBJECT")
@@ -324,4 +329,4 @@ def retire_source(source: bpy.types.Object, keep: bool, context: bpy.types.Conte
         source.hide_set(True)
         source.hide_render = True
         return
-    remove_object(source)
+    remove_object(source, update_view_layer)

@@ -360,13 +360,19 @@ def _source_mass(source: bpy.types.Object) -> float | None:
 
 
 def retire(
-    source: Source, pieces: list[bpy.types.Object], options: SliceOptions, context: bpy.types.Context, launched: bool
+    source: Source,
+    pieces: list[bpy.types.Object],
+    options: SliceOptions,
+    context: bpy.types.Context,
+    launched: bool,
+    update_view_layer: bool = True,
 ) -> None:
     """The source once its pieces exist: its children go to them; launched, it stays, keyed hidden from this
-    frame on (`handoff`), so that a replay shows it whole before; else it is removed, or hidden when kept."""
+    frame on (`handoff`), so that a replay shows it whole before; else it is removed, or hidden when kept.
+    Without `update_view_layer` the caller updates the view layer after removing it (`fragments.remove_object`)."""
     fragments.adopt_children(source.obj, pieces)
     if not launched:
-        fragments.retire_source(source.obj, options.keep_source, context)
+        fragments.retire_source(source.obj, options.keep_source, context, update_view_layer)
 
 
 def select(context: bpy.types.Context, objects: Sequence[bpy.types.Object]) -> None:

@@ -107,7 +107,8 @@ def cut_object(
     For cutting several objects at one frame (a blade stroke): `motion` is the
     source's motion found beforehand (`handoff.source_motions`, after
     `ready_for_physics`), `depsgraph` the context's, evaluated once before the
-    first cut (the cuts move no other object).
+    first cut (the cuts move no other object); given it, the cut leaves the
+    view layer's update after removing the source to the stroke's end.
     """
     context = context or bpy.context
     point, normal = _checked_plane(plane_co, plane_no)
@@ -147,7 +148,9 @@ def cut_object(
 
     pieces = Pieces(made.objects, sides, result.open_chains, made.dropped, note)
     source_name = obj.name  # a cut without physics removes the source
-    pipeline.retire(source, made.objects, options, context, launched=options.physics)
+    pipeline.retire(
+        source, made.objects, options, context, launched=options.physics, update_view_layer=depsgraph is None
+    )
     events.notify_slice(source_name, pieces.upper, pieces.lower, point.tolist(), normal.tolist())
     return pieces
 

@@ -181,29 +181,35 @@ def cut_objects(
             return []
         motions = list(handoff.source_motions(objects, scene))
     depsgraph = context.evaluated_depsgraph_get()  # once: each cut would evaluate the last one's new objects
-    for obj, motion in zip(objects, motions):
-        name = obj.name  # a cut without physics removes the source
-        try:
-            pieces = cut_object(obj, plane_co, plane_no, options, context=context, motion=motion, depsgraph=depsgraph)
-        except SliceError as error:
-            failed.append(str(error))
-            continue
-        if pieces is None:
-            missed.append(name)
-            continue
-        made.extend(pieces)
-        cut += 1
-        if pieces.open_outlines:
-            count = pieces.open_outlines
-            open_meshes.append(
-                f"{name}: {count} open outline{'s' if count != 1 else ''} left uncapped "
-                "(the mesh is open along the cut)"
-            )
-        if pieces.dropped:
-            count = pieces.dropped
-            slivers.append(f"{name}: {count} piece{'s' if count != 1 else ''} smaller than the Sliver Size dropped")
-        if pieces.note:
-            notes.add(pieces.note)
+    try:
+        for obj, motion in zip(objects, motions):
+            name = obj.name  # a cut without physics removes the source
+            try:
+                pieces = cut_object(
+                    obj, plane_co, plane_no, options, context=context, motion=motion, depsgraph=depsgraph
+                )
+            except SliceError as error:
+                failed.append(str(error))
+                continue
+            if pieces is None:
+                missed.append(name)
+                continue
+            made.extend(pieces)
+            cut += 1
+            if pieces.open_outlines:
+                count = pieces.open_outlines
+                open_meshes.append(
+                    f"{name}: {count} open outline{'s' if count != 1 else ''} left uncapped "
+                    "(the mesh is open along the cut)"
+                )
+            if pieces.dropped:
+                count = pieces.dropped
+                slivers.append(f"{name}: {count} piece{'s' if count != 1 else ''} smaller than the Sliver Size dropped")
+            if pieces.note:
+                notes.add(pieces.note)
+    finally:
+        if cut and not options.physics and not options.keep_source and context.view_layer is not None:
+            context.view_layer.update()  # once for the sources the cuts removed (`cut_object` with a depsgraph)
     for note in sorted(notes):
         report({"INFO"}, f"Note: {note}")
     for message in failed:
