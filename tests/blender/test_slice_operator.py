@@ -127,6 +127,21 @@ def test_every_selected_mesh_is_cut_and_the_fragments_are_selected(add_primitive
         assert fragment.data.validate(verbose=True) is False
 
 
+def test_objects_moved_just_before_a_cut_of_several_are_cut_where_they_now_are(add_primitive):
+    first = add_primitive("cube")
+    second = add_primitive("uv_sphere")
+    first.location, second.location = (4.0, 0.0, 0.0), (-4.0, 1.0, 0.0)  # no view layer update
+    select_only(first, second)
+    assert bpy.ops.blade.slice(plane_co=(0.0, 0.0, 0.2), plane_no=(0.0, 0.0, 1.0), physics=False) == {"FINISHED"}
+    fragments = [obj for obj in bpy.data.objects if obj.get("blade_slice_source")]
+    for source, (x, y) in (("Cube", (4.0, 0.0)), ("Sphere", (-4.0, 1.0))):
+        for fragment in (obj for obj in fragments if obj["blade_slice_source"] == source):
+            centre = world_positions(fragment).mean(axis=0)
+            assert centre[:2] == pytest.approx((x, y), abs=0.05)
+    # The sources are gone from the view layer too (it is updated once, after the last cut).
+    assert set(bpy.context.view_layer.objects) == set(bpy.data.objects)
+
+
 class StandInInvocation:
     """An operator whose properties are all unset; `execute` records the plane it is given."""
 
