@@ -90,7 +90,8 @@ def prepare(
     obj = check_sliceable(obj)
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    depsgraph = depsgraph or context.evaluated_depsgraph_get()
+    if depsgraph is None:
+        depsgraph = context.evaluated_depsgraph_get()
     data, info = read_mesh_to_cut(obj, depsgraph, options.use_evaluated)
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
