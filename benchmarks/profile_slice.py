@@ -155,10 +155,10 @@ def main() -> None:
         if args.words and "stroke" not in args.words:
             return
         stroke = slice_scenes.TimedStroke(slice_scenes.props_in_a_row())
-        print_breakdowns(
-            f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics",
-            breakdowns({"now": (blade_slice, stroke)}, 9),
-        )
+        strokes = {"now": (blade_slice, stroke)}
+        if base is not None:
+            strokes = {args.against: (base, slice_scenes.TimedStroke(stroke.props, base)), **strokes}
+        print_breakdowns(f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics", breakdowns(strokes, 9))
         if args.cprofile:
             print_cprofile(stroke)
     finally:
