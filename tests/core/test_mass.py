@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 from mesh_checks import face_area, signed_volume, unwelded
 
-from blade_slice.core.mesh.mass import MassProperties, is_closed, mass_properties, surface_area, volume_and_center
+from blade_slice.core.mesh.mass import (
+    MassProperties,
+    extent,
+    is_closed,
+    mass_properties,
+    surface_area,
+    volume_and_center,
+)
 from blade_slice.core.mesh.mesh_data import MeshData
 from tests.support.meshes import shell_in_shell
 from tests.support.primitives import (
@@ -287,3 +294,12 @@ def test_open_meshes_are_not_closed():
     assert not is_closed(without_last_face(cube()))
     assert not is_closed(unwelded(without_last_face(uv_sphere(16, 8)), "FACE"))
     assert not is_closed(MeshData.empty())
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_extent_is_the_bounding_box_size_along_each_axis_in_the_positions_type(dtype):
+    positions = np.random.default_rng(7).normal(size=(1000, 3)).astype(dtype) * np.array([1.0, 20.0, 0.001], dtype)
+    size = extent(positions)
+    assert size.dtype == dtype
+    assert np.array_equal(size, positions.max(axis=0) - positions.min(axis=0))
+    assert np.array_equal(extent(np.zeros((0, 3), dtype)), np.zeros(3))

@@ -15,6 +15,7 @@ from mesh_checks import (
 
 from blade_slice.core.mesh.mesh_data import MeshData
 from blade_slice.core.mesh.parts import part_labels, split_parts
+from blade_slice.core.mesh.welding import connected_labels, position_classes
 from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes, moved
 from tests.support.primitives import c_prism, cube, join_meshes, uv_sphere
@@ -195,3 +196,29 @@ def test_a_flat_part_inside_a_box_joins_it():
     )
     assert len(split_parts(join_meshes(cube(2.0), flat), join_overlapping=True)) == 1
     assert len(split_parts(join_meshes(cube(2.0), moved(flat, [0.0, 0.0, 3.0])), join_overlapping=True)) == 2
+
+
+def test_parts_are_what_welding_every_vertex_gives():
+    """Parts joined by shared positions as parts (only the vertices near another part's box are welded) give the
+    labels of the definition: every vertex welded to every vertex at its position, then connected by edges."""
+    sphere = moved(uv_sphere(8, 4, 0.3), (0.8, 0.0, 0.0))  # touches the first cube's face, at no vertex of it
+    sphere.attributes.clear()
+    shells = [
+        cube(1.0),
+        moved(cube(1.0), (1.0, 1.0, 1.0)),  # shares a corner with the first: one part with it
+        moved(cube(0.5), (3.0, 0.0, 0.0)),
+        moved(cube(0.2), (3.0, 0.0, 0.0)),  # inside the one before, touching nothing
+        sphere,
+    ]
+    mesh = join_meshes(*shells)
+    size = float(np.ptp(mesh.positions, axis=0).max())
+    welded = position_classes(mesh.positions, 1e-6 * size)
+    count = mesh.num_vertices
+    expected = connected_labels(
+        count,
+        np.concatenate([mesh.edges[:, 0], np.arange(count)]),
+        np.concatenate([mesh.edges[:, 1], welded]),
+    )
+    labels = part_labels(mesh)
+    np.testing.assert_array_equal(labels, expected)
+    assert len(np.unique(labels)) == 4
