@@ -16,6 +16,7 @@ and a failure inside it removes what was made.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -26,7 +27,7 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.mass import volume_and_center
+from ..core.mesh.mass import extent, volume_and_center
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
 from ..mesh import mesh_io
@@ -76,12 +77,22 @@ class Source:
         }
 
 
-def prepare(obj: bpy.types.Object | None, context: bpy.types.Context, options: SliceOptions) -> Source:
-    """Check that `obj` can be cut and read it; SliceError naming why not. Changes nothing in the scene."""
+def prepare(
+    obj: bpy.types.Object | None,
+    context: bpy.types.Context,
+    options: SliceOptions,
+    depsgraph: bpy.types.Depsgraph | None = None,
+) -> Source:
+    """Check that `obj` can be cut and read it; SliceError naming why not. Changes nothing in the scene.
+
+    `depsgraph` is the context's, evaluated already (a stroke evaluates it once for all its cuts); without it,
+    it is evaluated now, so that a script that has just moved `obj` cuts it where it stands."""
     obj = check_sliceable(obj)
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    data, info = read_mesh_to_cut(obj, context.evaluated_depsgraph_get(), options.use_evaluated)
+    if depsgraph is None:
+        depsgraph = context.evaluated_depsgraph_get()
+    data, info = read_mesh_to_cut(obj, depsgraph, options.use_evaluated)
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
     cap_index = cap_slot_index(materials, cap_material_of(options) or existing_cap_material())
@@ -158,9 +169,19 @@ class Made:
     """
 
     objects: list[bpy.types.Object]
-    volumes: list[float]
+    own_volumes: list[float]  # each part's own volume (`build_fragments`), in the mesh's units
     parts: list[CorePiece]  # each object's mesh, cap faces and cap edges, as the core gave them
+    scale: float  # how the source's matrix scales volumes
     part_counts: list[int] = field(default_factory=list)
+
+    @functools.cached_property
+    def volumes(self) -> list[float]:
+        """What a body of each part weighs by, in world space (`solid_volume`): only bodies need it, and an open
+        part's hull costs as much as its recentring."""
+        return [
+            solid_volume(mesh, hull_volume, own_volume=own) * self.scale
+            for (mesh, _, _), own in zip(self.parts, self.own_volumes)
+        ]
 
     @property
     def dropped(self) -> int:
@@ -194,7 +215,8 @@ def materialize(
     built = transaction.keep(
         build_fragments(source.obj, parts, info, source.matrix, collections=collections, parented=not options.physics)
     )
-    return Made([obj for obj, _ in built], [volume for _, volume in built], parts, [len(p) for p in per_piece])
+    scale = abs(determinant(source.matrix[:3, :3]))
+    return Made([obj for obj, _ in built], [volume for _, volume in built], parts, scale, [len(p) for p in per_piece])
 
 
 def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list[bpy.types.Collection]:
@@ -226,7 +248,7 @@ def local_size(size: float, matrix: np.ndarray) -> float:
 
 
 def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
-    return mesh.num_faces == 0 or float(np.linalg.norm(np.ptp(mesh.positions, axis=0))) < sliver_size
+    return mesh.num_faces == 0 or float(np.linalg.norm(extent(mesh.positions))) < sliver_size
 
 
 def build_fragments(
@@ -240,16 +262,15 @@ def build_fragments(
 ) -> list[tuple[bpy.types.Object, float]]:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
-    Returns (object, world-space volume) pairs: a part's own volume when it is
-    closed, its convex hull's when it is open (`core.mesh.convex.solid_volume`).
-    All or nothing: if one part fails, the objects made before it are removed again.
+    Returns (object, volume) pairs: the volume the part's faces enclose (`mass.volume_and_center`, unsigned),
+    in the mesh's units; an open part's is the one of its faces closed by cones to a point (`Made.volumes`
+    gives what a body weighs by). All or nothing: if one part fails, the objects made before it are removed
+    again.
     """
-    scale = abs(determinant(matrix[:3, :3]))
     made: list[tuple[bpy.types.Object, float]] = []
     try:
         for data, cap_faces, cap_edges in parts:
             centered, center, volume = _recentered(data)
-            volume = solid_volume(data, hull_volume, own_volume=volume)
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
             mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
@@ -262,7 +283,7 @@ def build_fragments(
                 collections=collections,
                 info=info,
             )
-            made.append((fragment, volume * scale))
+            made.append((fragment, volume))
     except Exception:
         for fragment, _ in made:
             fragments.remove_object(fragment)
@@ -345,13 +366,19 @@ def _source_mass(source: bpy.types.Object) -> float | None:
 
 
 def retire(
-    source: Source, pieces: list[bpy.types.Object], options: SliceOptions, context: bpy.types.Context, launched: bool
+    source: Source,
+    pieces: list[bpy.types.Object],
+    options: SliceOptions,
+    context: bpy.types.Context,
+    launched: bool,
+    update_view_layer: bool = True,
 ) -> None:
     """The source once its pieces exist: its children go to them; launched, it stays, keyed hidden from this
-    frame on (`handoff`), so that a replay shows it whole before; else it is removed, or hidden when kept."""
+    frame on (`handoff`), so that a replay shows it whole before; else it is removed, or hidden when kept.
+    Without `update_view_layer` the caller updates the view layer after removing it (`fragments.remove_object`)."""
     fragments.adopt_children(source.obj, pieces)
     if not launched:
-        fragments.retire_source(source.obj, options.keep_source, context)
+        fragments.retire_source(source.obj, options.keep_source, context, update_view_layer)
 
 
 def select(context: bpy.types.Context, objects: Sequence[bpy.types.Object]) -> None:

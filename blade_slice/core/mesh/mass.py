@@ -16,7 +16,7 @@ from typing import TypeVar
 import numpy as np
 
 from .mesh_data import MeshData, check_positions
-from .ragged import offsets_from_sizes
+from .ragged import offsets_from_sizes, pair_keys
 from .transforms import unit_exponent
 from .welding import position_classes
 
@@ -56,11 +56,12 @@ def _fan_triangles(mesh: MeshData) -> np.ndarray:
 
 
 def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vertex indices of the fan triangles' three corners, triangles first (any order sums the same)."""
+    """Vertex indices (intp, contiguous: numpy gathers by them without a conversion) of the fan triangles' three
+    corners, triangles first (any order sums the same)."""
     cv = mesh.corner_verts
     sizes = mesh.face_sizes
     if mesh.num_corners == 3 * mesh.num_faces and (sizes == 3).all():
-        a, b, c = (np.ascontiguousarray(cv[k::3]) for k in range(3))  # contiguous: numpy takes by them faster
+        a, b, c = (cv[k::3].astype(np.intp) for k in range(3))
         return a, b, c
     triangle = sizes == 3
     starts = mesh.face_offsets[:-1][triangle].astype(np.int64)
@@ -68,7 +69,8 @@ def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if not triangle.all():
         fans = _fan_corners(mesh, np.flatnonzero(~triangle))
         corners = [np.concatenate([a, b]) for a, b in zip(corners, fans)]
-    return tuple(cv.take(c, mode="clip") for c in corners)
+    a, b, c = (cv.take(corner, mode="clip").astype(np.intp) for corner in corners)
+    return a, b, c
 
 
 def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -209,6 +211,14 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference
 
 
+def extent(positions: np.ndarray) -> np.ndarray:
+    """The bounding box's size along each axis, in the positions' dtype: `np.ptp(positions, axis=0)` a column at
+    a time (numpy reduces rows of three about ten times slower)."""
+    if not len(positions):
+        return np.zeros(3, positions.dtype)
+    return np.array([np.ptp(positions[:, axis]) for axis in range(3)], dtype=positions.dtype)
+
+
 def is_closed(mesh: MeshData) -> bool:
     """Whether `mesh` encloses a volume: every edge has an even number of faces once vertices at one position
     (a split at UV seams or hard edges) are welded. A mesh without faces is not closed.
@@ -223,10 +233,10 @@ def is_closed(mesh: MeshData) -> bool:
         return True
     ends = mesh.edges[odd]
     vertices, local = np.unique(ends, return_inverse=True)
-    size = float(np.ptp(mesh.positions, axis=0).max())
+    size = float(extent(mesh.positions).max())
     welded = position_classes(mesh.positions[vertices].astype(np.float64), _SEAM_TOLERANCE * size)
     a, b = welded[local.reshape(-1, 2)].T
     keep = a != b  # an edge welded onto a point has no length: it bounds nothing
-    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)[keep]
-    _, counts = np.unique(pairs, axis=0, return_counts=True)
+    # One integer per pair: `np.unique` of rows sorts them as opaque records, several times slower.
+    _, counts = np.unique(pair_keys(a[keep], b[keep], len(vertices)), return_counts=True)
     return bool((counts % 2 == 0).all())
