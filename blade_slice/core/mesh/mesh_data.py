@@ -166,6 +166,7 @@ class MeshData:
             np.zeros(1, np.int32),
             np.zeros((0, 2), np.int32),
             np.zeros(0, np.int32),
+            trusted=True,  # nothing to check
         )
         if like is not None:
             for name, attr in like.attributes.items():

@@ -26,6 +26,13 @@ def faces_to_fan(mesh: MeshData, side: np.ndarray, faces: np.ndarray, flatness: 
     if not len(faces):
         return faces
     corners, face_of, offsets = corners_of_faces(mesh.face_offsets, faces)
+    # Most crossed n-gons are flat (the caps of earlier cuts): the rest of the test is for the others.
+    bent = _out_of_plane(mesh, corners, face_of, offsets) > flatness
+    if not bent.all():
+        faces = faces[bent]
+        if not len(faces):
+            return faces
+        corners, face_of, offsets = corners_of_faces(mesh.face_offsets, faces)
     sizes = np.diff(offsets)
     local = np.arange(len(corners)) - offsets[face_of]
     s = side[mesh.corner_verts[corners]]
@@ -41,15 +48,24 @@ def faces_to_fan(mesh: MeshData, side: np.ndarray, faces: np.ndarray, flatness: 
     lowest = np.maximum.reduceat(np.where(cut_point, first, 0), offsets[:-1])
     highest = np.minimum.reduceat(np.where(cut_point, last, n), offsets[:-1])
     along_fan = simple & (lowest <= highest)
-    return faces[~along_fan & (_out_of_plane(mesh, corners, face_of, offsets) > flatness)]
+    return faces[~along_fan]
 
 
 def _out_of_plane(mesh: MeshData, corners: np.ndarray, face_of: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """How far each face's farthest corner lies from the plane through its first corner along its Newell normal."""
     p = mesh.positions[mesh.corner_verts[corners]].astype(np.float64)
     p -= p[offsets[:-1]][face_of]  # around the first corner, for precision
-    crossed = np.cross(p, p[next_corners(offsets)])
-    normal = np.stack([np.bincount(face_of, crossed[:, k], len(offsets) - 1) for k in range(3)], axis=1)
+    (x, y, z), (qx, qy, qz) = p.T, p[next_corners(offsets)].T
+    count = len(offsets) - 1
+    # Newell's normal, the sum of the corners' cross products, a component at a time (np.cross costs more)
+    normal = np.stack(
+        [
+            np.bincount(face_of, y * qz - z * qy, count),
+            np.bincount(face_of, z * qx - x * qz, count),
+            np.bincount(face_of, x * qy - y * qx, count),
+        ],
+        axis=1,
+    )
     length = np.linalg.norm(normal, axis=1)
     unit = np.divide(normal, length[:, None], out=np.zeros_like(normal), where=length[:, None] > 0)
     return np.maximum.reduceat(np.abs(np.einsum("ij,ij->i", p, unit[face_of])), offsets[:-1])

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..mesh.mesh_data import MeshData, check_material_index, check_tolerance
-from ..mesh.transforms import at_unit_scale
+from ..mesh.transforms import at_unit_scale, determinant, inverse3
 from .attribute_carriers import carry_attributes
 from .cap import build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
@@ -109,7 +109,7 @@ def slice_mesh(
     uv_size = positive_number(cap_uv_size, "cap_uv_size")
     what = "an invertible 4x4 matrix"
     matrix = np.eye(4) if uv_matrix is None else real_array(uv_matrix, "uv_matrix", (4, 4), what)
-    if abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+    if abs(determinant(matrix[:3, :3])) < 1e-30:
         raise ValueError(f"uv_matrix must be {what}")
     if keep not in KEEP_MODES:
         raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
@@ -154,7 +154,7 @@ def _slice_at_unit_scale(
         cap_uv,
         float(cap_uv_size),
         uv_matrix,
-        np.linalg.inv(uv_matrix[:3, :3]).T,
+        inverse3(uv_matrix[:3, :3]).T,  # written out: LAPACK wakes its thread pool
         uv_maps,
     )
     return _cut(mesh, PlaneSides.of(mesh.positions, point, normal, tolerance), options, both)
