@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..mesh.parts import split_parts
-from ..slice.slicer import slice_mesh
+from ..slice.slicer import slice_valid_mesh
 from .cells import Plan, cell_polytopes, plan
 from .contacts import tag_caps
 from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, PLANE_TAG, Piece, ShatterResult, diagonal
@@ -43,6 +43,9 @@ SEED_SPACING = 1e-9
 # A cell this close (of the mesh's size) to a shared cut it was not meant to meet may have met it: it is
 # clipped again from the whole mesh. Above the cut's snapping tolerance (1e-6 of the extent it cuts).
 PATH_CLEARANCE = 2e-6
+# Bisectors a cell is measured against in one product: enough to find the next that cuts it at once (the nearest
+# usually does), few enough that a large piece is not measured against many it will never reach.
+_CANDIDATES_AT_ONCE = 8
 
 
 @dataclass
@@ -159,7 +162,7 @@ class _Cells:
         """Both sides of the bisector of a and b (toward a first), one cut for the cells of either side."""
         if piece.is_empty():
             return piece, piece
-        cut = slice_mesh(piece, point, normal, **self.slice_options)
+        cut = slice_valid_mesh(piece, point, normal, **self.slice_options)
         if cut.missed:
             return cut.upper, cut.lower
         self.planes.append((point, normal))
@@ -206,22 +209,30 @@ class _Cells:
         if self.neighbours is not None:  # the polytope's neighbours first: the others then rarely cut
             bounding = np.isin(order, self.neighbours[i])
             order = np.concatenate([order[bounding], order[~bounding]])
+        if done:
+            order = order[~np.isin(order, list(done))]
+        reaches = 0.5 * (distance[order] - margin)
+        normals = -offsets[order] / distance[order, None]
         cell = piece
         radius = _radius(cell, seed)
-        for j in order.tolist():
-            reach = 0.5 * (distance[j] - margin)
-            if reach >= radius:
-                continue  # this seed's bisector passes beyond the cell
-            if j in done:
+        start = 0  # candidates before it are done with for this cell
+        while start < len(order):
+            # Of the next few candidates whose bisector reaches into the cell, the first that cuts it.
+            near = start + np.flatnonzero(reaches[start:] < radius)[:_CANDIDATES_AT_ONCE]
+            if not len(near):
+                break  # every other bisector passes beyond the cell
+            along = (cell.positions - seed) @ normals[near].T
+            cuts = np.flatnonzero(along.min(axis=0, initial=np.inf) < -reaches[near])
+            if not len(cuts):
+                start = int(near[-1]) + 1  # the cell lies wholly on its seed's side of each
                 continue
-            normal = -offsets[j] / distance[j]
-            along = (cell.positions - seed) @ normal
-            if along.min() >= -reach:
-                continue  # the cell lies wholly on its seed's side
-            if along.max() <= -reach:
+            k = int(near[cuts[0]])
+            if along[:, cuts[0]].max() <= -reaches[k]:
                 return None  # wholly on the other side: the seed lies outside the mesh
+            start = k + 1
+            j, reach, normal = int(order[k]), float(reaches[k]), normals[k]
             point = seed - reach * normal
-            cut = slice_mesh(cell, point, normal, keep="UPPER", **self.slice_options)  # the far side is not built
+            cut = slice_valid_mesh(cell, point, normal, keep="UPPER", **self.slice_options)  # the far side is not built
             self.planes.append((point, normal))
             if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
                 if cut.upper.is_empty():

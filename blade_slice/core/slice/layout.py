@@ -103,9 +103,16 @@ class CutLayout:
 
 
 def lay_out(
-    mesh: MeshData, sides: PlaneSides, face_size: int, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray
+    mesh: MeshData,
+    sides: PlaneSides,
+    face_size: int,
+    fmax: np.ndarray,
+    fmin: np.ndarray,
+    flat: np.ndarray,
+    both: bool = True,
 ) -> CutLayout:
-    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax` (`flat`: both 0)."""
+    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax` (`flat`: both 0);
+    without `both`, for the upper half alone."""
     crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
@@ -129,11 +136,12 @@ def lay_out(
     pieces = split_faces(ctx, np.flatnonzero(crossed))
     piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
     touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
+    on_plane_vertices = np.flatnonzero(sides.side == 0)
+    # The other half's edges on the plane matter to the upper one only through vertices on the plane (rims).
     on_plane = {
         h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
-        for h in HALVES
+        for h in (HALVES if both or len(on_plane_vertices) else HALVES[:1])
     }
-    on_plane_vertices = np.flatnonzero(sides.side == 0)
     _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
     if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
         mark_rims(list(on_plane.values()))
@@ -211,13 +219,20 @@ def _weld_on_plane_vertices(
     V = vertex_ids.V
     ends = mesh.edges[crossings.edges].astype(np.int64)
     vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
-    pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
-    apart = np.searchsorted(vertices, pairs[~vertex_ids.is_crossing(pairs).any(axis=1)])
+    apart = None  # edges on the plane: without vertices there, there is none
+    if len(on_plane):
+        pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
+        apart = np.searchsorted(vertices, pairs[~vertex_ids.is_crossing(pairs).any(axis=1)])
     positions = mesh.positions[vertices]
     # Welding within one step in every coordinate of positions scaled to each axis' own reach.
     reach = WELD_ROUNDING * np.abs(positions).max(axis=0, initial=0.0)
     scaled = positions / np.where(reach > 0.0, reach, 1.0)
-    position_of = vertices[position_classes(scaled, 1.0, apart)]
+    classes = position_classes(scaled, 1.0, apart)
+    if np.array_equal(classes, np.arange(len(classes))):  # no two at one position (most cuts)
+        for e in joined:  # every vertex is its own node, and so is every crossing (of distinct edges)
+            e.start_node, e.end_node = e.start, e.end
+        return
+    position_of = vertices[classes]
     a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
     _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
     ids = np.concatenate([on_plane, vertex_ids.crossing(np.arange(len(crossings.edges)))])

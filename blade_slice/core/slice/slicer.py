@@ -102,6 +102,38 @@ def slice_mesh(
       outline, and so are crossings of copies of an edge (a mesh split at
       seams caps as its welded copy does).
     """
+    mesh.validate()
+    return slice_valid_mesh(
+        mesh,
+        plane_point,
+        plane_normal,
+        cap=cap,
+        cap_material_index=cap_material_index,
+        cap_uv=cap_uv,
+        cap_uv_size=cap_uv_size,
+        uv_matrix=uv_matrix,
+        tolerance=tolerance,
+        cap_uv_maps=cap_uv_maps,
+        keep=keep,
+    )
+
+
+def slice_valid_mesh(
+    mesh: MeshData,
+    plane_point: ArrayLike,
+    plane_normal: ArrayLike,
+    *,
+    cap: bool = True,
+    cap_material_index: int = 0,
+    cap_uv: str = "BOUNDS",
+    cap_uv_size: float = 1.0,
+    uv_matrix: ArrayLike | None = None,
+    tolerance: float = 1e-6,
+    cap_uv_maps: Iterable[str] | None = None,
+    keep: str = "BOTH",
+) -> SliceResult:
+    """`slice_mesh` of a mesh known to be valid, which is not checked again: one that passed
+    `MeshData.validate`, or a half of a cut of one. A chain of cuts (fracture) checks its mesh once."""
     point = real_array(plane_point, "plane_point", (3,), "3 finite numbers")
     normal = unit_normal(plane_normal)
     if not isinstance(cap_uv, str) or cap_uv not in CAP_UV_MODES:
@@ -113,7 +145,6 @@ def slice_mesh(
         raise ValueError(f"uv_matrix must be {what}")
     if keep not in KEEP_MODES:
         raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
-    mesh.validate()
     return _slice_at_unit_scale(
         mesh,
         nearest_plane_point(mesh.positions, point, normal),
@@ -174,7 +205,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool) -> 
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
             face_size = 0
-    layout = lay_out(mesh, sides, face_size, fmax, fmin, (fmax == 0) & (fmin == 0))
+    layout = lay_out(mesh, sides, face_size, fmax, fmin, (fmax == 0) & (fmin == 0), both)
     upper = _half(1, layout, options)
     lower = _half(-1, layout, options) if both else _Half(MeshData.empty(like=mesh), *_NO_CAPS)
     return SliceResult(
