@@ -211,7 +211,7 @@ class MeshData:
 
     @property
     def face_sizes(self) -> np.ndarray:
-        return np.diff(self.face_offsets)
+        return self.face_offsets[1:] - self.face_offsets[:-1]
 
     def domain_size(self, domain: str) -> int:
         sizes = {"POINT": self.num_vertices, "EDGE": self.num_edges, "FACE": self.num_faces, "CORNER": self.num_corners}

@@ -16,7 +16,7 @@ def offsets_from_sizes(sizes: ArrayLike) -> np.ndarray:
     """Where each run starts, with the total at the end: `[0, s0, s0 + s1, ...]` (int64)."""
     sizes = np.asarray(sizes, dtype=np.int64).reshape(-1)
     offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
-    np.cumsum(sizes, out=offsets[1:])
+    sizes.cumsum(out=offsets[1:])
     return offsets
 
 
@@ -29,8 +29,8 @@ def corners_of_faces(face_offsets: np.ndarray, faces: np.ndarray) -> tuple[np.nd
     """All corners of the given faces (in order), the position in `faces` each belongs to, and their offsets."""
     sizes = (face_offsets[faces + 1] - face_offsets[faces]).astype(np.int64)
     offsets = offsets_from_sizes(sizes)
-    corners = np.repeat(face_offsets[faces].astype(np.int64) - offsets[:-1], sizes) + np.arange(int(offsets[-1]))
-    return corners, np.repeat(np.arange(len(faces)), sizes), offsets
+    corners = (face_offsets[faces].astype(np.int64) - offsets[:-1]).repeat(sizes) + np.arange(int(offsets[-1]))
+    return corners, np.arange(len(faces)).repeat(sizes), offsets
 
 
 def next_corners(face_offsets: np.ndarray) -> np.ndarray:

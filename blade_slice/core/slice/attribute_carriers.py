@@ -91,7 +91,7 @@ class _CornerCarrier:
         self.layout, self.options, self.caps = layout, options, sources.caps
         self.corners = sources.corners
         pieces = sources.pieces
-        self.pieces = self._elements(pieces.corner, pieces.crossing, np.repeat(pieces.face, np.diff(pieces.offsets)))
+        self.pieces = self._elements(pieces.corner, pieces.crossing, pieces.face.repeat(pieces.sizes))
         caps = sources.caps
         self.cap = self._elements(caps.source_corner, caps.source_crossing) if caps is not None else None
         self.cap_normal = -sources.h * layout.sides.normal
@@ -116,7 +116,7 @@ class _CornerCarrier:
                 self._projected = self.options.uvs(self.layout.extended_positions(caps.vertices), self.cap_normal)
             return self._projected.astype(attr.data.dtype)
         if attr.is_uv_map:
-            first_corners = np.repeat(caps.offsets[:-1], np.diff(caps.offsets))
+            first_corners = caps.offsets[:-1].repeat(caps.offsets[1:] - caps.offsets[:-1])
             return self.cap.values(attr)[first_corners]
         if attr.is_normal:
             return np.broadcast_to(self.cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)

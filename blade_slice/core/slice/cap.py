@@ -118,7 +118,8 @@ def build_caps(
     src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
     eid = edges.edge[keep]
     src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
-    xy_src, xy_dst = np.split(vertex_xy(np.concatenate([src, dst])), 2)
+    xy = vertex_xy(np.concatenate([src, dst]))
+    xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
     seen_src, seen_dst = xy_src * outside, xy_dst * outside
@@ -276,7 +277,7 @@ def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
         return ordered[at] != opposite
     uniq, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
-    pos = np.clip(np.searchsorted(uniq, opposite), 0, len(uniq) - 1)
+    pos = np.minimum(uniq.searchsorted(opposite), len(uniq) - 1)
     opposite_count = np.where(uniq[pos] == opposite, counts[pos], 0)
     # The rank of each edge among the edges with its key, in input order.
     order = np.argsort(inverse, kind="stable")

@@ -40,10 +40,16 @@ class Pieces:
     def count(self) -> int:
         return len(self.face)
 
+    @property
+    def sizes(self) -> np.ndarray:
+        """Elements per piece."""
+        return self.offsets[1:] - self.offsets[:-1]
+
     def select(self, side: int) -> Pieces:
         keep = self.side == side
-        sizes = np.diff(self.offsets)[keep]
-        element_mask = np.repeat(keep, np.diff(self.offsets))
+        sizes = self.sizes
+        element_mask = keep.repeat(sizes)
+        sizes = sizes[keep]
         offsets = offsets_from_sizes(sizes)
         return Pieces(self.corner[element_mask], self.crossing[element_mask], offsets, self.face[keep], self.side[keep])
 
@@ -77,13 +83,19 @@ class CutContext:
 def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
     """Split the given crossed faces into pieces on each side of the plane."""
     corner, face_of, local_offsets = corners_of_faces(ctx.face_offsets, faces)
-    sizes = np.diff(local_offsets)
+    sizes = local_offsets[1:] - local_offsets[:-1]
     s = ctx.side[ctx.corner_verts[corner]]
     crossed = ctx.cut_rank[ctx.corner_edges[corner]] >= 0
 
-    if (sizes == 3).all() and s.all():
-        # Crossed triangles with no vertex on the plane: each is crossed exactly twice.
-        simple, prev_sign, next_sign = np.ones(len(faces), dtype=bool), s, s
+    if s.all():
+        # No corner on the plane (the usual cut): a face is simple when its sides change sign exactly twice
+        # around it, as every crossed triangle does. The nearest non-zero sides are then the corners' own.
+        if (sizes == 3).all():
+            simple = np.ones(len(faces), dtype=bool)
+        else:
+            changes = s != s[next_corners(local_offsets)]
+            simple = np.add.reduceat(changes.astype(np.int64), local_offsets[:-1]) == 2
+        prev_sign = next_sign = s
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
@@ -150,8 +162,8 @@ def _split_simple(
     counts = 1 + crossed
     ring_len = int(counts.sum())
     orig_at = offsets_from_sizes(counts)[:-1]
-    ring_corner = np.repeat(corner, counts)
-    ring_face = np.repeat(face_of, counts)
+    ring_corner = corner.repeat(counts)
+    ring_face = face_of.repeat(counts)
     ring_crossing = np.ones(ring_len, dtype=bool)
     ring_crossing[orig_at] = False
     pieces = []
@@ -315,7 +327,7 @@ def piece_edge_ids(
     rank = ctx.cut_rank[e]
     vert = ctx.element_vertices(c, x)
     vi, vj = vert, vert[nxt]
-    follows = cj == ctx.next_corner(c, np.repeat(pieces.face, np.diff(pieces.offsets)))
+    follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
     into_crossing = ~x & xj & (cj == c)
     out_of_crossing = x & ~xj & follows
     whole = ~x & ~xj & follows & (rank < 0)
@@ -351,7 +363,7 @@ def _reuse_existing(
     flat_keys = pair_keys(edges[flat_ids, 0], edges[flat_ids, 1], span)
     order = np.argsort(flat_keys)
     chord_keys = pair_keys(chord_verts[:, 0], chord_verts[:, 1], span)
-    pos = np.clip(np.searchsorted(flat_keys[order], chord_keys), 0, len(order) - 1)
+    pos = np.minimum(flat_keys[order].searchsorted(chord_keys), len(order) - 1)
     existing = both_orig & (flat_keys[order][pos] == chord_keys)
     if not existing.any():
         return edge_ids, chord_verts

@@ -42,13 +42,13 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     mesh, V, K = layout.mesh, layout.vertex_ids.V, layout.K
     kept = Kept.of(h, layout)
     faces = layout.whole[h]
-    corners = np.repeat(faces, layout.face_size or np.diff(mesh.face_offsets))
+    corners = faces.repeat(layout.face_size or mesh.face_sizes)
     pieces = layout.pieces.select(h)
     if layout.face_size:
         offsets = np.arange(0, (np.count_nonzero(faces) + 1) * layout.face_size, layout.face_size, dtype=np.int32)
     else:
-        offsets = offsets_from_sizes(np.diff(mesh.face_offsets)[faces]).astype(np.int32)
-    new_sizes = [np.diff(pieces.offsets)] + ([np.diff(caps.offsets)] if caps is not None else [])
+        offsets = offsets_from_sizes(mesh.face_sizes[faces]).astype(np.int32)
+    new_sizes = [pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else [])
     offsets = np.concatenate([offsets, offsets[-1] + offsets_from_sizes(np.concatenate(new_sizes))[1:]])
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None

@@ -39,7 +39,7 @@ class Kept:
         edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
         first_half_in = side[edges[crossings.edges, 0]] == h
         second_half_in = side[edges[crossings.edges, 1]] == h
-        piece_elements = np.repeat(pieces.side == h, np.diff(pieces.offsets))
+        piece_elements = (pieces.side == h).repeat(pieces.sizes)
         chord_in = np.zeros(len(layout.chord_verts), dtype=bool)
         pe = layout.piece_edges[piece_elements]
         chord_in[ids.chord_index(pe[ids.is_chord(pe)])] = True

@@ -183,7 +183,7 @@ def _on_plane_edges(
     a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
     flat_edge = (side[a] == 0) & (side[b] == 0)
 
-    element_mask = np.repeat(pieces.side == h, np.diff(pieces.offsets))
+    element_mask = (pieces.side == h).repeat(pieces.sizes)
     succ = next_corners(pieces.offsets)
     crossing = vertex_ids.is_crossing(piece_verts)
     on_plane_vertex = crossing | (side[np.where(crossing, 0, piece_verts)] == 0)

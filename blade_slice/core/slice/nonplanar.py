@@ -33,7 +33,7 @@ def faces_to_fan(mesh: MeshData, side: np.ndarray, faces: np.ndarray, flatness: 
         if not len(faces):
             return faces
         corners, face_of, offsets = corners_of_faces(mesh.face_offsets, faces)
-    sizes = np.diff(offsets)
+    sizes = offsets[1:] - offsets[:-1]
     local = np.arange(len(corners)) - offsets[face_of]
     s = side[mesh.corner_verts[corners]]
     simple, prev_sign, next_sign = simple_faces(s, face_of, offsets, sizes)
@@ -42,8 +42,12 @@ def faces_to_fan(mesh: MeshData, side: np.ndarray, faces: np.ndarray, flatness: 
     s_next = s[next_corners(offsets)]
     crossing = s * s_next < 0  # the plane crosses the edge from this corner to the next
     turning = (s == 0) & (prev_sign * next_sign < 0)  # the cut passes through this corner
-    first = np.where(crossing, np.clip(local, 1, n - 2), np.where(local == 0, 1, np.maximum(local - 1, 1)))
-    last = np.where(crossing, np.clip(local, 1, n - 2), np.where(local == 0, n - 2, np.minimum(local, n - 2)))
+    first = np.where(
+        crossing, np.minimum(np.maximum(local, 1), n - 2), np.where(local == 0, 1, np.maximum(local - 1, 1))
+    )
+    last = np.where(
+        crossing, np.minimum(np.maximum(local, 1), n - 2), np.where(local == 0, n - 2, np.minimum(local, n - 2))
+    )
     cut_point = crossing | turning
     lowest = np.maximum.reduceat(np.where(cut_point, first, 0), offsets[:-1])
     highest = np.minimum.reduceat(np.where(cut_point, last, n), offsets[:-1])

@@ -192,7 +192,7 @@ def _slice_at_unit_scale(
 
 
 def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool) -> SliceResult:
-    sizes = np.diff(mesh.face_offsets)
+    sizes = mesh.face_sizes
     face_size = int(sizes[0]) if mesh.num_faces and sizes.min() == sizes.max() else 0
     fmax, fmin = sides.face_range(mesh, face_size)
     crossed = (fmax > 0) & (fmin < 0)
