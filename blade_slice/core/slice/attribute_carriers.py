@@ -44,7 +44,7 @@ class _PointCarrier:
     """Kept vertices, then the crossings, blended along their edges."""
 
     def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
-        edges = layout.mesh.edges[layout.crossings.edges]
+        edges = layout.crossings.ends
         self.kept = sources.kept.vertices[: layout.vertex_ids.V]
         self.a, self.b, self.t = edges[:, 0], edges[:, 1], layout.crossings.t
 

@@ -238,18 +238,20 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
     key = pair_keys(a, b, span)
     # Where a cap edge joins the same two vertices as an edge of the half, it is that edge.
     known_keys = pair_keys(edges.start, edges.end, span)
-    known_keys, first = np.unique(known_keys, return_index=True)
-    at = np.minimum(np.searchsorted(known_keys, key), len(known_keys) - 1)
+    order = known_keys.argsort(kind="stable")  # among equal keys, the first edge comes first
+    known_keys = known_keys[order]
+    at = np.minimum(known_keys.searchsorted(key), len(known_keys) - 1)
     known = known_keys[at] == key
     face_edges = np.empty(len(key), dtype=np.int64)
-    face_edges[known] = edges.edge[first[at[known]]]
+    face_edges[known] = edges.edge[order[at[known]]]
     if known.all():  # the usual cap: every edge of it is an edge of the half already
         new_keys, new_index = np.zeros(0, np.int64), np.zeros(0, np.int64)
+        boundary_new_edges = new_index
     else:
         new_keys, new_index = np.unique(key[~known], return_inverse=True)
         new_index = new_index.reshape(-1)
+        boundary_new_edges = np.unique(new_index[joined.edges[~known] >= 0])
     face_edges[~known] = new_cap_edge(new_index)
-    along_outline = joined.edges[~known] >= 0
     return CapFaces(
         vertices=joined.vertices.astype(np.int64),
         edges=face_edges,
@@ -260,7 +262,7 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
         loops=loops,
         open_chains=open_chains,
         boundary_edges=np.unique(outline),
-        boundary_new_edges=np.unique(new_index[along_outline]),
+        boundary_new_edges=boundary_new_edges,
     )
 
 

@@ -25,7 +25,7 @@ def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None =
     start = 0
     for part in parts:
         # The indices are valid by construction; "clip" skips numpy's bounds check, which halves the time.
-        np.take(table, part, out=out[start : start + len(part)], mode="clip")
+        table.take(part, axis=0, out=out[start : start + len(part)], mode="clip")
         start += len(part)
     if tail is not None:
         out[start:] = tail.reshape((-1,) + shape)
@@ -38,7 +38,7 @@ def ranks(mask: np.ndarray) -> np.ndarray:
     Scattering a range onto the kept indices is several times faster than a
     cumulative sum over the whole mask.
     """
-    kept = np.flatnonzero(mask)
+    kept = mask.nonzero()[0]
     out = np.empty(len(mask), dtype=np.int32)
     out[kept] = np.arange(len(kept), dtype=np.int32)
     return out

@@ -62,7 +62,7 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     )
     new_edges = [rows(mesh.edges, kept.edges)]
     if K:
-        ea, eb = mesh.edges[layout.crossings.edges, 0], mesh.edges[layout.crossings.edges, 1]
+        ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
         crossing = layout.vertex_ids.crossing(np.arange(K))
         new_edges += [np.stack([ea, crossing], 1)[kept.first_halves], np.stack([crossing, eb], 1)[kept.second_halves]]
     new_edges.append(layout.chord_verts[kept.chords])

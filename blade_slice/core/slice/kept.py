@@ -37,8 +37,8 @@ class Kept:
         on_plane = layout.on_plane[h].edge
         used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
         edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
-        first_half_in = side[edges[crossings.edges, 0]] == h
-        second_half_in = side[edges[crossings.edges, 1]] == h
+        first_half_in = side[crossings.ends[:, 0]] == h
+        second_half_in = side[crossings.ends[:, 1]] == h
         piece_elements = (pieces.side == h).repeat(pieces.sizes)
         chord_in = np.zeros(len(layout.chord_verts), dtype=bool)
         pe = layout.piece_edges[piece_elements]

@@ -29,6 +29,7 @@ class Crossings:
     """The mesh edges the plane crosses, and where."""
 
     edges: np.ndarray  # ids of the crossed edges; crossing k is extended vertex V + k
+    ends: np.ndarray  # (K, 2) int64: their vertices
     t: np.ndarray  # where along each, from its first vertex
     positions: np.ndarray  # (K, 3) float64
     rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1
@@ -44,11 +45,12 @@ class Crossings:
         ids = np.flatnonzero((side_max > 0) & (side_min < 0))
         rank = np.full(mesh.num_edges, -1, dtype=np.int64)
         rank[ids] = np.arange(len(ids))
-        ea, eb = edges[ids, 0], edges[ids, 1]
+        ends = edges.take(ids, axis=0).astype(np.int64)
+        ea, eb = ends[:, 0], ends[:, 1]
         dist = sides.distance
         t = dist[ea] / (dist[ea] - dist[eb])
-        pa = mesh.positions[ea].astype(np.float64)
-        return cls(ids, t, pa + t[:, None] * (mesh.positions[eb] - pa), rank, side_max, side_min)
+        pa = mesh.positions.take(ea, axis=0).astype(np.float64)
+        return cls(ids, ends, t, pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa), rank, side_max, side_min)
 
 
 @dataclass(frozen=True)
@@ -217,7 +219,7 @@ def _weld_on_plane_vertices(
     do the ends of an edge on the plane however short it is: they are joined already.
     """
     V = vertex_ids.V
-    ends = mesh.edges[crossings.edges].astype(np.int64)
+    ends = crossings.ends
     vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
     apart = None  # edges on the plane: without vertices there, there is none
     if len(on_plane):

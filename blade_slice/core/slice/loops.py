@@ -60,8 +60,10 @@ def trace_loops(
             nxt[group] = _match_ways(group, ways_out, src_xy, dst_xy, src_vertex, dst_vertex)
     # Non-manifold input can send two edges into one: keep the first, the
     # other chain stays open.
-    for i in np.flatnonzero(nxt >= 0)[_duplicates(nxt[nxt >= 0])].tolist():
-        nxt[i] = -1
+    following = nxt[nxt >= 0]
+    if len(following) and np.bincount(following).max() > 1:
+        for i in np.flatnonzero(nxt >= 0)[_duplicates(following)].tolist():
+            nxt[i] = -1
     taken = np.zeros(m, dtype=bool)
     taken[nxt[nxt >= 0]] = True
 

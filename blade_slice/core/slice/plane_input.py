@@ -6,6 +6,8 @@ ValueError naming the argument, as bad values are.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 # A normal shorter than this has no direction worth trusting.
@@ -17,7 +19,7 @@ _CENTRE_SAMPLES = 1024
 def real_array(value: object, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
     """`value` as finite float64 numbers of `shape` (flat input of the right size is taken too)."""
     array = _as_array(value)
-    if array.dtype.kind not in "iuf" or array.size != int(np.prod(shape)):
+    if array.dtype.kind not in "iuf" or array.size != math.prod(shape):
         raise ValueError(f"{name} must be {what}, got {_shown(value)}")
     array = array.astype(np.float64).reshape(shape)
     if not np.isfinite(array).all():
