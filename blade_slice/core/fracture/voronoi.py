@@ -207,10 +207,11 @@ class _Cells:
         order = np.argsort(distance, kind="stable")
         order = order[distance[order] > self.spacing]
         if self.neighbours is not None:  # the polytope's neighbours first: the others then rarely cut
-            bounding = np.isin(order, self.neighbours[i])
-            order = np.concatenate([order[bounding], order[~bounding]])
+            bounding = np.zeros(len(seeds), dtype=bool)
+            bounding[self.neighbours[i]] = True
+            order = np.concatenate([order[bounding[order]], order[~bounding[order]]])
         if done:
-            order = order[~np.isin(order, list(done))]
+            order = order[[j not in done for j in order.tolist()]]
         reaches = 0.5 * (distance[order] - margin)
         normals = -offsets[order] / distance[order, None]
         cell = piece

@@ -61,4 +61,4 @@ def pair_keys(a: ArrayLike, b: ArrayLike, span: int) -> np.ndarray:
 
 def pairs_of_keys(keys: np.ndarray, span: int) -> np.ndarray:
     """The (k, 2) pairs (low, high) that `pair_keys` made the keys of."""
-    return np.stack([keys // span, keys % span], axis=1)
+    return np.column_stack(np.divmod(keys, span))

@@ -205,12 +205,16 @@ class _Loop:
     def oriented(self, positive: bool) -> _Loop:
         """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,
         starting at their lowest node so that the same loop is always filled the same way."""
-        loop = self if (self.area > 0) == positive else self.reversed()
-        k = int(np.argmin(loop.nodes))
-        if k == 0:
-            return loop
-        order = np.roll(np.arange(len(loop.nodes)), -k)
-        return loop._mapped(order, order)
+        n = len(self.nodes)
+        steps = np.arange(n)
+        forward = (self.area > 0) == positive
+        # Reversed, corner k is corner -k and edge k is edge n - 1 - k, as `reversed` gives them.
+        corners, edges = (steps, steps) if forward else (-steps % n, n - 1 - steps)
+        k = int(self.nodes[corners].argmin())
+        if forward and k == 0:
+            return self
+        shift = (steps + k) % n
+        return self._mapped(corners[shift], edges[shift])
 
 
 def _concatenated(loops: list[_Loop]) -> _Loop:

@@ -40,7 +40,7 @@ def unit_normal(value: object) -> np.ndarray:
     normal = real_array(value, "plane_normal", (3,), "3 finite numbers")
     largest = float(np.abs(normal).max())
     scaled = normal / largest if largest > 0 else normal
-    length = float(np.linalg.norm(scaled))
+    length = math.sqrt(float(scaled @ scaled))
     if largest * length < _SHORTEST_NORMAL:
         raise ValueError("plane_normal has zero length; a plane needs a direction")
     return scaled / length
