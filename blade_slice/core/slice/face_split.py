@@ -87,15 +87,8 @@ def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
     s = ctx.side[ctx.corner_verts[corner]]
     crossed = ctx.cut_rank[ctx.corner_edges[corner]] >= 0
 
-    if s.all():
-        # No corner on the plane (the usual cut): a face is simple when its sides change sign exactly twice
-        # around it, as every crossed triangle does. The nearest non-zero sides are then the corners' own.
-        if (sizes == 3).all():
-            simple = np.ones(len(faces), dtype=bool)
-        else:
-            changes = s != s[next_corners(local_offsets)]
-            simple = np.add.reduceat(changes.astype(np.int64), local_offsets[:-1]) == 2
-        prev_sign = next_sign = s
+    if s.all():  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
+        simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
@@ -104,6 +97,15 @@ def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
         for i in np.flatnonzero(~simple).tolist()
     ]
     return _concatenate([fast] + general)
+
+
+def simple_off_plane(s: np.ndarray, local_offsets: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """`simple_faces` of faces with no corner on the plane (`s` has no 0), in fewer passes: such a face is
+    simple when its sides change sign exactly twice around it, as every crossed triangle's do."""
+    if (sizes == 3).all():
+        return np.ones(len(sizes), dtype=bool)
+    changes = s != s[next_corners(local_offsets)]
+    return np.add.reduceat(changes.astype(np.int64), local_offsets[:-1]) == 2
 
 
 def simple_faces(

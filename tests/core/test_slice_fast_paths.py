@@ -1,0 +1,144 @@
+"""The slicer's and the fracture's shortcuts for the usual cut give what the general path gives, on the reference
+models (tests/data/models): faces off the plane judged simple by their sign changes, welding skipped when no two
+vertices share a position, the door check skipped for a chain of cuts, and cells measured against several
+bisectors at once."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mesh_checks import face_area, unwelded
+
+from blade_slice.core.fracture import points
+from blade_slice.core.fracture import voronoi as voronoi_module
+from blade_slice.core.fracture.voronoi import voronoi_steps
+from blade_slice.core.mesh.ragged import corners_of_faces
+from blade_slice.core.slice.face_split import simple_faces, simple_off_plane
+from blade_slice.core.slice.plane_sides import PlaneSides
+from blade_slice.core.slice.slicer import slice_mesh, slice_valid_mesh
+from tests.support.reference_models import REFERENCE_MODELS, reference_model
+from tests.support.steps import run
+
+MESH_FIELDS = ("positions", "corner_verts", "face_offsets", "edges", "corner_edges")
+
+
+def _planes(mesh, count: int, seed: int):
+    rng = np.random.default_rng(seed)
+    lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+    for _ in range(count):
+        normal = rng.normal(size=3)
+        yield lo + (0.25 + 0.5 * rng.random(3)) * (hi - lo), normal / np.linalg.norm(normal)
+
+
+def _capped_piece(name: str):
+    """A half of the model: its cap is a large n-gon, as a fracture's pieces have."""
+    mesh = reference_model(name)
+    return slice_mesh(mesh, mesh.positions.mean(axis=0), (0.2, 0.9, -0.3)).upper
+
+
+def _same_mesh(a, b) -> None:
+    for field in MESH_FIELDS:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    assert a.attributes.keys() == b.attributes.keys()
+    for name, attr in a.attributes.items():
+        np.testing.assert_array_equal(attr.data, b.attributes[name].data)
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_faces_off_the_plane_are_simple_by_their_sign_changes_as_by_the_general_test(name):
+    piece = _capped_piece(name)
+    polygons = 0
+    for point, normal in _planes(piece, 40, seed=1):
+        sides = PlaneSides.of(piece.positions, point, normal, 1e-6)
+        high, low = sides.face_range(piece, 0)
+        crossed = np.flatnonzero((high > 0) & (low < 0))
+        corners, _, offsets = corners_of_faces(piece.face_offsets, crossed)
+        off_plane = np.minimum.reduceat(np.abs(sides.side[piece.corner_verts[corners]]), offsets[:-1]) > 0
+        corners, face_of, offsets = corners_of_faces(piece.face_offsets, crossed[off_plane])
+        if not len(corners):
+            continue
+        s, sizes = sides.side[piece.corner_verts[corners]], np.diff(offsets)
+        polygons += int(np.count_nonzero(sizes > 3))
+        simple, before, after = simple_faces(s, face_of, offsets, sizes)
+        np.testing.assert_array_equal(simple_off_plane(s, offsets, sizes), simple)
+        np.testing.assert_array_equal(before, s)
+        np.testing.assert_array_equal(after, s)
+    assert polygons >= 5  # the cap's n-gons were crossed, not only triangles
+
+
+def test_any_faces_off_the_plane_are_simple_by_their_sign_changes_as_by_the_general_test():
+    """Random sides of crossed faces of 3 to 12 corners, none on the plane (concave n-gons crossed 4 or more times)."""
+    rng = np.random.default_rng(5)
+    sizes = rng.integers(3, 13, size=400)
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    face_of = np.repeat(np.arange(len(sizes)), sizes)
+    s = rng.choice(np.array([-1, 1], dtype=np.int8), size=int(offsets[-1]))
+    s[offsets[:-1]], s[offsets[:-1] + 1] = 1, -1  # every face is crossed
+    simple, _, _ = simple_faces(s, face_of, offsets, sizes)
+    assert 50 < np.count_nonzero(~simple) < len(sizes) - 50
+    np.testing.assert_array_equal(simple_off_plane(s, offsets, sizes), simple)
+    triangles = np.full(50, 3)
+    crossed = np.tile(np.array([1, -1, 1], dtype=np.int8), 50)
+    offsets = np.arange(0, 151, 3)
+    assert simple_off_plane(crossed, offsets, triangles).all()
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_a_welded_model_caps_as_its_copy_split_at_every_face(name):
+    """The welded model's cuts skip the welding (no two vertices share a position); its split copy's need it."""
+    mesh = reference_model(name)
+    split = unwelded(mesh, "FACE")
+    for point, normal in _planes(mesh, 6, seed=2):
+        welded_cut, split_cut = slice_mesh(mesh, point, normal), slice_mesh(split, point, normal)
+        assert (welded_cut.cap_loops, welded_cut.open_chains) == (split_cut.cap_loops, split_cut.open_chains)
+        for half in ("upper", "lower"):
+            a, b = getattr(welded_cut, half), getattr(split_cut, half)
+            faces_a, faces_b = getattr(welded_cut, f"{half}_cap_faces"), getattr(split_cut, f"{half}_cap_faces")
+            assert len(faces_a) == len(faces_b)
+            assert face_area(a)[faces_a].sum() == pytest.approx(face_area(b)[faces_b].sum(), rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_a_chain_of_cuts_without_the_door_check_gives_the_same_halves(name):
+    piece = _capped_piece(name)
+    for point, normal in _planes(piece, 4, seed=3):
+        for keep in ("BOTH", "UPPER"):
+            checked = slice_mesh(piece, point, normal, keep=keep, cap_material_index=2)
+            trusted = slice_valid_mesh(piece, point, normal, keep=keep, cap_material_index=2)
+            _same_mesh(trusted.upper, checked.upper)
+            _same_mesh(trusted.lower, checked.lower)
+            np.testing.assert_array_equal(trusted.upper_cap_faces, checked.upper_cap_faces)
+            np.testing.assert_array_equal(trusted.lower_cap_edges, checked.lower_cap_edges)
+    broken = slice_mesh(piece, piece.positions.mean(axis=0), (0, 0, 1)).upper
+    broken.positions[0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        slice_mesh(broken, piece.positions.mean(axis=0), (1, 0, 0))
+
+
+@pytest.mark.parametrize("name", ["fandisk", "cow"])
+def test_the_upper_half_alone_is_the_same_when_the_plane_passes_through_vertices(name):
+    """With vertices on the plane the other half's edges there decide the rims; without, they are not made."""
+    mesh = reference_model(name)
+    for k, axis in ((0, 0), (len(mesh.positions) // 3, 1), (len(mesh.positions) // 2, 2)):
+        normal = np.eye(3)[axis]
+        point = mesh.positions[k].astype(np.float64)
+        both, upper = slice_mesh(mesh, point, normal), slice_mesh(mesh, point, normal, keep="UPPER")
+        assert np.count_nonzero(np.abs((mesh.positions - point) @ normal) == 0.0) >= 1
+        _same_mesh(upper.upper, both.upper)
+        np.testing.assert_array_equal(upper.upper_cap_faces, both.upper_cap_faces)
+        np.testing.assert_array_equal(upper.upper_cap_edges, both.upper_cap_edges)
+
+
+@pytest.mark.parametrize("name", ["cow", "spot"])
+def test_cells_are_the_same_whatever_number_of_bisectors_is_measured_at_once(name, monkeypatch):
+    mesh = reference_model(name)
+    seeds = points.random_in_volume(mesh, 12, np.random.default_rng(4))
+    cells = {}
+    for at_once in (1, voronoi_module._CANDIDATES_AT_ONCE, 64):
+        monkeypatch.setattr(voronoi_module, "_CANDIDATES_AT_ONCE", at_once)
+        cells[at_once] = run(voronoi_steps(mesh, seeds))
+    one = cells[1]
+    for result in cells.values():
+        assert result.cells == one.cells
+        for piece, reference in zip(result.pieces, one.pieces):
+            _same_mesh(piece.mesh, reference.mesh)
