@@ -80,8 +80,9 @@ class CutContext:
         return pts
 
 
-def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
-    """Split the given crossed faces into pieces on each side of the plane."""
+def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1, -1)) -> Pieces:
+    """Split the given crossed faces into pieces on each side of the plane; of the faces crossed twice, only
+    the pieces on `sides`."""
     corner, face_of, local_offsets = corners_of_faces(ctx.face_offsets, faces)
     sizes = local_offsets[1:] - local_offsets[:-1]
     s = ctx.side[ctx.corner_verts[corner]]
@@ -91,7 +92,7 @@ def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
         simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
-    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
+    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides)
     general = [
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
         for i in np.flatnonzero(~simple).tolist()
@@ -155,6 +156,7 @@ def _split_simple(
     simple: np.ndarray,
     prev_sign: np.ndarray,
     next_sign: np.ndarray,
+    sides: tuple[int, ...],
 ) -> Pieces:
     if not simple.all():
         keep = simple[face_of]
@@ -169,7 +171,7 @@ def _split_simple(
     ring_crossing = np.ones(ring_len, dtype=bool)
     ring_crossing[orig_at] = False
     pieces = []
-    for sign in (1, -1):
+    for sign in sides:
         on_plane_here = (s == 0) & ((prev_sign == sign) | (next_sign == sign))
         member = np.ones(ring_len, dtype=bool)
         member[orig_at] = (s == sign) | on_plane_here

@@ -135,14 +135,16 @@ def lay_out(
         1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
         -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
     }
-    pieces = split_faces(ctx, np.flatnonzero(crossed))
+    on_plane_vertices = np.flatnonzero(sides.side == 0)
+    # The other half's pieces and edges on the plane matter to the upper one only through vertices on the plane
+    # (rims); without, a chord through a face is the same from either side.
+    halves = HALVES if both or len(on_plane_vertices) else HALVES[:1]
+    pieces = split_faces(ctx, np.flatnonzero(crossed), halves)
     piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
     touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
-    on_plane_vertices = np.flatnonzero(sides.side == 0)
-    # The other half's edges on the plane matter to the upper one only through vertices on the plane (rims).
     on_plane = {
         h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
-        for h in (HALVES if both or len(on_plane_vertices) else HALVES[:1])
+        for h in halves
     }
     _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
     if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
