@@ -215,14 +215,14 @@ class _Cells:
         reaches = 0.5 * (distance[order] - margin)
         normals = -offsets[order] / distance[order, None]
         cell = piece
-        radius = _radius(cell, seed)
+        relative, radius = _about(cell, seed)
         start = 0  # candidates before it are done with for this cell
         while start < len(order):
             # Of the next few candidates whose bisector reaches into the cell, the first that cuts it.
             near = start + np.flatnonzero(reaches[start:] < radius)[:_CANDIDATES_AT_ONCE]
             if not len(near):
                 break  # every other bisector passes beyond the cell
-            along = (cell.positions - seed) @ normals[near].T
+            along = relative @ normals[near].T
             cuts = np.flatnonzero(along.min(axis=0, initial=np.inf) < -reaches[near])
             if not len(cuts):
                 start = int(near[-1]) + 1  # the cell lies wholly on its seed's side of each
@@ -243,7 +243,7 @@ class _Cells:
             tag = bisector_id(i, j, len(seeds), self.plane_ids)
             _mark_caps(cell, cut.upper_cap_faces, cut.upper_cap_edges, tag)
             self.cut_planes.setdefault(i, []).append((tag, point, normal))
-            radius = _radius(cell, seed)
+            relative, radius = _about(cell, seed)
         return cell
 
 
@@ -253,8 +253,10 @@ def _mark_caps(mesh: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray, tag
     tag_caps(mesh, cap_faces, tag)
 
 
-def _radius(mesh: MeshData, seed: np.ndarray) -> float:
-    return float(np.sqrt(((mesh.positions - seed) ** 2).sum(axis=1).max(initial=0.0)))
+def _about(mesh: MeshData, seed: np.ndarray) -> tuple[np.ndarray, float]:
+    """The mesh's positions relative to `seed`, and its bounding radius about it."""
+    relative = mesh.positions - seed
+    return relative, float(np.sqrt((relative**2).sum(axis=1).max(initial=0.0)))
 
 
 def flagged(mesh: MeshData) -> MeshData:
