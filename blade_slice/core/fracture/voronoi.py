@@ -46,6 +46,9 @@ PATH_CLEARANCE = 2e-6
 # Bisectors a cell is measured against in one product: enough to find the next that cuts it at once (the nearest
 # usually does), few enough that a large piece is not measured against many it will never reach.
 _CANDIDATES_AT_ONCE = 8
+# A product of more multiply-adds than this wakes OpenBLAS's threads, which costs more than it saves on a busy
+# machine ((25,000 x 3) by (3 x 8): 0.8 ms, 0.2 ms on one thread): a large cell takes fewer bisectors at once.
+_ONE_THREAD_PRODUCT = 65_536
 
 
 @dataclass
@@ -219,7 +222,8 @@ class _Cells:
         start = 0  # candidates before it are done with for this cell
         while start < len(order):
             # Of the next few candidates whose bisector reaches into the cell, the first that cuts it.
-            near = start + np.flatnonzero(reaches[start:] < radius)[:_CANDIDATES_AT_ONCE]
+            at_once = max(1, min(_CANDIDATES_AT_ONCE, _ONE_THREAD_PRODUCT // (3 * len(relative) + 1)))
+            near = start + np.flatnonzero(reaches[start:] < radius)[:at_once]
             if not len(near):
                 break  # every other bisector passes beyond the cell
             along = relative @ normals[near].T
