@@ -19,11 +19,16 @@ the medians of REPEAT runs is printed (reference time over ours). Then one
 more run of ours, profiled: the slicer's calls by the size of the piece they
 cut, and the time outside them.
 
-Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py   (needs bpy for bmesh)
+`--against REVISION` also runs the core as it was at REVISION (imported from `git archive` as
+`blade_slice_base`) in the same turns, ours then it then the reference, and prints ours over it: the
+speed-up of the work since, on the same machine state.
+
+Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py [--against REVISION]   (needs bpy for bmesh)
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import pathlib
 import statistics
@@ -60,6 +65,25 @@ def ours_voronoi(mesh, seeds):
 
 def ours_planes(mesh):
     return shatter_mesh(mesh, PIECES, seed=SEED)
+
+
+def core_at(revision: str):
+    """The fracture functions of the core as it was at `revision`, and a converter of meshes to its MeshData."""
+    import slice_scenes  # benchmarks/: imports bpy and registers the add-on
+
+    package = slice_scenes.package_at(revision)
+    from blade_slice_base.core.fracture.planes import shatter_mesh as base_shatter
+    from blade_slice_base.core.fracture.voronoi import voronoi_steps as base_voronoi
+    from blade_slice_base.core.mesh.mesh_data import MeshData as BaseMeshData
+
+    def converted(mesh):
+        copy = BaseMeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges)
+        for name, attr in mesh.attributes.items():
+            copy.add_attribute(name, attr.domain, attr.data, attr.data_type, attr.is_normal)
+        return copy
+
+    print(f"  against {revision} ({package.__name__})")
+    return base_voronoi, base_shatter, converted
 
 
 def to_bmesh(mesh):
@@ -125,11 +149,14 @@ def timed(function, *args):
     return time.perf_counter() - began, value
 
 
-def compare(name: str, ours, reference, check) -> float:
-    ours_times, reference_times = [], []
+def compare(name: str, ours, reference, check, before=None) -> float:
+    """Ours, then `before` (the same at an earlier revision, if given), then the reference, REPEAT times."""
+    ours_times, before_times, reference_times = [], [], []
     for _ in range(REPEAT):
         seconds, result = timed(*ours)
         ours_times.append(seconds)
+        if before is not None:
+            before_times.append(timed(*before)[0])
         seconds, built = timed(reference, result)
         reference_times.append(seconds)
         check(result, built)
@@ -140,6 +167,12 @@ def compare(name: str, ours, reference, check) -> float:
         f"  {name:8s} ours {mine * 1e3:8.0f} ms   bisect_plane + holes_fill {theirs * 1e3:8.0f} ms   "
         f"speed-up {ratio:5.1f}x (target {TARGET:g}x)   median of {REPEAT}"
     )
+    if before_times:
+        then = statistics.median(before_times)
+        print(
+            f"  {name:8s} before {then * 1e3:8.0f} ms: speed-up then {theirs / then:5.1f}x, "
+            f"ours {then / mine:4.2f}x faster than before"
+        )
     return ratio
 
 
@@ -183,6 +216,9 @@ def main() -> None:
     except ImportError:
         print("bench_fracture: needs bpy (bmesh) for the reference; run it with .venvs/bpy-5.0/bin/python")
         return
+    arguments = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    arguments.add_argument("--against", metavar="REVISION", help="also time the core as it was at REVISION")
+    args = arguments.parse_args()
     mesh = test_mesh()
     base = to_bmesh(mesh)
     seeds = random_in_volume(mesh, PIECES, np.random.default_rng(SEED))
@@ -197,9 +233,21 @@ def main() -> None:
         assert len(built) == len(result.pieces)
         print(f"    pieces {len(result.pieces)}, volumes: ours {ours:.6f}, reference {theirs:.6f}, mesh {volume:.6f}")
 
-    compare("voronoi", (ours_voronoi, mesh, seeds), lambda result: reference_voronoi(base, result), same_volume)
+    before_voronoi = before_planes = None
+    if args.against:
+        base_voronoi, base_shatter, converted = core_at(args.against)
+        old = converted(mesh)
+        before_voronoi = (lambda: run(base_voronoi(old, seeds)),)
+        before_planes = (lambda: base_shatter(old, PIECES, seed=SEED),)
+    compare(
+        "voronoi",
+        (ours_voronoi, mesh, seeds),
+        lambda result: reference_voronoi(base, result),
+        same_volume,
+        before_voronoi,
+    )
     profile("voronoi", lambda: ours_voronoi(mesh, seeds))
-    compare("planes", (ours_planes, mesh), lambda result: reference_planes(base, result), same_volume)
+    compare("planes", (ours_planes, mesh), lambda result: reference_planes(base, result), same_volume, before_planes)
     profile("planes", lambda: ours_planes(mesh))
     base.free()
     print(f"    load average {os.getloadavg()[0]:.1f} (the machine is shared: ratios move with it)")
