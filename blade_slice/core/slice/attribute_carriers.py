@@ -92,10 +92,9 @@ class _CornerCarrier:
         self.corners = sources.corners
         pieces = sources.pieces
         self.pieces = self._elements(pieces.corner, pieces.crossing, pieces.face.repeat(pieces.sizes))
-        caps = sources.caps
-        self.cap = self._elements(caps.source_corner, caps.source_crossing) if caps is not None else None
         self.cap_normal = -sources.h * layout.sides.normal
         self._projected: np.ndarray | None = None  # every UV map gets the same projection
+        self._cap: _Elements | None = None  # the cap corners as elements: a projected UV map needs none
 
     def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> _Elements:
         c = corner[crossing]
@@ -109,18 +108,21 @@ class _CornerCarrier:
 
     def _cap_values(self, name: str, attr: Attribute) -> np.ndarray:
         caps = self.caps
-        if caps is None or self.cap is None:
+        if caps is None:
             return defaults(attr, 0)
         if attr.is_uv_map and name in self.options.uv_maps:
             if self._projected is None:
                 self._projected = self.options.uvs(self.layout.extended_positions(caps.vertices), self.cap_normal)
             return self._projected.astype(attr.data.dtype)
+        if self._cap is None:
+            self._cap = self._elements(caps.source_corner, caps.source_crossing)
+        cap = self._cap
         if attr.is_uv_map:
             first_corners = caps.offsets[:-1].repeat(caps.offsets[1:] - caps.offsets[:-1])
-            return self.cap.values(attr)[first_corners]
+            return cap.values(attr)[first_corners]
         if attr.is_normal:
             return np.broadcast_to(self.cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
-        return self.cap.values(attr)
+        return cap.values(attr)
 
 
 @dataclass(frozen=True)
