@@ -57,9 +57,9 @@ def faces_to_fan(mesh: MeshData, side: np.ndarray, faces: np.ndarray, flatness: 
 
 def _out_of_plane(mesh: MeshData, corners: np.ndarray, face_of: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """How far each face's farthest corner lies from the plane through its first corner along its Newell normal."""
-    p = mesh.positions[mesh.corner_verts[corners]].astype(np.float64)
-    p -= p[offsets[:-1]][face_of]  # around the first corner, for precision
-    (x, y, z), (qx, qy, qz) = p.T, p[next_corners(offsets)].T
+    p = mesh.positions.take(mesh.corner_verts[corners], axis=0).astype(np.float64)
+    p -= p.take(offsets[:-1], axis=0).take(face_of, axis=0)  # around the first corner, for precision
+    (x, y, z), (qx, qy, qz) = p.T, p.take(next_corners(offsets), axis=0).T
     count = len(offsets) - 1
     # Newell's normal, the sum of the corners' cross products, a component at a time (np.cross costs more)
     normal = np.stack(
@@ -70,9 +70,9 @@ def _out_of_plane(mesh: MeshData, corners: np.ndarray, face_of: np.ndarray, offs
         ],
         axis=1,
     )
-    length = np.linalg.norm(normal, axis=1)
+    length = np.sqrt((normal * normal).sum(axis=1))
     unit = np.divide(normal, length[:, None], out=np.zeros_like(normal), where=length[:, None] > 0)
-    return np.maximum.reduceat(np.abs(np.einsum("ij,ij->i", p, unit[face_of])), offsets[:-1])
+    return np.maximum.reduceat(np.abs(np.einsum("ij,ij->i", p, unit.take(face_of, axis=0))), offsets[:-1])
 
 
 @dataclass(frozen=True)
