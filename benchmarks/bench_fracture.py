@@ -150,12 +150,15 @@ def timed(function, *args):
 
 
 def compare(name: str, ours, reference, check, before=None) -> float:
-    """Ours, then `before` (the same at an earlier revision, if given), then the reference, REPEAT times."""
+    """Ours and `before` (the same at an earlier revision, if given; each goes first every other round: the
+    second of two runs in a row is the faster), then the reference, REPEAT times."""
     ours_times, before_times, reference_times = [], [], []
-    for _ in range(REPEAT):
+    for turn in range(REPEAT):
+        if before is not None and turn % 2:
+            before_times.append(timed(*before)[0])
         seconds, result = timed(*ours)
         ours_times.append(seconds)
-        if before is not None:
+        if before is not None and not turn % 2:
             before_times.append(timed(*before)[0])
         seconds, built = timed(reference, result)
         reference_times.append(seconds)
