@@ -20,8 +20,8 @@ more run of ours, profiled: the slicer's calls by the size of the piece they
 cut, and the time outside them.
 
 `--against REVISION` also runs the core as it was at REVISION (imported from `git archive` as
-`blade_slice_base`) in the same turns, ours then it then the reference, and prints ours over it: the
-speed-up of the work since, on the same machine state.
+`blade_slice_base`) in the same turns (it and ours each first every other turn, then the reference) and
+prints ours over it: the speed-up of the work since, on the same machine state.
 
 Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py [--against REVISION]   (needs bpy for bmesh)
 """
