@@ -232,8 +232,8 @@ def _weld_on_plane_vertices(
     reach = WELD_ROUNDING * np.abs(positions).max(axis=0, initial=0.0)
     scaled = positions / np.where(reach > 0.0, reach, 1.0)
     classes = position_classes(scaled, 1.0, apart)
-    if np.array_equal(classes, np.arange(len(classes))):  # no two at one position (most cuts)
-        for e in joined:  # every vertex is its own node, and so is every crossing (of distinct edges)
+    if np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
+        for e in joined:  # so every vertex is its own node, and so is every crossing (of distinct edges)
             e.start_node, e.end_node = e.start, e.end
         return
     position_of = vertices[classes]
