@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mesh.mesh_data import MeshData
+from .gather import column_ranges
 from .plane_basis import plane_basis
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
@@ -31,8 +32,8 @@ class CapOptions:
         e1, e2 = plane_basis(world_normal / np.linalg.norm(world_normal))
         uv = np.stack([p @ e1, p @ e2], axis=1) / self.uv_size
         if self.uv_mode == "BOUNDS":
-            lo = uv.min(axis=0)
-            extent = float((uv.max(axis=0) - lo).max())
+            lo, hi = column_ranges(uv)
+            extent = float((hi - lo).max())
             uv = (uv - lo) / (extent if extent > 0 else 1.0)
         return uv
 

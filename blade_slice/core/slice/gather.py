@@ -32,6 +32,16 @@ def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None =
     return out
 
 
+def column_ranges(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest and highest value in each column of (n, k) `points`, for n >= 1.
+
+    numpy reduces a few columns along axis 0 slowly (12 us for 600 rows of 3); a transposed copy reduces
+    along its rows several times faster.
+    """
+    rows_of_columns = points.T.copy()
+    return rows_of_columns.min(axis=1), rows_of_columns.max(axis=1)
+
+
 def ranks(mask: np.ndarray) -> np.ndarray:
     """Each kept element's index among the kept ones; entries of dropped ones are undefined.
 

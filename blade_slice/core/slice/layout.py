@@ -14,6 +14,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
+from .gather import column_ranges
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
@@ -229,7 +230,8 @@ def _weld_on_plane_vertices(
         apart = np.searchsorted(vertices, pairs[~vertex_ids.is_crossing(pairs).any(axis=1)])
     positions = mesh.positions[vertices]
     # Welding within one step in every coordinate of positions scaled to each axis' own reach.
-    reach = WELD_ROUNDING * np.abs(positions).max(axis=0, initial=0.0)
+    low, high = column_ranges(positions) if len(positions) else (np.zeros(3), np.zeros(3))
+    reach = WELD_ROUNDING * np.maximum(-low, high)  # the largest magnitude on each axis
     scaled = positions / np.where(reach > 0.0, reach, 1.0)
     classes = position_classes(scaled, 1.0, apart)
     if np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from .gather import column_ranges
+
 # A normal shorter than this has no direction worth trusting.
 _SHORTEST_NORMAL = 1e-12
 # How many vertices the mesh's centre is taken from.
@@ -56,7 +58,8 @@ def nearest_plane_point(positions: np.ndarray, point: np.ndarray, normal: np.nda
     if not len(positions):
         return point
     sample = positions[:: max(1, len(positions) // _CENTRE_SAMPLES)]
-    centre = 0.5 * sample.min(axis=0).astype(np.float64) + 0.5 * sample.max(axis=0)  # halves first: no overflow
+    low, high = column_ranges(sample)
+    centre = 0.5 * low.astype(np.float64) + 0.5 * high  # halves first: no overflow
     with np.errstate(over="ignore", invalid="ignore"):
         projected = centre - (centre @ normal - point @ normal) * normal
     return projected if np.isfinite(projected).all() else point
