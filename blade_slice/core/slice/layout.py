@@ -182,25 +182,29 @@ def _on_plane_edges(
     piece_verts: np.ndarray,
 ) -> OnPlaneEdges:
     """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary."""
-    faces = touching[whole_mask[touching]]
-    corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
-    nxt = next_corner_of(mesh.face_offsets, corners, faces[face_of])
-    a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
-    flat_edge = (side[a] == 0) & (side[b] == 0)
-
     element_mask = (pieces.side == h).repeat(pieces.sizes)
     succ = next_corners(pieces.offsets)
     crossing = vertex_ids.is_crossing(piece_verts)
     on_plane_vertex = crossing | (side[np.where(crossing, 0, piece_verts)] == 0)
     along = element_mask & on_plane_vertex & on_plane_vertex[succ]
-    start = np.concatenate([a[flat_edge], piece_verts[along]]).astype(np.int64)
-    end = np.concatenate([b[flat_edge], piece_verts[succ[along]]]).astype(np.int64)
+    to = succ[along]
+    # (start, end, edge, end corner, end is a crossing): the whole faces' edges on the plane, then the pieces'.
+    parts = [(piece_verts[along], piece_verts[to], piece_edges[along], pieces.corner[to], pieces.crossing[to])]
+    faces = touching[whole_mask[touching]]
+    if len(faces):  # only where a vertex lies on the plane
+        corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
+        nxt = next_corner_of(mesh.face_offsets, corners, faces[face_of])
+        a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
+        flat = (side[a] == 0) & (side[b] == 0)
+        edges = mesh.corner_edges[corners[flat]]
+        parts.insert(0, (a[flat], b[flat], edges, nxt[flat], np.zeros(len(edges), bool)))
+    start, end, edge, end_corner = (np.concatenate([part[k] for part in parts]).astype(np.int64) for k in range(4))
     return OnPlaneEdges(
         start=start,
         end=end,
-        edge=np.concatenate([mesh.corner_edges[corners[flat_edge]], piece_edges[along]]).astype(np.int64),
-        end_corner=np.concatenate([nxt[flat_edge], pieces.corner[succ[along]]]).astype(np.int64),
-        end_crossing=np.concatenate([np.zeros(int(flat_edge.sum()), bool), pieces.crossing[succ[along]]]),
+        edge=edge,
+        end_corner=end_corner,
+        end_crossing=np.concatenate([part[4] for part in parts]),
         start_node=start,  # until welded
         end_node=end,
     )
