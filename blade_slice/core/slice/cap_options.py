@@ -30,7 +30,7 @@ class CapOptions:
         p = positions @ m[:3, :3].T + m[:3, 3]
         world_normal = self.uv_normal_matrix @ cap_normal
         e1, e2 = plane_basis(world_normal / np.linalg.norm(world_normal))
-        uv = np.stack([p @ e1, p @ e2], axis=1) / self.uv_size
+        uv = np.column_stack([p @ e1, p @ e2]) / self.uv_size
         if self.uv_mode == "BOUNDS":
             lo, hi = column_ranges(uv)
             extent = float((hi - lo).max())

@@ -64,7 +64,8 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     if K:
         ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
         crossing = layout.vertex_ids.crossing(np.arange(K))
-        new_edges += [np.stack([ea, crossing], 1)[kept.first_halves], np.stack([crossing, eb], 1)[kept.second_halves]]
+        first, second = kept.first_halves, kept.second_halves
+        new_edges += [np.column_stack([ea[first], crossing[first]]), np.column_stack([crossing[second], eb[second]])]
     new_edges.append(layout.chord_verts[kept.chords])
     if caps is not None and len(caps.new_edges):
         new_edges.append(caps.new_edges)

@@ -93,7 +93,7 @@ class CutLayout:
         """Extended vertices' coordinates in the frame both halves fill their caps in."""
         p = self.extended_positions(ids) - self.sides.point
         e1, e2 = self.cap_axes
-        return np.stack([p @ e1, p @ e2], axis=1)
+        return np.column_stack([p @ e1, p @ e2])
 
     def extended_positions(self, ids: np.ndarray) -> np.ndarray:
         """Positions (float64) of extended vertices."""
