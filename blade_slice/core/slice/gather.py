@@ -1,4 +1,5 @@
-"""Gathering rows of arrays by mask or index table, the way the slicer needs it fastest."""
+"""Gathering rows of arrays by mask or index table, and the ranges of their columns, the way the slicer needs it
+fastest."""
 
 from __future__ import annotations
 
