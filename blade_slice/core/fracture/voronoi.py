@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..mesh.parts import split_parts
-from ..slice.slicer import slice_mesh
+from ..slice.slicer import slice_valid_mesh
 from .cells import Plan, cell_polytopes, plan
 from .contacts import tag_caps
 from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, PLANE_TAG, Piece, ShatterResult, diagonal
@@ -43,6 +43,12 @@ SEED_SPACING = 1e-9
 # A cell this close (of the mesh's size) to a shared cut it was not meant to meet may have met it: it is
 # clipped again from the whole mesh. Above the cut's snapping tolerance (1e-6 of the extent it cuts).
 PATH_CLEARANCE = 2e-6
+# Bisectors a cell is measured against in one product: enough to find the next that cuts it at once (the nearest
+# usually does), few enough that a large piece is not measured against many it will never reach.
+_CANDIDATES_AT_ONCE = 8
+# A product of more multiply-adds than this wakes OpenBLAS's threads, which costs more than it saves on a busy
+# machine ((25,000 x 3) by (3 x 8): 0.8 ms, 0.2 ms on one thread): a large cell takes fewer bisectors at once.
+_ONE_THREAD_PRODUCT = 65_536
 
 
 @dataclass
@@ -159,7 +165,7 @@ class _Cells:
         """Both sides of the bisector of a and b (toward a first), one cut for the cells of either side."""
         if piece.is_empty():
             return piece, piece
-        cut = slice_mesh(piece, point, normal, **self.slice_options)
+        cut = slice_valid_mesh(piece, point, normal, **self.slice_options)
         if cut.missed:
             return cut.upper, cut.lower
         self.planes.append((point, normal))
@@ -204,24 +210,34 @@ class _Cells:
         order = np.argsort(distance, kind="stable")
         order = order[distance[order] > self.spacing]
         if self.neighbours is not None:  # the polytope's neighbours first: the others then rarely cut
-            bounding = np.isin(order, self.neighbours[i])
-            order = np.concatenate([order[bounding], order[~bounding]])
+            bounding = np.zeros(len(seeds), dtype=bool)
+            bounding[self.neighbours[i]] = True
+            order = np.concatenate([order[bounding[order]], order[~bounding[order]]])
+        if done:
+            order = order[[j not in done for j in order.tolist()]]
+        reaches = 0.5 * (distance[order] - margin)
+        normals = -offsets[order] / distance[order, None]
         cell = piece
-        radius = _radius(cell, seed)
-        for j in order.tolist():
-            reach = 0.5 * (distance[j] - margin)
-            if reach >= radius:
-                continue  # this seed's bisector passes beyond the cell
-            if j in done:
+        relative, radius = _about(cell, seed)
+        start = 0  # candidates before it are done with for this cell
+        while start < len(order):
+            # Of the next few candidates whose bisector reaches into the cell, the first that cuts it.
+            at_once = max(1, min(_CANDIDATES_AT_ONCE, _ONE_THREAD_PRODUCT // (3 * len(relative) + 1)))
+            near = start + np.flatnonzero(reaches[start:] < radius)[:at_once]
+            if not len(near):
+                break  # every other bisector passes beyond the cell
+            along = relative @ normals[near].T
+            cuts = np.flatnonzero(along.min(axis=0, initial=np.inf) < -reaches[near])
+            if not len(cuts):
+                start = int(near[-1]) + 1  # the cell lies wholly on its seed's side of each
                 continue
-            normal = -offsets[j] / distance[j]
-            along = (cell.positions - seed) @ normal
-            if along.min() >= -reach:
-                continue  # the cell lies wholly on its seed's side
-            if along.max() <= -reach:
+            k = int(near[cuts[0]])
+            if along[:, cuts[0]].max() <= -reaches[k]:
                 return None  # wholly on the other side: the seed lies outside the mesh
+            start = k + 1
+            j, reach, normal = int(order[k]), float(reaches[k]), normals[k]
             point = seed - reach * normal
-            cut = slice_mesh(cell, point, normal, keep="UPPER", **self.slice_options)  # the far side is not built
+            cut = slice_valid_mesh(cell, point, normal, keep="UPPER", **self.slice_options)  # the far side is not built
             self.planes.append((point, normal))
             if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
                 if cut.upper.is_empty():
@@ -231,7 +247,7 @@ class _Cells:
             tag = bisector_id(i, j, len(seeds), self.plane_ids)
             _mark_caps(cell, cut.upper_cap_faces, cut.upper_cap_edges, tag)
             self.cut_planes.setdefault(i, []).append((tag, point, normal))
-            radius = _radius(cell, seed)
+            relative, radius = _about(cell, seed)
         return cell
 
 
@@ -241,8 +257,10 @@ def _mark_caps(mesh: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray, tag
     tag_caps(mesh, cap_faces, tag)
 
 
-def _radius(mesh: MeshData, seed: np.ndarray) -> float:
-    return float(np.sqrt(((mesh.positions - seed) ** 2).sum(axis=1).max(initial=0.0)))
+def _about(mesh: MeshData, seed: np.ndarray) -> tuple[np.ndarray, float]:
+    """The mesh's positions relative to `seed`, and its bounding radius about it."""
+    relative = mesh.positions - seed
+    return relative, float(np.sqrt(np.einsum("ij,ij->i", relative, relative).max(initial=0.0)))  # sum(axis=1): 2x
 
 
 def flagged(mesh: MeshData) -> MeshData:

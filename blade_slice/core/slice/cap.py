@@ -118,7 +118,8 @@ def build_caps(
     src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
     eid = edges.edge[keep]
     src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
-    xy_src, xy_dst = np.split(vertex_xy(np.concatenate([src, dst])), 2)
+    xy = vertex_xy(np.concatenate([src, dst]))
+    xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
     seen_src, seen_dst = xy_src * outside, xy_dst * outside
@@ -204,12 +205,16 @@ class _Loop:
     def oriented(self, positive: bool) -> _Loop:
         """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,
         starting at their lowest node so that the same loop is always filled the same way."""
-        loop = self if (self.area > 0) == positive else self.reversed()
-        k = int(np.argmin(loop.nodes))
-        if k == 0:
-            return loop
-        order = np.roll(np.arange(len(loop.nodes)), -k)
-        return loop._mapped(order, order)
+        n = len(self.nodes)
+        steps = np.arange(n)
+        forward = (self.area > 0) == positive
+        # Reversed, corner k is corner -k and edge k is edge n - 1 - k, as `reversed` gives them.
+        corners, edges = (steps, steps) if forward else (-steps % n, n - 1 - steps)
+        k = int(self.nodes[corners].argmin())
+        if forward and k == 0:
+            return self
+        shift = (steps + k) % n
+        return self._mapped(corners[shift], edges[shift])
 
 
 def _concatenated(loops: list[_Loop]) -> _Loop:
@@ -237,18 +242,20 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
     key = pair_keys(a, b, span)
     # Where a cap edge joins the same two vertices as an edge of the half, it is that edge.
     known_keys = pair_keys(edges.start, edges.end, span)
-    known_keys, first = np.unique(known_keys, return_index=True)
-    at = np.minimum(np.searchsorted(known_keys, key), len(known_keys) - 1)
+    order = known_keys.argsort(kind="stable")  # among equal keys, the first edge comes first
+    known_keys = known_keys[order]
+    at = np.minimum(known_keys.searchsorted(key), len(known_keys) - 1)
     known = known_keys[at] == key
     face_edges = np.empty(len(key), dtype=np.int64)
-    face_edges[known] = edges.edge[first[at[known]]]
+    face_edges[known] = edges.edge[order[at[known]]]
     if known.all():  # the usual cap: every edge of it is an edge of the half already
         new_keys, new_index = np.zeros(0, np.int64), np.zeros(0, np.int64)
+        boundary_new_edges = new_index
     else:
         new_keys, new_index = np.unique(key[~known], return_inverse=True)
         new_index = new_index.reshape(-1)
+        boundary_new_edges = np.unique(new_index[joined.edges[~known] >= 0])
     face_edges[~known] = new_cap_edge(new_index)
-    along_outline = joined.edges[~known] >= 0
     return CapFaces(
         vertices=joined.vertices.astype(np.int64),
         edges=face_edges,
@@ -259,7 +266,7 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
         loops=loops,
         open_chains=open_chains,
         boundary_edges=np.unique(outline),
-        boundary_new_edges=np.unique(new_index[along_outline]),
+        boundary_new_edges=boundary_new_edges,
     )
 
 
@@ -276,7 +283,7 @@ def _uncancelled(start: np.ndarray, end: np.ndarray) -> np.ndarray:
         return ordered[at] != opposite
     uniq, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
-    pos = np.clip(np.searchsorted(uniq, opposite), 0, len(uniq) - 1)
+    pos = np.minimum(uniq.searchsorted(opposite), len(uniq) - 1)
     opposite_count = np.where(uniq[pos] == opposite, counts[pos], 0)
     # The rank of each edge among the edges with its key, in input order.
     order = np.argsort(inverse, kind="stable")

@@ -40,10 +40,16 @@ class Pieces:
     def count(self) -> int:
         return len(self.face)
 
+    @property
+    def sizes(self) -> np.ndarray:
+        """Elements per piece."""
+        return self.offsets[1:] - self.offsets[:-1]
+
     def select(self, side: int) -> Pieces:
         keep = self.side == side
-        sizes = np.diff(self.offsets)[keep]
-        element_mask = np.repeat(keep, np.diff(self.offsets))
+        sizes = self.sizes
+        element_mask = keep.repeat(sizes)
+        sizes = sizes[keep]
         offsets = offsets_from_sizes(sizes)
         return Pieces(self.corner[element_mask], self.crossing[element_mask], offsets, self.face[keep], self.side[keep])
 
@@ -74,24 +80,33 @@ class CutContext:
         return pts
 
 
-def split_faces(ctx: CutContext, faces: np.ndarray) -> Pieces:
-    """Split the given crossed faces into pieces on each side of the plane."""
+def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1, -1)) -> Pieces:
+    """Split the given crossed faces into pieces on each side of the plane; of the faces crossed twice, only
+    the pieces on `sides`."""
     corner, face_of, local_offsets = corners_of_faces(ctx.face_offsets, faces)
-    sizes = np.diff(local_offsets)
+    sizes = local_offsets[1:] - local_offsets[:-1]
     s = ctx.side[ctx.corner_verts[corner]]
     crossed = ctx.cut_rank[ctx.corner_edges[corner]] >= 0
 
-    if (sizes == 3).all() and s.all():
-        # Crossed triangles with no vertex on the plane: each is crossed exactly twice.
-        simple, prev_sign, next_sign = np.ones(len(faces), dtype=bool), s, s
+    if s.all():  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
+        simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
-    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign)
+    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides)
     general = [
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
         for i in np.flatnonzero(~simple).tolist()
     ]
     return _concatenate([fast] + general)
+
+
+def simple_off_plane(s: np.ndarray, local_offsets: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """`simple_faces` of faces with no corner on the plane (`s` has no 0), in fewer passes: such a face is
+    simple when its sides change sign exactly twice around it, as every crossed triangle's do."""
+    if (sizes == 3).all():
+        return np.ones(len(sizes), dtype=bool)
+    changes = s != s[next_corners(local_offsets)]
+    return np.add.reduceat(changes.astype(np.int64), local_offsets[:-1]) == 2
 
 
 def simple_faces(
@@ -141,6 +156,7 @@ def _split_simple(
     simple: np.ndarray,
     prev_sign: np.ndarray,
     next_sign: np.ndarray,
+    sides: tuple[int, ...],
 ) -> Pieces:
     if not simple.all():
         keep = simple[face_of]
@@ -150,12 +166,12 @@ def _split_simple(
     counts = 1 + crossed
     ring_len = int(counts.sum())
     orig_at = offsets_from_sizes(counts)[:-1]
-    ring_corner = np.repeat(corner, counts)
-    ring_face = np.repeat(face_of, counts)
+    ring_corner = corner.repeat(counts)
+    ring_face = face_of.repeat(counts)
     ring_crossing = np.ones(ring_len, dtype=bool)
     ring_crossing[orig_at] = False
     pieces = []
-    for sign in (1, -1):
+    for sign in sides:
         on_plane_here = (s == 0) & ((prev_sign == sign) | (next_sign == sign))
         member = np.ones(ring_len, dtype=bool)
         member[orig_at] = (s == sign) | on_plane_here
@@ -315,7 +331,7 @@ def piece_edge_ids(
     rank = ctx.cut_rank[e]
     vert = ctx.element_vertices(c, x)
     vi, vj = vert, vert[nxt]
-    follows = cj == ctx.next_corner(c, np.repeat(pieces.face, np.diff(pieces.offsets)))
+    follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
     into_crossing = ~x & xj & (cj == c)
     out_of_crossing = x & ~xj & follows
     whole = ~x & ~xj & follows & (rank < 0)
@@ -351,7 +367,7 @@ def _reuse_existing(
     flat_keys = pair_keys(edges[flat_ids, 0], edges[flat_ids, 1], span)
     order = np.argsort(flat_keys)
     chord_keys = pair_keys(chord_verts[:, 0], chord_verts[:, 1], span)
-    pos = np.clip(np.searchsorted(flat_keys[order], chord_keys), 0, len(order) - 1)
+    pos = np.minimum(flat_keys[order].searchsorted(chord_keys), len(order) - 1)
     existing = both_orig & (flat_keys[order][pos] == chord_keys)
     if not existing.any():
         return edge_ids, chord_verts

@@ -1,4 +1,5 @@
-"""Gathering rows of arrays by mask or index table, the way the slicer needs it fastest."""
+"""Gathering rows of arrays by mask or index table, and the ranges of their columns, the way the slicer needs it
+fastest."""
 
 from __future__ import annotations
 
@@ -25,11 +26,21 @@ def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None =
     start = 0
     for part in parts:
         # The indices are valid by construction; "clip" skips numpy's bounds check, which halves the time.
-        np.take(table, part, out=out[start : start + len(part)], mode="clip")
+        table.take(part, axis=0, out=out[start : start + len(part)], mode="clip")
         start += len(part)
     if tail is not None:
         out[start:] = tail.reshape((-1,) + shape)
     return out
+
+
+def column_ranges(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest and highest value in each column of (n, k) `points`, for n >= 1.
+
+    numpy reduces a few columns along axis 0 slowly (12 us for 600 rows of 3); a transposed copy reduces
+    along its rows several times faster.
+    """
+    rows_of_columns = points.T.copy()
+    return rows_of_columns.min(axis=1), rows_of_columns.max(axis=1)
 
 
 def ranks(mask: np.ndarray) -> np.ndarray:
@@ -38,7 +49,7 @@ def ranks(mask: np.ndarray) -> np.ndarray:
     Scattering a range onto the kept indices is several times faster than a
     cumulative sum over the whole mask.
     """
-    kept = np.flatnonzero(mask)
+    kept = mask.nonzero()[0]
     out = np.empty(len(mask), dtype=np.int32)
     out[kept] = np.arange(len(kept), dtype=np.int32)
     return out

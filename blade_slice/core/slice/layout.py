@@ -14,6 +14,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
+from .gather import column_ranges
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
@@ -29,6 +30,7 @@ class Crossings:
     """The mesh edges the plane crosses, and where."""
 
     edges: np.ndarray  # ids of the crossed edges; crossing k is extended vertex V + k
+    ends: np.ndarray  # (K, 2) int64: their vertices
     t: np.ndarray  # where along each, from its first vertex
     positions: np.ndarray  # (K, 3) float64
     rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1
@@ -44,11 +46,12 @@ class Crossings:
         ids = np.flatnonzero((side_max > 0) & (side_min < 0))
         rank = np.full(mesh.num_edges, -1, dtype=np.int64)
         rank[ids] = np.arange(len(ids))
-        ea, eb = edges[ids, 0], edges[ids, 1]
+        ends = edges.take(ids, axis=0).astype(np.int64)
+        ea, eb = ends[:, 0], ends[:, 1]
         dist = sides.distance
         t = dist[ea] / (dist[ea] - dist[eb])
-        pa = mesh.positions[ea].astype(np.float64)
-        return cls(ids, t, pa + t[:, None] * (mesh.positions[eb] - pa), rank, side_max, side_min)
+        pa = mesh.positions.take(ea, axis=0).astype(np.float64)
+        return cls(ids, ends, t, pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa), rank, side_max, side_min)
 
 
 @dataclass(frozen=True)
@@ -90,7 +93,7 @@ class CutLayout:
         """Extended vertices' coordinates in the frame both halves fill their caps in."""
         p = self.extended_positions(ids) - self.sides.point
         e1, e2 = self.cap_axes
-        return np.stack([p @ e1, p @ e2], axis=1)
+        return np.column_stack([p @ e1, p @ e2])
 
     def extended_positions(self, ids: np.ndarray) -> np.ndarray:
         """Positions (float64) of extended vertices."""
@@ -103,9 +106,16 @@ class CutLayout:
 
 
 def lay_out(
-    mesh: MeshData, sides: PlaneSides, face_size: int, fmax: np.ndarray, fmin: np.ndarray, flat: np.ndarray
+    mesh: MeshData,
+    sides: PlaneSides,
+    face_size: int,
+    fmax: np.ndarray,
+    fmin: np.ndarray,
+    flat: np.ndarray,
+    both: bool = True,
 ) -> CutLayout:
-    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax` (`flat`: both 0)."""
+    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax` (`flat`: both 0);
+    without `both`, for the upper half alone."""
     crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
@@ -126,14 +136,17 @@ def lay_out(
         1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
         -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
     }
-    pieces = split_faces(ctx, np.flatnonzero(crossed))
+    on_plane_vertices = np.flatnonzero(sides.side == 0)
+    # The other half's pieces and edges on the plane matter to the upper one only through vertices on the plane
+    # (rims); without, a chord through a face is the same from either side.
+    halves = HALVES if both or len(on_plane_vertices) else HALVES[:1]
+    pieces = split_faces(ctx, np.flatnonzero(crossed), halves)
     piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
     touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
     on_plane = {
         h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
-        for h in HALVES
+        for h in halves
     }
-    on_plane_vertices = np.flatnonzero(sides.side == 0)
     _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
     if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
         mark_rims(list(on_plane.values()))
@@ -169,25 +182,29 @@ def _on_plane_edges(
     piece_verts: np.ndarray,
 ) -> OnPlaneEdges:
     """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary."""
-    faces = touching[whole_mask[touching]]
-    corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
-    nxt = next_corner_of(mesh.face_offsets, corners, faces[face_of])
-    a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
-    flat_edge = (side[a] == 0) & (side[b] == 0)
-
-    element_mask = np.repeat(pieces.side == h, np.diff(pieces.offsets))
+    element_mask = (pieces.side == h).repeat(pieces.sizes)
     succ = next_corners(pieces.offsets)
     crossing = vertex_ids.is_crossing(piece_verts)
     on_plane_vertex = crossing | (side[np.where(crossing, 0, piece_verts)] == 0)
     along = element_mask & on_plane_vertex & on_plane_vertex[succ]
-    start = np.concatenate([a[flat_edge], piece_verts[along]]).astype(np.int64)
-    end = np.concatenate([b[flat_edge], piece_verts[succ[along]]]).astype(np.int64)
+    to = succ[along]
+    # (start, end, edge, end corner, end is a crossing): the whole faces' edges on the plane, then the pieces'.
+    parts = [(piece_verts[along], piece_verts[to], piece_edges[along], pieces.corner[to], pieces.crossing[to])]
+    faces = touching[whole_mask[touching]]
+    if len(faces):  # only where a vertex lies on the plane
+        corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
+        nxt = next_corner_of(mesh.face_offsets, corners, faces[face_of])
+        a, b = mesh.corner_verts[corners], mesh.corner_verts[nxt]
+        flat = (side[a] == 0) & (side[b] == 0)
+        edges = mesh.corner_edges[corners[flat]]
+        parts.insert(0, (a[flat], b[flat], edges, nxt[flat], np.zeros(len(edges), bool)))
+    start, end, edge, end_corner = (np.concatenate([part[k] for part in parts]).astype(np.int64) for k in range(4))
     return OnPlaneEdges(
         start=start,
         end=end,
-        edge=np.concatenate([mesh.corner_edges[corners[flat_edge]], piece_edges[along]]).astype(np.int64),
-        end_corner=np.concatenate([nxt[flat_edge], pieces.corner[succ[along]]]).astype(np.int64),
-        end_crossing=np.concatenate([np.zeros(int(flat_edge.sum()), bool), pieces.crossing[succ[along]]]),
+        edge=edge,
+        end_corner=end_corner,
+        end_crossing=np.concatenate([part[4] for part in parts]),
         start_node=start,  # until welded
         end_node=end,
     )
@@ -209,15 +226,23 @@ def _weld_on_plane_vertices(
     do the ends of an edge on the plane however short it is: they are joined already.
     """
     V = vertex_ids.V
-    ends = mesh.edges[crossings.edges].astype(np.int64)
+    ends = crossings.ends
     vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
-    pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
-    apart = np.searchsorted(vertices, pairs[~vertex_ids.is_crossing(pairs).any(axis=1)])
+    apart = None  # edges on the plane: without vertices there, there is none
+    if len(on_plane):
+        pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
+        apart = np.searchsorted(vertices, pairs[~vertex_ids.is_crossing(pairs).any(axis=1)])
     positions = mesh.positions[vertices]
     # Welding within one step in every coordinate of positions scaled to each axis' own reach.
-    reach = WELD_ROUNDING * np.abs(positions).max(axis=0, initial=0.0)
+    low, high = column_ranges(positions) if len(positions) else (np.zeros(3), np.zeros(3))
+    reach = WELD_ROUNDING * np.maximum(-low, high)  # the largest magnitude on each axis
     scaled = positions / np.where(reach > 0.0, reach, 1.0)
-    position_of = vertices[position_classes(scaled, 1.0, apart)]
+    classes = position_classes(scaled, 1.0, apart)
+    if np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
+        for e in joined:  # so every vertex is its own node, and so is every crossing (of distinct edges)
+            e.start_node, e.end_node = e.start, e.end
+        return
+    position_of = vertices[classes]
     a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
     _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
     ids = np.concatenate([on_plane, vertex_ids.crossing(np.arange(len(crossings.edges)))])

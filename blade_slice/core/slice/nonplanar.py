@@ -26,7 +26,14 @@ def faces_to_fan(mesh: MeshData, side: np.ndarray, faces: np.ndarray, flatness: 
     if not len(faces):
         return faces
     corners, face_of, offsets = corners_of_faces(mesh.face_offsets, faces)
-    sizes = np.diff(offsets)
+    # Most crossed n-gons are flat (the caps of earlier cuts): the rest of the test is for the others.
+    bent = _out_of_plane(mesh, corners, face_of, offsets) > flatness
+    if not bent.all():
+        faces = faces[bent]
+        if not len(faces):
+            return faces
+        corners, face_of, offsets = corners_of_faces(mesh.face_offsets, faces)
+    sizes = offsets[1:] - offsets[:-1]
     local = np.arange(len(corners)) - offsets[face_of]
     s = side[mesh.corner_verts[corners]]
     simple, prev_sign, next_sign = simple_faces(s, face_of, offsets, sizes)
@@ -35,24 +42,37 @@ def faces_to_fan(mesh: MeshData, side: np.ndarray, faces: np.ndarray, flatness: 
     s_next = s[next_corners(offsets)]
     crossing = s * s_next < 0  # the plane crosses the edge from this corner to the next
     turning = (s == 0) & (prev_sign * next_sign < 0)  # the cut passes through this corner
-    first = np.where(crossing, np.clip(local, 1, n - 2), np.where(local == 0, 1, np.maximum(local - 1, 1)))
-    last = np.where(crossing, np.clip(local, 1, n - 2), np.where(local == 0, n - 2, np.minimum(local, n - 2)))
+    first = np.where(
+        crossing, np.minimum(np.maximum(local, 1), n - 2), np.where(local == 0, 1, np.maximum(local - 1, 1))
+    )
+    last = np.where(
+        crossing, np.minimum(np.maximum(local, 1), n - 2), np.where(local == 0, n - 2, np.minimum(local, n - 2))
+    )
     cut_point = crossing | turning
     lowest = np.maximum.reduceat(np.where(cut_point, first, 0), offsets[:-1])
     highest = np.minimum.reduceat(np.where(cut_point, last, n), offsets[:-1])
     along_fan = simple & (lowest <= highest)
-    return faces[~along_fan & (_out_of_plane(mesh, corners, face_of, offsets) > flatness)]
+    return faces[~along_fan]
 
 
 def _out_of_plane(mesh: MeshData, corners: np.ndarray, face_of: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """How far each face's farthest corner lies from the plane through its first corner along its Newell normal."""
-    p = mesh.positions[mesh.corner_verts[corners]].astype(np.float64)
-    p -= p[offsets[:-1]][face_of]  # around the first corner, for precision
-    crossed = np.cross(p, p[next_corners(offsets)])
-    normal = np.stack([np.bincount(face_of, crossed[:, k], len(offsets) - 1) for k in range(3)], axis=1)
-    length = np.linalg.norm(normal, axis=1)
+    p = mesh.positions.take(mesh.corner_verts[corners], axis=0).astype(np.float64)
+    p -= p.take(offsets[:-1], axis=0).take(face_of, axis=0)  # around the first corner, for precision
+    (x, y, z), (qx, qy, qz) = p.T, p.take(next_corners(offsets), axis=0).T
+    count = len(offsets) - 1
+    # Newell's normal, the sum of the corners' cross products, a component at a time (np.cross costs more)
+    normal = np.stack(
+        [
+            np.bincount(face_of, y * qz - z * qy, count),
+            np.bincount(face_of, z * qx - x * qz, count),
+            np.bincount(face_of, x * qy - y * qx, count),
+        ],
+        axis=1,
+    )
+    length = np.sqrt((normal * normal).sum(axis=1))
     unit = np.divide(normal, length[:, None], out=np.zeros_like(normal), where=length[:, None] > 0)
-    return np.maximum.reduceat(np.abs(np.einsum("ij,ij->i", p, unit[face_of])), offsets[:-1])
+    return np.maximum.reduceat(np.abs(np.einsum("ij,ij->i", p, unit.take(face_of, axis=0))), offsets[:-1])
 
 
 @dataclass(frozen=True)

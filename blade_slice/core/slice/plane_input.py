@@ -6,7 +6,11 @@ ValueError naming the argument, as bad values are.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from .gather import column_ranges
 
 # A normal shorter than this has no direction worth trusting.
 _SHORTEST_NORMAL = 1e-12
@@ -17,7 +21,7 @@ _CENTRE_SAMPLES = 1024
 def real_array(value: object, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
     """`value` as finite float64 numbers of `shape` (flat input of the right size is taken too)."""
     array = _as_array(value)
-    if array.dtype.kind not in "iuf" or array.size != int(np.prod(shape)):
+    if array.dtype.kind not in "iuf" or array.size != math.prod(shape):
         raise ValueError(f"{name} must be {what}, got {_shown(value)}")
     array = array.astype(np.float64).reshape(shape)
     if not np.isfinite(array).all():
@@ -38,7 +42,7 @@ def unit_normal(value: object) -> np.ndarray:
     normal = real_array(value, "plane_normal", (3,), "3 finite numbers")
     largest = float(np.abs(normal).max())
     scaled = normal / largest if largest > 0 else normal
-    length = float(np.linalg.norm(scaled))
+    length = math.sqrt(float(scaled @ scaled))
     if largest * length < _SHORTEST_NORMAL:
         raise ValueError("plane_normal has zero length; a plane needs a direction")
     return scaled / length
@@ -54,7 +58,8 @@ def nearest_plane_point(positions: np.ndarray, point: np.ndarray, normal: np.nda
     if not len(positions):
         return point
     sample = positions[:: max(1, len(positions) // _CENTRE_SAMPLES)]
-    centre = 0.5 * sample.min(axis=0).astype(np.float64) + 0.5 * sample.max(axis=0)  # halves first: no overflow
+    low, high = column_ranges(sample)
+    centre = 0.5 * low.astype(np.float64) + 0.5 * high  # halves first: no overflow
     with np.errstate(over="ignore", invalid="ignore"):
         projected = centre - (centre @ normal - point @ normal) * normal
     return projected if np.isfinite(projected).all() else point
