@@ -15,7 +15,8 @@ that, on planes taken from our run, so both build the same pieces:
 Ours is the core (`voronoi_steps`, `shatter_mesh`), which builds every piece
 with all its attributes, caps and cap UVs. Both sides build meshes only, no
 objects. Runs are interleaved, ours then the reference, and the ratio of
-the medians of REPEAT runs is printed (reference time over ours). Then one
+the medians of REPEAT runs is printed (reference time over ours). Each run is timed as `timeit` does:
+the garbage of the runs before is collected first, and none during it. Then one
 more run of ours, profiled: the slicer's calls by the size of the piece they
 cut, and the time outside them.
 
@@ -29,6 +30,7 @@ Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py [--against REVISION]
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import pathlib
 import statistics
@@ -144,9 +146,15 @@ def free(bms) -> None:
 
 
 def timed(function, *args):
-    began = time.perf_counter()
-    value = function(*args)
-    return time.perf_counter() - began, value
+    """As `timeit` times: garbage of the run before collected first, and no collection during the run."""
+    gc.collect()
+    gc.disable()
+    try:
+        began = time.perf_counter()
+        value = function(*args)
+        return time.perf_counter() - began, value
+    finally:
+        gc.enable()
 
 
 def compare(name: str, ours, reference, check, before=None) -> float:
