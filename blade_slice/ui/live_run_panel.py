@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, cast
 import bpy
 
 from ..physics import live_run
+from .panels import BladeSubpanel, layout_of
 
 if TYPE_CHECKING:
     from bpy.stub_internal.rna_enums import OperatorReturnItems
@@ -31,14 +32,10 @@ class BLADE_OT_simulate_again(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class VIEW3D_PT_blade_live_run(bpy.types.Panel):
+class VIEW3D_PT_blade_live_run(BladeSubpanel):
     """Shown while the rigid body cache keeps a run with cuts in it (docs/physics.md, "Keeping the live run")."""
 
     bl_label = "Live Run"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Blade"
-    bl_parent_id = "VIEW3D_PT_blade"
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
@@ -49,7 +46,7 @@ class VIEW3D_PT_blade_live_run(bpy.types.Panel):
         frames = live_run.kept_frames(scene)
         if frames is None:
             return
-        layout = cast(bpy.types.UILayout, self.layout)
+        layout = layout_of(self)
         column = layout.column(align=True)
         column.label(text=f"Frames {frames[0]}-{frames[1]} replay as played live", icon="PINNED")
         if live_run.goes_on(scene):

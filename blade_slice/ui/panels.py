@@ -20,7 +20,21 @@ UNCUTTABLE_DESCRIPTIONS = {
 }
 
 
-def _layout(ui: bpy.types.Panel | bpy.types.Menu) -> bpy.types.UILayout:
+class BladeSidebar(bpy.types.Panel):
+    """A panel of the sidebar's Blade tab (not registered itself)."""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Blade"
+
+
+class BladeSubpanel(BladeSidebar):
+    """A panel inside the Blade tab's own."""
+
+    bl_parent_id = "VIEW3D_PT_blade"
+
+
+def layout_of(ui: bpy.types.Panel | bpy.types.Menu) -> bpy.types.UILayout:
     """The layout `ui` draws into: Blender gives one to every draw (the API's types allow None)."""
     return cast(bpy.types.UILayout, ui.layout)
 
@@ -38,30 +52,23 @@ class VIEW3D_MT_blade(bpy.types.Menu):
     bl_idname = "VIEW3D_MT_blade"
 
     def draw(self, context: bpy.types.Context) -> None:
-        draw_blade_operators(_layout(self))
+        draw_blade_operators(layout_of(self))
 
 
-class VIEW3D_PT_blade(bpy.types.Panel):
+class VIEW3D_PT_blade(BladeSidebar):
     bl_label = "Blade"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Blade"
 
     def draw(self, context: bpy.types.Context) -> None:
-        draw_blade_operators(_layout(self))
+        draw_blade_operators(layout_of(self))
 
 
-class VIEW3D_PT_blade_protection(bpy.types.Panel):
+class VIEW3D_PT_blade_protection(BladeSubpanel):
     """Marks that keep the blade off an object or a whole collection (the ground, walls, the hero)."""
 
     bl_label = "Protection"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Blade"
-    bl_parent_id = "VIEW3D_PT_blade"
 
     def draw(self, context: bpy.types.Context) -> None:
-        layout = _layout(self)
+        layout = layout_of(self)
         obj = context.object
         if obj is not None:
             layout.prop(obj, UNCUTTABLE_PROPERTY, text=f"Uncuttable: {obj.name}")
@@ -76,22 +83,18 @@ class VIEW3D_PT_blade_protection(bpy.types.Panel):
             layout.prop(preferences, "cut_passive_bodies")
 
 
-class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):
+class VIEW3D_PT_blade_slow_motion(BladeSubpanel):
     bl_label = "Slow Motion"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Blade"
-    bl_parent_id = "VIEW3D_PT_blade"
 
     def draw_header(self, context: bpy.types.Context) -> None:
         if context.scene is not None:
-            _layout(self).prop(slow_motion.settings(context.scene), "enabled", text="")
+            layout_of(self).prop(slow_motion.settings(context.scene), "enabled", text="")
 
     def draw(self, context: bpy.types.Context) -> None:
         if context.scene is None:
             return
         settings = slow_motion.settings(context.scene)
-        layout = _layout(self)
+        layout = layout_of(self)
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.active = settings.enabled
@@ -100,14 +103,10 @@ class VIEW3D_PT_blade_slow_motion(bpy.types.Panel):
         layout.prop(settings, "start_playback")
 
 
-class VIEW3D_PT_blade_cut(bpy.types.Panel):
+class VIEW3D_PT_blade_cut(BladeSubpanel):
     """Blade mode has no redo panel (its cuts are undo steps of their own): its cut settings live here."""
 
     bl_label = "Blade Mode Cuts"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Blade"
-    bl_parent_id = "VIEW3D_PT_blade"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context: bpy.types.Context) -> None:
@@ -115,12 +114,12 @@ class VIEW3D_PT_blade_cut(bpy.types.Panel):
         settings = None if window_manager is None else window_manager.operator_properties_last("blade.mode")
         if settings is not None:
             # The properties blade mode last ran with, which SliceProps declares and draws.
-            SliceProps.draw_slice_settings(cast(SliceProps, settings), _layout(self))
+            SliceProps.draw_slice_settings(cast(SliceProps, settings), layout_of(self))
 
 
 def draw_object_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
-    _layout(self).separator()
-    _layout(self).menu(VIEW3D_MT_blade.bl_idname)
+    layout_of(self).separator()
+    layout_of(self).menu(VIEW3D_MT_blade.bl_idname)
 
 
 classes = (
