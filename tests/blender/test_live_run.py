@@ -60,22 +60,22 @@ def gap(a, b):
     return max(np.linalg.norm(a[f][name] - b[f][name]) for f in a if f in b for name in a[f] if name in b[f])
 
 
+def cut_the_stack(scene, options):
+    """One cut through the middle of every box, at the frame shown."""
+    reports = []
+    boxes = [scene.objects[name] for name in bodies(scene)]
+    assert cut_objects(
+        bpy.context, boxes, (0.0, 0.0, 1.2), (1.0, 0.0, 0.05), options, lambda kinds, message: reports.append(message)
+    ), reports
+
+
 def live_stay(last=LAST):
     """The stack cut through its middle in slow motion; the live path from the cut to `last`."""
     scene = stack_scene()
     for frame in range(1, CUT + 1):
         scene.frame_set(frame)
     slow_motion.begin_slow_motion(scene)
-    boxes = [scene.objects[name] for name in bodies(scene)]
-    reports = []
-    assert cut_objects(
-        bpy.context,
-        boxes,
-        (0.0, 0.0, 1.2),
-        (1.0, 0.0, 0.05),
-        slicing.SliceOptions(separation_speed=3.0),
-        lambda kinds, message: reports.append(message),
-    ), reports
+    cut_the_stack(scene, slicing.SliceOptions(separation_speed=3.0))
     path = poses(scene, range(CUT + 1, LEAVE + 1))
     slow_motion.end_slow_motion(scene)
     path.update(poses(scene, range(LEAVE + 1, last + 1)))
@@ -186,16 +186,7 @@ def test_a_cut_before_the_first_step_keeps_nothing():
     """Pieces that join before Bullet's first step replay as they play: the cache stays Blender's, edits re-simulate."""
     scene = stack_scene()
     scene.frame_set(1)
-    boxes = [scene.objects[name] for name in bodies(scene)]
-    reports = []
-    assert cut_objects(
-        bpy.context,
-        boxes,
-        (0.0, 0.0, 1.2),
-        (1.0, 0.0, 0.05),
-        slicing.SliceOptions(),
-        lambda *report: reports.append(report),
-    ), reports
+    cut_the_stack(scene, slicing.SliceOptions())
     first = poses(scene, range(2, 31))
     assert not live_run.is_kept(scene)
     assert not scene.rigidbody_world.point_cache.is_baked
