@@ -307,6 +307,35 @@ def test_pieces_of_a_resting_prop_rest_on_the_ground(scene):
         assert abs(last[1]) < 0.01
 
 
+def lowest_vertex(obj):
+    matrix = np.array(obj.matrix_world)
+    corners = np.array([vertex.co for vertex in obj.data.vertices])
+    return float((corners @ matrix[:3, :3].T + matrix[:3, 3])[:, 2].min())
+
+
+@pytest.mark.parametrize("shape", ["CONVEX_HULL", "MESH"])
+@pytest.mark.parametrize("time_scale, frames", [(1.0, 90), (0.1, 600)])
+def test_litre_wedges_never_fall_through_a_ground_plane(scene, shape, time_scale, frames):
+    """Two wedges of a tumbling 2-litre cube, cut in the air, land on a plane of no thickness and stay on it."""
+    scene.rigidbody_world.time_scale = time_scale
+    scene.frame_end = scene.rigidbody_world.point_cache.frame_end = frames + 10
+    bpy.ops.mesh.primitive_plane_add(size=20)
+    plane = bpy.context.object
+    scene.rigidbody_world.collection.objects.link(plane)
+    plane.rigid_body.type, plane.rigid_body.collision_shape = "PASSIVE", shape
+    source = box(scene, (0, 0, 1.0), size=0.127, name="Source")
+    source.rotation_euler = (0.3, 0.2, 0.1)
+    play(scene, range(1, 6), [])
+    pieces = cut([source], source.matrix_world.translation, (1, 1, 0), separation_speed=2.0)
+    assert len(pieces) == 2
+    lowest = []
+    for frame in range(6, frames + 1):
+        scene.frame_set(frame)
+        lowest.append(min(lowest_vertex(piece) for piece in pieces))
+    assert min(lowest) > -0.01
+    assert lowest[-1] < 0.05  # they did land
+
+
 # -- separation and momentum --------------------------------------------------------------
 
 
