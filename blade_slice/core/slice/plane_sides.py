@@ -24,7 +24,7 @@ class PlaneSides:
     @classmethod
     def of(cls, positions: np.ndarray, point: np.ndarray, normal: np.ndarray, tolerance: float) -> PlaneSides:
         """`tolerance` is a fraction of the mesh's extent along the normal."""
-        distance = positions @ normal - float(point @ normal) if len(positions) else np.zeros(0)
+        distance = along(positions, normal) - float(point @ normal)
         snap_distance = tolerance * _size(positions, distance)
         distance[np.abs(distance) <= snap_distance] = 0.0
         return cls(point, normal, distance, np.sign(distance).astype(np.int8), snap_distance)
@@ -60,6 +60,21 @@ class PlaneSides:
         np.add.at(area_vectors, face_of, np.cross(p, q))
         result[faces] = area_vectors @ self.normal >= 0
         return result
+
+
+# OpenBLAS runs a matrix-vector product of more than 9,216 multiply-adds on several threads, whose waking costs
+# far more than the product on a busy machine (626 fracture cuts: 15-190 ms threaded, ~10 ms in blocks).
+_ONE_THREAD_ROWS = 3_000
+
+
+def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """`positions @ normal`, in blocks of rows that BLAS multiplies on one thread (the same values)."""
+    if len(positions) <= _ONE_THREAD_ROWS:
+        return positions @ normal
+    out = np.empty(len(positions))
+    for start in range(0, len(positions), _ONE_THREAD_ROWS):
+        np.matmul(positions[start : start + _ONE_THREAD_ROWS], normal, out=out[start : start + _ONE_THREAD_ROWS])
+    return out
 
 
 def _size(positions: np.ndarray, dist: np.ndarray) -> float:
