@@ -44,7 +44,23 @@ class PlaneSides:
                 np.minimum(lo, grid[:, k], out=lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
-        return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+        if mesh.num_faces < _COLUMNS_FROM:
+            return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+        # Mostly triangles: every face's first three corners as columns, the larger faces' corners by reduceat
+        # (reduceat costs ~25 ns a face: 1.2 ms for 50k faces, 0.24 ms this way).
+        hi = corner_side.take(starts)
+        lo = hi.copy()
+        for k in (1, 2):
+            column = corner_side.take(starts + k)
+            np.maximum(hi, column, out=hi)
+            np.minimum(lo, column, out=lo)
+        larger = np.flatnonzero(mesh.face_offsets[1:] - starts > 3)
+        if len(larger):
+            corners, _, offsets = corners_of_faces(mesh.face_offsets, larger)
+            larger_side = corner_side.take(corners)
+            hi[larger] = np.maximum.reduceat(larger_side, offsets[:-1])
+            lo[larger] = np.minimum.reduceat(larger_side, offsets[:-1])
+        return hi, lo
 
     def flat_faces_to_lower(self, mesh: MeshData, flat: np.ndarray) -> np.ndarray:
         """Of the faces lying in the plane (`flat`), those that bound the lower half: a face lying in the
@@ -75,6 +91,10 @@ def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
     for start in range(0, len(positions), _ONE_THREAD_ROWS):
         np.matmul(positions[start : start + _ONE_THREAD_ROWS], normal, out=out[start : start + _ONE_THREAD_ROWS])
     return out
+
+
+# Faces from which three columns and the larger faces apart cost less than reducing every face's corners.
+_COLUMNS_FROM = 2_000
 
 
 def _size(positions: np.ndarray, dist: np.ndarray) -> float:
