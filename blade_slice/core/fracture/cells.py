@@ -91,7 +91,7 @@ def cell_polytopes(
 def _clip(vertices: np.ndarray, labels: np.ndarray, side: np.ndarray, label: int) -> tuple[np.ndarray, np.ndarray]:
     """The polytope's part where `side` >= 0, its new vertices labelled with `label`."""
     keep = side >= 0
-    kept, gone = np.flatnonzero(keep), np.flatnonzero(~keep)
+    kept, gone = keep.nonzero()[0], (~keep).nonzero()[0]
     same = labels[kept][:, None, :, None] == labels[gone][None, :, None, :]  # (kept, gone, 3, 3)
     u, w = np.nonzero(same.sum(axis=(2, 3)) == 2)  # edges from a kept vertex to a cut-away one
     shared = labels[kept[u]][same[u, w].any(axis=2)].reshape(-1, 2)

@@ -48,7 +48,7 @@ def contacts(meshes: list[MeshData], gap: float = 0.0) -> list[tuple[int, int]]:
     low, high = np.concatenate(lows), np.concatenate(highs)
     order = np.lexsort((owner, plane))
     plane, owner, low, high = plane[order], owner[order], low[order], high[order]
-    starts = np.flatnonzero(np.concatenate([[True], plane[1:] != plane[:-1], [True]]))
+    starts = np.concatenate([[True], plane[1:] != plane[:-1], [True]]).nonzero()[0]
     pairs: set[tuple[int, int]] = set()
     for s, e in zip(starts[:-1], starts[1:]):
         if e - s < 2:
@@ -71,7 +71,7 @@ def without_bookkeeping(mesh: MeshData) -> MeshData:
 
 def _cap_polygons(mesh: MeshData, plane_id: int) -> list[np.ndarray]:
     """The outlines (k, 3) of the mesh's cap faces tagged `plane_id`."""
-    faces = np.flatnonzero(mesh.attributes[PLANE_TAG].data == plane_id)
+    faces = (mesh.attributes[PLANE_TAG].data == plane_id).nonzero()[0]
     offsets = mesh.face_offsets
     return [mesh.positions[mesh.corner_verts[offsets[f] : offsets[f + 1]]].astype(np.float64) for f in faces]
 
@@ -147,7 +147,7 @@ def _cap_bounds(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     points = mesh.positions[mesh.corner_verts[tagged]].astype(np.float64)
     order = np.argsort(corner_tag, kind="stable")
     corner_tag, points = corner_tag[order], points[order]
-    starts = np.flatnonzero(np.concatenate([[True], corner_tag[1:] != corner_tag[:-1]]))
+    starts = np.concatenate([[True], corner_tag[1:] != corner_tag[:-1]]).nonzero()[0]
     return (
         corner_tag[starts].astype(np.int64),
         np.minimum.reduceat(points, starts, axis=0),

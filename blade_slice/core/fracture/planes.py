@@ -224,8 +224,8 @@ def _flagged(mesh: MeshData) -> MeshData:
 def _finished(piece: Piece) -> Piece:
     """The piece with every cap it got over all cuts, and the bookkeeping flags removed."""
     attributes = dict(piece.mesh.attributes)
-    cap_faces = np.flatnonzero(attributes.pop(CAP_FACE_FLAG).data)
-    cap_edges = np.flatnonzero(attributes.pop(CAP_EDGE_FLAG).data)
+    cap_faces = attributes.pop(CAP_FACE_FLAG).data.nonzero()[0]
+    cap_edges = attributes.pop(CAP_EDGE_FLAG).data.nonzero()[0]
     mesh = replace(piece.mesh, attributes=attributes, trusted=True)  # the slicer's own result
     return Piece(mesh, cap_faces, cap_edges, piece.volume, piece.center)
 

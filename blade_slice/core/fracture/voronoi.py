@@ -223,11 +223,11 @@ class _Cells:
         while start < len(order):
             # Of the next few candidates whose bisector reaches into the cell, the first that cuts it.
             at_once = max(1, min(_CANDIDATES_AT_ONCE, _ONE_THREAD_PRODUCT // (3 * len(relative) + 1)))
-            near = start + np.flatnonzero(reaches[start:] < radius)[:at_once]
+            near = start + (reaches[start:] < radius).nonzero()[0][:at_once]
             if not len(near):
                 break  # every other bisector passes beyond the cell
             along = relative @ normals[near].T
-            cuts = np.flatnonzero(along.min(axis=0, initial=np.inf) < -reaches[near])
+            cuts = (along.min(axis=0, initial=np.inf) < -reaches[near]).nonzero()[0]
             if not len(cuts):
                 start = int(near[-1]) + 1  # the cell lies wholly on its seed's side of each
                 continue
@@ -280,7 +280,7 @@ def flagged(mesh: MeshData) -> MeshData:
 
 def finished(mesh: MeshData) -> Piece:
     """A piece of `mesh` with its cap faces and edges read from the flags (the flags and tags stay on it)."""
-    cap_faces = np.flatnonzero(mesh.attributes[CAP_FACE_FLAG].data)
-    cap_edges = np.flatnonzero(mesh.attributes[CAP_EDGE_FLAG].data)
+    cap_faces = mesh.attributes[CAP_FACE_FLAG].data.nonzero()[0]
+    cap_edges = mesh.attributes[CAP_EDGE_FLAG].data.nonzero()[0]
     volume, center = volume_and_center(mesh)
     return Piece(mesh, cap_faces, cap_edges, volume, center)

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..mesh.ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 from .extended_ids import new_cap_edge
+from .gather import sorted_unique
 from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
 
 # How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
@@ -144,7 +145,7 @@ def build_caps(
             continue
         outer = loop.oriented(positive=True)
         holes = sorted(
-            (loops[j].oriented(positive=False) for j in np.flatnonzero(outer_of == i).tolist()),
+            (loops[j].oriented(positive=False) for j in (outer_of == i).nonzero()[0].tolist()),
             key=lambda hole: int(hole.nodes[0]),
         )
         region = _fill_with_holes(outer, holes, existing) if holes else [outer]
@@ -265,7 +266,7 @@ def _cap_faces(faces: list[_Loop], edges: OnPlaneEdges, outline: np.ndarray, loo
         new_edges=pairs_of_keys(new_keys, span),
         loops=loops,
         open_chains=open_chains,
-        boundary_edges=np.unique(outline),
+        boundary_edges=sorted_unique(outline),
         boundary_new_edges=boundary_new_edges,
     )
 
@@ -319,12 +320,12 @@ def _outer_of_holes(loop_xy: list[np.ndarray], loop_nodes: list[np.ndarray]) -> 
     level = np.where(positive, winding + 1, winding)
     outline = (sign > 0) == positive
     outer_of = np.full(m, -1, dtype=np.int64)
-    holes = np.flatnonzero(~outline)
+    holes = (~outline).nonzero()[0]
     if not len(holes):
         return outer_of
     inside_left = _probes_inside(left[holes], loop_xy, lo, hi)
     for row, i in enumerate(holes.tolist()):
-        candidates = np.flatnonzero(inside_left[row] & outline & (level == level[i]))
+        candidates = (inside_left[row] & outline & (level == level[i])).nonzero()[0]
         if len(candidates):
             outer_of[i] = candidates[np.argmin(np.abs(area[candidates]))]
     return outer_of
@@ -348,7 +349,7 @@ def _probes_inside(probes: np.ndarray, loop_xy: list[np.ndarray], lo: np.ndarray
     in_box = np.asarray((probes[:, None, :] >= lo[None]).all(-1) & (probes[:, None, :] <= hi[None]).all(-1))
     inside = np.zeros(in_box.shape, dtype=bool)
     for j in np.flatnonzero(in_box.any(axis=0)).tolist():
-        rows = np.flatnonzero(in_box[:, j])
+        rows = in_box[:, j].nonzero()[0]
         inside[rows, j] = np.asarray(points_in_polygon(probes[rows], loop_xy[j]))
     return inside
 
@@ -430,7 +431,7 @@ def _find_bridges(loops: list[_Loop], joined: _Loop, existing: set[tuple[int, in
             for corner in (start + np.argsort(-mirror * hole_xy[:, 0], kind="stable")).tolist():
                 # Where another loop touches the hole at this corner, the ray may run into that loop; the
                 # loops are joined there already, and that loop's own bridges serve both.
-                touching = np.flatnonzero(nodes == nodes[corner])
+                touching = (nodes == nodes[corner]).nonzero()[0]
                 touching = touching[touching != corner]
                 ray_end = xy[corner] + np.array([mirror, 0.0])
                 if len(touching) and not _locally_inside(xy, preceding, following, ray_end, touching).all():
@@ -525,10 +526,10 @@ def _visible_vertex(
     ahead = x_hit > mx
     if not ahead.any():
         return None
-    k = np.flatnonzero(ahead)[np.argmin(x_hit[ahead])]
+    k = ahead.nonzero()[0][np.argmin(x_hit[ahead])]
     hit = np.array([x_hit[k], my])
     end = a[k] if a[k, 0] >= b[k, 0] else b[k]
-    candidates = np.flatnonzero(xy[:, 0] >= mx)
+    candidates = (xy[:, 0] >= mx).nonzero()[0]
     candidates = candidates[_in_triangle(xy[candidates], xy[corner], hit, end)]
     candidates = candidates[allowed(candidates)]
     if len(candidates):
@@ -537,7 +538,7 @@ def _visible_vertex(
         dist = np.hypot(pts[:, 0] - mx, pts[:, 1] - my)
         best = np.lexsort((dist, np.round(angle, 12)))[0]
         return int(candidates[best])
-    at_end = np.flatnonzero((xy == end).all(axis=1))
+    at_end = (xy == end).all(axis=1).nonzero()[0]
     at_end = at_end[allowed(at_end)]
     return int(at_end[0]) if len(at_end) else None
 

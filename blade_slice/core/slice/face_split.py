@@ -22,6 +22,7 @@ import numpy as np
 
 from ..mesh.ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 from .extended_ids import ExtendedEdges, ExtendedVertices
+from .gather import unique_inverse
 from .loops import split_at_repeats, trace_loops, winding_numbers
 from .plane_basis import plane_basis
 
@@ -95,7 +96,7 @@ def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1,
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides)
     general = [
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
-        for i in np.flatnonzero(~simple).tolist()
+        for i in (~simple).nonzero()[0].tolist()
     ]
     return _concatenate([fast] + general)
 
@@ -123,7 +124,7 @@ def simple_faces(
     n_faces = len(sizes)
     total = len(s)
     nz = s != 0
-    nz_pos = np.flatnonzero(nz)
+    nz_pos = nz.nonzero()[0]
     nz_face = face_of[nz_pos]
     nz_count = np.bincount(nz_face, minlength=n_faces)
     nz_offsets = offsets_from_sizes(nz_count)
@@ -247,7 +248,7 @@ def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
     lower = ((np.minimum(sa, sb) < 0) & (np.maximum(sa, sb) <= 0)) | (on_line_edge & (xy[b, 0] < xy[a, 0]))
 
     # Chords: gaps between consecutive on-plane points along the line that lie inside the face.
-    on_line = np.flatnonzero(ring_side == 0)
+    on_line = (ring_side == 0).nonzero()[0]
     on_line = on_line[np.argsort(xy[on_line, 0], kind="stable")]
     p, q = on_line[:-1], on_line[1:]
     adjacent = ((q - p) % n == 1) | ((p - q) % n == 1)
@@ -342,9 +343,9 @@ def piece_edge_ids(
 
     chord = edge_ids < 0
     span = len(ctx.positions) + ids.K + 1
-    unique_keys, inverse = np.unique(pair_keys(vi[chord], vj[chord], span), return_inverse=True)
+    unique_keys, inverse = unique_inverse(pair_keys(vi[chord], vj[chord], span))
     chord_verts = pairs_of_keys(unique_keys, span)
-    edge_ids[chord] = ids.chord(inverse.reshape(-1))
+    edge_ids[chord] = ids.chord(inverse)
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.
     edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
@@ -360,7 +361,7 @@ def _reuse_existing(
     if not both_orig.any():
         return edge_ids, chord_verts
     flat = (side[edges[:, 0]] == 0) & (side[edges[:, 1]] == 0)
-    flat_ids = np.flatnonzero(flat)
+    flat_ids = flat.nonzero()[0]
     if not len(flat_ids):
         return edge_ids, chord_verts
     span = V + ids.K + 1

@@ -53,3 +53,26 @@ def ranks(mask: np.ndarray) -> np.ndarray:
     out = np.empty(len(mask), dtype=np.int32)
     out[kept] = np.arange(len(kept), dtype=np.int32)
     return out
+
+
+def sorted_unique(values: np.ndarray) -> np.ndarray:
+    """`np.unique` of 1-D `values` without its wrapper, which costs more than a cut's few hundred values."""
+    ordered = np.sort(values)
+    if len(ordered) < 2:
+        return ordered
+    first = np.empty(len(ordered), dtype=bool)
+    first[0] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    return ordered[first]
+
+
+def unique_inverse(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`np.unique(values, return_inverse=True)` of 1-D `values`, the inverse 1-D, without the wrapper."""
+    order = values.argsort()
+    ordered = values[order]
+    first = np.empty(len(ordered), dtype=bool)
+    first[:1] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    inverse = np.empty(len(values), dtype=np.intp)
+    inverse[order] = first.cumsum() - 1
+    return ordered[first], inverse

@@ -14,7 +14,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import column_ranges
+from .gather import column_ranges, sorted_unique
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
@@ -43,7 +43,7 @@ class Crossings:
         edge_side = sides.side.take(edges, mode="clip")  # validated indices: skip the bounds check
         side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
         side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
-        ids = np.flatnonzero((side_max > 0) & (side_min < 0))
+        ids = ((side_max > 0) & (side_min < 0)).nonzero()[0]
         rank = np.full(mesh.num_edges, -1, dtype=np.int64)
         rank[ids] = np.arange(len(ids))
         ends = edges.take(ids, axis=0).astype(np.int64)
@@ -136,13 +136,13 @@ def lay_out(
         1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
         -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
     }
-    on_plane_vertices = np.flatnonzero(sides.side == 0)
+    on_plane_vertices = (sides.side == 0).nonzero()[0]
     # The other half's pieces and edges on the plane matter to the upper one only through vertices on the plane
     # (rims); without, a chord through a face is the same from either side.
     halves = HALVES if both or len(on_plane_vertices) else HALVES[:1]
-    pieces = split_faces(ctx, np.flatnonzero(crossed), halves)
+    pieces = split_faces(ctx, crossed.nonzero()[0], halves)
     piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
-    touching = np.flatnonzero(~crossed & ((fmin == 0) | (fmax == 0)))
+    touching = (~crossed & ((fmin == 0) | (fmax == 0))).nonzero()[0]
     on_plane = {
         h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
         for h in halves
@@ -227,7 +227,7 @@ def _weld_on_plane_vertices(
     """
     V = vertex_ids.V
     ends = crossings.ends
-    vertices = np.unique(np.concatenate([on_plane, ends.reshape(-1)]))
+    vertices = sorted_unique(np.concatenate([on_plane, ends.reshape(-1)]))
     apart = None  # edges on the plane: without vertices there, there is none
     if len(on_plane):
         pairs = np.concatenate([np.stack([e.start, e.end], axis=1) for e in joined])
@@ -260,7 +260,7 @@ def _contact(
         none = np.zeros(0, np.int64)
         return Contact(none, none, np.zeros(0, bool), none)
     side_max, side_min = crossings.edge_side_max, crossings.edge_side_min
-    touching = np.flatnonzero((side_max == 0) | (side_min == 0))
+    touching = ((side_max == 0) | (side_min == 0)).nonzero()[0]
     in_plane = touching[(side_max[touching] == 0) & (side_min[touching] == 0)]
     referenced = np.zeros(mesh.num_edges, dtype=bool)
     for edges in on_plane.values():

@@ -51,10 +51,10 @@ def trace_loops(
     nxt = np.full(m, -1, dtype=np.int64)
     single = n_out == 1
     nxt[single] = order[first[single]]
-    multi = np.flatnonzero(n_out > 1)
+    multi = (n_out > 1).nonzero()[0]
     if len(multi):
         multi = multi[np.argsort(dst[multi], kind="stable")]
-        starts = np.flatnonzero(np.diff(dst[multi], prepend=-1))
+        starts = np.diff(dst[multi], prepend=-1).nonzero()[0]
         for group in np.split(multi, starts[1:]):
             ways_out = order[first[group[0]] : last[group[0]]]
             nxt[group] = _match_ways(group, ways_out, src_xy, dst_xy, src_vertex, dst_vertex)
@@ -62,7 +62,7 @@ def trace_loops(
     # other chain stays open.
     following = nxt[nxt >= 0]
     if len(following) and np.bincount(following).max() > 1:
-        for i in np.flatnonzero(nxt >= 0)[_duplicates(following)].tolist():
+        for i in (nxt >= 0).nonzero()[0][_duplicates(following)].tolist():
             nxt[i] = -1
     taken = np.zeros(m, dtype=bool)
     taken[nxt[nxt >= 0]] = True
@@ -106,7 +106,7 @@ def _match_ways(
     chosen = np.full(len(ways_in), -1, dtype=np.int64)
     free = np.ones(len(ways_out), dtype=bool)
     for row in np.argsort(turn.min(axis=1), kind="stable").tolist():
-        options = np.flatnonzero(free)
+        options = free.nonzero()[0]
         if not len(options):
             break
         best = options[np.lexsort((other_vertex[row, options], turn[row, options]))[0]]

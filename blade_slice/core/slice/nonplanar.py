@@ -167,7 +167,7 @@ def _fan_edges(mesh: MeshData, fans: Fans) -> tuple[np.ndarray, np.ndarray]:
     # Only edges at a fan's first corner can be a diagonal already.
     at_first = np.zeros(V, dtype=bool)
     at_first[first] = True
-    nearby = np.flatnonzero(at_first[mesh.edges[:, 0]] | at_first[mesh.edges[:, 1]])
+    nearby = (at_first[mesh.edges[:, 0]] | at_first[mesh.edges[:, 1]]).nonzero()[0]
     nearby_keys = pair_keys(mesh.edges[nearby, 0], mesh.edges[nearby, 1], V)
     order = np.argsort(nearby_keys)
     at = np.minimum(np.searchsorted(nearby_keys[order], keys), max(len(nearby) - 1, 0))

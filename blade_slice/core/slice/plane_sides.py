@@ -54,7 +54,7 @@ class PlaneSides:
             column = corner_side.take(starts + k)
             np.maximum(hi, column, out=hi)
             np.minimum(lo, column, out=lo)
-        larger = np.flatnonzero(mesh.face_offsets[1:] - starts > 3)
+        larger = (mesh.face_offsets[1:] - starts > 3).nonzero()[0]
         if len(larger):
             corners, _, offsets = corners_of_faces(mesh.face_offsets, larger)
             larger_side = corner_side.take(corners)
@@ -66,7 +66,7 @@ class PlaneSides:
         """Of the faces lying in the plane (`flat`), those that bound the lower half: a face lying in the
         plane bounds the half it faces away from, so one facing +normal tops the lower half."""
         result = np.zeros(mesh.num_faces, dtype=bool)
-        faces = np.flatnonzero(flat)
+        faces = flat.nonzero()[0]
         if not len(faces):
             return result
         corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)

@@ -201,7 +201,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool) -> 
         if missed is not None:
             return missed
     elif face_size != 3:
-        fan = faces_to_fan(mesh, sides.side, np.flatnonzero(crossed), sides.snap_distance)
+        fan = faces_to_fan(mesh, sides.side, crossed.nonzero()[0], sides.snap_distance)
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
             face_size = 0
