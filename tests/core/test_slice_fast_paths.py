@@ -163,3 +163,25 @@ def test_cells_are_the_same_whatever_number_of_bisectors_is_measured_at_once(nam
         assert result.cells == one.cells
         for piece, reference in zip(result.pieces, one.pieces):
             _same_mesh(piece.mesh, reference.mesh)
+
+
+@pytest.mark.parametrize("name", ["cow", "fandisk"])
+def test_cells_of_a_triangle_mesh_are_the_same_without_the_non_planar_test(name, monkeypatch):
+    """A triangle mesh's cells are cut as planar (their larger faces are pieces of triangles and caps): the
+    general path, which tests every crossed face of 4 or more corners, fans none of them and gives the same."""
+    mesh = reference_model(name)
+    seeds = points.random_in_volume(mesh, 12, np.random.default_rng(7))
+    shortcut = run(voronoi_steps(mesh, seeds))
+    tested = []
+
+    def general(piece, point, normal, planar, **options):
+        tested.append(int(np.count_nonzero(np.diff(piece.face_offsets) > 3)))
+        return slice_valid_mesh(piece, point, normal, **options)
+
+    monkeypatch.setattr(voronoi_module, "slice_valid_mesh", general)
+    checked = run(voronoi_steps(mesh, seeds))
+    assert sum(tested) > 100  # pieces with caps and cut triangles were cut
+    assert checked.cells == shortcut.cells
+    for piece, reference in zip(checked.pieces, shortcut.pieces):
+        _same_mesh(piece.mesh, reference.mesh)
+        np.testing.assert_array_equal(piece.cap_faces, reference.cap_faces)

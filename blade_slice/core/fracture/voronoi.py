@@ -124,6 +124,8 @@ class _Cells:
         self.mesh, self.seeds, self.margin = mesh, seeds, margin
         self.plane_ids, self.slice_options = plane_ids, slice_options
         self.size = diagonal(mesh)
+        # A triangle mesh's cells have only flat faces (pieces of triangles, and caps): no cut tests them.
+        self.planar = bool(mesh.num_faces) and int(mesh.face_sizes.max()) == 3
         self.spacing = SEED_SPACING * max(self.size, 1e-300)
         self.neighbours: list[np.ndarray] | None = None  # per seed, those whose bisectors bound its polytope
         self.planes: list[tuple[np.ndarray, np.ndarray]] = []  # every cut made, in order
@@ -165,7 +167,7 @@ class _Cells:
         """Both sides of the bisector of a and b (toward a first), one cut for the cells of either side."""
         if piece.is_empty():
             return piece, piece
-        cut = slice_valid_mesh(piece, point, normal, **self.slice_options)
+        cut = slice_valid_mesh(piece, point, normal, planar=self.planar, **self.slice_options)
         if cut.missed:
             return cut.upper, cut.lower
         self.planes.append((point, normal))
@@ -237,7 +239,8 @@ class _Cells:
             start = k + 1
             j, reach, normal = int(order[k]), float(reaches[k]), normals[k]
             point = seed - reach * normal
-            cut = slice_valid_mesh(cell, point, normal, keep="UPPER", **self.slice_options)  # the far side is not built
+            # keep="UPPER": the far side is not built
+            cut = slice_valid_mesh(cell, point, normal, keep="UPPER", planar=self.planar, **self.slice_options)
             self.planes.append((point, normal))
             if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
                 if cut.upper.is_empty():

@@ -131,9 +131,13 @@ def slice_valid_mesh(
     tolerance: float = 1e-6,
     cap_uv_maps: Iterable[str] | None = None,
     keep: str = "BOTH",
+    planar: bool = False,
 ) -> SliceResult:
     """`slice_mesh` of a mesh known to be valid, which is not checked again: one that passed
-    `MeshData.validate`, or a half of a cut of one. A chain of cuts (fracture) checks its mesh once."""
+    `MeshData.validate`, or a half of a cut of one. A chain of cuts (fracture) checks its mesh once.
+
+    `planar`: every face is known flat, so none is fanned first (`nonplanar`): a chain of cuts of a triangle
+    mesh, whose larger faces are pieces of triangles and caps, both lying in a plane."""
     point = real_array(plane_point, "plane_point", (3,), "3 finite numbers")
     normal = unit_normal(plane_normal)
     if not isinstance(cap_uv, str) or cap_uv not in CAP_UV_MODES:
@@ -157,6 +161,7 @@ def slice_valid_mesh(
         tolerance=tolerance,
         cap_uv_maps=cap_uv_maps,
         both=keep == "BOTH",
+        planar=planar,
     )
 
 
@@ -174,6 +179,7 @@ def _slice_at_unit_scale(
     tolerance: float,
     cap_uv_maps: Iterable[str] | None,
     both: bool,
+    planar: bool,
 ) -> SliceResult:
     """`slice_mesh` of checked arguments: a unit plane normal, a point near the mesh, a 4x4 `uv_matrix`."""
     tolerance = check_tolerance(tolerance)
@@ -188,10 +194,10 @@ def _slice_at_unit_scale(
         inverse3(uv_matrix[:3, :3]).T,  # written out: LAPACK wakes its thread pool
         uv_maps,
     )
-    return _cut(mesh, PlaneSides.of(mesh.positions, point, normal, tolerance), options, both)
+    return _cut(mesh, PlaneSides.of(mesh.positions, point, normal, tolerance), options, both, planar)
 
 
-def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool) -> SliceResult:
+def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, planar: bool) -> SliceResult:
     sizes = mesh.face_sizes
     face_size = int(sizes[0]) if mesh.num_faces and sizes.min() == sizes.max() else 0
     fmax, fmin = sides.face_range(mesh, face_size)
@@ -200,7 +206,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool) -> 
         missed = _missed_unless_split(mesh, sides, fmax, fmin)
         if missed is not None:
             return missed
-    elif face_size != 3:
+    elif face_size != 3 and not planar:
         fan = faces_to_fan(mesh, sides.side, crossed.nonzero()[0], sides.snap_distance)
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
