@@ -111,11 +111,10 @@ def lay_out(
     face_size: int,
     fmax: np.ndarray,
     fmin: np.ndarray,
-    flat: np.ndarray,
     both: bool = True,
 ) -> CutLayout:
-    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax` (`flat`: both 0);
-    without `both`, for the upper half alone."""
+    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`; without `both`, for
+    the upper half alone."""
     crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
@@ -131,18 +130,23 @@ def lay_out(
         sides.normal,
     )
     vertex_ids, edge_ids = ExtendedVertices(mesh.num_vertices), ExtendedEdges(mesh.num_edges, len(crossings.edges))
-    flat_lower = sides.flat_faces_to_lower(mesh, flat)
-    whole = {
-        1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
-        -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
-    }
     on_plane_vertices = (sides.side == 0).nonzero()[0]
     # The other half's pieces and edges on the plane matter to the upper one only through vertices on the plane
     # (rims); without, a chord through a face is the same from either side.
     halves = HALVES if both or len(on_plane_vertices) else HALVES[:1]
+    if len(on_plane_vertices):
+        flat = (fmax == 0) & (fmin == 0)
+        flat_lower = sides.flat_faces_to_lower(mesh, flat)
+        whole = {
+            1: ((fmin >= 0) & (fmax > 0)) | (flat & ~flat_lower),
+            -1: ((fmax <= 0) & (fmin < 0)) | (flat & flat_lower),
+        }
+        touching = (~crossed & ((fmin == 0) | (fmax == 0))).nonzero()[0]
+    else:  # every vertex on one side: a face is crossed or wholly on a side, none lies in or touches the plane
+        whole = {h: fmin > 0 if h > 0 else fmax < 0 for h in halves}
+        touching = np.zeros(0, np.intp)
     pieces = split_faces(ctx, crossed.nonzero()[0], halves)
     piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
-    touching = (~crossed & ((fmin == 0) | (fmax == 0))).nonzero()[0]
     on_plane = {
         h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
         for h in halves

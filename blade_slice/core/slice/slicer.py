@@ -211,7 +211,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
             face_size = 0
-    layout = lay_out(mesh, sides, face_size, fmax, fmin, (fmax == 0) & (fmin == 0), both)
+    layout = lay_out(mesh, sides, face_size, fmax, fmin, both)
     upper = _half(1, layout, options)
     lower = _half(-1, layout, options) if both else _Half(MeshData.empty(like=mesh), *_NO_CAPS)
     return SliceResult(
