@@ -33,10 +33,11 @@ class Kept:
         # Edges on its side, and of the edges lying in the plane those its faces use
         # (or none does: loose ones go to both).
         edge_in = smin >= 0 if h > 0 else smax <= 0
-        used_here = np.zeros(ids.E, dtype=bool)
-        on_plane = layout.on_plane[h].edge
-        used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
-        edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
+        if len(in_plane):  # only where vertices lie on the plane
+            used_here = np.zeros(ids.E, dtype=bool)
+            on_plane = layout.on_plane[h].edge
+            used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
+            edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
         first_half_in = side[crossings.ends[:, 0]] == h
         second_half_in = side[crossings.ends[:, 1]] == h
         piece_elements = (pieces.side == h).repeat(pieces.sizes)
@@ -48,9 +49,10 @@ class Kept:
         vert_in = np.ones(layout.vertex_ids.V + layout.K, dtype=bool)
         vert_in[: layout.vertex_ids.V] = side == h
         touching = contact.touching_edges
-        vert_in[edges[touching[edge_in[touching]]].ravel()] = True
-        vert_in[layout.chord_verts[chord_in].ravel()] = True
-        vert_in[contact.loose_vertices] = True  # in no edge: they go to both halves
+        if len(touching) or len(contact.loose_vertices):  # else no vertex lies on the plane: chords join crossings
+            vert_in[edges[touching[edge_in[touching]]].ravel()] = True
+            vert_in[layout.chord_verts[chord_in].ravel()] = True
+            vert_in[contact.loose_vertices] = True  # in no edge: they go to both halves
         return cls(
             edge_in,
             first_half_in,
