@@ -228,13 +228,13 @@ class _Cells:
             near = start + (reaches[start:] < radius).nonzero()[0][:at_once]
             if not len(near):
                 break  # every other bisector passes beyond the cell
-            along = relative @ normals[near].T
-            cuts = (along.min(axis=0, initial=np.inf) < -reaches[near]).nonzero()[0]
+            along = normals[near] @ relative.T  # a row per bisector: numpy reduces rows 3-4x faster than columns
+            cuts = (along.min(axis=1, initial=np.inf) < -reaches[near]).nonzero()[0]
             if not len(cuts):
                 start = int(near[-1]) + 1  # the cell lies wholly on its seed's side of each
                 continue
             k = int(near[cuts[0]])
-            if along[:, cuts[0]].max() <= -reaches[k]:
+            if along[cuts[0]].max() <= -reaches[k]:
                 return None  # wholly on the other side: the seed lies outside the mesh
             start = k + 1
             j, reach, normal = int(order[k]), float(reaches[k]), normals[k]
