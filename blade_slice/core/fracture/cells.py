@@ -76,9 +76,10 @@ def cell_polytopes(
         reach = 0.5 * (distance[others] - margin)
         vertices, labels = box, box_labels
         while len(others) and len(vertices):
-            near = reach * reach < ((vertices - seed) ** 2).sum(axis=1).max()  # farther ones pass beyond it
+            relative = vertices - seed
+            near = reach * reach < (relative**2).sum(axis=1).max()  # farther ones pass beyond it
             others, normals, reach = others[near], normals[near], reach[near]
-            side = (vertices - seed) @ normals.T + reach
+            side = relative @ normals.T + reach
             cuts = side.min(axis=0) < 0  # a bisector the polytope lies wholly inside never cuts it later
             others, normals, reach, side = others[cuts], normals[cuts], reach[cuts], side[:, cuts]
             if len(others):  # the nearest seed's bisector first: it cuts the most away
