@@ -76,9 +76,10 @@ def cell_polytopes(
         reach = 0.5 * (distance[others] - margin)
         vertices, labels = box, box_labels
         while len(others) and len(vertices):
-            near = reach * reach < ((vertices - seed) ** 2).sum(axis=1).max()  # farther ones pass beyond it
+            relative = vertices - seed
+            near = reach * reach < (relative**2).sum(axis=1).max()  # farther ones pass beyond it
             others, normals, reach = others[near], normals[near], reach[near]
-            side = (vertices - seed) @ normals.T + reach
+            side = relative @ normals.T + reach
             cuts = side.min(axis=0) < 0  # a bisector the polytope lies wholly inside never cuts it later
             others, normals, reach, side = others[cuts], normals[cuts], reach[cuts], side[:, cuts]
             if len(others):  # the nearest seed's bisector first: it cuts the most away
@@ -91,7 +92,7 @@ def cell_polytopes(
 def _clip(vertices: np.ndarray, labels: np.ndarray, side: np.ndarray, label: int) -> tuple[np.ndarray, np.ndarray]:
     """The polytope's part where `side` >= 0, its new vertices labelled with `label`."""
     keep = side >= 0
-    kept, gone = np.flatnonzero(keep), np.flatnonzero(~keep)
+    kept, gone = keep.nonzero()[0], (~keep).nonzero()[0]
     same = labels[kept][:, None, :, None] == labels[gone][None, :, None, :]  # (kept, gone, 3, 3)
     u, w = np.nonzero(same.sum(axis=(2, 3)) == 2)  # edges from a kept vertex to a cut-away one
     shared = labels[kept[u]][same[u, w].any(axis=2)].reshape(-1, 2)

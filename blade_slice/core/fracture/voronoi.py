@@ -124,6 +124,8 @@ class _Cells:
         self.mesh, self.seeds, self.margin = mesh, seeds, margin
         self.plane_ids, self.slice_options = plane_ids, slice_options
         self.size = diagonal(mesh)
+        # A triangle mesh's cells have only flat faces (pieces of triangles, and caps): no cut tests them.
+        self.planar = bool(mesh.num_faces) and int(mesh.face_sizes.max()) == 3
         self.spacing = SEED_SPACING * max(self.size, 1e-300)
         self.neighbours: list[np.ndarray] | None = None  # per seed, those whose bisectors bound its polytope
         self.planes: list[tuple[np.ndarray, np.ndarray]] = []  # every cut made, in order
@@ -165,7 +167,7 @@ class _Cells:
         """Both sides of the bisector of a and b (toward a first), one cut for the cells of either side."""
         if piece.is_empty():
             return piece, piece
-        cut = slice_valid_mesh(piece, point, normal, **self.slice_options)
+        cut = slice_valid_mesh(piece, point, normal, planar=self.planar, **self.slice_options)
         if cut.missed:
             return cut.upper, cut.lower
         self.planes.append((point, normal))
@@ -223,21 +225,22 @@ class _Cells:
         while start < len(order):
             # Of the next few candidates whose bisector reaches into the cell, the first that cuts it.
             at_once = max(1, min(_CANDIDATES_AT_ONCE, _ONE_THREAD_PRODUCT // (3 * len(relative) + 1)))
-            near = start + np.flatnonzero(reaches[start:] < radius)[:at_once]
+            near = start + (reaches[start:] < radius).nonzero()[0][:at_once]
             if not len(near):
                 break  # every other bisector passes beyond the cell
-            along = relative @ normals[near].T
-            cuts = np.flatnonzero(along.min(axis=0, initial=np.inf) < -reaches[near])
+            along = normals[near] @ relative.T  # a row per bisector: numpy reduces rows 3-4x faster than columns
+            cuts = (along.min(axis=1, initial=np.inf) < -reaches[near]).nonzero()[0]
             if not len(cuts):
                 start = int(near[-1]) + 1  # the cell lies wholly on its seed's side of each
                 continue
             k = int(near[cuts[0]])
-            if along[:, cuts[0]].max() <= -reaches[k]:
+            if along[cuts[0]].max() <= -reaches[k]:
                 return None  # wholly on the other side: the seed lies outside the mesh
             start = k + 1
             j, reach, normal = int(order[k]), float(reaches[k]), normals[k]
             point = seed - reach * normal
-            cut = slice_valid_mesh(cell, point, normal, keep="UPPER", **self.slice_options)  # the far side is not built
+            # keep="UPPER": the far side is not built
+            cut = slice_valid_mesh(cell, point, normal, keep="UPPER", planar=self.planar, **self.slice_options)
             self.planes.append((point, normal))
             if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
                 if cut.upper.is_empty():
@@ -280,7 +283,7 @@ def flagged(mesh: MeshData) -> MeshData:
 
 def finished(mesh: MeshData) -> Piece:
     """A piece of `mesh` with its cap faces and edges read from the flags (the flags and tags stay on it)."""
-    cap_faces = np.flatnonzero(mesh.attributes[CAP_FACE_FLAG].data)
-    cap_edges = np.flatnonzero(mesh.attributes[CAP_EDGE_FLAG].data)
+    cap_faces = mesh.attributes[CAP_FACE_FLAG].data.nonzero()[0]
+    cap_edges = mesh.attributes[CAP_EDGE_FLAG].data.nonzero()[0]
     volume, center = volume_and_center(mesh)
     return Piece(mesh, cap_faces, cap_edges, volume, center)

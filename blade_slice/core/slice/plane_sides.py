@@ -24,7 +24,7 @@ class PlaneSides:
     @classmethod
     def of(cls, positions: np.ndarray, point: np.ndarray, normal: np.ndarray, tolerance: float) -> PlaneSides:
         """`tolerance` is a fraction of the mesh's extent along the normal."""
-        distance = positions @ normal - float(point @ normal) if len(positions) else np.zeros(0)
+        distance = along(positions, normal) - float(point @ normal)
         snap_distance = tolerance * _size(positions, distance)
         distance[np.abs(distance) <= snap_distance] = 0.0
         return cls(point, normal, distance, np.sign(distance).astype(np.int8), snap_distance)
@@ -44,13 +44,29 @@ class PlaneSides:
                 np.minimum(lo, grid[:, k], out=lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
-        return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+        if mesh.num_faces < _COLUMNS_FROM:
+            return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+        # Mostly triangles: every face's first three corners as columns, the larger faces' corners by reduceat
+        # (reduceat costs ~25 ns a face: 1.2 ms for 50k faces, 0.24 ms this way).
+        hi = corner_side.take(starts)
+        lo = hi.copy()
+        for k in (1, 2):
+            column = corner_side.take(starts + k)
+            np.maximum(hi, column, out=hi)
+            np.minimum(lo, column, out=lo)
+        larger = (mesh.face_offsets[1:] - starts > 3).nonzero()[0]
+        if len(larger):
+            corners, _, offsets = corners_of_faces(mesh.face_offsets, larger)
+            larger_side = corner_side.take(corners)
+            hi[larger] = np.maximum.reduceat(larger_side, offsets[:-1])
+            lo[larger] = np.minimum.reduceat(larger_side, offsets[:-1])
+        return hi, lo
 
     def flat_faces_to_lower(self, mesh: MeshData, flat: np.ndarray) -> np.ndarray:
         """Of the faces lying in the plane (`flat`), those that bound the lower half: a face lying in the
         plane bounds the half it faces away from, so one facing +normal tops the lower half."""
         result = np.zeros(mesh.num_faces, dtype=bool)
-        faces = np.flatnonzero(flat)
+        faces = flat.nonzero()[0]
         if not len(faces):
             return result
         corners, face_of, _ = corners_of_faces(mesh.face_offsets, faces)
@@ -60,6 +76,25 @@ class PlaneSides:
         np.add.at(area_vectors, face_of, np.cross(p, q))
         result[faces] = area_vectors @ self.normal >= 0
         return result
+
+
+# OpenBLAS runs a matrix-vector product of more than 9,216 multiply-adds on several threads, whose waking costs
+# far more than the product on a busy machine (626 fracture cuts: 15-190 ms threaded, ~10 ms in blocks).
+_ONE_THREAD_ROWS = 3_000
+
+
+def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """`positions @ normal`, in blocks of rows that BLAS multiplies on one thread (the same values)."""
+    if len(positions) <= _ONE_THREAD_ROWS:
+        return positions @ normal
+    out = np.empty(len(positions))
+    for start in range(0, len(positions), _ONE_THREAD_ROWS):
+        np.matmul(positions[start : start + _ONE_THREAD_ROWS], normal, out=out[start : start + _ONE_THREAD_ROWS])
+    return out
+
+
+# Faces from which three columns and the larger faces apart cost less than reducing every face's corners.
+_COLUMNS_FROM = 2_000
 
 
 def _size(positions: np.ndarray, dist: np.ndarray) -> float:
