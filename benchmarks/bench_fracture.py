@@ -191,7 +191,7 @@ def profile(name: str, run_ours) -> None:
     """One run of ours with every slicer call timed: calls and mean time by piece size, time outside."""
     calls: list[tuple[int, float]] = []
     modules = (voronoi_module, planes_module)
-    original = voronoi_module.slice_valid_mesh
+    original = voronoi_module.slice_mesh
 
     def timed_slice(mesh, *args, **options):
         began = time.perf_counter()
@@ -200,12 +200,12 @@ def profile(name: str, run_ours) -> None:
         return cut
 
     for module in modules:
-        module.slice_valid_mesh = timed_slice
+        module.slice_mesh = timed_slice
     try:
         total, _ = timed(run_ours)
     finally:
         for module in modules:
-            module.slice_valid_mesh = original
+            module.slice_mesh = original
     faces, seconds = np.array(calls, dtype=float).reshape(-1, 2).T
     print(
         f"    profile ({name}): {len(calls)} slicer calls reading {faces.sum() / 1e6:.2f}M faces, "

@@ -360,7 +360,7 @@ def test_the_modal_operator_shows_progress_and_finishes(ball, monkeypatch):
 
 def fail_core_cut(monkeypatch, number: int, message: str) -> None:
     """Make the core's `number`-th cut of a shatter raise ValueError(message), as coincident shells once did."""
-    real, calls = core_shatter.slice_valid_mesh, []
+    real, calls = core_shatter.slice_mesh, []
 
     def failing(*args, **kwargs):
         calls.append(1)
@@ -368,7 +368,7 @@ def fail_core_cut(monkeypatch, number: int, message: str) -> None:
             raise ValueError(message)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(core_shatter, "slice_valid_mesh", failing)
+    monkeypatch.setattr(core_shatter, "slice_mesh", failing)
 
 
 def test_the_modal_operator_reports_a_cut_that_fails_and_stops(ball, monkeypatch):

@@ -16,7 +16,7 @@ from blade_slice.core.mesh.ragged import corners_of_faces
 from blade_slice.core.slice import plane_sides
 from blade_slice.core.slice.face_split import simple_faces, simple_off_plane
 from blade_slice.core.slice.plane_sides import PlaneSides
-from blade_slice.core.slice.slicer import slice_mesh, slice_valid_mesh
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.reference_models import REFERENCE_MODELS, reference_model
 from tests.support.steps import run
 
@@ -125,7 +125,7 @@ def test_a_chain_of_cuts_without_the_door_check_gives_the_same_halves(name):
     for point, normal in _planes(piece, 4, seed=3):
         for keep in ("BOTH", "UPPER"):
             checked = slice_mesh(piece, point, normal, keep=keep, cap_material_index=2)
-            trusted = slice_valid_mesh(piece, point, normal, keep=keep, cap_material_index=2)
+            trusted = slice_mesh(piece, point, normal, checked=True, keep=keep, cap_material_index=2)
             _same_mesh(trusted.upper, checked.upper)
             _same_mesh(trusted.lower, checked.lower)
             np.testing.assert_array_equal(trusted.upper_cap_faces, checked.upper_cap_faces)
@@ -176,9 +176,9 @@ def test_cells_of_a_triangle_mesh_are_the_same_without_the_non_planar_test(name,
 
     def general(piece, point, normal, planar, **options):
         tested.append(int(np.count_nonzero(np.diff(piece.face_offsets) > 3)))
-        return slice_valid_mesh(piece, point, normal, **options)
+        return slice_mesh(piece, point, normal, **options)
 
-    monkeypatch.setattr(voronoi_module, "slice_valid_mesh", general)
+    monkeypatch.setattr(voronoi_module, "slice_mesh", general)
     checked = run(voronoi_steps(mesh, seeds))
     assert sum(tested) > 100  # pieces with caps and cut triangles were cut
     assert checked.cells == shortcut.cells

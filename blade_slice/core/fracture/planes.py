@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 from ..mesh.mass import surface_area, volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..slice.plane_basis import plane_basis
-from ..slice.slicer import slice_valid_mesh
+from ..slice.slicer import slice_mesh
 
 # Kept on faces and edges between cuts, so caps from earlier cuts stay known.
 CAP_FACE_FLAG = "blade_slice:cap_face"
@@ -182,7 +182,7 @@ def _cut(
         d = mesh.positions @ normal
         half_extent = 0.5 * float(d.max() - d.min())
         point = piece.center + jitter * rng.uniform(-1.0, 1.0) * half_extent * normal
-        cut = slice_valid_mesh(mesh, point, normal, **slice_options)
+        cut = slice_mesh(mesh, point, normal, checked=True, **slice_options)
         if cut.missed:
             continue
         result.planes.append((point, normal))

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from ..mesh.mass import volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..mesh.parts import split_parts
-from ..slice.slicer import slice_valid_mesh
+from ..slice.slicer import slice_mesh
 from .cells import Plan, cell_polytopes, plan
 from .contacts import tag_caps
 from .planes import CAP_EDGE_FLAG, CAP_FACE_FLAG, PLANE_TAG, Piece, ShatterResult, diagonal
@@ -167,7 +167,7 @@ class _Cells:
         """Both sides of the bisector of a and b (toward a first), one cut for the cells of either side."""
         if piece.is_empty():
             return piece, piece
-        cut = slice_valid_mesh(piece, point, normal, planar=self.planar, **self.slice_options)
+        cut = slice_mesh(piece, point, normal, checked=True, planar=self.planar, **self.slice_options)
         if cut.missed:
             return cut.upper, cut.lower
         self.planes.append((point, normal))
@@ -240,7 +240,7 @@ class _Cells:
             j, reach, normal = int(order[k]), float(reaches[k]), normals[k]
             point = seed - reach * normal
             # keep="UPPER": the far side is not built
-            cut = slice_valid_mesh(cell, point, normal, keep="UPPER", planar=self.planar, **self.slice_options)
+            cut = slice_mesh(cell, point, normal, checked=True, keep="UPPER", planar=self.planar, **self.slice_options)
             self.planes.append((point, normal))
             if cut.missed:  # every vertex within the cut's snapping tolerance of the plane on one side
                 if cut.upper.is_empty():

@@ -73,6 +73,8 @@ def slice_mesh(
     tolerance: float = 1e-6,
     cap_uv_maps: Iterable[str] | None = None,
     keep: str = "BOTH",
+    checked: bool = False,
+    planar: bool = False,
 ) -> SliceResult:
     """Split `mesh` by the plane through `plane_point` with normal `plane_normal`.
 
@@ -101,43 +103,15 @@ def slice_mesh(
       a vertex (equal up to float32 rounding) are one point of the cap's
       outline, and so are crossings of copies of an edge (a mesh split at
       seams caps as its welded copy does).
+    - `checked`: `mesh` is known valid and is not checked again: it passed
+      `MeshData.validate`, or it is a half of a cut of such a mesh. A chain of
+      cuts (fracture) checks its mesh once.
+    - `planar`: every face is known flat, so none is fanned first
+      (`nonplanar`): a chain of cuts of a triangle mesh, whose larger faces are
+      pieces of triangles and caps, both lying in a plane.
     """
-    mesh.validate()
-    return slice_valid_mesh(
-        mesh,
-        plane_point,
-        plane_normal,
-        cap=cap,
-        cap_material_index=cap_material_index,
-        cap_uv=cap_uv,
-        cap_uv_size=cap_uv_size,
-        uv_matrix=uv_matrix,
-        tolerance=tolerance,
-        cap_uv_maps=cap_uv_maps,
-        keep=keep,
-    )
-
-
-def slice_valid_mesh(
-    mesh: MeshData,
-    plane_point: ArrayLike,
-    plane_normal: ArrayLike,
-    *,
-    cap: bool = True,
-    cap_material_index: int = 0,
-    cap_uv: str = "BOUNDS",
-    cap_uv_size: float = 1.0,
-    uv_matrix: ArrayLike | None = None,
-    tolerance: float = 1e-6,
-    cap_uv_maps: Iterable[str] | None = None,
-    keep: str = "BOTH",
-    planar: bool = False,
-) -> SliceResult:
-    """`slice_mesh` of a mesh known to be valid, which is not checked again: one that passed
-    `MeshData.validate`, or a half of a cut of one. A chain of cuts (fracture) checks its mesh once.
-
-    `planar`: every face is known flat, so none is fanned first (`nonplanar`): a chain of cuts of a triangle
-    mesh, whose larger faces are pieces of triangles and caps, both lying in a plane."""
+    if not checked:
+        mesh.validate()
     point = real_array(plane_point, "plane_point", (3,), "3 finite numbers")
     normal = unit_normal(plane_normal)
     if not isinstance(cap_uv, str) or cap_uv not in CAP_UV_MODES:
