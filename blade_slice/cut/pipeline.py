@@ -322,7 +322,7 @@ def give_bodies(
     """
     body_options, masses = piece_bodies(source.obj, made.pairs(), options)
     if launch is None:
-        for fragment, mass, volume in zip(made.objects, masses, made.volumes):
+        for fragment, mass, volume in zip(made.objects, masses, made.own_volumes):
             rigid_bodies.make_fragment_body(
                 scene, fragment, mass, body_options, start_deactivated=True, place=False, volume=volume
             )
@@ -331,7 +331,7 @@ def give_bodies(
     sides = launch.sides if launch.sides is not None else [1.0] * len(made.objects)
     pieces = [
         handoff.Piece(obj, side, mass, volume)
-        for obj, side, mass, volume in zip(made.objects, sides, masses, made.volumes)
+        for obj, side, mass, volume in zip(made.objects, sides, masses, made.own_volumes)
     ]
     return handoff.launch_pieces(scene, source.obj, pieces, launch.normal, launch.speed, launch.motion, body_options)
 

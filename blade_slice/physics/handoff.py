@@ -67,8 +67,8 @@ class Launch:
 
 @dataclass(frozen=True)
 class Piece:
-    """A new object to launch: which side of the cut it is on (+1 or -1), its mass and, if known, its
-    world-space volume as the cut measured it."""
+    """A new object to launch: which side of the cut it is on (+1 or -1), its mass and, if known, the volume
+    its faces enclose in its mesh's units, as the cut measured it."""
 
     obj: bpy.types.Object
     side: float

@@ -13,7 +13,6 @@ import bpy
 import numpy as np
 
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.transforms import determinant
 from ..mesh import mesh_io
 from ..ui.preferences import DEFAULT_DENSITY, get_preferences
 from . import collision_shapes, fcurves
@@ -174,9 +173,9 @@ def make_fragment_body(
     """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
 
     Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
-    a reduced hull, or convex parts for a concave piece. `volume` is the fragment's world-space volume
-    as the cut measured it, if known: the concavity test need not measure it again. Making many bodies,
-    pass `place=False` and call `collision_shapes.place_helpers(scene)` once after the last.
+    a reduced hull, or convex parts for a concave piece. `volume` is the volume the fragment's faces enclose
+    in its mesh's units, as the cut measured it, if known: the concavity test need not measure it again.
+    Making many bodies, pass `place=False` and call `collision_shapes.place_helpers(scene)` once after the last.
     """
     if fragment.type != "MESH":
         raise ValueError(f"only meshes can be rigid bodies, '{fragment.name}' is not a mesh")
@@ -201,8 +200,6 @@ def make_fragment_body(
     body.collision_collections = options.collision_collections
     body.use_deactivation = start_deactivated  # starting asleep needs deactivation on
     body.use_start_deactivated = start_deactivated
-    scale = abs(determinant(np.array(fragment.matrix_world)[:3, :3]))
-    local_volume = volume / scale if volume is not None and scale > 0.0 else None  # in the mesh's own units
     try:
         collision_shapes.setup_collision(
             scene,
@@ -210,7 +207,7 @@ def make_fragment_body(
             mesh_io.read_fragment_geometry(fragment),
             options.collision_shape,
             place=place,
-            volume=local_volume,
+            volume=volume,
         )
     except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
         log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)
