@@ -211,12 +211,22 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference
 
 
+def column_ranges(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest and highest value in each column of (n, k) `points`, for n >= 1.
+
+    numpy reduces a few columns along axis 0 slowly (12 us for 600 rows of 3); a transposed copy reduces
+    along its rows several times faster.
+    """
+    rows_of_columns = points.T.copy()
+    return rows_of_columns.min(axis=1), rows_of_columns.max(axis=1)
+
+
 def extent(positions: np.ndarray) -> np.ndarray:
-    """The bounding box's size along each axis, in the positions' dtype: `np.ptp(positions, axis=0)` a column at
-    a time (numpy reduces rows of three about ten times slower)."""
+    """The bounding box's size along each axis, in the positions' dtype (zeros for no positions)."""
     if not len(positions):
         return np.zeros(3, positions.dtype)
-    return np.array([np.ptp(positions[:, axis]) for axis in range(3)], dtype=positions.dtype)
+    low, high = column_ranges(positions)
+    return high - low
 
 
 def is_closed(mesh: MeshData) -> bool:

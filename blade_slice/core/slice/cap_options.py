@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..mesh.mass import column_ranges
 from ..mesh.mesh_data import MeshData
-from .gather import column_ranges
 from .plane_basis import plane_basis
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")

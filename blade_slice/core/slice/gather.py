@@ -1,5 +1,4 @@
-"""Gathering rows of arrays by mask or index table, and the ranges of their columns, the way the slicer needs it
-fastest."""
+"""Gathering rows of arrays by mask or index table, and unique values, the way the slicer needs it fastest."""
 
 from __future__ import annotations
 
@@ -31,16 +30,6 @@ def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None =
     if tail is not None:
         out[start:] = tail.reshape((-1,) + shape)
     return out
-
-
-def column_ranges(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The lowest and highest value in each column of (n, k) `points`, for n >= 1.
-
-    numpy reduces a few columns along axis 0 slowly (12 us for 600 rows of 3); a transposed copy reduces
-    along its rows several times faster.
-    """
-    rows_of_columns = points.T.copy()
-    return rows_of_columns.min(axis=1), rows_of_columns.max(axis=1)
 
 
 def ranks(mask: np.ndarray) -> np.ndarray:

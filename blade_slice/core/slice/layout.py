@@ -8,13 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..mesh.mass import column_ranges
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import corners_of_faces, next_corner_of, next_corners, pair_keys
 from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import column_ranges, sorted_unique
+from .gather import sorted_unique
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .gather import column_ranges
+from ..mesh.mass import column_ranges
 
 # A normal shorter than this has no direction worth trusting.
 _SHORTEST_NORMAL = 1e-12
