@@ -31,7 +31,7 @@ from ..core.mesh.convex import (
     spans_volume,
 )
 from ..core.mesh.mass import is_closed
-from .hulls import hull_planes, hull_volume
+from .hulls import hull_triangles, hull_volume
 
 SHAPES = ("AUTO", "CONVEX_HULL")
 HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its value is the piece's name
@@ -99,7 +99,7 @@ def setup_collision(
         if small:
             convex = bool(concavity(local_mesh, hull_volume, volume) <= CONCAVITY)
         else:
-            hull = enclosing_hull_if_convex(local_mesh, hull_volume, hull_planes, volume)
+            hull = enclosing_hull_if_convex(local_mesh, hull_volume, hull_triangles, volume)
             convex = hull is not None
         piece[CONVEX_KEY] = convex
     if convex and small:
@@ -108,14 +108,13 @@ def setup_collision(
     if convex:
         positions = local_mesh.positions
         if hull is None:
-            hull = enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)
+            hull = enclosing_hull_points(positions, hull_triangles) if closed else reduced_hull_points(positions)
         parts = [hull]
     else:
         # A small piece's parts stay inscribed (pushing them out costs more than the rest of its set-up);
         # one part is Blender's own hull.
-        parts = convex_parts(
-            local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=None if small else hull_planes, volume=volume
-        )
+        pushed = None if small else hull_triangles
+        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_triangles=pushed, volume=volume)
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
     if not parts or (len(parts) == 1 and small):

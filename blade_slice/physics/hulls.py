@@ -1,7 +1,7 @@
 """Convex hulls from Blender's `bmesh.ops.convex_hull`, for the core's hull-based logic (`core.mesh.convex`).
 
 The core stays free of bpy, so it takes these functions as its `HullVolume` and
-`HullPlanes`. Blender's hull is 25-60 times faster than a quickhull in numpy
+`HullTriangles`. Blender's hull is 25-60 times faster than a quickhull in numpy
 (docs/collision.md).
 """
 
@@ -24,38 +24,28 @@ def hull_volume(points: np.ndarray) -> float:
         bm.free()
 
 
-def hull_planes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The faces of the convex hull of (N, 3) `points` as planes n . x <= offset: (F, 3) outward unit normals
-    and (F,) offsets; none when the points are flat or fewer than four.
+def hull_triangles(points: np.ndarray) -> np.ndarray:
+    """The triangles of the convex hull of (N, 3) `points`: (F, 3) indices into them; none when the points are
+    flat or fewer than four.
 
     The faces are read through a temporary mesh (`foreach_get`): reading them
     face by face from the bmesh cost more than the hull. Blender's hull makes
-    triangles, so a face's first three corners give its plane.
+    triangles, so a face's first three corners are it.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 4:
-        return np.zeros((0, 3)), np.zeros(0)
+        return np.zeros((0, 3), np.intp)
     bm = _hull(points)
     mesh = bpy.data.meshes.new("blade_slice hull")
     try:
         bm.to_mesh(mesh)
-        faces = len(mesh.polygons)
-        rough, starts, corners = np.empty(3 * faces), np.empty(faces, np.int32), np.empty(len(mesh.loops), np.int32)
-        mesh.polygons.foreach_get("normal", rough)
+        starts, corners = np.empty(len(mesh.polygons), np.int32), np.empty(len(mesh.loops), np.int32)
         mesh.polygons.foreach_get("loop_start", starts)
         mesh.loops.foreach_get("vertex_index", corners)
     finally:
         bpy.data.meshes.remove(mesh)
         bm.free()
-    # The mesh holds float32 positions: the planes come from the points themselves, oriented as the faces.
-    a, b, c = (points[corners[starts + k]] for k in range(3))
-    u, v = b - a, c - a
-    normals = u[:, [1, 2, 0]] * v[:, [2, 0, 1]] - u[:, [2, 0, 1]] * v[:, [1, 2, 0]]  # np.cross costs 10x
-    lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-    keep = lengths > 1e-12 * float(np.ptp(points, axis=0).max()) ** 2
-    normals = normals[keep] / lengths[keep, None]
-    normals *= np.sign(np.einsum("ij,ij->i", normals, rough.reshape(-1, 3)[keep]))[:, None]
-    return normals, np.einsum("ij,ij->i", normals, a[keep])
+    return np.stack([corners[starts + k] for k in range(3)], axis=1)
 
 
 def _hull(points: np.ndarray) -> bmesh.types.BMesh:

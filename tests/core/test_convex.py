@@ -249,7 +249,7 @@ def test_enclosing_hull_holds_every_point_and_keeps_the_cap(half):
     normal = np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
     mesh = slice_mesh(sphere, (0.1, 0.0, 0.0), normal).upper if half else sphere
     points = mesh.positions.astype(np.float64)
-    corners = convex.enclosing_hull_points(points, quickhull.hull_planes)
+    corners = convex.enclosing_hull_points(points, quickhull.hull_triangles)
     hull = quickhull.convex_hull(corners)
     inscribed = quickhull.convex_hull(convex.reduced_hull_points(points))
     assert inscribed.signed_distances(points).max() > 0.02  # the reduced hull's sagitta, radius 1
@@ -307,7 +307,7 @@ def test_farthest_heights_of_a_cloud_read_by_cells_are_those_of_every_point(seed
 @pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])
 def test_enclosing_hull_of_real_halves_holds_every_vertex(name):
     points = real_halves()[name].positions.astype(np.float64)
-    hull = quickhull.convex_hull(convex.enclosing_hull_points(points, quickhull.hull_planes))
+    hull = quickhull.convex_hull(convex.enclosing_hull_points(points, quickhull.hull_triangles))
     assert hull.signed_distances(points).max() <= 1e-6 * float(np.ptp(points, axis=0).max())
 
 
@@ -318,11 +318,11 @@ def test_the_hull_of_a_convex_mesh_comes_with_its_test(name):
     measured = convex.concavity(mesh, quickhull.hull_volume)
     assert convex.concavity(mesh, quickhull.hull_volume, volume) == pytest.approx(measured, rel=1e-12)
     for known in (None, volume):
-        hull = convex.enclosing_hull_if_convex(mesh, quickhull.hull_volume, quickhull.hull_planes, known)
+        hull = convex.enclosing_hull_if_convex(mesh, quickhull.hull_volume, quickhull.hull_triangles, known)
         if measured > convex.CONCAVITY:
             assert hull is None
         else:
-            expected = convex.enclosing_hull_points(mesh.positions, quickhull.hull_planes)
+            expected = convex.enclosing_hull_points(mesh.positions, quickhull.hull_triangles)
             np.testing.assert_array_equal(hull, expected)
     assert (measured > convex.CONCAVITY) == (name == "torus")
 
@@ -330,13 +330,13 @@ def test_the_hull_of_a_convex_mesh_comes_with_its_test(name):
 def test_enclosing_hull_of_a_tilted_box_is_the_box():
     rotation = random_rotation(3)
     points = box_surface_points((1.0, 0.4, 0.2), per_edge=9) @ rotation.T + [2.0, -1.0, 0.5]
-    corners = convex.enclosing_hull_points(points, quickhull.hull_planes)
+    corners = convex.enclosing_hull_points(points, quickhull.hull_triangles)
     assert len(corners) == 8
     assert quickhull.hull_volume(corners) == pytest.approx(1.0 * 0.4 * 0.2, rel=1e-9)
 
 
 def test_convex_parts_pushed_out_of_a_channel_are_still_its_three_boxes():
-    parts = convex.convex_parts(channel(), quickhull.hull_volume, hull_planes=quickhull.hull_planes)
+    parts = convex.convex_parts(channel(), quickhull.hull_volume, hull_triangles=quickhull.hull_triangles)
     assert len(parts) == 3
     assert sum(quickhull.hull_volume(part) for part in parts) == pytest.approx(volume_and_center(channel())[0])
 

@@ -30,6 +30,7 @@ class ConvexHull:
     vertices: np.ndarray  # (V, 3)
     triangles: np.ndarray  # (T, 3); empty when the points are flat, collinear or fewer than four
     tolerance: float = 0.0
+    sources: np.ndarray | None = None  # (V,): the input point each vertex is (or was joggled from)
 
     @property
     def volume(self) -> float:
@@ -66,7 +67,7 @@ def convex_hull(points: np.ndarray) -> ConvexHull:
     triangles, corners, slack = _hull_triangles(local, simplex, eps)
     used, inverse = np.unique(triangles, return_inverse=True)
     vertices = points[used] if corners is local else corners[used] + origin
-    return ConvexHull(vertices, inverse.reshape(-1, 3), slack)
+    return ConvexHull(vertices, inverse.reshape(-1, 3), slack, used)
 
 
 def _tolerance(points: np.ndarray) -> float:
@@ -268,6 +269,14 @@ def _horizon(region: list[list[int]]) -> list[tuple[int, int]]:
     if len(following) != len(rim) or corner != start or steps != len(rim):
         raise _Degenerate  # a corner starts two rim edges, or the rim is more than one loop
     return rim
+
+
+def hull_triangles(points: np.ndarray) -> np.ndarray:
+    """The hull's triangles as indices into `points`, as `core.mesh.convex.HullTriangles`."""
+    hull = convex_hull(points)
+    if not len(hull.triangles) or hull.sources is None:
+        return np.zeros((0, 3), np.int64)
+    return hull.sources[hull.triangles]
 
 
 def hull_planes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,7 @@ whose hull is inscribed in the full hull and close to it; `enclosing_hull_points
 pushes that hull's faces out until it holds every vertex. `convex_parts` splits
 a concave mesh with the project's own plane slicer until each part is close to
 its hull. The hulls' volumes and faces come from the caller (`HullVolume`,
-`HullPlanes`): Blender's `bmesh.ops.convex_hull` in the add-on, a reference
+`HullTriangles`): Blender's `bmesh.ops.convex_hull` in the add-on, a reference
 quickhull in the tests.
 Measured accuracy and speed are in docs/collision.md.
 """
@@ -25,12 +25,14 @@ from .mesh_data import MeshData
 
 # The volume of the convex hull of (N, 3) points, 0 when they are flat or fewer than four.
 HullVolume = Callable[[np.ndarray], float]
-# The faces of the convex hull of (N, 3) points as planes n . x <= offset: (F, 3) outward unit normals and (F,)
-# offsets; none when the points are flat or fewer than four.
-HullPlanes = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+# The triangles of the convex hull of (N, 3) points: (F, 3) indices into them, wound either way; none when the points
+# are flat or fewer than four.
+HullTriangles = Callable[[np.ndarray], np.ndarray]
 
 HULL_DIRECTIONS = 256
 MAX_HULL_POINTS = HULL_DIRECTIONS + 6  # the support points and the six axis extremes
+# An enclosing hull starts from more points: its corners are those points moved out, so their count sets its fit.
+ENCLOSING_DIRECTIONS = 512
 # A mesh is concave when its hull's volume exceeds its own by more than this fraction of its own.
 CONCAVITY = 0.15
 # The concavity test and open pieces' volumes use a coarser hull: a quarter of the points, a fifth of the cost.
@@ -51,6 +53,8 @@ _PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
 _SAME_PLANE = 0.02  # `_pushed_out`: faces whose normals are closer (radians) count as one
 _SPREAD_ANGLE = 0.3  # `_pushed_out`: radians over which a face's push fades for its neighbours
 _CORNER_REACH = 5.0  # `_pushed_out`: how far out, in the largest push, a corner may end up
+_HEIGHT_ROUNDING = 1e-6  # `_pushed_out`: bounds a float32 height's error, in the points' largest coordinate
+_HELD_AREA = 0.01  # `_pushed_out`: faces held without a push matter above this share of the hull's area
 # `spans_volume`: points are flat when their thinnest spread is this fraction of their widest or less.
 _FLAT = 1e-6
 
@@ -90,34 +94,99 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
         return [points.copy() for _ in counts]
     frame, extremes = _whitened(points)
     candidates = _farthest_per_cell(frame)
+    # Any candidate is a hull vertex, so float32's rounding can only pick another near its direction's support.
+    rows = frame[:, candidates].astype(np.float32)
     reduced = []
     for count in counts:
-        support = _product(fibonacci_directions(count), frame[:, candidates]).argmax(axis=1)
+        support = _product(fibonacci_directions(count).astype(np.float32), rows).argmax(axis=1)
         reduced.append(points[np.unique(np.concatenate([candidates[support], extremes]))])
     return reduced
 
 
-def enclosing_hull_points(points: np.ndarray, hull_planes: HullPlanes, directions: int = HULL_DIRECTIONS) -> np.ndarray:
+def enclosing_hull_points(
+    points: np.ndarray, hull_triangles: HullTriangles, directions: int = ENCLOSING_DIRECTIONS
+) -> np.ndarray:
     """The corners of a hull close to that of `points` that holds them all: the reduced hull
-    (`reduced_hull_points`) with each face pushed out to the farthest point along its normal.
+    (`reduced_hull_points`) pushed out until it holds every point.
 
     A reduced hull is inscribed: a round piece's side lies inside it by the
     hull's sagitta and sinks that far into what it rests on. Faces that hold
-    points already (a box's sides, a cut's cap) stay where they are, so two
+    points already (a cut's cap, a box's sides) stay where they are, so two
     halves of a cut still meet at the cap.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    return _pushed_out(reduced_hull_points(points, directions), points, hull_planes)
+    return _pushed_out(reduced_hull_points(points, directions), points, hull_triangles)
 
 
-def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes) -> np.ndarray:
+def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTriangles) -> np.ndarray:
+    """The hull of `reduced` grown to hold every one of `points`.
+
+    Each face is pushed out to the farthest point along its normal. Every point
+    lies in the cone from an inner point o through some face, below that face
+    pushed out; scaling the face about o by (own + push) / own, where own is
+    o's depth below it, reaches that plane, so scaling each corner about o by the
+    largest factor of its faces holds every point, without a second hull. With o
+    on the one plane whose faces need no push (a cut's cap), that plane stays.
+    Faces in several such planes (a cut can's ends and cap) are kept by the
+    planes' own corners instead (`_pushed_planes`).
+    """
+    normals, offsets, triangles, areas = _planes(reduced, hull_triangles(reduced))
+    if not len(normals):
+        return reduced
+    centre = reduced.mean(axis=0)
+    size = float(np.ptp(reduced, axis=0).max())
+    own = offsets - normals @ centre
+    # In float32, twice as fast; its rounding (a few 1e-7 of the points' reach) is added to every height, so
+    # every point stays inside.
+    rows = (points - centre).astype(np.float32)
+    room = _farthest_along(normals.astype(np.float32), rows, own.astype(np.float32)).astype(np.float64)
+    room += _HEIGHT_ROUNDING * float(np.abs(rows).max())
+    # A float32 cap is coplanar only within rounding: pushes below _PUSH_FLOOR of the size are that rounding.
+    push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
+    if not push.any():
+        return reduced
+    held = push == 0.0
+    origin = centre
+    if held.any():
+        # The plane of the largest held face (its held faces within rounding) stays. Held faces elsewhere may
+        # be crossed, unless a second plane of them is large (a cut can's end): then the planes are pushed.
+        rounding = _PUSH_FLOOR * size
+        kept = _held_plane(held, normals, own, areas, rounding)
+        rest = held & ~kept
+        total = float(areas.sum())
+        if rest.any() and float(areas[_held_plane(rest, normals, own, areas, rounding)].sum()) > _HELD_AREA * total:
+            return _pushed_planes(reduced_hull_points(points), points, hull_triangles)
+        if float(areas[kept].sum()) > _HELD_AREA * total:
+            origin = (areas[kept] @ reduced[triangles[kept]].mean(axis=1)) / float(areas[kept].sum())
+    depth = np.where(held, 1.0, offsets - normals @ origin)
+    scale = np.ones(len(reduced))
+    if (depth > 1e-9 * size).all():
+        factor = np.where(held, 1.0, 1.0 + push / depth)
+        for k in range(3):
+            np.maximum.at(scale, triangles[:, k], factor)
+        moved = origin + (reduced - origin) * scale[:, None]
+        # A pushed face nearly through o would move its corners far out: then the planes are pushed instead.
+        if float(np.sqrt(((moved - reduced) ** 2).sum(axis=1).max())) <= _CORNER_REACH * float(push.max()):
+            return moved
+    return _pushed_planes(reduced_hull_points(points), points, hull_triangles)
+
+
+def _held_plane(
+    held: np.ndarray, normals: np.ndarray, own: np.ndarray, areas: np.ndarray, rounding: float
+) -> np.ndarray:
+    """Which of the `held` faces lie in the plane of the largest of them, within `rounding`."""
+    first = int(np.argmax(np.where(held, areas, -1.0)))
+    return held & (normals @ normals[first] > np.cos(_SAME_PLANE)) & (np.abs(own - own[first]) <= rounding)
+
+
+def _pushed_planes(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTriangles) -> np.ndarray:
     """The corners of the hull of `reduced` with each face moved out to the farthest of `points`.
 
     The corners of an intersection of planes n . (x - c) <= r around an inner
     point c are the faces of the hull of the dual points n / r: a face
     u . q = d of that hull is the corner c + u / d.
     """
-    normals, offsets = hull_planes(reduced)
+    normals, offsets, _triangles, _areas = _planes(reduced, hull_triangles(reduced))
     if not len(normals):
         return reduced
     # Of faces within _SAME_PLANE of one another only the first stays (each pushed out, the rest are not
@@ -129,8 +198,6 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     size = float(np.ptp(reduced, axis=0).max())
     own = offsets - normals @ centre
     room = _farthest_along(normals, points - centre, own)
-    # A float32 cap is coplanar only within rounding: its triangles, pushed apart by that much, would meet
-    # far outside. Faces pushed by less than _PUSH_FLOOR of the size stay.
     push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
     # Faces at a small angle pushed by different amounts meet far out (17 % of a sphere's radius): a face is
     # pushed at least as far as each other face, less the largest push per _SPREAD_ANGLE between their normals.
@@ -144,7 +211,7 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     if not (room > 1e-9 * size).all():
         return reduced
     dual = np.unique(np.round(normals / room[:, None] * size, 9), axis=0) / size  # coplanar triangles: one plane
-    corner_normals, corner_offsets = hull_planes(dual)
+    corner_normals, corner_offsets, _triangles, _areas = _planes(dual, hull_triangles(dual))
     if not len(corner_normals) or not (corner_offsets > 0.0).all():
         return reduced
     corners = corner_normals / corner_offsets[:, None]
@@ -157,6 +224,22 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_planes: HullPlanes
     if reach > _CORNER_REACH * push.max() + 1e-9 * size:
         return reduced
     return np.unique(np.round(corners / size, 9), axis=0) * size + centre  # a corner of many faces: once
+
+
+def _planes(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The hull triangles of `points` as planes n . x <= offset: outward unit normals, offsets, the triangles
+    themselves and their areas, without those too thin to have a plane."""
+    triangles = np.asarray(triangles, dtype=np.intp).reshape(-1, 3)
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    u, v = b - a, c - a
+    normals = u[:, [1, 2, 0]] * v[:, [2, 0, 1]] - u[:, [2, 0, 1]] * v[:, [1, 2, 0]]  # np.cross costs 10x
+    lengths = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    size = float(np.ptp(points, axis=0).max()) if len(points) else 0.0
+    keep = lengths > 1e-12 * size * size
+    normals = normals[keep] / lengths[keep, None]
+    # The hull is convex: a face's normal points away from the mean of its points, whatever its winding.
+    normals *= np.where(np.einsum("ij,ij->i", normals, a[keep] - points.mean(axis=0)) < 0.0, -1.0, 1.0)[:, None]
+    return normals, np.einsum("ij,ij->i", normals, a[keep]), triangles[keep], lengths[keep] * 0.5
 
 
 def _farthest_along(
@@ -292,17 +375,17 @@ def concavity(mesh: MeshData, hull_volume: HullVolume, volume: float | None = No
 
 
 def enclosing_hull_if_convex(
-    mesh: MeshData, hull_volume: HullVolume, hull_planes: HullPlanes, volume: float | None = None
+    mesh: MeshData, hull_volume: HullVolume, hull_triangles: HullTriangles, volume: float | None = None
 ) -> np.ndarray | None:
     """`enclosing_hull_points` of a closed mesh's vertices if its `concavity` is at most CONCAVITY, else None.
 
     The test and the hull share their support points' candidates, found once.
     """
     points = mesh.positions.astype(np.float64)
-    test_points, reduced = _support_points(points, (TEST_DIRECTIONS, HULL_DIRECTIONS))
+    test_points, reduced = _support_points(points, (TEST_DIRECTIONS, ENCLOSING_DIRECTIONS))
     if _concavity(_own_volume(mesh, volume), _test_volume(test_points, hull_volume)) > CONCAVITY:
         return None
-    return _pushed_out(reduced, points, hull_planes)
+    return _pushed_out(reduced, points, hull_triangles)
 
 
 def convex_parts(
@@ -312,7 +395,7 @@ def convex_parts(
     max_concavity: float = CONCAVITY,
     max_parts: int = MAX_PARTS,
     directions: int = HULL_DIRECTIONS,
-    hull_planes: HullPlanes | None = None,
+    hull_triangles: HullTriangles | None = None,
     volume: float | None = None,
 ) -> list[np.ndarray]:
     """An approximate convex decomposition of a closed mesh: one reduced hull point set per part.
@@ -323,7 +406,7 @@ def convex_parts(
     or at sixths of its extent) that leaves the least hull volume on the two sides, until every part is within
     `max_concavity` or there are `max_parts`. Cuts are capped with `slice_mesh`, so
     each part stays closed and keeps a true volume. A mesh without volume (a sheet)
-    is one part. `hull_volume` measures the parts' test hulls. With `hull_planes`,
+    is one part. `hull_volume` measures the parts' test hulls. With `hull_triangles`,
     each part's hull holds all of its points (`enclosing_hull_points`). `volume`
     is the mesh's own, when the caller knows it.
     """
@@ -340,8 +423,8 @@ def convex_parts(
         if halves is None:
             break
         parts[worst : worst + 1] = halves
-    if hull_planes is not None:
-        return [_pushed_out(part.hull_points, part.mesh.positions.astype(np.float64), hull_planes) for part in parts]
+    if hull_triangles is not None:
+        return [enclosing_hull_points(part.mesh.positions, hull_triangles) for part in parts]
     return [part.hull_points for part in parts]
 
 

@@ -1,0 +1,64 @@
+"""`core.mesh.convex.enclosing_hull_points`: the reduced hull grown by scaling its corners, without a second hull.
+
+What a collider needs of it: every vertex inside (float32 heights included,
+far from the origin and at any scale), a cut's cap kept as a face, a cut
+can's flat end and cap both kept (the planes' own corners), and no more
+corners than reduced points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from blade_slice.core import slice_mesh
+from blade_slice.core.mesh import convex
+from blade_slice.core.mesh.mass import volume_and_center
+from tests.support import primitives, quickhull
+
+
+def unit(vector) -> np.ndarray:
+    return np.asarray(vector, dtype=np.float64) / np.linalg.norm(vector)
+
+
+def rotation(seed: int) -> np.ndarray:
+    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q * np.sign(np.diag(r))
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])
+@pytest.mark.parametrize("seed", range(3))
+def test_every_vertex_of_a_moved_half_sphere_is_inside_and_the_cap_stays(scale, seed):
+    normal = unit(np.random.default_rng(seed).normal(size=3))
+    half = slice_mesh(primitives.uv_sphere(72, 70, triangulate=True), (0.1, 0.0, 0.0), normal).upper
+    turn, offset = rotation(seed), np.random.default_rng(seed).normal(size=3) * 1e3 * scale
+    points = (half.positions.astype(np.float64) * scale) @ turn.T + offset
+    corners = convex.enclosing_hull_points(points, quickhull.hull_triangles)
+    hull = quickhull.convex_hull(corners)
+    size = float(np.ptp(points, axis=0).max())
+    assert hull.signed_distances(points).max() <= 1e-6 * size
+    assert len(corners) <= convex.ENCLOSING_DIRECTIONS + 6  # its corners are the reduced points, moved
+    volume = volume_and_center(half)[0] * scale**3
+    assert 1.0 < hull.volume / volume < 1.02
+    cap_normal, cap_point = turn @ normal, (turn @ (0.1, 0.0, 0.0)) * scale + offset
+    assert ((corners - cap_point) @ cap_normal).min() > -1e-6 * size  # no corner beyond the cap
+
+
+def test_a_cut_cans_end_and_cap_both_stay():
+    can = primitives.cylinder(64, radius=0.5, depth=2.0)  # ends at z = -1 and z = 1
+    normal = unit((0.3, 0.1, 1.0))
+    half = slice_mesh(can, (0.0, 0.0, 0.2), normal).upper
+    points = half.positions.astype(np.float64)
+    corners = convex.enclosing_hull_points(points, quickhull.hull_triangles)
+    hull = quickhull.convex_hull(corners)
+    assert hull.signed_distances(points).max() <= 2e-6
+    assert corners[:, 2].max() <= 1.0 + 1e-6  # the flat end
+    assert ((corners - (0.0, 0.0, 0.2)) @ normal).min() > -1e-6  # the cap
+    assert 1.0 <= hull.volume / volume_and_center(half)[0] < 1.02
+
+
+def test_a_box_needs_no_push_and_keeps_its_corners():
+    box = slice_mesh(primitives.cube(1.0), (0.1, 0.0, 0.0), (1.0, 0.0, 0.0)).upper
+    corners = convex.enclosing_hull_points(box.positions, quickhull.hull_triangles)
+    assert len(corners) == 8
+    assert quickhull.hull_volume(corners) == pytest.approx(0.4 * 1.0 * 1.0, rel=1e-6)
