@@ -9,7 +9,8 @@ points, of 64 to 1,000 points on a sphere and of float32 half spheres with
 their caps (against a slice); and the convex decomposition of concave meshes.
 Blender (needs bpy): bmesh.ops.convex_hull against the reference quickhull;
 `setup_collision` per piece of up to 10k faces against the core's cut of its
-source (medians of 7, in turns); with --big, a 330k-triangle half sphere
+source (medians of 7, in turns); 24 halves of the 10k-triangle prop stepped with
+Blender's hull of every vertex against the helpers; with --big, a 330k-triangle half sphere
 dropped on the ground with Blender's hull of all its vertices against
 `setup_collision`'s reduced hull - the first step, where Bullet builds the
 hull, and later frames.
@@ -148,6 +149,7 @@ def print_blender(big: bool) -> None:
     print(f"blender {bpy.app.version_string}")
     print_hull_engines()
     print_setup_costs(bpy)
+    print_step_costs(bpy)
     print_stroke(bpy)
     if big:
         print_big_piece(bpy)
@@ -217,6 +219,53 @@ def print_setup_costs(bpy) -> None:
             f"  {label:27} {piece_data.num_faces:7,} {len(helpers):8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
             f" {ours / reference:6.2f} {fit(piece_data, helpers)}"
         )
+
+
+def print_step_costs(bpy, pieces: int = 24, frames: int = 120) -> None:
+    """What a helper saves Bullet per frame: `pieces` halves of the 10k-triangle prop (72 x 70) dropped in a grid
+    and tumbling onto the ground, each with Blender's hull of all its vertices or with `setup_collision`'s helper,
+    in turns twice; median seconds per frame after the first step."""
+    from blade_slice.physics.collision_shapes import setup_collision
+
+    sphere = primitives.uv_sphere(72, 70, triangulate=True)
+    cut = slice_mesh(sphere, *PLANE)
+    halves = [centered(cut.lower), centered(cut.upper)]
+
+    def run(helper: bool) -> tuple[float, float, float]:
+        scene = ground_scene(bpy)
+        setup = 0.0
+        for k in range(pieces):
+            data = halves[k % 2]
+            piece = mesh_object(bpy, scene, f"Piece{k}", data, (2.2 * (k % 6) - 5.5, 2.2 * (k // 6) - 3.3, 1.5))
+            piece.rotation_euler = (0.3 * k, 0.7 * k, 0.1 * k)
+            began = time.perf_counter()
+            if helper:
+                setup_collision(scene, piece, data, "AUTO")
+            else:
+                piece.rigid_body.use_margin, piece.rigid_body.collision_margin = True, 0.0
+            setup += time.perf_counter() - began
+        scene.frame_set(1)
+        began = time.perf_counter()
+        scene.frame_set(2)
+        first = time.perf_counter() - began
+        later = []
+        for frame in range(3, frames + 1):
+            began = time.perf_counter()
+            scene.frame_set(frame)
+            later.append(time.perf_counter() - began)
+        return setup / pieces, first, float(np.median(later))
+
+    runs: dict[bool, list[tuple[float, float, float]]] = {False: [], True: []}
+    for _ in range(2):
+        for helper in (False, True):
+            runs[helper].append(run(helper))
+    print(f"  {pieces} halves of a 72 x 70 sphere ({halves[0].num_vertices:,} vertices) tumbling onto the ground:")
+    print("  shape                            setup ms/piece  first step ms  later frames median ms")
+    for helper, label in ((False, "Blender's hull of every vertex"), (True, "setup_collision's helper")):
+        setup, first, later = (float(np.median(column)) for column in zip(*runs[helper]))
+        print(f"  {label:32} {setup * 1e3:14.2f} {first * 1e3:14.1f} {later * 1e3:23.2f}")
+    ratio = float(np.median([run[2] for run in runs[True]])) / float(np.median([run[2] for run in runs[False]]))
+    print(f"  later frames, helper / every vertex: {ratio:.2f}")
 
 
 def fit(piece_data: MeshData, helpers) -> str:

@@ -62,3 +62,18 @@ def test_a_box_needs_no_push_and_keeps_its_corners():
     corners = convex.enclosing_hull_points(box.positions, quickhull.hull_triangles)
     assert len(corners) == 8
     assert quickhull.hull_volume(corners) == pytest.approx(0.4 * 1.0 * 1.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_piece_cut_twice_keeps_both_caps(seed):
+    rng = np.random.default_rng(seed)
+    first, second = unit(rng.normal(size=3)), unit(rng.normal(size=3))
+    half = slice_mesh(primitives.uv_sphere(100, 100, triangulate=True), (0.0, 0.0, 0.0), first).upper
+    piece = slice_mesh(half, (0.05, 0.0, 0.0), second).upper
+    points = piece.positions.astype(np.float64)
+    corners = convex.enclosing_hull_points(points, quickhull.hull_triangles)
+    hull = quickhull.convex_hull(corners)
+    assert hull.signed_distances(points).max() <= 1e-6
+    assert (corners @ first).min() > -1e-6
+    assert ((corners - (0.05, 0.0, 0.0)) @ second).min() > -1e-6
+    assert 1.0 < hull.volume / volume_and_center(piece)[0] < 1.02

@@ -13,6 +13,7 @@ Measured accuracy and speed are in docs/collision.md.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -122,13 +123,14 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTri
     """The hull of `reduced` grown to hold every one of `points`.
 
     Each face is pushed out to the farthest point along its normal. Every point
-    lies in the cone from an inner point o through some face, below that face
-    pushed out; scaling the face about o by (own + push) / own, where own is
-    o's depth below it, reaches that plane, so scaling each corner about o by the
-    largest factor of its faces holds every point, without a second hull. With o
-    on the one plane whose faces need no push (a cut's cap), that plane stays.
-    Faces in several such planes (a cut can's ends and cap) are kept by the
-    planes' own corners instead (`_pushed_planes`).
+    lies in the cone from a point o of the hull through some face not through o,
+    below that face pushed out; scaling the face about o by (own + push) / own,
+    where own is o's depth below it, reaches that plane, so scaling each corner
+    about o by the largest factor of its faces holds every point, without a
+    second hull. With o on the planes whose faces need no push (a cut's caps:
+    on the one cap, on the edge two caps share), those planes stay. Planes that
+    share no corner (a cut can's two ends) are kept by the planes' own corners
+    instead (`_pushed_planes`).
     """
     normals, offsets, triangles, areas = _planes(reduced, hull_triangles(reduced))
     if not len(normals):
@@ -146,18 +148,9 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTri
     if not push.any():
         return reduced
     held = push == 0.0
-    origin = centre
-    if held.any():
-        # The plane of the largest held face (its held faces within rounding) stays. Held faces elsewhere may
-        # be crossed, unless a second plane of them is large (a cut can's end): then the planes are pushed.
-        rounding = _PUSH_FLOOR * size
-        kept = _held_plane(held, normals, own, areas, rounding)
-        rest = held & ~kept
-        total = float(areas.sum())
-        if rest.any() and float(areas[_held_plane(rest, normals, own, areas, rounding)].sum()) > _HELD_AREA * total:
-            return _pushed_planes(reduced_hull_points(points), points, hull_triangles)
-        if float(areas[kept].sum()) > _HELD_AREA * total:
-            origin = (areas[kept] @ reduced[triangles[kept]].mean(axis=1)) / float(areas[kept].sum())
+    origin = _scaling_origin(held, normals, own, areas, triangles, reduced, _PUSH_FLOOR * size)
+    if origin is None:
+        return _pushed_planes(reduced_hull_points(points), points, hull_triangles)
     depth = np.where(held, 1.0, offsets - normals @ origin)
     scale = np.ones(len(reduced))
     if (depth > 1e-9 * size).all():
@@ -171,12 +164,38 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTri
     return _pushed_planes(reduced_hull_points(points), points, hull_triangles)
 
 
-def _held_plane(
-    held: np.ndarray, normals: np.ndarray, own: np.ndarray, areas: np.ndarray, rounding: float
-) -> np.ndarray:
-    """Which of the `held` faces lie in the plane of the largest of them, within `rounding`."""
-    first = int(np.argmax(np.where(held, areas, -1.0)))
-    return held & (normals @ normals[first] > np.cos(_SAME_PLANE)) & (np.abs(own - own[first]) <= rounding)
+def _scaling_origin(
+    held: np.ndarray,
+    normals: np.ndarray,
+    own: np.ndarray,
+    areas: np.ndarray,
+    triangles: np.ndarray,
+    reduced: np.ndarray,
+    rounding: float,
+) -> np.ndarray | None:
+    """Where `_pushed_out` scales about: a point on every large plane of `held` faces (a cut's caps), so scaling
+    keeps them; the reduced points' mean if there is none; None if the planes have no corner in common (a cut
+    can's two ends)."""
+    total = float(areas.sum())
+    planes = []
+    left = held.copy()
+    while left.any():
+        # The held faces in the plane of the largest one left, within rounding. Small planes (a UV sphere's own
+        # triangles among the hull's) may be crossed.
+        first = int(np.argmax(np.where(left, areas, -1.0)))
+        plane = left & (normals @ normals[first] > np.cos(_SAME_PLANE)) & (np.abs(own - own[first]) <= rounding)
+        left &= ~plane
+        if float(areas[plane].sum()) <= _HELD_AREA * total:
+            break
+        planes.append(plane)
+    if not planes:
+        return reduced.mean(axis=0)
+    if len(planes) == 1:
+        faces = planes[0]
+        return (areas[faces] @ reduced[triangles[faces]].mean(axis=1)) / float(areas[faces].sum())
+    # Several planes (a piece cut twice): scaled about a point on the corners they share (an edge's, a vertex).
+    shared = functools.reduce(np.intersect1d, [np.unique(triangles[plane]) for plane in planes])
+    return reduced[shared].mean(axis=0) if len(shared) else None
 
 
 def _pushed_planes(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTriangles) -> np.ndarray:
