@@ -39,8 +39,8 @@ HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its val
 # properties, and a plane cuts a convex solid into convex halves, so they need no test of their own.
 CONVEX_KEY = "blade_slice_convex"
 MAX_HELPERS = 8
-# A piece this small gets Blender's own hull of its mesh, which is exact: a helper's enclosing hull has up to
-# 4 corners per reduced point (docs/collision.md), so it could not be cheaper for Bullet.
+# A piece this small gets Blender's own hull of its mesh, which is exact and needs no hull of ours; a helper's
+# enclosing hull has up to 4 corners per reduced point where it is found through its planes (docs/collision.md).
 DIRECT_HULL_VERTICES = 4 * MAX_HULL_POINTS
 ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
 

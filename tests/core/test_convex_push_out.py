@@ -77,3 +77,16 @@ def test_a_piece_cut_twice_keeps_both_caps(seed):
     assert (corners @ first).min() > -1e-6
     assert ((corners - (0.05, 0.0, 0.0)) @ second).min() > -1e-6
     assert 1.0 < hull.volume / volume_and_center(piece)[0] < 1.02
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_float32_cap_stays_one_plane(seed):
+    # A cap stored in float32 (as Blender stores it) is coplanar only within rounding: its thin hull triangles
+    # tilt and leave cap points above them. They still count as the cap, so the piece is scaled about it.
+    normal = unit(np.random.default_rng(seed).normal(size=3))
+    half = slice_mesh(primitives.uv_sphere(72, 70, triangulate=True), (0.05, 0.0, 0.0), normal).lower
+    points = half.positions.astype(np.float32).astype(np.float64)
+    corners = convex.enclosing_hull_points(points, quickhull.hull_triangles)
+    assert len(corners) <= convex.ENCLOSING_DIRECTIONS + 6  # the reduced points moved, not the planes' corners
+    assert quickhull.convex_hull(corners).signed_distances(points).max() <= 1e-6
+    assert ((corners - (0.05, 0.0, 0.0)) @ normal).max() < 1e-5  # the cap, within its rounding

@@ -147,10 +147,10 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTri
     push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
     if not push.any():
         return reduced
-    held = push == 0.0
-    origin = _scaling_origin(held, normals, own, areas, triangles, reduced, _PUSH_FLOOR * size)
-    if origin is None:
+    found = _scaling_origin(push == 0.0, normals, own, areas, triangles, reduced, _PUSH_FLOOR * size)
+    if found is None:
         return _pushed_planes(reduced_hull_points(points), points, hull_triangles)
+    origin, held = found
     depth = np.where(held, 1.0, offsets - normals @ origin)
     scale = np.ones(len(reduced))
     if (depth > 1e-9 * size).all():
@@ -172,30 +172,36 @@ def _scaling_origin(
     triangles: np.ndarray,
     reduced: np.ndarray,
     rounding: float,
-) -> np.ndarray | None:
-    """Where `_pushed_out` scales about: a point on every large plane of `held` faces (a cut's caps), so scaling
-    keeps them; the reduced points' mean if there is none; None if the planes have no corner in common (a cut
-    can's two ends)."""
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where `_pushed_out` scales about, and which faces stay: a point on every large plane of `held` faces (a
+    cut's caps), so scaling keeps them, or the reduced points' mean if there is none; None if the planes have no
+    corner in common (a cut can's two ends).
+
+    A plane's faces are those with every corner on it within `rounding`: a float32 cap's thin triangles tilt
+    by their corners' rounding and leave cap points above them, yet lie in the cap.
+    """
     total = float(areas.sum())
     planes = []
     left = held.copy()
     while left.any():
-        # The held faces in the plane of the largest one left, within rounding. Small planes (a UV sphere's own
-        # triangles among the hull's) may be crossed.
+        # The plane of the largest held face left. Small planes (a UV sphere's own triangles among the hull's)
+        # may be crossed.
         first = int(np.argmax(np.where(left, areas, -1.0)))
-        plane = left & (normals @ normals[first] > np.cos(_SAME_PLANE)) & (np.abs(own - own[first]) <= rounding)
+        corners = reduced[triangles] @ normals[first] - (own[first] + normals[first] @ reduced.mean(axis=0))
+        plane = (np.abs(corners) <= rounding).all(axis=1)
         left &= ~plane
+        left[first] = False
         if float(areas[plane].sum()) <= _HELD_AREA * total:
             break
         planes.append(plane)
     if not planes:
-        return reduced.mean(axis=0)
+        return reduced.mean(axis=0), held
+    kept = functools.reduce(np.logical_or, planes)
     if len(planes) == 1:
-        faces = planes[0]
-        return (areas[faces] @ reduced[triangles[faces]].mean(axis=1)) / float(areas[faces].sum())
+        return (areas[kept] @ reduced[triangles[kept]].mean(axis=1)) / float(areas[kept].sum()), held | kept
     # Several planes (a piece cut twice): scaled about a point on the corners they share (an edge's, a vertex).
     shared = functools.reduce(np.intersect1d, [np.unique(triangles[plane]) for plane in planes])
-    return reduced[shared].mean(axis=0) if len(shared) else None
+    return (reduced[shared].mean(axis=0), held | kept) if len(shared) else None
 
 
 def _pushed_planes(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTriangles) -> np.ndarray:
