@@ -10,7 +10,8 @@ their caps (against a slice); and the convex decomposition of concave meshes.
 Blender (needs bpy): bmesh.ops.convex_hull against the reference quickhull;
 `setup_collision` per piece of up to 10k faces against the core's cut of its
 source (medians of 7, in turns); 24 halves of the 10k-triangle prop stepped with
-Blender's hull of every vertex against the helpers; with --big, a 330k-triangle half sphere
+Blender's hull of every vertex against the helpers; how helpers' half spheres
+lie on the ground; with --big, a 330k-triangle half sphere
 dropped on the ground with Blender's hull of all its vertices against
 `setup_collision`'s reduced hull - the first step, where Bullet builds the
 hull, and later frames.
@@ -150,6 +151,7 @@ def print_blender(big: bool) -> None:
     print_hull_engines()
     print_setup_costs(bpy)
     print_step_costs(bpy)
+    print_rest(bpy)
     print_stroke(bpy)
     if big:
         print_big_piece(bpy)
@@ -266,6 +268,42 @@ def print_step_costs(bpy, pieces: int = 24, frames: int = 120) -> None:
         print(f"  {label:32} {setup * 1e3:14.2f} {first * 1e3:14.1f} {later * 1e3:23.2f}")
     ratio = float(np.median([run[2] for run in runs[True]])) / float(np.median([run[2] for run in runs[False]]))
     print(f"  later frames, helper / every vertex: {ratio:.2f}")
+
+
+def print_rest(bpy) -> None:
+    """How helpers' pieces lie: halves of spheres (and a half cut again: two caps) dropped from 1.2 m at four
+    rotations; their lowest vertex over frames 151-199, least and most (mm: rocking lifts them)."""
+    from blade_slice.physics.collision_shapes import setup_collision
+
+    print("  lying on the ground: lowest vertex over frames 151-199, least/most mm, at four rotations")
+    for segments, rings, normal in (
+        (72, 70, (0.3, 0.1, 1.0)),
+        (100, 100, (0.8, 0.1, 0.3)),
+        (200, 200, (0.1, 0.9, 0.3)),
+    ):
+        half = slice_mesh(primitives.uv_sphere(segments, rings, triangulate=True), (0.0, 0.0, 0.0), normal).lower
+        for label, data in (
+            ("half", centered(half)),
+            ("re-cut", centered(slice_mesh(half, (0.1, 0, 0), (1, 0.2, 0.1)).upper)),
+        ):
+            rests = []
+            for rotation in ((0.0, 0.0, 0.0), (1.2, 0.3, 0.0), (2.5, 0.4, 1.0), (3.1, 0.0, 0.0)):
+                scene = ground_scene(bpy)
+                piece = mesh_object(bpy, scene, "Piece", data, (0.0, 0.0, 1.2))
+                piece.rotation_euler = rotation
+                bpy.context.view_layer.update()
+                helpers = setup_collision(scene, piece, data, "AUTO")
+                lows = []
+                for frame in range(1, 200):
+                    scene.frame_set(frame)
+                    if frame > 150:
+                        lows.append(lowest(piece, data))
+                rests.append(f"{min(lows) * 1e3:+.1f}/{max(lows) * 1e3:+.1f}")
+            corners = len(helpers[0].data.vertices) if helpers else 0
+            print(
+                f"  {segments} x {rings} {label:6} {data.num_vertices:6,} vertices, {len(helpers)} helper(s) of"
+                f" {corners} corners: {'  '.join(rests)}"
+            )
 
 
 def fit(piece_data: MeshData, helpers) -> str:
