@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from blade_slice.core import slice_mesh
 from blade_slice.core.mesh import convex
@@ -90,3 +92,32 @@ def test_a_float32_cap_stays_one_plane(seed):
     assert len(corners) <= convex.ENCLOSING_DIRECTIONS + 6  # the reduced points moved, not the planes' corners
     assert quickhull.convex_hull(corners).signed_distances(points).max() <= 1e-6
     assert ((corners - (0.05, 0.0, 0.0)) @ normal).max() < 1e-5  # the cap, within its rounding
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(0, 10_000),
+    st.floats(0.05, 1.0),
+    st.floats(0.05, 1.0),
+    st.sampled_from([np.float32, np.float64]),
+    st.integers(0, 2),
+)
+def test_every_point_of_a_cut_cloud_is_inside(seed, thin, flat, dtype, cuts):
+    # Points on a random ellipsoid, jittered, cut by up to two random planes (kept: the side below each).
+    # A float32 cap is a plane only within rounding: faces pushed by less than the push floor (of the size) stay,
+    # and may leave points that far out.
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(3000, 3))
+    points /= np.linalg.norm(points, axis=1)[:, None]
+    points *= (1.0, thin, flat) * (1.0 + 0.02 * rng.random((3000, 1)))
+    for _ in range(cuts):
+        normal = unit(rng.normal(size=3))
+        heights = points @ normal
+        level = float(np.quantile(heights, 0.6))
+        points = np.concatenate(
+            [points[heights <= level], points[heights > level] - np.outer(heights[heights > level] - level, normal)]
+        )
+    points = (points @ rotation(seed).T + rng.normal(size=3) * 10.0).astype(dtype).astype(np.float64)
+    corners = convex.enclosing_hull_points(points, quickhull.hull_triangles)
+    size = float(np.ptp(points, axis=0).max())
+    assert quickhull.convex_hull(corners).signed_distances(points).max() <= convex._PUSH_FLOOR * size
