@@ -31,7 +31,7 @@ from ..core.mesh.convex import (
     spans_volume,
 )
 from ..core.mesh.mass import is_closed
-from .hulls import hull_planes, hull_volume
+from .hulls import hull_triangles, hull_volume
 
 SHAPES = ("AUTO", "CONVEX_HULL")
 HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its value is the piece's name
@@ -39,8 +39,8 @@ HELPER_KEY = "blade_collision_part"  # custom property marking a helper; its val
 # properties, and a plane cuts a convex solid into convex halves, so they need no test of their own.
 CONVEX_KEY = "blade_slice_convex"
 MAX_HELPERS = 8
-# A piece this small gets Blender's own hull of its mesh, which is exact: a helper's enclosing hull has up to
-# 4 corners per reduced point (docs/collision.md), so it could not be cheaper for Bullet.
+# A piece this small gets Blender's own hull of its mesh, which is exact and needs no hull of ours; a helper's
+# enclosing hull has up to 4 corners per reduced point where it is found through its planes (docs/collision.md).
 DIRECT_HULL_VERTICES = 4 * MAX_HULL_POINTS
 ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
 
@@ -99,7 +99,7 @@ def setup_collision(
         if small:
             convex = bool(concavity(local_mesh, hull_volume, volume) <= CONCAVITY)
         else:
-            hull = enclosing_hull_if_convex(local_mesh, hull_volume, hull_planes, volume)
+            hull = enclosing_hull_if_convex(local_mesh, hull_volume, hull_triangles, volume)
             convex = hull is not None
         piece[CONVEX_KEY] = convex
     if convex and small:
@@ -108,14 +108,13 @@ def setup_collision(
     if convex:
         positions = local_mesh.positions
         if hull is None:
-            hull = enclosing_hull_points(positions, hull_planes) if closed else reduced_hull_points(positions)
+            hull = enclosing_hull_points(positions, hull_triangles) if closed else reduced_hull_points(positions)
         parts = [hull]
     else:
         # A small piece's parts stay inscribed (pushing them out costs more than the rest of its set-up);
         # one part is Blender's own hull.
-        parts = convex_parts(
-            local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_planes=None if small else hull_planes, volume=volume
-        )
+        pushed = None if small else hull_triangles
+        parts = convex_parts(local_mesh, hull_volume, max_parts=MAX_HELPERS, hull_triangles=pushed, volume=volume)
         piece[CONVEX_KEY] = len(parts) == 1
     parts = [points for points in parts if spans_volume(points)]  # Bullet refuses a hull without volume
     if not parts or (len(parts) == 1 and small):
