@@ -13,16 +13,20 @@ from blade_slice.core.mesh.mass import (
     volume_and_center,
 )
 from blade_slice.core.mesh.mesh_data import MeshData
+from blade_slice.core.mesh.parts import split_parts
+from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import shell_in_shell
 from tests.support.primitives import (
     c_prism,
     cube,
     flip_faces,
+    join_meshes,
     open_grid,
     prism,
     torus,
     uv_sphere,
 )
+from tests.support.reference_models import reference_model
 
 
 def box(dims):
@@ -252,7 +256,8 @@ def test_tiny_and_huge_cubes_have_their_exact_mass_properties(size, dtype):
     np.testing.assert_allclose(props.center_of_mass, 0, atol=1e-12 * side)
     inertia = 2 * side**3 * side**2 / 6  # a solid cube about its centre: m a^2 / 6
     np.testing.assert_allclose(props.inertia, inertia * np.eye(3), rtol=1e-6, atol=1e-12 * inertia)
-    np.testing.assert_allclose(volume_and_center(mesh)[0], props.volume, rtol=1e-12)
+    # volume_and_center multiplies in the positions' precision: float32 products round at 1e-7
+    np.testing.assert_allclose(volume_and_center(mesh)[0], props.volume, rtol=1e-12 if dtype == np.float64 else 1e-6)
 
 
 @pytest.mark.parametrize("size, what", [(1e200, "area"), (1e100, "inertia")])
@@ -303,3 +308,54 @@ def test_extent_is_the_bounding_box_size_along_each_axis_in_the_positions_type(d
     assert size.dtype == dtype
     assert np.array_equal(size, positions.max(axis=0) - positions.min(axis=0))
     assert np.array_equal(extent(np.zeros((0, 3), dtype)), np.zeros(3))
+
+
+def _float32(mesh: MeshData) -> MeshData:
+    return MeshData(
+        mesh.positions.astype(np.float32), mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges
+    )
+
+
+def _halves_and_parts(mesh: MeshData) -> list[MeshData]:
+    """Both halves of three cuts of `mesh`, and each half's parts: closed or open, capped or not."""
+    found = []
+    for normal in ([0.31, -0.22, 0.92], [1.0, 0.1, 0.0], [0.2, 1.0, -0.4]):
+        result = slice_mesh(mesh, [0.013, -0.021, 0.037], normal)
+        for half in (result.upper, result.lower):
+            found.append(half)
+            found += [part.mesh for part in split_parts(half)][1:]
+    return found
+
+
+@pytest.mark.parametrize(
+    "shape",
+    ["sphere", "torus", "joined spheres", "edge-split cube", "open sphere", "cow"],
+)
+def test_float32_halves_have_the_float64_volume_and_centre_up_to_float32_rounding(shape):
+    """Blender's float32 halves are summed from float32 products: they match the float64 tetrahedra (as
+    `mass_properties` sums them, about the same point) to float32 rounding, closed or open, whole or in parts."""
+    mesh = {
+        "sphere": lambda: uv_sphere(48, 24, triangulate=True),
+        "torus": lambda: torus(32, 16),
+        "joined spheres": lambda: join_meshes(*(_float32(uv_sphere(24, 12, radius=r)) for r in (1.0, 0.5))),
+        "edge-split cube": lambda: unwelded(cube(), "FACE"),
+        "open sphere": lambda: without_last_face(uv_sphere(24, 12, triangulate=True)),
+        "cow": lambda: reference_model("cow"),
+    }[shape]()
+    for half in _halves_and_parts(_float32(mesh)):
+        volume, center = volume_and_center(half)
+        exact = mass_properties(half)
+        size = float(extent(half.positions).max())
+        assert volume == pytest.approx(exact.volume, rel=1e-6, abs=1e-6 * size**3)
+        if abs(exact.volume) > 1e-3 * size**3:
+            np.testing.assert_allclose(center, exact.center_of_mass, atol=1e-6 * size)
+
+
+def test_float32_cones_that_cancel_out_are_summed_again_in_float64():
+    """Two sheets of one size facing up, one above the box's centre and one below, gridded differently: their
+    cones cancel to float32 noise, which would make a centre of it; summed again in float64 they have no
+    volume and the box's centre."""
+    sheets = [moved(open_grid(n, n), np.eye(3), np.array([0.25, 0.5, z])) for n, z in ((8, 1.0), (7, -1.0))]
+    volume, center = volume_and_center(_float32(join_meshes(*sheets)))
+    assert abs(volume) < 1e-12
+    np.testing.assert_allclose(center, [0.25, 0.5, 0.0], atol=1e-7)

@@ -57,20 +57,38 @@ def _fan_triangles(mesh: MeshData) -> np.ndarray:
 
 def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vertex indices (intp, contiguous: numpy gathers by them without a conversion) of the fan triangles' three
-    corners, triangles first (any order sums the same)."""
+    corners, in an order of their own (any order sums the same).
+
+    The leading run of triangles (a triangle mesh, or a half of one: its whole faces come first) is read as
+    three strided views; only the faces after it are looked at one by one.
+    """
     cv = mesh.corner_verts
-    sizes = mesh.face_sizes
-    if mesh.num_corners == 3 * mesh.num_faces and (sizes == 3).all():
-        a, b, c = (cv[k::3].astype(np.intp) for k in range(3))
-        return a, b, c
-    triangle = sizes == 3
-    starts = mesh.face_offsets[:-1][triangle].astype(np.int64)
-    corners = [starts, starts + 1, starts + 2]
-    if not triangle.all():
-        fans = _fan_corners(mesh, np.flatnonzero(~triangle))
-        corners = [np.concatenate([a, b]) for a, b in zip(corners, fans)]
-    a, b, c = (cv.take(corner, mode="clip").astype(np.intp) for corner in corners)
+    lead = _leading_triangles(mesh.face_offsets)
+    corners = [cv[k : 3 * lead : 3] for k in range(3)]
+    if lead < mesh.num_faces:
+        rest = np.arange(lead, mesh.num_faces)
+        sizes = mesh.face_sizes[lead:]
+        triangle = sizes == 3
+        starts = mesh.face_offsets[lead:-1][triangle].astype(np.int64)
+        tail = [starts, starts + 1, starts + 2]
+        if not triangle.all():
+            tail = [np.concatenate([a, b]) for a, b in zip(tail, _fan_corners(mesh, rest[~triangle]))]
+        corners = [np.concatenate([c, cv.take(t, mode="clip")]) for c, t in zip(corners, tail)]
+    a, b, c = (corner.astype(np.intp) for corner in corners)
     return a, b, c
+
+
+def _leading_triangles(face_offsets: np.ndarray) -> int:
+    """How many faces from the first are triangles: face k's offset is 3k up to there, and beyond it more (no
+    face has fewer than 3 corners), so a bisection finds it without reading every offset."""
+    low, high = 0, len(face_offsets) - 1
+    while low < high:
+        middle = (low + high + 1) // 2
+        if face_offsets[middle] == 3 * middle:
+            low = middle
+        else:
+            high = middle - 1
+    return low
 
 
 def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -183,32 +201,53 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
 
     The same tetrahedra as `mass_properties` without the second moments and
     areas, computed coordinate by coordinate on contiguous arrays (gathering
-    whole (T, 3) rows is several times slower). A mesh without volume gets the
-    centre of its bounding box.
+    whole (T, 3) rows is several times slower), around the bounding box's centre
+    at unit size. The products are in the positions' own precision (Blender's
+    float32 halves the work) and the sums in float64; where the tetrahedra
+    cancel out (an open or flat mesh) a float32 mesh is summed again in float64.
+    A mesh without volume gets the centre of its bounding box.
     """
     if mesh.num_faces == 0:
         return 0.0, np.zeros(3)
-    axes = [mesh.positions[:, k].astype(np.float64) for k in range(3)]
-    lo = np.array([a.min() for a in axes])
-    hi = np.array([a.max() for a in axes])
+    positions = mesh.positions
+    columns = positions.T.copy()  # (3, V) rows: contiguous, in the positions' dtype
+    lo, hi = columns.min(axis=1).astype(np.float64), columns.max(axis=1).astype(np.float64)
     if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-        check_positions(mesh.positions)  # names the vertex
-    reference = 0.5 * lo + 0.5 * hi
-    half_extent = 0.5 * hi - 0.5 * lo
-    k = unit_exponent(half_extent)
-    for a, r in zip(axes, reference):
-        a -= r  # around the middle of the box, so meshes far from the origin keep their precision
-        if k:
-            np.ldexp(a, k, out=a)
+        check_positions(positions)  # names the vertex
+    # The reference is a value of the positions' dtype, so each coordinate's offset from it is exact or nearly.
+    reference = (0.5 * lo + 0.5 * hi).astype(positions.dtype).astype(np.float64)
+    half_extent = np.maximum(hi - reference, reference - lo)
+    k = unit_exponent(half_extent, always=True)  # float32 products of coordinates far from 1 would overflow
+    columns -= reference.astype(positions.dtype)[:, None]
+    np.ldexp(columns, k, out=columns)
     corners = fan_vertices(mesh)
-    # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
-    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = ([a.take(i, mode="clip") for i in corners] for a in axes)
-    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-    volume = float(det.sum()) / 6.0
+    volume, first, spread = _cone_sums(columns, corners)
+    if columns.dtype != np.float64 and abs(volume) < _CANCELLED * spread:
+        exact = np.ldexp(positions.T.astype(np.float64) - reference[:, None], k)
+        volume, first, _ = _cone_sums(exact, corners)
+    volume /= 6.0
     if abs(volume) <= 1e-12 * (2.0 * math.ldexp(float(half_extent.max()), k)) ** 3:
         return float(_scaled_back(volume, -3 * k, "volume")), reference
-    center = np.array([det @ (ax + bx + cx), det @ (ay + by + cy), det @ (az + bz + cz)]) / (24.0 * volume)
+    center = first / (24.0 * volume)
     return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference
+
+
+# Below this fraction of the tetrahedra's summed sizes, a float32 volume is summed again in float64.
+_CANCELLED = 1e-3
+
+
+def _cone_sums(columns: np.ndarray, corners: tuple[np.ndarray, ...]) -> tuple[float, np.ndarray, float]:
+    """Six times the signed volume, 24 times the first moment and the summed |6 V| of the tetrahedra from the
+    origin to the fan triangles, for coordinate rows `columns`; products in their dtype, sums in float64."""
+    # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
+    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = ([row.take(i, mode="clip") for i in corners] for row in columns)
+    # det(a, b, c) as a . ((b - a) x (c - a)): the edges are short, so float32 keeps each product's precision.
+    ux, uy, uz = bx - ax, by - ay, bz - az
+    wx, wy, wz = cx - ax, cy - ay, cz - az
+    det = ax * (uy * wz - uz * wy) + ay * (uz * wx - ux * wz) + az * (ux * wy - uy * wx)
+    f64 = np.float64
+    first = np.array([(det * (a + b + c)).sum(dtype=f64) for a, b, c in ((ax, bx, cx), (ay, by, cy), (az, bz, cz))])
+    return float(det.sum(dtype=f64)), first, float(np.abs(det).sum(dtype=f64))
 
 
 def column_ranges(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
