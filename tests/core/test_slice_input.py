@@ -590,6 +590,23 @@ def test_closed_mesh_with_a_zero_area_face_still_gives_closed_halves(x):
     assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(8.0, rel=1e-12)
 
 
+@pytest.mark.parametrize("wraps", [1, 40])
+def test_edges_whose_32_bit_keys_wrap_onto_each_other_are_distinct_and_a_repeat_among_them_is_refused(wraps):
+    """Edge keys `lower * vertex count + higher` are sorted wrapped to 32 bits: with 130,562 vertices, the
+    edges (i, 40000 + i) and (32896 + i, 39744 + i) wrap to one key (32896 * 130562 = 2**32 + 256), yet they
+    differ. A few such keys are looked at one by one, many by sorting the exact keys."""
+    count = 130_562
+    i = np.arange(wraps)
+    edges = np.concatenate([np.stack([i, 40000 + i], axis=1), np.stack([32896 + i, 39744 + i], axis=1), [[5, 7]]])
+    keys = (edges[:, 0] * count + edges[:, 1]) % 2**32
+    assert len(np.unique(keys)) == wraps + 1
+    no_faces = (np.zeros((count, 3)), np.zeros(0, np.int32), [0])
+    assert MeshData(*no_faces, edges, np.zeros(0, np.int32)).num_edges == 2 * wraps + 1
+    repeated = np.concatenate([edges, [[39744, 32896]]])
+    with pytest.raises(ValueError, match=f"edges {wraps} and {2 * wraps + 1} both join vertices 32896 and 39744"):
+        MeshData(*no_faces, repeated, np.zeros(0, np.int32))
+
+
 def test_two_edges_joining_the_same_vertices_or_a_vertex_to_itself_are_refused():
     mesh = cube()
     doubled = np.concatenate([mesh.edges, mesh.edges[[3]][:, ::-1]])

@@ -20,6 +20,8 @@ from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_key
 
 DOMAINS = ("POINT", "EDGE", "FACE", "CORNER")
 _COMPARED_STEPS = 4  # faces of up to 8 corners compare corners k steps apart; larger ones sort theirs
+_CORNER_BLOCK = 1 << 14  # corners whose edges are checked at once
+_MOST_WRAPS = 16  # wrapped edge keys that repeat, up to which their edges are found by comparing each key
 
 # Blender attribute data types by numpy kind and item width; used when a caller
 # does not name the type.
@@ -179,7 +181,7 @@ class MeshData:
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
         joined = np.concatenate([self.edges, edges])
-        _check_distinct_edges(joined, _ends_ordered(joined))
+        _check_distinct_edges(joined, _ends_ordered(joined), self.num_vertices)
         self.edges = joined
 
     def add_attribute(
@@ -268,7 +270,7 @@ class MeshData:
             if following_verts is None:
                 following_verts = self._following_verts()
             self._check_corner_edges(following_verts, ends)
-        _check_distinct_edges(self.edges, ends)
+        _check_distinct_edges(self.edges, ends, self.num_vertices)
 
     def _following_verts(self) -> np.ndarray:
         """Each corner's next corner's vertex (the face offsets checked); of triangles, each row rotated."""
@@ -282,12 +284,20 @@ class MeshData:
 
     def _check_corner_edges(self, end: np.ndarray, ends: np.ndarray) -> None:
         """Each corner's edge's lower and higher vertex (`ends`, `_ends_ordered`) against the corner's and the next
-        one's, both packed in an int64: one gather per corner."""
+        one's, both packed in an int64: one gather per corner, in blocks of corners whose pairs, indices and
+        gathered edges stay in the cache (a third faster than whole arrays at 783k corners)."""
         start = self.corner_verts  # indices checked when built
-        corner = np.empty((len(start), 2), np.int32)
-        np.minimum(start, end, out=corner[:, 0])
-        np.maximum(start, end, out=corner[:, 1])
-        if np.array_equal(_packed(ends).take(self.corner_edges), _packed(corner)):
+        packed_ends = _packed(ends)
+        corner = np.empty((min(len(start), _CORNER_BLOCK), 2), np.int32)
+        for first in range(0, len(start), _CORNER_BLOCK):
+            block = slice(first, first + _CORNER_BLOCK)
+            pairs = corner[: len(start[block])]
+            np.minimum(start[block], end[block], out=pairs[:, 0])
+            np.maximum(start[block], end[block], out=pairs[:, 1])
+            # numpy's take converts int32 indices to intp itself at about twice the cost of converting them first
+            if not np.array_equal(packed_ends.take(self.corner_edges[block].astype(np.intp)), _packed(pairs)):
+                break
+        else:
             return
         ends = self.edges.take(self.corner_edges, axis=0)
         a, b = ends[:, 0], ends[:, 1]
@@ -483,19 +493,36 @@ def _packed(pairs: np.ndarray) -> np.ndarray:
     return pairs.view(np.int64).reshape(-1)
 
 
-def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray) -> None:
+def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray, vertex_count: int) -> None:
     """No edge from a vertex to itself, and no two edges joining the same two vertices (`ends`: each edge's
-    lower and higher vertex, `_ends_ordered`)."""
+    lower and higher vertex, `_ends_ordered`; every vertex below `vertex_count`)."""
     loops = np.flatnonzero(ends[:, 0] == ends[:, 1])
     if loops.size:
         raise ValueError(f"edge {int(loops[0])} joins vertex {int(edges[loops[0], 0])} to itself")
-    keys = _packed(ends)
-    ordered = np.sort(keys)  # half the time of an argsort; which edges they are is looked up only on failure
-    if not (ordered[1:] == ordered[:-1]).any():
+    # lower * count + higher, wrapped to 32 bits: equal pairs have equal keys, and numpy sorts 32-bit keys in
+    # about half the time of 64-bit ones. A key that repeats is a repeated pair or, with more than 2**16
+    # vertices, a wrap (a few in a subdivided mesh, whose new vertices are numbered far from their neighbours):
+    # the edges with such keys are told apart by their exact 64-bit keys.
+    unsigned = ends.view(np.uint32)
+    wrapped = unsigned[:, 0] * np.uint32(vertex_count)
+    wrapped += unsigned[:, 1]
+    ordered = np.sort(wrapped)  # half the time of an argsort; which edges they are is looked up only on failure
+    repeats = np.unique(ordered[1:][ordered[1:] == ordered[:-1]])
+    if not repeats.size:
         return
-    order = np.argsort(keys, kind="stable")
-    repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
-    first, second = sorted(order[repeated[0] : repeated[0] + 2].tolist())
+    if repeats.size <= _MOST_WRAPS:
+        suspect = np.zeros(len(ends), dtype=bool)
+        for key in repeats:  # a few keys: one comparison each costs less than sorting the exact keys
+            suspect |= wrapped == key
+        suspects = np.flatnonzero(suspect)
+    else:
+        suspects = np.arange(len(ends))
+    keys = _packed(ends)[suspects]
+    local = np.argsort(keys, kind="stable")
+    repeated = np.flatnonzero(keys[local][1:] == keys[local][:-1])
+    if not repeated.size:
+        return
+    first, second = sorted(suspects[local[repeated[0] : repeated[0] + 2]].tolist())
     raise ValueError(
         f"edges {first} and {second} both join vertices {int(edges[first, 0])} and {int(edges[first, 1])}; "
         "each pair of vertices has at most one edge"
