@@ -1,6 +1,7 @@
 """Welding by position and connected components, on their own."""
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -66,3 +67,42 @@ def test_connected_labels_name_each_component_by_its_lowest_node():
     a, b = order, order + 1
     labels = connected_labels(n + 4, np.concatenate([a, [n, n + 1, n + 2]]), np.concatenate([b, [n + 1, n + 2, n]]))
     np.testing.assert_array_equal(labels, [0] * n + [n, n, n, n + 3])
+
+
+def _components_by_search(count, a, b):
+    """The lowest node of each node's component, by a plain graph search (the reference)."""
+    neighbours = [[] for _ in range(count)]
+    for x, y in zip(a.tolist(), b.tolist()):
+        neighbours[x].append(y)
+        neighbours[y].append(x)
+    label = [-1] * count
+    for start in range(count):  # in node order: each component is first reached at its lowest node
+        if label[start] < 0:
+            label[start], stack = start, [start]
+            while stack:
+                for other in neighbours[stack.pop()]:
+                    if label[other] < 0:
+                        label[other] = start
+                        stack.append(other)
+    return np.array(label)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_connected_labels_of_runs_of_consecutive_nodes_and_the_links_between_them(seed):
+    """Links i-(i+1) join runs by a running count, with gaps between runs; links between runs repeat (as
+    a ring's edges to the next ring do), leave one node for many in a row, come either way round, and some
+    link a node to itself."""
+    rng = np.random.default_rng(seed)
+    count = int(rng.integers(50, 400))
+    starts = rng.choice(count - 1, size=int(rng.integers(1, count // 2)), replace=False)
+    far_a = rng.integers(0, count, size=int(rng.integers(0, count // 3)))
+    far_b = np.where(rng.random(len(far_a)) < 0.1, far_a, rng.integers(0, count, size=len(far_a)))
+    hub = int(rng.integers(0, count))  # one node linked to many in a row: one run, many others
+    spokes = rng.integers(0, count, size=int(rng.integers(1, 20)))
+    a = np.concatenate([starts, np.repeat(far_a, 3), np.full(len(spokes), hub)])
+    b = np.concatenate([starts + 1, np.repeat(far_b, 3), spokes])
+    flip = rng.random(len(a)) < 0.5
+    a, b = np.where(flip, b, a), np.where(flip, a, b)
+    order = rng.permutation(len(a)) if seed % 2 else np.arange(len(a))
+    np.testing.assert_array_equal(connected_labels(count, a[order], b[order]), _components_by_search(count, a, b))
+    assert len(connected_labels(0, np.zeros(0, int), np.zeros(0, int))) == 0

@@ -62,13 +62,38 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
 def connected_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """For each of `count` nodes, the lowest node of its connected component, the links being `a[k]-b[k]`.
 
-    The higher root of each link is hooked onto the lower, then every node
-    jumps to its pointer's pointer until all point at roots; a few rounds join
-    any component.
+    Links between consecutive nodes join runs of them at once, by a running count: a mesh numbers its
+    vertices ring by ring or strip by strip, and a third of its edges are such links. The other links, as
+    links between runs, mostly repeat the one before them (a ring's edges to the next ring): those are
+    dropped, and the rest joined by `_hooked`. A 65k-vertex half of a UV sphere: 3.5-3.9 -> 1.8-2.0 ms.
     """
-    label = np.arange(count, dtype=np.int64)
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
+    if not count:
+        return np.zeros(0, dtype=np.int64)
+    step = a - b
+    consecutive = (step == 1) | (step == -1)
+    joined = np.zeros(count, dtype=bool)
+    joined[np.minimum(a[consecutive], b[consecutive])] = True  # node i is linked to i + 1
+    starts = np.ones(count, dtype=bool)
+    np.logical_not(joined[:-1], out=starts[1:])
+    run = np.cumsum(starts) - 1
+    first = np.flatnonzero(starts)  # each run's lowest node: runs are in node order, so lowest runs give lowest nodes
+    between = ~consecutive
+    ra, rb = run[a[between]], run[b[between]]
+    if len(ra) > 1:
+        changed = np.empty(len(ra), dtype=bool)
+        changed[0] = True
+        np.not_equal(ra[1:], ra[:-1], out=changed[1:])
+        changed[1:] |= rb[1:] != rb[:-1]
+        ra, rb = ra[changed], rb[changed]
+    return first[_hooked(len(first), ra, rb)][run]
+
+
+def _hooked(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`connected_labels` of int64 links: the higher root of each link is hooked onto the lower, then every
+    node jumps to its pointer's pointer until all point at roots; a few rounds join any component."""
+    label = np.arange(count, dtype=np.int64)
     while len(a):
         la, lb = label[a], label[b]
         differ = la != lb
