@@ -136,7 +136,8 @@ def split_parts(
         # Welding, joining and merging work on the parts by edges and their boxes: the vertices are renumbered
         # once, after all three.
         vertex_part = edge_parts.vertex_part
-        faces = np.bincount(vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]], minlength=len(edge_parts.lo))
+        face_edge_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+        faces = np.bincount(face_edge_part, minlength=len(edge_parts.lo))
         target, count = _numbered(edge_parts.welded)
         lo, hi, faces = _merged_boxes(target, count, edge_parts.lo, edge_parts.hi, faces)
         if join_overlapping:
@@ -144,8 +145,7 @@ def split_parts(
             lo, hi, faces = _merged_boxes(joined, count, lo, hi, faces)
             target = joined[target]
         merge, count = _numbered(_merge_slivers(lo, hi, faces, min_size))
-        vertex_part = merge[target][vertex_part]
-        face_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+        final = merge[target]  # per part by edges (most halves in parts end as one: nothing more to gather)
     if count <= 1:
         return [
             Part(
@@ -156,6 +156,7 @@ def split_parts(
                 np.arange(mesh.num_vertices),
             )
         ]
+    vertex_part, face_part = final[vertex_part], final[face_edge_part]
     edge_part = vertex_part[mesh.edges[:, 0]]
 
     # Sort every domain by part once; each part is then one slice of each array.
