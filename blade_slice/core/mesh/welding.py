@@ -8,6 +8,8 @@ keeps its split vertices.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .ragged import pair_keys
@@ -32,12 +34,13 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
         return np.arange(n, dtype=np.int64)
     projected = points @ _SWEEP
     order = np.argsort(projected)
-    ordered, along = np.take(points, order, axis=0), projected[order]
+    # Coordinates as columns: comparing rows with `all(axis=1)` or `max(axis=1)` is several times slower.
+    columns, along = [points[:, k].take(order) for k in range(3)], projected[order]
     # Exact duplicates sort next to each other: link each to the one before, then sweep one of each run.
-    same = (ordered[1:] == ordered[:-1]).all(axis=1)
+    same = functools.reduce(np.logical_and, [column[1:] == column[:-1] for column in columns])
     pairs_a, pairs_b = [order[:-1][same]], [order[1:][same]]
     runs = np.flatnonzero(np.concatenate([[True], ~same]))
-    order, ordered, along = order[runs], ordered[runs], along[runs]
+    order, along, columns = order[runs], along[runs], [column[runs] for column in columns]
     active = np.arange(len(order) - 1)
     lag = 1
     # A sweep direction spreads points by at most sqrt(3) times their coordinate gap.
@@ -47,7 +50,11 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
         active = active[along[active + lag] - along[active] <= reach]
         if not len(active):
             break
-        close = active[np.abs(ordered[active + lag] - ordered[active]).max(axis=1) <= tolerance]
+        ahead = active + lag
+        within = functools.reduce(
+            np.logical_and, [np.abs(column[ahead] - column[active]) <= tolerance for column in columns]
+        )
+        close = active[within]
         pairs_a.append(order[close])
         pairs_b.append(order[close + lag])
         lag += 1
