@@ -294,9 +294,10 @@ def build_fragments(
 def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:
     """The half moved so its centre of mass is at the origin (Blender spins a body about its origin)."""
     volume, center = volume_and_center(half)
+    offset = center.astype(half.positions.dtype)  # moved in the positions' own type: one pass, no float64 copy
     # trusted: the slicer built and checked this half; moving it changes no index
-    moved = replace(half, positions=(half.positions - center).astype(half.positions.dtype), trusted=True)
-    return moved, center, abs(volume)
+    moved = replace(half, positions=half.positions - offset, trusted=True)
+    return moved, offset.astype(np.float64), abs(volume)
 
 
 # -- launch --------------------------------------------------------------------

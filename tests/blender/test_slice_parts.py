@@ -8,7 +8,7 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402
 
 import blade_slice  # noqa: E402
-from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
+from blade_slice.core.mesh.mass import mass_properties, volume_and_center  # noqa: E402
 from blade_slice.core.mesh.parts import split_parts  # noqa: E402
 from blade_slice.cut.shatter import shatter_object  # noqa: E402
 from blade_slice.mesh.mesh_io import read_mesh  # noqa: E402
@@ -126,3 +126,23 @@ def test_shatter_counts_parts_as_pieces(scene):
 
         assert len(split_parts(data)) == 1, piece.name
     assert sum(world_volume_and_centre(piece)[0] for piece in pieces) == pytest.approx(7.0)
+
+
+def test_suzannes_float32_pieces_have_the_float64_volume_and_centre_up_to_float32_rounding(scene):
+    """Blender's float32 positions are summed from float32 products (`volume_and_center`): each piece of an
+    open, subdivided Suzanne cut through her eyes (her halves in parts) has the float64 tetrahedra's volume and
+    centre (`mass_properties`, about the same point) to float32 rounding, and its origin at that centre."""
+    bpy.ops.mesh.primitive_monkey_add()
+    suzanne = bpy.context.active_object
+    suzanne.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    pieces = blade_slice.slice_object(suzanne, (0.0, 0.0, 0.25), (0.3, -0.2, 1.0), physics=False)
+    assert len(pieces) >= 2
+    for piece in pieces:
+        data, _ = read_mesh(piece)
+        assert data.positions.dtype == np.float32
+        volume, centre = volume_and_center(data)
+        exact = mass_properties(data)
+        size = float(np.ptp(data.positions, axis=0).max())
+        assert volume == pytest.approx(exact.volume, rel=1e-6, abs=1e-6 * size**3)
+        np.testing.assert_allclose(centre, exact.center_of_mass, atol=1e-6 * size)
+        np.testing.assert_allclose(centre, 0.0, atol=1e-6 * size)  # recentred: its origin is its centre
