@@ -285,7 +285,7 @@ class MeshData:
     def _check_corner_edges(self, end: np.ndarray, ends: np.ndarray) -> None:
         """Each corner's edge's lower and higher vertex (`ends`, `_ends_ordered`) against the corner's and the next
         one's, both packed in an int64: one gather per corner, in blocks of corners whose pairs, indices and
-        gathered edges stay in the cache (a third faster than whole arrays at 783k corners)."""
+        gathered edges stay in the cache."""
         start = self.corner_verts  # indices checked when built
         packed_ends = _packed(ends)
         corner = np.empty((min(len(start), _CORNER_BLOCK), 2), np.int32)

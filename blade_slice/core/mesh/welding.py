@@ -72,7 +72,7 @@ def connected_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Links between consecutive nodes join runs of them at once, by a running count: a mesh numbers its
     vertices ring by ring or strip by strip, and a third of its edges are such links. The other links, as
     links between runs, mostly repeat the one before them (a ring's edges to the next ring): those are
-    dropped, and the rest joined by `_hooked`. A 65k-vertex half of a UV sphere: 3.5-3.9 -> 1.8-2.0 ms.
+    dropped, and the rest joined by `_hooked` (docs/speed.md has the figures).
     """
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
