@@ -590,11 +590,11 @@ def test_closed_mesh_with_a_zero_area_face_still_gives_closed_halves(x):
     assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(8.0, rel=1e-12)
 
 
-@pytest.mark.parametrize("wraps", [1, 40])
+@pytest.mark.parametrize("wraps", [1, 40, 3000])
 def test_edges_whose_32_bit_keys_wrap_onto_each_other_are_distinct_and_a_repeat_among_them_is_refused(wraps):
     """Edge keys `lower * vertex count + higher` are sorted wrapped to 32 bits: with 130,562 vertices, the
     edges (i, 40000 + i) and (32896 + i, 39744 + i) wrap to one key (32896 * 130562 = 2**32 + 256), yet they
-    differ. A few such keys are looked at one by one, many by sorting the exact keys."""
+    differ: the edges of repeated wrapped keys are told apart by their exact keys, however many there are."""
     count = 130_562
     i = np.arange(wraps)
     edges = np.concatenate([np.stack([i, 40000 + i], axis=1), np.stack([32896 + i, 39744 + i], axis=1), [[5, 7]]])

@@ -21,7 +21,6 @@ from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_key
 DOMAINS = ("POINT", "EDGE", "FACE", "CORNER")
 _COMPARED_STEPS = 4  # faces of up to 8 corners compare corners k steps apart; larger ones sort theirs
 _CORNER_BLOCK = 1 << 14  # corners whose edges are checked at once
-_MOST_WRAPS = 16  # wrapped edge keys that repeat, up to which their edges are found by comparing each key
 
 # Blender attribute data types by numpy kind and item width; used when a caller
 # does not name the type.
@@ -502,21 +501,18 @@ def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray, vertex_count: int
     # lower * count + higher, wrapped to 32 bits: equal pairs have equal keys, and numpy sorts 32-bit keys in
     # about half the time of 64-bit ones. A key that repeats is a repeated pair or, with more than 2**16
     # vertices, a wrap (a few in a subdivided mesh, whose new vertices are numbered far from their neighbours):
-    # the edges with such keys are told apart by their exact 64-bit keys.
+    # the edges whose key's low 16 bits are a repeated key's (those, and a few others) are told apart by their
+    # exact 64-bit keys.
     unsigned = ends.view(np.uint32)
     wrapped = unsigned[:, 0] * np.uint32(vertex_count)
     wrapped += unsigned[:, 1]
     ordered = np.sort(wrapped)  # half the time of an argsort; which edges they are is looked up only on failure
-    repeats = np.unique(ordered[1:][ordered[1:] == ordered[:-1]])
+    repeats = ordered[1:][ordered[1:] == ordered[:-1]]
     if not repeats.size:
         return
-    if repeats.size <= _MOST_WRAPS:
-        suspect = np.zeros(len(ends), dtype=bool)
-        for key in repeats:  # a few keys: one comparison each costs less than sorting the exact keys
-            suspect |= wrapped == key
-        suspects = np.flatnonzero(suspect)
-    else:
-        suspects = np.arange(len(ends))
+    low_bits = np.zeros(1 << 16, dtype=bool)  # a table read in the cache, whatever the number of repeats
+    low_bits[repeats & np.uint32(0xFFFF)] = True
+    suspects = np.flatnonzero(low_bits[wrapped & np.uint32(0xFFFF)])
     keys = _packed(ends)[suspects]
     local = np.argsort(keys, kind="stable")
     repeated = np.flatnonzero(keys[local][1:] == keys[local][:-1])
