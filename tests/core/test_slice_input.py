@@ -607,6 +607,30 @@ def test_edges_whose_32_bit_keys_wrap_onto_each_other_are_distinct_and_a_repeat_
         MeshData(*no_faces, repeated, np.zeros(0, np.int32))
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_a_repeated_edge_among_wrapped_keys_of_a_randomly_numbered_mesh_is_found_and_named(seed):
+    """A 131k-vertex grid numbered at random has edge keys that wrap onto each other in 32 bits; it is taken
+    as it is, and the same edges with one of them repeated (the wraps left in place) are refused, naming
+    the two edges as a plain search names them."""
+    rng = np.random.default_rng(seed)
+    grid = open_grid(362, 362)
+    renumber = rng.permutation(grid.num_vertices).astype(np.int32)
+    shuffled = MeshData(
+        grid.positions[np.argsort(renumber)],
+        renumber[grid.corner_verts],
+        grid.face_offsets,
+        renumber[grid.edges],
+        grid.corner_edges,
+    )
+    low, high = np.sort(shuffled.edges, axis=1).T.astype(np.int64)
+    assert len(np.unique((low * shuffled.num_vertices + high) % 2**32)) < shuffled.num_edges  # wraps
+    repeated = int(rng.integers(shuffled.num_edges))
+    edges = np.concatenate([shuffled.edges, shuffled.edges[[repeated]][:, ::-1]])
+    a, b = shuffled.edges[repeated]
+    with pytest.raises(ValueError, match=f"edges {repeated} and {shuffled.num_edges} both join vertices {a} and {b};"):
+        MeshData(shuffled.positions, shuffled.corner_verts, shuffled.face_offsets, edges, shuffled.corner_edges)
+
+
 def test_two_edges_joining_the_same_vertices_or_a_vertex_to_itself_are_refused():
     mesh = cube()
     doubled = np.concatenate([mesh.edges, mesh.edges[[3]][:, ::-1]])
