@@ -590,6 +590,47 @@ def test_closed_mesh_with_a_zero_area_face_still_gives_closed_halves(x):
     assert signed_volume(result.upper) + signed_volume(result.lower) == pytest.approx(8.0, rel=1e-12)
 
 
+@pytest.mark.parametrize("wraps", [1, 40, 3000])
+def test_edges_whose_32_bit_keys_wrap_onto_each_other_are_distinct_and_a_repeat_among_them_is_refused(wraps):
+    """Edge keys `lower * vertex count + higher` are sorted wrapped to 32 bits: with 130,562 vertices, the
+    edges (i, 40000 + i) and (32896 + i, 39744 + i) wrap to one key (32896 * 130562 = 2**32 + 256), yet they
+    differ: the edges of repeated wrapped keys are told apart by their exact keys, however many there are."""
+    count = 130_562
+    i = np.arange(wraps)
+    edges = np.concatenate([np.stack([i, 40000 + i], axis=1), np.stack([32896 + i, 39744 + i], axis=1), [[5, 7]]])
+    keys = (edges[:, 0] * count + edges[:, 1]) % 2**32
+    assert len(np.unique(keys)) == wraps + 1
+    no_faces = (np.zeros((count, 3)), np.zeros(0, np.int32), [0])
+    assert MeshData(*no_faces, edges, np.zeros(0, np.int32)).num_edges == 2 * wraps + 1
+    repeated = np.concatenate([edges, [[39744, 32896]]])
+    with pytest.raises(ValueError, match=f"edges {wraps} and {2 * wraps + 1} both join vertices 32896 and 39744"):
+        MeshData(*no_faces, repeated, np.zeros(0, np.int32))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_repeated_edge_among_wrapped_keys_of_a_randomly_numbered_mesh_is_found_and_named(seed):
+    """A 131k-vertex grid numbered at random has edge keys that wrap onto each other in 32 bits; it is taken
+    as it is, and the same edges with one of them repeated (the wraps left in place) are refused, naming
+    the two edges as a plain search names them."""
+    rng = np.random.default_rng(seed)
+    grid = open_grid(362, 362)
+    renumber = rng.permutation(grid.num_vertices).astype(np.int32)
+    shuffled = MeshData(
+        grid.positions[np.argsort(renumber)],
+        renumber[grid.corner_verts],
+        grid.face_offsets,
+        renumber[grid.edges],
+        grid.corner_edges,
+    )
+    low, high = np.sort(shuffled.edges, axis=1).T.astype(np.int64)
+    assert len(np.unique((low * shuffled.num_vertices + high) % 2**32)) < shuffled.num_edges  # wraps
+    repeated = int(rng.integers(shuffled.num_edges))
+    edges = np.concatenate([shuffled.edges, shuffled.edges[[repeated]][:, ::-1]])
+    a, b = shuffled.edges[repeated]
+    with pytest.raises(ValueError, match=f"edges {repeated} and {shuffled.num_edges} both join vertices {a} and {b};"):
+        MeshData(shuffled.positions, shuffled.corner_verts, shuffled.face_offsets, edges, shuffled.corner_edges)
+
+
 def test_two_edges_joining_the_same_vertices_or_a_vertex_to_itself_are_refused():
     mesh = cube()
     doubled = np.concatenate([mesh.edges, mesh.edges[[3]][:, ::-1]])
