@@ -11,7 +11,7 @@ marked uncuttable are never cut.
 from __future__ import annotations
 
 import uuid
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any, cast
 
 import bpy
@@ -112,90 +112,184 @@ def create_fragment(
     info: mesh_io.MeshInfo | None = None,
 ) -> bpy.types.Object:
     """A new object for one half, beside the source: its collections (or `collections`), its world placement,
-    and what the artist set on the source (see the module's docstring)."""
-    fragment = bpy.data.objects.new(mesh.name, mesh)
-    try:
-        for collection in collections or source.users_collection:
-            collection.objects.link(fragment)
-        _copy_object_level_materials(source, fragment)
-        _copy_custom_properties(source, fragment)
-        if source.data is not None:
-            _copy_custom_properties(source.data, mesh)
-        _copy_settings(source, fragment, _OBJECT_SETTINGS)
-        if source.hide_get():
-            fragment.hide_set(True)
-        if parented and source.parent is not None:
-            fragment.parent = source.parent
-            fragment.parent_type = source.parent_type
-            fragment.parent_bone = source.parent_bone
-        fragment.matrix_world = matrix_world
-        _record_lineage(source, fragment)
-        mesh_io.apply_vertex_groups(fragment, data, info)  # groups live on the object, so after it exists
-        if info is not None:
-            mesh_io.apply_shape_keys(fragment, data, info)  # after the groups: a key may use one
-            _copy_shape_key_animation(source, fragment)
-        for constraint in source.constraints:
-            fragment.constraints.copy(constraint)
-        if keeps_modifiers(info):
-            copy_modifiers(source, fragment)
-    except Exception:
-        remove_object(fragment)
-        raise
-    return fragment
+    and what the artist set on the source (see the module's docstring). `FragmentMaker` makes several."""
+    return FragmentMaker(source, parented, collections, info).make(mesh, data, matrix_world)
 
 
-def _copy_object_level_materials(source: bpy.types.Object, fragment: bpy.types.Object) -> None:
-    """Slots linked to the object (not the mesh) keep their link and material."""
-    for slot, new_slot in zip(source.material_slots, fragment.material_slots):
-        if slot.link == "OBJECT":
-            new_slot.link = "OBJECT"
-            new_slot.material = slot.material
+class FragmentMaker:
+    """Makes the fragments of one source (`make`), as `create_fragment` does each.
+
+    What they take over from the source is found once: its custom properties' keys, its object-level material
+    slots, its lineage, and the settings (`_OBJECT_SETTINGS`, registered properties) in which it differs from a
+    new object, compared on the first fragment and set as they are on the rest: every new object starts from the
+    same defaults, and the source does not change while its pieces are made.
+    """
+
+    def __init__(
+        self,
+        source: bpy.types.Object,
+        parented: bool,
+        collections: Sequence[bpy.types.Collection] | None = None,
+        info: mesh_io.MeshInfo | None = None,
+    ) -> None:
+        self.source = source
+        self.info = info
+        self.collections = list(collections or source.users_collection)
+        slots = enumerate(source.material_slots)
+        self.object_slots = [(index, slot.material) for index, slot in slots if slot.link == "OBJECT"]
+        self.object_keys = _custom_keys(source)
+        self.mesh_keys = _custom_keys(source.data) if source.data is not None else []
+        self.hidden = source.hide_get()
+        self.parent = source.parent if parented else None
+        self.constraints = list(source.constraints)
+        self.modifiers = keeps_modifiers(info)
+        source_id = lineage_id(source)
+        self.lineage = {
+            ROOT_KEY: source.get(ROOT_KEY, source.name),
+            SOURCE_KEY: source.name,
+            CUTS_KEY: int(source.get(CUTS_KEY) or 0) + 1,
+            ROOT_ID_KEY: source.get(ROOT_ID_KEY, source_id),
+            SOURCE_ID_KEY: source_id,
+        }
+        # What the first fragment took of each kind of setting, found by comparing: the rest take the same.
+        self._found: dict[str, list[_Setting]] = {}
+
+    def make(self, mesh: bpy.types.Mesh, data: MeshData, matrix_world: Matrix) -> bpy.types.Object:
+        """A new object using `mesh` (written from `data`), placed at `matrix_world`; removed again if it fails."""
+        source, info = self.source, self.info
+        fragment = bpy.data.objects.new(mesh.name, mesh)
+        try:
+            for collection in self.collections:
+                collection.objects.link(fragment)
+            slots = fragment.material_slots
+            for index, material in self.object_slots:  # slots linked to the object keep their link and material
+                if index < len(slots):
+                    slots[index].link = "OBJECT"
+                    slots[index].material = material
+            _copy_custom_values(source, fragment, self.object_keys)
+            self._take("object registered", source, fragment, _differing_registered)
+            if source.data is not None:
+                _copy_custom_values(source.data, mesh, self.mesh_keys)
+                self._take("mesh registered", source.data, mesh, _differing_registered)
+            self._take("object", source, fragment, _differing_object_settings)
+            if self.hidden:
+                fragment.hide_set(True)
+            if self.parent is not None:
+                fragment.parent = self.parent
+                fragment.parent_type = source.parent_type
+                fragment.parent_bone = source.parent_bone
+            fragment.matrix_world = matrix_world
+            for key, value in self.lineage.items():
+                fragment[key] = value
+            fragment[ID_KEY] = uuid.uuid4().hex
+            mesh_io.apply_vertex_groups(fragment, data, info)  # groups live on the object, so after it exists
+            if info is not None and info.shape_keys:
+                mesh_io.apply_shape_keys(fragment, data, info)  # after the groups: a key may use one
+                _copy_shape_key_animation(source, fragment)
+            for constraint in self.constraints:
+                fragment.constraints.copy(constraint)
+            if self.modifiers:
+                copy_modifiers(source, fragment)
+        except Exception:
+            remove_object(fragment)
+            raise
+        return fragment
+
+    def _take(
+        self,
+        kind: str,
+        source: bpy.types.bpy_struct,
+        target: bpy.types.bpy_struct,
+        find: Callable[[bpy.types.bpy_struct, bpy.types.bpy_struct], list[_Setting]],
+    ) -> None:
+        """The settings of `kind` on `target`: those the first fragment took, or, on the first, those `find`
+        finds (and sets)."""
+        found = self._found.get(kind)
+        if found is None:
+            self._found[kind] = find(source, target)
+            return
+        for path, name, value in found:
+            owner = target
+            for group in path:
+                owner = getattr(owner, group)
+            setattr(owner, name, value)
 
 
-def _copy_custom_properties(source: bpy.types.ID, target: bpy.types.ID) -> None:
-    """Every custom property but the lineage, with its UI data (range, description, subtype), and the
-    properties add-ons register (Cycles' object settings and the like)."""
+# A setting to take: the path of property groups to it, its name, its value.
+_Setting = tuple[tuple[str, ...], str, Any]
+
+
+def _custom_keys(source: bpy.types.ID) -> list[str]:
+    """The custom properties a fragment takes: all but the lineage and the registered ones (4.2 lists set
+    registered properties as custom ones)."""
     registered = source.bl_rna.properties
-    for key in cast(Iterable[str], source.keys()):  # 4.2's API types say keys() returns None
-        if key in LINEAGE_KEYS or key in registered:  # 4.2 lists set registered properties as custom ones
-            continue
+    keys = cast(Iterable[str], source.keys())  # 4.2's API types say keys() returns None
+    return [key for key in keys if key not in LINEAGE_KEYS and key not in registered]
+
+
+def _copy_custom_values(source: bpy.types.ID, target: bpy.types.ID, keys: Iterable[str]) -> None:
+    """The custom properties `keys` with their UI data (range, description, subtype)."""
+    for key in keys:
         value = target[key] = source[key]
         if isinstance(value, (int, float, str)) or hasattr(value, "to_list"):
             # fake-bpy-module types id_properties_ui as returning None; it returns an IDPropertyUIManager.
             ui = cast(Any, target.id_properties_ui(key))
             ui.update_from(source.id_properties_ui(key))
-    _copy_registered_properties(source, target)
 
 
-def _copy_registered_properties(source: bpy.types.bpy_struct, target: bpy.types.bpy_struct) -> None:
-    """Properties defined with `bpy.props`, field by field into property groups; collections are left out."""
-    for prop in source.bl_rna.properties:
+def _differing_registered(
+    source: bpy.types.bpy_struct, target: bpy.types.bpy_struct, path: tuple[str, ...] = ()
+) -> list[_Setting]:
+    """Properties defined with `bpy.props` in which `target` differs from `source`, field by field into property
+    groups (collections are left out), each set on `target` as it is found."""
+    found: list[_Setting] = []
+    same_type = type(source) is type(target)
+    for name, is_group in _registered_fields(source):
         # A text's curve and its fragments' meshes differ in what is registered on them.
-        if not prop.is_runtime or prop.type == "COLLECTION" or prop.identifier not in target.bl_rna.properties:
+        if not same_type and name not in target.bl_rna.properties:
             continue
-        if prop.type == "POINTER" and prop.is_readonly:  # a property group
-            _copy_registered_properties(getattr(source, prop.identifier), getattr(target, prop.identifier))
-        elif not prop.is_readonly:
-            _copy_settings(source, target, (prop.identifier,))
+        if is_group:
+            found += _differing_registered(getattr(source, name), getattr(target, name), (*path, name))
+        else:
+            found += _differing(source, target, (name,), path)
+    return found
 
 
-def _copy_settings(source: bpy.types.bpy_struct, target: bpy.types.bpy_struct, names: Iterable[str]) -> None:
-    """Each setting of `names` from `source` on `target`, where they differ: setting one runs its update
-    (a new object has the defaults, which most sources keep)."""
+# The registered fields of each struct type, under its properties' names: registering a property changes them.
+_REGISTERED_FIELDS: dict[tuple[type, tuple[str, ...]], list[tuple[str, bool]]] = {}
+
+
+def _registered_fields(struct: bpy.types.bpy_struct) -> list[tuple[str, bool]]:
+    """(name, is a property group) of each writable property of `struct` defined with `bpy.props`, but
+    collections. Looking at each of an object's 140 properties costs about 40 us, their names 15."""
+    properties = struct.bl_rna.properties
+    key = (type(struct), tuple(properties.keys()))
+    fields = _REGISTERED_FIELDS.get(key)
+    if fields is None:
+        fields = _REGISTERED_FIELDS[key] = [
+            (prop.identifier, prop.type == "POINTER" and prop.is_readonly)
+            for prop in properties
+            if prop.is_runtime and prop.type != "COLLECTION" and (not prop.is_readonly or prop.type == "POINTER")
+        ]
+    return fields
+
+
+def _differing_object_settings(source: bpy.types.bpy_struct, target: bpy.types.bpy_struct) -> list[_Setting]:
+    return _differing(source, target, _OBJECT_SETTINGS)
+
+
+def _differing(
+    source: bpy.types.bpy_struct, target: bpy.types.bpy_struct, names: Iterable[str], path: tuple[str, ...] = ()
+) -> list[_Setting]:
+    """Each setting of `names` that differs between `source` and `target`, set on `target` as it is found: setting
+    one runs its update (a new object has the defaults, which most sources keep)."""
+    found: list[_Setting] = []
     for name in names:
         value = getattr(source, name)
         if value != getattr(target, name):
             setattr(target, name, value)
-
-
-def _record_lineage(source: bpy.types.Object, fragment: bpy.types.Object) -> None:
-    source_id = lineage_id(source)
-    fragment[ROOT_KEY] = source.get(ROOT_KEY, source.name)
-    fragment[SOURCE_KEY] = source.name
-    fragment[CUTS_KEY] = int(source.get(CUTS_KEY) or 0) + 1
-    fragment[ID_KEY] = uuid.uuid4().hex
-    fragment[ROOT_ID_KEY] = source.get(ROOT_ID_KEY, source_id)
-    fragment[SOURCE_ID_KEY] = source_id
+            found.append((path, name, value))
+    return found
 
 
 def lineage_id(obj: bpy.types.Object) -> str:

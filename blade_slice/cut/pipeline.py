@@ -268,22 +268,15 @@ def build_fragments(
     again.
     """
     made: list[tuple[bpy.types.Object, float]] = []
+    maker = fragments.FragmentMaker(source, parented, collections, info)
+    name = fragments.fragment_name(source)
     try:
         for data, cap_faces, cap_edges in parts:
             centered, center, volume = _recentered(data)
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
-            mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
-            fragment = fragments.create_fragment(
-                source,
-                mesh,
-                centered,
-                Matrix((matrix @ translation(center)).tolist()),
-                parented=parented,
-                collections=collections,
-                info=info,
-            )
-            made.append((fragment, volume))
+            mesh = mesh_io.write_mesh(centered, name, info, cap_faces, cap_edges, checked=True)
+            made.append((maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist())), volume))
     except Exception:
         for fragment, _ in made:
             fragments.remove_object(fragment)

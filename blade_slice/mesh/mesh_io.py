@@ -428,26 +428,33 @@ def write_mesh(
     info: MeshInfo | None = None,
     cap_faces: np.ndarray | None = None,
     cap_edges: np.ndarray | None = None,
+    *,
+    checked: bool = False,
 ) -> bpy.types.Mesh:
     """A new mesh datablock holding `data`. Vertex groups need an object: see
     `apply_vertex_groups`. `cap_faces` are shaded flat (and, with custom normals,
-    get their face normal); `cap_edges` are marked sharp and as UV seams."""
-    data.validate()
+    get their face normal); `cap_edges` are marked sharp and as UV seams.
+    `checked`: `data` is known valid (a core cut's result) and is not validated again."""
+    if not checked:
+        data.validate()
     cap_faces = _checked_indices(cap_faces, data.num_faces, "cap face")
     cap_edges = _checked_indices(cap_edges, data.num_edges, "cap edge")
     _check_attributes(data)
+    marks = _marks(data, cap_faces, cap_edges)
     mesh = bpy.data.meshes.new(name)
     try:
         _write_topology(mesh, data)
         for attr_name, attr in data.attributes.items():
             if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(_OBJECT_LEVEL_PREFIXES):
-                created = mesh.attributes.new(attr_name, cast(Any, attr.data_type), cast(Any, attr.domain))
-                if created.name != attr_name:  # Blender renames instead of replacing
-                    raise ValueError(f"attribute name {attr_name!r} is taken by Blender's own {attr_name!r}")
-                write_attribute(created, attr.data)
-        _mark(mesh, "sharp_face", "FACE", cap_faces)
-        _mark(mesh, "sharp_edge", "EDGE", cap_edges)
-        _mark(mesh, compat.seam_attribute_name(), "EDGE", cap_edges)
+                values = attr.data
+                if attr_name in marks:
+                    values = values.copy()
+                    values[marks.pop(attr_name)[1]] = True
+                _new_attribute(mesh, attr_name, attr.domain, attr.data_type, values)
+        for mark_name, (domain, indices) in marks.items():
+            flags = np.zeros(data.domain_size(domain), np.bool_)
+            flags[indices] = True
+            _new_attribute(mesh, mark_name, domain, "BOOLEAN", flags)
         mesh.update()
         if CORNER_NORMAL_ATTRIBUTE in data.attributes:
             _set_custom_normals(mesh, data, cap_faces)
@@ -515,17 +522,33 @@ def _checked_indices(indices: ArrayLike | None, count: int, what: str) -> np.nda
     return checked
 
 
-def _mark(mesh: bpy.types.Mesh, name: str, domain: str, indices: np.ndarray) -> None:
-    """Set the boolean attribute `name` True at `indices`, creating it if needed.
-    (Through the attribute: `MeshEdge.use_seam` and the like cost 0.1-0.4 s per 260k faces.)"""
-    if not indices.size:
-        return
-    attribute = mesh.attributes.get(name) or mesh.attributes.new(name, "BOOLEAN", cast(Any, domain))
-    if (attribute.domain, attribute.data_type) != (domain, "BOOLEAN"):
-        raise ValueError(f"attribute {name!r} must be a {domain} BOOLEAN, got {attribute.domain} {attribute.data_type}")
-    flags = read_attribute(attribute)
-    flags[indices] = True
-    write_attribute(attribute, flags)
+def _marks(data: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray) -> dict[str, tuple[str, np.ndarray]]:
+    """The boolean attributes set True at the caps, as name: (domain, indices), for those with indices; ValueError
+    for one that `data` has with another domain or type. (Through attributes: `MeshEdge.use_seam` and the like cost
+    0.1-0.4 s per 260k faces.)"""
+    marks = {
+        name: (domain, indices)
+        for name, domain, indices in (
+            ("sharp_face", "FACE", cap_faces),
+            ("sharp_edge", "EDGE", cap_edges),
+            (compat.seam_attribute_name(), "EDGE", cap_edges),
+        )
+        if indices.size
+    }
+    for name, (domain, _) in marks.items():
+        attribute = data.attributes.get(name)
+        if attribute is not None and (attribute.domain, attribute.data_type) != (domain, "BOOLEAN"):
+            raise ValueError(
+                f"attribute {name!r} must be a {domain} BOOLEAN, got {attribute.domain} {attribute.data_type}"
+            )
+    return marks
+
+
+def _new_attribute(mesh: bpy.types.Mesh, name: str, domain: str, data_type: str, values: np.ndarray) -> None:
+    created = mesh.attributes.new(name, cast(Any, data_type), cast(Any, domain))
+    if created.name != name:  # Blender renames instead of replacing
+        raise ValueError(f"attribute name {name!r} is taken by Blender's own {name!r}")
+    write_attribute(created, values)
 
 
 def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.ndarray) -> None:
@@ -601,6 +624,8 @@ def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | 
         raise ValueError(f"object {obj.name!r} does not hold a mesh with the {data.num_vertices} vertices of the data")
     if obj.vertex_groups:
         raise ValueError(f"object {obj.name!r} already has vertex groups")
+    if not groups:
+        return
     mesh = mesh_of(obj)
     with bpy.context.temp_override(object=obj, active_object=obj):
         for group_name, attr in groups:
