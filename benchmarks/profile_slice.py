@@ -32,7 +32,8 @@ import blade_slice  # noqa: E402
 from benchmarks import slice_scenes  # noqa: E402
 from blade_slice.cut import fragments  # noqa: E402
 
-# (module in the package, attribute, stage name): each is timed where the pipeline looks it up.
+# (module in the package, attribute, stage name): each is timed where the pipeline looks it up. An attribute may
+# be a class's method ("Class.method"), and "a|b" names what the stage was called in older revisions.
 STAGES = (
     ("cut.pipeline", "read_mesh_to_cut", "read"),
     ("cut.slicing", "slice_mesh", "core cut"),
@@ -41,7 +42,7 @@ STAGES = (
     ("cut.pipeline", "_recentered", "  recentre"),
     ("cut.pipeline", "solid_volume", "  volume"),
     ("mesh.mesh_io", "write_mesh", "  write mesh"),
-    ("cut.fragments", "create_fragment", "  create object"),
+    ("cut.fragments", "FragmentMaker.make|create_fragment", "  create object"),
     ("cut.pipeline", "ready_for_physics", "physics: ready"),
     ("cut.pipeline", "piece_bodies", "physics: bodies"),
     ("physics.handoff", "launch_pieces", "physics: launch"),
@@ -53,8 +54,7 @@ TOTAL = "whole cut"
 
 @contextlib.contextmanager
 def timed_stages(package: ModuleType, totals: dict):
-    modules = [importlib.import_module(f"{package.__name__}.{module}") for module, _, _ in STAGES]
-    originals = [getattr(module, name) for module, (_, name, _) in zip(modules, STAGES)]
+    found = [_where(package, module, names) for module, names, _ in STAGES]
 
     def wrap(fn, stage):
         def timed(*args, **kwargs):
@@ -66,13 +66,28 @@ def timed_stages(package: ModuleType, totals: dict):
 
         return timed
 
-    for module, (_, name, stage), fn in zip(modules, STAGES, originals):
-        setattr(module, name, wrap(fn, stage))
+    originals = [getattr(owner, name) if owner is not None else None for owner, name in found]
+    for (owner, name), fn, (_, _, stage) in zip(found, originals, STAGES):
+        if owner is not None:
+            setattr(owner, name, wrap(fn, stage))
     try:
         yield
     finally:
-        for module, (_, name, _), fn in zip(modules, STAGES, originals):
-            setattr(module, name, fn)
+        for (owner, name), fn in zip(found, originals):
+            if owner is not None:
+                setattr(owner, name, fn)
+
+
+def _where(package: ModuleType, module: str, names: str) -> tuple[object | None, str]:
+    """The object that holds the first of `names` ("a|b") the package has, and its attribute name."""
+    for path in names.split("|"):
+        owner: object = importlib.import_module(f"{package.__name__}.{module}")
+        *outer, name = path.split(".")
+        for part in outer:
+            owner = getattr(owner, part, None)
+        if owner is not None and hasattr(owner, name):
+            return owner, name
+    return None, names
 
 
 def breakdowns(cuts: dict[str, tuple[ModuleType, Callable[[], float]]], repeat: int) -> dict[str, dict[str, float]]:
