@@ -28,6 +28,7 @@ from mathutils import Matrix
 from ..core import MeshData
 from ..core.mesh.convex import solid_volume
 from ..core.mesh.mass import extent, volume_and_center
+from ..core.mesh.mesh_data import check_positions
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
 from ..mesh import mesh_io
@@ -52,7 +53,8 @@ CorePiece = tuple[MeshData, np.ndarray, np.ndarray]
 
 @dataclass(frozen=True)
 class Source:
-    """An object checked and read for cutting: its mesh as core arrays, where it stands, its material slots."""
+    """An object checked and read for cutting: its mesh as core arrays (valid: `read_mesh_to_cut`), where it stands,
+    its material slots."""
 
     obj: bpy.types.Object
     data: MeshData
@@ -124,9 +126,13 @@ def read_mesh_to_cut(
     obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool
 ) -> tuple[MeshData, mesh_io.MeshInfo]:
     """`mesh_io.read_mesh`, with a mesh the core refuses (a face that uses a vertex twice, two edges between the
-    same vertices: what Blender's own validate would change) reported as a SliceError naming the object."""
+    same vertices: what Blender's own validate would change; a position not finite) reported as a SliceError naming
+    the object. What it gives passed every check of `MeshData.validate`, so a cut need not check it again."""
     with errors_named(obj.name, " (Mesh.validate() repairs it)"):
-        return mesh_io.read_mesh(obj, depsgraph, evaluated=evaluated)
+        data, info = mesh_io.read_mesh(obj, depsgraph, evaluated=evaluated)
+    with errors_named(obj.name):
+        check_positions(data.positions)  # the one check of `validate` that building the MeshData leaves out
+    return data, info
 
 
 def cap_material_of(options: SliceOptions) -> bpy.types.Material | None:

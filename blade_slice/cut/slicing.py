@@ -117,7 +117,7 @@ def cut_object(
     obj = source.obj
     with errors_named(obj.name):
         local_co, local_no = plane_to_local(source.matrix, point, normal)
-        result = slice_mesh(source.data, local_co, local_no, **source.core_options(options))
+        result = slice_mesh(source.data, local_co, local_no, checked=True, **source.core_options(options))
     if result.missed:
         return None
 

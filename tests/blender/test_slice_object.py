@@ -549,6 +549,16 @@ def test_a_bad_plane_is_a_clear_error_and_makes_nothing(plane_co, plane_no, add_
     assert datablocks() == before
 
 
+def test_a_mesh_with_a_position_not_finite_is_refused_by_name_and_makes_nothing(add_primitive):
+    # The mesh is checked once, where it is read: the cut does not check it again.
+    obj = add_primitive("cube")
+    obj.data.vertices[3].co.x = math.nan
+    before = datablocks()
+    with pytest.raises(blade_slice.SliceError, match=rf"{obj.name}: vertex 3 has a NaN or infinite position"):
+        blade_slice.slice_object(obj, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), physics=False)
+    assert datablocks() == before
+
+
 def test_a_failure_half_way_leaves_nothing_made(add_primitive, monkeypatch):
     obj = add_primitive("cube")
     # Reading vertex groups updates the depsgraph, so the view layer has seen the first half.
