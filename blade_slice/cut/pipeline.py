@@ -79,21 +79,34 @@ class Source:
         }
 
 
+@dataclass(frozen=True)
+class Stroke:
+    """What the cuts of one stroke (several objects cut at one frame, `ui.operators.cut_objects`) share, found once
+    before the first: the context's depsgraph, evaluated (the cuts move no other object, and each cut would evaluate
+    the last one's new objects), and the collections marked uncuttable (`fragments.protected_collections`)."""
+
+    depsgraph: bpy.types.Depsgraph
+    protected: dict[bpy.types.Collection, bpy.types.Collection]
+
+    @classmethod
+    def begin(cls, context: bpy.types.Context) -> Stroke:
+        return cls(context.evaluated_depsgraph_get(), fragments.protected_collections())
+
+
 def prepare(
     obj: bpy.types.Object | None,
     context: bpy.types.Context,
     options: SliceOptions,
-    depsgraph: bpy.types.Depsgraph | None = None,
+    stroke: Stroke | None = None,
 ) -> Source:
     """Check that `obj` can be cut and read it; SliceError naming why not. Changes nothing in the scene.
 
-    `depsgraph` is the context's, evaluated already (a stroke evaluates it once for all its cuts); without it,
-    it is evaluated now, so that a script that has just moved `obj` cuts it where it stands."""
-    obj = check_sliceable(obj)
+    Without a `stroke` the depsgraph is evaluated now, so that a script that has just moved `obj` cuts it where it
+    stands."""
+    obj = check_sliceable(obj, stroke.protected if stroke is not None else None)
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    if depsgraph is None:
-        depsgraph = context.evaluated_depsgraph_get()
+    depsgraph = stroke.depsgraph if stroke is not None else context.evaluated_depsgraph_get()
     data, info = read_mesh_to_cut(obj, depsgraph, options.use_evaluated)
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
@@ -108,15 +121,17 @@ def scene_of(context: bpy.types.Context) -> bpy.types.Scene:
     return context.scene
 
 
-def check_sliceable(obj: bpy.types.Object | None) -> bpy.types.Object:
-    """`obj`, if it can be cut; else SliceError naming why not."""
+def check_sliceable(
+    obj: bpy.types.Object | None, protected: dict[bpy.types.Collection, bpy.types.Collection] | None = None
+) -> bpy.types.Object:
+    """`obj`, if it can be cut; else SliceError naming why not (`protected`: as `fragments.uncuttable_reason`)."""
     if obj is None:
         raise SliceError("no object given")
     if obj.type not in mesh_io.MESH_LIKE_TYPES:
         raise SliceError(f"{obj.name} is {mesh_io.type_phrase(obj)}, which has no mesh to cut")
     if obj.library is not None:
         raise SliceError(f"{obj.name} is linked from a library and cannot be changed")
-    reason = fragments.uncuttable_reason(obj)
+    reason = fragments.uncuttable_reason(obj, protected)
     if reason:
         raise SliceError(reason)
     return obj
@@ -140,6 +155,15 @@ def cap_material_of(options: SliceOptions) -> bpy.types.Material | None:
     material = options.cap_material
     assert not isinstance(material, str)  # SliceOptions.__post_init__ looked it up
     return material
+
+
+def with_shared_cap_material(options: SliceOptions) -> SliceOptions:
+    """`options`, with the shared cap material in it when they chose that one and it exists: the cuts of a stroke
+    then do not each look for it among every material (70 us a look in a file of 300)."""
+    if options.cap_material is not None:
+        return options
+    material = existing_cap_material()
+    return options if material is None else replace(options, cap_material=material)
 
 
 def projected_uv_maps(obj: bpy.types.Object, data: MeshData, choice: str | Sequence[str]) -> list[str] | None:

@@ -100,20 +100,20 @@ def cut_object(
     *,
     context: bpy.types.Context | None = None,
     motion: Motion | None = None,
-    depsgraph: bpy.types.Depsgraph | None = None,
+    stroke: pipeline.Stroke | None = None,
 ) -> Pieces | None:
     """`slice_object` with its options as a `SliceOptions`.
 
     For cutting several objects at one frame (a blade stroke): `motion` is the
     source's motion found beforehand (`handoff.source_motions`, after
-    `ready_for_physics`), `depsgraph` the context's, evaluated once before the
-    first cut (the cuts move no other object); given it, the cut leaves the
-    view layer's update after removing the source to the stroke's end.
+    `ready_for_physics`), `stroke` what the cuts share (`pipeline.Stroke`);
+    given it, the cut leaves the view layer's update after removing the source
+    to the stroke's end.
     """
     context = context or bpy.context
     point, normal = _checked_plane(plane_co, plane_no)
     scene = pipeline.scene_of(context)
-    source = pipeline.prepare(obj, context, options, depsgraph)
+    source = pipeline.prepare(obj, context, options, stroke)
     obj = source.obj
     with errors_named(obj.name):
         local_co, local_no = plane_to_local(source.matrix, point, normal)
@@ -148,9 +148,7 @@ def cut_object(
 
     pieces = Pieces(made.objects, sides, result.open_chains, made.dropped, note)
     source_name = obj.name  # a cut without physics removes the source
-    pipeline.retire(
-        source, made.objects, options, context, launched=options.physics, update_view_layer=depsgraph is None
-    )
+    pipeline.retire(source, made.objects, options, context, launched=options.physics, update_view_layer=stroke is None)
     events.notify_slice(source_name, pieces.upper, pieces.lower, point.tolist(), normal.tolist())
     return pieces
 

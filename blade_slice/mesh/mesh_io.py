@@ -614,18 +614,18 @@ def _apply_mesh_info(mesh: bpy.types.Mesh, info: MeshInfo) -> None:
 
 def apply_vertex_groups(obj: bpy.types.Object, data: MeshData, info: MeshInfo | None = None) -> None:
     """Create on `obj` (a new object using the mesh written from `data`) one vertex
-    group per `VERTEX_GROUP_PREFIX` attribute of `data`, in order."""
+    group per `VERTEX_GROUP_PREFIX` attribute of `data`, in order (none: nothing to do)."""
     groups = [
         (attr_name[len(VERTEX_GROUP_PREFIX) :], attr)
         for attr_name, attr in data.attributes.items()
         if attr_name.startswith(VERTEX_GROUP_PREFIX)
     ]
+    if not groups:
+        return
     if obj.type != "MESH" or len(mesh_of(obj).vertices) != data.num_vertices:
         raise ValueError(f"object {obj.name!r} does not hold a mesh with the {data.num_vertices} vertices of the data")
     if obj.vertex_groups:
         raise ValueError(f"object {obj.name!r} already has vertex groups")
-    if not groups:
-        return
     mesh = mesh_of(obj)
     with bpy.context.temp_override(object=obj, active_object=obj):
         for group_name, attr in groups:

@@ -180,14 +180,13 @@ def cut_objects(
             report({"WARNING"}, f"Skipped every object: {error}")
             return []
         motions = list(handoff.source_motions(objects, scene))
-    depsgraph = context.evaluated_depsgraph_get()  # once: each cut would evaluate the last one's new objects
+    stroke = pipeline.Stroke.begin(context)
     try:
         for obj, motion in zip(objects, motions):
             name = obj.name  # a cut without physics removes the source
+            options = pipeline.with_shared_cap_material(options)  # found once it exists (the first cut may make it)
             try:
-                pieces = cut_object(
-                    obj, plane_co, plane_no, options, context=context, motion=motion, depsgraph=depsgraph
-                )
+                pieces = cut_object(obj, plane_co, plane_no, options, context=context, motion=motion, stroke=stroke)
             except SliceError as error:
                 failed.append(str(error))
                 continue
@@ -209,7 +208,7 @@ def cut_objects(
                 notes.add(pieces.note)
     finally:
         if cut and not options.physics and not options.keep_source and context.view_layer is not None:
-            context.view_layer.update()  # once for the sources the cuts removed (`cut_object` with a depsgraph)
+            context.view_layer.update()  # once for the sources the cuts removed (`cut_object` in a stroke)
     for note in sorted(notes):
         report({"INFO"}, f"Note: {note}")
     for message in failed:
