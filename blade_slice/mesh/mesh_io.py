@@ -434,12 +434,13 @@ def write_mesh(
     """A new mesh datablock holding `data`. Vertex groups need an object: see
     `apply_vertex_groups`. `cap_faces` are shaded flat (and, with custom normals,
     get their face normal); `cap_edges` are marked sharp and as UV seams.
-    `checked`: `data` is known valid (a core cut's result) and is not validated again."""
+    `checked`: `data` and the caps are a core cut's result, of a mesh `read_mesh` gave: valid, and with attributes
+    it can write; they are not checked again."""
+    cap_faces = _checked_indices(cap_faces, data.num_faces, "cap face", checked)
+    cap_edges = _checked_indices(cap_edges, data.num_edges, "cap edge", checked)
     if not checked:
         data.validate()
-    cap_faces = _checked_indices(cap_faces, data.num_faces, "cap face")
-    cap_edges = _checked_indices(cap_edges, data.num_edges, "cap edge")
-    _check_attributes(data)
+        _check_attributes(data)
     marks = _marks(data, cap_faces, cap_edges)
     mesh = bpy.data.meshes.new(name)
     try:
@@ -514,9 +515,9 @@ def _check_attributes(data: MeshData) -> None:
             )
 
 
-def _checked_indices(indices: ArrayLike | None, count: int, what: str) -> np.ndarray:
+def _checked_indices(indices: ArrayLike | None, count: int, what: str, known_valid: bool = False) -> np.ndarray:
     checked = np.asarray(indices if indices is not None else (), dtype=np.int64).reshape(-1)
-    if checked.size and (checked.min() < 0 or checked.max() >= count):
+    if not known_valid and checked.size and (checked.min() < 0 or checked.max() >= count):
         bad = int(checked[(checked < 0) | (checked >= count)][0])
         raise ValueError(f"{what} index {bad} is outside 0..{count - 1}")
     return checked
