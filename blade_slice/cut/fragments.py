@@ -137,8 +137,9 @@ class FragmentMaker:
         self.collections = list(collections or source.users_collection)
         slots = enumerate(source.material_slots)
         self.object_slots = [(index, slot.material) for index, slot in slots if slot.link == "OBJECT"]
+        self.source_data = source.data
         self.object_keys = _custom_keys(source)
-        self.mesh_keys = _custom_keys(source.data) if source.data is not None else []
+        self.mesh_keys = _custom_keys(self.source_data) if self.source_data is not None else []
         self.hidden = source.hide_get()
         self.parent = source.parent if parented else None
         self.constraints = list(source.constraints)
@@ -161,16 +162,17 @@ class FragmentMaker:
         try:
             for collection in self.collections:
                 collection.objects.link(fragment)
-            slots = fragment.material_slots
-            for index, material in self.object_slots:  # slots linked to the object keep their link and material
-                if index < len(slots):
-                    slots[index].link = "OBJECT"
-                    slots[index].material = material
+            if self.object_slots:  # slots linked to the object keep their link and material
+                slots = fragment.material_slots
+                for index, material in self.object_slots:
+                    if index < len(slots):
+                        slots[index].link = "OBJECT"
+                        slots[index].material = material
             _copy_custom_values(source, fragment, self.object_keys)
             self._take("object registered", source, fragment, _differing_registered)
-            if source.data is not None:
-                _copy_custom_values(source.data, mesh, self.mesh_keys)
-                self._take("mesh registered", source.data, mesh, _differing_registered)
+            if self.source_data is not None:
+                _copy_custom_values(self.source_data, mesh, self.mesh_keys)
+                self._take("mesh registered", self.source_data, mesh, _differing_registered)
             self._take("object", source, fragment, _differing_object_settings)
             if self.hidden:
                 fragment.hide_set(True)
