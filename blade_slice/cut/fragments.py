@@ -144,14 +144,7 @@ class FragmentMaker:
         self.parent = source.parent if parented else None
         self.constraints = list(source.constraints)
         self.modifiers = keeps_modifiers(info)
-        source_id = lineage_id(source)
-        self.lineage = {
-            ROOT_KEY: source.get(ROOT_KEY, source.name),
-            SOURCE_KEY: source.name,
-            CUTS_KEY: int(source.get(CUTS_KEY) or 0) + 1,
-            ROOT_ID_KEY: source.get(ROOT_ID_KEY, source_id),
-            SOURCE_ID_KEY: source_id,
-        }
+        self._lineage: dict[str, str | int] | None = None  # on the first fragment: the source gets its id then
         # What the first fragment took of each kind of setting, found by comparing: the rest take the same.
         self._found: dict[str, list[_Setting]] = {}
 
@@ -181,7 +174,7 @@ class FragmentMaker:
                 fragment.parent_type = source.parent_type
                 fragment.parent_bone = source.parent_bone
             fragment.matrix_world = matrix_world
-            for key, value in self.lineage.items():
+            for key, value in self._lineage_of_source().items():
                 fragment[key] = value
             fragment[ID_KEY] = uuid.uuid4().hex
             mesh_io.apply_vertex_groups(fragment, data, info)  # groups live on the object, so after it exists
@@ -196,6 +189,19 @@ class FragmentMaker:
             remove_object(fragment)
             raise
         return fragment
+
+    def _lineage_of_source(self) -> dict[str, str | int]:
+        if self._lineage is None:
+            source = self.source
+            source_id = lineage_id(source)
+            self._lineage = {
+                ROOT_KEY: source.get(ROOT_KEY, source.name),
+                SOURCE_KEY: source.name,
+                CUTS_KEY: int(source.get(CUTS_KEY) or 0) + 1,
+                ROOT_ID_KEY: source.get(ROOT_ID_KEY, source_id),
+                SOURCE_ID_KEY: source_id,
+            }
+        return self._lineage
 
     def _take(
         self,
@@ -263,7 +269,7 @@ _REGISTERED_FIELDS: dict[tuple[type, tuple[str, ...]], list[tuple[str, bool]]] =
 
 def _registered_fields(struct: bpy.types.bpy_struct) -> list[tuple[str, bool]]:
     """(name, is a property group) of each writable property of `struct` defined with `bpy.props`, but
-    collections. Looking at each of an object's 140 properties costs about 40 us, their names 15."""
+    collections; found once per type and property names (looking at each property costs more: docs/speed.md)."""
     properties = struct.bl_rna.properties
     key = (type(struct), tuple(properties.keys()))
     fields = _REGISTERED_FIELDS.get(key)

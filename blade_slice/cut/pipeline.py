@@ -159,7 +159,7 @@ def cap_material_of(options: SliceOptions) -> bpy.types.Material | None:
 
 def with_shared_cap_material(options: SliceOptions) -> SliceOptions:
     """`options`, with the shared cap material in it when they chose that one and it exists: the cuts of a stroke
-    then do not each look for it among every material (70 us a look in a file of 300)."""
+    then do not each look for it among every material."""
     if options.cap_material is not None:
         return options
     material = existing_cap_material()
