@@ -549,6 +549,19 @@ def test_a_bad_plane_is_a_clear_error_and_makes_nothing(plane_co, plane_no, add_
     assert datablocks() == before
 
 
+def test_every_fragment_keeps_the_slots_linked_to_the_object(add_primitive):
+    # The second fragment takes what the first found (`fragments.FragmentMaker`).
+    obj = add_primitive("cube")
+    obj.data.materials.append(bpy.data.materials.new("Paint"))
+    decal = bpy.data.materials.new("Decal")
+    obj.material_slots[0].link = "OBJECT"
+    obj.material_slots[0].material = decal
+    pieces = blade_slice.slice_object(obj, (0.0, 0.0, 0.2), (0.0, 0.0, 1.0), physics=False)
+    assert len(pieces) == 2
+    for piece in pieces:
+        assert (piece.material_slots[0].link, piece.material_slots[0].material) == ("OBJECT", decal)
+
+
 def test_a_mesh_with_a_position_not_finite_is_refused_by_name_and_makes_nothing(add_primitive):
     # The mesh is checked once, where it is read: the cut does not check it again.
     obj = add_primitive("cube")

@@ -28,6 +28,7 @@ from test_slice_object import (  # noqa: E402
 )
 
 from blade_slice.cut import slicing  # noqa: E402
+from blade_slice.cut.cap_material import CAP_TAG  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.ui.operators import BLADE_OT_slice  # noqa: E402
 
@@ -331,6 +332,19 @@ def test_a_cap_material_chosen_by_name(add_primitive):
         piece = snapshot(fragment)
         assert np.array_equal(cap_faces(piece, steel), faces_on_plane(piece, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0)))
     assert "Blade Cap" not in bpy.data.materials
+
+
+def test_a_cut_of_several_objects_makes_one_shared_cap_material_for_all_their_caps(add_primitive):
+    # The first cut makes it; the others find it once (`pipeline.with_shared_cap_material`).
+    objects = [add_primitive("cube", location=(3.0 * k, 0.0, 0.0)) for k in range(3)]
+    select_only(*objects)
+    assert bpy.ops.blade.slice(plane_co=(0.0, 0.0, 0.3), physics=False) == {"FINISHED"}
+    shared = [material for material in bpy.data.materials if material.get(CAP_TAG)]
+    assert len(shared) == 1
+    assert len(bpy.context.selected_objects) == 6
+    for fragment in bpy.context.selected_objects:
+        piece = snapshot(fragment)
+        assert np.array_equal(cap_faces(piece, shared[0]), faces_on_plane(piece, (0.0, 0.0, 0.3), (0.0, 0.0, 1.0)))
 
 
 def test_an_unknown_cap_material_is_an_error_and_cuts_nothing(add_primitive):
