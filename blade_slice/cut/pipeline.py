@@ -28,6 +28,7 @@ from mathutils import Matrix
 from ..core import MeshData
 from ..core.mesh.convex import solid_volume
 from ..core.mesh.mass import extent, volume_and_center
+from ..core.mesh.mesh_data import check_positions
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
 from ..mesh import mesh_io
@@ -52,7 +53,8 @@ CorePiece = tuple[MeshData, np.ndarray, np.ndarray]
 
 @dataclass(frozen=True)
 class Source:
-    """An object checked and read for cutting: its mesh as core arrays, where it stands, its material slots."""
+    """An object checked and read for cutting: its mesh as core arrays (valid: `read_mesh_to_cut`), where it stands,
+    its material slots."""
 
     obj: bpy.types.Object
     data: MeshData
@@ -77,21 +79,34 @@ class Source:
         }
 
 
+@dataclass(frozen=True)
+class Stroke:
+    """What the cuts of one stroke (several objects cut at one frame, `ui.operators.cut_objects`) share, found once
+    before the first: the context's depsgraph, evaluated (the cuts move no other object, and each cut would evaluate
+    the last one's new objects), and the collections marked uncuttable (`fragments.protected_collections`)."""
+
+    depsgraph: bpy.types.Depsgraph
+    protected: dict[bpy.types.Collection, bpy.types.Collection]
+
+    @classmethod
+    def begin(cls, context: bpy.types.Context) -> Stroke:
+        return cls(context.evaluated_depsgraph_get(), fragments.protected_collections())
+
+
 def prepare(
     obj: bpy.types.Object | None,
     context: bpy.types.Context,
     options: SliceOptions,
-    depsgraph: bpy.types.Depsgraph | None = None,
+    stroke: Stroke | None = None,
 ) -> Source:
     """Check that `obj` can be cut and read it; SliceError naming why not. Changes nothing in the scene.
 
-    `depsgraph` is the context's, evaluated already (a stroke evaluates it once for all its cuts); without it,
-    it is evaluated now, so that a script that has just moved `obj` cuts it where it stands."""
-    obj = check_sliceable(obj)
+    Without a `stroke` the depsgraph is evaluated now, so that a script that has just moved `obj` cuts it where it
+    stands."""
+    obj = check_sliceable(obj, stroke.protected if stroke is not None else None)
     if obj.mode == "EDIT":
         obj.update_from_editmode()
-    if depsgraph is None:
-        depsgraph = context.evaluated_depsgraph_get()
+    depsgraph = stroke.depsgraph if stroke is not None else context.evaluated_depsgraph_get()
     data, info = read_mesh_to_cut(obj, depsgraph, options.use_evaluated)
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
@@ -106,15 +121,17 @@ def scene_of(context: bpy.types.Context) -> bpy.types.Scene:
     return context.scene
 
 
-def check_sliceable(obj: bpy.types.Object | None) -> bpy.types.Object:
-    """`obj`, if it can be cut; else SliceError naming why not."""
+def check_sliceable(
+    obj: bpy.types.Object | None, protected: dict[bpy.types.Collection, bpy.types.Collection] | None = None
+) -> bpy.types.Object:
+    """`obj`, if it can be cut; else SliceError naming why not (`protected`: as `fragments.uncuttable_reason`)."""
     if obj is None:
         raise SliceError("no object given")
     if obj.type not in mesh_io.MESH_LIKE_TYPES:
         raise SliceError(f"{obj.name} is {mesh_io.type_phrase(obj)}, which has no mesh to cut")
     if obj.library is not None:
         raise SliceError(f"{obj.name} is linked from a library and cannot be changed")
-    reason = fragments.uncuttable_reason(obj)
+    reason = fragments.uncuttable_reason(obj, protected)
     if reason:
         raise SliceError(reason)
     return obj
@@ -124,9 +141,13 @@ def read_mesh_to_cut(
     obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, evaluated: bool
 ) -> tuple[MeshData, mesh_io.MeshInfo]:
     """`mesh_io.read_mesh`, with a mesh the core refuses (a face that uses a vertex twice, two edges between the
-    same vertices: what Blender's own validate would change) reported as a SliceError naming the object."""
+    same vertices: what Blender's own validate would change; a position not finite) reported as a SliceError naming
+    the object. What it gives passed every check of `MeshData.validate`, so a cut need not check it again."""
     with errors_named(obj.name, " (Mesh.validate() repairs it)"):
-        return mesh_io.read_mesh(obj, depsgraph, evaluated=evaluated)
+        data, info = mesh_io.read_mesh(obj, depsgraph, evaluated=evaluated)
+    with errors_named(obj.name):
+        check_positions(data.positions)  # the one check of `validate` that building the MeshData leaves out
+    return data, info
 
 
 def cap_material_of(options: SliceOptions) -> bpy.types.Material | None:
@@ -134,6 +155,15 @@ def cap_material_of(options: SliceOptions) -> bpy.types.Material | None:
     material = options.cap_material
     assert not isinstance(material, str)  # SliceOptions.__post_init__ looked it up
     return material
+
+
+def with_shared_cap_material(options: SliceOptions) -> SliceOptions:
+    """`options`, with the shared cap material in it when they chose that one and it exists: the cuts of a stroke
+    then do not each look for it among every material."""
+    if options.cap_material is not None:
+        return options
+    material = existing_cap_material()
+    return options if material is None else replace(options, cap_material=material)
 
 
 def projected_uv_maps(obj: bpy.types.Object, data: MeshData, choice: str | Sequence[str]) -> list[str] | None:
@@ -268,22 +298,15 @@ def build_fragments(
     again.
     """
     made: list[tuple[bpy.types.Object, float]] = []
+    maker = fragments.FragmentMaker(source, parented, collections, info)
+    name = fragments.fragment_name(source)
     try:
         for data, cap_faces, cap_edges in parts:
             centered, center, volume = _recentered(data)
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
-            mesh = mesh_io.write_mesh(centered, fragments.fragment_name(source), info, cap_faces, cap_edges)
-            fragment = fragments.create_fragment(
-                source,
-                mesh,
-                centered,
-                Matrix((matrix @ translation(center)).tolist()),
-                parented=parented,
-                collections=collections,
-                info=info,
-            )
-            made.append((fragment, volume))
+            mesh = mesh_io.write_mesh(centered, name, info, cap_faces, cap_edges, checked=True)
+            made.append((maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist())), volume))
     except Exception:
         for fragment, _ in made:
             fragments.remove_object(fragment)
