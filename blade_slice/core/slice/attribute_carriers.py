@@ -16,7 +16,6 @@ import numpy as np
 from ..mesh.mesh_data import Attribute, MeshData
 from .attribute_transfer import blend, defaults
 from .cap_options import CapOptions
-from .gather import rows
 from .half_mesh import HalfSources
 from .layout import CutLayout
 
@@ -45,11 +44,11 @@ class _PointCarrier:
 
     def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
         edges = layout.crossings.ends
-        self.kept = sources.kept.vertices[: layout.vertex_ids.V]
+        self.kept = sources.kept.mesh_vertices
         self.a, self.b, self.t = edges[:, 0], edges[:, 1], layout.crossings.t
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
-        return np.concatenate([rows(attr.data, self.kept), blend(attr, self.a, self.b, self.t)])
+        return self.kept.joined(attr.data, blend(attr, self.a, self.b, self.t))
 
 
 class _EdgeCarrier:
@@ -57,14 +56,13 @@ class _EdgeCarrier:
 
     def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
         kept, cut = sources.kept, layout.crossings.edges
-        self.kept, self.first_halves, self.second_halves = kept.edges, cut[kept.first_halves], cut[kept.second_halves]
+        self.kept = kept.mesh_edges
+        self.first_halves, self.second_halves = cut[kept.first_halves], cut[kept.second_halves]
         self.new = int(kept.chords.sum()) + sources.new_edge_count
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
         data = attr.data
-        return np.concatenate(
-            [rows(data, self.kept), data[self.first_halves], data[self.second_halves], defaults(attr, self.new)]
-        )
+        return self.kept.joined(data, data[self.first_halves], data[self.second_halves], defaults(attr, self.new))
 
 
 class _FaceCarrier:
@@ -75,7 +73,7 @@ class _FaceCarrier:
         self.material_index = options.material_index
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
-        data = np.concatenate([rows(attr.data, self.faces), attr.data[self.piece_faces], defaults(attr, self.caps)])
+        data = self.faces.joined(attr.data, attr.data[self.piece_faces], defaults(attr, self.caps))
         if name == "material_index":
             data[len(data) - self.caps :] = self.material_index
         return data
@@ -104,7 +102,7 @@ class _CornerCarrier:
         return _Elements(corner, crossing, c, nxt, da / (da - db))
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
-        return np.concatenate([rows(attr.data, self.corners), self.pieces.values(attr), self._cap_values(name, attr)])
+        return self.corners.joined(attr.data, self.pieces.values(attr), self._cap_values(name, attr))
 
     def _cap_values(self, name: str, attr: Attribute) -> np.ndarray:
         caps = self.caps

@@ -2,19 +2,70 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
-def rows(data: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """The rows of `data` where `mask` is set.
+@dataclass(frozen=True)
+class Picked:
+    """Elements picked from arrays of them by index, gathered straight into their place in the result.
 
-    numpy selects single values by mask far faster than rows, so rows of 4 or
-    8 bytes (UVs, edges) are selected as one integer each.
+    numpy gathers by an index of its own integer type (intp) several times faster than it selects by a
+    mask or converts another index type, so a half picks its elements once and gathers every array by that
+    index. `per` elements go with each index: the corners of a mesh whose faces all have `per` corners are
+    picked by face.
     """
-    if data.ndim == 2 and data.flags.c_contiguous and data.itemsize * data.shape[1] in (4, 8):
-        as_int = data.view(np.int32 if data.itemsize * data.shape[1] == 4 else np.int64).reshape(-1)
-        return as_int[mask].view(data.dtype).reshape(-1, data.shape[1])
-    return data[mask] if data.ndim == 1 else np.compress(mask, data, axis=0)
+
+    index: np.ndarray  # intp
+    per: int = 1
+
+    @classmethod
+    def of(cls, mask: np.ndarray, per: int = 1) -> Picked:
+        return cls(mask.nonzero()[0], per)
+
+    @property
+    def count(self) -> int:
+        return len(self.index) * self.per
+
+    def joined(self, data: np.ndarray, *tails: np.ndarray) -> np.ndarray:
+        """The picked elements of `data` (rows of a 2-D array), then each of `tails`, in one array."""
+        shape = data.shape[1:]
+        out = np.empty((self.count + sum(len(tail) for tail in tails),) + shape, dtype=data.dtype)
+        self.take(data, out[: self.count])
+        start = self.count
+        for tail in tails:
+            out[start : start + len(tail)] = tail
+            start += len(tail)
+        return out
+
+    def take(self, data: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The picked elements of `data`, into `out` when given."""
+        if out is None:
+            out = np.empty((self.count,) + data.shape[1:], dtype=data.dtype)
+        shape = (-1, self.per) + data.shape[1:]
+        # The indices are valid by construction; "clip" skips numpy's bounds check and its copy of `out`.
+        data.reshape(shape).take(self.index, axis=0, out=out.reshape(shape), mode="clip")
+        return out
+
+
+# Indices converted to intp at a time. numpy converts a whole index of another type before it gathers, and a
+# converted index of a big mesh is fresh memory whose pages cost ~1.5 us each on first touch (a 261k cut made
+# 8,000 such page faults): a block's conversion reuses the same few pages, and stays in cache.
+_BLOCK = 1 << 15
+
+
+def lookup(table: np.ndarray, index: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """`table[index]` (rows of `table` for a 2-D one), into `out` when given, for valid indices of any integer type."""
+    if out is None:
+        out = np.empty(index.shape + table.shape[1:], dtype=table.dtype)
+    if index.dtype == np.intp or len(index) <= _BLOCK:
+        # "clip" skips numpy's bounds check, which halves the time, and its copy of `out`.
+        table.take(index, axis=0, out=out, mode="clip")
+        return out
+    for start in range(0, len(index), _BLOCK):
+        table.take(index[start : start + _BLOCK], axis=0, out=out[start : start + _BLOCK], mode="clip")
+    return out
 
 
 def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None = None) -> np.ndarray:
@@ -24,16 +75,16 @@ def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None =
     out = np.empty((total,) + shape, dtype=table.dtype)
     start = 0
     for part in parts:
-        # The indices are valid by construction; "clip" skips numpy's bounds check, which halves the time.
-        table.take(part, axis=0, out=out[start : start + len(part)], mode="clip")
+        lookup(table, part, out[start : start + len(part)])
         start += len(part)
     if tail is not None:
         out[start:] = tail.reshape((-1,) + shape)
     return out
 
 
-def ranks(mask: np.ndarray) -> np.ndarray:
-    """Each kept element's index among the kept ones; entries of dropped ones are undefined.
+def ranked(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The indices (intp) of the set entries of `mask`, and per entry its index among them (int32; undefined
+    where unset).
 
     Scattering a range onto the kept indices is several times faster than a
     cumulative sum over the whole mask.
@@ -41,7 +92,7 @@ def ranks(mask: np.ndarray) -> np.ndarray:
     kept = mask.nonzero()[0]
     out = np.empty(len(mask), dtype=np.int32)
     out[kept] = np.arange(len(kept), dtype=np.int32)
-    return out
+    return kept, out
 
 
 def sorted_unique(values: np.ndarray) -> np.ndarray:

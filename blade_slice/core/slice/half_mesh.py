@@ -12,7 +12,7 @@ from ..mesh.ragged import offsets_from_sizes
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
-from .gather import mapped, rows
+from .gather import Picked, mapped
 from .kept import Kept
 from .layout import CutLayout
 
@@ -23,8 +23,8 @@ class HalfSources:
 
     h: int  # its side: 1 upper, -1 lower
     kept: Kept
-    faces: np.ndarray  # per mesh face: kept whole
-    corners: np.ndarray  # per mesh corner: of a face kept whole
+    faces: Picked  # the mesh faces it keeps whole
+    corners: Picked  # their corners
     pieces: Pieces  # its pieces of the crossed faces, in order
     caps: CapFaces | None  # its cap faces, after the pieces; None when it has none
 
@@ -39,28 +39,27 @@ class HalfSources:
 
 def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshData, HalfSources]:
     """Half `h` without attributes, and where its elements come from."""
-    mesh, V, K = layout.mesh, layout.vertex_ids.V, layout.K
+    mesh, K = layout.mesh, layout.K
     kept = Kept.of(h, layout)
-    faces = layout.whole[h]
-    corners = faces.repeat(layout.face_size or mesh.face_sizes)
+    faces = Picked.of(layout.whole[h])
     pieces = layout.pieces.select(h)
     if layout.face_size:
-        offsets = np.arange(0, (np.count_nonzero(faces) + 1) * layout.face_size, layout.face_size, dtype=np.int32)
+        corners = Picked(faces.index, layout.face_size)
+        offsets = np.arange(0, (len(faces.index) + 1) * layout.face_size, layout.face_size, dtype=np.int32)
     else:
-        offsets = offsets_from_sizes(mesh.face_sizes[faces]).astype(np.int32)
+        corners = Picked.of(layout.whole[h].repeat(mesh.face_sizes))
+        offsets = offsets_from_sizes(mesh.face_sizes.take(faces.index)).astype(np.int32)
     new_sizes = [pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else [])
     offsets = np.concatenate([offsets, offsets[-1] + offsets_from_sizes(np.concatenate(new_sizes))[1:]])
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
     corner_verts = mapped(
-        kept.vertex_map, [mesh.corner_verts[corners], layout.piece_verts[kept.piece_elements]], cap_verts
+        kept.vertex_map, [corners.take(mesh.corner_verts), layout.piece_verts[kept.piece_elements]], cap_verts
     )
-    corner_edges = mapped(kept.edge_map, [mesh.corner_edges[corners], kept.piece_edges], cap_edges)
+    corner_edges = mapped(kept.edge_map, [corners.take(mesh.corner_edges), kept.piece_edges], cap_edges)
 
-    positions = np.concatenate(
-        [rows(mesh.positions, kept.vertices[:V]), layout.crossings.positions.astype(mesh.positions.dtype)]
-    )
-    new_edges = [rows(mesh.edges, kept.edges)]
+    positions = kept.mesh_vertices.joined(mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype))
+    new_edges = [kept.mesh_edges.take(mesh.edges)]
     if K:
         ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
         crossing = layout.vertex_ids.crossing(np.arange(K))

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gather import ranks
+from .gather import Picked, ranked
 from .layout import CutLayout
 
 
@@ -22,6 +22,8 @@ class Kept:
     edge_count: int  # extended edges kept; new cap edges follow them
     piece_elements: np.ndarray  # per piece element: in a piece of this half
     piece_edges: np.ndarray  # extended edge from each of those elements to the next
+    mesh_vertices: Picked  # the mesh's own vertices it keeps (the first `vertex_map` numbers)
+    mesh_edges: Picked  # the mesh's own edges it keeps (the first `edge_map` numbers)
 
     @classmethod
     def of(cls, h: int, layout: CutLayout) -> Kept:
@@ -53,15 +55,19 @@ class Kept:
             vert_in[edges[touching[edge_in[touching]]].ravel()] = True
             vert_in[layout.chord_verts[chord_in].ravel()] = True
             vert_in[contact.loose_vertices] = True  # in no edge: they go to both halves
+        vertex_index, vertex_map = ranked(vert_in)
+        edge_index, edge_map = ranked(ext_edge_in)
         return cls(
             edge_in,
             first_half_in,
             second_half_in,
             chord_in,
             vert_in,
-            ranks(vert_in),
-            ranks(ext_edge_in),
-            int(np.count_nonzero(ext_edge_in)),
+            vertex_map,
+            edge_map,
+            len(edge_index),
             piece_elements,
             pe,
+            Picked(vertex_index[: int(vertex_index.searchsorted(layout.vertex_ids.V))]),
+            Picked(edge_index[: int(edge_index.searchsorted(ids.E))]),
         )

@@ -15,7 +15,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import sorted_unique
+from .gather import lookup, sorted_unique
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
@@ -34,19 +34,19 @@ class Crossings:
     ends: np.ndarray  # (K, 2) int64: their vertices
     t: np.ndarray  # where along each, from its first vertex
     positions: np.ndarray  # (K, 3) float64
-    rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1
+    rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1 (int32)
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
 
     @classmethod
     def of(cls, mesh: MeshData, sides: PlaneSides) -> Crossings:
         edges = mesh.edges
-        edge_side = sides.side.take(edges, mode="clip")  # validated indices: skip the bounds check
+        edge_side = lookup(sides.side, edges)
         side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
         side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
         ids = ((side_max > 0) & (side_min < 0)).nonzero()[0]
-        rank = np.full(mesh.num_edges, -1, dtype=np.int64)
-        rank[ids] = np.arange(len(ids))
+        rank = np.full(mesh.num_edges, -1, dtype=np.int32)
+        rank[ids] = np.arange(len(ids), dtype=np.int32)
         ends = edges.take(ids, axis=0).astype(np.int64)
         ea, eb = ends[:, 0], ends[:, 1]
         dist = sides.distance

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import corners_of_faces, next_corner_of
+from .gather import lookup
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,7 @@ class PlaneSides:
         have the same, else 0."""
         if not mesh.num_faces:
             return np.zeros(0, np.int8), np.zeros(0, np.int8)
-        corner_side = self.side.take(mesh.corner_verts, mode="clip")  # validated indices: skip the bounds check
+        corner_side = lookup(self.side, mesh.corner_verts)
         if face_size:
             # All faces the same size (a triangulated or all-quad mesh): columns beat reduceat.
             grid = corner_side.reshape(-1, face_size)
