@@ -19,7 +19,9 @@ from numpy.typing import ArrayLike
 from ..mesh.mass import surface_area, volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..slice.plane_basis import plane_basis
+from ..slice.plane_sides import along
 from ..slice.slicer import slice_mesh
+from .moments import FaceMoments
 
 # Kept on faces and edges between cuts, so caps from earlier cuts stay known.
 CAP_FACE_FLAG = "blade_slice:cap_face"
@@ -53,6 +55,7 @@ class Piece:
     cap_edges: np.ndarray
     volume: float
     center: np.ndarray
+    moments: FaceMoments | None = None  # while it may be cut again: its volume and centre for its halves
 
 
 @dataclass
@@ -129,8 +132,12 @@ def _steps(
     result = ShatterResult([])
     start = _flagged(mesh)
     volume, center = volume_and_center(start)
+    moments = FaceMoments.of(start, center)
+    # Every face of a chain of cuts of a triangle mesh is a piece of a triangle or a cap: flat.
+    slice_options = dict(slice_options, planar=bool(start.num_faces) and int(start.face_sizes.max()) == 3)
     # Max-heap on size; the counter keeps equal sizes in a fixed order.
-    heap = [(-_size_key(start, volume), 0, Piece(start, np.zeros(0, np.int64), np.zeros(0, np.int64), volume, center))]
+    none = np.zeros(0, np.int64)
+    heap = [(-_size_key(start, volume), 0, Piece(start, none, none, volume, center, moments))]
     done: list[Piece] = []
     counter = 1
     while heap and len(heap) + len(done) < pieces:
@@ -179,7 +186,7 @@ def _cut(
         return None  # pieces are made of faces: points and loose edges are not cut
     for _ in range(1 + RETRIES):
         normal = _random_normal(rng, view)
-        d = mesh.positions @ normal
+        d = along(mesh.positions, normal)
         half_extent = 0.5 * float(d.max() - d.min())
         point = piece.center + jitter * rng.uniform(-1.0, 1.0) * half_extent * normal
         cut = slice_mesh(mesh, point, normal, checked=True, **slice_options)
@@ -187,16 +194,21 @@ def _cut(
             continue
         result.planes.append((point, normal))
         halves = []
-        for half, cap_faces, cap_edges in (
-            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges),
-            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges),
+        for half, cap_faces, cap_edges, kept_faces in (
+            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges, cut.upper_kept_faces),
+            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges, cut.lower_kept_faces),
         ):
             half.attributes[CAP_FACE_FLAG].data[cap_faces] = True
             half.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
             if PLANE_TAG in half.attributes:  # a fracture that finds touching pieces (`contacts`)
                 half.attributes[PLANE_TAG].data[cap_faces] = len(result.planes) - 1
-            volume, center = volume_and_center(half)
-            halves.append(Piece(half, cap_faces, cap_edges, volume, center))
+            moments = piece.moments
+            if moments is None or kept_faces is None:  # a cut that fanned non-planar faces renumbers them
+                moments = FaceMoments.of(half, piece.center)
+            else:
+                moments = moments.of_half(half, kept_faces)
+            volume, center = moments.volume_and_center(half)
+            halves.append(Piece(half, cap_faces, cap_edges, volume, center, moments))
         return halves
     return None
 

@@ -13,7 +13,7 @@ attributes (`attribute_carriers`).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -54,6 +54,12 @@ class SliceResult:
     lower_open_chains: int = 0
 
     lower_built: bool = True  # False when the cut was asked for the upper half alone (`keep="UPPER"`)
+    # The input's faces each half keeps whole, in order: they are the half's first faces (its pieces of crossed
+    # faces and its caps follow), so a sum over faces (volume, moments) can reuse the input's per-face values.
+    # None when the cut fanned crossed non-planar faces first (`nonplanar`): the halves' faces are then the
+    # fanned mesh's.
+    upper_kept_faces: np.ndarray | None = field(default_factory=lambda: np.zeros(0, np.intp))
+    lower_kept_faces: np.ndarray | None = field(default_factory=lambda: np.zeros(0, np.intp))
 
     @property
     def missed(self) -> bool:
@@ -176,15 +182,17 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
     face_size = int(sizes[0]) if mesh.num_faces and sizes.min() == sizes.max() else 0
     fmax, fmin = sides.face_range(mesh, face_size)
     crossed = (fmax > 0) & (fmin < 0)
-    if not crossed.any():
+    any_crossed = bool(crossed.any())
+    if not any_crossed:
         missed = _missed_unless_split(mesh, sides, fmax, fmin)
         if missed is not None:
             return missed
-    elif face_size != 3 and not planar:
+    fanned = False
+    if any_crossed and face_size != 3 and not planar:
         fan = faces_to_fan(mesh, sides.side, crossed.nonzero()[0], sides.snap_distance)
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
-            face_size = 0
+            face_size, fanned = 0, True
     layout = lay_out(mesh, sides, face_size, fmax, fmin, both)
     upper = _half(1, layout, options)
     lower = _half(-1, layout, options) if both else _Half(MeshData.empty(like=mesh), *_NO_CAPS)
@@ -201,6 +209,8 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         upper_open_chains=upper.open_chains,
         lower_open_chains=lower.open_chains,
         lower_built=both,
+        upper_kept_faces=None if fanned else upper.kept_faces,
+        lower_kept_faces=None if fanned else lower.kept_faces,
     )
 
 
@@ -222,11 +232,11 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
         return None
     flat = (fmax == 0) & (fmin == 0)
     to_lower = sides.flat_faces_to_lower(mesh, flat)[flat]
-    empty, none = MeshData.empty(like=mesh), np.zeros(0, np.int64)
+    empty, none, every = MeshData.empty(like=mesh), np.zeros(0, np.int64), np.arange(mesh.num_faces)
     if not above and to_lower.all():
-        return SliceResult(empty, mesh, none, none, none, none)
+        return SliceResult(empty, mesh, none, none, none, none, lower_kept_faces=every)
     if not below and not to_lower.any():
-        return SliceResult(mesh, empty, none, none, none, none)
+        return SliceResult(mesh, empty, none, none, none, none, upper_kept_faces=every)
     return None
 
 
@@ -244,6 +254,7 @@ def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
         cap_edges_of(sources),
         caps.loops if caps is not None else 0,
         caps.open_chains if caps is not None else 0,
+        sources.faces.index,
     )
 
 
@@ -254,6 +265,7 @@ class _Half:
     cap_edges: np.ndarray
     loops: int
     open_chains: int
+    kept_faces: np.ndarray
 
 
-_NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0)
+_NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0, np.zeros(0, np.intp))

@@ -1,0 +1,68 @@
+"""A piece's volume and centre of mass from sums over its faces, carried from piece to piece through the cuts.
+
+A closed mesh's volume and first moments are sums over its faces, each face's fan of tetrahedra to one
+reference point. A half keeps most of its piece's faces whole (`SliceResult.upper_kept_faces`), so its sums
+are the piece's values of those faces plus those of its few new faces (pieces of crossed faces, caps): no
+pass over the whole half, as `mass.volume_and_center` makes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mesh.mass import _fan_corners, column_ranges
+from ..mesh.mesh_data import MeshData
+from ..mesh.ragged import offsets_from_sizes
+
+
+@dataclass(frozen=True)
+class FaceMoments:
+    """Per face of a mesh, 6 times its fan's signed volume to `reference` and 24 times its first moment."""
+
+    reference: np.ndarray  # (3,)
+    values: np.ndarray  # (4, faces): rows, so that sums and gathers run along contiguous memory
+
+    @classmethod
+    def of(cls, mesh: MeshData, reference: np.ndarray) -> FaceMoments:
+        return cls(reference, _face_values(mesh, np.arange(mesh.num_faces), reference))
+
+    def of_half(self, half: MeshData, kept_faces: np.ndarray) -> FaceMoments:
+        """The moments of `half`, a cut's half of this mesh whose first faces are `kept_faces` of this one."""
+        new = _face_values(half, np.arange(len(kept_faces), half.num_faces), self.reference)
+        return FaceMoments(self.reference, np.concatenate([self.values.take(kept_faces, axis=1), new], axis=1))
+
+    def volume_and_center(self, mesh: MeshData) -> tuple[float, np.ndarray]:
+        """`mass.volume_and_center` of `mesh` (these moments' mesh), from the sums."""
+        if mesh.num_faces == 0:
+            return 0.0, np.zeros(3)
+        totals = self.values.sum(axis=1)
+        volume = float(totals[0]) / 6.0
+        lo, hi = column_ranges(mesh.positions.astype(np.float64))
+        if abs(volume) <= 1e-12 * float((hi - lo).max()) ** 3:
+            return volume, 0.5 * lo + 0.5 * hi  # no volume: the centre of its box
+        return volume, totals[1:] / (24.0 * volume) + self.reference
+
+
+def _face_values(mesh: MeshData, faces: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(4, len(faces)): each face's 6 x volume and 24 x first moment of its fan's tetrahedra to `reference`."""
+    if not len(faces):
+        return np.zeros((4, 0))
+    # Coordinate by coordinate, as `mass.volume_and_center`: (3, T) rows of each corner's positions.
+    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = (
+        (mesh.positions.take(mesh.corner_verts.take(corner), axis=0).astype(np.float64) - reference).T
+        for corner in _fan_corners(mesh, faces)
+    )
+    per_triangle = np.empty((4, len(ax)))
+    det = per_triangle[0]
+    np.multiply(ax, by * cz - bz * cy, out=det)
+    det += ay * (bz * cx - bx * cz)
+    det += az * (bx * cy - by * cx)
+    np.multiply(det, ax + bx + cx, out=per_triangle[1])
+    np.multiply(det, ay + by + cy, out=per_triangle[2])
+    np.multiply(det, az + bz + cz, out=per_triangle[3])
+    if len(ax) == len(faces):  # triangles only: one per face
+        return per_triangle
+    starts = offsets_from_sizes(mesh.face_sizes.take(faces) - 2)[:-1]
+    return np.add.reduceat(per_triangle, starts, axis=1)
