@@ -64,7 +64,7 @@ class CutContext:
     face_offsets: np.ndarray
     next_corner: Callable[[np.ndarray, np.ndarray | None], np.ndarray]  # corner -> next corner in its face
     side: np.ndarray  # per vertex: -1, 0, +1
-    cut_rank: np.ndarray  # per edge: index among crossed edges, or -1
+    cut_rank: Callable[[np.ndarray], np.ndarray]  # edges -> their index among the crossed edges, or -1
     positions: np.ndarray  # (V,3) float64
     crossing_positions: np.ndarray  # (K,3) float64
     normal: np.ndarray  # unit plane normal
@@ -72,12 +72,12 @@ class CutContext:
     def element_vertices(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
         """Extended vertex of each element."""
         orig = self.corner_verts[corner].astype(np.int64)
-        rank = self.cut_rank[self.corner_edges[corner]]
+        rank = self.cut_rank(self.corner_edges[corner])
         return np.where(crossing, ExtendedVertices(len(self.positions)).crossing(rank), orig)
 
     def element_positions(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
         pts = self.positions[self.corner_verts[corner]]
-        pts[crossing] = self.crossing_positions[self.cut_rank[self.corner_edges[corner[crossing]]]]
+        pts[crossing] = self.crossing_positions[self.cut_rank(self.corner_edges[corner[crossing]])]
         return pts
 
 
@@ -87,7 +87,7 @@ def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1,
     corner, face_of, local_offsets = corners_of_faces(ctx.face_offsets, faces)
     sizes = local_offsets[1:] - local_offsets[:-1]
     s = ctx.side[ctx.corner_verts[corner]]
-    crossed = ctx.cut_rank[ctx.corner_edges[corner]] >= 0
+    crossed = ctx.cut_rank(ctx.corner_edges[corner]) >= 0
 
     if s.all():  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
         simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
@@ -223,7 +223,7 @@ def _chords(p: np.ndarray, q: np.ndarray, winding: np.ndarray) -> tuple[np.ndarr
 
 def _split_general(ctx: CutContext, corners: np.ndarray, face: int) -> Pieces:
     """Split one face that the plane crosses more than twice, or along its own edge."""
-    crossed = ctx.cut_rank[ctx.corner_edges[corners]] >= 0
+    crossed = ctx.cut_rank(ctx.corner_edges[corners]) >= 0
     counts = 1 + crossed
     ring_corner = np.repeat(corners, counts)
     ring_crossing = np.ones(len(ring_corner), dtype=bool)
@@ -329,7 +329,7 @@ def piece_edge_ids(
     nxt = next_corners(pieces.offsets)
     cj, xj = c[nxt], x[nxt]
     e = ctx.corner_edges[c].astype(np.int64)
-    rank = ctx.cut_rank[e]
+    rank = ctx.cut_rank(e)
     vert = ctx.element_vertices(c, x)
     vi, vj = vert, vert[nxt]
     follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mesh.mesh_data import MeshData
-from ..mesh.ragged import offsets_from_sizes
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
@@ -43,14 +42,17 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     kept = Kept.of(h, layout)
     faces = Picked.of(layout.whole[h])
     pieces = layout.pieces.select(h)
-    if layout.face_size:
-        corners = Picked(faces.index, layout.face_size)
-        offsets = np.arange(0, (len(faces.index) + 1) * layout.face_size, layout.face_size, dtype=np.int32)
+    new_sizes = np.concatenate([pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else []))
+    whole_count, size = len(faces.index), layout.face_size
+    # One int32 array of offsets, the whole faces' then the new faces': no copy to concatenate or convert.
+    if size:
+        corners = Picked(faces.index, size)
+        offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
     else:
         corners = Picked.of(layout.whole[h].repeat(mesh.face_sizes))
-        offsets = offsets_from_sizes(mesh.face_sizes.take(faces.index)).astype(np.int32)
-    new_sizes = [pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else [])
-    offsets = np.concatenate([offsets, offsets[-1] + offsets_from_sizes(np.concatenate(new_sizes))[1:]])
+        offsets = np.zeros(whole_count + 1 + len(new_sizes), dtype=np.int32)
+        mesh.face_sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
+    offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
     corner_verts = mapped(

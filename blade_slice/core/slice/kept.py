@@ -32,24 +32,37 @@ class Kept:
         smax, smin = crossings.edge_side_max, crossings.edge_side_min
         in_plane = contact.in_plane_edges
         edges = mesh.edges
+        # Which extended edges it keeps (`extended_ids`), written in place: the mesh's edges, the halves of the
+        # crossed ones at their first vertex and at their second, the chords.
+        E, K = ids.E, layout.K
+        ext_edge_in = np.empty(E + 2 * K + len(layout.chord_verts), dtype=bool)
+        edge_in, first_half_in, second_half_in, chord_in = (
+            ext_edge_in[:E],
+            ext_edge_in[E : E + K],
+            ext_edge_in[E + K : E + 2 * K],
+            ext_edge_in[E + 2 * K :],
+        )
         # Edges on its side, and of the edges lying in the plane those its faces use
         # (or none does: loose ones go to both).
-        edge_in = smin >= 0 if h > 0 else smax <= 0
+        if h > 0:
+            np.greater_equal(smin, 0, out=edge_in)
+        else:
+            np.less_equal(smax, 0, out=edge_in)
         if len(in_plane):  # only where vertices lie on the plane
             used_here = np.zeros(ids.E, dtype=bool)
             on_plane = layout.on_plane[h].edge
             used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
             edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
-        first_half_in = side[crossings.ends[:, 0]] == h
-        second_half_in = side[crossings.ends[:, 1]] == h
+        np.equal(side[crossings.ends[:, 0]], h, out=first_half_in)
+        np.equal(side[crossings.ends[:, 1]], h, out=second_half_in)
         piece_elements = (pieces.side == h).repeat(pieces.sizes)
-        chord_in = np.zeros(len(layout.chord_verts), dtype=bool)
+        chord_in[:] = False
         pe = layout.piece_edges[piece_elements]
         chord_in[ids.chord_index(pe[ids.is_chord(pe)])] = True
-        ext_edge_in = np.concatenate([edge_in, first_half_in, second_half_in, chord_in])
 
-        vert_in = np.ones(layout.vertex_ids.V + layout.K, dtype=bool)
-        vert_in[: layout.vertex_ids.V] = side == h
+        vert_in = np.empty(layout.vertex_ids.V + K, dtype=bool)
+        np.equal(side, h, out=vert_in[: layout.vertex_ids.V])
+        vert_in[layout.vertex_ids.V :] = True
         touching = contact.touching_edges
         if len(touching) or len(contact.loose_vertices):  # else no vertex lies on the plane: chords join crossings
             vert_in[edges[touching[edge_in[touching]]].ravel()] = True

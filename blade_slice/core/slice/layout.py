@@ -34,7 +34,6 @@ class Crossings:
     ends: np.ndarray  # (K, 2) int64: their vertices
     t: np.ndarray  # where along each, from its first vertex
     positions: np.ndarray  # (K, 3) float64
-    rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1 (int32)
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
 
@@ -45,14 +44,20 @@ class Crossings:
         side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
         side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
         ids = ((side_max > 0) & (side_min < 0)).nonzero()[0]
-        rank = np.full(mesh.num_edges, -1, dtype=np.int32)
-        rank[ids] = np.arange(len(ids), dtype=np.int32)
         ends = edges.take(ids, axis=0).astype(np.int64)
         ea, eb = ends[:, 0], ends[:, 1]
         dist = sides.distance
         t = dist[ea] / (dist[ea] - dist[eb])
         pa = mesh.positions.take(ea, axis=0).astype(np.float64)
-        return cls(ids, ends, t, pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa), rank, side_max, side_min)
+        return cls(ids, ends, t, pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa), side_max, side_min)
+
+    def rank(self, edges: np.ndarray) -> np.ndarray:
+        """Each of the mesh `edges`' index among the crossed edges, or -1 (int64). Looked up in the few crossed
+        edges' sorted ids: a table over every mesh edge costs a big mesh more than its crossed faces' lookups."""
+        if not len(self.edges):
+            return np.full(edges.shape, -1, dtype=np.int64)
+        at = np.minimum(self.edges.searchsorted(edges), len(self.edges) - 1)
+        return np.where(self.edges[at] == edges, at, -1)
 
 
 @dataclass(frozen=True)

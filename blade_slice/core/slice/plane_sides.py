@@ -27,8 +27,10 @@ class PlaneSides:
         """`tolerance` is a fraction of the mesh's extent along the normal."""
         distance = along(positions, normal) - float(point @ normal)
         snap_distance = tolerance * _size(positions, distance)
-        distance[np.abs(distance) <= snap_distance] = 0.0
-        return cls(point, normal, distance, np.sign(distance).astype(np.int8), snap_distance)
+        distance[(distance <= snap_distance) & (distance >= -snap_distance)] = 0.0
+        # The sign as int8 from two masks: `np.sign` makes a float64 array first.
+        side = (distance > 0).view(np.int8) - (distance < 0).view(np.int8)
+        return cls(point, normal, distance, side, snap_distance)
 
     def face_range(self, mesh: MeshData, face_size: int) -> tuple[np.ndarray, np.ndarray]:
         """Highest and lowest vertex side of every face; `face_size` is the faces' corner count when all
