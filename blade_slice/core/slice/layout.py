@@ -36,6 +36,7 @@ class Crossings:
     positions: np.ndarray  # (K, 3) float64
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
+    rank_table: np.ndarray | None  # per mesh edge: `rank`, for a small mesh
 
     @classmethod
     def of(cls, mesh: MeshData, sides: PlaneSides) -> Crossings:
@@ -49,15 +50,26 @@ class Crossings:
         dist = sides.distance
         t = dist[ea] / (dist[ea] - dist[eb])
         pa = mesh.positions.take(ea, axis=0).astype(np.float64)
-        return cls(ids, ends, t, pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa), side_max, side_min)
+        table = None
+        if mesh.num_edges <= _RANK_TABLE_EDGES:
+            table = np.full(mesh.num_edges, -1, dtype=np.int64)
+            table[ids] = np.arange(len(ids))
+        positions = pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa)
+        return cls(ids, ends, t, positions, side_max, side_min, table)
 
     def rank(self, edges: np.ndarray) -> np.ndarray:
-        """Each of the mesh `edges`' index among the crossed edges, or -1 (int64). Looked up in the few crossed
-        edges' sorted ids: a table over every mesh edge costs a big mesh more than its crossed faces' lookups."""
+        """Each of the mesh `edges`' index among the crossed edges, or -1 (int64)."""
+        if self.rank_table is not None:
+            return self.rank_table.take(edges)
         if not len(self.edges):
             return np.full(edges.shape, -1, dtype=np.int64)
         at = np.minimum(self.edges.searchsorted(edges), len(self.edges) - 1)
         return np.where(self.edges[at] == edges, at, -1)
+
+
+# Mesh edges up to which the crossed edges' ranks are a table over every edge (3 us to build, 1.5 us a lookup).
+# Above, they are looked up in the crossed edges' sorted ids (10 us a lookup): a 391k-edge table costs more.
+_RANK_TABLE_EDGES = 1 << 16
 
 
 @dataclass(frozen=True)
