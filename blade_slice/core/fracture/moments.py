@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh.mass import _fan_corners, column_ranges
+from ..mesh.mass import _fan_corners
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import offsets_from_sizes
 
@@ -33,13 +33,13 @@ class FaceMoments:
         new = _face_values(half, np.arange(len(kept_faces), half.num_faces), self.reference)
         return FaceMoments(self.reference, np.concatenate([self.values.take(kept_faces, axis=1), new], axis=1))
 
-    def volume_and_center(self, mesh: MeshData) -> tuple[float, np.ndarray]:
-        """`mass.volume_and_center` of `mesh` (these moments' mesh), from the sums."""
-        if mesh.num_faces == 0:
+    def volume_and_center(self, lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray]:
+        """`mass.volume_and_center` of these moments' mesh, from the sums; `lo`, `hi` are its box's corners."""
+        if not self.values.shape[1]:
             return 0.0, np.zeros(3)
         totals = self.values.sum(axis=1)
         volume = float(totals[0]) / 6.0
-        lo, hi = column_ranges(mesh.positions.astype(np.float64))
+        lo, hi = lo.astype(np.float64), hi.astype(np.float64)
         if abs(volume) <= 1e-12 * float((hi - lo).max()) ** 3:
             return volume, 0.5 * lo + 0.5 * hi  # no volume: the centre of its box
         return volume, totals[1:] / (24.0 * volume) + self.reference

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..mesh.mass import surface_area, volume_and_center
+from ..mesh.mass import column_ranges, surface_area, volume_and_center
 from ..mesh.mesh_data import MeshData
 from ..slice.plane_basis import plane_basis
 from ..slice.plane_sides import along
@@ -137,12 +137,13 @@ def _steps(
     slice_options = dict(slice_options, planar=bool(start.num_faces) and int(start.face_sizes.max()) == 3)
     # Max-heap on size; the counter keeps equal sizes in a fixed order.
     none = np.zeros(0, np.int64)
-    heap = [(-_size_key(start, volume), 0, Piece(start, none, none, volume, center, moments))]
+    size = diagonal(start)
+    heap = [(-_size_key(start, volume, size), 0, Piece(start, none, none, volume, center, moments), size)]
     done: list[Piece] = []
     counter = 1
     while heap and len(heap) + len(done) < pieces:
-        _, _, piece = heapq.heappop(heap)
-        if diagonal(piece.mesh) < min_size:
+        _, _, piece, size = heapq.heappop(heap)
+        if size < min_size:
             done.append(piece)
             continue
         began = time.perf_counter()
@@ -152,8 +153,8 @@ def _steps(
             continue
         result.cut_seconds.append(time.perf_counter() - began)
         result.cut_sizes.append(piece.mesh.num_faces)
-        for half in halves:
-            heapq.heappush(heap, (-_size_key(half.mesh, half.volume), counter, half))
+        for half, size in halves:
+            heapq.heappush(heap, (-_size_key(half.mesh, half.volume, size), counter, half, size))
             counter += 1
         yield len(result.cut_seconds), pieces - 1
     result.pieces = [_finished(p) for p in done + [entry[2] for entry in sorted(heap, key=lambda e: e[1])]]
@@ -180,7 +181,8 @@ def _cut(
     view: np.ndarray | None,
     slice_options: dict[str, Any],
     result: ShatterResult,
-) -> list[Piece] | None:
+) -> list[tuple[Piece, float]] | None:
+    """The two halves of a cut of `piece`, each with its box's diagonal; None when no plane splits it."""
     mesh = piece.mesh
     if mesh.num_faces == 0:
         return None  # pieces are made of faces: points and loose edges are not cut
@@ -207,8 +209,9 @@ def _cut(
                 moments = FaceMoments.of(half, piece.center)
             else:
                 moments = moments.of_half(half, kept_faces)
-            volume, center = moments.volume_and_center(half)
-            halves.append(Piece(half, cap_faces, cap_edges, volume, center, moments))
+            lo, hi = column_ranges(half.positions)  # a half of a cut that did not miss has vertices
+            volume, center = moments.volume_and_center(lo, hi)
+            halves.append((Piece(half, cap_faces, cap_edges, volume, center, moments), _diagonal(lo, hi)))
         return halves
     return None
 
@@ -246,11 +249,15 @@ def diagonal(mesh: MeshData) -> float:
     """The length of the mesh's bounding-box diagonal (0 without vertices)."""
     if mesh.num_vertices == 0:
         return 0.0
-    return float(np.linalg.norm([np.ptp(mesh.positions[:, k]) for k in range(3)]))
+    return _diagonal(*column_ranges(mesh.positions))
 
 
-def _size_key(mesh: MeshData, volume: float) -> float:
-    """Volume, or for pieces without one (flat sheets, up to rounding), the surface area."""
-    if abs(volume) > 1e-12 * diagonal(mesh) ** 3:
+def _diagonal(lo: np.ndarray, hi: np.ndarray) -> float:
+    return float(np.linalg.norm(hi - lo))
+
+
+def _size_key(mesh: MeshData, volume: float, diagonal: float) -> float:
+    """Volume, or for pieces without one (flat sheets, up to rounding), the surface area; `diagonal` is its box's."""
+    if abs(volume) > 1e-12 * diagonal**3:
         return abs(volume)
     return surface_area(mesh)
