@@ -29,9 +29,10 @@ class FaceMoments:
         return cls(reference, _face_values(mesh, np.arange(mesh.num_faces), reference))
 
     def of_half(self, half: MeshData, kept_faces: np.ndarray) -> FaceMoments:
-        """The moments of `half`, a cut's half of this mesh whose first faces are `kept_faces` of this one."""
-        new = _face_values(half, np.arange(len(kept_faces), half.num_faces), self.reference)
-        return FaceMoments(self.reference, np.concatenate([self.values.take(kept_faces, axis=1), new], axis=1))
+        """The moments of `half`, a cut's half of this mesh whose first faces are this one's `kept_faces` (mask)."""
+        kept = self.values.compress(kept_faces, axis=1)
+        new = _face_values(half, np.arange(kept.shape[1], half.num_faces), self.reference)
+        return FaceMoments(self.reference, np.concatenate([kept, new], axis=1))
 
     def volume_and_center(self, lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray]:
         """`mass.volume_and_center` of these moments' mesh, from the sums; `lo`, `hi` are its box's corners."""

@@ -13,7 +13,7 @@ attributes (`attribute_carriers`).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -54,12 +54,13 @@ class SliceResult:
     lower_open_chains: int = 0
 
     lower_built: bool = True  # False when the cut was asked for the upper half alone (`keep="UPPER"`)
-    # The input's faces each half keeps whole, in order: they are the half's first faces (its pieces of crossed
-    # faces and its caps follow), so a sum over faces (volume, moments) can reuse the input's per-face values.
+    # Per input face, whether the half keeps it whole: those faces, in order, are the half's first faces (its
+    # pieces of crossed faces and its caps follow), so a sum over faces (volume, moments) can reuse the input's
+    # per-face values. A mask: 8 times smaller than indices, which would be fresh memory for every cut.
     # None when the cut fanned crossed non-planar faces first (`nonplanar`): the halves' faces are then the
     # fanned mesh's.
-    upper_kept_faces: np.ndarray | None = field(default_factory=lambda: np.zeros(0, np.intp))
-    lower_kept_faces: np.ndarray | None = field(default_factory=lambda: np.zeros(0, np.intp))
+    upper_kept_faces: np.ndarray | None = None
+    lower_kept_faces: np.ndarray | None = None
 
     @property
     def missed(self) -> bool:
@@ -195,7 +196,11 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
             face_size, fanned = 0, True
     layout = lay_out(mesh, sides, face_size, fmax, fmin, both)
     upper = _half(1, layout, options)
-    lower = _half(-1, layout, options) if both else _Half(MeshData.empty(like=mesh), *_NO_CAPS)
+    lower = (
+        _half(-1, layout, options)
+        if both
+        else _Half(MeshData.empty(like=mesh), *_NO_CAPS, np.zeros_like(layout.whole[1]))
+    )
     return SliceResult(
         upper.mesh,
         lower.mesh,
@@ -232,11 +237,12 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
         return None
     flat = (fmax == 0) & (fmin == 0)
     to_lower = sides.flat_faces_to_lower(mesh, flat)[flat]
-    empty, none, every = MeshData.empty(like=mesh), np.zeros(0, np.int64), np.arange(mesh.num_faces)
+    empty, none = MeshData.empty(like=mesh), np.zeros(0, np.int64)
+    every, no_face = np.ones(mesh.num_faces, dtype=bool), np.zeros(mesh.num_faces, dtype=bool)
     if not above and to_lower.all():
-        return SliceResult(empty, mesh, none, none, none, none, lower_kept_faces=every)
+        return SliceResult(empty, mesh, none, none, none, none, upper_kept_faces=no_face, lower_kept_faces=every)
     if not below and not to_lower.any():
-        return SliceResult(mesh, empty, none, none, none, none, upper_kept_faces=every)
+        return SliceResult(mesh, empty, none, none, none, none, upper_kept_faces=every, lower_kept_faces=no_face)
     return None
 
 
@@ -254,7 +260,7 @@ def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
         cap_edges_of(sources),
         caps.loops if caps is not None else 0,
         caps.open_chains if caps is not None else 0,
-        sources.faces.index,
+        layout.whole[h],
     )
 
 
@@ -268,4 +274,4 @@ class _Half:
     kept_faces: np.ndarray
 
 
-_NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0, np.zeros(0, np.intp))
+_NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0)
