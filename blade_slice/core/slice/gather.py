@@ -1,4 +1,4 @@
-"""Gathering rows of arrays by mask or index table, and unique values, the way the slicer needs it fastest."""
+"""Gathering rows of arrays by index or index table, and unique values, the way the slicer needs it fastest."""
 
 from __future__ import annotations
 
@@ -50,8 +50,8 @@ class Picked:
 
 
 # Indices converted to intp at a time. numpy converts a whole index of another type before it gathers, and a
-# converted index of a big mesh is fresh memory whose pages cost ~1.5 us each on first touch (a 261k cut made
-# 8,000 such page faults): a block's conversion reuses the same few pages, and stays in cache.
+# converted index of a big mesh is fresh memory, whose pages cost ~1.5 us each on first touch (docs/speed.md):
+# a block's conversion reuses the same few pages, and stays in cache.
 _BLOCK = 1 << 15
 
 
