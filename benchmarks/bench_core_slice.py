@@ -14,15 +14,22 @@ quads are non-planar and fanned before the cut (docs/caps.md), against the same 
 cuts of small spheres (100-2,000 faces, what fracture cuts hundreds of times), whose cost is the slicer's
 fixed cost per call.
 
-Run: python benchmarks/bench_core_slice.py
+`--against REVISION` also times the core's slice as it was at REVISION (imported from `git archive` as
+`blade_slice_base`) in the same turns, on the big and the small spheres, and prints ours over it.
+
+Run: python benchmarks/bench_core_slice.py [--against REVISION]   (--against needs the bpy module)
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib
 import pathlib
+import statistics
 import sys
 import time
 import tracemalloc
+from collections.abc import Callable
 
 import numpy as np
 
@@ -39,6 +46,64 @@ from tests.support import primitives  # noqa: E402
 
 POINT = np.array([0.013, -0.021, 0.037])
 NORMAL = np.array([0.31, -0.22, 0.92])
+
+
+def core_at(revision: str) -> tuple[Callable, Callable]:
+    """The package as it was at `revision` (`blade_slice_base`), and a converter of meshes to its MeshData."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import slice_scenes  # imports bpy
+
+    package = slice_scenes.package_at(revision)
+    from blade_slice_base.core.mesh.mesh_data import MeshData as BaseMeshData
+
+    def converted(mesh):
+        copy = BaseMeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges)
+        for name, attr in mesh.attributes.items():
+            copy.add_attribute(name, attr.domain, attr.data, attr.data_type, attr.is_normal)
+        return copy
+
+    print(f"against {revision} ({package.__name__})")
+    return package, converted
+
+
+def in_turns(fns, repeat: int) -> list[float]:
+    """The median of `repeat` runs of each function, in turns (each first every other round: the second of
+    two runs in a row is the faster)."""
+    for fn in fns:
+        fn()
+    times: list[list[float]] = [[] for _ in fns]
+    for turn in range(repeat):
+        order = range(len(fns)) if turn % 2 else reversed(range(len(fns)))
+        for k in order:
+            start = time.perf_counter()
+            fns[k]()
+            times[k].append(time.perf_counter() - start)
+    return [statistics.median(t) for t in times]
+
+
+def against(base: tuple[Callable, Callable], repeat: int) -> None:
+    """The core's slice today and at the base revision, on the big spheres and the small ones."""
+    package, converted = base
+    base_slice = importlib.import_module(f"{package.__name__}.core.slice.slicer").slice_mesh
+    print(f"core slice against {package.__name__}, in turns, median of {repeat}")
+    for segments, rings in ((10, 6), (25, 11), (50, 21), (72, 70), (512, 256), (1024, 512)):
+        mesh = primitives.uv_sphere(segments, rings, triangulate=True)
+        old = converted(mesh)
+        calls = max(1, 8_000 // mesh.num_faces)
+
+        def ours(mesh=mesh, calls=calls):
+            for _ in range(calls):
+                slice_mesh(mesh, POINT, NORMAL)
+
+        def then(old=old, calls=calls):
+            for _ in range(calls):
+                base_slice(old, POINT, NORMAL)
+
+        now_seconds, then_seconds = in_turns([ours, then], repeat)
+        print(
+            f"  {mesh.num_faces:>9,} tris: slice {now_seconds / calls * 1e3:7.2f} ms, "
+            f"then {then_seconds / calls * 1e3:7.2f} ms: {then_seconds / now_seconds:4.2f}x faster"
+        )
 
 
 def fastest_seconds(fns, repeat: int) -> list[float]:
@@ -135,6 +200,11 @@ def bench_small(repeat: int) -> list[tuple[int, float, float]]:
 
 
 def main() -> None:
+    arguments = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    arguments.add_argument("--against", metavar="REVISION", help="also time the core's slice as it was at REVISION")
+    args = arguments.parse_args()
+    if args.against:
+        against(core_at(args.against), 9)
     print("core slice (caps included) vs one classification pass, same process")
     for segments, rings, repeat, target in ((512, 256, 15, "ratio <= 5"), (1024, 512, 7, "slice < 150 ms")):
         r = bench(segments, rings, repeat)

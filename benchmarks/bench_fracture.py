@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import importlib
 import os
 import pathlib
 import statistics
@@ -71,21 +72,13 @@ def ours_planes(mesh):
 
 def core_at(revision: str):
     """The fracture functions of the core as it was at `revision`, and a converter of meshes to its MeshData."""
-    import slice_scenes  # benchmarks/: imports bpy and registers the add-on
+    import bench_core_slice  # benchmarks/
 
-    package = slice_scenes.package_at(revision)
-    from blade_slice_base.core.fracture.planes import shatter_mesh as base_shatter
-    from blade_slice_base.core.fracture.voronoi import voronoi_steps as base_voronoi
-    from blade_slice_base.core.mesh.mesh_data import MeshData as BaseMeshData
-
-    def converted(mesh):
-        copy = BaseMeshData(mesh.positions, mesh.corner_verts, mesh.face_offsets, mesh.edges, mesh.corner_edges)
-        for name, attr in mesh.attributes.items():
-            copy.add_attribute(name, attr.domain, attr.data, attr.data_type, attr.is_normal)
-        return copy
-
-    print(f"  against {revision} ({package.__name__})")
-    return base_voronoi, base_shatter, converted
+    package, converted = bench_core_slice.core_at(revision)
+    voronoi, planes = (
+        importlib.import_module(f"{package.__name__}.core.fracture.{name}") for name in ("voronoi", "planes")
+    )
+    return voronoi.voronoi_steps, planes.shatter_mesh, converted
 
 
 def to_bmesh(mesh):
