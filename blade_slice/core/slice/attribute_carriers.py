@@ -44,7 +44,7 @@ class _PointCarrier:
 
     def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
         edges = layout.crossings.ends
-        self.kept = sources.kept.mesh_vertices
+        self.kept = sources.vertices
         self.a, self.b, self.t = edges[:, 0], edges[:, 1], layout.crossings.t
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
@@ -55,10 +55,10 @@ class _EdgeCarrier:
     """Kept edges, then the halves of crossed edges (their edge's values), then chords and new cap edges."""
 
     def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
-        kept, cut = sources.kept, layout.crossings.edges
-        self.kept = kept.mesh_edges
-        self.first_halves, self.second_halves = cut[kept.first_halves], cut[kept.second_halves]
-        self.new = int(kept.chords.sum()) + sources.new_edge_count
+        cut = layout.crossings.edges
+        self.kept = sources.edges
+        self.first_halves, self.second_halves = cut[sources.first_halves], cut[sources.second_halves]
+        self.new = sources.new_edge_count
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
         data = attr.data

@@ -18,22 +18,24 @@ from .layout import CutLayout
 
 @dataclass(frozen=True)
 class HalfSources:
-    """Where the elements of one half come from."""
+    """Where the elements of one half come from: what its attributes are gathered by. (Not `Kept`'s numbering
+    of the cut's elements: a big cut's numbering is megabytes, freed before the attributes are made.)"""
 
     h: int  # its side: 1 upper, -1 lower
-    kept: Kept
+    vertices: Picked  # the mesh vertices it keeps; the crossings follow them
+    edges: Picked  # the mesh edges it keeps; the halves of crossed edges follow them, then its new edges
+    first_halves: np.ndarray  # per crossed edge: it keeps its half at the first vertex, and at the second
+    second_halves: np.ndarray
+    new_edge_count: int  # its chords and its caps' new edges, after the halves of crossed edges
     faces: Picked  # the mesh faces it keeps whole
     corners: Picked  # their corners
     pieces: Pieces  # its pieces of the crossed faces, in order
     caps: CapFaces | None  # its cap faces, after the pieces; None when it has none
+    cap_edges: np.ndarray  # its edges between its caps and its side faces
 
     @property
     def cap_count(self) -> int:
         return self.caps.count if self.caps is not None else 0
-
-    @property
-    def new_edge_count(self) -> int:
-        return len(self.caps.new_edges) if self.caps is not None else 0
 
 
 def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshData, HalfSources]:
@@ -72,12 +74,25 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         new_edges.append(caps.new_edges)
     edge_verts = mapped(kept.vertex_map, new_edges)
     out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
-    return out, HalfSources(h, kept, faces, corners, pieces, caps)
+    new_edge_count = int(np.count_nonzero(kept.chords)) + (len(caps.new_edges) if caps is not None else 0)
+    sources = HalfSources(
+        h,
+        kept.mesh_vertices,
+        kept.mesh_edges,
+        kept.first_halves.copy(),  # (views of the numbering's whole mask)
+        kept.second_halves.copy(),
+        new_edge_count,
+        faces,
+        corners,
+        pieces,
+        caps,
+        _cap_edges(kept, caps),
+    )
+    return out, sources
 
 
-def cap_edges_of(sources: HalfSources) -> np.ndarray:
+def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:
     """The half's edges between its caps and its side faces."""
-    caps, kept = sources.caps, sources.kept
     if caps is None:
         return np.zeros(0, np.int64)
     return np.concatenate([kept.edge_map[caps.boundary_edges], kept.edge_count + caps.boundary_new_edges]).astype(

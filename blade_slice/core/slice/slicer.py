@@ -23,7 +23,7 @@ from ..mesh.transforms import at_unit_scale, determinant, inverse3
 from .attribute_carriers import carry_attributes
 from .cap import build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
-from .half_mesh import build_half, cap_edges_of
+from .half_mesh import build_half
 from .layout import CutLayout, lay_out
 from .nonplanar import Fans, faces_to_fan, fanned
 from .plane_input import nearest_plane_point, positive_number, real_array, unit_normal
@@ -257,7 +257,7 @@ def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
     return _Half(
         mesh,
         np.arange(mesh.num_faces - n_cap, mesh.num_faces, dtype=np.int64),
-        cap_edges_of(sources),
+        sources.cap_edges,
         caps.loops if caps is not None else 0,
         caps.open_chains if caps is not None else 0,
         layout.whole[h],
