@@ -8,59 +8,62 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mesh.mesh_data import MeshData
-from ..mesh.ragged import offsets_from_sizes
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
-from .gather import mapped, rows
+from .gather import Picked, mapped
 from .kept import Kept
 from .layout import CutLayout
 
 
 @dataclass(frozen=True)
 class HalfSources:
-    """Where the elements of one half come from."""
+    """Where the elements of one half come from: what its attributes are gathered by. (Not `Kept`'s numbering
+    of the cut's elements: a big cut's numbering is megabytes, freed before the attributes are made.)"""
 
     h: int  # its side: 1 upper, -1 lower
-    kept: Kept
-    faces: np.ndarray  # per mesh face: kept whole
-    corners: np.ndarray  # per mesh corner: of a face kept whole
+    vertices: Picked  # the mesh vertices it keeps; the crossings follow them
+    edges: Picked  # the mesh edges it keeps; the halves of crossed edges follow them, then its new edges
+    first_halves: np.ndarray  # per crossed edge: it keeps its half at the first vertex, and at the second
+    second_halves: np.ndarray
+    new_edge_count: int  # its chords and its caps' new edges, after the halves of crossed edges
+    faces: Picked  # the mesh faces it keeps whole
+    corners: Picked  # their corners
     pieces: Pieces  # its pieces of the crossed faces, in order
     caps: CapFaces | None  # its cap faces, after the pieces; None when it has none
+    cap_edges: np.ndarray  # its edges between its caps and its side faces
 
     @property
     def cap_count(self) -> int:
         return self.caps.count if self.caps is not None else 0
 
-    @property
-    def new_edge_count(self) -> int:
-        return len(self.caps.new_edges) if self.caps is not None else 0
-
 
 def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshData, HalfSources]:
     """Half `h` without attributes, and where its elements come from."""
-    mesh, V, K = layout.mesh, layout.vertex_ids.V, layout.K
+    mesh, K = layout.mesh, layout.K
     kept = Kept.of(h, layout)
-    faces = layout.whole[h]
-    corners = faces.repeat(layout.face_size or mesh.face_sizes)
+    faces = Picked.of(layout.whole[h])
     pieces = layout.pieces.select(h)
-    if layout.face_size:
-        offsets = np.arange(0, (np.count_nonzero(faces) + 1) * layout.face_size, layout.face_size, dtype=np.int32)
+    new_sizes = np.concatenate([pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else []))
+    whole_count, size = len(faces.index), layout.face_size
+    # One int32 array of offsets, the whole faces' then the new faces': no copy to concatenate or convert.
+    if size:
+        corners = Picked(faces.index, size)
+        offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
     else:
-        offsets = offsets_from_sizes(mesh.face_sizes[faces]).astype(np.int32)
-    new_sizes = [pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else [])
-    offsets = np.concatenate([offsets, offsets[-1] + offsets_from_sizes(np.concatenate(new_sizes))[1:]])
+        corners = Picked.of(layout.whole[h].repeat(mesh.face_sizes))
+        offsets = np.zeros(whole_count + 1 + len(new_sizes), dtype=np.int32)
+        mesh.face_sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
+    offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
     corner_verts = mapped(
-        kept.vertex_map, [mesh.corner_verts[corners], layout.piece_verts[kept.piece_elements]], cap_verts
+        kept.vertex_map, [corners.take(mesh.corner_verts), layout.piece_verts[kept.piece_elements]], cap_verts
     )
-    corner_edges = mapped(kept.edge_map, [mesh.corner_edges[corners], kept.piece_edges], cap_edges)
+    corner_edges = mapped(kept.edge_map, [corners.take(mesh.corner_edges), kept.piece_edges], cap_edges)
 
-    positions = np.concatenate(
-        [rows(mesh.positions, kept.vertices[:V]), layout.crossings.positions.astype(mesh.positions.dtype)]
-    )
-    new_edges = [rows(mesh.edges, kept.edges)]
+    positions = kept.mesh_vertices.joined(mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype))
+    new_edges = [kept.mesh_edges.take(mesh.edges)]
     if K:
         ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
         crossing = layout.vertex_ids.crossing(np.arange(K))
@@ -71,12 +74,25 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         new_edges.append(caps.new_edges)
     edge_verts = mapped(kept.vertex_map, new_edges)
     out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
-    return out, HalfSources(h, kept, faces, corners, pieces, caps)
+    new_edge_count = int(np.count_nonzero(kept.chords)) + (len(caps.new_edges) if caps is not None else 0)
+    sources = HalfSources(
+        h,
+        kept.mesh_vertices,
+        kept.mesh_edges,
+        kept.first_halves.copy(),  # (views of the numbering's whole mask)
+        kept.second_halves.copy(),
+        new_edge_count,
+        faces,
+        corners,
+        pieces,
+        caps,
+        _cap_edges(kept, caps),
+    )
+    return out, sources
 
 
-def cap_edges_of(sources: HalfSources) -> np.ndarray:
+def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:
     """The half's edges between its caps and its side faces."""
-    caps, kept = sources.caps, sources.kept
     if caps is None:
         return np.zeros(0, np.int64)
     return np.concatenate([kept.edge_map[caps.boundary_edges], kept.edge_count + caps.boundary_new_edges]).astype(

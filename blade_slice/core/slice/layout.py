@@ -15,7 +15,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import sorted_unique
+from .gather import lookup, sorted_unique
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
@@ -34,25 +34,42 @@ class Crossings:
     ends: np.ndarray  # (K, 2) int64: their vertices
     t: np.ndarray  # where along each, from its first vertex
     positions: np.ndarray  # (K, 3) float64
-    rank: np.ndarray  # per mesh edge: its index among the crossed ones, or -1
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
+    rank_table: np.ndarray | None  # per mesh edge: `rank`, for a small mesh
 
     @classmethod
     def of(cls, mesh: MeshData, sides: PlaneSides) -> Crossings:
         edges = mesh.edges
-        edge_side = sides.side.take(edges, mode="clip")  # validated indices: skip the bounds check
+        edge_side = lookup(sides.side, edges)
         side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
         side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
         ids = ((side_max > 0) & (side_min < 0)).nonzero()[0]
-        rank = np.full(mesh.num_edges, -1, dtype=np.int64)
-        rank[ids] = np.arange(len(ids))
         ends = edges.take(ids, axis=0).astype(np.int64)
         ea, eb = ends[:, 0], ends[:, 1]
         dist = sides.distance
         t = dist[ea] / (dist[ea] - dist[eb])
         pa = mesh.positions.take(ea, axis=0).astype(np.float64)
-        return cls(ids, ends, t, pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa), rank, side_max, side_min)
+        table = None
+        if mesh.num_edges <= _RANK_TABLE_EDGES:
+            table = np.full(mesh.num_edges, -1, dtype=np.int64)
+            table[ids] = np.arange(len(ids))
+        positions = pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa)
+        return cls(ids, ends, t, positions, side_max, side_min, table)
+
+    def rank(self, edges: np.ndarray) -> np.ndarray:
+        """Each of the mesh `edges`' index among the crossed edges, or -1 (int64)."""
+        if self.rank_table is not None:
+            return self.rank_table.take(edges)
+        if not len(self.edges):
+            return np.full(edges.shape, -1, dtype=np.int64)
+        at = np.minimum(self.edges.searchsorted(edges), len(self.edges) - 1)
+        return np.where(self.edges[at] == edges, at, -1)
+
+
+# Mesh edges up to which the crossed edges' ranks are a table over every edge (3 us to build, 1.5 us a lookup).
+# Above, they are looked up in the crossed edges' sorted ids (10 us a lookup): a 391k-edge table costs more.
+_RANK_TABLE_EDGES = 1 << 16
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import corners_of_faces, next_corner_of
+from .gather import lookup
 
 
 @dataclass(frozen=True)
@@ -26,15 +27,17 @@ class PlaneSides:
         """`tolerance` is a fraction of the mesh's extent along the normal."""
         distance = along(positions, normal) - float(point @ normal)
         snap_distance = tolerance * _size(positions, distance)
-        distance[np.abs(distance) <= snap_distance] = 0.0
-        return cls(point, normal, distance, np.sign(distance).astype(np.int8), snap_distance)
+        distance[(distance <= snap_distance) & (distance >= -snap_distance)] = 0.0
+        # The sign as int8 from two masks: `np.sign` makes a float64 array first.
+        side = (distance > 0).view(np.int8) - (distance < 0).view(np.int8)
+        return cls(point, normal, distance, side, snap_distance)
 
     def face_range(self, mesh: MeshData, face_size: int) -> tuple[np.ndarray, np.ndarray]:
         """Highest and lowest vertex side of every face; `face_size` is the faces' corner count when all
         have the same, else 0."""
         if not mesh.num_faces:
             return np.zeros(0, np.int8), np.zeros(0, np.int8)
-        corner_side = self.side.take(mesh.corner_verts, mode="clip")  # validated indices: skip the bounds check
+        corner_side = lookup(self.side, mesh.corner_verts)
         if face_size:
             # All faces the same size (a triangulated or all-quad mesh): columns beat reduceat.
             grid = corner_side.reshape(-1, face_size)

@@ -23,7 +23,7 @@ from ..mesh.transforms import at_unit_scale, determinant, inverse3
 from .attribute_carriers import carry_attributes
 from .cap import build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
-from .half_mesh import build_half, cap_edges_of
+from .half_mesh import build_half
 from .layout import CutLayout, lay_out
 from .nonplanar import Fans, faces_to_fan, fanned
 from .plane_input import nearest_plane_point, positive_number, real_array, unit_normal
@@ -54,6 +54,13 @@ class SliceResult:
     lower_open_chains: int = 0
 
     lower_built: bool = True  # False when the cut was asked for the upper half alone (`keep="UPPER"`)
+    # Per input face, whether the half keeps it whole: those faces, in order, are the half's first faces (its
+    # pieces of crossed faces and its caps follow), so a sum over faces (volume, moments) can reuse the input's
+    # per-face values. A mask: 8 times smaller than indices, which would be fresh memory for every cut.
+    # None when the cut fanned crossed non-planar faces first (`nonplanar`): the halves' faces are then the
+    # fanned mesh's.
+    upper_kept_faces: np.ndarray | None = None
+    lower_kept_faces: np.ndarray | None = None
 
     @property
     def missed(self) -> bool:
@@ -176,18 +183,24 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
     face_size = int(sizes[0]) if mesh.num_faces and sizes.min() == sizes.max() else 0
     fmax, fmin = sides.face_range(mesh, face_size)
     crossed = (fmax > 0) & (fmin < 0)
-    if not crossed.any():
+    any_crossed = bool(crossed.any())
+    if not any_crossed:
         missed = _missed_unless_split(mesh, sides, fmax, fmin)
         if missed is not None:
             return missed
-    elif face_size != 3 and not planar:
+    fanned = False
+    if any_crossed and face_size != 3 and not planar:
         fan = faces_to_fan(mesh, sides.side, crossed.nonzero()[0], sides.snap_distance)
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
-            face_size = 0
+            face_size, fanned = 0, True
     layout = lay_out(mesh, sides, face_size, fmax, fmin, both)
     upper = _half(1, layout, options)
-    lower = _half(-1, layout, options) if both else _Half(MeshData.empty(like=mesh), *_NO_CAPS)
+    lower = (
+        _half(-1, layout, options)
+        if both
+        else _Half(MeshData.empty(like=mesh), *_NO_CAPS, np.zeros_like(layout.whole[1]))
+    )
     return SliceResult(
         upper.mesh,
         lower.mesh,
@@ -201,6 +214,8 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         upper_open_chains=upper.open_chains,
         lower_open_chains=lower.open_chains,
         lower_built=both,
+        upper_kept_faces=None if fanned else upper.kept_faces,
+        lower_kept_faces=None if fanned else lower.kept_faces,
     )
 
 
@@ -223,10 +238,11 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
     flat = (fmax == 0) & (fmin == 0)
     to_lower = sides.flat_faces_to_lower(mesh, flat)[flat]
     empty, none = MeshData.empty(like=mesh), np.zeros(0, np.int64)
+    every, no_face = np.ones(mesh.num_faces, dtype=bool), np.zeros(mesh.num_faces, dtype=bool)
     if not above and to_lower.all():
-        return SliceResult(empty, mesh, none, none, none, none)
+        return SliceResult(empty, mesh, none, none, none, none, upper_kept_faces=no_face, lower_kept_faces=every)
     if not below and not to_lower.any():
-        return SliceResult(mesh, empty, none, none, none, none)
+        return SliceResult(mesh, empty, none, none, none, none, upper_kept_faces=every, lower_kept_faces=no_face)
     return None
 
 
@@ -241,9 +257,10 @@ def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
     return _Half(
         mesh,
         np.arange(mesh.num_faces - n_cap, mesh.num_faces, dtype=np.int64),
-        cap_edges_of(sources),
+        sources.cap_edges,
         caps.loops if caps is not None else 0,
         caps.open_chains if caps is not None else 0,
+        layout.whole[h],
     )
 
 
@@ -254,6 +271,7 @@ class _Half:
     cap_edges: np.ndarray
     loops: int
     open_chains: int
+    kept_faces: np.ndarray
 
 
 _NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0)
