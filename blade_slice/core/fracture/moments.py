@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh.mass import _fan_corners
+from ..mesh.mass import cone_terms, fan_corners
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import offsets_from_sizes
 
@@ -51,19 +51,12 @@ def _face_values(mesh: MeshData, faces: np.ndarray, reference: np.ndarray) -> np
     if not len(faces):
         return np.zeros((4, 0))
     # Coordinate by coordinate, as `mass.volume_and_center`: (3, T) rows of each corner's positions.
-    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = (
+    a, b, c = (
         (mesh.positions.take(mesh.corner_verts.take(corner), axis=0).astype(np.float64) - reference).T
-        for corner in _fan_corners(mesh, faces)
+        for corner in fan_corners(mesh, faces)
     )
-    per_triangle = np.empty((4, len(ax)))
-    det = per_triangle[0]
-    np.multiply(ax, by * cz - bz * cy, out=det)
-    det += ay * (bz * cx - bx * cz)
-    det += az * (bx * cy - by * cx)
-    np.multiply(det, ax + bx + cx, out=per_triangle[1])
-    np.multiply(det, ay + by + cy, out=per_triangle[2])
-    np.multiply(det, az + bz + cz, out=per_triangle[3])
-    if len(ax) == len(faces):  # triangles only: one per face
+    per_triangle = cone_terms(a, b, c)
+    if per_triangle.shape[1] == len(faces):  # triangles only: one per face
         return per_triangle
     starts = offsets_from_sizes(mesh.face_sizes.take(faces) - 2)[:-1]
     return np.add.reduceat(per_triangle, starts, axis=1)

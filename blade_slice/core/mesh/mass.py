@@ -10,6 +10,7 @@ for the 3-D tetrahedron inertia tensor", 2004); the solid is their sum.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -40,7 +41,7 @@ class MassProperties:
     area: float
 
 
-def _fan_corners(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fan_corners(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The three corners of each triangle in the fans of `faces` (all faces by default), in face order."""
     starts = mesh.face_offsets[:-1] if faces is None else mesh.face_offsets[faces]
     sizes = mesh.face_sizes if faces is None else mesh.face_sizes[faces]
@@ -52,7 +53,7 @@ def _fan_corners(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.nd
 
 def _fan_triangles(mesh: MeshData) -> np.ndarray:
     """Corner indices (T, 3) of each face's fan from its first corner, in face order."""
-    return np.stack(_fan_corners(mesh), axis=1)
+    return np.stack(fan_corners(mesh), axis=1)
 
 
 def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -72,7 +73,7 @@ def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         starts = mesh.face_offsets[lead:-1][triangle].astype(np.int64)
         tail = [starts, starts + 1, starts + 2]
         if not triangle.all():
-            tail = [np.concatenate([a, b]) for a, b in zip(tail, _fan_corners(mesh, rest[~triangle]))]
+            tail = [np.concatenate([a, b]) for a, b in zip(tail, fan_corners(mesh, rest[~triangle]))]
         corners = [np.concatenate([c, cv.take(t, mode="clip")]) for c, t in zip(corners, tail)]
     a, b, c = (corner.astype(np.intp) for corner in corners)
     return a, b, c
@@ -240,14 +241,26 @@ def _cone_sums(columns: np.ndarray, corners: tuple[np.ndarray, ...]) -> tuple[fl
     """Six times the signed volume, 24 times the first moment and the summed |6 V| of the tetrahedra from the
     origin to the fan triangles, for coordinate rows `columns`; products in their dtype, sums in float64."""
     # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
-    (ax, bx, cx), (ay, by, cy), (az, bz, cz) = ([row.take(i, mode="clip") for i in corners] for row in columns)
+    terms = cone_terms(*([row.take(i, mode="clip") for row in columns] for i in corners))
+    f64 = np.float64
+    return float(terms[0].sum(dtype=f64)), terms[1:].sum(axis=1, dtype=f64), float(np.abs(terms[0]).sum(dtype=f64))
+
+
+def cone_terms(a: Sequence[np.ndarray], b: Sequence[np.ndarray], c: Sequence[np.ndarray]) -> np.ndarray:
+    """(4, T): six times the signed volume and 24 times the first moment of each tetrahedron from the origin to a
+    triangle (a, b, c), given as their x, y and z rows; in the rows' dtype."""
+    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = a, b, c
     # det(a, b, c) as a . ((b - a) x (c - a)): the edges are short, so float32 keeps each product's precision.
     ux, uy, uz = bx - ax, by - ay, bz - az
     wx, wy, wz = cx - ax, cy - ay, cz - az
-    det = ax * (uy * wz - uz * wy) + ay * (uz * wx - ux * wz) + az * (ux * wy - uy * wx)
-    f64 = np.float64
-    first = np.array([(det * (a + b + c)).sum(dtype=f64) for a, b, c in ((ax, bx, cx), (ay, by, cy), (az, bz, cz))])
-    return float(det.sum(dtype=f64)), first, float(np.abs(det).sum(dtype=f64))
+    terms = np.empty((4, len(ax)), ax.dtype)
+    det = terms[0]
+    np.multiply(ax, uy * wz - uz * wy, out=det)
+    det += ay * (uz * wx - ux * wz)
+    det += az * (ux * wy - uy * wx)
+    for row, (p, q, r) in zip(terms[1:], ((ax, bx, cx), (ay, by, cy), (az, bz, cz))):
+        np.multiply(det, p + q + r, out=row)
+    return terms
 
 
 def column_ranges(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
