@@ -144,7 +144,7 @@ class FragmentMaker:
         self.parent = source.parent if parented else None
         self.constraints = list(source.constraints)
         self.modifiers = keeps_modifiers(info)
-        self._lineage: dict[str, str | int] | None = None  # on the first fragment: the source gets its id then
+        self._lineage: dict[str, object] | None = None  # on the first fragment: the source gets its id then
         # What the first fragment took of each kind of setting, found by comparing: the rest take the same.
         self._found: dict[str, list[_Setting]] = {}
 
@@ -190,7 +190,7 @@ class FragmentMaker:
             raise
         return fragment
 
-    def _lineage_of_source(self) -> dict[str, str | int]:
+    def _lineage_of_source(self) -> dict[str, object]:
         if self._lineage is None:
             source = self.source
             source_id = lineage_id(source)
