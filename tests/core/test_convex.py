@@ -277,10 +277,9 @@ def real_halves() -> dict[str, MeshData]:
 
 @pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])
 @pytest.mark.parametrize("cell_points", [8, None], ids=["small cells", "default cells"])
-@pytest.mark.parametrize("known", [False, True], ids=["cells in turn", "candidates known"])
-def test_farthest_heights_read_by_cells_are_those_of_every_point(name, cell_points, known):
+def test_farthest_heights_read_by_cells_are_those_of_every_point(name, cell_points):
     points = real_halves()[name].positions.astype(np.float64)
-    (reduced,), candidates = convex._support_points(points, (convex.HULL_DIRECTIONS,))
+    reduced = convex.reduced_hull_points(points)
     normals, offsets = quickhull.hull_planes(reduced)
     centre = reduced.mean(axis=0)
     floor = offsets - normals @ centre
@@ -288,8 +287,6 @@ def test_farthest_heights_read_by_cells_are_those_of_every_point(name, cell_poin
     size = float(np.ptp(points, axis=0).max())
     for order in (np.arange(len(points)), np.random.default_rng(4).permutation(len(points))):
         kwargs = {} if cell_points is None else {"cell_points": cell_points}
-        if known:
-            kwargs["known"] = candidates - centre
         farthest = convex._farthest_along(normals, points[order] - centre, floor, **kwargs)
         np.testing.assert_allclose(farthest, every, rtol=0.0, atol=1e-12 * size)
     assert (every > floor + 1e-6 * size).any()  # the pushes are not all zero: the test can fail
@@ -303,9 +300,8 @@ def test_farthest_heights_of_a_cloud_read_by_cells_are_those_of_every_point(seed
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     floor = np.where(rng.random(50) < 0.5, -np.inf, (points[:10] @ normals.T).max(axis=0))
     every = np.maximum(floor, (points @ normals.T).max(axis=0))
-    for known in (None, points[::97]):
-        farthest = convex._farthest_along(normals, points, floor, cell_points=64, known=known)
-        np.testing.assert_allclose(farthest, every, rtol=0.0, atol=1e-9)
+    farthest = convex._farthest_along(normals, points, floor, cell_points=64)
+    np.testing.assert_allclose(farthest, every, rtol=0.0, atol=1e-9)
 
 
 @pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])

@@ -46,7 +46,7 @@ _SCORE_GRID = 6
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
 _HEIGHT_BLOCK = 1 << 21  # heights per block in `_heights_max`
-_CELL_POINTS = 512  # `_farthest_along`: points per grid cell, about (256: 1.1x the time at 50-68k points)
+_CELL_POINTS = 512  # `_farthest_along`: points per grid cell, about (256: 1.05-1.3x the time at 10-68k points)
 _GROUPED_FROM = 8  # `_farthest_along`: fewer cells' worth of points (4,096) are read in one pass
 _COARSE_GRID = 16  # `_Cells.of`: divisions per axis of the grid that measures how the points fill space
 _FINEST_GRID = 1000  # and at most this many (the cell's key must fit an int32)
@@ -85,14 +85,14 @@ def reduced_hull_points(points: np.ndarray, directions: int = HULL_DIRECTIONS) -
     extreme points along the points' own axes (a piece lying as its source stood
     keeps its true lowest point).
     """
-    return _support_points(points, (directions,))[0][0]
+    return _support_points(points, (directions,))[0]
 
 
-def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> tuple[list[np.ndarray], np.ndarray]:
-    """`reduced_hull_points` for several direction counts, finding the candidates once; and the candidates."""
+def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndarray]:
+    """`reduced_hull_points` for several direction counts, finding the candidates once."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) <= 4:
-        return [points.copy() for _ in counts], points
+        return [points.copy() for _ in counts]
     frame, extremes = _whitened(points)
     candidates = _farthest_per_cell(frame)
     # Any candidate is a hull vertex, so float32's rounding can only pick another near its direction's support.
@@ -101,7 +101,7 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> tuple[list[n
     for count in counts:
         support = _product(fibonacci_directions(count).astype(np.float32), rows).argmax(axis=1)
         reduced.append(points[np.unique(np.concatenate([candidates[support], extremes]))])
-    return reduced, points[candidates]
+    return reduced
 
 
 def enclosing_hull_points(
@@ -116,13 +116,10 @@ def enclosing_hull_points(
     halves of a cut still meet at the cap.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    (reduced,), candidates = _support_points(points, (directions,))
-    return _pushed_out(reduced, points, hull_triangles, candidates)
+    return _pushed_out(reduced_hull_points(points, directions), points, hull_triangles)
 
 
-def _pushed_out(
-    reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTriangles, candidates: np.ndarray | None = None
-) -> np.ndarray:
+def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTriangles) -> np.ndarray:
     """The hull of `reduced` grown to hold every one of `points`.
 
     Each face is pushed out to the farthest point along its normal. Every point
@@ -144,8 +141,7 @@ def _pushed_out(
     # In float32, twice as fast; its rounding (a few 1e-7 of the points' reach) is added to every height, so
     # every point stays inside.
     rows = (points - centre).astype(np.float32)
-    known = None if candidates is None else candidates - centre
-    room = _farthest_along(normals.astype(np.float32), rows, own.astype(np.float32), known=known).astype(np.float64)
+    room = _farthest_along(normals.astype(np.float32), rows, own.astype(np.float32)).astype(np.float64)
     room += _HEIGHT_ROUNDING * float(np.abs(rows).max())
     # A float32 cap is coplanar only within rounding: pushes below _PUSH_FLOOR of the size are that rounding.
     push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
@@ -272,21 +268,14 @@ def _planes(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def _farthest_along(
-    normals: np.ndarray,
-    points: np.ndarray,
-    floor: np.ndarray,
-    cell_points: int = _CELL_POINTS,
-    known: np.ndarray | None = None,
+    normals: np.ndarray, points: np.ndarray, floor: np.ndarray, cell_points: int = _CELL_POINTS
 ) -> np.ndarray:
     """The largest height of (N, 3) `points` along each of the unit `normals`, at least `floor`; exact.
 
     Many points are sorted into grid cells of about `cell_points` each. A cell
     whose bound along a normal (its box's support, or the slab around its
-    principal plane) is not above the height reached cannot raise it. With
-    `known`, some of the points (the support points' candidates, near every
-    normal's farthest point), the heights reached are theirs from the start, so
-    which cells each normal reads is known at once: the cells are read without
-    deciding again after each.
+    principal plane) is not above the height reached so far cannot raise it, so
+    each normal reads only the cells near its farthest point.
     """
     rows = np.ascontiguousarray(points.T)
     size = float(np.ptp(rows, axis=1).max()) if rows.shape[1] else 0.0
@@ -296,20 +285,11 @@ def _farthest_along(
     # Rounding in the bounds must never skip a cell that holds the farthest point: they are raised a little.
     bounds = np.ascontiguousarray(cells.bounds(normals).T) + 1e-9 * float(np.abs(rows).max())
     farthest = floor.copy()
-    if known is None:
-        for cell in np.argsort(-bounds.max(axis=1)):  # the highest bounds first: they raise the heights most
-            faces = np.flatnonzero(bounds[cell] > farthest)
-            if len(faces):
-                heights = _product(normals[faces], cells.points[cell]).max(axis=1)
-                farthest[faces] = np.maximum(farthest[faces], heights)
-        return farthest
-    farthest = np.maximum(farthest, _product(normals, np.ascontiguousarray(known.T, rows.dtype)).max(axis=1))
-    cell_of, face_of = np.nonzero(bounds > farthest)
-    read = np.flatnonzero(np.diff(cell_of, prepend=-1))
-    wanted = np.split(normals[face_of], read[1:])
-    heights = [np.einsum("ij,jk->ik", n, cells.points[c]).max(axis=1) for c, n in zip(cell_of[read], wanted)]
-    if heights:
-        np.maximum.at(farthest, face_of, np.concatenate(heights))
+    for cell in np.argsort(-bounds.max(axis=1)):  # the highest bounds first: they raise the heights most
+        faces = np.flatnonzero(bounds[cell] > farthest)
+        if len(faces):
+            heights = _product(normals[faces], cells.points[cell]).max(axis=1)
+            farthest[faces] = np.maximum(farthest[faces], heights)
     return farthest
 
 
@@ -430,10 +410,10 @@ def enclosing_hull_if_convex(
     The test and the hull share their support points' candidates, found once.
     """
     points = mesh.positions.astype(np.float64)
-    (test_points, reduced), candidates = _support_points(points, (TEST_DIRECTIONS, ENCLOSING_DIRECTIONS))
+    test_points, reduced = _support_points(points, (TEST_DIRECTIONS, ENCLOSING_DIRECTIONS))
     if _concavity(_own_volume(mesh, volume), _test_volume(test_points, hull_volume)) > CONCAVITY:
         return None
-    return _pushed_out(reduced, points, hull_triangles, candidates)
+    return _pushed_out(reduced, points, hull_triangles)
 
 
 def convex_parts(
@@ -488,7 +468,7 @@ class _Part:
 
     @classmethod
     def of(cls, mesh: MeshData, directions: int, hull_volume: HullVolume, volume: float | None = None) -> _Part:
-        (test_points, points), _candidates = _support_points(mesh.positions, (TEST_DIRECTIONS, directions))
+        test_points, points = _support_points(mesh.positions, (TEST_DIRECTIONS, directions))
         return cls(mesh, points, _own_volume(mesh, volume), _test_volume(test_points, hull_volume))
 
     @property
