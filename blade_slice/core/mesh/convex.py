@@ -46,8 +46,8 @@ _SCORE_GRID = 6
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
 _HEIGHT_BLOCK = 1 << 21  # heights per block in `_heights_max`
-_CELL_POINTS = 256  # `_farthest_along`: points per grid cell, about
-_GROUPED_FROM = 16  # `_farthest_along`: fewer cells' worth of points are read in one pass
+_CELL_POINTS = 512  # `_farthest_along`: points per grid cell, about (256: 1.05-1.3x the time at 10-68k points)
+_GROUPED_FROM = 8  # `_farthest_along`: fewer cells' worth of points (4,096) are read in one pass
 _COARSE_GRID = 16  # `_Cells.of`: divisions per axis of the grid that measures how the points fill space
 _FINEST_GRID = 1000  # and at most this many (the cell's key must fit an int32)
 _PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
@@ -326,13 +326,16 @@ class _Cells:
             return (grid[0] * divisions + grid[1]) * divisions + grid[2]
 
         coarse = np.count_nonzero(np.bincount(keys(_COARSE_GRID), minlength=_COARSE_GRID**3))
-        key = keys(int(np.clip(round(_COARSE_GRID * np.sqrt(count / coarse)), 1, _FINEST_GRID)))
-        order = np.argsort(key)
-        key = key[order]
-        starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
-        counts = np.diff(np.append(starts, len(key)))
+        divisions = int(np.clip(round(_COARSE_GRID * np.sqrt(count / coarse)), 1, _FINEST_GRID))
+        key = keys(divisions)
+        # Keys of 16 bits sort by radix (a stable sort): 0.3 against 3 ms for 65k points.
+        order = np.argsort(key.astype(np.uint16) if divisions**3 <= 1 << 16 else key, kind="stable")
+        counts = np.bincount(key, minlength=divisions**3)
+        counts = counts[counts > 0]
+        starts = np.cumsum(counts) - counts
         ordered = rows[:, order]
-        lo, hi = np.minimum.reduceat(ordered, starts, axis=1), np.maximum.reduceat(ordered, starts, axis=1)
+        lo = np.stack([np.minimum.reduceat(row, starts) for row in ordered])  # a row at a time: 2-3x faster
+        hi = np.stack([np.maximum.reduceat(row, starts) for row in ordered])
         centre = (lo + hi) * 0.5
         offsets = ordered - np.repeat(centre, counts, axis=1)
         moments = np.empty((len(starts), 3, 3))
@@ -660,7 +663,8 @@ def _whitened(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rows = np.array(points.T, dtype=np.float64, order="C")
     extremes = np.concatenate([rows.argmin(axis=1), rows.argmax(axis=1)])
     rows -= rows.mean(axis=1)[:, None]
-    _values, axes = np.linalg.eigh(_product(rows, rows.T))
+    # Not `_product`: along the long axis einsum takes its slow path (1.8 against 0.2 ms for 65k points).
+    _values, axes = np.linalg.eigh(np.einsum("ik,jk->ij", rows, rows))
     frame = _product(axes.T, rows)
     half = np.maximum(frame.max(axis=1), -frame.min(axis=1))
     largest = float(half.max())
