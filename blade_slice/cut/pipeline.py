@@ -200,7 +200,7 @@ class Made:
 
     objects: list[bpy.types.Object]
     own_volumes: list[float]  # each part's own volume (`build_fragments`), in the mesh's units
-    parts: list[CorePiece]  # each object's mesh, cap faces and cap edges, as the core gave them
+    parts: list[CorePiece]  # each object's mesh, cap faces and cap edges, as written (in the object's own space)
     scale: float  # how the source's matrix scales volumes
     part_counts: list[int] = field(default_factory=list)
 
@@ -242,11 +242,12 @@ def materialize(
         raise SliceError(f"{source.name}: {all_slivers} smaller than the sliver size {options.sliver_size:g} m")
     materials = fragments.fragment_materials(source.materials, transaction.cap_material(), source.cap_index)
     info = replace(source.info, materials=tuple(materials))
-    built = transaction.keep(
-        build_fragments(source.obj, parts, info, source.matrix, collections=collections, parented=not options.physics)
+    built = build_fragments(
+        source.obj, parts, info, source.matrix, collections=collections, parented=not options.physics
     )
+    objects = transaction.keep([obj for obj, _, _ in built])
     scale = abs(determinant(source.matrix[:3, :3]))
-    return Made([obj for obj, _ in built], [volume for _, volume in built], parts, scale, [len(p) for p in per_piece])
+    return Made(objects, [v for _, v, _ in built], [p for _, _, p in built], scale, [len(p) for p in per_piece])
 
 
 def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list[bpy.types.Collection]:
@@ -289,15 +290,15 @@ def build_fragments(
     *,
     collections: list[bpy.types.Collection] | None = None,
     parented: bool,
-) -> list[tuple[bpy.types.Object, float]]:
+) -> list[tuple[bpy.types.Object, float, CorePiece]]:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
-    Returns (object, volume) pairs: the volume the part's faces enclose (`mass.volume_and_center`, unsigned),
-    in the mesh's units; an open part's is the one of its faces closed by cones to a point (`Made.volumes`
-    gives what a body weighs by). All or nothing: if one part fails, the objects made before it are removed
-    again.
+    Returns (object, volume, part as written) triples: the volume the part's faces enclose
+    (`mass.volume_and_center`, unsigned), in the mesh's units; an open part's is the one of its faces closed
+    by cones to a point (`Made.volumes` gives what a body weighs by). All or nothing: if one part fails, the
+    objects made before it are removed again.
     """
-    made: list[tuple[bpy.types.Object, float]] = []
+    made: list[tuple[bpy.types.Object, float, CorePiece]] = []
     maker = fragments.FragmentMaker(source, parented, collections, info)
     name = fragments.fragment_name(source)
     try:
@@ -306,9 +307,10 @@ def build_fragments(
             if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
             mesh = mesh_io.write_mesh(centered, name, info, cap_faces, cap_edges, checked=True)
-            made.append((maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist())), volume))
+            fragment = maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist()))
+            made.append((fragment, volume, (centered, cap_faces, cap_edges)))
     except Exception:
-        for fragment, _ in made:
+        for fragment, _, _ in made:
             fragments.remove_object(fragment)
         raise
     return made
@@ -346,16 +348,16 @@ def give_bodies(
     """
     body_options, masses = piece_bodies(source.obj, made.pairs(), options)
     if launch is None:
-        for fragment, mass, volume in zip(made.objects, masses, made.own_volumes):
+        for fragment, mass, volume, (mesh, _, _) in zip(made.objects, masses, made.own_volumes, made.parts):
             rigid_bodies.make_fragment_body(
-                scene, fragment, mass, body_options, start_deactivated=True, place=False, volume=volume
+                scene, fragment, mass, body_options, start_deactivated=True, place=False, volume=volume, geometry=mesh
             )
         collision_shapes.place_helpers(scene)
         return None
     sides = launch.sides if launch.sides is not None else [1.0] * len(made.objects)
     pieces = [
-        handoff.Piece(obj, side, mass, volume)
-        for obj, side, mass, volume in zip(made.objects, sides, masses, made.own_volumes)
+        handoff.Piece(obj, side, mass, volume, mesh)
+        for obj, side, mass, volume, (mesh, _, _) in zip(made.objects, sides, masses, made.own_volumes, made.parts)
     ]
     return handoff.launch_pieces(scene, source.obj, pieces, launch.normal, launch.speed, launch.motion, body_options)
 

@@ -12,7 +12,7 @@ from . import fragments
 from .cap_material import default_cap_material, existing_cap_material
 from .errors import SliceError, named_error
 
-Kept = TypeVar("Kept", bound=Sequence["bpy.types.Object | tuple[bpy.types.Object, float]"])
+Kept = TypeVar("Kept", bound=Sequence["bpy.types.Object"])
 
 
 class CutTransaction:
@@ -20,7 +20,7 @@ class CutTransaction:
 
         with CutTransaction(source, options.cap_material) as cut:
             material = cut.cap_material()  # the shared "Blade Cap" material, made on first use
-            made = cut.keep(build_fragments(...))
+            pieces = cut.keep([...])  # the new objects
 
     If anything fails inside, the objects it keeps are removed, so is a cap
     material it made that nothing uses, and any callbacks given to
@@ -43,8 +43,8 @@ class CutTransaction:
         return material
 
     def keep(self, made: Kept) -> Kept:
-        """Objects (or (object, volume) pairs) to remove if the cut fails; returns `made`."""
-        self._kept.extend(item[0] if isinstance(item, tuple) else item for item in made)
+        """Objects to remove if the cut fails; returns `made`."""
+        self._kept.extend(made)
         return made
 
     def on_failure(self, callback: Callable[[], object]) -> None:

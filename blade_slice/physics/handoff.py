@@ -27,6 +27,7 @@ from typing import Any, cast
 import bpy
 import numpy as np
 
+from ..core.mesh.mesh_data import MeshData
 from ..core.motion.ballistics import (
     quat_from_matrix,
     quat_from_rotation_vector,
@@ -68,12 +69,13 @@ class Launch:
 @dataclass(frozen=True)
 class Piece:
     """A new object to launch: which side of the cut it is on (+1 or -1), its mass and, if known, the volume
-    its faces enclose in its mesh's units, as the cut measured it."""
+    its faces enclose in its mesh's units, as the cut measured it, and its mesh as the cut wrote it."""
 
     obj: bpy.types.Object
     side: float
     mass: float
     volume: float | None = None
+    geometry: MeshData | None = None
 
 
 def release_frame(frame: int) -> int:
@@ -156,7 +158,9 @@ def launch_pieces(
             np.asarray(motion.angular, dtype=np.float64),
         )
         obj[FLIGHT_KEY] = launch.as_dict()
-        rigid_bodies.make_fragment_body(scene, obj, piece.mass, options, place=False, volume=piece.volume)
+        rigid_bodies.make_fragment_body(
+            scene, obj, piece.mass, options, place=False, volume=piece.volume, geometry=piece.geometry
+        )
         _key_launch(obj, launch, center, quat_from_matrix(matrix), step, start)
     _retire_source(source, frame)
     for obj in [piece.obj for piece in pieces] + [source]:

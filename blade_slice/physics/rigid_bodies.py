@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 
 from ..core.mesh.convex import solid_volume
+from ..core.mesh.mesh_data import MeshData
 from ..mesh import mesh_io
 from ..ui.preferences import DEFAULT_DENSITY, get_preferences
 from . import collision_shapes, fcurves
@@ -169,12 +170,14 @@ def make_fragment_body(
     start_deactivated: bool = False,
     place: bool = True,
     volume: float | None = None,
+    geometry: MeshData | None = None,
 ) -> bpy.types.RigidBodyObject:
     """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
 
     Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
     a reduced hull, or convex parts for a concave piece. `volume` is the volume the fragment's faces enclose
     in its mesh's units, as the cut measured it, if known: the concavity test need not measure it again.
+    `geometry` is the fragment's mesh as the cut wrote it, if known: it is not read back from Blender.
     Making many bodies, pass `place=False` and call `collision_shapes.place_helpers(scene)` once after the last.
     """
     if fragment.type != "MESH":
@@ -204,7 +207,7 @@ def make_fragment_body(
         collision_shapes.setup_collision(
             scene,
             fragment,
-            mesh_io.read_fragment_geometry(fragment),
+            mesh_io.read_fragment_geometry(fragment) if geometry is None else geometry,
             options.collision_shape,
             place=place,
             volume=volume,

@@ -183,3 +183,29 @@ def test_a_piece_cut_again_without_physics_takes_its_helpers_along(world):
     assert names == [f"{piece.name}.hull.01"]
     blade_slice.slice_object(piece, piece.matrix_world.translation, (1.0, 0.0, 0.0), physics=False)
     assert not [name for name in names if name in bpy.data.objects]
+
+
+@pytest.mark.parametrize("launched", [True, False])
+def test_the_collision_shape_is_built_from_the_mesh_the_cut_wrote(world, monkeypatch, launched):
+    from blade_slice.mesh.mesh_io import read_fragment_geometry
+    from blade_slice.physics import collision_shapes
+
+    given = []
+    real = collision_shapes.setup_collision
+    monkeypatch.setattr(
+        collision_shapes,
+        "setup_collision",
+        lambda scene, piece, mesh, *a, **k: given.append((piece, mesh)) or real(scene, piece, mesh, *a, **k),
+    )
+    obj = suzanne()
+    point, normal = STROKES[1]
+    if launched:
+        pieces = cut_objects(bpy.context, [obj], point, normal, SliceOptions(), lambda _kinds, _text: None)
+    else:
+        pieces = blade_slice.slice_object(obj, point, normal)
+    assert len(pieces) >= 2 and sorted(p.name for p, _ in given) == sorted(p.name for p in pieces)
+    for piece, mesh in given:  # handed over, not read back: it must be what Blender holds
+        stored = read_fragment_geometry(piece)
+        assert mesh.positions.dtype == stored.positions.dtype
+        for name in ("positions", "corner_verts", "face_offsets", "edges", "corner_edges"):
+            assert np.array_equal(getattr(mesh, name), getattr(stored, name)), (piece.name, name)
