@@ -102,22 +102,10 @@ def keeps_modifiers(info: mesh_io.MeshInfo | None) -> bool:
     return info is not None and not info.evaluated
 
 
-def create_fragment(
-    source: bpy.types.Object,
-    mesh: bpy.types.Mesh,
-    data: MeshData,
-    matrix_world: Matrix,
-    parented: bool,
-    collections: Sequence[bpy.types.Collection] | None = None,
-    info: mesh_io.MeshInfo | None = None,
-) -> bpy.types.Object:
-    """A new object for one half, beside the source: its collections (or `collections`), its world placement,
-    and what the artist set on the source (see the module's docstring). `FragmentMaker` makes several."""
-    return FragmentMaker(source, parented, collections, info).make(mesh, data, matrix_world)
-
-
 class FragmentMaker:
-    """Makes the fragments of one source (`make`), as `create_fragment` does each.
+    """Makes the fragments of one source (`make`): each a new object for one half, beside the source (its
+    collections, or `collections`), at its world placement, with what the artist set on the source (see the
+    module's docstring).
 
     What they take over from the source is found once: its custom properties' keys, its object-level material
     slots, its lineage, and the settings (`_OBJECT_SETTINGS`, registered properties) in which it differs from a

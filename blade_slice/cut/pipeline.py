@@ -304,7 +304,7 @@ def build_fragments(
     try:
         for data, cap_faces, cap_edges in parts:
             centered, center, volume = _recentered(data)
-            if fragments.keeps_modifiers(info):  # the kept modifiers work about the source's origin
+            if maker.modifiers:  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
             mesh = mesh_io.write_mesh(centered, name, info, cap_faces, cap_edges, checked=True)
             fragment = maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist()))
