@@ -27,7 +27,7 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.mass import extent, volume_and_center
+from ..core.mesh.mass import extent, is_closed, volume_and_center
 from ..core.mesh.mesh_data import check_positions
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
@@ -205,12 +205,17 @@ class Made:
     part_counts: list[int] = field(default_factory=list)
 
     @functools.cached_property
+    def closed(self) -> list[bool]:
+        """Whether each part encloses a volume (`is_closed`): what a body weighs by and collides as depend on it."""
+        return [is_closed(mesh) for mesh, _, _ in self.parts]
+
+    @functools.cached_property
     def volumes(self) -> list[float]:
         """What a body of each part weighs by, in world space (`solid_volume`): only bodies need it, and an open
         part's hull costs as much as its recentring."""
         return [
-            solid_volume(mesh, hull_volume, own_volume=own) * self.scale
-            for (mesh, _, _), own in zip(self.parts, self.own_volumes)
+            solid_volume(mesh, hull_volume, own_volume=own, closed=closed) * self.scale
+            for (mesh, _, _), own, closed in zip(self.parts, self.own_volumes, self.closed)
         ]
 
     @property
@@ -348,16 +353,28 @@ def give_bodies(
     """
     body_options, masses = piece_bodies(source.obj, made.pairs(), options)
     if launch is None:
-        for fragment, mass, volume, (mesh, _, _) in zip(made.objects, masses, made.own_volumes, made.parts):
+        for fragment, mass, volume, (mesh, _, _), closed in zip(
+            made.objects, masses, made.own_volumes, made.parts, made.closed
+        ):
             rigid_bodies.make_fragment_body(
-                scene, fragment, mass, body_options, start_deactivated=True, place=False, volume=volume, geometry=mesh
+                scene,
+                fragment,
+                mass,
+                body_options,
+                start_deactivated=True,
+                place=False,
+                volume=volume,
+                geometry=mesh,
+                closed=closed,
             )
         collision_shapes.place_helpers(scene)
         return None
     sides = launch.sides if launch.sides is not None else [1.0] * len(made.objects)
     pieces = [
-        handoff.Piece(obj, side, mass, volume, mesh)
-        for obj, side, mass, volume, (mesh, _, _) in zip(made.objects, sides, masses, made.own_volumes, made.parts)
+        handoff.Piece(obj, side, mass, volume, mesh, closed)
+        for obj, side, mass, volume, (mesh, _, _), closed in zip(
+            made.objects, sides, masses, made.own_volumes, made.parts, made.closed
+        )
     ]
     return handoff.launch_pieces(scene, source.obj, pieces, launch.normal, launch.speed, launch.motion, body_options)
 

@@ -53,13 +53,15 @@ def setup_collision(
     *,
     place: bool = True,
     volume: float | None = None,
+    closed: bool | None = None,
 ) -> list[bpy.types.Object]:
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
 
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
     of mass), as written to it; `volume` its own volume in that space, when the
-    caller knows it (a cut does), spares the concavity test measuring it. The
-    piece gets `use_margin` with margin 0 unless it sets a margin of its own.
+    caller knows it (a cut does), spares the concavity test measuring it, as
+    `closed` (`is_closed`) spares finding whether it is closed. The piece gets
+    `use_margin` with margin 0 unless it sets a margin of its own.
     Shapes:
     - "AUTO": one hull for a convex piece (tested, or known from `CONVEX_KEY`)
       and for an open one, a compound of at most MAX_HELPERS convex parts for a
@@ -91,7 +93,7 @@ def setup_collision(
     # more, and pieces were thrown up to 1 m above what their launch allows (docs/collision.md).
     # Above MAX_HULL_POINTS vertices it keeps a reduced hull rather than its own, which a closed piece gets up to
     # DIRECT_HULL_VERTICES: with their own, Suzanne's replays threw a piece at 11.8 m/s.
-    closed = is_closed(local_mesh)
+    closed = is_closed(local_mesh) if closed is None else closed
     small = local_mesh.num_vertices <= (DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS)
     hull = None
     convex = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed

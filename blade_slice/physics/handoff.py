@@ -69,13 +69,15 @@ class Launch:
 @dataclass(frozen=True)
 class Piece:
     """A new object to launch: which side of the cut it is on (+1 or -1), its mass and, if known, the volume
-    its faces enclose in its mesh's units, as the cut measured it, and its mesh as the cut wrote it."""
+    its faces enclose in its mesh's units, as the cut measured it, its mesh as the cut wrote it, and whether that
+    mesh is closed."""
 
     obj: bpy.types.Object
     side: float
     mass: float
     volume: float | None = None
     geometry: MeshData | None = None
+    closed: bool | None = None
 
 
 def release_frame(frame: int) -> int:
@@ -159,7 +161,14 @@ def launch_pieces(
         )
         obj[FLIGHT_KEY] = launch.as_dict()
         rigid_bodies.make_fragment_body(
-            scene, obj, piece.mass, options, place=False, volume=piece.volume, geometry=piece.geometry
+            scene,
+            obj,
+            piece.mass,
+            options,
+            place=False,
+            volume=piece.volume,
+            geometry=piece.geometry,
+            closed=piece.closed,
         )
         _key_launch(obj, launch, center, quat_from_matrix(matrix), step, start)
     _retire_source(source, frame)

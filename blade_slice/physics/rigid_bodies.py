@@ -171,13 +171,15 @@ def make_fragment_body(
     place: bool = True,
     volume: float | None = None,
     geometry: MeshData | None = None,
+    closed: bool | None = None,
 ) -> bpy.types.RigidBodyObject:
     """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
 
     Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
     a reduced hull, or convex parts for a concave piece. `volume` is the volume the fragment's faces enclose
     in its mesh's units, as the cut measured it, if known: the concavity test need not measure it again.
-    `geometry` is the fragment's mesh as the cut wrote it, if known: it is not read back from Blender.
+    `geometry` is the fragment's mesh as the cut wrote it, if known: it is not read back from Blender; `closed`
+    whether it is closed (`is_closed`), if known.
     Making many bodies, pass `place=False` and call `collision_shapes.place_helpers(scene)` once after the last.
     """
     if fragment.type != "MESH":
@@ -211,6 +213,7 @@ def make_fragment_body(
             options.collision_shape,
             place=place,
             volume=volume,
+            closed=closed,
         )
     except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
         log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)

@@ -186,26 +186,34 @@ def test_a_piece_cut_again_without_physics_takes_its_helpers_along(world):
 
 
 @pytest.mark.parametrize("launched", [True, False])
-def test_the_collision_shape_is_built_from_the_mesh_the_cut_wrote(world, monkeypatch, launched):
+@pytest.mark.parametrize("shape", ["open", "closed"])
+def test_the_collision_shape_is_built_from_the_mesh_the_cut_wrote(world, monkeypatch, launched, shape):
     from blade_slice.mesh.mesh_io import read_fragment_geometry
     from blade_slice.physics import collision_shapes
 
     given = []
     real = collision_shapes.setup_collision
-    monkeypatch.setattr(
-        collision_shapes,
-        "setup_collision",
-        lambda scene, piece, mesh, *a, **k: given.append((piece, mesh)) or real(scene, piece, mesh, *a, **k),
-    )
-    obj = suzanne()
+
+    def spied(scene, piece, mesh, *args, **kwargs):
+        given.append((piece, mesh, kwargs.get("closed")))
+        return real(scene, piece, mesh, *args, **kwargs)
+
+    monkeypatch.setattr(collision_shapes, "setup_collision", spied)
+    if shape == "open":
+        obj = suzanne()
+    else:
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24)
+        obj = bpy.context.object
+        world.rigidbody_world.collection.objects.link(obj)
     point, normal = STROKES[1]
     if launched:
         pieces = cut_objects(bpy.context, [obj], point, normal, SliceOptions(), lambda _kinds, _text: None)
     else:
         pieces = blade_slice.slice_object(obj, point, normal)
-    assert len(pieces) >= 2 and sorted(p.name for p, _ in given) == sorted(p.name for p in pieces)
-    for piece, mesh in given:  # handed over, not read back: it must be what Blender holds
+    assert len(pieces) >= 2 and sorted(p.name for p, _, _ in given) == sorted(p.name for p in pieces)
+    for piece, mesh, closed in given:  # handed over, not read back: it must be what Blender holds
         stored = read_fragment_geometry(piece)
         assert mesh.positions.dtype == stored.positions.dtype
         for name in ("positions", "corner_verts", "face_offsets", "edges", "corner_edges"):
             assert np.array_equal(getattr(mesh, name), getattr(stored, name)), (piece.name, name)
+        assert closed is is_closed(stored) is (shape == "closed")

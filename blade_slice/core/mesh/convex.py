@@ -377,15 +377,17 @@ def spans_volume(points: np.ndarray) -> bool:
     return bool(spread[0] > _FLAT * spread[2])
 
 
-def solid_volume(mesh: MeshData, hull_volume: HullVolume, own_volume: float | None = None) -> float:
+def solid_volume(
+    mesh: MeshData, hull_volume: HullVolume, own_volume: float | None = None, closed: bool | None = None
+) -> float:
     """The volume a body of `mesh` weighs: its own when it is closed (`own_volume`, if known), else its convex
-    hull's.
+    hull's. `closed` is `is_closed(mesh)`, when the caller knows it.
 
     An open mesh (a shell with holes, such as Suzanne) encloses no volume of its
     own; its hull is taken over TEST_DIRECTIONS support points, inscribed in the
     true hull (a sphere's is 9 % smaller), which is what the masses' shares need.
     """
-    if is_closed(mesh):
+    if is_closed(mesh) if closed is None else closed:
         return abs(volume_and_center(mesh)[0] if own_volume is None else own_volume)
     points = reduced_hull_points(mesh.positions, TEST_DIRECTIONS)
     return float(hull_volume(points)) if spans_volume(points) else 0.0
