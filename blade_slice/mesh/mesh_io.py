@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike
 from .. import compat
 from ..core.mesh.mesh_data import MeshData
 from ..core.mesh.ragged import corners_of_faces
+from .face_offsets import read_face_offsets, write_face_offsets
 
 # MeshData attribute names this module gives a meaning; neither can clash with
 # a Blender attribute because ':' never appears in the names Blender makes.
@@ -242,7 +243,7 @@ def read_shown_faces(
         evaluated = obj.evaluated_get(depsgraph)
         mesh = evaluated.to_mesh()
         try:
-            return read_topology(mesh, "position"), read_topology(mesh, ".corner_vert"), mesh_face_offsets(mesh)
+            return read_topology(mesh, "position"), read_topology(mesh, ".corner_vert"), read_face_offsets(mesh)
         finally:
             evaluated.to_mesh_clear()
 
@@ -328,7 +329,7 @@ def _geometry(mesh: bpy.types.Mesh, trusted: bool = False) -> MeshData:
     return MeshData(
         positions=read_topology(mesh, "position"),
         corner_verts=read_topology(mesh, ".corner_vert"),
-        face_offsets=mesh_face_offsets(mesh),
+        face_offsets=read_face_offsets(mesh),
         edges=read_topology(mesh, ".edge_verts"),
         corner_edges=read_topology(mesh, ".corner_edge"),
         trusted=trusted,
@@ -487,7 +488,7 @@ def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
     ):
         if len(values):  # an empty domain has no attribute to write (a mesh of loose edges has no corners)
             write_attribute(attributes[name], values)
-    mesh.polygons.foreach_set("loop_start", np.ascontiguousarray(data.face_offsets[:-1], np.int32))
+    write_face_offsets(mesh, data.face_offsets)
 
 
 def _check_attributes(data: MeshData) -> None:
@@ -581,21 +582,6 @@ def read_topology(mesh: bpy.types.Mesh, name: str) -> np.ndarray:
         return read_attribute(attribute)
     shape, dtype = _EMPTY_TOPOLOGY[name]
     return np.zeros(shape, dtype)
-
-
-def mesh_face_offsets(mesh: bpy.types.Mesh) -> np.ndarray:
-    """`polygons.loop_start` followed by the corner count.
-
-    Reading `loop_start` goes through RNA face by face (30 ms for 130k faces). Every face has at least three
-    corners, so three times as many corners as faces means only triangles: their offsets need no read.
-    """
-    faces, corners = len(mesh.polygons), len(mesh.loops)
-    if corners == 3 * faces:
-        return np.arange(0, corners + 1, 3, dtype=np.int32)
-    offsets = np.empty(faces + 1, np.int32)
-    mesh.polygons.foreach_get("loop_start", offsets[:-1])
-    offsets[-1] = corners
-    return offsets
 
 
 def _apply_mesh_info(mesh: bpy.types.Mesh, info: MeshInfo) -> None:

@@ -11,6 +11,8 @@ import bmesh
 import bpy
 import numpy as np
 
+from ..mesh.face_offsets import read_face_offsets
+
 
 def hull_volume(points: np.ndarray) -> float:
     """The volume of the convex hull of (N, 3) `points`; 0 when they are flat or fewer than four."""
@@ -39,8 +41,7 @@ def hull_triangles(points: np.ndarray) -> np.ndarray:
     mesh = bpy.data.meshes.new("blade_slice hull")
     try:
         bm.to_mesh(mesh)
-        starts, corners = np.empty(len(mesh.polygons), np.int32), np.empty(len(mesh.loops), np.int32)
-        mesh.polygons.foreach_get("loop_start", starts)
+        starts, corners = read_face_offsets(mesh)[:-1], np.empty(len(mesh.loops), np.int32)
         mesh.loops.foreach_get("vertex_index", corners)
     finally:
         bpy.data.meshes.remove(mesh)
