@@ -8,10 +8,7 @@ The core stays free of bpy, so it takes these functions as its `HullVolume` and
 from __future__ import annotations
 
 import bmesh
-import bpy
 import numpy as np
-
-from ..mesh.face_offsets import read_face_offsets
 
 
 def hull_volume(points: np.ndarray) -> float:
@@ -30,23 +27,18 @@ def hull_triangles(points: np.ndarray) -> np.ndarray:
     """The triangles of the convex hull of (N, 3) `points`: (F, 3) indices into them; none when the points are
     flat or fewer than four.
 
-    The faces are read through a temporary mesh (`foreach_get`): reading them
-    face by face from the bmesh cost more than the hull. Blender's hull makes
-    triangles, so a face's first three corners are it.
+    Read from the bmesh's faces in one pass (Blender's hull makes triangles): a temporary mesh datablock to
+    `foreach_get` from costs its creation and removal, which grow with the file's datablocks (docs/collision.md).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 4:
         return np.zeros((0, 3), np.intp)
     bm = _hull(points)
-    mesh = bpy.data.meshes.new("blade_slice hull")
     try:
-        bm.to_mesh(mesh)
-        starts, corners = read_face_offsets(mesh)[:-1], np.empty(len(mesh.loops), np.int32)
-        mesh.loops.foreach_get("vertex_index", corners)
+        corners = np.fromiter((vert.index for face in bm.faces for vert in face.verts), np.intp)
     finally:
-        bpy.data.meshes.remove(mesh)
         bm.free()
-    return np.stack([corners[starts + k] for k in range(3)], axis=1)
+    return corners.reshape(-1, 3)
 
 
 def _hull(points: np.ndarray) -> bmesh.types.BMesh:
