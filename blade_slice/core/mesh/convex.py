@@ -319,10 +319,10 @@ class _Cells:
     def of(cls, rows: np.ndarray, count: int, size: float) -> _Cells:
         """About `count` occupied cells of (3, N) `rows`, which span `size`: a piece's vertices lie on a
         surface, so the grid is refined by the square root of the cells wanted over those a coarse one fills."""
-        low = rows.min(axis=1)[:, None]
+        shifted = rows - rows.min(axis=1)[:, None]
 
         def keys(divisions: int) -> np.ndarray:
-            grid = np.minimum(((rows - low) * (divisions / size)).astype(np.int32), divisions - 1)
+            grid = np.minimum((shifted * (divisions / size)).astype(np.int32), divisions - 1)
             return (grid[0] * divisions + grid[1]) * divisions + grid[2]
 
         coarse = np.count_nonzero(np.bincount(keys(_COARSE_GRID), minlength=_COARSE_GRID**3))
@@ -333,7 +333,7 @@ class _Cells:
         counts = np.bincount(key, minlength=divisions**3)
         counts = counts[counts > 0]
         starts = np.cumsum(counts) - counts
-        ordered = rows[:, order]
+        ordered = np.take(rows, order, axis=1)  # a third of the time of rows[:, order]
         lo = np.stack([np.minimum.reduceat(row, starts) for row in ordered])  # a row at a time: 2-3x faster
         hi = np.stack([np.maximum.reduceat(row, starts) for row in ordered])
         centre = (lo + hi) * 0.5
@@ -343,8 +343,13 @@ class _Cells:
             for b in range(a, 3):
                 moments[:, a, b] = moments[:, b, a] = np.add.reduceat(offsets[a] * offsets[b], starts)
         normal = np.ascontiguousarray(np.linalg.eigh(moments)[1][:, :, 0].T)  # one LAPACK call for every cell
-        across = (offsets * np.repeat(normal, counts, axis=1)).sum(axis=0)
-        along = np.maximum((offsets * offsets).sum(axis=0) - across * across, 0.0)
+        # Row by row, summed in the order `sum(axis=0)` takes: the same values in less time.
+        across = offsets[0] * np.repeat(normal[0], counts)
+        across += offsets[1] * np.repeat(normal[1], counts)
+        across += offsets[2] * np.repeat(normal[2], counts)
+        along = np.einsum("ij,ij->j", offsets, offsets).astype(np.float64)
+        along -= across * across
+        np.maximum(along, 0.0, out=along)
         return cls(
             [np.ascontiguousarray(cell) for cell in np.split(ordered, starts[1:], axis=1)],
             centre,
