@@ -12,8 +12,9 @@ from blade_slice.core.mesh.mass import is_closed  # noqa: E402
 from blade_slice.cut.slicing import SliceOptions, cut_object  # noqa: E402
 from blade_slice.mesh.mesh_io import read_mesh  # noqa: E402
 from blade_slice.physics import rigid_bodies  # noqa: E402
-from blade_slice.physics.hulls import hull_volume  # noqa: E402
+from blade_slice.physics.hulls import hull_triangles, hull_volume  # noqa: E402
 from blade_slice.ui.operators import cut_objects  # noqa: E402
+from tests.support.quickhull import convex_hull as reference_hull  # noqa: E402
 from tests.support.quickhull import hull_volume as reference_hull_volume  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("registered_addon")
@@ -53,6 +54,23 @@ def test_blenders_hull_volume_agrees_with_the_reference_hull():
         assert hull_volume(points) == pytest.approx(reference_hull_volume(points), rel=1e-5)
     assert hull_volume(np.zeros((3, 3))) == 0.0
     assert hull_volume(rng.normal(size=(20, 3)) * [1.0, 1.0, 0.0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_blenders_hull_triangles_close_the_reference_hull_and_leave_no_datablock():
+    rng = np.random.default_rng(5)
+    meshes = len(bpy.data.meshes)
+    for points in (rng.normal(size=(300, 3)), rng.uniform(-1, 1, (100, 3)) * [3.0, 1.0, 0.2]):
+        triangles = hull_triangles(points)
+        corners = points[triangles]
+        normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        heights = np.einsum("fk,nk->fn", normals, points) - np.einsum("fk,fk->f", normals, corners[:, 0])[:, None]
+        outward = np.sign(np.einsum("fk,fk->f", normals, corners[:, 0] - points.mean(axis=0)))
+        assert (heights * outward[:, None]).max() <= 1e-9  # every point on the inner side of every face
+        edges = np.sort(triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        assert (np.unique(edges, axis=0, return_counts=True)[1] == 2).all()  # a closed surface
+        assert set(np.unique(triangles)) == set(reference_hull(points).sources)  # the same corners
+    assert len(bpy.data.meshes) == meshes
+    assert hull_triangles(np.zeros((3, 3))).shape == (0, 3)
 
 
 def test_suzanne_is_open_and_weighs_as_its_hull(world):
