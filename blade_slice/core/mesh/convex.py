@@ -45,7 +45,7 @@ _SCORE_DIRECTIONS = 32
 _SCORE_GRID = 6
 _SCORE_SAMPLES = 1024
 _SPLIT_OFFSETS = 5
-_HEIGHT_BLOCK = 1 << 21  # heights per block in `_heights_max`
+_HEIGHT_BLOCK = 1 << 18  # heights per block in `_heights_max` (1 MB in float32)
 _CELL_POINTS = 512  # `_farthest_along`: points per grid cell, about (256: 1.05-1.3x the time at 10-68k points)
 _GROUPED_FROM = 8  # `_farthest_along`: fewer cells' worth of points (4,096) are read in one pass
 _COARSE_GRID = 16  # `_Cells.of`: divisions per axis of the grid that measures how the points fill space
@@ -294,12 +294,20 @@ def _farthest_along(
 
 
 def _heights_max(normals: np.ndarray, rows: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """`_farthest_along` of (3, N) `rows`, every height read, in blocks so a big piece's (N, F) heights never fill
-    memory."""
+    """`_farthest_along` of (3, N) `rows`, every height read, in blocks of faces and points that stay in the
+    cache (0.75-0.9x the time of one (F, N) product for a 2,600-vertex piece) and reuse one buffer."""
     farthest = floor.copy()
-    block = max(1, _HEIGHT_BLOCK // len(normals))
-    for start in range(0, rows.shape[1], block):
-        np.maximum(farthest, _product(normals, rows[:, start : start + block]).max(axis=1), out=farthest)
+    points = max(1, min(rows.shape[1], _HEIGHT_BLOCK))
+    faces = max(1, _HEIGHT_BLOCK // points)
+    buffer = np.empty((faces, points), np.result_type(normals, rows))
+    for start in range(0, rows.shape[1], points):
+        part = np.ascontiguousarray(rows[:, start : start + points])
+        for first in range(0, len(normals), faces):
+            block = normals[first : first + faces]
+            heights = buffer[: len(block), : part.shape[1]]
+            np.einsum("ij,jk->ik", block, part, out=heights)
+            reached = farthest[first : first + faces]
+            np.maximum(reached, heights.max(axis=1), out=reached)
     return farthest
 
 
