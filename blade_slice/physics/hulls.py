@@ -36,8 +36,11 @@ def hull_triangles(points: np.ndarray) -> np.ndarray:
     bm = _hull(points)
     try:
         corners = np.fromiter((vert.index for face in bm.faces for vert in face.verts), np.intp)
+        faces = len(bm.faces)
     finally:
         bm.free()
+    if len(corners) != 3 * faces:  # one n-gon would shift every later triangle's corners
+        raise RuntimeError(f"Blender's convex hull of {len(points)} points made faces that are not all triangles")
     return corners.reshape(-1, 3)
 
 
