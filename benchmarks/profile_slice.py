@@ -37,8 +37,10 @@ from blade_slice.cut import fragments  # noqa: E402
 STAGES = (
     ("cut.pipeline", "read_mesh_to_cut", "read"),
     ("cut.slicing", "slice_mesh", "core cut"),
+    ("cut.pipeline", "edge_labels", "parts: labels"),
     ("cut.pipeline", "split_into_parts", "parts"),
     ("cut.pipeline", "build_fragments", "build objects"),
+    ("cut.pipeline", "volumes_and_centers", "  volume and centre"),
     ("cut.pipeline", "_recentered", "  recentre"),
     ("cut.pipeline", "solid_volume", "  volume"),
     ("mesh.mesh_io", "write_mesh", "  write mesh"),

@@ -27,9 +27,9 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.mass import extent, is_closed, volume_and_center
+from ..core.mesh.mass import extent, is_closed, volumes_and_centers
 from ..core.mesh.mesh_data import check_positions
-from ..core.mesh.parts import split_parts
+from ..core.mesh.parts import edge_labels, split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
 from ..mesh import mesh_io
 from ..physics import collision_shapes, handoff, rigid_bodies
@@ -241,7 +241,14 @@ def materialize(
     SliceError when every piece is a sliver (`all_slivers` names them in the message).
     """
     sliver_size = local_size(options.sliver_size, source.matrix)
-    per_piece = [split_into_parts(piece, options.separate_parts, sliver_size) for piece in pieces]
+    # The pieces' labels by edges in one pass: a small piece's costs are mostly per numpy call.
+    labels: Sequence[np.ndarray | None] = (
+        edge_labels([mesh for mesh, _, _ in pieces]) if options.separate_parts else [None] * len(pieces)
+    )
+    per_piece = [
+        split_into_parts(piece, options.separate_parts, sliver_size, by_edges)
+        for piece, by_edges in zip(pieces, labels)
+    ]
     parts = [part for piece_parts in per_piece for part in piece_parts]
     if not parts:
         raise SliceError(f"{source.name}: {all_slivers} smaller than the sliver size {options.sliver_size:g} m")
@@ -262,7 +269,9 @@ def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> li
     return [c for c in source.users_collection if c not in physics_collections] or [scene.collection]
 
 
-def split_into_parts(half: CorePiece, separate: bool, sliver_size: float = 0.0) -> list[CorePiece]:
+def split_into_parts(
+    half: CorePiece, separate: bool, sliver_size: float = 0.0, by_edges: np.ndarray | None = None
+) -> list[CorePiece]:
     """(mesh, cap faces, cap edges) of each connected part of a half, or of the whole half; none for a sliver.
 
     A part whose bounding box's diagonal is below `sliver_size` (in the mesh's
@@ -299,21 +308,24 @@ def build_fragments(
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
     Returns (object, volume, part as written) triples: the volume the part's faces enclose
-    (`mass.volume_and_center`, unsigned), in the mesh's units; an open part's is the one of its faces closed
+    (`mass.volumes_and_centers`, unsigned), in the mesh's units; an open part's is the one of its faces closed
     by cones to a point (`Made.volumes` gives what a body weighs by). All or nothing: if one part fails, the
     objects made before it are removed again.
     """
     made: list[tuple[bpy.types.Object, float, CorePiece]] = []
     maker = fragments.FragmentMaker(source, parented, collections, info)
     name = fragments.fragment_name(source)
+    # The parts' volumes and centres in one pass: a small part's costs are mostly per numpy call.
+    measured = volumes_and_centers([data for data, _, _ in parts])
     try:
-        for data, cap_faces, cap_edges in parts:
-            centered, center, volume = _recentered(data)
+        for (data, cap_faces, cap_edges), (volume, center) in zip(parts, measured):
             if maker.modifiers:  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
+            else:
+                centered, center = _recentered(data, center)
             mesh = mesh_io.write_mesh(centered, name, info, cap_faces, cap_edges, checked=True)
             fragment = maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist()))
-            made.append((fragment, volume, (centered, cap_faces, cap_edges)))
+            made.append((fragment, abs(volume), (centered, cap_faces, cap_edges)))
     except Exception:
         for fragment, _, _ in made:
             fragments.remove_object(fragment)
@@ -321,13 +333,12 @@ def build_fragments(
     return made
 
 
-def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:
-    """The half moved so its centre of mass is at the origin (Blender spins a body about its origin)."""
-    volume, center = volume_and_center(half)
+def _recentered(half: MeshData, center: np.ndarray) -> tuple[MeshData, np.ndarray]:
+    """The half moved so its centre of mass `center` is at the origin (Blender spins a body about its origin)."""
     offset = center.astype(half.positions.dtype)  # moved in the positions' own type: one pass, no float64 copy
     # trusted: the slicer built and checked this half; moving it changes no index
     moved = replace(half, positions=half.positions - offset, trusted=True)
-    return moved, offset.astype(np.float64), abs(volume)
+    return moved, offset.astype(np.float64)
 
 
 # -- launch --------------------------------------------------------------------

@@ -11,6 +11,7 @@ from blade_slice.core.mesh.mass import (
     mass_properties,
     surface_area,
     volume_and_center,
+    volumes_and_centers,
 )
 from blade_slice.core.mesh.mesh_data import MeshData
 from blade_slice.core.mesh.parts import split_parts
@@ -359,3 +360,31 @@ def test_float32_cones_that_cancel_out_are_summed_again_in_float64():
     volume, center = volume_and_center(_float32(join_meshes(*sheets)))
     assert abs(volume) < 1e-12
     np.testing.assert_allclose(center, [0.25, 0.5, 0.0], atol=1e-7)
+
+
+def test_volumes_and_centers_of_several_meshes_are_each_mesh_alone():
+    """A cut's pieces measured in one pass: each gets what it gets alone (to float rounding: the sums run per
+    mesh), whatever sits beside it: closed or open (summed again in float64), empty, far from unit size, of
+    the other dtype, or large enough to be measured alone."""
+    sphere = _float32(uv_sphere(48, 24, triangulate=True))
+    halves = _halves_and_parts(sphere)[:4]
+    sheets = [moved(open_grid(n, n), np.eye(3), np.array([0.25, 0.5, z])) for n, z in ((8, 1.0), (7, -1.0))]
+    meshes = [
+        *halves,
+        MeshData.empty(like=sphere),
+        _float32(join_meshes(*sheets)),
+        _float32(without_last_face(uv_sphere(24, 12))),
+        _float32(moved(torus(32, 16), np.eye(3) * 1e4, np.array([3e4, 0.0, -1e4]))),
+        uv_sphere(24, 12),
+        _float32(uv_sphere(128, 90, triangulate=True)),  # above the joined size
+    ]
+    together = volumes_and_centers(meshes)
+    assert len(together) == len(meshes)
+    for mesh, (volume, center) in zip(meshes, together):
+        alone_volume, alone_center = volume_and_center(mesh)
+        size = float(extent(mesh.positions).max()) if mesh.num_vertices else 1.0
+        assert volume == pytest.approx(alone_volume, rel=1e-12, abs=1e-12 * size**3)
+        np.testing.assert_allclose(center, alone_center, rtol=0, atol=1e-12 * size)
+    empty_volume, empty_center = together[len(halves)]
+    assert empty_volume == 0.0 and np.array_equal(empty_center, np.zeros(3))
+    assert volumes_and_centers([]) == []

@@ -9,6 +9,7 @@ for the 3-D tetrahedron inertia tensor", 2004); the solid is their sum.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from .welding import position_classes
 # Vertices this fraction of the mesh's size apart count as one when telling whether it is closed (seams).
 _SEAM_TOLERANCE = 1e-6
 _Scaled = TypeVar("_Scaled", float, np.ndarray)  # a sum (np.float64 is a float) or an array of them
+_Rows = Sequence[np.ndarray] | np.ndarray  # x, y and z rows
 
 
 @dataclass(frozen=True)
@@ -58,23 +60,30 @@ def _fan_triangles(mesh: MeshData) -> np.ndarray:
 
 def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vertex indices (intp, contiguous: numpy gathers by them without a conversion) of the fan triangles' three
-    corners, in an order of their own (any order sums the same).
+    corners, in face order.
 
     The leading run of triangles (a triangle mesh, or a half of one: its whole faces come first) is read as
-    three strided views; only the faces after it are looked at one by one.
+    three strided views; the faces after it are fanned at once: every corner but a face's first and last is
+    the middle corner of one of its fan's triangles.
     """
-    cv = mesh.corner_verts
-    lead = _leading_triangles(mesh.face_offsets)
+    return _fan_vertices(mesh.corner_verts, mesh.face_offsets)
+
+
+def _fan_vertices(cv: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    faces = len(offsets) - 1
+    lead = faces if int(offsets[-1]) == 3 * faces else _leading_triangles(offsets)
     corners = [cv[k : 3 * lead : 3] for k in range(3)]
-    if lead < mesh.num_faces:
-        rest = np.arange(lead, mesh.num_faces)
-        sizes = mesh.face_sizes[lead:]
-        triangle = sizes == 3
-        starts = mesh.face_offsets[lead:-1][triangle].astype(np.int64)
-        tail = [starts, starts + 1, starts + 2]
-        if not triangle.all():
-            tail = [np.concatenate([a, b]) for a, b in zip(tail, fan_corners(mesh, rest[~triangle]))]
-        corners = [np.concatenate([c, cv.take(t, mode="clip")]) for c, t in zip(corners, tail)]
+    if lead < faces:
+        rest = offsets[lead:]
+        begin = int(rest[0])
+        # Each face's first corner, and the corners' end: a corner between two of them is a fan's middle one.
+        bounds = np.zeros(int(rest[-1]) - begin + 1, dtype=bool)
+        bounds[rest - begin] = True
+        second = np.flatnonzero(~(bounds[:-1] | bounds[1:]))
+        second += begin
+        first = np.repeat(rest[:-1], rest[1:] - rest[:-1] - 2)
+        tail = [cv.take(t, mode="clip") for t in (first, second, second + 1)]
+        corners = [np.concatenate([c, t]) for c, t in zip(corners, tail)] if lead else tail
     a, b, c = (corner.astype(np.intp) for corner in corners)
     return a, b, c
 
@@ -82,10 +91,11 @@ def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _leading_triangles(face_offsets: np.ndarray) -> int:
     """How many faces from the first are triangles: face k's offset is 3k up to there, and beyond it more (no
     face has fewer than 3 corners), so a bisection finds it without reading every offset."""
+    offset = face_offsets.item  # a Python int: indexing gives a numpy scalar, several times slower to compare
     low, high = 0, len(face_offsets) - 1
     while low < high:
         middle = (low + high + 1) // 2
-        if face_offsets[middle] == 3 * middle:
+        if offset(middle) == 3 * middle:
             low = middle
         else:
             high = middle - 1
@@ -108,6 +118,11 @@ def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 def _scaled_back(value: _Scaled, power: int, what: str) -> _Scaled:
     """`value * 2**power`, or ValueError when that is beyond float64."""
+    if isinstance(value, float):  # a sum: math's ldexp costs a tenth of numpy's with its error state
+        try:
+            return math.ldexp(value, power)
+        except OverflowError:
+            raise ValueError(f"the {what} of this mesh overflows float64 (the mesh is too large)") from None
     with np.errstate(over="ignore"):
         result = np.ldexp(value, power)
     if not np.isfinite(result).all():
@@ -208,47 +223,92 @@ def volume_and_center(mesh: MeshData) -> tuple[float, np.ndarray]:
     cancel out (an open or flat mesh) a float32 mesh is summed again in float64.
     A mesh without volume gets the centre of its bounding box.
     """
-    if mesh.num_faces == 0:
-        return 0.0, np.zeros(3)
-    positions = mesh.positions
+    return volumes_and_centers([mesh])[0]
+
+
+def volumes_and_centers(meshes: Sequence[MeshData]) -> list[tuple[float, np.ndarray]]:
+    """`volume_and_center` of each of `meshes` (the pieces of a cut), the same to float rounding.
+
+    Small meshes of one dtype are measured in one pass over them all: a small mesh costs mostly per numpy call,
+    and the pass makes its calls once. A mesh above `_JOINED_FACES` faces is measured alone: it costs per
+    element, and joining it would copy it.
+    """
+    batches: dict[object, list[int]] = {}
+    for i, mesh in enumerate(meshes):
+        if mesh.num_faces:
+            key = mesh.positions.dtype if mesh.num_faces <= _JOINED_FACES else i
+            batches.setdefault(key, []).append(i)
+    found: dict[int, tuple[float, np.ndarray]] = {}
+    for batch in batches.values():
+        found.update(zip(batch, _solid_volumes_and_centers([meshes[i] for i in batch])))
+    return [found.get(i, (0.0, np.zeros(3))) for i in range(len(meshes))]
+
+
+_JOINED_FACES = 20_000
+
+
+def _solid_volumes_and_centers(meshes: Sequence[MeshData]) -> list[tuple[float, np.ndarray]]:
+    """`volumes_and_centers` of meshes with faces, their positions of one dtype."""
+    vertex_starts = list(itertools.accumulate((mesh.num_vertices for mesh in meshes), initial=0))
+    triangle_starts = list(itertools.accumulate((mesh.num_corners - 2 * mesh.num_faces for mesh in meshes), initial=0))
+    if len(meshes) == 1:
+        positions, corner_verts, face_offsets = meshes[0].positions, meshes[0].corner_verts, meshes[0].face_offsets
+    else:  # one mesh of them all, each numbered after the ones before
+        corner_starts = itertools.accumulate((mesh.num_corners for mesh in meshes), initial=0)
+        positions = np.concatenate([mesh.positions for mesh in meshes])
+        corner_verts = np.concatenate([mesh.corner_verts + start for mesh, start in zip(meshes, vertex_starts)])
+        face_offsets = np.concatenate(
+            [mesh.face_offsets[:-1] + start for mesh, start in zip(meshes, corner_starts)] + [[len(corner_verts)]]
+        )
     columns = positions.T.copy()  # (3, V) rows: contiguous, in the positions' dtype
-    lo, hi = columns.min(axis=1).astype(np.float64), columns.max(axis=1).astype(np.float64)
+    lo = np.minimum.reduceat(columns, vertex_starts[:-1], axis=1).astype(np.float64)  # (3, meshes)
+    hi = np.maximum.reduceat(columns, vertex_starts[:-1], axis=1).astype(np.float64)
     if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-        check_positions(positions)  # names the vertex
+        for mesh in meshes:
+            check_positions(mesh.positions)  # names the vertex
     # The reference is a value of the positions' dtype, so each coordinate's offset from it is exact or nearly.
-    reference = (0.5 * lo + 0.5 * hi).astype(positions.dtype).astype(np.float64)
-    half_extent = np.maximum(hi - reference, reference - lo)
-    k = unit_exponent(half_extent, always=True)  # float32 products of coordinates far from 1 would overflow
-    columns -= reference.astype(positions.dtype)[:, None]
-    np.ldexp(columns, k, out=columns)
-    corners = fan_vertices(mesh)
-    volume, first, spread = _cone_sums(columns, corners)
-    if columns.dtype != np.float64 and abs(volume) < _CANCELLED * spread:
-        exact = np.ldexp(positions.T.astype(np.float64) - reference[:, None], k)
-        volume, first, _ = _cone_sums(exact, corners)
-    volume /= 6.0
-    if abs(volume) <= 1e-12 * (2.0 * math.ldexp(float(half_extent.max()), k)) ** 3:
-        return float(_scaled_back(volume, -3 * k, "volume")), reference
-    center = first / (24.0 * volume)
-    return float(_scaled_back(volume, -3 * k, "volume")), np.ldexp(center, -k) + reference
+    offset = (0.5 * lo + 0.5 * hi).astype(positions.dtype)
+    reference = offset.astype(np.float64)
+    half_extent = np.maximum(hi - reference, reference - lo).max(axis=0).tolist()
+    # float32 products of coordinates far from 1 would overflow: each mesh is measured at unit size
+    exponents = [-math.frexp(size)[1] for size in half_extent]
+    for i, k in enumerate(exponents):
+        rows = columns[:, vertex_starts[i] : vertex_starts[i + 1]]
+        rows -= offset[:, i, None]
+        if k:
+            np.ldexp(rows, k, out=rows)
+    terms = cone_terms(*(columns.take(i, axis=1, mode="clip") for i in _fan_vertices(corner_verts, face_offsets)))
+    results = []
+    for i, (k, size) in enumerate(zip(exponents, half_extent)):
+        # Each mesh's sums over its own triangles (in face order, so one run each), pairwise as alone.
+        own = terms[:, triangle_starts[i] : triangle_starts[i + 1]]
+        totals = own.sum(axis=1, dtype=np.float64)
+        if positions.dtype != np.float64 and abs(totals[0]) < _CANCELLED * np.abs(own[0]).sum(dtype=np.float64):
+            exact = np.ldexp(meshes[i].positions.T.astype(np.float64) - reference[:, i, None], k)
+            totals = _cone_sums(exact, fan_vertices(meshes[i]))
+        volume = float(totals[0]) / 6.0
+        if abs(volume) <= 1e-12 * (2.0 * math.ldexp(size, k)) ** 3:  # no volume: the centre of its box
+            results.append((_scaled_back(volume, -3 * k, "volume"), reference[:, i].copy()))
+        else:
+            center = np.ldexp(totals[1:] / (24.0 * volume), -k) + reference[:, i]
+            results.append((_scaled_back(volume, -3 * k, "volume"), center))
+    return results
 
 
 # Below this fraction of the tetrahedra's summed sizes, a float32 volume is summed again in float64.
 _CANCELLED = 1e-3
 
 
-def _cone_sums(columns: np.ndarray, corners: tuple[np.ndarray, ...]) -> tuple[float, np.ndarray, float]:
-    """Six times the signed volume, 24 times the first moment and the summed |6 V| of the tetrahedra from the
-    origin to the fan triangles, for coordinate rows `columns`; products in their dtype, sums in float64."""
+def _cone_sums(columns: np.ndarray, corners: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(4,): six times the signed volume and 24 times the first moment of the tetrahedra from the origin to the
+    fan triangles, for coordinate rows `columns`; products in their dtype, sums in float64."""
     # Indices come from a validated mesh; "clip" skips numpy's bounds check, which halves the time.
-    terms = cone_terms(*([row.take(i, mode="clip") for row in columns] for i in corners))
-    f64 = np.float64
-    return float(terms[0].sum(dtype=f64)), terms[1:].sum(axis=1, dtype=f64), float(np.abs(terms[0]).sum(dtype=f64))
+    return cone_terms(*(columns.take(i, axis=1, mode="clip") for i in corners)).sum(axis=1, dtype=np.float64)
 
 
-def cone_terms(a: Sequence[np.ndarray], b: Sequence[np.ndarray], c: Sequence[np.ndarray]) -> np.ndarray:
+def cone_terms(a: _Rows, b: _Rows, c: _Rows) -> np.ndarray:
     """(4, T): six times the signed volume and 24 times the first moment of each tetrahedron from the origin to a
-    triangle (a, b, c), given as their x, y and z rows; in the rows' dtype."""
+    triangle (a, b, c), given as their x, y and z rows (a (3, T) array or three arrays); in the rows' dtype."""
     (ax, ay, az), (bx, by, bz), (cx, cy, cz) = a, b, c
     # det(a, b, c) as a . ((b - a) x (c - a)): the edges are short, so float32 keeps each product's precision.
     ux, uy, uz = bx - ax, by - ay, bz - az
