@@ -122,7 +122,7 @@ class FragmentMaker:
     ) -> None:
         self.source = source
         self.info = info
-        self.collections = list(collections or source.users_collection)
+        self.collections = list(collections or users_collection(source))
         slots = enumerate(source.material_slots)
         self.object_slots = [(index, slot.material) for index, slot in slots if slot.link == "OBJECT"]
         self.source_data = source.data
@@ -372,11 +372,24 @@ def uncuttable_reason(
     if collision_shapes.is_collision_helper(obj):
         return f"{obj.name} holds the collision shape of {obj.parent.name if obj.parent else 'a piece'}"
     protected = protected_collections() if protected is None else protected
-    for collection in obj.users_collection:
+    for collection in users_collection(obj) if protected else ():
         marked = protected.get(collection)
         if marked is not None:
             return f"{obj.name} is in the collection {marked.name}, which is marked uncuttable"
     return None
+
+
+def users_collection(obj: bpy.types.Object) -> tuple[bpy.types.Collection, ...]:
+    """`obj.users_collection`, in its order, each collection asked for the object by name: Blender's property
+    copies every collection's list of objects (25 us for a scene of 36 objects, growing with them)."""
+    name = obj.name
+
+    def holds(objects: bpy.types.CollectionObjects | bpy.types.SceneObjects) -> bool:
+        found = objects.get(name)
+        return found is not None and (found == obj or obj in objects[:])  # a linked object of the same name
+
+    in_collections = tuple(collection for collection in bpy.data.collections if holds(collection.objects))
+    return in_collections + tuple(scene.collection for scene in bpy.data.scenes if holds(scene.collection.objects))
 
 
 def protected_collections() -> dict[bpy.types.Collection, bpy.types.Collection]:

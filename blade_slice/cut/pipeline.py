@@ -17,6 +17,7 @@ and a failure inside it removes what was made.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -266,7 +267,7 @@ def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> li
     """The source's collections but the rigid body world's, which a piece joins when it becomes a body."""
     world = scene.rigidbody_world
     physics_collections = {world.collection, world.constraints} if world is not None else set()
-    return [c for c in source.users_collection if c not in physics_collections] or [scene.collection]
+    return [c for c in fragments.users_collection(source) if c not in physics_collections] or [scene.collection]
 
 
 def split_into_parts(
@@ -293,7 +294,7 @@ def local_size(size: float, matrix: np.ndarray) -> float:
 
 
 def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
-    return mesh.num_faces == 0 or float(np.linalg.norm(extent(mesh.positions))) < sliver_size
+    return mesh.num_faces == 0 or math.hypot(*extent(mesh.positions).tolist()) < sliver_size
 
 
 def build_fragments(

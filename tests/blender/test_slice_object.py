@@ -23,6 +23,7 @@ import blade_slice  # noqa: E402
 from blade_slice.core import MeshData  # noqa: E402
 from blade_slice.core.mesh.mass import mass_properties  # noqa: E402
 from blade_slice.core.mesh.transforms import transform_points  # noqa: E402
+from blade_slice.cut import fragments  # noqa: E402
 from blade_slice.cut.cap_material import CAP_MATERIAL_NAME, CAP_TAG  # noqa: E402
 from blade_slice.cut.fragments import CUTS_KEY, ROOT_KEY, SOURCE_KEY  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
@@ -414,6 +415,26 @@ def test_returns_two_new_objects_in_the_source_collections(add_primitive, scene)
     # `upper` is on the side the normal points to.
     assert world_positions(upper)[:, 2].min() == pytest.approx(0.25, abs=PLANE_TOLERANCE)
     assert world_positions(lower)[:, 2].max() == pytest.approx(0.25, abs=PLANE_TOLERANCE)
+
+
+def test_the_collections_of_an_object_are_found_as_blender_lists_them(add_primitive, scene):
+    """`fragments.users_collection` asks each collection for the object by name: it gives
+    `Object.users_collection`, in order, for an object in a nested collection, its scene's and a second scene's,
+    and for one in its scene's alone."""
+    obj = add_primitive("cube")
+    outer, inner = bpy.data.collections.new("Outer"), bpy.data.collections.new("Inner")
+    scene.collection.children.link(outer)
+    outer.children.link(inner)
+    inner.objects.link(obj)
+    other = bpy.data.scenes.new("Other")
+    other.collection.objects.link(obj)
+    bystander = add_primitive("cube")
+    try:
+        for probe in (obj, bystander):
+            assert fragments.users_collection(probe) == probe.users_collection
+        assert len(fragments.users_collection(obj)) == 3  # Inner, the two scenes' own
+    finally:
+        bpy.data.scenes.remove(other)
 
 
 def test_an_object_moved_just_before_is_cut_where_it_now_is(add_primitive):
