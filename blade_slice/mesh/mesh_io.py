@@ -148,7 +148,7 @@ def read_mesh(
         _source_mesh(obj, depsgraph, evaluate, as_datablock=bool(group_names)) as mesh,
     ):
         data = _read_mesh_data(mesh)
-        info = dataclasses.replace(_read_mesh_info(mesh), evaluated=evaluated)
+        info = _read_mesh_info(mesh, evaluated)
         if group_names:
             weights = _read_vertex_group_weights(mesh, group_names, depsgraph)
             for name, values in zip(group_names, weights):
@@ -357,7 +357,7 @@ def _is_carried(attribute: bpy.types.Attribute) -> bool:
     return attribute.domain in _MESH_DOMAINS and attribute.data_type in ATTRIBUTE_LAYOUTS
 
 
-def _read_mesh_info(mesh: bpy.types.Mesh) -> MeshInfo:
+def _read_mesh_info(mesh: bpy.types.Mesh, evaluated: bool) -> MeshInfo:
     uv_layers = mesh.uv_layers
     render_uv = next((layer.name for layer in uv_layers if layer.active_render), None)
     colors = mesh.color_attributes
@@ -368,6 +368,7 @@ def _read_mesh_info(mesh: bpy.types.Mesh) -> MeshInfo:
         default_color=colors.default_color_name or None,
         # Evaluated meshes hold evaluated copies; the originals are what a new mesh can use.
         materials=tuple(m.original if m is not None else None for m in mesh.materials),
+        evaluated=evaluated,
     )
 
 
