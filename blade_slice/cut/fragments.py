@@ -119,7 +119,9 @@ class FragmentMaker:
         parented: bool,
         collections: Sequence[bpy.types.Collection] | None = None,
         info: mesh_io.MeshInfo | None = None,
+        registered: RegisteredFields | None = None,
     ) -> None:
+        """`registered`: the registered fields found so far (`RegisteredFields`), shared by a stroke's cuts."""
         self.source = source
         self.info = info
         self.collections = list(collections or users_collection(source))
@@ -135,6 +137,7 @@ class FragmentMaker:
         self._lineage: dict[str, object] | None = None  # on the first fragment: the source gets its id then
         # What the first fragment took of each kind of setting, found by comparing: the rest take the same.
         self._found: dict[str, list[_Setting]] = {}
+        self._registered = {} if registered is None else registered
 
     def make(self, mesh: bpy.types.Mesh, data: MeshData, matrix_world: Matrix) -> bpy.types.Object:
         """A new object using `mesh` (written from `data`), placed at `matrix_world`; removed again if it fails."""
@@ -150,10 +153,10 @@ class FragmentMaker:
                         slots[index].link = "OBJECT"
                         slots[index].material = material
             _copy_custom_values(source, fragment, self.object_keys)
-            self._take("object registered", source, fragment, _differing_registered)
+            self._take("object registered", source, fragment, self._differing_registered)
             if self.source_data is not None:
                 _copy_custom_values(self.source_data, mesh, self.mesh_keys)
-                self._take("mesh registered", self.source_data, mesh, _differing_registered)
+                self._take("mesh registered", self.source_data, mesh, self._differing_registered)
             self._take("object", source, fragment, _differing_object_settings)
             if self.hidden:
                 fragment.hide_set(True)
@@ -190,6 +193,9 @@ class FragmentMaker:
                 SOURCE_ID_KEY: source_id,
             }
         return self._lineage
+
+    def _differing_registered(self, source: bpy.types.bpy_struct, target: bpy.types.bpy_struct) -> list[_Setting]:
+        return _differing_registered(source, target, self._registered)
 
     def _take(
         self,
@@ -234,30 +240,40 @@ def _copy_custom_values(source: bpy.types.ID, target: bpy.types.ID, keys: Iterab
 
 
 def _differing_registered(
-    source: bpy.types.bpy_struct, target: bpy.types.bpy_struct, path: tuple[str, ...] = ()
+    source: bpy.types.bpy_struct,
+    target: bpy.types.bpy_struct,
+    known: RegisteredFields,
+    path: tuple[str, ...] = (),
 ) -> list[_Setting]:
     """Properties defined with `bpy.props` in which `target` differs from `source`, field by field into property
-    groups (collections are left out), each set on `target` as it is found."""
+    groups (collections are left out), each set on `target` as it is found; `known` as `_registered_fields`."""
     found: list[_Setting] = []
     same_type = type(source) is type(target)
-    for name, is_group in _registered_fields(source):
+    for name, is_group in _registered_fields(source, known):
         # A text's curve and its fragments' meshes differ in what is registered on them.
         if not same_type and name not in target.bl_rna.properties:
             continue
         if is_group:
-            found += _differing_registered(getattr(source, name), getattr(target, name), (*path, name))
+            found += _differing_registered(getattr(source, name), getattr(target, name), known, (*path, name))
         else:
             found += _differing(source, target, (name,), path)
     return found
 
 
+# The registered fields of a struct type, found so far by type: a cut's, or a stroke's (nothing registers
+# properties while a stroke's cuts run, and the fields cost 15-26 us a type to find).
+RegisteredFields = dict[type, list[tuple[str, bool]]]
 # The registered fields of each struct type, under its properties' names: registering a property changes them.
 _REGISTERED_FIELDS: dict[tuple[type, tuple[str, ...]], list[tuple[str, bool]]] = {}
 
 
-def _registered_fields(struct: bpy.types.bpy_struct) -> list[tuple[str, bool]]:
+def _registered_fields(struct: bpy.types.bpy_struct, known: RegisteredFields) -> list[tuple[str, bool]]:
     """(name, is a property group) of each writable property of `struct` defined with `bpy.props`, but
-    collections; found once per type and property names (looking at each property costs more: docs/speed.md)."""
+    collections; found once per type and property names (looking at each property costs more: docs/speed.md),
+    and kept in `known` by type."""
+    fields = known.get(type(struct))
+    if fields is not None:
+        return fields
     properties = struct.bl_rna.properties
     key = (type(struct), tuple(properties.keys()))
     fields = _REGISTERED_FIELDS.get(key)
@@ -267,6 +283,7 @@ def _registered_fields(struct: bpy.types.bpy_struct) -> list[tuple[str, bool]]:
             for prop in properties
             if prop.is_runtime and prop.type != "COLLECTION" and (not prop.is_readonly or prop.type == "POINTER")
         ]
+    known[type(struct)] = fields
     return fields
 
 

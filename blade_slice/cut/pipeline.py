@@ -63,6 +63,8 @@ class Source:
     matrix: np.ndarray  # object to world, 4x4
     materials: list[bpy.types.Material | None]
     cap_index: int  # the material slot of the cap faces
+    # What its fragments' registered properties are (`fragments.RegisteredFields`): a stroke's cuts share them.
+    registered: fragments.RegisteredFields = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -84,10 +86,12 @@ class Source:
 class Stroke:
     """What the cuts of one stroke (several objects cut at one frame, `ui.operators.cut_objects`) share, found once
     before the first: the context's depsgraph, evaluated (the cuts move no other object, and each cut would evaluate
-    the last one's new objects), and the collections marked uncuttable (`fragments.protected_collections`)."""
+    the last one's new objects), and the collections marked uncuttable (`fragments.protected_collections`); and,
+    as the cuts find them, the registered fields of each struct type (nothing registers properties meanwhile)."""
 
     depsgraph: bpy.types.Depsgraph
     protected: dict[bpy.types.Collection, bpy.types.Collection]
+    registered: fragments.RegisteredFields = field(default_factory=dict)
 
     @classmethod
     def begin(cls, context: bpy.types.Context) -> Stroke:
@@ -112,7 +116,8 @@ def prepare(
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
     cap_index = cap_slot_index(materials, cap_material_of(options) or existing_cap_material())
-    return Source(obj, data, info, as_matrix(np.array(obj.matrix_world)), materials, cap_index)
+    matrix = as_matrix(np.array(obj.matrix_world))
+    return Source(obj, data, info, matrix, materials, cap_index, stroke.registered if stroke is not None else {})
 
 
 def scene_of(context: bpy.types.Context) -> bpy.types.Scene:
@@ -256,7 +261,13 @@ def materialize(
     materials = fragments.fragment_materials(source.materials, transaction.cap_material(), source.cap_index)
     info = replace(source.info, materials=tuple(materials))
     built = build_fragments(
-        source.obj, parts, info, source.matrix, collections=collections, parented=not options.physics
+        source.obj,
+        parts,
+        info,
+        source.matrix,
+        collections=collections,
+        parented=not options.physics,
+        registered=source.registered,
     )
     objects = transaction.keep([obj for obj, _, _ in built])
     scale = abs(determinant(source.matrix[:3, :3]))
@@ -305,16 +316,17 @@ def build_fragments(
     *,
     collections: list[bpy.types.Collection] | None = None,
     parented: bool,
+    registered: fragments.RegisteredFields | None = None,
 ) -> list[tuple[bpy.types.Object, float, CorePiece]]:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
     Returns (object, volume, part as written) triples: the volume the part's faces enclose
     (`mass.volumes_and_centers`, unsigned), in the mesh's units; an open part's is the one of its faces closed
     by cones to a point (`Made.volumes` gives what a body weighs by). All or nothing: if one part fails, the
-    objects made before it are removed again.
+    objects made before it are removed again. `registered`: as `fragments.FragmentMaker` takes it.
     """
     made: list[tuple[bpy.types.Object, float, CorePiece]] = []
-    maker = fragments.FragmentMaker(source, parented, collections, info)
+    maker = fragments.FragmentMaker(source, parented, collections, info, registered)
     name = fragments.fragment_name(source)
     # The parts' volumes and centres in one pass: a small part's costs are mostly per numpy call.
     measured = volumes_and_centers([data for data, _, _ in parts])

@@ -29,6 +29,7 @@ from blade_slice.cut.shatter import shatter_object  # noqa: E402
 from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.ui import (  # noqa: E402
     blade_mode,
+    operators,
     panels,  # noqa: E402
     preferences,
 )
@@ -113,6 +114,25 @@ def test_fragments_keep_custom_properties_settings_and_constraints(add_primitive
         assert [c.type for c in piece.constraints] == ["LIMIT_LOCATION", "TRACK_TO"]
         assert piece.constraints[0].min_z == -4.0 and piece.constraints[0].use_min_z
         assert piece.constraints[1].target.name == "Sphere"
+
+
+def test_the_cuts_of_one_stroke_each_give_their_fragments_their_own_sources_settings(add_primitive):
+    """A stroke's cuts share what is registered on objects and meshes (found once), not the values: each
+    fragment has its own source's registered and object settings."""
+    plain = add_primitive("cube", location=(-2.0, 0.0, 0.0))
+    tuned = add_primitive("cube", location=(2.0, 0.0, 0.0))
+    tuned.cycles.use_motion_blur = False
+    tuned.cycles.motion_steps = 3
+    tuned.cycles.use_camera_cull = True
+    tuned.pass_index = 5
+    options = blade_slice.SliceOptions(physics=False)
+    made = operators.cut_objects(bpy.context, [plain, tuned], *PLANE, options, lambda *_: None)
+    assert len(made) == 4
+    for piece in made:
+        from_tuned = piece[fragments.SOURCE_KEY] == "Cube.001"
+        settings = piece.cycles.motion_steps, piece.cycles.use_motion_blur, piece.cycles.use_camera_cull
+        assert settings == ((3, False, True) if from_tuned else (1, True, False))
+        assert piece.pass_index == (5 if from_tuned else 0)
 
 
 def test_the_lineage_is_not_copied_as_a_custom_property(add_primitive):
