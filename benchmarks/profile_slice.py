@@ -37,7 +37,6 @@ from blade_slice.cut import fragments  # noqa: E402
 STAGES = (
     ("cut.pipeline", "read_mesh_to_cut", "read"),
     ("cut.slicing", "slice_mesh", "core cut"),
-    ("cut.pipeline", "edge_labels", "parts: labels"),
     ("cut.pipeline", "split_into_parts", "parts"),
     ("cut.pipeline", "build_fragments", "build objects"),
     ("cut.pipeline", "volumes_and_centers", "  volume and centre"),

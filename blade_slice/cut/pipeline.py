@@ -30,7 +30,7 @@ from ..core import MeshData
 from ..core.mesh.convex import solid_volume
 from ..core.mesh.mass import extent, is_closed, volumes_and_centers
 from ..core.mesh.mesh_data import check_positions
-from ..core.mesh.parts import edge_labels, split_parts
+from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
 from ..mesh import mesh_io
 from ..physics import collision_shapes, handoff, rigid_bodies
@@ -247,14 +247,7 @@ def materialize(
     SliceError when every piece is a sliver (`all_slivers` names them in the message).
     """
     sliver_size = local_size(options.sliver_size, source.matrix)
-    # The pieces' labels by edges in one pass: a small piece's costs are mostly per numpy call.
-    labels: Sequence[np.ndarray | None] = (
-        edge_labels([mesh for mesh, _, _ in pieces]) if options.separate_parts else [None] * len(pieces)
-    )
-    per_piece = [
-        split_into_parts(piece, options.separate_parts, sliver_size, by_edges)
-        for piece, by_edges in zip(pieces, labels)
-    ]
+    per_piece = [split_into_parts(piece, options.separate_parts, sliver_size) for piece in pieces]
     parts = [part for piece_parts in per_piece for part in piece_parts]
     if not parts:
         raise SliceError(f"{source.name}: {all_slivers} smaller than the sliver size {options.sliver_size:g} m")
@@ -281,9 +274,7 @@ def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> li
     return [c for c in fragments.users_collection(source) if c not in physics_collections] or [scene.collection]
 
 
-def split_into_parts(
-    half: CorePiece, separate: bool, sliver_size: float = 0.0, by_edges: np.ndarray | None = None
-) -> list[CorePiece]:
+def split_into_parts(half: CorePiece, separate: bool, sliver_size: float = 0.0) -> list[CorePiece]:
     """(mesh, cap faces, cap edges) of each connected part of a half, or of the whole half; none for a sliver.
 
     A part whose bounding box's diagonal is below `sliver_size` (in the mesh's

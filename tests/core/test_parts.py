@@ -14,7 +14,7 @@ from mesh_checks import (
 )
 
 from blade_slice.core.mesh.mesh_data import MeshData
-from blade_slice.core.mesh.parts import edge_labels, part_labels, split_parts
+from blade_slice.core.mesh.parts import part_labels, split_parts
 from blade_slice.core.mesh.welding import connected_labels, position_classes
 from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.meshes import add_test_attributes, moved
@@ -222,38 +222,3 @@ def test_parts_are_what_welding_every_vertex_gives():
     labels = part_labels(mesh)
     np.testing.assert_array_equal(labels, expected)
     assert len(np.unique(labels)) == 4
-
-
-def test_edge_labels_of_several_meshes_are_each_mesh_alone_and_split_as_without_them():
-    """A cut's halves labelled in one pass get each its own labels (in its own numbering), small or above the
-    joined size, and `split_parts` given them splits as it does alone."""
-    u_cut = slice_mesh(c_prism(2.0, 2.0, 1.0, 0.5, 0.5), (0.5, 0.0, 0.0), (1.0, 0.0, 0.0))  # across both arms
-    meshes = [
-        u_cut.upper,
-        u_cut.lower,
-        MeshData.empty(),
-        join_meshes(cube(), moved(cube(), (3.0, 0.0, 0.0))),
-        uv_sphere(180, 120),  # above the joined size: labelled alone
-        uv_sphere(8, 4),
-    ]
-    labels = edge_labels(meshes)
-    assert len(labels) == len(meshes)
-    for mesh, found in zip(meshes, labels):
-        np.testing.assert_array_equal(found, connected_labels(mesh.num_vertices, mesh.edges[:, 0], mesh.edges[:, 1]))
-    assert sorted(len(np.unique(found)) for found in labels[:2]) == [1, 2]  # the arms' tips, and the rest
-    for (mesh, caps, cap_edges), found in zip(
-        (
-            (u_cut.upper, u_cut.upper_cap_faces, u_cut.upper_cap_edges),
-            (u_cut.lower, u_cut.lower_cap_faces, u_cut.lower_cap_edges),
-        ),
-        labels,
-    ):
-        given = split_parts(mesh, caps, cap_edges, by_edges=found)
-        alone = split_parts(mesh, caps, cap_edges)
-        assert len(given) == len(alone)
-        for a, b in zip(given, alone):
-            np.testing.assert_array_equal(a.source_faces, b.source_faces)
-            np.testing.assert_array_equal(a.cap_faces, b.cap_faces)
-            np.testing.assert_array_equal(a.cap_edges, b.cap_edges)
-            np.testing.assert_array_equal(a.mesh.positions, b.mesh.positions)
-    assert edge_labels([]) == []

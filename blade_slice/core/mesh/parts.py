@@ -9,8 +9,6 @@ docs/parts.md).
 
 from __future__ import annotations
 
-import itertools
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,11 +60,9 @@ class _EdgeParts:
     hi: np.ndarray
 
     @classmethod
-    def of(cls, mesh: MeshData, tolerance: float, by_edges: np.ndarray | None = None) -> _EdgeParts | None:
-        """The parts of a mesh with vertices, or None when it is one part by its edges (most halves);
-        `by_edges`: its `edge_labels`, if known."""
-        if by_edges is None:
-            by_edges = connected_labels(mesh.num_vertices, mesh.edges[:, 0], mesh.edges[:, 1])
+    def of(cls, mesh: MeshData, tolerance: float) -> _EdgeParts | None:
+        """The parts of a mesh with vertices, or None when it is one part by its edges (most halves)."""
+        by_edges = connected_labels(mesh.num_vertices, mesh.edges[:, 0], mesh.edges[:, 1])
         if not by_edges.any():
             return None  # positions can only join more
         vertex_part, count = _numbered(by_edges)
@@ -117,7 +113,6 @@ def split_parts(
     tolerance: float = 1e-6,
     min_size: float = 0.0,
     join_overlapping: bool = False,
-    by_edges: np.ndarray | None = None,
 ) -> list[Part]:
     """The connected parts of `mesh`, in the order of their lowest vertex (none for an empty mesh).
 
@@ -127,7 +122,7 @@ def split_parts(
     every part is a sliver, they all stay one part. With `join_overlapping`,
     parts whose bounding boxes overlap by at least half of the smaller one stay
     together (shells inside shells, as Suzanne's eyes in her head: as bodies of
-    their own they would start inside one another). `by_edges`: the mesh's `edge_labels`, if known.
+    their own they would start inside one another).
     """
     if not np.isfinite(min_size) or min_size < 0:
         raise ValueError(f"min_size must be a non-negative number, got {min_size!r}")
@@ -135,7 +130,7 @@ def split_parts(
         return []
     cap_face_mask = _mask(mesh.num_faces, cap_faces, "cap face")
     cap_edge_mask = _mask(mesh.num_edges, cap_edges, "cap edge")
-    edge_parts = _EdgeParts.of(mesh, tolerance, by_edges)
+    edge_parts = _EdgeParts.of(mesh, tolerance)
     count = 1
     if edge_parts is not None:
         # Welding, joining and merging work on the parts by edges and their boxes: the vertices are renumbered
@@ -207,29 +202,6 @@ def split_parts(
             )
         )
     return parts
-
-
-def edge_labels(meshes: Sequence[MeshData]) -> list[np.ndarray]:
-    """For each mesh, for each vertex, the lowest vertex it is connected to by edges (`connected_labels`).
-
-    Small meshes are labelled in one pass over them all (a cut's halves: a small mesh costs mostly per numpy
-    call); a mesh above `_JOINED_VERTICES` vertices is labelled alone, as joining would copy it.
-    """
-    found: dict[int, np.ndarray] = {}
-    small = [i for i, mesh in enumerate(meshes) if mesh.num_vertices <= _JOINED_VERTICES]
-    for i, mesh in enumerate(meshes):
-        if i not in small or len(small) == 1:
-            found[i] = connected_labels(mesh.num_vertices, mesh.edges[:, 0], mesh.edges[:, 1])
-    if len(small) > 1:
-        starts = list(itertools.accumulate((meshes[i].num_vertices for i in small), initial=0))
-        edges = np.concatenate([meshes[i].edges + start for i, start in zip(small, starts)])
-        joined = connected_labels(starts[-1], edges[:, 0], edges[:, 1])
-        for i, start, end in zip(small, starts, starts[1:]):
-            found[i] = joined[start:end] - start  # no edge joins two meshes: each keeps its own labels
-    return [found[i] for i in range(len(meshes))]
-
-
-_JOINED_VERTICES = 20_000
 
 
 def _numbered(labels: np.ndarray) -> tuple[np.ndarray, int]:
@@ -322,4 +294,4 @@ def _merge_slivers(lo: np.ndarray, hi: np.ndarray, faces: np.ndarray, min_size: 
     return target
 
 
-__all__ = ["Part", "edge_labels", "part_labels", "split_parts"]
+__all__ = ["Part", "part_labels", "split_parts"]
