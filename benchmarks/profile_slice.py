@@ -6,7 +6,7 @@ the stages inside it (write_mesh is inside build_objects). Medians over the
 runs, in ms. With --against REVISION the package as it was then cuts the same
 meshes by `slice_object`, in turns with today's `bpy.ops.blade.slice`: one column each.
 
-Run: python benchmarks/profile_slice.py [WORD ...] [--against REVISION] [--no-physics] [--cprofile]
+Run: python benchmarks/profile_slice.py [WORD ...] [--against REVISION] [--no-physics] [--cprofile] [--rounds N]
 (needs the bpy module; WORDs pick the meshes, "stroke" the stroke)
 """
 
@@ -147,6 +147,7 @@ def main() -> None:
     arguments.add_argument("words", nargs="*", help="only the meshes (or the stroke) named by one of these words")
     arguments.add_argument("--no-physics", action="store_true", help="only the cuts without rigid bodies")
     arguments.add_argument("--cprofile", action="store_true", help="print cProfile's view of today's cuts")
+    arguments.add_argument("--rounds", type=int, help="cuts of each mesh (default 9, 5 above 50k faces)")
     args = arguments.parse_args()
     base = slice_scenes.fresh_session(args.against)
     try:
@@ -155,7 +156,7 @@ def main() -> None:
                 continue
             source = make()
             for physics in (False,) if args.no_physics else (False, True):
-                repeat = 5 if len(source.data.polygons) > 50_000 else 9
+                repeat = args.rounds or (5 if len(source.data.polygons) > 50_000 else 9)
                 cut = functools.partial(slice_scenes.time_blade_slice, source, physics)
                 cuts = {"now": (blade_slice, cut)}
                 if base is not None:
@@ -174,7 +175,8 @@ def main() -> None:
         strokes = {"now": (blade_slice, stroke)}
         if base is not None:
             strokes = {args.against: (base, slice_scenes.TimedStroke(stroke.props, base)), **strokes}
-        print_breakdowns(f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics", breakdowns(strokes, 9))
+        label = f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics"
+        print_breakdowns(label, breakdowns(strokes, args.rounds or 9))
         if args.cprofile:
             print_cprofile(stroke)
     finally:
