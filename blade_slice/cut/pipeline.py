@@ -63,7 +63,8 @@ class Source:
     matrix: np.ndarray  # object to world, 4x4
     materials: list[bpy.types.Material | None]
     cap_index: int  # the material slot of the cap faces
-    # What its fragments' registered properties are (`fragments.RegisteredFields`): a stroke's cuts share them.
+    # The registered fields its fragments take over, by struct type (`fragments.RegisteredFields`): a stroke's cuts
+    # share them.
     registered: fragments.RegisteredFields = field(default_factory=dict)
 
     @property
