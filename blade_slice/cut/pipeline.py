@@ -17,6 +17,7 @@ and a failure inside it removes what was made.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -27,7 +28,7 @@ from mathutils import Matrix
 
 from ..core import MeshData
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.mass import extent, is_closed, volume_and_center
+from ..core.mesh.mass import extent, is_closed, volumes_and_centers
 from ..core.mesh.mesh_data import check_positions
 from ..core.mesh.parts import split_parts
 from ..core.mesh.transforms import as_matrix, determinant, translation
@@ -62,6 +63,9 @@ class Source:
     matrix: np.ndarray  # object to world, 4x4
     materials: list[bpy.types.Material | None]
     cap_index: int  # the material slot of the cap faces
+    # The registered fields its fragments take over, by struct type (`fragments.RegisteredFields`): a stroke's cuts
+    # share them.
+    registered: fragments.RegisteredFields = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -83,10 +87,12 @@ class Source:
 class Stroke:
     """What the cuts of one stroke (several objects cut at one frame, `ui.operators.cut_objects`) share, found once
     before the first: the context's depsgraph, evaluated (the cuts move no other object, and each cut would evaluate
-    the last one's new objects), and the collections marked uncuttable (`fragments.protected_collections`)."""
+    the last one's new objects), and the collections marked uncuttable (`fragments.protected_collections`); and,
+    as the cuts find them, the registered fields of each struct type (nothing registers properties meanwhile)."""
 
     depsgraph: bpy.types.Depsgraph
     protected: dict[bpy.types.Collection, bpy.types.Collection]
+    registered: fragments.RegisteredFields = field(default_factory=dict)
 
     @classmethod
     def begin(cls, context: bpy.types.Context) -> Stroke:
@@ -111,7 +117,8 @@ def prepare(
     materials = [slot.material for slot in obj.material_slots]
     # The shared material is made only once pieces are, so a miss or a cancel leaves no trace.
     cap_index = cap_slot_index(materials, cap_material_of(options) or existing_cap_material())
-    return Source(obj, data, info, as_matrix(np.array(obj.matrix_world)), materials, cap_index)
+    matrix = as_matrix(np.array(obj.matrix_world))
+    return Source(obj, data, info, matrix, materials, cap_index, stroke.registered if stroke is not None else {})
 
 
 def scene_of(context: bpy.types.Context) -> bpy.types.Scene:
@@ -248,7 +255,13 @@ def materialize(
     materials = fragments.fragment_materials(source.materials, transaction.cap_material(), source.cap_index)
     info = replace(source.info, materials=tuple(materials))
     built = build_fragments(
-        source.obj, parts, info, source.matrix, collections=collections, parented=not options.physics
+        source.obj,
+        parts,
+        info,
+        source.matrix,
+        collections=collections,
+        parented=not options.physics,
+        registered=source.registered,
     )
     objects = transaction.keep([obj for obj, _, _ in built])
     scale = abs(determinant(source.matrix[:3, :3]))
@@ -259,7 +272,7 @@ def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> li
     """The source's collections but the rigid body world's, which a piece joins when it becomes a body."""
     world = scene.rigidbody_world
     physics_collections = {world.collection, world.constraints} if world is not None else set()
-    return [c for c in source.users_collection if c not in physics_collections] or [scene.collection]
+    return [c for c in fragments.users_collection(source) if c not in physics_collections] or [scene.collection]
 
 
 def split_into_parts(half: CorePiece, separate: bool, sliver_size: float = 0.0) -> list[CorePiece]:
@@ -284,7 +297,7 @@ def local_size(size: float, matrix: np.ndarray) -> float:
 
 
 def _is_sliver(mesh: MeshData, sliver_size: float) -> bool:
-    return mesh.num_faces == 0 or float(np.linalg.norm(extent(mesh.positions))) < sliver_size
+    return mesh.num_faces == 0 or math.hypot(*extent(mesh.positions).tolist()) < sliver_size
 
 
 def build_fragments(
@@ -295,25 +308,29 @@ def build_fragments(
     *,
     collections: list[bpy.types.Collection] | None = None,
     parented: bool,
+    registered: fragments.RegisteredFields | None = None,
 ) -> list[tuple[bpy.types.Object, float, CorePiece]]:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
     Returns (object, volume, part as written) triples: the volume the part's faces enclose
-    (`mass.volume_and_center`, unsigned), in the mesh's units; an open part's is the one of its faces closed
+    (`mass.volumes_and_centers`, unsigned), in the mesh's units; an open part's is the one of its faces closed
     by cones to a point (`Made.volumes` gives what a body weighs by). All or nothing: if one part fails, the
-    objects made before it are removed again.
+    objects made before it are removed again. `registered`: as `fragments.FragmentMaker` takes it.
     """
     made: list[tuple[bpy.types.Object, float, CorePiece]] = []
-    maker = fragments.FragmentMaker(source, parented, collections, info)
+    maker = fragments.FragmentMaker(source, parented, collections, info, registered)
     name = fragments.fragment_name(source)
+    # The parts' volumes and centres in one pass: a small part's costs are mostly per numpy call.
+    measured = volumes_and_centers([data for data, _, _ in parts])
     try:
-        for data, cap_faces, cap_edges in parts:
-            centered, center, volume = _recentered(data)
+        for (data, cap_faces, cap_edges), (volume, center) in zip(parts, measured):
             if maker.modifiers:  # the kept modifiers work about the source's origin
                 centered, center = data, np.zeros(3)
+            else:
+                centered, center = _recentered(data, center)
             mesh = mesh_io.write_mesh(centered, name, info, cap_faces, cap_edges, checked=True)
             fragment = maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist()))
-            made.append((fragment, volume, (centered, cap_faces, cap_edges)))
+            made.append((fragment, abs(volume), (centered, cap_faces, cap_edges)))
     except Exception:
         for fragment, _, _ in made:
             fragments.remove_object(fragment)
@@ -321,13 +338,12 @@ def build_fragments(
     return made
 
 
-def _recentered(half: MeshData) -> tuple[MeshData, np.ndarray, float]:
-    """The half moved so its centre of mass is at the origin (Blender spins a body about its origin)."""
-    volume, center = volume_and_center(half)
+def _recentered(half: MeshData, center: np.ndarray) -> tuple[MeshData, np.ndarray]:
+    """The half moved so its centre of mass `center` is at the origin (Blender spins a body about its origin)."""
     offset = center.astype(half.positions.dtype)  # moved in the positions' own type: one pass, no float64 copy
     # trusted: the slicer built and checked this half; moving it changes no index
     moved = replace(half, positions=half.positions - offset, trusted=True)
-    return moved, offset.astype(np.float64), abs(volume)
+    return moved, offset.astype(np.float64)
 
 
 # -- launch --------------------------------------------------------------------
