@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -86,14 +86,35 @@ class CapFaces:
     open_chains: int = 0  # chains of outline edges that close into no loop: outlines left uncapped
     boundary_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # side edges on the outline
     boundary_new_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # k of new outline edges
+    # When the cap is one simple loop of every edge on the plane (the usual cut): its edges' start and end
+    # vertices and their 2D coordinates, in walking order. The other half's cap is then that loop run backwards.
+    walk: _Walk | None = None
 
     @property
     def count(self) -> int:
         return len(self.offsets) - 1
 
 
+@dataclass
+class _Walk:
+    """A cap's one loop: its edges' start and end vertices and their 2D coordinates, in walking order."""
+
+    src: np.ndarray
+    dst: np.ndarray
+    xy_src: np.ndarray
+    xy_dst: np.ndarray
+
+    @functools.cached_property
+    def span(self) -> int:
+        """One more than its largest vertex."""
+        return int(max(self.src.max(), self.dst.max())) + 1
+
+
 def build_caps(
-    edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray], seen_from_behind: bool = False
+    edges: OnPlaneEdges,
+    vertex_xy: Callable[[np.ndarray], np.ndarray],
+    seen_from_behind: bool = False,
+    other: CapFaces | None = None,
 ) -> CapFaces:
     """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in a frame of the plane.
 
@@ -101,33 +122,107 @@ def build_caps(
     from inside it: both halves of a cut can then fill their caps in one frame
     and get the same faces, turned opposite ways, so that their volumes add up
     exactly even where vertices snapped to the plane make the cap not quite flat.
+    `other` is the other half's caps, when built: where its cap is one loop and this half's edges on the
+    plane are its edges reversed, this half's loop is that one run backwards, and is not traced again.
     """
-    # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
-    proper = edges.start_node != edges.end_node
-    keep = np.zeros(len(proper), dtype=bool)
-    keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
-    inner = proper & ~keep
-    # Edges the half already has on the plane (where its surface touches the
-    # plane inside the cap): a bridge along one would make a second edge there.
-    existing = {
-        (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
-    }
-    if not keep.any():
-        return _empty_caps()
-    # Reversed, the boundary runs around the cap with the cap on its left.
-    src, dst = edges.end[keep], edges.start[keep]
-    src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
-    eid = edges.edge[keep]
-    src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
-    xy = vertex_xy(np.concatenate([src, dst]))
-    xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
-    seen_src, seen_dst = xy_src * outside, xy_dst * outside
-    traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
-    if edges.rim is not None and edges.rim[keep].any():
-        traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
+    walk = _reversed_walk(edges, other.walk) if other is not None and other.walk is not None else None
+    if walk is not None:  # a simple loop: no edge is shorter than the welding or cancels another
+        src, dst, src_node = edges.end, edges.start, edges.end_node
+        eid, src_corner, src_crossing = edges.edge, edges.end_corner, edges.end_crossing
+        xy_src, traced, open_chains = walk
+        existing: set[tuple[int, int]] = set()
+    else:
+        # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
+        proper = edges.start_node != edges.end_node
+        keep = np.zeros(len(proper), dtype=bool)
+        keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
+        inner = proper & ~keep
+        # Edges the half already has on the plane (where its surface touches the
+        # plane inside the cap): a bridge along one would make a second edge there.
+        existing = {
+            (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
+        }
+        if not keep.any():
+            return _empty_caps()
+        # Reversed, the boundary runs around the cap with the cap on its left.
+        src, dst = edges.end[keep], edges.start[keep]
+        src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
+        eid = edges.edge[keep]
+        src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
+        xy = vertex_xy(np.concatenate([src, dst]))
+        xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
+        seen_src, seen_dst = xy_src * outside, xy_dst * outside
+        traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
+        if edges.rim is not None and edges.rim[keep].any():
+            traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
+        if len(traced) == 1 and len(traced[0]) == len(src) and not open_chains and edges.rim is None:
+            walk_order = np.asarray(traced[0])
+            if len(walk_order) >= 3 and len(sorted_unique(src_node)) == len(src_node):
+                other_walk = _Walk(src[walk_order], dst[walk_order], xy_src[walk_order], xy_dst[walk_order])
+                return replace(
+                    _caps(
+                        edges,
+                        traced,
+                        src,
+                        src_node,
+                        eid,
+                        src_corner,
+                        src_crossing,
+                        xy_src,
+                        outside,
+                        existing,
+                        open_chains,
+                    ),
+                    walk=other_walk,
+                )
+    return _caps(edges, traced, src, src_node, eid, src_corner, src_crossing, xy_src, outside, existing, open_chains)
 
+
+def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, list[list[int]], int] | None:
+    """Where `edges` reversed are the other half's loop `walk` (a simple loop of three or more nodes), what
+    tracing them would give: their starts' 2D coordinates, the one loop in walking order, no open chain.
+
+    Edge j runs from `edges.end[j]` to `edges.start[j]`; if it is the other loop's edge r reversed, the edge
+    after it is the other loop's edge r - 1 reversed, and tracing starts at edge 0.
+    """
+    m = len(walk.src)
+    if len(edges.start) != m or edges.rim is not None:
+        return None
+    span = max(walk.span, int(edges.start.max()) + 1, int(edges.end.max()) + 1)
+    other_keys = walk.src.astype(np.int64) * span + walk.dst
+    order = other_keys.argsort()
+    keys = edges.start.astype(np.int64) * span + edges.end  # this half's edge reversed, as the other loop has it
+    at = np.minimum(other_keys.take(order).searchsorted(keys), m - 1)
+    r = order.take(at)
+    if not (other_keys.take(r) == keys).all():
+        return None
+    step = np.zeros(m, dtype=bool)
+    step[r] = True
+    if not step.all():
+        return None
+    edge_at = np.empty(m, dtype=np.int64)
+    edge_at[r] = np.arange(m)
+    traced = edge_at.take((int(r[0]) - np.arange(m)) % m)
+    # Edge j starts where the other loop's edge r[j] ends.
+    return walk.xy_dst.take(r, axis=0), [traced.tolist()], 0
+
+
+def _caps(
+    edges: OnPlaneEdges,
+    traced: list[list[int]],
+    src: np.ndarray,
+    src_node: np.ndarray,
+    eid: np.ndarray,
+    src_corner: np.ndarray,
+    src_crossing: np.ndarray,
+    xy_src: np.ndarray,
+    outside: np.ndarray,
+    existing: set[tuple[int, int]],
+    open_chains: int,
+) -> CapFaces:
+    """The cap faces of the traced loops of the half's outline edges (`src` ... `xy_src` per edge)."""
     loops: list[_Loop] = []
     for walk in traced:
         order = np.asarray(walk)

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from ..mesh.mesh_data import MeshData, check_material_index, check_tolerance
 from ..mesh.transforms import at_unit_scale, determinant, inverse3
 from .attribute_carriers import carry_attributes
-from .cap import build_caps
+from .cap import CapFaces, build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
 from .half_mesh import build_half
 from .layout import CutLayout, lay_out
@@ -197,7 +197,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
     layout = lay_out(mesh, sides, face_size, fmax, fmin, both)
     upper = _half(1, layout, options)
     lower = (
-        _half(-1, layout, options)
+        _half(-1, layout, options, upper.caps)
         if both
         else _Half(MeshData.empty(like=mesh), *_NO_CAPS, np.zeros_like(layout.whole[1]))
     )
@@ -246,11 +246,15 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
     return None
 
 
-def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
-    """Half `h` (1 upper, -1 lower): its whole faces, its pieces, its caps.
+def _half(h: int, layout: CutLayout, options: CapOptions, other_caps: CapFaces | None = None) -> _Half:
+    """Half `h` (1 upper, -1 lower): its whole faces, its pieces, its caps (`other_caps`: the other half's).
 
     Both halves fill their caps in one frame (`CutLayout.cap_xy`), so both get the same faces."""
-    caps = build_caps(layout.on_plane[h], layout.cap_xy, seen_from_behind=h < 0) if options.enabled else None
+    caps = (
+        build_caps(layout.on_plane[h], layout.cap_xy, seen_from_behind=h < 0, other=other_caps)
+        if options.enabled
+        else None
+    )
     mesh, sources = build_half(h, layout, caps if caps is not None and caps.count else None)
     carry_attributes(layout, sources, options, mesh)
     n_cap = sources.cap_count
@@ -261,6 +265,7 @@ def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
         caps.loops if caps is not None else 0,
         caps.open_chains if caps is not None else 0,
         layout.whole[h],
+        caps,
     )
 
 
@@ -272,6 +277,7 @@ class _Half:
     loops: int
     open_chains: int
     kept_faces: np.ndarray
+    caps: CapFaces | None = None
 
 
 _NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0)
