@@ -259,8 +259,8 @@ def _weld_on_plane_vertices(
     low, high = column_ranges(positions) if len(positions) else (np.zeros(3), np.zeros(3))
     reach = WELD_ROUNDING * np.maximum(-low, high)  # the largest magnitude on each axis
     scaled = positions / np.where(reach > 0.0, reach, 1.0)
-    classes = position_classes(scaled, 1.0, apart)
-    if np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
+    classes = None if apart is None and _far_apart(scaled) else position_classes(scaled, 1.0, apart)
+    if classes is None or np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
         for e in joined:  # so every vertex is its own node, and so is every crossing (of distinct edges)
             e.start_node, e.end_node = e.start, e.end
         return
@@ -273,6 +273,22 @@ def _weld_on_plane_vertices(
     )
     for e in joined:
         e.start_node, e.end_node = nodes[np.searchsorted(ids, e.start)], nodes[np.searchsorted(ids, e.end)]
+
+
+# An oblique direction, so that distinct points of a symmetric mesh rarely tie along it, and the most two points
+# within 1 of each other in every coordinate can lie apart along it (the sum of its components).
+_SPREAD = np.array([1.0, 0.7548776662, 0.5698402910])
+_SPREAD_REACH = 2.3247179572 * (1.0 + 1e-6)  # with room for the rounding of coordinates up to 2**21
+
+
+def _far_apart(points: np.ndarray) -> bool:
+    """Whether no two of `points` lie within 1 of each other in every coordinate (then none weld): sorted along
+    `_SPREAD`, every two in a row are further apart than such points can be. A few calls where welding sorts and
+    sweeps."""
+    if len(points) < 2:
+        return True
+    ordered = np.sort(points @ _SPREAD)
+    return bool((ordered[1:] - ordered[:-1]).min() > _SPREAD_REACH)
 
 
 def _contact(
