@@ -77,8 +77,8 @@ def test_moments_carried_through_a_cut_give_each_halfs_volume_and_centre(name):
     moments = FaceMoments.of(mesh, center)
     assert moments.volume_and_center(*column_ranges(mesh.positions))[0] == pytest.approx(volume, rel=1e-12)
     cut = slice_mesh(mesh, center, (0.3, -0.5, 0.8), planar=True)
-    for half, kept in ((cut.upper, cut.upper_kept_faces), (cut.lower, cut.lower_kept_faces)):
-        carried = moments.of_half(half, kept)
+    halves = [(cut.upper, cut.upper_kept_faces), (cut.lower, cut.lower_kept_faces)]
+    for (half, _), carried in zip(halves, moments.of_halves(halves)):
         assert carried.values.shape == (4, half.num_faces)
         got_volume, got_center = carried.volume_and_center(*column_ranges(half.positions))
         want_volume, want_center = volume_and_center(half)

@@ -26,13 +26,14 @@ class FaceMoments:
 
     @classmethod
     def of(cls, mesh: MeshData, reference: np.ndarray) -> FaceMoments:
-        return cls(reference, _face_values(mesh, np.arange(mesh.num_faces), reference))
+        return cls(reference, _faces_values([(mesh, 0)], reference)[0])
 
-    def of_half(self, half: MeshData, kept_faces: np.ndarray) -> FaceMoments:
-        """The moments of `half`, a cut's half of this mesh whose first faces are this one's `kept_faces` (mask)."""
-        kept = self.values.compress(kept_faces, axis=1)
-        new = _face_values(half, np.arange(kept.shape[1], half.num_faces), self.reference)
-        return FaceMoments(self.reference, np.concatenate([kept, new], axis=1))
+    def of_halves(self, halves: list[tuple[MeshData, np.ndarray]]) -> list[FaceMoments]:
+        """The moments of each `(half, kept_faces)`, a cut's half of this mesh whose first faces are this one's
+        `kept_faces` (mask); the halves' new faces are summed in one pass."""
+        kept = [self.values.compress(kept_faces, axis=1) for _, kept_faces in halves]
+        new = _faces_values([(half, part.shape[1]) for (half, _), part in zip(halves, kept)], self.reference)
+        return [FaceMoments(self.reference, np.concatenate([part, values], axis=1)) for part, values in zip(kept, new)]
 
     def volume_and_center(self, lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray]:
         """`mass.volume_and_center` of these moments' mesh, from the sums; `lo`, `hi` are its box's corners."""
@@ -46,17 +47,29 @@ class FaceMoments:
         return volume, totals[1:] / (24.0 * volume) + self.reference
 
 
-def _face_values(mesh: MeshData, faces: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """(4, len(faces)): each face's 6 x volume and 24 x first moment of its fan's tetrahedra to `reference`."""
-    if not len(faces):
-        return np.zeros((4, 0))
+def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> list[np.ndarray]:
+    """(4, faces) per mesh, for its faces from the given one on: each face's 6 x volume and 24 x first moment of
+    its fan's tetrahedra to `reference`. The meshes' triangles are summed in one pass (fewer calls)."""
     # Coordinate by coordinate, as `mass.volume_and_center`: (3, T) rows of each corner's positions.
+    fans = [fan_corners(mesh, np.arange(first, mesh.num_faces)) for mesh, first in meshes]
     a, b, c = (
-        (mesh.positions.take(mesh.corner_verts.take(corner), axis=0).astype(np.float64) - reference).T
-        for corner in fan_corners(mesh, faces)
+        (
+            np.concatenate(
+                [mesh.positions.take(mesh.corner_verts.take(fan[k]), axis=0) for (mesh, _), fan in zip(meshes, fans)]
+            ).astype(np.float64)
+            - reference
+        ).T
+        for k in range(3)
     )
-    per_triangle = cone_terms(a, b, c)
-    if per_triangle.shape[1] == len(faces):  # triangles only: one per face
+    sizes = [mesh.face_sizes[first:] for mesh, first in meshes]
+    values = _per_face(cone_terms(a, b, c), np.concatenate(sizes))
+    return np.split(values, np.cumsum([len(part) for part in sizes[:-1]]), axis=1)
+
+
+def _per_face(per_triangle: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """Per-triangle values of faces' fans (faces of `sizes` corners, in order) summed per face."""
+    if per_triangle.shape[1] == len(sizes):  # triangles only: one per face
         return per_triangle
-    starts = offsets_from_sizes(mesh.face_sizes.take(faces) - 2)[:-1]
-    return np.add.reduceat(per_triangle, starts, axis=1)
+    if not len(sizes):
+        return np.zeros((4, 0))
+    return np.add.reduceat(per_triangle, offsets_from_sizes(sizes - 2)[:-1], axis=1)

@@ -195,20 +195,20 @@ def _cut(
         if cut.missed:
             continue
         result.planes.append((point, normal))
-        halves = []
-        for half, cap_faces, cap_edges, kept_faces in (
+        both = (
             (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges, cut.upper_kept_faces),
             (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges, cut.lower_kept_faces),
-        ):
+        )
+        if piece.moments is None or cut.upper_kept_faces is None:  # a cut that fanned non-planar faces renumbers them
+            face_moments = [FaceMoments.of(half, piece.center) for half, *_ in both]
+        else:
+            face_moments = piece.moments.of_halves([(half, kept_faces) for half, _, _, kept_faces in both])
+        halves = []
+        for (half, cap_faces, cap_edges, _), moments in zip(both, face_moments):
             half.attributes[CAP_FACE_FLAG].data[cap_faces] = True
             half.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
             if PLANE_TAG in half.attributes:  # a fracture that finds touching pieces (`contacts`)
                 half.attributes[PLANE_TAG].data[cap_faces] = len(result.planes) - 1
-            moments = piece.moments
-            if moments is None or kept_faces is None:  # a cut that fanned non-planar faces renumbers them
-                moments = FaceMoments.of(half, piece.center)
-            else:
-                moments = moments.of_half(half, kept_faces)
             lo, hi = column_ranges(half.positions)  # a half of a cut that did not miss has vertices
             volume, center = moments.volume_and_center(lo, hi)
             halves.append((Piece(half, cap_faces, cap_edges, volume, center, moments), _diagonal(lo, hi)))
