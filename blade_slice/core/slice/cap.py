@@ -295,8 +295,8 @@ class _Loop:
     def reversed(self) -> _Loop:
         """The loop the other way round, from the same first vertex (as Blender flips a face)."""
         n = len(self.nodes)
-        corners = np.roll(np.arange(n)[::-1], 1)
-        return self._mapped(corners, np.arange(n)[::-1])
+        edges = np.arange(n - 1, -1, -1)
+        return self._mapped((edges + 1) % n, edges)  # corners 0, n - 1, ..., 1
 
     def oriented(self, positive: bool) -> _Loop:
         """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,

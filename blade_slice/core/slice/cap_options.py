@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -9,6 +10,7 @@ import numpy as np
 
 from ..mesh.mass import column_ranges
 from ..mesh.mesh_data import MeshData
+from .gather import columns
 from .plane_basis import plane_basis
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
@@ -29,8 +31,9 @@ class CapOptions:
         m = self.uv_matrix
         p = positions @ m[:3, :3].T + m[:3, 3]
         world_normal = self.uv_normal_matrix @ cap_normal
-        e1, e2 = plane_basis(world_normal / np.linalg.norm(world_normal))
-        uv = np.column_stack([p @ e1, p @ e2]) / self.uv_size
+        # The length as `np.linalg.norm` finds it, without its wrapper.
+        e1, e2 = plane_basis(world_normal / math.sqrt(world_normal.dot(world_normal)))
+        uv = columns(p @ e1, p @ e2) / self.uv_size
         if self.uv_mode == "BOUNDS":
             lo, hi = column_ranges(uv)
             extent = float((hi - lo).max())

@@ -82,6 +82,14 @@ def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None =
     return out
 
 
+def columns(*values: np.ndarray) -> np.ndarray:
+    """The 1-D `values` as the columns of one (n, k) array, without `np.column_stack`'s wrapper."""
+    out = np.empty((len(values[0]), len(values)), dtype=np.result_type(*values))
+    for k, column in enumerate(values):
+        out[:, k] = column
+    return out
+
+
 def ranked(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The indices (intp) of the set entries of `mask`, and per entry its index among them (int32; undefined
     where unset).

@@ -11,7 +11,7 @@ from ..mesh.mesh_data import MeshData
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
-from .gather import Picked, mapped
+from .gather import Picked, columns, mapped
 from .kept import Kept
 from .layout import CutLayout
 
@@ -68,7 +68,7 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
         crossing = layout.vertex_ids.crossing(np.arange(K))
         first, second = kept.first_halves, kept.second_halves
-        new_edges += [np.column_stack([ea[first], crossing[first]]), np.column_stack([crossing[second], eb[second]])]
+        new_edges += [columns(ea[first], crossing[first]), columns(crossing[second], eb[second])]
     new_edges.append(layout.chord_verts[kept.chords])
     if caps is not None and len(caps.new_edges):
         new_edges.append(caps.new_edges)
