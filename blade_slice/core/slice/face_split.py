@@ -36,6 +36,9 @@ class Pieces:
     offsets: np.ndarray  # (P+1,)
     face: np.ndarray  # source face of each piece
     side: np.ndarray  # +1 upper, -1 lower, per piece
+    # When the upper pieces come first and the lower ones after them (no face needed the general split): how
+    # many upper pieces there are. A side's pieces are then a run of them, read as views.
+    upper_count: int | None = None
 
     @property
     def count(self) -> int:
@@ -46,7 +49,26 @@ class Pieces:
         """Elements per piece."""
         return self.offsets[1:] - self.offsets[:-1]
 
+    def elements_of(self, side: int) -> slice | np.ndarray:
+        """The elements of the pieces on `side`: a slice where they are a run, else a mask."""
+        if self.upper_count is None:
+            return (self.side == side).repeat(self.sizes)
+        at = int(self.offsets[self.upper_count])
+        return slice(0, at) if side > 0 else slice(at, len(self.corner))
+
     def select(self, side: int) -> Pieces:
+        if self.upper_count is not None:
+            run = slice(0, self.upper_count) if side > 0 else slice(self.upper_count, self.count)
+            elements = self.elements_of(side)
+            offsets = self.offsets[run.start : run.stop + 1]
+            return Pieces(
+                self.corner[elements],
+                self.crossing[elements],
+                offsets - offsets[0] if run.start else offsets,
+                self.face[run],
+                self.side[run],
+                self.upper_count if side > 0 else 0,
+            )
         keep = self.side == side
         sizes = self.sizes
         element_mask = keep.repeat(sizes)
@@ -98,7 +120,7 @@ def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1,
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
         for i in (~simple).nonzero()[0].tolist()
     ]
-    return _concatenate([fast] + general)
+    return _concatenate([fast] + general) if general else fast
 
 
 def simple_off_plane(s: np.ndarray, local_offsets: np.ndarray, sizes: np.ndarray) -> np.ndarray:
@@ -187,7 +209,9 @@ def _split_simple(
                 np.full(len(counts_per_face), sign, dtype=np.int8),
             )
         )
-    return _concatenate(pieces)
+    joined = _concatenate(pieces)
+    joined.upper_count = pieces[0].count if sides[0] > 0 else None
+    return joined
 
 
 def _chords(p: np.ndarray, q: np.ndarray, winding: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ class Kept:
     vertex_map: np.ndarray  # extended vertex -> vertex of the half
     edge_map: np.ndarray  # extended edge -> edge of the half
     edge_count: int  # extended edges kept; new cap edges follow them
-    piece_elements: np.ndarray  # per piece element: in a piece of this half
+    piece_elements: slice | np.ndarray  # the piece elements in its pieces (`Pieces.elements_of`)
     piece_edges: np.ndarray  # extended edge from each of those elements to the next
     mesh_vertices: Picked  # the mesh's own vertices it keeps (the first `vertex_map` numbers)
     mesh_edges: Picked  # the mesh's own edges it keeps (the first `edge_map` numbers)
@@ -55,7 +55,7 @@ class Kept:
             edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
         np.equal(side[crossings.ends[:, 0]], h, out=first_half_in)
         np.equal(side[crossings.ends[:, 1]], h, out=second_half_in)
-        piece_elements = (pieces.side == h).repeat(pieces.sizes)
+        piece_elements = pieces.elements_of(h)
         chord_in[:] = False
         pe = layout.piece_edges[piece_elements]
         chord_in[ids.chord_index(pe[ids.is_chord(pe)])] = True

@@ -15,7 +15,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import lookup, sorted_unique
+from .gather import columns, lookup, sorted_unique
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
@@ -111,13 +111,15 @@ class CutLayout:
         """Extended vertices' coordinates in the frame both halves fill their caps in."""
         p = self.extended_positions(ids) - self.sides.point
         e1, e2 = self.cap_axes
-        return np.column_stack([p @ e1, p @ e2])
+        return columns(p @ e1, p @ e2)
 
     def extended_positions(self, ids: np.ndarray) -> np.ndarray:
         """Positions (float64) of extended vertices."""
         ids = np.asarray(ids, dtype=np.int64)
-        out = np.empty((len(ids), 3))
         crossing = self.vertex_ids.is_crossing(ids)
+        if crossing.all():  # no vertex on the plane (the usual cut): a cap's corners are all crossings
+            return self.crossings.positions.take(self.vertex_ids.crossing_index(ids), axis=0)
+        out = np.empty((len(ids), 3))
         out[~crossing] = self.mesh.positions[ids[~crossing]]
         out[crossing] = self.crossings.positions[self.vertex_ids.crossing_index(ids[crossing])]
         return out
@@ -165,8 +167,15 @@ def lay_out(
         touching = np.zeros(0, np.intp)
     pieces = split_faces(ctx, crossed.nonzero()[0], halves)
     piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
+    # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
+    succ = next_corners(pieces.offsets)
+    crossing = vertex_ids.is_crossing(piece_verts)
+    on_plane_vertex = (
+        crossing if not len(on_plane_vertices) else crossing | (sides.side[np.where(crossing, 0, piece_verts)] == 0)
+    )
+    along = on_plane_vertex & on_plane_vertex[succ]
     on_plane = {
-        h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
+        h: _on_plane_edges(mesh, sides.side, h, whole[h], touching, pieces, piece_edges, piece_verts, succ, along)
         for h in halves
     }
     _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
@@ -195,20 +204,22 @@ def lay_out(
 def _on_plane_edges(
     mesh: MeshData,
     side: np.ndarray,
-    vertex_ids: ExtendedVertices,
     h: int,
     whole_mask: np.ndarray,
     touching: np.ndarray,
     pieces: Pieces,
     piece_edges: np.ndarray,
     piece_verts: np.ndarray,
+    succ: np.ndarray,
+    on_plane_pairs: np.ndarray,
 ) -> OnPlaneEdges:
-    """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary."""
-    element_mask = (pieces.side == h).repeat(pieces.sizes)
-    succ = next_corners(pieces.offsets)
-    crossing = vertex_ids.is_crossing(piece_verts)
-    on_plane_vertex = crossing | (side[np.where(crossing, 0, piece_verts)] == 0)
-    along = element_mask & on_plane_vertex & on_plane_vertex[succ]
+    """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary. `succ` is each
+    piece element's next, `on_plane_pairs` whether an element and its next lie on the plane."""
+    elements = pieces.elements_of(h)
+    if isinstance(elements, slice):
+        along = on_plane_pairs[elements].nonzero()[0] + elements.start
+    else:
+        along = (elements & on_plane_pairs).nonzero()[0]
     to = succ[along]
     # (start, end, edge, end corner, end is a crossing): the whole faces' edges on the plane, then the pieces'.
     parts = [(piece_verts[along], piece_verts[to], piece_edges[along], pieces.corner[to], pieces.crossing[to])]
