@@ -2,7 +2,9 @@
 
 Each carrier works out once, on the first attribute of its domain, where the half's elements of that
 domain come from; then each attribute's values are gathered or blended in the order the elements
-were made (`half_mesh`): kept elements, then the cut's new ones, then the caps'.
+were made (`half_mesh`): kept elements, then the cut's new ones, then the caps'. What both halves read
+alike (the crossings' values, the values at the crossed faces' pieces) is blended once per cut
+(`CutValues`).
 """
 
 from __future__ import annotations
@@ -20,13 +22,44 @@ from .half_mesh import HalfSources
 from .layout import CutLayout
 
 
-def carry_attributes(layout: CutLayout, sources: HalfSources, options: CapOptions, out: MeshData) -> None:
+class CutValues:
+    """Attribute values that both halves of one cut take alike, found on the first half that asks: the
+    crossings' (every half has every crossing) and those at the elements of the crossed faces' pieces (the
+    two pieces of a face share their crossings)."""
+
+    def __init__(self, layout: CutLayout):
+        self.layout = layout
+        self._crossings: dict[str, np.ndarray] = {}
+        self._elements: _Elements | None = None
+        self._at_elements: dict[str, np.ndarray] = {}
+
+    def at_crossings(self, name: str, attr: Attribute) -> np.ndarray:
+        """A point attribute at the crossings, blended along their edges."""
+        if name not in self._crossings:
+            crossings = self.layout.crossings
+            self._crossings[name] = blend(attr, crossings.ends[:, 0], crossings.ends[:, 1], crossings.t)
+        return self._crossings[name]
+
+    def at_piece_elements(self, name: str, attr: Attribute) -> np.ndarray:
+        """A corner attribute at every element of the cut's pieces (`CutLayout.pieces`), both halves'."""
+        if name not in self._at_elements:
+            if self._elements is None:
+                pieces = self.layout.pieces
+                self._elements = elements(self.layout, pieces.corner, pieces.crossing, pieces.face.repeat(pieces.sizes))
+            self._at_elements[name] = self._elements.values(attr)
+        return self._at_elements[name]
+
+
+def carry_attributes(
+    layout: CutLayout, sources: HalfSources, options: CapOptions, out: MeshData, shared: CutValues
+) -> None:
     """Give `out`, half `sources.h` of the cut, every attribute of the input mesh; cap faces get the
-    cap material, added as `material_index` when the mesh has none and it is not 0."""
+    cap material, added as `material_index` when the mesh has none and it is not 0. `shared` holds what
+    the cut's halves take alike."""
     carriers: dict[str, _Carrier] = {}
     for name, attr in layout.mesh.attributes.items():
         if attr.domain not in carriers:
-            carriers[attr.domain] = _CARRIERS[attr.domain](layout, sources, options)
+            carriers[attr.domain] = _CARRIERS[attr.domain](layout, sources, options, shared)
         out.attributes[name] = attr.with_data(carriers[attr.domain].values(name, attr))
     n_cap = sources.cap_count
     if n_cap and "material_index" not in layout.mesh.attributes and options.material_index:
@@ -42,19 +75,17 @@ class _Carrier(Protocol):
 class _PointCarrier:
     """Kept vertices, then the crossings, blended along their edges."""
 
-    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
-        edges = layout.crossings.ends
-        self.kept = sources.vertices
-        self.a, self.b, self.t = edges[:, 0], edges[:, 1], layout.crossings.t
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions, shared: CutValues):
+        self.kept, self.shared = sources.vertices, shared
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
-        return self.kept.joined(attr.data, blend(attr, self.a, self.b, self.t))
+        return self.kept.joined(attr.data, self.shared.at_crossings(name, attr))
 
 
 class _EdgeCarrier:
     """Kept edges, then the halves of crossed edges (their edge's values), then chords and new cap edges."""
 
-    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions, shared: CutValues):
         cut = layout.crossings.edges
         self.kept = sources.edges
         self.first_halves, self.second_halves = cut[sources.first_halves], cut[sources.second_halves]
@@ -68,7 +99,7 @@ class _EdgeCarrier:
 class _FaceCarrier:
     """Whole faces, then the pieces (their face's values), then caps: defaults, with the cap material."""
 
-    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions, shared: CutValues):
         self.faces, self.piece_faces, self.caps = sources.faces, sources.pieces.face, sources.cap_count
         self.material_index = options.material_index
 
@@ -85,24 +116,17 @@ class _CornerCarrier:
     collapses onto its first corner's, covering no area), the cap's normal in custom normals, and the side
     face's value at that vertex in everything else."""
 
-    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions):
-        self.layout, self.options, self.caps = layout, options, sources.caps
+    def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions, shared: CutValues):
+        self.layout, self.options, self.caps, self.shared = layout, options, sources.caps, shared
         self.corners = sources.corners
-        pieces = sources.pieces
-        self.pieces = self._elements(pieces.corner, pieces.crossing, pieces.face.repeat(pieces.sizes))
+        self.piece_elements = layout.pieces.elements_of(sources.h)
         self.cap_normal = -sources.h * layout.sides.normal
         self._projected: np.ndarray | None = None  # every UV map gets the same projection
         self._cap: _Elements | None = None  # the cap corners as elements: a projected UV map needs none
 
-    def _elements(self, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> _Elements:
-        c = corner[crossing]
-        nxt = self.layout.ctx.next_corner(c, None if faces is None else faces[crossing])
-        dist, corner_verts = self.layout.sides.distance, self.layout.mesh.corner_verts
-        da, db = dist[corner_verts[c]], dist[corner_verts[nxt]]
-        return _Elements(corner, crossing, c, nxt, da / (da - db))
-
     def values(self, name: str, attr: Attribute) -> np.ndarray:
-        return self.corners.joined(attr.data, self.pieces.values(attr), self._cap_values(name, attr))
+        at_pieces = self.shared.at_piece_elements(name, attr)[self.piece_elements]
+        return self.corners.joined(attr.data, at_pieces, self._cap_values(name, attr))
 
     def _cap_values(self, name: str, attr: Attribute) -> np.ndarray:
         caps = self.caps
@@ -113,7 +137,7 @@ class _CornerCarrier:
                 self._projected = self.options.uvs(self.layout.extended_positions(caps.vertices), self.cap_normal)
             return self._projected.astype(attr.data.dtype)
         if self._cap is None:
-            self._cap = self._elements(caps.source_corner, caps.source_crossing)
+            self._cap = elements(self.layout, caps.source_corner, caps.source_crossing)
         cap = self._cap
         if attr.is_uv_map:
             first_corners = caps.offsets[:-1].repeat(caps.offsets[1:] - caps.offsets[:-1])
@@ -121,6 +145,16 @@ class _CornerCarrier:
         if attr.is_normal:
             return np.broadcast_to(self.cap_normal, (len(caps.vertices), 3)).astype(attr.data.dtype)
         return cap.values(attr)
+
+
+def elements(layout: CutLayout, corner: np.ndarray, crossing: np.ndarray, faces: np.ndarray | None = None) -> _Elements:
+    """Piece or cap corners as elements of the input's faces, ready to blend; `faces` are the corners' faces,
+    when known."""
+    c = corner[crossing]
+    nxt = layout.ctx.next_corner(c, None if faces is None else faces[crossing])
+    dist, corner_verts = layout.sides.distance, layout.mesh.corner_verts
+    da, db = dist[corner_verts[c]], dist[corner_verts[nxt]]
+    return _Elements(corner, crossing, c, nxt, da / (da - db))
 
 
 @dataclass(frozen=True)
@@ -141,7 +175,7 @@ class _Elements:
         return values
 
 
-_CARRIERS: dict[str, Callable[[CutLayout, HalfSources, CapOptions], _Carrier]] = {
+_CARRIERS: dict[str, Callable[[CutLayout, HalfSources, CapOptions, CutValues], _Carrier]] = {
     "POINT": _PointCarrier,
     "EDGE": _EdgeCarrier,
     "FACE": _FaceCarrier,

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 
 from ..mesh.mesh_data import MeshData, check_material_index, check_tolerance
 from ..mesh.transforms import at_unit_scale, determinant, inverse3
-from .attribute_carriers import carry_attributes
+from .attribute_carriers import CutValues, carry_attributes
 from .cap import CapFaces, build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
 from .half_mesh import build_half
@@ -195,9 +195,10 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
             face_size, fanned = 0, True
     layout = lay_out(mesh, sides, face_size, fmax, fmin, both)
-    upper = _half(1, layout, options)
+    shared = CutValues(layout)
+    upper = _half(1, layout, options, shared)
     lower = (
-        _half(-1, layout, options, upper.caps)
+        _half(-1, layout, options, shared, upper.caps)
         if both
         else _Half(MeshData.empty(like=mesh), *_NO_CAPS, np.zeros_like(layout.whole[1]))
     )
@@ -246,8 +247,11 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
     return None
 
 
-def _half(h: int, layout: CutLayout, options: CapOptions, other_caps: CapFaces | None = None) -> _Half:
-    """Half `h` (1 upper, -1 lower): its whole faces, its pieces, its caps (`other_caps`: the other half's).
+def _half(
+    h: int, layout: CutLayout, options: CapOptions, shared: CutValues, other_caps: CapFaces | None = None
+) -> _Half:
+    """Half `h` (1 upper, -1 lower): its whole faces, its pieces, its caps (`other_caps`: the other half's);
+    `shared` holds the attribute values both halves take alike.
 
     Both halves fill their caps in one frame (`CutLayout.cap_xy`), so both get the same faces."""
     caps = (
@@ -256,7 +260,7 @@ def _half(h: int, layout: CutLayout, options: CapOptions, other_caps: CapFaces |
         else None
     )
     mesh, sources = build_half(h, layout, caps if caps is not None and caps.count else None)
-    carry_attributes(layout, sources, options, mesh)
+    carry_attributes(layout, sources, options, mesh, shared)
     n_cap = sources.cap_count
     return _Half(
         mesh,
