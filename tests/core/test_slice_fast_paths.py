@@ -5,6 +5,8 @@ bisectors at once."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from mesh_checks import face_area, unwelded
@@ -13,8 +15,11 @@ from blade_slice.core.fracture import points
 from blade_slice.core.fracture import voronoi as voronoi_module
 from blade_slice.core.fracture.voronoi import voronoi_steps
 from blade_slice.core.mesh.ragged import corners_of_faces
+from blade_slice.core.slice import cap as cap_module
 from blade_slice.core.slice import plane_sides
+from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
 from blade_slice.core.slice.face_split import simple_faces, simple_off_plane
+from blade_slice.core.slice.layout import lay_out
 from blade_slice.core.slice.plane_sides import PlaneSides
 from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.reference_models import REFERENCE_MODELS, reference_model
@@ -185,3 +190,36 @@ def test_cells_of_a_triangle_mesh_are_the_same_without_the_non_planar_test(name,
     for piece, reference in zip(checked.pieces, shortcut.pieces):
         _same_mesh(piece.mesh, reference.mesh)
         np.testing.assert_array_equal(piece.cap_faces, reference.cap_faces)
+
+
+def _general(edges: OnPlaneEdges) -> OnPlaneEdges:
+    """The same edges marked as no rim: `build_caps` then takes its general path (traces, `_caps`)."""
+    return dataclasses.replace(edges, rim=np.zeros(len(edges.start), dtype=bool))
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_a_cap_of_one_loop_and_the_other_halfs_loop_run_backwards_are_the_general_paths_caps(name):
+    """One simple loop of every edge on the plane is one face read off the loop (`cap._one_loop`), and the
+    lower half's loop is the upper's run backwards (`cap._reversed_walk`): the same caps as the general path,
+    on welded and split copies (their nodes are positions, not vertices) and on capped pieces."""
+    mesh = reference_model(name)
+    one_loop = reversed_loops = 0
+    for model in (mesh, unwelded(mesh, "FACE"), _capped_piece(name)):
+        for point, normal in _planes(model, 8, seed=4):
+            sides = PlaneSides.of(model.positions, point, np.asarray(normal, dtype=np.float64), 1e-6)
+            fmax, fmin = sides.face_range(model, 0)
+            layout = lay_out(model, sides, 0, fmax, fmin)
+            upper = build_caps(layout.on_plane[1], layout.cap_xy)
+            lower = build_caps(layout.on_plane[-1], layout.cap_xy, seen_from_behind=True, other=upper)
+            one_loop += upper.walk is not None
+            reversed_loops += upper.walk is not None and lower.count == 1
+            for fast, general in (
+                (upper, build_caps(_general(layout.on_plane[1]), layout.cap_xy)),
+                (lower, build_caps(_general(layout.on_plane[-1]), layout.cap_xy, seen_from_behind=True)),
+            ):
+                for field in dataclasses.fields(cap_module.CapFaces):
+                    if field.name != "walk":
+                        a, b = getattr(fast, field.name), getattr(general, field.name)
+                        assert np.asarray(a).dtype == np.asarray(b).dtype, field.name
+                        np.testing.assert_array_equal(a, b, err_msg=field.name)
+    assert one_loop >= 5 and reversed_loops == one_loop

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -125,64 +125,52 @@ def build_caps(
     `other` is the other half's caps, when built: where its cap is one loop and this half's edges on the
     plane are its edges reversed, this half's loop is that one run backwards, and is not traced again.
     """
+    if other is not None and other.walk is not None:
+        reversed_walk = _reversed_walk(edges, other.walk)
+        if reversed_walk is not None:  # a simple loop: no edge is shorter than the welding or cancels another
+            order, xy_src = reversed_walk
+            return _one_loop(edges.end, edges.end_node, edges.edge, edges.end_corner, edges.end_crossing, xy_src, order)
+    # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
+    proper = edges.start_node != edges.end_node
+    keep = np.zeros(len(proper), dtype=bool)
+    keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
+    inner = proper & ~keep
+    # Edges the half already has on the plane (where its surface touches the
+    # plane inside the cap): a bridge along one would make a second edge there.
+    existing = {
+        (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
+    }
+    if not keep.any():
+        return _empty_caps()
+    # Reversed, the boundary runs around the cap with the cap on its left.
+    src, dst = edges.end[keep], edges.start[keep]
+    src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
+    eid = edges.edge[keep]
+    src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
+    xy = vertex_xy(np.concatenate([src, dst]))
+    xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
-    walk = _reversed_walk(edges, other.walk) if other is not None and other.walk is not None else None
-    if walk is not None:  # a simple loop: no edge is shorter than the welding or cancels another
-        src, dst, src_node = edges.end, edges.start, edges.end_node
-        eid, src_corner, src_crossing = edges.edge, edges.end_corner, edges.end_crossing
-        xy_src, traced, open_chains = walk
-        existing: set[tuple[int, int]] = set()
-    else:
-        # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
-        proper = edges.start_node != edges.end_node
-        keep = np.zeros(len(proper), dtype=bool)
-        keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
-        inner = proper & ~keep
-        # Edges the half already has on the plane (where its surface touches the
-        # plane inside the cap): a bridge along one would make a second edge there.
-        existing = {
-            (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
-        }
-        if not keep.any():
-            return _empty_caps()
-        # Reversed, the boundary runs around the cap with the cap on its left.
-        src, dst = edges.end[keep], edges.start[keep]
-        src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
-        eid = edges.edge[keep]
-        src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
-        xy = vertex_xy(np.concatenate([src, dst]))
-        xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
-        seen_src, seen_dst = xy_src * outside, xy_dst * outside
-        traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
-        if edges.rim is not None and edges.rim[keep].any():
-            traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
-        if len(traced) == 1 and len(traced[0]) == len(src) and not open_chains and edges.rim is None:
-            walk_order = np.asarray(traced[0])
-            if len(walk_order) >= 3 and len(sorted_unique(src_node)) == len(src_node):
-                other_walk = _Walk(src[walk_order], dst[walk_order], xy_src[walk_order], xy_dst[walk_order])
-                return replace(
-                    _caps(
-                        edges,
-                        traced,
-                        src,
-                        src_node,
-                        eid,
-                        src_corner,
-                        src_crossing,
-                        xy_src,
-                        outside,
-                        existing,
-                        open_chains,
-                    ),
-                    walk=other_walk,
-                )
-    return _caps(edges, traced, src, src_node, eid, src_corner, src_crossing, xy_src, outside, existing, open_chains)
+    seen_src, seen_dst = xy_src * outside, xy_dst * outside
+    traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
+    if edges.rim is not None and edges.rim[keep].any():
+        traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
+    # One loop of every edge on the plane (none cancelled) through distinct nodes, each edge starting at the
+    # vertex the one before ends at: the usual cut.
+    if len(src) == len(proper) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
+        order = np.asarray(traced[0])
+        walk = _Walk(src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0))
+        chained = (walk.dst[:-1] == walk.src[1:]).all() and walk.dst[-1] == walk.src[0]
+        if chained and len(sorted_unique(src_node)) == len(src_node):
+            cap = _one_loop(src, src_node, eid, src_corner, src_crossing, xy_src, order)
+            cap.walk = walk
+            return cap
+    return _caps(traced, src, src_node, eid, src_corner, src_crossing, xy_src, outside, edges, existing, open_chains)
 
 
-def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, list[list[int]], int] | None:
-    """Where `edges` reversed are the other half's loop `walk` (a simple loop of three or more nodes), what
-    tracing them would give: their starts' 2D coordinates, the one loop in walking order, no open chain.
+def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where `edges` reversed are the other half's loop `walk`, what tracing them would give: the one loop
+    (edge indices in walking order), and the edges' starts' 2D coordinates.
 
     Edge j runs from `edges.end[j]` to `edges.start[j]`; if it is the other loop's edge r reversed, the edge
     after it is the other loop's edge r - 1 reversed, and tracing starts at edge 0.
@@ -204,13 +192,49 @@ def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, list[l
         return None
     edge_at = np.empty(m, dtype=np.int64)
     edge_at[r] = np.arange(m)
-    traced = edge_at.take((int(r[0]) - np.arange(m)) % m)
     # Edge j starts where the other loop's edge r[j] ends.
-    return walk.xy_dst.take(r, axis=0), [traced.tolist()], 0
+    return edge_at.take((int(r[0]) - np.arange(m)) % m), walk.xy_dst.take(r, axis=0)
+
+
+def _one_loop(
+    src: np.ndarray,
+    src_node: np.ndarray,
+    eid: np.ndarray,
+    src_corner: np.ndarray,
+    src_crossing: np.ndarray,
+    xy_src: np.ndarray,
+    order: np.ndarray,
+) -> CapFaces:
+    """The cap of one simple loop of every outline edge, edges `order` in walking order, each starting at the
+    vertex the one before ends at: what `_caps` makes of it (one face, every edge of it an outline edge), with
+    each array gathered once."""
+    n = len(order)
+    steps = np.arange(n)
+    area = signed_area(xy_src.take(order, axis=0))
+    # `_Loop.oriented(positive=True)`, then `_Loop.reversed` for a loop that runs clockwise, as index maps.
+    forward = area > 0
+    corners, edges = (steps, steps) if forward else (-steps % n, n - 1 - steps)
+    k = int(src_node.take(order.take(corners)).argmin())
+    if not forward or k:
+        shift = (steps + k) % n
+        corners, edges = corners.take(shift), edges.take(shift)
+    if area < 0:
+        back = n - 1 - steps
+        corners, edges = corners.take((back + 1) % n), edges.take(back)
+    corner_at = order.take(corners)
+    return CapFaces(
+        vertices=src.take(corner_at).astype(np.int64),
+        edges=eid.take(order.take(edges)).astype(np.int64),
+        offsets=np.array([0, n], dtype=np.int64),
+        source_corner=src_corner.take(corner_at).astype(np.int64),
+        source_crossing=src_crossing.take(corner_at).astype(bool),
+        new_edges=np.zeros((0, 2), np.int64),
+        loops=1,
+        boundary_edges=sorted_unique(eid),
+    )
 
 
 def _caps(
-    edges: OnPlaneEdges,
     traced: list[list[int]],
     src: np.ndarray,
     src_node: np.ndarray,
@@ -219,6 +243,7 @@ def _caps(
     src_crossing: np.ndarray,
     xy_src: np.ndarray,
     outside: np.ndarray,
+    edges: OnPlaneEdges,
     existing: set[tuple[int, int]],
     open_chains: int,
 ) -> CapFaces:
