@@ -91,12 +91,6 @@ class CutContext:
     crossing_positions: np.ndarray  # (K,3) float64
     normal: np.ndarray  # unit plane normal
 
-    def element_vertices(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
-        """Extended vertex of each element."""
-        orig = self.corner_verts[corner].astype(np.int64)
-        rank = self.cut_rank(self.corner_edges[corner])
-        return np.where(crossing, ExtendedVertices(len(self.positions)).crossing(rank), orig)
-
     def element_positions(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
         pts = self.positions[self.corner_verts[corner]]
         pts[crossing] = self.crossing_positions[self.cut_rank(self.corner_edges[corner[crossing]])]
@@ -111,11 +105,12 @@ def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1,
     s = ctx.side[ctx.corner_verts[corner]]
     crossed = ctx.cut_rank(ctx.corner_edges[corner]) >= 0
 
-    if s.all():  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
+    off_plane = bool(s.all())
+    if off_plane:  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
         simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
-    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides)
+    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides, off_plane)
     general = [
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
         for i in (~simple).nonzero()[0].tolist()
@@ -180,7 +175,9 @@ def _split_simple(
     prev_sign: np.ndarray,
     next_sign: np.ndarray,
     sides: tuple[int, ...],
+    off_plane: bool,
 ) -> Pieces:
+    """The pieces of the `simple` faces, upper first; `off_plane`: no corner lies on the plane."""
     if not simple.all():
         keep = simple[face_of]
         corner, face_of, s, crossed = corner[keep], face_of[keep], s[keep], crossed[keep]
@@ -195,9 +192,10 @@ def _split_simple(
     ring_crossing[orig_at] = False
     pieces = []
     for sign in sides:
-        on_plane_here = (s == 0) & ((prev_sign == sign) | (next_sign == sign))
         member = np.ones(ring_len, dtype=bool)
-        member[orig_at] = (s == sign) | on_plane_here
+        member[orig_at] = s == sign
+        if not off_plane:
+            member[orig_at] |= (s == 0) & ((prev_sign == sign) | (next_sign == sign))
         piece_face = ring_face[member]
         counts_per_face = np.bincount(piece_face, minlength=len(faces))[simple]
         pieces.append(
@@ -344,25 +342,27 @@ def _concatenate(parts: list[Pieces]) -> Pieces:
 
 
 def piece_edge_ids(
-    ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges
+    ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges, vertices_on_plane: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The extended edge from each piece element to the next (`extended_ids`), the chords' pairs of extended
-    vertices, and each element's extended vertex."""
+    vertices, and each element's extended vertex; without `vertices_on_plane`, no mesh vertex lies on the plane."""
     c = pieces.corner
     x = pieces.crossing
     nxt = next_corners(pieces.offsets)
     cj, xj = c[nxt], x[nxt]
     e = ctx.corner_edges[c].astype(np.int64)
     rank = ctx.cut_rank(e)
-    vert = ctx.element_vertices(c, x)
+    orig = ctx.corner_verts[c].astype(np.int64)
+    vert = np.where(x, ExtendedVertices(len(ctx.positions)).crossing(rank), orig)  # each element's vertex
     vi, vj = vert, vert[nxt]
     follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
     into_crossing = ~x & xj & (cj == c)
     out_of_crossing = x & ~xj & follows
     whole = ~x & ~xj & follows & (rank < 0)
     edge_ids = np.full(len(c), -1, dtype=np.int64)
-    edge_ids[into_crossing] = ids.half_at(rank, edges[e, 0] == ctx.corner_verts[c])[into_crossing]
-    edge_ids[out_of_crossing] = ids.half_at(rank, edges[e, 0] == ctx.corner_verts[cj])[out_of_crossing]
+    first_end = edges[e, 0]
+    edge_ids[into_crossing] = ids.half_at(rank, first_end == orig)[into_crossing]
+    edge_ids[out_of_crossing] = ids.half_at(rank, first_end == orig[nxt])[out_of_crossing]
     edge_ids[whole] = e[whole]
 
     chord = edge_ids < 0
@@ -372,7 +372,8 @@ def piece_edge_ids(
     edge_ids[chord] = ids.chord(inverse)
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.
-    edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
+    if vertices_on_plane:  # else every chord joins two crossings
+        edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
     return edge_ids, chord_verts, vert
 
 
@@ -381,7 +382,7 @@ def _reuse_existing(
 ) -> tuple[np.ndarray, np.ndarray]:
     if not len(chord_verts):
         return edge_ids, chord_verts.reshape(0, 2)
-    both_orig = ~ExtendedVertices(V).is_crossing(chord_verts).any(axis=1)
+    both_orig = (chord_verts[:, 0] < V) & (chord_verts[:, 1] < V)  # neither a crossing
     if not both_orig.any():
         return edge_ids, chord_verts
     flat = (side[edges[:, 0]] == 0) & (side[edges[:, 1]] == 0)

@@ -166,7 +166,9 @@ def lay_out(
         whole = {h: fmin > 0 if h > 0 else fmax < 0 for h in halves}
         touching = np.zeros(0, np.intp)
     pieces = split_faces(ctx, crossed.nonzero()[0], halves)
-    piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
+    piece_edges, chord_verts, piece_verts = piece_edge_ids(
+        ctx, pieces, mesh.edges, edge_ids, bool(len(on_plane_vertices))
+    )
     # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
     succ = next_corners(pieces.offsets)
     crossing = vertex_ids.is_crossing(piece_verts)
