@@ -219,9 +219,9 @@ def _cut(
 def _random_normal(rng: np.random.Generator, view: np.ndarray | None) -> np.ndarray:
     if view is None:
         v = rng.normal(size=3)
-        while np.linalg.norm(v) < 1e-9:
+        while _length(v) < 1e-9:
             v = rng.normal(size=3)
-        return v / np.linalg.norm(v)
+        return v / _length(v)
     e1, e2 = plane_basis(view)
     angle = rng.uniform(0.0, np.pi)
     return np.cos(angle) * e1 + np.sin(angle) * e2
@@ -253,7 +253,12 @@ def diagonal(mesh: MeshData) -> float:
 
 
 def _diagonal(lo: np.ndarray, hi: np.ndarray) -> float:
-    return float(np.linalg.norm(hi - lo))
+    return _length(hi - lo)
+
+
+def _length(v: np.ndarray) -> float:
+    """`np.linalg.norm` of a vector as it finds it (in its own precision), without its wrapper."""
+    return float(np.sqrt(v.dot(v)))
 
 
 def _size_key(mesh: MeshData, volume: float, diagonal: float) -> float:
