@@ -51,9 +51,10 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         corners = Picked(faces.index, size)
         offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
     else:
-        corners = Picked.of(layout.whole[h].repeat(mesh.face_sizes))
+        sizes = layout.face_sizes
+        corners = Picked.of(layout.whole[h].repeat(sizes))
         offsets = np.zeros(whole_count + 1 + len(new_sizes), dtype=np.int32)
-        mesh.face_sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
+        sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
     offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
@@ -62,7 +63,9 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     )
     corner_edges = mapped(kept.edge_map, [corners.take(mesh.corner_edges), kept.piece_edges], cap_edges)
 
-    positions = kept.mesh_vertices.joined(mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype))
+    positions = kept.mesh_vertices.joined(
+        mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype, copy=False)
+    )
     new_edges = [kept.mesh_edges.take(mesh.edges)]
     if K:
         ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]

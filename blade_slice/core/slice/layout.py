@@ -89,6 +89,7 @@ class CutLayout:
     mesh: MeshData
     sides: PlaneSides
     face_size: int  # corners of every face when all have the same count, else 0
+    face_sizes: np.ndarray  # corners per face
     crossings: Crossings
     ctx: CutContext
     vertex_ids: ExtendedVertices
@@ -132,9 +133,10 @@ def lay_out(
     fmax: np.ndarray,
     fmin: np.ndarray,
     both: bool = True,
+    face_sizes: np.ndarray | None = None,
 ) -> CutLayout:
     """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`; without `both`, for
-    the upper half alone."""
+    the upper half alone. `face_sizes`: the mesh's, when known."""
     crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
@@ -188,6 +190,7 @@ def lay_out(
         mesh,
         sides,
         face_size,
+        mesh.face_sizes if face_sizes is None else face_sizes,
         crossings,
         ctx,
         vertex_ids,
