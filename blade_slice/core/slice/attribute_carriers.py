@@ -27,11 +27,19 @@ class CutValues:
     crossings' (every half has every crossing) and those at the elements of the crossed faces' pieces (the
     two pieces of a face share their crossings)."""
 
-    def __init__(self, layout: CutLayout):
-        self.layout = layout
+    def __init__(self, layout: CutLayout, options: CapOptions):
+        self.layout, self.options = layout, options
         self._crossings: dict[str, np.ndarray] = {}
         self._elements: _Elements | None = None
         self._at_elements: dict[str, np.ndarray] = {}
+        self._uv_frame: tuple[int, np.ndarray, np.ndarray] | None = None  # a half and its caps' UV axes
+
+    def cap_uv_frame(self, h: int, cap_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`CapOptions.uv_frame` of half `h`'s cap normal; the other half's, facing the other way, from it."""
+        if self._uv_frame is None:
+            self._uv_frame = (h, *self.options.uv_frame(cap_normal))
+        first, e1, e2 = self._uv_frame
+        return (e1, e2) if h == first else (-e1, e2)
 
     def at_crossings(self, name: str, attr: Attribute) -> np.ndarray:
         """A point attribute at the crossings, blended along their edges."""
@@ -120,7 +128,7 @@ class _CornerCarrier:
         self.layout, self.options, self.caps, self.shared = layout, options, sources.caps, shared
         self.corners = sources.corners
         self.piece_elements = layout.pieces.elements_of(sources.h)
-        self.cap_normal = -sources.h * layout.sides.normal
+        self.h, self.cap_normal = sources.h, -sources.h * layout.sides.normal
         self._projected: np.ndarray | None = None  # every UV map gets the same projection
         self._cap: _Elements | None = None  # the cap corners as elements: a projected UV map needs none
 
@@ -134,7 +142,8 @@ class _CornerCarrier:
             return defaults(attr, 0)
         if attr.is_uv_map and name in self.options.uv_maps:
             if self._projected is None:
-                self._projected = self.options.uvs(self.layout.extended_positions(caps.vertices), self.cap_normal)
+                positions = self.layout.extended_positions(caps.vertices)
+                self._projected = self.options.uvs(positions, self.shared.cap_uv_frame(self.h, self.cap_normal))
             return self._projected.astype(attr.data.dtype)
         if self._cap is None:
             self._cap = elements(self.layout, caps.source_corner, caps.source_crossing)

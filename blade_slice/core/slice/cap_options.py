@@ -26,13 +26,18 @@ class CapOptions:
     uv_normal_matrix: np.ndarray  # 3x3: normals to world, the inverse transpose
     uv_maps: frozenset[str]  # UV maps that get the cap projection
 
-    def uvs(self, positions: np.ndarray, cap_normal: np.ndarray) -> np.ndarray:
-        """Planar projection of cap corners at `positions` in world space, in the frame of its world normal."""
-        m = self.uv_matrix
-        p = positions @ m[:3, :3].T + m[:3, 3]
+    def uv_frame(self, cap_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The axes a cap facing `cap_normal` is projected on: the plane of its world normal (`plane_basis`).
+        The cap facing the other way is projected on (-e1, e2), exactly: every step of this is odd in the normal."""
         world_normal = self.uv_normal_matrix @ cap_normal
         # The length as `np.linalg.norm` finds it, without its wrapper.
-        e1, e2 = plane_basis(world_normal / math.sqrt(world_normal.dot(world_normal)))
+        return plane_basis(world_normal / math.sqrt(world_normal.dot(world_normal)))
+
+    def uvs(self, positions: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """Planar projection of cap corners at `positions` in world space on the axes `frame` (`uv_frame`)."""
+        m = self.uv_matrix
+        p = positions @ m[:3, :3].T + m[:3, 3]
+        e1, e2 = frame
         uv = columns(p @ e1, p @ e2) / self.uv_size
         if self.uv_mode == "BOUNDS":
             lo, hi = column_ranges(uv)

@@ -195,7 +195,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
             face_size, fanned = 0, True
     layout = lay_out(mesh, sides, face_size, fmax, fmin, both, None if fanned else sizes)
-    shared = CutValues(layout)
+    shared = CutValues(layout, options)
     upper = _half(1, layout, options, shared)
     lower = (
         _half(-1, layout, options, shared, upper.caps)
