@@ -53,8 +53,8 @@ class Kept:
             on_plane = layout.on_plane[h].edge
             used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
             edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
-        np.equal(side[crossings.ends[:, 0]], h, out=first_half_in)
-        np.equal(side[crossings.ends[:, 1]], h, out=second_half_in)
+        np.equal(crossings.end_sides[:, 0], h, out=first_half_in)
+        np.equal(crossings.end_sides[:, 1], h, out=second_half_in)
         piece_elements = pieces.elements_of(h)
         chord_in[:] = False
         pe = layout.piece_edges[piece_elements]

@@ -36,6 +36,7 @@ class Crossings:
     positions: np.ndarray  # (K, 3) float64
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
+    end_sides: np.ndarray  # (K, 2): the sides of the crossed edges' vertices
     rank_table: np.ndarray | None  # per mesh edge: `rank`, for a small mesh
 
     @classmethod
@@ -55,7 +56,7 @@ class Crossings:
             table = np.full(mesh.num_edges, -1, dtype=np.int64)
             table[ids] = np.arange(len(ids))
         positions = pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa)
-        return cls(ids, ends, t, positions, side_max, side_min, table)
+        return cls(ids, ends, t, positions, side_max, side_min, edge_side.take(ids, axis=0), table)
 
     def rank(self, edges: np.ndarray) -> np.ndarray:
         """Each of the mesh `edges`' index among the crossed edges, or -1 (int64)."""

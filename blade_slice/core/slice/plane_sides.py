@@ -105,7 +105,7 @@ def _size(positions: np.ndarray, dist: np.ndarray) -> float:
     plane, its largest coordinate range. (Whole columns of a (V, 3) array reduce slowly.)"""
     if not len(dist):
         return 1e-30
-    extent = float(np.ptp(dist))
+    extent = float(dist.max() - dist.min())  # `np.ptp`, without its wrapper
     if extent <= 0.0:
         extent = float(np.ptp(positions))
     return max(extent, 1e-30)
