@@ -196,15 +196,16 @@ def _cut(
             continue
         result.planes.append((point, normal))
         both = (
-            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges, cut.upper_kept_faces),
-            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges, cut.lower_kept_faces),
+            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges),
+            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges),
         )
-        if piece.moments is None or cut.upper_kept_faces is None:  # a cut that fanned non-planar faces renumbers them
-            face_moments = [FaceMoments.of(half, piece.center) for half, *_ in both]
+        upper_kept, lower_kept = cut.upper_kept_faces, cut.lower_kept_faces
+        if piece.moments is None or upper_kept is None or lower_kept is None:  # a cut that fanned non-planar faces
+            face_moments = [FaceMoments.of(half, piece.center) for half, *_ in both]  # renumbers them
         else:
-            face_moments = piece.moments.of_halves([(half, kept_faces) for half, _, _, kept_faces in both])
+            face_moments = piece.moments.of_halves([(cut.upper, upper_kept), (cut.lower, lower_kept)])
         halves = []
-        for (half, cap_faces, cap_edges, _), moments in zip(both, face_moments):
+        for (half, cap_faces, cap_edges), moments in zip(both, face_moments):
             half.attributes[CAP_FACE_FLAG].data[cap_faces] = True
             half.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
             if PLANE_TAG in half.attributes:  # a fracture that finds touching pieces (`contacts`)
