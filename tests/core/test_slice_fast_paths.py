@@ -19,6 +19,7 @@ from blade_slice.core.slice import cap as cap_module
 from blade_slice.core.slice import plane_sides
 from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
 from blade_slice.core.slice.face_split import simple_faces, simple_off_plane
+from blade_slice.core.slice.half_mesh import whole_corners
 from blade_slice.core.slice.layout import lay_out
 from blade_slice.core.slice.plane_sides import PlaneSides
 from blade_slice.core.slice.slicer import slice_mesh
@@ -223,3 +224,20 @@ def test_a_cap_of_one_loop_and_the_other_halfs_loop_run_backwards_are_the_genera
                         assert np.asarray(a).dtype == np.asarray(b).dtype, field.name
                         np.testing.assert_array_equal(a, b, err_msg=field.name)
     assert one_loop >= 5 and reversed_loops == one_loop
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_the_corners_of_a_halfs_whole_faces_are_those_of_the_mask_repeated_per_corner(name):
+    """A piece's leading triangles give their corners as rows of three (`half_mesh.whole_corners`); the same
+    corners as the face mask repeated per corner, on pieces whose larger faces come after the triangles."""
+    piece = _capped_piece(name)
+    rng = np.random.default_rng(8)
+    sizes = piece.face_sizes
+    assert (sizes > 3).any()
+    for model in (piece, slice_mesh(piece, piece.positions.mean(axis=0), (0.7, -0.2, 0.4)).upper):
+        sizes = model.face_sizes
+        for share in (0.0, 0.3, 0.9, 1.0):
+            whole = rng.random(model.num_faces) < share
+            corners = whole_corners(model.face_offsets, sizes, whole, whole.nonzero()[0])
+            assert corners.dtype == np.intp
+            np.testing.assert_array_equal(corners, whole.repeat(sizes).nonzero()[0])

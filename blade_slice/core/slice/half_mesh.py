@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..mesh.mass import _leading_triangles
 from ..mesh.mesh_data import MeshData
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
@@ -52,7 +53,7 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
     else:
         sizes = layout.face_sizes
-        corners = Picked.of(layout.whole[h].repeat(sizes))
+        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index))
         offsets = np.zeros(whole_count + 1 + len(new_sizes), dtype=np.int32)
         sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
     offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
@@ -92,6 +93,24 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         _cap_edges(kept, caps),
     )
     return out, sources
+
+
+def whole_corners(face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """The corners (intp, in order) of the faces `index`, the set entries of the mask `whole`.
+
+    Those in the mesh's leading run of triangles (most faces of a piece of a triangle mesh) are rows of
+    three; only the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
+    """
+    lead = _leading_triangles(face_offsets)
+    split = int(index.searchsorted(lead))
+    head = np.empty((split, 3), dtype=np.intp)  # columns written apart: a broadcast (n, 3) sum is 6x slower
+    np.multiply(index[:split], 3, out=head[:, 0])
+    np.add(head[:, 0], 1, out=head[:, 1])
+    np.add(head[:, 0], 2, out=head[:, 2])
+    if split == len(index):
+        return head.reshape(-1)
+    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] + 3 * lead
+    return np.concatenate([head.reshape(-1), tail])
 
 
 def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:
