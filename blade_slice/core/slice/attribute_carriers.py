@@ -101,7 +101,8 @@ class _EdgeCarrier:
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
         data = attr.data
-        return self.kept.joined(data, data[self.first_halves], data[self.second_halves], defaults(attr, self.new))
+        halves = data.take(self.first_halves, axis=0), data.take(self.second_halves, axis=0)
+        return self.kept.joined(data, *halves, defaults(attr, self.new))
 
 
 class _FaceCarrier:
@@ -112,7 +113,7 @@ class _FaceCarrier:
         self.material_index = options.material_index
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
-        data = self.faces.joined(attr.data, attr.data[self.piece_faces], defaults(attr, self.caps))
+        data = self.faces.joined(attr.data, attr.data.take(self.piece_faces, axis=0), defaults(attr, self.caps))
         if name == "material_index":
             data[len(data) - self.caps :] = self.material_index
         return data
@@ -178,7 +179,7 @@ class _Elements:
 
     def values(self, attr: Attribute) -> np.ndarray:
         """Corner attribute values at the elements: crossings blend the two corners of their edge."""
-        values = attr.data[self.corner]
+        values = attr.data.take(self.corner, axis=0)
         if len(self.crossing_corner):
             values[self.crossing] = blend(attr, self.crossing_corner, self.next_corner, self.t)
         return values

@@ -15,10 +15,12 @@ from ..mesh.mesh_data import Attribute
 def blend(attr: Attribute, a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Values at fraction `t` from rows `a` to rows `b` of `attr.data`."""
     data = attr.data
+    # `take` gathers rows faster than indexing by an array does, to the same values.
+    at_a, at_b = data.take(a, axis=0), data.take(b, axis=0)
     if attr.is_discrete:
-        return np.where(_column(t < 0.5, data), data[a], data[b])
-    lo = data[a].astype(np.float64)
-    mixed = lo + _column(t, data) * (data[b].astype(np.float64) - lo)
+        return np.where(_column(t < 0.5, data), at_a, at_b)
+    lo = at_a.astype(np.float64)
+    mixed = lo + _column(t, data) * (at_b.astype(np.float64) - lo)
     if attr.is_normal:
         mixed = normalized(mixed)
     return mixed.astype(data.dtype)
