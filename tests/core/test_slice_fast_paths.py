@@ -14,6 +14,7 @@ from mesh_checks import face_area, unwelded
 from blade_slice.core.fracture import points
 from blade_slice.core.fracture import voronoi as voronoi_module
 from blade_slice.core.fracture.voronoi import voronoi_steps
+from blade_slice.core.mesh.mesh_data import MeshData
 from blade_slice.core.mesh.ragged import corners_of_faces
 from blade_slice.core.slice import cap as cap_module
 from blade_slice.core.slice import plane_sides
@@ -75,22 +76,27 @@ def test_faces_off_the_plane_are_simple_by_their_sign_changes_as_by_the_general_
 
 @pytest.mark.parametrize("name", REFERENCE_MODELS)
 def test_the_side_ranges_of_a_large_capped_piece_are_those_of_every_corner(name):
-    """A large piece of mixed faces takes each face's first three corners as columns, the larger faces apart;
-    every face's range is still its corners' (planes through vertices give corners on the plane too)."""
+    """A large piece of mixed faces whose triangles lead reads them as rows of three, the faces after them by
+    reduceat; the same piece with its cap first takes each face's first three corners as columns, the larger
+    faces apart: every face's range is still its corners' (planes through vertices give corners on the plane
+    too)."""
     piece = _capped_piece(name)
     assert piece.num_faces >= plane_sides._COLUMNS_FROM and (np.diff(piece.face_offsets) > 3).any()
+    faces = piece.faces()
+    cap_first = MeshData.from_pydata(piece.positions, faces[-1:] + faces[:-1])
     planes = list(_planes(piece, 6, seed=6))
     step = len(piece.positions) // 4
     planes += [(piece.positions[k], np.eye(3)[k % 3]) for k in range(0, len(piece.positions), step)]
     on_plane = 0
-    for point, normal in planes:
-        sides = PlaneSides.of(piece.positions, point, normal, 1e-6)
-        high, low = sides.face_range(piece, 0)
-        corner_side, starts = sides.side[piece.corner_verts], piece.face_offsets[:-1]
-        np.testing.assert_array_equal(high, np.maximum.reduceat(corner_side, starts))
-        np.testing.assert_array_equal(low, np.minimum.reduceat(corner_side, starts))
-        on_plane += int(np.count_nonzero(sides.side == 0))
-    assert on_plane >= 4
+    for model in (piece, cap_first):
+        for point, normal in planes:
+            sides = PlaneSides.of(model.positions, point, normal, 1e-6)
+            high, low = sides.face_range(model, 0)
+            corner_side, starts = sides.side[model.corner_verts], model.face_offsets[:-1]
+            np.testing.assert_array_equal(high, np.maximum.reduceat(corner_side, starts))
+            np.testing.assert_array_equal(low, np.minimum.reduceat(corner_side, starts))
+            on_plane += int(np.count_nonzero(sides.side == 0))
+    assert on_plane >= 8
 
 
 def test_any_faces_off_the_plane_are_simple_by_their_sign_changes_as_by_the_general_test():

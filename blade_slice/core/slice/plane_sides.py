@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..mesh.mass import _leading_triangles
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import corners_of_faces, next_corner_of
 from .gather import lookup
@@ -47,8 +48,20 @@ class PlaneSides:
                 np.minimum(lo, grid[:, k], out=lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
-        if mesh.num_faces < _COLUMNS_FROM:
-            return np.maximum.reduceat(corner_side, starts), np.minimum.reduceat(corner_side, starts)
+        lead = _leading_triangles(mesh.face_offsets)
+        if mesh.num_faces < _COLUMNS_FROM or 5 * (mesh.num_faces - lead) <= mesh.num_faces:
+            # A leading run of triangles (a piece of a triangle mesh) as rows of three, the faces after it by
+            # reduceat: no gather.
+            hi, lo = np.empty(mesh.num_faces, np.int8), np.empty(mesh.num_faces, np.int8)
+            if lead:
+                grid = corner_side[: 3 * lead].reshape(-1, 3)
+                for out, pick in ((hi[:lead], np.maximum), (lo[:lead], np.minimum)):
+                    pick(grid[:, 0], grid[:, 1], out=out)
+                    pick(out, grid[:, 2], out=out)
+            if lead < mesh.num_faces:
+                hi[lead:] = np.maximum.reduceat(corner_side, starts[lead:])
+                lo[lead:] = np.minimum.reduceat(corner_side, starts[lead:])
+            return hi, lo
         # Mostly triangles: every face's first three corners as columns, the larger faces' corners by reduceat
         # (reduceat costs ~25 ns a face: 1.2 ms for 50k faces, 0.24 ms this way).
         hi = corner_side.take(starts)
@@ -96,7 +109,8 @@ def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return out
 
 
-# Faces from which three columns and the larger faces apart cost less than reducing every face's corners.
+# Faces from which three columns and the larger faces apart cost less than reducing every face's corners (where
+# fewer than four faces in five lead as triangles).
 _COLUMNS_FROM = 2_000
 
 
