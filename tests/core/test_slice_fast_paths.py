@@ -5,6 +5,8 @@ bisectors at once."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from mesh_checks import face_area, unwelded
@@ -12,9 +14,14 @@ from mesh_checks import face_area, unwelded
 from blade_slice.core.fracture import points
 from blade_slice.core.fracture import voronoi as voronoi_module
 from blade_slice.core.fracture.voronoi import voronoi_steps
+from blade_slice.core.mesh.mesh_data import MeshData
 from blade_slice.core.mesh.ragged import corners_of_faces
+from blade_slice.core.slice import cap as cap_module
 from blade_slice.core.slice import plane_sides
+from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
 from blade_slice.core.slice.face_split import simple_faces, simple_off_plane
+from blade_slice.core.slice.half_mesh import whole_corners
+from blade_slice.core.slice.layout import lay_out
 from blade_slice.core.slice.plane_sides import PlaneSides
 from blade_slice.core.slice.slicer import slice_mesh
 from tests.support.reference_models import REFERENCE_MODELS, reference_model
@@ -69,22 +76,27 @@ def test_faces_off_the_plane_are_simple_by_their_sign_changes_as_by_the_general_
 
 @pytest.mark.parametrize("name", REFERENCE_MODELS)
 def test_the_side_ranges_of_a_large_capped_piece_are_those_of_every_corner(name):
-    """A large piece of mixed faces takes each face's first three corners as columns, the larger faces apart;
-    every face's range is still its corners' (planes through vertices give corners on the plane too)."""
+    """A large piece of mixed faces whose triangles lead reads them as rows of three, the faces after them by
+    reduceat; the same piece with its cap first takes each face's first three corners as columns, the larger
+    faces apart: every face's range is still its corners' (planes through vertices give corners on the plane
+    too)."""
     piece = _capped_piece(name)
     assert piece.num_faces >= plane_sides._COLUMNS_FROM and (np.diff(piece.face_offsets) > 3).any()
+    faces = piece.faces()
+    cap_first = MeshData.from_pydata(piece.positions, faces[-1:] + faces[:-1])
     planes = list(_planes(piece, 6, seed=6))
     step = len(piece.positions) // 4
     planes += [(piece.positions[k], np.eye(3)[k % 3]) for k in range(0, len(piece.positions), step)]
     on_plane = 0
-    for point, normal in planes:
-        sides = PlaneSides.of(piece.positions, point, normal, 1e-6)
-        high, low = sides.face_range(piece, 0)
-        corner_side, starts = sides.side[piece.corner_verts], piece.face_offsets[:-1]
-        np.testing.assert_array_equal(high, np.maximum.reduceat(corner_side, starts))
-        np.testing.assert_array_equal(low, np.minimum.reduceat(corner_side, starts))
-        on_plane += int(np.count_nonzero(sides.side == 0))
-    assert on_plane >= 4
+    for model in (piece, cap_first):
+        for point, normal in planes:
+            sides = PlaneSides.of(model.positions, point, normal, 1e-6)
+            high, low = sides.face_range(model, 0)
+            corner_side, starts = sides.side[model.corner_verts], model.face_offsets[:-1]
+            np.testing.assert_array_equal(high, np.maximum.reduceat(corner_side, starts))
+            np.testing.assert_array_equal(low, np.minimum.reduceat(corner_side, starts))
+            on_plane += int(np.count_nonzero(sides.side == 0))
+    assert on_plane >= 8
 
 
 def test_any_faces_off_the_plane_are_simple_by_their_sign_changes_as_by_the_general_test():
@@ -185,3 +197,53 @@ def test_cells_of_a_triangle_mesh_are_the_same_without_the_non_planar_test(name,
     for piece, reference in zip(checked.pieces, shortcut.pieces):
         _same_mesh(piece.mesh, reference.mesh)
         np.testing.assert_array_equal(piece.cap_faces, reference.cap_faces)
+
+
+def _general(edges: OnPlaneEdges) -> OnPlaneEdges:
+    """The same edges marked as no rim: `build_caps` then takes its general path (traces, `_caps`)."""
+    return dataclasses.replace(edges, rim=np.zeros(len(edges.start), dtype=bool))
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_a_cap_of_one_loop_and_the_other_halfs_loop_run_backwards_are_the_general_paths_caps(name):
+    """One simple loop of every edge on the plane is one face read off the loop (`cap._one_loop`), and the
+    lower half's loop is the upper's run backwards (`cap._reversed_walk`): the same caps as the general path,
+    on welded and split copies (their nodes are positions, not vertices) and on capped pieces."""
+    mesh = reference_model(name)
+    one_loop = reversed_loops = 0
+    for model in (mesh, unwelded(mesh, "FACE"), _capped_piece(name)):
+        for point, normal in _planes(model, 8, seed=4):
+            sides = PlaneSides.of(model.positions, point, np.asarray(normal, dtype=np.float64), 1e-6)
+            fmax, fmin = sides.face_range(model, 0)
+            layout = lay_out(model, sides, 0, fmax, fmin)
+            upper = build_caps(layout.on_plane[1], layout.cap_xy)
+            lower = build_caps(layout.on_plane[-1], layout.cap_xy, seen_from_behind=True, other=upper)
+            one_loop += upper.walk is not None
+            reversed_loops += upper.walk is not None and lower.count == 1
+            for fast, general in (
+                (upper, build_caps(_general(layout.on_plane[1]), layout.cap_xy)),
+                (lower, build_caps(_general(layout.on_plane[-1]), layout.cap_xy, seen_from_behind=True)),
+            ):
+                for field in dataclasses.fields(cap_module.CapFaces):
+                    if field.name != "walk":
+                        a, b = getattr(fast, field.name), getattr(general, field.name)
+                        assert np.asarray(a).dtype == np.asarray(b).dtype, field.name
+                        np.testing.assert_array_equal(a, b, err_msg=field.name)
+    assert one_loop >= 5 and reversed_loops == one_loop
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_the_corners_of_a_halfs_whole_faces_are_those_of_the_mask_repeated_per_corner(name):
+    """A piece's leading triangles give their corners as rows of three (`half_mesh.whole_corners`); the same
+    corners as the face mask repeated per corner, on pieces whose larger faces come after the triangles."""
+    piece = _capped_piece(name)
+    rng = np.random.default_rng(8)
+    sizes = piece.face_sizes
+    assert (sizes > 3).any()
+    for model in (piece, slice_mesh(piece, piece.positions.mean(axis=0), (0.7, -0.2, 0.4)).upper):
+        sizes = model.face_sizes
+        for share in (0.0, 0.3, 0.9, 1.0):
+            whole = rng.random(model.num_faces) < share
+            corners = whole_corners(model.face_offsets, sizes, whole, whole.nonzero()[0])
+            assert corners.dtype == np.intp
+            np.testing.assert_array_equal(corners, whole.repeat(sizes).nonzero()[0])

@@ -195,20 +195,21 @@ def _cut(
         if cut.missed:
             continue
         result.planes.append((point, normal))
+        both = (
+            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges),
+            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges),
+        )
+        upper_kept, lower_kept = cut.upper_kept_faces, cut.lower_kept_faces
+        if piece.moments is None or upper_kept is None or lower_kept is None:  # a cut that fanned non-planar faces
+            face_moments = [FaceMoments.of(half, piece.center) for half, *_ in both]  # renumbers them
+        else:
+            face_moments = piece.moments.of_halves([(cut.upper, upper_kept), (cut.lower, lower_kept)])
         halves = []
-        for half, cap_faces, cap_edges, kept_faces in (
-            (cut.upper, cut.upper_cap_faces, cut.upper_cap_edges, cut.upper_kept_faces),
-            (cut.lower, cut.lower_cap_faces, cut.lower_cap_edges, cut.lower_kept_faces),
-        ):
+        for (half, cap_faces, cap_edges), moments in zip(both, face_moments):
             half.attributes[CAP_FACE_FLAG].data[cap_faces] = True
             half.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
             if PLANE_TAG in half.attributes:  # a fracture that finds touching pieces (`contacts`)
                 half.attributes[PLANE_TAG].data[cap_faces] = len(result.planes) - 1
-            moments = piece.moments
-            if moments is None or kept_faces is None:  # a cut that fanned non-planar faces renumbers them
-                moments = FaceMoments.of(half, piece.center)
-            else:
-                moments = moments.of_half(half, kept_faces)
             lo, hi = column_ranges(half.positions)  # a half of a cut that did not miss has vertices
             volume, center = moments.volume_and_center(lo, hi)
             halves.append((Piece(half, cap_faces, cap_edges, volume, center, moments), _diagonal(lo, hi)))
@@ -219,9 +220,9 @@ def _cut(
 def _random_normal(rng: np.random.Generator, view: np.ndarray | None) -> np.ndarray:
     if view is None:
         v = rng.normal(size=3)
-        while np.linalg.norm(v) < 1e-9:
+        while _length(v) < 1e-9:
             v = rng.normal(size=3)
-        return v / np.linalg.norm(v)
+        return v / _length(v)
     e1, e2 = plane_basis(view)
     angle = rng.uniform(0.0, np.pi)
     return np.cos(angle) * e1 + np.sin(angle) * e2
@@ -253,7 +254,12 @@ def diagonal(mesh: MeshData) -> float:
 
 
 def _diagonal(lo: np.ndarray, hi: np.ndarray) -> float:
-    return float(np.linalg.norm(hi - lo))
+    return _length(hi - lo)
+
+
+def _length(v: np.ndarray) -> float:
+    """`np.linalg.norm` of a vector as it finds it (in its own precision), without its wrapper."""
+    return float(np.sqrt(v.dot(v)))
 
 
 def _size_key(mesh: MeshData, volume: float, diagonal: float) -> float:

@@ -86,14 +86,35 @@ class CapFaces:
     open_chains: int = 0  # chains of outline edges that close into no loop: outlines left uncapped
     boundary_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # side edges on the outline
     boundary_new_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # k of new outline edges
+    # When the cap is one simple loop of every edge on the plane (the usual cut): its edges' start and end
+    # vertices and their 2D coordinates, in walking order. The other half's cap is then that loop run backwards.
+    walk: _Walk | None = None
 
     @property
     def count(self) -> int:
         return len(self.offsets) - 1
 
 
+@dataclass
+class _Walk:
+    """A cap's one loop: its edges' start and end vertices and their 2D coordinates, in walking order."""
+
+    src: np.ndarray
+    dst: np.ndarray
+    xy_src: np.ndarray
+    xy_dst: np.ndarray
+
+    @functools.cached_property
+    def span(self) -> int:
+        """One more than its largest vertex."""
+        return int(max(self.src.max(), self.dst.max())) + 1
+
+
 def build_caps(
-    edges: OnPlaneEdges, vertex_xy: Callable[[np.ndarray], np.ndarray], seen_from_behind: bool = False
+    edges: OnPlaneEdges,
+    vertex_xy: Callable[[np.ndarray], np.ndarray],
+    seen_from_behind: bool = False,
+    other: CapFaces | None = None,
 ) -> CapFaces:
     """Cap faces for one half; `vertex_xy(ids)` gives vertices' 2D coordinates in a frame of the plane.
 
@@ -101,7 +122,14 @@ def build_caps(
     from inside it: both halves of a cut can then fill their caps in one frame
     and get the same faces, turned opposite ways, so that their volumes add up
     exactly even where vertices snapped to the plane make the cap not quite flat.
+    `other` is the other half's caps, when built: where its cap is one loop and this half's edges on the
+    plane are its edges reversed, this half's loop is that one run backwards, and is not traced again.
     """
+    if other is not None and other.walk is not None:
+        reversed_walk = _reversed_walk(edges, other.walk)
+        if reversed_walk is not None:  # a simple loop: no edge is shorter than the welding or cancels another
+            order, xy_src = reversed_walk
+            return _one_loop(edges.end, edges.end_node, edges.edge, edges.end_corner, edges.end_crossing, xy_src, order)
     # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
     proper = edges.start_node != edges.end_node
     keep = np.zeros(len(proper), dtype=bool)
@@ -127,7 +155,99 @@ def build_caps(
     traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
     if edges.rim is not None and edges.rim[keep].any():
         traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
+    # One loop of every edge on the plane (none cancelled) through distinct nodes, each edge starting at the
+    # vertex the one before ends at: the usual cut.
+    if len(src) == len(proper) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
+        order = np.asarray(traced[0])
+        walk = _Walk(src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0))
+        chained = (walk.dst[:-1] == walk.src[1:]).all() and walk.dst[-1] == walk.src[0]
+        if chained and len(sorted_unique(src_node)) == len(src_node):
+            cap = _one_loop(src, src_node, eid, src_corner, src_crossing, xy_src, order)
+            cap.walk = walk
+            return cap
+    return _caps(traced, src, src_node, eid, src_corner, src_crossing, xy_src, outside, edges, existing, open_chains)
 
+
+def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where `edges` reversed are the other half's loop `walk`, what tracing them would give: the one loop
+    (edge indices in walking order), and the edges' starts' 2D coordinates.
+
+    Edge j runs from `edges.end[j]` to `edges.start[j]`; if it is the other loop's edge r reversed, the edge
+    after it is the other loop's edge r - 1 reversed, and tracing starts at edge 0.
+    """
+    m = len(walk.src)
+    if len(edges.start) != m or edges.rim is not None:
+        return None
+    span = max(walk.span, int(edges.start.max()) + 1, int(edges.end.max()) + 1)
+    other_keys = walk.src.astype(np.int64) * span + walk.dst
+    order = other_keys.argsort()
+    keys = edges.start.astype(np.int64) * span + edges.end  # this half's edge reversed, as the other loop has it
+    at = np.minimum(other_keys.take(order).searchsorted(keys), m - 1)
+    r = order.take(at)
+    if not (other_keys.take(r) == keys).all():
+        return None
+    step = np.zeros(m, dtype=bool)
+    step[r] = True
+    if not step.all():
+        return None
+    edge_at = np.empty(m, dtype=np.int64)
+    edge_at[r] = np.arange(m)
+    # Edge j starts where the other loop's edge r[j] ends.
+    return edge_at.take((int(r[0]) - np.arange(m)) % m), walk.xy_dst.take(r, axis=0)
+
+
+def _one_loop(
+    src: np.ndarray,
+    src_node: np.ndarray,
+    eid: np.ndarray,
+    src_corner: np.ndarray,
+    src_crossing: np.ndarray,
+    xy_src: np.ndarray,
+    order: np.ndarray,
+) -> CapFaces:
+    """The cap of one simple loop of every outline edge, edges `order` in walking order, each starting at the
+    vertex the one before ends at: what `_caps` makes of it (one face, every edge of it an outline edge), with
+    each array gathered once."""
+    n = len(order)
+    steps = np.arange(n)
+    area = signed_area(xy_src.take(order, axis=0))
+    # `_Loop.oriented(positive=True)`, then `_Loop.reversed` for a loop that runs clockwise, as index maps.
+    forward = area > 0
+    corners, edges = (steps, steps) if forward else (-steps % n, n - 1 - steps)
+    k = int(src_node.take(order.take(corners)).argmin())
+    if not forward or k:
+        shift = (steps + k) % n
+        corners, edges = corners.take(shift), edges.take(shift)
+    if area < 0:
+        back = n - 1 - steps
+        corners, edges = corners.take((back + 1) % n), edges.take(back)
+    corner_at = order.take(corners)
+    return CapFaces(
+        vertices=src.take(corner_at).astype(np.int64),
+        edges=eid.take(order.take(edges)).astype(np.int64),
+        offsets=np.array([0, n], dtype=np.int64),
+        source_corner=src_corner.take(corner_at).astype(np.int64),
+        source_crossing=src_crossing.take(corner_at).astype(bool),
+        new_edges=np.zeros((0, 2), np.int64),
+        loops=1,
+        boundary_edges=sorted_unique(eid),
+    )
+
+
+def _caps(
+    traced: list[list[int]],
+    src: np.ndarray,
+    src_node: np.ndarray,
+    eid: np.ndarray,
+    src_corner: np.ndarray,
+    src_crossing: np.ndarray,
+    xy_src: np.ndarray,
+    outside: np.ndarray,
+    edges: OnPlaneEdges,
+    existing: set[tuple[int, int]],
+    open_chains: int,
+) -> CapFaces:
+    """The cap faces of the traced loops of the half's outline edges (`src` ... `xy_src` per edge)."""
     loops: list[_Loop] = []
     for walk in traced:
         order = np.asarray(walk)
@@ -200,8 +320,8 @@ class _Loop:
     def reversed(self) -> _Loop:
         """The loop the other way round, from the same first vertex (as Blender flips a face)."""
         n = len(self.nodes)
-        corners = np.roll(np.arange(n)[::-1], 1)
-        return self._mapped(corners, np.arange(n)[::-1])
+        edges = np.arange(n - 1, -1, -1)
+        return self._mapped((edges + 1) % n, edges)  # corners 0, n - 1, ..., 1
 
     def oriented(self, positive: bool) -> _Loop:
         """Outer boundaries run counter-clockwise in the frame, holes clockwise, as the filling expects,

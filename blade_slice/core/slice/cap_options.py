@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -9,6 +10,7 @@ import numpy as np
 
 from ..mesh.mass import column_ranges
 from ..mesh.mesh_data import MeshData
+from .gather import columns
 from .plane_basis import plane_basis
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
@@ -24,13 +26,19 @@ class CapOptions:
     uv_normal_matrix: np.ndarray  # 3x3: normals to world, the inverse transpose
     uv_maps: frozenset[str]  # UV maps that get the cap projection
 
-    def uvs(self, positions: np.ndarray, cap_normal: np.ndarray) -> np.ndarray:
-        """Planar projection of cap corners at `positions` in world space, in the frame of its world normal."""
+    def uv_frame(self, cap_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The axes a cap facing `cap_normal` is projected on: the plane of its world normal (`plane_basis`).
+        The cap facing the other way is projected on (-e1, e2), exactly: every step of this is odd in the normal."""
+        world_normal = self.uv_normal_matrix @ cap_normal
+        # The length as `np.linalg.norm` finds it, without its wrapper.
+        return plane_basis(world_normal / math.sqrt(world_normal.dot(world_normal)))
+
+    def uvs(self, positions: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """Planar projection of cap corners at `positions` in world space on the axes `frame` (`uv_frame`)."""
         m = self.uv_matrix
         p = positions @ m[:3, :3].T + m[:3, 3]
-        world_normal = self.uv_normal_matrix @ cap_normal
-        e1, e2 = plane_basis(world_normal / np.linalg.norm(world_normal))
-        uv = np.column_stack([p @ e1, p @ e2]) / self.uv_size
+        e1, e2 = frame
+        uv = columns(p @ e1, p @ e2) / self.uv_size
         if self.uv_mode == "BOUNDS":
             lo, hi = column_ranges(uv)
             extent = float((hi - lo).max())

@@ -36,6 +36,9 @@ class Pieces:
     offsets: np.ndarray  # (P+1,)
     face: np.ndarray  # source face of each piece
     side: np.ndarray  # +1 upper, -1 lower, per piece
+    # When the upper pieces come first and the lower ones after them (no face needed the general split): how
+    # many upper pieces there are. A side's pieces are then a run of them, read as views.
+    upper_count: int | None = None
 
     @property
     def count(self) -> int:
@@ -46,7 +49,26 @@ class Pieces:
         """Elements per piece."""
         return self.offsets[1:] - self.offsets[:-1]
 
+    def elements_of(self, side: int) -> slice | np.ndarray:
+        """The elements of the pieces on `side`: a slice where they are a run, else a mask."""
+        if self.upper_count is None:
+            return (self.side == side).repeat(self.sizes)
+        at = int(self.offsets[self.upper_count])
+        return slice(0, at) if side > 0 else slice(at, len(self.corner))
+
     def select(self, side: int) -> Pieces:
+        if self.upper_count is not None:
+            run = slice(0, self.upper_count) if side > 0 else slice(self.upper_count, self.count)
+            elements = self.elements_of(side)
+            offsets = self.offsets[run.start : run.stop + 1]
+            return Pieces(
+                self.corner[elements],
+                self.crossing[elements],
+                offsets - offsets[0] if run.start else offsets,
+                self.face[run],
+                self.side[run],
+                self.upper_count if side > 0 else 0,
+            )
         keep = self.side == side
         sizes = self.sizes
         element_mask = keep.repeat(sizes)
@@ -69,12 +91,6 @@ class CutContext:
     crossing_positions: np.ndarray  # (K,3) float64
     normal: np.ndarray  # unit plane normal
 
-    def element_vertices(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
-        """Extended vertex of each element."""
-        orig = self.corner_verts[corner].astype(np.int64)
-        rank = self.cut_rank(self.corner_edges[corner])
-        return np.where(crossing, ExtendedVertices(len(self.positions)).crossing(rank), orig)
-
     def element_positions(self, corner: np.ndarray, crossing: np.ndarray) -> np.ndarray:
         pts = self.positions[self.corner_verts[corner]]
         pts[crossing] = self.crossing_positions[self.cut_rank(self.corner_edges[corner[crossing]])]
@@ -89,16 +105,17 @@ def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1,
     s = ctx.side[ctx.corner_verts[corner]]
     crossed = ctx.cut_rank(ctx.corner_edges[corner]) >= 0
 
-    if s.all():  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
+    off_plane = bool(s.all())
+    if off_plane:  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
         simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
-    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides)
+    fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides, off_plane)
     general = [
         _split_general(ctx, corner[local_offsets[i] : local_offsets[i + 1]], faces[i])
         for i in (~simple).nonzero()[0].tolist()
     ]
-    return _concatenate([fast] + general)
+    return _concatenate([fast] + general) if general else fast
 
 
 def simple_off_plane(s: np.ndarray, local_offsets: np.ndarray, sizes: np.ndarray) -> np.ndarray:
@@ -158,7 +175,9 @@ def _split_simple(
     prev_sign: np.ndarray,
     next_sign: np.ndarray,
     sides: tuple[int, ...],
+    off_plane: bool,
 ) -> Pieces:
+    """The pieces of the `simple` faces, upper first; `off_plane`: no corner lies on the plane."""
     if not simple.all():
         keep = simple[face_of]
         corner, face_of, s, crossed = corner[keep], face_of[keep], s[keep], crossed[keep]
@@ -173,9 +192,10 @@ def _split_simple(
     ring_crossing[orig_at] = False
     pieces = []
     for sign in sides:
-        on_plane_here = (s == 0) & ((prev_sign == sign) | (next_sign == sign))
         member = np.ones(ring_len, dtype=bool)
-        member[orig_at] = (s == sign) | on_plane_here
+        member[orig_at] = s == sign
+        if not off_plane:
+            member[orig_at] |= (s == 0) & ((prev_sign == sign) | (next_sign == sign))
         piece_face = ring_face[member]
         counts_per_face = np.bincount(piece_face, minlength=len(faces))[simple]
         pieces.append(
@@ -187,7 +207,9 @@ def _split_simple(
                 np.full(len(counts_per_face), sign, dtype=np.int8),
             )
         )
-    return _concatenate(pieces)
+    joined = _concatenate(pieces)
+    joined.upper_count = pieces[0].count if sides[0] > 0 else None
+    return joined
 
 
 def _chords(p: np.ndarray, q: np.ndarray, winding: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -320,25 +342,27 @@ def _concatenate(parts: list[Pieces]) -> Pieces:
 
 
 def piece_edge_ids(
-    ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges
+    ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges, vertices_on_plane: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The extended edge from each piece element to the next (`extended_ids`), the chords' pairs of extended
-    vertices, and each element's extended vertex."""
+    vertices, and each element's extended vertex; without `vertices_on_plane`, no mesh vertex lies on the plane."""
     c = pieces.corner
     x = pieces.crossing
     nxt = next_corners(pieces.offsets)
     cj, xj = c[nxt], x[nxt]
     e = ctx.corner_edges[c].astype(np.int64)
     rank = ctx.cut_rank(e)
-    vert = ctx.element_vertices(c, x)
+    orig = ctx.corner_verts[c].astype(np.int64)
+    vert = np.where(x, ExtendedVertices(len(ctx.positions)).crossing(rank), orig)  # each element's vertex
     vi, vj = vert, vert[nxt]
     follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
     into_crossing = ~x & xj & (cj == c)
     out_of_crossing = x & ~xj & follows
     whole = ~x & ~xj & follows & (rank < 0)
     edge_ids = np.full(len(c), -1, dtype=np.int64)
-    edge_ids[into_crossing] = ids.half_at(rank, edges[e, 0] == ctx.corner_verts[c])[into_crossing]
-    edge_ids[out_of_crossing] = ids.half_at(rank, edges[e, 0] == ctx.corner_verts[cj])[out_of_crossing]
+    first_end = edges[e, 0]
+    edge_ids[into_crossing] = ids.half_at(rank, first_end == orig)[into_crossing]
+    edge_ids[out_of_crossing] = ids.half_at(rank, first_end == orig[nxt])[out_of_crossing]
     edge_ids[whole] = e[whole]
 
     chord = edge_ids < 0
@@ -348,7 +372,8 @@ def piece_edge_ids(
     edge_ids[chord] = ids.chord(inverse)
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.
-    edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
+    if vertices_on_plane:  # else every chord joins two crossings
+        edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
     return edge_ids, chord_verts, vert
 
 
@@ -357,7 +382,7 @@ def _reuse_existing(
 ) -> tuple[np.ndarray, np.ndarray]:
     if not len(chord_verts):
         return edge_ids, chord_verts.reshape(0, 2)
-    both_orig = ~ExtendedVertices(V).is_crossing(chord_verts).any(axis=1)
+    both_orig = (chord_verts[:, 0] < V) & (chord_verts[:, 1] < V)  # neither a crossing
     if not both_orig.any():
         return edge_ids, chord_verts
     flat = (side[edges[:, 0]] == 0) & (side[edges[:, 1]] == 0)

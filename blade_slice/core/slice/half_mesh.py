@@ -7,11 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..mesh.mass import _leading_triangles
 from ..mesh.mesh_data import MeshData
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
-from .gather import Picked, mapped
+from .gather import Picked, columns, mapped
 from .kept import Kept
 from .layout import CutLayout
 
@@ -51,9 +52,10 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         corners = Picked(faces.index, size)
         offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
     else:
-        corners = Picked.of(layout.whole[h].repeat(mesh.face_sizes))
+        sizes = layout.face_sizes
+        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index))
         offsets = np.zeros(whole_count + 1 + len(new_sizes), dtype=np.int32)
-        mesh.face_sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
+        sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
     offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
@@ -62,13 +64,15 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     )
     corner_edges = mapped(kept.edge_map, [corners.take(mesh.corner_edges), kept.piece_edges], cap_edges)
 
-    positions = kept.mesh_vertices.joined(mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype))
+    positions = kept.mesh_vertices.joined(
+        mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype, copy=False)
+    )
     new_edges = [kept.mesh_edges.take(mesh.edges)]
     if K:
         ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
         crossing = layout.vertex_ids.crossing(np.arange(K))
         first, second = kept.first_halves, kept.second_halves
-        new_edges += [np.column_stack([ea[first], crossing[first]]), np.column_stack([crossing[second], eb[second]])]
+        new_edges += [columns(ea[first], crossing[first]), columns(crossing[second], eb[second])]
     new_edges.append(layout.chord_verts[kept.chords])
     if caps is not None and len(caps.new_edges):
         new_edges.append(caps.new_edges)
@@ -89,6 +93,24 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         _cap_edges(kept, caps),
     )
     return out, sources
+
+
+def whole_corners(face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """The corners (intp, in order) of the faces `index`, the set entries of the mask `whole`.
+
+    Those in the mesh's leading run of triangles (most faces of a piece of a triangle mesh) are rows of
+    three; only the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
+    """
+    lead = _leading_triangles(face_offsets)
+    split = int(index.searchsorted(lead))
+    head = np.empty((split, 3), dtype=np.intp)  # columns written apart: a broadcast (n, 3) sum is 6x slower
+    np.multiply(index[:split], 3, out=head[:, 0])
+    np.add(head[:, 0], 1, out=head[:, 1])
+    np.add(head[:, 0], 2, out=head[:, 2])
+    if split == len(index):
+        return head.reshape(-1)
+    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] + 3 * lead
+    return np.concatenate([head.reshape(-1), tail])
 
 
 def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:

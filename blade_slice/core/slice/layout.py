@@ -15,7 +15,7 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import lookup, sorted_unique
+from .gather import columns, lookup, sorted_unique
 from .plane_basis import plane_basis
 from .plane_sides import PlaneSides
 
@@ -36,6 +36,7 @@ class Crossings:
     positions: np.ndarray  # (K, 3) float64
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
+    end_sides: np.ndarray  # (K, 2): the sides of the crossed edges' vertices
     rank_table: np.ndarray | None  # per mesh edge: `rank`, for a small mesh
 
     @classmethod
@@ -55,7 +56,7 @@ class Crossings:
             table = np.full(mesh.num_edges, -1, dtype=np.int64)
             table[ids] = np.arange(len(ids))
         positions = pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa)
-        return cls(ids, ends, t, positions, side_max, side_min, table)
+        return cls(ids, ends, t, positions, side_max, side_min, edge_side.take(ids, axis=0), table)
 
     def rank(self, edges: np.ndarray) -> np.ndarray:
         """Each of the mesh `edges`' index among the crossed edges, or -1 (int64)."""
@@ -89,6 +90,7 @@ class CutLayout:
     mesh: MeshData
     sides: PlaneSides
     face_size: int  # corners of every face when all have the same count, else 0
+    face_sizes: np.ndarray  # corners per face
     crossings: Crossings
     ctx: CutContext
     vertex_ids: ExtendedVertices
@@ -111,13 +113,15 @@ class CutLayout:
         """Extended vertices' coordinates in the frame both halves fill their caps in."""
         p = self.extended_positions(ids) - self.sides.point
         e1, e2 = self.cap_axes
-        return np.column_stack([p @ e1, p @ e2])
+        return columns(p @ e1, p @ e2)
 
     def extended_positions(self, ids: np.ndarray) -> np.ndarray:
         """Positions (float64) of extended vertices."""
         ids = np.asarray(ids, dtype=np.int64)
-        out = np.empty((len(ids), 3))
         crossing = self.vertex_ids.is_crossing(ids)
+        if crossing.all():  # no vertex on the plane (the usual cut): a cap's corners are all crossings
+            return self.crossings.positions.take(self.vertex_ids.crossing_index(ids), axis=0)
+        out = np.empty((len(ids), 3))
         out[~crossing] = self.mesh.positions[ids[~crossing]]
         out[crossing] = self.crossings.positions[self.vertex_ids.crossing_index(ids[crossing])]
         return out
@@ -130,9 +134,10 @@ def lay_out(
     fmax: np.ndarray,
     fmin: np.ndarray,
     both: bool = True,
+    face_sizes: np.ndarray | None = None,
 ) -> CutLayout:
     """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`; without `both`, for
-    the upper half alone."""
+    the upper half alone. `face_sizes`: the mesh's, when known."""
     crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
@@ -164,9 +169,18 @@ def lay_out(
         whole = {h: fmin > 0 if h > 0 else fmax < 0 for h in halves}
         touching = np.zeros(0, np.intp)
     pieces = split_faces(ctx, crossed.nonzero()[0], halves)
-    piece_edges, chord_verts, piece_verts = piece_edge_ids(ctx, pieces, mesh.edges, edge_ids)
+    piece_edges, chord_verts, piece_verts = piece_edge_ids(
+        ctx, pieces, mesh.edges, edge_ids, bool(len(on_plane_vertices))
+    )
+    # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
+    succ = next_corners(pieces.offsets)
+    crossing = vertex_ids.is_crossing(piece_verts)
+    on_plane_vertex = (
+        crossing if not len(on_plane_vertices) else crossing | (sides.side[np.where(crossing, 0, piece_verts)] == 0)
+    )
+    along = on_plane_vertex & on_plane_vertex[succ]
     on_plane = {
-        h: _on_plane_edges(mesh, sides.side, vertex_ids, h, whole[h], touching, pieces, piece_edges, piece_verts)
+        h: _on_plane_edges(mesh, sides.side, h, whole[h], touching, pieces, piece_edges, piece_verts, succ, along)
         for h in halves
     }
     _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
@@ -177,6 +191,7 @@ def lay_out(
         mesh,
         sides,
         face_size,
+        mesh.face_sizes if face_sizes is None else face_sizes,
         crossings,
         ctx,
         vertex_ids,
@@ -195,20 +210,22 @@ def lay_out(
 def _on_plane_edges(
     mesh: MeshData,
     side: np.ndarray,
-    vertex_ids: ExtendedVertices,
     h: int,
     whole_mask: np.ndarray,
     touching: np.ndarray,
     pieces: Pieces,
     piece_edges: np.ndarray,
     piece_verts: np.ndarray,
+    succ: np.ndarray,
+    on_plane_pairs: np.ndarray,
 ) -> OnPlaneEdges:
-    """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary."""
-    element_mask = (pieces.side == h).repeat(pieces.sizes)
-    succ = next_corners(pieces.offsets)
-    crossing = vertex_ids.is_crossing(piece_verts)
-    on_plane_vertex = crossing | (side[np.where(crossing, 0, piece_verts)] == 0)
-    along = element_mask & on_plane_vertex & on_plane_vertex[succ]
+    """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary. `succ` is each
+    piece element's next, `on_plane_pairs` whether an element and its next lie on the plane."""
+    elements = pieces.elements_of(h)
+    if isinstance(elements, slice):
+        along = on_plane_pairs[elements].nonzero()[0] + elements.start
+    else:
+        along = (elements & on_plane_pairs).nonzero()[0]
     to = succ[along]
     # (start, end, edge, end corner, end is a crossing): the whole faces' edges on the plane, then the pieces'.
     parts = [(piece_verts[along], piece_verts[to], piece_edges[along], pieces.corner[to], pieces.crossing[to])]
@@ -259,8 +276,8 @@ def _weld_on_plane_vertices(
     low, high = column_ranges(positions) if len(positions) else (np.zeros(3), np.zeros(3))
     reach = WELD_ROUNDING * np.maximum(-low, high)  # the largest magnitude on each axis
     scaled = positions / np.where(reach > 0.0, reach, 1.0)
-    classes = position_classes(scaled, 1.0, apart)
-    if np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
+    classes = None if apart is None and _far_apart(scaled) else position_classes(scaled, 1.0, apart)
+    if classes is None or np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
         for e in joined:  # so every vertex is its own node, and so is every crossing (of distinct edges)
             e.start_node, e.end_node = e.start, e.end
         return
@@ -273,6 +290,22 @@ def _weld_on_plane_vertices(
     )
     for e in joined:
         e.start_node, e.end_node = nodes[np.searchsorted(ids, e.start)], nodes[np.searchsorted(ids, e.end)]
+
+
+# An oblique direction, so that distinct points of a symmetric mesh rarely tie along it, and the most two points
+# within 1 of each other in every coordinate can lie apart along it (the sum of its components).
+_SPREAD = np.array([1.0, 0.7548776662, 0.5698402910])
+_SPREAD_REACH = 2.3247179572 * (1.0 + 1e-6)  # with room for the rounding of coordinates up to 2**21
+
+
+def _far_apart(points: np.ndarray) -> bool:
+    """Whether no two of `points` lie within 1 of each other in every coordinate (then none weld): sorted along
+    `_SPREAD`, every two in a row are further apart than such points can be. A few calls where welding sorts and
+    sweeps."""
+    if len(points) < 2:
+        return True
+    ordered = np.sort(points @ _SPREAD)
+    return bool((ordered[1:] - ordered[:-1]).min() > _SPREAD_REACH)
 
 
 def _contact(

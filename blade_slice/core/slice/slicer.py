@@ -20,8 +20,8 @@ from numpy.typing import ArrayLike
 
 from ..mesh.mesh_data import MeshData, check_material_index, check_tolerance
 from ..mesh.transforms import at_unit_scale, determinant, inverse3
-from .attribute_carriers import carry_attributes
-from .cap import build_caps
+from .attribute_carriers import CutValues, carry_attributes
+from .cap import CapFaces, build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
 from .half_mesh import build_half
 from .layout import CutLayout, lay_out
@@ -194,10 +194,11 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
             face_size, fanned = 0, True
-    layout = lay_out(mesh, sides, face_size, fmax, fmin, both)
-    upper = _half(1, layout, options)
+    layout = lay_out(mesh, sides, face_size, fmax, fmin, both, None if fanned else sizes)
+    shared = CutValues(layout, options)
+    upper = _half(1, layout, options, shared)
     lower = (
-        _half(-1, layout, options)
+        _half(-1, layout, options, shared, upper.caps)
         if both
         else _Half(MeshData.empty(like=mesh), *_NO_CAPS, np.zeros_like(layout.whole[1]))
     )
@@ -246,13 +247,20 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
     return None
 
 
-def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
-    """Half `h` (1 upper, -1 lower): its whole faces, its pieces, its caps.
+def _half(
+    h: int, layout: CutLayout, options: CapOptions, shared: CutValues, other_caps: CapFaces | None = None
+) -> _Half:
+    """Half `h` (1 upper, -1 lower): its whole faces, its pieces, its caps (`other_caps`: the other half's);
+    `shared` holds the attribute values both halves take alike.
 
     Both halves fill their caps in one frame (`CutLayout.cap_xy`), so both get the same faces."""
-    caps = build_caps(layout.on_plane[h], layout.cap_xy, seen_from_behind=h < 0) if options.enabled else None
+    caps = (
+        build_caps(layout.on_plane[h], layout.cap_xy, seen_from_behind=h < 0, other=other_caps)
+        if options.enabled
+        else None
+    )
     mesh, sources = build_half(h, layout, caps if caps is not None and caps.count else None)
-    carry_attributes(layout, sources, options, mesh)
+    carry_attributes(layout, sources, options, mesh, shared)
     n_cap = sources.cap_count
     return _Half(
         mesh,
@@ -261,6 +269,7 @@ def _half(h: int, layout: CutLayout, options: CapOptions) -> _Half:
         caps.loops if caps is not None else 0,
         caps.open_chains if caps is not None else 0,
         layout.whole[h],
+        caps,
     )
 
 
@@ -272,6 +281,7 @@ class _Half:
     loops: int
     open_chains: int
     kept_faces: np.ndarray
+    caps: CapFaces | None = None
 
 
 _NO_CAPS = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0)
