@@ -5,6 +5,7 @@ import numpy as np
 from blade_slice.core.mesh.ragged import (
     corner_faces,
     corners_of_faces,
+    leading_triangles,
     next_corner_of,
     next_corners,
     offsets_from_sizes,
@@ -43,3 +44,12 @@ def test_pair_keys_ignore_order_and_decode_to_low_high():
     assert keys[0] == keys[1] != keys[2]
     np.testing.assert_array_equal(pairs_of_keys(keys, 10), [[1, 3], [1, 3], [0, 7]])
     assert pair_keys([2**20], [2**21], 2**32)[0] == 2**52 + 2**21  # int64, no int32 overflow
+
+
+def test_leading_triangles_counts_the_run_of_triangles_from_the_first_face():
+    assert leading_triangles(OFFSETS) == 1
+    assert leading_triangles(np.array([0])) == 0  # no faces
+    for lead in range(6):
+        for after in ([], [4], [4, 3], [5, 3, 3]):
+            sizes = [3] * lead + after
+            assert leading_triangles(offsets_from_sizes(sizes)) == lead, sizes

@@ -18,7 +18,7 @@ from typing import TypeVar
 import numpy as np
 
 from .mesh_data import MeshData, check_positions
-from .ragged import offsets_from_sizes, pair_keys
+from .ragged import leading_triangles, offsets_from_sizes, pair_keys
 from .transforms import unit_exponent
 from .welding import position_classes
 
@@ -45,8 +45,9 @@ class MassProperties:
 
 def fan_corners(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The three corners of each triangle in the fans of `faces` (all faces by default), in face order."""
-    starts = mesh.face_offsets[:-1] if faces is None else mesh.face_offsets[faces]
-    sizes = mesh.face_sizes if faces is None else mesh.face_sizes[faces]
+    offsets = mesh.face_offsets
+    starts = offsets[:-1] if faces is None else offsets[faces]
+    sizes = mesh.face_sizes if faces is None else offsets[faces + 1] - starts  # not every face's size for a few
     fans = sizes.astype(np.int64) - 2
     first = np.repeat(starts.astype(np.int64), fans)
     step = np.arange(len(first)) - np.repeat(offsets_from_sizes(fans)[:-1], fans)
@@ -71,7 +72,7 @@ def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _fan_vertices(cv: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     faces = len(offsets) - 1
-    lead = faces if int(offsets[-1]) == 3 * faces else _leading_triangles(offsets)
+    lead = faces if int(offsets[-1]) == 3 * faces else leading_triangles(offsets)
     corners = [cv[k : 3 * lead : 3] for k in range(3)]
     if lead < faces:
         rest = offsets[lead:]
@@ -86,20 +87,6 @@ def _fan_vertices(cv: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.n
         corners = [np.concatenate([c, t]) for c, t in zip(corners, tail)] if lead else tail
     a, b, c = (corner.astype(np.intp) for corner in corners)
     return a, b, c
-
-
-def _leading_triangles(face_offsets: np.ndarray) -> int:
-    """How many faces from the first are triangles: face k's offset is 3k up to there, and beyond it more (no
-    face has fewer than 3 corners), so a bisection finds it without reading every offset."""
-    offset = face_offsets.item  # a Python int: indexing gives a numpy scalar, several times slower to compare
-    low, high = 0, len(face_offsets) - 1
-    while low < high:
-        middle = (low + high + 1) // 2
-        if offset(middle) == 3 * middle:
-            low = middle
-        else:
-            high = middle - 1
-    return low
 
 
 def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:

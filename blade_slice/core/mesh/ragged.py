@@ -33,6 +33,20 @@ def corners_of_faces(face_offsets: np.ndarray, faces: np.ndarray) -> tuple[np.nd
     return corners, np.arange(len(faces)).repeat(sizes), offsets
 
 
+def leading_triangles(face_offsets: np.ndarray) -> int:
+    """How many faces from the first are triangles: face k's offset is 3k up to there, and beyond it more (no
+    face has fewer than 3 corners), so a bisection finds it without reading every offset."""
+    offset = face_offsets.item  # a Python int: indexing gives a numpy scalar, several times slower to compare
+    low, high = 0, len(face_offsets) - 1
+    while low < high:
+        middle = (low + high + 1) // 2
+        if offset(middle) == 3 * middle:
+            low = middle
+        else:
+            high = middle - 1
+    return low
+
+
 def next_corners(face_offsets: np.ndarray) -> np.ndarray:
     """For each corner, the index of the next corner around its face."""
     n = int(face_offsets[-1])

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh.mass import _leading_triangles
 from ..mesh.mesh_data import MeshData
+from ..mesh.ragged import leading_triangles
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
@@ -101,7 +101,7 @@ def whole_corners(face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray
     Those in the mesh's leading run of triangles (most faces of a piece of a triangle mesh) are rows of
     three; only the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
     """
-    lead = _leading_triangles(face_offsets)
+    lead = leading_triangles(face_offsets)
     split = int(index.searchsorted(lead))
     head = np.empty((split, 3), dtype=np.intp)  # columns written apart: a broadcast (n, 3) sum is 6x slower
     np.multiply(index[:split], 3, out=head[:, 0])

@@ -6,9 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh.mass import _leading_triangles
 from ..mesh.mesh_data import MeshData
-from ..mesh.ragged import corners_of_faces, next_corner_of
+from ..mesh.ragged import corners_of_faces, leading_triangles, next_corner_of
 from .gather import lookup
 
 
@@ -48,7 +47,7 @@ class PlaneSides:
                 np.minimum(lo, grid[:, k], out=lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
-        lead = _leading_triangles(mesh.face_offsets)
+        lead = leading_triangles(mesh.face_offsets)
         if mesh.num_faces < _COLUMNS_FROM or 5 * (mesh.num_faces - lead) <= mesh.num_faces:
             # A leading run of triangles (a piece of a triangle mesh) as rows of three, the faces after it by
             # reduceat: no gather.
