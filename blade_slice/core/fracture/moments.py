@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh.mass import cone_terms, fan_corners
+from ..mesh.mass import cone_terms, fan_corners, fan_vertices
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import offsets_from_sizes
 
@@ -26,7 +26,10 @@ class FaceMoments:
 
     @classmethod
     def of(cls, mesh: MeshData, reference: np.ndarray) -> FaceMoments:
-        return cls(reference, _faces_values([(mesh, 0)], reference)[0])
+        # Every face: coordinate rows gathered by the fans' vertices (contiguous), not (T, 3) rows transposed.
+        rows = (mesh.positions.astype(np.float64) - reference).T.copy()
+        a, b, c = (rows.take(verts, axis=1, mode="clip") for verts in fan_vertices(mesh))
+        return cls(reference, _per_face(cone_terms(a, b, c), mesh.face_sizes))
 
     def of_halves(self, halves: list[tuple[MeshData, np.ndarray]]) -> list[FaceMoments]:
         """The moments of each `(half, kept_faces)`, a cut's half of this mesh whose first faces are this one's
