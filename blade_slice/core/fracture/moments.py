@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh.mass import cone_terms, fan_corners, fan_vertices
+from ..mesh.mass import cone_terms, fan_vertices
 from ..mesh.mesh_data import MeshData
 from ..mesh.ragged import offsets_from_sizes
 
@@ -52,20 +52,24 @@ class FaceMoments:
 
 def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> list[np.ndarray]:
     """(4, faces) per mesh, for its faces from the given one on: each face's 6 x volume and 24 x first moment of
-    its fan's tetrahedra to `reference`. The meshes' triangles are summed in one pass (fewer calls)."""
-    # Coordinate by coordinate, as `mass.volume_and_center`: (3, T) rows of each corner's positions.
-    fans = [fan_corners(mesh, np.arange(first, mesh.num_faces)) for mesh, first in meshes]
-    a, b, c = (
-        (
-            np.concatenate(
-                [mesh.positions.take(mesh.corner_verts.take(fan[k]), axis=0) for (mesh, _), fan in zip(meshes, fans)]
-            ).astype(np.float64)
-            - reference
-        ).T
-        for k in range(3)
-    )
-    sizes = [mesh.face_sizes[first:] for mesh, first in meshes]
-    values = _per_face(cone_terms(a, b, c), np.concatenate(sizes))
+    its fan's tetrahedra to `reference`. The meshes' faces are summed in one pass (fewer calls), reading only
+    those faces (not every face's size)."""
+    points, sizes = [], []
+    for mesh, first in meshes:
+        offsets = mesh.face_offsets[first:]
+        points.append(mesh.positions.take(mesh.corner_verts[int(offsets[0]) :], axis=0))
+        sizes.append(offsets[1:] - offsets[:-1])
+    # Coordinate by coordinate, as `mass.volume_and_center`: contiguous rows of the corners' positions.
+    rows = (np.concatenate(points).astype(np.float64) - reference).T.copy()
+    face_sizes = np.concatenate(sizes)
+    offsets = offsets_from_sizes(face_sizes)
+    # Every corner but a face's first and last is the middle corner of one triangle of its fan.
+    bounds = np.zeros(int(offsets[-1]) + 1, dtype=bool)
+    bounds[offsets] = True
+    second = (~(bounds[:-1] | bounds[1:])).nonzero()[0]
+    first = offsets[:-1].repeat(face_sizes - 2)
+    a, b, c = (rows.take(corners, axis=1) for corners in (first, second, second + 1))
+    values = _per_face(cone_terms(a, b, c), face_sizes)
     return np.split(values, np.cumsum([len(part) for part in sizes[:-1]]), axis=1)
 
 
