@@ -54,8 +54,12 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     else:
         sizes = layout.face_sizes
         corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index))
-        offsets = np.zeros(whole_count + 1 + len(new_sizes), dtype=np.int32)
-        sizes.take(faces.index).cumsum(out=offsets[1 : whole_count + 1])
+        offsets = np.empty(whole_count + 1 + len(new_sizes), dtype=np.int32)
+        # The faces in the leading run of triangles are rows of three; only those after it are gathered.
+        split = int(faces.index.searchsorted(leading_triangles(mesh.face_offsets)))
+        np.multiply(np.arange(split + 1, dtype=np.int32), 3, out=offsets[: split + 1])
+        sizes.take(faces.index[split:]).cumsum(out=offsets[split + 1 : whole_count + 1])
+        offsets[split + 1 : whole_count + 1] += 3 * split
     offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
