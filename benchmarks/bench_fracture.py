@@ -24,7 +24,7 @@ cut, and the time outside them.
 `blade_slice_base`) in the same turns (it and ours each first every other turn, then the reference) and
 prints ours over it: the speed-up of the work since, on the same machine state.
 
-Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py [--against REVISION]   (needs bpy for bmesh)
+Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py [--against REVISION] [--pattern planes]   (needs bpy for bmesh)
 """
 
 from __future__ import annotations
@@ -222,6 +222,9 @@ def main() -> None:
         return
     arguments = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     arguments.add_argument("--against", metavar="REVISION", help="also time the core as it was at REVISION")
+    arguments.add_argument(
+        "--pattern", choices=("both", "voronoi", "planes"), default="both", help="the patterns to time (default both)"
+    )
     args = arguments.parse_args()
     mesh = test_mesh()
     base = to_bmesh(mesh)
@@ -243,16 +246,18 @@ def main() -> None:
         old = converted(mesh)
         before_voronoi = (lambda: run(base_voronoi(old, seeds)),)
         before_planes = (lambda: base_shatter(old, PIECES, seed=SEED),)
-    compare(
-        "voronoi",
-        (ours_voronoi, mesh, seeds),
-        lambda result: reference_voronoi(base, result),
-        same_volume,
-        before_voronoi,
-    )
-    profile("voronoi", lambda: ours_voronoi(mesh, seeds))
-    compare("planes", (ours_planes, mesh), lambda result: reference_planes(base, result), same_volume, before_planes)
-    profile("planes", lambda: ours_planes(mesh))
+    if args.pattern in ("both", "voronoi"):
+        compare(
+            "voronoi",
+            (ours_voronoi, mesh, seeds),
+            lambda result: reference_voronoi(base, result),
+            same_volume,
+            before_voronoi,
+        )
+        profile("voronoi", lambda: ours_voronoi(mesh, seeds))
+    if args.pattern in ("both", "planes"):
+        compare("planes", (ours_planes, mesh), lambda result: reference_planes(base, result), same_volume, before_planes)
+        profile("planes", lambda: ours_planes(mesh))
     base.free()
     print(f"    load average {os.getloadavg()[0]:.1f} (the machine is shared: ratios move with it)")
 
