@@ -24,7 +24,8 @@ cut, and the time outside them.
 `blade_slice_base`) in the same turns (it and ours each first every other turn, then the reference) and
 prints ours over it: the speed-up of the work since, on the same machine state.
 
-Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py [--against REVISION] [--pattern planes]   (needs bpy for bmesh)
+Run: .venvs/bpy-5.0/bin/python benchmarks/bench_fracture.py [--against REVISION] [--pattern planes]
+(needs bpy for bmesh)
 """
 
 from __future__ import annotations
@@ -256,7 +257,10 @@ def main() -> None:
         )
         profile("voronoi", lambda: ours_voronoi(mesh, seeds))
     if args.pattern in ("both", "planes"):
-        compare("planes", (ours_planes, mesh), lambda result: reference_planes(base, result), same_volume, before_planes)
+        def reference(result):
+            return reference_planes(base, result)
+
+        compare("planes", (ours_planes, mesh), reference, same_volume, before_planes)
         profile("planes", lambda: ours_planes(mesh))
     base.free()
     print(f"    load average {os.getloadavg()[0]:.1f} (the machine is shared: ratios move with it)")

@@ -67,8 +67,8 @@ def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> 
     bounds = np.zeros(int(offsets[-1]) + 1, dtype=bool)
     bounds[offsets] = True
     second = (~(bounds[:-1] | bounds[1:])).nonzero()[0]
-    first = offsets[:-1].repeat(face_sizes - 2)
-    a, b, c = (rows.take(corners, axis=1) for corners in (first, second, second + 1))
+    fan_first = offsets[:-1].repeat(face_sizes - 2)
+    a, b, c = (rows.take(corners, axis=1) for corners in (fan_first, second, second + 1))
     values = _per_face(cone_terms(a, b, c), face_sizes)
     return np.split(values, np.cumsum([len(part) for part in sizes[:-1]]), axis=1)
 
