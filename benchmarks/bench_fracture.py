@@ -257,6 +257,7 @@ def main() -> None:
         )
         profile("voronoi", lambda: ours_voronoi(mesh, seeds))
     if args.pattern in ("both", "planes"):
+
         def reference(result):
             return reference_planes(base, result)
 
