@@ -20,7 +20,7 @@ from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_key
 
 DOMAINS = ("POINT", "EDGE", "FACE", "CORNER")
 _COMPARED_STEPS = 4  # faces of up to 8 corners compare corners k steps apart; larger ones sort theirs
-_CORNER_BLOCK = 1 << 14  # corners whose edges are checked at once
+_CORNER_BLOCK = 3 << 13  # corners whose edges are checked at once: whole triangles
 
 # Blender attribute data types by numpy kind and item width; used when a caller
 # does not name the type.
@@ -119,11 +119,10 @@ class MeshData:
         offsets = np.asarray(self.face_offsets).reshape(-1)
         self.face_offsets = _as_indices(offsets if offsets.size else [0], "face_offsets", self.num_corners + 1)
         self._check_faces()
-        following_verts = self._following_verts()
-        self._check_distinct_corners(following_verts)
         if self.edges is None:
             if self.corner_edges is not None:
                 raise ValueError("corner_edges must be given together with edges")
+            self._check_distinct_corners(self._following_verts())
             self.edges, self.corner_edges = derive_edges(self.corner_verts, self.face_offsets)
             return
         if self.corner_edges is None:
@@ -131,7 +130,15 @@ class MeshData:
         self.edges = _as_indices(_rows(self.edges, 2, "edges"), "edges", self.num_vertices, "edge", "vertex")
         self.corner_edges = _as_indices(self.corner_edges, "corner_edges", self.num_edges, "corner", "edge")
         self._check_corner_count()
-        self.check_edges_match_faces(following_verts)
+        try:
+            self._check_topology_at_once()
+        except ValueError:
+            # The checks one by one, which name the first problem in their order; the error above only if
+            # they find none (they refuse whatever the joined checks refuse).
+            following_verts = self._following_verts()
+            self._check_distinct_corners(following_verts)
+            self.check_edges_match_faces(following_verts)
+            raise
 
     # -- construction -------------------------------------------------------
 
@@ -265,11 +272,50 @@ class MeshData:
         `following_verts`, each corner's next corner's vertex, saves a gather when known.
         """
         ends = _ends_ordered(self.edges)
-        if self.num_corners:
-            if following_verts is None:
-                following_verts = self._following_verts()
-            self._check_corner_edges(following_verts, ends)
+        if self.num_corners and not self._corner_edges_match(ends):
+            self._refuse_corner_edge(self._following_verts() if following_verts is None else following_verts)
         _check_distinct_edges(self.edges, ends, self.num_vertices)
+
+    def _check_topology_at_once(self) -> None:
+        """Raise ValueError if a face repeats a vertex, a corner's edge does not join its vertex to the next
+        corner's, or two edges join the same vertices or one a vertex to itself; the message names a problem,
+        not the first one. Once each corner's edge is its pair and no edge a self-loop, no corner repeats the
+        next one's vertex: only faces of 4 corners or more compare corners further apart."""
+        ends = _ends_ordered(self.edges)
+        if self.num_corners and not self._corner_edges_match(ends):
+            raise ValueError("edges do not match the faces")
+        _check_distinct_edges(self.edges, ends, self.num_vertices)
+        if 3 * self.num_faces != self.num_corners:  # some face has more than 3 corners
+            self._check_distinct_corners(None)
+
+    def _corner_edges_match(self, ends: np.ndarray) -> bool:
+        """Whether each corner's edge has as lower and higher vertex (`ends`, `_ends_ordered`) those of the corner
+        and the next one, both packed in an int64: one gather per corner, in blocks of corners whose pairs,
+        indices and gathered edges stay in the cache; a triangle mesh's next corners are found in each block."""
+        start = self.corner_verts  # indices checked when built
+        triangles = 3 * self.num_faces == self.num_corners
+        following = None if triangles else self._following_verts()
+        packed_ends = _packed(ends)
+        size = min(len(start), _CORNER_BLOCK)
+        corner, end_buffer, same = np.empty((size, 2), np.int32), np.empty(size, np.int32), np.empty(size, bool)
+        for first in range(0, len(start), _CORNER_BLOCK):
+            block = slice(first, first + _CORNER_BLOCK)
+            starts = start[block]
+            count = len(starts)
+            if following is None:  # blocks start at a triangle's first corner
+                end = end_buffer[:count]
+                end[:-1] = starts[1:]
+                end[2::3] = starts[::3]
+            else:
+                end = following[block]
+            pairs = corner[:count]
+            np.minimum(starts, end, out=pairs[:, 0])
+            np.maximum(starts, end, out=pairs[:, 1])
+            # numpy's take converts int32 indices to intp itself at about twice the cost of converting them first
+            gathered = packed_ends.take(self.corner_edges[block].astype(np.intp))
+            if not np.equal(gathered, _packed(pairs), out=same[:count]).all():
+                return False
+        return True
 
     def _following_verts(self) -> np.ndarray:
         """Each corner's next corner's vertex (the face offsets checked); of triangles, each row rotated."""
@@ -281,33 +327,18 @@ class MeshData:
             return following
         return self.corner_verts.take(next_corners(self.face_offsets))
 
-    def _check_corner_edges(self, end: np.ndarray, ends: np.ndarray) -> None:
-        """Each corner's edge's lower and higher vertex (`ends`, `_ends_ordered`) against the corner's and the next
-        one's, both packed in an int64: one gather per corner, in blocks of corners whose pairs, indices and
-        gathered edges stay in the cache."""
-        start = self.corner_verts  # indices checked when built
-        packed_ends = _packed(ends)
-        corner = np.empty((min(len(start), _CORNER_BLOCK), 2), np.int32)
-        for first in range(0, len(start), _CORNER_BLOCK):
-            block = slice(first, first + _CORNER_BLOCK)
-            pairs = corner[: len(start[block])]
-            np.minimum(start[block], end[block], out=pairs[:, 0])
-            np.maximum(start[block], end[block], out=pairs[:, 1])
-            # numpy's take converts int32 indices to intp itself at about twice the cost of converting them first
-            if not np.array_equal(packed_ends.take(self.corner_edges[block].astype(np.intp)), _packed(pairs)):
-                break
-        else:
-            return
+    def _refuse_corner_edge(self, end: np.ndarray) -> None:
+        """Name the first corner whose edge does not join its vertex to the next corner's (`end`)."""
+        start = self.corner_verts
         ends = self.edges.take(self.corner_edges, axis=0)
         a, b = ends[:, 0], ends[:, 1]
         match = ((a == start) & (b == end)) | ((a == end) & (b == start))
-        if not match.all():
-            bad = int(np.flatnonzero(~match)[0])
-            face = int(np.searchsorted(self.face_offsets, bad, side="right")) - 1
-            raise ValueError(
-                f"edges do not match the faces: corner {bad} of face {face} goes from vertex {int(start[bad])} to "
-                f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {int(a[bad])} and {int(b[bad])}"
-            )
+        bad = int(np.flatnonzero(~match)[0])
+        face = int(np.searchsorted(self.face_offsets, bad, side="right")) - 1
+        raise ValueError(
+            f"edges do not match the faces: corner {bad} of face {face} goes from vertex {int(start[bad])} to "
+            f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {int(a[bad])} and {int(b[bad])}"
+        )
 
     def _check_faces(self) -> None:
         fo = self.face_offsets
@@ -321,18 +352,20 @@ class MeshData:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
 
-    def _check_distinct_corners(self, following_verts: np.ndarray) -> None:
+    def _check_distinct_corners(self, following_verts: np.ndarray | None) -> None:
         """No face uses a vertex twice (Blender's `Mesh.validate` would delete it).
 
         Two corners of a face of n corners are at most n // 2 steps apart around it, so for small faces step k
         compares each corner with the one k ahead, in the faces of at least 2k corners: one pass over the
         corners for triangles, two for quads. The few large faces (caps) sort their corners instead.
+        Without `following_verts` (each corner's next corner's vertex) step 1 is left out.
         """
         sizes = self.face_sizes
         large = sizes > 2 * _COMPARED_STEPS
-        repeated = np.flatnonzero(self.corner_verts == following_verts)  # one step, every corner
-        if repeated.size:
-            self._refuse_repeated_corner(int(repeated[0]))
+        if following_verts is not None:
+            repeated = np.flatnonzero(self.corner_verts == following_verts)  # one step, every corner
+            if repeated.size:
+                self._refuse_repeated_corner(int(repeated[0]))
         most = int(sizes.max(initial=0))
         if most >= 4:  # triangle meshes never need the sizes per corner
             following = next_corners(self.face_offsets)
