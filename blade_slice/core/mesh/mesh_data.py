@@ -285,8 +285,8 @@ class MeshData:
         if self.num_corners and not self._corner_edges_match(ends):
             raise ValueError("edges do not match the faces")
         _check_distinct_edges(self.edges, ends, self.num_vertices)
-        if 3 * self.num_faces != self.num_corners:  # some face has more than 3 corners
-            self._check_distinct_corners(None)
+        if 3 * self.num_faces != self.num_corners and self._repeats_apart():  # some face has more than 3 corners
+            raise ValueError("a face uses a vertex twice")
 
     def _corner_edges_match(self, ends: np.ndarray) -> bool:
         """Whether each corner's edge has as lower and higher vertex (`ends`, `_ends_ordered`) those of the corner
@@ -352,20 +352,18 @@ class MeshData:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
 
-    def _check_distinct_corners(self, following_verts: np.ndarray | None) -> None:
+    def _check_distinct_corners(self, following_verts: np.ndarray) -> None:
         """No face uses a vertex twice (Blender's `Mesh.validate` would delete it).
 
         Two corners of a face of n corners are at most n // 2 steps apart around it, so for small faces step k
         compares each corner with the one k ahead, in the faces of at least 2k corners: one pass over the
         corners for triangles, two for quads. The few large faces (caps) sort their corners instead.
-        Without `following_verts` (each corner's next corner's vertex) step 1 is left out.
         """
         sizes = self.face_sizes
         large = sizes > 2 * _COMPARED_STEPS
-        if following_verts is not None:
-            repeated = np.flatnonzero(self.corner_verts == following_verts)  # one step, every corner
-            if repeated.size:
-                self._refuse_repeated_corner(int(repeated[0]))
+        repeated = np.flatnonzero(self.corner_verts == following_verts)  # one step, every corner
+        if repeated.size:
+            self._refuse_repeated_corner(int(repeated[0]))
         most = int(sizes.max(initial=0))
         if most >= 4:  # triangle meshes never need the sizes per corner
             following = next_corners(self.face_offsets)
@@ -379,13 +377,33 @@ class MeshData:
                 repeated = np.flatnonzero(self.corner_verts[corners] == self.corner_verts[ahead])
                 if repeated.size:
                     self._refuse_repeated_corner(int(corners[repeated[0]]))
-        if large.any():
-            big_corners, face_of, _ = corners_of_faces(self.face_offsets, np.flatnonzero(large))
-            keys = face_of * self.num_vertices + self.corner_verts[big_corners]
-            order = np.argsort(keys, kind="stable")
-            repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
-            if repeated.size:
-                self._refuse_repeated_corner(int(big_corners[order[repeated[0] + 1]]))
+        repeat = self._repeat_in_large_faces(large)
+        if repeat is not None:
+            self._refuse_repeated_corner(repeat)
+
+    def _repeat_in_large_faces(self, large: np.ndarray) -> int | None:
+        """A corner of a face marked in `large` whose vertex an earlier corner of the face uses, or None."""
+        if not large.any():
+            return None
+        big_corners, face_of, _ = corners_of_faces(self.face_offsets, np.flatnonzero(large))
+        keys = face_of * self.num_vertices + self.corner_verts[big_corners]
+        order = np.argsort(keys, kind="stable")
+        repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+        return int(big_corners[order[repeated[0] + 1]]) if repeated.size else None
+
+    def _repeats_apart(self) -> bool:
+        """Whether a face uses a vertex at two corners that are not next to each other: faces of up to 8
+        corners as a (faces, size) block for each size, its columns compared, larger ones sorted."""
+        sizes = self.face_sizes
+        for size in range(4, min(int(sizes.max(initial=0)), 2 * _COMPARED_STEPS) + 1):
+            starts = self.face_offsets[:-1][sizes == size]
+            if not starts.size:
+                continue
+            corners = self.corner_verts[starts[:, None] + np.arange(size, dtype=np.int32)]
+            for apart in range(2, size - 1):  # 1 and size - 1 apart are next to each other
+                if np.equal(corners[:, :-apart], corners[:, apart:]).any():
+                    return True
+        return self._repeat_in_large_faces(sizes > 2 * _COMPARED_STEPS) is not None
 
     def _refuse_repeated_corner(self, corner: int) -> None:
         face = int(np.searchsorted(self.face_offsets, corner, side="right")) - 1
@@ -528,21 +546,21 @@ def _packed(pairs: np.ndarray) -> np.ndarray:
 def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray, vertex_count: int) -> None:
     """No edge from a vertex to itself, and no two edges joining the same two vertices (`ends`: each edge's
     lower and higher vertex, `_ends_ordered`; every vertex below `vertex_count`)."""
-    loops = np.flatnonzero(ends[:, 0] == ends[:, 1])
-    if loops.size:
-        raise ValueError(f"edge {int(loops[0])} joins vertex {int(edges[loops[0], 0])} to itself")
+    lower, higher = ends[:, 0], ends[:, 1]
+    if np.equal(lower, higher).any():
+        loop = int(np.flatnonzero(lower == higher)[0])
+        raise ValueError(f"edge {loop} joins vertex {int(edges[loop, 0])} to itself")
     # lower * count + higher, wrapped to 32 bits: equal pairs have equal keys, and numpy sorts 32-bit keys in
     # about half the time of 64-bit ones. A key that repeats is a repeated pair or, with more than 2**16
     # vertices, a wrap (a few in a subdivided mesh, whose new vertices are numbered far from their neighbours):
     # the edges whose key's low 16 bits are a repeated key's (those, and a few others) are told apart by their
     # exact 64-bit keys.
-    unsigned = ends.view(np.uint32)
-    wrapped = unsigned[:, 0] * np.uint32(vertex_count)
-    wrapped += unsigned[:, 1]
-    ordered = np.sort(wrapped)  # half the time of an argsort; which edges they are is looked up only on failure
-    repeats = ordered[1:][ordered[1:] == ordered[:-1]]
-    if not repeats.size:
+    ordered = _wrapped_keys(ends, vertex_count)
+    ordered.sort()  # half the time of an argsort; which edges they are is looked up only on a repeat
+    if not np.equal(ordered[1:], ordered[:-1]).any():
         return
+    repeats = ordered[1:][ordered[1:] == ordered[:-1]]
+    wrapped = _wrapped_keys(ends, vertex_count)
     low_bits = np.zeros(1 << 16, dtype=bool)  # a table read in the cache, whatever the number of repeats
     low_bits[repeats & np.uint32(0xFFFF)] = True
     suspects = np.flatnonzero(low_bits[wrapped & np.uint32(0xFFFF)])
@@ -556,6 +574,14 @@ def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray, vertex_count: int
         f"edges {first} and {second} both join vertices {int(edges[first, 0])} and {int(edges[first, 1])}; "
         "each pair of vertices has at most one edge"
     )
+
+
+def _wrapped_keys(ends: np.ndarray, vertex_count: int) -> np.ndarray:
+    """Each edge's `lower * vertex_count + higher`, wrapped to 32 bits (`ends`: `_ends_ordered`)."""
+    unsigned = ends.view(np.uint32)
+    wrapped = unsigned[:, 0] * np.uint32(vertex_count)
+    wrapped += unsigned[:, 1]
+    return wrapped
 
 
 def derive_edges(corner_verts: np.ndarray, face_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
