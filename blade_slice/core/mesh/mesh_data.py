@@ -21,6 +21,7 @@ from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_key
 DOMAINS = ("POINT", "EDGE", "FACE", "CORNER")
 _COMPARED_STEPS = 4  # faces of up to 8 corners compare corners k steps apart; larger ones sort theirs
 _CORNER_BLOCK = 3 << 13  # corners whose edges are checked at once: whole triangles
+_EDGE_BLOCK = 1 << 14  # edges ordered and keyed at once
 
 # Blender attribute data types by numpy kind and item width; used when a caller
 # does not name the type.
@@ -187,7 +188,7 @@ class MeshData:
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
         joined = np.concatenate([self.edges, edges])
-        _check_distinct_edges(joined, _ends_ordered(joined), self.num_vertices)
+        _check_distinct_edges(joined, self.num_vertices, _ordered_ends(joined, self.num_vertices))
         self.edges = joined
 
     def add_attribute(
@@ -271,25 +272,25 @@ class MeshData:
         `Mesh.validate` would merge or drop them and renumber the rest).
         `following_verts`, each corner's next corner's vertex, saves a gather when known.
         """
-        ends = _ends_ordered(self.edges)
-        if self.num_corners and not self._corner_edges_match(ends):
+        ordered = _ordered_ends(self.edges, self.num_vertices)
+        if self.num_corners and not self._corner_edges_match(ordered[0]):
             self._refuse_corner_edge(self._following_verts() if following_verts is None else following_verts)
-        _check_distinct_edges(self.edges, ends, self.num_vertices)
+        _check_distinct_edges(self.edges, self.num_vertices, ordered)
 
     def _check_topology_at_once(self) -> None:
         """Raise ValueError if a face repeats a vertex, a corner's edge does not join its vertex to the next
         corner's, or two edges join the same vertices or one a vertex to itself; the message names a problem,
         not the first one. Once each corner's edge is its pair and no edge a self-loop, no corner repeats the
         next one's vertex: only faces of 4 corners or more compare corners further apart."""
-        ends = _ends_ordered(self.edges)
-        if self.num_corners and not self._corner_edges_match(ends):
+        ordered = _ordered_ends(self.edges, self.num_vertices)
+        if self.num_corners and not self._corner_edges_match(ordered[0]):
             raise ValueError("edges do not match the faces")
-        _check_distinct_edges(self.edges, ends, self.num_vertices)
+        _check_distinct_edges(self.edges, self.num_vertices, ordered)
         if 3 * self.num_faces != self.num_corners and self._repeats_apart():  # some face has more than 3 corners
             raise ValueError("a face uses a vertex twice")
 
     def _corner_edges_match(self, ends: np.ndarray) -> bool:
-        """Whether each corner's edge has as lower and higher vertex (`ends`, `_ends_ordered`) those of the corner
+        """Whether each corner's edge has as lower and higher vertex (`ends`, `_ordered_ends`) those of the corner
         and the next one, both packed in an int64: one gather per corner, in blocks of corners whose pairs,
         indices and gathered edges stay in the cache; a triangle mesh's next corners are found in each block."""
         start = self.corner_verts  # indices checked when built
@@ -297,7 +298,8 @@ class MeshData:
         following = None if triangles else self._following_verts()
         packed_ends = _packed(ends)
         size = min(len(start), _CORNER_BLOCK)
-        corner, end_buffer, same = np.empty((size, 2), np.int32), np.empty(size, np.int32), np.empty(size, bool)
+        corner, end_buffer = np.empty((size, 2), np.int32), np.empty(size, np.int32)
+        gathered, same = np.empty(size, np.int64), np.empty(size, bool)
         for first in range(0, len(start), _CORNER_BLOCK):
             block = slice(first, first + _CORNER_BLOCK)
             starts = start[block]
@@ -311,9 +313,10 @@ class MeshData:
             pairs = corner[:count]
             np.minimum(starts, end, out=pairs[:, 0])
             np.maximum(starts, end, out=pairs[:, 1])
-            # numpy's take converts int32 indices to intp itself at about twice the cost of converting them first
-            gathered = packed_ends.take(self.corner_edges[block].astype(np.intp))
-            if not np.equal(gathered, _packed(pairs), out=same[:count]).all():
+            # The indices are in range: mode "wrap" changes none, and takes int32 indices and an `out` at half the
+            # cost of the default mode, which converts the indices to intp or copies into `out` through a buffer.
+            packed_ends.take(self.corner_edges[block], out=gathered[:count], mode="wrap")
+            if not np.equal(gathered[:count], _packed(pairs), out=same[:count]).all():
                 return False
         return True
 
@@ -530,12 +533,22 @@ def _describe(value: object) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 
-def _ends_ordered(edges: np.ndarray) -> np.ndarray:
-    """Each edge's lower and higher vertex, as (E, 2) int32."""
-    ends = np.empty((len(edges), 2), np.int32)
-    np.minimum(edges[:, 0], edges[:, 1], out=ends[:, 0])
-    np.maximum(edges[:, 0], edges[:, 1], out=ends[:, 1])
-    return ends
+def _ordered_ends(edges: np.ndarray, vertex_count: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Each edge's lower and higher vertex ((E, 2) int32), its key `lower * vertex_count + higher` wrapped to 32
+    bits (equal pairs, equal keys) and whether an edge joins a vertex to itself, in one pass over blocks of
+    edges that stay in the cache."""
+    ends, keys = np.empty((len(edges), 2), np.int32), np.empty(len(edges), np.uint32)
+    unsigned, same = ends.view(np.uint32), np.empty(min(len(edges), _EDGE_BLOCK), bool)
+    loop = False
+    for first in range(0, len(edges), _EDGE_BLOCK):
+        block = slice(first, first + _EDGE_BLOCK)
+        lower, higher = ends[block, 0], ends[block, 1]
+        np.minimum(edges[block, 0], edges[block, 1], out=lower)
+        np.maximum(edges[block, 0], edges[block, 1], out=higher)
+        loop = loop or bool(np.equal(lower, higher, out=same[: len(lower)]).any())
+        np.multiply(unsigned[block, 0], np.uint32(vertex_count), out=keys[block])
+        np.add(keys[block], unsigned[block, 1], out=keys[block])
+    return ends, keys, loop
 
 
 def _packed(pairs: np.ndarray) -> np.ndarray:
@@ -543,24 +556,25 @@ def _packed(pairs: np.ndarray) -> np.ndarray:
     return pairs.view(np.int64).reshape(-1)
 
 
-def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray, vertex_count: int) -> None:
-    """No edge from a vertex to itself, and no two edges joining the same two vertices (`ends`: each edge's
-    lower and higher vertex, `_ends_ordered`; every vertex below `vertex_count`)."""
-    lower, higher = ends[:, 0], ends[:, 1]
-    if np.equal(lower, higher).any():
-        loop = int(np.flatnonzero(lower == higher)[0])
-        raise ValueError(f"edge {loop} joins vertex {int(edges[loop, 0])} to itself")
+def _check_distinct_edges(
+    edges: np.ndarray, vertex_count: int, ordered: tuple[np.ndarray, np.ndarray, bool]
+) -> None:
+    """No edge from a vertex to itself, and no two edges joining the same two vertices (`ordered`: the edges'
+    `_ordered_ends`, whose keys this sorts in place; every vertex below `vertex_count`)."""
+    ends, ordered_keys, loop = ordered
+    if loop:
+        first_loop = int(np.flatnonzero(ends[:, 0] == ends[:, 1])[0])
+        raise ValueError(f"edge {first_loop} joins vertex {int(edges[first_loop, 0])} to itself")
     # lower * count + higher, wrapped to 32 bits: equal pairs have equal keys, and numpy sorts 32-bit keys in
     # about half the time of 64-bit ones. A key that repeats is a repeated pair or, with more than 2**16
     # vertices, a wrap (a few in a subdivided mesh, whose new vertices are numbered far from their neighbours):
     # the edges whose key's low 16 bits are a repeated key's (those, and a few others) are told apart by their
     # exact 64-bit keys.
-    ordered = _wrapped_keys(ends, vertex_count)
-    ordered.sort()  # half the time of an argsort; which edges they are is looked up only on a repeat
-    if not np.equal(ordered[1:], ordered[:-1]).any():
+    ordered_keys.sort()  # half the time of an argsort; which edges they are is looked up only on a repeat
+    if not np.equal(ordered_keys[1:], ordered_keys[:-1]).any():
         return
-    repeats = ordered[1:][ordered[1:] == ordered[:-1]]
-    wrapped = _wrapped_keys(ends, vertex_count)
+    repeats = ordered_keys[1:][ordered_keys[1:] == ordered_keys[:-1]]
+    wrapped = _ordered_ends(edges, vertex_count)[1]
     low_bits = np.zeros(1 << 16, dtype=bool)  # a table read in the cache, whatever the number of repeats
     low_bits[repeats & np.uint32(0xFFFF)] = True
     suspects = np.flatnonzero(low_bits[wrapped & np.uint32(0xFFFF)])
@@ -574,14 +588,6 @@ def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray, vertex_count: int
         f"edges {first} and {second} both join vertices {int(edges[first, 0])} and {int(edges[first, 1])}; "
         "each pair of vertices has at most one edge"
     )
-
-
-def _wrapped_keys(ends: np.ndarray, vertex_count: int) -> np.ndarray:
-    """Each edge's `lower * vertex_count + higher`, wrapped to 32 bits (`ends`: `_ends_ordered`)."""
-    unsigned = ends.view(np.uint32)
-    wrapped = unsigned[:, 0] * np.uint32(vertex_count)
-    wrapped += unsigned[:, 1]
-    return wrapped
 
 
 def derive_edges(corner_verts: np.ndarray, face_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
