@@ -556,9 +556,7 @@ def _packed(pairs: np.ndarray) -> np.ndarray:
     return pairs.view(np.int64).reshape(-1)
 
 
-def _check_distinct_edges(
-    edges: np.ndarray, vertex_count: int, ordered: tuple[np.ndarray, np.ndarray, bool]
-) -> None:
+def _check_distinct_edges(edges: np.ndarray, vertex_count: int, ordered: tuple[np.ndarray, np.ndarray, bool]) -> None:
     """No edge from a vertex to itself, and no two edges joining the same two vertices (`ordered`: the edges'
     `_ordered_ends`, whose keys this sorts in place; every vertex below `vertex_count`)."""
     ends, ordered_keys, loop = ordered
