@@ -321,14 +321,16 @@ class MeshData:
         return True
 
     def _following_verts(self) -> np.ndarray:
-        """Each corner's next corner's vertex (the face offsets checked); of triangles, each row rotated."""
+        """Each corner's next corner's vertex (the face offsets checked): one shifted copy, then each face's last
+        corner (of triangles, every third), with no index per corner."""
+        corner_verts, offsets = self.corner_verts, self.face_offsets
+        following = np.empty_like(corner_verts)
+        following[:-1] = corner_verts[1:]
         if 3 * self.num_faces == self.num_corners:  # no face has fewer than 3 corners: all are triangles
-            corner_verts = self.corner_verts
-            following = np.empty_like(corner_verts)
-            following[:-1] = corner_verts[1:]  # one shifted copy, then each triangle's last corner: a third as
-            following[2::3] = corner_verts[::3]  # much work as rotating its rows
-            return following
-        return self.corner_verts.take(next_corners(self.face_offsets))
+            following[2::3] = corner_verts[::3]
+        else:
+            following[offsets[1:] - 1] = corner_verts[offsets[:-1]]
+        return following
 
     def _refuse_corner_edge(self, end: np.ndarray) -> None:
         """Name the first corner whose edge does not join its vertex to the next corner's (`end`)."""
@@ -398,15 +400,17 @@ class MeshData:
         """Whether a face uses a vertex at two corners that are not next to each other: faces of up to 8
         corners as a (faces, size) block for each size, its columns compared, larger ones sorted."""
         sizes = self.face_sizes
-        for size in range(4, min(int(sizes.max(initial=0)), 2 * _COMPARED_STEPS) + 1):
+        most = int(sizes.max(initial=0))
+        for size in range(4, min(most, 2 * _COMPARED_STEPS) + 1):
             starts = self.face_offsets[:-1][sizes == size]
             if not starts.size:
                 continue
-            corners = self.corner_verts[starts[:, None] + np.arange(size, dtype=np.int32)]
+            # the indices are in range: mode "wrap" takes them as int32, with no conversion
+            corners = self.corner_verts.take(starts[:, None] + np.arange(size, dtype=np.int32), mode="wrap")
             for apart in range(2, size - 1):  # 1 and size - 1 apart are next to each other
                 if np.equal(corners[:, :-apart], corners[:, apart:]).any():
                     return True
-        return self._repeat_in_large_faces(sizes > 2 * _COMPARED_STEPS) is not None
+        return most > 2 * _COMPARED_STEPS and self._repeat_in_large_faces(sizes > 2 * _COMPARED_STEPS) is not None
 
     def _refuse_repeated_corner(self, corner: int) -> None:
         face = int(np.searchsorted(self.face_offsets, corner, side="right")) - 1
