@@ -20,7 +20,8 @@ from .ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_key
 
 DOMAINS = ("POINT", "EDGE", "FACE", "CORNER")
 _COMPARED_STEPS = 4  # faces of up to 8 corners compare corners k steps apart; larger ones sort theirs
-_CORNER_BLOCK = 1 << 14  # corners whose edges are checked at once
+_CORNER_BLOCK = 3 << 13  # corners whose edges are checked at once: whole triangles
+_EDGE_BLOCK = 1 << 14  # edges ordered and keyed at once
 
 # Blender attribute data types by numpy kind and item width; used when a caller
 # does not name the type.
@@ -119,11 +120,10 @@ class MeshData:
         offsets = np.asarray(self.face_offsets).reshape(-1)
         self.face_offsets = _as_indices(offsets if offsets.size else [0], "face_offsets", self.num_corners + 1)
         self._check_faces()
-        following_verts = self._following_verts()
-        self._check_distinct_corners(following_verts)
         if self.edges is None:
             if self.corner_edges is not None:
                 raise ValueError("corner_edges must be given together with edges")
+            self._check_distinct_corners(self._following_verts())
             self.edges, self.corner_edges = derive_edges(self.corner_verts, self.face_offsets)
             return
         if self.corner_edges is None:
@@ -131,7 +131,15 @@ class MeshData:
         self.edges = _as_indices(_rows(self.edges, 2, "edges"), "edges", self.num_vertices, "edge", "vertex")
         self.corner_edges = _as_indices(self.corner_edges, "corner_edges", self.num_edges, "corner", "edge")
         self._check_corner_count()
-        self.check_edges_match_faces(following_verts)
+        try:
+            self._check_topology_at_once()
+        except ValueError:
+            # The checks one by one, which name the first problem in their order; the error above only if
+            # they find none (they refuse whatever the joined checks refuse).
+            following_verts = self._following_verts()
+            self._check_distinct_corners(following_verts)
+            self.check_edges_match_faces(following_verts)
+            raise
 
     # -- construction -------------------------------------------------------
 
@@ -180,7 +188,7 @@ class MeshData:
             raise ValueError("add loose edges before adding EDGE attributes")
         edges = _as_indices(_rows(edges, 2, "edges"), "edges", self.num_vertices, "loose edge", "vertex")
         joined = np.concatenate([self.edges, edges])
-        _check_distinct_edges(joined, _ends_ordered(joined), self.num_vertices)
+        _check_distinct_edges(joined, self.num_vertices, _ordered_ends(joined, self.num_vertices))
         self.edges = joined
 
     def add_attribute(
@@ -264,50 +272,78 @@ class MeshData:
         `Mesh.validate` would merge or drop them and renumber the rest).
         `following_verts`, each corner's next corner's vertex, saves a gather when known.
         """
-        ends = _ends_ordered(self.edges)
-        if self.num_corners:
-            if following_verts is None:
-                following_verts = self._following_verts()
-            self._check_corner_edges(following_verts, ends)
-        _check_distinct_edges(self.edges, ends, self.num_vertices)
+        ordered = _ordered_ends(self.edges, self.num_vertices)
+        if self.num_corners and not self._corner_edges_match(ordered[0]):
+            self._refuse_corner_edge(self._following_verts() if following_verts is None else following_verts)
+        _check_distinct_edges(self.edges, self.num_vertices, ordered)
 
-    def _following_verts(self) -> np.ndarray:
-        """Each corner's next corner's vertex (the face offsets checked); of triangles, each row rotated."""
-        if 3 * self.num_faces == self.num_corners:  # no face has fewer than 3 corners: all are triangles
-            corner_verts = self.corner_verts
-            following = np.empty_like(corner_verts)
-            following[:-1] = corner_verts[1:]  # one shifted copy, then each triangle's last corner: a third as
-            following[2::3] = corner_verts[::3]  # much work as rotating its rows
-            return following
-        return self.corner_verts.take(next_corners(self.face_offsets))
+    def _check_topology_at_once(self) -> None:
+        """Raise ValueError if a face repeats a vertex, a corner's edge does not join its vertex to the next
+        corner's, or two edges join the same vertices or one a vertex to itself; the message names a problem,
+        not the first one. Once each corner's edge is its pair and no edge a self-loop, no corner repeats the
+        next one's vertex: only faces of 4 corners or more compare corners further apart."""
+        ordered = _ordered_ends(self.edges, self.num_vertices)
+        if self.num_corners and not self._corner_edges_match(ordered[0]):
+            raise ValueError("edges do not match the faces")
+        _check_distinct_edges(self.edges, self.num_vertices, ordered)
+        if 3 * self.num_faces != self.num_corners and self._repeats_apart():  # some face has more than 3 corners
+            raise ValueError("a face uses a vertex twice")
 
-    def _check_corner_edges(self, end: np.ndarray, ends: np.ndarray) -> None:
-        """Each corner's edge's lower and higher vertex (`ends`, `_ends_ordered`) against the corner's and the next
-        one's, both packed in an int64: one gather per corner, in blocks of corners whose pairs, indices and
-        gathered edges stay in the cache."""
+    def _corner_edges_match(self, ends: np.ndarray) -> bool:
+        """Whether each corner's edge has as lower and higher vertex (`ends`, `_ordered_ends`) those of the corner
+        and the next one, both packed in an int64: one gather per corner, in blocks of corners whose pairs,
+        indices and gathered edges stay in the cache; a triangle mesh's next corners are found in each block."""
         start = self.corner_verts  # indices checked when built
+        triangles = 3 * self.num_faces == self.num_corners
+        following = None if triangles else self._following_verts()
         packed_ends = _packed(ends)
-        corner = np.empty((min(len(start), _CORNER_BLOCK), 2), np.int32)
+        size = min(len(start), _CORNER_BLOCK)
+        corner, end_buffer = np.empty((size, 2), np.int32), np.empty(size, np.int32)
+        gathered, same = np.empty(size, np.int64), np.empty(size, bool)
         for first in range(0, len(start), _CORNER_BLOCK):
             block = slice(first, first + _CORNER_BLOCK)
-            pairs = corner[: len(start[block])]
-            np.minimum(start[block], end[block], out=pairs[:, 0])
-            np.maximum(start[block], end[block], out=pairs[:, 1])
-            # numpy's take converts int32 indices to intp itself at about twice the cost of converting them first
-            if not np.array_equal(packed_ends.take(self.corner_edges[block].astype(np.intp)), _packed(pairs)):
-                break
+            starts = start[block]
+            count = len(starts)
+            if following is None:  # blocks start at a triangle's first corner
+                end = end_buffer[:count]
+                end[:-1] = starts[1:]
+                end[2::3] = starts[::3]
+            else:
+                end = following[block]
+            pairs = corner[:count]
+            np.minimum(starts, end, out=pairs[:, 0])
+            np.maximum(starts, end, out=pairs[:, 1])
+            # The indices are in range: mode "wrap" changes none, and takes int32 indices and an `out` at half the
+            # cost of the default mode, which converts the indices to intp or copies into `out` through a buffer.
+            packed_ends.take(self.corner_edges[block], out=gathered[:count], mode="wrap")
+            if not np.equal(gathered[:count], _packed(pairs), out=same[:count]).all():
+                return False
+        return True
+
+    def _following_verts(self) -> np.ndarray:
+        """Each corner's next corner's vertex (the face offsets checked): one shifted copy, then each face's last
+        corner (of triangles, every third), with no index per corner."""
+        corner_verts, offsets = self.corner_verts, self.face_offsets
+        following = np.empty_like(corner_verts)
+        following[:-1] = corner_verts[1:]
+        if 3 * self.num_faces == self.num_corners:  # no face has fewer than 3 corners: all are triangles
+            following[2::3] = corner_verts[::3]
         else:
-            return
+            following[offsets[1:] - 1] = corner_verts[offsets[:-1]]
+        return following
+
+    def _refuse_corner_edge(self, end: np.ndarray) -> None:
+        """Name the first corner whose edge does not join its vertex to the next corner's (`end`)."""
+        start = self.corner_verts
         ends = self.edges.take(self.corner_edges, axis=0)
         a, b = ends[:, 0], ends[:, 1]
         match = ((a == start) & (b == end)) | ((a == end) & (b == start))
-        if not match.all():
-            bad = int(np.flatnonzero(~match)[0])
-            face = int(np.searchsorted(self.face_offsets, bad, side="right")) - 1
-            raise ValueError(
-                f"edges do not match the faces: corner {bad} of face {face} goes from vertex {int(start[bad])} to "
-                f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {int(a[bad])} and {int(b[bad])}"
-            )
+        bad = int(np.flatnonzero(~match)[0])
+        face = int(np.searchsorted(self.face_offsets, bad, side="right")) - 1
+        raise ValueError(
+            f"edges do not match the faces: corner {bad} of face {face} goes from vertex {int(start[bad])} to "
+            f"{int(end[bad])}, but its edge {int(self.corner_edges[bad])} joins {int(a[bad])} and {int(b[bad])}"
+        )
 
     def _check_faces(self) -> None:
         fo = self.face_offsets
@@ -346,13 +382,35 @@ class MeshData:
                 repeated = np.flatnonzero(self.corner_verts[corners] == self.corner_verts[ahead])
                 if repeated.size:
                     self._refuse_repeated_corner(int(corners[repeated[0]]))
-        if large.any():
-            big_corners, face_of, _ = corners_of_faces(self.face_offsets, np.flatnonzero(large))
-            keys = face_of * self.num_vertices + self.corner_verts[big_corners]
-            order = np.argsort(keys, kind="stable")
-            repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
-            if repeated.size:
-                self._refuse_repeated_corner(int(big_corners[order[repeated[0] + 1]]))
+        repeat = self._repeat_in_large_faces(large)
+        if repeat is not None:
+            self._refuse_repeated_corner(repeat)
+
+    def _repeat_in_large_faces(self, large: np.ndarray) -> int | None:
+        """A corner of a face marked in `large` whose vertex an earlier corner of the face uses, or None."""
+        if not large.any():
+            return None
+        big_corners, face_of, _ = corners_of_faces(self.face_offsets, np.flatnonzero(large))
+        keys = face_of * self.num_vertices + self.corner_verts[big_corners]
+        order = np.argsort(keys, kind="stable")
+        repeated = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+        return int(big_corners[order[repeated[0] + 1]]) if repeated.size else None
+
+    def _repeats_apart(self) -> bool:
+        """Whether a face uses a vertex at two corners that are not next to each other: faces of up to 8
+        corners as a (faces, size) block for each size, its columns compared, larger ones sorted."""
+        sizes = self.face_sizes
+        most = int(sizes.max(initial=0))
+        for size in range(4, min(most, 2 * _COMPARED_STEPS) + 1):
+            starts = self.face_offsets[:-1][sizes == size]
+            if not starts.size:
+                continue
+            # the indices are in range: mode "wrap" takes them as int32, with no conversion
+            corners = self.corner_verts.take(starts[:, None] + np.arange(size, dtype=np.int32), mode="wrap")
+            for apart in range(2, size - 1):  # 1 and size - 1 apart are next to each other
+                if np.equal(corners[:, :-apart], corners[:, apart:]).any():
+                    return True
+        return most > 2 * _COMPARED_STEPS and self._repeat_in_large_faces(sizes > 2 * _COMPARED_STEPS) is not None
 
     def _refuse_repeated_corner(self, corner: int) -> None:
         face = int(np.searchsorted(self.face_offsets, corner, side="right")) - 1
@@ -479,12 +537,22 @@ def _describe(value: object) -> str:
     return f"an array of {value.dtype}" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
 
 
-def _ends_ordered(edges: np.ndarray) -> np.ndarray:
-    """Each edge's lower and higher vertex, as (E, 2) int32."""
-    ends = np.empty((len(edges), 2), np.int32)
-    np.minimum(edges[:, 0], edges[:, 1], out=ends[:, 0])
-    np.maximum(edges[:, 0], edges[:, 1], out=ends[:, 1])
-    return ends
+def _ordered_ends(edges: np.ndarray, vertex_count: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Each edge's lower and higher vertex ((E, 2) int32), its key `lower * vertex_count + higher` wrapped to 32
+    bits (equal pairs, equal keys) and whether an edge joins a vertex to itself, in one pass over blocks of
+    edges that stay in the cache."""
+    ends, keys = np.empty((len(edges), 2), np.int32), np.empty(len(edges), np.uint32)
+    unsigned, same = ends.view(np.uint32), np.empty(min(len(edges), _EDGE_BLOCK), bool)
+    loop = False
+    for first in range(0, len(edges), _EDGE_BLOCK):
+        block = slice(first, first + _EDGE_BLOCK)
+        lower, higher = ends[block, 0], ends[block, 1]
+        np.minimum(edges[block, 0], edges[block, 1], out=lower)
+        np.maximum(edges[block, 0], edges[block, 1], out=higher)
+        loop = loop or bool(np.equal(lower, higher, out=same[: len(lower)]).any())
+        np.multiply(unsigned[block, 0], np.uint32(vertex_count), out=keys[block])
+        np.add(keys[block], unsigned[block, 1], out=keys[block])
+    return ends, keys, loop
 
 
 def _packed(pairs: np.ndarray) -> np.ndarray:
@@ -492,24 +560,23 @@ def _packed(pairs: np.ndarray) -> np.ndarray:
     return pairs.view(np.int64).reshape(-1)
 
 
-def _check_distinct_edges(edges: np.ndarray, ends: np.ndarray, vertex_count: int) -> None:
-    """No edge from a vertex to itself, and no two edges joining the same two vertices (`ends`: each edge's
-    lower and higher vertex, `_ends_ordered`; every vertex below `vertex_count`)."""
-    loops = np.flatnonzero(ends[:, 0] == ends[:, 1])
-    if loops.size:
-        raise ValueError(f"edge {int(loops[0])} joins vertex {int(edges[loops[0], 0])} to itself")
+def _check_distinct_edges(edges: np.ndarray, vertex_count: int, ordered: tuple[np.ndarray, np.ndarray, bool]) -> None:
+    """No edge from a vertex to itself, and no two edges joining the same two vertices (`ordered`: the edges'
+    `_ordered_ends`, whose keys this sorts in place; every vertex below `vertex_count`)."""
+    ends, ordered_keys, loop = ordered
+    if loop:
+        first_loop = int(np.flatnonzero(ends[:, 0] == ends[:, 1])[0])
+        raise ValueError(f"edge {first_loop} joins vertex {int(edges[first_loop, 0])} to itself")
     # lower * count + higher, wrapped to 32 bits: equal pairs have equal keys, and numpy sorts 32-bit keys in
     # about half the time of 64-bit ones. A key that repeats is a repeated pair or, with more than 2**16
     # vertices, a wrap (a few in a subdivided mesh, whose new vertices are numbered far from their neighbours):
     # the edges whose key's low 16 bits are a repeated key's (those, and a few others) are told apart by their
     # exact 64-bit keys.
-    unsigned = ends.view(np.uint32)
-    wrapped = unsigned[:, 0] * np.uint32(vertex_count)
-    wrapped += unsigned[:, 1]
-    ordered = np.sort(wrapped)  # half the time of an argsort; which edges they are is looked up only on failure
-    repeats = ordered[1:][ordered[1:] == ordered[:-1]]
-    if not repeats.size:
+    ordered_keys.sort()  # half the time of an argsort; which edges they are is looked up only on a repeat
+    if not np.equal(ordered_keys[1:], ordered_keys[:-1]).any():
         return
+    repeats = ordered_keys[1:][ordered_keys[1:] == ordered_keys[:-1]]
+    wrapped = _ordered_ends(edges, vertex_count)[1]
     low_bits = np.zeros(1 << 16, dtype=bool)  # a table read in the cache, whatever the number of repeats
     low_bits[repeats & np.uint32(0xFFFF)] = True
     suspects = np.flatnonzero(low_bits[wrapped & np.uint32(0xFFFF)])
