@@ -187,7 +187,7 @@ def print_setup_costs(bpy) -> None:
         ("half sphere, known convex", sphere, PLANE, True),
         ("its re-cut piece (inherited)", half, recut, True),
         ("its re-cut piece, tested", half, recut, False),
-        ("half of a 2,560-face sphere", primitives.uv_sphere(64, 21, radius=0.5), PLANE, False),
+        ("half of a 1,344-face sphere", primitives.uv_sphere(64, 21, radius=0.5), PLANE, False),
         ("half of a dense box", dense_box(), PLANE, False),
         ("box corner (8 vertices)", primitives.cube(1.0), ((0.3, 0.3, 0.3), (1.0, 1.0, 1.0)), False),
         ("Suzanne's half (open)", suzanne(bpy), ((0.0, 0.0, 0.0), (1.0, 0.0, 0.2)), False),
@@ -338,7 +338,7 @@ def suzanne(bpy) -> MeshData:
 
 
 def print_stroke(bpy) -> None:
-    """A stroke across 12 props of 2,560 faces, and the same stroke followed by what putting its 24 pieces into
+    """A stroke across 12 1,344-face props, and the same stroke followed by what putting its 24 pieces into
     the simulation at the cut costs (`make_fragment_body` with its collision shape, then one `place_helpers`),
     in turns."""
     import blade_slice
@@ -370,7 +370,7 @@ def print_stroke(bpy) -> None:
 
         without, with_bodies = interleaved([lambda: stroke(False), lambda: stroke(True)], after=[undo, undo])
         print(
-            f"  a stroke across 12 props of 2,560 faces (median of {MEDIAN_OF}, in turns): {without * 1e3:.1f} ms,"
+            f"  a stroke across 12 1,344-face props (median of {MEDIAN_OF}, in turns): {without * 1e3:.1f} ms,"
             f" with its 24 pieces made bodies with their collision shapes {with_bodies * 1e3:.1f} ms,"
             f" ratio {with_bodies / without:.2f}"
         )

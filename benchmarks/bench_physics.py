@@ -58,7 +58,7 @@ def new_scene(bodies: int) -> bpy.types.Scene:
 
 
 def add_prop(scene: bpy.types.Scene, location, segments: int = 64, rings: int = 21, body: bool = True):
-    """A UV sphere prop (64 x 21 gives 2,560 faces)."""
+    """A UV sphere prop (64 x 21 gives 1,344 faces, 2,560 triangles)."""
     bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings, radius=0.5, location=location)
     prop = bpy.context.object
     if body:
@@ -233,7 +233,7 @@ def twelve_props() -> None:
     scene = new_scene(21)
     props = [add_prop(scene, (1.2 * k - 6.6, -3, 0.5)) for k in range(12)]
     play(scene, 1, 120)
-    print(f"\nA stroke across 12 props of 2,560 faces at frame 120 with 20 other bodies: {ratios(props)}")
+    print(f"\nA stroke across 12 1,344-face props at frame 120 with 20 other bodies: {ratios(props)}")
 
 
 def thirty_cuts() -> None:

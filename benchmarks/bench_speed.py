@@ -5,7 +5,7 @@ Every figure is a ratio of two things run in this process, in turns, median of
 
 - blade.slice rows: bmesh `bisect_plane` + `triangle_fill` of both halves (`slice_scenes.bmesh_reference`)
   over `bpy.ops.blade.slice`, end to end (higher is better).
-- The stroke: one stroke's cuts across 12 props of 2,560 faces (`ui.operators.cut_objects`, no physics)
+- The stroke: one stroke's cuts across 12 1,344-face props (`ui.operators.cut_objects`, no physics)
   over the sum of the core's cuts (`slice_mesh`) of the same 12 meshes (lower is better).
 - Per-frame cost: simulating frames 1 to 120 of a scene whose 12 spheres were cut at frame 1 into 24
   pieces, over the same scene with the 12 spheres whole (lower is better).
@@ -179,7 +179,7 @@ ROWS = (
         lambda ratio: ratio >= 3,
     ),
     Row(
-        "a stroke over 12 props of 2,560 faces, no physics, over the core's cuts of them",
+        "a stroke over 12 1,344-face props, no physics, over the core's cuts of them",
         "3.3x",
         "<= 1.5x",
         stroke_over_core,

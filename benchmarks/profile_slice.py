@@ -175,7 +175,7 @@ def main() -> None:
         strokes = {"now": (blade_slice, stroke)}
         if base is not None:
             strokes = {args.against: (base, slice_scenes.TimedStroke(stroke.props, base)), **strokes}
-        label = f"a stroke over {len(stroke.props)} props of 2,560 faces, no physics"
+        label = f"a stroke over {len(stroke.props)} props of 1,344 faces (2,560 triangles), no physics"
         print_breakdowns(label, breakdowns(strokes, args.rounds or 9))
         if args.cprofile:
             print_cprofile(stroke)

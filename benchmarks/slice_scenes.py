@@ -125,7 +125,7 @@ def time_reference(source: bpy.types.Object) -> float:
 
 
 def props_in_a_row(count: int = 12) -> list[bpy.types.Object]:
-    """UV spheres of 2,560 faces (64 x 21) a little apart along x, all crossed by the stroke's plane."""
+    """UV spheres of 1,344 faces (64 x 21: 2,560 triangles) a little apart along x, all crossed by the stroke."""
     props = []
     for k in range(count):
         bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=21, radius=0.5, location=(1.2 * k - 6.6, 0, 1))
