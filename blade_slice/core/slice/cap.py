@@ -110,6 +110,19 @@ class _Walk:
         return int(max(self.src.max(), self.dst.max())) + 1
 
 
+@dataclass(frozen=True)
+class _Boundary:
+    """A half's edges on the plane reversed (so the cap lies on their left), one entry per edge: its start vertex,
+    the start's welded node, the edge, the corner it came from, whether that is a crossing, the start's 2D point."""
+
+    vertex: np.ndarray
+    node: np.ndarray
+    edge: np.ndarray
+    corner: np.ndarray
+    crossing: np.ndarray
+    xy: np.ndarray
+
+
 def build_caps(
     edges: OnPlaneEdges,
     vertex_xy: Callable[[np.ndarray], np.ndarray],
@@ -129,7 +142,9 @@ def build_caps(
         reversed_walk = _reversed_walk(edges, other.walk)
         if reversed_walk is not None:  # a simple loop: no edge is shorter than the welding or cancels another
             order, xy_src = reversed_walk
-            return _one_loop(edges.end, edges.end_node, edges.edge, edges.end_corner, edges.end_crossing, xy_src, order)
+            return _one_loop(
+                _Boundary(edges.end, edges.end_node, edges.edge, edges.end_corner, edges.end_crossing, xy_src), order
+            )
     # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
     proper = edges.start_node != edges.end_node
     keep = np.zeros(len(proper), dtype=bool)
@@ -145,10 +160,9 @@ def build_caps(
     # Reversed, the boundary runs around the cap with the cap on its left.
     src, dst = edges.end[keep], edges.start[keep]
     src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
-    eid = edges.edge[keep]
-    src_corner, src_crossing = edges.end_corner[keep], edges.end_crossing[keep]
     xy = vertex_xy(np.concatenate([src, dst]))
     xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
+    boundary = _Boundary(src, src_node, edges.edge[keep], edges.end_corner[keep], edges.end_crossing[keep], xy_src)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
     seen_src, seen_dst = xy_src * outside, xy_dst * outside
@@ -162,10 +176,10 @@ def build_caps(
         walk = _Walk(src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0))
         chained = (walk.dst[:-1] == walk.src[1:]).all() and walk.dst[-1] == walk.src[0]
         if chained and len(sorted_unique(src_node)) == len(src_node):
-            cap = _one_loop(src, src_node, eid, src_corner, src_crossing, xy_src, order)
+            cap = _one_loop(boundary, order)
             cap.walk = walk
             return cap
-    return _caps(traced, src, src_node, eid, src_corner, src_crossing, xy_src, outside, edges, existing, open_chains)
+    return _caps(traced, boundary, outside, edges, existing, open_chains)
 
 
 def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.ndarray] | None:
@@ -196,19 +210,12 @@ def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.nda
     return edge_at.take((int(r[0]) - np.arange(m)) % m), walk.xy_dst.take(r, axis=0)
 
 
-def _one_loop(
-    src: np.ndarray,
-    src_node: np.ndarray,
-    eid: np.ndarray,
-    src_corner: np.ndarray,
-    src_crossing: np.ndarray,
-    xy_src: np.ndarray,
-    order: np.ndarray,
-) -> CapFaces:
+def _one_loop(boundary: _Boundary, order: np.ndarray) -> CapFaces:
     """The cap of one simple loop of every outline edge, edges `order` in walking order, each starting at the
     vertex the one before ends at: what `_caps` makes of it (one face, every edge of it an outline edge), with
     each array gathered once."""
     n = len(order)
+    src, src_node, eid, xy_src = boundary.vertex, boundary.node, boundary.edge, boundary.xy
     steps = np.arange(n)
     area = signed_area(xy_src.take(order, axis=0))
     # `_Loop.oriented(positive=True)`, then `_Loop.reversed` for a loop that runs clockwise, as index maps.
@@ -226,8 +233,8 @@ def _one_loop(
         vertices=src.take(corner_at).astype(np.int64),
         edges=eid.take(order.take(edges)).astype(np.int64),
         offsets=np.array([0, n], dtype=np.int64),
-        source_corner=src_corner.take(corner_at).astype(np.int64),
-        source_crossing=src_crossing.take(corner_at).astype(bool),
+        source_corner=boundary.corner.take(corner_at).astype(np.int64),
+        source_crossing=boundary.crossing.take(corner_at).astype(bool),
         new_edges=np.zeros((0, 2), np.int64),
         loops=1,
         boundary_edges=sorted_unique(eid),
@@ -236,25 +243,21 @@ def _one_loop(
 
 def _caps(
     traced: list[list[int]],
-    src: np.ndarray,
-    src_node: np.ndarray,
-    eid: np.ndarray,
-    src_corner: np.ndarray,
-    src_crossing: np.ndarray,
-    xy_src: np.ndarray,
+    boundary: _Boundary,
     outside: np.ndarray,
     edges: OnPlaneEdges,
     existing: set[tuple[int, int]],
     open_chains: int,
 ) -> CapFaces:
-    """The cap faces of the traced loops of the half's outline edges (`src` ... `xy_src` per edge)."""
+    """The cap faces of the traced loops of the half's outline edges (`boundary`)."""
+    b = boundary
     loops: list[_Loop] = []
     for walk in traced:
         order = np.asarray(walk)
-        for part in split_at_repeats(src_node[order].tolist()):
+        for part in split_at_repeats(b.node[order].tolist()):
             sel = order[part]
             # After a split the edges of a part still chain: each part is a closed sub-walk.
-            loops.append(_Loop(src_node[sel], src[sel], eid[sel], src_corner[sel], src_crossing[sel], xy_src[sel]))
+            loops.append(_Loop(b.node[sel], b.vertex[sel], b.edge[sel], b.corner[sel], b.crossing[sel], b.xy[sel]))
     if not loops:
         return _empty_caps(open_chains)
 
