@@ -5,6 +5,7 @@ import numpy as np
 from blade_slice.core.mesh.ragged import (
     corner_faces,
     corners_of_faces,
+    fan_corners,
     leading_triangles,
     next_corner_of,
     next_corners,
@@ -53,3 +54,12 @@ def test_leading_triangles_counts_the_run_of_triangles_from_the_first_face():
         for after in ([], [4], [4, 3], [5, 3, 3]):
             sizes = [3] * lead + after
             assert leading_triangles(offsets_from_sizes(sizes)) == lead, sizes
+
+
+def test_fan_corners_are_each_faces_triangles_from_its_first_corner():
+    # The triangle (0 1 2), the quad's (3 4 5) (3 5 6), the pentagon's (7 8 9) (7 9 10) (7 10 11).
+    fans = np.stack(fan_corners(OFFSETS), axis=1)
+    np.testing.assert_array_equal(fans, [[0, 1, 2], [3, 4, 5], [3, 5, 6], [7, 8, 9], [7, 9, 10], [7, 10, 11]])
+    # A run of faces starting later (a slice of the offsets) gives the same corners of those faces.
+    np.testing.assert_array_equal(np.stack(fan_corners(OFFSETS[1:]), axis=1), fans[1:])
+    assert all(len(corners) == 0 for corners in fan_corners(np.array([5])))  # no faces

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..mesh.mass import cone_terms, fan_vertices
 from ..mesh.mesh_data import MeshData
-from ..mesh.ragged import offsets_from_sizes
+from ..mesh.ragged import fan_corners, offsets_from_sizes
 
 
 @dataclass(frozen=True)
@@ -63,12 +63,7 @@ def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> 
     rows = (np.concatenate(points).astype(np.float64) - reference).T.copy()
     face_sizes = np.concatenate(sizes)
     offsets = offsets_from_sizes(face_sizes)
-    # Every corner but a face's first and last is the middle corner of one triangle of its fan.
-    bounds = np.zeros(int(offsets[-1]) + 1, dtype=bool)
-    bounds[offsets] = True
-    second = (~(bounds[:-1] | bounds[1:])).nonzero()[0]
-    fan_first = offsets[:-1].repeat(face_sizes - 2)
-    a, b, c = (rows.take(corners, axis=1) for corners in (fan_first, second, second + 1))
+    a, b, c = (rows.take(corners, axis=1) for corners in fan_corners(offsets))
     values = _per_face(cone_terms(a, b, c), face_sizes)
     return np.split(values, np.cumsum([len(part) for part in sizes[:-1]]), axis=1)
 

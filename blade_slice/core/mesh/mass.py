@@ -18,7 +18,7 @@ from typing import TypeVar
 import numpy as np
 
 from .mesh_data import MeshData, check_positions
-from .ragged import leading_triangles, offsets_from_sizes, pair_keys
+from .ragged import fan_corners, leading_triangles, pair_keys
 from .transforms import unit_exponent
 from .welding import position_classes
 
@@ -43,20 +43,9 @@ class MassProperties:
     area: float
 
 
-def fan_corners(mesh: MeshData, faces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The three corners of each triangle in the fans of `faces` (all faces by default), in face order."""
-    offsets = mesh.face_offsets
-    starts = offsets[:-1] if faces is None else offsets[faces]
-    sizes = mesh.face_sizes if faces is None else offsets[faces + 1] - starts  # not every face's size for a few
-    fans = sizes.astype(np.int64) - 2
-    first = np.repeat(starts.astype(np.int64), fans)
-    step = np.arange(len(first)) - np.repeat(offsets_from_sizes(fans)[:-1], fans)
-    return first, first + step + 1, first + step + 2
-
-
 def _fan_triangles(mesh: MeshData) -> np.ndarray:
     """Corner indices (T, 3) of each face's fan from its first corner, in face order."""
-    return np.stack(fan_corners(mesh), axis=1)
+    return np.stack(fan_corners(mesh.face_offsets), axis=1)
 
 
 def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -64,8 +53,7 @@ def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     corners, in face order.
 
     The leading run of triangles (a triangle mesh, or a half of one: its whole faces come first) is read as
-    three strided views; the faces after it are fanned at once: every corner but a face's first and last is
-    the middle corner of one of its fan's triangles.
+    three strided views; the faces after it are fanned at once (`ragged.fan_corners`).
     """
     return _fan_vertices(mesh.corner_verts, mesh.face_offsets)
 
@@ -75,15 +63,7 @@ def _fan_vertices(cv: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.n
     lead = faces if int(offsets[-1]) == 3 * faces else leading_triangles(offsets)
     corners = [cv[k : 3 * lead : 3] for k in range(3)]
     if lead < faces:
-        rest = offsets[lead:]
-        begin = int(rest[0])
-        # Each face's first corner, and the corners' end: a corner between two of them is a fan's middle one.
-        bounds = np.zeros(int(rest[-1]) - begin + 1, dtype=bool)
-        bounds[rest - begin] = True
-        second = np.flatnonzero(~(bounds[:-1] | bounds[1:]))
-        second += begin
-        first = np.repeat(rest[:-1], rest[1:] - rest[:-1] - 2)
-        tail = [cv.take(t, mode="clip") for t in (first, second, second + 1)]
+        tail = [cv.take(t, mode="clip") for t in fan_corners(offsets[lead:])]
         corners = [np.concatenate([c, t]) for c, t in zip(corners, tail)] if lead else tail
     a, b, c = (corner.astype(np.intp) for corner in corners)
     return a, b, c

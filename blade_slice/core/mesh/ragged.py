@@ -33,6 +33,21 @@ def corners_of_faces(face_offsets: np.ndarray, faces: np.ndarray) -> tuple[np.nd
     return corners, np.arange(len(faces)).repeat(sizes), offsets
 
 
+def fan_corners(face_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three corners of each triangle of each face's fan from its first corner, in face order, for a run of
+    faces whose corners are `face_offsets[0]` to `face_offsets[-1]` (a mesh's offsets, or a slice of them).
+
+    Every corner but a face's first and last is the middle corner of one triangle of its fan.
+    """
+    begin = int(face_offsets[0])
+    bounds = np.zeros(int(face_offsets[-1]) - begin + 1, dtype=bool)
+    bounds[face_offsets - begin] = True
+    second = np.flatnonzero(~(bounds[:-1] | bounds[1:]))
+    second += begin
+    first = np.repeat(face_offsets[:-1], face_offsets[1:] - face_offsets[:-1] - 2)
+    return first, second, second + 1
+
+
 def leading_triangles(face_offsets: np.ndarray) -> int:
     """How many faces from the first are triangles: face k's offset is 3k up to there, and beyond it more (no
     face has fewer than 3 corners), so a bisection finds it without reading every offset."""
