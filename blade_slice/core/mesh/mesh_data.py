@@ -280,12 +280,10 @@ class MeshData:
     def _check_topology_at_once(self) -> None:
         """Raise ValueError if a face repeats a vertex, a corner's edge does not join its vertex to the next
         corner's, or two edges join the same vertices or one a vertex to itself; the message names a problem,
-        not the first one. Once each corner's edge is its pair and no edge a self-loop, no corner repeats the
-        next one's vertex: only faces of 4 corners or more compare corners further apart."""
-        ordered = _ordered_ends(self.edges, self.num_vertices)
-        if self.num_corners and not self._corner_edges_match(ordered[0]):
-            raise ValueError("edges do not match the faces")
-        _check_distinct_edges(self.edges, self.num_vertices, ordered)
+        not always the first one. Once `check_edges_match_faces` passes (each corner's edge is its pair, no edge
+        a self-loop), no corner repeats the next one's vertex: only faces of 4 corners or more compare corners
+        further apart."""
+        self.check_edges_match_faces()
         if 3 * self.num_faces != self.num_corners and self._repeats_apart():  # some face has more than 3 corners
             raise ValueError("a face uses a vertex twice")
 
