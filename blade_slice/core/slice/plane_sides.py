@@ -40,11 +40,8 @@ class PlaneSides:
         corner_side = lookup(self.side, mesh.corner_verts)
         if face_size:
             # All faces the same size (a triangulated or all-quad mesh): columns beat reduceat.
-            grid = corner_side.reshape(-1, face_size)
-            hi, lo = grid[:, 0].copy(), grid[:, 0].copy()
-            for k in range(1, face_size):
-                np.maximum(hi, grid[:, k], out=hi)
-                np.minimum(lo, grid[:, k], out=lo)
+            hi, lo = np.empty(mesh.num_faces, np.int8), np.empty(mesh.num_faces, np.int8)
+            _rows_range(corner_side.reshape(-1, face_size), hi, lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
         lead = leading_triangles(mesh.face_offsets)
@@ -53,10 +50,7 @@ class PlaneSides:
             # reduceat: no gather.
             hi, lo = np.empty(mesh.num_faces, np.int8), np.empty(mesh.num_faces, np.int8)
             if lead:
-                grid = corner_side[: 3 * lead].reshape(-1, 3)
-                for out, pick in ((hi[:lead], np.maximum), (lo[:lead], np.minimum)):
-                    pick(grid[:, 0], grid[:, 1], out=out)
-                    pick(out, grid[:, 2], out=out)
+                _rows_range(corner_side[: 3 * lead].reshape(-1, 3), hi[:lead], lo[:lead])
             if lead < mesh.num_faces:
                 hi[lead:] = np.maximum.reduceat(corner_side, starts[lead:])
                 lo[lead:] = np.minimum.reduceat(corner_side, starts[lead:])
@@ -106,6 +100,15 @@ def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
     for start in range(0, len(positions), _ONE_THREAD_ROWS):
         np.matmul(positions[start : start + _ONE_THREAD_ROWS], normal, out=out[start : start + _ONE_THREAD_ROWS])
     return out
+
+
+def _rows_range(grid: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
+    """Each row's highest and lowest value of an (n, k >= 2) `grid`, into `hi` and `lo`: column by column."""
+    np.maximum(grid[:, 0], grid[:, 1], out=hi)
+    np.minimum(grid[:, 0], grid[:, 1], out=lo)
+    for k in range(2, grid.shape[1]):
+        np.maximum(hi, grid[:, k], out=hi)
+        np.minimum(lo, grid[:, k], out=lo)
 
 
 # Faces from which three columns and the larger faces apart cost less than reducing every face's corners (where
