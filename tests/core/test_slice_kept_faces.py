@@ -4,6 +4,9 @@ planes shatter's pieces get the volume and centre of mass `mass.volume_and_cente
 
 from __future__ import annotations
 
+import math
+from functools import partial
+
 import numpy as np
 import pytest
 
@@ -75,12 +78,14 @@ def test_moments_carried_through_a_cut_give_each_halfs_volume_and_centre(name):
     mesh = reference_model(name)
     volume, center = volume_and_center(mesh)
     moments = FaceMoments.of(mesh, center)
-    assert moments.volume_and_center(*column_ranges(mesh.positions))[0] == pytest.approx(volume, rel=1e-12)
+    assert moments.volume_and_center(partial(column_ranges, mesh.positions), math.inf)[0] == pytest.approx(
+        volume, rel=1e-12
+    )
     cut = slice_mesh(mesh, center, (0.3, -0.5, 0.8), planar=True)
     halves = [(cut.upper, cut.upper_kept_faces), (cut.lower, cut.lower_kept_faces)]
     for (half, _), carried in zip(halves, moments.of_halves(halves)):
         assert carried.values.shape == (4, half.num_faces)
-        got_volume, got_center = carried.volume_and_center(*column_ranges(half.positions))
+        got_volume, got_center = carried.volume_and_center(partial(column_ranges, half.positions), math.inf)
         want_volume, want_center = volume_and_center(half)
         assert got_volume == pytest.approx(want_volume, rel=1e-12)
         np.testing.assert_allclose(got_center, want_center, rtol=0, atol=1e-12 * float(np.ptp(mesh.positions)))

@@ -8,6 +8,7 @@ pass over the whole half, as `mass.volume_and_center` makes.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,15 +39,20 @@ class FaceMoments:
         new = _faces_values([(half, part.shape[1]) for (half, _), part in zip(halves, kept)], self.reference)
         return [FaceMoments(self.reference, np.concatenate([part, values], axis=1)) for part, values in zip(kept, new)]
 
-    def volume_and_center(self, lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray]:
-        """`mass.volume_and_center` of these moments' mesh, from the sums; `lo`, `hi` are its box's corners."""
+    def volume_and_center(
+        self, box: Callable[[], tuple[np.ndarray, np.ndarray]], reach: float
+    ) -> tuple[float, np.ndarray]:
+        """`mass.volume_and_center` of these moments' mesh, from the sums. `box()` gives the corners of its box,
+        which tell a mesh without volume: it is asked only when the volume is too small to tell by `reach`, a
+        length no shorter than the box's longest side (`math.inf`: always)."""
         if not self.values.shape[1]:
             return 0.0, np.zeros(3)
         totals = self.values.sum(axis=1)
         volume = float(totals[0]) / 6.0
-        lo, hi = lo.astype(np.float64), hi.astype(np.float64)
-        if abs(volume) <= 1e-12 * float((hi - lo).max()) ** 3:
-            return volume, 0.5 * lo + 0.5 * hi  # no volume: the centre of its box
+        if abs(volume) <= 1e-12 * reach**3:
+            lo, hi = (corner.astype(np.float64) for corner in box())
+            if abs(volume) <= 1e-12 * float((hi - lo).max()) ** 3:
+                return volume, 0.5 * lo + 0.5 * hi  # no volume: the centre of its box
         return volume, totals[1:] / (24.0 * volume) + self.reference
 
 

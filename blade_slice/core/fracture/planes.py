@@ -135,26 +135,27 @@ def _steps(
     moments = FaceMoments.of(start, center)
     # Every face of a chain of cuts of a triangle mesh is a piece of a triangle or a cap: flat.
     slice_options = dict(slice_options, planar=bool(start.num_faces) and int(start.face_sizes.max()) == 3)
+    box = _Box(start.positions)
+    reach = box.reach()
     # Max-heap on size; the counter keeps equal sizes in a fixed order.
     none = np.zeros(0, np.int64)
-    size = diagonal(start)
-    heap = [(-_size_key(start, volume, size), 0, Piece(start, none, none, volume, center, moments), size)]
+    heap = [(-_size_key(start, volume, box, reach), 0, Piece(start, none, none, volume, center, moments), box)]
     done: list[Piece] = []
     counter = 1
     while heap and len(heap) + len(done) < pieces:
-        _, _, piece, size = heapq.heappop(heap)
-        if size < min_size:
+        _, _, piece, box = heapq.heappop(heap)
+        if min_size > 0 and box.diagonal() < min_size:
             done.append(piece)
             continue
         began = time.perf_counter()
-        halves = _cut(piece, rng, jitter, view, slice_options, result)
+        halves = _cut(piece, rng, jitter, view, slice_options, result, reach)
         if halves is None:
             done.append(piece)
             continue
         result.cut_seconds.append(time.perf_counter() - began)
         result.cut_sizes.append(piece.mesh.num_faces)
-        for half, size in halves:
-            heapq.heappush(heap, (-_size_key(half.mesh, half.volume, size), counter, half, size))
+        for half, box in halves:
+            heapq.heappush(heap, (-_size_key(half.mesh, half.volume, box, reach), counter, half, box))
             counter += 1
         yield len(result.cut_seconds), pieces - 1
     result.pieces = [_finished(p) for p in done + [entry[2] for entry in sorted(heap, key=lambda e: e[1])]]
@@ -181,8 +182,10 @@ def _cut(
     view: np.ndarray | None,
     slice_options: dict[str, Any],
     result: ShatterResult,
-) -> list[tuple[Piece, float]] | None:
-    """The two halves of a cut of `piece`, each with its box's diagonal; None when no plane splits it."""
+    reach: float,
+) -> list[tuple[Piece, _Box]] | None:
+    """The two halves of a cut of `piece`, each with its box; None when no plane splits it. `reach` is
+    `_Box.reach` of the first mesh."""
     mesh = piece.mesh
     if mesh.num_faces == 0:
         return None  # pieces are made of faces: points and loose edges are not cut
@@ -210,9 +213,9 @@ def _cut(
             half.attributes[CAP_EDGE_FLAG].data[cap_edges] = True
             if PLANE_TAG in half.attributes:  # a fracture that finds touching pieces (`contacts`)
                 half.attributes[PLANE_TAG].data[cap_faces] = len(result.planes) - 1
-            lo, hi = column_ranges(half.positions)  # a half of a cut that did not miss has vertices
-            volume, center = moments.volume_and_center(lo, hi)
-            halves.append((Piece(half, cap_faces, cap_edges, volume, center, moments), _diagonal(lo, hi)))
+            box = _Box(half.positions)  # a half of a cut that did not miss has vertices
+            volume, center = moments.volume_and_center(box.corners, reach)
+            halves.append((Piece(half, cap_faces, cap_edges, volume, center, moments), box))
         return halves
     return None
 
@@ -262,8 +265,36 @@ def _length(v: np.ndarray) -> float:
     return float(np.sqrt(v.dot(v)))
 
 
-def _size_key(mesh: MeshData, volume: float, diagonal: float) -> float:
-    """Volume, or for pieces without one (flat sheets, up to rounding), the surface area; `diagonal` is its box's."""
-    if abs(volume) > 1e-12 * diagonal**3:
+def _size_key(mesh: MeshData, volume: float, box: _Box, reach: float) -> float:
+    """Volume, or for pieces without one (flat sheets, up to rounding), the surface area; `box` is its box,
+    measured only when `reach` (`_Box.reach` of the first mesh) cannot tell a volume."""
+    if abs(volume) > 1e-12 * reach**3 or abs(volume) > 1e-12 * box.diagonal() ** 3:
         return abs(volume)
     return surface_area(mesh)
+
+
+class _Box:
+    """A piece's bounding box, measured when first asked: most pieces' volume and size need none."""
+
+    def __init__(self, positions: np.ndarray):
+        self._positions = positions
+        self._corners: tuple[np.ndarray, np.ndarray] | None = None
+
+    def corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), for a piece with vertices."""
+        if self._corners is None:
+            self._corners = column_ranges(self._positions)
+        return self._corners
+
+    def diagonal(self) -> float:
+        return _diagonal(*self.corners()) if len(self._positions) else 0.0
+
+    def reach(self) -> float:
+        """For the first mesh: a length longer than any piece's box's diagonal. A piece's vertices are the first
+        mesh's and points on its edges, so its box lies inside the first one's but for the rounding of those
+        points, far below this margin."""
+        if not len(self._positions):
+            return 0.0
+        lo, hi = self.corners()
+        magnitude = max(-float(lo.min()), float(hi.max()))
+        return 2.0 * (self.diagonal() + 1e-9 * magnitude)
