@@ -15,7 +15,7 @@ from blade_slice.core.fracture import points
 from blade_slice.core.fracture import voronoi as voronoi_module
 from blade_slice.core.fracture.voronoi import voronoi_steps
 from blade_slice.core.mesh.mesh_data import MeshData
-from blade_slice.core.mesh.ragged import corners_of_faces
+from blade_slice.core.mesh.ragged import corners_of_faces, leading_triangles
 from blade_slice.core.slice import cap as cap_module
 from blade_slice.core.slice import plane_sides
 from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
@@ -215,7 +215,7 @@ def test_a_cap_of_one_loop_and_the_other_halfs_loop_run_backwards_are_the_genera
         for point, normal in _planes(model, 8, seed=4):
             sides = PlaneSides.of(model.positions, point, np.asarray(normal, dtype=np.float64), 1e-6)
             fmax, fmin = sides.face_range(model, 0)
-            layout = lay_out(model, sides, 0, fmax, fmin)
+            layout = lay_out(model, sides, 0, fmax, fmin, model.face_sizes, leading_triangles(model.face_offsets))
             upper = build_caps(layout.on_plane[1], layout.cap_xy)
             lower = build_caps(layout.on_plane[-1], layout.cap_xy, seen_from_behind=True, other=upper)
             one_loop += upper.walk is not None

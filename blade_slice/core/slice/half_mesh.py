@@ -53,10 +53,10 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
     else:
         sizes = layout.face_sizes
-        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index))
+        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead))
         offsets = np.empty(whole_count + 1 + len(new_sizes), dtype=np.int32)
         # The faces in the leading run of triangles are rows of three; only those after it are gathered.
-        split = int(faces.index.searchsorted(leading_triangles(mesh.face_offsets)))
+        split = int(faces.index.searchsorted(layout.lead))
         np.multiply(np.arange(split + 1, dtype=np.int32), 3, out=offsets[: split + 1])
         sizes.take(faces.index[split:]).cumsum(out=offsets[split + 1 : whole_count + 1])
         offsets[split + 1 : whole_count + 1] += 3 * split
@@ -99,13 +99,17 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     return out, sources
 
 
-def whole_corners(face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray) -> np.ndarray:
+def whole_corners(
+    face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray, lead: int | None = None
+) -> np.ndarray:
     """The corners (intp, in order) of the faces `index`, the set entries of the mask `whole`.
 
-    Those in the mesh's leading run of triangles (most faces of a piece of a triangle mesh) are rows of
-    three; only the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
+    Those in the mesh's leading run of `lead` triangles (most faces of a piece of a triangle mesh; found when
+    not given) are rows of three; only the faces after the run go by the mask repeated per corner, which
+    costs 5 ns a face.
     """
-    lead = leading_triangles(face_offsets)
+    if lead is None:
+        lead = leading_triangles(face_offsets)
     split = int(index.searchsorted(lead))
     head = np.empty((split, 3), dtype=np.intp)  # columns written apart: a broadcast (n, 3) sum is 6x slower
     np.multiply(index[:split], 3, out=head[:, 0])

@@ -91,6 +91,7 @@ class CutLayout:
     sides: PlaneSides
     face_size: int  # corners of every face when all have the same count, else 0
     face_sizes: np.ndarray  # corners per face
+    lead: int  # faces from the first that are triangles (`ragged.leading_triangles`)
     crossings: Crossings
     ctx: CutContext
     vertex_ids: ExtendedVertices
@@ -133,11 +134,12 @@ def lay_out(
     face_size: int,
     fmax: np.ndarray,
     fmin: np.ndarray,
+    face_sizes: np.ndarray,
+    lead: int,
     both: bool = True,
-    face_sizes: np.ndarray | None = None,
 ) -> CutLayout:
-    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`; without `both`, for
-    the upper half alone. `face_sizes`: the mesh's, when known."""
+    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`, of `face_sizes`
+    corners, the first `lead` of them triangles; without `both`, for the upper half alone."""
     crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
@@ -191,7 +193,8 @@ def lay_out(
         mesh,
         sides,
         face_size,
-        mesh.face_sizes if face_sizes is None else face_sizes,
+        face_sizes,
+        lead,
         crossings,
         ctx,
         vertex_ids,

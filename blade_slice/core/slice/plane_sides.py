@@ -32,9 +32,9 @@ class PlaneSides:
         side = (distance > 0).view(np.int8) - (distance < 0).view(np.int8)
         return cls(point, normal, distance, side, snap_distance)
 
-    def face_range(self, mesh: MeshData, face_size: int) -> tuple[np.ndarray, np.ndarray]:
+    def face_range(self, mesh: MeshData, face_size: int, lead: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Highest and lowest vertex side of every face; `face_size` is the faces' corner count when all
-        have the same, else 0."""
+        have the same, else 0; `lead` the faces from the first that are triangles, when known."""
         if not mesh.num_faces:
             return np.zeros(0, np.int8), np.zeros(0, np.int8)
         corner_side = lookup(self.side, mesh.corner_verts)
@@ -44,7 +44,7 @@ class PlaneSides:
             _rows_range(corner_side.reshape(-1, face_size), hi, lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
-        lead = leading_triangles(mesh.face_offsets)
+        lead = leading_triangles(mesh.face_offsets) if lead is None else lead
         if mesh.num_faces < _COLUMNS_FROM or 5 * (mesh.num_faces - lead) <= mesh.num_faces:
             # A leading run of triangles (a piece of a triangle mesh) as rows of three, the faces after it by
             # reduceat: no gather.

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..mesh.mesh_data import MeshData, check_material_index, check_tolerance
+from ..mesh.ragged import leading_triangles
 from ..mesh.transforms import at_unit_scale, determinant, inverse3
 from .attribute_carriers import CutValues, carry_attributes
 from .cap import CapFaces, build_caps
@@ -180,8 +181,9 @@ def _slice_at_unit_scale(
 
 def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, planar: bool) -> SliceResult:
     sizes = mesh.face_sizes
-    face_size = int(sizes[0]) if mesh.num_faces and sizes.min() == sizes.max() else 0
-    fmax, fmin = sides.face_range(mesh, face_size)
+    lead = leading_triangles(mesh.face_offsets)
+    face_size = _face_size(sizes, lead)
+    fmax, fmin = sides.face_range(mesh, face_size, lead)
     crossed = (fmax > 0) & (fmin < 0)
     any_crossed = bool(crossed.any())
     if not any_crossed:
@@ -193,8 +195,9 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         fan = faces_to_fan(mesh, sides.side, crossed.nonzero()[0], sides.snap_distance)
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
-            face_size, fanned = 0, True
-    layout = lay_out(mesh, sides, face_size, fmax, fmin, both, None if fanned else sizes)
+            face_size, fanned, sizes = 0, True, mesh.face_sizes
+            lead = leading_triangles(mesh.face_offsets)
+    layout = lay_out(mesh, sides, face_size, fmax, fmin, sizes, lead, both)
     shared = CutValues(layout, options)
     upper = _half(1, layout, options, shared)
     lower = (
@@ -218,6 +221,15 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         upper_kept_faces=None if fanned else upper.kept_faces,
         lower_kept_faces=None if fanned else lower.kept_faces,
     )
+
+
+def _face_size(sizes: np.ndarray, lead: int) -> int:
+    """The faces' corner count when all have the same, else 0; `lead` faces from the first are triangles."""
+    if lead == len(sizes):
+        return 3 if lead else 0
+    if lead:  # a triangle and a larger face
+        return 0
+    return int(sizes[0]) if sizes.min() == sizes.max() else 0
 
 
 def _fanned(
