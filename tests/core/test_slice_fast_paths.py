@@ -5,6 +5,7 @@ bisectors at once."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -17,6 +18,7 @@ from blade_slice.core.fracture.voronoi import voronoi_steps
 from blade_slice.core.mesh.mesh_data import MeshData
 from blade_slice.core.mesh.ragged import corners_of_faces, leading_triangles
 from blade_slice.core.slice import cap as cap_module
+from blade_slice.core.slice import face_split as face_split_module
 from blade_slice.core.slice import plane_sides
 from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
 from blade_slice.core.slice.face_split import simple_faces, simple_off_plane
@@ -24,6 +26,7 @@ from blade_slice.core.slice.half_mesh import whole_corners
 from blade_slice.core.slice.layout import lay_out
 from blade_slice.core.slice.plane_sides import PlaneSides
 from blade_slice.core.slice.slicer import slice_mesh
+from tests.support.meshes import add_test_attributes
 from tests.support.reference_models import REFERENCE_MODELS, reference_model
 from tests.support.steps import run
 
@@ -247,3 +250,42 @@ def test_the_corners_of_a_halfs_whole_faces_are_those_of_the_mask_repeated_per_c
             corners = whole_corners(model.face_offsets, sizes, whole, whole.nonzero()[0])
             assert corners.dtype == np.intp
             np.testing.assert_array_equal(corners, whole.repeat(sizes).nonzero()[0])
+
+
+def _same_cut(a, b) -> None:
+    for half in ("upper", "lower"):
+        _same_mesh(getattr(a, half), getattr(b, half))
+        for what in ("cap_faces", "cap_edges", "kept_faces"):
+            np.testing.assert_array_equal(getattr(a, f"{half}_{what}"), getattr(b, f"{half}_{what}"))
+    assert (a.crossings, a.cap_loops, a.open_chains) == (b.crossings, b.cap_loops, b.open_chains)
+
+
+# Shortcuts of the usual cut that return None where they do not apply: without them, the general path.
+_SHORTCUTS = [(face_split_module, "_paired_chords")]
+
+
+@pytest.mark.parametrize("module, shortcut", _SHORTCUTS)
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_the_usual_cuts_shortcuts_give_the_general_paths_halves(name, module, shortcut, monkeypatch):
+    """On the model, its copy split at every face and a capped piece (with UVs and every domain's attributes),
+    whole and upper half alone, and through vertices: the same halves with the shortcut as without it."""
+    mesh = reference_model(name)
+    through_vertex = (mesh.positions[len(mesh.positions) // 3].astype(np.float64), (0.0, 0.0, 1.0))
+    taken = 0
+    original = getattr(module, shortcut)
+
+    def counted(*args, **kwargs):
+        nonlocal taken
+        found = original(*args, **kwargs)
+        taken += found is not None
+        return found
+
+    for model in (add_test_attributes(copy.deepcopy(mesh)), unwelded(mesh, "FACE"), _capped_piece(name)):
+        for point, normal in [*_planes(model, 6, seed=5), through_vertex]:
+            for keep in ("BOTH", "UPPER"):
+                monkeypatch.setattr(module, shortcut, counted)
+                fast = slice_mesh(model, point, normal, keep=keep, cap_uv="WORLD")
+                monkeypatch.setattr(module, shortcut, lambda *args, **kwargs: None)
+                general = slice_mesh(model, point, normal, keep=keep, cap_uv="WORLD")
+                _same_cut(fast, general)
+    assert taken >= 10

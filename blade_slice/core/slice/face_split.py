@@ -22,7 +22,7 @@ import numpy as np
 
 from ..mesh.ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 from .extended_ids import ExtendedEdges, ExtendedVertices
-from .gather import unique_inverse
+from .gather import columns, unique_inverse
 from .loops import split_at_repeats, trace_loops, winding_numbers
 from .plane_basis import plane_basis
 
@@ -367,14 +367,50 @@ def piece_edge_ids(
 
     chord = edge_ids < 0
     span = len(ctx.positions) + ids.K + 1
-    unique_keys, inverse = unique_inverse(pair_keys(vi[chord], vj[chord], span))
-    chord_verts = pairs_of_keys(unique_keys, span)
-    edge_ids[chord] = ids.chord(inverse)
+    paired = None if vertices_on_plane else _paired_chords(pieces, chord.nonzero()[0], vi, vj, span)
+    if paired is not None:
+        at, chord_index, chord_verts = paired
+        edge_ids[at] = ids.chord(chord_index)
+    else:
+        unique_keys, inverse = unique_inverse(pair_keys(vi[chord], vj[chord], span))
+        chord_verts = pairs_of_keys(unique_keys, span)
+        edge_ids[chord] = ids.chord(inverse)
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.
     if vertices_on_plane:  # else every chord joins two crossings
         edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
     return edge_ids, chord_verts, vert
+
+
+def _paired_chords(
+    pieces: Pieces, at: np.ndarray, vi: np.ndarray, vj: np.ndarray, span: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Where each crossed face was split the simple way with no vertex on the plane, the chords' numbers as the
+    general path's unique keys give them, found from the upper pieces alone: each upper piece has one chord
+    element (`at`, the chord elements in order), and the lower piece of the same face, in the same place of
+    the lower run, has it back the other way. The chord elements, their chord numbers and the chords' vertex
+    pairs; None where the pieces are not so (then the general path)."""
+    n = pieces.upper_count
+    if n is None or not n or len(at) != pieces.count or pieces.count not in (n, 2 * n):
+        return None
+    up = at[:n]
+    a, b = vi.take(up), vj.take(up)
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    keys = low * span + high
+    order = keys.argsort()
+    ordered = keys.take(order)
+    if not (ordered[1:] > ordered[:-1]).all():  # two pieces share a chord
+        return None
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    if pieces.count == 2 * n:
+        down = at[n:]
+        if not (
+            (pieces.face[:n] == pieces.face[n:]).all() and (vi.take(down) == b).all() and (vj.take(down) == a).all()
+        ):
+            return None
+        rank = np.concatenate([rank, rank])
+    return at, rank, columns(low.take(order), high.take(order))
 
 
 def _reuse_existing(
