@@ -16,6 +16,9 @@ from ..mesh.mass import column_ranges
 _SHORTEST_NORMAL = 1e-12
 # How many vertices the mesh's centre is taken from.
 _CENTRE_SAMPLES = 1024
+# Coordinates below this cannot overflow in the projection onto the plane (its products of a few terms), so it
+# needs neither numpy's error state (3.5 us to set and restore) nor a finiteness check.
+_NO_OVERFLOW = 1e150
 
 
 def real_array(value: object, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
@@ -60,6 +63,8 @@ def nearest_plane_point(positions: np.ndarray, point: np.ndarray, normal: np.nda
     sample = positions[:: max(1, len(positions) // _CENTRE_SAMPLES)]
     low, high = column_ranges(sample)
     centre = 0.5 * low.astype(np.float64) + 0.5 * high  # halves first: no overflow
+    if all(abs(value) < _NO_OVERFLOW for value in centre.tolist() + point.tolist()):  # (NaN fails too)
+        return centre - (centre @ normal - point @ normal) * normal
     with np.errstate(over="ignore", invalid="ignore"):
         projected = centre - (centre @ normal - point @ normal) * normal
     return projected if np.isfinite(projected).all() else point

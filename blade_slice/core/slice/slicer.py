@@ -12,6 +12,7 @@ attributes (`attribute_carriers`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -126,8 +127,8 @@ def slice_mesh(
         raise ValueError(f"cap_uv must be one of {CAP_UV_MODES}, got {cap_uv!r}")
     uv_size = positive_number(cap_uv_size, "cap_uv_size")
     what = "an invertible 4x4 matrix"
-    matrix = np.eye(4) if uv_matrix is None else real_array(uv_matrix, "uv_matrix", (4, 4), what)
-    if abs(determinant(matrix[:3, :3])) < 1e-30:
+    matrix = _IDENTITY if uv_matrix is None else real_array(uv_matrix, "uv_matrix", (4, 4), what)
+    if matrix is not _IDENTITY and abs(determinant(matrix[:3, :3])) < 1e-30:
         raise ValueError(f"uv_matrix must be {what}")
     if keep not in KEEP_MODES:
         raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
@@ -166,17 +167,49 @@ def _slice_at_unit_scale(
     """`slice_mesh` of checked arguments: a unit plane normal, a point near the mesh, a 4x4 `uv_matrix`."""
     tolerance = check_tolerance(tolerance)
     uv_maps = projected_uv_maps(mesh, cap_uv_maps)
+    key = (cap, cap_material_index, cap_uv, float(cap_uv_size), uv_maps)
+    if uv_matrix is _IDENTITY and _hashable(key):  # a chain of cuts makes the same options every cut
+        options = _unit_cap_options(*key)
+    else:
+        options = _cap_options(*key[:4], uv_matrix, uv_maps)
+    return _cut(mesh, PlaneSides.of(mesh.positions, point, normal, tolerance), options, both, planar)
+
+
+def _cap_options(
+    cap: bool, material_index: int, uv_mode: str, uv_size: float, uv_matrix: np.ndarray, uv_maps: frozenset[str]
+) -> CapOptions:
     # Normals go to world space by the inverse transpose.
-    options = CapOptions(
+    return CapOptions(
         cap,
-        check_material_index(cap_material_index),
-        cap_uv,
-        float(cap_uv_size),
+        check_material_index(material_index),
+        uv_mode,
+        uv_size,
         uv_matrix,
         inverse3(uv_matrix[:3, :3]).T,  # written out: LAPACK wakes its thread pool
         uv_maps,
     )
-    return _cut(mesh, PlaneSides.of(mesh.positions, point, normal, tolerance), options, both, planar)
+
+
+@functools.lru_cache(maxsize=16, typed=True)  # typed: a material index True is refused, 1 is not
+def _unit_cap_options(
+    cap: bool, material_index: int, uv_mode: str, uv_size: float, uv_maps: frozenset[str]
+) -> CapOptions:
+    """`_cap_options` without a `uv_matrix` (read only, shared by every cut that gives none)."""
+    options = _cap_options(cap, material_index, uv_mode, uv_size, _IDENTITY, uv_maps)
+    options.uv_normal_matrix.flags.writeable = False
+    return options
+
+
+def _hashable(key: tuple) -> bool:
+    try:
+        hash(key)
+    except TypeError:  # an unhashable argument, refused by its check, not by the cache
+        return False
+    return True
+
+
+_IDENTITY = np.eye(4)
+_IDENTITY.flags.writeable = False
 
 
 def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, planar: bool) -> SliceResult:
