@@ -237,7 +237,7 @@ def _one_loop(boundary: _Boundary, order: np.ndarray) -> CapFaces:
         source_crossing=boundary.crossing.take(corner_at).astype(bool),
         new_edges=np.zeros((0, 2), np.int64),
         loops=1,
-        boundary_edges=sorted_unique(eid),
+        boundary_edges=np.sort(eid),  # distinct: each starts at its own node
     )
 
 

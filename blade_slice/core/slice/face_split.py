@@ -343,9 +343,10 @@ def _concatenate(parts: list[Pieces]) -> Pieces:
 
 def piece_edge_ids(
     ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges, vertices_on_plane: bool = True
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """The extended edge from each piece element to the next (`extended_ids`), the chords' pairs of extended
-    vertices, and each element's extended vertex; without `vertices_on_plane`, no mesh vertex lies on the plane."""
+    vertices, each element's extended vertex, and whether every piece has one chord, each chord in a piece of
+    every half built (`_paired_chords`); without `vertices_on_plane`, no mesh vertex lies on the plane."""
     c = pieces.corner
     x = pieces.crossing
     nxt = next_corners(pieces.offsets)
@@ -379,7 +380,7 @@ def piece_edge_ids(
     # another face; reuse it rather than make a duplicate edge.
     if vertices_on_plane:  # else every chord joins two crossings
         edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
-    return edge_ids, chord_verts, vert
+    return edge_ids, chord_verts, vert, paired is not None
 
 
 def _paired_chords(

@@ -62,7 +62,13 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         offsets[split + 1 : whole_count + 1] += 3 * split
     offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
-    cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
+    cap_edges = None
+    if caps is not None:  # without new cap edges (the usual cap) every cap edge is an extended edge
+        cap_edges = (
+            cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count)
+            if len(caps.new_edges)
+            else kept.edge_map.take(caps.edges)
+        )
     corner_verts = mapped(
         kept.vertex_map, [corners.take(mesh.corner_verts), layout.piece_verts[kept.piece_elements]], cap_verts
     )
@@ -77,12 +83,13 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         crossing = layout.vertex_ids.crossing(np.arange(K))
         first, second = kept.first_halves, kept.second_halves
         new_edges += [columns(ea[first], crossing[first]), columns(crossing[second], eb[second])]
-    new_edges.append(layout.chord_verts[kept.chords])
+    new_edges.append(layout.chord_verts if layout.paired_chords else layout.chord_verts[kept.chords])
     if caps is not None and len(caps.new_edges):
         new_edges.append(caps.new_edges)
     edge_verts = mapped(kept.vertex_map, new_edges)
     out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
-    new_edge_count = int(np.count_nonzero(kept.chords)) + (len(caps.new_edges) if caps is not None else 0)
+    chords = len(layout.chord_verts) if layout.paired_chords else int(np.count_nonzero(kept.chords))
+    new_edge_count = chords + (len(caps.new_edges) if caps is not None else 0)
     sources = HalfSources(
         h,
         kept.mesh_vertices,
@@ -125,6 +132,8 @@ def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:
     """The half's edges between its caps and its side faces."""
     if caps is None:
         return np.zeros(0, np.int64)
+    if not len(caps.boundary_new_edges):
+        return kept.edge_map.take(caps.boundary_edges).astype(np.int64)
     return np.concatenate([kept.edge_map[caps.boundary_edges], kept.edge_count + caps.boundary_new_edges]).astype(
         np.int64
     )

@@ -56,9 +56,12 @@ class Kept:
         np.equal(crossings.end_sides[:, 0], h, out=first_half_in)
         np.equal(crossings.end_sides[:, 1], h, out=second_half_in)
         piece_elements = pieces.elements_of(h)
-        chord_in[:] = False
         pe = layout.piece_edges[piece_elements]
-        chord_in[ids.chord_index(pe[ids.is_chord(pe)])] = True
+        if layout.paired_chords:
+            chord_in[:] = True
+        else:
+            chord_in[:] = False
+            chord_in[ids.chord_index(pe[ids.is_chord(pe)])] = True
 
         vert_in = np.empty(layout.vertex_ids.V + K, dtype=bool)
         np.equal(side, h, out=vert_in[: layout.vertex_ids.V])

@@ -101,6 +101,7 @@ class CutLayout:
     piece_edges: np.ndarray  # extended edge from each piece element to the next
     piece_verts: np.ndarray  # extended vertex of each piece element
     chord_verts: np.ndarray  # (chords, 2): the extended vertices each chord joins
+    paired_chords: bool  # every chord lies in a piece of each half built (`face_split._paired_chords`)
     on_plane: dict[int, OnPlaneEdges]  # per half: its directed edges on the plane, welded into nodes
     contact: Contact
     cap_axes: tuple[np.ndarray, np.ndarray]  # the frame of the upper cap, seen from below the plane
@@ -171,7 +172,7 @@ def lay_out(
         whole = {h: fmin > 0 if h > 0 else fmax < 0 for h in halves}
         touching = np.zeros(0, np.intp)
     pieces = split_faces(ctx, crossed.nonzero()[0], halves)
-    piece_edges, chord_verts, piece_verts = piece_edge_ids(
+    piece_edges, chord_verts, piece_verts, paired_chords = piece_edge_ids(
         ctx, pieces, mesh.edges, edge_ids, bool(len(on_plane_vertices))
     )
     # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
@@ -204,6 +205,7 @@ def lay_out(
         piece_edges,
         piece_verts,
         chord_verts,
+        paired_chords,
         on_plane,
         contact,
         plane_basis(-sides.normal),
