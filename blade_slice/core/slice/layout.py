@@ -138,10 +138,13 @@ def lay_out(
     face_sizes: np.ndarray,
     lead: int,
     both: bool = True,
+    crossed: np.ndarray | None = None,
 ) -> CutLayout:
     """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`, of `face_sizes`
-    corners, the first `lead` of them triangles; without `both`, for the upper half alone."""
-    crossed = (fmax > 0) & (fmin < 0)
+    corners, the first `lead` of them triangles; without `both`, for the upper half alone. `crossed`: the faces
+    it crosses, when known."""
+    if crossed is None:
+        crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
     ctx = CutContext(
@@ -242,13 +245,15 @@ def _on_plane_edges(
         flat = (side[a] == 0) & (side[b] == 0)
         edges = mesh.corner_edges[corners[flat]]
         parts.insert(0, (a[flat], b[flat], edges, nxt[flat], np.zeros(len(edges), bool)))
-    start, end, edge, end_corner = (np.concatenate([part[k] for part in parts]).astype(np.int64) for k in range(4))
+    # Fresh arrays, so one part's are taken as they are (no copy).
+    joined = [np.concatenate([part[k] for part in parts]) for k in range(5)] if len(parts) > 1 else parts[0]
+    start, end, edge, end_corner = (np.asarray(joined[k], dtype=np.int64) for k in range(4))
     return OnPlaneEdges(
         start=start,
         end=end,
         edge=edge,
         end_corner=end_corner,
-        end_crossing=np.concatenate([part[4] for part in parts]),
+        end_crossing=joined[4],
         start_node=start,  # until welded
         end_node=end,
     )

@@ -230,7 +230,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
             face_size, fanned, sizes = 0, True, mesh.face_sizes
             lead = leading_triangles(mesh.face_offsets)
-    layout = lay_out(mesh, sides, face_size, fmax, fmin, sizes, lead, both)
+    layout = lay_out(mesh, sides, face_size, fmax, fmin, sizes, lead, both, None if fanned else crossed)
     shared = CutValues(layout, options)
     upper = _half(1, layout, options, shared)
     lower = (
