@@ -289,3 +289,29 @@ def test_the_usual_cuts_shortcuts_give_the_general_paths_halves(name, module, sh
                 general = slice_mesh(model, point, normal, keep=keep, cap_uv="WORLD")
                 _same_cut(fast, general)
     assert taken >= 10
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_faces_all_simple_off_the_plane_split_joined_as_the_general_simple_split(name, monkeypatch):
+    """`face_split._split_off_plane` builds both sides' pieces at once: the same halves as `_split_simple`."""
+    mesh = reference_model(name)
+    taken = 0
+    original = face_split_module._split_off_plane
+
+    def counted(*args):
+        nonlocal taken
+        taken += 1
+        return original(*args)
+
+    def general(faces, corner, face_of, s, crossed, sizes, sides):
+        simple = np.ones(len(faces), dtype=bool)
+        return face_split_module._split_simple(faces, corner, face_of, s, crossed, simple, s, s, sides, True)
+
+    for model in (add_test_attributes(copy.deepcopy(mesh)), _capped_piece(name)):
+        for point, normal in _planes(model, 6, seed=6):
+            for keep in ("BOTH", "UPPER"):
+                monkeypatch.setattr(face_split_module, "_split_off_plane", counted)
+                fast = slice_mesh(model, point, normal, keep=keep)
+                monkeypatch.setattr(face_split_module, "_split_off_plane", general)
+                _same_cut(fast, slice_mesh(model, point, normal, keep=keep))
+    assert taken >= 10

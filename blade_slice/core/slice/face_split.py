@@ -108,6 +108,8 @@ def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1,
     off_plane = bool(s.all())
     if off_plane:  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
         simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
+        if len(faces) and simple.all():
+            return _split_off_plane(faces, corner, face_of, s, crossed, sizes, sides)
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides, off_plane)
@@ -210,6 +212,45 @@ def _split_simple(
     joined = _concatenate(pieces)
     joined.upper_count = pieces[0].count if sides[0] > 0 else None
     return joined
+
+
+def _split_off_plane(
+    faces: np.ndarray,
+    corner: np.ndarray,
+    face_of: np.ndarray,
+    s: np.ndarray,
+    crossed: np.ndarray,
+    sizes: np.ndarray,
+    sides: tuple[int, ...],
+) -> Pieces:
+    """`_split_simple` of faces that are all simple with no corner on the plane, built joined: each face has
+    one piece on each side, its corners on that side and both crossings, in ring order (upper pieces first)."""
+    counts = 1 + crossed
+    orig_at = np.zeros(len(counts), dtype=np.int64)
+    counts[:-1].cumsum(out=orig_at[1:])
+    ring_len = int(orig_at[-1] + counts[-1])
+    ring_crossing = np.ones(ring_len, dtype=bool)
+    ring_crossing[orig_at] = False
+    above = s > 0
+    members = []
+    for sign in sides:
+        member = np.ones(ring_len, dtype=bool)
+        member[orig_at] = above if sign > 0 else ~above
+        members.append(member.nonzero()[0])
+    at = np.concatenate(members) if len(members) > 1 else members[0]
+    n = len(faces)
+    up_sizes = np.bincount(face_of[above], minlength=n) + 2
+    piece_sizes = [up_sizes, sizes + 4 - up_sizes][: len(sides)]  # each side's corners and both crossings
+    offsets = np.zeros(n * len(sides) + 1, dtype=np.int64)
+    np.concatenate(piece_sizes).cumsum(out=offsets[1:])
+    return Pieces(
+        corner.repeat(counts).take(at),
+        ring_crossing.take(at),
+        offsets,
+        np.concatenate([faces] * len(sides)).astype(np.int64),
+        np.repeat(np.array(sides, dtype=np.int8), n),
+        n if sides[0] > 0 else None,
+    )
 
 
 def _chords(p: np.ndarray, q: np.ndarray, winding: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
