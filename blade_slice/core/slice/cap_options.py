@@ -14,6 +14,9 @@ from .gather import columns
 from .plane_basis import plane_basis
 
 CAP_UV_MODES = ("BOUNDS", "WORLD")
+# The `uv_matrix` of a cut given none (read only, shared): its caps' corners are projected as they are.
+IDENTITY = np.eye(4)
+IDENTITY.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,7 @@ class CapOptions:
     def uvs(self, positions: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         """Planar projection of cap corners at `positions` in world space on the axes `frame` (`uv_frame`)."""
         m = self.uv_matrix
-        p = positions @ m[:3, :3].T + m[:3, 3]
+        p = positions if m is IDENTITY else positions @ m[:3, :3].T + m[:3, 3]
         e1, e2 = frame
         uv = columns(p @ e1, p @ e2) / self.uv_size
         if self.uv_mode == "BOUNDS":

@@ -25,6 +25,7 @@ from ..mesh.transforms import at_unit_scale, determinant, inverse3
 from .attribute_carriers import CutValues, carry_attributes
 from .cap import CapFaces, build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
+from .cap_options import IDENTITY as _IDENTITY
 from .half_mesh import build_half
 from .layout import CutLayout, lay_out
 from .nonplanar import Fans, faces_to_fan, fanned
@@ -206,10 +207,6 @@ def _hashable(key: tuple) -> bool:
     except TypeError:  # an unhashable argument, refused by its check, not by the cache
         return False
     return True
-
-
-_IDENTITY = np.eye(4)
-_IDENTITY.flags.writeable = False
 
 
 def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, planar: bool) -> SliceResult:
