@@ -39,6 +39,9 @@ class Pieces:
     # When the upper pieces come first and the lower ones after them (no face needed the general split): how
     # many upper pieces there are. A side's pieces are then a run of them, read as views.
     upper_count: int | None = None
+    # Every piece is of a face crossed twice with no corner on the plane (`_split_off_plane`): a run of corners
+    # on one side, the crossing on the last one's edge, the chord to the other crossing, and back.
+    off_plane: bool = False
 
     @property
     def count(self) -> int:
@@ -250,6 +253,7 @@ def _split_off_plane(
         np.concatenate([faces] * len(sides)).astype(np.int64),
         np.repeat(np.array(sides, dtype=np.int8), n),
         n if sides[0] > 0 else None,
+        off_plane=True,
     )
 
 
@@ -391,16 +395,20 @@ def piece_edge_ids(
     c = pieces.corner
     x = pieces.crossing
     nxt = next_corners(pieces.offsets)
-    cj, xj = c[nxt], x[nxt]
+    xj = x[nxt]
     e = ctx.corner_edges[c].astype(np.int64)
     rank = ctx.cut_rank(e)
     orig = ctx.corner_verts[c].astype(np.int64)
     vert = np.where(x, ExtendedVertices(len(ctx.positions)).crossing(rank), orig)  # each element's vertex
     vi, vj = vert, vert[nxt]
-    follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
-    into_crossing = ~x & xj & (cj == c)
-    out_of_crossing = x & ~xj & follows
-    whole = ~x & ~xj & follows & (rank < 0)
+    if pieces.off_plane:  # from a corner to the next, to its edge's crossing, or from a crossing to the corner after
+        into_crossing, out_of_crossing, whole = ~x & xj, x & ~xj, ~x & ~xj
+    else:
+        cj = c[nxt]
+        follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
+        into_crossing = ~x & xj & (cj == c)
+        out_of_crossing = x & ~xj & follows
+        whole = ~x & ~xj & follows & (rank < 0)
     edge_ids = np.full(len(c), -1, dtype=np.int64)
     first_end = edges[e, 0]
     edge_ids[into_crossing] = ids.half_at(rank, first_end == orig)[into_crossing]
