@@ -315,3 +315,23 @@ def test_faces_all_simple_off_the_plane_split_joined_as_the_general_simple_split
                 monkeypatch.setattr(face_split_module, "_split_off_plane", general)
                 _same_cut(fast, slice_mesh(model, point, normal, keep=keep))
     assert taken >= 10
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_plain_edges_on_the_plane_cap_as_when_their_cancelling_is_checked(name):
+    """Edges on the plane known to be distinct chords between distinct nodes (`OnPlaneEdges.plain`) skip the
+    search for edges that cancel or join a node to itself: the same caps as with it."""
+    plain = 0
+    for model in (reference_model(name), _capped_piece(name)):
+        for point, normal in _planes(model, 8, seed=7):
+            sides = PlaneSides.of(model.positions, point, np.asarray(normal, dtype=np.float64), 1e-6)
+            fmax, fmin = sides.face_range(model, 0)
+            layout = lay_out(model, sides, 0, fmax, fmin, model.face_sizes, leading_triangles(model.face_offsets))
+            upper = layout.on_plane[1]
+            plain += upper.plain
+            fast = build_caps(upper, layout.cap_xy)
+            checked = build_caps(dataclasses.replace(upper, plain=False), layout.cap_xy)
+            for field in dataclasses.fields(cap_module.CapFaces):
+                if field.name != "walk":
+                    np.testing.assert_array_equal(getattr(fast, field.name), getattr(checked, field.name))
+    assert plain >= 8

@@ -45,6 +45,9 @@ class OnPlaneEdges:
     start_node: np.ndarray  # the position `start` is at: vertices welded by position share one node
     end_node: np.ndarray
     rim: np.ndarray | None = None  # per edge: an open rim of the surface, not a section (see `mark_rims`)
+    # Known distinct chords between distinct nodes (`layout`: paired chords, nothing welded): none cancels
+    # another or joins a node to itself.
+    plain: bool = False
 
 
 def mark_rims(halves: list[OnPlaneEdges]) -> None:
@@ -145,18 +148,10 @@ def build_caps(
             return _one_loop(
                 _Boundary(edges.end, edges.end_node, edges.edge, edges.end_corner, edges.end_crossing, xy_src), order
             )
-    # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
-    proper = edges.start_node != edges.end_node
-    keep = np.zeros(len(proper), dtype=bool)
-    keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
-    inner = proper & ~keep
-    # Edges the half already has on the plane (where its surface touches the
-    # plane inside the cap): a bridge along one would make a second edge there.
-    existing = {
-        (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
-    }
-    if not keep.any():
+    kept = _kept_edges(edges)
+    if kept is None:
         return _empty_caps()
+    keep, existing = kept
     # Reversed, the boundary runs around the cap with the cap on its left.
     src, dst = edges.end[keep], edges.start[keep]
     src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
@@ -171,7 +166,7 @@ def build_caps(
         traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
     # One loop of every edge on the plane (none cancelled) through distinct nodes, each edge starting at the
     # vertex the one before ends at: the usual cut.
-    if len(src) == len(proper) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
+    if len(src) == len(edges.start) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
         order = np.asarray(traced[0])
         walk = _Walk(src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0))
         chained = (walk.dst[:-1] == walk.src[1:]).all() and walk.dst[-1] == walk.src[0]
@@ -180,6 +175,24 @@ def build_caps(
             cap.walk = walk
             return cap
     return _caps(traced, boundary, outside, edges, existing, open_chains)
+
+
+def _kept_edges(edges: OnPlaneEdges) -> tuple[np.ndarray | slice, set[tuple[int, int]]] | None:
+    """Which of the half's edges on the plane bound its cap (a mask, or every one), and the node pairs of those
+    that do not (its surface touches the plane inside the cap there); None when none bounds it."""
+    if edges.plain:
+        return (slice(None), set()) if len(edges.start) else None
+    # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
+    proper = edges.start_node != edges.end_node
+    keep = np.zeros(len(proper), dtype=bool)
+    keep[proper] = _uncancelled(edges.start_node[proper], edges.end_node[proper])
+    inner = proper & ~keep
+    # Edges the half already has on the plane (where its surface touches the
+    # plane inside the cap): a bridge along one would make a second edge there.
+    existing = {
+        (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
+    }
+    return (keep, existing) if keep.any() else None
 
 
 def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.ndarray] | None:

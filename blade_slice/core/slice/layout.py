@@ -189,7 +189,10 @@ def lay_out(
         h: _on_plane_edges(mesh, sides.side, h, whole[h], touching, pieces, piece_edges, piece_verts, succ, along)
         for h in halves
     }
-    _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
+    welded = _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
+    if paired_chords and not welded:  # every half's edges on the plane are its distinct chords between crossings
+        for edges in on_plane.values():
+            edges.plain = True
     if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
         mark_rims(list(on_plane.values()))
     contact = _contact(mesh, on_plane_vertices, on_plane, crossings)
@@ -265,8 +268,8 @@ def _weld_on_plane_vertices(
     vertex_ids: ExtendedVertices,
     joined: list[OnPlaneEdges],
     crossings: Crossings,
-) -> None:
-    """Give every vertex on the plane a node: one per point of the cut's outline.
+) -> bool:
+    """Give every vertex on the plane a node: one per point of the cut's outline; whether any two are welded.
 
     Seam copies meet only by position, so the mesh's own vertices that matter (those on the plane, and the
     ends of the crossed edges) are welded by position, within float32 rounding; a vertex on the plane takes
@@ -290,7 +293,7 @@ def _weld_on_plane_vertices(
     if classes is None or np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
         for e in joined:  # so every vertex is its own node, and so is every crossing (of distinct edges)
             e.start_node, e.end_node = e.start, e.end
-        return
+        return False
     position_of = vertices[classes]
     a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
     _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
@@ -300,6 +303,7 @@ def _weld_on_plane_vertices(
     )
     for e in joined:
         e.start_node, e.end_node = nodes[np.searchsorted(ids, e.start)], nodes[np.searchsorted(ids, e.end)]
+    return True
 
 
 # An oblique direction, so that distinct points of a symmetric mesh rarely tie along it, and the most two points
