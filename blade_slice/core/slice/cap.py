@@ -229,25 +229,24 @@ def _one_loop(boundary: _Boundary, order: np.ndarray) -> CapFaces:
     each array gathered once."""
     n = len(order)
     src, src_node, eid, xy_src = boundary.vertex, boundary.node, boundary.edge, boundary.xy
-    steps = np.arange(n)
     area = signed_area(xy_src.take(order, axis=0))
-    # `_Loop.oriented(positive=True)`, then `_Loop.reversed` for a loop that runs clockwise, as index maps.
-    forward = area > 0
-    corners, edges = (steps, steps) if forward else (-steps % n, n - 1 - steps)
-    k = int(src_node.take(order.take(corners)).argmin())
-    if not forward or k:
-        shift = (steps + k) % n
-        corners, edges = corners.take(shift), edges.take(shift)
-    if area < 0:
-        back = n - 1 - steps
-        corners, edges = corners.take((back + 1) % n), edges.take(back)
-    corner_at = order.take(corners)
+    if area:
+        # `_Loop.oriented(positive=True)`, then `_Loop.reversed` for a loop that runs clockwise: either way the
+        # walk's own order, started at its lowest node (the nodes are distinct).
+        k = int(src_node.take(order).argmin())
+        corner_at = edge_at = np.concatenate([order[k:], order[:k]]) if k else order
+    else:  # no area: `oriented` turns it as it would a clockwise loop, and nothing turns it back
+        steps = np.arange(n)
+        corners, edges = -steps % n, n - 1 - steps
+        shift = (steps + int(src_node.take(order.take(corners)).argmin())) % n
+        corner_at, edge_at = order.take(corners.take(shift)), order.take(edges.take(shift))
+    # Each take is a fresh array: those already of the type are not copied again.
     return CapFaces(
-        vertices=src.take(corner_at).astype(np.int64),
-        edges=eid.take(order.take(edges)).astype(np.int64),
+        vertices=np.asarray(src.take(corner_at), dtype=np.int64),
+        edges=np.asarray(eid.take(edge_at), dtype=np.int64),
         offsets=np.array([0, n], dtype=np.int64),
-        source_corner=boundary.corner.take(corner_at).astype(np.int64),
-        source_crossing=boundary.crossing.take(corner_at).astype(bool),
+        source_corner=np.asarray(boundary.corner.take(corner_at), dtype=np.int64),
+        source_crossing=np.asarray(boundary.crossing.take(corner_at), dtype=bool),
         new_edges=np.zeros((0, 2), np.int64),
         loops=1,
         boundary_edges=np.sort(eid),  # distinct: each starts at its own node
