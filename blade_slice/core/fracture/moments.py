@@ -8,6 +8,7 @@ pass over the whole half, as `mass.volume_and_center` makes.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -71,7 +72,8 @@ def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> 
     offsets = offsets_from_sizes(face_sizes)
     a, b, c = (rows.take(corners, axis=1) for corners in fan_corners(offsets))
     values = _per_face(cone_terms(a, b, c), face_sizes)
-    return np.split(values, np.cumsum([len(part) for part in sizes[:-1]]), axis=1)
+    bounds = list(itertools.accumulate((len(part) for part in sizes), initial=0))
+    return [values[:, start:end] for start, end in zip(bounds[:-1], bounds[1:])]  # `np.split`, without its wrapper
 
 
 def _per_face(per_triangle: np.ndarray, sizes: np.ndarray) -> np.ndarray:
