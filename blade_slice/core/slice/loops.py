@@ -68,6 +68,14 @@ def trace_loops(
     taken[nxt[nxt >= 0]] = True
 
     nxt_list = nxt.tolist()
+    if taken.all():  # every edge has a way in and so a way out: the loops are the cycles of a permutation
+        path = [0]
+        i = nxt_list[0]
+        while i:  # back at edge 0
+            path.append(i)
+            i = nxt_list[i]
+        if len(path) == m:  # one loop of every edge (the usual outline)
+            return [path], 0
     visited = [False] * m
     loops: list[list[int]] = []
     for start in range(m):
