@@ -45,22 +45,26 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     kept = Kept.of(h, layout)
     faces = Picked.of(layout.whole[h])
     pieces = layout.pieces.select(h)
-    new_sizes = np.concatenate([pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else []))
-    whole_count, size = len(faces.index), layout.face_size
+    whole_count, size, piece_count = len(faces.index), layout.face_size, pieces.count
+    new_count = piece_count + (caps.count if caps is not None else 0)
     # One int32 array of offsets, the whole faces' then the new faces': no copy to concatenate or convert.
     if size:
         corners = Picked(faces.index, size)
-        offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
+        offsets = np.arange(0, (whole_count + 1 + new_count) * size, size, dtype=np.int32)
     else:
         sizes = layout.face_sizes
         corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead))
-        offsets = np.empty(whole_count + 1 + len(new_sizes), dtype=np.int32)
+        offsets = np.empty(whole_count + 1 + new_count, dtype=np.int32)
         # The faces in the leading run of triangles are rows of three; only those after it are gathered.
         split = int(faces.index.searchsorted(layout.lead))
         np.multiply(np.arange(split + 1, dtype=np.int32), 3, out=offsets[: split + 1])
         sizes.take(faces.index[split:]).cumsum(out=offsets[split + 1 : whole_count + 1])
         offsets[split + 1 : whole_count + 1] += 3 * split
-    offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
+    # The pieces' and the caps' own offsets, after the whole faces'.
+    pieces_end = whole_count + 1 + piece_count
+    np.add(pieces.offsets[1:], offsets[whole_count], out=offsets[whole_count + 1 : pieces_end])
+    if caps is not None:
+        np.add(caps.offsets[1:], offsets[pieces_end - 1], out=offsets[pieces_end:])
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
     cap_edges = None
     if caps is not None:  # without new cap edges (the usual cap) every cap edge is an extended edge
@@ -118,14 +122,14 @@ def whole_corners(
     if lead is None:
         lead = leading_triangles(face_offsets)
     split = int(index.searchsorted(lead))
-    head = np.empty((split, 3), dtype=np.intp)  # columns written apart: a broadcast (n, 3) sum is 6x slower
+    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] if split < len(index) else index[:0]
+    out = np.empty(3 * split + len(tail), dtype=np.intp)
+    head = out[: 3 * split].reshape(-1, 3)  # columns written apart: a broadcast (n, 3) sum is 6x slower
     np.multiply(index[:split], 3, out=head[:, 0])
     np.add(head[:, 0], 1, out=head[:, 1])
     np.add(head[:, 0], 2, out=head[:, 2])
-    if split == len(index):
-        return head.reshape(-1)
-    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] + 3 * lead
-    return np.concatenate([head.reshape(-1), tail])
+    np.add(tail, 3 * lead, out=out[3 * split :])
+    return out
 
 
 def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:
