@@ -320,18 +320,25 @@ def test_faces_all_simple_off_the_plane_split_joined_as_the_general_simple_split
 @pytest.mark.parametrize("name", REFERENCE_MODELS)
 def test_plain_edges_on_the_plane_cap_as_when_their_cancelling_is_checked(name):
     """Edges on the plane known to be distinct chords between distinct nodes (`OnPlaneEdges.plain`) skip the
-    search for edges that cancel or join a node to itself: the same caps as with it."""
+    search for edges that cancel or join a node to itself, and the lower half's loop is the upper's by its
+    pieces' order: the same caps as with the search and the matching of vertices."""
     plain = 0
     for model in (reference_model(name), _capped_piece(name)):
         for point, normal in _planes(model, 8, seed=7):
             sides = PlaneSides.of(model.positions, point, np.asarray(normal, dtype=np.float64), 1e-6)
             fmax, fmin = sides.face_range(model, 0)
             layout = lay_out(model, sides, 0, fmax, fmin, model.face_sizes, leading_triangles(model.face_offsets))
-            upper = layout.on_plane[1]
+            upper, lower = layout.on_plane[1], layout.on_plane[-1]
             plain += upper.plain
             fast = build_caps(upper, layout.cap_xy)
             checked = build_caps(dataclasses.replace(upper, plain=False), layout.cap_xy)
-            for field in dataclasses.fields(cap_module.CapFaces):
-                if field.name != "walk":
-                    np.testing.assert_array_equal(getattr(fast, field.name), getattr(checked, field.name))
+            # The lower half's loop read off the upper's by the pieces' order, or by matching their vertices.
+            fast_lower = build_caps(lower, layout.cap_xy, seen_from_behind=True, other=fast)
+            checked_lower = build_caps(
+                dataclasses.replace(lower, plain=False), layout.cap_xy, seen_from_behind=True, other=checked
+            )
+            for a, b in ((fast, checked), (fast_lower, checked_lower)):
+                for field in dataclasses.fields(cap_module.CapFaces):
+                    if field.name != "walk":
+                        np.testing.assert_array_equal(getattr(a, field.name), getattr(b, field.name))
     assert plain >= 8

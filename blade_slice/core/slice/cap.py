@@ -31,6 +31,9 @@ from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
 
 # How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
 _PROBE_OFFSET = 1e-7
+# The frame's axes as a cap is seen from outside its half: seen from behind the plane, its first axis turns.
+_FRONT, _BEHIND = np.ones(2), np.array([-1.0, 1.0])
+_FRONT.flags.writeable = _BEHIND.flags.writeable = False
 
 
 @dataclass
@@ -106,6 +109,8 @@ class _Walk:
     dst: np.ndarray
     xy_src: np.ndarray
     xy_dst: np.ndarray
+    order: np.ndarray  # the half's edge at each step
+    plain: bool  # its half's edges on the plane were plain (`OnPlaneEdges.plain`)
 
     @functools.cached_property
     def span(self) -> int:
@@ -159,8 +164,8 @@ def build_caps(
     xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
     boundary = _Boundary(src, src_node, edges.edge[keep], edges.end_corner[keep], edges.end_crossing[keep], xy_src)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
-    outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
-    seen_src, seen_dst = xy_src * outside, xy_dst * outside
+    outside = _BEHIND if seen_from_behind else _FRONT
+    seen_src, seen_dst = (xy_src * outside, xy_dst * outside) if seen_from_behind else (xy_src, xy_dst)
     traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
     if edges.rim is not None and edges.rim[keep].any():
         traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
@@ -168,7 +173,9 @@ def build_caps(
     # vertex the one before ends at: the usual cut.
     if len(src) == len(edges.start) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
         order = np.asarray(traced[0])
-        walk = _Walk(src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0))
+        walk = _Walk(
+            src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0), order, edges.plain
+        )
         chained = (walk.dst[:-1] == walk.src[1:]).all() and walk.dst[-1] == walk.src[0]
         if chained and len(sorted_unique(src_node)) == len(src_node):
             cap = _one_loop(boundary, order)
@@ -205,6 +212,12 @@ def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.nda
     m = len(walk.src)
     if len(edges.start) != m or edges.rim is not None:
         return None
+    if edges.plain and walk.plain:
+        # Both halves' edges are the chords of their pieces, the lower piece of a face in the place of the upper
+        # one: edge j is the other loop's edge j reversed, at the step where the other walk has it.
+        r = np.empty(m, dtype=np.int64)
+        r[walk.order] = np.arange(m)
+        return walk.order.take((int(r[0]) - np.arange(m)) % m), walk.xy_dst.take(r, axis=0)
     span = max(walk.span, int(edges.start.max()) + 1, int(edges.end.max()) + 1)
     other_keys = walk.src.astype(np.int64) * span + walk.dst
     order = other_keys.argsort()
