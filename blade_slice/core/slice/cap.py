@@ -163,6 +163,10 @@ def build_caps(
     xy = vertex_xy(np.concatenate([src, dst]))
     xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
     boundary = _Boundary(src, src_node, edges.edge[keep], edges.end_corner[keep], edges.end_crossing[keep], xy_src)
+    if edges.plain and len(src) >= 3:
+        order = _plain_loop(src, dst)
+        if order is not None:
+            return _one_walk(boundary, order, src, dst, xy_src, xy_dst, True)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = _BEHIND if seen_from_behind else _FRONT
     seen_src, seen_dst = (xy_src * outside, xy_dst * outside) if seen_from_behind else (xy_src, xy_dst)
@@ -173,15 +177,52 @@ def build_caps(
     # vertex the one before ends at: the usual cut.
     if len(src) == len(edges.start) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
         order = np.asarray(traced[0])
-        walk = _Walk(
-            src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0), order, edges.plain
-        )
-        chained = (walk.dst[:-1] == walk.src[1:]).all() and walk.dst[-1] == walk.src[0]
+        src_at, dst_at = src.take(order), dst.take(order)
+        chained = (dst_at[:-1] == src_at[1:]).all() and dst_at[-1] == src_at[0]
         if chained and len(sorted_unique(src_node)) == len(src_node):
-            cap = _one_loop(boundary, order)
-            cap.walk = walk
-            return cap
+            return _one_walk(boundary, order, src, dst, xy_src, xy_dst, edges.plain)
     return _caps(traced, boundary, outside, edges, existing, open_chains)
+
+
+def _one_walk(
+    boundary: _Boundary,
+    order: np.ndarray,
+    src: np.ndarray,
+    dst: np.ndarray,
+    xy_src: np.ndarray,
+    xy_dst: np.ndarray,
+    plain: bool,
+) -> CapFaces:
+    """The cap of one simple loop, edges `order` in walking order, with its walk for the other half."""
+    cap = _one_loop(boundary, order)
+    cap.walk = _Walk(
+        src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0), order, plain
+    )
+    return cap
+
+
+def _plain_loop(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
+    """Plain edges' one loop through every edge from edge 0, each edge starting where the one before ends, as
+    `trace_loops` walks it (their vertices are their nodes); None where they make no such loop."""
+    m = len(src)
+    low = int(src.min())
+    if int(src.max()) - low + 1 != m:  # m distinct starts fill a range of m
+        return None
+    starting = np.full(m, -1, dtype=np.int64)
+    starting[src - low] = np.arange(m)
+    if not (starting >= 0).all():
+        return None
+    following = starting.take(dst - low, mode="clip")
+    if not (src.take(following) == dst).all():  # an end where no edge starts
+        return None
+    nxt = following.tolist()
+    path = [0]
+    i = nxt[0]
+    while i and len(path) < m:
+        path.append(i)
+        i = nxt[i]
+    # Back at edge 0 after m distinct steps (a step repeated before would cycle without it): every edge once.
+    return np.asarray(path, dtype=np.int64) if i == 0 and len(path) == m else None
 
 
 def _kept_edges(edges: OnPlaneEdges) -> tuple[np.ndarray | slice, set[tuple[int, int]]] | None:
