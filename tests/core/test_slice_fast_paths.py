@@ -17,7 +17,9 @@ from blade_slice.core.fracture import voronoi as voronoi_module
 from blade_slice.core.fracture.voronoi import voronoi_steps
 from blade_slice.core.mesh.mesh_data import MeshData
 from blade_slice.core.mesh.ragged import corners_of_faces, leading_triangles
+from blade_slice.core.slice import attribute_carriers as carriers_module
 from blade_slice.core.slice import cap as cap_module
+from blade_slice.core.slice import cap_options as cap_options_module
 from blade_slice.core.slice import face_split as face_split_module
 from blade_slice.core.slice import plane_sides
 from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
@@ -342,3 +344,36 @@ def test_plain_edges_on_the_plane_cap_as_when_their_cancelling_is_checked(name):
                     if field.name != "walk":
                         np.testing.assert_array_equal(getattr(a, field.name), getattr(b, field.name))
     assert plain >= 8
+
+
+@pytest.mark.parametrize("cap_uv", ["BOUNDS", "WORLD"])
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_the_lower_caps_uvs_from_the_upper_caps_projection_are_those_projected_anew(name, cap_uv, monkeypatch):
+    """The lower half's cap, the upper's turned over, takes its UVs from the upper's projection on the turned
+    frame (`CapProjection.turned`): the same UVs as projecting its own corners."""
+    mesh = add_test_attributes(copy.deepcopy(reference_model(name)))
+    corners = mesh.positions[mesh.corner_verts].astype(np.float32)
+    mesh.add_attribute("UVMap", "CORNER", corners[:, :2] + corners[:, 2:], "FLOAT2")
+    capped = slice_mesh(mesh, mesh.positions.mean(axis=0), (0.2, 0.9, -0.3)).upper
+    turned = 0
+    original_turned, original_uvs = cap_options_module.CapProjection.turned, carriers_module.CutValues.cap_uvs
+
+    def counted(self, corners):
+        nonlocal turned
+        turned += 1
+        return original_turned(self, corners)
+
+    def unshared(self, *args):
+        self._projected = None
+        return original_uvs(self, *args)
+
+    for model in (mesh, capped):
+        for point, normal in _planes(model, 6, seed=8):
+            monkeypatch.setattr(cap_options_module.CapProjection, "turned", counted)
+            monkeypatch.setattr(carriers_module.CutValues, "cap_uvs", original_uvs)
+            shared = slice_mesh(model, point, normal, cap_uv=cap_uv, uv_matrix=np.diag([2.0, 1.0, 0.5, 1.0]))
+            plain = slice_mesh(model, point, normal, cap_uv=cap_uv)
+            monkeypatch.setattr(carriers_module.CutValues, "cap_uvs", unshared)
+            _same_cut(shared, slice_mesh(model, point, normal, cap_uv=cap_uv, uv_matrix=np.diag([2.0, 1.0, 0.5, 1.0])))
+            _same_cut(plain, slice_mesh(model, point, normal, cap_uv=cap_uv))
+    assert turned >= 10

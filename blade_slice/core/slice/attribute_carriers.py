@@ -17,7 +17,8 @@ import numpy as np
 
 from ..mesh.mesh_data import Attribute, MeshData
 from .attribute_transfer import blend, defaults
-from .cap_options import CapOptions
+from .cap import CapFaces
+from .cap_options import CapOptions, CapProjection
 from .half_mesh import HalfSources
 from .layout import CutLayout
 
@@ -33,6 +34,7 @@ class CutValues:
         self._elements: _Elements | None = None
         self._at_elements: dict[str, np.ndarray] = {}
         self._uv_frame: tuple[int, np.ndarray, np.ndarray] | None = None  # a half and its caps' UV axes
+        self._projected: tuple[CapFaces, CapProjection] | None = None  # the first half's caps and their UVs
 
     def cap_uv_frame(self, h: int, cap_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`CapOptions.uv_frame` of half `h`'s cap normal; the other half's, facing the other way, from it."""
@@ -40,6 +42,22 @@ class CutValues:
             self._uv_frame = (h, *self.options.uv_frame(cap_normal))
         first, e1, e2 = self._uv_frame
         return (e1, e2) if h == first else (-e1, e2)
+
+    def cap_uvs(self, h: int, caps: CapFaces, cap_normal: np.ndarray) -> np.ndarray:
+        """The cap projection of half `h`'s `caps` (float64). The other half's cap of one face is usually the
+        first's turned over, from the same first corner: its UVs are then the first's on the turned frame."""
+        if self._projected is not None:
+            first, projection = self._projected
+            n = len(caps.vertices)
+            if caps.count == first.count == 1 and len(first.vertices) == n:
+                turned = np.arange(0, -n, -1) % n  # corners 0, n - 1, ..., 1
+                if (first.vertices.take(turned) == caps.vertices).all():
+                    return projection.turned(turned)
+        frame = self.cap_uv_frame(h, cap_normal)
+        projection = self.options.uvs(self.layout.extended_positions(caps.vertices), frame)
+        if self._projected is None:
+            self._projected = (caps, projection)
+        return projection.uv
 
     def at_crossings(self, name: str, attr: Attribute) -> np.ndarray:
         """A point attribute at the crossings, blended along their edges."""
@@ -143,8 +161,7 @@ class _CornerCarrier:
             return defaults(attr, 0)
         if attr.is_uv_map and name in self.options.uv_maps:
             if self._projected is None:
-                positions = self.layout.extended_positions(caps.vertices)
-                self._projected = self.options.uvs(positions, self.shared.cap_uv_frame(self.h, self.cap_normal))
+                self._projected = self.shared.cap_uvs(self.h, caps, self.cap_normal)
             return self._projected.astype(attr.data.dtype)
         if self._cap is None:
             self._cap = elements(self.layout, caps.source_corner, caps.source_crossing)

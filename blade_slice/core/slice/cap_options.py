@@ -36,17 +36,41 @@ class CapOptions:
         # The length as `np.linalg.norm` finds it, without its wrapper.
         return plane_basis(world_normal / math.sqrt(world_normal.dot(world_normal)))
 
-    def uvs(self, positions: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    def uvs(self, positions: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> CapProjection:
         """Planar projection of cap corners at `positions` in world space on the axes `frame` (`uv_frame`)."""
         m = self.uv_matrix
         p = positions if m is IDENTITY else positions @ m[:3, :3].T + m[:3, 3]
         e1, e2 = frame
-        uv = columns(p @ e1, p @ e2) / self.uv_size
-        if self.uv_mode == "BOUNDS":
-            lo, hi = column_ranges(uv)
-            extent = float((hi - lo).max())
-            uv = (uv - lo) / (extent if extent > 0 else 1.0)
-        return uv
+        return CapProjection(columns(p @ e1, p @ e2) / self.uv_size, self.uv_mode == "BOUNDS")
+
+
+class CapProjection:
+    """Cap corners projected on a frame (`CapOptions.uvs`): their UVs, and those of the same corners projected
+    on the frame turned the other way (`CapOptions.uv_frame`), as the other half's cap is."""
+
+    def __init__(self, projected: np.ndarray, bounds: bool):
+        self._projected = projected
+        self._lo: np.ndarray | None = None
+        if bounds:  # 'BOUNDS': the box's corner to 0, its longer side to 1
+            self._lo, self._hi = column_ranges(projected)
+            extent = float((self._hi - self._lo).max())
+            self._extent = extent if extent > 0 else 1.0
+
+    @property
+    def uv(self) -> np.ndarray:
+        if self._lo is None:
+            return self._projected
+        return (self._projected - self._lo) / self._extent
+
+    def turned(self, corners: np.ndarray) -> np.ndarray:
+        """The UVs of these `corners` projected on (-e1, e2): each product with -e1 is exactly the negated one,
+        and so the box's corners."""
+        projected = self._projected.take(corners, axis=0)
+        np.negative(projected[:, 0], out=projected[:, 0])
+        if self._lo is None:
+            return projected
+        lo = np.array([-self._hi[0], self._lo[1]])
+        return (projected - lo) / self._extent
 
 
 def projected_uv_maps(mesh: MeshData, names: Iterable[str] | None) -> frozenset[str]:
