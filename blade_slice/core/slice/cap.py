@@ -164,9 +164,9 @@ def build_caps(
     xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
     boundary = _Boundary(src, src_node, edges.edge[keep], edges.end_corner[keep], edges.end_crossing[keep], xy_src)
     if edges.plain and len(src) >= 3:
-        order = _plain_loop(src, dst)
-        if order is not None:
-            return _one_walk(boundary, order, src, dst, xy_src, xy_dst, True)
+        plain_order = _plain_loop(src, dst)
+        if plain_order is not None:
+            return _one_walk(boundary, plain_order, src, dst, xy_src, xy_dst, True)
     # Tracing keeps the cap on the left of each edge, as seen from outside.
     outside = _BEHIND if seen_from_behind else _FRONT
     seen_src, seen_dst = (xy_src * outside, xy_dst * outside) if seen_from_behind else (xy_src, xy_dst)

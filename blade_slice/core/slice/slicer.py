@@ -201,7 +201,7 @@ def _unit_cap_options(
     return options
 
 
-def _hashable(key: tuple) -> bool:
+def _hashable(key: tuple[object, ...]) -> bool:
     try:
         hash(key)
     except TypeError:  # an unhashable argument, refused by its check, not by the cache
