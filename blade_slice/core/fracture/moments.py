@@ -61,18 +61,28 @@ def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> 
     """(4, faces) per mesh, for its faces from the given one on: each face's 6 x volume and 24 x first moment of
     its fan's tetrahedra to `reference`. The meshes' faces are summed in one pass (fewer calls), reading only
     those faces (not every face's size)."""
-    points, sizes = [], []
+    corners, offset_parts, counts, total = [], [np.zeros(1, np.int64)], [], 0
     for mesh, first in meshes:
         offsets = mesh.face_offsets[first:]
-        points.append(mesh.positions.take(mesh.corner_verts[int(offsets[0]) :], axis=0))
-        sizes.append(offsets[1:] - offsets[:-1])
-    # Coordinate by coordinate, as `mass.volume_and_center`: contiguous rows of the corners' positions.
-    rows = (np.concatenate(points).astype(np.float64) - reference).T.copy()
-    face_sizes = np.concatenate(sizes)
-    offsets = offsets_from_sizes(face_sizes)
-    a, b, c = (rows.take(corners, axis=1) for corners in fan_corners(offsets))
+        begin = int(offsets[0])
+        corners.append((mesh.positions, mesh.corner_verts[begin:]))
+        offset_parts.append(offsets[1:] + (total - begin))  # moved to the joined corners
+        counts.append(len(offsets) - 1)
+        total += int(offsets[-1]) - begin
+    # Coordinate by coordinate, as `mass.volume_and_center`: contiguous rows of the corners' positions, the
+    # meshes' corners gathered side by side and measured from `reference` straight into rows.
+    points = np.empty((total, 3), dtype=meshes[0][0].positions.dtype)
+    start = 0
+    for positions, verts in corners:
+        positions.take(verts, axis=0, out=points[start : start + len(verts)])
+        start += len(verts)
+    rows = np.empty((3, total))
+    np.subtract(points.T, reference[:, None], out=rows)
+    offsets = np.concatenate(offset_parts, dtype=np.int64)
+    face_sizes = offsets[1:] - offsets[:-1]
+    a, b, c = (rows.take(corner, axis=1) for corner in fan_corners(offsets))
     values = _per_face(cone_terms(a, b, c), face_sizes)
-    bounds = list(itertools.accumulate((len(part) for part in sizes), initial=0))
+    bounds = list(itertools.accumulate(counts, initial=0))
     return [values[:, start:end] for start, end in zip(bounds[:-1], bounds[1:])]  # `np.split`, without its wrapper
 
 
