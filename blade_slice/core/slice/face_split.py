@@ -387,14 +387,21 @@ def _concatenate(parts: list[Pieces]) -> Pieces:
 
 
 def piece_edge_ids(
-    ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges, vertices_on_plane: bool = True
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    ctx: CutContext,
+    pieces: Pieces,
+    edges: np.ndarray,
+    ids: ExtendedEdges,
+    vertices_on_plane: bool = True,
+    nxt: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """The extended edge from each piece element to the next (`extended_ids`), the chords' pairs of extended
-    vertices, each element's extended vertex, and whether every piece has one chord, each chord in a piece of
-    every half built (`_paired_chords`); without `vertices_on_plane`, no mesh vertex lies on the plane."""
+    vertices, each element's extended vertex, and where every piece has one chord, each chord in a piece of
+    every half built (`_paired_chords`), those chords' elements (else None); without `vertices_on_plane`, no
+    mesh vertex lies on the plane. `nxt`: each element's next in its piece, when known."""
     c = pieces.corner
     x = pieces.crossing
-    nxt = next_corners(pieces.offsets)
+    if nxt is None:
+        nxt = next_corners(pieces.offsets)
     xj = x[nxt]
     e = ctx.corner_edges[c].astype(np.int64)
     rank = ctx.cut_rank(e)
@@ -429,7 +436,7 @@ def piece_edge_ids(
     # another face; reuse it rather than make a duplicate edge.
     if vertices_on_plane:  # else every chord joins two crossings
         edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
-    return edge_ids, chord_verts, vert, paired is not None
+    return edge_ids, chord_verts, vert, None if paired is None else paired[0]
 
 
 def _paired_chords(

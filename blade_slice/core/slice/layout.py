@@ -175,18 +175,24 @@ def lay_out(
         whole = {h: fmin > 0 if h > 0 else fmax < 0 for h in halves}
         touching = np.zeros(0, np.intp)
     pieces = split_faces(ctx, crossed.nonzero()[0], halves)
-    piece_edges, chord_verts, piece_verts, paired_chords = piece_edge_ids(
-        ctx, pieces, mesh.edges, edge_ids, bool(len(on_plane_vertices))
-    )
-    # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
     succ = next_corners(pieces.offsets)
-    crossing = vertex_ids.is_crossing(piece_verts)
-    on_plane_vertex = (
-        crossing if not len(on_plane_vertices) else crossing | (sides.side[np.where(crossing, 0, piece_verts)] == 0)
+    piece_edges, chord_verts, piece_verts, chord_elements = piece_edge_ids(
+        ctx, pieces, mesh.edges, edge_ids, bool(len(on_plane_vertices)), succ
     )
-    along = on_plane_vertex & on_plane_vertex[succ]
+    paired_chords = chord_elements is not None
+    # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
+    if chord_elements is not None:  # with paired chords, those are the chords: an upper piece's, then a lower's
+        n = pieces.upper_count
+        along_of = {1: chord_elements[:n], -1: chord_elements[n:]}
+    else:
+        crossing = vertex_ids.is_crossing(piece_verts)
+        on_plane_vertex = (
+            crossing if not len(on_plane_vertices) else crossing | (sides.side[np.where(crossing, 0, piece_verts)] == 0)
+        )
+        along = on_plane_vertex & on_plane_vertex[succ]
+        along_of = {h: _elements_along(pieces.elements_of(h), along) for h in halves}
     on_plane = {
-        h: _on_plane_edges(mesh, sides.side, h, whole[h], touching, pieces, piece_edges, piece_verts, succ, along)
+        h: _on_plane_edges(mesh, sides.side, h, whole[h], touching, pieces, piece_edges, piece_verts, succ, along_of[h])
         for h in halves
     }
     welded = _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
@@ -228,15 +234,10 @@ def _on_plane_edges(
     piece_edges: np.ndarray,
     piece_verts: np.ndarray,
     succ: np.ndarray,
-    on_plane_pairs: np.ndarray,
+    along: np.ndarray,
 ) -> OnPlaneEdges:
     """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary. `succ` is each
-    piece element's next, `on_plane_pairs` whether an element and its next lie on the plane."""
-    elements = pieces.elements_of(h)
-    if isinstance(elements, slice):
-        along = on_plane_pairs[elements].nonzero()[0] + elements.start
-    else:
-        along = (elements & on_plane_pairs).nonzero()[0]
+    piece element's next, `along` the half's piece elements that lie on the plane with their next one."""
     to = succ[along]
     # (start, end, edge, end corner, end is a crossing): the whole faces' edges on the plane, then the pieces'.
     parts = [(piece_verts[along], piece_verts[to], piece_edges[along], pieces.corner[to], pieces.crossing[to])]
@@ -260,6 +261,13 @@ def _on_plane_edges(
         start_node=start,  # until welded
         end_node=end,
     )
+
+
+def _elements_along(elements: slice | np.ndarray, on_plane_pairs: np.ndarray) -> np.ndarray:
+    """Of a half's piece `elements` (`Pieces.elements_of`), those that lie on the plane with their next one."""
+    if isinstance(elements, slice):
+        return on_plane_pairs[elements].nonzero()[0] + elements.start
+    return (elements & on_plane_pairs).nonzero()[0]
 
 
 def _weld_on_plane_vertices(
