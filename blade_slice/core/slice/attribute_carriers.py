@@ -120,7 +120,7 @@ class _EdgeCarrier:
     def values(self, name: str, attr: Attribute) -> np.ndarray:
         data = attr.data
         halves = data.take(self.first_halves, axis=0), data.take(self.second_halves, axis=0)
-        return self.kept.joined(data, *halves, defaults(attr, self.new))
+        return self.kept.joined(data, *halves, zeros=self.new)
 
 
 class _FaceCarrier:
@@ -131,7 +131,7 @@ class _FaceCarrier:
         self.material_index = options.material_index
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
-        data = self.faces.joined(attr.data, attr.data.take(self.piece_faces, axis=0), defaults(attr, self.caps))
+        data = self.faces.joined(attr.data, attr.data.take(self.piece_faces, axis=0), zeros=self.caps)
         if name == "material_index":
             data[len(data) - self.caps :] = self.material_index
         return data

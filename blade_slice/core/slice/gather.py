@@ -28,15 +28,19 @@ class Picked:
     def count(self) -> int:
         return len(self.index) * self.per
 
-    def joined(self, data: np.ndarray, *tails: np.ndarray) -> np.ndarray:
-        """The picked elements of `data` (rows of a 2-D array), then each of `tails`, in one array."""
+    def joined(self, data: np.ndarray, *tails: np.ndarray, zeros: int = 0) -> np.ndarray:
+        """The picked elements of `data` (rows of a 2-D array), then each of `tails`, then `zeros` rows of zeros
+        (elements that have no source, as Blender fills them), in one array."""
         shape = data.shape[1:]
-        out = np.empty((self.count + sum(len(tail) for tail in tails),) + shape, dtype=data.dtype)
-        self.take(data, out[: self.count])
-        start = self.count
+        count = self.count
+        out = np.empty((count + sum(len(tail) for tail in tails) + zeros,) + shape, dtype=data.dtype)
+        self.take(data, out[:count])
+        start = count
         for tail in tails:
             out[start : start + len(tail)] = tail
             start += len(tail)
+        if zeros:
+            out[start:] = 0
         return out
 
     def take(self, data: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
