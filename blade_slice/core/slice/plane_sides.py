@@ -25,9 +25,12 @@ class PlaneSides:
     @classmethod
     def of(cls, positions: np.ndarray, point: np.ndarray, normal: np.ndarray, tolerance: float) -> PlaneSides:
         """`tolerance` is a fraction of the mesh's extent along the normal."""
-        distance = along(positions, normal) - float(point @ normal)
+        distance = along(positions, normal)  # a fresh array: measured from the plane in place
+        distance -= float(point @ normal)
         snap_distance = tolerance * _size(positions, distance)
-        distance[(distance <= snap_distance) & (distance >= -snap_distance)] = 0.0
+        near = np.abs(distance) <= snap_distance
+        if near.any():
+            distance[near] = 0.0
         # The sign as int8 from two masks: `np.sign` makes a float64 array first.
         side = (distance > 0).view(np.int8) - (distance < 0).view(np.int8)
         return cls(point, normal, distance, side, snap_distance)
