@@ -5,6 +5,7 @@ bisectors at once."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -15,8 +16,11 @@ from blade_slice.core.fracture import points
 from blade_slice.core.fracture import voronoi as voronoi_module
 from blade_slice.core.fracture.voronoi import voronoi_steps
 from blade_slice.core.mesh.mesh_data import MeshData
-from blade_slice.core.mesh.ragged import corners_of_faces
+from blade_slice.core.mesh.ragged import corners_of_faces, leading_triangles
+from blade_slice.core.slice import attribute_carriers as carriers_module
 from blade_slice.core.slice import cap as cap_module
+from blade_slice.core.slice import cap_options as cap_options_module
+from blade_slice.core.slice import face_split as face_split_module
 from blade_slice.core.slice import plane_sides
 from blade_slice.core.slice.cap import OnPlaneEdges, build_caps
 from blade_slice.core.slice.face_split import simple_faces, simple_off_plane
@@ -24,6 +28,7 @@ from blade_slice.core.slice.half_mesh import whole_corners
 from blade_slice.core.slice.layout import lay_out
 from blade_slice.core.slice.plane_sides import PlaneSides
 from blade_slice.core.slice.slicer import slice_mesh
+from tests.support.meshes import add_test_attributes
 from tests.support.reference_models import REFERENCE_MODELS, reference_model
 from tests.support.steps import run
 
@@ -215,7 +220,7 @@ def test_a_cap_of_one_loop_and_the_other_halfs_loop_run_backwards_are_the_genera
         for point, normal in _planes(model, 8, seed=4):
             sides = PlaneSides.of(model.positions, point, np.asarray(normal, dtype=np.float64), 1e-6)
             fmax, fmin = sides.face_range(model, 0)
-            layout = lay_out(model, sides, 0, fmax, fmin)
+            layout = lay_out(model, sides, 0, fmax, fmin, model.face_sizes, leading_triangles(model.face_offsets))
             upper = build_caps(layout.on_plane[1], layout.cap_xy)
             lower = build_caps(layout.on_plane[-1], layout.cap_xy, seen_from_behind=True, other=upper)
             one_loop += upper.walk is not None
@@ -247,3 +252,128 @@ def test_the_corners_of_a_halfs_whole_faces_are_those_of_the_mask_repeated_per_c
             corners = whole_corners(model.face_offsets, sizes, whole, whole.nonzero()[0])
             assert corners.dtype == np.intp
             np.testing.assert_array_equal(corners, whole.repeat(sizes).nonzero()[0])
+
+
+def _same_cut(a, b) -> None:
+    for half in ("upper", "lower"):
+        _same_mesh(getattr(a, half), getattr(b, half))
+        for what in ("cap_faces", "cap_edges", "kept_faces"):
+            np.testing.assert_array_equal(getattr(a, f"{half}_{what}"), getattr(b, f"{half}_{what}"))
+    assert (a.crossings, a.cap_loops, a.open_chains) == (b.crossings, b.cap_loops, b.open_chains)
+
+
+# Shortcuts of the usual cut that return None where they do not apply: without them, the general path.
+_SHORTCUTS = [(face_split_module, "_paired_chords")]
+
+
+@pytest.mark.parametrize("module, shortcut", _SHORTCUTS)
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_the_usual_cuts_shortcuts_give_the_general_paths_halves(name, module, shortcut, monkeypatch):
+    """On the model, its copy split at every face and a capped piece (with UVs and every domain's attributes),
+    whole and upper half alone, and through vertices: the same halves with the shortcut as without it."""
+    mesh = reference_model(name)
+    through_vertex = (mesh.positions[len(mesh.positions) // 3].astype(np.float64), (0.0, 0.0, 1.0))
+    taken = 0
+    original = getattr(module, shortcut)
+
+    def counted(*args, **kwargs):
+        nonlocal taken
+        found = original(*args, **kwargs)
+        taken += found is not None
+        return found
+
+    for model in (add_test_attributes(copy.deepcopy(mesh)), unwelded(mesh, "FACE"), _capped_piece(name)):
+        for point, normal in [*_planes(model, 6, seed=5), through_vertex]:
+            for keep in ("BOTH", "UPPER"):
+                monkeypatch.setattr(module, shortcut, counted)
+                fast = slice_mesh(model, point, normal, keep=keep, cap_uv="WORLD")
+                monkeypatch.setattr(module, shortcut, lambda *args, **kwargs: None)
+                general = slice_mesh(model, point, normal, keep=keep, cap_uv="WORLD")
+                _same_cut(fast, general)
+    assert taken >= 10
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_faces_all_simple_off_the_plane_split_joined_as_the_general_simple_split(name, monkeypatch):
+    """`face_split._split_off_plane` builds both sides' pieces at once: the same halves as `_split_simple`."""
+    mesh = reference_model(name)
+    taken = 0
+    original = face_split_module._split_off_plane
+
+    def counted(*args):
+        nonlocal taken
+        taken += 1
+        return original(*args)
+
+    def general(faces, corner, face_of, s, crossed, sizes, sides):
+        simple = np.ones(len(faces), dtype=bool)
+        return face_split_module._split_simple(faces, corner, face_of, s, crossed, simple, s, s, sides, True)
+
+    for model in (add_test_attributes(copy.deepcopy(mesh)), _capped_piece(name)):
+        for point, normal in _planes(model, 6, seed=6):
+            for keep in ("BOTH", "UPPER"):
+                monkeypatch.setattr(face_split_module, "_split_off_plane", counted)
+                fast = slice_mesh(model, point, normal, keep=keep)
+                monkeypatch.setattr(face_split_module, "_split_off_plane", general)
+                _same_cut(fast, slice_mesh(model, point, normal, keep=keep))
+    assert taken >= 10
+
+
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_plain_edges_on_the_plane_cap_as_when_their_cancelling_is_checked(name):
+    """Edges on the plane known to be distinct chords between distinct nodes (`OnPlaneEdges.plain`) skip the
+    search for edges that cancel or join a node to itself, and the lower half's loop is the upper's by its
+    pieces' order: the same caps as with the search and the matching of vertices."""
+    plain = 0
+    for model in (reference_model(name), _capped_piece(name)):
+        for point, normal in _planes(model, 8, seed=7):
+            sides = PlaneSides.of(model.positions, point, np.asarray(normal, dtype=np.float64), 1e-6)
+            fmax, fmin = sides.face_range(model, 0)
+            layout = lay_out(model, sides, 0, fmax, fmin, model.face_sizes, leading_triangles(model.face_offsets))
+            upper, lower = layout.on_plane[1], layout.on_plane[-1]
+            plain += upper.plain
+            fast = build_caps(upper, layout.cap_xy)
+            checked = build_caps(dataclasses.replace(upper, plain=False), layout.cap_xy)
+            # The lower half's loop read off the upper's by the pieces' order, or by matching their vertices.
+            fast_lower = build_caps(lower, layout.cap_xy, seen_from_behind=True, other=fast)
+            checked_lower = build_caps(
+                dataclasses.replace(lower, plain=False), layout.cap_xy, seen_from_behind=True, other=checked
+            )
+            for a, b in ((fast, checked), (fast_lower, checked_lower)):
+                for field in dataclasses.fields(cap_module.CapFaces):
+                    if field.name != "walk":
+                        np.testing.assert_array_equal(getattr(a, field.name), getattr(b, field.name))
+    assert plain >= 8
+
+
+@pytest.mark.parametrize("cap_uv", ["BOUNDS", "WORLD"])
+@pytest.mark.parametrize("name", REFERENCE_MODELS)
+def test_the_lower_caps_uvs_from_the_upper_caps_projection_are_those_projected_anew(name, cap_uv, monkeypatch):
+    """The lower half's cap, the upper's turned over, takes its UVs from the upper's projection on the turned
+    frame (`CapProjection.turned`): the same UVs as projecting its own corners."""
+    mesh = add_test_attributes(copy.deepcopy(reference_model(name)))
+    corners = mesh.positions[mesh.corner_verts].astype(np.float32)
+    mesh.add_attribute("UVMap", "CORNER", corners[:, :2] + corners[:, 2:], "FLOAT2")
+    capped = slice_mesh(mesh, mesh.positions.mean(axis=0), (0.2, 0.9, -0.3)).upper
+    turned = 0
+    original_turned, original_uvs = cap_options_module.CapProjection.turned, carriers_module.CutValues.cap_uvs
+
+    def counted(self, corners):
+        nonlocal turned
+        turned += 1
+        return original_turned(self, corners)
+
+    def unshared(self, *args):
+        self._projected = None
+        return original_uvs(self, *args)
+
+    for model in (mesh, capped):
+        for point, normal in _planes(model, 6, seed=8):
+            monkeypatch.setattr(cap_options_module.CapProjection, "turned", counted)
+            monkeypatch.setattr(carriers_module.CutValues, "cap_uvs", original_uvs)
+            shared = slice_mesh(model, point, normal, cap_uv=cap_uv, uv_matrix=np.diag([2.0, 1.0, 0.5, 1.0]))
+            plain = slice_mesh(model, point, normal, cap_uv=cap_uv)
+            monkeypatch.setattr(carriers_module.CutValues, "cap_uvs", unshared)
+            _same_cut(shared, slice_mesh(model, point, normal, cap_uv=cap_uv, uv_matrix=np.diag([2.0, 1.0, 0.5, 1.0])))
+            _same_cut(plain, slice_mesh(model, point, normal, cap_uv=cap_uv))
+    assert turned >= 10

@@ -31,6 +31,9 @@ from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
 
 # How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
 _PROBE_OFFSET = 1e-7
+# The frame's axes as a cap is seen from outside its half: seen from behind the plane, its first axis turns.
+_FRONT, _BEHIND = np.ones(2), np.array([-1.0, 1.0])
+_FRONT.flags.writeable = _BEHIND.flags.writeable = False
 
 
 @dataclass
@@ -45,6 +48,9 @@ class OnPlaneEdges:
     start_node: np.ndarray  # the position `start` is at: vertices welded by position share one node
     end_node: np.ndarray
     rim: np.ndarray | None = None  # per edge: an open rim of the surface, not a section (see `mark_rims`)
+    # Known distinct chords between distinct nodes (`layout`: paired chords, nothing welded): none cancels
+    # another or joins a node to itself.
+    plain: bool = False
 
 
 def mark_rims(halves: list[OnPlaneEdges]) -> None:
@@ -103,6 +109,8 @@ class _Walk:
     dst: np.ndarray
     xy_src: np.ndarray
     xy_dst: np.ndarray
+    order: np.ndarray  # the half's edge at each step
+    plain: bool  # its half's edges on the plane were plain (`OnPlaneEdges.plain`)
 
     @functools.cached_property
     def span(self) -> int:
@@ -145,6 +153,83 @@ def build_caps(
             return _one_loop(
                 _Boundary(edges.end, edges.end_node, edges.edge, edges.end_corner, edges.end_crossing, xy_src), order
             )
+    kept = _kept_edges(edges)
+    if kept is None:
+        return _empty_caps()
+    keep, existing = kept
+    # Reversed, the boundary runs around the cap with the cap on its left.
+    src, dst = edges.end[keep], edges.start[keep]
+    src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
+    xy = vertex_xy(np.concatenate([src, dst]))
+    xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
+    boundary = _Boundary(src, src_node, edges.edge[keep], edges.end_corner[keep], edges.end_crossing[keep], xy_src)
+    if edges.plain and len(src) >= 3:
+        plain_order = _plain_loop(src, dst)
+        if plain_order is not None:
+            return _one_walk(boundary, plain_order, src, dst, xy_src, xy_dst, True)
+    # Tracing keeps the cap on the left of each edge, as seen from outside.
+    outside = _BEHIND if seen_from_behind else _FRONT
+    seen_src, seen_dst = (xy_src * outside, xy_dst * outside) if seen_from_behind else (xy_src, xy_dst)
+    traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
+    if edges.rim is not None and edges.rim[keep].any():
+        traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
+    # One loop of every edge on the plane (none cancelled) through distinct nodes, each edge starting at the
+    # vertex the one before ends at: the usual cut.
+    if len(src) == len(edges.start) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
+        order = np.asarray(traced[0])
+        src_at, dst_at = src.take(order), dst.take(order)
+        chained = (dst_at[:-1] == src_at[1:]).all() and dst_at[-1] == src_at[0]
+        if chained and len(sorted_unique(src_node)) == len(src_node):
+            return _one_walk(boundary, order, src, dst, xy_src, xy_dst, edges.plain)
+    return _caps(traced, boundary, outside, edges, existing, open_chains)
+
+
+def _one_walk(
+    boundary: _Boundary,
+    order: np.ndarray,
+    src: np.ndarray,
+    dst: np.ndarray,
+    xy_src: np.ndarray,
+    xy_dst: np.ndarray,
+    plain: bool,
+) -> CapFaces:
+    """The cap of one simple loop, edges `order` in walking order, with its walk for the other half."""
+    cap = _one_loop(boundary, order)
+    cap.walk = _Walk(
+        src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0), order, plain
+    )
+    return cap
+
+
+def _plain_loop(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
+    """Plain edges' one loop through every edge from edge 0, each edge starting where the one before ends, as
+    `trace_loops` walks it (their vertices are their nodes); None where they make no such loop."""
+    m = len(src)
+    low = int(src.min())
+    if int(src.max()) - low + 1 != m:  # m distinct starts fill a range of m
+        return None
+    starting = np.full(m, -1, dtype=np.int64)
+    starting[src - low] = np.arange(m)
+    if not (starting >= 0).all():
+        return None
+    following = starting.take(dst - low, mode="clip")
+    if not (src.take(following) == dst).all():  # an end where no edge starts
+        return None
+    nxt = following.tolist()
+    path = [0]
+    i = nxt[0]
+    while i and len(path) < m:
+        path.append(i)
+        i = nxt[i]
+    # Back at edge 0 after m distinct steps (a step repeated before would cycle without it): every edge once.
+    return np.asarray(path, dtype=np.int64) if i == 0 and len(path) == m else None
+
+
+def _kept_edges(edges: OnPlaneEdges) -> tuple[np.ndarray | slice, set[tuple[int, int]]] | None:
+    """Which of the half's edges on the plane bound its cap (a mask, or every one), and the node pairs of those
+    that do not (its surface touches the plane inside the cap there); None when none bounds it."""
+    if edges.plain:
+        return (slice(None), set()) if len(edges.start) else None
     # An edge shorter than the welding tolerance joins a node to itself and bounds nothing.
     proper = edges.start_node != edges.end_node
     keep = np.zeros(len(proper), dtype=bool)
@@ -155,31 +240,7 @@ def build_caps(
     existing = {
         (min(a, b), max(a, b)) for a, b in zip(edges.start_node[inner].tolist(), edges.end_node[inner].tolist())
     }
-    if not keep.any():
-        return _empty_caps()
-    # Reversed, the boundary runs around the cap with the cap on its left.
-    src, dst = edges.end[keep], edges.start[keep]
-    src_node, dst_node = edges.end_node[keep], edges.start_node[keep]
-    xy = vertex_xy(np.concatenate([src, dst]))
-    xy_src, xy_dst = xy[: len(src)], xy[len(src) :]
-    boundary = _Boundary(src, src_node, edges.edge[keep], edges.end_corner[keep], edges.end_crossing[keep], xy_src)
-    # Tracing keeps the cap on the left of each edge, as seen from outside.
-    outside = np.array([-1.0, 1.0]) if seen_from_behind else np.ones(2)
-    seen_src, seen_dst = xy_src * outside, xy_dst * outside
-    traced, open_chains = trace_loops(src_node, dst_node, seen_src, seen_dst, src, dst)
-    if edges.rim is not None and edges.rim[keep].any():
-        traced, open_chains = _without_rims(traced, edges.rim[keep], src_node, dst_node, seen_src, seen_dst)
-    # One loop of every edge on the plane (none cancelled) through distinct nodes, each edge starting at the
-    # vertex the one before ends at: the usual cut.
-    if len(src) == len(proper) >= 3 and edges.rim is None and len(traced) == 1 and len(traced[0]) == len(src):
-        order = np.asarray(traced[0])
-        walk = _Walk(src.take(order), dst.take(order), xy_src.take(order, axis=0), xy_dst.take(order, axis=0))
-        chained = (walk.dst[:-1] == walk.src[1:]).all() and walk.dst[-1] == walk.src[0]
-        if chained and len(sorted_unique(src_node)) == len(src_node):
-            cap = _one_loop(boundary, order)
-            cap.walk = walk
-            return cap
-    return _caps(traced, boundary, outside, edges, existing, open_chains)
+    return (keep, existing) if keep.any() else None
 
 
 def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.ndarray] | None:
@@ -192,6 +253,12 @@ def _reversed_walk(edges: OnPlaneEdges, walk: _Walk) -> tuple[np.ndarray, np.nda
     m = len(walk.src)
     if len(edges.start) != m or edges.rim is not None:
         return None
+    if edges.plain and walk.plain:
+        # Both halves' edges are the chords of their pieces, the lower piece of a face in the place of the upper
+        # one: edge j is the other loop's edge j reversed, at the step where the other walk has it.
+        r = np.empty(m, dtype=np.int64)
+        r[walk.order] = np.arange(m)
+        return walk.order.take((int(r[0]) - np.arange(m)) % m), walk.xy_dst.take(r, axis=0)
     span = max(walk.span, int(edges.start.max()) + 1, int(edges.end.max()) + 1)
     other_keys = walk.src.astype(np.int64) * span + walk.dst
     order = other_keys.argsort()
@@ -216,28 +283,27 @@ def _one_loop(boundary: _Boundary, order: np.ndarray) -> CapFaces:
     each array gathered once."""
     n = len(order)
     src, src_node, eid, xy_src = boundary.vertex, boundary.node, boundary.edge, boundary.xy
-    steps = np.arange(n)
     area = signed_area(xy_src.take(order, axis=0))
-    # `_Loop.oriented(positive=True)`, then `_Loop.reversed` for a loop that runs clockwise, as index maps.
-    forward = area > 0
-    corners, edges = (steps, steps) if forward else (-steps % n, n - 1 - steps)
-    k = int(src_node.take(order.take(corners)).argmin())
-    if not forward or k:
-        shift = (steps + k) % n
-        corners, edges = corners.take(shift), edges.take(shift)
-    if area < 0:
-        back = n - 1 - steps
-        corners, edges = corners.take((back + 1) % n), edges.take(back)
-    corner_at = order.take(corners)
+    if area:
+        # `_Loop.oriented(positive=True)`, then `_Loop.reversed` for a loop that runs clockwise: either way the
+        # walk's own order, started at its lowest node (the nodes are distinct).
+        k = int(src_node.take(order).argmin())
+        corner_at = edge_at = np.concatenate([order[k:], order[:k]]) if k else order
+    else:  # no area: `oriented` turns it as it would a clockwise loop, and nothing turns it back
+        steps = np.arange(n)
+        corners, edges = -steps % n, n - 1 - steps
+        shift = (steps + int(src_node.take(order.take(corners)).argmin())) % n
+        corner_at, edge_at = order.take(corners.take(shift)), order.take(edges.take(shift))
+    # Each take is a fresh array: those already of the type are not copied again.
     return CapFaces(
-        vertices=src.take(corner_at).astype(np.int64),
-        edges=eid.take(order.take(edges)).astype(np.int64),
+        vertices=np.asarray(src.take(corner_at), dtype=np.int64),
+        edges=np.asarray(eid.take(edge_at), dtype=np.int64),
         offsets=np.array([0, n], dtype=np.int64),
-        source_corner=boundary.corner.take(corner_at).astype(np.int64),
-        source_crossing=boundary.crossing.take(corner_at).astype(bool),
+        source_corner=np.asarray(boundary.corner.take(corner_at), dtype=np.int64),
+        source_crossing=np.asarray(boundary.crossing.take(corner_at), dtype=bool),
         new_edges=np.zeros((0, 2), np.int64),
         loops=1,
-        boundary_edges=sorted_unique(eid),
+        boundary_edges=np.sort(eid),  # distinct: each starts at its own node
     )
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..mesh.ragged import corners_of_faces, next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 from .extended_ids import ExtendedEdges, ExtendedVertices
-from .gather import unique_inverse
+from .gather import columns, unique_inverse
 from .loops import split_at_repeats, trace_loops, winding_numbers
 from .plane_basis import plane_basis
 
@@ -39,6 +39,9 @@ class Pieces:
     # When the upper pieces come first and the lower ones after them (no face needed the general split): how
     # many upper pieces there are. A side's pieces are then a run of them, read as views.
     upper_count: int | None = None
+    # Every piece is of a face crossed twice with no corner on the plane (`_split_off_plane`): a run of corners
+    # on one side, the crossing on the last one's edge, the chord to the other crossing, and back.
+    off_plane: bool = False
 
     @property
     def count(self) -> int:
@@ -108,6 +111,8 @@ def split_faces(ctx: CutContext, faces: np.ndarray, sides: tuple[int, ...] = (1,
     off_plane = bool(s.all())
     if off_plane:  # no corner on the plane (the usual cut): its nearest non-zero sides are its own
         simple, prev_sign, next_sign = simple_off_plane(s, local_offsets, sizes), s, s
+        if len(faces) and simple.all():
+            return _split_off_plane(faces, corner, face_of, s, crossed, sizes, sides)
     else:
         simple, prev_sign, next_sign = simple_faces(s, face_of, local_offsets, sizes)
     fast = _split_simple(faces, corner, face_of, s, crossed, simple, prev_sign, next_sign, sides, off_plane)
@@ -210,6 +215,46 @@ def _split_simple(
     joined = _concatenate(pieces)
     joined.upper_count = pieces[0].count if sides[0] > 0 else None
     return joined
+
+
+def _split_off_plane(
+    faces: np.ndarray,
+    corner: np.ndarray,
+    face_of: np.ndarray,
+    s: np.ndarray,
+    crossed: np.ndarray,
+    sizes: np.ndarray,
+    sides: tuple[int, ...],
+) -> Pieces:
+    """`_split_simple` of faces that are all simple with no corner on the plane, built joined: each face has
+    one piece on each side, its corners on that side and both crossings, in ring order (upper pieces first)."""
+    counts = 1 + crossed
+    orig_at = np.zeros(len(counts), dtype=np.int64)
+    counts[:-1].cumsum(out=orig_at[1:])
+    ring_len = int(orig_at[-1] + counts[-1])
+    ring_crossing = np.ones(ring_len, dtype=bool)
+    ring_crossing[orig_at] = False
+    above = s > 0
+    members = []
+    for sign in sides:
+        member = np.ones(ring_len, dtype=bool)
+        member[orig_at] = above if sign > 0 else ~above
+        members.append(member.nonzero()[0])
+    at = np.concatenate(members) if len(members) > 1 else members[0]
+    n = len(faces)
+    up_sizes = np.bincount(face_of[above], minlength=n) + 2
+    piece_sizes = [up_sizes, sizes + 4 - up_sizes][: len(sides)]  # each side's corners and both crossings
+    offsets = np.zeros(n * len(sides) + 1, dtype=np.int64)
+    np.concatenate(piece_sizes).cumsum(out=offsets[1:])
+    return Pieces(
+        corner.repeat(counts).take(at),
+        ring_crossing.take(at),
+        offsets,
+        np.concatenate([faces] * len(sides)).astype(np.int64),
+        np.repeat(np.array(sides, dtype=np.int8), n),
+        n if sides[0] > 0 else None,
+        off_plane=True,
+    )
 
 
 def _chords(p: np.ndarray, q: np.ndarray, winding: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -342,23 +387,35 @@ def _concatenate(parts: list[Pieces]) -> Pieces:
 
 
 def piece_edge_ids(
-    ctx: CutContext, pieces: Pieces, edges: np.ndarray, ids: ExtendedEdges, vertices_on_plane: bool = True
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ctx: CutContext,
+    pieces: Pieces,
+    edges: np.ndarray,
+    ids: ExtendedEdges,
+    vertices_on_plane: bool = True,
+    nxt: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """The extended edge from each piece element to the next (`extended_ids`), the chords' pairs of extended
-    vertices, and each element's extended vertex; without `vertices_on_plane`, no mesh vertex lies on the plane."""
+    vertices, each element's extended vertex, and where every piece has one chord, each chord in a piece of
+    every half built (`_paired_chords`), those chords' elements (else None); without `vertices_on_plane`, no
+    mesh vertex lies on the plane. `nxt`: each element's next in its piece, when known."""
     c = pieces.corner
     x = pieces.crossing
-    nxt = next_corners(pieces.offsets)
-    cj, xj = c[nxt], x[nxt]
+    if nxt is None:
+        nxt = next_corners(pieces.offsets)
+    xj = x[nxt]
     e = ctx.corner_edges[c].astype(np.int64)
     rank = ctx.cut_rank(e)
     orig = ctx.corner_verts[c].astype(np.int64)
     vert = np.where(x, ExtendedVertices(len(ctx.positions)).crossing(rank), orig)  # each element's vertex
     vi, vj = vert, vert[nxt]
-    follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
-    into_crossing = ~x & xj & (cj == c)
-    out_of_crossing = x & ~xj & follows
-    whole = ~x & ~xj & follows & (rank < 0)
+    if pieces.off_plane:  # from a corner to the next, to its edge's crossing, or from a crossing to the corner after
+        into_crossing, out_of_crossing, whole = ~x & xj, x & ~xj, ~x & ~xj
+    else:
+        cj = c[nxt]
+        follows = cj == ctx.next_corner(c, pieces.face.repeat(pieces.sizes))
+        into_crossing = ~x & xj & (cj == c)
+        out_of_crossing = x & ~xj & follows
+        whole = ~x & ~xj & follows & (rank < 0)
     edge_ids = np.full(len(c), -1, dtype=np.int64)
     first_end = edges[e, 0]
     edge_ids[into_crossing] = ids.half_at(rank, first_end == orig)[into_crossing]
@@ -367,14 +424,50 @@ def piece_edge_ids(
 
     chord = edge_ids < 0
     span = len(ctx.positions) + ids.K + 1
-    unique_keys, inverse = unique_inverse(pair_keys(vi[chord], vj[chord], span))
-    chord_verts = pairs_of_keys(unique_keys, span)
-    edge_ids[chord] = ids.chord(inverse)
+    paired = None if vertices_on_plane else _paired_chords(pieces, chord.nonzero()[0], vi, vj, span)
+    if paired is not None:
+        at, chord_index, chord_verts = paired
+        edge_ids[at] = ids.chord(chord_index)
+    else:
+        unique_keys, inverse = unique_inverse(pair_keys(vi[chord], vj[chord], span))
+        chord_verts = pairs_of_keys(unique_keys, span)
+        edge_ids[chord] = ids.chord(inverse)
     # A chord between two on-plane vertices may already exist as an edge of
     # another face; reuse it rather than make a duplicate edge.
     if vertices_on_plane:  # else every chord joins two crossings
         edge_ids, chord_verts = _reuse_existing(edge_ids, chord_verts, edges, ctx.side, ids, len(ctx.positions))
-    return edge_ids, chord_verts, vert
+    return edge_ids, chord_verts, vert, None if paired is None else paired[0]
+
+
+def _paired_chords(
+    pieces: Pieces, at: np.ndarray, vi: np.ndarray, vj: np.ndarray, span: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Where each crossed face was split the simple way with no vertex on the plane, the chords' numbers as the
+    general path's unique keys give them, found from the upper pieces alone: each upper piece has one chord
+    element (`at`, the chord elements in order), and the lower piece of the same face, in the same place of
+    the lower run, has it back the other way. The chord elements, their chord numbers and the chords' vertex
+    pairs; None where the pieces are not so (then the general path)."""
+    n = pieces.upper_count
+    if n is None or not n or len(at) != pieces.count or pieces.count not in (n, 2 * n):
+        return None
+    up = at[:n]
+    a, b = vi.take(up), vj.take(up)
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    keys = low * span + high
+    order = keys.argsort()
+    ordered = keys.take(order)
+    if not (ordered[1:] > ordered[:-1]).all():  # two pieces share a chord
+        return None
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    if pieces.count == 2 * n:
+        down = at[n:]
+        if not (
+            (pieces.face[:n] == pieces.face[n:]).all() and (vi.take(down) == b).all() and (vj.take(down) == a).all()
+        ):
+            return None
+        rank = np.concatenate([rank, rank])
+    return at, rank, columns(low.take(order), high.take(order))
 
 
 def _reuse_existing(

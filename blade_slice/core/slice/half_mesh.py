@@ -45,24 +45,34 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     kept = Kept.of(h, layout)
     faces = Picked.of(layout.whole[h])
     pieces = layout.pieces.select(h)
-    new_sizes = np.concatenate([pieces.sizes] + ([caps.offsets[1:] - caps.offsets[:-1]] if caps is not None else []))
-    whole_count, size = len(faces.index), layout.face_size
+    whole_count, size, piece_count = len(faces.index), layout.face_size, pieces.count
+    new_count = piece_count + (caps.count if caps is not None else 0)
     # One int32 array of offsets, the whole faces' then the new faces': no copy to concatenate or convert.
     if size:
         corners = Picked(faces.index, size)
-        offsets = np.arange(0, (whole_count + 1 + len(new_sizes)) * size, size, dtype=np.int32)
+        offsets = np.arange(0, (whole_count + 1 + new_count) * size, size, dtype=np.int32)
     else:
         sizes = layout.face_sizes
-        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index))
-        offsets = np.empty(whole_count + 1 + len(new_sizes), dtype=np.int32)
+        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead))
+        offsets = np.empty(whole_count + 1 + new_count, dtype=np.int32)
         # The faces in the leading run of triangles are rows of three; only those after it are gathered.
-        split = int(faces.index.searchsorted(leading_triangles(mesh.face_offsets)))
+        split = int(faces.index.searchsorted(layout.lead))
         np.multiply(np.arange(split + 1, dtype=np.int32), 3, out=offsets[: split + 1])
         sizes.take(faces.index[split:]).cumsum(out=offsets[split + 1 : whole_count + 1])
         offsets[split + 1 : whole_count + 1] += 3 * split
-    offsets[whole_count + 1 :] = offsets[whole_count] + new_sizes.cumsum()
+    # The pieces' and the caps' own offsets, after the whole faces'.
+    pieces_end = whole_count + 1 + piece_count
+    np.add(pieces.offsets[1:], offsets[whole_count], out=offsets[whole_count + 1 : pieces_end])
+    if caps is not None:
+        np.add(caps.offsets[1:], offsets[pieces_end - 1], out=offsets[pieces_end:])
     cap_verts = kept.vertex_map[caps.vertices] if caps is not None else None
-    cap_edges = cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count) if caps is not None else None
+    cap_edges = None
+    if caps is not None:  # without new cap edges (the usual cap) every cap edge is an extended edge
+        cap_edges = (
+            cap_edges_in_half(caps.edges, kept.edge_map, kept.edge_count)
+            if len(caps.new_edges)
+            else kept.edge_map.take(caps.edges)
+        )
     corner_verts = mapped(
         kept.vertex_map, [corners.take(mesh.corner_verts), layout.piece_verts[kept.piece_elements]], cap_verts
     )
@@ -77,12 +87,13 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         crossing = layout.vertex_ids.crossing(np.arange(K))
         first, second = kept.first_halves, kept.second_halves
         new_edges += [columns(ea[first], crossing[first]), columns(crossing[second], eb[second])]
-    new_edges.append(layout.chord_verts[kept.chords])
+    new_edges.append(layout.chord_verts if layout.paired_chords else layout.chord_verts[kept.chords])
     if caps is not None and len(caps.new_edges):
         new_edges.append(caps.new_edges)
     edge_verts = mapped(kept.vertex_map, new_edges)
     out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
-    new_edge_count = int(np.count_nonzero(kept.chords)) + (len(caps.new_edges) if caps is not None else 0)
+    chords = len(layout.chord_verts) if layout.paired_chords else int(np.count_nonzero(kept.chords))
+    new_edge_count = chords + (len(caps.new_edges) if caps is not None else 0)
     sources = HalfSources(
         h,
         kept.mesh_vertices,
@@ -99,28 +110,34 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     return out, sources
 
 
-def whole_corners(face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray) -> np.ndarray:
+def whole_corners(
+    face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray, lead: int | None = None
+) -> np.ndarray:
     """The corners (intp, in order) of the faces `index`, the set entries of the mask `whole`.
 
-    Those in the mesh's leading run of triangles (most faces of a piece of a triangle mesh) are rows of
-    three; only the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
+    Those in the mesh's leading run of `lead` triangles (most faces of a piece of a triangle mesh; found when
+    not given) are rows of three; only the faces after the run go by the mask repeated per corner, which
+    costs 5 ns a face.
     """
-    lead = leading_triangles(face_offsets)
+    if lead is None:
+        lead = leading_triangles(face_offsets)
     split = int(index.searchsorted(lead))
-    head = np.empty((split, 3), dtype=np.intp)  # columns written apart: a broadcast (n, 3) sum is 6x slower
+    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] if split < len(index) else index[:0]
+    out = np.empty(3 * split + len(tail), dtype=np.intp)
+    head = out[: 3 * split].reshape(-1, 3)  # columns written apart: a broadcast (n, 3) sum is 6x slower
     np.multiply(index[:split], 3, out=head[:, 0])
     np.add(head[:, 0], 1, out=head[:, 1])
     np.add(head[:, 0], 2, out=head[:, 2])
-    if split == len(index):
-        return head.reshape(-1)
-    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] + 3 * lead
-    return np.concatenate([head.reshape(-1), tail])
+    np.add(tail, 3 * lead, out=out[3 * split :])
+    return out
 
 
 def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:
     """The half's edges between its caps and its side faces."""
     if caps is None:
         return np.zeros(0, np.int64)
+    if not len(caps.boundary_new_edges):
+        return kept.edge_map.take(caps.boundary_edges).astype(np.int64)
     return np.concatenate([kept.edge_map[caps.boundary_edges], kept.edge_count + caps.boundary_new_edges]).astype(
         np.int64
     )

@@ -91,6 +91,7 @@ class CutLayout:
     sides: PlaneSides
     face_size: int  # corners of every face when all have the same count, else 0
     face_sizes: np.ndarray  # corners per face
+    lead: int  # faces from the first that are triangles (`ragged.leading_triangles`)
     crossings: Crossings
     ctx: CutContext
     vertex_ids: ExtendedVertices
@@ -100,6 +101,7 @@ class CutLayout:
     piece_edges: np.ndarray  # extended edge from each piece element to the next
     piece_verts: np.ndarray  # extended vertex of each piece element
     chord_verts: np.ndarray  # (chords, 2): the extended vertices each chord joins
+    paired_chords: bool  # every chord lies in a piece of each half built (`face_split._paired_chords`)
     on_plane: dict[int, OnPlaneEdges]  # per half: its directed edges on the plane, welded into nodes
     contact: Contact
     cap_axes: tuple[np.ndarray, np.ndarray]  # the frame of the upper cap, seen from below the plane
@@ -133,12 +135,16 @@ def lay_out(
     face_size: int,
     fmax: np.ndarray,
     fmin: np.ndarray,
+    face_sizes: np.ndarray,
+    lead: int,
     both: bool = True,
-    face_sizes: np.ndarray | None = None,
+    crossed: np.ndarray | None = None,
 ) -> CutLayout:
-    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`; without `both`, for
-    the upper half alone. `face_sizes`: the mesh's, when known."""
-    crossed = (fmax > 0) & (fmin < 0)
+    """The layout of the cut of `mesh` whose faces' vertex sides range over `fmin..fmax`, of `face_sizes`
+    corners, the first `lead` of them triangles; without `both`, for the upper half alone. `crossed`: the faces
+    it crosses, when known."""
+    if crossed is None:
+        crossed = (fmax > 0) & (fmin < 0)
     fo = mesh.face_offsets
     crossings = Crossings.of(mesh, sides)
     ctx = CutContext(
@@ -169,21 +175,30 @@ def lay_out(
         whole = {h: fmin > 0 if h > 0 else fmax < 0 for h in halves}
         touching = np.zeros(0, np.intp)
     pieces = split_faces(ctx, crossed.nonzero()[0], halves)
-    piece_edges, chord_verts, piece_verts = piece_edge_ids(
-        ctx, pieces, mesh.edges, edge_ids, bool(len(on_plane_vertices))
-    )
-    # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
     succ = next_corners(pieces.offsets)
-    crossing = vertex_ids.is_crossing(piece_verts)
-    on_plane_vertex = (
-        crossing if not len(on_plane_vertices) else crossing | (sides.side[np.where(crossing, 0, piece_verts)] == 0)
+    piece_edges, chord_verts, piece_verts, chord_elements = piece_edge_ids(
+        ctx, pieces, mesh.edges, edge_ids, bool(len(on_plane_vertices)), succ
     )
-    along = on_plane_vertex & on_plane_vertex[succ]
+    paired_chords = chord_elements is not None
+    # Piece elements that lie on the plane and whose next one does too: the pieces' edges on the plane.
+    if chord_elements is not None:  # with paired chords, those are the chords: an upper piece's, then a lower's
+        n = pieces.upper_count
+        along_of = {1: chord_elements[:n], -1: chord_elements[n:]}
+    else:
+        crossing = vertex_ids.is_crossing(piece_verts)
+        on_plane_vertex = (
+            crossing if not len(on_plane_vertices) else crossing | (sides.side[np.where(crossing, 0, piece_verts)] == 0)
+        )
+        along = on_plane_vertex & on_plane_vertex[succ]
+        along_of = {h: _elements_along(pieces.elements_of(h), along) for h in halves}
     on_plane = {
-        h: _on_plane_edges(mesh, sides.side, h, whole[h], touching, pieces, piece_edges, piece_verts, succ, along)
+        h: _on_plane_edges(mesh, sides.side, h, whole[h], touching, pieces, piece_edges, piece_verts, succ, along_of[h])
         for h in halves
     }
-    _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
+    welded = _weld_on_plane_vertices(mesh, on_plane_vertices, vertex_ids, list(on_plane.values()), crossings)
+    if paired_chords and not welded:  # every half's edges on the plane are its distinct chords between crossings
+        for edges in on_plane.values():
+            edges.plain = True
     if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
         mark_rims(list(on_plane.values()))
     contact = _contact(mesh, on_plane_vertices, on_plane, crossings)
@@ -191,7 +206,8 @@ def lay_out(
         mesh,
         sides,
         face_size,
-        mesh.face_sizes if face_sizes is None else face_sizes,
+        face_sizes,
+        lead,
         crossings,
         ctx,
         vertex_ids,
@@ -201,6 +217,7 @@ def lay_out(
         piece_edges,
         piece_verts,
         chord_verts,
+        paired_chords,
         on_plane,
         contact,
         plane_basis(-sides.normal),
@@ -217,15 +234,10 @@ def _on_plane_edges(
     piece_edges: np.ndarray,
     piece_verts: np.ndarray,
     succ: np.ndarray,
-    on_plane_pairs: np.ndarray,
+    along: np.ndarray,
 ) -> OnPlaneEdges:
     """Half `h`'s directed edges that lie on the plane: the candidates for its cap boundary. `succ` is each
-    piece element's next, `on_plane_pairs` whether an element and its next lie on the plane."""
-    elements = pieces.elements_of(h)
-    if isinstance(elements, slice):
-        along = on_plane_pairs[elements].nonzero()[0] + elements.start
-    else:
-        along = (elements & on_plane_pairs).nonzero()[0]
+    piece element's next, `along` the half's piece elements that lie on the plane with their next one."""
     to = succ[along]
     # (start, end, edge, end corner, end is a crossing): the whole faces' edges on the plane, then the pieces'.
     parts = [(piece_verts[along], piece_verts[to], piece_edges[along], pieces.corner[to], pieces.crossing[to])]
@@ -237,16 +249,25 @@ def _on_plane_edges(
         flat = (side[a] == 0) & (side[b] == 0)
         edges = mesh.corner_edges[corners[flat]]
         parts.insert(0, (a[flat], b[flat], edges, nxt[flat], np.zeros(len(edges), bool)))
-    start, end, edge, end_corner = (np.concatenate([part[k] for part in parts]).astype(np.int64) for k in range(4))
+    # Fresh arrays, so one part's are taken as they are (no copy).
+    joined = [np.concatenate([part[k] for part in parts]) for k in range(5)] if len(parts) > 1 else parts[0]
+    start, end, edge, end_corner = (np.asarray(joined[k], dtype=np.int64) for k in range(4))
     return OnPlaneEdges(
         start=start,
         end=end,
         edge=edge,
         end_corner=end_corner,
-        end_crossing=np.concatenate([part[4] for part in parts]),
+        end_crossing=joined[4],
         start_node=start,  # until welded
         end_node=end,
     )
+
+
+def _elements_along(elements: slice | np.ndarray, on_plane_pairs: np.ndarray) -> np.ndarray:
+    """Of a half's piece `elements` (`Pieces.elements_of`), those that lie on the plane with their next one."""
+    if isinstance(elements, slice):
+        return on_plane_pairs[elements].nonzero()[0] + elements.start
+    return (elements & on_plane_pairs).nonzero()[0]
 
 
 def _weld_on_plane_vertices(
@@ -255,8 +276,8 @@ def _weld_on_plane_vertices(
     vertex_ids: ExtendedVertices,
     joined: list[OnPlaneEdges],
     crossings: Crossings,
-) -> None:
-    """Give every vertex on the plane a node: one per point of the cut's outline.
+) -> bool:
+    """Give every vertex on the plane a node: one per point of the cut's outline; whether any two are welded.
 
     Seam copies meet only by position, so the mesh's own vertices that matter (those on the plane, and the
     ends of the crossed edges) are welded by position, within float32 rounding; a vertex on the plane takes
@@ -280,7 +301,7 @@ def _weld_on_plane_vertices(
     if classes is None or np.array_equal(classes, np.arange(len(classes))):  # none welded to another (most cuts)
         for e in joined:  # so every vertex is its own node, and so is every crossing (of distinct edges)
             e.start_node, e.end_node = e.start, e.end
-        return
+        return False
     position_of = vertices[classes]
     a, b = (position_of[np.searchsorted(vertices, ends[:, i])] for i in (0, 1))
     _, first, same_edge = np.unique(pair_keys(a, b, V), return_index=True, return_inverse=True)
@@ -290,6 +311,7 @@ def _weld_on_plane_vertices(
     )
     for e in joined:
         e.start_node, e.end_node = nodes[np.searchsorted(ids, e.start)], nodes[np.searchsorted(ids, e.end)]
+    return True
 
 
 # An oblique direction, so that distinct points of a symmetric mesh rarely tie along it, and the most two points

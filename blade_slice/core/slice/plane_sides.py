@@ -25,16 +25,19 @@ class PlaneSides:
     @classmethod
     def of(cls, positions: np.ndarray, point: np.ndarray, normal: np.ndarray, tolerance: float) -> PlaneSides:
         """`tolerance` is a fraction of the mesh's extent along the normal."""
-        distance = along(positions, normal) - float(point @ normal)
+        distance = along(positions, normal)  # a fresh array: measured from the plane in place
+        distance -= float(point @ normal)
         snap_distance = tolerance * _size(positions, distance)
-        distance[(distance <= snap_distance) & (distance >= -snap_distance)] = 0.0
+        near = np.abs(distance) <= snap_distance
+        if near.any():
+            distance[near] = 0.0
         # The sign as int8 from two masks: `np.sign` makes a float64 array first.
         side = (distance > 0).view(np.int8) - (distance < 0).view(np.int8)
         return cls(point, normal, distance, side, snap_distance)
 
-    def face_range(self, mesh: MeshData, face_size: int) -> tuple[np.ndarray, np.ndarray]:
+    def face_range(self, mesh: MeshData, face_size: int, lead: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Highest and lowest vertex side of every face; `face_size` is the faces' corner count when all
-        have the same, else 0."""
+        have the same, else 0; `lead` the faces from the first that are triangles, when known."""
         if not mesh.num_faces:
             return np.zeros(0, np.int8), np.zeros(0, np.int8)
         corner_side = lookup(self.side, mesh.corner_verts)
@@ -44,7 +47,7 @@ class PlaneSides:
             _rows_range(corner_side.reshape(-1, face_size), hi, lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
-        lead = leading_triangles(mesh.face_offsets)
+        lead = leading_triangles(mesh.face_offsets) if lead is None else lead
         if mesh.num_faces < _COLUMNS_FROM or 5 * (mesh.num_faces - lead) <= mesh.num_faces:
             # A leading run of triangles (a piece of a triangle mesh) as rows of three, the faces after it by
             # reduceat: no gather.

@@ -12,6 +12,7 @@ attributes (`attribute_carriers`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -19,10 +20,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..mesh.mesh_data import MeshData, check_material_index, check_tolerance
+from ..mesh.ragged import leading_triangles
 from ..mesh.transforms import at_unit_scale, determinant, inverse3
 from .attribute_carriers import CutValues, carry_attributes
 from .cap import CapFaces, build_caps
 from .cap_options import CAP_UV_MODES, CapOptions, projected_uv_maps
+from .cap_options import IDENTITY as _IDENTITY
 from .half_mesh import build_half
 from .layout import CutLayout, lay_out
 from .nonplanar import Fans, faces_to_fan, fanned
@@ -125,8 +128,8 @@ def slice_mesh(
         raise ValueError(f"cap_uv must be one of {CAP_UV_MODES}, got {cap_uv!r}")
     uv_size = positive_number(cap_uv_size, "cap_uv_size")
     what = "an invertible 4x4 matrix"
-    matrix = np.eye(4) if uv_matrix is None else real_array(uv_matrix, "uv_matrix", (4, 4), what)
-    if abs(determinant(matrix[:3, :3])) < 1e-30:
+    matrix = _IDENTITY if uv_matrix is None else real_array(uv_matrix, "uv_matrix", (4, 4), what)
+    if matrix is not _IDENTITY and abs(determinant(matrix[:3, :3])) < 1e-30:
         raise ValueError(f"uv_matrix must be {what}")
     if keep not in KEEP_MODES:
         raise ValueError(f"keep must be one of {KEEP_MODES}, got {keep!r}")
@@ -165,23 +168,52 @@ def _slice_at_unit_scale(
     """`slice_mesh` of checked arguments: a unit plane normal, a point near the mesh, a 4x4 `uv_matrix`."""
     tolerance = check_tolerance(tolerance)
     uv_maps = projected_uv_maps(mesh, cap_uv_maps)
+    key = (cap, cap_material_index, cap_uv, float(cap_uv_size), uv_maps)
+    if uv_matrix is _IDENTITY and _hashable(key):  # a chain of cuts makes the same options every cut
+        options = _unit_cap_options(*key)
+    else:
+        options = _cap_options(*key[:4], uv_matrix, uv_maps)
+    return _cut(mesh, PlaneSides.of(mesh.positions, point, normal, tolerance), options, both, planar)
+
+
+def _cap_options(
+    cap: bool, material_index: int, uv_mode: str, uv_size: float, uv_matrix: np.ndarray, uv_maps: frozenset[str]
+) -> CapOptions:
     # Normals go to world space by the inverse transpose.
-    options = CapOptions(
+    return CapOptions(
         cap,
-        check_material_index(cap_material_index),
-        cap_uv,
-        float(cap_uv_size),
+        check_material_index(material_index),
+        uv_mode,
+        uv_size,
         uv_matrix,
         inverse3(uv_matrix[:3, :3]).T,  # written out: LAPACK wakes its thread pool
         uv_maps,
     )
-    return _cut(mesh, PlaneSides.of(mesh.positions, point, normal, tolerance), options, both, planar)
+
+
+@functools.lru_cache(maxsize=16, typed=True)  # typed: a material index True is refused, 1 is not
+def _unit_cap_options(
+    cap: bool, material_index: int, uv_mode: str, uv_size: float, uv_maps: frozenset[str]
+) -> CapOptions:
+    """`_cap_options` without a `uv_matrix` (read only, shared by every cut that gives none)."""
+    options = _cap_options(cap, material_index, uv_mode, uv_size, _IDENTITY, uv_maps)
+    options.uv_normal_matrix.flags.writeable = False
+    return options
+
+
+def _hashable(key: tuple[object, ...]) -> bool:
+    try:
+        hash(key)
+    except TypeError:  # an unhashable argument, refused by its check, not by the cache
+        return False
+    return True
 
 
 def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, planar: bool) -> SliceResult:
     sizes = mesh.face_sizes
-    face_size = int(sizes[0]) if mesh.num_faces and sizes.min() == sizes.max() else 0
-    fmax, fmin = sides.face_range(mesh, face_size)
+    lead = leading_triangles(mesh.face_offsets)
+    face_size = _face_size(sizes, lead)
+    fmax, fmin = sides.face_range(mesh, face_size, lead)
     crossed = (fmax > 0) & (fmin < 0)
     any_crossed = bool(crossed.any())
     if not any_crossed:
@@ -193,8 +225,9 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         fan = faces_to_fan(mesh, sides.side, crossed.nonzero()[0], sides.snap_distance)
         if len(fan):
             mesh, fmax, fmin = _fanned(mesh, sides, Fans.of(mesh.face_offsets, fan), fmax, fmin)
-            face_size, fanned = 0, True
-    layout = lay_out(mesh, sides, face_size, fmax, fmin, both, None if fanned else sizes)
+            face_size, fanned, sizes = 0, True, mesh.face_sizes
+            lead = leading_triangles(mesh.face_offsets)
+    layout = lay_out(mesh, sides, face_size, fmax, fmin, sizes, lead, both, None if fanned else crossed)
     shared = CutValues(layout, options)
     upper = _half(1, layout, options, shared)
     lower = (
@@ -218,6 +251,15 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
         upper_kept_faces=None if fanned else upper.kept_faces,
         lower_kept_faces=None if fanned else lower.kept_faces,
     )
+
+
+def _face_size(sizes: np.ndarray, lead: int) -> int:
+    """The faces' corner count when all have the same, else 0; `lead` faces from the first are triangles."""
+    if lead == len(sizes):
+        return 3 if lead else 0
+    if lead:  # a triangle and a larger face
+        return 0
+    return int(sizes[0]) if sizes.min() == sizes.max() else 0
 
 
 def _fanned(
