@@ -89,10 +89,12 @@ def reduced_hull_points(points: np.ndarray, directions: int = HULL_DIRECTIONS) -
 
 
 def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndarray]:
-    """`reduced_hull_points` for several direction counts, finding the candidates once."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    """`reduced_hull_points` for several direction counts, finding the candidates once; float64 points.
+
+    float32 `points` (a mesh's positions) are read as they are: converting them first would copy them all."""
+    points = _as_points(points)
     if len(points) <= 4:
-        return [points.copy() for _ in counts]
+        return [points.astype(np.float64) for _ in counts]
     frame, extremes = _whitened(points)
     candidates = _farthest_per_cell(frame)
     # Any candidate is a hull vertex, so float32's rounding can only pick another near its direction's support.
@@ -100,8 +102,16 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
     reduced = []
     for count in counts:
         support = _product(fibonacci_directions(count).astype(np.float32), rows).argmax(axis=1)
-        reduced.append(points[np.unique(np.concatenate([candidates[support], extremes]))])
+        reduced.append(np.asarray(points[np.unique(np.concatenate([candidates[support], extremes]))], np.float64))
     return reduced
+
+
+def _as_points(points: np.ndarray) -> np.ndarray:
+    """(N, 3) rows of float32 or float64 (anything else as float64)."""
+    points = np.asarray(points)
+    if points.dtype not in (np.float32, np.float64):
+        points = points.astype(np.float64)
+    return points.reshape(-1, 3)
 
 
 def enclosing_hull_points(
@@ -115,7 +125,7 @@ def enclosing_hull_points(
     points already (a cut's cap, a box's sides) stay where they are, so two
     halves of a cut still meet at the cap.
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    points = _as_points(points)
     return _pushed_out(reduced_hull_points(points, directions), points, hull_triangles)
 
 
@@ -139,10 +149,13 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTri
     size = float(np.ptp(reduced, axis=0).max())
     own = offsets - normals @ centre
     # In float32, twice as fast; its rounding (a few 1e-7 of the points' reach) is added to every height, so
-    # every point stays inside.
-    rows = (points - centre).astype(np.float32)
-    room = _farthest_along(normals.astype(np.float32), rows, own.astype(np.float32)).astype(np.float64)
-    room += _HEIGHT_ROUNDING * float(np.abs(rows).max())
+    # every point stays inside. Subtracted in float64 (as float64 points would be), a row at a time: (3, N) rows
+    # are what the heights read.
+    rows = np.empty((3, len(points)), np.float32)
+    for k in range(3):
+        np.subtract(points[:, k], centre[k], out=rows[k], dtype=np.float64, casting="same_kind")
+    room = _farthest_along(normals.astype(np.float32), rows.T, own.astype(np.float32)).astype(np.float64)
+    room += _HEIGHT_ROUNDING * max(float(rows.max()), -float(rows.min()))
     # A float32 cap is coplanar only within rounding: pushes below _PUSH_FLOOR of the size are that rounding.
     push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
     if not push.any():
@@ -424,7 +437,7 @@ def enclosing_hull_if_convex(
 
     The test and the hull share their support points' candidates, found once.
     """
-    points = mesh.positions.astype(np.float64)
+    points = _as_points(mesh.positions)
     test_points, reduced = _support_points(points, (TEST_DIRECTIONS, ENCLOSING_DIRECTIONS))
     if _concavity(_own_volume(mesh, volume), _test_volume(test_points, hull_volume)) > CONCAVITY:
         return None
