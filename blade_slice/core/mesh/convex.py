@@ -49,6 +49,7 @@ _HEIGHT_BLOCK = 1 << 18  # heights per block in `_heights_max` (1 MB in float32)
 _CELL_POINTS = 512  # `_farthest_along`: points per grid cell, about (256: 1.05-1.3x the time at 10-68k points)
 _GROUPED_FROM = 8  # `_farthest_along`: fewer cells' worth of points (4,096) are read in one pass
 _COARSE_GRID = 16  # `_Cells.of`: divisions per axis of the grid that measures how the points fill space
+_COARSE_SAMPLE = 16384  # `_Cells.of`: about this many points measure it
 _FINEST_GRID = 1000  # and at most this many (the cell's key must fit an int32)
 _PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
 _SAME_PLANE = 0.02  # `_pushed_out`: faces whose normals are closer (radians) count as one
@@ -298,11 +299,12 @@ def _farthest_along(
     # Rounding in the bounds must never skip a cell that holds the farthest point: they are raised a little.
     bounds = np.ascontiguousarray(cells.bounds(normals).T) + 1e-9 * float(np.abs(rows).max())
     farthest = floor.copy()
-    for cell in np.argsort(-bounds.max(axis=1)):  # the highest bounds first: they raise the heights most
-        faces = np.flatnonzero(bounds[cell] > farthest)
+    for cell in np.argsort(-bounds.max(axis=1)).tolist():  # the highest bounds first: they raise the heights most
+        faces = (bounds[cell] > farthest).nonzero()[0]
         if len(faces):
             heights = _product(normals[faces], cells.points[cell]).max(axis=1)
-            farthest[faces] = np.maximum(farthest[faces], heights)
+            np.maximum(heights, farthest[faces], out=heights)
+            farthest[faces] = heights
     return farthest
 
 
@@ -342,11 +344,13 @@ class _Cells:
         surface, so the grid is refined by the square root of the cells wanted over those a coarse one fills."""
         shifted = rows - rows.min(axis=1)[:, None]
 
-        def keys(divisions: int) -> np.ndarray:
-            grid = np.minimum((shifted * (divisions / size)).astype(np.int32), divisions - 1)
+        def keys(divisions: int, points: np.ndarray = shifted) -> np.ndarray:
+            grid = np.minimum((points * (divisions / size)).astype(np.int32), divisions - 1)
             return (grid[0] * divisions + grid[1]) * divisions + grid[2]
 
-        coarse = np.count_nonzero(np.bincount(keys(_COARSE_GRID), minlength=_COARSE_GRID**3))
+        # How the points fill space, from a sample: every coarse cell a surface crosses holds dozens of them.
+        sample = shifted[:, :: max(1, shifted.shape[1] // _COARSE_SAMPLE)]
+        coarse = np.count_nonzero(np.bincount(keys(_COARSE_GRID, sample), minlength=_COARSE_GRID**3))
         divisions = int(np.clip(round(_COARSE_GRID * np.sqrt(count / coarse)), 1, _FINEST_GRID))
         key = keys(divisions)
         # Keys of 16 bits sort by radix (a stable sort): 0.3 against 3 ms for 65k points.
