@@ -297,12 +297,13 @@ def _farthest_along(
         return _heights_max(normals, rows, floor)
     cells = _Cells.of(rows, rows.shape[1] // cell_points, size)
     # Rounding in the bounds must never skip a cell that holds the farthest point: they are raised a little.
-    bounds = np.ascontiguousarray(cells.bounds(normals).T) + 1e-9 * float(np.abs(rows).max())
+    bounds = np.ascontiguousarray(cells.bounds(normals).T) + 1e-9 * max(float(rows.max()), -float(rows.min()))
     farthest = floor.copy()
     for cell in np.argsort(-bounds.max(axis=1)).tolist():  # the highest bounds first: they raise the heights most
         faces = (bounds[cell] > farthest).nonzero()[0]
         if len(faces):
-            heights = _product(normals[faces], cells.points[cell]).max(axis=1)
+            # Not `_product`: a cell's rows are a view of the sorted rows, which einsum reads as fast as a copy.
+            heights = np.einsum("ij,jk->ik", normals[faces], cells.points[cell]).max(axis=1)
             np.maximum(heights, farthest[faces], out=heights)
             farthest[faces] = heights
     return farthest
@@ -331,7 +332,7 @@ class _Cells:
     """Points grouped by the grid cell they lie in, with what bounds each group's heights along a direction:
     its box (centre, half extents) and its principal plane (unit normal, thickness across it, reach along it)."""
 
-    points: list[np.ndarray]  # (3, n) rows per cell
+    points: list[np.ndarray]  # (3, n) rows per cell: views of one sorted (3, N) array
     centre: np.ndarray  # (3, C)
     half: np.ndarray
     normal: np.ndarray
@@ -376,7 +377,7 @@ class _Cells:
         along -= across * across
         np.maximum(along, 0.0, out=along)
         return cls(
-            [np.ascontiguousarray(cell) for cell in np.split(ordered, starts[1:], axis=1)],
+            np.split(ordered, starts[1:], axis=1),
             centre,
             (hi - lo) * 0.5,
             normal,
