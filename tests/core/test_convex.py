@@ -304,6 +304,31 @@ def test_farthest_heights_of_a_cloud_read_by_cells_are_those_of_every_point(seed
     np.testing.assert_allclose(farthest, every, rtol=0.0, atol=1e-9)
 
 
+def test_farthest_heights_of_a_big_float32_half_are_those_of_every_point():
+    """A half as a cut writes it (float32), big enough that how the grid fills is measured from a sample."""
+    half = slice_mesh(primitives.uv_sphere(400, 200), (0.05, 0.0, 0.0), (0.3, 0.2, 1.0)).upper
+    positions = half.positions.astype(np.float32)
+    assert len(positions) > 2 * convex._COARSE_SAMPLE  # the sample is taken: the test can fail
+    reduced = convex.reduced_hull_points(positions)
+    normals, offsets = quickhull.hull_planes(reduced)
+    centre = reduced.mean(axis=0)
+    rows = (positions - centre).astype(np.float32)
+    normals, floor = normals.astype(np.float32), (offsets - normals @ centre).astype(np.float32)
+    every = np.maximum(floor, np.einsum("ij,jk->ik", normals, np.ascontiguousarray(rows.T)).max(axis=1))
+    np.testing.assert_array_equal(convex._farthest_along(normals, rows, floor), every)
+    assert (every > floor).any()
+
+
+def test_a_hull_of_float32_positions_is_the_hull_of_their_values_in_float64():
+    """float32 positions are read as they are, without a float64 copy: the corners do not change."""
+    positions = real_halves()["sphere"].positions.astype(np.float32)
+    corners = convex.enclosing_hull_points(positions, quickhull.hull_triangles)
+    assert corners.dtype == np.float64
+    np.testing.assert_array_equal(
+        corners, convex.enclosing_hull_points(positions.astype(np.float64), quickhull.hull_triangles)
+    )
+
+
 @pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])
 def test_enclosing_hull_of_real_halves_holds_every_vertex(name):
     points = real_halves()[name].positions.astype(np.float64)
