@@ -49,6 +49,7 @@ _HEIGHT_BLOCK = 1 << 18  # heights per block in `_heights_max` (1 MB in float32)
 _CELL_POINTS = 512  # `_farthest_along`: points per grid cell, about (256: 1.05-1.3x the time at 10-68k points)
 _GROUPED_FROM = 8  # `_farthest_along`: fewer cells' worth of points (4,096) are read in one pass
 _COARSE_GRID = 16  # `_Cells.of`: divisions per axis of the grid that measures how the points fill space
+_COARSE_SAMPLE = 16384  # `_Cells.of`: about this many points measure it
 _FINEST_GRID = 1000  # and at most this many (the cell's key must fit an int32)
 _PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
 _SAME_PLANE = 0.02  # `_pushed_out`: faces whose normals are closer (radians) count as one
@@ -89,10 +90,12 @@ def reduced_hull_points(points: np.ndarray, directions: int = HULL_DIRECTIONS) -
 
 
 def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndarray]:
-    """`reduced_hull_points` for several direction counts, finding the candidates once."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    """`reduced_hull_points` for several direction counts, finding the candidates once; float64 points.
+
+    float32 `points` (a mesh's positions) are read as they are: converting them first would copy them all."""
+    points = _as_points(points)
     if len(points) <= 4:
-        return [points.copy() for _ in counts]
+        return [points.astype(np.float64) for _ in counts]
     frame, extremes = _whitened(points)
     candidates = _farthest_per_cell(frame)
     # Any candidate is a hull vertex, so float32's rounding can only pick another near its direction's support.
@@ -100,8 +103,16 @@ def _support_points(points: np.ndarray, counts: tuple[int, ...]) -> list[np.ndar
     reduced = []
     for count in counts:
         support = _product(fibonacci_directions(count).astype(np.float32), rows).argmax(axis=1)
-        reduced.append(points[np.unique(np.concatenate([candidates[support], extremes]))])
+        reduced.append(np.asarray(points[np.unique(np.concatenate([candidates[support], extremes]))], np.float64))
     return reduced
+
+
+def _as_points(points: np.ndarray) -> np.ndarray:
+    """(N, 3) rows of float32 or float64 (anything else as float64)."""
+    points = np.asarray(points)
+    if points.dtype not in (np.float32, np.float64):
+        points = points.astype(np.float64)
+    return points.reshape(-1, 3)
 
 
 def enclosing_hull_points(
@@ -115,7 +126,7 @@ def enclosing_hull_points(
     points already (a cut's cap, a box's sides) stay where they are, so two
     halves of a cut still meet at the cap.
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    points = _as_points(points)
     return _pushed_out(reduced_hull_points(points, directions), points, hull_triangles)
 
 
@@ -139,10 +150,13 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTri
     size = float(np.ptp(reduced, axis=0).max())
     own = offsets - normals @ centre
     # In float32, twice as fast; its rounding (a few 1e-7 of the points' reach) is added to every height, so
-    # every point stays inside.
-    rows = (points - centre).astype(np.float32)
-    room = _farthest_along(normals.astype(np.float32), rows, own.astype(np.float32)).astype(np.float64)
-    room += _HEIGHT_ROUNDING * float(np.abs(rows).max())
+    # every point stays inside. Subtracted in float64 (as float64 points would be), a row at a time: (3, N) rows
+    # are what the heights read.
+    rows = np.empty((3, len(points)), np.float32)
+    for k in range(3):
+        np.subtract(points[:, k], centre[k], out=rows[k], dtype=np.float64, casting="same_kind")
+    room = _farthest_along(normals.astype(np.float32), rows.T, own.astype(np.float32)).astype(np.float64)
+    room += _HEIGHT_ROUNDING * max(float(rows.max()), -float(rows.min()))
     # A float32 cap is coplanar only within rounding: pushes below _PUSH_FLOOR of the size are that rounding.
     push = np.where(room - own > _PUSH_FLOOR * size, room - own, 0.0)
     if not push.any():
@@ -283,13 +297,15 @@ def _farthest_along(
         return _heights_max(normals, rows, floor)
     cells = _Cells.of(rows, rows.shape[1] // cell_points, size)
     # Rounding in the bounds must never skip a cell that holds the farthest point: they are raised a little.
-    bounds = np.ascontiguousarray(cells.bounds(normals).T) + 1e-9 * float(np.abs(rows).max())
+    bounds = np.ascontiguousarray(cells.bounds(normals).T) + 1e-9 * max(float(rows.max()), -float(rows.min()))
     farthest = floor.copy()
-    for cell in np.argsort(-bounds.max(axis=1)):  # the highest bounds first: they raise the heights most
-        faces = np.flatnonzero(bounds[cell] > farthest)
+    for cell in np.argsort(-bounds.max(axis=1)).tolist():  # the highest bounds first: they raise the heights most
+        faces = (bounds[cell] > farthest).nonzero()[0]
         if len(faces):
-            heights = _product(normals[faces], cells.points[cell]).max(axis=1)
-            farthest[faces] = np.maximum(farthest[faces], heights)
+            # Not `_product`: a cell's rows are a view of the sorted rows, which einsum reads as fast as a copy.
+            heights = np.einsum("ij,jk->ik", normals[faces], cells.points[cell]).max(axis=1)
+            np.maximum(heights, farthest[faces], out=heights)
+            farthest[faces] = heights
     return farthest
 
 
@@ -316,7 +332,7 @@ class _Cells:
     """Points grouped by the grid cell they lie in, with what bounds each group's heights along a direction:
     its box (centre, half extents) and its principal plane (unit normal, thickness across it, reach along it)."""
 
-    points: list[np.ndarray]  # (3, n) rows per cell
+    points: list[np.ndarray]  # (3, n) rows per cell: views of one sorted (3, N) array
     centre: np.ndarray  # (3, C)
     half: np.ndarray
     normal: np.ndarray
@@ -329,11 +345,13 @@ class _Cells:
         surface, so the grid is refined by the square root of the cells wanted over those a coarse one fills."""
         shifted = rows - rows.min(axis=1)[:, None]
 
-        def keys(divisions: int) -> np.ndarray:
-            grid = np.minimum((shifted * (divisions / size)).astype(np.int32), divisions - 1)
+        def keys(divisions: int, points: np.ndarray = shifted) -> np.ndarray:
+            grid = np.minimum((points * (divisions / size)).astype(np.int32), divisions - 1)
             return (grid[0] * divisions + grid[1]) * divisions + grid[2]
 
-        coarse = np.count_nonzero(np.bincount(keys(_COARSE_GRID), minlength=_COARSE_GRID**3))
+        # How the points fill space, from a sample: every coarse cell a surface crosses holds dozens of them.
+        sample = shifted[:, :: max(1, shifted.shape[1] // _COARSE_SAMPLE)]
+        coarse = np.count_nonzero(np.bincount(keys(_COARSE_GRID, sample), minlength=_COARSE_GRID**3))
         divisions = int(np.clip(round(_COARSE_GRID * np.sqrt(count / coarse)), 1, _FINEST_GRID))
         key = keys(divisions)
         # Keys of 16 bits sort by radix (a stable sort): 0.3 against 3 ms for 65k points.
@@ -359,7 +377,7 @@ class _Cells:
         along -= across * across
         np.maximum(along, 0.0, out=along)
         return cls(
-            [np.ascontiguousarray(cell) for cell in np.split(ordered, starts[1:], axis=1)],
+            np.split(ordered, starts[1:], axis=1),
             centre,
             (hi - lo) * 0.5,
             normal,
@@ -424,7 +442,7 @@ def enclosing_hull_if_convex(
 
     The test and the hull share their support points' candidates, found once.
     """
-    points = mesh.positions.astype(np.float64)
+    points = _as_points(mesh.positions)
     test_points, reduced = _support_points(points, (TEST_DIRECTIONS, ENCLOSING_DIRECTIONS))
     if _concavity(_own_volume(mesh, volume), _test_volume(test_points, hull_volume)) > CONCAVITY:
         return None
