@@ -222,3 +222,36 @@ def test_parts_are_what_welding_every_vertex_gives():
     labels = part_labels(mesh)
     np.testing.assert_array_equal(labels, expected)
     assert len(np.unique(labels)) == 4
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_parts_of_shells_that_touch_within_the_tolerance_are_the_definitions(seed):
+    """Cubes and spheres side by side, some touching at a corner or a face within the welding tolerance (not
+    exactly), some just beyond it, some inside others: the parts are those of welding every vertex to every
+    vertex within the tolerance, then connecting by edges; and `split_parts` gives that many."""
+    rng = np.random.default_rng(seed)
+    tolerance = 1e-6 * 8.0  # of the scene's size, about 8
+    shells, corner = [], np.zeros(3)
+    for _ in range(int(rng.integers(4, 9))):
+        gap = rng.choice([0.0, 0.4, 0.9, 1.6, 3.0]) * tolerance * rng.choice([-1.0, 1.0])
+        shell = cube(1.0) if rng.random() < 0.6 else uv_sphere(8, 4, 0.5)
+        shell.attributes.clear()
+        step = np.zeros(3)
+        step[int(rng.integers(0, 3))] = 1.0
+        corner = corner + step * (1.0 + gap)
+        if rng.random() < 0.2:
+            corner = corner + rng.choice([-1.0, 1.0], size=3) * (1.0 + gap)  # corner to corner
+        shells.append(moved(shell, corner))
+        if rng.random() < 0.3:
+            inner = uv_sphere(6, 3, 0.2)
+            inner.attributes.clear()
+            shells.append(moved(inner, corner))  # inside it, touching nothing
+    mesh = join_meshes(*shells)
+    size = float(np.ptp(mesh.positions, axis=0).max())
+    welded = position_classes(mesh.positions, 1e-6 * size)
+    count = mesh.num_vertices
+    expected = connected_labels(
+        count, np.concatenate([mesh.edges[:, 0], np.arange(count)]), np.concatenate([mesh.edges[:, 1], welded])
+    )
+    np.testing.assert_array_equal(part_labels(mesh), expected)
+    assert len(split_parts(mesh)) == len(np.unique(expected))

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from blade_slice.core.mesh.welding import connected_labels, position_classes
+from blade_slice.core.mesh.welding import connected_components, connected_labels, position_classes
 
 
 def brute_force_classes(points, tolerance):
@@ -106,3 +106,24 @@ def test_connected_labels_of_runs_of_consecutive_nodes_and_the_links_between_the
     order = rng.permutation(len(a)) if seed % 2 else np.arange(len(a))
     np.testing.assert_array_equal(connected_labels(count, a[order], b[order]), _components_by_search(count, a, b))
     assert len(connected_labels(0, np.zeros(0, int), np.zeros(0, int))) == 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_components_of_many_links_read_in_blocks(seed):
+    """Tens of thousands of links (read a block at a time), as a mesh numbered in runs with links between them
+    and nodes left alone: each node's component, the components' lowest nodes and their order."""
+    rng = np.random.default_rng(seed)
+    count = 20_000
+    runs = np.flatnonzero(rng.random(count - 1) < 0.8)
+    far = rng.integers(0, count, size=(int(rng.integers(2_000, 12_000)), 2))
+    a = np.concatenate([runs, far[:, 0], far[:, 0]])
+    b = np.concatenate([runs + 1, far[:, 1], far[:, 1]])
+    order = rng.permutation(len(a))
+    a, b = a[order].astype(np.int32), b[order].astype(np.int32)
+    expected = _components_by_search(count, a, b)
+    components = connected_components(count, a, b)
+    np.testing.assert_array_equal(connected_labels(count, a, b), expected)
+    np.testing.assert_array_equal(components.roots, np.unique(expected))
+    np.testing.assert_array_equal(components.roots[components.per_node()], expected)
+    assert not components.single
+    assert connected_components(count, np.arange(count - 1), np.arange(1, count)).single

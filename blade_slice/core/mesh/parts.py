@@ -9,6 +9,7 @@ docs/parts.md).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from .mesh_data import MeshData
 from .ragged import corners_of_faces, offsets_from_sizes
-from .welding import connected_labels, position_classes
+from .welding import SWEEP, SWEEP_REACH, Components, connected_components, connected_labels, position_classes
 
 
 @dataclass
@@ -62,47 +63,86 @@ class _EdgeParts:
     @classmethod
     def of(cls, mesh: MeshData, tolerance: float) -> _EdgeParts | None:
         """The parts of a mesh with vertices, or None when it is one part by its edges (most halves)."""
-        by_edges = connected_labels(mesh.num_vertices, mesh.edges[:, 0], mesh.edges[:, 1])
-        if not by_edges.any():
+        by_edges = connected_components(mesh.num_vertices, mesh.edges[:, 0], mesh.edges[:, 1])
+        if by_edges.single:
             return None  # positions can only join more
-        vertex_part, count = _numbered(by_edges)
-        roots = np.flatnonzero(by_edges == np.arange(len(by_edges)))
+        vertex_part = by_edges.per_node()
         positions = mesh.positions
-        lo, hi = _part_boxes(positions, vertex_part, count)
+        lo, hi = _part_boxes(positions, by_edges)
         size = float((hi.max(axis=0) - lo.min(axis=0)).max())
-        near = _near_other_parts(positions, vertex_part, lo, hi, tolerance * size)
-        welded = near[position_classes(positions[near], tolerance * size)]
-        # Parts that share a position are joined as parts: a graph of a few nodes, not of every vertex.
-        joined = connected_labels(count, vertex_part[near], vertex_part[welded])
-        return cls(vertex_part, roots, joined, lo, hi)
+        return cls(vertex_part, by_edges.roots, _welded_parts(positions, vertex_part, lo, hi, tolerance * size), lo, hi)
 
 
 # Above this many pairs of parts whose boxes overlap, or this many parts (their pairs are tested at once),
-# every vertex is welded: the passes would cost more.
+# every vertex is welded at once: the pairs' passes would cost more.
 _MOST_OVERLAPS = 32
 _MOST_PARTS = 256
 
 
-def _near_other_parts(
+def _welded_parts(
     positions: np.ndarray, part: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float
 ) -> np.ndarray:
-    """The vertices within `tolerance` of the bounding box (`lo`, `hi` per part) of a part other than their own."""
+    """For each part (`part` per vertex; `lo`, `hi` its box), the lowest part it shares a position with (within
+    `tolerance` in every coordinate), directly or through others.
+
+    Only parts whose boxes come within `tolerance` can share one, and only at their vertices inside both boxes:
+    those of one part are looked up among the other's (Suzanne's eyes against the head around them).
+    """
     count = len(lo)
-    if count > _MOST_PARTS:
-        return np.arange(len(positions))
-    lo, hi = lo - tolerance, hi + tolerance
-    a, b = np.nonzero(np.triu((lo[:, None] <= hi[None, :]).all(axis=2) & (lo[None, :] <= hi[:, None]).all(axis=2), 1))
-    if len(a) > _MOST_OVERLAPS:
-        return np.arange(len(positions))
-    near = np.zeros(len(positions), dtype=bool)
-    for i, j in zip(a.tolist(), b.tolist()):  # a few pairs (shells in shells): one pass over the vertices each
-        shared_lo, shared_hi = np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])
-        inside = np.flatnonzero((part == i) | (part == j))
-        for axis in range(3):  # axis by axis on the vertices still inside: `all(axis=1)` on rows is slow
-            column = positions[inside, axis]
-            inside = inside[(column >= shared_lo[axis]) & (column <= shared_hi[axis])]
-        near[inside] = True
-    return np.flatnonzero(near)
+    if count <= _MOST_PARTS:
+        lo, hi = lo - tolerance, hi + tolerance
+        near = np.triu((lo[:, None] <= hi[None, :]).all(axis=2) & (lo[None, :] <= hi[:, None]).all(axis=2), 1)
+        a, b = np.nonzero(near)
+        if len(a) <= _MOST_OVERLAPS:
+            touching = [
+                (i, j)
+                for i, j in zip(a.tolist(), b.tolist())
+                if _share_a_position(
+                    positions, part, (i, j), (np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])), tolerance
+                )
+            ]
+            return connected_labels(count, [i for i, _ in touching], [j for _, j in touching])
+    welded = position_classes(positions, tolerance)
+    return connected_labels(count, part, part[welded])
+
+
+def _share_a_position(
+    positions: np.ndarray,
+    part: np.ndarray,
+    pair: tuple[int, int],
+    shared: tuple[np.ndarray, np.ndarray],
+    tolerance: float,
+) -> bool:
+    """Whether a vertex of one part of `pair` and one of the other are within `tolerance` in every coordinate;
+    only vertices inside the box `shared` (its low and high corners) can be."""
+    (i, j), (shared_lo, shared_hi) = pair, shared
+    inside = np.flatnonzero((part == i) | (part == j))
+    for axis in range(3):  # axis by axis on the vertices still inside: `all(axis=1)` on rows is slow
+        column = positions[inside, axis]
+        inside = inside[(column >= shared_lo[axis]) & (column <= shared_hi[axis])]
+    of_i = part[inside] == i
+    mine, theirs = positions[inside[of_i]].astype(np.float64), positions[inside[~of_i]].astype(np.float64)
+    if not (len(mine) and len(theirs)):
+        return False
+    # Along one oblique direction, points within `tolerance` in every coordinate are within `SWEEP_REACH` of it.
+    along = theirs @ SWEEP
+    order = np.argsort(along)
+    along, theirs = along[order], theirs[order]
+    mine_along = mine @ SWEEP
+    order = np.argsort(mine_along)  # sorted queries: the searches below read `along` in order
+    mine_along, mine = mine_along[order], mine[order]
+    first = np.searchsorted(along, mine_along - SWEEP_REACH * tolerance, side="left")
+    ends = np.searchsorted(along, mine_along + SWEEP_REACH * tolerance, side="right")
+    found = np.flatnonzero(ends > first)
+    sizes = (ends - first)[found]
+    # Each of those against every point in its reach: a few pairs, where a sweep over both would pair every point.
+    rows = np.repeat(found, sizes)
+    columns = np.arange(int(sizes.sum())) + np.repeat(first[found] - (np.cumsum(sizes) - sizes), sizes)
+    return bool(
+        functools.reduce(
+            np.logical_and, [np.abs(mine[rows, k] - theirs[columns, k]) <= tolerance for k in range(3)]
+        ).any()
+    )
 
 
 def split_parts(
@@ -136,16 +176,17 @@ def split_parts(
         # Welding, joining and merging work on the parts by edges and their boxes: the vertices are renumbered
         # once, after all three.
         vertex_part = edge_parts.vertex_part
-        face_edge_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
-        faces = np.bincount(face_edge_part, minlength=len(edge_parts.lo))
         target, count = _numbered(edge_parts.welded)
-        lo, hi, faces = _merged_boxes(target, count, edge_parts.lo, edge_parts.hi, faces)
+        lo, hi = _merged_boxes(target, count, edge_parts.lo, edge_parts.hi)
         if join_overlapping:
             joined, count = _numbered(_join_overlapping(lo, hi))
-            lo, hi, faces = _merged_boxes(joined, count, lo, hi, faces)
+            lo, hi = _merged_boxes(joined, count, lo, hi)
             target = joined[target]
+    if count > 1:  # one part is one whether a sliver or not: its faces need no count (Suzanne's head and eyes)
+        face_edge_part = vertex_part[mesh.corner_verts[mesh.face_offsets[:-1]]]
+        faces = np.bincount(target[face_edge_part], minlength=count)
         merge, count = _numbered(_merge_slivers(lo, hi, faces, min_size))
-        final = merge[target]  # per part by edges (most halves in parts end as one: nothing more to gather)
+        final = merge[target]  # per part by edges
     if count <= 1:
         return [
             Part(
@@ -239,26 +280,36 @@ def _runs(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
 OVERLAP_TO_JOIN = 0.5  # of the smaller part's bounding box
 
 
-def _part_boxes(positions: np.ndarray, vertex_part: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Each part's bounding box (float64; every part has a vertex): the vertices sorted by part once, then each
-    axis reduced run by run (`ufunc.at` is several times slower)."""
-    order, bounds = _runs(vertex_part, count)
-    starts = bounds[:-1]
-    columns = [positions[:, axis].take(order) for axis in range(3)]
-    lo = np.stack([np.minimum.reduceat(column, starts) for column in columns], axis=1)
-    hi = np.stack([np.maximum.reduceat(column, starts) for column in columns], axis=1)
-    return lo.astype(np.float64), hi.astype(np.float64)
+def _part_boxes(positions: np.ndarray, parts: Components) -> tuple[np.ndarray, np.ndarray]:
+    """Each part's bounding box (float64): the vertices of every part but the largest gathered part by part from
+    their runs, the largest one's masked; no sort of the vertices, no reduction per run."""
+    count, runs = len(parts.roots), parts.run_component
+    largest = int(np.bincount(runs, weights=parts.run_sizes, minlength=count).argmax())
+    others = np.flatnonzero(runs != largest)
+    others = others[np.argsort(runs[others], kind="stable")]
+    vertices, _, _ = corners_of_faces(parts.bounds, others)
+    starts = offsets_from_sizes(np.bincount(runs[others], weights=parts.run_sizes[others], minlength=count))[:-1]
+    rest = np.ones(len(positions), dtype=bool)
+    rest[vertices] = False
+    lo, hi = np.empty((count, 3)), np.empty((count, 3))
+    others_mask = np.arange(count) != largest
+    for axis in range(3):
+        column = positions[:, axis]
+        picked = column.take(vertices)
+        lo[others_mask, axis] = np.minimum.reduceat(picked, starts[others_mask])
+        hi[others_mask, axis] = np.maximum.reduceat(picked, starts[others_mask])
+        kept = column[rest]
+        lo[largest, axis], hi[largest, axis] = kept.min(), kept.max()
+    return lo, hi
 
 
-def _merged_boxes(
-    target: np.ndarray, count: int, lo: np.ndarray, hi: np.ndarray, faces: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Boxes and face counts of the parts that `target` (part -> new part in 0..count - 1) joins."""
+def _merged_boxes(target: np.ndarray, count: int, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes of the parts that `target` (part -> new part in 0..count - 1) joins."""
     merged_lo = np.full((count, 3), np.inf)
     merged_hi = np.full((count, 3), -np.inf)
     np.minimum.at(merged_lo, target, lo)
     np.maximum.at(merged_hi, target, hi)
-    return merged_lo, merged_hi, np.bincount(target, weights=faces, minlength=count)
+    return merged_lo, merged_hi
 
 
 def _join_overlapping(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

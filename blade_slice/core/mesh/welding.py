@@ -9,13 +9,17 @@ keeps its split vertices.
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .ragged import pair_keys
 
 # An oblique direction: points that are close are close along it, and distinct points rarely tie on it.
-_SWEEP = np.array([1.0, 0.61803398875, 0.41421356237]) / np.linalg.norm([1.0, 0.61803398875, 0.41421356237])
+SWEEP = np.array([1.0, 0.61803398875, 0.41421356237]) / np.linalg.norm([1.0, 0.61803398875, 0.41421356237])
+# Points within a tolerance in every coordinate are within this many tolerances along SWEEP (1.69 would do).
+SWEEP_REACH = float(np.sqrt(3.0))
 
 
 def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | None = None) -> np.ndarray:
@@ -32,7 +36,7 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
     n = len(points)
     if n < 2:
         return np.arange(n, dtype=np.int64)
-    projected = points @ _SWEEP
+    projected = points @ SWEEP
     order = np.argsort(projected)
     # Coordinates as columns: comparing rows with `all(axis=1)` or `max(axis=1)` is several times slower.
     columns, along = [points[:, k].take(order) for k in range(3)], projected[order]
@@ -43,8 +47,7 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
     order, along, columns = order[runs], along[runs], [column[runs] for column in columns]
     active = np.arange(len(order) - 1)
     lag = 1
-    # A sweep direction spreads points by at most sqrt(3) times their coordinate gap.
-    reach = tolerance * np.sqrt(3.0)
+    reach = tolerance * SWEEP_REACH
     while len(active):
         active = active[active + lag < len(order)]
         active = active[along[active + lag] - along[active] <= reach]
@@ -66,41 +69,107 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
     return connected_labels(n, a, b)
 
 
-def connected_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """For each of `count` nodes, the lowest node of its connected component, the links being `a[k]-b[k]`.
+def connected_labels(count: int, a: ArrayLike, b: ArrayLike) -> np.ndarray:
+    """For each of `count` nodes, the lowest node of its connected component, the links being `a[k]-b[k]`."""
+    if not count:
+        return np.zeros(0, dtype=np.int64)
+    components = connected_components(count, a, b)
+    return components.starts[components.lowest_run][components.run]
+
+
+@dataclass
+class Components:
+    """The connected components of nodes, as runs of consecutive nodes of one component.
+
+    Components are numbered 0.. in the order of their lowest node (`roots`).
+    """
+
+    starts: np.ndarray  # the first node of each run, in order (intp)
+    lowest_run: np.ndarray  # for each run, the lowest run of its component
+    run: np.ndarray  # the run of each node
+
+    @property
+    def single(self) -> bool:
+        """Whether every node is in one component."""
+        return not self.lowest_run.any()
+
+    @functools.cached_property
+    def bounds(self) -> np.ndarray:
+        """Where each run starts, with the node count at the end."""
+        return np.append(self.starts, len(self.run))
+
+    @functools.cached_property
+    def run_sizes(self) -> np.ndarray:
+        """The nodes in each run."""
+        return np.diff(self.bounds)
+
+    @functools.cached_property
+    def _is_root(self) -> np.ndarray:
+        return self.lowest_run == np.arange(len(self.lowest_run))
+
+    @functools.cached_property
+    def roots(self) -> np.ndarray:
+        """The lowest node of each component."""
+        return self.starts[self._is_root]
+
+    @functools.cached_property
+    def run_component(self) -> np.ndarray:
+        """The component of each run."""
+        return (np.cumsum(self._is_root) - 1)[self.lowest_run]
+
+    def per_node(self) -> np.ndarray:
+        """The component of each node."""
+        return self.run_component[self.run]
+
+
+def connected_components(count: int, a: ArrayLike, b: ArrayLike) -> Components:
+    """The components of `count` >= 1 nodes linked by `a[k]-b[k]`.
 
     Links between consecutive nodes join runs of them at once, by a running count: a mesh numbers its
     vertices ring by ring or strip by strip, and a third of its edges are such links. The other links, as
     links between runs, mostly repeat the one before them (a ring's edges to the next ring): those are
-    dropped, and the rest joined by `_hooked` (docs/speed.md has the figures).
+    dropped, and the rest joined by `_hooked` (docs/speed.md has the figures). The links are read a block at
+    a time: a big mesh's temporaries would be fresh memory, whose page faults cost more than the passes.
     """
-    a = np.asarray(a, dtype=np.int64)
-    b = np.asarray(b, dtype=np.int64)
-    if not count:
-        return np.zeros(0, dtype=np.int64)
-    step = a - b
-    consecutive = (step == 1) | (step == -1)
+    a, b = np.asarray(a).reshape(-1), np.asarray(b).reshape(-1)
     joined = np.zeros(count, dtype=bool)
-    joined[np.minimum(a[consecutive], b[consecutive])] = True  # node i is linked to i + 1
+    between = []  # per block, its links that are not between consecutive nodes
+    for start in range(0, len(a), _BLOCK):
+        # intp: every gather below then uses the indices as they are, where int32 ones are converted first
+        block_a, block_b = a[start : start + _BLOCK].astype(np.intp), b[start : start + _BLOCK].astype(np.intp)
+        step = np.subtract(block_a, block_b)
+        consecutive = np.abs(step, out=step) == 1
+        joined[np.minimum(block_a[consecutive], block_b[consecutive])] = True  # node i is linked to i + 1
+        np.logical_not(consecutive, out=consecutive)
+        between.append((block_a[consecutive], block_b[consecutive]))
     starts = np.ones(count, dtype=bool)
     np.logical_not(joined[:-1], out=starts[1:])
-    run = np.cumsum(starts) - 1
-    first = np.flatnonzero(starts)  # each run's lowest node: runs are in node order, so lowest runs give lowest nodes
-    between = ~consecutive
-    ra, rb = run[a[between]], run[b[between]]
-    if len(ra) > 1:
-        changed = np.empty(len(ra), dtype=bool)
-        changed[0] = True
-        np.not_equal(ra[1:], ra[:-1], out=changed[1:])
-        changed[1:] |= rb[1:] != rb[:-1]
-        ra, rb = ra[changed], rb[changed]
-    return first[_hooked(len(first), ra, rb)][run]
+    run = np.cumsum(starts, dtype=np.intp)
+    run -= 1
+    first = np.flatnonzero(starts)  # runs are in node order, so lowest runs hold lowest nodes
+    links = [_changed_links(run[block_a], run[block_b]) for block_a, block_b in between] or [(run[:0], run[:0])]
+    ra, rb = links[0] if len(links) == 1 else (np.concatenate(ends) for ends in zip(*links))
+    return Components(first, _hooked(len(first), ra, rb), run)
+
+
+_BLOCK = 1 << 13  # links read at once: their intp copies are 64 kB each, from the heap's reused memory
+
+
+def _changed_links(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The links `a[k]-b[k]` that differ from the one before them."""
+    if len(a) < 2:
+        return a, b
+    changed = np.empty(len(a), dtype=bool)
+    changed[0] = True
+    np.not_equal(a[1:], a[:-1], out=changed[1:])
+    changed[1:] |= b[1:] != b[:-1]
+    return a[changed], b[changed]
 
 
 def _hooked(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """`connected_labels` of int64 links: the higher root of each link is hooked onto the lower, then every
+    """`connected_labels` of intp links: the higher root of each link is hooked onto the lower, then every
     node jumps to its pointer's pointer until all point at roots; a few rounds join any component."""
-    label = np.arange(count, dtype=np.int64)
+    label = np.arange(count, dtype=np.intp)
     while len(a):
         la, lb = label[a], label[b]
         differ = la != lb
@@ -117,4 +186,4 @@ def _hooked(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return label
 
 
-__all__ = ["connected_labels", "position_classes"]
+__all__ = ["Components", "connected_components", "connected_labels", "position_classes"]
