@@ -128,42 +128,28 @@ def connected_components(count: int, a: ArrayLike, b: ArrayLike) -> Components:
     Links between consecutive nodes join runs of them at once, by a running count: a mesh numbers its
     vertices ring by ring or strip by strip, and a third of its edges are such links. The other links, as
     links between runs, mostly repeat the one before them (a ring's edges to the next ring): those are
-    dropped, and the rest joined by `_hooked` (docs/speed.md has the figures). The links are read a block at
-    a time: a big mesh's temporaries would be fresh memory, whose page faults cost more than the passes.
+    dropped, and the rest joined by `_hooked` (docs/speed.md has the figures).
     """
-    a, b = np.asarray(a).reshape(-1), np.asarray(b).reshape(-1)
+    a = np.asarray(a, dtype=np.intp).reshape(-1)  # intp: the gathers below then convert no index
+    b = np.asarray(b, dtype=np.intp).reshape(-1)
+    step = a - b
+    consecutive = np.abs(step, out=step) == 1
     joined = np.zeros(count, dtype=bool)
-    between = []  # per block, its links that are not between consecutive nodes
-    for start in range(0, len(a), _BLOCK):
-        # intp: every gather below then uses the indices as they are, where int32 ones are converted first
-        block_a, block_b = a[start : start + _BLOCK].astype(np.intp), b[start : start + _BLOCK].astype(np.intp)
-        step = np.subtract(block_a, block_b)
-        consecutive = np.abs(step, out=step) == 1
-        joined[np.minimum(block_a[consecutive], block_b[consecutive])] = True  # node i is linked to i + 1
-        np.logical_not(consecutive, out=consecutive)
-        between.append((block_a[consecutive], block_b[consecutive]))
+    joined[np.minimum(a[consecutive], b[consecutive])] = True  # node i is linked to i + 1
     starts = np.ones(count, dtype=bool)
     np.logical_not(joined[:-1], out=starts[1:])
     run = np.cumsum(starts, dtype=np.intp)
     run -= 1
     first = np.flatnonzero(starts)  # runs are in node order, so lowest runs hold lowest nodes
-    links = [_changed_links(run[block_a], run[block_b]) for block_a, block_b in between] or [(run[:0], run[:0])]
-    ra, rb = links[0] if len(links) == 1 else (np.concatenate(ends) for ends in zip(*links))
+    between = ~consecutive
+    ra, rb = run[a[between]], run[b[between]]
+    if len(ra) > 1:  # a link that repeats the one before it joins nothing more
+        changed = np.empty(len(ra), dtype=bool)
+        changed[0] = True
+        np.not_equal(ra[1:], ra[:-1], out=changed[1:])
+        changed[1:] |= rb[1:] != rb[:-1]
+        ra, rb = ra[changed], rb[changed]
     return Components(first, _hooked(len(first), ra, rb), run)
-
-
-_BLOCK = 1 << 13  # links read at once: their intp copies are 64 kB each, from the heap's reused memory
-
-
-def _changed_links(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The links `a[k]-b[k]` that differ from the one before them."""
-    if len(a) < 2:
-        return a, b
-    changed = np.empty(len(a), dtype=bool)
-    changed[0] = True
-    np.not_equal(a[1:], a[:-1], out=changed[1:])
-    changed[1:] |= b[1:] != b[:-1]
-    return a[changed], b[changed]
 
 
 def _hooked(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
