@@ -67,10 +67,10 @@ class _EdgeParts:
         if by_edges.single:
             return None  # positions can only join more
         vertex_part = by_edges.per_node()
-        positions = mesh.positions
-        lo, hi = _part_boxes(positions, by_edges)
+        columns = mesh.positions.T.copy()  # (3, V): each coordinate contiguous
+        lo, hi = _part_boxes(columns, by_edges)
         size = float((hi.max(axis=0) - lo.min(axis=0)).max())
-        return cls(vertex_part, by_edges.roots, _welded_parts(positions, vertex_part, lo, hi, tolerance * size), lo, hi)
+        return cls(vertex_part, by_edges.roots, _welded_parts(columns, vertex_part, lo, hi, tolerance * size), lo, hi)
 
 
 # Above this many pairs of parts whose boxes overlap, or this many parts (their pairs are tested at once),
@@ -80,10 +80,10 @@ _MOST_PARTS = 256
 
 
 def _welded_parts(
-    positions: np.ndarray, part: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float
+    columns: np.ndarray, part: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float
 ) -> np.ndarray:
-    """For each part (`part` per vertex; `lo`, `hi` its box), the lowest part it shares a position with (within
-    `tolerance` in every coordinate), directly or through others.
+    """For each part (`part` per vertex, at `columns` (3, V); `lo`, `hi` its box), the lowest part it shares a
+    position with (within `tolerance` in every coordinate), directly or through others.
 
     Only parts whose boxes come within `tolerance` can share one, and only at their vertices inside both boxes:
     those of one part are looked up among the other's (Suzanne's eyes against the head around them).
@@ -98,30 +98,32 @@ def _welded_parts(
                 (i, j)
                 for i, j in zip(a.tolist(), b.tolist())
                 if _share_a_position(
-                    positions, part, (i, j), (np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])), tolerance
+                    columns, part, (i, j), (np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])), tolerance
                 )
             ]
             return connected_labels(count, [i for i, _ in touching], [j for _, j in touching])
-    welded = position_classes(positions, tolerance)
+    welded = position_classes(columns.T, tolerance)
     return connected_labels(count, part, part[welded])
 
 
 def _share_a_position(
-    positions: np.ndarray,
+    columns: np.ndarray,
     part: np.ndarray,
     pair: tuple[int, int],
     shared: tuple[np.ndarray, np.ndarray],
     tolerance: float,
 ) -> bool:
-    """Whether a vertex of one part of `pair` and one of the other are within `tolerance` in every coordinate;
-    only vertices inside the box `shared` (its low and high corners) can be."""
+    """Whether a vertex of one part of `pair` and one of the other (at `columns` (3, V)) are within `tolerance` in
+    every coordinate; only vertices inside the box `shared` (its low and high corners) can be."""
     (i, j), (shared_lo, shared_hi) = pair, shared
-    inside = np.flatnonzero((part == i) | (part == j))
-    for axis in range(3):  # axis by axis on the vertices still inside: `all(axis=1)` on rows is slow
-        column = positions[inside, axis]
-        inside = inside[(column >= shared_lo[axis]) & (column <= shared_hi[axis])]
+    inside = part == i
+    inside |= part == j
+    for column, low, high in zip(columns, shared_lo.tolist(), shared_hi.tolist()):
+        inside &= column >= low
+        inside &= column <= high
+    inside = np.flatnonzero(inside)
     of_i = part[inside] == i
-    mine, theirs = positions[inside[of_i]].astype(np.float64), positions[inside[~of_i]].astype(np.float64)
+    mine, theirs = (columns[:, inside[side]].T.astype(np.float64) for side in (of_i, ~of_i))
     if not (len(mine) and len(theirs)):
         return False
     # Along one oblique direction, points within `tolerance` in every coordinate are within `SWEEP_REACH` of it.
@@ -280,21 +282,21 @@ def _runs(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
 OVERLAP_TO_JOIN = 0.5  # of the smaller part's bounding box
 
 
-def _part_boxes(positions: np.ndarray, parts: Components) -> tuple[np.ndarray, np.ndarray]:
-    """Each part's bounding box (float64): the vertices of every part but the largest gathered part by part from
-    their runs, the largest one's masked; no sort of the vertices, no reduction per run."""
+def _part_boxes(columns: np.ndarray, parts: Components) -> tuple[np.ndarray, np.ndarray]:
+    """Each part's bounding box (float64; `columns` (3, V) are the vertices' coordinates): the vertices of every
+    part but the largest gathered part by part from their runs, the largest one's masked; no sort of the
+    vertices, no reduction per run."""
     count, runs = len(parts.roots), parts.run_component
     largest = int(np.bincount(runs, weights=parts.run_sizes, minlength=count).argmax())
     others = np.flatnonzero(runs != largest)
     others = others[np.argsort(runs[others], kind="stable")]
     vertices, _, _ = corners_of_faces(parts.bounds, others)
     starts = offsets_from_sizes(np.bincount(runs[others], weights=parts.run_sizes[others], minlength=count))[:-1]
-    rest = np.ones(len(positions), dtype=bool)
+    rest = np.ones(columns.shape[1], dtype=bool)
     rest[vertices] = False
     lo, hi = np.empty((count, 3)), np.empty((count, 3))
     others_mask = np.arange(count) != largest
-    for axis in range(3):
-        column = positions[:, axis]
+    for axis, column in enumerate(columns):
         picked = column.take(vertices)
         lo[others_mask, axis] = np.minimum.reduceat(picked, starts[others_mask])
         hi[others_mask, axis] = np.maximum.reduceat(picked, starts[others_mask])
