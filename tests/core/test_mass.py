@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 from mesh_checks import face_area, signed_volume, unwelded
 
-from blade_slice.core.mesh import mass
 from blade_slice.core.mesh.mass import (
     MassProperties,
     extent,
@@ -389,20 +388,3 @@ def test_volumes_and_centers_of_several_meshes_are_each_mesh_alone():
     empty_volume, empty_center = together[len(halves)]
     assert empty_volume == 0.0 and np.array_equal(empty_center, np.zeros(3))
     assert volumes_and_centers([]) == []
-
-
-def test_meshes_summed_block_by_block_have_the_float64_volumes_and_centres():
-    """Triangles are summed a block of `_TRIANGLE_BLOCK` at a time: sixteen float64 spheres measured in one pass
-    (their runs straddle the blocks) and a float32 sphere of several blocks get what `mass_properties` sums."""
-    spheres = [moved(uv_sphere(48, 24, 0.5 + 0.1 * k, triangulate=True), np.eye(3), [3.0 * k, 0, 1]) for k in range(16)]
-    assert sum(mesh.num_faces for mesh in spheres) > 2 * mass._TRIANGLE_BLOCK
-    for mesh, (volume, center) in zip(spheres, volumes_and_centers(spheres)):
-        exact = mass_properties(mesh)
-        assert volume == pytest.approx(exact.volume, rel=1e-12)
-        np.testing.assert_allclose(center, exact.center_of_mass, rtol=0, atol=1e-12)
-    big = _float32(uv_sphere(256, 128, triangulate=True))
-    assert big.num_faces > 3 * mass._TRIANGLE_BLOCK
-    volume, center = volume_and_center(big)
-    exact = mass_properties(big)
-    assert volume == pytest.approx(exact.volume, rel=1e-6)
-    np.testing.assert_allclose(center, exact.center_of_mass, atol=1e-6)

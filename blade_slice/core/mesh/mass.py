@@ -59,19 +59,14 @@ def fan_vertices(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _fan_vertices(cv: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    a, b, c = (corner.astype(np.intp) for corner in _fan_corner_vertices(cv, offsets))
-    return a, b, c
-
-
-def _fan_corner_vertices(cv: np.ndarray, offsets: np.ndarray) -> list[np.ndarray]:
-    """`fan_vertices` in the corner vertices' own dtype (the leading triangles' as strided views of `cv`)."""
     faces = len(offsets) - 1
     lead = faces if int(offsets[-1]) == 3 * faces else leading_triangles(offsets)
     corners = [cv[k : 3 * lead : 3] for k in range(3)]
     if lead < faces:
         tail = [cv.take(t, mode="clip") for t in fan_corners(offsets[lead:])]
         corners = [np.concatenate([c, t]) for c, t in zip(corners, tail)] if lead else tail
-    return corners
+    a, b, c = (corner.astype(np.intp) for corner in corners)
+    return a, b, c
 
 
 def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -249,11 +244,13 @@ def _solid_volumes_and_centers(meshes: Sequence[MeshData]) -> list[tuple[float, 
         rows -= offset[:, i, None]
         if k:
             np.ldexp(rows, k, out=rows)
-    sums = _cone_sums_per_run(columns, _fan_corner_vertices(corner_verts, face_offsets), triangle_starts)
+    terms = cone_terms(*(columns.take(i, axis=1, mode="clip") for i in _fan_vertices(corner_verts, face_offsets)))
     results = []
     for i, (k, size) in enumerate(zip(exponents, half_extent)):
-        totals, sizes = sums[i]
-        if positions.dtype != np.float64 and abs(totals[0]) < _CANCELLED * sizes:
+        # Each mesh's sums over its own triangles (in face order, so one run each), pairwise as alone.
+        own = terms[:, triangle_starts[i] : triangle_starts[i + 1]]
+        totals = own.sum(axis=1, dtype=np.float64)
+        if positions.dtype != np.float64 and abs(totals[0]) < _CANCELLED * np.abs(own[0]).sum(dtype=np.float64):
             exact = np.ldexp(meshes[i].positions.T.astype(np.float64) - reference[:, i, None], k)
             totals = _cone_sums(exact, fan_vertices(meshes[i]))
         volume = float(totals[0]) / 6.0
@@ -267,29 +264,6 @@ def _solid_volumes_and_centers(meshes: Sequence[MeshData]) -> list[tuple[float, 
 
 # Below this fraction of the tetrahedra's summed sizes, a float32 volume is summed again in float64.
 _CANCELLED = 1e-3
-# Triangles whose terms are found at once: a big mesh's temporaries then stay in the cache and in the heap's
-# reused memory (whole, each of its 20-odd temporaries was fresh memory: a third of the time went to page faults).
-_TRIANGLE_BLOCK = 1 << 14
-
-
-def _cone_sums_per_run(
-    columns: np.ndarray, corners: Sequence[np.ndarray], starts: Sequence[int]
-) -> list[tuple[np.ndarray, float]]:
-    """For each run `starts[i]:starts[i + 1]` of fan triangles (their `corners`' vertices, rows of `columns`), the
-    sums of its `cone_terms` (float64, (4,)) and of its determinants' sizes; pairwise within each block."""
-    parts: list[list[np.ndarray]] = [[] for _ in starts[1:]]
-    run = 0
-    for begin in range(0, starts[-1], _TRIANGLE_BLOCK):
-        end = min(begin + _TRIANGLE_BLOCK, starts[-1])
-        terms = cone_terms(*(columns.take(c[begin:end].astype(np.intp), axis=1, mode="clip") for c in corners))
-        while run < len(parts) and starts[run] < end:
-            own = terms[:, max(starts[run], begin) - begin : min(starts[run + 1], end) - begin]
-            parts[run].append(np.append(own.sum(axis=1, dtype=np.float64), np.abs(own[0]).sum(dtype=np.float64)))
-            if starts[run + 1] > end:
-                break  # it goes on in the next block
-            run += 1
-    sums = [run_parts[0] if len(run_parts) == 1 else np.sum(run_parts, axis=0) for run_parts in parts]
-    return [(total[:4], float(total[4])) for total in sums]
 
 
 def _cone_sums(columns: np.ndarray, corners: tuple[np.ndarray, ...]) -> np.ndarray:
