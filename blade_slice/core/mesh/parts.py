@@ -123,28 +123,30 @@ def _share_a_position(
         inside &= column <= high
     inside = np.flatnonzero(inside)
     of_i = part[inside] == i
-    mine, theirs = (columns[:, inside[side]].T.astype(np.float64) for side in (of_i, ~of_i))
+    mine, theirs = inside[of_i], inside[~of_i]
     if not (len(mine) and len(theirs)):
         return False
-    # Along one oblique direction, points within `tolerance` in every coordinate are within `SWEEP_REACH` of it.
-    along = theirs @ SWEEP
-    order = np.argsort(along)
-    along, theirs = along[order], theirs[order]
-    mine_along = mine @ SWEEP
-    order = np.argsort(mine_along)  # sorted queries: the searches below read `along` in order
-    mine_along, mine = mine_along[order], mine[order]
+    # Along one oblique direction, points within `tolerance` in every coordinate are within `SWEEP_REACH` of it;
+    # both sides sorted along it (sorted queries read `along` in order).
+    mine, mine_along = _sorted_along(columns, mine)
+    theirs, along = _sorted_along(columns, theirs)
     first = np.searchsorted(along, mine_along - SWEEP_REACH * tolerance, side="left")
     ends = np.searchsorted(along, mine_along + SWEEP_REACH * tolerance, side="right")
     found = np.flatnonzero(ends > first)
     sizes = (ends - first)[found]
     # Each of those against every point in its reach: a few pairs, where a sweep over both would pair every point.
-    rows = np.repeat(found, sizes)
-    columns = np.arange(int(sizes.sum())) + np.repeat(first[found] - (np.cumsum(sizes) - sizes), sizes)
-    return bool(
-        functools.reduce(
-            np.logical_and, [np.abs(mine[rows, k] - theirs[columns, k]) <= tolerance for k in range(3)]
-        ).any()
-    )
+    near = np.arange(int(sizes.sum())) + np.repeat(first[found] - (np.cumsum(sizes) - sizes), sizes)
+    a, b = mine[np.repeat(found, sizes)], theirs[near]
+    # float64, as `position_classes` compares
+    within = [np.abs(column[a].astype(np.float64) - column[b]) <= tolerance for column in columns]
+    return bool(functools.reduce(np.logical_and, within).any())
+
+
+def _sorted_along(columns: np.ndarray, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`vertices` sorted by their position along `SWEEP` (float64), and those positions."""
+    along = SWEEP @ columns[:, vertices].astype(np.float64)
+    order = np.argsort(along)
+    return vertices[order], along[order]
 
 
 def split_parts(
