@@ -123,30 +123,29 @@ def _share_a_position(
         inside &= column <= high
     inside = np.flatnonzero(inside)
     of_i = part[inside] == i
-    mine, theirs = inside[of_i], inside[~of_i]
-    if not (len(mine) and len(theirs)):
+    if of_i.all() or not of_i.any():
         return False
-    # Along one oblique direction, points within `tolerance` in every coordinate are within `SWEEP_REACH` of it;
-    # both sides sorted along it (sorted queries read `along` in order).
-    mine, mine_along = _sorted_along(columns, mine)
-    theirs, along = _sorted_along(columns, theirs)
-    first = np.searchsorted(along, mine_along - SWEEP_REACH * tolerance, side="left")
-    ends = np.searchsorted(along, mine_along + SWEEP_REACH * tolerance, side="right")
-    found = np.flatnonzero(ends > first)
-    sizes = (ends - first)[found]
-    # Each of those against every point in its reach: a few pairs, where a sweep over both would pair every point.
-    near = np.arange(int(sizes.sum())) + np.repeat(first[found] - (np.cumsum(sizes) - sizes), sizes)
-    a, b = mine[np.repeat(found, sizes)], theirs[near]
-    # float64, as `position_classes` compares
-    within = [np.abs(column[a].astype(np.float64) - column[b]) <= tolerance for column in columns]
-    return bool(functools.reduce(np.logical_and, within).any())
-
-
-def _sorted_along(columns: np.ndarray, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """`vertices` sorted by their position along `SWEEP` (float64), and those positions."""
-    along = SWEEP @ columns[:, vertices].astype(np.float64)
+    # Along one oblique direction, points within `tolerance` in every coordinate are within `SWEEP_REACH` of it:
+    # sorted along it, each point is compared with those after it within that reach (a few: the tolerance is far
+    # below the spacing of a mesh's vertices), and only pairs with one point of each part count.
+    along = SWEEP @ columns[:, inside].astype(np.float64)
     order = np.argsort(along)
-    return vertices[order], along[order]
+    along, inside, of_i = along[order], inside[order], of_i[order]
+    reach = SWEEP_REACH * tolerance
+    active = np.arange(len(inside) - 1)
+    lag = 1
+    while len(active):
+        active = active[along[active + lag] - along[active] <= reach]
+        ahead = active + lag
+        pairs = active[of_i[active] != of_i[ahead]]
+        a, b = inside[pairs], inside[pairs + lag]
+        # float64, as `position_classes` compares
+        within = [np.abs(column[a].astype(np.float64) - column[b]) <= tolerance for column in columns]
+        if functools.reduce(np.logical_and, within, np.ones(len(a), dtype=bool)).any():
+            return True
+        lag += 1
+        active = active[active + lag < len(inside)]
+    return False
 
 
 def split_parts(
