@@ -166,7 +166,7 @@ def _hooked(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         np.minimum.at(label, np.maximum(la, lb), np.minimum(la, lb))
         while True:
             jumped = label[label]
-            if np.array_equal(jumped, label):
+            if (jumped == label).all():  # `np.array_equal` makes five numpy calls of it
                 break
             label = jumped
     return label
