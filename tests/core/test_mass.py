@@ -10,6 +10,7 @@ from blade_slice.core.mesh.mass import (
     is_closed,
     mass_properties,
     surface_area,
+    times_power_of_two,
     volume_and_center,
     volumes_and_centers,
 )
@@ -388,3 +389,21 @@ def test_volumes_and_centers_of_several_meshes_are_each_mesh_alone():
     empty_volume, empty_center = together[len(halves)]
     assert empty_volume == 0.0 and np.array_equal(empty_center, np.zeros(3))
     assert volumes_and_centers([]) == []
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_scaling_by_a_power_of_two_is_ldexp_bit_for_bit(dtype):
+    """Meshes are measured at unit size by multiplying by a power of two: the same values as `np.ldexp`, signed
+    zeros, subnormals and overflows included, and `np.ldexp` itself beyond the powers the dtype holds."""
+    rng = np.random.default_rng(3)
+    limits = np.finfo(dtype)
+    values = (rng.normal(size=2000) * np.exp(rng.uniform(-60, 60, 2000))).astype(dtype)
+    values[:6] = [0.0, -0.0, limits.smallest_subnormal, -limits.tiny, limits.max, 1.0]
+    for power in (-1100, -200, -150, -127, -126, -40, -1, 0, 1, 7, 127, 128, 1023, 1100):
+        with np.errstate(over="ignore", under="ignore"):
+            expected = np.ldexp(values, power)
+            scaled = values.copy()
+            times_power_of_two(scaled, power)
+        assert scaled.dtype == dtype
+        np.testing.assert_array_equal(scaled, expected)
+        np.testing.assert_array_equal(np.signbit(scaled), np.signbit(expected))

@@ -76,11 +76,24 @@ def _triangle_points(mesh: MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray
     reference = 0.5 * positions.min(axis=0) + 0.5 * positions.max(axis=0)  # halves first: no overflow
     relative = positions - reference
     exponent = unit_exponent(relative)
-    if exponent:
-        np.ldexp(relative, exponent, out=relative)
+    times_power_of_two(relative, exponent)
     triangles = _fan_triangles(mesh)
     faces = np.repeat(np.arange(mesh.num_faces), mesh.face_sizes - 2)
     return relative[mesh.corner_verts[triangles.T]], faces, reference, exponent
+
+
+def times_power_of_two(values: np.ndarray, power: int) -> None:
+    """`values *= 2**power` in place, exactly as `np.ldexp` scales them: by multiplying by the power, which is
+    exact (or rounds once, into subnormals) and one vector pass, where `np.ldexp` calls libm's `ldexpf`/`scalbn`
+    element by element (some 65 instructions each: 10M for Suzanne's halves). A power the dtype cannot hold
+    as a normal number is left to `np.ldexp`."""
+    if not power:
+        return
+    limits = np.finfo(values.dtype)
+    if limits.minexp <= power < limits.maxexp:
+        values *= values.dtype.type(math.ldexp(1.0, power))
+    else:
+        np.ldexp(values, power, out=values)
 
 
 def _scaled_back(value: _Scaled, power: int, what: str) -> _Scaled:
@@ -242,8 +255,7 @@ def _solid_volumes_and_centers(meshes: Sequence[MeshData]) -> list[tuple[float, 
     for i, k in enumerate(exponents):
         rows = columns[:, vertex_starts[i] : vertex_starts[i + 1]]
         rows -= offset[:, i, None]
-        if k:
-            np.ldexp(rows, k, out=rows)
+        times_power_of_two(rows, k)
     terms = cone_terms(*(columns.take(i, axis=1, mode="clip") for i in _fan_vertices(corner_verts, face_offsets)))
     results = []
     for i, (k, size) in enumerate(zip(exponents, half_extent)):
@@ -251,7 +263,8 @@ def _solid_volumes_and_centers(meshes: Sequence[MeshData]) -> list[tuple[float, 
         own = terms[:, triangle_starts[i] : triangle_starts[i + 1]]
         totals = own.sum(axis=1, dtype=np.float64)
         if positions.dtype != np.float64 and abs(totals[0]) < _CANCELLED * np.abs(own[0]).sum(dtype=np.float64):
-            exact = np.ldexp(meshes[i].positions.T.astype(np.float64) - reference[:, i, None], k)
+            exact = meshes[i].positions.T.astype(np.float64) - reference[:, i, None]
+            times_power_of_two(exact, k)
             totals = _cone_sums(exact, fan_vertices(meshes[i]))
         volume = float(totals[0]) / 6.0
         if abs(volume) <= 1e-12 * (2.0 * math.ldexp(size, k)) ** 3:  # no volume: the centre of its box
