@@ -135,7 +135,7 @@ def connected_components(count: int, a: ArrayLike, b: ArrayLike) -> Components:
     step = a - b
     consecutive = np.abs(step, out=step) == 1
     joined = np.zeros(count, dtype=bool)
-    joined[np.minimum(a[consecutive], b[consecutive])] = True  # node i is linked to i + 1
+    joined[np.minimum(a, b)[consecutive]] = True  # node i is linked to i + 1
     starts = np.ones(count, dtype=bool)
     np.logical_not(joined[:-1], out=starts[1:])
     run = np.cumsum(starts, dtype=np.intp)
