@@ -86,7 +86,7 @@ def _welded_parts(
     position with (within `tolerance` in every coordinate), directly or through others.
 
     Only parts whose boxes come within `tolerance` can share one, and only at their vertices inside both boxes:
-    those of one part are looked up among the other's (Suzanne's eyes against the head around them).
+    those of one part are compared with the other's (Suzanne's eyes against the head around them).
     """
     count = len(lo)
     if count <= _MOST_PARTS:
