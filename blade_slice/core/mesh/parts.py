@@ -17,7 +17,14 @@ from numpy.typing import ArrayLike
 
 from .mesh_data import MeshData
 from .ragged import corners_of_faces, offsets_from_sizes
-from .welding import SWEEP, SWEEP_REACH, Components, connected_components, connected_labels, position_classes
+from .welding import (
+    SWEEP,
+    Components,
+    connected_components,
+    connected_labels,
+    position_classes,
+    sweep_pairs,
+)
 
 
 @dataclass
@@ -125,26 +132,19 @@ def _share_a_position(
     of_i = part[inside] == i
     if of_i.all() or not of_i.any():
         return False
-    # Along one oblique direction, points within `tolerance` in every coordinate are within `SWEEP_REACH` of it:
-    # sorted along it, each point is compared with those after it within that reach (a few: the tolerance is far
-    # below the spacing of a mesh's vertices), and only pairs with one point of each part count.
+    # Sorted along one oblique direction, each point is compared with those after it within reach (`sweep_pairs`:
+    # a few, the tolerance being far below the spacing of a mesh's vertices); only pairs with one point of each
+    # part count.
     along = SWEEP @ columns[:, inside].astype(np.float64)
     order = np.argsort(along)
     along, inside, of_i = along[order], inside[order], of_i[order]
-    reach = SWEEP_REACH * tolerance
-    active = np.arange(len(inside) - 1)
-    lag = 1
-    while len(active):
-        active = active[along[active + lag] - along[active] <= reach]
-        ahead = active + lag
-        pairs = active[of_i[active] != of_i[ahead]]
+    for active, lag in sweep_pairs(along, tolerance):
+        pairs = active[of_i[active] != of_i[active + lag]]
         a, b = inside[pairs], inside[pairs + lag]
         # float64, as `position_classes` compares
         within = [np.abs(column[a].astype(np.float64) - column[b]) <= tolerance for column in columns]
         if functools.reduce(np.logical_and, within, np.ones(len(a), dtype=bool)).any():
             return True
-        lag += 1
-        active = active[active + lag < len(inside)]
     return False
 
 

@@ -9,6 +9,7 @@ keeps its split vertices.
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +20,7 @@ from .ragged import pair_keys
 # An oblique direction: points that are close are close along it, and distinct points rarely tie on it.
 SWEEP = np.array([1.0, 0.61803398875, 0.41421356237]) / np.linalg.norm([1.0, 0.61803398875, 0.41421356237])
 # Points within a tolerance in every coordinate are within this many tolerances along SWEEP (1.69 would do).
-SWEEP_REACH = float(np.sqrt(3.0))
+_SWEEP_REACH = float(np.sqrt(3.0))
 
 
 def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | None = None) -> np.ndarray:
@@ -45,14 +46,7 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
     pairs_a, pairs_b = [order[:-1][same]], [order[1:][same]]
     runs = np.flatnonzero(np.concatenate([[True], ~same]))
     order, along, columns = order[runs], along[runs], [column[runs] for column in columns]
-    active = np.arange(len(order) - 1)
-    lag = 1
-    reach = tolerance * SWEEP_REACH
-    while len(active):
-        active = active[active + lag < len(order)]
-        active = active[along[active + lag] - along[active] <= reach]
-        if not len(active):
-            break
+    for active, lag in sweep_pairs(along, tolerance):
         ahead = active + lag
         within = functools.reduce(
             np.logical_and, [np.abs(column[ahead] - column[active]) <= tolerance for column in columns]
@@ -60,13 +54,27 @@ def position_classes(points: np.ndarray, tolerance: float, apart: np.ndarray | N
         close = active[within]
         pairs_a.append(order[close])
         pairs_b.append(order[close + lag])
-        lag += 1
     a, b = np.concatenate(pairs_a), np.concatenate(pairs_b)
     if apart is not None and len(apart) and len(a):
         apart = np.asarray(apart, dtype=np.int64).reshape(-1, 2)
         keep = ~np.isin(pair_keys(a, b, n), pair_keys(apart[:, 0], apart[:, 1], n))
         a, b = a[keep], b[keep]
     return connected_labels(n, a, b)
+
+
+def sweep_pairs(along: np.ndarray, tolerance: float) -> Iterator[tuple[np.ndarray, int]]:
+    """The candidates for welding points within `tolerance` in every coordinate, from their sorted values `along`
+    SWEEP: lag by lag, each `i` whose (i, i + lag) lie close enough along it, until no pair is left."""
+    reach = _SWEEP_REACH * tolerance
+    active = np.arange(len(along) - 1)
+    lag = 1
+    while len(active):
+        active = active[active + lag < len(along)]
+        active = active[along[active + lag] - along[active] <= reach]
+        if not len(active):
+            return
+        yield active, lag
+        lag += 1
 
 
 def connected_labels(count: int, a: ArrayLike, b: ArrayLike) -> np.ndarray:
@@ -172,4 +180,4 @@ def _hooked(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return label
 
 
-__all__ = ["Components", "connected_components", "connected_labels", "position_classes"]
+__all__ = ["Components", "connected_components", "connected_labels", "position_classes", "sweep_pairs"]

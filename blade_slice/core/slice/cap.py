@@ -27,7 +27,7 @@ import numpy as np
 from ..mesh.ragged import next_corners, offsets_from_sizes, pair_keys, pairs_of_keys
 from .extended_ids import new_cap_edge
 from .gather import sorted_unique
-from .loops import points_in_polygon, signed_area, split_at_repeats, trace_loops
+from .loops import cycle_through_all, points_in_polygon, signed_area, split_at_repeats, trace_loops
 
 # How far right of its longest edge a loop's probe point lies, as a fraction of that edge.
 _PROBE_OFFSET = 1e-7
@@ -215,14 +215,8 @@ def _plain_loop(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
     following = starting.take(dst - low, mode="clip")
     if not (src.take(following) == dst).all():  # an end where no edge starts
         return None
-    nxt = following.tolist()
-    path = [0]
-    i = nxt[0]
-    while i and len(path) < m:
-        path.append(i)
-        i = nxt[i]
-    # Back at edge 0 after m distinct steps (a step repeated before would cycle without it): every edge once.
-    return np.asarray(path, dtype=np.int64) if i == 0 and len(path) == m else None
+    path = cycle_through_all(following.tolist())
+    return None if path is None else np.asarray(path, dtype=np.int64)
 
 
 def _kept_edges(edges: OnPlaneEdges) -> tuple[np.ndarray | slice, set[tuple[int, int]]] | None:

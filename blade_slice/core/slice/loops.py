@@ -69,12 +69,8 @@ def trace_loops(
 
     nxt_list = nxt.tolist()
     if taken.all():  # every edge has a way in and so a way out: the loops are the cycles of a permutation
-        path = [0]
-        i = nxt_list[0]
-        while i:  # back at edge 0
-            path.append(i)
-            i = nxt_list[i]
-        if len(path) == m:  # one loop of every edge (the usual outline)
+        path = cycle_through_all(nxt_list)
+        if path is not None:  # one loop of every edge (the usual outline)
             return [path], 0
     visited = [False] * m
     loops: list[list[int]] = []
@@ -91,6 +87,19 @@ def trace_loops(
             loops.append(path)
     # Each way out has at most one way in, so what is not a loop is a set of chains, each with one first edge.
     return loops, int(np.count_nonzero(~taken))
+
+
+def cycle_through_all(nxt: list[int]) -> list[int] | None:
+    """The walk from 0 along `nxt` (each index's successor) when it comes back to 0 through every index once,
+    else None."""
+    m = len(nxt)
+    path = [0]
+    i = nxt[0]
+    while i and len(path) < m:
+        path.append(i)
+        i = nxt[i]
+    # Back at 0 after m distinct steps (a step repeated before would cycle without it): every index once.
+    return path if i == 0 and len(path) == m else None
 
 
 def _match_ways(
