@@ -101,7 +101,7 @@ def setup_collision(
         if small:
             convex = bool(concavity(local_mesh, hull_volume, volume) <= CONCAVITY)
         else:
-            hull = enclosing_hull_if_convex(local_mesh, hull_volume, hull_triangles, volume)
+            hull = enclosing_hull_if_convex(local_mesh, hull_triangles, volume)
             convex = hull is not None
         piece[CONVEX_KEY] = convex
     if convex and small:

@@ -338,18 +338,30 @@ def test_enclosing_hull_of_real_halves_holds_every_vertex(name):
 
 @pytest.mark.parametrize("name", ["sphere", "torus"])
 def test_the_hull_of_a_convex_mesh_comes_with_its_test(name):
+    # The test measures the mesh against the hull its enclosing hull grows from: one hull for both.
     mesh = real_halves()[name]
     volume = volume_and_center(mesh)[0]
-    measured = convex.concavity(mesh, quickhull.hull_volume)
-    assert convex.concavity(mesh, quickhull.hull_volume, volume) == pytest.approx(measured, rel=1e-12)
+    reduced = convex.reduced_hull_points(mesh.positions, convex.ENCLOSING_DIRECTIONS)
+    measured = (quickhull.hull_volume(reduced) - volume) / volume
     for known in (None, volume):
-        hull = convex.enclosing_hull_if_convex(mesh, quickhull.hull_volume, quickhull.hull_triangles, known)
+        hull = convex.enclosing_hull_if_convex(mesh, quickhull.hull_triangles, known)
         if measured > convex.CONCAVITY:
             assert hull is None
         else:
             expected = convex.enclosing_hull_points(mesh.positions, quickhull.hull_triangles)
             np.testing.assert_array_equal(hull, expected)
     assert (measured > convex.CONCAVITY) == (name == "torus")
+    # The coarser test hull of `concavity` (small pieces) decides alike, a little lower.
+    coarse = convex.concavity(mesh, quickhull.hull_volume)
+    assert (coarse > convex.CONCAVITY) == (name == "torus") and coarse < measured
+
+
+@pytest.mark.parametrize("name", ["cow", "spot", "fandisk", "torus", "sphere"])
+def test_the_volume_of_a_hull_from_its_planes_is_the_hull_volume(name):
+    reduced = convex.reduced_hull_points(real_halves()[name].positions, convex.ENCLOSING_DIRECTIONS)
+    planes = convex._planes(reduced, quickhull.hull_triangles(reduced))
+    for inside in (reduced.mean(axis=0), reduced[0]):  # any point of the hull, on it too
+        assert convex._volume_within(planes, inside) == pytest.approx(quickhull.hull_volume(reduced), rel=1e-9)
 
 
 def test_enclosing_hull_of_a_tilted_box_is_the_box():

@@ -127,11 +127,14 @@ def enclosing_hull_points(
     halves of a cut still meet at the cap.
     """
     points = _as_points(points)
-    return _pushed_out(reduced_hull_points(points, directions), points, hull_triangles)
+    reduced = reduced_hull_points(points, directions)
+    return _pushed_out(reduced, _planes(reduced, hull_triangles(reduced)), points, hull_triangles)
 
 
-def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTriangles) -> np.ndarray:
-    """The hull of `reduced` grown to hold every one of `points`.
+def _pushed_out(
+    reduced: np.ndarray, planes: _HullPlanes, points: np.ndarray, hull_triangles: HullTriangles
+) -> np.ndarray:
+    """The hull of `reduced` (its `planes`) grown to hold every one of `points`.
 
     Each face is pushed out to the farthest point along its normal. Every point
     lies in the cone from a point o of the hull through some face not through o,
@@ -143,7 +146,7 @@ def _pushed_out(reduced: np.ndarray, points: np.ndarray, hull_triangles: HullTri
     share no corner (a cut can's two ends) are kept by the planes' own corners
     instead (`_pushed_planes`).
     """
-    normals, offsets, triangles, areas = _planes(reduced, hull_triangles(reduced))
+    normals, offsets, triangles, areas = planes
     if not len(normals):
         return reduced
     centre = reduced.mean(axis=0)
@@ -265,7 +268,11 @@ def _pushed_planes(reduced: np.ndarray, points: np.ndarray, hull_triangles: Hull
     return np.unique(np.round(corners / size, 9), axis=0) * size + centre  # a corner of many faces: once
 
 
-def _planes(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+# A hull's triangles as planes: outward unit normals, offsets, the triangles themselves and their areas (`_planes`).
+_HullPlanes = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _planes(points: np.ndarray, triangles: np.ndarray) -> _HullPlanes:
     """The hull triangles of `points` as planes n . x <= offset: outward unit normals, offsets, the triangles
     themselves and their areas, without those too thin to have a plane."""
     triangles = np.asarray(triangles, dtype=np.intp).reshape(-1, 3)
@@ -436,17 +443,28 @@ def concavity(mesh: MeshData, hull_volume: HullVolume, volume: float | None = No
 
 
 def enclosing_hull_if_convex(
-    mesh: MeshData, hull_volume: HullVolume, hull_triangles: HullTriangles, volume: float | None = None
+    mesh: MeshData, hull_triangles: HullTriangles, volume: float | None = None
 ) -> np.ndarray | None:
-    """`enclosing_hull_points` of a closed mesh's vertices if its `concavity` is at most CONCAVITY, else None.
+    """`enclosing_hull_points` of a closed mesh's vertices if it is convex, else None.
 
-    The test and the hull share their support points' candidates, found once.
+    Convex as `concavity` measures it, against the hull the enclosing hull grows
+    from (ENCLOSING_DIRECTIONS support points) instead of a test hull of its
+    own: one hull for both. That hull is finer, so a round piece measures
+    closer to 0 (a half sphere -1 % against -8 %). `volume` is the mesh's own,
+    when the caller knows it.
     """
     points = _as_points(mesh.positions)
-    test_points, reduced = _support_points(points, (TEST_DIRECTIONS, ENCLOSING_DIRECTIONS))
-    if _concavity(_own_volume(mesh, volume), _test_volume(test_points, hull_volume)) > CONCAVITY:
+    reduced = reduced_hull_points(points, ENCLOSING_DIRECTIONS)
+    planes = _planes(reduced, hull_triangles(reduced))
+    if _concavity(_own_volume(mesh, volume), _volume_within(planes, reduced.mean(axis=0))) > CONCAVITY:
         return None
-    return _pushed_out(reduced, points, hull_triangles)
+    return _pushed_out(reduced, planes, points, hull_triangles)
+
+
+def _volume_within(planes: _HullPlanes, inside: np.ndarray) -> float:
+    """The volume a closed hull's `planes` bound: the cones from a point `inside` to its triangles."""
+    normals, offsets, _triangles, areas = planes
+    return float(areas @ (offsets - normals @ inside)) / 3.0 if len(areas) else 0.0
 
 
 def convex_parts(
