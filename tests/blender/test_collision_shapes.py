@@ -13,12 +13,13 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from blade_slice.core import slice_mesh  # noqa: E402
+from blade_slice.core.mesh import convex  # noqa: E402
 from blade_slice.core.mesh.convex import MAX_HULL_POINTS  # noqa: E402
 from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
 from blade_slice.core.mesh.mesh_data import MeshData  # noqa: E402
 from blade_slice.physics import collision_shapes  # noqa: E402
 from blade_slice.physics.collision_shapes import HELPER_KEY, setup_collision  # noqa: E402
-from tests.support import primitives  # noqa: E402
+from tests.support import primitives, quickhull  # noqa: E402
 
 BALL_RADIUS = 0.15
 FLOOR_TOP = 0.3  # the channel's floor, from the ground
@@ -342,6 +343,34 @@ def test_big_half_sphere_gets_a_hull_of_a_few_hundred_points(scene):
     # It rocks on its round side. Its hull holds every vertex (an inscribed one sank 6 mm), and lies outside
     # the side by less than the reduced hull's sagitta.
     assert ((-0.001 < heights[-20:]) & (heights[-20:] < 0.006)).all()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_helper_as_written_holds_every_vertex_of_its_piece(scene, seed):
+    # The 10k prop's halves as a cut writes them (float32, centred), with Blender's hull and the helper's float32
+    # corners: every vertex inside (faces pushed by less than the push floor stay: a float32 cap's rounding), the
+    # cap kept as a face, one hull for the test and the shape.
+    rng = np.random.default_rng(seed)
+    normal = rng.normal(size=3)
+    normal /= np.linalg.norm(normal)
+    point = rng.normal(size=3) * 0.2
+    sphere = primitives.uv_sphere(72, 70, triangulate=True)
+    for side, half in ((1.0, slice_mesh(sphere, point, normal).upper), (-1.0, slice_mesh(sphere, point, normal).lower)):
+        data, center = centered(MeshData(half.positions.astype(np.float32), half.corner_verts, half.face_offsets))
+        data = MeshData(data.positions.astype(np.float32), data.corner_verts, data.face_offsets)
+        assert data.num_vertices > collision_shapes.DIRECT_HULL_VERTICES  # it gets a helper: the test can fail
+        piece = new_object(scene, "Half", data, center)
+        add_body(scene, piece)
+        helpers = setup_collision(scene, piece, data, "AUTO")
+        assert len(helpers) == 1 and piece[collision_shapes.CONVEX_KEY]
+        corners = np.array([v.co for v in helpers[0].data.vertices], np.float64)
+        vertices = data.positions.astype(np.float64)
+        size = float(np.ptp(vertices, axis=0).max())
+        assert quickhull.convex_hull(corners).signed_distances(vertices).max() <= convex._PUSH_FLOOR * size
+        cap = -side * normal  # outward at the cap: the upper half lies above the plane
+        assert ((corners - (point - center)) @ cap).max() <= 1e-5 * size  # no corner beyond the cap
+        volume = volume_and_center(data)[0]
+        assert 1.0 < quickhull.hull_volume(corners) / abs(volume) < 1.02
 
 
 def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):
