@@ -57,5 +57,5 @@ def _hull(points: np.ndarray) -> bmesh.types.BMesh:
     for point in points.tolist():
         add(point)
     bm.verts.index_update()
-    bmesh.ops.convex_hull(bm, input=bm.verts)
+    bmesh.ops.convex_hull(bm, input=bm.verts[:])
     return bm
