@@ -16,12 +16,16 @@ dropped on the ground with Blender's hull of all its vertices against
 `setup_collision`'s reduced hull - the first step, where Bullet builds the
 hull, and later frames.
 
-Run: python benchmarks/bench_collision.py [--blender-only] [--big]   (any venv; the Blender part needs bpy)
+With --against REVISION, `setup_collision` as it was at REVISION is timed on the same pieces in the same turns.
+
+Run: python benchmarks/bench_collision.py [--blender-only] [--big] [--against REVISION]
+(any venv; the Blender part needs bpy)
 """
 
 from __future__ import annotations
 
 import functools
+import importlib
 import pathlib
 import sys
 import time
@@ -144,12 +148,12 @@ def print_hull(label: str, points: np.ndarray, volume: float | None, reference: 
     )
 
 
-def print_blender(big: bool) -> None:
+def print_blender(big: bool, against: str | None) -> None:
     import bpy
 
     print(f"blender {bpy.app.version_string}")
     print_hull_engines()
-    print_setup_costs(bpy)
+    print_setup_costs(bpy, against)
     print_step_costs(bpy)
     print_rest(bpy)
     print_stroke(bpy)
@@ -173,10 +177,17 @@ def print_hull_engines() -> None:
         print(f"  {count:6} {ours * 1e3:9.2f} {theirs * 1e3:13.2f} {ours / theirs:12.3f}")
 
 
-def print_setup_costs(bpy) -> None:
-    """`setup_collision` per piece of up to 10k faces, against the core's cut that made the piece (in turns)."""
+def print_setup_costs(bpy, against: str | None = None) -> None:
+    """`setup_collision` per piece of up to 10k faces, against the core's cut that made the piece (in turns), and
+    against `setup_collision` as it was at `against`, if given (in the same turns)."""
     from blade_slice.physics.collision_shapes import CONVEX_KEY, remove_collision_helpers, setup_collision
 
+    base_setup = None
+    if against is not None:
+        from benchmarks import slice_scenes
+
+        base = slice_scenes.package_at(against)
+        base_setup = importlib.import_module(f"{base.__name__}.physics.collision_shapes").setup_collision
     scene = ground_scene(bpy)
     rows = []
     sphere = primitives.uv_sphere(100, 100, triangulate=True)
@@ -187,6 +198,7 @@ def print_setup_costs(bpy) -> None:
         ("half sphere, known convex", sphere, PLANE, True),
         ("its re-cut piece (inherited)", half, recut, True),
         ("its re-cut piece, tested", half, recut, False),
+        ("half of the 10k prop", primitives.uv_sphere(72, 70, triangulate=True), PLANE, False),
         ("half of a 1,344-face sphere", primitives.uv_sphere(64, 21, radius=0.5), PLANE, False),
         ("half of a dense box", dense_box(), PLANE, False),
         ("box corner (8 vertices)", primitives.cube(1.0), ((0.3, 0.3, 0.3), (1.0, 1.0, 1.0)), False),
@@ -198,9 +210,6 @@ def print_setup_costs(bpy) -> None:
         piece_data = centered(slice_mesh(source, *plane).lower)
         piece = mesh_object(bpy, scene, label, piece_data, (0.0, 0.0, 1.0))
 
-        def setup(piece=piece, piece_data=piece_data):
-            return setup_collision(scene, piece, piece_data, "AUTO")
-
         def fresh(piece=piece, convex_known=convex_known):
             """As a new piece: no helpers yet, and its convexity known only if inherited."""
             remove_collision_helpers(piece)
@@ -209,17 +218,24 @@ def print_setup_costs(bpy) -> None:
 
         if convex_known:
             piece[CONVEX_KEY] = True
-        rows.append((label, piece_data, setup, fresh, lambda source=source, plane=plane: slice_mesh(source, *plane)))
+        setups = [
+            functools.partial(version, scene, piece, piece_data, "AUTO")
+            for version in (setup_collision, base_setup)
+            if version is not None
+        ]
+        rows.append((label, piece_data, setups, fresh, lambda source=source, plane=plane: slice_mesh(source, *plane)))
     print(f"  setup_collision per piece (AUTO; median of {MEDIAN_OF}, in turns with the core's cut of its source)")
     print("  fit: the helpers' hull volumes / the piece's own (closed pieces), and how far its farthest vertex lies")
     print("  outside all of them, in % of its size (no helpers: Blender's hull of the mesh, exact)")
-    print("  piece                         faces  helpers  setup ms  cut ms  x cut  hulls/own  out %")
-    for label, piece_data, setup, fresh, cut in rows:
-        ours, reference = interleaved([setup, cut], before=[fresh, None])
-        helpers = setup()
+    versus = f"  {against} ms  x {against}" if against else ""
+    print(f"  piece                         faces  helpers  setup ms  cut ms  x cut  hulls/own  out %{versus}")
+    for label, piece_data, setups, fresh, cut in rows:
+        ours, reference, *theirs = interleaved([setups[0], cut, *setups[1:]], before=[fresh, None, fresh])
+        helpers = setups[0]()
+        then = f" {theirs[0] * 1e3:{len(against) + 3}.2f} {ours / theirs[0]:{len(against) + 4}.2f}" if theirs else ""
         print(
             f"  {label:27} {piece_data.num_faces:7,} {len(helpers):8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
-            f" {ours / reference:6.2f} {fit(piece_data, helpers)}"
+            f" {ours / reference:6.2f} {fit(piece_data, helpers)}{then}"
         )
 
 
@@ -494,7 +510,8 @@ def main() -> None:
     except ImportError:
         print("blender: skipped (no bpy in this Python)")
         return
-    print_blender(big)
+    against = sys.argv[sys.argv.index("--against") + 1] if "--against" in sys.argv else None
+    print_blender(big, against)
 
 
 if __name__ == "__main__":
