@@ -200,11 +200,12 @@ def _scaling_origin(
     total = float(areas.sum())
     planes = []
     left = held.copy()
+    corner_points, centre = reduced[triangles], reduced.mean(axis=0)
     while left.any():
         # The plane of the largest held face left. Small planes (a UV sphere's own triangles among the hull's)
         # may be crossed.
         first = int(np.argmax(np.where(left, areas, -1.0)))
-        corners = reduced[triangles] @ normals[first] - (own[first] + normals[first] @ reduced.mean(axis=0))
+        corners = corner_points @ normals[first] - (own[first] + normals[first] @ centre)
         plane = (np.abs(corners) <= rounding).all(axis=1)
         left &= ~plane
         left[first] = False
@@ -212,10 +213,10 @@ def _scaling_origin(
             break
         planes.append(plane)
     if not planes:
-        return reduced.mean(axis=0), held
+        return centre, held
     kept = functools.reduce(np.logical_or, planes)
     if len(planes) == 1:
-        return (areas[kept] @ reduced[triangles[kept]].mean(axis=1)) / float(areas[kept].sum()), held | kept
+        return (areas[kept] @ corner_points[kept].mean(axis=1)) / float(areas[kept].sum()), held | kept
     # Several planes (a piece cut twice): scaled about a point on the corners they share (an edge's, a vertex).
     shared = functools.reduce(np.intersect1d, [np.unique(triangles[plane]) for plane in planes])
     return (reduced[shared].mean(axis=0), held | kept) if len(shared) else None
