@@ -32,9 +32,8 @@ def hull_triangles(points: np.ndarray) -> np.ndarray:
     """The triangles of the convex hull of (N, 3) `points`: (F, 3) indices into them; none when the points are
     flat or fewer than four.
 
-    Read from the bmesh's faces in one pass (Blender's hull makes triangles), by `map` (0.92x a generator): a
-    temporary mesh datablock to `foreach_get` from costs its creation and removal, which grow with the file's
-    datablocks (docs/collision.md).
+    Read from the bmesh's faces in one pass (Blender's hull makes triangles): a temporary mesh datablock to
+    `foreach_get` from costs its creation and removal, which grow with the file's datablocks (docs/collision.md).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 4:

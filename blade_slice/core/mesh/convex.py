@@ -448,11 +448,11 @@ def enclosing_hull_if_convex(
 ) -> np.ndarray | None:
     """`enclosing_hull_points` of a closed mesh's vertices if it is convex, else None.
 
-    Convex as `concavity` measures it, against the hull the enclosing hull grows
-    from (ENCLOSING_DIRECTIONS support points) instead of a test hull of its
+    Convex as `concavity` measures it, but against the hull the enclosing hull
+    grows from (ENCLOSING_DIRECTIONS support points), not a test hull of its
     own: one hull for both. That hull is finer, so a round piece measures
-    closer to 0 (a half sphere -1 % against -8 %). `volume` is the mesh's own,
-    when the caller knows it.
+    closer to 0 (docs/collision.md). `volume` is the mesh's own, when the
+    caller knows it.
     """
     points = _as_points(mesh.positions)
     reduced = reduced_hull_points(points, ENCLOSING_DIRECTIONS)
