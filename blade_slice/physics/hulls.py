@@ -7,8 +7,13 @@ The core stays free of bpy, so it takes these functions as its `HullVolume` and
 
 from __future__ import annotations
 
+from itertools import chain
+from operator import attrgetter
+
 import bmesh
 import numpy as np
+
+_index, _verts = attrgetter("index"), attrgetter("verts")
 
 
 def hull_volume(points: np.ndarray) -> float:
@@ -35,7 +40,7 @@ def hull_triangles(points: np.ndarray) -> np.ndarray:
         return np.zeros((0, 3), np.intp)
     bm = _hull(points)
     try:
-        corners = np.fromiter((vert.index for face in bm.faces for vert in face.verts), np.intp)
+        corners = np.fromiter(map(_index, chain.from_iterable(map(_verts, bm.faces))), np.intp)
         faces = len(bm.faces)
     finally:
         bm.free()
