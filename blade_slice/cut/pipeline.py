@@ -342,7 +342,15 @@ def _recentered(half: MeshData, center: np.ndarray) -> tuple[MeshData, np.ndarra
     """The half moved so its centre of mass `center` is at the origin (Blender spins a body about its origin)."""
     offset = center.astype(half.positions.dtype)  # moved in the positions' own type: one pass, no float64 copy
     # trusted: the slicer built and checked this half; moving it changes no index
-    moved = replace(half, positions=half.positions - offset, trusted=True)
+    moved = MeshData(
+        half.positions - offset,
+        half.corner_verts,
+        half.face_offsets,
+        half.edges,
+        half.corner_edges,
+        half.attributes,
+        True,
+    )
     return moved, offset.astype(np.float64)
 
 

@@ -157,9 +157,10 @@ def _checked_plane(plane_co: ArrayLike, plane_no: ArrayLike) -> tuple[np.ndarray
     """The plane's point and unit normal as arrays; SliceError for one that is not a plane."""
     point = np.asarray(plane_co, dtype=np.float64)
     normal = np.asarray(plane_no, dtype=np.float64)
-    if not (np.isfinite(point).all() and np.isfinite(normal).all()) or np.linalg.norm(normal) < 1e-12:
+    length = np.linalg.norm(normal)
+    if not (np.isfinite(point).all() and np.isfinite(normal).all()) or length < 1e-12:
         raise SliceError(f"the cutting plane is invalid (point {point.tolist()}, normal {normal.tolist()})")
-    return point, normal / np.linalg.norm(normal)
+    return point, normal / length
 
 
 class Pieces(tuple[bpy.types.Object, ...]):

@@ -76,11 +76,12 @@ ATTRIBUTE_LAYOUTS: dict[str, tuple[str, tuple[int, ...], type]] = {
     }.items()
     if data_type in cast(bpy.types.EnumProperty, bpy.types.Attribute.bl_rna.properties["data_type"]).enum_items
 }
+# The attributes that make up the topology (MeshData holds them as its own arrays) and their types, which never
+# change: reading and writing them need not ask each its type (an RNA enum read costs some microseconds).
+_TOPOLOGY_TYPES = {"position": "FLOAT_VECTOR", ".edge_verts": "INT32_2D", ".corner_vert": "INT", ".corner_edge": "INT"}
 
 # Attributes that become vertex groups and shape keys, which need the object: not mesh attributes.
 _OBJECT_LEVEL_PREFIXES = (VERTEX_GROUP_PREFIX, SHAPE_KEY_PREFIX)
-# Attributes that make up the topology; MeshData holds them as its own arrays.
-_TOPOLOGY_ATTRIBUTES = ("position", ".edge_verts", ".corner_vert", ".corner_edge")
 # Internal attributes that are user data, not editor state.
 _CARRIED_INTERNAL_ATTRIBUTES = frozenset({compat.INTERNAL_SEAM_ATTRIBUTE})
 _MESH_DOMAINS = frozenset({"POINT", "EDGE", "FACE", "CORNER"})
@@ -303,9 +304,10 @@ def _source_mesh(
         bpy.data.meshes.remove(copy)
 
 
-def read_attribute(attribute: bpy.types.Attribute) -> np.ndarray:
-    """One attribute's values as an array of Blender's own dtype, one row per element."""
-    prop, shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
+def read_attribute(attribute: bpy.types.Attribute, data_type: str | None = None) -> np.ndarray:
+    """One attribute's values as an array of Blender's own dtype, one row per element (`data_type`: the
+    attribute's, when the caller knows it)."""
+    prop, shape, dtype = ATTRIBUTE_LAYOUTS[data_type or attribute.data_type]
     elements = _elements(attribute)
     values: np.ndarray = np.empty((len(elements), *shape), dtype)
     elements.foreach_get(prop, values.reshape(-1))
@@ -340,8 +342,11 @@ def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
     attributes = mesh.attributes
     data = _geometry(mesh)
     for attribute in attributes:
-        if _is_carried(attribute):
-            data.add_attribute(attribute.name, attribute.domain, read_attribute(attribute), attribute.data_type)
+        name = attribute.name  # each an RNA read: the domain and type only of those that may be carried
+        if _is_carried_name(name):
+            domain, data_type = attribute.domain, attribute.data_type
+            if domain in _MESH_DOMAINS and data_type in ATTRIBUTE_LAYOUTS:
+                data.add_attribute(name, domain, read_attribute(attribute, data_type), data_type)
     if mesh.has_custom_normals:
         normals = np.empty((len(mesh.loops), 3), np.float32)
         mesh.corner_normals.foreach_get("vector", normals.reshape(-1))
@@ -349,13 +354,11 @@ def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
     return data
 
 
-def _is_carried(attribute: bpy.types.Attribute) -> bool:
-    name = attribute.name
-    if name in _TOPOLOGY_ATTRIBUTES or name == compat.CUSTOM_NORMAL_ATTRIBUTE:  # carried as CORNER_NORMAL_ATTRIBUTE
+def _is_carried_name(name: str) -> bool:
+    """Whether an attribute of this name is carried, if of a mesh domain and a type `ATTRIBUTE_LAYOUTS` has."""
+    if name in _TOPOLOGY_TYPES or name == compat.CUSTOM_NORMAL_ATTRIBUTE:  # carried as CORNER_NORMAL_ATTRIBUTE
         return False
-    if name.startswith(".") and name not in _CARRIED_INTERNAL_ATTRIBUTES:
-        return False
-    return attribute.domain in _MESH_DOMAINS and attribute.data_type in ATTRIBUTE_LAYOUTS
+    return not name.startswith(".") or name in _CARRIED_INTERNAL_ATTRIBUTES
 
 
 def _read_mesh_info(mesh: bpy.types.Mesh, evaluated: bool) -> MeshInfo:
@@ -446,18 +449,19 @@ def write_mesh(
     marks = _marks(data, cap_faces, cap_edges)
     mesh = bpy.data.meshes.new(name)
     try:
-        _write_topology(mesh, data)
+        attributes = mesh.attributes
+        _write_topology(mesh, attributes, data)
         for attr_name, attr in data.attributes.items():
             if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(_OBJECT_LEVEL_PREFIXES):
                 values = attr.data
                 if attr_name in marks:
                     values = values.copy()
                     values[marks.pop(attr_name)[1]] = True
-                _new_attribute(mesh, attr_name, attr.domain, attr.data_type, values)
+                _new_attribute(attributes, attr_name, attr.domain, attr.data_type, values)
         for mark_name, (domain, indices) in marks.items():
             flags = np.zeros(data.domain_size(domain), np.bool_)
             flags[indices] = True
-            _new_attribute(mesh, mark_name, domain, "BOOLEAN", flags)
+            _new_attribute(attributes, mark_name, domain, "BOOLEAN", flags)
         mesh.update()
         if CORNER_NORMAL_ATTRIBUTE in data.attributes:
             _set_custom_normals(mesh, data, cap_faces)
@@ -469,18 +473,18 @@ def write_mesh(
     return mesh
 
 
-def write_attribute(attribute: bpy.types.Attribute, values: np.ndarray) -> None:
-    """Set all of an attribute's values; converts to Blender's own dtype only when needed."""
-    prop, _shape, dtype = ATTRIBUTE_LAYOUTS[attribute.data_type]
+def write_attribute(attribute: bpy.types.Attribute, values: np.ndarray, data_type: str | None = None) -> None:
+    """Set all of an attribute's values; converts to Blender's own dtype only when needed (`data_type`: the
+    attribute's, when the caller knows it)."""
+    prop, _shape, dtype = ATTRIBUTE_LAYOUTS[data_type or attribute.data_type]
     _elements(attribute).foreach_set(prop, np.ascontiguousarray(values, dtype).reshape(-1))
 
 
-def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
+def _write_topology(mesh: bpy.types.Mesh, attributes: bpy.types.AttributeGroupMesh, data: MeshData) -> None:
     mesh.vertices.add(data.num_vertices)
     mesh.edges.add(data.num_edges)
     mesh.loops.add(data.num_corners)
     mesh.polygons.add(data.num_faces)
-    attributes = mesh.attributes
     for name, values in (
         ("position", data.positions),
         (".edge_verts", data.edges),
@@ -488,13 +492,13 @@ def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
         (".corner_edge", data.corner_edges),
     ):
         if len(values):  # an empty domain has no attribute to write (a mesh of loose edges has no corners)
-            write_attribute(attributes[name], values)
+            write_attribute(attributes[name], values, _TOPOLOGY_TYPES[name])
     write_face_offsets(mesh, data.face_offsets)
 
 
 def _check_attributes(data: MeshData) -> None:
     for attr_name, attr in data.attributes.items():
-        if attr_name in _TOPOLOGY_ATTRIBUTES:
+        if attr_name in _TOPOLOGY_TYPES:
             raise ValueError(f"attribute name {attr_name!r} is reserved for the mesh topology")
         if attr.data_type not in ATTRIBUTE_LAYOUTS:
             raise ValueError(
@@ -547,11 +551,13 @@ def _marks(data: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray) -> dict
     return marks
 
 
-def _new_attribute(mesh: bpy.types.Mesh, name: str, domain: str, data_type: str, values: np.ndarray) -> None:
-    created = mesh.attributes.new(name, cast(Any, data_type), cast(Any, domain))
+def _new_attribute(
+    attributes: bpy.types.AttributeGroupMesh, name: str, domain: str, data_type: str, values: np.ndarray
+) -> None:
+    created = attributes.new(name, cast(Any, data_type), cast(Any, domain))
     if created.name != name:  # Blender renames instead of replacing
         raise ValueError(f"attribute name {name!r} is taken by Blender's own {name!r}")
-    write_attribute(created, values)
+    write_attribute(created, values, data_type)
 
 
 def _set_custom_normals(mesh: bpy.types.Mesh, data: MeshData, flat_faces: np.ndarray) -> None:
@@ -580,7 +586,7 @@ def read_topology(mesh: bpy.types.Mesh, name: str) -> np.ndarray:
     """
     attribute = mesh.attributes.get(name)
     if attribute is not None:
-        return read_attribute(attribute)
+        return read_attribute(attribute, _TOPOLOGY_TYPES[name])
     shape, dtype = _EMPTY_TOPOLOGY[name]
     return np.zeros(shape, dtype)
 
