@@ -396,17 +396,19 @@ class MeshData:
 
     def _repeats_apart(self) -> bool:
         """Whether a face uses a vertex at two corners that are not next to each other: faces of up to 8
-        corners as a (faces, size) block for each size, its columns compared, larger ones sorted."""
+        corners as a (size, faces) block for each size, its rows compared, larger ones sorted."""
         sizes = self.face_sizes
         most = int(sizes.max(initial=0))
         for size in range(4, min(most, 2 * _COMPARED_STEPS) + 1):
             starts = self.face_offsets[:-1][sizes == size]
             if not starts.size:
                 continue
-            # the indices are in range: mode "wrap" takes them as int32, with no conversion
-            corners = self.corner_verts.take(starts[:, None] + np.arange(size, dtype=np.int32), mode="wrap")
+            # Row k holds each face's corner k: the rows compared are contiguous, where (faces, size) columns
+            # took numpy's strided loops (80 against 25 us for 1,216 quads). The indices are in range: mode
+            # "wrap" takes them as int32, with no conversion.
+            corners = self.corner_verts.take(np.arange(size, dtype=np.int32)[:, None] + starts, mode="wrap")
             for apart in range(2, size - 1):  # 1 and size - 1 apart are next to each other
-                if np.equal(corners[:, :-apart], corners[:, apart:]).any():
+                if np.equal(corners[:-apart], corners[apart:]).any():
                     return True
         return most > 2 * _COMPARED_STEPS and self._repeat_in_large_faces(sizes > 2 * _COMPARED_STEPS) is not None
 
