@@ -350,7 +350,7 @@ class MeshData:
                 f"face_offsets must start at 0 and end at the corner count {self.num_corners}, "
                 f"got {int(fo[0])}..{int(fo[-1])}"
             )
-        sizes = np.diff(fo)
+        sizes = self.face_sizes  # np.diff makes the same subtraction with 3 us of Python around it
         if sizes.size and sizes.min() < 3:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
