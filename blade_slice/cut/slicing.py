@@ -14,6 +14,7 @@ way, what was made is removed again and the source is left as it was.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -157,8 +158,10 @@ def _checked_plane(plane_co: ArrayLike, plane_no: ArrayLike) -> tuple[np.ndarray
     """The plane's point and unit normal as arrays; SliceError for one that is not a plane."""
     point = np.asarray(plane_co, dtype=np.float64)
     normal = np.asarray(plane_no, dtype=np.float64)
-    length = np.linalg.norm(normal)
-    if not (np.isfinite(point).all() and np.isfinite(normal).all()) or length < 1e-12:
+    flat = normal.ravel()
+    # np.linalg.norm's own sum and root, and the finite test, on Python floats: each cut of a stroke checks the plane
+    length = math.sqrt(flat.dot(flat))
+    if not all(map(math.isfinite, (*point.ravel().tolist(), *flat.tolist()))) or length < 1e-12:
         raise SliceError(f"the cutting plane is invalid (point {point.tolist()}, normal {normal.tolist()})")
     return point, normal / length
 
