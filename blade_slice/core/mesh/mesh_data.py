@@ -327,7 +327,9 @@ class MeshData:
         if 3 * self.num_faces == self.num_corners:  # no face has fewer than 3 corners: all are triangles
             following[2::3] = corner_verts[::3]
         else:
-            following[offsets[1:] - 1] = corner_verts[offsets[:-1]]
+            # intp indices: numpy casts int32 ones through a buffer on every fancy index (21 -> 9 us a prop's read)
+            starts = offsets.astype(np.intp)
+            following[starts[1:] - 1] = corner_verts[starts[:-1]]
         return following
 
     def _refuse_corner_edge(self, end: np.ndarray) -> None:
@@ -350,7 +352,7 @@ class MeshData:
                 f"face_offsets must start at 0 and end at the corner count {self.num_corners}, "
                 f"got {int(fo[0])}..{int(fo[-1])}"
             )
-        sizes = np.diff(fo)
+        sizes = self.face_sizes  # np.diff makes the same subtraction with 3 us of Python around it
         if sizes.size and sizes.min() < 3:
             bad = int(np.flatnonzero(sizes < 3)[0])
             raise ValueError(f"face {bad} has {int(sizes[bad])} corners; a face needs at least 3")
@@ -396,17 +398,19 @@ class MeshData:
 
     def _repeats_apart(self) -> bool:
         """Whether a face uses a vertex at two corners that are not next to each other: faces of up to 8
-        corners as a (faces, size) block for each size, its columns compared, larger ones sorted."""
+        corners as a (size, faces) block for each size, its rows compared, larger ones sorted."""
         sizes = self.face_sizes
         most = int(sizes.max(initial=0))
         for size in range(4, min(most, 2 * _COMPARED_STEPS) + 1):
             starts = self.face_offsets[:-1][sizes == size]
             if not starts.size:
                 continue
-            # the indices are in range: mode "wrap" takes them as int32, with no conversion
-            corners = self.corner_verts.take(starts[:, None] + np.arange(size, dtype=np.int32), mode="wrap")
+            # Row k holds each face's corner k: the rows compared are contiguous, where (faces, size) columns
+            # took numpy's strided loops (80 against 25 us for 1,216 quads). The indices are in range: mode
+            # "wrap" takes them as int32, with no conversion.
+            corners = self.corner_verts.take(np.arange(size, dtype=np.int32)[:, None] + starts, mode="wrap")
             for apart in range(2, size - 1):  # 1 and size - 1 apart are next to each other
-                if np.equal(corners[:, :-apart], corners[:, apart:]).any():
+                if np.equal(corners[:-apart], corners[apart:]).any():
                     return True
         return most > 2 * _COMPARED_STEPS and self._repeat_in_large_faces(sizes > 2 * _COMPARED_STEPS) is not None
 
