@@ -349,7 +349,7 @@ def _recentered(half: MeshData, center: np.ndarray) -> tuple[MeshData, np.ndarra
         half.edges,
         half.corner_edges,
         half.attributes,
-        True,
+        trusted=True,
     )
     return moved, offset.astype(np.float64)
 

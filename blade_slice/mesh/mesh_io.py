@@ -449,19 +449,18 @@ def write_mesh(
     marks = _marks(data, cap_faces, cap_edges)
     mesh = bpy.data.meshes.new(name)
     try:
-        attributes = mesh.attributes
-        _write_topology(mesh, attributes, data)
+        _write_topology(mesh, data)
         for attr_name, attr in data.attributes.items():
             if attr_name != CORNER_NORMAL_ATTRIBUTE and not attr_name.startswith(_OBJECT_LEVEL_PREFIXES):
                 values = attr.data
                 if attr_name in marks:
                     values = values.copy()
                     values[marks.pop(attr_name)[1]] = True
-                _new_attribute(attributes, attr_name, attr.domain, attr.data_type, values)
+                _new_attribute(mesh, attr_name, attr.domain, attr.data_type, values)
         for mark_name, (domain, indices) in marks.items():
             flags = np.zeros(data.domain_size(domain), np.bool_)
             flags[indices] = True
-            _new_attribute(attributes, mark_name, domain, "BOOLEAN", flags)
+            _new_attribute(mesh, mark_name, domain, "BOOLEAN", flags)
         mesh.update()
         if CORNER_NORMAL_ATTRIBUTE in data.attributes:
             _set_custom_normals(mesh, data, cap_faces)
@@ -480,11 +479,12 @@ def write_attribute(attribute: bpy.types.Attribute, values: np.ndarray, data_typ
     _elements(attribute).foreach_set(prop, np.ascontiguousarray(values, dtype).reshape(-1))
 
 
-def _write_topology(mesh: bpy.types.Mesh, attributes: bpy.types.AttributeGroupMesh, data: MeshData) -> None:
+def _write_topology(mesh: bpy.types.Mesh, data: MeshData) -> None:
     mesh.vertices.add(data.num_vertices)
     mesh.edges.add(data.num_edges)
     mesh.loops.add(data.num_corners)
     mesh.polygons.add(data.num_faces)
+    attributes = mesh.attributes
     for name, values in (
         ("position", data.positions),
         (".edge_verts", data.edges),
@@ -551,10 +551,8 @@ def _marks(data: MeshData, cap_faces: np.ndarray, cap_edges: np.ndarray) -> dict
     return marks
 
 
-def _new_attribute(
-    attributes: bpy.types.AttributeGroupMesh, name: str, domain: str, data_type: str, values: np.ndarray
-) -> None:
-    created = attributes.new(name, cast(Any, data_type), cast(Any, domain))
+def _new_attribute(mesh: bpy.types.Mesh, name: str, domain: str, data_type: str, values: np.ndarray) -> None:
+    created = mesh.attributes.new(name, cast(Any, data_type), cast(Any, domain))
     if created.name != name:  # Blender renames instead of replacing
         raise ValueError(f"attribute name {name!r} is taken by Blender's own {name!r}")
     write_attribute(created, values, data_type)
