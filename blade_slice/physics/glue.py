@@ -60,8 +60,12 @@ def glue_pieces(
 def break_glue(source_name: str, _upper: object, _lower: object, _plane_co: object, _plane_no: object) -> None:
     """A slice listener: the glue of the piece just cut breaks at this frame (removed if the piece is gone)."""
     scene = bpy.context.scene
+    world = scene.rigidbody_world if scene is not None else None
+    if scene is None or world is None or world.constraints is None:
+        return  # glue lives in the world's constraint collection: no collection, no glue to break
     source = bpy.data.objects.get(source_name)
-    for empty in [e for e in bpy.data.objects if e.get(GLUE_KEY)]:
+    # The world's constraints, not every object of the file: each cut of a stroke calls this
+    for empty in [e for e in world.constraints.all_objects if e.get(GLUE_KEY)]:
         constraint = empty.rigid_body_constraint
         ends = (constraint.object1, constraint.object2) if constraint is not None else (None, None)
         if source is not None and source in ends:
