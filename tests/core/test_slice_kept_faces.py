@@ -38,8 +38,9 @@ def test_a_halfs_first_faces_are_the_input_faces_it_keeps_whole(mesh):
         normal = rng.normal(size=3)
         cut = slice_mesh(mesh, lo + rng.random(3) * (hi - lo), normal, planar=True)
         for half, kept in ((cut.upper, cut.upper_kept_faces), (cut.lower, cut.lower_kept_faces)):
-            assert kept is not None and kept.dtype == bool and kept.shape == (mesh.num_faces,)
-            faces = kept.nonzero()[0]
+            assert kept is not None and kept.dtype == np.intp
+            assert (np.diff(kept) > 0).all() and (len(kept) == 0 or 0 <= kept[0] <= kept[-1] < mesh.num_faces)
+            faces = kept
             assert half.num_faces >= len(faces)
             for ours, theirs in zip(
                 _face_corner_positions(half, range(len(faces))), _face_corner_positions(mesh, faces)
@@ -49,20 +50,21 @@ def test_a_halfs_first_faces_are_the_input_faces_it_keeps_whole(mesh):
                 if attr.domain == "FACE":
                     np.testing.assert_array_equal(half.attributes[name].data[: len(faces)], attr.data[faces])
         # A face is kept whole by at most one half, unless it lies in the plane (none here: random planes).
-        assert not (cut.upper_kept_faces & cut.lower_kept_faces).any()
+        assert not np.intersect1d(cut.upper_kept_faces, cut.lower_kept_faces).size
 
 
 def test_the_upper_half_alone_keeps_no_face_for_the_lower_one():
     mesh = primitives.uv_sphere(16, 8, triangulate=True)
     cut = slice_mesh(mesh, (0.1, 0.0, 0.0), (1.0, 0.2, 0.0), keep="UPPER")
-    assert cut.upper_kept_faces.any() and not cut.lower_kept_faces.any()
+    assert len(cut.upper_kept_faces) and not len(cut.lower_kept_faces)
 
 
 def test_a_miss_keeps_every_face_in_the_half_that_is_the_mesh():
     mesh = primitives.uv_sphere(16, 8, triangulate=True)
     cut = slice_mesh(mesh, (0.0, 0.0, 5.0), (0.0, 0.0, 1.0))
     assert cut.missed and cut.lower is mesh
-    assert cut.lower_kept_faces.all() and not cut.upper_kept_faces.any()
+    np.testing.assert_array_equal(cut.lower_kept_faces, np.arange(mesh.num_faces))
+    assert not len(cut.upper_kept_faces)
 
 
 def test_a_cut_that_fans_non_planar_faces_gives_no_kept_faces():

@@ -35,10 +35,17 @@ class FaceMoments:
 
     def of_halves(self, halves: list[tuple[MeshData, np.ndarray]]) -> list[FaceMoments]:
         """The moments of each `(half, kept_faces)`, a cut's half of this mesh whose first faces are this one's
-        `kept_faces` (mask); the halves' new faces are summed in one pass."""
-        kept = [self.values.compress(kept_faces, axis=1) for _, kept_faces in halves]
-        new = _faces_values([(half, part.shape[1]) for (half, _), part in zip(halves, kept)], self.reference)
-        return [FaceMoments(self.reference, np.concatenate([part, values], axis=1)) for part, values in zip(kept, new)]
+        `kept_faces` (indices, ascending); the halves' new faces are summed in one pass."""
+        new = _faces_values([(half, len(kept)) for half, kept in halves], self.reference)
+        moments = []
+        for (half, kept), values in zip(halves, new):
+            joined = np.empty((4, half.num_faces))
+            # Row by row into place: `compress` or `take` along axis 1 is 6-8x slower at 25k faces.
+            for row, source in zip(joined, self.values):
+                source.take(kept, out=row[: len(kept)], mode="clip")
+            joined[:, len(kept) :] = values
+            moments.append(FaceMoments(self.reference, joined))
+        return moments
 
     def volume_and_center(
         self, box: Callable[[], tuple[np.ndarray, np.ndarray]], reach: float

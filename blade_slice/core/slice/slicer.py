@@ -57,11 +57,10 @@ class SliceResult:
     lower_open_chains: int = 0
 
     lower_built: bool = True  # False when the cut was asked for the upper half alone (`keep="UPPER"`)
-    # Per input face, whether the half keeps it whole: those faces, in order, are the half's first faces (its
-    # pieces of crossed faces and its caps follow), so a sum over faces (volume, moments) can reuse the input's
-    # per-face values. A mask: 8 times smaller than indices, which would be fresh memory for every cut.
-    # None when the cut fanned crossed non-planar faces first (`nonplanar`): the halves' faces are then the
-    # fanned mesh's.
+    # The input faces the half keeps whole (intp, ascending): they are, in order, the half's first faces (its
+    # pieces of crossed faces and its caps follow), so a sum over faces (volume, moments) can gather the input's
+    # per-face values. The index the half was gathered by, so no fresh memory. None when the cut fanned crossed
+    # non-planar faces first (`nonplanar`): the halves' faces are then the fanned mesh's.
     upper_kept_faces: np.ndarray | None = None
     lower_kept_faces: np.ndarray | None = None
 
@@ -233,7 +232,7 @@ def _cut(mesh: MeshData, sides: PlaneSides, options: CapOptions, both: bool, pla
     lower = (
         _half(-1, layout, options, shared, upper.caps)
         if both
-        else _Half(MeshData.empty(like=mesh), *_NO_CAPS, np.zeros_like(layout.whole[1]))
+        else _Half(MeshData.empty(like=mesh), *_NO_CAPS, np.zeros(0, np.intp))
     )
     return SliceResult(
         upper.mesh,
@@ -281,7 +280,7 @@ def _missed_unless_split(mesh: MeshData, sides: PlaneSides, fmax: np.ndarray, fm
     flat = (fmax == 0) & (fmin == 0)
     to_lower = sides.flat_faces_to_lower(mesh, flat)[flat]
     empty, none = MeshData.empty(like=mesh), np.zeros(0, np.int64)
-    every, no_face = np.ones(mesh.num_faces, dtype=bool), np.zeros(mesh.num_faces, dtype=bool)
+    every, no_face = np.arange(mesh.num_faces), np.zeros(0, np.intp)
     if not above and to_lower.all():
         return SliceResult(empty, mesh, none, none, none, none, upper_kept_faces=no_face, lower_kept_faces=every)
     if not below and not to_lower.any():
@@ -310,7 +309,7 @@ def _half(
         sources.cap_edges,
         caps.loops if caps is not None else 0,
         caps.open_chains if caps is not None else 0,
-        layout.whole[h],
+        sources.faces.index,
         caps,
     )
 
