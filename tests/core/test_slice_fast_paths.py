@@ -250,8 +250,9 @@ def test_the_corners_of_a_halfs_whole_faces_are_those_of_the_mask_repeated_per_c
         for share in (0.0, 0.3, 0.9, 1.0):
             whole = rng.random(model.num_faces) < share
             corners = whole_corners(model.face_offsets, sizes, whole, whole.nonzero()[0])
-            assert corners.dtype == np.intp
-            np.testing.assert_array_equal(corners, whole.repeat(sizes).nonzero()[0])
+            every = np.arange(model.num_corners)
+            np.testing.assert_array_equal(corners.take(every), whole.repeat(sizes).nonzero()[0])
+            assert corners.count == int(sizes[whole].sum())
 
 
 def _same_cut(a, b) -> None:

@@ -19,6 +19,9 @@ class Picked:
 
     index: np.ndarray  # intp
     per: int = 1
+    # Elements (intp) picked one by one after the runs of `per`: the corners of the faces after a leading run of
+    # triangles, whose own corners are picked by face.
+    tail: np.ndarray | None = None
 
     @classmethod
     def of(cls, mask: np.ndarray, per: int = 1) -> Picked:
@@ -26,7 +29,7 @@ class Picked:
 
     @property
     def count(self) -> int:
-        return len(self.index) * self.per
+        return len(self.index) * self.per + (0 if self.tail is None else len(self.tail))
 
     def joined(self, data: np.ndarray, *tails: np.ndarray, zeros: int = 0) -> np.ndarray:
         """The picked elements of `data` (rows of a 2-D array), then each of `tails`, then `zeros` rows of zeros
@@ -48,8 +51,12 @@ class Picked:
         if out is None:
             out = np.empty((self.count,) + data.shape[1:], dtype=data.dtype)
         shape = (-1, self.per) + data.shape[1:]
+        runs = len(self.index) * self.per
         # The indices are valid by construction; "clip" skips numpy's bounds check and its copy of `out`.
-        data.reshape(shape).take(self.index, axis=0, out=out.reshape(shape), mode="clip")
+        whole_runs = data if self.per == 1 else data[: len(data) - len(data) % self.per]
+        whole_runs.reshape(shape).take(self.index, axis=0, out=out[:runs].reshape(shape), mode="clip")
+        if self.tail is not None:
+            data.take(self.tail, axis=0, out=out[runs:], mode="clip")
         return out
 
 

@@ -53,7 +53,7 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         offsets = np.arange(0, (whole_count + 1 + new_count) * size, size, dtype=np.int32)
     else:
         sizes = layout.face_sizes
-        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead))
+        corners = whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead)
         offsets = np.empty(whole_count + 1 + new_count, dtype=np.int32)
         # The faces in the leading run of triangles are rows of three; only those after it are gathered.
         split = int(faces.index.searchsorted(layout.lead))
@@ -112,24 +112,21 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
 
 def whole_corners(
     face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray, lead: int | None = None
-) -> np.ndarray:
-    """The corners (intp, in order) of the faces `index`, the set entries of the mask `whole`.
+) -> Picked:
+    """The corners, in order, of the faces `index` (intp), the set entries of the mask `whole`.
 
     Those in the mesh's leading run of `lead` triangles (most faces of a piece of a triangle mesh; found when
-    not given) are rows of three; only the faces after the run go by the mask repeated per corner, which
-    costs 5 ns a face.
+    not given) are picked as rows of three, by face (a third of the gathers' index, and 5-25 % faster); only
+    the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
     """
     if lead is None:
         lead = leading_triangles(face_offsets)
     split = int(index.searchsorted(lead))
-    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] if split < len(index) else index[:0]
-    out = np.empty(3 * split + len(tail), dtype=np.intp)
-    head = out[: 3 * split].reshape(-1, 3)  # columns written apart: a broadcast (n, 3) sum is 6x slower
-    np.multiply(index[:split], 3, out=head[:, 0])
-    np.add(head[:, 0], 1, out=head[:, 1])
-    np.add(head[:, 0], 2, out=head[:, 2])
-    np.add(tail, 3 * lead, out=out[3 * split :])
-    return out
+    if split == len(index):
+        return Picked(index, 3)
+    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0]
+    tail += 3 * lead
+    return Picked(index[:split], 3, tail)
 
 
 def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:
