@@ -112,15 +112,11 @@ class _EdgeCarrier:
     """Kept edges, then the halves of crossed edges (their edge's values), then chords and new cap edges."""
 
     def __init__(self, layout: CutLayout, sources: HalfSources, options: CapOptions, shared: CutValues):
-        cut = layout.crossings.edges
-        self.kept = sources.edges
-        self.first_halves, self.second_halves = cut[sources.first_halves], cut[sources.second_halves]
-        self.new = sources.new_edge_count
+        self.kept, self.halves, self.new = sources.edges, sources.crossed_halves, sources.new_edge_count
 
     def values(self, name: str, attr: Attribute) -> np.ndarray:
         data = attr.data
-        halves = data.take(self.first_halves, axis=0), data.take(self.second_halves, axis=0)
-        return self.kept.joined(data, *halves, zeros=self.new)
+        return self.kept.joined(data, data.take(self.halves, axis=0), zeros=self.new)
 
 
 class _FaceCarrier:

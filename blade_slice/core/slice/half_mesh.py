@@ -12,7 +12,7 @@ from ..mesh.ragged import leading_triangles
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
-from .gather import Picked, columns, mapped
+from .gather import Picked, mapped
 from .kept import Kept
 from .layout import CutLayout
 
@@ -25,8 +25,7 @@ class HalfSources:
     h: int  # its side: 1 upper, -1 lower
     vertices: Picked  # the mesh vertices it keeps; the crossings follow them
     edges: Picked  # the mesh edges it keeps; the halves of crossed edges follow them, then its new edges
-    first_halves: np.ndarray  # per crossed edge: it keeps its half at the first vertex, and at the second
-    second_halves: np.ndarray
+    crossed_halves: np.ndarray  # the crossed edge of each half of one it keeps, in order
     new_edge_count: int  # its chords and its caps' new edges, after the halves of crossed edges
     faces: Picked  # the mesh faces it keeps whole
     corners: Picked  # their corners
@@ -81,25 +80,20 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     positions = kept.mesh_vertices.joined(
         mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype, copy=False)
     )
-    new_edges = [kept.mesh_edges.take(mesh.edges)]
-    if K:
-        ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
-        crossing = layout.vertex_ids.crossing(np.arange(K))
-        first, second = kept.first_halves, kept.second_halves
-        new_edges += [columns(ea[first], crossing[first]), columns(crossing[second], eb[second])]
-    new_edges.append(layout.chord_verts if layout.paired_chords else layout.chord_verts[kept.chords])
+    # Its mesh edges, its halves of crossed edges and its chords (one mask over them), its caps' new edges.
+    new_edges = [kept.mesh_edges.take(mesh.edges), layout.cut_edge_verts[kept.cut_edges]]
     if caps is not None and len(caps.new_edges):
         new_edges.append(caps.new_edges)
     edge_verts = mapped(kept.vertex_map, new_edges)
     out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
-    chords = len(layout.chord_verts) if layout.paired_chords else int(np.count_nonzero(kept.chords))
+    crossed_halves = layout.halves_of_crossed[kept.cut_edges[: 2 * K]]
+    chords = len(new_edges[1]) - len(crossed_halves)
     new_edge_count = chords + (len(caps.new_edges) if caps is not None else 0)
     sources = HalfSources(
         h,
         kept.mesh_vertices,
         kept.mesh_edges,
-        kept.first_halves.copy(),  # (views of the numbering's whole mask)
-        kept.second_halves.copy(),
+        crossed_halves,
         new_edge_count,
         faces,
         corners,

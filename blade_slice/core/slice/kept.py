@@ -12,11 +12,9 @@ from .layout import CutLayout
 
 @dataclass(frozen=True)
 class Kept:
-    edges: np.ndarray  # per mesh edge
-    first_halves: np.ndarray  # per crossed edge: its half at its first vertex, and at its second
-    second_halves: np.ndarray
-    chords: np.ndarray  # per chord
-    vertices: np.ndarray  # per extended vertex
+    # Per extended edge after the mesh's (`CutLayout.cut_edge_verts`): the crossed edges' halves it keeps, and
+    # its chords.
+    cut_edges: np.ndarray
     vertex_map: np.ndarray  # extended vertex -> vertex of the half
     edge_map: np.ndarray  # extended edge -> edge of the half
     edge_count: int  # extended edges kept; new cap edges follow them
@@ -36,12 +34,7 @@ class Kept:
         # crossed ones at their first vertex and at their second, the chords.
         E, K = ids.E, layout.K
         ext_edge_in = np.empty(E + 2 * K + len(layout.chord_verts), dtype=bool)
-        edge_in, first_half_in, second_half_in, chord_in = (
-            ext_edge_in[:E],
-            ext_edge_in[E : E + K],
-            ext_edge_in[E + K : E + 2 * K],
-            ext_edge_in[E + 2 * K :],
-        )
+        edge_in, halves_in, chord_in = ext_edge_in[:E], ext_edge_in[E : E + 2 * K], ext_edge_in[E + 2 * K :]
         # Edges on its side, and of the edges lying in the plane those its faces use
         # (or none does: loose ones go to both).
         if h > 0:
@@ -53,8 +46,7 @@ class Kept:
             on_plane = layout.on_plane[h].edge
             used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
             edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
-        np.equal(crossings.end_sides[:, 0], h, out=first_half_in)
-        np.equal(crossings.end_sides[:, 1], h, out=second_half_in)
+        np.equal(crossings.end_sides.T, h, out=halves_in.reshape(2, K))  # at the first vertex, then the second
         piece_elements = pieces.elements_of(h)
         pe = layout.piece_edges[piece_elements]
         if layout.paired_chords:
@@ -74,11 +66,7 @@ class Kept:
         vertex_index, vertex_map = ranked(vert_in)
         edge_index, edge_map = ranked(ext_edge_in)
         return cls(
-            edge_in,
-            first_half_in,
-            second_half_in,
-            chord_in,
-            vert_in,
+            ext_edge_in[E:],
             vertex_map,
             edge_map,
             len(edge_index),

@@ -101,6 +101,10 @@ class CutLayout:
     piece_edges: np.ndarray  # extended edge from each piece element to the next
     piece_verts: np.ndarray  # extended vertex of each piece element
     chord_verts: np.ndarray  # (chords, 2): the extended vertices each chord joins
+    # (2K + chords, 2): the extended vertices of the extended edges after the mesh's (`extended_ids`): the crossed
+    # edges' halves at their first vertex, at their second, the chords; and the crossed edge of each half.
+    cut_edge_verts: np.ndarray
+    halves_of_crossed: np.ndarray
     paired_chords: bool  # every chord lies in a piece of each half built (`face_split._paired_chords`)
     on_plane: dict[int, OnPlaneEdges]  # per half: its directed edges on the plane, welded into nodes
     contact: Contact
@@ -202,6 +206,7 @@ def lay_out(
     if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
         mark_rims(list(on_plane.values()))
     contact = _contact(mesh, on_plane_vertices, on_plane, crossings)
+    cut_edge_verts, halves_of_crossed = _cut_edges(crossings, vertex_ids, chord_verts)
     return CutLayout(
         mesh,
         sides,
@@ -217,11 +222,28 @@ def lay_out(
         piece_edges,
         piece_verts,
         chord_verts,
+        cut_edge_verts,
+        halves_of_crossed,
         paired_chords,
         on_plane,
         contact,
         plane_basis(-sides.normal),
     )
+
+
+def _cut_edges(
+    crossings: Crossings, vertex_ids: ExtendedVertices, chord_verts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """`CutLayout.cut_edge_verts` and `halves_of_crossed`: once per cut, so each half takes its own by one mask."""
+    K = len(crossings.edges)
+    verts = np.empty((2 * K + len(chord_verts), 2), dtype=np.int64)
+    crossing = vertex_ids.crossing(np.arange(K))
+    verts[:K, 0] = crossings.ends[:, 0]
+    verts[:K, 1] = crossing
+    verts[K : 2 * K, 0] = crossing
+    verts[K : 2 * K, 1] = crossings.ends[:, 1]
+    verts[2 * K :] = chord_verts
+    return verts, np.concatenate([crossings.edges, crossings.edges])
 
 
 def _on_plane_edges(
