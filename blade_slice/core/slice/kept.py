@@ -46,7 +46,7 @@ class Kept:
             on_plane = layout.on_plane[h].edge
             used_here[on_plane[ids.is_mesh_edge(on_plane)]] = True
             edge_in[in_plane] = used_here[in_plane] | contact.loose_in_plane
-        np.equal(crossings.end_sides.T, h, out=halves_in.reshape(2, K))  # at the first vertex, then the second
+        np.equal(crossings.end_sides, h, out=halves_in.reshape(2, K))  # at the first vertex, then the second
         piece_elements = pieces.elements_of(h)
         pe = layout.piece_edges[piece_elements]
         if layout.paired_chords:

@@ -36,15 +36,18 @@ class Crossings:
     positions: np.ndarray  # (K, 3) float64
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
-    end_sides: np.ndarray  # (K, 2): the sides of the crossed edges' vertices
+    end_sides: np.ndarray  # (2, K): the sides of the crossed edges' first vertices, and of their second
     rank_table: np.ndarray | None  # per mesh edge: `rank`, for a small mesh
 
     @classmethod
     def of(cls, mesh: MeshData, sides: PlaneSides) -> Crossings:
         edges = mesh.edges
-        edge_side = lookup(sides.side, edges)
-        side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
-        side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
+        # The ends' sides as two rows: int8 columns of (E, 2) rows are compared one byte at a time, rows 32 at once.
+        edge_side = np.empty((2, len(edges)), np.int8)
+        for k, row in enumerate(edge_side):
+            lookup(sides.side, edges[:, k], row)
+        side_max = np.maximum(edge_side[0], edge_side[1])
+        side_min = np.minimum(edge_side[0], edge_side[1])
         ids = ((side_max > 0) & (side_min < 0)).nonzero()[0]
         ends = edges.take(ids, axis=0).astype(np.int64)
         ea, eb = ends[:, 0], ends[:, 1]
@@ -56,7 +59,7 @@ class Crossings:
             table = np.full(mesh.num_edges, -1, dtype=np.int64)
             table[ids] = np.arange(len(ids))
         positions = pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa)
-        return cls(ids, ends, t, positions, side_max, side_min, edge_side.take(ids, axis=0), table)
+        return cls(ids, ends, t, positions, side_max, side_min, edge_side.take(ids, axis=1), table)
 
     def rank(self, edges: np.ndarray) -> np.ndarray:
         """Each of the mesh `edges`' index among the crossed edges, or -1 (int64)."""

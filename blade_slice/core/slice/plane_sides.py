@@ -40,11 +40,10 @@ class PlaneSides:
         have the same, else 0; `lead` the faces from the first that are triangles, when known."""
         if not mesh.num_faces:
             return np.zeros(0, np.int8), np.zeros(0, np.int8)
-        corner_side = lookup(self.side, mesh.corner_verts)
         if face_size:
             # All faces the same size (a triangulated or all-quad mesh): columns beat reduceat.
             hi, lo = np.empty(mesh.num_faces, np.int8), np.empty(mesh.num_faces, np.int8)
-            _rows_range(corner_side.reshape(-1, face_size), hi, lo)
+            _rows_range(self._corner_rows(mesh.corner_verts, face_size, mesh.num_faces), hi, lo)
             return hi, lo
         starts = mesh.face_offsets[:-1]
         lead = leading_triangles(mesh.face_offsets) if lead is None else lead
@@ -53,11 +52,14 @@ class PlaneSides:
             # reduceat: no gather.
             hi, lo = np.empty(mesh.num_faces, np.int8), np.empty(mesh.num_faces, np.int8)
             if lead:
-                _rows_range(corner_side[: 3 * lead].reshape(-1, 3), hi[:lead], lo[:lead])
+                _rows_range(self._corner_rows(mesh.corner_verts, 3, lead), hi[:lead], lo[:lead])
             if lead < mesh.num_faces:
-                hi[lead:] = np.maximum.reduceat(corner_side, starts[lead:])
-                lo[lead:] = np.minimum.reduceat(corner_side, starts[lead:])
+                tail_side = lookup(self.side, mesh.corner_verts[3 * lead :])
+                tail_starts = starts[lead:] - 3 * lead
+                hi[lead:] = np.maximum.reduceat(tail_side, tail_starts)
+                lo[lead:] = np.minimum.reduceat(tail_side, tail_starts)
             return hi, lo
+        corner_side = lookup(self.side, mesh.corner_verts)
         # Mostly triangles: every face's first three corners as columns, the larger faces' corners by reduceat
         # (reduceat costs ~25 ns a face: 1.2 ms for 50k faces, 0.24 ms this way).
         hi = corner_side.take(starts)
@@ -73,6 +75,15 @@ class PlaneSides:
             hi[larger] = np.maximum.reduceat(larger_side, offsets[:-1])
             lo[larger] = np.minimum.reduceat(larger_side, offsets[:-1])
         return hi, lo
+
+    def _corner_rows(self, corner_verts: np.ndarray, size: int, faces: int) -> np.ndarray:
+        """(size, faces): the sides of the first `faces` faces' corners, each face of `size` corners, one row per
+        corner of a face. Contiguous rows: numpy compares int8 rows 32 at a time, columns of (faces, size) rows
+        one byte at a time."""
+        rows = np.empty((size, faces), np.int8)
+        for k, row in enumerate(rows):
+            lookup(self.side, corner_verts[k : size * faces : size], row)
+        return rows
 
     def flat_faces_to_lower(self, mesh: MeshData, flat: np.ndarray) -> np.ndarray:
         """Of the faces lying in the plane (`flat`), those that bound the lower half: a face lying in the
@@ -105,13 +116,13 @@ def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rows_range(grid: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
-    """Each row's highest and lowest value of an (n, k >= 2) `grid`, into `hi` and `lo`: column by column."""
-    np.maximum(grid[:, 0], grid[:, 1], out=hi)
-    np.minimum(grid[:, 0], grid[:, 1], out=lo)
-    for k in range(2, grid.shape[1]):
-        np.maximum(hi, grid[:, k], out=hi)
-        np.minimum(lo, grid[:, k], out=lo)
+def _rows_range(rows: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
+    """Each column's highest and lowest value of a (k >= 2, n) array, into `hi` and `lo`: row by row."""
+    np.maximum(rows[0], rows[1], out=hi)
+    np.minimum(rows[0], rows[1], out=lo)
+    for row in rows[2:]:
+        np.maximum(hi, row, out=hi)
+        np.minimum(lo, row, out=lo)
 
 
 # Faces from which three columns and the larger faces apart cost less than reducing every face's corners (where
