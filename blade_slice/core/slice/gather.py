@@ -50,10 +50,13 @@ class Picked:
         """The picked elements of `data`, into `out` when given."""
         if out is None:
             out = np.empty((self.count,) + data.shape[1:], dtype=data.dtype)
+        # The indices are valid by construction; "clip" skips numpy's bounds check and its copy of `out`.
+        if self.per == 1:
+            data.take(self.index, axis=0, out=out, mode="clip")
+            return out
         shape = (-1, self.per) + data.shape[1:]
         runs = len(self.index) * self.per
-        # The indices are valid by construction; "clip" skips numpy's bounds check and its copy of `out`.
-        whole_runs = data if self.per == 1 else data[: len(data) - len(data) % self.per]
+        whole_runs = data[: len(data) - len(data) % self.per]
         whole_runs.reshape(shape).take(self.index, axis=0, out=out[:runs].reshape(shape), mode="clip")
         if self.tail is not None:
             data.take(self.tail, axis=0, out=out[runs:], mode="clip")
@@ -116,7 +119,8 @@ def ranked(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def sorted_unique(values: np.ndarray) -> np.ndarray:
     """`np.unique` of 1-D `values` without its wrapper, which costs more than a cut's few hundred values."""
-    ordered = np.sort(values)
+    ordered = values.copy()
+    ordered.sort()  # `np.sort` is this copy and sort behind a wrapper
     if len(ordered) < 2:
         return ordered
     first = np.empty(len(ordered), dtype=bool)

@@ -351,7 +351,8 @@ def _far_apart(points: np.ndarray) -> bool:
     sweeps."""
     if len(points) < 2:
         return True
-    ordered = np.sort(points @ _SPREAD)
+    ordered = points @ _SPREAD
+    ordered.sort()
     return bool((ordered[1:] - ordered[:-1]).min() > _SPREAD_REACH)
 
 
