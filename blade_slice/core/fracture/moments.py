@@ -16,7 +16,7 @@ import numpy as np
 
 from ..mesh.mass import cone_terms, fan_vertices
 from ..mesh.mesh_data import MeshData
-from ..mesh.ragged import fan_corners, offsets_from_sizes
+from ..mesh.ragged import offsets_from_sizes
 
 
 @dataclass(frozen=True)
@@ -85,10 +85,18 @@ def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> 
         start += len(verts)
     rows = np.empty((3, total))
     np.subtract(points.T, reference[:, None], out=rows)
+    # Each face's fan from its first corner (`ragged.fan_corners`), by its first triangle's index, which the sum
+    # per face reads too: face f's triangle j is (s, s + 1 + j, s + 2 + j), s its first corner.
     offsets = np.concatenate(offset_parts, dtype=np.int64)
-    face_sizes = offsets[1:] - offsets[:-1]
-    a, b, c = (rows.take(corner, axis=1) for corner in fan_corners(offsets))
-    values = _per_face(cone_terms(a, b, c), face_sizes)
+    starts = offsets[:-1]
+    fan_sizes = offsets[1:] - starts - 2
+    first_triangles = np.zeros(len(starts) + 1, np.int64)
+    fan_sizes.cumsum(out=first_triangles[1:])
+    second = (starts + 1 - first_triangles[:-1]).repeat(fan_sizes)
+    second += np.arange(len(second))
+    a, b, c = (rows.take(corner, axis=1) for corner in (starts.repeat(fan_sizes), second, second + 1))
+    terms = cone_terms(a, b, c)
+    values = terms if len(second) == len(starts) else np.add.reduceat(terms, first_triangles[:-1], axis=1)
     bounds = list(itertools.accumulate(counts, initial=0))
     return [values[:, start:end] for start, end in zip(bounds[:-1], bounds[1:])]  # `np.split`, without its wrapper
 
