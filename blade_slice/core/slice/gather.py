@@ -36,7 +36,7 @@ class Picked:
         (elements that have no source, as Blender fills them), in one array."""
         shape = data.shape[1:]
         count = self.count
-        out = np.empty((count + sum(len(tail) for tail in tails) + zeros,) + shape, dtype=data.dtype)
+        out = np.empty((count + sum(map(len, tails)) + zeros,) + shape, dtype=data.dtype)
         self.take(data, out[:count])
         start = count
         for tail in tails:
@@ -85,7 +85,7 @@ def lookup(table: np.ndarray, index: np.ndarray, out: np.ndarray | None = None) 
 def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None = None) -> np.ndarray:
     """`table[part]` of each part laid end to end (then `tail` as it is), with no copy in between."""
     shape = parts[0].shape[1:]
-    total = sum(len(part) for part in parts) + (0 if tail is None else len(tail))
+    total = sum(map(len, parts)) + (0 if tail is None else len(tail))
     out = np.empty((total,) + shape, dtype=table.dtype)
     start = 0
     for part in parts:
