@@ -29,7 +29,8 @@ class FaceMoments:
     @classmethod
     def of(cls, mesh: MeshData, reference: np.ndarray) -> FaceMoments:
         # Every face: coordinate rows gathered by the fans' vertices (contiguous), not (T, 3) rows transposed.
-        rows = (mesh.positions.astype(np.float64) - reference).T.copy()
+        rows = np.empty((3, mesh.num_vertices))
+        np.subtract(mesh.positions.T, reference[:, None], out=rows)  # in float64, straight into rows
         a, b, c = (rows.take(verts, axis=1, mode="clip") for verts in fan_vertices(mesh))
         return cls(reference, _per_face(cone_terms(a, b, c), mesh.face_sizes))
 
