@@ -54,8 +54,9 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         sizes = layout.face_sizes
         corners = whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead)
         offsets = np.empty(whole_count + 1 + new_count, dtype=np.int32)
-        # The faces in the leading run of triangles are rows of three; only those after it are gathered.
-        split = int(faces.index.searchsorted(layout.lead))
+        # The whole faces in the leading run of triangles (`whole_corners`) are rows of three; only those after
+        # it are gathered.
+        split = len(corners.index)
         np.multiply(np.arange(split + 1, dtype=np.int32), 3, out=offsets[: split + 1])
         sizes.take(faces.index[split:]).cumsum(out=offsets[split + 1 : whole_count + 1])
         offsets[split + 1 : whole_count + 1] += 3 * split
