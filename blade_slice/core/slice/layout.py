@@ -15,9 +15,9 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import columns, lookup, sorted_unique
+from .gather import columns, sorted_unique
 from .plane_basis import plane_basis
-from .plane_sides import PlaneSides
+from .plane_sides import PlaneSides, side_rows
 
 # Seam copies of a vertex are one position up to this fraction of the largest coordinate on each axis: 8 float32
 # steps (per axis: a 5e-7 thick plate's faces are far apart for float32 on its thin axis).
@@ -42,10 +42,7 @@ class Crossings:
     @classmethod
     def of(cls, mesh: MeshData, sides: PlaneSides) -> Crossings:
         edges = mesh.edges
-        # The ends' sides as two rows: int8 columns of (E, 2) rows are compared one byte at a time, rows 32 at once.
-        edge_side = np.empty((2, len(edges)), np.int8)
-        for k, row in enumerate(edge_side):
-            lookup(sides.side, edges[:, k], row)
+        edge_side = side_rows(sides.side, edges)  # (2, E): the first ends' sides, then the second ends'
         side_max = np.maximum(edge_side[0], edge_side[1])
         side_min = np.minimum(edge_side[0], edge_side[1])
         ids = ((side_max > 0) & (side_min < 0)).nonzero()[0]

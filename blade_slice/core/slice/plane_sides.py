@@ -78,12 +78,8 @@ class PlaneSides:
 
     def _corner_rows(self, corner_verts: np.ndarray, size: int, faces: int) -> np.ndarray:
         """(size, faces): the sides of the first `faces` faces' corners, each face of `size` corners, one row per
-        corner of a face. Contiguous rows: numpy compares int8 rows 32 at a time, columns of (faces, size) rows
-        one byte at a time."""
-        rows = np.empty((size, faces), np.int8)
-        for k, row in enumerate(rows):
-            lookup(self.side, corner_verts[k : size * faces : size], row)
-        return rows
+        corner of a face."""
+        return side_rows(self.side, corner_verts[: size * faces].reshape(faces, size))
 
     def flat_faces_to_lower(self, mesh: MeshData, flat: np.ndarray) -> np.ndarray:
         """Of the faces lying in the plane (`flat`), those that bound the lower half: a face lying in the
@@ -114,6 +110,21 @@ def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
     for start in range(0, len(positions), _ONE_THREAD_ROWS):
         np.matmul(positions[start : start + _ONE_THREAD_ROWS], normal, out=out[start : start + _ONE_THREAD_ROWS])
     return out
+
+
+def side_rows(side: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """(k, n): `side` at an (n, k) `index`, transposed. Each row gathered apart from `ROWS_FROM` rows of `index`
+    on: numpy compares contiguous int8 rows 32 at a time and columns of (n, k) rows one byte at a time, which
+    outweighs the extra gathers' calls there (three of a triangle's: 56 -> 47 us at 10k faces, 7 -> 10 us at 500)."""
+    if len(index) < ROWS_FROM:
+        return lookup(side, index).T
+    rows = np.empty(index.shape[::-1], np.int8)
+    for k, row in enumerate(rows):
+        lookup(side, index[:, k], row)
+    return rows
+
+
+ROWS_FROM = 4_000
 
 
 def _rows_range(rows: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
