@@ -56,7 +56,7 @@ class Picked:
             return out
         shape = (-1, self.per) + data.shape[1:]
         runs = len(self.index) * self.per
-        whole_runs = data[: len(data) - len(data) % self.per]
+        whole_runs = data[: len(data) - len(data) % self.per]  # a mesh of larger faces too has corners beyond
         whole_runs.reshape(shape).take(self.index, axis=0, out=out[:runs].reshape(shape), mode="clip")
         if self.tail is not None:
             data.take(self.tail, axis=0, out=out[runs:], mode="clip")

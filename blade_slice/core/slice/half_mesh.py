@@ -111,8 +111,8 @@ def whole_corners(
     """The corners, in order, of the faces `index` (intp), the set entries of the mask `whole`.
 
     Those in the mesh's leading run of `lead` triangles (most faces of a piece of a triangle mesh; found when
-    not given) are picked as rows of three, by face (a third of the gathers' index, and 5-25 % faster); only
-    the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
+    not given) are picked as rows of three, by face, with no index per corner (a half's three gathers 7-30 %
+    faster); only the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
     """
     if lead is None:
         lead = leading_triangles(face_offsets)

@@ -113,10 +113,10 @@ def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
 
 
 def side_rows(side: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """(k, n): `side` at an (n, k) `index`, transposed. Each row gathered apart from `ROWS_FROM` rows of `index`
+    """(k, n): `side` at an (n, k) `index`, transposed. Each row gathered apart from `_ROWS_FROM` rows of `index`
     on: numpy compares contiguous int8 rows 32 at a time and columns of (n, k) rows one byte at a time, which
     outweighs the extra gathers' calls there (three of a triangle's: 56 -> 47 us at 10k faces, 7 -> 10 us at 500)."""
-    if len(index) < ROWS_FROM:
+    if len(index) < _ROWS_FROM:
         return lookup(side, index).T
     rows = np.empty(index.shape[::-1], np.int8)
     for k, row in enumerate(rows):
@@ -124,7 +124,7 @@ def side_rows(side: np.ndarray, index: np.ndarray) -> np.ndarray:
     return rows
 
 
-ROWS_FROM = 4_000
+_ROWS_FROM = 4_000
 
 
 def _rows_range(rows: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
