@@ -115,16 +115,20 @@ def along(positions: np.ndarray, normal: np.ndarray) -> np.ndarray:
 def side_rows(side: np.ndarray, index: np.ndarray) -> np.ndarray:
     """(k, n): `side` at an (n, k) `index`, transposed. Each row gathered apart from `_ROWS_FROM` rows of `index`
     on: numpy compares contiguous int8 rows 32 at a time and columns of (n, k) rows one byte at a time, which
-    outweighs the extra gathers' calls there (three of a triangle's: 56 -> 47 us at 10k faces, 7 -> 10 us at 500)."""
+    outweighs the extra gathers' calls there (three of a triangle's: 56 -> 47 us at 10k faces, 7 -> 10 us at 500).
+    Block by block, so that the index is read once from memory (the 1M sphere's rows one by one: 0.92x)."""
     if len(index) < _ROWS_FROM:
         return lookup(side, index).T
     rows = np.empty(index.shape[::-1], np.int8)
-    for k, row in enumerate(rows):
-        lookup(side, index[:, k], row)
+    for start in range(0, len(index), _ROW_BLOCK):
+        block = index[start : start + _ROW_BLOCK]
+        for k, row in enumerate(rows):
+            side.take(block[:, k], out=row[start : start + _ROW_BLOCK], mode="clip")  # valid by construction
     return rows
 
 
 _ROWS_FROM = 4_000
+_ROW_BLOCK = 1 << 14  # rows of the index read at once: the block stays in cache for its k gathers
 
 
 def _rows_range(rows: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
