@@ -16,7 +16,7 @@ import numpy as np
 
 from ..mesh.mass import cone_terms, fan_vertices
 from ..mesh.mesh_data import MeshData
-from ..mesh.ragged import fan_corners, offsets_from_sizes
+from ..mesh.ragged import offsets_from_sizes
 
 
 @dataclass(frozen=True)
@@ -29,16 +29,24 @@ class FaceMoments:
     @classmethod
     def of(cls, mesh: MeshData, reference: np.ndarray) -> FaceMoments:
         # Every face: coordinate rows gathered by the fans' vertices (contiguous), not (T, 3) rows transposed.
-        rows = (mesh.positions.astype(np.float64) - reference).T.copy()
+        rows = np.empty((3, mesh.num_vertices))
+        np.subtract(mesh.positions.T, reference[:, None], out=rows)  # in float64, straight into rows
         a, b, c = (rows.take(verts, axis=1, mode="clip") for verts in fan_vertices(mesh))
         return cls(reference, _per_face(cone_terms(a, b, c), mesh.face_sizes))
 
     def of_halves(self, halves: list[tuple[MeshData, np.ndarray]]) -> list[FaceMoments]:
         """The moments of each `(half, kept_faces)`, a cut's half of this mesh whose first faces are this one's
-        `kept_faces` (mask); the halves' new faces are summed in one pass."""
-        kept = [self.values.compress(kept_faces, axis=1) for _, kept_faces in halves]
-        new = _faces_values([(half, part.shape[1]) for (half, _), part in zip(halves, kept)], self.reference)
-        return [FaceMoments(self.reference, np.concatenate([part, values], axis=1)) for part, values in zip(kept, new)]
+        `kept_faces` (indices, ascending); the halves' new faces are summed in one pass."""
+        new = _faces_values([(half, len(kept)) for half, kept in halves], self.reference)
+        moments = []
+        for (half, kept), values in zip(halves, new):
+            joined = np.empty((4, half.num_faces))
+            # Row by row into place: `compress` or `take` along axis 1 is 6-8x slower at 25k faces.
+            for row, source in zip(joined, self.values):
+                source.take(kept, out=row[: len(kept)], mode="clip")
+            joined[:, len(kept) :] = values
+            moments.append(FaceMoments(self.reference, joined))
+        return moments
 
     def volume_and_center(
         self, box: Callable[[], tuple[np.ndarray, np.ndarray]], reach: float
@@ -78,10 +86,18 @@ def _faces_values(meshes: list[tuple[MeshData, int]], reference: np.ndarray) -> 
         start += len(verts)
     rows = np.empty((3, total))
     np.subtract(points.T, reference[:, None], out=rows)
+    # Each face's fan from its first corner (`ragged.fan_corners`), by its first triangle's index, which the sum
+    # per face reads too: face f's triangle j is (s, s + 1 + j, s + 2 + j), s its first corner.
     offsets = np.concatenate(offset_parts, dtype=np.int64)
-    face_sizes = offsets[1:] - offsets[:-1]
-    a, b, c = (rows.take(corner, axis=1) for corner in fan_corners(offsets))
-    values = _per_face(cone_terms(a, b, c), face_sizes)
+    starts = offsets[:-1]
+    fan_sizes = offsets[1:] - starts - 2
+    first_triangles = np.zeros(len(starts) + 1, np.int64)
+    fan_sizes.cumsum(out=first_triangles[1:])
+    second = (starts + 1 - first_triangles[:-1]).repeat(fan_sizes)
+    second += np.arange(len(second))
+    a, b, c = (rows.take(corner, axis=1) for corner in (starts.repeat(fan_sizes), second, second + 1))
+    terms = cone_terms(a, b, c)
+    values = terms if len(second) == len(starts) else np.add.reduceat(terms, first_triangles[:-1], axis=1)
     bounds = list(itertools.accumulate(counts, initial=0))
     return [values[:, start:end] for start, end in zip(bounds[:-1], bounds[1:])]  # `np.split`, without its wrapper
 

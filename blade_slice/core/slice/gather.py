@@ -19,6 +19,9 @@ class Picked:
 
     index: np.ndarray  # intp
     per: int = 1
+    # Elements (intp) picked one by one after the runs of `per`: the corners of the faces after a leading run of
+    # triangles, whose own corners are picked by face.
+    tail: np.ndarray | None = None
 
     @classmethod
     def of(cls, mask: np.ndarray, per: int = 1) -> Picked:
@@ -26,14 +29,14 @@ class Picked:
 
     @property
     def count(self) -> int:
-        return len(self.index) * self.per
+        return len(self.index) * self.per + (0 if self.tail is None else len(self.tail))
 
     def joined(self, data: np.ndarray, *tails: np.ndarray, zeros: int = 0) -> np.ndarray:
         """The picked elements of `data` (rows of a 2-D array), then each of `tails`, then `zeros` rows of zeros
         (elements that have no source, as Blender fills them), in one array."""
         shape = data.shape[1:]
         count = self.count
-        out = np.empty((count + sum(len(tail) for tail in tails) + zeros,) + shape, dtype=data.dtype)
+        out = np.empty((count + sum(map(len, tails)) + zeros,) + shape, dtype=data.dtype)
         self.take(data, out[:count])
         start = count
         for tail in tails:
@@ -47,9 +50,16 @@ class Picked:
         """The picked elements of `data`, into `out` when given."""
         if out is None:
             out = np.empty((self.count,) + data.shape[1:], dtype=data.dtype)
-        shape = (-1, self.per) + data.shape[1:]
         # The indices are valid by construction; "clip" skips numpy's bounds check and its copy of `out`.
-        data.reshape(shape).take(self.index, axis=0, out=out.reshape(shape), mode="clip")
+        if self.per == 1:
+            data.take(self.index, axis=0, out=out, mode="clip")
+            return out
+        shape = (-1, self.per) + data.shape[1:]
+        runs = len(self.index) * self.per
+        whole_runs = data[: len(data) - len(data) % self.per]  # a mesh of larger faces too has corners beyond
+        whole_runs.reshape(shape).take(self.index, axis=0, out=out[:runs].reshape(shape), mode="clip")
+        if self.tail is not None:
+            data.take(self.tail, axis=0, out=out[runs:], mode="clip")
         return out
 
 
@@ -75,7 +85,7 @@ def lookup(table: np.ndarray, index: np.ndarray, out: np.ndarray | None = None) 
 def mapped(table: np.ndarray, parts: list[np.ndarray], tail: np.ndarray | None = None) -> np.ndarray:
     """`table[part]` of each part laid end to end (then `tail` as it is), with no copy in between."""
     shape = parts[0].shape[1:]
-    total = sum(len(part) for part in parts) + (0 if tail is None else len(tail))
+    total = sum(map(len, parts)) + (0 if tail is None else len(tail))
     out = np.empty((total,) + shape, dtype=table.dtype)
     start = 0
     for part in parts:
@@ -109,7 +119,8 @@ def ranked(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def sorted_unique(values: np.ndarray) -> np.ndarray:
     """`np.unique` of 1-D `values` without its wrapper, which costs more than a cut's few hundred values."""
-    ordered = np.sort(values)
+    ordered = values.copy()
+    ordered.sort()  # `np.sort` is this copy and sort behind a wrapper
     if len(ordered) < 2:
         return ordered
     first = np.empty(len(ordered), dtype=bool)

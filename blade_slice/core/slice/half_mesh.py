@@ -12,7 +12,7 @@ from ..mesh.ragged import leading_triangles
 from .cap import CapFaces
 from .extended_ids import cap_edges_in_half
 from .face_split import Pieces
-from .gather import Picked, columns, mapped
+from .gather import Picked, mapped
 from .kept import Kept
 from .layout import CutLayout
 
@@ -25,8 +25,7 @@ class HalfSources:
     h: int  # its side: 1 upper, -1 lower
     vertices: Picked  # the mesh vertices it keeps; the crossings follow them
     edges: Picked  # the mesh edges it keeps; the halves of crossed edges follow them, then its new edges
-    first_halves: np.ndarray  # per crossed edge: it keeps its half at the first vertex, and at the second
-    second_halves: np.ndarray
+    crossed_halves: np.ndarray  # the crossed edge of each half of one it keeps, in order
     new_edge_count: int  # its chords and its caps' new edges, after the halves of crossed edges
     faces: Picked  # the mesh faces it keeps whole
     corners: Picked  # their corners
@@ -53,10 +52,11 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
         offsets = np.arange(0, (whole_count + 1 + new_count) * size, size, dtype=np.int32)
     else:
         sizes = layout.face_sizes
-        corners = Picked(whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead))
+        corners = whole_corners(mesh.face_offsets, sizes, layout.whole[h], faces.index, layout.lead)
         offsets = np.empty(whole_count + 1 + new_count, dtype=np.int32)
-        # The faces in the leading run of triangles are rows of three; only those after it are gathered.
-        split = int(faces.index.searchsorted(layout.lead))
+        # The whole faces in the leading run of triangles (`whole_corners`) are rows of three; only those after
+        # it are gathered.
+        split = len(corners.index)
         np.multiply(np.arange(split + 1, dtype=np.int32), 3, out=offsets[: split + 1])
         sizes.take(faces.index[split:]).cumsum(out=offsets[split + 1 : whole_count + 1])
         offsets[split + 1 : whole_count + 1] += 3 * split
@@ -81,25 +81,20 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
     positions = kept.mesh_vertices.joined(
         mesh.positions, layout.crossings.positions.astype(mesh.positions.dtype, copy=False)
     )
-    new_edges = [kept.mesh_edges.take(mesh.edges)]
-    if K:
-        ea, eb = layout.crossings.ends[:, 0], layout.crossings.ends[:, 1]
-        crossing = layout.vertex_ids.crossing(np.arange(K))
-        first, second = kept.first_halves, kept.second_halves
-        new_edges += [columns(ea[first], crossing[first]), columns(crossing[second], eb[second])]
-    new_edges.append(layout.chord_verts if layout.paired_chords else layout.chord_verts[kept.chords])
+    # Its mesh edges, its halves of crossed edges and its chords (one mask over them), its caps' new edges.
+    new_edges = [kept.mesh_edges.take(mesh.edges), layout.cut_edge_verts[kept.cut_edges]]
     if caps is not None and len(caps.new_edges):
         new_edges.append(caps.new_edges)
     edge_verts = mapped(kept.vertex_map, new_edges)
     out = MeshData(positions, corner_verts, offsets, edge_verts, corner_edges, trusted=True)
-    chords = len(layout.chord_verts) if layout.paired_chords else int(np.count_nonzero(kept.chords))
+    crossed_halves = layout.halves_of_crossed[kept.cut_edges[: 2 * K]]
+    chords = len(new_edges[1]) - len(crossed_halves)
     new_edge_count = chords + (len(caps.new_edges) if caps is not None else 0)
     sources = HalfSources(
         h,
         kept.mesh_vertices,
         kept.mesh_edges,
-        kept.first_halves.copy(),  # (views of the numbering's whole mask)
-        kept.second_halves.copy(),
+        crossed_halves,
         new_edge_count,
         faces,
         corners,
@@ -112,24 +107,21 @@ def build_half(h: int, layout: CutLayout, caps: CapFaces | None) -> tuple[MeshDa
 
 def whole_corners(
     face_offsets: np.ndarray, sizes: np.ndarray, whole: np.ndarray, index: np.ndarray, lead: int | None = None
-) -> np.ndarray:
-    """The corners (intp, in order) of the faces `index`, the set entries of the mask `whole`.
+) -> Picked:
+    """The corners, in order, of the faces `index` (intp), the set entries of the mask `whole`.
 
     Those in the mesh's leading run of `lead` triangles (most faces of a piece of a triangle mesh; found when
-    not given) are rows of three; only the faces after the run go by the mask repeated per corner, which
-    costs 5 ns a face.
+    not given) are picked as rows of three, by face, with no index per corner (a half's three gathers 7-30 %
+    faster); only the faces after the run go by the mask repeated per corner, which costs 5 ns a face.
     """
     if lead is None:
         lead = leading_triangles(face_offsets)
     split = int(index.searchsorted(lead))
-    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0] if split < len(index) else index[:0]
-    out = np.empty(3 * split + len(tail), dtype=np.intp)
-    head = out[: 3 * split].reshape(-1, 3)  # columns written apart: a broadcast (n, 3) sum is 6x slower
-    np.multiply(index[:split], 3, out=head[:, 0])
-    np.add(head[:, 0], 1, out=head[:, 1])
-    np.add(head[:, 0], 2, out=head[:, 2])
-    np.add(tail, 3 * lead, out=out[3 * split :])
-    return out
+    if split == len(index):
+        return Picked(index, 3)
+    tail = whole[lead:].repeat(sizes[lead:]).nonzero()[0]
+    tail += 3 * lead
+    return Picked(index[:split], 3, tail)
 
 
 def _cap_edges(kept: Kept, caps: CapFaces | None) -> np.ndarray:

@@ -15,9 +15,9 @@ from ..mesh.welding import position_classes
 from .cap import OnPlaneEdges, mark_rims
 from .extended_ids import ExtendedEdges, ExtendedVertices
 from .face_split import CutContext, Pieces, piece_edge_ids, split_faces
-from .gather import columns, lookup, sorted_unique
+from .gather import columns, sorted_unique
 from .plane_basis import plane_basis
-from .plane_sides import PlaneSides
+from .plane_sides import PlaneSides, side_rows
 
 # Seam copies of a vertex are one position up to this fraction of the largest coordinate on each axis: 8 float32
 # steps (per axis: a 5e-7 thick plate's faces are far apart for float32 on its thin axis).
@@ -36,15 +36,15 @@ class Crossings:
     positions: np.ndarray  # (K, 3) float64
     edge_side_max: np.ndarray  # per mesh edge: the higher and lower side of its two vertices
     edge_side_min: np.ndarray
-    end_sides: np.ndarray  # (K, 2): the sides of the crossed edges' vertices
+    end_sides: np.ndarray  # (2, K): the sides of the crossed edges' first vertices, and of their second
     rank_table: np.ndarray | None  # per mesh edge: `rank`, for a small mesh
 
     @classmethod
     def of(cls, mesh: MeshData, sides: PlaneSides) -> Crossings:
         edges = mesh.edges
-        edge_side = lookup(sides.side, edges)
-        side_max = np.maximum(edge_side[:, 0], edge_side[:, 1])
-        side_min = np.minimum(edge_side[:, 0], edge_side[:, 1])
+        edge_side = side_rows(sides.side, edges)  # (2, E): the first ends' sides, then the second ends'
+        side_max = np.maximum(edge_side[0], edge_side[1])
+        side_min = np.minimum(edge_side[0], edge_side[1])
         ids = ((side_max > 0) & (side_min < 0)).nonzero()[0]
         ends = edges.take(ids, axis=0).astype(np.int64)
         ea, eb = ends[:, 0], ends[:, 1]
@@ -56,7 +56,7 @@ class Crossings:
             table = np.full(mesh.num_edges, -1, dtype=np.int64)
             table[ids] = np.arange(len(ids))
         positions = pa + t[:, None] * (mesh.positions.take(eb, axis=0) - pa)
-        return cls(ids, ends, t, positions, side_max, side_min, edge_side.take(ids, axis=0), table)
+        return cls(ids, ends, t, positions, side_max, side_min, edge_side.take(ids, axis=1), table)
 
     def rank(self, edges: np.ndarray) -> np.ndarray:
         """Each of the mesh `edges`' index among the crossed edges, or -1 (int64)."""
@@ -101,6 +101,10 @@ class CutLayout:
     piece_edges: np.ndarray  # extended edge from each piece element to the next
     piece_verts: np.ndarray  # extended vertex of each piece element
     chord_verts: np.ndarray  # (chords, 2): the extended vertices each chord joins
+    # (2K + chords, 2): the extended vertices of the extended edges after the mesh's (`extended_ids`): the crossed
+    # edges' halves at their first vertex, at their second, the chords; and the crossed edge of each half.
+    cut_edge_verts: np.ndarray
+    halves_of_crossed: np.ndarray
     paired_chords: bool  # every chord lies in a piece of each half built (`face_split._paired_chords`)
     on_plane: dict[int, OnPlaneEdges]  # per half: its directed edges on the plane, welded into nodes
     contact: Contact
@@ -202,6 +206,7 @@ def lay_out(
     if len(on_plane_vertices):  # a rim is a mesh edge on the plane: without vertices there, there is none
         mark_rims(list(on_plane.values()))
     contact = _contact(mesh, on_plane_vertices, on_plane, crossings)
+    cut_edge_verts, halves_of_crossed = _cut_edges(crossings, vertex_ids, chord_verts)
     return CutLayout(
         mesh,
         sides,
@@ -217,11 +222,28 @@ def lay_out(
         piece_edges,
         piece_verts,
         chord_verts,
+        cut_edge_verts,
+        halves_of_crossed,
         paired_chords,
         on_plane,
         contact,
         plane_basis(-sides.normal),
     )
+
+
+def _cut_edges(
+    crossings: Crossings, vertex_ids: ExtendedVertices, chord_verts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """`CutLayout.cut_edge_verts` and `halves_of_crossed`: once per cut, so each half takes its own by one mask."""
+    K = len(crossings.edges)
+    verts = np.empty((2 * K + len(chord_verts), 2), dtype=np.int64)
+    crossing = vertex_ids.crossing(np.arange(K))
+    verts[:K, 0] = crossings.ends[:, 0]
+    verts[:K, 1] = crossing
+    verts[K : 2 * K, 0] = crossing
+    verts[K : 2 * K, 1] = crossings.ends[:, 1]
+    verts[2 * K :] = chord_verts
+    return verts, np.concatenate([crossings.edges, crossings.edges])
 
 
 def _on_plane_edges(
@@ -326,7 +348,8 @@ def _far_apart(points: np.ndarray) -> bool:
     sweeps."""
     if len(points) < 2:
         return True
-    ordered = np.sort(points @ _SPREAD)
+    ordered = points @ _SPREAD
+    ordered.sort()
     return bool((ordered[1:] - ordered[:-1]).min() > _SPREAD_REACH)
 
 
