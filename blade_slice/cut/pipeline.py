@@ -341,17 +341,7 @@ def build_fragments(
 def _recentered(half: MeshData, center: np.ndarray) -> tuple[MeshData, np.ndarray]:
     """The half moved so its centre of mass `center` is at the origin (Blender spins a body about its origin)."""
     offset = center.astype(half.positions.dtype)  # moved in the positions' own type: one pass, no float64 copy
-    # trusted: the slicer built and checked this half; moving it changes no index
-    moved = MeshData(
-        half.positions - offset,
-        half.corner_verts,
-        half.face_offsets,
-        half.edges,
-        half.corner_edges,
-        half.attributes,
-        trusted=True,
-    )
-    return moved, offset.astype(np.float64)
+    return half.moved(half.positions - offset), offset.astype(np.float64)
 
 
 # -- launch --------------------------------------------------------------------

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from blade_slice.core.mesh.transforms import determinant, inverse3, plane_to_local, transform_points, translation
+from tests.support import primitives
 
 
 def random_matrix(rng: np.random.Generator) -> np.ndarray:
@@ -60,3 +61,15 @@ def test_determinant_and_inverse_of_3x3_matrices():
     c, s = np.cos(0.7), np.sin(0.7)
     scaled = np.diag([2.0, -3.0, 0.5]) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     assert determinant(scaled) == pytest.approx(-3.0)  # a rotation keeps volume: the scales' product
+
+
+def test_a_moved_mesh_keeps_its_topology_and_attributes():
+    mesh = primitives.uv_sphere(12, 6)
+    mesh.add_attribute("heat", "POINT", np.arange(mesh.num_vertices, dtype=np.float32))
+    moved = mesh.moved(mesh.positions + np.float32(2.5))
+    np.testing.assert_array_equal(moved.positions, mesh.positions + np.float32(2.5))
+    for name in ("corner_verts", "face_offsets", "edges", "corner_edges"):
+        assert getattr(moved, name) is getattr(mesh, name)  # shared, not copied
+    assert moved.attributes.keys() == mesh.attributes.keys()
+    np.testing.assert_array_equal(moved.attributes["heat"].data, mesh.attributes["heat"].data)
+    moved.validate()  # still a valid mesh: nothing was renumbered

@@ -182,6 +182,13 @@ class MeshData:
                 mesh.attributes[name] = attr.with_data(attr.data[:0])
         return mesh
 
+    def moved(self, positions: np.ndarray) -> MeshData:
+        """This mesh at other `positions` (one per vertex), its topology and attributes shared and not checked
+        again: moving a valid mesh changes no index. Built directly: `dataclasses.replace` looks up the fields on
+        every call."""
+        topology = (self.corner_verts, self.face_offsets, self.edges, self.corner_edges)
+        return MeshData(positions, *topology, self.attributes, trusted=True)
+
     def add_loose_edges(self, edges: np.ndarray) -> None:
         """Append edges that belong to no face (attributes on EDGE must be added after)."""
         if any(a.domain == "EDGE" for a in self.attributes.values()):

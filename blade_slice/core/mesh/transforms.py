@@ -140,7 +140,7 @@ def at_unit_scale(cut: Cut) -> Cut:
         def back(half: MeshData) -> MeshData:
             if half is scaled:  # a plane that misses gives the input itself as one half
                 return mesh
-            return replace(half, positions=np.ldexp(half.positions, -exponent), trusted=True)  # the cut's own
+            return half.moved(np.ldexp(half.positions, -exponent))  # the cut's own
 
         return replace(result, upper=back(result.upper), lower=back(result.lower))
 
