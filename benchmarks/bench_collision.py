@@ -154,6 +154,7 @@ def print_blender(big: bool, against: str | None) -> None:
     print(f"blender {bpy.app.version_string}")
     print_hull_engines()
     print_setup_costs(bpy, against)
+    print_recut(bpy, against)
     print_step_costs(bpy)
     print_rest(bpy)
     print_stroke(bpy)
@@ -224,6 +225,7 @@ def print_setup_costs(bpy, against: str | None = None) -> None:
             if version is not None
         ]
         rows.append((label, piece_data, setups, fresh, lambda source=source, plane=plane: slice_mesh(source, *plane)))
+    rows.append(handed_down(bpy, scene, half, recut, base_setup))
     print(f"  setup_collision per piece (AUTO; median of {MEDIAN_OF}, in turns with the core's cut of its source)")
     print("  fit: the helpers' hull volumes / the piece's own (closed pieces), and how far its farthest vertex lies")
     print("  outside all of them, in % of its size (no helpers: Blender's hull of the mesh, exact)")
@@ -237,6 +239,76 @@ def print_setup_costs(bpy, against: str | None = None) -> None:
             f"  {label:27} {piece_data.num_faces:7,} {len(helpers):8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
             f" {ours / reference:6.2f} {fit(piece_data, helpers)}{then}"
         )
+
+
+def handed_down(bpy, scene, source: MeshData, plane, base_setup):
+    """A row of `print_setup_costs`: the lower piece of a cut of `source`, a piece with a helper, given its share of
+    that helper's hull as a cut does (`pipeline.inherited_hulls`: the source's hull read and cut, here charged to
+    this piece alone), against the set-up without it at the base."""
+    from blade_slice.physics.collision_shapes import CONVEX_KEY, hull_of, remove_collision_helpers, setup_collision
+
+    parent = mesh_object(bpy, scene, "handed-down source", source, (3.0, 0.0, 1.0))
+    setup_collision(scene, parent, source, "AUTO")
+    lower = slice_mesh(source, *plane).lower
+    center = volume_and_center(lower)[1]
+    piece_data = lower.moved(lower.positions - center)
+    piece = mesh_object(bpy, scene, "its re-cut piece, handed down", piece_data, (0.0, 0.0, 1.0))
+    piece[CONVEX_KEY] = True
+
+    def ours():
+        share = convex.hull_halves(hull_of(parent), *plane)[1]
+        return setup_collision(scene, piece, piece_data, "AUTO", inherited=share.moved(share.positions - center))
+
+    setups = [ours] + ([functools.partial(base_setup, scene, piece, piece_data, "AUTO")] if base_setup else [])
+    return piece.name, piece_data, setups, lambda: remove_collision_helpers(piece), lambda: slice_mesh(source, *plane)
+
+
+def print_recut(bpy, against: str | None = None, rounds: int = 9) -> None:
+    """A cut with rigid bodies of a piece that has a helper (the larger half of the 10k prop, cut with rigid bodies
+    first, untimed), end to end (`slice_object`), against bmesh's bisect + fill of it, and against `slice_object`
+    as it was at `against` (its own first cut making the piece), in turns; median of `rounds`."""
+    from benchmarks import slice_scenes
+    from blade_slice.cut import fragments
+    from blade_slice.cut.slicing import slice_object
+
+    packages = [("this tree", slice_object)]
+    if against is not None:
+        base = slice_scenes.package_at(against)
+        packages.append((against, importlib.import_module(f"{base.__name__}.cut.slicing").slice_object))
+    slice_scenes.fresh_session(None)
+    prop = slice_scenes.triangulated_sphere(72, 70)
+    prop.hide_set(True)
+
+    def recut(cut):
+        """Seconds of the second cut, the first's and its pieces removed afterwards."""
+        before = set(bpy.data.objects.keys())
+        copy = prop.copy()
+        bpy.context.collection.objects.link(copy)
+        copy.hide_set(False)
+        piece = max(cut(copy, (0.1, 0.0, 0.0), (1.0, 0.0, 0.0), physics=True), key=lambda o: len(o.data.vertices))
+        center = tuple(piece.matrix_world.translation)
+        began = time.perf_counter()
+        cut(piece, center, (0.2, 0.3, 1.0), physics=True)
+        seconds = time.perf_counter() - began
+        for name in set(bpy.data.objects.keys()) - before:
+            if name in bpy.data.objects:
+                fragments.remove_object(bpy.data.objects[name])
+        return seconds
+
+    def reference():
+        copy = prop.copy()
+        bpy.context.collection.objects.link(copy)
+        piece = max(slice_object(copy, (0.1, 0.0, 0.0), (1.0, 0.0, 0.0)), key=lambda o: len(o.data.vertices))
+        seconds = slice_scenes.time_reference(piece)
+        fragments.remove_object(piece)
+        return seconds
+
+    runs = [reference] + [functools.partial(recut, cut) for _, cut in packages]
+    bmesh, *times = slice_scenes.in_turns(runs, rounds)
+    print(f"  a piece of the 10k prop cut again with rigid bodies (median of {rounds}, in turns)")
+    print(f"  bmesh bisect + fill of it: {bmesh * 1e3:.1f} ms")
+    for (label, _), seconds in zip(packages, times):
+        print(f"  slice_object, {label}: {seconds * 1e3:.1f} ms, {bmesh / seconds:.2f}x bmesh")
 
 
 def print_step_costs(bpy, pieces: int = 24, frames: int = 120) -> None:

@@ -27,7 +27,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ..core import MeshData
-from ..core.mesh.convex import solid_volume
+from ..core.mesh.convex import hull_halves, solid_volume
 from ..core.mesh.mass import extent, is_closed, volumes_and_centers
 from ..core.mesh.mesh_data import check_positions
 from ..core.mesh.parts import split_parts
@@ -208,6 +208,7 @@ class Made:
     objects: list[bpy.types.Object]
     own_volumes: list[float]  # each part's own volume (`build_fragments`), in the mesh's units
     parts: list[CorePiece]  # each object's mesh, cap faces and cap edges, as written (in the object's own space)
+    centers: list[np.ndarray]  # where each object's origin is in the source's mesh (its part moved by minus it)
     scale: float  # how the source's matrix scales volumes
     part_counts: list[int] = field(default_factory=list)
 
@@ -263,9 +264,16 @@ def materialize(
         parented=not options.physics,
         registered=source.registered,
     )
-    objects = transaction.keep([obj for obj, _, _ in built])
+    objects = transaction.keep([obj for obj, _, _, _ in built])
     scale = abs(determinant(source.matrix[:3, :3]))
-    return Made(objects, [v for _, v, _ in built], [p for _, _, p in built], scale, [len(p) for p in per_piece])
+    return Made(
+        objects,
+        [volume for _, volume, _, _ in built],
+        [part for _, _, _, part in built],
+        [center for _, _, center, _ in built],
+        scale,
+        [len(p) for p in per_piece],
+    )
 
 
 def fragment_collections(source: bpy.types.Object, scene: bpy.types.Scene) -> list[bpy.types.Collection]:
@@ -309,15 +317,16 @@ def build_fragments(
     collections: list[bpy.types.Collection] | None = None,
     parented: bool,
     registered: fragments.RegisteredFields | None = None,
-) -> list[tuple[bpy.types.Object, float, CorePiece]]:
+) -> list[tuple[bpy.types.Object, float, np.ndarray, CorePiece]]:
     """One new object per (MeshData, cap faces, cap edges) part, with its origin at its centre of mass.
 
-    Returns (object, volume, part as written) triples: the volume the part's faces enclose
-    (`mass.volumes_and_centers`, unsigned), in the mesh's units; an open part's is the one of its faces closed
-    by cones to a point (`Made.volumes` gives what a body weighs by). All or nothing: if one part fails, the
-    objects made before it are removed again. `registered`: as `fragments.FragmentMaker` takes it.
+    Returns (object, volume, origin, part as written): the volume the part's faces enclose
+    (`mass.volumes_and_centers`, unsigned) in the mesh's units, an open part's that of its faces closed by cones
+    to a point (`Made.volumes` gives what a body weighs by), and where the object's origin is in the mesh. All or
+    nothing: if one part fails, the objects made before it are removed again. `registered`: as
+    `fragments.FragmentMaker` takes it.
     """
-    made: list[tuple[bpy.types.Object, float, CorePiece]] = []
+    made: list[tuple[bpy.types.Object, float, np.ndarray, CorePiece]] = []
     maker = fragments.FragmentMaker(source, parented, collections, info, registered)
     name = fragments.fragment_name(source)
     # The parts' volumes and centres in one pass: a small part's costs are mostly per numpy call.
@@ -330,9 +339,9 @@ def build_fragments(
                 centered, center = _recentered(data, center)
             mesh = mesh_io.write_mesh(centered, name, info, cap_faces, cap_edges, checked=True)
             fragment = maker.make(mesh, centered, Matrix((matrix @ translation(center)).tolist()))
-            made.append((fragment, abs(volume), (centered, cap_faces, cap_edges)))
+            made.append((fragment, abs(volume), center, (centered, cap_faces, cap_edges)))
     except Exception:
-        for fragment, _, _ in made:
+        for fragment, *_ in made:
             fragments.remove_object(fragment)
         raise
     return made
@@ -358,39 +367,57 @@ class Launch:
 
 
 def give_bodies(
-    scene: bpy.types.Scene, source: Source, made: Made, options: SliceOptions, launch: Launch | None
+    scene: bpy.types.Scene,
+    source: Source,
+    made: Made,
+    options: SliceOptions,
+    launch: Launch | None,
+    hulls: Sequence[MeshData | None] | None = None,
 ) -> str | None:
     """Make the pieces rigid bodies; returns a note for the user, if any (`handoff.launch_pieces`).
 
     With a launch they are in the simulation from this frame on; without one they rest deactivated until
-    something hits them (a kinematic hand-off would wake them).
+    something hits them (a kinematic hand-off would wake them). `hulls`: each object's share of the source's
+    collision hull, if any (`inherited_hulls`).
     """
     body_options, masses = piece_bodies(source.obj, made.pairs(), options)
+    known = [
+        collision_shapes.KnownShape(mesh, volume, closed, hull)
+        for (mesh, _, _), volume, closed, hull in zip(
+            made.parts, made.own_volumes, made.closed, hulls or [None] * len(made.objects)
+        )
+    ]
     if launch is None:
-        for fragment, mass, volume, (mesh, _, _), closed in zip(
-            made.objects, masses, made.own_volumes, made.parts, made.closed
-        ):
+        for fragment, mass, shape in zip(made.objects, masses, known):
             rigid_bodies.make_fragment_body(
-                scene,
-                fragment,
-                mass,
-                body_options,
-                start_deactivated=True,
-                place=False,
-                volume=volume,
-                geometry=mesh,
-                closed=closed,
+                scene, fragment, mass, body_options, start_deactivated=True, place=False, known=shape
             )
         collision_shapes.place_helpers(scene)
         return None
     sides = launch.sides if launch.sides is not None else [1.0] * len(made.objects)
-    pieces = [
-        handoff.Piece(obj, side, mass, volume, mesh, closed)
-        for obj, side, mass, volume, (mesh, _, _), closed in zip(
-            made.objects, sides, masses, made.own_volumes, made.parts, made.closed
-        )
-    ]
+    pieces = [handoff.Piece(*piece) for piece in zip(made.objects, sides, masses, known)]
     return handoff.launch_pieces(scene, source.obj, pieces, launch.normal, launch.speed, launch.motion, body_options)
+
+
+def inherited_hulls(
+    source: Source, made: Made, plane_point: np.ndarray, plane_normal: np.ndarray
+) -> list[MeshData | None]:
+    """Each object's share of the source's collision hull (`collision_shapes.hull_of`), moved into its own space,
+    for a cut of the source by the plane (in its mesh's space) whose halves became `made`, the upper half's first.
+
+    A convex source's halves are convex, each inside its side of the source's hull, so its pieces need not build
+    hulls of their own. None for each object of a half that fell into several, and for all when the source has no
+    hull of its own."""
+    hull = collision_shapes.hull_of(source.obj)
+    halves = hull_halves(hull, plane_point, plane_normal) if hull is not None else None
+    if halves is None:
+        return [None] * len(made.objects)
+    shares: list[MeshData | None] = []
+    for half, count in zip(halves, made.part_counts):
+        shares += [half] if count == 1 else [None] * count
+    return [
+        None if share is None else share.moved(share.positions - center) for share, center in zip(shares, made.centers)
+    ]
 
 
 def piece_bodies(

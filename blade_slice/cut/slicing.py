@@ -145,7 +145,8 @@ def cut_object(
         if options.physics:
             assert motion is not None
             launch = pipeline.Launch(motion, normal, options.separation_speed, sides)
-            note = pipeline.give_bodies(scene, source, made, options, launch)
+            hulls = pipeline.inherited_hulls(source, made, local_co, local_no)
+            note = pipeline.give_bodies(scene, source, made, options, launch, hulls)
 
     pieces = Pieces(made.objects, sides, result.open_chains, made.dropped, note)
     source_name = obj.name  # a cut without physics removes the source

@@ -14,6 +14,8 @@ docs/collision.md.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
@@ -27,10 +29,13 @@ from ..core.mesh.convex import (
     convex_parts,
     enclosing_hull_if_convex,
     enclosing_hull_points,
+    hull_mesh,
+    inherited_hull_fits,
     reduced_hull_points,
     spans_volume,
 )
 from ..core.mesh.mass import is_closed
+from ..mesh import mesh_io
 from .hulls import hull_triangles, hull_volume
 
 SHAPES = ("AUTO", "CONVEX_HULL")
@@ -45,6 +50,18 @@ DIRECT_HULL_VERTICES = 4 * MAX_HULL_POINTS
 ORPHAN_COLLECTION = 19  # collision collection 20, which blade_slice keeps for bodies that are not in play
 
 
+@dataclass(frozen=True)
+class KnownShape:
+    """What a cut knows of a piece it made, so that its collision set-up measures none of it again: its mesh as
+    written (in its own space), the volume that mesh's faces enclose, whether it is closed (`is_closed`) and its
+    share of its source's hull, if any (`setup_collision`'s `inherited`)."""
+
+    geometry: MeshData
+    volume: float
+    closed: bool
+    hull: MeshData | None = None
+
+
 def setup_collision(
     scene: bpy.types.Scene,
     piece: bpy.types.Object,
@@ -54,14 +71,18 @@ def setup_collision(
     place: bool = True,
     volume: float | None = None,
     closed: bool | None = None,
+    inherited: MeshData | None = None,
 ) -> list[bpy.types.Object]:
     """Give `piece`, an active rigid body of `scene`'s world, the collision `shape`; returns the helpers it made.
 
     `local_mesh` is the piece's mesh in its own space (its origin at the centre
     of mass), as written to it; `volume` its own volume in that space, when the
     caller knows it (a cut does), spares the concavity test measuring it, as
-    `closed` (`is_closed`) spares finding whether it is closed. The piece gets
-    `use_margin` with margin 0 unless it sets a margin of its own.
+    `closed` (`is_closed`) spares finding whether it is closed. `inherited` is
+    the piece's share of its source's hull (`core.mesh.convex.hull_halves`, in
+    the piece's space): a closed convex piece that needs a helper takes it as
+    its hull when it fits (`inherited_hull_fits`) instead of building one. The
+    piece gets `use_margin` with margin 0 unless it sets a margin of its own.
     Shapes:
     - "AUTO": one hull for a convex piece (tested, or known from `CONVEX_KEY`)
       and for an open one, a compound of at most MAX_HELPERS convex parts for a
@@ -107,7 +128,11 @@ def setup_collision(
     if convex and small:
         body.collision_shape = "CONVEX_HULL"
         return []
-    if convex:
+    faces = None
+    if convex and closed and inherited is not None and inherited_hull_fits(inherited, local_mesh, volume):
+        faces = inherited  # its helper keeps the faces, so that a cut of the piece cuts its hull in turn
+        parts = [inherited.positions]
+    elif convex:
         positions = local_mesh.positions
         if hull is None:
             hull = enclosing_hull_points(positions, hull_triangles) if closed else reduced_hull_points(positions)
@@ -126,7 +151,7 @@ def setup_collision(
     shape_before = body.collision_shape
     try:
         for number, points in enumerate(parts, 1):
-            helpers.append(_make_helper(piece, points, number))
+            helpers.append(_make_helper(piece, points if faces is None else faces, number))
             _join_compound(scene, piece, helpers[-1])
         body.collision_shape = "COMPOUND"
         if place:
@@ -154,6 +179,20 @@ def remove_collision_helpers(piece: bpy.types.Object) -> None:
     _remove(helpers)
     if helpers and piece.rigid_body is not None and piece.rigid_body.collision_shape == "COMPOUND":
         piece.rigid_body.collision_shape = "CONVEX_HULL"
+
+
+def hull_of(piece: bpy.types.Object) -> MeshData | None:
+    """The closed convex hull `piece` collides as, in its own space, when it is one helper's (a convex piece
+    above DIRECT_HULL_VERTICES): the helper's faces, or the hull of its points; None for other shapes.
+
+    Its halves by a cut of the piece (`core.mesh.convex.hull_halves`) are the hulls its pieces inherit."""
+    helpers: list[bpy.types.Object] = collision_helpers(piece) if piece.get(CONVEX_KEY) else []
+    if len(helpers) != 1 or not (helpers[0].matrix_basis.is_identity and helpers[0].matrix_parent_inverse.is_identity):
+        return None
+    mesh = mesh_io.mesh_of(helpers[0])
+    if len(mesh.polygons):
+        return mesh_io.read_fragment_geometry(helpers[0])
+    return hull_mesh(mesh_io.read_topology(mesh, "position"), hull_triangles)
 
 
 def place_helpers(scene: bpy.types.Scene) -> None:
@@ -189,13 +228,17 @@ def body_of(obj: bpy.types.Object) -> bpy.types.RigidBodyObject:
     return body
 
 
-def _make_helper(piece: bpy.types.Object, points: np.ndarray, number: int) -> bpy.types.Object:
-    """A vertex-only mesh object `<piece>.hull.NN` at the piece's origin, in no collection yet."""
+def _make_helper(piece: bpy.types.Object, hull: np.ndarray | MeshData, number: int) -> bpy.types.Object:
+    """A mesh object `<piece>.hull.NN` at the piece's origin, in no collection yet: of the hull's points alone,
+    or of a hull's faces."""
     name = f"{piece.name}.hull.{number:02d}"
-    mesh = bpy.data.meshes.new(name)
-    mesh.vertices.add(len(points))
-    mesh.vertices.foreach_set("co", np.ascontiguousarray(points, np.float32).reshape(-1))
-    mesh.update()
+    if isinstance(hull, MeshData):
+        mesh = mesh_io.write_mesh(hull, name, checked=True)
+    else:
+        mesh = bpy.data.meshes.new(name)
+        mesh.vertices.add(len(hull))
+        mesh.vertices.foreach_set("co", np.ascontiguousarray(hull, np.float32).reshape(-1))
+        mesh.update()
     helper = bpy.data.objects.new(name, mesh)
     helper[HELPER_KEY] = piece.name
     helper.parent = piece

@@ -27,7 +27,6 @@ from typing import Any, cast
 import bpy
 import numpy as np
 
-from ..core.mesh.mesh_data import MeshData
 from ..core.motion.ballistics import (
     quat_from_matrix,
     quat_from_rotation_vector,
@@ -68,16 +67,13 @@ class Launch:
 
 @dataclass(frozen=True)
 class Piece:
-    """A new object to launch: which side of the cut it is on (+1 or -1), its mass and, if known, the volume
-    its faces enclose in its mesh's units, as the cut measured it, its mesh as the cut wrote it, and whether that
-    mesh is closed."""
+    """A new object to launch: which side of the cut it is on (+1 or -1), its mass and what the cut knows of
+    its shape, if anything."""
 
     obj: bpy.types.Object
     side: float
     mass: float
-    volume: float | None = None
-    geometry: MeshData | None = None
-    closed: bool | None = None
+    known: collision_shapes.KnownShape | None = None
 
 
 def release_frame(frame: int) -> int:
@@ -166,9 +162,7 @@ def launch_pieces(
             piece.mass,
             options,
             place=False,
-            volume=piece.volume,
-            geometry=piece.geometry,
-            closed=piece.closed,
+            known=piece.known,
         )
         _key_launch(obj, launch, center, quat_from_matrix(matrix), step, start)
     _retire_source(source, frame)

@@ -13,7 +13,6 @@ import bpy
 import numpy as np
 
 from ..core.mesh.convex import solid_volume
-from ..core.mesh.mesh_data import MeshData
 from ..mesh import mesh_io
 from ..ui.preferences import DEFAULT_DENSITY, get_preferences
 from . import collision_shapes, fcurves
@@ -169,17 +168,13 @@ def make_fragment_body(
     *,
     start_deactivated: bool = False,
     place: bool = True,
-    volume: float | None = None,
-    geometry: MeshData | None = None,
-    closed: bool | None = None,
+    known: collision_shapes.KnownShape | None = None,
 ) -> bpy.types.RigidBodyObject:
     """Make `fragment` (a mesh whose origin is its centre of mass) an active body of the scene's world.
 
     Its collision shape is `options.collision_shape` as `collision_shapes.setup_collision` makes it:
-    a reduced hull, or convex parts for a concave piece. `volume` is the volume the fragment's faces enclose
-    in its mesh's units, as the cut measured it, if known: the concavity test need not measure it again.
-    `geometry` is the fragment's mesh as the cut wrote it, if known: it is not read back from Blender; `closed`
-    whether it is closed (`is_closed`), if known.
+    a reduced hull, or convex parts for a concave piece. `known` is what the cut that made the fragment knows
+    of it: its mesh is then not read back from Blender, nor its volume measured again.
     Making many bodies, pass `place=False` and call `collision_shapes.place_helpers(scene)` once after the last.
     """
     if fragment.type != "MESH":
@@ -209,11 +204,12 @@ def make_fragment_body(
         collision_shapes.setup_collision(
             scene,
             fragment,
-            mesh_io.read_fragment_geometry(fragment) if geometry is None else geometry,
+            mesh_io.read_fragment_geometry(fragment) if known is None else known.geometry,
             options.collision_shape,
             place=place,
-            volume=volume,
-            closed=closed,
+            volume=None if known is None else known.volume,
+            closed=None if known is None else known.closed,
+            inherited=None if known is None else known.hull,
         )
     except RuntimeError as error:  # a hull that would not close: Blender's own hull of every vertex is safe
         log.warning("%s collides as Blender's convex hull: %s", fragment.name, error)

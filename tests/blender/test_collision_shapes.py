@@ -17,6 +17,8 @@ from blade_slice.core.mesh import convex  # noqa: E402
 from blade_slice.core.mesh.convex import MAX_HULL_POINTS  # noqa: E402
 from blade_slice.core.mesh.mass import volume_and_center  # noqa: E402
 from blade_slice.core.mesh.mesh_data import MeshData  # noqa: E402
+from blade_slice.cut.slicing import slice_object  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
 from blade_slice.physics import collision_shapes  # noqa: E402
 from blade_slice.physics.collision_shapes import HELPER_KEY, setup_collision  # noqa: E402
 from tests.support import primitives, quickhull  # noqa: E402
@@ -371,6 +373,67 @@ def test_a_helper_as_written_holds_every_vertex_of_its_piece(scene, seed):
         assert ((corners - (point - center)) @ cap).max() <= 1e-5 * size  # no corner beyond the cap
         volume = volume_and_center(data)[0]
         assert 1.0 < quickhull.hull_volume(corners) / abs(volume) < 1.02
+
+
+def helper_mesh(piece) -> tuple[MeshData, int]:
+    """The piece's one helper's corners and face count, in the piece's space."""
+    (helper,) = collision_shapes.collision_helpers(piece)
+    assert not helper.data.validate(verbose=True)  # nothing to fix on what a cut wrote
+    corners = np.empty(len(helper.data.vertices) * 3, np.float32)
+    helper.data.vertices.foreach_get("co", corners)
+    return corners.reshape(-1, 3).astype(np.float64), len(helper.data.polygons)
+
+
+def own_geometry(piece) -> np.ndarray:
+    points = np.empty(len(piece.data.vertices) * 3, np.float32)
+    piece.data.vertices.foreach_get("co", points)
+    return points.reshape(-1, 3).astype(np.float64)
+
+
+def assert_holds(corners: np.ndarray, piece) -> float:
+    """The helper's hull holds every vertex of the piece; gives its volume over the piece's."""
+    vertices = own_geometry(piece)
+    size = float(np.ptp(vertices, axis=0).max())
+    assert quickhull.convex_hull(corners).signed_distances(vertices).max() <= convex._PUSH_FLOOR * size
+    data = mesh_io.read_fragment_geometry(piece)
+    return quickhull.hull_volume(corners) / abs(volume_and_center(data)[0])
+
+
+def larger(pieces):
+    return max(pieces, key=lambda piece: len(piece.data.vertices))
+
+
+def test_pieces_of_a_piece_with_a_helper_take_their_hulls_from_its_hull_cut_after_cut(scene):
+    prop = new_object(scene, "Prop", primitives.uv_sphere(128, 96, triangulate=True), (0.0, 0.0, 3.0))
+    first = slice_object(prop, (0.1, 0.0, 3.0), (1.0, 0.0, 0.0), physics=True)
+    source = larger(first)
+    corners, faces = helper_mesh(source)
+    assert faces == 0  # its own enclosing hull, which has no faces
+    for normal in ((0.2, 0.3, 1.0), (0.9, -0.3, 0.2)):
+        pieces = slice_object(source, tuple(source.matrix_world.translation), normal, physics=True)
+        assert len(pieces) == 2
+        for piece in pieces:
+            assert len(piece.data.vertices) > collision_shapes.DIRECT_HULL_VERTICES  # it needs a helper
+            corners, faces = helper_mesh(piece)
+            assert faces > 0  # handed down: its faces are kept for the next cut
+            assert 1.0 < assert_holds(corners, piece) < 1.0 + convex.INHERITED_FIT
+            assert piece.rigid_body.collision_shape == "COMPOUND"
+        source = larger(pieces)
+    for frame in range(scene.frame_current, scene.frame_current + 40):
+        scene.frame_set(frame)
+    assert min(lowest_point(p, mesh_io.read_fragment_geometry(p)) for p in pieces) > -0.005  # on the ground
+
+
+def test_a_piece_whose_helper_no_longer_matches_it_gives_its_pieces_hulls_of_their_own(scene):
+    prop = new_object(scene, "Prop", primitives.uv_sphere(72, 70, triangulate=True), (0.0, 0.0, 3.0))
+    source = larger(slice_object(prop, (0.1, 0.0, 3.0), (1.0, 0.0, 0.0), physics=True))
+    (helper,) = collision_shapes.collision_helpers(source)
+    corners, _ = helper_mesh(source)
+    helper.data.vertices.foreach_set("co", (corners * 0.8).astype(np.float32).reshape(-1))  # an artist's edit
+    for piece in slice_object(source, tuple(source.matrix_world.translation), (0.2, 0.3, 1.0), physics=True):
+        corners, faces = helper_mesh(piece)
+        assert faces == 0  # built afresh from the piece's own vertices
+        assert assert_holds(corners, piece) < 1.02
 
 
 def test_convex_hull_shape_of_a_big_piece_uses_one_helper(scene):

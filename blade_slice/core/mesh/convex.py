@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..slice.slicer import slice_mesh
-from .mass import is_closed, volume_and_center
+from .mass import column_ranges, is_closed, volume_and_center
 from .mesh_data import MeshData
 
 # The volume of the convex hull of (N, 3) points, 0 when they are flat or fewer than four.
@@ -36,6 +36,9 @@ MAX_HULL_POINTS = HULL_DIRECTIONS + 6  # the support points and the six axis ext
 ENCLOSING_DIRECTIONS = 512
 # A mesh is concave when its hull's volume exceeds its own by more than this fraction of its own.
 CONCAVITY = 0.15
+# A piece's share of its source's hull (`hull_halves`) may hold this fraction of the piece's own volume more than the
+# piece before the piece gets an enclosing hull of its own; one of its own holds 1.010-1.015 of a round piece.
+INHERITED_FIT = 0.03
 # The concavity test and open pieces' volumes use a coarser hull: a quarter of the points, a fifth of the cost.
 TEST_DIRECTIONS = 64
 MAX_PARTS = 16
@@ -52,6 +55,7 @@ _COARSE_GRID = 16  # `_Cells.of`: divisions per axis of the grid that measures h
 _COARSE_SAMPLE = 16384  # `_Cells.of`: about this many points measure it
 _FINEST_GRID = 1000  # and at most this many (the cell's key must fit an int32)
 _PUSH_FLOOR = 1e-5  # `_pushed_out`: smaller pushes (of the size) are rounding
+_HELD_VOLUME = 1e-6  # `inherited_hull_fits`: a hull holding a mesh may measure this fraction less, by rounding
 _SAME_PLANE = 0.02  # `_pushed_out`: faces whose normals are closer (radians) count as one
 _SPREAD_ANGLE = 0.3  # `_pushed_out`: radians over which a face's push fades for its neighbours
 _CORNER_REACH = 5.0  # `_pushed_out`: how far out, in the largest push, a corner may end up
@@ -460,6 +464,44 @@ def enclosing_hull_if_convex(
     if _concavity(_own_volume(mesh, volume), _volume_within(planes, reduced.mean(axis=0))) > CONCAVITY:
         return None
     return _pushed_out(reduced, planes, points, hull_triangles)
+
+
+def hull_mesh(points: np.ndarray, hull_triangles: HullTriangles) -> MeshData | None:
+    """The convex hull of (N, 3) `points` as a closed triangle mesh of them (points inside it stay, loose); None
+    when they are flat or fewer than four."""
+    points = _as_points(points)
+    triangles = np.asarray(hull_triangles(points), dtype=np.intp).reshape(-1, 3)
+    if not len(triangles):
+        return None
+    return MeshData(points, triangles.reshape(-1), np.arange(0, triangles.size + 1, 3))
+
+
+def hull_halves(hull: MeshData, plane_point: np.ndarray, plane_normal: np.ndarray) -> tuple[MeshData, MeshData] | None:
+    """A closed convex hull (`hull_mesh`, or a half of one) cut by a plane: its (upper, lower) halves, each the
+    hull of what the hull held on its side; None when the plane misses it.
+
+    A convex piece's halves lie in its hull's halves. Cutting a hull of a few hundred faces costs a fraction of
+    the enclosing hull of each half, which reads every vertex (docs/collision.md, "Hulls handed down")."""
+    cut = slice_mesh(hull, plane_point, plane_normal, checked=True, planar=True)
+    return None if cut.missed else (cut.upper, cut.lower)
+
+
+def inherited_hull_fits(hull: MeshData, mesh: MeshData, volume: float | None = None) -> bool:
+    """Whether `hull`, a closed mesh's share of its source's hull (`hull_halves`, in the mesh's space), can be its
+    enclosing hull: it spans the mesh's bounding box and holds at most INHERITED_FIT more than the mesh's volume
+    (`volume`, when the caller knows it).
+
+    Every vertex of a source's half lies in the source's hull's half, so only a hull that no longer matches its
+    piece (its helper or mesh edited since) fails the first test; a piece much thinner than its source's hull
+    is loose about it fails the second, and gets a hull of its own."""
+    own = _own_volume(mesh, volume)
+    held = abs(volume_and_center(hull)[0])
+    if not own > 0.0 or not own * (1.0 - _HELD_VOLUME) <= held <= own * (1.0 + INHERITED_FIT):
+        return False
+    low, high = column_ranges(mesh.positions)
+    hull_low, hull_high = column_ranges(hull.positions)
+    floor = _PUSH_FLOOR * float((high - low).max())
+    return bool((hull_low <= low + floor).all() and (hull_high >= high - floor).all())
 
 
 def _volume_within(planes: _HullPlanes, inside: np.ndarray) -> float:
