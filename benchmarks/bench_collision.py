@@ -361,26 +361,41 @@ def print_step_costs(bpy, pieces: int = 24, frames: int = 120) -> None:
 def print_rest(bpy) -> None:
     """How helpers' pieces lie: halves of spheres (and a half cut again: two caps) dropped from 1.2 m at four
     rotations; their lowest vertex over frames 151-199, least and most (mm: rocking lifts them)."""
-    from blade_slice.physics.collision_shapes import setup_collision
+    from blade_slice.physics.collision_shapes import CONVEX_KEY, setup_collision
+    from blade_slice.physics.hulls import hull_triangles
 
     print("  lying on the ground: lowest vertex over frames 151-199, least/most mm, at four rotations")
+    print("  (re-cut and rest: the two pieces of a cut of the half; handed down: given its share of the half's")
+    print("  enclosing hull, as a cut gives it, and its fit; taken: the share fit and is its helper)")
+    recut = ((0.1, 0.0, 0.0), (1.0, 0.2, 0.1))
     for segments, rings, normal in (
         (72, 70, (0.3, 0.1, 1.0)),
         (100, 100, (0.8, 0.1, 0.3)),
         (200, 200, (0.1, 0.9, 0.3)),
     ):
         half = slice_mesh(primitives.uv_sphere(segments, rings, triangulate=True), (0.0, 0.0, 0.0), normal).lower
-        for label, data in (
-            ("half", centered(half)),
-            ("re-cut", centered(slice_mesh(half, (0.1, 0, 0), (1, 0.2, 0.1)).upper)),
+        cut = slice_mesh(half, *recut)
+        half_hull = convex.hull_mesh(convex.enclosing_hull_points(half.positions, hull_triangles), hull_triangles)
+        shares = convex.hull_halves(half_hull, np.array(recut[0]), np.array(recut[1]) / np.linalg.norm(recut[1]))
+        (upper, upper_share), (rest, rest_share) = zip((cut.upper, cut.lower), shares)
+        for label, piece_data, share in (
+            ("half", half, None),
+            ("re-cut", upper, None),
+            ("re-cut, handed down", upper, upper_share),
+            ("rest", rest, None),
+            ("rest, handed down", rest, rest_share),
         ):
+            center = volume_and_center(piece_data)[1]
+            data = piece_data.moved(piece_data.positions - center)
+            inherited = None if share is None else share.moved(share.positions - center)
             rests = []
             for rotation in ((0.0, 0.0, 0.0), (1.2, 0.3, 0.0), (2.5, 0.4, 1.0), (3.1, 0.0, 0.0)):
                 scene = ground_scene(bpy)
                 piece = mesh_object(bpy, scene, "Piece", data, (0.0, 0.0, 1.2))
                 piece.rotation_euler = rotation
+                piece[CONVEX_KEY] = True
                 bpy.context.view_layer.update()
-                helpers = setup_collision(scene, piece, data, "AUTO")
+                helpers = setup_collision(scene, piece, data, "AUTO", inherited=inherited)
                 lows = []
                 for frame in range(1, 200):
                     scene.frame_set(frame)
@@ -388,9 +403,11 @@ def print_rest(bpy) -> None:
                         lows.append(lowest(piece, data))
                 rests.append(f"{min(lows) * 1e3:+.1f}/{max(lows) * 1e3:+.1f}")
             corners = len(helpers[0].data.vertices) if helpers else 0
+            handed = f", fit {volume_and_center(inherited)[0] / volume_and_center(data)[0]:.4f}" if inherited else ""
+            taken = " (taken)" if helpers and len(helpers[0].data.polygons) else ""
             print(
-                f"  {segments} x {rings} {label:6} {data.num_vertices:6,} vertices, {len(helpers)} helper(s) of"
-                f" {corners} corners: {'  '.join(rests)}"
+                f"  {segments} x {rings} {label:19} {data.num_vertices:6,} vertices, {len(helpers)} helper(s) of"
+                f" {corners} corners{handed}{taken}: {'  '.join(rests)}"
             )
 
 

@@ -80,7 +80,7 @@ def test_a_handed_down_hull_fits_a_round_piece_as_closely_as_its_own():
 
 def test_a_hull_moved_with_its_piece_fits_and_one_moved_apart_does_not():
     piece = primitives.uv_sphere(72, 70, triangulate=True)
-    (half, _), (half_hull, _) = cut_pair(piece, enclosing_hull(piece), (0.0, 0.0, 0.2), (0.0, 0.3, 1.0))
+    (_, half), (_, half_hull) = cut_pair(piece, enclosing_hull(piece), (0.0, 0.0, 0.2), (0.0, 0.3, 1.0))
     center = volume_and_center(half)[1]
     centred = half.moved(half.positions - center)
     assert convex.inherited_hull_fits(half_hull.moved(half_hull.positions - center), centred)
@@ -90,14 +90,14 @@ def test_a_hull_moved_with_its_piece_fits_and_one_moved_apart_does_not():
 def test_a_hull_loose_about_its_piece_or_smaller_than_it_is_refused():
     piece = primitives.uv_sphere(72, 70, triangulate=True)
     hull = enclosing_hull(piece)
-    (_, small), (_, small_hull) = cut_pair(piece, hull, (0.0, 0.0, -0.2), (0.0, 0.0, 1.0))
-    assert convex.inherited_hull_fits(small_hull, small)
-    assert not convex.inherited_hull_fits(hull, small)  # the whole sphere's hull for less than half of it
-    shrunk = small_hull.moved(small_hull.positions * 0.99)
-    assert not convex.inherited_hull_fits(shrunk, small)  # holds less than the piece: it was edited
+    (_, lower), (_, lower_hull) = cut_pair(piece, hull, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    assert convex.inherited_hull_fits(lower_hull, lower)
+    assert not convex.inherited_hull_fits(hull, lower)  # the whole sphere's hull for half of it
+    shrunk = lower_hull.moved(lower_hull.positions * 0.99)
+    assert not convex.inherited_hull_fits(shrunk, lower)  # holds less than the piece: it was edited
     # A volume given by the caller is the one compared.
-    own = abs(volume_and_center(small)[0])
-    assert not convex.inherited_hull_fits(small_hull, small, volume=own * 0.5)
+    own = abs(volume_and_center(lower)[0])
+    assert not convex.inherited_hull_fits(lower_hull, lower, volume=own * 0.5)
 
 
 def test_a_plane_that_misses_the_hull_gives_no_halves():

@@ -36,9 +36,10 @@ MAX_HULL_POINTS = HULL_DIRECTIONS + 6  # the support points and the six axis ext
 ENCLOSING_DIRECTIONS = 512
 # A mesh is concave when its hull's volume exceeds its own by more than this fraction of its own.
 CONCAVITY = 0.15
-# A piece's share of its source's hull (`hull_halves`) may hold this fraction of the piece's own volume more than the
-# piece before the piece gets an enclosing hull of its own; one of its own holds 1.010-1.015 of a round piece.
-INHERITED_FIT = 0.03
+# A piece's share of its source's hull (`hull_halves`) may hold this fraction more than the piece's own volume;
+# looser, the piece gets an enclosing hull of its own, which holds 1.007-1.015 of a round piece: pieces lie as
+# close to the ground as their fit lets them (docs/collision.md, "Hulls handed down").
+INHERITED_FIT = 0.015
 # The concavity test and open pieces' volumes use a coarser hull: a quarter of the points, a fifth of the cost.
 TEST_DIRECTIONS = 64
 MAX_PARTS = 16
