@@ -239,6 +239,7 @@ def print_setup_costs(bpy, against: str | None = None) -> None:
             f"  {label:27} {piece_data.num_faces:7,} {len(helpers):8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
             f" {ours / reference:6.2f} {fit(piece_data, helpers)}{then}"
         )
+    print("  * with reading and cutting its source's hull (`hull_of`, `hull_halves`), which a cut's two pieces share")
 
 
 def handed_down(bpy, scene, source: MeshData, plane, base_setup):
@@ -252,7 +253,7 @@ def handed_down(bpy, scene, source: MeshData, plane, base_setup):
     lower = slice_mesh(source, *plane).lower
     center = volume_and_center(lower)[1]
     piece_data = lower.moved(lower.positions - center)
-    piece = mesh_object(bpy, scene, "its re-cut piece, handed down", piece_data, (0.0, 0.0, 1.0))
+    piece = mesh_object(bpy, scene, "its re-cut piece, handed down*", piece_data, (0.0, 0.0, 1.0))
     piece[CONVEX_KEY] = True
 
     def ours():
