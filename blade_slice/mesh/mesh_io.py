@@ -323,11 +323,12 @@ def read_fragment_geometry(obj: bpy.types.Object) -> MeshData:
     """The positions and topology of a fragment's own mesh, without attributes: what its collision shape is
     built from. This add-on wrote that mesh from a core result, so it is valid by construction and not checked
     again (a full `read_mesh` with its checks cost 70 ms of a 130k-triangle cut with physics)."""
-    return _geometry(mesh_of(obj), trusted=True)
+    return read_geometry(mesh_of(obj), trusted=True)
 
 
-def _geometry(mesh: bpy.types.Mesh, trusted: bool = False) -> MeshData:
-    """The mesh's positions, faces and edges as a `MeshData` without attributes."""
+def read_geometry(mesh: bpy.types.Mesh, trusted: bool = False) -> MeshData:
+    """The mesh's positions, faces and edges as a `MeshData` without attributes; checked (ValueError naming what
+    is wrong) unless `trusted`."""
     return MeshData(
         positions=read_topology(mesh, "position"),
         corner_verts=read_topology(mesh, ".corner_vert"),
@@ -340,7 +341,7 @@ def _geometry(mesh: bpy.types.Mesh, trusted: bool = False) -> MeshData:
 
 def _read_mesh_data(mesh: bpy.types.Mesh) -> MeshData:
     attributes = mesh.attributes
-    data = _geometry(mesh)
+    data = read_geometry(mesh)
     for attribute in attributes:
         name = attribute.name  # each an RNA read: the domain and type only of those that may be carried
         if _is_carried_name(name):

@@ -183,16 +183,21 @@ def remove_collision_helpers(piece: bpy.types.Object) -> None:
 
 def hull_of(piece: bpy.types.Object) -> MeshData | None:
     """The closed convex hull `piece` collides as, in its own space, when it is one helper's (a convex piece
-    above DIRECT_HULL_VERTICES): the helper's faces, or the hull of its points; None for other shapes.
+    above DIRECT_HULL_VERTICES): the helper's faces, or the hull of its points; None for other shapes and for
+    faces that no longer close (an edited helper).
 
     Its halves by a cut of the piece (`core.mesh.convex.hull_halves`) are the hulls its pieces inherit."""
     helpers: list[bpy.types.Object] = collision_helpers(piece) if piece.get(CONVEX_KEY) else []
     if len(helpers) != 1 or not (helpers[0].matrix_basis.is_identity and helpers[0].matrix_parent_inverse.is_identity):
         return None
     mesh = mesh_io.mesh_of(helpers[0])
-    if len(mesh.polygons):
-        return mesh_io.read_fragment_geometry(helpers[0])
-    return hull_mesh(mesh_io.read_topology(mesh, "position"), hull_triangles)
+    if not len(mesh.polygons):
+        return hull_mesh(mesh_io.read_topology(mesh, "position"), hull_triangles)
+    try:
+        hull = mesh_io.read_geometry(mesh)  # checked: the helper may have been edited since a cut wrote it
+    except ValueError:
+        return None
+    return hull if is_closed(hull) else None
 
 
 def place_helpers(scene: bpy.types.Scene) -> None:

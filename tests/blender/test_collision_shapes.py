@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
+import bmesh  # noqa: E402  (exists once bpy is loaded)
 
 from blade_slice.core import slice_mesh  # noqa: E402
 from blade_slice.core.mesh import convex  # noqa: E402
@@ -419,6 +420,18 @@ def test_pieces_of_a_piece_with_a_helper_take_their_hulls_from_its_hull_cut_afte
             assert 1.0 < assert_holds(corners, piece) < 1.0 + convex.INHERITED_FIT
             assert piece.rigid_body.collision_shape == "COMPOUND"
         source = larger(pieces)
+    # A helper whose faces were edited (some deleted: no longer closed) hands nothing down; its pieces build their own.
+    (helper,) = collision_shapes.collision_helpers(source)
+    edited = bmesh.new()
+    edited.from_mesh(helper.data)
+    bmesh.ops.delete(edited, geom=edited.faces[:5], context="FACES_ONLY")
+    edited.to_mesh(helper.data)
+    edited.free()
+    pieces = slice_object(source, tuple(source.matrix_world.translation), (0.3, 1.0, 0.1), physics=True)
+    for piece in pieces:
+        if len(piece.data.vertices) > collision_shapes.DIRECT_HULL_VERTICES:
+            corners, faces = helper_mesh(piece)
+            assert faces == 0 and assert_holds(corners, piece) < 1.02
     for frame in range(scene.frame_current, scene.frame_current + 40):
         scene.frame_set(frame)
     assert min(lowest_point(p, mesh_io.read_fragment_geometry(p)) for p in pieces) > -0.005  # on the ground
