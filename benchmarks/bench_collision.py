@@ -224,44 +224,70 @@ def print_setup_costs(bpy, against: str | None = None) -> None:
             for version in (setup_collision, base_setup)
             if version is not None
         ]
-        rows.append((label, piece_data, setups, fresh, lambda source=source, plane=plane: slice_mesh(source, *plane)))
+        cut = functools.partial(slice_mesh, source, *plane)
+        rows.append((label, piece_data, setups, fresh, cut, 1))
     rows.append(handed_down(bpy, scene, half, recut, base_setup))
     print(f"  setup_collision per piece (AUTO; median of {MEDIAN_OF}, in turns with the core's cut of its source)")
     print("  fit: the helpers' hull volumes / the piece's own (closed pieces), and how far its farthest vertex lies")
     print("  outside all of them, in % of its size (no helpers: Blender's hull of the mesh, exact)")
     versus = f"  {against} ms  x {against}" if against else ""
     print(f"  piece                         faces  helpers  setup ms  cut ms  x cut  hulls/own  out %{versus}")
-    for label, piece_data, setups, fresh, cut in rows:
+    for label, piece_data, setups, fresh, cut, pieces in rows:
         ours, reference, *theirs = interleaved([setups[0], cut, *setups[1:]], before=[fresh, None, fresh])
+        ours, theirs = ours / pieces, [seconds / pieces for seconds in theirs]  # a row of two: the time per piece
         helpers = setups[0]()
         then = f" {theirs[0] * 1e3:{len(against) + 3}.2f} {ours / theirs[0]:{len(against) + 4}.2f}" if theirs else ""
         print(
             f"  {label:27} {piece_data.num_faces:7,} {len(helpers):8} {ours * 1e3:9.2f} {reference * 1e3:7.1f}"
             f" {ours / reference:6.2f} {fit(piece_data, helpers)}{then}"
         )
-    print("  * with reading and cutting its source's hull (`hull_of`, `hull_halves`), which a cut's two pieces share")
+    print("  * both pieces of a re-cut set up as a cut does (one `hull_of` and `hull_halves`, one update), per piece")
 
 
 def handed_down(bpy, scene, source: MeshData, plane, base_setup):
-    """A row of `print_setup_costs`: the lower piece of a cut of `source`, a piece with a helper, given its share of
-    that helper's hull as a cut does (`pipeline.inherited_hulls`: the source's hull read and cut, here charged to
-    this piece alone), against the set-up without it at the base."""
-    from blade_slice.physics.collision_shapes import CONVEX_KEY, hull_of, remove_collision_helpers, setup_collision
+    """A row of `print_setup_costs`: both pieces of a cut of `source`, a piece with a helper, given their shares of
+    that helper's hull as a cut does (`pipeline.inherited_hulls`: the source's hull read and cut once), against
+    their set-ups at the base, which have no shares; each with one update for both, timed for both."""
+    from blade_slice.physics.collision_shapes import (
+        CONVEX_KEY,
+        hull_of,
+        place_helpers,
+        remove_collision_helpers,
+        setup_collision,
+    )
 
     parent = mesh_object(bpy, scene, "handed-down source", source, (3.0, 0.0, 1.0))
     setup_collision(scene, parent, source, "AUTO")
-    lower = slice_mesh(source, *plane).lower
-    center = volume_and_center(lower)[1]
-    piece_data = lower.moved(lower.positions - center)
-    piece = mesh_object(bpy, scene, "its re-cut piece, handed down*", piece_data, (0.0, 0.0, 1.0))
-    piece[CONVEX_KEY] = True
+    cut = slice_mesh(source, *plane)
+    pieces = []
+    for k, half in enumerate((cut.upper, cut.lower)):
+        center = volume_and_center(half)[1]
+        data = half.moved(half.positions - center)
+        piece = mesh_object(bpy, scene, f"re-cut pieces, handed down* {k}", data, (2.0 * k, 0.0, 1.0))
+        piece[CONVEX_KEY] = True
+        pieces.append((piece, data, center))
 
     def ours():
-        share = convex.hull_halves(hull_of(parent), *plane)[1]
-        return setup_collision(scene, piece, piece_data, "AUTO", inherited=share.moved(share.positions - center))
+        shares = convex.hull_halves(hull_of(parent), *plane)
+        for (piece, data, center), share in zip(pieces, shares):
+            helpers = setup_collision(
+                scene, piece, data, "AUTO", place=False, inherited=share.moved(share.positions - center)
+            )
+        place_helpers(scene)
+        return helpers
 
-    setups = [ours] + ([functools.partial(base_setup, scene, piece, piece_data, "AUTO")] if base_setup else [])
-    return piece.name, piece_data, setups, lambda: remove_collision_helpers(piece), lambda: slice_mesh(source, *plane)
+    def theirs():
+        for piece, data, _ in pieces:
+            base_setup(scene, piece, data, "AUTO", place=False)
+        place_helpers(scene)
+
+    def fresh():
+        for piece, _, _ in pieces:
+            remove_collision_helpers(piece)
+
+    label = "re-cut pieces, handed down*"
+    setups = [ours] + ([theirs] if base_setup else [])
+    return label, pieces[-1][1], setups, fresh, functools.partial(slice_mesh, source, *plane), 2
 
 
 def print_recut(bpy, against: str | None = None, rounds: int = 9) -> None:
