@@ -191,11 +191,11 @@ def hull_of(piece: bpy.types.Object) -> MeshData | None:
     if len(helpers) != 1 or not (helpers[0].matrix_basis.is_identity and helpers[0].matrix_parent_inverse.is_identity):
         return None
     mesh = mesh_io.mesh_of(helpers[0])
-    if not len(mesh.polygons):
-        return hull_mesh(mesh_io.read_topology(mesh, "position"), hull_triangles)
     try:
+        if not len(mesh.polygons):
+            return hull_mesh(mesh_io.read_topology(mesh, "position"), hull_triangles)
         hull = mesh_io.read_geometry(mesh)  # checked: the helper may have been edited since a cut wrote it
-    except ValueError:
+    except (RuntimeError, ValueError):  # a hull Blender would not close, or faces that are not a mesh
         return None
     return hull if is_closed(hull) else None
 

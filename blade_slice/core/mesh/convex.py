@@ -483,7 +483,7 @@ def hull_halves(hull: MeshData, plane_point: np.ndarray, plane_normal: np.ndarra
 
     A convex piece's halves lie in its hull's halves. Cutting a hull of a few hundred faces costs a fraction of
     the enclosing hull of each half, which reads every vertex (docs/collision.md, "Hulls handed down")."""
-    cut = slice_mesh(hull, plane_point, plane_normal, checked=True, planar=True)
+    cut = slice_mesh(hull, plane_point, plane_normal, checked=True)  # a stored hull's caps are flat in float32 only
     return None if cut.missed else (cut.upper, cut.lower)
 
 
