@@ -82,11 +82,12 @@ def time_blade_slice(source: bpy.types.Object, physics: bool) -> float:
 
 def time_slice_object(slice_object: Callable, source: bpy.types.Object, physics: bool) -> float:
     """Seconds for one `slice_object(copy, PLANE_CO, PLANE_NO, physics=physics)` of a fresh, selected copy of
-    the source; its pieces and the copy are removed afterwards."""
+    the source, linked and evaluated before; its pieces and the copy are removed afterwards."""
     copy = source.copy()
     bpy.context.collection.objects.link(copy)
     select_only(copy)
     before = set(bpy.data.objects.keys()) - {copy.name}  # with physics the copy stays, keyed hidden
+    bpy.context.view_layer.update()  # as the artist's file is when a cut starts: in a big file a rebuild
     start = time.perf_counter()
     slice_object(copy, PLANE_CO, PLANE_NO, physics=physics)
     elapsed = time.perf_counter() - start

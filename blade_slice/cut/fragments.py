@@ -428,9 +428,8 @@ def remove_object(obj: bpy.types.Object, update_view_layer: bool = True) -> None
     Without `update_view_layer` the caller updates the view layer later (a stroke, once after its cuts)."""
     collision_shapes.remove_collision_helpers(obj)
     mesh = mesh_io.mesh_of(obj) if obj.type == "MESH" else None
-    bpy.data.objects.remove(obj, do_unlink=True)
-    if mesh is not None and mesh.users == 0:
-        bpy.data.meshes.remove(mesh)  # and its shape keys with it
+    # Both in one removal (the mesh with its shape keys): each looks for users through every ID of the file.
+    bpy.data.batch_remove([obj] if mesh is None or mesh.users > 1 else [obj, mesh])
     # Until the view layer updates, its object list still holds a None where the object was.
     view_layer = bpy.context.view_layer
     if view_layer is not None and update_view_layer:

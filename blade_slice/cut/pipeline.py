@@ -443,7 +443,7 @@ def select(context: bpy.types.Context, objects: Sequence[bpy.types.Object]) -> N
     view_layer = context.view_layer
     if view_layer is None or not objects:
         return
-    for obj in view_layer.objects:
+    for obj in list(view_layer.objects.selected):  # not every object: 2 ms a cut in a file of 2,000
         obj.select_set(False)
     for obj in objects:
         obj.select_set(True)

@@ -14,6 +14,9 @@ docs/collision.md.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
@@ -156,13 +159,40 @@ def remove_collision_helpers(piece: bpy.types.Object) -> None:
         piece.rigid_body.collision_shape = "CONVEX_HULL"
 
 
+# The scenes whose helpers wait for the end of `placing_once` (None: outside it, helpers are placed at once).
+_waiting: list[bpy.types.Scene] | None = None
+
+
 def place_helpers(scene: bpy.types.Scene) -> None:
     """Evaluate new helpers' transforms before the next step builds the compounds from them: Blender does not
-    order a compound child's transform before the simulation step (docs/collision.md)."""
+    order a compound child's transform before the simulation step (docs/collision.md). Inside `placing_once`
+    this waits for its end."""
+    if _waiting is not None:
+        if scene not in _waiting:
+            _waiting.append(scene)
+        return
     shown = bpy.context.view_layer
     layers = [shown] if bpy.context.scene == scene and shown is not None else list(scene.view_layers)
     for layer in layers:
         layer.update()
+
+
+@contextlib.contextmanager
+def placing_once() -> Iterator[None]:
+    """Place the helpers made inside the block once, at its end, with everything else it linked: each update
+    after a link rebuilds the depsgraph's relations, which costs with every object of the file (docs/speed.md,
+    "A cut in a big file"). Nothing inside may step the simulation. Nested, the outermost places."""
+    global _waiting
+    if _waiting is not None:
+        yield
+        return
+    _waiting = []
+    try:
+        yield
+    finally:
+        scenes, _waiting = _waiting, None
+        for scene in scenes:
+            place_helpers(scene)
 
 
 def _checkedbody_of(scene: bpy.types.Scene, piece: bpy.types.Object, local_mesh: MeshData) -> bpy.types.RigidBodyObject:

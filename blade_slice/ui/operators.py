@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 from ..cut import pipeline
 from ..cut.errors import SliceError
 from ..cut.slicing import DEFAULT_SLIVER_SIZE, SliceOptions, cut_object
-from ..physics import handoff
+from ..physics import collision_shapes, handoff
 from ..physics.motion_record import Motion
 from .preferences import get_preferences, separation_speed_property
 
@@ -152,6 +152,7 @@ class SliceProps:
         col.prop(self, "collision_shape")
 
 
+@collision_shapes.placing_once()  # every body of the stroke placed in one update (docs/speed.md, "A cut in a big file")
 def cut_objects(
     context: bpy.types.Context,
     objects: Sequence[bpy.types.Object],

@@ -1,0 +1,124 @@
+"""Cuts in a file of many other objects: the same pieces, bodies and selection as anywhere, and a stroke's bodies
+placed by one depsgraph update (each update after a link rebuilds relations through every object of the file)."""
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blade_slice.core.mesh.mass import volumes_and_centers  # noqa: E402
+from blade_slice.cut import slicing  # noqa: E402
+from blade_slice.mesh import mesh_io  # noqa: E402
+from blade_slice.physics import collision_shapes, rigid_bodies  # noqa: E402
+from blade_slice.ui.operators import cut_objects  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("registered_addon")
+
+OTHERS = 400  # empty mesh objects sharing one mesh, over COLLECTIONS collections
+COLLECTIONS = 8
+NORMAL = (0.0, 0.3, 1.0)
+
+
+@pytest.fixture
+def big_file():
+    """A scene with a rigid body world, OTHERS other objects, and four spheres in a row; returns the spheres."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    rigid_bodies.ensure_rigid_body_world(scene)
+    mesh = bpy.data.meshes.new("other")
+    holders = [bpy.data.collections.new(f"Kit {k}") for k in range(COLLECTIONS)]
+    for holder in holders:
+        scene.collection.children.link(holder)
+    for k in range(OTHERS):
+        holders[k % COLLECTIONS].objects.link(bpy.data.objects.new(f"Kit part {k}", mesh))
+    props = []
+    for k in range(4):
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=96, ring_count=48, radius=0.5, location=(1.2 * k, 0, 1))
+        props.append(bpy.context.object)
+    bpy.context.view_layer.update()
+    return props
+
+
+def volume(obj):
+    """The world-space volume `obj`'s mesh encloses."""
+    data, _ = mesh_io.read_mesh(obj)
+    ((local, _),) = volumes_and_centers([data])
+    return abs(local) * abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3]))
+
+
+def stroke(props, **options):
+    reports = []
+    options = slicing.SliceOptions(**options)
+    made = cut_objects(bpy.context, props, (0.0, 0.0, 1.0), NORMAL, options, lambda _, text: reports.append(text))
+    return made, reports
+
+
+def test_a_stroke_with_physics_makes_every_body_in_one_update_and_they_part(big_file):
+    scene = bpy.context.scene
+    volumes = {prop.name: volume(prop) for prop in big_file}
+    others = {obj.name for obj in bpy.data.objects if obj.name.startswith("Kit part")}
+    updates = []
+    counting = lambda _scene, _depsgraph: updates.append(1)  # noqa: E731
+    bpy.app.handlers.depsgraph_update_post.append(counting)
+    try:
+        made, reports = stroke(big_file)
+    finally:
+        bpy.app.handlers.depsgraph_update_post.remove(counting)
+    assert len(made) == 8, reports
+    assert len(updates) == 1  # all four cuts' links, parents and keys evaluated together
+    for prop in big_file:
+        pieces = [piece for piece in made if piece["blade_slice_source"] == prop.name]
+        assert len(pieces) == 2
+        assert sum(volume(piece) for piece in pieces) == pytest.approx(volumes[prop.name], rel=1e-6)
+        assert prop.name in bpy.data.objects and prop.hide_viewport  # launched: the source stays, keyed hidden
+    helpers = [(piece, helper) for piece in made for helper in collision_shapes.collision_helpers(piece)]
+    assert helpers, "the pieces have hulls of their own: nothing shows the placement"
+    for piece, helper in helpers:  # placed: evaluated onto their pieces before the next step
+        np.testing.assert_allclose(np.array(helper.matrix_world), np.array(piece.matrix_world), atol=1e-6)
+    assert all(piece.rigid_body is not None and piece.rigid_body.type == "ACTIVE" for piece in made)
+    assert {obj.name for obj in bpy.context.selected_objects} == {piece.name for piece in made}
+    assert bpy.context.view_layer.objects.active == made[0]
+    assert {obj.name for obj in bpy.data.objects if obj.name.startswith("Kit part")} == others
+
+    normal = np.array(NORMAL) / np.linalg.norm(NORMAL)
+
+    def spread():
+        return [
+            float(np.dot(np.array(upper.matrix_world.translation) - np.array(lower.matrix_world.translation), normal))
+            for upper, lower in zip(made[0::2], made[1::2])
+        ]
+
+    at_cut = spread()
+    for frame in range(scene.frame_current + 1, scene.frame_current + 8):
+        scene.frame_set(frame)
+    assert all(after > before + 0.01 for before, after in zip(at_cut, spread()))
+
+
+def test_a_cut_without_physics_in_a_big_file_removes_the_sources_and_selects_the_pieces(big_file):
+    names = [prop.name for prop in big_file]
+    meshes = len(bpy.data.meshes)
+    objects = len(bpy.data.objects)
+    made, reports = stroke(big_file, physics=False)
+    assert len(made) == 8, reports
+    assert not any(name in bpy.data.objects for name in names)
+    assert len(bpy.data.objects) == objects + 4 and len(bpy.data.meshes) == meshes + 4  # the sources' meshes went
+    assert None not in bpy.context.view_layer.objects[:]
+    assert all(piece.name.startswith(f"{piece['blade_slice_root']}_fragment") for piece in made)
+    assert all(piece.rigid_body is None for piece in made)
+    assert {obj.name for obj in bpy.context.selected_objects} == {piece.name for piece in made}
+    for piece in made:
+        assert not piece.data.validate(verbose=False)
+
+
+def test_the_operator_cuts_the_selection_in_a_big_file_and_undo_brings_it_back(big_file):
+    for prop in big_file:
+        prop.select_set(True)
+    names = sorted(prop.name for prop in big_file)
+    bpy.ops.ed.undo_push(message="before")
+    result = bpy.ops.blade.slice(plane_co=(0.0, 0.0, 1.0), plane_no=NORMAL, physics=False)
+    assert result == {"FINISHED"}
+    assert len(bpy.context.selected_objects) == 8
+    bpy.ops.ed.undo_push(message="Slice")  # what the event loop does after the operator, headless by hand
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    assert sorted(obj.name for obj in bpy.data.objects if obj.name.startswith("Sphere")) == names
+    assert len([obj for obj in bpy.data.objects if obj.name.startswith("Kit part")]) == OTHERS
