@@ -102,13 +102,20 @@ def _remove_new(before: set[str]) -> None:
     bpy.context.view_layer.update()
 
 
+REFERENCE = "Duplicate (Shift D) of the 10k prop: the reference"
+CUT, CUT_PHYSICS = "blade.slice of the 10k prop, no physics", "the same, with rigid bodies"
+STROKE, STROKE_PHYSICS = f"a stroke over {PROPS} props, no physics", f"a stroke over {PROPS} props, with rigid bodies"
+
+
 def measures(prop: bpy.types.Object, props: list[bpy.types.Object]) -> dict[str, Callable[[], float]]:
+    """The runs, the reference first: `prop` is the 10k prop (`slice_scenes.triangulated_sphere(72, 70)`),
+    `props` those of `slice_scenes.props_in_a_row`."""
     return {
-        "Duplicate (Shift D) of the 10k prop: the reference": lambda: time_duplicate(prop),
-        "blade.slice of the 10k prop, no physics": lambda: slice_scenes.time_blade_slice(prop, False),
-        "the same, with rigid bodies": lambda: slice_scenes.time_blade_slice(prop, True),
-        f"a stroke over {PROPS} props, no physics": lambda: time_stroke(props, False),
-        f"a stroke over {PROPS} props, with rigid bodies": lambda: time_stroke(props, True),
+        REFERENCE: lambda: time_duplicate(prop),
+        CUT: lambda: slice_scenes.time_blade_slice(prop, False),
+        CUT_PHYSICS: lambda: slice_scenes.time_blade_slice(prop, True),
+        STROKE: lambda: time_stroke(props, False),
+        STROKE_PHYSICS: lambda: time_stroke(props, True),
     }
 
 

@@ -7,6 +7,8 @@ Every figure is a ratio of two things run in this process, in turns, median of
   over `bpy.ops.blade.slice`, end to end (higher is better).
 - The stroke: one stroke's cuts across 12 1,344-face props (`ui.operators.cut_objects`, no physics)
   over the sum of the core's cuts (`slice_mesh`) of the same 12 meshes (lower is better).
+- A cut in a big file: the cut (and the update after it) in a file of 2,000 more objects over the same cut in an
+  empty file, the files in turns (`bench_big_file`; lower is better).
 - Per-frame cost: simulating frames 1 to 120 of a scene whose 12 spheres were cut at frame 1 into 24
   pieces, over the same scene with the 12 spheres whole (lower is better).
 
@@ -30,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import blade_slice  # noqa: E402
-from benchmarks import slice_scenes  # noqa: E402
+from benchmarks import bench_big_file, slice_scenes  # noqa: E402
 from benchmarks.slice_scenes import STROKE_CO, STROKE_NO  # noqa: E402
 from blade_slice.core.mesh.transforms import plane_to_local  # noqa: E402
 from blade_slice.core.slice.slicer import slice_mesh  # noqa: E402
@@ -101,6 +103,35 @@ def stroke_over_core(base: ModuleType | None) -> tuple[float, float | None, str]
     if theirs:
         detail += f" (the stroke at the base {theirs[0] * 1e3:.0f} ms)"
     return blade / core_time, theirs[0] / core_time if theirs else None, detail
+
+
+# -- a cut in a big file -------------------------------------------------------
+
+BIG_FILE = 2000
+
+
+def big_file_over_empty(name: str):
+    """The cut `name` of `bench_big_file` in a file of BIG_FILE more objects, over the same in an empty file."""
+
+    def run(base: ModuleType | None) -> tuple[float, float | None, str]:
+        prop = slice_scenes.triangulated_sphere(72, 70)
+        props = slice_scenes.props_in_a_row(PROPS)
+        runs = bench_big_file.measures(prop, props)
+        try:
+            times = bench_big_file.big_over_empty(
+                {key: runs[key] for key in (bench_big_file.REFERENCE, name)}, BIG_FILE
+            )
+        finally:
+            for obj in [prop, *props]:
+                fragments.remove_object(obj)
+        (empty, big), (duplicate_empty, duplicate_big) = times[name], times[bench_big_file.REFERENCE]
+        detail = (
+            f"{big * 1e3:.0f} ms / {empty * 1e3:.0f} ms (Blender's Duplicate: {duplicate_big * 1e3:.0f} ms / "
+            f"{duplicate_empty * 1e3:.1f} ms, one relations rebuild)"
+        )
+        return big / empty, None, detail
+
+    return run
 
 
 # -- per-frame cost of pieces --------------------------------------------------
@@ -184,6 +215,27 @@ ROWS = (
         "<= 1.5x",
         stroke_over_core,
         lambda ratio: ratio <= 1.5,
+    ),
+    Row(
+        f"a cut of the 10k prop with rigid bodies in a file of {BIG_FILE:,} more objects, over it in an empty one",
+        "10x (140.7 / 14.0 ms)",
+        "<= 2x",
+        big_file_over_empty(bench_big_file.CUT_PHYSICS),
+        lambda ratio: ratio <= 2,
+    ),
+    Row(
+        "the same, no physics",
+        "27x (141.5 / 5.3 ms)",
+        "<= 2x",
+        big_file_over_empty(bench_big_file.CUT),
+        lambda ratio: ratio <= 2,
+    ),
+    Row(
+        f"a stroke over 12 props with rigid bodies in a file of {BIG_FILE:,} more objects, over it in an empty one",
+        "9.2x (892 / 97 ms)",
+        "<= 2x",
+        big_file_over_empty(bench_big_file.STROKE_PHYSICS),
+        lambda ratio: ratio <= 2,
     ),
     Row(
         "frames 1-120 with 24 half-sphere pieces, over the same with the 12 whole spheres",

@@ -122,3 +122,18 @@ def test_the_operator_cuts_the_selection_in_a_big_file_and_undo_brings_it_back(b
     assert bpy.ops.ed.undo() == {"FINISHED"}
     assert sorted(obj.name for obj in bpy.data.objects if obj.name.startswith("Sphere")) == names
     assert len([obj for obj in bpy.data.objects if obj.name.startswith("Kit part")]) == OTHERS
+
+
+def test_blade_mode_reads_the_candidates_boxes_and_matrices_as_each_object_gives_them(big_file):
+    from blade_slice.ui.blade_mode import bounds_and_matrices
+
+    for k, obj in enumerate(bpy.data.objects):  # turned, scaled, moved: every matrix different
+        obj.location = (k * 0.1, -k * 0.05, 0.02 * k)
+        obj.rotation_euler = (0.01 * k, 0.3, -0.02 * k)
+        obj.scale = (1.0, 1.0 + 0.01 * k, 0.5)
+    bpy.context.view_layer.update()
+    chosen = list(bpy.context.view_layer.objects)[::37][::-1] + big_file  # any order, not the layer's
+    corners, matrices = bounds_and_matrices(bpy.context.view_layer, chosen)
+    np.testing.assert_array_equal(corners, np.array([[tuple(c) for c in obj.bound_box] for obj in chosen]))
+    np.testing.assert_array_equal(matrices, np.array([np.array(obj.matrix_world) for obj in chosen]))
+    assert np.ptp(corners[-1], axis=0) == pytest.approx([1.0, 1.0, 1.0], rel=1e-3)  # the spheres' own bounds
