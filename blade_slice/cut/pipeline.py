@@ -444,7 +444,8 @@ def select(context: bpy.types.Context, objects: Sequence[bpy.types.Object]) -> N
     if view_layer is None or not objects:
         return
     for obj in list(view_layer.objects.selected):  # not every object: 2 ms a cut in a file of 2,000
-        obj.select_set(False)
+        if obj is not None:  # an object removed since the view layer's last update
+            obj.select_set(False)
     for obj in objects:
         obj.select_set(True)
     view_layer.objects.active = objects[0]

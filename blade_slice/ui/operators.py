@@ -207,6 +207,7 @@ def cut_objects(
                 slivers.append(f"{name}: {count} piece{'s' if count != 1 else ''} smaller than the Sliver Size dropped")
             if pieces.note:
                 notes.add(pieces.note)
+        pipeline.select(context, made)  # before the update, which then evaluates the selection too
     finally:
         if cut and not options.physics and not options.keep_source and context.view_layer is not None:
             context.view_layer.update()  # once for the sources the cuts removed (`cut_object` in a stroke)
@@ -219,7 +220,6 @@ def cut_objects(
     for message in slivers:
         report({"INFO"}, f"Note: {message}")
     if made:
-        pipeline.select(context, made)
         summary = f"Cut {cut} object{'s' if cut != 1 else ''} into {len(made)} pieces"
         if missed:
             summary += f"; the plane missed {', '.join(missed)}"

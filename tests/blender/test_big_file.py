@@ -47,25 +47,30 @@ def volume(obj):
 
 
 def stroke(props, **options):
-    reports = []
-    options = slicing.SliceOptions(**options)
-    made = cut_objects(bpy.context, props, (0.0, 0.0, 1.0), NORMAL, options, lambda _, text: reports.append(text))
-    return made, reports
+    """Cut `props` as a blade stroke does; returns the pieces, the reports and how many depsgraph updates ran,
+    counting the one after the stroke."""
+    reports, updates = [], []
+
+    def counting(_scene, _depsgraph):
+        updates.append(1)
+
+    bpy.app.handlers.depsgraph_update_post.append(counting)
+    try:
+        options = slicing.SliceOptions(**options)
+        made = cut_objects(bpy.context, props, (0.0, 0.0, 1.0), NORMAL, options, lambda _, text: reports.append(text))
+        bpy.context.view_layer.update()  # as the event loop does after an operator: nothing should be left for it
+    finally:
+        bpy.app.handlers.depsgraph_update_post.remove(counting)
+    return made, reports, len(updates)
 
 
 def test_a_stroke_with_physics_makes_every_body_in_one_update_and_they_part(big_file):
     scene = bpy.context.scene
     volumes = {prop.name: volume(prop) for prop in big_file}
     others = {obj.name for obj in bpy.data.objects if obj.name.startswith("Kit part")}
-    updates = []
-    counting = lambda _scene, _depsgraph: updates.append(1)  # noqa: E731
-    bpy.app.handlers.depsgraph_update_post.append(counting)
-    try:
-        made, reports = stroke(big_file)
-    finally:
-        bpy.app.handlers.depsgraph_update_post.remove(counting)
+    made, reports, updates = stroke(big_file)
     assert len(made) == 8, reports
-    assert len(updates) == 1  # all four cuts' links, parents and keys evaluated together
+    assert updates == 1  # all four cuts' links, parents, keys and the selection evaluated together
     for prop in big_file:
         pieces = [piece for piece in made if piece["blade_slice_source"] == prop.name]
         assert len(pieces) == 2
@@ -98,8 +103,9 @@ def test_a_cut_without_physics_in_a_big_file_removes_the_sources_and_selects_the
     names = [prop.name for prop in big_file]
     meshes = len(bpy.data.meshes)
     objects = len(bpy.data.objects)
-    made, reports = stroke(big_file, physics=False)
+    made, reports, updates = stroke(big_file, physics=False)
     assert len(made) == 8, reports
+    assert updates == 1  # the removals, the links and the selection
     assert not any(name in bpy.data.objects for name in names)
     assert len(bpy.data.objects) == objects + 4 and len(bpy.data.meshes) == meshes + 4  # the sources' meshes went
     assert None not in bpy.context.view_layer.objects[:]
