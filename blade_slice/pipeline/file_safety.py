@@ -211,15 +211,19 @@ def _commit(temp: Path, path: Path, overwrite: bool) -> None:
 
 
 def _make_folders(folder: Path) -> list[Path]:
-    """Create `folder` and its missing parents; return those made, outermost first."""
+    """Create `folder` and its missing parents; return those this call made, outermost first."""
     missing = []
     while not folder.exists():
         missing.append(folder)
         folder = folder.parent
-    missing.reverse()
-    for made in missing:
-        made.mkdir()
-    return missing
+    made = []
+    for folder in reversed(missing):
+        try:
+            folder.mkdir()
+        except FileExistsError:  # another bake made it meanwhile (a batch's workers share an output folder)
+            continue
+        made.append(folder)
+    return made
 
 
 def _hold(paths: list[str]) -> None:

@@ -21,6 +21,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from blade_slice.pipeline import file_safety  # noqa: E402
 from blade_slice.pipeline.cli import interrupted_line  # noqa: E402
 from blade_slice.pipeline.file_safety import TEMP_MARK  # noqa: E402
 from blade_slice.pipeline.stages import STAGES, STOP_ENV  # noqa: E402
@@ -202,3 +203,27 @@ def test_workers_die_with_a_killed_batch(source, tmp_path):
     assert batch.returncode == -signal.SIGKILL
     wait_until(lambda: workers_of(out) == [], "a worker outlived its batch")
     assert_only_whole_files(out)
+
+
+def test_a_folder_another_bake_makes_meanwhile_is_shared_and_left_to_it(tmp_path, monkeypatch):
+    # Two workers of a batch write into one new output folder: the one that finds it made between its look and
+    # its mkdir writes into it, and when its bake fails it removes only what it made itself.
+    outer, inner = tmp_path / "out", tmp_path / "out" / "props"
+    real_mkdir = Path.mkdir
+
+    def made_meanwhile(folder, *args, **kwargs):
+        if folder == inner:
+            real_mkdir(folder)  # the other worker's
+        return real_mkdir(folder, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", made_meanwhile)
+    with file_safety.atomic_output(inner / "crate.blend") as temp:
+        temp.write_bytes(b"baked")
+    assert (inner / "crate.blend").read_bytes() == b"baked"
+    (inner / "crate.blend").unlink()
+    inner.rmdir()
+    outer.rmdir()
+    with pytest.raises(RuntimeError), file_safety.atomic_output(inner / "barrel.blend"):
+        raise RuntimeError("the bake failed")
+    assert inner.is_dir() and not any(inner.iterdir())  # the other worker's folder stays
+    assert outer.is_dir()  # made by this one, but not empty: the other's folder is in it
