@@ -107,9 +107,10 @@ def cut_object(
 
     For cutting several objects at one frame (a blade stroke): `motion` is the
     source's motion found beforehand (`handoff.source_motions`, after
-    `ready_for_physics`), `stroke` what the cuts share (`pipeline.Stroke`);
-    given it, the cut leaves the view layer's update after removing the source
-    to the stroke's end.
+    `ready_for_physics`, which the cut then leaves out: it reads every body of
+    the world), `stroke` what the cuts share (`pipeline.Stroke`); given it, the
+    cut leaves the view layer's update after removing the source to the
+    stroke's end.
     """
     context = context or bpy.context
     point, normal = _checked_plane(plane_co, plane_no)
@@ -122,11 +123,10 @@ def cut_object(
     if result.missed:
         return None
 
-    if options.physics:
+    if options.physics and motion is None:  # a stroke readied the world once, before its motions
         with errors_named(obj.name):
             pipeline.ready_for_physics(scene)
-        if motion is None:
-            motion = handoff.source_motions([obj], scene)[0]
+        motion = handoff.source_motions([obj], scene)[0]
     halves = [
         (result.upper, result.upper_cap_faces, result.upper_cap_edges),
         (result.lower, result.lower_cap_faces, result.lower_cap_edges),
