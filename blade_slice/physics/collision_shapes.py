@@ -166,8 +166,17 @@ def setup_collision(
 
 
 def collision_helpers(piece: bpy.types.Object) -> list[bpy.types.Object]:
-    """The helper objects `setup_collision` made for `piece`."""
-    return [child for child in piece.children if is_collision_helper(child)]
+    """The helper objects `setup_collision` made for `piece`.
+
+    A body's helpers live in its rigid body world's collection, so only that collection's objects are looked at:
+    `Object.children` is a loop over every object of the file (0.55 ms at 2,000; docs/speed.md, "A cut in a big
+    file"). An object in no world's collection is looked for everywhere."""
+    worlds = [scene.rigidbody_world for scene in bpy.data.scenes]
+    collections = {world.collection for world in worlds if world is not None and world.collection is not None}
+    # By name: `users_collection` searches every collection's objects (0.07 ms at 2,000 objects).
+    held = [collection for collection in collections if collection.objects.get(piece.name) == piece]
+    candidates = dict.fromkeys(obj for collection in held for obj in collection.objects) if held else piece.children
+    return [obj for obj in candidates if obj.parent == piece and is_collision_helper(obj)]
 
 
 def is_collision_helper(obj: bpy.types.Object) -> bool:

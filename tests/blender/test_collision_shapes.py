@@ -519,6 +519,17 @@ def test_helpers_are_removed_with_their_meshes_and_replaced_on_setup(scene):
     assert path["Ball"][-1][2] == pytest.approx(ARM_TOP + BALL_RADIUS, abs=0.005)
 
 
+def test_helpers_are_found_in_the_world_and_still_once_their_piece_left_it(scene):
+    piece, helpers = channel_piece(scene, "AUTO")
+    other, others = channel_piece(scene, "AUTO")  # another body's helpers in the same collection are not its
+    assert sorted(h.name for h in collision_shapes.collision_helpers(piece)) == sorted(h.name for h in helpers)
+    scene.rigidbody_world.collection.objects.unlink(piece)  # an artist took its rigid body away
+    assert sorted(h.name for h in collision_shapes.collision_helpers(piece)) == sorted(h.name for h in helpers)
+    collision_shapes.remove_collision_helpers(piece)
+    assert {h.name for h in collision_shapes.collision_helpers(other)} == {h.name for h in others}
+    assert [o for o in bpy.data.objects if collision_shapes.is_collision_helper(o)] == others
+
+
 @pytest.mark.parametrize(
     "problem, message",
     [
