@@ -10,19 +10,24 @@ is when the artist starts one. Blender's own Duplicate (Shift D) of the same
 prop is the reference: it links one object, so after it the depsgraph rebuilds
 its relations once. "rebuilds" is what the cut added in the big file over what
 Duplicate added: 1.0 is a cut that costs the file only the one rebuild any new
-object does.
+object does. The shatters break SHATTERED of the stroke's props into PIECES each (`shatter_objects`, as a script
+or the bake does; with physics the pieces glued). With --against REVISION the shatters run also as the package was
+at REVISION, in the same turns.
 
-Run: python benchmarks/bench_big_file.py [--objects N ...] [--collections C] [--rounds R]   (needs the bpy module)
+Run: python benchmarks/bench_big_file.py [--objects N ...] [--collections C] [--rounds R] [--against REVISION]
+     [WORD ...]   (needs the bpy module)
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import pathlib
 import statistics
 import sys
 import time
 from collections.abc import Callable
+from types import ModuleType
 
 import bpy  # isort: skip  (first: the bmesh module exists only once bpy is loaded)
 
@@ -35,6 +40,8 @@ from blade_slice.ui.operators import cut_objects  # noqa: E402
 
 ROUNDS = 5
 PROPS = 12
+SHATTERED, PIECES = 3, 8
+GLUE = 10.0  # the shatter operator's default breaking threshold
 
 
 class Filler:
@@ -83,6 +90,27 @@ def time_stroke(props: list[bpy.types.Object], physics: bool) -> float:
     return elapsed
 
 
+def time_shatter(props: list[bpy.types.Object], physics: bool, package: ModuleType = blade_slice) -> float:
+    """Seconds for `shatter_objects` of fresh copies of `props` into PIECES each, glued with physics, and the update
+    after it (`package`: blade_slice, or the package at a revision, `slice_scenes.package_at`); the copies and
+    the pieces are removed afterwards."""
+    shatter = importlib.import_module(f"{package.__name__}.cut.shatter")
+    copies = [prop.copy() for prop in props]
+    for copy in copies:
+        bpy.context.collection.objects.link(copy)
+    output = shatter.OutputOptions(glue=GLUE if physics else 0.0)
+    before = set(bpy.data.objects.keys()) - {copy.name for copy in copies}
+    view_layer = bpy.context.view_layer
+    view_layer.update()
+    start = time.perf_counter()
+    made = shatter.shatter_objects(copies, PIECES, seed=1, output=output, physics=physics)
+    view_layer.update()
+    elapsed = time.perf_counter() - start
+    assert len(made) >= PIECES * len(props), f"{len(made)} pieces"
+    _remove_new(before)
+    return elapsed
+
+
 def time_duplicate(source: bpy.types.Object) -> float:
     """Seconds for Blender's Duplicate of `source` (and the update after it, which `bpy.ops` runs)."""
     slice_scenes.select_only(source)
@@ -105,18 +133,31 @@ def _remove_new(before: set[str]) -> None:
 REFERENCE = "Duplicate (Shift D) of the 10k prop: the reference"
 CUT, CUT_PHYSICS = "blade.slice of the 10k prop, no physics", "the same, with rigid bodies"
 STROKE, STROKE_PHYSICS = f"a stroke over {PROPS} props, no physics", f"a stroke over {PROPS} props, with rigid bodies"
+SHATTER = f"shatter_objects: {SHATTERED} props into {PIECES} pieces, no physics"
+SHATTER_PHYSICS = f"shatter_objects: {SHATTERED} props into {PIECES} glued pieces, with rigid bodies"
 
 
-def measures(prop: bpy.types.Object, props: list[bpy.types.Object]) -> dict[str, Callable[[], float]]:
+def measures(
+    prop: bpy.types.Object, props: list[bpy.types.Object], base: tuple[str, ModuleType] | None = None
+) -> dict[str, Callable[[], float]]:
     """The runs, the reference first: `prop` is the 10k prop (`slice_scenes.triangulated_sphere(72, 70)`),
-    `props` those of `slice_scenes.props_in_a_row`."""
-    return {
+    `props` those of `slice_scenes.props_in_a_row`; `base`: a revision and the package at it, whose shatters
+    run too."""
+    shattered = props[:SHATTERED]
+    runs = {
         REFERENCE: lambda: time_duplicate(prop),
         CUT: lambda: slice_scenes.time_blade_slice(prop, False),
         CUT_PHYSICS: lambda: slice_scenes.time_blade_slice(prop, True),
         STROKE: lambda: time_stroke(props, False),
         STROKE_PHYSICS: lambda: time_stroke(props, True),
+        SHATTER: lambda: time_shatter(shattered, False),
+        SHATTER_PHYSICS: lambda: time_shatter(shattered, True),
     }
+    if base is not None:
+        revision, package = base
+        runs[f"{SHATTER}, at {revision}"] = lambda: time_shatter(shattered, False, package)
+        runs[f"{SHATTER_PHYSICS}, at {revision}"] = lambda: time_shatter(shattered, True, package)
+    return runs
 
 
 def big_over_empty(
@@ -155,13 +196,14 @@ def main() -> None:
     arguments.add_argument("--objects", type=int, nargs="+", default=[2000], help="the big files' sizes")
     arguments.add_argument("--collections", type=int, default=0, help="spread over this many collections")
     arguments.add_argument("--rounds", type=int, default=ROUNDS)
+    arguments.add_argument("--against", metavar="REVISION", help="also the shatters as they were at this revision")
     arguments.add_argument("words", nargs="*", help="only the cuts named by one of these words")
     args = arguments.parse_args()
-    slice_scenes.fresh_session(None)
+    base = slice_scenes.fresh_session(args.against)
     try:
         prop = slice_scenes.triangulated_sphere(72, 70)
         props = slice_scenes.props_in_a_row(PROPS)
-        runs = measures(prop, props)
+        runs = measures(prop, props, None if base is None else (args.against, base))
         chosen = {name: run for name, run in runs.items() if not args.words or any(w in name for w in args.words)}
         runs = {**dict([next(iter(runs.items()))]), **chosen}  # the reference first, always
         for objects in args.objects:

@@ -24,7 +24,8 @@ from ..core.fracture.planes import ShatterOptions
 from ..core.mesh.ragged import corners_of_faces
 from ..core.mesh.transforms import transform_points
 from ..mesh import mesh_io
-from ..physics import glue, handoff, rigid_bodies
+from ..physics import collision_shapes, glue, handoff, rigid_bodies
+from ..physics.motion_record import Motion
 from ..ui import timed_steps
 from ..ui.operators import SliceProps
 from . import events, fragments, pipeline, point_sources
@@ -105,11 +106,44 @@ def shatter_objects(
     context = context or bpy.context
     settings, fracture, output, slice_options = _split_options(pieces, options)
     shatters = [Shatter(context, obj, settings, slice_options, fracture, output) for obj in objects]
-    made: list[bpy.types.Object] = []
     for shatter in shatters:
         shatter.advance(on_cut=None if on_cut is None else _with_total(on_cut, shatter))
+    return make_pieces(context, shatters)
+
+
+def make_pieces(
+    context: bpy.types.Context, shatters: Sequence[Shatter], select: bool = False
+) -> list[bpy.types.Object]:
+    """The Blender objects for every finished shatter's pieces; returns them all, selected if `select`.
+
+    One depsgraph update at the end places every helper, gives the glue its constraints and drops the removed
+    sources: each update after a link rebuilds relations through every object of the file (docs/speed.md, "A cut
+    in a big file"). So every source's motion is found first: an animated one's by stepping frames, which nothing
+    may do while helpers wait. A shatter that fails leaves the scene as the shatters before it made it.
+    """
     for shatter in shatters:
-        made += shatter.make_pieces(context)
+        shatter.check_splits()
+    scene = pipeline.scene_of(context)
+    launched = [shatter for shatter in shatters if shatter.launched]
+    motions: dict[Shatter, Motion] = {}
+    if launched:
+        pipeline.ready_for_physics(scene)
+        motions = dict(zip(launched, handoff.source_motions([shatter.obj for shatter in launched], scene)))
+    made: list[bpy.types.Object] = []
+    glued: list[glue.Glue] = []
+    try:
+        with collision_shapes.placing_once():
+            for shatter in shatters:
+                pieces, glue_made = shatter.make_own_pieces(context, motions.get(shatter))
+                made += pieces
+                glued += [glue_made] if glue_made is not None else []
+            if select:
+                pipeline.select(context, made)  # before the update, which then evaluates the selection too
+    finally:
+        if context.view_layer is not None:
+            context.view_layer.update()  # the removals, and the glue's constraints; no cost if the placement ran it
+        for pending in glued:
+            pending.fix()
     return made
 
 
@@ -217,16 +251,30 @@ class Shatter:
     def cancel(self) -> None:
         self.steps.close()
 
-    def make_pieces(self, context: bpy.types.Context) -> list[bpy.types.Object]:
-        """The Blender objects for the finished pieces, in the output collection."""
-        obj, source, scene = self.obj, self.source, pipeline.scene_of(context)
+    @property
+    def launched(self) -> bool:
+        """Whether the pieces join the simulation at this frame: pieces that start deactivated get no kinematic
+        hand-off, it would wake them."""
+        return self.options.physics and not self.settings.start_deactivated
+
+    def check_splits(self) -> None:
+        """SliceError if the finished cuts left the object whole when pieces were asked for."""
         assert self.result is not None, "make_pieces before the cuts are made"
         if len(self.result.pieces) < 2 <= self.settings.pieces:
             raise SliceError(f"{self.name}: no plane through it splits it")
-        # Pieces that start deactivated get no kinematic hand-off: it would wake them.
-        launched = self.options.physics and not self.settings.start_deactivated
-        if launched:
-            pipeline.ready_for_physics(scene)
+
+    def make_pieces(self, context: bpy.types.Context) -> list[bpy.types.Object]:
+        """The Blender objects for the finished pieces, in the output collection (`make_pieces` of this one)."""
+        return make_pieces(context, [self])
+
+    def make_own_pieces(
+        self, context: bpy.types.Context, motion: Motion | None
+    ) -> tuple[list[bpy.types.Object], glue.Glue | None]:
+        """This shatter's pieces and glue, launched with the source's `motion`, inside `make_pieces`: the glue
+        waits for an update, and so do the helpers and the removed source."""
+        obj, source, scene = self.obj, self.source, pipeline.scene_of(context)
+        assert self.result is not None, "make_pieces before the cuts are made"
+        pending = None
         with CutTransaction(obj, pipeline.cap_material_of(self.options)) as transaction:
             collections = self._collections(scene, transaction)
             pieces = [(p.mesh, p.cap_faces, p.cap_edges) for p in self.result.pieces]
@@ -236,20 +284,21 @@ class Shatter:
                 self._mark_caps(fragment, mesh, cap_faces, cap_edges)
             if self.options.physics:
                 # Launched, in the simulation from this frame: a replay shows the whole object before it.
-                launch = pipeline.Launch(handoff.source_motions([obj], scene)[0]) if launched else None
+                launch = pipeline.Launch(motion) if motion is not None else None
                 pipeline.give_bodies(scene, source, made, self.options, launch)
                 contacts = _part_contacts(self.result.contacts, made.part_counts)
                 if self.output.glue > 0 and contacts:
                     rigid_bodies.ensure_rigid_body_world(scene)
                     name = f"{collections[0].name} Glue"
-                    transaction.keep(glue.glue_pieces(scene, made.objects, contacts, self.output.glue, name))
-        pipeline.retire(source, made.objects, self.options, context, launched)
+                    pending = glue.link_glue(scene, made.objects, contacts, self.output.glue, name)
+                    transaction.keep(pending.empties)
+        pipeline.retire(source, made.objects, self.options, context, self.launched, update_view_layer=False)
         world = scene.rigidbody_world
         first_frame = world is not None and scene.frame_current <= world.point_cache.frame_start
-        if launched and not self.options.keep_source and first_frame:
+        if self.launched and not self.options.keep_source and first_frame:
             # Shattered on the simulation's first frame: no frame before it shows the whole object again.
-            fragments.remove_object(obj)
-        return made.objects
+            fragments.remove_object(obj, update_view_layer=False)
+        return made.objects, pending
 
     def _collections(self, scene: bpy.types.Scene, transaction: CutTransaction) -> list[bpy.types.Collection]:
         name = self.output.collection
@@ -538,14 +587,11 @@ class BLADE_OT_shatter(SliceProps, bpy.types.Operator):
         self._run.stop(context)
 
     def _finish(self, context: bpy.types.Context, shatters: list[Shatter]) -> set[OperatorReturnItems]:
-        made: list[bpy.types.Object] = []
         try:
-            for shatter in shatters:
-                made += shatter.make_pieces(context)
+            made = make_pieces(context, shatters, select=True)
         except (SliceError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        pipeline.select(context, made)
         seconds = time.perf_counter() - self._started
         contacts = sum(len(s.result.contacts) for s in shatters if s.result is not None)
         glued = contacts if self.use_glue and self.physics else 0

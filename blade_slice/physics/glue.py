@@ -10,21 +10,45 @@ still holds them together before), or removed when the piece is gone.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
 
 GLUE_KEY = "blade_slice_glue"  # marks the constraint empties glue made
 DEFAULT_CONSTRAINTS_NAME = "RigidBodyConstraints"  # what Blender names the world's constraint collection
 
 
-def glue_pieces(
+@dataclass(frozen=True)
+class Glue:
+    """Constraint empties linked into the world's constraint collection, waiting for their constraints: Blender
+    gives an object there its constraint only in a depsgraph update, which the caller runs (one for every glue
+    of a shatter: each update after a link rebuilds relations through every object of the file)."""
+
+    empties: list[bpy.types.Object]
+    ends: list[tuple[bpy.types.Object, bpy.types.Object]]
+    threshold: float
+
+    def fix(self) -> None:
+        """Make each constraint, given by an update since `link_glue`, a breakable Fixed one between its pieces."""
+        for empty, (first, second) in zip(self.empties, self.ends):
+            constraint = empty.rigid_body_constraint
+            assert constraint is not None, "Glue.fix before an update"
+            constraint.type = "FIXED"
+            constraint.object1, constraint.object2 = first, second
+            constraint.use_breaking = True
+            constraint.breaking_threshold = self.threshold
+
+
+def link_glue(
     scene: bpy.types.Scene,
     pieces: list[bpy.types.Object],
     pairs: list[tuple[int, int]],
     threshold: float,
     collection_name: str,
-) -> list[bpy.types.Object]:
-    """A Fixed constraint breaking at `threshold` (Blender's impulse units) for each (a, b) index pair of
-    `pieces`; returns the new empties. The scene needs a rigid body world."""
+) -> Glue:
+    """An empty for a Fixed constraint breaking at `threshold` (Blender's impulse units) for each (a, b) index pair
+    of `pieces`, in `collection_name` and the world's constraint collection; `Glue.fix` after the next update
+    makes the constraints. The scene needs a rigid body world."""
     world = scene.rigidbody_world
     if world is None:
         raise ValueError("glue needs a rigid body world (pieces with physics)")
@@ -35,8 +59,8 @@ def glue_pieces(
         collection = bpy.data.collections.new(collection_name)
         scene.collection.children.link(collection)
     made = []
-    for a, b in pairs:
-        first, second = pieces[a], pieces[b]
+    ends = [(pieces[a], pieces[b]) for a, b in pairs]
+    for first, second in ends:
         empty = bpy.data.objects.new(f"Glue {first.name} {second.name}", None)
         empty.empty_display_size = 0.05
         empty.location = (first.matrix_world.translation + second.matrix_world.translation) / 2
@@ -44,17 +68,7 @@ def glue_pieces(
         collection.objects.link(empty)
         world.constraints.objects.link(empty)
         made.append(empty)
-    view_layer = bpy.context.view_layer
-    assert view_layer is not None
-    view_layer.update()  # Blender gives an object in the constraint collection its constraint here
-    for empty, (a, b) in zip(made, pairs):
-        constraint = empty.rigid_body_constraint
-        assert constraint is not None
-        constraint.type = "FIXED"
-        constraint.object1, constraint.object2 = pieces[a], pieces[b]
-        constraint.use_breaking = True
-        constraint.breaking_threshold = threshold
-    return made
+    return Glue(made, ends, threshold)
 
 
 def break_glue(source_name: str, _upper: object, _lower: object, _plane_co: object, _plane_no: object) -> None:
