@@ -138,6 +138,11 @@ def big_file_over_empty(name: str):
     return run
 
 
+def big_file_row(measure: str, before: str, cut: str) -> Row:
+    """A row for the cut `cut` of `bench_big_file`: at most two rebuilds, what two new objects would cost."""
+    return Row(measure, before, "<= 2", big_file_over_empty(cut), lambda rebuilds: rebuilds <= 2, unit="")
+
+
 # -- per-frame cost of pieces --------------------------------------------------
 
 
@@ -220,30 +225,17 @@ ROWS = (
         stroke_over_core,
         lambda ratio: ratio <= 1.5,
     ),
-    Row(
+    big_file_row(
         f"a cut of the 10k prop with rigid bodies in a file of {BIG_FILE:,} more objects: what it adds there, in"
         " relations rebuilds (Blender's Duplicate adds 1)",
         "1.40 (cec65d3)",
-        "<= 2",
-        big_file_over_empty(bench_big_file.CUT_PHYSICS),
-        lambda rebuilds: rebuilds <= 2,
-        unit="",
+        bench_big_file.CUT_PHYSICS,
     ),
-    Row(
-        "the same, no physics",
-        "1.14 (cec65d3)",
-        "<= 2",
-        big_file_over_empty(bench_big_file.CUT),
-        lambda rebuilds: rebuilds <= 2,
-        unit="",
-    ),
-    Row(
+    big_file_row("the same, no physics", "1.14 (cec65d3)", bench_big_file.CUT),
+    big_file_row(
         f"a stroke over 12 props with rigid bodies in a file of {BIG_FILE:,} more objects: what it adds there",
         "13.4 (cec65d3)",
-        "<= 2",
-        big_file_over_empty(bench_big_file.STROKE_PHYSICS),
-        lambda rebuilds: rebuilds <= 2,
-        unit="",
+        bench_big_file.STROKE_PHYSICS,
     ),
     Row(
         "frames 1-120 with 24 half-sphere pieces, over the same with the 12 whole spheres",
