@@ -407,7 +407,10 @@ def inherited_hulls(
 
     A convex source's halves are convex, each inside its side of the source's hull, so its pieces need not build
     hulls of their own. None for each object of a half that fell into several, and for all when the source has no
-    hull of its own."""
+    hull of its own or no closed piece needs a helper (the rest collide as Blender's own hull of their mesh)."""
+    parts = zip(made.parts, made.closed)
+    if not any(closed and collision_shapes.needs_helper(mesh.num_vertices, True) for (mesh, _, _), closed in parts):
+        return [None] * len(made.objects)
     hull = collision_shapes.hull_of(source.obj)
     halves = hull_halves(hull, plane_point, plane_normal) if hull is not None else None
     if halves is None:

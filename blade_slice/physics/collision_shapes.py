@@ -117,7 +117,7 @@ def setup_collision(
     # Above MAX_HULL_POINTS vertices it keeps a reduced hull rather than its own, which a closed piece gets up to
     # DIRECT_HULL_VERTICES: with their own, Suzanne's replays threw a piece at 11.8 m/s.
     closed = is_closed(local_mesh) if closed is None else closed
-    small = local_mesh.num_vertices <= (DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS)
+    small = not needs_helper(local_mesh.num_vertices, closed)
     hull = None
     convex = shape == "CONVEX_HULL" or bool(piece.get(CONVEX_KEY)) or not closed
     if not convex:
@@ -163,6 +163,12 @@ def setup_collision(
         body.collision_shape = shape_before
         raise
     return helpers
+
+
+def needs_helper(vertices: int, closed: bool) -> bool:
+    """Whether a convex piece of this many vertices collides as a helper's hull, not as Blender's own hull of its
+    mesh: a closed one above DIRECT_HULL_VERTICES, an open one above MAX_HULL_POINTS (`setup_collision`)."""
+    return vertices > (DIRECT_HULL_VERTICES if closed else MAX_HULL_POINTS)
 
 
 def collision_helpers(piece: bpy.types.Object) -> list[bpy.types.Object]:
